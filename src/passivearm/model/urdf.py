@@ -1,0 +1,355 @@
+"""Arms loaded from URDF, with dynamics and kinematics from Pinocchio.
+
+METHOD.md eq (1) with::
+
+    M(q)     = CRBA(q) + diag(armature)
+    b(q, qd) = RNEA(q, qd, qdd=0) + diag(damping) qd + friction sgn(qd)
+
+(RNEA at qdd = 0 is Coriolis/centrifugal plus gravity, Pinocchio's ``nonLinearEffects``).
+Damping and Coulomb friction come from each joint's ``<dynamics damping=".." friction=".."/>``.
+URDF has no tag for rotor inertia; give it with ``armature={"joint1": 0.24}`` or in the
+passivearm extension block, which URDF parsers ignore::
+
+    <robot name="...">
+      <passivearm>
+        <joint name="joint1" armature="0.24"/>
+        <joint name="joint2" passive="true" brake="true"/>
+      </passivearm>
+      ...
+
+Keyword arguments override the file. Supported joints: ``revolute`` and ``continuous``
+(``fixed`` joints are merged into frames); prismatic, floating and planar joints raise
+:class:`~passivearm.errors.ModelFileError`. Pinocchio is imported when this module is.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from passivearm.coords.frames import FrameCoordinates, FrameMotion
+from passivearm.errors import ModelError, ModelFileError, NonFiniteError, UnknownNameError
+from passivearm.model.base import Actuation, Arm
+
+try:
+    import pinocchio as pin
+except ImportError as exc:  # pragma: no cover - depends on the environment
+    raise ImportError(
+        "URDF arms need Pinocchio: pip install 'passivearm[models]' (PyPI package 'pin')"
+    ) from exc
+
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+
+
+def _read_source(source) -> tuple[str, str]:
+    """(xml text, label for messages) from a path or an XML string."""
+    if isinstance(source, str) and source.lstrip().startswith("<"):
+        return source, "<URDF string>"
+    path = Path(os.fspath(source))
+    if not path.is_file():
+        raise ModelFileError(f"URDF file '{path}' not found")
+    try:
+        return path.read_text(), str(path)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelFileError(f"cannot read URDF file '{path}': {exc}") from None
+
+
+def _bool(value: str, where: str) -> bool:
+    v = value.strip().lower()
+    if v in _TRUE:
+        return True
+    if v in _FALSE:
+        return False
+    raise ModelFileError(f"{where}: expected true or false, got {value!r}")
+
+
+def per_joint(name: str, value, joint_names: Sequence[str], base: np.ndarray,
+              label: str) -> np.ndarray:
+    """Apply an override (mapping joint name -> value, or a sequence of n values) to ``base``.
+
+    Returns a new (n,) array; :class:`UnknownNameError` for a name not in ``joint_names``,
+    :class:`ModelError` for a negative or non-finite value.
+    """
+    out = np.array(base, dtype=float)
+    if value is None:
+        return out
+    if isinstance(value, Mapping):
+        for jn, v in value.items():
+            if jn not in joint_names:
+                raise UnknownNameError(
+                    f"{name}: unknown joint {jn!r} in {label}; joints are {list(joint_names)}")
+            out[list(joint_names).index(jn)] = float(v)
+    else:
+        out = np.array(np.broadcast_to(np.asarray(value, dtype=float), out.shape))
+    if not np.all(np.isfinite(out)):
+        raise NonFiniteError(f"{name} must be finite, got {out.tolist()} ({label})")
+    if np.any(out < 0):
+        raise ModelError(f"{name} must be non-negative, got {out.tolist()} ({label})")
+    return out
+
+
+def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes,
+                      torque_limit, file_passive=(), file_brakes=()) -> Actuation:
+    """Actuation from joint names: arguments override what the file declares.
+
+    ``passive``/``brakes``: sequences of joint names or indices, or None for the file's
+    declaration. Brakes default to the file's brakes that are on passive joints.
+    """
+    names = list(joint_names)
+
+    def idx(j):
+        if isinstance(j, (int, np.integer)):
+            if 0 <= int(j) < len(names):
+                return int(j)
+            raise UnknownNameError(f"joint index {j} out of range 0..{len(names) - 1} ({label})")
+        if j not in names:
+            raise UnknownNameError(f"unknown joint {j!r} in {label}; joints are {names}")
+        return names.index(j)
+
+    pas = tuple(idx(j) for j in (file_passive if passive is None else passive))
+    if brakes is None:
+        brk = tuple(idx(j) for j in file_brakes if idx(j) in pas)
+    else:
+        brk = tuple(idx(j) for j in brakes)
+    n = len(names)
+    tl = () if torque_limit is None else tuple(np.broadcast_to(
+        np.asarray(torque_limit, float), (n - len(set(pas)),)))
+    return Actuation(n=n, passive=pas, brakes=brk, torque_limit=tl)
+
+
+class UrdfArm(Arm):
+    """A serial arm of revolute joints described by a URDF file (module doc).
+
+    Build with :func:`load_urdf`. Joints are ordered as Pinocchio orders them (depth first
+    from the root, which for a serial chain is base to tip); ``joint_names`` gives the order.
+    Frames for coordinates are the URDF links and joints (``"tip.x"`` for a link ``tip``).
+
+    Attributes
+    ----------
+    armature, damping, friction : (n,) rotor inertia (kg m^2), viscous friction (N m s/rad)
+        and Coulomb friction (N m) per joint.
+    gravity : (3,) gravity acceleration in world axes, m/s^2.
+    source : the file path (or ``"<URDF string>"``).
+    """
+
+    def __init__(self, model, *, source: str, joint_names, nq_per_joint, armature, damping,
+                 friction, actuation: Actuation):
+        self._model = model
+        self._data = model.createData()
+        self.source = source
+        self.joint_names = tuple(joint_names)
+        self._unbounded = np.array([k == 2 for k in nq_per_joint])
+        self._idx_q = np.cumsum([0] + list(nq_per_joint))[:-1]
+        for arr in (armature, damping, friction):
+            arr.flags.writeable = False
+        self.armature = armature
+        self.damping = damping
+        self.friction = friction
+        g = np.array(model.gravity.linear, dtype=float)
+        g.flags.writeable = False
+        self.gravity = g
+        self.actuation = actuation
+        self._frame_ids = {}
+        for fid, fr in enumerate(model.frames):
+            if fr.name != "universe" and fr.name not in self._frame_ids:
+                self._frame_ids[fr.name] = fid
+
+    # -- configuration --------------------------------------------------------------------
+    def _pin_q(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration (cos, sin for continuous joints) from angles q (n,)."""
+        if not self._unbounded.any():
+            return np.array(q, dtype=float)
+        out = []
+        for qi, ub in zip(q, self._unbounded, strict=True):
+            out.extend((np.cos(qi), np.sin(qi)) if ub else (qi,))
+        return np.array(out)
+
+    # -- dynamics -------------------------------------------------------------------------
+    def mass_matrix(self, q):
+        """M(q) = CRBA(q) + diag(armature), shape (n, n), kg m^2."""
+        q, _ = self.check_state(q)
+        M = np.array(pin.crba(self._model, self._data, self._pin_q(q)))
+        M = np.triu(M) + np.triu(M, 1).T
+        M[np.diag_indices_from(M)] += self.armature
+        return M
+
+    def bias(self, q, qd):
+        """b = RNEA(q, qd, 0) + damping qd + friction sgn(qd), shape (n,), N m."""
+        q, qd = self.check_state(q, qd)
+        b = np.array(pin.nonLinearEffects(self._model, self._data, self._pin_q(q), qd))
+        return b + self.damping * qd + self.friction * np.sign(qd)
+
+    def potential_energy(self, q) -> float:
+        """Gravitational potential energy, J."""
+        q, _ = self.check_state(q)
+        return float(pin.computePotentialEnergy(self._model, self._data, self._pin_q(q)))
+
+    # -- frames ---------------------------------------------------------------------------
+    def has_frame(self, name: str) -> bool:
+        """Whether ``name`` is a URDF link or joint of this arm."""
+        return name in self._frame_ids
+
+    def frame_names(self) -> tuple[str, ...]:
+        """All frame names (links, joints, fixed frames)."""
+        return tuple(self._frame_ids)
+
+    def frame_motion(self, frames, q, qd):
+        """:class:`FrameMotion` of each frame: LOCAL_WORLD_ALIGNED Jacobians and classical
+        acceleration at qdd = 0 (Pinocchio)."""
+        model, data = self._model, self._data
+        pq = self._pin_q(q)
+        rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        pin.computeJointJacobians(model, data, pq)
+        pin.forwardKinematics(model, data, pq, qd, np.zeros(self.n))
+        pin.updateFramePlacements(model, data)
+        out = []
+        for name in frames:
+            fid = self._frame_ids[name]
+            J = pin.getFrameJacobian(model, data, fid, rf)
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, rf)
+            oMf = data.oMf[fid]
+            out.append(FrameMotion(np.array(oMf.translation), np.array(oMf.rotation),
+                                   np.array(J[:3]), np.array(J[3:]),
+                                   np.array(acc.linear), np.array(acc.angular)))
+        return out
+
+    def coordinates(self, names):
+        """Coordinates by name: ``"<frame>.x|y|z"``, ``"<frame>.angle"`` (planar), or a joint
+        name; see :mod:`passivearm.coords.frames`."""
+        return FrameCoordinates(self, names)
+
+    def __repr__(self):
+        return (f"UrdfArm(source={self.source!r}, joints={list(self.joint_names)}, "
+                f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
+
+
+def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
+    """The ``<passivearm><joint name=.. armature=.. passive=.. brake=../></passivearm>``
+    block as {joint name: attributes}."""
+    out: dict[str, dict[str, str]] = {}
+    for block in root.findall("passivearm"):
+        for el in block:
+            if el.tag != "joint" or "name" not in el.attrib:
+                raise ModelFileError(
+                    f"{label}: <passivearm> may hold only <joint name=...> elements, got "
+                    f"<{el.tag}>")
+            out[el.attrib["name"]] = dict(el.attrib)
+    return out
+
+
+def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
+              torque_limit=None, armature=None, damping=None, friction=None,
+              gravity=None) -> UrdfArm:
+    """Load a serial arm from URDF (a path or the XML text) with Pinocchio.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        Path of a ``.urdf`` file, or the XML itself (a string starting with ``<``).
+    passive : sequence of joint names or indices, optional
+        The joints without a motor; default those marked ``passive="true"`` in the
+        ``<passivearm>`` block (none if absent).
+    brakes : sequence of joint names or indices, optional
+        Passive joints with a holding brake; default those marked ``brake="true"``.
+    torque_limit : float or (r,) array, optional
+        Motor torque limits, N m; default none.
+    armature, damping, friction : mapping joint name -> float, or (n,) array, optional
+        Rotor inertia (kg m^2), viscous (N m s/rad) and Coulomb friction (N m); override the
+        file (``<dynamics>`` and the ``<passivearm>`` block).
+    gravity : (3,) array, optional
+        Gravity in world axes, m/s^2; default Pinocchio's (0, 0, -9.81).
+
+    Returns
+    -------
+    UrdfArm
+
+    Raises
+    ------
+    ModelFileError
+        Missing or malformed file, an unsupported joint type, a moving link without inertia.
+    UnknownNameError
+        A joint named in an argument or the extension block that the file lacks.
+    ActuationError
+        Brakes on active joints, every joint passive.
+    """
+    text, label = _read_source(source)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ModelFileError(f"{label} is not valid XML: {exc}") from None
+    if root.tag != "robot":
+        raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>")
+    kinds = {j.get("name"): j.get("type") for j in root.iter("joint")
+             if j.get("type") is not None}
+    for jn, kind in kinds.items():
+        if kind not in ("revolute", "continuous", "fixed"):
+            raise ModelFileError(
+                f"{label}: joint {jn!r} is {kind}; only revolute, continuous and fixed joints "
+                f"are supported")
+    ext = _extension(root, label)
+    try:
+        model = pin.buildModelFromXML(text)
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelFileError(f"cannot load URDF {label}: {msg}") from None
+    if model.njoints <= 1:
+        raise ModelFileError(f"{label}: the robot has no revolute or continuous joints")
+    names, nqs = [], []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        short = jm.shortname()
+        if not short.startswith("JointModelR") or jm.nv != 1:
+            raise ModelFileError(
+                f"{label}: joint {model.names[jid]!r} ({short}) is not revolute; unsupported")
+        names.append(model.names[jid])
+        nqs.append(jm.nq)
+    # Every moving body (a joint's child link with fixed children merged) must have inertia.
+    for jid in range(1, model.njoints):
+        Y = model.inertias[jid]
+        if Y.mass <= 0.0 and not np.any(np.abs(Y.inertia) > 0.0):
+            link = next((f.name for f in model.frames
+                         if f.parentJoint == jid and f.type == pin.FrameType.BODY), "?")
+            raise ModelFileError(
+                f"{label}: link {link!r} moved by joint {model.names[jid]!r} has no inertia; "
+                f"add an <inertial> with positive mass")
+    for jn in ext:
+        if jn not in names:
+            raise UnknownNameError(
+                f"{label}: <passivearm> names joint {jn!r}, which is not a revolute joint of "
+                f"the robot ({names})")
+    n = len(names)
+    base_arm = np.zeros(n)
+    file_passive, file_brakes = [], []
+    for jn, attrs in ext.items():
+        i = names.index(jn)
+        where = f"{label}: <passivearm><joint name={jn!r}>"
+        if "armature" in attrs:
+            try:
+                base_arm[i] = float(attrs["armature"])
+            except ValueError:
+                raise ModelFileError(f"{where}: armature {attrs['armature']!r} is not a number"
+                                     ) from None
+        if _bool(attrs.get("passive", "false"), where):
+            file_passive.append(jn)
+        if _bool(attrs.get("brake", "false"), where):
+            file_brakes.append(jn)
+    base_damp = np.array(model.damping, dtype=float)
+    base_fric = np.array(model.friction, dtype=float)
+    arm_v = per_joint("armature", armature, names, base_arm, label)
+    damp_v = per_joint("damping", damping, names, base_damp, label)
+    fric_v = per_joint("friction", friction, names, base_fric, label)
+    if gravity is not None:
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ModelError(f"gravity must be a finite 3-vector, got {gravity!r}")
+        model.gravity.linear = g
+    act = resolve_actuation(names, label, passive=passive, brakes=brakes,
+                            torque_limit=torque_limit, file_passive=file_passive,
+                            file_brakes=file_brakes)
+    return UrdfArm(model, source=label, joint_names=names, nq_per_joint=nqs, armature=arm_v,
+                   damping=damp_v, friction=fric_v, actuation=act)
