@@ -1,0 +1,5 @@
+import sys
+
+from passivearm.cli import main
+
+sys.exit(main())

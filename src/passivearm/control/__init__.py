@@ -1,0 +1,23 @@
+"""Control: the coupling law (eq 8, stacked form), the PID outer loop (eq 9), references and
+the controllers built from them."""
+
+from passivearm.control.coupling import (
+    CouplingController,
+    joint_space_controller,
+    locked_controller,
+)
+from passivearm.control.law import (
+    LawOutput,
+    SingularityPolicy,
+    coupling_law,
+    coupling_law_explicit,
+    singularity_measure,
+)
+from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
+from passivearm.control.reference import ConstantVelocity, Ramp, Samples, Step, Trapezoid
+
+__all__ = [
+    "ConstantVelocity", "CouplingController", "LawOutput", "PIDGains", "PIDMemory", "Ramp",
+    "Samples", "SingularityPolicy", "Step", "Trapezoid", "coupling_law", "coupling_law_explicit",
+    "joint_space_controller", "locked_controller", "pid_acceleration", "singularity_measure",
+]

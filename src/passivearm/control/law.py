@@ -1,0 +1,331 @@
+"""The coupling control law of Arai and Tachi (METHOD.md section 3, eqs 6-8).
+
+Stacked form (the one the controllers use). With the passive rows of eq (1) and the
+acceleration of the controlled coordinates y,
+
+    A qdd = rhs,   A = [ M_p ; J_y ],   rhs = [ -b_p ; ydd - Jdot_y qd ]
+    tau   = M_a qdd + b_a
+
+A passive joint whose brake is locked contributes the constraint row e_p^T qdd = 0 instead of
+its row of M (its brake, not the coupling, holds it), so the same law is the computed-torque
+controller of the locked phase.
+
+Singularity measure. Each row of A is divided by its Euclidean norm, and
+
+    mu = det(A_normalised)  in [-1, 1]
+
+(the signed Hadamard ratio). mu = 0 exactly on the dynamic singularity; where J is regular
+det(A) = det(M_p H_x) det(J), so its zero set is that of the paper's M_p H_x (section 5). It
+is dimensionless, so one threshold serves any arm and any units.
+
+Near a singularity (|mu| < threshold) the :class:`SingularityPolicy` decides: ``"raise"`` a
+:class:`~passivearm.errors.DynamicSingularityError`; ``"damped"``: the damped least-squares
+acceleration qdd = (A^T A + lambda^2 I)^-1 A^T rhs on the normalised rows, with
+lambda^2 = damping^2 (1 - (mu/threshold)^2) so that it fades in continuously; ``"saturate"``:
+the damped solution with tau clipped to the torque limits. No policy returns NaN or inf.
+
+The explicit form of eq (8), which needs J^-1, is :func:`coupling_law_explicit`; tests show
+both agree where J is regular.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from passivearm.errors import ConfigError, DynamicSingularityError, KinematicSingularityError
+
+RAISE, DAMPED, SATURATE = 0, 1, 2
+_POLICY_CODES = {"raise": RAISE, "damped": DAMPED, "saturate": SATURATE}
+
+#: status codes returned by the kernel
+OK, SINGULAR = 0, 1
+
+
+@njit(cache=True)
+def solve_inplace(A, x):
+    """Solve A z = x by Gaussian elimination with partial pivoting, in place.
+
+    A (n, n) is destroyed, x (n,) becomes z. Returns det(A) (0.0 if exactly singular, in
+    which case x is left undefined).
+    """
+    n = x.shape[0]
+    det = 1.0
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        if big == 0.0:
+            return 0.0
+        if p != k:
+            det = -det
+            for j in range(n):
+                tmp = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = tmp
+            tmp = x[k]
+            x[k] = x[p]
+            x[p] = tmp
+        piv = A[k, k]
+        det *= piv
+        for i in range(k + 1, n):
+            f = A[i, k] / piv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+                x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= A[k, j] * x[j]
+        x[k] = s / A[k, k]
+    return det
+
+
+@njit(cache=True)
+def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
+    """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
+    n = M.shape[0]
+    npas = passive.shape[0]
+    for r in range(npas):
+        pj = passive[r]
+        if locked[pj]:
+            for j in range(n):
+                A[r, j] = 0.0
+            A[r, pj] = 1.0
+            rhs[r] = 0.0
+        else:
+            nrm = 0.0
+            for j in range(n):
+                nrm += M[pj, j] * M[pj, j]
+            nrm = math.sqrt(nrm)
+            for j in range(n):
+                A[r, j] = M[pj, j] / nrm
+            rhs[r] = -b[pj] / nrm
+    for r in range(Jy.shape[0]):
+        nrm = 0.0
+        for j in range(n):
+            nrm += Jy[r, j] * Jy[r, j]
+        nrm = math.sqrt(nrm)
+        if nrm == 0.0:
+            nrm = 1.0
+        for j in range(n):
+            A[npas + r, j] = Jy[r, j] / nrm
+        rhs[npas + r] = (ydd[r] - ay[r]) / nrm
+
+
+@njit(cache=True)
+def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+                        damping, tau_max, tau, qdd, A, A2, rhs):
+    """The stacked coupling law (module doc) without allocation.
+
+    Inputs: M (n, n), b (n,), Jy (r, n), ay = Jdot_y qd (r,), ydd (r,), active (r,) and
+    passive (n-r,) int indices, locked (n,) bool, policy code, threshold, damping,
+    tau_max (r,). Outputs: tau (r,), qdd (n,). Scratch: A, A2 (n, n), rhs (n,).
+    Returns (mu, status); status is SINGULAR when |mu| < threshold (or A is exactly
+    singular) under "raise", and tau, qdd are then zero.
+    """
+    n = M.shape[0]
+    build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs)
+    for i in range(n):
+        qdd[i] = rhs[i]
+        for j in range(n):
+            A2[i, j] = A[i, j]
+    mu = solve_inplace(A2, qdd)
+    status = OK
+    if abs(mu) < threshold or mu == 0.0:
+        if policy == RAISE:
+            status = SINGULAR
+        else:
+            # damped least squares on the normalised rows, damping fading in with |mu|
+            ratio = mu / threshold if threshold > 0.0 else 0.0
+            lam2 = damping * damping * (1.0 - ratio * ratio)
+            if lam2 <= 1e-300:
+                lam2 = 1e-300
+            for i in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += A[k, i] * rhs[k]
+                qdd[i] = s
+                for j in range(n):
+                    s2 = 0.0
+                    for k in range(n):
+                        s2 += A[k, i] * A[k, j]
+                    A2[i, j] = s2
+                A2[i, i] += lam2
+            solve_inplace(A2, qdd)
+    if status == SINGULAR:
+        for i in range(n):
+            qdd[i] = 0.0
+        for i in range(active.shape[0]):
+            tau[i] = 0.0
+        return mu, status
+    for i in range(active.shape[0]):
+        ai = active[i]
+        s = b[ai]
+        for j in range(n):
+            s += M[ai, j] * qdd[j]
+        if policy == SATURATE:
+            if s > tau_max[i]:
+                s = tau_max[i]
+            elif s < -tau_max[i]:
+                s = -tau_max[i]
+        tau[i] = s
+    return mu, status
+
+
+@dataclass(frozen=True)
+class SingularityPolicy:
+    """What the law does where |mu| < ``threshold`` (module doc).
+
+    Parameters
+    ----------
+    mode : ``"raise"`` (default), ``"damped"`` or ``"saturate"``.
+    threshold : |mu| below which the policy acts; default 1e-3 (dimensionless).
+    damping : the largest damped-least-squares damping lambda (dimensionless, on the
+        normalised rows); default 0.05.
+    """
+
+    mode: str = "raise"
+    threshold: float = 1e-3
+    damping: float = 0.05
+
+    def __post_init__(self):
+        if self.mode not in _POLICY_CODES:
+            raise ConfigError(
+                f"singularity policy {self.mode!r} unknown; use 'raise', 'damped' or 'saturate'")
+        if not (0.0 <= self.threshold < 1.0):
+            raise ConfigError(f"singularity threshold must be in [0, 1), got {self.threshold}")
+        if not (self.damping >= 0.0 and np.isfinite(self.damping)):
+            raise ConfigError(f"damping must be finite and >= 0, got {self.damping}")
+
+    @property
+    def code(self) -> int:
+        """Integer code used by the compiled kernels."""
+        return _POLICY_CODES[self.mode]
+
+
+class LawOutput(NamedTuple):
+    """tau (r,) N m; qdd (n,) rad/s^2 the law expects; measure mu (dimensionless)."""
+
+    tau: np.ndarray
+    qdd: np.ndarray
+    measure: float
+
+
+def _index_array(idx) -> np.ndarray:
+    return np.asarray(idx, dtype=np.int64).reshape(-1)
+
+
+def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
+                 policy: SingularityPolicy | None = None, torque_limit=None) -> LawOutput:
+    """Torque that gives the controlled coordinates the acceleration ``ydd`` (stacked form).
+
+    Parameters
+    ----------
+    M : (n, n) inertia matrix, kg m^2.  b : (n,) bias torques, N m.
+    J_y : (r, n) Jacobian rows of the controlled coordinates.  jdqd_y : (r,) Jdot_y qd.
+    ydd : (r,) commanded acceleration of the controlled coordinates.
+    passive : indices of the passive joints (n - r of them).
+    locked : (n,) bool, joints held by a locked brake; default none.
+    policy : :class:`SingularityPolicy`; default ``"raise"`` at 1e-3.
+    torque_limit : (r,) N m, used by the ``"saturate"`` policy; default none.
+
+    Returns
+    -------
+    LawOutput(tau (r,), qdd (n,), measure)
+    """
+    M = np.asarray(M, float)
+    n = M.shape[0]
+    passive = _index_array(passive)
+    active = np.array([i for i in range(n) if i not in set(passive.tolist())], dtype=np.int64)
+    J_y = np.atleast_2d(np.asarray(J_y, float))
+    if J_y.shape != (active.size, n):
+        from passivearm.errors import ActuationError
+
+        raise ActuationError(
+            f"{J_y.shape[0]} controlled coordinates given for {active.size} motors; "
+            f"choose exactly {active.size}")
+    policy = policy or SingularityPolicy()
+    locked = np.zeros(n, bool) if locked is None else np.asarray(locked, bool)
+    tmax = (np.full(active.size, np.inf) if torque_limit is None
+            else np.broadcast_to(np.asarray(torque_limit, float), (active.size,)).copy())
+    tau, qdd = np.empty(active.size), np.empty(n)
+    mu, status = coupling_law_kernel(
+        M, np.asarray(b, float), J_y, np.asarray(jdqd_y, float).reshape(-1),
+        np.asarray(ydd, float).reshape(-1), active, passive, locked, policy.code,
+        policy.threshold, policy.damping, tmax, tau, qdd, np.empty((n, n)), np.empty((n, n)),
+        np.empty(n))
+    if status != OK:
+        raise DynamicSingularityError(
+            f"dynamic singularity: measure {mu:.3g} below threshold {policy.threshold:g}; "
+            "switch the controlled coordinate, plan around it, or use policy 'damped'", mu)
+    return LawOutput(tau, qdd, float(mu))
+
+
+def singularity_measure(M, J_y, *, passive, locked=None) -> float:
+    """mu = det of the row-normalised [M_p; J_y] (module doc), dimensionless in [-1, 1]."""
+    M = np.asarray(M, float)
+    n = M.shape[0]
+    passive = _index_array(passive)
+    locked = np.zeros(n, bool) if locked is None else np.asarray(locked, bool)
+    J_y = np.atleast_2d(np.asarray(J_y, float))
+    A, rhs = np.empty((n, n)), np.empty(n)
+    z = np.zeros(J_y.shape[0])
+    build_stacked(M, np.zeros(n), J_y, z, z, passive, locked, A, rhs)
+    return float(np.linalg.det(A))
+
+
+def coupling_law_explicit(M, b, J, jdqd, ydd, *, passive, controlled) -> LawOutput:
+    """METHOD.md eq (8), the paper's explicit form (needs J^-1).
+
+        xdd = (M_p H_x)^-1 (-M_p H_y ydd + M_p H Jdot qd - b_p)                  (7)
+        tau = {M_a - M_a H_x (M_p H_x)^-1 M_p}(H_y ydd - H Jdot qd)
+              - M_a H_x (M_p H_x)^-1 b_p + b_a                                   (8)
+
+    Parameters
+    ----------
+    M (n, n), b (n,), J (n, n) the full operational Jacobian, jdqd (n,) Jdot qd, ydd (r,),
+    passive: passive joint indices, controlled: indices of the controlled rows of J.
+
+    Returns LawOutput(tau (r,), qdd (n,), measure) with measure from the stacked matrix.
+    Raises :class:`KinematicSingularityError` where J is singular and
+    :class:`DynamicSingularityError` where M_p H_x is.
+    """
+    M, J = np.asarray(M, float), np.asarray(J, float)
+    n = M.shape[0]
+    passive = _index_array(passive)
+    active = np.array([i for i in range(n) if i not in set(passive.tolist())], dtype=np.int64)
+    ctrl = _index_array(controlled)
+    comp = np.array([i for i in range(n) if i not in set(ctrl.tolist())], dtype=np.int64)
+    try:
+        H = np.linalg.solve(J, np.eye(n))
+    except np.linalg.LinAlgError:
+        raise KinematicSingularityError(
+            "the operational Jacobian is singular: eq (8) needs J^-1; use the stacked form"
+        ) from None
+    Hx, Hy = H[:, comp], H[:, ctrl]
+    Ma, Mp = M[active], M[passive]
+    b = np.asarray(b, float)
+    G = Mp @ Hx
+    mu = singularity_measure(M, J[ctrl], passive=passive)
+    try:
+        Gi_Mp = np.linalg.solve(G, Mp)
+        Gi_bp = np.linalg.solve(G, b[passive])
+    except np.linalg.LinAlgError:
+        raise DynamicSingularityError("dynamic singularity: M_p H_x is singular", mu) from None
+    ydd = np.asarray(ydd, float).reshape(-1)
+    v = Hy @ ydd - H @ np.asarray(jdqd, float)
+    tau = (Ma - Ma @ Hx @ Gi_Mp) @ v - Ma @ Hx @ Gi_bp + b[active]
+    xdd = np.linalg.solve(G, -Mp @ Hy @ ydd + Mp @ H @ jdqd - b[passive])
+    pdd = np.empty(n)
+    pdd[comp], pdd[ctrl] = xdd, ydd
+    qdd = H @ (pdd - jdqd)
+    return LawOutput(tau, qdd, mu)

@@ -1,0 +1,186 @@
+"""References for the controlled coordinates: y_d(t), yd_d(t), ydd_d(t).
+
+Every reference is a callable ``ref(t) -> (y, yd, ydd)``, each of shape (r,), in the units of
+the coordinates. :class:`Step`, :class:`Ramp` (up at constant velocity, then back down, as in
+the paper's Fig. 5), :class:`ConstantVelocity` (Fig. 6), :class:`Trapezoid` (rest to rest with
+bounded acceleration), :class:`Samples` (tabulated, e.g. from CSV).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from passivearm.errors import ConfigError, NonFiniteError
+
+
+def _vec(name, v):
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(f"reference {name} is not finite: {a.tolist()}")
+    return a
+
+
+@dataclass(frozen=True)
+class Step:
+    """y_d = target for t >= t0 (``initial`` before), yd_d = ydd_d = 0."""
+
+    target: np.ndarray
+    initial: np.ndarray | None = None
+    t0: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "target", _vec("target", self.target))
+        if self.initial is not None:
+            object.__setattr__(self, "initial", _vec("initial", self.initial))
+
+    def __call__(self, t):
+        y = self.target if (t >= self.t0 or self.initial is None) else self.initial
+        z = np.zeros_like(self.target)
+        return y, z, z
+
+
+@dataclass(frozen=True)
+class ConstantVelocity:
+    """y_d = start + velocity (t - t0) for t >= t0 (start before), ydd_d = 0."""
+
+    start: np.ndarray
+    velocity: np.ndarray
+    t0: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _vec("start", self.start))
+        object.__setattr__(self, "velocity", _vec("velocity", self.velocity))
+
+    def __call__(self, t):
+        if t < self.t0:
+            return self.start, np.zeros_like(self.start), np.zeros_like(self.start)
+        return (self.start + self.velocity * (t - self.t0), self.velocity,
+                np.zeros_like(self.start))
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """Up and back: y_d rises from ``start`` at ``speed`` for ``rise_time`` s after t0, then
+    returns at the same speed, then holds. The velocity jumps at t0, at the reversal
+    (t0 + rise_time) and at the end (t0 + 2 rise_time): the paper's Fig. 5 reference.
+    """
+
+    start: np.ndarray
+    speed: np.ndarray
+    rise_time: float
+    t0: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _vec("start", self.start))
+        object.__setattr__(self, "speed", _vec("speed", self.speed))
+        if not self.rise_time > 0:
+            raise ConfigError(f"ramp rise_time must be > 0, got {self.rise_time}")
+
+    @property
+    def events(self) -> tuple[float, float, float]:
+        """(start, reversal, end) times, s."""
+        return self.t0, self.t0 + self.rise_time, self.t0 + 2 * self.rise_time
+
+    def __call__(self, t):
+        z = np.zeros_like(self.start)
+        t0, tr, te = self.events
+        if t < t0:
+            return self.start, z, z
+        if t < tr:
+            return self.start + self.speed * (t - t0), self.speed, z
+        if t < te:
+            return self.start + self.speed * (te - t), -self.speed, z
+        return self.start, z, z
+
+
+@dataclass(frozen=True)
+class Trapezoid:
+    """Rest-to-rest motion from ``start`` to ``target`` with a trapezoidal velocity profile
+    (peak velocity ``vmax``, acceleration ``amax``; a triangle if the distance is short),
+    beginning at t0. Components move in sync (same duration)."""
+
+    start: np.ndarray
+    target: np.ndarray
+    vmax: float
+    amax: float
+    t0: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _vec("start", self.start))
+        object.__setattr__(self, "target", _vec("target", self.target))
+        if not (self.vmax > 0 and self.amax > 0):
+            raise ConfigError(f"trapezoid vmax and amax must be > 0, got {self.vmax}, "
+                              f"{self.amax}")
+
+    def _profile(self):
+        d = float(np.max(np.abs(self.target - self.start)))
+        ta = self.vmax / self.amax
+        if d <= self.vmax * ta:  # triangle
+            ta = np.sqrt(d / self.amax)
+            return d, ta, 0.0, self.amax * ta
+        return d, ta, d / self.vmax - ta, self.vmax
+
+    @property
+    def duration(self) -> float:
+        d, ta, tc, _ = self._profile()
+        return 2 * ta + tc
+
+    def __call__(self, t):
+        d, ta, tc, v = self._profile()
+        z = np.zeros_like(self.start)
+        if d == 0.0 or t <= self.t0:
+            return self.start.copy(), z, z
+        a = v / ta
+        u = t - self.t0
+        if u < ta:
+            s, sd, sdd = 0.5 * a * u * u, a * u, a
+        elif u < ta + tc:
+            s, sd, sdd = 0.5 * a * ta * ta + v * (u - ta), v, 0.0
+        elif u < 2 * ta + tc:
+            w = 2 * ta + tc - u
+            s, sd, sdd = d - 0.5 * a * w * w, a * w, -a
+        else:
+            s, sd, sdd = d, 0.0, 0.0
+        unit = (self.target - self.start) / d
+        return self.start + unit * s, unit * sd, unit * sdd
+
+
+class Samples:
+    """Tabulated reference: times (N,) s and values (N, r); velocity and acceleration from a
+    cubic spline (scipy), held constant outside the table."""
+
+    def __init__(self, times, values):
+        from scipy.interpolate import CubicSpline
+
+        t = _vec("times", times)
+        v = np.asarray(values, dtype=float)
+        if v.ndim == 1:
+            v = v[:, None]
+        if v.shape[0] != t.size or t.size < 2:
+            raise ConfigError(f"reference samples need >= 2 rows of times and values, got "
+                              f"{t.size} times and {v.shape[0]} rows")
+        if np.any(np.diff(t) <= 0):
+            raise ConfigError("reference sample times must increase strictly")
+        if not np.all(np.isfinite(v)):
+            raise NonFiniteError("reference sample values are not finite")
+        self.times, self.values = t, v
+        self._spline = CubicSpline(t, v, bc_type="clamped")
+
+    @classmethod
+    def from_csv(cls, path) -> Samples:
+        """Read a CSV with a header: first column time (s), the others one per coordinate."""
+        try:
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except (OSError, ValueError) as e:
+            raise ConfigError(f"cannot read reference CSV {path}: {e}") from None
+        return cls(data[:, 0], data[:, 1:])
+
+    def __call__(self, t):
+        tt = min(max(t, self.times[0]), self.times[-1])
+        y = self._spline(tt)
+        if t < self.times[0] or t > self.times[-1]:
+            z = np.zeros_like(y)
+            return y, z, z
+        return y, self._spline(tt, 1), self._spline(tt, 2)

@@ -1,0 +1,5 @@
+"""Operational coordinates: value, Jacobian and Jdot qd of named components."""
+
+from passivearm.coords.planar import PlanarCoordinates
+
+__all__ = ["PlanarCoordinates"]

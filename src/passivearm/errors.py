@@ -1,0 +1,65 @@
+"""Exceptions raised by passivearm.
+
+Every error a user can cause has its own class, and every message is one line that says what
+is wrong and what to do. All derive from :class:`PassiveArmError`, so ``except
+PassiveArmError`` catches them all; each also derives from the builtin that fits (mostly
+``ValueError``) so generic handlers keep working.
+"""
+
+from __future__ import annotations
+
+
+class PassiveArmError(Exception):
+    """Base class of every passivearm error."""
+
+
+class ModelError(PassiveArmError, ValueError):
+    """Invalid arm parameters: non-positive mass or length, non-finite values, bad shapes."""
+
+
+class ModelFileError(ModelError):
+    """A URDF or MJCF file that is missing, malformed, or describes an unsupported arm."""
+
+
+class UnknownNameError(PassiveArmError, ValueError):
+    """A joint, frame or coordinate name that the arm does not have."""
+
+
+class ActuationError(PassiveArmError, ValueError):
+    """Inconsistent actuation: wrong number of controlled coordinates for the motors, a brake
+    on an active joint, a torque on a passive joint."""
+
+
+class NonFiniteError(PassiveArmError, ValueError):
+    """NaN or infinity in a state, a parameter or a reference."""
+
+
+class DynamicSingularityError(PassiveArmError, ArithmeticError):
+    """The coupling law's matrix [M_p; J_y] (METHOD.md section 5) is singular or too close to it.
+
+    Attributes
+    ----------
+    measure : float
+        The signed singularity measure at the failing state (see
+        :func:`passivearm.control.law.coupling_law`).
+    """
+
+    def __init__(self, message: str, measure: float = 0.0):
+        super().__init__(message)
+        self.measure = float(measure)
+
+
+class KinematicSingularityError(PassiveArmError, ArithmeticError):
+    """The operational Jacobian J is singular where the explicit form (eq 8) needs J^-1."""
+
+
+class UnreachableError(PassiveArmError, ValueError):
+    """A target outside the arm's workspace."""
+
+
+class ConfigError(PassiveArmError, ValueError):
+    """An invalid simulation, controller or scenario setting (the message names the key)."""
+
+
+class PlanningError(PassiveArmError, RuntimeError):
+    """A motion planner could not find a feasible phase schedule."""

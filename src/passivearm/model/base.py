@@ -1,0 +1,227 @@
+"""The arm interface: a constant description of a serial arm with active and passive joints.
+
+An arm obeys METHOD.md eq (1)::
+
+    M(q) qdd + b(q, qd) = S_a^T tau + S_p^T tau_brake
+
+Every arm (the closed-form planar family, arms loaded from URDF or MJCF) implements
+:class:`Arm`. An arm is immutable: it holds parameters only; a state (q, qd, brake states) is
+a plain value passed in; any cache is private and never changes a result.
+
+Which joints are active, which are passive, and which passive joints have a brake is explicit
+data (:class:`Actuation`), never inferred from torque limits.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from passivearm.errors import ActuationError, NonFiniteError, UnknownNameError
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """Which joints have motors and which have brakes.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    passive : tuple of int
+        Indices (0-based, ascending) of the passive joints; the others are active.
+    brakes : tuple of int
+        Indices of the passive joints that have a holding brake (a subset of ``passive``).
+    torque_limit : tuple of float
+        Per active joint, in the order of ``active``: the largest |tau| the motor gives (N m);
+        ``inf`` for none.
+    """
+
+    n: int
+    passive: tuple[int, ...]
+    brakes: tuple[int, ...] = ()
+    torque_limit: tuple[float, ...] = field(default=())
+
+    def __post_init__(self):
+        passive = tuple(sorted(int(i) for i in self.passive))
+        brakes = tuple(sorted(int(i) for i in self.brakes))
+        if len(set(passive)) != len(passive) or any(i < 0 or i >= self.n for i in passive):
+            raise ActuationError(
+                f"passive joints {list(self.passive)} must be distinct indices in 0..{self.n - 1}"
+            )
+        if len(passive) >= self.n:
+            raise ActuationError(
+                f"an arm with {self.n} joints needs at least one active joint; "
+                f"all are passive ({list(passive)})"
+            )
+        bad = [i for i in brakes if i not in passive]
+        if bad:
+            raise ActuationError(
+                f"brakes {bad} are on active joints; brakes go on passive joints {list(passive)}"
+            )
+        r = self.n - len(passive)
+        limit = tuple(float(x) for x in self.torque_limit) or (np.inf,) * r
+        if len(limit) != r:
+            raise ActuationError(f"torque_limit has {len(limit)} entries; the arm has {r} motors")
+        if any(not (x > 0) for x in limit):
+            raise ActuationError(f"torque limits must be positive (inf for none), got {limit}")
+        object.__setattr__(self, "passive", passive)
+        object.__setattr__(self, "brakes", brakes)
+        object.__setattr__(self, "torque_limit", limit)
+
+    @property
+    def active(self) -> tuple[int, ...]:
+        """Indices of the active (motorised) joints, ascending."""
+        return tuple(i for i in range(self.n) if i not in self.passive)
+
+    @property
+    def r(self) -> int:
+        """Number of motors."""
+        return self.n - len(self.passive)
+
+    @property
+    def torque_limit_array(self) -> np.ndarray:
+        """Torque limits as an array, shape (r,), N m."""
+        return np.asarray(self.torque_limit, dtype=float)
+
+    def replace(self, **changes) -> Actuation:
+        """A copy with some fields changed (``passive``, ``brakes``, ``torque_limit``)."""
+        d = {"n": self.n, "passive": self.passive, "brakes": self.brakes,
+             "torque_limit": self.torque_limit}
+        if "passive" in changes and "torque_limit" not in changes:
+            d["torque_limit"] = ()
+        d.update(changes)
+        return Actuation(**d)
+
+
+class Arm(ABC):
+    """A serial arm with n joints, some of them passive.
+
+    Subclasses provide :meth:`mass_matrix`, :meth:`bias` and :meth:`coordinates`. Arrays are
+    float64: q, qd of shape (n,) in rad and rad/s; M of shape (n, n) in kg m^2; b of shape
+    (n,) in N m.
+    """
+
+    #: joint names, length n
+    joint_names: tuple[str, ...]
+    #: actuation data
+    actuation: Actuation
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joint_names)
+
+    @abstractmethod
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q), shape (n, n), kg m^2, rotor inertia included (symmetric positive definite)."""
+
+    @abstractmethod
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """b(q, qd) = Coriolis/centrifugal + gravity + friction torques, shape (n,), N m."""
+
+    def mass_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M(q), b(q, qd)) in one call; subclasses may share work between the two."""
+        return self.mass_matrix(q), self.bias(q, qd)
+
+    @abstractmethod
+    def coordinates(self, names: Sequence) -> CoordinateSet:
+        """The operational coordinates ``names`` (e.g. ``["x", "y"]``) of this arm."""
+
+    def with_actuation(self, *, passive=None, brakes=None, torque_limit=None) -> Arm:
+        """A copy of this arm with other passive joints, brakes or torque limits.
+
+        Joints may be given by index or by name.
+        """
+        import copy
+
+        changes = {}
+        if passive is not None:
+            changes["passive"] = tuple(self.joint_index(j) for j in passive)
+        if brakes is not None:
+            changes["brakes"] = tuple(self.joint_index(j) for j in brakes)
+        if torque_limit is not None:
+            changes["torque_limit"] = tuple(np.broadcast_to(
+                np.asarray(torque_limit, float),
+                (self.n - len(changes.get("passive", self.actuation.passive)),)))
+        new = copy.copy(self)
+        new.actuation = self.actuation.replace(**changes)
+        return new
+
+    def joint_index(self, joint) -> int:
+        """Index of a joint given by name or index; :class:`UnknownNameError` if none."""
+        if isinstance(joint, (int, np.integer)):
+            if 0 <= int(joint) < self.n:
+                return int(joint)
+            raise UnknownNameError(f"joint index {joint} out of range 0..{self.n - 1}")
+        try:
+            return self.joint_names.index(joint)
+        except ValueError:
+            raise UnknownNameError(
+                f"unknown joint {joint!r}; this arm's joints are {list(self.joint_names)}"
+            ) from None
+
+    # -- checks used by every consumer of states --------------------------------------------
+    def check_state(self, q, qd=None) -> tuple[np.ndarray, np.ndarray]:
+        """q, qd as float arrays of shape (n,); :class:`NonFiniteError` on NaN/inf or shape."""
+        q = np.asarray(q, dtype=float)
+        qd = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float)
+        if q.shape != (self.n,) or qd.shape != (self.n,):
+            raise NonFiniteError(
+                f"state must have {self.n} joint positions and velocities, got shapes "
+                f"{q.shape} and {qd.shape}"
+            )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            raise NonFiniteError(f"state is not finite: q={q.tolist()}, qd={qd.tolist()}")
+        return q, qd
+
+    def kinetic_energy(self, q, qd) -> float:
+        """T = 1/2 qd^T M(q) qd, J."""
+        return 0.5 * float(qd @ self.mass_matrix(q) @ qd)
+
+    def potential_energy(self, q) -> float:
+        """Gravitational potential energy, J (0 for a horizontal arm)."""
+        return 0.0
+
+
+class CoordinateSet(ABC):
+    """Operational coordinates p = f(q) of one arm (METHOD.md section 2).
+
+    ``names`` lists the k components. :meth:`evaluate` returns the value p (k,), the Jacobian
+    J = dp/dq (k, n) and Jdot qd (k,), so that pdd = J qdd + Jdot qd. Units are those of each
+    component (m for positions, rad for angles).
+    """
+
+    names: tuple[str, ...]
+    arm: Arm
+
+    @abstractmethod
+    def evaluate(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p, J, Jdot qd) at the state (q, qd)."""
+
+    def value(self, q: np.ndarray) -> np.ndarray:
+        """p = f(q), shape (k,)."""
+        return self.evaluate(q, np.zeros_like(np.asarray(q, float)))[0]
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J = df/dq, shape (k, n)."""
+        return self.evaluate(q, np.zeros_like(np.asarray(q, float)))[1]
+
+    def index(self, name: str) -> int:
+        """Position of component ``name``; :class:`UnknownNameError` if absent."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise UnknownNameError(
+                f"unknown coordinate {name!r}; available: {list(self.names)}"
+            ) from None
+
+    def subset(self, names: Sequence[str]) -> CoordinateSet:
+        """The coordinates ``names`` (a reordering or subset) as a new set."""
+        return self.arm.coordinates(list(names))
+
+    def __len__(self) -> int:
+        return len(self.names)

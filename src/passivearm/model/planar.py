@@ -1,0 +1,326 @@
+"""The closed-form planar serial arm family and the paper's arm.
+
+n revolute joints in a plane, joint i turning link i relative to link i-1. With absolute link
+angles theta_k = q_1 + ... + q_k, the centre of mass of link k sits at
+
+    C_k = sum_{a<k} l_a (cos theta_a, sin theta_a) + c_k (cos theta_k, sin theta_k)
+
+and the equation of motion (METHOD.md eq 1) has
+
+    M_ij = sum_{k >= max(i,j)} [ m_k dC_k/dq_i . dC_k/dq_j + I_k ] + delta_ij J_M,i
+    b_i  = sum_{k >= i} m_k dC_k/dq_i . (a_k - g) + D_i qd_i + F_i sgn(qd_i)
+
+where a_k = -sum_{a<k} l_a w_a^2 (cos, sin)(theta_a) - c_k w_k^2 (cos, sin)(theta_k) is the
+centre-of-mass acceleration at qdd = 0 (w_k = d theta_k / dt) and g the gravity vector in the
+plane. For the paper's arm this reproduces METHOD.md section 6 term by term (a test checks).
+
+The numerical work is done by the numba kernels in this module (``planar_mass_bias`` and
+``planar_tip``), which take a packed parameter table so that the object API, the batched API
+and the compiled rollouts all run the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+from passivearm.errors import ModelError, NonFiniteError, UnreachableError
+from passivearm.model.base import Actuation, Arm
+
+# Columns of the packed parameter table P, shape (n, N_PARAM).
+MASS, LENGTH, COM, INERTIA, ROTOR, VISCOUS, COULOMB, COULOMB_VEL = range(8)
+N_PARAM = 8
+
+
+@njit(cache=True, fastmath=False)
+def planar_mass_bias(P, g, q, qd, M, b, work):
+    """Fill M (n, n) and b (n,) in place for the packed planar arm ``P`` (see module doc).
+
+    Parameters
+    ----------
+    P : (n, 8) float array, the parameter table (kg, m, m, kg m^2, kg m^2, N m s, N m, rad/s).
+    g : (2,) gravity acceleration in the arm's plane, m/s^2 (zeros for a horizontal arm).
+    q, qd : (n,) joint positions (rad) and velocities (rad/s).
+    M : (n, n) output, kg m^2.  b : (n,) output, N m.
+    work : (4, n) scratch.
+    """
+    n = q.shape[0]
+    s = work[0]
+    c = work[1]
+    jx = work[2]
+    jy = work[3]
+    th = 0.0
+    w = 0.0
+    for i in range(n):
+        M[i, :] = 0.0
+        b[i] = 0.0
+    # absolute angles; w_k^2 stored by overwriting nothing: recompute below
+    for k in range(n):
+        th += q[k]
+        s[k] = math.sin(th)
+        c[k] = math.cos(th)
+    for k in range(n):
+        m = P[k, MASS]
+        ck = P[k, COM]
+        # CoM acceleration at qdd = 0, accumulated from the base
+        ax = 0.0
+        ay = 0.0
+        w = 0.0
+        for a in range(k):
+            w += qd[a]
+            la = P[a, LENGTH]
+            ax -= la * w * w * c[a]
+            ay -= la * w * w * s[a]
+        w += qd[k]
+        ax -= ck * w * w * c[k]
+        ay -= ck * w * w * s[k]
+        fx = m * (ax - g[0])
+        fy = m * (ay - g[1])
+        # CoM Jacobian columns i = k..0, accumulated from the link back to the base
+        accx = -ck * s[k]
+        accy = ck * c[k]
+        for i in range(k, -1, -1):
+            jx[i] = accx
+            jy[i] = accy
+            if i > 0:
+                li = P[i - 1, LENGTH]
+                accx -= li * s[i - 1]
+                accy += li * c[i - 1]
+        I = P[k, INERTIA]
+        for i in range(k + 1):
+            b[i] += jx[i] * fx + jy[i] * fy
+            for j in range(i, k + 1):
+                M[i, j] += m * (jx[i] * jx[j] + jy[i] * jy[j]) + I
+    for i in range(n):
+        M[i, i] += P[i, ROTOR]
+        for j in range(i + 1, n):
+            M[j, i] = M[i, j]
+        b[i] += P[i, VISCOUS] * qd[i]
+        F = P[i, COULOMB]
+        if F != 0.0:
+            v = P[i, COULOMB_VEL]
+            if v > 0.0:
+                b[i] += F * math.tanh(qd[i] / v)
+            elif qd[i] > 0.0:
+                b[i] += F
+            elif qd[i] < 0.0:
+                b[i] -= F
+
+
+@njit(cache=True)
+def planar_tip(P, q, qd, pos, J, acc):
+    """Tip position, Jacobian and Jdot qd of the planar arm.
+
+    pos (2,) = sum_a l_a (cos, sin)(theta_a), m;
+    J (2, n), J[:, i] = sum_{a >= i} l_a (-sin, cos)(theta_a), m/rad;
+    acc (2,) = Jdot qd = -sum_a l_a w_a^2 (cos, sin)(theta_a), m/s^2.
+    """
+    n = q.shape[0]
+    th = 0.0
+    w = 0.0
+    pos[0] = 0.0
+    pos[1] = 0.0
+    acc[0] = 0.0
+    acc[1] = 0.0
+    for a in range(n):
+        th += q[a]
+        w += qd[a]
+        la = P[a, LENGTH]
+        ca = math.cos(th)
+        sa = math.sin(th)
+        pos[0] += la * ca
+        pos[1] += la * sa
+        acc[0] -= la * w * w * ca
+        acc[1] -= la * w * w * sa
+        J[0, a] = -la * sa
+        J[1, a] = la * ca
+    for i in range(n - 2, -1, -1):
+        J[0, i] += J[0, i + 1]
+        J[1, i] += J[1, i + 1]
+
+
+def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
+    v = np.broadcast_to(np.asarray(default if value is None else value, dtype=float), (n,))
+    if not np.all(np.isfinite(v)):
+        raise NonFiniteError(f"{name} must be finite, got {v.tolist()}")
+    if positive and np.any(v <= 0):
+        raise ModelError(f"{name} must be positive, got {v.tolist()}")
+    if nonneg and np.any(v < 0):
+        raise ModelError(f"{name} must be non-negative, got {v.tolist()}")
+    return np.array(v)
+
+
+class PlanarArm(Arm):
+    """A planar serial arm of n revolute joints with closed-form dynamics (module doc).
+
+    Parameters
+    ----------
+    masses, lengths : (n,) link masses (kg) and lengths (m), positive.
+    com : (n,) distance of each link's centre of mass from its joint, m; default l/2.
+    inertia : (n,) inertia about the centre of mass (normal to the plane), kg m^2; default
+        m l^2 / 12 (uniform rod).
+    rotor_inertia : (n,) motor inertia reflected to each joint, kg m^2; default 0.
+    viscous, coulomb : (n,) friction per joint, N m s/rad and N m; default 0.
+    coulomb_velocity : (n,) if > 0, Coulomb friction is F tanh(qd / v) instead of F sgn(qd).
+    gravity : (2,) gravity in the plane, m/s^2, e.g. (0, -9.81) for a vertical arm;
+        default (0, 0): horizontal.
+    passive : joint indices or names without motor.
+    brakes : the passive joints with a holding brake; default all of them.
+    torque_limit : per active joint, N m; default none.
+    joint_names : default ``q1 .. qn``.
+    """
+
+    def __init__(self, masses, lengths, *, com=None, inertia=None, rotor_inertia=0.0,
+                 viscous=0.0, coulomb=0.0, coulomb_velocity=0.0, gravity=(0.0, 0.0),
+                 passive: Sequence = (), brakes: Sequence | None = None,
+                 torque_limit=None, joint_names: Sequence[str] | None = None,
+                 name: str = "planar"):
+        m = np.atleast_1d(np.asarray(masses, dtype=float))
+        n = m.shape[0]
+        if m.ndim != 1 or n < 1:
+            raise ModelError(f"masses must be a non-empty vector, got shape {m.shape}")
+        m = _as_vector("masses", m, n, positive=True)
+        lengths = _as_vector("lengths", lengths, n, positive=True)
+        com = _as_vector("com", com, n, default=lengths / 2, nonneg=True)
+        inertia = _as_vector("inertia", inertia, n, default=m * lengths**2 / 12, nonneg=True)
+        P = np.zeros((n, N_PARAM))
+        P[:, MASS] = m
+        P[:, LENGTH] = lengths
+        P[:, COM] = com
+        P[:, INERTIA] = inertia
+        P[:, ROTOR] = _as_vector("rotor_inertia", rotor_inertia, n, nonneg=True)
+        P[:, VISCOUS] = _as_vector("viscous", viscous, n, nonneg=True)
+        P[:, COULOMB] = _as_vector("coulomb", coulomb, n, nonneg=True)
+        P[:, COULOMB_VEL] = _as_vector("coulomb_velocity", coulomb_velocity, n, nonneg=True)
+        P.flags.writeable = False
+        g = np.asarray(gravity, dtype=float).reshape(-1)
+        if g.shape != (2,) or not np.all(np.isfinite(g)):
+            raise ModelError(f"gravity must be a finite 2-vector in the plane, got {gravity!r}")
+        g.flags.writeable = False
+        self.name = name
+        self.params = P
+        self.gravity = g
+        names = tuple(joint_names) if joint_names is not None else tuple(
+            f"q{i + 1}" for i in range(n))
+        if len(names) != n or len(set(names)) != n:
+            raise ModelError(f"joint_names must be {n} distinct names, got {list(names)}")
+        self.joint_names = names
+        pidx = tuple(self.joint_index(j) for j in passive)
+        bidx = pidx if brakes is None else tuple(self.joint_index(j) for j in brakes)
+        tl = () if torque_limit is None else tuple(np.broadcast_to(
+            np.asarray(torque_limit, float), (n - len(pidx),)))
+        self.actuation = Actuation(n=n, passive=pidx, brakes=bidx, torque_limit=tl)
+        self._work = np.empty((4, n))
+
+    # -- dynamics -------------------------------------------------------------------------
+    def mass_and_bias(self, q, qd):
+        """(M(q) (n, n) kg m^2, b(q, qd) (n,) N m); see the module docstring."""
+        q, qd = self.check_state(q, qd)
+        n = self.n
+        M = np.empty((n, n))
+        b = np.empty(n)
+        planar_mass_bias(self.params, self.gravity, q, qd, M, b, self._work)
+        return M, b
+
+    def mass_matrix(self, q):
+        """M(q), shape (n, n), kg m^2."""
+        return self.mass_and_bias(q, np.zeros(self.n))[0]
+
+    def bias(self, q, qd):
+        """b(q, qd), shape (n,), N m: Coriolis/centrifugal + gravity + friction."""
+        return self.mass_and_bias(q, qd)[1]
+
+    def potential_energy(self, q) -> float:
+        """V = -sum_k m_k g . C_k(q), J."""
+        th = np.cumsum(q)
+        P = self.params
+        base = np.concatenate([[0.0], np.cumsum(P[:-1, LENGTH] * np.cos(th[:-1]))]), \
+            np.concatenate([[0.0], np.cumsum(P[:-1, LENGTH] * np.sin(th[:-1]))])
+        cx = base[0] + P[:, COM] * np.cos(th)
+        cy = base[1] + P[:, COM] * np.sin(th)
+        return float(-np.sum(P[:, MASS] * (self.gravity[0] * cx + self.gravity[1] * cy)))
+
+    # -- kinematics -----------------------------------------------------------------------
+    @property
+    def lengths(self) -> np.ndarray:
+        """Link lengths, shape (n,), m."""
+        return self.params[:, LENGTH]
+
+    def joint_positions(self, q) -> np.ndarray:
+        """Positions of the base, every joint and the tip, shape (n + 1, 2), m (stick diagram)."""
+        th = np.cumsum(np.asarray(q, float))
+        pts = np.zeros((self.n + 1, 2))
+        pts[1:, 0] = np.cumsum(self.lengths * np.cos(th))
+        pts[1:, 1] = np.cumsum(self.lengths * np.sin(th))
+        return pts
+
+    def tip(self, q) -> np.ndarray:
+        """Tip position (x, y), m."""
+        return self.joint_positions(q)[-1]
+
+    def reach(self) -> tuple[float, float]:
+        """(inner, outer) radius of the tip's workspace about joint 1, m (no joint limits)."""
+        L = self.lengths
+        outer = float(L.sum())
+        inner = float(max(0.0, 2 * L.max() - outer))
+        return inner, outer
+
+    def inverse_kinematics(self, x: float, y: float, *, branch: int = +1) -> np.ndarray:
+        """Joint angles (q1, q2) that put a 2-link arm's tip at (x, y), m.
+
+        ``branch`` +1 gives q2 >= 0 (elbow one way), -1 gives q2 <= 0.
+        :class:`UnreachableError` outside the annulus of :meth:`reach`.
+        """
+        if self.n != 2:
+            raise ModelError(
+                f"closed-form inverse kinematics is for 2-link arms; this has {self.n}")
+        if not (np.isfinite(x) and np.isfinite(y)):
+            raise NonFiniteError(f"target ({x}, {y}) is not finite")
+        l1, l2 = self.lengths
+        d2 = x * x + y * y
+        cq2 = (d2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        inner, outer = self.reach()
+        if cq2 > 1 + 1e-12 or cq2 < -1 - 1e-12:
+            raise UnreachableError(
+                f"target ({x:.4g}, {y:.4g}) m is {math.sqrt(d2):.4g} m from joint 1, outside "
+                f"the workspace {inner:.4g}..{outer:.4g} m; choose a closer target")
+        q2 = branch * math.acos(min(1.0, max(-1.0, cq2)))
+        q1 = math.atan2(y, x) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
+        return np.array([q1, q2])
+
+    def coordinates(self, names):
+        """Operational coordinates by name: ``"x"``, ``"y"`` (tip), ``"r"``, ``"theta"``
+        (polar about joint 1), a joint name (its angle), ``"linkK.angle"`` (absolute angle of
+        link K, 1-based)."""
+        from passivearm.coords.planar import PlanarCoordinates
+
+        return PlanarCoordinates(self, names)
+
+    def __repr__(self):
+        return (f"PlanarArm(name={self.name!r}, n={self.n}, joints={list(self.joint_names)}, "
+                f"passive={list(self.actuation.passive)})")
+
+
+# The paper's arm (METHOD.md section 6).
+PAPER = {"m1": 2.0, "m2": 1.0, "L": 0.3, "D1": 2.2, "J_M": 0.24}
+
+
+def paper_arm(*, passive: Sequence = ("psi",), brakes: Sequence | None = None,
+              torque_limit=None, **overrides) -> PlanarArm:
+    """The 2-DOF horizontal arm of Arai & Tachi's experiment (METHOD.md section 6).
+
+    Joint ``phi`` (active: DC motor through a harmonic drive, J_M = 0.24 kg m^2, D1 = 2.2 N m
+    s/rad) and joint ``psi`` (passive, holding brake); uniform rods m1 = 2.0 kg, m2 = 1.0 kg,
+    L = 0.3 m. ``overrides`` replace any :class:`PlanarArm` argument (e.g. ``coulomb=0.1``).
+    """
+    p = PAPER
+    kw = dict(com=[p["L"] / 2] * 2, inertia=[p["m1"] * p["L"] ** 2 / 12,
+                                             p["m2"] * p["L"] ** 2 / 12],
+              rotor_inertia=[p["J_M"], 0.0], viscous=[p["D1"], 0.0],
+              joint_names=("phi", "psi"), passive=passive, brakes=brakes,
+              torque_limit=torque_limit, name="arai-tachi-1991")
+    kw.update(overrides)
+    return PlanarArm([p["m1"], p["m2"]], [p["L"], p["L"]], **kw)

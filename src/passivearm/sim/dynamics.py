@@ -1,0 +1,161 @@
+"""Forward dynamics with brakes, brake impacts and the RK4 step (DESIGN.md principle 6).
+
+A locked brake is a constraint on the fixed-size plant: qd_L = 0, qdd_L = 0, and the free
+joints obey the free rows of eq (1),
+
+    M_ff qdd_f = tau_f - b_f       (the brake supplies whatever torque holds joint L)
+
+Engaging a brake on a moving joint is an impact: the brake's impulse acts on the locked
+joints only, so the free rows of the generalised momentum M qd are conserved,
+
+    M_ff qd_f+ = (M qd-)_f,   qd_L+ = 0.
+
+The planar family runs all of this in compiled kernels (``planar_rk4_step``); any other arm
+runs the same equations through its :meth:`~passivearm.model.Arm.mass_and_bias`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from passivearm.control.law import solve_inplace
+from passivearm.model.planar import planar_mass_bias
+
+
+@njit(cache=True)
+def constrained_qdd(M, b, tau_full, locked, qdd, A):
+    """qdd (n,) of the free joints from M_ff qdd_f = tau_f - b_f; qdd_L = 0. A: (n, n) scratch.
+
+    Locked rows are replaced by the identity, so one n x n solve serves every brake state.
+    """
+    n = M.shape[0]
+    for i in range(n):
+        if locked[i]:
+            for j in range(n):
+                A[i, j] = 0.0
+            A[i, i] = 1.0
+            qdd[i] = 0.0
+        else:
+            for j in range(n):
+                A[i, j] = 0.0 if locked[j] else M[i, j]
+            qdd[i] = tau_full[i] - b[i]
+    solve_inplace(A, qdd)
+
+
+@njit(cache=True)
+def impact_velocity(M, qd, locked, out, A):
+    """Velocity after locking the joints ``locked`` (n,) bool: M_ff qd_f+ = (M qd-)_f."""
+    n = M.shape[0]
+    for i in range(n):
+        if locked[i]:
+            for j in range(n):
+                A[i, j] = 0.0
+            A[i, i] = 1.0
+            out[i] = 0.0
+        else:
+            s = 0.0
+            for j in range(n):
+                s += M[i, j] * qd[j]
+                A[i, j] = 0.0 if locked[j] else M[i, j]
+            out[i] = s
+    solve_inplace(A, out)
+
+
+@njit(cache=True)
+def _planar_deriv(P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
+    planar_mass_bias(P, g, q, qd, M, b, work)
+    constrained_qdd(M, b, tau_full, locked, qdd, A)
+
+
+@njit(cache=True)
+def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
+    """Advance (q, qd) in place by ``nsub`` RK4 steps of h seconds with tau_full held.
+
+    ws : (9 + n, n) workspace (see :func:`planar_workspace`).
+    """
+    n = q.shape[0]
+    M = ws[0:n]
+    k1q = ws[n]
+    k1v = ws[n + 1]
+    k2q = ws[n + 2]
+    k2v = ws[n + 3]
+    k3q = ws[n + 4]
+    k3v = ws[n + 5]
+    k4v = ws[n + 6]
+    qt = ws[n + 7]
+    vt = ws[n + 8]
+    A = np.empty((n, n))
+    b = np.empty(n)
+    work = np.empty((4, n))
+    for _ in range(nsub):
+        _planar_deriv(P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
+        for i in range(n):
+            k1q[i] = qd[i]
+            qt[i] = q[i] + 0.5 * h * qd[i]
+            vt[i] = qd[i] + 0.5 * h * k1v[i]
+        _planar_deriv(P, g, qt, vt, tau_full, locked, k2v, M, b, A, work)
+        for i in range(n):
+            k2q[i] = vt[i]
+            qt[i] = q[i] + 0.5 * h * vt[i]
+            vt[i] = qd[i] + 0.5 * h * k2v[i]
+        _planar_deriv(P, g, qt, vt, tau_full, locked, k3v, M, b, A, work)
+        for i in range(n):
+            k3q[i] = vt[i]
+            qt[i] = q[i] + h * vt[i]
+            vt[i] = qd[i] + h * k3v[i]
+        _planar_deriv(P, g, qt, vt, tau_full, locked, k4v, M, b, A, work)
+        for i in range(n):
+            q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
+            qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+
+
+def planar_workspace(n: int) -> np.ndarray:
+    """Workspace for :func:`planar_rk4_step`, shape (9 + n, n)."""
+    return np.empty((9 + n, n))
+
+
+def forward_dynamics(arm, q, qd, tau_full, locked=None) -> np.ndarray:
+    """qdd (n,) rad/s^2 of ``arm`` under joint torques tau_full (n,) N m with brakes ``locked``."""
+    M, b = arm.mass_and_bias(q, qd)
+    n = arm.n
+    lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
+    qdd = np.empty(n)
+    constrained_qdd(M, b, np.asarray(tau_full, float), lk, qdd, np.empty((n, n)))
+    return qdd
+
+
+def brake_impact(arm, q, qd, locked) -> np.ndarray:
+    """qd+ (n,) after the brakes ``locked`` (n,) bool hold their joints (module doc)."""
+    M = arm.mass_matrix(q)
+    n = arm.n
+    out = np.empty(n)
+    impact_velocity(M, np.asarray(qd, float), np.asarray(locked, np.bool_), out,
+                    np.empty((n, n)))
+    return out
+
+
+def rk4_step(arm, q, qd, tau_full, locked, h: float, nsub: int):
+    """(q, qd) after ``nsub`` RK4 steps of h s with tau_full held; any :class:`Arm`."""
+    from passivearm.model.planar import PlanarArm
+
+    q = np.array(q, dtype=float)
+    qd = np.array(qd, dtype=float)
+    locked = np.asarray(locked, np.bool_)
+    tau_full = np.asarray(tau_full, float)
+    if isinstance(arm, PlanarArm):
+        planar_rk4_step(arm.params, arm.gravity, q, qd, tau_full, locked, h, nsub,
+                        planar_workspace(arm.n))
+        return q, qd
+
+    def f(qq, vv):
+        return vv * ~locked, forward_dynamics(arm, qq, vv, tau_full, locked)
+
+    for _ in range(nsub):
+        k1q, k1v = f(q, qd)
+        k2q, k2v = f(q + 0.5 * h * k1q, qd + 0.5 * h * k1v)
+        k3q, k3v = f(q + 0.5 * h * k2q, qd + 0.5 * h * k2v)
+        k4q, k4v = f(q + h * k3q, qd + h * k3v)
+        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, qd

@@ -1,0 +1,274 @@
+"""The sample-and-hold simulator (DESIGN.md principle 5).
+
+The controller is called once per control period dt_control (default 1 ms) on the sensed
+state; its torque, clipped to the motors' limits, is held while the integrator (RK4 by
+default) takes ``substeps`` steps of dt_control / substeps. It is never called inside RK
+stages. Brakes change state only at control instants: from a schedule of
+:class:`BrakeEvent`, or from the controller itself if it has a method
+``brake_command(t, q, qd, memory, locked) -> locked`` (the brake sequencers do). Engaging a
+brake on a moving joint applies the impact of :func:`passivearm.sim.dynamics.brake_impact`.
+
+The plant simulated is the arm given to :func:`simulate`; the controller may hold a different
+(believed) model, so model error is simulated by passing two arms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
+from passivearm.sim.dynamics import (
+    brake_impact,
+    planar_rk4_step,
+    planar_workspace,
+    rk4_step,
+)
+from passivearm.sim.result import SimResult
+
+
+@dataclass(frozen=True)
+class BrakeEvent:
+    """At time ``t`` (s) lock (``locked=True``) or release the brake of ``joint`` (name or
+    index). Applied at the first control instant at or after t."""
+
+    t: float
+    joint: str | int
+    locked: bool
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """What the controller sees: encoder quantisation ``resolution`` (rad per count, 0 for
+    none) and Gaussian noise of std ``noise`` (rad) and ``velocity_noise`` (rad/s)."""
+
+    resolution: float = 0.0
+    noise: float = 0.0
+    velocity_noise: float = 0.0
+
+    def read(self, q, qd, rng):
+        q = q.copy()
+        qd = qd.copy()
+        if self.noise or self.velocity_noise:
+            if rng is None:
+                raise ConfigError("a noisy sensor needs rng=numpy.random.default_rng(seed)")
+            q += self.noise * rng.standard_normal(q.shape)
+            qd += self.velocity_noise * rng.standard_normal(qd.shape)
+        if self.resolution > 0:
+            q = np.round(q / self.resolution) * self.resolution
+        return q, qd
+
+
+class FunctionController:
+    """Adapts a plain function ``f(t, q, qd) -> tau (r,)`` to the controller interface."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def reset(self):
+        return None
+
+    def compute(self, t, q, qd, memory, locked=None, saturated=False):
+        return np.asarray(self.f(t, q, qd), dtype=float), memory, np.nan
+
+
+class Simulator:
+    """Step an arm one control period at a time with a held torque.
+
+    >>> sim = Simulator(arm, dt_control=1e-3, substeps=1)
+    >>> sim.reset(q0)
+    >>> sim.step(tau)        # tau (r,) N m held for dt_control; returns (q, qd)
+
+    Parameters
+    ----------
+    arm : the plant.  dt_control : control period, s.  substeps : integrator steps per
+    period (a whole number).
+    """
+
+    def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1):
+        if not (np.isfinite(dt_control) and dt_control > 0):
+            raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ConfigError(
+                f"the control period must be a whole number of integrator steps; got "
+                f"substeps={substeps}: give an integer >= 1")
+        from passivearm.model.planar import PlanarArm
+
+        self.arm = arm
+        self.dt_control = float(dt_control)
+        self.substeps = int(substeps)
+        self._planar = isinstance(arm, PlanarArm)
+        n = arm.n
+        self._ws = planar_workspace(n) if self._planar else None
+        self._active = np.array(arm.actuation.active, dtype=np.int64)
+        self._tau_full = np.zeros(n)
+        self._tmax = arm.actuation.torque_limit_array
+        self.t = 0.0
+        self.q = np.zeros(n)
+        self.qd = np.zeros(n)
+        self.locked = np.zeros(n, np.bool_)
+
+    def reset(self, q0, qd0=None, locked=None, t0: float = 0.0):
+        """Set the state; locked (n,) bool or joint names/indices to lock."""
+        q, qd = self.arm.check_state(q0, qd0)
+        self.q, self.qd, self.t = q.copy(), qd.copy(), float(t0)
+        self.locked = self._lock_mask(locked)
+        bad = [self.arm.joint_names[i] for i in np.flatnonzero(self.locked)
+               if i not in self.arm.actuation.brakes]
+        if bad:
+            from passivearm.errors import ActuationError
+
+            raise ActuationError(f"joints {bad} have no brake to lock")
+        if self.locked.any():
+            self.qd = brake_impact(self.arm, self.q, self.qd, self.locked)
+        return self.q, self.qd
+
+    def _lock_mask(self, locked):
+        n = self.arm.n
+        if locked is None:
+            return np.zeros(n, np.bool_)
+        arr = np.asarray(locked)
+        if arr.dtype == np.bool_ and arr.shape == (n,):
+            return arr.copy()
+        mask = np.zeros(n, np.bool_)
+        for j in locked:
+            mask[self.arm.joint_index(j)] = True
+        return mask
+
+    def set_brakes(self, locked):
+        """Change brake states (n,) bool; newly engaged brakes apply the impact."""
+        new = self._lock_mask(locked)
+        for i in np.flatnonzero(new & ~self.locked):
+            if i not in self.arm.actuation.brakes:
+                from passivearm.errors import ActuationError
+
+                raise ActuationError(f"joint {self.arm.joint_names[i]!r} has no brake to lock")
+        if np.any(new & ~self.locked):
+            self.qd = brake_impact(self.arm, self.q, self.qd, new)
+        self.locked = new
+
+    def clip(self, tau) -> tuple[np.ndarray, bool]:
+        """tau clipped to the torque limits, and whether it was."""
+        tau = np.asarray(tau, dtype=float)
+        c = np.clip(tau, -self._tmax, self._tmax)
+        return c, bool(np.any(c != tau))
+
+    def step(self, tau):
+        """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self._active.size,):
+            from passivearm.errors import ActuationError
+
+            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
+                                 f"{self._active.size} motors")
+        if not np.all(np.isfinite(tau)):
+            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
+        tau, _ = self.clip(tau)
+        self._tau_full[:] = 0.0
+        self._tau_full[self._active] = tau
+        h = self.dt_control / self.substeps
+        if self._planar:
+            planar_rk4_step(self.arm.params, self.arm.gravity, self.q, self.qd,
+                            self._tau_full, self.locked, h, self.substeps, self._ws)
+        else:
+            self.q, self.qd = rk4_step(self.arm, self.q, self.qd, self._tau_full,
+                                       self.locked, h, self.substeps)
+        self.t += self.dt_control
+        if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
+            raise NonFiniteError(f"simulation diverged at t={self.t:g} s: reduce the time step "
+                                 "or the gains")
+        return self.q, self.qd
+
+
+def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
+             substeps: int = 1, locked=None, brake_schedule: Sequence[BrakeEvent] = (),
+             log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
+             meta: dict | None = None) -> SimResult:
+    """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
+
+    Parameters
+    ----------
+    arm : the plant.  controller : an object with ``reset()`` and ``compute(t, q, qd, memory,
+        locked, saturated) -> (tau, memory, measure)``, or a function ``f(t, q, qd) -> tau``.
+    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s.
+    dt_control : control period, s.  substeps : RK4 steps per period.
+    locked : joints locked at t = 0.  brake_schedule : :class:`BrakeEvent` list.
+    log : coordinate names to record (default: the tip x, y of a planar arm, else the
+        controller's coordinates).  sensor : :class:`Sensor`.  rng : numpy Generator.
+    meta : extra configuration stored with the result.
+
+    Raises whatever the controller raises (for example
+    :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
+    exception's ``result`` attribute.
+    """
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    if not hasattr(controller, "compute"):
+        controller = FunctionController(controller)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    sim.reset(q0, qd0, locked)
+    steps = int(round(duration / dt_control))
+    from passivearm.model.planar import PlanarArm
+
+    if log is None:
+        log = ["x", "y"] if isinstance(arm, PlanarArm) else list(
+            getattr(controller, "controlled", ()))
+    coords = arm.coordinates(list(log)) if log else None
+    controlled = tuple(getattr(controller, "controlled", ()))
+    reference = getattr(controller, "reference", None)
+    events = sorted(brake_schedule, key=lambda e: e.t)
+    n, r = arm.n, arm.actuation.r
+    N = steps + 1
+    out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
+               locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
+               p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
+    memory = controller.reset()
+    saturated = False
+    ev = 0
+    tau = np.zeros(r)
+    k = 0
+
+    def result(upto):
+        return SimResult(**{key: v[:upto] for key, v in out.items()},
+                         joint_names=tuple(arm.joint_names), coord_names=tuple(log),
+                         controlled=controlled, meta={
+                             "arm": getattr(arm, "name", type(arm).__name__),
+                             "controller": repr(controller), "dt_control": dt_control,
+                             "substeps": substeps, "duration": duration,
+                             "q0": np.asarray(q0).tolist(), **(meta or {})})
+
+    try:
+        for k in range(N):
+            t = k * dt_control
+            sim.t = t
+            while ev < len(events) and events[ev].t <= t + 1e-12:
+                mask = sim.locked.copy()
+                mask[arm.joint_index(events[ev].joint)] = events[ev].locked
+                sim.set_brakes(mask)
+                ev += 1
+            qs, qds = (sensor.read(sim.q, sim.qd, rng) if sensor else (sim.q, sim.qd))
+            if hasattr(controller, "brake_command"):
+                cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
+                if cmd is not None:
+                    sim.set_brakes(cmd)
+            tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
+                                                 saturated)
+            tau, saturated = sim.clip(tau)
+            out["t"][k] = t
+            out["q"][k] = sim.q
+            out["qd"][k] = sim.qd
+            out["tau"][k] = tau
+            out["locked"][k] = sim.locked
+            out["measure"][k] = mu
+            if coords is not None:
+                out["p"][k] = coords.value(sim.q)
+            if reference is not None and controlled:
+                out["ref"][k] = reference(t)[0]
+            if k < N - 1:
+                sim.step(tau)
+    except PassiveArmError as e:
+        e.result = result(k)
+        raise
+    return result(N)
