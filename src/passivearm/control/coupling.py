@@ -30,7 +30,8 @@ class CouplingController:
     Parameters
     ----------
     arm : the :class:`~passivearm.model.Arm`.
-    controlled : r coordinate names (e.g. ``["y"]``), one per motor.
+    controlled : r coordinate names (e.g. ``["y"]``), one per motor, or a
+        :class:`~passivearm.model.CoordinateSet` of r components (e.g. path coordinates).
     reference : callable t -> (y_d, yd_d, ydd_d), each (r,); default: hold the first measured y.
     gains : :class:`PIDGains`; default critically damped at 10 rad/s with integral.
     policy : :class:`SingularityPolicy`; default raise below |mu| = 1e-3.
@@ -42,15 +43,19 @@ class CouplingController:
     def __init__(self, arm, controlled: Sequence[str], *, reference=None,
                  gains: PIDGains | None = None, policy: SingularityPolicy | None = None,
                  feedforward: bool = True, compensating: Sequence[str] | None = None):
+        from passivearm.model.base import CoordinateSet
+
         if isinstance(controlled, str):
             controlled = [controlled]
         r = arm.actuation.r
-        if len(controlled) != r:
+        names = list(controlled.names if isinstance(controlled, CoordinateSet) else controlled)
+        if len(names) != r:
             raise ActuationError(
-                f"{len(controlled)} controlled coordinate(s) {list(controlled)} given, but the "
+                f"{len(names)} controlled coordinate(s) {names} given, but the "
                 f"arm has {r} motor(s): choose exactly {r}")
         self.arm = arm
-        self.coords = arm.coordinates(list(controlled))
+        self.coords = (controlled if isinstance(controlled, CoordinateSet)
+                       else arm.coordinates(names))
         self.controlled = tuple(self.coords.names)
         self.compensating = None if compensating is None else tuple(compensating)
         if self.compensating is not None:
