@@ -1,0 +1,364 @@
+"""MuJoCo as a second physics engine: sample-and-hold control of an MJCF arm.
+
+The plant is an :class:`~passivearm.model.mjcf.MjcfArm` integrated by MuJoCo's own integrator
+(RK4 by default). Once per control period dt the controller is called with MuJoCo's state,
+
+    tau_k, memory = controller.compute(t_k, q(t_k), qd(t_k), memory, locked_k)
+
+and tau_k is held (``qfrc_applied`` on the active joints) over the ``substeps`` MuJoCo steps
+of h = dt / substeps that make up the period (DESIGN.md principle 5). MuJoCo's actuators are
+disabled: the torque reaches the joints directly, so the controller's torque is exactly what
+acts, and passive joints receive none.
+
+Brakes (DESIGN.md principle 6). When a brake engages on a moving joint the velocity jumps as
+the constraint impulse dictates (the free rows of M qd are conserved, qd_L+ = 0; MuJoCo's M).
+While locked, the joint is held by one of two models (``brake_model``):
+
+``"inertia"`` (default)
+    the locked dof's armature is raised to A = ``lock_inertia`` x max diag M. Its
+    acceleration is then f_L / A and the free joints see M_ff + O(|M_fL|^2 / A): with the
+    default 1e12 the lock is exact to double precision (drift below 1e-10 rad over
+    seconds), uses no constraint solver, and keeps RK4 usable.
+``"equality"``
+    MuJoCo's one-joint ``<equality><joint>`` from the file, toggled with ``d.eq_active``
+    and its target set to the lock angle. A soft constraint (solref/solimp), as MuJoCo
+    would simulate it; it drifts by the constraint's compliance.
+
+Results are a :class:`~passivearm.sim.result.SimResult` sampled at the control instants.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+
+import numpy as np
+
+from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
+from passivearm.sim.result import SimResult
+from passivearm.sim.simulate import BrakeEvent, FunctionController, Sensor
+
+try:
+    import mujoco
+except ImportError as exc:  # pragma: no cover - depends on the environment
+    raise ImportError("the MuJoCo engine needs MuJoCo: pip install 'passivearm[models]'") from exc
+
+_INTEGRATORS = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER",
+                "implicit": "mjINT_IMPLICIT", "implicitfast": "mjINT_IMPLICITFAST"}
+
+
+def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
+    """qd+ after locking ``locked``: M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 (module doc)."""
+    out = np.zeros_like(qd)
+    f = ~locked
+    if f.any():
+        out[f] = np.linalg.solve(M[np.ix_(f, f)], (M @ qd)[f])
+    return out
+
+
+class MujocoSimulator:
+    """Step an MJCF arm on MuJoCo one control period at a time with a held torque.
+
+    The same interface as :class:`passivearm.sim.Simulator` (``reset``, ``set_brakes``,
+    ``clip``, ``step``, attributes ``t``, ``q``, ``qd``, ``locked``), on MuJoCo's physics.
+
+    >>> sim = MujocoSimulator(arm, dt_control=1e-3, substeps=10)
+    >>> sim.reset(q0)
+    >>> q, qd = sim.step(tau)      # tau (r,) N m held for dt_control
+
+    Parameters
+    ----------
+    arm : MjcfArm
+        The plant; its MuJoCo model is copied (actuators disabled, integrator and timestep
+        set), the arm itself is untouched.
+    dt_control : float
+        Control period, s.
+    substeps : int
+        MuJoCo steps per period; MuJoCo's timestep is h = dt_control / substeps.
+    integrator : {"RK4", "Euler", "implicit", "implicitfast"}
+    brake_model : {"inertia", "equality"}
+        How a locked brake holds its joint (module doc).
+    lock_inertia : float
+        For ``"inertia"``: the locked joint's added armature relative to max diag M.
+    """
+
+    def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
+                 integrator: str = "RK4", brake_model: str = "inertia",
+                 lock_inertia: float = 1e12):
+        if not hasattr(arm, "model") or not hasattr(arm, "equality_locks"):
+            raise ConfigError(f"the MuJoCo engine needs an MJCF arm (load_mjcf), got {arm!r}")
+        if not (np.isfinite(dt_control) and dt_control > 0):
+            raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ConfigError(f"substeps must be a whole number >= 1, got {substeps}")
+        if integrator not in _INTEGRATORS:
+            raise ConfigError(f"integrator must be one of {list(_INTEGRATORS)}, got "
+                              f"{integrator!r}")
+        if brake_model not in ("inertia", "equality"):
+            raise ConfigError(f"brake_model must be 'inertia' or 'equality', got "
+                              f"{brake_model!r}")
+        if not (lock_inertia > 0 and np.isfinite(lock_inertia)):
+            raise ConfigError(f"lock_inertia must be positive and finite, got {lock_inertia}")
+        self.arm = arm
+        m = copy.copy(arm.model)
+        m.opt.timestep = dt_control / int(substeps)
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, _INTEGRATORS[integrator])
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        self.model = m
+        self.data = mujoco.MjData(m)
+        self.dt_control = float(dt_control)
+        self.substeps = int(substeps)
+        self.integrator = integrator
+        self.brake_model = brake_model
+        self.lock_inertia = float(lock_inertia)
+        self._armature0 = np.array(m.dof_armature)
+        self._active = np.array(arm.actuation.active, dtype=int)
+        self._tmax = arm.actuation.torque_limit_array
+        self.locked = np.zeros(arm.n, dtype=bool)
+        if brake_model == "equality":
+            missing = [arm.joint_names[i] for i in arm.actuation.brakes
+                       if arm.joint_names[i] not in arm.equality_locks]
+            if missing:
+                raise ConfigError(
+                    f"brake_model 'equality' needs a one-joint <equality><joint> in the MJCF "
+                    f"for the braked joints {missing}")
+        for e in arm.equality_locks.values():
+            self.data.eq_active[e] = 0
+
+    # -- state ------------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Simulated time, s."""
+        return float(self.data.time)
+
+    @t.setter
+    def t(self, value: float):
+        self.data.time = float(value)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint angles (n,), rad (a copy)."""
+        return np.array(self.data.qpos)
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Joint velocities (n,), rad/s (a copy)."""
+        return np.array(self.data.qvel)
+
+    def reset(self, q0, qd0=None, locked=None, t0: float = 0.0):
+        """Set time, state (q0 rad, qd0 rad/s) and brakes; locking at reset is an impact."""
+        q, qd = self.arm.check_state(q0, qd0)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        for e in self.arm.equality_locks.values():
+            d.eq_active[e] = 0
+        m.dof_armature[:] = self._armature0
+        d.qpos[:] = q
+        d.qvel[:] = qd
+        d.time = float(t0)
+        self.locked = np.zeros(self.arm.n, dtype=bool)
+        self.set_brakes(locked)
+        mujoco.mj_forward(m, d)
+        return self.q, self.qd
+
+    def _lock_mask(self, locked) -> np.ndarray:
+        n = self.arm.n
+        if locked is None:
+            return np.zeros(n, np.bool_)
+        arr = np.asarray(locked)
+        if arr.dtype == np.bool_ and arr.shape == (n,):
+            return arr.copy()
+        mask = np.zeros(n, np.bool_)
+        for j in locked:
+            mask[self.arm.joint_index(j)] = True
+        return mask
+
+    def _true_mass_matrix(self) -> np.ndarray:
+        """M(q) (n, n) with the brakes' added armature removed, kg m^2."""
+        m, d = self.model, self.data
+        saved = np.array(m.dof_armature)
+        m.dof_armature[:] = self._armature0
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        m.dof_armature[:] = saved
+        return M
+
+    def set_brakes(self, locked):
+        """Change brake states ((n,) bool, or joint names/indices to lock); newly engaged
+        brakes apply the impact M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 on MuJoCo's M."""
+        new = self._lock_mask(locked)
+        bad = [self.arm.joint_names[i] for i in np.flatnonzero(new)
+               if i not in self.arm.actuation.brakes]
+        if bad:
+            raise ActuationError(f"joints {bad} have no brake to lock")
+        if np.array_equal(new, self.locked):
+            return
+        m, d = self.model, self.data
+        if np.any(new & ~self.locked):
+            M = self._true_mass_matrix()
+            d.qvel[:] = _impact(M, np.array(d.qvel), new)
+        self.locked = new
+        if self.brake_model == "inertia":
+            m.dof_armature[:] = self._armature0
+            if new.any():
+                big = self.lock_inertia * float(self._true_mass_matrix().diagonal().max())
+                m.dof_armature[new] = self._armature0[new] + big
+        else:
+            for i, name in enumerate(self.arm.joint_names):
+                e = self.arm.equality_locks.get(name)
+                if e is None:
+                    continue
+                d.eq_active[e] = int(new[i])
+                if new[i]:
+                    # one-joint equality: q_i = polycoef[0]; lock where the joint is
+                    m.eq_data[e, :5] = (d.qpos[i], 0.0, 0.0, 0.0, 0.0)
+
+    def clip(self, tau) -> tuple[np.ndarray, bool]:
+        """tau clipped to the torque limits, and whether it was."""
+        tau = np.asarray(tau, dtype=float)
+        c = np.clip(tau, -self._tmax, self._tmax)
+        return c, bool(np.any(c != tau))
+
+    def step(self, tau):
+        """Hold motor torques tau (r,) N m (clipped) for one control period on MuJoCo;
+        (q, qd) after."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self._active.size,):
+            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
+                                 f"{self._active.size} motors")
+        if not np.all(np.isfinite(tau)):
+            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
+        tau, _ = self.clip(tau)
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._active] = tau
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.model, d)
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise NonFiniteError(f"MuJoCo simulation diverged at t={self.t:g} s: reduce the "
+                                 "time step or the gains")
+        return self.q, self.qd
+
+
+def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
+                    dt_control: float = 1e-3, substeps: int = 1, locked=None,
+                    brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
+                    sensor: Sensor | None = None, rng=None, meta: dict | None = None,
+                    integrator: str = "RK4", brake_model: str = "inertia",
+                    lock_inertia: float = 1e12) -> SimResult:
+    """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
+
+    The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
+    at each control instant t_k = k dt_control, brake events and the controller's
+    ``brake_command`` apply, the controller is called once on the sensed state, its torque is
+    clipped and held over ``substeps`` MuJoCo steps.
+
+    Parameters
+    ----------
+    arm : MjcfArm
+        The plant (the "true robot"); the controller may hold another model of it (for
+        example the closed-form :func:`~passivearm.model.planar.paper_arm`) with the same
+        joint order and active joints.
+    controller : ``reset()`` and ``compute(t, q, qd, memory, locked, saturated) -> (tau,
+        memory, measure)``, or a function ``f(t, q, qd) -> tau``.
+    q0, qd0 : (n,) initial state, rad, rad/s.  duration : s.  dt_control : s.
+    substeps : MuJoCo steps per control period.
+    locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
+    log : coordinate names of ``arm`` to record (default: the controller's coordinates).
+    sensor, rng, meta : as for :func:`~passivearm.sim.simulate`.
+    integrator, brake_model, lock_inertia : see :class:`MujocoSimulator`.
+
+    Returns
+    -------
+    SimResult
+        Samples at the control instants; ``meta["engine"] == "mujoco"``.
+
+    Raises whatever the controller raises, with the run so far as the exception's
+    ``result`` attribute.
+    """
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    if not hasattr(controller, "compute"):
+        controller = FunctionController(controller)
+    carm = getattr(controller, "arm", None)
+    if carm is not None:
+        if carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active):
+            raise ActuationError(
+                f"the controller's arm (joints {list(carm.joint_names)}, active "
+                f"{list(carm.actuation.active)}) does not match the plant (joints "
+                f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
+    sim = MujocoSimulator(arm, dt_control=dt_control, substeps=substeps,
+                          integrator=integrator, brake_model=brake_model,
+                          lock_inertia=lock_inertia)
+    sim.reset(q0, qd0, locked)
+    steps = int(round(duration / dt_control))
+    controlled = tuple(getattr(controller, "controlled", ()))
+    if log is None:
+        log = list(controlled) if all(_has_coordinate(arm, c) for c in controlled) else []
+    log = list(log)
+    coords = arm.coordinates(log) if log else None
+    reference = getattr(controller, "reference", None)
+    events = sorted(brake_schedule, key=lambda e: e.t)
+    n, r = arm.n, arm.actuation.r
+    N = steps + 1
+    out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
+               locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
+               p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
+
+    def result(upto):
+        return SimResult(**{key: v[:upto] for key, v in out.items()},
+                         joint_names=tuple(arm.joint_names), coord_names=tuple(log),
+                         controlled=controlled, meta={
+                             "engine": "mujoco", "mujoco_version": mujoco.__version__,
+                             "arm": arm.source, "controller": repr(controller),
+                             "dt_control": dt_control, "substeps": substeps,
+                             "integrator": integrator, "brake_model": brake_model,
+                             "duration": duration, "q0": np.asarray(q0).tolist(),
+                             **(meta or {})})
+
+    memory = controller.reset()
+    saturated = False
+    ev = 0
+    k = 0
+    try:
+        for k in range(N):
+            t = k * dt_control
+            sim.t = t
+            while ev < len(events) and events[ev].t <= t + 1e-12:
+                mask = sim.locked.copy()
+                mask[arm.joint_index(events[ev].joint)] = events[ev].locked
+                sim.set_brakes(mask)
+                ev += 1
+            q, qd = sim.q, sim.qd
+            qs, qds = sensor.read(q, qd, rng) if sensor else (q, qd)
+            if hasattr(controller, "brake_command"):
+                cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
+                if cmd is not None:
+                    sim.set_brakes(cmd)
+                    q, qd = sim.q, sim.qd
+                    if not sensor:
+                        qs, qds = q, qd
+            tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
+                                                 saturated)
+            tau, saturated = sim.clip(tau)
+            out["t"][k], out["q"][k], out["qd"][k] = t, q, qd
+            out["tau"][k], out["locked"][k], out["measure"][k] = tau, sim.locked, mu
+            if coords is not None:
+                out["p"][k] = coords.value(q)
+            if reference is not None and controlled:
+                out["ref"][k] = reference(t)[0]
+            if k < N - 1:
+                sim.step(tau)
+    except PassiveArmError as e:
+        e.result = result(k)
+        raise
+    return result(N)
+
+
+def _has_coordinate(arm, name: str) -> bool:
+    try:
+        arm.coordinates([name])
+    except PassiveArmError:
+        return False
+    return True
