@@ -84,12 +84,21 @@ class Simulator:
     Parameters
     ----------
     arm : the plant.  dt_control : control period, s.  substeps : integrator steps per
-    period (a whole number).
+    period (a whole number).  dt : the integrator step, s, instead of ``substeps``; must
+    divide dt_control.
     """
 
-    def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1):
+    def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
+                 dt: float | None = None):
         if not (np.isfinite(dt_control) and dt_control > 0):
             raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+        if dt is not None:
+            ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
+            if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
+                raise ConfigError(
+                    f"the control period {dt_control:g} s is not a whole number of integrator "
+                    f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
+            substeps = int(round(ratio))
         if int(substeps) != substeps or substeps < 1:
             raise ConfigError(
                 f"the control period must be a whole number of integrator steps; got "
@@ -183,7 +192,7 @@ class Simulator:
 
 
 def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
-             substeps: int = 1, locked=None, brake_schedule: Sequence[BrakeEvent] = (),
+             substeps: int = 1, dt: float | None = None, locked=None, brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
              meta: dict | None = None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
@@ -193,7 +202,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     arm : the plant.  controller : an object with ``reset()`` and ``compute(t, q, qd, memory,
         locked, saturated) -> (tau, memory, measure)``, or a function ``f(t, q, qd) -> tau``.
     q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s.
-    dt_control : control period, s.  substeps : RK4 steps per period.
+    dt_control : control period, s.  substeps : RK4 steps per period (or ``dt``, the RK4
+        step in s, which must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`BrakeEvent` list.
     log : coordinate names to record (default: the tip x, y of a planar arm, else the
         controller's coordinates).  sensor : :class:`Sensor`.  rng : numpy Generator.
@@ -207,7 +217,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     if not hasattr(controller, "compute"):
         controller = FunctionController(controller)
-    sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
+    substeps = sim.substeps
     sim.reset(q0, qd0, locked)
     steps = int(round(duration / dt_control))
     from passivearm.model.planar import PlanarArm
