@@ -1,0 +1,246 @@
+"""Cross-validation of the paper's arm across three engines (``passivearm crosscheck``).
+
+The arm of METHOD.md section 6 exists three times: the closed-form planar model
+(:func:`~passivearm.model.planar.paper_arm`), the URDF file on Pinocchio and the MJCF file on
+MuJoCo (both shipped in ``passivearm/data/models``). This module checks that
+
+1. **models** agree: M(q), b(q, qd), the tip Jacobian J(q) and Jdot qd at random states,
+   max |difference| below ``model_tol`` (1e-10) for every pair;
+2. **kinematics** are right: J and Jdot qd of the URDF and MJCF arms against central finite
+   differences of the tip position and of J qd along the motion;
+3. **closed loops** agree: the paper's step responses (Fig. 4 (a) y -> 0.05 m, (b) x -> 0.45 m
+   from rest at x = 0.4, y = 0, both elbow branches) run by the coupling controller on the
+   built-in RK4 simulator and on MuJoCo's RK4, max tip distance over ``duration`` (3 s)
+   below ``trajectory_tol`` (1e-6 m).
+
+Run ``python -m passivearm.model.crosscheck [--out DIR]`` or ``passivearm crosscheck``; the
+exit status is 0 when every check passes. Pinocchio and MuJoCo are imported when a check runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+#: default tolerances: model quantities (SI units of each) and tip trajectories (m)
+MODEL_TOL = 1e-10
+TRAJECTORY_TOL = 1e-6
+#: finite-difference tolerance (relative to the quantity's scale); central differences, h=1e-6
+FD_TOL = 1e-7
+
+
+def _arms():
+    from passivearm.data.models import path
+    from passivearm.model.mjcf import load_mjcf
+    from passivearm.model.planar import paper_arm
+    from passivearm.model.urdf import load_urdf
+
+    return {"planar": paper_arm(), "urdf": load_urdf(path("arai_tachi.urdf")),
+            "mjcf": load_mjcf(path("arai_tachi.xml"))}
+
+
+_TIP = {"planar": ["x", "y"], "urdf": ["tip.x", "tip.y"], "mjcf": ["tip.x", "tip.y"]}
+
+
+def compare_models(arms: dict, *, states: int = 100, seed: int = 0) -> dict:
+    """Max |difference| of M, b, J, Jdot qd between each pair of ``arms`` at random states.
+
+    States: q uniform in [-pi, pi]^n, qd uniform in [-5, 5]^n rad/s, from
+    ``numpy.random.default_rng(seed)``. Returns {"planar-urdf": {"M": .., "b": .., "J": ..,
+    "Jdqd": ..}, ...} in kg m^2, N m, m, m/s^2.
+    """
+    rng = np.random.default_rng(seed)
+    names = list(arms)
+    n = arms[names[0]].n
+    coords = {k: arms[k].coordinates(_TIP[k]) for k in names}
+    pairs = {f"{a}-{b}": {"M": 0.0, "b": 0.0, "J": 0.0, "Jdqd": 0.0}
+             for i, a in enumerate(names) for b in names[i + 1:]}
+    for _ in range(states):
+        q = rng.uniform(-np.pi, np.pi, n)
+        qd = rng.uniform(-5.0, 5.0, n)
+        vals = {}
+        for k in names:
+            M, b = arms[k].mass_and_bias(q, qd)
+            _, J, a = coords[k].evaluate(q, qd)
+            vals[k] = {"M": M, "b": b, "J": J, "Jdqd": a}
+        for i, a in enumerate(names):
+            for bname in names[i + 1:]:
+                d = pairs[f"{a}-{bname}"]
+                for key in d:
+                    d[key] = max(d[key], float(np.abs(vals[a][key] - vals[bname][key]).max()))
+    return pairs
+
+
+def finite_difference_errors(arm, names, *, states: int = 20, seed: int = 1,
+                             h: float = 1e-6) -> dict:
+    """Max error of J and Jdot qd of ``arm.coordinates(names)`` against central differences.
+
+    J_fd[:, i] = (p(q + h e_i) - p(q - h e_i)) / 2h and
+    (Jdot qd)_fd = (J(q + h qd) - J(q - h qd)) qd / 2h. Errors are relative to
+    max(1, |reference|). Returns {"J": .., "Jdqd": ..}.
+    """
+    rng = np.random.default_rng(seed)
+    cs = arm.coordinates(list(names))
+    n = arm.n
+    err = {"J": 0.0, "Jdqd": 0.0}
+    for _ in range(states):
+        q = rng.uniform(-np.pi, np.pi, n)
+        qd = rng.uniform(-3.0, 3.0, n)
+        _, J, a = cs.evaluate(q, qd)
+        Jfd = np.column_stack([(cs.value(q + h * e) - cs.value(q - h * e)) / (2 * h)
+                               for e in np.eye(n)])
+        afd = (cs.jacobian(q + h * qd) - cs.jacobian(q - h * qd)) @ qd / (2 * h)
+        err["J"] = max(err["J"], float(np.abs(J - Jfd).max() / max(1.0, np.abs(Jfd).max())))
+        err["Jdqd"] = max(err["Jdqd"],
+                          float(np.abs(a - afd).max() / max(1.0, np.abs(afd).max())))
+    return err
+
+
+def step_cases():
+    """The paper's Fig. 4 step responses: (label, controlled, target (m), elbow branch)."""
+    return [(f"fig4{tag}_{'up' if br > 0 else 'down'}", c, tgt, br)
+            for tag, c, tgt in (("a", "y", 0.05), ("b", "x", 0.45)) for br in (+1, -1)]
+
+
+def compare_step_responses(arms: dict, *, duration: float = 3.0, dt_control: float = 1e-3,
+                           substeps: int = 10) -> dict:
+    """Tip trajectories of the Fig. 4 step responses on the built-in simulator and MuJoCo.
+
+    The same :class:`~passivearm.control.CouplingController` (on the closed-form model,
+    default gains, the ``"damped"`` singularity policy so that every run lasts ``duration``)
+    drives the closed-form arm on :func:`passivearm.sim.simulate` and the MJCF arm on
+    :func:`passivearm.sim.mujoco_engine.simulate_mujoco`, both RK4 with h = dt / substeps.
+    Returns per case: max tip distance (m), final controlled value (m) of each engine.
+    """
+    from passivearm.control import CouplingController, SingularityPolicy, Step
+    from passivearm.sim import simulate
+    from passivearm.sim.mujoco_engine import simulate_mujoco
+
+    planar, mj = arms["planar"], arms["mjcf"]
+    out = {}
+    for label, coord, target, branch in step_cases():
+        q0 = planar.inverse_kinematics(0.4, 0.0, branch=branch)
+
+        def controller(coord=coord, target=target):
+            return CouplingController(planar, [coord], reference=Step(np.array([target])),
+                                      policy=SingularityPolicy("damped"))
+
+        ra = simulate(planar, controller(), q0=q0, duration=duration, dt_control=dt_control,
+                      substeps=substeps, log=["x", "y"])
+        rb = simulate_mujoco(mj, controller(), q0=q0, duration=duration,
+                             dt_control=dt_control, substeps=substeps, log=["tip.x", "tip.y"])
+        dist = np.linalg.norm(ra.p - rb.p, axis=1)
+        k = "xy".index(coord)
+        out[label] = {"controlled": coord, "target_m": target, "branch": branch,
+                      "q0_rad": q0.tolist(), "samples": int(len(ra.t)),
+                      "max_tip_distance_m": float(dist.max()),
+                      "final_builtin_m": float(ra.p[-1, k]),
+                      "final_mujoco_m": float(rb.p[-1, k]),
+                      "min_abs_measure": float(np.nanmin(np.abs(ra.measure)))}
+    return out
+
+
+def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: float = 3.0,
+                   model_tol: float = MODEL_TOL, trajectory_tol: float = TRAJECTORY_TOL
+                   ) -> dict:
+    """Run every check of the module doc and return the report.
+
+    Parameters
+    ----------
+    out : path, optional
+        Write the report as JSON: to ``out`` if it ends in ``.json``, else to
+        ``out/crosscheck.json``.
+    states : random states for the model comparison.  seed : their generator's seed.
+    duration : length of each closed-loop run, s.
+    model_tol, trajectory_tol : pass thresholds (SI units; m for trajectories).
+
+    Returns
+    -------
+    dict
+        ``{"models": .., "finite_differences": .., "step_responses": .., "tolerances": ..,
+        "versions": .., "passed": bool}``.
+    """
+    import mujoco
+    import pinocchio
+
+    arms = _arms()
+    models = compare_models(arms, states=states, seed=seed)
+    fd = {k: finite_difference_errors(arms[k], _TIP[k] + ["link2.angle"]) for k in
+          ("urdf", "mjcf")}
+    steps = compare_step_responses(arms, duration=duration)
+    passed = (all(v <= model_tol for d in models.values() for v in d.values())
+              and all(v <= FD_TOL for d in fd.values() for v in d.values())
+              and all(c["max_tip_distance_m"] <= trajectory_tol for c in steps.values()))
+    report = {
+        "models": models, "finite_differences": fd, "step_responses": steps,
+        "tolerances": {"model": model_tol, "finite_difference": FD_TOL,
+                       "trajectory_m": trajectory_tol},
+        "config": {"states": states, "seed": seed, "duration_s": duration,
+                   "dt_control_s": 1e-3, "substeps": 10, "integrator": "RK4"},
+        "versions": {"mujoco": mujoco.__version__, "pinocchio": pinocchio.__version__},
+        "passed": bool(passed),
+    }
+    if out is not None:
+        p = Path(out)
+        p = p if p.suffix == ".json" else p / "crosscheck.json"
+        from passivearm.sim.result import atomic_write
+
+        atomic_write(p, lambda f: json.dump(report, f, indent=2))
+        report["written"] = str(p)
+    return report
+
+
+def format_report(report: dict) -> str:
+    """The report as a few human-readable lines."""
+    lines = ["models (max |difference| over random states):"]
+    for pair, d in report["models"].items():
+        lines.append(f"  {pair:12s} " + "  ".join(f"{k} {v:.1e}" for k, v in d.items()))
+    lines.append("finite differences (relative error):")
+    for k, d in report["finite_differences"].items():
+        lines.append(f"  {k:12s} " + "  ".join(f"{q} {v:.1e}" for q, v in d.items()))
+    lines.append("step responses, built-in vs MuJoCo (max tip distance):")
+    for label, c in report["step_responses"].items():
+        lines.append(f"  {label:14s} {c['max_tip_distance_m']:.1e} m   final "
+                     f"{c['controlled']} = {c['final_builtin_m']:.6f} / "
+                     f"{c['final_mujoco_m']:.6f} m")
+    lines.append("PASSED" if report["passed"] else "FAILED")
+    return "\n".join(lines)
+
+
+def _run(args) -> int:
+    report = run_crosscheck(args.out, states=args.states, seed=args.seed)
+    print(format_report(report))
+    if "written" in report:
+        print(f"report written to {report['written']}")
+    return 0 if report["passed"] else 1
+
+
+def register(subparsers) -> None:
+    """Add the ``crosscheck`` subcommand to the ``passivearm`` CLI."""
+    p = subparsers.add_parser(
+        "crosscheck", help="check the paper's arm on the planar model, Pinocchio and MuJoCo",
+        description=__doc__.split("\n\n")[0])
+    _add_arguments(p)
+    p.set_defaults(func=_run)
+
+
+def _add_arguments(p) -> None:
+    p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
+    p.add_argument("--states", type=int, default=100, help="random states (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def main(argv=None) -> int:
+    """``python -m passivearm.model.crosscheck``."""
+    parser = argparse.ArgumentParser(prog="python -m passivearm.model.crosscheck",
+                                     description=__doc__.split("\n\n")[0])
+    _add_arguments(parser)
+    return _run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
