@@ -47,6 +47,11 @@ _INTEGRATORS = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER",
                 "implicit": "mjINT_IMPLICIT", "implicitfast": "mjINT_IMPLICITFAST"}
 
 
+#: MuJoCo warnings that mean the state blew up (MuJoCo then resets it)
+_BAD = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                              mujoco.mjtWarning.mjWARN_BADQACC))
+
+
 def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
     """qd+ after locking ``locked``: M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 (module doc)."""
     out = np.zeros_like(qd)
@@ -75,6 +80,8 @@ class MujocoSimulator:
         Control period, s.
     substeps : int
         MuJoCo steps per period; MuJoCo's timestep is h = dt_control / substeps.
+    dt : float, optional
+        MuJoCo's timestep h in s instead of ``substeps``; must divide dt_control.
     integrator : {"RK4", "Euler", "implicit", "implicitfast"}
     brake_model : {"inertia", "equality"}
         How a locked brake holds its joint (module doc).
@@ -83,12 +90,19 @@ class MujocoSimulator:
     """
 
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
-                 integrator: str = "RK4", brake_model: str = "inertia",
-                 lock_inertia: float = 1e12):
+                 dt: float | None = None, integrator: str = "RK4",
+                 brake_model: str = "inertia", lock_inertia: float = 1e12):
         if not hasattr(arm, "model") or not hasattr(arm, "equality_locks"):
             raise ConfigError(f"the MuJoCo engine needs an MJCF arm (load_mjcf), got {arm!r}")
         if not (np.isfinite(dt_control) and dt_control > 0):
             raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+        if dt is not None:
+            ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
+            if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
+                raise ConfigError(
+                    f"the control period {dt_control:g} s is not a whole number of MuJoCo "
+                    f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
+            substeps = int(round(ratio))
         if int(substeps) != substeps or substeps < 1:
             raise ConfigError(f"substeps must be a whole number >= 1, got {substeps}")
         if integrator not in _INTEGRATORS:
@@ -233,16 +247,22 @@ class MujocoSimulator:
         d = self.data
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._active] = tau
+        t0 = self.t
+        before = [d.warning[w].number for w in _BAD]
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, d)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            raise NonFiniteError(f"MuJoCo simulation diverged at t={self.t:g} s: reduce the "
-                                 "time step or the gains")
+            # MuJoCo resets the state (and only warns) when it meets a bad value
+            if any(d.warning[w].number != c for w, c in zip(_BAD, before, strict=True)):
+                raise NonFiniteError(
+                    f"MuJoCo simulation diverged in the period from t={t0:g} s (bad qpos, "
+                    "qvel or qacc): "
+                    "reduce the time step or the gains, or keep away from singularities")
         return self.q, self.qd
 
 
 def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
-                    dt_control: float = 1e-3, substeps: int = 1, locked=None,
+                    dt_control: float = 1e-3, substeps: int = 1, dt: float | None = None,
+                    locked=None,
                     brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
                     sensor: Sensor | None = None, rng=None, meta: dict | None = None,
                     integrator: str = "RK4", brake_model: str = "inertia",
@@ -263,7 +283,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
     controller : ``reset()`` and ``compute(t, q, qd, memory, locked, saturated) -> (tau,
         memory, measure)``, or a function ``f(t, q, qd) -> tau``.
     q0, qd0 : (n,) initial state, rad, rad/s.  duration : s.  dt_control : s.
-    substeps : MuJoCo steps per control period.
+    substeps : MuJoCo steps per control period (or ``dt``, MuJoCo's timestep in s, which
+        must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
     sensor, rng, meta : as for :func:`~passivearm.sim.simulate`.
@@ -288,9 +309,10 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                 f"the controller's arm (joints {list(carm.joint_names)}, active "
                 f"{list(carm.actuation.active)}) does not match the plant (joints "
                 f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
-    sim = MujocoSimulator(arm, dt_control=dt_control, substeps=substeps,
+    sim = MujocoSimulator(arm, dt_control=dt_control, substeps=substeps, dt=dt,
                           integrator=integrator, brake_model=brake_model,
                           lock_inertia=lock_inertia)
+    substeps = sim.substeps
     sim.reset(q0, qd0, locked)
     steps = int(round(duration / dt_control))
     controlled = tuple(getattr(controller, "controlled", ()))
