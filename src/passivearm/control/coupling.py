@@ -20,7 +20,6 @@ import numpy as np
 
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
-from passivearm.control.reference import Step
 from passivearm.errors import ActuationError, DynamicSingularityError, NonFiniteError
 
 
@@ -32,7 +31,7 @@ class CouplingController:
     arm : the :class:`~passivearm.model.Arm`.
     controlled : r coordinate names (e.g. ``["y"]``), one per motor, or a
         :class:`~passivearm.model.CoordinateSet` of r components (e.g. path coordinates).
-    reference : callable t -> (y_d, yd_d, ydd_d), each (r,); default: hold the first measured y.
+    reference : callable t -> (y_d, yd_d, ydd_d), each (r,), e.g. :class:`Step`.
     gains : :class:`PIDGains`; default critically damped at 10 rad/s with integral.
     policy : :class:`SingularityPolicy`; default raise below |mu| = 1e-3.
     feedforward : add ydd_d of the reference (eq 9); default True.
@@ -40,7 +39,7 @@ class CouplingController:
         optional.
     """
 
-    def __init__(self, arm, controlled: Sequence[str], *, reference=None,
+    def __init__(self, arm, controlled: Sequence[str], *, reference,
                  gains: PIDGains | None = None, policy: SingularityPolicy | None = None,
                  feedforward: bool = True, compensating: Sequence[str] | None = None):
         from passivearm.model.base import CoordinateSet
@@ -104,10 +103,7 @@ class CouplingController:
         M, b = self.arm.mass_and_bias(q, qd)
         y, Jy, ay = self.coords.evaluate(q, qd)
         yd = Jy @ qd
-        ref = self.reference(t) if self.reference is not None else (y, np.zeros_like(y),
-                                                                     np.zeros_like(y))
-        if self.reference is None and memory.integral.size and np.isnan(memory.t_prev):
-            self.reference = Step(y.copy())
+        ref = self.reference(t)
         if not self.feedforward:
             ref = (ref[0], ref[1], np.zeros_like(ref[2]))
         ydd, memory = pid_acceleration(self.gains, t, ref, y, yd, memory, saturated)
