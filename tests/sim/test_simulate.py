@@ -183,7 +183,7 @@ def test_bad_simulation_input():
     with pytest.raises(ActuationError, match="no brake"):
         simulate(paper_arm(brakes=[]), f, q0=[0, 1], duration=1.0, locked=["psi"])
     with pytest.raises(ActuationError, match="choose exactly 1"):
-        CouplingController(arm, ["x", "y"])
+        CouplingController(arm, ["x", "y"], reference=Step([0.0, 0.0]))
     with pytest.raises(NonFiniteError, match="torque is not finite"):
         Simulator(arm).reset([0, 1]) and Simulator(arm).step(np.array([np.nan]))
     s = Simulator(arm)
