@@ -1,0 +1,33 @@
+"""The hardware loop makes the same controller call as the simulator."""
+
+import numpy as np
+import pytest
+
+from passivearm import CouplingController, NonFiniteError, Simulator, Step, paper_arm, simulate
+from passivearm.hardware import ControlLoop, simulated_io
+
+
+def test_loop_on_simulated_hardware_equals_simulate():
+    arm = paper_arm(torque_limit=20.0)
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    ref = simulate(arm, ctrl, q0=q0, duration=0.5)
+    sim = Simulator(arm)
+    sim.reset(q0)
+    read, write = simulated_io(sim)
+    stats = ControlLoop(ctrl, read=read, write=write).run(0.5, realtime=False)
+    assert stats.steps == 500
+    np.testing.assert_array_equal(sim.q, ref.q[-1])
+    assert np.abs(ref.tau).max() == 20.0  # saturation and anti-windup took part
+
+
+def test_loop_sends_zero_torque_when_the_controller_fails():
+    arm = paper_arm()
+    sent = []
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    states = iter([(np.array([0.1, 1.0]), np.zeros(2), np.zeros(2, bool)),
+                   (np.array([0.1, np.nan]), np.zeros(2), np.zeros(2, bool))])
+    loop = ControlLoop(ctrl, read=lambda: next(states), write=lambda tau, lk: sent.append(tau))
+    with pytest.raises(NonFiniteError, match="not finite"):
+        loop.run(0.01, realtime=False)
+    assert sent[-1][0] == 0.0 and sent[0][0] != 0.0
