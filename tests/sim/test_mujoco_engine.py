@@ -166,7 +166,8 @@ def test_engine_rejects_bad_actuation(mj):
         simulate_mujoco(mj, ctrl, q0=[0.0, 0.5], duration=0.1)
 
 
-def test_divergence_is_reported_not_reset(mj):
+def test_divergence_is_reported_not_reset(mj, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the cwd
     sim = MujocoSimulator(mj, dt_control=1e-3)
     sim.reset([0.0, 0.5])
     with pytest.raises(NonFiniteError, match="diverged"):
