@@ -29,20 +29,28 @@ from numba import njit
 
 from passivearm.errors import ModelError, UnknownNameError
 from passivearm.model.base import CoordinateSet
-from passivearm.model.planar import planar_tip
+from passivearm.model.planar import planar_tip_sc, planar_trig
 
 TIP_X, TIP_Y, RADIUS, BEARING, JOINT, LINK = range(6)
 _LINK_RE = re.compile(r"^link(\d+)\.angle$")
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def planar_coords(P, kinds, idx, q, qd, p, J, a, tip_p, tip_J, tip_a):
     """Fill p (k,), J (k, n) and a = Jdot qd (k,) for the coordinates (kinds, idx) (k,).
 
     tip_p (2,), tip_J (2, n), tip_a (2,) are scratch for the tip kinematics.
     """
+    planar_trig(q, tip_J[0], tip_J[1])
+    planar_coords_sc(P, kinds, idx, tip_J[0], tip_J[1], q, qd, p, J, a, tip_p, tip_J, tip_a)
+
+
+@njit(cache=True, _nrt=False)
+def planar_coords_sc(P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a):
+    """:func:`planar_coords` given s, c (n,) = sin, cos of the absolute link angles
+    (:func:`~passivearm.model.planar.planar_trig`); they may be the rows of tip_J."""
     n = q.shape[0]
-    planar_tip(P, q, qd, tip_p, tip_J, tip_a)
+    planar_tip_sc(P, s, c, qd, tip_p, tip_J, tip_a)
     px = tip_p[0]
     py = tip_p[1]
     vx = 0.0

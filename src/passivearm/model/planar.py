@@ -35,7 +35,20 @@ MASS, LENGTH, COM, INERTIA, ROTOR, VISCOUS, COULOMB, COULOMB_VEL = range(8)
 N_PARAM = 8
 
 
-@njit(cache=True, fastmath=False)
+# The kernels are compiled without the numba runtime (``_nrt=False``): they never allocate,
+# and without it no reference counting is done on the array arguments, which at n = 2 would
+# cost more than the arithmetic.
+@njit(cache=True, _nrt=False)
+def planar_trig(q, s, c):
+    """s (n,) = sin(theta_k), c (n,) = cos(theta_k), theta_k = q_1 + ... + q_k (absolute angles)."""
+    th = 0.0
+    for k in range(q.shape[0]):
+        th += q[k]
+        s[k] = math.sin(th)
+        c[k] = math.cos(th)
+
+
+@njit(cache=True, _nrt=False)
 def planar_mass_bias(P, g, q, qd, M, b, work):
     """Fill M (n, n) and b (n,) in place for the packed planar arm ``P`` (see module doc).
 
@@ -45,23 +58,26 @@ def planar_mass_bias(P, g, q, qd, M, b, work):
     g : (2,) gravity acceleration in the arm's plane, m/s^2 (zeros for a horizontal arm).
     q, qd : (n,) joint positions (rad) and velocities (rad/s).
     M : (n, n) output, kg m^2.  b : (n,) output, N m.
-    work : (4, n) scratch.
+    work : (4, n) scratch; on return work[0], work[1] hold sin, cos of the absolute angles.
     """
-    n = q.shape[0]
+    planar_trig(q, work[0], work[1])
+    planar_mass_bias_sc(P, g, qd, M, b, work)
+
+
+@njit(cache=True, _nrt=False)
+def planar_mass_bias_sc(P, g, qd, M, b, work):
+    """:func:`planar_mass_bias` given work[0] = sin, work[1] = cos of the absolute angles
+    (:func:`planar_trig`); work[2:4] is scratch."""
+    n = qd.shape[0]
     s = work[0]
     c = work[1]
     jx = work[2]
     jy = work[3]
-    th = 0.0
     w = 0.0
     for i in range(n):
-        M[i, :] = 0.0
+        for j in range(n):
+            M[i, j] = 0.0
         b[i] = 0.0
-    # absolute angles; w_k^2 stored by overwriting nothing: recompute below
-    for k in range(n):
-        th += q[k]
-        s[k] = math.sin(th)
-        c[k] = math.cos(th)
     for k in range(n):
         m = P[k, MASS]
         ck = P[k, COM]
@@ -110,27 +126,34 @@ def planar_mass_bias(P, g, q, qd, M, b, work):
                 b[i] -= F
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def planar_tip(P, q, qd, pos, J, acc):
     """Tip position, Jacobian and Jdot qd of the planar arm.
 
     pos (2,) = sum_a l_a (cos, sin)(theta_a), m;
     J (2, n), J[:, i] = sum_{a >= i} l_a (-sin, cos)(theta_a), m/rad;
     acc (2,) = Jdot qd = -sum_a l_a w_a^2 (cos, sin)(theta_a), m/s^2.
+    J[0] and J[1] are used as scratch for the sines and cosines.
     """
-    n = q.shape[0]
-    th = 0.0
+    planar_trig(q, J[0], J[1])
+    planar_tip_sc(P, J[0], J[1], qd, pos, J, acc)
+
+
+@njit(cache=True, _nrt=False)
+def planar_tip_sc(P, s, c, qd, pos, J, acc):
+    """:func:`planar_tip` given s, c (n,) = sin, cos of the absolute angles; s and c may be
+    the rows of J (they are read before being overwritten)."""
+    n = qd.shape[0]
     w = 0.0
     pos[0] = 0.0
     pos[1] = 0.0
     acc[0] = 0.0
     acc[1] = 0.0
     for a in range(n):
-        th += q[a]
         w += qd[a]
         la = P[a, LENGTH]
-        ca = math.cos(th)
-        sa = math.sin(th)
+        ca = c[a]
+        sa = s[a]
         pos[0] += la * ca
         pos[1] += la * sa
         acc[0] -= la * w * w * ca
@@ -140,6 +163,24 @@ def planar_tip(P, q, qd, pos, J, acc):
     for i in range(n - 2, -1, -1):
         J[0, i] += J[0, i + 1]
         J[1, i] += J[1, i + 1]
+
+
+@njit(cache=True, _nrt=False)
+def planar_ik2(l1, l2, x, y, branch, out):
+    """Closed-form inverse kinematics of a 2-link arm: out (2,) = (q1, q2), rad.
+
+    cos q2 = (x^2 + y^2 - l1^2 - l2^2) / (2 l1 l2),  q2 = branch acos(cos q2),
+    q1 = atan2(y, x) - atan2(l2 sin q2, l1 + l2 cos q2).
+    Returns False (out untouched) if |cos q2| > 1 + 1e-12 (outside the workspace).
+    """
+    d2 = x * x + y * y
+    cq2 = (d2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if cq2 > 1 + 1e-12 or cq2 < -1 - 1e-12:
+        return False
+    q2 = branch * math.acos(min(1.0, max(-1.0, cq2)))
+    out[0] = math.atan2(y, x) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
+    out[1] = q2
+    return True
 
 
 def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
@@ -280,16 +321,13 @@ class PlanarArm(Arm):
         if not (np.isfinite(x) and np.isfinite(y)):
             raise NonFiniteError(f"target ({x}, {y}) is not finite")
         l1, l2 = self.lengths
-        d2 = x * x + y * y
-        cq2 = (d2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-        inner, outer = self.reach()
-        if cq2 > 1 + 1e-12 or cq2 < -1 - 1e-12:
+        out = np.empty(2)
+        if not planar_ik2(float(l1), float(l2), float(x), float(y), float(branch), out):
+            inner, outer = self.reach()
             raise UnreachableError(
-                f"target ({x:.4g}, {y:.4g}) m is {math.sqrt(d2):.4g} m from joint 1, outside "
-                f"the workspace {inner:.4g}..{outer:.4g} m; choose a closer target")
-        q2 = branch * math.acos(min(1.0, max(-1.0, cq2)))
-        q1 = math.atan2(y, x) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-        return np.array([q1, q2])
+                f"target ({x:.4g}, {y:.4g}) m is {math.sqrt(x * x + y * y):.4g} m from joint 1,"
+                f" outside the workspace {inner:.4g}..{outer:.4g} m; choose a closer target")
+        return out
 
     def coordinates(self, names):
         """Operational coordinates by name: ``"x"``, ``"y"`` (tip), ``"r"``, ``"theta"``

@@ -23,7 +23,7 @@ from passivearm.control.law import solve_inplace
 from passivearm.model.planar import planar_mass_bias
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def constrained_qdd(M, b, tau_full, locked, qdd, A):
     """qdd (n,) of the free joints from M_ff qdd_f = tau_f - b_f; qdd_L = 0. A: (n, n) scratch.
 
@@ -43,7 +43,7 @@ def constrained_qdd(M, b, tau_full, locked, qdd, A):
     solve_inplace(A, qdd)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def impact_velocity(M, qd, locked, out, A):
     """Velocity after locking the joints ``locked`` (n,) bool: M_ff qd_f+ = (M qd-)_f."""
     n = M.shape[0]
@@ -62,18 +62,35 @@ def impact_velocity(M, qd, locked, out, A):
     solve_inplace(A, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _planar_deriv(P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
     planar_mass_bias(P, g, q, qd, M, b, work)
     constrained_qdd(M, b, tau_full, locked, qdd, A)
+
+
+#: rows of the RK4 workspace beyond the n rows of M: 9 stage vectors, A (n rows), b, work (4)
+def _ws_rows(n: int) -> int:
+    return 2 * n + 14
 
 
 @njit(cache=True)
 def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
     """Advance (q, qd) in place by ``nsub`` RK4 steps of h seconds with tau_full held.
 
-    ws : (9 + n, n) workspace (see :func:`planar_workspace`).
+    ws : (2 n + 14, n) workspace (see :func:`planar_workspace`); an older (9 + n, n) one
+    still works (the rest is then allocated per call).
     """
+    n = q.shape[0]
+    if ws.shape[0] >= 2 * n + 14:
+        planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws)
+    else:
+        big = np.empty((2 * n + 14, n))
+        planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, big)
+
+
+@njit(cache=True, _nrt=False)
+def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
+    """:func:`planar_rk4_step` without allocation; ws (2 n + 14, n) workspace."""
     n = q.shape[0]
     M = ws[0:n]
     k1q = ws[n]
@@ -85,9 +102,9 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
     k4v = ws[n + 6]
     qt = ws[n + 7]
     vt = ws[n + 8]
-    A = np.empty((n, n))
-    b = np.empty(n)
-    work = np.empty((4, n))
+    A = ws[n + 9:2 * n + 9]
+    b = ws[2 * n + 9]
+    work = ws[2 * n + 10:2 * n + 14]
     for _ in range(nsub):
         _planar_deriv(P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
         for i in range(n):
@@ -111,8 +128,8 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
 
 
 def planar_workspace(n: int) -> np.ndarray:
-    """Workspace for :func:`planar_rk4_step`, shape (9 + n, n)."""
-    return np.empty((9 + n, n))
+    """Workspace for :func:`planar_rk4_step`, shape (2 n + 14, n)."""
+    return np.empty((_ws_rows(n), n))
 
 
 def forward_dynamics(arm, q, qd, tau_full, locked=None) -> np.ndarray:
