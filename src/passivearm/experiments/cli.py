@@ -1,0 +1,112 @@
+"""``passivearm reproduce [--out DIR] [--quick] [--only NAME ...] [--list]``.
+
+Runs every registered experiment (:data:`passivearm.experiments.EXPERIMENTS`), printing one
+line per experiment with its timing, and writes into DIR (default ``./passivearm-out``):
+each figure as PNG and SVG, each run as CSV, the singularity maps as CSV and NPZ,
+``summary.json`` and, last, the self-contained ``report.html``. Every file is written through
+a temporary file and renamed; a previous ``report.html`` and ``summary.json`` are removed
+first, so an interrupted run leaves no report that looks complete.
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from passivearm.errors import ConfigError
+
+DEFAULT_OUT = "passivearm-out"
+
+
+def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=None,
+              command: str | None = None) -> dict:
+    """Run the experiments and write every output into ``out_dir`` (module doc).
+
+    Parameters
+    ----------
+    out_dir : directory, created if needed.  quick : the experiments' quick mode (coarser
+    singularity maps; the time responses are the same).  only : names of the experiments to
+    run (default all).  progress : ``f(str)`` for the progress lines (default: print to
+    stdout, flushed).  command : the command line recorded in the report.
+
+    Returns
+    -------
+    dict with ``results`` (list of ExperimentResult), ``files`` (every path written),
+    ``report`` and ``summary`` (paths), ``elapsed_s``.
+    """
+    from passivearm import __version__
+    from passivearm.experiments import EXPERIMENTS, get_experiment
+    from passivearm.report import write_experiment, write_report, write_summary
+
+    if progress is None:
+        def progress(line):
+            print(line, flush=True)
+
+    names = list(EXPERIMENTS) if not only else list(only)
+    funcs = [(n, get_experiment(n)) for n in names]
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a directory; choose a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("report.html", "summary.json"):
+        (out / stale).unlink(missing_ok=True)
+    t_all = time.perf_counter()
+    results, files = [], []
+    width = max(len(n) for n, _ in funcs)
+    for i, (name, func) in enumerate(funcs, 1):
+        t0 = time.perf_counter()
+        res = func(quick=quick)
+        t_run = time.perf_counter() - t0
+        res.data["elapsed_s"] = t_run
+        files += write_experiment(res, out)
+        t_tot = time.perf_counter() - t0
+        stops = [run for run, m in res.metrics.items()
+                 if isinstance(m.get("stopped_at"), float) and m["stopped_at"] == m["stopped_at"]]
+        extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
+        progress(f"[{i}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
+                 f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
+        results.append(res)
+    meta = {"passivearm_version": __version__,
+            "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
+            "command": command or f"passivearm reproduce --out {out}"
+            + (" --quick" if quick else ""),
+            "quick": bool(quick), "python": sys.version.split()[0],
+            "elapsed_s": time.perf_counter() - t_all}
+    summary = write_summary(results, out, meta=meta)
+    report = write_report(results, out, meta=meta)
+    files += [summary, report]
+    elapsed = time.perf_counter() - t_all
+    progress(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s; open {report}")
+    return {"results": results, "files": files, "report": report, "summary": summary,
+            "elapsed_s": elapsed}
+
+
+def _handler(args) -> int:
+    from passivearm.experiments import EXPERIMENTS
+
+    if args.list:
+        for name, func in EXPERIMENTS.items():
+            doc = (func.__doc__ or "").strip().splitlines()
+            print(f"{name:<16} {doc[0] if doc else ''}")
+        return 0
+    cmd = "passivearm reproduce " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    reproduce(args.out, quick=args.quick, only=args.only, command=cmd.strip())
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``reproduce`` subcommand."""
+    p = subparsers.add_parser(
+        "reproduce", help="run the paper's experiments and write figures, data and a report",
+        description=__doc__.split("\n\n")[1] if __doc__ else None)
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
+                   help=f"output directory (default ./{DEFAULT_OUT})")
+    p.add_argument("--quick", action="store_true",
+                   help="quick mode: coarser singularity maps (for tests and a first look)")
+    p.add_argument("--only", action="append", metavar="NAME",
+                   help="run only this experiment (repeatable); see --list")
+    p.add_argument("--list", action="store_true", help="list the experiments and exit")
+    p.set_defaults(func=_handler)

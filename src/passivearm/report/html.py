@@ -1,0 +1,210 @@
+"""The self-contained HTML report of ``passivearm reproduce``.
+
+One file, no server, no external resources: figures are inline base64 PNGs, the style is an
+inline ``<style>``. It opens with the comparison with the paper (METHOD.md section 6), then
+one section per experiment: figure, caption, metrics table, notes.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+
+from passivearm.report.output import publish
+from passivearm.sim.result import atomic_write
+
+_CSS = """
+body{font-family:Georgia,'Times New Roman',serif;max-width:60rem;margin:2rem auto;
+padding:0 1rem;color:#222;line-height:1.45}
+h1{font-size:1.6rem;margin-bottom:.2rem}h2{font-size:1.25rem;margin-top:2.4rem;
+border-bottom:1px solid #ccc}
+table{border-collapse:collapse;margin:.8rem 0;font-size:.88rem}
+th,td{border:1px solid #bbb;padding:.25rem .5rem;text-align:right}
+th:first-child,td:first-child{text-align:left}thead th{background:#f0f0f0}
+figure{margin:1rem 0}figure img{max-width:100%;border:1px solid #ddd}
+figcaption{font-size:.9rem;color:#333;margin-top:.3rem}
+.note{background:#fff8e5;border-left:4px solid #e0a800;padding:.4rem .8rem;margin:.6rem 0}
+.meta{color:#555;font-size:.85rem}dt{font-weight:bold}dd{margin:0 0 .4rem 1.2rem}
+code{font-size:.85rem}
+"""
+
+#: how each metric is shown: (label, unit shown, scale from SI)
+DISPLAY = {
+    "settling_time": ("settling time (2 % band)", "s", 1.0),
+    "steady_state_error": ("steady-state error", "mm", 1e3),
+    "final_error": ("final error |e(T)|", "mm", 1e3),
+    "overshoot": ("overshoot", "%", 100.0),
+    "peak_torque": ("peak |torque|", "N m", 1.0),
+    "compensating_travel": ("compensating coordinate: net travel", "mm", 1e3),
+    "compensating_path": ("compensating coordinate: path length", "mm", 1e3),
+    "max_tracking_error": ("max tracking error", "mm", 1e3),
+    "tracking_error_away": ("max tracking error away from start/reversal", "mm", 1e3),
+    "rms_tracking_error_away": ("rms tracking error away from start/reversal", "mm", 1e3),
+    "stopped_at": ("stopped at a dynamic singularity at", "s", 1.0),
+    "velocity_after_release": ("y velocity after release (fit)", "m/s", 1.0),
+    "velocity_error_after_release": ("y velocity error after release", "m/s", 1.0),
+    "tracking_error_after_release": ("max y tracking error after release", "mm", 1e3),
+    "passive_joint_travel": ("passive joint travel |psi(T) - psi(0)|", "deg",
+                             180.0 / math.pi),
+    "zero_set_agreement": ("sign agreement of measure and closed form", "%", 100.0),
+    "closed_form_residual_on_zero_set": ("max closed-form residual on the measure's zeros",
+                                         "1", 1.0),
+    "zero_points": ("zero crossings found on the grid", "", 1.0),
+    "measure_at_start": ("measure at the initial posture", "1", 1.0),
+}
+
+DEFINITIONS = [
+    ("settling time (2 % band)", "the last time the controlled component is outside "
+     "target +- 2 % of the step size, measured from the step; NaN if still outside at the end."),
+    ("steady-state error", "max |y - y_d| over the last 0.2 s of the run."),
+    ("compensating coordinate travel", "net: |x(T) - x(0)|; path length: sum of |x_{k+1} - "
+     "x_k| over the samples (x is the uncontrolled, compensating component)."),
+    ("tracking error away from start/reversal", "max |y - y_d| over the samples more than "
+     "0.5 s after every jump of the commanded velocity (start, reversal, end)."),
+    ("singularity measure", "mu = det of [M_p; J_y] with each row divided by its norm "
+     "(dimensionless, -1..1), zero exactly on the dynamic singularity (METHOD.md section 5)."),
+]
+
+
+def _fmt(metric, value):
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "&ndash;"
+    if isinstance(value, str):
+        return html.escape(value)
+    label, unit, scale = DISPLAY.get(metric, (metric, "", 1.0))
+    v = float(value) * scale
+    if metric == "zero_points":
+        return f"{int(value)}"
+    if unit == "s":
+        return f"{v:.3f}"
+    return f"{v:.3g}"
+
+
+def _metric_label(metric):
+    label, unit, _ = DISPLAY.get(metric, (metric.replace("_", " "), "", 1.0))
+    return f"{html.escape(label)} [{unit}]" if unit else html.escape(label)
+
+
+def _metrics_table(result) -> str:
+    if not result.metrics:
+        return ""
+    runs = list(result.metrics)
+    metrics = list(dict.fromkeys(k for r in runs for k in result.metrics[r]))
+    if all(math.isnan(result.metrics[r].get("stopped_at", math.nan)) for r in runs):
+        metrics = [m for m in metrics if m != "stopped_at"]
+    head = "".join(f"<th>{html.escape(r)}</th>" for r in runs)
+    rows = []
+    for m in metrics:
+        cells = "".join(f"<td>{_fmt(m, result.metrics[r].get(m))}</td>" for r in runs)
+        rows.append(f"<tr><td>{_metric_label(m)}</td>{cells}</tr>")
+    paper_rows = []
+    for m in dict.fromkeys(k for r in runs for k in result.paper.get(r, {})):
+        cells = "".join(f"<td>{_fmt(m, result.paper.get(r, {}).get(m))}</td>" for r in runs)
+        paper_rows.append(f"<tr><td>paper (hardware): {_metric_label(m)}</td>{cells}</tr>")
+    return (f"<table><thead><tr><th>metric</th>{head}</tr></thead><tbody>"
+            + "".join(rows + paper_rows) + "</tbody></table>")
+
+
+def _img(path: Path, alt: str) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
+
+
+def _comparison(results) -> str:
+    by = {r.name: r for r in results}
+    rows = []
+    for fig, name, ctrl in (("Fig. 4(a): y &rarr; 0.05 m", "fig4a", "y"),
+                            ("Fig. 4(b): x &rarr; 0.45 m", "fig4b", "x")):
+        r = by.get(name)
+        if r is None:
+            continue
+        real = by.get("fig4_realistic")
+        for run, m in r.metrics.items():
+            paper = r.paper.get(run, {}).get("steady_state_error")
+            rm = real.metrics.get(f"{ctrl}_{run}", {}) if real else {}
+            rows.append(
+                f"<tr><td>{fig}, {html.escape(run)}</td>"
+                f"<td>{_fmt('steady_state_error', paper)}</td>"
+                f"<td>{_fmt('steady_state_error', m.get('steady_state_error'))}</td>"
+                f"<td>{_fmt('steady_state_error', rm.get('steady_state_error'))}</td>"
+                f"<td>{_fmt('settling_time', m.get('settling_time'))}</td>"
+                f"<td>{_fmt('peak_torque', m.get('peak_torque'))}</td>"
+                f"<td>{_fmt('compensating_travel', m.get('compensating_travel'))}</td>"
+                f"<td>{_fmt('compensating_path', m.get('compensating_path'))}</td></tr>")
+    if not rows:
+        return ""
+    return (
+        "<h2 id='comparison'>The paper beside the simulation</h2>"
+        "<table><thead><tr><th>experiment, IK branch</th>"
+        "<th>paper (hardware): steady-state error [mm]</th>"
+        "<th>simulation (ideal): steady-state error [mm]</th>"
+        "<th>simulation (realistic variant): steady-state error [mm]</th>"
+        "<th>settling time, 2 % [s]</th><th>peak |torque| [N m]</th>"
+        "<th>compensating net travel [mm]</th><th>compensating path [mm]</th></tr></thead>"
+        "<tbody>" + "".join(rows) + "</tbody></table>"
+        "<p class='note'>The ideal simulation has a perfect model, exact joint sensing and no "
+        "friction the controller does not know, so its steady-state error is many orders of "
+        "magnitude below the hardware's: it shows the control law is exact, not what a real "
+        "arm achieves. The <em>realistic variant</em> (clearly not the paper's hardware: "
+        "illustrative encoder resolution and Coulomb friction, see its section) shows that "
+        "these two effects alone give errors of the paper's order (0.1 mm).</p>")
+
+
+def render_report(results, *, meta: dict) -> str:
+    """The report as one HTML string (module doc); ``meta`` holds the version, the command,
+    the time stamp and whether the run was ``quick``."""
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<title>passivearm: reproduction of Arai &amp; Tachi (1991)</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>Dynamic control of a manipulator with passive joints: reproduction</h1>",
+        "<p>H. Arai and S. Tachi, <em>Dynamic Control of a Manipulator with Passive Joints "
+        "in an Operational Coordinate Space</em>, Trans. JSME (C), 1991, section 4, "
+        "reproduced in simulation on the built-in arm (two links of 0.3 m, m1 = 2.0 kg, "
+        "m2 = 1.0 kg, J_M = 0.24 kg m^2, D1 = 2.2 N m s/rad; joint 1 active, joint 2 passive "
+        "with a brake). Every run starts from rest at x = 0.4 m, y = 0 on both "
+        "inverse-kinematics branches (psi = +96.38&deg; and -96.38&deg;).</p>",
+        f"<p class='meta'>passivearm {html.escape(str(meta.get('passivearm_version')))}, "
+        f"generated {html.escape(str(meta.get('created')))} by "
+        f"<code>{html.escape(str(meta.get('command')))}</code>"
+        + (" (quick mode: coarser maps)" if meta.get("quick") else "") + ".</p>",
+        _comparison(results),
+        "<h2 id='definitions'>Definitions</h2><dl>",
+        "".join(f"<dt>{html.escape(a)}</dt><dd>{html.escape(b)}</dd>" for a, b in DEFINITIONS),
+        "</dl>",
+    ]
+    for r in results:
+        title = r.caption.split(":", 1)[0] if ":" in r.caption[:80] else r.name
+        parts.append(f"<h2 id='{html.escape(r.name)}'>{html.escape(title)} "
+                     f"<small>({html.escape(r.name)})</small></h2>")
+        for fig_name, paths in r.figures.items():
+            png = next((p for p in paths if Path(p).suffix == ".png"), None)
+            if png is not None:
+                parts.append(f"<figure>{_img(png, fig_name)}<figcaption>"
+                             f"{html.escape(r.caption)} (files: "
+                             + ", ".join(html.escape(Path(p).name) for p in paths)
+                             + ")</figcaption></figure>")
+        if not r.figures:
+            parts.append(f"<p>{html.escape(r.caption)}</p>")
+        parts.append(_metrics_table(r))
+        for note in r.notes:
+            parts.append(f"<p class='note'>{html.escape(note)}</p>")
+        if r.runs:
+            parts.append("<p class='meta'>Data: " + ", ".join(
+                f"<code>{html.escape(r.name)}_{html.escape(run)}.csv</code>" for run in r.runs)
+                + "</p>")
+        elapsed = r.data.get("elapsed_s")
+        if elapsed is not None:
+            parts.append(f"<p class='meta'>Computed in {elapsed:.2f} s.</p>")
+    parts.append("</body></html>\n")
+    return "\n".join(parts)
+
+
+def write_report(results, out_dir, *, meta: dict) -> Path:
+    """Write ``report.html`` (:func:`render_report`) into ``out_dir`` atomically."""
+    path = Path(out_dir) / "report.html"
+    text = render_report(results, meta=meta)
+    atomic_write(path, lambda f: f.write(text), mode="w")
+    return publish(path)

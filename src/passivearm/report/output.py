@@ -1,0 +1,139 @@
+"""Writing an experiment's outputs: figures (PNG + SVG), run data (CSV), maps (CSV + NPZ) and
+``summary.json``. Every file goes through :func:`passivearm.sim.result.atomic_write`, so an
+interrupted run never leaves a half-written file under its final name.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from passivearm.sim.result import atomic_write
+
+
+def publish(path) -> Path:
+    """Make a written output readable by everyone (0644): the temporary files of
+    :func:`~passivearm.sim.result.atomic_write` are created private (0600)."""
+    os.chmod(path, 0o644)
+    return Path(path)
+
+
+def save_figure(fig, out_dir, name: str) -> list[Path]:
+    """Save ``fig`` as ``name.png`` (150 dpi) and ``name.svg`` in ``out_dir``; closes it.
+
+    Returns the two paths.
+    """
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    paths = []
+    for fmt in ("png", "svg"):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt)
+        path = out_dir / f"{name}.{fmt}"
+        atomic_write(path, lambda f, b=buf: f.write(b.getvalue()), mode="wb")
+        paths.append(publish(path))
+    plt.close(fig)
+    return paths
+
+
+def _map_table(m) -> tuple[str, np.ndarray]:
+    X, Y = np.meshgrid(m["xs"], m["ys"])
+    cols = [X.ravel(), Y.ravel(), m["measure"].ravel(), m["residual"].ravel(),
+            m["phi"].ravel(), m["psi"].ravel()]
+    head = "x [m],y [m],measure [1],closed_form_residual [1],phi [rad],psi [rad]"
+    return head, np.column_stack(cols)
+
+
+def write_experiment(result, out_dir) -> list[Path]:
+    """Write every output of one :class:`~passivearm.experiments.ExperimentResult`.
+
+    - each run: ``<name>_<run>.csv`` (:meth:`~passivearm.sim.SimResult.to_csv`);
+    - each singularity map (``data["maps"]``): ``<name>_<controlled>_<branch>.csv`` (long
+      table: x, y, measure, residual, phi, psi) and all maps in ``<name>_maps.npz``;
+    - each figure of :func:`passivearm.report.figures.figures_for`: ``<fig>.png`` and
+      ``<fig>.svg``; their paths are stored in ``result.figures``.
+
+    Returns every path written.
+    """
+    from passivearm.report.figures import figures_for
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for run, sim in result.runs.items():
+        written.append(publish(sim.to_csv(out_dir / f"{result.name}_{run}.csv")))
+    maps = result.data.get("maps") or []
+    if maps:
+        arrays = {}
+        for m in maps:
+            tag = f"{m['controlled']}_{'psi_pos' if m['branch'] > 0 else 'psi_neg'}"
+            head, table = _map_table(m)
+
+            def write(f, head=head, table=table):
+                f.write(head + "\n")
+                np.savetxt(f, table, delimiter=",", fmt="%.10g")
+
+            path = out_dir / f"{result.name}_{tag}.csv"
+            atomic_write(path, write)
+            written.append(publish(path))
+            for key in ("measure", "residual", "phi", "psi"):
+                arrays[f"{tag}_{key}"] = m[key]
+        arrays["xs"], arrays["ys"] = maps[0]["xs"], maps[0]["ys"]
+        path = out_dir / f"{result.name}_maps.npz"
+        atomic_write(path, lambda f: np.savez(f, **arrays), mode="wb")
+        written.append(publish(path))
+    result.figures = {}
+    for fig_name, fig in figures_for(result):
+        paths = save_figure(fig, out_dir, fig_name)
+        result.figures[fig_name] = paths
+        written.extend(paths)
+    return written
+
+
+def jsonable(x):
+    """``x`` with numpy types converted and NaN/inf replaced by None (strict JSON)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return jsonable(x.item())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, Path):
+        return x.name
+    return x
+
+
+def summary_dict(results, *, meta: dict) -> dict:
+    """The content of ``summary.json``: ``meta`` plus, per experiment, its caption,
+    parameters, metrics (SI units, see ``units``), what the paper reports, notes and files."""
+    from passivearm.experiments.metrics import METRIC_UNITS
+
+    return jsonable({
+        **meta,
+        "units": METRIC_UNITS,
+        "experiments": {r.name: {
+            "caption": r.caption, "kind": r.kind, "params": r.params, "metrics": r.metrics,
+            "paper": r.paper, "notes": r.notes,
+            "runs": [f"{r.name}_{run}.csv" for run in r.runs],
+            "figures": {k: [p.name for p in v] for k, v in r.figures.items()},
+            "elapsed_s": r.data.get("elapsed_s"),
+        } for r in results},
+    })
+
+
+def write_summary(results, out_dir, *, meta: dict) -> Path:
+    """Write ``summary.json`` (:func:`summary_dict`) atomically; returns its path."""
+    path = Path(out_dir) / "summary.json"
+    text = json.dumps(summary_dict(results, meta=meta), indent=2, allow_nan=False)
+    atomic_write(path, lambda f: f.write(text + "\n"))
+    return publish(path)
