@@ -119,10 +119,17 @@ def test_brake_lock_and_release_match_the_builtin_constrained_simulator(mj):
 def test_equality_brake_model_is_mujocos_soft_lock(mj):
     sim = MujocoSimulator(mj, dt_control=1e-3, substeps=4, brake_model="equality")
     sim.reset([0.2, 1.0], [1.0, 0.0], locked=[False, True])
+    give = 0.0
     for _ in range(500):
         sim.step(np.array([2.0]))
-    assert abs(sim.q[1] - 1.0) < 1e-2  # held by a stiff spring-damper, not exactly
+        give = max(give, abs(sim.q[1] - 1.0))
+    assert 1e-7 < give < 1e-3  # held by MuJoCo's soft constraint: close, not exact
     assert abs(sim.q[0] - 0.2) > 0.1
+    exact = MujocoSimulator(mj, dt_control=1e-3, substeps=4)  # the default inertia lock
+    exact.reset([0.2, 1.0], [1.0, 0.0], locked=[False, True])
+    for _ in range(500):
+        exact.step(np.array([2.0]))
+        assert abs(exact.q[1] - 1.0) < 1e-12
     sim.set_brakes([False, False])
     assert sim.data.eq_active[mj.equality_locks["psi"]] == 0
 
