@@ -190,3 +190,25 @@ def test_unknown_names_and_actuation_errors():
         arm.coordinates(["hand.z"])
     with pytest.raises(UnknownNameError, match="planar"):
         arm.coordinates(["tip.angle"])
+
+
+def test_workspace_cache_never_changes_results():
+    arm = load_mjcf(path("spatial6_failed.xml"))
+    fresh = load_mjcf(path("spatial6_failed.xml"))
+    rng = np.random.default_rng(RNG_SEED)
+    cs = arm.coordinates(["tool_tip.z", "hand.x"])
+    for _ in range(5):
+        q, qd = rng.uniform(-2, 2, 6), rng.uniform(-2, 2, 6)
+        M, b = arm.mass_and_bias(q, qd)
+        arm.potential_energy(q + 0.1)  # moves the workspace without velocities
+        p, J, a = cs.evaluate(q, qd)
+        M2, b2 = arm.mass_and_bias(q, qd)  # same state again: served from the workspace
+        np.testing.assert_array_equal(M, M2)
+        np.testing.assert_array_equal(b, b2)
+        for got, want in zip((p, J, a), fresh.coordinates(["tool_tip.z", "hand.x"]).evaluate(
+                q, qd), strict=True):
+            np.testing.assert_array_equal(got, want)
+    # a copy with other actuation has its own workspace and the same physics
+    other = arm.with_actuation(passive=["j5", "j6"])
+    assert other.actuation.passive == (4, 5) and arm.actuation.passive == (4,)
+    np.testing.assert_array_equal(other.mass_matrix(q), arm.mass_matrix(q))

@@ -63,6 +63,7 @@ class MjcfArm(Arm):
     def __init__(self, model, *, source: str, actuation: Actuation, equality_locks):
         self.model = model
         self._data = mujoco.MjData(model)
+        self._state_key = None
         self.source = source
         n = model.nv
         self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
@@ -87,17 +88,24 @@ class MjcfArm(Arm):
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new._data = mujoco.MjData(self.model)  # a private workspace per copy
+        new._state_key = None
         return new
 
     # -- evaluation -----------------------------------------------------------------------
     def _forward(self, q, qd):
+        """mj_forward at (q, qd) on the private workspace; skipped when the workspace already
+        holds that state (a controller asks for M, b and J at the same state)."""
         d = self._data
+        key = self._state_key
+        if key is not None and np.array_equal(key[0], q) and np.array_equal(key[1], qd):
+            return d
         d.qpos[:] = q
         d.qvel[:] = qd
         d.qacc[:] = 0.0
         d.ctrl[:] = 0.0
         d.qfrc_applied[:] = 0.0
         mujoco.mj_forward(self.model, d)
+        self._state_key = (np.array(q, dtype=float), np.array(qd, dtype=float))
         return d
 
     def mass_and_bias(self, q, qd):
@@ -122,6 +130,7 @@ class MjcfArm(Arm):
         """Gravitational (and spring) potential energy from MuJoCo, J."""
         q, _ = self.check_state(q)
         d = self._data
+        self._state_key = None
         d.qpos[:] = q
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
