@@ -30,7 +30,8 @@ METRIC_UNITS = {
     "max_tracking_error": "m", "tracking_error_away": "m", "rms_tracking_error_away": "m",
     "stopped_at": "s", "velocity_after_release": "m/s", "velocity_error_after_release": "m/s",
     "tracking_error_after_release": "m", "passive_joint_travel": "rad",
-    "zero_set_agreement": "1", "min_abs_measure": "1",
+    "zero_set_agreement": "1", "min_abs_measure": "1", "complementarity": "1",
+    "closed_form_residual_on_zero_set": "1", "zero_points": "1", "measure_at_start": "1",
 }
 
 

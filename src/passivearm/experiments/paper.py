@@ -39,7 +39,7 @@ from passivearm.control import (
     locked_controller,
     singularity_measure,
 )
-from passivearm.errors import ConfigError, DynamicSingularityError, UnreachableError
+from passivearm.errors import ConfigError, DynamicSingularityError
 from passivearm.experiments.metrics import step_metrics, tracking_metrics
 from passivearm.experiments.registry import ExperimentResult, register_experiment
 from passivearm.model.planar import paper_arm
@@ -100,6 +100,18 @@ def _stop_note(run, stop):
     return (f"Run {run} stopped at t = {stop[0]:.3f} s: the arm drifted into a dynamic "
             f"singularity (measure {stop[1]:.2g}); the controller raises there rather than "
             "command an unbounded torque (METHOD.md section 5).")
+
+
+def _mirror_note(res):
+    """A note if the psi_pos and psi_neg runs are mirror images (y -> -y) of each other."""
+    a, b = res.runs.get("psi_pos"), res.runs.get("psi_neg")
+    if a is None or b is None or a.t.size != b.t.size:
+        return
+    if (np.allclose(a.coord("x"), b.coord("x"), atol=1e-9)
+            and np.allclose(a.coord("y"), -b.coord("y"), atol=1e-9)):
+        res.notes.append("The psi_pos and psi_neg runs are mirror images (y -> -y) of each "
+                         "other: the start lies on the x axis and x is controlled, so the two "
+                         "branches give the same metrics.")
 
 
 def _params_common(arm, start, branches, gains, duration, dt_control):
@@ -167,6 +179,7 @@ def step_response(controlled: str = "y", *, target: float | None = None, start=S
         m = step_metrics(sim, controlled=controlled, compensating=comp, target=target,
                          window=0.2)
         m["stopped_at"] = stop[0] if stop else float("nan")
+        m["min_abs_measure"] = float(np.nanmin(np.abs(sim.measure)))
         if stop:
             res.notes.append(_stop_note(run, stop))
         res.runs[run] = sim
@@ -174,6 +187,7 @@ def step_response(controlled: str = "y", *, target: float | None = None, start=S
         res.paper[run] = {"steady_state_error": PAPER_STEADY_STATE_ERROR[controlled]}
         res.data["run_info"][run] = {"controlled": controlled, "compensating": comp,
                                      "target": target, "psi0_deg": math.degrees(q0[1])}
+    _mirror_note(res)
     return res
 
 
@@ -288,12 +302,14 @@ def tracking(controlled: str = "y", *, speed: float = 0.02, rise_time: float = 1
         m = tracking_metrics(sim, controlled=controlled, compensating=comp, events=ref.events,
                              guard=guard)
         m["stopped_at"] = stop[0] if stop else float("nan")
+        m["min_abs_measure"] = float(np.nanmin(np.abs(sim.measure)))
         if stop:
             res.notes.append(_stop_note(run, stop))
         res.runs[run] = sim
         res.metrics[run] = m
         res.data["run_info"][run] = {"controlled": controlled, "compensating": comp,
                                      "psi0_deg": math.degrees(q0[1])}
+    _mirror_note(res)
     return res
 
 
@@ -441,93 +457,25 @@ def fig6(*, phi_velocity: float = 0.3, release_time: float = 0.8, y_velocity: fl
 
 
 # -- Fig. 7: dynamic-singularity maps ---------------------------------------------------------
-def closed_form_residual(controlled: str, phi, psi):
-    """The paper's singular sets (METHOD.md section 5) as residuals that vanish on them.
+def singularity_map(arm, controlled: str, xs, ys, *, branch: int = +1) -> dict:
+    """The singularity measure and the paper's closed-form residual over a grid of tips.
 
-        y controlled:  (1/2) cos(psi) cos(phi + psi) - (1/3) cos(phi)
-        x controlled:  (1/2) cos(psi) sin(phi + psi) - (1/3) sin(phi)
+        measure[j, i]  = mu(q(xs[i], ys[j]; branch))   (det of row-normalised [M_p; J_y])
+        residual[j, i] = c(phi, psi) of METHOD.md section 5 at the same posture
 
-    phi, psi : arrays of the same shape, rad.  Returns an array of that shape (dimensionless).
-    """
-    phi = np.asarray(phi, float)
-    psi = np.asarray(psi, float)
-    if controlled == "y":
-        return 0.5 * np.cos(psi) * np.cos(phi + psi) - np.cos(phi) / 3.0
-    if controlled == "x":
-        return 0.5 * np.cos(psi) * np.sin(phi + psi) - np.sin(phi) / 3.0
-    raise ConfigError(f"closed-form singular sets are for controlled 'x' or 'y', got "
-                      f"{controlled!r}")
-
-
-def _workspace_map_loop(arm, controlled, xs, ys, branch):
-    """(measure, phi, psi) on the grid (len(ys), len(xs)); NaN outside the workspace.
-
-    mu(x, y) = det of the row-normalised [M_p; J_y] at the posture IK(x, y, branch)
-    (:func:`passivearm.control.singularity_measure`)."""
-    coords = arm.coordinates([controlled])
-    passive = arm.actuation.passive
-    mu = np.full((len(ys), len(xs)), np.nan)
-    phi = np.full_like(mu, np.nan)
-    psi = np.full_like(mu, np.nan)
-    for i, y in enumerate(ys):
-        for j, x in enumerate(xs):
-            try:
-                q = arm.inverse_kinematics(float(x), float(y), branch=branch)
-            except UnreachableError:
-                continue
-            mu[i, j] = singularity_measure(arm.mass_matrix(q), coords.jacobian(q),
-                                           passive=passive)
-            phi[i, j], psi[i, j] = q
-    return mu, phi, psi
-
-
-def singularity_map(arm, controlled: str, xs, ys, *, branch: int = +1):
-    """The singularity measure and the closed-form residual over a grid of tip positions.
-
-    Uses :func:`passivearm.analysis.singularity.workspace_map` and
-    ``closed_form_paper`` when that module is present, else the equivalent loop over
-    :func:`passivearm.control.singularity_measure` in this module.
+    from :func:`passivearm.analysis.singularity.workspace_map` and
+    :func:`~passivearm.analysis.singularity.closed_form_paper`.
 
     Returns dict(xs (nx,) m, ys (ny,) m, measure (ny, nx), residual (ny, nx), phi, psi
     (ny, nx) rad, source str); NaN outside the workspace.
     """
-    xs = np.asarray(xs, float)
-    ys = np.asarray(ys, float)
-    source = "passivearm.control.singularity_measure (loop in experiments.paper)"
-    mu = None
-    try:
-        from passivearm.analysis import singularity as sing
-    except ImportError:
-        sing = None
-    if sing is not None and hasattr(sing, "workspace_map"):
-        try:
-            smap = sing.workspace_map(arm, controlled, xs, ys, branch=branch)
-            mu = np.asarray(smap.measure, float)
-            source = "passivearm.analysis.singularity.workspace_map"
-        except TypeError:
-            mu = None
-    loop_mu, phi, psi = _workspace_map_loop(arm, controlled, xs, ys, branch) if mu is None \
-        else (None, *_grid_posture(arm, xs, ys, branch))
-    if mu is None:
-        mu = loop_mu
-    if sing is not None and hasattr(sing, "closed_form_paper"):
-        residual = np.asarray(sing.closed_form_paper(controlled, phi, psi), float)
-    else:
-        residual = closed_form_residual(controlled, phi, psi)
-    return {"xs": xs, "ys": ys, "measure": mu, "residual": residual, "phi": phi, "psi": psi,
-            "source": source}
+    from passivearm.analysis.singularity import closed_form_paper, workspace_map
 
-
-def _grid_posture(arm, xs, ys, branch):
-    phi = np.full((len(ys), len(xs)), np.nan)
-    psi = np.full_like(phi, np.nan)
-    for i, y in enumerate(ys):
-        for j, x in enumerate(xs):
-            try:
-                phi[i, j], psi[i, j] = arm.inverse_kinematics(float(x), float(y), branch=branch)
-            except UnreachableError:
-                continue
-    return phi, psi
+    smap = workspace_map(arm, [controlled], xs, ys, branch=branch)
+    return {"xs": np.asarray(smap.xs), "ys": np.asarray(smap.ys),
+            "measure": np.asarray(smap.measure), "phi": smap.q1, "psi": smap.q2,
+            "residual": np.asarray(closed_form_paper(controlled, smap.q1, smap.q2)),
+            "source": "passivearm.analysis.singularity.workspace_map"}
 
 
 def zero_set_residual(smap, *, exclude_radius: float = 0.05) -> tuple[float, int]:
@@ -592,7 +540,8 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
     ExperimentResult of kind ``"singularity_map"``, no runs; ``data["maps"]`` is a list of
     dicts (controlled, branch, and the arrays of :func:`singularity_map`); metrics per map:
     ``zero_set_agreement`` (:func:`sign_agreement`), ``closed_form_residual_on_zero_set``
-    and ``zero_points`` (:func:`zero_set_residual`), ``measure_at_start``.
+    and ``zero_points`` (:func:`zero_set_residual`), ``measure_at_start``; per branch
+    (``both_psi_pos``, ...) ``complementarity`` = min over |p| > 5 cm of max(|mu_y|, |mu_x|).
     """
     branches = _check_branches(branches)
     n = n_grid or (61 if quick else 161)
@@ -628,5 +577,17 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
                     arm.mass_matrix(q0), arm.coordinates([controlled]).jacobian(q0),
                     passive=arm.actuation.passive),
             }
+    # the paper's observation: apart from the origin, the two singular sets never meet
+    for br in branches:
+        my, mx = (next(m["measure"] for m in res.data["maps"]
+                       if m["controlled"] == c and m["branch"] == br) for c in ("y", "x"))
+        X, Y = np.meshgrid(xs, ys)
+        ok = np.isfinite(my) & np.isfinite(mx) & (np.hypot(X, Y) > 0.05)
+        res.metrics[f"both_{BRANCH_NAMES[br]}"] = {
+            "complementarity": float(np.min(np.maximum(np.abs(my), np.abs(mx))[ok]))}
+    res.notes.append(
+        "Complementarity (paper, section 4.3): min over the workspace (|r| > 5 cm) of "
+        "max(|mu_y|, |mu_x|); a positive value means that wherever y cannot be controlled, "
+        "x can, and vice versa.")
     res.notes.append(f"Maps computed with {res.data['maps'][0]['source']}.")
     return res
