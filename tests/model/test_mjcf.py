@@ -212,3 +212,16 @@ def test_workspace_cache_never_changes_results():
     other = arm.with_actuation(passive=["j5", "j6"])
     assert other.actuation.passive == (4, 5) and arm.actuation.passive == (4,)
     np.testing.assert_array_equal(other.mass_matrix(q), arm.mass_matrix(q))
+
+
+def test_actuator_armature_and_damping_count_as_rotor_inertia_and_friction():
+    xml = """<mujoco><worldbody><body><joint name="j" axis="0 0 1"/>
+      <inertial pos="0.1 0 0" mass="1" diaginertia="1e-3 1e-3 1e-3"/></body></worldbody>
+      <actuator><motor joint="j" armature="0.5" damping="0.3"/></actuator></mujoco>"""
+    try:
+        arm = load_mjcf(xml)
+    except ModelFileError:
+        pytest.skip("this MuJoCo has no actuator armature/damping")
+    # M = I_zz + m c^2 + rotor inertia; b = damping qd
+    assert arm.mass_matrix([0.0])[0, 0] == pytest.approx(1e-3 + 1.0 * 0.1**2 + 0.5)
+    assert arm.bias([0.0], [2.0])[0] == pytest.approx(0.6)
