@@ -14,15 +14,35 @@ Any other :class:`~passivearm.model.Arm` (URDF, MJCF) runs the same functions th
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
 import numpy as np
 from numba import njit, prange
 
-from passivearm.control.fast import planar_law, planar_measure, workspace, ws_rows
+from passivearm.control.fast import (
+    _A,
+    _B,
+    _P,
+    _QDD,
+    _TA,
+    _TAU,
+    _TP,
+    _WORK,
+    _YD,
+    _YDD,
+    _ZERO,
+    measure_from_ws,
+    planar_law,
+    planar_measure,
+    workspace,
+    ws_rows,
+)
 from passivearm.control.law import OK, SingularityPolicy, singularity_measure
+from passivearm.coords.planar import planar_coords_sc
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
+from passivearm.model.planar import planar_mass_bias
 
 
 class PlanarPlan(NamedTuple):
@@ -116,25 +136,57 @@ def measure_points_kernel(P, g, kinds, idx, passive, locked, Q, out, wss):
                        (c + 1) * N // nch, wss[c])
 
 
-@njit(cache=True, _nrt=False)
-def _grid_rows(P, g, kinds, idx, passive, locked, q1, q2, qrest, out, j0, j1, ws, q):
+@njit(cache=True, _nrt=False, error_model="numpy")
+def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
+    """Rows j0..j1 of the joint grid. M depends on q2.. only (rotating the whole arm about
+    joint 1 changes no inertia), so it is computed once per row; the absolute angles are
+    theta_k = q1 + phi_k with phi_k fixed along a row, so their sines come from the tables
+    s1, c1 = sin, cos(q1) by the addition theorem."""
     n = q.shape[0]
+    r = kinds.shape[0]
+    base = 3 * n + r + 2
+    z = ws[base + _ZERO]
+    for k in range(n):
+        z[k] = 0.0
     for k in range(n - 2):
         q[2 + k] = qrest[k]
+    work = ws[base + _WORK:base + _WORK + 4]
+    sp = ws[base + _YD]   # sin phi_k (the rows are free here)
+    cp = ws[base + _YDD]  # cos phi_k
+    Jy = ws[3 * n:3 * n + r]
+    tipJ = ws[3 * n + r:3 * n + r + 2]
     for j in range(j0, j1):
+        q[0] = q1[0]
         q[1] = q2[j]
+        planar_mass_bias(P, g, q, z, ws[0:n], ws[base + _B], work)
+        ph = 0.0
+        for k in range(n):
+            if k > 0:
+                ph += q[k]
+            sp[k] = math.sin(ph)
+            cp[k] = math.cos(ph)
+        s = work[0]
+        c = work[1]
         for i in range(q1.shape[0]):
             q[0] = q1[i]
-            out[j, i] = planar_measure(P, g, kinds, idx, passive, locked, q, ws)
+            si = s1[i]
+            ci = c1[i]
+            for k in range(n):
+                s[k] = si * cp[k] + ci * sp[k]
+                c[k] = ci * cp[k] - si * sp[k]
+            planar_coords_sc(P, kinds, idx, s, c, q, z, ws[base + _P], Jy, ws[base + _A],
+                             ws[base + _TP], tipJ, ws[base + _TA])
+            out[j, i] = measure_from_ws(passive, locked, ws, n, r)
 
 
 @njit(cache=True, parallel=True)
-def measure_grid_kernel(P, g, kinds, idx, passive, locked, q1, q2, qrest, out, wss, qs):
+def measure_grid_kernel(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, wss,
+                        qs):
     """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into len(wss) chunks."""
     nch = wss.shape[0]
     m = q2.shape[0]
     for c in prange(nch):
-        _grid_rows(P, g, kinds, idx, passive, locked, q1, q2, qrest, out, c * m // nch,
+        _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, c * m // nch,
                    (c + 1) * m // nch, wss[c], qs[c])
 
 
@@ -214,7 +266,8 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     nch = max(1, min(q2.size, 8 * numba.get_num_threads())) if parallel else 1
     wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
     qs = np.zeros((nch, plan.n))
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, q1, q2, rest, out)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, q1, np.sin(q1),
+            np.cos(q1), q2, rest, out)
     if parallel:
         measure_grid_kernel(*args, wss, qs)
     else:
@@ -235,9 +288,9 @@ def _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
         mu[k] = m
         status[k] = s
         for i in range(r):
-            tau[k, i] = ws[base + 13, i]
+            tau[k, i] = ws[base + _TAU, i]
         for i in range(n):
-            qdd[k, i] = ws[base + 10, i]
+            qdd[k, i] = ws[base + _QDD, i]
 
 
 @njit(cache=True, parallel=True)

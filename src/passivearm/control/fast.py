@@ -45,7 +45,7 @@ def workspace(n: int, r: int) -> np.ndarray:
     return np.zeros((ws_rows(n, r), n))
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_kinematics(P, g, kinds, idx, q, qd, ws):
     """M, b (planar_mass_bias) and y, J_y, Jdot_y qd (planar_coords_sc) into ``ws``, sharing
     the sines and cosines of the absolute link angles."""
@@ -61,7 +61,7 @@ def planar_kinematics(P, g, kinds, idx, q, qd, ws):
                      ws[base + _A], ws[base + _TP], tipJ, ws[base + _TA])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def measure_from_ws(passive, locked, ws, n, r):
     """mu = det of the row-normalised [M_p; J_y] from M and J_y already in ``ws``."""
     base = 3 * n + r + 2
@@ -74,7 +74,7 @@ def measure_from_ws(passive, locked, ws, n, r):
     return solve_inplace(A, rhs)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
     """Singularity measure mu(q) (dimensionless, see passivearm.control.law) of a planar arm.
 
@@ -89,7 +89,7 @@ def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
     return measure_from_ws(passive, locked, ws, n, r)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd):
     """METHOD.md eq (9) in place, the compiled twin of
     :func:`passivearm.control.pid.pid_acceleration`:
@@ -116,7 +116,7 @@ def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturate
         ydd[i] = ydd_d[i] + kv[i] * (yd_d[i] - yd[i]) + kp[i] * e + ki[i] * z[i]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
                q, qd, ydd, ws):
     """The coupling law for one state: tau (r,) in ws's tau row, qdd (n,) in its qdd row.
@@ -134,7 +134,7 @@ def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
                                ws[2 * n:3 * n], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
                         tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
                         saturated, ws):

@@ -46,7 +46,7 @@ _POLICY_CODES = {"raise": RAISE, "damped": DAMPED, "saturate": SATURATE}
 OK, SINGULAR = 0, 1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def solve_inplace(A, x):
     """Solve A z = x by Gaussian elimination with partial pivoting, in place.
 
@@ -89,7 +89,7 @@ def solve_inplace(A, x):
     return det
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
     """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
     n = M.shape[0]
@@ -121,7 +121,7 @@ def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
         rhs[npas + r] = (ydd[r] - ay[r]) / nrm
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
                         damping, tau_max, tau, qdd, A, A2, rhs):
     """The stacked coupling law (module doc) without allocation.

@@ -35,7 +35,7 @@ TIP_X, TIP_Y, RADIUS, BEARING, JOINT, LINK = range(6)
 _LINK_RE = re.compile(r"^link(\d+)\.angle$")
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_coords(P, kinds, idx, q, qd, p, J, a, tip_p, tip_J, tip_a):
     """Fill p (k,), J (k, n) and a = Jdot qd (k,) for the coordinates (kinds, idx) (k,).
 
@@ -45,7 +45,7 @@ def planar_coords(P, kinds, idx, q, qd, p, J, a, tip_p, tip_J, tip_a):
     planar_coords_sc(P, kinds, idx, tip_J[0], tip_J[1], q, qd, p, J, a, tip_p, tip_J, tip_a)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_coords_sc(P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a):
     """:func:`planar_coords` given s, c (n,) = sin, cos of the absolute link angles
     (:func:`~passivearm.model.planar.planar_trig`); they may be the rows of tip_J."""

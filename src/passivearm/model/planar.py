@@ -38,7 +38,7 @@ N_PARAM = 8
 # The kernels are compiled without the numba runtime (``_nrt=False``): they never allocate,
 # and without it no reference counting is done on the array arguments, which at n = 2 would
 # cost more than the arithmetic.
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_trig(q, s, c):
     """s (n,) = sin(theta_k), c (n,) = cos(theta_k), theta_k = q_1 + ... + q_k (absolute angles)."""
     th = 0.0
@@ -48,7 +48,7 @@ def planar_trig(q, s, c):
         c[k] = math.cos(th)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_mass_bias(P, g, q, qd, M, b, work):
     """Fill M (n, n) and b (n,) in place for the packed planar arm ``P`` (see module doc).
 
@@ -64,7 +64,7 @@ def planar_mass_bias(P, g, q, qd, M, b, work):
     planar_mass_bias_sc(P, g, qd, M, b, work)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_mass_bias_sc(P, g, qd, M, b, work):
     """:func:`planar_mass_bias` given work[0] = sin, work[1] = cos of the absolute angles
     (:func:`planar_trig`); work[2:4] is scratch."""
@@ -126,7 +126,7 @@ def planar_mass_bias_sc(P, g, qd, M, b, work):
                 b[i] -= F
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_tip(P, q, qd, pos, J, acc):
     """Tip position, Jacobian and Jdot qd of the planar arm.
 
@@ -139,7 +139,7 @@ def planar_tip(P, q, qd, pos, J, acc):
     planar_tip_sc(P, J[0], J[1], qd, pos, J, acc)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_tip_sc(P, s, c, qd, pos, J, acc):
     """:func:`planar_tip` given s, c (n,) = sin, cos of the absolute angles; s and c may be
     the rows of J (they are read before being overwritten)."""
@@ -165,7 +165,7 @@ def planar_tip_sc(P, s, c, qd, pos, J, acc):
         J[1, i] += J[1, i + 1]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_ik2(l1, l2, x, y, branch, out):
     """Closed-form inverse kinematics of a 2-link arm: out (2,) = (q1, q2), rad.
 

@@ -23,7 +23,7 @@ from passivearm.control.law import solve_inplace
 from passivearm.model.planar import planar_mass_bias
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def constrained_qdd(M, b, tau_full, locked, qdd, A):
     """qdd (n,) of the free joints from M_ff qdd_f = tau_f - b_f; qdd_L = 0. A: (n, n) scratch.
 
@@ -43,7 +43,7 @@ def constrained_qdd(M, b, tau_full, locked, qdd, A):
     solve_inplace(A, qdd)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def impact_velocity(M, qd, locked, out, A):
     """Velocity after locking the joints ``locked`` (n,) bool: M_ff qd_f+ = (M qd-)_f."""
     n = M.shape[0]
@@ -62,7 +62,7 @@ def impact_velocity(M, qd, locked, out, A):
     solve_inplace(A, out)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _planar_deriv(P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
     planar_mass_bias(P, g, q, qd, M, b, work)
     constrained_qdd(M, b, tau_full, locked, qdd, A)
@@ -88,7 +88,7 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
         planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, big)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
     """:func:`planar_rk4_step` without allocation; ws (2 n + 14, n) workspace."""
     n = q.shape[0]
