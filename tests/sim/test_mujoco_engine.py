@@ -180,3 +180,20 @@ def test_divergence_is_reported_not_reset(mj, tmp_path, monkeypatch):
     with pytest.raises(NonFiniteError, match="diverged"):
         for _ in range(10):
             sim.step(np.array([1e30]))
+
+
+def test_brake_sequencing_controller_runs_identically_on_mujoco(mj):
+    ptp = pytest.importorskip("passivearm.motion.ptp")
+    arm = paper_arm()
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    goal = (0.1, 0.35)
+    runs = []
+    for engine, plant in ((simulate, arm), (simulate_mujoco, mj)):
+        ctrl = ptp.PTPController(arm, goal, q0=q0)
+        runs.append(engine(plant, ctrl, q0=q0, duration=ctrl.plan.duration + 0.3))
+    a, b = runs
+    # brake_command drives the brakes on both engines at the same instants
+    np.testing.assert_array_equal(a.locked, b.locked)
+    assert np.any(a.locked[:, 1]) and not np.all(a.locked[:, 1])
+    np.testing.assert_allclose(b.q, a.q, atol=1e-9)
+    np.testing.assert_allclose(arm.tip(b.q[-1]), goal, atol=1e-4)

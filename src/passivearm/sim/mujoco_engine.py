@@ -352,19 +352,18 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                 mask[arm.joint_index(events[ev].joint)] = events[ev].locked
                 sim.set_brakes(mask)
                 ev += 1
+            # one measurement per instant decides both the brakes and the torque, as on
+            # hardware: a brake engaged now shows in the next sample, not in this torque
             q, qd = sim.q, sim.qd
             qs, qds = sensor.read(q, qd, rng) if sensor else (q, qd)
             if hasattr(controller, "brake_command"):
                 cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
                 if cmd is not None:
                     sim.set_brakes(cmd)
-                    q, qd = sim.q, sim.qd
-                    if not sensor:
-                        qs, qds = q, qd
             tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
                                                  saturated)
             tau, saturated = sim.clip(tau)
-            out["t"][k], out["q"][k], out["qd"][k] = t, q, qd
+            out["t"][k], out["q"][k], out["qd"][k] = t, sim.q, sim.qd
             out["tau"][k], out["locked"][k], out["measure"][k] = tau, sim.locked, mu
             if coords is not None:
                 out["p"][k] = coords.value(q)
