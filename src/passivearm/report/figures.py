@@ -290,10 +290,11 @@ def plot_timeseries(result) -> list[tuple[str, Figure]]:
                             lw=1.0, label=f"{lab} reference")
         for k in range(sim.tau.shape[1]):
             axs[-2].plot(sim.t, sim.tau[:, k], color=col, label=f"{lab} motor {k + 1}")
-        for j, jn in enumerate(sim.joint_names):
-            if sim.locked[:, j].any():
-                axs[-1].step(sim.t, sim.locked[:, j].astype(float) + 0.02 * j, where="post",
-                             color=col, label=f"{lab} {jn}")
+        braked = [j for j in range(len(sim.joint_names)) if sim.locked[:, j].any()]
+        for k, j in enumerate(braked):
+            # offset several joints slightly so that their steps stay distinguishable
+            axs[-1].step(sim.t, sim.locked[:, j].astype(float) + 0.03 * k, where="post",
+                         color=col, label=f"{lab} {sim.joint_names[j]}")
     for i, c in enumerate(coords):
         axs[i].set_ylabel(f"{c} [{_unit(c)}]")
     axs[-2].set_ylabel(r"$\tau$ [N m]")

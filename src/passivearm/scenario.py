@@ -1,0 +1,546 @@
+"""``passivearm simulate SCENARIO.toml [--out DIR]``: a user-described simulation.
+
+A scenario file (TOML, read with :mod:`tomllib`) names the arm, its passive joints, the
+controlled coordinate, the reference, the gains, the duration, a brake schedule, the torque
+limit and the singularity policy; the schema is in ``docs/scenario.md`` and an example in
+``examples/step_y.toml``. Every key is checked: a wrong value or an unknown key is a
+:class:`~passivearm.errors.ConfigError` whose one-line message names the key and the value
+(the CLI prints it and exits with status 2).
+
+Outputs in DIR (default ``./<name>-out``): ``<name>.csv`` and ``<name>.npz`` (the
+:class:`~passivearm.sim.SimResult`), ``<name>.png`` and ``<name>.svg`` (every logged
+coordinate with its reference, the torque and the brake states against time) and
+``summary.json`` (the scenario as read, and the metrics), each written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from passivearm.errors import ConfigError, DynamicSingularityError, PassiveArmError
+
+_REF_TYPES = ("step", "ramp", "trapezoid", "constant_velocity", "csv")
+
+
+# -- value checks ------------------------------------------------------------------------------
+class _Checker:
+    """Reads one scenario table, naming ``section.key`` in every error."""
+
+    def __init__(self, source: str, section: str, table, allowed: dict[str, str]):
+        self.source, self.section = source, section
+        if not isinstance(table, dict):
+            self.fail(None, table, "must be a table")
+        self.table = table
+        unknown = [k for k in table if k not in allowed]
+        if unknown:
+            k = unknown[0]
+            raise ConfigError(
+                f"{source}: unknown key {self.key(k)} = {table[k]!r}; allowed in "
+                f"[{section or 'top level'}]: {', '.join(allowed)}")
+
+    def key(self, k):
+        return f"{self.section}.{k}" if self.section else k
+
+    def fail(self, k, value, why):
+        where = self.key(k) if k is not None else f"[{self.section}]"
+        raise ConfigError(f"{self.source}: {where} = {value!r}: {why}")
+
+    def has(self, k):
+        return k in self.table
+
+    def get(self, k, default=None):
+        return self.table.get(k, default)
+
+    def number(self, k, default=None, *, positive=False, nonneg=False, required=False):
+        if k not in self.table:
+            if required:
+                self.fail(k, None, "is required")
+            return default
+        v = self.table[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(k, v, "must be a finite number")
+        if positive and not v > 0:
+            self.fail(k, v, "must be > 0")
+        if nonneg and v < 0:
+            self.fail(k, v, "must be >= 0")
+        return float(v)
+
+    def integer(self, k, default=None, *, choices=None, minimum=None):
+        if k not in self.table:
+            return default
+        v = self.table[k]
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(k, v, "must be an integer")
+        if choices is not None and v not in choices:
+            self.fail(k, v, f"must be one of {list(choices)}")
+        if minimum is not None and v < minimum:
+            self.fail(k, v, f"must be >= {minimum}")
+        return int(v)
+
+    def boolean(self, k, default=None):
+        if k not in self.table:
+            return default
+        v = self.table[k]
+        if not isinstance(v, bool):
+            self.fail(k, v, "must be true or false")
+        return v
+
+    def string(self, k, default=None, *, choices=None, required=False):
+        if k not in self.table:
+            if required:
+                self.fail(k, None, "is required")
+            return default
+        v = self.table[k]
+        if not isinstance(v, str):
+            self.fail(k, v, "must be a string")
+        if choices is not None and v not in choices:
+            self.fail(k, v, f"must be one of {', '.join(map(repr, choices))}")
+        return v
+
+    def vector(self, k, default=None, *, length=None, positive=False, nonneg=False,
+               required=False, scalar_ok=True):
+        if k not in self.table:
+            if required:
+                self.fail(k, None, "is required")
+            return default
+        v = self.table[k]
+        items = [v] if (scalar_ok and isinstance(v, (int, float))
+                        and not isinstance(v, bool)) else v
+        if not isinstance(items, list) or not items or any(
+                isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                for x in items):
+            self.fail(k, v, "must be a number or a non-empty list of finite numbers")
+        if length is not None and len(items) not in (1, length):
+            self.fail(k, v, f"must have {length} entries (or 1)")
+        if positive and any(x <= 0 for x in items):
+            self.fail(k, v, "entries must be > 0")
+        if nonneg and any(x < 0 for x in items):
+            self.fail(k, v, "entries must be >= 0")
+        return [float(x) for x in items]
+
+    def names(self, k, default=None):
+        if k not in self.table:
+            return default
+        v = self.table[k]
+        items = [v] if isinstance(v, (str, int)) and not isinstance(v, bool) else v
+        if not isinstance(items, list) or any(
+                isinstance(x, bool) or not isinstance(x, (str, int)) for x in items):
+            self.fail(k, v, "must be a name or a list of joint names or indices")
+        return list(items)
+
+    def wrap(self, k, build: Callable):
+        """Run ``build()``, turning a library error into a ConfigError naming ``k``."""
+        try:
+            return build()
+        except ConfigError:
+            raise
+        except PassiveArmError as e:
+            self.fail(k, self.table.get(k) if k is not None else None, str(e))
+
+
+# -- the scenario --------------------------------------------------------------------------
+_TOP = {"name": "output file stem", "description": "free text", "arm": "table",
+        "initial": "table", "control": "table", "reference": "table", "simulation": "table",
+        "brake_schedule": "array of tables"}
+_ARM = {"model": "", "masses": "", "lengths": "", "com": "", "inertia": "",
+        "rotor_inertia": "", "viscous": "", "coulomb": "", "coulomb_velocity": "",
+        "gravity": "", "joint_names": "", "passive": "", "brakes": "", "torque_limit": ""}
+_PAPER_ONLY_OVERRIDES = ("viscous", "coulomb", "coulomb_velocity", "passive", "brakes",
+                         "torque_limit")
+_INITIAL = {"tip": "", "branch": "", "q": "", "qd": "", "locked": ""}
+_CONTROL = {"controlled": "", "omega": "", "integral": "", "kp": "", "kv": "", "ki": "",
+            "integral_limit": "", "policy": "", "threshold": "", "damping": "",
+            "feedforward": ""}
+_REFERENCE = {"type": "", "target": "", "start": "", "speed": "", "rise_time": "",
+              "velocity": "", "vmax": "", "amax": "", "t0": "", "file": ""}
+_SIMULATION = {"duration": "", "dt": "", "substeps": "", "integrator_dt": "", "log": ""}
+_BRAKE = {"t": "", "joint": "", "locked": ""}
+
+
+@dataclass
+class Scenario:
+    """A parsed scenario: everything :func:`passivearm.sim.simulate` needs.
+
+    Attributes
+    ----------
+    name : output stem.  arm : the plant (and the controller's model).  controller :
+    :class:`~passivearm.CouplingController`.  q0, qd0 : (n,) rad, rad/s.  duration,
+    dt_control : s.  substeps : RK4 steps per control period.  locked : joints locked at 0.
+    brake_schedule : list of :class:`~passivearm.sim.BrakeEvent`.  log : coordinates to record.
+    reference_type : the ``reference.type``.  config : the file's content as read.
+    """
+
+    name: str
+    arm: Any
+    controller: Any
+    q0: np.ndarray
+    qd0: np.ndarray
+    duration: float
+    dt_control: float
+    substeps: int
+    locked: list
+    brake_schedule: list
+    log: list[str]
+    reference_type: str
+    config: dict = field(default_factory=dict)
+
+    def run(self):
+        """Simulate; returns (SimResult, stop) with stop = (t, measure) if the run stopped
+        at a dynamic singularity (policy ``"raise"``), else None."""
+        from passivearm.sim import simulate
+
+        try:
+            res = simulate(self.arm, self.controller, q0=self.q0, qd0=self.qd0,
+                           duration=self.duration, dt_control=self.dt_control,
+                           substeps=self.substeps, locked=self.locked or None,
+                           brake_schedule=self.brake_schedule, log=self.log,
+                           meta={"scenario": self.name})
+            return res, None
+        except DynamicSingularityError as e:
+            return e.result, (float(e.result.t[-1]) if e.result.t.size else 0.0,
+                              float(e.measure))
+
+
+def _build_arm(src, table):
+    from passivearm.model.planar import PlanarArm, paper_arm
+
+    c = _Checker(src, "arm", table, _ARM)
+    model = c.string("model", "paper", choices=("paper", "planar"))
+    if model == "paper":
+        extra = [k for k in table if k not in ("model",) + _PAPER_ONLY_OVERRIDES]
+        if extra:
+            c.fail(extra[0], table[extra[0]], "the built-in 'paper' arm takes only "
+                   f"{', '.join(_PAPER_ONLY_OVERRIDES)}; use model = 'planar' for your own")
+        n = 2
+    else:
+        n = len(c.vector("masses", required=True, positive=True, scalar_ok=False))
+    kw = {}
+    for k, opts in (("viscous", {"nonneg": True}), ("coulomb", {"nonneg": True}),
+                    ("coulomb_velocity", {"nonneg": True})):
+        v = c.vector(k, length=n, **opts)
+        if v is not None:
+            kw[k] = v
+    tl = c.vector("torque_limit", positive=True)
+    if tl is not None:
+        kw["torque_limit"] = tl
+    for k in ("passive", "brakes"):
+        v = c.names(k)
+        if v is not None:
+            kw[k] = v
+    if model == "paper":
+        return c.wrap(None, lambda: paper_arm(**kw))
+    kw["masses"] = c.vector("masses", required=True, positive=True, scalar_ok=False)
+    kw["lengths"] = c.vector("lengths", required=True, length=n, positive=True)
+    for k, opts in (("com", {"nonneg": True}), ("inertia", {"nonneg": True}),
+                    ("rotor_inertia", {"nonneg": True})):
+        v = c.vector(k, length=n, **opts)
+        if v is not None:
+            kw[k] = v
+    g = c.vector("gravity", length=2, scalar_ok=False)
+    if g is not None:
+        if len(g) != 2:
+            c.fail("gravity", table["gravity"], "must be [gx, gy] in m/s^2")
+        kw["gravity"] = g
+    names = c.names("joint_names")
+    if names is not None:
+        if any(not isinstance(x, str) for x in names):
+            c.fail("joint_names", table["joint_names"], "must be a list of strings")
+        kw["joint_names"] = names
+    if "passive" not in kw:
+        c.fail("passive", None, "is required for a planar arm (the passive joints)")
+    masses, lengths = kw.pop("masses"), kw.pop("lengths")
+    return c.wrap("passive", lambda: PlanarArm(masses, lengths, name="scenario", **kw))
+
+
+def _initial(src, table, arm):
+    c = _Checker(src, "initial", table, _INITIAL)
+    if c.has("tip") == c.has("q"):
+        c.fail("tip" if c.has("tip") else "q", table.get("tip", table.get("q")),
+               "give exactly one of initial.tip = [x, y] (m) or initial.q (rad)")
+    if c.has("tip"):
+        tip = c.vector("tip", scalar_ok=False)
+        if len(tip) != 2:
+            c.fail("tip", table["tip"], "must be [x, y] in m")
+        branch = c.integer("branch", 1, choices=(1, -1))
+        if not hasattr(arm, "inverse_kinematics") or arm.n != 2:
+            c.fail("tip", table["tip"], "needs a 2-link arm; give initial.q instead")
+        q0 = c.wrap("tip", lambda: arm.inverse_kinematics(tip[0], tip[1], branch=branch))
+    else:
+        if c.has("branch"):
+            c.fail("branch", table["branch"], "only applies with initial.tip")
+        q0 = np.array(c.vector("q", scalar_ok=False))
+        if q0.size != arm.n:
+            c.fail("q", table["q"], f"must have {arm.n} joint angles (rad)")
+    qd0 = np.array(c.vector("qd", [0.0] * arm.n, scalar_ok=False))
+    if qd0.size != arm.n:
+        c.fail("qd", table["qd"], f"must have {arm.n} joint velocities (rad/s)")
+    locked = c.names("locked", [])
+    for j in locked:
+        c.wrap("locked", lambda j=j: arm.joint_index(j))
+        if arm.joint_index(j) not in arm.actuation.brakes:
+            c.fail("locked", table["locked"], f"joint {j!r} has no brake (arm.brakes)")
+    return np.asarray(q0, float), qd0, locked
+
+
+def _reference(src, table, y0, base_dir):
+    from passivearm.control import ConstantVelocity, Ramp, Samples, Step, Trapezoid
+
+    c = _Checker(src, "reference", table, _REFERENCE)
+    kind = c.string("type", required=True, choices=_REF_TYPES)
+    r = y0.size
+    allowed = {"step": {"type", "target", "t0"},
+               "ramp": {"type", "start", "speed", "rise_time", "t0"},
+               "trapezoid": {"type", "start", "target", "vmax", "amax", "t0"},
+               "constant_velocity": {"type", "start", "velocity", "t0"},
+               "csv": {"type", "file"}}[kind]
+    extra = [k for k in table if k not in allowed]
+    if extra:
+        c.fail(extra[0], table[extra[0]], f"is not used by reference type {kind!r} (which "
+               f"takes {', '.join(sorted(allowed - {'type'}))})")
+    t0 = c.number("t0", 0.0, nonneg=True)
+
+    def vec(k, required=True, default=None):
+        v = c.vector(k, default, length=r, required=required)
+        return None if v is None else np.broadcast_to(np.array(v), (r,)).copy()
+
+    start = vec("start", required=False, default=y0.tolist()) if kind != "step" else None
+    if kind == "step":
+        return kind, Step(vec("target"), initial=y0, t0=t0)
+    if kind == "ramp":
+        return kind, Ramp(start, vec("speed"), c.number("rise_time", required=True,
+                                                         positive=True), t0=t0)
+    if kind == "trapezoid":
+        return kind, Trapezoid(start, vec("target"), c.number("vmax", required=True,
+                                                              positive=True),
+                               c.number("amax", required=True, positive=True), t0=t0)
+    if kind == "constant_velocity":
+        return kind, ConstantVelocity(start, vec("velocity"), t0=t0)
+    path = Path(c.string("file", required=True))
+    path = path if path.is_absolute() else Path(base_dir) / path
+    if not path.exists():
+        c.fail("file", table["file"], f"no such file {path}")
+    samples = c.wrap("file", lambda: Samples.from_csv(path))
+    if samples.values.shape[1] != r:
+        c.fail("file", table["file"], f"has {samples.values.shape[1]} value columns; "
+               f"{r} controlled coordinate(s) need {r}")
+    return kind, samples
+
+
+def _controller(src, table, arm):
+    from passivearm.control import PIDGains, SingularityPolicy
+
+    c = _Checker(src, "control", table, _CONTROL)
+    controlled = c.names("controlled")
+    if controlled is None:
+        c.fail("controlled", None, "is required (e.g. controlled = ['y'])")
+    if any(not isinstance(x, str) for x in controlled):
+        c.fail("controlled", table["controlled"], "must be coordinate names such as 'y'")
+    r = arm.actuation.r
+    c.wrap("controlled", lambda: arm.coordinates(controlled))
+    if len(controlled) != r:
+        c.fail("controlled", table["controlled"],
+               f"the arm has {r} motor(s): choose exactly {r} controlled coordinate(s)")
+    explicit = [k for k in ("kp", "kv", "ki") if c.has(k)]
+    if explicit and c.has("omega"):
+        c.fail("omega", table["omega"], "give either omega or kp/kv/ki, not both")
+    limit = c.number("integral_limit", math.inf, positive=True)
+    if explicit:
+        missing = [k for k in ("kp", "kv") if not c.has(k)]
+        if missing:
+            c.fail(missing[0], None, "is required with explicit gains (kp, kv; ki optional)")
+        if c.has("integral"):
+            c.fail("integral", table["integral"], "only applies with omega")
+        g = [np.broadcast_to(np.array(c.vector(k, [0.0], length=r, nonneg=True)), (r,))
+             for k in ("kp", "kv", "ki")]
+        gains = c.wrap("kp", lambda: PIDGains(*g, integral_limit=limit))
+    else:
+        omega = c.number("omega", 10.0, positive=True)
+        gains = PIDGains.critically_damped(omega, r, integral=c.boolean("integral", True),
+                                           integral_limit=limit)
+    policy = c.wrap("policy", lambda: SingularityPolicy(
+        mode=c.string("policy", "raise", choices=("raise", "damped", "saturate")),
+        threshold=c.number("threshold", 1e-3, nonneg=True),
+        damping=c.number("damping", 0.05, nonneg=True)))
+    if c.number("threshold", 1e-3) >= 1.0:
+        c.fail("threshold", table["threshold"], "must be < 1 (the measure is in [-1, 1])")
+    return controlled, gains, policy, c.boolean("feedforward", True)
+
+
+def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
+                   default_name: str = "scenario") -> Scenario:
+    """Check a scenario's content (the dict of a TOML file) and build it.
+
+    Raises :class:`ConfigError` naming the first bad key and its value (module doc).
+    """
+    from passivearm.control import CouplingController
+    from passivearm.sim import BrakeEvent
+
+    top = _Checker(source, "", config, _TOP)
+    name = top.string("name", default_name)
+    if not name or any(ch in name for ch in "/\\") or name.startswith("."):
+        top.fail("name", name, "must be a plain file stem such as 'step_y'")
+    top.string("description", "")
+    for sect in ("control", "reference"):
+        if sect not in config:
+            raise ConfigError(f"{source}: table [{sect}] is required")
+    arm = _build_arm(source, config.get("arm", {}))
+    q0, qd0, locked = _initial(source, config.get("initial", {"tip": [0.4, 0.0]}), arm)
+    controlled, gains, policy, ff = _controller(source, config["control"], arm)
+    y0 = arm.coordinates(controlled).value(q0)
+    kind, ref = _reference(source, config["reference"], y0, base_dir)
+    controller = CouplingController(arm, controlled, reference=ref, gains=gains,
+                                    policy=policy, feedforward=ff)
+    sim = _Checker(source, "simulation", config.get("simulation", {}), _SIMULATION)
+    duration = sim.number("duration", required=True, positive=True)
+    dt = sim.number("dt", 1e-3, positive=True)
+    if dt > duration:
+        sim.fail("dt", dt, f"the control period must not exceed duration = {duration} s")
+    if sim.has("substeps") and sim.has("integrator_dt"):
+        sim.fail("integrator_dt", sim.get("integrator_dt"), "give substeps or integrator_dt")
+    substeps = sim.integer("substeps", 1, minimum=1)
+    if sim.has("integrator_dt"):
+        h = sim.number("integrator_dt", positive=True)
+        k = dt / h
+        if abs(k - round(k)) > 1e-9 or round(k) < 1:
+            sim.fail("integrator_dt", h, f"must divide simulation.dt = {dt} s a whole number "
+                     "of times")
+        substeps = int(round(k))
+    default_log = ["x", "y"] if arm.n == 2 else list(controlled)
+    log = sim.names("log", default_log)
+    sim.wrap("log", lambda: arm.coordinates(log))
+    events = []
+    sched = config.get("brake_schedule", [])
+    if not isinstance(sched, list):
+        top.fail("brake_schedule", sched, "must be an array of tables [[brake_schedule]]")
+    for i, ev in enumerate(sched):
+        b = _Checker(source, f"brake_schedule[{i}]", ev, _BRAKE)
+        t = b.number("t", required=True, nonneg=True)
+        joint = b.get("joint")
+        if joint is None:
+            b.fail("joint", None, "is required")
+        b.wrap("joint", lambda joint=joint: arm.joint_index(joint))
+        if arm.joint_index(joint) not in arm.actuation.brakes:
+            b.fail("joint", joint, "this joint has no brake (see arm.brakes)")
+        lk = b.boolean("locked")
+        if lk is None:
+            b.fail("locked", None, "is required (true to lock, false to release)")
+        events.append(BrakeEvent(t, joint, lk))
+    return Scenario(name=name, arm=arm, controller=controller, q0=q0, qd0=qd0,
+                    duration=duration, dt_control=dt, substeps=substeps, locked=locked,
+                    brake_schedule=events, log=list(log), reference_type=kind,
+                    config=config)
+
+
+def load_scenario(path) -> Scenario:
+    """Read and check a scenario TOML file (module doc); :class:`ConfigError` if invalid."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            config = tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"scenario file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path.name}: not valid TOML: {e}") from None
+    return parse_scenario(config, source=path.name, base_dir=path.parent,
+                          default_name=path.stem)
+
+
+def scenario_metrics(scn: Scenario, res, stop) -> dict:
+    """Metrics of a scenario run (SI units): final and steady-state (last 0.2 s) error of each
+    controlled coordinate against its reference, settling time (2 %) for a step, peak torque,
+    min |singularity measure|, and the singularity stop time (None if none)."""
+    from passivearm.experiments.metrics import settling_time
+
+    if not res.t.size:
+        return {"peak_torque": None, "min_abs_measure": None,
+                "stopped_at": stop[0] if stop else None, "duration": scn.duration}
+    out = {"peak_torque": float(np.max(np.abs(res.tau))) if res.tau.size else 0.0,
+           "min_abs_measure": float(np.nanmin(np.abs(res.measure)))
+           if np.isfinite(res.measure).any() else None,
+           "stopped_at": stop[0] if stop else None, "duration": scn.duration}
+    coords = scn.arm.coordinates(list(res.controlled))
+    y = np.array([coords.value(q) for q in res.q])
+    tail = res.t >= res.t[-1] - 0.2
+    for i, c in enumerate(res.controlled):
+        e = y[:, i] - res.ref[:, i]
+        out[f"{c}.final_error"] = float(abs(e[-1])) if e.size else None
+        out[f"{c}.steady_state_error"] = float(np.max(np.abs(e[tail]))) if e.size else None
+        if scn.reference_type == "step" and e.size:
+            ref = scn.controller.reference
+            out[f"{c}.settling_time"] = settling_time(res.t, y[:, i], target=float(
+                ref.target[i]), t0=ref.t0)
+    return out
+
+
+def run_scenario(path, out_dir=None, *, progress=None) -> dict:
+    """Load, simulate and write a scenario's outputs (module doc).
+
+    Returns dict(scenario, result, stop, metrics, files, out_dir).
+    """
+    from passivearm.experiments.registry import ExperimentResult
+    from passivearm.report.figures import figures_for
+    from passivearm.report.output import jsonable, publish, save_figure
+    from passivearm.sim.result import atomic_write
+
+    scn = load_scenario(path)
+    out = Path(out_dir) if out_dir is not None else Path(f"{scn.name}-out")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a directory; choose a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    res, stop = scn.run()
+    metrics = scenario_metrics(scn, res, stop)
+    files = [publish(res.to_csv(out / f"{scn.name}.csv")),
+             publish(res.to_npz(out / f"{scn.name}.npz"))]
+    er = ExperimentResult(name=scn.name, kind="timeseries", runs={scn.name: res},
+                          caption=f"Scenario {scn.name}: {', '.join(res.controlled)} "
+                                  f"controlled, reference {scn.reference_type}")
+    for fig_name, fig in figures_for(er):
+        files += save_figure(fig, out, fig_name)
+    text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
+                                "config": scn.config, "metrics": metrics,
+                                "files": [p.name for p in files]}), indent=2, allow_nan=False)
+    summary = out / "summary.json"
+    atomic_write(summary, lambda f: f.write(text + "\n"))
+    files.append(publish(summary))
+    return {"scenario": scn, "result": res, "stop": stop, "metrics": metrics,
+            "files": files, "out_dir": out}
+
+
+def _handler(args) -> int:
+    r = run_scenario(args.scenario, args.out)
+    m = r["metrics"]
+    ctrl = r["result"].controlled
+    errs = ", ".join(f"{c}: final error {m[f'{c}.final_error']:.3g}" for c in ctrl
+                     if m.get(f"{c}.final_error") is not None)
+    t_end = float(r["result"].t[-1]) if r["result"].t.size else 0.0
+    print(f"{r['scenario'].name}: simulated {t_end:.3f} s; {errs}; peak torque "
+          f"{m['peak_torque'] or 0.0:.3g} N m; wrote {len(r['files'])} files to {r['out_dir']}/")
+    if r["stop"]:
+        t, mu = r["stop"]
+        print(f"passivearm: run stopped at t = {t:.4g} s by a dynamic singularity (measure "
+              f"{mu:.3g}); the outputs hold the run up to there. Set control.policy = "
+              "'damped' to continue through it", file=sys.stderr)
+        return 1
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``simulate`` subcommand."""
+    p = subparsers.add_parser(
+        "simulate", help="simulate a scenario described in a TOML file",
+        description="Simulate a scenario (schema: docs/scenario.md) and write CSV, NPZ, "
+                    "PNG/SVG and summary.json. Exit status 2 for an invalid scenario, 1 if "
+                    "the run stopped at a dynamic singularity.")
+    p.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario file")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output directory (default ./<name>-out)")
+    p.set_defaults(func=_handler)
