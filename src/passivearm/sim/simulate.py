@@ -192,7 +192,8 @@ class Simulator:
 
 
 def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
-             substeps: int = 1, dt: float | None = None, locked=None, brake_schedule: Sequence[BrakeEvent] = (),
+             substeps: int = 1, dt: float | None = None, locked=None,
+             brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
              meta: dict | None = None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
