@@ -492,6 +492,10 @@ def zero_set_residual(smap, *, exclude_radius: float = 0.05) -> tuple[float, int
     mu, res = smap["measure"], smap["residual"]
     X, Y = np.meshgrid(smap["xs"], smap["ys"])
     far = np.hypot(X, Y) > exclude_radius
+    # also skip the rim of the workspace, where |J_y| -> 0 at (0, +-reach) and the measure's
+    # normalisation, not the residual, changes sign
+    reach = np.nanmax(np.where(np.isfinite(mu), np.hypot(X, Y), np.nan))
+    far &= np.hypot(X, Y) < reach - exclude_radius / 5
     worst, count = 0.0, 0
     for axis in (0, 1):
         a, b = (mu[:, :-1], mu[:, 1:]) if axis == 1 else (mu[:-1, :], mu[1:, :])
