@@ -33,62 +33,19 @@ from passivearm.control.fast import (
     _YD,
     _YDD,
     _ZERO,
+    PlanarPlan,
+    _coords,
     measure_from_ws,
     planar_law,
     planar_measure,
+    planar_plan,
     workspace,
     ws_rows,
 )
 from passivearm.control.law import OK, SingularityPolicy, singularity_measure
 from passivearm.coords.planar import planar_coords_sc
-from passivearm.errors import ActuationError, ConfigError, NonFiniteError
+from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.model.planar import planar_mass_bias
-
-
-class PlanarPlan(NamedTuple):
-    """The packed arrays the compiled kernels take for (planar arm, controlled coordinates)."""
-
-    P: np.ndarray
-    g: np.ndarray
-    kinds: np.ndarray
-    idx: np.ndarray
-    active: np.ndarray
-    passive: np.ndarray
-    n: int
-    r: int
-
-
-def _coords(arm, controlled):
-    from passivearm.model.base import CoordinateSet
-
-    if isinstance(controlled, CoordinateSet):
-        return controlled
-    if isinstance(controlled, str):
-        controlled = [controlled]
-    return arm.coordinates(list(controlled))
-
-
-def planar_plan(arm, controlled) -> PlanarPlan | None:
-    """The :class:`PlanarPlan` of ``arm`` and ``controlled`` (names or a CoordinateSet), or
-    None if the compiled planar path does not apply (not a PlanarArm, n < 2, other
-    coordinates). :class:`ActuationError` if the number of coordinates is not r."""
-    from passivearm.coords.planar import PlanarCoordinates
-    from passivearm.model.planar import PlanarArm
-
-    coords = _coords(arm, controlled)
-    r = arm.actuation.r
-    if len(coords.names) != r:
-        raise ActuationError(
-            f"{len(coords.names)} controlled coordinate(s) {list(coords.names)} given, but "
-            f"the arm has {r} motor(s): choose exactly {r}")
-    if not (isinstance(arm, PlanarArm) and isinstance(coords, PlanarCoordinates)
-            and coords.arm.n == arm.n):
-        return None
-    if arm.n < 2:
-        return None
-    return PlanarPlan(arm.params, arm.gravity, coords.kinds, coords.idx,
-                      np.array(arm.actuation.active, dtype=np.int64),
-                      np.array(arm.actuation.passive, dtype=np.int64), arm.n, r)
 
 
 def _n_chunks(N: int) -> int:

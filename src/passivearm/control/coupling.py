@@ -18,6 +18,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from passivearm.control.fast import (
+    NONFINITE,
+    integral_bounds,
+    planar_control_step,
+    planar_plan,
+    row,
+    workspace,
+)
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, DynamicSingularityError, NonFiniteError
@@ -72,6 +80,12 @@ class CouplingController:
         n = arm.n
         self._scratch = (np.empty((n, n)), np.empty((n, n)), np.empty(n))
         self._no_lock = np.zeros(n, dtype=np.bool_)
+        # compiled single-state path for planar arms with planar coordinates (same numbers)
+        self._plan = planar_plan(arm, self.coords)
+        self._ws = workspace(n, r) if self._plan is not None else None
+        self._tau_row = row(n, r, "tau") if self._plan is not None else -1
+        self._shape = (n,)
+        self._packed = None  # (gains, policy, arrays) cache for the compiled path
 
     @property
     def r(self) -> int:
@@ -97,9 +111,11 @@ class CouplingController:
         """
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
+        if (self._plan is not None and self.reference is not None
+                and q.shape == qd.shape == self._shape):
+            return self._compute_planar(t, q, qd, memory, locked, saturated)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise NonFiniteError(f"state is not finite at t={t:g} s: q={q.tolist()}, "
-                                 f"qd={qd.tolist()}")
+            self._raise_nonfinite(t, q, qd)
         M, b = self.arm.mass_and_bias(q, qd)
         y, Jy, ay = self.coords.evaluate(q, qd)
         yd = Jy @ qd
@@ -118,6 +134,54 @@ class CouplingController:
                 f"measure {mu:.3g} below {self.policy.threshold:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
         return tau, memory, float(mu)
+
+    def _packed_params(self):
+        """Gains, limits and policy as the compiled kernels take them (cached while the
+        gains and policy objects stay the same)."""
+        pk = self._packed
+        if pk is None or pk[0] is not self.gains or pk[1] is not self.policy:
+            g, r, pol = self.gains, self.r, self.policy
+            pk = self._packed = (g, pol, np.ascontiguousarray(g.kp, float),
+                                 np.ascontiguousarray(g.kv, float),
+                                 np.ascontiguousarray(g.ki, float), integral_bounds(g, r),
+                                 pol.code, float(pol.threshold), float(pol.damping))
+        return pk
+
+    def _raise_nonfinite(self, t, q, qd):
+        raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}, "
+                             f"qd={np.asarray(qd).tolist()}")
+
+    def _compute_planar(self, t, q, qd, memory, locked, saturated):
+        """compute() through the fused compiled step (control.fast.planar_control_step)."""
+        p = self._plan
+        y_d, yd_d, ydd_d = self.reference(t)
+        if not self.feedforward:
+            ydd_d = np.zeros(p.r)
+        _, _, kp, kv, ki, zlim, code, thr, damp = self._packed_params()
+        z = np.array(memory.integral, dtype=float)
+        ws = self._ws
+        mu, status = planar_control_step(
+            p.P, p.g, p.kinds, p.idx, p.active, p.passive,
+            self._no_lock if locked is None else np.asarray(locked, dtype=np.bool_),
+            code, thr, damp, self._tmax, kp, kv, ki, zlim, float(t), q, qd,
+            np.asarray(y_d, dtype=float), np.asarray(yd_d, dtype=float),
+            np.asarray(ydd_d, dtype=float), z, float(memory.t_prev), bool(saturated), ws)
+        if status != OK:
+            if status == NONFINITE:
+                self._raise_nonfinite(t, q, qd)
+            raise DynamicSingularityError(
+                f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
+                f"measure {mu:.3g} below {thr:g}; switch the controlled "
+                "coordinate, plan around it, or choose policy 'damped'", mu)
+        return ws[self._tau_row, :p.r].copy(), PIDMemory(z, t), mu
+
+    def fast(self, *, locked=None):
+        """A :class:`~passivearm.control.fast.FastPlanarStep` of this controller: the same
+        control step, compiled and preallocated, ``tau = fast.step(t, q, qd)`` (planar arms
+        with a reference)."""
+        from passivearm.control.fast import FastPlanarStep
+
+        return FastPlanarStep(self, locked=locked)
 
     def __repr__(self):
         return (f"CouplingController(controlled={list(self.controlled)}, "

@@ -16,6 +16,8 @@ runs the same equations through its :meth:`~passivearm.model.Arm.mass_and_bias`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -125,6 +127,34 @@ def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
         for i in range(n):
             q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
             qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+
+
+@njit(cache=True, _nrt=False)
+def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsub, ws):
+    """One sample-and-hold period without allocation: tau (r,) clipped to +-tau_max into
+    tau_full (n,) (zero on passive joints), then :func:`planar_rk4_core`.
+
+    Returns 0, or 1 if tau is not finite (nothing done), or 2 if the state is not finite
+    after the step.
+    """
+    n = q.shape[0]
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return 1
+    for i in range(n):
+        tau_full[i] = 0.0
+    for i in range(active.shape[0]):
+        t = tau[i]
+        if t > tau_max[i]:
+            t = tau_max[i]
+        elif t < -tau_max[i]:
+            t = -tau_max[i]
+        tau_full[active[i]] = t
+    planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws)
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return 2
+    return 0
 
 
 def planar_workspace(n: int) -> np.ndarray:

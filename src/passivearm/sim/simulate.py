@@ -22,6 +22,7 @@ import numpy as np
 from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
 from passivearm.sim.dynamics import (
     brake_impact,
+    planar_hold_step,
     planar_rk4_step,
     planar_workspace,
     rk4_step,
@@ -114,6 +115,10 @@ class Simulator:
         self._active = np.array(arm.actuation.active, dtype=np.int64)
         self._tau_full = np.zeros(n)
         self._tmax = arm.actuation.torque_limit_array
+        self._rshape = (self._active.size,)
+        self._h = self.dt_control / self.substeps
+        if self._planar:
+            self._P, self._g = arm.params, arm.gravity
         self.t = 0.0
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
@@ -167,6 +172,18 @@ class Simulator:
     def step(self, tau):
         """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after."""
         tau = np.asarray(tau, dtype=float)
+        if self._planar and tau.shape == self._rshape:
+            # one compiled call: finite check, clip, RK4, divergence check (no allocation)
+            st = planar_hold_step(self._P, self._g, self.q, self.qd, tau, self._active,
+                                  self._tmax, self._tau_full, self.locked, self._h,
+                                  self.substeps, self._ws)
+            if st == 1:
+                raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
+            self.t += self.dt_control
+            if st == 2:
+                raise NonFiniteError(f"simulation diverged at t={self.t:g} s: reduce the time "
+                                     "step or the gains")
+            return self.q, self.qd
         if tau.shape != (self._active.size,):
             from passivearm.errors import ActuationError
 
