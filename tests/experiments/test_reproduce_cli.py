@@ -1,0 +1,162 @@
+"""``passivearm reproduce``: every promised file, progress lines, atomic outputs, and the
+registry through which other modules add experiments."""
+
+import json
+import struct
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from passivearm.cli import main
+from passivearm.errors import ConfigError
+from passivearm.experiments import EXPERIMENTS, ExperimentResult, register_experiment
+from passivearm.experiments.cli import reproduce
+from passivearm.sim import SimResult
+
+
+def png_size(path):
+    data = Path(path).read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    lines = []
+    info = reproduce(out, quick=True, progress=lines.append)
+    return out, info, lines
+
+
+def test_quick_run_writes_every_promised_file(quick_run):
+    out, info, lines = quick_run
+    results = info["results"]
+    assert [r.name for r in results] == list(EXPERIMENTS)
+    for r in results:
+        for run in r.runs:
+            assert (out / f"{r.name}_{run}.csv").stat().st_size > 1000
+        assert r.figures, f"{r.name} produced no figure"
+        for fig_name in r.figures:
+            w, h = png_size(out / f"{fig_name}.png")
+            assert w > 300 and h > 200
+            root = ET.parse(out / f"{fig_name}.svg").getroot()
+            assert root.tag.endswith("svg")
+    for m in ("y_psi_pos", "y_psi_neg", "x_psi_pos", "x_psi_neg"):
+        assert (out / f"fig7_{m}.csv").exists()
+    assert (out / "fig7_maps.npz").exists()
+    assert (out / "report.html").stat().st_size > 10000
+    assert not list(out.glob("*.part")) and not list(out.glob(".*"))
+    # one progress line per experiment, with its timing, then the summary line
+    assert len(lines) == len(results) + 1
+    for r, line in zip(results, lines, strict=False):
+        assert r.name in line and " s run" in line
+
+
+def test_summary_is_strict_json_with_the_metrics(quick_run):
+    out, info, _ = quick_run
+    summary = json.loads((out / "summary.json").read_text(),
+                         parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert summary["quick"] is True
+    exps = summary["experiments"]
+    assert set(exps) == set(EXPERIMENTS)
+    a = exps["fig4a"]
+    assert a["paper"]["psi_pos"]["steady_state_error"] == pytest.approx(0.14e-3)
+    assert exps["fig4b"]["paper"]["psi_neg"]["steady_state_error"] == pytest.approx(0.08e-3)
+    assert a["metrics"]["psi_pos"]["final_error"] < 1e-6
+    assert a["metrics"]["psi_pos"]["stopped_at"] is None
+    assert summary["units"]["settling_time"] == "s"
+    assert "fig4a_psi_pos.csv" in a["runs"]
+
+
+def test_csv_holds_the_run(quick_run):
+    out, info, _ = quick_run
+    res = next(r for r in info["results"] if r.name == "fig5a")
+    back = SimResult.load(out / "fig5a_psi_neg.csv")
+    sim = res.runs["psi_neg"]
+    np.testing.assert_allclose(back.t, sim.t)
+    np.testing.assert_allclose(back.coord("y"), sim.coord("y"), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(back.ref, sim.ref, rtol=1e-9, atol=1e-12)
+
+
+def test_report_puts_the_paper_beside_the_simulation(quick_run):
+    out, info, _ = quick_run
+    text = (out / "report.html").read_text()
+    assert "<img" in text and 'src="http' not in text and "<script" not in text
+    assert text.count('src="data:image/png;base64,') == sum(len(r.figures)
+                                                            for r in info["results"])
+    i = text.index("The paper beside the simulation")
+    table = text[i:text.index("</table>", i)]
+    assert "<td>0.14</td>" in table and "<td>0.08</td>" in table
+    ideal = info["results"][0].metrics["psi_pos"]["steady_state_error"] * 1e3
+    assert f"<td>{ideal:.3g}</td>" in table
+    assert "ideal" in text and "realistic" in text and "2 % band" in text
+
+
+def test_interrupted_run_leaves_no_report(tmp_path, monkeypatch):
+    (tmp_path / "report.html").write_text("<html>stale, complete-looking</html>")
+    (tmp_path / "summary.json").write_text("{}")
+    calls = []
+
+    def boom(*, quick=False):
+        calls.append(1)
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(EXPERIMENTS, "fig5a", boom)
+    with pytest.raises(KeyboardInterrupt):
+        reproduce(tmp_path, quick=True, only=["fig4b", "fig5a", "fig6"],
+                  progress=lambda s: None)
+    assert calls
+    assert not (tmp_path / "report.html").exists()
+    assert not (tmp_path / "summary.json").exists()
+    assert (tmp_path / "fig4b.png").exists()            # finished outputs are whole
+    assert not (tmp_path / "fig6.png").exists()
+    assert not list(tmp_path.glob(".*.part"))
+
+
+def test_cli_reproduce_only_and_list(tmp_path, capsys):
+    assert main(["reproduce", "--list"]) == 0
+    listed = capsys.readouterr().out
+    for name in EXPERIMENTS:
+        assert name in listed
+    assert main(["reproduce", "--out", str(tmp_path), "--quick", "--only", "fig4b"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 2 and out[0].startswith("[1/1] fig4b")
+    assert (tmp_path / "report.html").exists() and (tmp_path / "fig4b_psi_pos.csv").exists()
+    assert main(["reproduce", "--out", str(tmp_path), "--only", "nope"]) == 2
+    assert "unknown experiment 'nope'" in capsys.readouterr().err
+
+
+def test_out_must_be_a_directory(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ConfigError, match="not a directory"):
+        reproduce(f, only=["fig4b"], progress=lambda s: None)
+
+
+def test_another_module_can_register_an_experiment(tmp_path):
+    from passivearm import CouplingController, Step, paper_arm, simulate
+
+    @register_experiment("extra_demo", order=99)
+    def extra_demo(*, quick: bool = False) -> ExperimentResult:
+        """A registered extension (like the motion layer's brake PTP example)."""
+        arm = paper_arm()
+        q0 = arm.inverse_kinematics(0.4, 0.0)
+        sim = simulate(arm, CouplingController(arm, ["y"], reference=Step([0.02])), q0=q0,
+                       duration=0.5)
+        return ExperimentResult(name="extra_demo", caption="Extension: a short step",
+                                kind="timeseries", runs={"demo": sim},
+                                metrics={"demo": {"peak_torque": float(abs(sim.tau).max())}})
+
+    try:
+        assert list(EXPERIMENTS)[-1] == "extra_demo"
+        with pytest.raises(ConfigError, match="registered twice"):
+            register_experiment("extra_demo")(lambda **k: None)
+        info = reproduce(tmp_path, quick=True, only=["extra_demo"], progress=lambda s: None)
+        assert (tmp_path / "extra_demo_demo.csv").exists()
+        png_size(tmp_path / "extra_demo.png")
+        assert "Extension: a short step" in (tmp_path / "report.html").read_text()
+        assert info["results"][0].metrics["demo"]["peak_torque"] > 1.0
+    finally:
+        EXPERIMENTS.pop("extra_demo", None)
