@@ -1,0 +1,178 @@
+"""Run a point-to-point motion in the simulator and measure it.
+
+:func:`goto` plans (:func:`~passivearm.motion.ptp.plan_ptp`), runs the
+:class:`~passivearm.motion.ptp.PTPController` in :func:`passivearm.sim.simulate` unchanged,
+and returns a :class:`PTPRun`: the trajectory (:class:`~passivearm.sim.SimResult`), the
+nominal and the executed phase schedules, and the metrics
+
+* ``tip_error`` -- |tip(t_end) - goal|, m;  ``max_speed`` -- max |qd(t_end)|, rad/s;
+* ``time_to_goal`` -- first time after which the tip stays within ``tol`` of the goal with
+  every joint slower than ``rest_speed`` (NaN if never), s;
+* ``peak_torque`` -- largest |tau| the executor commanded (before the motor's clip), N m;
+* ``brake_cycles`` -- how many times a brake was released;
+* ``success`` -- tip within ``tol`` and at rest at the end, and the torque limit respected.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from passivearm.motion.ptp import Phase, PTPController, PTPOptions, PTPPlan, plan_ptp
+from passivearm.sim.result import SimResult
+
+#: tip tolerance of a reached goal, m (the brief's 0.1 mm)
+GOAL_TOL = 1e-4
+#: largest joint speed that counts as rest, rad/s
+REST_SPEED = 1e-3
+
+
+class Recorder:
+    """Wraps a controller and keeps the memory of its last call (for the executed schedule
+    and the commanded peak torque); passes every call through unchanged.
+
+    ``resume`` (memory, t_offset) continues a run in a new :func:`~passivearm.sim.simulate`
+    call: reset() returns that memory and the controller sees t + t_offset.
+    """
+
+    def __init__(self, controller, *, resume=None):
+        self.controller = controller
+        self.arm = controller.arm
+        self.controlled = ()
+        self.reference = None
+        self.memory, self.offset = (None, 0.0) if resume is None else resume
+
+    def reset(self):
+        if self.memory is None:
+            self.memory = self.controller.reset()
+        return self.memory
+
+    def brake_command(self, t, q, qd, memory, locked):
+        return self.controller.brake_command(t + self.offset, q, qd, memory, locked)
+
+    def compute(self, t, q, qd, memory, locked=None, saturated=False):
+        tau, memory, mu = self.controller.compute(t + self.offset, q, qd, memory, locked,
+                                                  saturated)
+        self.memory = memory
+        return tau, memory, mu
+
+    def __repr__(self):
+        return repr(self.controller)
+
+
+@dataclass
+class PTPRun:
+    """A simulated point-to-point motion (module doc)."""
+
+    result: SimResult
+    plan: PTPPlan
+    executed: tuple[Phase, ...]
+    metrics: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """JSON-ready summary: goal, start, metrics, nominal and executed schedules."""
+        return {"goal": self.plan.goal.tolist(), "q_start": self.plan.q_start.tolist(),
+                "q_goal": self.plan.q_goal.tolist(), "metrics": self.metrics,
+                "planned_schedule": [p.as_dict() for p in self.plan.schedule],
+                "executed_schedule": [p.as_dict() for p in self.executed]}
+
+
+def _concat(parts) -> SimResult:
+    """One SimResult from consecutive runs (each continuation's first sample dropped)."""
+    if len(parts) == 1:
+        return parts[0]
+    arrays = {}
+    offset, chunks = 0.0, {k: [] for k in ("t", "q", "qd", "tau", "locked", "measure", "p",
+                                           "ref")}
+    for i, r in enumerate(parts):
+        sl = slice(0 if i == 0 else 1, None)
+        for k in chunks:
+            v = getattr(r, k)[sl]
+            chunks[k].append(v + offset if k == "t" else v)
+        offset += r.t[-1]
+    arrays = {k: np.concatenate(v) for k, v in chunks.items()}
+    first = parts[0]
+    meta = dict(first.meta, duration=float(arrays["t"][-1]))
+    return SimResult(**arrays, joint_names=first.joint_names, coord_names=first.coord_names,
+                     controlled=first.controlled, meta=meta)
+
+
+def executed_schedule(events, t_end) -> tuple[Phase, ...]:
+    """:class:`Phase` list from the executor's event record ((t, kind, controlled, locked),
+    ...) of :class:`~passivearm.motion.ptp.PTPMemory`."""
+    out = []
+    for i, (t, kind, ctrl, lk) in enumerate(events):
+        t1 = events[i + 1][0] if i + 1 < len(events) else t_end
+        out.append(Phase(float(t), float(t1), tuple(lk), tuple(ctrl), None, kind))
+    return tuple(out)
+
+
+def measure_run(result: SimResult, goal, *, torque_limit, peak: float, tol: float = GOAL_TOL,
+                rest_speed: float = REST_SPEED) -> dict:
+    """Metrics of a run (module doc). torque_limit (r,) N m; peak N m."""
+    goal = np.asarray(goal, float)
+    tip = np.column_stack([result.coord("x"), result.coord("y")])
+    err = np.hypot(*(tip - goal).T)
+    speed = np.abs(result.qd).max(axis=1)
+    ok = (err <= tol) & (speed <= rest_speed)
+    bad = np.flatnonzero(~ok)
+    if not ok[-1]:
+        t_goal = math.nan
+    else:
+        t_goal = float(result.t[bad[-1] + 1]) if bad.size else float(result.t[0])
+    releases = int(np.sum(result.locked[:-1] & ~result.locked[1:]))
+    limit = float(np.min(torque_limit))
+    torque_ok = bool(peak <= limit * (1 + 1e-9))
+    return {"tip_error": float(err[-1]), "max_speed": float(speed[-1]),
+            "time_to_goal": t_goal, "peak_torque": float(peak),
+            "peak_applied_torque": float(np.abs(result.tau).max()),
+            "brake_cycles": releases, "torque_ok": torque_ok,
+            "success": bool(ok[-1] and torque_ok), "duration": float(result.t[-1])}
+
+
+def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float = 30.0,
+         dt_control: float = 1e-3, plant=None, margin: float = 4.0) -> PTPRun:
+    """Move the tip of ``arm`` from rest at ``q0`` to ``goal`` and stop (module doc).
+
+    Parameters
+    ----------
+    arm : the controller's model (PlanarArm with braked passive joints).
+    goal : (x, y) m.  q0 : (n,) start posture at rest, rad.
+    options : :class:`PTPOptions`.  time_limit : longest simulated time, s.
+    dt_control : control period, s.  plant : the simulated arm (default ``arm``).
+    margin : simulated time after the nominal schedule, s (the run lasts
+        min(time_limit, 1.5 nominal + margin)).
+
+    Returns
+    -------
+    PTPRun
+    """
+    from passivearm.sim import simulate
+
+    opt = options or PTPOptions(dt=dt_control)
+    plan = plan_ptp(arm, q0, goal, options=opt)
+    ctrl = PTPController(arm, goal, options=opt, plan=plan)
+    meta = {"task": "goto", "goal": list(map(float, goal)), "released": opt.released,
+            "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
+    # run in chunks until the executor holds the goal (re-plans make the time unknown)
+    chunk = min(time_limit, 1.5 * plan.duration + margin)
+    rec = Recorder(ctrl)
+    parts = [simulate(plant or arm, rec, q0=q0, duration=chunk, dt_control=dt_control,
+                      meta=meta)]
+    t_end = parts[-1].t[-1]
+    while not rec.memory.done and t_end < time_limit - 1e-9:
+        last = parts[-1]
+        rec = Recorder(ctrl, resume=(rec.memory, t_end))
+        step = min(5.0, time_limit - t_end)
+        parts.append(simulate(plant or arm, rec, q0=last.q[-1], qd0=last.qd[-1],
+                              locked=last.locked[-1], duration=step, dt_control=dt_control,
+                              meta=meta))
+        t_end += parts[-1].t[-1]
+    res = _concat(parts)
+    mem = rec.memory
+    metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,
+                          peak=mem.peak)
+    metrics.update(replans=int(mem.cycle), executor_done=bool(mem.done))
+    return PTPRun(res, plan, executed_schedule(mem.events, float(res.t[-1])), metrics)
