@@ -150,6 +150,14 @@ def test_fig7_zero_sets_agree_with_the_closed_form(results):
         assert abs(m["measure_at_start"]) > 0.1               # the start is regular
     for br in ("psi_pos", "psi_neg"):
         assert res.metrics[f"both_{br}"]["complementarity"] > 0.05
+    # the 3 s steps drawn on the maps: only y from psi_neg drifts onto the singular set
+    paths = {(p["controlled"], p["branch"]): p for p in res.data["paths"]}
+    assert len(paths) == 4
+    bad = paths[("y", -1)]
+    assert 2.0 < bad["stopped_at"] < 3.0 and abs(bad["end_measure"]) < 1e-3
+    for key, p in paths.items():
+        if key != ("y", -1):
+            assert np.isnan(p["stopped_at"]) and abs(p["end_measure"]) > 0.05
 
 
 def test_experiments_reject_bad_parameters():

@@ -525,7 +525,7 @@ def sign_agreement(smap) -> float:
 
 @register_experiment("fig7", order=40)
 def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branches=(1, -1),
-         quick: bool = False) -> ExperimentResult:
+         step_paths: float | None = 3.0, quick: bool = False) -> ExperimentResult:
     """Paper Fig. 7: dynamic-singularity maps over the workspace.
 
         mu(x, y) = det of the row-normalised [M_p; J_y] at q = IK(x, y; branch)
@@ -538,6 +538,9 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
     ----------
     n_grid : grid points per axis (default 161, quick 61).  extent : half-width of the square
     grid about joint 1, m.  start : the initial posture to mark.  branches : IK branches.
+    step_paths : if not None, also simulate the Fig. 4 steps for this long (s) and keep the
+    tip paths (``data["paths"]``) to draw on the maps: where a step's uncontrolled drift
+    meets the singular set, that run stops there.
 
     Returns
     -------
@@ -560,9 +563,11 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
                  "[M_p; J_y] over the workspace (colour), its zero set (black) and the "
                  "closed-form sets of the paper (dashed white), for y controlled (x "
                  "compensating) and x controlled (y compensating), on both inverse-kinematics "
-                 "branches; the star marks the initial posture x = 0.4 m, y = 0."),
+                 "branches; the star marks the initial posture x = 0.4 m, y = 0, and the green "
+                 "lines the tip paths of the Fig. 4 steps (a cross where a run stopped at the "
+                 "singularity)."),
         params={"n_grid": n, "extent_m": extent, "start_m": list(map(float, start)),
-                "branches": list(branches)})
+                "branches": list(branches), "step_paths_s": step_paths})
     res.data["maps"] = []
     res.data["start"] = tuple(map(float, start))
     for controlled in ("y", "x"):
@@ -593,5 +598,22 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
         "Complementarity (paper, section 4.3): min over the workspace (|r| > 5 cm) of "
         "max(|mu_y|, |mu_x|); a positive value means that wherever y cannot be controlled, "
         "x can, and vice versa.")
+    if step_paths is not None:
+        res.data["paths"] = []
+        for controlled in ("y", "x"):
+            sub = step_response(controlled, branches=branches, duration=step_paths)
+            for run, sim in sub.runs.items():
+                stop = sub.metrics[run]["stopped_at"]
+                res.data["paths"].append({
+                    "controlled": controlled, "branch": 1 if run == "psi_pos" else -1,
+                    "x": sim.coord("x"), "y": sim.coord("y"), "stopped_at": stop,
+                    "end_measure": float(sim.measure[-1])})
+                res.metrics[f"{controlled}_{run}"]["step_path_end_measure"] = float(
+                    sim.measure[-1])
+                if np.isfinite(stop):
+                    res.notes.append(
+                        f"The Fig. 4 step with {controlled} controlled from the {run} posture, "
+                        f"run for {step_paths:g} s, drifts into the singular set and stops "
+                        f"there at t = {stop:.2f} s (its path is drawn on the map).")
     res.notes.append(f"Maps computed with {res.data['maps'][0]['source']}.")
     return res

@@ -255,12 +255,24 @@ def plot_singularity_map(result) -> list[tuple[str, Figure]]:
             ax.plot(*start, marker="*", color="gold", mec="k", ms=11, ls="none",
                     label="initial posture")
         ax.plot([0], [0], "k+", ms=6)
+        for path in result.data.get("paths", []):
+            if path["controlled"] == m["controlled"] and path["branch"] == m["branch"]:
+                ax.plot(path["x"], path["y"], color="#1a9850", lw=1.4,
+                        label=f"Fig. 4 step of {path['controlled']}")
+                if np.isfinite(path.get("stopped_at", np.nan)):
+                    ax.plot(path["x"][-1], path["y"][-1], "x", color="#1a9850", ms=8,
+                            mew=2, label="stopped at the singularity")
         comp = "x" if m["controlled"] == "y" else "y"
         ax.set(xlabel="tip x [m]", ylabel="tip y [m]",
                title=(f"{m['controlled']} controlled, {comp} compensating, "
                       f"branch {m['branch']:+d}"))
         ax.set_aspect("equal")
-    axs[0, 0].legend(loc="lower left", fontsize=7)
+    for ax in axs.ravel():
+        if any(ln.get_label() == "stopped at the singularity" for ln in ax.get_lines()):
+            ax.legend(loc="lower left", fontsize=7)
+            break
+    else:
+        axs[0, 0].legend(loc="lower left", fontsize=7)
     if mesh is not None:
         fig.colorbar(mesh, ax=axs, shrink=0.8,
                      label=r"singularity measure $\mu$ = det of row-normalised [M$_p$; J$_y$]")
