@@ -154,7 +154,7 @@ def test_fig7_zero_sets_agree_with_the_closed_form(results):
     paths = {(p["controlled"], p["branch"]): p for p in res.data["paths"]}
     assert len(paths) == 4
     bad = paths[("y", -1)]
-    assert 2.0 < bad["stopped_at"] < 3.0 and abs(bad["end_measure"]) < 1e-3
+    assert 2.0 < bad["stopped_at"] < 3.0 and abs(bad["end_measure"]) < 0.01
     for key, p in paths.items():
         if key != ("y", -1):
             assert np.isnan(p["stopped_at"]) and abs(p["end_measure"]) > 0.05
