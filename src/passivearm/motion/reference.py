@@ -54,6 +54,10 @@ class Quintic:
             if not np.all(np.isfinite(v)):
                 raise NonFiniteError(f"quintic {name} is not finite: {v.tolist()}")
             object.__setattr__(self, name, v)
+        shape = np.broadcast_shapes(*(getattr(self, k).shape for k in ("y0", "v0", "a0", "y1",
+                                                                       "v1")))
+        for name in ("y0", "v0", "a0", "y1", "v1"):
+            object.__setattr__(self, name, np.broadcast_to(getattr(self, name), shape).copy())
         if not (self.duration > 0 and np.isfinite(self.duration)):
             raise ConfigError(f"quintic duration must be > 0 s, got {self.duration}")
         object.__setattr__(self, "_c", _quintic_coefficients(
