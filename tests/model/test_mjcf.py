@@ -162,8 +162,8 @@ def test_missing_and_malformed_files(tmp_path):
         load_mjcf(bad)
 
 
-@pytest.mark.parametrize("kind", ["slide", "ball", "free"])
-def test_non_hinge_joints_are_refused(kind):
+@pytest.mark.parametrize("kind", ["ball", "free"])
+def test_free_and_ball_joints_are_refused(kind):
     xml = f"""<mujoco><worldbody><body name="b"><joint name="j" type="{kind}"/>
       <geom size="0.1"/></body></worldbody></mujoco>"""
     with pytest.raises(ModelFileError, match=f"'j' is a {kind} joint"):

@@ -194,7 +194,7 @@ def test_pinocchio_rejects_a_dangling_joint():
         load_urdf(text)
 
 
-@pytest.mark.parametrize("kind", ["prismatic", "floating", "planar"])
+@pytest.mark.parametrize("kind", ["floating", "planar"])
 def test_unsupported_joint_types(kind):
     text = robot(link("l1", 1.0, 0.1, 0.01) + joint("slider", "base", "l1", 0.0, kind=kind))
     with pytest.raises(ModelFileError, match="'slider' is " + kind):

@@ -2,35 +2,69 @@
 
 METHOD.md eq (1) with MuJoCo's own quantities::
 
-    M(q)     = mj_fullM                          (armature included)
+    M(q)     = mj_fullM                          (joint and actuator armature included)
     b(q, qd) = qfrc_bias - qfrc_passive + frictionloss sgn(qd)
 
 qfrc_bias is RNE at qacc = 0 (Coriolis/centrifugal plus gravity); qfrc_passive holds joint
-damping (-damping qd), springs and gravity compensation. MuJoCo simulates ``frictionloss``
-as a dry-friction constraint; the model used by the controllers writes it as
-frictionloss sgn(qd), which differs from MuJoCo's at rest.
+and actuator damping (-damping qd), joint springs (-stiffness (q - springref)), tendon
+springs and dampers, fluid forces and gravity compensation, so all of these are in b.
+MuJoCo simulates ``frictionloss`` as a dry-friction constraint; the model used by the
+controllers writes it as frictionloss sgn(qd), which differs from MuJoCo's at rest.
+Everything the compiler does (``<compiler angle="degree">`` or radian, ``eulerseq``,
+``<default>`` classes, ``quat``/``euler``/``axisangle``/``xyaxes``/``zaxis`` orientations,
+``fullinertia``/``diaginertia``, inertia from geoms, ``<option gravity>`` and the ``gravity``
+flag) is read from the compiled model, so it is MuJoCo's interpretation by construction.
 
-Actuation: a joint is active when an actuator drives it (``<motor joint=..>`` or any
-actuator with a joint transmission) and passive otherwise, unless ``passive=`` says other.
+Joints: ``hinge`` (q in rad, tau in N m) and ``slide`` (q in m, tau in N); free and ball
+joints raise :class:`~passivearm.errors.ModelFileError`. Joint order is MuJoCo's dof order.
+
+Actuation: ``tau`` is always the generalized force at the joint. A joint is active when an
+actuator with a joint transmission (``joint=``) drives it and passive otherwise, unless
+``passive=`` says other.
+
+- A *torque motor* (``<motor>``, or ``<general>`` with fixed gain, no bias, no dynamics):
+  its joint force is gear * gain * ctrl (``<motor gear="50">``: 50 N m per unit of ctrl);
+  :meth:`MjcfArm.ctrl_from_torque` inverts it. Its torque limit at the joint is
+  |gear| * min(gain * max|ctrlrange| if ctrllimited, max|forcerange| if forcelimited),
+  further capped by the joint's ``actuatorfrcrange``; asymmetric ranges use the smaller
+  bound.
+- A *servo* (``<position>``, ``<velocity>``, ``<intvelocity>``, ``<damper>``, ``<general>``
+  with a bias, dynamics or delay, ``<cylinder>``, ``<muscle>``...): the joint is active, but
+  the controller's torque replaces the file's servo law (a :class:`UserWarning` says so at
+  load). Its limit is |gear| * max|forcerange| if forcelimited (ctrlrange is not a torque).
+- Actuators with another transmission (``tendon=``, ``site=``, ``body=``, ``cranksite=``)
+  and two actuators on one joint raise :class:`~passivearm.errors.ModelFileError`.
+
+These limits are ``arm.file_torque_limit`` (N m per joint, inf for none); they apply when
+the arm is loaded with ``torque_limit="file"``. The default (``torque_limit=None``) is no
+limit, as for the other arms.
+
 A passive joint has a brake when the file locks it with a one-joint equality
 ``<equality><joint joint1="j2" active="false"/></equality>`` or when ``brakes=`` names it.
+Other equality constraints (connect, weld, a joint coupled to another, tendon) close
+kinematic loops the serial-arm model does not have and raise ModelFileError.
 Damping, armature and frictionloss come from the file and can be overridden; an override
 changes the arm's own MuJoCo model, so simulations of this arm on MuJoCo see it too.
+``<option timestep>`` and ``integrator`` are kept as ``arm.timestep`` / ``arm.integrator``;
+the MuJoCo engine sets its own (see :mod:`passivearm.sim.mujoco_engine`). Contacts and
+joint limits are not part of M and b (MuJoCo handles them as constraints).
 
-Only hinge joints are supported; MuJoCo is imported when this module is.
+MuJoCo is imported when this module is.
 """
 
 from __future__ import annotations
 
 import copy
 import os
+import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from passivearm.coords.frames import FrameCoordinates, FrameMotion
-from passivearm.errors import ModelFileError
+from passivearm.errors import ActuationError, ModelFileError
 from passivearm.model.base import Actuation, Arm
 from passivearm.model.urdf import per_joint, resolve_actuation
 
@@ -40,10 +74,14 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("MJCF arms need MuJoCo: pip install 'passivearm[models]'") from exc
 
 _JOINT_KIND = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
+_TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_SITE): "site",
+             int(mujoco.mjtTrn.mjTRN_SLIDERCRANK): "slider-crank",
+             int(mujoco.mjtTrn.mjTRN_BODY): "body"}
+_TRN_JOINT = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
 class MjcfArm(Arm):
-    """A serial (or tree) arm of hinge joints described by MJCF (module doc).
+    """A serial (or tree) arm of hinge and slide joints described by MJCF (module doc).
 
     Build with :func:`load_mjcf`. The joint order is MuJoCo's dof order. Frames for
     coordinates are sites (``"tip.x"`` for ``<site name="tip">``) and bodies (origin of the
@@ -53,14 +91,22 @@ class MjcfArm(Arm):
     ----------
     model : mujoco.MjModel
         The arm's MuJoCo model (treat as read-only; overrides are already applied).
+    joint_kinds : (n,) ``"hinge"`` (rad, N m) or ``"slide"`` (m, N) per joint.
     armature, damping, friction : (n,) rotor inertia (kg m^2), viscous friction
         (N m s/rad), Coulomb friction (N m, MuJoCo's frictionloss).
-    gravity : (3,) m/s^2.
+    gravity : (3,) m/s^2 (zero when the file disables the gravity flag).
+    timestep : float, s, and integrator : str, the file's ``<option>`` (the MuJoCo engine
+        sets its own unless told to use these).
     source : path or ``"<MJCF string>"``.
     equality_locks : dict joint name -> equality id of the one-joint locks in the file.
+    actuators : dict joint name -> (actuator id, actuator name, kind) with kind ``"motor"``
+        (a torque motor) or ``"servo"`` (module doc).
+    gear : (n,) joint force per unit actuator force (0 where no actuator drives the joint).
+    file_torque_limit : (n,) the file's limit on the joint force, N m (inf for none).
     """
 
-    def __init__(self, model, *, source: str, actuation: Actuation, equality_locks):
+    def __init__(self, model, *, source: str, actuation: Actuation, equality_locks,
+                 actuators=None, gear=None, file_torque_limit=None):
         self.model = model
         self._data = mujoco.MjData(model)
         self._state_key = None
@@ -68,14 +114,24 @@ class MjcfArm(Arm):
         n = model.nv
         self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
                                  for j in range(model.njnt))
+        self.joint_kinds = tuple(_JOINT_KIND[int(k)] for k in model.jnt_type)
         self.actuation = actuation
         self.armature = np.array(model.dof_armature)
         self.damping = np.array(model.dof_damping)
         self.friction = np.array(model.dof_frictionloss)
-        self.gravity = np.array(model.opt.gravity)
-        for arr in (self.armature, self.damping, self.friction, self.gravity):
+        off = bool(model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY))
+        self.gravity = np.zeros(3) if off else np.array(model.opt.gravity)
+        self.gear = np.zeros(n) if gear is None else np.array(gear, dtype=float)
+        self.file_torque_limit = (np.full(n, np.inf) if file_torque_limit is None
+                                  else np.array(file_torque_limit, dtype=float))
+        for arr in (self.armature, self.damping, self.friction, self.gravity, self.gear,
+                    self.file_torque_limit):
             arr.flags.writeable = False
+        self.timestep = float(model.opt.timestep)
+        self.integrator = mujoco.mjtIntegrator(int(model.opt.integrator)).name.replace(
+            "mjINT_", "")
         self.equality_locks = dict(equality_locks)
+        self.actuators = dict(actuators or {})
         self._M = np.zeros((n, n))
         self._sites = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i): i
                        for i in range(model.nsite)}
@@ -137,6 +193,41 @@ class MjcfArm(Arm):
         mujoco.mj_energyPos(self.model, d)
         return float(d.energy[0])
 
+    # -- actuators -------------------------------------------------------------------------
+    def ctrl_from_torque(self, tau) -> np.ndarray:
+        """MuJoCo ``ctrl`` (nu,) that makes the file's torque motors apply tau at the joints:
+        ctrl_a = tau_j / (gear_a gain_a) for the motor a on active joint j, 0 elsewhere.
+
+        Parameters
+        ----------
+        tau : (r,) joint forces of the active joints (N m, N for slide joints).
+
+        Raises
+        ------
+        ActuationError
+            Wrong shape, or an active joint without a torque motor in the file (no actuator,
+            or a servo: :attr:`actuators` says which).
+        """
+        tau = np.asarray(tau, dtype=float)
+        active = self.actuation.active
+        if tau.shape != (len(active),):
+            raise ActuationError(f"torque has shape {tau.shape}; the arm has {len(active)} "
+                                 f"motors")
+        m = self.model
+        ctrl = np.zeros(m.nu)
+        for t, j in zip(tau, active, strict=True):
+            name = self.joint_names[j]
+            info = self.actuators.get(name)
+            if info is None or info[2] != "motor":
+                what = "no actuator" if info is None else f"a servo ({info[1]!r})"
+                raise ActuationError(
+                    f"active joint {name!r} has {what} in {self.source}; ctrl_from_torque needs "
+                    f"a torque motor (<motor joint={name!r} gear=..>) on every active joint")
+            a = info[0]
+            ctrl[int(m.actuator_ctrladr[a])] = t / (m.actuator_gear[a, 0]
+                                                    * m.actuator_gainprm[a, 0])
+        return ctrl
+
     # -- frames ---------------------------------------------------------------------------
     def has_frame(self, name: str) -> bool:
         """Whether ``name`` is a site or body (not the world) of the model."""
@@ -183,9 +274,20 @@ class MjcfArm(Arm):
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
 
 
+def _root_tag(text: str) -> str | None:
+    """Tag of the first element of an XML text, or None if it does not parse."""
+    try:
+        for _, el in ET.iterparse(__import__("io").StringIO(text), events=("start",)):
+            return el.tag
+    except ET.ParseError:
+        return None
+    return None
+
+
 def _read(source) -> tuple[object, str]:
     if isinstance(source, str) and source.lstrip().startswith("<"):
         label = "<MJCF string>"
+        text = source
         loader = mujoco.MjModel.from_xml_string
         arg = source
     else:
@@ -193,13 +295,79 @@ def _read(source) -> tuple[object, str]:
         if not path.is_file():
             raise ModelFileError(f"MJCF file '{path}' not found")
         label = str(path)
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ModelFileError(f"cannot read MJCF file '{path}': {exc}") from None
         loader = mujoco.MjModel.from_xml_path
         arg = str(path)
+    if _root_tag(text) == "robot":
+        raise ModelFileError(f"{label} is a URDF (<robot>), not MJCF: load it with load_urdf; "
+                             f"UrdfArm.to_mujoco() gives its MuJoCo twin")
     try:
         return loader(arg), label
     except Exception as exc:  # MuJoCo raises ValueError with the compiler's message
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise ModelFileError(f"cannot load MJCF {label}: {msg}") from None
+
+
+def _name(m, obj, i) -> str:
+    return mujoco.mj_id2name(m, obj, i) or f"#{i}"
+
+
+def _actuators(m, names: list[str], label: str):
+    """Per joint: (actuator id, name, "motor"|"servo"), gear and the file's force limit."""
+    n = len(names)
+    info: dict[str, tuple[int, str, str]] = {}
+    gear = np.zeros(n)
+    limit = np.full(n, np.inf)
+    for j in range(n):
+        if m.jnt_actfrclimited[j]:
+            limit[j] = float(np.min(np.abs(m.jnt_actfrcrange[j])))
+        if m.jnt_actgravcomp[j]:
+            raise ModelFileError(
+                f"{label}: joint {names[j]!r} has actuatorgravcomp=\"true\" (gravity "
+                f"compensation through the actuators); unsupported: remove it")
+    servo = []
+    for a in range(m.nu):
+        aname = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+        trn = int(m.actuator_trntype[a])
+        if trn not in _TRN_JOINT:
+            raise ModelFileError(
+                f"{label}: actuator {aname!r} acts through a {_TRN_NAME.get(trn, str(trn))} "
+                f"transmission; only joint transmissions (joint=\"..\") are supported: drive "
+                f"the joint directly or remove the actuator")
+        j = int(m.actuator_trnid[a, 0])
+        if names[j] in info:
+            raise ModelFileError(
+                f"{label}: joint {names[j]!r} is driven by two actuators ({info[names[j]][1]!r}"
+                f" and {aname!r}); keep one (tau is one force per joint)")
+        motor = (int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+                 and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+                 and int(m.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
+                 and float(getattr(m, "actuator_delay", np.zeros(m.nu))[a]) == 0.0)
+        g = float(m.actuator_gear[a, 0])
+        gain = float(m.actuator_gainprm[a, 0])
+        if motor and g * gain == 0.0:
+            raise ModelFileError(
+                f"{label}: actuator {aname!r} on joint {names[j]!r} has gear * gain = 0; it "
+                f"cannot apply a torque")
+        bound = np.inf
+        if motor and m.actuator_ctrllimited[a]:
+            bound = abs(gain) * float(np.min(np.abs(m.actuator_ctrlrange[a])))
+        if m.actuator_forcelimited[a]:
+            bound = min(bound, float(np.min(np.abs(m.actuator_forcerange[a]))))
+        limit[j] = min(limit[j], abs(g) * bound)
+        gear[j] = g
+        info[names[j]] = (a, aname, "motor" if motor else "servo")
+        if not motor:
+            servo.append(f"{aname!r} on {names[j]!r}")
+    if servo:
+        warnings.warn(
+            f"{label}: actuators {', '.join(servo)} are not torque motors (bias, dynamics, "
+            f"delay or non-constant gain); their joints are active and the controller's "
+            f"torque replaces the file's servo law", UserWarning, stacklevel=3)
+    return info, gear, limit
 
 
 def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
@@ -215,8 +383,10 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default the passive joints locked by a one-joint
         ``<equality><joint>`` in the file.
-    torque_limit : float or (r,) array, optional
-        Motor torque limits, N m; default none.
+    torque_limit : float, (r,) array, ``"file"`` or None
+        Motor limits at the joints, N m (N for slide joints); ``"file"`` takes
+        ``arm.file_torque_limit`` (ctrlrange/forcerange x gear, actuatorfrcrange; module
+        doc); default None, no limit.
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Override the file's ``armature`` (kg m^2), ``damping`` (N m s/rad) and
         ``frictionloss`` (N m).
@@ -228,12 +398,13 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     Raises
     ------
     ModelFileError
-        Missing or malformed file, a non-hinge joint, an unnamed joint, a massless moving body
-        (MuJoCo's compiler rejects it).
+        Missing or malformed file, a URDF, a free or ball joint, an unnamed joint, a massless
+        moving body (MuJoCo's compiler rejects it), an actuator on a tendon/site/body or two
+        on one joint, a loop-closing equality constraint.
     UnknownNameError
         A joint named in an argument that the model lacks.
     ActuationError
-        Brakes on active joints, every joint passive.
+        Brakes on active joints, every joint passive, a wrong number of torque limits.
     """
     model, label = _read(source)
     if model.njnt == 0:
@@ -242,24 +413,26 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     for j in range(model.njnt):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
         kind = _JOINT_KIND.get(int(model.jnt_type[j]), str(model.jnt_type[j]))
-        if kind != "hinge":
+        if kind not in ("hinge", "slide"):
             raise ModelFileError(
-                f"{label}: joint {name or j!r} is a {kind} joint; only hinge joints are "
-                f"supported")
+                f"{label}: joint {name or j!r} is a {kind} joint; only hinge and slide joints "
+                f"are supported")
         if not name:
             raise ModelFileError(f"{label}: joint #{j} has no name; name every joint")
         names.append(name)
-    driven = set()
-    for a in range(model.nu):
-        if int(model.actuator_trntype[a]) in (int(mujoco.mjtTrn.mjTRN_JOINT),
-                                              int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
-            driven.add(int(model.actuator_trnid[a, 0]))
+    info, gear, file_limit = _actuators(model, names, label)
     locks = {}
     for e in range(model.neq):
-        if (int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
-                and int(model.eq_obj2id[e]) < 0):
+        etype = int(model.eq_type[e])
+        if etype == int(mujoco.mjtEq.mjEQ_JOINT) and int(model.eq_obj2id[e]) < 0:
             locks[names[int(model.eq_obj1id[e])]] = e
-    file_passive = [names[j] for j in range(model.njnt) if j not in driven]
+            continue
+        kind = mujoco.mjtEq(etype).name.replace("mjEQ_", "").lower()
+        what = "couples two joints" if kind == "joint" else "closes a loop or adds a constraint"
+        raise ModelFileError(
+            f"{label}: equality {_name(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)!r} ({kind}) "
+            f"{what}; only one-joint locks (<joint joint1=..>, the brakes) are supported")
+    file_passive = [nm for nm in names if nm not in info]
     model = copy.copy(model)
     model.dof_armature[:] = per_joint("armature", armature, names, model.dof_armature, label)
     model.dof_damping[:] = per_joint("damping", damping, names, model.dof_damping, label)
@@ -267,5 +440,6 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                                           model.dof_frictionloss, label)
     act = resolve_actuation(names, label, passive=passive, brakes=brakes,
                             torque_limit=torque_limit, file_passive=file_passive,
-                            file_brakes=list(locks))
-    return MjcfArm(model, source=label, actuation=act, equality_locks=locks)
+                            file_brakes=list(locks), file_limits=file_limit)
+    return MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
+                   gear=gear, file_torque_limit=file_limit)

@@ -17,13 +17,28 @@ passivearm extension block, which URDF parsers ignore::
       </passivearm>
       ...
 
-Keyword arguments override the file. Supported joints: ``revolute`` and ``continuous``
-(``fixed`` joints are merged into frames); prismatic, floating and planar joints raise
-:class:`~passivearm.errors.ModelFileError`. Pinocchio is imported when this module is.
+Keyword arguments override the file. Supported joints: ``revolute``, ``continuous`` (q in
+rad, tau in N m), ``prismatic`` (q in m, tau in N); ``fixed`` joints are merged into frames
+(a tool link after a fixed joint is a frame). Floating and planar joints and ``<mimic>``
+joints raise :class:`~passivearm.errors.ModelFileError`. Every link moved by a joint needs
+an ``<inertial>`` (its own or one of a link fixed to it): a massless link between two
+joints is refused with its name, since MuJoCo, the second engine, rejects massless moving
+bodies.
+
+``<limit effort>`` is the motor's limit: it is ``arm.file_torque_limit`` (inf where absent
+or <= 0) and applies with ``torque_limit="file"``; the default is no limit. ``<limit lower
+upper velocity>`` are not used by the model (MuJoCo's twin enforces lower/upper as joint
+limits).
+
+:meth:`UrdfArm.to_mujoco` gives the same arm as MuJoCo imports it (MuJoCo's own URDF
+parser), for cross-checks and for :func:`~passivearm.sim.mujoco_engine.simulate_mujoco`,
+which accepts a URDF arm directly. Pinocchio is needed to load a URDF (``load_urdf`` says
+what to install); importing this module does not need it.
 """
 
 from __future__ import annotations
 
+import copy
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -32,16 +47,22 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.coords.frames import FrameCoordinates, FrameMotion
-from passivearm.errors import ModelError, ModelFileError, NonFiniteError, UnknownNameError
+from passivearm.errors import (
+    ActuationError,
+    ConfigError,
+    ModelError,
+    ModelFileError,
+    NonFiniteError,
+    UnknownNameError,
+)
 from passivearm.model.base import Actuation, Arm
 
 try:
     import pinocchio as pin
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError(
-        "URDF arms need Pinocchio: pip install 'passivearm[models]' (PyPI package 'pin')"
-    ) from exc
+except ImportError:  # pragma: no cover - depends on the environment
+    pin = None  # load_urdf says what to install; the helpers below need no engine
 
+_KINDS = ("revolute", "continuous", "prismatic", "fixed")
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
 
@@ -94,11 +115,14 @@ def per_joint(name: str, value, joint_names: Sequence[str], base: np.ndarray,
 
 
 def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes,
-                      torque_limit, file_passive=(), file_brakes=()) -> Actuation:
+                      torque_limit, file_passive=(), file_brakes=(),
+                      file_limits=None) -> Actuation:
     """Actuation from joint names: arguments override what the file declares.
 
     ``passive``/``brakes``: sequences of joint names or indices, or None for the file's
     declaration. Brakes default to the file's brakes that are on passive joints.
+    ``torque_limit``: None (no limits), ``"file"`` (``file_limits``, an (n,) array with inf
+    where the file sets none, taken at the active joints), a scalar or one value per motor.
     """
     names = list(joint_names)
 
@@ -111,19 +135,36 @@ def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes
             raise UnknownNameError(f"unknown joint {j!r} in {label}; joints are {names}")
         return names.index(j)
 
+    if isinstance(passive, str) or isinstance(brakes, str):
+        raise ConfigError(f"passive= and brakes= take a list of joint names, e.g. "
+                          f"passive=[{(passive or brakes)!r}] ({label})")
     pas = tuple(idx(j) for j in (file_passive if passive is None else passive))
     if brakes is None:
         brk = tuple(idx(j) for j in file_brakes if idx(j) in pas)
     else:
         brk = tuple(idx(j) for j in brakes)
     n = len(names)
-    tl = () if torque_limit is None else tuple(np.broadcast_to(
-        np.asarray(torque_limit, float), (n - len(set(pas)),)))
+    active = [i for i in range(n) if i not in set(pas)]
+    if isinstance(torque_limit, str):
+        if torque_limit != "file":
+            raise ConfigError(f"torque_limit must be a number, one per motor, None or 'file', "
+                              f"got {torque_limit!r} ({label})")
+        fl = np.full(n, np.inf) if file_limits is None else np.asarray(file_limits, float)
+        tl = tuple(float(fl[i]) for i in active)
+    elif torque_limit is None:
+        tl = ()
+    else:
+        try:
+            tl = tuple(np.broadcast_to(np.asarray(torque_limit, float), (len(active),)))
+        except ValueError:
+            raise ActuationError(
+                f"torque_limit has {np.size(torque_limit)} entries; the arm has {len(active)} "
+                f"motors ({label})") from None
     return Actuation(n=n, passive=pas, brakes=brk, torque_limit=tl)
 
 
 class UrdfArm(Arm):
-    """A serial arm of revolute joints described by a URDF file (module doc).
+    """A serial arm of revolute and prismatic joints described by a URDF file (module doc).
 
     Build with :func:`load_urdf`. Joints are ordered as Pinocchio orders them (depth first
     from the root, which for a serial chain is base to tip); ``joint_names`` gives the order.
@@ -135,6 +176,8 @@ class UrdfArm(Arm):
         and Coulomb friction (N m) per joint.
     gravity : (3,) gravity acceleration in world axes, m/s^2.
     source : the file path (or ``"<URDF string>"``).
+    joint_kinds : (n,) ``"hinge"`` (revolute, continuous) or ``"slide"`` (prismatic).
+    file_torque_limit : (n,) each joint's ``<limit effort>``, N m or N (inf for none).
     """
 
     def __init__(self, model, *, source: str, joint_names, nq_per_joint, armature, damping,
@@ -154,6 +197,10 @@ class UrdfArm(Arm):
         g.flags.writeable = False
         self.gravity = g
         self.actuation = actuation
+        self.file_torque_limit = np.full(self.n, np.inf)
+        self.joint_kinds = ("hinge",) * self.n
+        self._text = None
+        self._mj_model = None
         self._frame_ids = {}
         for fid, fr in enumerate(model.frames):
             if fr.name != "universe" and fr.name not in self._frame_ids:
@@ -223,6 +270,65 @@ class UrdfArm(Arm):
         name; see :mod:`passivearm.coords.frames`."""
         return FrameCoordinates(self, names)
 
+    # -- MuJoCo twin ----------------------------------------------------------------------
+    def mujoco_xml(self) -> str:
+        """The URDF text as MuJoCo's URDF importer should read it: geometry (``<visual>``,
+        ``<collision>``, so no meshes and no contacts) and the ``<passivearm>`` block removed,
+        a ``<mujoco><compiler fusestatic="false"/></mujoco>`` block added so that links after
+        fixed joints stay bodies (frames for coordinates)."""
+        root = ET.fromstring(self._text)
+        for el in list(root):
+            if el.tag in ("passivearm", "mujoco"):
+                root.remove(el)
+        for lk in root.iter("link"):
+            for el in list(lk):
+                if el.tag in ("visual", "collision"):
+                    lk.remove(el)
+        mj = ET.Element("mujoco")
+        ET.SubElement(mj, "compiler", fusestatic="false", discardvisual="true",
+                      balanceinertia="false", strippath="false")
+        root.insert(0, mj)
+        return ET.tostring(root, encoding="unicode")
+
+    def to_mujoco(self):
+        """The same arm on MuJoCo: an :class:`~passivearm.model.mjcf.MjcfArm` from MuJoCo's
+        own URDF importer (:meth:`mujoco_xml`), with this arm's armature, damping, friction,
+        gravity and actuation. Its M and b are MuJoCo's (an independent check of Pinocchio's),
+        and :func:`~passivearm.sim.mujoco_engine.simulate_mujoco` runs it. Body frames are
+        the links; Pinocchio's joint frames have no counterpart.
+
+        Raises
+        ------
+        ModelFileError
+            MuJoCo's importer rejects the file or orders the joints differently.
+        """
+        import mujoco
+
+        from passivearm.model.mjcf import MjcfArm
+
+        if getattr(self, "_mj_model", None) is None:
+            try:
+                m = mujoco.MjModel.from_xml_string(self.mujoco_xml())
+            except Exception as exc:
+                msg = " ".join(str(exc).split()) or type(exc).__name__
+                raise ModelFileError(f"MuJoCo cannot import URDF {self.source}: {msg}"
+                                     ) from None
+            got = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+                        for j in range(m.njnt))
+            if got != self.joint_names or m.nv != self.n:
+                raise ModelFileError(
+                    f"MuJoCo imports {self.source} with joints {list(got)}, Pinocchio with "
+                    f"{list(self.joint_names)}; the twin needs the same order")
+            m.dof_armature[:] = self.armature
+            m.dof_damping[:] = self.damping
+            m.dof_frictionloss[:] = self.friction
+            m.opt.gravity[:] = self.gravity
+            self._mj_model = m
+        twin = MjcfArm(copy.copy(self._mj_model), source=self.source,
+                       actuation=self.actuation, equality_locks={},
+                       file_torque_limit=self.file_torque_limit)
+        return twin
+
     def __repr__(self):
         return (f"UrdfArm(source={self.source!r}, joints={list(self.joint_names)}, "
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
@@ -256,8 +362,10 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         ``<passivearm>`` block (none if absent).
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default those marked ``brake="true"``.
-    torque_limit : float or (r,) array, optional
-        Motor torque limits, N m; default none.
+    torque_limit : float, (r,) array, ``"file"`` or None
+        Motor torque limits, N m (N for prismatic joints); ``"file"`` takes each active
+        joint's ``<limit effort>`` (``arm.file_torque_limit``; effort <= 0 or absent means
+        none); default None, no limit.
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Rotor inertia (kg m^2), viscous (N m s/rad) and Coulomb friction (N m); override the
         file (``<dynamics>`` and the ``<passivearm>`` block).
@@ -271,12 +379,16 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     Raises
     ------
     ModelFileError
-        Missing or malformed file, an unsupported joint type, a moving link without inertia.
+        Missing or malformed file, an unsupported joint type (floating, planar, a mimic
+        joint), a moving link without inertia.
     UnknownNameError
         A joint named in an argument or the extension block that the file lacks.
     ActuationError
-        Brakes on active joints, every joint passive.
+        Brakes on active joints, every joint passive, a wrong number of torque limits.
     """
+    if pin is None:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "URDF arms need Pinocchio: pip install 'passivearm[models]' (PyPI package 'pin')")
     text, label = _read_source(source)
     try:
         root = ET.fromstring(text)
@@ -284,13 +396,18 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         raise ModelFileError(f"{label} is not valid XML: {exc}") from None
     if root.tag != "robot":
         raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>")
-    kinds = {j.get("name"): j.get("type") for j in root.iter("joint")
-             if j.get("type") is not None}
-    for jn, kind in kinds.items():
-        if kind not in ("revolute", "continuous", "fixed"):
+    elements = [j for j in root.findall("joint") if j.get("type") is not None]
+    for j in elements:
+        jn, kind = j.get("name"), j.get("type")
+        if kind not in _KINDS:
             raise ModelFileError(
-                f"{label}: joint {jn!r} is {kind}; only revolute, continuous and fixed joints "
-                f"are supported")
+                f"{label}: joint {jn!r} is {kind}; only revolute, continuous, prismatic and "
+                f"fixed joints are supported")
+        if j.find("mimic") is not None:
+            raise ModelFileError(
+                f"{label}: joint {jn!r} is a mimic joint (<mimic joint="
+                f"{j.find('mimic').get('joint')!r}>); mimic joints are unsupported: remove the "
+                f"<mimic> tag (the joint becomes independent)")
     ext = _extension(root, label)
     try:
         model = pin.buildModelFromXML(text)
@@ -298,17 +415,21 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelFileError(f"cannot load URDF {label}: {msg}") from None
     if model.njoints <= 1:
-        raise ModelFileError(f"{label}: the robot has no revolute or continuous joints")
+        raise ModelFileError(f"{label}: the robot has no revolute, continuous or prismatic "
+                             f"joints")
     names, nqs = [], []
     for jid in range(1, model.njoints):
         jm = model.joints[jid]
         short = jm.shortname()
-        if not short.startswith("JointModelR") or jm.nv != 1:
+        if not short.startswith(("JointModelR", "JointModelP")) or jm.nv != 1:
             raise ModelFileError(
-                f"{label}: joint {model.names[jid]!r} ({short}) is not revolute; unsupported")
+                f"{label}: joint {model.names[jid]!r} ({short}) is not revolute or prismatic; "
+                f"unsupported")
         names.append(model.names[jid])
         nqs.append(jm.nq)
-    # Every moving body (a joint's child link with fixed children merged) must have inertia.
+    # Every moving body (a joint's child link with fixed children merged) must have inertia:
+    # the coupling law needs M > 0 and MuJoCo, the second engine, rejects massless moving
+    # bodies (a link between two joints without <inertial> is refused, not assumed massless).
     for jid in range(1, model.njoints):
         Y = model.inertias[jid]
         if Y.mass <= 0.0 and not np.any(np.abs(Y.inertia) > 0.0):
@@ -316,11 +437,11 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                          if f.parentJoint == jid and f.type == pin.FrameType.BODY), "?")
             raise ModelFileError(
                 f"{label}: link {link!r} moved by joint {model.names[jid]!r} has no inertia; "
-                f"add an <inertial> with positive mass")
+                f"add an <inertial> with positive mass to it (or to a link fixed to it)")
     for jn in ext:
         if jn not in names:
             raise UnknownNameError(
-                f"{label}: <passivearm> names joint {jn!r}, which is not a revolute joint of "
+                f"{label}: <passivearm> names joint {jn!r}, which is not a moving joint of "
                 f"the robot ({names})")
     n = len(names)
     base_arm = np.zeros(n)
@@ -338,6 +459,22 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
             file_passive.append(jn)
         if _bool(attrs.get("brake", "false"), where):
             file_brakes.append(jn)
+    effort = np.full(n, np.inf)
+    kinds = [""] * n
+    for j in elements:
+        if j.get("name") not in names:
+            continue
+        i = names.index(j.get("name"))
+        kinds[i] = j.get("type")
+        lim = j.find("limit")
+        if lim is not None and lim.get("effort") is not None:
+            try:
+                e = float(lim.get("effort"))
+            except ValueError:
+                raise ModelFileError(f"{label}: joint {names[i]!r}: <limit effort="
+                                     f"{lim.get('effort')!r}> is not a number") from None
+            if e > 0 and np.isfinite(e):
+                effort[i] = e
     base_damp = np.array(model.damping, dtype=float)
     base_fric = np.array(model.friction, dtype=float)
     arm_v = per_joint("armature", armature, names, base_arm, label)
@@ -350,6 +487,11 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         model.gravity.linear = g
     act = resolve_actuation(names, label, passive=passive, brakes=brakes,
                             torque_limit=torque_limit, file_passive=file_passive,
-                            file_brakes=file_brakes)
-    return UrdfArm(model, source=label, joint_names=names, nq_per_joint=nqs, armature=arm_v,
-                   damping=damp_v, friction=fric_v, actuation=act)
+                            file_brakes=file_brakes, file_limits=effort)
+    arm = UrdfArm(model, source=label, joint_names=names, nq_per_joint=nqs, armature=arm_v,
+                  damping=damp_v, friction=fric_v, actuation=act)
+    effort.flags.writeable = False
+    arm.file_torque_limit = effort
+    arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
+    arm._text = text
+    return arm

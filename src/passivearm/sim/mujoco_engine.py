@@ -5,10 +5,26 @@ The plant is an :class:`~passivearm.model.mjcf.MjcfArm` integrated by MuJoCo's o
 
     tau_k, memory = controller.compute(t_k, q(t_k), qd(t_k), memory, locked_k)
 
-and tau_k is held (``qfrc_applied`` on the active joints) over the ``substeps`` MuJoCo steps
-of h = dt / substeps that make up the period (DESIGN.md principle 5). MuJoCo's actuators are
-disabled: the torque reaches the joints directly, so the controller's torque is exactly what
-acts, and passive joints receive none.
+and tau_k is held over the ``substeps`` MuJoCo steps of h = dt / substeps that make up the
+period (DESIGN.md principle 5). tau is the force at the joints. How it reaches them
+(``drive``):
+
+``"applied"`` (default)
+    written to ``qfrc_applied`` on the active joints; MuJoCo's actuators are disabled, so
+    the controller's torque is exactly what acts, passive joints receive none, and the file's
+    actuators (gear, gains, servos) play no part.
+``"actuators"``
+    through the file's own torque motors: ``ctrl = tau / (gear gain)``
+    (:meth:`~passivearm.model.mjcf.MjcfArm.ctrl_from_torque`), so MuJoCo's actuator model
+    (gear, ctrlrange/forcerange clamping) applies the torque. Every actuator must be a torque
+    motor on an active joint.
+
+The plant may be an MJCF arm or a URDF arm (then MuJoCo's import of the URDF,
+:meth:`~passivearm.model.urdf.UrdfArm.to_mujoco`). The engine's copy of the model has
+contacts disabled (the arm model has none; ``contacts=True`` keeps them), MuJoCo's
+integrator set by ``integrator`` (RK4 by default, ``"file"`` for the file's) and its timestep
+set to dt_control / substeps. Joint limits, ``frictionloss`` and tendon constraints stay
+MuJoCo's.
 
 Brakes (DESIGN.md principle 6). When a brake engages on a moving joint the velocity jumps as
 the constraint impulse dictates (the free rows of M qd are conserved, qd_L+ = 0; MuJoCo's M).
@@ -73,9 +89,10 @@ class MujocoSimulator:
 
     Parameters
     ----------
-    arm : MjcfArm
-        The plant; its MuJoCo model is copied (actuators disabled, integrator and timestep
-        set), the arm itself is untouched.
+    arm : MjcfArm or UrdfArm
+        The plant; its MuJoCo model (for a URDF arm, :meth:`UrdfArm.to_mujoco`) is copied
+        (actuators and contacts disabled, integrator and timestep set), the arm itself is
+        untouched.
     dt_control : float
         Control period, s.
     substeps : int
@@ -87,13 +104,21 @@ class MujocoSimulator:
         How a locked brake holds its joint (module doc).
     lock_inertia : float
         For ``"inertia"``: the locked joint's added armature relative to max diag M.
+    drive : {"applied", "actuators"}
+        How the torque reaches the joints (module doc).
+    contacts : bool
+        Keep MuJoCo's contacts (default False: disabled, as in the arm model).
     """
 
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
                  dt: float | None = None, integrator: str = "RK4",
-                 brake_model: str = "inertia", lock_inertia: float = 1e12):
+                 brake_model: str = "inertia", lock_inertia: float = 1e12,
+                 drive: str = "applied", contacts: bool = False):
+        if hasattr(arm, "to_mujoco") and not hasattr(arm, "model"):
+            arm = arm.to_mujoco()
         if not hasattr(arm, "model") or not hasattr(arm, "equality_locks"):
-            raise ConfigError(f"the MuJoCo engine needs an MJCF arm (load_mjcf), got {arm!r}")
+            raise ConfigError(f"the MuJoCo engine needs an MJCF or URDF arm (load_mjcf, "
+                              f"load_urdf), got {arm!r}")
         if not (np.isfinite(dt_control) and dt_control > 0):
             raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
         if dt is not None:
@@ -105,9 +130,21 @@ class MujocoSimulator:
             substeps = int(round(ratio))
         if int(substeps) != substeps or substeps < 1:
             raise ConfigError(f"substeps must be a whole number >= 1, got {substeps}")
-        if integrator not in _INTEGRATORS:
-            raise ConfigError(f"integrator must be one of {list(_INTEGRATORS)}, got "
-                              f"{integrator!r}")
+        if integrator not in _INTEGRATORS and integrator != "file":
+            raise ConfigError(f"integrator must be one of {list(_INTEGRATORS) + ['file']}, "
+                              f"got {integrator!r}")
+        if drive not in ("applied", "actuators"):
+            raise ConfigError(f"drive must be 'applied' or 'actuators', got {drive!r}")
+        if drive == "actuators":
+            m0 = arm.model
+            active = {arm.joint_names[i] for i in arm.actuation.active}
+            for a in range(m0.nu):
+                j = arm.joint_names[int(m0.actuator_trnid[a, 0])]
+                if j not in active:
+                    raise ConfigError(
+                        f"drive='actuators': actuator {a} drives joint {j!r}, which is passive; "
+                        f"use drive='applied' (passive joints must get no motor torque)")
+            arm.ctrl_from_torque(np.zeros(len(active)))  # ActuationError without motors
         if brake_model not in ("inertia", "equality"):
             raise ConfigError(f"brake_model must be 'inertia' or 'equality', got "
                               f"{brake_model!r}")
@@ -116,8 +153,16 @@ class MujocoSimulator:
         self.arm = arm
         m = copy.copy(arm.model)
         m.opt.timestep = dt_control / int(substeps)
-        m.opt.integrator = getattr(mujoco.mjtIntegrator, _INTEGRATORS[integrator])
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        if integrator != "file":
+            m.opt.integrator = getattr(mujoco.mjtIntegrator, _INTEGRATORS[integrator])
+        if drive == "applied":
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        else:
+            m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        if not contacts:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self.drive = drive
+        self.contacts = bool(contacts)
         self.model = m
         self.data = mujoco.MjData(m)
         self.dt_control = float(dt_control)
@@ -246,7 +291,10 @@ class MujocoSimulator:
         tau, _ = self.clip(tau)
         d = self.data
         d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self._active] = tau
+        if self.drive == "applied":
+            d.qfrc_applied[self._active] = tau
+        else:
+            d.ctrl[:] = self.arm.ctrl_from_torque(tau)
         t0 = self.t
         before = [d.warning[w].number for w in _BAD]
         for _ in range(self.substeps):
@@ -266,7 +314,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
                     sensor: Sensor | None = None, rng=None, meta: dict | None = None,
                     integrator: str = "RK4", brake_model: str = "inertia",
-                    lock_inertia: float = 1e12) -> SimResult:
+                    lock_inertia: float = 1e12, drive: str = "applied",
+                    contacts: bool = False) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -276,8 +325,9 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
 
     Parameters
     ----------
-    arm : MjcfArm
-        The plant (the "true robot"); the controller may hold another model of it (for
+    arm : MjcfArm or UrdfArm
+        The plant (the "true robot"; a URDF arm runs as MuJoCo imports it, coordinates are
+        logged on the URDF arm's frames); the controller may hold another model of it (for
         example the closed-form :func:`~passivearm.model.planar.paper_arm`) with the same
         joint order and active joints.
     controller : ``reset()`` and ``compute(t, q, qd, memory, locked, saturated) -> (tau,
@@ -288,7 +338,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
     sensor, rng, meta : as for :func:`~passivearm.sim.simulate`.
-    integrator, brake_model, lock_inertia : see :class:`MujocoSimulator`.
+    integrator, brake_model, lock_inertia, drive, contacts : see :class:`MujocoSimulator`.
 
     Returns
     -------
@@ -311,7 +361,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                 f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
     sim = MujocoSimulator(arm, dt_control=dt_control, substeps=substeps, dt=dt,
                           integrator=integrator, brake_model=brake_model,
-                          lock_inertia=lock_inertia)
+                          lock_inertia=lock_inertia, drive=drive, contacts=contacts)
     substeps = sim.substeps
     sim.reset(q0, qd0, locked)
     steps = int(round(duration / dt_control))
@@ -336,6 +386,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                              "arm": arm.source, "controller": repr(controller),
                              "dt_control": dt_control, "substeps": substeps,
                              "integrator": integrator, "brake_model": brake_model,
+                             "drive": drive, "contacts": contacts,
                              "duration": duration, "q0": np.asarray(q0).tolist(),
                              **(meta or {})})
 
