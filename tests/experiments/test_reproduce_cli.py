@@ -1,6 +1,8 @@
 """``passivearm reproduce``: every promised file, progress lines, atomic outputs, and the
 registry through which other modules add experiments."""
 
+import contextlib
+import io
 import json
 import struct
 import xml.etree.ElementTree as ET
@@ -24,21 +26,27 @@ def png_size(path):
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
+    """``passivearm reproduce --out DIR --quick`` through the CLI entry point."""
     out = tmp_path_factory.mktemp("reproduce")
-    lines = []
-    info = reproduce(out, quick=True, progress=lines.append)
-    return out, info, lines
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["reproduce", "--out", str(out), "--quick"]) == 0
+    summary = json.loads((out / "summary.json").read_text(),
+                         parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    return out, summary, buf.getvalue().strip().splitlines()
 
 
 def test_quick_run_writes_every_promised_file(quick_run):
-    out, info, lines = quick_run
-    results = info["results"]
-    assert [r.name for r in results] == list(EXPERIMENTS)
-    for r in results:
-        for run in r.runs:
-            assert (out / f"{r.name}_{run}.csv").stat().st_size > 1000
-        assert r.figures, f"{r.name} produced no figure"
-        for fig_name in r.figures:
+    out, summary, lines = quick_run
+    exps = summary["experiments"]
+    assert list(exps) == list(EXPERIMENTS)
+    for name, e in exps.items():
+        assert e["runs"] or name == "fig7"
+        for csv in e["runs"]:
+            assert (out / csv).stat().st_size > 1000
+        assert e["figures"], f"{name} produced no figure"
+        for fig_name, files in e["figures"].items():
+            assert sorted(files) == [f"{fig_name}.png", f"{fig_name}.svg"]
             w, h = png_size(out / f"{fig_name}.png")
             assert w > 300 and h > 200
             root = ET.parse(out / f"{fig_name}.svg").getroot()
@@ -49,18 +57,16 @@ def test_quick_run_writes_every_promised_file(quick_run):
     assert (out / "report.html").stat().st_size > 10000
     assert not list(out.glob("*.part")) and not list(out.glob(".*"))
     # one progress line per experiment, with its timing, then the summary line
-    assert len(lines) == len(results) + 1
-    for r, line in zip(results, lines, strict=False):
-        assert r.name in line and " s run" in line
+    assert len(lines) == len(exps) + 1
+    for name, line in zip(exps, lines, strict=False):
+        assert name in line and " s run" in line
+    assert "report.html" in lines[-1]
 
 
 def test_summary_is_strict_json_with_the_metrics(quick_run):
-    out, info, _ = quick_run
-    summary = json.loads((out / "summary.json").read_text(),
-                         parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    _, summary, _ = quick_run
     assert summary["quick"] is True
     exps = summary["experiments"]
-    assert set(exps) == set(EXPERIMENTS)
     a = exps["fig4a"]
     assert a["paper"]["psi_pos"]["steady_state_error"] == pytest.approx(0.14e-3)
     assert exps["fig4b"]["paper"]["psi_neg"]["steady_state_error"] == pytest.approx(0.08e-3)
@@ -71,25 +77,24 @@ def test_summary_is_strict_json_with_the_metrics(quick_run):
 
 
 def test_csv_holds_the_run(quick_run):
-    out, info, _ = quick_run
-    res = next(r for r in info["results"] if r.name == "fig5a")
+    out, _, _ = quick_run
+    sim = EXPERIMENTS["fig5a"](quick=True).runs["psi_neg"]      # deterministic: same run
     back = SimResult.load(out / "fig5a_psi_neg.csv")
-    sim = res.runs["psi_neg"]
     np.testing.assert_allclose(back.t, sim.t)
     np.testing.assert_allclose(back.coord("y"), sim.coord("y"), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(back.ref, sim.ref, rtol=1e-9, atol=1e-12)
 
 
 def test_report_puts_the_paper_beside_the_simulation(quick_run):
-    out, info, _ = quick_run
+    out, summary, _ = quick_run
     text = (out / "report.html").read_text()
     assert "<img" in text and 'src="http' not in text and "<script" not in text
-    assert text.count('src="data:image/png;base64,') == sum(len(r.figures)
-                                                            for r in info["results"])
+    n_figs = sum(len(e["figures"]) for e in summary["experiments"].values())
+    assert text.count('src="data:image/png;base64,') == n_figs
     i = text.index("The paper beside the simulation")
     table = text[i:text.index("</table>", i)]
     assert "<td>0.14</td>" in table and "<td>0.08</td>" in table
-    ideal = info["results"][0].metrics["psi_pos"]["steady_state_error"] * 1e3
+    ideal = summary["experiments"]["fig4a"]["metrics"]["psi_pos"]["steady_state_error"] * 1e3
     assert f"<td>{ideal:.3g}</td>" in table
     assert "ideal" in text and "realistic" in text and "2 % band" in text
 

@@ -32,6 +32,7 @@ METRIC_UNITS = {
     "tracking_error_after_release": "m", "passive_joint_travel": "rad",
     "zero_set_agreement": "1", "min_abs_measure": "1", "complementarity": "1",
     "closed_form_residual_on_zero_set": "1", "zero_points": "1", "measure_at_start": "1",
+    "step_path_end_measure": "1",
 }
 
 

@@ -54,6 +54,7 @@ DISPLAY = {
     "zero_points": ("zero crossings found on the grid", "", 1.0),
     "measure_at_start": ("measure at the initial posture", "1", 1.0),
     "min_abs_measure": ("min |singularity measure| along the run", "1", 1.0),
+    "step_path_end_measure": ("measure at the end of the drawn Fig. 4 step path", "1", 1.0),
     "complementarity": ("min over |p| > 5 cm of max(|mu_y|, |mu_x|)", "1", 1.0),
 }
 
