@@ -95,6 +95,8 @@ class PTPOptions:
     growth_max : largest :func:`growth_index` of a direct coupling phase.
     stop_time : how fast the motor stops in a launch, s.
     max_cycles : how many times the planner may re-plan before giving up.
+    catch : whether a goal inside the singular band may be caught by the brake; without,
+        such a goal raises :class:`~passivearm.errors.DynamicSingularityError`.
     gains : PID gains of eq (9) (default critically damped at 10 rad/s with integral).
     dt : the control period the executor assumes for catching, s.
     """
@@ -117,6 +119,7 @@ class PTPOptions:
     growth_max: float = 0.7
     stop_time: float = 0.1
     max_cycles: int = 6
+    catch: bool = True
     gains: PIDGains | None = None
     dt: float = 1e-3
 
@@ -551,7 +554,7 @@ def plan_ptp(arm, q0, goal, *, options: PTPOptions | None = None, qd0=None, t0: 
         segs, cost = [], 0.0
         try:
             for j in sorted(cand):
-                s, c = _couple_plan(arm, q, j, cand[j], opt)
+                s, c = _couple_plan(arm, q, j, cand[j], opt, catch_ok=opt.catch)
                 segs += s
                 cost += c
                 if s and s[-1].kind == "escape":
