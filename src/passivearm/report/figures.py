@@ -135,8 +135,10 @@ def plot_step(result) -> list[tuple[str, Figure]]:
         a_path.set(xlabel="tip x [m]", ylabel="tip y [m]", title="tip path (o = start)")
         a_path.set_aspect("equal", adjustable="datalim")
         a_y.legend(loc="best")
+        head = result.caption.split(":", 1)[0] if ":" in result.caption else result.name
         fig.suptitle(result.caption if len(groups) == 1 else
-                     f"{result.name}: {controlled} controlled", fontsize=8, wrap=True)
+                     f"{head}: {controlled} controlled, {comp} compensating", fontsize=8,
+                     wrap=True)
         name = result.name if len(groups) == 1 else f"{result.name}_{controlled}"
         out.append((name, fig))
     return out
