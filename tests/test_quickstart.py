@@ -1,4 +1,4 @@
-"""docs/quickstart.md: the Python snippet runs as written and does what the text says."""
+"""The README quickstart: the Python snippet runs as written and does what the text says."""
 
 import re
 from pathlib import Path
@@ -7,12 +7,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "quickstart.md"
+DOC = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def test_quickstart_snippet_runs_and_settles(tmp_path, monkeypatch, capsys):
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
-    assert len(blocks) == 1, "quickstart.md should have exactly one python block"
+    assert len(blocks) == 1, "README.md should have exactly one python block"
     monkeypatch.chdir(tmp_path)
     scope = {"__name__": "quickstart"}
     exec(compile(blocks[0], str(DOC), "exec"), scope)
@@ -40,4 +40,4 @@ def test_quickstart_commands_name_real_subcommands():
                 ["simulate", "examples/step_y.toml", "--out", "y"]):
         args = parser.parse_args(cmd)
         assert callable(args.func)
-    assert (DOC.parents[1] / "examples" / "step_y.toml").exists()
+    assert (DOC.parent / "examples" / "step_y.toml").exists()

@@ -488,7 +488,7 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
     """
     from passivearm.experiments.registry import ExperimentResult
     from passivearm.report.figures import figures_for
-    from passivearm.report.output import jsonable, publish, save_figure
+    from passivearm.report.output import jsonable, save_figure
     from passivearm.sim.result import atomic_write
 
     scn = load_scenario(path)
@@ -498,8 +498,8 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     res, stop = scn.run()
     metrics = scenario_metrics(scn, res, stop)
-    files = [publish(res.to_csv(out / f"{scn.name}.csv")),
-             publish(res.to_npz(out / f"{scn.name}.npz"))]
+    files = [Path(res.to_csv(out / f"{scn.name}.csv")),
+             Path(res.to_npz(out / f"{scn.name}.npz"))]
     er = ExperimentResult(name=scn.name, kind="timeseries", runs={scn.name: res},
                           caption=f"Scenario {scn.name}: {', '.join(res.controlled)} "
                                   f"controlled, reference {scn.reference_type}")
@@ -510,7 +510,7 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
                                 "files": [p.name for p in files]}), indent=2, allow_nan=False)
     summary = out / "summary.json"
     atomic_write(summary, lambda f: f.write(text + "\n"))
-    files.append(publish(summary))
+    files.append(Path(summary))
     return {"scenario": scn, "result": res, "stop": stop, "metrics": metrics,
             "files": files, "out_dir": out}
 

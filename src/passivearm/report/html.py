@@ -12,7 +12,6 @@ import html
 import math
 from pathlib import Path
 
-from passivearm.report.output import publish
 from passivearm.sim.result import atomic_write
 
 _CSS = """
@@ -210,4 +209,4 @@ def write_report(results, out_dir, *, meta: dict) -> Path:
     path = Path(out_dir) / "report.html"
     text = render_report(results, meta=meta)
     atomic_write(path, lambda f: f.write(text), mode="w")
-    return publish(path)
+    return Path(path)

@@ -8,19 +8,11 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from passivearm.sim.result import atomic_write
-
-
-def publish(path) -> Path:
-    """Make a written output readable by everyone (0644): the temporary files of
-    :func:`~passivearm.sim.result.atomic_write` are created private (0600)."""
-    os.chmod(path, 0o644)
-    return Path(path)
 
 
 def save_figure(fig, out_dir, name: str) -> list[Path]:
@@ -37,7 +29,7 @@ def save_figure(fig, out_dir, name: str) -> list[Path]:
         fig.savefig(buf, format=fmt)
         path = out_dir / f"{name}.{fmt}"
         atomic_write(path, lambda f, b=buf: f.write(b.getvalue()), mode="wb")
-        paths.append(publish(path))
+        paths.append(Path(path))
     plt.close(fig)
     return paths
 
@@ -67,7 +59,7 @@ def write_experiment(result, out_dir) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for run, sim in result.runs.items():
-        written.append(publish(sim.to_csv(out_dir / f"{result.name}_{run}.csv")))
+        written.append(Path(sim.to_csv(out_dir / f"{result.name}_{run}.csv")))
     maps = result.data.get("maps") or []
     if maps:
         arrays = {}
@@ -81,13 +73,13 @@ def write_experiment(result, out_dir) -> list[Path]:
 
             path = out_dir / f"{result.name}_{tag}.csv"
             atomic_write(path, write)
-            written.append(publish(path))
+            written.append(Path(path))
             for key in ("measure", "residual", "phi", "psi"):
                 arrays[f"{tag}_{key}"] = m[key]
         arrays["xs"], arrays["ys"] = maps[0]["xs"], maps[0]["ys"]
         path = out_dir / f"{result.name}_maps.npz"
         atomic_write(path, lambda f: np.savez(f, **arrays), mode="wb")
-        written.append(publish(path))
+        written.append(Path(path))
     result.figures = {}
     for fig_name, fig in figures_for(result):
         paths = save_figure(fig, out_dir, fig_name)
@@ -136,4 +128,4 @@ def write_summary(results, out_dir, *, meta: dict) -> Path:
     path = Path(out_dir) / "summary.json"
     text = json.dumps(summary_dict(results, meta=meta), indent=2, allow_nan=False)
     atomic_write(path, lambda f: f.write(text + "\n"))
-    return publish(path)
+    return Path(path)
