@@ -35,3 +35,25 @@ __all__ = [
     "PassiveArmError", "PlanarArm", "Ramp", "SimResult", "Simulator", "SingularityPolicy",
     "Step", "UnknownNameError", "UnreachableError", "coupling_law", "paper_arm", "simulate",
 ]
+
+
+#: names loaded on first use, so that ``import passivearm`` needs neither Pinocchio nor MuJoCo
+_LAZY = {"load_urdf": "passivearm.model.urdf", "load_mjcf": "passivearm.model.mjcf",
+         "UrdfArm": "passivearm.model.urdf", "MjcfArm": "passivearm.model.mjcf",
+         "simulate_mujoco": "passivearm.sim.mujoco_engine"}
+
+
+def __getattr__(name):
+    """``passivearm.load_urdf``, ``load_mjcf``, ``UrdfArm``, ``MjcfArm``, ``simulate_mujoco``:
+    imported from their modules (which import Pinocchio or MuJoCo) when first asked for."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'passivearm' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -57,10 +57,20 @@ from passivearm.errors import (
 )
 from passivearm.model.base import Actuation, Arm
 
-try:
-    import pinocchio as pin
-except ImportError:  # pragma: no cover - depends on the environment
-    pin = None  # load_urdf says what to install; the helpers below need no engine
+#: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
+pin = None
+
+
+def _import_pinocchio():
+    global pin
+    if pin is None:
+        try:
+            import pinocchio
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("URDF arms need Pinocchio: pip install 'passivearm[models]' "
+                              "(PyPI package 'pin')") from exc
+        pin = pinocchio
+    return pin
 
 _KINDS = ("revolute", "continuous", "prismatic", "fixed")
 _TRUE = {"1", "true", "yes", "on"}
@@ -386,9 +396,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     ActuationError
         Brakes on active joints, every joint passive, a wrong number of torque limits.
     """
-    if pin is None:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "URDF arms need Pinocchio: pip install 'passivearm[models]' (PyPI package 'pin')")
+    _import_pinocchio()
     text, label = _read_source(source)
     try:
         root = ET.fromstring(text)
