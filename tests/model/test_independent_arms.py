@@ -335,8 +335,15 @@ def test_urdf_frames_after_fixed_joints_and_prismatic_units():
     step = tip.value(q + [0, 0.05, 0]) - tip.value(q)
     assert np.linalg.norm(step) == pytest.approx(0.05, abs=1e-12)
     assert step @ tilted_normal() == pytest.approx(0.0, abs=1e-12)
-    # gravity along the normal does no work: b(q, 0) = 0 except for nothing
+    # gravity along the normal does no work: b(q, 0) = 0
     np.testing.assert_allclose(tilted.bias(q, np.zeros(3)), 0.0, atol=1e-12)
+    # the frame angle about the tilted normal: the slide does not turn it, the swing axis
+    # is reversed; "tail" is turned by pi from "tip", on both engines
+    names = ["tip.angle", "tail.angle"]
+    p, J, _ = tilted.coordinates(names).evaluate(q, np.zeros(3))
+    np.testing.assert_array_equal(J, [[1, 0, -1], [1, 0, -1]])
+    assert p[0] - p[1] == pytest.approx(3.14159, abs=1e-12)
+    np.testing.assert_allclose(tilted.to_mujoco().coordinates(names).value(q), p, atol=1e-12)
 
 
 def test_urdf_effort_limits_are_available_and_used_on_request():

@@ -416,6 +416,17 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                 f"{label}: joint {jn!r} is a mimic joint (<mimic joint="
                 f"{j.find('mimic').get('joint')!r}>); mimic joints are unsupported: remove the "
                 f"<mimic> tag (the joint becomes independent)")
+    efforts = {}
+    for j in elements:
+        lim = j.find("limit")
+        if lim is not None and lim.get("effort") is not None:
+            try:
+                e = float(lim.get("effort"))
+            except ValueError:
+                raise ModelFileError(f"{label}: joint {j.get('name')!r}: <limit effort="
+                                     f"{lim.get('effort')!r}> is not a number") from None
+            if e > 0 and np.isfinite(e):
+                efforts[j.get("name")] = e
     ext = _extension(root, label)
     try:
         model = pin.buildModelFromXML(text)
@@ -467,22 +478,8 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
             file_passive.append(jn)
         if _bool(attrs.get("brake", "false"), where):
             file_brakes.append(jn)
-    effort = np.full(n, np.inf)
-    kinds = [""] * n
-    for j in elements:
-        if j.get("name") not in names:
-            continue
-        i = names.index(j.get("name"))
-        kinds[i] = j.get("type")
-        lim = j.find("limit")
-        if lim is not None and lim.get("effort") is not None:
-            try:
-                e = float(lim.get("effort"))
-            except ValueError:
-                raise ModelFileError(f"{label}: joint {names[i]!r}: <limit effort="
-                                     f"{lim.get('effort')!r}> is not a number") from None
-            if e > 0 and np.isfinite(e):
-                effort[i] = e
+    effort = np.array([efforts.get(jn, np.inf) for jn in names])
+    kinds = [next(j.get("type") for j in elements if j.get("name") == jn) for jn in names]
     base_damp = np.array(model.damping, dtype=float)
     base_fric = np.array(model.friction, dtype=float)
     arm_v = per_joint("armature", armature, names, base_arm, label)
