@@ -15,12 +15,14 @@ Any other :class:`~passivearm.model.Arm` (URDF, MJCF) runs the same functions th
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba
 import numpy as np
 from numba import njit, prange
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.control.fast import (
     _A,
     _B,
@@ -33,9 +35,12 @@ from passivearm.control.fast import (
     _YD,
     _YDD,
     _ZERO,
+    REF_EXTERNAL,
     PlanarPlan,
     _coords,
+    integral_bounds,
     measure_from_ws,
+    pack_reference,
     planar_law,
     planar_measure,
     planar_plan,
@@ -46,6 +51,7 @@ from passivearm.control.law import OK, SingularityPolicy, singularity_measure
 from passivearm.coords.planar import planar_coords_sc
 from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.model.planar import planar_mass_bias
+from passivearm.sim.rollout import N_METRICS, planar_rollout_kernel
 
 
 def _n_chunks(N: int) -> int:
@@ -93,7 +99,7 @@ def measure_points_kernel(P, g, kinds, idx, passive, locked, Q, out, wss):
                        (c + 1) * N // nch, wss[c])
 
 
-@njit(cache=True, _nrt=False, error_model="numpy")
+@njit(cache=True, _nrt=False)
 def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
     """Rows j0..j1 of the joint grid. M depends on q2.. only (rotating the whole arm about
     joint 1 changes no inertia), so it is computed once per row; the absolute angles are
@@ -331,5 +337,215 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
     return LawBatch(tau, qdd, mu, status != OK)
 
 
-__all__ = ["LawBatch", "PlanarPlan", "law_batch", "measure_batch", "measure_grid_planar",
-           "planar_plan", "workspace"]
+
+
+# -- rollouts over arrays of initial states, targets and gains -------------------------------
+@njit(cache=True, _nrt=False)
+def _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                   tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
+                   BAND, ws, rk, tau_full, yref, z, q, qd, keep, TQ, TQD, TTAU, TMU, TY, TREF,
+                   TTIP, MET, lo, hi):
+    n = q.shape[0]
+    for k in range(lo, hi):
+        for i in range(n):
+            q[i] = Q0[k, i]
+            qd[i] = QD0[k, i]
+        j = k if keep else 0
+        planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
+                              damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
+                              ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
+                              yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
+                              TTIP[j], MET[k])
+
+
+@njit(cache=True, parallel=True)
+def rollout_batch_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                         tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub,
+                         N, BAND, WS, RK, TF, YR, Z, QS, QDS, keep, TQ, TQD, TTAU, TMU, TY,
+                         TREF, TTIP, MET):
+    """Rollout k of len(Q0) with its own initial state, reference pack, gains and band, in
+    len(WS) chunks over the cores (each chunk its own scratch)."""
+    nch = WS.shape[0]
+    M = Q0.shape[0]
+    for c in prange(nch):
+        _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                       tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
+                       BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], keep, TQ, TQD,
+                       TTAU, TMU, TY, TREF, TTIP, MET, c * M // nch, (c + 1) * M // nch)
+
+
+@dataclass
+class RolloutBatch:
+    """Results of :func:`rollout_batch`, one entry per rollout (N of them).
+
+    Metrics (see :mod:`passivearm.sim.rollout`): final_error (N,) (units of y),
+    settling_time (N,) s (NaN: not settled), peak_torque (N,) N m, min_measure (N,) min |mu|,
+    measure0 (N,) |mu(0)|, measure_drop (N,) = measure0 - min_measure, status (N,) (0 ok,
+    1 dynamic singularity, 2 diverged), success (N,) bool (status 0, settled, final error
+    <= tol), steps (N,), max_error (N,), band (N,).
+    With keep="trajectories" also t (T,) s and q, qd (N, T, n), tau, y, ref (N, T, r),
+    measure (N, T), tip (N, T, 2); rows past a failure are NaN.
+    """
+
+    final_error: np.ndarray
+    settling_time: np.ndarray
+    peak_torque: np.ndarray
+    min_measure: np.ndarray
+    measure0: np.ndarray
+    measure_drop: np.ndarray
+    status: np.ndarray
+    success: np.ndarray
+    steps: np.ndarray
+    max_error: np.ndarray
+    band: np.ndarray
+    trajectories: dict | None = None
+
+    def __len__(self):
+        return self.final_error.shape[0]
+
+    def as_dict(self) -> dict:
+        """The metrics as a dict of arrays (for JSON, CSV or pandas)."""
+        return {k: getattr(self, k) for k in (
+            "final_error", "settling_time", "peak_torque", "min_measure", "measure0",
+            "measure_drop", "status", "success", "steps", "max_error", "band")}
+
+
+def _per_rollout(name, value, N, r):
+    """value as (N, r): from (r,), (N, r), a scalar, or (N,) when r = 1."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 1 and r == 1 and a.shape[0] == N:
+        a = a[:, None]
+    try:
+        return np.ascontiguousarray(np.broadcast_to(a, (N, r)))
+    except ValueError:
+        raise ConfigError(f"{name} has shape {a.shape}; give ({r},) or ({N}, {r})") from None
+
+
+def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None, gains=None,
+                  omega=None, duration: float = 3.0, dt_control: float = 1e-3,
+                  substeps: int = 1, policy: SingularityPolicy | None = None, locked=None,
+                  feedforward: bool = True, keep: str = "metrics", tol: float = 1e-4,
+                  band=None, parallel: bool = True) -> RolloutBatch:
+    """N closed-loop rollouts of the coupling controller (eq 9 + eq 8) at compiled speed.
+
+    Each rollout k is what ``simulate(arm, CouplingController(arm, controlled,
+    reference=Step(target[k]), gains=...), q0=q0[k], qd0=qd0[k], duration=...)`` computes
+    (1 kHz sample and hold, RK4, torque limits, anti-windup), run by
+    :func:`passivearm.sim.rollout.planar_rollout_kernel` on every core.
+
+    Parameters
+    ----------
+    arm : a PlanarArm (n >= 2).  controlled : r coordinate names.
+    q0 : (N, n) initial joint angles, rad.  qd0 : (N, n) rad/s (default rest).
+    target : (N, r) or (r,) step targets (units of y); or ``reference``: one Step, Ramp or
+        ConstantVelocity shared by all rollouts.
+    gains : one :class:`~passivearm.control.pid.PIDGains` for all; or ``omega``: (N,) or
+        scalar natural frequencies (rad/s) of critically damped gains with integral
+        (default 10 rad/s).
+    duration : s.  dt_control : s.  substeps : RK4 steps per period.
+    policy : :class:`SingularityPolicy` (default raise below 1e-3: the run stops, status 1).
+    locked : joints locked throughout.  feedforward : add ydd_d (eq 9).
+    keep : ``"metrics"`` (no trajectory is stored) or ``"trajectories"``.
+    tol : final error (units of y) below which a settled run counts as a success.
+    band : settling band (N,) or scalar; default 2 % of each run's step.
+    parallel : split the rollouts over the cores.
+
+    Returns
+    -------
+    :class:`RolloutBatch`.
+    """
+    from passivearm.control.reference import Step
+    from passivearm.sim.dynamics import brake_impact, planar_workspace
+
+    if keep not in ("metrics", "trajectories"):
+        raise ConfigError(f"keep must be 'metrics' or 'trajectories', got {keep!r}")
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    if not (np.isfinite(dt_control) and dt_control > 0):
+        raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ConfigError(f"substeps must be an integer >= 1, got {substeps}")
+    plan = planar_plan(arm, controlled)
+    if plan is None:
+        raise ConfigError("rollout_batch needs a PlanarArm (n >= 2) and planar coordinates; "
+                          "loop over passivearm.sim.simulate for other arms")
+    n, r = plan.n, plan.r
+    Q0 = _states(arm, "q0", q0)
+    M = Q0.shape[0]
+    QD0 = np.zeros_like(Q0) if qd0 is None else _states(arm, "qd0", qd0, M)
+    lk = _locked_mask(arm, locked)
+    if lk.any():
+        QD0 = np.array([brake_impact(arm, Q0[k], QD0[k], lk) for k in range(M)])
+    if (target is None) == (reference is None):
+        raise ConfigError("give either target (step targets) or reference (shared), not both"
+                          " or neither")
+    if target is not None:
+        T = _per_rollout("target", target, M, r)
+        if not np.all(np.isfinite(T)):
+            raise NonFiniteError("target has non-finite entries")
+        packs = [pack_reference(Step(T[k]), r) for k in range(M)]
+    else:
+        packs = [pack_reference(reference, r)] * M
+    kind = packs[0][0] if M else 1
+    if kind == REF_EXTERNAL:
+        raise ConfigError(f"rollout_batch supports Step, Ramp and ConstantVelocity references, "
+                          f"not {type(reference).__name__}")
+    RR = np.ascontiguousarray(np.array([p[1] for p in packs]).reshape(M, -1))
+    if gains is not None and omega is not None:
+        raise ConfigError("give gains or omega, not both")
+    if gains is not None:
+        gg = gains.for_size(r)
+        KP, KV, KI = (np.ascontiguousarray(np.broadcast_to(v, (M, r))) for v in
+                      (gg.kp, gg.kv, gg.ki))
+        ZL = np.ascontiguousarray(np.broadcast_to(integral_bounds(gg, r), (M, r)))
+    else:
+        w = np.broadcast_to(np.asarray(10.0 if omega is None else omega, float), (M,))
+        if not (np.all(np.isfinite(w)) and np.all(w > 0)):
+            raise ConfigError("omega must be positive finite frequencies in rad/s")
+        one = np.ones((1, r))
+        KP = np.ascontiguousarray(3 * w[:, None] ** 2 * one)
+        KV = np.ascontiguousarray(3 * w[:, None] * one)
+        KI = np.ascontiguousarray(w[:, None] ** 3 * one)
+        ZL = np.full((M, r), np.inf)
+    policy = policy or SingularityPolicy()
+    BAND = np.ascontiguousarray(np.broadcast_to(
+        np.asarray(-1.0 if band is None else band, float), (M,)))
+    N = int(round(duration / dt_control)) + 1
+    keep_t = keep == "trajectories"
+    Nt = M if keep_t else 1
+    Tl = N if keep_t else 1
+    TQ, TQD = np.full((Nt, Tl, n), np.nan), np.full((Nt, Tl, n), np.nan)
+    TTAU, TY, TREF = (np.full((Nt, Tl, r), np.nan) for _ in range(3))
+    TMU, TTIP = np.full((Nt, Tl), np.nan), np.full((Nt, Tl, 2), np.nan)
+    MET = np.zeros((M, N_METRICS))
+    if M:
+        nch = _n_chunks(M) if parallel else 1
+        scratch = (np.zeros((nch, ws_rows(n, r), n)),
+                   np.zeros((nch,) + planar_workspace(n).shape), np.zeros((nch, n)),
+                   np.zeros((nch, 3, r)), np.zeros((nch, r)), np.zeros((nch, n)),
+                   np.zeros((nch, n)))
+        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                policy.code, policy.threshold, policy.damping, arm.actuation.torque_limit_array,
+                KP, KV, KI, ZL, bool(feedforward), kind, RR, Q0, QD0, float(dt_control),
+                int(substeps), N, BAND)
+        outs = (keep_t, TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET)
+        if parallel:
+            rollout_batch_kernel(*args, *scratch, *outs)
+        else:
+            _rollout_range(*args, *(s[0] for s in scratch), *outs, 0, M)
+    fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
+    status = status.astype(np.int64)
+    traj = None
+    if keep_t:
+        traj = dict(t=np.arange(N) * dt_control, q=TQ, qd=TQD, tau=TTAU, measure=TMU, y=TY,
+                    ref=TREF, tip=TTIP)
+    return RolloutBatch(
+        final_error=fin.copy(), settling_time=settle.copy(), peak_torque=peak.copy(),
+        min_measure=mmin.copy(), measure0=mu0.copy(), measure_drop=mu0 - mmin,
+        status=status, success=(status == 0) & np.isfinite(settle) & (fin <= tol),
+        steps=steps.astype(np.int64), max_error=emax.copy(), band=bnd.copy(),
+        trajectories=traj)
+
+
+__all__ = ["LawBatch", "PlanarPlan", "RolloutBatch", "law_batch", "measure_batch",
+           "measure_grid_planar", "planar_plan", "rollout_batch", "workspace"]

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.batch import _coords, _locked_mask, measure_grid_planar, planar_plan
 from passivearm.control.fast import planar_measure, ws_rows
 from passivearm.control.law import singularity_measure

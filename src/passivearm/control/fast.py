@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.control.law import OK, build_stacked, coupling_law_kernel, solve_inplace
 from passivearm.coords.planar import planar_coords_sc
 from passivearm.errors import ActuationError, ConfigError
@@ -167,7 +168,7 @@ def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturate
         ydd[i] = ydd_d[i] + kv[i] * (yd_d[i] - yd[i]) + kp[i] * e + ki[i] * z[i]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
                q, qd, ydd, ws):
     """The coupling law for one state: tau (r,) in ws's tau row, qdd (n,) in its qdd row.
@@ -185,7 +186,7 @@ def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
                                ws[2 * n:3 * n], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False)
 def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
                         tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
                         saturated, ws):

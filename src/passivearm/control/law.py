@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ConfigError, DynamicSingularityError, KinematicSingularityError
 
 RAISE, DAMPED, SATURATE = 0, 1, 2

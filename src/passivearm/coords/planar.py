@@ -27,6 +27,7 @@ import re
 import numpy as np
 from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ModelError, UnknownNameError
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import planar_tip_sc, planar_trig

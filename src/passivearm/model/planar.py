@@ -27,6 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ModelError, NonFiniteError, UnreachableError
 from passivearm.model.base import Actuation, Arm
 

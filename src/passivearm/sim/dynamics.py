@@ -21,6 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.control.law import solve_inplace
 from passivearm.model.planar import planar_mass_bias
 
@@ -90,9 +91,8 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
         planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, big)
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
-    """:func:`planar_rk4_step` without allocation; ws (2 n + 14, n) workspace."""
+@njit(cache=True, _nrt=False)
+def _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
     n = q.shape[0]
     M = ws[0:n]
     k1q = ws[n]
@@ -107,8 +107,11 @@ def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
     A = ws[n + 9:2 * n + 9]
     b = ws[2 * n + 9]
     work = ws[2 * n + 10:2 * n + 14]
-    for _ in range(nsub):
-        _planar_deriv(P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
+    for step in range(nsub):
+        if have0 and step == 0:
+            constrained_qdd(M0, b0, tau_full, locked, k1v, A)
+        else:
+            _planar_deriv(P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
         for i in range(n):
             k1q[i] = qd[i]
             qt[i] = q[i] + 0.5 * h * qd[i]
@@ -127,6 +130,20 @@ def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
         for i in range(n):
             q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
             qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
+    """:func:`planar_rk4_step` without allocation; ws (2 n + 14, n) workspace."""
+    n = q.shape[0]
+    _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, ws[0:n], ws[2 * n + 9], False)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_rk4_first(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
+    """:func:`planar_rk4_core` given M0 = M(q), b0 = b(q, qd) at the start (the controller
+    computed them at this state): the first stage does not recompute them."""
+    _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
 
 
 @njit(cache=True, _nrt=False)

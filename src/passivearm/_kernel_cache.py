@@ -1,0 +1,47 @@
+"""Where numba caches the compiled kernels: a directory keyed by the kernels' source.
+
+numba's on-disk cache (``cache=True``) is invalidated only when the file that defines a
+function changes, not when a kernel it calls (and inlines) changes in another file, so an
+edit to, say, ``model/planar.py`` would leave a stale rollout kernel in the cache. Importing
+this module first (every kernel module does) points ``numba.config.CACHE_DIR`` at
+``<user cache>/passivearm-numba/<hash of all kernel sources>``, so any edit to any kernel
+source starts a fresh cache. An explicit ``NUMBA_CACHE_DIR`` in the environment is respected.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+_PKG = Path(__file__).resolve().parent
+KERNEL_SOURCES = ("model/planar.py", "coords/planar.py", "control/law.py", "control/fast.py",
+                  "sim/dynamics.py", "sim/rollout.py", "batch.py", "analysis/singularity.py")
+
+
+def kernel_hash() -> str:
+    """sha1 (12 hex digits) of the kernel sources and the numba version."""
+    h = hashlib.sha1(numba.__version__.encode())
+    for rel in KERNEL_SOURCES:
+        try:
+            h.update((_PKG / rel).read_bytes())
+        except OSError:
+            h.update(rel.encode())
+    return h.hexdigest()[:12]
+
+
+def _configure() -> None:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    path = os.path.join(base, "passivearm-numba", kernel_hash())
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return  # read-only home: numba falls back to __pycache__ next to the sources
+    numba.config.CACHE_DIR = path
+
+
+_configure()

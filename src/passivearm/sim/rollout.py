@@ -1,0 +1,279 @@
+"""Compiled closed-loop rollouts of the coupling controller on a planar arm.
+
+One kernel runs what :func:`passivearm.sim.simulate.simulate` runs for a
+:class:`~passivearm.control.coupling.CouplingController` on a planar arm, sample by sample:
+
+    t_k = k dt_control,  k = 0 .. N - 1  (N = duration / dt_control + 1 samples)
+    (y_d, yd_d, ydd_d) = reference(t_k)                    (reference_kernel)
+    ydd* = eq (9),  tau = eq (8) stacked                   (planar_control_step)
+    tau clipped to the torque limits; saturated -> integral frozen next period
+    (q, qd) <- RK4 over dt_control with tau held          (planar_rk4_core)
+
+so :func:`rollout` returns the same :class:`~passivearm.sim.result.SimResult` as
+``simulate`` (a test checks the trajectories agree to 1e-12) at compiled speed, and
+:func:`passivearm.batch.rollout_batch` runs many of them over the cores. The first RK4 stage
+reuses the controller's M and b (the same kernel at the same state gives the same numbers).
+
+Metrics of a run (:data:`METRICS` order):
+
+    final_error    max_i |y_d,i - y_i| at the last sample (units of y)
+    settling_time  first time after which max_i |y_d,i - y_i| <= band stays true (s; NaN if
+                   the last sample is outside the band). Default band (band < 0): 2 % of
+                   max_i |y_d,i(t_end) - y_i(0)|, at least 1e-9.
+    peak_torque    max |tau| over the run, after clipping (N m)
+    min_measure    min |mu| over the run;  measure0 = |mu| at t = 0
+    steps          samples computed;  status 0 ok, 1 dynamic singularity (policy "raise"),
+                   2 non-finite state
+    max_error      max over the run of max_i |y_d,i - y_i|
+    last_measure   mu of the last control step computed (the offending one if status 1)
+    band           the settling band used
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm.control.fast import (
+    _B,
+    _P,
+    _TAU,
+    _TP,
+    NONFINITE,
+    REF_EXTERNAL,
+    integral_bounds,
+    pack_reference,
+    planar_control_step,
+    planar_plan,
+    reference_kernel,
+    workspace,
+)
+from passivearm.control.law import OK
+from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.sim.dynamics import planar_rk4_first, planar_workspace
+
+METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measure0", "steps",
+           "status", "max_error", "last_measure", "band")
+N_METRICS = len(METRICS)
+
+
+@njit(cache=True, _nrt=False)
+def planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
+                          damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
+                          dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
+                          T_mu, T_y, T_ref, T_tip, metrics):
+    """One closed-loop run (module doc); q, qd (n,) are advanced in place.
+
+    yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.control.fast.workspace`,
+    rk :func:`~passivearm.sim.dynamics.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
+    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS).
+    Returns the status.
+    """
+    n = q.shape[0]
+    r = kinds.shape[0]
+    base = 3 * n + r + 2
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    for i in range(r):
+        z[i] = 0.0
+    t_prev = math.nan
+    saturated = False
+    peak = 0.0
+    min_mu = math.inf
+    mu0 = math.nan
+    max_err = 0.0
+    err = math.nan
+    last_bad = -1
+    status = OK
+    done = 0
+    last_mu = math.nan
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(r):
+            tau_full[i] = y_d[i]
+    for k in range(N):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(r):
+                ydd_d[i] = 0.0
+        mu, status = planar_control_step(P, g, kinds, idx, active, passive, locked, policy,
+                                         threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
+                                         qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = 0.0
+            for i in range(r):
+                d = 0.02 * abs(tau_full[i] - y[i])
+                if d > band:
+                    band = d
+            if band < 1e-9:
+                band = 1e-9
+        sat = False
+        for i in range(n):
+            tau_full[i] = 0.0
+        err = 0.0
+        for i in range(r):
+            c = tau[i]
+            if c > tau_max[i]:
+                c = tau_max[i]
+                sat = True
+            elif c < -tau_max[i]:
+                c = -tau_max[i]
+                sat = True
+            tau[i] = c
+            tau_full[active[i]] = c
+            if abs(c) > peak:
+                peak = abs(c)
+            e = abs(y_d[i] - y[i])
+            if e > err:
+                err = e
+        saturated = sat
+        if err > max_err:
+            max_err = err
+        if err > band:
+            last_bad = k
+        a = abs(mu)
+        if k == 0:
+            mu0 = a
+        if a < min_mu:
+            min_mu = a
+        if keep:
+            for i in range(n):
+                T_q[k, i] = q[i]
+                T_qd[k, i] = qd[i]
+            for i in range(r):
+                T_tau[k, i] = tau[i]
+                T_y[k, i] = y[i]
+                T_ref[k, i] = y_d[i]
+            T_mu[k] = mu
+            T_tip[k, 0] = ws[base + _TP, 0]
+            T_tip[k, 1] = ws[base + _TP, 1]
+        done = k + 1
+        if k < N - 1:
+            planar_rk4_first(P, g, q, qd, tau_full, locked, h, nsub, rk, ws[0:n], ws[base + _B])
+            for i in range(n):
+                if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+                    status = NONFINITE
+            if status != OK:
+                break
+    metrics[0] = err
+    if status != OK or last_bad == done - 1:
+        metrics[1] = math.nan
+    else:
+        metrics[1] = (last_bad + 1) * dt
+    metrics[2] = peak
+    metrics[3] = min_mu
+    metrics[4] = mu0
+    metrics[5] = done
+    metrics[6] = status
+    metrics[7] = max_err
+    metrics[8] = last_mu
+    metrics[9] = band
+    return status
+
+
+def controller_arrays(controller):
+    """The packed arrays of a CouplingController for the rollout kernel:
+    (plan, kp, kv, ki, zlim, ref_kind, R). :class:`ConfigError` if it cannot be compiled."""
+    plan = planar_plan(controller.arm, controller.coords)
+    if plan is None:
+        raise ConfigError("compiled rollouts need a planar arm (n >= 2) and planar coordinates;"
+                          " use passivearm.sim.simulate for other arms")
+    if controller.reference is None:
+        raise ConfigError("compiled rollouts need a reference (e.g. Step([0.05])); the "
+                          "controller has none")
+    kind, R = pack_reference(controller.reference, plan.r)
+    if kind == REF_EXTERNAL:
+        raise ConfigError(f"compiled rollouts support Step, Ramp and ConstantVelocity "
+                          f"references, not {type(controller.reference).__name__}; use "
+                          "passivearm.sim.simulate")
+    g = controller.gains
+    return (plan, np.ascontiguousarray(g.kp, float), np.ascontiguousarray(g.kv, float),
+            np.ascontiguousarray(g.ki, float), integral_bounds(g, plan.r), kind, R)
+
+
+def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
+            substeps: int = 1, locked=None, band: float | None = None, meta=None):
+    """Compiled :func:`~passivearm.sim.simulate.simulate` of a CouplingController on its own
+    (planar) arm: the same :class:`~passivearm.sim.result.SimResult` (module doc).
+
+    Parameters
+    ----------
+    controller : CouplingController of a PlanarArm with a Step, Ramp or ConstantVelocity
+        reference.  q0, qd0 : (n,) initial state (rad, rad/s).  duration : s.
+    dt_control : control period, s.  substeps : RK4 steps per period.
+    locked : joints locked throughout (their brakes engage at t = 0 with the impact).
+    band : settling band for the metrics, units of y (default: 2 % of the step, see the
+        module doc).
+
+    Returns
+    -------
+    SimResult, with ``meta["metrics"]`` the run's metrics (dict, module doc).
+    Raises DynamicSingularityError / NonFiniteError like simulate, with ``result`` attached.
+    """
+    from passivearm.sim.result import SimResult
+    from passivearm.sim.simulate import Simulator
+
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    arm = controller.arm
+    plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    q, qd = sim.reset(q0, qd0, locked)
+    q, qd = q.copy(), qd.copy()
+    lk = sim.locked.copy()
+    N = int(round(duration / dt_control)) + 1
+    n, r = plan.n, plan.r
+    T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
+             measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)), tip=np.empty((N, 2)))
+    metrics = np.empty(N_METRICS)
+    band = -1.0 if band is None else float(band)
+    pol = controller.policy
+    status = planar_rollout_kernel(
+        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk, pol.code,
+        pol.threshold, pol.damping, arm.actuation.torque_limit_array, kp, kv, ki, zlim,
+        bool(controller.feedforward), kind, R, q, qd, float(dt_control), int(substeps), N,
+        band, workspace(n, r), planar_workspace(n), np.zeros(n), np.zeros((3, r)),
+        np.zeros(r), True, T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"],
+        T["tip"], metrics)
+    done = int(metrics[5])
+    mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
+    res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
+                    tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
+                    joint_names=tuple(arm.joint_names), coord_names=("x", "y"),
+                    controlled=tuple(controller.controlled),
+                    meta={"arm": getattr(arm, "name", type(arm).__name__),
+                          "controller": repr(controller), "dt_control": dt_control,
+                          "substeps": substeps, "duration": duration,
+                          "q0": np.asarray(q0).tolist(), "engine": "compiled rollout",
+                          "metrics": mdict, **(meta or {})})
+    if status == 1:
+        t = done * dt_control
+        mu = mdict["last_measure"]
+        e = DynamicSingularityError(
+            f"dynamic singularity at t={t:.4g} s controlling {list(controller.controlled)}: "
+            f"measure {mu:.3g} below {pol.threshold:g}; switch the controlled coordinate, plan "
+            "around it, or choose policy 'damped'", mu)
+        e.result = res
+        raise e
+    if status == NONFINITE:
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
+                           " step or the gains")
+        e.result = res
+        raise e
+    return res
+
+
+__all__ = ["METRICS", "N_METRICS", "controller_arrays", "planar_rollout_kernel", "rollout"]
