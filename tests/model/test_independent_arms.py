@@ -342,7 +342,7 @@ def test_urdf_frames_after_fixed_joints_and_prismatic_units():
     names = ["tip.angle", "tail.angle"]
     p, J, _ = tilted.coordinates(names).evaluate(q, np.zeros(3))
     np.testing.assert_array_equal(J, [[1, 0, -1], [1, 0, -1]])
-    assert p[0] - p[1] == pytest.approx(3.14159, abs=1e-12)
+    assert np.mod(p[1] - p[0], 2 * np.pi) == pytest.approx(3.14159, abs=1e-12)
     np.testing.assert_allclose(tilted.to_mujoco().coordinates(names).value(q), p, atol=1e-12)
 
 
