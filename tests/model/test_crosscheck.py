@@ -79,3 +79,33 @@ def test_command_line_entry_point(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "PASSED" in text and "planar-mjcf" in text
     assert (tmp_path / "cc.json").exists()
+
+
+def test_check_model_passes_for_independent_files_and_the_cli_runs(tmp_path, capsys):
+    from test_independent_arms import LIFT_ARM, URDF_SPATIAL
+
+    (tmp_path / "lift.xml").write_text(LIFT_ARM)
+    (tmp_path / "crane.urdf").write_text(URDF_SPATIAL)
+    mj = crosscheck.check_model(tmp_path / "lift.xml", states=10)
+    assert mj["passed"] and mj["passive"] == ["tilt"]
+    assert max(mj["models"]["mujoco"].values()) <= 1e-10
+    status = crosscheck.main(["--model", str(tmp_path / "crane.urdf"), "--passive", "wrist",
+                              "--states", "10", "--out", str(tmp_path / "cc.json")])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert "crane.urdf" in out and "PASSED" in out
+    assert json.loads((tmp_path / "cc.json").read_text())["passive"] == ["wrist"]
+
+
+def test_compare_with_mujoco_detects_a_wrong_model():
+    from test_independent_arms import LIFT_ARM, urdf_spatial
+
+    for arm in (load_mjcf(LIFT_ARM), urdf_spatial()):
+        good = arm.mass_and_bias
+
+        def wrong(q, qd, good=good):
+            M, b = good(q, qd)
+            return M * (1 + 1e-6), b
+
+        arm.mass_and_bias = wrong
+        assert max(crosscheck.compare_with_mujoco(arm, states=5).values()) > 1e-9

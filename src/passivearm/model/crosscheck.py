@@ -15,11 +15,17 @@ MuJoCo (both shipped in ``passivearm/data/models``). This module checks that
 
 Run ``python -m passivearm.model.crosscheck [--out DIR]`` or ``passivearm crosscheck``; the
 exit status is 0 when every check passes. Pinocchio and MuJoCo are imported when a check runs.
+
+Any other arm: ``passivearm crosscheck --model my_arm.urdf`` (or ``.xml``) checks that file
+instead (:func:`check_model`): its M and b against MuJoCo's own (for a URDF, MuJoCo's URDF
+importer; for MJCF, MuJoCo's inverse dynamics ``mj_inverse``) at random states, and the
+Jacobian and Jdot qd of every frame origin against finite differences.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 from pathlib import Path
@@ -98,6 +104,78 @@ def finite_difference_errors(arm, names, *, states: int = 20, seed: int = 1,
         err["Jdqd"] = max(err["Jdqd"],
                           float(np.abs(a - afd).max() / max(1.0, np.abs(afd).max())))
     return err
+
+
+def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
+    """Max |difference| of ``arm``'s M and b from MuJoCo's own at random states.
+
+    URDF arms (Pinocchio) are compared with MuJoCo's import of the same file
+    (:meth:`~passivearm.model.urdf.UrdfArm.to_mujoco`): M against ``mj_fullM``, b against
+    ``qfrc_bias - qfrc_passive`` (+ friction sgn(qd)). MJCF arms are compared with
+    MuJoCo's inverse dynamics, a separate code path: M qdd + b against ``qfrc_inverse``
+    (constraints off) for a random qdd; both their M and b are reported as that residual.
+    q uniform in [-pi, pi]^n (hinge) or [-0.2, 0.2] m (slide), qd in [-3, 3]^n, qdd in
+    [-5, 5]^n. Returns {"M": .., "b": ..} in kg m^2 and N m.
+    """
+    import mujoco
+
+    rng = np.random.default_rng(seed)
+    kinds = getattr(arm, "joint_kinds", ("hinge",) * arm.n)
+    span = np.array([0.2 if k == "slide" else np.pi for k in kinds])
+    err = {"M": 0.0, "b": 0.0}
+    if hasattr(arm, "to_mujoco"):
+        twin = arm.to_mujoco()
+        for _ in range(states):
+            q, qd = rng.uniform(-span, span), rng.uniform(-3.0, 3.0, arm.n)
+            (M, b), (M0, b0) = arm.mass_and_bias(q, qd), twin.mass_and_bias(q, qd)
+            err["M"] = max(err["M"], float(np.abs(M - M0).max()))
+            err["b"] = max(err["b"], float(np.abs(b - b0).max()))
+        return err
+    m = copy.copy(arm.model)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    d = mujoco.MjData(m)
+    for _ in range(states):
+        q, qd = rng.uniform(-span, span), rng.uniform(-3.0, 3.0, arm.n)
+        qdd = rng.uniform(-5.0, 5.0, arm.n)
+        M, b = arm.mass_and_bias(q, qd)
+        d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
+        mujoco.mj_inverse(m, d)
+        res = float(np.abs(M @ qdd + b - arm.friction * np.sign(qd) - d.qfrc_inverse).max())
+        err["M"] = max(err["M"], res)
+        err["b"] = max(err["b"], res)
+    return err
+
+
+def load_model(path, *, passive=None):
+    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element."""
+    text = Path(path).read_text() if Path(path).is_file() else ""
+    if "<robot" in text[:2000] and "<mujoco" not in text[:2000]:
+        from passivearm.model.urdf import load_urdf
+
+        return load_urdf(path, passive=passive)
+    from passivearm.model.mjcf import load_mjcf
+
+    return load_mjcf(path, passive=passive)
+
+
+def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
+                model_tol: float = MODEL_TOL) -> dict:
+    """The checks of :func:`compare_with_mujoco` and :func:`finite_difference_errors` (every
+    frame origin's x, y, z) for one model file; ``passed`` when within the tolerances."""
+    import mujoco
+
+    arm = load_model(path, passive=passive)
+    models = compare_with_mujoco(arm, states=states, seed=seed)
+    frames = [f for f in arm.frame_names()][:20]
+    names = [f"{f}.{c}" for f in frames for c in "xyz"]
+    fd = finite_difference_errors(arm, names, states=min(states, 20), seed=seed + 1)
+    passed = (all(v <= model_tol for v in models.values())
+              and all(v <= FD_TOL for v in fd.values()))
+    return {"model": str(path), "joints": list(arm.joint_names),
+            "passive": [arm.joint_names[i] for i in arm.actuation.passive],
+            "models": {"mujoco": models}, "finite_differences": {"frames": fd},
+            "tolerances": {"model": model_tol, "finite_difference": FD_TOL},
+            "versions": {"mujoco": mujoco.__version__}, "passed": bool(passed)}
 
 
 def step_cases():
@@ -196,14 +274,17 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
 
 def format_report(report: dict) -> str:
     """The report as a few human-readable lines."""
-    lines = ["models (max |difference| over random states):"]
+    lines = [f"model file {report['model']}: joints {report['joints']}, passive "
+             f"{report['passive']}"] if "model" in report else []
+    lines.append("models (max |difference| over random states):")
     for pair, d in report["models"].items():
         lines.append(f"  {pair:12s} " + "  ".join(f"{k} {v:.1e}" for k, v in d.items()))
     lines.append("finite differences (relative error):")
     for k, d in report["finite_differences"].items():
         lines.append(f"  {k:12s} " + "  ".join(f"{q} {v:.1e}" for q, v in d.items()))
-    lines.append("step responses, built-in vs MuJoCo (max tip distance):")
-    for label, c in report["step_responses"].items():
+    if "step_responses" in report:
+        lines.append("step responses, built-in vs MuJoCo (max tip distance):")
+    for label, c in report.get("step_responses", {}).items():
         lines.append(f"  {label:14s} {c['max_tip_distance_m']:.1e} m   final "
                      f"{c['controlled']} = {c['final_builtin_m']:.6f} / "
                      f"{c['final_mujoco_m']:.6f} m")
@@ -212,7 +293,18 @@ def format_report(report: dict) -> str:
 
 
 def _run(args) -> int:
-    report = run_crosscheck(args.out, states=args.states, seed=args.seed)
+    if args.model:
+        report = check_model(args.model, passive=args.passive, states=args.states,
+                             seed=args.seed)
+        if args.out is not None:
+            from passivearm.sim.result import atomic_write
+
+            p = Path(args.out)
+            p = p if p.suffix == ".json" else p / "crosscheck.json"
+            atomic_write(p, lambda f: json.dump(report, f, indent=2))
+            report["written"] = str(p)
+    else:
+        report = run_crosscheck(args.out, states=args.states, seed=args.seed)
     print(format_report(report))
     if "written" in report:
         print(f"report written to {report['written']}")
@@ -232,6 +324,10 @@ def _add_arguments(p) -> None:
     p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
     p.add_argument("--states", type=int, default=100, help="random states (default 100)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--model", default=None,
+                   help="check this URDF or MJCF file against MuJoCo instead of the paper's arm")
+    p.add_argument("--passive", nargs="*", default=None,
+                   help="with --model: the passive joints (default: the file's)")
 
 
 def main(argv=None) -> int:
