@@ -463,6 +463,8 @@ def test_step_on_mujoco_physics_within_a_micrometre_and_no_torque_on_passive_joi
     assert np.all(A[:, passive] == 0.0)
     np.testing.assert_array_equal(A[:, list(arm.actuation.active)], res.tau[:-1])
     assert np.all(np.array(applied["actuator"]) == 0.0)
+    # the engine's own record, over every MuJoCo substep
+    assert res.meta["max_passive_motor_force"] == 0.0
 
 
 def test_driving_mujocos_own_gear_motors_gives_the_same_run(applied):

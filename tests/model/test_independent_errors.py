@@ -118,12 +118,19 @@ def test_one_joint_lock_is_a_brake():
     assert arm.actuation.brakes == (1,) and arm.equality_locks == {"j2": 0}
 
 
-def test_a_urdf_given_to_load_mjcf_says_which_loader(tmp_path):
+def test_a_urdf_given_to_load_mjcf_is_mujocos_urdf_import(tmp_path):
     f = tmp_path / "arm.xml"
-    f.write_text('<robot name="r"><link name="a"/></robot>')
-    with pytest.raises(ModelFileError) as e:
-        load_mjcf(f)
-    assert "arm.xml" in one_line(e) and "load_urdf" in one_line(e)
+    f.write_text(urdf())
+    arm = load_mjcf(f, passive=["wrist"])
+    assert type(arm).__name__ == "MjcfArm" and arm.source == str(f)
+    assert arm.actuation.passive == (2,)
+    ref = load_urdf(f, passive=["wrist"])
+    q, qd = np.array([0.3, -0.2, 0.5]), np.array([1.0, 0.5, -2.0])
+    for got, want in zip(arm.mass_and_bias(q, qd), ref.mass_and_bias(q, qd), strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    with pytest.raises(UnknownNameError) as e:
+        load_mjcf(f, passive=["knee"])
+    assert "arm.xml" in one_line(e)
 
 
 def test_actuator_gravity_compensation_is_refused():

@@ -302,8 +302,7 @@ def _read(source) -> tuple[object, str]:
         loader = mujoco.MjModel.from_xml_path
         arg = str(path)
     if _root_tag(text) == "robot":
-        raise ModelFileError(f"{label} is a URDF (<robot>), not MJCF: load it with load_urdf; "
-                             f"UrdfArm.to_mujoco() gives its MuJoCo twin")
+        return None, label
     try:
         return loader(arg), label
     except Exception as exc:  # MuJoCo raises ValueError with the compiler's message
@@ -377,7 +376,9 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     Parameters
     ----------
     source : str or os.PathLike
-        Path of an MJCF ``.xml`` file, or the XML itself (a string starting with ``<``).
+        Path of an MJCF ``.xml`` file, or the XML itself (a string starting with ``<``). A
+        URDF (root ``<robot>``) is read as ``load_urdf(source, ...).to_mujoco()``: MuJoCo's
+        URDF importer with the URDF loader's conventions (``<passivearm>`` block, efforts).
     passive : sequence of joint names or indices, optional
         The joints without a motor; default the joints no actuator drives.
     brakes : sequence of joint names or indices, optional
@@ -398,7 +399,7 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     Raises
     ------
     ModelFileError
-        Missing or malformed file, a URDF, a free or ball joint, an unnamed joint, a massless
+        Missing or malformed file, a free or ball joint, an unnamed joint, a massless
         moving body (MuJoCo's compiler rejects it), an actuator on a tendon/site/body or two
         on one joint, a loop-closing equality constraint.
     UnknownNameError
@@ -407,6 +408,11 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         Brakes on active joints, every joint passive, a wrong number of torque limits.
     """
     model, label = _read(source)
+    if model is None:  # a URDF: MuJoCo's URDF importer, with the URDF loader's conventions
+        from passivearm.model.urdf import load_urdf
+
+        return load_urdf(source, passive=passive, brakes=brakes, torque_limit=torque_limit,
+                         armature=armature, damping=damping, friction=friction).to_mujoco()
     if model.njnt == 0:
         raise ModelFileError(f"{label}: the model has no joints")
     names = []

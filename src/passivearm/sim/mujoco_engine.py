@@ -172,6 +172,10 @@ class MujocoSimulator:
         self.lock_inertia = float(lock_inertia)
         self._armature0 = np.array(m.dof_armature)
         self._active = np.array(arm.actuation.active, dtype=int)
+        self._passive = np.array(arm.actuation.passive, dtype=int)
+        #: max |qfrc_applied + qfrc_actuator| on the passive dofs over every MuJoCo step so
+        #: far (N m): the motor force MuJoCo applied to passive joints, 0.0 by construction
+        self.passive_force_max = 0.0
         self._tmax = arm.actuation.torque_limit_array
         self.locked = np.zeros(arm.n, dtype=bool)
         if brake_model == "equality":
@@ -216,6 +220,7 @@ class MujocoSimulator:
         d.qvel[:] = qd
         d.time = float(t0)
         self.locked = np.zeros(self.arm.n, dtype=bool)
+        self.passive_force_max = 0.0
         self.set_brakes(locked)
         mujoco.mj_forward(m, d)
         return self.q, self.qd
@@ -297,8 +302,12 @@ class MujocoSimulator:
             d.ctrl[:] = self.arm.ctrl_from_torque(tau)
         t0 = self.t
         before = [d.warning[w].number for w in _BAD]
+        p = self._passive
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, d)
+            if p.size:
+                f = float(np.abs(d.qfrc_applied[p] + d.qfrc_actuator[p]).max())
+                self.passive_force_max = max(self.passive_force_max, f)
             # MuJoCo resets the state (and only warns) when it meets a bad value
             if any(d.warning[w].number != c for w, c in zip(_BAD, before, strict=True)):
                 raise NonFiniteError(
@@ -343,7 +352,9 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
     Returns
     -------
     SimResult
-        Samples at the control instants; ``meta["engine"] == "mujoco"``.
+        Samples at the control instants; ``meta["engine"] == "mujoco"``, and
+        ``meta["max_passive_motor_force"]``: the largest |qfrc_applied + qfrc_actuator| MuJoCo
+        applied to a passive joint at any step (N m; 0.0).
 
     Raises whatever the controller raises, with the run so far as the exception's
     ``result`` attribute.
@@ -387,6 +398,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                              "dt_control": dt_control, "substeps": substeps,
                              "integrator": integrator, "brake_model": brake_model,
                              "drive": drive, "contacts": contacts,
+                             "max_passive_motor_force": sim.passive_force_max,
                              "duration": duration, "q0": np.asarray(q0).tolist(),
                              **(meta or {})})
 
