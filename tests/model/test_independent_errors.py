@@ -246,6 +246,22 @@ def test_unknown_passive_joint_is_named_with_the_file(tmp_path):
     assert "'knee'" in msg and "arm.urdf" in msg and "'wrist'" in msg
 
 
+def test_revolute_joint_without_limit_is_named():
+    with pytest.raises(ModelFileError) as e:
+        load_urdf(urdf().replace('<limit lower="-3" upper="3" effort="10" velocity="1"/></joint>'
+                                 '\n  <joint name="wrist"', '</joint>\n  <joint name="wrist"'))
+    assert "'elbow'" in one_line(e) and "<limit>" in one_line(e)
+
+
+def test_torque_limits_by_joint_name():
+    arm = load_urdf(urdf(), passive=["elbow"], torque_limit={"wrist": 3.0})
+    assert arm.actuation.torque_limit == (np.inf, 3.0)
+    with pytest.raises(ActuationError, match="'elbow', a passive joint"):
+        load_urdf(urdf(), passive=["elbow"], torque_limit={"elbow": 3.0})
+    with pytest.raises(UnknownNameError, match="'knee'"):
+        load_urdf(urdf(), torque_limit={"knee": 3.0})
+
+
 def test_bad_effort_is_named():
     with pytest.raises(ModelFileError) as e:
         load_urdf(urdf().replace('effort="10"', 'effort="lots"', 1))

@@ -384,7 +384,7 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default the passive joints locked by a one-joint
         ``<equality><joint>`` in the file.
-    torque_limit : float, (r,) array, ``"file"`` or None
+    torque_limit : float, (r,) array, mapping joint name -> float, ``"file"`` or None
         Motor limits at the joints, N m (N for slide joints); ``"file"`` takes
         ``arm.file_torque_limit`` (ctrlrange/forcerange x gear, actuatorfrcrange; module
         doc); default None, no limit.

@@ -132,7 +132,8 @@ def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes
     ``passive``/``brakes``: sequences of joint names or indices, or None for the file's
     declaration. Brakes default to the file's brakes that are on passive joints.
     ``torque_limit``: None (no limits), ``"file"`` (``file_limits``, an (n,) array with inf
-    where the file sets none, taken at the active joints), a scalar or one value per motor.
+    where the file sets none, taken at the active joints), a scalar, one value per motor, or
+    a mapping joint name -> limit (the other motors unlimited).
     """
     names = list(joint_names)
 
@@ -163,6 +164,15 @@ def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes
         tl = tuple(float(fl[i]) for i in active)
     elif torque_limit is None:
         tl = ()
+    elif isinstance(torque_limit, Mapping):
+        lim = np.full(n, np.inf)
+        for jn, v in torque_limit.items():
+            i = idx(jn)
+            if i not in active:
+                raise ActuationError(f"torque_limit for {names[i]!r}, a passive joint; limits "
+                                     f"are for motors ({label})")
+            lim[i] = float(v)
+        tl = tuple(float(lim[i]) for i in active)
     else:
         try:
             tl = tuple(np.broadcast_to(np.asarray(torque_limit, float), (len(active),)))
@@ -372,7 +382,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         ``<passivearm>`` block (none if absent).
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default those marked ``brake="true"``.
-    torque_limit : float, (r,) array, ``"file"`` or None
+    torque_limit : float, (r,) array, mapping joint name -> float, ``"file"`` or None
         Motor torque limits, N m (N for prismatic joints); ``"file"`` takes each active
         joint's ``<limit effort>`` (``arm.file_torque_limit``; effort <= 0 or absent means
         none); default None, no limit.
@@ -411,6 +421,11 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
             raise ModelFileError(
                 f"{label}: joint {jn!r} is {kind}; only revolute, continuous, prismatic and "
                 f"fixed joints are supported")
+        if kind in ("revolute", "prismatic") and j.find("limit") is None:
+            raise ModelFileError(
+                f"{label}: joint {jn!r} is {kind} without <limit> (URDF requires lower, upper, "
+                f"effort, velocity); add one"
+                + (", or make it continuous" if kind == "revolute" else ""))
         if j.find("mimic") is not None:
             raise ModelFileError(
                 f"{label}: joint {jn!r} is a mimic joint (<mimic joint="
