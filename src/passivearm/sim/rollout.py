@@ -166,6 +166,7 @@ def planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, thr
                 if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
                     status = NONFINITE
             if status != OK:
+                done = k  # as simulate(): the run so far excludes the diverging sample
                 break
     metrics[0] = err
     if status != OK or last_bad == done - 1:

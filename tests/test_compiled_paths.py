@@ -1,0 +1,243 @@
+"""The compiled single-state paths give the readable API's numbers (1e-12 relative).
+
+Readable path here = the public numpy-level functions: arm.mass_and_bias, coords.evaluate,
+pid_acceleration, coupling_law, forward_dynamics; compiled = CouplingController.compute's
+planar fast path, FastPlanarStep, Simulator.step and the rollout kernel.
+"""
+
+import numpy as np
+import pytest
+
+from passivearm.control import (
+    ConstantVelocity,
+    CouplingController,
+    PIDGains,
+    Ramp,
+    SingularityPolicy,
+    Step,
+    Trapezoid,
+    coupling_law,
+    pid_acceleration,
+)
+from passivearm.control.fast import FastPlanarStep
+from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.model.planar import PlanarArm, paper_arm
+from passivearm.sim.dynamics import forward_dynamics
+from passivearm.sim.rollout import rollout
+from passivearm.sim.simulate import Simulator, simulate
+
+RTOL = 1e-12
+
+
+def readable_step(ctrl, t, q, qd, memory, locked=None, saturated=False):
+    """eq (9) + eq (8) from the readable functions."""
+    M, b = ctrl.arm.mass_and_bias(q, qd)
+    y, Jy, ay = ctrl.coords.evaluate(q, qd)
+    ref = ctrl.reference(t)
+    if not ctrl.feedforward:
+        ref = (ref[0], ref[1], np.zeros_like(ref[2]))
+    ydd, memory = pid_acceleration(ctrl.gains, t, ref, y, Jy @ qd, memory, saturated)
+    out = coupling_law(M, b, Jy, ay, ydd, passive=ctrl.arm.actuation.passive, locked=locked,
+                       policy=ctrl.policy, torque_limit=ctrl.arm.actuation.torque_limit_array)
+    return out.tau, memory, out.measure
+
+
+def three_link():
+    return PlanarArm([1.0, 2.0, 0.7], [0.3, 0.4, 0.25], passive=[1], gravity=(0.0, -9.81),
+                     viscous=[0.5, 0.1, 0.2], coulomb=[0.3, 0.05, 0.1],
+                     coulomb_velocity=[0.01, 0.0, 0.02], rotor_inertia=[0.1, 0.0, 0.05],
+                     torque_limit=[40.0, 30.0])
+
+
+CASES = [
+    (paper_arm, ["y"], Step([0.05]), {}),
+    (paper_arm, ["x"], Ramp([0.4], [0.1], 0.2), {"feedforward": False}),
+    (paper_arm, ["theta"], ConstantVelocity([0.0], [0.3], t0=0.01), {}),
+    (paper_arm, ["r"], Trapezoid([0.4], [0.45], 0.5, 2.0), {}),
+    (three_link, ["x", "y"], Step([0.3, 0.4], initial=[0.2, 0.5], t0=0.02),
+     {"gains": PIDGains.critically_damped(8.0, 2, integral_limit=0.5)}),
+    (three_link, ["link3.angle", "r"], Ramp([1.0, 0.5], [0.2, -0.1], 0.03),
+     {"policy": SingularityPolicy("damped", threshold=0.3)}),
+]
+
+
+@pytest.mark.parametrize("make,names,ref,kw", CASES)
+def test_compute_and_fast_step_equal_readable(make, names, ref, kw):
+    arm = make()
+    ctrl = CouplingController(arm, names, reference=ref, **kw)
+    fast = ctrl.fast()
+    rng = np.random.default_rng(1)
+    q = (arm.inverse_kinematics(0.4, 0.05) if arm.n == 2 else np.array([0.3, 1.2, -0.7]))
+    qd = rng.normal(0, 0.3, arm.n)
+    m_read = m_comp = ctrl.reset()
+    fast.reset()
+    for k in range(60):
+        t = k * 1e-3
+        sat = k % 7 == 3  # exercise the anti-windup freeze
+        tau_r, m_read, mu_r = readable_step(ctrl, t, q, qd, m_read, saturated=sat)
+        tau_c, m_comp, mu_c = ctrl.compute(t, q, qd, m_comp, None, sat)
+        tau_f = fast.step(t, q, qd, saturated=sat)
+        np.testing.assert_allclose(tau_c, tau_r, rtol=RTOL, atol=1e-12)
+        np.testing.assert_allclose(tau_f, tau_r, rtol=RTOL, atol=1e-12)
+        np.testing.assert_allclose(m_comp.integral, m_read.integral, rtol=RTOL, atol=1e-15)
+        np.testing.assert_allclose(fast.memory.integral, m_read.integral, rtol=RTOL,
+                                   atol=1e-15)
+        assert m_comp.t_prev == m_read.t_prev == fast.memory.t_prev == t
+        assert mu_c == pytest.approx(mu_r, rel=RTOL, abs=1e-15)
+        assert fast.measure == pytest.approx(mu_r, rel=RTOL, abs=1e-15)
+        q = q + 1e-3 * qd
+        qd = qd + rng.normal(0, 0.05, arm.n)
+
+
+def test_locked_phase_is_computed_torque():
+    """With the brake locked the fused step is computed torque: the free joint gets the
+    commanded acceleration and the law's qdd has qdd_psi = 0."""
+    arm = paper_arm()
+    ctrl = CouplingController(arm, ["phi"], reference=Step([0.5]))
+    locked = np.array([False, True])
+    q, qd = np.array([0.2, 1.0]), np.array([0.4, 0.0])
+    tau, _, mu = ctrl.compute(0.0, q, qd, ctrl.reset(), locked)
+    tau_r, _, mu_r = readable_step(ctrl, 0.0, q, qd, ctrl.reset(), locked=locked)
+    np.testing.assert_allclose(tau, tau_r, rtol=RTOL)
+    qdd = forward_dynamics(arm, q, qd, [tau[0], 0.0], locked)
+    ydd = 3 * 10.0**2 * (0.5 - 0.2) + 3 * 10.0 * (0 - 0.4)
+    assert qdd[1] == 0.0
+    assert qdd[0] == pytest.approx(ydd, rel=1e-12)
+    assert mu == pytest.approx(mu_r, rel=RTOL)
+
+
+def test_fast_step_errors():
+    arm = paper_arm()
+    q = np.array([np.pi / 2, np.pi / 2])  # y singular: cos(phi) = 0 and cos(phi + psi) ... = 0
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    fast = ctrl.fast()
+    with pytest.raises(DynamicSingularityError) as e:
+        fast.step(0.0, q, np.zeros(2))
+    assert abs(e.value.measure) < 1e-3
+    with pytest.raises(DynamicSingularityError):
+        ctrl.compute(0.0, q, np.zeros(2), ctrl.reset())
+    with pytest.raises(NonFiniteError):
+        fast.step(0.0, np.array([np.nan, 0.1]), np.zeros(2))
+    with pytest.raises(NonFiniteError):
+        ctrl.compute(0.0, np.array([0.1, np.inf]), np.zeros(2), ctrl.reset())
+    with pytest.raises(ConfigError):  # a URDF-style (non-planar) coordinate set
+        FastPlanarStep(CouplingController(PlanarArm([1.0], [0.5]), ["q1"],
+                                          reference=Step([0.1])))  # one joint: generic only
+
+
+def _textbook_rk4(arm, q, qd, tau_full, locked, h):
+    def f(qq, vv):
+        return vv * ~locked, forward_dynamics(arm, qq, vv, tau_full, locked)
+
+    k1q, k1v = f(q, qd)
+    k2q, k2v = f(q + 0.5 * h * k1q, qd + 0.5 * h * k1v)
+    k3q, k3v = f(q + 0.5 * h * k2q, qd + 0.5 * h * k2v)
+    k4q, k4v = f(q + h * k3q, qd + h * k3v)
+    return (q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
+            qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+
+@pytest.mark.parametrize("make", [paper_arm, three_link])
+def test_simulator_step_equals_textbook_rk4(make):
+    arm = make()
+    sim = Simulator(arm, dt_control=2e-3, substeps=2)
+    q0 = np.linspace(0.2, 1.0, arm.n)
+    qd0 = np.linspace(-0.5, 0.8, arm.n)
+    sim.reset(q0, qd0)
+    q, qd = q0.copy(), qd0.copy()
+    lim = arm.actuation.torque_limit_array
+    for k in range(20):
+        tau = np.full(arm.actuation.r, 60.0 * np.sin(k))  # exceeds the 3-link limits: clipped
+        sim.step(tau)
+        tf = np.zeros(arm.n)
+        tf[list(arm.actuation.active)] = np.clip(tau, -lim, lim)
+        for _ in range(2):
+            q, qd = _textbook_rk4(arm, q, qd, tf, np.zeros(arm.n, bool), 1e-3)
+        np.testing.assert_allclose(sim.q, q, rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(sim.qd, qd, rtol=1e-11, atol=1e-12)
+    assert sim.t == pytest.approx(20 * 2e-3)
+    with pytest.raises(NonFiniteError):
+        sim.step(np.array([np.nan] * arm.actuation.r))
+
+
+def _assert_same_run(a, b):
+    for f in ("t", "q", "qd", "tau", "measure", "p", "ref", "locked"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.shape == y.shape, f
+        if x.dtype == bool:
+            assert np.array_equal(x, y)
+        else:
+            np.testing.assert_allclose(y, x, rtol=RTOL, atol=1e-13, err_msg=f)
+
+
+@pytest.mark.parametrize("names,ref,q0,kw", [
+    (["y"], Step([0.05]), (0.4, 0.0, 1), {}),
+    (["y"], Step([0.05]), (0.4, 0.0, -1), {"limit": 12.0}),
+    (["x"], Ramp([0.4], [0.1], 0.5), (0.4, 0.0, 1), {"integral_limit": 0.3}),
+])
+def test_rollout_equals_simulate(names, ref, q0, kw):
+    arm = paper_arm(torque_limit=[kw.get("limit", 1e9)])
+    gains = PIDGains.critically_damped(10.0, 1, integral_limit=kw.get("integral_limit", np.inf))
+    ctrl = CouplingController(arm, names, reference=ref, gains=gains)
+    q = arm.inverse_kinematics(q0[0], q0[1], branch=q0[2])
+    a = simulate(arm, ctrl, q0=q, duration=1.5)
+    b = rollout(ctrl, q0=q, duration=1.5)
+    _assert_same_run(a, b)
+    met = b.meta["metrics"]
+    err = np.abs(b.ref[:, 0] - ctrl.coords.value(b.q[-1])[0])
+    assert met["final_error"] == pytest.approx(err[-1], rel=1e-9, abs=1e-15)
+    assert met["peak_torque"] == pytest.approx(np.max(np.abs(a.tau)), rel=RTOL)
+    assert met["min_measure"] == pytest.approx(np.min(np.abs(a.measure)), rel=RTOL)
+    if "limit" in kw:
+        assert np.max(np.abs(a.tau)) == pytest.approx(12.0)  # the limit was reached
+
+
+@pytest.mark.parametrize("threshold,error", [(0.2, DynamicSingularityError),
+                                             (1e-3, NonFiniteError)])
+def test_rollout_stops_like_simulate(threshold, error):
+    """Driving y to 0.3 m crosses the singular set: with a high threshold the law refuses
+    (DynamicSingularityError), with the default one the torque blows up and the run
+    diverges; either way rollout stops where simulate does, with the same partial run."""
+    arm = paper_arm()
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.3]),
+                              policy=SingularityPolicy(threshold=threshold))
+    q = arm.inverse_kinematics(0.4, 0.0)
+    with pytest.raises(error) as ea:
+        simulate(arm, ctrl, q0=q, duration=3.0)
+    with pytest.raises(error) as eb:
+        rollout(ctrl, q0=q, duration=3.0)
+    _assert_same_run(ea.value.result, eb.value.result)
+    assert len(eb.value.result.t) > 10
+    if error is DynamicSingularityError:
+        assert eb.value.measure == pytest.approx(ea.value.measure, rel=1e-9)
+        assert abs(eb.value.measure) < threshold
+
+
+def test_rollout_settles_the_paper_step():
+    """Paper Fig. 4(a): y from 0 to 0.05 m settles (both branches), error obeys eq (10).
+
+    (On the psi < 0 branch the compensating x keeps drifting after y has settled and meets
+    the singular set at t = 2.53 s, so the runs here last 2 s.)"""
+    arm = paper_arm()
+    for branch in (1, -1):
+        ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+        res = rollout(ctrl, q0=arm.inverse_kinematics(0.4, 0.0, branch=branch), duration=2.0)
+        m = res.meta["metrics"]
+        assert m["final_error"] < 1e-6  # 0.05 m step, 2 s: below a micrometre
+        assert 0.5 < m["settling_time"] < 1.0  # triple pole at 10 rad/s: ~0.78 s to 2 %
+        # eq (10) with a triple pole at -w, from rest, z(0) = 0: e = e0 (1 + w t - (w t)^2) e^-wt
+        t = res.t
+        w = 10.0
+        y = np.array([ctrl.coords.value(q)[0] for q in res.q[::100]])
+        e_pred = 0.05 * (1 + w * t[::100] - (w * t[::100]) ** 2) * np.exp(-w * t[::100])
+        np.testing.assert_allclose(0.05 - y, e_pred, atol=3e-4)  # O(w dt) from the 1 ms hold
+
+
+def test_rollout_rejects_what_it_cannot_compile():
+    arm = paper_arm()
+    with pytest.raises(ConfigError):
+        rollout(CouplingController(arm, ["y"], reference=Trapezoid([0], [0.1], 1, 1)),
+                q0=[0.1, 1.0], duration=1.0)
+    with pytest.raises(ConfigError):
+        rollout(CouplingController(arm, ["y"], reference=Step([0.1])), q0=[0.1, 1.0],
+                duration=-1.0)
