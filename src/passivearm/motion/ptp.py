@@ -115,7 +115,7 @@ class PTPOptions:
     coast_min: float = 0.03
     coast_time: float = 2.5
     spin_max: float = 3.0
-    mu_start: float = 0.12
+    mu_start: float = 0.1
     growth_max: float = 0.7
     stop_time: float = 0.1
     max_cycles: int = 6
@@ -441,8 +441,12 @@ def _couple_plan(arm, q, j, target, opt, catch_ok=True):
             f"dynamic singularity of its coupling phase (|mu| = {mus[-1]:.3g} < "
             f"{opt.mu_band:g}); enable catching or choose another goal", float(mus[-1]))
     G = growth_index(arm, q, j, target)
-    if mus.min() >= opt.mu_band and G < opt.growth_max:
-        return [Segment("couple", j, target, nominal=_couple_time(dist, mus, opt))], dist
+    direct = mus.min() >= opt.mu_band and G < opt.growth_max
+    t_direct = _couple_time(dist, mus, opt)
+    v_coast = min(opt.coast_speed, max(opt.coast_min, dist / opt.coast_time))
+    t_launch = 1.0 + dist / v_coast
+    if direct and (t_direct <= t_launch or mus[0] < opt.mu_start):
+        return [Segment("couple", j, target, nominal=t_direct)], dist
     if mus[0] < opt.mu_start:
         # too near the band to launch: spin the motor (the centrifugal term of b_j moves
         # q_j) until |mu| >= mu_start, brake, and plan again from there
@@ -498,7 +502,7 @@ def _couple_time(dist, mus, opt):
 def _speed_scale(mu_min):
     """Reference speed factor of a coupling phase whose path has |mu| >= mu_min: near the
     band the motor speed grows like 1/mu and the torque of eq (8) like qd^2 / mu^3."""
-    return min(1.0, (max(mu_min, 0.05) / 0.6) ** 1.5)
+    return min(1.0, (max(mu_min, 0.05) / 0.45) ** 1.5)
 
 
 def _coupling_ratio(arm, q, j):
