@@ -503,3 +503,35 @@ def test_contacts_are_off_in_the_engine_unless_asked():
     off.reset(q)
     assert on.data.ncon > 0 and off.data.ncon == 0
     assert mujoco_engine.MujocoSimulator(arm).contacts is False
+
+
+def test_file_options_timestep_integrator_and_gravity_flag():
+    arm = load_mjcf(XZ_ARM)
+    sim = MujocoSimulator(arm, dt_control=1e-3, substeps=4)
+    assert sim.model.opt.timestep == 2.5e-4
+    assert sim.model.opt.integrator == int(mujoco.mjtIntegrator.mjINT_RK4)
+    kept = MujocoSimulator(arm, integrator="file")
+    assert kept.model.opt.integrator == int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    off = load_mjcf(XZ_ARM.replace('<option gravity="0 0 -9.81"',
+                                   '<option><flag gravity="disable"/></option>\n  <option'))
+    np.testing.assert_array_equal(off.gravity, 0.0)
+    q = np.array([0.3, 0.8, -0.4])
+    spring_only = off.bias(q, np.zeros(3))
+    np.testing.assert_allclose(spring_only, [0, 0, 0.8 * (-0.4 + np.radians(30))], atol=1e-12)
+
+
+def test_controlling_the_far_tip_of_a_passive_link_is_unstable():
+    # docs/models.md: holding a point beyond the passive link's centre of mass gives it a
+    # negative effective inertia about that point, so its damping drives it away
+    from passivearm.errors import DynamicSingularityError, NonFiniteError
+
+    arm = urdf_tilted()
+    q0 = np.array([0.2, 0.05, 1.2])
+    names = ["tip.x", "tip.y"]
+    target = arm.coordinates(names).value(q0) + [0.02, -0.03]
+    ctrl = CouplingController(arm, names, reference=Step(target))
+    with pytest.raises((NonFiniteError, DynamicSingularityError)) as e:
+        simulate_mujoco(arm, ctrl, q0=q0, duration=4.0, substeps=4)
+    run = e.value.result
+    assert 0.5 < run.t[-1] < 4.0
+    assert np.abs(run.qd[-1, 2]) > 10 * np.abs(run.qd[len(run.t) // 4, 2])  # it grew
