@@ -22,8 +22,11 @@ the angular velocity is n (s . qd) with s_i = +1, -1 or 0 and the angle is linea
 
     theta(q) = theta_0 + s . q,   J = s^T,   Jdot qd = 0
 
-theta_0 is the frame's angle at q = 0, measured about n from the world x axis (projected on
-the plane) to the frame's own x axis (or y when x is along n). The linear form keeps theta
+n is the axis of the first joint that turns the frame, with its sign (an arm in the x-z plane
+with axes along +y measures angles about +y: from x towards -z). theta_0 is the frame's angle
+at q = 0, measured about n from the world x axis (projected on the plane; world y when n is
+along x) to the frame's own x axis (or y when x is along n). Slide joints do not turn the
+frame (s_i = 0). The linear form keeps theta
 continuous past +-pi, as the closed-form planar arm's link angles are.
 
 The arm supplies the engine side through the small protocol :class:`FrameKinematics`.

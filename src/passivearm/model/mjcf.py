@@ -55,6 +55,7 @@ MuJoCo is imported when this module is.
 from __future__ import annotations
 
 import copy
+import io
 import os
 import warnings
 import xml.etree.ElementTree as ET
@@ -277,7 +278,7 @@ class MjcfArm(Arm):
 def _root_tag(text: str) -> str | None:
     """Tag of the first element of an XML text, or None if it does not parse."""
     try:
-        for _, el in ET.iterparse(__import__("io").StringIO(text), events=("start",)):
+        for _, el in ET.iterparse(io.StringIO(text), events=("start",)):
             return el.tag
     except ET.ParseError:
         return None
