@@ -216,6 +216,8 @@ class MjcfArm(Arm):
                                  f"motors")
         m = self.model
         ctrl = np.zeros(m.nu)
+        # MuJoCo 4 gives each actuator a ctrl address; before, ctrl i was actuator i
+        adr = getattr(m, "actuator_ctrladr", np.arange(m.nu))
         for t, j in zip(tau, active, strict=True):
             name = self.joint_names[j]
             info = self.actuators.get(name)
@@ -225,8 +227,7 @@ class MjcfArm(Arm):
                     f"active joint {name!r} has {what} in {self.source}; ctrl_from_torque needs "
                     f"a torque motor (<motor joint={name!r} gear=..>) on every active joint")
             a = info[0]
-            ctrl[int(m.actuator_ctrladr[a])] = t / (m.actuator_gear[a, 0]
-                                                    * m.actuator_gainprm[a, 0])
+            ctrl[int(adr[a])] = t / (m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0])
         return ctrl
 
     # -- frames ---------------------------------------------------------------------------
