@@ -148,13 +148,13 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
 
 def load_model(path, *, passive=None):
     """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element."""
+    from passivearm.model.mjcf import _root_tag, load_mjcf
+
     text = Path(path).read_text() if Path(path).is_file() else ""
-    if "<robot" in text[:2000] and "<mujoco" not in text[:2000]:
+    if _root_tag(text) == "robot":
         from passivearm.model.urdf import load_urdf
 
         return load_urdf(path, passive=passive)
-    from passivearm.model.mjcf import load_mjcf
-
     return load_mjcf(path, passive=passive)
 
 
