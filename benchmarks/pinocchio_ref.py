@@ -1,0 +1,77 @@
+"""Pinocchio's Python API computing the same quantities for the paper's arm (shipped URDF).
+
+Per control step: ``crba`` (M), ``nonLinearEffects`` (b), ``forwardKinematics(q, v, 0)`` +
+``updateFramePlacement`` + ``computeFrameJacobian`` + ``getFrameClassicalAcceleration``
+(tip position, J, Jdot qd), then rotor inertia and viscous friction (URDF has no rotor tag),
+then eq (9) and the stacked law in numpy, as a user of Pinocchio would write it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from passivearm.data.models import __file__ as _models_init
+
+
+def urdf_path() -> str:
+    import os
+
+    return os.path.join(os.path.dirname(_models_init), "arai_tachi.urdf")
+
+
+class PinocchioPaperArm:
+    def __init__(self):
+        self.model = pin.buildModelFromUrdf(urdf_path())
+        self.data = self.model.createData()
+        self.fid = self.model.getFrameId("tip")
+        self.armature = np.array([0.24, 0.0])
+        self.damping = np.array([2.2, 0.0])
+        self.rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        self.a0 = np.zeros(self.model.nv)
+
+    @staticmethod
+    def pin_q(q):
+        return np.array([np.cos(q[0]), np.sin(q[0]), np.cos(q[1]), np.sin(q[1])])
+
+    def quantities(self, q, qd):
+        """(M, b, tip position, J (3, 2), Jdot qd (3,)): Pinocchio's own calls only."""
+        m, d = self.model, self.data
+        pq = self.pin_q(q)
+        M = pin.crba(m, d, pq)
+        b = pin.nonLinearEffects(m, d, pq, qd)
+        pin.forwardKinematics(m, d, pq, qd, self.a0)
+        pin.updateFramePlacement(m, d, self.fid)
+        J = pin.computeFrameJacobian(m, d, pq, self.fid, self.rf)
+        acc = pin.getFrameClassicalAcceleration(m, d, self.fid, self.rf)
+        return M, b, d.oMf[self.fid].translation, J, acc.linear
+
+
+class PinocchioController:
+    """eq (9) + stacked law on Pinocchio's quantities (controlled tip y or x)."""
+
+    def __init__(self, arm: PinocchioPaperArm, controlled="y", *, target=0.05, omega=10.0):
+        self.arm = arm
+        self.row = {"x": 0, "y": 1}[controlled]
+        self.kp, self.kv, self.ki = 3 * omega**2, 3 * omega, omega**3
+        self.target = target
+        self.z = 0.0
+        self.t_prev = None
+
+    def step(self, t, q, qd):
+        M, b, p, J, a = self.arm.quantities(q, qd)
+        M = M + np.diag(self.arm.armature)
+        b = b + self.arm.damping * qd
+        k = self.row
+        Jy = J[k]
+        y, yd = p[k], Jy @ qd
+        e = self.target - y
+        if self.t_prev is not None and t > self.t_prev:
+            self.z += e * (t - self.t_prev)
+        self.t_prev = t
+        ydd = self.kv * (0.0 - yd) + self.kp * e + self.ki * self.z
+        nm, nj = np.linalg.norm(M[1]), np.linalg.norm(Jy)
+        A = np.array([M[1] / nm, Jy / nj])
+        rhs = np.array([-b[1] / nm, (ydd - a[k]) / nj])
+        qdd = np.linalg.solve(A, rhs)
+        return np.array([M[0] @ qdd + b[0]]), float(np.linalg.det(A))
