@@ -21,5 +21,19 @@ from passivearm.motion.ptp import (
 )
 from passivearm.motion.reference import Quintic
 
+
+def ptp_example(out_dir=None, **kwargs):
+    """The example point-to-point motions (see :func:`passivearm.motion.examples.ptp_example`)."""
+    from passivearm.motion.examples import ptp_example as f
+
+    return f(out_dir, **kwargs)
+
+
+def goto(arm, goal, **kwargs):
+    """Run a point-to-point motion (see :func:`passivearm.motion.run.goto`)."""
+    from passivearm.motion.run import goto as f
+
+    return f(arm, goal, **kwargs)
+
 __all__ = ["NotAtRestError", "PTPController", "PTPMemory", "PTPOptions", "PTPPlan", "Phase",
-           "Quintic", "Segment", "active_goal", "plan_ptp"]
+           "Quintic", "Segment", "active_goal", "goto", "plan_ptp", "ptp_example"]

@@ -9,7 +9,8 @@ nominal and the executed phase schedules, and the metrics
 * ``time_to_goal`` -- first time after which the tip stays within ``tol`` of the goal with
   every joint slower than ``rest_speed`` (NaN if never), s;
 * ``peak_torque`` -- largest |tau| the executor commanded (before the motor's clip), N m;
-* ``brake_cycles`` -- how many times a brake was released;
+* ``brake_cycles`` -- how many times a brake was released (a run that starts released
+  counts that release);
 * ``success`` -- tip within ``tol`` and at rest at the end, and the torque limit respected.
 """
 
@@ -122,7 +123,10 @@ def measure_run(result: SimResult, goal, *, torque_limit, peak: float, tol: floa
         t_goal = math.nan
     else:
         t_goal = float(result.t[bad[-1] + 1]) if bad.size else float(result.t[0])
-    releases = int(np.sum(result.locked[:-1] & ~result.locked[1:]))
+    braked = result.locked.any(axis=0)
+    lk = result.locked[:, braked]
+    # released intervals of any braked joint (a run may start released)
+    releases = int(np.sum(lk[:-1] & ~lk[1:]) + np.sum(~lk[0]))
     limit = float(np.min(torque_limit))
     torque_ok = bool(peak <= limit * (1 + 1e-9))
     return {"tip_error": float(err[-1]), "max_speed": float(speed[-1]),
