@@ -197,3 +197,26 @@ def test_brake_sequencing_controller_runs_identically_on_mujoco(mj):
     assert np.any(a.locked[:, 1]) and not np.all(a.locked[:, 1])
     np.testing.assert_allclose(b.q, a.q, atol=1e-9)
     np.testing.assert_allclose(arm.tip(b.q[-1]), goal, atol=1e-4)
+
+
+def test_a_servo_in_the_file_on_a_passive_joint_applies_nothing():
+    # the file has a stiff position servo on j2; told j2 is passive, the engine must leave it
+    # free: MuJoCo's actuators are off, so the run matches the built-in simulator of the model
+    xml = """<mujoco><option gravity="0 0 0"/><worldbody>
+      <body><joint name="j1" axis="0 0 1"/>
+        <inertial pos=".15 0 0" mass="1" diaginertia="1e-4 8e-3 8e-3"/>
+        <body pos=".3 0 0"><joint name="j2" axis="0 0 1"/>
+          <inertial pos=".1 0 0" mass=".5" diaginertia="1e-4 2e-3 2e-3"/></body></body>
+      </worldbody><actuator><motor joint="j1"/><position joint="j2" kp="500"/></actuator>
+      </mujoco>"""
+    with pytest.warns(UserWarning, match="servo"):
+        arm = load_mjcf(xml, passive=["j2"])
+
+    def f(t, q, qd):
+        return np.array([0.5 * np.sin(6 * t)])
+
+    res = simulate_mujoco(arm, f, q0=[0.0, 0.4], duration=1.0, substeps=4)
+    ref = simulate(arm, f, q0=[0.0, 0.4], duration=1.0, substeps=4)
+    np.testing.assert_allclose(res.q, ref.q, atol=1e-10)
+    assert res.meta["max_passive_motor_force"] == 0.0
+    assert np.ptp(res.q[:, 1]) > 0.05  # j2 swung, against what the servo would have done
