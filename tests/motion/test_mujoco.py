@@ -1,0 +1,28 @@
+"""The PTP executor on MuJoCo's physics (another engine, same controller object)."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from passivearm import paper_arm  # noqa: E402
+from passivearm.data.models import path  # noqa: E402
+from passivearm.model.mjcf import load_mjcf  # noqa: E402
+from passivearm.motion import PTPController  # noqa: E402
+from passivearm.sim.mujoco_engine import simulate_mujoco  # noqa: E402
+
+
+@pytest.mark.parametrize("goal", [(0.3, 0.3), (0.1, 0.05)], ids=["couple", "cross band"])
+def test_ptp_on_mujoco_reaches_goal_at_rest(goal):
+    plant = load_mjcf(path("arai_tachi.xml"))
+    arm = paper_arm(torque_limit=30.0)
+    q0 = arm.inverse_kinematics(0.4, 0.0, branch=+1)
+    ctrl = PTPController(arm, goal, q0=q0)
+    res = simulate_mujoco(plant, ctrl, q0=q0, duration=ctrl.plan.duration + 2.0, log=[])
+    assert np.hypot(*(arm.tip(res.q[-1]) - goal)) < 1e-4
+    assert np.abs(res.qd[-1]).max() < 1e-3
+    # the brake was used: released, then locked and holding
+    lk = res.locked[:, 1]
+    assert (~lk).any() and lk[-1]
+    k = np.flatnonzero(~lk)[-1] + 1
+    assert np.ptp(res.q[k:, 1]) < 1e-9
