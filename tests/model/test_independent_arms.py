@@ -463,8 +463,9 @@ def test_step_on_mujoco_physics_within_a_micrometre_and_no_torque_on_passive_joi
     assert np.all(A[:, passive] == 0.0)
     np.testing.assert_array_equal(A[:, list(arm.actuation.active)], res.tau[:-1])
     assert np.all(np.array(applied["actuator"]) == 0.0)
-    # the engine's own record, over every MuJoCo substep
+    # the engine's own record, over every MuJoCo substep; no joint limit was reached
     assert res.meta["max_passive_motor_force"] == 0.0
+    assert res.meta["joint_limits_engaged"] == []
 
 
 def test_driving_mujocos_own_gear_motors_gives_the_same_run(applied):
@@ -535,3 +536,18 @@ def test_controlling_the_far_tip_of_a_passive_link_is_unstable():
     run = e.value.result
     assert 0.5 < run.t[-1] < 4.0
     assert np.abs(run.qd[-1, 2]) > 10 * np.abs(run.qd[len(run.t) // 4, 2])  # it grew
+
+
+def test_joint_limits_stay_mujocos_and_are_reported():
+    # the lift's slide range is +-0.5 m: push it up with 20 N for 0.6 s
+    arm = load_mjcf(LIFT_ARM)
+
+    def push(t, q, qd):
+        return np.array([0.0, 20.0, 0.0, 0.0])
+
+    q0 = np.array([0.0, 0.3, 0.0, 0.0, 0.0])
+    held = simulate_mujoco(arm, push, q0=q0, duration=0.6, substeps=4)
+    free = simulate_mujoco(arm, push, q0=q0, duration=0.6, substeps=4, limits=False)
+    assert held.meta["joint_limits_engaged"] == ["lift"]
+    assert held.q[:, 1].max() < 0.52 and free.q[-1, 1] > 0.6
+    assert free.meta["joint_limits_engaged"] == []

@@ -23,8 +23,8 @@ The plant may be an MJCF arm or a URDF arm (then MuJoCo's import of the URDF,
 :meth:`~passivearm.model.urdf.UrdfArm.to_mujoco`). The engine's copy of the model has
 contacts disabled (the arm model has none; ``contacts=True`` keeps them), MuJoCo's
 integrator set by ``integrator`` (RK4 by default, ``"file"`` for the file's) and its timestep
-set to dt_control / substeps. Joint limits, ``frictionloss`` and tendon constraints stay
-MuJoCo's.
+set to dt_control / substeps. Joint limits (``limits=False`` disables them; the result's meta
+lists the joints whose limit engaged), ``frictionloss`` and tendon constraints stay MuJoCo's.
 
 Brakes (DESIGN.md principle 6). When a brake engages on a moving joint the velocity jumps as
 the constraint impulse dictates (the free rows of M qd are conserved, qd_L+ = 0; MuJoCo's M).
@@ -108,12 +108,15 @@ class MujocoSimulator:
         How the torque reaches the joints (module doc).
     contacts : bool
         Keep MuJoCo's contacts (default False: disabled, as in the arm model).
+    limits : bool
+        Keep MuJoCo's joint limits (default True; the arm model has none, so a run that
+        reaches a limit leaves the model: :attr:`limits_engaged` lists those joints).
     """
 
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
                  dt: float | None = None, integrator: str = "RK4",
                  brake_model: str = "inertia", lock_inertia: float = 1e12,
-                 drive: str = "applied", contacts: bool = False):
+                 drive: str = "applied", contacts: bool = False, limits: bool = True):
         if hasattr(arm, "to_mujoco") and not hasattr(arm, "model"):
             arm = arm.to_mujoco()
         if not hasattr(arm, "model") or not hasattr(arm, "equality_locks"):
@@ -161,8 +164,14 @@ class MujocoSimulator:
             m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
         if not contacts:
             m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        if not limits:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
         self.drive = drive
         self.contacts = bool(contacts)
+        self.limits = bool(limits)
+        #: joints whose MuJoCo joint limit was active at some step (indices, sorted)
+        self.limits_engaged: set[int] = set()
+        self._check_limits = bool(limits and np.any(m.jnt_limited))
         self.model = m
         self.data = mujoco.MjData(m)
         self.dt_control = float(dt_control)
@@ -221,6 +230,7 @@ class MujocoSimulator:
         d.time = float(t0)
         self.locked = np.zeros(self.arm.n, dtype=bool)
         self.passive_force_max = 0.0
+        self.limits_engaged = set()
         self.set_brakes(locked)
         mujoco.mj_forward(m, d)
         return self.q, self.qd
@@ -308,6 +318,9 @@ class MujocoSimulator:
             if p.size:
                 f = float(np.abs(d.qfrc_applied[p] + d.qfrc_actuator[p]).max())
                 self.passive_force_max = max(self.passive_force_max, f)
+            if self._check_limits and d.nefc:
+                lim = d.efc_type[:d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
+                self.limits_engaged.update(int(i) for i in d.efc_id[:d.nefc][lim])
             # MuJoCo resets the state (and only warns) when it meets a bad value
             if any(d.warning[w].number != c for w, c in zip(_BAD, before, strict=True)):
                 raise NonFiniteError(
@@ -324,7 +337,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     sensor: Sensor | None = None, rng=None, meta: dict | None = None,
                     integrator: str = "RK4", brake_model: str = "inertia",
                     lock_inertia: float = 1e12, drive: str = "applied",
-                    contacts: bool = False) -> SimResult:
+                    contacts: bool = False, limits: bool = True) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -347,14 +360,17 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
     sensor, rng, meta : as for :func:`~passivearm.sim.simulate`.
-    integrator, brake_model, lock_inertia, drive, contacts : see :class:`MujocoSimulator`.
+    integrator, brake_model, lock_inertia, drive, contacts, limits : see
+        :class:`MujocoSimulator`.
 
     Returns
     -------
     SimResult
         Samples at the control instants; ``meta["engine"] == "mujoco"``, and
         ``meta["max_passive_motor_force"]``: the largest |qfrc_applied + qfrc_actuator| MuJoCo
-        applied to a passive joint at any step (N m; 0.0).
+        applied to a passive joint at any step (N m; 0.0), and
+        ``meta["joint_limits_engaged"]``: the joints whose MuJoCo limit was active (empty when
+        the run stayed within the model).
 
     Raises whatever the controller raises, with the run so far as the exception's
     ``result`` attribute.
@@ -372,7 +388,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                 f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
     sim = MujocoSimulator(arm, dt_control=dt_control, substeps=substeps, dt=dt,
                           integrator=integrator, brake_model=brake_model,
-                          lock_inertia=lock_inertia, drive=drive, contacts=contacts)
+                          lock_inertia=lock_inertia, drive=drive, contacts=contacts,
+                          limits=limits)
     substeps = sim.substeps
     sim.reset(q0, qd0, locked)
     steps = int(round(duration / dt_control))
@@ -399,6 +416,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                              "integrator": integrator, "brake_model": brake_model,
                              "drive": drive, "contacts": contacts,
                              "max_passive_motor_force": sim.passive_force_max,
+                             "joint_limits_engaged": [arm.joint_names[i]
+                                                      for i in sorted(sim.limits_engaged)],
                              "duration": duration, "q0": np.asarray(q0).tolist(),
                              **(meta or {})})
 
