@@ -196,3 +196,23 @@ def test_bad_input(arm):
         plan_ptp(paper_arm(passive=("phi",)), q0, (0.3, 0.1))
     for err in (UnreachableError, NotAtRestError):
         assert issubclass(err, ValueError)
+
+
+def test_coupling_phase_is_the_joint_space_controller(arm):
+    """The executor's released phase computes the same torque as
+    joint_space_controller (controlled = psi) given the same reference and memory."""
+    from passivearm.control import joint_space_controller
+
+    q0 = arm.inverse_kinematics(0.4, 0.0, branch=1)
+    ctrl = PTPController(arm, (0.3, 0.3), q0=q0)
+    mem = ctrl.reset()
+    q, qd = q0.copy(), np.zeros(2)
+    tau, mem, mu = ctrl.compute(0.0, q, qd, mem, np.zeros(2, bool))
+    base = joint_space_controller(arm, reference=mem.ref)
+    bmem = base.reset()
+    for t, qq, vv in [(0.0, q, qd), (0.01, q + [0.001, 0.002], np.array([0.1, 0.2]))]:
+        tb, bmem, mub = base.compute(t, qq, vv, bmem, np.zeros(2, bool))
+        if t > 0:
+            tau, mem, mu = ctrl.compute(t, qq, vv, mem, np.zeros(2, bool))
+        np.testing.assert_allclose(tau, tb, rtol=1e-12, atol=1e-12)
+        assert mu == pytest.approx(mub)
