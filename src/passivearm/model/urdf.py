@@ -413,7 +413,9 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     except ET.ParseError as exc:
         raise ModelFileError(f"{label} is not valid XML: {exc}") from None
     if root.tag != "robot":
-        raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>")
+        hint = "; for MJCF use load_mjcf" if root.tag == "mujoco" else ""
+        raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>"
+                             f"{hint}")
     elements = [j for j in root.findall("joint") if j.get("type") is not None]
     for j in elements:
         jn, kind = j.get("name"), j.get("type")
