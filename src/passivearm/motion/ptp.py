@@ -162,8 +162,9 @@ class Segment:
 @dataclass(frozen=True)
 class Phase:
     """A phase of the schedule: [t_start, t_end] s, the joints locked, the controlled
-    coordinates and their reference (callable t -> (y, yd, ydd), None where it is planned
-    from the measured state)."""
+    coordinates and their reference: in an executed schedule the :class:`Quintic` (callable
+    t -> (y, yd, ydd)) that ran, planned from the measured state at the phase's start; in a
+    planned schedule a description (kind, target value, nominal duration)."""
 
     t_start: float
     t_end: float
@@ -180,6 +181,9 @@ class Phase:
                    "duration": self.reference.duration, "start": self.reference.y0.tolist(),
                    "target": self.reference.y1.tolist(), "end_velocity":
                    self.reference.v1.tolist()}
+        elif isinstance(self.reference, tuple):
+            ref = {"type": str(self.reference[0]), "value": float(self.reference[1]),
+                   "duration": float(self.reference[2])}
         return {"kind": self.kind, "t_start": self.t_start, "t_end": self.t_end,
                 "locked": list(self.locked), "controlled": list(self.controlled),
                 "reference": ref}
@@ -614,7 +618,14 @@ def schedule_of(arm, segs, t0, opt) -> tuple[Phase, ...]:
     out, t = [], t0
     for s in segs:
         lk = _names(arm, np.flatnonzero(segment_locks(arm, s)))
-        out.append(Phase(t, t + s.nominal, lk, segment_choices(arm, s, opt)[0], None, s.kind))
+        ref = None
+        if s.kind == "couple":  # nominal: rest to rest over the planned duration
+            ref = ("quintic to", s.target, s.nominal)
+        elif s.kind == "spin":
+            ref = ("quintic to speed", s.velocity, s.nominal)
+        elif s.kind == "launch":
+            ref = ("stop motors; coast and catch at", s.target, s.nominal)
+        out.append(Phase(t, t + s.nominal, lk, segment_choices(arm, s, opt)[0], ref, s.kind))
         t += s.nominal
     return tuple(out)
 
@@ -629,7 +640,8 @@ class PTPMemory(NamedTuple):
     ref : the reference of the running choice (:class:`Quintic`).  pid : PID memory.
     t_switch : time of the last choice switch, s.  mark : when the end condition first held.
     cycle : re-plans so far.  qdd : the law's qdd at the previous call (n,), rad/s^2.
-    events : ((t, kind, controlled, locked), ...) what ran, for the executed schedule.
+    events : ((t, kind, controlled, locked, reference), ...) what ran, for the executed
+        schedule.
     done : the goal was reached; the arm is held.  peak : largest |tau| commanded, N m.
     """
 
@@ -780,9 +792,9 @@ class PTPController:
             return _wrap_near(math.copysign(e, math.sin(q[1]) or 1.0), q[1])
         return seg.target
 
-    def _event(self, mem, t, seg, names, locked):
+    def _event(self, mem, t, seg, names, locked, ref=None):
         lk = _names(self.arm, np.flatnonzero(locked))
-        return mem.events + ((float(t), seg.kind, tuple(names), lk),)
+        return mem.events + ((float(t), seg.kind, tuple(names), lk, ref),)
 
     # -- one control step --------------------------------------------------------------------
     def compute(self, t, q, qd, memory: PTPMemory, locked=None, saturated=False):
@@ -818,7 +830,7 @@ class PTPController:
             ref = self._reference(t, seg, choices[ch], q, qd, qdd0, mem)
             mem = mem._replace(t0=t, choice=ch, ref=ref, pid=PIDMemory.zeros(len(act)),
                                t_switch=t, mark=math.nan,
-                               events=self._event(mem, t, seg, choices[ch], lk))
+                               events=self._event(mem, t, seg, choices[ch], lk, ref))
         # supervisor: switch the controlled coordinates on the singularity measure
         if seg.kind == "couple":
             mem = self._supervise(t, q, qd, mem, seg, choices, lk)
@@ -838,7 +850,7 @@ class PTPController:
 
             mem = mem._replace(done=True, ref=Step(qg[self._active]), pid=PIDMemory.zeros(
                 len(act)), events=mem.events + ((float(t), "hold", act, _names(
-                    self.arm, np.flatnonzero(lk))),))
+                    self.arm, np.flatnonzero(lk)), None),))
         y, Jy, ay = self._coordset(act).evaluate(q, qd)
         ydd, pid = pid_acceleration(self._gains(len(act)), t, mem.ref(t), y, Jy @ qd,
                                     mem.pid)
@@ -872,7 +884,8 @@ class PTPController:
         ref = self._reference(t, seg if new != fb else replace(seg, kind="settle"),
                               choices[new], q, qd, mem.qdd, mem)
         return mem._replace(choice=new, ref=ref, pid=PIDMemory.zeros(len(choices[new])),
-                            t_switch=t, events=self._event(mem, t, seg, choices[new], lk))
+                            t_switch=t, events=self._event(mem, t, seg, choices[new], lk,
+                                                           ref))
 
     def _maybe_end(self, t, q, qd, mem, seg, names, y, Jy, lk):
         """Advance to the next segment when the running one has done its job."""

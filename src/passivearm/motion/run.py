@@ -101,12 +101,12 @@ def _concat(parts) -> SimResult:
 
 
 def executed_schedule(events, t_end) -> tuple[Phase, ...]:
-    """:class:`Phase` list from the executor's event record ((t, kind, controlled, locked),
-    ...) of :class:`~passivearm.motion.ptp.PTPMemory`."""
+    """:class:`Phase` list from the executor's event record ((t, kind, controlled, locked,
+    reference), ...) of :class:`~passivearm.motion.ptp.PTPMemory`."""
     out = []
-    for i, (t, kind, ctrl, lk) in enumerate(events):
+    for i, (t, kind, ctrl, lk, ref) in enumerate(events):
         t1 = events[i + 1][0] if i + 1 < len(events) else t_end
-        out.append(Phase(float(t), float(t1), tuple(lk), tuple(ctrl), None, kind))
+        out.append(Phase(float(t), float(t1), tuple(lk), tuple(ctrl), ref, kind))
     return tuple(out)
 
 
