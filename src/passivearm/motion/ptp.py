@@ -93,6 +93,9 @@ class PTPOptions:
     spin_max : largest motor speed of a spin, rad/s.
     mu_start : smallest |mu| a launch may start from (else the joint escapes first).
     growth_max : largest :func:`growth_index` of a direct coupling phase.
+    runaway_speed : a released phase whose motor exceeds this speed (rad/s), or whose torque
+        exceeds the motor's limit, is aborted: the brakes lock, the arm settles, the planner
+        runs again.
     stop_time : how fast the motor stops in a launch, s.
     max_cycles : how many times the planner may re-plan before giving up.
     catch : whether a goal inside the singular band may be caught by the brake; without,
@@ -116,7 +119,8 @@ class PTPOptions:
     coast_time: float = 2.5
     spin_max: float = 3.0
     mu_start: float = 0.1
-    growth_max: float = 0.7
+    growth_max: float = 0.35
+    runaway_speed: float = 6.0
     stop_time: float = 0.1
     max_cycles: int = 6
     catch: bool = True
@@ -131,7 +135,7 @@ class PTPOptions:
                               f"{self.mu_switch}, {self.mu_band}, {self.mu_start}")
         for name in ("tol_tip", "tol_joint", "tol_velocity", "vmax_passive", "amax_passive",
                      "vmax_active", "amax_active", "coast_speed", "coast_min", "coast_time",
-                     "spin_max", "growth_max", "stop_time", "dt"):
+                     "spin_max", "growth_max", "runaway_speed", "stop_time", "dt"):
             v = getattr(self, name)
             if not (v > 0 and np.isfinite(v)):
                 raise ConfigError(f"PTP option {name} must be positive and finite, got {v}")
@@ -556,6 +560,9 @@ def plan_ptp(arm, q0, goal, *, options: PTPOptions | None = None, qd0=None, t0: 
             raise KinematicSingularityError(
                 f"goal {d:.4g} m from joint 1 is where r has no gradient (r = 0 or full "
                 "reach); use released='joint'")
+    if cycle:  # a re-plan: an earlier coast may have stalled (passive friction), go faster
+        opt = replace(opt, coast_min=min(opt.coast_speed, opt.coast_min * (1 + cycle)),
+                      coast_time=opt.coast_time / (1 + 0.5 * cycle))
     best = None
     for cand in _passive_candidates(arm, q0, g):
         q = q0.copy()
@@ -840,6 +847,15 @@ class PTPController:
                                     Jy @ qd, mem.pid, saturated)
         tau, qdd, mu = self._law(q, qd, Jy, ay, ydd, lk)
         mem = mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max())))
+        if seg.kind in ("couple", "launch", "escape") and (
+                np.any(np.abs(tau) > self._tmax) or
+                float(np.abs(qd[self._active]).max()) > self.options.runaway_speed):
+            # the motor's zero dynamics run away (or the motor saturates): brake now, come
+            # to rest and plan again from there
+            tau = np.clip(tau, -self._tmax, self._tmax)
+            mem = self._advance(t, q, qd, mem, lk, settle=True)
+            return tau, mem._replace(events=mem.events + (
+                (float(t), "abort", act, _names(self.arm, np.flatnonzero(lk)), None),)), mu
         return tau, self._maybe_end(t, q, qd, mem, seg, names, y, Jy, lk), mu
 
     def _hold(self, t, q, qd, mem, lk):
