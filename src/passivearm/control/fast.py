@@ -27,7 +27,7 @@ from numba import njit
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.control.law import OK, build_stacked, coupling_law_kernel, solve_inplace
 from passivearm.coords.planar import planar_coords_sc
-from passivearm.errors import ActuationError, ConfigError
+from passivearm.errors import ActuationError, ConfigError, ModelError
 from passivearm.model.planar import planar_mass_bias
 
 # Row offsets in the workspace after M, A, A2 (3 n rows), J_y (r rows), tip J (2 rows).
@@ -46,7 +46,7 @@ def ws_rows(n: int, r: int) -> int:
 def workspace(n: int, r: int) -> np.ndarray:
     """A fresh workspace, shape (ws_rows(n, r), n), float64."""
     if n < 2:
-        raise ValueError("the compiled planar paths need at least two joints")
+        raise ModelError("the compiled planar paths need at least two joints; use the generic API")
     return np.zeros((ws_rows(n, r), n))
 
 

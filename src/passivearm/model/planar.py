@@ -108,9 +108,11 @@ def planar_mass_bias_sc(P, g, qd, M, b, work):
                 accy += li * c[i - 1]
         I = P[k, INERTIA]
         for i in range(k + 1):
-            b[i] += jx[i] * fx + jy[i] * fy
+            xi = jx[i]  # locals: the outputs may share memory with the scratch rows
+            yi = jy[i]
+            b[i] += xi * fx + yi * fy
             for j in range(i, k + 1):
-                M[i, j] += m * (jx[i] * jx[j] + jy[i] * jy[j]) + I
+                M[i, j] += m * (xi * jx[j] + yi * jy[j]) + I
     for i in range(n):
         M[i, i] += P[i, ROTOR]
         for j in range(i + 1, n):
