@@ -87,7 +87,8 @@ def planar_plan(arm, controlled) -> PlanarPlan | None:
             f"{len(coords.names)} controlled coordinate(s) {list(coords.names)} given, but "
             f"the arm has {r} motor(s): choose exactly {r}")
     if not (isinstance(arm, PlanarArm) and isinstance(coords, PlanarCoordinates)
-            and coords.arm.n == arm.n):
+            and (coords.arm is arm or (coords.arm.n == arm.n
+                                       and np.array_equal(coords.arm.params, arm.params)))):
         return None
     if arm.n < 2:
         return None
@@ -356,6 +357,8 @@ class FastPlanarStep:
     Same numbers as ``controller.compute`` (to rounding; a test checks 1e-12). The reference
     is compiled when it is a Step, Ramp or ConstantVelocity; any other callable is evaluated
     in Python each step. ``saturated`` (anti-windup) is set with :meth:`step` 's keyword.
+    Gains, policy, limits and a compiled reference are a snapshot taken at construction
+    (build a new one after changing them). One object per thread: it owns its scratch.
 
     Parameters
     ----------
