@@ -159,6 +159,25 @@ def test_rollout_batch_shared_reference_and_failures():
     assert res.peak_torque[0] == pytest.approx(np.abs(one.tau).max(), rel=RTOL)
 
 
+def test_rollout_batch_per_rollout_gains_with_integral_limit():
+    """A list of PIDGains (one per rollout, with anti-windup bounds) under a tight torque
+    limit equals simulate() of each controller."""
+    arm = paper_arm(torque_limit=[8.0])
+    q0 = np.array([arm.inverse_kinematics(0.4, 0.0)] * 2)
+    gl = [PIDGains.critically_damped(12.0, 1, integral_limit=0.2),
+          PIDGains(kp=[200.0], kv=[25.0], ki=[0.0])]
+    res = rollout_batch(arm, ["y"], q0, target=[0.04], gains=gl, duration=1.5,
+                        keep="trajectories")
+    for k in range(2):
+        ctrl = CouplingController(arm, ["y"], reference=Step([0.04]), gains=gl[k])
+        sim = simulate(arm, ctrl, q0=q0[k], duration=1.5)
+        np.testing.assert_allclose(res.trajectories["q"][k], sim.q, rtol=RTOL, atol=1e-13)
+        np.testing.assert_allclose(res.trajectories["tau"][k], sim.tau, rtol=RTOL, atol=1e-11)
+        assert np.abs(sim.tau).max() == pytest.approx(8.0)  # saturated: anti-windup active
+    with pytest.raises(ConfigError):
+        rollout_batch(arm, ["y"], q0, target=[0.04], gains=gl[:1])
+
+
 def test_many_rollouts_parallel_equals_serial():
     arm = paper_arm()
     rng = np.random.default_rng(7)

@@ -439,9 +439,9 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     q0 : (N, n) initial joint angles, rad.  qd0 : (N, n) rad/s (default rest).
     target : (N, r) or (r,) step targets (units of y); or ``reference``: one Step, Ramp or
         ConstantVelocity shared by all rollouts.
-    gains : one :class:`~passivearm.control.pid.PIDGains` for all; or ``omega``: (N,) or
-        scalar natural frequencies (rad/s) of critically damped gains with integral
-        (default 10 rad/s).
+    gains : one :class:`~passivearm.control.pid.PIDGains` for all, or a sequence of N of
+        them (one per rollout); or ``omega``: (N,) or scalar natural frequencies (rad/s) of
+        critically damped gains with integral (default 10 rad/s).
     duration : s.  dt_control : s.  substeps : RK4 steps per period.
     policy : :class:`SingularityPolicy` (default raise below 1e-3: the run stops, status 1).
     locked : joints locked throughout.  feedforward : add ydd_d (eq 9).
@@ -454,6 +454,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     -------
     :class:`RolloutBatch`.
     """
+    from passivearm.control.pid import PIDGains
     from passivearm.control.reference import Step
     from passivearm.sim.dynamics import brake_impact, planar_workspace
 
@@ -493,7 +494,14 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     RR = np.ascontiguousarray(np.array([p[1] for p in packs]).reshape(M, -1))
     if gains is not None and omega is not None:
         raise ConfigError("give gains or omega, not both")
-    if gains is not None:
+    if gains is not None and not isinstance(gains, PIDGains):
+        gl = [g.for_size(r) for g in gains]
+        if len(gl) != M:
+            raise ConfigError(f"{len(gl)} gains given for {M} rollouts; give one or {M}")
+        KP, KV, KI = (np.ascontiguousarray(np.array([getattr(g, f) for g in gl]))
+                      for f in ("kp", "kv", "ki"))
+        ZL = np.ascontiguousarray(np.array([integral_bounds(g, r) for g in gl]))
+    elif gains is not None:
         gg = gains.for_size(r)
         KP, KV, KI = (np.ascontiguousarray(np.broadcast_to(v, (M, r))) for v in
                       (gg.kp, gg.kv, gg.ki))
