@@ -25,7 +25,7 @@ def rollout(step, q0, *, duration=3.0, dt=1e-3):
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-    for k in range(int(round(duration / dt)) + 1):
+    for k in range(int(round(duration / dt))):  # as passivearm: N periods, N + 1 samples
         tau = step(k * dt, qpos, qvel)
         ctrl[0] = tau[0]
         mujoco.mj_step(m, d)
