@@ -50,9 +50,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
+from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, FunctionController, Sensor
+from passivearm.sim.simulate import BrakeEvent, Sensor, run_loop
 
 try:
     import mujoco
@@ -329,6 +329,15 @@ class MujocoSimulator:
                     "reduce the time step or the gains, or keep away from singularities")
         return self.q, self.qd
 
+    def meta(self) -> dict:
+        """What the result records about this engine (see :func:`simulate_mujoco`)."""
+        return {"engine": "mujoco", "mujoco_version": mujoco.__version__,
+                "arm": self.arm.source, "integrator": self.integrator,
+                "brake_model": self.brake_model, "drive": self.drive,
+                "contacts": self.contacts, "max_passive_motor_force": self.passive_force_max,
+                "joint_limits_engaged": [self.arm.joint_names[i]
+                                         for i in sorted(self.limits_engaged)]}
+
 
 def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     dt_control: float = 1e-3, substeps: int = 1, dt: float | None = None,
@@ -375,93 +384,9 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
     Raises whatever the controller raises, with the run so far as the exception's
     ``result`` attribute.
     """
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
-    if not hasattr(controller, "compute"):
-        controller = FunctionController(controller)
-    carm = getattr(controller, "arm", None)
-    if carm is not None:
-        if carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active):
-            raise ActuationError(
-                f"the controller's arm (joints {list(carm.joint_names)}, active "
-                f"{list(carm.actuation.active)}) does not match the plant (joints "
-                f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
     sim = MujocoSimulator(arm, dt_control=dt_control, substeps=substeps, dt=dt,
                           integrator=integrator, brake_model=brake_model,
                           lock_inertia=lock_inertia, drive=drive, contacts=contacts,
                           limits=limits)
-    substeps = sim.substeps
-    sim.reset(q0, qd0, locked)
-    steps = int(round(duration / dt_control))
-    controlled = tuple(getattr(controller, "controlled", ()))
-    if log is None:
-        log = list(controlled) if all(_has_coordinate(arm, c) for c in controlled) else []
-    log = list(log)
-    coords = arm.coordinates(log) if log else None
-    reference = getattr(controller, "reference", None)
-    events = sorted(brake_schedule, key=lambda e: e.t)
-    n, r = arm.n, arm.actuation.r
-    N = steps + 1
-    out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
-               locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
-               p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
-
-    def result(upto):
-        return SimResult(**{key: v[:upto] for key, v in out.items()},
-                         joint_names=tuple(arm.joint_names), coord_names=tuple(log),
-                         controlled=controlled, meta={
-                             "engine": "mujoco", "mujoco_version": mujoco.__version__,
-                             "arm": arm.source, "controller": repr(controller),
-                             "dt_control": dt_control, "substeps": substeps,
-                             "integrator": integrator, "brake_model": brake_model,
-                             "drive": drive, "contacts": contacts,
-                             "max_passive_motor_force": sim.passive_force_max,
-                             "joint_limits_engaged": [arm.joint_names[i]
-                                                      for i in sorted(sim.limits_engaged)],
-                             "duration": duration, "q0": np.asarray(q0).tolist(),
-                             **(meta or {})})
-
-    memory = controller.reset()
-    saturated = False
-    ev = 0
-    k = 0
-    try:
-        for k in range(N):
-            t = k * dt_control
-            sim.t = t
-            while ev < len(events) and events[ev].t <= t + 1e-12:
-                mask = sim.locked.copy()
-                mask[arm.joint_index(events[ev].joint)] = events[ev].locked
-                sim.set_brakes(mask)
-                ev += 1
-            # one measurement per instant decides both the brakes and the torque, as on
-            # hardware: a brake engaged now shows in the next sample, not in this torque
-            q, qd = sim.q, sim.qd
-            qs, qds = sensor.read(q, qd, rng) if sensor else (q, qd)
-            if hasattr(controller, "brake_command"):
-                cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
-                if cmd is not None:
-                    sim.set_brakes(cmd)
-            tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
-                                                 saturated)
-            tau, saturated = sim.clip(tau)
-            out["t"][k], out["q"][k], out["qd"][k] = t, sim.q, sim.qd
-            out["tau"][k], out["locked"][k], out["measure"][k] = tau, sim.locked, mu
-            if coords is not None:
-                out["p"][k] = coords.value(q)
-            if reference is not None and controlled:
-                out["ref"][k] = reference(t)[0]
-            if k < N - 1:
-                sim.step(tau)
-    except PassiveArmError as e:
-        e.result = result(k)
-        raise
-    return result(N)
-
-
-def _has_coordinate(arm, name: str) -> bool:
-    try:
-        arm.coordinates([name])
-    except PassiveArmError:
-        return False
-    return True
+    return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
+                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)

@@ -231,21 +231,58 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
     exception's ``result`` attribute.
     """
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
+    return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
+                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)
+
+
+def _has_coordinate(arm, name: str) -> bool:
+    try:
+        arm.coordinates([name])
+    except PassiveArmError:
+        return False
+    return True
+
+
+def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
+             brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
+             sensor: Sensor | None = None, rng=None, meta: dict | None = None) -> SimResult:
+    """The sample-and-hold loop over any engine ``sim`` (module doc).
+
+    ``sim`` is a :class:`Simulator` or another engine with the same interface (``arm``,
+    ``dt_control``, ``substeps``, ``reset``, ``t``, ``q``, ``qd``, ``locked``, ``set_brakes``,
+    ``clip``, ``step``, and optionally ``meta() -> dict`` describing the engine), such as
+    :class:`passivearm.sim.mujoco_engine.MujocoSimulator`. At each control instant
+    t_k = k dt_control: brake events apply, then the controller's ``brake_command`` and
+    ``compute`` on one sensed state (as on hardware, a brake engaged now shows in the next
+    sample, not in this torque), the torque is clipped, logged and held for one period.
+    Other arguments as for :func:`simulate`.
+    """
+    arm = sim.arm
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     if not hasattr(controller, "compute"):
         controller = FunctionController(controller)
-    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
-    substeps = sim.substeps
+    carm = getattr(controller, "arm", None)
+    if carm is not None and carm is not arm and (
+            carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
+        from passivearm.errors import ActuationError
+
+        raise ActuationError(
+            f"the controller's arm (joints {list(carm.joint_names)}, active "
+            f"{list(carm.actuation.active)}) does not match the plant (joints "
+            f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
     sim.reset(q0, qd0, locked)
+    dt_control = sim.dt_control
     steps = int(round(duration / dt_control))
     from passivearm.model.planar import PlanarArm
 
-    if log is None:
-        log = ["x", "y"] if isinstance(arm, PlanarArm) else list(
-            getattr(controller, "controlled", ()))
-    coords = arm.coordinates(list(log)) if log else None
     controlled = tuple(getattr(controller, "controlled", ()))
+    if log is None:
+        log = ["x", "y"] if isinstance(arm, PlanarArm) else [
+            c for c in controlled if _has_coordinate(arm, c)]
+    log = list(log)
+    coords = arm.coordinates(log) if log else None
     reference = getattr(controller, "reference", None)
     events = sorted(brake_schedule, key=lambda e: e.t)
     n, r = arm.n, arm.actuation.r
@@ -260,13 +297,14 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     k = 0
 
     def result(upto):
+        engine = sim.meta() if hasattr(sim, "meta") else {}
         return SimResult(**{key: v[:upto] for key, v in out.items()},
                          joint_names=tuple(arm.joint_names), coord_names=tuple(log),
                          controlled=controlled, meta={
                              "arm": getattr(arm, "name", type(arm).__name__),
                              "controller": repr(controller), "dt_control": dt_control,
-                             "substeps": substeps, "duration": duration,
-                             "q0": np.asarray(q0).tolist(), **(meta or {})})
+                             "substeps": sim.substeps, "duration": duration,
+                             "q0": np.asarray(q0).tolist(), **engine, **(meta or {})})
 
     try:
         for k in range(N):
@@ -277,7 +315,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
                 mask[arm.joint_index(events[ev].joint)] = events[ev].locked
                 sim.set_brakes(mask)
                 ev += 1
-            qs, qds = (sensor.read(sim.q, sim.qd, rng) if sensor else (sim.q, sim.qd))
+            q, qd = sim.q, sim.qd
+            qs, qds = (sensor.read(q, qd, rng) if sensor else (q, qd))
             if hasattr(controller, "brake_command"):
                 cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
                 if cmd is not None:
@@ -292,7 +331,7 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
             out["locked"][k] = sim.locked
             out["measure"][k] = mu
             if coords is not None:
-                out["p"][k] = coords.value(sim.q)
+                out["p"][k] = coords.value(q)
             if reference is not None and controlled:
                 out["ref"][k] = reference(t)[0]
             if k < N - 1:
