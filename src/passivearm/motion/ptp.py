@@ -93,9 +93,9 @@ class PTPOptions:
     spin_max : largest motor speed of a spin, rad/s.
     mu_start : smallest |mu| a launch may start from (else the joint escapes first).
     growth_max : largest :func:`growth_index` of a direct coupling phase.
-    runaway_speed : a released phase whose motor exceeds this speed (rad/s), or whose torque
-        exceeds the motor's limit, is aborted: the brakes lock, the arm settles, the planner
-        runs again.
+    runaway_speed : a released phase whose motor exceeds this speed (rad/s), or whose law
+        asks for more than 95 % of the motor's limit, is aborted: the brakes lock, the arm
+        settles, the planner runs again.
     stop_time : how fast the motor stops in a launch, s.
     max_cycles : how many times the planner may re-plan before giving up.
     catch : whether a goal inside the singular band may be caught by the brake; without,
@@ -454,21 +454,68 @@ def _couple_plan(arm, q, j, target, opt, catch_ok=True):
     v_coast = min(opt.coast_speed, max(opt.coast_min, dist / opt.coast_time))
     t_launch = 1.0 + dist / v_coast
     if direct and (t_direct <= t_launch or mus[0] < opt.mu_start):
+        # near the band the reference must be slow; split off that stretch so that the rest
+        # of the move runs at the speed its own conditioning allows
+        far = np.flatnonzero(mus >= 3 * max(float(mus[0]), opt.mu_band))
+        if mus[0] < 0.25 and far.size and 0 < far[0] < len(vals) - 1:
+            mid = float(vals[far[0]])
+            return [Segment("couple", j, mid, nominal=_couple_time(abs(mid - a),
+                                                                    mus[:far[0] + 1], opt)),
+                    Segment("couple", j, target, nominal=_couple_time(
+                        abs(target - mid), mus[far[0]:], opt))], dist
         return [Segment("couple", j, target, nominal=t_direct)], dist
     if mus[0] < opt.mu_start:
         # too near the band to launch: spin the motor (the centrifugal term of b_j moves
         # q_j) until |mu| >= mu_start, brake, and plan again from there
         return [Segment("escape", j, target, nominal=1.5)], dist + 10.0
-    ratio = _coupling_ratio(arm, q, j)  # M_ja / M_jj
+    beta, ratio, mjj = _launch_coefficients(arm, q, j)
+    sgn = math.copysign(1.0, target - a)
+    segs, extra = [], 0.0
+    if beta * sgn > 0 and mus[0] < 2.5 * opt.mu_start:
+        # a fold launched this near the band loses its speed to the centrifugal term while
+        # the motor stops (loss ~ beta omega^2 stop_time / 2 M_jj); back off first, by a
+        # direct coupling phase in the stable (unfolding) direction
+        away = a - sgn * 1.2
+        bv, bm = _scan(arm, q, j, a, away)
+        idx = np.flatnonzero(bm >= 3 * opt.mu_start)
+        if idx.size:
+            pre = float(bv[idx[0]])
+            segs.append(Segment("couple", j, pre, nominal=_couple_time(
+                abs(pre - a), bm[:idx[0] + 1], opt)))
+            q = np.array(q, float)
+            q[j] = pre
+            extra = abs(pre - a)
+            a = pre
+            dist = abs(target - a)
+            beta, ratio, mjj = _launch_coefficients(arm, q, j)
     v = min(opt.coast_speed, max(opt.coast_min, dist / opt.coast_time))
-    omega = math.copysign(v / abs(ratio), (target - a) * ratio)
-    if abs(omega) > opt.spin_max:
-        omega = math.copysign(opt.spin_max, omega)
-        v = abs(omega * ratio)
+    # coast speed after the stop: v = |ratio| w - kappa w^2 when folding (centrifugal loss),
+    # about |ratio| w otherwise
+    kappa = abs(beta) / mjj * opt.stop_time / 2 if beta * sgn > 0 else 0.0
+    if kappa > 0:
+        vmax = 0.8 * ratio**2 / (4 * kappa)
+        v = min(v, vmax)
+        w = (abs(ratio) - math.sqrt(max(ratio**2 - 4 * kappa * v, 0.0))) / (2 * kappa)
+    else:
+        w = v / abs(ratio)
+    if w > opt.spin_max:
+        w = opt.spin_max
+        v = abs(ratio) * w - kappa * w * w
+    omega = math.copysign(w, sgn * ratio)
     t_spin = max(0.3, 2.0 * abs(omega) / opt.amax_active)
-    return [Segment("spin", -1, velocity=omega, nominal=t_spin),
-            Segment("launch", j, target, catch=True, nominal=opt.stop_time + dist / v)], (
-        dist / v * opt.coast_speed + 1.0)
+    segs += [Segment("spin", -1, velocity=omega, nominal=t_spin),
+             Segment("launch", j, target, catch=True, nominal=opt.stop_time + dist / v)]
+    return segs, dist / v * opt.coast_speed + 1.0 + extra
+
+
+def _launch_coefficients(arm, q, j):
+    """(beta, M_ja / M_jj, M_jj) at q: b_j = beta qd_a^2 for the motor's speed alone."""
+    q = np.asarray(q, float)
+    e = np.zeros(arm.n)
+    e[arm.actuation.active[0]] = 1.0
+    M, b1 = _mass_bias(arm, q, e)
+    _, b0 = _mass_bias(arm, q, np.zeros(arm.n))
+    return float(b1[j] - b0[j]), float(M[j, 0] / M[j, j]), float(M[j, j])
 
 
 def growth_index(arm, q, j, target, step=0.004) -> float:
@@ -846,16 +893,17 @@ class PTPController:
         ydd, pid = pid_acceleration(self._gains(len(names)), t, mem.ref(t), y,
                                     Jy @ qd, mem.pid, saturated)
         tau, qdd, mu = self._law(q, qd, Jy, ay, ydd, lk)
-        mem = mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max())))
         if seg.kind in ("couple", "launch", "escape") and (
-                np.any(np.abs(tau) > self._tmax) or
+                np.any(np.abs(tau) > 0.95 * self._tmax) or
                 float(np.abs(qd[self._active]).max()) > self.options.runaway_speed):
-            # the motor's zero dynamics run away (or the motor saturates): brake now, come
-            # to rest and plan again from there
-            tau = np.clip(tau, -self._tmax, self._tmax)
+            # the motor's zero dynamics run away (or the law asks for the motor's limit):
+            # do not command it; brake now, come to rest and plan again from there
+            tau = np.clip(tau, -0.95 * self._tmax, 0.95 * self._tmax)
+            mem = mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max())))
             mem = self._advance(t, q, qd, mem, lk, settle=True)
             return tau, mem._replace(events=mem.events + (
                 (float(t), "abort", act, _names(self.arm, np.flatnonzero(lk)), None),)), mu
+        mem = mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max())))
         return tau, self._maybe_end(t, q, qd, mem, seg, names, y, Jy, lk), mu
 
     def _hold(self, t, q, qd, mem, lk):
