@@ -11,8 +11,8 @@ about the 25 N m peak of the paper's step responses plus margin) with a simulate
 every joint is slower than 1e-3 rad/s, and the commanded torque never exceeded the limit.
 
 The JSON holds the configuration, the success rate, the median and 95th percentile of the
-time to goal (successful runs), the largest commanded torque, the brake cycles, the wall
-time, and one record per pair.
+time to goal (successful runs), the largest commanded torque, the brake cycles, how many
+runs launched, escaped or aborted a phase, the wall time, and one record per pair.
 """
 
 from __future__ import annotations
@@ -83,6 +83,9 @@ def summarize(records, *, config) -> dict:
         "brake_cycles_median": float(np.median(cycles)) if cycles else math.nan,
         "brake_cycles_max": int(max(cycles)) if cycles else 0,
         "replans_total": int(sum(r.get("replans", 0) for r in records)),
+        "runs_with_abort": int(sum("abort" in r.get("phases", ()) for r in records)),
+        "runs_with_launch": int(sum("launch" in r.get("phases", ()) for r in records)),
+        "runs_with_escape": int(sum("escape" in r.get("phases", ()) for r in records)),
         "failures": [r for r in records if not r.get("success")],
         "records": records,
     }
