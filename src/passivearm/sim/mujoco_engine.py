@@ -51,8 +51,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
+from passivearm.sim.dynamics import impact_velocity
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, Sensor, run_loop
+from passivearm.sim.simulate import BrakeEvent, Engine, Sensor, control_timing, run_loop
 
 try:
     import mujoco
@@ -69,15 +70,15 @@ _BAD = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarnin
 
 
 def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
-    """qd+ after locking ``locked``: M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 (module doc)."""
-    out = np.zeros_like(qd)
-    f = ~locked
-    if f.any():
-        out[f] = np.linalg.solve(M[np.ix_(f, f)], (M @ qd)[f])
+    """qd+ after locking ``locked``: M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 (the built-in kernel)."""
+    n = qd.shape[0]
+    out = np.empty(n)
+    impact_velocity(np.ascontiguousarray(M), np.asarray(qd, float), locked.astype(np.bool_),
+                    out, np.empty((n, n)))
     return out
 
 
-class MujocoSimulator:
+class MujocoSimulator(Engine):
     """Step an MJCF arm on MuJoCo one control period at a time with a held torque.
 
     The same interface as :class:`passivearm.sim.Simulator` (``reset``, ``set_brakes``,
@@ -122,17 +123,7 @@ class MujocoSimulator:
         if not hasattr(arm, "model") or not hasattr(arm, "equality_locks"):
             raise ConfigError(f"the MuJoCo engine needs an MJCF or URDF arm (load_mjcf, "
                               f"load_urdf), got {arm!r}")
-        if not (np.isfinite(dt_control) and dt_control > 0):
-            raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
-        if dt is not None:
-            ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
-            if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
-                raise ConfigError(
-                    f"the control period {dt_control:g} s is not a whole number of MuJoCo "
-                    f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
-            substeps = int(round(ratio))
-        if int(substeps) != substeps or substeps < 1:
-            raise ConfigError(f"substeps must be a whole number >= 1, got {substeps}")
+        dt_control, substeps = control_timing(dt_control, substeps, dt)
         if integrator not in _INTEGRATORS and integrator != "file":
             raise ConfigError(f"integrator must be one of {list(_INTEGRATORS) + ['file']}, "
                               f"got {integrator!r}")
@@ -235,18 +226,6 @@ class MujocoSimulator:
         mujoco.mj_forward(m, d)
         return self.q, self.qd
 
-    def _lock_mask(self, locked) -> np.ndarray:
-        n = self.arm.n
-        if locked is None:
-            return np.zeros(n, np.bool_)
-        arr = np.asarray(locked)
-        if arr.dtype == np.bool_ and arr.shape == (n,):
-            return arr.copy()
-        mask = np.zeros(n, np.bool_)
-        for j in locked:
-            mask[self.arm.joint_index(j)] = True
-        return mask
-
     def _true_mass_matrix(self) -> np.ndarray:
         """M(q) (n, n) with the brakes' added armature removed, kg m^2."""
         m, d = self.model, self.data
@@ -287,12 +266,6 @@ class MujocoSimulator:
                 if new[i]:
                     # one-joint equality: q_i = polycoef[0]; lock where the joint is
                     m.eq_data[e, :5] = (d.qpos[i], 0.0, 0.0, 0.0, 0.0)
-
-    def clip(self, tau) -> tuple[np.ndarray, bool]:
-        """tau clipped to the torque limits, and whether it was."""
-        tau = np.asarray(tau, dtype=float)
-        c = np.clip(tau, -self._tmax, self._tmax)
-        return c, bool(np.any(c != tau))
 
     def step(self, tau):
         """Hold motor torques tau (r,) N m (clipped) for one control period on MuJoCo;

@@ -75,7 +75,50 @@ class FunctionController:
         return np.asarray(self.f(t, q, qd), dtype=float), memory, np.nan
 
 
-class Simulator:
+def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
+                   ) -> tuple[float, int]:
+    """(dt_control, substeps) checked: dt_control > 0 s and a whole number of integrator steps
+    per period (given as ``substeps``, or as the step ``dt`` in s, which must divide it)."""
+    if not (np.isfinite(dt_control) and dt_control > 0):
+        raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+    if dt is not None:
+        ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
+        if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
+            raise ConfigError(
+                f"the control period {dt_control:g} s is not a whole number of integrator "
+                f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
+        substeps = int(round(ratio))
+    if int(substeps) != substeps or substeps < 1:
+        raise ConfigError(
+            f"the control period must be a whole number of integrator steps; got "
+            f"substeps={substeps}: give an integer >= 1")
+    return float(dt_control), int(substeps)
+
+
+class Engine:
+    """What every engine shares: brake masks from names, indices or booleans, and clipping
+    to the motors' torque limits. Subclasses set ``arm`` and ``_tmax`` (r,) N m."""
+
+    def _lock_mask(self, locked) -> np.ndarray:
+        n = self.arm.n
+        if locked is None:
+            return np.zeros(n, np.bool_)
+        arr = np.asarray(locked)
+        if arr.dtype == np.bool_ and arr.shape == (n,):
+            return arr.copy()
+        mask = np.zeros(n, np.bool_)
+        for j in locked:
+            mask[self.arm.joint_index(j)] = True
+        return mask
+
+    def clip(self, tau) -> tuple[np.ndarray, bool]:
+        """tau clipped to the torque limits, and whether it was."""
+        tau = np.asarray(tau, dtype=float)
+        c = np.clip(tau, -self._tmax, self._tmax)
+        return c, bool(np.any(c != tau))
+
+
+class Simulator(Engine):
     """Step an arm one control period at a time with a held torque.
 
     >>> sim = Simulator(arm, dt_control=1e-3, substeps=1)
@@ -91,19 +134,7 @@ class Simulator:
 
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
                  dt: float | None = None):
-        if not (np.isfinite(dt_control) and dt_control > 0):
-            raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
-        if dt is not None:
-            ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
-            if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
-                raise ConfigError(
-                    f"the control period {dt_control:g} s is not a whole number of integrator "
-                    f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
-            substeps = int(round(ratio))
-        if int(substeps) != substeps or substeps < 1:
-            raise ConfigError(
-                f"the control period must be a whole number of integrator steps; got "
-                f"substeps={substeps}: give an integer >= 1")
+        dt_control, substeps = control_timing(dt_control, substeps, dt)
         from passivearm.model.planar import PlanarArm
 
         self.arm = arm
@@ -139,18 +170,6 @@ class Simulator:
             self.qd = brake_impact(self.arm, self.q, self.qd, self.locked)
         return self.q, self.qd
 
-    def _lock_mask(self, locked):
-        n = self.arm.n
-        if locked is None:
-            return np.zeros(n, np.bool_)
-        arr = np.asarray(locked)
-        if arr.dtype == np.bool_ and arr.shape == (n,):
-            return arr.copy()
-        mask = np.zeros(n, np.bool_)
-        for j in locked:
-            mask[self.arm.joint_index(j)] = True
-        return mask
-
     def set_brakes(self, locked):
         """Change brake states (n,) bool; newly engaged brakes apply the impact."""
         new = self._lock_mask(locked)
@@ -162,12 +181,6 @@ class Simulator:
         if np.any(new & ~self.locked):
             self.qd = brake_impact(self.arm, self.q, self.qd, new)
         self.locked = new
-
-    def clip(self, tau) -> tuple[np.ndarray, bool]:
-        """tau clipped to the torque limits, and whether it was."""
-        tau = np.asarray(tau, dtype=float)
-        c = np.clip(tau, -self._tmax, self._tmax)
-        return c, bool(np.any(c != tau))
 
     def step(self, tau):
         """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after."""
