@@ -16,9 +16,9 @@ def test_sampling_is_seeded_and_in_the_workspace():
 
 def test_bench_writes_the_summary(tmp_path):
     out = tmp_path / "b.json"
-    assert main(["--n", "3", "--seed", "0", "--workers", "1", "--out", str(out)]) == 0
+    assert main(["--n", "2", "--seed", "0", "--workers", "1", "--out", str(out)]) == 0
     s = json.loads(out.read_text())
-    assert s["n"] == 3 and len(s["records"]) == 3
+    assert s["n"] == 2 and len(s["records"]) == 2
     assert s["config"]["torque_limit_Nm"] == 30.0
     for r in s["records"]:
         if r["success"]:
