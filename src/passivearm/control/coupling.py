@@ -17,18 +17,51 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.control.fast import (
     NONFINITE,
+    REF_EXTERNAL,
     integral_bounds,
+    pack_reference,
+    pid_kernel,
     planar_control_step,
     planar_plan,
+    reference_kernel,
     row,
     workspace,
 )
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, DynamicSingularityError, NonFiniteError
+
+
+@njit(cache=True, _nrt=False)
+def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
+                   z, active, passive, locked, policy, threshold, damping, W):
+    """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
+    composition of :func:`~passivearm.control.fast.reference_kernel`,
+    :func:`~passivearm.control.fast.pid_kernel` and
+    :func:`~passivearm.control.law.coupling_law_kernel` (no formula of its own).
+
+    ref_kind, R : a packed reference (:func:`~passivearm.control.fast.pack_reference`);
+    Y : (3, r) y_d, yd_d, ydd_d, filled here unless ref_kind is REF_EXTERNAL (then given);
+    ydd_d is zeroed unless ``feedforward``. G : (5, r) kp, kv, ki, zlim (|z| bound), tau_max.
+    z (r,) is updated in place. W : (2 n + 4, n) scratch; on return row 2 n + 3 holds tau
+    (first r entries), row 2 n + 2 qdd, row 2 n + 1 ydd*. Returns (mu, status) of the law.
+    """
+    n = M.shape[0]
+    r = y.shape[0]
+    reference_kernel(ref_kind, R, t, Y[0], Y[1], Y[2])
+    if not feedforward:
+        for i in range(r):
+            Y[2, i] = 0.0
+    ydd = W[2 * n + 1, :r]
+    pid_kernel(G[0], G[1], G[2], G[3], t, Y[0], Y[1], Y[2], y, yd, z, t_prev, saturated, ydd)
+    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+                               damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
+                               W[n:2 * n], W[2 * n])
 
 
 class CouplingController:
@@ -86,6 +119,14 @@ class CouplingController:
         self._tau_row = row(n, r, "tau") if self._plan is not None else -1
         self._shape = (n,)
         self._packed = None  # (gains, policy, arrays) cache for the compiled path
+        # arms that assemble M, b and the coordinates in one pass (UrdfArm, MjcfArm)
+        self._terms = None
+        if self._plan is None and hasattr(arm, "terms_evaluator"):
+            self._terms = arm.terms_evaluator(self.coords)
+        self._W = np.zeros((2 * n + 4, n)) if self._terms is not None else None
+        self._Y = np.zeros((3, r))
+        self._tau_w = 2 * n + 3
+        self._tparams = None
 
     @property
     def r(self) -> int:
@@ -114,6 +155,8 @@ class CouplingController:
         if (self._plan is not None and self.reference is not None
                 and q.shape == qd.shape == self._shape):
             return self._compute_planar(t, q, qd, memory, locked, saturated)
+        if self._terms is not None and q.shape == qd.shape == self._shape:
+            return self._compute_terms(t, q, qd, memory, locked, saturated)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             self._raise_nonfinite(t, q, qd)
         M, b = self.arm.mass_and_bias(q, qd)
@@ -146,6 +189,48 @@ class CouplingController:
                                  np.ascontiguousarray(g.ki, float), integral_bounds(g, r),
                                  pol.code, float(pol.threshold), float(pol.damping))
         return pk
+
+    def _terms_params(self):
+        """What :func:`pid_law_kernel` takes besides the state: (G (5, r): kp, kv, ki, zlim,
+        tau_max; policy code, threshold, damping; reference kind, R), rebuilt when the
+        gains, policy or reference object is replaced. Step, Ramp and ConstantVelocity are
+        packed (a snapshot of their arrays); other references are called each step."""
+        tp = self._tparams
+        if (tp is None or tp[0] is not self.gains or tp[1] is not self.policy
+                or tp[2] is not self.reference):
+            pk = self._packed_params()
+            G = np.ascontiguousarray(np.vstack([pk[2], pk[3], pk[4], pk[5],
+                                                np.broadcast_to(self._tmax, (self.r,))]))
+            kind, R = pack_reference(self.reference, self.r)
+            tp = self._tparams = (self.gains, self.policy, self.reference, G, pk[6], pk[7],
+                                  pk[8], kind, np.ascontiguousarray(R, dtype=float))
+        return tp
+
+    def _compute_terms(self, t, q, qd, memory, locked, saturated):
+        """compute() for arms with a terms evaluator: M, b, y, J_y, Jdot_y qd in one engine
+        pass (``arm.terms_evaluator``), then reference, eq (9) and the law in one compiled
+        call (:func:`pid_law_kernel`); the numbers of the generic path."""
+        try:
+            M, b, y, Jy, ay, yd = self._terms(q, qd)
+        except NonFiniteError:
+            self._raise_nonfinite(t, q, qd)
+        _, _, _, G, code, thr, damp, kind, R = self._terms_params()
+        Y = self._Y
+        if kind == REF_EXTERNAL:
+            Y[0], Y[1], Y[2] = self.reference(t)
+        z = np.array(memory.integral, dtype=float)
+        W = self._W
+        mu, status = pid_law_kernel(
+            M, b, Jy, ay, y, yd, kind, R, Y, self.feedforward, G, float(t),
+            float(memory.t_prev), bool(saturated), z, self._active, self._passive,
+            self._no_lock if locked is None else np.asarray(locked, dtype=np.bool_), code, thr,
+            damp, W)
+        if status != OK:
+            raise DynamicSingularityError(
+                f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
+                f"measure {mu:.3g} below {thr:g}; switch the controlled "
+                "coordinate, plan around it, or choose policy 'damped'", mu)
+        return W[self._tau_w, :self.r].copy(), PIDMemory(z, t), float(mu)
 
     def _raise_nonfinite(self, t, q, qd):
         raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}, "

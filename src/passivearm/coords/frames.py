@@ -30,6 +30,9 @@ frame (s_i = 0). The linear form keeps theta
 continuous past +-pi, as the closed-form planar arm's link angles are.
 
 The arm supplies the engine side through the small protocol :class:`FrameKinematics`.
+
+The per-step hot path (:func:`model_terms_kernel`, used by the arms' ``terms_evaluator``)
+assembles M, b and these coordinates from the engine's raw arrays in one compiled call.
 """
 
 from __future__ import annotations
@@ -39,12 +42,16 @@ from collections.abc import Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
+from numba import njit
 
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import Arm, CoordinateSet
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _PARALLEL_TOL = 1e-9
+#: row kinds of the compiled coordinate plan (FrameCoordinates.compiled_plan)
+ROW_JOINT, ROW_POS, ROW_ANGLE = 0, 1, 2
 
 
 class FrameMotion(NamedTuple):
@@ -206,5 +213,86 @@ class FrameCoordinates(CoordinateSet):
                 J[row] = s
         return p, J, a
 
+    def compiled_plan(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows (k, 3) int64, S (k, n + 1)) of :func:`model_terms_kernel`: per component its
+        kind (ROW_JOINT, ROW_POS, ROW_ANGLE), joint or frame index and axis; S holds the
+        angle rows' s (n,) and theta_0 (last column), zero elsewhere."""
+        k, n = len(self.names), self.arm.n
+        rows = np.zeros((k, 3), dtype=np.int64)
+        S = np.zeros((k, n + 1))
+        for i, (kind, idx, data) in enumerate(self._plan):
+            if kind == "joint":
+                rows[i] = (ROW_JOINT, idx, 0)
+            elif kind == "pos":
+                rows[i] = (ROW_POS, idx, data)
+            else:
+                _, s, theta0 = data
+                rows[i] = (ROW_ANGLE, 0, 0)
+                S[i, :n] = s
+                S[i, n] = theta0
+        return rows, S
+
+    @property
+    def frames(self) -> tuple[str, ...]:
+        """The frames whose motion the coordinates need, in the order of the plan's indices."""
+        return self._frames
+
     def __repr__(self):
         return f"FrameCoordinates({list(self.names)})"
+
+
+@njit(cache=True, _nrt=False)
+def model_terms_kernel(Mraw, nle, jp, rows, S, q, qd, pos, jac, acc, M, b, y, Jy, ay, yd):
+    """M, b of a model-file arm and its frame coordinates, from the engine's raw arrays::
+
+        M = sym(Mraw) + diag(armature)      (upper triangle of Mraw mirrored)
+        b = nle + damping qd + friction sgn(qd)
+        y, J_y, Jdot_y qd per component (module doc), yd = J_y qd
+
+    Parameters
+    ----------
+    Mraw : (n, n) the engine's joint-space inertia (upper triangle used), kg m^2.
+    nle : (n,) the engine's bias forces at (q, qd) (Coriolis, centrifugal, gravity), N m.
+    jp : (3, n) armature (kg m^2), damping (N m s/rad), friction (N m) per joint.
+    rows, S : the plan of :meth:`FrameCoordinates.compiled_plan`, (k, 3) and (k, n + 1).
+    q, qd : (n,) joint state, rad and rad/s.
+    pos : (F, 3) frame origins (m); jac : (F, 6, n) world-aligned frame Jacobians (linear
+        rows first); acc : (F, 3) origin accelerations at qdd = 0 (m/s^2).
+
+    Outputs M (n, n), b (n,), y (k,), Jy (k, n), ay (k,), yd (k,), all written in place.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = Mraw[i, j] if i <= j else Mraw[j, i]
+        M[i, i] += jp[0, i]
+        v = qd[i]
+        sg = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+        b[i] = nle[i] + jp[1, i] * v + jp[2, i] * sg
+    k = rows.shape[0]
+    for r in range(k):
+        kind = rows[r, 0]
+        idx = rows[r, 1]
+        if kind == ROW_JOINT:
+            y[r] = q[idx]
+            for j in range(n):
+                Jy[r, j] = 0.0
+            Jy[r, idx] = 1.0
+            ay[r] = 0.0
+        elif kind == ROW_POS:
+            ax = rows[r, 2]
+            y[r] = pos[idx, ax]
+            for j in range(n):
+                Jy[r, j] = jac[idx, ax, j]
+            ay[r] = acc[idx, ax]
+        else:
+            s = 0.0
+            for j in range(n):
+                s += S[r, j] * q[j]
+                Jy[r, j] = S[r, j]
+            y[r] = S[r, n] + s
+            ay[r] = 0.0
+        v = 0.0
+        for j in range(n):
+            v += Jy[r, j] * qd[j]
+        yd[r] = v

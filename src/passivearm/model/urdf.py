@@ -39,14 +39,17 @@ what to install); importing this module does not need it.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
-from passivearm.coords.frames import FrameCoordinates, FrameMotion
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm.coords.frames import FrameCoordinates, FrameMotion, model_terms_kernel
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -290,6 +293,28 @@ class UrdfArm(Arm):
         name; see :mod:`passivearm.coords.frames`."""
         return FrameCoordinates(self, names)
 
+    # -- the per-step hot path ------------------------------------------------------------
+    def terms_evaluator(self, coords):
+        """A :class:`UrdfTerms` ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for ``coords``
+        (a :class:`~passivearm.coords.frames.FrameCoordinates` of this arm), or None for
+        other coordinate sets. Its outputs are preallocated and overwritten by each call."""
+        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
+            return None
+        return UrdfTerms(self, coords)
+
+    def control_terms(self, coords, q, qd):
+        """(M (n, n), b (n,), y (k,), J_y (k, n), Jdot_y qd (k,)) at (q rad, qd rad/s) in one
+        Pinocchio pass: the numbers of :meth:`mass_and_bias` and ``coords.evaluate``.
+
+        Raises :class:`NonFiniteError` on a non-finite state or a wrong shape.
+        """
+        ev = self.terms_evaluator(coords)
+        if ev is None:
+            M, b = self.mass_and_bias(q, qd)
+            return (M, b, *coords.evaluate(q, qd))
+        q, qd = self.check_state(q, qd)
+        return tuple(np.array(a) for a in ev(q, qd)[:5])
+
     # -- MuJoCo twin ----------------------------------------------------------------------
     def mujoco_xml(self) -> str:
         """The URDF text as MuJoCo's URDF importer should read it: geometry (``<visual>``,
@@ -352,6 +377,95 @@ class UrdfArm(Arm):
     def __repr__(self):
         return (f"UrdfArm(source={self.source!r}, joints={list(self.joint_names)}, "
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
+
+
+@njit(cache=True, _nrt=False)
+def pin_configuration(q, qd, unbounded, idx_q, pq):
+    """Pinocchio's configuration pq from joint angles q (n,): pq[idx_q[i]] = q_i, or
+    (cos q_i, sin q_i) at pq[idx_q[i]], pq[idx_q[i] + 1] for a continuous (unbounded) joint.
+    Returns whether q and qd are finite (pq is then filled)."""
+    n = q.shape[0]
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return False
+    for i in range(n):
+        j = idx_q[i]
+        if unbounded[i]:
+            pq[j] = math.cos(q[i])
+            pq[j + 1] = math.sin(q[i])
+        else:
+            pq[j] = q[i]
+    return True
+
+
+class UrdfTerms:
+    """M, b and frame coordinates of a :class:`UrdfArm` per control step, preallocated.
+
+    ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
+    checks shapes) runs ``crba``, ``nonLinearEffects``, one ``forwardKinematics(q, qd, 0)``
+    and, per needed frame, ``updateFramePlacement``, ``getFrameClassicalAcceleration``
+    (LOCAL_WORLD_ALIGNED) and ``computeFrameJacobian``, then
+    :func:`~passivearm.coords.frames.model_terms_kernel`. The numbers are those of
+    :meth:`UrdfArm.mass_and_bias` and :meth:`FrameCoordinates.evaluate`. The outputs are views
+    overwritten by the next call; it owns its own Pinocchio data (one object per thread).
+    Raises :class:`NonFiniteError` on a non-finite state.
+    """
+
+    def __init__(self, arm: UrdfArm, coords: FrameCoordinates):
+        self.model = arm._model
+        self.data = self.model.createData()
+        n, k = arm.n, len(coords.names)
+        self._unbounded = np.ascontiguousarray(arm._unbounded, dtype=np.bool_)
+        self._idx_q = np.ascontiguousarray(arm._idx_q, dtype=np.int64)
+        self._pq = np.zeros(self.model.nq)
+        self._jp = np.ascontiguousarray(np.vstack([arm.armature, arm.damping, arm.friction]))
+        self._rows, self._S = coords.compiled_plan()
+        self._fids = tuple(arm._frame_ids[f] for f in coords.frames)
+        nf = len(self._fids)
+        self._pos = np.zeros((max(nf, 1), 3))
+        # one frame: read its origin straight from Pinocchio's data.oMf (a view that
+        # updateFramePlacement overwrites in place), no copy per step
+        self._pos_view = None
+        if nf == 1:
+            view = self.data.oMf[self._fids[0]].translation.reshape(1, 3)
+            if np.shares_memory(view, self.data.oMf[self._fids[0]].translation):
+                self._pos_view = view
+        self._jac = np.zeros((max(nf, 1), 6, n))
+        self._acc = np.zeros((max(nf, 1), 3))
+        self._rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        self._zero = np.zeros(self.model.nv)
+        self._M = np.zeros((n, n))
+        self._b = np.zeros(n)
+        self._y = np.zeros(k)
+        self._Jy = np.zeros((k, n))
+        self._ay = np.zeros(k)
+        self._yd = np.zeros(k)
+        self._out = (self._M, self._b, self._y, self._Jy, self._ay, self._yd)
+
+    def __call__(self, q, qd):
+        model, data, pq = self.model, self.data, self._pq
+        if not pin_configuration(q, qd, self._unbounded, self._idx_q, pq):
+            raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
+                                 f"qd={np.asarray(qd).tolist()}")
+        Mraw = pin.crba(model, data, pq)
+        nle = pin.nonLinearEffects(model, data, pq, qd)
+        pos = self._pos
+        if self._pos_view is not None:
+            rf, fid, pos = self._rf, self._fids[0], self._pos_view
+            pin.forwardKinematics(model, data, pq, qd, self._zero)
+            pin.updateFramePlacement(model, data, fid)
+            self._acc[0] = pin.getFrameClassicalAcceleration(model, data, fid, rf).linear
+            self._jac[0] = pin.computeFrameJacobian(model, data, pq, fid, rf)
+        elif self._fids:
+            rf, jac, acc = self._rf, self._jac, self._acc
+            pin.forwardKinematics(model, data, pq, qd, self._zero)
+            for i, fid in enumerate(self._fids):
+                pos[i] = pin.updateFramePlacement(model, data, fid).translation
+                acc[i] = pin.getFrameClassicalAcceleration(model, data, fid, rf).linear
+                jac[i] = pin.computeFrameJacobian(model, data, pq, fid, rf)
+        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, self._jac,
+                           self._acc, *self._out)
+        return self._out
 
 
 def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
