@@ -304,10 +304,15 @@ def bench_urdf(tab: Table, reps: int, res: dict):
     m = cu.reset()
     rc = per_call(lambda: cu.compute(0.01, q, qd, m), reps=reps)
     rp = per_call(lambda: pa.quantities(q, qd), reps=reps)
+    terms = cu._terms  # the arm's one-pass evaluator (UrdfTerms) that compute runs
+    rt = per_call(lambda: terms(q, qd), reps=reps) if terms is not None else None
     bound = 1.5 * rp["p50_ns"] + 2000
-    res["urdf"] = {"compute": rc, "pinocchio_calls": rp, "bound_ns": bound}
+    res["urdf"] = {"compute": rc, "pinocchio_calls": rp, "terms": rt, "bound_ns": bound}
     tab.add("URDF", "UrdfArm CouplingController.compute p50", rc["p50_ns"] / 1e3, "us",
             target=f"<= {bound / 1e3:.1f} (1.5 x Pinocchio + 2 us)", met=rc["p50_ns"] <= bound)
+    if rt is not None:
+        tab.add("URDF", "  of which UrdfTerms (M, b, y, J_y, Jdot_y qd) p50",
+                rt["p50_ns"] / 1e3, "us")
     tab.add("URDF", "Pinocchio's own calls p50", rp["p50_ns"] / 1e3, "us")
 
 
