@@ -1,4 +1,4 @@
-"""The URDF arm's per-step path (UrdfTerms + the compiled eq (9) and law) against physics.
+"""The model-file arms' per-step path (UrdfTerms/MjcfTerms + the compiled eq (9) and law).
 
 For the paper's arm the shipped URDF describes the same machine as the closed-form
 PlanarArm, so the control torque and the singularity measure of ``CouplingController.compute``
@@ -6,7 +6,7 @@ on ``load_urdf(arai_tachi.urdf)`` must equal the closed-form arm's (1e-10) at an
 integral memory, brake state and reference. For a spatial arm with several frames and joint
 coordinates, compute must equal the readable composition: Pinocchio's M and b
 (``mass_and_bias``), the frame coordinates (``evaluate``), ``pid_acceleration`` (eq 9) and
-``coupling_law`` (eq 8).
+``coupling_law`` (eq 8). The same for MJCF arms (MuJoCo's M and b).
 """
 
 import numpy as np
@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from passivearm import load_urdf, paper_arm  # noqa: E402
+from passivearm import load_mjcf, load_urdf, paper_arm  # noqa: E402
 from passivearm.control import CouplingController, PIDGains, Ramp, Step  # noqa: E402
 from passivearm.control.law import SingularityPolicy, coupling_law  # noqa: E402
 from passivearm.control.pid import PIDMemory, pid_acceleration  # noqa: E402
@@ -22,6 +22,7 @@ from passivearm.data.models import __file__ as _models_init  # noqa: E402
 from passivearm.errors import DynamicSingularityError, NonFiniteError  # noqa: E402
 
 URDF = str(__import__("pathlib").Path(_models_init).parent / "arai_tachi.urdf")
+MJCF = str(__import__("pathlib").Path(_models_init).parent / "arai_tachi.xml")
 
 
 def paper_pair(urdf_names, planar_names, **kw):
@@ -140,18 +141,37 @@ def readable_step(ctrl, t, q, qd, memory):
     return out.tau, memory, out.measure
 
 
-def test_spatial_arm_with_several_frames_and_a_joint_matches_the_readable_composition():
-    from test_independent_arms import urdf_spatial
+def test_mjcf_paper_arm_torque_is_the_closed_form_arms():
+    pytest.importorskip("mujoco")
+    u = CouplingController(load_mjcf(MJCF), ["tip.y"], reference=Step([0.05]))
+    p = CouplingController(paper_arm(), ["y"], reference=Step([0.05]))
+    assert u._terms is not None
+    seq = [(0.01 * i, q, qd) for i, (q, qd) in enumerate(states(20, 2))]
+    run_both(u, p, seq)
+    with pytest.raises(NonFiniteError, match="t=0.2"):
+        u.compute(0.2, np.array([np.nan, 0.0]), np.zeros(2), u.reset())
 
-    arm = urdf_spatial()  # turret, shoulder, elbow active; wrist passive
-    names = ["tool.z", "hand.x", "turret"]
-    ctrl = CouplingController(arm, names, reference=Step([0.5, 0.3, 0.2]),
+
+def spatial_cases():
+    from test_independent_arms import LIFT_ARM, urdf_spatial
+
+    yield "urdf", urdf_spatial, ["tool.z", "hand.x", "turret"]  # wrist passive
+    yield "mjcf", lambda: load_mjcf(LIFT_ARM), ["tool.x", "tool.y", "tool.z", "roll"]
+
+
+@pytest.mark.parametrize("case", ["urdf", "mjcf"])
+def test_spatial_arm_with_several_frames_and_a_joint_matches_the_readable_composition(case):
+    if case == "mjcf":
+        pytest.importorskip("mujoco")
+    _, make, names = next(c for c in spatial_cases() if c[0] == case)
+    arm = make()
+    ctrl = CouplingController(arm, names, reference=Step(0.1 * np.arange(1, len(names) + 1)),
                               policy=SingularityPolicy(mode="damped"))
     assert ctrl._terms is not None
     rng = np.random.default_rng(11)
     m1 = m2 = ctrl.reset()
     for i in range(20):
-        q, qd = rng.uniform(-1.5, 1.5, 4), rng.uniform(-2.0, 2.0, 4)
+        q, qd = rng.uniform(-1.0, 1.0, arm.n), rng.uniform(-2.0, 2.0, arm.n)
         t = 0.01 * i
         tau, m1, mu = ctrl.compute(t, q, qd, m1)
         tau0, m2, mu0 = readable_step(ctrl, t, q, qd, m2)

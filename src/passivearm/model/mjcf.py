@@ -64,10 +64,10 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm.coords.frames import FrameCoordinates, FrameMotion
-from passivearm.errors import ActuationError, ModelFileError
+from passivearm.coords.frames import FrameCoordinates, FrameMotion, model_terms_kernel
+from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
 from passivearm.model.base import Actuation, Arm
-from passivearm.model.urdf import per_joint, resolve_actuation
+from passivearm.model.urdf import per_joint, pin_configuration, resolve_actuation
 
 try:
     import mujoco
@@ -271,9 +271,95 @@ class MjcfArm(Arm):
         a joint name; see :mod:`passivearm.coords.frames`."""
         return FrameCoordinates(self, names)
 
+    # -- the per-step hot path ------------------------------------------------------------
+    def terms_evaluator(self, coords):
+        """A :class:`MjcfTerms` ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for ``coords``
+        (a :class:`~passivearm.coords.frames.FrameCoordinates` of this arm), or None for
+        other coordinate sets. Its outputs are preallocated and overwritten by each call."""
+        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
+            return None
+        return MjcfTerms(self, coords)
+
+    def control_terms(self, coords, q, qd):
+        """(M (n, n), b (n,), y (k,), J_y (k, n), Jdot_y qd (k,)) at (q, qd) from one
+        mj_forward: the numbers of :meth:`mass_and_bias` and ``coords.evaluate``.
+
+        Raises :class:`NonFiniteError` on a non-finite state or a wrong shape.
+        """
+        ev = self.terms_evaluator(coords)
+        if ev is None:
+            M, b = self.mass_and_bias(q, qd)
+            return (M, b, *coords.evaluate(q, qd))
+        q, qd = self.check_state(q, qd)
+        return tuple(np.array(a) for a in ev(q, qd)[:5])
+
     def __repr__(self):
         return (f"MjcfArm(source={self.source!r}, joints={list(self.joint_names)}, "
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
+
+
+class MjcfTerms:
+    """M, b and frame coordinates of an :class:`MjcfArm` per control step, preallocated.
+
+    ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
+    checks shapes) runs one ``mj_forward`` on its own ``MjData``, ``mj_fullM``, and per
+    needed frame ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot`` (Jdot qd at the frame
+    origin), then :func:`~passivearm.coords.frames.model_terms_kernel` with
+    b = qfrc_bias - qfrc_passive + frictionloss sgn(qd) (armature and damping are in MuJoCo's
+    M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
+    :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one
+    object per thread). Raises :class:`NonFiniteError` on a non-finite state.
+    """
+
+    def __init__(self, arm: MjcfArm, coords: FrameCoordinates):
+        m = self.model = arm.model
+        d = self.data = mujoco.MjData(m)
+        n, k = arm.n, len(coords.names)
+        self._unbounded = np.zeros(n, dtype=np.bool_)
+        self._idx_q = np.ascontiguousarray(m.jnt_qposadr, dtype=np.int64)
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._jp = np.ascontiguousarray(np.vstack([np.zeros(n), np.zeros(n), arm.friction]))
+        self._rows, self._S = coords.compiled_plan()
+        nf = max(len(coords.frames), 1)
+        self._pos = np.zeros((nf, 3))
+        self._jac = np.zeros((nf, 6, n))
+        self._acc = np.zeros((nf, 3))
+        self._jdp = np.zeros((3, n))
+        self._jdr = np.zeros((3, n))
+        self._frames = []  # (is site, site or body id, body id, jac_lin, jac_ang, pos, point)
+        for i, name in enumerate(coords.frames):
+            site = name in arm._sites
+            idx = arm._sites[name] if site else arm._bodies[name]
+            body = int(m.site_bodyid[idx]) if site else idx
+            self._frames.append((site, idx, body, self._jac[i, :3], self._jac[i, 3:],
+                                 self._pos[i], self._pos[i].reshape(3, 1), self._acc[i]))
+        self._M = np.zeros((n, n))
+        self._nle = np.zeros(n)
+        self._out = (np.zeros((n, n)), np.zeros(n), np.zeros(k), np.zeros((k, n)), np.zeros(k),
+                     np.zeros(k))
+
+    def __call__(self, q, qd):
+        m, d = self.model, self.data
+        if not pin_configuration(q, qd, self._unbounded, self._idx_q, self._qpos):
+            raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
+                                 f"qd={np.asarray(qd).tolist()}")
+        self._qvel[:] = qd
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, self._M)
+        np.subtract(d.qfrc_bias, d.qfrc_passive, out=self._nle)
+        jdp, jdr = self._jdp, self._jdr
+        for site, idx, body, jl, ja, pos, point, acc in self._frames:
+            if site:
+                mujoco.mj_jacSite(m, d, jl, ja, idx)
+                pos[:] = d.site_xpos[idx]
+            else:
+                mujoco.mj_jacBody(m, d, jl, ja, idx)
+                pos[:] = d.xpos[idx]
+            mujoco.mj_jacDot(m, d, jdp, jdr, point, body)
+            np.dot(jdp, qd, out=acc)
+        model_terms_kernel(self._M, self._nle, self._jp, self._rows, self._S, q, qd, self._pos,
+                           self._jac, self._acc, *self._out)
+        return self._out
 
 
 def _root_tag(text: str) -> str | None:
