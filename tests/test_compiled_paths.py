@@ -241,3 +241,32 @@ def test_rollout_rejects_what_it_cannot_compile():
     with pytest.raises(ConfigError):
         rollout(CouplingController(arm, ["y"], reference=Step([0.1])), q0=[0.1, 1.0],
                 duration=-1.0)
+
+
+@pytest.mark.parametrize("make,names,ref,kw", [CASES[0], CASES[1], CASES[4], CASES[5]])
+def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, monkeypatch):
+    """The rollout kernel compiled with n a compile-time constant (loops unrolled) does the
+    same operations in the same order as the generic one: the same numbers, bit for bit,
+    including the three-link arm with gravity, Coulomb friction, r = 2 and a locked brake."""
+    import passivearm.sim.rollout as ro
+
+    arm = make()
+    ctrl = CouplingController(arm, names, reference=ref, **kw)
+    q0 = np.array([0.3, 1.2, -0.4][:arm.n])
+    locked = np.zeros(arm.n, bool) if arm.n == 2 else np.array([False, True, False])
+    for lk in ([None, locked] if arm.n == 3 else [None]):
+        try:
+            a = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
+        except (DynamicSingularityError, NonFiniteError) as e:
+            a = e.result
+        assert ro.rollout_kernel_for(arm.n) is not ro.planar_rollout_kernel
+        monkeypatch.setattr(ro, "SPECIALISED_N", ())
+        try:
+            b = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
+        except (DynamicSingularityError, NonFiniteError) as e:
+            b = e.result
+        monkeypatch.undo()
+        assert a.q.shape[0] > 10
+        for f in ("q", "qd", "tau", "measure", "p"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        assert np.ptp(a.q[:, 0]) > 1e-6  # the arm moved

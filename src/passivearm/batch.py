@@ -48,10 +48,15 @@ from passivearm.control.fast import (
     ws_rows,
 )
 from passivearm.control.law import OK, SingularityPolicy, singularity_measure
-from passivearm.coords.planar import planar_coords_sc
+from passivearm.coords.planar import planar_coords_sc_n
 from passivearm.errors import ConfigError, NonFiniteError
-from passivearm.model.planar import planar_mass_bias
-from passivearm.sim.rollout import N_METRICS, planar_rollout_kernel
+from passivearm.model.planar import planar_mass_bias_n
+from passivearm.sim.rollout import (
+    N_METRICS,
+    SPECIALISED_N,
+    planar_rollout_kernel,
+    rollout_kernel_for,
+)
 
 
 def _n_chunks(N: int) -> int:
@@ -101,11 +106,25 @@ def measure_points_kernel(P, g, kinds, idx, passive, locked, Q, out, wss):
 
 @njit(cache=True, _nrt=False)
 def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
-    """Rows j0..j1 of the joint grid. M depends on q2.. only (rotating the whole arm about
+    """Rows j0..j1 of the joint grid (:func:`_grid_rows_n` with n = len(q))."""
+    _grid_rows_n(q.shape[0], P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0,
+                 j1, ws, q)
+
+
+def _grid_rows_nj(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
+    # NJ: a global of the specialised copies (_grid_kernels_for), a compile-time constant
+    _grid_rows_n(NJ, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out,  # noqa: F821
+                 j0, j1, ws, q)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _grid_rows_n(n, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws,
+                 q):
+    """Rows j0..j1 of the joint grid, n given (a constant in the specialised copies).
+    M depends on q2.. only (rotating the whole arm about
     joint 1 changes no inertia), so it is computed once per row; the absolute angles are
     theta_k = q1 + phi_k with phi_k fixed along a row, so their sines come from the tables
     s1, c1 = sin, cos(q1) by the addition theorem."""
-    n = q.shape[0]
     r = kinds.shape[0]
     base = 3 * n + r + 2
     z = ws[base + _ZERO]
@@ -121,7 +140,7 @@ def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0
     for j in range(j0, j1):
         q[0] = q1[0]
         q[1] = q2[j]
-        planar_mass_bias(P, g, q, z, ws[0:n], ws[base + _B], work)
+        planar_mass_bias_n(n, P, g, q, z, ws[0:n], ws[base + _B], work)
         ph = 0.0
         for k in range(n):
             if k > 0:
@@ -137,20 +156,39 @@ def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0
             for k in range(n):
                 s[k] = si * cp[k] + ci * sp[k]
                 c[k] = ci * cp[k] - si * sp[k]
-            planar_coords_sc(P, kinds, idx, s, c, q, z, ws[base + _P], Jy, ws[base + _A],
-                             ws[base + _TP], tipJ, ws[base + _TA])
+            planar_coords_sc_n(n, P, kinds, idx, s, c, q, z, ws[base + _P], Jy, ws[base + _A],
+                               ws[base + _TP], tipJ, ws[base + _TA])
             out[j, i] = measure_from_ws(passive, locked, ws, n, r)
 
 
-@njit(cache=True, parallel=True)
-def measure_grid_kernel(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, wss,
-                        qs):
+def measure_grid_kernel_py(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, wss,
+                           qs):
     """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into len(wss) chunks."""
     nch = wss.shape[0]
     m = q2.shape[0]
     for c in prange(nch):
         _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, c * m // nch,
                    (c + 1) * m // nch, wss[c], qs[c])
+
+
+measure_grid_kernel = njit(cache=True, parallel=True)(measure_grid_kernel_py)
+_GRID_SPECIALISED = {}
+
+
+def _grid_kernels_for(n: int):
+    """(rows kernel, parallel kernel) of the joint grid compiled for n joints (n a
+    compile-time constant: loops unrolled, same operations, same numbers); the generic pair
+    for n outside SPECIALISED_N."""
+    if n not in SPECIALISED_N:
+        return _grid_rows, measure_grid_kernel
+    k = _GRID_SPECIALISED.get(n)
+    if k is None:
+        rows = njit(cache=True, _nrt=False)(_copy_with_globals(
+            _grid_rows_nj, f"_grid_rows_n{n}", NJ=n))
+        par = njit(cache=True, parallel=True)(_copy_with_globals(
+            measure_grid_kernel_py, f"measure_grid_kernel_n{n}", _grid_rows=rows))
+        k = _GRID_SPECIALISED[n] = (rows, par)
+    return k
 
 
 def _chunk_ws(plan: PlanarPlan, N: int, parallel: bool) -> np.ndarray:
@@ -231,10 +269,11 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     qs = np.zeros((nch, plan.n))
     args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, q1, np.sin(q1),
             np.cos(q1), q2, rest, out)
+    rows, par = _grid_kernels_for(plan.n)
     if parallel:
-        measure_grid_kernel(*args, wss, qs)
+        par(*args, wss, qs)
     else:
-        _grid_rows(*args, 0, q2.size, wss[0], qs[0])
+        rows(*args, 0, q2.size, wss[0], qs[0])
     return out
 
 
@@ -340,8 +379,12 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
 
 
 # -- rollouts over arrays of initial states, targets and gains -------------------------------
-@njit(cache=True, _nrt=False)
-def _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+#: the rollout kernel that _rollout_range calls (its n-specialised copies call the kernel
+#: of their n, see _batch_kernel_for)
+_ROLLOUT_KERNEL = planar_rollout_kernel
+
+
+def _rollout_range_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
                    tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
                    BAND, ws, rk, tau_full, yref, z, q, qd, keep, TQ, TQD, TTAU, TMU, TY, TREF,
                    TTIP, MET, lo, hi):
@@ -351,15 +394,17 @@ def _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold,
             q[i] = Q0[k, i]
             qd[i] = QD0[k, i]
         j = k if keep else 0
-        planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
-                              damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
-                              ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
-                              yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
-                              TTIP[j], MET[k])
+        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, policy, threshold,
+                        damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
+                        ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
+                        yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
+                        TTIP[j], MET[k])
 
 
-@njit(cache=True, parallel=True)
-def rollout_batch_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+_rollout_range = njit(cache=True, _nrt=False)(_rollout_range_py)
+
+
+def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
                          tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub,
                          N, BAND, WS, RK, TF, YR, Z, QS, QDS, keep, TQ, TQD, TTAU, TMU, TY,
                          TREF, TTIP, MET):
@@ -372,6 +417,47 @@ def rollout_batch_kernel(P, g, kinds, idx, active, passive, locked, policy, thre
                        tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
                        BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], keep, TQ, TQD,
                        TTAU, TMU, TY, TREF, TTIP, MET, c * M // nch, (c + 1) * M // nch)
+
+
+rollout_batch_kernel = njit(cache=True, parallel=True)(rollout_batch_kernel_py)
+_BATCH_SPECIALISED = {}
+_RANGE_SPECIALISED = {}
+
+
+def _copy_with_globals(fn, name, **overrides):
+    """fn with some of its globals replaced (numba freezes globals as compile-time
+    constants) and its own name, hence its own entry in numba's on-disk cache."""
+    import types
+
+    new = types.FunctionType(fn.__code__, {**fn.__globals__, **overrides}, name)
+    new.__qualname__ = name
+    new.__module__ = fn.__module__
+    new.__doc__ = fn.__doc__
+    return new
+
+
+def _batch_kernel_for(n: int):
+    """rollout_batch_kernel whose chunks call :func:`~passivearm.sim.rollout.rollout_kernel_for`
+    (n) (the rollout compiled for n joints; the generic one for other n)."""
+    if n not in SPECIALISED_N:
+        return rollout_batch_kernel
+    k = _BATCH_SPECIALISED.get(n)
+    if k is None:
+        k = _BATCH_SPECIALISED[n] = njit(cache=True, parallel=True)(_copy_with_globals(
+            rollout_batch_kernel_py, f"rollout_batch_kernel_n{n}",
+            _rollout_range=_range_kernel_for(n)))
+    return k
+
+
+def _range_kernel_for(n: int):
+    """_rollout_range calling the rollout kernel compiled for n joints (see above)."""
+    if n not in SPECIALISED_N:
+        return _rollout_range
+    k = _RANGE_SPECIALISED.get(n)
+    if k is None:
+        k = _RANGE_SPECIALISED[n] = njit(cache=True, _nrt=False)(_copy_with_globals(
+            _rollout_range_py, f"_rollout_range_n{n}", _ROLLOUT_KERNEL=rollout_kernel_for(n)))
+    return k
 
 
 @dataclass
@@ -538,9 +624,9 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
                 int(substeps), N, BAND)
         outs = (keep_t, TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET)
         if parallel:
-            rollout_batch_kernel(*args, *scratch, *outs)
+            _batch_kernel_for(plan.n)(*args, *scratch, *outs)
         else:
-            _rollout_range(*args, *(s[0] for s in scratch), *outs, 0, M)
+            _range_kernel_for(n)(*args, *(s[0] for s in scratch), *outs, 0, M)
     fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None

@@ -25,10 +25,16 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm.control.law import OK, build_stacked, coupling_law_kernel, solve_inplace
-from passivearm.coords.planar import planar_coords_sc
+from passivearm.control.law import (
+    OK,
+    build_stacked_n,
+    coupling_law_kernel,
+    coupling_law_kernel_n,
+    solve_inplace_n,
+)
+from passivearm.coords.planar import planar_coords_sc_n
 from passivearm.errors import ActuationError, ConfigError, ModelError
-from passivearm.model.planar import planar_mass_bias
+from passivearm.model.planar import planar_mass_bias_n
 
 # Row offsets in the workspace after M, A, A2 (3 n rows), J_y (r rows), tip J (2 rows).
 _B, _WORK, _RHS, _TP, _TA, _P, _A, _QDD, _ZERO, _YDD, _TAU, _YD = (
@@ -102,16 +108,22 @@ def planar_plan(arm, controlled) -> PlanarPlan | None:
 def planar_kinematics(P, g, kinds, idx, q, qd, ws):
     """M, b (planar_mass_bias) and y, J_y, Jdot_y qd (planar_coords_sc) into ``ws``, sharing
     the sines and cosines of the absolute link angles."""
-    n = q.shape[0]
+    planar_kinematics_n(q.shape[0], P, g, kinds, idx, q, qd, ws)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws):
+    """:func:`planar_kinematics` with n given (a compile-time constant in the specialised
+    rollout kernels, see passivearm.model.planar)."""
     r = kinds.shape[0]
     base = 3 * n + r + 2
     M = ws[0:n]
     Jy = ws[3 * n:3 * n + r]
     tipJ = ws[3 * n + r:3 * n + r + 2]
     work = ws[base + _WORK:base + _WORK + 4]
-    planar_mass_bias(P, g, q, qd, M, ws[base + _B], work)
-    planar_coords_sc(P, kinds, idx, work[0], work[1], q, qd, ws[base + _P], Jy,
-                     ws[base + _A], ws[base + _TP], tipJ, ws[base + _TA])
+    planar_mass_bias_n(n, P, g, q, qd, M, ws[base + _B], work)
+    planar_coords_sc_n(n, P, kinds, idx, work[0], work[1], q, qd, ws[base + _P], Jy,
+                       ws[base + _A], ws[base + _TP], tipJ, ws[base + _TA])
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -123,8 +135,8 @@ def measure_from_ws(passive, locked, ws, n, r):
         z[i] = 0.0
     A = ws[n:2 * n]
     rhs = ws[base + _RHS]
-    build_stacked(ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs)
-    return solve_inplace(A, rhs)
+    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs)
+    return solve_inplace_n(n, A, rhs)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -198,13 +210,22 @@ def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, thres
     y in its p row, ydd* in its ydd row. Returns (mu, status); status NONFINITE (2) if the
     state is not finite (nothing computed).
     """
-    n = q.shape[0]
+    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, policy,
+                                 threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
+                                 yd_d, ydd_d, z, t_prev, saturated, ws)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, threshold,
+                          damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,
+                          t_prev, saturated, ws):
+    """:func:`planar_control_step` with n given (the one copy of the fused step)."""
     r = kinds.shape[0]
     base = 3 * n + r + 2
     for i in range(n):
         if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
             return math.nan, NONFINITE
-    planar_kinematics(P, g, kinds, idx, q, qd, ws)
+    planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws)
     Jy = ws[3 * n:3 * n + r]
     yd = ws[base + _YD]
     for i in range(r):
@@ -215,10 +236,10 @@ def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, thres
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, ws[base + _P], yd, z, t_prev, saturated,
                ydd)
-    return coupling_law_kernel(ws[0:n], ws[base + _B], Jy, ws[base + _A], ydd, active,
-                               passive, locked, policy, threshold, damping, tau_max,
-                               ws[base + _TAU], ws[base + _QDD], ws[n:2 * n], ws[2 * n:3 * n],
-                               ws[base + _RHS])
+    return coupling_law_kernel_n(n, ws[0:n], ws[base + _B], Jy, ws[base + _A], ydd, active,
+                                 passive, locked, policy, threshold, damping, tau_max,
+                                 ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
+                                 ws[2 * n:3 * n], ws[base + _RHS])
 
 
 # -- references compiled: Step, Ramp, ConstantVelocity (the readable twins in reference.py) --

@@ -54,7 +54,14 @@ def solve_inplace(A, x):
     A (n, n) is destroyed, x (n,) becomes z. Returns det(A) (0.0 if exactly singular, in
     which case x is left undefined).
     """
-    n = x.shape[0]
+    return solve_inplace_n(x.shape[0], A, x)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def solve_inplace_n(n, A, x):
+    """:func:`solve_inplace` with n given: a compile-time constant in the specialised
+    callers (passivearm.sim.rollout), which LLVM then unrolls; same operations, same numbers.
+    """
     det = 1.0
     for k in range(n):
         p = k
@@ -93,7 +100,12 @@ def solve_inplace(A, x):
 @njit(cache=True, _nrt=False, inline="always")
 def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
     """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
-    n = M.shape[0]
+    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, A, rhs)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs):
+    """:func:`build_stacked` with n given (see :func:`solve_inplace_n`)."""
     npas = passive.shape[0]
     for r in range(npas):
         pj = passive[r]
@@ -133,13 +145,20 @@ def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, thre
     Returns (mu, status); status is SINGULAR when |mu| < threshold (or A is exactly
     singular) under "raise", and tau, qdd are then zero.
     """
-    n = M.shape[0]
-    build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs)
+    return coupling_law_kernel_n(M.shape[0], M, b, Jy, ay, ydd, active, passive, locked,
+                                 policy, threshold, damping, tau_max, tau, qdd, A, A2, rhs)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+                          damping, tau_max, tau, qdd, A, A2, rhs):
+    """:func:`coupling_law_kernel` with n given (see :func:`solve_inplace_n`)."""
+    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs)
     for i in range(n):
         qdd[i] = rhs[i]
         for j in range(n):
             A2[i, j] = A[i, j]
-    mu = solve_inplace(A2, qdd)
+    mu = solve_inplace_n(n, A2, qdd)
     status = OK
     if abs(mu) < threshold or mu == 0.0:
         if policy == RAISE:
@@ -161,7 +180,7 @@ def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, thre
                         s2 += A[k, i] * A[k, j]
                     A2[i, j] = s2
                 A2[i, i] += lam2
-            solve_inplace(A2, qdd)
+            solve_inplace_n(n, A2, qdd)
     if status == SINGULAR:
         for i in range(n):
             qdd[i] = 0.0

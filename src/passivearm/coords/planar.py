@@ -30,7 +30,7 @@ from numba import njit
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ModelError, UnknownNameError
 from passivearm.model.base import CoordinateSet
-from passivearm.model.planar import planar_tip_sc, planar_trig
+from passivearm.model.planar import planar_tip_sc_n, planar_trig
 
 TIP_X, TIP_Y, RADIUS, BEARING, JOINT, LINK = range(6)
 _LINK_RE = re.compile(r"^link(\d+)\.angle$")
@@ -50,8 +50,14 @@ def planar_coords(P, kinds, idx, q, qd, p, J, a, tip_p, tip_J, tip_a):
 def planar_coords_sc(P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a):
     """:func:`planar_coords` given s, c (n,) = sin, cos of the absolute link angles
     (:func:`~passivearm.model.planar.planar_trig`); they may be the rows of tip_J."""
-    n = q.shape[0]
-    planar_tip_sc(P, s, c, qd, tip_p, tip_J, tip_a)
+    planar_coords_sc_n(q.shape[0], P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_coords_sc_n(n, P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a):
+    """:func:`planar_coords_sc` with n given (a compile-time constant in the specialised
+    callers, see passivearm.model.planar)."""
+    planar_tip_sc_n(n, P, s, c, qd, tip_p, tip_J, tip_a)
     px = tip_p[0]
     py = tip_p[1]
     vx = 0.0

@@ -39,11 +39,24 @@ N_PARAM = 8
 # The kernels are compiled without the numba runtime (``_nrt=False``): they never allocate,
 # and without it no reference counting is done on the array arguments, which at n = 2 would
 # cost more than the arithmetic.
+#
+# Each formula is written once, in a ``*_n`` kernel that takes the number of joints n as its
+# first argument; the public kernel passes n = q.shape[0]. A caller compiled for one n (the
+# specialised rollout kernels, passivearm.sim.rollout) passes a compile-time constant, so
+# LLVM unrolls the loops and keeps the small arrays' values in registers: the same
+# operations in the same order, hence the same numbers.
 @njit(cache=True, _nrt=False, inline="always")
 def planar_trig(q, s, c):
     """s (n,) = sin(theta_k), c (n,) = cos(theta_k), theta_k = q_1 + ... + q_k (absolute angles)."""
+    planar_trig_n(q.shape[0], q, s, c)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_trig_n(n, q, s, c):
+    """:func:`planar_trig` for the first n joints (n a compile-time constant in specialised
+    callers)."""
     th = 0.0
-    for k in range(q.shape[0]):
+    for k in range(n):
         th += q[k]
         s[k] = math.sin(th)
         c[k] = math.cos(th)
@@ -61,15 +74,26 @@ def planar_mass_bias(P, g, q, qd, M, b, work):
     M : (n, n) output, kg m^2.  b : (n,) output, N m.
     work : (4, n) scratch; on return work[0], work[1] hold sin, cos of the absolute angles.
     """
-    planar_trig(q, work[0], work[1])
-    planar_mass_bias_sc(P, g, qd, M, b, work)
+    planar_mass_bias_n(q.shape[0], P, g, q, qd, M, b, work)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_mass_bias_n(n, P, g, q, qd, M, b, work):
+    """:func:`planar_mass_bias` with n given (module comment above the kernels)."""
+    planar_trig_n(n, q, work[0], work[1])
+    planar_mass_bias_sc_n(n, P, g, qd, M, b, work)
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def planar_mass_bias_sc(P, g, qd, M, b, work):
     """:func:`planar_mass_bias` given work[0] = sin, work[1] = cos of the absolute angles
     (:func:`planar_trig`); work[2:4] is scratch."""
-    n = qd.shape[0]
+    planar_mass_bias_sc_n(qd.shape[0], P, g, qd, M, b, work)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_mass_bias_sc_n(n, P, g, qd, M, b, work):
+    """:func:`planar_mass_bias_sc` with n given (the formula of M and b)."""
     s = work[0]
     c = work[1]
     jx = work[2]
@@ -146,7 +170,12 @@ def planar_tip(P, q, qd, pos, J, acc):
 def planar_tip_sc(P, s, c, qd, pos, J, acc):
     """:func:`planar_tip` given s, c (n,) = sin, cos of the absolute angles; s and c may be
     the rows of J (they are read before being overwritten)."""
-    n = qd.shape[0]
+    planar_tip_sc_n(qd.shape[0], P, s, c, qd, pos, J, acc)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_tip_sc_n(n, P, s, c, qd, pos, J, acc):
+    """:func:`planar_tip_sc` with n given (the formula of the tip kinematics)."""
     w = 0.0
     pos[0] = 0.0
     pos[1] = 0.0

@@ -22,8 +22,8 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm.control.law import solve_inplace
-from passivearm.model.planar import planar_mass_bias
+from passivearm.control.law import solve_inplace, solve_inplace_n
+from passivearm.model.planar import planar_mass_bias_n
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -32,7 +32,13 @@ def constrained_qdd(M, b, tau_full, locked, qdd, A):
 
     Locked rows are replaced by the identity, so one n x n solve serves every brake state.
     """
-    n = M.shape[0]
+    constrained_qdd_n(M.shape[0], M, b, tau_full, locked, qdd, A)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def constrained_qdd_n(n, M, b, tau_full, locked, qdd, A):
+    """:func:`constrained_qdd` with n given (a compile-time constant in the specialised
+    rollout kernels, see passivearm.model.planar)."""
     for i in range(n):
         if locked[i]:
             for j in range(n):
@@ -43,7 +49,7 @@ def constrained_qdd(M, b, tau_full, locked, qdd, A):
             for j in range(n):
                 A[i, j] = 0.0 if locked[j] else M[i, j]
             qdd[i] = tau_full[i] - b[i]
-    solve_inplace(A, qdd)
+    solve_inplace_n(n, A, qdd)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -66,9 +72,9 @@ def impact_velocity(M, qd, locked, out, A):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _planar_deriv(P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
-    planar_mass_bias(P, g, q, qd, M, b, work)
-    constrained_qdd(M, b, tau_full, locked, qdd, A)
+def _planar_deriv_n(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
+    planar_mass_bias_n(n, P, g, q, qd, M, b, work)
+    constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
 
 
 #: rows of the RK4 workspace beyond the n rows of M: 9 stage vectors, A (n rows), b, work (4)
@@ -93,7 +99,13 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
 
 @njit(cache=True, _nrt=False)
 def _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
-    n = q.shape[0]
+    _rk4_body_n(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
+    """The RK4 steps (the one copy), n given: :func:`_rk4_body` passes q.shape[0], the
+    specialised rollout kernels a compile-time constant."""
     M = ws[0:n]
     k1q = ws[n]
     k1v = ws[n + 1]
@@ -109,24 +121,24 @@ def _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
     work = ws[2 * n + 10:2 * n + 14]
     for step in range(nsub):
         if have0 and step == 0:
-            constrained_qdd(M0, b0, tau_full, locked, k1v, A)
+            constrained_qdd_n(n, M0, b0, tau_full, locked, k1v, A)
         else:
-            _planar_deriv(P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
+            _planar_deriv_n(n, P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
         for i in range(n):
             k1q[i] = qd[i]
             qt[i] = q[i] + 0.5 * h * qd[i]
             vt[i] = qd[i] + 0.5 * h * k1v[i]
-        _planar_deriv(P, g, qt, vt, tau_full, locked, k2v, M, b, A, work)
+        _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k2v, M, b, A, work)
         for i in range(n):
             k2q[i] = vt[i]
             qt[i] = q[i] + 0.5 * h * vt[i]
             vt[i] = qd[i] + 0.5 * h * k2v[i]
-        _planar_deriv(P, g, qt, vt, tau_full, locked, k3v, M, b, A, work)
+        _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k3v, M, b, A, work)
         for i in range(n):
             k3q[i] = vt[i]
             qt[i] = q[i] + h * vt[i]
             vt[i] = qd[i] + h * k3v[i]
-        _planar_deriv(P, g, qt, vt, tau_full, locked, k4v, M, b, A, work)
+        _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k4v, M, b, A, work)
         for i in range(n):
             q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
             qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
@@ -144,6 +156,12 @@ def planar_rk4_first(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
     """:func:`planar_rk4_core` given M0 = M(q), b0 = b(q, qd) at the start (the controller
     computed them at this state): the first stage does not recompute them."""
     _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_rk4_first_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
+    """:func:`planar_rk4_first` with n given (inlined: for the specialised rollouts)."""
+    _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
 
 
 @njit(cache=True, _nrt=False)
