@@ -61,5 +61,10 @@ class ConfigError(PassiveArmError, ValueError):
     """An invalid simulation, controller or scenario setting (the message names the key)."""
 
 
+class NotAtRestError(ConfigError):
+    """A motion that must start at rest (a brake point-to-point move) was given a moving start
+    state."""
+
+
 class PlanningError(PassiveArmError, RuntimeError):
     """A motion planner could not find a feasible phase schedule."""

@@ -57,6 +57,7 @@ from passivearm.errors import (
     KinematicSingularityError,
     ModelError,
     NonFiniteError,
+    NotAtRestError,
     PlanningError,
     UnreachableError,
 )
@@ -64,10 +65,6 @@ from passivearm.model.planar import planar_mass_bias
 from passivearm.motion.reference import Quintic
 
 TWO_PI = 2.0 * math.pi
-
-
-class NotAtRestError(ConfigError):
-    """A motion that must start at rest was given a moving start state."""
 
 
 # -- options -------------------------------------------------------------------------------
