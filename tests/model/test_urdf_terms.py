@@ -193,3 +193,20 @@ def test_memory_passed_in_is_not_modified():
     q = paper_arm().inverse_kinematics(0.4, 0.0)
     _, new, _ = u.compute(0.1, q, np.zeros(2), mem)
     assert mem.integral[0] == 0.01 and new.integral[0] != 0.01
+
+
+@pytest.mark.parametrize("fmt", ["urdf", "mjcf"])
+def test_copied_and_pickled_controllers_compute_the_same_torques_on_their_own_data(fmt):
+    import copy
+    import pickle
+
+    if fmt == "mjcf":
+        pytest.importorskip("mujoco")
+    arm = load_urdf(URDF) if fmt == "urdf" else load_mjcf(MJCF)
+    ctrl = CouplingController(arm, ["tip.y"], reference=Step([0.05]))
+    (q, qd), (q2, qd2) = states(2, 9)
+    want = ctrl.compute(0.1, q, qd, ctrl.reset())[0]
+    for other in (copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl))):
+        assert other._terms.data is not ctrl._terms.data
+        ctrl.compute(0.1, q2, qd2, ctrl.reset())  # the original moves its engine data on
+        np.testing.assert_array_equal(other.compute(0.1, q, qd, other.reset())[0], want)

@@ -312,6 +312,7 @@ class MjcfTerms:
     """
 
     def __init__(self, arm: MjcfArm, coords: FrameCoordinates):
+        self._args = (arm, coords)
         m = self.model = arm.model
         d = self.data = mujoco.MjData(m)
         n, k = arm.n, len(coords.names)
@@ -337,6 +338,11 @@ class MjcfTerms:
         self._nle = np.zeros(n)
         self._out = (np.zeros((n, n)), np.zeros(n), np.zeros(k), np.zeros((k, n)), np.zeros(k),
                      np.zeros(k))
+
+    def __reduce__(self):
+        # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
+        # would not preserve
+        return (type(self), self._args)
 
     def __call__(self, q, qd):
         m, d = self.model, self.data

@@ -412,6 +412,7 @@ class UrdfTerms:
     """
 
     def __init__(self, arm: UrdfArm, coords: FrameCoordinates):
+        self._args = (arm, coords)
         self.model = arm._model
         self.data = self.model.createData()
         n, k = arm.n, len(coords.names)
@@ -441,6 +442,11 @@ class UrdfTerms:
         self._ay = np.zeros(k)
         self._yd = np.zeros(k)
         self._out = (self._M, self._b, self._y, self._Jy, self._ay, self._yd)
+
+    def __reduce__(self):
+        # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
+        # would not preserve
+        return (type(self), self._args)
 
     def __call__(self, q, qd):
         model, data, pq = self.model, self.data, self._pq
