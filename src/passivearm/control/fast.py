@@ -30,7 +30,7 @@ from passivearm.control.law import (
     build_stacked_n,
     coupling_law_kernel,
     coupling_law_kernel_n,
-    solve_inplace_n,
+    det_inplace_n,
 )
 from passivearm.coords.planar import planar_coords_sc_n
 from passivearm.errors import ActuationError, ConfigError, ModelError
@@ -135,8 +135,8 @@ def measure_from_ws(passive, locked, ws, n, r):
         z[i] = 0.0
     A = ws[n:2 * n]
     rhs = ws[base + _RHS]
-    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs)
-    return solve_inplace_n(n, A, rhs)
+    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs, False)
+    return det_inplace_n(n, A)
 
 
 @njit(cache=True, _nrt=False, inline="always")

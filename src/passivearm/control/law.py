@@ -62,6 +62,20 @@ def solve_inplace_n(n, A, x):
     """:func:`solve_inplace` with n given: a compile-time constant in the specialised
     callers (passivearm.sim.rollout), which LLVM then unrolls; same operations, same numbers.
     """
+    return eliminate_n(n, A, x, True)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def det_inplace_n(n, A):
+    """det(A) (n, n) by the elimination of :func:`solve_inplace_n` (the same pivots and
+    products, hence the same number), without a right-hand side; A is destroyed."""
+    return eliminate_n(n, A, A[0], False)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def eliminate_n(n, A, x, with_x):
+    """The one copy of the pivoted elimination: returns det(A); if ``with_x`` (a constant
+    at every call site, so the branch is compiled away) also solves A z = x in place."""
     det = 1.0
     for k in range(n):
         p = k
@@ -78,9 +92,10 @@ def solve_inplace_n(n, A, x):
                 tmp = A[k, j]
                 A[k, j] = A[p, j]
                 A[p, j] = tmp
-            tmp = x[k]
-            x[k] = x[p]
-            x[p] = tmp
+            if with_x:
+                tmp = x[k]
+                x[k] = x[p]
+                x[p] = tmp
         piv = A[k, k]
         det *= piv
         for i in range(k + 1, n):
@@ -88,24 +103,27 @@ def solve_inplace_n(n, A, x):
             if f != 0.0:
                 for j in range(k + 1, n):
                     A[i, j] -= f * A[k, j]
-                x[i] -= f * x[k]
-    for k in range(n - 1, -1, -1):
-        s = x[k]
-        for j in range(k + 1, n):
-            s -= A[k, j] * x[j]
-        x[k] = s / A[k, k]
+                if with_x:
+                    x[i] -= f * x[k]
+    if with_x:
+        for k in range(n - 1, -1, -1):
+            s = x[k]
+            for j in range(k + 1, n):
+                s -= A[k, j] * x[j]
+            x[k] = s / A[k, k]
     return det
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
     """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
-    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, A, rhs)
+    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs):
-    """:func:`build_stacked` with n given (see :func:`solve_inplace_n`)."""
+def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, with_rhs):
+    """:func:`build_stacked` with n given (see :func:`solve_inplace_n`); rhs is filled only
+    if ``with_rhs`` (a constant at each call site; the measure alone needs only A)."""
     npas = passive.shape[0]
     for r in range(npas):
         pj = passive[r]
@@ -113,7 +131,8 @@ def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs):
             for j in range(n):
                 A[r, j] = 0.0
             A[r, pj] = 1.0
-            rhs[r] = 0.0
+            if with_rhs:
+                rhs[r] = 0.0
         else:
             nrm = 0.0
             for j in range(n):
@@ -121,7 +140,8 @@ def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs):
             nrm = math.sqrt(nrm)
             for j in range(n):
                 A[r, j] = M[pj, j] / nrm
-            rhs[r] = -b[pj] / nrm
+            if with_rhs:
+                rhs[r] = -b[pj] / nrm
     for r in range(Jy.shape[0]):
         nrm = 0.0
         for j in range(n):
@@ -131,7 +151,8 @@ def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs):
             nrm = 1.0
         for j in range(n):
             A[npas + r, j] = Jy[r, j] / nrm
-        rhs[npas + r] = (ydd[r] - ay[r]) / nrm
+        if with_rhs:
+            rhs[npas + r] = (ydd[r] - ay[r]) / nrm
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -153,7 +174,7 @@ def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, thre
 def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
                           damping, tau_max, tau, qdd, A, A2, rhs):
     """:func:`coupling_law_kernel` with n given (see :func:`solve_inplace_n`)."""
-    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs)
+    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
     for i in range(n):
         qdd[i] = rhs[i]
         for j in range(n):
