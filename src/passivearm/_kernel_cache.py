@@ -45,3 +45,18 @@ def _configure() -> None:
 
 
 _configure()
+
+
+def copy_with_globals(fn, name: str, **overrides):
+    """A copy of the Python function ``fn`` named ``name`` whose globals ``overrides``
+    replace fn's. numba freezes globals as compile-time constants, so ``njit`` of the copy
+    compiles the same source specialised on them (e.g. NJ = n joints), and the copy's own
+    qualified name gives it its own entry in numba's on-disk cache."""
+    import types
+
+    new = types.FunctionType(fn.__code__, {**fn.__globals__, **overrides}, name,
+                             fn.__defaults__, fn.__closure__)
+    new.__qualname__ = name
+    new.__module__ = fn.__module__
+    new.__doc__ = fn.__doc__
+    return new

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm._kernel_cache import copy_with_globals
 from passivearm.control.fast import (
     _A,
     _B,
@@ -183,9 +184,9 @@ def _grid_kernels_for(n: int):
         return _grid_rows, measure_grid_kernel
     k = _GRID_SPECIALISED.get(n)
     if k is None:
-        rows = njit(cache=True, _nrt=False)(_copy_with_globals(
+        rows = njit(cache=True, _nrt=False)(copy_with_globals(
             _grid_rows_nj, f"_grid_rows_n{n}", NJ=n))
-        par = njit(cache=True, parallel=True)(_copy_with_globals(
+        par = njit(cache=True, parallel=True)(copy_with_globals(
             measure_grid_kernel_py, f"measure_grid_kernel_n{n}", _grid_rows=rows))
         k = _GRID_SPECIALISED[n] = (rows, par)
     return k
@@ -424,18 +425,6 @@ _BATCH_SPECIALISED = {}
 _RANGE_SPECIALISED = {}
 
 
-def _copy_with_globals(fn, name, **overrides):
-    """fn with some of its globals replaced (numba freezes globals as compile-time
-    constants) and its own name, hence its own entry in numba's on-disk cache."""
-    import types
-
-    new = types.FunctionType(fn.__code__, {**fn.__globals__, **overrides}, name)
-    new.__qualname__ = name
-    new.__module__ = fn.__module__
-    new.__doc__ = fn.__doc__
-    return new
-
-
 def _batch_kernel_for(n: int):
     """rollout_batch_kernel whose chunks call :func:`~passivearm.sim.rollout.rollout_kernel_for`
     (n) (the rollout compiled for n joints; the generic one for other n)."""
@@ -443,7 +432,7 @@ def _batch_kernel_for(n: int):
         return rollout_batch_kernel
     k = _BATCH_SPECIALISED.get(n)
     if k is None:
-        k = _BATCH_SPECIALISED[n] = njit(cache=True, parallel=True)(_copy_with_globals(
+        k = _BATCH_SPECIALISED[n] = njit(cache=True, parallel=True)(copy_with_globals(
             rollout_batch_kernel_py, f"rollout_batch_kernel_n{n}",
             _rollout_range=_range_kernel_for(n)))
     return k
@@ -455,7 +444,7 @@ def _range_kernel_for(n: int):
         return _rollout_range
     k = _RANGE_SPECIALISED.get(n)
     if k is None:
-        k = _RANGE_SPECIALISED[n] = njit(cache=True, _nrt=False)(_copy_with_globals(
+        k = _RANGE_SPECIALISED[n] = njit(cache=True, _nrt=False)(copy_with_globals(
             _rollout_range_py, f"_rollout_range_n{n}", _ROLLOUT_KERNEL=rollout_kernel_for(n)))
     return k
 

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm._kernel_cache import copy_with_globals
 from passivearm.control.law import (
     OK,
     build_stacked_n,
@@ -240,6 +241,28 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, 
                                  passive, locked, policy, threshold, damping, tau_max,
                                  ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
                                  ws[2 * n:3 * n], ws[base + _RHS])
+
+
+def _control_step_nj(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                     tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated,
+                     ws):
+    # NJ: a global of the copies made by control_step_for, a compile-time constant
+    return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked,  # noqa: F821
+                                 policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
+                                 qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
+
+
+_CONTROL_STEP_FOR = {}
+
+
+def control_step_for(n: int):
+    """:func:`planar_control_step` compiled for n joints (n a compile-time constant: the
+    loops unrolled; the same operations, the same numbers), inlined into its callers."""
+    k = _CONTROL_STEP_FOR.get(n)
+    if k is None:
+        k = _CONTROL_STEP_FOR[n] = njit(cache=True, _nrt=False, inline="always")(
+            copy_with_globals(_control_step_nj, f"planar_control_step_n{n}", NJ=n))
+    return k
 
 
 # -- references compiled: Step, Ramp, ConstantVelocity (the readable twins in reference.py) --

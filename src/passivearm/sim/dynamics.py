@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm._kernel_cache import copy_with_globals
 from passivearm.control.law import solve_inplace, solve_inplace_n
 from passivearm.model.planar import planar_mass_bias_n
 
@@ -190,6 +191,25 @@ def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsu
         if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
             return 2
     return 0
+
+
+def _rk4_first_nj(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
+    # NJ: a global of the copies made by rk4_first_for, a compile-time constant
+    _rk4_body_n(NJ, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)  # noqa: F821
+
+
+_RK4_FIRST_FOR = {}
+
+
+def rk4_first_for(n: int):
+    """:func:`planar_rk4_first` compiled for n joints (n a compile-time constant: the loops
+    unrolled; the same operations, the same numbers), not inlined, so that its callers stay
+    cheap to compile."""
+    k = _RK4_FIRST_FOR.get(n)
+    if k is None:
+        k = _RK4_FIRST_FOR[n] = njit(cache=True, _nrt=False)(
+            copy_with_globals(_rk4_first_nj, f"planar_rk4_first_n{n}", NJ=n))
+    return k
 
 
 def planar_workspace(n: int) -> np.ndarray:

@@ -37,6 +37,7 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm._kernel_cache import copy_with_globals
 from passivearm.control.fast import (
     _B,
     _P,
@@ -44,27 +45,27 @@ from passivearm.control.fast import (
     _TP,
     NONFINITE,
     REF_EXTERNAL,
+    control_step_for,
     integral_bounds,
     pack_reference,
-    planar_control_step_n,
+    planar_control_step,
     planar_plan,
     reference_kernel,
     workspace,
 )
 from passivearm.control.law import OK
 from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
-from passivearm.sim.dynamics import planar_rk4_first_n, planar_workspace
+from passivearm.sim.dynamics import planar_rk4_first, planar_workspace, rk4_first_for
 
 METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measure0", "steps",
            "status", "max_error", "last_measure", "band")
 N_METRICS = len(METRICS)
 
 
-@njit(cache=True, _nrt=False)
-def planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
-                          damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
-                          dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
-                          T_mu, T_y, T_ref, T_tip, metrics):
+def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
+                           damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
+                           dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
+                           T_mu, T_y, T_ref, T_tip, metrics):
     """One closed-loop run (module doc); q, qd (n,) are advanced in place.
 
     yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.control.fast.workspace`,
@@ -72,25 +73,10 @@ def planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, thr
     T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS).
     Returns the status.
     """
-    return planar_rollout_body(
-        q.shape[0], (P, g, kinds, idx, active, passive, locked),
-        (policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R), q, qd,
-        dt, nsub, N, band, ws, rk, tau_full, yref, z, keep,
-        (T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip), metrics)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_rollout_body(n, model, law, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z,
-                        keep, traj, metrics):
-    """The one copy of the closed-loop run, n given (:func:`planar_rollout_kernel` passes
-    q.shape[0]; :func:`rollout_kernel_for` a compile-time constant). The arguments of
-    :func:`planar_rollout_kernel`, grouped in tuples (numba cannot inline a call of more
-    than 30 arguments): model = (P, g, kinds, idx, active, passive, locked), law = (policy,
-    threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R), traj = (T_q,
-    T_qd, T_tau, T_mu, T_y, T_ref, T_tip)."""
-    P, g, kinds, idx, active, passive, locked = model
-    policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R = law
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = traj
+    # The one copy of the run. Its globals NJ, _CONTROL_STEP and _RK4_FIRST are 0, the
+    # generic control step and RK4 here; in the copies of rollout_kernel_for(n) they are n and
+    # the control step and RK4 compiled for n (numba freezes globals as constants).
+    n = q.shape[0] if NJ == 0 else NJ
     r = kinds.shape[0]
     base = 3 * n + r + 2
     h = dt / nsub
@@ -122,10 +108,9 @@ def planar_rollout_body(n, model, law, q, qd, dt, nsub, N, band, ws, rk, tau_ful
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = planar_control_step_n(n, P, g, kinds, idx, active, passive, locked,
-                                           policy, threshold, damping, tau_max, kp, kv, ki,
-                                           zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
-                                           saturated, ws)
+        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, policy,
+                                   threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
+                                   yd_d, ydd_d, z, t_prev, saturated, ws)
         t_prev = t
         last_mu = mu
         if status != OK:
@@ -180,8 +165,7 @@ def planar_rollout_body(n, model, law, q, qd, dt, nsub, N, band, ws, rk, tau_ful
             T_tip[k, 1] = ws[base + _TP, 1]
         done = k + 1
         if k < N - 1:
-            planar_rk4_first_n(n, P, g, q, qd, tau_full, locked, h, nsub, rk, ws[0:n],
-                               ws[base + _B])
+            _RK4_FIRST(P, g, q, qd, tau_full, locked, h, nsub, rk, ws[0:n], ws[base + _B])
             for i in range(n):
                 if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
                     status = NONFINITE
@@ -204,46 +188,32 @@ def planar_rollout_body(n, model, law, q, qd, dt, nsub, N, band, ws, rk, tau_ful
     return status
 
 
+NJ = 0
+_CONTROL_STEP = planar_control_step
+_RK4_FIRST = planar_rk4_first
+planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(
+    _planar_rollout_kernel, "planar_rollout_kernel"))
+
 #: joint counts for which :func:`rollout_kernel_for` compiles a specialised kernel
 SPECIALISED_N = (2, 3)
 _SPECIALISED = {}
 
 
-def _rollout_kernel_nj(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
-                       tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N,
-                       band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y,
-                       T_ref, T_tip, metrics):
-    # NJ is a global of the specialised copy (_make_rollout_kernel): a compile-time constant
-    return planar_rollout_body(
-        NJ, (P, g, kinds, idx, active, passive, locked),  # noqa: F821
-        (policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R), q, qd,
-        dt, nsub, N, band, ws, rk, tau_full, yref, z, keep,
-        (T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip), metrics)
-
-
-def _make_rollout_kernel(n: int):
-    """The entry point above with the global NJ = n (numba freezes globals as constants); its
-    own qualified name gives it its own entry in numba's on-disk cache."""
-    import types
-
-    fn = types.FunctionType(_rollout_kernel_nj.__code__, {**globals(), "NJ": n},
-                            f"planar_rollout_kernel_n{n}")
-    fn.__qualname__ = f"planar_rollout_kernel_n{n}"
-    fn.__module__ = __name__
-    fn.__doc__ = f"planar_rollout_kernel specialised for n = {n} joints."
-    return njit(cache=True, _nrt=False)(fn)
-
-
 def rollout_kernel_for(n: int):
-    """:func:`planar_rollout_kernel` compiled for n joints: the same body with n a
-    compile-time constant (a closure variable), so LLVM unrolls every loop over the joints and
-    keeps the small arrays in registers; the same operations in the same order, hence the
-    same numbers (tested). For n outside :data:`SPECIALISED_N` the generic kernel."""
+    """:func:`planar_rollout_kernel` compiled for n joints: the same source with n a
+    compile-time constant, calling the control step and the RK4 step compiled for n
+    (:func:`~passivearm.control.fast.control_step_for`,
+    :func:`~passivearm.sim.dynamics.rk4_first_for`), so LLVM unrolls every loop over the
+    joints and keeps the small arrays in registers; the same operations in the same order,
+    hence the same numbers (tested). For n outside :data:`SPECIALISED_N` the generic kernel.
+    """
     if n not in SPECIALISED_N:
         return planar_rollout_kernel
     k = _SPECIALISED.get(n)
     if k is None:
-        k = _SPECIALISED[n] = _make_rollout_kernel(n)
+        k = _SPECIALISED[n] = njit(cache=True, _nrt=False)(copy_with_globals(
+            _planar_rollout_kernel, f"planar_rollout_kernel_n{n}", NJ=n,
+            _CONTROL_STEP=control_step_for(n), _RK4_FIRST=rk4_first_for(n)))
     return k
 
 
