@@ -33,6 +33,7 @@ the coupling dictates; with two motors (s, d) both are controlled.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -53,12 +54,13 @@ def _point(name, v):
     return a
 
 
-class Path:
+class Path(ABC):
     """A planar path: :meth:`local` gives (s, d), their gradients (2, 2) and Hessians
     (2, 2, 2) at a point p (2,), m."""
 
+    @abstractmethod
     def local(self, p: np.ndarray):
-        raise NotImplementedError
+        """(s, d), gradients (2, 2) and Hessians (2, 2, 2) of the path coordinates at p."""
 
 
 @dataclass(frozen=True)
