@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from benchmarks.reference_numpy import NumpyController
 from passivearm.data.models import __file__ as _models_init
 
 
@@ -47,31 +48,10 @@ class PinocchioPaperArm:
         return M, b, d.oMf[self.fid].translation, J, acc.linear
 
 
-class PinocchioController:
-    """eq (9) + stacked law on Pinocchio's quantities (controlled tip y or x)."""
+class PinocchioController(NumpyController):
+    """eq (9) + stacked law (the numpy reference's) on Pinocchio's quantities, with the rotor
+    inertia and viscous friction the URDF has no tag for (controlled tip y or x)."""
 
-    def __init__(self, arm: PinocchioPaperArm, controlled="y", *, target=0.05, omega=10.0):
-        self.arm = arm
-        self.row = {"x": 0, "y": 1}[controlled]
-        self.kp, self.kv, self.ki = 3 * omega**2, 3 * omega, omega**3
-        self.target = target
-        self.z = 0.0
-        self.t_prev = None
-
-    def step(self, t, q, qd):
+    def terms(self, q, qd):
         M, b, p, J, a = self.arm.quantities(q, qd)
-        M = M + np.diag(self.arm.armature)
-        b = b + self.arm.damping * qd
-        k = self.row
-        Jy = J[k]
-        y, yd = p[k], Jy @ qd
-        e = self.target - y
-        if self.t_prev is not None and t > self.t_prev:
-            self.z += e * (t - self.t_prev)
-        self.t_prev = t
-        ydd = self.kv * (0.0 - yd) + self.kp * e + self.ki * self.z
-        nm, nj = np.linalg.norm(M[1]), np.linalg.norm(Jy)
-        A = np.array([M[1] / nm, Jy / nj])
-        rhs = np.array([-b[1] / nm, (ydd - a[k]) / nj])
-        qdd = np.linalg.solve(A, rhs)
-        return np.array([M[0] @ qdd + b[0]]), float(np.linalg.det(A))
+        return M + np.diag(self.arm.armature), b + self.arm.damping * qd, p, J, a

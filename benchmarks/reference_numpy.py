@@ -60,10 +60,14 @@ class NumpyController:
     def reset(self):
         self.z, self.t_prev = 0.0, None
 
+    def terms(self, q, qd):
+        """(M, b, tip position, J, Jdot qd) of the arm at (q, qd)."""
+        M, b = self.arm.mass_bias(q, qd)
+        return (M, b, *self.arm.tip(q, qd))
+
     def step(self, t, q, qd):
         """(tau (1,), mu): reference Step(target), PID, law and measure for one state."""
-        M, b = self.arm.mass_bias(q, qd)
-        p, J, a = self.arm.tip(q, qd)
+        M, b, p, J, a = self.terms(q, qd)
         k = self.row
         y, yd = p[k], J[k] @ qd
         e = self.target - y

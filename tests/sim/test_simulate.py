@@ -121,7 +121,7 @@ def test_paper_step_responses_converge(branch, ctrl, target):
     assert abs(y[-1] - target) < 1e-6
     other = res.coord("x" if ctrl == "y" else "y")
     assert abs(other[-1] - other[0]) > 1e-3  # the compensating coordinate moved
-    assert np.all(res.tau[:, 0] == res.tau[:, 0])  # finite throughout
+    assert np.all(np.isfinite(res.tau))
     assert np.abs(res.measure).min() > 1e-3
 
 
@@ -184,9 +184,8 @@ def test_bad_simulation_input():
         simulate(paper_arm(brakes=[]), f, q0=[0, 1], duration=1.0, locked=["psi"])
     with pytest.raises(ActuationError, match="choose exactly 1"):
         CouplingController(arm, ["x", "y"], reference=Step([0.0, 0.0]))
-    with pytest.raises(NonFiniteError, match="torque is not finite"):
-        Simulator(arm).reset([0, 1]) and Simulator(arm).step(np.array([np.nan]))
     s = Simulator(arm)
     s.reset([0, 1])
-    with pytest.raises(NonFiniteError):
-        s.step(np.array([np.inf]))
+    for bad in (np.nan, np.inf):
+        with pytest.raises(NonFiniteError, match="torque is not finite"):
+            s.step(np.array([bad]))

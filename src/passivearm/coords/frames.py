@@ -241,6 +241,40 @@ class FrameCoordinates(CoordinateSet):
         return f"FrameCoordinates({list(self.names)})"
 
 
+
+class FrameArm(Arm):
+    """An arm whose operational coordinates are frames computed by its engine (URDF arms
+    through Pinocchio, MJCF arms through MuJoCo). Subclasses give ``frame_motion`` and
+    ``_terms(coords)``, the one-pass evaluator of the control step."""
+
+    def coordinates(self, names):
+        """Coordinates by name: ``"<frame>.x|y|z"`` (a URDF link, an MJCF site or body),
+        ``"<frame>.angle"`` (planar arms), or a joint name; see this module."""
+        return FrameCoordinates(self, names)
+
+    def terms_evaluator(self, coords):
+        """The engine's evaluator ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for
+        ``coords`` (a :class:`FrameCoordinates` of this arm), or None for other coordinate
+        sets. Its outputs are preallocated and overwritten by each call."""
+        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
+            return None
+        return self._terms(coords)
+
+    def control_terms(self, coords, q, qd):
+        """(M (n, n), b (n,), y (k,), J_y (k, n), Jdot_y qd (k,)) at (q, qd) in one engine
+        pass: the numbers of :meth:`mass_and_bias` and ``coords.evaluate``.
+
+        Raises :class:`~passivearm.errors.NonFiniteError` on a non-finite state or a wrong
+        shape.
+        """
+        ev = self.terms_evaluator(coords)
+        if ev is None:
+            M, b = self.mass_and_bias(q, qd)
+            return (M, b, *coords.evaluate(q, qd))
+        q, qd = self.check_state(q, qd)
+        return tuple(np.array(a) for a in ev(q, qd)[:5])
+
+
 @njit(cache=True, _nrt=False)
 def model_terms_kernel(Mraw, nle, jp, rows, S, q, qd, pos, jac, acc, M, b, y, Jy, ay, yd):
     """M, b of a model-file arm and its frame coordinates, from the engine's raw arrays::

@@ -64,9 +64,14 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm.coords.frames import FrameCoordinates, FrameMotion, model_terms_kernel
+from passivearm.coords.frames import (
+    FrameArm,
+    FrameCoordinates,
+    FrameMotion,
+    model_terms_kernel,
+)
 from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
-from passivearm.model.base import Actuation, Arm
+from passivearm.model.base import Actuation
 from passivearm.model.urdf import per_joint, pin_configuration, resolve_actuation
 
 try:
@@ -81,7 +86,7 @@ _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_
 _TRN_JOINT = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
-class MjcfArm(Arm):
+class MjcfArm(FrameArm):
     """A serial (or tree) arm of hinge and slide joints described by MJCF (module doc).
 
     Build with :func:`load_mjcf`. The joint order is MuJoCo's dof order. Frames for
@@ -266,32 +271,9 @@ class MjcfArm(Arm):
             out.append(FrameMotion(pos, R, jp, jr, jdp @ qd, jdr @ qd))
         return out
 
-    def coordinates(self, names):
-        """Coordinates by name: ``"<site or body>.x|y|z"``, ``"<frame>.angle"`` (planar), or
-        a joint name; see :mod:`passivearm.coords.frames`."""
-        return FrameCoordinates(self, names)
-
     # -- the per-step hot path ------------------------------------------------------------
-    def terms_evaluator(self, coords):
-        """A :class:`MjcfTerms` ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for ``coords``
-        (a :class:`~passivearm.coords.frames.FrameCoordinates` of this arm), or None for
-        other coordinate sets. Its outputs are preallocated and overwritten by each call."""
-        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
-            return None
+    def _terms(self, coords):
         return MjcfTerms(self, coords)
-
-    def control_terms(self, coords, q, qd):
-        """(M (n, n), b (n,), y (k,), J_y (k, n), Jdot_y qd (k,)) at (q, qd) from one
-        mj_forward: the numbers of :meth:`mass_and_bias` and ``coords.evaluate``.
-
-        Raises :class:`NonFiniteError` on a non-finite state or a wrong shape.
-        """
-        ev = self.terms_evaluator(coords)
-        if ev is None:
-            M, b = self.mass_and_bias(q, qd)
-            return (M, b, *coords.evaluate(q, qd))
-        q, qd = self.check_state(q, qd)
-        return tuple(np.array(a) for a in ev(q, qd)[:5])
 
     def __repr__(self):
         return (f"MjcfArm(source={self.source!r}, joints={list(self.joint_names)}, "

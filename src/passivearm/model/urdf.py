@@ -49,7 +49,12 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm.coords.frames import FrameCoordinates, FrameMotion, model_terms_kernel
+from passivearm.coords.frames import (
+    FrameArm,
+    FrameCoordinates,
+    FrameMotion,
+    model_terms_kernel,
+)
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -58,7 +63,7 @@ from passivearm.errors import (
     NonFiniteError,
     UnknownNameError,
 )
-from passivearm.model.base import Actuation, Arm
+from passivearm.model.base import Actuation
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
 pin = None
@@ -186,7 +191,7 @@ def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes
     return Actuation(n=n, passive=pas, brakes=brk, torque_limit=tl)
 
 
-class UrdfArm(Arm):
+class UrdfArm(FrameArm):
     """A serial arm of revolute and prismatic joints described by a URDF file (module doc).
 
     Build with :func:`load_urdf`. Joints are ordered as Pinocchio orders them (depth first
@@ -288,32 +293,9 @@ class UrdfArm(Arm):
                                    np.array(acc.linear), np.array(acc.angular)))
         return out
 
-    def coordinates(self, names):
-        """Coordinates by name: ``"<frame>.x|y|z"``, ``"<frame>.angle"`` (planar), or a joint
-        name; see :mod:`passivearm.coords.frames`."""
-        return FrameCoordinates(self, names)
-
     # -- the per-step hot path ------------------------------------------------------------
-    def terms_evaluator(self, coords):
-        """A :class:`UrdfTerms` ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for ``coords``
-        (a :class:`~passivearm.coords.frames.FrameCoordinates` of this arm), or None for
-        other coordinate sets. Its outputs are preallocated and overwritten by each call."""
-        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
-            return None
+    def _terms(self, coords):
         return UrdfTerms(self, coords)
-
-    def control_terms(self, coords, q, qd):
-        """(M (n, n), b (n,), y (k,), J_y (k, n), Jdot_y qd (k,)) at (q rad, qd rad/s) in one
-        Pinocchio pass: the numbers of :meth:`mass_and_bias` and ``coords.evaluate``.
-
-        Raises :class:`NonFiniteError` on a non-finite state or a wrong shape.
-        """
-        ev = self.terms_evaluator(coords)
-        if ev is None:
-            M, b = self.mass_and_bias(q, qd)
-            return (M, b, *coords.evaluate(q, qd))
-        q, qd = self.check_state(q, qd)
-        return tuple(np.array(a) for a in ev(q, qd)[:5])
 
     # -- MuJoCo twin ----------------------------------------------------------------------
     def mujoco_xml(self) -> str:

@@ -40,35 +40,34 @@ def constrained_qdd(M, b, tau_full, locked, qdd, A):
 def constrained_qdd_n(n, M, b, tau_full, locked, qdd, A):
     """:func:`constrained_qdd` with n given (a compile-time constant in the specialised
     rollout kernels, see passivearm.model.planar)."""
+    locked_system_n(n, M, locked, A)
     for i in range(n):
-        if locked[i]:
-            for j in range(n):
-                A[i, j] = 0.0
-            A[i, i] = 1.0
-            qdd[i] = 0.0
-        else:
-            for j in range(n):
-                A[i, j] = 0.0 if locked[j] else M[i, j]
-            qdd[i] = tau_full[i] - b[i]
+        qdd[i] = 0.0 if locked[i] else tau_full[i] - b[i]
     solve_inplace_n(n, A, qdd)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def locked_system_n(n, M, locked, A):
+    """A (n, n) = M with the locked rows and columns replaced by the identity's: the matrix of
+    every brake-constrained system (free rows of M on the free joints, qdd_L or qd_L = 0)."""
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = 0.0 if (locked[i] or locked[j]) else M[i, j]
+        if locked[i]:
+            A[i, i] = 1.0
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def impact_velocity(M, qd, locked, out, A):
     """Velocity after locking the joints ``locked`` (n,) bool: M_ff qd_f+ = (M qd-)_f."""
     n = M.shape[0]
+    locked_system_n(n, M, locked, A)
     for i in range(n):
-        if locked[i]:
-            for j in range(n):
-                A[i, j] = 0.0
-            A[i, i] = 1.0
-            out[i] = 0.0
-        else:
-            s = 0.0
+        s = 0.0
+        if not locked[i]:
             for j in range(n):
                 s += M[i, j] * qd[j]
-                A[i, j] = 0.0 if locked[j] else M[i, j]
-            out[i] = s
+        out[i] = s
     solve_inplace(A, out)
 
 
