@@ -1,6 +1,6 @@
-"""The reference: a straightforward numpy implementation of the paper's law (METHOD.md).
+"""The reference: a straightforward numpy implementation of the paper's law (docs/method.md).
 
-Written from METHOD.md section 6 (M, b, tip kinematics of the 2-DOF arm), section 3 (the
+Written from docs/method.md section 6 (M, b, tip kinematics of the 2-DOF arm), section 3 (the
 stacked law) and section 4 (eq 9), the way one would write it without passivearm: numpy
 arrays per call, ``np.linalg.solve`` and ``np.linalg.det``. The benchmark checks that it
 gives passivearm's numbers before timing it.

@@ -2,7 +2,7 @@
 
 The Arai-Tachi method: write the dynamics in operational coordinates, choose as many
 controlled coordinates as there are motors, and use the dynamic coupling to give them any
-acceleration (``../METHOD.md``-style notation throughout; see the README).
+acceleration (docs/method.md notation throughout; see the README).
 """
 
 from passivearm.control import (

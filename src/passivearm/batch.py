@@ -320,7 +320,7 @@ class LawBatch(NamedTuple):
 
 def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
               policy: SingularityPolicy | None = None, parallel: bool = True) -> LawBatch:
-    """The stacked coupling law (METHOD.md eq 8) for N states at once.
+    """The stacked coupling law (docs/method.md eq 8) for N states at once.
 
         [M_p; J_y] qdd = [-b_p; ydd - Jdot_y qd],   tau = M_a qdd + b_a
 

@@ -1,5 +1,5 @@
 """Dynamic-singularity maps: the compiled maps equal the readable measure, and the measure's
-zero set is the paper's closed form (METHOD.md section 5)."""
+zero set is the paper's closed form (docs/method.md section 5)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""The paper's experiments (quick mode) reproduce the physics METHOD.md section 6 describes."""
+"""The paper's experiments (quick mode) reproduce the physics docs/method.md section 6 describes."""
 
 import numpy as np
 import pytest

@@ -107,7 +107,7 @@ def test_spatial6_passive_joint_gets_no_torque_and_urdf_twin_agrees():
         tau, memory, _ = ctrl.compute(k * 1e-3, sim.q, sim.qd, memory)
         sim.step(tau)
         assert sim.data.qfrc_applied[4] == 0.0
-    # after 0.3 s the error is METHOD.md eq (10)'s e0 (1 + wt - w^2 t^2) e^-wt, w = 10 rad/s
+    # after 0.3 s the error is docs/method.md eq (10)'s e0 (1 + wt - w^2 t^2) e^-wt, w = 10 rad/s
     t, w, e0 = 0.3, 10.0, 0.02
     e_ideal = e0 * (1 + w * t - (w * t) ** 2) * np.exp(-w * t)
     z = twin.coordinates(["hand.z"]).value(sim.q)[0]

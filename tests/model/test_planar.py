@@ -11,7 +11,7 @@ PAPER = dict(m1=2.0, m2=1.0, L=0.3, D1=2.2, J_M=0.24)
 
 
 def paper_formulas(q, qd):
-    """METHOD.md section 6, written out."""
+    """docs/method.md section 6, written out."""
     m1, m2, L, D1, JM = (PAPER[k] for k in ("m1", "m2", "L", "D1", "J_M"))
     _, psi = q
     phid, psid = qd

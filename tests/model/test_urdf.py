@@ -46,7 +46,7 @@ TWO_LINK = robot(
 
 
 def closed_form(q, qd, *, m1=2.0, m2=1.0, L=0.3, JM=0.0, D1=0.0):
-    """METHOD.md section 6 formulas (the oracle)."""
+    """docs/method.md section 6 formulas (the oracle)."""
     phi, psi = q
     phid, psid = qd
     c, s = np.cos(psi), np.sin(psi)

@@ -1,4 +1,4 @@
-"""Switching the controlled component (METHOD.md section 5): a y-tracking motion that fails
+"""Switching the controlled component (docs/method.md section 5): a y-tracking motion that fails
 with y fixed succeeds when the supervisor controls x through y's singular region."""
 
 import numpy as np

@@ -110,7 +110,7 @@ def test_closed_loop_error_obeys_eq10():
 @pytest.mark.parametrize("branch", [+1, -1])
 @pytest.mark.parametrize("ctrl, target", [("y", 0.05), ("x", 0.45)])
 def test_paper_step_responses_converge(branch, ctrl, target):
-    """METHOD.md section 6, Fig. 4, from both IK branches. 2 s: on the psi < 0 branch with y
+    """docs/method.md section 6, Fig. 4, from both IK branches. 2 s: on the psi < 0 branch with y
     controlled the compensating x keeps drifting (the passive joint never comes to rest) and
     crosses the dynamic singularity near t = 2.6 s (see the next test)."""
     arm = paper_arm()

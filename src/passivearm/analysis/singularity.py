@@ -1,4 +1,4 @@
-"""Dynamic-singularity maps (METHOD.md section 5, the paper's Fig. 7).
+"""Dynamic-singularity maps (docs/method.md section 5, the paper's Fig. 7).
 
 The measure is that of the law (:func:`passivearm.control.law.singularity_measure`),
 
@@ -215,7 +215,7 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
 
 
 def closed_form_paper(controlled, phi, psi):
-    """The paper's closed-form dynamic-singularity residual (METHOD.md section 5).
+    """The paper's closed-form dynamic-singularity residual (docs/method.md section 5).
 
         y controlled:  c = (1/2) cos(psi) cos(phi + psi) - (1/3) cos(phi)
         x controlled:  c = (1/2) cos(psi) sin(phi + psi) - (1/3) sin(phi)

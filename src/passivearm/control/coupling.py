@@ -65,7 +65,7 @@ def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_pre
 
 
 class CouplingController:
-    """Control r operational coordinates of an arm with r motors (METHOD.md sections 3-4).
+    """Control r operational coordinates of an arm with r motors (docs/method.md sections 3-4).
 
     Parameters
     ----------
@@ -275,7 +275,7 @@ class CouplingController:
 
 def joint_space_controller(arm, **kwargs) -> CouplingController:
     """The authors' earlier joint-space coupling control: controlled = the passive joints'
-    angles (METHOD.md section 7). Needs as many passive joints as motors."""
+    angles (docs/method.md section 7). Needs as many passive joints as motors."""
     names = [arm.joint_names[i] for i in arm.actuation.passive]
     return CouplingController(arm, names, **kwargs)
 

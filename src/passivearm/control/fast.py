@@ -157,7 +157,7 @@ def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
 
 @njit(cache=True, _nrt=False, inline="always")
 def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd):
-    """METHOD.md eq (9) in place, the compiled twin of
+    """docs/method.md eq (9) in place, the compiled twin of
     :func:`passivearm.control.pid.pid_acceleration`:
 
         z += (y_d - y) (t - t_prev)   (unless t_prev is NaN, dt <= 0 or ``saturated``),

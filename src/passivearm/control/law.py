@@ -1,4 +1,4 @@
-"""The coupling control law of Arai and Tachi (METHOD.md section 3, eqs 6-8).
+"""The coupling control law of Arai and Tachi (docs/method.md section 3, eqs 6-8).
 
 Stacked form (the one the controllers use). With the passive rows of eq (1) and the
 acceleration of the controlled coordinates y,
@@ -325,7 +325,7 @@ def singularity_measure(M, J_y, *, passive, locked=None) -> float:
 
 
 def coupling_law_explicit(M, b, J, jdqd, ydd, *, passive, controlled) -> LawOutput:
-    """METHOD.md eq (8), the paper's explicit form (needs J^-1).
+    """docs/method.md eq (8), the paper's explicit form (needs J^-1).
 
         xdd = (M_p H_x)^-1 (-M_p H_y ydd + M_p H Jdot qd - b_p)                  (7)
         tau = {M_a - M_a H_x (M_p H_x)^-1 M_p}(H_y ydd - H Jdot qd)

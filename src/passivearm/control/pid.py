@@ -1,4 +1,4 @@
-"""The PID outer loop of METHOD.md eq (9), with explicit integral memory and anti-windup.
+"""The PID outer loop of docs/method.md eq (9), with explicit integral memory and anti-windup.
 
     ydd* = ydd_d + K_v (yd_d - yd) + K_p (y_d - y) + K_i z,    dz/dt = y_d - y        (9)
 

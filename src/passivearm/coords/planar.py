@@ -1,4 +1,4 @@
-"""Operational coordinates of planar arms (METHOD.md section 2).
+"""Operational coordinates of planar arms (docs/method.md section 2).
 
 Each component is encoded as (kind, index) so that one compiled kernel, ``planar_coords``,
 evaluates any combination:

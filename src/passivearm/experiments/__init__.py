@@ -1,4 +1,4 @@
-"""The paper's experiments (METHOD.md section 6), each a registered function.
+"""The paper's experiments (docs/method.md section 6), each a registered function.
 
 ``EXPERIMENTS`` maps a name to a function ``f(*, quick=False, **params) ->
 ExperimentResult``; ``passivearm reproduce`` runs them all and writes the report. The

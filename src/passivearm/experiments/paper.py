@@ -1,9 +1,9 @@
-"""The experiments of Arai & Tachi (1991), section 4, on the built-in arm (METHOD.md section 6).
+"""The experiments of Arai & Tachi (1991), section 4, on the built-in arm (docs/method.md section 6).
 
 Every experiment starts from rest at the tip position x = 0.4 m, y = 0 m and, unless told
 otherwise, runs both inverse-kinematics branches of that posture (psi = +96.38 deg, "psi_pos",
 and psi = -96.38 deg, "psi_neg"). The controller is :class:`~passivearm.CouplingController`:
-the stacked coupling law (METHOD.md eq 8) fed by the PID outer loop (eq 9) with every pole of
+the stacked coupling law (docs/method.md eq 8) fed by the PID outer loop (eq 9) with every pole of
 eq (10) at -omega (default omega = 10 rad/s, i.e. K_v = 30 1/s, K_p = 300 1/s^2,
 K_i = 1000 1/s^3). The simulation is sample and hold at 1 ms with RK4.
 
@@ -49,7 +49,7 @@ from passivearm.sim import BrakeEvent, Sensor, simulate
 START = (0.4, 0.0)
 #: branch -> run-name suffix
 BRANCH_NAMES = {+1: "psi_pos", -1: "psi_neg"}
-#: steady-state errors the paper measured on its hardware (METHOD.md section 6), m
+#: steady-state errors the paper measured on its hardware (docs/method.md section 6), m
 PAPER_STEADY_STATE_ERROR = {"y": 0.14e-3, "x": 0.08e-3}
 
 _OTHER = {"x": "y", "y": "x"}
@@ -99,7 +99,7 @@ def _run(plant, controller, **kw):
 def _stop_note(run, stop):
     return (f"Run {run} stopped at t = {stop[0]:.3f} s: the arm drifted into a dynamic "
             f"singularity (measure {stop[1]:.2g}); the controller raises there rather than "
-            "command an unbounded torque (METHOD.md section 5).")
+            "command an unbounded torque (docs/method.md section 5).")
 
 
 def _mirror_note(res):
@@ -461,7 +461,7 @@ def singularity_map(arm, controlled: str, xs, ys, *, branch: int = +1) -> dict:
     """The singularity measure and the paper's closed-form residual over a grid of tips.
 
         measure[j, i]  = mu(q(xs[i], ys[j]; branch))   (det of row-normalised [M_p; J_y])
-        residual[j, i] = c(phi, psi) of METHOD.md section 5 at the same posture
+        residual[j, i] = c(phi, psi) of docs/method.md section 5 at the same posture
 
     from :func:`passivearm.analysis.singularity.workspace_map` and
     :func:`~passivearm.analysis.singularity.closed_form_paper`.
@@ -485,7 +485,7 @@ def zero_set_residual(smap, *, exclude_radius: float = 0.05) -> tuple[float, int
     zero is placed by linear interpolation and the closed-form residual evaluated there (by
     the same interpolation of the residual). Cells within ``exclude_radius`` (m) of joint 1
     are skipped: at the origin (psi = pi) the Jacobian row of the tip vanishes and the
-    measure flips sign discontinuously (METHOD.md section 5: "apart from the origin").
+    measure flips sign discontinuously (docs/method.md section 5: "apart from the origin").
     Returns (max |residual| at those zeros, number of zeros); the residual is O(1) over the
     workspace (|residual| <= 5/6), so a value << 1 means the sets coincide.
     """
@@ -532,7 +532,7 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
 
     for y controlled and for x controlled, on both IK branches, beside the closed-form sets
     (1/2) cos psi cos(phi + psi) = (1/3) cos phi (y) and (1/2) cos psi sin(phi + psi) =
-    (1/3) sin phi (x) of METHOD.md section 5.
+    (1/3) sin phi (x) of docs/method.md section 5.
 
     Parameters
     ----------

@@ -39,7 +39,7 @@ from passivearm.sim.result import SimResult
 
 @dataclass
 class ExperimentResult:
-    """What one experiment produced (DESIGN.md principle 7: one result type per kind of
+    """What one experiment produced (docs/design.md principle 7: one result type per kind of
     output).
 
     Attributes

@@ -1,6 +1,6 @@
 """The arm interface: a constant description of a serial arm with active and passive joints.
 
-An arm obeys METHOD.md eq (1)::
+An arm obeys docs/method.md eq (1)::
 
     M(q) qdd + b(q, qd) = S_a^T tau + S_p^T tau_brake
 
@@ -188,7 +188,7 @@ class Arm(ABC):
 
 
 class CoordinateSet(ABC):
-    """Operational coordinates p = f(q) of one arm (METHOD.md section 2).
+    """Operational coordinates p = f(q) of one arm (docs/method.md section 2).
 
     ``names`` lists the k components. :meth:`evaluate` returns the value p (k,), the Jacobian
     J = dp/dq (k, n) and Jdot qd (k,), so that pdd = J qdd + Jdot qd. Units are those of each

@@ -1,6 +1,6 @@
 """Cross-validation of the paper's arm across three engines (``passivearm crosscheck``).
 
-The arm of METHOD.md section 6 exists three times: the closed-form planar model
+The arm of docs/method.md section 6 exists three times: the closed-form planar model
 (:func:`~passivearm.model.planar.paper_arm`), the URDF file on Pinocchio and the MJCF file on
 MuJoCo (both shipped in ``passivearm/data/models``). This module checks that
 

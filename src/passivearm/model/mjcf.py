@@ -1,6 +1,6 @@
 """Arms loaded from MJCF, with dynamics and kinematics from MuJoCo.
 
-METHOD.md eq (1) with MuJoCo's own quantities::
+docs/method.md eq (1) with MuJoCo's own quantities::
 
     M(q)     = mj_fullM                          (joint and actuator armature included)
     b(q, qd) = qfrc_bias - qfrc_passive + frictionloss sgn(qd)

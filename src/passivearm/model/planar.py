@@ -5,14 +5,14 @@ angles theta_k = q_1 + ... + q_k, the centre of mass of link k sits at
 
     C_k = sum_{a<k} l_a (cos theta_a, sin theta_a) + c_k (cos theta_k, sin theta_k)
 
-and the equation of motion (METHOD.md eq 1) has
+and the equation of motion (docs/method.md eq 1) has
 
     M_ij = sum_{k >= max(i,j)} [ m_k dC_k/dq_i . dC_k/dq_j + I_k ] + delta_ij J_M,i
     b_i  = sum_{k >= i} m_k dC_k/dq_i . (a_k - g) + D_i qd_i + F_i sgn(qd_i)
 
 where a_k = -sum_{a<k} l_a w_a^2 (cos, sin)(theta_a) - c_k w_k^2 (cos, sin)(theta_k) is the
 centre-of-mass acceleration at qdd = 0 (w_k = d theta_k / dt) and g the gravity vector in the
-plane. For the paper's arm this reproduces METHOD.md section 6 term by term (a test checks).
+plane. For the paper's arm this reproduces docs/method.md section 6 term by term (a test checks).
 
 The numerical work is done by the numba kernels in this module (``planar_mass_bias`` and
 ``planar_tip``), which take a packed parameter table so that the object API, the batched API
@@ -374,13 +374,13 @@ class PlanarArm(Arm):
                 f"passive={list(self.actuation.passive)})")
 
 
-# The paper's arm (METHOD.md section 6).
+# The paper's arm (docs/method.md section 6).
 PAPER = {"m1": 2.0, "m2": 1.0, "L": 0.3, "D1": 2.2, "J_M": 0.24}
 
 
 def paper_arm(*, passive: Sequence = ("psi",), brakes: Sequence | None = None,
               torque_limit=None, **overrides) -> PlanarArm:
-    """The 2-DOF horizontal arm of Arai & Tachi's experiment (METHOD.md section 6).
+    """The 2-DOF horizontal arm of Arai & Tachi's experiment (docs/method.md section 6).
 
     Joint ``phi`` (active: DC motor through a harmonic drive, J_M = 0.24 kg m^2, D1 = 2.2 N m
     s/rad) and joint ``psi`` (passive, holding brake); uniform rods m1 = 2.0 kg, m2 = 1.0 kg,

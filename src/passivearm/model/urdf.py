@@ -1,6 +1,6 @@
 """Arms loaded from URDF, with dynamics and kinematics from Pinocchio.
 
-METHOD.md eq (1) with::
+docs/method.md eq (1) with::
 
     M(q)     = CRBA(q) + diag(armature)
     b(q, qd) = RNEA(q, qd, qdd=0) + diag(damping) qd + friction sgn(qd)

@@ -4,7 +4,7 @@
   execute (:class:`PTPController`) alternating brake-released coupling phases and
   brake-locked phases; :func:`goto` runs it in the simulator.
 * :mod:`passivearm.motion.switching` -- a supervisor that switches the controlled
-  coordinate on the singularity measure (METHOD.md section 5).
+  coordinate on the singularity measure (docs/method.md section 5).
 * :mod:`passivearm.motion.reference` -- references planned from the measured state.
 """
 

@@ -16,7 +16,7 @@ from passivearm.experiments.registry import ExperimentResult, register_experimen
 
 @register_experiment("ptp_brake", order=60)
 def ptp_brake(*, quick: bool = False, torque_limit: float = 30.0) -> ExperimentResult:
-    """Point-to-point with the brake (METHOD.md section 7) from the paper's posture."""
+    """Point-to-point with the brake (docs/method.md section 7) from the paper's posture."""
     from passivearm.model.planar import paper_arm
     from passivearm.motion.examples import PTP_CASES, ptp_example
     from passivearm.motion.plot import stick_frames
@@ -62,7 +62,7 @@ def switching(*, quick: bool = False) -> ExperimentResult:
     ex = switching_example(duration=4.0)
     res = ExperimentResult(
         name="switching",
-        caption=("Switching the controlled component (METHOD.md section 5): y follows a "
+        caption=("Switching the controlled component (docs/method.md section 5): y follows a "
                  "constant-velocity reference from rest at (0.3, 0.2) m (psi < 0); with y "
                  "fixed the law meets y's dynamic singularity and stops; the supervisor "
                  "controls x there (hysteresis 0.08/0.2 on |mu|) and rejoins the y "

@@ -1,4 +1,4 @@
-"""Point-to-point control with brakes (METHOD.md section 7): plan and execute brake cycles.
+"""Point-to-point control with brakes (docs/method.md section 7): plan and execute brake cycles.
 
 An arm with r motors and braked passive joints reaches a tip goal at rest by alternating
 
@@ -261,7 +261,7 @@ def _check_arm(arm):
     if act.active[0] != 0:
         raise ActuationError(
             "joint 1 is passive: such an arm is not controllable to a tip goal by this "
-            "planner (METHOD.md section 7); make joint 1 active")
+            "planner (docs/method.md section 7); make joint 1 active")
     r = act.r
     ok = (arm.n == 2 and r == 1) or (arm.n == 3 and r in (1, 2) and act.active == tuple(
         range(r)))

@@ -1,4 +1,4 @@
-"""Switching the controlled component (METHOD.md section 5).
+"""Switching the controlled component (docs/method.md section 5).
 
 A supervisor over the coupling law: it controls the first choice of coordinates (e.g. y)
 towards its target and watches that choice's singularity measure mu (the signed Hadamard

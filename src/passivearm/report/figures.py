@@ -279,7 +279,7 @@ def plot_singularity_map(result) -> list[tuple[str, Figure]]:
         fig.colorbar(mesh, ax=axs, shrink=0.8,
                      label=r"singularity measure $\mu$ = det of row-normalised [M$_p$; J$_y$]")
     fig.suptitle("Fig. 7: dynamic singularity (black: zero set of the measure; dashed white: "
-                 "closed form of METHOD.md section 5)", fontsize=8)
+                 "closed form of docs/method.md section 5)", fontsize=8)
     return [(result.name, fig)]
 
 

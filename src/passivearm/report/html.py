@@ -1,7 +1,7 @@
 """The self-contained HTML report of ``passivearm reproduce``.
 
 One file, no server, no external resources: figures are inline base64 PNGs, the style is an
-inline ``<style>``. It opens with the comparison with the paper (METHOD.md section 6), then
+inline ``<style>``. It opens with the comparison with the paper (docs/method.md section 6), then
 one section per experiment: figure, caption, metrics table, notes.
 """
 
@@ -66,7 +66,7 @@ DEFINITIONS = [
     ("tracking error away from start/reversal", "max |y - y_d| over the samples more than "
      "0.5 s after every jump of the commanded velocity (start, reversal, end)."),
     ("singularity measure", "mu = det of [M_p; J_y] with each row divided by its norm "
-     "(dimensionless, -1..1), zero exactly on the dynamic singularity (METHOD.md section 5)."),
+     "(dimensionless, -1..1), zero exactly on the dynamic singularity (docs/method.md section 5)."),
 ]
 
 

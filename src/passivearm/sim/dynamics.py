@@ -1,4 +1,4 @@
-"""Forward dynamics with brakes, brake impacts and the RK4 step (DESIGN.md principle 6).
+"""Forward dynamics with brakes, brake impacts and the RK4 step (docs/design.md principle 6).
 
 A locked brake is a constraint on the fixed-size plant: qd_L = 0, qdd_L = 0, and the free
 joints obey the free rows of eq (1),

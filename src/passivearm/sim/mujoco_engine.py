@@ -6,7 +6,7 @@ The plant is an :class:`~passivearm.model.mjcf.MjcfArm` integrated by MuJoCo's o
     tau_k, memory = controller.compute(t_k, q(t_k), qd(t_k), memory, locked_k)
 
 and tau_k is held over the ``substeps`` MuJoCo steps of h = dt / substeps that make up the
-period (DESIGN.md principle 5). tau is the force at the joints. How it reaches them
+period (docs/design.md principle 5). tau is the force at the joints. How it reaches them
 (``drive``):
 
 ``"applied"`` (default)
@@ -26,7 +26,7 @@ integrator set by ``integrator`` (RK4 by default, ``"file"`` for the file's) and
 set to dt_control / substeps. Joint limits (``limits=False`` disables them; the result's meta
 lists the joints whose limit engaged), ``frictionloss`` and tendon constraints stay MuJoCo's.
 
-Brakes (DESIGN.md principle 6). When a brake engages on a moving joint the velocity jumps as
+Brakes (docs/design.md principle 6). When a brake engages on a moving joint the velocity jumps as
 the constraint impulse dictates (the free rows of M qd are conserved, qd_L+ = 0; MuJoCo's M).
 While locked, the joint is held by one of two models (``brake_model``):
 

@@ -1,4 +1,4 @@
-"""The sample-and-hold simulator (DESIGN.md principle 5).
+"""The sample-and-hold simulator (docs/design.md principle 5).
 
 The controller is called once per control period dt_control (default 1 ms) on the sensed
 state; its torque, clipped to the motors' limits, is held while the integrator (RK4 by

@@ -1,7 +1,7 @@
 """Example arms shipped with passivearm, as URDF and MJCF files.
 
 =========================  ==================================================================
-``arai_tachi.urdf``        the paper's 2-DOF horizontal arm (METHOD.md section 6), Pinocchio
+``arai_tachi.urdf``        the paper's 2-DOF horizontal arm (docs/method.md section 6), Pinocchio
 ``arai_tachi.xml``         the same arm in MJCF, MuJoCo
 ``planar3_rrp.xml``        planar 3-link arm, joints 1-2 active, joint 3 passive with brake
 ``planar3_rpp.xml``        planar 3-link arm, joint 1 active, joints 2-3 passive with brakes

@@ -2,7 +2,7 @@
   A horizontal planar 3-link arm: joints j1 and j2 are active (motors), joint j3 is passive
   with a holding brake (the one-joint equality j3_brake). With two motors the tip's x and y
   are controlled while link 3 swings as the coupling dictates (the "second-order
-  nonholonomic" case of METHOD.md section 7). Uniform rods about z; gravity along -z does
+  nonholonomic" case of docs/method.md section 7). Uniform rods about z; gravity along -z does
   no work.
 -->
 <mujoco model="planar3_rrp">
