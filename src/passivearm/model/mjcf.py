@@ -523,5 +523,8 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     act = resolve_actuation(names, label, passive=passive, brakes=brakes,
                             torque_limit=torque_limit, file_passive=file_passive,
                             file_brakes=list(locks), file_limits=file_limit)
-    return MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
-                   gear=gear, file_torque_limit=file_limit)
+    arm = MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
+                  gear=gear, file_torque_limit=file_limit)
+    if isinstance(source, str) and source.lstrip().startswith("<"):
+        arm.xml_text = source  # so that a run can record the arm (model/describe.py)
+    return arm

@@ -97,7 +97,7 @@ def _concat(parts) -> SimResult:
     first = parts[0]
     meta = dict(first.meta, duration=float(arrays["t"][-1]))
     return SimResult(**arrays, joint_names=first.joint_names, coord_names=first.coord_names,
-                     controlled=first.controlled, meta=meta)
+                     controlled=first.controlled, meta=meta, arm_spec=first.arm_spec)
 
 
 def executed_schedule(events, t_end) -> tuple[Phase, ...]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,6 +54,9 @@ class SimResult:
     controller gives none).  p : (N, k) operational coordinates named ``coord_names``.
     ref : (N, r) reference of the controlled coordinates (NaN where none).
     joint_names, coord_names, controlled : names.  meta : the configuration that made it.
+    arm_spec : the arm that made it as plain data (:func:`passivearm.model.describe.
+    describe_arm`), so that the run can be redrawn (:meth:`animate`, ``passivearm view``);
+    None for runs saved before it was recorded or of an arm it cannot describe.
     """
 
     t: np.ndarray
@@ -67,6 +71,17 @@ class SimResult:
     coord_names: tuple[str, ...]
     controlled: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict)
+    arm_spec: dict | None = None
+
+    def animate(self, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
+                **options) -> Path:
+        """Write an animation of the run to ``path`` (``.gif``, or ``.mp4`` with the ``viz``
+        extra): the arm drawn at ``fps`` frames per second of video, ``speed`` seconds of run
+        per second of video (1: real time, 0.25: four times slower). ``arm`` overrides the
+        recorded :attr:`arm_spec`. Other options: :func:`passivearm.viewer.animate.animate`."""
+        from passivearm.viewer.animate import animate
+
+        return animate(self, path, arm=arm, fps=fps, speed=speed, **options)
 
     def coord(self, name: str) -> np.ndarray:
         """The logged coordinate ``name``, shape (N,)."""
@@ -105,7 +120,8 @@ class SimResult:
         def write(f):
             f.write("# " + json.dumps(_jsonable({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
-                "controlled": self.controlled, "meta": self.meta})) + "\n")
+                "controlled": self.controlled, "meta": self.meta,
+                "arm_spec": self.arm_spec})) + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -119,27 +135,46 @@ class SimResult:
         names = {"joint_names": np.array(self.joint_names), "coord_names":
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
                  "meta": np.array(json.dumps(_jsonable(self.meta)))}
+        if self.arm_spec is not None:
+            names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
         atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
         return Path(path)
 
     @classmethod
     def load(cls, path) -> SimResult:
-        """Read a result written by :meth:`to_npz` or :meth:`to_csv`."""
+        """Read a result written by :meth:`to_npz` or :meth:`to_csv`.
+
+        Raises :class:`~passivearm.errors.ConfigError` (one line) for a missing, truncated or
+        foreign file."""
         path = Path(path)
         if not path.exists():
             raise ConfigError(f"result file {path} does not exist")
+        if path.is_dir():
+            raise ConfigError(f"result file {path} is a directory; give a .npz or .csv run")
         if path.suffix == ".npz":
-            d = np.load(path, allow_pickle=False)
-            return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
-                       locked=d["locked"].astype(bool),
-                       joint_names=tuple(d["joint_names"].tolist()),
-                       coord_names=tuple(d["coord_names"].tolist()),
-                       controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])))
-        with open(path) as f:
-            info = json.loads(f.readline()[2:])
-            f.readline()
-            table = np.loadtxt(f, delimiter=",", ndmin=2)
+            try:
+                with np.load(path, allow_pickle=False) as d:
+                    spec = json.loads(str(d["arm_spec"])) if "arm_spec" in d.files else None
+                    return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p",
+                                                     "ref")},
+                               locked=d["locked"].astype(bool),
+                               joint_names=tuple(d["joint_names"].tolist()),
+                               coord_names=tuple(d["coord_names"].tolist()),
+                               controlled=tuple(d["controlled"].tolist()),
+                               meta=json.loads(str(d["meta"])), arm_spec=spec)
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+                why = " ".join(str(e).split())[:120] or type(e).__name__
+                raise ConfigError(f"{path} is not a complete passivearm run file ({why}); "
+                                  "write it again with SimResult.to_npz") from None
+        try:
+            with open(path) as f:
+                info = json.loads(f.readline()[2:])
+                f.readline()
+                table = np.loadtxt(f, delimiter=",", ndmin=2)
+        except (OSError, ValueError, UnicodeDecodeError) as e:
+            why = " ".join(str(e).split())[:120] or type(e).__name__
+            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
+                              "it again with SimResult.to_csv") from None
         joints, coords = tuple(info["joint_names"]), tuple(info["coord_names"])
         ctrl = tuple(info["controlled"])
         n, k, c = len(joints), len(coords), len(ctrl)
@@ -149,7 +184,7 @@ class SimResult:
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
-                   meta=info["meta"])
+                   meta=info["meta"], arm_spec=info.get("arm_spec"))
 
 
 def _jsonable(x):

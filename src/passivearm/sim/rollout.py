@@ -283,11 +283,13 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         T["tip"], metrics)
     done = int(metrics[5])
     mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
+    from passivearm.model.describe import describe_arm
+
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
                     measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
                     joint_names=tuple(arm.joint_names), coord_names=("x", "y"),
-                    controlled=tuple(controller.controlled),
+                    controlled=tuple(controller.controlled), arm_spec=describe_arm(arm),
                     meta={"arm": getattr(arm, "name", type(arm).__name__),
                           "controller": repr(controller), "dt_control": dt_control,
                           "substeps": substeps, "duration": duration,

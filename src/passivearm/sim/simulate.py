@@ -303,6 +303,9 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
                locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
                p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
+    from passivearm.model.describe import describe_arm
+
+    spec = describe_arm(arm)
     memory = controller.reset()
     saturated = False
     ev = 0
@@ -311,7 +314,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
 
     def result(upto):
         engine = sim.meta() if hasattr(sim, "meta") else {}
-        return SimResult(**{key: v[:upto] for key, v in out.items()},
+        return SimResult(**{key: v[:upto] for key, v in out.items()}, arm_spec=spec,
                          joint_names=tuple(arm.joint_names), coord_names=tuple(log),
                          controlled=controlled, meta={
                              "arm": getattr(arm, "name", type(arm).__name__),
