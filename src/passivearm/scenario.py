@@ -9,7 +9,8 @@ limit and the singularity policy; the schema is in ``docs/scenario.md`` and an e
 
 Outputs in DIR (default ``./<name>-out``): ``<name>.csv`` and ``<name>.npz`` (the
 :class:`~passivearm.sim.SimResult`), ``<name>.png`` and ``<name>.svg`` (every logged
-coordinate with its reference, the torque and the brake states against time) and
+coordinate with its reference, the torque and the brake states against time),
+``<name>_viewer.html`` (the interactive viewer, :mod:`passivearm.viewer.html`) and
 ``summary.json`` (the scenario as read, and the metrics), each written atomically.
 """
 
@@ -505,6 +506,11 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
                                   f"controlled, reference {scn.reference_type}")
     for fig_name, fig in figures_for(er):
         files += save_figure(fig, out, fig_name)
+    if res.t.size:
+        from passivearm.viewer.html import write_viewer
+
+        files.append(write_viewer(res, out / f"{scn.name}_viewer.html",
+                                  title=f"scenario {scn.name}"))
     text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
                                 "config": scn.config, "metrics": metrics,
                                 "files": [p.name for p in files]}), indent=2, allow_nan=False)

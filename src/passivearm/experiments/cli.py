@@ -2,7 +2,9 @@
 
 Runs every registered experiment (:data:`passivearm.experiments.EXPERIMENTS`), printing one
 line per experiment with its timing, and writes into DIR (default ``./passivearm-out``):
-each figure as PNG and SVG, each run as CSV, the singularity maps as CSV and NPZ,
+each figure as PNG and SVG, each run as CSV with its interactive viewer
+(``<experiment>_<run>_viewer.html``), one animation per experiment
+(``<experiment>_animation.gif``), the singularity maps as CSV and NPZ,
 ``summary.json`` and, last, the self-contained ``report.html``. Every file is written through
 a temporary file and renamed; a previous ``report.html`` and ``summary.json`` are removed
 first, so an interrupted run leaves no report that looks complete.
@@ -22,7 +24,7 @@ DEFAULT_OUT = "passivearm-out"
 
 
 def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=None,
-              command: str | None = None) -> dict:
+              command: str | None = None, viewers: bool = True) -> dict:
     """Run the experiments and write every output into ``out_dir`` (module doc).
 
     Parameters
@@ -30,7 +32,8 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     out_dir : directory, created if needed.  quick : the experiments' quick mode (coarser
     singularity maps; the time responses are the same).  only : names of the experiments to
     run (default all).  progress : ``f(str)`` for the progress lines (default: print to
-    stdout, flushed).  command : the command line recorded in the report.
+    stdout, flushed).  command : the command line recorded in the report.  viewers : write
+    each run's interactive viewer and each experiment's animation (report/output.py).
 
     Returns
     -------
@@ -61,7 +64,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
         res = func(quick=quick)
         t_run = time.perf_counter() - t0
         res.data["elapsed_s"] = t_run
-        files += write_experiment(res, out)
+        files += write_experiment(res, out, viewers=viewers)
         t_tot = time.perf_counter() - t0
         stops = [run for run, m in res.metrics.items()
                  if isinstance(m.get("stopped_at"), float) and m["stopped_at"] == m["stopped_at"]]
@@ -93,7 +96,8 @@ def _handler(args) -> int:
             print(f"{name:<16} {doc[0] if doc else ''}")
         return 0
     cmd = "passivearm reproduce " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    reproduce(args.out, quick=args.quick, only=args.only, command=cmd.strip())
+    reproduce(args.out, quick=args.quick, only=args.only, command=cmd.strip(),
+              viewers=not args.no_viewers)
     return 0
 
 
@@ -109,4 +113,6 @@ def register(subparsers) -> None:
     p.add_argument("--only", action="append", metavar="NAME",
                    help="run only this experiment (repeatable); see --list")
     p.add_argument("--list", action="store_true", help="list the experiments and exit")
+    p.add_argument("--no-viewers", action="store_true",
+                   help="skip the per-run HTML viewers and the animations")
     p.set_defaults(func=_handler)

@@ -4,7 +4,8 @@
 
 writes into ``--out``: ``goto.csv`` (:meth:`~passivearm.sim.SimResult.to_csv`), ``goto.npz``,
 ``summary.json`` (goal, start, metrics, the planned and the executed phase schedules),
-``goto_timeseries.png/.svg`` and ``goto_stick.png/.svg`` (unless ``--no-plot``). Exit status
+``goto_timeseries.png/.svg`` and ``goto_stick.png/.svg`` (unless ``--no-plot``) and
+``goto_viewer.html`` (the interactive viewer, :mod:`passivearm.viewer.html`). Exit status
 0 when the goal is reached (tip within 0.1 mm, at rest, torque limit respected), 1 when the
 run ends without it, 2 on bad input (one line on stderr).
 """
@@ -78,6 +79,11 @@ def run(args) -> int:
         figs = save(plot_timeseries(result), out / "goto_timeseries")
         figs += save(plot_stick(arm, result), out / "goto_stick")
         summary["figures"] = [str(p) for p in figs]
+    from passivearm.viewer.html import write_viewer
+
+    viewer = write_viewer(result.result, out / "goto_viewer.html",
+                          title=f"goto ({args.x:g}, {args.y:g}) m")
+    summary["viewer"] = str(viewer)
     atomic_write(out / "summary.json", lambda f: json.dump(_jsonable(summary), f, indent=1))
     m = result.metrics
     status = "reached" if m["success"] else "NOT reached"

@@ -27,6 +27,7 @@ figcaption{font-size:.9rem;color:#333;margin-top:.3rem}
 .note{background:#fff8e5;border-left:4px solid #e0a800;padding:.4rem .8rem;margin:.6rem 0}
 .meta{color:#555;font-size:.85rem}dt{font-weight:bold}dd{margin:0 0 .4rem 1.2rem}
 code{font-size:.85rem}
+figure.anim img{max-width:432px}.viewers{font-size:.9rem}
 """
 
 #: how each metric is shown: (label, unit shown, scale from SI)
@@ -109,9 +110,28 @@ def _metrics_table(result) -> str:
             + "".join(rows + paper_rows) + "</tbody></table>")
 
 
-def _img(path: Path, alt: str) -> str:
+def _img(path: Path, alt: str, mime: str = "image/png") -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
+    return f'<img src="data:{mime};base64,{data}" alt="{html.escape(alt)}">'
+
+
+def _motion(r) -> str:
+    """The experiment's inline animation and the links to its runs' viewers."""
+    parts = []
+    anim = r.data.get("animation")
+    if anim and Path(anim["path"]).is_file():
+        parts.append(f"<figure class='anim'>{_img(anim['path'], f'{r.name} animation', 'image/gif')}"
+                     f"<figcaption>Animation of run {html.escape(anim['run'])} (file "
+                     f"{html.escape(Path(anim['path']).name)}): blue discs are motors, "
+                     "orange rings passive joints, a red square a locked brake; green, the "
+                     "tip's path; gold, the target.</figcaption></figure>")
+    viewers = r.data.get("viewers") or {}
+    if viewers:
+        links = ", ".join(f"<a href='{html.escape(Path(p).name)}'>{html.escape(run)}</a>"
+                          for run, p in viewers.items())
+        parts.append(f"<p class='viewers'>Interactive viewer (time slider, play, linked "
+                     f"plots; opens from the output folder): {links}</p>")
+    return "".join(parts)
 
 
 def _comparison(results) -> str:
@@ -190,6 +210,7 @@ def render_report(results, *, meta: dict) -> str:
                              + ")</figcaption></figure>")
         if not r.figures:
             parts.append(f"<p>{html.escape(r.caption)}</p>")
+        parts.append(_motion(r))
         parts.append(_metrics_table(r))
         for note in r.notes:
             parts.append(f"<p class='note'>{html.escape(note)}</p>")

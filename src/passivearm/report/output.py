@@ -42,10 +42,15 @@ def _map_table(m) -> tuple[str, np.ndarray]:
     return head, np.column_stack(cols)
 
 
-def write_experiment(result, out_dir) -> list[Path]:
+def write_experiment(result, out_dir, *, viewers: bool = True) -> list[Path]:
     """Write every output of one :class:`~passivearm.experiments.ExperimentResult`.
 
-    - each run: ``<name>_<run>.csv`` (:meth:`~passivearm.sim.SimResult.to_csv`);
+    - each run: ``<name>_<run>.csv`` (:meth:`~passivearm.sim.SimResult.to_csv`) and, unless
+      ``viewers`` is False, its interactive viewer ``<name>_<run>_viewer.html``
+      (:func:`passivearm.viewer.html.write_viewer`); the experiment's first run is also
+      animated as a small ``<name>_animation.gif`` (:func:`passivearm.viewer.animate.
+      animate`). Their paths go to ``result.data["viewers"]`` (run -> path) and
+      ``result.data["animation"]``; a run that cannot be drawn gets a note instead;
     - each singularity map (``data["maps"]``): ``<name>_<controlled>_<branch>.csv`` (long
       table: x, y, measure, residual, phi, psi) and all maps in ``<name>_maps.npz``;
     - each figure of :func:`passivearm.report.figures.figures_for`: ``<fig>.png`` and
@@ -60,6 +65,8 @@ def write_experiment(result, out_dir) -> list[Path]:
     written = []
     for run, sim in result.runs.items():
         written.append(Path(sim.to_csv(out_dir / f"{result.name}_{run}.csv")))
+    if viewers and result.runs:
+        written += _write_viewers(result, out_dir)
     maps = result.data.get("maps") or []
     if maps:
         arrays = {}
@@ -85,6 +92,41 @@ def write_experiment(result, out_dir) -> list[Path]:
         paths = save_figure(fig, out_dir, fig_name)
         result.figures[fig_name] = paths
         written.extend(paths)
+    return written
+
+
+#: the report's inline animation: small, short, a few frames per second
+REPORT_GIF = {"fps": 8.0, "size": (432, 324), "dpi": 72, "max_frames": 48}
+
+
+def _write_viewers(result, out_dir) -> list[Path]:
+    """The runs' viewers and the experiment's animation (:func:`write_experiment`)."""
+    from passivearm.errors import PassiveArmError
+    from passivearm.viewer.animate import MissingExtraError, animate
+    from passivearm.viewer.html import write_viewer
+
+    written = []
+    result.data["viewers"] = {}
+    for run, sim in result.runs.items():
+        try:
+            path = write_viewer(sim, out_dir / f"{result.name}_{run}_viewer.html",
+                                title=f"{result.name}, run {run}")
+        except PassiveArmError as e:
+            result.notes.append(f"No viewer for run {run}: {e}")
+            continue
+        result.data["viewers"][run] = path
+        written.append(path)
+    run, sim = next(iter(result.runs.items()))
+    try:
+        path = animate(sim, out_dir / f"{result.name}_animation.gif",
+                       title=f"{result.name}, run {run}", **REPORT_GIF)
+    except MissingExtraError:
+        return written  # imageio absent: the report shows no animation
+    except PassiveArmError as e:
+        result.notes.append(f"No animation for run {run}: {e}")
+        return written
+    result.data["animation"] = {"run": run, "path": path}
+    written.append(path)
     return written
 
 
