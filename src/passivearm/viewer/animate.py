@@ -281,7 +281,7 @@ class _Figure:
                     self.ref_lines.set_ydata([v, v])
                 else:
                     self.ref_lines.set_xdata([v, v])
-        sp = "" if abs(self.speed - 1) < 1e-12 else f"  ({self.speed:g}x speed)"
+        sp = "" if abs(self.speed - 1) < 1e-12 else f"  ({self.speed:.3g}x speed)"
         self.stamp.set_text(f"t = {d.t[k]:6.3f} s{sp}")
         braked = [j for j in range(len(d.joint_names)) if d.brakes[j]]
         self.brake_text.set_text("\n".join(
@@ -313,6 +313,21 @@ class _Figure:
 
     def close(self):
         self.plt.close(self.fig)
+
+
+def _write_gif(path, fig, count: int, rate: float) -> None:
+    """Frames 0..count-1 of ``fig`` as a looping GIF, each shown 1/rate s (Pillow, streamed:
+    the frames are drawn as Pillow asks for them)."""
+    from PIL import Image
+
+    def frame(k):
+        fig.update(k, k / rate)
+        return Image.fromarray(fig.rgb())
+
+    first = frame(0)
+    rest = (frame(k) for k in range(1, count))
+    first.save(path, format="GIF", save_all=True, append_images=rest, loop=0,
+               duration=int(round(1000.0 / rate)), disposal=1, optimize=False)
 
 
 def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
@@ -362,18 +377,17 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
     os.close(fd)
     try:
         if fmt == ".gif":
-            writer = iio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / rate,
-                                    loop=0)
+            _write_gif(tmp, fig, times.size, rate)
         else:
             writer = iio.get_writer(tmp, format="FFMPEG", mode="I", fps=rate,
                                     codec="libx264", pixelformat="yuv420p", quality=7,
                                     macro_block_size=16, ffmpeg_log_level="error")
-        try:
-            for k in range(times.size):
-                fig.update(k, k / rate)
-                writer.append_data(fig.rgb())
-        finally:
-            writer.close()
+            try:
+                for k in range(times.size):
+                    fig.update(k, k / rate)
+                    writer.append_data(fig.rgb())
+            finally:
+                writer.close()
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
