@@ -13,7 +13,7 @@ import pytest
 
 from passivearm import SimResult, paper_arm
 from passivearm.errors import ConfigError, ModelError
-from passivearm.model.describe import arm_from_spec, describe_arm
+from passivearm.model.describe import arm_from_spec
 from passivearm.viewer import RunDrawing
 from passivearm.viewer.animate import frame_times, gif_fps
 

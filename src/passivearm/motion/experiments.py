@@ -69,7 +69,16 @@ def switching(*, quick: bool = False) -> ExperimentResult:
                  "reference past it."),
         kind="timeseries", params={"start": ex["start"], "branch": ex["branch"],
                                    "velocity": ex["velocity"]})
-    res.runs = {"fixed_y": ex["fixed"], "switching": ex["switching"]}
+    sw = ex["switching"]
+    # the switching run's reference column: the task reference y_d(t) (x is controlled, on a
+    # blend, inside the shaded intervals)
+    y_d = np.array([ex["reference"](t)[0][0] for t in sw.t])[:, None]
+    res.runs = {"fixed_y": ex["fixed"], "switching": replace(sw, controlled=("y",), ref=y_d)}
+    switches = [(float(t), tuple(c)) for t, c in ex["switches"]]
+    res.data["events"] = [(t, f"{c[0]} controlled") for t, c in switches if t > 0]
+    ends = [t for t, _ in switches[1:]] + [float(sw.t[-1])]
+    res.data["intervals"] = [(t, t1, f"{c[0]} controlled") for (t, c), t1 in
+                             zip(switches, ends, strict=True) if c != ("y",)]
     res.metrics = {"fixed_y": {"stopped_at": float(ex["fixed"].t[-1])},
                    "switching": {"final_error": ex["tracking_error"],
                                  "peak_torque": ex["peak_torque"],

@@ -191,8 +191,9 @@ def plot_tracking(result) -> list[tuple[str, Figure]]:
 # -- stick diagram (Fig. 6) ----------------------------------------------------------------
 @register_plotter("stick")
 def plot_stick(result) -> list[tuple[str, Figure]]:
-    """Arm postures at regular intervals (grey while the brake is locked, coloured after
-    release, darker = later), the tip path, and y(t) against its reference (dashed)."""
+    """Arm postures at regular intervals (grey while a brake is locked, coloured while
+    released, darker = later; the legend says so), the tip path, and y(t) against its
+    reference (dashed)."""
     sticks = result.data.get("sticks", {})
     t_rel = result.params.get("release_time_s")
     items = _runs(result)
@@ -203,9 +204,13 @@ def plot_stick(result) -> list[tuple[str, Figure]]:
         ax = axs[0, c]
         times, frames = sticks[run]
         t_end = times[-1] if len(times) else 1.0
+        braked = sim.locked.any(axis=0)
+        seen = set()
         for tk, pts in zip(times, frames, strict=True):
             frac = 0.25 + 0.75 * (tk / t_end if t_end > 0 else 1.0)
-            released = t_rel is None or tk >= t_rel - 1e-9
+            k = min(int(np.searchsorted(sim.t, tk - 1e-12)), len(sim.t) - 1)
+            released = not (braked.any() and sim.locked[k, braked].any())
+            seen.add(released)
             colour = col if released else "0.6"
             ax.plot(pts[:, 0], pts[:, 1], "-", color=colour, alpha=frac, lw=1.0)
             ax.plot(pts[1:, 0], pts[1:, 1], "o", color=colour, alpha=frac, ms=2.5)
@@ -213,7 +218,21 @@ def plot_stick(result) -> list[tuple[str, Figure]]:
         ax.plot([0], [0], "ks", ms=5)
         ax.set(xlabel="x [m]", ylabel="y [m]", title=_label(run, info))
         ax.set_aspect("equal", adjustable="datalim")
-        ax.legend(loc="best", fontsize=7)
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color="0.6", marker="o", ms=2.5, lw=1.0,
+                          label="posture, brake locked (psi held)"),
+                   Line2D([], [], color=col, marker="o", ms=2.5, lw=1.0,
+                          label="posture, brake released"),
+                   Line2D([], [], color="k", lw=0.8, label="tip path"),
+                   Line2D([], [], color="k", marker="s", ms=5, ls="none",
+                          label="joint 1 (base)")]
+        if True not in seen:
+            handles.pop(1)
+        if False not in seen:
+            handles.pop(0)
+        ax.legend(handles=handles, loc="best", fontsize=7,
+                  title="fainter = earlier", title_fontsize=7)
         ay = axs[1, c]
         ay.plot(sim.t, sim.coord("y"), color=col, label="y")
         ay.plot(sim.t, sim.ref[:, 0], "k--", lw=1.0, label="y$_d$ (after release)")
@@ -286,33 +305,74 @@ def plot_singularity_map(result) -> list[tuple[str, Figure]]:
 # -- generic time series ---------------------------------------------------------------------
 @register_plotter("timeseries")
 def plot_timeseries(result) -> list[tuple[str, Figure]]:
-    """Every logged coordinate (reference dashed where there is one), the motor torques and
-    the brake states of every run, against time."""
+    """Every logged coordinate (its reference dashed: black when every run shares it), the
+    motor torques and, only if some brake locks, the brake states of every run, against
+    time. ``result.data["events"]`` [(t, label)] draws dotted vertical lines (e.g. the
+    switches of the controlled coordinate, labelled at the top), ``result.data["intervals"]``
+    [(t0, t1, label)] shades spans (e.g. where another coordinate is controlled); a run
+    that ended before its duration (stopped at a dynamic singularity) is marked where it
+    stopped."""
     items = _runs(result)
     coords = list(dict.fromkeys(c for _, s, _, _ in items for c in s.coord_names))
-    nrow = len(coords) + 2
+    braked_any = any(s.locked.any() for _, s, _, _ in items)
+    nrow = len(coords) + 1 + int(braked_any)
     fig, axs = plt.subplots(nrow, 1, figsize=(6.4, 1.7 * nrow), layout="constrained",
                             sharex=True, squeeze=False)
     axs = axs[:, 0]
+    a_tau = axs[len(coords)]
+    shared = {}
+    for c in coords:
+        refs = [(s.t, s.ref[:, s.controlled.index(c)]) for _, s, _, _ in items
+                if c in s.controlled and np.isfinite(s.ref[:, s.controlled.index(c)]).any()]
+        if len(refs) > 1:
+            T, R = max(refs, key=lambda tr: tr[0].size)
+            if all(np.allclose(r[np.isfinite(r)], np.interp(t, T, R)[np.isfinite(r)],
+                               atol=1e-12) for t, r in refs):
+                shared[c] = (T, R)
+    for t0, t1, *_ in result.data.get("intervals", []):
+        for ax in axs:
+            ax.axvspan(t0, t1, color="#fdebd0", lw=0, zorder=0)
+    for te, label in result.data.get("events", []):
+        for ax in axs:
+            ax.axvline(te, color="0.35", ls=":", lw=0.9)
+        axs[0].annotate(label, (te, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(2, -10), textcoords="offset points", fontsize=7, color="0.3")
     for run, sim, info, col in items:
         lab = _label(run, info)
         for i, c in enumerate(coords):
             if c in sim.coord_names:
                 axs[i].plot(sim.t, sim.coord(c), color=col, label=lab)
-            if c in sim.controlled:
+            if c in sim.controlled and c not in shared:
                 axs[i].plot(sim.t, sim.ref[:, sim.controlled.index(c)], "--", color=col,
                             lw=1.0, label=f"{lab} reference")
         for k in range(sim.tau.shape[1]):
-            axs[-2].plot(sim.t, sim.tau[:, k], color=col, label=f"{lab} motor {k + 1}")
-        braked = [j for j in range(len(sim.joint_names)) if sim.locked[:, j].any()]
-        for k, j in enumerate(braked):
-            # offset several joints slightly so that their steps stay distinguishable
-            axs[-1].step(sim.t, sim.locked[:, j].astype(float) + 0.03 * k, where="post",
-                         color=col, label=f"{lab} {sim.joint_names[j]}")
+            a_tau.plot(sim.t, sim.tau[:, k], color=col, label=f"{lab} motor {k + 1}")
+        stopped = bool(sim.t.size and sim.meta.get("duration")
+                       and sim.t[-1] < sim.meta["duration"] - 1e-9)
+        for ax in axs:
+            _mark_stop(ax, sim, col)
+        if stopped:
+            axs[0].annotate(f"{lab} stops", (sim.t[-1], 0.5), xycoords=("data", "axes fraction"),
+                            xytext=(-3, 0), textcoords="offset points", ha="right",
+                            fontsize=7, color=col)
+        if braked_any:
+            braked = [j for j in range(len(sim.joint_names)) if sim.locked[:, j].any()]
+            for k, j in enumerate(braked):
+                # offset several joints slightly so that their steps stay distinguishable
+                axs[-1].step(sim.t, sim.locked[:, j].astype(float) + 0.03 * k, where="post",
+                             color=col, label=f"{lab} {sim.joint_names[j]}")
+    for c, (T, R) in shared.items():
+        i = coords.index(c)
+        axs[i].plot(T, R, "k--", lw=1.0, label=f"reference {c}$_d$")
     for i, c in enumerate(coords):
         axs[i].set_ylabel(f"{c} [{_unit(c)}]")
-    axs[-2].set_ylabel(r"$\tau$ [N m]")
-    axs[-1].set(ylabel="brake locked [1]", xlabel="time t [s]", ylim=(-0.1, 1.2))
+        if any(c in s.controlled for _, s, _, _ in items) and i:
+            axs[i].legend(loc="best", fontsize=7)
+    a_tau.set_ylabel(r"$\tau$ [N m]")
+    if braked_any:
+        axs[-1].set(ylabel="brake locked [1]", ylim=(-0.1, 1.2))
+        axs[-1].legend(loc="best", fontsize=7)
+    axs[-1].set_xlabel("time t [s]")
     axs[0].legend(loc="best", fontsize=7)
     axs[0].set_title(result.caption, fontsize=8, wrap=True)
     return [(result.name, fig)]

@@ -120,7 +120,8 @@ def _motion(r) -> str:
     parts = []
     anim = r.data.get("animation")
     if anim and Path(anim["path"]).is_file():
-        parts.append(f"<figure class='anim'>{_img(anim['path'], f'{r.name} animation', 'image/gif')}"
+        img = _img(anim["path"], f"{r.name} animation", "image/gif")
+        parts.append(f"<figure class='anim'>{img}"
                      f"<figcaption>Animation of run {html.escape(anim['run'])} (file "
                      f"{html.escape(Path(anim['path']).name)}): blue discs are motors, "
                      "orange rings passive joints, a red square a locked brake; green, the "
