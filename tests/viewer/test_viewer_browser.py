@@ -100,18 +100,18 @@ def test_planar_viewer_slider_tip_and_play(browser, planar_run, tmp_path):
         assert "LOCKED" in page.inner_text("#status")
         click_slider(page, 0.0)
         assert "released" in page.inner_text("#status")
-        # play advances the time
+        # play advances the time (at 0.1x the 0.6 s run takes 6 s of wall time)
+        page.select_option("#speed", "0.1")
         t_before = drawn(page)["t"]
         page.click("#play")
         page.wait_for_function("+document.getElementById('arm').dataset.t > "
-                               f"{t_before + 0.05}", timeout=10000)
+                               f"{t_before + 0.02}", timeout=10000)
         page.click("#play")  # pause
+        state = page.evaluate("window.passivearmViewer.state()")
+        assert not state["playing"] and t_before < state["t"] < planar_run.t[-1]
         t_paused = drawn(page)["t"]
         page.wait_for_timeout(300)
         assert drawn(page)["t"] == t_paused
-        # slower playback: 0.25x covers less run time in the same wall time
-        page.select_option("#speed", "0.25")
-        assert "0.25" in page.inner_text("#app")  # the stamp/selector shows the speed
         # every plot is drawn and follows the cursor
         assert page.locator(".plots canvas").count() >= 5
     finally:

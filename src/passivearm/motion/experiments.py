@@ -75,6 +75,7 @@ def switching(*, quick: bool = False) -> ExperimentResult:
     y_d = np.array([ex["reference"](t)[0][0] for t in sw.t])[:, None]
     res.runs = {"fixed_y": ex["fixed"], "switching": replace(sw, controlled=("y",), ref=y_d)}
     switches = [(float(t), tuple(c)) for t, c in ex["switches"]]
+    res.data["animate_run"] = "switching"
     res.data["events"] = [(t, f"{c[0]} controlled") for t, c in switches if t > 0]
     ends = [t for t, _ in switches[1:]] + [float(sw.t[-1])]
     res.data["intervals"] = [(t, t1, f"{c[0]} controlled") for (t, c), t1 in

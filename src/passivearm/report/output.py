@@ -47,8 +47,9 @@ def write_experiment(result, out_dir, *, viewers: bool = True) -> list[Path]:
 
     - each run: ``<name>_<run>.csv`` (:meth:`~passivearm.sim.SimResult.to_csv`) and, unless
       ``viewers`` is False, its interactive viewer ``<name>_<run>_viewer.html``
-      (:func:`passivearm.viewer.html.write_viewer`); the experiment's first run is also
-      animated as a small ``<name>_animation.gif`` (:func:`passivearm.viewer.animate.
+      (:func:`passivearm.viewer.html.write_viewer`); the experiment's run
+      ``data["animate_run"]`` (default its first) is also animated as a small
+      ``<name>_animation.gif`` (:func:`passivearm.viewer.animate.
       animate`). Their paths go to ``result.data["viewers"]`` (run -> path) and
       ``result.data["animation"]``; a run that cannot be drawn gets a note instead;
     - each singularity map (``data["maps"]``): ``<name>_<controlled>_<branch>.csv`` (long
@@ -116,7 +117,9 @@ def _write_viewers(result, out_dir) -> list[Path]:
             continue
         result.data["viewers"][run] = path
         written.append(path)
-    run, sim = next(iter(result.runs.items()))
+    run = result.data.get("animate_run")
+    run = run if run in result.runs else next(iter(result.runs))
+    sim = result.runs[run]
     try:
         path = animate(sim, out_dir / f"{result.name}_animation.gif",
                        title=f"{result.name}, run {run}", **REPORT_GIF)

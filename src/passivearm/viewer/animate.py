@@ -124,8 +124,8 @@ class _Figure:
             else:
                 span[1] = span[0] / box
             ax.set(xlim=(c[0] - span[0] / 2, c[0] + span[0] / 2),
-                   ylim=(c[1] - span[1] / 2, c[1] + span[1] / 2), xlabel="x [m]",
-                   ylabel="y [m]")
+                   ylim=(c[1] - span[1] / 2, c[1] + span[1] / 2),
+                   xlabel=f"{d.plane_axes[0]} [m]", ylabel=f"{d.plane_axes[1]} [m]")
             ax.set_aspect("equal", adjustable="box")
             ax.grid(True, alpha=0.2)
             self.links, = ax.plot([], [], "-", color=LINK, lw=5, solid_capstyle="round",

@@ -9,7 +9,8 @@ and hold, so the state at time t is the last sample at or before t):
 with o_j the origin of joint j and d = 2 for the closed-form planar arms (x, y in the arm's
 plane: ``PlanarArm.joint_positions``), d = 3 for arms from URDF/MJCF files (joint frames from
 the arm's own kinematics, ``frame_motion``; a joint's axis is its column of the angular
-Jacobian). The tip is the last frame of the chain (URDF: the last link; MJCF: the last site,
+Jacobian). A file arm whose joint axes all lie along one world axis and which stays in one
+plane normal to it (e.g. ``planar3_rrp.xml``) is drawn in 2-D in that plane. The tip is the last frame of the chain (URDF: the last link; MJCF: the last site,
 else the last body). Joint kinds (active, passive, passive with brake) and the brake states
 come from the arm's actuation and the run's ``locked`` column; the target is what the run's
 references say about the tip (``meta['goal']`` (x, y) of a point-to-point run, or the
@@ -103,6 +104,21 @@ def resolve_arm(result, arm=None):
     return arm
 
 
+def _world_plane(points, axes, tol: float = 1e-9):
+    """For a file arm that moves in a world coordinate plane (every joint axis along one world
+    axis, every point at one height along it): (the two kept axes' indices, their names),
+    else None."""
+    a = np.abs(axes.reshape(-1, 3))
+    for k in range(3):
+        if np.all(a[:, k] > 1 - tol):
+            height = points[:, :, k]
+            span = max(float(np.ptp(points)), 1e-3)
+            if np.ptp(height) <= tol * span * 1e3:
+                keep = [i for i in range(3) if i != k]
+                return keep, tuple("xyz"[i] for i in keep)
+    return None
+
+
 def _arm_label(arm, result) -> str:
     """A short name of the arm: its ``name``, else its model file's stem."""
     name = getattr(arm, "name", None)
@@ -152,6 +168,8 @@ class RunDrawing:
     joint_names, tip_name : names.  arm_name : the arm's name.  goal : (d,) or None.
     tracked : (F, d) the point whose path and target are drawn: the frame whose x, y, z
     are controlled, else the tip; ``tracked_name`` its frame.
+    plane_axes : the world axes of a planar drawing's (horizontal, vertical), e.g.
+    ("x", "z") for a file arm moving in the x-z plane.
     """
 
     kind: str
@@ -169,6 +187,7 @@ class RunDrawing:
     goal: np.ndarray | None = None
     tracked: np.ndarray | None = None
     tracked_name: str = "tip"
+    plane_axes: tuple[str, str] = ("x", "y")
     extra: dict = field(default_factory=dict)
 
     @property
@@ -252,6 +271,15 @@ class RunDrawing:
                     a = fm[j].jac_ang[:, j]
                     nrm = np.linalg.norm(a)
                     axes[k, j] = a / nrm if nrm > 0 else (0.0, 0.0, 1.0)
+        plane_axes = ("x", "y")
+        if kind == "spatial":
+            flat = _world_plane(points, axes)
+            if flat is not None:
+                keep, plane_axes = flat
+                kind = "planar"
+                points = points[:, :, keep]
+                tracked = tracked[:, keep]
+                axes = None
         act = arm.actuation
         passive = np.zeros(n, bool)
         passive[list(act.passive)] = True
@@ -267,12 +295,14 @@ class RunDrawing:
                 goal[2] = 0.0
         target = None
         comps = {}
+        frame_arm = not isinstance(arm, PlanarArm)
+        names = plane_axes if kind == "planar" else ("x", "y", "z")
         for i, c in enumerate(result.controlled):
             base, _, comp = c.rpartition(".")
-            if kind == "planar" and c in ("x", "y"):
+            if not frame_arm and c in ("x", "y"):
                 comps[("x", "y").index(c)] = i
-            elif kind == "spatial" and base == tracked_name and comp in ("x", "y", "z"):
-                comps[("x", "y", "z").index(comp)] = i
+            elif frame_arm and base == tracked_name and comp in names:
+                comps[names.index(comp)] = i
         if comps and result.ref.size:
             target = np.full((len(idx), d), np.nan)
             for axis, i in comps.items():
@@ -283,6 +313,6 @@ class RunDrawing:
                    axes=axes, passive=passive, brakes=brakes,
                    locked=np.asarray(result.locked, bool)[idx], target=target,
                    joint_names=tuple(result.joint_names), tip_name=tip_name,
-                   tracked=tracked, tracked_name=tracked_name,
+                   tracked=tracked, tracked_name=tracked_name, plane_axes=plane_axes,
                    arm_name=_arm_label(arm, result),
                    goal=goal, extra={"arm": arm})

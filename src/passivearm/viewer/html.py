@@ -105,8 +105,8 @@ def _series(result, drawing: RunDrawing, arm) -> list[dict]:
         groups.append({"title": "singularity measure mu (0: dynamic singularity)",
                        "unit": "1", "zero": True,
                        "lines": [{"name": "mu", "y": _round(mu, 5), "color": "#8e44ad"}]})
-    braked = [j for j in arm.actuation.brakes]
-    if braked:
+    braked = [j for j in arm.actuation.brakes if result.locked[:, j].any()]
+    if braked:  # no panel for brakes that never lock
         groups.append({"title": "brake states (1: locked)", "unit": "1", "step": True,
                        "ylim": [-0.15, 1.25],
                        "lines": [{"name": result.joint_names[j],
@@ -118,7 +118,9 @@ def _series(result, drawing: RunDrawing, arm) -> list[dict]:
 
 def _singularity_map(result, drawing: RunDrawing, arm) -> dict | None:
     """Both branches' maps of the controlled coordinate for a 2-link planar arm, or None."""
-    if drawing.kind != "planar" or arm.n != 2 or not result.controlled:
+    from passivearm.model.planar import PlanarArm
+
+    if not isinstance(arm, PlanarArm) or arm.n != 2 or not result.controlled:
         return None
     from passivearm.analysis.singularity import workspace_map
 
@@ -155,6 +157,7 @@ def viewer_data(result, *, arm=None, title: str | None = None,
         "t": _round(drawing.t, 6), "index": drawing.index.tolist(),
         "points": _round(drawing.points.reshape(F, -1), 6),
         "tracked": _round(drawing.tracked, 6), "tracked_name": drawing.tracked_name,
+        "plane_axes": list(drawing.plane_axes),
         "locked": drawing.locked.astype(int).tolist(),
         "target": None if drawing.target is None else _round(drawing.target, 6),
         "goal": None if drawing.goal is None else _round(drawing.goal, 6),

@@ -130,7 +130,10 @@
       g.strokeStyle = v === 0 ? '#c8c8c8' : COL.grid; g.beginPath(); g.moveTo(0, Y([0, v])); g.lineTo(w, Y([0, v])); g.stroke();
       g.fillStyle = '#888'; g.fillText(tickLabel(v, gy), 2, Y([0, v]) - 2);
     });
-    g.fillStyle = '#888'; g.fillText(dim === 3 ? 'x [m] →, z [m] ↑ (projection)' : 'x [m] →, y [m] ↑', w - 150, 12);
+    var pa = D.plane_axes || ['x', 'y'];
+    g.textAlign = 'right'; g.fillStyle = '#888';
+    g.fillText(dim === 3 ? 'x [m] →, z [m] ↑ (projection)' : pa[0] + ' [m] →, ' + pa[1] + ' [m] ↑', w - 6, 12);
+    g.textAlign = 'left';
     // target
     if (D.target) {
       var tg = D.target[k];
@@ -168,8 +171,10 @@
     var tip = proj(point(k, P - 1)), tpx = X(tip), tpy = Y(tip);
     disc(g, tpx, tpy, 4.5, '#000', '#000', 0);
     // time stamp
-    g.fillStyle = '#000'; g.font = 'bold 13px ui-monospace,monospace';
-    g.fillText('t = ' + D.t[k].toFixed(3) + ' s' + (state.speed !== 1 ? '  (' + state.speed + '× speed)' : ''), 10, 18);
+    var stamp = 't = ' + D.t[k].toFixed(3) + ' s' + (state.speed !== 1 ? '  (' + state.speed + '× speed)' : '');
+    g.font = 'bold 13px ui-monospace,monospace';
+    g.fillStyle = 'rgba(255,255,255,0.88)'; g.fillRect(4, 3, g.measureText(stamp).width + 12, 21);
+    g.fillStyle = '#000'; g.fillText(stamp, 10, 18);
     armCanvas.dataset.t = String(D.t[k]);
     armCanvas.dataset.index = String(D.index[k]);
     armCanvas.dataset.tipPx = String(tpx);
@@ -275,8 +280,9 @@
 
   // ---- plots -------------------------------------------------------------------------
   var t0 = D.t[0], t1 = D.t[F - 1] > D.t[0] ? D.t[F - 1] : D.t[0] + 1;
-  function drawPlot(p, k) {
-    var S = setupCanvas(p.c), g = S.g, w = S.w, h = S.h, grp = p.grp;
+  function plotBackground(p, w, h) {
+    // axes, grid and every line, drawn once per size into an offscreen canvas
+    var grp = p.grp, dpr = window.devicePixelRatio || 1;
     var L = 54, R = 16, T = 16, B = 16;
     var lo = Infinity, hi = -Infinity;
     if (grp.ylim) { lo = grp.ylim[0]; hi = grp.ylim[1]; } else {
@@ -288,7 +294,9 @@
     }
     var X = function (t) { return L + (w - L - R) * (t - t0) / (t1 - t0); };
     var Y = function (v) { return T + (h - T - B) * (hi - v) / (hi - lo); };
-    g.clearRect(0, 0, w, h); g.fillStyle = '#fff'; g.fillRect(0, 0, w, h);
+    var c = document.createElement('canvas'); c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
+    var g = c.getContext('2d'); g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.fillStyle = '#fff'; g.fillRect(0, 0, w, h);
     g.font = '10px sans-serif'; g.lineWidth = 1;
     var yt = niceTicks(lo, hi, 4), xt = niceTicks(t0, t1, 8);
     yt.forEach(function (v) {
@@ -303,7 +311,6 @@
     g.textAlign = 'left';
     if (grp.zero) { g.strokeStyle = '#000'; g.beginPath(); g.moveTo(L, Y(0)); g.lineTo(w - R, Y(0)); g.stroke(); }
     g.strokeStyle = '#999'; g.strokeRect(L, T, w - L - R, h - T - B);
-    var lx = L + 4;
     grp.lines.forEach(function (ln) {
       g.strokeStyle = ln.color; g.lineWidth = 1.4; g.setLineDash(ln.dash ? [5, 3] : []);
       g.beginPath(); var pen = false;
@@ -314,14 +321,25 @@
         else { g.lineTo(X(D.t[i]), Y(v)); }
       }
       g.stroke(); g.setLineDash([]);
+    });
+    return {c: c, w: w, h: h, dpr: dpr, X: X, Y: Y, L: L, R: R, T: T, B: B};
+  }
+  function drawPlot(p, k) {
+    var S = setupCanvas(p.c), g = S.g, w = S.w, h = S.h, grp = p.grp;
+    var dpr = window.devicePixelRatio || 1;
+    if (!p.bg || p.bg.w !== w || p.bg.h !== h || p.bg.dpr !== dpr) { p.bg = plotBackground(p, w, h); }
+    var bg = p.bg, X = bg.X, Y = bg.Y;
+    g.clearRect(0, 0, w, h); g.drawImage(bg.c, 0, 0, w, h);
+    var lx = bg.L + 4;
+    grp.lines.forEach(function (ln) {
       var val = ln.y[k];
       if (val !== null) { disc(g, X(D.t[k]), Y(val), 2.6, ln.color, ln.color, 0); }
       var label = ln.name + ' = ' + (grp.step ? (val ? 'locked' : 'released') : fmt(val));
       g.fillStyle = ln.color; g.font = '10px sans-serif'; g.fillText(label, lx, 11);
       lx += g.measureText(label).width + 12;
     });
-    g.strokeStyle = '#000'; g.lineWidth = 1.2; g.beginPath(); g.moveTo(X(D.t[k]), T); g.lineTo(X(D.t[k]), h - B); g.stroke();
-    p.X = X; p.L = L; p.R = R; p.w = w;
+    g.strokeStyle = '#000'; g.lineWidth = 1.2; g.beginPath(); g.moveTo(X(D.t[k]), bg.T); g.lineTo(X(D.t[k]), h - bg.B); g.stroke();
+    p.X = X; p.L = bg.L; p.R = bg.R; p.w = w;
   }
   plots.forEach(function (p) {
     function seek(ev) {
