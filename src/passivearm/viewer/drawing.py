@@ -10,11 +10,14 @@ with o_j the origin of joint j and d = 2 for the closed-form planar arms (x, y i
 plane: ``PlanarArm.joint_positions``), d = 3 for arms from URDF/MJCF files (joint frames from
 the arm's own kinematics, ``frame_motion``; a joint's axis is its column of the angular
 Jacobian). A file arm whose joint axes all lie along one world axis and which stays in one
-plane normal to it (e.g. ``planar3_rrp.xml``) is drawn in 2-D in that plane. The tip is the last frame of the chain (URDF: the last link; MJCF: the last site,
-else the last body). Joint kinds (active, passive, passive with brake) and the brake states
-come from the arm's actuation and the run's ``locked`` column; the target is what the run's
-references say about the tip (``meta['goal']`` (x, y) of a point-to-point run, or the
-references of the controlled tip coordinates ``x``, ``y`` / ``frame.x``, ``.y``, ``.z``).
+plane normal to it (e.g. ``planar3_rrp.xml``) is drawn in 2-D in that plane. The tip is the
+last frame of the chain (URDF: the last link; MJCF: the last site, else the last body).
+Joint kinds (active, passive, passive with brake) and the brake states come from the arm's
+actuation and the run's ``locked`` column. The drawn path and target are those of the
+"tracked" point: the frame whose position is controlled (``hand.x``, ...), else the tip; the
+target is ``meta['goal']`` (x, y) of a point-to-point run, or the references of the
+controlled components (``x``, ``y`` of a planar arm, ``frame.x``, ``.y``, ``.z``), NaN for
+the components that are not controlled.
 """
 
 from __future__ import annotations
