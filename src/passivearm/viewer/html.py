@@ -67,20 +67,23 @@ def _series(result, drawing: RunDrawing, arm) -> list[dict]:
         except PassiveArmError:
             return None
 
-    lines = []
-    for i, c in enumerate(ctrl):
-        y = value(c)
-        col = cols[i % len(cols)]
-        if y is not None:
-            lines.append({"name": c, "y": _round(y, 7), "color": col})
-        ref = result.ref[idx, i] if result.ref.size else None
-        if ref is not None and np.isfinite(ref).any():
-            lines.append({"name": f"{c} reference", "y": _round(ref, 7), "color": col,
-                          "dash": True})
-    if lines:
-        units = sorted({coordinate_unit(c) for c in ctrl})
-        groups.append({"title": "controlled coordinates (dashed: reference)",
-                       "unit": "/".join(units), "lines": lines})
+    units = list(dict.fromkeys(coordinate_unit(c) for c in ctrl))
+    for unit in units:  # one plot per unit (positions in m, angles in rad)
+        lines = []
+        for i, c in enumerate(ctrl):
+            if coordinate_unit(c) != unit:
+                continue
+            y = value(c)
+            col = cols[i % len(cols)]
+            if y is not None:
+                lines.append({"name": c, "y": _round(y, 7), "color": col})
+            ref = result.ref[idx, i] if result.ref.size else None
+            if ref is not None and np.isfinite(ref).any():
+                lines.append({"name": f"{c} ref", "y": _round(ref, 7), "color": col,
+                              "dash": True})
+        if lines:
+            groups.append({"title": "controlled coordinates (dashed: reference)",
+                           "unit": unit, "lines": lines})
     comp = [c for c in result.coord_names if c not in ctrl]
     if comp:
         groups.append({"title": "compensating coordinates (logged, not controlled)",

@@ -284,6 +284,15 @@
     // axes, grid and every line, drawn once per size into an offscreen canvas
     var grp = p.grp, dpr = window.devicePixelRatio || 1;
     var L = 54, R = 16, T = 16, B = 16;
+    // legend: one label per line ("name = value"), wrapped into rows above the plot
+    var probe = document.createElement('canvas').getContext('2d'); probe.font = '10px sans-serif';
+    var slots = [], lx = L + 4, row = 0;
+    grp.lines.forEach(function (ln) {
+      var wl = probe.measureText(ln.name + ' = -0.00000e-0').width + 12;
+      if (lx + wl > w - R && lx > L + 4) { row += 1; lx = L + 4; }
+      slots.push([lx, 11 + 12 * row]); lx += wl;
+    });
+    T = 16 + 12 * row;
     var lo = Infinity, hi = -Infinity;
     if (grp.ylim) { lo = grp.ylim[0]; hi = grp.ylim[1]; } else {
       grp.lines.forEach(function (ln) { ln.y.forEach(function (v) { if (v !== null) { if (v < lo) { lo = v; } if (v > hi) { hi = v; } } }); });
@@ -322,21 +331,23 @@
       }
       g.stroke(); g.setLineDash([]);
     });
-    return {c: c, w: w, h: h, dpr: dpr, X: X, Y: Y, L: L, R: R, T: T, B: B};
+    return {c: c, w: w, h: h, dpr: dpr, X: X, Y: Y, L: L, R: R, T: T, B: B, slots: slots, rows: row};
   }
   function drawPlot(p, k) {
     var S = setupCanvas(p.c), g = S.g, w = S.w, h = S.h, grp = p.grp;
     var dpr = window.devicePixelRatio || 1;
-    if (!p.bg || p.bg.w !== w || p.bg.h !== h || p.bg.dpr !== dpr) { p.bg = plotBackground(p, w, h); }
+    if (!p.bg || p.bg.w !== w || p.bg.h !== h || p.bg.dpr !== dpr) {
+      p.bg = plotBackground(p, w, h);
+      var want = 120 + 12 * p.bg.rows;  // taller plot for a legend of several rows
+      if (Math.abs(h - want) > 1) { p.c.style.height = want + 'px'; return drawPlot(p, k); }
+    }
     var bg = p.bg, X = bg.X, Y = bg.Y;
     g.clearRect(0, 0, w, h); g.drawImage(bg.c, 0, 0, w, h);
-    var lx = bg.L + 4;
-    grp.lines.forEach(function (ln) {
+    grp.lines.forEach(function (ln, i) {
       var val = ln.y[k];
       if (val !== null) { disc(g, X(D.t[k]), Y(val), 2.6, ln.color, ln.color, 0); }
       var label = ln.name + ' = ' + (grp.step ? (val ? 'locked' : 'released') : fmt(val));
-      g.fillStyle = ln.color; g.font = '10px sans-serif'; g.fillText(label, lx, 11);
-      lx += g.measureText(label).width + 12;
+      g.fillStyle = ln.color; g.font = '10px sans-serif'; g.fillText(label, bg.slots[i][0], bg.slots[i][1]);
     });
     g.strokeStyle = '#000'; g.lineWidth = 1.2; g.beginPath(); g.moveTo(X(D.t[k]), bg.T); g.lineTo(X(D.t[k]), h - bg.B); g.stroke();
     p.X = X; p.L = bg.L; p.R = bg.R; p.w = w;
