@@ -248,7 +248,7 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
     """The rollout kernel compiled with n a compile-time constant (loops unrolled) does the
     same operations in the same order as the generic one: the same numbers, bit for bit,
     including the three-link arm with gravity, Coulomb friction, r = 2 and a locked brake."""
-    import passivearm.sim.rollout as ro
+    import passivearm.kernels.rollout as ro
 
     arm = make()
     ctrl = CouplingController(arm, names, reference=ref, **kw)

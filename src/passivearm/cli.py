@@ -18,7 +18,7 @@ COMMANDS = (
     "passivearm.experiments.cli",   # reproduce
     "passivearm.scenario",          # simulate SCENARIO.toml
     "passivearm.motion.cli",        # goto X Y
-    "passivearm.model.crosscheck",  # crosscheck
+    "passivearm.validation.crosscheck",  # crosscheck
 )
 
 

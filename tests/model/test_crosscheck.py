@@ -10,7 +10,7 @@ pytest.importorskip("pinocchio")
 pytest.importorskip("mujoco")
 
 from passivearm.data.models import path  # noqa: E402
-from passivearm.model import crosscheck  # noqa: E402
+from passivearm.validation import crosscheck  # noqa: E402
 from passivearm.model.mjcf import load_mjcf  # noqa: E402
 
 

@@ -16,7 +16,7 @@ sign (+ for y, - for x) that never vanishes where J_y does not.
 
 :func:`measure_grid` maps joint space, :func:`workspace_map` the Cartesian workspace of a
 2-link arm (one inverse-kinematics branch at a time; NaN outside the reachable annulus). Both
-run the compiled kernels on every core.
+run the compiled kernels (:mod:`passivearm.kernels.batch`) on every core.
 """
 
 from __future__ import annotations
@@ -25,14 +25,13 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-from numba import njit, prange
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm.batch import _coords, _locked_mask, measure_grid_planar, planar_plan
-from passivearm.control.fast import planar_measure, ws_rows
+from passivearm.analysis.batch import _coords, _locked_mask, measure_grid_planar, planar_plan
+from passivearm.control.fast import ws_rows
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
-from passivearm.model.planar import planar_ik2
+from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel  # noqa: F401
+from passivearm.sim.result import atomic_write
 
 
 def measure_grid(arm, controlled, q1, q2, *, q_rest=None, locked=None,
@@ -88,8 +87,6 @@ class SingularityMap:
 
     def save_npz(self, path) -> None:
         """Write xs, ys, measure, q1, q2 and the metadata to a ``.npz`` file (atomic)."""
-        from passivearm.sim.result import atomic_write
-
         def write(f):
             np.savez(f, xs=self.xs, ys=self.ys, measure=self.measure,
                      q1=self.q1 if self.q1 is not None else np.full(self.measure.shape, np.nan),
@@ -111,8 +108,6 @@ class SingularityMap:
 
     def to_csv(self, path) -> None:
         """Write one row per grid point: ``x_m,y_m,measure,q1_rad,q2_rad`` (NaN outside)."""
-        from passivearm.sim.result import atomic_write
-
         X, Y = np.meshgrid(self.xs, self.ys)
         cols = [X.ravel(), Y.ravel(), self.measure.ravel()]
         for qq in (self.q1, self.q2):
@@ -126,35 +121,6 @@ class SingularityMap:
                        comments="", fmt="%.17g")
 
         atomic_write(path, write, "w")
-
-
-@njit(cache=True, _nrt=False)
-def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o, j0, j1,
-                    ws, q):
-    l1 = P[0, 1]
-    l2 = P[1, 1]
-    nan = np.nan
-    for j in range(j0, j1):
-        for i in range(xs.shape[0]):
-            if planar_ik2(l1, l2, xs[i], ys[j], branch, q):
-                q1o[j, i] = q[0]
-                q2o[j, i] = q[1]
-                out[j, i] = planar_measure(P, g, kinds, idx, passive, locked, q, ws)
-            else:
-                q1o[j, i] = nan
-                q2o[j, i] = nan
-                out[j, i] = nan
-
-
-@njit(cache=True, parallel=True)
-def workspace_map_kernel(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o, wss,
-                         qs):
-    """mu at the IK solution of every (xs[i], ys[j]); NaN where unreachable."""
-    nch = wss.shape[0]
-    m = ys.shape[0]
-    for c in prange(nch):
-        _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o,
-                        c * m // nch, (c + 1) * m // nch, wss[c], qs[c])
 
 
 def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,

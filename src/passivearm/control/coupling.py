@@ -17,51 +17,23 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.control.fast import (
     NONFINITE,
     REF_EXTERNAL,
+    FastPlanarStep,
     integral_bounds,
     pack_reference,
-    pid_kernel,
     planar_control_step,
     planar_plan,
-    reference_kernel,
     row,
     workspace,
 )
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, DynamicSingularityError, NonFiniteError
-
-
-@njit(cache=True, _nrt=False)
-def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
-                   z, active, passive, locked, policy, threshold, damping, W):
-    """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
-    composition of :func:`~passivearm.control.fast.reference_kernel`,
-    :func:`~passivearm.control.fast.pid_kernel` and
-    :func:`~passivearm.control.law.coupling_law_kernel` (no formula of its own).
-
-    ref_kind, R : a packed reference (:func:`~passivearm.control.fast.pack_reference`);
-    Y : (3, r) y_d, yd_d, ydd_d, filled here unless ref_kind is REF_EXTERNAL (then given);
-    ydd_d is zeroed unless ``feedforward``. G : (5, r) kp, kv, ki, zlim (|z| bound), tau_max.
-    z (r,) is updated in place. W : (2 n + 4, n) scratch; on return row 2 n + 3 holds tau
-    (first r entries), row 2 n + 2 qdd, row 2 n + 1 ydd*. Returns (mu, status) of the law.
-    """
-    n = M.shape[0]
-    r = y.shape[0]
-    reference_kernel(ref_kind, R, t, Y[0], Y[1], Y[2])
-    if not feedforward:
-        for i in range(r):
-            Y[2, i] = 0.0
-    ydd = W[2 * n + 1, :r]
-    pid_kernel(G[0], G[1], G[2], G[3], t, Y[0], Y[1], Y[2], y, yd, z, t_prev, saturated, ydd)
-    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
-                               damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
-                               W[n:2 * n], W[2 * n])
+from passivearm.kernels.control import pid_law_kernel
+from passivearm.model.base import CoordinateSet
 
 
 class CouplingController:
@@ -83,8 +55,6 @@ class CouplingController:
     def __init__(self, arm, controlled: Sequence[str], *, reference,
                  gains: PIDGains | None = None, policy: SingularityPolicy | None = None,
                  feedforward: bool = True, compensating: Sequence[str] | None = None):
-        from passivearm.model.base import CoordinateSet
-
         if isinstance(controlled, str):
             controlled = [controlled]
         r = arm.actuation.r
@@ -264,8 +234,6 @@ class CouplingController:
         """A :class:`~passivearm.control.fast.FastPlanarStep` of this controller: the same
         control step, compiled and preallocated, ``tau = fast.step(t, q, qd)`` (planar arms
         with a reference)."""
-        from passivearm.control.fast import FastPlanarStep
-
         return FastPlanarStep(self, locked=locked)
 
     def __repr__(self):

@@ -1,16 +1,17 @@
 """Compiled single-state paths for the planar family: the measure, the law, one control step.
 
-Each kernel here is a composition of the formula kernels, never a second copy of a formula:
+The kernels live in :mod:`passivearm.kernels` (re-exported here under their historical
+names); each is a composition of the formula kernels, never a second copy of a formula:
 
-    M, b            planar_mass_bias         (passivearm.model.planar)
-    y, J_y, Jdot_y  planar_coords_sc         (passivearm.coords.planar; shares the sines)
-    ydd* (eq 9)     pid_kernel               (this module; the readable twin is pid_acceleration)
-    tau, qdd, mu    coupling_law_kernel      (passivearm.control.law)
+    M, b            planar_mass_bias         (kernels.planar)
+    y, J_y, Jdot_y  planar_coords_sc         (kernels.planar; shares the sines)
+    ydd* (eq 9)     pid_kernel               (kernels.pid; pid_acceleration runs it too)
+    tau, qdd, mu    coupling_law_kernel      (kernels.law)
 
 All scratch lives in one float workspace ``ws`` of shape (ws_rows(n, r), n) laid out by
-:func:`ws_rows`; the kernels are compiled without the numba runtime (no allocation, no
-reference counting), so the cost at n = 2 is the arithmetic. The planar fast paths need
-n >= 2 (a one-joint arm has nothing passive and runs the generic path).
+:func:`ws_rows` (kernels.scratch); the kernels are compiled without the numba runtime (no
+allocation, no reference counting), so the cost at n = 2 is the arithmetic. The planar fast
+paths need n >= 2 (a one-joint arm has nothing passive and runs the generic path).
 
 :class:`FastPlanarStep` is the documented preallocated entry point for the Python API: one
 object per controller, ``step(t, q, qd) -> tau`` in about a microsecond.
@@ -18,43 +19,59 @@ object per controller, ``step(t, q, qd) -> tau`` in about a microsecond.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm._kernel_cache import copy_with_globals
-from passivearm.control.law import (
-    OK,
-    build_stacked_n,
-    coupling_law_kernel,
-    coupling_law_kernel_n,
-    det_inplace_n,
+from passivearm.control.pid import PIDMemory
+from passivearm.control.reference import ConstantVelocity, Ramp, Step
+from passivearm.coords.planar import PlanarCoordinates
+from passivearm.errors import ActuationError, ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.kernels import pid as _pid
+from passivearm.kernels.control import (
+    fast_step_kernel,
+    planar_control_step,
 )
-from passivearm.coords.planar import planar_coords_sc_n
-from passivearm.errors import ActuationError, ConfigError, ModelError
-from passivearm.model.planar import planar_mass_bias_n
-
-# Row offsets in the workspace after M, A, A2 (3 n rows), J_y (r rows), tip J (2 rows).
-_B, _WORK, _RHS, _TP, _TA, _P, _A, _QDD, _ZERO, _YDD, _TAU, _YD = (
-    0, 1, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14)
-_N_VEC = 15
-#: status of the fused step when the state is not finite (OK = 0, SINGULAR = 1 as in law.py)
-NONFINITE = 2
-
-
-def ws_rows(n: int, r: int) -> int:
-    """Rows of the workspace of the kernels in this module: 3 n + r + 2 + 15 (width n)."""
-    return 3 * n + r + 2 + _N_VEC
-
-
-def workspace(n: int, r: int) -> np.ndarray:
-    """A fresh workspace, shape (ws_rows(n, r), n), float64."""
-    if n < 2:
-        raise ModelError("the compiled planar paths need at least two joints; use the generic API")
-    return np.zeros((ws_rows(n, r), n))
+from passivearm.kernels.law import NONFINITE, OK, measure_from_ws, planar_law, planar_measure
+from passivearm.kernels.pid import pid_kernel
+from passivearm.kernels.planar import planar_kinematics
+from passivearm.kernels.reference import (
+    REF_CONSTVEL,
+    REF_EXTERNAL,
+    REF_RAMP,
+    REF_STEP,
+    pack_constant_velocity,
+    pack_ramp,
+    pack_step,
+    reference_kernel,
+)
+from passivearm.kernels.scratch import (  # noqa: F401  (the layout, re-exported)
+    _A,
+    _B,
+    _F_END,
+    _F_MU,
+    _F_SAT,
+    _F_TPREV,
+    _F_YD,
+    _F_Z,
+    _I_STATUS,
+    _N_VEC,
+    _P,
+    _QDD,
+    _RHS,
+    _TA,
+    _TAU,
+    _TP,
+    _WORK,
+    _YD,
+    _YDD,
+    _ZERO,
+    row,
+    workspace,
+    ws_rows,
+)
+from passivearm.model.base import CoordinateSet
+from passivearm.model.planar import PlanarArm
 
 
 class PlanarPlan(NamedTuple):
@@ -71,8 +88,6 @@ class PlanarPlan(NamedTuple):
 
 
 def _coords(arm, controlled):
-    from passivearm.model.base import CoordinateSet
-
     if isinstance(controlled, CoordinateSet):
         return controlled
     if isinstance(controlled, str):
@@ -84,9 +99,6 @@ def planar_plan(arm, controlled) -> PlanarPlan | None:
     """The :class:`PlanarPlan` of ``arm`` and ``controlled`` (names or a CoordinateSet), or
     None if the compiled planar path does not apply (not a PlanarArm, n < 2, other
     coordinates). :class:`ActuationError` if the number of coordinates is not r."""
-    from passivearm.coords.planar import PlanarCoordinates
-    from passivearm.model.planar import PlanarArm
-
     coords = _coords(arm, controlled)
     r = arm.actuation.r
     if len(coords.names) != r:
@@ -104,290 +116,26 @@ def planar_plan(arm, controlled) -> PlanarPlan | None:
                       np.array(arm.actuation.passive, dtype=np.int64), arm.n, r)
 
 
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_kinematics(P, g, kinds, idx, q, qd, ws):
-    """M, b (planar_mass_bias) and y, J_y, Jdot_y qd (planar_coords_sc) into ``ws``, sharing
-    the sines and cosines of the absolute link angles."""
-    planar_kinematics_n(q.shape[0], P, g, kinds, idx, q, qd, ws)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws):
-    """:func:`planar_kinematics` with n given (a compile-time constant in the specialised
-    rollout kernels, see passivearm.model.planar)."""
-    r = kinds.shape[0]
-    base = 3 * n + r + 2
-    M = ws[0:n]
-    Jy = ws[3 * n:3 * n + r]
-    tipJ = ws[3 * n + r:3 * n + r + 2]
-    work = ws[base + _WORK:base + _WORK + 4]
-    planar_mass_bias_n(n, P, g, q, qd, M, ws[base + _B], work)
-    planar_coords_sc_n(n, P, kinds, idx, work[0], work[1], q, qd, ws[base + _P], Jy,
-                       ws[base + _A], ws[base + _TP], tipJ, ws[base + _TA])
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def measure_from_ws(passive, locked, ws, n, r):
-    """mu = det of the row-normalised [M_p; J_y] from M and J_y already in ``ws``."""
-    base = 3 * n + r + 2
-    z = ws[base + _ZERO]
-    for i in range(n):
-        z[i] = 0.0
-    A = ws[n:2 * n]
-    rhs = ws[base + _RHS]
-    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs, False)
-    return det_inplace_n(n, A)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
-    """Singularity measure mu(q) (dimensionless, see passivearm.control.law) of a planar arm.
-
-    q : (n,) rad.  ws : workspace (:func:`workspace`); its zero row is used as qd = 0.
-    """
-    n = q.shape[0]
-    r = kinds.shape[0]
-    z = ws[3 * n + r + 2 + _ZERO]
-    for i in range(n):
-        z[i] = 0.0
-    planar_kinematics(P, g, kinds, idx, q, z, ws)
-    return measure_from_ws(passive, locked, ws, n, r)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd):
-    """docs/method.md eq (9) in place, the compiled twin of
-    :func:`passivearm.control.pid.pid_acceleration`:
-
-        z += (y_d - y) (t - t_prev)   (unless t_prev is NaN, dt <= 0 or ``saturated``),
-        z clipped to |z| <= zlim (per component, inf for none),
-        ydd* = ydd_d + K_v (yd_d - yd) + K_p (y_d - y) + K_i z.
-
-    Inputs (r,) arrays; z (r,) is updated; ydd (r,) is the output.
-    """
-    r = kp.shape[0]
-    dt = 0.0 if math.isnan(t_prev) else t - t_prev
-    advance = dt > 0 and not saturated
-    for i in range(r):
-        e = y_d[i] - y[i]
-        if advance:
-            zi = z[i] + e * dt
-            lim = zlim[i]
-            if zi > lim:
-                zi = lim
-            elif zi < -lim:
-                zi = -lim
-            z[i] = zi
-        ydd[i] = ydd_d[i] + kv[i] * (yd_d[i] - yd[i]) + kp[i] * e + ki[i] * z[i]
-
-
-@njit(cache=True, _nrt=False)
-def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
-               q, qd, ydd, ws):
-    """The coupling law for one state: tau (r,) in ws's tau row, qdd (n,) in its qdd row.
-
-    ydd : (r,) commanded acceleration of the controlled coordinates.
-    Returns (mu, status) as :func:`~passivearm.control.law.coupling_law_kernel`.
-    """
-    n = q.shape[0]
-    r = kinds.shape[0]
-    base = 3 * n + r + 2
-    planar_kinematics(P, g, kinds, idx, q, qd, ws)
-    return coupling_law_kernel(ws[0:n], ws[base + _B], ws[3 * n:3 * n + r], ws[base + _A],
-                               ydd, active, passive, locked, policy, threshold, damping,
-                               tau_max, ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
-                               ws[2 * n:3 * n], ws[base + _RHS])
-
-
-@njit(cache=True, _nrt=False)
-def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
-                        tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
-                        saturated, ws):
-    """One step of :class:`~passivearm.control.coupling.CouplingController` (eq 9 + eq 8).
-
-    M, b, y, J_y, Jdot_y qd at (q, qd); yd = J_y qd; ydd* from :func:`pid_kernel` (z (r,)
-    updated in place); tau, qdd from the stacked law. tau is left in the workspace's tau row,
-    y in its p row, ydd* in its ydd row. Returns (mu, status); status NONFINITE (2) if the
-    state is not finite (nothing computed).
-    """
-    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, policy,
-                                 threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
-                                 yd_d, ydd_d, z, t_prev, saturated, ws)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, threshold,
-                          damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,
-                          t_prev, saturated, ws):
-    """:func:`planar_control_step` with n given (the one copy of the fused step)."""
-    r = kinds.shape[0]
-    base = 3 * n + r + 2
-    for i in range(n):
-        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
-            return math.nan, NONFINITE
-    planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws)
-    Jy = ws[3 * n:3 * n + r]
-    yd = ws[base + _YD]
-    for i in range(r):
-        s = 0.0
-        for j in range(n):
-            s += Jy[i, j] * qd[j]
-        yd[i] = s
-    ydd = ws[base + _YDD]
-    pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, ws[base + _P], yd, z, t_prev, saturated,
-               ydd)
-    return coupling_law_kernel_n(n, ws[0:n], ws[base + _B], Jy, ws[base + _A], ydd, active,
-                                 passive, locked, policy, threshold, damping, tau_max,
-                                 ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
-                                 ws[2 * n:3 * n], ws[base + _RHS])
-
-
-def _control_step_nj(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
-                     tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated,
-                     ws):
-    # NJ: a global of the copies made by control_step_for, a compile-time constant
-    return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked,  # noqa: F821
-                                 policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
-                                 qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
-
-
-_CONTROL_STEP_FOR = {}
-
-
-def control_step_for(n: int):
-    """:func:`planar_control_step` compiled for n joints (n a compile-time constant: the
-    loops unrolled; the same operations, the same numbers), inlined into its callers."""
-    k = _CONTROL_STEP_FOR.get(n)
-    if k is None:
-        k = _CONTROL_STEP_FOR[n] = njit(cache=True, _nrt=False, inline="always")(
-            copy_with_globals(_control_step_nj, f"planar_control_step_n{n}", NJ=n))
-    return k
-
-
-# -- references compiled: Step, Ramp, ConstantVelocity (the readable twins in reference.py) --
-REF_EXTERNAL, REF_STEP, REF_RAMP, REF_CONSTVEL = 0, 1, 2, 3
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def reference_kernel(kind, R, t, y_d, yd_d, ydd_d):
-    """y_d, yd_d, ydd_d (r,) at time t of a packed reference (:func:`pack_reference`).
-
-    REF_STEP      R = [t0, has_initial, target (r), initial (r)]:
-                  y_d = target if t >= t0 or no initial, else initial.
-    REF_RAMP      R = [t0, rise_time, start (r), speed (r)]: up at speed until t0 + rise_time,
-                  back down until t0 + 2 rise_time (velocity -speed), then hold.
-    REF_CONSTVEL  R = [t0, start (r), velocity (r)]: start + velocity (t - t0) after t0.
-    REF_EXTERNAL  the arrays are left as they are (filled by the caller).
-    """
-    r = y_d.shape[0]
-    if kind == REF_EXTERNAL:
-        return
-    for i in range(r):
-        yd_d[i] = 0.0
-        ydd_d[i] = 0.0
-    if kind == REF_STEP:
-        use_target = t >= R[0] or R[1] == 0.0
-        for i in range(r):
-            y_d[i] = R[2 + i] if use_target else R[2 + r + i]
-    elif kind == REF_RAMP:
-        t0 = R[0]
-        tr = t0 + R[1]
-        te = t0 + 2 * R[1]
-        for i in range(r):
-            start = R[2 + i]
-            speed = R[2 + r + i]
-            if t < t0:
-                y_d[i] = start
-            elif t < tr:
-                y_d[i] = start + speed * (t - t0)
-                yd_d[i] = speed
-            elif t < te:
-                y_d[i] = start + speed * (te - t)
-                yd_d[i] = -speed
-            else:
-                y_d[i] = start
-    elif kind == REF_CONSTVEL:
-        t0 = R[0]
-        for i in range(r):
-            if t < t0:
-                y_d[i] = R[1 + i]
-            else:
-                y_d[i] = R[1 + i] + R[1 + r + i] * (t - t0)
-                yd_d[i] = R[1 + r + i]
-
-
 def pack_reference(reference, r: int) -> tuple[int, np.ndarray]:
     """(kind, R) of a :class:`~passivearm.control.reference.Step`, ``Ramp`` or
-    ``ConstantVelocity`` with r components; (REF_EXTERNAL, empty) for anything else."""
-    from passivearm.control.reference import ConstantVelocity, Ramp, Step
-
-    def vec(v):
-        return np.broadcast_to(np.asarray(v, float), (r,))
-
+    ``ConstantVelocity`` with r components (kernels.reference); (REF_EXTERNAL, empty) for
+    anything else."""
     if type(reference) is Step:
-        init = np.zeros(r) if reference.initial is None else vec(reference.initial)
-        return REF_STEP, np.concatenate([[reference.t0, reference.initial is not None],
-                                         vec(reference.target), init])
+        return pack_step(reference.target, reference.initial, reference.t0, r)
     if type(reference) is Ramp:
-        return REF_RAMP, np.concatenate([[reference.t0, reference.rise_time],
-                                         vec(reference.start), vec(reference.speed)])
+        return pack_ramp(reference.start, reference.speed, reference.rise_time, reference.t0, r)
     if type(reference) is ConstantVelocity:
-        return REF_CONSTVEL, np.concatenate([[reference.t0], vec(reference.start),
-                                             vec(reference.velocity)])
+        return pack_constant_velocity(reference.start, reference.velocity, reference.t0, r)
     return REF_EXTERNAL, np.zeros(0)
 
 
 def integral_bounds(gains, r: int) -> np.ndarray:
-    """zlim (r,): |z| bound of the anti-windup clamp, integral_limit / K_i (inf if none), as
-    :func:`passivearm.control.pid.pid_acceleration` computes it."""
-    if np.isfinite(gains.integral_limit):
-        return np.where(gains.ki > 0, gains.integral_limit / np.maximum(gains.ki, 1e-300),
-                        np.inf).astype(float)
-    return np.full(r, np.inf)
+    """zlim (r,): |z| bound of the anti-windup clamp, integral_limit / K_i (inf if none):
+    :func:`passivearm.kernels.pid.integral_bounds` of the gains."""
+    return _pid.integral_bounds(gains.ki, gains.integral_limit, r)
 
 
-# -- the preallocated single-step object ------------------------------------------------------
-# Float parameter/state vector F layout (offsets computed in FastPlanarStep): P (n*8), g (2),
-# threshold, damping, tau_max (r), kp, kv, ki, zlim (r each), R (reference), y_d, yd_d, ydd_d,
-# z (r each), t_prev, saturated, mu.  Int vector I: n, r, policy, ref kind, feedforward,
-# status, kinds (r), idx (r), active (r), passive (n - r), offsets (see _OFF).
-_I_N, _I_R, _I_POL, _I_REF, _I_FF, _I_STATUS, _I_OFF = range(7)
-(_F_G, _F_THR, _F_DAMP, _F_TMAX, _F_KP, _F_KV, _F_KI, _F_ZLIM, _F_R, _F_YD, _F_YDD_D0, _F_YDDD,
- _F_Z, _F_TPREV, _F_SAT, _F_MU, _F_END) = range(17)
-@njit(cache=True, _nrt=False)
-def fast_step_kernel(t, q, qd, F, I, locked, ws):
-    """One control step of a packed controller (see :class:`FastPlanarStep`): reference,
-    eq (9), law. Updates the integral and t_prev in F, leaves tau in ws; returns mu and
-    stores the status in I (0 ok, 1 singular, 2 non-finite state)."""
-    n = I[_I_N]
-    r = I[_I_R]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + r]
-    idx = I[k0 + r:k0 + 2 * r]
-    active = I[k0 + 2 * r:k0 + 3 * r]
-    passive = I[k0 + 3 * r:k0 + 2 * r + n]
-    P = F[0:8 * n].reshape((n, 8))
-    y_d = F[o[_F_YD]:o[_F_YD] + r]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + r]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + r]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
-        for i in range(r):
-            ydd_d[i] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + r]
-    mu, status = planar_control_step(
-        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked, I[_I_POL],
-        F[o[_F_THR]], F[o[_F_DAMP]], F[o[_F_TMAX]:o[_F_TMAX] + r], F[o[_F_KP]:o[_F_KP] + r],
-        F[o[_F_KV]:o[_F_KV] + r], F[o[_F_KI]:o[_F_KI] + r], F[o[_F_ZLIM]:o[_F_ZLIM] + r], t, q,
-        qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
-    I[_I_STATUS] = status
-    return mu
-
-
+# -- the preallocated single-step object (packed layout: kernels.scratch) --------------------
 class FastPlanarStep:
     """A compiled, preallocated :class:`~passivearm.control.coupling.CouplingController` for
     a planar arm: ``tau = fast.step(t, q, qd)`` runs reference, eq (9) and the stacked law
@@ -458,8 +206,6 @@ class FastPlanarStep:
     @property
     def memory(self):
         """The PID memory as a :class:`~passivearm.control.pid.PIDMemory` (a copy)."""
-        from passivearm.control.pid import PIDMemory
-
         return PIDMemory(self._z.copy(), float(self.F[self._off[_F_TPREV]]))
 
     @property
@@ -484,8 +230,6 @@ class FastPlanarStep:
         return self.tau
 
     def _fail(self, t, q, qd):
-        from passivearm.errors import DynamicSingularityError, NonFiniteError
-
         if self.I[_I_STATUS] == NONFINITE:
             raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}"
                                  f", qd={np.asarray(qd).tolist()}")
@@ -495,13 +239,6 @@ class FastPlanarStep:
             f"{list(self.controller.controlled)}: measure {mu:.3g} below "
             f"{self.controller.policy.threshold:g}; switch the controlled coordinate, plan "
             "around it, or choose policy 'damped'", mu)
-
-
-def row(n: int, r: int, name: str) -> int:
-    """Index of the named vector row (``"tau"``, ``"qdd"``, ``"p"``, ``"ydd"``, ...) of ws."""
-    names = {"b": _B, "rhs": _RHS, "p": _P, "a": _A, "qdd": _QDD, "ydd": _YDD, "tau": _TAU,
-             "yd": _YD}
-    return 3 * n + r + 2 + names[name]
 
 
 __all__ = ["FastPlanarStep", "NONFINITE", "OK", "REF_CONSTVEL", "REF_EXTERNAL", "REF_RAMP",

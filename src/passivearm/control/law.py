@@ -25,201 +25,41 @@ lambda^2 = damping^2 (1 - (mu/threshold)^2) so that it fades in continuously; ``
 the damped solution with tau clipped to the torque limits. No policy returns NaN or inf.
 
 The explicit form of eq (8), which needs J^-1, is :func:`coupling_law_explicit`; tests show
-both agree where J is regular.
+both agree where J is regular. The compiled kernels are in :mod:`passivearm.kernels.law`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm.errors import ConfigError, DynamicSingularityError, KinematicSingularityError
+from passivearm.errors import (
+    ActuationError,
+    ConfigError,
+    DynamicSingularityError,
+    KinematicSingularityError,
+)
+from passivearm.kernels.law import (  # noqa: F401  (the kernels, re-exported)
+    DAMPED,
+    OK,
+    RAISE,
+    SATURATE,
+    SINGULAR,
+    build_stacked,
+    build_stacked_n,
+    coupling_law_kernel,
+    coupling_law_kernel_n,
+)
+from passivearm.kernels.linalg import (  # noqa: F401
+    det_inplace_n,
+    eliminate_n,
+    solve_inplace,
+    solve_inplace_n,
+)
 
-RAISE, DAMPED, SATURATE = 0, 1, 2
 _POLICY_CODES = {"raise": RAISE, "damped": DAMPED, "saturate": SATURATE}
-
-#: status codes returned by the kernel
-OK, SINGULAR = 0, 1
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def solve_inplace(A, x):
-    """Solve A z = x by Gaussian elimination with partial pivoting, in place.
-
-    A (n, n) is destroyed, x (n,) becomes z. Returns det(A) (0.0 if exactly singular, in
-    which case x is left undefined).
-    """
-    return solve_inplace_n(x.shape[0], A, x)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def solve_inplace_n(n, A, x):
-    """:func:`solve_inplace` with n given: a compile-time constant in the specialised
-    callers (passivearm.sim.rollout), which LLVM then unrolls; same operations, same numbers.
-    """
-    return eliminate_n(n, A, x, True)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def det_inplace_n(n, A):
-    """det(A) (n, n) by the elimination of :func:`solve_inplace_n` (the same pivots and
-    products, hence the same number), without a right-hand side; A is destroyed."""
-    return eliminate_n(n, A, A[0], False)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def eliminate_n(n, A, x, with_x):
-    """The one copy of the pivoted elimination: returns det(A); if ``with_x`` (a constant
-    at every call site, so the branch is compiled away) also solves A z = x in place."""
-    det = 1.0
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > big:
-                big = abs(A[i, k])
-                p = i
-        if big == 0.0:
-            return 0.0
-        if p != k:
-            det = -det
-            for j in range(n):
-                tmp = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = tmp
-            if with_x:
-                tmp = x[k]
-                x[k] = x[p]
-                x[p] = tmp
-        piv = A[k, k]
-        det *= piv
-        for i in range(k + 1, n):
-            f = A[i, k] / piv
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= f * A[k, j]
-                if with_x:
-                    x[i] -= f * x[k]
-    if with_x:
-        for k in range(n - 1, -1, -1):
-            s = x[k]
-            for j in range(k + 1, n):
-                s -= A[k, j] * x[j]
-            x[k] = s / A[k, k]
-    return det
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
-    """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
-    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, with_rhs):
-    """:func:`build_stacked` with n given (see :func:`solve_inplace_n`); rhs is filled only
-    if ``with_rhs`` (a constant at each call site; the measure alone needs only A)."""
-    npas = passive.shape[0]
-    for r in range(npas):
-        pj = passive[r]
-        if locked[pj]:
-            for j in range(n):
-                A[r, j] = 0.0
-            A[r, pj] = 1.0
-            if with_rhs:
-                rhs[r] = 0.0
-        else:
-            nrm = 0.0
-            for j in range(n):
-                nrm += M[pj, j] * M[pj, j]
-            nrm = math.sqrt(nrm)
-            for j in range(n):
-                A[r, j] = M[pj, j] / nrm
-            if with_rhs:
-                rhs[r] = -b[pj] / nrm
-    for r in range(Jy.shape[0]):
-        nrm = 0.0
-        for j in range(n):
-            nrm += Jy[r, j] * Jy[r, j]
-        nrm = math.sqrt(nrm)
-        if nrm == 0.0:
-            nrm = 1.0
-        for j in range(n):
-            A[npas + r, j] = Jy[r, j] / nrm
-        if with_rhs:
-            rhs[npas + r] = (ydd[r] - ay[r]) / nrm
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
-                        damping, tau_max, tau, qdd, A, A2, rhs):
-    """The stacked coupling law (module doc) without allocation.
-
-    Inputs: M (n, n), b (n,), Jy (r, n), ay = Jdot_y qd (r,), ydd (r,), active (r,) and
-    passive (n-r,) int indices, locked (n,) bool, policy code, threshold, damping,
-    tau_max (r,). Outputs: tau (r,), qdd (n,). Scratch: A, A2 (n, n), rhs (n,).
-    Returns (mu, status); status is SINGULAR when |mu| < threshold (or A is exactly
-    singular) under "raise", and tau, qdd are then zero.
-    """
-    return coupling_law_kernel_n(M.shape[0], M, b, Jy, ay, ydd, active, passive, locked,
-                                 policy, threshold, damping, tau_max, tau, qdd, A, A2, rhs)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
-                          damping, tau_max, tau, qdd, A, A2, rhs):
-    """:func:`coupling_law_kernel` with n given (see :func:`solve_inplace_n`)."""
-    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
-    for i in range(n):
-        qdd[i] = rhs[i]
-        for j in range(n):
-            A2[i, j] = A[i, j]
-    mu = solve_inplace_n(n, A2, qdd)
-    status = OK
-    if abs(mu) < threshold or mu == 0.0:
-        if policy == RAISE:
-            status = SINGULAR
-        else:
-            # damped least squares on the normalised rows, damping fading in with |mu|
-            ratio = mu / threshold if threshold > 0.0 else 0.0
-            lam2 = damping * damping * (1.0 - ratio * ratio)
-            if lam2 <= 1e-300:
-                lam2 = 1e-300
-            for i in range(n):
-                s = 0.0
-                for k in range(n):
-                    s += A[k, i] * rhs[k]
-                qdd[i] = s
-                for j in range(n):
-                    s2 = 0.0
-                    for k in range(n):
-                        s2 += A[k, i] * A[k, j]
-                    A2[i, j] = s2
-                A2[i, i] += lam2
-            solve_inplace_n(n, A2, qdd)
-    if status == SINGULAR:
-        for i in range(n):
-            qdd[i] = 0.0
-        for i in range(active.shape[0]):
-            tau[i] = 0.0
-        return mu, status
-    for i in range(active.shape[0]):
-        ai = active[i]
-        s = b[ai]
-        for j in range(n):
-            s += M[ai, j] * qdd[j]
-        if policy == SATURATE:
-            if s > tau_max[i]:
-                s = tau_max[i]
-            elif s < -tau_max[i]:
-                s = -tau_max[i]
-        tau[i] = s
-    return mu, status
 
 
 @dataclass(frozen=True)
@@ -289,8 +129,6 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
     active = np.array([i for i in range(n) if i not in set(passive.tolist())], dtype=np.int64)
     J_y = np.atleast_2d(np.asarray(J_y, float))
     if J_y.shape != (active.size, n):
-        from passivearm.errors import ActuationError
-
         raise ActuationError(
             f"{J_y.shape[0]} controlled coordinates given for {active.size} motors; "
             f"choose exactly {active.size}")

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from passivearm.errors import ConfigError
+from passivearm.kernels.pid import integral_bounds, pid_kernel
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,8 @@ class PIDMemory(NamedTuple):
 
 def pid_acceleration(gains: PIDGains, t: float, ref, y, yd, memory: PIDMemory,
                      saturated: bool = False) -> tuple[np.ndarray, PIDMemory]:
-    """ydd* of eq (9) and the updated memory.
+    """ydd* of eq (9) and the updated memory (computed by :func:`passivearm.kernels.pid.pid_kernel`,
+    the one copy of eq (9) and its anti-windup clamp, which the compiled paths run too).
 
     Parameters
     ----------
@@ -92,14 +94,16 @@ def pid_acceleration(gains: PIDGains, t: float, ref, y, yd, memory: PIDMemory,
     saturated : the previous torque hit its limit (freezes the integral).
     """
     y_d, yd_d, ydd_d = ref
-    e = y_d - y
-    z = memory.integral
-    dt = 0.0 if np.isnan(memory.t_prev) else t - memory.t_prev
-    if dt > 0 and not saturated:
-        z = z + e * dt
-        if np.isfinite(gains.integral_limit):
-            zmax = np.where(gains.ki > 0, gains.integral_limit / np.maximum(gains.ki, 1e-300),
-                            np.inf)
-            z = np.clip(z, -zmax, zmax)
-    ydd = ydd_d + gains.kv * (yd_d - yd) + gains.kp * e + gains.ki * z
-    return ydd, PIDMemory(z, t)
+    parts = (y_d, yd_d, ydd_d, y, yd, memory.integral, gains.kp, gains.kv, gains.ki)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in parts))
+    r = int(np.prod(shape))
+
+    def vec(v):
+        return np.ascontiguousarray(np.broadcast_to(v, shape), dtype=float).reshape(r)
+
+    y_d, yd_d, ydd_d, y, yd, z, kp, kv, ki = (vec(v) for v in parts)
+    z = z.copy()  # the kernel advances z in place; the caller's memory stays as it was
+    ydd = np.empty(r)
+    pid_kernel(kp, kv, ki, integral_bounds(ki, gains.integral_limit, r), float(t), y_d, yd_d,
+               ydd_d, y, yd, z, float(memory.t_prev), bool(saturated), ydd)
+    return ydd.reshape(shape), PIDMemory(z.reshape(shape), t)

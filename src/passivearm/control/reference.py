@@ -4,6 +4,11 @@ Every reference is a callable ``ref(t) -> (y, yd, ydd)``, each of shape (r,), in
 the coordinates. :class:`Step`, :class:`Ramp` (up at constant velocity, then back down, as in
 the paper's Fig. 5), :class:`ConstantVelocity` (Fig. 6), :class:`Trapezoid` (rest to rest with
 bounded acceleration), :class:`Samples` (tabulated, e.g. from CSV).
+
+Step, Ramp and ConstantVelocity are evaluated by the compiled
+:func:`passivearm.kernels.reference.reference_kernel` (the one copy of their formulas, which
+the compiled control steps and rollouts run too), from the packed vector made once at
+construction.
 """
 
 from __future__ import annotations
@@ -13,6 +18,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.kernels.reference import (
+    evaluate_reference,
+    pack_constant_velocity,
+    pack_ramp,
+    pack_step,
+)
+
+
+def _packed(obj, pack, *args):
+    """Store (kind, R, r) of a reference on the frozen dataclass ``obj``."""
+    try:
+        r = int(np.prod(np.broadcast_shapes(*(np.shape(a) for a in args[:2]))))
+        kind, R = pack(*args, r)
+    except ValueError:
+        raise ConfigError(f"{type(obj).__name__}: the vectors {[np.shape(a) for a in args[:2]]}"
+                          " must have the same size (or size 1)") from None
+    object.__setattr__(obj, "_pack", (kind, R, r))
 
 
 def _vec(name, v):
@@ -34,11 +56,15 @@ class Step:
         object.__setattr__(self, "target", _vec("target", self.target))
         if self.initial is not None:
             object.__setattr__(self, "initial", _vec("initial", self.initial))
+        try:
+            kind, R = pack_step(self.target, self.initial, self.t0, self.target.size)
+        except ValueError:
+            raise ConfigError(f"step initial {self.initial.tolist()} does not fit the target "
+                              f"{self.target.tolist()}; give one value per component") from None
+        object.__setattr__(self, "_pack", (kind, R, self.target.size))
 
     def __call__(self, t):
-        y = self.target if (t >= self.t0 or self.initial is None) else self.initial
-        z = np.zeros_like(self.target)
-        return y, z, z
+        return evaluate_reference(*self._pack[:2], t, self._pack[2])
 
 
 @dataclass(frozen=True)
@@ -52,12 +78,10 @@ class ConstantVelocity:
     def __post_init__(self):
         object.__setattr__(self, "start", _vec("start", self.start))
         object.__setattr__(self, "velocity", _vec("velocity", self.velocity))
+        _packed(self, pack_constant_velocity, self.start, self.velocity, self.t0)
 
     def __call__(self, t):
-        if t < self.t0:
-            return self.start, np.zeros_like(self.start), np.zeros_like(self.start)
-        return (self.start + self.velocity * (t - self.t0), self.velocity,
-                np.zeros_like(self.start))
+        return evaluate_reference(*self._pack[:2], t, self._pack[2])
 
 
 @dataclass(frozen=True)
@@ -77,6 +101,7 @@ class Ramp:
         object.__setattr__(self, "speed", _vec("speed", self.speed))
         if not self.rise_time > 0:
             raise ConfigError(f"ramp rise_time must be > 0, got {self.rise_time}")
+        _packed(self, pack_ramp, self.start, self.speed, self.rise_time, self.t0)
 
     @property
     def events(self) -> tuple[float, float, float]:
@@ -84,15 +109,7 @@ class Ramp:
         return self.t0, self.t0 + self.rise_time, self.t0 + 2 * self.rise_time
 
     def __call__(self, t):
-        z = np.zeros_like(self.start)
-        t0, tr, te = self.events
-        if t < t0:
-            return self.start, z, z
-        if t < tr:
-            return self.start + self.speed * (t - t0), self.speed, z
-        if t < te:
-            return self.start + self.speed * (te - t), -self.speed, z
-        return self.start, z, z
+        return evaluate_reference(*self._pack[:2], t, self._pack[2])
 
 
 @dataclass(frozen=True)

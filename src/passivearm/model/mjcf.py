@@ -64,15 +64,16 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm.coords.frames import (
+from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
+from passivearm.kernels.frames import pin_configuration
+from passivearm.model.base import Actuation
+from passivearm.model.frames import (
     FrameArm,
     FrameCoordinates,
     FrameMotion,
     model_terms_kernel,
 )
-from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
-from passivearm.model.base import Actuation
-from passivearm.model.urdf import per_joint, pin_configuration, resolve_actuation
+from passivearm.model.urdf import per_joint, resolve_actuation
 
 try:
     import mujoco

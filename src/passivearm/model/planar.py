@@ -14,9 +14,9 @@ where a_k = -sum_{a<k} l_a w_a^2 (cos, sin)(theta_a) - c_k w_k^2 (cos, sin)(thet
 centre-of-mass acceleration at qdd = 0 (w_k = d theta_k / dt) and g the gravity vector in the
 plane. For the paper's arm this reproduces docs/method.md section 6 term by term (a test checks).
 
-The numerical work is done by the numba kernels in this module (``planar_mass_bias`` and
-``planar_tip``), which take a packed parameter table so that the object API, the batched API
-and the compiled rollouts all run the same code.
+The numerical work is done by the numba kernels of :mod:`passivearm.kernels.planar`
+(``planar_mass_bias`` and ``planar_tip``, re-exported here), which take a packed parameter
+table so that the object API, the batched API and the compiled rollouts all run the same code.
 """
 
 from __future__ import annotations
@@ -25,194 +25,31 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ModelError, NonFiniteError, UnreachableError
+from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported)
+    COM,
+    COULOMB,
+    COULOMB_VEL,
+    INERTIA,
+    LENGTH,
+    MASS,
+    N_PARAM,
+    ROTOR,
+    VISCOUS,
+    planar_ik2,
+    planar_mass_bias,
+    planar_mass_bias_n,
+    planar_mass_bias_sc,
+    planar_mass_bias_sc_n,
+    planar_tip,
+    planar_tip_sc,
+    planar_tip_sc_n,
+    planar_trig,
+    planar_trig_n,
+)
 from passivearm.model.base import Actuation, Arm
-
-# Columns of the packed parameter table P, shape (n, N_PARAM).
-MASS, LENGTH, COM, INERTIA, ROTOR, VISCOUS, COULOMB, COULOMB_VEL = range(8)
-N_PARAM = 8
-
-
-# The kernels are compiled without the numba runtime (``_nrt=False``): they never allocate,
-# and without it no reference counting is done on the array arguments, which at n = 2 would
-# cost more than the arithmetic.
-#
-# Each formula is written once, in a ``*_n`` kernel that takes the number of joints n as its
-# first argument; the public kernel passes n = q.shape[0]. A caller compiled for one n (the
-# specialised rollout kernels, passivearm.sim.rollout) passes a compile-time constant, so
-# LLVM unrolls the loops and keeps the small arrays' values in registers: the same
-# operations in the same order, hence the same numbers.
-@njit(cache=True, _nrt=False, inline="always")
-def planar_trig(q, s, c):
-    """s (n,) = sin(theta_k), c (n,) = cos(theta_k), theta_k = q_1 + ... + q_k (absolute angles)."""
-    planar_trig_n(q.shape[0], q, s, c)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_trig_n(n, q, s, c):
-    """:func:`planar_trig` for the first n joints (n a compile-time constant in specialised
-    callers)."""
-    th = 0.0
-    for k in range(n):
-        th += q[k]
-        s[k] = math.sin(th)
-        c[k] = math.cos(th)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_mass_bias(P, g, q, qd, M, b, work):
-    """Fill M (n, n) and b (n,) in place for the packed planar arm ``P`` (see module doc).
-
-    Parameters
-    ----------
-    P : (n, 8) float array, the parameter table (kg, m, m, kg m^2, kg m^2, N m s, N m, rad/s).
-    g : (2,) gravity acceleration in the arm's plane, m/s^2 (zeros for a horizontal arm).
-    q, qd : (n,) joint positions (rad) and velocities (rad/s).
-    M : (n, n) output, kg m^2.  b : (n,) output, N m.
-    work : (4, n) scratch; on return work[0], work[1] hold sin, cos of the absolute angles.
-    """
-    planar_mass_bias_n(q.shape[0], P, g, q, qd, M, b, work)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_mass_bias_n(n, P, g, q, qd, M, b, work):
-    """:func:`planar_mass_bias` with n given (module comment above the kernels)."""
-    planar_trig_n(n, q, work[0], work[1])
-    planar_mass_bias_sc_n(n, P, g, qd, M, b, work)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_mass_bias_sc(P, g, qd, M, b, work):
-    """:func:`planar_mass_bias` given work[0] = sin, work[1] = cos of the absolute angles
-    (:func:`planar_trig`); work[2:4] is scratch."""
-    planar_mass_bias_sc_n(qd.shape[0], P, g, qd, M, b, work)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_mass_bias_sc_n(n, P, g, qd, M, b, work):
-    """:func:`planar_mass_bias_sc` with n given (the formula of M and b)."""
-    s = work[0]
-    c = work[1]
-    jx = work[2]
-    jy = work[3]
-    w = 0.0
-    for i in range(n):
-        for j in range(n):
-            M[i, j] = 0.0
-        b[i] = 0.0
-    for k in range(n):
-        m = P[k, MASS]
-        ck = P[k, COM]
-        # CoM acceleration at qdd = 0, accumulated from the base
-        ax = 0.0
-        ay = 0.0
-        w = 0.0
-        for a in range(k):
-            w += qd[a]
-            la = P[a, LENGTH]
-            ax -= la * w * w * c[a]
-            ay -= la * w * w * s[a]
-        w += qd[k]
-        ax -= ck * w * w * c[k]
-        ay -= ck * w * w * s[k]
-        fx = m * (ax - g[0])
-        fy = m * (ay - g[1])
-        # CoM Jacobian columns i = k..0, accumulated from the link back to the base
-        accx = -ck * s[k]
-        accy = ck * c[k]
-        for i in range(k, -1, -1):
-            jx[i] = accx
-            jy[i] = accy
-            if i > 0:
-                li = P[i - 1, LENGTH]
-                accx -= li * s[i - 1]
-                accy += li * c[i - 1]
-        I = P[k, INERTIA]
-        for i in range(k + 1):
-            xi = jx[i]  # locals: the outputs may share memory with the scratch rows
-            yi = jy[i]
-            b[i] += xi * fx + yi * fy
-            for j in range(i, k + 1):
-                M[i, j] += m * (xi * jx[j] + yi * jy[j]) + I
-    for i in range(n):
-        M[i, i] += P[i, ROTOR]
-        for j in range(i + 1, n):
-            M[j, i] = M[i, j]
-        b[i] += P[i, VISCOUS] * qd[i]
-        F = P[i, COULOMB]
-        if F != 0.0:
-            v = P[i, COULOMB_VEL]
-            if v > 0.0:
-                b[i] += F * math.tanh(qd[i] / v)
-            elif qd[i] > 0.0:
-                b[i] += F
-            elif qd[i] < 0.0:
-                b[i] -= F
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_tip(P, q, qd, pos, J, acc):
-    """Tip position, Jacobian and Jdot qd of the planar arm.
-
-    pos (2,) = sum_a l_a (cos, sin)(theta_a), m;
-    J (2, n), J[:, i] = sum_{a >= i} l_a (-sin, cos)(theta_a), m/rad;
-    acc (2,) = Jdot qd = -sum_a l_a w_a^2 (cos, sin)(theta_a), m/s^2.
-    J[0] and J[1] are used as scratch for the sines and cosines.
-    """
-    planar_trig(q, J[0], J[1])
-    planar_tip_sc(P, J[0], J[1], qd, pos, J, acc)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_tip_sc(P, s, c, qd, pos, J, acc):
-    """:func:`planar_tip` given s, c (n,) = sin, cos of the absolute angles; s and c may be
-    the rows of J (they are read before being overwritten)."""
-    planar_tip_sc_n(qd.shape[0], P, s, c, qd, pos, J, acc)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_tip_sc_n(n, P, s, c, qd, pos, J, acc):
-    """:func:`planar_tip_sc` with n given (the formula of the tip kinematics)."""
-    w = 0.0
-    pos[0] = 0.0
-    pos[1] = 0.0
-    acc[0] = 0.0
-    acc[1] = 0.0
-    for a in range(n):
-        w += qd[a]
-        la = P[a, LENGTH]
-        ca = c[a]
-        sa = s[a]
-        pos[0] += la * ca
-        pos[1] += la * sa
-        acc[0] -= la * w * w * ca
-        acc[1] -= la * w * w * sa
-        J[0, a] = -la * sa
-        J[1, a] = la * ca
-    for i in range(n - 2, -1, -1):
-        J[0, i] += J[0, i + 1]
-        J[1, i] += J[1, i + 1]
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def planar_ik2(l1, l2, x, y, branch, out):
-    """Closed-form inverse kinematics of a 2-link arm: out (2,) = (q1, q2), rad.
-
-    cos q2 = (x^2 + y^2 - l1^2 - l2^2) / (2 l1 l2),  q2 = branch acos(cos q2),
-    q1 = atan2(y, x) - atan2(l2 sin q2, l1 + l2 cos q2).
-    Returns False (out untouched) if |cos q2| > 1 + 1e-12 (outside the workspace).
-    """
-    d2 = x * x + y * y
-    cq2 = (d2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    if cq2 > 1 + 1e-12 or cq2 < -1 - 1e-12:
-        return False
-    q2 = branch * math.acos(min(1.0, max(-1.0, cq2)))
-    out[0] = math.atan2(y, x) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-    out[1] = q2
-    return True
+from passivearm.model.planar_coords import PlanarCoordinates
 
 
 def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
@@ -365,8 +202,6 @@ class PlanarArm(Arm):
         """Operational coordinates by name: ``"x"``, ``"y"`` (tip), ``"r"``, ``"theta"``
         (polar about joint 1), a joint name (its angle), ``"linkK.angle"`` (absolute angle of
         link K, 1-based)."""
-        from passivearm.coords.planar import PlanarCoordinates
-
         return PlanarCoordinates(self, names)
 
     def __repr__(self):

@@ -39,22 +39,13 @@ what to install); importing this module does not need it.
 from __future__ import annotations
 
 import copy
-import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm.coords.frames import (
-    FrameArm,
-    FrameCoordinates,
-    FrameMotion,
-    model_terms_kernel,
-)
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -63,7 +54,14 @@ from passivearm.errors import (
     NonFiniteError,
     UnknownNameError,
 )
+from passivearm.kernels.frames import pin_configuration
 from passivearm.model.base import Actuation
+from passivearm.model.frames import (
+    FrameArm,
+    FrameCoordinates,
+    FrameMotion,
+    model_terms_kernel,
+)
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
 pin = None
@@ -361,25 +359,6 @@ class UrdfArm(FrameArm):
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
 
 
-@njit(cache=True, _nrt=False)
-def pin_configuration(q, qd, unbounded, idx_q, pq):
-    """Pinocchio's configuration pq from joint angles q (n,): pq[idx_q[i]] = q_i, or
-    (cos q_i, sin q_i) at pq[idx_q[i]], pq[idx_q[i] + 1] for a continuous (unbounded) joint.
-    Returns whether q and qd are finite (pq is then filled)."""
-    n = q.shape[0]
-    for i in range(n):
-        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
-            return False
-    for i in range(n):
-        j = idx_q[i]
-        if unbounded[i]:
-            pq[j] = math.cos(q[i])
-            pq[j + 1] = math.sin(q[i])
-        else:
-            pq[j] = q[i]
-    return True
-
-
 class UrdfTerms:
     """M, b and frame coordinates of a :class:`UrdfArm` per control step, preallocated.
 
@@ -387,7 +366,7 @@ class UrdfTerms:
     checks shapes) runs ``crba``, ``nonLinearEffects``, one ``forwardKinematics(q, qd, 0)``
     and, per needed frame, ``updateFramePlacement``, ``getFrameClassicalAcceleration``
     (LOCAL_WORLD_ALIGNED) and ``computeFrameJacobian``, then
-    :func:`~passivearm.coords.frames.model_terms_kernel`. The numbers are those of
+    :func:`~passivearm.kernels.frames.model_terms_kernel`. The numbers are those of
     :meth:`UrdfArm.mass_and_bias` and :meth:`FrameCoordinates.evaluate`. The outputs are views
     overwritten by the next call; it owns its own Pinocchio data (one object per thread).
     Raises :class:`NonFiniteError` on a non-finite state.

@@ -13,7 +13,7 @@ MuJoCo (both shipped in ``passivearm/data/models``). This module checks that
    built-in RK4 simulator and on MuJoCo's RK4, max tip distance over ``duration`` (3 s)
    below ``trajectory_tol`` (1e-6 m).
 
-Run ``python -m passivearm.model.crosscheck [--out DIR]`` or ``passivearm crosscheck``; the
+Run ``python -m passivearm.validation.crosscheck [--out DIR]`` or ``passivearm crosscheck``; the
 exit status is 0 when every check passes. Pinocchio and MuJoCo are imported when a check runs.
 
 Any other arm: ``passivearm crosscheck --model my_arm.urdf`` (or ``.xml``) checks that file
@@ -32,6 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm.control import CouplingController, SingularityPolicy, Step
+from passivearm.data.models import path as model_path
+from passivearm.model.planar import paper_arm
+from passivearm.model.urdf import load_urdf
+from passivearm.sim import simulate
+from passivearm.sim.mujoco_engine import simulate_mujoco
+from passivearm.sim.result import atomic_write
+
 #: default tolerances: model quantities (SI units of each) and tip trajectories (m)
 MODEL_TOL = 1e-10
 TRAJECTORY_TOL = 1e-6
@@ -40,13 +48,10 @@ FD_TOL = 1e-7
 
 
 def _arms():
-    from passivearm.data.models import path
-    from passivearm.model.mjcf import load_mjcf
-    from passivearm.model.planar import paper_arm
-    from passivearm.model.urdf import load_urdf
+    from passivearm.model.mjcf import load_mjcf  # needs MuJoCo, imported when a check runs
 
-    return {"planar": paper_arm(), "urdf": load_urdf(path("arai_tachi.urdf")),
-            "mjcf": load_mjcf(path("arai_tachi.xml"))}
+    return {"planar": paper_arm(), "urdf": load_urdf(model_path("arai_tachi.urdf")),
+            "mjcf": load_mjcf(model_path("arai_tachi.xml"))}
 
 
 _TIP = {"planar": ["x", "y"], "urdf": ["tip.x", "tip.y"], "mjcf": ["tip.x", "tip.y"]}
@@ -148,12 +153,10 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
 
 def load_model(path, *, passive=None):
     """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element."""
-    from passivearm.model.mjcf import _root_tag, load_mjcf
+    from passivearm.model.mjcf import _root_tag, load_mjcf  # needs MuJoCo
 
     text = Path(path).read_text() if Path(path).is_file() else ""
     if _root_tag(text) == "robot":
-        from passivearm.model.urdf import load_urdf
-
         return load_urdf(path, passive=passive)
     return load_mjcf(path, passive=passive)
 
@@ -194,10 +197,6 @@ def compare_step_responses(arms: dict, *, duration: float = 3.0, dt_control: flo
     :func:`passivearm.sim.mujoco_engine.simulate_mujoco`, both RK4 with h = dt / substeps.
     Returns per case: max tip distance (m), final controlled value (m) of each engine.
     """
-    from passivearm.control import CouplingController, SingularityPolicy, Step
-    from passivearm.sim import simulate
-    from passivearm.sim.mujoco_engine import simulate_mujoco
-
     planar, mj = arms["planar"], arms["mjcf"]
     out = {}
     for label, coord, target, branch in step_cases():
@@ -265,8 +264,6 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
     if out is not None:
         p = Path(out)
         p = p if p.suffix == ".json" else p / "crosscheck.json"
-        from passivearm.sim.result import atomic_write
-
         atomic_write(p, lambda f: json.dump(report, f, indent=2))
         report["written"] = str(p)
     return report
@@ -297,8 +294,6 @@ def _run(args) -> int:
         report = check_model(args.model, passive=args.passive, states=args.states,
                              seed=args.seed)
         if args.out is not None:
-            from passivearm.sim.result import atomic_write
-
             p = Path(args.out)
             p = p if p.suffix == ".json" else p / "crosscheck.json"
             atomic_write(p, lambda f: json.dump(report, f, indent=2))
@@ -331,8 +326,8 @@ def _add_arguments(p) -> None:
 
 
 def main(argv=None) -> int:
-    """``python -m passivearm.model.crosscheck``."""
-    parser = argparse.ArgumentParser(prog="python -m passivearm.model.crosscheck",
+    """``python -m passivearm.validation.crosscheck``."""
+    parser = argparse.ArgumentParser(prog="python -m passivearm.validation.crosscheck",
                                      description=__doc__.split("\n\n")[0])
     _add_arguments(parser)
     return _run(parser.parse_args(argv))

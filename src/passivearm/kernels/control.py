@@ -1,0 +1,184 @@
+"""One control period, compiled: reference, eq (9), the stacked law (eq 8). Compositions of
+the formula kernels only, never a second copy of a formula:
+
+    M, b            planar_mass_bias         (kernels.planar)
+    y, J_y, Jdot_y  planar_coords_sc         (kernels.planar; shares the sines)
+    ydd* (eq 9)     pid_kernel               (kernels.pid)
+    tau, qdd, mu    coupling_law_kernel      (kernels.law)
+    y_d(t)          reference_kernel         (kernels.reference)
+
+All scratch lives in one workspace (kernels.scratch); the kernels are compiled without the
+numba runtime (no allocation, no reference counting).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.law import NONFINITE, coupling_law_kernel, coupling_law_kernel_n
+from passivearm.kernels.pid import pid_kernel
+from passivearm.kernels.planar import planar_kinematics_n
+from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.scratch import (
+    _A,
+    _B,
+    _F_DAMP,
+    _F_END,
+    _F_G,
+    _F_KI,
+    _F_KP,
+    _F_KV,
+    _F_MU,
+    _F_R,
+    _F_SAT,
+    _F_THR,
+    _F_TMAX,
+    _F_TPREV,
+    _F_YD,
+    _F_YDD_D0,
+    _F_YDDD,
+    _F_Z,
+    _F_ZLIM,
+    _I_FF,
+    _I_N,
+    _I_OFF,
+    _I_POL,
+    _I_R,
+    _I_REF,
+    _I_STATUS,
+    _P,
+    _QDD,
+    _RHS,
+    _TAU,
+    _YD,
+    _YDD,
+)
+
+
+@njit(cache=True, _nrt=False)
+def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                        tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
+                        saturated, ws):
+    """One step of :class:`~passivearm.control.coupling.CouplingController` (eq 9 + eq 8).
+
+    M, b, y, J_y, Jdot_y qd at (q, qd); yd = J_y qd; ydd* from :func:`pid_kernel` (z (r,)
+    updated in place); tau, qdd from the stacked law. tau is left in the workspace's tau row,
+    y in its p row, ydd* in its ydd row. Returns (mu, status); status NONFINITE (2) if the
+    state is not finite (nothing computed).
+    """
+    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, policy,
+                                 threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
+                                 yd_d, ydd_d, z, t_prev, saturated, ws)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, threshold,
+                          damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,
+                          t_prev, saturated, ws):
+    """:func:`planar_control_step` with n given (the one copy of the fused step)."""
+    r = kinds.shape[0]
+    base = 3 * n + r + 2
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return math.nan, NONFINITE
+    planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws)
+    Jy = ws[3 * n:3 * n + r]
+    yd = ws[base + _YD]
+    for i in range(r):
+        s = 0.0
+        for j in range(n):
+            s += Jy[i, j] * qd[j]
+        yd[i] = s
+    ydd = ws[base + _YDD]
+    pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, ws[base + _P], yd, z, t_prev, saturated,
+               ydd)
+    return coupling_law_kernel_n(n, ws[0:n], ws[base + _B], Jy, ws[base + _A], ydd, active,
+                                 passive, locked, policy, threshold, damping, tau_max,
+                                 ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
+                                 ws[2 * n:3 * n], ws[base + _RHS])
+
+
+def _control_step_nj(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                     tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated,
+                     ws):
+    # NJ: a global of the copies made by control_step_for, a compile-time constant
+    return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked,  # noqa: F821
+                                 policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
+                                 qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
+
+
+_CONTROL_STEP_FOR = {}
+
+
+def control_step_for(n: int):
+    """:func:`planar_control_step` compiled for n joints (n a compile-time constant: the
+    loops unrolled; the same operations, the same numbers), inlined into its callers."""
+    k = _CONTROL_STEP_FOR.get(n)
+    if k is None:
+        k = _CONTROL_STEP_FOR[n] = njit(cache=True, _nrt=False, inline="always")(
+            copy_with_globals(_control_step_nj, f"planar_control_step_n{n}", NJ=n))
+    return k
+
+
+@njit(cache=True, _nrt=False)
+def fast_step_kernel(t, q, qd, F, I, locked, ws):
+    """One control step of a packed controller (see :class:`FastPlanarStep`): reference,
+    eq (9), law. Updates the integral and t_prev in F, leaves tau in ws; returns mu and
+    stores the status in I (0 ok, 1 singular, 2 non-finite state)."""
+    n = I[_I_N]
+    r = I[_I_R]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + r]
+    idx = I[k0 + r:k0 + 2 * r]
+    active = I[k0 + 2 * r:k0 + 3 * r]
+    passive = I[k0 + 3 * r:k0 + 2 * r + n]
+    P = F[0:8 * n].reshape((n, 8))
+    y_d = F[o[_F_YD]:o[_F_YD] + r]
+    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + r]
+    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + r]
+    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
+    if I[_I_FF] == 0:
+        for i in range(r):
+            ydd_d[i] = 0.0
+    z = F[o[_F_Z]:o[_F_Z] + r]
+    mu, status = planar_control_step(
+        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked, I[_I_POL],
+        F[o[_F_THR]], F[o[_F_DAMP]], F[o[_F_TMAX]:o[_F_TMAX] + r], F[o[_F_KP]:o[_F_KP] + r],
+        F[o[_F_KV]:o[_F_KV] + r], F[o[_F_KI]:o[_F_KI] + r], F[o[_F_ZLIM]:o[_F_ZLIM] + r], t, q,
+        qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    F[o[_F_TPREV]] = t
+    F[o[_F_MU]] = mu
+    I[_I_STATUS] = status
+    return mu
+
+
+@njit(cache=True, _nrt=False)
+def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
+                   z, active, passive, locked, policy, threshold, damping, W):
+    """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
+    composition of :func:`~passivearm.control.fast.reference_kernel`,
+    :func:`~passivearm.control.fast.pid_kernel` and
+    :func:`~passivearm.control.law.coupling_law_kernel` (no formula of its own).
+
+    ref_kind, R : a packed reference (:func:`~passivearm.control.fast.pack_reference`);
+    Y : (3, r) y_d, yd_d, ydd_d, filled here unless ref_kind is REF_EXTERNAL (then given);
+    ydd_d is zeroed unless ``feedforward``. G : (5, r) kp, kv, ki, zlim (|z| bound), tau_max.
+    z (r,) is updated in place. W : (2 n + 4, n) scratch; on return row 2 n + 3 holds tau
+    (first r entries), row 2 n + 2 qdd, row 2 n + 1 ydd*. Returns (mu, status) of the law.
+    """
+    n = M.shape[0]
+    r = y.shape[0]
+    reference_kernel(ref_kind, R, t, Y[0], Y[1], Y[2])
+    if not feedforward:
+        for i in range(r):
+            Y[2, i] = 0.0
+    ydd = W[2 * n + 1, :r]
+    pid_kernel(G[0], G[1], G[2], G[3], t, Y[0], Y[1], Y[2], y, yd, z, t_prev, saturated, ydd)
+    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+                               damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
+                               W[n:2 * n], W[2 * n])

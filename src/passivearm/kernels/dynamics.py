@@ -1,0 +1,198 @@
+"""Forward dynamics with brakes, brake impacts and RK4 (docs/design.md principle 6; readable
+API and derivation in passivearm.sim.dynamics).
+
+    locked brake:  M_ff qdd_f = tau_f - b_f,  qdd_L = 0        (constrained_qdd)
+    impact:        M_ff qd_f+ = (M qd-)_f,    qd_L+ = 0        (impact_velocity)
+    RK4 of the planar arm with tau held over h                 (planar_rk4_*)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.linalg import solve_inplace, solve_inplace_n
+from passivearm.kernels.planar import planar_mass_bias_n
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def constrained_qdd(M, b, tau_full, locked, qdd, A):
+    """qdd (n,) of the free joints from M_ff qdd_f = tau_f - b_f; qdd_L = 0. A: (n, n) scratch.
+
+    Locked rows are replaced by the identity, so one n x n solve serves every brake state.
+    """
+    constrained_qdd_n(M.shape[0], M, b, tau_full, locked, qdd, A)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def constrained_qdd_n(n, M, b, tau_full, locked, qdd, A):
+    """:func:`constrained_qdd` with n given (a compile-time constant in the specialised
+    rollout kernels, see passivearm.model.planar)."""
+    locked_system_n(n, M, locked, A)
+    for i in range(n):
+        qdd[i] = 0.0 if locked[i] else tau_full[i] - b[i]
+    solve_inplace_n(n, A, qdd)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def locked_system_n(n, M, locked, A):
+    """A (n, n) = M with the locked rows and columns replaced by the identity's: the matrix of
+    every brake-constrained system (free rows of M on the free joints, qdd_L or qd_L = 0)."""
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = 0.0 if (locked[i] or locked[j]) else M[i, j]
+        if locked[i]:
+            A[i, i] = 1.0
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def impact_velocity(M, qd, locked, out, A):
+    """Velocity after locking the joints ``locked`` (n,) bool: M_ff qd_f+ = (M qd-)_f."""
+    n = M.shape[0]
+    locked_system_n(n, M, locked, A)
+    for i in range(n):
+        s = 0.0
+        if not locked[i]:
+            for j in range(n):
+                s += M[i, j] * qd[j]
+        out[i] = s
+    solve_inplace(A, out)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _planar_deriv_n(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
+    planar_mass_bias_n(n, P, g, q, qd, M, b, work)
+    constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
+
+
+@njit(cache=True)
+def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
+    """Advance (q, qd) in place by ``nsub`` RK4 steps of h seconds with tau_full held.
+
+    ws : (2 n + 14, n) workspace (see :func:`planar_workspace`); an older (9 + n, n) one
+    still works (the rest is then allocated per call).
+    """
+    n = q.shape[0]
+    if ws.shape[0] >= 2 * n + 14:
+        planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws)
+    else:
+        big = np.empty((2 * n + 14, n))
+        planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, big)
+
+
+@njit(cache=True, _nrt=False)
+def _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
+    _rk4_body_n(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
+    """The RK4 steps (the one copy), n given: :func:`_rk4_body` passes q.shape[0], the
+    specialised rollout kernels a compile-time constant."""
+    M = ws[0:n]
+    k1q = ws[n]
+    k1v = ws[n + 1]
+    k2q = ws[n + 2]
+    k2v = ws[n + 3]
+    k3q = ws[n + 4]
+    k3v = ws[n + 5]
+    k4v = ws[n + 6]
+    qt = ws[n + 7]
+    vt = ws[n + 8]
+    A = ws[n + 9:2 * n + 9]
+    b = ws[2 * n + 9]
+    work = ws[2 * n + 10:2 * n + 14]
+    for step in range(nsub):
+        if have0 and step == 0:
+            constrained_qdd_n(n, M0, b0, tau_full, locked, k1v, A)
+        else:
+            _planar_deriv_n(n, P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
+        for i in range(n):
+            k1q[i] = qd[i]
+            qt[i] = q[i] + 0.5 * h * qd[i]
+            vt[i] = qd[i] + 0.5 * h * k1v[i]
+        _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k2v, M, b, A, work)
+        for i in range(n):
+            k2q[i] = vt[i]
+            qt[i] = q[i] + 0.5 * h * vt[i]
+            vt[i] = qd[i] + 0.5 * h * k2v[i]
+        _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k3v, M, b, A, work)
+        for i in range(n):
+            k3q[i] = vt[i]
+            qt[i] = q[i] + h * vt[i]
+            vt[i] = qd[i] + h * k3v[i]
+        _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k4v, M, b, A, work)
+        for i in range(n):
+            q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
+            qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
+    """:func:`planar_rk4_step` without allocation; ws (2 n + 14, n) workspace."""
+    n = q.shape[0]
+    _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, ws[0:n], ws[2 * n + 9], False)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_rk4_first(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
+    """:func:`planar_rk4_core` given M0 = M(q), b0 = b(q, qd) at the start (the controller
+    computed them at this state): the first stage does not recompute them."""
+    _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_rk4_first_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
+    """:func:`planar_rk4_first` with n given (inlined: for the specialised rollouts)."""
+    _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
+
+
+@njit(cache=True, _nrt=False)
+def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsub, ws):
+    """One sample-and-hold period without allocation: tau (r,) clipped to +-tau_max into
+    tau_full (n,) (zero on passive joints), then :func:`planar_rk4_core`.
+
+    Returns 0, or 1 if tau is not finite (nothing done), or 2 if the state is not finite
+    after the step.
+    """
+    n = q.shape[0]
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return 1
+    for i in range(n):
+        tau_full[i] = 0.0
+    for i in range(active.shape[0]):
+        t = tau[i]
+        if t > tau_max[i]:
+            t = tau_max[i]
+        elif t < -tau_max[i]:
+            t = -tau_max[i]
+        tau_full[active[i]] = t
+    planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws)
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return 2
+    return 0
+
+
+def _rk4_first_nj(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
+    # NJ: a global of the copies made by rk4_first_for, a compile-time constant
+    _rk4_body_n(NJ, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)  # noqa: F821
+
+
+_RK4_FIRST_FOR = {}
+
+
+def rk4_first_for(n: int):
+    """:func:`planar_rk4_first` compiled for n joints (n a compile-time constant: the loops
+    unrolled; the same operations, the same numbers), not inlined, so that its callers stay
+    cheap to compile."""
+    k = _RK4_FIRST_FOR.get(n)
+    if k is None:
+        k = _RK4_FIRST_FOR[n] = njit(cache=True, _nrt=False)(
+            copy_with_globals(_rk4_first_nj, f"planar_rk4_first_n{n}", NJ=n))
+    return k

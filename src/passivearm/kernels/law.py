@@ -1,0 +1,181 @@
+"""The stacked coupling law and the singularity measure (docs/method.md section 3, eqs 6-8;
+readable API and derivation in passivearm.control.law).
+
+    A qdd = rhs,   A = [ M_p ; J_y ] (rows normalised),   rhs = [ -b_p ; ydd - Jdot_y qd ]
+    tau   = M_a qdd + b_a,                                 mu = det(A) in [-1, 1]
+
+A locked passive joint contributes the row e_p^T qdd = 0. Below |mu| = threshold the policy
+(RAISE, DAMPED, SATURATE) decides; no policy returns NaN or inf.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.linalg import det_inplace_n, solve_inplace_n
+from passivearm.kernels.planar import planar_kinematics
+from passivearm.kernels.scratch import _A, _B, _QDD, _RHS, _TAU, _ZERO
+
+RAISE, DAMPED, SATURATE = 0, 1, 2
+
+#: status codes returned by the kernels: OK, SINGULAR (|mu| < threshold under "raise"),
+#: NONFINITE (the fused control step was given a non-finite state)
+OK, SINGULAR = 0, 1
+NONFINITE = 2
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
+    """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
+    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, with_rhs):
+    """:func:`build_stacked` with n given (see :func:`solve_inplace_n`); rhs is filled only
+    if ``with_rhs`` (a constant at each call site; the measure alone needs only A)."""
+    npas = passive.shape[0]
+    for r in range(npas):
+        pj = passive[r]
+        if locked[pj]:
+            for j in range(n):
+                A[r, j] = 0.0
+            A[r, pj] = 1.0
+            if with_rhs:
+                rhs[r] = 0.0
+        else:
+            nrm = 0.0
+            for j in range(n):
+                nrm += M[pj, j] * M[pj, j]
+            nrm = math.sqrt(nrm)
+            for j in range(n):
+                A[r, j] = M[pj, j] / nrm
+            if with_rhs:
+                rhs[r] = -b[pj] / nrm
+    for r in range(Jy.shape[0]):
+        nrm = 0.0
+        for j in range(n):
+            nrm += Jy[r, j] * Jy[r, j]
+        nrm = math.sqrt(nrm)
+        if nrm == 0.0:
+            nrm = 1.0
+        for j in range(n):
+            A[npas + r, j] = Jy[r, j] / nrm
+        if with_rhs:
+            rhs[npas + r] = (ydd[r] - ay[r]) / nrm
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+                        damping, tau_max, tau, qdd, A, A2, rhs):
+    """The stacked coupling law (module doc) without allocation.
+
+    Inputs: M (n, n), b (n,), Jy (r, n), ay = Jdot_y qd (r,), ydd (r,), active (r,) and
+    passive (n-r,) int indices, locked (n,) bool, policy code, threshold, damping,
+    tau_max (r,). Outputs: tau (r,), qdd (n,). Scratch: A, A2 (n, n), rhs (n,).
+    Returns (mu, status); status is SINGULAR when |mu| < threshold (or A is exactly
+    singular) under "raise", and tau, qdd are then zero.
+    """
+    return coupling_law_kernel_n(M.shape[0], M, b, Jy, ay, ydd, active, passive, locked,
+                                 policy, threshold, damping, tau_max, tau, qdd, A, A2, rhs)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+                          damping, tau_max, tau, qdd, A, A2, rhs):
+    """:func:`coupling_law_kernel` with n given (see :func:`solve_inplace_n`)."""
+    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
+    for i in range(n):
+        qdd[i] = rhs[i]
+        for j in range(n):
+            A2[i, j] = A[i, j]
+    mu = solve_inplace_n(n, A2, qdd)
+    status = OK
+    if abs(mu) < threshold or mu == 0.0:
+        if policy == RAISE:
+            status = SINGULAR
+        else:
+            # damped least squares on the normalised rows, damping fading in with |mu|
+            ratio = mu / threshold if threshold > 0.0 else 0.0
+            lam2 = damping * damping * (1.0 - ratio * ratio)
+            if lam2 <= 1e-300:
+                lam2 = 1e-300
+            for i in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += A[k, i] * rhs[k]
+                qdd[i] = s
+                for j in range(n):
+                    s2 = 0.0
+                    for k in range(n):
+                        s2 += A[k, i] * A[k, j]
+                    A2[i, j] = s2
+                A2[i, i] += lam2
+            solve_inplace_n(n, A2, qdd)
+    if status == SINGULAR:
+        for i in range(n):
+            qdd[i] = 0.0
+        for i in range(active.shape[0]):
+            tau[i] = 0.0
+        return mu, status
+    for i in range(active.shape[0]):
+        ai = active[i]
+        s = b[ai]
+        for j in range(n):
+            s += M[ai, j] * qdd[j]
+        if policy == SATURATE:
+            if s > tau_max[i]:
+                s = tau_max[i]
+            elif s < -tau_max[i]:
+                s = -tau_max[i]
+        tau[i] = s
+    return mu, status
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def measure_from_ws(passive, locked, ws, n, r):
+    """mu = det of the row-normalised [M_p; J_y] from M and J_y already in ``ws``."""
+    base = 3 * n + r + 2
+    z = ws[base + _ZERO]
+    for i in range(n):
+        z[i] = 0.0
+    A = ws[n:2 * n]
+    rhs = ws[base + _RHS]
+    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs, False)
+    return det_inplace_n(n, A)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
+    """Singularity measure mu(q) (dimensionless, see passivearm.control.law) of a planar arm.
+
+    q : (n,) rad.  ws : workspace (:func:`workspace`); its zero row is used as qd = 0.
+    """
+    n = q.shape[0]
+    r = kinds.shape[0]
+    z = ws[3 * n + r + 2 + _ZERO]
+    for i in range(n):
+        z[i] = 0.0
+    planar_kinematics(P, g, kinds, idx, q, z, ws)
+    return measure_from_ws(passive, locked, ws, n, r)
+
+
+@njit(cache=True, _nrt=False)
+def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
+               q, qd, ydd, ws):
+    """The coupling law for one state: tau (r,) in ws's tau row, qdd (n,) in its qdd row.
+
+    ydd : (r,) commanded acceleration of the controlled coordinates.
+    Returns (mu, status) as :func:`~passivearm.control.law.coupling_law_kernel`.
+    """
+    n = q.shape[0]
+    r = kinds.shape[0]
+    base = 3 * n + r + 2
+    planar_kinematics(P, g, kinds, idx, q, qd, ws)
+    return coupling_law_kernel(ws[0:n], ws[base + _B], ws[3 * n:3 * n + r], ws[base + _A],
+                               ydd, active, passive, locked, policy, threshold, damping,
+                               tau_max, ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
+                               ws[2 * n:3 * n], ws[base + _RHS])

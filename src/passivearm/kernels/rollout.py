@@ -1,0 +1,264 @@
+"""Compiled closed-loop rollouts of the coupling controller on a planar arm, one and many
+(the loop, its metrics and the specialisation on n; the readable API and the metrics' doc in
+passivearm.sim.rollout and passivearm.batch).
+
+    t_k = k dt_control,  k = 0 .. N - 1
+    (y_d, yd_d, ydd_d) = reference(t_k)                    (reference_kernel)
+    ydd* = eq (9),  tau = eq (8) stacked                   (planar_control_step)
+    tau clipped to the torque limits; saturated -> integral frozen next period
+    (q, qd) <- RK4 over dt_control with tau held          (planar_rk4_first)
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.control import control_step_for, planar_control_step
+from passivearm.kernels.dynamics import planar_rk4_first, rk4_first_for
+from passivearm.kernels.law import NONFINITE, OK
+from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.scratch import _B, _P, _TAU, _TP
+
+METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measure0", "steps",
+           "status", "max_error", "last_measure", "band")
+
+
+N_METRICS = len(METRICS)
+
+
+def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
+                           damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
+                           dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
+                           T_mu, T_y, T_ref, T_tip, metrics):
+    """One closed-loop run (module doc); q, qd (n,) are advanced in place.
+
+    yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.control.fast.workspace`,
+    rk :func:`~passivearm.sim.dynamics.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
+    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS).
+    Returns the status.
+    """
+    # The one copy of the run. Its globals NJ, _CONTROL_STEP and _RK4_FIRST are 0, the
+    # generic control step and RK4 here; in the copies of rollout_kernel_for(n) they are n and
+    # the control step and RK4 compiled for n (numba freezes globals as constants).
+    n = q.shape[0] if NJ == 0 else NJ
+    r = kinds.shape[0]
+    base = 3 * n + r + 2
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    for i in range(r):
+        z[i] = 0.0
+    t_prev = math.nan
+    saturated = False
+    peak = 0.0
+    min_mu = math.inf
+    mu0 = math.nan
+    max_err = 0.0
+    err = math.nan
+    last_bad = -1
+    status = OK
+    done = 0
+    last_mu = math.nan
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(r):
+            tau_full[i] = y_d[i]
+    for k in range(N):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(r):
+                ydd_d[i] = 0.0
+        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, policy,
+                                   threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
+                                   yd_d, ydd_d, z, t_prev, saturated, ws)
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = 0.0
+            for i in range(r):
+                d = 0.02 * abs(tau_full[i] - y[i])
+                if d > band:
+                    band = d
+            if band < 1e-9:
+                band = 1e-9
+        sat = False
+        for i in range(n):
+            tau_full[i] = 0.0
+        err = 0.0
+        for i in range(r):
+            c = tau[i]
+            if c > tau_max[i]:
+                c = tau_max[i]
+                sat = True
+            elif c < -tau_max[i]:
+                c = -tau_max[i]
+                sat = True
+            tau[i] = c
+            tau_full[active[i]] = c
+            if abs(c) > peak:
+                peak = abs(c)
+            e = abs(y_d[i] - y[i])
+            if e > err:
+                err = e
+        saturated = sat
+        if err > max_err:
+            max_err = err
+        if err > band:
+            last_bad = k
+        a = abs(mu)
+        if k == 0:
+            mu0 = a
+        if a < min_mu:
+            min_mu = a
+        if keep:
+            for i in range(n):
+                T_q[k, i] = q[i]
+                T_qd[k, i] = qd[i]
+            for i in range(r):
+                T_tau[k, i] = tau[i]
+                T_y[k, i] = y[i]
+                T_ref[k, i] = y_d[i]
+            T_mu[k] = mu
+            T_tip[k, 0] = ws[base + _TP, 0]
+            T_tip[k, 1] = ws[base + _TP, 1]
+        done = k + 1
+        if k < N - 1:
+            _RK4_FIRST(P, g, q, qd, tau_full, locked, h, nsub, rk, ws[0:n], ws[base + _B])
+            for i in range(n):
+                if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+                    status = NONFINITE
+            if status != OK:
+                done = k  # as simulate(): the run so far excludes the diverging sample
+                break
+    metrics[0] = err
+    if status != OK or last_bad == done - 1:
+        metrics[1] = math.nan
+    else:
+        metrics[1] = (last_bad + 1) * dt
+    metrics[2] = peak
+    metrics[3] = min_mu
+    metrics[4] = mu0
+    metrics[5] = done
+    metrics[6] = status
+    metrics[7] = max_err
+    metrics[8] = last_mu
+    metrics[9] = band
+    return status
+
+
+NJ = 0
+
+
+_CONTROL_STEP = planar_control_step
+
+
+_RK4_FIRST = planar_rk4_first
+
+
+planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(
+    _planar_rollout_kernel, "planar_rollout_kernel"))
+
+
+SPECIALISED_N = (2, 3)
+
+
+_SPECIALISED = {}
+
+
+def rollout_kernel_for(n: int):
+    """:func:`planar_rollout_kernel` compiled for n joints: the same source with n a
+    compile-time constant, calling the control step and the RK4 step compiled for n
+    (:func:`~passivearm.control.fast.control_step_for`,
+    :func:`~passivearm.sim.dynamics.rk4_first_for`), so LLVM unrolls every loop over the
+    joints and keeps the small arrays in registers; the same operations in the same order,
+    hence the same numbers (tested). For n outside :data:`SPECIALISED_N` the generic kernel.
+    """
+    if n not in SPECIALISED_N:
+        return planar_rollout_kernel
+    k = _SPECIALISED.get(n)
+    if k is None:
+        k = _SPECIALISED[n] = njit(cache=True, _nrt=False)(copy_with_globals(
+            _planar_rollout_kernel, f"planar_rollout_kernel_n{n}", NJ=n,
+            _CONTROL_STEP=control_step_for(n), _RK4_FIRST=rk4_first_for(n)))
+    return k
+
+
+_ROLLOUT_KERNEL = planar_rollout_kernel
+
+
+def _rollout_range_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                   tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
+                   BAND, ws, rk, tau_full, yref, z, q, qd, keep, TQ, TQD, TTAU, TMU, TY, TREF,
+                   TTIP, MET, lo, hi):
+    n = q.shape[0]
+    for k in range(lo, hi):
+        for i in range(n):
+            q[i] = Q0[k, i]
+            qd[i] = QD0[k, i]
+        j = k if keep else 0
+        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, policy, threshold,
+                        damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
+                        ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
+                        yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
+                        TTIP[j], MET[k])
+
+
+_rollout_range = njit(cache=True, _nrt=False)(_rollout_range_py)
+
+
+def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                         tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub,
+                         N, BAND, WS, RK, TF, YR, Z, QS, QDS, keep, TQ, TQD, TTAU, TMU, TY,
+                         TREF, TTIP, MET):
+    """Rollout k of len(Q0) with its own initial state, reference pack, gains and band, in
+    len(WS) chunks over the cores (each chunk its own scratch)."""
+    nch = WS.shape[0]
+    M = Q0.shape[0]
+    for c in prange(nch):
+        _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                       tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
+                       BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], keep, TQ, TQD,
+                       TTAU, TMU, TY, TREF, TTIP, MET, c * M // nch, (c + 1) * M // nch)
+
+
+rollout_batch_kernel = njit(cache=True, parallel=True)(rollout_batch_kernel_py)
+
+
+_BATCH_SPECIALISED = {}
+
+
+_RANGE_SPECIALISED = {}
+
+
+def _batch_kernel_for(n: int):
+    """rollout_batch_kernel whose chunks call :func:`~passivearm.sim.rollout.rollout_kernel_for`
+    (n) (the rollout compiled for n joints; the generic one for other n)."""
+    if n not in SPECIALISED_N:
+        return rollout_batch_kernel
+    k = _BATCH_SPECIALISED.get(n)
+    if k is None:
+        k = _BATCH_SPECIALISED[n] = njit(cache=True, parallel=True)(copy_with_globals(
+            rollout_batch_kernel_py, f"rollout_batch_kernel_n{n}",
+            _rollout_range=_range_kernel_for(n)))
+    return k
+
+
+def _range_kernel_for(n: int):
+    """_rollout_range calling the rollout kernel compiled for n joints (see above)."""
+    if n not in SPECIALISED_N:
+        return _rollout_range
+    k = _RANGE_SPECIALISED.get(n)
+    if k is None:
+        k = _RANGE_SPECIALISED[n] = njit(cache=True, _nrt=False)(copy_with_globals(
+            _rollout_range_py, f"_rollout_range_n{n}", _ROLLOUT_KERNEL=rollout_kernel_for(n)))
+    return k

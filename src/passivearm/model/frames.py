@@ -1,0 +1,280 @@
+"""Operational coordinates on the frames of an arm loaded from a model file (URDF, MJCF).
+
+A component is named by a frame (a URDF link or fixed frame, an MJCF site or body) and what
+to take of it, or by a joint name alone:
+
+=================  ========================================================================
+``"tool.x"``       x of the frame's origin in the world (likewise ``.y``, ``.z``), m
+``"link2.angle"``  planar arms only: the frame's rotation angle about the plane normal, rad
+``"joint2"``       the angle of that joint, rad
+=================  ========================================================================
+
+For a position component p = e . o(q), with o the frame origin in world axes::
+
+    J = e . J_lin(q)          Jdot qd = e . a_lin(q, qd)|_{qdd = 0}
+
+where J_lin is the engine's frame Jacobian in world-aligned axes (Pinocchio
+LOCAL_WORLD_ALIGNED, MuJoCo mj_jacSite/mj_jacBody) and a_lin the classical acceleration of
+the origin at qdd = 0 (Pinocchio getFrameClassicalAcceleration, MuJoCo mj_jacDot qd).
+
+For a planar arm every joint axis supporting the frame is parallel to a unit normal n, so
+the angular velocity is n (s . qd) with s_i = +1, -1 or 0 and the angle is linear in q::
+
+    theta(q) = theta_0 + s . q,   J = s^T,   Jdot qd = 0
+
+n is the axis of the first joint that turns the frame, with its sign (an arm in the x-z plane
+with axes along +y measures angles about +y: from x towards -z). theta_0 is the frame's angle
+at q = 0, measured about n from the world x axis (projected on the plane; world y when n is
+along x) to the frame's own x axis (or y when x is along n). Slide joints do not turn the
+frame (s_i = 0). The linear form keeps theta
+continuous past +-pi, as the closed-form planar arm's link angles are.
+
+The arm supplies the engine side through the small protocol :class:`FrameKinematics`.
+
+The per-step hot path (:func:`passivearm.kernels.frames.model_terms_kernel`, used by the
+arms' ``terms_evaluator``) assembles M, b and these coordinates from the engine's raw arrays
+in one compiled call. (This module was ``passivearm.coords.frames``, which re-exports it: the
+coordinates of an arm's own frames live with the arm, in the model layer.)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from passivearm.errors import ConfigError, UnknownNameError
+from passivearm.kernels.frames import (  # noqa: F401  (re-exported)
+    ROW_ANGLE,
+    ROW_JOINT,
+    ROW_POS,
+    model_terms_kernel,
+)
+from passivearm.model.base import Arm, CoordinateSet
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+_PARALLEL_TOL = 1e-9
+
+
+class FrameMotion(NamedTuple):
+    """Kinematics of one frame at a state (q, qd), world-aligned axes.
+
+    Attributes
+    ----------
+    position : (3,) origin, m.
+    rotation : (3, 3) frame axes as columns in world coordinates.
+    jac_lin : (3, n) d(origin)/dq, m/rad.
+    jac_ang : (3, n) angular-velocity Jacobian, rad/s per rad/s.
+    acc_lin : (3,) origin acceleration at qdd = 0 (Jdot_lin qd), m/s^2.
+    acc_ang : (3,) angular acceleration at qdd = 0 (Jdot_ang qd), rad/s^2.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    jac_lin: np.ndarray
+    jac_ang: np.ndarray
+    acc_lin: np.ndarray
+    acc_ang: np.ndarray
+
+
+class FrameKinematics(Protocol):
+    """What an arm provides for :class:`FrameCoordinates`."""
+
+    joint_names: tuple[str, ...]
+
+    def has_frame(self, name: str) -> bool:
+        """Whether ``name`` is a frame (link, site, body) of the arm."""
+
+    def frame_names(self) -> tuple[str, ...]:
+        """All frame names."""
+
+    def frame_motion(self, frames: Sequence[str], q: np.ndarray,
+                     qd: np.ndarray) -> list[FrameMotion]:
+        """:class:`FrameMotion` of each frame at (q, qd), from one kinematics pass."""
+
+
+def _planar_angle_setup(arm, frame: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """(n (3,), s (n,), theta_0) of a planar frame angle; UnknownNameError if not planar."""
+    nq = arm.n
+    # Two postures: parallel axes at q = 0 could be a coincidence of the posture.
+    q_test = [np.zeros(nq), 0.37 * np.arange(1, nq + 1)]
+    normal = None
+    s = np.zeros(nq)
+    for q in q_test:
+        fm = arm.frame_motion([frame], q, np.zeros(nq))[0]
+        Jw = fm.jac_ang
+        for i in range(nq):
+            col = Jw[:, i]
+            norm = np.linalg.norm(col)
+            if norm < _PARALLEL_TOL:
+                continue
+            if normal is None:
+                normal = col / norm
+            if np.linalg.norm(np.cross(col, normal)) > 1e-9 * max(1.0, norm):
+                raise UnknownNameError(
+                    f"coordinate '{frame}.angle' needs a planar arm, but the axis of joint "
+                    f"{arm.joint_names[i]!r} is not parallel to the others; use positions "
+                    f"or joint angles instead")
+            s[i] = round(float(col @ normal))
+            if abs(abs(float(col @ normal)) - 1.0) > 1e-9:
+                raise UnknownNameError(
+                    f"coordinate '{frame}.angle': joint {arm.joint_names[i]!r} does not turn "
+                    f"the frame at unit rate; only revolute joints are supported")
+    if normal is None:
+        normal = np.array([0.0, 0.0, 1.0])
+    R0 = arm.frame_motion([frame], np.zeros(nq), np.zeros(nq))[0].rotation
+    return normal, s, _plane_angle(normal, R0)
+
+
+def _plane_angle(normal: np.ndarray, R: np.ndarray) -> float:
+    """Angle about ``normal`` from world x (projected) to the frame's x (or y) axis, rad."""
+    ref = np.array([1.0, 0.0, 0.0])
+    if np.linalg.norm(np.cross(ref, normal)) < 0.5:
+        ref = np.array([0.0, 1.0, 0.0])
+    u = ref - (ref @ normal) * normal
+    u /= np.linalg.norm(u)
+    w = R[:, 0] - (R[:, 0] @ normal) * normal
+    if np.linalg.norm(w) < 0.5:
+        w = R[:, 1] - (R[:, 1] @ normal) * normal
+    w /= np.linalg.norm(w)
+    return math.atan2(float(normal @ np.cross(u, w)), float(u @ w))
+
+
+class FrameCoordinates(CoordinateSet):
+    """Operational coordinates p = f(q) on the frames and joints of a model-file arm.
+
+    Parameters
+    ----------
+    arm : Arm implementing :class:`FrameKinematics` (``UrdfArm``, ``MjcfArm``).
+    names : sequence of str, k component names (module doc), distinct.
+
+    Raises
+    ------
+    UnknownNameError
+        A name that is neither a joint nor ``<frame>.<x|y|z|angle>`` of an existing frame, or
+        an ``.angle`` on a non-planar chain.
+    ConfigError
+        Repeated names or an empty list.
+    """
+
+    def __init__(self, arm: Arm, names: Sequence[str]):
+        names = tuple(str(nm) for nm in ([names] if isinstance(names, str) else names))
+        if not names:
+            raise ConfigError("coordinates: give at least one coordinate name")
+        dup = sorted({nm for nm in names if names.count(nm) > 1})
+        if dup:
+            raise ConfigError(f"coordinates: names {dup} are repeated")
+        self.arm = arm
+        self.names = names
+        frames: list[str] = []
+        plan = []  # (kind, index into frames or joint index, axis or angle data)
+        for nm in names:
+            if nm in arm.joint_names:
+                plan.append(("joint", arm.joint_names.index(nm), None))
+                continue
+            frame, _, comp = nm.rpartition(".")
+            if not frame or comp not in ("x", "y", "z", "angle"):
+                raise UnknownNameError(
+                    f"unknown coordinate {nm!r}: give a joint name {list(arm.joint_names)} or "
+                    f"'<frame>.x|y|z|angle'")
+            if not arm.has_frame(frame):
+                avail = list(arm.frame_names())
+                shown = avail if len(avail) <= 12 else avail[:12] + ["..."]
+                raise UnknownNameError(
+                    f"unknown frame {frame!r} in coordinate {nm!r}; frames: {shown}")
+            if frame not in frames:
+                frames.append(frame)
+            fi = frames.index(frame)
+            if comp == "angle":
+                plan.append(("angle", fi, _planar_angle_setup(arm, frame)))
+            else:
+                plan.append(("pos", fi, _AXES[comp]))
+        self._frames = tuple(frames)
+        self._plan = tuple(plan)
+
+    def evaluate(self, q, qd):
+        """(p (k,), J (k, n), Jdot qd (k,)) at (q rad, qd rad/s); units per component."""
+        q, qd = self.arm.check_state(q, qd)
+        k, n = len(self.names), self.arm.n
+        p = np.empty(k)
+        J = np.zeros((k, n))
+        a = np.zeros(k)
+        motions = self.arm.frame_motion(self._frames, q, qd) if self._frames else []
+        for row, (kind, idx, data) in enumerate(self._plan):
+            if kind == "joint":
+                p[row] = q[idx]
+                J[row, idx] = 1.0
+            elif kind == "pos":
+                fm = motions[idx]
+                p[row] = fm.position[data]
+                J[row] = fm.jac_lin[data]
+                a[row] = fm.acc_lin[data]
+            else:
+                _, s, theta0 = data
+                p[row] = theta0 + float(s @ q)
+                J[row] = s
+        return p, J, a
+
+    def compiled_plan(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows (k, 3) int64, S (k, n + 1)) of :func:`model_terms_kernel`: per component its
+        kind (ROW_JOINT, ROW_POS, ROW_ANGLE), joint or frame index and axis; S holds the
+        angle rows' s (n,) and theta_0 (last column), zero elsewhere."""
+        k, n = len(self.names), self.arm.n
+        rows = np.zeros((k, 3), dtype=np.int64)
+        S = np.zeros((k, n + 1))
+        for i, (kind, idx, data) in enumerate(self._plan):
+            if kind == "joint":
+                rows[i] = (ROW_JOINT, idx, 0)
+            elif kind == "pos":
+                rows[i] = (ROW_POS, idx, data)
+            else:
+                _, s, theta0 = data
+                rows[i] = (ROW_ANGLE, 0, 0)
+                S[i, :n] = s
+                S[i, n] = theta0
+        return rows, S
+
+    @property
+    def frames(self) -> tuple[str, ...]:
+        """The frames whose motion the coordinates need, in the order of the plan's indices."""
+        return self._frames
+
+    def __repr__(self):
+        return f"FrameCoordinates({list(self.names)})"
+
+
+class FrameArm(Arm):
+    """An arm whose operational coordinates are frames computed by its engine (URDF arms
+    through Pinocchio, MJCF arms through MuJoCo). Subclasses give ``frame_motion`` and
+    ``_terms(coords)``, the one-pass evaluator of the control step."""
+
+    def coordinates(self, names):
+        """Coordinates by name: ``"<frame>.x|y|z"`` (a URDF link, an MJCF site or body),
+        ``"<frame>.angle"`` (planar arms), or a joint name; see this module."""
+        return FrameCoordinates(self, names)
+
+    def terms_evaluator(self, coords):
+        """The engine's evaluator ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for
+        ``coords`` (a :class:`FrameCoordinates` of this arm), or None for other coordinate
+        sets. Its outputs are preallocated and overwritten by each call."""
+        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
+            return None
+        return self._terms(coords)
+
+    def control_terms(self, coords, q, qd):
+        """(M (n, n), b (n,), y (k,), J_y (k, n), Jdot_y qd (k,)) at (q, qd) in one engine
+        pass: the numbers of :meth:`mass_and_bias` and ``coords.evaluate``.
+
+        Raises :class:`~passivearm.errors.NonFiniteError` on a non-finite state or a wrong
+        shape.
+        """
+        ev = self.terms_evaluator(coords)
+        if ev is None:
+            M, b = self.mass_and_bias(q, qd)
+            return (M, b, *coords.evaluate(q, qd))
+        q, qd = self.check_state(q, qd)
+        return tuple(np.array(a) for a in ev(q, qd)[:5])
+
+
