@@ -5,6 +5,8 @@ controlled coordinates as there are motors, and use the dynamic coupling to give
 acceleration (docs/method.md notation throughout; see the README).
 """
 
+import importlib
+
 from passivearm.control import (
     CouplingController,
     PIDGains,
@@ -47,8 +49,6 @@ def __getattr__(name):
     """``passivearm.load_urdf``, ``load_mjcf``, ``UrdfArm``, ``MjcfArm``, ``simulate_mujoco``:
     imported from their modules (which import Pinocchio or MuJoCo) when first asked for."""
     if name in _LAZY:
-        import importlib
-
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value
         return value

@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 
+from passivearm import __version__
 from passivearm.errors import PassiveArmError
 
 #: subcommand modules, each with register(subparsers) -> None
@@ -24,8 +25,6 @@ COMMANDS = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
-    from passivearm import __version__
-
     parser = argparse.ArgumentParser(
         prog="passivearm",
         description="Control and simulate robot arms with passive joints (Arai-Tachi method).")

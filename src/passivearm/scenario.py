@@ -26,7 +26,23 @@ from typing import Any
 
 import numpy as np
 
+from passivearm.control import (
+    ConstantVelocity,
+    CouplingController,
+    PIDGains,
+    Ramp,
+    Samples,
+    SingularityPolicy,
+    Step,
+    Trapezoid,
+)
 from passivearm.errors import ConfigError, DynamicSingularityError, PassiveArmError
+from passivearm.experiments.metrics import settling_time
+from passivearm.experiments.registry import ExperimentResult
+from passivearm.model.planar import PlanarArm, paper_arm
+from passivearm.report.output import jsonable, save_figure
+from passivearm.sim import BrakeEvent, simulate
+from passivearm.sim.result import atomic_write
 
 _REF_TYPES = ("step", "ramp", "trapezoid", "constant_velocity", "csv")
 
@@ -196,8 +212,6 @@ class Scenario:
     def run(self):
         """Simulate; returns (SimResult, stop) with stop = (t, measure) if the run stopped
         at a dynamic singularity (policy ``"raise"``), else None."""
-        from passivearm.sim import simulate
-
         try:
             res = simulate(self.arm, self.controller, q0=self.q0, qd0=self.qd0,
                            duration=self.duration, dt_control=self.dt_control,
@@ -211,8 +225,6 @@ class Scenario:
 
 
 def _build_arm(src, table):
-    from passivearm.model.planar import PlanarArm, paper_arm
-
     c = _Checker(src, "arm", table, _ARM)
     model = c.string("model", "paper", choices=("paper", "planar"))
     if model == "paper":
@@ -292,8 +304,6 @@ def _initial(src, table, arm):
 
 
 def _reference(src, table, y0, base_dir):
-    from passivearm.control import ConstantVelocity, Ramp, Samples, Step, Trapezoid
-
     c = _Checker(src, "reference", table, _REFERENCE)
     kind = c.string("type", required=True, choices=_REF_TYPES)
     r = y0.size
@@ -336,8 +346,6 @@ def _reference(src, table, y0, base_dir):
 
 
 def _controller(src, table, arm):
-    from passivearm.control import PIDGains, SingularityPolicy
-
     c = _Checker(src, "control", table, _CONTROL)
     controlled = c.names("controlled")
     if controlled is None:
@@ -381,9 +389,6 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
 
     Raises :class:`ConfigError` naming the first bad key and its value (module doc).
     """
-    from passivearm.control import CouplingController
-    from passivearm.sim import BrakeEvent
-
     top = _Checker(source, "", config, _TOP)
     name = top.string("name", default_name)
     if not name or any(ch in name for ch in "/\\") or name.startswith("."):
@@ -458,8 +463,6 @@ def scenario_metrics(scn: Scenario, res, stop) -> dict:
     """Metrics of a scenario run (SI units): final and steady-state (last 0.2 s) error of each
     controlled coordinate against its reference, settling time (2 %) for a step, peak torque,
     min |singularity measure|, and the singularity stop time (None if none)."""
-    from passivearm.experiments.metrics import settling_time
-
     if not res.t.size:
         return {"peak_torque": None, "min_abs_measure": None,
                 "stopped_at": stop[0] if stop else None, "duration": scn.duration}
@@ -486,11 +489,7 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
 
     Returns dict(scenario, result, stop, metrics, files, out_dir).
     """
-    from passivearm.experiments.registry import ExperimentResult
     from passivearm.report.figures import figures_for
-    from passivearm.report.output import jsonable, save_figure
-    from passivearm.sim.result import atomic_write
-
     scn = load_scenario(path)
     out = Path(out_dir) if out_dir is not None else Path(f"{scn.name}-out")
     if out.exists() and not out.is_dir():

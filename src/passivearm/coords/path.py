@@ -41,6 +41,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnknownNameError
 from passivearm.model.base import CoordinateSet
+from passivearm.model.planar import PlanarArm, planar_tip
 
 _NAMES = ("s", "d")
 
@@ -181,8 +182,6 @@ class PathCoordinates(CoordinateSet):
     """
 
     def __init__(self, arm, path: Path, *, names: Sequence[str] = _NAMES):
-        from passivearm.model.planar import PlanarArm
-
         if not isinstance(arm, PlanarArm):
             raise ModelError(f"path coordinates need a planar arm, got {arm!r}")
         if not isinstance(path, Path):
@@ -201,8 +200,6 @@ class PathCoordinates(CoordinateSet):
 
     def evaluate(self, q, qd):
         """(p (k,), J (k, n), Jdot qd (k,)) at (q rad, qd rad/s); module doc."""
-        from passivearm.model.planar import planar_tip
-
         q, qd = self.arm.check_state(q, qd)
         pos, Jp, ap = self._tip
         planar_tip(self.arm.params, q, qd, pos, Jp, ap)

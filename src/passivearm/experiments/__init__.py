@@ -21,7 +21,7 @@ from passivearm.experiments.registry import (
 #: modules that register experiments on import, in no particular order (``order`` sorts)
 EXPERIMENT_MODULES = (
     "passivearm.experiments.paper",     # Figs 4-7 and the realistic step variant
-    "passivearm.motion.experiments",    # brake point-to-point example (motion layer)
+    "passivearm.experiments.motion",    # brake point-to-point and switching (motion layer)
 )
 
 

@@ -16,7 +16,10 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from passivearm import __version__
 from passivearm.errors import ConfigError
+from passivearm.experiments import EXPERIMENTS, get_experiment
+from passivearm.report import write_experiment, write_report, write_summary
 
 DEFAULT_OUT = "passivearm-out"
 
@@ -37,10 +40,6 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     dict with ``results`` (list of ExperimentResult), ``files`` (every path written),
     ``report`` and ``summary`` (paths), ``elapsed_s``.
     """
-    from passivearm import __version__
-    from passivearm.experiments import EXPERIMENTS, get_experiment
-    from passivearm.report import write_experiment, write_report, write_summary
-
     if progress is None:
         def progress(line):
             print(line, flush=True)
@@ -85,8 +84,6 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
 
 
 def _handler(args) -> int:
-    from passivearm.experiments import EXPERIMENTS
-
     if args.list:
         for name, func in EXPERIMENTS.items():
             doc = (func.__doc__ or "").strip().splitlines()

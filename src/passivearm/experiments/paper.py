@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from passivearm.analysis.singularity import closed_form_paper, workspace_map
 from passivearm.control import (
     ConstantVelocity,
     CouplingController,
@@ -469,8 +470,6 @@ def singularity_map(arm, controlled: str, xs, ys, *, branch: int = +1) -> dict:
     Returns dict(xs (nx,) m, ys (ny,) m, measure (ny, nx), residual (ny, nx), phi, psi
     (ny, nx) rad, source str); NaN outside the workspace.
     """
-    from passivearm.analysis.singularity import closed_form_paper, workspace_map
-
     smap = workspace_map(arm, [controlled], xs, ys, branch=branch)
     return {"xs": np.asarray(smap.xs), "ys": np.asarray(smap.ys),
             "measure": np.asarray(smap.measure), "phi": smap.q1, "psi": smap.q2,

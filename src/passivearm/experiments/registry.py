@@ -9,7 +9,7 @@ it with the plotter registered for the result's ``kind``.
 How another module adds an experiment (for example the motion layer's brake point-to-point
 example)::
 
-    # src/passivearm/motion/experiments.py
+    # src/passivearm/experiments/motion.py
     from passivearm.experiments.registry import ExperimentResult, register_experiment
 
     @register_experiment("ptp_brake", order=60)
@@ -19,7 +19,7 @@ example)::
                                 runs={"ptp": result}, metrics={"ptp": {...}})
 
 and the module is listed in :data:`passivearm.experiments.EXPERIMENT_MODULES` (it already
-lists ``passivearm.motion.experiments``; a module that does not exist yet is skipped). The
+lists ``passivearm.experiments.motion``; a module that does not exist yet is skipped). The
 ``kind`` picks the figure: ``"step"``, ``"tracking"``, ``"stick"``, ``"singularity_map"`` or
 the generic ``"timeseries"`` (every logged coordinate, the torque and the brake states of
 every run); a module may add its own with

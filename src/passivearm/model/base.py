@@ -14,6 +14,7 @@ data (:class:`Actuation`), never inferred from torque limits.
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -136,8 +137,6 @@ class Arm(ABC):
 
         Joints may be given by index or by name.
         """
-        import copy
-
         changes = {}
         if passive is not None:
             changes["passive"] = tuple(self.joint_index(j) for j in passive)

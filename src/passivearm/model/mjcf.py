@@ -49,7 +49,8 @@ changes the arm's own MuJoCo model, so simulations of this arm on MuJoCo see it 
 the MuJoCo engine sets its own (see :mod:`passivearm.sim.mujoco_engine`). Contacts and
 joint limits are not part of M and b (MuJoCo handles them as constraints).
 
-MuJoCo is imported when this module is.
+The classes :class:`MjcfArm` and :class:`MjcfTerms` are defined in
+:mod:`passivearm.model.mjcf_arm` and re-exported here. MuJoCo is imported when this module is.
 """
 
 from __future__ import annotations
@@ -64,291 +65,19 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
-from passivearm.kernels.frames import pin_configuration
-from passivearm.model.base import Actuation
-from passivearm.model.frames import (
-    FrameArm,
-    FrameCoordinates,
-    FrameMotion,
-    model_terms_kernel,
-)
-from passivearm.model.urdf import per_joint, resolve_actuation
+from passivearm.errors import ModelFileError
+from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
+from passivearm.model.urdf import load_urdf, per_joint, resolve_actuation
 
 try:
     import mujoco
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("MJCF arms need MuJoCo: pip install 'passivearm[models]'") from exc
 
-_JOINT_KIND = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
 _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_SITE): "site",
              int(mujoco.mjtTrn.mjTRN_SLIDERCRANK): "slider-crank",
              int(mujoco.mjtTrn.mjTRN_BODY): "body"}
 _TRN_JOINT = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
-
-
-class MjcfArm(FrameArm):
-    """A serial (or tree) arm of hinge and slide joints described by MJCF (module doc).
-
-    Build with :func:`load_mjcf`. The joint order is MuJoCo's dof order. Frames for
-    coordinates are sites (``"tip.x"`` for ``<site name="tip">``) and bodies (origin of the
-    body frame); a site wins when a site and a body share a name.
-
-    Attributes
-    ----------
-    model : mujoco.MjModel
-        The arm's MuJoCo model (treat as read-only; overrides are already applied).
-    joint_kinds : (n,) ``"hinge"`` (rad, N m) or ``"slide"`` (m, N) per joint.
-    armature, damping, friction : (n,) rotor inertia (kg m^2), viscous friction
-        (N m s/rad), Coulomb friction (N m, MuJoCo's frictionloss).
-    gravity : (3,) m/s^2 (zero when the file disables the gravity flag).
-    timestep : float, s, and integrator : str, the file's ``<option>`` (the MuJoCo engine
-        sets its own unless told to use these).
-    source : path or ``"<MJCF string>"``.
-    equality_locks : dict joint name -> equality id of the one-joint locks in the file.
-    actuators : dict joint name -> (actuator id, actuator name, kind) with kind ``"motor"``
-        (a torque motor) or ``"servo"`` (module doc).
-    gear : (n,) joint force per unit actuator force (0 where no actuator drives the joint).
-    file_torque_limit : (n,) the file's limit on the joint force, N m (inf for none).
-    """
-
-    def __init__(self, model, *, source: str, actuation: Actuation, equality_locks,
-                 actuators=None, gear=None, file_torque_limit=None):
-        self.model = model
-        self._data = mujoco.MjData(model)
-        self._state_key = None
-        self.source = source
-        n = model.nv
-        self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
-                                 for j in range(model.njnt))
-        self.joint_kinds = tuple(_JOINT_KIND[int(k)] for k in model.jnt_type)
-        self.actuation = actuation
-        self.armature = np.array(model.dof_armature)
-        self.damping = np.array(model.dof_damping)
-        self.friction = np.array(model.dof_frictionloss)
-        off = bool(model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY))
-        self.gravity = np.zeros(3) if off else np.array(model.opt.gravity)
-        self.gear = np.zeros(n) if gear is None else np.array(gear, dtype=float)
-        self.file_torque_limit = (np.full(n, np.inf) if file_torque_limit is None
-                                  else np.array(file_torque_limit, dtype=float))
-        for arr in (self.armature, self.damping, self.friction, self.gravity, self.gear,
-                    self.file_torque_limit):
-            arr.flags.writeable = False
-        self.timestep = float(model.opt.timestep)
-        self.integrator = mujoco.mjtIntegrator(int(model.opt.integrator)).name.replace(
-            "mjINT_", "")
-        self.equality_locks = dict(equality_locks)
-        self.actuators = dict(actuators or {})
-        self._M = np.zeros((n, n))
-        self._sites = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i): i
-                       for i in range(model.nsite)}
-        self._bodies = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i): i
-                        for i in range(1, model.nbody)}
-        self._sites.pop(None, None)
-        self._bodies.pop(None, None)
-
-    def __copy__(self):
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._data = mujoco.MjData(self.model)  # a private workspace per copy
-        new._state_key = None
-        return new
-
-    # -- evaluation -----------------------------------------------------------------------
-    def _forward(self, q, qd):
-        """mj_forward at (q, qd) on the private workspace; skipped when the workspace already
-        holds that state (a controller asks for M, b and J at the same state)."""
-        d = self._data
-        key = self._state_key
-        if key is not None and np.array_equal(key[0], q) and np.array_equal(key[1], qd):
-            return d
-        d.qpos[:] = q
-        d.qvel[:] = qd
-        d.qacc[:] = 0.0
-        d.ctrl[:] = 0.0
-        d.qfrc_applied[:] = 0.0
-        mujoco.mj_forward(self.model, d)
-        self._state_key = (np.array(q, dtype=float), np.array(qd, dtype=float))
-        return d
-
-    def mass_and_bias(self, q, qd):
-        """(M (n, n) kg m^2 from mj_fullM, b (n,) N m = qfrc_bias - qfrc_passive +
-        frictionloss sgn(qd))."""
-        q, qd = self.check_state(q, qd)
-        d = self._forward(q, qd)
-        M = np.zeros((self.n, self.n))
-        mujoco.mj_fullM(self.model, d, M)
-        b = np.array(d.qfrc_bias) - np.array(d.qfrc_passive) + self.friction * np.sign(qd)
-        return M, b
-
-    def mass_matrix(self, q):
-        """M(q), shape (n, n), kg m^2 (MuJoCo mj_fullM, armature included)."""
-        return self.mass_and_bias(q, np.zeros(self.n))[0]
-
-    def bias(self, q, qd):
-        """b(q, qd), shape (n,), N m (module doc)."""
-        return self.mass_and_bias(q, qd)[1]
-
-    def potential_energy(self, q) -> float:
-        """Gravitational (and spring) potential energy from MuJoCo, J."""
-        q, _ = self.check_state(q)
-        d = self._data
-        self._state_key = None
-        d.qpos[:] = q
-        mujoco.mj_kinematics(self.model, d)
-        mujoco.mj_comPos(self.model, d)
-        mujoco.mj_energyPos(self.model, d)
-        return float(d.energy[0])
-
-    # -- actuators -------------------------------------------------------------------------
-    def ctrl_from_torque(self, tau) -> np.ndarray:
-        """MuJoCo ``ctrl`` (nu,) that makes the file's torque motors apply tau at the joints:
-        ctrl_a = tau_j / (gear_a gain_a) for the motor a on active joint j, 0 elsewhere.
-
-        Parameters
-        ----------
-        tau : (r,) joint forces of the active joints (N m, N for slide joints).
-
-        Raises
-        ------
-        ActuationError
-            Wrong shape, or an active joint without a torque motor in the file (no actuator,
-            or a servo: :attr:`actuators` says which).
-        """
-        tau = np.asarray(tau, dtype=float)
-        active = self.actuation.active
-        if tau.shape != (len(active),):
-            raise ActuationError(f"torque has shape {tau.shape}; the arm has {len(active)} "
-                                 f"motors")
-        m = self.model
-        ctrl = np.zeros(m.nu)
-        # MuJoCo 4 gives each actuator a ctrl address; before, ctrl i was actuator i
-        adr = getattr(m, "actuator_ctrladr", np.arange(m.nu))
-        for t, j in zip(tau, active, strict=True):
-            name = self.joint_names[j]
-            info = self.actuators.get(name)
-            if info is None or info[2] != "motor":
-                what = "no actuator" if info is None else f"a servo ({info[1]!r})"
-                raise ActuationError(
-                    f"active joint {name!r} has {what} in {self.source}; ctrl_from_torque needs "
-                    f"a torque motor (<motor joint={name!r} gear=..>) on every active joint")
-            a = info[0]
-            ctrl[int(adr[a])] = t / (m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0])
-        return ctrl
-
-    # -- frames ---------------------------------------------------------------------------
-    def has_frame(self, name: str) -> bool:
-        """Whether ``name`` is a site or body (not the world) of the model."""
-        return name in self._sites or name in self._bodies
-
-    def frame_names(self) -> tuple[str, ...]:
-        """Site names, then body names."""
-        return tuple(self._sites) + tuple(b for b in self._bodies if b not in self._sites)
-
-    def frame_motion(self, frames, q, qd):
-        """:class:`FrameMotion` of each site/body: mj_jacSite/mj_jacBody, and Jdot qd from
-        mj_jacDot at the frame origin."""
-        m = self.model
-        d = self._forward(q, qd)
-        n = self.n
-        out = []
-        for name in frames:
-            jp = np.zeros((3, n))
-            jr = np.zeros((3, n))
-            jdp = np.zeros((3, n))
-            jdr = np.zeros((3, n))
-            if name in self._sites:
-                sid = self._sites[name]
-                mujoco.mj_jacSite(m, d, jp, jr, sid)
-                pos = np.array(d.site_xpos[sid])
-                R = np.array(d.site_xmat[sid]).reshape(3, 3)
-                body = int(m.site_bodyid[sid])
-            else:
-                body = self._bodies[name]
-                mujoco.mj_jacBody(m, d, jp, jr, body)
-                pos = np.array(d.xpos[body])
-                R = np.array(d.xmat[body]).reshape(3, 3)
-            mujoco.mj_jacDot(m, d, jdp, jdr, pos.reshape(3, 1), body)
-            out.append(FrameMotion(pos, R, jp, jr, jdp @ qd, jdr @ qd))
-        return out
-
-    # -- the per-step hot path ------------------------------------------------------------
-    def _terms(self, coords):
-        return MjcfTerms(self, coords)
-
-    def __repr__(self):
-        return (f"MjcfArm(source={self.source!r}, joints={list(self.joint_names)}, "
-                f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
-
-
-class MjcfTerms:
-    """M, b and frame coordinates of an :class:`MjcfArm` per control step, preallocated.
-
-    ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
-    checks shapes) runs one ``mj_forward`` on its own ``MjData``, ``mj_fullM``, and per
-    needed frame ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot`` (Jdot qd at the frame
-    origin), then :func:`~passivearm.coords.frames.model_terms_kernel` with
-    b = qfrc_bias - qfrc_passive + frictionloss sgn(qd) (armature and damping are in MuJoCo's
-    M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
-    :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one
-    object per thread). Raises :class:`NonFiniteError` on a non-finite state.
-    """
-
-    def __init__(self, arm: MjcfArm, coords: FrameCoordinates):
-        self._args = (arm, coords)
-        m = self.model = arm.model
-        d = self.data = mujoco.MjData(m)
-        n, k = arm.n, len(coords.names)
-        self._unbounded = np.zeros(n, dtype=np.bool_)
-        self._idx_q = np.ascontiguousarray(m.jnt_qposadr, dtype=np.int64)
-        self._qpos, self._qvel = d.qpos, d.qvel
-        self._jp = np.ascontiguousarray(np.vstack([np.zeros(n), np.zeros(n), arm.friction]))
-        self._rows, self._S = coords.compiled_plan()
-        nf = max(len(coords.frames), 1)
-        self._pos = np.zeros((nf, 3))
-        self._jac = np.zeros((nf, 6, n))
-        self._acc = np.zeros((nf, 3))
-        self._jdp = np.zeros((3, n))
-        self._jdr = np.zeros((3, n))
-        self._frames = []  # (is site, site or body id, body id, jac_lin, jac_ang, pos, point)
-        for i, name in enumerate(coords.frames):
-            site = name in arm._sites
-            idx = arm._sites[name] if site else arm._bodies[name]
-            body = int(m.site_bodyid[idx]) if site else idx
-            self._frames.append((site, idx, body, self._jac[i, :3], self._jac[i, 3:],
-                                 self._pos[i], self._pos[i].reshape(3, 1), self._acc[i]))
-        self._M = np.zeros((n, n))
-        self._nle = np.zeros(n)
-        self._out = (np.zeros((n, n)), np.zeros(n), np.zeros(k), np.zeros((k, n)), np.zeros(k),
-                     np.zeros(k))
-
-    def __reduce__(self):
-        # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
-        # would not preserve
-        return (type(self), self._args)
-
-    def __call__(self, q, qd):
-        m, d = self.model, self.data
-        if not pin_configuration(q, qd, self._unbounded, self._idx_q, self._qpos):
-            raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
-                                 f"qd={np.asarray(qd).tolist()}")
-        self._qvel[:] = qd
-        mujoco.mj_forward(m, d)
-        mujoco.mj_fullM(m, d, self._M)
-        np.subtract(d.qfrc_bias, d.qfrc_passive, out=self._nle)
-        jdp, jdr = self._jdp, self._jdr
-        for site, idx, body, jl, ja, pos, point, acc in self._frames:
-            if site:
-                mujoco.mj_jacSite(m, d, jl, ja, idx)
-                pos[:] = d.site_xpos[idx]
-            else:
-                mujoco.mj_jacBody(m, d, jl, ja, idx)
-                pos[:] = d.xpos[idx]
-            mujoco.mj_jacDot(m, d, jdp, jdr, point, body)
-            np.dot(jdp, qd, out=acc)
-        model_terms_kernel(self._M, self._nle, self._jp, self._rows, self._S, q, qd, self._pos,
-                           self._jac, self._acc, *self._out)
-        return self._out
 
 
 def _root_tag(text: str) -> str | None:
@@ -486,8 +215,6 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     """
     model, label = _read(source)
     if model is None:  # a URDF: MuJoCo's URDF importer, with the URDF loader's conventions
-        from passivearm.model.urdf import load_urdf
-
         return load_urdf(source, passive=passive, brakes=brakes, torque_limit=torque_limit,
                          armature=armature, damping=damping, friction=friction).to_mujoco()
     if model.njnt == 0:
@@ -526,3 +253,6 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                             file_brakes=list(locks), file_limits=file_limit)
     return MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
                    gear=gear, file_torque_limit=file_limit)
+
+
+__all__ = ["MjcfArm", "MjcfTerms", "load_mjcf"]

@@ -329,7 +329,7 @@ class UrdfArm(FrameArm):
         """
         import mujoco
 
-        from passivearm.model.mjcf import MjcfArm
+        from passivearm.model.mjcf_arm import MjcfArm
 
         if getattr(self, "_mj_model", None) is None:
             try:

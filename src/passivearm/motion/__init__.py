@@ -8,6 +8,7 @@
 * :mod:`passivearm.motion.reference` -- references planned from the measured state.
 """
 
+from passivearm.motion.examples import ptp_example
 from passivearm.motion.ptp import (
     NotAtRestError,
     Phase,
@@ -20,20 +21,7 @@ from passivearm.motion.ptp import (
     plan_ptp,
 )
 from passivearm.motion.reference import Quintic
-
-
-def ptp_example(out_dir=None, **kwargs):
-    """The example point-to-point motions (see :func:`passivearm.motion.examples.ptp_example`)."""
-    from passivearm.motion.examples import ptp_example as f
-
-    return f(out_dir, **kwargs)
-
-
-def goto(arm, goal, **kwargs):
-    """Run a point-to-point motion (see :func:`passivearm.motion.run.goto`)."""
-    from passivearm.motion.run import goto as f
-
-    return f(arm, goal, **kwargs)
+from passivearm.motion.run import goto
 
 __all__ = ["NotAtRestError", "PTPController", "PTPMemory", "PTPOptions", "PTPPlan", "Phase",
            "Quintic", "Segment", "active_goal", "goto", "plan_ptp", "ptp_example"]

@@ -26,6 +26,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from passivearm.model.planar import paper_arm
+from passivearm.motion.ptp import PTPOptions
+from passivearm.motion.run import goto
 from passivearm.sim.result import atomic_write
 
 
@@ -45,10 +48,6 @@ def sample_pairs(n: int, seed: int, *, reach: float = 0.6):
 def run_pair(args) -> dict:
     """One benchmark run; returns its record (never raises)."""
     i, start, branch, goal, torque_limit, time_limit, released = args
-    from passivearm.model.planar import paper_arm
-    from passivearm.motion.ptp import PTPOptions
-    from passivearm.motion.run import goto
-
     arm = paper_arm(torque_limit=torque_limit)
     q0 = arm.inverse_kinematics(*start, branch=branch)
     rec = {"i": i, "start": list(start), "branch": branch, "goal": list(goal),

@@ -14,7 +14,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
+from passivearm.control.pid import PIDGains
 from passivearm.errors import ConfigError
+from passivearm.model.planar import paper_arm
+from passivearm.motion.ptp import PTPOptions
+from passivearm.motion.run import goto
+from passivearm.sim.result import _jsonable, atomic_write
 
 
 def register(subparsers) -> None:
@@ -45,14 +52,6 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
-    import numpy as np
-
-    from passivearm.control.pid import PIDGains
-    from passivearm.model.planar import paper_arm
-    from passivearm.motion.ptp import PTPOptions
-    from passivearm.motion.run import goto
-    from passivearm.sim.result import _jsonable, atomic_write
-
     if not (args.torque_limit > 0):
         raise ConfigError(f"--torque-limit must be positive, got {args.torque_limit}")
     if not (args.time_limit > 0 and args.dt > 0):
@@ -73,7 +72,7 @@ def run(args) -> int:
     summary["torque_limit_Nm"] = args.torque_limit
     summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
     if not args.no_plot:
-        from passivearm.motion.plot import plot_stick, plot_timeseries, save
+        from passivearm.report.motion import plot_stick, plot_timeseries, save
 
         figs = save(plot_timeseries(result), out / "goto_timeseries")
         figs += save(plot_stick(arm, result), out / "goto_stick")

@@ -9,7 +9,12 @@ switching supervisor's example.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+from passivearm.model.planar import paper_arm
+from passivearm.motion.run import goto
+from passivearm.sim.result import _jsonable, atomic_write
 
 #: (name, start tip (m), branch, goal (m)) of the example runs
 PTP_CASES = (
@@ -33,12 +38,6 @@ def ptp_example(out_dir=None, *, quick: bool = False, torque_limit: float = 30.0
     -------
     dict name -> :class:`~passivearm.motion.run.PTPRun`
     """
-    import json
-
-    from passivearm.model.planar import paper_arm
-    from passivearm.motion.run import goto
-    from passivearm.sim.result import _jsonable, atomic_write
-
     arm = paper_arm(torque_limit=torque_limit)
     runs = {}
     for name, start, branch, goal in PTP_CASES[:2] if quick else PTP_CASES:

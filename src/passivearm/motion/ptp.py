@@ -49,7 +49,8 @@ from passivearm.control.law import (
     solve_inplace,
 )
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
-from passivearm.coords.planar import planar_coords
+from passivearm.control.reference import Step
+from passivearm.coords.planar import PlanarCoordinates, planar_coords
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -61,7 +62,7 @@ from passivearm.errors import (
     PlanningError,
     UnreachableError,
 )
-from passivearm.model.planar import planar_mass_bias
+from passivearm.model.planar import PlanarArm, planar_mass_bias
 from passivearm.motion.reference import Quintic
 
 TWO_PI = 2.0 * math.pi
@@ -231,8 +232,6 @@ class _Coords:
     """Value, J and Jdot qd of named planar coordinates from the compiled kernel."""
 
     def __init__(self, arm, names):
-        from passivearm.coords.planar import PlanarCoordinates
-
         pc = PlanarCoordinates(arm, list(names))
         self.arm, self.names, self.kinds, self.idx = arm, tuple(names), pc.kinds, pc.idx
         n = arm.n
@@ -246,8 +245,6 @@ class _Coords:
 
 
 def _check_arm(arm):
-    from passivearm.model.planar import PlanarArm
-
     if not isinstance(arm, PlanarArm):
         raise ModelError(f"point-to-point planning needs a planar arm, got {arm!r}")
     act = arm.actuation
@@ -907,8 +904,6 @@ class PTPController:
         act = _names(self.arm, self.arm.actuation.active)
         if mem.ref is None or not mem.done:
             qg, _ = active_goal(self.arm, q, self.goal)
-            from passivearm.control.reference import Step
-
             mem = mem._replace(done=True, ref=Step(qg[self._active]), pid=PIDMemory.zeros(
                 len(act)), events=mem.events + ((float(t), "hold", act, _names(
                     self.arm, np.flatnonzero(lk)), None),))

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from passivearm.motion.ptp import Phase, PTPController, PTPOptions, PTPPlan, plan_ptp
+from passivearm.sim import simulate
 from passivearm.sim.result import SimResult
 
 #: tip tolerance of a reached goal, m (the brief's 0.1 mm)
@@ -136,6 +137,12 @@ def measure_run(result: SimResult, goal, *, torque_limit, peak: float, tol: floa
             "success": bool(ok[-1] and torque_ok), "duration": float(result.t[-1])}
 
 
+def stick_frames(arm, result, *, count: int = 24):
+    """(times (k,), frames (k, n+1, 2)) of the arm's posture at ``count`` instants, m."""
+    idx = np.unique(np.linspace(0, len(result.t) - 1, count).astype(int))
+    return result.t[idx], np.array([arm.joint_positions(result.q[i]) for i in idx])
+
+
 def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float = 30.0,
          dt_control: float = 1e-3, plant=None, margin: float = 4.0) -> PTPRun:
     """Move the tip of ``arm`` from rest at ``q0`` to ``goal`` and stop (module doc).
@@ -153,8 +160,6 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     -------
     PTPRun
     """
-    from passivearm.sim import simulate
-
     opt = options or PTPOptions(dt=dt_control)
     plan = plan_ptp(arm, q0, goal, options=opt)
     ctrl = PTPController(arm, goal, options=opt, plan=plan)

@@ -25,11 +25,15 @@ from typing import NamedTuple
 
 import numpy as np
 
+from passivearm.control import CouplingController
 from passivearm.control.law import SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
+from passivearm.control.reference import ConstantVelocity
 from passivearm.errors import ActuationError, ConfigError, DynamicSingularityError
+from passivearm.model.planar import paper_arm
 from passivearm.motion.ptp import _measure
 from passivearm.motion.reference import Quintic
+from passivearm.sim import simulate
 
 
 class Blended:
@@ -216,8 +220,6 @@ def fixed_choice_controller(arm, controlled, *, target, start, vmax=0.15, amax=0
                             gains=None, policy=None):
     """The same task with a fixed choice: ``controlled`` driven from ``start`` to ``target``
     by a rest-to-rest :class:`Quintic` (the baseline the supervisor is compared with)."""
-    from passivearm.control import CouplingController
-
     ref = Quintic.fit(0.0, start, 0.0, 0.0, target, vmax=vmax, amax=amax)
     return CouplingController(arm, list(controlled), reference=ref, gains=gains,
                               policy=policy)
@@ -237,11 +239,6 @@ def switching_example(*, start=(0.3, 0.2), branch: int = -1, velocity: float = 0
     "switching": SimResult, "switches": ((t, names), ...), "reference": the task reference,
     "tracking_error": |y - y_d| at the end (m), "peak_torque": N m}.
     """
-    from passivearm.control import CouplingController
-    from passivearm.control.reference import ConstantVelocity
-    from passivearm.model.planar import paper_arm
-    from passivearm.sim import simulate
-
     arm = paper_arm(torque_limit=torque_limit)
     q0 = arm.inverse_kinematics(*start, branch=branch)
     y0 = float(arm.tip(q0)[1])

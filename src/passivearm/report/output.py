@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm.experiments.metrics import METRIC_UNITS
 from passivearm.sim.result import atomic_write
 
 
@@ -108,8 +109,6 @@ def jsonable(x):
 def summary_dict(results, *, meta: dict) -> dict:
     """The content of ``summary.json``: ``meta`` plus, per experiment, its caption,
     parameters, metrics (SI units, see ``units``), what the paper reports, notes and files."""
-    from passivearm.experiments.metrics import METRIC_UNITS
-
     return jsonable({
         **meta,
         "units": METRIC_UNITS,

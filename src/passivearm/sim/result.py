@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm.errors import ConfigError
+from passivearm.errors import ConfigError, UnknownNameError
 
 
 def atomic_write(path, write, mode: str = "w"):
@@ -73,8 +73,6 @@ class SimResult:
         try:
             return self.p[:, self.coord_names.index(name)]
         except ValueError:
-            from passivearm.errors import UnknownNameError
-
             raise UnknownNameError(f"coordinate {name!r} was not logged; logged: "
                                    f"{list(self.coord_names)}") from None
 

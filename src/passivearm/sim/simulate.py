@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
+from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
+from passivearm.model.planar import PlanarArm
 from passivearm.sim.dynamics import (
     brake_impact,
     planar_hold_step,
@@ -135,8 +136,6 @@ class Simulator(Engine):
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
                  dt: float | None = None):
         dt_control, substeps = control_timing(dt_control, substeps, dt)
-        from passivearm.model.planar import PlanarArm
-
         self.arm = arm
         self.dt_control = float(dt_control)
         self.substeps = int(substeps)
@@ -163,8 +162,6 @@ class Simulator(Engine):
         bad = [self.arm.joint_names[i] for i in np.flatnonzero(self.locked)
                if i not in self.arm.actuation.brakes]
         if bad:
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"joints {bad} have no brake to lock")
         if self.locked.any():
             self.qd = brake_impact(self.arm, self.q, self.qd, self.locked)
@@ -175,8 +172,6 @@ class Simulator(Engine):
         new = self._lock_mask(locked)
         for i in np.flatnonzero(new & ~self.locked):
             if i not in self.arm.actuation.brakes:
-                from passivearm.errors import ActuationError
-
                 raise ActuationError(f"joint {self.arm.joint_names[i]!r} has no brake to lock")
         if np.any(new & ~self.locked):
             self.qd = brake_impact(self.arm, self.q, self.qd, new)
@@ -198,8 +193,6 @@ class Simulator(Engine):
                                      "step or the gains")
             return self.q, self.qd
         if tau.shape != (self._active.size,):
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"torque has shape {tau.shape}; the arm has "
                                  f"{self._active.size} motors")
         if not np.all(np.isfinite(tau)):
@@ -279,8 +272,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     carm = getattr(controller, "arm", None)
     if carm is not None and carm is not arm and (
             carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
-        from passivearm.errors import ActuationError
-
         raise ActuationError(
             f"the controller's arm (joints {list(carm.joint_names)}, active "
             f"{list(carm.actuation.active)}) does not match the plant (joints "
@@ -288,8 +279,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     sim.reset(q0, qd0, locked)
     dt_control = sim.dt_control
     steps = int(round(duration / dt_control))
-    from passivearm.model.planar import PlanarArm
-
     controlled = tuple(getattr(controller, "controlled", ()))
     if log is None:
         log = ["x", "y"] if isinstance(arm, PlanarArm) else [

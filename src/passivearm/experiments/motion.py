@@ -1,5 +1,6 @@
 """The motion layer's experiments for ``passivearm reproduce`` (registered on import; listed
-in :data:`passivearm.experiments.EXPERIMENT_MODULES`).
+in :data:`passivearm.experiments.EXPERIMENT_MODULES`; this module was
+``passivearm.motion.experiments``).
 
 * ``ptp_brake`` -- brake point-to-point motions of the paper's arm (stick diagrams);
 * ``switching`` -- y tracking that fails with y fixed and succeeds with y/x switching.
@@ -12,15 +13,15 @@ from dataclasses import replace
 import numpy as np
 
 from passivearm.experiments.registry import ExperimentResult, register_experiment
+from passivearm.model.planar import paper_arm
+from passivearm.motion.examples import PTP_CASES, ptp_example
+from passivearm.motion.run import stick_frames
+from passivearm.motion.switching import switching_example
 
 
 @register_experiment("ptp_brake", order=60)
 def ptp_brake(*, quick: bool = False, torque_limit: float = 30.0) -> ExperimentResult:
     """Point-to-point with the brake (docs/method.md section 7) from the paper's posture."""
-    from passivearm.model.planar import paper_arm
-    from passivearm.motion.examples import PTP_CASES, ptp_example
-    from passivearm.motion.plot import stick_frames
-
     runs = ptp_example(quick=quick, torque_limit=torque_limit)
     arm = paper_arm(torque_limit=torque_limit)
     res = ExperimentResult(
@@ -57,8 +58,6 @@ def ptp_brake(*, quick: bool = False, torque_limit: float = 30.0) -> ExperimentR
 @register_experiment("switching", order=61)
 def switching(*, quick: bool = False) -> ExperimentResult:
     """y tracking through y's dynamic singularity, fixed choice vs switching (section 5)."""
-    from passivearm.motion.switching import switching_example
-
     ex = switching_example(duration=4.0)
     res = ExperimentResult(
         name="switching",

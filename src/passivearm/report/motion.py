@@ -1,10 +1,13 @@
 """Figures of a point-to-point run: time series with the phases shaded, and a stick diagram.
 
 Plotting only (matplotlib, Agg backend); the numbers come from
-:class:`passivearm.motion.run.PTPRun`.
+:class:`passivearm.motion.run.PTPRun`. (This module was ``passivearm.motion.plot``: figures
+live in the report layer.)
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import matplotlib
 
@@ -13,15 +16,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from passivearm.motion.run import stick_frames  # noqa: E402
+from passivearm.report.output import save_figure  # noqa: E402
+
 _PHASE_COLOURS = {"couple": "#d6eaf8", "spin": "#fdebd0", "launch": "#fadbd8",
                   "escape": "#f5cba7", "lock": "#e8e8e8", "settle": "#f2f2f2",
                   "hold": "#ffffff"}
-
-
-def stick_frames(arm, result, *, count: int = 24):
-    """(times (k,), frames (k, n+1, 2)) of the arm's posture at ``count`` instants, m."""
-    idx = np.unique(np.linspace(0, len(result.t) - 1, count).astype(int))
-    return result.t[idx], np.array([arm.joint_positions(result.q[i]) for i in idx])
 
 
 def plot_timeseries(run):
@@ -84,9 +84,5 @@ def plot_stick(arm, run, *, count: int = 24):
 
 def save(fig, path_stem) -> list:
     """Save as PNG and SVG (atomic writes) and close; returns the paths."""
-    from pathlib import Path
-
-    from passivearm.report.output import save_figure
-
     p = Path(path_stem)
     return save_figure(fig, p.parent, p.name)
