@@ -161,11 +161,11 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws):
 def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
                    z, active, passive, locked, policy, threshold, damping, W):
     """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
-    composition of :func:`~passivearm.control.fast.reference_kernel`,
-    :func:`~passivearm.control.fast.pid_kernel` and
-    :func:`~passivearm.control.law.coupling_law_kernel` (no formula of its own).
+    composition of :func:`~passivearm.kernels.reference.reference_kernel`,
+    :func:`~passivearm.kernels.pid.pid_kernel` and
+    :func:`~passivearm.kernels.law.coupling_law_kernel` (no formula of its own).
 
-    ref_kind, R : a packed reference (:func:`~passivearm.control.fast.pack_reference`);
+    ref_kind, R : a packed reference (:mod:`passivearm.kernels.reference`);
     Y : (3, r) y_d, yd_d, ydd_d, filled here unless ref_kind is REF_EXTERNAL (then given);
     ydd_d is zeroed unless ``feedforward``. G : (5, r) kp, kv, ki, zlim (|z| bound), tau_max.
     z (r,) is updated in place. W : (2 n + 4, n) scratch; on return row 2 n + 3 holds tau

@@ -169,7 +169,7 @@ def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
     """The coupling law for one state: tau (r,) in ws's tau row, qdd (n,) in its qdd row.
 
     ydd : (r,) commanded acceleration of the controlled coordinates.
-    Returns (mu, status) as :func:`~passivearm.control.law.coupling_law_kernel`.
+    Returns (mu, status) as :func:`coupling_law_kernel`.
     """
     n = q.shape[0]
     r = kinds.shape[0]

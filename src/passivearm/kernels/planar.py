@@ -225,7 +225,7 @@ def planar_coords(P, kinds, idx, q, qd, p, J, a, tip_p, tip_J, tip_a):
 @njit(cache=True, _nrt=False, inline="always")
 def planar_coords_sc(P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a):
     """:func:`planar_coords` given s, c (n,) = sin, cos of the absolute link angles
-    (:func:`~passivearm.model.planar.planar_trig`); they may be the rows of tip_J."""
+    (:func:`planar_trig`); they may be the rows of tip_J."""
     planar_coords_sc_n(q.shape[0], P, kinds, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a)
 
 

@@ -1,6 +1,6 @@
 """Compiled closed-loop rollouts of the coupling controller on a planar arm, one and many
 (the loop, its metrics and the specialisation on n; the readable API and the metrics' doc in
-passivearm.sim.rollout and passivearm.batch).
+passivearm.sim.rollout and passivearm.analysis.batch).
 
     t_k = k dt_control,  k = 0 .. N - 1
     (y_d, yd_d, ydd_d) = reference(t_k)                    (reference_kernel)
@@ -36,8 +36,8 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
                            T_mu, T_y, T_ref, T_tip, metrics):
     """One closed-loop run (module doc); q, qd (n,) are advanced in place.
 
-    yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.control.fast.workspace`,
-    rk :func:`~passivearm.sim.dynamics.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
+    yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.kernels.scratch.workspace`,
+    rk :func:`~passivearm.kernels.scratch.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
     T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS).
     Returns the status.
     """
@@ -168,18 +168,16 @@ _RK4_FIRST = planar_rk4_first
 planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(
     _planar_rollout_kernel, "planar_rollout_kernel"))
 
-
+#: joint counts for which :func:`rollout_kernel_for` compiles a specialised kernel
 SPECIALISED_N = (2, 3)
-
-
 _SPECIALISED = {}
 
 
 def rollout_kernel_for(n: int):
     """:func:`planar_rollout_kernel` compiled for n joints: the same source with n a
     compile-time constant, calling the control step and the RK4 step compiled for n
-    (:func:`~passivearm.control.fast.control_step_for`,
-    :func:`~passivearm.sim.dynamics.rk4_first_for`), so LLVM unrolls every loop over the
+    (:func:`~passivearm.kernels.control.control_step_for`,
+    :func:`~passivearm.kernels.dynamics.rk4_first_for`), so LLVM unrolls every loop over the
     joints and keeps the small arrays in registers; the same operations in the same order,
     hence the same numbers (tested). For n outside :data:`SPECIALISED_N` the generic kernel.
     """
@@ -193,6 +191,8 @@ def rollout_kernel_for(n: int):
     return k
 
 
+#: the rollout kernel that _rollout_range calls (its n-specialised copies call the kernel
+#: of their n, see _batch_kernel_for)
 _ROLLOUT_KERNEL = planar_rollout_kernel
 
 
@@ -241,7 +241,7 @@ _RANGE_SPECIALISED = {}
 
 
 def _batch_kernel_for(n: int):
-    """rollout_batch_kernel whose chunks call :func:`~passivearm.sim.rollout.rollout_kernel_for`
+    """rollout_batch_kernel whose chunks call :func:`rollout_kernel_for`
     (n) (the rollout compiled for n joints; the generic one for other n)."""
     if n not in SPECIALISED_N:
         return rollout_batch_kernel
