@@ -38,6 +38,13 @@ TRACE = "#2e8b57"
 TARGET = "#d4a017"
 
 
+#: matplotlib settings of the animations: the report's look (serif, inward ticks), sized for
+#: video frames
+STYLE = {"font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9,
+         "legend.fontsize": 8, "xtick.direction": "in", "ytick.direction": "in",
+         "xtick.top": True, "ytick.right": True, "axes.grid": False, "lines.linewidth": 1.3}
+
+
 class MissingExtraError(PassiveArmError, ImportError):
     """An optional dependency (an extra of pyproject.toml) is not installed."""
 
@@ -77,14 +84,12 @@ class _Figure:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from passivearm.report.figures import STYLE
-
         self.plt = plt
         self.d = drawing
         self.res = result
         self.speed = speed
         self._background = None
-        with plt.rc_context(STYLE | {"axes.grid": False}):
+        with plt.rc_context(STYLE):
             self.fig = fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
             spatial = drawing.kind == "spatial"
             gs = fig.add_gridspec(2, 1, height_ratios=(3.2, 1.0), hspace=0.28,
