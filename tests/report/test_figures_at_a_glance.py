@@ -83,7 +83,7 @@ def test_stick_legend_explains_locked_and_released_postures():
 
 def test_goto_figures_in_the_report_style():
     from passivearm.model.planar import paper_arm as arm_
-    from passivearm.motion.plot import plot_stick, plot_timeseries
+    from passivearm.report.motion import plot_stick, plot_timeseries
     from passivearm.motion.run import goto
 
     arm = arm_(torque_limit=30.0)
