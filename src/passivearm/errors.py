@@ -68,3 +68,8 @@ class NotAtRestError(ConfigError):
 
 class PlanningError(PassiveArmError, RuntimeError):
     """A motion planner could not find a feasible phase schedule."""
+
+
+class UnsupportedArmError(ModelError):
+    """An arm (or a model feature, or a coordinate) that the symbolic model and the code
+    generated from it do not support (passivearm.model.symbolic, passivearm.codegen)."""

@@ -1,0 +1,183 @@
+"""The exported C controller called from Python through cffi, with the interface of
+:class:`~passivearm.control.CouplingController` (so :func:`passivearm.sim.simulate`,
+:func:`passivearm.sim.mujoco_engine.simulate_mujoco` and the hardware loop run it).
+
+    ctrl = CController(export_dir)                 # or CController(coupling_controller)
+    memory = ctrl.reset()
+    tau, memory, mu = ctrl.compute(t, q, qd, memory, locked, saturated)
+
+The C step clips tau to the motor limits and remembers that it did (``memory.saturated``,
+which freezes the integral at the next call as ``saturated=True`` does for the Python
+controller), so in a loop that clips as the simulator does both give the same torques.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+
+
+class CMemory(NamedTuple):
+    """Memory of the C controller: integral z (r,), time of the last call (NaN before the
+    first), and whether the last torque was clipped."""
+
+    integral: np.ndarray
+    t_prev: float
+    saturated: bool = False
+
+
+def _cdef(prefix: str, real: str, n: int, r: int) -> str:
+    return f"""
+typedef {real} {prefix}_real;
+typedef struct {{ {prefix}_real z[{r}]; double t_prev; int started; int saturated; }}
+    {prefix}_memory;
+void {prefix}_reset({prefix}_memory *mem);
+int {prefix}_step(double t, const {prefix}_real q[{n}], const {prefix}_real qd[{n}],
+                  const unsigned char *locked, const {prefix}_real *ref, {prefix}_memory *mem,
+                  {prefix}_real tau[{r}], {prefix}_real *mu);
+void {prefix}_model(const {prefix}_real q[{n}], const {prefix}_real qd[{n}], {prefix}_real *M,
+                    {prefix}_real *b, {prefix}_real *y);
+"""
+
+
+class CController:
+    """An exported controller (docs/codegen.md) compiled and loaded with cffi.
+
+    Parameters
+    ----------
+    source : an export directory (:func:`~passivearm.codegen.export_c`), or a
+        CouplingController (exported to a temporary directory first).
+    precision : ``"double"`` or ``"float"`` (the export must contain it).
+    reference : callable t -> (y_d, yd_d, ydd_d) passed to the C at every call; default the
+        C's built-in reference (required when the export has none).
+
+    Raises :class:`~passivearm.codegen.build.CompilerError` without a C compiler.
+    """
+
+    def __init__(self, source, precision: str = "double", *, reference=None):
+        import cffi
+
+        from passivearm.codegen.build import shared_library
+        from passivearm.control.coupling import CouplingController
+
+        self.controller = None
+        if isinstance(source, CouplingController):
+            from passivearm.codegen.export import export_c
+
+            self.controller = source
+            self._tmp = tempfile.TemporaryDirectory(prefix="passivearm-c-")
+            source = export_c(source, Path(self._tmp.name) / "export",
+                              precision="both", compile_check=False)
+        d = Path(source)
+        try:
+            man = json.loads((d / "manifest.json").read_text())
+        except (OSError, ValueError):
+            raise ConfigError(f"{d} is not a passivearm C export (no readable manifest.json); "
+                              "create one with passivearm export-c") from None
+        if precision not in ("double", "float"):
+            raise ConfigError(f"precision {precision!r}: use 'double' or 'float'")
+        prefix = man["prefix"] if precision == "double" else man["prefix"] + "_f32"
+        if not (d / f"{prefix}.c").is_file():
+            raise ConfigError(f"{d} has no {precision} controller ({prefix}.c); export with "
+                              f"precision='{precision}' or 'both'")
+        self.manifest = man
+        self.n, self.r = int(man["n"]), int(man["r"])
+        self.controlled = tuple(man["controlled"])
+        self.precision = precision
+        if reference is None and self.controller is not None:
+            reference = None  # the built-in reference is the controller's own
+        self.reference = reference if reference is not None else (
+            self.controller.reference if self.controller is not None else None)
+        self._external = reference is not None
+        if man["ref_kind"] == 0 and reference is None:
+            if self.controller is not None and self.controller.reference is not None:
+                self._external = True
+            else:
+                raise ConfigError("this export has no built-in reference: pass "
+                                  "reference=callable(t) -> (y_d, yd_d, ydd_d)")
+        real = "double" if precision == "double" else "float"
+        self._dtype = np.float64 if precision == "double" else np.float32
+        ffi = self.ffi = cffi.FFI()
+        ffi.cdef(_cdef(prefix, real, self.n, self.r))
+        self.library = shared_library(d, f"{prefix}.c")
+        self.lib = ffi.dlopen(str(self.library))
+        self._step = getattr(self.lib, f"{prefix}_step")
+        self._model = getattr(self.lib, f"{prefix}_model")
+        self._mem = ffi.new(f"{prefix}_memory *")
+        n, r = self.n, self.r
+        self._bufs = {k: ffi.new(f"{real}[{m}]") for k, m in
+                      (("q", n), ("qd", n), ("tau", r), ("mu", 1), ("ref", 3 * r),
+                       ("M", n * n), ("b", n), ("y", r))}
+        self._np = {k: np.frombuffer(ffi.buffer(v), dtype=self._dtype)
+                    for k, v in self._bufs.items()}
+        self._locked = ffi.new(f"unsigned char[{n}]")
+        self._locked_np = np.frombuffer(ffi.buffer(self._locked), dtype=np.uint8)
+        self._z = np.frombuffer(ffi.buffer(self._mem.z), dtype=self._dtype)
+
+    def reset(self) -> CMemory:
+        """Fresh memory (integral zero, no previous call)."""
+        return CMemory(np.zeros(self.r), math.nan, False)
+
+    def step_raw(self, t, q, qd, memory: CMemory, locked=None):
+        """(status, tau (r,), new memory, mu) without raising: the C call as it is."""
+        B, Z = self._np, self._z
+        B["q"][:] = q
+        B["qd"][:] = qd
+        Z[:] = memory.integral
+        mem = self._mem
+        mem.started = 0 if math.isnan(memory.t_prev) else 1
+        mem.t_prev = 0.0 if math.isnan(memory.t_prev) else float(memory.t_prev)
+        mem.saturated = 1 if memory.saturated else 0
+        ref = self.ffi.NULL
+        if self._external:
+            yr = self.reference(t)
+            for i in range(3):
+                B["ref"][i * self.r:(i + 1) * self.r] = np.broadcast_to(yr[i], (self.r,))
+            ref = self._bufs["ref"]
+        lk = self.ffi.NULL
+        if locked is not None:
+            self._locked_np[:] = np.asarray(locked, dtype=bool)
+            lk = self._locked
+        status = self._step(float(t), self._bufs["q"], self._bufs["qd"], lk, ref, mem,
+                            self._bufs["tau"], self._bufs["mu"])
+        new = CMemory(Z.astype(float), float(t) if mem.started else memory.t_prev,
+                      bool(mem.saturated))
+        return int(status), B["tau"].astype(float), new, float(B["mu"][0])
+
+    def compute(self, t, q, qd, memory, locked=None, saturated: bool = False):
+        """(tau (r,), new memory, mu) as :meth:`CouplingController.compute`; raises
+        DynamicSingularityError (status SINGULAR) and NonFiniteError (status NONFINITE)."""
+        if not isinstance(memory, CMemory):
+            memory = CMemory(np.asarray(memory.integral, float), float(memory.t_prev), False)
+        if saturated and not memory.saturated:
+            memory = memory._replace(saturated=True)
+        status, tau, new, mu = self.step_raw(t, q, qd, memory, locked)
+        if status == 1:
+            raise DynamicSingularityError(
+                f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
+                f"measure {mu:.3g} below {self.manifest['threshold']:g} (exported C "
+                "controller); switch the controlled coordinate or choose policy 'damped'", mu)
+        if status == 2:
+            raise NonFiniteError(f"state or reference is not finite at t={t:g} s: "
+                                 f"q={np.asarray(q).tolist()}, qd={np.asarray(qd).tolist()}")
+        return tau, new, mu
+
+    def model(self, q, qd):
+        """(M (n, n), b (n,), y (r,)) of the exported model at (q, qd)."""
+        B = self._np
+        B["q"][:] = q
+        B["qd"][:] = qd
+        self._model(self._bufs["q"], self._bufs["qd"], self._bufs["M"], self._bufs["b"],
+                    self._bufs["y"])
+        return (B["M"].astype(float).reshape(self.n, self.n), B["b"].astype(float),
+                B["y"].astype(float))
+
+    def __repr__(self):
+        return f"CController({self.library.name}, controlled={list(self.controlled)})"

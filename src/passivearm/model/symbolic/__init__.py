@@ -1,0 +1,32 @@
+"""The symbolic model of every supported arm, in CasADi SX (docs/codegen.md).
+
+    M(q) qdd + b(q, qd) = S_a^T tau                             (docs/method.md eq 1)
+
+:func:`symbolic_arm` builds, from a loaded arm's own parameters (the packed table of a
+:class:`~passivearm.model.PlanarArm`, the joint placements, axes and inertias Pinocchio read
+from a URDF, or the bodies MuJoCo compiled from an MJCF), the expressions
+
+    M (n, n), b (n,)                     inertia and bias (Coriolis, gravity, friction)
+    p_f (3,), J_f (3, n), Jdot_f qd (3,)  position of any frame, its Jacobian, Jdot qd
+    y, J_y, Jdot_y qd                    any set of operational coordinates of the arm
+
+as functions of the symbols q (n,) and qd (n,). They are one source for straight-line
+code: :mod:`passivearm.model.symbolic.emit` turns a CasADi function of them into C
+(:mod:`passivearm.codegen`) or Python for numba. Tests pin them to the closed form, to
+Pinocchio and to MuJoCo at random states (tests/model/test_symbolic.py).
+
+CasADi is an optional dependency (``pip install 'passivearm[codegen]'``); importing this
+package without it raises an ImportError that says so.
+"""
+
+from __future__ import annotations
+
+try:
+    import casadi  # noqa: F401
+except ImportError as exc:  # pragma: no cover - depends on the environment
+    raise ImportError("the symbolic model needs CasADi: pip install 'passivearm[codegen]'"
+                      ) from exc
+
+from passivearm.model.symbolic.model import SymbolicArm, symbolic_arm
+
+__all__ = ["SymbolicArm", "symbolic_arm"]

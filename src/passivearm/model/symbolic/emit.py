@@ -1,0 +1,120 @@
+"""Straight-line code from a CasADi SX function: C (for passivearm.codegen) and Python (for
+numba kernels), instruction by instruction, so both are the same formula.
+
+A function f(x_0, ..., x_m) -> (o_0, ..., o_k) with dense vector inputs and dense outputs
+becomes, per instruction of its algorithm (``f.instruction_id(i)``), one assignment to a
+work variable ``w<j>``. Outputs are written row-major: a (rows, cols) output ``o`` gets
+``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column).
+
+Only sin, cos, sqrt, fabs and arithmetic are emitted for C; ``sign`` becomes comparisons,
+``tanh`` the helper ``<prefix>_tanh`` of the C template (sums and products only). Any other
+operation raises :class:`~passivearm.errors.UnsupportedArmError` naming it.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from passivearm.errors import UnsupportedArmError
+
+_OPS = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
+_BIN = {"ADD": "+", "SUB": "-", "MUL": "*", "DIV": "/"}
+
+
+def _c_const(v: float) -> str:
+    if v != v or v in (float("inf"), float("-inf")):
+        raise UnsupportedArmError(f"non-finite constant {v} in the symbolic model")
+    s = repr(float(v))
+    return f"PA_K({s})"
+
+
+def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
+    """Statements of ``fn``'s algorithm (module doc)."""
+    names_in = [fn.name_in(i) for i in range(fn.n_in())]
+    names_out = [fn.name_out(i) for i in range(fn.n_out())]
+    shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+    for i in range(fn.n_out()):
+        if fn.nnz_out(i) != shapes[i][0] * shapes[i][1]:
+            raise ValueError(f"output {names_out[i]} is not dense; densify it")
+    out = []
+    used = set()
+    for k in range(fn.n_instructions()):
+        op = _OPS.get(fn.instruction_id(k), str(fn.instruction_id(k)))
+        i_in = fn.instruction_input(k)
+        i_out = fn.instruction_output(k)
+        if op == "OUTPUT":
+            o, nz = i_out
+            rows, cols = shapes[o]
+            r, c = nz % rows, nz // rows
+            if lang == "c":
+                tgt = f"{names_out[o]}[{r * cols + c}]"
+            else:
+                tgt = f"{names_out[o]}[{r}, {c}]" if cols > 1 else f"{names_out[o]}[{r}]"
+            out.append(f"{tgt} = w{i_in[0]}")
+            continue
+        w = f"w{i_out[0]}"
+        used.add(i_out[0])
+        a = [f"w{j}" for j in i_in]
+        if op == "INPUT":
+            expr = f"{names_in[i_in[0]]}[{i_in[1]}]"
+        elif op == "CONST":
+            v = float(fn.instruction_constant(k))
+            expr = _c_const(v) if lang == "c" else repr(v)
+        elif op in _BIN:
+            expr = f"{a[0]} {_BIN[op]} {a[1]}"
+        elif op == "NEG":
+            expr = f"-{a[0]}"
+        elif op == "SQ":
+            expr = f"{a[0]} * {a[0]}"
+        elif op == "TWICE":
+            expr = f"{a[0]} + {a[0]}"
+        elif op == "INV":
+            expr = f"{'PA_K(1.0)' if lang == 'c' else '1.0'} / {a[0]}"
+        elif op == "ASSIGN":
+            expr = a[0]
+        elif op in ("SIN", "COS", "SQRT", "FABS"):
+            if lang == "c":
+                expr = f"PA_{op}({a[0]})"
+            else:
+                fname = {"FABS": "abs"}.get(op, "math." + op.lower())
+                expr = f"{fname}({a[0]})"
+        elif op == "SIGN":
+            expr = (f"(({a[0]} > 0) - ({a[0]} < 0))" if lang == "c" else
+                    f"(1.0 if {a[0]} > 0.0 else (-1.0 if {a[0]} < 0.0 else 0.0))")
+        elif op == "TANH":
+            expr = f"{prefix}_tanh({a[0]})" if lang == "c" else f"math.tanh({a[0]})"
+        elif op == "ATAN2" and lang == "python":
+            expr = f"math.atan2({a[0]}, {a[1]})"
+        elif op == "ATAN2":
+            raise UnsupportedArmError(
+                "the coordinate needs atan2, which the exported C does not use (it calls only "
+                "sin, cos, sqrt, fabs); control x, y, r, joint or link angles instead")
+        else:
+            raise UnsupportedArmError(f"operation {op} of the symbolic model has no code "
+                                      "generator")
+        out.append(f"{w} = {expr}")
+    return out, sorted(used)
+
+
+def emit_c(fn: ca.Function, name: str, *, prefix: str = "pa") -> str:
+    """A C99 function ``static void <name>(const pa_real *in0, ..., pa_real *out0, ...)``
+    (argument names those of ``fn``); ``pa_real``, ``PA_K``, ``PA_SIN``, ``PA_COS``,
+    ``PA_SQRT``, ``PA_FABS`` and ``<prefix>_tanh`` come from the including file."""
+    body, used = _lines(fn, "c", prefix)
+    args = [f"const pa_real *{fn.name_in(i)}" for i in range(fn.n_in())]
+    args += [f"pa_real *{fn.name_out(i)}" for i in range(fn.n_out())]
+    decl = []
+    for i in range(0, len(used), 12):
+        decl.append("    pa_real " + ", ".join(f"w{j}" for j in used[i:i + 12]) + ";")
+    lines = [f"static void {name}({', '.join(args)})", "{"] + decl
+    lines += [f"    {s};" for s in body] + ["}"]
+    return "\n".join(lines) + "\n"
+
+
+def emit_python(fn: ca.Function, name: str) -> str:
+    """A Python function ``def <name>(in0, ..., out0, ...)`` filling the (numpy) outputs
+    in place, for ``numba.njit``; needs ``import math`` in its module."""
+    body, _ = _lines(fn, "python")
+    args = [fn.name_in(i) for i in range(fn.n_in())] + [fn.name_out(i)
+                                                          for i in range(fn.n_out())]
+    return "\n".join([f"def {name}({', '.join(args)}):"] + [f"    {s}" for s in body]) + "\n"

@@ -1,0 +1,380 @@
+"""Builders of the symbolic model: the planar family and serial/tree chains (module doc of
+:mod:`passivearm.model.symbolic`).
+
+Planar arm (absolute angles theta_k = q_1 + ... + q_k, docs/method.md section 6 and
+passivearm.model.planar)::
+
+    C_k  = sum_{a<k} l_a (cos, sin)(theta_a) + c_k (cos, sin)(theta_k)
+    M    = sum_k [ m_k J_k^T J_k + I_k w_k w_k^T ] + diag(J_M)        J_k = dC_k/dq, w_k = dtheta_k/dq
+    b    = sum_k m_k J_k^T (Jdot_k qd - g) + D qd + F sgn(qd)   (F tanh(qd / v) where v > 0)
+
+Chain of bodies (URDF through Pinocchio, MJCF through MuJoCo): each body has a parent, a
+constant placement (R_0, p_0) in its parent's frame and joints applied in order, a hinge
+turning the frame by q - q_ref about a unit axis a through an anchor c (Rodrigues
+R = I + sin K + (1 - cos) K^2, K = [a]x), a slide moving it by (q - q_ref) a. With the
+centre of mass c_k, the rotational inertia I_k about it (world axes I_w = R I_k R^T), the
+linear and angular Jacobians J_v = dc_k/dq and J_w (the world axes of the hinges on the
+path to the root), the projected Newton-Euler equations give::
+
+    M = sum_k [ m_k J_v^T J_v + J_w^T I_w J_w ] + diag(armature)
+    b = sum_k [ m_k J_v^T (Jdot_v qd - g) + J_w^T (I_w Jdot_w qd + w x I_w w) ]
+        + damping qd + friction sgn(qd) + stiffness (q - q_spring)
+
+Jdot qd of any expression is ``jacobian(J qd, q) qd``. Every expression is CasADi SX.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from passivearm.errors import UnknownNameError, UnsupportedArmError
+
+
+def _jdqd(J, q, qd):
+    """Jdot qd = d(J qd)/dq qd (the acceleration term at qdd = 0)."""
+    return ca.mtimes(ca.jacobian(ca.mtimes(J, qd), q), qd)
+
+
+def _dense(x):
+    return ca.densify(ca.SX(x))
+
+
+class SymbolicArm:
+    """The symbolic model of one arm: ``q``, ``qd`` (SX (n,)), ``M`` (SX (n, n)), ``b``
+    (SX (n,)), :meth:`frame` and :meth:`coordinates`. Build with :func:`symbolic_arm`.
+
+    Attributes
+    ----------
+    arm : the arm it was built from.  n : joints.  kind : ``"planar"`` or ``"chain"``.
+    """
+
+    def __init__(self, arm, kind, q, qd, M, b, frames):
+        self.arm = arm
+        self.n = arm.n
+        self.kind = kind
+        self.q = q
+        self.qd = qd
+        self.M = M
+        self.b = b
+        self._frames = frames  # name -> callable returning the (3,) SX position
+
+    def frame_names(self) -> tuple[str, ...]:
+        """Frames :meth:`frame` knows."""
+        return tuple(self._frames)
+
+    def frame(self, name: str):
+        """(p (3,) m, J (3, n) m/rad, Jdot qd (3,) m/s^2) of frame ``name``'s origin in
+        world axes, SX. :class:`UnknownNameError` if the arm has no such frame."""
+        if name not in self._frames:
+            raise UnknownNameError(f"unknown frame {name!r}; frames: {list(self._frames)}")
+        p = self._frames[name]()
+        J = ca.jacobian(p, self.q)
+        return p, J, _jdqd(J, self.q, self.qd)
+
+    def coordinates(self, coords):
+        """(y (k,), J_y (k, n), Jdot_y qd (k,)) of a :class:`~passivearm.model.CoordinateSet`
+        of this arm (or a list of names), SX."""
+        from passivearm.coords.frames import ROW_ANGLE, ROW_JOINT, FrameCoordinates
+        from passivearm.coords.planar import (
+            BEARING,
+            JOINT,
+            LINK,
+            RADIUS,
+            TIP_X,
+            TIP_Y,
+            PlanarCoordinates,
+        )
+
+        if not hasattr(coords, "names"):
+            coords = self.arm.coordinates(list(coords))
+        q, qd, n = self.q, self.qd, self.n
+        rows = []
+        if isinstance(coords, PlanarCoordinates) and self.kind == "planar":
+            tip = self._frames["tip"]()[:2]
+            for kind, idx in zip(coords.kinds, coords.idx, strict=True):
+                if kind in (TIP_X, TIP_Y):
+                    rows.append(tip[int(kind)])
+                elif kind == RADIUS:
+                    rows.append(ca.sqrt(ca.dot(tip, tip)))
+                elif kind == BEARING:
+                    rows.append(ca.atan2(tip[1], tip[0]))
+                elif kind == JOINT:
+                    rows.append(q[int(idx)])
+                elif kind == LINK:
+                    rows.append(ca.sum1(q[:int(idx) + 1]))
+        elif isinstance(coords, FrameCoordinates) and self.kind == "chain":
+            plan, S = coords.compiled_plan()
+            pos = [self._frames[f]() for f in coords.frames]
+            for r, (kind, idx, ax) in enumerate(plan):
+                if kind == ROW_JOINT:
+                    rows.append(q[int(idx)])
+                elif kind == ROW_ANGLE:
+                    rows.append(float(S[r, n]) + ca.dot(ca.DM(S[r, :n]), q))
+                else:
+                    rows.append(pos[int(idx)][int(ax)])
+        else:
+            raise UnsupportedArmError(
+                f"the symbolic model has no coordinates {coords!r} for this arm; use the "
+                "arm's own coordinates (arm.coordinates(names))")
+        y = ca.vertcat(*rows)
+        J = ca.jacobian(y, q)
+        return y, J, _jdqd(J, q, qd)
+
+    def terms(self, coords, name: str = "terms", *, cse: bool = True) -> ca.Function:
+        """casadi.Function (q, qd) -> (M, b, y, J_y, Jdot_y qd), every output dense,
+        common subexpressions merged: the straight-line part of one control step."""
+        y, J, a = self.coordinates(coords)
+        outs = [_dense(x) for x in (self.M, self.b, y, J, a)]
+        if cse:
+            outs = ca.cse(outs)
+        return ca.Function(name, [self.q, self.qd], outs, ["q", "qd"],
+                           ["M", "b", "y", "Jy", "ay"])
+
+    def dynamics(self, name: str = "dynamics", *, cse: bool = True) -> ca.Function:
+        """casadi.Function (q, qd) -> (M, b), dense."""
+        outs = [_dense(self.M), _dense(self.b)]
+        if cse:
+            outs = ca.cse(outs)
+        return ca.Function(name, [self.q, self.qd], outs, ["q", "qd"], ["M", "b"])
+
+    def __repr__(self):
+        return f"SymbolicArm({self.arm!r})"
+
+
+def symbolic_arm(arm) -> SymbolicArm:
+    """The :class:`SymbolicArm` of a PlanarArm, a UrdfArm or an MjcfArm (module doc).
+
+    Raises :class:`~passivearm.errors.UnsupportedArmError` for any other arm, or for model
+    features the symbolic model does not carry (MuJoCo tendons, fluid forces, gravity
+    compensation; joints that are not revolute/hinge or prismatic/slide).
+    """
+    from passivearm.model.planar import PlanarArm
+
+    if isinstance(arm, PlanarArm):
+        return _planar(arm)
+    cls = type(arm).__name__
+    if cls == "UrdfArm":
+        return _chain(arm, *_from_pinocchio(arm))
+    if cls == "MjcfArm":
+        return _chain(arm, *_from_mujoco(arm))
+    raise UnsupportedArmError(
+        f"the symbolic model supports PlanarArm, URDF and MJCF arms, not {cls}; load the arm "
+        "from a URDF or MJCF file")
+
+
+# -- planar -----------------------------------------------------------------------------------
+def _planar(arm) -> SymbolicArm:
+    from passivearm.model.planar import (
+        COM,
+        COULOMB,
+        COULOMB_VEL,
+        INERTIA,
+        LENGTH,
+        MASS,
+        ROTOR,
+        VISCOUS,
+    )
+
+    P = np.asarray(arm.params, float)
+    g = np.asarray(arm.gravity, float)
+    n = arm.n
+    q = ca.SX.sym("q", n)
+    qd = ca.SX.sym("qd", n)
+    th, s, c = [], [], []
+    acc = 0
+    for k in range(n):
+        acc = acc + q[k]
+        th.append(acc)
+        s.append(ca.sin(acc))
+        c.append(ca.cos(acc))
+    M = ca.SX.zeros(n, n)
+    b = ca.SX.zeros(n, 1)
+    base = ca.SX.zeros(2, 1)
+    for k in range(n):
+        Ck = base + P[k, COM] * ca.vertcat(c[k], s[k])
+        Jk = ca.jacobian(Ck, q)
+        wk = ca.DM([1.0 if i <= k else 0.0 for i in range(n)])
+        M += P[k, MASS] * ca.mtimes(Jk.T, Jk) + P[k, INERTIA] * ca.mtimes(wk, wk.T)
+        b += P[k, MASS] * ca.mtimes(Jk.T, _jdqd(Jk, q, qd) - ca.DM(g))
+        base = base + P[k, LENGTH] * ca.vertcat(c[k], s[k])
+    tip = base
+    for i in range(n):
+        M[i, i] += P[i, ROTOR]
+        b[i] += P[i, VISCOUS] * qd[i]
+        F, v = P[i, COULOMB], P[i, COULOMB_VEL]
+        if F != 0.0:
+            b[i] += F * (ca.tanh(qd[i] / v) if v > 0.0 else ca.sign(qd[i]))
+    frames = {"tip": lambda: ca.vertcat(tip, 0)}
+    return SymbolicArm(arm, "planar", q, qd, M, b, frames)
+
+
+# -- chains -----------------------------------------------------------------------------------
+@dataclass
+class _Body:
+    parent: int            # index into the body list, -1 for the world
+    R0: np.ndarray         # (3, 3) placement in the parent's frame at q = q_ref
+    p0: np.ndarray         # (3,)
+    joints: list = field(default_factory=list)  # (kind "hinge"/"slide", axis, anchor, qi, qref)
+    mass: float = 0.0
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+
+
+def _skew(a):
+    return ca.DM([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def _rot(axis, angle):
+    K = _skew(axis)
+    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * ca.mtimes(K, K)
+
+
+def _chain(arm, bodies, frames, extras) -> SymbolicArm:
+    n = arm.n
+    q = ca.SX.sym("q", n)
+    qd = ca.SX.sym("qd", n)
+    g = ca.DM(np.asarray(arm.gravity, float))
+    poses = []   # (R (3, 3) SX, p (3,) SX, Jw (3, n) SX) per body, world
+    for bd in bodies:
+        if bd.parent < 0:
+            R, p, Jw = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1), ca.SX.zeros(3, n)
+        else:
+            R, p, Jw = poses[bd.parent]
+        p = p + ca.mtimes(R, ca.DM(bd.p0))
+        R = ca.mtimes(R, ca.DM(bd.R0))
+        Jw = ca.SX(Jw)
+        for kind, axis, anchor, qi, qref in bd.joints:
+            ang = q[qi] - qref
+            a = ca.DM(axis)
+            if kind == "hinge":
+                Rj = _rot(axis, ang)
+                c = ca.DM(anchor)
+                p = p + ca.mtimes(R, c - ca.mtimes(Rj, c))
+                Jw[:, qi] = Jw[:, qi] + ca.mtimes(R, a)
+                R = ca.mtimes(R, Rj)
+            else:
+                p = p + ca.mtimes(R, a) * ang
+        poses.append((R, p, Jw))
+    M = ca.SX.zeros(n, n)
+    b = ca.SX.zeros(n, 1)
+    for bd, (R, p, Jw) in zip(bodies, poses, strict=True):
+        if bd.mass > 0.0:
+            cm = p + ca.mtimes(R, ca.DM(bd.com))
+            Jv = ca.jacobian(cm, q)
+            M += bd.mass * ca.mtimes(Jv.T, Jv)
+            b += bd.mass * ca.mtimes(Jv.T, _jdqd(Jv, q, qd) - g)
+        if np.any(bd.inertia != 0.0):
+            Iw = ca.mtimes(ca.mtimes(R, ca.DM(bd.inertia)), R.T)
+            w = ca.mtimes(Jw, qd)
+            M += ca.mtimes(ca.mtimes(Jw.T, Iw), Jw)
+            b += ca.mtimes(Jw.T, ca.mtimes(Iw, _jdqd(Jw, q, qd)) + ca.cross(w, ca.mtimes(Iw, w)))
+    armature, damping, friction, stiffness, qspring = extras
+    for i in range(n):
+        M[i, i] += float(armature[i])
+        b[i] += float(damping[i]) * qd[i]
+        if friction[i] != 0.0:
+            b[i] += float(friction[i]) * ca.sign(qd[i])
+        if stiffness[i] != 0.0:
+            b[i] += float(stiffness[i]) * (q[i] - float(qspring[i]))
+
+    def frame_fn(body, R0, p0):
+        def pos():
+            if body < 0:
+                return ca.SX(ca.DM(p0))
+            Rb, pb, _ = poses[body]
+            return pb + ca.mtimes(Rb, ca.DM(p0))
+        return pos
+
+    fr = {name: frame_fn(*spec) for name, spec in frames.items()}
+    return SymbolicArm(arm, "chain", q, qd, M, b, fr)
+
+
+def _from_pinocchio(arm):
+    """Bodies (one per Pinocchio joint, the joint frame), frames and extras of a UrdfArm."""
+    model = arm._model
+    bodies = []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        short = jm.shortname()
+        kind = "hinge" if short.startswith("JointModelR") else "slide"
+        last = short[-1]
+        if short in ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRUBX",
+                     "JointModelRUBY", "JointModelRUBZ", "JointModelPX", "JointModelPY",
+                     "JointModelPZ"):
+            axis = np.eye(3)["XYZ".index(last)]
+        else:
+            ext = jm.extract() if hasattr(jm, "extract") else jm
+            axis = np.asarray(getattr(ext, "axis", None), float).reshape(-1)
+            if axis.shape != (3,):
+                raise UnsupportedArmError(
+                    f"{arm.source}: joint {model.names[jid]!r} ({short}) has no axis the "
+                    "symbolic model can read; use revolute or prismatic joints")
+            axis = axis / np.linalg.norm(axis)
+        pl = model.jointPlacements[jid]
+        Y = model.inertias[jid]
+        bodies.append(_Body(parent=int(model.parents[jid]) - 1,
+                            R0=np.array(pl.rotation), p0=np.array(pl.translation),
+                            joints=[(kind, axis, np.zeros(3), jid - 1, 0.0)],
+                            mass=float(Y.mass), com=np.array(Y.lever),
+                            inertia=np.array(Y.inertia)))
+    frames = {}
+    for name, fid in arm._frame_ids.items():
+        f = model.frames[fid]
+        frames[name] = (int(f.parentJoint) - 1, np.array(f.placement.rotation),
+                        np.array(f.placement.translation))
+    n = arm.n
+    extras = (arm.armature, arm.damping, arm.friction, np.zeros(n), np.zeros(n))
+    return bodies, frames, extras
+
+
+def _quat(qw):
+    w, x, y, z = (float(v) for v in qw)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _from_mujoco(arm):
+    """Bodies (MuJoCo's, world excluded), frames (sites, then bodies) and extras of an
+    MjcfArm; UnsupportedArmError for what the symbolic model does not carry."""
+    m = arm.model
+    src = arm.source
+    if m.ntendon:
+        raise UnsupportedArmError(f"{src}: tendons are not in the symbolic model; remove them")
+    if m.opt.density > 0.0 or m.opt.viscosity > 0.0:
+        raise UnsupportedArmError(f"{src}: fluid forces (option density/viscosity) are not in "
+                                  "the symbolic model; set them to 0")
+    if hasattr(m, "body_gravcomp") and np.any(np.asarray(m.body_gravcomp) != 0.0):
+        raise UnsupportedArmError(f"{src}: gravcomp is not in the symbolic model; remove it")
+    if m.nv != m.njnt or m.nq != m.nv:
+        raise UnsupportedArmError(f"{src}: only hinge and slide joints are supported")
+    bodies = []
+    for bid in range(1, m.nbody):
+        joints = []
+        for j in range(int(m.body_jntadr[bid]), int(m.body_jntadr[bid]) + int(m.body_jntnum[bid])):
+            t = int(m.jnt_type[j])
+            if t not in (2, 3):
+                raise UnsupportedArmError(f"{src}: joint {arm.joint_names[j]!r} is not a hinge "
+                                          "or slide")
+            joints.append(("hinge" if t == 3 else "slide", np.array(m.jnt_axis[j], float),
+                           np.array(m.jnt_pos[j], float), int(m.jnt_dofadr[j]),
+                           float(m.qpos0[int(m.jnt_qposadr[j])])))
+        Ri = _quat(m.body_iquat[bid])
+        bodies.append(_Body(parent=int(m.body_parentid[bid]) - 1, R0=_quat(m.body_quat[bid]),
+                            p0=np.array(m.body_pos[bid], float), joints=joints,
+                            mass=float(m.body_mass[bid]), com=np.array(m.body_ipos[bid], float),
+                            inertia=Ri @ np.diag(np.asarray(m.body_inertia[bid], float)) @ Ri.T))
+    frames = {}
+    for name, bid in arm._bodies.items():
+        frames[name] = (bid - 1, np.eye(3), np.zeros(3))
+    for name, sid in arm._sites.items():  # a site wins over a body of the same name
+        frames[name] = (int(m.site_bodyid[sid]) - 1, _quat(m.site_quat[sid]),
+                        np.array(m.site_pos[sid], float))
+    qspring = np.array([m.qpos_spring[int(m.jnt_qposadr[j])] for j in range(m.njnt)])
+    stiff = np.array(m.jnt_stiffness, float)
+    extras = (np.array(m.dof_armature, float), np.array(m.dof_damping, float),
+              np.array(arm.friction, float), stiff, qspring)
+    return bodies, frames, extras
