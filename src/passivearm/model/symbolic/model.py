@@ -5,7 +5,7 @@ Planar arm (absolute angles theta_k = q_1 + ... + q_k, docs/method.md section 6 
 passivearm.model.planar)::
 
     C_k  = sum_{a<k} l_a (cos, sin)(theta_a) + c_k (cos, sin)(theta_k)
-    M    = sum_k [ m_k J_k^T J_k + I_k w_k w_k^T ] + diag(J_M)        J_k = dC_k/dq, w_k = dtheta_k/dq
+    M    = sum_k [ m_k J_k^T J_k + I_k w_k w_k^T ] + diag(J_M)   (J_k = dC_k/dq, w_k = dtheta_k/dq)
     b    = sum_k m_k J_k^T (Jdot_k qd - g) + D qd + F sgn(qd)   (F tanh(qd / v) where v > 0)
 
 Chain of bodies (URDF through Pinocchio, MJCF through MuJoCo): each body has a parent, a

@@ -1,0 +1,122 @@
+"""``passivearm export-c``: write a coupling controller as dependency-free C99.
+
+    passivearm export-c SCENARIO.toml --out DIR           # arm, gains, reference of a scenario
+    passivearm export-c --arm paper --controlled y --target 0.05 --torque-limit 40 --out DIR
+    passivearm export-c --arm arm.urdf --passive j5 --controlled tool.x,tool.y,tool.z,j1,j2 \
+        --policy damped --out DIR                        # no --target: reference given per call
+
+Exit status 2 for bad input (an arm the symbolic model does not support, a number of
+controlled coordinates other than the motors', an output directory holding other files, a
+missing extra); nothing is left behind then. See docs/codegen.md.
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def _floats(text: str, what: str):
+    from passivearm.errors import ConfigError
+
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"--{what} {text!r}: give comma-separated numbers, e.g. 0.05 or "
+                          "0.1,0.2") from None
+
+
+def _names(text):
+    return [s.strip() for s in text.split(",") if s.strip()] if text else None
+
+
+def controller_from_args(args):
+    """The CouplingController that the arguments describe (module doc)."""
+    from passivearm.control import CouplingController, PIDGains, SingularityPolicy, Step
+    from passivearm.errors import ConfigError
+
+    if args.scenario:
+        if args.arm:
+            raise ConfigError("give a scenario file or --arm, not both")
+        from passivearm.scenario import load_scenario
+
+        return load_scenario(args.scenario).controller
+    if not args.arm:
+        raise ConfigError("give a scenario file (SCENARIO.toml) or --arm paper|FILE.urdf|"
+                          "FILE.xml with --controlled")
+    passive = _names(args.passive)
+    tl = None if args.torque_limit is None else _floats(args.torque_limit, "torque-limit")
+    if tl is not None and len(tl) == 1:
+        tl = tl[0]
+    if args.arm == "paper":
+        from passivearm.model.planar import paper_arm
+
+        kw = {} if passive is None else {"passive": passive}
+        arm = paper_arm(torque_limit=tl, **kw)
+    elif args.arm.endswith(".urdf"):
+        from passivearm.model.urdf import load_urdf
+
+        arm = load_urdf(args.arm, passive=passive, torque_limit=tl)
+    elif args.arm.endswith(".xml"):
+        from passivearm.model.mjcf import load_mjcf
+
+        arm = load_mjcf(args.arm, passive=passive, torque_limit=tl)
+    else:
+        raise ConfigError(f"--arm {args.arm!r}: give 'paper', a .urdf or an MJCF .xml file")
+    controlled = _names(args.controlled)
+    if not controlled:
+        raise ConfigError(f"--controlled is required: {arm.actuation.r} coordinate name(s), "
+                          "comma-separated (e.g. y, or tip.x,tip.y)")
+    ref = None if args.target is None else Step(_floats(args.target, "target"))
+    gains = PIDGains.critically_damped(args.omega, arm.actuation.r,
+                                       integral=not args.no_integral,
+                                       integral_limit=args.integral_limit)
+    policy = SingularityPolicy(args.policy, threshold=args.threshold, damping=args.damping)
+    return CouplingController(arm, controlled, reference=ref, gains=gains, policy=policy)
+
+
+def _handler(args) -> int:
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        print("passivearm: error: export-c needs the codegen extra: pip install "
+              "'passivearm[codegen]'", file=sys.stderr)
+        return 2
+    from passivearm.codegen.export import export_c
+
+    ctrl = controller_from_args(args)
+    out = export_c(ctrl, args.out, prefix=args.prefix, precision=args.precision)
+    print(f"wrote {out}/: {args.prefix}.h/.c"
+          + (f", {args.prefix}_f32.h/.c" if args.precision != "double" else "")
+          + ", example_loop.c, README.md, manifest.json")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``export-c`` subcommand."""
+    p = subparsers.add_parser(
+        "export-c", help="write a coupling controller as dependency-free C99",
+        description="Export a coupling controller (reference, eq 9 with anti-windup, the "
+                    "stacked law, the singularity policy, torque saturation) as C99 generated "
+                    "from the symbolic model. Exit status 2 on bad input. See docs/codegen.md.")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="take arm, controlled coordinates, gains, policy and reference from "
+                        "a scenario file (docs/scenario.md)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory (new or empty, or a previous export)")
+    p.add_argument("--arm", help="'paper', a URDF (.urdf) or MJCF (.xml) file")
+    p.add_argument("--passive", help="passive joints, comma-separated (default: the file's)")
+    p.add_argument("--controlled", help="controlled coordinates, one per motor, comma-separated")
+    p.add_argument("--target", help="step reference target(s); without it the C takes the "
+                                    "reference at each call")
+    p.add_argument("--omega", type=float, default=10.0,
+                   help="critically damped gains at this frequency, rad/s (default 10)")
+    p.add_argument("--no-integral", action="store_true", help="no integral term in eq (9)")
+    p.add_argument("--integral-limit", type=float, default=float("inf"),
+                   help="bound on |K_i z| (anti-windup), units of ydd")
+    p.add_argument("--policy", default="raise", choices=("raise", "damped", "saturate"))
+    p.add_argument("--threshold", type=float, default=1e-3, help="singularity threshold on |mu|")
+    p.add_argument("--damping", type=float, default=0.05, help="largest damping lambda")
+    p.add_argument("--torque-limit", help="motor limit(s), N m, comma-separated")
+    p.add_argument("--precision", default="both", choices=("both", "double", "float"))
+    p.add_argument("--prefix", default="pa", help="C symbol prefix (default pa: pa_step)")
+    p.set_defaults(func=_handler)

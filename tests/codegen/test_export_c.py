@@ -1,0 +1,292 @@
+"""The exported C controller (passivearm.codegen): it compiles under the strictest flags,
+calls nothing but sin, cos, sqrt and fabs, equals the Python CouplingController on 10,000
+random states (1e-12 relative in double; float to 1e-3), runs a closed loop through cffi
+equal to the Python controller's to 1e-9 over 3 s (on the built-in simulator and on MuJoCo's
+physics), and refuses bad input with one line, exit 2 and nothing left behind."""
+
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi")
+pytest.importorskip("cffi")
+
+import passivearm as pa  # noqa: E402
+from passivearm.cli import main  # noqa: E402
+from passivearm.codegen import CController, CMemory, export_c  # noqa: E402
+from passivearm.codegen.build import STRICT_FLAGS, compiler  # noqa: E402
+from passivearm.control import (  # noqa: E402
+    ConstantVelocity,
+    PIDGains,
+    PIDMemory,
+    Ramp,
+    SingularityPolicy,
+)
+from passivearm.data.models import path  # noqa: E402
+from passivearm.errors import (  # noqa: E402
+    ActuationError,
+    ConfigError,
+    DynamicSingularityError,
+    UnsupportedArmError,
+)
+
+needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler")
+
+PLANAR3 = pa.PlanarArm([1.5, 1.0, 0.5], [0.3, 0.25, 0.2], passive=[2],
+                       viscous=[0.5, 0.2, 0.0], coulomb=[0.3, 0.1, 0.05],
+                       coulomb_velocity=[0.1, 0.0, 0.2], gravity=(0.0, -9.81),
+                       torque_limit=[30.0, 20.0])
+
+
+def paper(policy="raise", **kw):
+    return pa.CouplingController(
+        pa.paper_arm(torque_limit=40.0), ["y"], reference=pa.Step([0.05]),
+        policy=SingularityPolicy(policy, threshold=0.05),
+        gains=PIDGains.critically_damped(10.0, 1, integral_limit=5.0), **kw)
+
+
+def _urdf6():
+    from passivearm.model.urdf import load_urdf
+
+    arm = load_urdf(path("spatial6_failed.urdf"), torque_limit=50.0)
+    return pa.CouplingController(arm, ["tool_tip.x", "tool_tip.y", "tool_tip.z", "j1", "j2"],
+                                 reference=pa.Step([0.4, 0.1, 0.5, 0.2, 0.3]),
+                                 policy=SingularityPolicy("damped"))
+
+
+def _mjcf3():
+    from passivearm.model.mjcf import load_mjcf
+
+    arm = load_mjcf(path("planar3_rrp.xml"))
+    return pa.CouplingController(arm, ["tip.x", "tip.y"], reference=ConstantVelocity(
+        [0.4, 0.1], [0.05, -0.02], t0=0.5), policy=SingularityPolicy("saturate"))
+
+
+CASES = {
+    "paper-raise": lambda: paper("raise"),
+    "paper-damped": lambda: paper("damped"),
+    "paper-saturate-noff": lambda: paper("saturate", feedforward=False),
+    "planar3-tanh-ramp": lambda: pa.CouplingController(
+        PLANAR3, ["x", "link3.angle"], reference=Ramp([0.3, 0.2], [0.1, 0.2], 0.5),
+        policy=SingularityPolicy("damped")),
+    "planar3-r-external": lambda: pa.CouplingController(
+        PLANAR3, ["r", "q1"], reference=lambda t: (np.array([0.5, 0.1 * t]),
+                                                   np.array([0.0, 0.1]), np.zeros(2)),
+        policy=SingularityPolicy("damped")),
+    "urdf6": _urdf6,
+    "mjcf3": _mjcf3,
+}
+
+
+def _states(ctrl, count, seed):
+    """Random states, memories, brake states and saturation flags."""
+    rng = np.random.default_rng(seed)
+    n, r = ctrl.arm.n, ctrl.r
+    for k in range(count):
+        q, qd = rng.uniform(-math.pi, math.pi, n), rng.uniform(-3, 3, n)
+        t = rng.uniform(0, 3)
+        t_prev = math.nan if k % 10 == 0 else t - rng.uniform(-1e-3, 2e-3)
+        lk = None
+        if k % 3 == 0:
+            lk = rng.integers(2, size=n).astype(bool)
+            lk[list(ctrl.arm.actuation.active)] = False
+        yield t, q, qd, rng.uniform(-0.1, 0.1, r), t_prev, bool(rng.integers(2)), lk
+
+
+def _torque_scale(ctrl, q, qd, tau):
+    """The size of the terms that sum to tau: |b_a| + |M_a| |qdd| (qdd of the free arm under
+    tau), the scale of the rounding in the law."""
+    arm = ctrl.arm
+    M, b = arm.mass_and_bias(q, qd)
+    f = -b.copy()
+    f[list(arm.actuation.active)] += tau
+    qdd = np.linalg.solve(M, f)
+    return max(1.0, np.max(np.abs(tau)), np.max(np.abs(b) + np.abs(M) @ np.abs(qdd)))
+
+
+def compare(ctrl, count, seed=0, precision="double"):
+    """Largest relative difference C - Python over random states; status must agree."""
+    cc = CController(ctrl, precision)
+    tmax = ctrl.arm.actuation.torque_limit_array
+    worst = 0.0
+    for t, q, qd, z, t_prev, sat, lk in _states(ctrl, count, seed):
+        try:
+            tau, mem, mu = ctrl.compute(t, q, qd, PIDMemory(z, t_prev), lk, sat)
+            status = 0
+        except DynamicSingularityError as e:
+            status, mu = 1, e.measure
+        got, tau_c, mem_c, mu_c = cc.step_raw(t, q, qd, CMemory(z, t_prev, sat), lk)
+        assert got == status, (t, q, qd, mu, mu_c)
+        assert abs(mu_c - mu) <= (1e-12 if precision == "double" else 1e-4)
+        if status:
+            assert np.all(tau_c == 0.0)
+            continue
+        want = np.clip(tau, -tmax, tmax)
+        scale = _torque_scale(ctrl, q, qd, tau)
+        worst = max(worst, np.max(np.abs(tau_c - want)) / scale,
+                    np.max(np.abs(mem_c.integral - mem.integral)))
+        assert mem_c.t_prev == t and mem_c.saturated == bool(np.any(want != tau))
+    return worst
+
+
+@needs_cc
+def test_paper_arm_equals_python_on_ten_thousand_states():
+    for policy in ("raise", "damped"):
+        assert compare(paper(policy), 5000, seed=1) <= 1e-12
+
+
+@needs_cc
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_arm_kind_equals_python(case):
+    ctrl = CASES[case]()
+    assert compare(ctrl, 400, seed=2) <= 1e-12
+
+
+@needs_cc
+@pytest.mark.parametrize("case", ["paper-damped", "planar3-tanh-ramp", "urdf6"])
+def test_single_precision_within_float_rounding(case):
+    assert compare(CASES[case](), 300, seed=3, precision="float") <= 1e-3
+
+
+@needs_cc
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_compiles_strictly_and_calls_only_sin_cos_sqrt_fabs(case, tmp_path):
+    out = export_c(CASES[case](), tmp_path / "c", compile_check=False)
+    cc = compiler()
+    for src in ("pa.c", "pa_f32.c", "example_loop.c"):
+        subprocess.run([cc, *STRICT_FLAGS, "-c", src, "-o", str(tmp_path / (src + ".o"))],
+                       cwd=out, check=True)
+    for obj in ("pa.c.o", "pa_f32.c.o"):
+        nm = subprocess.run(["nm", "-u", str(tmp_path / obj)], capture_output=True,
+                            text=True, check=True).stdout.split()
+        undefined = {s for s in nm if s != "U"}
+        # gcc may fuse sin and cos of one angle into one sincos call
+        allowed = {"sin", "cos", "sqrt", "fabs", "sincos", "sinf", "cosf", "sqrtf", "fabsf",
+                   "sincosf"}
+        assert undefined <= allowed, undefined
+    # no global state but constants: every file-scope declaration is const or a function
+    for line in (out / "pa.c").read_text().splitlines():
+        if line.startswith(("static", "int ", "double ", "float ", "pa_real")):
+            assert "(" in line or line.startswith("static const"), line
+
+
+@needs_cc
+def test_example_loop_runs_and_tracks_the_step(tmp_path):
+    out = export_c(paper("damped"), tmp_path / "c")
+    exe = tmp_path / "example_loop"
+    subprocess.run([compiler(), "-std=c99", "-O2", "-o", str(exe), "example_loop.c", "pa.c",
+                    "-lm"], cwd=out, check=True)
+    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True,
+                           timeout=60).stdout.splitlines()
+    assert lines[-1].startswith("t = 3.000 s")
+    assert abs(float(lines[-1].split("y =")[1].split()[0]) - 0.05) < 1e-4
+
+
+@needs_cc
+def test_closed_loop_through_cffi_equals_python():
+    ctrl = paper("damped")
+    arm = ctrl.arm
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    want = pa.simulate(arm, ctrl, q0=q0, duration=3.0, dt_control=1e-3)
+    got = pa.simulate(arm, CController(ctrl), q0=q0, duration=3.0, dt_control=1e-3)
+    assert np.max(np.abs(got.q - want.q)) <= 1e-9
+    assert np.max(np.abs(got.tau - want.tau)) <= 1e-9
+    assert abs(got.p[-1, 1] - 0.05) < 1e-4  # the step is reached
+
+
+@needs_cc
+def test_closed_loop_with_saturation_and_antiwindup_equals_python():
+    arm = pa.paper_arm(torque_limit=8.0)
+    ctrl = pa.CouplingController(arm, ["y"], reference=pa.Step([0.08]),
+                                 gains=PIDGains.critically_damped(12.0, 1))
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    want = pa.simulate(arm, ctrl, q0=q0, duration=3.0)
+    assert np.any(np.abs(want.tau) >= 8.0)  # the limit is reached: anti-windup acts
+    got = pa.simulate(arm, CController(ctrl), q0=q0, duration=3.0)
+    assert np.max(np.abs(got.q - want.q)) <= 1e-9
+
+
+@needs_cc
+def test_exported_controller_runs_on_mujoco_physics():
+    pytest.importorskip("mujoco")
+    from passivearm.model.mjcf import load_mjcf
+    from passivearm.sim.mujoco_engine import simulate_mujoco
+
+    arm = load_mjcf(path("arai_tachi.xml"))
+    q0 = pa.paper_arm().inverse_kinematics(0.4, 0.0)
+    ctrl = pa.CouplingController(arm, ["tip.y"], reference=pa.Step([0.05]))
+    want = simulate_mujoco(arm, ctrl, q0=q0, duration=3.0)
+    got = simulate_mujoco(arm, CController(ctrl), q0=q0, duration=3.0)
+    assert np.max(np.abs(got.q - want.q)) <= 1e-9
+    assert abs(got.p[-1, 0] - 0.05) < 1e-4
+
+
+@needs_cc
+def test_c_status_codes_and_finite_outputs():
+    ctrl = paper("raise")
+    cc = CController(ctrl)
+    st, tau, mem, mu = cc.step_raw(0.0, [0.3, np.nan], [0.0, 0.0], cc.reset())
+    assert st == 2 and np.all(tau == 0) and mu == 0.0 and math.isnan(mem.t_prev)
+    # a state where the Python controller stops at a dynamic singularity
+    for psi in np.linspace(-3.1, 3.1, 621):
+        q = np.array([0.3, psi])
+        try:
+            ctrl.compute(0.0, q, np.zeros(2), ctrl.reset())
+        except DynamicSingularityError:
+            break
+    else:
+        pytest.fail("no singular state found")
+    st, tau, _, mu = cc.step_raw(0.0, q, [0.0, 0.0], cc.reset())
+    assert st == 1 and np.all(tau == 0) and abs(mu) < 0.05
+    with pytest.raises(DynamicSingularityError):
+        cc.compute(0.0, q, np.zeros(2), cc.reset())
+
+
+def test_bad_input_is_refused_and_leaves_nothing(tmp_path, capsys):
+    arm = pa.paper_arm()
+    with pytest.raises(UnsupportedArmError, match="atan2"):
+        export_c(pa.CouplingController(arm, ["theta"], reference=None), tmp_path / "a")
+    with pytest.raises(ActuationError, match="choose exactly 1"):
+        export_c(arm, tmp_path / "b", controlled=["x", "y"])
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="holds other files"):
+        export_c(paper(), busy)
+    assert sorted(p.name for p in busy.iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]  # no temp dirs left
+    # the CLI: one line, exit 2
+    assert main(["export-c", "--arm", "paper", "--controlled", "theta", "--out",
+                 str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "atan2" in err[0]
+    assert main(["export-c", "--arm", "paper", "--controlled", "x,y", "--out",
+                 str(tmp_path / "c")]) == 2
+    assert main(["export-c", str(path("arai_tachi.urdf")), "--out", str(tmp_path / "c")]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]
+
+
+def test_cli_exports_a_scenario_and_replaces_a_previous_export(tmp_path, capsys):
+    scen = path("arai_tachi.urdf").parents[3].parent / "examples" / "step_y.toml"
+    if not scen.is_file():
+        pytest.skip("examples/ not next to the package")
+    out = tmp_path / "out"
+    assert main(["export-c", str(scen), "--out", str(out)]) == 0
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["controlled"] == ["y"] and man["tmax"] == [40.0] and man["n"] == 2
+    assert "pa_step" in (out / "pa.h").read_text()
+    assert main(["export-c", str(scen), "--out", str(out), "--precision", "double"]) == 0
+    assert not (out / "pa_f32.c").exists()
+
+
+def test_no_compiler_gives_a_notice_and_still_exports(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    monkeypatch.delenv("CC", raising=False)
+    assert compiler() is None
+    out = export_c(paper(), tmp_path / "c")
+    assert (out / "pa.c").is_file()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no C compiler" in err[0]
