@@ -59,7 +59,8 @@ URDF = """<robot name="rpr">
   <link name="tool"/>
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <origin xyz="0 0 0.1" rpy="0.2 0 0.1"/><axis xyz="0 0.6 0.8"/>
-    <limit lower="-3" upper="3" effort="10" velocity="5"/><dynamics damping="0.3" friction="0.1"/></joint>
+    <limit lower="-3" upper="3" effort="10" velocity="5"/>
+    <dynamics damping="0.3" friction="0.1"/></joint>
   <joint name="j2" type="prismatic"><parent link="l1"/><child link="l2"/>
     <origin xyz="0.2 0 0" rpy="0 0.3 0"/><axis xyz="1 0 0"/>
     <limit lower="-1" upper="1" effort="10" velocity="5"/></joint>
