@@ -6,7 +6,8 @@ test compares the compiled C with the Python controller on 10,000 random states)
 
     ${P}_reference   passivearm.control.fast.reference_kernel (specialised to one kind)
     pid              passivearm.control.fast.pid_kernel (docs/method.md eq 9, anti-windup)
-    eliminate        passivearm.control.law.eliminate_n (pivoted elimination, det)
+    eliminate        passivearm.control.law.eliminate_n (pivoted elimination, det; each
+                     division by a pivot or a norm done as one reciprocal and products)
     build_stacked    passivearm.control.law.build_stacked_n (row-normalised [M_p; J_y])
     law              passivearm.control.law.coupling_law_kernel_n (policies)
 
@@ -151,7 +152,7 @@ static void pid(double t, const pa_real *Y, const pa_real *y, const pa_real *yd,
  *    A z = x in place when x is not NULL ------------------------------------------------ */
 static pa_real eliminate(pa_real A[N][N], pa_real *x)
 {
-    pa_real det = 1;
+    pa_real det = 1, inv[N];
     int i, j, k, p;
     for (k = 0; k < N; ++k) {
         pa_real big = PA_FABS(A[k][k]), piv;
@@ -179,8 +180,9 @@ static pa_real eliminate(pa_real A[N][N], pa_real *x)
         }
         piv = A[k][k];
         det *= piv;
+        inv[k] = 1 / piv;
         for (i = k + 1; i < N; ++i) {
-            pa_real f = A[i][k] / piv;
+            pa_real f = A[i][k] * inv[k];
             if (f != 0) {
                 for (j = k + 1; j < N; ++j)
                     A[i][j] -= f * A[k][j];
@@ -194,7 +196,7 @@ static pa_real eliminate(pa_real A[N][N], pa_real *x)
             pa_real s = x[k];
             for (j = k + 1; j < N; ++j)
                 s -= A[k][j] * x[j];
-            x[k] = s / A[k][k];
+            x[k] = s * inv[k];
         }
     }
     return det;
@@ -217,22 +219,20 @@ static void build_stacked(const pa_real *M, const pa_real *b, const pa_real *Jy,
             pa_real nrm = 0;
             for (j = 0; j < N; ++j)
                 nrm += M[pj * N + j] * M[pj * N + j];
-            nrm = PA_SQRT(nrm);
+            nrm = 1 / PA_SQRT(nrm);
             for (j = 0; j < N; ++j)
-                A[r][j] = M[pj * N + j] / nrm;
-            rhs[r] = -b[pj] / nrm;
+                A[r][j] = M[pj * N + j] * nrm;
+            rhs[r] = -b[pj] * nrm;
         }
     }
     for (r = 0; r < R; ++r) {
         pa_real nrm = 0;
         for (j = 0; j < N; ++j)
             nrm += Jy[r * N + j] * Jy[r * N + j];
-        nrm = PA_SQRT(nrm);
-        if (nrm == 0)
-            nrm = 1;
+        nrm = nrm == 0 ? 1 : 1 / PA_SQRT(nrm);
         for (j = 0; j < N; ++j)
-            A[NP + r][j] = Jy[r * N + j] / nrm;
-        rhs[NP + r] = (ydd[r] - ay[r]) / nrm;
+            A[NP + r][j] = Jy[r * N + j] * nrm;
+        rhs[NP + r] = (ydd[r] - ay[r]) * nrm;
     }
 }
 
