@@ -6,9 +6,10 @@ becomes, per instruction of its algorithm (``f.instruction_id(i)``), one assignm
 work variable ``w<j>``. Outputs are written row-major: a (rows, cols) output ``o`` gets
 ``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column).
 
-Only sin, cos, sqrt, fabs and arithmetic are emitted for C; ``sign`` becomes comparisons,
-``tanh`` the helper ``<prefix>_tanh`` of the C template (sums and products only). Any other
-operation raises :class:`~passivearm.errors.UnsupportedArmError` naming it.
+Only sin, cos, sqrt, fabs and arithmetic are emitted for C; ``sign``, ``fmin``, ``fmax``,
+comparisons and ``if_else`` become conditional expressions, ``tanh`` the helper
+``<prefix>_tanh`` of the C template (sums and products only). Any other operation raises
+:class:`~passivearm.errors.UnsupportedArmError` naming it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from passivearm.errors import UnsupportedArmError
 
 _OPS = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
 _BIN = {"ADD": "+", "SUB": "-", "MUL": "*", "DIV": "/"}
+_CMP = {"LT": "<", "LE": "<=", "EQ": "==", "NE": "!="}
 
 
 def _c_const(v: float) -> str:
@@ -81,6 +83,16 @@ def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
         elif op == "SIGN":
             expr = (f"(({a[0]} > 0) - ({a[0]} < 0))" if lang == "c" else
                     f"(1.0 if {a[0]} > 0.0 else (-1.0 if {a[0]} < 0.0 else 0.0))")
+        elif op in ("FMIN", "FMAX"):
+            cmp_ = "<" if op == "FMIN" else ">"
+            expr = (f"({a[0]} {cmp_} {a[1]} ? {a[0]} : {a[1]})" if lang == "c" else
+                    f"({a[0]} if {a[0]} {cmp_} {a[1]} else {a[1]})")
+        elif op in _CMP:
+            expr = (f"(pa_real)({a[0]} {_CMP[op]} {a[1]})" if lang == "c" else
+                    f"(1.0 if {a[0]} {_CMP[op]} {a[1]} else 0.0)")
+        elif op == "IF_ELSE_ZERO":
+            expr = (f"({a[0]} != 0 ? {a[1]} : 0)" if lang == "c" else
+                    f"({a[1]} if {a[0]} != 0.0 else 0.0)")
         elif op == "TANH":
             expr = f"{prefix}_tanh({a[0]})" if lang == "c" else f"math.tanh({a[0]})"
         elif op == "ATAN2" and lang == "python":
