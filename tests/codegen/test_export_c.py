@@ -72,6 +72,8 @@ CASES = {
     "planar3-tanh-ramp": lambda: pa.CouplingController(
         PLANAR3, ["x", "link3.angle"], reference=Ramp([0.3, 0.2], [0.1, 0.2], 0.5),
         policy=SingularityPolicy("damped")),
+    "paper-theta": lambda: pa.CouplingController(
+        pa.paper_arm(), ["theta"], reference=pa.Step([0.3]), policy=SingularityPolicy("damped")),
     "planar3-r-external": lambda: pa.CouplingController(
         PLANAR3, ["r", "q1"], reference=lambda t: (np.array([0.5, 0.1 * t]),
                                                    np.array([0.0, 0.1]), np.zeros(2)),
@@ -245,10 +247,22 @@ def test_c_status_codes_and_finite_outputs():
         cc.compute(0.0, q, np.zeros(2), cc.reset())
 
 
+TENDON = """<mujoco><worldbody><body name="l1"><joint name="a" axis="0 0 1"/>
+  <inertial pos="0.1 0 0" mass="1" diaginertia="1e-3 1e-3 1e-3"/>
+  <body name="l2" pos="0.2 0 0"><joint name="b" axis="0 0 1"/><site name="tip" pos="0.2 0 0"/>
+  <inertial pos="0.1 0 0" mass="1" diaginertia="1e-3 1e-3 1e-3"/></body></body></worldbody>
+  <tendon><fixed name="t"><joint joint="a" coef="1"/></fixed></tendon>
+  <actuator><motor joint="a"/></actuator></mujoco>"""
+
+
 def test_bad_input_is_refused_and_leaves_nothing(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    from passivearm.model.mjcf import load_mjcf
+
     arm = pa.paper_arm()
-    with pytest.raises(UnsupportedArmError, match="atan2"):
-        export_c(pa.CouplingController(arm, ["theta"], reference=None), tmp_path / "a")
+    with pytest.raises(UnsupportedArmError, match="tendons"):
+        export_c(pa.CouplingController(load_mjcf(TENDON), ["tip.y"], reference=None),
+                 tmp_path / "a")
     with pytest.raises(ActuationError, match="choose exactly 1"):
         export_c(arm, tmp_path / "b", controlled=["x", "y"])
     busy = tmp_path / "busy"
@@ -259,10 +273,13 @@ def test_bad_input_is_refused_and_leaves_nothing(tmp_path, capsys):
     assert sorted(p.name for p in busy.iterdir()) == ["notes.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]  # no temp dirs left
     # the CLI: one line, exit 2
-    assert main(["export-c", "--arm", "paper", "--controlled", "theta", "--out",
+    model = tmp_path / "tendon.xml"
+    model.write_text(TENDON)
+    assert main(["export-c", "--arm", str(model), "--controlled", "tip.y", "--out",
                  str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "atan2" in err[0]
+    assert len(err) == 1 and "tendons" in err[0]
+    model.unlink()
     assert main(["export-c", "--arm", "paper", "--controlled", "x,y", "--out",
                  str(tmp_path / "c")]) == 2
     assert main(["export-c", str(path("arai_tachi.urdf")), "--out", str(tmp_path / "c")]) == 2

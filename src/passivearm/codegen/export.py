@@ -135,14 +135,14 @@ def controller_spec(controller) -> dict:
 
 
 def _terms_c(controller, prefix: str) -> tuple[str, bool]:
-    """The generated C of M, b, y, J_y, Jdot_y qd, and whether it calls tanh."""
+    """The generated C of M, b, y, J_y, Jdot_y qd, and whether it calls tanh, atan2."""
     from passivearm.model.symbolic import symbolic_arm
     from passivearm.model.symbolic.emit import emit_c
 
     sym = symbolic_arm(controller.arm)
     fn = sym.terms(controller.coords, name="terms")
     text = emit_c(fn, f"{prefix}_terms", prefix=prefix)
-    return text, f"{prefix}_tanh(" in text
+    return text, (f"{prefix}_tanh(" in text, f"{prefix}_atan2(" in text)
 
 
 def _fmt_inf(v):
@@ -156,7 +156,7 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
     from passivearm import __version__
 
     spec = spec or controller_spec(controller)
-    terms_text, uses_tanh = terms or _terms_c(controller, prefix)
+    terms_text, (uses_tanh, uses_atan2) = terms or _terms_c(controller, prefix)
     n, r = spec["n"], spec["r"]
     single = real == "float"
     suffix = "f" if single else ""
@@ -179,7 +179,8 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
         FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, REFCODE=body,
         TINY="1e-37" if single else "1e-300", TERMS=terms_text,
-        TANH=Template(T.TANH).substitute(P=prefix) if uses_tanh else "")
+        TANH=((Template(T.TANH).substitute(P=prefix) if uses_tanh else "")
+              + (Template(T.ATAN2).substitute(P=prefix) if uses_atan2 else "")))
     return {f"{prefix}.h": Template(T.HEADER).substitute(sub),
             f"{prefix}.c": Template(T.SOURCE).substitute(sub)}
 

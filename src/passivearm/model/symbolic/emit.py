@@ -7,9 +7,9 @@ work variable ``w<j>``. Outputs are written row-major: a (rows, cols) output ``o
 ``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column).
 
 Only sin, cos, sqrt, fabs and arithmetic are emitted for C; ``sign``, ``fmin``, ``fmax``,
-comparisons and ``if_else`` become conditional expressions, ``tanh`` the helper
-``<prefix>_tanh`` of the C template (sums and products only). Any other operation raises
-:class:`~passivearm.errors.UnsupportedArmError` naming it.
+comparisons and ``if_else`` become conditional expressions, ``tanh`` and ``atan2`` the
+helpers ``<prefix>_tanh``, ``<prefix>_atan2`` of the C template (sums and products only).
+Any other operation raises :class:`~passivearm.errors.UnsupportedArmError` naming it.
 """
 
 from __future__ import annotations
@@ -95,12 +95,9 @@ def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
                     f"({a[1]} if {a[0]} != 0.0 else 0.0)")
         elif op == "TANH":
             expr = f"{prefix}_tanh({a[0]})" if lang == "c" else f"math.tanh({a[0]})"
-        elif op == "ATAN2" and lang == "python":
-            expr = f"math.atan2({a[0]}, {a[1]})"
         elif op == "ATAN2":
-            raise UnsupportedArmError(
-                "the coordinate needs atan2, which the exported C does not use (it calls only "
-                "sin, cos, sqrt, fabs); control x, y, r, joint or link angles instead")
+            expr = (f"{prefix}_atan2({a[0]}, {a[1]})" if lang == "c" else
+                    f"math.atan2({a[0]}, {a[1]})")
         else:
             raise UnsupportedArmError(f"operation {op} of the symbolic model has no code "
                                       "generator")
