@@ -307,3 +307,24 @@ def test_no_compiler_gives_a_notice_and_still_exports(tmp_path, monkeypatch, cap
     assert (out / "pa.c").is_file()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no C compiler" in err[0]
+
+
+@needs_cc
+def test_fully_actuated_and_one_joint_arms_and_wrong_shapes():
+    from passivearm.errors import NonFiniteError
+
+    arm = pa.PlanarArm([1.0, 1.0], [0.3, 0.3])  # no passive joint: computed torque
+    c = pa.CouplingController(arm, ["x", "y"], reference=pa.Step([0.3, 0.2]))
+    cc = CController(c)
+    q, qd = np.array([0.3, 1.0]), np.array([0.1, -0.2])
+    np.testing.assert_allclose(cc.compute(0.1, q, qd, cc.reset())[0],
+                               c.compute(0.1, q, qd, c.reset())[0], rtol=1e-13)
+    one = pa.CouplingController(pa.PlanarArm([1.0], [0.3]), ["q1"], reference=pa.Step([0.3]))
+    assert CController(one).compute(0.1, [0.2], [0.1], one.reset())[0][0] == pytest.approx(
+        one.compute(0.1, [0.2], [0.1], one.reset())[0][0], rel=1e-13)
+    with pytest.raises(NonFiniteError, match="2 joint positions"):
+        cc.compute(0.1, [0.1, 0.2, 0.3], qd, cc.reset())
+    with pytest.raises(ActuationError, match="2 entries"):
+        cc.compute(0.1, q, qd, cc.reset(), locked=[True])
+    with pytest.raises(ConfigError, match="reset"):
+        cc.compute(0.1, q, qd, CMemory(np.zeros(3), 0.0))

@@ -125,8 +125,24 @@ class CController:
         """Fresh memory (integral zero, no previous call)."""
         return CMemory(np.zeros(self.r), math.nan, False)
 
+    def _check(self, q, qd, memory, locked):
+        """Every shape entering the C, checked here (the C reads fixed-size arrays)."""
+        from passivearm.errors import ActuationError
+
+        n, r = self.n, self.r
+        if np.shape(q) != (n,) or np.shape(qd) != (n,):
+            raise NonFiniteError(f"state must have {n} joint positions and velocities, got "
+                                 f"shapes {np.shape(q)} and {np.shape(qd)}")
+        if np.shape(memory.integral) != (r,):
+            raise ConfigError(f"memory integral has shape {np.shape(memory.integral)}; this "
+                              f"controller has {r} motor(s): use reset()")
+        if locked is not None and np.shape(locked) != (n,):
+            raise ActuationError(f"locked must have {n} entries (one per joint), got shape "
+                                 f"{np.shape(locked)}")
+
     def step_raw(self, t, q, qd, memory: CMemory, locked=None):
         """(status, tau (r,), new memory, mu) without raising: the C call as it is."""
+        self._check(q, qd, memory, locked)
         B, Z = self._np, self._z
         B["q"][:] = q
         B["qd"][:] = qd
@@ -139,7 +155,11 @@ class CController:
         if self._external:
             yr = self.reference(t)
             for i in range(3):
-                B["ref"][i * self.r:(i + 1) * self.r] = np.broadcast_to(yr[i], (self.r,))
+                v = np.asarray(yr[i], float)
+                if v.shape not in ((self.r,), ()):
+                    raise ConfigError(f"the reference returned shape {v.shape}; it must give "
+                                      f"{self.r} value(s) per component")
+                B["ref"][i * self.r:(i + 1) * self.r] = v
             ref = self._bufs["ref"]
         lk = self.ffi.NULL
         if locked is not None:
