@@ -77,16 +77,10 @@ class SymbolicArm:
     def coordinates(self, coords):
         """(y (k,), J_y (k, n), Jdot_y qd (k,)) of a :class:`~passivearm.model.CoordinateSet`
         of this arm (or a list of names), SX."""
-        from passivearm.coords.frames import ROW_ANGLE, ROW_JOINT, FrameCoordinates
-        from passivearm.coords.planar import (
-            BEARING,
-            JOINT,
-            LINK,
-            RADIUS,
-            TIP_X,
-            TIP_Y,
-            PlanarCoordinates,
-        )
+        from passivearm.kernels.frames import ROW_ANGLE, ROW_JOINT
+        from passivearm.kernels.planar import BEARING, JOINT, LINK, RADIUS, TIP_X, TIP_Y
+        from passivearm.model.frames import FrameCoordinates
+        from passivearm.model.planar_coords import PlanarCoordinates
 
         if not hasattr(coords, "names"):
             coords = self.arm.coordinates(list(coords))
