@@ -17,6 +17,7 @@ from passivearm.errors import (
     ActuationError,
     ConfigError,
     DynamicSingularityError,
+    MissingDependencyError,
     ModelError,
     ModelFileError,
     NonFiniteError,
@@ -25,15 +26,16 @@ from passivearm.errors import (
     UnreachableError,
 )
 from passivearm.model import Arm, PlanarArm, paper_arm
+from passivearm.model.loading import load
 from passivearm.sim import BrakeEvent, SimResult, Simulator, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ActuationError", "Arm", "BrakeEvent", "ConfigError", "CouplingController",
-    "DynamicSingularityError", "ModelError", "ModelFileError", "NonFiniteError", "PIDGains",
+    "DynamicSingularityError", "MissingDependencyError", "ModelError", "ModelFileError", "NonFiniteError", "PIDGains",
     "PassiveArmError", "PlanarArm", "Ramp", "SimResult", "Simulator", "SingularityPolicy",
-    "Step", "UnknownNameError", "UnreachableError", "coupling_law", "paper_arm", "simulate",
+    "Step", "UnknownNameError", "UnreachableError", "coupling_law", "load", "paper_arm", "simulate",
 ]
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from passivearm.errors import PassiveArmError
@@ -20,6 +21,56 @@ COMMANDS = (
     "passivearm.motion.cli",        # goto X Y
     "passivearm.model.crosscheck",  # crosscheck
 )
+
+
+_ROLE = re.compile(r":(?:py:)?(?:data|class|func|meth|mod|attr|exc|obj|ref|doc):`~?([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain(text: str | None) -> str | None:
+    """Docstring text as a terminal shows it: Sphinx roles (``:data:`x```) become x, double
+    backquotes become plain text, a leading ``~`` drops the module path."""
+    if not text:
+        return text
+
+    def role(m):
+        name = m.group(1)
+        return name.rsplit(".", 1)[-1] if m.group(0).find("`~") >= 0 else name
+
+    return _LITERAL.sub(r"\1", _ROLE.sub(role, text))
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """``--help`` of every subcommand: no docstring markup (:func:`plain`) and each option's
+    default, ``(default: X)``, unless its help already names the default or it has none
+    (None, False, suppressed)."""
+
+    def _fill_text(self, text, width, indent):
+        text = plain(text) or ""
+        paras = [" ".join(p.split()) for p in re.split(r"\n\s*\n", text)]
+        return "\n\n".join(argparse.HelpFormatter._fill_text(self, p, width, indent)
+                             for p in paras if p)
+
+    def _get_help_string(self, action):
+        help_ = plain(action.help) or ""
+        d = action.default
+        if ("%(default)" in help_ or "default" in help_.lower() or d is None or d is False
+                or d is argparse.SUPPRESS or not action.option_strings
+                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
+            return help_
+        return help_ + " (default: %(default)s)"
+
+
+def _apply_formatter(parser: argparse.ArgumentParser) -> None:
+    """Give ``parser`` and its subparsers (recursively) :class:`HelpFormatter`."""
+    parser.formatter_class = HelpFormatter
+    parser.description = plain(parser.description)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for choice in action._choices_actions:
+                choice.help = plain(choice.help)
+            for sp in action.choices.values():
+                _apply_formatter(sp)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # subcommand not shipped in this build
             raise
         mod.register(sub)
+    _apply_formatter(parser)
     return parser
 
 

@@ -68,3 +68,18 @@ class NotAtRestError(ConfigError):
 
 class PlanningError(PassiveArmError, RuntimeError):
     """A motion planner could not find a feasible phase schedule."""
+
+
+class MissingDependencyError(PassiveArmError, ImportError):
+    """An optional dependency (an extra of passivearm) is not installed; the message names
+    the extra and the command that installs it (:func:`passivearm._optional.require`).
+
+    Attributes
+    ----------
+    module : the import name that failed.  extra : the passivearm extra that provides it.
+    """
+
+    def __init__(self, message: str, *, module: str = "", extra: str = ""):
+        super().__init__(message)
+        self.module = module
+        self.extra = extra

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._optional import require
+
 #: default tolerances: model quantities (SI units of each) and tip trajectories (m)
 MODEL_TOL = 1e-10
 TRAJECTORY_TOL = 1e-6
@@ -117,7 +119,7 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
     q uniform in [-pi, pi]^n (hinge) or [-0.2, 0.2] m (slide), qd in [-3, 3]^n, qdd in
     [-5, 5]^n. Returns {"M": .., "b": ..} in kg m^2 and N m.
     """
-    import mujoco
+    mujoco = require("mujoco", "models", "compare_with_mujoco")
 
     rng = np.random.default_rng(seed)
     kinds = getattr(arm, "joint_kinds", ("hinge",) * arm.n)
@@ -147,22 +149,17 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
 
 
 def load_model(path, *, passive=None):
-    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element."""
-    from passivearm.model.mjcf import _root_tag, load_mjcf
+    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file: :func:`passivearm.load`."""
+    from passivearm.model.loading import load
 
-    text = Path(path).read_text() if Path(path).is_file() else ""
-    if _root_tag(text) == "robot":
-        from passivearm.model.urdf import load_urdf
-
-        return load_urdf(path, passive=passive)
-    return load_mjcf(path, passive=passive)
+    return load(path, passive=passive)
 
 
 def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
                 model_tol: float = MODEL_TOL) -> dict:
     """The checks of :func:`compare_with_mujoco` and :func:`finite_difference_errors` (every
     frame origin's x, y, z) for one model file; ``passed`` when within the tolerances."""
-    import mujoco
+    mujoco = require("mujoco", "models", "check_model")
 
     arm = load_model(path, passive=passive)
     models = compare_with_mujoco(arm, states=states, seed=seed)
@@ -242,8 +239,8 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
         ``{"models": .., "finite_differences": .., "step_responses": .., "tolerances": ..,
         "versions": .., "passed": bool}``.
     """
-    import mujoco
-    import pinocchio
+    mujoco = require("mujoco", "models", "run_crosscheck")
+    pinocchio = require("pinocchio", "models", "run_crosscheck")
 
     arms = _arms()
     models = compare_models(arms, states=states, seed=seed)
@@ -293,6 +290,9 @@ def format_report(report: dict) -> str:
 
 
 def _run(args) -> int:
+    require("mujoco", "models", "passivearm crosscheck")
+    if not args.model or not args.model.lower().endswith((".xml", ".mjcf")):
+        require("pinocchio", "models", "passivearm crosscheck")
     if args.model:
         report = check_model(args.model, passive=args.passive, states=args.states,
                              seed=args.seed)
@@ -322,8 +322,8 @@ def register(subparsers) -> None:
 
 def _add_arguments(p) -> None:
     p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
-    p.add_argument("--states", type=int, default=100, help="random states (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--states", type=int, default=100, help="random states")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--model", default=None,
                    help="check this URDF or MJCF file against MuJoCo instead of the paper's arm")
     p.add_argument("--passive", nargs="*", default=None,

@@ -55,15 +55,14 @@ MuJoCo is imported when this module is.
 from __future__ import annotations
 
 import copy
-import io
 import os
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.coords.frames import (
     FrameArm,
     FrameCoordinates,
@@ -72,18 +71,20 @@ from passivearm.coords.frames import (
 )
 from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
 from passivearm.model.base import Actuation
+from passivearm.model.files import root_tag as _root_tag
 from passivearm.model.urdf import per_joint, pin_configuration, resolve_actuation
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("MJCF arms need MuJoCo: pip install 'passivearm[models]'") from exc
+mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
 
 _JOINT_KIND = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
 _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_SITE): "site",
              int(mujoco.mjtTrn.mjTRN_SLIDERCRANK): "slider-crank",
              int(mujoco.mjtTrn.mjTRN_BODY): "body"}
 _TRN_JOINT = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+
+
+class URDFThroughMuJoCoWarning(UserWarning):
+    """:func:`load_mjcf` was given a URDF: it is imported through MuJoCo's URDF importer."""
 
 
 class MjcfArm(FrameArm):
@@ -350,16 +351,6 @@ class MjcfTerms:
         return self._out
 
 
-def _root_tag(text: str) -> str | None:
-    """Tag of the first element of an XML text, or None if it does not parse."""
-    try:
-        for _, el in ET.iterparse(io.StringIO(text), events=("start",)):
-            return el.tag
-    except ET.ParseError:
-        return None
-    return None
-
-
 def _read(source) -> tuple[object, str]:
     if isinstance(source, str) and source.lstrip().startswith("<"):
         label = "<MJCF string>"
@@ -453,8 +444,10 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     ----------
     source : str or os.PathLike
         Path of an MJCF ``.xml`` file, or the XML itself (a string starting with ``<``). A
-        URDF (root ``<robot>``) is read as ``load_urdf(source, ...).to_mujoco()``: MuJoCo's
-        URDF importer with the URDF loader's conventions (``<passivearm>`` block, efforts).
+        URDF (root ``<robot>``) is imported through MuJoCo: ``load_urdf(source,
+        ...).to_mujoco()``, MuJoCo's URDF importer with the URDF loader's conventions
+        (``<passivearm>`` block, efforts); a :class:`URDFThroughMuJoCoWarning` says so
+        (:func:`passivearm.load` picks the loader by file type and does not warn).
     passive : sequence of joint names or indices, optional
         The joints without a motor; default the joints no actuator drives.
     brakes : sequence of joint names or indices, optional
@@ -486,6 +479,11 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     model, label = _read(source)
     if model is None:  # a URDF: MuJoCo's URDF importer, with the URDF loader's conventions
         from passivearm.model.urdf import load_urdf
+
+        warnings.warn(
+            f"{label} is a URDF: load_mjcf imports it through MuJoCo's URDF importer "
+            "(UrdfArm.to_mujoco; M and b are MuJoCo's); use passivearm.load or load_urdf for "
+            "the Pinocchio arm", URDFThroughMuJoCoWarning, stacklevel=2)
 
         return load_urdf(source, passive=passive, brakes=brakes, torque_limit=torque_limit,
                          armature=armature, damping=damping, friction=friction).to_mujoco()

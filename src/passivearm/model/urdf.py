@@ -72,12 +72,9 @@ pin = None
 def _import_pinocchio():
     global pin
     if pin is None:
-        try:
-            import pinocchio
-        except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise ImportError("URDF arms need Pinocchio: pip install 'passivearm[models]' "
-                              "(PyPI package 'pin')") from exc
-        pin = pinocchio
+        from passivearm._optional import require
+
+        pin = require("pinocchio", "models", "loading a URDF file (Pinocchio)")
     return pin
 
 _KINDS = ("revolute", "continuous", "prismatic", "fixed")
@@ -329,8 +326,9 @@ class UrdfArm(FrameArm):
         ModelFileError
             MuJoCo's importer rejects the file or orders the joints differently.
         """
-        import mujoco
+        from passivearm._optional import require
 
+        mujoco = require("mujoco", "models", "a URDF arm on MuJoCo (to_mujoco)")
         from passivearm.model.mjcf import MjcfArm
 
         if getattr(self, "_mj_model", None) is None:

@@ -24,15 +24,15 @@ def register(subparsers) -> None:
                     "alternating brake-released coupling phases and brake-locked phases.")
     p.add_argument("x", type=float, help="goal x, m")
     p.add_argument("y", type=float, help="goal y, m")
-    p.add_argument("--start-x", type=float, default=0.4, help="start tip x, m (0.4)")
-    p.add_argument("--start-y", type=float, default=0.0, help="start tip y, m (0)")
+    p.add_argument("--start-x", type=float, default=0.4, help="start tip x, m")
+    p.add_argument("--start-y", type=float, default=0.0, help="start tip y, m")
     p.add_argument("--branch", type=int, choices=(-1, 1), default=1,
                    help="inverse-kinematics branch of the start (sign of psi)")
     p.add_argument("--q0", type=float, nargs=2, metavar=("PHI", "PSI"),
                    help="start joint angles in rad (instead of --start-x/-y/--branch)")
-    p.add_argument("--torque-limit", type=float, default=30.0, help="motor limit, N m (30)")
+    p.add_argument("--torque-limit", type=float, default=30.0, help="motor limit, N m")
     p.add_argument("--omega", type=float, default=10.0,
-                   help="PID natural frequency, rad/s (triple pole; default 10)")
+                   help="PID natural frequency, rad/s (triple pole)")
     p.add_argument("--released", choices=("joint", "r"), default="joint",
                    help="controlled coordinate while the brake is released: the passive "
                         "joint angle psi (joint-space coupling) or r")

@@ -50,15 +50,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import BrakeEvent, Engine, Sensor, control_timing, run_loop
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("the MuJoCo engine needs MuJoCo: pip install 'passivearm[models]'") from exc
+mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 
 _INTEGRATORS = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER",
                 "implicit": "mjINT_IMPLICIT", "implicitfast": "mjINT_IMPLICITFAST"}

@@ -1,0 +1,72 @@
+"""Optional dependencies: one place that imports them and says which extra to install.
+
+    mujoco = require("mujoco", "models", "loading an MJCF file")
+
+returns the module, or raises :class:`~passivearm.errors.MissingDependencyError` with one
+line naming the extra, for example
+
+    loading an MJCF file needs the 'models' extra: python3 -m pip install 'passivearm[models]'
+
+The CLI prints that line and exits with status 2 (``passivearm.cli.main``), like every other
+:class:`~passivearm.errors.PassiveArmError`. Heavy engines stay optional: ``import
+passivearm`` and the planar arms need none of them.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from passivearm.errors import MissingDependencyError
+
+#: import name -> (extra that installs it, package name a user would pip install)
+EXTRAS: dict[str, tuple[str, str]] = {
+    "mujoco": ("models", "mujoco"),
+    "pinocchio": ("models", "pin"),
+    "playwright": ("test", "playwright"),
+}
+
+
+def install_hint(extra: str) -> str:
+    """The command that installs ``extra``: ``python3 -m pip install 'passivearm[extra]'``."""
+    return f"python3 -m pip install 'passivearm[{extra}]'"
+
+
+def require(module: str, extra: str | None = None, what: str | None = None) -> ModuleType:
+    """``importlib.import_module(module)``, or one line naming the extra to install.
+
+    Parameters
+    ----------
+    module : import name (``"mujoco"``, ``"pinocchio"``, ``"casadi"``, ...).
+    extra : the passivearm extra that installs it; default from :data:`EXTRAS`.
+    what : what needs it, as the user called it, the subject of "... needs the extra"
+        (``"passivearm crosscheck"``, ``"loading a URDF file"``); default the module name.
+
+    Raises
+    ------
+    MissingDependencyError
+        The module (or one of its own dependencies) cannot be imported.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        if isinstance(exc, MissingDependencyError):
+            raise
+        extra = extra or EXTRAS.get(module.split(".")[0], ("models", module))[0]
+        what = what or module
+        detail = ""
+        missing = getattr(exc, "name", None)
+        if missing and missing.split(".")[0] != module.split(".")[0]:
+            detail = f" ({module} cannot import {missing})"
+        raise MissingDependencyError(
+            f"{what} needs the '{extra}' extra{detail}: {install_hint(extra)}",
+            module=module, extra=extra) from None
+
+
+def available(module: str) -> bool:
+    """Whether ``module`` can be imported (imports it)."""
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
