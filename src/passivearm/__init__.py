@@ -33,9 +33,10 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ActuationError", "Arm", "BrakeEvent", "ConfigError", "CouplingController",
-    "DynamicSingularityError", "MissingDependencyError", "ModelError", "ModelFileError", "NonFiniteError", "PIDGains",
-    "PassiveArmError", "PlanarArm", "Ramp", "SimResult", "Simulator", "SingularityPolicy",
-    "Step", "UnknownNameError", "UnreachableError", "coupling_law", "load", "paper_arm", "simulate",
+    "DynamicSingularityError", "MissingDependencyError", "ModelError", "ModelFileError",
+    "NonFiniteError", "PIDGains", "PassiveArmError", "PlanarArm", "Ramp", "SimResult",
+    "Simulator", "SingularityPolicy", "Step", "UnknownNameError", "UnreachableError",
+    "coupling_law", "load", "paper_arm", "simulate",
 ]
 
 

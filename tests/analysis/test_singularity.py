@@ -95,12 +95,13 @@ def test_workspace_map_matches_inverse_kinematics(branch, tmp_path):
             np.testing.assert_allclose(arm.tip(q), [x, y], atol=1e-12)
             assert m.measure[j, i] == pytest.approx(_readable(arm, ["y"], q), rel=1e-12,
                                                     abs=1e-14)
-    m.save_npz(tmp_path / "map.npz")
-    back = SingularityMap.load_npz(tmp_path / "map.npz")
+    assert m.to_npz(tmp_path / "map.npz") == tmp_path / "map.npz"
+    back = SingularityMap.from_npz(tmp_path / "map.npz")
+    old = SingularityMap.load_npz(m.save_npz(tmp_path / "old.npz"))  # the earlier names
+    np.testing.assert_array_equal(old.measure, m.measure)
     np.testing.assert_array_equal(back.measure, m.measure)
     assert back.controlled == ("y",) and back.branch == branch and back.arm == arm.name
-    m.to_csv(tmp_path / "map.csv")
-    data = np.genfromtxt(tmp_path / "map.csv", delimiter=",", skip_header=2)
+    data = np.genfromtxt(m.to_csv(tmp_path / "map.csv"), delimiter=",", skip_header=2)
     np.testing.assert_array_equal(data[:, 2].reshape(m.measure.shape), m.measure)
 
 

@@ -165,3 +165,32 @@ def test_another_module_can_register_an_experiment(tmp_path):
         assert info["results"][0].metrics["demo"]["peak_torque"] > 1.0
     finally:
         EXPERIMENTS.pop("extra_demo", None)
+
+
+def test_report_states_the_gains_and_marks_this_projects_choices(quick_run):
+    out, summary, _ = quick_run
+    text = (out / "report.html").read_text()
+    i = text.index("<h2 id='settings'>")
+    table = text[i:text.index("</table>", i)]
+    rows = {}
+    for row in table.split("<tr>")[2:]:
+        cells = [c.split("</td>")[0] for c in row.split("<td")[1:]]
+        rows[cells[0].lstrip(">")] = (cells[1].lstrip(">"), cells[2].split(">", 1)[1])
+    gains = rows["PID gains of eq (9) (every pole of eq (10) at -10 rad/s)"]
+    assert "K_p = 300 1/s^2, K_v = 30 1/s, K_i = 1000 1/s^3" in gains[0]
+    choice, paper = "this project&#x27;s choice", "the paper"
+    assert gains[1] == choice
+    assert rows["start posture of Figs. 4-7 (tip x, y), at rest"] == ("(0.4, 0) m", paper)
+    assert rows["Fig. 4(a) step target"] == ("y = 0.05 m", paper)
+    assert rows["Fig. 4(a) horizon"] == ("2 s", choice)
+    for name in ("Fig. 5(a) trajectory", "Fig. 5(b) trajectory", "Fig. 6 trajectory"):
+        assert rows[name][1] == choice, name
+    extra = [k for k in rows if k.startswith(("ptp_brake", "switching"))]
+    assert extra and all(rows[k][1] == choice for k in extra)
+    # the header no longer claims that every run starts from (0.4, 0)
+    assert "Every run of Figs. 4-7 starts from rest at x = 0.4 m" in text
+    # ... because an extra experiment starts elsewhere, and its row says where
+    start = summary["experiments"]["switching"]["params"]["start"]
+    assert tuple(start) != (0.4, 0.0)
+    assert rows["switching: start (tip, m), y reference velocity"][0].startswith(
+        f"({start[0]:g}, {start[1]:g})")

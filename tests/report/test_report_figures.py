@@ -107,3 +107,28 @@ def test_unknown_kind_without_runs_is_an_error_and_plotters_register():
         plt.close(fig)
     finally:
         PLOTTERS.pop("mystery")
+
+
+def test_no_module_switches_the_backend_or_needs_pyplot():
+    """Importing and drawing leaves matplotlib's backend alone (no matplotlib.use, no pyplot):
+    a fresh interpreter with an interactive backend requested keeps it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2] / "src"
+    assert not [p for p in src.rglob("*.py") if "matplotlib.use(" in p.read_text()]
+    code = ("import matplotlib; matplotlib.rcParams['backend'] = 'template'\n"
+            "import sys, passivearm.report.figures, passivearm.motion.plot\n"
+            "from passivearm.report.canvas import subplots\n"
+            "fig, ax = subplots(figsize=(2, 2)); ax.plot([0, 1]); fig.savefig(sys.argv[1])\n"
+            "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)\n")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        png = Path(d) / "f.png"
+        p = subprocess.run([sys.executable, "-c", code, str(png)], capture_output=True,
+                           text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        assert p.stdout.split() == ["template", "False"]
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

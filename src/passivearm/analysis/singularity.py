@@ -22,6 +22,7 @@ run the compiled kernels on every core.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -86,8 +87,9 @@ class SingularityMap:
         """(ny, nx) bool: grid points inside the workspace."""
         return np.isfinite(self.measure)
 
-    def save_npz(self, path) -> None:
-        """Write xs, ys, measure, q1, q2 and the metadata to a ``.npz`` file (atomic)."""
+    def to_npz(self, path) -> Path:
+        """Write xs, ys, measure, q1, q2 and the metadata to a ``.npz`` file (atomic);
+        returns the path."""
         from passivearm.sim.result import atomic_write
 
         def write(f):
@@ -98,10 +100,11 @@ class SingularityMap:
                      arm=np.array(self.arm))
 
         atomic_write(path, write, "wb")
+        return Path(path)
 
     @classmethod
-    def load_npz(cls, path) -> SingularityMap:
-        """Read a map written by :meth:`save_npz`."""
+    def from_npz(cls, path) -> SingularityMap:
+        """Read a map written by :meth:`to_npz`."""
         try:
             d = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as e:
@@ -109,8 +112,9 @@ class SingularityMap:
         return cls(d["xs"], d["ys"], d["measure"], tuple(str(c) for c in d["controlled"]),
                    int(d["branch"]), str(d["arm"]), d["q1"], d["q2"])
 
-    def to_csv(self, path) -> None:
-        """Write one row per grid point: ``x_m,y_m,measure,q1_rad,q2_rad`` (NaN outside)."""
+    def to_csv(self, path) -> Path:
+        """Write one row per grid point: ``x_m,y_m,measure,q1_rad,q2_rad`` (NaN outside);
+        returns the path."""
         from passivearm.sim.result import atomic_write
 
         X, Y = np.meshgrid(self.xs, self.ys)
@@ -126,6 +130,11 @@ class SingularityMap:
                        comments="", fmt="%.17g")
 
         atomic_write(path, write, "w")
+        return Path(path)
+
+    #: the earlier names of :meth:`to_npz` and :meth:`from_npz`
+    save_npz = to_npz
+    load_npz = from_npz
 
 
 @njit(cache=True, _nrt=False)

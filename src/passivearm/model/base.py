@@ -17,6 +17,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -89,7 +90,7 @@ class Actuation:
 
     def replace(self, **changes) -> Actuation:
         """A copy with some fields changed (``passive``, ``brakes``, ``torque_limit``)."""
-        d = {"n": self.n, "passive": self.passive, "brakes": self.brakes,
+        d: dict[str, Any] = {"n": self.n, "passive": self.passive, "brakes": self.brakes,
              "torque_limit": self.torque_limit}
         if "passive" in changes and "torque_limit" not in changes:
             d["torque_limit"] = ()
@@ -102,7 +103,9 @@ class Arm(ABC):
 
     Subclasses provide :meth:`mass_matrix`, :meth:`bias` and :meth:`coordinates`. Arrays are
     float64: q, qd of shape (n,) in rad and rad/s; M of shape (n, n) in kg m^2; b of shape
-    (n,) in N m.
+    (n,) in N m. On a slide (prismatic) joint, :attr:`joint_kinds` ``"slide"``, the joint's
+    entries are in m, m/s, kg and N instead: tau is the generalized force, a torque (N m)
+    on a hinge and a force (N) on a slide (:func:`joint_units`).
     """
 
     #: joint names, length n
@@ -114,6 +117,16 @@ class Arm(ABC):
     def n(self) -> int:
         """Number of joints."""
         return len(self.joint_names)
+
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        """``"hinge"`` (rad, N m) or ``"slide"`` (m, N) per joint; every joint of the base
+        class is a hinge (URDF and MJCF arms read it from the file)."""
+        return self.__dict__.get("joint_kinds") or ("hinge",) * self.n
+
+    @joint_kinds.setter
+    def joint_kinds(self, value) -> None:
+        self.__dict__["joint_kinds"] = tuple(value)
 
     @abstractmethod
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -225,3 +238,13 @@ class CoordinateSet(ABC):
 
     def __len__(self) -> int:
         return len(self.names)
+
+
+#: units of (position, velocity, generalized force) per joint kind
+JOINT_UNITS = {"hinge": ("rad", "rad/s", "N m"), "slide": ("m", "m/s", "N")}
+
+
+def joint_units(kind: str) -> tuple[str, str, str]:
+    """(position, velocity, force) units of a ``"hinge"`` or ``"slide"`` joint: a hinge's
+    generalized force is a torque (N m), a slide's a force (N)."""
+    return JOINT_UNITS.get(kind, JOINT_UNITS["hinge"])

@@ -1,17 +1,14 @@
 """Figures of a point-to-point run: time series with the phases shaded, and a stick diagram.
 
-Plotting only (matplotlib, Agg backend); the numbers come from
+Plotting only (matplotlib Figure objects, no pyplot, no backend switch); the numbers come from
 :class:`passivearm.motion.run.PTPRun`.
 """
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from passivearm.report.canvas import subplots
 
 _PHASE_COLOURS = {"couple": "#d6eaf8", "spin": "#fdebd0", "launch": "#fadbd8",
                   "escape": "#f5cba7", "lock": "#e8e8e8", "settle": "#f2f2f2",
@@ -28,7 +25,7 @@ def plot_timeseries(run):
     """Tip error, joint angles, motor torque and brake states against time, phases shaded."""
     res = run.result
     goal = run.plan.goal
-    fig, axs = plt.subplots(4, 1, figsize=(7.0, 8.0), sharex=True, layout="constrained")
+    fig, axs = subplots(4, 1, figsize=(7.0, 8.0), sharex=True, layout="constrained")
     for ax in axs:
         for ph in run.executed:
             ax.axvspan(ph.t_start, ph.t_end, color=_PHASE_COLOURS.get(ph.kind, "#ffffff"),
@@ -61,7 +58,7 @@ def plot_stick(arm, run, *, count: int = 24):
     locked), the tip path, start and goal."""
     res = run.result
     times, frames = stick_frames(arm, res, count=count)
-    fig, ax = plt.subplots(figsize=(5.5, 5.5), layout="constrained")
+    fig, ax = subplots(figsize=(5.5, 5.5), layout="constrained")
     t_end = times[-1] if times[-1] > 0 else 1.0
     braked = list(arm.actuation.brakes)
     for tk, pts in zip(times, frames, strict=True):

@@ -3,8 +3,10 @@ responses solid, one colour per inverse-kinematics branch.
 
 Each :class:`~passivearm.experiments.ExperimentResult` is drawn by the plotter registered for
 its ``kind`` (:data:`PLOTTERS`); a plotter takes the result and returns a list of
-``(figure name, matplotlib Figure)``. Add one with :func:`register_plotter`. This module uses
-matplotlib's Agg backend only (no display needed).
+``(figure name, matplotlib Figure)``. Add one with :func:`register_plotter`. The figures are
+plain :class:`matplotlib.figure.Figure` objects (:func:`passivearm.report.output.subplots`):
+no pyplot, no ``matplotlib.use``, no display needed, and importing this module leaves the
+user's backend alone.
 """
 
 from __future__ import annotations
@@ -13,15 +15,12 @@ import math
 from collections.abc import Callable
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from passivearm.errors import ConfigError  # noqa: E402
-from passivearm.sim.result import coordinate_unit  # noqa: E402
+from passivearm.errors import ConfigError
+from passivearm.report.canvas import subplots
+from passivearm.sim.result import coordinate_unit
 
 #: kind -> plotter(result) -> [(name, Figure)]
 PLOTTERS: dict[str, Callable] = {}
@@ -64,7 +63,7 @@ def figures_for(result) -> list[tuple[str, Figure]]:
     if kind == "timeseries" and not result.runs:
         raise ConfigError(f"experiment {result.name!r} has kind {result.kind!r}, which no "
                           "plotter draws, and no runs; register a plotter for it")
-    with plt.rc_context(STYLE):
+    with matplotlib.rc_context(STYLE):
         return PLOTTERS[kind](result)
 
 
@@ -107,7 +106,7 @@ def plot_step(result) -> list[tuple[str, Figure]]:
     groups = _group_by_controlled(result)
     for controlled, items in groups.items():
         comp = items[0][2].get("compensating", "x" if controlled == "y" else "y")
-        fig, axs = plt.subplots(2, 2, figsize=(7.2, 5.0), layout="constrained")
+        fig, axs = subplots(2, 2, figsize=(7.2, 5.0), layout="constrained")
         a_y, a_x, a_tau, a_path = axs.ravel()
         for run, sim, info, col in items:
             lab = _label(run, info)
@@ -153,7 +152,7 @@ def plot_tracking(result) -> list[tuple[str, Figure]]:
     out = []
     for controlled, items in _group_by_controlled(result).items():
         comp = items[0][2].get("compensating", "x" if controlled == "y" else "y")
-        fig, axs = plt.subplots(2, 2, figsize=(7.2, 5.0), layout="constrained")
+        fig, axs = subplots(2, 2, figsize=(7.2, 5.0), layout="constrained")
         a_y, a_e, a_x, a_tau = axs.ravel()
         for run, sim, info, col in items:
             lab = _label(run, info)
@@ -197,7 +196,7 @@ def plot_stick(result) -> list[tuple[str, Figure]]:
     t_rel = result.params.get("release_time_s")
     items = _runs(result)
     ncol = max(1, len(items))
-    fig, axs = plt.subplots(2, ncol, figsize=(3.7 * ncol, 6.2), layout="constrained",
+    fig, axs = subplots(2, ncol, figsize=(3.7 * ncol, 6.2), layout="constrained",
                             squeeze=False, height_ratios=(1.6, 1.0))
     for c, (run, sim, info, col) in enumerate(items):
         ax = axs[0, c]
@@ -236,7 +235,7 @@ def plot_singularity_map(result) -> list[tuple[str, Figure]]:
     maps = result.data["maps"]
     controlled = list(dict.fromkeys(m["controlled"] for m in maps))
     branches = list(dict.fromkeys(m["branch"] for m in maps))
-    fig, axs = plt.subplots(len(controlled), len(branches),
+    fig, axs = subplots(len(controlled), len(branches),
                             figsize=(3.3 * len(branches) + 0.8, 3.1 * len(controlled)),
                             layout="constrained", squeeze=False)
     start = result.data.get("start")
@@ -291,7 +290,7 @@ def plot_timeseries(result) -> list[tuple[str, Figure]]:
     items = _runs(result)
     coords = list(dict.fromkeys(c for _, s, _, _ in items for c in s.coord_names))
     nrow = len(coords) + 2
-    fig, axs = plt.subplots(nrow, 1, figsize=(6.4, 1.7 * nrow), layout="constrained",
+    fig, axs = subplots(nrow, 1, figsize=(6.4, 1.7 * nrow), layout="constrained",
                             sharex=True, squeeze=False)
     axs = axs[:, 0]
     for run, sim, info, col in items:

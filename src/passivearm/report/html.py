@@ -27,6 +27,7 @@ figcaption{font-size:.9rem;color:#333;margin-top:.3rem}
 .note{background:#fff8e5;border-left:4px solid #e0a800;padding:.4rem .8rem;margin:.6rem 0}
 .meta{color:#555;font-size:.85rem}dt{font-weight:bold}dd{margin:0 0 .4rem 1.2rem}
 code{font-size:.85rem}
+td.choice{background:#eef4ff;font-weight:bold}td.paper{color:#2a6f2a}
 """
 
 #: how each metric is shown: (label, unit shown, scale from SI)
@@ -154,6 +155,103 @@ def _comparison(results) -> str:
         "these two effects alone give errors of the paper's order (0.1 mm).</p>")
 
 
+PAPER = "the paper"
+CHOICE = "this project's choice"
+
+
+def _fmt_list(v, unit="") -> str:
+    vals = v if isinstance(v, (list, tuple)) else [v]
+    text = ", ".join(f"{float(x):g}" for x in vals)
+    return f"({text})" if len(vals) > 1 else text + (f" {unit}" if unit else "")
+
+
+def settings_rows(results) -> list[tuple[str, str, str]]:
+    """(setting, value, source) of every value the runs used, source :data:`PAPER` or
+    :data:`CHOICE`: what the paper specifies (the arm, the start posture, the step targets)
+    and what this project chose because the paper does not give it (gains, control period,
+    horizons, the Fig. 5 and Fig. 6 trajectories, the extra experiments' postures)."""
+    by = {r.name: r for r in results}
+    rows = [("arm: m1, m2, L, J_M, D1", "2.0 kg, 1.0 kg, 0.3 m, 0.24 kg m^2, 2.2 N m s/rad",
+             PAPER)]
+    step = by.get("fig4a") or by.get("fig4b") or by.get("fig5a") or by.get("fig6")
+    if step is not None:
+        p = step.params
+        rows.append(("start posture of Figs. 4-7 (tip x, y), at rest",
+                     _fmt_list(p.get("start_m", [0.4, 0.0])) + " m", PAPER))
+        rows.append(("inverse-kinematics branch of the start",
+                     "both (psi = +96.38 and -96.38 deg): the paper does not say which", CHOICE))
+        if "kp" in p:
+            rows.append(("PID gains of eq (9) (every pole of eq (10) at -10 rad/s)",
+                         f"K_p = {_fmt_list(p['kp'])} 1/s^2, K_v = {_fmt_list(p['kv'])} 1/s, "
+                         f"K_i = {_fmt_list(p['ki'])} 1/s^3 (the paper does not report its "
+                         "gains)", CHOICE))
+        if "dt_control_s" in p:
+            rows.append(("control period, integrator",
+                         f"{p['dt_control_s'] * 1e3:g} ms sample and hold, RK4", CHOICE))
+    for name, label in (("fig4a", "Fig. 4(a) step target"), ("fig4b", "Fig. 4(b) step target")):
+        r = by.get(name)
+        if r is None:
+            continue
+        info = next(iter(r.data.get("run_info", {}).values()), {})
+        ctrl = "y" if name == "fig4a" else "x"
+        if "target" in info:
+            rows.append((label, f"{ctrl} = {info['target']:g} m", PAPER))
+        rows.append((f"{label[:9]} horizon", f"{r.params.get('duration_s', 2.0):g} s", CHOICE))
+    for name in ("fig5a", "fig5b"):
+        r = by.get(name)
+        if r is not None:
+            p = r.params
+            rows.append((f"Fig. 5({name[-1]}) trajectory",
+                         f"{p.get('controlled')} up at {p.get('speed_m_s'):g} m/s for "
+                         f"{p.get('rise_time_s'):g} s and back, then held "
+                         f"(duration {p.get('duration_s'):g} s)", CHOICE))
+    r = by.get("fig6")
+    if r is not None:
+        p = r.params
+        rows.append(("Fig. 6 trajectory",
+                     f"psi locked, phi spun up at {p.get('phi_velocity_rad_s'):g} rad/s, brake "
+                     f"released at {p.get('release_time_s'):g} s, then y at "
+                     f"{p.get('y_velocity_m_s')} m/s (duration {p.get('duration_s'):g} s)",
+                     CHOICE))
+    r = by.get("fig4_realistic")
+    if r is not None:
+        p = r.params
+        rows.append(("realistic variant: encoder, unmodelled Coulomb friction",
+                     f"{2 * math.pi / p['resolution_rad']:.0f} counts/rev, F = "
+                     f"{_fmt_list(p['coulomb_Nm'])} N m (illustrative, not the paper's "
+                     "hardware)", CHOICE))
+    r = by.get("ptp_brake")
+    if r is not None:
+        for c in r.params.get("cases", []):
+            rows.append((f"ptp_brake {c['name']}: start, goal (tip, m)",
+                         f"{_fmt_list(c['start'])} branch {c['branch']:+d} to "
+                         f"{_fmt_list(c['goal'])}", CHOICE))
+        rows.append(("ptp_brake motor limit", f"{r.params.get('torque_limit_Nm'):g} N m",
+                     CHOICE))
+    r = by.get("switching")
+    if r is not None:
+        p = r.params
+        rows.append(("switching: start (tip, m), y reference velocity",
+                     f"{_fmt_list(p['start'])} branch {p['branch']:+d}, "
+                     f"{p['velocity']:g} m/s", CHOICE))
+    return rows
+
+
+def _settings(results) -> str:
+    rows = settings_rows(results)
+    if not rows:
+        return ""
+    body = "".join(
+        f"<tr><td>{html.escape(a)}</td><td>{html.escape(v)}</td>"
+        f"<td class='{'choice' if src == CHOICE else 'paper'}'>{html.escape(src)}</td></tr>"
+        for a, v, src in rows)
+    return ("<h2 id='settings'>Settings: the paper's values and this project's choices</h2>"
+            "<table><thead><tr><th>setting</th><th>value</th><th>source</th></tr></thead>"
+            f"<tbody>{body}</tbody></table><p class='note'>Rows marked <b>{CHOICE}</b> are "
+            "not in the paper: it gives the arm, the start posture and the step targets, not "
+            "its gains, horizons or trajectories, so these are this project's.</p>")
+
+
 def render_report(results, *, meta: dict) -> str:
     """The report as one HTML string (module doc); ``meta`` holds the version, the command,
     the time stamp and whether the run was ``quick``."""
@@ -166,13 +264,17 @@ def render_report(results, *, meta: dict) -> str:
         "in an Operational Coordinate Space</em>, Trans. JSME (C), 1991, section 4, "
         "reproduced in simulation on the built-in arm (two links of 0.3 m, m1 = 2.0 kg, "
         "m2 = 1.0 kg, J_M = 0.24 kg m^2, D1 = 2.2 N m s/rad; joint 1 active, joint 2 passive "
-        "with a brake). Every run starts from rest at x = 0.4 m, y = 0 on both "
-        "inverse-kinematics branches (psi = +96.38&deg; and -96.38&deg;).</p>",
+        "with a brake). Every run of Figs. 4-7 starts from rest at x = 0.4 m, y = 0 on both "
+        "inverse-kinematics branches (psi = +96.38&deg; and -96.38&deg;); the experiments "
+        "beyond the paper (ptp_brake, switching) start where their sections say. The "
+        "<a href='#settings'>settings table</a> marks every value that is this project's "
+        "choice rather than the paper's.</p>",
         f"<p class='meta'>passivearm {html.escape(str(meta.get('passivearm_version')))}, "
         f"generated {html.escape(str(meta.get('created')))} by "
         f"<code>{html.escape(str(meta.get('command')))}</code>"
         + (" (quick mode: coarser maps)" if meta.get("quick") else "") + ".</p>",
         _comparison(results),
+        _settings(results),
         "<h2 id='definitions'>Definitions</h2><dl>",
         "".join(f"<dt>{html.escape(a)}</dt><dd>{html.escape(b)}</dd>" for a, b in DEFINITIONS),
         "</dl>",

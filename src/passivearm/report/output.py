@@ -16,11 +16,12 @@ from passivearm.sim.result import atomic_write
 
 
 def save_figure(fig, out_dir, name: str) -> list[Path]:
-    """Save ``fig`` as ``name.png`` (150 dpi) and ``name.svg`` in ``out_dir``; closes it.
+    """Save ``fig`` as ``name.png`` (150 dpi) and ``name.svg`` in ``out_dir``; closes it
+    if pyplot manages it.
 
     Returns the two paths.
     """
-    import matplotlib.pyplot as plt
+    import sys
 
     out_dir = Path(out_dir)
     paths = []
@@ -30,7 +31,9 @@ def save_figure(fig, out_dir, name: str) -> list[Path]:
         path = out_dir / f"{name}.{fmt}"
         atomic_write(path, lambda f, b=buf: f.write(b.getvalue()), mode="wb")
         paths.append(Path(path))
-    plt.close(fig)
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:  # a figure made with pyplot: release it (no-op for Figure objects)
+        plt.close(fig)
     return paths
 
 

@@ -1,5 +1,9 @@
 """The one result type of every time response: :class:`SimResult`, saved to CSV and NPZ.
 
+The save vocabulary of every passivearm result type: ``to_npz(path)`` and ``to_csv(path)``
+write (atomically) and return the path; the classmethod ``from_npz(path)`` (and
+``from_csv`` where the table holds everything) reads it back.
+
 Samples are taken at the control instants t_k = k dt_control (and the final time): the state
 the controller saw, the torque it commanded (held over [t_k, t_k+1)), the brake states, the
 singularity measure, and the operational coordinates.
@@ -12,6 +16,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,11 +53,17 @@ class SimResult:
 
     Attributes
     ----------
-    t : (N,) s.  q, qd : (N, n) rad, rad/s.  tau : (N, r) N m, motor torques.
+    t : (N,) s.  q, qd : (N, n) rad, rad/s (m, m/s on slide joints).
+    tau : (N, r) motor generalized forces: N m on hinge joints, N on slide joints.
     locked : (N, n) bool, brake states.  measure : (N,) singularity measure (NaN where the
     controller gives none).  p : (N, k) operational coordinates named ``coord_names``.
     ref : (N, r) reference of the controlled coordinates (NaN where none).
     joint_names, coord_names, controlled : names.  meta : the configuration that made it.
+    joint_kinds : ``"hinge"`` or ``"slide"`` per joint (empty: every joint a hinge); sets the
+        CSV units (rad, rad/s, N m or m, m/s, N).
+    active : indices of the motor joints, one per tau column (empty: unknown, the first r).
+    memory : the controller's memory after the last sample (from :func:`~passivearm.simulate`;
+        not saved to files).
     """
 
     t: np.ndarray
@@ -67,6 +78,12 @@ class SimResult:
     coord_names: tuple[str, ...]
     controlled: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict)
+    joint_kinds: tuple[str, ...] = ()
+    active: tuple[int, ...] = ()
+    memory: object = field(default=None, repr=False, compare=False)
+
+    def _kinds(self) -> tuple[str, ...]:
+        return tuple(self.joint_kinds) or ("hinge",) * len(self.joint_names)
 
     def coord(self, name: str) -> np.ndarray:
         """The logged coordinate ``name``, shape (N,)."""
@@ -80,13 +97,19 @@ class SimResult:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """(header with units, table (N, columns)) as written to CSV."""
+        from passivearm.model.base import joint_units
+
+        units = [joint_units(k) for k in self._kinds()]
+        r = self.tau.shape[1]
+        motors = list(self.active) if len(self.active) == r else list(range(r))
         head = ["t [s]"]
         cols = [self.t[:, None]]
-        head += [f"{j} [rad]" for j in self.joint_names]
+        head += [f"{j} [{u[0]}]" for j, u in zip(self.joint_names, units, strict=True)]
         cols.append(self.q)
-        head += [f"{j}_dot [rad/s]" for j in self.joint_names]
+        head += [f"{j}_dot [{u[1]}]" for j, u in zip(self.joint_names, units, strict=True)]
         cols.append(self.qd)
-        head += [f"tau_{i} [N m]" for i in range(self.tau.shape[1])]
+        head += [f"tau_{i} [{units[j][2] if j < len(units) else 'N m'}]"
+                 for i, j in enumerate(motors)]
         cols.append(self.tau)
         head += [f"{c} [{coordinate_unit(c)}]" for c in self.coord_names]
         cols.append(self.p)
@@ -105,7 +128,8 @@ class SimResult:
         def write(f):
             f.write("# " + json.dumps(_jsonable({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
-                "controlled": self.controlled, "meta": self.meta})) + "\n")
+                "controlled": self.controlled, "joint_kinds": self._kinds(),
+                "active": self.active, "meta": self.meta})) + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -114,28 +138,39 @@ class SimResult:
 
     def to_npz(self, path) -> Path:
         """Write every array and the names and config to an NPZ."""
-        arrays = {k: getattr(self, k) for k in ("t", "q", "qd", "tau", "locked", "measure",
-                                               "p", "ref")}
-        names = {"joint_names": np.array(self.joint_names), "coord_names":
+        arrays: dict[str, Any] = {k: getattr(self, k) for k in (
+            "t", "q", "qd", "tau", "locked", "measure", "p", "ref")}
+        names: dict[str, Any] = {"joint_names": np.array(self.joint_names), "coord_names":
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
-                 "meta": np.array(json.dumps(_jsonable(self.meta)))}
+                 "meta": np.array(json.dumps(_jsonable(self.meta))),
+                 "joint_kinds": np.array(self._kinds(), dtype=str),
+                 "active": np.array(self.active, dtype=np.int64)}
         atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
         return Path(path)
 
     @classmethod
-    def load(cls, path) -> SimResult:
-        """Read a result written by :meth:`to_npz` or :meth:`to_csv`."""
-        path = Path(path)
-        if not path.exists():
-            raise ConfigError(f"result file {path} does not exist")
-        if path.suffix == ".npz":
+    def from_npz(cls, path) -> SimResult:
+        """Read a result written by :meth:`to_npz`."""
+        path = _existing(path)
+        try:
             d = np.load(path, allow_pickle=False)
+            extra: dict[str, Any] = {}
+            if "joint_kinds" in d:
+                extra = {"joint_kinds": tuple(d["joint_kinds"].tolist()),
+                         "active": tuple(int(i) for i in d["active"])}
             return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
                        locked=d["locked"].astype(bool),
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
                        controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])))
+                       meta=json.loads(str(d["meta"])), **extra)
+        except (OSError, ValueError, KeyError) as e:
+            raise ConfigError(f"cannot read result file {path}: {e}") from None
+
+    @classmethod
+    def from_csv(cls, path) -> SimResult:
+        """Read a result written by :meth:`to_csv`."""
+        path = _existing(path)
         with open(path) as f:
             info = json.loads(f.readline()[2:])
             f.readline()
@@ -149,7 +184,21 @@ class SimResult:
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
-                   meta=info["meta"])
+                   meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
+                   active=tuple(info.get("active", ())))
+
+    @classmethod
+    def load(cls, path) -> SimResult:
+        """Read a result written by :meth:`to_npz` or :meth:`to_csv` (by the suffix)."""
+        path = _existing(path)
+        return cls.from_npz(path) if path.suffix == ".npz" else cls.from_csv(path)
+
+
+def _existing(path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"result file {path} does not exist")
+    return path
 
 
 def _jsonable(x):

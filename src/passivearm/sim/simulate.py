@@ -313,7 +313,9 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
         engine = sim.meta() if hasattr(sim, "meta") else {}
         return SimResult(**{key: v[:upto] for key, v in out.items()},
                          joint_names=tuple(arm.joint_names), coord_names=tuple(log),
-                         controlled=controlled, meta={
+                         controlled=controlled, joint_kinds=tuple(arm.joint_kinds),
+                         active=tuple(int(i) for i in arm.actuation.active), memory=memory,
+                         meta={
                              "arm": getattr(arm, "name", type(arm).__name__),
                              "controller": repr(controller), "dt_control": dt_control,
                              "substeps": sim.substeps, "duration": duration,
