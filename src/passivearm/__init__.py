@@ -6,6 +6,8 @@ acceleration (docs/method.md notation throughout; see the README).
 """
 
 from passivearm.control import (
+    Controller,
+    ControlOutput,
     CouplingController,
     PIDGains,
     Ramp,
@@ -27,16 +29,16 @@ from passivearm.errors import (
 )
 from passivearm.model import Arm, PlanarArm, paper_arm
 from passivearm.model.loading import load
-from passivearm.sim import BrakeEvent, SimResult, Simulator, simulate
+from passivearm.sim import BrakeEvent, Engine, SimResult, Simulator, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "ActuationError", "Arm", "BrakeEvent", "ConfigError", "CouplingController",
-    "DynamicSingularityError", "MissingDependencyError", "ModelError", "ModelFileError",
-    "NonFiniteError", "PIDGains", "PassiveArmError", "PlanarArm", "Ramp", "SimResult",
-    "Simulator", "SingularityPolicy", "Step", "UnknownNameError", "UnreachableError",
-    "coupling_law", "load", "paper_arm", "simulate",
+    "ActuationError", "Arm", "BrakeEvent", "ConfigError", "ControlOutput", "Controller",
+    "CouplingController", "DynamicSingularityError", "Engine", "MissingDependencyError",
+    "ModelError", "ModelFileError", "NonFiniteError", "PIDGains", "PassiveArmError",
+    "PlanarArm", "Ramp", "SimResult", "Simulator", "SingularityPolicy", "Step",
+    "UnknownNameError", "UnreachableError", "coupling_law", "load", "paper_arm", "simulate",
 ]
 
 

@@ -6,7 +6,9 @@
 ``read() -> (q, qd, locked)`` returns the measured joint state (rad, rad/s) and the brake
 states (n,) bool; ``write(tau, locked)`` sends the motor torques (r,) N m and, when the
 controller commands brakes (``brake_command``), the brake states. The loop calls the
-controller once per period (sample and hold, as :func:`passivearm.sim.simulate` does), sleeps
+controller once per period through the same control period as the simulator
+(:func:`passivearm.control.interface.control_period`: brake command, compute, clip,
+saturation; sample and hold, as :func:`passivearm.sim.simulate` does), sleeps
 to the next deadline, counts deadline misses, and on any error (a dynamic singularity, a
 non-finite reading) sends zero torque before re-raising, so the motors never keep a stale
 command.
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from passivearm.control.interface import control_period
 from passivearm.errors import ConfigError
 
 
@@ -63,6 +66,13 @@ class ControlLoop:
         self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
         self.clock, self.sleep = clock, sleep
 
+    def _clip(self, tau) -> tuple[np.ndarray, bool]:
+        """tau clipped to ``torque_limit`` and whether it was (no limit: unchanged)."""
+        if self.torque_limit is None:
+            return np.asarray(tau), False
+        clipped = np.clip(tau, -self.torque_limit, self.torque_limit)
+        return clipped, bool(np.any(clipped != tau))
+
     def run(self, duration: float, *, realtime: bool = True) -> LoopStats:
         """Run for ``duration`` s (``realtime=False``: no sleeping, as fast as possible)."""
         steps = int(round(duration / self.period))
@@ -77,15 +87,8 @@ class ControlLoop:
                 t = k * self.period
                 start = self.clock()
                 q, qd, locked = self.read()
-                if hasattr(self.controller, "brake_command"):
-                    cmd = self.controller.brake_command(t, q, qd, memory, locked)
-                    if cmd is not None:
-                        locked = np.asarray(cmd, bool)
-                tau, memory, _ = self.controller.compute(t, q, qd, memory, locked, saturated)
-                if self.torque_limit is not None:
-                    clipped = np.clip(tau, -self.torque_limit, self.torque_limit)
-                    saturated = bool(np.any(clipped != tau))
-                    tau = clipped
+                tau, memory, _, locked, saturated = control_period(
+                    self.controller, t, q, qd, memory, locked, saturated, clip=self._clip)
                 self.write(tau, locked)
                 done = self.clock()
                 times[k] = done - start

@@ -6,6 +6,15 @@ from passivearm.control.coupling import (
     joint_space_controller,
     locked_controller,
 )
+from passivearm.control.interface import (
+    BrakeCommander,
+    Controller,
+    ControllerStep,
+    ControlOutput,
+    Period,
+    Stepper,
+    control_period,
+)
 from passivearm.control.law import (
     LawOutput,
     SingularityPolicy,
@@ -17,6 +26,8 @@ from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.control.reference import ConstantVelocity, Ramp, Samples, Step, Trapezoid
 
 __all__ = [
+    "BrakeCommander", "ControlOutput", "Controller", "ControllerStep", "Period", "Stepper",
+    "control_period",
     "ConstantVelocity", "CouplingController", "LawOutput", "PIDGains", "PIDMemory", "Ramp",
     "Samples", "SingularityPolicy", "Step", "Trapezoid", "coupling_law", "coupling_law_explicit",
     "joint_space_controller", "locked_controller", "pid_acceleration", "singularity_measure",

@@ -32,6 +32,7 @@ from passivearm.control.fast import (
     row,
     workspace,
 )
+from passivearm.control.interface import ControllerStep, ControlOutput
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, DynamicSingularityError, NonFiniteError
@@ -139,7 +140,8 @@ class CouplingController:
 
     def compute(self, t: float, q, qd, memory: PIDMemory, locked=None,
                 saturated: bool = False):
-        """One control step: (tau (r,) N m, new memory, singularity measure mu).
+        """One control step: :class:`~passivearm.control.interface.ControlOutput` (tau (r,)
+        N m, new memory, singularity measure mu), which unpacks as that 3-tuple.
 
         Parameters
         ----------
@@ -176,7 +178,7 @@ class CouplingController:
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {self.policy.threshold:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
-        return tau, memory, float(mu)
+        return ControlOutput(tau, memory, float(mu))
 
     def _packed_params(self):
         """Gains, limits and policy as the compiled kernels take them (cached while the
@@ -230,7 +232,7 @@ class CouplingController:
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {thr:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
-        return W[self._tau_w, :self.r].copy(), PIDMemory(z, t), float(mu)
+        return ControlOutput(W[self._tau_w, :self.r].copy(), PIDMemory(z, t), float(mu))
 
     def _raise_nonfinite(self, t, q, qd):
         raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}, "
@@ -258,15 +260,21 @@ class CouplingController:
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {thr:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
-        return ws[self._tau_row, :p.r].copy(), PIDMemory(z, t), mu
+        return ControlOutput(ws[self._tau_row, :p.r].copy(), PIDMemory(z, t), mu)
 
     def fast(self, *, locked=None):
-        """A :class:`~passivearm.control.fast.FastPlanarStep` of this controller: the same
-        control step, compiled and preallocated, ``tau = fast.step(t, q, qd)`` (planar arms
-        with a reference)."""
-        from passivearm.control.fast import FastPlanarStep
+        """The stateful stepper of this controller (a
+        :class:`~passivearm.control.interface.Stepper`): ``tau = fast.step(t, q, qd)``, the
+        memory inside, the numbers of :meth:`compute`. For a planar arm with planar
+        coordinates and a reference, a :class:`~passivearm.control.fast.FastPlanarStep`
+        (compiled, preallocated); for any other arm (URDF, MJCF, other coordinates), a
+        :class:`~passivearm.control.interface.ControllerStep` over :meth:`compute` (which
+        takes the arm's one-pass terms evaluator)."""
+        if self._plan is not None and self.reference is not None:
+            from passivearm.control.fast import FastPlanarStep
 
-        return FastPlanarStep(self, locked=locked)
+            return FastPlanarStep(self, locked=locked)
+        return ControllerStep(self, locked=locked)
 
     def __repr__(self):
         return (f"CouplingController(controlled={list(self.controlled)}, "

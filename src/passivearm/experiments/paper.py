@@ -39,6 +39,7 @@ from passivearm.control import (
     locked_controller,
     singularity_measure,
 )
+from passivearm.control.interface import ControlOutput
 from passivearm.errors import ConfigError, DynamicSingularityError
 from passivearm.experiments.metrics import step_metrics, tracking_metrics
 from passivearm.experiments.registry import ExperimentResult, register_experiment
@@ -369,9 +370,9 @@ class ReleaseThenTrack:
         is_locked = locked is not None and bool(np.any(np.asarray(locked)[list(self._passive)]))
         if is_locked:
             tau, m, mu = self.locked_phase.compute(t, q, qd, memory[0], locked, saturated)
-            return tau, (m, memory[1]), mu
+            return ControlOutput(tau, (m, memory[1]), mu)
         tau, m, mu = self.released_phase.compute(t, q, qd, memory[1], locked, saturated)
-        return tau, (memory[0], m), mu
+        return ControlOutput(tau, (memory[0], m), mu)
 
     def __repr__(self):
         return (f"ReleaseThenTrack(release_time={self.release_time}, "

@@ -1,7 +1,9 @@
 """Run a point-to-point motion in the simulator and measure it.
 
 :func:`goto` plans (:func:`~passivearm.motion.ptp.plan_ptp`), runs the
-:class:`~passivearm.motion.ptp.PTPController` in :func:`passivearm.sim.simulate` unchanged,
+:class:`~passivearm.motion.ptp.PTPController` in :func:`passivearm.sim.simulate` unchanged
+(one run, ended by ``until`` once the executor holds the goal; its final memory is the
+result's ``memory``),
 and returns a :class:`PTPRun`: the trajectory (:class:`~passivearm.sim.SimResult`), the
 nominal and the executed phase schedules, and the metrics
 
@@ -30,39 +32,6 @@ GOAL_TOL = 1e-4
 REST_SPEED = 1e-3
 
 
-class Recorder:
-    """Wraps a controller and keeps the memory of its last call (for the executed schedule
-    and the commanded peak torque); passes every call through unchanged.
-
-    ``resume`` (memory, t_offset) continues a run in a new :func:`~passivearm.sim.simulate`
-    call: reset() returns that memory and the controller sees t + t_offset.
-    """
-
-    def __init__(self, controller, *, resume=None):
-        self.controller = controller
-        self.arm = controller.arm
-        self.controlled = ()
-        self.reference = None
-        self.memory, self.offset = (None, 0.0) if resume is None else resume
-
-    def reset(self):
-        if self.memory is None:
-            self.memory = self.controller.reset()
-        return self.memory
-
-    def brake_command(self, t, q, qd, memory, locked):
-        return self.controller.brake_command(t + self.offset, q, qd, memory, locked)
-
-    def compute(self, t, q, qd, memory, locked=None, saturated=False):
-        tau, memory, mu = self.controller.compute(t + self.offset, q, qd, memory, locked,
-                                                  saturated)
-        self.memory = memory
-        return tau, memory, mu
-
-    def __repr__(self):
-        return repr(self.controller)
-
-
 @dataclass
 class PTPRun:
     """A simulated point-to-point motion (module doc)."""
@@ -78,26 +47,6 @@ class PTPRun:
                 "q_goal": self.plan.q_goal.tolist(), "metrics": self.metrics,
                 "planned_schedule": [p.as_dict() for p in self.plan.schedule],
                 "executed_schedule": [p.as_dict() for p in self.executed]}
-
-
-def _concat(parts) -> SimResult:
-    """One SimResult from consecutive runs (each continuation's first sample dropped)."""
-    if len(parts) == 1:
-        return parts[0]
-    arrays = {}
-    offset, chunks = 0.0, {k: [] for k in ("t", "q", "qd", "tau", "locked", "measure", "p",
-                                           "ref")}
-    for i, r in enumerate(parts):
-        sl = slice(0 if i == 0 else 1, None)
-        for k in chunks:
-            v = getattr(r, k)[sl]
-            chunks[k].append(v + offset if k == "t" else v)
-        offset += r.t[-1]
-    arrays = {k: np.concatenate(v) for k, v in chunks.items()}
-    first = parts[0]
-    meta = dict(first.meta, duration=float(arrays["t"][-1]))
-    return SimResult(**arrays, joint_names=first.joint_names, coord_names=first.coord_names,
-                     controlled=first.controlled, meta=meta)
 
 
 def executed_schedule(events, t_end) -> tuple[Phase, ...]:
@@ -146,8 +95,9 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     goal : (x, y) m.  q0 : (n,) start posture at rest, rad.
     options : :class:`PTPOptions`.  time_limit : longest simulated time, s.
     dt_control : control period, s.  plant : the simulated arm (default ``arm``).
-    margin : simulated time after the nominal schedule, s (the run lasts
-        min(time_limit, 1.5 nominal + margin)).
+    margin : simulated time after the nominal schedule, s: the run lasts at least
+        min(time_limit, 1.5 nominal + margin) and ends at the first control instant after
+        that at which the executor holds the goal, or at time_limit.
 
     Returns
     -------
@@ -160,22 +110,12 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     ctrl = PTPController(arm, goal, options=opt, plan=plan)
     meta = {"task": "goto", "goal": list(map(float, goal)), "released": opt.released,
             "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
-    # run in chunks until the executor holds the goal (re-plans make the time unknown)
-    chunk = min(time_limit, 1.5 * plan.duration + margin)
-    rec = Recorder(ctrl)
-    parts = [simulate(plant or arm, rec, q0=q0, duration=chunk, dt_control=dt_control,
-                      meta=meta)]
-    t_end = parts[-1].t[-1]
-    while not rec.memory.done and t_end < time_limit - 1e-9:
-        last = parts[-1]
-        rec = Recorder(ctrl, resume=(rec.memory, t_end))
-        step = min(5.0, time_limit - t_end)
-        parts.append(simulate(plant or arm, rec, q0=last.q[-1], qd0=last.qd[-1],
-                              locked=last.locked[-1], duration=step, dt_control=dt_control,
-                              meta=meta))
-        t_end += parts[-1].t[-1]
-    res = _concat(parts)
-    mem = rec.memory
+    # one run, stopped once the executor holds the goal and the nominal schedule (with
+    # the margin) has elapsed; re-plans make the time unknown, time_limit bounds it
+    t_first = min(time_limit, 1.5 * plan.duration + margin)
+    res = simulate(plant or arm, ctrl, q0=q0, duration=time_limit, dt_control=dt_control,
+                   meta=meta, until=lambda t, q, qd, m: m.done and t >= t_first - 1e-9)
+    mem = res.memory
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,
                           peak=mem.peak)
     metrics.update(replans=int(mem.cycle), executor_done=bool(mem.done))

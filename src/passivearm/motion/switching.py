@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from passivearm.control.interface import ControlOutput
 from passivearm.control.law import SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, ConfigError, DynamicSingularityError
@@ -170,7 +171,8 @@ class SwitchingController:
                            tmin=T)
 
     def compute(self, t, q, qd, memory: SwitchMemory, locked=None, saturated=False):
-        """(tau (r,) N m, memory, mu of the choice in use) for one control period."""
+        """ControlOutput (tau (r,) N m, memory, mu of the choice in use) for one control
+        period."""
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
         lk = np.zeros(self.arm.n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
@@ -205,7 +207,7 @@ class SwitchingController:
                 f"dynamic singularity at t={t:.4g} s controlling "
                 f"{list(self.choices[mem.choice])}: measure {mu:.3g}; lower mu_low or add a "
                 "choice", mu)
-        return tau, mem._replace(pid=pid, qdd=qdd), float(mu)
+        return ControlOutput(tau, mem._replace(pid=pid, qdd=qdd), float(mu))
 
     def __repr__(self):
         return (f"SwitchingController(choices={[list(c) for c in self.choices]}, "
@@ -278,6 +280,6 @@ class _Keep:
         return self.c.reset()
 
     def compute(self, *a, **k):
-        tau, m, mu = self.c.compute(*a, **k)
-        self.memory = m
-        return tau, m, mu
+        out = self.c.compute(*a, **k)
+        self.memory = out.memory
+        return out

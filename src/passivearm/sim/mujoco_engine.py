@@ -53,8 +53,9 @@ import numpy as np
 from passivearm._optional import require
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
+from passivearm.sim.engine import EngineBase
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, Engine, Sensor, control_timing, run_loop
+from passivearm.sim.simulate import BrakeEvent, Sensor, control_timing, run_loop
 
 mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 
@@ -76,7 +77,7 @@ def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
     return out
 
 
-class MujocoSimulator(Engine):
+class MujocoSimulator(EngineBase):
     """Step an MJCF arm on MuJoCo one control period at a time with a held torque.
 
     The same interface as :class:`passivearm.sim.Simulator` (``reset``, ``set_brakes``,
@@ -317,7 +318,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     sensor: Sensor | None = None, rng=None, meta: dict | None = None,
                     integrator: str = "RK4", brake_model: str = "inertia",
                     lock_inertia: float = 1e12, drive: str = "applied",
-                    contacts: bool = False, limits: bool = True) -> SimResult:
+                    contacts: bool = False, limits: bool = True, until=None) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -339,7 +340,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
         must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
-    sensor, rng, meta : as for :func:`~passivearm.sim.simulate`.
+    sensor, rng, meta, until : as for :func:`~passivearm.sim.simulate`.
     integrator, brake_model, lock_inertia, drive, contacts, limits : see
         :class:`MujocoSimulator`.
 
@@ -360,4 +361,5 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                           lock_inertia=lock_inertia, drive=drive, contacts=contacts,
                           limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
-                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)
+                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
+                    until=until)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from passivearm.control.interface import ControlOutput, control_period
 from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
 from passivearm.sim.dynamics import (
     brake_impact,
@@ -27,6 +28,7 @@ from passivearm.sim.dynamics import (
     planar_workspace,
     rk4_step,
 )
+from passivearm.sim.engine import Engine, EngineBase  # noqa: F401  (Engine: old path)
 from passivearm.sim.result import SimResult
 
 
@@ -72,7 +74,7 @@ class FunctionController:
         return None
 
     def compute(self, t, q, qd, memory, locked=None, saturated=False):
-        return np.asarray(self.f(t, q, qd), dtype=float), memory, np.nan
+        return ControlOutput(np.asarray(self.f(t, q, qd), dtype=float), memory, np.nan)
 
 
 def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
@@ -95,30 +97,7 @@ def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
     return float(dt_control), int(substeps)
 
 
-class Engine:
-    """What every engine shares: brake masks from names, indices or booleans, and clipping
-    to the motors' torque limits. Subclasses set ``arm`` and ``_tmax`` (r,) N m."""
-
-    def _lock_mask(self, locked) -> np.ndarray:
-        n = self.arm.n
-        if locked is None:
-            return np.zeros(n, np.bool_)
-        arr = np.asarray(locked)
-        if arr.dtype == np.bool_ and arr.shape == (n,):
-            return arr.copy()
-        mask = np.zeros(n, np.bool_)
-        for j in locked:
-            mask[self.arm.joint_index(j)] = True
-        return mask
-
-    def clip(self, tau) -> tuple[np.ndarray, bool]:
-        """tau clipped to the torque limits, and whether it was."""
-        tau = np.asarray(tau, dtype=float)
-        c = np.clip(tau, -self._tmax, self._tmax)
-        return c, bool(np.any(c != tau))
-
-
-class Simulator(Engine):
+class Simulator(EngineBase):
     """Step an arm one control period at a time with a held torque.
 
     >>> sim = Simulator(arm, dt_control=1e-3, substeps=1)
@@ -225,7 +204,7 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
              substeps: int = 1, dt: float | None = None, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
-             meta: dict | None = None) -> SimResult:
+             meta: dict | None = None, until=None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
 
     Parameters
@@ -239,6 +218,15 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     log : coordinate names to record (default: the tip x, y of a planar arm, else the
         controller's coordinates).  sensor : :class:`Sensor`.  rng : numpy Generator.
     meta : extra configuration stored with the result.
+    until : optional ``until(t, q, qd, memory) -> bool``, asked at every control instant
+        after the controller (on the sensed state and the new memory); True ends the run
+        with that sample as the last, before ``duration`` (which is then the longest run).
+
+    Returns
+    -------
+    SimResult
+        Its ``memory`` is the controller's memory after the last sample (so a run can be
+        continued, or a supervisor's record read, without wrapping the controller).
 
     Raises whatever the controller raises (for example
     :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
@@ -246,7 +234,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     """
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
-                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)
+                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
+                    until=until)
 
 
 def _has_coordinate(arm, name: str) -> bool:
@@ -259,17 +248,17 @@ def _has_coordinate(arm, name: str) -> bool:
 
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
-             sensor: Sensor | None = None, rng=None, meta: dict | None = None) -> SimResult:
+             sensor: Sensor | None = None, rng=None, meta: dict | None = None,
+             until=None) -> SimResult:
     """The sample-and-hold loop over any engine ``sim`` (module doc).
 
-    ``sim`` is a :class:`Simulator` or another engine with the same interface (``arm``,
-    ``dt_control``, ``substeps``, ``reset``, ``t``, ``q``, ``qd``, ``locked``, ``set_brakes``,
-    ``clip``, ``step``, and optionally ``meta() -> dict`` describing the engine), such as
-    :class:`passivearm.sim.mujoco_engine.MujocoSimulator`. At each control instant
-    t_k = k dt_control: brake events apply, then the controller's ``brake_command`` and
-    ``compute`` on one sensed state (as on hardware, a brake engaged now shows in the next
-    sample, not in this torque), the torque is clipped, logged and held for one period.
-    Other arguments as for :func:`simulate`.
+    ``sim`` is an :class:`~passivearm.sim.engine.Engine`: a :class:`Simulator`,
+    :class:`passivearm.sim.mujoco_engine.MujocoSimulator`, or another object with that
+    interface. At each control instant t_k = k dt_control: brake events apply, then the
+    control period (:func:`~passivearm.control.interface.control_period`: the controller's
+    ``brake_command`` and ``compute`` on one sensed state, as on hardware a brake engaged now
+    shows in the next sample, not in this torque; the clip); the torque is logged and held
+    for one period. Other arguments as for :func:`simulate`.
     """
     arm = sim.arm
     if not (np.isfinite(duration) and duration > 0):
@@ -306,6 +295,11 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     memory = controller.reset()
     saturated = False
     ev = 0
+
+    def set_brakes(cmd):
+        sim.set_brakes(cmd)
+        return sim.locked.copy()
+
     tau = np.zeros(r)
     k = 0
 
@@ -332,13 +326,9 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 ev += 1
             q, qd = sim.q, sim.qd
             qs, qds = (sensor.read(q, qd, rng) if sensor else (q, qd))
-            if hasattr(controller, "brake_command"):
-                cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
-                if cmd is not None:
-                    sim.set_brakes(cmd)
-            tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
-                                                 saturated)
-            tau, saturated = sim.clip(tau)
+            tau, memory, mu, _, saturated = control_period(
+                controller, t, qs, qds, memory, sim.locked, saturated, clip=sim.clip,
+                set_brakes=set_brakes)
             out["t"][k] = t
             out["q"][k] = sim.q
             out["qd"][k] = sim.qd
@@ -349,6 +339,8 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 out["p"][k] = coords.value(q)
             if reference is not None and controlled:
                 out["ref"][k] = reference(t)[0]
+            if until is not None and until(t, qs, qds, memory):
+                return result(k + 1)
             if k < N - 1:
                 sim.step(tau)
     except PassiveArmError as e:

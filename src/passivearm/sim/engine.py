@@ -1,0 +1,78 @@
+"""The declared engine interface: what the sample-and-hold loop needs from a plant.
+
+:func:`passivearm.sim.simulate.run_loop` drives any :class:`Engine`: the built-in
+:class:`~passivearm.sim.simulate.Simulator` (RK4 on the arm's own M and b) and
+:class:`~passivearm.sim.mujoco_engine.MujocoSimulator` (MuJoCo's integrator) are two. At each
+control instant the loop reads ``q``, ``qd``, ``locked``, runs the control period
+(:func:`passivearm.control.interface.control_period`, which may call :meth:`set_brakes`
+and calls :meth:`clip`) and holds the torque with :meth:`step` (docs/design.md principle 5).
+:class:`EngineBase` holds what every engine shares (brake masks, the clip).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class Engine(Protocol):
+    """A plant stepped one control period at a time with a held torque (module doc).
+
+    Attributes: ``arm`` (the plant's :class:`~passivearm.model.Arm`), ``dt_control`` (s),
+    ``substeps`` (integrator steps per period), ``t`` (s, settable), ``q``, ``qd`` (n,) the
+    state, ``locked`` (n,) bool the brake states. Optionally ``meta() -> dict`` describing
+    the engine for the result.
+    """
+
+    arm: Any
+    dt_control: float
+    substeps: int
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    locked: np.ndarray
+
+    def reset(self, q0, qd0=None, locked=None, t0: float = 0.0) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+        """Set the state (locking at reset is an impact); returns (q, qd)."""
+        ...
+
+    def set_brakes(self, locked) -> None:
+        """Change the brake states; a newly engaged brake applies the impact."""
+        ...
+
+    def clip(self, tau) -> tuple[np.ndarray, bool]:
+        """tau clipped to the motors' limits, and whether it was."""
+        ...
+
+    def step(self, tau) -> tuple[np.ndarray, np.ndarray]:
+        """Hold tau (r,) for one control period; (q, qd) after."""
+        ...
+
+
+class EngineBase:
+    """What every engine shares: brake masks from names, indices or booleans, and clipping
+    to the motors' torque limits. Subclasses set ``arm`` and ``_tmax`` (r,) N m."""
+
+    arm: Any
+    _tmax: np.ndarray
+
+    def _lock_mask(self, locked) -> np.ndarray:
+        n = self.arm.n
+        if locked is None:
+            return np.zeros(n, np.bool_)
+        arr = np.asarray(locked)
+        if arr.dtype == np.bool_ and arr.shape == (n,):
+            return arr.copy()
+        mask = np.zeros(n, np.bool_)
+        for j in locked:
+            mask[self.arm.joint_index(j)] = True
+        return mask
+
+    def clip(self, tau) -> tuple[np.ndarray, bool]:
+        """tau clipped to the torque limits, and whether it was."""
+        tau = np.asarray(tau, dtype=float)
+        c = np.clip(tau, -self._tmax, self._tmax)
+        return c, bool(np.any(c != tau))
