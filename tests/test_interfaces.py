@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from passivearm import (
-    ControlOutput,
     Controller,
+    ControlOutput,
     CouplingController,
     Engine,
     Simulator,
