@@ -42,6 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from passivearm.control.interface import ControlOutput
 from passivearm.control.law import (
     SingularityPolicy,
     build_stacked,
@@ -97,8 +98,37 @@ class PTPOptions:
     max_cycles : how many times the planner may re-plan before giving up.
     catch : whether a goal inside the singular band may be caught by the brake; without,
         such a goal raises :class:`~passivearm.errors.DynamicSingularityError`.
-    gains : PID gains of eq (9) (default critically damped at 10 rad/s with integral).
+    gains : PID gains of eq (9) (default critically damped at ``omega`` with integral).
+    omega : natural frequency of the default gains, rad/s; default 10.
     dt : the control period the executor assumes for catching, s.
+
+    The executor's thresholds and timeouts (no literal in the executor):
+
+    catch_window : a joint moving away from its goal after the motor stopped is caught by
+        the brake if within this distance of it, rad; default 0.02.
+    stall_fraction : a launched joint slower than stall_fraction x coast_min has stalled
+        (and one faster may be caught); default 0.2.
+    runaway_torque : fraction of the motor limit above which a released phase is aborted
+        (its torque clipped to it); default 0.95.
+    lookahead : the other controlled coordinates of a coupling phase aim at y + v lookahead,
+        s; default 0.1.
+    spin_time_min : shortest spin, s; default 0.3.
+    escape_speed, escape_time : an escape from the band drives the motor to escape_speed
+        rad/s over escape_time s; defaults 2.0, 1.0.
+    escape_margin, escape_timeout : an escape ends once |mu| >= escape_margin x mu_start,
+        or after escape_timeout s; defaults 1.25, 6.0.
+    settle_time_min, settle_deceleration : the motors are brought to rest over
+        max(settle_time_min, |qd|max / settle_deceleration) s; defaults 0.2 s, 2.0 rad/s^2.
+    switch_dwell : shortest time between two switches of the controlled coordinate, s;
+        default 0.02.
+    launch_grace, launch_timeout : a launch counts as stalled only stop_time + launch_grace
+        s after it began, and ends after launch_timeout s; defaults 0.2, 30.0.
+    fallback_timeout : on the fallback choice, the cycle ends once the joints have rested
+        this long after the switch, s; default 1.0.
+    r_tol_factor : with released = "r", the goal tolerance of r is tol_joint x this (m);
+        default 0.3.
+    overrun_timeout : a coupling phase still short of its goal this long after its
+        reference ended settles and re-plans, s; default 8.0.
     """
 
     released: str = "joint"
@@ -122,7 +152,25 @@ class PTPOptions:
     max_cycles: int = 6
     catch: bool = True
     gains: PIDGains | None = None
+    omega: float = 10.0
     dt: float = 1e-3
+    catch_window: float = 0.02
+    stall_fraction: float = 0.2
+    runaway_torque: float = 0.95
+    lookahead: float = 0.1
+    spin_time_min: float = 0.3
+    escape_speed: float = 2.0
+    escape_time: float = 1.0
+    escape_margin: float = 1.25
+    escape_timeout: float = 6.0
+    settle_time_min: float = 0.2
+    settle_deceleration: float = 2.0
+    switch_dwell: float = 0.02
+    launch_grace: float = 0.2
+    launch_timeout: float = 30.0
+    fallback_timeout: float = 1.0
+    r_tol_factor: float = 0.3
+    overrun_timeout: float = 8.0
 
     def __post_init__(self):
         if self.released not in ("joint", "r"):
@@ -132,7 +180,12 @@ class PTPOptions:
                               f"{self.mu_switch}, {self.mu_band}, {self.mu_start}")
         for name in ("tol_tip", "tol_joint", "tol_velocity", "vmax_passive", "amax_passive",
                      "vmax_active", "amax_active", "coast_speed", "coast_min", "coast_time",
-                     "spin_max", "growth_max", "runaway_speed", "stop_time", "dt"):
+                     "spin_max", "growth_max", "runaway_speed", "stop_time", "dt", "omega",
+                     "catch_window", "stall_fraction", "runaway_torque", "lookahead",
+                     "spin_time_min", "escape_speed", "escape_time", "escape_margin",
+                     "escape_timeout", "settle_time_min", "settle_deceleration",
+                     "switch_dwell", "launch_grace", "launch_timeout", "fallback_timeout",
+                     "r_tol_factor", "overrun_timeout"):
             v = getattr(self, name)
             if not (v > 0 and np.isfinite(v)):
                 raise ConfigError(f"PTP option {name} must be positive and finite, got {v}")
@@ -499,7 +552,7 @@ def _couple_plan(arm, q, j, target, opt, catch_ok=True):
         w = opt.spin_max
         v = abs(ratio) * w - kappa * w * w
     omega = math.copysign(w, sgn * ratio)
-    t_spin = max(0.3, 2.0 * abs(omega) / opt.amax_active)
+    t_spin = max(opt.spin_time_min, 2.0 * abs(omega) / opt.amax_active)
     segs += [Segment("spin", -1, velocity=omega, nominal=t_spin),
              Segment("launch", j, target, catch=True, nominal=opt.stop_time + dist / v)]
     return segs, dist / v * opt.coast_speed + 1.0 + extra
@@ -734,7 +787,7 @@ class PTPController:
         _check_arm(arm)
         self.goal = _check_goal(arm, goal)
         self.policy = policy or SingularityPolicy("damped", 1e-3)
-        self.gains = (self.options.gains or PIDGains.critically_damped(10.0, 1))
+        self.gains = (self.options.gains or PIDGains.critically_damped(self.options.omega, 1))
         self.plan = plan if plan is not None else (
             None if q0 is None else plan_ptp(arm, q0, self.goal, options=self.options))
         self._active = np.array(arm.actuation.active, dtype=np.int64)
@@ -783,8 +836,9 @@ class PTPController:
             toward = e * qd[j] < 0
             started = t - memory.t0 > self.options.stop_time
             if (toward and abs(e) <= abs(e + qd[j] * self.options.dt)) or (
-                    started and not toward and abs(qd[j]) > 0.2 * self.options.coast_min
-                    and abs(e) < 0.02):
+                    started and not toward
+                    and abs(qd[j]) > self.options.stall_fraction * self.options.coast_min
+                    and abs(e) < self.options.catch_window):
                 mask[j] = True  # the nearest control instant to the goal: catch it
         return None if np.array_equal(mask, locked) else mask
 
@@ -816,24 +870,27 @@ class PTPController:
         v = J @ qd
         a = J @ qdd_prev + ay
         if seg.kind == "couple" and names[0] not in _names(self.arm, self.arm.actuation.active):
-            target = np.array([seg.target] + [y[k] + v[k] * 0.1 for k in range(1, len(y))])
+            target = np.array([seg.target] + [y[k] + v[k] * opt.lookahead
+                                               for k in range(1, len(y))])
             _, mus = _scan(self.arm, q, seg.joint, q[seg.joint], self._joint_target(seg, q))
             s = _speed_scale(float(mus.min()))
             return Quintic.fit(t, y, v, a, target, vmax=opt.vmax_passive * s,
                                amax=opt.amax_passive * s)
         if seg.kind == "spin":
             w = np.full_like(y, seg.velocity)
-            T = max(0.3, 2.0 * abs(seg.velocity) / opt.amax_active)
+            T = max(opt.spin_time_min, 2.0 * abs(seg.velocity) / opt.amax_active)
             return Quintic(t, T, y, v, 0 * a, y + 0.5 * (v + w) * T, w)
         if seg.kind == "escape":
-            w = np.full_like(y, 2.0)
-            return Quintic(t, 1.0, y, v, a, y + 0.5 * (v + w), w)
+            w = np.full_like(y, opt.escape_speed)
+            T = opt.escape_time
+            return Quintic(t, T, y, v, a, y + 0.5 * (v + w) * T, w)
         if seg.kind == "lock":
             qg, _ = active_goal(self.arm, q, self.goal)
             target = qg[self._active]
             return Quintic.fit(t, y, v, a, target, vmax=opt.vmax_active, amax=opt.amax_active)
         # launch, settle, couple fallback: bring the motors to rest
-        T = opt.stop_time if seg.kind == "launch" else max(0.2, float(np.abs(v).max()) / 2.0)
+        T = opt.stop_time if seg.kind == "launch" else max(
+            opt.settle_time_min, float(np.abs(v).max()) / opt.settle_deceleration)
         return Quintic(t, T, y, v, a, y + 0.5 * v * T, 0 * v)
 
     def _joint_target(self, seg, q):
@@ -849,7 +906,7 @@ class PTPController:
 
     # -- one control step --------------------------------------------------------------------
     def compute(self, t, q, qd, memory: PTPMemory, locked=None, saturated=False):
-        """(tau (r,) N m, memory, mu) for one control period (module doc)."""
+        """ControlOutput (tau (r,) N m, memory, mu) for one control period (module doc)."""
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
@@ -872,7 +929,8 @@ class PTPController:
             # brakes not yet as the segment needs (one period): damp the motors
             Jy = np.eye(n)[self._active]
             tau, qdd, mu = self._law(q, qd, Jy, np.zeros(len(act)), self._hold_ydd(qd), lk)
-            return tau, mem._replace(qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max()))), mu
+            return ControlOutput(
+                tau, mem._replace(qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max()))), mu)
         choices = segment_choices(self.arm, seg, self.options)
         if np.isnan(mem.t0):
             ch = self._best_choice(q, choices, lk) if seg.kind == "couple" else 0
@@ -891,17 +949,18 @@ class PTPController:
                                     Jy @ qd, mem.pid, saturated)
         tau, qdd, mu = self._law(q, qd, Jy, ay, ydd, lk)
         if seg.kind in ("couple", "launch", "escape") and (
-                np.any(np.abs(tau) > 0.95 * self._tmax) or
+                np.any(np.abs(tau) > self.options.runaway_torque * self._tmax) or
                 float(np.abs(qd[self._active]).max()) > self.options.runaway_speed):
             # the motor's zero dynamics run away (or the law asks for the motor's limit):
             # do not command it; brake now, come to rest and plan again from there
-            tau = np.clip(tau, -0.95 * self._tmax, 0.95 * self._tmax)
+            lim = self.options.runaway_torque * self._tmax
+            tau = np.clip(tau, -lim, lim)
             mem = mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max())))
             mem = self._advance(t, q, qd, mem, lk, settle=True)
-            return tau, mem._replace(events=mem.events + (
-                (float(t), "abort", act, _names(self.arm, np.flatnonzero(lk)), None),)), mu
+            return ControlOutput(tau, mem._replace(events=mem.events + (
+                (float(t), "abort", act, _names(self.arm, np.flatnonzero(lk)), None),)), mu)
         mem = mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak, float(np.abs(tau).max())))
-        return tau, self._maybe_end(t, q, qd, mem, seg, names, y, Jy, lk), mu
+        return ControlOutput(tau, self._maybe_end(t, q, qd, mem, seg, names, y, Jy, lk), mu)
 
     def _hold(self, t, q, qd, mem, lk):
         act = _names(self.arm, self.arm.actuation.active)
@@ -916,8 +975,8 @@ class PTPController:
         ydd, pid = pid_acceleration(self._gains(len(act)), t, mem.ref(t), y, Jy @ qd,
                                     mem.pid)
         tau, qdd, mu = self._law(q, qd, Jy, ay, ydd, lk)
-        return tau, mem._replace(pid=pid, qdd=qdd, peak=max(mem.peak,
-                                                             float(np.abs(tau).max()))), mu
+        return ControlOutput(tau, mem._replace(pid=pid, qdd=qdd, peak=max(
+            mem.peak, float(np.abs(tau).max()))), mu)
 
     def _best_choice(self, q, choices, lk):
         mus = [abs(self._choice_measure(q, c, lk)) for c in choices[:-1]]
@@ -928,7 +987,7 @@ class PTPController:
         opt = self.options
         fb = len(choices) - 1
         cur = mem.choice
-        if t - mem.t_switch < 0.02:
+        if t - mem.t_switch < opt.switch_dwell:
             return mem
         new = cur
         if cur != fb:
@@ -959,27 +1018,30 @@ class PTPController:
             return self._end_cycle(t, q, qd, mem, lk) if past_ref and rest_a else mem
         j = seg.joint
         if seg.kind == "escape":
-            if abs(_passive_measure(self.arm, q, j)) >= 1.25 * opt.mu_start:
+            if abs(_passive_measure(self.arm, q, j)) >= opt.escape_margin * opt.mu_start:
                 return self._advance(t, q, qd, mem, lk, settle=True)
-            return mem if t - mem.t0 < 6.0 else self._advance(t, q, qd, mem, lk, settle=True)
+            if t - mem.t0 < opt.escape_timeout:
+                return mem
+            return self._advance(t, q, qd, mem, lk, settle=True)
         if seg.kind == "launch":
             toward = (seg.target - q[j]) * qd[j] > 0
-            stalled = t - mem.t0 > opt.stop_time + 0.2 and (
-                abs(qd[j]) < 0.2 * opt.coast_min or not toward)
-            if stalled or t - mem.t0 > 30.0:
+            stalled = t - mem.t0 > opt.stop_time + opt.launch_grace and (
+                abs(qd[j]) < opt.stall_fraction * opt.coast_min or not toward)
+            if stalled or t - mem.t0 > opt.launch_timeout:
                 return self._advance(t, q, qd, mem, lk, settle=True)
             return mem
         if seg.kind == "couple":
             if mem.choice == len(segment_choices(self.arm, seg, opt)) - 1:
                 # on the fallback: give up this cycle if the passive joint has stopped
-                if t - mem.t_switch > 1.0 and abs(qd[j]) < opt.tol_velocity and rest_a:
+                if (t - mem.t_switch > opt.fallback_timeout and abs(qd[j]) < opt.tol_velocity
+                        and rest_a):
                     return self._end_cycle(t, q, qd, mem, lk)
                 return mem
             e = abs(y[0] - seg.target)
-            tol = opt.tol_joint if opt.released == "joint" else opt.tol_joint * 0.3
+            tol = opt.tol_joint if opt.released == "joint" else opt.tol_joint * opt.r_tol_factor
             if past_ref and e < tol and abs(qd[j]) < opt.tol_velocity:
                 return self._advance(t, q, qd, mem, lk)
-            if t - mem.ref.t_end > 8.0:
+            if t - mem.ref.t_end > opt.overrun_timeout:
                 return self._advance(t, q, qd, mem, lk, settle=True)
             return mem
         if seg.kind == "lock":
