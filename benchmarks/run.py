@@ -323,6 +323,15 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", default=None,
                     help="sections: control grid rollout batch simulator urdf")
     a = ap.parse_args(argv)
+    from passivearm._optional import require
+    from passivearm.errors import PassiveArmError
+
+    try:  # the references run on Pinocchio and MuJoCo: one line if they are missing
+        for module in ("pinocchio", "mujoco"):
+            require(module, "bench", "python -m benchmarks")
+    except PassiveArmError as e:
+        print(f"benchmarks: error: {e}", file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     print("warming up (compiling / loading the numba kernels) ...", flush=True)

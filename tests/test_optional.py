@@ -116,3 +116,19 @@ def test_core_needs_no_optional_dependency():
         """)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "51"
+
+
+def test_benchmarks_without_the_bench_extra():
+    import os
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    p = subprocess.run(
+        [sys.executable, "-c", "import sys\nsys.modules['mujoco'] = None\n"
+         "from benchmarks.run import main\nsys.exit(main(['--quick']))"],
+        capture_output=True, text=True, timeout=300, cwd=root,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(
+            [str(root), str(root / "src"), os.environ.get("PYTHONPATH", "")])})
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip() == ("benchmarks: error: python -m benchmarks needs the 'bench' "
+                                "extra: python3 -m pip install 'passivearm[bench]'")
