@@ -11,7 +11,7 @@ from passivearm.errors import ConfigError
 from passivearm.motion import ptp
 
 #: exact constants of formulas (halves, doubles, signs, clamps of acos)
-FORMULA_CONSTANTS = {0, 0.0, 0.5, 1, 1.0, 2, 2.0, -1.0}
+FORMULA_CONSTANTS = {0.0, 0.5, 1.0, 2.0, -1.0}
 
 
 def test_executor_has_no_threshold_literals():
