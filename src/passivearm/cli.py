@@ -12,6 +12,7 @@ import importlib
 import re
 import sys
 
+from passivearm import __version__
 from passivearm.errors import PassiveArmError
 
 #: subcommand modules, each with register(subparsers) -> None
@@ -19,7 +20,7 @@ COMMANDS = (
     "passivearm.experiments.cli",   # reproduce
     "passivearm.scenario",          # simulate SCENARIO.toml
     "passivearm.motion.cli",        # goto X Y
-    "passivearm.model.crosscheck",  # crosscheck
+    "passivearm.validation.crosscheck",  # crosscheck
 )
 
 
@@ -75,8 +76,6 @@ def _apply_formatter(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
-    from passivearm import __version__
-
     parser = argparse.ArgumentParser(
         prog="passivearm",
         description="Control and simulate robot arms with passive joints (Arai-Tachi method).")

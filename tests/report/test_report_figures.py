@@ -119,7 +119,7 @@ def test_no_module_switches_the_backend_or_needs_pyplot():
     src = Path(__file__).resolve().parents[2] / "src"
     assert not [p for p in src.rglob("*.py") if "matplotlib.use(" in p.read_text()]
     code = ("import matplotlib; matplotlib.rcParams['backend'] = 'template'\n"
-            "import sys, passivearm.report.figures, passivearm.motion.plot\n"
+            "import sys, passivearm.report.figures, passivearm.report.motion\n"
             "from passivearm.report.canvas import subplots\n"
             "fig, ax = subplots(figsize=(2, 2)); ax.plot([0, 1]); fig.savefig(sys.argv[1])\n"
             "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)\n")
