@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from passivearm.cli import main
+from passivearm.cli.reproduce import reproduce
 from passivearm.errors import ConfigError
 from passivearm.experiments import EXPERIMENTS, ExperimentResult, register_experiment
-from passivearm.experiments.cli import reproduce
 from passivearm.sim import SimResult
 
 

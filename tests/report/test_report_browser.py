@@ -22,7 +22,7 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from passivearm.experiments.cli import reproduce
+    from passivearm.cli.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("browser")
     reproduce(out, quick=True, progress=lambda s: None)

@@ -309,15 +309,6 @@ def _run(args) -> int:
     return 0 if report["passed"] else 1
 
 
-def register(subparsers) -> None:
-    """Add the ``crosscheck`` subcommand to the ``passivearm`` CLI."""
-    p = subparsers.add_parser(
-        "crosscheck", help="check the paper's arm on the planar model, Pinocchio and MuJoCo",
-        description=__doc__.split("\n\n")[0])
-    _add_arguments(p)
-    p.set_defaults(func=_run)
-
-
 def _add_arguments(p) -> None:
     p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
     p.add_argument("--states", type=int, default=100, help="random states")

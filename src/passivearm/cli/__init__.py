@@ -1,8 +1,12 @@
 """The ``passivearm`` command line.
 
-Each subcommand lives beside the code it drives and registers itself through a
-``register(subparsers)`` function (see ``COMMANDS``); this module only dispatches and turns
-every :class:`~passivearm.errors.PassiveArmError` into one line on stderr and exit status 2.
+One module per subcommand in this package (``passivearm.cli.reproduce``, ``.simulate``,
+``.goto``, ``.crosscheck``), each registering itself through a ``register(subparsers)``
+function (listed in ``COMMANDS``); this module only dispatches, gives every subcommand the
+same help format (:class:`HelpFormatter`) and turns every
+:class:`~passivearm.errors.PassiveArmError` into one line on stderr and exit status 2. The
+subcommand modules are the top layer: they drive the library and write its outputs; nothing
+in the library imports them.
 """
 
 from __future__ import annotations
@@ -17,10 +21,10 @@ from passivearm.errors import PassiveArmError
 
 #: subcommand modules, each with register(subparsers) -> None
 COMMANDS = (
-    "passivearm.experiments.cli",   # reproduce
-    "passivearm.scenario",          # simulate SCENARIO.toml
-    "passivearm.motion.cli",        # goto X Y
-    "passivearm.validation.crosscheck",  # crosscheck
+    "passivearm.cli.reproduce",     # reproduce
+    "passivearm.cli.simulate",      # simulate SCENARIO.toml
+    "passivearm.cli.goto",          # goto X Y
+    "passivearm.cli.crosscheck",    # crosscheck
 )
 
 
