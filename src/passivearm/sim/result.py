@@ -95,8 +95,6 @@ class SimResult:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """(header with units, table (N, columns)) as written to CSV."""
-        from passivearm.model.base import joint_units
-
         units = [joint_units(k) for k in self._kinds()]
         r = self.tau.shape[1]
         motors = list(self.active) if len(self.active) == r else list(range(r))
