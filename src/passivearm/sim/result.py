@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
+from passivearm.model.base import joint_units
 
 
 def atomic_write(path, write, mode: str = "w"):
