@@ -14,10 +14,10 @@ from passivearm._optional import require
 from passivearm.errors import MissingDependencyError, PassiveArmError
 
 
-def _run(code: str, blocked=("mujoco", "pinocchio")):
+def _run(code: str, blocked=("mujoco", "pinocchio"), timeout: float = 300):
     prelude = "import sys\n" + "".join(f"sys.modules[{m!r}] = None\n" for m in blocked)
     return subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def test_require_names_the_extra(monkeypatch):
@@ -113,7 +113,7 @@ def test_core_needs_no_optional_dependency():
         c = pa.CouplingController(arm, ["y"], reference=pa.Step([0.05]))
         r = pa.simulate(arm, c, q0=q0, duration=0.05)
         print(len(r.t))
-        """)
+        """, timeout=1500)  # may compile the numba kernels (cold cache: minutes on CI)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "51"
 
