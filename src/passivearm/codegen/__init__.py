@@ -4,7 +4,7 @@
 :func:`export_c` writes a controller as dependency-free C99 (header, source in double and
 single precision, a README, an example 1 kHz loop); :class:`CController` compiles and loads
 it through cffi with the interface of :class:`~passivearm.control.CouplingController`. The
-``passivearm export-c`` command (:mod:`passivearm.codegen.cli`) drives :func:`export_c`.
+``passivearm export-c`` command (:mod:`passivearm.cli.export_c`) drives :func:`export_c`.
 Needs the ``codegen`` extra (CasADi; cffi to call the C from Python).
 """
 

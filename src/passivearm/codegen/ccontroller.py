@@ -62,9 +62,10 @@ class CController:
     """
 
     def __init__(self, source, precision: str = "double", *, reference=None):
-        import cffi
-
+        from passivearm._optional import require
         from passivearm.codegen.build import shared_library
+
+        cffi = require("cffi", "codegen", "calling the exported C from Python (CController)")
         from passivearm.control.coupling import CouplingController
 
         self.controller = None

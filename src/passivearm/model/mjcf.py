@@ -56,23 +56,20 @@ The classes :class:`MjcfArm` and :class:`MjcfTerms` are defined in
 from __future__ import annotations
 
 import copy
-import io
 import os
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ModelFileError
+from passivearm.model.files import root_tag as _root_tag
 from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
 from passivearm.model.urdf import load_urdf, per_joint, resolve_actuation
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("MJCF arms need MuJoCo: pip install 'passivearm[models]'") from exc
+mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
 
 _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_SITE): "site",
              int(mujoco.mjtTrn.mjTRN_SLIDERCRANK): "slider-crank",
@@ -80,14 +77,8 @@ _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_
 _TRN_JOINT = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
-def _root_tag(text: str) -> str | None:
-    """Tag of the first element of an XML text, or None if it does not parse."""
-    try:
-        for _, el in ET.iterparse(io.StringIO(text), events=("start",)):
-            return el.tag
-    except ET.ParseError:
-        return None
-    return None
+class URDFThroughMuJoCoWarning(UserWarning):
+    """:func:`load_mjcf` was given a URDF: it is imported through MuJoCo's URDF importer."""
 
 
 def _read(source) -> tuple[object, str]:
@@ -183,8 +174,10 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     ----------
     source : str or os.PathLike
         Path of an MJCF ``.xml`` file, or the XML itself (a string starting with ``<``). A
-        URDF (root ``<robot>``) is read as ``load_urdf(source, ...).to_mujoco()``: MuJoCo's
-        URDF importer with the URDF loader's conventions (``<passivearm>`` block, efforts).
+        URDF (root ``<robot>``) is imported through MuJoCo: ``load_urdf(source,
+        ...).to_mujoco()``, MuJoCo's URDF importer with the URDF loader's conventions
+        (``<passivearm>`` block, efforts); a :class:`URDFThroughMuJoCoWarning` says so
+        (:func:`passivearm.load` picks the loader by file type and does not warn).
     passive : sequence of joint names or indices, optional
         The joints without a motor; default the joints no actuator drives.
     brakes : sequence of joint names or indices, optional
@@ -215,6 +208,11 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     """
     model, label = _read(source)
     if model is None:  # a URDF: MuJoCo's URDF importer, with the URDF loader's conventions
+        warnings.warn(
+            f"{label} is a URDF: load_mjcf imports it through MuJoCo's URDF importer "
+            "(UrdfArm.to_mujoco; M and b are MuJoCo's); use passivearm.load or load_urdf for "
+            "the Pinocchio arm", URDFThroughMuJoCoWarning, stacklevel=2)
+
         return load_urdf(source, passive=passive, brakes=brakes, torque_limit=torque_limit,
                          armature=armature, damping=damping, friction=friction).to_mujoco()
     if model.njnt == 0:

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -70,12 +71,7 @@ pin = None
 def _import_pinocchio():
     global pin
     if pin is None:
-        try:
-            import pinocchio
-        except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise ImportError("URDF arms need Pinocchio: pip install 'passivearm[models]' "
-                              "(PyPI package 'pin')") from exc
-        pin = pinocchio
+        pin = require("pinocchio", "models", "loading a URDF file (Pinocchio)")
     return pin
 
 _KINDS = ("revolute", "continuous", "prismatic", "fixed")
@@ -327,8 +323,7 @@ class UrdfArm(FrameArm):
         ModelFileError
             MuJoCo's importer rejects the file or orders the joints differently.
         """
-        import mujoco
-
+        mujoco = require("mujoco", "models", "a URDF arm on MuJoCo (to_mujoco)")
         from passivearm.model.mjcf_arm import MjcfArm
 
         if getattr(self, "_mj_model", None) is None:

@@ -16,17 +16,16 @@ code: :mod:`passivearm.model.symbolic.emit` turns a CasADi function of them into
 Pinocchio and to MuJoCo at random states (tests/model/test_symbolic.py).
 
 CasADi is an optional dependency (``pip install 'passivearm[codegen]'``); importing this
-package without it raises an ImportError that says so.
+package without it raises :class:`~passivearm.errors.MissingDependencyError`, one line that
+names the extra.
 """
 
 from __future__ import annotations
 
-try:
-    import casadi  # noqa: F401
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("the symbolic model needs CasADi: pip install 'passivearm[codegen]'"
-                      ) from exc
+from passivearm._optional import require
 
-from passivearm.model.symbolic.model import SymbolicArm, symbolic_arm
+require("casadi", "codegen", "the symbolic model (passivearm.model.symbolic)")
+
+from passivearm.model.symbolic.model import SymbolicArm, symbolic_arm  # noqa: E402
 
 __all__ = ["SymbolicArm", "symbolic_arm"]

@@ -12,8 +12,6 @@ missing extra); nothing is left behind then. See docs/codegen.md.
 
 from __future__ import annotations
 
-import sys
-
 
 def _floats(text: str, what: str):
     from passivearm.errors import ConfigError
@@ -75,12 +73,9 @@ def controller_from_args(args):
 
 
 def _handler(args) -> int:
-    try:
-        import casadi  # noqa: F401
-    except ImportError:
-        print("passivearm: error: export-c needs the codegen extra: pip install "
-              "'passivearm[codegen]'", file=sys.stderr)
-        return 2
+    from passivearm._optional import require
+
+    require("casadi", "codegen", "passivearm export-c")  # one line and exit 2 if missing
     from passivearm.codegen.export import export_c
 
     ctrl = controller_from_args(args)
@@ -113,10 +108,12 @@ def register(subparsers) -> None:
     p.add_argument("--no-integral", action="store_true", help="no integral term in eq (9)")
     p.add_argument("--integral-limit", type=float, default=float("inf"),
                    help="bound on |K_i z| (anti-windup), units of ydd")
-    p.add_argument("--policy", default="raise", choices=("raise", "damped", "saturate"))
+    p.add_argument("--policy", default="raise", choices=("raise", "damped", "saturate"),
+                   help="singularity policy")
     p.add_argument("--threshold", type=float, default=1e-3, help="singularity threshold on |mu|")
     p.add_argument("--damping", type=float, default=0.05, help="largest damping lambda")
     p.add_argument("--torque-limit", help="motor limit(s), N m, comma-separated")
-    p.add_argument("--precision", default="both", choices=("both", "double", "float"))
+    p.add_argument("--precision", default="both", choices=("both", "double", "float"),
+                   help="which controllers to write")
     p.add_argument("--prefix", default="pa", help="C symbol prefix (default pa: pa_step)")
     p.set_defaults(func=_handler)
