@@ -233,6 +233,9 @@ def test_exported_controller_runs_on_mujoco_physics():
 def test_c_status_codes_and_finite_outputs():
     ctrl = paper("raise")
     cc = CController(ctrl)
+    from passivearm import Controller
+
+    assert isinstance(cc, Controller)
     st, tau, mem, mu = cc.step_raw(0.0, [0.3, np.nan], [0.0, 0.0], cc.reset())
     assert st == 2 and np.all(tau == 0) and mu == 0.0 and math.isnan(mem.t_prev)
     # a state where the Python controller stops at a dynamic singularity

@@ -173,7 +173,8 @@ class CController:
         return int(status), B["tau"].astype(float), new, float(B["mu"][0])
 
     def compute(self, t, q, qd, memory, locked=None, saturated: bool = False):
-        """(tau (r,), new memory, mu) as :meth:`CouplingController.compute`; raises
+        """:class:`~passivearm.control.interface.ControlOutput` (tau (r,), new memory, mu) as
+        :meth:`CouplingController.compute` (a :class:`~passivearm.control.Controller`); raises
         DynamicSingularityError (status SINGULAR) and NonFiniteError (status NONFINITE)."""
         if not isinstance(memory, CMemory):
             memory = CMemory(np.asarray(memory.integral, float), float(memory.t_prev), False)
@@ -188,7 +189,9 @@ class CController:
         if status == 2:
             raise NonFiniteError(f"state or reference is not finite at t={t:g} s: "
                                  f"q={np.asarray(q).tolist()}, qd={np.asarray(qd).tolist()}")
-        return tau, new, mu
+        from passivearm.control.interface import ControlOutput
+
+        return ControlOutput(tau, new, mu)
 
     def model(self, q, qd):
         """(M (n, n), b (n,), y (r,)) of the exported model at (q, qd)."""
