@@ -35,7 +35,8 @@ class NonFiniteError(PassiveArmError, ValueError):
 
 
 class DynamicSingularityError(PassiveArmError, ArithmeticError):
-    """The coupling law's matrix [M_p; J_y] (docs/method.md section 5) is singular or too close to it.
+    """The coupling law's matrix [M_p; J_y] (docs/method.md section 5) is singular or too
+    close to it.
 
     Attributes
     ----------
@@ -68,3 +69,23 @@ class NotAtRestError(ConfigError):
 
 class PlanningError(PassiveArmError, RuntimeError):
     """A motion planner could not find a feasible phase schedule."""
+
+
+class MissingDependencyError(PassiveArmError, ImportError):
+    """An optional dependency (an extra of passivearm) is not installed; the message names
+    the extra and the command that installs it (:func:`passivearm._optional.require`).
+
+    Attributes
+    ----------
+    module : the import name that failed.  extra : the passivearm extra that provides it.
+    """
+
+    def __init__(self, message: str, *, module: str = "", extra: str = ""):
+        super().__init__(message)
+        self.module = module
+        self.extra = extra
+
+
+class UnsupportedArmError(ModelError):
+    """An arm (or a model feature, or a coordinate) that the symbolic model and the code
+    generated from it do not support (passivearm.model.symbolic, passivearm.codegen)."""

@@ -80,17 +80,17 @@ class _Figure:
 
     def __init__(self, result, drawing: RunDrawing, *, size, dpi, speed, title):
         import matplotlib
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        self.plt = plt
         self.d = drawing
         self.res = result
         self.speed = speed
         self._background = None
-        with plt.rc_context(STYLE):
-            self.fig = fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+        with matplotlib.rc_context(STYLE):
+            # a Figure of its own (no pyplot, no backend switch) drawn by Agg into memory
+            self.fig = fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+            FigureCanvasAgg(fig)
             spatial = drawing.kind == "spatial"
             gs = fig.add_gridspec(2, 1, height_ratios=(3.2, 1.0), hspace=0.28,
                                   left=0.09, right=0.84, top=0.93, bottom=0.09)
@@ -317,7 +317,7 @@ class _Figure:
         return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
 
     def close(self):
-        self.plt.close(self.fig)
+        self.fig.clear()
 
 
 def _write_gif(path, fig, count: int, rate: float) -> None:
