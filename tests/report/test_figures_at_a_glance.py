@@ -83,8 +83,8 @@ def test_stick_legend_explains_locked_and_released_postures():
 
 def test_goto_figures_in_the_report_style():
     from passivearm.model.planar import paper_arm as arm_
-    from passivearm.report.motion import plot_stick, plot_timeseries
     from passivearm.motion.run import goto
+    from passivearm.report.motion import plot_stick, plot_timeseries
 
     arm = arm_(torque_limit=30.0)
     q0 = arm.inverse_kinematics(0.4, 0.0)
