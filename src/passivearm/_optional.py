@@ -26,6 +26,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "playwright": ("test", "playwright"),
     "casadi": ("codegen", "casadi"),
     "cffi": ("codegen", "cffi"),
+    "imageio": ("viz", "imageio"),
+    "imageio_ffmpeg": ("viz", "imageio-ffmpeg"),
 }
 
 

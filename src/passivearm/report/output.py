@@ -106,8 +106,8 @@ REPORT_GIF = {"fps": 8.0, "size": (432, 324), "dpi": 72, "max_frames": 48}
 
 def _write_viewers(result, out_dir) -> list[Path]:
     """The runs' viewers and the experiment's animation (:func:`write_experiment`)."""
-    from passivearm.errors import PassiveArmError
-    from passivearm.viewer.animate import MissingExtraError, animate
+    from passivearm.errors import MissingDependencyError, PassiveArmError
+    from passivearm.viewer.animate import animate
     from passivearm.viewer.html import write_viewer
 
     written = []
@@ -127,7 +127,7 @@ def _write_viewers(result, out_dir) -> list[Path]:
     try:
         path = animate(sim, out_dir / f"{result.name}_animation.gif",
                        title=f"{result.name}, run {run}", **REPORT_GIF)
-    except MissingExtraError:
+    except MissingDependencyError:
         return written  # imageio absent: the report shows no animation
     except PassiveArmError as e:
         result.notes.append(f"No animation for run {run}: {e}")

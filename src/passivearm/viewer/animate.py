@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ConfigError, PassiveArmError
 from passivearm.sim.result import coordinate_unit
 from passivearm.viewer.drawing import RunDrawing
@@ -45,18 +46,10 @@ STYLE = {"font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labe
          "xtick.top": True, "ytick.right": True, "axes.grid": False, "lines.linewidth": 1.3}
 
 
-class MissingExtraError(PassiveArmError, ImportError):
-    """An optional dependency (an extra of pyproject.toml) is not installed."""
-
-
 def require_imageio():
-    """imageio (v2 API) or :class:`MissingExtraError` naming the ``viz`` extra."""
-    try:
-        import imageio.v2 as iio
-    except ImportError:
-        raise MissingExtraError("animations need imageio: python3 -m pip install "
-                                "'passivearm[viz]'") from None
-    return iio
+    """imageio (v2 API), or :class:`~passivearm.errors.MissingDependencyError` naming the
+    ``viz`` extra (one line; the CLI exits 2)."""
+    return require("imageio.v2", "viz", "an animation")
 
 
 def frame_times(t0: float, t_end: float, fps: float, speed: float) -> np.ndarray:
@@ -351,7 +344,8 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
         time stamp says so).  title : the line above the figure (default: arm and run).
 
     Raises :class:`~passivearm.errors.ConfigError` for another extension or bad numbers,
-    :class:`MissingExtraError` without imageio (``.mp4`` also needs imageio-ffmpeg).
+    :class:`~passivearm.errors.MissingDependencyError` without imageio (``.mp4`` also needs
+    imageio-ffmpeg).
     """
     path = Path(path)
     fmt = path.suffix.lower()
@@ -359,11 +353,7 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
         raise ConfigError(f"--out {path}: the animation must be a .gif or an .mp4 file")
     iio = require_imageio()
     if fmt == ".mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise MissingExtraError("MP4 animations need imageio-ffmpeg: python3 -m pip "
-                                    "install 'passivearm[viz]' (or write a .gif)") from None
+        require("imageio_ffmpeg", "viz", "an MP4 animation (a .gif does not)")
     rate = gif_fps(fps) if fmt == ".gif" else float(fps)
     t = np.asarray(result.t)
     if t.size == 0:
