@@ -50,7 +50,7 @@ def test_goto_writes_a_viewer(tmp_path, capsys):
 def test_report_links_the_viewers_and_shows_the_animation(tmp_path):
     from PIL import Image
 
-    from passivearm.experiments.cli import reproduce
+    from passivearm.cli.reproduce import reproduce
 
     out = reproduce(tmp_path, quick=True, only=["fig6"], progress=lambda s: None)
     html = Path(out["report"]).read_text()
