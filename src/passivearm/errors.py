@@ -68,3 +68,8 @@ class NotAtRestError(ConfigError):
 
 class PlanningError(PassiveArmError, RuntimeError):
     """A motion planner could not find a feasible phase schedule."""
+
+
+class MissingExtraError(PassiveArmError, ImportError):
+    """A feature needs an optional dependency that is not installed (the message names the
+    extra to install)."""

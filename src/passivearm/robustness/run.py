@@ -1,0 +1,273 @@
+"""Dask orchestration of a sweep: plan the chunks, run the missing ones, store each at once.
+
+    plan_chunks(spec) -> [ChunkSpec]          every chunk of the sweep, in a fixed order
+    run_sweep(spec, out=DIR, workers=N | scheduler="tcp://HOST:PORT") -> SweepResult
+
+Chunks already in the store (``DIR/chunks``) are read back, not recomputed; the others are
+submitted to a Dask cluster (by default a LocalCluster of N worker processes, one thread
+each, started and closed here; or an existing cluster at ``scheduler``), the most expensive
+first. The client writes each chunk to the store the moment it arrives, so an interrupted
+run loses only the chunks in flight, and a killed worker's chunks are recomputed by Dask
+elsewhere: the numbers do not change, since each rollout's random streams come from the seed
+and its identity (:func:`passivearm.robustness.chunks.rollout_rngs`). Every wait has a
+timeout; the cluster is closed in a ``finally`` block.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from passivearm.errors import ConfigError, MissingExtraError
+from passivearm.robustness.chunks import ChunkSpec, package_version, run_chunk
+from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS, SweepSpec, workspace_goals
+from passivearm.robustness.store import ChunkStore
+
+#: rough cost of one rollout (s on one core) by kind and path, for scheduling order only
+_COST = {"ptp": 4.0, "switching": 2.5, "readable": 0.5, "compiled": 0.01}
+
+
+def _chunks_of(spec, controller, pert, size, samples, version, goals=()):
+    step = spec.chunk_size
+    return [ChunkSpec(controller, pert, float(size), lo, min(lo + step, samples), spec.seed,
+                      spec.criteria, goals, version) for lo in range(0, samples, step)]
+
+
+def plan_chunks(spec: SweepSpec) -> list[ChunkSpec]:
+    """Every chunk of the sweep: per controller the nominal cell, each applicable
+    perturbation at each size, and for ``ptp`` the workspace map (one rollout per goal)."""
+    v = package_version()
+    out = []
+    for c in spec.controllers:
+        m = spec.samples_of(c)
+        out += _chunks_of(spec, c, "nominal", 0.0, m, v)
+        for p in spec.perturbations:
+            if not PERTURBATIONS[p].applies(c):
+                continue
+            for s in spec.sizes_of(p):
+                out += _chunks_of(spec, c, p, s, m, v)
+        if c == "ptp" and spec.workspace:
+            goals = tuple(tuple(map(float, g)) for g in workspace_goals(spec.workspace))
+            out += _chunks_of(spec, c, "workspace", 0.0, len(goals), v, goals)
+    return out
+
+
+def chunk_cost(c: ChunkSpec) -> float:
+    """Estimated seconds of a chunk on one core (for the submission order)."""
+    kind = CONTROLLERS[c.controller].kind
+    if kind in ("ptp", "switching"):
+        return _COST[kind] * len(c)
+    compiled = c.perturbation in ("nominal", "initial_offset")
+    return _COST["compiled" if compiled else "readable"] * len(c)
+
+
+@dataclass
+class SweepResult:
+    """Results of a sweep: ``rows`` (one dict per rollout), ``chunks`` counts, the output
+    folder, ``scores`` {controller: fraction of its perturbed rollouts that passed} and the
+    wall time."""
+
+    spec: SweepSpec
+    rows: list
+    out: Path
+    computed: int = 0
+    stored: int = 0
+    wall: float = 0.0
+    scores: dict = field(default_factory=dict)
+    files: dict = field(default_factory=dict)
+
+
+def _rows(chunk: ChunkSpec, data: dict) -> list[dict]:
+    rows = []
+    for i in range(len(data["sample"])):
+        k = int(data["sample"][i])
+        r = {"controller": chunk.controller, "perturbation": chunk.perturbation,
+             "size": chunk.size, "sample": k, "success": bool(data["success"][i]),
+             "error": float(data["error"][i]), "peak_torque": float(data["peak_torque"][i]),
+             "status": int(data["status"][i]), "time": float(data["time"][i]),
+             "compiled": bool(data["compiled"][i]), "chunk": chunk.key}
+        if chunk.perturbation == "workspace":
+            r["goal_x"], r["goal_y"] = chunk.goals[k]
+        rows.append(r)
+    return rows
+
+
+class Progress:
+    """A progress line over chunks on stderr (rewritten in place on a terminal, one line
+    per 10 % otherwise)."""
+
+    def __init__(self, total: int, stored: int, enabled: bool = True):
+        self.total, self.done, self.enabled = total, stored, enabled
+        self.t0 = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+        self.last = -1
+        self.show(force=True)
+
+    def step(self):
+        self.done += 1
+        self.show()
+
+    def show(self, force=False):
+        if not self.enabled:
+            return
+        frac = self.done / max(1, self.total)
+        tenth = int(frac * 10)
+        if not (self.tty or force or tenth != self.last or self.done == self.total):
+            return
+        self.last = tenth
+        bar = "#" * int(frac * 30)
+        el = time.perf_counter() - self.t0
+        line = (f"robustness [{bar:<30}] {self.done}/{self.total} chunks "
+                f"{el:6.1f} s")
+        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n",
+              file=sys.stderr, flush=True)
+        if self.tty and self.done == self.total:
+            print(file=sys.stderr)
+
+
+def _import_dask():
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise MissingExtraError("the robustness sweep runs on Dask: python3 -m pip install "
+                                "'passivearm[robust]'") from None
+    return distributed
+
+
+def _client(workers, scheduler, connect_timeout):
+    """(client, cluster or None). ConfigError if the scheduler cannot be reached."""
+    distributed = _import_dask()
+    if scheduler is not None:
+        try:
+            return distributed.Client(scheduler, timeout=connect_timeout,
+                                      set_as_default=False), None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} within "
+                              f"{connect_timeout:g} s ({type(e).__name__}); start one with "
+                              "'dask scheduler' and 'dask worker ADDRESS', or use --workers N"
+                              ) from None
+    cluster = distributed.LocalCluster(
+        n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None, silence_logs=40,
+        env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+             "MKL_NUM_THREADS": "1"})
+    try:
+        client = distributed.Client(cluster, timeout=connect_timeout, set_as_default=False)
+    except BaseException:
+        cluster.close(timeout=30)
+        raise
+    return client, cluster
+
+
+def run_sweep(spec: SweepSpec, *, out, workers: int = 2, scheduler: str | None = None,
+              progress: bool = True, report: bool = True, connect_timeout: float = 20.0,
+              stall_timeout: float = 1800.0, on_chunk=None) -> SweepResult:
+    """Run (or resume) a sweep and write its results to ``out`` (module doc).
+
+    Parameters
+    ----------
+    spec : :class:`~passivearm.robustness.spec.SweepSpec`.  out : output folder.
+    workers : worker processes of the local cluster (0: run in this process, no Dask).
+    scheduler : address of an existing Dask scheduler (``tcp://HOST:PORT``) instead.
+    progress : print the progress line.  report : write CSV/JSON/HTML when done.
+    connect_timeout : s to reach the scheduler.  stall_timeout : s without any chunk
+        finishing before the run stops with an error (chunks finished so far are kept).
+    on_chunk : called as on_chunk(done, total) after each stored chunk (tests).
+
+    Returns
+    -------
+    :class:`SweepResult`.
+    """
+    if scheduler is None and (int(workers) != workers or workers < 0):
+        raise ConfigError(f"workers must be a whole number >= 0, got {workers}")
+    if scheduler is not None and not str(scheduler).startswith(("tcp://", "tls://",
+                                                                "inproc://")):
+        raise ConfigError(f"scheduler address {scheduler!r} must look like tcp://HOST:PORT")
+    if scheduler is not None or workers:
+        _import_dask()
+    t0 = time.perf_counter()
+    out = Path(out)
+    chunks = plan_chunks(spec)
+    store = ChunkStore(out)
+    results = {}
+    for c in chunks:
+        d = store.load(c.key)
+        if d is not None:
+            results[c.key] = d
+    todo = sorted((c for c in chunks if c.key not in results), key=chunk_cost, reverse=True)
+    stored = len(chunks) - len(todo)
+    bar = Progress(len(chunks), stored, progress)
+
+    def finish(c, data):
+        store.save(c.key, data, c.config())
+        results[c.key] = data
+        bar.step()
+        if on_chunk is not None:
+            on_chunk(bar.done, bar.total)
+
+    if todo and scheduler is None and workers == 0:
+        for c in todo:
+            finish(c, run_chunk(c))
+    elif todo:
+        _run_dask(todo, finish, workers, scheduler, connect_timeout, stall_timeout)
+    res = SweepResult(spec, [r for c in chunks for r in _rows(c, results[c.key])], out,
+                      computed=len(todo), stored=stored)
+    res.scores = scores(res.rows)
+    res.wall = time.perf_counter() - t0
+    if report:
+        from passivearm.robustness.report import write_report
+
+        res.files = write_report(res)
+    return res
+
+
+def _run_dask(todo, finish, workers, scheduler, connect_timeout, stall_timeout):
+    client, cluster = _client(workers, scheduler, connect_timeout)
+    try:
+        by_key = {}
+        futures = []
+        for c in todo:
+            f = client.submit(run_chunk, c, key=f"robustness-chunk-{c.key}", pure=False,
+                              priority=int(chunk_cost(c) * 1000), retries=2)
+            by_key[f.key] = c
+            futures.append(f)
+        pending = set(futures)
+        last = time.monotonic()
+        while pending:
+            done = [f for f in pending if f.done()]
+            if not done:
+                time.sleep(0.1)
+            for f in done:
+                pending.discard(f)
+                finish(by_key[f.key], f.result(timeout=60))
+                last = time.monotonic()
+            if time.monotonic() - last > stall_timeout:
+                raise ConfigError(f"no chunk finished in {stall_timeout:g} s; the chunks "
+                                  "finished so far are stored: rerun to resume")
+        del futures
+    finally:
+        try:
+            client.close(timeout=30)
+        finally:
+            if cluster is not None:
+                cluster.close(timeout=30)
+
+
+def scores(rows) -> dict:
+    """{controller: fraction of its perturbed rollouts (not nominal, not the workspace map)
+    that passed}."""
+    out = {}
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        rs = [r for r in rows if r["controller"] == c
+              and r["perturbation"] not in ("nominal", "workspace")]
+        out[c] = float(np.mean([r["success"] for r in rs])) if rs else math.nan
+    return out
+
+
+__all__ = ["Progress", "SweepResult", "chunk_cost", "plan_chunks", "run_sweep", "scores"]
+
