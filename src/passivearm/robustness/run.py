@@ -49,7 +49,7 @@ def plan_chunks(spec: SweepSpec) -> list[ChunkSpec]:
         for p in spec.perturbations:
             if not PERTURBATIONS[p].applies(c):
                 continue
-            for s in spec.sizes_of(p):
+            for s in spec.sizes_of(p, c):
                 out += _chunks_of(spec, c, p, s, m, v)
         if c == "ptp" and spec.workspace:
             goals = tuple(tuple(map(float, g)) for g in workspace_goals(spec.workspace))
@@ -106,6 +106,9 @@ class Progress:
         self.t0 = time.perf_counter()
         self.tty = sys.stderr.isatty()
         self.last = -1
+
+    def start(self):
+        self.t0 = time.perf_counter()
         self.show(force=True)
 
     def step(self):
@@ -211,10 +214,13 @@ def run_sweep(spec: SweepSpec, *, out, workers: int = 2, scheduler: str | None =
             on_chunk(bar.done, bar.total)
 
     if todo and scheduler is None and workers == 0:
+        bar.start()
         for c in todo:
             finish(c, run_chunk(c))
     elif todo:
-        _run_dask(todo, finish, workers, scheduler, connect_timeout, stall_timeout)
+        _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_timeout)
+    else:
+        bar.start()
     res = SweepResult(spec, [r for c in chunks for r in _rows(c, results[c.key])], out,
                       computed=len(todo), stored=stored)
     res.scores = scores(res.rows)
@@ -226,9 +232,10 @@ def run_sweep(spec: SweepSpec, *, out, workers: int = 2, scheduler: str | None =
     return res
 
 
-def _run_dask(todo, finish, workers, scheduler, connect_timeout, stall_timeout):
+def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_timeout):
     client, cluster = _client(workers, scheduler, connect_timeout)
     try:
+        bar.start()
         by_key = {}
         futures = []
         for c in todo:

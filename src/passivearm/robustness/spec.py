@@ -54,6 +54,8 @@ class ControllerSpec:
     target (m or rad) or the ptp goal (x, y) m; velocity : switching reference speed, m/s.
     duration : s (ptp: the longest run, s). jitter : radius of the start disc, m.
     samples : rollouts per (perturbation, size) in a full and a quick sweep.
+    stride : the full sweep runs every stride-th size of each perturbation (the expensive
+    readable-only controllers use 2).
     """
 
     name: str
@@ -66,9 +68,10 @@ class ControllerSpec:
     description: str
     jitter: float = 0.01
     velocity: float = 0.0
-    samples: int = 4
+    samples: int = 3
     samples_quick: int = 1
     compiled: bool = True
+    stride: int = 1
 
     def as_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self).items()}
@@ -77,18 +80,18 @@ class ControllerSpec:
 CONTROLLERS: dict[str, ControllerSpec] = {c.name: c for c in (
     ControllerSpec("coupling_y", "coupling", "y", (0.4, 0.0), 1, (0.05,), 1.5,
                    "coupling law, y controlled (Fig. 4a step to y = 0.05 m), x compensating"),
-    ControllerSpec("coupling_x", "coupling", "x", (0.4, 0.0), 1, (0.45,), 1.5,
-                   "coupling law, x controlled (Fig. 4b step to x = 0.45 m), y compensating"),
-    ControllerSpec("joint_space", "coupling", "psi", (0.4, 0.0), 1, (1.2,), 1.5,
+    ControllerSpec("coupling_x", "coupling", "x", (0.4, 0.0), 1, (0.42,), 1.5,
+                   "coupling law, x controlled (step to x = 0.42 m), y compensating"),
+    ControllerSpec("joint_space", "coupling", "psi", (0.4, 0.0), 1, (1.55,), 1.5,
                    "joint-space coupling baseline (controlled = the passive joint psi, step "
-                   "to 1.2 rad)"),
+                   "to 1.55 rad)"),
     ControllerSpec("switching", "switching", "y", (0.3, 0.2), -1, (), 3.5,
                    "switching supervisor ((y), (x)): y tracks y0 + 0.05 t through y's "
                    "singular set, x controlled while |mu_y| is low", velocity=0.05,
-                   samples=2, compiled=False),
+                   samples=1, compiled=False, stride=2),
     ControllerSpec("ptp", "ptp", "tip", (0.4, 0.0), 1, (0.25, 0.3), 8.0,
                    "brake point-to-point (plan_ptp + PTPController) from (0.4, 0) m to "
-                   "(0.25, 0.3) m, at rest", samples=1, compiled=False),
+                   "(0.25, 0.3) m, at rest", samples=1, compiled=False, stride=2),
 )}
 
 
@@ -284,7 +287,7 @@ class SweepSpec:
             raise ConfigError(f"samples must be a whole number >= 1, got {samples}")
         if int(chunk_size) != chunk_size or chunk_size < 1:
             raise ConfigError(f"chunk_size must be a whole number >= 1, got {chunk_size}")
-        ws = (2 if quick else 5) if workspace is None else int(workspace)
+        ws = (1 if quick else 4) if workspace is None else int(workspace)
         if ws < 0:
             raise ConfigError(f"workspace grid must be >= 0 goals per side, got {workspace}")
         if not isinstance(seed, int) or seed < 0:
@@ -292,12 +295,17 @@ class SweepSpec:
         return cls(c, p, int(seed), bool(quick), tuple(sz), samples, ws, Criteria(),
                    int(chunk_size))
 
-    def sizes_of(self, name: str) -> tuple:
+    def sizes_of(self, name: str, controller: str | None = None) -> tuple:
+        """Sizes of perturbation ``name`` (for ``controller``: its stride applies to the
+        default sizes of a full sweep)."""
         over = dict(self.sizes)
         if name in over:
             return over[name]
         p = PERTURBATIONS[name]
-        return p.sizes_quick if self.quick else p.sizes
+        if self.quick:
+            return p.sizes_quick
+        stride = CONTROLLERS[controller].stride if controller else 1
+        return p.sizes[::stride]
 
     def samples_of(self, controller: str) -> int:
         if self.samples is not None:
