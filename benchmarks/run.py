@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
 
 
@@ -321,7 +322,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench-out", help="directory for results.json/.md")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
-                    help="sections: control grid rollout batch simulator urdf")
+                    help="sections: control grid rollout batch simulator urdf robustness")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -350,7 +351,8 @@ def main(argv=None) -> int:
                 "rollout": lambda: bench_rollout(tab, a.quick, res),
                 "batch": lambda: bench_batch(tab, a.quick, res),
                 "simulator": lambda: bench_simulator_step(tab, a.quick, res),
-                "urdf": lambda: bench_urdf(tab, reps // 8, res)}
+                "urdf": lambda: bench_urdf(tab, reps // 8, res),
+                "robustness": lambda: bench_robustness(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()
