@@ -205,6 +205,40 @@ def test_interrupted_run_resumes_and_recomputes_nothing(tmp_path):
     assert 0 < res.scores["coupling_y"] < 1
 
 
+def test_process_killed_mid_run_resumes_with_complete_files(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "passivearm", "robustness", "--workers", "0", "--controllers",
+           "coupling_y", "--perturbations", "torque_noise", "--size",
+           "torque_noise=0.05,2.0", "--samples", "2", "--chunk-size", "1", "--workspace", "0",
+           "--no-progress", "--out", str(out)]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (os.path.dirname(os.path.dirname(
+        __import__("passivearm").__file__)), env.get("PYTHONPATH", "")) if p)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    store = ChunkStore(out)
+    try:
+        t0 = time.monotonic()
+        while len(store.keys()) < 1 and proc.poll() is None and time.monotonic() - t0 < 300:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run ended before it could be killed"
+    finally:
+        proc.kill()
+        proc.wait(timeout=60)
+    got = store.keys()
+    assert 1 <= len(got) < len(plan_chunks(_small()))
+    assert all(store.load(k) is not None for k in got)  # every named chunk is complete
+    assert not (out / "results.csv").exists()
+    res = run_sweep(_small(), out=out, workers=0, progress=False, report=False)
+    assert res.stored == len(got)
+    ref = run_sweep(_small(), out=tmp_path / "ref", workers=0, progress=False, report=False)
+    _same(_numbers(res), _numbers(ref))
+
+
 def test_interrupted_write_leaves_no_chunk(tmp_path, monkeypatch):
     store = ChunkStore(tmp_path)
     arrays = run_chunk(ChunkSpec("coupling_y", "nominal", 0.0, 0, 1, 0))

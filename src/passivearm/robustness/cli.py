@@ -56,8 +56,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="robust-out", help="output directory (robust-out)")
     p.add_argument("--quick", action="store_true", help="one size and sample per cell")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, default=2,
-                   help="local Dask worker processes, one thread each (2; 0: no Dask)")
+    g.add_argument("--workers", type=int, default=None,
+                   help="local Dask worker processes, one thread each (default: one per CPU;"
+                        " 0: run in this process without Dask)")
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="use the Dask cluster at this scheduler address")
     p.add_argument("--connect-timeout", type=float, default=20.0,

@@ -93,6 +93,7 @@ def figures(res) -> dict:
     cs = cells(res.rows)
     perts = [p for p in res.spec.perturbations if any(c["perturbation"] == p for c in cs)]
     nom = {c["controller"]: c["rate"] for c in cs if c["perturbation"] == "nominal"}
+    colour = {c: f"C{i}" for i, c in enumerate(CONTROLLERS)}
     if perts:
         ncol = 4
         nrow = math.ceil(len(perts) / ncol)
@@ -104,9 +105,9 @@ def figures(res) -> dict:
                 if not pts:
                     continue
                 x, y = zip(*pts, strict=True)
-                line, = ax.plot(x, y, "o-", label=ctrl, ms=4)
-                if ctrl in nom and p != "initial_offset" and not p.startswith("model_error"):
-                    ax.plot([0], [nom[ctrl]], "s", color=line.get_color(), ms=4)
+                ax.plot(x, y, "o-", label=ctrl, ms=4, color=colour[ctrl])
+                if ctrl in nom:  # the nominal cell's rate, for reference
+                    ax.axhline(nom[ctrl], ls=":", lw=1, color=colour[ctrl])
             unit = PERTURBATIONS[p].unit
             pos = [c["size"] for c in cs if c["perturbation"] == p]
             if pos and min(pos) > 0 and max(pos) / min(pos) > 20:
@@ -196,8 +197,8 @@ def html_report(res, figs) -> str:
     if "scores" in figs:
         parts.append(f"<img alt='scores' src='data:image/png;base64,{figs['scores']}'>")
     if "rates" in figs:
-        parts.append("<h2>Success rate against perturbation size</h2><p>Squares at size 0: "
-                     "the nominal rate.</p>"
+        parts.append("<h2>Success rate against perturbation size</h2><p>Dotted: the "
+                     "controller's nominal rate (no perturbation).</p>"
                      f"<img alt='success rates' src='data:image/png;base64,{figs['rates']}'>")
     parts.append("<h2>Cells</h2><table><thead><tr><th>controller</th><th>perturbation</th>"
                  "<th>size</th><th>passed</th><th>engine</th><th>failures</th></tr></thead>"

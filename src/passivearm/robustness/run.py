@@ -16,6 +16,7 @@ timeout; the cluster is closed in a ``finally`` block.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -167,7 +168,7 @@ def _client(workers, scheduler, connect_timeout):
     return client, cluster
 
 
-def run_sweep(spec: SweepSpec, *, out, workers: int = 2, scheduler: str | None = None,
+def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, report: bool = True, connect_timeout: float = 20.0,
               stall_timeout: float = 1800.0, on_chunk=None) -> SweepResult:
     """Run (or resume) a sweep and write its results to ``out`` (module doc).
@@ -175,7 +176,8 @@ def run_sweep(spec: SweepSpec, *, out, workers: int = 2, scheduler: str | None =
     Parameters
     ----------
     spec : :class:`~passivearm.robustness.spec.SweepSpec`.  out : output folder.
-    workers : worker processes of the local cluster (0: run in this process, no Dask).
+    workers : worker processes of the local cluster (default: one per CPU; 0: run in this
+        process, no Dask).
     scheduler : address of an existing Dask scheduler (``tcp://HOST:PORT``) instead.
     progress : print the progress line.  report : write CSV/JSON/HTML when done.
     connect_timeout : s to reach the scheduler.  stall_timeout : s without any chunk
@@ -186,6 +188,8 @@ def run_sweep(spec: SweepSpec, *, out, workers: int = 2, scheduler: str | None =
     -------
     :class:`SweepResult`.
     """
+    if workers is None:
+        workers = os.cpu_count() or 1
     if scheduler is None and (int(workers) != workers or workers < 0):
         raise ConfigError(f"workers must be a whole number >= 0, got {workers}")
     if scheduler is not None and not str(scheduler).startswith(("tcp://", "tls://",
