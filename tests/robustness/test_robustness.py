@@ -148,7 +148,7 @@ def test_perturbed_arm_and_model_error_fail_the_criteria():
     # a 10 % length error moves the true tip by millimetres: y misses its target
     bad = run_chunk(ChunkSpec("coupling_y", "model_error.lengths", 0.1, 0, 1, 0))
     assert not bad["success"][0] and bad["error"][0] > 1e-3
-    # a 20 % mass error is rejected by the closed loop (the paper's claim, section 5)
+    # a 20 % mass error is rejected by the closed loop
     ok = run_chunk(ChunkSpec("coupling_y", "model_error.masses", 0.2, 0, 1, 0))
     assert ok["success"][0] and ok["error"][0] < 1e-4
 
