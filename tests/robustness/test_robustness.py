@@ -44,7 +44,7 @@ def _same(a, b):
 
 # -- the compiled path equals serial compiled rollouts ------------------------------------
 def test_sweep_equals_serial_compiled_rollouts(tmp_path):
-    from passivearm.batch import rollout_batch
+    from passivearm.analysis.batch import rollout_batch
 
     spec = SweepSpec.build(["coupling_y"], ["initial_offset"], samples=5, chunk_size=2,
                            sizes={"initial_offset": [0.02, 0.3]}, workspace=0)

@@ -3,7 +3,7 @@
 :func:`run_chunk` runs rollouts lo..hi-1 of a cell and returns their metrics (arrays, one
 entry per rollout). Rollouts whose :class:`~passivearm.robustness.spec.Effects` change only
 the start posture (the nominal cell and ``initial_offset`` of the coupling controllers) run
-as ONE compiled batched rollout (:func:`passivearm.batch.rollout_batch`, one thread: the
+as ONE compiled batched rollout (:func:`passivearm.analysis.batch.rollout_batch`, one thread: the
 workers are the parallelism); every other perturbation runs the readable sample-and-hold
 simulator (:func:`passivearm.sim.simulate`) with the plant, sensor and actuator effects
 below, rollout after rollout (docs/robustness.md lists which runs where).
@@ -312,7 +312,7 @@ def run_chunk(spec: ChunkSpec, *, readable: bool = False) -> dict:
     compiled = (cspec.kind == "coupling" and cspec.compiled and not readable
                 and all(e.compiled for _, e, _, _ in rows))
     if compiled and m:
-        from passivearm.batch import rollout_batch
+        from passivearm.analysis.batch import rollout_batch
 
         b = rollout_batch(arm, [cspec.controlled], np.array([r[2] for r in rows]),
                           target=list(cspec.target), duration=cspec.duration,
