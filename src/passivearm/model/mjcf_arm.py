@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ActuationError, NonFiniteError
 from passivearm.kernels.frames import model_terms_kernel, pin_configuration
 from passivearm.model.base import Actuation
 from passivearm.model.frames import FrameArm, FrameCoordinates, FrameMotion
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("MJCF arms need MuJoCo: pip install 'passivearm[models]'") from exc
+mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
 
 _JOINT_KIND = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
 

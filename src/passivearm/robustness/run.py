@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm.errors import ConfigError, MissingExtraError
+from passivearm._optional import require
+from passivearm.errors import ConfigError
 from passivearm.robustness.chunks import ChunkSpec, package_version, run_chunk
 from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS, SweepSpec, workspace_goals
 from passivearm.robustness.store import ChunkStore
@@ -135,12 +136,8 @@ class Progress:
 
 
 def _import_dask():
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        raise MissingExtraError("the robustness sweep runs on Dask: python3 -m pip install "
-                                "'passivearm[robust]'") from None
-    return distributed
+    """The ``distributed`` module, or one line naming the ``robust`` extra."""
+    return require("distributed", "robust", "passivearm robustness (Dask)")
 
 
 def _client(workers, scheduler, connect_timeout):

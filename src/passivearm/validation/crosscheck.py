@@ -32,12 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.control import CouplingController, SingularityPolicy, Step
 from passivearm.data.models import path as model_path
+from passivearm.model.loading import load
 from passivearm.model.planar import paper_arm
 from passivearm.model.urdf import load_urdf
 from passivearm.sim import simulate
-from passivearm.sim.mujoco_engine import simulate_mujoco
 from passivearm.sim.result import atomic_write
 
 #: default tolerances: model quantities (SI units of each) and tip trajectories (m)
@@ -122,7 +123,7 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
     q uniform in [-pi, pi]^n (hinge) or [-0.2, 0.2] m (slide), qd in [-3, 3]^n, qdd in
     [-5, 5]^n. Returns {"M": .., "b": ..} in kg m^2 and N m.
     """
-    import mujoco
+    mujoco = require("mujoco", "models", "compare_with_mujoco")
 
     rng = np.random.default_rng(seed)
     kinds = getattr(arm, "joint_kinds", ("hinge",) * arm.n)
@@ -152,20 +153,15 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
 
 
 def load_model(path, *, passive=None):
-    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element."""
-    from passivearm.model.mjcf import _root_tag, load_mjcf  # needs MuJoCo
-
-    text = Path(path).read_text() if Path(path).is_file() else ""
-    if _root_tag(text) == "robot":
-        return load_urdf(path, passive=passive)
-    return load_mjcf(path, passive=passive)
+    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file: :func:`passivearm.load`."""
+    return load(path, passive=passive)
 
 
 def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
                 model_tol: float = MODEL_TOL) -> dict:
     """The checks of :func:`compare_with_mujoco` and :func:`finite_difference_errors` (every
     frame origin's x, y, z) for one model file; ``passed`` when within the tolerances."""
-    import mujoco
+    mujoco = require("mujoco", "models", "check_model")
 
     arm = load_model(path, passive=passive)
     models = compare_with_mujoco(arm, states=states, seed=seed)
@@ -197,6 +193,10 @@ def compare_step_responses(arms: dict, *, duration: float = 3.0, dt_control: flo
     :func:`passivearm.sim.mujoco_engine.simulate_mujoco`, both RK4 with h = dt / substeps.
     Returns per case: max tip distance (m), final controlled value (m) of each engine.
     """
+    # MuJoCo is an optional dependency: imported where it is used, so that importing this
+    # module (the crosscheck subcommand's --help) works without it
+    from passivearm.sim.mujoco_engine import simulate_mujoco
+
     planar, mj = arms["planar"], arms["mjcf"]
     out = {}
     for label, coord, target, branch in step_cases():
@@ -241,8 +241,8 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
         ``{"models": .., "finite_differences": .., "step_responses": .., "tolerances": ..,
         "versions": .., "passed": bool}``.
     """
-    import mujoco
-    import pinocchio
+    mujoco = require("mujoco", "models", "run_crosscheck")
+    pinocchio = require("pinocchio", "models", "run_crosscheck")
 
     arms = _arms()
     models = compare_models(arms, states=states, seed=seed)
@@ -290,6 +290,9 @@ def format_report(report: dict) -> str:
 
 
 def _run(args) -> int:
+    require("mujoco", "models", "passivearm crosscheck")
+    if not args.model or not args.model.lower().endswith((".xml", ".mjcf")):
+        require("pinocchio", "models", "passivearm crosscheck")
     if args.model:
         report = check_model(args.model, passive=args.passive, states=args.states,
                              seed=args.seed)
@@ -306,19 +309,10 @@ def _run(args) -> int:
     return 0 if report["passed"] else 1
 
 
-def register(subparsers) -> None:
-    """Add the ``crosscheck`` subcommand to the ``passivearm`` CLI."""
-    p = subparsers.add_parser(
-        "crosscheck", help="check the paper's arm on the planar model, Pinocchio and MuJoCo",
-        description=__doc__.split("\n\n")[0])
-    _add_arguments(p)
-    p.set_defaults(func=_run)
-
-
 def _add_arguments(p) -> None:
     p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
-    p.add_argument("--states", type=int, default=100, help="random states (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--states", type=int, default=100, help="random states")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--model", default=None,
                    help="check this URDF or MJCF file against MuJoCo instead of the paper's arm")
     p.add_argument("--passive", nargs="*", default=None,
