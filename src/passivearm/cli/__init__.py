@@ -2,8 +2,8 @@
 
 One module per subcommand in this package (``passivearm.cli.reproduce``, ``.simulate``,
 ``.goto``, ``.crosscheck``, ``.robustness``), each registering itself through a
-``register(subparsers)`` function (listed in ``COMMANDS``); this module only dispatches, gives every subcommand the
-same help format (:class:`HelpFormatter`) and turns every
+``register(subparsers)`` function (listed in ``COMMANDS``); this module only dispatches,
+gives every subcommand the same help format (:class:`HelpFormatter`) and turns every
 :class:`~passivearm.errors.PassiveArmError` into one line on stderr and exit status 2. The
 subcommand modules are the top layer: they drive the library and write its outputs; nothing
 in the library imports them.
