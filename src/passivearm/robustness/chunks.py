@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from passivearm.control.interface import ControlOutput
 from passivearm.errors import (
     DynamicSingularityError,
     NonFiniteError,
@@ -187,7 +188,7 @@ class Actuator:
         tau = self.state
         if self.e.torque_noise:
             tau = tau + self.e.torque_noise * self.rng.standard_normal(tau.shape)
-        return tau, memory, mu
+        return ControlOutput(tau, memory, mu)
 
 
 def start_posture(arm, cspec, rng_task, k: int) -> np.ndarray:
@@ -249,8 +250,11 @@ def _coupling_readable(cspec, arm, plant, q0, eff, rng, criteria):
 
 
 def _ptp_readable(cspec, arm, plant, q0, goal, eff, rng, criteria):
+    """One point-to-point run as :func:`passivearm.motion.run.goto` runs it (the run ends
+    once the executor holds the goal and 1.5 x the nominal schedule + 1 s has elapsed, or at
+    ``duration``), with the effects."""
     from passivearm.motion.ptp import PTPController, PTPOptions, plan_ptp
-    from passivearm.motion.run import Recorder, measure_run
+    from passivearm.motion.run import measure_run
     from passivearm.sim.simulate import Sensor, simulate
 
     opt = PTPOptions(dt=DT_CONTROL)
@@ -258,14 +262,15 @@ def _ptp_readable(cspec, arm, plant, q0, goal, eff, rng, criteria):
         plan = plan_ptp(arm, q0, goal, options=opt)
     except (PlanningError, UnreachableError, DynamicSingularityError):
         return math.inf, math.inf, PLAN_FAILED, math.nan, False
-    rec = Recorder(PTPController(arm, goal, options=opt, plan=plan))
+    ctrl = PTPController(arm, goal, options=opt, plan=plan)
     sensor = Sensor(resolution=eff.resolution, noise=eff.position_noise) if (
         eff.resolution or eff.position_noise) else None
-    duration = min(cspec.duration, 1.5 * plan.duration + 1.0)
+    t_first = min(cspec.duration, 1.5 * plan.duration + 1.0)
     status = OK
     try:
-        res = simulate(plant, Actuator(rec, eff, rng, DT_CONTROL), q0=q0, duration=duration,
-                       dt_control=DT_CONTROL, sensor=sensor, rng=rng)
+        res = simulate(plant, Actuator(ctrl, eff, rng, DT_CONTROL), q0=q0,
+                       duration=cspec.duration, dt_control=DT_CONTROL, sensor=sensor, rng=rng,
+                       until=lambda t, q, qd, m: m.done and t >= t_first - 1e-9)
     except DynamicSingularityError as e:
         res, status = e.result, SINGULAR
     except NonFiniteError as e:
@@ -274,7 +279,7 @@ def _ptp_readable(cspec, arm, plant, q0, goal, eff, rng, criteria):
         res, status = getattr(e, "result", None), CONTROL_ERROR
     if res is None or len(res.t) == 0:
         return math.inf, math.inf, status, math.nan, False
-    peak = rec.memory.peak if rec.memory is not None else math.inf
+    peak = res.memory.peak if res.memory is not None else math.inf
     m = measure_run(res, goal, torque_limit=arm.actuation.torque_limit_array, peak=peak,
                     tol=criteria.tol, rest_speed=criteria.rest_speed)
     t = m["time_to_goal"] if m["success"] else math.nan
