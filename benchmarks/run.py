@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.c_export import bench_c
 from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
 
@@ -322,13 +323,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench-out", help="directory for results.json/.md")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
-                    help="sections: control grid rollout batch simulator urdf robustness")
+                    help="sections: control grid rollout batch simulator urdf c robustness")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
 
     try:  # the references run on Pinocchio and MuJoCo: one line if they are missing
-        for module in ("pinocchio", "mujoco"):
+        for module in ("pinocchio", "mujoco", "casadi", "cffi"):
             require(module, "bench", "python -m benchmarks")
     except PassiveArmError as e:
         print(f"benchmarks: error: {e}", file=sys.stderr)
@@ -361,6 +362,7 @@ def main(argv=None) -> int:
                 "batch": lambda: bench_batch(tab, a.quick, res),
                 "simulator": lambda: bench_simulator_step(tab, a.quick, res),
                 "urdf": lambda: bench_urdf(tab, reps // 8, res),
+                "c": lambda: bench_c(tab, a.quick, res),
                 "robustness": lambda: bench_robustness(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:

@@ -24,6 +24,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "mujoco": ("models", "mujoco"),
     "pinocchio": ("models", "pin"),
     "playwright": ("test", "playwright"),
+    "casadi": ("codegen", "casadi"),
+    "cffi": ("codegen", "cffi"),
 }
 
 

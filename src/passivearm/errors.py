@@ -84,3 +84,8 @@ class MissingDependencyError(PassiveArmError, ImportError):
         super().__init__(message)
         self.module = module
         self.extra = extra
+
+
+class UnsupportedArmError(ModelError):
+    """An arm (or a model feature, or a coordinate) that the symbolic model and the code
+    generated from it do not support (passivearm.model.symbolic, passivearm.codegen)."""
