@@ -350,9 +350,15 @@ def test_urdf_effort_limits_are_available_and_used_on_request():
     arm = urdf_spatial()
     # effort 80 and 40 on shoulder and elbow; continuous turret has no limit; effort 0 = none
     np.testing.assert_array_equal(arm.file_torque_limit, [np.inf, 80.0, 40.0, np.inf])
-    assert arm.actuation.torque_limit == (np.inf,) * 3  # default: no limit
+    # safe by default: the file's efforts apply unless told otherwise
+    assert arm.actuation.torque_limit == (np.inf, 80.0, 40.0)
     lim = load_urdf(URDF_SPATIAL, passive=["wrist"], torque_limit="file")
     assert lim.actuation.torque_limit == (np.inf, 80.0, 40.0)
+    free = load_urdf(URDF_SPATIAL, passive=["wrist"], torque_limit=None)
+    assert free.actuation.torque_limit == (np.inf,) * 3  # None, explicitly: no limit
+    # another failed joint keeps the file's limits at the new motors
+    moved = arm.with_actuation(passive=["elbow"])
+    assert moved.actuation.torque_limit == (np.inf, 80.0, np.inf)
 
 
 def test_gear_ctrlrange_and_forcerange_give_the_torque_limits_at_the_joints():
@@ -526,7 +532,7 @@ def test_controlling_the_far_tip_of_a_passive_link_is_unstable():
     # negative effective inertia about that point, so its damping drives it away
     from passivearm.errors import DynamicSingularityError, NonFiniteError
 
-    arm = urdf_tilted()
+    arm = urdf_tilted().with_actuation(torque_limit=np.inf)  # unlimited: see it diverge
     q0 = np.array([0.2, 0.05, 1.2])
     names = ["tip.x", "tip.y"]
     target = arm.coordinates(names).value(q0) + [0.02, -0.03]

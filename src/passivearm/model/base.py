@@ -147,9 +147,25 @@ class Arm(ABC):
             changes["torque_limit"] = tuple(np.broadcast_to(
                 np.asarray(torque_limit, float),
                 (self.n - len(changes.get("passive", self.actuation.passive)),)))
+        elif "passive" in changes:
+            changes["torque_limit"] = self._limits_for(changes["passive"])
         new = copy.copy(self)
         new.actuation = self.actuation.replace(**changes)
         return new
+
+    def _limits_for(self, passive) -> tuple[float, ...]:
+        """Torque limits (r,) when the passive joints become ``passive``: an arm whose
+        current limits are its file's (``file_torque_limit``, loaded arms) keeps the file's
+        at the new active joints; other arms have none (inf)."""
+        fl = getattr(self, "file_torque_limit", None)
+        act = [i for i in range(self.n) if i not in set(passive)]
+        if fl is None:
+            return ()
+        fl = np.asarray(fl, float)
+        cur = self.actuation.torque_limit_array
+        if np.array_equal(cur, fl[list(self.actuation.active)]):
+            return tuple(float(fl[i]) for i in act)
+        return ()
 
     def joint_index(self, joint) -> int:
         """Index of a joint given by name or index; :class:`UnknownNameError` if none."""

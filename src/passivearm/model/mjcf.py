@@ -35,9 +35,9 @@ actuator with a joint transmission (``joint=``) drives it and passive otherwise,
 - Actuators with another transmission (``tendon=``, ``site=``, ``body=``, ``cranksite=``)
   and two actuators on one joint raise :class:`~passivearm.errors.ModelFileError`.
 
-These limits are ``arm.file_torque_limit`` (N m per joint, inf for none); they apply when
-the arm is loaded with ``torque_limit="file"``. The default (``torque_limit=None``) is no
-limit, as for the other arms.
+These limits are ``arm.file_torque_limit`` (N m per joint, inf for none); they apply by
+default (``torque_limit="file"``): a loaded arm is as strong as its file says.
+``torque_limit=None`` explicitly removes them.
 
 A passive joint has a brake when the file locks it with a one-joint equality
 ``<equality><joint joint1="j2" active="false"/></equality>`` or when ``brakes=`` names it.
@@ -446,7 +446,7 @@ def _actuators(m, names: list[str], label: str):
 
 
 def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
-              torque_limit=None, armature=None, damping=None, friction=None) -> MjcfArm:
+              torque_limit="file", armature=None, damping=None, friction=None) -> MjcfArm:
     """Load an arm from MJCF (a path or the XML text) with MuJoCo.
 
     Parameters
@@ -461,9 +461,9 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         Passive joints with a holding brake; default the passive joints locked by a one-joint
         ``<equality><joint>`` in the file.
     torque_limit : float, (r,) array, mapping joint name -> float, ``"file"`` or None
-        Motor limits at the joints, N m (N for slide joints); ``"file"`` takes
+        Motor limits at the joints, N m (N for slide joints). The default ``"file"`` takes
         ``arm.file_torque_limit`` (ctrlrange/forcerange x gear, actuatorfrcrange; module
-        doc); default None, no limit.
+        doc); ``None`` explicitly: no limit.
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Override the file's ``armature`` (kg m^2), ``damping`` (N m s/rad) and
         ``frictionloss`` (N m).

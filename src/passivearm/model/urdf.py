@@ -26,7 +26,7 @@ joints is refused with its name, since MuJoCo, the second engine, rejects massle
 bodies.
 
 ``<limit effort>`` is the motor's limit: it is ``arm.file_torque_limit`` (inf where absent
-or <= 0) and applies with ``torque_limit="file"``; the default is no limit. ``<limit lower
+or <= 0) and applies by default (``torque_limit="file"``); ``torque_limit=None`` removes it. ``<limit lower
 upper velocity>`` are not used by the model (MuJoCo's twin enforces lower/upper as joint
 limits).
 
@@ -471,7 +471,7 @@ def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
 
 
 def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
-              torque_limit=None, armature=None, damping=None, friction=None,
+              torque_limit="file", armature=None, damping=None, friction=None,
               gravity=None) -> UrdfArm:
     """Load a serial arm from URDF (a path or the XML text) with Pinocchio.
 
@@ -485,9 +485,10 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default those marked ``brake="true"``.
     torque_limit : float, (r,) array, mapping joint name -> float, ``"file"`` or None
-        Motor torque limits, N m (N for prismatic joints); ``"file"`` takes each active
-        joint's ``<limit effort>`` (``arm.file_torque_limit``; effort <= 0 or absent means
-        none); default None, no limit.
+        Motor torque limits, N m (N for prismatic joints). The default ``"file"`` takes each
+        active joint's ``<limit effort>`` (``arm.file_torque_limit``; effort <= 0 or absent
+        means none): a loaded arm is as strong as its file says, no stronger. ``None``
+        explicitly: no limit.
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Rotor inertia (kg m^2), viscous (N m s/rad) and Coulomb friction (N m); override the
         file (``<dynamics>`` and the ``<passivearm>`` block).

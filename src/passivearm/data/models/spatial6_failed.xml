@@ -46,10 +46,10 @@
     </body>
   </worldbody>
   <actuator>
-    <motor name="m1" joint="j1"/>
-    <motor name="m2" joint="j2"/>
-    <motor name="m3" joint="j3"/>
-    <motor name="m4" joint="j4"/>
-    <motor name="m6" joint="j6"/>
+    <motor name="m1" joint="j1" ctrllimited="true" ctrlrange="-100 100"/>
+    <motor name="m2" joint="j2" ctrllimited="true" ctrlrange="-100 100"/>
+    <motor name="m3" joint="j3" ctrllimited="true" ctrlrange="-100 100"/>
+    <motor name="m4" joint="j4" ctrllimited="true" ctrlrange="-100 100"/>
+    <motor name="m6" joint="j6" ctrllimited="true" ctrlrange="-100 100"/>
   </actuator>
 </mujoco>
