@@ -507,6 +507,8 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
         files += save_figure(fig, out, fig_name)
     text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
                                 "config": scn.config, "metrics": metrics,
+                                "status": (res.status.as_dict() if res.status is not None
+                                           else None),
                                 "files": [p.name for p in files]}), indent=2, allow_nan=False)
     summary = out / "summary.json"
     atomic_write(summary, lambda f: f.write(text + "\n"))
@@ -524,13 +526,16 @@ def _handler(args) -> int:
     t_end = float(r["result"].t[-1]) if r["result"].t.size else 0.0
     print(f"{r['scenario'].name}: simulated {t_end:.3f} s; {errs}; peak torque "
           f"{m['peak_torque'] or 0.0:.3g} N m; wrote {len(r['files'])} files to {r['out_dir']}/")
+    st = r["result"].status
+    if st is not None:
+        print(st.summary())
     if r["stop"]:
         t, mu = r["stop"]
         print(f"passivearm: run stopped at t = {t:.4g} s by a dynamic singularity (measure "
               f"{mu:.3g}); the outputs hold the run up to there. Set control.policy = "
               "'damped' to continue through it", file=sys.stderr)
         return 1
-    return 0
+    return 0 if st is None or st.achieved else 1
 
 
 def register(subparsers) -> None:
@@ -538,8 +543,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "simulate", help="simulate a scenario described in a TOML file",
         description="Simulate a scenario (schema: docs/scenario.md) and write CSV, NPZ, "
-                    "PNG/SVG and summary.json. Exit status 2 for an invalid scenario, 1 if "
-                    "the run stopped at a dynamic singularity.")
+                    "PNG/SVG and summary.json; print the run's status and events. Exit status "
+                    "2 for an invalid scenario, 1 if the task was not achieved (tracking "
+                    "lost, a dynamic singularity, divergence).")
     p.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario file")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output directory (default ./<name>-out)")

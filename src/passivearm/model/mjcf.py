@@ -133,6 +133,10 @@ class MjcfArm(FrameArm):
         for arr in (self.armature, self.damping, self.friction, self.gravity, self.gear,
                     self.file_torque_limit):
             arr.flags.writeable = False
+        lim = np.where(np.asarray(model.jnt_limited, bool)[:, None], np.array(model.jnt_range),
+                       np.array([-np.inf, np.inf]))
+        self.joint_limits = lim  # (n, 2) the file's joint ranges, rad or m (+-inf for none)
+        self.joint_limits.flags.writeable = False
         self.timestep = float(model.opt.timestep)
         self.integrator = mujoco.mjtIntegrator(int(model.opt.integrator)).name.replace(
             "mjINT_", "")

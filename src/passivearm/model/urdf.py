@@ -226,6 +226,8 @@ class UrdfArm(FrameArm):
         self.gravity = g
         self.actuation = actuation
         self.file_torque_limit = np.full(self.n, np.inf)
+        #: (n, 2) the file's joint ranges [lower, upper], rad or m (+-inf for none)
+        self.joint_limits = np.tile([-np.inf, np.inf], (self.n, 1))
         self.joint_kinds = ("hinge",) * self.n
         self._text = None
         self._mj_model = None
@@ -618,5 +620,26 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     effort.flags.writeable = False
     arm.file_torque_limit = effort
     arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
+    arm.joint_limits = _joint_ranges(elements, names)
     arm._text = text
     return arm
+
+
+def _joint_ranges(elements, names) -> np.ndarray:
+    """(n, 2) each joint's ``<limit lower upper>`` (rad or m); +-inf for continuous joints
+    and absent bounds. Read-only."""
+    out = np.tile([-np.inf, np.inf], (len(names), 1))
+    by_name = {j.get("name"): j for j in elements}
+    for i, jn in enumerate(names):
+        j = by_name.get(jn)
+        lim = None if j is None else j.find("limit")
+        if j is None or j.get("type") == "continuous" or lim is None:
+            continue
+        for c, key in enumerate(("lower", "upper")):
+            try:
+                out[i, c] = float(lim.get(key, out[i, c]))
+            except ValueError:
+                raise ModelFileError(f"joint {jn!r}: <limit {key}={lim.get(key)!r}> is not a "
+                                     f"number") from None
+    out.flags.writeable = False
+    return out

@@ -84,4 +84,7 @@ def run(args) -> int:
     print(f"goal ({args.x:g}, {args.y:g}) m {status}: tip error {m['tip_error'] * 1e3:.4f} mm,"
           f" time to goal {m['time_to_goal']:.2f} s, peak torque {m['peak_torque']:.1f} N m, "
           f"{m['brake_cycles']} brake release(s) -> {out}")
+    st = result.result.status
+    if st is not None and st.events:
+        print("\n".join(f"  - {e}" for e in st.events))
     return 0 if m["success"] else 1

@@ -179,4 +179,24 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,
                           peak=mem.peak)
     metrics.update(replans=int(mem.cycle), executor_done=bool(mem.done))
+    res.status = goal_status(res, arm, metrics, GOAL_TOL)
     return PTPRun(res, plan, executed_schedule(mem.events, float(res.t[-1])), metrics)
+
+
+def goal_status(res: SimResult, arm, metrics: dict, tol: float):
+    """The :class:`~passivearm.sim.status.RunStatus` of a point-to-point run: the engine
+    events (saturation, singularity) and, when the goal was missed, a ``goal_missed`` event
+    with the tip error against ``tol`` (m)."""
+    from passivearm.sim.status import Event, RunStatus, assess
+
+    base = assess(res, torque_limit=arm.actuation.torque_limit_array)
+    ok = bool(metrics["success"])
+    events = list(base.events)
+    if not ok:
+        events.append(Event("goal_missed", float(res.t[-1]), {
+            "tip_error_m": float(metrics["tip_error"]), "tol_m": float(tol),
+            "max_speed": float(metrics["max_speed"])}))
+    msg = (f"goal reached: tip within {tol:g} m, at rest" if ok else
+           f"task NOT achieved: goal missed by {metrics['tip_error']:.3g} m (tol {tol:g} m)")
+    return RunStatus("achieved" if ok else "goal_missed", ok, tuple(events),
+                     (float(metrics["tip_error"]),), (float(tol),), base.t_settle, msg)

@@ -162,6 +162,8 @@ class MujocoSimulator(Engine):
         self.limits = bool(limits)
         #: joints whose MuJoCo joint limit was active at some step (indices, sorted)
         self.limits_engaged: set[int] = set()
+        #: joint index -> first time (s) its MuJoCo limit was active
+        self.limits_first: dict[int, float] = {}
         self._check_limits = bool(limits and np.any(m.jnt_limited))
         self.model = m
         self.data = mujoco.MjData(m)
@@ -222,6 +224,7 @@ class MujocoSimulator(Engine):
         self.locked = np.zeros(self.arm.n, dtype=bool)
         self.passive_force_max = 0.0
         self.limits_engaged = set()
+        self.limits_first = {}
         self.set_brakes(locked)
         mujoco.mj_forward(m, d)
         return self.q, self.qd
@@ -293,7 +296,10 @@ class MujocoSimulator(Engine):
                 self.passive_force_max = max(self.passive_force_max, f)
             if self._check_limits and d.nefc:
                 lim = d.efc_type[:d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
-                self.limits_engaged.update(int(i) for i in d.efc_id[:d.nefc][lim])
+                for i in d.efc_id[:d.nefc][lim]:
+                    if int(i) not in self.limits_engaged:
+                        self.limits_engaged.add(int(i))
+                        self.limits_first[int(i)] = float(d.time)
             # MuJoCo resets the state (and only warns) when it meets a bad value
             if any(d.warning[w].number != c for w, c in zip(_BAD, before, strict=True)):
                 raise NonFiniteError(

@@ -67,6 +67,19 @@ class SimResult:
     coord_names: tuple[str, ...]
     controlled: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict)
+    #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
+    #: events that matter; filled by every engine (None for a hand-made result)
+    status: object = None
+
+    @property
+    def events(self) -> tuple:
+        """The run's :class:`~passivearm.sim.status.Event` list (empty without a status)."""
+        return tuple(self.status.events) if self.status is not None else ()
+
+    @property
+    def achieved(self) -> bool | None:
+        """Whether the run achieved its task (None without a status)."""
+        return None if self.status is None else bool(self.status.achieved)
 
     def coord(self, name: str) -> np.ndarray:
         """The logged coordinate ``name``, shape (N,)."""
@@ -105,7 +118,8 @@ class SimResult:
         def write(f):
             f.write("# " + json.dumps(_jsonable({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
-                "controlled": self.controlled, "meta": self.meta})) + "\n")
+                "controlled": self.controlled, "meta": self.meta,
+                "status": self._status_dict()})) + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -118,9 +132,21 @@ class SimResult:
                                                "p", "ref")}
         names = {"joint_names": np.array(self.joint_names), "coord_names":
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
-                 "meta": np.array(json.dumps(_jsonable(self.meta)))}
+                 "meta": np.array(json.dumps(_jsonable(self.meta))),
+                 "status": np.array(json.dumps(_jsonable(self._status_dict())))}
         atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
         return Path(path)
+
+    def _status_dict(self):
+        return None if self.status is None else self.status.as_dict()
+
+    @staticmethod
+    def _status_from(d):
+        if not d:
+            return None
+        from passivearm.sim.status import RunStatus
+
+        return RunStatus.from_dict(d)
 
     @classmethod
     def load(cls, path) -> SimResult:
@@ -135,7 +161,9 @@ class SimResult:
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
                        controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])))
+                       meta=json.loads(str(d["meta"])),
+                       status=cls._status_from(json.loads(str(d["status"]))
+                                               if "status" in d else None))
         with open(path) as f:
             info = json.loads(f.readline()[2:])
             f.readline()
@@ -149,7 +177,7 @@ class SimResult:
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
-                   meta=info["meta"])
+                   meta=info["meta"], status=cls._status_from(info.get("status")))
 
 
 def _jsonable(x):

@@ -258,6 +258,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     """
     from passivearm.sim.result import SimResult
     from passivearm.sim.simulate import Simulator
+    from passivearm.sim.status import assess, default_settle_time
 
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
@@ -292,7 +293,16 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           "controller": repr(controller), "dt_control": dt_control,
                           "substeps": substeps, "duration": duration,
                           "q0": np.asarray(q0).tolist(), "engine": "compiled rollout",
-                          "metrics": mdict, **(meta or {})})
+                          "metrics": mdict,
+                          "t_settle": default_settle_time(controller, duration),
+                          "torque_limit": arm.actuation.torque_limit_array.tolist(),
+                          "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
+                          **(meta or {})})
+
+    def judge(error=None):
+        res.status = assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
+                            controlled_values=T["y"][:done])
+
     if status == 1:
         t = done * dt_control
         mu = mdict["last_measure"]
@@ -301,12 +311,15 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
             f"measure {mu:.3g} below {pol.threshold:g}; switch the controlled coordinate, plan "
             "around it, or choose policy 'damped'", mu)
         e.result = res
+        judge(e)
         raise e
     if status == NONFINITE:
         e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
                            " step or the gains")
         e.result = res
+        judge(e)
         raise e
+    judge()
     return res
 
 

@@ -28,6 +28,7 @@ from passivearm.sim.dynamics import (
     rk4_step,
 )
 from passivearm.sim.result import SimResult
+from passivearm.sim.status import assess, default_settle_time
 
 
 @dataclass(frozen=True)
@@ -309,15 +310,23 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     tau = np.zeros(r)
     k = 0
 
-    def result(upto):
+    t_settle = default_settle_time(controller, duration)
+
+    def result(upto, error=None):
         engine = sim.meta() if hasattr(sim, "meta") else {}
-        return SimResult(**{key: v[:upto] for key, v in out.items()},
-                         joint_names=tuple(arm.joint_names), coord_names=tuple(log),
-                         controlled=controlled, meta={
-                             "arm": getattr(arm, "name", type(arm).__name__),
-                             "controller": repr(controller), "dt_control": dt_control,
-                             "substeps": sim.substeps, "duration": duration,
-                             "q0": np.asarray(q0).tolist(), **engine, **(meta or {})})
+        res = SimResult(**{key: v[:upto] for key, v in out.items()},
+                        joint_names=tuple(arm.joint_names), coord_names=tuple(log),
+                        controlled=controlled, meta={
+                            "arm": getattr(arm, "name", type(arm).__name__),
+                            "controller": repr(controller), "dt_control": dt_control,
+                            "substeps": sim.substeps, "duration": duration,
+                            "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
+                            "torque_limit": sim._tmax.tolist(),
+                            "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
+                            **engine, **(meta or {})})
+        res.status = assess_run(res, arm, controller, error=error,
+                                limits_engaged=getattr(sim, "limits_first", None))
+        return res
 
     try:
         for k in range(N):
@@ -350,6 +359,21 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             if k < N - 1:
                 sim.step(tau)
     except PassiveArmError as e:
-        e.result = result(k)
+        e.result = result(k, e)
         raise
     return result(N)
+
+
+def assess_run(res: SimResult, arm, controller, *, error=None, limits_engaged=None):
+    """:func:`passivearm.sim.status.assess` of a run of ``controller`` on ``arm``: the motors'
+    limits, the file's joint ranges (``arm.joint_limits``, loaded arms) and the controlled
+    coordinates' values (from the log, or recomputed on the controller's coordinates)."""
+    Y = None
+    ctrl = res.controlled
+    if ctrl and res.t.size and not all(c in res.coord_names for c in ctrl):
+        cs = getattr(controller, "coords", None)
+        if cs is not None:
+            Y = np.array([cs.value(q) for q in res.q])
+    return assess(res, torque_limit=arm.actuation.torque_limit_array,
+                  joint_limits=getattr(arm, "joint_limits", None), error=error,
+                  controlled_values=Y, limits_engaged=limits_engaged)

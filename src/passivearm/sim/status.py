@@ -1,0 +1,313 @@
+"""Honest run results: did the run achieve its task, and what happened on the way.
+
+Every :class:`~passivearm.sim.result.SimResult` made by :func:`~passivearm.sim.simulate`,
+:func:`~passivearm.sim.mujoco_engine.simulate_mujoco`, :func:`~passivearm.sim.rollout.rollout`
+and :func:`~passivearm.motion.goto` carries ``result.status``, a :class:`RunStatus` computed
+by :func:`assess` from what the run logged (also on the ``result`` attached to an exception).
+
+The task of a run with controlled coordinates y and a reference y_d is to keep
+
+    |e_i(t)| = |y_d,i(t) - y_i(t)| <= band_i     for every t >= t_settle, every i
+
+with, by default (docs/failed-motor.md),
+
+    band_i   = max(1 mm or 0.01 rad, 0.02 |y_d,i(t_end) - y_i(0)|)     (units of y_i)
+    t_settle = min(8 / omega, duration / 2),  omega = K_v / 3 of the PID gains (the pole of
+               the critically damped error equation, docs/method.md eq 10), 1 s if unknown.
+
+Events (:class:`Event`, each with the first time it happened and what it concerns):
+
+==================== ===================================================================
+``tracking_lost``    |e_i| > band_i at some t >= t_settle (coordinate, worst error, band);
+                     ``recovered`` when the error is back in the band over the last
+                     max(0.2 duration, 0.2 s) and at the end (the task then still counts as
+                     achieved, late)
+``torque_saturated`` a motor's torque was clipped at its limit (joint, limit, fraction of
+                     samples clipped, first time)
+``joint_limit``      a joint left the file's range [lower, upper] (built-in engine) or
+                     MuJoCo's limit constraint engaged (joint)
+``singularity_near`` |mu| < ``measure_warn`` (default 1e-2; the law is exact but the
+                     torque grows like 1 / |mu|)
+``singular``         the run stopped at a dynamic singularity (policy ``"raise"``)
+``diverged``         the run stopped on a non-finite state or torque, or MuJoCo's bad-state
+                     warning
+``goal_missed``      a point-to-point move (``goto``) ended away from its goal or not at rest
+==================== ===================================================================
+
+``status`` is ``"achieved"`` (the task held; events may still be listed, for example a
+transient saturation), ``"tracking_lost"``, ``"singular"``, ``"diverged"``, or ``"ran"``
+for a run without a task (a plain torque function; ``achieved`` is then True unless it
+stopped). ``achieved`` is False whenever the run stopped early or left the band after
+settling: a run never reads as a success far from its target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: default tracking band floors: positions (m) and angles (rad)
+BAND_M = 1e-3
+BAND_RAD = 1e-2
+#: default fraction of the step size added to the band
+BAND_FRACTION = 0.02
+#: a run that left the band after t_settle still achieves its task when the error is back in
+#: the band over the last max(HOLD_FRACTION * duration, HOLD_MIN) s and at the end
+HOLD_FRACTION = 0.2
+HOLD_MIN = 0.2
+#: default |mu| below which a singularity_near event is recorded
+MEASURE_WARN = 1e-2
+#: tolerance on a joint range before a joint_limit event (rad or m)
+LIMIT_TOL = 1e-6
+
+STATUSES = ("achieved", "tracking_lost", "singular", "diverged", "ran", "goal_missed")
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that matters about a run: ``kind`` (module doc), the first time ``t`` (s)
+    it happened, and ``detail`` (names and values in SI units)."""
+
+    kind: str
+    t: float
+    detail: dict = field(default_factory=dict)
+
+    def __str__(self) -> str:
+        d = self.detail
+        if self.kind == "tracking_lost":
+            back = (f"; back in band from t = {d['back_in_band_at']:.3f} s"
+                    if d.get("recovered") else "")
+            return (f"tracking lost at t = {self.t:.3f} s: {d['coordinate']} off by "
+                    f"{d['max_error']:.3g} {d['unit']} (band {d['band']:.3g} {d['unit']}, final "
+                    f"error {d['final_error']:.3g} {d['unit']}{back})")
+        if self.kind == "torque_saturated":
+            return (f"torque saturated from t = {self.t:.3f} s: {d['joint']} at its limit "
+                    f"{d['limit']:.4g} N m in {100 * d['fraction']:.1f} % of the samples")
+        if self.kind == "joint_limit":
+            where = f" at t = {self.t:.3f} s" if np.isfinite(self.t) else ""
+            return f"joint limit engaged{where}: {d['joint']} ({d['how']})"
+        if self.kind == "singularity_near":
+            return (f"singularity approached at t = {self.t:.3f} s: |mu| down to "
+                    f"{d['min_measure']:.3g} (warning below {d['below']:.3g})")
+        if self.kind == "singular":
+            return f"stopped at t = {self.t:.3f} s by a dynamic singularity: {d['message']}"
+        if self.kind == "goal_missed":
+            return (f"goal missed: tip {d['tip_error_m']:.3g} m from the goal (tol "
+                    f"{d['tol_m']:.3g} m), joints up to {d['max_speed']:.3g} rad/s at the end")
+        if self.kind == "diverged":
+            return f"diverged at t = {self.t:.3f} s: {d['message']}"
+        return f"{self.kind} at t = {self.t:.3f} s: {d}"
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "t": float(self.t), **self.detail}
+
+
+@dataclass(frozen=True)
+class RunStatus:
+    """The verdict on a run (module doc).
+
+    Attributes
+    ----------
+    status : one of :data:`STATUSES`.  achieved : bool.  events : tuple of :class:`Event`.
+    final_error : (k,) |y_d - y| of the controlled coordinates at the last sample.
+    band : (k,) the tracking band used.  t_settle : s.  message : one line.
+    """
+
+    status: str
+    achieved: bool
+    events: tuple = ()
+    final_error: tuple = ()
+    band: tuple = ()
+    t_settle: float = float("nan")
+    message: str = ""
+
+    def kinds(self) -> set[str]:
+        """The kinds of events that happened."""
+        return {e.kind for e in self.events}
+
+    def summary(self) -> str:
+        """The message and one line per event."""
+        return "\n".join([self.message] + [f"  - {e}" for e in self.events])
+
+    def as_dict(self) -> dict:
+        return {"status": self.status, "achieved": self.achieved, "message": self.message,
+                "final_error": list(self.final_error), "band": list(self.band),
+                "t_settle": self.t_settle, "events": [e.as_dict() for e in self.events]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RunStatus:
+        evs = tuple(Event(e["kind"], float(e["t"]),
+                          {k: v for k, v in e.items() if k not in ("kind", "t")})
+                    for e in d.get("events", ()))
+        return cls(d["status"], bool(d["achieved"]), evs, tuple(d.get("final_error", ())),
+                   tuple(d.get("band", ())), float(d.get("t_settle", np.nan)),
+                   d.get("message", ""))
+
+
+def _unit(name: str) -> str:
+    from passivearm.sim.result import coordinate_unit
+
+    return coordinate_unit(name)
+
+
+def default_settle_time(controller, duration: float) -> float:
+    """t_settle of the module doc: min(8 / omega, duration / 2), omega = K_v / 3."""
+    g = getattr(controller, "gains", None)
+    omega = np.nan
+    if g is not None:
+        kv = np.asarray(getattr(g, "kv", np.nan), float)
+        if kv.size and np.all(np.isfinite(kv)) and np.min(kv) > 0:
+            omega = float(np.min(kv)) / 3.0
+    base = 8.0 / omega if np.isfinite(omega) else 1.0
+    return float(min(base, 0.5 * duration))
+
+
+def assess(result, *, torque_limit=None, joint_limits=None, band=None,
+           t_settle: float | None = None, measure_warn: float = MEASURE_WARN,
+           error: BaseException | None = None, controlled_values=None,
+           limits_engaged=None) -> RunStatus:
+    """The :class:`RunStatus` of ``result`` (module doc).
+
+    Parameters
+    ----------
+    result : SimResult (the whole run, or the part before ``error``).
+    torque_limit : (r,) N m, the motors' limits (inf for none); default none.
+    joint_limits : (n, 2) file ranges [lower, upper] (rad or m, +-inf for none); default none.
+    band : scalar or (k,) tracking band in the units of each controlled coordinate.
+    t_settle : s; default ``result.meta["t_settle"]`` or min(1 s, duration / 2).
+    measure_warn : |mu| below which a ``singularity_near`` event is recorded.
+    error : the exception that stopped the run, if any.
+    controlled_values : (N, k) y at each sample; default the logged coordinates of the same
+        names (``result.coord``).
+    limits_engaged : {joint index: first time s} of MuJoCo's limit constraints; default
+        ``result.meta["joint_limits_engaged"]`` (names, no time).
+    """
+    from passivearm.errors import DynamicSingularityError
+
+    events: list[Event] = []
+    t = np.asarray(result.t, float)
+    N = t.size
+    duration = float(result.meta.get("duration", t[-1] if N else 0.0))
+    ctrl = tuple(result.controlled)
+    has_task = bool(ctrl) and N > 0 and np.isfinite(result.ref).all()
+    if t_settle is None:
+        t_settle = float(result.meta.get("t_settle", min(1.0, 0.5 * duration)))
+    final_error, bands = (), ()
+    lost = False
+    if has_task:
+        if controlled_values is None:
+            try:
+                Y = np.column_stack([result.coord(c) for c in ctrl])
+            except Exception:
+                Y = None
+        else:
+            Y = np.asarray(controlled_values, float).reshape(N, len(ctrl))
+        if Y is not None:
+            E = np.abs(result.ref - Y)
+            if band is None:
+                floor = np.array([BAND_M if _unit(c) == "m" else BAND_RAD for c in ctrl])
+                step = np.abs(result.ref[-1] - Y[0])
+                bnd = np.maximum(floor, BAND_FRACTION * step)
+            else:
+                bnd = np.broadcast_to(np.asarray(band, float), (len(ctrl),)).copy()
+            final_error = tuple(float(x) for x in E[-1])
+            bands = tuple(float(x) for x in bnd)
+            after = t >= t_settle - 1e-12
+            bad = (E > bnd) & after[:, None]
+            hold = max(HOLD_FRACTION * duration, HOLD_MIN)
+            tail = t >= max(t_settle, t[-1] - hold) - 1e-12
+            if bad.any() or (error is None and np.any(E[-1] > bnd)):
+                i = int(np.argmax(np.max(np.where(after[:, None], E / bnd, 0.0), axis=0)))
+                ks = np.flatnonzero(bad[:, i])
+                k0 = int(ks[0]) if ks.size else N - 1
+                recovered = bool(not np.any(bad[tail]) and np.all(E[-1] <= bnd)
+                                 and t[-1] >= t_settle)
+                lost = not recovered
+                bk = np.flatnonzero(bad.any(axis=1))
+                events.append(Event("tracking_lost", float(t[k0]), {
+                    "coordinate": ctrl[i], "unit": _unit(ctrl[i]),
+                    "max_error": float(E[after, i].max()) if after.any() else float(E[-1, i]),
+                    "final_error": float(E[-1, i]), "band": float(bnd[i]),
+                    "t_settle": float(t_settle), "recovered": recovered,
+                    "back_in_band_at": float(t[bk[-1] + 1]) if recovered else float("nan")}))
+        else:
+            has_task = False
+    if torque_limit is not None and N and result.tau.size:
+        lim = np.broadcast_to(np.asarray(torque_limit, float), (result.tau.shape[1],))
+        names = result.meta.get("active_joints") or [f"motor {i}" for i in range(lim.size)]
+        for i in range(lim.size):
+            if not np.isfinite(lim[i]):
+                continue
+            sat = np.abs(result.tau[:, i]) >= lim[i] * (1 - 1e-12)
+            if sat.any():
+                events.append(Event("torque_saturated", float(t[np.argmax(sat)]), {
+                    "joint": names[i], "limit": float(lim[i]),
+                    "fraction": float(sat.mean())}))
+    jn = list(result.joint_names)
+    seen = set()
+    if limits_engaged is None:
+        for name in result.meta.get("joint_limits_engaged", []) or []:
+            seen.add(name)
+            events.append(Event("joint_limit", float("nan"),
+                                {"joint": name, "how": "MuJoCo's limit constraint engaged"}))
+    else:
+        for j, tj in sorted(limits_engaged.items(), key=lambda kv: kv[1]):
+            seen.add(jn[j])
+            events.append(Event("joint_limit", float(tj),
+                                {"joint": jn[j], "how": "MuJoCo's limit constraint engaged"}))
+    if joint_limits is not None and N:
+        L = np.asarray(joint_limits, float)
+        out = (result.q < L[:, 0] - LIMIT_TOL) | (result.q > L[:, 1] + LIMIT_TOL)
+        for j in np.flatnonzero(out.any(axis=0)):
+            if jn[j] in seen:
+                continue
+            k0 = int(np.argmax(out[:, j]))
+            events.append(Event("joint_limit", float(t[k0]), {
+                "joint": jn[j], "how": f"left the file's range [{L[j, 0]:.4g}, {L[j, 1]:.4g}]"
+                                       f" (q = {result.q[k0, j]:.4g})"}))
+    if N and np.isfinite(result.measure).any():
+        a = np.abs(result.measure)
+        low = np.isfinite(a) & (a < measure_warn)
+        if low.any():
+            events.append(Event("singularity_near", float(t[np.argmax(low)]), {
+                "min_measure": float(np.nanmin(a)), "below": float(measure_warn)}))
+    status = "achieved" if has_task else "ran"
+    t_end = float(t[-1]) if N else 0.0
+    if error is not None:
+        msg = " ".join(str(error).split())
+        if isinstance(error, DynamicSingularityError):
+            status = "singular"
+            events.append(Event("singular", t_end, {"message": msg,
+                                                    "measure": float(error.measure)}))
+        else:
+            status = "diverged"
+            events.append(Event("diverged", t_end, {"message": msg}))
+    elif lost:
+        status = "tracking_lost"
+    events.sort(key=lambda e: (not np.isfinite(e.t), e.t))
+    achieved = status in ("achieved", "ran")
+    if status == "achieved":
+        message = (f"task achieved: {', '.join(ctrl)} within the band "
+                   f"{_fmt(bands)} from t = {t_settle:.3g} s to {t_end:.3g} s")
+    elif status == "ran":
+        message = f"ran {t_end:.3g} s (no controlled coordinates to assess)"
+    elif status == "tracking_lost":
+        message = (f"task NOT achieved: tracking lost; final error {_fmt(final_error)} against "
+                   f"the band {_fmt(bands)}")
+    else:
+        message = f"task NOT achieved: the run {status.replace('_', ' ')} at t = {t_end:.3g} s"
+    if events and status != "achieved":
+        message += f" ({len(events)} event(s))"
+    elif events:
+        message += f", with {len(events)} event(s)"
+    return RunStatus(status, achieved, tuple(events), final_error, bands, float(t_settle),
+                     message)
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+
+
+__all__ = ["BAND_FRACTION", "BAND_M", "BAND_RAD", "MEASURE_WARN", "STATUSES", "Event",
+           "RunStatus", "assess", "default_settle_time"]
