@@ -146,16 +146,18 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
     return err
 
 
-def load_model(path, *, passive=None):
-    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element."""
+def load_model(path, *, passive=None, freeze=None):
+    """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element
+    (``freeze``: joints removed at fixed values, see load_urdf / load_mjcf)."""
     from passivearm.model.mjcf import _root_tag, load_mjcf
 
     text = Path(path).read_text() if Path(path).is_file() else ""
+    kw = {} if freeze is None else {"freeze": freeze}
     if _root_tag(text) == "robot":
         from passivearm.model.urdf import load_urdf
 
-        return load_urdf(path, passive=passive)
-    return load_mjcf(path, passive=passive)
+        return load_urdf(path, passive=passive, **kw)
+    return load_mjcf(path, passive=passive, **kw)
 
 
 def check_model(path, *, passive=None, states: int = 100, seed: int = 0,

@@ -26,9 +26,10 @@ joints is refused with its name, since MuJoCo, the second engine, rejects massle
 bodies.
 
 ``<limit effort>`` is the motor's limit: it is ``arm.file_torque_limit`` (inf where absent
-or <= 0) and applies by default (``torque_limit="file"``); ``torque_limit=None`` removes it. ``<limit lower
-upper velocity>`` are not used by the model (MuJoCo's twin enforces lower/upper as joint
-limits).
+or <= 0) and applies by default (``torque_limit="file"``); ``torque_limit=None`` removes
+it. ``<limit lower upper>`` are ``arm.joint_limits``: not part of the model (MuJoCo's twin
+enforces them as joint limits), but a run that leaves them is reported
+(:mod:`passivearm.sim.status`). ``velocity`` is not used.
 
 :meth:`UrdfArm.to_mujoco` gives the same arm as MuJoCo imports it (MuJoCo's own URDF
 parser), for cross-checks and for :func:`~passivearm.sim.mujoco_engine.simulate_mujoco`,
@@ -230,6 +231,7 @@ class UrdfArm(FrameArm):
         self.joint_limits = np.tile([-np.inf, np.inf], (self.n, 1))
         self.joint_kinds = ("hinge",) * self.n
         self._text = None
+        self.frozen = {}
         self._mj_model = None
         self._frame_ids = {}
         for fid, fr in enumerate(model.frames):
@@ -474,7 +476,7 @@ def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
 
 def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
               torque_limit="file", armature=None, damping=None, friction=None,
-              gravity=None) -> UrdfArm:
+              gravity=None, freeze: Mapping | None = None) -> UrdfArm:
     """Load a serial arm from URDF (a path or the XML text) with Pinocchio.
 
     Parameters
@@ -496,6 +498,11 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         file (``<dynamics>`` and the ``<passivearm>`` block).
     gravity : (3,) array, optional
         Gravity in world axes, m/s^2; default Pinocchio's (0, 0, -9.81).
+    freeze : mapping joint name -> value, optional
+        Joints removed from the arm at fixed values (rad or m), e.g. a gripper's fingers:
+        Pinocchio's ``buildReducedModel`` (the joint becomes part of its parent body). A
+        ``<mimic>`` joint whose leader is frozen is frozen with it at multiplier * value +
+        offset. ``arm.frozen`` lists every removed joint and its value.
 
     Returns
     -------
@@ -521,6 +528,11 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         hint = "; for MJCF use load_mjcf" if root.tag == "mujoco" else ""
         raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>"
                              f"{hint}")
+    frozen = frozen_values(root, freeze, label)
+    full_text = text
+    if frozen:
+        text = freeze_text(root, frozen, label)
+        root = ET.fromstring(text)
     elements = [j for j in root.findall("joint") if j.get("type") is not None]
     for j in elements:
         jn, kind = j.get("name"), j.get("type")
@@ -533,11 +545,12 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                 f"{label}: joint {jn!r} is {kind} without <limit> (URDF requires lower, upper, "
                 f"effort, velocity); add one"
                 + (", or make it continuous" if kind == "revolute" else ""))
-        if j.find("mimic") is not None:
+        if j.find("mimic") is not None and jn not in frozen:
+            lead = j.find("mimic").get("joint")
             raise ModelFileError(
-                f"{label}: joint {jn!r} is a mimic joint (<mimic joint="
-                f"{j.find('mimic').get('joint')!r}>); mimic joints are unsupported: remove the "
-                f"<mimic> tag (the joint becomes independent)")
+                f"{label}: joint {jn!r} is a mimic joint (<mimic joint={lead!r}>); freeze it "
+                f"with its leader, e.g. freeze={{{lead!r}: 0.0}} (the mimic follows), or remove "
+                f"the <mimic> tag (the joint becomes independent)")
     efforts = {}
     for j in elements:
         lim = j.find("limit")
@@ -551,7 +564,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                 efforts[j.get("name")] = e
     ext = _extension(root, label)
     try:
-        model = pin.buildModelFromXML(text)
+        model = (reduced_model(full_text, frozen) if frozen else pin.buildModelFromXML(text))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelFileError(f"cannot load URDF {label}: {msg}") from None
@@ -621,8 +634,106 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     arm.file_torque_limit = effort
     arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
     arm.joint_limits = _joint_ranges(elements, names)
+    arm.frozen = dict(frozen)
     arm._text = text
     return arm
+
+
+# -- freezing joints (removing them at fixed values) ------------------------------------------
+def frozen_values(root: ET.Element, freeze, label: str) -> dict[str, float]:
+    """{joint: value} of the joints to remove: ``freeze`` plus every ``<mimic>`` joint whose
+    leader is frozen (value multiplier * leader + offset). UnknownNameError for a name that is
+    not a moving joint of the file."""
+    if not freeze:
+        return {}
+    if not isinstance(freeze, Mapping):
+        raise ConfigError(f"freeze takes a mapping joint name -> value, e.g. "
+                          f"{{'finger_joint1': 0.0}}, got {freeze!r} ({label})")
+    moving = {j.get("name"): j for j in root.findall("joint")
+              if j.get("type") in ("revolute", "continuous", "prismatic")}
+    out = {}
+    for jn, v in freeze.items():
+        if jn not in moving:
+            raise UnknownNameError(f"freeze: {jn!r} is not a moving joint of {label}; moving "
+                                   f"joints are {list(moving)}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise NonFiniteError(f"freeze: the value of {jn!r} must be finite, got {v}")
+        out[jn] = v
+    changed = True
+    while changed:  # mimic chains follow their frozen leaders
+        changed = False
+        for jn, j in moving.items():
+            mim = j.find("mimic")
+            if jn in out or mim is None or mim.get("joint") not in out:
+                continue
+            out[jn] = (float(mim.get("multiplier", 1.0)) * out[mim.get("joint")]
+                       + float(mim.get("offset", 0.0)))
+            changed = True
+    return out
+
+
+def _vec(text, default):
+    return np.array([float(x) for x in text.split()]) if text else np.array(default, float)
+
+
+def freeze_text(root: ET.Element, frozen: Mapping, label: str) -> str:
+    """The URDF text with each frozen joint made ``fixed``, its ``<origin>`` composed with the
+    joint's motion at the frozen value (rotation about, or translation along, ``<axis>``), and
+    its ``<limit>``, ``<dynamics>``, ``<mimic>`` removed: the same reduced arm for MuJoCo's
+    importer as Pinocchio's ``buildReducedModel`` gives (cross-checked)."""
+    _import_pinocchio()
+    root = copy.deepcopy(root)
+    for j in root.findall("joint"):
+        jn = j.get("name")
+        if jn not in frozen:
+            continue
+        v = float(frozen[jn])
+        org = j.find("origin")
+        xyz = _vec(None if org is None else org.get("xyz"), [0, 0, 0])
+        rpy = _vec(None if org is None else org.get("rpy"), [0, 0, 0])
+        ax = j.find("axis")
+        axis = _vec(None if ax is None else ax.get("xyz"), [1, 0, 0])
+        axis = axis / np.linalg.norm(axis)
+        R0 = pin.rpy.rpyToMatrix(*rpy)
+        if j.get("type") == "prismatic":
+            R, p = R0, xyz + R0 @ (axis * v)
+        else:
+            R, p = R0 @ pin.AngleAxis(v, axis).matrix(), xyz
+        for el in list(j):
+            if el.tag in ("origin", "axis", "limit", "dynamics", "mimic", "safety_controller",
+                          "calibration"):
+                j.remove(el)
+        ET.SubElement(j, "origin", xyz=" ".join(f"{x:.17g}" for x in p),
+                      rpy=" ".join(f"{x:.17g}" for x in pin.rpy.matrixToRpy(R)))
+        j.set("type", "fixed")
+    for block in root.findall("passivearm"):
+        for el in list(block):
+            if el.get("name") in frozen:
+                raise ConfigError(f"{label}: joint {el.get('name')!r} is frozen and also "
+                                  f"named in the <passivearm> block; do one or the other")
+    return ET.tostring(root, encoding="unicode")
+
+
+def reduced_model(text: str, frozen: Mapping):
+    """Pinocchio's ``buildReducedModel`` of the URDF ``text`` (its ``<mimic>`` tags ignored:
+    every joint independent) with the ``frozen`` joints locked at their values."""
+    root = ET.fromstring(text)
+    for j in root.findall("joint"):
+        for el in j.findall("mimic"):
+            j.remove(el)
+    full = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+    qref = pin.neutral(full)
+    ids = []
+    for jn, v in frozen.items():
+        jid = full.getJointId(jn)
+        jm = full.joints[jid]
+        if jm.nq == 2:  # continuous: (cos, sin)
+            qref[jm.idx_q], qref[jm.idx_q + 1] = math.cos(v), math.sin(v)
+        else:
+            qref[jm.idx_q] = v
+        ids.append(jid)
+    return pin.buildReducedModel(full, sorted(ids), qref)
 
 
 def _joint_ranges(elements, names) -> np.ndarray:

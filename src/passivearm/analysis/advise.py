@@ -1,0 +1,399 @@
+"""Advice on what to control when a motor has failed (``passivearm advise``).
+
+With p passive joints an arm has r = n - p motors and the coupling law controls exactly r
+coordinates. Which r? :func:`advise` ranks candidate sets at a posture (or over a region of
+postures around it) by what decides whether a run can succeed (docs/failed-motor.md):
+
+1. the singularity measure mu of the law (docs/method.md section 5): |mu| small means large
+   torques for small accelerations, |mu| < 1e-3 stops the run;
+2. the zero dynamics (:mod:`passivearm.analysis.zero_dynamics`): the motion the motors do
+   not control. Divergent zero dynamics (the passive joint falls away while y is held) fail
+   however far mu is from 0;
+3. the torque the motors need, against the file's limits: over a short run of the ideal
+   closed loop from rest at the posture (``ZeroDynamics.torque_ratio``).
+
+Candidates (docs/failed-motor.md): for each frame F among the end effector (``frame``) and
+the frames on or near the failed joint's axis (origin within ``near`` m of the axis, moved
+by the failed joint), F.x, F.y, F.z plus r - 3 joint angles of the other motors (every
+choice; or r of F's three axes if r < 3); and the joint angles of all motors (the arm held
+in joint space, the failed joint swinging as it will).
+
+Ranking: tier 0 = feasible (min |mu| >= ``mu_min``, torque within the limits, the swing run
+finite) with non-divergent zero dynamics; tier 1 = feasible but divergent; tier 2 =
+infeasible. Within a tier, by the score
+
+    score = log10(min |mu|) + log10(max(1 - torque_ratio, 1e-3)) - growth_rate * horizon
+
+(larger is better: far from the singularity, with torque to spare, not growing).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from passivearm.analysis.zero_dynamics import ZeroDynamics, zero_dynamics
+from passivearm.control.law import singularity_measure
+from passivearm.errors import ConfigError, PassiveArmError
+
+#: |mu| below which a set is infeasible (10 x the law's default threshold)
+MU_MIN = 1e-2
+#: frames whose origin is within this distance (m) of the failed joint's axis are candidates
+NEAR_AXIS = 0.15
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One ranked controlled set.
+
+    Attributes
+    ----------
+    controlled : r names.  kind : ``"frame"`` or ``"joints"``.  frame : the frame (or None).
+    axis_distance : the frame origin's distance from the failed joint's axis at q0, m.
+    measure : mu at q0.  min_measure : min |mu| over the postures and swing runs.
+    zd : :class:`ZeroDynamics` at q0 (None if not evaluated: singular or dependent).
+    growth_rate, torque_ratio : worst over the postures (1/s, fraction of the limit).
+    tier, score : ranking (module doc).  reason : why it is where it is (one line).
+    """
+
+    controlled: tuple
+    kind: str
+    frame: str | None
+    axis_distance: float
+    measure: float
+    min_measure: float
+    zd: ZeroDynamics | None
+    growth_rate: float
+    torque_ratio: float
+    tier: int
+    score: float
+    reason: str
+
+    def as_dict(self) -> dict:
+        zd = self.zd
+        return {"controlled": list(self.controlled), "kind": self.kind, "frame": self.frame,
+                "axis_distance_m": self.axis_distance, "measure": self.measure,
+                "min_measure": self.min_measure, "growth_rate": self.growth_rate,
+                "torque_ratio": self.torque_ratio, "tier": self.tier, "score": self.score,
+                "zero_dynamics": None if zd is None else {
+                    "kind": zd.kind, "eigenvalues": [[float(v.real), float(v.imag)]
+                                                     for v in zd.eigenvalues],
+                    "frequencies_hz": zd.frequencies.tolist(),
+                    "hold_torque": zd.hold_torque.tolist(), "excursion_rad": zd.excursion},
+                "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class Advice:
+    """The ranking of :func:`advise`: ``candidates`` best first, ``why`` (why the top set
+    wins), the posture(s) used and the settings."""
+
+    candidates: tuple
+    why: str
+    q0: np.ndarray
+    postures: int
+    passive: tuple
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def best(self) -> Candidate:
+        return self.candidates[0]
+
+    def table(self, top: int = 10) -> str:
+        """The ranking as text lines."""
+        lines = [f"{'#':>2} {'tier':>4} {'score':>7} {'|mu|min':>8} {'zero dyn.':>11} "
+                 f"{'growth':>7} {'torque':>7}  controlled"]
+        for i, c in enumerate(self.candidates[:top]):
+            kind = c.zd.kind if c.zd is not None else "-"
+            lines.append(f"{i + 1:>2} {c.tier:>4} {c.score:>7.2f} {c.min_measure:>8.3g} "
+                         f"{kind:>11} {c.growth_rate:>7.3g} {100 * c.torque_ratio:>6.0f}%  "
+                         f"{', '.join(c.controlled)}")
+        return "\n".join(lines)
+
+    def as_dict(self) -> dict:
+        return {"passive": list(self.passive), "q0": self.q0.tolist(),
+                "postures": self.postures, "settings": self.settings, "why": self.why,
+                "candidates": [c.as_dict() for c in self.candidates]}
+
+    def to_json(self, path) -> None:
+        from passivearm.sim.result import _jsonable, atomic_write
+
+        atomic_write(path, lambda f: json.dump(_jsonable(self.as_dict()), f, indent=1))
+
+
+def end_effector_frame(arm) -> str:
+    """The frame moved by the most joints (the last such, preferring sites/links listed
+    first by the arm): the default end effector."""
+    q = np.zeros(arm.n)
+    best, depth = None, -1
+    for f in arm.frame_names():
+        fm = arm.frame_motion([f], q, np.zeros(arm.n))[0]
+        d = int(np.sum(np.linalg.norm(fm.jac_ang, axis=0) + np.linalg.norm(fm.jac_lin, axis=0)
+                       > 1e-12))
+        if d > depth or (d == depth and best is not None and f.startswith(best)):
+            best, depth = f, d
+    if best is None:
+        raise ConfigError("the arm has no frames to control; give --frame")
+    return best
+
+
+def axis_frames(arm, q0, passive: int, near: float = NEAR_AXIS) -> list[tuple[str, float]]:
+    """(frame, distance of its origin from the failed joint's axis, m) for the frames the
+    failed joint moves whose origin is within ``near`` m of its axis at q0, nearest first.
+
+    For a revolute joint with unit axis w through c, a point o moves at
+    J_lin[:, j] = w x (o - c), so |J_lin[:, j]| is o's distance from the axis."""
+    out = []
+    names = arm.frame_names()
+    motions = arm.frame_motion(names, np.asarray(q0, float), np.zeros(arm.n))
+    for f, fm in zip(names, motions, strict=True):
+        w = np.linalg.norm(fm.jac_ang[:, passive])
+        if w < 1e-9:  # not moved by the failed joint (or a slide joint)
+            continue
+        dist = float(np.linalg.norm(fm.jac_lin[:, passive]) / w)
+        if dist <= near:
+            out.append((f, dist))
+    out.sort(key=lambda x: x[1])
+    seen, uniq = set(), []
+    for f, d in out:  # one frame per distinct point
+        key = round(d, 9)
+        pos = tuple(np.round(arm.frame_motion([f], q0, np.zeros(arm.n))[0].position, 9))
+        if (key, pos) in seen:
+            continue
+        seen.add((key, pos))
+        uniq.append((f, d))
+    return uniq
+
+
+def candidate_sets(arm, q0, *, frame=None, near: float = NEAR_AXIS, max_axis_frames: int = 4,
+                   include_passive_angle: bool = False):
+    """Candidate controlled sets (module doc): list of (names, kind, frame, axis distance)."""
+    act = [arm.joint_names[i] for i in arm.actuation.active]
+    r = len(act)
+    if len(arm.actuation.passive) != 1:
+        raise ConfigError("advise handles one failed joint at a time; declare one passive "
+                          f"joint (got {[arm.joint_names[i] for i in arm.actuation.passive]})")
+    pj = arm.actuation.passive[0]
+    ee = frame or end_effector_frame(arm)
+    if not arm.has_frame(ee):
+        raise ConfigError(f"unknown frame {ee!r}; frames: {list(arm.frame_names())[:12]}")
+    frames = [(ee, np.nan)]
+    for f, d in axis_frames(arm, q0, pj, near)[:max_axis_frames]:
+        if f != ee:
+            frames.append((f, d))
+    extra = act + ([arm.joint_names[pj]] if include_passive_angle else [])
+    out = []
+    for f, d in frames:
+        axes = [f"{f}.{c}" for c in "xyz"]
+        if r <= 3:
+            for sub in itertools.combinations(axes, r):
+                out.append((tuple(sub), "frame", f, d))
+        else:
+            for js in itertools.combinations(extra, r - 3):
+                out.append((tuple(axes) + js, "frame", f, d))
+    out.append((tuple(act), "joints", None, np.nan))
+    return out
+
+
+def _measure(arm, names, q):
+    cs = arm.coordinates(list(names))
+    M = arm.mass_matrix(q)
+    J = cs.jacobian(q)
+    if np.linalg.matrix_rank(J, tol=1e-9) < J.shape[0]:
+        return 0.0
+    return float(singularity_measure(M, J, passive=arm.actuation.passive))
+
+
+def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: int = 0,
+           seed: int = 0, near: float = NEAR_AXIS, mu_min: float = MU_MIN,
+           horizon: float = 1.0, shortlist: int = 8, max_axis_frames: int = 4,
+           include_passive_angle: bool = False) -> Advice:
+    """Rank candidate controlled sets for ``arm`` (one passive joint) at ``q0`` (module doc).
+
+    Parameters
+    ----------
+    arm : a loaded arm with one passive joint (its torque limits are the file's by default).
+    q0 : (n,) the posture the task holds, rad.
+    frame : the end-effector frame (default :func:`end_effector_frame`).
+    region, samples : also evaluate ``samples`` postures q0 + U(-region, region) (rad); a
+        set's figures are then its worst over all postures.
+    near : frames within this distance of the failed joint's axis are candidates, m.
+    mu_min : |mu| below which a set is infeasible.
+    horizon : the swing run of the zero-dynamics analysis, s.
+    shortlist : how many sets (best by mu and linearised zero dynamics) get the swing run.
+
+    Returns
+    -------
+    Advice, candidates best first; ``advice.why`` explains the winner.
+    """
+    q0 = np.asarray(q0, float)
+    q0, _ = arm.check_state(q0)
+    rng = np.random.default_rng(seed)
+    postures = [q0] + [q0 + rng.uniform(-region, region, arm.n) for _ in range(int(samples))]
+    cands = candidate_sets(arm, q0, frame=frame, near=near, max_axis_frames=max_axis_frames,
+                           include_passive_angle=include_passive_angle)
+    pre = []
+    for names, kind, fr, dist in cands:
+        mus = [_measure(arm, names, q) for q in postures]
+        pre.append((names, kind, fr, dist, mus[0], min(abs(m) for m in mus)))
+    # linearised zero dynamics (no swing) for every set clear of the singularity
+    lin = []
+    for names, kind, fr, dist, mu0, mumin in pre:
+        zd = None
+        if mumin >= mu_min:
+            try:
+                zd = zero_dynamics(arm, names, q0, horizon=0.0)
+            except PassiveArmError:
+                zd = None
+        lin.append((names, kind, fr, dist, mu0, mumin, zd))
+    order = sorted(range(len(lin)), key=lambda i: (
+        lin[i][6] is None, lin[i][6] is not None and lin[i][6].kind == "divergent",
+        -(lin[i][5])))
+    picked = set(order[:shortlist])
+    out = []
+    for i, (names, kind, fr, dist, mu0, mumin, zd) in enumerate(lin):
+        growth, ratio, ok = (zd.growth_rate if zd else np.inf), np.inf, False
+        if zd is not None and i in picked:
+            runs = []
+            for q in postures:
+                try:
+                    runs.append(zero_dynamics(arm, names, q, horizon=horizon))
+                except PassiveArmError:
+                    runs.append(None)
+            if all(z is not None for z in runs):
+                zd = runs[0]
+                growth = max(z.growth_rate for z in runs)
+                ratio = max(z.torque_ratio for z in runs)
+                mumin = min(mumin, min(z.min_measure for z in runs))
+                ok = all(z.swing_ok for z in runs)
+        feasible = zd is not None and ok and mumin >= mu_min and ratio <= 1.0
+        if feasible:
+            tier = 0 if zd.kind != "divergent" else 1
+        else:
+            tier = 2
+        score = (np.log10(max(mumin, 1e-300)) + np.log10(max(1.0 - ratio, 1e-3))
+                 - max(growth, 0.0) * horizon) if np.isfinite(ratio) else -np.inf
+        out.append(Candidate(tuple(names), kind, fr, float(dist), float(mu0), float(mumin),
+                             zd, float(growth), float(ratio), tier, float(score),
+                             _reason(zd, mumin, ratio, ok, mu_min, i in picked)))
+    out.sort(key=lambda c: (c.tier, -c.score))
+    return Advice(tuple(out), _why(out, mu_min), q0, len(postures),
+                  tuple(arm.joint_names[i] for i in arm.actuation.passive),
+                  {"frame": frame, "region_rad": region, "samples": samples, "near_m": near,
+                   "mu_min": mu_min, "horizon_s": horizon, "shortlist": shortlist})
+
+
+def _reason(zd, mumin, ratio, ok, mu_min, swung) -> str:
+    if zd is None:
+        return (f"singular or dependent (|mu| {mumin:.2g} < {mu_min:g})" if mumin < mu_min
+                else "the zero dynamics could not be evaluated (dependent coordinates)")
+    parts = [zd.describe().split(": ", 1)[1].split(";")[0]]
+    if not swung:
+        parts.append("not run (outside the shortlist)")
+    elif not ok:
+        parts.append("the ideal closed loop left the workspace or met a singularity")
+    elif ratio > 1.0:
+        parts.append(f"needs {100 * ratio:.0f} % of a motor's limit")
+    else:
+        parts.append(f"needs {100 * ratio:.0f} % of the limit")
+    parts.append(f"min |mu| {mumin:.3g}")
+    return "; ".join(parts)
+
+
+def _why(out, mu_min) -> str:
+    if not out:
+        return "no candidate sets"
+    b = out[0]
+    if b.tier == 2:
+        return ("no candidate is feasible at this posture: every set is singular, needs more "
+                "torque than the file's limits, or leaves the workspace; try another posture "
+                "or a region (--region) and read the reasons")
+    others = out[1:]
+    div = sum(1 for c in out if c.zd is not None and c.zd.kind == "divergent")
+    sing = sum(1 for c in out if c.min_measure < mu_min)
+    nxt = next((c for c in others if c.tier <= b.tier), None)
+    txt = (f"{', '.join(b.controlled)} wins: its zero dynamics are {b.zd.kind}"
+           + (f" ({', '.join(f'{f:.3g}' for f in b.zd.frequencies)} Hz)"
+              if b.zd.kind == "oscillatory" else "")
+           + f", min |mu| {b.min_measure:.3g}, {100 * b.torque_ratio:.0f} % of the torque "
+             f"limit over the swing")
+    if nxt is not None:
+        txt += (f"; the runner-up ({', '.join(nxt.controlled)}) scores {nxt.score:.2f} against "
+                f"{b.score:.2f} (|mu| {nxt.min_measure:.3g}, {100 * nxt.torque_ratio:.0f} %)")
+    txt += (f"; of {len(out)} sets, {sing} are singular or near it (|mu| < {mu_min:g}) and "
+            f"{div} have divergent zero dynamics")
+    return txt
+
+
+# -- CLI ---------------------------------------------------------------------------------------
+def register(subparsers) -> None:
+    """Add the ``advise`` subcommand."""
+    p = subparsers.add_parser(
+        "advise", help="rank what to control on an arm with a failed motor",
+        description="Rank candidate controlled sets (end-effector and failed-axis frame "
+                    "coordinates, other motors' joint angles) for an arm with one failed "
+                    "joint by singularity measure, zero-dynamics stability and torque against "
+                    "the file's limits (docs/failed-motor.md). Needs the 'models' extra. Exit "
+                    "0 if a feasible set exists, 1 if none, 2 on bad input.")
+    p.add_argument("--model", required=True, help="URDF or MJCF file")
+    p.add_argument("--passive", required=True, help="the failed joint")
+    p.add_argument("--frame", default=None, help="end-effector frame (default: deepest)")
+    p.add_argument("--q0", nargs="+", type=float, default=None,
+                   help="posture, one angle per joint, rad (default: zeros)")
+    p.add_argument("--freeze", nargs="*", default=None, metavar="JOINT=VALUE",
+                   help="remove joints at fixed values (e.g. fingers)")
+    p.add_argument("--region", type=float, default=0.0, help="posture spread, rad")
+    p.add_argument("--samples", type=int, default=0, help="postures sampled in the region")
+    p.add_argument("--top", type=int, default=10, help="rows to print")
+    p.add_argument("--horizon", type=float, default=1.0, help="swing run length, s")
+    p.add_argument("--json", default=None, help="write the ranking to this JSON file")
+    p.set_defaults(func=_run)
+
+
+def parse_freeze(items) -> dict | None:
+    """``["joint=0.01", ...]`` -> {"joint": 0.01}; ConfigError on a malformed item."""
+    if not items:
+        return None
+    out = {}
+    for it in items:
+        name, sep, val = it.partition("=")
+        try:
+            out[name] = float(val)
+        except ValueError:
+            raise ConfigError(f"--freeze takes JOINT=VALUE, got {it!r}") from None
+        if not sep or not name:
+            raise ConfigError(f"--freeze takes JOINT=VALUE, got {it!r}")
+    return out
+
+
+def _run(args) -> int:
+    try:
+        from passivearm.model.crosscheck import load_model
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        print(f"passivearm: advise needs the 'models' extra: pip install 'passivearm[models]'"
+              f" ({e})")
+        return 2
+    arm = load_model(args.model, passive=[args.passive], freeze=parse_freeze(args.freeze))
+    q0 = np.zeros(arm.n) if args.q0 is None else np.array(args.q0, float)
+    if q0.shape != (arm.n,):
+        raise ConfigError(f"--q0 needs {arm.n} angles (joints {list(arm.joint_names)}), got "
+                          f"{q0.size}")
+    adv = advise(arm, q0=q0, frame=args.frame, region=args.region, samples=args.samples,
+                 horizon=args.horizon)
+    print(f"{args.model}: {arm.n} joints, failed {args.passive}, motors' limits "
+          f"{list(arm.actuation.torque_limit)} N m, {adv.postures} posture(s)")
+    print(adv.table(args.top))
+    print(adv.why)
+    for c in adv.candidates[:3]:
+        print(f"  {', '.join(c.controlled)}: {c.reason}")
+    if args.json:
+        adv.to_json(args.json)
+        print(f"ranking written to {args.json}")
+    return 0 if adv.best.tier < 2 else 1
+
+
+__all__ = ["MU_MIN", "NEAR_AXIS", "Advice", "Candidate", "advise", "axis_frames",
+           "candidate_sets", "end_effector_frame"]
