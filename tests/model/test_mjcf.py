@@ -77,12 +77,22 @@ def test_gravity_and_damping_enter_b():
     assert db[0] == pytest.approx(2 * 0.7, abs=1e-12)
 
 
-def test_frictionloss_enters_b_as_sign_of_velocity():
+def test_frictionloss_enters_b_regularised_below_the_velocity_threshold():
     arm = load_mjcf(TWO)
     assert arm.friction.tolist() == [0.2, 0.0]
+    np.testing.assert_array_equal(arm.friction_velocity, [0.01, 0.01])
     q = np.array([0.3, 0.4])
-    d = arm.bias(q, np.array([1e-9, 0.0])) - arm.bias(q, np.array([-1e-9, 0.0]))
-    assert d[0] == pytest.approx(0.4, abs=1e-8)
+
+    def fric(a, v):
+        viscous = a.damping[0] * v  # the file's damping 0.7 on joint a
+        return (a.bias(q, np.array([v, 0.0])) - a.bias(q, np.array([-v, 0.0])))[0] / 2 - viscous
+
+    # moving: the full Coulomb level 0.2 tanh(v / 0.01); resting noise of 4e-8 rad/s: ~1e-6
+    assert fric(arm, 0.1) == pytest.approx(0.2 * np.tanh(10.0), rel=1e-12)
+    assert fric(arm, 4e-8) == pytest.approx(0.2 * 4e-8 / 0.01, rel=1e-6)
+    # threshold 0: the bare sign, a full 0.2 N m for any velocity however small
+    bare = load_mjcf(TWO, friction_velocity=0.0)
+    assert fric(bare, 1e-9) == pytest.approx(0.2, abs=1e-8)
 
 
 def test_paper_mjcf_matches_closed_form_model():

@@ -14,9 +14,11 @@ postures around it) by what decides whether a run can succeed (docs/failed-motor
 
 Candidates (docs/failed-motor.md): for each frame F among the end effector (``frame``) and
 the frames on or near the failed joint's axis (origin within ``near`` m of the axis, moved
-by the failed joint), F.x, F.y, F.z plus r - 3 joint angles of the other motors (every
-choice; or r of F's three axes if r < 3); and the joint angles of all motors (the arm held
-in joint space, the failed joint swinging as it will).
+by the failed joint), k = 3, 2, 1 of F.x, F.y, F.z plus r - k joint angles of the other
+motors (every choice); and the joint angles of all motors (the arm held in joint space, the
+failed joint swinging as it will). A point on the failed axis is moved only by the joints
+before it, so it is worth controlling when those can move it (e.g. joints 1-3 of a 7-joint
+arm whose elbow failed).
 
 Ranking: tier 0 = feasible (min |mu| >= ``mu_min``, torque within the limits, the swing run
 finite) with non-divergent zero dynamics; tier 1 = feasible but divergent; tier 2 =
@@ -133,7 +135,7 @@ def end_effector_frame(arm) -> str:
         fm = arm.frame_motion([f], q, np.zeros(arm.n))[0]
         d = int(np.sum(np.linalg.norm(fm.jac_ang, axis=0) + np.linalg.norm(fm.jac_lin, axis=0)
                        > 1e-12))
-        if d > depth or (d == depth and best is not None and f.startswith(best)):
+        if d >= depth:  # the last of the deepest: a tool frame after the last joint
             best, depth = f, d
     if best is None:
         raise ConfigError("the arm has no frames to control; give --frame")
@@ -188,12 +190,10 @@ def candidate_sets(arm, q0, *, frame=None, near: float = NEAR_AXIS, max_axis_fra
     out = []
     for f, d in frames:
         axes = [f"{f}.{c}" for c in "xyz"]
-        if r <= 3:
-            for sub in itertools.combinations(axes, r):
-                out.append((tuple(sub), "frame", f, d))
-        else:
-            for js in itertools.combinations(extra, r - 3):
-                out.append((tuple(axes) + js, "frame", f, d))
+        for k in range(min(3, r), 0, -1):
+            for sub in itertools.combinations(axes, k):
+                for js in itertools.combinations(extra, r - k):
+                    out.append((tuple(sub) + js, "frame", f, d))
     out.append((tuple(act), "joints", None, np.nan))
     return out
 
@@ -252,7 +252,10 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     order = sorted(range(len(lin)), key=lambda i: (
         lin[i][6] is None, lin[i][6] is not None and lin[i][6].kind == "divergent",
         -(lin[i][5])))
-    picked = set(order[:shortlist])
+    calm = [i for i in order if lin[i][6] is not None and lin[i][6].kind != "divergent"]
+    div = [i for i in order if lin[i][6] is not None and lin[i][6].kind == "divergent"]
+    # the best non-divergent sets, the best few divergent ones, and the joint-space set
+    picked = set(calm[:shortlist]) | set(div[:max(2, shortlist // 3)]) | {len(lin) - 1}
     out = []
     for i, (names, kind, fr, dist, mu0, mumin, zd) in enumerate(lin):
         growth, ratio, ok = (zd.growth_rate if zd else np.inf), np.inf, False
@@ -279,11 +282,40 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
         out.append(Candidate(tuple(names), kind, fr, float(dist), float(mu0), float(mumin),
                              zd, float(growth), float(ratio), tier, float(score),
                              _reason(zd, mumin, ratio, ok, mu_min, i in picked)))
-    out.sort(key=lambda c: (c.tier, -c.score))
+    idx = {c.controlled: i for i, c in enumerate(out)}
+    out.sort(key=lambda c: (c.tier, -round(c.score, 6), idx[c.controlled]))
+    out = _dedupe(arm, out, q0)
     return Advice(tuple(out), _why(out, mu_min), q0, len(postures),
                   tuple(arm.joint_names[i] for i in arm.actuation.passive),
                   {"frame": frame, "region_rad": region, "samples": samples, "near_m": near,
                    "mu_min": mu_min, "horizon_s": horizon, "shortlist": shortlist})
+
+
+def _dedupe(arm, out, q0):
+    """Drop sets equivalent to a better-ranked one: the same row space of J_y at q0 (they
+    fix the same manifold, so the same zero dynamics); the kept set names how many."""
+    kept, rows, merged = [], [], []
+    for c in out:
+        J = None if c.zd is None else arm.coordinates(list(c.controlled)).jacobian(q0)
+        dup = None
+        if J is not None:
+            for i, R in enumerate(rows):
+                if R is not None and np.linalg.matrix_rank(np.vstack([R, J]),
+                                                           tol=1e-8) == len(J):
+                    dup = i
+                    break
+        if dup is None:
+            kept.append(c)
+            rows.append(J)
+            merged.append(0)
+        else:
+            merged[dup] += 1
+            if c.kind == "joints":  # name the class by its plainest member
+                kept[dup] = Candidate(**{**c.__dict__, "tier": kept[dup].tier,
+                                         "score": kept[dup].score})
+    return [c if not m else Candidate(**{**c.__dict__, "reason": c.reason + (
+        f"; {m} equivalent set(s) fix the same manifold")}) for c, m in zip(kept, merged,
+                                                                          strict=True)]
 
 
 def _reason(zd, mumin, ratio, ok, mu_min, swung) -> str:

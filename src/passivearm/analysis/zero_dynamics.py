@@ -15,8 +15,8 @@ dynamics are the ODE
 
     s'' = f(s, s') = N0^T qdd(q(s), qd(s, s')),   qd solves [N0^T; J_y(q)] qd = [s'; 0].
 
-Linearised about an equilibrium s_e (f(s_e, 0) = 0, the posture where the passive joints rest
-with y held; found by Newton from s = 0),
+Linearised about s = 0 (the posture q0; or, with ``equilibrium=True``, about an
+equilibrium s_e, f(s_e, 0) = 0, where the passive joints rest with y held, found by Newton),
 
     d/dt [ds; ds'] = Z [ds; ds'],    Z = [[0, I], [df/ds, df/ds']]     (2p x 2p)
 
@@ -204,7 +204,7 @@ def classify(eigenvalues) -> tuple[str, float, np.ndarray]:
     return kind, growth, freqs
 
 
-def zero_dynamics(arm, controlled, q0, *, eps: float = 1e-6, equilibrium: bool = True,
+def zero_dynamics(arm, controlled, q0, *, eps: float = 1e-6, equilibrium: bool = False,
                   max_shift: float = 1.0, horizon: float = 1.0, dt: float = 1e-2,
                   omega: float = 10.0) -> ZeroDynamics:
     """Linearised zero dynamics of ``controlled`` on ``arm`` at ``q0`` (module doc).
@@ -216,7 +216,9 @@ def zero_dynamics(arm, controlled, q0, *, eps: float = 1e-6, equilibrium: bool =
     q0 : (n,) posture, rad (m for slide joints).
     eps : finite-difference step, rad and rad/s.
     equilibrium : linearise about the nearest equilibrium on the manifold y = y(q0) (Newton
-        from q0); False: about q0 itself (then ``drift`` says how far from one it is).
+        from q0, which may find the unstable one of a pendulum); default False: about q0
+        itself, the local behaviour of the passive motion where the task starts (``drift``
+        then says how far q0 is from an equilibrium).
     max_shift : largest |s| (rad) accepted for the equilibrium.
     horizon, dt : the swing run from rest at q0, s (0 to skip) and its RK4 step, s.
     omega : PID pole of the swing run's outer loop, rad/s (docs/method.md eq 10).

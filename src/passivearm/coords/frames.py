@@ -47,6 +47,7 @@ from numba import njit
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import Arm, CoordinateSet
+from passivearm.model.friction import coulomb_friction_scalar
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _PARALLEL_TOL = 1e-9
@@ -280,14 +281,15 @@ def model_terms_kernel(Mraw, nle, jp, rows, S, q, qd, pos, jac, acc, M, b, y, Jy
     """M, b of a model-file arm and its frame coordinates, from the engine's raw arrays::
 
         M = sym(Mraw) + diag(armature)      (upper triangle of Mraw mirrored)
-        b = nle + damping qd + friction sgn(qd)
+        b = nle + damping qd + friction tanh(qd / v)     (passivearm.model.friction)
         y, J_y, Jdot_y qd per component (module doc), yd = J_y qd
 
     Parameters
     ----------
     Mraw : (n, n) the engine's joint-space inertia (upper triangle used), kg m^2.
     nle : (n,) the engine's bias forces at (q, qd) (Coriolis, centrifugal, gravity), N m.
-    jp : (3, n) armature (kg m^2), damping (N m s/rad), friction (N m) per joint.
+    jp : (4, n) armature (kg m^2), damping (N m s/rad), friction (N m) and its velocity
+        threshold v (rad/s) per joint.
     rows, S : the plan of :meth:`FrameCoordinates.compiled_plan`, (k, 3) and (k, n + 1).
     q, qd : (n,) joint state, rad and rad/s.
     pos : (F, 3) frame origins (m); jac : (F, 6, n) world-aligned frame Jacobians (linear
@@ -301,8 +303,7 @@ def model_terms_kernel(Mraw, nle, jp, rows, S, q, qd, pos, jac, acc, M, b, y, Jy
             M[i, j] = Mraw[i, j] if i <= j else Mraw[j, i]
         M[i, i] += jp[0, i]
         v = qd[i]
-        sg = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-        b[i] = nle[i] + jp[1, i] * v + jp[2, i] * sg
+        b[i] = nle[i] + jp[1, i] * v + coulomb_friction_scalar(v, jp[2, i], jp[3, i])
     k = rows.shape[0]
     for r in range(k):
         kind = rows[r, 0]

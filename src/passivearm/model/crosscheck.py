@@ -111,13 +111,15 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
 
     URDF arms (Pinocchio) are compared with MuJoCo's import of the same file
     (:meth:`~passivearm.model.urdf.UrdfArm.to_mujoco`): M against ``mj_fullM``, b against
-    ``qfrc_bias - qfrc_passive`` (+ friction sgn(qd)). MJCF arms are compared with
+    ``qfrc_bias - qfrc_passive`` (+ the regularised friction). MJCF arms are compared with
     MuJoCo's inverse dynamics, a separate code path: M qdd + b against ``qfrc_inverse``
     (constraints off) for a random qdd; both their M and b are reported as that residual.
     q uniform in [-pi, pi]^n (hinge) or [-0.2, 0.2] m (slide), qd in [-3, 3]^n, qdd in
     [-5, 5]^n. Returns {"M": .., "b": ..} in kg m^2 and N m.
     """
     import mujoco
+
+    from passivearm.model.friction import coulomb_friction
 
     rng = np.random.default_rng(seed)
     kinds = getattr(arm, "joint_kinds", ("hinge",) * arm.n)
@@ -140,7 +142,8 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
         M, b = arm.mass_and_bias(q, qd)
         d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
         mujoco.mj_inverse(m, d)
-        res = float(np.abs(M @ qdd + b - arm.friction * np.sign(qd) - d.qfrc_inverse).max())
+        fr = coulomb_friction(qd, arm.friction, arm.friction_velocity)
+        res = float(np.abs(M @ qdd + b - fr - d.qfrc_inverse).max())
         err["M"] = max(err["M"], res)
         err["b"] = max(err["b"], res)
     return err

@@ -3,13 +3,15 @@
 docs/method.md eq (1) with MuJoCo's own quantities::
 
     M(q)     = mj_fullM                          (joint and actuator armature included)
-    b(q, qd) = qfrc_bias - qfrc_passive + frictionloss sgn(qd)
+    b(q, qd) = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v)
 
 qfrc_bias is RNE at qacc = 0 (Coriolis/centrifugal plus gravity); qfrc_passive holds joint
 and actuator damping (-damping qd), joint springs (-stiffness (q - springref)), tendon
 springs and dampers, fluid forces and gravity compensation, so all of these are in b.
 MuJoCo simulates ``frictionloss`` as a dry-friction constraint; the model used by the
-controllers writes it as frictionloss sgn(qd), which differs from MuJoCo's at rest.
+controllers writes it as frictionloss tanh(qd / v), regularised below the velocity threshold
+v (``friction_velocity``, default 0.01 rad/s, :mod:`passivearm.model.friction`), so that the
+controller does not compensate friction on a resting joint from velocity noise.
 Everything the compiler does (``<compiler angle="degree">`` or radian, ``eulerseq``,
 ``<default>`` classes, ``quat``/``euler``/``axisangle``/``xyaxes``/``zaxis`` orientations,
 ``fullinertia``/``diaginertia``, inertia from geoms, ``<option gravity>`` and the ``gravity``
@@ -72,6 +74,11 @@ from passivearm.coords.frames import (
 )
 from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
 from passivearm.model.base import Actuation
+from passivearm.model.friction import (
+    DEFAULT_FRICTION_VELOCITY,
+    coulomb_friction,
+    friction_velocity_array,
+)
 from passivearm.model.urdf import per_joint, pin_configuration, resolve_actuation
 
 try:
@@ -125,6 +132,8 @@ class MjcfArm(FrameArm):
         self.armature = np.array(model.dof_armature)
         self.damping = np.array(model.dof_damping)
         self.friction = np.array(model.dof_frictionloss)
+        #: (n,) velocity threshold of the regularised Coulomb friction, rad/s (m/s)
+        self.friction_velocity = np.full(n, DEFAULT_FRICTION_VELOCITY)
         off = bool(model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY))
         self.gravity = np.zeros(3) if off else np.array(model.opt.gravity)
         self.gear = np.zeros(n) if gear is None else np.array(gear, dtype=float)
@@ -176,12 +185,13 @@ class MjcfArm(FrameArm):
 
     def mass_and_bias(self, q, qd):
         """(M (n, n) kg m^2 from mj_fullM, b (n,) N m = qfrc_bias - qfrc_passive +
-        frictionloss sgn(qd))."""
+        frictionloss tanh(qd / v))."""
         q, qd = self.check_state(q, qd)
         d = self._forward(q, qd)
         M = np.zeros((self.n, self.n))
         mujoco.mj_fullM(self.model, d, M)
-        b = np.array(d.qfrc_bias) - np.array(d.qfrc_passive) + self.friction * np.sign(qd)
+        b = (np.array(d.qfrc_bias) - np.array(d.qfrc_passive)
+             + coulomb_friction(qd, self.friction, self.friction_velocity))
         return M, b
 
     def mass_matrix(self, q):
@@ -291,7 +301,7 @@ class MjcfTerms:
     checks shapes) runs one ``mj_forward`` on its own ``MjData``, ``mj_fullM``, and per
     needed frame ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot`` (Jdot qd at the frame
     origin), then :func:`~passivearm.coords.frames.model_terms_kernel` with
-    b = qfrc_bias - qfrc_passive + frictionloss sgn(qd) (armature and damping are in MuJoCo's
+    b = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v) (armature and damping are in MuJoCo's
     M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
     :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one
     object per thread). Raises :class:`NonFiniteError` on a non-finite state.
@@ -305,7 +315,8 @@ class MjcfTerms:
         self._unbounded = np.zeros(n, dtype=np.bool_)
         self._idx_q = np.ascontiguousarray(m.jnt_qposadr, dtype=np.int64)
         self._qpos, self._qvel = d.qpos, d.qvel
-        self._jp = np.ascontiguousarray(np.vstack([np.zeros(n), np.zeros(n), arm.friction]))
+        self._jp = np.ascontiguousarray(np.vstack([np.zeros(n), np.zeros(n), arm.friction,
+                                                   arm.friction_velocity]))
         self._rows, self._S = coords.compiled_plan()
         nf = max(len(coords.frames), 1)
         self._pos = np.zeros((nf, 3))
@@ -450,7 +461,8 @@ def _actuators(m, names: list[str], label: str):
 
 
 def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
-              torque_limit="file", armature=None, damping=None, friction=None) -> MjcfArm:
+              torque_limit="file", armature=None, damping=None, friction=None,
+              friction_velocity=None) -> MjcfArm:
     """Load an arm from MJCF (a path or the XML text) with MuJoCo.
 
     Parameters
@@ -471,6 +483,9 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Override the file's ``armature`` (kg m^2), ``damping`` (N m s/rad) and
         ``frictionloss`` (N m).
+    friction_velocity : float, (n,) or mapping joint name -> float, optional
+        Velocity threshold of the model's regularised friction, rad/s (m/s); default 0.01
+        (:mod:`passivearm.model.friction`); 0 for the bare sgn(qd).
 
     Returns
     -------
@@ -492,7 +507,8 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         from passivearm.model.urdf import load_urdf
 
         return load_urdf(source, passive=passive, brakes=brakes, torque_limit=torque_limit,
-                         armature=armature, damping=damping, friction=friction).to_mujoco()
+                         armature=armature, damping=damping, friction=friction,
+                         friction_velocity=friction_velocity).to_mujoco()
     if model.njnt == 0:
         raise ModelFileError(f"{label}: the model has no joints")
     names = []
@@ -527,5 +543,7 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     act = resolve_actuation(names, label, passive=passive, brakes=brakes,
                             torque_limit=torque_limit, file_passive=file_passive,
                             file_brakes=list(locks), file_limits=file_limit)
-    return MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
-                   gear=gear, file_torque_limit=file_limit)
+    arm = MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
+                  gear=gear, file_torque_limit=file_limit)
+    arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
+    return arm

@@ -3,10 +3,13 @@
 docs/method.md eq (1) with::
 
     M(q)     = CRBA(q) + diag(armature)
-    b(q, qd) = RNEA(q, qd, qdd=0) + diag(damping) qd + friction sgn(qd)
+    b(q, qd) = RNEA(q, qd, qdd=0) + diag(damping) qd + friction tanh(qd / v)
 
 (RNEA at qdd = 0 is Coriolis/centrifugal plus gravity, Pinocchio's ``nonLinearEffects``).
-Damping and Coulomb friction come from each joint's ``<dynamics damping=".." friction=".."/>``.
+Damping and Coulomb friction come from each joint's ``<dynamics damping=".." friction=".."/>``;
+the Coulomb term is regularised below the velocity threshold v (``friction_velocity``,
+default 0.01 rad/s, :mod:`passivearm.model.friction`), so a resting joint's velocity noise
+is not compensated as if it were motion.
 URDF has no tag for rotor inertia; give it with ``armature={"joint1": 0.24}`` or in the
 passivearm extension block, which URDF parsers ignore::
 
@@ -65,6 +68,11 @@ from passivearm.errors import (
     UnknownNameError,
 )
 from passivearm.model.base import Actuation
+from passivearm.model.friction import (
+    DEFAULT_FRICTION_VELOCITY,
+    coulomb_friction,
+    friction_velocity_array,
+)
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
 pin = None
@@ -222,6 +230,8 @@ class UrdfArm(FrameArm):
         self.armature = armature
         self.damping = damping
         self.friction = friction
+        #: (n,) velocity threshold of the regularised Coulomb friction, rad/s (m/s)
+        self.friction_velocity = np.full(self.n, DEFAULT_FRICTION_VELOCITY)
         g = np.array(model.gravity.linear, dtype=float)
         g.flags.writeable = False
         self.gravity = g
@@ -258,10 +268,11 @@ class UrdfArm(FrameArm):
         return M
 
     def bias(self, q, qd):
-        """b = RNEA(q, qd, 0) + damping qd + friction sgn(qd), shape (n,), N m."""
+        """b = RNEA(q, qd, 0) + damping qd + friction tanh(qd / v), shape (n,), N m."""
         q, qd = self.check_state(q, qd)
         b = np.array(pin.nonLinearEffects(self._model, self._data, self._pin_q(q), qd))
-        return b + self.damping * qd + self.friction * np.sign(qd)
+        return (b + self.damping * qd
+                + coulomb_friction(qd, self.friction, self.friction_velocity))
 
     def potential_energy(self, q) -> float:
         """Gravitational potential energy, J."""
@@ -358,6 +369,7 @@ class UrdfArm(FrameArm):
         twin = MjcfArm(copy.copy(self._mj_model), source=self.source,
                        actuation=self.actuation, equality_locks={},
                        file_torque_limit=self.file_torque_limit)
+        twin.friction_velocity = self.friction_velocity
         return twin
 
     def __repr__(self):
@@ -405,7 +417,8 @@ class UrdfTerms:
         self._unbounded = np.ascontiguousarray(arm._unbounded, dtype=np.bool_)
         self._idx_q = np.ascontiguousarray(arm._idx_q, dtype=np.int64)
         self._pq = np.zeros(self.model.nq)
-        self._jp = np.ascontiguousarray(np.vstack([arm.armature, arm.damping, arm.friction]))
+        self._jp = np.ascontiguousarray(np.vstack([arm.armature, arm.damping, arm.friction,
+                                                   arm.friction_velocity]))
         self._rows, self._S = coords.compiled_plan()
         self._fids = tuple(arm._frame_ids[f] for f in coords.frames)
         nf = len(self._fids)
@@ -476,7 +489,8 @@ def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
 
 def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
               torque_limit="file", armature=None, damping=None, friction=None,
-              gravity=None, freeze: Mapping | None = None) -> UrdfArm:
+              gravity=None, freeze: Mapping | None = None,
+              friction_velocity=None) -> UrdfArm:
     """Load a serial arm from URDF (a path or the XML text) with Pinocchio.
 
     Parameters
@@ -503,6 +517,9 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         Pinocchio's ``buildReducedModel`` (the joint becomes part of its parent body). A
         ``<mimic>`` joint whose leader is frozen is frozen with it at multiplier * value +
         offset. ``arm.frozen`` lists every removed joint and its value.
+    friction_velocity : float, (n,) or mapping joint name -> float, optional
+        Velocity threshold of the regularised Coulomb friction, rad/s (m/s); default 0.01
+        (:mod:`passivearm.model.friction`); 0 for the bare sgn(qd).
 
     Returns
     -------
@@ -635,6 +652,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
     arm.joint_limits = _joint_ranges(elements, names)
     arm.frozen = dict(frozen)
+    arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
     arm._text = text
     return arm
 
