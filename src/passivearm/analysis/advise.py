@@ -255,7 +255,12 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     calm = [i for i in order if lin[i][6] is not None and lin[i][6].kind != "divergent"]
     div = [i for i in order if lin[i][6] is not None and lin[i][6].kind == "divergent"]
     # the best non-divergent sets, the best few divergent ones, and the joint-space set
-    picked = set(calm[:shortlist]) | set(div[:max(2, shortlist // 3)]) | {len(lin) - 1}
+    ee = frame or end_effector_frame(arm)
+    holds_ee = [i for i in calm if {f"{ee}.x", f"{ee}.y", f"{ee}.z"} <= set(lin[i][0])]
+    # the best non-divergent sets, the best ones holding the end effector's position, the
+    # best few divergent ones, and the joint-space set
+    picked = (set(calm[:shortlist]) | set(holds_ee[:max(3, shortlist // 2)])
+              | set(div[:max(2, shortlist // 3)]) | {len(lin) - 1})
     out = []
     for i, (names, kind, fr, dist, mu0, mumin, zd) in enumerate(lin):
         growth, ratio, ok = (zd.growth_rate if zd else np.inf), np.inf, False

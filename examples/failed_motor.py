@@ -1,0 +1,62 @@
+"""A real arm with a failed motor, as shipped, on MuJoCo: ask what to control, then do it.
+
+    python3 -m pip install -e '.[models,robots]'
+    python3 examples/failed_motor.py ur5        # 6 joints, wrist 1 failed
+    python3 examples/failed_motor.py panda      # 7 joints (fingers frozen), joint 5 failed
+    python3 examples/failed_motor.py xarm7      # 7 joints, joint 2 (shoulder) failed
+
+Both arms come from the PyPI package ``example-robot-data`` (URDF, file's effort limits on
+by default). The script prints the advice (passivearm.analysis.advise), takes the best set
+that holds the end effector's position, steps the tool 2 cm in x on MuJoCo within the file's
+torque limits, and prints the run's status. docs/failed-motor.md walks through the output.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+import passivearm as pa
+from passivearm.analysis.advise import advise
+from passivearm.control import CouplingController, Step
+from passivearm.model.robots import robot_path
+from passivearm.sim.mujoco_engine import simulate_mujoco
+
+CASES = {
+    # file, failed joint, end effector, posture (rad), frozen joints
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "wrist_1_joint", "tool0",
+            [1.18, -0.33, 0.18, -1.7, 0.91, 0.14], None),
+    "panda": ("panda_description/urdf/panda.urdf", "panda_joint5", "panda_hand_tcp",
+              [0.147, 0.613, 1.609, -2.303, -1.281, 2.124, 0.586], {"panda_finger_joint1": 0.0}),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "joint2", "link_eef",
+              [1.696, 0.22, -1.489, 0.717, 1.797, 0.825, -1.342], None),
+}
+
+
+def main(name: str = "ur5") -> int:
+    file, failed, ee, q0, freeze = CASES[name]
+    arm = pa.load_urdf(robot_path(file), passive=[failed], freeze=freeze)
+    q0 = np.array(q0)
+    print(f"{file}: joints {list(arm.joint_names)}, failed {failed}, motor limits "
+          f"{list(arm.actuation.torque_limit)} N m (from the file)")
+    adv = advise(arm, q0=q0, frame=ee)
+    print(adv.table(8))
+    print(adv.why)
+    # the best set that holds the end effector's position (x, y, z)
+    best = next(c for c in adv.candidates
+                if c.tier == 0 and {f"{ee}.x", f"{ee}.y", f"{ee}.z"} <= set(c.controlled))
+    print(f"controlling {list(best.controlled)}: {best.reason}")
+    y0 = arm.coordinates(list(best.controlled)).value(q0)
+    target = y0 + np.r_[0.02, np.zeros(len(y0) - 1)]
+    ctrl = CouplingController(arm, best.controlled, reference=Step(target))
+    res = simulate_mujoco(arm, ctrl, q0=q0, duration=3.0, substeps=4)
+    print(res.status.summary())
+    print(f"tool moved {1e3 * (res.p[-1, 0] - res.p[0, 0]):.3f} mm in x; peak |tau| / limit "
+          f"{np.max(np.abs(res.tau) / arm.actuation.torque_limit_array):.2f}; the failed joint "
+          f"swung {np.ptp(res.q[:, arm.joint_index(failed)]):.3f} rad")
+    return 0 if res.status.achieved else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(*sys.argv[1:]))
