@@ -26,7 +26,7 @@ from passivearm.sim.mujoco_engine import simulate_mujoco
 CASES = {
     # file, failed joint, end effector, posture (rad), frozen joints
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "wrist_1_joint", "tool0",
-            [0.04, 1.62, -1.28, 1.62, -0.68, -0.28], None),
+            [0.3, -1.0, 1.8, -0.3, -1.57, 0.0], None),
     "panda": ("panda_description/urdf/panda.urdf", "panda_joint5", "panda_hand_tcp",
               [0.147, 0.613, 1.609, -2.303, -1.281, 2.124, 0.586], {"panda_finger_joint1": 0.0}),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", "joint2", "link_eef",
