@@ -542,6 +542,18 @@ def test_controlling_the_far_tip_of_a_passive_link_is_unstable():
     run = e.value.result
     assert 0.5 < run.t[-1] < 4.0
     assert np.abs(run.qd[-1, 2]) > 10 * np.abs(run.qd[len(run.t) // 4, 2])  # it grew
+    assert run.status.status in ("diverged", "singular") and not run.achieved
+    # with the file's limits (the default) the motors saturate instead: the run returns,
+    # far from the target, and says so
+    limited = urdf_tilted()
+    assert np.all(np.isfinite(limited.actuation.torque_limit_array))
+    ctrl = CouplingController(limited, names, reference=Step(target))
+    try:
+        res = simulate_mujoco(limited, ctrl, q0=q0, duration=4.0, substeps=4)
+    except (NonFiniteError, DynamicSingularityError) as stop:
+        res = stop.result
+    assert not res.achieved
+    assert "torque_saturated" in res.status.kinds()
 
 
 def test_joint_limits_stay_mujocos_and_are_reported():
