@@ -89,6 +89,15 @@ def test_check_model_passes_for_independent_files_and_the_cli_runs(tmp_path, cap
     mj = crosscheck.check_model(tmp_path / "lift.xml", states=10)
     assert mj["passed"] and mj["passive"] == ["tilt"]
     assert max(mj["models"]["mujoco"].values()) <= 1e-10
+    # an independent parse of the same MJCF (Pinocchio's reader) where it can read the file:
+    # LIFT_ARM's tool takes its inertia from a geom, which it cannot
+    assert "pinocchio_mjcf" not in mj["models"] and "geoms" in mj["notes"][0]
+    explicit = LIFT_ARM.replace(
+        '<geom type="box" size="0.05 0.02 0.01" density="5000" pos="0.05 0 0"/>',
+        '<inertial pos="0.05 0 0" mass="0.2" diaginertia="1e-4 2e-4 2e-4"/>')
+    (tmp_path / "lift2.xml").write_text(explicit)
+    two = crosscheck.check_model(tmp_path / "lift2.xml", states=10)
+    assert two["passed"] and max(two["models"]["pinocchio_mjcf"].values()) <= 1e-10
     status = crosscheck.main(["--model", str(tmp_path / "crane.urdf"), "--passive", "wrist",
                               "--states", "10", "--out", str(tmp_path / "cc.json")])
     assert status == 0

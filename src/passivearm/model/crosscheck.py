@@ -17,9 +17,11 @@ Run ``python -m passivearm.model.crosscheck [--out DIR]`` or ``passivearm crossc
 exit status is 0 when every check passes. Pinocchio and MuJoCo are imported when a check runs.
 
 Any other arm: ``passivearm crosscheck --model my_arm.urdf`` (or ``.xml``) checks that file
-instead (:func:`check_model`): its M and b against MuJoCo's own (for a URDF, MuJoCo's URDF
-importer; for MJCF, MuJoCo's inverse dynamics ``mj_inverse``) at random states, and the
-Jacobian and Jdot qd of every frame origin against finite differences.
+instead (:func:`check_model`): its M and b against another engine's parse of the same file
+at random states (a URDF: Pinocchio against MuJoCo's URDF importer; an MJCF: MuJoCo against
+Pinocchio's MJCF reader, ``pinocchio.buildModelFromMJCF``, and MuJoCo's inverse dynamics
+``mj_inverse``), and the Jacobian and Jdot qd of every frame origin against finite
+differences.
 """
 
 from __future__ import annotations
@@ -149,6 +151,92 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
     return err
 
 
+def compare_with_pinocchio_mjcf(arm, path, *, states: int = 100, seed: int = 0) -> dict:
+    """Max |difference| of an MJCF arm's M and b (MuJoCo) from Pinocchio's own parse of the
+    same file (``pinocchio.buildModelFromMJCF``), an independent reader of MJCF: M against
+    ``crba`` (+ armature if Pinocchio's model has none), b against ``nonLinearEffects`` +
+    damping qd + the regularised friction. Joints are matched by name (continuous joints
+    through their cos/sin). q, qd as in :func:`compare_with_mujoco`. Returns {"M": .., "b":
+    ..} in kg m^2 and N m; a joint Pinocchio does not read (or reads with another kind)
+    raises ModelFileError."""
+    import pinocchio as pin
+
+    from passivearm.errors import ModelFileError
+    from passivearm.model.friction import coulomb_friction
+
+    try:
+        pm = pin.buildModelFromMJCF(str(path))
+    except Exception as exc:  # Pinocchio's own message
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelFileError(f"Pinocchio cannot read MJCF {path}: {msg}") from None
+    pm.gravity.linear = np.asarray(arm.gravity, float)  # <option gravity> / the flag
+    pd = pm.createData()
+    if pm.nv != arm.n:
+        raise ModelFileError(f"Pinocchio reads {path} with {pm.nv} dofs, MuJoCo with {arm.n}")
+    jq, jv, two = [], [], []
+    if all(pm.existJointName(name) for name in arm.joint_names):
+        for name in arm.joint_names:
+            jm = pm.joints[pm.getJointId(name)]
+            jq.append(jm.idx_q)
+            jv.append(jm.idx_v)
+            two.append(jm.nq == 2)
+    elif pm.nq == pm.nv:
+        # several joints in one body become one composite joint in Pinocchio: its dofs keep
+        # the file's order, which is MuJoCo's dof order too
+        jq, jv, two = list(range(arm.n)), list(range(arm.n)), [False] * arm.n
+    else:
+        raise ModelFileError(f"Pinocchio's MJCF reader names the joints of {path} otherwise "
+                             f"than MuJoCo and has continuous ones; cannot match them")
+    jv = np.array(jv)
+    add_arm = bool(np.allclose(np.asarray(pm.armature), 0.0))
+    rng = np.random.default_rng(seed)
+    kinds = getattr(arm, "joint_kinds", ("hinge",) * arm.n)
+    span = np.array([0.2 if k == "slide" else np.pi for k in kinds])
+    err = {"M": 0.0, "b": 0.0}
+    for _ in range(states):
+        q, qd = rng.uniform(-span, span), rng.uniform(-3.0, 3.0, arm.n)
+        pq = np.array(pin.neutral(pm))
+        v = np.zeros(pm.nv)
+        for i in range(arm.n):
+            if two[i]:
+                pq[jq[i]], pq[jq[i] + 1] = np.cos(q[i]), np.sin(q[i])
+            else:
+                pq[jq[i]] = q[i]
+            v[jv[i]] = qd[i]
+        Mp = np.array(pin.crba(pm, pd, pq))
+        Mp = (np.triu(Mp) + np.triu(Mp, 1).T)[np.ix_(jv, jv)]
+        if add_arm:
+            Mp = Mp + np.diag(arm.armature)
+        bp = (np.array(pin.nonLinearEffects(pm, pd, pq, v))[jv] + arm.damping * qd
+              + coulomb_friction(qd, arm.friction, arm.friction_velocity))
+        M, b = arm.mass_and_bias(q, qd)
+        err["M"] = max(err["M"], float(np.abs(M - Mp).max()))
+        err["b"] = max(err["b"], float(np.abs(b - bp).max()))
+    return err
+
+
+def pinocchio_mjcf_unsupported(path, arm) -> str:
+    """Why Pinocchio's MJCF reader cannot be compared on this file ('' if it can): it does
+    not derive inertia from geoms (a moving body without <inertial>) nor model joint springs
+    or MuJoCo's included files."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return "the file is not plain XML"
+    if root.find(".//include") is not None:
+        return "the file uses <include>"
+    for body in root.iter("body"):
+        if body.find("joint") is not None and body.find("inertial") is None:
+            return (f"body {body.get('name', '?')!r} takes its inertia from geoms, which "
+                    f"Pinocchio's reader does not compute")
+    m = getattr(arm, "model", None)
+    if m is not None and np.any(np.asarray(m.jnt_stiffness) != 0):
+        return "joint springs (stiffness) are not read by Pinocchio"
+    return ""
+
+
 def load_model(path, *, passive=None, freeze=None):
     """An arm from a .urdf (Pinocchio) or MJCF (MuJoCo) file, by its root element
     (``freeze``: joints removed at fixed values, see load_urdf / load_mjcf)."""
@@ -170,15 +258,23 @@ def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
     import mujoco
 
     arm = load_model(path, passive=passive)
-    models = compare_with_mujoco(arm, states=states, seed=seed)
+    models = {"mujoco": compare_with_mujoco(arm, states=states, seed=seed)}
+    notes = []
+    if not hasattr(arm, "to_mujoco"):  # MJCF: also against Pinocchio's independent reader
+        why = pinocchio_mjcf_unsupported(path, arm)
+        if why:
+            notes.append(f"Pinocchio's MJCF reader skipped: {why}")
+        else:
+            models["pinocchio_mjcf"] = compare_with_pinocchio_mjcf(arm, path, states=states,
+                                                                   seed=seed)
     frames = [f for f in arm.frame_names()][:20]
     names = [f"{f}.{c}" for f in frames for c in "xyz"]
     fd = finite_difference_errors(arm, names, states=min(states, 20), seed=seed + 1)
-    passed = (all(v <= model_tol for v in models.values())
+    passed = (all(v <= model_tol for d in models.values() for v in d.values())
               and all(v <= FD_TOL for v in fd.values()))
     return {"model": str(path), "joints": list(arm.joint_names),
             "passive": [arm.joint_names[i] for i in arm.actuation.passive],
-            "models": {"mujoco": models}, "finite_differences": {"frames": fd},
+            "models": models, "finite_differences": {"frames": fd}, "notes": notes,
             "tolerances": {"model": model_tol, "finite_difference": FD_TOL},
             "versions": {"mujoco": mujoco.__version__}, "passed": bool(passed)}
 
@@ -293,6 +389,7 @@ def format_report(report: dict) -> str:
         lines.append(f"  {label:14s} {c['max_tip_distance_m']:.1e} m   final "
                      f"{c['controlled']} = {c['final_builtin_m']:.6f} / "
                      f"{c['final_mujoco_m']:.6f} m")
+    lines += [f"note: {n}" for n in report.get("notes", ())]
     lines.append("PASSED" if report["passed"] else "FAILED")
     return "\n".join(lines)
 
