@@ -34,12 +34,15 @@ from __future__ import annotations
 import itertools
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from passivearm.analysis.zero_dynamics import ZeroDynamics, zero_dynamics
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, PassiveArmError
+from passivearm.model.urdf import load_urdf
+from passivearm.sim.result import _jsonable, atomic_write
 
 #: |mu| below which a set is infeasible (10 x the law's default threshold)
 MU_MIN = 1e-2
@@ -121,8 +124,6 @@ class Advice:
                 "candidates": [c.as_dict() for c in self.candidates]}
 
     def to_json(self, path) -> None:
-        from passivearm.sim.result import _jsonable, atomic_write
-
         atomic_write(path, lambda f: json.dump(_jsonable(self.as_dict()), f, indent=1))
 
 
@@ -406,14 +407,27 @@ def parse_freeze(items) -> dict | None:
     return out
 
 
+def load_arm(path, *, passive, freeze=None):
+    """A URDF (Pinocchio) or MJCF (MuJoCo) arm by the file's root element; ``freeze`` for
+    URDF files (load_urdf)."""
+    from passivearm.model.mjcf import _root_tag, load_mjcf  # needs MuJoCo
+
+    p = Path(path)
+    text = p.read_text() if p.is_file() else ""
+    if _root_tag(text) == "robot":
+        return load_urdf(p, passive=passive, freeze=freeze)
+    if freeze:
+        raise ConfigError("--freeze is for URDF files; MJCF arms cannot freeze joints yet")
+    return load_mjcf(p, passive=passive)
+
+
 def _run(args) -> int:
     try:
-        from passivearm.model.crosscheck import load_model
+        arm = load_arm(args.model, passive=[args.passive], freeze=parse_freeze(args.freeze))
     except ImportError as e:  # pragma: no cover - depends on the environment
         print(f"passivearm: advise needs the 'models' extra: pip install 'passivearm[models]'"
               f" ({e})")
         return 2
-    arm = load_model(args.model, passive=[args.passive], freeze=parse_freeze(args.freeze))
     q0 = np.zeros(arm.n) if args.q0 is None else np.array(args.q0, float)
     if q0.shape != (arm.n,):
         raise ConfigError(f"--q0 needs {arm.n} angles (joints {list(arm.joint_names)}), got "

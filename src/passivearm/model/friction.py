@@ -20,12 +20,10 @@ F_i sigma / v_i instead of F_i: with the default, 1e-6 rad/s of noise gives 1e-4
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm.errors import ModelError, NonFiniteError, UnknownNameError
+from passivearm.kernels.friction import coulomb_friction_scalar  # noqa: F401  (re-exported)
 
 #: default velocity threshold of the regularised Coulomb friction, rad/s (m/s)
 DEFAULT_FRICTION_VELOCITY = 1e-2
@@ -41,19 +39,21 @@ def coulomb_friction(qd, coulomb, velocity) -> np.ndarray:
     return F * s
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def coulomb_friction_scalar(qd, coulomb, velocity):
-    """:func:`coulomb_friction` of one joint (the compiled kernels' copy of the formula)."""
-    if velocity > 0.0:
-        return coulomb * math.tanh(qd / velocity)
-    return coulomb * (1.0 if qd > 0.0 else (-1.0 if qd < 0.0 else 0.0))
-
-
 def friction_velocity_array(value, n: int, joint_names, label: str) -> np.ndarray:
     """(n,) velocity thresholds from None (the default), a scalar, (n,) or a mapping."""
-    from passivearm.model.urdf import per_joint
-
-    base = np.full(n, DEFAULT_FRICTION_VELOCITY)
-    out = per_joint("friction_velocity", value, joint_names, base, label)
+    names = list(joint_names)
+    out = np.full(n, DEFAULT_FRICTION_VELOCITY)
+    if isinstance(value, dict):
+        for jn, v in value.items():
+            if jn not in names:
+                raise UnknownNameError(f"friction_velocity: unknown joint {jn!r} in {label}; "
+                                       f"joints are {names}")
+            out[names.index(jn)] = float(v)
+    elif value is not None:
+        out = np.array(np.broadcast_to(np.asarray(value, dtype=float), (n,)))
+    if not np.all(np.isfinite(out)):
+        raise NonFiniteError(f"friction_velocity must be finite, got {out.tolist()} ({label})")
+    if np.any(out < 0):
+        raise ModelError(f"friction_velocity must be >= 0 rad/s, got {out.tolist()} ({label})")
     out.flags.writeable = False
     return out

@@ -9,6 +9,7 @@ Install with ``pip install 'passivearm[robots]'`` (the package is about 130 MB).
 
 from __future__ import annotations
 
+from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 from passivearm.errors import ConfigError, ModelFileError
@@ -16,8 +17,6 @@ from passivearm.errors import ConfigError, ModelFileError
 
 def robots_dir() -> Path:
     """The ``robots/`` folder of the installed ``example-robot-data``; ConfigError if absent."""
-    from importlib.metadata import PackageNotFoundError, distribution
-
     try:
         d = distribution("example-robot-data")
     except PackageNotFoundError:

@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from passivearm.errors import DynamicSingularityError
+
 #: default tracking band floors: positions (m) and angles (rad)
 BAND_M = 1e-3
 BAND_RAD = 1e-2
@@ -146,9 +148,9 @@ class RunStatus:
 
 
 def _unit(name: str) -> str:
-    from passivearm.sim.result import coordinate_unit
-
-    return coordinate_unit(name)
+    """'m' for position components (x, y, z, r and frame.x/y/z), 'rad' otherwise (as
+    SimResult's CSV headers)."""
+    return "m" if name.rsplit(".", 1)[-1] in ("x", "y", "z", "r") else "rad"
 
 
 def default_settle_time(controller, duration: float) -> float:
@@ -183,8 +185,6 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
     limits_engaged : {joint index: first time s} of MuJoCo's limit constraints; default
         ``result.meta["joint_limits_engaged"]`` (names, no time).
     """
-    from passivearm.errors import DynamicSingularityError
-
     events: list[Event] = []
     t = np.asarray(result.t, float)
     N = t.size
