@@ -10,8 +10,8 @@ pytest.importorskip("pinocchio")
 pytest.importorskip("mujoco")
 
 from passivearm.data.models import path  # noqa: E402
-from passivearm.validation import crosscheck  # noqa: E402
 from passivearm.model.mjcf import load_mjcf  # noqa: E402
+from passivearm.validation import crosscheck  # noqa: E402
 
 
 def test_run_crosscheck_passes_and_writes_its_report(tmp_path):

@@ -8,8 +8,8 @@ pin = pytest.importorskip("pinocchio")
 pytest.importorskip("mujoco")
 
 from passivearm.errors import ModelFileError, UnknownNameError  # noqa: E402
-from passivearm.validation.crosscheck import compare_with_mujoco  # noqa: E402
 from passivearm.model.urdf import load_urdf  # noqa: E402
+from passivearm.validation.crosscheck import compare_with_mujoco  # noqa: E402
 
 BOX = '<inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/>'
 

@@ -17,8 +17,8 @@ import numpy as np
 from passivearm.errors import ActuationError, NonFiniteError
 from passivearm.kernels.frames import model_terms_kernel, pin_configuration
 from passivearm.model.base import Actuation
-from passivearm.model.friction import DEFAULT_FRICTION_VELOCITY, coulomb_friction
 from passivearm.model.frames import FrameArm, FrameCoordinates, FrameMotion
+from passivearm.model.friction import DEFAULT_FRICTION_VELOCITY, coulomb_friction
 
 try:
     import mujoco

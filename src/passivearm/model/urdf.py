@@ -43,6 +43,7 @@ what to install); importing this module does not need it.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
+from passivearm.sim.status import RunStatus
 
 
 def atomic_write(path, write, mode: str = "w"):
