@@ -71,14 +71,19 @@ def test_two_link_matches_closed_form_with_friction_and_armature_override():
         np.testing.assert_allclose(b, b0, atol=1e-12)
 
 
-def test_coulomb_friction_from_dynamics_tag_is_sign_of_velocity():
+def test_coulomb_friction_from_dynamics_tag_is_regularised_sign_of_velocity():
     arm = load_urdf(TWO_LINK)
     q = np.array([0.3, -0.4])
-    b_pos = arm.bias(q, np.array([1e-3, 0.0]))
-    b_neg = arm.bias(q, np.array([-1e-3, 0.0]))
-    # friction 0.3 N m flips with the velocity, damping 2.2 is odd in it too
-    assert b_pos[0] - b_neg[0] == pytest.approx(2 * 0.3 + 2 * 2.2e-3, abs=1e-12)
+
+    def odd(a, v):
+        return a.bias(q, np.array([v, 0.0]))[0] - a.bias(q, np.array([-v, 0.0]))[0]
+
+    # friction 0.3 N m flips with the velocity (0.3 tanh(v / 0.01)), damping 2.2 is odd too
+    assert odd(arm, 0.1) == pytest.approx(2 * 0.3 * np.tanh(10.0) + 2 * 2.2e-1, abs=1e-12)
+    assert odd(arm, 1e-6) == pytest.approx(2 * 0.3 * np.tanh(1e-4) + 2 * 2.2e-6, abs=1e-12)
     assert arm.bias(q, np.zeros(2))[0] == 0.0
+    bare = load_urdf(TWO_LINK, friction_velocity=0.0)  # the bare sgn(qd)
+    assert odd(bare, 1e-3) == pytest.approx(2 * 0.3 + 2 * 2.2e-3, abs=1e-12)
 
 
 def test_paper_arm_file_declares_passive_brake_and_rotor_inertia():
