@@ -505,6 +505,8 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
         files += save_figure(fig, out, fig_name)
     text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
                                 "config": scn.config, "metrics": metrics,
+                                "status": (res.status.as_dict() if res.status is not None
+                                           else None),
                                 "files": [p.name for p in files]}), indent=2, allow_nan=False)
     summary = out / "summary.json"
     atomic_write(summary, lambda f: f.write(text + "\n"))

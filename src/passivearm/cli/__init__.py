@@ -27,6 +27,7 @@ COMMANDS = (
     "passivearm.cli.crosscheck",    # crosscheck
     "passivearm.cli.export_c",      # export-c
     "passivearm.cli.robustness",    # robustness
+    "passivearm.cli.advise",        # advise --model FILE --passive JOINT
 )
 
 

@@ -3,10 +3,13 @@
 docs/method.md eq (1) with::
 
     M(q)     = CRBA(q) + diag(armature)
-    b(q, qd) = RNEA(q, qd, qdd=0) + diag(damping) qd + friction sgn(qd)
+    b(q, qd) = RNEA(q, qd, qdd=0) + diag(damping) qd + friction tanh(qd / v)
 
 (RNEA at qdd = 0 is Coriolis/centrifugal plus gravity, Pinocchio's ``nonLinearEffects``).
-Damping and Coulomb friction come from each joint's ``<dynamics damping=".." friction=".."/>``.
+Damping and Coulomb friction come from each joint's ``<dynamics damping=".." friction=".."/>``;
+the Coulomb term is regularised below the velocity threshold v (``friction_velocity``,
+default 0.01 rad/s, :mod:`passivearm.model.friction`), so a resting joint's velocity noise
+is not compensated as if it were motion.
 URDF has no tag for rotor inertia; give it with ``armature={"joint1": 0.24}`` or in the
 passivearm extension block, which URDF parsers ignore::
 
@@ -26,9 +29,10 @@ joints is refused with its name, since MuJoCo, the second engine, rejects massle
 bodies.
 
 ``<limit effort>`` is the motor's limit: it is ``arm.file_torque_limit`` (inf where absent
-or <= 0) and applies with ``torque_limit="file"``; the default is no limit. ``<limit lower
-upper velocity>`` are not used by the model (MuJoCo's twin enforces lower/upper as joint
-limits).
+or <= 0) and applies by default (``torque_limit="file"``); ``torque_limit=None`` removes
+it. ``<limit lower upper>`` are ``arm.joint_limits``: not part of the model (MuJoCo's twin
+enforces them as joint limits), but a run that leaves them is reported
+(:mod:`passivearm.sim.status`). ``velocity`` is not used.
 
 :meth:`UrdfArm.to_mujoco` gives the same arm as MuJoCo imports it (MuJoCo's own URDF
 parser), for cross-checks and for :func:`~passivearm.sim.mujoco_engine.simulate_mujoco`,
@@ -39,6 +43,7 @@ what to install); importing this module does not need it.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -62,6 +67,11 @@ from passivearm.model.frames import (
     FrameCoordinates,
     FrameMotion,
     model_terms_kernel,
+)
+from passivearm.model.friction import (
+    DEFAULT_FRICTION_VELOCITY,
+    coulomb_friction,
+    friction_velocity_array,
 )
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
@@ -215,13 +225,18 @@ class UrdfArm(FrameArm):
         self.armature = armature
         self.damping = damping
         self.friction = friction
+        #: (n,) velocity threshold of the regularised Coulomb friction, rad/s (m/s)
+        self.friction_velocity = np.full(self.n, DEFAULT_FRICTION_VELOCITY)
         g = np.array(model.gravity.linear, dtype=float)
         g.flags.writeable = False
         self.gravity = g
         self.actuation = actuation
         self.file_torque_limit = np.full(self.n, np.inf)
+        #: (n, 2) the file's joint ranges [lower, upper], rad or m (+-inf for none)
+        self.joint_limits = np.tile([-np.inf, np.inf], (self.n, 1))
         self.joint_kinds = ("hinge",) * self.n
         self._text = None
+        self.frozen = {}
         self._mj_model = None
         self._frame_ids = {}
         for fid, fr in enumerate(model.frames):
@@ -248,10 +263,11 @@ class UrdfArm(FrameArm):
         return M
 
     def bias(self, q, qd):
-        """b = RNEA(q, qd, 0) + damping qd + friction sgn(qd), shape (n,), N m."""
+        """b = RNEA(q, qd, 0) + damping qd + friction tanh(qd / v), shape (n,), N m."""
         q, qd = self.check_state(q, qd)
         b = np.array(pin.nonLinearEffects(self._model, self._data, self._pin_q(q), qd))
-        return b + self.damping * qd + self.friction * np.sign(qd)
+        return (b + self.damping * qd
+                + coulomb_friction(qd, self.friction, self.friction_velocity))
 
     def potential_energy(self, q) -> float:
         """Gravitational potential energy, J."""
@@ -347,6 +363,7 @@ class UrdfArm(FrameArm):
         twin = MjcfArm(copy.copy(self._mj_model), source=self.source,
                        actuation=self.actuation, equality_locks={},
                        file_torque_limit=self.file_torque_limit)
+        twin.friction_velocity = self.friction_velocity
         return twin
 
     def __repr__(self):
@@ -375,7 +392,8 @@ class UrdfTerms:
         self._unbounded = np.ascontiguousarray(arm._unbounded, dtype=np.bool_)
         self._idx_q = np.ascontiguousarray(arm._idx_q, dtype=np.int64)
         self._pq = np.zeros(self.model.nq)
-        self._jp = np.ascontiguousarray(np.vstack([arm.armature, arm.damping, arm.friction]))
+        self._jp = np.ascontiguousarray(np.vstack([arm.armature, arm.damping, arm.friction,
+                                                   arm.friction_velocity]))
         self._rows, self._S = coords.compiled_plan()
         self._fids = tuple(arm._frame_ids[f] for f in coords.frames)
         nf = len(self._fids)
@@ -445,8 +463,9 @@ def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
 
 
 def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
-              torque_limit=None, armature=None, damping=None, friction=None,
-              gravity=None) -> UrdfArm:
+              torque_limit="file", armature=None, damping=None, friction=None,
+              gravity=None, freeze: Mapping | None = None,
+              friction_velocity=None) -> UrdfArm:
     """Load a serial arm from URDF (a path or the XML text) with Pinocchio.
 
     Parameters
@@ -459,14 +478,23 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default those marked ``brake="true"``.
     torque_limit : float, (r,) array, mapping joint name -> float, ``"file"`` or None
-        Motor torque limits, N m (N for prismatic joints); ``"file"`` takes each active
-        joint's ``<limit effort>`` (``arm.file_torque_limit``; effort <= 0 or absent means
-        none); default None, no limit.
+        Motor torque limits, N m (N for prismatic joints). The default ``"file"`` takes each
+        active joint's ``<limit effort>`` (``arm.file_torque_limit``; effort <= 0 or absent
+        means none): a loaded arm is as strong as its file says, no stronger. ``None``
+        explicitly: no limit.
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Rotor inertia (kg m^2), viscous (N m s/rad) and Coulomb friction (N m); override the
         file (``<dynamics>`` and the ``<passivearm>`` block).
     gravity : (3,) array, optional
         Gravity in world axes, m/s^2; default Pinocchio's (0, 0, -9.81).
+    freeze : mapping joint name -> value, optional
+        Joints removed from the arm at fixed values (rad or m), e.g. a gripper's fingers:
+        Pinocchio's ``buildReducedModel`` (the joint becomes part of its parent body). A
+        ``<mimic>`` joint whose leader is frozen is frozen with it at multiplier * value +
+        offset. ``arm.frozen`` lists every removed joint and its value.
+    friction_velocity : float, (n,) or mapping joint name -> float, optional
+        Velocity threshold of the regularised Coulomb friction, rad/s (m/s); default 0.01
+        (:mod:`passivearm.model.friction`); 0 for the bare sgn(qd).
 
     Returns
     -------
@@ -492,6 +520,11 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         hint = "; for MJCF use load_mjcf" if root.tag == "mujoco" else ""
         raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>"
                              f"{hint}")
+    frozen = frozen_values(root, freeze, label)
+    full_text = text
+    if frozen:
+        text = freeze_text(root, frozen, label)
+        root = ET.fromstring(text)
     elements = [j for j in root.findall("joint") if j.get("type") is not None]
     for j in elements:
         jn, kind = j.get("name"), j.get("type")
@@ -504,11 +537,12 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                 f"{label}: joint {jn!r} is {kind} without <limit> (URDF requires lower, upper, "
                 f"effort, velocity); add one"
                 + (", or make it continuous" if kind == "revolute" else ""))
-        if j.find("mimic") is not None:
+        if j.find("mimic") is not None and jn not in frozen:
+            lead = j.find("mimic").get("joint")
             raise ModelFileError(
-                f"{label}: joint {jn!r} is a mimic joint (<mimic joint="
-                f"{j.find('mimic').get('joint')!r}>); mimic joints are unsupported: remove the "
-                f"<mimic> tag (the joint becomes independent)")
+                f"{label}: joint {jn!r} is a mimic joint (<mimic joint={lead!r}>); freeze it "
+                f"with its leader, e.g. freeze={{{lead!r}: 0.0}} (the mimic follows), or remove "
+                f"the <mimic> tag (the joint becomes independent)")
     efforts = {}
     for j in elements:
         lim = j.find("limit")
@@ -522,7 +556,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                 efforts[j.get("name")] = e
     ext = _extension(root, label)
     try:
-        model = pin.buildModelFromXML(text)
+        model = (reduced_model(full_text, frozen) if frozen else pin.buildModelFromXML(text))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelFileError(f"cannot load URDF {label}: {msg}") from None
@@ -591,5 +625,125 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     effort.flags.writeable = False
     arm.file_torque_limit = effort
     arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
+    arm.joint_limits = _joint_ranges(elements, names)
+    arm.frozen = dict(frozen)
+    arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
     arm._text = text
     return arm
+
+
+# -- freezing joints (removing them at fixed values) ------------------------------------------
+def frozen_values(root: ET.Element, freeze, label: str) -> dict[str, float]:
+    """{joint: value} of the joints to remove: ``freeze`` plus every ``<mimic>`` joint whose
+    leader is frozen (value multiplier * leader + offset). UnknownNameError for a name that is
+    not a moving joint of the file."""
+    if not freeze:
+        return {}
+    if not isinstance(freeze, Mapping):
+        raise ConfigError(f"freeze takes a mapping joint name -> value, e.g. "
+                          f"{{'finger_joint1': 0.0}}, got {freeze!r} ({label})")
+    moving = {j.get("name"): j for j in root.findall("joint")
+              if j.get("type") in ("revolute", "continuous", "prismatic")}
+    out = {}
+    for jn, v in freeze.items():
+        if jn not in moving:
+            raise UnknownNameError(f"freeze: {jn!r} is not a moving joint of {label}; moving "
+                                   f"joints are {list(moving)}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise NonFiniteError(f"freeze: the value of {jn!r} must be finite, got {v}")
+        out[jn] = v
+    changed = True
+    while changed:  # mimic chains follow their frozen leaders
+        changed = False
+        for jn, j in moving.items():
+            mim = j.find("mimic")
+            if jn in out or mim is None or mim.get("joint") not in out:
+                continue
+            out[jn] = (float(mim.get("multiplier", 1.0)) * out[mim.get("joint")]
+                       + float(mim.get("offset", 0.0)))
+            changed = True
+    return out
+
+
+def _vec(text, default):
+    return np.array([float(x) for x in text.split()]) if text else np.array(default, float)
+
+
+def freeze_text(root: ET.Element, frozen: Mapping, label: str) -> str:
+    """The URDF text with each frozen joint made ``fixed``, its ``<origin>`` composed with the
+    joint's motion at the frozen value (rotation about, or translation along, ``<axis>``), and
+    its ``<limit>``, ``<dynamics>``, ``<mimic>`` removed: the same reduced arm for MuJoCo's
+    importer as Pinocchio's ``buildReducedModel`` gives (cross-checked)."""
+    _import_pinocchio()
+    root = copy.deepcopy(root)
+    for j in root.findall("joint"):
+        jn = j.get("name")
+        if jn not in frozen:
+            continue
+        v = float(frozen[jn])
+        org = j.find("origin")
+        xyz = _vec(None if org is None else org.get("xyz"), [0, 0, 0])
+        rpy = _vec(None if org is None else org.get("rpy"), [0, 0, 0])
+        ax = j.find("axis")
+        axis = _vec(None if ax is None else ax.get("xyz"), [1, 0, 0])
+        axis = axis / np.linalg.norm(axis)
+        R0 = pin.rpy.rpyToMatrix(*rpy)
+        if j.get("type") == "prismatic":
+            R, p = R0, xyz + R0 @ (axis * v)
+        else:
+            R, p = R0 @ pin.AngleAxis(v, axis).matrix(), xyz
+        for el in list(j):
+            if el.tag in ("origin", "axis", "limit", "dynamics", "mimic", "safety_controller",
+                          "calibration"):
+                j.remove(el)
+        ET.SubElement(j, "origin", xyz=" ".join(f"{x:.17g}" for x in p),
+                      rpy=" ".join(f"{x:.17g}" for x in pin.rpy.matrixToRpy(R)))
+        j.set("type", "fixed")
+    for block in root.findall("passivearm"):
+        for el in list(block):
+            if el.get("name") in frozen:
+                raise ConfigError(f"{label}: joint {el.get('name')!r} is frozen and also "
+                                  f"named in the <passivearm> block; do one or the other")
+    return ET.tostring(root, encoding="unicode")
+
+
+def reduced_model(text: str, frozen: Mapping):
+    """Pinocchio's ``buildReducedModel`` of the URDF ``text`` (its ``<mimic>`` tags ignored:
+    every joint independent) with the ``frozen`` joints locked at their values."""
+    root = ET.fromstring(text)
+    for j in root.findall("joint"):
+        for el in j.findall("mimic"):
+            j.remove(el)
+    full = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+    qref = pin.neutral(full)
+    ids = []
+    for jn, v in frozen.items():
+        jid = full.getJointId(jn)
+        jm = full.joints[jid]
+        if jm.nq == 2:  # continuous: (cos, sin)
+            qref[jm.idx_q], qref[jm.idx_q + 1] = math.cos(v), math.sin(v)
+        else:
+            qref[jm.idx_q] = v
+        ids.append(jid)
+    return pin.buildReducedModel(full, sorted(ids), qref)
+
+
+def _joint_ranges(elements, names) -> np.ndarray:
+    """(n, 2) each joint's ``<limit lower upper>`` (rad or m); +-inf for continuous joints
+    and absent bounds. Read-only."""
+    out = np.tile([-np.inf, np.inf], (len(names), 1))
+    by_name = {j.get("name"): j for j in elements}
+    for i, jn in enumerate(names):
+        j = by_name.get(jn)
+        lim = None if j is None else j.find("limit")
+        if j is None or j.get("type") == "continuous" or lim is None:
+            continue
+        for c, key in enumerate(("lower", "upper")):
+            try:
+                out[i, c] = float(lim.get(key, out[i, c]))
+            except ValueError:
+                raise ModelFileError(f"joint {jn!r}: <limit {key}={lim.get(key)!r}> is not a "
+                                     f"number") from None
+    out.flags.writeable = False
+    return out

@@ -22,6 +22,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import joint_units
+from passivearm.sim.status import RunStatus
 
 
 def atomic_write(path, write, mode: str = "w"):
@@ -82,6 +83,19 @@ class SimResult:
     joint_kinds: tuple[str, ...] = ()
     active: tuple[int, ...] = ()
     memory: object = field(default=None, repr=False, compare=False)
+    #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
+    #: events that matter; filled by every engine (None for a hand-made result)
+    status: object = None
+
+    @property
+    def events(self) -> tuple:
+        """The run's :class:`~passivearm.sim.status.Event` list (empty without a status)."""
+        return tuple(self.status.events) if self.status is not None else ()
+
+    @property
+    def achieved(self) -> bool | None:
+        """Whether the run achieved its task (None without a status)."""
+        return None if self.status is None else bool(self.status.achieved)
 
     def _kinds(self) -> tuple[str, ...]:
         return tuple(self.joint_kinds) or ("hinge",) * len(self.joint_names)
@@ -126,7 +140,8 @@ class SimResult:
             f.write("# " + json.dumps(_jsonable({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
-                "active": self.active, "meta": self.meta})) + "\n")
+                "active": self.active, "meta": self.meta,
+                "status": self._status_dict()})) + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -141,9 +156,19 @@ class SimResult:
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
                  "meta": np.array(json.dumps(_jsonable(self.meta))),
                  "joint_kinds": np.array(self._kinds(), dtype=str),
-                 "active": np.array(self.active, dtype=np.int64)}
+                 "active": np.array(self.active, dtype=np.int64),
+                 "status": np.array(json.dumps(_jsonable(self._status_dict())))}
         atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
         return Path(path)
+
+    def _status_dict(self):
+        return None if self.status is None else self.status.as_dict()
+
+    @staticmethod
+    def _status_from(d):
+        if not d:
+            return None
+        return RunStatus.from_dict(d)
 
     @classmethod
     def from_npz(cls, path) -> SimResult:
@@ -160,7 +185,9 @@ class SimResult:
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
                        controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])), **extra)
+                       meta=json.loads(str(d["meta"])),
+                       status=cls._status_from(json.loads(str(d["status"]))
+                                               if "status" in d else None), **extra)
         except (OSError, ValueError, KeyError) as e:
             raise ConfigError(f"cannot read result file {path}: {e}") from None
 
@@ -182,7 +209,8 @@ class SimResult:
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
                    meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
-                   active=tuple(info.get("active", ())))
+                   active=tuple(info.get("active", ())),
+                   status=cls._status_from(info.get("status")))
 
     @classmethod
     def load(cls, path) -> SimResult:
