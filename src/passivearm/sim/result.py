@@ -23,6 +23,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import joint_units
+from passivearm.sim.status import RunStatus
 
 
 def atomic_write(path, write, mode: str = "w"):
@@ -87,6 +88,19 @@ class SimResult:
     active: tuple[int, ...] = ()
     memory: object = field(default=None, repr=False, compare=False)
     arm_spec: dict | None = None
+    #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
+    #: events that matter; filled by every engine (None for a hand-made result)
+    status: object = None
+
+    @property
+    def events(self) -> tuple:
+        """The run's :class:`~passivearm.sim.status.Event` list (empty without a status)."""
+        return tuple(self.status.events) if self.status is not None else ()
+
+    @property
+    def achieved(self) -> bool | None:
+        """Whether the run achieved its task (None without a status)."""
+        return None if self.status is None else bool(self.status.achieved)
 
     def _kinds(self) -> tuple[str, ...]:
         return tuple(self.joint_kinds) or ("hinge",) * len(self.joint_names)
@@ -142,7 +156,8 @@ class SimResult:
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
                 "active": self.active, "meta": self.meta,
-                "arm_spec": self.arm_spec})) + "\n")
+                "arm_spec": self.arm_spec,
+                "status": self._status_dict()})) + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -157,11 +172,21 @@ class SimResult:
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
                  "meta": np.array(json.dumps(_jsonable(self.meta))),
                  "joint_kinds": np.array(self._kinds(), dtype=str),
-                 "active": np.array(self.active, dtype=np.int64)}
+                 "active": np.array(self.active, dtype=np.int64),
+                 "status": np.array(json.dumps(_jsonable(self._status_dict())))}
         if self.arm_spec is not None:
             names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
         atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
         return Path(path)
+
+    def _status_dict(self):
+        return None if self.status is None else self.status.as_dict()
+
+    @staticmethod
+    def _status_from(d):
+        if not d:
+            return None
+        return RunStatus.from_dict(d)
 
     @classmethod
     def from_npz(cls, path) -> SimResult:
@@ -182,7 +207,9 @@ class SimResult:
                            joint_names=tuple(d["joint_names"].tolist()),
                            coord_names=tuple(d["coord_names"].tolist()),
                            controlled=tuple(d["controlled"].tolist()),
-                           meta=json.loads(str(d["meta"])), **extra)
+                           meta=json.loads(str(d["meta"])),
+                           status=cls._status_from(json.loads(str(d["status"]))
+                                                   if "status" in d.files else None), **extra)
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
             why = " ".join(str(e).split())[:120] or type(e).__name__
             raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
@@ -212,7 +239,8 @@ class SimResult:
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
                    meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
-                   active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"))
+                   active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"),
+                   status=cls._status_from(info.get("status")))
 
     @classmethod
     def load(cls, path) -> SimResult:
