@@ -1,8 +1,18 @@
 """Simulation: forward dynamics with brakes, RK4, the sample-and-hold loop and its result."""
 
 from passivearm.sim.dynamics import brake_impact, forward_dynamics, rk4_step
+from passivearm.sim.effects import (
+    Actuator,
+    Brake,
+    Disturbance,
+    Effects,
+    Friction,
+    Sensor,
+    friction_torque,
+)
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, FunctionController, Sensor, Simulator, simulate
+from passivearm.sim.simulate import BrakeEvent, FunctionController, Simulator, simulate
 
-__all__ = ["BrakeEvent", "FunctionController", "Sensor", "SimResult", "Simulator",
-           "brake_impact", "forward_dynamics", "rk4_step", "simulate"]
+__all__ = ["Actuator", "Brake", "BrakeEvent", "Disturbance", "Effects", "Friction",
+           "FunctionController", "Sensor", "SimResult", "Simulator", "brake_impact",
+           "forward_dynamics", "friction_torque", "rk4_step", "simulate"]

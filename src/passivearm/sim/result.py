@@ -53,6 +53,8 @@ class SimResult:
     controller gives none).  p : (N, k) operational coordinates named ``coord_names``.
     ref : (N, r) reference of the controlled coordinates (NaN where none).
     joint_names, coord_names, controlled : names.  meta : the configuration that made it.
+    signals : name -> (N, k) array of other recorded signals (for example what the
+    controller measured under hardware effects: ``q_meas``, ``qd_meas``, ``tau_applied``).
     """
 
     t: np.ndarray
@@ -67,6 +69,7 @@ class SimResult:
     coord_names: tuple[str, ...]
     controlled: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict)
+    signals: dict = field(default_factory=dict)
 
     def coord(self, name: str) -> np.ndarray:
         """The logged coordinate ``name``, shape (N,)."""
@@ -96,6 +99,10 @@ class SimResult:
         cols.append(self.locked.astype(float))
         head += ["measure [1]"]
         cols.append(self.measure[:, None])
+        for name, v in self.signals.items():
+            v = np.asarray(v, float).reshape(self.t.size, -1)
+            head += [f"{name}[{i}]" for i in range(v.shape[1])]
+            cols.append(v)
         return head, np.hstack(cols)
 
     def to_csv(self, path) -> Path:
@@ -105,7 +112,10 @@ class SimResult:
         def write(f):
             f.write("# " + json.dumps(_jsonable({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
-                "controlled": self.controlled, "meta": self.meta})) + "\n")
+                "controlled": self.controlled, "meta": self.meta,
+                "signals": {k: [int(np.asarray(v).reshape(self.t.size, -1).shape[1]),
+                                str(np.asarray(v).dtype)] for k, v in self.signals.items()}}))
+                    + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -119,7 +129,8 @@ class SimResult:
         names = {"joint_names": np.array(self.joint_names), "coord_names":
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
                  "meta": np.array(json.dumps(_jsonable(self.meta)))}
-        atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
+        sigs = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
+        atomic_write(path, lambda f: np.savez(f, **arrays, **names, **sigs), mode="wb")
         return Path(path)
 
     @classmethod
@@ -135,7 +146,9 @@ class SimResult:
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
                        controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])))
+                       meta=json.loads(str(d["meta"])),
+                       signals={k[len("signal__"):]: d[k] for k in d.files
+                                if k.startswith("signal__")})
         with open(path) as f:
             info = json.loads(f.readline()[2:])
             f.readline()
@@ -143,13 +156,19 @@ class SimResult:
         joints, coords = tuple(info["joint_names"]), tuple(info["coord_names"])
         ctrl = tuple(info["controlled"])
         n, k, c = len(joints), len(coords), len(ctrl)
-        r = table.shape[1] - (1 + 3 * n + k + c + 1)
-        edges = np.cumsum([1, n, n, r, k, c, n])
+        sig = info.get("signals", {})
+        ns = sum(w for w, _ in sig.values())
+        r = table.shape[1] - (1 + 3 * n + k + c + 1) - ns
+        edges = np.cumsum([1, n, n, r, k, c, n, 1])
         parts = np.split(table, edges, axis=1)
+        signals, rest, j = {}, parts[8], 0
+        for name, (w, dtype) in sig.items():
+            signals[name] = rest[:, j:j + w].astype(dtype)
+            j += w
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
-                   meta=info["meta"])
+                   meta=info["meta"], signals=signals)
 
 
 def _jsonable(x):

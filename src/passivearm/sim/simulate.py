@@ -27,6 +27,7 @@ from passivearm.sim.dynamics import (
     planar_workspace,
     rk4_step,
 )
+from passivearm.sim.effects import Effects, Sensor
 from passivearm.sim.result import SimResult
 
 
@@ -38,28 +39,6 @@ class BrakeEvent:
     t: float
     joint: str | int
     locked: bool
-
-
-@dataclass(frozen=True)
-class Sensor:
-    """What the controller sees: encoder quantisation ``resolution`` (rad per count, 0 for
-    none) and Gaussian noise of std ``noise`` (rad) and ``velocity_noise`` (rad/s)."""
-
-    resolution: float = 0.0
-    noise: float = 0.0
-    velocity_noise: float = 0.0
-
-    def read(self, q, qd, rng):
-        q = q.copy()
-        qd = qd.copy()
-        if self.noise or self.velocity_noise:
-            if rng is None:
-                raise ConfigError("a noisy sensor needs rng=numpy.random.default_rng(seed)")
-            q += self.noise * rng.standard_normal(q.shape)
-            qd += self.velocity_noise * rng.standard_normal(qd.shape)
-        if self.resolution > 0:
-            q = np.round(q / self.resolution) * self.resolution
-        return q, qd
 
 
 class FunctionController:
@@ -133,8 +112,14 @@ class Simulator(Engine):
     """
 
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
-                 dt: float | None = None):
+                 dt: float | None = None, effects: Effects | None = None):
         dt_control, substeps = control_timing(dt_control, substeps, dt)
+        self._plant = None
+        if effects is not None and effects.plant_side:
+            from passivearm.sim.plant import EffectPlant
+
+            effects.check(arm, dt_control)
+            self._plant = EffectPlant(arm, effects)
         from passivearm.model.planar import PlanarArm
 
         self.arm = arm
@@ -166,6 +151,12 @@ class Simulator(Engine):
             from passivearm.errors import ActuationError
 
             raise ActuationError(f"joints {bad} have no brake to lock")
+        self._u_prev = np.zeros(self._active.size)
+        if self._plant is not None:
+            p = self._plant
+            p.reset_state(self.q, self.qd, self.locked)
+            self.q, self.qd = p.q, p.qd
+            return self.q, self.qd
         if self.locked.any():
             self.qd = brake_impact(self.arm, self.q, self.qd, self.locked)
         return self.q, self.qd
@@ -173,6 +164,11 @@ class Simulator(Engine):
     def set_brakes(self, locked):
         """Change brake states (n,) bool; newly engaged brakes apply the impact."""
         new = self._lock_mask(locked)
+        if self._plant is not None:
+            self._plant.command_brakes(self.t, new)
+            self.locked = self._plant.engaged.copy()
+            self.qd = self._plant.qd
+            return
         for i in np.flatnonzero(new & ~self.locked):
             if i not in self.arm.actuation.brakes:
                 from passivearm.errors import ActuationError
@@ -182,9 +178,36 @@ class Simulator(Engine):
             self.qd = brake_impact(self.arm, self.q, self.qd, new)
         self.locked = new
 
-    def step(self, tau):
-        """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after."""
+    @property
+    def commanded(self) -> np.ndarray:
+        """The brake states last commanded (n,) bool; with brake delays, ``locked`` (the
+        engaged states) follows after the delay."""
+        return self._plant.commanded.copy() if self._plant is not None else self.locked.copy()
+
+    @property
+    def stuck(self) -> np.ndarray:
+        """Joints held by static friction or a finite brake (n,) bool (effects only)."""
+        return self._plant.stuck.copy() if self._plant is not None else np.zeros(self.arm.n,
+                                                                                 bool)
+
+    def advance_brakes(self, t: float):
+        """Apply the delayed brake transitions due at or before t."""
+        if self._plant is not None:
+            self._plant.apply_pending(t)
+            self.locked = self._plant.engaged.copy()
+            self.qd = self._plant.qd
+
+    def step(self, tau, delay: float = 0.0):
+        """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after.
+
+        With plant-side effects, tau is the actuator's input u; ``delay`` (s, < dt_control)
+        keeps the previous input for that long first (sampling jitter)."""
         tau = np.asarray(tau, dtype=float)
+        if self._plant is not None:
+            return self._step_effects(tau, float(delay))
+        if delay:
+            raise ConfigError("sampling jitter needs the plant-side effects path; pass "
+                              "effects=Effects(jitter=...) to the Simulator")
         if self._planar and tau.shape == self._rshape:
             # one compiled call: finite check, clip, RK4, divergence check (no allocation)
             st = planar_hold_step(self._P, self._g, self.q, self.qd, tau, self._active,
@@ -221,11 +244,33 @@ class Simulator(Engine):
         return self.q, self.qd
 
 
+    def _step_effects(self, tau, delay):
+        if tau.shape != (self._active.size,):
+            from passivearm.errors import ActuationError
+
+            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
+                                 f"{self._active.size} motors")
+        if not np.all(np.isfinite(tau)):
+            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
+        tau, _ = self.clip(tau)
+        p = self._plant
+        if not (0.0 <= delay < self.dt_control):
+            raise ConfigError(f"jitter delay {delay:g} s must lie in [0, dt_control)")
+        p.q, p.qd = self.q, self.qd
+        if delay > 0.0:
+            p.integrate(self._u_prev, delay, 1, self.t)
+        p.integrate(tau, (self.dt_control - delay) / self.substeps, self.substeps, self.t)
+        self._u_prev = tau.copy()
+        self.q, self.qd = p.q, p.qd
+        self.t += self.dt_control
+        return self.q, self.qd
+
+
 def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
              substeps: int = 1, dt: float | None = None, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
-             meta: dict | None = None) -> SimResult:
+             meta: dict | None = None, effects: Effects | None = None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
 
     Parameters
@@ -237,16 +282,32 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
         step in s, which must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`BrakeEvent` list.
     log : coordinate names to record (default: the tip x, y of a planar arm, else the
-        controller's coordinates).  sensor : :class:`Sensor`.  rng : numpy Generator.
+        controller's coordinates).  sensor : :class:`~passivearm.sim.effects.Sensor` (the
+        same as ``effects=Effects(sensor=...)``).  rng : numpy Generator, the run's only
+        source of random numbers (:meth:`~passivearm.sim.effects.Effects.draws`).
     meta : extra configuration stored with the result.
+    effects : :class:`~passivearm.sim.effects.Effects`, the hardware effects (plant, sensor,
+        computation); default none. The controller sees only the sensor's output.
 
     Raises whatever the controller raises (for example
     :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
     exception's ``result`` attribute.
     """
-    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
+    effects = _merge_effects(effects, sensor)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt, effects=effects)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
-                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)
+                    brake_schedule=brake_schedule, log=log, rng=rng, meta=meta,
+                    effects=effects)
+
+
+def _merge_effects(effects, sensor):
+    if sensor is None:
+        return effects
+    if effects is not None and effects.sensor is not None and effects.sensor != sensor:
+        raise ConfigError("give the sensor as sensor= or as effects.sensor, not both")
+    import dataclasses
+
+    return dataclasses.replace(effects or Effects(), sensor=sensor)
 
 
 def _has_coordinate(arm, name: str) -> bool:
@@ -257,9 +318,31 @@ def _has_coordinate(arm, name: str) -> bool:
     return True
 
 
+def velocity_estimator(effects: Effects | None, arm, model, dt_control: float):
+    """The velocity estimator the effects ask for (None: the sensor's velocity is used):
+    ``effects.estimator`` if given, else the one named by ``effects.sensor.velocity``
+    (the Kalman filter runs on the controller's ``model`` arm)."""
+    if effects is None:
+        return None
+    if effects.estimator is not None:
+        return effects.estimator
+    s = effects.sensor
+    if s is None or s.velocity == "measured":
+        return None
+    from passivearm.control.estimation import FiniteDifference, ModelKalman
+
+    if s.velocity == "difference":
+        return FiniteDifference(dt_control, cutoff=s.cutoff)
+    a = s.arrays(arm.n)
+    std = np.sqrt(a["noise"] ** 2 + a["resolution"] ** 2 / 12.0)
+    return ModelKalman(model, dt_control, position_std=std,
+                       acceleration_std=s.acceleration_std)
+
+
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
-             sensor: Sensor | None = None, rng=None, meta: dict | None = None) -> SimResult:
+             sensor: Sensor | None = None, rng=None, meta: dict | None = None,
+             effects: Effects | None = None) -> SimResult:
     """The sample-and-hold loop over any engine ``sim`` (module doc).
 
     ``sim`` is a :class:`Simulator` or another engine with the same interface (``arm``,
@@ -269,7 +352,14 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     t_k = k dt_control: brake events apply, then the controller's ``brake_command`` and
     ``compute`` on one sensed state (as on hardware, a brake engaged now shows in the next
     sample, not in this torque), the torque is clipped, logged and held for one period.
-    Other arguments as for :func:`simulate`.
+
+    With ``effects`` (docs/method.md section 11): the controller sees the sensor's reading and
+    the estimated velocity; its torque, clipped, goes through the computation delay, the
+    actuator's rate limit and torque noise into the engine (which must have been built with
+    the same effects for the plant-side ones). The result then also holds ``signals``:
+    ``q_meas``, ``qd_meas`` (N, n) what the controller saw, ``tau_applied`` (N, r) the
+    actuator input over each period, ``stuck`` (N, n) joints held by friction or a finite
+    brake. Other arguments as for :func:`simulate`.
     """
     arm = sim.arm
     if not (np.isfinite(duration) and duration > 0):
@@ -285,8 +375,17 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             f"the controller's arm (joints {list(carm.joint_names)}, active "
             f"{list(carm.actuation.active)}) does not match the plant (joints "
             f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
-    sim.reset(q0, qd0, locked)
+    effects = _merge_effects(effects, sensor)
     dt_control = sim.dt_control
+    if effects is not None:
+        effects.check(arm, dt_control)
+        if effects.plant_side and getattr(sim, "_plant", None) is None:
+            raise ConfigError(
+                f"the engine {type(sim).__name__} was not built with these plant-side effects "
+                "(friction, actuator lag/ripple/rotor inertia, finite or delayed brakes, "
+                "disturbances, jitter); pass effects= when building it, or use the built-in "
+                "simulator (docs/models.md lists what MuJoCo can express)")
+    sim.reset(q0, qd0, locked)
     steps = int(round(duration / dt_control))
     from passivearm.model.planar import PlanarArm
 
@@ -303,52 +402,110 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
                locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
                p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
+    sig = {}
+    if effects is not None:
+        draws = effects.draws(rng, N, n, r)
+        sens = effects.sensor
+        estimator = velocity_estimator(effects, arm, carm if carm is not None else arm,
+                                       dt_control)
+        act = effects.actuator.arrays(r) if effects.actuator is not None else None
+        act_limit = act["torque_limit"] if act else None
+        rate = act["rate_limit"] * dt_control if act else None
+        tnoise = act["noise_std"] if act else None
+        delay, jitter = effects.delay, effects.jitter
+        sig = dict(q_meas=np.empty((N, n)), qd_meas=np.empty((N, n)),
+                   tau_applied=np.empty((N, r)), stuck=np.zeros((N, n), bool))
+        pipe = [np.zeros(r) for _ in range(delay)]
+        u_prev = np.zeros(r)
+        est_mem = None
     memory = controller.reset()
     saturated = False
     ev = 0
     tau = np.zeros(r)
+    tau_known = np.zeros(r)
     k = 0
 
     def result(upto):
         engine = sim.meta() if hasattr(sim, "meta") else {}
+        extra = {"effects": repr(effects)} if effects is not None else {}
         return SimResult(**{key: v[:upto] for key, v in out.items()},
                          joint_names=tuple(arm.joint_names), coord_names=tuple(log),
                          controlled=controlled, meta={
                              "arm": getattr(arm, "name", type(arm).__name__),
                              "controller": repr(controller), "dt_control": dt_control,
                              "substeps": sim.substeps, "duration": duration,
-                             "q0": np.asarray(q0).tolist(), **engine, **(meta or {})})
+                             "q0": np.asarray(q0).tolist(), **engine, **extra, **(meta or {})},
+                         signals={key: v[:upto] for key, v in sig.items()})
 
     try:
         for k in range(N):
             t = k * dt_control
             sim.t = t
+            if hasattr(sim, "advance_brakes"):
+                sim.advance_brakes(t)
             while ev < len(events) and events[ev].t <= t + 1e-12:
-                mask = sim.locked.copy()
+                mask = sim.commanded if hasattr(sim, "commanded") else sim.locked.copy()
                 mask[arm.joint_index(events[ev].joint)] = events[ev].locked
                 sim.set_brakes(mask)
                 ev += 1
             q, qd = sim.q, sim.qd
-            qs, qds = (sensor.read(q, qd, rng) if sensor else (q, qd))
+            if effects is None:
+                qs, qds = q, qd
+            else:
+                qs, qds = (sens.measure(q, qd, draws.zq[k], draws.zqd[k]) if sens is not None
+                           else (q.copy(), qd.copy()))
+                if estimator is not None:
+                    if est_mem is None:
+                        est_mem = estimator.reset(qs)
+                        qds = np.zeros(n)
+                    else:
+                        qds, est_mem = estimator.step(est_mem, qs, tau_known,
+                                                      sim.commanded)
+            lk_ctrl = sim.commanded if hasattr(sim, "commanded") else sim.locked.copy()
             if hasattr(controller, "brake_command"):
-                cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
+                cmd = controller.brake_command(t, qs, qds, memory, lk_ctrl)
                 if cmd is not None:
                     sim.set_brakes(cmd)
-            tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
-                                                 saturated)
+                    lk_ctrl = sim.commanded if hasattr(sim, "commanded") else sim.locked.copy()
+            tau, memory, mu = controller.compute(t, qs, qds, memory, lk_ctrl, saturated)
             tau, saturated = sim.clip(tau)
             out["t"][k] = t
             out["q"][k] = sim.q
             out["qd"][k] = sim.qd
-            out["tau"][k] = tau
             out["locked"][k] = sim.locked
             out["measure"][k] = mu
             if coords is not None:
                 out["p"][k] = coords.value(q)
             if reference is not None and controlled:
                 out["ref"][k] = reference(t)[0]
+            u = tau
+            if effects is not None:
+                if act_limit is not None:
+                    c = np.clip(tau, -act_limit, act_limit)
+                    saturated = saturated or bool(np.any(c != tau))
+                    tau = c
+                tau_known = tau
+                if delay:
+                    pipe.append(tau)
+                    u = pipe.pop(0)
+                else:
+                    u = tau
+                if rate is not None:
+                    u = np.clip(u, u_prev - rate, u_prev + rate)
+                u_prev = u
+                if tnoise is not None:
+                    u = u + tnoise * draws.ztau[k]
+                sig["q_meas"][k] = qs
+                sig["qd_meas"][k] = qds
+                sig["tau_applied"][k] = u
+                if hasattr(sim, "stuck"):
+                    sig["stuck"][k] = sim.stuck
+            out["tau"][k] = tau
             if k < N - 1:
-                sim.step(tau)
+                if effects is not None and jitter > 0:
+                    sim.step(u, delay=jitter * draws.ujit[k])
+                else:
+                    sim.step(u)
     except PassiveArmError as e:
         e.result = result(k)
         raise
