@@ -150,7 +150,9 @@ class _Checker:
 # -- the scenario --------------------------------------------------------------------------
 _TOP = {"name": "output file stem", "description": "free text", "arm": "table",
         "initial": "table", "control": "table", "reference": "table", "simulation": "table",
-        "brake_schedule": "array of tables"}
+        "brake_schedule": "array of tables", "seed": "integer", "friction": "table",
+        "actuator": "table", "brake": "table", "disturbance": "array of tables",
+        "sensor": "table", "computation": "table", "model_error": "table"}
 _ARM = {"model": "", "masses": "", "lengths": "", "com": "", "inertia": "",
         "rotor_inertia": "", "viscous": "", "coulomb": "", "coulomb_velocity": "",
         "gravity": "", "joint_names": "", "passive": "", "brakes": "", "torque_limit": ""}
@@ -164,6 +166,143 @@ _REFERENCE = {"type": "", "target": "", "start": "", "speed": "", "rise_time": "
               "velocity": "", "vmax": "", "amax": "", "t0": "", "file": ""}
 _SIMULATION = {"duration": "", "dt": "", "substeps": "", "integrator_dt": "", "log": ""}
 _BRAKE = {"t": "", "joint": "", "locked": ""}
+_FRICTION = ("viscous", "coulomb", "static", "stribeck_velocity")
+_ACTUATOR = ("torque_limit", "rate_limit", "lag", "gear", "rotor_inertia", "noise_std",
+             "ripple", "ripple_cycles", "ripple_phase")
+_BRAKE_FX = ("engage_delay", "release_delay", "holding_torque", "kinetic_torque")
+_DISTURBANCE = {"joint": "", "frame": "", "torque": "", "force": "", "t0": "", "t1": ""}
+_SENSOR = {"resolution": "", "counts_per_rev": "", "noise": "", "bias": "", "velocity": "",
+           "velocity_noise": "", "velocity_bias": "", "cutoff": "", "acceleration_std": ""}
+_COMPUTATION = {"delay": "", "jitter": ""}
+
+
+def _vector_or_inf(c, k, **opts):
+    """A vector that may contain the string "inf" (no limit)."""
+    v = c.get(k)
+    if v is None:
+        return None
+    items = v if isinstance(v, list) else [v]
+    if any(x == "inf" for x in items):
+        out = []
+        for x in items:
+            if x == "inf":
+                out.append(math.inf)
+            elif isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                c.fail(k, v, "must be numbers or \"inf\"")
+            else:
+                out.append(float(x))
+        return out
+    return c.vector(k, **opts)
+
+
+def _effects(src, config, arm, dt):
+    """The hardware effects of a scenario (docs/scenario.md), or None if none is given."""
+    from passivearm.sim.effects import Actuator, Brake, Disturbance, Effects, Friction, Sensor
+
+    def build(section, cls, keys, table, inf_keys=()):
+        c = _Checker(src, section, table, dict.fromkeys(keys, ""))
+        kw = {}
+        for k in keys:
+            if k in table:
+                v = _vector_or_inf(c, k) if k in inf_keys else c.vector(k)
+                kw[k] = v[0] if len(v) == 1 else v
+        return c.wrap(None, lambda: cls(**kw))
+
+    parts = {}
+    if "friction" in config:
+        parts["friction"] = build("friction", Friction, _FRICTION, config["friction"])
+    if "actuator" in config:
+        parts["actuator"] = build("actuator", Actuator, _ACTUATOR, config["actuator"],
+                                  inf_keys=("torque_limit", "rate_limit"))
+    if "brake" in config:
+        parts["brake"] = build("brake", Brake, _BRAKE_FX, config["brake"],
+                               inf_keys=("holding_torque", "kinetic_torque"))
+    dist = config.get("disturbance", [])
+    if not isinstance(dist, list):
+        raise ConfigError(f"{src}: disturbance must be an array of tables [[disturbance]]")
+    ds = []
+    for i, d in enumerate(dist):
+        c = _Checker(src, f"disturbance[{i}]", d, _DISTURBANCE)
+        kw = {"t0": c.number("t0", 0.0), "t1": c.number("t1", math.inf)}
+        if c.has("torque"):
+            kw["torque"] = c.number("torque")
+            j = c.get("joint")
+            if j is None:
+                c.fail("joint", None, "is required with torque")
+            c.wrap("joint", lambda j=j: arm.joint_index(j))
+            kw["joint"] = j
+        if c.has("force"):
+            kw["force"] = c.vector("force", scalar_ok=False)
+            kw["frame"] = c.string("frame", "tip")
+        ds.append(c.wrap(None, lambda kw=kw: Disturbance(**kw)))
+    if ds:
+        parts["disturbances"] = tuple(ds)
+    if "sensor" in config:
+        t = config["sensor"]
+        c = _Checker(src, "sensor", t, _SENSOR)
+        kw = {}
+        for k in ("resolution", "counts_per_rev", "noise", "bias", "velocity_noise",
+                  "velocity_bias"):
+            if k in t:
+                v = c.vector(k)
+                kw[k] = v[0] if len(v) == 1 else v
+        kw["velocity"] = c.string("velocity", "measured",
+                                  choices=("measured", "difference", "kalman"))
+        if c.has("cutoff"):
+            kw["cutoff"] = c.number("cutoff", positive=True)
+        if c.has("acceleration_std"):
+            kw["acceleration_std"] = c.number("acceleration_std", positive=True)
+        parts["sensor"] = c.wrap(None, lambda: Sensor(**kw))
+    if "computation" in config:
+        c = _Checker(src, "computation", config["computation"], _COMPUTATION)
+        parts["delay"] = c.integer("delay", 0, minimum=0)
+        parts["jitter"] = c.number("jitter", 0.0, nonneg=True)
+        if parts["jitter"] >= dt:
+            c.fail("jitter", parts["jitter"], f"must be shorter than simulation.dt = {dt} s")
+    if not parts:
+        return None
+    eff = Effects(**parts)
+    try:
+        eff.check(arm, dt)
+    except ConfigError as e:
+        raise ConfigError(f"{src}: {e}") from None
+    return eff
+
+
+def _model_error(src, table, arm, seed):
+    """The plant of a [model_error] table: the arm with its parameters scaled (the controller
+    keeps the [arm] model)."""
+    from passivearm.model.perturb import Normal, Uniform, perturb
+
+    if not isinstance(table, dict):
+        raise ConfigError(f"{src}: [model_error] must be a table")
+    spec = {}
+    for key, v in table.items():
+        where = f"model_error.{key}"
+        if isinstance(v, dict):
+            c = _Checker(src, f"model_error.{key}", v, {"distribution": "", "low": "",
+                                                         "high": "", "mean": "", "std": ""})
+            kind = c.string("distribution", required=True, choices=("uniform", "normal"))
+            if kind == "uniform":
+                spec[key] = c.wrap(None, lambda c=c: Uniform(c.number("low", required=True),
+                                                             c.number("high", required=True)))
+            else:
+                spec[key] = c.wrap(None, lambda c=c: Normal(c.number("mean", 1.0),
+                                                            c.number("std", required=True,
+                                                                     nonneg=True)))
+        elif isinstance(v, bool) or not isinstance(v, (int, float, list)):
+            raise ConfigError(f"{src}: {where} = {v!r}: a factor, a list of factors, or "
+                              "{distribution = 'uniform', low = .., high = ..}")
+        else:
+            spec[key] = v
+    if seed is None and any(isinstance(v, (Uniform, Normal)) for v in spec.values()):
+        raise ConfigError(f"{src}: [model_error] draws random factors: give seed = <integer> "
+                          "at the top level")
+    rng = np.random.default_rng([0 if seed is None else seed, 1])
+    try:
+        return perturb(arm, spec, rng=rng)
+    except PassiveArmError as e:
+        raise ConfigError(f"{src}: [model_error]: {e}") from None
 
 
 @dataclass
@@ -177,6 +316,8 @@ class Scenario:
     dt_control : s.  substeps : RK4 steps per control period.  locked : joints locked at 0.
     brake_schedule : list of :class:`~passivearm.sim.BrakeEvent`.  log : coordinates to record.
     reference_type : the ``reference.type``.  config : the file's content as read.
+    plant : the simulated arm (``arm`` unless [model_error] perturbs it).
+    effects : :class:`~passivearm.sim.effects.Effects` or None.  seed : the run's seed.
     """
 
     name: str
@@ -192,6 +333,9 @@ class Scenario:
     log: list[str]
     reference_type: str
     config: dict = field(default_factory=dict)
+    plant: Any = None
+    effects: Any = None
+    seed: int | None = None
 
     def run(self):
         """Simulate; returns (SimResult, stop) with stop = (t, measure) if the run stopped
@@ -199,11 +343,13 @@ class Scenario:
         from passivearm.sim import simulate
 
         try:
-            res = simulate(self.arm, self.controller, q0=self.q0, qd0=self.qd0,
+            rng = None if self.seed is None else np.random.default_rng(self.seed)
+            res = simulate(self.plant if self.plant is not None else self.arm,
+                           self.controller, q0=self.q0, qd0=self.qd0,
                            duration=self.duration, dt_control=self.dt_control,
                            substeps=self.substeps, locked=self.locked or None,
                            brake_schedule=self.brake_schedule, log=self.log,
-                           meta={"scenario": self.name})
+                           meta={"scenario": self.name}, effects=self.effects, rng=rng)
             return res, None
         except DynamicSingularityError as e:
             return e.result, (float(e.result.t[-1]) if e.result.t.size else 0.0,
@@ -434,10 +580,17 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
         if lk is None:
             b.fail("locked", None, "is required (true to lock, false to release)")
         events.append(BrakeEvent(t, joint, lk))
+    seed = top.integer("seed", None, minimum=0)
+    effects = _effects(source, config, arm, dt)
+    plant = arm
+    if "model_error" in config:
+        plant = _model_error(source, config["model_error"], arm, seed)
+    if effects is not None and effects.random and seed is None:
+        top.fail("seed", None, "is required: the effects draw noise or jitter (seed = 1)")
     return Scenario(name=name, arm=arm, controller=controller, q0=q0, qd0=qd0,
                     duration=duration, dt_control=dt, substeps=substeps, locked=locked,
                     brake_schedule=events, log=list(log), reference_type=kind,
-                    config=config)
+                    config=config, plant=plant, effects=effects, seed=seed)
 
 
 def load_scenario(path) -> Scenario:
@@ -467,7 +620,8 @@ def scenario_metrics(scn: Scenario, res, stop) -> dict:
            "min_abs_measure": float(np.nanmin(np.abs(res.measure)))
            if np.isfinite(res.measure).any() else None,
            "stopped_at": stop[0] if stop else None, "duration": scn.duration}
-    coords = scn.arm.coordinates(list(res.controlled))
+    coords = (scn.plant if scn.plant is not None else scn.arm).coordinates(
+        list(res.controlled))
     y = np.array([coords.value(q) for q in res.q])
     tail = res.t >= res.t[-1] - 0.2
     for i, c in enumerate(res.controlled):

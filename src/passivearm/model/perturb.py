@@ -1,0 +1,175 @@
+"""Model error: an arm whose parameters differ from another's by stated factors or seeded
+random factors (docs/method.md section 11).
+
+    p_plant = f p_model,   f a number, or drawn: Uniform(low, high), Normal(mean, std)
+
+``perturb(arm, spec, rng=rng)`` returns a new arm (same joints, actuation and names); the
+controller keeps the original, so ``simulate(perturb(arm, spec, rng=rng), controller)`` runs
+a controller on a wrong model. ``spec`` maps parameter names to factors::
+
+    {"masses": 1.2}                 every link's mass times 1.2
+    {"lengths[1]": 0.9}             link 1 (0-based) only
+    {"inertia.psi": Uniform(0.7, 1.3)}   the link of joint psi, a seeded uniform factor
+    {"com": [1.1, 0.95]}            one factor per joint
+
+Planar arms: :data:`PLANAR_PARAMETERS`. URDF arms: ``mass``, ``com`` (the centre-of-mass
+offset), ``inertia`` (the rotational inertia about the centre of mass) of each joint's child
+link, and ``armature``, ``damping``, ``friction`` per joint (:data:`URDF_PARAMETERS`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from passivearm.errors import ConfigError, ModelError, UnknownNameError
+
+#: parameter names of a planar arm (the columns of its parameter table)
+PLANAR_PARAMETERS = ("masses", "lengths", "com", "inertia", "rotor_inertia", "viscous",
+                     "coulomb", "coulomb_velocity")
+#: parameter names of a URDF arm
+URDF_PARAMETERS = ("mass", "com", "inertia", "armature", "damping", "friction")
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """A factor drawn uniformly from [low, high)."""
+
+    low: float
+    high: float
+
+    def __post_init__(self):
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.high > self.low):
+            raise ConfigError(f"Uniform({self.low}, {self.high}): need finite low < high")
+
+    def draw(self, rng, size):
+        return rng.uniform(self.low, self.high, size)
+
+
+@dataclass(frozen=True)
+class Normal:
+    """A factor drawn from N(mean, std^2)."""
+
+    mean: float = 1.0
+    std: float = 0.1
+
+    def __post_init__(self):
+        if not (math.isfinite(self.mean) and math.isfinite(self.std) and self.std >= 0):
+            raise ConfigError(f"Normal({self.mean}, {self.std}): need a finite mean and std >= 0")
+
+    def draw(self, rng, size):
+        return rng.normal(self.mean, self.std, size)
+
+
+_KEY = re.compile(r"^([a-z_]+)(?:\[(\d+)\]|\.(.+))?$")
+
+
+def _parse_key(arm, key: str, names: tuple[str, ...]):
+    m = _KEY.match(key) if isinstance(key, str) else None
+    if m is None or m.group(1) not in names:
+        raise UnknownNameError(f"unknown parameter {key!r} in the model-error spec; valid: "
+                               f"{', '.join(names)} (optionally name[i] or name.joint)")
+    name, idx, joint = m.groups()
+    if idx is not None:
+        if int(idx) >= arm.n:
+            raise UnknownNameError(f"parameter {key!r}: index {idx} out of range 0..{arm.n - 1}")
+        return name, [int(idx)]
+    if joint is not None:
+        return name, [arm.joint_index(joint)]
+    return name, list(range(arm.n))
+
+
+def factors(arm, spec: dict, *, rng=None) -> dict[str, np.ndarray]:
+    """{parameter name: (n,) factors} of ``spec`` on ``arm`` (1 where not perturbed); random
+    factors are drawn from ``rng`` in the order of the spec's keys."""
+    from passivearm.model.planar import PlanarArm
+
+    names = PLANAR_PARAMETERS if isinstance(arm, PlanarArm) else URDF_PARAMETERS
+    if not isinstance(spec, dict):
+        raise ConfigError(f"a model-error spec is a dict of parameter -> factor, got "
+                          f"{type(spec).__name__}")
+    out = {k: np.ones(arm.n) for k in names}
+    for key, f in spec.items():
+        name, idx = _parse_key(arm, key, names)
+        if isinstance(f, (Uniform, Normal)):
+            if rng is None:
+                raise ConfigError(f"parameter {key!r} has a random factor: pass "
+                                  "rng=numpy.random.default_rng(seed)")
+            v = f.draw(rng, len(idx))
+        else:
+            v = np.asarray(f, float).reshape(-1)
+            if v.size not in (1, len(idx)) or not np.all(np.isfinite(v)):
+                raise ConfigError(f"parameter {key!r}: factor {f!r} must be a finite number or "
+                                  f"{len(idx)} of them")
+            v = np.broadcast_to(v, (len(idx),))
+        if np.any(v < 0):
+            raise ConfigError(f"parameter {key!r}: factor {np.asarray(v).tolist()} is negative;"
+                              " a factor scales a physical parameter and must be >= 0")
+        out[name][idx] *= v
+    return out
+
+
+def perturb(arm, spec: dict, *, rng=None):
+    """A copy of ``arm`` with its parameters scaled by ``spec`` (module doc).
+
+    Raises :class:`UnknownNameError` for an unknown parameter, :class:`ConfigError` for a bad
+    factor, :class:`ModelError` if the result is not a valid arm (a zero mass or length).
+    """
+    from passivearm.model.planar import (
+        COM,
+        COULOMB,
+        COULOMB_VEL,
+        INERTIA,
+        LENGTH,
+        MASS,
+        ROTOR,
+        VISCOUS,
+        PlanarArm,
+    )
+
+    f = factors(arm, spec, rng=rng)
+    if isinstance(arm, PlanarArm):
+        P = arm.params
+        col = dict(masses=MASS, lengths=LENGTH, com=COM, inertia=INERTIA,
+                   rotor_inertia=ROTOR, viscous=VISCOUS, coulomb=COULOMB,
+                   coulomb_velocity=COULOMB_VEL)
+        v = {k: P[:, c] * f[k] for k, c in col.items()}
+        act = arm.actuation
+        return PlanarArm(v["masses"], v["lengths"], com=v["com"], inertia=v["inertia"],
+                         rotor_inertia=v["rotor_inertia"], viscous=v["viscous"],
+                         coulomb=v["coulomb"], coulomb_velocity=v["coulomb_velocity"],
+                         gravity=arm.gravity, passive=act.passive, brakes=act.brakes,
+                         torque_limit=act.torque_limit, joint_names=arm.joint_names,
+                         name=f"{arm.name} (perturbed)")
+    if hasattr(arm, "_model") and hasattr(arm, "armature"):
+        return _perturb_urdf(arm, f)
+    raise ModelError(f"perturb supports planar and URDF arms, not {type(arm).__name__}; build "
+                     "the plant from another model file instead")
+
+
+def _perturb_urdf(arm, f):
+    import copy
+
+    import pinocchio as pin
+
+    model = pin.Model(arm._model)
+    for j, name in enumerate(arm.joint_names):
+        jid = model.getJointId(name)
+        I = model.inertias[jid]
+        model.inertias[jid] = pin.Inertia(I.mass * f["mass"][j], I.lever * f["com"][j],
+                                          I.inertia * f["inertia"][j])
+    new = copy.copy(arm)
+    new.__init__(model, source=arm.source, joint_names=arm.joint_names,
+                 nq_per_joint=[2 if u else 1 for u in arm._unbounded],
+                 armature=np.array(arm.armature) * f["armature"],
+                 damping=np.array(arm.damping) * f["damping"],
+                 friction=np.array(arm.friction) * f["friction"], actuation=arm.actuation)
+    new.file_torque_limit = arm.file_torque_limit
+    new.joint_kinds = arm.joint_kinds
+    return new
+
+
+__all__ = ["Normal", "PLANAR_PARAMETERS", "URDF_PARAMETERS", "Uniform", "factors", "perturb"]
