@@ -153,7 +153,7 @@ _TOP = {"name": "output file stem", "description": "free text", "arm": "table",
         "brake_schedule": "array of tables", "seed": "integer", "friction": "table",
         "actuator": "table", "brake": "table", "disturbance": "array of tables",
         "sensor": "table", "computation": "table", "model_error": "table"}
-_ARM = {"model": "", "masses": "", "lengths": "", "com": "", "inertia": "",
+_ARM = {"file": "", "model": "", "masses": "", "lengths": "", "com": "", "inertia": "",
         "rotor_inertia": "", "viscous": "", "coulomb": "", "coulomb_velocity": "",
         "gravity": "", "joint_names": "", "passive": "", "brakes": "", "torque_limit": ""}
 _PAPER_ONLY_OVERRIDES = ("viscous", "coulomb", "coulomb_velocity", "passive", "brakes",
@@ -356,10 +356,21 @@ class Scenario:
                               float(e.measure))
 
 
-def _build_arm(src, table):
+def build_arm(src, table, base_dir="."):
+    """The arm of an ``[arm]`` table (docs/scenario.md); ConfigError naming the bad key."""
     from passivearm.model.planar import PlanarArm, paper_arm
 
     c = _Checker(src, "arm", table, _ARM)
+    if c.has("file"):
+        extra = [k for k in table if k != "file"]
+        if extra:
+            c.fail(extra[0], table[extra[0]], "arm.file takes no other [arm] keys (the file "
+                   "holds the whole arm)")
+        from passivearm.model.armfile import load_arm
+
+        path = Path(c.string("file"))
+        path = path if path.is_absolute() else Path(base_dir) / path
+        return c.wrap("file", lambda: load_arm(path))
     model = c.string("model", "paper", choices=("paper", "planar"))
     if model == "paper":
         extra = [k for k in table if k not in ("model",) + _PAPER_ONLY_OVERRIDES]
@@ -375,7 +386,9 @@ def _build_arm(src, table):
         v = c.vector(k, length=n, **opts)
         if v is not None:
             kw[k] = v
-    tl = c.vector("torque_limit", positive=True)
+    tl = _vector_or_inf(c, "torque_limit", positive=True)
+    if tl is not None and any(not x > 0 for x in tl):
+        c.fail("torque_limit", table["torque_limit"], "entries must be > 0")
     if tl is not None:
         kw["torque_limit"] = tl
     for k in ("passive", "brakes"):
@@ -538,7 +551,7 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
     for sect in ("control", "reference"):
         if sect not in config:
             raise ConfigError(f"{source}: table [{sect}] is required")
-    arm = _build_arm(source, config.get("arm", {}))
+    arm = build_arm(source, config.get("arm", {}), base_dir)
     q0, qd0, locked = _initial(source, config.get("initial", {"tip": [0.4, 0.0]}), arm)
     controlled, gains, policy, ff = _controller(source, config["control"], arm)
     y0 = arm.coordinates(controlled).value(q0)

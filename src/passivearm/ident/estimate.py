@@ -1,0 +1,295 @@
+"""Least-squares identification of the base parameters from recorded motor torques and
+measured positions (docs/method.md section 12).
+
+    q_f = filtfilt(butter(order, cutoff), q_meas),   qd = d q_f / dt,   qdd = d qd / dt
+    tau_f = filtfilt(butter(order, cutoff), tau)    (the same zero-phase filter)
+    [tau_f,a(t_k); 0] = Y_B(q_f, qd, qdd)(t_k) beta + e_k
+
+Only positions and motor torques are used; velocities and accelerations come from the
+zero-phase (forward-backward) filter, so they carry no lag. Rows used: every active joint's
+torque equation, and the passive joints' equations while their brake is released (their
+torque is then known to be zero: the passive joint still informs the fit, through the
+coupling). A locked passive joint's torque is the brake's, unknown: its rows are dropped.
+Samples within ``guard`` s of a brake change (an impact, which the filter smears) and at
+the record's ends (filter transients) are dropped too.
+
+Ordinary least squares on equations in N m: the passive rows (z = 0) are not reweighted,
+because their residual grows with the passive link's parameters (the noise of qdd times
+them), so weighting them by their own small residual would shrink those parameters towards
+zero (an errors-in-variables bias). Reported: beta with standard errors
+sigma_i = sqrt(s^2 [(A^T A)^-1]_ii), the condition number of A with unit-norm columns, and
+the relative residual ||A beta - z|| / ||z||. The torque held over [t_k, t_k+1) is
+averaged with the previous one, (tau_k-1 + tau_k) / 2, the torque the central difference
+at t_k sees.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from passivearm.errors import ConfigError, ModelError
+from passivearm.ident.regressor import (
+    BaseParameters,
+    Regressor,
+    base_parameters,
+    planar_from_standard,
+    regressor,
+)
+
+
+@dataclass
+class Record:
+    """Recorded data: t (N,) s, q (N, n) measured positions, rad; tau (N, r) motor torques,
+    N m; locked (N, n) brake states; joint_names."""
+
+    t: np.ndarray
+    q: np.ndarray
+    tau: np.ndarray
+    locked: np.ndarray
+    joint_names: tuple[str, ...]
+
+
+def record_from_result(res) -> Record:
+    """A :class:`Record` of a :class:`~passivearm.sim.SimResult`: the sensor's positions
+    (``signals["q_meas"]``) if recorded, else q; the torque that entered the actuator
+    (``signals["tau_applied"]``) if recorded, else the commanded torque."""
+    q = res.signals.get("q_meas", res.q)
+    tau = res.signals.get("tau_applied", res.tau)
+    return Record(np.asarray(res.t, float), np.asarray(q, float), np.asarray(tau, float),
+                  np.asarray(res.locked, bool), tuple(res.joint_names))
+
+
+def load_record(path, arm=None) -> Record:
+    """Read a data file: a result written by ``SimResult.to_csv`` / ``to_npz``, or a plain
+    CSV with a header row: the time (first column, s), one column per joint named by the
+    joint (rad), torque columns named ``tau_0 .. tau_{r-1}`` or ``tau_<joint>`` (N m), and
+    optionally ``<joint>_locked`` (0/1). Units in brackets after a name are ignored.
+    :class:`ConfigError` for a missing file or missing columns."""
+    from passivearm.sim.result import SimResult
+
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"data file {path} does not exist")
+    if path.suffix == ".npz":
+        return record_from_result(SimResult.load(path))
+    with open(path) as f:
+        first = f.readline()
+    if first.startswith("# "):
+        return record_from_result(SimResult.load(path))
+    if arm is None:
+        raise ConfigError("a plain CSV needs the arm (its joint names) to read the columns")
+    head = [h.split("[")[0].strip() for h in first.strip().split(",")]
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as e:
+        raise ConfigError(f"{path.name}: not a numeric CSV after the header: {e}") from None
+    if table.shape[1] != len(head):
+        raise ConfigError(f"{path.name}: {len(head)} header names but {table.shape[1]} columns")
+    names = arm.joint_names
+    missing = [j for j in names if j not in head]
+    if missing:
+        raise ConfigError(f"{path.name}: no position column for joints {missing}; the header "
+                          f"must name every joint ({list(names)})")
+    act = arm.actuation.active
+    tcols = []
+    for i, j in enumerate(act):
+        for cand in (f"tau_{i}", f"tau_{names[j]}"):
+            if cand in head:
+                tcols.append(head.index(cand))
+                break
+        else:
+            raise ConfigError(f"{path.name}: no torque column for motor {i} (joint "
+                              f"{names[j]!r}): name it tau_{i} or tau_{names[j]}")
+    lk = np.zeros((table.shape[0], arm.n), bool)
+    for i, j in enumerate(names):
+        if f"{j}_locked" in head:
+            lk[:, i] = table[:, head.index(f"{j}_locked")] > 0.5
+    return Record(table[:, 0], table[:, [head.index(j) for j in names]], table[:, tcols], lk,
+                  tuple(names))
+
+
+@dataclass
+class Identification:
+    """What :func:`identify` found.
+
+    Attributes
+    ----------
+    names : base parameter descriptions.  estimates, std_errors : (b,).
+    condition_number : of the weighted regressor with unit-norm columns.
+    residual : relative fit residual ||A beta - z|| / ||z||.  rows : equations used.
+    base : :class:`~passivearm.ident.regressor.BaseParameters`.  regressor : the
+    :class:`~passivearm.ident.regressor.Regressor`.  standard : (p,) the realised standard
+    parameters (closest to the prior).  arm : the identified arm, loadable by the controller.
+    """
+
+    names: tuple[str, ...]
+    estimates: np.ndarray
+    std_errors: np.ndarray
+    condition_number: float
+    residual: float
+    rows: int
+    base: BaseParameters
+    regressor: Regressor
+    standard: np.ndarray
+    arm: object
+    info: dict = field(default_factory=dict)
+
+    def table(self) -> list[dict]:
+        return [{"parameter": n, "estimate": float(e), "std_error": float(s),
+                 "relative_std_error": float(s / abs(e)) if e else float("inf")}
+                for n, e, s in zip(self.names, self.estimates, self.std_errors, strict=True)]
+
+    def summary(self) -> dict:
+        return {"base_parameters": self.table(), "condition_number": self.condition_number,
+                "residual": self.residual, "rows": self.rows,
+                "standard_parameters": dict(zip(self.regressor.names,
+                                                map(float, self.standard), strict=True)),
+                **self.info}
+
+    def save(self, out_dir) -> list[Path]:
+        """Write ``identification.json`` and the arm file (``arm.toml`` for a planar arm,
+        ``arm.urdf`` for a URDF arm) into out_dir; returns the paths."""
+        from passivearm.model.armfile import save_arm
+        from passivearm.sim.result import atomic_write
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(self.summary(), indent=2)
+        js = out / "identification.json"
+        atomic_write(js, lambda f: f.write(text + "\n"))
+        arm_path = save_arm(self.arm, out / ("arm.toml" if self.regressor.kind == "planar"
+                                             else "arm.urdf"))
+        return [js, Path(arm_path)]
+
+
+def derivatives(t, q, *, cutoff: float, order: int = 4):
+    """(q_f, qd, qdd) (N, n) by the zero-phase Butterworth filter and central differences."""
+    from scipy.signal import butter, filtfilt
+
+    dt = float(np.median(np.diff(t)))
+    fs = 1.0 / dt
+    if not (0 < cutoff < fs / 2):
+        raise ConfigError(f"cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency "
+                          f"{fs / 2:g} Hz of the data")
+    b, a = butter(order, cutoff / (fs / 2))
+    qf = filtfilt(b, a, q, axis=0)
+    qd = np.gradient(qf, dt, axis=0)
+    qdd = np.gradient(qd, dt, axis=0)
+    return qf, qd, qdd, (b, a)
+
+
+def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: int = 4,
+             decimate: int = 4, guard: float = 0.1, exclude=None, prior=None,
+             min_speed: float = 0.02) -> Identification:
+    """Identify the base parameters of ``arm``'s model from ``data`` (module doc).
+
+    Parameters
+    ----------
+    data : a :class:`Record`, a :class:`~passivearm.sim.SimResult` or a data file path
+        (:func:`load_record`).
+    arm : the model whose kinematics, actuation and names are known; its dynamic parameters
+        are the prior for the parts the data cannot identify.
+    friction : identify viscous and Coulomb friction per joint.
+    cutoff : Hz, zero-phase low-pass corner (about ten times the excitation's highest
+        harmonic; lower cuts the noise of qdd, which biases the passive links' parameters
+        down).  order : Butterworth order.
+    decimate : use every k-th sample.  guard : s dropped around brake changes and at the ends.
+    exclude : standard parameter names known to be zero; default the rotor inertia of every
+        passive joint (it has no motor).
+    prior : the arm whose parameters fill the unidentifiable parts (default ``arm``).
+    min_speed : rad/s; with friction, drop samples where an active joint moves slower
+        (where sgn(qd) is unreliable); 0 keeps all.
+
+    Raises ConfigError for data that does not fit the arm, ModelError if the data does not
+    excite the base parameters (rank-deficient regressor).
+    """
+    if isinstance(data, (str, Path)):
+        data = load_record(data, arm)
+    elif not isinstance(data, Record):
+        data = record_from_result(data)
+    n, r = arm.n, arm.actuation.r
+    if tuple(data.joint_names) != tuple(arm.joint_names):
+        raise ConfigError(f"the data's joints {list(data.joint_names)} are not the arm's "
+                          f"{list(arm.joint_names)}")
+    if data.tau.ndim != 2 or data.tau.shape[1] != r:
+        raise ConfigError(f"the data has {data.tau.shape[-1] if data.tau.ndim else 0} torque "
+                          f"columns; the arm has {r} motors")
+    if data.t.size < 50:
+        raise ConfigError(f"the data has {data.t.size} samples; identification needs a long "
+                          "excitation (thousands of samples)")
+    if not (np.all(np.isfinite(data.q)) and np.all(np.isfinite(data.tau))):
+        raise ConfigError("the data has non-finite positions or torques")
+    reg = regressor(prior if prior is not None else arm, friction=friction)
+    reg = Regressor(arm, reg.names, reg.values, reg.kind, reg.friction)
+    if exclude is None:
+        exclude = [f"J[{arm.joint_names[i]}]" for i in arm.actuation.passive]
+    base = base_parameters(reg, exclude=exclude)
+    qf, qd, qdd, (b, a) = derivatives(data.t, data.q, cutoff=cutoff, order=order)
+    from scipy.signal import filtfilt
+
+    # the torque tau_k is held over [t_k, t_k+1): the central-difference acceleration at t_k
+    # sees the mean of tau_k-1 and tau_k
+    tau_mid = data.tau.copy()
+    tau_mid[1:] = 0.5 * (data.tau[1:] + data.tau[:-1])
+    tauf = filtfilt(b, a, tau_mid, axis=0)
+    t = data.t
+    ok = (t >= t[0] + guard) & (t <= t[-1] - guard)
+    change = np.flatnonzero(np.any(data.locked[1:] != data.locked[:-1], axis=1)) + 1
+    for k in change:
+        ok &= np.abs(t - t[k]) > guard
+    if min_speed > 0 and friction:
+        ok &= np.all(np.abs(qd[:, list(arm.actuation.active)]) >= min_speed, axis=1)
+    idx = np.flatnonzero(ok)[::max(1, int(decimate))]
+    if idx.size < 10:
+        raise ConfigError("too few samples left after dropping the ends and brake changes")
+    passive = np.array(arm.actuation.passive, dtype=np.int64)
+    active = np.array(arm.actuation.active, dtype=np.int64)
+    rowsY, rowsz, rowj = [], [], []
+    for k in idx:
+        Y = reg.evaluate(qf[k], qd[k], qdd[k])
+        Yb = Y[:, base.keep]  # Y pi = Y_B beta: the dependent columns are Y_B K
+        tau_full = np.zeros(n)
+        tau_full[active] = tauf[k]
+        for i in range(n):
+            if i in passive and data.locked[k, i]:
+                continue
+            rowsY.append(Yb[i])
+            rowsz.append(tau_full[i])
+            rowj.append(i)
+    A = np.array(rowsY)
+    z = np.array(rowsz)
+    rowj = np.array(rowj)
+    Aw, zw = A, z
+    scale = np.linalg.norm(Aw, axis=0)
+    if np.any(scale == 0):
+        dead = [base.names[i] for i in np.flatnonzero(scale == 0)]
+        raise ModelError(f"the data does not excite {dead}; plan an excitation that moves "
+                         "every joint (passivearm.ident.excitation)")
+    cond = float(np.linalg.cond(Aw / scale))
+    beta, *_ = np.linalg.lstsq(Aw, zw, rcond=None)
+    res = Aw @ beta - zw
+    dof = max(1, zw.size - beta.size)
+    s2 = float(res @ res) / dof
+    cov = s2 * np.linalg.inv(Aw.T @ Aw)
+    se = np.sqrt(np.diag(cov))
+    residual = float(np.linalg.norm(A @ beta - z) / max(np.linalg.norm(z), 1e-300))
+    prior_pi = (regressor(prior, friction=friction).values if prior is not None
+                else reg.values)
+    pi = base.realise(beta, prior_pi)
+    if reg.kind == "planar":
+        arm_id = planar_from_standard(arm, pi, reg.names)
+    else:
+        from passivearm.ident.urdf_out import urdf_from_standard
+
+        arm_id = urdf_from_standard(arm, pi, reg.names)
+    return Identification(base.names, beta, se, cond, residual, int(z.size), base, reg, pi,
+                          arm_id, info={"cutoff_hz": cutoff, "samples": int(idx.size),
+                                        "decimate": int(decimate), "guard_s": guard})
+
+
+__all__ = ["Identification", "Record", "derivatives", "identify", "load_record",
+           "record_from_result"]
