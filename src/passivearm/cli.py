@@ -19,6 +19,7 @@ COMMANDS = (
     "passivearm.scenario",          # simulate SCENARIO.toml
     "passivearm.motion.cli",        # goto X Y
     "passivearm.model.crosscheck",  # crosscheck
+    "passivearm.ident.cli",         # identify DATA, excite
 )
 
 

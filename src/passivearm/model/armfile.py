@@ -64,8 +64,8 @@ def save_arm(arm, path) -> Path:
         lines = [f"# {getattr(arm, 'name', 'arm')}: passivearm planar arm file", "[arm]"]
         lines += [f"{k} = {_toml_value(v)}" for k, v in planar_arm_table(arm).items()]
         text = "\n".join(lines) + "\n"
-    elif hasattr(arm, "urdf_text"):
-        text = arm.urdf_text()
+    elif hasattr(arm, "_model") and hasattr(arm, "armature"):
+        text = urdf_text(arm)
     else:
         raise ConfigError(f"cannot write a {type(arm).__name__} as an arm file; planar and "
                           "URDF arms only")
@@ -102,4 +102,65 @@ def load_arm(path, **kwargs):
     raise ConfigError(f"arm file {path.name}: expected .toml, .urdf or .xml (MJCF)")
 
 
-__all__ = ["load_arm", "planar_arm_table", "save_arm"]
+__all__ = ["load_arm", "planar_arm_table", "save_arm", "urdf_text"]
+
+
+def urdf_text(arm) -> str:
+    """The URDF of a URDF arm with its current inertial parameters: the source file's text
+    with each moving joint's child link given the body's inertia (Pinocchio's, which merges
+    the links fixed to it; those links' own ``<inertial>`` are removed), and the joints'
+    ``<dynamics damping friction>`` set. The armature goes into the ``<passivearm>`` block."""
+    import xml.etree.ElementTree as ET
+
+    text = getattr(arm, "_text", None)
+    if not text:
+        raise ConfigError("this URDF arm has no source text to write back; load it with "
+                          "passivearm.model.urdf.load_urdf from a file")
+    root = ET.fromstring(text)
+    links = {ln.get("name"): ln for ln in root.findall("link")}
+    joints = root.findall("joint")
+    children: dict[str, list] = {}
+    for j in joints:
+        children.setdefault(j.find("parent").get("link"), []).append(j)
+    model = arm._model
+    for k, jn in enumerate(arm.joint_names):
+        j = next(x for x in joints if x.get("name") == jn)
+        child = j.find("child").get("link")
+        I = model.inertias[model.getJointId(jn)]
+        link = links[child]
+        old = link.find("inertial")
+        if old is not None:
+            link.remove(old)
+        inert = ET.SubElement(link, "inertial")
+        c = np.asarray(I.lever, float)
+        ET.SubElement(inert, "origin", xyz=" ".join(f"{x:.12g}" for x in c), rpy="0 0 0")
+        ET.SubElement(inert, "mass", value=f"{float(I.mass):.12g}")
+        Ic = np.asarray(I.inertia, float)
+        ET.SubElement(inert, "inertia", ixx=f"{Ic[0, 0]:.12g}", ixy=f"{Ic[0, 1]:.12g}",
+                      ixz=f"{Ic[0, 2]:.12g}", iyy=f"{Ic[1, 1]:.12g}", iyz=f"{Ic[1, 2]:.12g}",
+                      izz=f"{Ic[2, 2]:.12g}")
+        stack = [child]
+        while stack:  # links fixed below the child: merged into the body by Pinocchio
+            for cj in children.get(stack.pop(), []):
+                if cj.get("type") == "fixed":
+                    sub = links[cj.find("child").get("link")]
+                    si = sub.find("inertial")
+                    if si is not None:
+                        sub.remove(si)
+                    stack.append(sub.get("name"))
+        dyn = j.find("dynamics")
+        if dyn is None:
+            dyn = ET.SubElement(j, "dynamics")
+        dyn.set("damping", f"{float(arm.damping[k]):.12g}")
+        dyn.set("friction", f"{float(arm.friction[k]):.12g}")
+    ext = root.find("passivearm")
+    if ext is None:
+        ext = ET.SubElement(root, "passivearm")
+    for k, jn in enumerate(arm.joint_names):
+        el = next((e for e in ext.findall("joint") if e.get("name") == jn), None)
+        if el is None:
+            el = ET.SubElement(ext, "joint", name=jn)
+        el.set("armature", f"{float(arm.armature[k]):.12g}")
+        el.set("passive", "true" if k in arm.actuation.passive else "false")
+        el.set("brake", "true" if k in arm.actuation.brakes else "false")
+    return ET.tostring(root, encoding="unicode")

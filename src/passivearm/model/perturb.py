@@ -169,6 +169,7 @@ def _perturb_urdf(arm, f):
                  friction=np.array(arm.friction) * f["friction"], actuation=arm.actuation)
     new.file_torque_limit = arm.file_torque_limit
     new.joint_kinds = arm.joint_kinds
+    new._text = getattr(arm, "_text", None)
     return new
 
 
