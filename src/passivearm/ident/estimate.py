@@ -183,7 +183,7 @@ def derivatives(t, q, *, cutoff: float, order: int = 4):
 
 
 def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: int = 4,
-             decimate: int = 4, guard: float = 0.1, exclude=None, prior=None,
+             decimate: int = 4, guard: float | None = None, exclude=None, prior=None,
              min_speed: float = 0.02) -> Identification:
     """Identify the base parameters of ``arm``'s model from ``data`` (module doc).
 
@@ -197,7 +197,8 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
     cutoff : Hz, zero-phase low-pass corner (about ten times the excitation's highest
         harmonic; lower cuts the noise of qdd, which biases the passive links' parameters
         down).  order : Butterworth order.
-    decimate : use every k-th sample.  guard : s dropped around brake changes and at the ends.
+    decimate : use every k-th sample.  guard : s dropped around brake changes and at the ends,
+        where the filter smears a kink of q; default 2.5 / cutoff (2.5 of its periods).
     exclude : standard parameter names known to be zero; default the rotor inertia of every
         passive joint (it has no motor).
     prior : the arm whose parameters fill the unidentifiable parts (default ``arm``).
@@ -237,6 +238,8 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
     tau_mid[1:] = 0.5 * (data.tau[1:] + data.tau[:-1])
     tauf = filtfilt(b, a, tau_mid, axis=0)
     t = data.t
+    if guard is None:
+        guard = 2.5 / cutoff
     ok = (t >= t[0] + guard) & (t <= t[-1] - guard)
     change = np.flatnonzero(np.any(data.locked[1:] != data.locked[:-1], axis=1)) + 1
     for k in change:
