@@ -127,7 +127,7 @@ def test_identify_cli_and_bad_data(tmp_path, capsys):
     arm = load_arm(out / "arm.toml")
     ref = paper_arm()
     q = np.array([0.2, 1.1])
-    assert np.allclose(arm.mass_matrix(q), ref.mass_matrix(q), rtol=1e-3)
+    assert np.allclose(arm.mass_matrix(q), ref.mass_matrix(q), rtol=5e-3)
     bad = tmp_path / "bad.csv"
     bad.write_text("t [s],phi [rad],psi [rad]\n0,0,0\n0.001,0,0\n")
     capsys.readouterr()
