@@ -1,0 +1,777 @@
+"""Compiled closed-loop rollouts with hardware effects and model error (docs/method.md
+section 11): the steps of :func:`passivearm.sim.simulate.run_loop` with
+:class:`~passivearm.sim.effects.Effects` and of :class:`passivearm.sim.plant.EffectPlant`,
+sample by sample, in one numba kernel, so that robustness sweeps run at compiled speed.
+
+The controller runs on its model (packed table P), the plant on its own table PP (model
+error); per sample k:
+
+    q_meas = res round((q + bias + noise zq_k) / res),  qd_meas (tachometer, or the
+        backward difference with a first-order low-pass, or the model-based Kalman filter)
+    tau_k = control step (eq 9 + eq 8) on (q_meas, qd_meas)     (planar_control_step)
+    clipped (arm, actuator limits) -> delay line -> rate limit -> + noise ztau_k -> arm clip
+    the plant integrates with stick-slip friction, finite brakes, actuator lag and ripple,
+    reflected rotor inertia and the disturbance (tip force via J^T, joint torques), the new
+    input taking effect jitter u_k after t_k
+
+with every random number taken from the arrays :meth:`Effects.draws` returns, so that on the
+same seed this equals ``simulate`` (tested to 1e-12 on scenarios without ties in the stick-slip
+decisions). Brakes: locked from t = 0 throughout (schedules run in ``simulate``).
+
+Packed effect tables (one row per joint / motor):
+
+    EJ (n, 16): D, F_c, F_s, v_s, H (inf: ideal), H_k, -, -, N^2 J_r, res, noise, bias,
+                velocity noise, velocity bias, Kalman gain (2)
+    EA (r, 7):  torque limit, rate limit * dt, lag T, noise std, ripple, cycles * gear, phase
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm.control.fast import _P, _TAU, _TP, planar_control_step, reference_kernel
+from passivearm.control.law import OK, solve_inplace
+from passivearm.coords.planar import BEARING, JOINT, LINK, RADIUS, TIP_X, TIP_Y
+from passivearm.model.planar import planar_mass_bias, planar_tip
+from passivearm.sim.dynamics import constrained_qdd, impact_velocity
+
+# EJ columns
+J_D, J_FC, J_FS, J_VS, J_H, J_HK, J_X, J_RES, J_NQ, J_BQ, J_NV, J_BV, J_K0, J_K1 = (
+    0, 1, 2, 3, 4, 5, 8, 9, 10, 11, 12, 13, 14, 15)
+N_EJ = 16
+# EA columns
+A_LIM, A_RATE, A_LAG, A_NS, A_RIP, A_RK, A_RPH = range(7)
+N_EA = 7
+#: velocity modes
+V_MEASURED, V_DIFFERENCE, V_KALMAN = 0, 1, 2
+
+
+@njit(cache=True)
+def _static(EJ, engaged, i):
+    s = EJ[i, J_FS]
+    if engaged[i] and math.isfinite(EJ[i, J_H]):
+        s += EJ[i, J_H]
+    return s
+
+
+@njit(cache=True)
+def _kinetic(EJ, engaged, i, v):
+    vs = EJ[i, J_VS]
+    fc = EJ[i, J_FC]
+    if vs > 0.0:
+        x = abs(v) / vs
+        e = math.exp(-(x * x)) if x < 1e150 else 0.0
+        k = fc + (EJ[i, J_FS] - fc) * e
+    else:
+        k = fc
+    if engaged[i] and math.isfinite(EJ[i, J_H]):
+        k = k + EJ[i, J_HK]
+    return k
+
+
+@njit(cache=True)
+def _mass_bias(PP, gp, EJ, q, qd, M, b, work):
+    planar_mass_bias(PP, gp, q, qd, M, b, work)
+    n = q.shape[0]
+    for i in range(n):
+        M[i, i] += EJ[i, J_X]
+
+
+@njit(cache=True)
+def _accel(PP, gp, EJ, engaged, q, qd, tau, L, slip, sdir, qdd, tc, M, b, A, work):
+    """qdd and the holding torque tc (zero off L) of the constrained plant."""
+    n = q.shape[0]
+    _mass_bias(PP, gp, EJ, q, qd, M, b, work)
+    for i in range(n):
+        b[i] = b[i] + EJ[i, J_D] * qd[i]
+    for i in range(n):
+        if slip[i]:
+            b[i] = b[i] + sdir[i] * _kinetic(EJ, engaged, i, qd[i])
+        else:
+            b[i] = b[i] + 0.0
+    constrained_qdd(M, b, tau, L, qdd, A)
+    for i in range(n):
+        if L[i]:
+            s = 0.0
+            for j in range(n):
+                s += M[i, j] * qdd[j]
+            tc[i] = s + b[i] - tau[i]
+        else:
+            tc[i] = 0.0
+
+
+@njit(cache=True)
+def _joint_torque(s, q, a0, u, EA, active, ext, tau):
+    n = q.shape[0]
+    for i in range(n):
+        tau[i] = 0.0
+    for i in range(active.shape[0]):
+        T = EA[i, A_LAG]
+        a = u[i] + (a0[i] - u[i]) * math.exp(-s / T) if T > 0.0 else u[i]
+        if EA[i, A_RIP] != 0.0:
+            a = a + EA[i, A_RIP] * math.sin(EA[i, A_RK] * q[active[i]] + EA[i, A_RPH])
+        tau[active[i]] = a
+    for i in range(n):
+        tau[i] = tau[i] + ext[i]
+
+
+@njit(cache=True)
+def _ext(PP, q, dtq, df, has_force, out, pos, J, acc, qd0):
+    """Disturbance joint torques at q: dtq (n,) + J^T df (tip force)."""
+    n = q.shape[0]
+    if has_force:
+        planar_tip(PP, q, qd0, pos, J, acc)
+        for i in range(n):
+            out[i] = dtq[i] + (J[0, i] * df[0] + J[1, i] * df[1])
+    else:
+        for i in range(n):
+            out[i] = dtq[i] + 0.0
+
+
+@njit(cache=True)
+def _impact(PP, gp, EJ, q, qd, mask, M, b, A, work, out, zero):
+    _mass_bias(PP, gp, EJ, q, zero, M, b, work)
+    impact_velocity(M, qd, mask, out, A)
+    n = q.shape[0]
+    for i in range(n):
+        qd[i] = 0.0 if mask[i] else out[i]
+
+
+@njit(cache=True)
+def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, nsub, dtq, df,
+                 has_force, S):
+    """EffectPlant.integrate (passivearm.sim.plant) for nsub RK4 steps of h s. S: scratch
+    (rows: see hw scratch layout). Returns False if the state is not finite."""
+    n = q.shape[0]
+    r = active.shape[0]
+    M = S[0:n]
+    A = S[n:2 * n]
+    b = S[2 * n]
+    work = S[2 * n + 1:2 * n + 5]
+    r0 = 2 * n + 5
+    tau0 = S[r0]
+    qdd = S[r0 + 1]
+    tc = S[r0 + 2]
+    k1q, k1v, k2q, k2v, k3q, k3v, k4q, k4v = (S[r0 + 3], S[r0 + 4], S[r0 + 5], S[r0 + 6],
+                                              S[r0 + 7], S[r0 + 8], S[r0 + 9], S[r0 + 10])
+    qt = S[r0 + 11]
+    vt = S[r0 + 12]
+    ext = S[r0 + 13]
+    out = S[r0 + 14]
+    zero = S[r0 + 15]
+    pos = S[r0 + 16]
+    acc = S[r0 + 17]
+    Jt = S[r0 + 18:r0 + 20]
+    a0 = S[r0 + 20]
+    L = np.zeros(n, np.bool_)
+    slip = np.zeros(n, np.bool_)
+    cap = np.zeros(n, np.bool_)
+    sd = np.zeros(n)
+    for i in range(n):
+        zero[i] = 0.0
+    for _ in range(nsub):
+        for i in range(r):
+            a0[i] = a[i]
+        _ext(PP, q, dtq, df, has_force, ext, pos, Jt, acc, zero)
+        _joint_torque(0.0, q, a0, u, EA, active, ext, tau0)
+        # modes
+        for i in range(n):
+            Si = _static(EJ, engaged, i)
+            cap[i] = Si > 0.0
+            rigid = engaged[i] and math.isinf(EJ[i, J_H])
+            stuck[i] = (stuck[i] or (cap[i] and qd[i] == 0.0)) and cap[i] and not rigid
+        while True:
+            anys = False
+            for i in range(n):
+                if stuck[i]:
+                    anys = True
+            if not anys:
+                break
+            for i in range(n):
+                L[i] = (engaged[i] and math.isinf(EJ[i, J_H])) or stuck[i]
+                slip[i] = cap[i] and not L[i]
+            _accel(PP, gp, EJ, engaged, q, qd, tau0, L, slip, sdir, qdd, tc, M, b, A, work)
+            best = -1
+            ex = -math.inf
+            for i in range(n):
+                if stuck[i]:
+                    e = abs(tc[i]) - _static(EJ, engaged, i)
+                    if e > ex:
+                        ex = e
+                        best = i
+            if not ex > 0.0:
+                break
+            stuck[best] = False
+            sdir[best] = -math.copysign(1.0, tc[best])
+        for i in range(n):
+            L[i] = (engaged[i] and math.isinf(EJ[i, J_H])) or stuck[i]
+            slip[i] = cap[i] and not L[i]
+            if not L[i] and qd[i] != 0.0:
+                sdir[i] = 1.0 if qd[i] > 0.0 else -1.0
+            sd[i] = sdir[i]
+        # RK4 with the modes fixed
+        for stage in range(4):
+            if stage == 0:
+                for i in range(n):
+                    qt[i] = q[i]
+                    vt[i] = qd[i]
+                s = 0.0
+            elif stage == 1:
+                for i in range(n):
+                    qt[i] = q[i] + 0.5 * h * k1q[i]
+                    vt[i] = qd[i] + 0.5 * h * k1v[i]
+                s = 0.5 * h
+            elif stage == 2:
+                for i in range(n):
+                    qt[i] = q[i] + 0.5 * h * k2q[i]
+                    vt[i] = qd[i] + 0.5 * h * k2v[i]
+                s = 0.5 * h
+            else:
+                for i in range(n):
+                    qt[i] = q[i] + h * k3q[i]
+                    vt[i] = qd[i] + h * k3v[i]
+                s = h
+            _ext(PP, qt, dtq, df, has_force, ext, pos, Jt, acc, zero)
+            _joint_torque(s, qt, a0, u, EA, active, ext, tau0)
+            _accel(PP, gp, EJ, engaged, qt, vt, tau0, L, slip, sd, qdd, tc, M, b, A, work)
+            kq = k1q if stage == 0 else (k2q if stage == 1 else (k3q if stage == 2 else k4q))
+            kv = k1v if stage == 0 else (k2v if stage == 1 else (k3v if stage == 2 else k4v))
+            for i in range(n):
+                kq[i] = 0.0 if L[i] else vt[i]
+                kv[i] = qdd[i]
+        for i in range(n):
+            q[i] = q[i] + h / 6 * (k1q[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
+            qd[i] = qd[i] + h / 6 * (k1v[i] + 2 * k2v[i] + 2 * k3v[i] + k4v[i])
+        for i in range(r):
+            T = EA[i, A_LAG]
+            a[i] = u[i] + (a0[i] - u[i]) * math.exp(-h / T) if T > 0.0 else u[i]
+        stop = False
+        for i in range(n):
+            if slip[i] and qd[i] * sd[i] <= 0.0:
+                stuck[i] = True
+                stop = True
+        if stop:
+            for i in range(n):
+                L[i] = (engaged[i] and math.isinf(EJ[i, J_H])) or stuck[i]
+            _impact(PP, gp, EJ, q, qd, L, M, b, A, work, out, zero)
+        for i in range(n):
+            if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+                return False
+    return True
+
+
+def plant_scratch(n: int, r: int) -> np.ndarray:
+    """Scratch of :func:`_plant_steps` and the rollout kernel, shape (2 n + 32, max(n, r, 2))."""
+    return np.zeros((2 * n + 32, max(n, r, 2)))
+
+
+@njit(cache=True)
+def hw_rollout_kernel(P, g, kinds, idx, active, passive, policy, threshold, damping, tau_max,
+                      kp, kv, ki, zlim, feedforward, ref_kind, R, PP, gp, EJ, EA, engaged,
+                      vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQ, ZQD, ZT, UJ, q, qd,
+                      dt, nsub, N, band, ws, S, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref,
+                      T_tip, T_qm, T_qdm, T_ta, metrics):
+    """One closed-loop run with effects (module doc); q, qd (n,) advanced in place; metrics
+    (10,) as :data:`passivearm.sim.rollout.METRICS`. Returns the status."""
+
+    n = q.shape[0]
+    r = kinds.shape[0]
+    base = 3 * n + r + 2
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    z = np.zeros(r)
+    yref = np.zeros((3, r))
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    qs = np.zeros(n)
+    qds = np.zeros(n)
+    qprev = np.zeros(n)
+    vest = np.zeros(n)
+    kq = np.zeros(n)
+    kvv = np.zeros(n)
+    tau_known = np.zeros(r)
+    u = np.zeros(r)
+    u_prev = np.zeros(r)
+    u_plant_prev = np.zeros(r)
+    a = np.zeros(r)
+    pipe = np.zeros((max(delay, 1), r))
+    stuck = np.zeros(n, np.bool_)
+    sdir = np.zeros(n)
+    tf = np.zeros(n)
+    Mk = np.zeros((n, n))
+    bk = np.zeros(n)
+    Ak = np.zeros((n, n))
+    wk = np.zeros((4, n))
+    acc = np.zeros(n)
+    # initial modes as EffectPlant.reset_state
+    for i in range(n):
+        sdir[i] = 0.0 if qd[i] == 0.0 else (1.0 if qd[i] > 0.0 else -1.0)
+        rigid = engaged[i] and math.isinf(EJ[i, J_H])
+        stuck[i] = _static(EJ, engaged, i) > 0.0 and qd[i] == 0.0 and not rigid
+    t_prev = math.nan
+    saturated = False
+    peak = 0.0
+    min_mu = math.inf
+    mu0 = math.nan
+    max_err = 0.0
+    err = math.nan
+    last_bad = -1
+    status = OK
+    done = 0
+    last_mu = math.nan
+    if band < 0.0:
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(r):
+            tf[i] = y_d[i]
+    for k in range(N):
+        t = k * dt
+        # sensor
+        for i in range(n):
+            x = q[i] + EJ[i, J_BQ]
+            x = x + EJ[i, J_NQ] * ZQ[k, i]
+            res = EJ[i, J_RES]
+            qs[i] = np.round(x / res) * res if res > 0.0 else x
+            qds[i] = qd[i] + EJ[i, J_BV]
+            qds[i] = qds[i] + EJ[i, J_NV] * ZQD[k, i]
+        if vmode == V_DIFFERENCE:
+            if k == 0:
+                for i in range(n):
+                    qprev[i] = qs[i]
+                    vest[i] = 0.0
+                    qds[i] = 0.0
+            else:
+                for i in range(n):
+                    raw = (qs[i] - qprev[i]) / dt
+                    vest[i] = valpha * vest[i] + (1.0 - valpha) * raw
+                    qprev[i] = qs[i]
+                    qds[i] = vest[i]
+        elif vmode == V_KALMAN:
+            if k == 0:
+                for i in range(n):
+                    kq[i] = qs[i]
+                    kvv[i] = 0.0
+                    qds[i] = 0.0
+            else:
+                for i in range(n):
+                    tf[i] = 0.0
+                for i in range(r):
+                    tf[active[i]] = tau_known[i]
+                planar_mass_bias(P, g, kq, kvv, Mk, bk, wk)
+                constrained_qdd(Mk, bk, tf, engaged, acc, Ak)
+                for i in range(n):
+                    qp = kq[i] + dt * kvv[i] + 0.5 * dt * dt * acc[i]
+                    vp = kvv[i] + dt * acc[i]
+                    e = qs[i] - qp
+                    kq[i] = qp + EJ[i, J_K0] * e
+                    kvv[i] = vp + EJ[i, J_K1] * e
+                    if engaged[i]:
+                        kvv[i] = 0.0
+                    qds[i] = kvv[i]
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(r):
+                ydd_d[i] = 0.0
+        mu, status = planar_control_step(P, g, kinds, idx, active, passive, engaged, policy,
+                                         threshold, damping, tau_max, kp, kv, ki, zlim, t, qs,
+                                         qds, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = 0.0
+            for i in range(r):
+                d = 0.02 * abs(tf[i] - y[i])
+                if d > band:
+                    band = d
+            if band < 1e-9:
+                band = 1e-9
+        sat = False
+        err = 0.0
+        for i in range(r):
+            c = tau[i]
+            if c > tau_max[i]:
+                c = tau_max[i]
+                sat = True
+            elif c < -tau_max[i]:
+                c = -tau_max[i]
+                sat = True
+            lim = EA[i, A_LIM]
+            if c > lim:
+                c = lim
+                sat = True
+            elif c < -lim:
+                c = -lim
+                sat = True
+            tau[i] = c
+            if abs(c) > peak:
+                peak = abs(c)
+        saturated = sat
+        # the error of the true plant's coordinate (y of ws is the measured one)
+        planar_tip(PP, q, qd, ws[base + _TP], ws[0:2], ws[2])
+        # plant's controlled coordinates for the metrics: recompute with the plant table
+        for i in range(r):
+            e = abs(y_d[i] - _plant_coord(PP, kinds[i], idx[i], q, ws[base + _TP]))
+            if e > err:
+                err = e
+        if err > max_err:
+            max_err = err
+        if err > band:
+            last_bad = k
+        am = abs(mu)
+        if k == 0:
+            mu0 = am
+        if am < min_mu:
+            min_mu = am
+        # computation delay, rate limit, noise
+        for i in range(r):
+            tau_known[i] = tau[i]
+        if delay > 0:
+            for i in range(r):
+                u[i] = pipe[0, i]
+            for j in range(delay - 1):
+                for i in range(r):
+                    pipe[j, i] = pipe[j + 1, i]
+            for i in range(r):
+                pipe[delay - 1, i] = tau[i]
+        else:
+            for i in range(r):
+                u[i] = tau[i]
+        for i in range(r):
+            rate = EA[i, A_RATE]
+            lo = u_prev[i] - rate
+            hi = u_prev[i] + rate
+            if u[i] < lo:
+                u[i] = lo
+            elif u[i] > hi:
+                u[i] = hi
+            u_prev[i] = u[i]
+            u[i] = u[i] + EA[i, A_NS] * ZT[k, i]
+        if keep:
+            for i in range(n):
+                T_q[k, i] = q[i]
+                T_qd[k, i] = qd[i]
+                T_qm[k, i] = qs[i]
+                T_qdm[k, i] = qds[i]
+            for i in range(r):
+                T_tau[k, i] = tau[i]
+                T_ta[k, i] = u[i]
+                T_ref[k, i] = y_d[i]
+                T_y[k, i] = _plant_coord(PP, kinds[i], idx[i], q, ws[base + _TP])
+            T_mu[k] = mu
+            T_tip[k, 0] = ws[base + _TP, 0]
+            T_tip[k, 1] = ws[base + _TP, 1]
+        done = k + 1
+        if k < N - 1:
+            for i in range(r):  # the engine clips to the arm's limits again
+                c = u[i]
+                if c > tau_max[i]:
+                    c = tau_max[i]
+                elif c < -tau_max[i]:
+                    c = -tau_max[i]
+                u[i] = c
+            delta = jitter * UJ[k]
+            ok = True
+            if delta > 0.0:
+                ok = _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir,
+                                  u_plant_prev, delta, 1, DTQ[k], DF[k], has_force, S)
+            if ok:
+                ok = _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u,
+                                  (dt - delta) / nsub, nsub, DTQ[k], DF[k], has_force, S)
+            for i in range(r):
+                u_plant_prev[i] = u[i]
+            if not ok:
+                status = 2
+                done = k
+                break
+    metrics[0] = err
+    if status != OK or last_bad == done - 1:
+        metrics[1] = math.nan
+    else:
+        metrics[1] = (last_bad + 1) * dt
+    metrics[2] = peak
+    metrics[3] = min_mu
+    metrics[4] = mu0
+    metrics[5] = done
+    metrics[6] = status
+    metrics[7] = max_err
+    metrics[8] = last_mu
+    metrics[9] = band
+    return status
+
+
+@njit(cache=True)
+def _plant_coord(PP, kind, i, q, tip):
+    """The plant's value of a planar coordinate (kinds of passivearm.coords.planar: tip x,
+    tip y, joint angle, ...); tip holds the plant's tip position."""
+    if kind == TIP_X:
+        return tip[0]
+    if kind == TIP_Y:
+        return tip[1]
+    return _other_coord(PP, kind, i, q, tip)
+
+
+@njit(cache=True)
+def _other_coord(PP, kind, i, q, tip):
+    if kind == JOINT:
+        return q[i]
+    if kind == RADIUS:
+        return math.sqrt(tip[0] * tip[0] + tip[1] * tip[1])
+    if kind == BEARING:
+        return math.atan2(tip[1], tip[0])
+    if kind == LINK:
+        s = 0.0
+        for j in range(i + 1):
+            s += q[j]
+        return s
+    return math.nan
+
+
+@njit(cache=True, parallel=True)
+def hw_batch_kernel(P, g, kinds, idx, active, passive, policy, threshold, damping, tau_max,
+                    KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs, engaged,
+                    vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs, ZTs, UJs, Q0,
+                    QD0, dt, nsub, N, BAND, WS, SS, MET):
+    """Rollout m of len(Q0) with its own plant table PPs[m], effect tables EJs[m], EAs[m],
+    draws ZQs[m] ..., gains and band; metrics only (MET (M, 10))."""
+    M = Q0.shape[0]
+    nch = WS.shape[0]
+    n = Q0.shape[1]
+    r = KP.shape[1]
+    for c in prange(nch):
+        lo = c * M // nch
+        hi = (c + 1) * M // nch
+        ws = WS[c]
+        S = SS[c]
+        dummy2 = np.zeros((1, n))
+        dummyr = np.zeros((1, r))
+        dummy1 = np.zeros(1)
+        dummyt = np.zeros((1, 2))
+        for m in range(lo, hi):
+            q = Q0[m].copy()
+            qd = QD0[m].copy()
+            hw_rollout_kernel(P, g, kinds, idx, active, passive, policy, threshold, damping,
+                              tau_max, KP[m], KV[m], KI[m], ZL[m], feedforward, ref_kind, RR[m],
+                              PPs[m], gp, EJs[m], EAs[m], engaged, vmode, valpha, delay, jitter,
+                              DTQ, DF, has_force, ZQs[m], ZQDs[m], ZTs[m], UJs[m], q, qd, dt,
+                              nsub, N, BAND[m], ws, S, False, dummy2, dummy2, dummyr, dummy1,
+                              dummyr, dummyr, dummyt, dummy2, dummy2, dummyr, MET[m])
+
+
+# -- packing and the Python entry points ------------------------------------------------------
+def pack_effects(plant, effects, dt_control: float, model=None):
+    """The packed tables of ``effects`` on ``plant`` (module doc): a dict with PP, EJ, EA,
+    vmode, valpha, delay, jitter. :class:`ConfigError` for what the kernel does not run
+    (schedules of brake events, forces at frames other than the tip, an explicit estimator
+    object other than the built-in ones)."""
+    from passivearm.control.estimation import FiniteDifference, ModelKalman
+    from passivearm.errors import ConfigError
+    from passivearm.sim.effects import Effects
+    from passivearm.sim.simulate import velocity_estimator
+
+    effects = effects or Effects()
+    effects.check(plant, dt_control)
+    n, r = plant.n, plant.actuation.r
+    EJ = np.zeros((n, N_EJ))
+    EJ[:, J_H] = math.inf
+    EJ[:, J_HK] = math.inf
+    if effects.friction is not None:
+        f = effects.friction.arrays(n)
+        EJ[:, J_D], EJ[:, J_FC] = f["viscous"], f["coulomb"]
+        EJ[:, J_FS], EJ[:, J_VS] = f["static"], f["stribeck_velocity"]
+    brakes = list(plant.actuation.brakes)
+    if effects.brake is not None:
+        b = effects.brake.arrays(len(brakes))
+        EJ[brakes, J_H], EJ[brakes, J_HK] = b["holding_torque"], b["kinetic_torque"]
+    EA = np.zeros((r, N_EA))
+    EA[:, A_LIM] = math.inf
+    EA[:, A_RATE] = math.inf
+    active = list(plant.actuation.active)
+    if effects.actuator is not None:
+        a = effects.actuator.arrays(r)
+        EA[:, A_LIM], EA[:, A_RATE] = a["torque_limit"], a["rate_limit"] * dt_control
+        EA[:, A_LAG], EA[:, A_NS] = a["lag"], a["noise_std"]
+        EA[:, A_RIP], EA[:, A_RK] = a["ripple"], a["ripple_cycles"] * a["gear"]
+        EA[:, A_RPH] = a["ripple_phase"]
+        EJ[active, J_X] = a["gear"] ** 2 * a["rotor_inertia"]
+    if effects.sensor is not None:
+        sa = effects.sensor.arrays(n)
+        EJ[:, J_RES], EJ[:, J_NQ], EJ[:, J_BQ] = sa["resolution"], sa["noise"], sa["bias"]
+        EJ[:, J_NV], EJ[:, J_BV] = sa["velocity_noise"], sa["velocity_bias"]
+    est = velocity_estimator(effects, plant, model if model is not None else plant,
+                             dt_control)
+    vmode, valpha = V_MEASURED, 0.0
+    if isinstance(est, FiniteDifference):
+        vmode, valpha = V_DIFFERENCE, est.a
+    elif isinstance(est, ModelKalman):
+        vmode = V_KALMAN
+        EJ[:, J_K0], EJ[:, J_K1] = est.K[:, 0], est.K[:, 1]
+    elif est is not None:
+        raise ConfigError(f"the compiled rollout runs the built-in velocity estimators, not "
+                          f"{type(est).__name__}; use passivearm.sim.simulate")
+    for d in effects.disturbances:
+        if d.force is not None and d.frame != "tip":
+            raise ConfigError("the compiled rollout applies forces at the tip only")
+    return {"PP": np.ascontiguousarray(plant.params), "gp": np.ascontiguousarray(
+        plant.gravity), "EJ": EJ, "EA": EA, "vmode": vmode, "valpha": float(valpha),
+        "delay": int(effects.delay), "jitter": float(effects.jitter)}
+
+
+def disturbance_tables(plant, effects, N: int, dt_control: float):
+    """DTQ (N, n) joint torques and DF (N, 2) tip force at the control instants, and whether
+    there is a force."""
+    n = plant.n
+    DTQ, DF = np.zeros((N, n)), np.zeros((N, 2))
+    has_force = False
+    for d in (effects.disturbances if effects is not None else ()):
+        for k in range(N):
+            v = d.value(k * dt_control)
+            if d.torque is not None:
+                DTQ[k, plant.joint_index(d.joint)] += v
+            else:
+                DF[k] += v
+        has_force = has_force or d.force is not None
+    return DTQ, DF, has_force
+
+
+def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=None,
+                    duration: float, dt_control: float = 1e-3, substeps: int = 1, locked=None,
+                    band: float | None = None, meta=None):
+    """Compiled :func:`~passivearm.sim.simulate.simulate` of a CouplingController (on its
+    model arm) driving ``plant`` (default the model) with ``effects``, random numbers drawn
+    from ``rng`` exactly as ``simulate`` draws them: the same SimResult (with ``signals``
+    q_meas, qd_meas, tau_applied) and ``meta["metrics"]`` as
+    :func:`passivearm.sim.rollout.rollout`."""
+    from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+    from passivearm.sim.effects import Effects
+    from passivearm.sim.plant import EffectPlant
+    from passivearm.sim.result import SimResult
+    from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
+    from passivearm.sim.simulate import Simulator, control_timing
+
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    dt_control, substeps = control_timing(dt_control, substeps)
+    model = controller.arm
+    plant = plant if plant is not None else model
+    if plant.n != model.n or plant.actuation.active != model.actuation.active:
+        raise ConfigError("the plant and the controller's arm must have the same joints and "
+                          "motors")
+    from passivearm.model.planar import PlanarArm
+
+    if not isinstance(plant, PlanarArm):
+        raise ConfigError("the compiled rollout needs a planar plant; use simulate")
+    plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
+    effects = effects or Effects()
+    pk = pack_effects(plant, effects, dt_control, model)
+    sim = Simulator(plant, dt_control=dt_control)
+    lk = sim._lock_mask(locked)
+    ep = EffectPlant(plant, effects)
+    q, qd = plant.check_state(q0, qd0)
+    ep.reset_state(q, qd, lk)
+    q, qd = ep.q.copy(), ep.qd.copy()
+    N = int(round(duration / dt_control)) + 1
+    n, r = plan.n, plan.r
+    d = effects.draws(rng, N, n, r)
+    DTQ, DF, has_force = disturbance_tables(plant, effects, N, dt_control)
+    T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
+             measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)),
+             tip=np.empty((N, 2)), qm=np.empty((N, n)), qdm=np.empty((N, n)),
+             ta=np.empty((N, r)))
+    metrics = np.empty(N_METRICS)
+    pol = controller.policy
+    from passivearm.control.fast import workspace
+
+    status = hw_rollout_kernel(
+        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, pol.code,
+        pol.threshold, pol.damping, model.actuation.torque_limit_array, kp, kv, ki, zlim,
+        bool(controller.feedforward), kind, R, pk["PP"], pk["gp"], pk["EJ"], pk["EA"], lk,
+        pk["vmode"], pk["valpha"], pk["delay"], pk["jitter"], DTQ, DF, has_force, d.zq, d.zqd,
+        d.ztau, d.ujit, q, qd, float(dt_control), int(substeps), N,
+        -1.0 if band is None else float(band), workspace(n, r), plant_scratch(n, r), True,
+        T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], T["qm"],
+        T["qdm"], T["ta"], metrics)
+    done = int(metrics[5])
+    mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
+    res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
+                    tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
+                    joint_names=tuple(plant.joint_names), coord_names=("x", "y"),
+                    controlled=tuple(controller.controlled),
+                    meta={"arm": getattr(plant, "name", "planar"),
+                          "controller": repr(controller), "dt_control": dt_control,
+                          "substeps": substeps, "duration": duration,
+                          "q0": np.asarray(q0).tolist(), "engine": "compiled rollout (effects)",
+                          "effects": repr(effects), "metrics": mdict, **(meta or {})},
+                    signals={"q_meas": T["qm"][:done], "qd_meas": T["qdm"][:done],
+                             "tau_applied": T["ta"][:done]})
+    if status == 1:
+        mu = mdict["last_measure"]
+        e = DynamicSingularityError(
+            f"dynamic singularity at t={done * dt_control:.4g} s controlling "
+            f"{list(controller.controlled)}: measure {mu:.3g} below {pol.threshold:g}; switch "
+            "the controlled coordinate, plan around it, or choose policy 'damped'", mu)
+        e.result = res
+        raise e
+    if status == 2:
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
+                           " step or the gains")
+        e.result = res
+        raise e
+    return res
+
+
+def batch_effects(arm, plan, plants, effects, seeds, M: int, N: int, dt_control: float):
+    """Per-rollout tables for :func:`hw_batch_kernel`: PPs (M, n, 8), EJs (M, n, 16),
+    EAs (M, r, 7), draws (M, N, ...), and the shared scalars. ``plants``: None, one arm or M
+    arms; ``effects``: None, one Effects or M of them (their delay, jitter, velocity mode and
+    disturbances must agree); ``seeds``: None or M ints (rng = default_rng(seed_m))."""
+    from passivearm.errors import ConfigError
+    from passivearm.sim.effects import Effects
+
+    def per(x, what):
+        if x is None or not isinstance(x, (list, tuple)):
+            return [x] * M
+        if len(x) != M:
+            raise ConfigError(f"{len(x)} {what} given for {M} rollouts; give one or {M}")
+        return list(x)
+
+    pl = [p if p is not None else arm for p in per(plants, "plants")]
+    ef = [e if e is not None else Effects() for e in per(effects, "effects")]
+    sd = per(None if seeds is None else list(seeds), "seeds")
+    n, r = plan.n, plan.r
+    packs = [pack_effects(p, e, dt_control, arm) for p, e in zip(pl, ef, strict=True)]
+    shared = {(pk["vmode"], pk["delay"], pk["jitter"]) for pk in packs}
+    if len(shared) > 1:
+        raise ConfigError("the rollouts of one batch must share the delay, the jitter and the "
+                          "velocity estimator; split the batch")
+    if any(e.disturbances != ef[0].disturbances for e in ef):
+        raise ConfigError("the rollouts of one batch must share the disturbances")
+    for p in pl:
+        if p.n != n or p.actuation.active != arm.actuation.active:
+            raise ConfigError("every plant of a batch must have the controller arm's joints")
+    draws = [e.draws(None if s is None else np.random.default_rng(int(s)), N, n, r)
+             for e, s in zip(ef, sd, strict=True)]
+    DTQ, DF, has_force = disturbance_tables(pl[0], ef[0], N, dt_control)
+    engaged = None
+    return dict(PPs=np.ascontiguousarray(np.array([pk["PP"] for pk in packs])),
+                EJs=np.ascontiguousarray(np.array([pk["EJ"] for pk in packs])),
+                EAs=np.ascontiguousarray(np.array([pk["EA"] for pk in packs])),
+                ZQs=np.ascontiguousarray(np.array([d.zq for d in draws])),
+                ZQDs=np.ascontiguousarray(np.array([d.zqd for d in draws])),
+                ZTs=np.ascontiguousarray(np.array([d.ztau for d in draws])),
+                UJs=np.ascontiguousarray(np.array([d.ujit for d in draws])),
+                vmode=packs[0]["vmode"], valpha=packs[0]["valpha"], delay=packs[0]["delay"],
+                jitter=packs[0]["jitter"], DTQ=DTQ, DF=DF, has_force=has_force,
+                gp=np.ascontiguousarray(pl[0].gravity), plants=pl, effects=ef,
+                engaged=engaged)
+
+
+__all__ = ["V_DIFFERENCE", "V_KALMAN", "V_MEASURED", "batch_effects", "disturbance_tables",
+           "hw_batch_kernel", "hw_rollout_kernel", "pack_effects", "plant_scratch",
+           "rollout_effects", "solve_inplace"]
