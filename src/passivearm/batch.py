@@ -485,6 +485,34 @@ class RolloutBatch:
             "measure_drop", "status", "success", "steps", "max_error", "band")}
 
 
+def _effects_batch(arm, plan, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
+                   dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET):
+    """rollout_batch on per-rollout plants, effects and seeds (hw_batch_kernel)."""
+    from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
+    from passivearm.sim.plant import EffectPlant
+
+    M = Q0.shape[0]
+    n, r = plan.n, plan.r
+    be = batch_effects(arm, plan, plant, effects, seeds, M, N, float(dt_control))
+    Q0 = Q0.copy()
+    QD0 = QD0.copy()
+    if lk.any():  # the engagement impact on each plant (with its reflected inertia)
+        for k in range(M):
+            ep = EffectPlant(be["plants"][k], be["effects"][k])
+            ep.reset_state(Q0[k], QD0[k], lk)
+            QD0[k] = ep.qd
+    nch = _n_chunks(M) if parallel else 1
+    WS = np.zeros((nch, ws_rows(n, r), n))
+    SS = np.zeros((nch,) + plant_scratch(n, r).shape)
+    hw_batch_kernel(plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                    policy.code, policy.threshold, policy.damping,
+                    arm.actuation.torque_limit_array, KP, KV, KI, ZL, bool(feedforward), kind,
+                    RR, be["PPs"], be["gp"], be["EJs"], be["EAs"], lk, be["vmode"],
+                    be["valpha"], be["delay"], be["jitter"], be["DTQ"], be["DF"],
+                    be["has_force"], be["ZQs"], be["ZQDs"], be["ZTs"], be["UJs"], Q0, QD0,
+                    float(dt_control), int(substeps), N, BAND, WS, SS, MET)
+
+
 def _per_rollout(name, value, N, r):
     """value as (N, r): from (r,), (N, r), a scalar, or (N,) when r = 1."""
     a = np.asarray(value, dtype=float)
@@ -500,7 +528,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
                   omega=None, duration: float = 3.0, dt_control: float = 1e-3,
                   substeps: int = 1, policy: SingularityPolicy | None = None, locked=None,
                   feedforward: bool = True, keep: str = "metrics", tol: float = 1e-4,
-                  band=None, parallel: bool = True) -> RolloutBatch:
+                  band=None, parallel: bool = True, plant=None, effects=None,
+                  seeds=None) -> RolloutBatch:
     """N closed-loop rollouts of the coupling controller (eq 9 + eq 8) at compiled speed.
 
     Each rollout k is what ``simulate(arm, CouplingController(arm, controlled,
@@ -524,6 +553,15 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     tol : final error (units of y) below which a settled run counts as a success.
     band : settling band (N,) or scalar; default 2 % of each run's step.
     parallel : split the rollouts over the cores.
+    plant : the simulated arm(s): None (``arm``, a perfect model), one PlanarArm, or a
+        sequence of N (per-rollout model error, e.g. ``[perturb(arm, spec, rng=...) ...]``);
+        the controllers always run on ``arm``.
+    effects : one :class:`~passivearm.sim.effects.Effects` or a sequence of N (per-rollout
+        effect parameters; delay, jitter, estimator and disturbances shared).
+    seeds : (N,) ints: rollout k draws its noise from ``default_rng(seeds[k])`` exactly as
+        ``simulate(..., rng=default_rng(seeds[k]))`` does.
+    With any of these three the batch runs :func:`passivearm.sim.hw_rollout.hw_batch_kernel`
+    (metrics only; ``passivearm.sim.hw_rollout.rollout_effects`` gives one trajectory).
 
     Returns
     -------
@@ -601,7 +639,13 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     TTAU, TY, TREF = (np.full((Nt, Tl, r), np.nan) for _ in range(3))
     TMU, TTIP = np.full((Nt, Tl), np.nan), np.full((Nt, Tl, 2), np.nan)
     MET = np.zeros((M, N_METRICS))
-    if M:
+    if M and (plant is not None or effects is not None or seeds is not None):
+        if keep_t:
+            raise ConfigError("rollout_batch with plant/effects/seeds keeps metrics only; use "
+                              "passivearm.sim.hw_rollout.rollout_effects for a trajectory")
+        _effects_batch(arm, plan, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
+                       dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET)
+    elif M:
         nch = _n_chunks(M) if parallel else 1
         scratch = (np.zeros((nch, ws_rows(n, r), n)),
                    np.zeros((nch,) + planar_workspace(n).shape), np.zeros((nch, n)),

@@ -533,8 +533,9 @@ def _other_coord(PP, kind, i, q, tip):
 
 
 @njit(cache=True, parallel=True)
-def hw_batch_kernel(P, g, kinds, idx, active, passive, policy, threshold, damping, tau_max,
-                    KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs, engaged,
+def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+                    tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs,
+                    engaged,
                     vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs, ZTs, UJs, Q0,
                     QD0, dt, nsub, N, BAND, WS, SS, MET):
     """Rollout m of len(Q0) with its own plant table PPs[m], effect tables EJs[m], EAs[m],
