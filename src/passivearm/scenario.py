@@ -26,7 +26,26 @@ from typing import Any
 
 import numpy as np
 
+from passivearm.control import (
+    ConstantVelocity,
+    CouplingController,
+    PIDGains,
+    Ramp,
+    Samples,
+    SingularityPolicy,
+    Step,
+    Trapezoid,
+)
 from passivearm.errors import ConfigError, DynamicSingularityError, PassiveArmError
+from passivearm.experiments.metrics import settling_time
+from passivearm.experiments.registry import ExperimentResult
+from passivearm.model.armfile import load_arm
+from passivearm.model.perturb import Normal, Uniform, perturb
+from passivearm.model.planar import PlanarArm, paper_arm
+from passivearm.report.output import jsonable, save_figure
+from passivearm.sim import BrakeEvent, simulate
+from passivearm.sim.effects import Actuator, Brake, Disturbance, Effects, Friction, Sensor
+from passivearm.sim.result import atomic_write
 
 _REF_TYPES = ("step", "ramp", "trapezoid", "constant_velocity", "csv")
 
@@ -197,8 +216,6 @@ def _vector_or_inf(c, k, **opts):
 
 def _effects(src, config, arm, dt):
     """The hardware effects of a scenario (docs/scenario.md), or None if none is given."""
-    from passivearm.sim.effects import Actuator, Brake, Disturbance, Effects, Friction, Sensor
-
     def build(section, cls, keys, table, inf_keys=()):
         c = _Checker(src, section, table, dict.fromkeys(keys, ""))
         kw = {}
@@ -272,8 +289,6 @@ def _effects(src, config, arm, dt):
 def _model_error(src, table, arm, seed):
     """The plant of a [model_error] table: the arm with its parameters scaled (the controller
     keeps the [arm] model)."""
-    from passivearm.model.perturb import Normal, Uniform, perturb
-
     if not isinstance(table, dict):
         raise ConfigError(f"{src}: [model_error] must be a table")
     spec = {}
@@ -340,8 +355,6 @@ class Scenario:
     def run(self):
         """Simulate; returns (SimResult, stop) with stop = (t, measure) if the run stopped
         at a dynamic singularity (policy ``"raise"``), else None."""
-        from passivearm.sim import simulate
-
         try:
             rng = None if self.seed is None else np.random.default_rng(self.seed)
             res = simulate(self.plant if self.plant is not None else self.arm,
@@ -358,16 +371,12 @@ class Scenario:
 
 def build_arm(src, table, base_dir="."):
     """The arm of an ``[arm]`` table (docs/scenario.md); ConfigError naming the bad key."""
-    from passivearm.model.planar import PlanarArm, paper_arm
-
     c = _Checker(src, "arm", table, _ARM)
     if c.has("file"):
         extra = [k for k in table if k != "file"]
         if extra:
             c.fail(extra[0], table[extra[0]], "arm.file takes no other [arm] keys (the file "
                    "holds the whole arm)")
-        from passivearm.model.armfile import load_arm
-
         path = Path(c.string("file"))
         path = path if path.is_absolute() else Path(base_dir) / path
         return c.wrap("file", lambda: load_arm(path))
@@ -451,8 +460,6 @@ def _initial(src, table, arm):
 
 
 def _reference(src, table, y0, base_dir):
-    from passivearm.control import ConstantVelocity, Ramp, Samples, Step, Trapezoid
-
     c = _Checker(src, "reference", table, _REFERENCE)
     kind = c.string("type", required=True, choices=_REF_TYPES)
     r = y0.size
@@ -495,8 +502,6 @@ def _reference(src, table, y0, base_dir):
 
 
 def _controller(src, table, arm):
-    from passivearm.control import PIDGains, SingularityPolicy
-
     c = _Checker(src, "control", table, _CONTROL)
     controlled = c.names("controlled")
     if controlled is None:
@@ -540,9 +545,6 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
 
     Raises :class:`ConfigError` naming the first bad key and its value (module doc).
     """
-    from passivearm.control import CouplingController
-    from passivearm.sim import BrakeEvent
-
     top = _Checker(source, "", config, _TOP)
     name = top.string("name", default_name)
     if not name or any(ch in name for ch in "/\\") or name.startswith("."):
@@ -624,8 +626,6 @@ def scenario_metrics(scn: Scenario, res, stop) -> dict:
     """Metrics of a scenario run (SI units): final and steady-state (last 0.2 s) error of each
     controlled coordinate against its reference, settling time (2 %) for a step, peak torque,
     min |singularity measure|, and the singularity stop time (None if none)."""
-    from passivearm.experiments.metrics import settling_time
-
     if not res.t.size:
         return {"peak_torque": None, "min_abs_measure": None,
                 "stopped_at": stop[0] if stop else None, "duration": scn.duration}
@@ -653,11 +653,7 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
 
     Returns dict(scenario, result, stop, metrics, files, out_dir).
     """
-    from passivearm.experiments.registry import ExperimentResult
     from passivearm.report.figures import figures_for
-    from passivearm.report.output import jsonable, save_figure
-    from passivearm.sim.result import atomic_write
-
     scn = load_scenario(path)
     out = Path(out_dir) if out_dir is not None else Path(f"{scn.name}-out")
     if out.exists() and not out.is_dir():

@@ -9,8 +9,15 @@ import pytest
 
 from passivearm import ConfigError, CouplingController, PlanarArm, Step, paper_arm, simulate
 from passivearm.cli import main
-from passivearm.ident import base_parameters, excitation, identify, regressor, run_excitation
-from passivearm.model.armfile import load_arm, save_arm
+from passivearm.ident import (
+    base_parameters,
+    excitation,
+    identify,
+    regressor,
+    run_excitation,
+    save_arm,
+)
+from passivearm.model.armfile import load_arm
 from passivearm.model.perturb import Uniform, perturb
 from passivearm.sim.effects import Effects, Sensor
 

@@ -31,8 +31,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg import solve_discrete_are
 
 from passivearm.errors import ConfigError
+from passivearm.kernels.dynamics import constrained_qdd
 
 
 class FDMemory(NamedTuple):
@@ -83,8 +85,6 @@ class KFMemory(NamedTuple):
 
 def kalman_gain(dt: float, position_std: float, acceleration_std: float) -> np.ndarray:
     """Steady-state gain K (2,) of one joint's filter (module doc)."""
-    from scipy.linalg import solve_discrete_are
-
     F = np.array([[1.0, dt], [0.0, 1.0]])
     B = np.array([[0.5 * dt * dt], [dt]])
     Q = acceleration_std ** 2 * (B @ B.T)
@@ -125,13 +125,15 @@ class ModelKalman:
     def step(self, memory: KFMemory, q, tau, locked=None):
         """(qd_hat (n,), new memory): predict with the model under ``tau`` (r,), correct with
         the measured positions q (n,)."""
-        from passivearm.sim.dynamics import forward_dynamics
-
         dt = self.dt
-        tau_full = np.zeros(self.arm.n)
+        n = self.arm.n
+        tau_full = np.zeros(n)
         tau_full[self._active] = np.asarray(tau, float)
         lk = None if locked is None else np.asarray(locked, bool)
-        acc = forward_dynamics(self.arm, memory.q, memory.v, tau_full, lk)
+        M, b = self.arm.mass_and_bias(memory.q, memory.v)
+        acc = np.empty(n)
+        constrained_qdd(M, b, tau_full, np.zeros(n, np.bool_) if lk is None else lk, acc,
+                        np.empty((n, n)))
         qp = memory.q + dt * memory.v + 0.5 * dt * dt * acc
         vp = memory.v + dt * acc
         e = np.asarray(q, float) - qp

@@ -5,10 +5,10 @@ positions (docs/method.md section 12): the regressor and base parameters
 (:mod:`~passivearm.ident.estimate`), and ``passivearm identify`` (:mod:`~passivearm.ident.cli`).
 """
 
-from passivearm.ident.estimate import Identification, Record, identify, load_record
+from passivearm.ident.estimate import Identification, Record, identify, load_record, save_arm
 from passivearm.ident.excitation import Excitation, excitation, fourier_reference, run_excitation
 from passivearm.ident.regressor import BaseParameters, Regressor, base_parameters, regressor
 
 __all__ = ["BaseParameters", "Excitation", "Identification", "Record", "Regressor",
            "base_parameters", "excitation", "fourier_reference", "identify", "load_record",
-           "regressor", "run_excitation"]
+           "regressor", "run_excitation", "save_arm"]

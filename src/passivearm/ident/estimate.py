@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import butter, filtfilt
 
 from passivearm.errors import ConfigError, ModelError
 from passivearm.ident.regressor import (
@@ -39,6 +40,9 @@ from passivearm.ident.regressor import (
     planar_from_standard,
     regressor,
 )
+from passivearm.ident.urdf_out import urdf_from_standard
+from passivearm.model.armfile import arm_text
+from passivearm.sim.result import SimResult, atomic_write
 
 
 @dataclass
@@ -69,8 +73,6 @@ def load_record(path, arm=None) -> Record:
     joint (rad), torque columns named ``tau_0 .. tau_{r-1}`` or ``tau_<joint>`` (N m), and
     optionally ``<joint>_locked`` (0/1). Units in brackets after a name are ignored.
     :class:`ConfigError` for a missing file or missing columns."""
-    from passivearm.sim.result import SimResult
-
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"data file {path} does not exist")
@@ -153,9 +155,6 @@ class Identification:
     def save(self, out_dir) -> list[Path]:
         """Write ``identification.json`` and the arm file (``arm.toml`` for a planar arm,
         ``arm.urdf`` for a URDF arm) into out_dir; returns the paths."""
-        from passivearm.model.armfile import save_arm
-        from passivearm.sim.result import atomic_write
-
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         text = json.dumps(self.summary(), indent=2)
@@ -163,13 +162,19 @@ class Identification:
         atomic_write(js, lambda f: f.write(text + "\n"))
         arm_path = save_arm(self.arm, out / ("arm.toml" if self.regressor.kind == "planar"
                                              else "arm.urdf"))
-        return [js, Path(arm_path)]
+        return [js, arm_path]
+
+
+def save_arm(arm, path) -> Path:
+    """Write ``arm``'s file (:func:`passivearm.model.armfile.arm_text`) to path, atomically."""
+    path = Path(path)
+    _, text = arm_text(arm)
+    atomic_write(path, lambda f: f.write(text))
+    return path
 
 
 def derivatives(t, q, *, cutoff: float, order: int = 4):
     """(q_f, qd, qdd) (N, n) by the zero-phase Butterworth filter and central differences."""
-    from scipy.signal import butter, filtfilt
-
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
     if not (0 < cutoff < fs / 2):
@@ -230,8 +235,6 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
         exclude = [f"J[{arm.joint_names[i]}]" for i in arm.actuation.passive]
     base = base_parameters(reg, exclude=exclude)
     qf, qd, qdd, (b, a) = derivatives(data.t, data.q, cutoff=cutoff, order=order)
-    from scipy.signal import filtfilt
-
     # the torque tau_k is held over [t_k, t_k+1): the central-difference acceleration at t_k
     # sees the mean of tau_k-1 and tau_k
     tau_mid = data.tau.copy()
@@ -286,8 +289,6 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
     if reg.kind == "planar":
         arm_id = planar_from_standard(arm, pi, reg.names)
     else:
-        from passivearm.ident.urdf_out import urdf_from_standard
-
         arm_id = urdf_from_standard(arm, pi, reg.names)
     return Identification(base.names, beta, se, cond, residual, int(z.size), base, reg, pi,
                           arm_id, info={"cutoff_hz": cutoff, "samples": int(idx.size),
@@ -295,4 +296,4 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
 
 
 __all__ = ["Identification", "Record", "derivatives", "identify", "load_record",
-           "record_from_result"]
+           "record_from_result", "save_arm"]

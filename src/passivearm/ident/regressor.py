@@ -99,8 +99,7 @@ def _planar_tau(P, g, q, qd, qdd, work):
 
 
 def _planar_Y(arm, q, qd, qdd, friction):
-    from passivearm.model.planar import COM, COULOMB, INERTIA, LENGTH, MASS, N_PARAM, ROTOR, \
-        VISCOUS
+    from passivearm.model.planar import COM, COULOMB, INERTIA, LENGTH, MASS, N_PARAM, ROTOR, VISCOUS
 
     n = arm.n
     q = np.asarray(q, float)

@@ -1,18 +1,33 @@
 """Arm files: a planar arm as TOML (the keys of a scenario's ``[arm]`` table with
-``model = "planar"``, docs/scenario.md), a URDF arm as URDF. ``save_arm`` writes one,
-``load_arm`` reads one back (what ``passivearm identify`` writes, and what a scenario's
-``arm.file`` and the controller load).
+``model = "planar"``, docs/scenario.md), a URDF arm as URDF. :func:`arm_text` gives a file's
+text (``passivearm.ident.save_arm`` writes it), :func:`load_arm` reads one back (what
+``passivearm identify`` writes, and what a scenario's ``arm.file`` and the controller load).
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
 from passivearm.errors import ConfigError, ModelFileError
+from passivearm.model.mjcf import load_mjcf
+from passivearm.model.planar import (
+    COM,
+    COULOMB,
+    COULOMB_VEL,
+    INERTIA,
+    LENGTH,
+    MASS,
+    ROTOR,
+    VISCOUS,
+    PlanarArm,
+    paper_arm,
+)
+from passivearm.model.urdf import load_urdf
 
 
 def _toml_value(v) -> str:
@@ -28,17 +43,6 @@ def _toml_value(v) -> str:
 
 def planar_arm_table(arm) -> dict:
     """The ``[arm]`` table (model = "planar") that rebuilds a PlanarArm exactly."""
-    from passivearm.model.planar import (
-        COM,
-        COULOMB,
-        COULOMB_VEL,
-        INERTIA,
-        LENGTH,
-        MASS,
-        ROTOR,
-        VISCOUS,
-    )
-
     P = arm.params
     act = arm.actuation
     t = {"model": "planar", "masses": P[:, MASS].tolist(), "lengths": P[:, LENGTH].tolist(),
@@ -53,30 +57,53 @@ def planar_arm_table(arm) -> dict:
     return t
 
 
-def save_arm(arm, path) -> Path:
-    """Write ``arm`` to ``path``: TOML (an ``[arm]`` table) for a planar arm, URDF for a URDF
-    arm. Written atomically."""
-    from passivearm.model.planar import PlanarArm
-    from passivearm.sim.result import atomic_write
-
-    path = Path(path)
+def arm_text(arm) -> tuple[str, str]:
+    """(suffix, text) of the arm file of ``arm``: ``.toml`` (an ``[arm]`` table) for a planar
+    arm, ``.urdf`` for a URDF arm."""
     if isinstance(arm, PlanarArm):
         lines = [f"# {getattr(arm, 'name', 'arm')}: passivearm planar arm file", "[arm]"]
         lines += [f"{k} = {_toml_value(v)}" for k, v in planar_arm_table(arm).items()]
-        text = "\n".join(lines) + "\n"
-    elif hasattr(arm, "_model") and hasattr(arm, "armature"):
-        text = urdf_text(arm)
-    else:
-        raise ConfigError(f"cannot write a {type(arm).__name__} as an arm file; planar and "
-                          "URDF arms only")
-    atomic_write(path, lambda f: f.write(text))
-    return path
+        return ".toml", "\n".join(lines) + "\n"
+    if hasattr(arm, "_model") and hasattr(arm, "armature"):
+        return ".urdf", urdf_text(arm)
+    raise ConfigError(f"cannot write a {type(arm).__name__} as an arm file; planar and URDF "
+                      "arms only")
+
+
+_PLANAR_KEYS = ("model", "masses", "lengths", "com", "inertia", "rotor_inertia", "viscous",
+                "coulomb", "coulomb_velocity", "gravity", "joint_names", "passive", "brakes",
+                "torque_limit", "name")
+
+
+def arm_from_table(table: dict, where: str = "arm file"):
+    """A PlanarArm from an ``[arm]`` table with model = "planar" (or "paper" with the paper
+    arm's overrides); ModelFileError for unknown keys, ModelError for bad values."""
+    if not isinstance(table, dict):
+        raise ModelFileError(f"{where}: [arm] must be a table")
+    unknown = [k for k in table if k not in _PLANAR_KEYS]
+    if unknown:
+        raise ModelFileError(f"{where}: unknown key arm.{unknown[0]}; allowed: "
+                             f"{', '.join(_PLANAR_KEYS)}")
+    kw = {k: ([math.inf if x == "inf" else x for x in v] if isinstance(v, list)
+              else (math.inf if v == "inf" else v)) for k, v in table.items()}
+    model = kw.pop("model", "planar")
+    if model == "paper":
+        return paper_arm(**kw)
+    if model != "planar":
+        raise ModelFileError(f"{where}: arm.model = {model!r}: 'planar' or 'paper'")
+    try:
+        masses, lengths = kw.pop("masses"), kw.pop("lengths")
+    except KeyError as e:
+        raise ModelFileError(f"{where}: arm.{e.args[0]} is required") from None
+    if "passive" not in kw:
+        raise ModelFileError(f"{where}: arm.passive is required (the passive joints)")
+    return PlanarArm(masses, lengths, **kw)
 
 
 def load_arm(path, **kwargs):
-    """Read an arm file: ``.toml`` (an ``[arm]`` table, model = "planar" or "paper") or a
-    URDF/MJCF file (``kwargs`` go to :func:`passivearm.model.urdf.load_urdf` /
-    :func:`~passivearm.model.mjcf.load_mjcf`)."""
+    """Read an arm file: ``.toml`` (an ``[arm]`` table, :func:`arm_from_table`) or a URDF /
+    MJCF file (``kwargs`` go to :func:`passivearm.model.urdf.load_urdf` /
+    :func:`passivearm.model.mjcf.load_mjcf`)."""
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"arm file {path} does not exist")
@@ -88,21 +115,12 @@ def load_arm(path, **kwargs):
             raise ModelFileError(f"{path.name}: not valid TOML: {e}") from None
         if "arm" not in cfg:
             raise ModelFileError(f"{path.name}: no [arm] table")
-        from passivearm.scenario import build_arm
-
-        return build_arm(path.name, cfg["arm"], path.parent)
+        return arm_from_table(cfg["arm"], path.name)
     if path.suffix == ".urdf":
-        from passivearm.model.urdf import load_urdf
-
         return load_urdf(path, **kwargs)
     if path.suffix == ".xml":
-        from passivearm.model.mjcf import load_mjcf
-
         return load_mjcf(path, **kwargs)
     raise ConfigError(f"arm file {path.name}: expected .toml, .urdf or .xml (MJCF)")
-
-
-__all__ = ["load_arm", "planar_arm_table", "save_arm", "urdf_text"]
 
 
 def urdf_text(arm) -> str:
@@ -110,8 +128,6 @@ def urdf_text(arm) -> str:
     with each moving joint's child link given the body's inertia (Pinocchio's, which merges
     the links fixed to it; those links' own ``<inertial>`` are removed), and the joints'
     ``<dynamics damping friction>`` set. The armature goes into the ``<passivearm>`` block."""
-    import xml.etree.ElementTree as ET
-
     text = getattr(arm, "_text", None)
     if not text:
         raise ConfigError("this URDF arm has no source text to write back; load it with "

@@ -14,12 +14,15 @@ The plant simulated is the arm given to :func:`simulate`; the controller may hol
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
+from passivearm.control.estimation import FiniteDifference, ModelKalman
+from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
+from passivearm.model.planar import PlanarArm
 from passivearm.sim.dynamics import (
     brake_impact,
     planar_hold_step,
@@ -28,6 +31,7 @@ from passivearm.sim.dynamics import (
     rk4_step,
 )
 from passivearm.sim.effects import Effects, Sensor
+from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 
 
@@ -116,12 +120,8 @@ class Simulator(Engine):
         dt_control, substeps = control_timing(dt_control, substeps, dt)
         self._plant = None
         if effects is not None and effects.plant_side:
-            from passivearm.sim.plant import EffectPlant
-
             effects.check(arm, dt_control)
             self._plant = EffectPlant(arm, effects)
-        from passivearm.model.planar import PlanarArm
-
         self.arm = arm
         self.dt_control = float(dt_control)
         self.substeps = int(substeps)
@@ -148,8 +148,6 @@ class Simulator(Engine):
         bad = [self.arm.joint_names[i] for i in np.flatnonzero(self.locked)
                if i not in self.arm.actuation.brakes]
         if bad:
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"joints {bad} have no brake to lock")
         self._u_prev = np.zeros(self._active.size)
         if self._plant is not None:
@@ -171,8 +169,6 @@ class Simulator(Engine):
             return
         for i in np.flatnonzero(new & ~self.locked):
             if i not in self.arm.actuation.brakes:
-                from passivearm.errors import ActuationError
-
                 raise ActuationError(f"joint {self.arm.joint_names[i]!r} has no brake to lock")
         if np.any(new & ~self.locked):
             self.qd = brake_impact(self.arm, self.q, self.qd, new)
@@ -221,8 +217,6 @@ class Simulator(Engine):
                                      "step or the gains")
             return self.q, self.qd
         if tau.shape != (self._active.size,):
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"torque has shape {tau.shape}; the arm has "
                                  f"{self._active.size} motors")
         if not np.all(np.isfinite(tau)):
@@ -246,8 +240,6 @@ class Simulator(Engine):
 
     def _step_effects(self, tau, delay):
         if tau.shape != (self._active.size,):
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"torque has shape {tau.shape}; the arm has "
                                  f"{self._active.size} motors")
         if not np.all(np.isfinite(tau)):
@@ -305,8 +297,6 @@ def _merge_effects(effects, sensor):
         return effects
     if effects is not None and effects.sensor is not None and effects.sensor != sensor:
         raise ConfigError("give the sensor as sensor= or as effects.sensor, not both")
-    import dataclasses
-
     return dataclasses.replace(effects or Effects(), sensor=sensor)
 
 
@@ -329,8 +319,6 @@ def velocity_estimator(effects: Effects | None, arm, model, dt_control: float):
     s = effects.sensor
     if s is None or s.velocity == "measured":
         return None
-    from passivearm.control.estimation import FiniteDifference, ModelKalman
-
     if s.velocity == "difference":
         return FiniteDifference(dt_control, cutoff=s.cutoff)
     a = s.arrays(arm.n)
@@ -369,8 +357,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     carm = getattr(controller, "arm", None)
     if carm is not None and carm is not arm and (
             carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
-        from passivearm.errors import ActuationError
-
         raise ActuationError(
             f"the controller's arm (joints {list(carm.joint_names)}, active "
             f"{list(carm.actuation.active)}) does not match the plant (joints "
@@ -387,8 +373,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 "simulator (docs/models.md lists what MuJoCo can express)")
     sim.reset(q0, qd0, locked)
     steps = int(round(duration / dt_control))
-    from passivearm.model.planar import PlanarArm
-
     controlled = tuple(getattr(controller, "controlled", ()))
     if log is None:
         log = ["x", "y"] if isinstance(arm, PlanarArm) else [
