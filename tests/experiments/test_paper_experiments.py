@@ -23,7 +23,8 @@ def get(results, name):
 
 def test_registry_lists_the_paper_figures_in_order():
     names = list(EXPERIMENTS)
-    for n in ("fig4a", "fig4b", "fig4_realistic", "fig5a", "fig5b", "fig6", "fig7"):
+    for n in ("fig4a", "fig4b", "fig4_hardware", "robustness", "fig5a", "fig5b", "fig6",
+              "fig7"):
         assert n in names
     assert names.index("fig4a") < names.index("fig5a") < names.index("fig6") < \
         names.index("fig7")
@@ -71,17 +72,38 @@ def test_fig4a_branches_differ_and_fig4b_branches_mirror(results):
     assert any("mirror" in n for n in b.notes)
 
 
-def test_realistic_variant_has_errors_of_the_papers_order(results):
+def test_hardware_variant_has_errors_of_the_papers_order(results):
+    """Encoders, friction with stiction, lag and delay: steady-state errors from micrometres
+    to a millimetre, far above the ideal run's; the sensitivity study covers its grid and
+    names the setting closest to both paper numbers; every value marked as a choice."""
     ideal = get(results, "fig4a")
-    real = get(results, "fig4_realistic")
+    hw = get(results, "fig4_hardware")
     for ctrl in ("y", "x"):
-        for br in ("psi_pos", "psi_neg"):
-            m = real.metrics[f"{ctrl}_{br}"]
-            # quantisation + unmodelled friction: tens of micrometres to a millimetre
-            assert 5e-6 < m["steady_state_error"] < 1e-3
-    assert real.metrics["y_psi_pos"]["steady_state_error"] > \
-        100 * ideal.metrics["psi_pos"]["steady_state_error"]
-    assert "realistic" in real.caption
+        m = hw.metrics[f"{ctrl}_psi_pos"]
+        assert 1e-6 < m["steady_state_error"] < 1e-3
+    assert hw.metrics["y_psi_pos"]["steady_state_error"] > \
+        10 * ideal.metrics["psi_pos"]["steady_state_error"]
+    s = hw.data["sensitivity"]
+    assert s["error_y"].shape == (s["counts_psi"].size, s["coulomb_psi"].size)
+    assert np.isfinite(s["error_y"]).mean() > 0.5
+    # the encoder and the passive joint's friction matter: the errors span a decade
+    assert np.nanmax(s["error_y"]) > 10 * np.nanmin(s["error_y"])
+    assert "sensitivity_best" in hw.metrics
+    assert any("project's choice" in n for n in hw.notes)
+    assert "project's choice" in hw.caption
+
+
+def test_robustness_to_model_error(results):
+    rb = get(results, "robustness")
+    d = rb.data["robustness"]
+    f = d["factors"]
+    assert f[0] == 0.5 and f[-1] == 1.5
+    i1 = int(np.argmin(np.abs(f - 1.0)))
+    # the exact model is stable and precise; the mass errors are rejected by the closed loop
+    assert d["stable_y"][:, i1].all() and d["stable_x"][:, i1].all()
+    k = d["parameters"].index("masses.psi")
+    assert d["stable_y"][k].all()
+    assert np.nanmax(d["error_y"][k]) < 1e-3
 
 
 @pytest.mark.parametrize("name,ctrl", [("fig5a", "y"), ("fig5b", "x")])

@@ -96,7 +96,7 @@ def test_report_puts_the_paper_beside_the_simulation(quick_run):
     assert "<td>0.14</td>" in table and "<td>0.08</td>" in table
     ideal = summary["experiments"]["fig4a"]["metrics"]["psi_pos"]["steady_state_error"] * 1e3
     assert f"<td>{ideal:.3g}</td>" in table
-    assert "ideal" in text and "realistic" in text and "2 % band" in text
+    assert "ideal" in text and "hardware-like" in text and "2 % band" in text
 
 
 def test_interrupted_run_leaves_no_report(tmp_path, monkeypatch):

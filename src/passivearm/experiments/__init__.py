@@ -20,7 +20,8 @@ from passivearm.experiments.registry import (
 
 #: modules that register experiments on import, in no particular order (``order`` sorts)
 EXPERIMENT_MODULES = (
-    "passivearm.experiments.paper",     # Figs 4-7 and the realistic step variant
+    "passivearm.experiments.paper",     # Figs 4-7
+    "passivearm.experiments.hardware",  # Fig. 4 on a hardware-like arm, robustness
     "passivearm.experiments.motion",    # brake point-to-point and switching (motion layer)
 )
 

@@ -12,7 +12,6 @@ Registered experiments (``passivearm.experiments.EXPERIMENTS``):
 ==================  =========================================================================
 ``fig4a``           step of y to 0.05 m (y controlled, x compensating)
 ``fig4b``           step of x to 0.45 m (x controlled, y compensating)
-``fig4_realistic``  both steps with encoder quantisation and unmodelled Coulomb friction
 ``fig5a``           y up at constant velocity and back (Ramp), x compensating
 ``fig5b``           x up at constant velocity and back, y compensating
 ``fig6``            brake locked while the motor spins the arm up, then released while y
@@ -204,50 +203,6 @@ def fig4b(*, quick: bool = False, **params) -> ExperimentResult:
     """Paper Fig. 4(b): x controlled from 0.4 to 0.45 m, y compensating
     (:func:`step_response` with ``controlled="x"``)."""
     return step_response("x", quick=quick, **params)
-
-
-@register_experiment("fig4_realistic", order=12)
-def fig4_realistic(*, resolution: float = 2 * math.pi / 40000, coulomb=(0.3, 0.005),
-                   coulomb_velocity: float = 1e-3, integrator_dt: float = 2.5e-4,
-                   branches=(1, -1), duration: float = 2.0, omega: float = 10.0,
-                   quick: bool = False) -> ExperimentResult:
-    """Both steps of Fig. 4 with two hardware effects the ideal simulation lacks.
-
-        plant: b_i += F_i tanh(qd_i / v_c)  (Coulomb friction the controller does not model)
-        sensor: q_measured = resolution * round(q / resolution)  (encoder quantisation)
-
-    Illustrative values, not identified from the paper's hardware: 40000 counts/rev
-    encoders on both joints, F = (0.3, 0.005) N m on (phi, psi), v_c = 1e-3 rad/s; the plant
-    is integrated at ``integrator_dt`` because the friction is stiff.
-
-    Returns an ExperimentResult of kind ``"step"`` with runs ``y_psi_pos``, ``x_psi_pos``, ...
-    """
-    branches = _check_branches(branches)
-    arm = paper_arm()
-    plant = paper_arm(coulomb=list(coulomb), coulomb_velocity=[coulomb_velocity] * 2)
-    sensor = Sensor(resolution=resolution)
-    res = ExperimentResult(
-        name="fig4_realistic", kind="step",
-        caption=("Fig. 4 with hardware effects (realistic variant, not in the paper): the "
-                 f"controller's model has no Coulomb friction, the plant has F = "
-                 f"{tuple(coulomb)} N m, and joint angles are read through "
-                 f"{2 * math.pi / resolution:.0f}-count encoders."),
-        params={"resolution_rad": resolution, "coulomb_Nm": list(coulomb),
-                "coulomb_velocity_rad_s": coulomb_velocity, "integrator_dt_s": integrator_dt,
-                "branches": list(branches), "duration_s": duration, "omega_rad_s": omega})
-    res.data["run_info"] = {}
-    for controlled in ("y", "x"):
-        sub = step_response(controlled, branches=branches, omega=omega, duration=duration,
-                            integrator_dt=integrator_dt, arm=arm, plant=plant, sensor=sensor,
-                            name="fig4_realistic")
-        for run, sim in sub.runs.items():
-            key = f"{controlled}_{run}"
-            res.runs[key] = sim
-            res.metrics[key] = sub.metrics[run]
-            res.paper[key] = sub.paper[run]
-            res.data["run_info"][key] = sub.data["run_info"][run]
-        res.notes.extend(sub.notes)
-    return res
 
 
 # -- Fig. 5: trajectory tracking --------------------------------------------------------------

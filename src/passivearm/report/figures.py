@@ -316,3 +316,75 @@ def plot_timeseries(result) -> list[tuple[str, Figure]]:
     axs[0].legend(loc="best", fontsize=7)
     axs[0].set_title(result.caption, fontsize=8, wrap=True)
     return [(result.name, fig)]
+
+
+# -- hardware-like Fig. 4 and its sensitivity study; robustness to model error ------------
+@register_plotter("hardware")
+def plot_hardware(result) -> list[tuple[str, Figure]]:
+    """The steps (as :func:`plot_step`) and two maps of the steady-state error (log10 mm)
+    against the passive joint's encoder counts and Coulomb friction, with the paper's values
+    as contours."""
+    out = plot_step(result)
+    s = result.data.get("sensitivity")
+    if not s:
+        return out
+    counts, F = np.asarray(s["counts_psi"]), np.asarray(s["coulomb_psi"])
+    fig, axs = plt.subplots(1, 2, figsize=(8.0, 3.6), layout="constrained")
+    for ax, key, paper, lab in ((axs[0], "error_y", 0.14, "y step (Fig. 4a)"),
+                                (axs[1], "error_x", 0.08, "x step (Fig. 4b)")):
+        E = np.asarray(s[key], float) * 1e3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            L = np.log10(E)
+        im = ax.pcolormesh(np.arange(F.size), np.arange(counts.size), L, shading="nearest",
+                           cmap="viridis")
+        if np.nanmin(E) < paper < np.nanmax(E):
+            ax.contour(np.arange(F.size), np.arange(counts.size), E, levels=[paper],
+                       colors="w", linestyles="--")
+        for i in range(counts.size):
+            for j in range(F.size):
+                if np.isfinite(E[i, j]):
+                    ax.text(j, i, f"{E[i, j]:.2g}", ha="center", va="center", fontsize=6,
+                            color="w")
+        ax.set_xticks(np.arange(F.size), [f"{x:g}" for x in F])
+        ax.set_yticks(np.arange(counts.size), [f"{x:.0f}" for x in counts])
+        ax.set(xlabel="passive joint Coulomb friction [N m]",
+               ylabel="passive joint encoder [counts/rev]",
+               title=f"{lab}: steady-state error [mm]\n(dashed: paper {paper} mm)")
+        fig.colorbar(im, ax=ax, label="log10 error [mm]")
+    best = result.metrics.get("sensitivity_best")
+    if best:
+        for ax in axs:
+            i = int(np.argmin(np.abs(counts - best["counts_psi"])))
+            j = int(np.argmin(np.abs(F - best["coulomb_psi"])))
+            ax.plot(j, i, "r*", ms=12)
+    fig.suptitle("Sensitivity of the hardware-like Fig. 4 (psi_pos); red star: closest to "
+                 "both paper numbers; all hardware values this project's choice", fontsize=8)
+    out.append((f"{result.name}_sensitivity", fig))
+    return out
+
+
+@register_plotter("robustness")
+def plot_robustness(result) -> list[tuple[str, Figure]]:
+    """Steady-state error (log) against the relative model error of each parameter, for the
+    y and x steps; crosses mark unstable runs."""
+    d = result.data["robustness"]
+    f = (np.asarray(d["factors"]) - 1.0) * 100
+    fig, axs = plt.subplots(1, 2, figsize=(8.4, 3.8), layout="constrained", sharey=True)
+    cmap = plt.get_cmap("tab10")
+    for ax, c in ((axs[0], "y"), (axs[1], "x")):
+        E, ok = np.asarray(d[f"error_{c}"], float), np.asarray(d[f"stable_{c}"], bool)
+        for i, p in enumerate(d["parameters"]):
+            col = cmap(i % 10)
+            ax.semilogy(f, np.where(np.isfinite(E[i]), E[i] * 1e3, np.nan), "o-", ms=3,
+                        color=col, label=p)
+            bad = ~ok[i]
+            if bad.any():
+                ax.semilogy(f[bad], np.full(bad.sum(), 1.0), "x", color=col, ms=7)
+        ax.axhline(0.14 if c == "y" else 0.08, color="k", ls="--", lw=1,
+                   label="paper (hardware)")
+        ax.set(xlabel="plant parameter error relative to the model [%]",
+               ylabel="steady-state error [mm]",
+               title=f"{c} step (Fig. 4{'a' if c == 'y' else 'b'}), psi_pos")
+    axs[1].legend(fontsize=6, loc="best")
+    fig.suptitle("Robustness to model error (x at 1 mm: unstable or not settled)", fontsize=8)
+    return [(result.name, fig)]

@@ -122,7 +122,7 @@ def _comparison(results) -> str:
         r = by.get(name)
         if r is None:
             continue
-        real = by.get("fig4_realistic")
+        real = by.get("fig4_hardware")
         for run, m in r.metrics.items():
             paper = r.paper.get(run, {}).get("steady_state_error")
             rm = real.metrics.get(f"{ctrl}_{run}", {}) if real else {}
@@ -142,16 +142,17 @@ def _comparison(results) -> str:
         "<table><thead><tr><th>experiment, IK branch</th>"
         "<th>paper (hardware): steady-state error [mm]</th>"
         "<th>simulation (ideal): steady-state error [mm]</th>"
-        "<th>simulation (realistic variant): steady-state error [mm]</th>"
+        "<th>simulation (hardware-like): steady-state error [mm]</th>"
         "<th>settling time, 2 % [s]</th><th>peak |torque| [N m]</th>"
         "<th>compensating net travel [mm]</th><th>compensating path [mm]</th></tr></thead>"
         "<tbody>" + "".join(rows) + "</tbody></table>"
         "<p class='note'>The ideal simulation has a perfect model, exact joint sensing and no "
         "friction the controller does not know, so its steady-state error is many orders of "
         "magnitude below the hardware's: it shows the control law is exact, not what a real "
-        "arm achieves. The <em>realistic variant</em> (clearly not the paper's hardware: "
-        "illustrative encoder resolution and Coulomb friction, see its section) shows that "
-        "these two effects alone give errors of the paper's order (0.1 mm).</p>")
+        "arm achieves. The <em>hardware-like</em> column runs the same steps through this "
+        "project's model of the prototype (encoders, friction with stiction, current-loop "
+        "lag, a one-sample delay; every value this project's choice, listed in its section), "
+        "and its sensitivity study says where the paper's two numbers are matched.</p>")
 
 
 def render_report(results, *, meta: dict) -> str:
