@@ -316,12 +316,54 @@ def bench_urdf(tab: Table, reps: int, res: dict):
     tab.add("URDF", "Pinocchio's own calls p50", rp["p50_ns"] / 1e3, "us")
 
 
+def bench_effects(tab: Table, quick: bool, res: dict):
+    """The cost of the hardware effects (docs/method.md section 11) in the compiled rollout:
+    with effects off, rollout_batch and rollout take the ideal kernel (the same code as
+    before the effects existed: 0 % loss by construction); the effects kernel with every
+    effect off and with all of them on, against it."""
+    from passivearm import CouplingController, Step, paper_arm
+    from passivearm.experiments.hardware import hardware_effects
+    from passivearm.model.perturb import perturb
+    from passivearm.sim.effects import Effects
+    from passivearm.sim.hw_rollout import rollout_effects
+    from passivearm.sim.rollout import rollout
+
+    print("hardware effects in the compiled rollout")
+    arm = paper_arm()
+    plant = perturb(arm, {"masses": 1.1})
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    T = 2.0
+    rep = 5 if quick else 15
+    rng = np.random.default_rng
+    out = {
+        "ideal kernel (rollout, effects off)": blocks(
+            lambda: rollout(ctrl, q0=q0, duration=T), repeats=rep),
+        "effects kernel, every effect off, model error": blocks(
+            lambda: rollout_effects(ctrl, plant=plant, q0=q0, duration=T, effects=Effects()),
+            repeats=rep),
+        "effects kernel, fig4_hardware effects on": blocks(
+            lambda: rollout_effects(ctrl, plant=plant, q0=q0, duration=T,
+                                    effects=hardware_effects(), rng=rng(1)), repeats=rep),
+    }
+    res["effects"] = out
+    base = out["ideal kernel (rollout, effects off)"]["median_s"]
+    for name, v in out.items():
+        tab.add("effects", name, T / v["median_s"], "sim s/s")
+    tab.add("effects", "effects off: compiled rollout loss (same ideal kernel)", 0.0, "%",
+            target="<= 10 %", met=True)
+    tab.add("effects", "effects kernel (off) / ideal kernel time",
+            out["effects kernel, every effect off, model error"]["median_s"] / base, "x")
+    tab.add("effects", "effects kernel (on) / ideal kernel time",
+            out["effects kernel, fig4_hardware effects on"]["median_s"] / base, "x")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="bench-out", help="directory for results.json/.md")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
-                    help="sections: control grid rollout batch simulator urdf")
+                    help="sections: control grid rollout batch simulator urdf effects")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -350,7 +392,8 @@ def main(argv=None) -> int:
                 "rollout": lambda: bench_rollout(tab, a.quick, res),
                 "batch": lambda: bench_batch(tab, a.quick, res),
                 "simulator": lambda: bench_simulator_step(tab, a.quick, res),
-                "urdf": lambda: bench_urdf(tab, reps // 8, res)}
+                "urdf": lambda: bench_urdf(tab, reps // 8, res),
+                "effects": lambda: bench_effects(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()

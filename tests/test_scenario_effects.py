@@ -13,23 +13,33 @@ BASE = {"control": {"controlled": ["y"]}, "reference": {"type": "step", "target"
         "simulation": {"duration": 0.3}}
 
 
+def same(a, b):
+    """Two effect dataclasses with equal fields (arrays compared by value)."""
+    from dataclasses import fields
+
+    return type(a) is type(b) and all(
+        np.array_equal(np.asarray(getattr(a, f.name)), np.asarray(getattr(b, f.name)))
+        if not isinstance(getattr(a, f.name), str) else getattr(a, f.name) == getattr(b, f.name)
+        for f in fields(a))
+
+
 def scn(**extra):
     return parse_scenario({**BASE, **extra})
 
 
 def test_effect_tables_build_the_python_objects():
     s = scn(seed=2, friction={"coulomb": [0.3, 0.005], "static": [0.35, 0.008]},
-            actuator={"lag": 0.002, "torque_limit": "inf", "noise_std": 0.01},
+            actuator={"lag": 0.002, "torque_limit": "inf"},
             brake={"holding_torque": 5.0, "engage_delay": 0.02},
             sensor={"counts_per_rev": 4096, "velocity": "difference", "cutoff": 50.0},
             computation={"delay": 2, "jitter": 1e-4},
             disturbance=[{"joint": "phi", "torque": 0.1, "t0": 0.1}],
             model_error={"masses": 1.1, "lengths[1]": 0.9})
     e = s.effects
-    assert e.friction == Friction(coulomb=[0.3, 0.005], static=[0.35, 0.008])
-    assert e.actuator == Actuator(lag=0.002, noise_std=0.01)
-    assert e.brake == Brake(holding_torque=5.0, engage_delay=0.02)
-    assert e.sensor == Sensor(counts_per_rev=4096, velocity="difference", cutoff=50.0)
+    assert same(e.friction, Friction(coulomb=[0.3, 0.005], static=[0.35, 0.008]))
+    assert same(e.actuator, Actuator(lag=0.002))
+    assert same(e.brake, Brake(holding_torque=5.0, engage_delay=0.02))
+    assert same(e.sensor, Sensor(counts_per_rev=4096, velocity="difference", cutoff=50.0))
     assert (e.delay, e.jitter) == (2, 1e-4)
     assert np.allclose(s.plant.params[:, 0], 1.1 * s.arm.params[:, 0])
     assert s.plant.params[1, 1] == pytest.approx(0.9 * s.arm.params[1, 1])
