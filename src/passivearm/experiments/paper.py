@@ -1,4 +1,5 @@
-"""The experiments of Arai & Tachi (1991), section 4, on the built-in arm (docs/method.md section 6).
+"""The experiments of Arai & Tachi (1991), section 4, on the built-in arm (docs/method.md
+section 6).
 
 Every experiment starts from rest at the tip position x = 0.4 m, y = 0 m and, unless told
 otherwise, runs both inverse-kinematics branches of that posture (psi = +96.38 deg, "psi_pos",
@@ -39,6 +40,7 @@ from passivearm.control import (
     locked_controller,
     singularity_measure,
 )
+from passivearm.control.interface import ControlOutput
 from passivearm.errors import ConfigError, DynamicSingularityError
 from passivearm.experiments.metrics import step_metrics, tracking_metrics
 from passivearm.experiments.registry import ExperimentResult, register_experiment
@@ -325,9 +327,9 @@ class ReleaseThenTrack:
         is_locked = locked is not None and bool(np.any(np.asarray(locked)[list(self._passive)]))
         if is_locked:
             tau, m, mu = self.locked_phase.compute(t, q, qd, memory[0], locked, saturated)
-            return tau, (m, memory[1]), mu
+            return ControlOutput(tau, (m, memory[1]), mu)
         tau, m, mu = self.released_phase.compute(t, q, qd, memory[1], locked, saturated)
-        return tau, (memory[0], m), mu
+        return ControlOutput(tau, (memory[0], m), mu)
 
     def __repr__(self):
         return (f"ReleaseThenTrack(release_time={self.release_time}, "

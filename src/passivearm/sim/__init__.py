@@ -10,9 +10,10 @@ from passivearm.sim.effects import (
     Sensor,
     friction_torque,
 )
+from passivearm.sim.engine import Engine, EngineBase
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import BrakeEvent, FunctionController, Simulator, simulate
 
-__all__ = ["Actuator", "Brake", "BrakeEvent", "Disturbance", "Effects", "Friction",
-           "FunctionController", "Sensor", "SimResult", "Simulator", "brake_impact",
-           "forward_dynamics", "friction_torque", "rk4_step", "simulate"]
+__all__ = ["Actuator", "Brake", "BrakeEvent", "Disturbance", "Effects", "Engine", "EngineBase",
+           "Friction", "FunctionController", "Sensor", "SimResult", "Simulator",
+           "brake_impact", "forward_dynamics", "friction_torque", "rk4_step", "simulate"]
