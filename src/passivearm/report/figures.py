@@ -328,7 +328,7 @@ def plot_hardware(result) -> list[tuple[str, Figure]]:
     if not s:
         return out
     counts, F = np.asarray(s["counts_psi"]), np.asarray(s["coulomb_psi"])
-    fig, axs = plt.subplots(1, 2, figsize=(8.0, 3.6), layout="constrained")
+    fig, axs = subplots(1, 2, figsize=(8.0, 3.6), layout="constrained")
     for ax, key, paper, lab in ((axs[0], "error_y", 0.14, "y step (Fig. 4a)"),
                                 (axs[1], "error_x", 0.08, "x step (Fig. 4b)")):
         E = np.asarray(s[key], float) * 1e3
@@ -368,8 +368,8 @@ def plot_robustness(result) -> list[tuple[str, Figure]]:
     y and x steps; crosses mark unstable runs."""
     d = result.data["robustness"]
     f = (np.asarray(d["factors"]) - 1.0) * 100
-    fig, axs = plt.subplots(1, 2, figsize=(8.4, 3.8), layout="constrained", sharey=True)
-    cmap = plt.get_cmap("tab10")
+    fig, axs = subplots(1, 2, figsize=(8.4, 3.8), layout="constrained", sharey=True)
+    cmap = matplotlib.colormaps["tab10"]
     for ax, c in ((axs[0], "y"), (axs[1], "x")):
         E, ok = np.asarray(d[f"error_{c}"], float), np.asarray(d[f"stable_{c}"], bool)
         for i, p in enumerate(d["parameters"]):
