@@ -1,7 +1,7 @@
 """The ``passivearm`` command line.
 
 One module per subcommand in this package (``passivearm.cli.reproduce``, ``.simulate``,
-``.goto``, ``.crosscheck``, ``.export_c``), each registering itself through a
+``.goto``, ``.crosscheck``, ``.export_c``, ``.identify``), each registering itself through a
 ``register(subparsers)`` function (listed in ``COMMANDS``); this module only dispatches,
 gives every subcommand the same help format (:class:`HelpFormatter`) and turns every
 :class:`~passivearm.errors.PassiveArmError` into one line on stderr and exit status 2. The
@@ -26,6 +26,7 @@ COMMANDS = (
     "passivearm.cli.goto",          # goto X Y
     "passivearm.cli.crosscheck",    # crosscheck
     "passivearm.cli.export_c",      # export-c
+    "passivearm.cli.identify",      # identify DATA, excite
 )
 
 

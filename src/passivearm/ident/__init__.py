@@ -2,7 +2,7 @@
 positions (docs/method.md section 12): the regressor and base parameters
 (:mod:`~passivearm.ident.regressor`), excitation for arms with passive joints
 (:mod:`~passivearm.ident.excitation`), weighted least squares with zero-phase derivatives
-(:mod:`~passivearm.ident.estimate`), and ``passivearm identify`` (:mod:`~passivearm.ident.cli`).
+(:mod:`~passivearm.ident.estimate`), and ``passivearm identify`` / ``excite`` (:mod:`passivearm.cli.identify`).
 """
 
 from passivearm.ident.estimate import Identification, Record, identify, load_record, save_arm
