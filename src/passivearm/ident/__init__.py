@@ -1,8 +1,9 @@
 """Identification of an arm's dynamic parameters from recorded motor torques and measured
 positions (docs/method.md section 12): the regressor and base parameters
 (:mod:`~passivearm.ident.regressor`), excitation for arms with passive joints
-(:mod:`~passivearm.ident.excitation`), weighted least squares with zero-phase derivatives
-(:mod:`~passivearm.ident.estimate`), and ``passivearm identify`` / ``excite`` (:mod:`passivearm.cli.identify`).
+(:mod:`~passivearm.ident.excitation`), least squares with zero-phase derivatives
+(:mod:`~passivearm.ident.estimate`); the commands ``passivearm identify`` and ``excite``
+are in :mod:`passivearm.cli.identify`.
 """
 
 from passivearm.ident.estimate import Identification, Record, identify, load_record, save_arm
