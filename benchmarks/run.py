@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.c_export import bench_c
+from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
 
 
@@ -364,7 +365,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench-out", help="directory for results.json/.md")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
-                    help="sections: control grid rollout batch simulator urdf c effects")
+                    help="sections: control grid rollout batch simulator urdf c effects robustness")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
@@ -404,7 +405,8 @@ def main(argv=None) -> int:
                 "simulator": lambda: bench_simulator_step(tab, a.quick, res),
                 "urdf": lambda: bench_urdf(tab, reps // 8, res),
                 "c": lambda: bench_c(tab, a.quick, res),
-                "effects": lambda: bench_effects(tab, a.quick, res)}
+                "effects": lambda: bench_effects(tab, a.quick, res),
+                "robustness": lambda: bench_robustness(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()
