@@ -214,13 +214,16 @@ def settings_rows(results) -> list[tuple[str, str, str]]:
                      f"released at {p.get('release_time_s'):g} s, then y at "
                      f"{p.get('y_velocity_m_s')} m/s (duration {p.get('duration_s'):g} s)",
                      CHOICE))
-    r = by.get("fig4_realistic")
+    r = by.get("fig4_hardware")
+    if r is not None:
+        for k, v in r.params.get("hardware_project_choice", {}).items():
+            rows.append((f"hardware-like Fig. 4: {k}", f"{v:g}" if isinstance(v, float)
+                         else str(v), CHOICE))
+    r = by.get("robustness")
     if r is not None:
         p = r.params
-        rows.append(("realistic variant: encoder, unmodelled Coulomb friction",
-                     f"{2 * math.pi / p['resolution_rad']:.0f} counts/rev, F = "
-                     f"{_fmt_list(p['coulomb_Nm'])} N m (illustrative, not the paper's "
-                     "hardware)", CHOICE))
+        rows.append(("robustness: model-error factors, parameters",
+                     f"{_fmt_list(p['factors'])}; {', '.join(p['parameters'])}", CHOICE))
     r = by.get("ptp_brake")
     if r is not None:
         for c in r.params.get("cases", []):
