@@ -23,7 +23,7 @@ def get(results, name):
 
 def test_registry_lists_the_paper_figures_in_order():
     names = list(EXPERIMENTS)
-    for n in ("fig4a", "fig4b", "fig4_hardware", "robustness", "fig5a", "fig5b", "fig6",
+    for n in ("fig4a", "fig4b", "fig4_hardware", "model_error", "fig5a", "fig5b", "fig6",
               "fig7"):
         assert n in names
     assert names.index("fig4a") < names.index("fig5a") < names.index("fig6") < \
@@ -94,7 +94,7 @@ def test_hardware_variant_has_errors_of_the_papers_order(results):
 
 
 def test_robustness_to_model_error(results):
-    rb = get(results, "robustness")
+    rb = get(results, "model_error")
     d = rb.data["robustness"]
     f = d["factors"]
     assert f[0] == 0.5 and f[-1] == 1.5

@@ -11,7 +11,7 @@ backward difference. The controller's model is the paper's arm (no Coulomb frict
 sensitivity study: the steady-state error of the y step (Fig. 4a) and of the x step (Fig. 4b)
 on the psi_pos branch against the passive joint's encoder resolution and Coulomb friction.
 
-``robustness``: the steady-state error and the stability of both steps when the plant's
+``model_error``: the steady-state error and the stability of both steps when the plant's
 parameters differ from the controller's model, one parameter at a time, by -50 % to +50 %.
 
 All runs use the compiled rollout with effects (:func:`passivearm.sim.hw_rollout.rollout_effects`).
@@ -169,8 +169,8 @@ ROBUST_PARAMETERS = ("masses.phi", "masses.psi", "lengths.phi", "lengths.psi", "
                      "viscous.phi")
 
 
-@register_experiment("robustness", order=13)
-def robustness(*, quick: bool = False, factors=None, parameters=ROBUST_PARAMETERS,
+@register_experiment("model_error", order=13)
+def model_error(*, quick: bool = False, factors=None, parameters=ROBUST_PARAMETERS,
                duration: float = 2.0, omega: float = 10.0) -> ExperimentResult:
     """Steady-state error and stability of the Fig. 4 steps (psi_pos branch, exact sensing)
     when the plant's parameter p is (1 + d) times the controller's model, d = -50 % .. +50 %,
@@ -180,7 +180,7 @@ def robustness(*, quick: bool = False, factors=None, parameters=ROBUST_PARAMETER
     f = np.asarray(factors if factors is not None else (
         np.linspace(0.5, 1.5, 5) if quick else np.linspace(0.5, 1.5, 11)), float)
     res = ExperimentResult(
-        name="robustness", kind="robustness",
+        name="model_error", kind="robustness",
         caption=("The paper's robustness claim (section 5: the controlled coordinates stay "
                  "precise under model errors because the loop is closed), measured: "
                  "steady-state error of the Fig. 4 steps (psi_pos) when one parameter of the "
@@ -189,6 +189,10 @@ def robustness(*, quick: bool = False, factors=None, parameters=ROBUST_PARAMETER
                 "omega_rad_s": omega})
     err = {c: np.full((len(parameters), f.size), np.nan) for c in ("y", "x")}
     ok = {c: np.zeros((len(parameters), f.size), bool) for c in ("y", "x")}
+    for c in ("y", "x"):  # the exact model, for reference (the figure's centre point)
+        sim, m, _ = _step(model, model, c, 1, None, duration=duration, seed=0, omega=omega)
+        res.runs[f"{c}_exact_model"] = sim
+        res.metrics[f"{c}_exact_model"] = m
     for i, p in enumerate(parameters):
         for j, fac in enumerate(f):
             plant = perturb(model, {p: float(fac)})
@@ -220,4 +224,4 @@ def robustness(*, quick: bool = False, factors=None, parameters=ROBUST_PARAMETER
     return res
 
 
-__all__ = ["HARDWARE", "ROBUST_PARAMETERS", "fig4_hardware", "hardware_effects", "robustness"]
+__all__ = ["HARDWARE", "ROBUST_PARAMETERS", "fig4_hardware", "hardware_effects", "model_error"]

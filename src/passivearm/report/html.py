@@ -219,10 +219,10 @@ def settings_rows(results) -> list[tuple[str, str, str]]:
         for k, v in r.params.get("hardware_project_choice", {}).items():
             rows.append((f"hardware-like Fig. 4: {k}", f"{v:g}" if isinstance(v, float)
                          else str(v), CHOICE))
-    r = by.get("robustness")
+    r = by.get("model_error")
     if r is not None:
         p = r.params
-        rows.append(("robustness: model-error factors, parameters",
+        rows.append(("model error: factors, parameters",
                      f"{_fmt_list(p['factors'])}; {', '.join(p['parameters'])}", CHOICE))
     r = by.get("ptp_brake")
     if r is not None:
