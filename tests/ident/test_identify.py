@@ -1,4 +1,4 @@
-"""Identification (docs/method.md section 12): the regressor is the model's inverse dynamics,
+"""Identification (docs/method.md section 13): the regressor is the model's inverse dynamics,
 the base parameters group what the data cannot separate, and the round trip: the paper's arm
 with hidden parameters up to 30 % off, measured through an encoder with noise, identified to
 2 % on its base parameters, and a controller built on the identified arm as accurate as one

@@ -1,7 +1,7 @@
 """Hardware effects on the physics: friction dissipates at the model's rate and sticks, a
 brake below the load slips and above it holds, delays, lag, gear inertia, disturbances,
 quantised readings on the count grid, a k-sample computation delay, the estimators, and bad
-input (docs/method.md section 11)."""
+input (docs/method.md section 12)."""
 
 import math
 

@@ -114,7 +114,7 @@ def register(subparsers) -> None:
     e = subparsers.add_parser(
         "excite", help="plan (and simulate) an identification excitation",
         description="Fourier-series references for the active joints with brake released "
-                    "and locked phases (docs/method.md section 12).")
+                    "and locked phases (docs/method.md section 13).")
     e.add_argument("--arm", required=True, help="'paper' or an arm file")
     e.add_argument("--passive", nargs="+", default=None, help="passive joints (URDF/MJCF)")
     e.add_argument("--plant", default=None, help="simulate on this arm instead (model error)")

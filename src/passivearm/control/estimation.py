@@ -1,5 +1,5 @@
 """Velocity from measured positions: what runs on the hardware between the encoders and the
-controller (docs/method.md section 11).
+controller (docs/method.md section 12).
 
 Each estimator has the house interface of a controller's memory: ``memory = est.reset(q0)``,
 then once per control period ``qd_hat, memory = est.step(memory, q_meas, tau, locked)`` with

@@ -1,6 +1,6 @@
 """The paper's Fig. 4 on a hardware-like arm, its sensitivity to the encoder and the passive
 joint's friction, and the robustness claim of the paper's section 5 measured (docs/method.md
-section 11).
+section 12).
 
 ``fig4_hardware``: both steps of Fig. 4 with the prototype as the paper describes it (a DC servo
 through a harmonic drive on joint 1, an electromagnetic brake on joint 2) and the effects the

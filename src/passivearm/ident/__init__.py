@@ -1,5 +1,5 @@
 """Identification of an arm's dynamic parameters from recorded motor torques and measured
-positions (docs/method.md section 12): the regressor and base parameters
+positions (docs/method.md section 13): the regressor and base parameters
 (:mod:`~passivearm.ident.regressor`), excitation for arms with passive joints
 (:mod:`~passivearm.ident.excitation`), least squares with zero-phase derivatives
 (:mod:`~passivearm.ident.estimate`); the commands ``passivearm identify`` and ``excite``

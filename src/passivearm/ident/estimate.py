@@ -1,5 +1,5 @@
 """Least-squares identification of the base parameters from recorded motor torques and
-measured positions (docs/method.md section 12).
+measured positions (docs/method.md section 13).
 
     q_f = filtfilt(butter(order, cutoff), q_meas),   qd = d q_f / dt,   qdd = d qd / dt
     tau_f = filtfilt(butter(order, cutoff), tau)    (the same zero-phase filter)

@@ -1,4 +1,4 @@
-"""Excitation for identifying an arm with passive joints (docs/method.md section 12).
+"""Excitation for identifying an arm with passive joints (docs/method.md section 13).
 
 A passive joint moves only through the coupling and its brake, so the excitation is planned:
 the active joints follow band-limited Fourier series (the controlled coordinates of a

@@ -1,5 +1,5 @@
 """The arm's dynamics as linear in its parameters, and its base parameters (docs/method.md
-section 12).
+section 13).
 
     tau = M(q) qdd + b(q, qd) = Y(q, qd, qdd) pi
 

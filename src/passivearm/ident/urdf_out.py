@@ -1,5 +1,5 @@
 """The identified URDF arm: realised standard parameters written into Pinocchio inertias
-(docs/method.md section 12)."""
+(docs/method.md section 13)."""
 
 from __future__ import annotations
 

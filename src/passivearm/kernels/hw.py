@@ -1,6 +1,6 @@
 """Compiled closed-loop rollouts with hardware effects (kernels; the Python entry points are
 in :mod:`passivearm.sim.hw_rollout`) and model error (docs/method.md
-section 11): the steps of :func:`passivearm.sim.simulate.run_loop` with
+section 12): the steps of :func:`passivearm.sim.simulate.run_loop` with
 :class:`~passivearm.sim.effects.Effects` and of :class:`passivearm.sim.plant.EffectPlant`,
 sample by sample, in one numba kernel, so that robustness sweeps run at compiled speed.
 

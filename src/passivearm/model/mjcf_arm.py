@@ -19,6 +19,7 @@ from passivearm.errors import ActuationError, NonFiniteError
 from passivearm.kernels.frames import model_terms_kernel, pin_configuration
 from passivearm.model.base import Actuation
 from passivearm.model.frames import FrameArm, FrameCoordinates, FrameMotion
+from passivearm.model.friction import DEFAULT_FRICTION_VELOCITY, coulomb_friction
 
 mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
 
@@ -64,6 +65,8 @@ class MjcfArm(FrameArm):
         self.armature = np.array(model.dof_armature)
         self.damping = np.array(model.dof_damping)
         self.friction = np.array(model.dof_frictionloss)
+        #: (n,) velocity threshold of the regularised Coulomb friction, rad/s (m/s)
+        self.friction_velocity = np.full(n, DEFAULT_FRICTION_VELOCITY)
         off = bool(model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY))
         self.gravity = np.zeros(3) if off else np.array(model.opt.gravity)
         self.gear = np.zeros(n) if gear is None else np.array(gear, dtype=float)
@@ -72,6 +75,10 @@ class MjcfArm(FrameArm):
         for arr in (self.armature, self.damping, self.friction, self.gravity, self.gear,
                     self.file_torque_limit):
             arr.flags.writeable = False
+        lim = np.where(np.asarray(model.jnt_limited, bool)[:, None], np.array(model.jnt_range),
+                       np.array([-np.inf, np.inf]))
+        self.joint_limits = lim  # (n, 2) the file's joint ranges, rad or m (+-inf for none)
+        self.joint_limits.flags.writeable = False
         self.timestep = float(model.opt.timestep)
         self.integrator = mujoco.mjtIntegrator(int(model.opt.integrator)).name.replace(
             "mjINT_", "")
@@ -111,12 +118,13 @@ class MjcfArm(FrameArm):
 
     def mass_and_bias(self, q, qd):
         """(M (n, n) kg m^2 from mj_fullM, b (n,) N m = qfrc_bias - qfrc_passive +
-        frictionloss sgn(qd))."""
+        frictionloss tanh(qd / v))."""
         q, qd = self.check_state(q, qd)
         d = self._forward(q, qd)
         M = np.zeros((self.n, self.n))
         mujoco.mj_fullM(self.model, d, M)
-        b = np.array(d.qfrc_bias) - np.array(d.qfrc_passive) + self.friction * np.sign(qd)
+        b = (np.array(d.qfrc_bias) - np.array(d.qfrc_passive)
+             + coulomb_friction(qd, self.friction, self.friction_velocity))
         return M, b
 
     def mass_matrix(self, q):
@@ -226,7 +234,7 @@ class MjcfTerms:
     checks shapes) runs one ``mj_forward`` on its own ``MjData``, ``mj_fullM``, and per
     needed frame ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot`` (Jdot qd at the frame
     origin), then :func:`~passivearm.coords.frames.model_terms_kernel` with
-    b = qfrc_bias - qfrc_passive + frictionloss sgn(qd) (armature and damping are in MuJoCo's
+    b = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v) (armature and damping are in MuJoCo's
     M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
     :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one
     object per thread). Raises :class:`NonFiniteError` on a non-finite state.
@@ -240,7 +248,8 @@ class MjcfTerms:
         self._unbounded = np.zeros(n, dtype=np.bool_)
         self._idx_q = np.ascontiguousarray(m.jnt_qposadr, dtype=np.int64)
         self._qpos, self._qvel = d.qpos, d.qvel
-        self._jp = np.ascontiguousarray(np.vstack([np.zeros(n), np.zeros(n), arm.friction]))
+        self._jp = np.ascontiguousarray(np.vstack([np.zeros(n), np.zeros(n), arm.friction,
+                                                   arm.friction_velocity]))
         self._rows, self._S = coords.compiled_plan()
         nf = max(len(coords.frames), 1)
         self._pos = np.zeros((nf, 3))

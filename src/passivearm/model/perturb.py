@@ -1,5 +1,5 @@
 """Model error: an arm whose parameters differ from another's by stated factors or seeded
-random factors (docs/method.md section 11).
+random factors (docs/method.md section 12).
 
     p_plant = f p_model,   f a number, or drawn: Uniform(low, high), Normal(mean, std)
 

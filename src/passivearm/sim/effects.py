@@ -1,5 +1,5 @@
 """Hardware effects of the plant, the sensors and the computer, as data (docs/method.md
-section 11).
+section 12).
 
 Each effect is a frozen dataclass whose default changes nothing; fields are a scalar
 (broadcast) or one value per joint (:class:`Friction`, :class:`Sensor`), per motor

@@ -1,6 +1,6 @@
 """Compiled rollouts with hardware effects and model error: packing and the Python entry
 points of the kernels in :mod:`passivearm.kernels.hw` (model and equations there, docs/method.md
-section 11): :func:`rollout_effects` (one run, equal to ``simulate`` on the same seed) and
+section 12): :func:`rollout_effects` (one run, equal to ``simulate`` on the same seed) and
 the tables of the batched rollouts (:func:`passivearm.analysis.batch.rollout_batch` with
 ``plant=``, ``effects=``, ``seeds=``).
 """

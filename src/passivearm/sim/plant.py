@@ -1,6 +1,6 @@
 """The plant with hardware effects: stick-slip friction, finite and delayed brakes, actuator
 lag, ripple and reflected rotor inertia, disturbances (models in :mod:`passivearm.sim.effects`,
-docs/method.md section 11).
+docs/method.md section 12).
 
 State beyond (q, qd): the actuator outputs a (r,), which joints stick (a sticking joint and a
 joint held by an ideal brake are constraints, docs/method.md section 8), the slip direction of

@@ -22,6 +22,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import joint_units
+from passivearm.sim.status import RunStatus
 
 
 def atomic_write(path, write, mode: str = "w"):
@@ -86,6 +87,19 @@ class SimResult:
     active: tuple[int, ...] = ()
     memory: object = field(default=None, repr=False, compare=False)
     signals: dict = field(default_factory=dict)
+    #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
+    #: events that matter; filled by every engine (None for a hand-made result)
+    status: object = None
+
+    @property
+    def events(self) -> tuple:
+        """The run's :class:`~passivearm.sim.status.Event` list (empty without a status)."""
+        return tuple(self.status.events) if self.status is not None else ()
+
+    @property
+    def achieved(self) -> bool | None:
+        """Whether the run achieved its task (None without a status)."""
+        return None if self.status is None else bool(self.status.achieved)
 
     def _kinds(self) -> tuple[str, ...]:
         return tuple(self.joint_kinds) or ("hinge",) * len(self.joint_names)
@@ -135,6 +149,7 @@ class SimResult:
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
                 "active": self.active, "meta": self.meta,
+                "status": self._status_dict(),
                 "signals": {k: [int(np.asarray(v).reshape(self.t.size, -1).shape[1]),
                                 str(np.asarray(v).dtype)] for k, v in self.signals.items()}}))
                     + "\n")
@@ -152,10 +167,20 @@ class SimResult:
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
                  "meta": np.array(json.dumps(_jsonable(self.meta))),
                  "joint_kinds": np.array(self._kinds(), dtype=str),
-                 "active": np.array(self.active, dtype=np.int64)}
+                 "active": np.array(self.active, dtype=np.int64),
+                 "status": np.array(json.dumps(_jsonable(self._status_dict())))}
         sigs = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
         atomic_write(path, lambda f: np.savez(f, **arrays, **names, **sigs), mode="wb")
         return Path(path)
+
+    def _status_dict(self):
+        return None if self.status is None else self.status.as_dict()
+
+    @staticmethod
+    def _status_from(d):
+        if not d:
+            return None
+        return RunStatus.from_dict(d)
 
     @classmethod
     def from_npz(cls, path) -> SimResult:
@@ -172,7 +197,9 @@ class SimResult:
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
                        controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])), **extra,
+                       meta=json.loads(str(d["meta"])),
+                       status=cls._status_from(json.loads(str(d["status"]))
+                                               if "status" in d else None), **extra,
                        signals={k[len("signal__"):]: d[k] for k in d.files
                                 if k.startswith("signal__")})
         except (OSError, ValueError, KeyError) as e:
@@ -202,7 +229,8 @@ class SimResult:
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
                    meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
-                   active=tuple(info.get("active", ())), signals=signals)
+                   active=tuple(info.get("active", ())),
+                   status=cls._status_from(info.get("status")), signals=signals)
 
     @classmethod
     def load(cls, path) -> SimResult:
