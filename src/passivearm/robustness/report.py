@@ -75,19 +75,18 @@ def _fmt(v):
 def _png(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return base64.b64encode(buf.getvalue()).decode()
 
 
 def figures(res) -> dict:
     """{name: base64 PNG}: success rate against size per perturbation, the scores, and the
     workspace map."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    def subplots(nrows=1, ncols=1, *, figsize, **kw):
+        # a Figure no backend manages (no pyplot, no matplotlib.use): savefig renders with Agg
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, **kw)
 
     out = {}
     cs = cells(res.rows)
@@ -97,7 +96,7 @@ def figures(res) -> dict:
     if perts:
         ncol = 4
         nrow = math.ceil(len(perts) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.6 * nrow), squeeze=False)
+        fig, axes = subplots(nrow, ncol, figsize=(3.4 * ncol, 2.6 * nrow), squeeze=False)
         for ax, p in zip(axes.flat, perts, strict=False):
             for ctrl in res.spec.controllers:
                 pts = sorted((c["size"], c["rate"]) for c in cs
@@ -131,7 +130,7 @@ def figures(res) -> dict:
         out["rates"] = _png(fig)
     sc = {c: v for c, v in res.scores.items() if not math.isnan(v)}
     if sc:
-        fig, ax = plt.subplots(figsize=(5.5, 2.6))
+        fig, ax = subplots(figsize=(5.5, 2.6))
         ax.barh(list(sc), list(sc.values()), color="#4c72b0")
         ax.set_xlim(0, 1)
         ax.set_xlabel("robustness score (fraction of the perturbed rollouts passed)")
@@ -142,7 +141,7 @@ def figures(res) -> dict:
     if ws:
         from matplotlib.patches import Circle
 
-        fig, ax = plt.subplots(figsize=(5.5, 4.2))
+        fig, ax = subplots(figsize=(5.5, 4.2))
         g = np.array([w["goal"] for w in ws])
         ok = np.array([w["success"] for w in ws])
         t = np.array([w["time_to_goal"] for w in ws])

@@ -70,6 +70,9 @@ class SimResult:
     arm_spec : the arm that made it as plain data (:func:`passivearm.model.describe.
         describe_arm`), so that the run can be redrawn (:meth:`animate`, ``passivearm view``);
         None for runs saved before it was recorded or of an arm it cannot describe.
+    signals : name -> (N, k) array of other recorded signals (for example what the
+        controller measured under hardware effects: ``q_meas``, ``qd_meas``, ``tau_applied``,
+        ``stuck``); saved to both files.
     """
 
     t: np.ndarray
@@ -88,6 +91,7 @@ class SimResult:
     active: tuple[int, ...] = ()
     memory: object = field(default=None, repr=False, compare=False)
     arm_spec: dict | None = None
+    signals: dict = field(default_factory=dict)
     #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
     #: events that matter; filled by every engine (None for a hand-made result)
     status: object = None
@@ -145,6 +149,10 @@ class SimResult:
         cols.append(self.locked.astype(float))
         head += ["measure [1]"]
         cols.append(self.measure[:, None])
+        for name, v in self.signals.items():
+            v = np.asarray(v, float).reshape(self.t.size, -1)
+            head += [f"{name}[{i}]" for i in range(v.shape[1])]
+            cols.append(v)
         return head, np.hstack(cols)
 
     def to_csv(self, path) -> Path:
@@ -157,7 +165,10 @@ class SimResult:
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
                 "active": self.active, "meta": self.meta,
                 "arm_spec": self.arm_spec,
-                "status": self._status_dict()})) + "\n")
+                "status": self._status_dict(),
+                "signals": {k: [int(np.asarray(v).reshape(self.t.size, -1).shape[1]),
+                                str(np.asarray(v).dtype)] for k, v in self.signals.items()}}))
+                    + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -176,7 +187,8 @@ class SimResult:
                  "status": np.array(json.dumps(_jsonable(self._status_dict())))}
         if self.arm_spec is not None:
             names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
-        atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
+        sigs = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
+        atomic_write(path, lambda f: np.savez(f, **arrays, **names, **sigs), mode="wb")
         return Path(path)
 
     def _status_dict(self):
@@ -209,7 +221,9 @@ class SimResult:
                            controlled=tuple(d["controlled"].tolist()),
                            meta=json.loads(str(d["meta"])),
                            status=cls._status_from(json.loads(str(d["status"]))
-                                                   if "status" in d.files else None), **extra)
+                                                   if "status" in d.files else None), **extra,
+                           signals={k[len("signal__"):]: d[k] for k in d.files
+                                    if k.startswith("signal__")})
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
             why = " ".join(str(e).split())[:120] or type(e).__name__
             raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
@@ -232,15 +246,21 @@ class SimResult:
         joints, coords = tuple(info["joint_names"]), tuple(info["coord_names"])
         ctrl = tuple(info["controlled"])
         n, k, c = len(joints), len(coords), len(ctrl)
-        r = table.shape[1] - (1 + 3 * n + k + c + 1)
-        edges = np.cumsum([1, n, n, r, k, c, n])
+        sig = info.get("signals", {})
+        ns = sum(w for w, _ in sig.values())
+        r = table.shape[1] - (1 + 3 * n + k + c + 1) - ns
+        edges = np.cumsum([1, n, n, r, k, c, n, 1])
         parts = np.split(table, edges, axis=1)
+        signals, j = {}, 0
+        for name, (w, dtype) in sig.items():
+            signals[name] = parts[8][:, j:j + w].astype(dtype)
+            j += w
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
                    meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
                    active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"),
-                   status=cls._status_from(info.get("status")))
+                   status=cls._status_from(info.get("status")), signals=signals)
 
     @classmethod
     def load(cls, path) -> SimResult:

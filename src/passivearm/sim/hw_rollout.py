@@ -1,0 +1,247 @@
+"""Compiled rollouts with hardware effects and model error: packing and the Python entry
+points of the kernels in :mod:`passivearm.kernels.hw` (model and equations there, docs/method.md
+section 12): :func:`rollout_effects` (one run, equal to ``simulate`` on the same seed) and
+the tables of the batched rollouts (:func:`passivearm.analysis.batch.rollout_batch` with
+``plant=``, ``effects=``, ``seeds=``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from passivearm.control.estimation import FiniteDifference, ModelKalman
+from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.kernels.hw import (
+    A_LAG,
+    A_LIM,
+    A_NS,
+    A_RATE,
+    A_RIP,
+    A_RK,
+    A_RPH,
+    J_BQ,
+    J_BV,
+    J_D,
+    J_FC,
+    J_FS,
+    J_H,
+    J_HK,
+    J_K0,
+    J_K1,
+    J_NQ,
+    J_NV,
+    J_RES,
+    J_VS,
+    J_X,
+    N_EA,
+    N_EJ,
+    V_DIFFERENCE,
+    V_KALMAN,
+    V_MEASURED,
+    hw_batch_kernel,
+    hw_rollout_kernel,
+    plant_scratch,
+)
+from passivearm.kernels.scratch import workspace
+from passivearm.model.planar import PlanarArm
+from passivearm.sim.effects import Effects
+from passivearm.sim.plant import EffectPlant
+from passivearm.sim.result import SimResult
+from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
+from passivearm.sim.simulate import Simulator, control_timing, velocity_estimator
+
+
+# -- packing and the Python entry points ------------------------------------------------------
+def pack_effects(plant, effects, dt_control: float, model=None):
+    """The packed tables of ``effects`` on ``plant`` (module doc): a dict with PP, EJ, EA,
+    vmode, valpha, delay, jitter. :class:`ConfigError` for what the kernel does not run
+    (schedules of brake events, forces at frames other than the tip, an explicit estimator
+    object other than the built-in ones)."""
+    effects = effects or Effects()
+    effects.check(plant, dt_control)
+    n, r = plant.n, plant.actuation.r
+    EJ = np.zeros((n, N_EJ))
+    EJ[:, J_H] = math.inf
+    EJ[:, J_HK] = math.inf
+    if effects.friction is not None:
+        f = effects.friction.arrays(n)
+        EJ[:, J_D], EJ[:, J_FC] = f["viscous"], f["coulomb"]
+        EJ[:, J_FS], EJ[:, J_VS] = f["static"], f["stribeck_velocity"]
+    brakes = list(plant.actuation.brakes)
+    if effects.brake is not None:
+        b = effects.brake.arrays(len(brakes))
+        EJ[brakes, J_H], EJ[brakes, J_HK] = b["holding_torque"], b["kinetic_torque"]
+    EA = np.zeros((r, N_EA))
+    EA[:, A_LIM] = math.inf
+    EA[:, A_RATE] = math.inf
+    active = list(plant.actuation.active)
+    if effects.actuator is not None:
+        a = effects.actuator.arrays(r)
+        EA[:, A_LIM], EA[:, A_RATE] = a["torque_limit"], a["rate_limit"] * dt_control
+        EA[:, A_LAG], EA[:, A_NS] = a["lag"], a["noise_std"]
+        EA[:, A_RIP], EA[:, A_RK] = a["ripple"], a["ripple_cycles"] * a["gear"]
+        EA[:, A_RPH] = a["ripple_phase"]
+        EJ[active, J_X] = a["gear"] ** 2 * a["rotor_inertia"]
+    if effects.sensor is not None:
+        sa = effects.sensor.arrays(n)
+        EJ[:, J_RES], EJ[:, J_NQ], EJ[:, J_BQ] = sa["resolution"], sa["noise"], sa["bias"]
+        EJ[:, J_NV], EJ[:, J_BV] = sa["velocity_noise"], sa["velocity_bias"]
+    est = velocity_estimator(effects, plant, model if model is not None else plant,
+                             dt_control)
+    vmode, valpha = V_MEASURED, 0.0
+    if isinstance(est, FiniteDifference):
+        vmode, valpha = V_DIFFERENCE, est.a
+    elif isinstance(est, ModelKalman):
+        vmode = V_KALMAN
+        EJ[:, J_K0], EJ[:, J_K1] = est.K[:, 0], est.K[:, 1]
+    elif est is not None:
+        raise ConfigError(f"the compiled rollout runs the built-in velocity estimators, not "
+                          f"{type(est).__name__}; use passivearm.sim.simulate")
+    for d in effects.disturbances:
+        if d.force is not None and d.frame != "tip":
+            raise ConfigError("the compiled rollout applies forces at the tip only")
+    return {"PP": np.ascontiguousarray(plant.params), "gp": np.ascontiguousarray(
+        plant.gravity), "EJ": EJ, "EA": EA, "vmode": vmode, "valpha": float(valpha),
+        "delay": int(effects.delay), "jitter": float(effects.jitter)}
+
+
+def disturbance_tables(plant, effects, N: int, dt_control: float):
+    """DTQ (N, n) joint torques and DF (N, 2) tip force at the control instants, and whether
+    there is a force."""
+    n = plant.n
+    DTQ, DF = np.zeros((N, n)), np.zeros((N, 2))
+    has_force = False
+    for d in (effects.disturbances if effects is not None else ()):
+        for k in range(N):
+            v = d.value(k * dt_control)
+            if d.torque is not None:
+                DTQ[k, plant.joint_index(d.joint)] += v
+            else:
+                DF[k] += v
+        has_force = has_force or d.force is not None
+    return DTQ, DF, has_force
+
+
+def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=None,
+                    duration: float, dt_control: float = 1e-3, substeps: int = 1, locked=None,
+                    band: float | None = None, meta=None):
+    """Compiled :func:`~passivearm.sim.simulate.simulate` of a CouplingController (on its
+    model arm) driving ``plant`` (default the model) with ``effects``, random numbers drawn
+    from ``rng`` exactly as ``simulate`` draws them: the same SimResult (with ``signals``
+    q_meas, qd_meas, tau_applied) and ``meta["metrics"]`` as
+    :func:`passivearm.sim.rollout.rollout`."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    dt_control, substeps = control_timing(dt_control, substeps)
+    model = controller.arm
+    plant = plant if plant is not None else model
+    if plant.n != model.n or plant.actuation.active != model.actuation.active:
+        raise ConfigError("the plant and the controller's arm must have the same joints and "
+                          "motors")
+    if not isinstance(plant, PlanarArm):
+        raise ConfigError("the compiled rollout needs a planar plant; use simulate")
+    plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
+    effects = effects or Effects()
+    pk = pack_effects(plant, effects, dt_control, model)
+    sim = Simulator(plant, dt_control=dt_control)
+    lk = sim._lock_mask(locked)
+    ep = EffectPlant(plant, effects)
+    q, qd = plant.check_state(q0, qd0)
+    ep.reset_state(q, qd, lk)
+    q, qd = ep.q.copy(), ep.qd.copy()
+    N = int(round(duration / dt_control)) + 1
+    n, r = plan.n, plan.r
+    d = effects.draws(rng, N, n, r)
+    DTQ, DF, has_force = disturbance_tables(plant, effects, N, dt_control)
+    T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
+             measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)),
+             tip=np.empty((N, 2)), qm=np.empty((N, n)), qdm=np.empty((N, n)),
+             ta=np.empty((N, r)))
+    metrics = np.empty(N_METRICS)
+    pol = controller.policy
+    status = hw_rollout_kernel(
+        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, pol.code,
+        pol.threshold, pol.damping, model.actuation.torque_limit_array, kp, kv, ki, zlim,
+        bool(controller.feedforward), kind, R, pk["PP"], pk["gp"], pk["EJ"], pk["EA"], lk,
+        pk["vmode"], pk["valpha"], pk["delay"], pk["jitter"], DTQ, DF, has_force, d.zq, d.zqd,
+        d.ztau, d.ujit, q, qd, float(dt_control), int(substeps), N,
+        -1.0 if band is None else float(band), workspace(n, r), plant_scratch(n, r), True,
+        T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], T["qm"],
+        T["qdm"], T["ta"], metrics)
+    done = int(metrics[5])
+    mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
+    res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
+                    tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
+                    joint_names=tuple(plant.joint_names), coord_names=("x", "y"),
+                    controlled=tuple(controller.controlled),
+                    meta={"arm": getattr(plant, "name", "planar"),
+                          "controller": repr(controller), "dt_control": dt_control,
+                          "substeps": substeps, "duration": duration,
+                          "q0": np.asarray(q0).tolist(), "engine": "compiled rollout (effects)",
+                          "effects": repr(effects), "metrics": mdict, **(meta or {})},
+                    signals={"q_meas": T["qm"][:done], "qd_meas": T["qdm"][:done],
+                             "tau_applied": T["ta"][:done]})
+    if status == 1:
+        mu = mdict["last_measure"]
+        e = DynamicSingularityError(
+            f"dynamic singularity at t={done * dt_control:.4g} s controlling "
+            f"{list(controller.controlled)}: measure {mu:.3g} below {pol.threshold:g}; switch "
+            "the controlled coordinate, plan around it, or choose policy 'damped'", mu)
+        e.result = res
+        raise e
+    if status == 2:
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
+                           " step or the gains")
+        e.result = res
+        raise e
+    return res
+
+
+def batch_effects(arm, plan, plants, effects, seeds, M: int, N: int, dt_control: float):
+    """Per-rollout tables for :func:`hw_batch_kernel`: PPs (M, n, 8), EJs (M, n, 16),
+    EAs (M, r, 7), draws (M, N, ...), and the shared scalars. ``plants``: None, one arm or M
+    arms; ``effects``: None, one Effects or M of them (their delay, jitter, velocity mode and
+    disturbances must agree); ``seeds``: None or M ints (rng = default_rng(seed_m))."""
+    def per(x, what):
+        if x is None or not isinstance(x, (list, tuple)):
+            return [x] * M
+        if len(x) != M:
+            raise ConfigError(f"{len(x)} {what} given for {M} rollouts; give one or {M}")
+        return list(x)
+
+    pl = [p if p is not None else arm for p in per(plants, "plants")]
+    ef = [e if e is not None else Effects() for e in per(effects, "effects")]
+    sd = per(None if seeds is None else list(seeds), "seeds")
+    n, r = plan.n, plan.r
+    packs = [pack_effects(p, e, dt_control, arm) for p, e in zip(pl, ef, strict=True)]
+    shared = {(pk["vmode"], pk["delay"], pk["jitter"]) for pk in packs}
+    if len(shared) > 1:
+        raise ConfigError("the rollouts of one batch must share the delay, the jitter and the "
+                          "velocity estimator; split the batch")
+    if any(e.disturbances != ef[0].disturbances for e in ef):
+        raise ConfigError("the rollouts of one batch must share the disturbances")
+    for p in pl:
+        if p.n != n or p.actuation.active != arm.actuation.active:
+            raise ConfigError("every plant of a batch must have the controller arm's joints")
+    draws = [e.draws(None if s is None else np.random.default_rng(int(s)), N, n, r)
+             for e, s in zip(ef, sd, strict=True)]
+    DTQ, DF, has_force = disturbance_tables(pl[0], ef[0], N, dt_control)
+    engaged = None
+    return dict(PPs=np.ascontiguousarray(np.array([pk["PP"] for pk in packs])),
+                EJs=np.ascontiguousarray(np.array([pk["EJ"] for pk in packs])),
+                EAs=np.ascontiguousarray(np.array([pk["EA"] for pk in packs])),
+                ZQs=np.ascontiguousarray(np.array([d.zq for d in draws])),
+                ZQDs=np.ascontiguousarray(np.array([d.zqd for d in draws])),
+                ZTs=np.ascontiguousarray(np.array([d.ztau for d in draws])),
+                UJs=np.ascontiguousarray(np.array([d.ujit for d in draws])),
+                vmode=packs[0]["vmode"], valpha=packs[0]["valpha"], delay=packs[0]["delay"],
+                jitter=packs[0]["jitter"], DTQ=DTQ, DF=DF, has_force=has_force,
+                gp=np.ascontiguousarray(pl[0].gravity), plants=pl, effects=ef,
+                engaged=engaged)
+
+
+__all__ = ["batch_effects", "disturbance_tables", "hw_batch_kernel", "pack_effects",
+           "plant_scratch", "rollout_effects"]
