@@ -150,7 +150,7 @@ class Arm(ABC):
 
         Joints may be given by index or by name.
         """
-        changes = {}
+        changes: dict[str, tuple] = {}
         if passive is not None:
             changes["passive"] = tuple(self.joint_index(j) for j in passive)
         if brakes is not None:

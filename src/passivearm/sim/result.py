@@ -94,7 +94,7 @@ class SimResult:
     signals: dict = field(default_factory=dict)
     #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
     #: events that matter; filled by every engine (None for a hand-made result)
-    status: object = None
+    status: RunStatus | None = None
 
     @property
     def events(self) -> tuple:
@@ -187,7 +187,7 @@ class SimResult:
                  "status": np.array(json.dumps(_jsonable(self._status_dict())))}
         if self.arm_spec is not None:
             names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
-        sigs = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
+        sigs: dict[str, Any] = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
         atomic_write(path, lambda f: np.savez(f, **arrays, **names, **sigs), mode="wb")
         return Path(path)
 
