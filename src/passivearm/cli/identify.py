@@ -121,13 +121,13 @@ def register(subparsers) -> None:
     e.add_argument("--reference", default=None, metavar="FILE",
                    help="write the reference table for the hardware (CSV)")
     e.add_argument("--out", default=None, metavar="FILE", help="write a simulated record (CSV)")
-    e.add_argument("--duration", type=float, default=40.0)
+    e.add_argument("--duration", type=float, default=40.0, help="length of the excitation, s")
     e.add_argument("--period", type=float, default=10.0, help="Fourier fundamental period, s")
-    e.add_argument("--harmonics", type=int, default=5)
+    e.add_argument("--harmonics", type=int, default=5, help="Fourier harmonics per joint")
     e.add_argument("--amplitude", type=float, default=0.6, help="rad")
     e.add_argument("--released", type=float, default=7.0, help="released phase, s")
     e.add_argument("--locked", type=float, default=3.0, help="locked phase, s (0: none)")
-    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--seed", type=int, default=0, help="seed of the random phases and noise")
     e.add_argument("--counts", type=float, default=0.0,
                    help="simulated encoder counts per revolution (0: exact)")
     e.add_argument("--noise", type=float, default=0.0, help="position noise std, rad")

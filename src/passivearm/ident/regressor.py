@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm.errors import ModelError
+from passivearm.model.friction import coulomb_friction
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,17 @@ def _planar_tau(P, g, q, qd, qdd, work):
 
 
 def _planar_Y(arm, q, qd, qdd, friction):
-    from passivearm.model.planar import COM, COULOMB, INERTIA, LENGTH, MASS, N_PARAM, ROTOR, VISCOUS
+    from passivearm.model.planar import (
+        COM,
+        COULOMB,
+        COULOMB_VEL,
+        INERTIA,
+        LENGTH,
+        MASS,
+        N_PARAM,
+        ROTOR,
+        VISCOUS,
+    )
 
     n = arm.n
     q = np.asarray(q, float)
@@ -125,7 +136,9 @@ def _planar_Y(arm, q, qd, qdd, friction):
               "J": [unit(k, J=1.0) for k in range(n)]}
     if friction:
         blocks["D"] = [np.eye(n)[k] * qd[k] for k in range(n)]
-        blocks["F"] = [np.eye(n)[k] * np.sign(qd[k]) for k in range(n)]
+        # the arm's own Coulomb model (F tanh(qd / v), v = 0: F sgn(qd)), per unit F
+        sgn = coulomb_friction(qd, 1.0, arm.params[:, COULOMB_VEL])
+        blocks["F"] = [np.eye(n)[k] * sgn[k] for k in range(n)]
     for blk in _PLANAR_BLOCKS if friction else _PLANAR_BLOCKS[:4]:
         cols.extend(blocks[blk])
     return np.array(cols).T
@@ -202,7 +215,9 @@ def _urdf_Y(arm, q, qd, qdd, friction):
         cols.append(Yfull[:, 10 * (jid - 1):10 * jid])
     extra = [np.diag(np.asarray(qdd, float))]
     if friction:
-        extra += [np.diag(np.asarray(qd, float)), np.diag(np.sign(np.asarray(qd, float)))]
+        qd = np.asarray(qd, float)
+        extra += [np.diag(qd), np.diag(coulomb_friction(
+            qd, 1.0, getattr(arm, "friction_velocity", 0.0)))]
     return np.hstack(cols + extra).reshape(n, -1)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.errors import ConfigError, ModelFileError
-from passivearm.model.mjcf import load_mjcf
+from passivearm.model.loading import load
 from passivearm.model.planar import (
     COM,
     COULOMB,
@@ -27,7 +27,6 @@ from passivearm.model.planar import (
     PlanarArm,
     paper_arm,
 )
-from passivearm.model.urdf import load_urdf
 
 
 def _toml_value(v) -> str:
@@ -102,8 +101,7 @@ def arm_from_table(table: dict, where: str = "arm file"):
 
 def load_arm(path, **kwargs):
     """Read an arm file: ``.toml`` (an ``[arm]`` table, :func:`arm_from_table`) or a URDF /
-    MJCF file (``kwargs`` go to :func:`passivearm.model.urdf.load_urdf` /
-    :func:`passivearm.model.mjcf.load_mjcf`)."""
+    MJCF file (:func:`passivearm.load`; ``kwargs`` go to its loader)."""
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"arm file {path} does not exist")
@@ -116,10 +114,8 @@ def load_arm(path, **kwargs):
         if "arm" not in cfg:
             raise ModelFileError(f"{path.name}: no [arm] table")
         return arm_from_table(cfg["arm"], path.name)
-    if path.suffix == ".urdf":
-        return load_urdf(path, **kwargs)
-    if path.suffix == ".xml":
-        return load_mjcf(path, **kwargs)
+    if path.suffix in (".urdf", ".xml", ".mjcf"):
+        return load(path, **kwargs)  # the loader by file type; engines imported on use
     raise ConfigError(f"arm file {path.name}: expected .toml, .urdf or .xml (MJCF)")
 
 
