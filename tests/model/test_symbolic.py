@@ -213,7 +213,8 @@ class _OtherArm(Arm):
         return np.zeros(2)
 
     def coordinates(self, names):
-        raise NotImplementedError
+        # an arm the symbolic model does not know; it needs no coordinates for this test
+        raise UnknownNameError(f"this test arm has no operational coordinates ({names})")
 
 
 def test_unsupported_arms_and_frames_are_refused():
