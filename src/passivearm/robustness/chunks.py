@@ -41,6 +41,7 @@ from passivearm.errors import (
     PlanningError,
     UnreachableError,
 )
+from passivearm.model.perturb import perturb
 from passivearm.robustness.spec import (
     CONTROLLERS,
     PERTURBATIONS,
@@ -121,32 +122,14 @@ def model_arm():
 
 def perturbed_arm(arm, model_error):
     """A copy of PlanarArm ``arm`` with each (parameter, e) of ``model_error`` scaled by
-    (1 + e) on every link (parameters: PlanarArm argument names)."""
-    from passivearm.model.planar import (
-        COM,
-        COULOMB,
-        COULOMB_VEL,
-        INERTIA,
-        LENGTH,
-        MASS,
-        ROTOR,
-        VISCOUS,
-        PlanarArm,
-    )
-
+    (1 + e) on every link (parameters: PlanarArm argument names), through
+    :func:`passivearm.model.perturb.perturb` (the one model-error implementation)."""
     if not model_error:
         return arm
-    P = arm.params
-    kw = dict(masses=P[:, MASS], lengths=P[:, LENGTH], com=P[:, COM], inertia=P[:, INERTIA],
-              rotor_inertia=P[:, ROTOR], viscous=P[:, VISCOUS], coulomb=P[:, COULOMB])
+    spec: dict[str, float] = {}
     for name, e in model_error:
-        kw[name] = kw[name] * (1.0 + e)
-    act = arm.actuation
-    return PlanarArm(kw.pop("masses"), kw.pop("lengths"), **kw,
-                     coulomb_velocity=P[:, COULOMB_VEL], gravity=arm.gravity,
-                     passive=act.passive, brakes=act.brakes,
-                     torque_limit=act.torque_limit_array, joint_names=arm.joint_names,
-                     name=f"{arm.name} (perturbed)")
+        spec[name] = spec.get(name, 1.0) * (1.0 + e)
+    return perturb(arm, spec)
 
 
 class Actuator:
