@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from passivearm.cli import main
+from passivearm.errors import DynamicSingularityError, NonFiniteError
 from passivearm.robustness import SweepSpec, run_chunk, run_sweep
 from passivearm.robustness.chunks import (
-    Actuator,
     ChunkSpec,
     model_arm,
     perturbed_arm,
@@ -43,44 +43,73 @@ def _same(a, b):
 
 
 # -- the compiled path equals serial compiled rollouts ------------------------------------
-def test_sweep_equals_serial_compiled_rollouts(tmp_path):
-    from passivearm.analysis.batch import rollout_batch
+def _serial(controller, pert, size, k, seed=0):
+    """Rollout k of a cell as ONE compiled rollout with effects (rollout_effects), from the
+    sample's start, plant, effects and noise seed."""
+    from passivearm.control import CouplingController, Step
+    from passivearm.sim.hw_rollout import rollout_effects
 
-    spec = SweepSpec.build(["coupling_y"], ["initial_offset"], samples=5, chunk_size=2,
-                           sizes={"initial_offset": [0.02, 0.3]}, workspace=0)
-    res = run_sweep(spec, out=tmp_path, workers=0, progress=False, report=False)
     arm = model_arm()
-    c = CONTROLLERS["coupling_y"]
-    for pert, size in (("nominal", 0.0), ("initial_offset", 0.02), ("initial_offset", 0.3)):
-        cell = ChunkSpec("coupling_y", pert, size, 0, 5, 0).cell
-        Q = []
-        for k in range(5):
-            rt, re, _ = rollout_rngs(0, cell, k)
-            q0 = start_posture(arm, c, rt, k)
-            if pert != "nominal":
-                q0 = q0 + np.asarray(PERTURBATIONS[pert].effects(size, re, 2).q_offset)
-            Q.append(q0)
-        b = rollout_batch(arm, ["y"], np.array(Q), target=[0.05], duration=c.duration,
-                          band=1e-4, parallel=False)
+    c = CONTROLLERS[controller]
+    cell = ChunkSpec(controller, pert, size, 0, 1, seed).cell
+    rt, re, sim_seed = rollout_rngs(seed, cell, k)
+    q0 = start_posture(arm, c, rt, k)
+    eff = Effects() if pert == "nominal" else PERTURBATIONS[pert].effects(size, re, arm.n)
+    if eff.q_offset:
+        q0 = q0 + np.asarray(eff.q_offset)
+    try:
+        r = rollout_effects(CouplingController(arm, [c.controlled],
+                                               reference=Step(list(c.target))),
+                            plant=perturbed_arm(arm, eff.model), effects=eff.hardware(1e-3),
+                            rng=np.random.default_rng(sim_seed), q0=q0, duration=c.duration,
+                            band=1e-4)
+    except (DynamicSingularityError, NonFiniteError) as e:  # the run stopped: its metrics
+        r = e.result
+    return r.meta["metrics"]
+
+
+def test_sweep_equals_serial_compiled_rollouts(tmp_path):
+    sizes = {"initial_offset": [0.3], "torque_noise": [0.5], "model_error.masses": [0.5],
+             "computation_delay": [2], "encoder_resolution": [2 * math.pi / 2**12]}
+    spec = SweepSpec.build(["coupling_y"], list(sizes), samples=3, chunk_size=2, sizes=sizes,
+                           workspace=0)
+    res = run_sweep(spec, out=tmp_path, workers=0, progress=False, report=False)
+    assert res.computed == 2 * (1 + len(sizes))  # chunks of 2 + 1 rollouts per cell
+    for pert, size in [("nominal", 0.0)] + [(p, v[0]) for p, v in sizes.items()]:
         rows = [r for r in res.rows if r["perturbation"] == pert and r["size"] == size]
-        assert [r["sample"] for r in rows] == list(range(5))
+        assert [r["sample"] for r in rows] == [0, 1, 2]
         assert all(r["compiled"] for r in rows)
-        np.testing.assert_array_equal([r["error"] for r in rows], b.final_error)
-        np.testing.assert_array_equal([r["peak_torque"] for r in rows], b.peak_torque)
-        np.testing.assert_array_equal([r["time"] for r in rows], b.settling_time)
-        ok = (b.status == 0) & (b.final_error <= 1e-4) & (b.peak_torque < 30.0)
-        assert [r["success"] for r in rows] == ok.tolist()
-    # the large offset breaks some rollouts (the criteria can fail), the nominal passes
+        for r in rows:
+            m = _serial("coupling_y", pert, size, r["sample"])
+            assert r["error"] == m["final_error"] and r["peak_torque"] == m["peak_torque"]
+            assert r["time"] == m["settling_time"] or (
+                math.isnan(r["time"]) and math.isnan(m["settling_time"]))
+            ok = m["status"] == 0 and m["final_error"] <= 1e-4 and m["peak_torque"] < 30.0
+            assert r["success"] == ok
+    # the nominal passes; the large offset breaks some rollouts (the criteria can fail)
     assert all(r["success"] for r in res.rows if r["perturbation"] == "nominal")
-    assert not all(r["success"] for r in res.rows if r["size"] == 0.3)
+    assert not all(r["success"] for r in res.rows if r["perturbation"] == "initial_offset")
+    # another chunking gives the same numbers
+    again = run_sweep(spec.with_(chunk_size=3), out=tmp_path / "3", workers=0, progress=False,
+                      report=False)
+    _same(_numbers(again), _numbers(res))
 
 
-def test_readable_simulator_equals_compiled_path():
-    spec = ChunkSpec("coupling_x", "initial_offset", 0.05, 0, 3, 7)
+@pytest.mark.parametrize("controller, pert, size", [
+    ("coupling_x", "initial_offset", 0.05),
+    ("coupling_y", "torque_noise", 0.5),
+    ("coupling_x", "torque_lag", 0.05),
+    ("joint_space", "computation_delay", 2),
+    ("coupling_y", "encoder_resolution", 2 * math.pi / 2**12),
+    ("coupling_y", "position_noise", 1e-3),
+    ("coupling_y", "model_error.inertia", -0.5),
+])
+def test_readable_simulator_equals_compiled_path(controller, pert, size):
+    spec = ChunkSpec(controller, pert, size, 0, 2, 7)
     a, b = run_chunk(spec), run_chunk(spec, readable=True)
     assert a["compiled"].all() and not b["compiled"].any()
     np.testing.assert_allclose(a["error"], b["error"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(a["peak_torque"], b["peak_torque"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a["peak_torque"], b["peak_torque"], rtol=0, atol=1e-12)
     np.testing.assert_array_equal(a["time"], b["time"])
     np.testing.assert_array_equal(a["success"], b["success"])
 
@@ -88,7 +117,7 @@ def test_readable_simulator_equals_compiled_path():
 # -- the effects act as stated ------------------------------------------------------------
 class _Probe:
     """A controller whose torque is the sample index (one motor), which locks the brake of
-    joint 2 at t = 0.010 s; records what the simulator applied."""
+    joint 2 at t = 0.010 s."""
 
     def __init__(self, arm):
         self.arm, self.controlled, self.reference = arm, (), None
@@ -103,39 +132,47 @@ class _Probe:
         return np.array([round(t * 1e3) * 0.01]), memory, math.nan
 
 
-def test_actuator_delay_lag_noise_and_brake_delay():
+def test_perturbations_act_as_stated_through_the_hardware_effects():
+    from passivearm.sim import effects as fx
     from passivearm.sim import simulate
+
+    assert Effects().hardware(1e-3) is None
+    h = Effects(position_noise=1e-4, resolution=1e-3, torque_noise=0.1, torque_lag=0.01,
+                delay=2, brake_delay=5, holding_torque=0.2).hardware(1e-3)
+    assert h.sensor == fx.Sensor(noise=1e-4, resolution=1e-3)
+    assert h.actuator == fx.Actuator(noise_std=0.1, lag=0.01) and h.delay == 2
+    assert h.brake == fx.Brake(engage_delay=5e-3, release_delay=5e-3, holding_torque=0.2)
 
     arm = model_arm()
     q0 = arm.inverse_kinematics(0.4, 0.0)
-    rng = np.random.default_rng(0)
-    base = simulate(arm, Actuator(_Probe(arm), Effects(), rng, 1e-3), q0=q0, duration=0.05)
+
+    def run(eff, seed=0, duration=0.05):
+        return simulate(arm, _Probe(arm), q0=q0, duration=duration, effects=eff.hardware(1e-3),
+                        rng=np.random.default_rng(seed))
+
+    base = run(Effects())
     u = base.tau[:, 0]
     np.testing.assert_allclose(u, np.arange(u.size) * 0.01)
-    d = simulate(arm, Actuator(_Probe(arm), Effects(delay=3), rng, 1e-3), q0=q0,
-                 duration=0.05).tau[:, 0]
+    d = run(Effects(delay=3)).signals["tau_applied"][:, 0]
     np.testing.assert_array_equal(d[:3], 0.0)
-    np.testing.assert_allclose(d[3:], u[:-3])  # shifted by exactly 3 samples
-    T = 0.01
-    lag = simulate(arm, Actuator(_Probe(arm), Effects(torque_lag=T), rng, 1e-3), q0=q0,
-                   duration=0.05).tau[:, 0]
-    a = 1 - math.exp(-1e-3 / T)
-    s, want = 0.0, []
-    for v in u:
-        s += a * (v - s)
-        want.append(s)
-    np.testing.assert_allclose(lag, want, rtol=1e-13)
-    noisy = simulate(arm, Actuator(_Probe(arm), Effects(torque_noise=0.5),
-                                   np.random.default_rng(1), 1e-3), q0=q0, duration=2.0)
-    e = noisy.tau[:, 0] - np.arange(noisy.tau.shape[0]) * 0.01
-    e = e[np.abs(noisy.tau[:, 0]) < 30.0]
+    np.testing.assert_array_equal(d[3:], u[:-3])  # shifted by exactly 3 samples
+    noisy = run(Effects(torque_noise=0.5), seed=1, duration=2.0)
+    e = noisy.signals["tau_applied"][:, 0] - noisy.tau[:, 0]
     assert abs(np.std(e) - 0.5) < 0.05 and abs(np.mean(e)) < 0.05
     # the brake locks 12 periods after the command (given at 0.010 s): at sample 10 + 12
-    lk = simulate(arm, Actuator(_Probe(arm), Effects(brake_delay=12), rng, 1e-3), q0=q0,
-                  duration=0.05).locked[:, 1]
-    assert np.flatnonzero(lk)[0] == 10 + 12
-    lk0 = base.locked[:, 1]
-    assert np.flatnonzero(lk0)[0] == 10
+    assert np.flatnonzero(run(Effects(brake_delay=12)).locked[:, 1])[0] == 10 + 12
+    assert np.flatnonzero(base.locked[:, 1])[0] == 10
+
+
+def test_brake_holding_torque_below_the_load_fails_point_to_point():
+    """The nominal task loads the locked brake with up to 0.12 N m: a brake holding 0.5 N m
+    changes nothing, one of 0.02 N m slips so far that the executor misses the goal."""
+    nominal = run_chunk(ChunkSpec("ptp", "nominal", 0.0, 0, 1, 0))
+    strong = run_chunk(ChunkSpec("ptp", "brake_holding", 0.5, 0, 1, 0))
+    weak = run_chunk(ChunkSpec("ptp", "brake_holding", 0.02, 0, 1, 0))
+    assert nominal["success"][0] and strong["success"][0]
+    assert strong["time"][0] == nominal["time"][0]
+    assert not weak["success"][0] and weak["error"][0] > 1e-4
 
 
 def test_perturbed_arm_and_model_error_fail_the_criteria():
@@ -156,13 +193,13 @@ def test_perturbed_arm_and_model_error_fail_the_criteria():
 def test_ptp_nominal_reaches_goal_and_position_noise_is_seeded():
     a = run_chunk(ChunkSpec("ptp", "nominal", 0.0, 0, 1, 0))
     assert a["success"][0] and a["error"][0] < 1e-4 and a["status"][0] == 0
-    s = ChunkSpec("coupling_y", "position_noise", 1e-3, 0, 2, 3)
+    s = ChunkSpec("coupling_y", "position_noise", 1e-3, 0, 32, 3)
     x, y = run_chunk(s), run_chunk(s)
     np.testing.assert_array_equal(x["error"], y["error"])
-    assert x["error"][0] != x["error"][1]  # different streams per sample
-    small = run_chunk(ChunkSpec("coupling_y", "position_noise", 1e-6, 0, 2, 3))
+    assert len(set(x["error"].tolist())) == 32  # different streams per sample
+    small = run_chunk(ChunkSpec("coupling_y", "position_noise", 1e-6, 0, 32, 3))
     assert small["success"].all()
-    assert np.mean(x["error"]) > 10 * np.mean(small["error"])  # the error grows with noise
+    assert np.median(x["error"]) > 5 * np.median(small["error"])  # it grows with the noise
 
 
 # -- store: resume, no half-written chunk ---------------------------------------------------
@@ -324,7 +361,7 @@ def _free_port():
     ["--perturbations", "wind"],
     ["--size", "torque_noise="],
     ["--size", "computation_delay=1.5"],
-    ["--perturbations", "brake_holding"],
+    ["--size", "brake_holding=-0.1"],
     ["--samples", "0"],
     ["--scheduler", "127.0.0.1:8786"],
     "unreachable",

@@ -54,7 +54,8 @@ def register(subparsers) -> None:
     p.add_argument("--workspace", type=int,
                    help="goals per side of the point-to-point map grid (default 4; quick 1)")
     p.add_argument("--out", default="robust-out", help="output directory (robust-out)")
-    p.add_argument("--quick", action="store_true", help="one size and sample per cell")
+    p.add_argument("--quick", action="store_true",
+                   help="one size per perturbation, fewer samples per cell")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None,
                    help="local Dask worker processes, one thread each (default: one per CPU;"
@@ -64,7 +65,9 @@ def register(subparsers) -> None:
     p.add_argument("--connect-timeout", type=float, default=20.0,
                    help="seconds to reach the scheduler (20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (0)")
-    p.add_argument("--chunk-size", type=int, default=8, help="rollouts per chunk (8)")
+    p.add_argument("--chunk-size", type=int, default=None,
+                   help="rollouts per chunk (default per controller: 128 compiled, 1 "
+                        "readable)")
     p.add_argument("--no-progress", action="store_true", help="no progress line")
     p.set_defaults(func=run)
 
@@ -83,6 +86,9 @@ def run(args) -> int:
     res = run_sweep(spec, out=args.out, workers=args.workers, scheduler=args.scheduler,
                     progress=not args.no_progress, connect_timeout=args.connect_timeout)
     sc = ", ".join(f"{c} {v:.2f}" for c, v in res.scores.items())
+    tm = res.timings
     print(f"{len(res.rows)} rollouts ({res.computed} chunks computed, {res.stored} from the "
-          f"store) in {res.wall:.1f} s; robustness scores: {sc} -> {res.files['html']}")
+          f"store) in {res.wall:.1f} s (start {tm.get('startup', 0):.1f} s, chunks "
+          f"{tm.get('compute', 0):.1f} s, report {tm.get('report', 0):.1f} s); robustness "
+          f"scores: {sc} -> {res.files['html']}")
     return 0

@@ -1,26 +1,29 @@
 """The unit of work of a sweep: a chunk of rollouts of one (controller, perturbation, size) cell.
 
 :func:`run_chunk` runs rollouts lo..hi-1 of a cell and returns their metrics (arrays, one
-entry per rollout). Rollouts whose :class:`~passivearm.robustness.spec.Effects` change only
-the start posture (the nominal cell and ``initial_offset`` of the coupling controllers) run
-as ONE compiled batched rollout (:func:`passivearm.analysis.batch.rollout_batch`, one thread: the
-workers are the parallelism); every other perturbation runs the readable sample-and-hold
-simulator (:func:`passivearm.sim.simulate`) with the plant, sensor and actuator effects
-below, rollout after rollout (docs/robustness.md lists which runs where).
-
-Effects in the readable path (each off unless its perturbation sets it):
+entry per rollout). Every perturbation is one of the hardware effects of
+:mod:`passivearm.sim.effects` (docs/method.md section 12) or a model error
+(:func:`passivearm.model.perturb.perturb`), through
+:meth:`passivearm.robustness.spec.Effects.hardware`:
 
 * model error: the plant is a copy of the controller's arm with one parameter scaled by
   (1 + e) on every link; the controller keeps the nominal model;
-* position noise, encoder resolution: :class:`passivearm.sim.simulate.Sensor` (the controller
-  sees q + noise, rounded to the count grid; velocities are not perturbed);
-* torque (:class:`Actuator`, at the control rate): tau_applied,k = lag(delay(tau_cmd))_k +
-  noise_k with delay(u)_k = u_{k-d} (zero before), the lag a first-order filter sampled at
-  the control period, s_k = s_{k-1} + (1 - exp(-dt / T)) (u_k - s_{k-1}), and noise_k ~
-  N(0, sigma^2) drawn once per period;
-* brake delay: a brake command takes effect d control periods after it was given.
+* position noise, encoder resolution: ``Sensor(noise=, resolution=)`` (the controller sees
+  q + noise, rounded to the count grid; the velocity is the tachometer's, unperturbed);
+* torque noise, torque lag: ``Actuator(noise_std=, lag=)`` (noise drawn once per period, the
+  lag a first-order filter of the motor torque inside the plant's integration);
+* computation delay: ``Effects(delay=k)``; brake delay and holding torque:
+  ``Brake(engage_delay=, release_delay=, holding_torque=)`` (a finite brake slips when the
+  load exceeds its holding torque, sticks again when the joint stops).
 
-Every random draw comes from the rollout's own generators (:func:`rollout_rngs`).
+The coupling controllers (``coupling_y``, ``coupling_x``, ``joint_space``) run a chunk as ONE
+compiled batched call, :func:`passivearm.analysis.batch.rollout_batch` with per-rollout
+``plant=``, ``effects=`` and ``seeds=`` (the hardware-effects kernel
+:func:`passivearm.kernels.hw.hw_batch_kernel`, one thread: the workers are the parallelism);
+the switching supervisor and brake point-to-point are Python controllers and run the readable
+simulator :func:`passivearm.sim.simulate` with the same effects, rollout after rollout. Both
+draw rollout k's noise from ``default_rng(seed_k)`` (:func:`rollout_rngs`), so the readable
+simulator equals the compiled batch on the same rollouts (tested to 1e-12).
 """
 
 from __future__ import annotations
@@ -28,12 +31,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-from passivearm.control.interface import ControlOutput
 from passivearm.errors import (
     DynamicSingularityError,
     NonFiniteError,
@@ -57,6 +58,9 @@ STATUS_NAMES = {OK: "ok", SINGULAR: "dynamic singularity", DIVERGED: "diverged",
 #: the metrics of a chunk, one array entry per rollout
 FIELDS = ("sample", "success", "error", "peak_torque", "status", "time", "compiled")
 DT_CONTROL = 1e-3
+#: status of the compiled kernels -> status of a rollout (3: the coupling law's torque bound,
+#: an UnboundedTorqueError, a dynamic singularity in the readable path)
+_KERNEL_STATUS = {0: OK, 1: SINGULAR, 2: DIVERGED, 3: SINGULAR}
 
 
 def package_version() -> str:
@@ -107,10 +111,14 @@ class ChunkSpec:
 
 
 def rollout_rngs(seed: int, cell: int, k: int):
-    """(task, effects, simulation) generators of rollout k of a cell: three children of
-    SeedSequence(seed, spawn_key=(cell, k)); independent of chunking and of the worker."""
+    """(task generator, effects generator, simulation seed) of rollout k of a cell, from the
+    three children of SeedSequence(seed, spawn_key=(cell, k)): independent of chunking and of
+    the worker. The simulation draws its noise from ``default_rng(simulation seed)`` (an int
+    < 2**63, the ``seeds=`` of :func:`passivearm.analysis.batch.rollout_batch`)."""
     ss = np.random.SeedSequence(seed, spawn_key=(cell, k))
-    return tuple(np.random.default_rng(s) for s in ss.spawn(3))
+    task, eff, sim = ss.spawn(3)
+    return (np.random.default_rng(task), np.random.default_rng(eff),
+            int(sim.generate_state(1, np.uint64)[0] >> np.uint64(1)))
 
 
 def model_arm():
@@ -130,48 +138,6 @@ def perturbed_arm(arm, model_error):
     for name, e in model_error:
         spec[name] = spec.get(name, 1.0) * (1.0 + e)
     return perturb(arm, spec)
-
-
-class Actuator:
-    """Wraps a controller: the torque it commands is delayed, lagged and made noisy, and its
-    brake commands are delayed (module doc). Everything else passes through."""
-
-    def __init__(self, controller, effects: Effects, rng, dt: float):
-        self.c = controller
-        self.arm = controller.arm
-        self.controlled = getattr(controller, "controlled", ())
-        self.reference = getattr(controller, "reference", None)
-        self.e = effects
-        self.rng = rng
-        self.alpha = 1.0 - math.exp(-dt / effects.torque_lag) if effects.torque_lag > 0 else 1.0
-        if hasattr(controller, "brake_command"):
-            self.brake_command = self._brake_command
-
-    def reset(self):
-        r = self.arm.actuation.r
-        self.taus = deque([np.zeros(r)] * self.e.delay)
-        self.state = np.zeros(r)
-        self.brakes = deque([None] * self.e.brake_delay)
-        return self.c.reset()
-
-    def _brake_command(self, t, q, qd, memory, locked):
-        cmd = self.c.brake_command(t, q, qd, memory, locked)
-        if not self.e.brake_delay:
-            return cmd
-        self.brakes.append(cmd)
-        return self.brakes.popleft()
-
-    def compute(self, t, q, qd, memory, locked=None, saturated=False):
-        tau, memory, mu = self.c.compute(t, q, qd, memory, locked, saturated)
-        tau = np.asarray(tau, float)
-        if self.e.delay:
-            self.taus.append(tau)
-            tau = self.taus.popleft()
-        self.state = self.state + self.alpha * (tau - self.state)
-        tau = self.state
-        if self.e.torque_noise:
-            tau = tau + self.e.torque_noise * self.rng.standard_normal(tau.shape)
-        return ControlOutput(tau, memory, mu)
 
 
 def start_posture(arm, cspec, rng_task, k: int) -> np.ndarray:
@@ -200,10 +166,12 @@ def _time_within(err, tol, dt):
     return float((bad[-1] + 1) * dt) if bad.size else 0.0
 
 
-def _coupling_readable(cspec, arm, plant, q0, eff, rng, criteria):
+def _coupling_readable(cspec, arm, plant, q0, eff, sim_seed, criteria):
+    """One coupling or switching run in the readable simulator: (final error, peak torque,
+    status, time within tolerance)."""
     from passivearm.control import ConstantVelocity, CouplingController, Step
     from passivearm.motion.switching import SwitchingController
-    from passivearm.sim.simulate import Sensor, simulate
+    from passivearm.sim.simulate import simulate
 
     name = cspec.controlled
     if cspec.kind == "switching":
@@ -214,31 +182,29 @@ def _coupling_readable(cspec, arm, plant, q0, eff, rng, criteria):
     else:
         ctrl = CouplingController(arm, [name], reference=Step(list(cspec.target)))
         target_of = lambda t: cspec.target[0]  # noqa: E731
-    sensor = Sensor(resolution=eff.resolution, noise=eff.position_noise) if (
-        eff.resolution or eff.position_noise) else None
     status = OK
     try:
-        res = simulate(plant, Actuator(ctrl, eff, rng, DT_CONTROL), q0=q0,
-                       duration=cspec.duration, dt_control=DT_CONTROL, log=[name],
-                       sensor=sensor, rng=rng)
+        res = simulate(plant, ctrl, q0=q0, duration=cspec.duration, dt_control=DT_CONTROL,
+                       log=[name], effects=eff.hardware(DT_CONTROL),
+                       rng=np.random.default_rng(sim_seed))
     except DynamicSingularityError as e:
         res, status = e.result, SINGULAR
     except NonFiniteError as e:
         res, status = e.result, DIVERGED
-    if len(res.t) == 0:
+    if res is None or len(res.t) == 0:
         return math.inf, math.inf, status, math.nan
     err = np.abs(res.p[:, 0] - np.array([target_of(t) for t in res.t]))
     peak = float(np.abs(res.tau).max())
     return float(err[-1]), peak, status, _time_within(err, criteria.tol, DT_CONTROL)
 
 
-def _ptp_readable(cspec, arm, plant, q0, goal, eff, rng, criteria):
+def _ptp_readable(cspec, arm, plant, q0, goal, eff, sim_seed, criteria):
     """One point-to-point run as :func:`passivearm.motion.run.goto` runs it (the run ends
     once the executor holds the goal and 1.5 x the nominal schedule + 1 s has elapsed, or at
-    ``duration``), with the effects."""
+    ``duration``), with the effects: (error, peak torque, status, time, success)."""
     from passivearm.motion.ptp import PTPController, PTPOptions, plan_ptp
     from passivearm.motion.run import measure_run
-    from passivearm.sim.simulate import Sensor, simulate
+    from passivearm.sim.simulate import simulate
 
     opt = PTPOptions(dt=DT_CONTROL)
     try:
@@ -246,13 +212,11 @@ def _ptp_readable(cspec, arm, plant, q0, goal, eff, rng, criteria):
     except (PlanningError, UnreachableError, DynamicSingularityError):
         return math.inf, math.inf, PLAN_FAILED, math.nan, False
     ctrl = PTPController(arm, goal, options=opt, plan=plan)
-    sensor = Sensor(resolution=eff.resolution, noise=eff.position_noise) if (
-        eff.resolution or eff.position_noise) else None
     t_first = min(cspec.duration, 1.5 * plan.duration + 1.0)
     status = OK
     try:
-        res = simulate(plant, Actuator(ctrl, eff, rng, DT_CONTROL), q0=q0,
-                       duration=cspec.duration, dt_control=DT_CONTROL, sensor=sensor, rng=rng,
+        res = simulate(plant, ctrl, q0=q0, duration=cspec.duration, dt_control=DT_CONTROL,
+                       effects=eff.hardware(DT_CONTROL), rng=np.random.default_rng(sim_seed),
                        until=lambda t, q, qd, m: m.done and t >= t_first - 1e-9)
     except DynamicSingularityError as e:
         res, status = e.result, SINGULAR
@@ -269,20 +233,41 @@ def _ptp_readable(cspec, arm, plant, q0, goal, eff, rng, criteria):
     return float(m["tip_error"]), float(peak), status, t, bool(m["success"])
 
 
+def _compiled(cspec, arm, rows, crit, out):
+    """The coupling controller's rollouts of a chunk as one compiled batched call
+    (:func:`passivearm.analysis.batch.rollout_batch`, per-rollout plant, effects, seed)."""
+    from passivearm.analysis.batch import rollout_batch
+    from passivearm.sim.effects import Effects as Hardware
+
+    b = rollout_batch(arm, [cspec.controlled], np.array([r[2] for r in rows]),
+                      target=list(cspec.target), duration=cspec.duration,
+                      dt_control=DT_CONTROL, band=crit.tol, parallel=False,
+                      plant=[perturbed_arm(arm, e.model) for _, e, _, _ in rows],
+                      effects=[e.hardware(DT_CONTROL) or Hardware() for _, e, _, _ in rows],
+                      seeds=[s for _, _, _, s in rows])
+    out["error"][:] = b.final_error
+    out["peak_torque"][:] = b.peak_torque
+    out["status"][:] = [_KERNEL_STATUS.get(int(v), CONTROL_ERROR) for v in b.status]
+    out["time"][:] = b.settling_time
+    out["compiled"][:] = True
+    out["success"][:] = ((out["status"] == OK) & (b.final_error <= crit.tol)
+                         & (b.peak_torque < TORQUE_LIMIT))
+    return out
+
+
 def run_chunk(spec: ChunkSpec, *, readable: bool = False) -> dict:
     """Run the chunk's rollouts; returns {field: (len,) array} (:data:`FIELDS`).
 
     ``success`` applies the stated criteria; ``error`` is the final error of the checked
     coordinate (m or rad; ptp: tip distance to the goal, m); ``time`` the first time after
     which it stays within the tolerance (NaN if never); ``compiled`` whether the compiled
-    batched rollout ran it. ``readable=True`` forces the readable simulator (to cross-check
-    the two paths).
+    batched rollout ran it. ``readable=True`` runs the coupling controllers in the readable
+    simulator instead (to cross-check the two paths).
     """
     cspec = CONTROLLERS[spec.controller]
     arm = model_arm()
     n = arm.n
     crit = spec.criteria
-    limit = TORQUE_LIMIT
     ks = list(range(spec.lo, spec.hi))
     m = len(ks)
     out = {"sample": np.array(ks, np.int64), "success": np.zeros(m, bool),
@@ -291,43 +276,59 @@ def run_chunk(spec: ChunkSpec, *, readable: bool = False) -> dict:
            "compiled": np.zeros(m, bool)}
     rows = []
     for k in ks:
-        r_task, r_eff, r_sim = rollout_rngs(spec.seed, spec.cell, k)
+        r_task, r_eff, sim_seed = rollout_rngs(spec.seed, spec.cell, k)
         eff = _effects(spec, r_eff, n)
         q0 = start_posture(arm, cspec, r_task, 0 if spec.perturbation == "workspace" else k)
         if eff.q_offset:
             q0 = q0 + np.asarray(eff.q_offset)
-        rows.append((k, eff, q0, r_sim))
-    compiled = (cspec.kind == "coupling" and cspec.compiled and not readable
-                and all(e.compiled for _, e, _, _ in rows))
-    if compiled and m:
-        from passivearm.analysis.batch import rollout_batch
-
-        b = rollout_batch(arm, [cspec.controlled], np.array([r[2] for r in rows]),
-                          target=list(cspec.target), duration=cspec.duration,
-                          dt_control=DT_CONTROL, band=crit.tol, parallel=False)
-        out["error"][:] = b.final_error
-        out["peak_torque"][:] = b.peak_torque
-        out["status"][:] = np.where(b.status == 1, SINGULAR, np.where(b.status == 0, OK,
-                                                                       DIVERGED))
-        out["time"][:] = b.settling_time
-        out["compiled"][:] = True
-        out["success"][:] = ((out["status"] == OK) & (b.final_error <= crit.tol)
-                             & (b.peak_torque < limit))
+        rows.append((k, eff, q0, sim_seed))
+    if not m:
         return out
-    for i, (k, eff, q0, rng) in enumerate(rows):
+    if cspec.kind == "coupling" and cspec.compiled and not readable:
+        return _compiled(cspec, arm, rows, crit, out)
+    for i, (k, eff, q0, sim_seed) in enumerate(rows):
         plant = perturbed_arm(arm, eff.model)
         if cspec.kind == "ptp":
             goal = spec.goals[k] if spec.perturbation == "workspace" else cspec.target
             err, peak, st, t, ok = _ptp_readable(cspec, arm, plant, q0, np.asarray(goal),
-                                                 eff, rng, crit)
+                                                 eff, sim_seed, crit)
             ok = ok and st == OK
         else:
-            err, peak, st, t = _coupling_readable(cspec, arm, plant, q0, eff, rng, crit)
-            ok = st == OK and err <= crit.tol and peak < limit
+            err, peak, st, t = _coupling_readable(cspec, arm, plant, q0, eff, sim_seed, crit)
+            ok = st == OK and err <= crit.tol and peak < TORQUE_LIMIT
         out["error"][i], out["peak_torque"][i], out["status"][i] = err, peak, st
         out["time"][i], out["success"][i] = t, ok
     return out
 
 
-__all__ = ["FIELDS", "STATUS_NAMES", "Actuator", "ChunkSpec", "model_arm", "perturbed_arm",
-           "rollout_rngs", "run_chunk", "start_posture"]
+def warm() -> float:
+    """Load (or, once per machine, compile) every compiled kernel a chunk uses, in this
+    process: one tiny batched rollout with effects (one and two rollouts) and one readable
+    step of each controller kind. Returns the seconds it took. Run once per worker before a
+    sweep, so that no chunk pays for it."""
+    import time
+
+    t0 = time.perf_counter()
+    arm = model_arm()
+    cspec = CONTROLLERS["coupling_y"]
+    q0 = arm.inverse_kinematics(*cspec.start, branch=cspec.branch)
+    eff = Effects(position_noise=1e-6, torque_noise=1e-3, torque_lag=1e-3)
+    from passivearm.analysis.batch import rollout_batch
+
+    for m in (1, 2):
+        rollout_batch(arm, ["y"], np.tile(q0, (m, 1)), target=list(cspec.target),
+                      duration=0.005, dt_control=DT_CONTROL, band=1e-4, parallel=False,
+                      plant=[arm] * m, effects=[eff.hardware(DT_CONTROL)] * m,
+                      seeds=list(range(m)))
+    from passivearm.control import CouplingController, Step
+    from passivearm.sim.simulate import simulate
+
+    for e in (None, eff.hardware(DT_CONTROL)):
+        simulate(arm, CouplingController(arm, ["y"], reference=Step([0.05])), q0=q0,
+                 duration=0.005, dt_control=DT_CONTROL, effects=e,
+                 rng=np.random.default_rng(0))
+    return time.perf_counter() - t0
+
+
+__all__ = ["FIELDS", "STATUS_NAMES", "ChunkSpec", "model_arm", "perturbed_arm",
+           "rollout_rngs", "run_chunk", "start_posture", "warm"]

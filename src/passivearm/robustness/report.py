@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from passivearm.robustness.chunks import STATUS_NAMES
-from passivearm.robustness.spec import CONTROLLERS, NOT_YET, PERTURBATIONS
+from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS
 from passivearm.sim.result import atomic_write
 
 COLUMNS = ("controller", "perturbation", "size", "sample", "success", "error", "peak_torque",
@@ -58,10 +58,9 @@ def summary(res) -> dict:
                               "description": PERTURBATIONS[p].description,
                               "only": PERTURBATIONS[p].only}
                           for p in spec.perturbations},
-        "not_available": NOT_YET,
         "seed": spec.seed, "quick": spec.quick, "criteria": vars(spec.criteria),
         "rollouts": len(res.rows), "chunks_computed": res.computed,
-        "chunks_from_store": res.stored, "wall_s": res.wall,
+        "chunks_from_store": res.stored, "wall_s": res.wall, "timings": res.timings,
         "scores": res.scores, "cells": cells(res.rows), "workspace": workspace_map(res.rows),
     }
 
@@ -216,10 +215,6 @@ def html_report(res, figs) -> str:
         parts.append(f"<h2>Point-to-point workspace map</h2><p>{ok}/{len(s['workspace'])} "
                      "goals reached from the start posture, nominal conditions.</p>"
                      f"<img alt='workspace' src='data:image/png;base64,{figs['workspace']}'>")
-    if NOT_YET:
-        parts.append("<h2>Not in this build</h2>")
-        for k, v in NOT_YET.items():
-            parts.append(f"<p class='note'><b>{e(k)}</b>: {e(v)}.</p>")
     parts.append("</body></html>")
     return "\n".join(parts)
 

@@ -26,16 +26,19 @@ import numpy as np
 
 from passivearm._optional import require
 from passivearm.errors import ConfigError
-from passivearm.robustness.chunks import ChunkSpec, package_version, run_chunk
+from passivearm.robustness.chunks import ChunkSpec, package_version, run_chunk, warm
 from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS, SweepSpec, workspace_goals
 from passivearm.robustness.store import ChunkStore
 
-#: rough cost of one rollout (s on one core) by kind and path, for scheduling order only
-_COST = {"ptp": 4.0, "switching": 2.5, "readable": 0.5, "compiled": 0.01}
+#: rough cost of one rollout (s on one core, quiet machine) by kind and path, for the
+#: submission order only; plant-side effects (torque lag, brakes) run the slower plant
+_COST = {"ptp": 1.6, "switching": 1.6, "readable": 0.25, "compiled": 0.006,
+         "plant_side": 2.0}
+_PLANT_SIDE = ("torque_lag", "brake_delay", "brake_holding")
 
 
 def _chunks_of(spec, controller, pert, size, samples, version, goals=()):
-    step = spec.chunk_size
+    step = spec.chunk_of(controller)
     return [ChunkSpec(controller, pert, float(size), lo, min(lo + step, samples), spec.seed,
                       spec.criteria, goals, version) for lo in range(0, samples, step)]
 
@@ -61,18 +64,20 @@ def plan_chunks(spec: SweepSpec) -> list[ChunkSpec]:
 
 def chunk_cost(c: ChunkSpec) -> float:
     """Estimated seconds of a chunk on one core (for the submission order)."""
-    kind = CONTROLLERS[c.controller].kind
-    if kind in ("ptp", "switching"):
-        return _COST[kind] * len(c)
-    compiled = c.perturbation in ("nominal", "initial_offset")
-    return _COST["compiled" if compiled else "readable"] * len(c)
+    cs = CONTROLLERS[c.controller]
+    if cs.compiled:
+        return _COST["compiled"] * len(c)
+    f = _COST["plant_side"] if c.perturbation in _PLANT_SIDE else 1.0
+    return _COST[cs.kind] * f * len(c)
 
 
 @dataclass
 class SweepResult:
     """Results of a sweep: ``rows`` (one dict per rollout), ``chunks`` counts, the output
-    folder, ``scores`` {controller: fraction of its perturbed rollouts that passed} and the
-    wall time."""
+    folder, ``scores`` {controller: fraction of its perturbed rollouts that passed}, the wall
+    time and ``timings`` (s): ``startup`` (cluster start and each worker's kernel loading,
+    :func:`~passivearm.robustness.chunks.warm`), ``warm`` (the slowest worker's loading),
+    ``compute`` (from the first submitted chunk to the last stored), ``report``."""
 
     spec: SweepSpec
     rows: list
@@ -82,6 +87,7 @@ class SweepResult:
     wall: float = 0.0
     scores: dict = field(default_factory=dict)
     files: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
 
 
 def _rows(chunk: ChunkSpec, data: dict) -> list[dict]:
@@ -206,6 +212,7 @@ def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: st
     todo = sorted((c for c in chunks if c.key not in results), key=chunk_cost, reverse=True)
     stored = len(chunks) - len(todo)
     bar = Progress(len(chunks), stored, progress)
+    timings: dict = {}
 
     def finish(c, data):
         store.save(c.key, data, c.config())
@@ -215,27 +222,56 @@ def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: st
             on_chunk(bar.done, bar.total)
 
     if todo and scheduler is None and workers == 0:
+        timings["warm"] = warm()
+        timings["startup"] = time.perf_counter() - t0
         bar.start()
         for c in todo:
             finish(c, run_chunk(c))
+        timings["compute"] = time.perf_counter() - t0 - timings["startup"]
     elif todo:
-        _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_timeout)
+        _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_timeout,
+                  timings, t0)
     else:
         bar.start()
     res = SweepResult(spec, [r for c in chunks for r in _rows(c, results[c.key])], out,
                       computed=len(todo), stored=stored)
     res.scores = scores(res.rows)
     res.wall = time.perf_counter() - t0
+    res.timings = timings
     if report:
         from passivearm.robustness.report import write_report
 
+        t1 = time.perf_counter()
+        timings["report"] = 0.0
         res.files = write_report(res)
+        timings["report"] = time.perf_counter() - t1
+        res.wall = time.perf_counter() - t0
     return res
 
 
-def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_timeout):
+def _warm_workers(client, timeout):
+    """Load the compiled kernels on every worker (:func:`warm`): on one worker first (which
+    compiles them into the shared cache if it is empty), then on the others at once. Returns
+    the longest loading time, s."""
+    ws = sorted(client.scheduler_info()["workers"])
+    out = [0.0]
+    for group in (ws[:1], ws[1:]):
+        futs = [client.submit(warm, key=f"robustness-warm-{w}", workers=[w], pure=False,
+                              allow_other_workers=False) for w in group]
+        try:
+            out += [f.result(timeout=timeout) for f in futs]
+        except TimeoutError:
+            raise ConfigError(f"the workers did not load the compiled kernels within "
+                              f"{timeout:g} s; check the workers' logs") from None
+    return max(out)
+
+
+def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_timeout, timings,
+              t0):
     client, cluster = _client(workers, scheduler, connect_timeout)
     try:
+        timings["warm"] = _warm_workers(client, stall_timeout)
+        timings["startup"] = time.perf_counter() - t0
         bar.start()
         by_key = {}
         futures = []
@@ -257,6 +293,7 @@ def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_time
             if time.monotonic() - last > stall_timeout:
                 raise ConfigError(f"no chunk finished in {stall_timeout:g} s; the chunks "
                                   "finished so far are stored: rerun to resume")
+        timings["compute"] = time.perf_counter() - t0 - timings["startup"]
         del futures
     finally:
         try:

@@ -33,6 +33,10 @@ from passivearm.errors import ConfigError, UnknownNameError
 
 #: the paper's arm with this motor torque limit (N m) is the arm of every sweep
 TORQUE_LIMIT = 30.0
+#: default rollouts per chunk: compiled batched rollouts take about 5 ms each (1.5 s at
+#: 1 kHz), readable ones 1-3 s (a task should be about a second or more of work)
+COMPILED_CHUNK = 128
+READABLE_CHUNK = 1
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,8 @@ class ControllerSpec:
     target (m or rad) or the ptp goal (x, y) m; velocity : switching reference speed, m/s.
     duration : s (ptp: the longest run, s). jitter : radius of the start disc, m.
     samples : rollouts per (perturbation, size) in a full and a quick sweep.
+    compiled : the controller runs in the compiled batched rollout (the coupling law with a
+    step); otherwise in the readable simulator (Python controllers).
     stride : the full sweep runs every stride-th size of each perturbation (the expensive
     readable-only controllers use 2).
     """
@@ -68,8 +74,8 @@ class ControllerSpec:
     description: str
     jitter: float = 0.01
     velocity: float = 0.0
-    samples: int = 3
-    samples_quick: int = 1
+    samples: int = 128
+    samples_quick: int = 16
     compiled: bool = True
     stride: int = 1
 
@@ -88,10 +94,11 @@ CONTROLLERS: dict[str, ControllerSpec] = {c.name: c for c in (
     ControllerSpec("switching", "switching", "y", (0.3, 0.2), -1, (), 3.5,
                    "switching supervisor ((y), (x)): y tracks y0 + 0.05 t through y's "
                    "singular set, x controlled while |mu_y| is low", velocity=0.05,
-                   samples=1, compiled=False, stride=2),
+                   samples=1, samples_quick=1, compiled=False, stride=2),
     ControllerSpec("ptp", "ptp", "tip", (0.4, 0.0), 1, (0.25, 0.3), 8.0,
                    "brake point-to-point (plan_ptp + PTPController) from (0.4, 0) m to "
-                   "(0.25, 0.3) m, at rest", samples=1, compiled=False, stride=2),
+                   "(0.25, 0.3) m, at rest", samples=1, samples_quick=1, compiled=False,
+                   stride=2),
 )}
 
 
@@ -103,9 +110,15 @@ class Effects:
         (plant value = model value (1 + e), every link). q_offset : (n,) added to the start
         posture, rad. position_noise : std of the sensed joint angles, rad. resolution :
         encoder quantum, rad per count. torque_noise : std of additive torque noise, N m,
-        drawn per control period. torque_lag : time constant of a first-order torque lag,
-        s. delay : computation delay, control periods. brake_delay : brake engagement and
-        release delay, control periods.
+        drawn per control period. torque_lag : time constant of the first-order lag of the
+        motor torque, s. delay : computation delay, control periods. brake_delay : brake
+        engagement and release delay, control periods. holding_torque : the largest torque
+        the engaged brake holds, N m (inf: the ideal brake); above it the joint slips
+        against the same (kinetic) torque.
+
+    :meth:`hardware` turns them into the hardware effects of the simulators
+    (:class:`passivearm.sim.effects.Effects`); the model error and the offset are applied
+    to the plant and to the start posture.
     """
 
     model: tuple = ()
@@ -116,11 +129,30 @@ class Effects:
     torque_lag: float = 0.0
     delay: int = 0
     brake_delay: int = 0
+    holding_torque: float = math.inf
 
     @property
-    def compiled(self) -> bool:
-        """True if only the start posture changes: the compiled batched rollout runs it."""
-        return self == Effects(q_offset=self.q_offset)
+    def brakes(self) -> bool:
+        """True if a brake effect is set (a delay or a finite holding torque)."""
+        return bool(self.brake_delay) or math.isfinite(self.holding_torque)
+
+    def hardware(self, dt_control: float):
+        """The :class:`passivearm.sim.effects.Effects` of these inputs (docs/method.md
+        section 12): Sensor(noise, resolution), Actuator(noise_std, lag), Brake(engage_delay
+        = release_delay = brake_delay dt, holding_torque) and the computation delay; None
+        when none is set (the plain simulator)."""
+        from passivearm.sim import effects as fx
+
+        sensor = (fx.Sensor(noise=self.position_noise, resolution=self.resolution)
+                  if (self.position_noise or self.resolution) else None)
+        actuator = (fx.Actuator(noise_std=self.torque_noise, lag=self.torque_lag)
+                    if (self.torque_noise or self.torque_lag) else None)
+        brake = (fx.Brake(engage_delay=self.brake_delay * dt_control,
+                          release_delay=self.brake_delay * dt_control,
+                          holding_torque=self.holding_torque) if self.brakes else None)
+        if sensor is None and actuator is None and brake is None and not self.delay:
+            return None
+        return fx.Effects(sensor=sensor, actuator=actuator, brake=brake, delay=self.delay)
 
 
 #: PlanarArm arguments a model error may perturb (the column of arm.params)
@@ -179,15 +211,13 @@ PERTURBATIONS: dict[str, Perturbation] = {p.name: p for p in (
                  lambda s, rng, n: Effects(brake_delay=int(s)),
                  "brake engages / releases k control periods after the command",
                  only=("ptp",), integer=True),
+    Perturbation("brake_holding", "N m", (0.5, 0.2, 0.1, 0.05, 0.02), (0.1,),
+                 lambda s, rng, n: Effects(holding_torque=float(s)),
+                 "the engaged brake holds at most this torque and slips (against it) above "
+                 "(the nominal task loads the brake up to 0.12 N m)", only=("ptp",)),
     Perturbation("initial_offset", "rad", (0.01, 0.05, 0.2), (0.05,), _offset,
                  "start posture offset by size in a random joint-space direction"),
 )}
-
-#: brake holding torque needs a slipping-brake plant (issue 12's effects); see
-#: docs/robustness.md
-NOT_YET = {"brake_holding": "a finite brake holding torque needs the slipping-brake plant "
-                            "of the hardware-effects layer, not yet in this build"}
-
 
 def resolve_controllers(names) -> tuple[str, ...]:
     """Controller names checked (None: all). UnknownNameError names the valid ones."""
@@ -215,8 +245,6 @@ def resolve_perturbations(names) -> tuple[str, ...]:
             out += [p for p in PERTURBATIONS if p.startswith("model_error.")]
         elif n in PERTURBATIONS:
             out.append(n)
-        elif n in NOT_YET:
-            raise UnknownNameError(f"perturbation {n!r} is not available: {NOT_YET[n]}")
         else:
             raise UnknownNameError(f"unknown perturbation {n!r}; choose from model_error, "
                                    f"{', '.join(PERTURBATIONS)}")
@@ -258,7 +286,9 @@ class SweepSpec:
 
     sizes : {perturbation: sizes} overrides; samples : overrides every controller's count;
     quick : the quick sizes and sample counts; workspace : goals per side of the ptp
-    workspace map grid (0: no map).
+    workspace map grid (0: no map); chunk_size : rollouts per chunk (None: per controller,
+    :meth:`chunk_of`: :data:`COMPILED_CHUNK` for the compiled ones, :data:`READABLE_CHUNK`
+    for the others, so that a task is about a second of work).
     """
 
     controllers: tuple
@@ -269,12 +299,12 @@ class SweepSpec:
     samples: int | None = None
     workspace: int = 5
     criteria: Criteria = Criteria()
-    chunk_size: int = 8
+    chunk_size: int | None = None
 
     @classmethod
     def build(cls, controllers=None, perturbations=None, *, seed: int = 0,
               quick: bool = False, sizes: dict | None = None, samples: int | None = None,
-              workspace: int | None = None, chunk_size: int = 8) -> SweepSpec:
+              workspace: int | None = None, chunk_size: int | None = None) -> SweepSpec:
         """A checked spec (names resolved, ranges checked; errors name what to do)."""
         c = resolve_controllers(controllers)
         p = resolve_perturbations(perturbations)
@@ -285,7 +315,7 @@ class SweepSpec:
             sz.append((name, check_sizes(name, vals)))
         if samples is not None and (int(samples) != samples or samples < 1):
             raise ConfigError(f"samples must be a whole number >= 1, got {samples}")
-        if int(chunk_size) != chunk_size or chunk_size < 1:
+        if chunk_size is not None and (int(chunk_size) != chunk_size or chunk_size < 1):
             raise ConfigError(f"chunk_size must be a whole number >= 1, got {chunk_size}")
         ws = (1 if quick else 4) if workspace is None else int(workspace)
         if ws < 0:
@@ -293,7 +323,7 @@ class SweepSpec:
         if not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"seed must be a whole number >= 0, got {seed!r}")
         return cls(c, p, int(seed), bool(quick), tuple(sz), samples, ws, Criteria(),
-                   int(chunk_size))
+                   None if chunk_size is None else int(chunk_size))
 
     def sizes_of(self, name: str, controller: str | None = None) -> tuple:
         """Sizes of perturbation ``name`` (for ``controller``: its stride applies to the
@@ -313,6 +343,12 @@ class SweepSpec:
         c = CONTROLLERS[controller]
         return c.samples_quick if self.quick else c.samples
 
+    def chunk_of(self, controller: str) -> int:
+        """Rollouts per chunk of ``controller``."""
+        if self.chunk_size is not None:
+            return self.chunk_size
+        return COMPILED_CHUNK if CONTROLLERS[controller].compiled else READABLE_CHUNK
+
     def with_(self, **kw) -> SweepSpec:
         return replace(self, **kw)
 
@@ -330,6 +366,7 @@ def workspace_goals(k: int, *, reach: float = 0.6) -> np.ndarray:
     return g[(r >= 0.1) & (r <= reach - 0.05)]
 
 
-__all__ = ["CONTROLLERS", "MODEL_PARAMETERS", "NOT_YET", "PERTURBATIONS", "TORQUE_LIMIT",
+__all__ = ["COMPILED_CHUNK", "CONTROLLERS", "MODEL_PARAMETERS", "PERTURBATIONS",
+           "READABLE_CHUNK", "TORQUE_LIMIT",
            "ControllerSpec", "Criteria", "Effects", "Perturbation", "SweepSpec",
            "check_sizes", "resolve_controllers", "resolve_perturbations", "workspace_goals"]
