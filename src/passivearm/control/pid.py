@@ -95,13 +95,20 @@ def pid_acceleration(gains: PIDGains, t: float, ref, y, yd, memory: PIDMemory,
     """
     y_d, yd_d, ydd_d = ref
     parts = (y_d, yd_d, ydd_d, y, yd, memory.integral, gains.kp, gains.kv, gains.ki)
-    shape = np.broadcast_shapes(*(np.shape(v) for v in parts))
-    r = int(np.prod(shape))
+    r0 = np.shape(y)
+    if all(type(v) is np.ndarray and v.dtype == np.float64 and v.shape == r0 and v.ndim == 1
+           and v.flags.c_contiguous for v in parts):
+        # the controllers' call: every part already a contiguous (r,) float vector
+        shape, r = r0, r0[0]
+    else:
+        shape = np.broadcast_shapes(*(np.shape(v) for v in parts))
+        r = int(np.prod(shape))
 
-    def vec(v):
-        return np.ascontiguousarray(np.broadcast_to(v, shape), dtype=float).reshape(r)
+        def vec(v):
+            return np.ascontiguousarray(np.broadcast_to(v, shape), dtype=float).reshape(r)
 
-    y_d, yd_d, ydd_d, y, yd, z, kp, kv, ki = (vec(v) for v in parts)
+        parts = tuple(vec(v) for v in parts)
+    y_d, yd_d, ydd_d, y, yd, z, kp, kv, ki = parts
     z = z.copy()  # the kernel advances z in place; the caller's memory stays as it was
     ydd = np.empty(r)
     pid_kernel(kp, kv, ki, integral_bounds(ki, gains.integral_limit, r), float(t), y_d, yd_d,
