@@ -256,7 +256,9 @@ def _compiled(cspec, arm, rows, crit, out):
 
 
 def run_chunk(spec: ChunkSpec, *, readable: bool = False) -> dict:
-    """Run the chunk's rollouts; returns {field: (len,) array} (:data:`FIELDS`).
+    """Run the chunk's rollouts; returns {field: (len,) array} (:data:`FIELDS`) and
+    ``cpu_s``, the CPU seconds the chunk took in this process (for the scaling estimates
+    of the benchmark; not part of the results).
 
     ``success`` applies the stated criteria; ``error`` is the final error of the checked
     coordinate (m or rad; ptp: tip distance to the goal, m); ``time`` the first time after
@@ -264,6 +266,15 @@ def run_chunk(spec: ChunkSpec, *, readable: bool = False) -> dict:
     batched rollout ran it. ``readable=True`` runs the coupling controllers in the readable
     simulator instead (to cross-check the two paths).
     """
+    import time
+
+    c0 = time.process_time()
+    out = _run(spec, readable)
+    out["cpu_s"] = np.array(time.process_time() - c0)
+    return out
+
+
+def _run(spec: ChunkSpec, readable: bool) -> dict:
     cspec = CONTROLLERS[spec.controller]
     arm = model_arm()
     n = arm.n

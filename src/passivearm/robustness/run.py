@@ -233,6 +233,11 @@ def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: st
                   timings, t0)
     else:
         bar.start()
+    if todo:
+        costs = [float(results[c.key]["cpu_s"]) for c in todo]
+        timings["chunk_cpu"] = float(np.sum(costs))
+        timings["largest_chunk_cpu"] = float(np.max(costs))
+        timings["makespan_cpu"] = {w: makespan(costs, w) for w in (1, 2, 4)}
     res = SweepResult(spec, [r for c in chunks for r in _rows(c, results[c.key])], out,
                       computed=len(todo), stored=stored)
     res.scores = scores(res.rows)
@@ -303,6 +308,19 @@ def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_time
                 cluster.close(timeout=30)
 
 
+def makespan(costs, workers: int) -> float:
+    """The time w identical workers take to run tasks of these costs handed out in this order
+    to whichever worker is free first (the scheduling of :func:`run_sweep`, which submits the
+    most expensive first): the quiet-machine compute time estimated from measured CPU
+    times."""
+    import heapq
+
+    free = [0.0] * max(1, int(workers))
+    for c in costs:
+        heapq.heapreplace(free, free[0] + c)
+    return max(free)
+
+
 def scores(rows) -> dict:
     """{controller: fraction of its perturbed rollouts (not nominal, not the workspace map)
     that passed}."""
@@ -314,5 +332,6 @@ def scores(rows) -> dict:
     return out
 
 
-__all__ = ["Progress", "SweepResult", "chunk_cost", "plan_chunks", "run_sweep", "scores"]
+__all__ = ["Progress", "SweepResult", "chunk_cost", "makespan", "plan_chunks", "run_sweep",
+           "scores"]
 

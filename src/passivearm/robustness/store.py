@@ -32,8 +32,8 @@ class ChunkStore:
         return self.dir / f"{key}.npz"
 
     def load(self, key: str) -> dict | None:
-        """The chunk's arrays ({field: array}) and ``config`` (dict), or None if absent or
-        unreadable."""
+        """The chunk's arrays ({field: array}), ``config`` (dict) and ``cpu_s`` (the CPU
+        seconds it took, NaN if not recorded), or None if absent or unreadable."""
         p = self.path(key)
         if not p.is_file():
             return None
@@ -41,6 +41,7 @@ class ChunkStore:
             with np.load(p, allow_pickle=False) as z:
                 out = {f: z[f] for f in FIELDS}
                 out["config"] = json.loads(str(z["config"]))
+                out["cpu_s"] = z["cpu_s"] if "cpu_s" in z.files else np.array(np.nan)
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return None
         return out
@@ -48,6 +49,7 @@ class ChunkStore:
     def save(self, key: str, arrays: dict, config: dict) -> Path:
         """Write the chunk atomically (temporary file + rename)."""
         payload = {f: np.asarray(arrays[f]) for f in FIELDS}
+        payload["cpu_s"] = np.asarray(arrays.get("cpu_s", np.nan), float)
         payload["config"] = np.array(json.dumps(config, sort_keys=True, default=float))
         p = self.path(key)
         atomic_write(p, lambda f: np.savez(f, **payload), mode="wb")
