@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import resource
 import subprocess
 import sys
@@ -66,6 +67,9 @@ def run_sweep_process(out: Path, workers: int, quick: bool, seed: int = 0) -> di
                                      "success", "error", "peak_torque", "status", "time"))
                 for r in csv.DictReader(f)]
     timings = json.loads((out / "summary.json").read_text())["timings"]
+    m = re.search(r"report ([0-9.]+) s\)", p.stdout)  # written after summary.json
+    if m:
+        timings["report"] = float(m.group(1))
     return {"wall_s": wall, "cpu_s": cpu, "load_before": load0, "load_after": os.getloadavg(),
             "timings": timings, "rows": rows, "stdout": p.stdout.strip()}
 
@@ -88,7 +92,9 @@ def quiet_estimate(r, workers: int) -> float:
     return tm["makespan_cpu"][str(workers)] + other
 
 
-def bench_robustness(tab, quick: bool, res: dict):
+def bench_robustness(tab, quick: bool, res: dict, keep: Path | None = None):
+    """The section (module doc); ``keep``: a folder that receives the 2-worker sweep's
+    summary.json and results.csv (robustness_summary.json, robustness_results.csv)."""
     print("robustness sweep on Dask (subprocesses: 1 and 2 workers, fresh stores)")
     out = {"warm_up_s": warm_up(), "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory(prefix="passivearm-robust-bench-") as tmp:
@@ -127,6 +133,12 @@ def bench_robustness(tab, quick: bool, res: dict):
         tab.add("robustness", f"{label} sweep: quiet-machine speed-up estimate", e1 / e2, "x",
                 target=">= 1.8" if full else None, met=(e1 / e2 >= 1.8) if full else None,
                 note="the chunks' measured CPU scheduled on 1 and 2 free workers")
+        if keep is not None:
+            import shutil
+
+            keep.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(tmp / "w2" / "summary.json", keep / "robustness_summary.json")
+            shutil.copyfile(tmp / "w2" / "results.csv", keep / "robustness_results.csv")
         out[f"{label}_1_worker"] = {k: v for k, v in r1.items() if k != "rows"}
         out[f"{label}_2_workers"] = {k: v for k, v in r2.items() if k != "rows"}
         out.update(speedup=speed, speedup_chunks=chunks, quiet_1_worker_s=e1,

@@ -406,7 +406,7 @@ def main(argv=None) -> int:
                 "urdf": lambda: bench_urdf(tab, reps // 8, res),
                 "c": lambda: bench_c(tab, a.quick, res),
                 "effects": lambda: bench_effects(tab, a.quick, res),
-                "robustness": lambda: bench_robustness(tab, a.quick, res)}
+                "robustness": lambda: bench_robustness(tab, a.quick, res, out)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()
