@@ -14,7 +14,8 @@ wall is the share of the cores the run got) and the run's own timings (summary.j
 chunks, report). On a shared machine the wall times measure the other users as much as the
 sweep, so the section also gives the quiet-machine estimates from CPU time: the chunks' CPU
 seconds (measured in the workers) scheduled on w free workers in the order the sweep submits
-them (robustness.run.makespan), plus the rest of the run's CPU time counted as serial.
+them (robustness.run.makespan), plus the start-up and report phases at their measured
+(loaded) wall time.
 """
 
 from __future__ import annotations
@@ -84,12 +85,10 @@ def _note(r, workers):
 
 def quiet_estimate(r, workers: int) -> float:
     """Quiet-machine wall estimate (s) of run r on ``workers`` free workers: the chunks'
-    measured CPU scheduled on them, plus all the rest of the run's CPU (cluster start, each
-    worker's imports and kernel loading, the report) counted as if it ran serially (so an
-    upper bound: the workers start in parallel)."""
+    measured CPU seconds scheduled on them in the sweep's order (the chunk phase) plus the
+    start-up and report phases as measured (wall time under this load: an upper bound)."""
     tm = r["timings"]
-    other = max(0.0, r["cpu_s"] - tm["chunk_cpu"])
-    return tm["makespan_cpu"][str(workers)] + other
+    return tm["makespan_cpu"][str(workers)] + tm["startup"] + tm.get("report", 0.0)
 
 
 def bench_robustness(tab, quick: bool, res: dict, keep: Path | None = None):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import queue
 import sys
 import time
 from dataclasses import dataclass, field
@@ -286,18 +287,18 @@ def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_time
             by_key[f.key] = c
             futures.append(f)
         pending = set(futures)
-        last = time.monotonic()
+        arrived: queue.Queue = queue.Queue()
+        for f in futures:  # woken when a chunk finishes (no polling)
+            f.add_done_callback(arrived.put)
         while pending:
-            done = [f for f in pending if f.done()]
-            if not done:
-                time.sleep(0.1)
-            for f in done:
+            try:
+                f = arrived.get(timeout=stall_timeout)
+            except queue.Empty:
+                raise ConfigError(f"no chunk finished in {stall_timeout:g} s; the chunks "
+                                  "finished so far are stored: rerun to resume") from None
+            if f in pending:
                 pending.discard(f)
                 finish(by_key[f.key], f.result(timeout=60))
-                last = time.monotonic()
-            if time.monotonic() - last > stall_timeout:
-                raise ConfigError(f"no chunk finished in {stall_timeout:g} s; the chunks "
-                                  "finished so far are stored: rerun to resume")
         timings["compute"] = time.perf_counter() - t0 - timings["startup"]
         del futures
     finally:
