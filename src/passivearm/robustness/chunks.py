@@ -198,6 +198,12 @@ def _coupling_readable(cspec, arm, plant, q0, eff, sim_seed, criteria):
     return float(err[-1]), peak, status, _time_within(err, criteria.tol, DT_CONTROL)
 
 
+#: plans of this process by (start, goal): the plan depends on the controller's model, the
+#: start and the goal only (a frozen PTPPlan), and most point-to-point cells share the nominal
+#: start, so a worker plans it once
+_PLANS: dict = {}
+
+
 def _ptp_readable(cspec, arm, plant, q0, goal, eff, sim_seed, criteria):
     """One point-to-point run as :func:`passivearm.motion.run.goto` runs it (the run ends
     once the executor holds the goal and 1.5 x the nominal schedule + 1 s has elapsed, or at
@@ -207,10 +213,16 @@ def _ptp_readable(cspec, arm, plant, q0, goal, eff, sim_seed, criteria):
     from passivearm.sim.simulate import simulate
 
     opt = PTPOptions(dt=DT_CONTROL)
-    try:
-        plan = plan_ptp(arm, q0, goal, options=opt)
-    except (PlanningError, UnreachableError, DynamicSingularityError):
-        return math.inf, math.inf, PLAN_FAILED, math.nan, False
+    key = (np.asarray(q0, float).tobytes(), np.asarray(goal, float).tobytes())
+    plan = _PLANS.get(key)
+    if plan is None:
+        try:
+            plan = plan_ptp(arm, q0, goal, options=opt)
+        except (PlanningError, UnreachableError, DynamicSingularityError):
+            return math.inf, math.inf, PLAN_FAILED, math.nan, False
+        if len(_PLANS) >= 64:
+            _PLANS.clear()
+        _PLANS[key] = plan
     ctrl = PTPController(arm, goal, options=opt, plan=plan)
     t_first = min(cspec.duration, 1.5 * plan.duration + 1.0)
     status = OK
