@@ -30,6 +30,12 @@ class ActuationError(PassiveArmError, ValueError):
     on an active joint, a torque on a passive joint."""
 
 
+class InputError(PassiveArmError, ValueError, TypeError):
+    """A value of the wrong type or shape given to the API: a string where numbers are
+    expected, a complex number, None, an array of the wrong length. The message names the
+    argument and the shape it must have. Derives from both ValueError and TypeError."""
+
+
 class NonFiniteError(PassiveArmError, ValueError):
     """NaN or infinity in a state, a parameter or a reference."""
 
@@ -64,6 +70,23 @@ class ConfigError(PassiveArmError, ValueError):
 class NotAtRestError(ConfigError):
     """A motion that must start at rest (a brake point-to-point move) was given a moving start
     state."""
+
+
+class RunSizeError(ConfigError):
+    """A run whose results would not fit the memory budget, or whose step count is beyond
+    the stated limits (see :mod:`passivearm.sim.simulate`): thin the record
+    (``record_every``), shorten the run or raise the budget."""
+
+
+class UnboundedTorqueError(DynamicSingularityError):
+    """The coupling law would demand a torque beyond the stated bound (or a non-finite one)
+    under the ``"raise"`` policy. Attributes ``measure`` (as for the base class), ``torque``
+    (N m, the demanded torques) and ``bound`` (N m)."""
+
+    def __init__(self, message: str, measure: float = 0.0, torque=None, bound=None):
+        super().__init__(message, measure)
+        self.torque = torque
+        self.bound = bound
 
 
 class PlanningError(PassiveArmError, RuntimeError):

@@ -126,7 +126,7 @@ def test_singularity_and_non_finite_state_raise_like_the_closed_form():
         u.compute(0.5, np.array([0.1, np.nan]), np.zeros(2), u.reset())
     with pytest.raises(NonFiniteError):
         u.compute(0.5, np.zeros(2), np.array([np.inf, 0.0]), u.reset())
-    with pytest.raises(NonFiniteError, match="shape"):
+    with pytest.raises(InputError, match="shape"):
         u.compute(0.5, np.zeros(3), np.zeros(3), u.reset())
 
 

@@ -14,6 +14,7 @@ active joint angles), is the computed-torque controller of the locked phase.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -34,7 +35,59 @@ from passivearm.control.fast import (
 )
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
-from passivearm.errors import ActuationError, DynamicSingularityError, NonFiniteError
+from passivearm._checks import bool_mask, name_list, real_array, real_number
+from passivearm.errors import (
+    ActuationError,
+    ConfigError,
+    DynamicSingularityError,
+    InputError,
+    NonFiniteError,
+)
+
+
+def check_reference_output(out, r: int, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A reference's ``(y_d, yd_d, ydd_d)`` at time t checked: three real finite arrays of
+    shape (r,) (a single number counts for r = 1). :class:`InputError` for another shape or
+    type, :class:`NonFiniteError` for NaN or infinity (the message names the time)."""
+    try:
+        parts = tuple(out)
+    except TypeError:
+        raise InputError(f"the reference returned {type(out).__name__} at t={t:g} s; it must"
+                         " return (y_d, yd_d, ydd_d)") from None
+    if len(parts) != 3:
+        raise InputError(f"the reference returned {len(parts)} values at t={t:g} s; it must "
+                         "return three: (y_d, yd_d, ydd_d)")
+    return tuple(real_array(f"reference {k} at t={t:g} s", v, (r,), allow_scalar=(r == 1))
+                 for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
+
+
+def check_reference(reference, r: int) -> None:
+    """The vectors of a Step, Ramp, ConstantVelocity, Trapezoid or Samples reference must
+    have 1 or r components (r controlled coordinates): :class:`ActuationError` if not; any
+    other callable is checked at each call (:func:`check_reference_output`)."""
+    from passivearm.control.reference import ConstantVelocity, Ramp, Samples, Step, Trapezoid
+
+    if reference is None:
+        return
+    if not callable(reference):
+        raise InputError(f"reference {reference!r} is not callable; give e.g. Step([0.05]) or"
+                         " a function t -> (y_d, yd_d, ydd_d)")
+    fields = {Step: ("target", "initial"), Ramp: ("start", "speed"),
+              ConstantVelocity: ("start", "velocity"), Trapezoid: ("start", "target")}
+    if isinstance(reference, Samples):
+        k = reference.values.shape[1]
+        if k != r:
+            raise ActuationError(f"the reference samples have {k} value columns; {r} "
+                                 f"controlled coordinate(s) need {r}")
+        return
+    for cls, names in fields.items():
+        if isinstance(reference, cls):
+            for name in names:
+                v = getattr(reference, name)
+                if v is not None and np.size(v) not in (1, r):
+                    raise ActuationError(
+                        f"{cls.__name__} {name} has {np.size(v)} entries for {r} controlled "
+                        f"coordinate(s); give {r} (or one for all)")
 
 
 @njit(cache=True, _nrt=False)
@@ -85,10 +138,9 @@ class CouplingController:
                  feedforward: bool = True, compensating: Sequence[str] | None = None):
         from passivearm.model.base import CoordinateSet
 
-        if isinstance(controlled, str):
-            controlled = [controlled]
         r = arm.actuation.r
-        names = list(controlled.names if isinstance(controlled, CoordinateSet) else controlled)
+        names = (list(controlled.names) if isinstance(controlled, CoordinateSet)
+                 else name_list("controlled", controlled))
         if len(names) != r:
             raise ActuationError(
                 f"{len(names)} controlled coordinate(s) {names} given, but the "
@@ -103,7 +155,14 @@ class CouplingController:
             if len(self.compensating) != arm.n - r:
                 raise ActuationError(f"{len(self.compensating)} compensating coordinates given;"
                                      f" the arm needs {arm.n - r}")
+        check_reference(reference, r)
         self.reference = reference
+        if gains is not None and not isinstance(gains, PIDGains):
+            raise InputError(f"gains = {gains!r} must be a PIDGains, e.g. "
+                             "PIDGains.critically_damped(10.0, r)")
+        if policy is not None and not isinstance(policy, SingularityPolicy):
+            raise InputError(f"policy = {policy!r} must be a SingularityPolicy, e.g. "
+                             "SingularityPolicy('damped')")
         self.gains = (gains or PIDGains.critically_damped(10.0, r)).for_size(r)
         self.policy = policy or SingularityPolicy()
         self.feedforward = feedforward
@@ -113,6 +172,8 @@ class CouplingController:
         n = arm.n
         self._scratch = (np.empty((n, n)), np.empty((n, n)), np.empty(n))
         self._no_lock = np.zeros(n, dtype=np.bool_)
+        self._brakes = frozenset(arm.actuation.brakes)
+        self._brake_names = [arm.joint_names[i] for i in arm.actuation.brakes]
         # compiled single-state path for planar arms with planar coordinates (same numbers)
         self._plan = planar_plan(arm, self.coords)
         self._ws = workspace(n, r) if self._plan is not None else None
@@ -150,23 +211,21 @@ class CouplingController:
         Raises :class:`DynamicSingularityError` under the ``"raise"`` policy near a singularity,
         :class:`NonFiniteError` on a non-finite state.
         """
-        q = np.asarray(q, dtype=float)
-        qd = np.asarray(qd, dtype=float)
-        if (self._plan is not None and self.reference is not None
-                and q.shape == qd.shape == self._shape):
+        t, q, qd, memory, locked = self.check_call(t, q, qd, memory, locked)
+        if self._plan is not None and self.reference is not None:
             return self._compute_planar(t, q, qd, memory, locked, saturated)
-        if self._terms is not None and q.shape == qd.shape == self._shape:
+        if self._terms is not None:
             return self._compute_terms(t, q, qd, memory, locked, saturated)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            self._raise_nonfinite(t, q, qd)
         M, b = self.arm.mass_and_bias(q, qd)
         y, Jy, ay = self.coords.evaluate(q, qd)
         yd = Jy @ qd
-        ref = self.reference(t)
+        if self.reference is None:
+            raise ConfigError("the controller has no reference; give reference=Step([...])")
+        ref = check_reference_output(self.reference(t), self.r, t)
         if not self.feedforward:
             ref = (ref[0], ref[1], np.zeros_like(ref[2]))
         ydd, memory = pid_acceleration(self.gains, t, ref, y, yd, memory, saturated)
-        lk = self._no_lock if locked is None else np.asarray(locked, dtype=np.bool_)
+        lk = locked
         tau, qdd = np.empty(self.r), np.empty(self.arm.n)
         mu, status = coupling_law_kernel(
             M, b, Jy, ay, ydd, self._active, self._passive, lk, self.policy.code,
@@ -176,7 +235,50 @@ class CouplingController:
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {self.policy.threshold:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
-        return tau, memory, float(mu)
+        return self._checked(t, tau), memory, float(mu)
+
+    def _checked(self, t, tau):
+        """tau if finite; else :class:`NonFiniteError` (no policy returns NaN or inf)."""
+        for v in tau:
+            if not math.isfinite(v):
+                raise NonFiniteError(
+                    f"the coupling law gave a non-finite torque {tau.tolist()} at t={t:g} s "
+                    f"controlling {list(self.controlled)}; check the model parameters, the "
+                    "gains and the reference")
+        return tau
+
+    def check_call(self, t, q, qd, memory, locked):
+        """The arguments of :meth:`compute` checked once, before any kernel sees them:
+        (t float, q (n,), qd (n,), memory with a finite (r,) integral, locked (n,) bool with
+        locks only on braked joints). :class:`InputError` for a wrong type or shape,
+        :class:`NonFiniteError` for NaN/inf, :class:`ActuationError` for a lock on a joint
+        without a brake."""
+        n, r = self.arm.n, self.r
+        t = real_number("t", t)
+        q = real_array("q", q, (n,), finite=False)
+        qd = real_array("qd", qd, (n,), finite=False)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            self._raise_nonfinite(t, q, qd)
+        if not isinstance(memory, PIDMemory):
+            integral = getattr(memory, "integral", None)
+            t_prev = getattr(memory, "t_prev", None)
+            if integral is None or t_prev is None:
+                raise InputError(f"memory = {memory!r} must be the PIDMemory of reset() or of "
+                                 "the previous compute()")
+            memory = PIDMemory(integral, t_prev)
+        z = real_array("memory.integral", memory.integral, (r,))
+        tp = real_number("memory.t_prev", memory.t_prev, allow_nan=True)
+        memory = PIDMemory(z, tp)
+        if locked is None:
+            lk = self._no_lock
+        else:
+            lk = bool_mask("locked", locked, n)
+            bad = [self.arm.joint_names[i] for i in np.flatnonzero(lk)
+                   if i not in self._brakes]
+            if bad:
+                raise ActuationError(f"locked = {lk.tolist()} locks joints {bad}, which have no"
+                                     f" brake; brakes are on {self._brake_names}")
+        return t, q, qd, memory, lk
 
     def _packed_params(self):
         """Gains, limits and policy as the compiled kernels take them (cached while the
@@ -217,20 +319,19 @@ class CouplingController:
         _, _, _, G, code, thr, damp, kind, R = self._terms_params()
         Y = self._Y
         if kind == REF_EXTERNAL:
-            Y[0], Y[1], Y[2] = self.reference(t)
+            Y[0], Y[1], Y[2] = check_reference_output(self.reference(t), self.r, t)
         z = np.array(memory.integral, dtype=float)
         W = self._W
         mu, status = pid_law_kernel(
             M, b, Jy, ay, y, yd, kind, R, Y, self.feedforward, G, float(t),
             float(memory.t_prev), bool(saturated), z, self._active, self._passive,
-            self._no_lock if locked is None else np.asarray(locked, dtype=np.bool_), code, thr,
-            damp, W)
+            locked, code, thr, damp, W)
         if status != OK:
             raise DynamicSingularityError(
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {thr:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
-        return W[self._tau_w, :self.r].copy(), PIDMemory(z, t), float(mu)
+        return self._checked(t, W[self._tau_w, :self.r].copy()), PIDMemory(z, t), float(mu)
 
     def _raise_nonfinite(self, t, q, qd):
         raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}, "
@@ -239,16 +340,14 @@ class CouplingController:
     def _compute_planar(self, t, q, qd, memory, locked, saturated):
         """compute() through the fused compiled step (control.fast.planar_control_step)."""
         p = self._plan
-        y_d, yd_d, ydd_d = self.reference(t)
+        y_d, yd_d, ydd_d = check_reference_output(self.reference(t), p.r, t)
         if not self.feedforward:
             ydd_d = np.zeros(p.r)
         _, _, kp, kv, ki, zlim, code, thr, damp = self._packed_params()
         z = np.array(memory.integral, dtype=float)
         ws = self._ws
         mu, status = planar_control_step(
-            p.P, p.g, p.kinds, p.idx, p.active, p.passive,
-            self._no_lock if locked is None else np.asarray(locked, dtype=np.bool_),
-            code, thr, damp, self._tmax, kp, kv, ki, zlim, float(t), q, qd,
+            p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, code, thr, damp, self._tmax, kp, kv, ki, zlim, float(t), q, qd,
             np.asarray(y_d, dtype=float), np.asarray(yd_d, dtype=float),
             np.asarray(ydd_d, dtype=float), z, float(memory.t_prev), bool(saturated), ws)
         if status != OK:
@@ -258,7 +357,7 @@ class CouplingController:
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {thr:g}; switch the controlled "
                 "coordinate, plan around it, or choose policy 'damped'", mu)
-        return ws[self._tau_row, :p.r].copy(), PIDMemory(z, t), mu
+        return self._checked(t, ws[self._tau_row, :p.r].copy()), PIDMemory(z, t), mu
 
     def fast(self, *, locked=None):
         """A :class:`~passivearm.control.fast.FastPlanarStep` of this controller: the same

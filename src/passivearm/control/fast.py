@@ -434,7 +434,9 @@ class FastPlanarStep:
             np.array([n, r, pol.code, kind, int(controller.feedforward), 0], np.int64),
             self._off[:_F_END].astype(np.int64), plan.kinds, plan.idx, plan.active,
             plan.passive]).astype(np.int64)
-        self.locked = np.zeros(n, np.bool_) if locked is None else np.array(locked, np.bool_)
+        self.locked = np.zeros(n, np.bool_)
+        if locked is not None:
+            self.set_locked(locked)
         self.ws = workspace(n, r)
         self.tau = self.ws[row(n, r, "tau"), :r]
         self._sat = self._off[_F_SAT]
@@ -447,13 +449,17 @@ class FastPlanarStep:
             self._z[:] = 0.0
             self.F[self._off[_F_TPREV]] = np.nan
         else:
+            _, _, _, memory, _ = self.controller.check_call(
+                0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
             self._z[:] = memory.integral
             self.F[self._off[_F_TPREV]] = memory.t_prev
         self.F[self._sat] = 0.0
 
     def set_locked(self, locked):
-        """Brake states (n,) bool for the following steps."""
-        self.locked[:] = np.asarray(locked, np.bool_)
+        """Brake states (n,) bool for the following steps (locks only on braked joints)."""
+        _, _, _, _, lk = self.controller.check_call(
+            0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
+        self.locked[:] = lk
 
     @property
     def memory(self):
@@ -472,8 +478,23 @@ class FastPlanarStep:
 
         Raises DynamicSingularityError (policy "raise") and NonFiniteError like compute.
         """
+        if not (type(t) is float and math.isfinite(t)):
+            from passivearm._checks import real_number
+
+            t = real_number("t", t)
+        n = self.n
+        if not (type(q) is np.ndarray and q.shape == (n,) and q.dtype == np.float64):
+            from passivearm._checks import real_array
+
+            q = real_array("q", q, (n,), finite=False)
+        if not (type(qd) is np.ndarray and qd.shape == (n,) and qd.dtype == np.float64):
+            from passivearm._checks import real_array
+
+            qd = real_array("qd", qd, (n,), finite=False)
         if self._external:
-            y, yd, ydd = self.controller.reference(t)
+            from passivearm.control.coupling import check_reference_output
+
+            y, yd, ydd = check_reference_output(self.controller.reference(t), self.r, t)
             self._yref[0] = y
             self._yref[1] = yd
             self._yref[2] = ydd
@@ -481,6 +502,12 @@ class FastPlanarStep:
         fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws)
         if self.I[_I_STATUS]:
             self._fail(t, q, qd)
+        for v in self.tau:
+            if not math.isfinite(v):
+                from passivearm.errors import NonFiniteError
+
+                raise NonFiniteError(f"the coupling law gave a non-finite torque "
+                                     f"{self.tau.tolist()} at t={t:g} s")
         return self.tau
 
     def _fail(self, t, q, qd):

@@ -166,14 +166,12 @@ class Arm(ABC):
 
     # -- checks used by every consumer of states --------------------------------------------
     def check_state(self, q, qd=None) -> tuple[np.ndarray, np.ndarray]:
-        """q, qd as float arrays of shape (n,); :class:`NonFiniteError` on NaN/inf or shape."""
-        q = np.asarray(q, dtype=float)
-        qd = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float)
-        if q.shape != (self.n,) or qd.shape != (self.n,):
-            raise NonFiniteError(
-                f"state must have {self.n} joint positions and velocities, got shapes "
-                f"{q.shape} and {qd.shape}"
-            )
+        """q, qd as float arrays of shape (n,) (qd default zero); :class:`InputError` for a
+        wrong type or shape, :class:`NonFiniteError` for NaN/inf."""
+        from passivearm._checks import real_array
+
+        q = real_array("q", q, (self.n,), finite=False)
+        qd = np.zeros(self.n) if qd is None else real_array("qd", qd, (self.n,), finite=False)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             raise NonFiniteError(f"state is not finite: q={q.tolist()}, qd={qd.tolist()}")
         return q, qd
