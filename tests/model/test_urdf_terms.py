@@ -19,7 +19,7 @@ from passivearm.control import CouplingController, PIDGains, Ramp, Step  # noqa:
 from passivearm.control.law import SingularityPolicy, coupling_law  # noqa: E402
 from passivearm.control.pid import PIDMemory, pid_acceleration  # noqa: E402
 from passivearm.data.models import __file__ as _models_init  # noqa: E402
-from passivearm.errors import DynamicSingularityError, NonFiniteError  # noqa: E402
+from passivearm.errors import DynamicSingularityError, InputError, NonFiniteError  # noqa: E402
 
 URDF = str(__import__("pathlib").Path(_models_init).parent / "arai_tachi.urdf")
 MJCF = str(__import__("pathlib").Path(_models_init).parent / "arai_tachi.xml")
