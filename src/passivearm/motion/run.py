@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from passivearm.errors import ConfigError
 from passivearm.motion.ptp import Phase, PTPController, PTPOptions, PTPPlan, plan_ptp
 from passivearm.sim.result import SimResult
 
@@ -28,6 +29,9 @@ from passivearm.sim.result import SimResult
 GOAL_TOL = 1e-4
 #: largest joint speed that counts as rest, rad/s
 REST_SPEED = 1e-3
+#: longest control period of a brake point-to-point run, s (the brake must be caught within
+#: a few milliseconds of its target)
+MAX_DT = 0.01
 
 
 class Recorder:
@@ -153,27 +157,45 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     -------
     PTPRun
     """
+    from passivearm._checks import real_number
     from passivearm.sim import simulate
+    from passivearm.sim.simulate import control_timing, record_plan
 
+    dt_control, _ = control_timing(dt_control)
+    time_limit = real_number("time_limit", time_limit, positive=True)
+    margin = real_number("margin", margin, nonneg=True)
+    # whole control periods: every chunk advances by at least one period
+    total = int(math.floor(time_limit / dt_control + 1e-9))
+    if total < 1:
+        raise ConfigError(f"time_limit = {time_limit:g} s is shorter than one control period "
+                          f"of {dt_control:g} s; give a longer time limit")
+    n, r = arm.n, arm.actuation.r
+    record_plan(total, 1, 8 * (2 * n + r + 4) + n, None,  # refuse before running
+                advice=f"give a shorter time limit than {time_limit:g} s")
     opt = options or PTPOptions(dt=dt_control)
+    if dt_control > MAX_DT:
+        raise ConfigError(f"the control period {dt_control:g} s is too long for brake "
+                          f"point-to-point control (at most {MAX_DT:g} s); choose a shorter dt")
     plan = plan_ptp(arm, q0, goal, options=opt)
     ctrl = PTPController(arm, goal, options=opt, plan=plan)
     meta = {"task": "goto", "goal": list(map(float, goal)), "released": opt.released,
             "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
     # run in chunks until the executor holds the goal (re-plans make the time unknown)
-    chunk = min(time_limit, 1.5 * plan.duration + margin)
+    first = min(total, max(1, int(round((1.5 * plan.duration + margin) / dt_control))))
+    per_chunk = max(1, int(round(5.0 / dt_control)))
     rec = Recorder(ctrl)
-    parts = [simulate(plant or arm, rec, q0=q0, duration=chunk, dt_control=dt_control,
-                      meta=meta)]
-    t_end = parts[-1].t[-1]
-    while not rec.memory.done and t_end < time_limit - 1e-9:
+    parts = [simulate(plant or arm, rec, q0=q0, duration=first * dt_control,
+                      dt_control=dt_control, meta=meta)]
+    done_steps = first
+    while not rec.memory.done and done_steps < total:
         last = parts[-1]
+        t_end = done_steps * dt_control
         rec = Recorder(ctrl, resume=(rec.memory, t_end))
-        step = min(5.0, time_limit - t_end)
+        k = min(per_chunk, total - done_steps)
         parts.append(simulate(plant or arm, rec, q0=last.q[-1], qd0=last.qd[-1],
-                              locked=last.locked[-1], duration=step, dt_control=dt_control,
-                              meta=meta))
-        t_end += parts[-1].t[-1]
+                              locked=last.locked[-1], duration=k * dt_control,
+                              dt_control=dt_control, meta=meta))
+        done_steps += k
     res = _concat(parts)
     mem = rec.memory
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,

@@ -10,6 +10,18 @@ brake on a moving joint applies the impact of :func:`passivearm.sim.dynamics.bra
 
 The plant simulated is the arm given to :func:`simulate`; the controller may hold a different
 (believed) model, so model error is simulated by passing two arms.
+
+Limits, checked before anything is allocated or run (:class:`~passivearm.errors.RunSizeError`
+or :class:`~passivearm.errors.ConfigError`, one line each):
+
+* the control period is at least :data:`MIN_DT` (1e-7 s) and the integrator step at least
+  :data:`MIN_STEP` (1e-9 s), with at most :data:`MAX_SUBSTEPS` (1e5) steps per period, so one
+  held period never runs long enough to delay Ctrl-C;
+* the duration is a whole number of control periods (to 1e-9 relative), at least one;
+* the recorded samples fit ``memory_budget`` bytes (default :data:`MEMORY_BUDGET`, 1 GiB);
+  ``record_every=k`` keeps every k-th sample (and the last), for long runs; the run's
+  statistics over every sample (peak torque, smallest |measure|, largest joint speed) are in
+  ``result.meta["stats"]`` whatever is recorded.
 """
 
 from __future__ import annotations
@@ -17,9 +29,18 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
-from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
+from passivearm._checks import real_array, real_number
+from passivearm.errors import (
+    ConfigError,
+    InputError,
+    NonFiniteError,
+    PassiveArmError,
+    RunSizeError,
+)
 from passivearm.sim.dynamics import (
     brake_impact,
     planar_hold_step,
@@ -28,6 +49,16 @@ from passivearm.sim.dynamics import (
     rk4_step,
 )
 from passivearm.sim.result import SimResult
+
+
+#: smallest control period, s
+MIN_DT = 1e-7
+#: smallest integrator step, s
+MIN_STEP = 1e-9
+#: largest number of integrator steps per control period
+MAX_SUBSTEPS = 100_000
+#: default bound on the memory of a run's record, bytes (1 GiB)
+MEMORY_BUDGET = float(2**30)
 
 
 @dataclass(frozen=True)
@@ -39,6 +70,13 @@ class BrakeEvent:
     joint: str | int
     locked: bool
 
+    def __post_init__(self):
+        object.__setattr__(self, "t", real_number("BrakeEvent t", self.t, nonneg=True))
+        if isinstance(self.joint, bool) or not isinstance(self.joint, (str, int, np.integer)):
+            raise InputError(f"BrakeEvent joint = {self.joint!r} must be a joint name or index")
+        if not isinstance(self.locked, (bool, np.bool_)):
+            raise InputError(f"BrakeEvent locked = {self.locked!r} must be True or False")
+
 
 @dataclass(frozen=True)
 class Sensor:
@@ -48,6 +86,11 @@ class Sensor:
     resolution: float = 0.0
     noise: float = 0.0
     velocity_noise: float = 0.0
+
+    def __post_init__(self):
+        for name in ("resolution", "noise", "velocity_noise"):
+            object.__setattr__(self, name, real_number(f"Sensor {name}", getattr(self, name),
+                                                       nonneg=True))
 
     def read(self, q, qd, rng):
         q = q.copy()
@@ -65,34 +108,84 @@ class Sensor:
 class FunctionController:
     """Adapts a plain function ``f(t, q, qd) -> tau (r,)`` to the controller interface."""
 
-    def __init__(self, f):
+    def __init__(self, f, r: int | None = None):
+        if not callable(f):
+            raise InputError(f"controller {f!r} is neither a controller (with compute) nor a "
+                             "function f(t, q, qd) -> tau")
         self.f = f
+        self.r = r
 
     def reset(self):
         return None
 
     def compute(self, t, q, qd, memory, locked=None, saturated=False):
-        return np.asarray(self.f(t, q, qd), dtype=float), memory, np.nan
+        name = getattr(self.f, "__name__", "controller function")
+        tau = real_array(f"torque of {name} at t={t:g} s", self.f(t, q, qd),
+                         None if self.r is None else (self.r,), allow_scalar=(self.r == 1))
+        return tau, memory, np.nan
 
 
 def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
                    ) -> tuple[float, int]:
     """(dt_control, substeps) checked: dt_control > 0 s and a whole number of integrator steps
     per period (given as ``substeps``, or as the step ``dt`` in s, which must divide it)."""
-    if not (np.isfinite(dt_control) and dt_control > 0):
-        raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+    dt_control = real_number("dt_control", dt_control, positive=True)
+    if dt_control < MIN_DT:
+        raise ConfigError(f"dt_control = {dt_control:g} s is below {MIN_DT:g} s; no controller "
+                          "samples faster: choose a longer control period")
     if dt is not None:
-        ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
+        dt = real_number("dt", dt, positive=True)
+        ratio = dt_control / dt
         if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
             raise ConfigError(
                 f"the control period {dt_control:g} s is not a whole number of integrator "
                 f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
         substeps = int(round(ratio))
-    if int(substeps) != substeps or substeps < 1:
+    if (isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer, float))
+            or int(substeps) != substeps or substeps < 1):
         raise ConfigError(
             f"the control period must be a whole number of integrator steps; got "
-            f"substeps={substeps}: give an integer >= 1")
+            f"substeps={substeps!r}: give an integer >= 1")
+    if substeps > MAX_SUBSTEPS or dt_control / substeps < MIN_STEP:
+        raise RunSizeError(
+            f"{int(substeps)} integrator steps per control period of {dt_control:g} s is beyond "
+            f"the limits ({MAX_SUBSTEPS} steps, step >= {MIN_STEP:g} s): choose fewer substeps")
     return float(dt_control), int(substeps)
+
+
+def control_steps(duration, dt_control: float, *, name: str = "duration") -> int:
+    """Number of control periods in ``duration`` (s): a whole number >= 1 (to 1e-9 relative),
+    else :class:`ConfigError` saying which durations would be exact."""
+    duration = real_number(name, duration, positive=True)
+    ratio = duration / dt_control
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+        lo = max(1, math.floor(ratio)) * dt_control
+        raise ConfigError(
+            f"{name} = {duration:g} s is not a whole number of control periods of "
+            f"{dt_control:g} s; choose {lo:.12g} s or {lo + dt_control:.12g} s")
+    return int(steps)
+
+
+def record_plan(steps: int, record_every: int, bytes_per_sample: int,
+                memory_budget: float | None, *, advice: str | None = None) -> int:
+    """Number of recorded samples of a run of ``steps`` periods keeping every
+    ``record_every``-th (and the last); :class:`RunSizeError` if they exceed the budget."""
+    if (isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer))
+            or record_every < 1):
+        raise ConfigError(f"record_every = {record_every!r} must be an integer >= 1")
+    budget = MEMORY_BUDGET if memory_budget is None else real_number(
+        "memory_budget", memory_budget, positive=True, finite=False)
+    N = steps // record_every + 1 + (1 if steps % record_every else 0)
+    need = float(N) * bytes_per_sample
+    if need > budget:
+        every = math.ceil(float(steps) * bytes_per_sample / budget) + 1
+        raise RunSizeError(
+            f"the run's record would take {need / 2**30:.3g} GiB ({steps + 1} samples of "
+            f"{bytes_per_sample} B), beyond the budget of {budget / 2**30:.3g} GiB: "
+            + (advice or f"record every k-th sample (record_every >= {every}), shorten the "
+               "run or raise memory_budget"))
+    return N
 
 
 class Engine:
@@ -103,8 +196,13 @@ class Engine:
         n = self.arm.n
         if locked is None:
             return np.zeros(n, np.bool_)
+        if isinstance(locked, (str, int, np.integer)) and not isinstance(locked, bool):
+            locked = [locked]
         arr = np.asarray(locked)
-        if arr.dtype == np.bool_ and arr.shape == (n,):
+        if arr.dtype == np.bool_:
+            if arr.shape != (n,):
+                raise InputError(f"brake states have shape {arr.shape}; give {n} booleans or "
+                                 "joint names")
             return arr.copy()
         mask = np.zeros(n, np.bool_)
         for j in locked:
@@ -225,20 +323,25 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
              substeps: int = 1, dt: float | None = None, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
-             meta: dict | None = None) -> SimResult:
+             meta: dict | None = None, record_every: int = 1,
+             memory_budget: float | None = None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
 
     Parameters
     ----------
     arm : the plant.  controller : an object with ``reset()`` and ``compute(t, q, qd, memory,
         locked, saturated) -> (tau, memory, measure)``, or a function ``f(t, q, qd) -> tau``.
-    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s.
+    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s, a whole
+        number of control periods.
     dt_control : control period, s.  substeps : RK4 steps per period (or ``dt``, the RK4
         step in s, which must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`BrakeEvent` list.
     log : coordinate names to record (default: the tip x, y of a planar arm, else the
         controller's coordinates).  sensor : :class:`Sensor`.  rng : numpy Generator.
     meta : extra configuration stored with the result.
+    record_every : keep every k-th sample (and the last); the statistics over all samples are
+        in ``result.meta["stats"]``.  memory_budget : bytes the record may take (default
+        :data:`MEMORY_BUDGET`); a longer run is refused before it starts (RunSizeError).
 
     Raises whatever the controller raises (for example
     :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
@@ -246,7 +349,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     """
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
-                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)
+                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
+                    record_every=record_every, memory_budget=memory_budget)
 
 
 def _has_coordinate(arm, name: str) -> bool:
@@ -259,7 +363,8 @@ def _has_coordinate(arm, name: str) -> bool:
 
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
-             sensor: Sensor | None = None, rng=None, meta: dict | None = None) -> SimResult:
+             sensor: Sensor | None = None, rng=None, meta: dict | None = None,
+             record_every: int = 1, memory_budget: float | None = None) -> SimResult:
     """The sample-and-hold loop over any engine ``sim`` (module doc).
 
     ``sim`` is a :class:`Simulator` or another engine with the same interface (``arm``,
@@ -272,10 +377,17 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     Other arguments as for :func:`simulate`.
     """
     arm = sim.arm
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    dt_control = sim.dt_control
+    steps = control_steps(duration, dt_control)
     if not hasattr(controller, "compute"):
-        controller = FunctionController(controller)
+        controller = FunctionController(controller, arm.actuation.r)
+    if sensor is not None and not isinstance(sensor, Sensor):
+        raise InputError(f"sensor = {sensor!r} must be a Sensor")
+    events = list(brake_schedule)
+    for e in events:
+        if not isinstance(e, BrakeEvent):
+            raise InputError(f"brake_schedule entry {e!r} must be a BrakeEvent")
+        arm.joint_index(e.joint)
     carm = getattr(controller, "arm", None)
     if carm is not None and carm is not arm and (
             carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
@@ -285,21 +397,22 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             f"the controller's arm (joints {list(carm.joint_names)}, active "
             f"{list(carm.actuation.active)}) does not match the plant (joints "
             f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
-    sim.reset(q0, qd0, locked)
-    dt_control = sim.dt_control
-    steps = int(round(duration / dt_control))
     from passivearm.model.planar import PlanarArm
 
     controlled = tuple(getattr(controller, "controlled", ()))
     if log is None:
         log = ["x", "y"] if isinstance(arm, PlanarArm) else [
             c for c in controlled if _has_coordinate(arm, c)]
+    if isinstance(log, str):
+        log = [log]
     log = list(log)
     coords = arm.coordinates(log) if log else None
-    reference = getattr(controller, "reference", None)
-    events = sorted(brake_schedule, key=lambda e: e.t)
     n, r = arm.n, arm.actuation.r
-    N = steps + 1
+    per_sample = 8 * (1 + 2 * n + r + 1 + len(log) + len(controlled)) + n
+    N = record_plan(steps, record_every, per_sample, memory_budget)
+    sim.reset(q0, qd0, locked)
+    reference = getattr(controller, "reference", None)
+    events = sorted(events, key=lambda e: e.t)
     out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
                locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
                p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
@@ -308,19 +421,26 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     ev = 0
     tau = np.zeros(r)
     k = 0
+    j = 0  # samples recorded
+    stats = {"steps": 0, "record_every": int(record_every), "peak_torque": 0.0,
+             "min_abs_measure": math.inf, "max_joint_speed": 0.0}
 
     def result(upto):
         engine = sim.meta() if hasattr(sim, "meta") else {}
+        st = dict(stats)
+        if not math.isfinite(st["min_abs_measure"]):
+            st["min_abs_measure"] = None
         return SimResult(**{key: v[:upto] for key, v in out.items()},
                          joint_names=tuple(arm.joint_names), coord_names=tuple(log),
                          controlled=controlled, meta={
                              "arm": getattr(arm, "name", type(arm).__name__),
                              "controller": repr(controller), "dt_control": dt_control,
                              "substeps": sim.substeps, "duration": duration,
-                             "q0": np.asarray(q0).tolist(), **engine, **(meta or {})})
+                             "q0": np.asarray(q0).tolist(), **engine, "stats": st,
+                             **(meta or {})})
 
     try:
-        for k in range(N):
+        for k in range(steps + 1):
             t = k * dt_control
             sim.t = t
             while ev < len(events) and events[ev].t <= t + 1e-12:
@@ -337,19 +457,30 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
                                                  saturated)
             tau, saturated = sim.clip(tau)
-            out["t"][k] = t
-            out["q"][k] = sim.q
-            out["qd"][k] = sim.qd
-            out["tau"][k] = tau
-            out["locked"][k] = sim.locked
-            out["measure"][k] = mu
-            if coords is not None:
-                out["p"][k] = coords.value(q)
-            if reference is not None and controlled:
-                out["ref"][k] = reference(t)[0]
-            if k < N - 1:
+            stats["steps"] = k + 1
+            a = float(np.max(np.abs(tau))) if r else 0.0
+            if a > stats["peak_torque"]:
+                stats["peak_torque"] = a
+            if abs(mu) < stats["min_abs_measure"]:
+                stats["min_abs_measure"] = abs(float(mu))
+            v = float(np.max(np.abs(sim.qd)))
+            if v > stats["max_joint_speed"]:
+                stats["max_joint_speed"] = v
+            if k % record_every == 0 or k == steps:
+                out["t"][j] = t
+                out["q"][j] = sim.q
+                out["qd"][j] = sim.qd
+                out["tau"][j] = tau
+                out["locked"][j] = sim.locked
+                out["measure"][j] = mu
+                if coords is not None:
+                    out["p"][j] = coords.value(q)
+                if reference is not None and controlled:
+                    out["ref"][j] = reference(t)[0]
+                j += 1
+            if k < steps:
                 sim.step(tau)
     except PassiveArmError as e:
-        e.result = result(k)
+        e.result = result(j)
         raise
-    return result(N)
+    return result(j)
