@@ -41,7 +41,8 @@ class NonFiniteError(PassiveArmError, ValueError):
 
 
 class DynamicSingularityError(PassiveArmError, ArithmeticError):
-    """The coupling law's matrix [M_p; J_y] (docs/method.md section 5) is singular or too close to it.
+    """The coupling law's matrix [M_p; J_y] (docs/method.md section 5) is singular or too close
+    to it.
 
     Attributes
     ----------

@@ -36,7 +36,8 @@ def test_step_response_on_mujoco_physics_reaches_target_within_a_micrometre(mj, 
     y = res.coord(coord)
     assert abs(y[-1] - target) < 1e-6
     assert np.abs(res.tau).max() > 0.1  # the motor did work
-    # the error follows docs/method.md eq (10): triple pole at -omega, e = e0 (1 + wt - w^2t^2) e^-wt
+    # the error follows docs/method.md eq (10): triple pole at -omega,
+    # e = e0 (1 + wt - w^2t^2) e^-wt
     w = 10.0
     e0 = target - y[0]
     e_ideal = e0 * (1 + w * res.t - (w * res.t) ** 2) * np.exp(-w * res.t)

@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm._checks import bool_mask, name_list, real_array, real_number
 from passivearm.control.fast import (
     NONFINITE,
     REF_EXTERNAL,
@@ -35,7 +36,6 @@ from passivearm.control.fast import (
 )
 from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
-from passivearm._checks import bool_mask, name_list, real_array, real_number
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -347,7 +347,8 @@ class CouplingController:
         z = np.array(memory.integral, dtype=float)
         ws = self._ws
         mu, status = planar_control_step(
-            p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, code, thr, damp, self._tmax, kp, kv, ki, zlim, float(t), q, qd,
+            p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, code, thr, damp,
+            self._tmax, kp, kv, ki, zlim, float(t), q, qd,
             np.asarray(y_d, dtype=float), np.asarray(yd_d, dtype=float),
             np.asarray(ydd_d, dtype=float), z, float(memory.t_prev), bool(saturated), ws)
         if status != OK:

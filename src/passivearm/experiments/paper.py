@@ -1,4 +1,5 @@
-"""The experiments of Arai & Tachi (1991), section 4, on the built-in arm (docs/method.md section 6).
+"""The experiments of Arai & Tachi (1991), section 4, on the built-in arm (docs/method.md
+section 6).
 
 Every experiment starts from rest at the tip position x = 0.4 m, y = 0 m and, unless told
 otherwise, runs both inverse-kinematics branches of that posture (psi = +96.38 deg, "psi_pos",

@@ -20,7 +20,102 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from passivearm.errors import ActuationError, NonFiniteError, UnknownNameError
+from passivearm.errors import (
+    ActuationError,
+    InputError,
+    ModelError,
+    ModelFileError,
+    NonFiniteError,
+    UnknownNameError,
+)
+
+
+def read_model_source(source, kind: str) -> tuple[str, str, object]:
+    """(text, label, path or None) of a model given as a path or as XML text (``kind`` is
+    "URDF" or "MJCF" for the messages): a byte-order mark is dropped; :class:`ModelFileError`
+    for None, a directory, a missing or unreadable file, bytes that are not UTF-8, or a name
+    the file system refuses (NUL, too long)."""
+    import os
+    from pathlib import Path
+
+    if isinstance(source, bytes):
+        try:
+            source = source.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ModelFileError(f"the {kind} text is not UTF-8") from None
+    if isinstance(source, str) and source.lstrip("\ufeff \t\r\n").startswith("<"):
+        return source.lstrip("\ufeff"), f"<{kind} string>", None
+    if source is None or not isinstance(source, (str, os.PathLike)):
+        raise InputError(f"the {kind} source {source!r} must be a file path or XML text")
+    if "\0" in os.fspath(source):
+        raise ModelFileError(f"{kind} file name {os.fspath(source)!r} contains a NUL character")
+    try:
+        path = Path(os.fspath(source))
+        if path.is_dir():
+            raise ModelFileError(f"{kind} file '{path}' is a directory; give the file")
+        if not path.is_file():
+            raise ModelFileError(f"{kind} file '{path}' not found")
+        data = path.read_bytes()
+    except ModelFileError:
+        raise
+    except (OSError, ValueError) as exc:
+        shown = str(source) if len(str(source)) <= 80 else str(source)[:77] + "..."
+        why = getattr(exc, "strerror", None) or str(exc)
+        raise ModelFileError(f"cannot read {kind} file {shown!r}: {why}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"{kind} file '{path}' is not UTF-8 text (byte {exc.start}); save "
+                             "it as UTF-8") from None
+    return text, str(path), path
+
+
+def check_inertial(label: str, where: str, mass: float, inertia) -> None:
+    """A rigid body's mass (kg) and rotational inertia about its centre of mass (3, 3) kg m^2
+    are physical: finite, mass >= 0, the tensor symmetric with principal moments >= 0 that
+    obey the triangle inequality (I1 + I2 >= I3 for every ordering).
+    :class:`NonFiniteError` or :class:`ModelError` naming ``where`` in ``label``."""
+    I = np.asarray(inertia, dtype=float)
+    if not np.isfinite(mass):
+        raise NonFiniteError(f"{label}: {where}: mass {mass} is not finite")
+    if not np.all(np.isfinite(I)):
+        raise NonFiniteError(f"{label}: {where}: the inertia is not finite")
+    if mass < 0:
+        raise ModelError(f"{label}: {where}: mass {mass:g} kg is negative; masses are >= 0")
+    scale = max(float(np.max(np.abs(I))), 1e-300)
+    if np.max(np.abs(I - I.T)) > 1e-9 * scale:
+        raise ModelError(f"{label}: {where}: the inertia tensor is not symmetric")
+    ev = np.linalg.eigvalsh(0.5 * (I + I.T))
+    tol = 1e-9 * scale
+    if ev[0] < -tol:
+        raise ModelError(f"{label}: {where}: the inertia has a negative principal moment "
+                         f"{ev[0]:.3g} kg m^2; principal moments must be >= 0")
+    if ev[0] + ev[1] < ev[2] - tol:
+        raise ModelError(
+            f"{label}: {where}: principal moments {ev.round(12).tolist()} kg m^2 violate the "
+            "triangle inequality I1 + I2 >= I3 (no rigid body has them); fix the inertia")
+
+
+def check_mass_matrix(arm, label: str) -> None:
+    """The arm's M(q) is finite, symmetric and positive definite at a few postures (zero,
+    and two fixed others): :class:`ModelError` if not (a link without mass or inertia, a
+    negative mass, a zero joint axis). Called by every arm source at load."""
+    n = arm.n
+    rng = np.random.default_rng(12345)
+    for q in (np.zeros(n), np.full(n, 0.5), rng.uniform(-2.0, 2.0, n)):
+        M = np.asarray(arm.mass_matrix(q), dtype=float)
+        if M.shape != (n, n) or not np.all(np.isfinite(M)):
+            raise NonFiniteError(f"{label}: the inertia matrix M(q) is not finite at q="
+                                 f"{q.round(3).tolist()}; check masses, inertias and armature")
+        scale = max(float(np.max(np.abs(np.diag(M)))), 1e-300)
+        if np.max(np.abs(M - M.T)) > 1e-9 * scale:
+            raise ModelError(f"{label}: the inertia matrix M(q) is not symmetric")
+        ev = np.linalg.eigvalsh(0.5 * (M + M.T))
+        if not ev[0] > 1e-12 * scale:
+            raise ModelError(
+                f"{label}: the inertia matrix M(q) is not positive definite at q="
+                f"{q.round(3).tolist()} (smallest eigenvalue {ev[0]:.3g} kg m^2): a link has "
+                "no mass or inertia about its joint, or a parameter is negative; fix the model")
 
 
 @dataclass(frozen=True)

@@ -56,11 +56,9 @@ from __future__ import annotations
 
 import copy
 import io
-import os
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -71,7 +69,7 @@ from passivearm.coords.frames import (
     model_terms_kernel,
 )
 from passivearm.errors import ActuationError, ModelFileError, NonFiniteError
-from passivearm.model.base import Actuation
+from passivearm.model.base import Actuation, check_inertial, check_mass_matrix, read_model_source
 from passivearm.model.urdf import per_joint, pin_configuration, resolve_actuation
 
 try:
@@ -361,22 +359,12 @@ def _root_tag(text: str) -> str | None:
 
 
 def _read(source) -> tuple[object, str]:
-    if isinstance(source, str) and source.lstrip().startswith("<"):
-        label = "<MJCF string>"
-        text = source
-        loader = mujoco.MjModel.from_xml_string
-        arg = source
+    text, label, path = read_model_source(source, "MJCF")
+    if path is None:
+        loader, arg = mujoco.MjModel.from_xml_string, text
     else:
-        path = Path(os.fspath(source))
-        if not path.is_file():
-            raise ModelFileError(f"MJCF file '{path}' not found")
-        label = str(path)
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ModelFileError(f"cannot read MJCF file '{path}': {exc}") from None
-        loader = mujoco.MjModel.from_xml_path
-        arg = str(path)
+        # from the path, so that <include> and mesh files resolve beside it
+        loader, arg = mujoco.MjModel.from_xml_path, str(path)
     if _root_tag(text) == "robot":
         return None, label
     try:
@@ -523,5 +511,15 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     act = resolve_actuation(names, label, passive=passive, brakes=brakes,
                             torque_limit=torque_limit, file_passive=file_passive,
                             file_brakes=list(locks), file_limits=file_limit)
-    return MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
-                   gear=gear, file_torque_limit=file_limit)
+    for b in range(1, model.nbody):
+        check_inertial(label, f"body {_name(model, mujoco.mjtObj.mjOBJ_BODY, b)!r}",
+                       float(model.body_mass[b]), np.diag(model.body_inertia[b]))
+    for j in range(model.njnt):
+        ax = np.array(model.jnt_axis[j])
+        if not (np.all(np.isfinite(ax)) and np.linalg.norm(ax) > 1e-12):
+            raise ModelFileError(f"{label}: joint {names[j]!r} has axis {ax.tolist()}; give a "
+                                 "finite non-zero axis")
+    arm = MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
+                  gear=gear, file_torque_limit=file_limit)
+    check_mass_matrix(arm, label)
+    return arm

@@ -29,7 +29,7 @@ from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ModelError, NonFiniteError, UnreachableError
-from passivearm.model.base import Actuation, Arm
+from passivearm.model.base import Actuation, Arm, check_mass_matrix
 
 # Columns of the packed parameter table P, shape (n, N_PARAM).
 MASS, LENGTH, COM, INERTIA, ROTOR, VISCOUS, COULOMB, COULOMB_VEL = range(8)
@@ -287,6 +287,7 @@ class PlanarArm(Arm):
             np.asarray(torque_limit, float), (n - len(pidx),)))
         self.actuation = Actuation(n=n, passive=pidx, brakes=bidx, torque_limit=tl)
         self._work = np.empty((4, n))
+        check_mass_matrix(self, f"PlanarArm {name!r}")
 
     # -- dynamics -------------------------------------------------------------------------
     def mass_and_bias(self, q, qd):

@@ -40,15 +40,14 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
+from passivearm._checks import real_array, real_number
 from passivearm.coords.frames import (
     FrameArm,
     FrameCoordinates,
@@ -58,12 +57,18 @@ from passivearm.coords.frames import (
 from passivearm.errors import (
     ActuationError,
     ConfigError,
+    InputError,
     ModelError,
     ModelFileError,
     NonFiniteError,
     UnknownNameError,
 )
-from passivearm.model.base import Actuation
+from passivearm.model.base import (
+    Actuation,
+    check_inertial,
+    check_mass_matrix,
+    read_model_source,
+)
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
 pin = None
@@ -86,16 +91,64 @@ _FALSE = {"0", "false", "no", "off"}
 
 
 def _read_source(source) -> tuple[str, str]:
-    """(xml text, label for messages) from a path or an XML string."""
-    if isinstance(source, str) and source.lstrip().startswith("<"):
-        return source, "<URDF string>"
-    path = Path(os.fspath(source))
-    if not path.is_file():
-        raise ModelFileError(f"URDF file '{path}' not found")
+    """(xml text, label for messages) from a path or an XML string (see
+    :func:`passivearm.model.base.read_model_source`)."""
+    text, label, _ = read_model_source(source, "URDF")
+    return text, label
+
+
+def _floats(text, where: str, count: int) -> np.ndarray:
     try:
-        return path.read_text(), str(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelFileError(f"cannot read URDF file '{path}': {exc}") from None
+        v = np.array([float(x) for x in str(text).split()], dtype=float)
+    except ValueError:
+        raise ModelFileError(f"{where}: {text!r} is not {count} numbers") from None
+    if v.size != count:
+        raise ModelFileError(f"{where}: {text!r} must be {count} numbers")
+    return v
+
+
+def _check_physical_xml(root, label: str) -> None:
+    """Every <inertial> physical (:func:`~passivearm.model.base.check_inertial`), every
+    moving joint's axis finite and non-zero, every <dynamics> damping/friction finite and
+    >= 0: checked on the file's own values, before Pinocchio merges or reads them."""
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        where = f"link {link.get('name')!r} <inertial>"
+        mass_el = inertial.find("mass")
+        mass = 0.0
+        if mass_el is not None:
+            mass = float(_floats(mass_el.get("value", "0"), f"{label}: {where} <mass>", 1)[0])
+        I = np.zeros((3, 3))
+        iel = inertial.find("inertia")
+        if iel is not None:
+            vals = {}
+            for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                vals[k] = float(_floats(iel.get(k, "0"), f"{label}: {where} <inertia {k}>",
+                                        1)[0])
+            I = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                          [vals["ixy"], vals["iyy"], vals["iyz"]],
+                          [vals["ixz"], vals["iyz"], vals["izz"]]])
+        check_inertial(label, where, mass, I)
+    for j in root.findall("joint"):
+        if j.get("type") in (None, "fixed"):
+            continue
+        where = f"{label}: joint {j.get('name')!r}"
+        ax = j.find("axis")
+        if ax is not None:
+            a = _floats(ax.get("xyz", "1 0 0"), f"{where} <axis xyz>", 3)
+            if not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 1e-12:
+                raise ModelFileError(f"{where}: <axis xyz={ax.get('xyz')!r}> must be a finite "
+                                     "non-zero direction, e.g. '0 0 1'")
+        dyn = j.find("dynamics")
+        if dyn is not None:
+            for k in ("damping", "friction"):
+                if dyn.get(k) is not None:
+                    v = float(_floats(dyn.get(k), f"{where} <dynamics {k}>", 1)[0])
+                    if not (np.isfinite(v) and v >= 0):
+                        raise ModelFileError(f"{where}: <dynamics {k}={dyn.get(k)!r}> must be "
+                                             "finite and >= 0")
 
 
 def _bool(value: str, where: str) -> bool:
@@ -116,15 +169,19 @@ def per_joint(name: str, value, joint_names: Sequence[str], base: np.ndarray,
     """
     out = np.array(base, dtype=float)
     if value is None:
-        return out
-    if isinstance(value, Mapping):
+        pass
+    elif isinstance(value, Mapping):
         for jn, v in value.items():
             if jn not in joint_names:
                 raise UnknownNameError(
                     f"{name}: unknown joint {jn!r} in {label}; joints are {list(joint_names)}")
-            out[list(joint_names).index(jn)] = float(v)
+            out[list(joint_names).index(jn)] = real_number(f"{name}[{jn!r}]", v, finite=False)
     else:
-        out = np.array(np.broadcast_to(np.asarray(value, dtype=float), out.shape))
+        v = real_array(name, value, finite=False)
+        if v.size not in (1, out.size):
+            raise InputError(f"{name} has {v.size} entries; give one per joint "
+                             f"({list(joint_names)}) or a mapping name -> value")
+        out = np.array(np.broadcast_to(v.reshape(-1) if v.ndim else v, out.shape))
     if not np.all(np.isfinite(out)):
         raise NonFiniteError(f"{name} must be finite, got {out.tolist()} ({label})")
     if np.any(out < 0):
@@ -547,6 +604,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
             if e > 0 and np.isfinite(e):
                 efforts[j.get("name")] = e
     ext = _extension(root, label)
+    _check_physical_xml(root, label)
     try:
         model = pin.buildModelFromXML(text)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
@@ -593,6 +651,9 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
             except ValueError:
                 raise ModelFileError(f"{where}: armature {attrs['armature']!r} is not a number"
                                      ) from None
+            if not (np.isfinite(base_arm[i]) and base_arm[i] >= 0):
+                raise ModelFileError(f"{where}: armature {attrs['armature']!r} must be finite "
+                                     "and >= 0 (kg m^2)")
         if _bool(attrs.get("passive", "false"), where):
             file_passive.append(jn)
         if _bool(attrs.get("brake", "false"), where):
@@ -618,4 +679,5 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     arm.file_torque_limit = effort
     arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
     arm._text = text
+    check_mass_matrix(arm, label)
     return arm

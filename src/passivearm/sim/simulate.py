@@ -26,10 +26,9 @@ or :class:`~passivearm.errors.ConfigError`, one line each):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import math
 
 import numpy as np
 
@@ -49,7 +48,6 @@ from passivearm.sim.dynamics import (
     rk4_step,
 )
 from passivearm.sim.result import SimResult
-
 
 #: smallest control period, s
 MIN_DT = 1e-7
