@@ -52,12 +52,27 @@ def main(argv=None) -> int:
     try:
         return int(args.func(args) or 0)
     except PassiveArmError as e:
-        print(f"passivearm: error: {e}", file=sys.stderr)
+        print(f"passivearm: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("passivearm: error: out of memory; shorten the run or record fewer samples",
+              file=sys.stderr)
+        return 2
+    except OSError as e:
+        # a file the user named that cannot be read or written (full disk, permissions)
+        where = f" {e.filename}" if getattr(e, "filename", None) else ""
+        why = "no space left on the device" if e.errno == 28 else (e.strerror or str(e))
+        print(f"passivearm: error: cannot read or write{where}: {why}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("passivearm: interrupted; outputs already written are complete, the rest were "
               "not written", file=sys.stderr)
         return 130
+
+
+def _one_line(e: BaseException) -> str:
+    """The message of ``e`` on one line (an engine's multi-line text joined)."""
+    return " ".join(str(e).split())
 
 
 if __name__ == "__main__":

@@ -32,6 +32,14 @@ _REF_TYPES = ("step", "ramp", "trapezoid", "constant_velocity", "csv")
 
 
 # -- value checks ------------------------------------------------------------------------------
+def _finite(v) -> bool:
+    """A TOML number that is a finite float (an integer of 400 digits is not)."""
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 class _Checker:
     """Reads one scenario table, naming ``section.key`` in every error."""
 
@@ -51,8 +59,9 @@ class _Checker:
         return f"{self.section}.{k}" if self.section else k
 
     def fail(self, k, value, why):
-        where = self.key(k) if k is not None else f"[{self.section}]"
-        raise ConfigError(f"{self.source}: {where} = {value!r}: {why}")
+        if k is None:
+            raise ConfigError(f"{self.source}: [{self.section or 'top level'}]: {why}")
+        raise ConfigError(f"{self.source}: {self.key(k)} = {value!r}: {why}")
 
     def has(self, k):
         return k in self.table
@@ -66,7 +75,7 @@ class _Checker:
                 self.fail(k, None, "is required")
             return default
         v = self.table[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
             self.fail(k, v, "must be a finite number")
         if positive and not v > 0:
             self.fail(k, v, "must be > 0")
@@ -82,6 +91,8 @@ class _Checker:
             self.fail(k, v, "must be an integer")
         if choices is not None and v not in choices:
             self.fail(k, v, f"must be one of {list(choices)}")
+        if not _finite(v):
+            self.fail(k, v, "is too large")
         if minimum is not None and v < minimum:
             self.fail(k, v, f"must be >= {minimum}")
         return int(v)
@@ -116,7 +127,7 @@ class _Checker:
         items = [v] if (scalar_ok and isinstance(v, (int, float))
                         and not isinstance(v, bool)) else v
         if not isinstance(items, list) or not items or any(
-                isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x)
                 for x in items):
             self.fail(k, v, "must be a number or a non-empty list of finite numbers")
         if length is not None and len(items) not in (1, length):
@@ -138,12 +149,15 @@ class _Checker:
         return list(items)
 
     def wrap(self, k, build: Callable):
-        """Run ``build()``, turning a library error into a ConfigError naming ``k``."""
+        """Run ``build()``, turning a library error (or a numeric overflow) into a
+        ConfigError naming ``k``."""
         try:
             return build()
-        except ConfigError:
-            raise
-        except PassiveArmError as e:
+        except ConfigError as e:
+            if k is None or str(e).startswith(self.source):
+                raise
+            self.fail(k, self.table.get(k), str(e))
+        except (PassiveArmError, ValueError, OverflowError, ZeroDivisionError) as e:
             self.fail(k, self.table.get(k) if k is not None else None, str(e))
 
 
@@ -364,14 +378,15 @@ def _controller(src, table, arm):
         gains = c.wrap("kp", lambda: PIDGains(*g, integral_limit=limit))
     else:
         omega = c.number("omega", 10.0, positive=True)
-        gains = PIDGains.critically_damped(omega, r, integral=c.boolean("integral", True),
-                                           integral_limit=limit)
+        integral = c.boolean("integral", True)
+        gains = c.wrap("omega", lambda: PIDGains.critically_damped(
+            omega, r, integral=integral, integral_limit=limit))
+    if c.number("threshold", 1e-3) >= 1.0:
+        c.fail("threshold", table["threshold"], "must be < 1 (the measure is in [-1, 1])")
     policy = c.wrap("policy", lambda: SingularityPolicy(
         mode=c.string("policy", "raise", choices=("raise", "damped", "saturate")),
         threshold=c.number("threshold", 1e-3, nonneg=True),
         damping=c.number("damping", 0.05, nonneg=True)))
-    if c.number("threshold", 1e-3) >= 1.0:
-        c.fail("threshold", table["threshold"], "must be < 1 (the measure is in [-1, 1])")
     return controlled, gains, policy, c.boolean("feedforward", True)
 
 
@@ -399,21 +414,35 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
     kind, ref = _reference(source, config["reference"], y0, base_dir)
     controller = CouplingController(arm, controlled, reference=ref, gains=gains,
                                     policy=policy, feedforward=ff)
+    from passivearm.sim.simulate import (
+        MEMORY_BUDGET,
+        control_steps,
+        control_timing,
+        record_plan,
+    )
+
     sim = _Checker(source, "simulation", config.get("simulation", {}), _SIMULATION)
     duration = sim.number("duration", required=True, positive=True)
     dt = sim.number("dt", 1e-3, positive=True)
     if dt > duration:
         sim.fail("dt", dt, f"the control period must not exceed duration = {duration} s")
+    sim.wrap("dt", lambda: control_timing(dt))
     if sim.has("substeps") and sim.has("integrator_dt"):
         sim.fail("integrator_dt", sim.get("integrator_dt"), "give substeps or integrator_dt")
     substeps = sim.integer("substeps", 1, minimum=1)
     if sim.has("integrator_dt"):
         h = sim.number("integrator_dt", positive=True)
         k = dt / h
-        if abs(k - round(k)) > 1e-9 or round(k) < 1:
+        if not math.isfinite(k) or abs(k - round(k)) > 1e-9 or round(k) < 1:
             sim.fail("integrator_dt", h, f"must divide simulation.dt = {dt} s a whole number "
                      "of times")
         substeps = int(round(k))
+    sim.wrap("integrator_dt" if sim.has("integrator_dt") else "substeps",
+             lambda: control_timing(dt, substeps))
+    steps = sim.wrap("duration", lambda: control_steps(duration, dt))
+    sim.wrap("duration", lambda: record_plan(
+        steps, 1, 8 * (2 * arm.n + 3 * arm.actuation.r + 4) + arm.n, MEMORY_BUDGET,
+        advice="shorten simulation.duration or lengthen simulation.dt"))
     default_log = ["x", "y"] if arm.n == 2 else list(controlled)
     log = sim.names("log", default_log)
     sim.wrap("log", lambda: arm.coordinates(log))
@@ -442,12 +471,27 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
 
 def load_scenario(path) -> Scenario:
     """Read and check a scenario TOML file (module doc); :class:`ConfigError` if invalid."""
+    import os
+
+    text = os.fspath(path)
+    if "\0" in text:
+        raise ConfigError(f"scenario file name {text!r} contains a NUL character")
     path = Path(path)
     try:
         with open(path, "rb") as f:
-            config = tomllib.load(f)
+            data = f.read()
     except FileNotFoundError:
         raise ConfigError(f"scenario file {path} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"scenario {path} is a directory; give the .toml file") from None
+    except OSError as e:
+        shown = text if len(text) <= 80 else text[:77] + "..."
+        raise ConfigError(f"cannot read scenario file {shown!r}: {e.strerror or e}") from None
+    try:
+        config = tomllib.loads(data.decode("utf-8-sig"))
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path.name}: not UTF-8 text (byte {e.start}); save it as UTF-8"
+                          ) from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path.name}: not valid TOML: {e}") from None
     return parse_scenario(config, source=path.name, base_dir=path.parent,
@@ -487,32 +531,38 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
     Returns dict(scenario, result, stop, metrics, files, out_dir).
     """
     from passivearm.experiments.registry import ExperimentResult
+    from passivearm.outdir import OutputSet
     from passivearm.report.figures import figures_for
     from passivearm.report.output import jsonable, save_figure
     from passivearm.sim.result import atomic_write
 
     scn = load_scenario(path)
     out = Path(out_dir) if out_dir is not None else Path(f"{scn.name}-out")
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a directory; choose a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    res, stop = scn.run()
-    metrics = scenario_metrics(scn, res, stop)
-    files = [Path(res.to_csv(out / f"{scn.name}.csv")),
-             Path(res.to_npz(out / f"{scn.name}.npz"))]
-    er = ExperimentResult(name=scn.name, kind="timeseries", runs={scn.name: res},
-                          caption=f"Scenario {scn.name}: {', '.join(res.controlled)} "
-                                  f"controlled, reference {scn.reference_type}")
-    for fig_name, fig in figures_for(er):
-        files += save_figure(fig, out, fig_name)
-    text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
-                                "config": scn.config, "metrics": metrics,
-                                "files": [p.name for p in files]}), indent=2, allow_nan=False)
-    summary = out / "summary.json"
-    atomic_write(summary, lambda f: f.write(text + "\n"))
-    files.append(Path(summary))
+    with OutputSet(out, previous=_previous_files) as outs:
+        res, stop = scn.run()
+        metrics = scenario_metrics(scn, res, stop)
+        stage = outs.stage
+        files = [Path(res.to_csv(stage / f"{scn.name}.csv")),
+                 Path(res.to_npz(stage / f"{scn.name}.npz"))]
+        er = ExperimentResult(name=scn.name, kind="timeseries", runs={scn.name: res},
+                              caption=f"Scenario {scn.name}: {', '.join(res.controlled)} "
+                                      f"controlled, reference {scn.reference_type}")
+        for fig_name, fig in figures_for(er):
+            files += save_figure(fig, stage, fig_name)
+        text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
+                                    "config": scn.config, "metrics": metrics,
+                                    "files": [p.name for p in files] + ["summary.json"]}),
+                          indent=2, allow_nan=False)
+        atomic_write(stage / "summary.json", lambda f: f.write(text + "\n"))
+        files = outs.commit(summary="summary.json")
     return {"scenario": scn, "result": res, "stop": stop, "metrics": metrics,
             "files": files, "out_dir": out}
+
+
+def _previous_files(out: Path) -> list[str]:
+    """Files of an earlier ``simulate`` run in ``out`` (its summary.json's list)."""
+    data = json.loads((out / "summary.json").read_text())
+    return list(data.get("files", [])) + ["summary.json"]
 
 
 def _handler(args) -> int:

@@ -34,12 +34,14 @@ class PIDGains:
     integral_limit: float = np.inf
 
     def __post_init__(self):
+        from passivearm._checks import real_array
+
         for name in ("kp", "kv", "ki"):
-            v = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            v = np.atleast_1d(real_array(f"gain {name}", getattr(self, name), finite=False))
             if not np.all(np.isfinite(v)) or np.any(v < 0):
                 raise ConfigError(f"gain {name} must be finite and >= 0, got {v.tolist()}")
             object.__setattr__(self, name, v)
-        if not (self.integral_limit > 0):
+        if isinstance(self.integral_limit, (str, bytes)) or not (self.integral_limit > 0):
             raise ConfigError(f"integral_limit must be > 0, got {self.integral_limit}")
 
     @classmethod
@@ -52,12 +54,17 @@ class PIDGains:
         The default omega = 10 rad/s settles a step (to 2 %) in about 0.66 s with the
         integral, at torques the paper's motor can give.
         """
-        if not (omega > 0 and np.isfinite(omega)):
-            raise ConfigError(f"omega must be a positive finite frequency, got {omega}")
+        from passivearm._checks import real_number
+
+        omega = np.float64(real_number("omega", omega, positive=True))
         one = np.ones(r)
-        if integral:
-            return cls(3 * omega**2 * one, 3 * omega * one, omega**3 * one, integral_limit)
-        return cls(omega**2 * one, 2 * omega * one, 0 * one, integral_limit)
+        with np.errstate(over="ignore"):
+            gains = ((3 * omega**2 * one, 3 * omega * one, omega**3 * one) if integral
+                     else (omega**2 * one, 2 * omega * one, 0 * one))
+        if not all(np.all(np.isfinite(g)) for g in gains):
+            raise ConfigError(f"omega = {omega:g} rad/s gives gains beyond the float range; "
+                              "choose a smaller frequency")
+        return cls(*gains, integral_limit)
 
     def for_size(self, r: int) -> PIDGains:
         """These gains broadcast to r components; :class:`ConfigError` if they do not fit."""

@@ -16,8 +16,6 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from passivearm.errors import ConfigError
-
 DEFAULT_OUT = "passivearm-out"
 
 
@@ -47,41 +45,61 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
 
     names = list(EXPERIMENTS) if not only else list(only)
     funcs = [(n, get_experiment(n)) for n in names]
+    from passivearm.outdir import OutputSet
+
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a directory; choose a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("report.html", "summary.json"):
-        (out / stale).unlink(missing_ok=True)
-    t_all = time.perf_counter()
-    results, files = [], []
-    width = max(len(n) for n, _ in funcs)
-    for i, (name, func) in enumerate(funcs, 1):
-        t0 = time.perf_counter()
-        res = func(quick=quick)
-        t_run = time.perf_counter() - t0
-        res.data["elapsed_s"] = t_run
-        files += write_experiment(res, out)
-        t_tot = time.perf_counter() - t0
-        stops = [run for run, m in res.metrics.items()
-                 if isinstance(m.get("stopped_at"), float) and m["stopped_at"] == m["stopped_at"]]
-        extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
-        progress(f"[{i}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
-                 f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
-        results.append(res)
-    meta = {"passivearm_version": __version__,
-            "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
-            "command": command or f"passivearm reproduce --out {out}"
-            + (" --quick" if quick else ""),
-            "quick": bool(quick), "python": sys.version.split()[0],
-            "elapsed_s": time.perf_counter() - t_all}
-    summary = write_summary(results, out, meta=meta)
-    report = write_report(results, out, meta=meta)
-    files += [summary, report]
+    with OutputSet(out, previous=_previous_files) as outs:
+        stage = outs.stage
+        t_all = time.perf_counter()
+        results = []
+        width = max(len(n) for n, _ in funcs)
+        for i, (name, func) in enumerate(funcs, 1):
+            t0 = time.perf_counter()
+            res = func(quick=quick)
+            t_run = time.perf_counter() - t0
+            res.data["elapsed_s"] = t_run
+            write_experiment(res, stage)
+            t_tot = time.perf_counter() - t0
+            stops = [run for run, m in res.metrics.items()
+                     if isinstance(m.get("stopped_at"), float)
+                     and m["stopped_at"] == m["stopped_at"]]
+            extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
+            progress(f"[{i}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
+                     f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
+            results.append(res)
+        meta = {"passivearm_version": __version__,
+                "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
+                "command": command or f"passivearm reproduce --out {out}"
+                + (" --quick" if quick else ""),
+                "quick": bool(quick), "python": sys.version.split()[0],
+                "elapsed_s": time.perf_counter() - t_all}
+        write_summary(results, stage, meta=meta)
+        write_report(results, stage, meta=meta)
+        # report.html is the last visible file: a directory with it holds a complete run
+        names = outs.commit(summary="report.html")
+    for res in results:
+        res.figures = {k: [out / p.name for p in v] for k, v in res.figures.items()}
+    files = list(names)
+    summary, report = out / "summary.json", out / "report.html"
     elapsed = time.perf_counter() - t_all
     progress(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s; open {report}")
     return {"results": results, "files": files, "report": report, "summary": summary,
             "elapsed_s": elapsed}
+
+
+def _previous_files(out: Path) -> list[str]:
+    """Files of an earlier ``reproduce`` run in ``out`` (from its summary.json): every
+    experiment's runs, figures and maps, the summary and the report."""
+    import json
+
+    data = json.loads((out / "summary.json").read_text())
+    names = ["summary.json", "report.html"]
+    for exp, d in data.get("experiments", {}).items():
+        names += list(d.get("runs", []))
+        for files in d.get("figures", {}).values():
+            names += list(files)
+        names += [p.name for p in out.glob(f"{exp}_*") if p.is_file()]
+    return names
 
 
 def _handler(args) -> int:

@@ -27,10 +27,13 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
+
+from passivearm.errors import ConfigError
 
 #: default tolerances: model quantities (SI units of each) and tip trajectories (m)
 MODEL_TOL = 1e-10
@@ -50,6 +53,31 @@ def _arms():
 
 
 _TIP = {"planar": ["x", "y"], "urdf": ["tip.x", "tip.y"], "mjcf": ["tip.x", "tip.y"]}
+
+
+def _worse(a: float, b: float) -> float:
+    """max(a, b) where a NaN wins (the builtin max drops a NaN second argument): a NaN
+    difference must fail the check, never pass it."""
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+def _check_states(states) -> int:
+    if isinstance(states, bool) or not isinstance(states, (int, np.integer)) or states < 1:
+        raise ConfigError(f"--states {states!r}: give a whole number of random states >= 1")
+    return int(states)
+
+
+def _strict(x):
+    """The report with NaN/inf as None (strict JSON)."""
+    if isinstance(x, dict):
+        return {k: _strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def compare_models(arms: dict, *, states: int = 100, seed: int = 0) -> dict:
@@ -77,7 +105,8 @@ def compare_models(arms: dict, *, states: int = 100, seed: int = 0) -> dict:
             for bname in names[i + 1:]:
                 d = pairs[f"{a}-{bname}"]
                 for key in d:
-                    d[key] = max(d[key], float(np.abs(vals[a][key] - vals[bname][key]).max()))
+                    d[key] = _worse(d[key], float(np.abs(vals[a][key]
+                                                         - vals[bname][key]).max()))
     return pairs
 
 
@@ -100,9 +129,10 @@ def finite_difference_errors(arm, names, *, states: int = 20, seed: int = 1,
         Jfd = np.column_stack([(cs.value(q + h * e) - cs.value(q - h * e)) / (2 * h)
                                for e in np.eye(n)])
         afd = (cs.jacobian(q + h * qd) - cs.jacobian(q - h * qd)) @ qd / (2 * h)
-        err["J"] = max(err["J"], float(np.abs(J - Jfd).max() / max(1.0, np.abs(Jfd).max())))
-        err["Jdqd"] = max(err["Jdqd"],
-                          float(np.abs(a - afd).max() / max(1.0, np.abs(afd).max())))
+        err["J"] = _worse(err["J"], float(np.abs(J - Jfd).max()
+                                          / np.maximum(1.0, np.abs(Jfd).max())))
+        err["Jdqd"] = _worse(err["Jdqd"],
+                             float(np.abs(a - afd).max() / np.maximum(1.0, np.abs(afd).max())))
     return err
 
 
@@ -128,8 +158,8 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
         for _ in range(states):
             q, qd = rng.uniform(-span, span), rng.uniform(-3.0, 3.0, arm.n)
             (M, b), (M0, b0) = arm.mass_and_bias(q, qd), twin.mass_and_bias(q, qd)
-            err["M"] = max(err["M"], float(np.abs(M - M0).max()))
-            err["b"] = max(err["b"], float(np.abs(b - b0).max()))
+            err["M"] = _worse(err["M"], float(np.abs(M - M0).max()))
+            err["b"] = _worse(err["b"], float(np.abs(b - b0).max()))
         return err
     m = copy.copy(arm.model)
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
@@ -141,8 +171,8 @@ def compare_with_mujoco(arm, *, states: int = 100, seed: int = 0) -> dict:
         d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
         mujoco.mj_inverse(m, d)
         res = float(np.abs(M @ qdd + b - arm.friction * np.sign(qd) - d.qfrc_inverse).max())
-        err["M"] = max(err["M"], res)
-        err["b"] = max(err["b"], res)
+        err["M"] = _worse(err["M"], res)
+        err["b"] = _worse(err["b"], res)
     return err
 
 
@@ -164,6 +194,7 @@ def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
     frame origin's x, y, z) for one model file; ``passed`` when within the tolerances."""
     import mujoco
 
+    states = _check_states(states)
     arm = load_model(path, passive=passive)
     models = compare_with_mujoco(arm, states=states, seed=seed)
     frames = [f for f in arm.frame_names()][:20]
@@ -245,6 +276,9 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
     import mujoco
     import pinocchio
 
+    states = _check_states(states)
+    if out is not None:
+        out = _out_file(out)
     arms = _arms()
     models = compare_models(arms, states=states, seed=seed)
     fd = {k: finite_difference_errors(arms[k], _TIP[k] + ["link2.angle"]) for k in
@@ -263,13 +297,20 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
         "passed": bool(passed),
     }
     if out is not None:
-        p = Path(out)
-        p = p if p.suffix == ".json" else p / "crosscheck.json"
         from passivearm.sim.result import atomic_write
 
-        atomic_write(p, lambda f: json.dump(report, f, indent=2))
-        report["written"] = str(p)
+        atomic_write(out, lambda f: json.dump(_strict(report), f, indent=2, allow_nan=False))
+        report["written"] = str(out)
     return report
+
+
+def _out_file(out) -> Path:
+    """The report's path for ``--out`` (a .json file, or a folder for crosscheck.json),
+    checked writable before any work (:func:`passivearm.outdir.check_out_file`)."""
+    from passivearm.outdir import check_out_file
+
+    p = Path(out)
+    return check_out_file(p if p.suffix == ".json" else p / "crosscheck.json", "--out")
 
 
 def format_report(report: dict) -> str:
@@ -293,15 +334,15 @@ def format_report(report: dict) -> str:
 
 
 def _run(args) -> int:
+    _check_states(args.states)
     if args.model:
+        p = None if args.out is None else _out_file(args.out)
         report = check_model(args.model, passive=args.passive, states=args.states,
                              seed=args.seed)
-        if args.out is not None:
+        if p is not None:
             from passivearm.sim.result import atomic_write
 
-            p = Path(args.out)
-            p = p if p.suffix == ".json" else p / "crosscheck.json"
-            atomic_write(p, lambda f: json.dump(report, f, indent=2))
+            atomic_write(p, lambda f: json.dump(_strict(report), f, indent=2, allow_nan=False))
             report["written"] = str(p)
     else:
         report = run_crosscheck(args.out, states=args.states, seed=args.seed)

@@ -226,6 +226,18 @@ def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
     return np.array(v)
 
 
+def _torque_limits(value, r: int) -> tuple:
+    """Torque limits (r,) N m from one number or r numbers; :class:`ActuationError` else."""
+    from passivearm._checks import real_array
+    from passivearm.errors import ActuationError
+
+    v = real_array("torque_limit", value, finite=False).reshape(-1)
+    if v.size not in (1, r):
+        raise ActuationError(f"torque_limit has {v.size} entries; the arm has {r} motor(s): "
+                             f"give {r} (or one for all)")
+    return tuple(np.broadcast_to(v, (r,)).tolist())
+
+
 class PlanarArm(Arm):
     """A planar serial arm of n revolute joints with closed-form dynamics (module doc).
 
@@ -283,8 +295,7 @@ class PlanarArm(Arm):
         self.joint_names = names
         pidx = tuple(self.joint_index(j) for j in passive)
         bidx = pidx if brakes is None else tuple(self.joint_index(j) for j in brakes)
-        tl = () if torque_limit is None else tuple(np.broadcast_to(
-            np.asarray(torque_limit, float), (n - len(pidx),)))
+        tl = () if torque_limit is None else _torque_limits(torque_limit, n - len(pidx))
         self.actuation = Actuation(n=n, passive=pidx, brakes=bidx, torque_limit=tl)
         self._work = np.empty((4, n))
         check_mass_matrix(self, f"PlanarArm {name!r}")

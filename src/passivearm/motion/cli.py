@@ -43,6 +43,13 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _previous_files(out: Path) -> list[str]:
+    """Files of an earlier ``goto`` run in ``out``."""
+    data = json.loads((out / "summary.json").read_text())
+    return ["goto.csv", "goto.npz", "summary.json"] + [
+        Path(p).name for p in data.get("figures", [])]
+
+
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
     import numpy as np
@@ -62,23 +69,28 @@ def run(args) -> int:
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))
     opt = PTPOptions(released=args.released, dt=args.dt,
                      gains=PIDGains.critically_damped(args.omega, 1))
-    result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
-                  dt_control=args.dt)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    result.result.to_csv(out / "goto.csv")
-    result.result.to_npz(out / "goto.npz")
-    summary = result.summary()
-    summary["arm"] = arm.name
-    summary["torque_limit_Nm"] = args.torque_limit
-    summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
-    if not args.no_plot:
-        from passivearm.motion.plot import plot_stick, plot_timeseries, save
+    from passivearm.outdir import OutputSet
 
-        figs = save(plot_timeseries(result), out / "goto_timeseries")
-        figs += save(plot_stick(arm, result), out / "goto_stick")
-        summary["figures"] = [str(p) for p in figs]
-    atomic_write(out / "summary.json", lambda f: json.dump(_jsonable(summary), f, indent=1))
+    with OutputSet(args.out, previous=_previous_files) as outs:
+        result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
+                      dt_control=args.dt)
+        stage = outs.stage
+        result.result.to_csv(stage / "goto.csv")
+        result.result.to_npz(stage / "goto.npz")
+        summary = result.summary()
+        summary["arm"] = arm.name
+        summary["torque_limit_Nm"] = args.torque_limit
+        summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
+        if not args.no_plot:
+            from passivearm.motion.plot import plot_stick, plot_timeseries, save
+
+            figs = save(plot_timeseries(result), stage / "goto_timeseries")
+            figs += save(plot_stick(arm, result), stage / "goto_stick")
+            summary["figures"] = [p.name for p in figs]
+        atomic_write(stage / "summary.json",
+                     lambda f: json.dump(_jsonable(summary), f, indent=1))
+        outs.commit(summary="summary.json")
+    out = outs.out
     m = result.metrics
     status = "reached" if m["success"] else "NOT reached"
     print(f"goal ({args.x:g}, {args.y:g}) m {status}: tip error {m['tip_error'] * 1e3:.4f} mm,"

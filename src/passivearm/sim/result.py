@@ -23,7 +23,10 @@ def atomic_write(path, write, mode: str = "w"):
     ``path``: an interrupted write never leaves a half-written file under the final name."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    # the pid in the name lets a later run remove the parts of a killed one
+    # (passivearm.outdir.clean_stale)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
+                               suffix=".part")
     try:
         with os.fdopen(fd, mode) as f:
             write(f)
