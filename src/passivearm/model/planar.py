@@ -216,7 +216,13 @@ def planar_ik2(l1, l2, x, y, branch, out):
 
 
 def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
-    v = np.broadcast_to(np.asarray(default if value is None else value, dtype=float), (n,))
+    from passivearm._checks import real_array
+
+    v = real_array(name, default if value is None else value, finite=False)
+    if v.size not in (1, n) or v.ndim > 1:
+        raise ModelError(f"{name} has {v.size} entries; the arm has {n} links: give {n} "
+                         "(or one for all)")
+    v = np.broadcast_to(v.reshape(-1), (n,))
     if not np.all(np.isfinite(v)):
         raise NonFiniteError(f"{name} must be finite, got {v.tolist()}")
     if positive and np.any(v <= 0):
@@ -263,7 +269,9 @@ class PlanarArm(Arm):
                  passive: Sequence = (), brakes: Sequence | None = None,
                  torque_limit=None, joint_names: Sequence[str] | None = None,
                  name: str = "planar"):
-        m = np.atleast_1d(np.asarray(masses, dtype=float))
+        from passivearm._checks import real_array
+
+        m = np.atleast_1d(real_array("masses", masses, finite=False))
         n = m.shape[0]
         if m.ndim != 1 or n < 1:
             raise ModelError(f"masses must be a non-empty vector, got shape {m.shape}")
