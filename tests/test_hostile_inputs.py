@@ -248,3 +248,69 @@ def test_model_sources_that_cannot_be_read_are_model_file_errors(tmp_path):
         with pytest.raises(PassiveArmError) as ei:
             pa.load_urdf(source)
         assert "\n" not in str(ei.value)
+
+
+# -- defect 10: the smaller ones -------------------------------------------------------------
+@pytest.mark.parametrize("branch", [0, 5, 0.5, True, "1"])
+def test_inverse_kinematics_branch_must_be_plus_or_minus_one(arm, branch):
+    with pytest.raises(PassiveArmError, match="branch"):
+        arm.inverse_kinematics(0.4, 0.0, branch=branch)
+    q = arm.inverse_kinematics(0.4, 0.0, branch=-1)
+    np.testing.assert_allclose(arm.tip(q), [0.4, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("coord, target", [("y", 5.0), ("x", -0.7), ("r", 0.9)])
+def test_a_target_outside_the_workspace_is_unreachable_at_once(arm, coord, target):
+    from passivearm.errors import UnreachableError
+
+    with pytest.raises(UnreachableError, match="workspace"):
+        pa.CouplingController(arm, [coord], reference=pa.Step([target]))
+
+
+def test_svg_figures_are_byte_for_byte_reproducible(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from passivearm.report.output import save_figure
+
+    out = []
+    for k in range(2):
+        fig, ax = plt.subplots()
+        ax.plot([0, 1], [0, 1], label="y")
+        ax.legend()
+        ax.set_clip_on(True)
+        out.append([p.read_bytes() for p in save_figure(fig, tmp_path / str(k), "f")])
+    assert out[0][0] == out[1][0]  # png
+    assert out[0][1] == out[1][1]  # svg
+    assert b"<dc:date>" not in out[0][1]
+
+
+def test_urdfdom_prints_nothing_of_its_own(capfd):
+    pytest.importorskip("pinocchio")
+    bad = ("<robot name='r'><link name='a'/><link name='b'/>"
+           "<joint name='j' type='revolute'><parent link='a'/><child link='nope'/>"
+           "<limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>")
+    with pytest.raises(ModelFileError) as ei:
+        pa.load_urdf(bad)
+    assert "\n" not in str(ei.value)
+    captured = capfd.readouterr()
+    assert captured.err == "" and captured.out == ""
+
+
+def test_reproduce_cleans_the_files_of_an_old_directory(tmp_path):
+    import json
+
+    from passivearm.experiments.cli import _previous_files
+
+    (tmp_path / "fig5_run.csv").write_text("x")
+    (tmp_path / "fig5.png").write_text("x")
+    (tmp_path / "fig5_y_psi_pos.csv").write_text("x")
+    (tmp_path / "mine.txt").write_text("x")
+    (tmp_path / "summary.json").write_text(json.dumps({"experiments": {"fig5": {
+        "runs": ["fig5_run.csv"], "figures": {"fig5": ["fig5.png"]}}}}))
+    names = set(_previous_files(tmp_path))
+    assert {"fig5_run.csv", "fig5.png", "fig5_y_psi_pos.csv", "summary.json",
+            "report.html"} <= names
+    assert "mine.txt" not in names

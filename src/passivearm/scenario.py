@@ -251,7 +251,12 @@ def _build_arm(src, table):
         if v is not None:
             kw[k] = v
     if model == "paper":
-        return c.wrap(None, lambda: paper_arm(**kw))
+        from passivearm.model.planar import PAPER_JOINTS
+
+        key = next((k for k in ("passive", "brakes") if k in kw and any(
+            j not in PAPER_JOINTS and not (isinstance(j, int) and 0 <= j < 2)
+            for j in kw[k])), "torque_limit" if "torque_limit" in kw else None)
+        return c.wrap(key, lambda: paper_arm(**kw))
     kw["masses"] = c.vector("masses", required=True, positive=True, scalar_ok=False)
     kw["lengths"] = c.vector("lengths", required=True, length=n, positive=True)
     for k, opts in (("com", {"nonneg": True}), ("inertia", {"nonneg": True}),

@@ -61,6 +61,26 @@ def check_reference_output(out, r: int, t) -> tuple[np.ndarray, np.ndarray, np.n
                  for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
 
 
+def check_reachable(arm, names, reference) -> None:
+    """A Step or Trapezoid target of a planar arm's tip coordinate x, y or r outside the
+    workspace annulus (``arm.reach()``) is :class:`UnreachableError` at once, not a
+    divergence later."""
+    from passivearm.control.reference import Step, Trapezoid
+    from passivearm.errors import UnreachableError
+
+    if not hasattr(arm, "reach") or not isinstance(reference, (Step, Trapezoid)):
+        return
+    inner, outer = arm.reach()
+    target = np.broadcast_to(reference.target, (len(names),))
+    for name, v in zip(names, target, strict=True):
+        if (name in ("x", "y") and abs(v) > outer) or (name == "r" and not
+                                                        inner <= v <= outer):
+            lo = inner if name == "r" else -outer
+            raise UnreachableError(
+                f"the reference target {name} = {v:g} m is outside the arm's workspace "
+                f"({lo:g}..{outer:g} m); choose a target inside it")
+
+
 def check_reference(reference, r: int) -> None:
     """The vectors of a Step, Ramp, ConstantVelocity, Trapezoid or Samples reference must
     have 1 or r components (r controlled coordinates): :class:`ActuationError` if not; any
@@ -156,6 +176,7 @@ class CouplingController:
                 raise ActuationError(f"{len(self.compensating)} compensating coordinates given;"
                                      f" the arm needs {arm.n - r}")
         check_reference(reference, r)
+        check_reachable(arm, self.controlled, reference)
         self.reference = reference
         if gains is not None and not isinstance(gains, PIDGains):
             raise InputError(f"gains = {gains!r} must be a PIDGains, e.g. "

@@ -370,8 +370,13 @@ class PlanarArm(Arm):
         if self.n != 2:
             raise ModelError(
                 f"closed-form inverse kinematics is for 2-link arms; this has {self.n}")
+        from passivearm._checks import real_number
+
+        x, y = real_number("x", x, finite=False), real_number("y", y, finite=False)
         if not (np.isfinite(x) and np.isfinite(y)):
             raise NonFiniteError(f"target ({x}, {y}) is not finite")
+        if isinstance(branch, bool) or branch not in (1, -1):
+            raise ModelError(f"branch = {branch!r}: give +1 (q2 >= 0) or -1 (q2 <= 0)")
         l1, l2 = self.lengths
         out = np.empty(2)
         if not planar_ik2(float(l1), float(l2), float(x), float(y), float(branch), out):
@@ -395,6 +400,8 @@ class PlanarArm(Arm):
 
 
 # The paper's arm (docs/method.md section 6).
+#: joint names of the paper's arm
+PAPER_JOINTS = ("phi", "psi")
 PAPER = {"m1": 2.0, "m2": 1.0, "L": 0.3, "D1": 2.2, "J_M": 0.24}
 
 

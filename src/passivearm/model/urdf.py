@@ -97,6 +97,34 @@ def _read_source(source) -> tuple[str, str]:
     return text, label
 
 
+class quiet_stderr:
+    """Capture what C++ code (urdfdom's console bridge) writes to file descriptor 2 while the
+    block runs; the text is in ``.text`` afterwards (our one-line error quotes it)."""
+
+    def __enter__(self):
+        import sys
+        import tempfile
+
+        self.text = ""
+        try:
+            sys.stderr.flush()
+            self._tmp = tempfile.TemporaryFile(mode="w+b")
+            self._saved = os.dup(2)
+            os.dup2(self._tmp.fileno(), 2)
+        except (OSError, ValueError):
+            self._saved = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+            self._tmp.seek(0)
+            self.text = self._tmp.read().decode("utf-8", "replace")
+            self._tmp.close()
+        return False
+
+
 def _floats(text, where: str, count: int) -> np.ndarray:
     try:
         v = np.array([float(x) for x in str(text).split()], dtype=float)
@@ -605,11 +633,15 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                 efforts[j.get("name")] = e
     ext = _extension(root, label)
     _check_physical_xml(root, label)
+    said = quiet_stderr()
     try:
-        model = pin.buildModelFromXML(text)
+        with said:
+            model = pin.buildModelFromXML(text)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelFileError(f"cannot load URDF {label}: {msg}") from None
+        why = " ".join(said.text.split())[:200]
+        raise ModelFileError(f"cannot load URDF {label}: {msg}"
+                             + (f" (urdfdom: {why})" if why else "")) from None
     if model.njoints <= 1:
         raise ModelFileError(f"{label}: the robot has no revolute, continuous or prismatic "
                              f"joints")

@@ -14,19 +14,25 @@ import numpy as np
 
 from passivearm.sim.result import atomic_write
 
+#: figure metadata without the creation date, so that a rerun writes the same bytes
+_METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
+
 
 def save_figure(fig, out_dir, name: str) -> list[Path]:
     """Save ``fig`` as ``name.png`` (150 dpi) and ``name.svg`` in ``out_dir``; closes it.
 
     Returns the two paths.
     """
+    import matplotlib
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
     paths = []
     for fmt in ("png", "svg"):
         buf = io.BytesIO()
-        fig.savefig(buf, format=fmt)
+        # reproducible bytes: no date, fixed ids in the SVG (svg.hashsalt)
+        with matplotlib.rc_context({"svg.hashsalt": "passivearm"}):
+            fig.savefig(buf, format=fmt, metadata=_METADATA[fmt])
         path = out_dir / f"{name}.{fmt}"
         atomic_write(path, lambda f, b=buf: f.write(b.getvalue()), mode="wb")
         paths.append(Path(path))

@@ -186,6 +186,11 @@ def record_plan(steps: int, record_every: int, bytes_per_sample: int,
     return N
 
 
+def _diverged(t: float) -> str:
+    return (f"simulation diverged at t={t:g} s (the state is no longer finite): check that "
+            "the reference is reachable, then reduce the gains or the time step")
+
+
 class Engine:
     """What every engine shares: brake masks from names, indices or booleans, and clipping
     to the motors' torque limits. Subclasses set ``arm`` and ``_tmax`` (r,) N m."""
@@ -290,8 +295,7 @@ class Simulator(Engine):
                 raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
             self.t += self.dt_control
             if st == 2:
-                raise NonFiniteError(f"simulation diverged at t={self.t:g} s: reduce the time "
-                                     "step or the gains")
+                raise NonFiniteError(_diverged(self.t))
             return self.q, self.qd
         if tau.shape != (self._active.size,):
             from passivearm.errors import ActuationError
@@ -312,8 +316,7 @@ class Simulator(Engine):
                                        self.locked, h, self.substeps)
         self.t += self.dt_control
         if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
-            raise NonFiniteError(f"simulation diverged at t={self.t:g} s: reduce the time step "
-                                 "or the gains")
+            raise NonFiniteError(_diverged(self.t))
         return self.q, self.qd
 
 
