@@ -99,7 +99,8 @@ def test_reference_output_shapes_are_checked(arm):
         ref.compute(0.0, Q, QD, ref.reset())[0], abs=1e-12)
 
 
-@pytest.mark.parametrize("reference", [pa.Step([0.05, 0.1]), pa.Ramp([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 1.0)])
+@pytest.mark.parametrize("reference", [pa.Step([0.05, 0.1]),
+                                       pa.Ramp([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 1.0)])
 def test_reference_vectors_longer_than_the_motors_are_refused(arm, reference):
     with pytest.raises(ActuationError, match="controlled coordinate"):
         pa.CouplingController(arm, ["y"], reference=reference)

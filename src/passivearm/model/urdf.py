@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 
