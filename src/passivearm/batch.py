@@ -535,12 +535,10 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
 
     if keep not in ("metrics", "trajectories"):
         raise ConfigError(f"keep must be 'metrics' or 'trajectories', got {keep!r}")
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
-    if not (np.isfinite(dt_control) and dt_control > 0):
-        raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ConfigError(f"substeps must be an integer >= 1, got {substeps}")
+    from passivearm.sim.simulate import control_steps, control_timing, record_plan
+
+    dt_control, substeps = control_timing(dt_control, substeps)
+    steps = control_steps(duration, dt_control)
     plan = planar_plan(arm, controlled)
     if plan is None:
         raise ConfigError("rollout_batch needs a PlanarArm (n >= 2) and planar coordinates; "
@@ -548,6 +546,9 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     n, r = plan.n, plan.r
     Q0 = _states(arm, "q0", q0)
     M = Q0.shape[0]
+    if keep == "trajectories":
+        record_plan(steps * max(M, 1), 1, 8 * (3 * n + 4 * r + 3), None,
+                    advice="keep='metrics', fewer rollouts or a shorter duration")
     QD0 = np.zeros_like(Q0) if qd0 is None else _states(arm, "qd0", qd0, M)
     lk = _locked_mask(arm, locked)
     if lk.any():

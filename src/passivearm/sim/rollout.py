@@ -257,18 +257,18 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     Raises DynamicSingularityError / NonFiniteError like simulate, with ``result`` attached.
     """
     from passivearm.sim.result import SimResult
-    from passivearm.sim.simulate import Simulator
+    from passivearm.sim.simulate import Simulator, control_steps, record_plan
 
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
     arm = controller.arm
     plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    N = control_steps(duration, sim.dt_control) + 1
+    n, r = plan.n, plan.r
+    record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
+                advice="shorten the run, or use passivearm.sim.simulate with record_every")
     q, qd = sim.reset(q0, qd0, locked)
     q, qd = q.copy(), qd.copy()
     lk = sim.locked.copy()
-    N = int(round(duration / dt_control)) + 1
-    n, r = plan.n, plan.r
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
              measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)), tip=np.empty((N, 2)))
     metrics = np.empty(N_METRICS)
