@@ -55,7 +55,9 @@ def test_quick_run_writes_every_promised_file(quick_run):
         assert (out / f"fig7_{m}.csv").exists()
     assert (out / "fig7_maps.npz").exists()
     assert (out / "report.html").stat().st_size > 10000
-    assert not list(out.glob("*.part")) and not list(out.glob(".*"))
+    assert not list(out.glob("*.part"))
+    # the only hidden files: the output set's manifest (written last) and its lock
+    assert {p.name for p in out.glob(".*")} == {".passivearm-manifest.json", ".passivearm.lock"}
     # one progress line per experiment, with its timing, then the summary line
     assert len(lines) == len(exps) + 1
     for name, line in zip(exps, lines, strict=False):
