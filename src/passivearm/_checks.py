@@ -112,4 +112,20 @@ def name_list(name: str, value) -> list:
     return items
 
 
-__all__ = ["bool_mask", "name_list", "real_array", "real_number"]
+def check_reference_output(out, r: int, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A reference's ``(y_d, yd_d, ydd_d)`` at time t checked: three real finite arrays of
+    shape (r,) (a single number counts for r = 1). :class:`InputError` for another shape or
+    type, :class:`NonFiniteError` for NaN or infinity (the message names the time)."""
+    try:
+        parts = tuple(out)
+    except TypeError:
+        raise InputError(f"the reference returned {type(out).__name__} at t={t:g} s; it must"
+                         " return (y_d, yd_d, ydd_d)") from None
+    if len(parts) != 3:
+        raise InputError(f"the reference returned {len(parts)} values at t={t:g} s; it must "
+                         "return three: (y_d, yd_d, ydd_d)")
+    return tuple(real_array(f"reference {k} at t={t:g} s", v, (r,), allow_scalar=(r == 1))
+                 for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
+
+
+__all__ = ["bool_mask", "check_reference_output", "name_list", "real_array", "real_number"]

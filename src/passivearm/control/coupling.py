@@ -21,7 +21,13 @@ import numpy as np
 from numba import njit
 
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
-from passivearm._checks import bool_mask, name_list, real_array, real_number
+from passivearm._checks import (
+    bool_mask,
+    check_reference_output,
+    name_list,
+    real_array,
+    real_number,
+)
 from passivearm.control.fast import (
     NONFINITE,
     REF_EXTERNAL,
@@ -43,22 +49,6 @@ from passivearm.errors import (
     InputError,
     NonFiniteError,
 )
-
-
-def check_reference_output(out, r: int, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A reference's ``(y_d, yd_d, ydd_d)`` at time t checked: three real finite arrays of
-    shape (r,) (a single number counts for r = 1). :class:`InputError` for another shape or
-    type, :class:`NonFiniteError` for NaN or infinity (the message names the time)."""
-    try:
-        parts = tuple(out)
-    except TypeError:
-        raise InputError(f"the reference returned {type(out).__name__} at t={t:g} s; it must"
-                         " return (y_d, yd_d, ydd_d)") from None
-    if len(parts) != 3:
-        raise InputError(f"the reference returned {len(parts)} values at t={t:g} s; it must "
-                         "return three: (y_d, yd_d, ydd_d)")
-    return tuple(real_array(f"reference {k} at t={t:g} s", v, (r,), allow_scalar=(r == 1))
-                 for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
 
 
 def check_reachable(arm, names, reference) -> None:

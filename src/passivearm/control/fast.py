@@ -492,7 +492,7 @@ class FastPlanarStep:
 
             qd = real_array("qd", qd, (n,), finite=False)
         if self._external:
-            from passivearm.control.coupling import check_reference_output
+            from passivearm._checks import check_reference_output
 
             y, yd, ydd = check_reference_output(self.controller.reference(t), self.r, t)
             self._yref[0] = y
