@@ -319,7 +319,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     sensor: Sensor | None = None, rng=None, meta: dict | None = None,
                     integrator: str = "RK4", brake_model: str = "inertia",
                     lock_inertia: float = 1e12, drive: str = "applied",
-                    contacts: bool = False, limits: bool = True) -> SimResult:
+                    contacts: bool = False, limits: bool = True, record_every: int = 1,
+                    memory_budget: float | None = None) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -341,7 +342,7 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
         must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
-    sensor, rng, meta : as for :func:`~passivearm.sim.simulate`.
+    sensor, rng, meta, record_every, memory_budget : as for :func:`~passivearm.sim.simulate`.
     integrator, brake_model, lock_inertia, drive, contacts, limits : see
         :class:`MujocoSimulator`.
 
@@ -362,4 +363,5 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                           lock_inertia=lock_inertia, drive=drive, contacts=contacts,
                           limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
-                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta)
+                    brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
+                    record_every=record_every, memory_budget=memory_budget)
