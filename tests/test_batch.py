@@ -13,6 +13,7 @@ from passivearm.control import (
     coupling_law,
     singularity_measure,
 )
+from passivearm.control.law import measure_scales
 from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.model.planar import PlanarArm, paper_arm
 from passivearm.sim.rollout import rollout
@@ -41,8 +42,8 @@ def test_measure_batch_equals_singularity_measure(make, names, parallel):
     Q, Qd = _states(arm, 300)
     mu = measure_batch(arm, names, Q, Qd, parallel=parallel)
     c = arm.coordinates(names)
-    ref = [singularity_measure(arm.mass_matrix(q), c.jacobian(q), passive=arm.actuation.passive)
-           for q in Q]
+    ref = [singularity_measure(arm.mass_matrix(q), c.jacobian(q), passive=arm.actuation.passive,
+                               row_scale=measure_scales(c)) for q in Q]
     np.testing.assert_allclose(mu, ref, rtol=RTOL, atol=1e-14)
     assert np.all(np.abs(mu) <= 1 + 1e-12)
 
@@ -71,7 +72,9 @@ def test_law_batch_equals_coupling_law_and_physics(make, names, parallel):
     for k in range(200):
         M, b = arm.mass_and_bias(Q[k], Qd[k])
         _, Jy, ay = c.evaluate(Q[k], Qd[k])
-        ref = coupling_law(M, b, Jy, ay, Y[k], passive=pas, policy=pol)
+        ref = coupling_law(M, b, Jy, ay, Y[k], passive=pas, policy=pol,
+                           torque_limit=arm.actuation.torque_limit_array,
+                           row_scale=measure_scales(c))
         np.testing.assert_allclose(out.tau[k], ref.tau, rtol=RTOL, atol=1e-11)
         np.testing.assert_allclose(out.qdd[k], ref.qdd, rtol=RTOL, atol=1e-11)
         assert out.measure[k] == pytest.approx(ref.measure, rel=RTOL, abs=1e-14)

@@ -20,6 +20,7 @@ from passivearm.control import (
     pid_acceleration,
 )
 from passivearm.control.fast import FastPlanarStep
+from passivearm.control.law import measure_scales
 from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
 from passivearm.model.planar import PlanarArm, paper_arm
 from passivearm.sim.dynamics import forward_dynamics
@@ -38,7 +39,8 @@ def readable_step(ctrl, t, q, qd, memory, locked=None, saturated=False):
         ref = (ref[0], ref[1], np.zeros_like(ref[2]))
     ydd, memory = pid_acceleration(ctrl.gains, t, ref, y, Jy @ qd, memory, saturated)
     out = coupling_law(M, b, Jy, ay, ydd, passive=ctrl.arm.actuation.passive, locked=locked,
-                       policy=ctrl.policy, torque_limit=ctrl.arm.actuation.torque_limit_array)
+                       policy=ctrl.policy, torque_limit=ctrl.arm.actuation.torque_limit_array,
+                       row_scale=measure_scales(ctrl.coords))
     return out.tau, memory, out.measure
 
 

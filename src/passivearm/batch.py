@@ -54,6 +54,7 @@ from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.model.planar import planar_mass_bias_n
 from passivearm.sim.rollout import (
     N_METRICS,
+    N_STATE,
     SPECIALISED_N,
     planar_rollout_kernel,
     rollout_kernel_for,
@@ -62,6 +63,13 @@ from passivearm.sim.rollout import (
 
 def _n_chunks(N: int) -> int:
     return max(1, min(N, 8 * numba.get_num_threads()))
+
+
+def _scales(arm, controlled) -> np.ndarray:
+    """The measure's row scales of ``controlled`` on ``arm`` (measure_scales)."""
+    from passivearm.control.law import measure_scales
+
+    return measure_scales(_coords(arm, controlled))
 
 
 def _locked_mask(arm, locked) -> np.ndarray:
@@ -90,36 +98,40 @@ def _states(arm, name, X, N=None) -> np.ndarray:
 
 # -- the measure over states -----------------------------------------------------------------
 @njit(cache=True, _nrt=False)
-def _measure_range(P, g, kinds, idx, passive, locked, Q, out, lo, hi, ws):
+def _measure_range(P, g, kinds, idx, passive, locked, jscale, Q, out, lo, hi, ws):
     for k in range(lo, hi):
-        out[k] = planar_measure(P, g, kinds, idx, passive, locked, Q[k], ws)
+        out[k] = planar_measure(P, g, kinds, idx, passive, locked, jscale, Q[k], ws)
 
 
 @njit(cache=True, parallel=True)
-def measure_points_kernel(P, g, kinds, idx, passive, locked, Q, out, wss):
+def measure_points_kernel(P, g, kinds, idx, passive, locked, jscale, Q, out, wss):
     """out[k] = mu(Q[k]) for k < N, in len(wss) chunks over the cores."""
     nch = wss.shape[0]
     N = Q.shape[0]
     for c in prange(nch):
-        _measure_range(P, g, kinds, idx, passive, locked, Q, out, c * N // nch,
+        _measure_range(P, g, kinds, idx, passive, locked, jscale, Q, out, c * N // nch,
                        (c + 1) * N // nch, wss[c])
 
 
 @njit(cache=True, _nrt=False)
-def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
+def _grid_rows(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1, ws,
+               q):
     """Rows j0..j1 of the joint grid (:func:`_grid_rows_n` with n = len(q))."""
-    _grid_rows_n(q.shape[0], P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0,
+    _grid_rows_n(q.shape[0], P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest,
+                 out, j0,
                  j1, ws, q)
 
 
-def _grid_rows_nj(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
+def _grid_rows_nj(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1,
+                  ws, q):
     # NJ: a global of the specialised copies (_grid_kernels_for), a compile-time constant
-    _grid_rows_n(NJ, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out,  # noqa: F821
+    _grid_rows_n(NJ, P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,  # noqa: F821
                  j0, j1, ws, q)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _grid_rows_n(n, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws,
+def _grid_rows_n(n, P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1,
+                 ws,
                  q):
     """Rows j0..j1 of the joint grid, n given (a constant in the specialised copies).
     M depends on q2.. only (rotating the whole arm about
@@ -159,16 +171,18 @@ def _grid_rows_n(n, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, ou
                 c[k] = ci * cp[k] - si * sp[k]
             planar_coords_sc_n(n, P, kinds, idx, s, c, q, z, ws[base + _P], Jy, ws[base + _A],
                                ws[base + _TP], tipJ, ws[base + _TA])
-            out[j, i] = measure_from_ws(passive, locked, ws, n, r)
+            out[j, i] = measure_from_ws(passive, locked, jscale, ws, n, r)
 
 
-def measure_grid_kernel_py(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, wss,
+def measure_grid_kernel_py(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,
+                           wss,
                            qs):
     """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into len(wss) chunks."""
     nch = wss.shape[0]
     m = q2.shape[0]
     for c in prange(nch):
-        _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, c * m // nch,
+        _grid_rows(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,
+                   c * m // nch,
                    (c + 1) * m // nch, wss[c], qs[c])
 
 
@@ -225,12 +239,14 @@ def measure_batch(arm, controlled, q, qd=None, *, locked=None, parallel: bool = 
         passive = arm.actuation.passive
         for k in range(Q.shape[0]):
             out[k] = singularity_measure(arm.mass_matrix(Q[k]), coords.jacobian(Q[k]),
-                                         passive=passive, locked=lk)
+                                         passive=passive, locked=lk,
+                                         row_scale=_scales(arm, controlled))
         return out
     if Q.shape[0] == 0:
         return out
     wss = _chunk_ws(plan, Q.shape[0], parallel)
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, Q, out)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled), Q,
+            out)
     if parallel:
         measure_points_kernel(*args, wss)
     else:
@@ -268,8 +284,8 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     nch = max(1, min(q2.size, 8 * numba.get_num_threads())) if parallel else 1
     wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
     qs = np.zeros((nch, plan.n))
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, q1, np.sin(q1),
-            np.cos(q1), q2, rest, out)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
+            q1, np.sin(q1), np.cos(q1), q2, rest, out)
     rows, par = _grid_kernels_for(plan.n)
     if parallel:
         par(*args, wss, qs)
@@ -280,13 +296,14 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
 
 # -- the law over states ---------------------------------------------------------------------
 @njit(cache=True, _nrt=False)
-def _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
+def _law_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
+               tau_max,
                Q, Qd, Ydd, tau, qdd, mu, status, lo, hi, ws):
     n = Q.shape[1]
     r = kinds.shape[0]
     base = 3 * n + r + 2
     for k in range(lo, hi):
-        m, s = planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold,
+        m, s = planar_law(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                           damping, tau_max, Q[k], Qd[k], Ydd[k], ws)
         mu[k] = m
         status[k] = s
@@ -297,13 +314,13 @@ def _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
 
 
 @njit(cache=True, parallel=True)
-def law_points_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def law_points_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
                       tau_max, Q, Qd, Ydd, tau, qdd, mu, status, wss):
     """The stacked law for every state, in len(wss) chunks over the cores."""
     nch = wss.shape[0]
     N = Q.shape[0]
     for c in prange(nch):
-        _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+        _law_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
                    tau_max, Q, Qd, Ydd, tau, qdd, mu, status, c * N // nch,
                    (c + 1) * N // nch, wss[c])
 
@@ -354,6 +371,7 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
         from passivearm.control.law import coupling_law_kernel
 
         coords = _coords(arm, controlled)
+        js = _scales(arm, controlled)
         act = np.array(arm.actuation.active, np.int64)
         pas = np.array(arm.actuation.passive, np.int64)
         n = arm.n
@@ -362,12 +380,13 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
             M, b = arm.mass_and_bias(Q[k], Qd[k])
             _, Jy, ay = coords.evaluate(Q[k], Qd[k])
             mu[k], status[k] = coupling_law_kernel(
-                M, b, Jy, ay, Y[k], act, pas, lk, policy.code, policy.threshold,
+                M, b, Jy, ay, Y[k], act, pas, lk, js, policy.code, policy.threshold,
                 policy.damping, tmax, tau[k], qdd[k], A, A2, rhs)
         return LawBatch(tau, qdd, mu, status != OK)
     if N:
         wss = _chunk_ws(plan, N, parallel)
         args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                _scales(arm, controlled),
                 policy.code, policy.threshold, policy.damping, tmax, Q, Qd, Y, tau, qdd, mu,
                 status)
         if parallel:
@@ -383,11 +402,13 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
 #: the rollout kernel that _rollout_range calls (its n-specialised copies call the kernel
 #: of their n, see _batch_kernel_for)
 _ROLLOUT_KERNEL = planar_rollout_kernel
+#: control periods per call of the batch kernel (see rollout_batch)
+CHUNK_WORK = 5_000_000
 
 
-def _rollout_range_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def _rollout_range_py(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
                    tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
-                   BAND, ws, rk, tau_full, yref, z, q, qd, keep, TQ, TQD, TTAU, TMU, TY, TREF,
+                   BAND, ws, rk, tau_full, yref, z, q, qd, S, keep, TQ, TQD, TTAU, TMU, TY, TREF,
                    TTIP, MET, lo, hi):
     n = q.shape[0]
     for k in range(lo, hi):
@@ -395,28 +416,31 @@ def _rollout_range_py(P, g, kinds, idx, active, passive, locked, policy, thresho
             q[i] = Q0[k, i]
             qd[i] = QD0[k, i]
         j = k if keep else 0
-        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, policy, threshold,
+        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                         damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
                         ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
                         yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
-                        TTIP[j], MET[k])
+                        TTIP[j], MET[k], S, 0, N)
 
 
 _rollout_range = njit(cache=True, _nrt=False)(_rollout_range_py)
 
 
-def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                            damping,
                          tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub,
-                         N, BAND, WS, RK, TF, YR, Z, QS, QDS, keep, TQ, TQD, TTAU, TMU, TY,
+                         N, BAND, WS, RK, TF, YR, Z, QS, QDS, SS, keep, TQ, TQD, TTAU, TMU, TY,
                          TREF, TTIP, MET):
     """Rollout k of len(Q0) with its own initial state, reference pack, gains and band, in
     len(WS) chunks over the cores (each chunk its own scratch)."""
     nch = WS.shape[0]
     M = Q0.shape[0]
     for c in prange(nch):
-        _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+        _rollout_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                       damping,
                        tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
-                       BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], keep, TQ, TQD,
+                       BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], SS[c], keep, TQ,
+                       TQD,
                        TTAU, TMU, TY, TREF, TTIP, MET, c * M // nch, (c + 1) * M // nch)
 
 
@@ -607,16 +631,25 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         scratch = (np.zeros((nch, ws_rows(n, r), n)),
                    np.zeros((nch,) + planar_workspace(n).shape), np.zeros((nch, n)),
                    np.zeros((nch, 3, r)), np.zeros((nch, r)), np.zeros((nch, n)),
-                   np.zeros((nch, n)))
-        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
-                policy.code, policy.threshold, policy.damping, arm.actuation.torque_limit_array,
-                KP, KV, KI, ZL, bool(feedforward), kind, RR, Q0, QD0, float(dt_control),
-                int(substeps), N, BAND)
-        outs = (keep_t, TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET)
-        if parallel:
-            _batch_kernel_for(plan.n)(*args, *scratch, *outs)
-        else:
-            _range_kernel_for(n)(*args, *(s[0] for s in scratch), *outs, 0, M)
+                   np.zeros((nch, n)), np.zeros((nch, N_STATE)))
+        head = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                _scales(arm, controlled), policy.code, policy.threshold, policy.damping,
+                arm.actuation.torque_limit_array)
+        # groups of rollouts of at most ~CHUNK_WORK control periods in all (at least one
+        # rollout, at least one per chunk of the cores): Python runs between the groups, so
+        # Ctrl-C stops a long batch promptly
+        group = max(nch, int(CHUNK_WORK // max(1, N * int(substeps))))
+        for g0 in range(0, M, group):
+            sl = slice(g0, min(M, g0 + group))
+            per = (KP[sl], KV[sl], KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], Q0[sl],
+                   QD0[sl], float(dt_control), int(substeps), N, BAND[sl])
+            outs = (keep_t,) + tuple(T[sl] if keep_t else T for T in
+                                     (TQ, TQD, TTAU, TMU, TY, TREF, TTIP)) + (MET[sl],)
+            if parallel:
+                _batch_kernel_for(plan.n)(*head, *per, *scratch, *outs)
+            else:
+                _range_kernel_for(n)(*head, *per, *(s[0] for s in scratch), *outs, 0,
+                                     sl.stop - sl.start)
     fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None

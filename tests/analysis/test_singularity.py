@@ -5,14 +5,15 @@ import numpy as np
 import pytest
 
 from passivearm.analysis import SingularityMap, closed_form_paper, measure_grid, workspace_map
-from passivearm.control.law import singularity_measure
+from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError
 from passivearm.model.planar import PlanarArm, paper_arm
 
 
 def _readable(arm, names, q):
     c = arm.coordinates(names)
-    return singularity_measure(arm.mass_matrix(q), c.jacobian(q), passive=arm.actuation.passive)
+    return singularity_measure(arm.mass_matrix(q), c.jacobian(q), passive=arm.actuation.passive,
+                               row_scale=measure_scales(c))
 
 
 @pytest.mark.parametrize("names", [["y"], ["x"], ["theta"]])
@@ -53,8 +54,12 @@ def test_measure_is_closed_form_times_positive_factor(names, sign):
         J = L * np.stack([np.cos(PHI) + np.cos(PHI + PSI), np.cos(PHI + PSI)])
     else:
         J = -L * np.stack([np.sin(PHI) + np.sin(PHI + PSI), np.sin(PHI + PSI)])
+    # each controlled row is divided by max(|J_y|, c), c its characteristic size
     ok = np.linalg.norm(J, axis=0) > 1e-6
-    factor = m2 * L**3 / (np.linalg.norm(Mp, axis=0) * np.where(ok, np.linalg.norm(J, axis=0), 1))
+    c_row = measure_scales(arm.coordinates([names]))[0]
+    assert 0.05 < c_row < 0.07  # a tenth of the row's largest norm, about 0.1 * 2 L
+    factor = m2 * L**3 / (np.linalg.norm(Mp, axis=0)
+                          * np.maximum(np.linalg.norm(J, axis=0), c_row))
     np.testing.assert_allclose(G[ok], sign * c[ok] * factor[ok], rtol=1e-10, atol=1e-13)
     # the sign changes of the measure along every row are those of the closed form
     sg, sc = np.sign(G), sign * np.sign(c)

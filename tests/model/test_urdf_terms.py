@@ -16,7 +16,7 @@ pytest.importorskip("pinocchio")
 
 from passivearm import load_mjcf, load_urdf, paper_arm  # noqa: E402
 from passivearm.control import CouplingController, PIDGains, Ramp, Step  # noqa: E402
-from passivearm.control.law import SingularityPolicy, coupling_law  # noqa: E402
+from passivearm.control.law import SingularityPolicy, coupling_law, measure_scales  # noqa: E402
 from passivearm.control.pid import PIDMemory, pid_acceleration  # noqa: E402
 from passivearm.data.models import __file__ as _models_init  # noqa: E402
 from passivearm.errors import DynamicSingularityError, InputError, NonFiniteError  # noqa: E402
@@ -137,7 +137,8 @@ def readable_step(ctrl, t, q, qd, memory):
     y, J, a = ctrl.coords.evaluate(q, qd)
     ydd, memory = pid_acceleration(ctrl.gains, t, ctrl.reference(t), y, J @ qd, memory)
     out = coupling_law(M, b, J, a, ydd, passive=arm.actuation.passive, policy=ctrl.policy,
-                       torque_limit=arm.actuation.torque_limit_array)
+                       torque_limit=arm.actuation.torque_limit_array,
+                       row_scale=measure_scales(ctrl.coords))
     return out.tau, memory, out.measure
 
 

@@ -30,7 +30,7 @@ from numba import njit, prange
 import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm.batch import _coords, _locked_mask, measure_grid_planar, planar_plan
 from passivearm.control.fast import planar_measure, ws_rows
-from passivearm.control.law import singularity_measure
+from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
 from passivearm.model.planar import planar_ik2
 
@@ -129,8 +129,8 @@ class SingularityMap:
 
 
 @njit(cache=True, _nrt=False)
-def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o, j0, j1,
-                    ws, q):
+def _workspace_rows(P, g, kinds, idx, passive, locked, jscale, xs, ys, branch, out, q1o, q2o,
+                    j0, j1, ws, q):
     l1 = P[0, 1]
     l2 = P[1, 1]
     nan = np.nan
@@ -139,7 +139,7 @@ def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o,
             if planar_ik2(l1, l2, xs[i], ys[j], branch, q):
                 q1o[j, i] = q[0]
                 q2o[j, i] = q[1]
-                out[j, i] = planar_measure(P, g, kinds, idx, passive, locked, q, ws)
+                out[j, i] = planar_measure(P, g, kinds, idx, passive, locked, jscale, q, ws)
             else:
                 q1o[j, i] = nan
                 q2o[j, i] = nan
@@ -147,13 +147,13 @@ def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o,
 
 
 @njit(cache=True, parallel=True)
-def workspace_map_kernel(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o, wss,
-                         qs):
+def workspace_map_kernel(P, g, kinds, idx, passive, locked, jscale, xs, ys, branch, out, q1o,
+                         q2o, wss, qs):
     """mu at the IK solution of every (xs[i], ys[j]); NaN where unreachable."""
     nch = wss.shape[0]
     m = ys.shape[0]
     for c in prange(nch):
-        _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o,
+        _workspace_rows(P, g, kinds, idx, passive, locked, jscale, xs, ys, branch, out, q1o, q2o,
                         c * m // nch, (c + 1) * m // nch, wss[c], qs[c])
 
 
@@ -193,8 +193,8 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
         nch = max(1, min(ys.size, 8 * numba.get_num_threads())) if parallel else 1
         wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
         qs = np.zeros((nch, 2))
-        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, xs, ys, float(branch),
-                out, q1o, q2o)
+        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, measure_scales(coords),
+                xs, ys, float(branch), out, q1o, q2o)
         if parallel:
             workspace_map_kernel(*args, wss, qs)
         else:
@@ -209,7 +209,8 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
                     continue
                 q1o[j, i], q2o[j, i] = q
                 out[j, i] = singularity_measure(arm.mass_matrix(q), coords.jacobian(q),
-                                                passive=arm.actuation.passive, locked=lk)
+                                                passive=arm.actuation.passive, locked=lk,
+                                                row_scale=measure_scales(coords))
     return SingularityMap(xs, ys, out, tuple(coords.names), int(branch),
                           getattr(arm, "name", type(arm).__name__), q1o, q2o)
 

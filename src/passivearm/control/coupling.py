@@ -40,12 +40,17 @@ from passivearm.control.fast import (
     row,
     workspace,
 )
-from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel
+from passivearm.control.law import (
+    OK,
+    SingularityPolicy,
+    coupling_law_kernel,
+    law_error,
+    measure_scales,
+)
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import (
     ActuationError,
     ConfigError,
-    DynamicSingularityError,
     InputError,
     NonFiniteError,
 )
@@ -102,7 +107,7 @@ def check_reference(reference, r: int) -> None:
 
 @njit(cache=True, _nrt=False)
 def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
-                   z, active, passive, locked, policy, threshold, damping, W):
+                   z, active, passive, locked, jscale, policy, threshold, damping, W):
     """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
     composition of :func:`~passivearm.control.fast.reference_kernel`,
     :func:`~passivearm.control.fast.pid_kernel` and
@@ -122,7 +127,8 @@ def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_pre
             Y[2, i] = 0.0
     ydd = W[2 * n + 1, :r]
     pid_kernel(G[0], G[1], G[2], G[3], t, Y[0], Y[1], Y[2], y, yd, z, t_prev, saturated, ydd)
-    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, jscale, policy,
+                               threshold,
                                damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
                                W[n:2 * n], W[2 * n])
 
@@ -180,6 +186,7 @@ class CouplingController:
         self._active = np.array(arm.actuation.active, dtype=np.int64)
         self._passive = np.array(arm.actuation.passive, dtype=np.int64)
         self._tmax = arm.actuation.torque_limit_array
+        self._jscale = measure_scales(self.coords)
         n = arm.n
         self._scratch = (np.empty((n, n)), np.empty((n, n)), np.empty(n))
         self._no_lock = np.zeros(n, dtype=np.bool_)
@@ -239,13 +246,10 @@ class CouplingController:
         lk = locked
         tau, qdd = np.empty(self.r), np.empty(self.arm.n)
         mu, status = coupling_law_kernel(
-            M, b, Jy, ay, ydd, self._active, self._passive, lk, self.policy.code,
+            M, b, Jy, ay, ydd, self._active, self._passive, lk, self._jscale, self.policy.code,
             self.policy.threshold, self.policy.damping, self._tmax, tau, qdd, *self._scratch)
         if status != OK:
-            raise DynamicSingularityError(
-                f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
-                f"measure {mu:.3g} below {self.policy.threshold:g}; switch the controlled "
-                "coordinate, plan around it, or choose policy 'damped'", mu)
+            raise self._law_error(t, status, mu, tau, M)
         return self._checked(t, tau), memory, float(mu)
 
     def _checked(self, t, tau):
@@ -336,13 +340,14 @@ class CouplingController:
         mu, status = pid_law_kernel(
             M, b, Jy, ay, y, yd, kind, R, Y, self.feedforward, G, float(t),
             float(memory.t_prev), bool(saturated), z, self._active, self._passive,
-            locked, code, thr, damp, W)
+            locked, self._jscale, code, thr, damp, W)
         if status != OK:
-            raise DynamicSingularityError(
-                f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
-                f"measure {mu:.3g} below {thr:g}; switch the controlled "
-                "coordinate, plan around it, or choose policy 'damped'", mu)
+            raise self._law_error(t, status, mu, W[self._tau_w, :self.r], M)
         return self._checked(t, W[self._tau_w, :self.r].copy()), PIDMemory(z, t), float(mu)
+
+    def _law_error(self, t, status, mu, tau, M):
+        return law_error(status, mu, tau, self._tmax, M, threshold=self.policy.threshold,
+                         where=f" at t={t:.4g} s controlling {list(self.controlled)}")
 
     def _raise_nonfinite(self, t, q, qd):
         raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}, "
@@ -358,17 +363,15 @@ class CouplingController:
         z = np.array(memory.integral, dtype=float)
         ws = self._ws
         mu, status = planar_control_step(
-            p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, code, thr, damp,
+            p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, self._jscale, code, thr,
+            damp,
             self._tmax, kp, kv, ki, zlim, float(t), q, qd,
             np.asarray(y_d, dtype=float), np.asarray(yd_d, dtype=float),
             np.asarray(ydd_d, dtype=float), z, float(memory.t_prev), bool(saturated), ws)
         if status != OK:
             if status == NONFINITE:
                 self._raise_nonfinite(t, q, qd)
-            raise DynamicSingularityError(
-                f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
-                f"measure {mu:.3g} below {thr:g}; switch the controlled "
-                "coordinate, plan around it, or choose policy 'damped'", mu)
+            raise self._law_error(t, status, mu, ws[self._tau_row, :p.r], ws[0:p.n])
         return self._checked(t, ws[self._tau_row, :p.r].copy()), PIDMemory(z, t), mu
 
     def fast(self, *, locked=None):

@@ -128,20 +128,22 @@ def planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def measure_from_ws(passive, locked, ws, n, r):
-    """mu = det of the row-normalised [M_p; J_y] from M and J_y already in ``ws``."""
+def measure_from_ws(passive, locked, jscale, ws, n, r):
+    """mu = det of the row-scaled [M_p; J_y] from M and J_y already in ``ws`` (jscale (r,):
+    the rows' characteristic sizes, :func:`passivearm.control.law.measure_scales`)."""
     base = 3 * n + r + 2
     z = ws[base + _ZERO]
     for i in range(n):
         z[i] = 0.0
     A = ws[n:2 * n]
     rhs = ws[base + _RHS]
-    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, A, rhs, False)
+    build_stacked_n(n, ws[0:n], z, ws[3 * n:3 * n + r], z, z, passive, locked, jscale, A, rhs,
+                    False)
     return det_inplace_n(n, A)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
+def planar_measure(P, g, kinds, idx, passive, locked, jscale, q, ws):
     """Singularity measure mu(q) (dimensionless, see passivearm.control.law) of a planar arm.
 
     q : (n,) rad.  ws : workspace (:func:`workspace`); its zero row is used as qd = 0.
@@ -152,7 +154,7 @@ def planar_measure(P, g, kinds, idx, passive, locked, q, ws):
     for i in range(n):
         z[i] = 0.0
     planar_kinematics(P, g, kinds, idx, q, z, ws)
-    return measure_from_ws(passive, locked, ws, n, r)
+    return measure_from_ws(passive, locked, jscale, ws, n, r)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -183,8 +185,8 @@ def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturate
 
 
 @njit(cache=True, _nrt=False)
-def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
-               q, qd, ydd, ws):
+def planar_law(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
+               tau_max, q, qd, ydd, ws):
     """The coupling law for one state: tau (r,) in ws's tau row, qdd (n,) in its qdd row.
 
     ydd : (r,) commanded acceleration of the controlled coordinates.
@@ -195,13 +197,14 @@ def planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
     base = 3 * n + r + 2
     planar_kinematics(P, g, kinds, idx, q, qd, ws)
     return coupling_law_kernel(ws[0:n], ws[base + _B], ws[3 * n:3 * n + r], ws[base + _A],
-                               ydd, active, passive, locked, policy, threshold, damping,
+                               ydd, active, passive, locked, jscale, policy, threshold, damping,
                                tau_max, ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
                                ws[2 * n:3 * n], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False)
-def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def planar_control_step(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                        damping,
                         tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
                         saturated, ws):
     """One step of :class:`~passivearm.control.coupling.CouplingController` (eq 9 + eq 8).
@@ -211,13 +214,15 @@ def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, thres
     y in its p row, ydd* in its ydd row. Returns (mu, status); status NONFINITE (2) if the
     state is not finite (nothing computed).
     """
-    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, policy,
+    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, jscale,
+                                 policy,
                                  threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
                                  yd_d, ydd_d, z, t_prev, saturated, ws)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, threshold,
+def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, jscale, policy,
+                          threshold,
                           damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,
                           t_prev, saturated, ws):
     """:func:`planar_control_step` with n given (the one copy of the fused step)."""
@@ -238,18 +243,19 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, 
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, ws[base + _P], yd, z, t_prev, saturated,
                ydd)
     return coupling_law_kernel_n(n, ws[0:n], ws[base + _B], Jy, ws[base + _A], ydd, active,
-                                 passive, locked, policy, threshold, damping, tau_max,
+                                 passive, locked, jscale, policy, threshold, damping, tau_max,
                                  ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
                                  ws[2 * n:3 * n], ws[base + _RHS])
 
 
-def _control_step_nj(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def _control_step_nj(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                     damping,
                      tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated,
                      ws):
     # NJ: a global of the copies made by control_step_for, a compile-time constant
     return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked,  # noqa: F821
-                                 policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
-                                 qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
+                                 jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim,
+                                 t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
 
 
 _CONTROL_STEP_FOR = {}
@@ -354,7 +360,7 @@ def integral_bounds(gains, r: int) -> np.ndarray:
 # status, kinds (r), idx (r), active (r), passive (n - r), offsets (see _OFF).
 _I_N, _I_R, _I_POL, _I_REF, _I_FF, _I_STATUS, _I_OFF = range(7)
 (_F_G, _F_THR, _F_DAMP, _F_TMAX, _F_KP, _F_KV, _F_KI, _F_ZLIM, _F_R, _F_YD, _F_YDD_D0, _F_YDDD,
- _F_Z, _F_TPREV, _F_SAT, _F_MU, _F_END) = range(17)
+ _F_Z, _F_TPREV, _F_SAT, _F_MU, _F_JS, _F_END) = range(18)
 @njit(cache=True, _nrt=False)
 def fast_step_kernel(t, q, qd, F, I, locked, ws):
     """One control step of a packed controller (see :class:`FastPlanarStep`): reference,
@@ -378,7 +384,8 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws):
             ydd_d[i] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + r]
     mu, status = planar_control_step(
-        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked, I[_I_POL],
+        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked,
+        F[o[_F_JS]:o[_F_JS] + r], I[_I_POL],
         F[o[_F_THR]], F[o[_F_DAMP]], F[o[_F_TMAX]:o[_F_TMAX] + r], F[o[_F_KP]:o[_F_KP] + r],
         F[o[_F_KV]:o[_F_KV] + r], F[o[_F_KI]:o[_F_KI] + r], F[o[_F_ZLIM]:o[_F_ZLIM] + r], t, q,
         qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
@@ -426,7 +433,7 @@ class FastPlanarStep:
         parts = [np.asarray(plan.P, float).ravel(), plan.g, [pol.threshold], [pol.damping],
                  controller.arm.actuation.torque_limit_array, g.kp, g.kv, g.ki,
                  integral_bounds(g, r), R, np.zeros(r), np.zeros(r), np.zeros(r), np.zeros(r),
-                 [np.nan], [0.0], [np.nan]]
+                 [np.nan], [0.0], [np.nan], controller._jscale]
         offs = np.cumsum([0] + [len(np.atleast_1d(p)) for p in parts])
         self.F = np.concatenate([np.atleast_1d(np.asarray(p, float)) for p in parts])
         self._off = offs[1:]  # offsets of the parts after P
@@ -511,17 +518,17 @@ class FastPlanarStep:
         return self.tau
 
     def _fail(self, t, q, qd):
-        from passivearm.errors import DynamicSingularityError, NonFiniteError
+        from passivearm.control.law import law_error
+        from passivearm.errors import NonFiniteError
 
         if self.I[_I_STATUS] == NONFINITE:
             raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}"
                                  f", qd={np.asarray(qd).tolist()}")
-        mu = self.measure
-        raise DynamicSingularityError(
-            f"dynamic singularity at t={t:.4g} s controlling "
-            f"{list(self.controller.controlled)}: measure {mu:.3g} below "
-            f"{self.controller.policy.threshold:g}; switch the controlled coordinate, plan "
-            "around it, or choose policy 'damped'", mu)
+        n = self.n
+        raise law_error(int(self.I[_I_STATUS]), self.measure, self.tau,
+                        self.controller.arm.actuation.torque_limit_array, self.ws[0:n],
+                        threshold=self.controller.policy.threshold,
+                        where=f" at t={t:.4g} s controlling {list(self.controller.controlled)}")
 
 
 def row(n: int, r: int, name: str) -> int:

@@ -10,19 +10,29 @@ A passive joint whose brake is locked contributes the constraint row e_p^T qdd =
 its row of M (its brake, not the coupling, holds it), so the same law is the computed-torque
 controller of the locked phase.
 
-Singularity measure. Each row of A is divided by its Euclidean norm, and
+Singularity measure (docs/method.md section 5). Each passive row of A is divided by its
+Euclidean norm, controlled row k by max(|J_y,k|, c_k), c_k = 0.1 max_q |J_y,k(q)| its
+characteristic size (:func:`measure_scales`), and
 
-    mu = det(A_normalised)  in [-1, 1]
+    mu = det(A_s) = det(A_n) prod_k min(1, |J_y,k| / c_k)   in [-1, 1]
 
-(the signed Hadamard ratio). mu = 0 exactly on the dynamic singularity; where J is regular
-det(A) = det(M_p H_x) det(J), so its zero set is that of the paper's M_p H_x (section 5). It
-is dimensionless, so one threshold serves any arm and any units.
+(A_n: unit rows, the signed Hadamard ratio). mu = 0 exactly on the dynamic singularity (row
+scaling by positive numbers keeps the zero set of det A; where J is regular det(A) =
+det(M_p H_x) det(J), the paper's), and mu -> 0 also when a controlled row vanishes. It is
+dimensionless, so one threshold serves any arm and any units.
 
-Near a singularity (|mu| < threshold) the :class:`SingularityPolicy` decides: ``"raise"`` a
-:class:`~passivearm.errors.DynamicSingularityError`; ``"damped"``: the damped least-squares
-acceleration qdd = (A^T A + lambda^2 I)^-1 A^T rhs on the normalised rows, with
-lambda^2 = damping^2 (1 - (mu/threshold)^2) so that it fades in continuously; ``"saturate"``:
-the damped solution with tau clipped to the torque limits. No policy returns NaN or inf.
+Torque bound: B_i = 10 tau_max,i where motor i has a limit, else 1000 rad/s^2 times the
+largest diagonal entry of M (:func:`torque_bound`).
+
+The :class:`SingularityPolicy` acts where |mu| < threshold or where the law would demand a
+torque beyond B (or a non-finite one): ``"raise"`` a
+:class:`~passivearm.errors.DynamicSingularityError` (an
+:class:`~passivearm.errors.UnboundedTorqueError` for the torque); ``"damped"``: the damped
+least-squares acceleration qdd = (A_s^T A_s + lambda^2 I)^-1 A_s^T rhs_s, with
+lambda^2 = damping^2 (1 - (mu/threshold)^2) below the threshold (it fades in continuously)
+and grown tenfold while the torque exceeds B, then a clip to B; ``"saturate"``: the damped
+solution with tau clipped to the torque limits. No policy returns NaN, inf or a torque
+beyond B.
 
 The explicit form of eq (8), which needs J^-1, is :func:`coupling_law_explicit`; tests show
 both agree where J is regular.
@@ -43,8 +53,10 @@ from passivearm.errors import ConfigError, DynamicSingularityError, KinematicSin
 RAISE, DAMPED, SATURATE = 0, 1, 2
 _POLICY_CODES = {"raise": RAISE, "damped": DAMPED, "saturate": SATURATE}
 
-#: status codes returned by the kernel
-OK, SINGULAR = 0, 1
+#: status codes returned by the kernel: OK; SINGULAR (|mu| below the threshold under "raise");
+#: TORQUE (the law would demand a torque beyond the bound under "raise"); 2 is NONFINITE
+#: (passivearm.control.fast)
+OK, SINGULAR, TORQUE = 0, 1, 3
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -114,16 +126,46 @@ def eliminate_n(n, A, x, with_x):
     return det
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def build_stacked(M, b, Jy, ay, ydd, passive, locked, A, rhs):
-    """Fill the row-normalised A (n, n) and rhs (n,) of the stacked law (module doc)."""
-    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
+#: the torque bound (docs/method.md section 5): B_i = BOUND_LIMIT tau_max,i where motor i
+#: has a torque limit, else BOUND_ACCEL (rad/s^2) times the largest diagonal entry of M
+BOUND_LIMIT = 10.0
+BOUND_ACCEL = 1000.0
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, with_rhs):
+def torque_bound_n(n, M, tau_max, i):
+    """B_i (N m), the stated bound of motor i's torque (see BOUND_LIMIT, BOUND_ACCEL)."""
+    t = tau_max[i]
+    if t < math.inf:
+        return BOUND_LIMIT * t
+    m = 0.0
+    for j in range(n):
+        if M[j, j] > m:
+            m = M[j, j]
+    return BOUND_ACCEL * m
+
+
+@njit(cache=True, _nrt=False)
+def torque_bound_kernel(M, tau_max, out):
+    """out (r,) = the stated torque bound B (N m) of every motor at the inertia M (n, n)."""
+    for i in range(tau_max.shape[0]):
+        out[i] = torque_bound_n(M.shape[0], M, tau_max, i)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def build_stacked(M, b, Jy, ay, ydd, passive, locked, jscale, A, rhs):
+    """Fill the row-scaled A (n, n) and rhs (n,) of the stacked law (module doc)."""
+    build_stacked_n(M.shape[0], M, b, Jy, ay, ydd, passive, locked, jscale, A, rhs, True)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, jscale, A, rhs, with_rhs):
     """:func:`build_stacked` with n given (see :func:`solve_inplace_n`); rhs is filled only
-    if ``with_rhs`` (a constant at each call site; the measure alone needs only A)."""
+    if ``with_rhs`` (a constant at each call site; the measure alone needs only A).
+
+    A passive row is divided by its norm, controlled row k by max(|J_y,k|, jscale[k]) (the
+    row's characteristic size, :func:`measure_scales`), so that det A also vanishes with the
+    row."""
     npas = passive.shape[0]
     for r in range(npas):
         pj = passive[r]
@@ -147,6 +189,8 @@ def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, with_rhs):
         for j in range(n):
             nrm += Jy[r, j] * Jy[r, j]
         nrm = math.sqrt(nrm)
+        if nrm < jscale[r]:
+            nrm = jscale[r]
         if nrm == 0.0:
             nrm = 1.0
         for j in range(n):
@@ -156,69 +200,117 @@ def build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, with_rhs):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+def damped_solve_n(n, A, rhs, lam2, A2, qdd):
+    """qdd = (A^T A + lam2 I)^-1 A^T rhs (damped least squares on the scaled rows)."""
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s += A[k, i] * rhs[k]
+        qdd[i] = s
+        for j in range(n):
+            s2 = 0.0
+            for k in range(n):
+                s2 += A[k, i] * A[k, j]
+            A2[i, j] = s2
+        A2[i, i] += lam2
+    solve_inplace_n(n, A2, qdd)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def active_torques_n(n, M, b, active, tau_max, qdd, tau):
+    """tau_i = M_a,i qdd + b_a,i for every motor; True if one is beyond its bound
+    (:func:`torque_bound_n`) or not finite."""
+    over = False
+    for i in range(active.shape[0]):
+        ai = active[i]
+        s = b[ai]
+        for j in range(n):
+            s += M[ai, j] * qdd[j]
+        tau[i] = s
+        if not abs(s) <= torque_bound_n(n, M, tau_max, i):
+            over = True
+    return over
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold,
                         damping, tau_max, tau, qdd, A, A2, rhs):
     """The stacked coupling law (module doc) without allocation.
 
     Inputs: M (n, n), b (n,), Jy (r, n), ay = Jdot_y qd (r,), ydd (r,), active (r,) and
-    passive (n-r,) int indices, locked (n,) bool, policy code, threshold, damping,
-    tau_max (r,). Outputs: tau (r,), qdd (n,). Scratch: A, A2 (n, n), rhs (n,).
-    Returns (mu, status); status is SINGULAR when |mu| < threshold (or A is exactly
-    singular) under "raise", and tau, qdd are then zero.
+    passive (n-r,) int indices, locked (n,) bool, jscale (r,) row scales
+    (:func:`measure_scales`), policy code, threshold, damping, tau_max (r,). Outputs: tau
+    (r,), qdd (n,). Scratch: A, A2 (n, n), rhs (n,).
+    Returns (mu, status): SINGULAR when |mu| < threshold (or A is exactly singular) under
+    "raise" (tau, qdd zero); TORQUE when the law demands a torque beyond the bound
+    (:func:`torque_bound_n`) under "raise" (tau holds the demand). The other policies damp
+    until the torque is within the bound, then clip to it (and "saturate" to tau_max).
     """
     return coupling_law_kernel_n(M.shape[0], M, b, Jy, ay, ydd, active, passive, locked,
-                                 policy, threshold, damping, tau_max, tau, qdd, A, A2, rhs)
+                                 jscale, policy, threshold, damping, tau_max, tau, qdd, A, A2,
+                                 rhs)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
-                          damping, tau_max, tau, qdd, A, A2, rhs):
+def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, jscale, policy,
+                          threshold, damping, tau_max, tau, qdd, A, A2, rhs):
     """:func:`coupling_law_kernel` with n given (see :func:`solve_inplace_n`)."""
-    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, A, rhs, True)
+    build_stacked_n(n, M, b, Jy, ay, ydd, passive, locked, jscale, A, rhs, True)
     for i in range(n):
         qdd[i] = rhs[i]
         for j in range(n):
             A2[i, j] = A[i, j]
     mu = solve_inplace_n(n, A2, qdd)
     status = OK
+    lam2 = 0.0
     if abs(mu) < threshold or mu == 0.0:
         if policy == RAISE:
             status = SINGULAR
         else:
-            # damped least squares on the normalised rows, damping fading in with |mu|
+            # damped least squares on the scaled rows, damping fading in with |mu|
             ratio = mu / threshold if threshold > 0.0 else 0.0
             lam2 = damping * damping * (1.0 - ratio * ratio)
             if lam2 <= 1e-300:
                 lam2 = 1e-300
-            for i in range(n):
-                s = 0.0
-                for k in range(n):
-                    s += A[k, i] * rhs[k]
-                qdd[i] = s
-                for j in range(n):
-                    s2 = 0.0
-                    for k in range(n):
-                        s2 += A[k, i] * A[k, j]
-                    A2[i, j] = s2
-                A2[i, i] += lam2
-            solve_inplace_n(n, A2, qdd)
+            damped_solve_n(n, A, rhs, lam2, A2, qdd)
     if status == SINGULAR:
         for i in range(n):
             qdd[i] = 0.0
         for i in range(active.shape[0]):
             tau[i] = 0.0
         return mu, status
-    for i in range(active.shape[0]):
-        ai = active[i]
-        s = b[ai]
-        for j in range(n):
-            s += M[ai, j] * qdd[j]
-        if policy == SATURATE:
+    if active_torques_n(n, M, b, active, tau_max, qdd, tau):
+        if policy == RAISE:
+            return mu, TORQUE
+        # damp more until the torque is within the bound: as lam2 grows, qdd -> 0 and
+        # tau -> b_a; then clip to the bound (the guarantee)
+        if lam2 < damping * damping:
+            lam2 = damping * damping
+        if lam2 < 1e-8:
+            lam2 = 1e-8
+        for _ in range(40):
+            damped_solve_n(n, A, rhs, lam2, A2, qdd)
+            if not active_torques_n(n, M, b, active, tau_max, qdd, tau):
+                break
+            lam2 *= 10.0
+        for i in range(active.shape[0]):
+            B = torque_bound_n(n, M, tau_max, i)
+            s = tau[i]
+            if not s == s:
+                s = 0.0
+            if s > B:
+                s = B
+            elif s < -B:
+                s = -B
+            tau[i] = s
+    if policy == SATURATE:
+        for i in range(active.shape[0]):
+            s = tau[i]
             if s > tau_max[i]:
                 s = tau_max[i]
             elif s < -tau_max[i]:
                 s = -tau_max[i]
-        tau[i] = s
+            tau[i] = s
     return mu, status
 
 
@@ -265,8 +357,72 @@ def _index_array(idx) -> np.ndarray:
     return np.asarray(idx, dtype=np.int64).reshape(-1)
 
 
+def torque_bound(M, tau_max) -> np.ndarray:
+    """B (r,) N m: the stated bound of every motor's torque at the inertia M (n, n) with
+    torque limits tau_max (r,) (inf for none): 10 tau_max,i, or 1000 rad/s^2 times the largest
+    diagonal entry of M where motor i has no limit (module doc)."""
+    M = np.ascontiguousarray(M, dtype=float)
+    tmax = np.ascontiguousarray(np.atleast_1d(tau_max), dtype=float)
+    out = np.empty(tmax.size)
+    torque_bound_kernel(M, tmax, out)
+    return out
+
+
+#: fraction of a controlled row's largest norm below which the measure scales down
+ROW_SCALE_FRACTION = 0.1
+_SCALE_SAMPLES = 64
+
+
+def measure_scales(coords) -> np.ndarray:
+    """c (r,): the characteristic size of each controlled coordinate's Jacobian row,
+    ROW_SCALE_FRACTION times its largest norm over a fixed sample of postures (q = 0 and 63
+    seeded uniform draws: angles in [-pi, pi] rad, slide joints in [-0.5, 0.5] m).
+
+    ``coords`` is a :class:`~passivearm.model.base.CoordinateSet` (or anything with ``arm``
+    and ``evaluate(q, qd) -> (y, J, a)``). The values are computed once per coordinate set
+    and cached on it."""
+    cached = getattr(coords, "_measure_scales", None)
+    if cached is not None:
+        return cached
+    arm = coords.arm
+    n = arm.n
+    span = np.array([0.5 if k in ("slide", "prismatic") else np.pi
+                     for k in getattr(arm, "joint_kinds", ("hinge",) * n)], dtype=float)
+    rng = np.random.default_rng(91)
+    Q = np.vstack([np.zeros((1, n)), rng.uniform(-1.0, 1.0, (_SCALE_SAMPLES - 1, n)) * span])
+    zero = np.zeros(n)
+    norms = np.max([np.linalg.norm(np.atleast_2d(coords.evaluate(q, zero)[1]), axis=1)
+                    for q in Q], axis=0)
+    out = np.ascontiguousarray(ROW_SCALE_FRACTION * norms, dtype=float)
+    out.flags.writeable = False
+    try:
+        coords._measure_scales = out
+    except AttributeError:
+        pass
+    return out
+
+
+def law_error(status: int, mu: float, tau, tau_max, M, *, threshold: float,
+              where: str = "") -> DynamicSingularityError:
+    """The exception of a law status (SINGULAR, TORQUE) with its one-line message."""
+    from passivearm.errors import UnboundedTorqueError
+
+    if status == TORQUE:
+        tau = np.asarray(tau, float).copy()
+        bound = torque_bound(M, tau_max)
+        return UnboundedTorqueError(
+            f"the coupling law would demand {np.array2string(tau, precision=3)} N m{where}, "
+            f"beyond the bound {np.array2string(bound, precision=3)} N m (measure {mu:.3g}); "
+            "switch the controlled coordinate, plan around the singularity, or choose policy "
+            "'damped'", mu, tau, bound)
+    return DynamicSingularityError(
+        f"dynamic singularity{where}: measure {mu:.3g} below {threshold:g}; switch the "
+        "controlled coordinate, plan around it, or choose policy 'damped'", mu)
+
+
 def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
-                 policy: SingularityPolicy | None = None, torque_limit=None) -> LawOutput:
+                 policy: SingularityPolicy | None = None, torque_limit=None,
+                 row_scale=None) -> LawOutput:
     """Torque that gives the controlled coordinates the acceleration ``ydd`` (stacked form).
 
     Parameters
@@ -277,7 +433,10 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
     passive : indices of the passive joints (n - r of them).
     locked : (n,) bool, joints held by a locked brake; default none.
     policy : :class:`SingularityPolicy`; default ``"raise"`` at 1e-3.
-    torque_limit : (r,) N m, used by the ``"saturate"`` policy; default none.
+    torque_limit : (r,) N m, used by the ``"saturate"`` policy and the torque bound; default
+        none.
+    row_scale : (r,) the rows' characteristic sizes (:func:`measure_scales`); default 0
+        (each controlled row divided by its own norm).
 
     Returns
     -------
@@ -298,21 +457,29 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
     locked = np.zeros(n, bool) if locked is None else np.asarray(locked, bool)
     tmax = (np.full(active.size, np.inf) if torque_limit is None
             else np.broadcast_to(np.asarray(torque_limit, float), (active.size,)).copy())
+    js = _row_scale(row_scale, active.size)
     tau, qdd = np.empty(active.size), np.empty(n)
     mu, status = coupling_law_kernel(
         M, np.asarray(b, float), J_y, np.asarray(jdqd_y, float).reshape(-1),
-        np.asarray(ydd, float).reshape(-1), active, passive, locked, policy.code,
+        np.asarray(ydd, float).reshape(-1), active, passive, locked, js, policy.code,
         policy.threshold, policy.damping, tmax, tau, qdd, np.empty((n, n)), np.empty((n, n)),
         np.empty(n))
     if status != OK:
-        raise DynamicSingularityError(
-            f"dynamic singularity: measure {mu:.3g} below threshold {policy.threshold:g}; "
-            "switch the controlled coordinate, plan around it, or use policy 'damped'", mu)
+        raise law_error(status, mu, tau, tmax, M, threshold=policy.threshold)
     return LawOutput(tau, qdd, float(mu))
 
 
-def singularity_measure(M, J_y, *, passive, locked=None) -> float:
-    """mu = det of the row-normalised [M_p; J_y] (module doc), dimensionless in [-1, 1]."""
+def _row_scale(row_scale, r: int) -> np.ndarray:
+    if row_scale is None:
+        return np.zeros(r)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(row_scale, float), (r,)))
+
+
+def singularity_measure(M, J_y, *, passive, locked=None, row_scale=None) -> float:
+    """mu = det of the row-scaled [M_p; J_y] (module doc), dimensionless in [-1, 1].
+
+    row_scale : (r,) characteristic sizes of the controlled rows (:func:`measure_scales`);
+    default 0 (each row divided by its own norm, the unit-row ratio)."""
     M = np.asarray(M, float)
     n = M.shape[0]
     passive = _index_array(passive)
@@ -320,7 +487,8 @@ def singularity_measure(M, J_y, *, passive, locked=None) -> float:
     J_y = np.atleast_2d(np.asarray(J_y, float))
     A, rhs = np.empty((n, n)), np.empty(n)
     z = np.zeros(J_y.shape[0])
-    build_stacked(M, np.zeros(n), J_y, z, z, passive, locked, A, rhs)
+    build_stacked(M, np.zeros(n), J_y, z, z, passive, locked, _row_scale(row_scale, z.size),
+                  A, rhs)
     return float(np.linalg.det(A))
 
 
@@ -356,7 +524,7 @@ def coupling_law_explicit(M, b, J, jdqd, ydd, *, passive, controlled) -> LawOutp
     Ma, Mp = M[active], M[passive]
     b = np.asarray(b, float)
     G = Mp @ Hx
-    mu = singularity_measure(M, J[ctrl], passive=passive)
+    mu = singularity_measure(M, J[ctrl], passive=passive)  # unit rows (no arm to scale by)
     try:
         Gi_Mp = np.linalg.solve(G, Mp)
         Gi_bp = np.linalg.solve(G, b[passive])

@@ -286,11 +286,14 @@ def _passive_measure(arm, q, j, coord_row=None):
     return _measure(M, np.array(rows), passive, locked)
 
 
-def _measure(M, Jy, passive, locked):
+def _measure(M, Jy, passive, locked, jscale=None):
+    """mu of [M_p; J_y] (passivearm.control.law); jscale: the rows' characteristic sizes
+    (default 0: unit rows, which for the joint-angle rows the planner uses is the same)."""
     n = M.shape[0]
     A, rhs = np.empty((n, n)), np.empty(n)
     z = np.zeros(Jy.shape[0])
-    build_stacked(M, np.zeros(n), Jy, z, z, passive, locked, A, rhs)
+    js = z if jscale is None else jscale
+    build_stacked(M, np.zeros(n), Jy, z, z, passive, locked, js, A, rhs)
     return float(solve_inplace(A, rhs))
 
 
@@ -800,8 +803,9 @@ class PTPController:
         M, b = _mass_bias(self.arm, q, qd)
         tau, qdd = np.empty(self.arm.actuation.r), np.empty(self.arm.n)
         mu, _ = coupling_law_kernel(M, b, Jy, ay, ydd, self._active, self._passive, locked,
-                                    self.policy.code, self.policy.threshold,
-                                    self.policy.damping, self._tmax, tau, qdd, *self._scratch)
+                                    np.zeros(Jy.shape[0]), self.policy.code,
+                                    self.policy.threshold, self.policy.damping, self._tmax,
+                                    tau, qdd, *self._scratch)
         return tau, qdd, float(mu)
 
     def _choice_measure(self, q, names, locked):

@@ -25,7 +25,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from passivearm.control.law import SingularityPolicy, coupling_law_kernel
+from passivearm.control.law import (
+    SingularityPolicy,
+    coupling_law_kernel,
+    law_error,
+    measure_scales,
+)
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, ConfigError, DynamicSingularityError
 from passivearm.motion.ptp import _measure
@@ -132,7 +137,8 @@ class SwitchingController:
         """mu of every choice at posture q (k,)."""
         M = self.arm.mass_matrix(q)
         lk = np.zeros(self.arm.n, np.bool_) if locked is None else np.asarray(locked, bool)
-        return np.array([_measure(M, c.jacobian(q), self._passive, lk) for c in self._coords])
+        return np.array([_measure(M, c.jacobian(q), self._passive, lk, measure_scales(c))
+                         for c in self._coords])
 
     def _plan(self, t, k, q, qd, qdd_prev):
         y, J, ay = self._coords[k].evaluate(q, qd)
@@ -157,13 +163,14 @@ class SwitchingController:
         G = np.linalg.solve(A, np.vstack([np.zeros((len(self._passive), len(y))),
                                           np.eye(len(y))]))
         h = 1e-6
-        mu0 = abs(_measure(M, self._coords[0].jacobian(q), self._passive, lk))
+        js = measure_scales(self._coords[0])
+        mu0 = abs(_measure(M, self._coords[0].jacobian(q), self._passive, lk, js))
         step = np.zeros(len(y))
         for i in range(len(y)):
             dq = h * G[:, i] / max(np.linalg.norm(G[:, i]), 1e-12)
             qp = q + dq
             mup = abs(_measure(self.arm.mass_matrix(qp), self._coords[0].jacobian(qp),
-                               self._passive, lk))
+                               self._passive, lk, js))
             step[i] = math.copysign(self.aside, mup - mu0)
         del n
         return Quintic.fit(t, y, v, a, y + step + 0.5 * v * T, vmax=self.vmax, amax=self.amax,
@@ -198,8 +205,12 @@ class SwitchingController:
         tau, qdd = np.empty(self.arm.actuation.r), np.empty(self.arm.n)
         M, b = self.arm.mass_and_bias(q, qd)
         mu, status = coupling_law_kernel(
-            M, b, Jy, ay, ydd, self._active, self._passive, lk, self.policy.code,
+            M, b, Jy, ay, ydd, self._active, self._passive, lk,
+            measure_scales(self._coords[mem.choice]), self.policy.code,
             self.policy.threshold, self.policy.damping, self._tmax, tau, qdd, *self._scratch)
+        if status == 3:  # TORQUE: the law would demand a torque beyond the bound
+            raise law_error(status, mu, tau, self._tmax, M, threshold=self.policy.threshold,
+                            where=f" at t={t:.4g} s")
         if status != 0:
             raise DynamicSingularityError(
                 f"dynamic singularity at t={t:.4g} s controlling "

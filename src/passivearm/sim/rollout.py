@@ -22,8 +22,8 @@ Metrics of a run (:data:`METRICS` order):
                    max_i |y_d,i(t_end) - y_i(0)|, at least 1e-9.
     peak_torque    max |tau| over the run, after clipping (N m)
     min_measure    min |mu| over the run;  measure0 = |mu| at t = 0
-    steps          samples computed;  status 0 ok, 1 dynamic singularity (policy "raise"),
-                   2 non-finite state
+    steps          samples computed;  status 0 ok, 1 dynamic singularity, 3 torque beyond
+                   the bound (both policy "raise"), 2 non-finite state
     max_error      max over the run of max_i |y_d,i - y_i|
     last_measure   mu of the last control step computed (the offending one if status 1)
     band           the settling band used
@@ -51,27 +51,36 @@ from passivearm.control.fast import (
     planar_control_step,
     planar_plan,
     reference_kernel,
+    row,
     workspace,
 )
-from passivearm.control.law import OK
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.control.law import OK, SINGULAR, TORQUE, law_error, measure_scales
+from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.sim.dynamics import planar_rk4_first, planar_workspace, rk4_first_for
+
+#: length of the state vector S a chunked rollout carries between calls
+N_STATE = 12
+#: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
+CHUNK = 20_000
 
 METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measure0", "steps",
            "status", "max_error", "last_measure", "band")
 N_METRICS = len(METRICS)
 
 
-def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
+def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                            damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
                            dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
-                           T_mu, T_y, T_ref, T_tip, metrics):
-    """One closed-loop run (module doc); q, qd (n,) are advanced in place.
+                           T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """Samples k0 <= k < min(k1, N) of one closed-loop run (module doc); q, qd (n,) are
+    advanced in place. A run is one call with k0 = 0, k1 = N, or consecutive calls (k0 = 0,
+    then k0 = the previous k1) that leave Python in between, so Ctrl-C acts between chunks.
 
     yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.control.fast.workspace`,
     rk :func:`~passivearm.sim.dynamics.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
-    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS).
-    Returns the status.
+    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS,
+    of the run so far). S (N_STATE,): the loop's state carried from chunk to chunk (with z).
+    Returns the status (OK while the run may continue).
     """
     # The one copy of the run. Its globals NJ, _CONTROL_STEP and _RK4_FIRST are 0, the
     # generic control step and RK4 here; in the copies of rollout_kernel_for(n) they are n and
@@ -83,32 +92,49 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    for i in range(r):
-        z[i] = 0.0
-    t_prev = math.nan
-    saturated = False
-    peak = 0.0
-    min_mu = math.inf
-    mu0 = math.nan
-    max_err = 0.0
-    err = math.nan
-    last_bad = -1
-    status = OK
-    done = 0
-    last_mu = math.nan
+    if k0 == 0:
+        for i in range(r):
+            z[i] = 0.0
+        S[0] = math.nan   # t_prev
+        S[1] = 0.0        # saturated
+        S[2] = 0.0        # peak
+        S[3] = math.inf   # min |mu|
+        S[4] = math.nan   # |mu| at t = 0
+        S[5] = 0.0        # max error
+        S[6] = math.nan   # error of the last sample
+        S[7] = -1.0       # last sample outside the band
+        S[8] = OK         # status
+        S[9] = 0.0        # samples done
+        S[10] = math.nan  # last mu
+        S[11] = band
+    t_prev = S[0]
+    saturated = S[1] != 0.0
+    peak = S[2]
+    min_mu = S[3]
+    mu0 = S[4]
+    max_err = S[5]
+    err = S[6]
+    last_bad = int(S[7])
+    status = int(S[8])
+    done = int(S[9])
+    last_mu = S[10]
+    band = S[11]
     tau = ws[base + _TAU]
     y = ws[base + _P]
-    if band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
         reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
         for i in range(r):
             tau_full[i] = y_d[i]
-    for k in range(N):
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    for k in range(k0, kend):
         t = k * dt
         reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, policy,
+        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, jscale, policy,
                                    threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
                                    yd_d, ydd_d, z, t_prev, saturated, ws)
         t_prev = t
@@ -172,6 +198,18 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
             if status != OK:
                 done = k  # as simulate(): the run so far excludes the diverging sample
                 break
+    S[0] = t_prev
+    S[1] = 1.0 if saturated else 0.0
+    S[2] = peak
+    S[3] = min_mu
+    S[4] = mu0
+    S[5] = max_err
+    S[6] = err
+    S[7] = last_bad
+    S[8] = status
+    S[9] = done
+    S[10] = last_mu
+    S[11] = band
     metrics[0] = err
     if status != OK or last_bad == done - 1:
         metrics[1] = math.nan
@@ -274,13 +312,23 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
-    status = rollout_kernel_for(n)(
-        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk, pol.code,
-        pol.threshold, pol.damping, arm.actuation.torque_limit_array, kp, kv, ki, zlim,
-        bool(controller.feedforward), kind, R, q, qd, float(dt_control), int(substeps), N,
-        band, workspace(n, r), planar_workspace(n), np.zeros(n), np.zeros((3, r)),
-        np.zeros(r), True, T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"],
-        T["tip"], metrics)
+    ws = workspace(n, r)
+    kernel = rollout_kernel_for(n)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+            measure_scales(controller.coords), pol.code, pol.threshold, pol.damping,
+            arm.actuation.torque_limit_array, kp, kv, ki, zlim, bool(controller.feedforward),
+            kind, R, q, qd, float(dt_control), int(substeps), N, band, ws, planar_workspace(n),
+            np.zeros(n), np.zeros((3, r)), np.zeros(r), True, T["q"], T["qd"], T["tau"],
+            T["measure"], T["y"], T["ref"], T["tip"], metrics, np.zeros(N_STATE))
+    # in chunks of CHUNK periods (fewer when the RK4 substeps are many): Python runs
+    # between them, so Ctrl-C stops a long run promptly
+    step = max(1, CHUNK // max(1, int(substeps)))
+    k0 = 0
+    while True:
+        status = kernel(*args, k0, k0 + step)
+        k0 += step
+        if status != OK or k0 >= N:
+            break
     done = int(metrics[5])
     mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
@@ -293,22 +341,22 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           "substeps": substeps, "duration": duration,
                           "q0": np.asarray(q0).tolist(), "engine": "compiled rollout",
                           "metrics": mdict, **(meta or {})})
-    if status == 1:
+    if status in (SINGULAR, TORQUE):
         t = done * dt_control
         mu = mdict["last_measure"]
-        e = DynamicSingularityError(
-            f"dynamic singularity at t={t:.4g} s controlling {list(controller.controlled)}: "
-            f"measure {mu:.3g} below {pol.threshold:g}; switch the controlled coordinate, plan "
-            "around it, or choose policy 'damped'", mu)
+        e = law_error(status, mu, ws[row(n, r, "tau"), :r], arm.actuation.torque_limit_array,
+                      ws[0:n], threshold=pol.threshold,
+                      where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
         e.result = res
         raise e
     if status == NONFINITE:
-        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
-                           " step or the gains")
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
+                           "no longer finite): check that the reference is reachable, then "
+                           "reduce the gains or the time step")
         e.result = res
         raise e
     return res
 
 
-__all__ = ["METRICS", "N_METRICS", "SPECIALISED_N", "controller_arrays", "planar_rollout_kernel",
-           "rollout", "rollout_kernel_for"]
+__all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "SPECIALISED_N", "controller_arrays",
+           "planar_rollout_kernel", "rollout", "rollout_kernel_for"]
