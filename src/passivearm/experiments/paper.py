@@ -529,7 +529,7 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
          step_paths: float | None = 3.0, quick: bool = False) -> ExperimentResult:
     """Paper Fig. 7: dynamic-singularity maps over the workspace.
 
-        mu(x, y) = det of the row-normalised [M_p; J_y] at q = IK(x, y; branch)
+        mu(x, y) = det of the row-scaled [M_p; J_y] at q = IK(x, y; branch)
 
     for y controlled and for x controlled, on both IK branches, beside the closed-form sets
     (1/2) cos psi cos(phi + psi) = (1/3) cos phi (y) and (1/2) cos psi sin(phi + psi) =
@@ -560,7 +560,7 @@ def fig7(*, n_grid: int | None = None, extent: float = 0.62, start=START, branch
     ys = np.linspace(-extent, extent, n)
     res = ExperimentResult(
         name="fig7", kind="singularity_map",
-        caption=("Fig. 7 dynamic-singularity maps: the measure mu = det of the row-normalised "
+        caption=("Fig. 7 dynamic-singularity maps: the measure mu = det of the row-scaled "
                  "[M_p; J_y] over the workspace (colour), its zero set (black) and the "
                  "closed-form sets of the paper (dashed white), for y controlled (x "
                  "compensating) and x controlled (y compensating), on both inverse-kinematics "

@@ -277,7 +277,7 @@ def plot_singularity_map(result) -> list[tuple[str, Figure]]:
         axs[0, 0].legend(loc="lower left", fontsize=7)
     if mesh is not None:
         fig.colorbar(mesh, ax=axs, shrink=0.8,
-                     label=r"singularity measure $\mu$ = det of row-normalised [M$_p$; J$_y$]")
+                     label=r"singularity measure $\mu$ = det of row-scaled [M$_p$; J$_y$]")
     fig.suptitle("Fig. 7: dynamic singularity (black: zero set of the measure; dashed white: "
                  "closed form of docs/method.md section 5)", fontsize=8)
     return [(result.name, fig)]
