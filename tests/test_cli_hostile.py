@@ -102,9 +102,9 @@ def test_out_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys,
     one_line_exit_2(capsys, ["simulate", str(p), "--out", str(tmp_path / ("d" * 300))], "255")
     assert calls == []
     # goto: an existing file as --out fails before the motion
-    import passivearm.motion.run as run
+    import passivearm.motion.cli as mcli
 
-    monkeypatch.setattr(run, "goto", lambda *a, **k: calls.append(1))
+    monkeypatch.setattr(mcli, "goto", lambda *a, **k: calls.append(1))
     one_line_exit_2(capsys, ["goto", "0.1", "0.05", "--out", str(afile)], "not a directory")
     one_line_exit_2(capsys, ["crosscheck", "--out", str(tmp_path), "--states", "0"], "--states")
     one_line_exit_2(capsys, ["crosscheck", "--out", str(afile / "x.json")], "not a directory")
@@ -133,7 +133,7 @@ def test_crosscheck_with_no_states_is_a_usage_error(capsys, states):
 
 
 def test_crosscheck_fails_on_nan():
-    from passivearm.model.crosscheck import _worse
+    from passivearm.validation.crosscheck import _worse
 
     assert np.isnan(_worse(0.0, np.nan)) and np.isnan(_worse(np.nan, 1.0))
     assert _worse(1.0, 2.0) == 2.0

@@ -18,9 +18,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
-import passivearm._kernel_cache  # noqa: F401  (must precede the kernels)
 from passivearm._checks import (
     bool_mask,
     check_reference_output,
@@ -31,12 +29,11 @@ from passivearm._checks import (
 from passivearm.control.fast import (
     NONFINITE,
     REF_EXTERNAL,
+    FastPlanarStep,
     integral_bounds,
     pack_reference,
-    pid_kernel,
     planar_control_step,
     planar_plan,
-    reference_kernel,
     row,
     workspace,
 )
@@ -48,12 +45,9 @@ from passivearm.control.law import (
     measure_scales,
 )
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
-from passivearm.errors import (
-    ActuationError,
-    ConfigError,
-    InputError,
-    NonFiniteError,
-)
+from passivearm.errors import ActuationError, ConfigError, InputError, NonFiniteError
+from passivearm.kernels.control import pid_law_kernel
+from passivearm.model.base import CoordinateSet
 
 
 def check_reachable(arm, names, reference) -> None:
@@ -105,32 +99,6 @@ def check_reference(reference, r: int) -> None:
                         f"coordinate(s); give {r} (or one for all)")
 
 
-@njit(cache=True, _nrt=False)
-def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
-                   z, active, passive, locked, jscale, policy, threshold, damping, W):
-    """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
-    composition of :func:`~passivearm.control.fast.reference_kernel`,
-    :func:`~passivearm.control.fast.pid_kernel` and
-    :func:`~passivearm.control.law.coupling_law_kernel` (no formula of its own).
-
-    ref_kind, R : a packed reference (:func:`~passivearm.control.fast.pack_reference`);
-    Y : (3, r) y_d, yd_d, ydd_d, filled here unless ref_kind is REF_EXTERNAL (then given);
-    ydd_d is zeroed unless ``feedforward``. G : (5, r) kp, kv, ki, zlim (|z| bound), tau_max.
-    z (r,) is updated in place. W : (2 n + 4, n) scratch; on return row 2 n + 3 holds tau
-    (first r entries), row 2 n + 2 qdd, row 2 n + 1 ydd*. Returns (mu, status) of the law.
-    """
-    n = M.shape[0]
-    r = y.shape[0]
-    reference_kernel(ref_kind, R, t, Y[0], Y[1], Y[2])
-    if not feedforward:
-        for i in range(r):
-            Y[2, i] = 0.0
-    ydd = W[2 * n + 1, :r]
-    pid_kernel(G[0], G[1], G[2], G[3], t, Y[0], Y[1], Y[2], y, yd, z, t_prev, saturated, ydd)
-    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, jscale, policy,
-                               threshold,
-                               damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
-                               W[n:2 * n], W[2 * n])
 
 
 class CouplingController:
@@ -152,8 +120,6 @@ class CouplingController:
     def __init__(self, arm, controlled: Sequence[str], *, reference,
                  gains: PIDGains | None = None, policy: SingularityPolicy | None = None,
                  feedforward: bool = True, compensating: Sequence[str] | None = None):
-        from passivearm.model.base import CoordinateSet
-
         r = arm.actuation.r
         names = (list(controlled.names) if isinstance(controlled, CoordinateSet)
                  else name_list("controlled", controlled))
@@ -378,8 +344,6 @@ class CouplingController:
         """A :class:`~passivearm.control.fast.FastPlanarStep` of this controller: the same
         control step, compiled and preallocated, ``tau = fast.step(t, q, qd)`` (planar arms
         with a reference)."""
-        from passivearm.control.fast import FastPlanarStep
-
         return FastPlanarStep(self, locked=locked)
 
     def __repr__(self):

@@ -16,6 +16,11 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from passivearm import __version__
+from passivearm.experiments import EXPERIMENTS, get_experiment
+from passivearm.outdir import OutputSet
+from passivearm.report import write_experiment, write_report, write_summary
+
 DEFAULT_OUT = "passivearm-out"
 
 
@@ -35,18 +40,12 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     dict with ``results`` (list of ExperimentResult), ``files`` (every path written),
     ``report`` and ``summary`` (paths), ``elapsed_s``.
     """
-    from passivearm import __version__
-    from passivearm.experiments import EXPERIMENTS, get_experiment
-    from passivearm.report import write_experiment, write_report, write_summary
-
     if progress is None:
         def progress(line):
             print(line, flush=True)
 
     names = list(EXPERIMENTS) if not only else list(only)
     funcs = [(n, get_experiment(n)) for n in names]
-    from passivearm.outdir import OutputSet
-
     out = Path(out_dir)
     with OutputSet(out, previous=_previous_files) as outs:
         stage = outs.stage
@@ -103,8 +102,6 @@ def _previous_files(out: Path) -> list[str]:
 
 
 def _handler(args) -> int:
-    from passivearm.experiments import EXPERIMENTS
-
     if args.list:
         for name, func in EXPERIMENTS.items():
             doc = (func.__doc__ or "").strip().splitlines()

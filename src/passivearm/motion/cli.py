@@ -14,7 +14,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
+from passivearm.control.pid import PIDGains
 from passivearm.errors import ConfigError
+from passivearm.model.planar import paper_arm
+from passivearm.motion.ptp import PTPOptions
+from passivearm.motion.run import goto
+from passivearm.outdir import OutputSet
+from passivearm.sim.result import _jsonable, atomic_write
 
 
 def register(subparsers) -> None:
@@ -52,14 +60,6 @@ def _previous_files(out: Path) -> list[str]:
 
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
-    import numpy as np
-
-    from passivearm.control.pid import PIDGains
-    from passivearm.model.planar import paper_arm
-    from passivearm.motion.ptp import PTPOptions
-    from passivearm.motion.run import goto
-    from passivearm.sim.result import _jsonable, atomic_write
-
     if not (args.torque_limit > 0):
         raise ConfigError(f"--torque-limit must be positive, got {args.torque_limit}")
     if not (args.time_limit > 0 and args.dt > 0):
@@ -69,8 +69,6 @@ def run(args) -> int:
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))
     opt = PTPOptions(released=args.released, dt=args.dt,
                      gains=PIDGains.critically_damped(args.omega, 1))
-    from passivearm.outdir import OutputSet
-
     with OutputSet(args.out, previous=_previous_files) as outs:
         result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
                       dt_control=args.dt)
@@ -82,7 +80,7 @@ def run(args) -> int:
         summary["torque_limit_Nm"] = args.torque_limit
         summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
         if not args.no_plot:
-            from passivearm.motion.plot import plot_stick, plot_timeseries, save
+            from passivearm.report.motion import plot_stick, plot_timeseries, save
 
             figs = save(plot_timeseries(result), stage / "goto_timeseries")
             figs += save(plot_stick(arm, result), stage / "goto_stick")

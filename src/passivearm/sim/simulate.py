@@ -34,12 +34,14 @@ import numpy as np
 
 from passivearm._checks import real_array, real_number
 from passivearm.errors import (
+    ActuationError,
     ConfigError,
     InputError,
     NonFiniteError,
     PassiveArmError,
     RunSizeError,
 )
+from passivearm.model.planar import PlanarArm
 from passivearm.sim.dynamics import (
     brake_impact,
     planar_hold_step,
@@ -236,8 +238,6 @@ class Simulator(Engine):
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
                  dt: float | None = None):
         dt_control, substeps = control_timing(dt_control, substeps, dt)
-        from passivearm.model.planar import PlanarArm
-
         self.arm = arm
         self.dt_control = float(dt_control)
         self.substeps = int(substeps)
@@ -264,8 +264,6 @@ class Simulator(Engine):
         bad = [self.arm.joint_names[i] for i in np.flatnonzero(self.locked)
                if i not in self.arm.actuation.brakes]
         if bad:
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"joints {bad} have no brake to lock")
         if self.locked.any():
             self.qd = brake_impact(self.arm, self.q, self.qd, self.locked)
@@ -276,8 +274,6 @@ class Simulator(Engine):
         new = self._lock_mask(locked)
         for i in np.flatnonzero(new & ~self.locked):
             if i not in self.arm.actuation.brakes:
-                from passivearm.errors import ActuationError
-
                 raise ActuationError(f"joint {self.arm.joint_names[i]!r} has no brake to lock")
         if np.any(new & ~self.locked):
             self.qd = brake_impact(self.arm, self.q, self.qd, new)
@@ -298,8 +294,6 @@ class Simulator(Engine):
                 raise NonFiniteError(_diverged(self.t))
             return self.q, self.qd
         if tau.shape != (self._active.size,):
-            from passivearm.errors import ActuationError
-
             raise ActuationError(f"torque has shape {tau.shape}; the arm has "
                                  f"{self._active.size} motors")
         if not np.all(np.isfinite(tau)):
@@ -392,14 +386,10 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     carm = getattr(controller, "arm", None)
     if carm is not None and carm is not arm and (
             carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
-        from passivearm.errors import ActuationError
-
         raise ActuationError(
             f"the controller's arm (joints {list(carm.joint_names)}, active "
             f"{list(carm.actuation.active)}) does not match the plant (joints "
             f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
-    from passivearm.model.planar import PlanarArm
-
     controlled = tuple(getattr(controller, "controlled", ()))
     if log is None:
         log = ["x", "y"] if isinstance(arm, PlanarArm) else [
