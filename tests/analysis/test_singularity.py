@@ -57,7 +57,7 @@ def test_measure_is_closed_form_times_positive_factor(names, sign):
     # each controlled row is divided by max(|J_y|, c), c its characteristic size
     ok = np.linalg.norm(J, axis=0) > 1e-6
     c_row = measure_scales(arm.coordinates([names]))[0]
-    assert 0.05 < c_row < 0.07  # a tenth of the row's largest norm, about 0.1 * 2 L
+    assert 0.05 < c_row <= 0.1 * L * np.sqrt(5) + 1e-12  # a tenth of the row's largest norm
     factor = m2 * L**3 / (np.linalg.norm(Mp, axis=0)
                           * np.maximum(np.linalg.norm(J, axis=0), c_row))
     np.testing.assert_allclose(G[ok], sign * c[ok] * factor[ok], rtol=1e-10, atol=1e-13)

@@ -11,7 +11,12 @@ from passivearm.control import (
     coupling_law_explicit,
     singularity_measure,
 )
-from passivearm.errors import ActuationError, DynamicSingularityError, KinematicSingularityError
+from passivearm.errors import (
+    ActuationError,
+    DynamicSingularityError,
+    KinematicSingularityError,
+    UnboundedTorqueError,
+)
 from passivearm.sim import forward_dynamics
 
 
@@ -37,7 +42,11 @@ def test_stacked_form_equals_eq8_on_random_states(ctrl):
             continue
         if abs(ex.measure) < 1e-3 or abs(np.linalg.det(J)) < 1e-3:
             continue
-        st = coupling_law(M, b, J[[c]], a[[c]], ydd, passive=[1])
+        try:
+            st = coupling_law(M, b, J[[c]], a[[c]], ydd, passive=[1])
+        except UnboundedTorqueError:  # beyond the stated bound: the law is not applied
+            assert np.any(np.abs(ex.tau) > 300.0)
+            continue
         np.testing.assert_allclose(st.tau, ex.tau, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(st.qdd, ex.qdd, rtol=1e-9, atol=1e-9)
         compared += 1

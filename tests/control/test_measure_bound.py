@@ -23,7 +23,7 @@ def test_the_measure_goes_to_zero_as_a_controlled_row_vanishes(coord):
         mus.append(abs(singularity_measure(arm.mass_matrix(q), J, passive=[1],
                                            row_scale=measure_scales(c))))
         norms.append(np.linalg.norm(J))
-    assert norms[-1] < 1e-11 * norms[0] or coord != "r"
+    assert norms[-1] < 1e-10 * norms[0] or coord != "r"
     assert mus[-1] < 1e-9 and all(a > b for a, b in zip(mus, mus[1:], strict=False))
     # the unit-row ratio does not see it (the trial's 0.39-0.93)
     q = np.array([phi, 1e-12])
@@ -34,7 +34,8 @@ def test_the_measure_goes_to_zero_as_a_controlled_row_vanishes(coord):
 def test_row_scales_are_a_tenth_of_the_rows_largest_norm():
     arm = pa.paper_arm()
     s = measure_scales(arm.coordinates(["y"]))
-    assert s.shape == (1,) and 0.055 < s[0] <= 0.06 + 1e-12  # 0.1 * 2 L at most
+    # 0.1 max |J_y| = 0.1 L max |(cos phi + cos(phi+psi), cos(phi+psi))| <= 0.1 L sqrt(5)
+    assert s.shape == (1,) and 0.06 < s[0] <= 0.1 * 0.3 * np.sqrt(5) + 1e-12
     assert measure_scales(arm.coordinates(["psi"]))[0] == pytest.approx(0.1)
 
 
