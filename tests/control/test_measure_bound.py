@@ -93,7 +93,7 @@ def test_a_long_damped_y_step_stays_bounded():
 
 
 def test_chunked_rollouts_equal_one_call(monkeypatch):
-    import passivearm.batch as batch
+    import passivearm.analysis.batch as batch
     import passivearm.sim.rollout as ro
 
     arm = pa.paper_arm(torque_limit=40.0)
