@@ -21,7 +21,12 @@ from passivearm.control import (
 )
 from passivearm.control.fast import FastPlanarStep
 from passivearm.control.law import measure_scales
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.errors import (
+    ConfigError,
+    DynamicSingularityError,
+    NonFiniteError,
+    UnboundedTorqueError,
+)
 from passivearm.model.planar import PlanarArm, paper_arm
 from passivearm.sim.dynamics import forward_dynamics
 from passivearm.sim.rollout import rollout
@@ -195,11 +200,13 @@ def test_rollout_equals_simulate(names, ref, q0, kw):
 
 
 @pytest.mark.parametrize("threshold,error", [(0.2, DynamicSingularityError),
-                                             (1e-3, NonFiniteError)])
+                                             (1e-3, UnboundedTorqueError)])
 def test_rollout_stops_like_simulate(threshold, error):
     """Driving y to 0.3 m crosses the singular set: with a high threshold the law refuses
-    (DynamicSingularityError), with the default one the torque blows up and the run
-    diverges; either way rollout stops where simulate does, with the same partial run."""
+    (DynamicSingularityError); with the default one the torque the law would demand passes
+    the stated bound before mu reaches the threshold (UnboundedTorqueError; it used to blow
+    up until the run diverged); either way rollout stops where simulate does, with the same
+    partial run."""
     arm = paper_arm()
     ctrl = CouplingController(arm, ["y"], reference=Step([0.3]),
                               policy=SingularityPolicy(threshold=threshold))
@@ -209,10 +216,13 @@ def test_rollout_stops_like_simulate(threshold, error):
     with pytest.raises(error) as eb:
         rollout(ctrl, q0=q, duration=3.0)
     _assert_same_run(ea.value.result, eb.value.result)
-    assert len(eb.value.result.t) > 10
+    assert type(eb.value) is type(ea.value) is error
+    assert eb.value.measure == pytest.approx(ea.value.measure, rel=1e-9)
     if error is DynamicSingularityError:
-        assert eb.value.measure == pytest.approx(ea.value.measure, rel=1e-9)
+        assert len(eb.value.result.t) > 10
         assert abs(eb.value.measure) < threshold
+    else:
+        assert np.all(np.abs(eb.value.torque) > eb.value.bound)
 
 
 def test_rollout_settles_the_paper_step():
