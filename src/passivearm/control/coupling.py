@@ -37,6 +37,7 @@ from passivearm.control.fast import (
     row,
     workspace,
 )
+from passivearm.control.interface import ControllerStep, ControlOutput
 from passivearm.control.law import (
     OK,
     SingularityPolicy,
@@ -184,7 +185,8 @@ class CouplingController:
 
     def compute(self, t: float, q, qd, memory: PIDMemory, locked=None,
                 saturated: bool = False):
-        """One control step: (tau (r,) N m, new memory, singularity measure mu).
+        """One control step: :class:`~passivearm.control.interface.ControlOutput` (tau (r,)
+        N m, new memory, singularity measure mu), which unpacks as that 3-tuple.
 
         Parameters
         ----------
@@ -216,7 +218,7 @@ class CouplingController:
             self.policy.threshold, self.policy.damping, self._tmax, tau, qdd, *self._scratch)
         if status != OK:
             raise self._law_error(t, status, mu, tau, M)
-        return self._checked(t, tau), memory, float(mu)
+        return ControlOutput(self._checked(t, tau), memory, float(mu))
 
     def _checked(self, t, tau):
         """tau if finite; else :class:`NonFiniteError` (no policy returns NaN or inf)."""
@@ -309,7 +311,8 @@ class CouplingController:
             locked, self._jscale, code, thr, damp, W)
         if status != OK:
             raise self._law_error(t, status, mu, W[self._tau_w, :self.r], M)
-        return self._checked(t, W[self._tau_w, :self.r].copy()), PIDMemory(z, t), float(mu)
+        return ControlOutput(self._checked(t, W[self._tau_w, :self.r].copy()),
+                             PIDMemory(z, t), float(mu))
 
     def _law_error(self, t, status, mu, tau, M):
         return law_error(status, mu, tau, self._tmax, M, threshold=self.policy.threshold,
@@ -338,13 +341,20 @@ class CouplingController:
             if status == NONFINITE:
                 self._raise_nonfinite(t, q, qd)
             raise self._law_error(t, status, mu, ws[self._tau_row, :p.r], ws[0:p.n])
-        return self._checked(t, ws[self._tau_row, :p.r].copy()), PIDMemory(z, t), mu
+        return ControlOutput(self._checked(t, ws[self._tau_row, :p.r].copy()),
+                             PIDMemory(z, t), mu)
 
     def fast(self, *, locked=None):
-        """A :class:`~passivearm.control.fast.FastPlanarStep` of this controller: the same
-        control step, compiled and preallocated, ``tau = fast.step(t, q, qd)`` (planar arms
-        with a reference)."""
-        return FastPlanarStep(self, locked=locked)
+        """The stateful stepper of this controller (a
+        :class:`~passivearm.control.interface.Stepper`): ``tau = fast.step(t, q, qd)``, the
+        memory inside, the numbers of :meth:`compute`. For a planar arm with planar
+        coordinates and a reference, a :class:`~passivearm.control.fast.FastPlanarStep`
+        (compiled, preallocated); for any other arm (URDF, MJCF, other coordinates), a
+        :class:`~passivearm.control.interface.ControllerStep` over :meth:`compute` (which
+        takes the arm's one-pass terms evaluator)."""
+        if self._plan is not None and self.reference is not None:
+            return FastPlanarStep(self, locked=locked)
+        return ControllerStep(self, locked=locked)
 
     def __repr__(self):
         return (f"CouplingController(controlled={list(self.controlled)}, "

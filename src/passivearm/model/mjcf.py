@@ -3,13 +3,15 @@
 docs/method.md eq (1) with MuJoCo's own quantities::
 
     M(q)     = mj_fullM                          (joint and actuator armature included)
-    b(q, qd) = qfrc_bias - qfrc_passive + frictionloss sgn(qd)
+    b(q, qd) = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v)
 
 qfrc_bias is RNE at qacc = 0 (Coriolis/centrifugal plus gravity); qfrc_passive holds joint
 and actuator damping (-damping qd), joint springs (-stiffness (q - springref)), tendon
 springs and dampers, fluid forces and gravity compensation, so all of these are in b.
 MuJoCo simulates ``frictionloss`` as a dry-friction constraint; the model used by the
-controllers writes it as frictionloss sgn(qd), which differs from MuJoCo's at rest.
+controllers writes it as frictionloss tanh(qd / v), regularised below the velocity threshold
+v (``friction_velocity``, default 0.01 rad/s, :mod:`passivearm.model.friction`), so that the
+controller does not compensate friction on a resting joint from velocity noise.
 Everything the compiler does (``<compiler angle="degree">`` or radian, ``eulerseq``,
 ``<default>`` classes, ``quat``/``euler``/``axisangle``/``xyaxes``/``zaxis`` orientations,
 ``fullinertia``/``diaginertia``, inertia from geoms, ``<option gravity>`` and the ``gravity``
@@ -35,9 +37,9 @@ actuator with a joint transmission (``joint=``) drives it and passive otherwise,
 - Actuators with another transmission (``tendon=``, ``site=``, ``body=``, ``cranksite=``)
   and two actuators on one joint raise :class:`~passivearm.errors.ModelFileError`.
 
-These limits are ``arm.file_torque_limit`` (N m per joint, inf for none); they apply when
-the arm is loaded with ``torque_limit="file"``. The default (``torque_limit=None``) is no
-limit, as for the other arms.
+These limits are ``arm.file_torque_limit`` (N m per joint, inf for none); they apply by
+default (``torque_limit="file"``): a loaded arm is as strong as its file says.
+``torque_limit=None`` explicitly removes them.
 
 A passive joint has a brake when the file locks it with a one-joint equality
 ``<equality><joint joint1="j2" active="false"/></equality>`` or when ``brakes=`` names it.
@@ -56,22 +58,20 @@ The classes :class:`MjcfArm` and :class:`MjcfTerms` are defined in
 from __future__ import annotations
 
 import copy
-import io
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ModelFileError
 from passivearm.model.base import check_inertial, check_mass_matrix, read_model_source
+from passivearm.model.files import root_tag as _root_tag
+from passivearm.model.friction import friction_velocity_array
 from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
 from passivearm.model.urdf import load_urdf, per_joint, resolve_actuation
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("MJCF arms need MuJoCo: pip install 'passivearm[models]'") from exc
+mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
 
 _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_SITE): "site",
              int(mujoco.mjtTrn.mjTRN_SLIDERCRANK): "slider-crank",
@@ -79,14 +79,8 @@ _TRN_NAME = {int(mujoco.mjtTrn.mjTRN_TENDON): "tendon", int(mujoco.mjtTrn.mjTRN_
 _TRN_JOINT = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
-def _root_tag(text: str) -> str | None:
-    """Tag of the first element of an XML text, or None if it does not parse."""
-    try:
-        for _, el in ET.iterparse(io.StringIO(text), events=("start",)):
-            return el.tag
-    except ET.ParseError:
-        return None
-    return None
+class URDFThroughMuJoCoWarning(UserWarning):
+    """:func:`load_mjcf` was given a URDF: it is imported through MuJoCo's URDF importer."""
 
 
 def _read(source) -> tuple[object, str]:
@@ -165,27 +159,33 @@ def _actuators(m, names: list[str], label: str):
 
 
 def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
-              torque_limit=None, armature=None, damping=None, friction=None) -> MjcfArm:
+              torque_limit="file", armature=None, damping=None, friction=None,
+              friction_velocity=None) -> MjcfArm:
     """Load an arm from MJCF (a path or the XML text) with MuJoCo.
 
     Parameters
     ----------
     source : str or os.PathLike
         Path of an MJCF ``.xml`` file, or the XML itself (a string starting with ``<``). A
-        URDF (root ``<robot>``) is read as ``load_urdf(source, ...).to_mujoco()``: MuJoCo's
-        URDF importer with the URDF loader's conventions (``<passivearm>`` block, efforts).
+        URDF (root ``<robot>``) is imported through MuJoCo: ``load_urdf(source,
+        ...).to_mujoco()``, MuJoCo's URDF importer with the URDF loader's conventions
+        (``<passivearm>`` block, efforts); a :class:`URDFThroughMuJoCoWarning` says so
+        (:func:`passivearm.load` picks the loader by file type and does not warn).
     passive : sequence of joint names or indices, optional
         The joints without a motor; default the joints no actuator drives.
     brakes : sequence of joint names or indices, optional
         Passive joints with a holding brake; default the passive joints locked by a one-joint
         ``<equality><joint>`` in the file.
     torque_limit : float, (r,) array, mapping joint name -> float, ``"file"`` or None
-        Motor limits at the joints, N m (N for slide joints); ``"file"`` takes
+        Motor limits at the joints, N m (N for slide joints). The default ``"file"`` takes
         ``arm.file_torque_limit`` (ctrlrange/forcerange x gear, actuatorfrcrange; module
-        doc); default None, no limit.
+        doc); ``None`` explicitly: no limit.
     armature, damping, friction : mapping joint name -> float, or (n,) array, optional
         Override the file's ``armature`` (kg m^2), ``damping`` (N m s/rad) and
         ``frictionloss`` (N m).
+    friction_velocity : float, (n,) or mapping joint name -> float, optional
+        Velocity threshold of the model's regularised friction, rad/s (m/s); default 0.01
+        (:mod:`passivearm.model.friction`); 0 for the bare sgn(qd).
 
     Returns
     -------
@@ -204,8 +204,14 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     """
     model, label = _read(source)
     if model is None:  # a URDF: MuJoCo's URDF importer, with the URDF loader's conventions
+        warnings.warn(
+            f"{label} is a URDF: load_mjcf imports it through MuJoCo's URDF importer "
+            "(UrdfArm.to_mujoco; M and b are MuJoCo's); use passivearm.load or load_urdf for "
+            "the Pinocchio arm", URDFThroughMuJoCoWarning, stacklevel=2)
+
         return load_urdf(source, passive=passive, brakes=brakes, torque_limit=torque_limit,
-                         armature=armature, damping=damping, friction=friction).to_mujoco()
+                         armature=armature, damping=damping, friction=friction,
+                         friction_velocity=friction_velocity).to_mujoco()
     if model.njnt == 0:
         raise ModelFileError(f"{label}: the model has no joints")
     names = []
@@ -250,6 +256,7 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                                  "finite non-zero axis")
     arm = MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
                   gear=gear, file_torque_limit=file_limit)
+    arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
     check_mass_matrix(arm, label)
     return arm
 

@@ -50,15 +50,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
+from passivearm.sim.engine import EngineBase
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, Engine, Sensor, control_timing, run_loop
+from passivearm.sim.simulate import BrakeEvent, Sensor, control_timing, run_loop
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("the MuJoCo engine needs MuJoCo: pip install 'passivearm[models]'") from exc
+mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 
 _INTEGRATORS = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER",
                 "implicit": "mjINT_IMPLICIT", "implicitfast": "mjINT_IMPLICITFAST"}
@@ -78,7 +77,7 @@ def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
     return out
 
 
-class MujocoSimulator(Engine):
+class MujocoSimulator(EngineBase):
     """Step an MJCF arm on MuJoCo one control period at a time with a held torque.
 
     The same interface as :class:`passivearm.sim.Simulator` (``reset``, ``set_brakes``,
@@ -162,6 +161,8 @@ class MujocoSimulator(Engine):
         self.limits = bool(limits)
         #: joints whose MuJoCo joint limit was active at some step (indices, sorted)
         self.limits_engaged: set[int] = set()
+        #: joint index -> first time (s) its MuJoCo limit was active
+        self.limits_first: dict[int, float] = {}
         self._check_limits = bool(limits and np.any(m.jnt_limited))
         self.model = m
         self.data = mujoco.MjData(m)
@@ -222,6 +223,7 @@ class MujocoSimulator(Engine):
         self.locked = np.zeros(self.arm.n, dtype=bool)
         self.passive_force_max = 0.0
         self.limits_engaged = set()
+        self.limits_first = {}
         self.set_brakes(locked)
         mujoco.mj_forward(m, d)
         return self.q, self.qd
@@ -293,7 +295,10 @@ class MujocoSimulator(Engine):
                 self.passive_force_max = max(self.passive_force_max, f)
             if self._check_limits and d.nefc:
                 lim = d.efc_type[:d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
-                self.limits_engaged.update(int(i) for i in d.efc_id[:d.nefc][lim])
+                for i in d.efc_id[:d.nefc][lim]:
+                    if int(i) not in self.limits_engaged:
+                        self.limits_engaged.add(int(i))
+                        self.limits_first[int(i)] = float(d.time)
             # MuJoCo resets the state (and only warns) when it meets a bad value
             if any(d.warning[w].number != c for w, c in zip(_BAD, before, strict=True)):
                 raise NonFiniteError(
@@ -319,8 +324,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     sensor: Sensor | None = None, rng=None, meta: dict | None = None,
                     integrator: str = "RK4", brake_model: str = "inertia",
                     lock_inertia: float = 1e12, drive: str = "applied",
-                    contacts: bool = False, limits: bool = True, record_every: int = 1,
-                    memory_budget: float | None = None) -> SimResult:
+                    contacts: bool = False, limits: bool = True, until=None,
+                    record_every: int = 1, memory_budget: float | None = None) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -342,7 +347,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
         must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
-    sensor, rng, meta, record_every, memory_budget : as for :func:`~passivearm.sim.simulate`.
+    sensor, rng, meta, until, record_every, memory_budget : as for
+        :func:`~passivearm.sim.simulate`.
     integrator, brake_model, lock_inertia, drive, contacts, limits : see
         :class:`MujocoSimulator`.
 
@@ -364,4 +370,4 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                           limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
-                    record_every=record_every, memory_budget=memory_budget)
+                    until=until, record_every=record_every, memory_budget=memory_budget)

@@ -56,6 +56,7 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import Simulator, control_steps, record_plan
+from passivearm.sim.status import assess, default_settle_time
 
 #: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
 CHUNK = 20_000
@@ -145,7 +146,16 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           "controller": repr(controller), "dt_control": dt_control,
                           "substeps": substeps, "duration": duration,
                           "q0": np.asarray(q0).tolist(), "engine": "compiled rollout",
-                          "metrics": mdict, **(meta or {})})
+                          "metrics": mdict,
+                          "t_settle": default_settle_time(controller, duration),
+                          "torque_limit": arm.actuation.torque_limit_array.tolist(),
+                          "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
+                          **(meta or {})})
+
+    def judge(error=None):
+        res.status = assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
+                            controlled_values=T["y"][:done])
+
     if status in (SINGULAR, TORQUE):
         t = done * dt_control
         mu = mdict["last_measure"]
@@ -153,13 +163,16 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                       ws[0:n], threshold=pol.threshold,
                       where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
         e.result = res
+        judge(e)
         raise e
     if status == NONFINITE:
         e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
                            "no longer finite): check that the reference is reachable, then "
                            "reduce the gains or the time step")
         e.result = res
+        judge(e)
         raise e
+    judge()
     return res
 
 

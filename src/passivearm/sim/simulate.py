@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm._checks import real_array, real_number
+from passivearm.control.interface import ControlOutput, control_period
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -49,7 +50,9 @@ from passivearm.sim.dynamics import (
     planar_workspace,
     rk4_step,
 )
+from passivearm.sim.engine import Engine, EngineBase  # noqa: F401  (Engine: old path)
 from passivearm.sim.result import SimResult
+from passivearm.sim.status import assess, default_settle_time
 
 #: smallest control period, s
 MIN_DT = 1e-7
@@ -122,7 +125,7 @@ class FunctionController:
         name = getattr(self.f, "__name__", "controller function")
         tau = real_array(f"torque of {name} at t={t:g} s", self.f(t, q, qd),
                          None if self.r is None else (self.r,), allow_scalar=(self.r == 1))
-        return tau, memory, np.nan
+        return ControlOutput(tau, memory, np.nan)
 
 
 def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
@@ -193,35 +196,7 @@ def _diverged(t: float) -> str:
             "the reference is reachable, then reduce the gains or the time step")
 
 
-class Engine:
-    """What every engine shares: brake masks from names, indices or booleans, and clipping
-    to the motors' torque limits. Subclasses set ``arm`` and ``_tmax`` (r,) N m."""
-
-    def _lock_mask(self, locked) -> np.ndarray:
-        n = self.arm.n
-        if locked is None:
-            return np.zeros(n, np.bool_)
-        if isinstance(locked, (str, int, np.integer)) and not isinstance(locked, bool):
-            locked = [locked]
-        arr = np.asarray(locked)
-        if arr.dtype == np.bool_:
-            if arr.shape != (n,):
-                raise InputError(f"brake states have shape {arr.shape}; give {n} booleans or "
-                                 "joint names")
-            return arr.copy()
-        mask = np.zeros(n, np.bool_)
-        for j in locked:
-            mask[self.arm.joint_index(j)] = True
-        return mask
-
-    def clip(self, tau) -> tuple[np.ndarray, bool]:
-        """tau clipped to the torque limits, and whether it was."""
-        tau = np.asarray(tau, dtype=float)
-        c = np.clip(tau, -self._tmax, self._tmax)
-        return c, bool(np.any(c != tau))
-
-
-class Simulator(Engine):
+class Simulator(EngineBase):
     """Step an arm one control period at a time with a held torque.
 
     >>> sim = Simulator(arm, dt_control=1e-3, substeps=1)
@@ -318,7 +293,7 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
              substeps: int = 1, dt: float | None = None, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
-             meta: dict | None = None, record_every: int = 1,
+             meta: dict | None = None, until=None, record_every: int = 1,
              memory_budget: float | None = None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
 
@@ -334,6 +309,15 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     log : coordinate names to record (default: the tip x, y of a planar arm, else the
         controller's coordinates).  sensor : :class:`Sensor`.  rng : numpy Generator.
     meta : extra configuration stored with the result.
+    until : optional ``until(t, q, qd, memory) -> bool``, asked at every control instant
+        after the controller (on the sensed state and the new memory); True ends the run
+        with that sample as the last, before ``duration`` (which is then the longest run).
+
+    Returns
+    -------
+    SimResult
+        Its ``memory`` is the controller's memory after the last sample (so a run can be
+        continued, or a supervisor's record read, without wrapping the controller).
     record_every : keep every k-th sample (and the last); the statistics over all samples are
         in ``result.meta["stats"]``.  memory_budget : bytes the record may take (default
         :data:`MEMORY_BUDGET`); a longer run is refused before it starts (RunSizeError).
@@ -345,7 +329,7 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
-                    record_every=record_every, memory_budget=memory_budget)
+                    until=until, record_every=record_every, memory_budget=memory_budget)
 
 
 def _has_coordinate(arm, name: str) -> bool:
@@ -359,17 +343,17 @@ def _has_coordinate(arm, name: str) -> bool:
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
              sensor: Sensor | None = None, rng=None, meta: dict | None = None,
-             record_every: int = 1, memory_budget: float | None = None) -> SimResult:
+             until=None, record_every: int = 1,
+             memory_budget: float | None = None) -> SimResult:
     """The sample-and-hold loop over any engine ``sim`` (module doc).
 
-    ``sim`` is a :class:`Simulator` or another engine with the same interface (``arm``,
-    ``dt_control``, ``substeps``, ``reset``, ``t``, ``q``, ``qd``, ``locked``, ``set_brakes``,
-    ``clip``, ``step``, and optionally ``meta() -> dict`` describing the engine), such as
-    :class:`passivearm.sim.mujoco_engine.MujocoSimulator`. At each control instant
-    t_k = k dt_control: brake events apply, then the controller's ``brake_command`` and
-    ``compute`` on one sensed state (as on hardware, a brake engaged now shows in the next
-    sample, not in this torque), the torque is clipped, logged and held for one period.
-    Other arguments as for :func:`simulate`.
+    ``sim`` is an :class:`~passivearm.sim.engine.Engine`: a :class:`Simulator`,
+    :class:`passivearm.sim.mujoco_engine.MujocoSimulator`, or another object with that
+    interface. At each control instant t_k = k dt_control: brake events apply, then the
+    control period (:func:`~passivearm.control.interface.control_period`: the controller's
+    ``brake_command`` and ``compute`` on one sensed state, as on hardware a brake engaged now
+    shows in the next sample, not in this torque; the clip); the torque is logged and held
+    for one period. Other arguments as for :func:`simulate`.
     """
     arm = sim.arm
     dt_control = sim.dt_control
@@ -410,25 +394,39 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     memory = controller.reset()
     saturated = False
     ev = 0
+
+    def set_brakes(cmd):
+        sim.set_brakes(cmd)
+        return sim.locked.copy()
+
     tau = np.zeros(r)
     k = 0
     j = 0  # samples recorded
     stats = {"steps": 0, "record_every": int(record_every), "peak_torque": 0.0,
              "min_abs_measure": math.inf, "max_joint_speed": 0.0}
 
-    def result(upto):
+    t_settle = default_settle_time(controller, duration)
+
+    def result(upto, error=None):
         engine = sim.meta() if hasattr(sim, "meta") else {}
         st = dict(stats)
         if not math.isfinite(st["min_abs_measure"]):
             st["min_abs_measure"] = None
-        return SimResult(**{key: v[:upto] for key, v in out.items()},
-                         joint_names=tuple(arm.joint_names), coord_names=tuple(log),
-                         controlled=controlled, meta={
-                             "arm": getattr(arm, "name", type(arm).__name__),
-                             "controller": repr(controller), "dt_control": dt_control,
-                             "substeps": sim.substeps, "duration": duration,
-                             "q0": np.asarray(q0).tolist(), **engine, "stats": st,
-                             **(meta or {})})
+        res = SimResult(**{key: v[:upto] for key, v in out.items()},
+                        joint_names=tuple(arm.joint_names), coord_names=tuple(log),
+                        controlled=controlled, joint_kinds=tuple(arm.joint_kinds),
+                        active=tuple(int(i) for i in arm.actuation.active), memory=memory,
+                        meta={
+                            "arm": getattr(arm, "name", type(arm).__name__),
+                            "controller": repr(controller), "dt_control": dt_control,
+                            "substeps": sim.substeps, "duration": duration,
+                            "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
+                            "torque_limit": sim._tmax.tolist(),
+                            "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
+                            **engine, "stats": st, **(meta or {})})
+        res.status = assess_run(res, arm, controller, error=error,
+                                limits_engaged=getattr(sim, "limits_first", None))
+        return res
 
     try:
         for k in range(steps + 1):
@@ -441,13 +439,9 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 ev += 1
             q, qd = sim.q, sim.qd
             qs, qds = (sensor.read(q, qd, rng) if sensor else (q, qd))
-            if hasattr(controller, "brake_command"):
-                cmd = controller.brake_command(t, qs, qds, memory, sim.locked.copy())
-                if cmd is not None:
-                    sim.set_brakes(cmd)
-            tau, memory, mu = controller.compute(t, qs, qds, memory, sim.locked.copy(),
-                                                 saturated)
-            tau, saturated = sim.clip(tau)
+            tau, memory, mu, _, saturated = control_period(
+                controller, t, qs, qds, memory, sim.locked, saturated, clip=sim.clip,
+                set_brakes=set_brakes)
             stats["steps"] = k + 1
             a = float(np.max(np.abs(tau))) if r else 0.0
             if a > stats["peak_torque"]:
@@ -457,7 +451,8 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             v = float(np.max(np.abs(sim.qd)))
             if v > stats["max_joint_speed"]:
                 stats["max_joint_speed"] = v
-            if k % record_every == 0 or k == steps:
+            stop = until is not None and bool(until(t, qs, qds, memory))
+            if k % record_every == 0 or k == steps or stop:
                 out["t"][j] = t
                 out["q"][j] = sim.q
                 out["qd"][j] = sim.qd
@@ -469,9 +464,26 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 if reference is not None and controlled:
                     out["ref"][j] = reference(t)[0]
                 j += 1
+            if stop:
+                return result(j)
             if k < steps:
                 sim.step(tau)
     except PassiveArmError as e:
-        e.result = result(j)
+        e.result = result(j, e)
         raise
     return result(j)
+
+
+def assess_run(res: SimResult, arm, controller, *, error=None, limits_engaged=None):
+    """:func:`passivearm.sim.status.assess` of a run of ``controller`` on ``arm``: the motors'
+    limits, the file's joint ranges (``arm.joint_limits``, loaded arms) and the controlled
+    coordinates' values (from the log, or recomputed on the controller's coordinates)."""
+    Y = None
+    ctrl = res.controlled
+    if ctrl and res.t.size and not all(c in res.coord_names for c in ctrl):
+        cs = getattr(controller, "coords", None)
+        if cs is not None:
+            Y = np.array([cs.value(q) for q in res.q])
+    return assess(res, torque_limit=arm.actuation.torque_limit_array,
+                  joint_limits=getattr(arm, "joint_limits", None), error=error,
+                  controlled_values=Y, limits_engaged=limits_engaged)
