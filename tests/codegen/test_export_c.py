@@ -30,6 +30,7 @@ from passivearm.errors import (  # noqa: E402
     ActuationError,
     ConfigError,
     DynamicSingularityError,
+    UnboundedTorqueError,
     UnsupportedArmError,
 )
 
@@ -94,7 +95,8 @@ def _states(ctrl, count, seed):
         lk = None
         if k % 3 == 0:
             lk = rng.integers(2, size=n).astype(bool)
-            lk[list(ctrl.arm.actuation.active)] = False
+            # only a braked joint can be locked (ActuationError otherwise)
+            lk[[i for i in range(n) if i not in set(ctrl.arm.actuation.brakes)]] = False
         yield t, q, qd, rng.uniform(-0.1, 0.1, r), t_prev, bool(rng.integers(2)), lk
 
 
@@ -118,6 +120,8 @@ def compare(ctrl, count, seed=0, precision="double"):
         try:
             tau, mem, mu = ctrl.compute(t, q, qd, PIDMemory(z, t_prev), lk, sat)
             status = 0
+        except UnboundedTorqueError as e:  # the torque bound (status TORQUE)
+            status, mu = 3, e.measure
         except DynamicSingularityError as e:
             status, mu = 1, e.measure
         got, tau_c, mem_c, mu_c = cc.step_raw(t, q, qd, CMemory(z, t_prev, sat), lk)
@@ -238,15 +242,24 @@ def test_c_status_codes_and_finite_outputs():
     assert isinstance(cc, Controller)
     st, tau, mem, mu = cc.step_raw(0.0, [0.3, np.nan], [0.0, 0.0], cc.reset())
     assert st == 2 and np.all(tau == 0) and mu == 0.0 and math.isnan(mem.t_prev)
-    # a state where the Python controller stops at a dynamic singularity
+    # a state where the Python controller stops at a dynamic singularity (and, nearer to
+    # it, where it stops because the torque would exceed the stated bound)
+    q_torque = None
     for psi in np.linspace(-3.1, 3.1, 621):
         q = np.array([0.3, psi])
         try:
             ctrl.compute(0.0, q, np.zeros(2), ctrl.reset())
+        except UnboundedTorqueError:
+            q_torque = q if q_torque is None else q_torque
         except DynamicSingularityError:
             break
     else:
         pytest.fail("no singular state found")
+    if q_torque is not None:
+        st, tau, _, mu = cc.step_raw(0.0, q_torque, [0.0, 0.0], cc.reset())
+        assert st == 3 and np.all(tau == 0) and abs(mu) >= 0.05
+        with pytest.raises(UnboundedTorqueError):
+            cc.compute(0.0, q_torque, np.zeros(2), cc.reset())
     st, tau, _, mu = cc.step_raw(0.0, q, [0.0, 0.0], cc.reset())
     assert st == 1 and np.all(tau == 0) and abs(mu) < 0.05
     with pytest.raises(DynamicSingularityError):

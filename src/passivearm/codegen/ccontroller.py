@@ -21,7 +21,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.errors import (
+    ConfigError,
+    DynamicSingularityError,
+    NonFiniteError,
+    UnboundedTorqueError,
+)
 
 
 class CMemory(NamedTuple):
@@ -175,7 +180,8 @@ class CController:
     def compute(self, t, q, qd, memory, locked=None, saturated: bool = False):
         """:class:`~passivearm.control.interface.ControlOutput` (tau (r,), new memory, mu) as
         :meth:`CouplingController.compute` (a :class:`~passivearm.control.Controller`); raises
-        DynamicSingularityError (status SINGULAR) and NonFiniteError (status NONFINITE)."""
+        DynamicSingularityError (status SINGULAR), UnboundedTorqueError (status TORQUE) and
+        NonFiniteError (status NONFINITE)."""
         if not isinstance(memory, CMemory):
             memory = CMemory(np.asarray(memory.integral, float), float(memory.t_prev), False)
         if saturated and not memory.saturated:
@@ -186,6 +192,12 @@ class CController:
                 f"dynamic singularity at t={t:.4g} s controlling {list(self.controlled)}: "
                 f"measure {mu:.3g} below {self.manifest['threshold']:g} (exported C "
                 "controller); switch the controlled coordinate or choose policy 'damped'", mu)
+        if status == 3:
+            raise UnboundedTorqueError(
+                f"the coupling law would demand a torque beyond the stated bound at t={t:.4g} s "
+                f"controlling {list(self.controlled)} (measure {mu:.3g}; exported C controller);"
+                " switch the controlled coordinate, plan around it, or choose policy 'damped'",
+                mu)
         if status == 2:
             raise NonFiniteError(f"state or reference is not finite at t={t:g} s: "
                                  f"q={np.asarray(q).tolist()}, qd={np.asarray(qd).tolist()}")

@@ -20,6 +20,7 @@ from string import Template
 import numpy as np
 
 from passivearm.codegen import templates as T
+from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
 from passivearm.errors import ConfigError, UnsupportedArmError
 
 #: C flags the tests compile the export with
@@ -125,7 +126,8 @@ def controller_spec(controller) -> dict:
     return dict(n=n, r=r, active=list(arm.actuation.active),
                 passive=list(arm.actuation.passive), kp=g.kp.tolist(), kv=g.kv.tolist(),
                 ki=g.ki.tolist(), zlim=integral_bounds(g, r).tolist(),
-                tmax=arm.actuation.torque_limit_array.tolist(), policy=pol.mode,
+                tmax=arm.actuation.torque_limit_array.tolist(),
+                jscale=np.asarray(controller._jscale, float).tolist(), policy=pol.mode,
                 policy_code=pol.code, threshold=float(pol.threshold),
                 damping=float(pol.damping), feedforward=bool(controller.feedforward),
                 ref_kind=int(kind), ref_packed=np.asarray(R, float).tolist(),
@@ -175,7 +177,9 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
         PASSIVE_IDX=", ".join(str(i) for i in spec["passive"]) or "0",
         KP=_c_list(spec["kp"], real), KV=_c_list(spec["kv"], real),
         KI=_c_list(spec["ki"], real), ZLIM=_c_list(spec["zlim"], real),
-        TMAX=_c_list(spec["tmax"], real), POLICY_CODE=spec["policy_code"],
+        TMAX=_c_list(spec["tmax"], real), JSCALE=_c_list(spec["jscale"], real),
+        BOUND_LIMIT=repr(float(BOUND_LIMIT)), BOUND_ACCEL=repr(float(BOUND_ACCEL)),
+        POLICY_CODE=spec["policy_code"],
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
         FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, REFCODE=body,
         TINY="1e-37" if single else "1e-300", TERMS=terms_text,

@@ -8,8 +8,12 @@ test compares the compiled C with the Python controller on 10,000 random states)
     pid              passivearm.control.fast.pid_kernel (docs/method.md eq 9, anti-windup)
     eliminate        passivearm.control.law.eliminate_n (pivoted elimination, det; each
                      division by a pivot or a norm done as one reciprocal and products)
-    build_stacked    passivearm.control.law.build_stacked_n (row-normalised [M_p; J_y])
-    law              passivearm.control.law.coupling_law_kernel_n (policies)
+    build_stacked    passivearm.kernels.law.build_stacked_n (row-scaled [M_p; J_y]: passive
+                     rows by their norm, controlled row k by max(|J_y,k|, JSCALE[k]))
+    bound            passivearm.kernels.law.torque_bound_n (the stated torque bound)
+    active_torques   passivearm.kernels.law.active_torques_n
+    damped_solve     passivearm.kernels.law.damped_solve_n
+    law              passivearm.kernels.law.coupling_law_kernel_n (policies, torque bound)
 
 The straight-line part (M, b, y, J_y, Jdot_y qd) is generated from the symbolic model
 (passivearm.model.symbolic.emit.emit_c).
@@ -38,6 +42,9 @@ typedef $REAL ${P}_real;
 #define ${PU}_OK 0         /* tau is the law's torque (clipped to the motor limits) */
 #define ${PU}_SINGULAR 1   /* |mu| below the threshold under policy "raise": tau = 0 */
 #define ${PU}_NONFINITE 2  /* q, qd or the reference is not finite: tau = 0, memory kept */
+#define ${PU}_TORQUE 3     /* the law would demand a torque beyond the stated bound (10 x the
+                              motor limit, or 1000 rad/s^2 x the largest diagonal entry of M
+                              for a motor without a limit) under policy "raise": tau = 0 */
 
 /* Controller memory (docs/method.md eq 9): zero it with ${P}_reset before the first call. */
 typedef struct {
@@ -58,7 +65,7 @@ void ${P}_reset(${P}_memory *mem);
  *   mem     the controller memory, updated
  *   tau     [${PU}_R] motor torques out, always finite and within the limits
  *   mu      singularity measure out (dimensionless, in [-1, 1]; 0 if status is NONFINITE)
- * Returns ${PU}_OK, ${PU}_SINGULAR or ${PU}_NONFINITE. No allocation, no global state. */
+ * Returns ${PU}_OK, ${PU}_SINGULAR, ${PU}_NONFINITE or ${PU}_TORQUE. No allocation, no global state. */
 int ${P}_step(double t, const ${P}_real q[${PU}_N], const ${P}_real qd[${PU}_N],
               const unsigned char *locked, const ${P}_real *ref, ${P}_memory *mem,
               ${P}_real tau[${PU}_R], ${P}_real *mu);
@@ -96,6 +103,9 @@ static const pa_real KV[R] = {$KV};       /* 1/s */
 static const pa_real KI[R] = {$KI};       /* 1/s^3 */
 static const pa_real ZLIM[R] = {$ZLIM};   /* |z| bound (anti-windup) */
 static const pa_real TMAX[R] = {$TMAX};   /* motor limits, N m */
+static const pa_real JSCALE[R] = {$JSCALE};  /* controlled rows' characteristic sizes */
+#define BOUND_LIMIT PA_K($BOUND_LIMIT)  /* torque bound: BOUND_LIMIT x the motor limit, */
+#define BOUND_ACCEL PA_K($BOUND_ACCEL)  /* else BOUND_ACCEL x max diag M (rad/s^2) */
 static const int POLICY = $POLICY_CODE;   /* 0 raise, 1 damped, 2 saturate */
 static const pa_real THRESHOLD = PA_K($THRESHOLD);
 static const pa_real DAMPING = PA_K($DAMPING);
@@ -202,7 +212,7 @@ static pa_real eliminate(pa_real A[N][N], pa_real *x)
     return det;
 }
 
-/* -- the row-normalised stacked matrix (passivearm.control.law.build_stacked_n) -------- */
+/* -- the row-scaled stacked matrix (passivearm.kernels.law.build_stacked_n) ----------- */
 static void build_stacked(const pa_real *M, const pa_real *b, const pa_real *Jy,
                           const pa_real *ay, const pa_real *ydd, const unsigned char *locked,
                           pa_real A[N][N], pa_real *rhs)
@@ -229,19 +239,73 @@ static void build_stacked(const pa_real *M, const pa_real *b, const pa_real *Jy,
         pa_real nrm = 0;
         for (j = 0; j < N; ++j)
             nrm += Jy[r * N + j] * Jy[r * N + j];
-        nrm = nrm == 0 ? 1 : 1 / PA_SQRT(nrm);
+        nrm = PA_SQRT(nrm);
+        if (nrm < JSCALE[r])
+            nrm = JSCALE[r];
+        nrm = nrm == 0 ? 1 : 1 / nrm;
         for (j = 0; j < N; ++j)
             A[NP + r][j] = Jy[r * N + j] * nrm;
         rhs[NP + r] = (ydd[r] - ay[r]) * nrm;
     }
 }
 
-/* -- the stacked law and the policy (passivearm.control.law.coupling_law_kernel_n) ----- */
+/* -- the stated torque bound of motor i (passivearm.kernels.law.torque_bound_n) ------- */
+static pa_real bound(const pa_real *M, int i)
+{
+    pa_real m = 0;
+    int j;
+    if (TMAX[i] < INFINITY)
+        return BOUND_LIMIT * TMAX[i];
+    for (j = 0; j < N; ++j)
+        if (M[j * N + j] > m)
+            m = M[j * N + j];
+    return BOUND_ACCEL * m;
+}
+
+/* -- tau = M_a qdd + b_a; 1 if one is beyond its bound or not finite
+ *    (passivearm.kernels.law.active_torques_n) ------------------------------------------ */
+static int active_torques(const pa_real *M, const pa_real *b, const pa_real *qdd, pa_real *tau)
+{
+    int i, j, over = 0;
+    for (i = 0; i < R; ++i) {
+        int ai = ACTIVE[i];
+        pa_real s = b[ai];
+        for (j = 0; j < N; ++j)
+            s += M[ai * N + j] * qdd[j];
+        tau[i] = s;
+        if (!(PA_FABS(s) <= bound(M, i)))
+            over = 1;
+    }
+    return over;
+}
+
+/* -- qdd = (A^T A + lam2 I)^-1 A^T rhs (passivearm.kernels.law.damped_solve_n) --------- */
+static void damped_solve(pa_real A[N][N], const pa_real *rhs, pa_real lam2, pa_real A2[N][N],
+                         pa_real *qdd)
+{
+    int i, j, k;
+    for (i = 0; i < N; ++i) {
+        pa_real s = 0;
+        for (k = 0; k < N; ++k)
+            s += A[k][i] * rhs[k];
+        qdd[i] = s;
+        for (j = 0; j < N; ++j) {
+            pa_real s2 = 0;
+            for (k = 0; k < N; ++k)
+                s2 += A[k][i] * A[k][j];
+            A2[i][j] = s2;
+        }
+        A2[i][i] += lam2;
+    }
+    eliminate(A2, qdd);
+}
+
+/* -- the stacked law and the policy (passivearm.kernels.law.coupling_law_kernel_n) ----- */
 static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_real *ay,
                const pa_real *ydd, const unsigned char *locked, pa_real *tau, pa_real *mu_out)
 {
-    pa_real A[N][N], A2[N][N], rhs[N], qdd[N], mu;
-    int i, j, k, status = ${PU}_OK;
+    pa_real A[N][N], A2[N][N], rhs[N], qdd[N], mu, lam2 = 0;
+    int i, j, it, status = ${PU}_OK;
     build_stacked(M, b, Jy, ay, ydd, locked, A, rhs);
     for (i = 0; i < N; ++i) {
         qdd[i] = rhs[i];
@@ -253,25 +317,12 @@ static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_r
         if (POLICY == 0) {
             status = ${PU}_SINGULAR;
         } else {
-            /* damped least squares on the normalised rows, fading in with |mu| */
+            /* damped least squares on the scaled rows, fading in with |mu| */
             pa_real ratio = THRESHOLD > 0 ? mu / THRESHOLD : 0;
-            pa_real lam2 = DAMPING * DAMPING * (1 - ratio * ratio);
+            lam2 = DAMPING * DAMPING * (1 - ratio * ratio);
             if (lam2 <= PA_K($TINY))
                 lam2 = PA_K($TINY);
-            for (i = 0; i < N; ++i) {
-                pa_real s = 0;
-                for (k = 0; k < N; ++k)
-                    s += A[k][i] * rhs[k];
-                qdd[i] = s;
-                for (j = 0; j < N; ++j) {
-                    pa_real s2 = 0;
-                    for (k = 0; k < N; ++k)
-                        s2 += A[k][i] * A[k][j];
-                    A2[i][j] = s2;
-                }
-                A2[i][i] += lam2;
-            }
-            eliminate(A2, qdd);
+            damped_solve(A, rhs, lam2, A2, qdd);
         }
     }
     *mu_out = mu;
@@ -280,18 +331,43 @@ static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_r
             tau[i] = 0;
         return status;
     }
-    for (i = 0; i < R; ++i) {
-        int ai = ACTIVE[i];
-        pa_real s = b[ai];
-        for (j = 0; j < N; ++j)
-            s += M[ai * N + j] * qdd[j];
-        if (POLICY == 2) {
+    if (active_torques(M, b, qdd, tau)) {
+        if (POLICY == 0) {
+            for (i = 0; i < R; ++i)
+                tau[i] = 0;
+            return ${PU}_TORQUE;
+        }
+        /* damp more until the torque is within the bound, then clip to it */
+        if (lam2 < DAMPING * DAMPING)
+            lam2 = DAMPING * DAMPING;
+        if (lam2 < PA_K(1e-8))
+            lam2 = PA_K(1e-8);
+        for (it = 0; it < 40; ++it) {
+            damped_solve(A, rhs, lam2, A2, qdd);
+            if (!active_torques(M, b, qdd, tau))
+                break;
+            lam2 *= 10;
+        }
+        for (i = 0; i < R; ++i) {
+            pa_real B = bound(M, i), s = tau[i];
+            if (!(s == s))
+                s = 0;
+            if (s > B)
+                s = B;
+            else if (s < -B)
+                s = -B;
+            tau[i] = s;
+        }
+    }
+    if (POLICY == 2) {
+        for (i = 0; i < R; ++i) {
+            pa_real s = tau[i];
             if (s > TMAX[i])
                 s = TMAX[i];
             else if (s < -TMAX[i])
                 s = -TMAX[i];
+            tau[i] = s;
         }
-        tau[i] = s;
     }
     return status;
 }
@@ -578,7 +654,9 @@ int status = ${P}_step(t, q, qd, locked /* or NULL */, NULL /* built-in referenc
 ```
 
 `status` is `${PU}_OK`, `${PU}_SINGULAR` (policy "raise" near a dynamic singularity: tau is
-zero, stop the motion) or `${PU}_NONFINITE` (a non-finite input: tau is zero). `tau` is
+zero, stop the motion), `${PU}_TORQUE` (policy "raise" where the law would demand a torque
+beyond the stated bound: tau is zero, stop the motion) or `${PU}_NONFINITE` (a non-finite
+input: tau is zero). `tau` is
 clipped to the motor limits; `mem.saturated` then freezes the integral (anti-windup). `mu` is
 the singularity measure. Pass `ref` = {y_d, yd_d, ydd_d} (3 x $R values) to track your own
 reference instead of the built-in one.
