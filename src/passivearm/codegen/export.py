@@ -20,8 +20,8 @@ from string import Template
 import numpy as np
 
 from passivearm.codegen import templates as T
-from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
 from passivearm.errors import ConfigError, UnsupportedArmError
+from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
 
 #: C flags the tests compile the export with
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")

@@ -65,7 +65,8 @@ void ${P}_reset(${P}_memory *mem);
  *   mem     the controller memory, updated
  *   tau     [${PU}_R] motor torques out, always finite and within the limits
  *   mu      singularity measure out (dimensionless, in [-1, 1]; 0 if status is NONFINITE)
- * Returns ${PU}_OK, ${PU}_SINGULAR, ${PU}_NONFINITE or ${PU}_TORQUE. No allocation, no global state. */
+ * Returns ${PU}_OK, ${PU}_SINGULAR, ${PU}_NONFINITE or ${PU}_TORQUE. No allocation, no global
+ * state. */
 int ${P}_step(double t, const ${P}_real q[${PU}_N], const ${P}_real qd[${PU}_N],
               const unsigned char *locked, const ${P}_real *ref, ${P}_memory *mem,
               ${P}_real tau[${PU}_R], ${P}_real *mu);
