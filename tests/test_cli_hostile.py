@@ -102,7 +102,7 @@ def test_out_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys,
     one_line_exit_2(capsys, ["simulate", str(p), "--out", str(tmp_path / ("d" * 300))], "255")
     assert calls == []
     # goto: an existing file as --out fails before the motion
-    import passivearm.motion.cli as mcli
+    import passivearm.cli.goto as mcli
 
     monkeypatch.setattr(mcli, "goto", lambda *a, **k: calls.append(1))
     one_line_exit_2(capsys, ["goto", "0.1", "0.05", "--out", str(afile)], "not a directory")
@@ -156,14 +156,15 @@ def test_crosscheck_of_a_nan_model_does_not_pass(tmp_path, capsys):
 # -- output sets (defect 8) ----------------------------------------------------------------
 def test_a_rerun_replaces_the_whole_set_and_removes_stale_parts(tmp_path, capsys):
     out = tmp_path / "o"
-    assert main(["simulate", str(scenario(tmp_path, name="first")), "--out", str(out)]) == 0
+    # exit 1: the 0.05 s step is not settled (task not achieved); the outputs are complete
+    assert main(["simulate", str(scenario(tmp_path, name="first")), "--out", str(out)]) in (0, 1)
     first = json.loads((out / MANIFEST).read_text())["files"]
     assert "first.csv" in first and first[-1] == "summary.json"
     stale = out / ".first.csv.999999999.abcdefgh.part"
     stale.write_text("half")
     mine = out / "notes.txt"
     mine.write_text("the user's own file")
-    assert main(["simulate", str(scenario(tmp_path, name="second")), "--out", str(out)]) == 0
+    assert main(["simulate", str(scenario(tmp_path, name="second")), "--out", str(out)]) in (0, 1)
     capsys.readouterr()
     names = {p.name for p in out.iterdir()}
     assert "first.csv" not in names and "first.npz" not in names

@@ -267,6 +267,11 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
     q0 = np.array([0.3, 1.2, -0.4][:arm.n])
     locked = np.zeros(arm.n, bool) if arm.n == 2 else np.array([False, True, False])
     for lk in ([None, locked] if arm.n == 3 else [None]):
+        if lk is not None:
+            # with the brake on, (x, y) at q0 needs ~590 N m, beyond the torque bound (10 x
+            # the limits): "raise" would stop at t = 0; "damped" runs on within the bound
+            ctrl = CouplingController(arm, names, reference=ref,
+                                      **{**kw, "policy": SingularityPolicy("damped")})
         try:
             a = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
         except (DynamicSingularityError, NonFiniteError) as e:

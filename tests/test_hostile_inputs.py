@@ -303,7 +303,7 @@ def test_urdfdom_prints_nothing_of_its_own(capfd):
 def test_reproduce_cleans_the_files_of_an_old_directory(tmp_path):
     import json
 
-    from passivearm.experiments.cli import _previous_files
+    from passivearm.cli.reproduce import _previous_files
 
     (tmp_path / "fig5_run.csv").write_text("x")
     (tmp_path / "fig5.png").write_text("x")
