@@ -1,6 +1,8 @@
 """Zero dynamics and advice on physics: the failed joint of a vertical two-link arm is a
 pendulum whose frequency and growth rate are known in closed form."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -76,7 +78,8 @@ def test_holding_the_tool_makes_the_same_arm_unstable_where_mu_is_far_from_zero(
     ctrl = CouplingController(a.with_actuation(torque_limit=np.inf), ["tool.x"],
                               reference=Step(x0))
     free = a.with_actuation(torque_limit=np.inf)
-    res = simulate(free, ctrl, q0=eq.q_eq + [0.0, 1e-7], duration=5.5 / lam, dt_control=1e-3)
+    res = simulate(free, ctrl, q0=eq.q_eq + [0.0, 1e-7],  # whole control periods
+                   duration=math.ceil(5.5 / lam / 1e-3) * 1e-3, dt_control=1e-3)
     dev = np.abs(res.q[:, 1] - eq.q_eq[1])
     k1, k2 = np.searchsorted(res.t, [3.0 / lam, 5.0 / lam])
     rate = np.log(dev[k2] / dev[k1]) / (res.t[k2] - res.t[k1])
