@@ -18,7 +18,7 @@ def test_ptp_on_mujoco_reaches_goal_at_rest(goal):
     arm = paper_arm(torque_limit=30.0)
     q0 = arm.inverse_kinematics(0.4, 0.0, branch=+1)
     ctrl = PTPController(arm, goal, q0=q0)
-    res = simulate_mujoco(plant, ctrl, q0=q0, duration=ctrl.plan.duration + 2.0, log=[])
+    res = simulate_mujoco(plant, ctrl, q0=q0, duration=round(ctrl.plan.duration + 2.0, 3), log=[])
     assert np.hypot(*(arm.tip(res.q[-1]) - goal)) < 1e-4
     assert np.abs(res.qd[-1]).max() < 1e-3
     # the brake was used: released, then locked and holding

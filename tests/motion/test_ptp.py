@@ -139,7 +139,7 @@ def test_folding_by_coupling_runs_away_unfolding_does_not(arm):
     for start, end in ((q_a, q_b), (q_b, q_a)):
         ref = Trapezoid([start[1]], [end[1]], vmax=0.4, amax=1.0)
         ctrl = CouplingController(arm, ["psi"], reference=ref)
-        res = simulate(arm, ctrl, q0=start, duration=ref.duration + 1.0)
+        res = simulate(arm, ctrl, q0=start, duration=round(ref.duration + 1.0, 3))
         peaks.append(np.abs(res.tau).max())
     assert peaks[0] >= LIMIT - 1e-9 and peaks[1] < 0.5 * LIMIT
 
@@ -175,7 +175,7 @@ def test_runs_in_simulate_unchanged(arm):
     """The executor is an ordinary controller: simulate() drives its brakes."""
     q0 = arm.inverse_kinematics(0.3, 0.3, branch=-1)
     ctrl = PTPController(arm, (0.45, -0.1), q0=q0)
-    res = simulate(arm, ctrl, q0=q0, duration=ctrl.plan.duration + 2.0)
+    res = simulate(arm, ctrl, q0=q0, duration=round(ctrl.plan.duration + 2.0, 3))
     assert np.hypot(*(res.p[-1] - (0.45, -0.1))) < GOAL_TOL
     assert res.locked[:, 1].any() and (~res.locked[:, 1]).any()
 

@@ -191,7 +191,8 @@ def test_brake_sequencing_controller_runs_identically_on_mujoco(mj):
     runs = []
     for engine, plant in ((simulate, arm), (simulate_mujoco, mj)):
         ctrl = ptp.PTPController(arm, goal, q0=q0)
-        runs.append(engine(plant, ctrl, q0=q0, duration=ctrl.plan.duration + 0.3))
+        # whole control periods
+        runs.append(engine(plant, ctrl, q0=q0, duration=round(ctrl.plan.duration + 0.3, 3)))
     a, b = runs
     # brake_command drives the brakes on both engines at the same instants
     np.testing.assert_array_equal(a.locked, b.locked)
