@@ -15,7 +15,10 @@ from passivearm.sim.status import assess
 def step_y(limit, duration=2.0):
     arm = pa.paper_arm(torque_limit=limit)
     q0 = arm.inverse_kinematics(0.4, 0.0, branch=+1)
-    ctrl = pa.CouplingController(arm, ["y"], reference=pa.Step([0.05]))
+    # a weak motor: the step demands ~25 N m, beyond the torque bound (10 x the limit) at
+    # which policy "raise" stops; "saturate" runs on at the limit
+    policy = pa.SingularityPolicy("raise" if limit >= 10 else "saturate")
+    ctrl = pa.CouplingController(arm, ["y"], reference=pa.Step([0.05]), policy=policy)
     return arm, ctrl, q0
 
 
@@ -80,7 +83,9 @@ def test_simulate_cli_exits_1_when_the_task_is_not_achieved(tmp_path):
 
     src = (Path(__file__).parents[2] / "examples" / "step_y.toml").read_text()
     weak = tmp_path / "weak.toml"
-    weak.write_text(src.replace("torque_limit = 40.0", "torque_limit = 0.3"))
+    # a weak motor ("saturate": under "raise" the torque bound, 10 x the limit, stops it)
+    weak.write_text(src.replace("torque_limit = 40.0", "torque_limit = 0.3")
+                    .replace('policy = "raise"', 'policy = "saturate"'))
     out = subprocess.run([sys.executable, "-m", "passivearm", "simulate", str(weak), "--out",
                           str(tmp_path / "o")], capture_output=True, text=True)
     assert out.returncode == 1, out.stderr
