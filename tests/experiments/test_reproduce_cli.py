@@ -102,7 +102,9 @@ def test_report_puts_the_paper_beside_the_simulation(quick_run):
 
 
 def test_interrupted_run_leaves_no_report(tmp_path, monkeypatch):
-    (tmp_path / "report.html").write_text("<html>stale, complete-looking</html>")
+    """Output sets (issue 9, defect 8): an interrupted run writes nothing into the directory;
+    the previous set stays exactly as it was, no file of the new run and no staging left."""
+    (tmp_path / "report.html").write_text("<html>the previous run</html>")
     (tmp_path / "summary.json").write_text("{}")
     calls = []
 
@@ -115,11 +117,12 @@ def test_interrupted_run_leaves_no_report(tmp_path, monkeypatch):
         reproduce(tmp_path, quick=True, only=["fig4b", "fig5a", "fig6"],
                   progress=lambda s: None)
     assert calls
-    assert not (tmp_path / "report.html").exists()
-    assert not (tmp_path / "summary.json").exists()
-    assert (tmp_path / "fig4b.png").exists()            # finished outputs are whole
+    assert (tmp_path / "report.html").read_text() == "<html>the previous run</html>"
+    assert (tmp_path / "summary.json").read_text() == "{}"
+    assert not (tmp_path / "fig4b.png").exists()  # fig4b finished, but in the aborted set
     assert not (tmp_path / "fig6.png").exists()
     assert not list(tmp_path.glob(".*.part"))
+    assert not list(tmp_path.glob(".passivearm-stage-*"))
 
 
 def test_cli_reproduce_only_and_list(tmp_path, capsys):
