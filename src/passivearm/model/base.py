@@ -245,7 +245,7 @@ class Arm(ABC):
 
         Joints may be given by index or by name.
         """
-        changes = {}
+        changes: dict[str, Any] = {}
         if passive is not None:
             changes["passive"] = tuple(self.joint_index(j) for j in passive)
         if brakes is not None:

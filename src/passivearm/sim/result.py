@@ -88,7 +88,7 @@ class SimResult:
     memory: object = field(default=None, repr=False, compare=False)
     #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
     #: events that matter; filled by every engine (None for a hand-made result)
-    status: object = None
+    status: Any = None  # a passivearm.sim.status.RunStatus
 
     @property
     def events(self) -> tuple:
