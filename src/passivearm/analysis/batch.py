@@ -41,7 +41,7 @@ from passivearm.control.law import (
 )
 from passivearm.control.pid import PIDGains
 from passivearm.control.reference import Step
-from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
     _grid_kernels_for,
     _grid_rows,
@@ -59,6 +59,8 @@ from passivearm.kernels.rollout import (  # noqa: F401
     rollout_batch_kernel,
 )
 from passivearm.sim.dynamics import brake_impact, planar_workspace
+from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
+from passivearm.sim.plant import EffectPlant
 from passivearm.sim.simulate import control_steps, control_timing, record_plan
 
 #: control periods per call of the batch kernel (rollout_batch runs groups of rollouts so
@@ -301,6 +303,50 @@ class RolloutBatch:
             "measure_drop", "status", "success", "steps", "max_error", "band")}
 
 
+def _seeds(seeds, M: int):
+    """seeds as M Python ints (None stays None); InputError naming the shape otherwise."""
+    if seeds is None:
+        return None
+    a = np.asarray(seeds)
+    if a.ndim != 1 or a.shape[0] != M or a.dtype.kind not in "iu":
+        raise InputError(f"seeds must be {M} integers (one per rollout), got "
+                         f"{a.dtype} array of shape {a.shape}")
+    return [int(v) for v in a]
+
+
+def _effects_batch(arm, plan, lk, JS, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
+                   dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET):
+    """rollout_batch on per-rollout plants, effects and seeds (hw_batch_kernel), in groups of
+    rollouts (Ctrl-C acts between them) after the run-size check of the pre-drawn noise."""
+    M = Q0.shape[0]
+    n, r = plan.n, plan.r
+    # every rollout's noise is drawn before the run (zq, zqd, ztau, ujit per period)
+    record_plan(M * (N - 1), 1, 0, None, bytes_per_step=8 * (2 * n + r + 1))
+    be = batch_effects(arm, plan, plant, effects, _seeds(seeds, M), M, N, float(dt_control))
+    Q0 = Q0.copy()
+    QD0 = QD0.copy()
+    if lk.any():  # the engagement impact on each plant (with its reflected inertia)
+        for k in range(M):
+            ep = EffectPlant(be["plants"][k], be["effects"][k])
+            ep.reset_state(Q0[k], QD0[k], lk)
+            QD0[k] = ep.qd
+    nch = _n_chunks(M) if parallel else 1
+    WS = np.zeros((nch, ws_rows(n, r), n))
+    SS = np.zeros((nch,) + plant_scratch(n, r).shape)
+    group = max(nch, int(CHUNK_WORK // max(1, N * int(substeps))))
+    for g0 in range(0, M, group):
+        sl = slice(g0, min(M, g0 + group))
+        hw_batch_kernel(plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                        JS, policy.code, policy.threshold,
+                        policy.damping, arm.actuation.torque_limit_array, KP[sl], KV[sl],
+                        KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], be["PPs"][sl],
+                        be["gp"], be["EJs"][sl], be["EAs"][sl], lk, be["vmode"], be["valpha"],
+                        be["delay"], be["jitter"], be["DTQ"], be["DF"], be["has_force"],
+                        be["ZQs"][sl], be["ZQDs"][sl], be["ZTs"][sl], be["UJs"][sl], Q0[sl],
+                        QD0[sl], float(dt_control), int(substeps), N, BAND[sl], WS, SS,
+                        MET[sl])
+
+
 def _per_rollout(name, value, N, r):
     """value as (N, r): from (r,), (N, r), a scalar, or (N,) when r = 1."""
     a = np.asarray(value, dtype=float)
@@ -316,7 +362,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
                   omega=None, duration: float = 3.0, dt_control: float = 1e-3,
                   substeps: int = 1, policy: SingularityPolicy | None = None, locked=None,
                   feedforward: bool = True, keep: str = "metrics", tol: float = 1e-4,
-                  band=None, parallel: bool = True) -> RolloutBatch:
+                  band=None, parallel: bool = True, plant=None, effects=None,
+                  seeds=None) -> RolloutBatch:
     """N closed-loop rollouts of the coupling controller (eq 9 + eq 8) at compiled speed.
 
     Each rollout k is what ``simulate(arm, CouplingController(arm, controlled,
@@ -340,6 +387,15 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     tol : final error (units of y) below which a settled run counts as a success.
     band : settling band (N,) or scalar; default 2 % of each run's step.
     parallel : split the rollouts over the cores.
+    plant : the simulated arm(s): None (``arm``, a perfect model), one PlanarArm, or a
+        sequence of N (per-rollout model error, e.g. ``[perturb(arm, spec, rng=...) ...]``);
+        the controllers always run on ``arm``.
+    effects : one :class:`~passivearm.sim.effects.Effects` or a sequence of N (per-rollout
+        effect parameters; delay, jitter, estimator and disturbances shared).
+    seeds : (N,) ints: rollout k draws its noise from ``default_rng(seeds[k])`` exactly as
+        ``simulate(..., rng=default_rng(seeds[k]))`` does.
+    With any of these three the batch runs :func:`passivearm.kernels.hw.hw_batch_kernel`
+    (metrics only; :func:`passivearm.sim.hw_rollout.rollout_effects` gives one trajectory).
 
     Returns
     -------
@@ -412,7 +468,14 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     TTAU, TY, TREF = (np.full((Nt, Tl, r), np.nan) for _ in range(3))
     TMU, TTIP = np.full((Nt, Tl), np.nan), np.full((Nt, Tl, 2), np.nan)
     MET = np.zeros((M, N_METRICS))
-    if M:
+    if M and (plant is not None or effects is not None or seeds is not None):
+        if keep_t:
+            raise ConfigError("rollout_batch with plant/effects/seeds keeps metrics only; use "
+                              "passivearm.sim.hw_rollout.rollout_effects for a trajectory")
+        _effects_batch(arm, plan, lk, _scales(arm, controlled), policy, KP, KV, KI, ZL,
+                       feedforward, kind, RR, Q0, QD0, dt_control, substeps, N, BAND, plant,
+                       effects, seeds, parallel, MET)
+    elif M:
         nch = _n_chunks(M) if parallel else 1
         scratch = (np.zeros((nch, ws_rows(n, r), n)),
                    np.zeros((nch,) + planar_workspace(n).shape), np.zeros((nch, n)),

@@ -1,9 +1,9 @@
 """The ``passivearm`` command line.
 
 One module per subcommand in this package (``passivearm.cli.reproduce``, ``.simulate``,
-``.goto``, ``.crosscheck``, ``.export_c``, ``.robustness``), each registering itself
-through a ``register(subparsers)`` function (listed in ``COMMANDS``); this module only dispatches,
-gives every subcommand the same help format (:class:`HelpFormatter`) and turns every
+``.goto``, ``.crosscheck``, ``.export_c``, ``.robustness``, ``.identify``), each registering
+itself through a ``register(subparsers)`` function (listed in ``COMMANDS``); this module only
+dispatches, gives every subcommand the same help format (:class:`HelpFormatter`) and turns every
 :class:`~passivearm.errors.PassiveArmError` into one line on stderr and exit status 2. The
 subcommand modules are the top layer: they drive the library and write its outputs; nothing
 in the library imports them.
@@ -26,8 +26,10 @@ COMMANDS = (
     "passivearm.cli.goto",          # goto X Y
     "passivearm.cli.crosscheck",    # crosscheck
     "passivearm.cli.export_c",      # export-c
+    "passivearm.cli.view",          # animate RUN.npz, view RUN.npz
     "passivearm.cli.robustness",    # robustness
     "passivearm.cli.advise",        # advise --model FILE --passive JOINT
+    "passivearm.cli.identify",      # identify DATA, excite
 )
 
 

@@ -4,7 +4,8 @@
 
 writes into ``--out``: ``goto.csv`` (:meth:`~passivearm.sim.SimResult.to_csv`), ``goto.npz``,
 ``summary.json`` (goal, start, metrics, the planned and the executed phase schedules),
-``goto_timeseries.png/.svg`` and ``goto_stick.png/.svg`` (unless ``--no-plot``). Exit status
+``goto_timeseries.png/.svg`` and ``goto_stick.png/.svg`` (unless ``--no-plot``) and
+``goto_viewer.html`` (the interactive viewer, :mod:`passivearm.viewer.html`). Exit status
 0 when the goal is reached (tip within 0.1 mm, at rest, torque limit respected), 1 when the
 run ends without it, 2 on bad input (one line on stderr).
 """
@@ -54,7 +55,7 @@ def register(subparsers) -> None:
 def _previous_files(out: Path) -> list[str]:
     """Files of an earlier ``goto`` run in ``out``."""
     data = json.loads((out / "summary.json").read_text())
-    return ["goto.csv", "goto.npz", "summary.json"] + [
+    return ["goto.csv", "goto.npz", "summary.json", "goto_viewer.html"] + [
         Path(p).name for p in data.get("figures", [])]
 
 
@@ -85,6 +86,11 @@ def run(args) -> int:
             figs = save(plot_timeseries(result), stage / "goto_timeseries")
             figs += save(plot_stick(arm, result), stage / "goto_stick")
             summary["figures"] = [p.name for p in figs]
+        from passivearm.viewer.html import write_viewer
+
+        viewer = write_viewer(result.result, stage / "goto_viewer.html",
+                              title=f"goto ({args.x:g}, {args.y:g}) m")
+        summary["viewer"] = viewer.name
         atomic_write(stage / "summary.json",
                      lambda f: json.dump(_jsonable(summary), f, indent=1))
         outs.commit(summary="summary.json")

@@ -258,6 +258,8 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                   gear=gear, file_torque_limit=file_limit)
     arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
     check_mass_matrix(arm, label)
+    if isinstance(source, str) and source.lstrip("\ufeff \t\r\n").startswith("<"):
+        arm.xml_text = source  # so that a run can record the arm (model/describe.py)
     return arm
 
 

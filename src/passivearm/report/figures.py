@@ -190,8 +190,9 @@ def plot_tracking(result) -> list[tuple[str, Figure]]:
 # -- stick diagram (Fig. 6) ----------------------------------------------------------------
 @register_plotter("stick")
 def plot_stick(result) -> list[tuple[str, Figure]]:
-    """Arm postures at regular intervals (grey while the brake is locked, coloured after
-    release, darker = later), the tip path, and y(t) against its reference (dashed)."""
+    """Arm postures at regular intervals (grey while a brake is locked, coloured while
+    released, darker = later; the legend says so), the tip path, and y(t) against its
+    reference (dashed)."""
     sticks = result.data.get("sticks", {})
     t_rel = result.params.get("release_time_s")
     items = _runs(result)
@@ -202,9 +203,13 @@ def plot_stick(result) -> list[tuple[str, Figure]]:
         ax = axs[0, c]
         times, frames = sticks[run]
         t_end = times[-1] if len(times) else 1.0
+        braked = sim.locked.any(axis=0)
+        seen = set()
         for tk, pts in zip(times, frames, strict=True):
             frac = 0.25 + 0.75 * (tk / t_end if t_end > 0 else 1.0)
-            released = t_rel is None or tk >= t_rel - 1e-9
+            k = min(int(np.searchsorted(sim.t, tk - 1e-12)), len(sim.t) - 1)
+            released = not (braked.any() and sim.locked[k, braked].any())
+            seen.add(released)
             colour = col if released else "0.6"
             ax.plot(pts[:, 0], pts[:, 1], "-", color=colour, alpha=frac, lw=1.0)
             ax.plot(pts[1:, 0], pts[1:, 1], "o", color=colour, alpha=frac, ms=2.5)
@@ -212,7 +217,21 @@ def plot_stick(result) -> list[tuple[str, Figure]]:
         ax.plot([0], [0], "ks", ms=5)
         ax.set(xlabel="x [m]", ylabel="y [m]", title=_label(run, info))
         ax.set_aspect("equal", adjustable="datalim")
-        ax.legend(loc="best", fontsize=7)
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color="0.6", marker="o", ms=2.5, lw=1.0,
+                          label="posture, brake locked (psi held)"),
+                   Line2D([], [], color=col, marker="o", ms=2.5, lw=1.0,
+                          label="posture, brake released"),
+                   Line2D([], [], color="k", lw=0.8, label="tip path"),
+                   Line2D([], [], color="k", marker="s", ms=5, ls="none",
+                          label="joint 1 (base)")]
+        if True not in seen:
+            handles.pop(1)
+        if False not in seen:
+            handles.pop(0)
+        ax.legend(handles=handles, loc="best", fontsize=7,
+                  title="fainter = earlier", title_fontsize=7)
         ay = axs[1, c]
         ay.plot(sim.t, sim.coord("y"), color=col, label="y")
         ay.plot(sim.t, sim.ref[:, 0], "k--", lw=1.0, label="y$_d$ (after release)")
@@ -285,33 +304,146 @@ def plot_singularity_map(result) -> list[tuple[str, Figure]]:
 # -- generic time series ---------------------------------------------------------------------
 @register_plotter("timeseries")
 def plot_timeseries(result) -> list[tuple[str, Figure]]:
-    """Every logged coordinate (reference dashed where there is one), the motor torques and
-    the brake states of every run, against time."""
+    """Every logged coordinate (its reference dashed: black when every run shares it), the
+    motor torques and, only if some brake locks, the brake states of every run, against
+    time. ``result.data["events"]`` [(t, label)] draws dotted vertical lines (e.g. the
+    switches of the controlled coordinate, labelled at the top), ``result.data["intervals"]``
+    [(t0, t1, label)] shades spans (e.g. where another coordinate is controlled); a run
+    that ended before its duration (stopped at a dynamic singularity) is marked where it
+    stopped."""
     items = _runs(result)
     coords = list(dict.fromkeys(c for _, s, _, _ in items for c in s.coord_names))
-    nrow = len(coords) + 2
+    braked_any = any(s.locked.any() for _, s, _, _ in items)
+    nrow = len(coords) + 1 + int(braked_any)
     fig, axs = subplots(nrow, 1, figsize=(6.4, 1.7 * nrow), layout="constrained",
                             sharex=True, squeeze=False)
     axs = axs[:, 0]
+    a_tau = axs[len(coords)]
+    shared = {}
+    for c in coords:
+        refs = [(s.t, s.ref[:, s.controlled.index(c)]) for _, s, _, _ in items
+                if c in s.controlled and np.isfinite(s.ref[:, s.controlled.index(c)]).any()]
+        if len(refs) > 1:
+            T, R = max(refs, key=lambda tr: tr[0].size)
+            if all(np.allclose(r[np.isfinite(r)], np.interp(t, T, R)[np.isfinite(r)],
+                               atol=1e-12) for t, r in refs):
+                shared[c] = (T, R)
+    for t0, t1, *_ in result.data.get("intervals", []):
+        for ax in axs:
+            ax.axvspan(t0, t1, color="#fdebd0", lw=0, zorder=0)
+    for te, label in result.data.get("events", []):
+        for ax in axs:
+            ax.axvline(te, color="0.35", ls=":", lw=0.9)
+        axs[0].annotate(label, (te, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(2, -10), textcoords="offset points", fontsize=7, color="0.3")
     for run, sim, info, col in items:
         lab = _label(run, info)
         for i, c in enumerate(coords):
             if c in sim.coord_names:
                 axs[i].plot(sim.t, sim.coord(c), color=col, label=lab)
-            if c in sim.controlled:
+            if c in sim.controlled and c not in shared:
                 axs[i].plot(sim.t, sim.ref[:, sim.controlled.index(c)], "--", color=col,
                             lw=1.0, label=f"{lab} reference")
         for k in range(sim.tau.shape[1]):
-            axs[-2].plot(sim.t, sim.tau[:, k], color=col, label=f"{lab} motor {k + 1}")
-        braked = [j for j in range(len(sim.joint_names)) if sim.locked[:, j].any()]
-        for k, j in enumerate(braked):
-            # offset several joints slightly so that their steps stay distinguishable
-            axs[-1].step(sim.t, sim.locked[:, j].astype(float) + 0.03 * k, where="post",
-                         color=col, label=f"{lab} {sim.joint_names[j]}")
+            a_tau.plot(sim.t, sim.tau[:, k], color=col, label=f"{lab} motor {k + 1}")
+        stopped = bool(sim.t.size and sim.meta.get("duration")
+                       and sim.t[-1] < sim.meta["duration"] - 1e-9)
+        for ax in axs:
+            _mark_stop(ax, sim, col)
+        if stopped:
+            axs[0].annotate(f"{lab} stops", (sim.t[-1], 0.5), xycoords=("data", "axes fraction"),
+                            xytext=(-3, 0), textcoords="offset points", ha="right",
+                            fontsize=7, color=col)
+        if braked_any:
+            braked = [j for j in range(len(sim.joint_names)) if sim.locked[:, j].any()]
+            for k, j in enumerate(braked):
+                # offset several joints slightly so that their steps stay distinguishable
+                axs[-1].step(sim.t, sim.locked[:, j].astype(float) + 0.03 * k, where="post",
+                             color=col, label=f"{lab} {sim.joint_names[j]}")
+    for c, (T, R) in shared.items():
+        i = coords.index(c)
+        axs[i].plot(T, R, "k--", lw=1.0, label=f"reference {c}$_d$")
     for i, c in enumerate(coords):
         axs[i].set_ylabel(f"{c} [{_unit(c)}]")
-    axs[-2].set_ylabel(r"$\tau$ [N m]")
-    axs[-1].set(ylabel="brake locked [1]", xlabel="time t [s]", ylim=(-0.1, 1.2))
+        if any(c in s.controlled for _, s, _, _ in items) and i:
+            axs[i].legend(loc="best", fontsize=7)
+    a_tau.set_ylabel(r"$\tau$ [N m]")
+    if braked_any:
+        axs[-1].set(ylabel="brake locked [1]", ylim=(-0.1, 1.2))
+        axs[-1].legend(loc="best", fontsize=7)
+    axs[-1].set_xlabel("time t [s]")
     axs[0].legend(loc="best", fontsize=7)
     axs[0].set_title(result.caption, fontsize=8, wrap=True)
+    return [(result.name, fig)]
+
+
+# -- hardware-like Fig. 4 and its sensitivity study; robustness to model error ------------
+@register_plotter("hardware")
+def plot_hardware(result) -> list[tuple[str, Figure]]:
+    """The steps (as :func:`plot_step`) and two maps of the steady-state error (log10 mm)
+    against the passive joint's encoder counts and Coulomb friction, with the paper's values
+    as contours."""
+    out = plot_step(result)
+    s = result.data.get("sensitivity")
+    if not s:
+        return out
+    counts, F = np.asarray(s["counts_psi"]), np.asarray(s["coulomb_psi"])
+    fig, axs = subplots(1, 2, figsize=(8.0, 3.6), layout="constrained")
+    for ax, key, paper, lab in ((axs[0], "error_y", 0.14, "y step (Fig. 4a)"),
+                                (axs[1], "error_x", 0.08, "x step (Fig. 4b)")):
+        E = np.asarray(s[key], float) * 1e3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            L = np.log10(E)
+        im = ax.pcolormesh(np.arange(F.size), np.arange(counts.size), L, shading="nearest",
+                           cmap="viridis")
+        if np.nanmin(E) < paper < np.nanmax(E):
+            ax.contour(np.arange(F.size), np.arange(counts.size), E, levels=[paper],
+                       colors="w", linestyles="--")
+        for i in range(counts.size):
+            for j in range(F.size):
+                if np.isfinite(E[i, j]):
+                    ax.text(j, i, f"{E[i, j]:.2g}", ha="center", va="center", fontsize=6,
+                            color="w")
+        ax.set_xticks(np.arange(F.size), [f"{x:g}" for x in F])
+        ax.set_yticks(np.arange(counts.size), [f"{x:.0f}" for x in counts])
+        ax.set(xlabel="passive joint Coulomb friction [N m]",
+               ylabel="passive joint encoder [counts/rev]",
+               title=f"{lab}: steady-state error [mm]\n(dashed: paper {paper} mm)")
+        fig.colorbar(im, ax=ax, label="log10 error [mm]")
+    best = result.metrics.get("sensitivity_best")
+    if best:
+        for ax in axs:
+            i = int(np.argmin(np.abs(counts - best["counts_psi"])))
+            j = int(np.argmin(np.abs(F - best["coulomb_psi"])))
+            ax.plot(j, i, "r*", ms=12)
+    fig.suptitle("Sensitivity of the hardware-like Fig. 4 (psi_pos); red star: closest to "
+                 "both paper numbers; all hardware values this project's choice", fontsize=8)
+    out.append((f"{result.name}_sensitivity", fig))
+    return out
+
+
+@register_plotter("robustness")
+def plot_robustness(result) -> list[tuple[str, Figure]]:
+    """Steady-state error (log) against the relative model error of each parameter, for the
+    y and x steps; crosses mark unstable runs."""
+    d = result.data["robustness"]
+    f = (np.asarray(d["factors"]) - 1.0) * 100
+    fig, axs = subplots(1, 2, figsize=(8.4, 3.8), layout="constrained", sharey=True)
+    cmap = matplotlib.colormaps["tab10"]
+    for ax, c in ((axs[0], "y"), (axs[1], "x")):
+        E, ok = np.asarray(d[f"error_{c}"], float), np.asarray(d[f"stable_{c}"], bool)
+        for i, p in enumerate(d["parameters"]):
+            col = cmap(i % 10)
+            ax.semilogy(f, np.where(np.isfinite(E[i]), E[i] * 1e3, np.nan), "o-", ms=3,
+                        color=col, label=p)
+            bad = ~ok[i]
+            if bad.any():
+                ax.semilogy(f[bad], np.full(bad.sum(), 1.0), "x", color=col, ms=7)
+        ax.axhline(0.14 if c == "y" else 0.08, color="k", ls="--", lw=1,
+                   label="paper (hardware)")
+        ax.set(xlabel="plant parameter error relative to the model [%]",
+               ylabel="steady-state error [mm]",
+               title=f"{c} step (Fig. 4{'a' if c == 'y' else 'b'}), psi_pos")
+    axs[1].legend(fontsize=6, loc="best")
+    fig.suptitle("Robustness to model error (x at 1 mm: unstable or not settled)", fontsize=8)
     return [(result.name, fig)]

@@ -27,6 +27,7 @@ figcaption{font-size:.9rem;color:#333;margin-top:.3rem}
 .note{background:#fff8e5;border-left:4px solid #e0a800;padding:.4rem .8rem;margin:.6rem 0}
 .meta{color:#555;font-size:.85rem}dt{font-weight:bold}dd{margin:0 0 .4rem 1.2rem}
 code{font-size:.85rem}
+figure.anim img{max-width:432px}.viewers{font-size:.9rem}
 td.choice{background:#eef4ff;font-weight:bold}td.paper{color:#2a6f2a}
 """
 
@@ -110,9 +111,29 @@ def _metrics_table(result) -> str:
             + "".join(rows + paper_rows) + "</tbody></table>")
 
 
-def _img(path: Path, alt: str) -> str:
+def _img(path: Path, alt: str, mime: str = "image/png") -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
+    return f'<img src="data:{mime};base64,{data}" alt="{html.escape(alt)}">'
+
+
+def _motion(r) -> str:
+    """The experiment's inline animation and the links to its runs' viewers."""
+    parts = []
+    anim = r.data.get("animation")
+    if anim and Path(anim["path"]).is_file():
+        img = _img(anim["path"], f"{r.name} animation", "image/gif")
+        parts.append(f"<figure class='anim'>{img}"
+                     f"<figcaption>Animation of run {html.escape(anim['run'])} (file "
+                     f"{html.escape(Path(anim['path']).name)}): blue discs are motors, "
+                     "orange rings passive joints, a red square a locked brake; green, the "
+                     "tip's path; gold, the target.</figcaption></figure>")
+    viewers = r.data.get("viewers") or {}
+    if viewers:
+        links = ", ".join(f"<a href='{html.escape(Path(p).name)}'>{html.escape(run)}</a>"
+                          for run, p in viewers.items())
+        parts.append(f"<p class='viewers'>Interactive viewer (time slider, play, linked "
+                     f"plots; opens from the output folder): {links}</p>")
+    return "".join(parts)
 
 
 def _comparison(results) -> str:
@@ -123,7 +144,7 @@ def _comparison(results) -> str:
         r = by.get(name)
         if r is None:
             continue
-        real = by.get("fig4_realistic")
+        real = by.get("fig4_hardware")
         for run, m in r.metrics.items():
             paper = r.paper.get(run, {}).get("steady_state_error")
             rm = real.metrics.get(f"{ctrl}_{run}", {}) if real else {}
@@ -143,16 +164,17 @@ def _comparison(results) -> str:
         "<table><thead><tr><th>experiment, IK branch</th>"
         "<th>paper (hardware): steady-state error [mm]</th>"
         "<th>simulation (ideal): steady-state error [mm]</th>"
-        "<th>simulation (realistic variant): steady-state error [mm]</th>"
+        "<th>simulation (hardware-like): steady-state error [mm]</th>"
         "<th>settling time, 2 % [s]</th><th>peak |torque| [N m]</th>"
         "<th>compensating net travel [mm]</th><th>compensating path [mm]</th></tr></thead>"
         "<tbody>" + "".join(rows) + "</tbody></table>"
         "<p class='note'>The ideal simulation has a perfect model, exact joint sensing and no "
         "friction the controller does not know, so its steady-state error is many orders of "
         "magnitude below the hardware's: it shows the control law is exact, not what a real "
-        "arm achieves. The <em>realistic variant</em> (clearly not the paper's hardware: "
-        "illustrative encoder resolution and Coulomb friction, see its section) shows that "
-        "these two effects alone give errors of the paper's order (0.1 mm).</p>")
+        "arm achieves. The <em>hardware-like</em> column runs the same steps through this "
+        "project's model of the prototype (encoders, friction with stiction, current-loop "
+        "lag, a one-sample delay; every value this project's choice, listed in its section), "
+        "and its sensitivity study says where the paper's two numbers are matched.</p>")
 
 
 PAPER = "the paper"
@@ -213,13 +235,16 @@ def settings_rows(results) -> list[tuple[str, str, str]]:
                      f"released at {p.get('release_time_s'):g} s, then y at "
                      f"{p.get('y_velocity_m_s')} m/s (duration {p.get('duration_s'):g} s)",
                      CHOICE))
-    r = by.get("fig4_realistic")
+    r = by.get("fig4_hardware")
+    if r is not None:
+        for k, v in r.params.get("hardware_project_choice", {}).items():
+            rows.append((f"hardware-like Fig. 4: {k}", f"{v:g}" if isinstance(v, float)
+                         else str(v), CHOICE))
+    r = by.get("model_error")
     if r is not None:
         p = r.params
-        rows.append(("realistic variant: encoder, unmodelled Coulomb friction",
-                     f"{2 * math.pi / p['resolution_rad']:.0f} counts/rev, F = "
-                     f"{_fmt_list(p['coulomb_Nm'])} N m (illustrative, not the paper's "
-                     "hardware)", CHOICE))
+        rows.append(("model error: factors, parameters",
+                     f"{_fmt_list(p['factors'])}; {', '.join(p['parameters'])}", CHOICE))
     r = by.get("ptp_brake")
     if r is not None:
         for c in r.params.get("cases", []):
@@ -292,6 +317,7 @@ def render_report(results, *, meta: dict) -> str:
                              + ")</figcaption></figure>")
         if not r.figures:
             parts.append(f"<p>{html.escape(r.caption)}</p>")
+        parts.append(_motion(r))
         parts.append(_metrics_table(r))
         for note in r.notes:
             parts.append(f"<p class='note'>{html.escape(note)}</p>")

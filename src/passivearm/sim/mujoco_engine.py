@@ -325,7 +325,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     integrator: str = "RK4", brake_model: str = "inertia",
                     lock_inertia: float = 1e12, drive: str = "applied",
                     contacts: bool = False, limits: bool = True, until=None,
-                    record_every: int = 1, memory_budget: float | None = None) -> SimResult:
+                    effects=None, record_every: int = 1,
+                    memory_budget: float | None = None) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -349,6 +350,10 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
     sensor, rng, meta, until, record_every, memory_budget : as for
         :func:`~passivearm.sim.simulate`.
+    effects : :class:`~passivearm.sim.effects.Effects` acting outside the plant (sensor,
+        velocity estimator, computation delay, actuator torque limit, rate limit and noise);
+        the plant-side ones (stick-slip friction, finite or delayed brakes, lag, ripple,
+        reflected rotor inertia, disturbances, jitter) raise ConfigError here (docs/models.md).
     integrator, brake_model, lock_inertia, drive, contacts, limits : see
         :class:`MujocoSimulator`.
 
@@ -370,4 +375,5 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                           limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
-                    until=until, record_every=record_every, memory_budget=memory_budget)
+                    until=until, effects=effects, record_every=record_every,
+                    memory_budget=memory_budget)

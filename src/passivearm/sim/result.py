@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,6 +70,12 @@ class SimResult:
     active : indices of the motor joints, one per tau column (empty: unknown, the first r).
     memory : the controller's memory after the last sample (from :func:`~passivearm.simulate`;
         not saved to files).
+    arm_spec : the arm that made it as plain data (:func:`passivearm.model.describe.
+        describe_arm`), so that the run can be redrawn (:meth:`animate`, ``passivearm view``);
+        None for runs saved before it was recorded or of an arm it cannot describe.
+    signals : name -> (N, k) array of other recorded signals (for example what the
+        controller measured under hardware effects: ``q_meas``, ``qd_meas``, ``tau_applied``,
+        ``stuck``); saved to both files.
     """
 
     t: np.ndarray
@@ -86,9 +93,11 @@ class SimResult:
     joint_kinds: tuple[str, ...] = ()
     active: tuple[int, ...] = ()
     memory: object = field(default=None, repr=False, compare=False)
+    arm_spec: dict | None = None
+    signals: dict = field(default_factory=dict)
     #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the
     #: events that matter; filled by every engine (None for a hand-made result)
-    status: Any = None  # a passivearm.sim.status.RunStatus
+    status: RunStatus | None = None
 
     @property
     def events(self) -> tuple:
@@ -102,6 +111,16 @@ class SimResult:
 
     def _kinds(self) -> tuple[str, ...]:
         return tuple(self.joint_kinds) or ("hinge",) * len(self.joint_names)
+
+    def animate(self, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
+                **options) -> Path:
+        """Write an animation of the run to ``path`` (``.gif``, or ``.mp4`` with the ``viz``
+        extra): the arm drawn at ``fps`` frames per second of video, ``speed`` seconds of run
+        per second of video (1: real time, 0.25: four times slower). ``arm`` overrides the
+        recorded :attr:`arm_spec`. Other options: :func:`passivearm.viewer.animate.animate`."""
+        from passivearm.viewer.animate import animate
+
+        return animate(self, path, arm=arm, fps=fps, speed=speed, **options)
 
     def coord(self, name: str) -> np.ndarray:
         """The logged coordinate ``name``, shape (N,)."""
@@ -133,6 +152,10 @@ class SimResult:
         cols.append(self.locked.astype(float))
         head += ["measure [1]"]
         cols.append(self.measure[:, None])
+        for name, v in self.signals.items():
+            v = np.asarray(v, float).reshape(self.t.size, -1)
+            head += [f"{name}[{i}]" for i in range(v.shape[1])]
+            cols.append(v)
         return head, np.hstack(cols)
 
     def to_csv(self, path) -> Path:
@@ -144,7 +167,11 @@ class SimResult:
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
                 "active": self.active, "meta": self.meta,
-                "status": self._status_dict()})) + "\n")
+                "arm_spec": self.arm_spec,
+                "status": self._status_dict(),
+                "signals": {k: [int(np.asarray(v).reshape(self.t.size, -1).shape[1]),
+                                str(np.asarray(v).dtype)] for k, v in self.signals.items()}}))
+                    + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
@@ -161,7 +188,10 @@ class SimResult:
                  "joint_kinds": np.array(self._kinds(), dtype=str),
                  "active": np.array(self.active, dtype=np.int64),
                  "status": np.array(json.dumps(_jsonable(self._status_dict())))}
-        atomic_write(path, lambda f: np.savez(f, **arrays, **names), mode="wb")
+        if self.arm_spec is not None:
+            names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
+        sigs: dict[str, Any] = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
+        atomic_write(path, lambda f: np.savez(f, **arrays, **names, **sigs), mode="wb")
         return Path(path)
 
     def _status_dict(self):
@@ -175,45 +205,65 @@ class SimResult:
 
     @classmethod
     def from_npz(cls, path) -> SimResult:
-        """Read a result written by :meth:`to_npz`."""
+        """Read a result written by :meth:`to_npz`; :class:`~passivearm.errors.ConfigError`
+        (one line) for a missing, truncated or foreign file."""
         path = _existing(path)
         try:
-            d = np.load(path, allow_pickle=False)
-            extra: dict[str, Any] = {}
-            if "joint_kinds" in d:
-                extra = {"joint_kinds": tuple(d["joint_kinds"].tolist()),
-                         "active": tuple(int(i) for i in d["active"])}
-            return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
-                       locked=d["locked"].astype(bool),
-                       joint_names=tuple(d["joint_names"].tolist()),
-                       coord_names=tuple(d["coord_names"].tolist()),
-                       controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])),
-                       status=cls._status_from(json.loads(str(d["status"]))
-                                               if "status" in d else None), **extra)
-        except (OSError, ValueError, KeyError) as e:
-            raise ConfigError(f"cannot read result file {path}: {e}") from None
+            with np.load(path, allow_pickle=False) as d:
+                extra: dict[str, Any] = {}
+                if "joint_kinds" in d.files:
+                    extra = {"joint_kinds": tuple(d["joint_kinds"].tolist()),
+                             "active": tuple(int(i) for i in d["active"])}
+                if "arm_spec" in d.files:
+                    extra["arm_spec"] = json.loads(str(d["arm_spec"]))
+                return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p",
+                                                 "ref")},
+                           locked=d["locked"].astype(bool),
+                           joint_names=tuple(d["joint_names"].tolist()),
+                           coord_names=tuple(d["coord_names"].tolist()),
+                           controlled=tuple(d["controlled"].tolist()),
+                           meta=json.loads(str(d["meta"])),
+                           status=cls._status_from(json.loads(str(d["status"]))
+                                                   if "status" in d.files else None), **extra,
+                           signals={k[len("signal__"):]: d[k] for k in d.files
+                                    if k.startswith("signal__")})
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+            why = " ".join(str(e).split())[:120] or type(e).__name__
+            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
+                              "it again with SimResult.to_npz") from None
 
     @classmethod
     def from_csv(cls, path) -> SimResult:
-        """Read a result written by :meth:`to_csv`."""
+        """Read a result written by :meth:`to_csv`; :class:`~passivearm.errors.ConfigError`
+        (one line) for a truncated or foreign file."""
         path = _existing(path)
-        with open(path) as f:
-            info = json.loads(f.readline()[2:])
-            f.readline()
-            table = np.loadtxt(f, delimiter=",", ndmin=2)
+        try:
+            with open(path) as f:
+                info = json.loads(f.readline()[2:])
+                f.readline()
+                table = np.loadtxt(f, delimiter=",", ndmin=2)
+        except (OSError, ValueError, UnicodeDecodeError) as e:
+            why = " ".join(str(e).split())[:120] or type(e).__name__
+            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
+                              "it again with SimResult.to_csv") from None
         joints, coords = tuple(info["joint_names"]), tuple(info["coord_names"])
         ctrl = tuple(info["controlled"])
         n, k, c = len(joints), len(coords), len(ctrl)
-        r = table.shape[1] - (1 + 3 * n + k + c + 1)
-        edges = np.cumsum([1, n, n, r, k, c, n])
+        sig = info.get("signals", {})
+        ns = sum(w for w, _ in sig.values())
+        r = table.shape[1] - (1 + 3 * n + k + c + 1) - ns
+        edges = np.cumsum([1, n, n, r, k, c, n, 1])
         parts = np.split(table, edges, axis=1)
+        signals, j = {}, 0
+        for name, (w, dtype) in sig.items():
+            signals[name] = parts[8][:, j:j + w].astype(dtype)
+            j += w
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
                    meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
-                   active=tuple(info.get("active", ())),
-                   status=cls._status_from(info.get("status")))
+                   active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"),
+                   status=cls._status_from(info.get("status")), signals=signals)
 
     @classmethod
     def load(cls, path) -> SimResult:
@@ -226,6 +276,8 @@ def _existing(path) -> Path:
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"result file {path} does not exist")
+    if path.is_dir():
+        raise ConfigError(f"result file {path} is a directory; give a .npz or .csv run")
     return path
 
 
