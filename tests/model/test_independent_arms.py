@@ -541,7 +541,9 @@ def test_controlling_the_far_tip_of_a_passive_link_is_unstable():
         simulate_mujoco(arm, ctrl, q0=q0, duration=4.0, substeps=4)
     run = e.value.result
     assert 0.5 < run.t[-1] < 4.0
-    assert np.abs(run.qd[-1, 2]) > 10 * np.abs(run.qd[len(run.t) // 4, 2])  # it grew
+    # it grew: the law's demand rises until the stated torque bound (docs/method.md section
+    # 5) stops the run, before the state itself diverges
+    assert np.abs(run.tau[-1]).max() > 10 * np.abs(run.tau[len(run.t) // 4]).max()
     assert run.status.status in ("diverged", "singular") and not run.achieved
     # with the file's limits (the default) the motors saturate instead: the run returns,
     # far from the target, and says so
