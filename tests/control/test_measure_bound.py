@@ -111,3 +111,68 @@ def test_chunked_rollouts_equal_one_call(monkeypatch):
     grouped = batch.rollout_batch(arm, ["y"], Q0, target=[0.05], duration=0.5)
     np.testing.assert_array_equal(whole.final_error, grouped.final_error)
     np.testing.assert_array_equal(whole.peak_torque, grouped.peak_torque)
+
+
+SPATIAL_TIP = ["tool_tip.x", "tool_tip.y", "tool_tip.z", "j4", "j6"]
+Q0_SPATIAL = np.array([0.2, -0.6, 1.4, 0.1, 0.5, 0.0])
+
+
+def _spatial(torque_limit):
+    pytest.importorskip("pinocchio")
+    from passivearm.data.models import path
+
+    return pa.load(path("spatial6_failed.urdf"), torque_limit=torque_limit)
+
+
+def test_spatial_far_tip_step_stops_or_stays_bounded_instead_of_nan():
+    """The 6-joint arm's tool tip (beyond the failed wrist) with unlimited motors: before the
+    torque bound the run's torque grew without bound until the state was NaN (NonFiniteError,
+    t = 0.247 s). Now "raise" stops with the law's error and "damped" runs on, every torque
+    finite and within the bound (docs/method.md section 5)."""
+    from passivearm.errors import NonFiniteError
+
+    arm = _spatial(None)
+    y0 = np.asarray(arm.coordinates(SPATIAL_TIP).value(Q0_SPATIAL))
+    ref = pa.Step(y0 + np.array([0.03, -0.02, 0.04, 0.0, 0.0]), t0=0.25)
+    c = pa.CouplingController(arm, SPATIAL_TIP, reference=ref)
+    with pytest.raises(DynamicSingularityError) as ei:
+        pa.simulate(arm, c, q0=Q0_SPATIAL, duration=1.0)
+    assert not isinstance(ei.value, NonFiniteError)
+    run = ei.value.result
+    assert run.t.size > 100 and np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.tau))
+    d = pa.CouplingController(arm, SPATIAL_TIP, reference=ref,
+                              policy=pa.SingularityPolicy("damped"))
+    res = pa.simulate(arm, d, q0=Q0_SPATIAL, duration=1.0, record_every=5)
+    assert res.t[-1] == pytest.approx(1.0) and np.all(np.isfinite(res.tau))
+    for q, tau in zip(res.q, res.tau, strict=True):
+        assert np.all(np.abs(tau) <= torque_bound(arm.mass_matrix(q), np.full(5, np.inf)))
+    assert res.status.status != "achieved"  # the far tip cannot be held: it says so
+
+
+@pytest.mark.parametrize("limit", ["file", None])
+def test_no_policy_returns_nan_or_beyond_the_bound_on_a_urdf_arm(limit):
+    """Random states of the spatial URDF arm, on and off its singular sets (j3 = 0, j5 = 0):
+    a finite torque within the bound, or a DynamicSingularityError under "raise"."""
+    arm = _spatial(limit)
+    rng = np.random.default_rng(7)
+    tmax = arm.actuation.torque_limit_array
+    seen = set()
+    for policy in ("raise", "damped", "saturate"):
+        c = pa.CouplingController(arm, SPATIAL_TIP, reference=pa.Step(np.zeros(5)),
+                                  policy=pa.SingularityPolicy(policy))
+        for k in range(60):
+            q = rng.uniform(-np.pi, np.pi, 6)
+            q[4] = 0.0 if k % 3 == 0 else q[4]
+            q[2] = 0.0 if k % 5 == 0 else q[2]
+            qd = rng.normal(0.0, 3.0, 6) * (k % 2)
+            try:
+                tau = c.compute(0.0, q, qd, c.reset()).tau
+            except DynamicSingularityError as e:
+                assert policy == "raise"
+                seen.add(type(e).__name__)
+                continue
+            assert np.all(np.isfinite(tau))
+            assert np.all(np.abs(tau) <= torque_bound(arm.mass_matrix(q), tmax) * (1 + 1e-12))
+            if policy == "saturate":
+                assert np.all(np.abs(tau) <= tmax)
+    assert seen == {"DynamicSingularityError", "UnboundedTorqueError"}

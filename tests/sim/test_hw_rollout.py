@@ -76,3 +76,72 @@ def test_batch_gives_each_rollout_its_plant_effects_and_seed():
         assert b.final_error[k] == r.meta["metrics"]["final_error"]
         assert b.peak_torque[k] == r.meta["metrics"]["peak_torque"]
     assert len(set(b.final_error.tolist())) == M
+
+
+# -- issue 9 on the effects paths: thinning, run size, boundary checks, groups ---------------
+def test_signals_are_thinned_like_the_other_arrays():
+    eff = CASES["sensor_difference"]
+    q0 = ARM.inverse_kinematics(0.4, 0.0)
+    kw = dict(q0=q0, duration=0.3, effects=eff)
+    full = simulate(PLANT, CouplingController(ARM, ["y"], reference=Step([0.05])),
+                    rng=np.random.default_rng(3), **kw)
+    thin = simulate(PLANT, CouplingController(ARM, ["y"], reference=Step([0.05])),
+                    rng=np.random.default_rng(3), record_every=7, **kw)
+    keep = np.r_[np.arange(0, full.t.size, 7), full.t.size - 1]
+    np.testing.assert_array_equal(thin.t, full.t[keep])
+    np.testing.assert_array_equal(thin.q, full.q[keep])
+    for key in ("q_meas", "qd_meas", "tau_applied", "stuck"):
+        assert thin.signals[key].shape[0] == thin.t.size
+        np.testing.assert_array_equal(thin.signals[key], full.signals[key][keep])
+    assert thin.meta["stats"]["peak_torque"] == np.abs(full.tau).max()
+
+
+def test_the_pre_drawn_noise_counts_against_the_memory_budget():
+    from passivearm.errors import RunSizeError
+
+    q0 = ARM.inverse_kinematics(0.4, 0.0)
+    c = CouplingController(ARM, ["y"], reference=Step([0.05]))
+    with pytest.raises(RunSizeError, match="noise"):
+        simulate(ARM, c, q0=q0, duration=1e5, effects=CASES["sensor_difference"],
+                 rng=np.random.default_rng(0), record_every=10**6)
+    with pytest.raises(RunSizeError):
+        rollout_effects(c, q0=q0, duration=1e5, effects=CASES["sensor_difference"],
+                        rng=np.random.default_rng(0))
+
+
+def test_effects_paths_check_their_inputs_at_the_boundary():
+    from passivearm.batch import rollout_batch
+    from passivearm.errors import ConfigError, InputError
+
+    q0 = ARM.inverse_kinematics(0.4, 0.0)
+    Q0 = np.tile(q0, (3, 1))
+    c = CouplingController(ARM, ["y"], reference=Step([0.05]))
+    with pytest.raises(ConfigError, match="whole number"):
+        rollout_effects(c, q0=q0, duration=0.2004, effects=Effects())
+    with pytest.raises(InputError):
+        rollout_effects(c, q0=q0, duration=0.2, effects="sensor")
+    with pytest.raises(InputError):
+        simulate(ARM, c, q0=q0, duration=0.2, effects=Sensor())
+    kw = dict(target=[0.05], duration=0.2)
+    for bad in (dict(seeds=[1, 2]), dict(seeds=[1.5, 2.0, 3.0]), dict(seeds=7),
+                dict(plant=[PLANT, PLANT]), dict(effects=[Effects()] * 4),
+                dict(effects=Effects(friction=Friction(coulomb=[0.1, 0.1, 0.1])))):
+        with pytest.raises((ConfigError, InputError)):
+            rollout_batch(ARM, ["y"], Q0, **bad, **kw)
+    with pytest.raises(ConfigError, match="whole number"):
+        rollout_batch(ARM, ["y"], Q0, target=[0.05], duration=0.2004, seeds=[1, 2, 3])
+
+
+def test_effects_batch_in_groups_equals_one_call(monkeypatch):
+    import passivearm.analysis.batch as batch
+
+    q0 = ARM.inverse_kinematics(0.4, 0.0)
+    Q0 = np.array([q0, q0 + [0.01, -0.02], q0 + [0.02, 0.01]])
+    kw = dict(target=[0.05], duration=0.3, plant=PLANT, effects=CASES["sensor_difference"],
+              seeds=[1, 2, 3])
+    whole = batch.rollout_batch(ARM, ["y"], Q0, **kw)
+    monkeypatch.setattr(batch, "CHUNK_WORK", 1)
+    grouped = batch.rollout_batch(ARM, ["y"], Q0, **kw)
+    np.testing.assert_array_equal(whole.final_error, grouped.final_error)
+    np.testing.assert_array_equal(whole.peak_torque, grouped.peak_torque)
+    assert len(set(whole.final_error.tolist())) == 3
