@@ -67,14 +67,21 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from passivearm.errors import ConfigError
+from passivearm.errors import ConfigError, InputError
 
 VELOCITY_MODES = ("measured", "difference", "kalman")
 
 
 def _vec(owner: str, name: str, value, *, nonneg=True, positive=False, allow_inf=False):
     """value as a read-only float array (scalar or 1-D), checked."""
-    a = np.array(value, dtype=float)
+    if isinstance(value, (str, bytes)) or value is None or np.iscomplexobj(value):
+        raise InputError(f"{owner}.{name} = {value!r} must be a real number or a list of "
+                         "real numbers")
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{owner}.{name} = {value!r} must be a real number or a list of "
+                         "real numbers") from None
     if a.ndim > 1:
         raise ConfigError(f"{owner}.{name} must be a number or a list of numbers, got shape "
                           f"{a.shape}")
