@@ -13,6 +13,7 @@ from passivearm import load_mjcf, load_urdf  # noqa: E402
 from passivearm.errors import (  # noqa: E402
     ActuationError,
     ConfigError,
+    ModelError,
     ModelFileError,
     PassiveArmError,
     UnknownNameError,
@@ -268,13 +269,15 @@ def test_bad_effort_is_named():
     assert "'shoulder'" in one_line(e) and "'lots'" in one_line(e)
 
 
-def test_mujoco_twin_reports_what_mujoco_refuses():
-    # an inertia that violates the triangle inequality: Pinocchio accepts it, MuJoCo does not
+def test_an_inertia_no_rigid_body_has_is_refused_at_load():
+    # an inertia that violates the triangle inequality: Pinocchio would accept it and MuJoCo
+    # refuse it only when the twin is built; passivearm's one physical validation (issue 9,
+    # defect 5) refuses it at load, naming the link
     bad = INERTIAL.replace('izz="1e-3"', 'izz="5e-3"')
-    arm = load_urdf(urdf(mid_inertial=bad))
-    with pytest.raises(ModelFileError) as e:
-        arm.to_mujoco()
-    assert "URDF" in one_line(e) and "inertia" in one_line(e)
+    with pytest.raises(ModelError) as e:
+        load_urdf(urdf(mid_inertial=bad))
+    assert "URDF" in one_line(e) and "'middle'" in one_line(e)
+    assert "triangle inequality" in one_line(e)
 
 
 def test_every_error_is_a_passivearm_error():

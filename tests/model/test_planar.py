@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from passivearm import ModelError, NonFiniteError, PlanarArm, UnknownNameError, paper_arm
-from passivearm.errors import ActuationError, UnreachableError
+from passivearm.errors import ActuationError, InputError, UnreachableError
 
 PAPER = dict(m1=2.0, m2=1.0, L=0.3, D1=2.2, J_M=0.24)
 
@@ -113,7 +113,7 @@ def test_bad_parameters_raise_specific_errors(kwargs, err, match):
 def test_non_finite_state_is_rejected():
     with pytest.raises(NonFiniteError, match="not finite"):
         paper_arm().mass_and_bias([0.0, np.nan], [0.0, 0.0])
-    with pytest.raises(NonFiniteError, match="2 joint positions"):
+    with pytest.raises(InputError, match=r"shape \(3,\); it must have shape \(2,\)"):
         paper_arm().mass_matrix([0.0, 0.0, 0.0])
 
 

@@ -19,7 +19,12 @@ from passivearm.control import CouplingController, PIDGains, Ramp, Step  # noqa:
 from passivearm.control.law import SingularityPolicy, coupling_law, measure_scales  # noqa: E402
 from passivearm.control.pid import PIDMemory, pid_acceleration  # noqa: E402
 from passivearm.data.models import __file__ as _models_init  # noqa: E402
-from passivearm.errors import DynamicSingularityError, InputError, NonFiniteError  # noqa: E402
+from passivearm.errors import (  # noqa: E402
+    DynamicSingularityError,
+    InputError,
+    NonFiniteError,
+    UnboundedTorqueError,
+)
 
 URDF = str(__import__("pathlib").Path(_models_init).parent / "arai_tachi.urdf")
 MJCF = str(__import__("pathlib").Path(_models_init).parent / "arai_tachi.xml")
@@ -47,14 +52,28 @@ def states(k, seed):
 
 
 def run_both(u, p, seq, *, locked=None, saturated=False):
+    """Both controllers over seq: the same torque, measure and memory, or the same stated
+    torque bound error (these jumps between unrelated states can demand beyond it: issue 9,
+    defect 2) with the same demand; most samples must compute."""
     mu_, mp_ = u.reset(), p.reset()
+    computed = 0
     for t, q, qd in seq:
+        try:
+            tp, mp_new, sp = p.compute(t, q, qd, mp_, locked, saturated)
+        except UnboundedTorqueError as ep:
+            with pytest.raises(UnboundedTorqueError) as eu:
+                u.compute(t, q, qd, mu_, locked, saturated)
+            np.testing.assert_allclose(eu.value.torque, ep.torque, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(eu.value.bound, ep.bound, rtol=1e-12)
+            continue
         tu, mu_, su = u.compute(t, q, qd, mu_, locked, saturated)
-        tp, mp_, sp = p.compute(t, q, qd, mp_, locked, saturated)
+        mp_ = mp_new
+        computed += 1
         np.testing.assert_allclose(tu, tp, rtol=0, atol=1e-10)
         assert abs(su - sp) <= 1e-10
         np.testing.assert_allclose(mu_.integral, mp_.integral, rtol=0, atol=1e-12)
         assert mu_.t_prev == mp_.t_prev == t
+    assert computed >= len(seq) // 2
 
 
 def test_urdf_tip_control_torque_is_the_closed_form_arms():
@@ -63,7 +82,12 @@ def test_urdf_tip_control_torque_is_the_closed_form_arms():
     seq = [(0.01 * i, q, qd) for i, (q, qd) in enumerate(states(30, 1))]
     run_both(u, p, seq)
     # the torque is not trivially small: the law does work at these states
-    tau = [abs(u.compute(t, q, qd, u.reset())[0][0]) for t, q, qd in seq]
+    tau = []
+    for t, q, qd in seq:
+        try:
+            tau.append(abs(u.compute(t, q, qd, u.reset())[0][0]))
+        except UnboundedTorqueError:
+            pass
     assert max(tau) > 1.0
 
 
