@@ -175,9 +175,9 @@ class _Checker:
         try:
             return build()
         except ConfigError as e:
-            if k is None or str(e).startswith(self.source):
+            if str(e).startswith(self.source):
                 raise
-            self.fail(k, self.table.get(k), str(e))
+            self.fail(k, self.table.get(k) if k is not None else None, str(e))
         except (PassiveArmError, ValueError, OverflowError, ZeroDivisionError) as e:
             self.fail(k, self.table.get(k) if k is not None else None, str(e))
 
