@@ -626,6 +626,12 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
         events.append(BrakeEvent(t, joint, lk))
     seed = top.integer("seed", None, minimum=0)
     effects = _effects(source, config, arm, dt)
+    if effects is not None:  # the signals and the noise drawn for every period (run_loop)
+        n, r = arm.n, arm.actuation.r
+        sim.wrap("duration", lambda: record_plan(
+            steps, 1, 8 * (4 * n + 4 * r + 4) + 2 * n, MEMORY_BUDGET,
+            bytes_per_step=8 * (2 * n + r + 1),
+            advice="shorten simulation.duration or lengthen simulation.dt"))
     plant = arm
     if "model_error" in config:
         plant = _model_error(source, config["model_error"], arm, seed)
