@@ -32,10 +32,16 @@ from passivearm.control.fast import (
     workspace,
     ws_rows,
 )
-from passivearm.control.law import OK, SingularityPolicy, coupling_law_kernel, singularity_measure
+from passivearm.control.law import (
+    OK,
+    SingularityPolicy,
+    coupling_law_kernel,
+    measure_scales,
+    singularity_measure,
+)
 from passivearm.control.pid import PIDGains
 from passivearm.control.reference import Step
-from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
     _grid_kernels_for,
     _grid_rows,
@@ -47,6 +53,7 @@ from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
 )
 from passivearm.kernels.rollout import (  # noqa: F401
     N_METRICS,
+    N_STATE,
     _batch_kernel_for,
     _range_kernel_for,
     rollout_batch_kernel,
@@ -54,10 +61,20 @@ from passivearm.kernels.rollout import (  # noqa: F401
 from passivearm.sim.dynamics import brake_impact, planar_workspace
 from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
 from passivearm.sim.plant import EffectPlant
+from passivearm.sim.simulate import control_steps, control_timing, record_plan
+
+#: control periods per call of the batch kernel (rollout_batch runs groups of rollouts so
+#: that Ctrl-C acts between calls)
+CHUNK_WORK = 5_000_000
 
 
 def _n_chunks(N: int) -> int:
     return max(1, min(N, 8 * numba.get_num_threads()))
+
+
+def _scales(arm, controlled) -> np.ndarray:
+    """The measure's row scales of ``controlled`` on ``arm`` (measure_scales)."""
+    return measure_scales(_coords(arm, controlled))
 
 
 def _locked_mask(arm, locked) -> np.ndarray:
@@ -119,12 +136,14 @@ def measure_batch(arm, controlled, q, qd=None, *, locked=None, parallel: bool = 
         passive = arm.actuation.passive
         for k in range(Q.shape[0]):
             out[k] = singularity_measure(arm.mass_matrix(Q[k]), coords.jacobian(Q[k]),
-                                         passive=passive, locked=lk)
+                                         passive=passive, locked=lk,
+                                         row_scale=_scales(arm, controlled))
         return out
     if Q.shape[0] == 0:
         return out
     wss = _chunk_ws(plan, Q.shape[0], parallel)
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, Q, out)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled), Q,
+            out)
     if parallel:
         measure_points_kernel(*args, wss)
     else:
@@ -162,7 +181,8 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     nch = max(1, min(q2.size, 8 * numba.get_num_threads())) if parallel else 1
     wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
     qs = np.zeros((nch, plan.n))
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, q1, np.sin(q1),
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
+            q1, np.sin(q1),
             np.cos(q1), q2, rest, out)
     rows, par = _grid_kernels_for(plan.n)
     if parallel:
@@ -218,6 +238,7 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
     mu, status = np.empty(N), np.zeros(N, np.int64)
     if plan is None:
         coords = _coords(arm, controlled)
+        js = _scales(arm, controlled)
         act = np.array(arm.actuation.active, np.int64)
         pas = np.array(arm.actuation.passive, np.int64)
         n = arm.n
@@ -226,12 +247,13 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
             M, b = arm.mass_and_bias(Q[k], Qd[k])
             _, Jy, ay = coords.evaluate(Q[k], Qd[k])
             mu[k], status[k] = coupling_law_kernel(
-                M, b, Jy, ay, Y[k], act, pas, lk, policy.code, policy.threshold,
+                M, b, Jy, ay, Y[k], act, pas, lk, js, policy.code, policy.threshold,
                 policy.damping, tmax, tau[k], qdd[k], A, A2, rhs)
         return LawBatch(tau, qdd, mu, status != OK)
     if N:
         wss = _chunk_ws(plan, N, parallel)
         args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                _scales(arm, controlled),
                 policy.code, policy.threshold, policy.damping, tmax, Q, Qd, Y, tau, qdd, mu,
                 status)
         if parallel:
@@ -281,12 +303,26 @@ class RolloutBatch:
             "measure_drop", "status", "success", "steps", "max_error", "band")}
 
 
-def _effects_batch(arm, plan, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
+def _seeds(seeds, M: int):
+    """seeds as M Python ints (None stays None); InputError naming the shape otherwise."""
+    if seeds is None:
+        return None
+    a = np.asarray(seeds)
+    if a.ndim != 1 or a.shape[0] != M or a.dtype.kind not in "iu":
+        raise InputError(f"seeds must be {M} integers (one per rollout), got "
+                         f"{a.dtype} array of shape {a.shape}")
+    return [int(v) for v in a]
+
+
+def _effects_batch(arm, plan, lk, JS, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
                    dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET):
-    """rollout_batch on per-rollout plants, effects and seeds (hw_batch_kernel)."""
+    """rollout_batch on per-rollout plants, effects and seeds (hw_batch_kernel), in groups of
+    rollouts (Ctrl-C acts between them) after the run-size check of the pre-drawn noise."""
     M = Q0.shape[0]
     n, r = plan.n, plan.r
-    be = batch_effects(arm, plan, plant, effects, seeds, M, N, float(dt_control))
+    # every rollout's noise is drawn before the run (zq, zqd, ztau, ujit per period)
+    record_plan(M * (N - 1), 1, 0, None, bytes_per_step=8 * (2 * n + r + 1))
+    be = batch_effects(arm, plan, plant, effects, _seeds(seeds, M), M, N, float(dt_control))
     Q0 = Q0.copy()
     QD0 = QD0.copy()
     if lk.any():  # the engagement impact on each plant (with its reflected inertia)
@@ -297,13 +333,18 @@ def _effects_batch(arm, plan, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR,
     nch = _n_chunks(M) if parallel else 1
     WS = np.zeros((nch, ws_rows(n, r), n))
     SS = np.zeros((nch,) + plant_scratch(n, r).shape)
-    hw_batch_kernel(plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
-                    policy.code, policy.threshold, policy.damping,
-                    arm.actuation.torque_limit_array, KP, KV, KI, ZL, bool(feedforward), kind,
-                    RR, be["PPs"], be["gp"], be["EJs"], be["EAs"], lk, be["vmode"],
-                    be["valpha"], be["delay"], be["jitter"], be["DTQ"], be["DF"],
-                    be["has_force"], be["ZQs"], be["ZQDs"], be["ZTs"], be["UJs"], Q0, QD0,
-                    float(dt_control), int(substeps), N, BAND, WS, SS, MET)
+    group = max(nch, int(CHUNK_WORK // max(1, N * int(substeps))))
+    for g0 in range(0, M, group):
+        sl = slice(g0, min(M, g0 + group))
+        hw_batch_kernel(plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                        JS, policy.code, policy.threshold,
+                        policy.damping, arm.actuation.torque_limit_array, KP[sl], KV[sl],
+                        KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], be["PPs"][sl],
+                        be["gp"], be["EJs"][sl], be["EAs"][sl], lk, be["vmode"], be["valpha"],
+                        be["delay"], be["jitter"], be["DTQ"], be["DF"], be["has_force"],
+                        be["ZQs"][sl], be["ZQDs"][sl], be["ZTs"][sl], be["UJs"][sl], Q0[sl],
+                        QD0[sl], float(dt_control), int(substeps), N, BAND[sl], WS, SS,
+                        MET[sl])
 
 
 def _per_rollout(name, value, N, r):
@@ -362,12 +403,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     """
     if keep not in ("metrics", "trajectories"):
         raise ConfigError(f"keep must be 'metrics' or 'trajectories', got {keep!r}")
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
-    if not (np.isfinite(dt_control) and dt_control > 0):
-        raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ConfigError(f"substeps must be an integer >= 1, got {substeps}")
+    dt_control, substeps = control_timing(dt_control, substeps)
+    steps = control_steps(duration, dt_control)
     plan = planar_plan(arm, controlled)
     if plan is None:
         raise ConfigError("rollout_batch needs a PlanarArm (n >= 2) and planar coordinates; "
@@ -375,6 +412,9 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     n, r = plan.n, plan.r
     Q0 = _states(arm, "q0", q0)
     M = Q0.shape[0]
+    if keep == "trajectories":
+        record_plan(steps * max(M, 1), 1, 8 * (3 * n + 4 * r + 3), None,
+                    advice="keep='metrics', fewer rollouts or a shorter duration")
     QD0 = np.zeros_like(Q0) if qd0 is None else _states(arm, "qd0", qd0, M)
     lk = _locked_mask(arm, locked)
     if lk.any():
@@ -432,23 +472,33 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         if keep_t:
             raise ConfigError("rollout_batch with plant/effects/seeds keeps metrics only; use "
                               "passivearm.sim.hw_rollout.rollout_effects for a trajectory")
-        _effects_batch(arm, plan, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
-                       dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET)
+        _effects_batch(arm, plan, lk, _scales(arm, controlled), policy, KP, KV, KI, ZL,
+                       feedforward, kind, RR, Q0, QD0, dt_control, substeps, N, BAND, plant,
+                       effects, seeds, parallel, MET)
     elif M:
         nch = _n_chunks(M) if parallel else 1
         scratch = (np.zeros((nch, ws_rows(n, r), n)),
                    np.zeros((nch,) + planar_workspace(n).shape), np.zeros((nch, n)),
                    np.zeros((nch, 3, r)), np.zeros((nch, r)), np.zeros((nch, n)),
-                   np.zeros((nch, n)))
-        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
-                policy.code, policy.threshold, policy.damping, arm.actuation.torque_limit_array,
-                KP, KV, KI, ZL, bool(feedforward), kind, RR, Q0, QD0, float(dt_control),
-                int(substeps), N, BAND)
-        outs = (keep_t, TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET)
-        if parallel:
-            _batch_kernel_for(plan.n)(*args, *scratch, *outs)
-        else:
-            _range_kernel_for(n)(*args, *(s[0] for s in scratch), *outs, 0, M)
+                   np.zeros((nch, n)), np.zeros((nch, N_STATE)))
+        head = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+                _scales(arm, controlled), policy.code, policy.threshold, policy.damping,
+                arm.actuation.torque_limit_array)
+        # groups of rollouts of at most ~CHUNK_WORK control periods in all (at least one
+        # rollout, at least one per chunk of the cores): Python runs between the groups, so
+        # Ctrl-C stops a long batch promptly
+        group = max(nch, int(CHUNK_WORK // max(1, N * int(substeps))))
+        for g0 in range(0, M, group):
+            sl = slice(g0, min(M, g0 + group))
+            per = (KP[sl], KV[sl], KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], Q0[sl],
+                   QD0[sl], float(dt_control), int(substeps), N, BAND[sl])
+            outs = (keep_t,) + tuple(T[sl] if keep_t else T for T in
+                                     (TQ, TQD, TTAU, TMU, TY, TREF, TTIP)) + (MET[sl],)
+            if parallel:
+                _batch_kernel_for(plan.n)(*head, *per, *scratch, *outs)
+            else:
+                _range_kernel_for(n)(*head, *per, *(s[0] for s in scratch), *outs, 0,
+                                     sl.stop - sl.start)
     fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None

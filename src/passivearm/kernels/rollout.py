@@ -28,18 +28,23 @@ METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measur
 
 
 N_METRICS = len(METRICS)
+#: length of the state vector S a chunked rollout carries between calls
+N_STATE = 12
 
 
-def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold,
+def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                            damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
                            dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
-                           T_mu, T_y, T_ref, T_tip, metrics):
-    """One closed-loop run (module doc); q, qd (n,) are advanced in place.
+                           T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """Samples k0 <= k < min(k1, N) of one closed-loop run (module doc); q, qd (n,) are
+    advanced in place. A run is one call with k0 = 0, k1 = N, or consecutive calls (k0 = 0,
+    then k0 = the previous k1) that return to Python in between, so Ctrl-C acts between them.
 
     yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.kernels.scratch.workspace`,
     rk :func:`~passivearm.kernels.scratch.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
-    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS).
-    Returns the status.
+    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS,
+    of the run so far). S (N_STATE,): the loop's state carried between calls (with z).
+    Returns the status (OK while the run may go on).
     """
     # The one copy of the run. Its globals NJ, _CONTROL_STEP and _RK4_FIRST are 0, the
     # generic control step and RK4 here; in the copies of rollout_kernel_for(n) they are n and
@@ -51,32 +56,49 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    for i in range(r):
-        z[i] = 0.0
-    t_prev = math.nan
-    saturated = False
-    peak = 0.0
-    min_mu = math.inf
-    mu0 = math.nan
-    max_err = 0.0
-    err = math.nan
-    last_bad = -1
-    status = OK
-    done = 0
-    last_mu = math.nan
+    if k0 == 0:
+        for i in range(r):
+            z[i] = 0.0
+        S[0] = math.nan   # t_prev
+        S[1] = 0.0        # saturated
+        S[2] = 0.0        # peak
+        S[3] = math.inf   # min |mu|
+        S[4] = math.nan   # |mu| at t = 0
+        S[5] = 0.0        # max error
+        S[6] = math.nan   # error of the last sample
+        S[7] = -1.0       # last sample outside the band
+        S[8] = OK         # status
+        S[9] = 0.0        # samples done
+        S[10] = math.nan  # last mu
+        S[11] = band
+    t_prev = S[0]
+    saturated = S[1] != 0.0
+    peak = S[2]
+    min_mu = S[3]
+    mu0 = S[4]
+    max_err = S[5]
+    err = S[6]
+    last_bad = int(S[7])
+    status = int(S[8])
+    done = int(S[9])
+    last_mu = S[10]
+    band = S[11]
     tau = ws[base + _TAU]
     y = ws[base + _P]
-    if band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
         reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
         for i in range(r):
             tau_full[i] = y_d[i]
-    for k in range(N):
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    for k in range(k0, kend):
         t = k * dt
         reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, policy,
+        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, jscale, policy,
                                    threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
                                    yd_d, ydd_d, z, t_prev, saturated, ws)
         t_prev = t
@@ -140,6 +162,18 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
             if status != OK:
                 done = k  # as simulate(): the run so far excludes the diverging sample
                 break
+    S[0] = t_prev
+    S[1] = 1.0 if saturated else 0.0
+    S[2] = peak
+    S[3] = min_mu
+    S[4] = mu0
+    S[5] = max_err
+    S[6] = err
+    S[7] = last_bad
+    S[8] = status
+    S[9] = done
+    S[10] = last_mu
+    S[11] = band
     metrics[0] = err
     if status != OK or last_bad == done - 1:
         metrics[1] = math.nan
@@ -196,38 +230,39 @@ def rollout_kernel_for(n: int):
 _ROLLOUT_KERNEL = planar_rollout_kernel
 
 
-def _rollout_range_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
-                   tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
-                   BAND, ws, rk, tau_full, yref, z, q, qd, keep, TQ, TQD, TTAU, TMU, TY, TREF,
-                   TTIP, MET, lo, hi):
+def _rollout_range_py(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                      damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt,
+                      nsub, N, BAND, ws, rk, tau_full, yref, z, q, qd, S, keep, TQ, TQD, TTAU,
+                      TMU, TY, TREF, TTIP, MET, lo, hi):
     n = q.shape[0]
     for k in range(lo, hi):
         for i in range(n):
             q[i] = Q0[k, i]
             qd[i] = QD0[k, i]
         j = k if keep else 0
-        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, policy, threshold,
+        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                         damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
                         ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
                         yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
-                        TTIP[j], MET[k])
+                        TTIP[j], MET[k], S, 0, N)
 
 
 _rollout_range = njit(cache=True, _nrt=False)(_rollout_range_py)
 
 
-def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
-                         tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub,
-                         N, BAND, WS, RK, TF, YR, Z, QS, QDS, keep, TQ, TQD, TTAU, TMU, TY,
-                         TREF, TTIP, MET):
+def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, jscale, policy,
+                            threshold, damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind,
+                            RR, Q0, QD0, dt, nsub, N, BAND, WS, RK, TF, YR, Z, QS, QDS, SS, keep,
+                            TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET):
     """Rollout k of len(Q0) with its own initial state, reference pack, gains and band, in
     len(WS) chunks over the cores (each chunk its own scratch)."""
     nch = WS.shape[0]
     M = Q0.shape[0]
     for c in prange(nch):
-        _rollout_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
-                       tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt, nsub, N,
-                       BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], keep, TQ, TQD,
+        _rollout_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                       damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt,
+                       nsub, N, BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], SS[c],
+                       keep, TQ, TQD,
                        TTAU, TMU, TY, TREF, TTIP, MET, c * M // nch, (c + 1) * M // nch)
 
 

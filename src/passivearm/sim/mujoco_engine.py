@@ -325,7 +325,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                     integrator: str = "RK4", brake_model: str = "inertia",
                     lock_inertia: float = 1e12, drive: str = "applied",
                     contacts: bool = False, limits: bool = True, until=None,
-                    effects=None) -> SimResult:
+                    effects=None, record_every: int = 1,
+                    memory_budget: float | None = None) -> SimResult:
     """Simulate the MJCF ``arm`` on MuJoCo under ``controller``, sample and hold.
 
     The loop of :func:`passivearm.sim.simulate` with :class:`MujocoSimulator` as the plant:
@@ -347,7 +348,8 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
         must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.
     log : coordinate names of ``arm`` to record (default: the controller's coordinates).
-    sensor, rng, meta, until : as for :func:`~passivearm.sim.simulate`.
+    sensor, rng, meta, until, record_every, memory_budget : as for
+        :func:`~passivearm.sim.simulate`.
     effects : :class:`~passivearm.sim.effects.Effects` acting outside the plant (sensor,
         velocity estimator, computation delay, actuator torque limit, rate limit and noise);
         the plant-side ones (stick-slip friction, finite or delayed brakes, lag, ripple,
@@ -373,4 +375,5 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
                           limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, sensor=sensor, rng=rng, meta=meta,
-                    until=until, effects=effects)
+                    until=until, effects=effects, record_every=record_every,
+                    memory_budget=memory_budget)
