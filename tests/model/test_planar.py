@@ -6,6 +6,7 @@ import pytest
 
 from passivearm import ModelError, NonFiniteError, PlanarArm, UnknownNameError, paper_arm
 from passivearm.errors import ActuationError, UnreachableError
+from passivearm.model.planar import PARAMETERS
 
 PAPER = dict(m1=2.0, m2=1.0, L=0.3, D1=2.2, J_M=0.24)
 
@@ -120,3 +121,50 @@ def test_non_finite_state_is_rejected():
 def test_brake_on_active_joint_rejected():
     with pytest.raises(ActuationError, match="brakes"):
         paper_arm(brakes=["phi"])
+
+
+def test_from_table_rebuilds_the_dynamics_and_actuation_exactly():
+    rng = np.random.default_rng(7)
+    arm = PlanarArm(rng.uniform(0.5, 3, 3), rng.uniform(0.2, 0.6, 3),
+                    com=rng.uniform(0.05, 0.2, 3), inertia=rng.uniform(0.001, 0.05, 3),
+                    rotor_inertia=[0.1, 0.0, 0.02], viscous=[0.3, 0.1, 0.0],
+                    coulomb=[0.2, 0.0, 0.05], coulomb_velocity=[0.01, 0.0, 0.02],
+                    gravity=(0.0, -9.81), passive=["q2"], torque_limit=[5.0, 2.0],
+                    name="three")
+    act = arm.actuation
+    copy = PlanarArm.from_table(arm.params, gravity=arm.gravity, passive=act.passive,
+                                brakes=act.brakes, torque_limit=act.torque_limit,
+                                joint_names=arm.joint_names, name=arm.name)
+    assert copy.actuation == act and copy.name == "three"
+    for _ in range(50):
+        q, qd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-3, 3, 3)
+        M0, b0 = arm.mass_and_bias(q, qd)
+        M1, b1 = copy.mass_and_bias(q, qd)
+        assert np.array_equal(M0, M1) and np.array_equal(b0, b1)
+    # the named columns are the table's, with the documented units' meaning: mass in M
+    cols = arm.parameters()
+    assert list(cols) == list(PARAMETERS)
+    assert np.array_equal(cols["masses"], arm.params[:, 0])
+    cols["masses"][0] = 99.0  # a copy: the arm is unchanged
+    assert arm.params[0, 0] != 99.0
+
+
+def test_replace_changes_only_the_named_parameter():
+    arm = paper_arm()
+    heavy = arm.replace(masses=[2.0, 1.5], name="heavier")
+    assert heavy.name == "heavier" and heavy.actuation == arm.actuation
+    assert np.array_equal(heavy.params[:, 1:], arm.params[:, 1:])
+    # M22 = I2 + m2 c2^2 (psi's link about its joint): only the c2^2 term scales with m2
+    q = np.array([0.3, 0.7])
+    I2, c2 = arm.params[1, 3], arm.params[1, 2]
+    assert np.isclose(heavy.mass_matrix(q)[1, 1], I2 + 1.5 * c2**2, rtol=0, atol=1e-15)
+    assert np.isclose(arm.mass_matrix(q)[1, 1], I2 + 1.0 * c2**2, rtol=0, atol=1e-15)
+    with pytest.raises(ModelError, match="unknown field 'passive'.*with_actuation"):
+        arm.replace(passive=["phi"])
+    with pytest.raises(ModelError, match="masses must be positive"):
+        arm.replace(masses=[2.0, -1.0])
+
+
+def test_from_table_rejects_a_table_of_the_wrong_shape():
+    with pytest.raises(ModelError, match=r"shape \(n, 8\) with columns masses, lengths"):
+        PlanarArm.from_table(np.ones((2, 5)))

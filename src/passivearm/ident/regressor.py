@@ -147,8 +147,6 @@ def _planar_Y(arm, q, qd, qdd, friction):
 def planar_from_standard(arm, pi: np.ndarray, names):
     """A PlanarArm with the standard parameters pi (named ``names``); arm gives the kinematics,
     gravity, actuation and names. :class:`ModelError` if pi is not physical (m <= 0, I < 0)."""
-    from passivearm.model.planar import COULOMB_VEL, PlanarArm
-
     d = dict(zip(names, pi, strict=True))
     js = arm.joint_names
     m = np.array([d[f"m[{j}]"] for j in js])
@@ -170,12 +168,8 @@ def planar_from_standard(arm, pi: np.ndarray, names):
     if np.any(c < 0):
         raise ModelError(f"the realised centres of mass {c.tolist()} are negative (behind the "
                          "joint); the planar family has com >= 0")
-    act = arm.actuation
-    return PlanarArm(m, arm.lengths, com=c, inertia=inertia, rotor_inertia=get("J"),
-                     viscous=get("D"), coulomb=get("F"),
-                     coulomb_velocity=arm.params[:, COULOMB_VEL], gravity=arm.gravity,
-                     passive=act.passive, brakes=act.brakes, torque_limit=act.torque_limit,
-                     joint_names=js, name=f"{arm.name} (identified)")
+    return arm.replace(masses=m, com=c, inertia=inertia, rotor_inertia=get("J"),
+                       viscous=get("D"), coulomb=get("F"), name=f"{arm.name} (identified)")
 
 
 # -- URDF ------------------------------------------------------------------------------------

@@ -15,18 +15,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, ModelFileError
 from passivearm.model.loading import load
-from passivearm.model.planar import (
-    COM,
-    COULOMB,
-    COULOMB_VEL,
-    INERTIA,
-    LENGTH,
-    MASS,
-    ROTOR,
-    VISCOUS,
-    PlanarArm,
-    paper_arm,
-)
+from passivearm.model.planar import PlanarArm, paper_arm
 
 
 def _toml_value(v) -> str:
@@ -42,12 +31,8 @@ def _toml_value(v) -> str:
 
 def planar_arm_table(arm) -> dict:
     """The ``[arm]`` table (model = "planar") that rebuilds a PlanarArm exactly."""
-    P = arm.params
     act = arm.actuation
-    t = {"model": "planar", "masses": P[:, MASS].tolist(), "lengths": P[:, LENGTH].tolist(),
-         "com": P[:, COM].tolist(), "inertia": P[:, INERTIA].tolist(),
-         "rotor_inertia": P[:, ROTOR].tolist(), "viscous": P[:, VISCOUS].tolist(),
-         "coulomb": P[:, COULOMB].tolist(), "coulomb_velocity": P[:, COULOMB_VEL].tolist(),
+    t = {"model": "planar", **{k: v.tolist() for k, v in arm.parameters().items()},
          "gravity": arm.gravity.tolist(), "joint_names": list(arm.joint_names),
          "passive": [arm.joint_names[i] for i in act.passive],
          "brakes": [arm.joint_names[i] for i in act.brakes]}

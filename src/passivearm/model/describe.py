@@ -96,27 +96,13 @@ def arm_from_spec(spec: dict):
                              "the arm explicitly (--arm MODEL)")
     kind = spec["type"]
     if kind == "planar":
-        from passivearm.model.planar import (
-            COM,
-            COULOMB,
-            COULOMB_VEL,
-            INERTIA,
-            LENGTH,
-            MASS,
-            ROTOR,
-            VISCOUS,
-            PlanarArm,
-        )
+        from passivearm.model.planar import PlanarArm
 
-        P = np.asarray(spec["params"], float)
-        tl = _torque(spec)
-        arm = PlanarArm(P[:, MASS], P[:, LENGTH], com=P[:, COM], inertia=P[:, INERTIA],
-                        rotor_inertia=P[:, ROTOR], viscous=P[:, VISCOUS],
-                        coulomb=P[:, COULOMB], coulomb_velocity=P[:, COULOMB_VEL],
-                        gravity=spec.get("gravity", (0.0, 0.0)),
-                        passive=spec.get("passive", ()), brakes=spec.get("brakes", ()),
-                        torque_limit=tl, joint_names=spec.get("joint_names"),
-                        name=spec.get("name", "planar"))
+        arm = PlanarArm.from_table(spec["params"], gravity=spec.get("gravity", (0.0, 0.0)),
+                                   passive=spec.get("passive", ()),
+                                   brakes=spec.get("brakes", ()), torque_limit=_torque(spec),
+                                   joint_names=spec.get("joint_names"),
+                                   name=spec.get("name", "planar"))
     elif kind == "urdf":
         from passivearm.model.urdf import load_urdf
 

@@ -26,10 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm.errors import ConfigError, ModelError, UnknownNameError
+from passivearm.model.planar import PARAMETERS, PlanarArm
 
 #: parameter names of a planar arm (the columns of its parameter table)
-PLANAR_PARAMETERS = ("masses", "lengths", "com", "inertia", "rotor_inertia", "viscous",
-                     "coulomb", "coulomb_velocity")
+PLANAR_PARAMETERS = PARAMETERS
 #: parameter names of a URDF arm
 URDF_PARAMETERS = ("mass", "com", "inertia", "armature", "damping", "friction")
 
@@ -85,8 +85,6 @@ def _parse_key(arm, key: str, names: tuple[str, ...]):
 def factors(arm, spec: dict, *, rng=None) -> dict[str, np.ndarray]:
     """{parameter name: (n,) factors} of ``spec`` on ``arm`` (1 where not perturbed); random
     factors are drawn from ``rng`` in the order of the spec's keys."""
-    from passivearm.model.planar import PlanarArm
-
     names = PLANAR_PARAMETERS if isinstance(arm, PlanarArm) else URDF_PARAMETERS
     if not isinstance(spec, dict):
         raise ConfigError(f"a model-error spec is a dict of parameter -> factor, got "
@@ -118,32 +116,10 @@ def perturb(arm, spec: dict, *, rng=None):
     Raises :class:`UnknownNameError` for an unknown parameter, :class:`ConfigError` for a bad
     factor, :class:`ModelError` if the result is not a valid arm (a zero mass or length).
     """
-    from passivearm.model.planar import (
-        COM,
-        COULOMB,
-        COULOMB_VEL,
-        INERTIA,
-        LENGTH,
-        MASS,
-        ROTOR,
-        VISCOUS,
-        PlanarArm,
-    )
-
     f = factors(arm, spec, rng=rng)
     if isinstance(arm, PlanarArm):
-        P = arm.params
-        col = dict(masses=MASS, lengths=LENGTH, com=COM, inertia=INERTIA,
-                   rotor_inertia=ROTOR, viscous=VISCOUS, coulomb=COULOMB,
-                   coulomb_velocity=COULOMB_VEL)
-        v = {k: P[:, c] * f[k] for k, c in col.items()}
-        act = arm.actuation
-        return PlanarArm(v["masses"], v["lengths"], com=v["com"], inertia=v["inertia"],
-                         rotor_inertia=v["rotor_inertia"], viscous=v["viscous"],
-                         coulomb=v["coulomb"], coulomb_velocity=v["coulomb_velocity"],
-                         gravity=arm.gravity, passive=act.passive, brakes=act.brakes,
-                         torque_limit=act.torque_limit, joint_names=arm.joint_names,
-                         name=f"{arm.name} (perturbed)")
+        return arm.replace(**{k: v * f[k] for k, v in arm.parameters().items()},
+                           name=f"{arm.name} (perturbed)")
     if hasattr(arm, "_model") and hasattr(arm, "armature"):
         return _perturb_urdf(arm, f)
     raise ModelError(f"perturb supports planar and URDF arms, not {type(arm).__name__}; build "

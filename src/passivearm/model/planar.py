@@ -63,6 +63,16 @@ def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
     return np.array(v)
 
 
+#: the parameter table's columns by name (the kernels' column codes); :data:`PARAMETERS` lists
+#: them in column order: masses kg, lengths m, com m, inertia kg m^2, rotor_inertia kg m^2,
+#: viscous N m s/rad, coulomb N m, coulomb_velocity rad/s (all per joint).
+COLUMNS = {"masses": MASS, "lengths": LENGTH, "com": COM, "inertia": INERTIA,
+           "rotor_inertia": ROTOR, "viscous": VISCOUS, "coulomb": COULOMB,
+           "coulomb_velocity": COULOMB_VEL}
+PARAMETERS = tuple(sorted(COLUMNS, key=COLUMNS.__getitem__))
+assert len(PARAMETERS) == N_PARAM and [COLUMNS[k] for k in PARAMETERS] == list(range(N_PARAM))
+
+
 class PlanarArm(Arm):
     """A planar serial arm of n revolute joints with closed-form dynamics (module doc).
 
@@ -124,6 +134,60 @@ class PlanarArm(Arm):
             np.asarray(torque_limit, float), (n - len(pidx),)))
         self.actuation = Actuation(n=n, passive=pidx, brakes=bidx, torque_limit=tl)
         self._work = np.empty((4, n))
+
+    # -- the parameter table as data ------------------------------------------------------
+    @classmethod
+    def from_table(cls, params, *, gravity=(0.0, 0.0), passive: Sequence = (),
+                   brakes: Sequence | None = None, torque_limit=None,
+                   joint_names: Sequence[str] | None = None,
+                   name: str = "planar") -> PlanarArm:
+        """The planar arm whose packed parameter table is ``params``.
+
+        params : (n, 8), one row per joint, columns :data:`PARAMETERS` in order: mass kg,
+            length m, centre-of-mass distance m, inertia about the centre of mass kg m^2,
+            rotor inertia kg m^2, viscous N m s/rad, Coulomb N m, Coulomb velocity rad/s
+            (the layout of :attr:`params`, so ``PlanarArm.from_table(arm.params, ...)``
+            rebuilds ``arm``'s dynamics exactly).
+        gravity : (2,) m/s^2; passive, brakes, torque_limit (N m per motor; an empty
+            sequence = no limit), joint_names, name : as :class:`PlanarArm`.
+        """
+        P = np.asarray(params, dtype=float)
+        if P.ndim != 2 or P.shape[1] != N_PARAM or P.shape[0] < 1:
+            raise ModelError(f"a planar parameter table has shape (n, {N_PARAM}) with columns "
+                             f"{', '.join(PARAMETERS)}; got shape {P.shape}")
+        if torque_limit is not None and len(np.atleast_1d(torque_limit)) == 0:
+            torque_limit = None
+        cols = {k: P[:, c] for k, c in COLUMNS.items()}
+        return cls(cols.pop("masses"), cols.pop("lengths"), **cols, gravity=gravity,
+                   passive=passive, brakes=brakes, torque_limit=torque_limit,
+                   joint_names=joint_names, name=name)
+
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The parameter table by column, ``{name: (n,) array}`` for every name of
+        :data:`PARAMETERS` (units there); copies, so editing them leaves the arm unchanged."""
+        return {k: np.array(self.params[:, c]) for k, c in COLUMNS.items()}
+
+    def replace(self, **changes) -> PlanarArm:
+        """A new arm equal to this one except for ``changes``: any of :data:`PARAMETERS`
+        ((n,) or a scalar, units there), ``gravity`` ((2,) m/s^2), ``joint_names``, ``name``.
+        The actuation (passive joints, brakes, torque limits in N m) is kept; change it with
+        :meth:`with_actuation`."""
+        allowed = set(PARAMETERS) | {"gravity", "joint_names", "name"}
+        bad = sorted(set(changes) - allowed)
+        if bad:
+            raise ModelError(f"PlanarArm.replace: unknown field {bad[0]!r}; allowed: "
+                             f"{', '.join(PARAMETERS)}, gravity, joint_names, name (the "
+                             "actuation changes with with_actuation)")
+        n = self.n
+        P = np.array(self.params)
+        for k in set(changes) & set(PARAMETERS):
+            P[:, COLUMNS[k]] = _as_vector(k, changes[k], n)
+        act = self.actuation
+        return type(self).from_table(
+            P, gravity=changes.get("gravity", self.gravity), passive=act.passive,
+            brakes=act.brakes, torque_limit=act.torque_limit,
+            joint_names=changes.get("joint_names", self.joint_names),
+            name=changes.get("name", self.name))
 
     # -- dynamics -------------------------------------------------------------------------
     def mass_and_bias(self, q, qd):
