@@ -39,3 +39,16 @@ def test_layer_contract_catches_an_upward_import(tmp_path, monkeypatch):
         monkeypatch.delitem(sys.modules, name)
     assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True,
                         no_logo=True) != 0
+
+
+def test_the_contract_ignores_no_import():
+    """No exception in the contract: every import obeys the layers (SimResult.animate reaches
+    the viewer through the animator the package root installs, not an upward import)."""
+    import tomllib
+
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    for contract in cfg["tool"]["importlinter"]["contracts"]:
+        assert not contract.get("ignore_imports"), contract["name"]
+    from passivearm.sim import result
+
+    assert result._animator is not None  # installed by `import passivearm`

@@ -7,6 +7,7 @@ acceleration (docs/method.md notation throughout; see the README).
 
 import importlib
 
+from passivearm._version import __version__  # noqa: F401  (the package version)
 from passivearm.control import (
     Controller,
     ControlOutput,
@@ -32,8 +33,18 @@ from passivearm.errors import (
 from passivearm.model import Arm, PlanarArm, paper_arm
 from passivearm.model.loading import load
 from passivearm.sim import BrakeEvent, Engine, SimResult, Simulator, simulate
+from passivearm.sim.result import set_animator
 
-__version__ = "0.1.0"
+
+def _animate(result, path, **options):
+    """SimResult.animate's implementation: the viewer's, imported on first use (the package
+    root wires the layers together; sim never imports the viewer above it)."""
+    from passivearm.viewer.animate import animate
+
+    return animate(result, path, **options)
+
+
+set_animator(_animate)
 
 __all__ = [
     "ActuationError", "Arm", "BrakeEvent", "ConfigError", "ControlOutput", "Controller",

@@ -16,7 +16,7 @@ import importlib
 import re
 import sys
 
-from passivearm import __version__
+from passivearm._version import __version__
 from passivearm.errors import PassiveArmError
 
 #: subcommand modules, each with register(subparsers) -> None

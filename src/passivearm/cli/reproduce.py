@@ -18,7 +18,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from passivearm import __version__
+from passivearm._version import __version__
 from passivearm.errors import ConfigError
 from passivearm.experiments import EXPERIMENTS, get_experiment
 from passivearm.report import write_experiment, write_report, write_summary

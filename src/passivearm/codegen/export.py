@@ -153,7 +153,7 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
            terms: tuple[str, bool] | None = None) -> dict[str, str]:
     """{file name: text} of the header and source of one precision (``"double"`` or
     ``"float"``)."""
-    from passivearm import __version__
+    from passivearm._version import __version__
 
     spec = spec or controller_spec(controller)
     terms_text, (uses_tanh, uses_atan2) = terms or _terms_c(controller, prefix)
@@ -248,7 +248,7 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
 
 
 def _version():
-    from passivearm import __version__
+    from passivearm._version import __version__
 
     return __version__
 

@@ -60,7 +60,7 @@ DT_CONTROL = 1e-3
 
 
 def package_version() -> str:
-    from passivearm import __version__
+    from passivearm._version import __version__
 
     return __version__
 

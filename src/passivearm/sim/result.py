@@ -15,6 +15,7 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,20 @@ def atomic_write(path, write, mode: str = "w"):
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+#: what :meth:`SimResult.animate` hands the run to: ``animator(result, path, **options)``.
+#: The package root (``passivearm/__init__.py``) installs the viewer's
+#: :func:`passivearm.viewer.animate.animate` (imported on first use), so this layer names no
+#: module above it (docs/design.md, the layers).
+_animator: Callable[..., Path] | None = None
+
+
+def set_animator(animator: Callable[..., Path] | None) -> None:
+    """Install ``animator(result, path, **options) -> Path`` as what
+    :meth:`SimResult.animate` calls (None: none; animate then says what to import)."""
+    global _animator
+    _animator = animator
 
 
 def coordinate_unit(name: str) -> str:
@@ -114,10 +129,13 @@ class SimResult:
         """Write an animation of the run to ``path`` (``.gif``, or ``.mp4`` with the ``viz``
         extra): the arm drawn at ``fps`` frames per second of video, ``speed`` seconds of run
         per second of video (1: real time, 0.25: four times slower). ``arm`` overrides the
-        recorded :attr:`arm_spec`. Other options: :func:`passivearm.viewer.animate.animate`."""
-        from passivearm.viewer.animate import animate
-
-        return animate(self, path, arm=arm, fps=fps, speed=speed, **options)
+        recorded :attr:`arm_spec`. Other options: :func:`passivearm.viewer.animate.animate`
+        (which this hands the run to, through :func:`set_animator`)."""
+        if _animator is None:
+            raise ConfigError("no animator is installed; import passivearm (the package "
+                              "installs passivearm.viewer.animate.animate) or call "
+                              "passivearm.sim.result.set_animator")
+        return _animator(self, path, arm=arm, fps=fps, speed=speed, **options)
 
     def coord(self, name: str) -> np.ndarray:
         """The logged coordinate ``name``, shape (N,)."""
