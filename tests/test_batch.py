@@ -189,3 +189,38 @@ def test_many_rollouts_parallel_equals_serial():
     for f in ("final_error", "max_error", "peak_torque", "min_measure", "status"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
     assert (a.status == 0).all() and np.all(a.final_error < a.max_error)  # converging
+
+
+def test_rollout_batch_saves_and_reads_back(tmp_path):
+    """to_npz / from_npz keep every metric and trajectory bit for bit; to_csv is one row per
+    rollout with units (errors in m for a tip coordinate)."""
+    from passivearm.analysis.batch import RolloutBatch
+
+    arm = paper_arm(torque_limit=20.0)
+    q0 = np.array([arm.inverse_kinematics(0.4, 0.0), arm.inverse_kinematics(0.35, 0.1)])
+    res = rollout_batch(arm, ["y"], q0, target=[[0.05], [0.12]], duration=0.5,
+                        keep="trajectories", parallel=False)
+    assert res.to_npz(tmp_path / "b.npz") == tmp_path / "b.npz"
+    back = RolloutBatch.from_npz(tmp_path / "b.npz")
+    for k, v in res.as_dict().items():
+        np.testing.assert_array_equal(getattr(back, k), v)
+        assert getattr(back, k).dtype == v.dtype
+    for k, v in res.trajectories.items():
+        np.testing.assert_array_equal(back.trajectories[k], v)
+    assert back.controlled == ("y",)
+    # the physics: the final error is |target - y(end)| of the saved trajectory
+    y_end = back.trajectories["y"][:, -1, 0]
+    np.testing.assert_allclose(back.final_error, np.abs([0.05, 0.12] - y_end), rtol=1e-12)
+    path = res.to_csv(tmp_path / "b.csv")
+    lines = path.read_text().splitlines()
+    assert lines[0] == "# controlled: y"
+    head = lines[1].split(",")
+    assert head[:4] == ["rollout", "final_error [m]", "settling_time [s]", "peak_torque [N m]"]
+    table = np.loadtxt(path, delimiter=",", skiprows=2, ndmin=2)
+    np.testing.assert_array_equal(table[:, 1], res.final_error)  # %.17g: exact
+    np.testing.assert_array_equal(table[:, 3], res.peak_torque)
+    assert np.all(table[:, 3] <= 20.0)
+    res.to_npz(tmp_path / "c.npz")
+    np.savez(tmp_path / "other.npz", x=np.zeros(2))
+    with pytest.raises(ConfigError, match="not a passivearm rollout batch"):
+        RolloutBatch.from_npz(tmp_path / "other.npz")

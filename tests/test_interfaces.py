@@ -140,3 +140,29 @@ def test_stepper_for_a_urdf_arm_equals_compute():
         q = q + 1e-3 * qd
     fast.reset()
     assert np.all(fast.memory.integral == 0)
+
+
+def test_one_clip_for_engines_hardware_and_compiled_rollouts():
+    """clip_torques (engines, hardware loop) is the compiled rollouts' clip_torque and equals
+    numpy's clip with the saturation flag the control period used to compute."""
+    from passivearm.kernels.limits import clip_torque
+    from passivearm.sim.engine import clip_torques
+
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        r = int(rng.integers(1, 5))
+        tau, lim = rng.normal(0, 3, r), np.abs(rng.normal(0, 3, r))
+        lim[rng.random(r) < 0.3] = np.inf
+        want = np.clip(tau, -lim, lim)
+        got, sat = clip_torques(tau, lim)
+        np.testing.assert_array_equal(got, want)
+        assert sat == bool(np.any(want != tau))
+        full = np.full(r + 2, 7.0)
+        active = rng.permutation(r + 2)[:r]
+        assert clip_torque(tau, lim, active, full) == sat
+        np.testing.assert_array_equal(full[active], want)
+        assert np.count_nonzero(full) <= r  # zero on the joints without a motor
+    tau, sat = clip_torques([5.0, -1.0], [2.0, 2.0])
+    assert tau.tolist() == [2.0, -1.0] and sat
+    with pytest.raises(Exception, match="torque has shape"):
+        clip_torques([1.0, 2.0, 3.0], [1.0, 1.0])

@@ -26,6 +26,7 @@ import numpy as np
 
 from passivearm.control.interface import control_period
 from passivearm.errors import ConfigError
+from passivearm.sim.engine import clip_torques
 
 
 @dataclass
@@ -70,8 +71,7 @@ class ControlLoop:
         """tau clipped to ``torque_limit`` and whether it was (no limit: unchanged)."""
         if self.torque_limit is None:
             return np.asarray(tau), False
-        clipped = np.clip(tau, -self.torque_limit, self.torque_limit)
-        return clipped, bool(np.any(clipped != tau))
+        return clip_torques(tau, self.torque_limit)  # the engines' clip
 
     def run(self, duration: float, *, realtime: bool = True) -> LoopStats:
         """Run for ``duration`` s (``realtime=False``: no sleeping, as fast as possible)."""

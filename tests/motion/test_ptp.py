@@ -1,6 +1,7 @@
 """Brake point-to-point motion: the tip reaches the goal at rest, passive joints get no motor
 torque, locked brakes hold, the coupling phases stay out of the singular band, bad input."""
 
+import json
 import math
 
 import numpy as np
@@ -9,12 +10,14 @@ import pytest
 from passivearm import PlanarArm, paper_arm, simulate
 from passivearm.errors import (
     ActuationError,
+    ConfigError,
     DynamicSingularityError,
     KinematicSingularityError,
     UnreachableError,
 )
 from passivearm.motion import NotAtRestError, PTPController, PTPOptions, plan_ptp
 from passivearm.motion.ptp import _passive_measure, growth_index
+from passivearm.motion.reference import Quintic
 from passivearm.motion.run import GOAL_TOL, REST_SPEED, goto
 
 LIMIT = 30.0
@@ -216,3 +219,43 @@ def test_coupling_phase_is_the_joint_space_controller(arm):
             tau, mem, mu = ctrl.compute(t, qq, vv, mem, np.zeros(2, bool))
         np.testing.assert_allclose(tau, tb, rtol=1e-12, atol=1e-12)
         assert mu == pytest.approx(mub)
+
+
+def test_ptp_run_saves_and_reads_back_the_same_motion(arm, tmp_path):
+    """to_npz / from_npz / to_csv / from_csv of a PTPRun: the trajectory bit for bit (NPZ)
+    or to the CSV's digits, the plan and the executed quintics rebuilt exactly (same
+    reference values at every sample), the metrics equal."""
+    from passivearm.motion.run import PTPRun
+    from passivearm.sim import SimResult
+
+    run = goto(arm, (0.1, 0.05), q0=arm.inverse_kinematics(0.4, 0.0, branch=1))
+    assert run.to_npz(tmp_path / "r.npz") == tmp_path / "r.npz"
+    back = PTPRun.from_npz(tmp_path / "r.npz")
+    for f in ("t", "q", "qd", "tau", "measure", "p", "locked"):
+        np.testing.assert_array_equal(getattr(back.result, f), getattr(run.result, f))
+    assert back.metrics == run.metrics
+    assert repr(back.plan.segments) == repr(run.plan.segments)  # NaN targets: compare text
+    np.testing.assert_array_equal(back.plan.q_goal, run.plan.q_goal)
+    assert json.dumps(back.summary()) == json.dumps(run.summary())
+    quintics = [(a.reference, b.reference) for a, b in zip(run.executed, back.executed,
+                                                           strict=True)
+                if isinstance(a.reference, Quintic)]
+    assert quintics
+    for a, b in quintics:
+        for t in run.result.t[::50]:
+            for x, y in zip(a(t), b(t), strict=True):
+                np.testing.assert_array_equal(x, y)
+    # the tip error recomputed from the read-back joint angles is the saved metric
+    tip = arm.tip(back.result.q[-1])
+    assert np.hypot(*(tip - back.plan.goal)) == pytest.approx(back.metrics["tip_error"],
+                                                              rel=1e-9, abs=1e-15)
+    # the NPZ is also a plain run file
+    np.testing.assert_array_equal(SimResult.from_npz(tmp_path / "r.npz").q, run.result.q)
+    assert run.to_csv(tmp_path / "r.csv") == tmp_path / "r.csv"
+    csv = PTPRun.from_csv(tmp_path / "r.csv")
+    np.testing.assert_allclose(csv.result.q, run.result.q, rtol=1e-9, atol=1e-12)
+    assert csv.metrics == run.metrics and len(csv.executed) == len(run.executed)
+    assert "[rad]" in (tmp_path / "r.csv").read_text().splitlines()[1]
+    run.result.to_npz(tmp_path / "plain.npz")
+    with pytest.raises(ConfigError, match="no point-to-point plan"):
+        PTPRun.from_npz(tmp_path / "plain.npz")

@@ -16,7 +16,8 @@ Any other :class:`~passivearm.model.Arm` (URDF, MJCF) runs the same functions th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import NamedTuple
 
 import numba
@@ -54,6 +55,7 @@ from passivearm.kernels.rollout import (  # noqa: F401
 from passivearm.sim.dynamics import brake_impact, planar_workspace
 from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
 from passivearm.sim.plant import EffectPlant
+from passivearm.sim.result import atomic_write, coordinate_unit, read_npz
 
 
 def _n_chunks(N: int) -> int:
@@ -270,9 +272,56 @@ class RolloutBatch:
     max_error: np.ndarray
     band: np.ndarray
     trajectories: dict | None = None
+    #: the controlled coordinates' names (their units label the errors in :meth:`to_csv`)
+    controlled: tuple[str, ...] = ()
 
     def __len__(self):
         return self.final_error.shape[0]
+
+    # -- the save vocabulary (docs/design.md, "Saving") -----------------------------------
+    def to_npz(self, path) -> Path:
+        """Write every metric array and the trajectories (if kept) to an NPZ (atomically);
+        returns the path. :meth:`from_npz` reads it back bit for bit."""
+        arrays = dict(self.as_dict())
+        for k, v in (self.trajectories or {}).items():
+            arrays[f"traj__{k}"] = v
+        arrays["controlled"] = np.array(self.controlled, dtype=str)
+        atomic_write(path, lambda f: np.savez(f, **arrays), mode="wb")
+        return Path(path)
+
+    @classmethod
+    def from_npz(cls, path) -> RolloutBatch:
+        """Read a batch written by :meth:`to_npz`; ConfigError (one line) otherwise."""
+        d = read_npz(path, "RolloutBatch.to_npz", "rollout batch")
+        try:
+            traj = {k[len("traj__"):]: v for k, v in d.items() if k.startswith("traj__")}
+            metrics = [f.name for f in fields(cls) if f.name not in ("trajectories",
+                                                                      "controlled")]
+            return cls(**{k: d[k] for k in metrics}, trajectories=traj or None,
+                       controlled=tuple(d["controlled"].tolist()))
+        except KeyError as e:
+            raise ConfigError(f"{path} is not a passivearm rollout batch (no {e.args[0]!r}); "
+                              "write it with RolloutBatch.to_npz") from None
+
+    def to_csv(self, path) -> Path:
+        """Write the metrics, one row per rollout, with units in the header (the errors in
+        the controlled coordinates' unit: m or rad); returns the path."""
+        units = {coordinate_unit(c) for c in self.controlled}
+        ey = units.pop() if len(units) == 1 else "units of y"
+        unit = {"final_error": ey, "max_error": ey, "band": ey, "settling_time": "s",
+                "peak_torque": "N m", "status": "0 ok 1 singular 2 diverged",
+                "success": "bool"}
+        cols = self.as_dict()
+        head = ["rollout"] + [f"{k} [{unit.get(k, '1')}]" for k in cols]
+        table = np.column_stack([np.arange(len(self))] + [np.asarray(v, float)
+                                                          for v in cols.values()])
+
+        def write(f):
+            f.write(f"# controlled: {', '.join(self.controlled)}\n" + ",".join(head) + "\n")
+            np.savetxt(f, table, delimiter=",", fmt="%.17g")
+
+        atomic_write(path, write)
+        return Path(path)
 
     def as_dict(self) -> dict:
         """The metrics as a dict of arrays (for JSON, CSV or pandas)."""
@@ -460,7 +509,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         min_measure=mmin.copy(), measure0=mu0.copy(), measure_drop=mu0 - mmin,
         status=status, success=(status == 0) & np.isfinite(settle) & (fin <= tol),
         steps=steps.astype(np.int64), max_error=emax.copy(), band=bnd.copy(),
-        trajectories=traj)
+        trajectories=traj, controlled=tuple(controlled))
 
 
 __all__ = ["LawBatch", "PlanarPlan", "RolloutBatch", "law_batch", "measure_batch",

@@ -28,13 +28,18 @@ every run); a module may add its own with
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from passivearm.errors import ConfigError, UnknownNameError
-from passivearm.sim.result import SimResult
+from passivearm.experiments.metrics import METRIC_UNITS
+from passivearm.sim.result import SimResult, atomic_write, read_npz
+from passivearm.sim.saving import pack, prefixed, unpack
 
 
 @dataclass
@@ -68,6 +73,65 @@ class ExperimentResult:
     paper: dict[str, dict[str, Any]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     figures: dict[str, list[Path]] = field(default_factory=dict)
+
+    # -- the save vocabulary (docs/design.md, "Saving") -----------------------------------
+    def to_npz(self, path) -> Path:
+        """Write the whole result to one NPZ (atomically) and return the path: every run as
+        :meth:`SimResult.npz_arrays <passivearm.sim.SimResult.npz_arrays>` under
+        ``run<i>__``, the other fields as JSON with their arrays (``data``'s maps, stick
+        frames...) as members (:mod:`passivearm.sim.saving`). :meth:`from_npz` reads it."""
+        arrays: dict[str, Any] = {}
+        for i, sim in enumerate(self.runs.values()):
+            arrays.update({f"run{i}__{k}": v for k, v in sim.npz_arrays().items()})
+        skeleton, tree = pack({
+            "name": self.name, "caption": self.caption, "kind": self.kind,
+            "runs": list(self.runs), "metrics": self.metrics, "params": self.params,
+            "data": self.data, "paper": self.paper, "notes": self.notes,
+            "figures": self.figures}, "experiment")
+        arrays.update(tree)
+        arrays["experiment"] = np.array(skeleton)
+        atomic_write(path, lambda f: np.savez(f, **arrays), mode="wb")
+        return Path(path)
+
+    @classmethod
+    def from_npz(cls, path) -> ExperimentResult:
+        """Read a result written by :meth:`to_npz` (the same runs, numbers and data);
+        :class:`~passivearm.errors.ConfigError` (one line) for a missing, truncated or
+        foreign file."""
+        d = read_npz(path, "ExperimentResult.to_npz", "experiment")
+        if "experiment" not in d:
+            raise ConfigError(f"{path} is not a passivearm experiment file (no 'experiment' "
+                              "member); write it with ExperimentResult.to_npz")
+        info = unpack(str(d["experiment"]), d)
+        runs = {name: SimResult.from_arrays(prefixed(d, f"run{i}__"), path)
+                for i, name in enumerate(info["runs"])}
+        return cls(name=info["name"], caption=info["caption"], kind=info["kind"], runs=runs,
+                   metrics=info["metrics"], params=info["params"], data=info["data"],
+                   paper=info["paper"], notes=info["notes"], figures=info["figures"])
+
+    def to_csv(self, path) -> Path:
+        """Write the metrics table (atomically) and return the path: one row per run and
+        metric, ``run,metric,value,unit,paper`` (units from
+        :data:`passivearm.experiments.metrics.METRIC_UNITS`, the paper's value where it
+        reports one). Each run's own table is its :meth:`SimResult.to_csv
+        <passivearm.sim.SimResult.to_csv>`."""
+        def cell(v):
+            if v is None:
+                return ""
+            if isinstance(v, (float, np.floating)):
+                return repr(float(v))
+            return str(v)
+
+        def write(f):
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(["run", "metric", "value", "unit", "paper"])
+            for run, metrics in self.metrics.items():
+                for name, value in metrics.items():
+                    w.writerow([run, name, cell(value), METRIC_UNITS.get(name, ""),
+                                cell(self.paper.get(run, {}).get(name))])
+
+        atomic_write(path, write)
+        return Path(path)
 
 
 #: name -> experiment function, in the order ``reproduce`` runs them

@@ -100,24 +100,14 @@ def _planar_tau(P, g, q, qd, qdd, work):
 
 
 def _planar_Y(arm, q, qd, qdd, friction):
-    from passivearm.model.planar import (
-        COM,
-        COULOMB,
-        COULOMB_VEL,
-        INERTIA,
-        LENGTH,
-        MASS,
-        N_PARAM,
-        ROTOR,
-        VISCOUS,
-    )
+    from passivearm.model.planar import COLUMNS, N_PARAM
 
     n = arm.n
     q = np.asarray(q, float)
     qd = np.asarray(qd, float)
     qdd = np.asarray(qdd, float)
     base = np.zeros((n, N_PARAM))
-    base[:, LENGTH] = arm.params[:, LENGTH]
+    base[:, COLUMNS["lengths"]] = arm.lengths
     g = arm.gravity
     work = np.empty((4, n))
     cols = []
@@ -125,8 +115,8 @@ def _planar_Y(arm, q, qd, qdd, friction):
     def unit(k, **vals):
         P = base.copy()
         for key, v in vals.items():
-            P[k, {"m": MASS, "c": COM, "I": INERTIA, "J": ROTOR, "D": VISCOUS,
-                  "F": COULOMB}[key]] = v
+            P[k, COLUMNS[{"m": "masses", "c": "com", "I": "inertia", "J": "rotor_inertia",
+                          "D": "viscous", "F": "coulomb"}[key]]] = v
         return _planar_tau(P, g, q, qd, qdd, work)
 
     col_m = [unit(k, m=1.0) for k in range(n)]
@@ -137,7 +127,7 @@ def _planar_Y(arm, q, qd, qdd, friction):
     if friction:
         blocks["D"] = [np.eye(n)[k] * qd[k] for k in range(n)]
         # the arm's own Coulomb model (F tanh(qd / v), v = 0: F sgn(qd)), per unit F
-        sgn = coulomb_friction(qd, 1.0, arm.params[:, COULOMB_VEL])
+        sgn = coulomb_friction(qd, 1.0, arm.parameters()["coulomb_velocity"])
         blocks["F"] = [np.eye(n)[k] * sgn[k] for k in range(n)]
     for blk in _PLANAR_BLOCKS if friction else _PLANAR_BLOCKS[:4]:
         cols.extend(blocks[blk])

@@ -9,6 +9,7 @@ law            the stacked coupling law (eq 8) and the singularity measure
 pid            eq (9) and its anti-windup bound
 reference      Step, Ramp, ConstantVelocity evaluated in place
 control        one control period: reference, eq (9), law (compositions only)
+limits         the motors' torque limits: the clip and the saturation flag
 dynamics       constrained dynamics with brakes, brake impact, RK4
 rollout        closed-loop rollouts, one and batched, specialised on n
 batch          the measure and the law over arrays of states and grids

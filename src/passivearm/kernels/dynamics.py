@@ -15,6 +15,7 @@ from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.linalg import solve_inplace, solve_inplace_n
 from passivearm.kernels.planar import planar_mass_bias_n
 
@@ -154,7 +155,8 @@ def planar_rk4_first_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
 @njit(cache=True, _nrt=False)
 def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsub, ws):
     """One sample-and-hold period without allocation: tau (r,) clipped to +-tau_max into
-    tau_full (n,) (zero on passive joints), then :func:`planar_rk4_core`.
+    tau_full (n,) (zero on passive joints; :func:`~passivearm.kernels.limits.clip_torque`),
+    then :func:`planar_rk4_core`.
 
     Returns 0, or 1 if tau is not finite (nothing done), or 2 if the state is not finite
     after the step.
@@ -163,15 +165,7 @@ def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsu
     for i in range(tau.shape[0]):
         if not math.isfinite(tau[i]):
             return 1
-    for i in range(n):
-        tau_full[i] = 0.0
-    for i in range(active.shape[0]):
-        t = tau[i]
-        if t > tau_max[i]:
-            t = tau_max[i]
-        elif t < -tau_max[i]:
-            t = -tau_max[i]
-        tau_full[active[i]] = t
+    clip_torque(tau, tau_max, active, tau_full)
     planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws)
     for i in range(n):
         if not (math.isfinite(q[i]) and math.isfinite(qd[i])):

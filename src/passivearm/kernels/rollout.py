@@ -6,6 +6,7 @@ passivearm.sim.rollout and passivearm.analysis.batch).
     (y_d, yd_d, ydd_d) = reference(t_k)                    (reference_kernel)
     ydd* = eq (9),  tau = eq (8) stacked                   (planar_control_step)
     tau clipped to the torque limits; saturated -> integral frozen next period
+                                                           (clip_torque)
     (q, qd) <- RK4 over dt_control with tau held          (planar_rk4_first)
 """
 
@@ -20,6 +21,7 @@ from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.control import control_step_for, planar_control_step
 from passivearm.kernels.dynamics import planar_rk4_first, rk4_first_for
 from passivearm.kernels.law import NONFINITE, OK
+from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.scratch import _B, _P, _TAU, _TP
 
@@ -91,26 +93,16 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
                     band = d
             if band < 1e-9:
                 band = 1e-9
-        sat = False
-        for i in range(n):
-            tau_full[i] = 0.0
+        saturated = clip_torque(tau, tau_max, active, tau_full)  # the engines' clip
         err = 0.0
         for i in range(r):
-            c = tau[i]
-            if c > tau_max[i]:
-                c = tau_max[i]
-                sat = True
-            elif c < -tau_max[i]:
-                c = -tau_max[i]
-                sat = True
+            c = tau_full[active[i]]
             tau[i] = c
-            tau_full[active[i]] = c
             if abs(c) > peak:
                 peak = abs(c)
             e = abs(y_d[i] - y[i])
             if e > err:
                 err = e
-        saturated = sat
         if err > max_err:
             max_err = err
         if err > band:

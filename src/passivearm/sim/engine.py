@@ -15,6 +15,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from passivearm.errors import ActuationError
+from passivearm.kernels.limits import clip_torque
+
 
 @runtime_checkable
 class Engine(Protocol):
@@ -72,7 +75,25 @@ class EngineBase:
         return mask
 
     def clip(self, tau) -> tuple[np.ndarray, bool]:
-        """tau clipped to the torque limits, and whether it was."""
-        tau = np.asarray(tau, dtype=float)
-        c = np.clip(tau, -self._tmax, self._tmax)
-        return c, bool(np.any(c != tau))
+        """tau (r,) N m clipped to the torque limits, and whether it was (the compiled
+        rollouts' clip, :func:`passivearm.kernels.limits.clip_torque`)."""
+        return clip_torques(tau, self._tmax)
+
+
+def clip_torques(tau, tau_max) -> tuple[np.ndarray, bool]:
+    """(tau clipped to +-tau_max, whether any torque changed): tau (r,) N m, tau_max (r,)
+    N m (inf: no limit; a scalar on either side is taken for every motor).
+    :class:`ActuationError` if the lengths differ. The one clip
+    (:func:`passivearm.kernels.limits.clip_torque`)."""
+    tau_max = np.asarray(tau_max, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if tau_max.ndim == 0:
+        tau_max = np.full(tau.shape if tau.ndim else (1,), float(tau_max))
+    if tau.ndim == 0:
+        tau = np.full(tau_max.shape, float(tau))
+    if tau.shape != tau_max.shape:
+        raise ActuationError(f"torque has shape {tau.shape}; the arm has {tau_max.size} "
+                             "motors")
+    out = np.empty(tau_max.shape)
+    saturated = clip_torque(tau, tau_max, np.arange(tau_max.size), out)
+    return out, bool(saturated)

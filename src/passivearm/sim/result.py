@@ -175,6 +175,11 @@ class SimResult:
 
     def to_csv(self, path) -> Path:
         """Write a CSV (one header row with units, a comment row with the config)."""
+        return self._write_csv(path)
+
+    def _write_csv(self, path, extra: dict | None = None) -> Path:
+        """:meth:`to_csv` with ``extra`` keys added to the comment row's JSON (the result
+        types built on a run, e.g. :class:`passivearm.motion.run.PTPRun`, put theirs there)."""
         head, table = self.columns()
 
         def write(f):
@@ -185,7 +190,8 @@ class SimResult:
                 "arm_spec": self.arm_spec,
                 "status": self._status_dict(),
                 "signals": {k: [int(np.asarray(v).reshape(self.t.size, -1).shape[1]),
-                                str(np.asarray(v).dtype)] for k, v in self.signals.items()}}))
+                                str(np.asarray(v).dtype)] for k, v in self.signals.items()},
+                **(extra or {})}))
                     + "\n")
             f.write(",".join(head) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
@@ -195,6 +201,13 @@ class SimResult:
 
     def to_npz(self, path) -> Path:
         """Write every array and the names and config to an NPZ."""
+        arrays: dict[str, Any] = dict(self.npz_arrays())
+        atomic_write(path, lambda f: np.savez(f, **arrays), mode="wb")
+        return Path(path)
+
+    def npz_arrays(self) -> dict[str, np.ndarray]:
+        """What :meth:`to_npz` writes, as ``{key: array}`` (the result types that hold runs
+        store them with these keys under a prefix; :meth:`from_arrays` reads them back)."""
         arrays: dict[str, Any] = {k: getattr(self, k) for k in (
             "t", "q", "qd", "tau", "locked", "measure", "p", "ref")}
         names: dict[str, Any] = {"joint_names": np.array(self.joint_names), "coord_names":
@@ -206,8 +219,7 @@ class SimResult:
         if self.arm_spec is not None:
             names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
         sigs: dict[str, Any] = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
-        atomic_write(path, lambda f: np.savez(f, **arrays, **names, **sigs), mode="wb")
-        return Path(path)
+        return {**arrays, **names, **sigs}
 
     def _status_dict(self):
         return None if self.status is None else self.status.as_dict()
@@ -222,27 +234,30 @@ class SimResult:
     def from_npz(cls, path) -> SimResult:
         """Read a result written by :meth:`to_npz`; :class:`~passivearm.errors.ConfigError`
         (one line) for a missing, truncated or foreign file."""
-        path = _existing(path)
+        return cls.from_arrays(read_npz(path), path)
+
+    @classmethod
+    def from_arrays(cls, d: dict, path="the file") -> SimResult:
+        """The result whose :meth:`npz_arrays` are ``d``; ConfigError naming ``path`` if
+        keys are missing."""
         try:
-            with np.load(path, allow_pickle=False) as d:
-                extra: dict[str, Any] = {}
-                if "joint_kinds" in d.files:
-                    extra = {"joint_kinds": tuple(d["joint_kinds"].tolist()),
-                             "active": tuple(int(i) for i in d["active"])}
-                if "arm_spec" in d.files:
-                    extra["arm_spec"] = json.loads(str(d["arm_spec"]))
-                return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p",
-                                                 "ref")},
-                           locked=d["locked"].astype(bool),
-                           joint_names=tuple(d["joint_names"].tolist()),
-                           coord_names=tuple(d["coord_names"].tolist()),
-                           controlled=tuple(d["controlled"].tolist()),
-                           meta=json.loads(str(d["meta"])),
-                           status=cls._status_from(json.loads(str(d["status"]))
-                                                   if "status" in d.files else None), **extra,
-                           signals={k[len("signal__"):]: d[k] for k in d.files
-                                    if k.startswith("signal__")})
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+            extra: dict[str, Any] = {}
+            if "joint_kinds" in d:
+                extra = {"joint_kinds": tuple(d["joint_kinds"].tolist()),
+                         "active": tuple(int(i) for i in d["active"])}
+            if "arm_spec" in d:
+                extra["arm_spec"] = json.loads(str(d["arm_spec"]))
+            return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
+                       locked=d["locked"].astype(bool),
+                       joint_names=tuple(d["joint_names"].tolist()),
+                       coord_names=tuple(d["coord_names"].tolist()),
+                       controlled=tuple(d["controlled"].tolist()),
+                       meta=json.loads(str(d["meta"])),
+                       status=cls._status_from(json.loads(str(d["status"]))
+                                               if "status" in d else None), **extra,
+                       signals={k[len("signal__"):]: d[k] for k in d
+                                if k.startswith("signal__")})
+        except (ValueError, KeyError) as e:
             why = " ".join(str(e).split())[:120] or type(e).__name__
             raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
                               "it again with SimResult.to_npz") from None
@@ -251,16 +266,7 @@ class SimResult:
     def from_csv(cls, path) -> SimResult:
         """Read a result written by :meth:`to_csv`; :class:`~passivearm.errors.ConfigError`
         (one line) for a truncated or foreign file."""
-        path = _existing(path)
-        try:
-            with open(path) as f:
-                info = json.loads(f.readline()[2:])
-                f.readline()
-                table = np.loadtxt(f, delimiter=",", ndmin=2)
-        except (OSError, ValueError, UnicodeDecodeError) as e:
-            why = " ".join(str(e).split())[:120] or type(e).__name__
-            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
-                              "it again with SimResult.to_csv") from None
+        info, table = read_run_csv(path)
         joints, coords = tuple(info["joint_names"]), tuple(info["coord_names"])
         ctrl = tuple(info["controlled"])
         n, k, c = len(joints), len(coords), len(ctrl)
@@ -285,6 +291,39 @@ class SimResult:
         """Read a result written by :meth:`to_npz` or :meth:`to_csv` (by the suffix)."""
         path = _existing(path)
         return cls.from_npz(path) if path.suffix == ".npz" else cls.from_csv(path)
+
+
+def read_npz(path, writer: str = "SimResult.to_npz", what: str = "run") -> dict[str, np.ndarray]:
+    """Every array of the NPZ at ``path``, loaded (no pickles);
+    :class:`~passivearm.errors.ConfigError` (one line, naming the kind of file ``what`` and
+    ``writer``, what writes such files) for a missing, truncated or foreign file."""
+    path = _existing(path)
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            return {k: d[k] for k in d.files}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        why = " ".join(str(e).split())[:120] or type(e).__name__
+        raise ConfigError(f"{path} is not a complete passivearm {what} file ({why}); write "
+                          f"it again with {writer}") from None
+
+
+def read_run_csv(path) -> tuple[dict, np.ndarray]:
+    """(the comment row's JSON, the table) of a CSV written by :meth:`SimResult.to_csv`;
+    ConfigError (one line) for a truncated or foreign file."""
+    path = _existing(path)
+    try:
+        with open(path) as f:
+            info = json.loads(f.readline()[2:])
+            f.readline()
+            table = np.loadtxt(f, delimiter=",", ndmin=2)
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        why = " ".join(str(e).split())[:120] or type(e).__name__
+        raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
+                          "it again with SimResult.to_csv") from None
+    if not isinstance(info, dict):
+        raise ConfigError(f"{path} is not a passivearm run file (no JSON header); write it "
+                          "again with SimResult.to_csv")
+    return info, table
 
 
 def _existing(path) -> Path:

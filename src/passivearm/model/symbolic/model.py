@@ -161,18 +161,7 @@ def symbolic_arm(arm) -> SymbolicArm:
 
 # -- planar -----------------------------------------------------------------------------------
 def _planar(arm) -> SymbolicArm:
-    from passivearm.model.planar import (
-        COM,
-        COULOMB,
-        COULOMB_VEL,
-        INERTIA,
-        LENGTH,
-        MASS,
-        ROTOR,
-        VISCOUS,
-    )
-
-    P = np.asarray(arm.params, float)
+    P = arm.parameters()  # the table's columns by name (PlanarArm.parameters)
     g = np.asarray(arm.gravity, float)
     n = arm.n
     q = ca.SX.sym("q", n)
@@ -188,17 +177,17 @@ def _planar(arm) -> SymbolicArm:
     b = ca.SX.zeros(n, 1)
     base = ca.SX.zeros(2, 1)
     for k in range(n):
-        Ck = base + P[k, COM] * ca.vertcat(c[k], s[k])
+        Ck = base + P["com"][k] * ca.vertcat(c[k], s[k])
         Jk = ca.jacobian(Ck, q)
         wk = ca.DM([1.0 if i <= k else 0.0 for i in range(n)])
-        M += P[k, MASS] * ca.mtimes(Jk.T, Jk) + P[k, INERTIA] * ca.mtimes(wk, wk.T)
-        b += P[k, MASS] * ca.mtimes(Jk.T, _jdqd(Jk, q, qd) - ca.DM(g))
-        base = base + P[k, LENGTH] * ca.vertcat(c[k], s[k])
+        M += P["masses"][k] * ca.mtimes(Jk.T, Jk) + P["inertia"][k] * ca.mtimes(wk, wk.T)
+        b += P["masses"][k] * ca.mtimes(Jk.T, _jdqd(Jk, q, qd) - ca.DM(g))
+        base = base + P["lengths"][k] * ca.vertcat(c[k], s[k])
     tip = base
     for i in range(n):
-        M[i, i] += P[i, ROTOR]
-        b[i] += P[i, VISCOUS] * qd[i]
-        F, v = P[i, COULOMB], P[i, COULOMB_VEL]
+        M[i, i] += P["rotor_inertia"][i]
+        b[i] += P["viscous"][i] * qd[i]
+        F, v = P["coulomb"][i], P["coulomb_velocity"][i]
         if F != 0.0:
             b[i] += F * (ca.tanh(qd[i] / v) if v > 0.0 else ca.sign(qd[i]))
     frames = {"tip": lambda: ca.vertcat(tip, 0)}

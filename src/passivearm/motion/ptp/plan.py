@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -51,17 +52,41 @@ class Phase:
     def as_dict(self) -> dict:
         """JSON-ready summary (the reference is described, not serialised)."""
         ref = None
-        if isinstance(self.reference, Quintic):
-            ref = {"type": "quintic", "t0": self.reference.t0,
-                   "duration": self.reference.duration, "start": self.reference.y0.tolist(),
-                   "target": self.reference.y1.tolist(), "end_velocity":
-                   self.reference.v1.tolist()}
-        elif isinstance(self.reference, tuple):
-            ref = {"type": str(self.reference[0]), "value": float(self.reference[1]),
-                   "duration": float(self.reference[2])}
+        r = self.reference
+        if isinstance(r, Quintic):
+            ref = {"type": "quintic", "t0": r.t0, "duration": r.duration,
+                   "start": r.y0.tolist(), "start_velocity": r.v0.tolist(),
+                   "start_acceleration": r.a0.tolist(), "target": r.y1.tolist(),
+                   "end_velocity": r.v1.tolist()}
+        elif isinstance(r, tuple):
+            ref = {"type": str(r[0]), "value": float(r[1]), "duration": float(r[2])}
+        elif r is not None:
+            ref = {"type": "description", "text": repr(r)}
         return {"kind": self.kind, "t_start": self.t_start, "t_end": self.t_end,
                 "locked": list(self.locked), "controlled": list(self.controlled),
                 "reference": ref}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Phase:
+        """The phase :meth:`as_dict` described: a :class:`Quintic` reference is rebuilt
+        exactly, a planned one as its (type, value, duration) tuple, another kind as its
+        description text."""
+        ref = d.get("reference")
+        if ref is not None:
+            if ref["type"] == "quintic":
+                y0 = np.asarray(ref["start"], float)
+                ref = Quintic(float(ref["t0"]), float(ref["duration"]), y0,
+                              np.asarray(ref.get("start_velocity", np.zeros_like(y0)), float),
+                              np.asarray(ref.get("start_acceleration", np.zeros_like(y0)),
+                                         float),
+                              np.asarray(ref["target"], float),
+                              np.asarray(ref["end_velocity"], float))
+            elif ref["type"] == "description":
+                ref = ref["text"]
+            else:
+                ref = (ref["type"], float(ref["value"]), float(ref["duration"]))
+        return cls(float(d["t_start"]), float(d["t_end"]), tuple(d["locked"]),
+                   tuple(d["controlled"]), ref, d.get("kind", ""))
 
 
 @dataclass(frozen=True)
@@ -77,6 +102,25 @@ class PTPPlan:
     q_goal: np.ndarray
     segments: tuple[Segment, ...]
     schedule: tuple[Phase, ...] = field(default=())
+
+    def as_dict(self) -> dict:
+        """Plain data (lists, numbers, strings) that :meth:`from_dict` rebuilds the plan
+        from exactly: goal m, q_start and q_goal rad, segments, schedule."""
+        return {"goal": np.asarray(self.goal).tolist(),
+                "q_start": np.asarray(self.q_start).tolist(),
+                "q_goal": np.asarray(self.q_goal).tolist(),
+                "segments": [dataclasses.asdict(s) for s in self.segments],
+                "schedule": [p.as_dict() for p in self.schedule]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> PTPPlan:
+        """The plan :meth:`as_dict` described."""
+        return cls(np.asarray(d["goal"], float), np.asarray(d["q_start"], float),
+                   np.asarray(d["q_goal"], float),
+                   tuple(Segment(str(s["kind"]), int(s["joint"]), float(s["target"]),
+                                 bool(s["catch"]), float(s["velocity"]), float(s["nominal"]))
+                         for s in d["segments"]),
+                   tuple(Phase.from_dict(p) for p in d["schedule"]))
 
     @property
     def duration(self) -> float:

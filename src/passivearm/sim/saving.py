@@ -1,0 +1,96 @@
+"""Nested result data in one NPZ: the part of the save vocabulary (docs/design.md, "Saving")
+that the result types holding more than one run share.
+
+    skeleton, arrays = pack(value, "data")      # skeleton: JSON text, arrays: {key: ndarray}
+    value == unpack(skeleton, arrays)           # the same structure, the same numbers
+
+``value`` is any nesting of dicts, lists, tuples, numpy arrays, numbers (NaN and inf kept),
+strings, booleans, None and paths; every array is stored as an NPZ member (bit for bit, no
+pickle), everything else in the JSON skeleton (floats as their shortest exact repr).
+Anything else raises :class:`~passivearm.errors.ConfigError` naming where it sits, so a
+result is never saved with a part silently dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path, PurePath
+from typing import Any
+
+import numpy as np
+
+from passivearm.errors import ConfigError
+
+
+def pack(value, prefix: str) -> tuple[str, dict[str, np.ndarray]]:
+    """(JSON skeleton, {``prefix``__a<k>: array}) of ``value`` (module doc)."""
+    arrays: dict[str, np.ndarray] = {}
+
+    def enc(x, where):
+        if x is None or isinstance(x, (bool, str)):
+            return x
+        if isinstance(x, (int, np.integer)) and not isinstance(x, np.bool_):
+            return int(x)
+        if isinstance(x, np.bool_):
+            return bool(x)
+        if isinstance(x, (float, np.floating)):
+            x = float(x)
+            return x if math.isfinite(x) else {"__float__": repr(x)}
+        if isinstance(x, np.ndarray):
+            if x.dtype == object:
+                raise ConfigError(f"cannot save {where}: an array of Python objects; store "
+                                  "numbers or strings")
+            key = f"{prefix}__a{len(arrays)}"
+            arrays[key] = x
+            return {"__array__": key}
+        if isinstance(x, PurePath):
+            return {"__path__": str(x)}
+        if isinstance(x, tuple):
+            return {"__tuple__": [enc(v, f"{where}[{i}]") for i, v in enumerate(x)]}
+        if isinstance(x, list):
+            return [enc(v, f"{where}[{i}]") for i, v in enumerate(x)]
+        if isinstance(x, dict):
+            if all(isinstance(k, str) and not k.startswith("__") for k in x):
+                return {k: enc(v, f"{where}[{k!r}]") for k, v in x.items()}
+            return {"__items__": [[enc(k, f"{where} key"), enc(v, f"{where}[{k!r}]")]
+                                  for k, v in x.items()]}
+        raise ConfigError(f"cannot save {where}: a {type(x).__name__} (store dicts, lists, "
+                          "tuples, arrays, numbers, strings or paths)")
+
+    return json.dumps(enc(value, prefix), allow_nan=False), arrays
+
+
+def unpack(skeleton: str, arrays: dict[str, np.ndarray]) -> Any:
+    """The value :func:`pack` made ``skeleton`` and ``arrays`` from."""
+
+    def dec(x):
+        if isinstance(x, list):
+            return [dec(v) for v in x]
+        if isinstance(x, dict):
+            if "__array__" in x:
+                return arrays[x["__array__"]]
+            if "__float__" in x:
+                return float(x["__float__"])
+            if "__path__" in x:
+                return Path(x["__path__"])
+            if "__tuple__" in x:
+                return tuple(dec(v) for v in x["__tuple__"])
+            if "__items__" in x:
+                return {_hashable(dec(k)): dec(v) for k, v in x["__items__"]}
+            return {k: dec(v) for k, v in x.items()}
+        return x
+
+    return dec(json.loads(skeleton))
+
+
+def _hashable(k):
+    return tuple(_hashable(v) for v in k) if isinstance(k, list) else k
+
+
+def prefixed(arrays: dict[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
+    """The members of ``arrays`` stored under ``prefix`` (``prefix`` stripped)."""
+    return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+
+__all__ = ["pack", "prefixed", "unpack"]
