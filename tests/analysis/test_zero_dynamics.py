@@ -96,3 +96,33 @@ def test_advise_prefers_the_set_whose_zero_dynamics_do_not_diverge():
     assert kinds[("tool.x",)] == "divergent"
     assert ("tool.x",) in kinds and best.controlled != ("tool.x",)
     assert "wins" in adv.why
+
+
+def test_zero_dynamics_and_advice_save_and_read_back(tmp_path):
+    """to_npz / from_npz keep every field (complex eigenvalues, nested candidates) exactly:
+    the read-back pendulum frequency is still sqrt(W2) / 2 pi; to_csv ranks like the
+    advice."""
+    import csv
+
+    from passivearm.analysis.advise import Advice
+    from passivearm.analysis.zero_dynamics import ZeroDynamics
+    from passivearm.errors import ConfigError
+
+    a = arm()
+    hang = zero_dynamics(a, ["shoulder"], np.array([0.0, 0.0]), horizon=0.5)
+    back = ZeroDynamics.from_npz(hang.to_npz(tmp_path / "zd.npz"))
+    np.testing.assert_array_equal(back.eigenvalues, hang.eigenvalues)
+    assert back.eigenvalues.dtype == hang.eigenvalues.dtype
+    np.testing.assert_allclose(back.frequencies, [np.sqrt(W2) / (2 * np.pi)], rtol=1e-6)
+    assert back.kind == hang.kind and back.controlled == hang.controlled
+    assert back.describe() == hang.describe()
+    adv = advise(a, q0=np.array([0.2, 0.3]), frame="tool", horizon=0.5)
+    got = Advice.from_npz(adv.to_npz(tmp_path / "advice.npz"))
+    assert got.table() == adv.table() and got.why == adv.why
+    assert got.best.controlled == adv.best.controlled
+    np.testing.assert_array_equal(got.best.zd.eigenvalues, adv.best.zd.eigenvalues)
+    rows = list(csv.DictReader(adv.to_csv(tmp_path / "advice.csv").open()))
+    assert [r["controlled"] for r in rows] == [" ".join(c.controlled) for c in adv.candidates]
+    assert float(rows[0]["score"]) == adv.best.score
+    with pytest.raises(ConfigError, match="holds no Advice"):
+        Advice.from_npz(tmp_path / "zd.npz")

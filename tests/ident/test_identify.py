@@ -122,6 +122,23 @@ def test_identification_round_trip(tmp_path):
     assert np.all(e_id <= 2 * e_true), (e_id, e_true)
     e_nominal = fig4_errors(nominal, plant)
     assert np.all(e_id < e_nominal)  # and better than the unidentified nominal model
+    # the save vocabulary: the same estimates, map and arm back; the table with the numbers
+    from passivearm.ident.estimate import Identification
+
+    back = Identification.from_npz(idn.to_npz(tmp_path / "ident.npz"))
+    assert back.names == idn.names and back.rows == idn.rows
+    np.testing.assert_array_equal(back.estimates, idn.estimates)
+    np.testing.assert_array_equal(back.std_errors, idn.std_errors)
+    np.testing.assert_array_equal(back.base.K, idn.base.K)
+    np.testing.assert_array_equal(back.arm.params, idn.arm.params)
+    q, qd = np.array([0.3, 1.1]), np.array([0.5, -0.2])
+    for a, b in zip(back.arm.mass_and_bias(q, qd), idn.arm.mass_and_bias(q, qd), strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(back.base.of(back.regressor.values),
+                                  idn.base.of(idn.regressor.values))
+    rows = (idn.to_csv(tmp_path / "ident.csv")).read_text().splitlines()
+    assert rows[0] == "parameter,estimate,std_error,relative_std_error"
+    assert float(rows[1].rsplit(",", 3)[1]) == idn.estimates[0]
 
 
 def test_identify_cli_and_bad_data(tmp_path, capsys):

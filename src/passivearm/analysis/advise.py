@@ -31,9 +31,11 @@ infeasible. Within a tier, by the score
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -41,6 +43,7 @@ from passivearm.analysis.zero_dynamics import ZeroDynamics, zero_dynamics
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, PassiveArmError
 from passivearm.sim.result import _jsonable, atomic_write
+from passivearm.sim.saving import SavesFields
 
 #: |mu| below which a set is infeasible (10 x the law's default threshold)
 MU_MIN = 1e-2
@@ -90,7 +93,7 @@ class Candidate:
 
 
 @dataclass(frozen=True)
-class Advice:
+class Advice(SavesFields):
     """The ranking of :func:`advise`: ``candidates`` best first, ``why`` (why the top set
     wins), the posture(s) used and the settings."""
 
@@ -121,8 +124,29 @@ class Advice:
                 "postures": self.postures, "settings": self.settings, "why": self.why,
                 "candidates": [c.as_dict() for c in self.candidates]}
 
+    _SAVE_TYPES = (Candidate, ZeroDynamics)  # to_npz / from_npz (sim.saving.SavesFields)
+
     def to_json(self, path) -> None:
         atomic_write(path, lambda f: json.dump(_jsonable(self.as_dict()), f, indent=1))
+
+    def to_csv(self, path) -> Path:
+        """Write the ranking (atomically), one row per candidate, best first: rank, tier,
+        score, controlled, kind, frame, axis_distance [m], measure [1], min_measure [1],
+        zero_dynamics, growth_rate [1/s], torque_ratio [1], reason; returns the path."""
+        def write(f):
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(["rank", "tier", "score", "controlled", "kind", "frame",
+                        "axis_distance [m]", "measure [1]", "min_measure [1]",
+                        "zero_dynamics", "growth_rate [1/s]", "torque_ratio [1]", "reason"])
+            for i, c in enumerate(self.candidates):
+                w.writerow([i + 1, c.tier, repr(float(c.score)), " ".join(c.controlled),
+                            c.kind, c.frame or "", repr(float(c.axis_distance)),
+                            repr(float(c.measure)), repr(float(c.min_measure)),
+                            c.zd.kind if c.zd is not None else "", repr(float(c.growth_rate)),
+                            repr(float(c.torque_ratio)), c.reason])
+
+        atomic_write(path, write)
+        return Path(path)
 
 
 def end_effector_frame(arm) -> str:

@@ -42,13 +42,14 @@ import numpy as np
 
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, KinematicSingularityError
+from passivearm.sim.saving import SavesFields
 
 #: kinds of zero dynamics
 KINDS = ("divergent", "oscillatory", "stable", "marginal")
 
 
 @dataclass(frozen=True)
-class ZeroDynamics:
+class ZeroDynamics(SavesFields):
     """The linearised zero dynamics of one controlled set at one posture (module doc).
 
     Attributes
@@ -67,6 +68,8 @@ class ZeroDynamics:
     torque_margin : 1 - torque_ratio.  min_measure : min |mu| over the swing.
     excursion : max |q_p(t) - q_p(0)| over the swing, rad.  horizon : s.
     swing_ok : the swing stayed finite and away from the singularity (|mu| >= 1e-3).
+
+    Saved with ``to_npz(path)`` and read with ``ZeroDynamics.from_npz(path)``.
     """
 
     controlled: tuple

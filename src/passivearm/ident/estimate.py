@@ -25,6 +25,7 @@ at t_k sees.
 
 from __future__ import annotations
 
+import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +43,9 @@ from passivearm.ident.regressor import (
 )
 from passivearm.ident.urdf_out import urdf_from_standard
 from passivearm.model.armfile import arm_text
-from passivearm.sim.result import SimResult, atomic_write
+from passivearm.model.describe import arm_from_spec, describe_arm
+from passivearm.sim.result import SimResult, atomic_write, read_npz
+from passivearm.sim.saving import pack, unpack
 
 
 @dataclass
@@ -151,6 +154,60 @@ class Identification:
                 "standard_parameters": dict(zip(self.regressor.names,
                                                 map(float, self.standard), strict=True)),
                 **self.info}
+
+    # -- the save vocabulary (docs/design.md, "Saving") -----------------------------------
+    def to_npz(self, path) -> Path:
+        """Write the whole identification to an NPZ (atomically) and return the path: the
+        estimates, their standard errors, the base-parameter map, the regressor's names and
+        prior values, and both arms (the prior and the identified one) as
+        :func:`~passivearm.model.describe.describe_arm` data. :meth:`from_npz` reads it."""
+        prior, found = describe_arm(self.regressor.arm), describe_arm(self.arm)
+        if prior is None or found is None:
+            raise ConfigError("this identification's arm cannot be described as data; write "
+                              "it with save(out_dir) (JSON and the arm file)")
+        b, r = self.base, self.regressor
+        skeleton, arrays = pack({
+            "names": self.names, "estimates": self.estimates, "std_errors": self.std_errors,
+            "condition_number": self.condition_number, "residual": self.residual,
+            "rows": self.rows, "standard": self.standard, "info": self.info, "arm": found,
+            "base": {"keep": b.keep, "dep": b.dep, "K": b.K, "zero": b.zero,
+                     "names": b.names},
+            "regressor": {"arm": prior, "names": r.names, "values": r.values,
+                          "kind": r.kind, "friction": r.friction}}, "ident")
+        data = {**arrays, "identification": np.array(skeleton)}
+        atomic_write(path, lambda f: np.savez(f, **data), mode="wb")
+        return Path(path)
+
+    @classmethod
+    def from_npz(cls, path) -> Identification:
+        """Read an identification written by :meth:`to_npz` (the same numbers; the arms
+        rebuilt with :func:`~passivearm.model.describe.arm_from_spec`)."""
+        d = read_npz(path, "Identification.to_npz", "identification")
+        if "identification" not in d:
+            raise ConfigError(f"{path} is not a passivearm identification file; write it "
+                              "with Identification.to_npz")
+        v = unpack(str(d["identification"]), d)
+        b, r = v["base"], v["regressor"]
+        return cls(tuple(v["names"]), v["estimates"], v["std_errors"],
+                   float(v["condition_number"]), float(v["residual"]), int(v["rows"]),
+                   BaseParameters(b["keep"], b["dep"], b["K"], b["zero"], tuple(b["names"])),
+                   Regressor(arm_from_spec(r["arm"]), tuple(r["names"]), r["values"],
+                             r["kind"], bool(r["friction"])),
+                   v["standard"], arm_from_spec(v["arm"]), v["info"])
+
+    def to_csv(self, path) -> Path:
+        """Write the base-parameter table (atomically) and return the path: ``parameter,
+        estimate,std_error,relative_std_error`` (each base parameter a combination of
+        standard parameters in SI units, named as in :attr:`names`)."""
+        def write(f):
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(["parameter", "estimate", "std_error", "relative_std_error"])
+            for row in self.table():
+                w.writerow([row["parameter"], repr(row["estimate"]), repr(row["std_error"]),
+                            repr(row["relative_std_error"])])
+
+        atomic_write(path, write)
+        return Path(path)
 
     def save(self, out_dir) -> list[Path]:
         """Write ``identification.json`` and the arm file (``arm.toml`` for a planar arm,

@@ -4,15 +4,18 @@ that the result types holding more than one run share.
     skeleton, arrays = pack(value, "data")      # skeleton: JSON text, arrays: {key: ndarray}
     value == unpack(skeleton, arrays)           # the same structure, the same numbers
 
-``value`` is any nesting of dicts, lists, tuples, numpy arrays, numbers (NaN and inf kept),
-strings, booleans, None and paths; every array is stored as an NPZ member (bit for bit, no
-pickle), everything else in the JSON skeleton (floats as their shortest exact repr).
+``value`` is any nesting of dicts, lists, tuples, numpy arrays, numbers (NaN and inf kept,
+complex numbers too), strings, booleans, None, paths and dataclasses (rebuilt by
+:func:`unpack` from the ``types`` it is given); every array is stored as an NPZ member (bit
+for bit, no pickle), everything else in the JSON skeleton (floats as their shortest exact
+repr). :class:`SavesFields` gives a dataclass ``to_npz`` / ``from_npz`` this way.
 Anything else raises :class:`~passivearm.errors.ConfigError` naming where it sits, so a
 result is never saved with a part silently dropped.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path, PurePath
@@ -21,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from passivearm.errors import ConfigError
+from passivearm.sim.result import atomic_write, read_npz
 
 
 def pack(value, prefix: str) -> tuple[str, dict[str, np.ndarray]]:
@@ -37,6 +41,12 @@ def pack(value, prefix: str) -> tuple[str, dict[str, np.ndarray]]:
         if isinstance(x, (float, np.floating)):
             x = float(x)
             return x if math.isfinite(x) else {"__float__": repr(x)}
+        if isinstance(x, (complex, np.complexfloating)):
+            return {"__complex__": [enc(x.real, where), enc(x.imag, where)]}
+        if dataclasses.is_dataclass(x) and not isinstance(x, type):
+            return {"__dataclass__": type(x).__name__,
+                    "fields": {f.name: enc(getattr(x, f.name), f"{where}.{f.name}")
+                               for f in dataclasses.fields(x)}}
         if isinstance(x, np.ndarray):
             if x.dtype == object:
                 raise ConfigError(f"cannot save {where}: an array of Python objects; store "
@@ -61,8 +71,10 @@ def pack(value, prefix: str) -> tuple[str, dict[str, np.ndarray]]:
     return json.dumps(enc(value, prefix), allow_nan=False), arrays
 
 
-def unpack(skeleton: str, arrays: dict[str, np.ndarray]) -> Any:
-    """The value :func:`pack` made ``skeleton`` and ``arrays`` from."""
+def unpack(skeleton: str, arrays: dict[str, np.ndarray], types=()) -> Any:
+    """The value :func:`pack` made ``skeleton`` and ``arrays`` from; ``types``: the
+    dataclasses it may hold (ConfigError for another)."""
+    known = {t.__name__: t for t in types}
 
     def dec(x):
         if isinstance(x, list):
@@ -72,6 +84,15 @@ def unpack(skeleton: str, arrays: dict[str, np.ndarray]) -> Any:
                 return arrays[x["__array__"]]
             if "__float__" in x:
                 return float(x["__float__"])
+            if "__complex__" in x:
+                re, im = (dec(v) for v in x["__complex__"])
+                return complex(re, im)
+            if "__dataclass__" in x:
+                cls = known.get(x["__dataclass__"])
+                if cls is None:
+                    raise ConfigError(f"the file holds a {x['__dataclass__']}, which this reader "
+                                      "does not expect; read it with the class that wrote it")
+                return cls(**{k: dec(v) for k, v in x["fields"].items()})
             if "__path__" in x:
                 return Path(x["__path__"])
             if "__tuple__" in x:
@@ -93,4 +114,28 @@ def prefixed(arrays: dict[str, np.ndarray], prefix: str) -> dict[str, np.ndarray
     return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
 
 
-__all__ = ["pack", "prefixed", "unpack"]
+class SavesFields:
+    """``to_npz`` / ``from_npz`` for a dataclass whose fields :func:`pack` stores; the
+    dataclasses nested in its fields are listed in ``_SAVE_TYPES``."""
+
+    _SAVE_TYPES: tuple = ()
+
+    def to_npz(self, path) -> Path:
+        """Write every field to an NPZ (atomically; module doc); returns the path."""
+        skeleton, arrays = pack(self, "fields")
+        data: dict[str, Any] = {**arrays, "fields": np.array(skeleton)}
+        atomic_write(path, lambda f: np.savez(f, **data), mode="wb")
+        return Path(path)
+
+    @classmethod
+    def from_npz(cls, path):
+        """Read what :meth:`to_npz` wrote (the same field values); ConfigError otherwise."""
+        name = cls.__name__
+        d = read_npz(path, f"{name}.to_npz", name)
+        value = unpack(str(d["fields"]), d, (cls, *cls._SAVE_TYPES)) if "fields" in d else None
+        if not isinstance(value, cls):
+            raise ConfigError(f"{path} holds no {name}; write it with {name}.to_npz")
+        return value
+
+
+__all__ = ["SavesFields", "pack", "prefixed", "unpack"]
