@@ -4,6 +4,7 @@ API and derivation in passivearm.sim.dynamics).
     locked brake:  M_ff qdd_f = tau_f - b_f,  qdd_L = 0        (constrained_qdd)
     impact:        M_ff qd_f+ = (M qd-)_f,    qd_L+ = 0        (impact_velocity)
     RK4 of the planar arm with tau held over h                 (planar_rk4_*)
+    RK4's stages and weighted sum, once                        (rk4_stage, rk4_update)
 """
 
 from __future__ import annotations
@@ -65,6 +66,24 @@ def impact_velocity(M, qd, locked, out, A):
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def rk4_stage(c, q, qd, kq, kv, qt, vt):
+    """The state of an RK4 stage, (qt, vt) = (q, qd) + c (kq, kv), with c = h/2 or h and
+    (kq, kv) the previous stage's slopes; returns c (the stage's time offset, s). The one
+    copy of the tableau's stages (the planar RK4 here and the effects plant of kernels.hw)."""
+    for i in range(q.shape[0]):
+        qt[i] = q[i] + c * kq[i]
+        vt[i] = qd[i] + c * kv[i]
+    return c
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def rk4_update(h, x, k1, k2, k3, k4):
+    """x <- x + h/6 (k1 + 2 k2 + 2 k3 + k4) in place: the RK4 step's weighted sum."""
+    for i in range(x.shape[0]):
+        x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def _planar_deriv_n(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
     planar_mass_bias_n(n, P, g, q, qd, M, b, work)
     constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
@@ -114,22 +133,18 @@ def _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
             _planar_deriv_n(n, P, g, q, qd, tau_full, locked, k1v, M, b, A, work)
         for i in range(n):
             k1q[i] = qd[i]
-            qt[i] = q[i] + 0.5 * h * qd[i]
-            vt[i] = qd[i] + 0.5 * h * k1v[i]
+        rk4_stage(0.5 * h, q, qd, k1q, k1v, qt, vt)
         _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k2v, M, b, A, work)
         for i in range(n):
             k2q[i] = vt[i]
-            qt[i] = q[i] + 0.5 * h * vt[i]
-            vt[i] = qd[i] + 0.5 * h * k2v[i]
+        rk4_stage(0.5 * h, q, qd, k2q, k2v, qt, vt)
         _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k3v, M, b, A, work)
         for i in range(n):
             k3q[i] = vt[i]
-            qt[i] = q[i] + h * vt[i]
-            vt[i] = qd[i] + h * k3v[i]
+        rk4_stage(h, q, qd, k3q, k3v, qt, vt)
         _planar_deriv_n(n, P, g, qt, vt, tau_full, locked, k4v, M, b, A, work)
-        for i in range(n):
-            q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
-            qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+        rk4_update(h, q, k1q, k2q, k3q, vt)
+        rk4_update(h, qd, k1v, k2v, k3v, k4v)
 
 
 @njit(cache=True, _nrt=False, inline="always")

@@ -7,6 +7,8 @@ the hardware loop and the compiled rollouts all call it).
 
 tau (r,) N m (N on slide joints), tau_max (r,) > 0 (inf: no limit), active (r,) joint index of
 each motor, tau_full (n,) out. A NaN torque passes through and counts as changed.
+:func:`clip_value` is the clip of one number (the rollout under hardware effects applies it
+for the actuator's limit too).
 """
 
 from __future__ import annotations
@@ -14,6 +16,16 @@ from __future__ import annotations
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def clip_value(t, m):
+    """t clipped to [-m, m] (m >= 0, inf: no limit); a NaN passes through."""
+    if t > m:
+        return m
+    if t < -m:
+        return -m
+    return t
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -25,11 +37,7 @@ def clip_torque(tau, tau_max, active, tau_full):
     saturated = False
     for i in range(tau_max.shape[0]):
         t = tau[i]
-        c = t
-        if c > tau_max[i]:
-            c = tau_max[i]
-        elif c < -tau_max[i]:
-            c = -tau_max[i]
+        c = clip_value(t, tau_max[i])
         if c != t:
             saturated = True
         tau_full[active[i]] = c

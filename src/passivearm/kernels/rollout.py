@@ -22,6 +22,7 @@ from passivearm.kernels.control import control_step_for, planar_control_step
 from passivearm.kernels.dynamics import planar_rk4_first, rk4_first_for
 from passivearm.kernels.law import NONFINITE, OK
 from passivearm.kernels.limits import clip_torque
+from passivearm.kernels.metrics import default_band, store_metrics, track_sample
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.scratch import _B, _P, _TAU, _TP
 
@@ -86,13 +87,7 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
         if status != OK:
             break
         if k == 0 and band < 0.0:
-            band = 0.0
-            for i in range(r):
-                d = 0.02 * abs(tau_full[i] - y[i])
-                if d > band:
-                    band = d
-            if band < 1e-9:
-                band = 1e-9
+            band = default_band(tau_full, y, r)
         saturated = clip_torque(tau, tau_max, active, tau_full)  # the engines' clip
         err = 0.0
         for i in range(r):
@@ -103,15 +98,8 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
             e = abs(y_d[i] - y[i])
             if e > err:
                 err = e
-        if err > max_err:
-            max_err = err
-        if err > band:
-            last_bad = k
-        a = abs(mu)
-        if k == 0:
-            mu0 = a
-        if a < min_mu:
-            min_mu = a
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
         if keep:
             for i in range(n):
                 T_q[k, i] = q[i]
@@ -132,19 +120,8 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, policy, th
             if status != OK:
                 done = k  # as simulate(): the run so far excludes the diverging sample
                 break
-    metrics[0] = err
-    if status != OK or last_bad == done - 1:
-        metrics[1] = math.nan
-    else:
-        metrics[1] = (last_bad + 1) * dt
-    metrics[2] = peak
-    metrics[3] = min_mu
-    metrics[4] = mu0
-    metrics[5] = done
-    metrics[6] = status
-    metrics[7] = max_err
-    metrics[8] = last_mu
-    metrics[9] = band
+    store_metrics(metrics, err, status, last_bad, done, dt, peak, min_mu, mu0, max_err,
+                  last_mu, band)
     return status
 
 
