@@ -20,7 +20,13 @@ from passivearm.control import (
     pid_acceleration,
 )
 from passivearm.control.fast import FastPlanarStep
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.control.law import measure_scales
+from passivearm.errors import (
+    ConfigError,
+    DynamicSingularityError,
+    NonFiniteError,
+    UnboundedTorqueError,
+)
 from passivearm.model.planar import PlanarArm, paper_arm
 from passivearm.sim.dynamics import forward_dynamics
 from passivearm.sim.rollout import rollout
@@ -38,7 +44,8 @@ def readable_step(ctrl, t, q, qd, memory, locked=None, saturated=False):
         ref = (ref[0], ref[1], np.zeros_like(ref[2]))
     ydd, memory = pid_acceleration(ctrl.gains, t, ref, y, Jy @ qd, memory, saturated)
     out = coupling_law(M, b, Jy, ay, ydd, passive=ctrl.arm.actuation.passive, locked=locked,
-                       policy=ctrl.policy, torque_limit=ctrl.arm.actuation.torque_limit_array)
+                       policy=ctrl.policy, torque_limit=ctrl.arm.actuation.torque_limit_array,
+                       row_scale=measure_scales(ctrl.coords))
     return out.tau, memory, out.measure
 
 
@@ -193,11 +200,13 @@ def test_rollout_equals_simulate(names, ref, q0, kw):
 
 
 @pytest.mark.parametrize("threshold,error", [(0.2, DynamicSingularityError),
-                                             (1e-3, NonFiniteError)])
+                                             (1e-3, UnboundedTorqueError)])
 def test_rollout_stops_like_simulate(threshold, error):
     """Driving y to 0.3 m crosses the singular set: with a high threshold the law refuses
-    (DynamicSingularityError), with the default one the torque blows up and the run
-    diverges; either way rollout stops where simulate does, with the same partial run."""
+    (DynamicSingularityError); with the default one the torque the law would demand passes
+    the stated bound before mu reaches the threshold (UnboundedTorqueError; it used to blow
+    up until the run diverged); either way rollout stops where simulate does, with the same
+    partial run."""
     arm = paper_arm()
     ctrl = CouplingController(arm, ["y"], reference=Step([0.3]),
                               policy=SingularityPolicy(threshold=threshold))
@@ -207,10 +216,13 @@ def test_rollout_stops_like_simulate(threshold, error):
     with pytest.raises(error) as eb:
         rollout(ctrl, q0=q, duration=3.0)
     _assert_same_run(ea.value.result, eb.value.result)
-    assert len(eb.value.result.t) > 10
+    assert type(eb.value) is type(ea.value) is error
+    assert eb.value.measure == pytest.approx(ea.value.measure, rel=1e-9)
     if error is DynamicSingularityError:
-        assert eb.value.measure == pytest.approx(ea.value.measure, rel=1e-9)
+        assert len(eb.value.result.t) > 10
         assert abs(eb.value.measure) < threshold
+    else:
+        assert np.all(np.abs(eb.value.torque) > eb.value.bound)
 
 
 def test_rollout_settles_the_paper_step():
@@ -255,6 +267,11 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
     q0 = np.array([0.3, 1.2, -0.4][:arm.n])
     locked = np.zeros(arm.n, bool) if arm.n == 2 else np.array([False, True, False])
     for lk in ([None, locked] if arm.n == 3 else [None]):
+        if lk is not None:
+            # with the brake on, (x, y) at q0 needs ~590 N m, beyond the torque bound (10 x
+            # the limits): "raise" would stop at t = 0; "damped" runs on within the bound
+            ctrl = CouplingController(arm, names, reference=ref,
+                                      **{**kw, "policy": SingularityPolicy("damped")})
         try:
             a = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
         except (DynamicSingularityError, NonFiniteError) as e:

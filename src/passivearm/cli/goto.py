@@ -22,6 +22,7 @@ from passivearm.errors import ConfigError
 from passivearm.model.planar import paper_arm
 from passivearm.motion.ptp import PTPOptions
 from passivearm.motion.run import goto
+from passivearm.outdir import OutputSet
 from passivearm.sim.result import _jsonable, atomic_write
 
 
@@ -51,6 +52,13 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _previous_files(out: Path) -> list[str]:
+    """Files of an earlier ``goto`` run in ``out``."""
+    data = json.loads((out / "summary.json").read_text())
+    return ["goto.csv", "goto.npz", "summary.json", "goto_viewer.html"] + [
+        Path(p).name for p in data.get("figures", [])]
+
+
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
     if not (args.torque_limit > 0):
@@ -62,28 +70,31 @@ def run(args) -> int:
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))
     opt = PTPOptions(released=args.released, dt=args.dt,
                      gains=PIDGains.critically_damped(args.omega, 1))
-    result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
-                  dt_control=args.dt)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    result.result.to_csv(out / "goto.csv")
-    result.result.to_npz(out / "goto.npz")
-    summary = result.summary()
-    summary["arm"] = arm.name
-    summary["torque_limit_Nm"] = args.torque_limit
-    summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
-    if not args.no_plot:
-        from passivearm.report.motion import plot_stick, plot_timeseries, save
+    with OutputSet(args.out, previous=_previous_files) as outs:
+        result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
+                      dt_control=args.dt)
+        stage = outs.stage
+        result.result.to_csv(stage / "goto.csv")
+        result.result.to_npz(stage / "goto.npz")
+        summary = result.summary()
+        summary["arm"] = arm.name
+        summary["torque_limit_Nm"] = args.torque_limit
+        summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
+        if not args.no_plot:
+            from passivearm.report.motion import plot_stick, plot_timeseries, save
 
-        figs = save(plot_timeseries(result), out / "goto_timeseries")
-        figs += save(plot_stick(arm, result), out / "goto_stick")
-        summary["figures"] = [str(p) for p in figs]
-    from passivearm.viewer.html import write_viewer
+            figs = save(plot_timeseries(result), stage / "goto_timeseries")
+            figs += save(plot_stick(arm, result), stage / "goto_stick")
+            summary["figures"] = [p.name for p in figs]
+        from passivearm.viewer.html import write_viewer
 
-    viewer = write_viewer(result.result, out / "goto_viewer.html",
-                          title=f"goto ({args.x:g}, {args.y:g}) m")
-    summary["viewer"] = str(viewer)
-    atomic_write(out / "summary.json", lambda f: json.dump(_jsonable(summary), f, indent=1))
+        viewer = write_viewer(result.result, stage / "goto_viewer.html",
+                              title=f"goto ({args.x:g}, {args.y:g}) m")
+        summary["viewer"] = viewer.name
+        atomic_write(stage / "summary.json",
+                     lambda f: json.dump(_jsonable(summary), f, indent=1))
+        outs.commit(summary="summary.json")
+    out = outs.out
     m = result.metrics
     status = "reached" if m["success"] else "NOT reached"
     print(f"goal ({args.x:g}, {args.y:g}) m {status}: tip error {m['tip_error'] * 1e3:.4f} mm,"

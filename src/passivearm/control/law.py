@@ -10,19 +10,29 @@ A passive joint whose brake is locked contributes the constraint row e_p^T qdd =
 its row of M (its brake, not the coupling, holds it), so the same law is the computed-torque
 controller of the locked phase.
 
-Singularity measure. Each row of A is divided by its Euclidean norm, and
+Singularity measure (docs/method.md section 5). Each passive row of A is divided by its
+Euclidean norm, controlled row k by max(|J_y,k|, c_k), c_k = 0.1 max_q |J_y,k(q)| its
+characteristic size (:func:`measure_scales`), and
 
-    mu = det(A_normalised)  in [-1, 1]
+    mu = det(A_s) = det(A_n) prod_k min(1, |J_y,k| / c_k)   in [-1, 1]
 
-(the signed Hadamard ratio). mu = 0 exactly on the dynamic singularity; where J is regular
-det(A) = det(M_p H_x) det(J), so its zero set is that of the paper's M_p H_x (section 5). It
-is dimensionless, so one threshold serves any arm and any units.
+(A_n: unit rows, the signed Hadamard ratio). mu = 0 exactly on the dynamic singularity (row
+scaling by positive numbers keeps the zero set of det A; where J is regular det(A) =
+det(M_p H_x) det(J), the paper's), and mu -> 0 also when a controlled row vanishes. It is
+dimensionless, so one threshold serves any arm and any units.
 
-Near a singularity (|mu| < threshold) the :class:`SingularityPolicy` decides: ``"raise"`` a
-:class:`~passivearm.errors.DynamicSingularityError`; ``"damped"``: the damped least-squares
-acceleration qdd = (A^T A + lambda^2 I)^-1 A^T rhs on the normalised rows, with
-lambda^2 = damping^2 (1 - (mu/threshold)^2) so that it fades in continuously; ``"saturate"``:
-the damped solution with tau clipped to the torque limits. No policy returns NaN or inf.
+Torque bound: B_i = 10 tau_max,i where motor i has a limit, else 1000 rad/s^2 times the
+largest diagonal entry of M (:func:`torque_bound`).
+
+The :class:`SingularityPolicy` acts where |mu| < threshold or where the law would demand a
+torque beyond B (or a non-finite one): ``"raise"`` a
+:class:`~passivearm.errors.DynamicSingularityError` (an
+:class:`~passivearm.errors.UnboundedTorqueError` for the torque); ``"damped"``: the damped
+least-squares acceleration qdd = (A_s^T A_s + lambda^2 I)^-1 A_s^T rhs_s, with
+lambda^2 = damping^2 (1 - (mu/threshold)^2) below the threshold (it fades in continuously)
+and grown tenfold while the torque exceeds B, then a clip to B; ``"saturate"``: the damped
+solution with tau clipped to the torque limits. No policy returns NaN, inf or a torque
+beyond B.
 
 The explicit form of eq (8), which needs J^-1, is :func:`coupling_law_explicit`; tests show
 both agree where J is regular. The compiled kernels are in :mod:`passivearm.kernels.law`.
@@ -47,10 +57,12 @@ from passivearm.kernels.law import (  # noqa: F401  (the kernels, re-exported)
     RAISE,
     SATURATE,
     SINGULAR,
+    TORQUE,
     build_stacked,
     build_stacked_n,
     coupling_law_kernel,
     coupling_law_kernel_n,
+    torque_bound_kernel,
 )
 from passivearm.kernels.linalg import (  # noqa: F401
     det_inplace_n,
@@ -105,8 +117,72 @@ def _index_array(idx) -> np.ndarray:
     return np.asarray(idx, dtype=np.int64).reshape(-1)
 
 
+def torque_bound(M, tau_max) -> np.ndarray:
+    """B (r,) N m: the stated bound of every motor's torque at the inertia M (n, n) with
+    torque limits tau_max (r,) (inf for none): 10 tau_max,i, or 1000 rad/s^2 times the largest
+    diagonal entry of M where motor i has no limit (module doc)."""
+    M = np.ascontiguousarray(M, dtype=float)
+    tmax = np.ascontiguousarray(np.atleast_1d(tau_max), dtype=float)
+    out = np.empty(tmax.size)
+    torque_bound_kernel(M, tmax, out)
+    return out
+
+
+#: fraction of a controlled row's largest norm below which the measure scales down
+ROW_SCALE_FRACTION = 0.1
+_SCALE_SAMPLES = 64
+
+
+def measure_scales(coords) -> np.ndarray:
+    """c (r,): the characteristic size of each controlled coordinate's Jacobian row,
+    ROW_SCALE_FRACTION times its largest norm over a fixed sample of postures (q = 0 and 63
+    seeded uniform draws: angles in [-pi, pi] rad, slide joints in [-0.5, 0.5] m).
+
+    ``coords`` is a :class:`~passivearm.model.base.CoordinateSet` (or anything with ``arm``
+    and ``evaluate(q, qd) -> (y, J, a)``). The values are computed once per coordinate set
+    and cached on it."""
+    cached = getattr(coords, "_measure_scales", None)
+    if cached is not None:
+        return cached
+    arm = coords.arm
+    n = arm.n
+    span = np.array([0.5 if k in ("slide", "prismatic") else np.pi
+                     for k in getattr(arm, "joint_kinds", ("hinge",) * n)], dtype=float)
+    rng = np.random.default_rng(91)
+    Q = np.vstack([np.zeros((1, n)), rng.uniform(-1.0, 1.0, (_SCALE_SAMPLES - 1, n)) * span])
+    zero = np.zeros(n)
+    norms = np.max([np.linalg.norm(np.atleast_2d(coords.evaluate(q, zero)[1]), axis=1)
+                    for q in Q], axis=0)
+    out = np.ascontiguousarray(ROW_SCALE_FRACTION * norms, dtype=float)
+    out.flags.writeable = False
+    try:
+        coords._measure_scales = out
+    except AttributeError:
+        pass
+    return out
+
+
+def law_error(status: int, mu: float, tau, tau_max, M, *, threshold: float,
+              where: str = "") -> DynamicSingularityError:
+    """The exception of a law status (SINGULAR, TORQUE) with its one-line message."""
+    from passivearm.errors import UnboundedTorqueError
+
+    if status == TORQUE:
+        tau = np.asarray(tau, float).copy()
+        bound = torque_bound(M, tau_max)
+        return UnboundedTorqueError(
+            f"the coupling law would demand {np.array2string(tau, precision=3)} N m{where}, "
+            f"beyond the bound {np.array2string(bound, precision=3)} N m (measure {mu:.3g}); "
+            "switch the controlled coordinate, plan around the singularity, or choose policy "
+            "'damped'", mu, tau, bound)
+    return DynamicSingularityError(
+        f"dynamic singularity{where}: measure {mu:.3g} below {threshold:g}; switch the "
+        "controlled coordinate, plan around it, or choose policy 'damped'", mu)
+
+
 def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
-                 policy: SingularityPolicy | None = None, torque_limit=None) -> LawOutput:
+                 policy: SingularityPolicy | None = None, torque_limit=None,
+                 row_scale=None) -> LawOutput:
     """Torque that gives the controlled coordinates the acceleration ``ydd`` (stacked form).
 
     Parameters
@@ -117,7 +193,10 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
     passive : indices of the passive joints (n - r of them).
     locked : (n,) bool, joints held by a locked brake; default none.
     policy : :class:`SingularityPolicy`; default ``"raise"`` at 1e-3.
-    torque_limit : (r,) N m, used by the ``"saturate"`` policy; default none.
+    torque_limit : (r,) N m, used by the ``"saturate"`` policy and the torque bound; default
+        none.
+    row_scale : (r,) the rows' characteristic sizes (:func:`measure_scales`); default 0
+        (each controlled row divided by its own norm).
 
     Returns
     -------
@@ -136,21 +215,29 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
     locked = np.zeros(n, bool) if locked is None else np.asarray(locked, bool)
     tmax = (np.full(active.size, np.inf) if torque_limit is None
             else np.broadcast_to(np.asarray(torque_limit, float), (active.size,)).copy())
+    js = _row_scale(row_scale, active.size)
     tau, qdd = np.empty(active.size), np.empty(n)
     mu, status = coupling_law_kernel(
         M, np.asarray(b, float), J_y, np.asarray(jdqd_y, float).reshape(-1),
-        np.asarray(ydd, float).reshape(-1), active, passive, locked, policy.code,
+        np.asarray(ydd, float).reshape(-1), active, passive, locked, js, policy.code,
         policy.threshold, policy.damping, tmax, tau, qdd, np.empty((n, n)), np.empty((n, n)),
         np.empty(n))
     if status != OK:
-        raise DynamicSingularityError(
-            f"dynamic singularity: measure {mu:.3g} below threshold {policy.threshold:g}; "
-            "switch the controlled coordinate, plan around it, or use policy 'damped'", mu)
+        raise law_error(status, mu, tau, tmax, M, threshold=policy.threshold)
     return LawOutput(tau, qdd, float(mu))
 
 
-def singularity_measure(M, J_y, *, passive, locked=None) -> float:
-    """mu = det of the row-normalised [M_p; J_y] (module doc), dimensionless in [-1, 1]."""
+def _row_scale(row_scale, r: int) -> np.ndarray:
+    if row_scale is None:
+        return np.zeros(r)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(row_scale, float), (r,)))
+
+
+def singularity_measure(M, J_y, *, passive, locked=None, row_scale=None) -> float:
+    """mu = det of the row-scaled [M_p; J_y] (module doc), dimensionless in [-1, 1].
+
+    row_scale : (r,) characteristic sizes of the controlled rows (:func:`measure_scales`);
+    default 0 (each row divided by its own norm, the unit-row ratio)."""
     M = np.asarray(M, float)
     n = M.shape[0]
     passive = _index_array(passive)
@@ -158,7 +245,8 @@ def singularity_measure(M, J_y, *, passive, locked=None) -> float:
     J_y = np.atleast_2d(np.asarray(J_y, float))
     A, rhs = np.empty((n, n)), np.empty(n)
     z = np.zeros(J_y.shape[0])
-    build_stacked(M, np.zeros(n), J_y, z, z, passive, locked, A, rhs)
+    build_stacked(M, np.zeros(n), J_y, z, z, passive, locked, _row_scale(row_scale, z.size),
+                  A, rhs)
     return float(np.linalg.det(A))
 
 
@@ -194,7 +282,7 @@ def coupling_law_explicit(M, b, J, jdqd, ydd, *, passive, controlled) -> LawOutp
     Ma, Mp = M[active], M[passive]
     b = np.asarray(b, float)
     G = Mp @ Hx
-    mu = singularity_measure(M, J[ctrl], passive=passive)
+    mu = singularity_measure(M, J[ctrl], passive=passive)  # unit rows (no arm to scale by)
     try:
         Gi_Mp = np.linalg.solve(G, Mp)
         Gi_bp = np.linalg.solve(G, b[passive])

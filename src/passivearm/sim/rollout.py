@@ -23,8 +23,8 @@ Metrics of a run (:data:`METRICS` order):
                    max_i |y_d,i(t_end) - y_i(0)|, at least 1e-9.
     peak_torque    max |tau| over the run, after clipping (N m)
     min_measure    min |mu| over the run;  measure0 = |mu| at t = 0
-    steps          samples computed;  status 0 ok, 1 dynamic singularity (policy "raise"),
-                   2 non-finite state
+    steps          samples computed;  status 0 ok, 1 dynamic singularity, 3 torque beyond
+                   the bound (both policy "raise"), 2 non-finite state
     max_error      max over the run of max_i |y_d,i - y_i|
     last_measure   mu of the last control step computed (the offending one if status 1)
     band           the settling band used
@@ -40,20 +40,26 @@ from passivearm.control.fast import (
     integral_bounds,
     pack_reference,
     planar_plan,
+    row,
     workspace,
 )
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.control.law import OK, SINGULAR, TORQUE, law_error, measure_scales
+from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exported)
     METRICS,
     N_METRICS,
+    N_STATE,
     SPECIALISED_N,
     planar_rollout_kernel,
     rollout_kernel_for,
 )
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator
+from passivearm.sim.simulate import Simulator, control_steps, record_plan
 from passivearm.sim.status import assess, default_settle_time
+
+#: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
+CHUNK = 20_000
 
 
 def controller_arrays(controller):
@@ -100,23 +106,35 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     arm = controller.arm
     plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    N = control_steps(duration, sim.dt_control) + 1
+    n, r = plan.n, plan.r
+    record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
+                advice="shorten the run, or use passivearm.sim.simulate with record_every")
     q, qd = sim.reset(q0, qd0, locked)
     q, qd = q.copy(), qd.copy()
     lk = sim.locked.copy()
-    N = int(round(duration / dt_control)) + 1
-    n, r = plan.n, plan.r
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
              measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)), tip=np.empty((N, 2)))
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
-    status = rollout_kernel_for(n)(
-        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk, pol.code,
-        pol.threshold, pol.damping, arm.actuation.torque_limit_array, kp, kv, ki, zlim,
-        bool(controller.feedforward), kind, R, q, qd, float(dt_control), int(substeps), N,
-        band, workspace(n, r), planar_workspace(n), np.zeros(n), np.zeros((3, r)),
-        np.zeros(r), True, T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"],
-        T["tip"], metrics)
+    ws = workspace(n, r)
+    kernel = rollout_kernel_for(n)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
+            measure_scales(controller.coords), pol.code, pol.threshold, pol.damping,
+            arm.actuation.torque_limit_array, kp, kv, ki, zlim, bool(controller.feedforward),
+            kind, R, q, qd, float(dt_control), int(substeps), N, band, ws, planar_workspace(n),
+            np.zeros(n), np.zeros((3, r)), np.zeros(r), True, T["q"], T["qd"], T["tau"],
+            T["measure"], T["y"], T["ref"], T["tip"], metrics, np.zeros(N_STATE))
+    # in chunks of CHUNK periods (fewer when the RK4 substeps are many): Python runs
+    # between them, so Ctrl-C stops a long run promptly
+    step = max(1, CHUNK // max(1, int(substeps)))
+    k0 = 0
+    while True:
+        status = kernel(*args, k0, k0 + step)
+        k0 += step
+        if status != OK or k0 >= N:
+            break
     done = int(metrics[5])
     mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
     from passivearm.model.describe import describe_arm
@@ -140,19 +158,19 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         res.status = assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
                             controlled_values=T["y"][:done])
 
-    if status == 1:
+    if status in (SINGULAR, TORQUE):
         t = done * dt_control
         mu = mdict["last_measure"]
-        e = DynamicSingularityError(
-            f"dynamic singularity at t={t:.4g} s controlling {list(controller.controlled)}: "
-            f"measure {mu:.3g} below {pol.threshold:g}; switch the controlled coordinate, plan "
-            "around it, or choose policy 'damped'", mu)
+        e = law_error(status, mu, ws[row(n, r, "tau"), :r], arm.actuation.torque_limit_array,
+                      ws[0:n], threshold=pol.threshold,
+                      where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
         e.result = res
         judge(e)
         raise e
     if status == NONFINITE:
-        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
-                           " step or the gains")
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
+                           "no longer finite): check that the reference is reachable, then "
+                           "reduce the gains or the time step")
         e.result = res
         judge(e)
         raise e
@@ -160,5 +178,5 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     return res
 
 
-__all__ = ["METRICS", "N_METRICS", "SPECIALISED_N", "controller_arrays", "planar_rollout_kernel",
-           "rollout", "rollout_kernel_for"]
+__all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "SPECIALISED_N", "controller_arrays",
+           "planar_rollout_kernel", "rollout", "rollout_kernel_for"]
