@@ -1,25 +1,10 @@
-"""``passivearm simulate SCENARIO.toml [--out DIR]``: a user-described simulation.
-
-A scenario file (TOML, read with :mod:`tomllib`) names the arm, its passive joints, the
-controlled coordinate, the reference, the gains, the duration, a brake schedule, the torque
-limit and the singularity policy; the schema is in ``docs/scenario.md`` and an example in
-``examples/step_y.toml``. Every key is checked: a wrong value or an unknown key is a
-:class:`~passivearm.errors.ConfigError` whose one-line message names the key and the value
-(the CLI prints it and exits with status 2).
-
-Outputs in DIR (default ``./<name>-out``): ``<name>.csv`` and ``<name>.npz`` (the
-:class:`~passivearm.sim.SimResult`), ``<name>.png`` and ``<name>.svg`` (every logged
-coordinate with its reference, the torque and the brake states against time),
-``<name>_viewer.html`` (the interactive viewer, :mod:`passivearm.viewer.html`) and
-``summary.json`` (the scenario as read, and the metrics), each written atomically.
-"""
+"""A scenario built from its checked tables: the arm, the initial state, the controller,
+the reference, the effects and model error (:func:`parse_scenario`, :func:`load_scenario`)."""
 
 from __future__ import annotations
 
-import json
 import math
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,197 +22,31 @@ from passivearm.control import (
     Trapezoid,
 )
 from passivearm.errors import ConfigError, DynamicSingularityError, PassiveArmError
-from passivearm.experiments.metrics import settling_time
-from passivearm.experiments.registry import ExperimentResult
 from passivearm.model.armfile import load_arm
 from passivearm.model.perturb import Normal, Uniform, perturb
 from passivearm.model.planar import PlanarArm, paper_arm
-from passivearm.outdir import OutputSet
-from passivearm.report.output import jsonable, save_figure
+from passivearm.scenario.schema import (
+    _ACTUATOR,
+    _ARM,
+    _BRAKE,
+    _BRAKE_FX,
+    _COMPUTATION,
+    _CONTROL,
+    _DISTURBANCE,
+    _FRICTION,
+    _INITIAL,
+    _PAPER_ONLY_OVERRIDES,
+    _REF_TYPES,
+    _REFERENCE,
+    _SENSOR,
+    _SIMULATION,
+    _TOP,
+    _Checker,
+    _vector_or_inf,
+)
 from passivearm.sim import BrakeEvent, simulate
 from passivearm.sim.effects import Actuator, Brake, Disturbance, Effects, Friction, Sensor
-from passivearm.sim.result import atomic_write
 from passivearm.sim.simulate import MEMORY_BUDGET, control_steps, control_timing, record_plan
-
-_REF_TYPES = ("step", "ramp", "trapezoid", "constant_velocity", "csv")
-
-
-# -- value checks ------------------------------------------------------------------------------
-def _finite(v) -> bool:
-    """A TOML number that is a finite float (an integer of 400 digits is not)."""
-    try:
-        return math.isfinite(float(v))
-    except OverflowError:
-        return False
-
-
-class _Checker:
-    """Reads one scenario table, naming ``section.key`` in every error."""
-
-    def __init__(self, source: str, section: str, table, allowed: dict[str, str]):
-        self.source, self.section = source, section
-        if not isinstance(table, dict):
-            self.fail(None, table, "must be a table")
-        self.table = table
-        unknown = [k for k in table if k not in allowed]
-        if unknown:
-            k = unknown[0]
-            raise ConfigError(
-                f"{source}: unknown key {self.key(k)} = {table[k]!r}; allowed in "
-                f"[{section or 'top level'}]: {', '.join(allowed)}")
-
-    def key(self, k):
-        return f"{self.section}.{k}" if self.section else k
-
-    def fail(self, k, value, why):
-        if k is None:
-            raise ConfigError(f"{self.source}: [{self.section or 'top level'}]: {why}")
-        raise ConfigError(f"{self.source}: {self.key(k)} = {value!r}: {why}")
-
-    def has(self, k):
-        return k in self.table
-
-    def get(self, k, default=None):
-        return self.table.get(k, default)
-
-    def number(self, k, default=None, *, positive=False, nonneg=False, required=False):
-        if k not in self.table:
-            if required:
-                self.fail(k, None, "is required")
-            return default
-        v = self.table[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
-            self.fail(k, v, "must be a finite number")
-        if positive and not v > 0:
-            self.fail(k, v, "must be > 0")
-        if nonneg and v < 0:
-            self.fail(k, v, "must be >= 0")
-        return float(v)
-
-    def integer(self, k, default=None, *, choices=None, minimum=None):
-        if k not in self.table:
-            return default
-        v = self.table[k]
-        if isinstance(v, bool) or not isinstance(v, int):
-            self.fail(k, v, "must be an integer")
-        if choices is not None and v not in choices:
-            self.fail(k, v, f"must be one of {list(choices)}")
-        if not _finite(v):
-            self.fail(k, v, "is too large")
-        if minimum is not None and v < minimum:
-            self.fail(k, v, f"must be >= {minimum}")
-        return int(v)
-
-    def boolean(self, k, default=None):
-        if k not in self.table:
-            return default
-        v = self.table[k]
-        if not isinstance(v, bool):
-            self.fail(k, v, "must be true or false")
-        return v
-
-    def string(self, k, default=None, *, choices=None, required=False):
-        if k not in self.table:
-            if required:
-                self.fail(k, None, "is required")
-            return default
-        v = self.table[k]
-        if not isinstance(v, str):
-            self.fail(k, v, "must be a string")
-        if choices is not None and v not in choices:
-            self.fail(k, v, f"must be one of {', '.join(map(repr, choices))}")
-        return v
-
-    def vector(self, k, default=None, *, length=None, positive=False, nonneg=False,
-               required=False, scalar_ok=True):
-        if k not in self.table:
-            if required:
-                self.fail(k, None, "is required")
-            return default
-        v = self.table[k]
-        items = [v] if (scalar_ok and isinstance(v, (int, float))
-                        and not isinstance(v, bool)) else v
-        if not isinstance(items, list) or not items or any(
-                isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x)
-                for x in items):
-            self.fail(k, v, "must be a number or a non-empty list of finite numbers")
-        if length is not None and len(items) not in (1, length):
-            self.fail(k, v, f"must have {length} entries (or 1)")
-        if positive and any(x <= 0 for x in items):
-            self.fail(k, v, "entries must be > 0")
-        if nonneg and any(x < 0 for x in items):
-            self.fail(k, v, "entries must be >= 0")
-        return [float(x) for x in items]
-
-    def names(self, k, default=None):
-        if k not in self.table:
-            return default
-        v = self.table[k]
-        items = [v] if isinstance(v, (str, int)) and not isinstance(v, bool) else v
-        if not isinstance(items, list) or any(
-                isinstance(x, bool) or not isinstance(x, (str, int)) for x in items):
-            self.fail(k, v, "must be a name or a list of joint names or indices")
-        return list(items)
-
-    def wrap(self, k, build: Callable):
-        """Run ``build()``, turning a library error (or a numeric overflow) into a
-        ConfigError naming ``k``."""
-        try:
-            return build()
-        except ConfigError as e:
-            if str(e).startswith(self.source):
-                raise
-            self.fail(k, self.table.get(k) if k is not None else None, str(e))
-        except (PassiveArmError, ValueError, OverflowError, ZeroDivisionError) as e:
-            self.fail(k, self.table.get(k) if k is not None else None, str(e))
-
-
-# -- the scenario --------------------------------------------------------------------------
-_TOP = {"name": "output file stem", "description": "free text", "arm": "table",
-        "initial": "table", "control": "table", "reference": "table", "simulation": "table",
-        "brake_schedule": "array of tables", "seed": "integer", "friction": "table",
-        "actuator": "table", "brake": "table", "disturbance": "array of tables",
-        "sensor": "table", "computation": "table", "model_error": "table"}
-_ARM = {"file": "", "model": "", "masses": "", "lengths": "", "com": "", "inertia": "",
-        "rotor_inertia": "", "viscous": "", "coulomb": "", "coulomb_velocity": "",
-        "gravity": "", "joint_names": "", "passive": "", "brakes": "", "torque_limit": ""}
-_PAPER_ONLY_OVERRIDES = ("viscous", "coulomb", "coulomb_velocity", "passive", "brakes",
-                         "torque_limit")
-_INITIAL = {"tip": "", "branch": "", "q": "", "qd": "", "locked": ""}
-_CONTROL = {"controlled": "", "omega": "", "integral": "", "kp": "", "kv": "", "ki": "",
-            "integral_limit": "", "policy": "", "threshold": "", "damping": "",
-            "feedforward": ""}
-_REFERENCE = {"type": "", "target": "", "start": "", "speed": "", "rise_time": "",
-              "velocity": "", "vmax": "", "amax": "", "t0": "", "file": ""}
-_SIMULATION = {"duration": "", "dt": "", "substeps": "", "integrator_dt": "", "log": ""}
-_BRAKE = {"t": "", "joint": "", "locked": ""}
-_FRICTION = ("viscous", "coulomb", "static", "stribeck_velocity")
-_ACTUATOR = ("torque_limit", "rate_limit", "lag", "gear", "rotor_inertia", "noise_std",
-             "ripple", "ripple_cycles", "ripple_phase")
-_BRAKE_FX = ("engage_delay", "release_delay", "holding_torque", "kinetic_torque")
-_DISTURBANCE = {"joint": "", "frame": "", "torque": "", "force": "", "t0": "", "t1": ""}
-_SENSOR = {"resolution": "", "counts_per_rev": "", "noise": "", "bias": "", "velocity": "",
-           "velocity_noise": "", "velocity_bias": "", "cutoff": "", "acceleration_std": ""}
-_COMPUTATION = {"delay": "", "jitter": ""}
-
-
-def _vector_or_inf(c, k, **opts):
-    """A vector that may contain the string "inf" (no limit)."""
-    v = c.get(k)
-    if v is None:
-        return None
-    items = v if isinstance(v, list) else [v]
-    if any(x == "inf" for x in items):
-        out = []
-        for x in items:
-            if x == "inf":
-                out.append(math.inf)
-            elif isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                c.fail(k, v, "must be numbers or \"inf\"")
-            else:
-                out.append(float(x))
-        return out
-    return c.vector(k, **opts)
 
 
 def _effects(src, config, arm, dt):
@@ -671,71 +490,4 @@ def load_scenario(path) -> Scenario:
     return parse_scenario(config, source=path.name, base_dir=path.parent,
                           default_name=path.stem)
 
-
-def scenario_metrics(scn: Scenario, res, stop) -> dict:
-    """Metrics of a scenario run (SI units): final and steady-state (last 0.2 s) error of each
-    controlled coordinate against its reference, settling time (2 %) for a step, peak torque,
-    min |singularity measure|, and the singularity stop time (None if none)."""
-    if not res.t.size:
-        return {"peak_torque": None, "min_abs_measure": None,
-                "stopped_at": stop[0] if stop else None, "duration": scn.duration}
-    out = {"peak_torque": float(np.max(np.abs(res.tau))) if res.tau.size else 0.0,
-           "min_abs_measure": float(np.nanmin(np.abs(res.measure)))
-           if np.isfinite(res.measure).any() else None,
-           "stopped_at": stop[0] if stop else None, "duration": scn.duration}
-    coords = (scn.plant if scn.plant is not None else scn.arm).coordinates(
-        list(res.controlled))
-    y = np.array([coords.value(q) for q in res.q])
-    tail = res.t >= res.t[-1] - 0.2
-    for i, c in enumerate(res.controlled):
-        e = y[:, i] - res.ref[:, i]
-        out[f"{c}.final_error"] = float(abs(e[-1])) if e.size else None
-        out[f"{c}.steady_state_error"] = float(np.max(np.abs(e[tail]))) if e.size else None
-        if scn.reference_type == "step" and e.size:
-            ref = scn.controller.reference
-            out[f"{c}.settling_time"] = settling_time(res.t, y[:, i], target=float(
-                ref.target[i]), t0=ref.t0)
-    return out
-
-
-def run_scenario(path, out_dir=None, *, progress=None) -> dict:
-    """Load, simulate and write a scenario's outputs (module doc).
-
-    Returns dict(scenario, result, stop, metrics, files, out_dir).
-    """
-    from passivearm.report.figures import figures_for
-    scn = load_scenario(path)
-    out = Path(out_dir) if out_dir is not None else Path(f"{scn.name}-out")
-    with OutputSet(out, previous=_previous_files) as outs:
-        res, stop = scn.run()
-        metrics = scenario_metrics(scn, res, stop)
-        stage = outs.stage
-        files = [Path(res.to_csv(stage / f"{scn.name}.csv")),
-                 Path(res.to_npz(stage / f"{scn.name}.npz"))]
-        er = ExperimentResult(name=scn.name, kind="timeseries", runs={scn.name: res},
-                              caption=f"Scenario {scn.name}: {', '.join(res.controlled)} "
-                                      f"controlled, reference {scn.reference_type}")
-        for fig_name, fig in figures_for(er):
-            files += save_figure(fig, stage, fig_name)
-        if res.t.size:
-            from passivearm.viewer.html import write_viewer
-
-            files.append(Path(write_viewer(res, stage / f"{scn.name}_viewer.html",
-                                           title=f"scenario {scn.name}")))
-        text = json.dumps(jsonable({"scenario": scn.name, "source": str(path),
-                                    "config": scn.config, "metrics": metrics,
-                                    "status": (res.status.as_dict() if res.status is not None
-                                               else None),
-                                    "files": [p.name for p in files] + ["summary.json"]}),
-                          indent=2, allow_nan=False)
-        atomic_write(stage / "summary.json", lambda f: f.write(text + "\n"))
-        files = outs.commit(summary="summary.json")
-    return {"scenario": scn, "result": res, "stop": stop, "metrics": metrics,
-            "files": files, "out_dir": out}
-
-
-def _previous_files(out: Path) -> list[str]:
-    """Files of an earlier ``simulate`` run in ``out`` (its summary.json's list)."""
-    data = json.loads((out / "summary.json").read_text())
-    return list(data.get("files", [])) + ["summary.json"]
 
