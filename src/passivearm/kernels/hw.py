@@ -35,8 +35,10 @@ from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.control import planar_control_step
-from passivearm.kernels.dynamics import constrained_qdd, impact_velocity
+from passivearm.kernels.dynamics import constrained_qdd, impact_velocity, rk4_stage, rk4_update
 from passivearm.kernels.law import OK
+from passivearm.kernels.limits import clip_value
+from passivearm.kernels.metrics import default_band, store_metrics, track_sample
 from passivearm.kernels.planar import (
     BEARING,
     JOINT,
@@ -232,20 +234,11 @@ def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, n
                     vt[i] = qd[i]
                 s = 0.0
             elif stage == 1:
-                for i in range(n):
-                    qt[i] = q[i] + 0.5 * h * k1q[i]
-                    vt[i] = qd[i] + 0.5 * h * k1v[i]
-                s = 0.5 * h
+                s = rk4_stage(0.5 * h, q, qd, k1q, k1v, qt, vt)
             elif stage == 2:
-                for i in range(n):
-                    qt[i] = q[i] + 0.5 * h * k2q[i]
-                    vt[i] = qd[i] + 0.5 * h * k2v[i]
-                s = 0.5 * h
+                s = rk4_stage(0.5 * h, q, qd, k2q, k2v, qt, vt)
             else:
-                for i in range(n):
-                    qt[i] = q[i] + h * k3q[i]
-                    vt[i] = qd[i] + h * k3v[i]
-                s = h
+                s = rk4_stage(h, q, qd, k3q, k3v, qt, vt)
             _ext(PP, qt, dtq, df, has_force, ext, pos, Jt, acc, zero)
             _joint_torque(s, qt, a0, u, EA, active, ext, tau0)
             _accel(PP, gp, EJ, engaged, qt, vt, tau0, L, slip, sd, qdd, tc, M, b, A, work)
@@ -254,9 +247,8 @@ def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, n
             for i in range(n):
                 kq[i] = 0.0 if L[i] else vt[i]
                 kv[i] = qdd[i]
-        for i in range(n):
-            q[i] = q[i] + h / 6 * (k1q[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
-            qd[i] = qd[i] + h / 6 * (k1v[i] + 2 * k2v[i] + 2 * k3v[i] + k4v[i])
+        rk4_update(h, q, k1q, k2q, k3q, k4q)
+        rk4_update(h, qd, k1v, k2v, k3v, k4v)
         for i in range(r):
             T = EA[i, A_LAG]
             a[i] = u[i] + (a0[i] - u[i]) * math.exp(-h / T) if T > 0.0 else u[i]
@@ -400,29 +392,13 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
         if status != OK:
             break
         if k == 0 and band < 0.0:
-            band = 0.0
-            for i in range(r):
-                d = 0.02 * abs(tf[i] - y[i])
-                if d > band:
-                    band = d
-            if band < 1e-9:
-                band = 1e-9
+            band = default_band(tf, y, r)
         sat = False
         err = 0.0
-        for i in range(r):
-            c = tau[i]
-            if c > tau_max[i]:
-                c = tau_max[i]
-                sat = True
-            elif c < -tau_max[i]:
-                c = -tau_max[i]
-                sat = True
-            lim = EA[i, A_LIM]
-            if c > lim:
-                c = lim
-                sat = True
-            elif c < -lim:
-                c = -lim
+        for i in range(r):  # the arm's clip, then the actuator's (both saturate)
+            t0 = tau[i]
+            c = clip_value(clip_value(t0, tau_max[i]), EA[i, A_LIM])
+            if c != t0:
                 sat = True
             tau[i] = c
             if abs(c) > peak:
@@ -435,15 +411,8 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
             e = abs(y_d[i] - _plant_coord(PP, kinds[i], idx[i], q, ws[base + _TP]))
             if e > err:
                 err = e
-        if err > max_err:
-            max_err = err
-        if err > band:
-            last_bad = k
-        am = abs(mu)
-        if k == 0:
-            mu0 = am
-        if am < min_mu:
-            min_mu = am
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
         # computation delay, rate limit, noise
         for i in range(r):
             tau_known[i] = tau[i]
@@ -485,12 +454,7 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
         done = k + 1
         if k < N - 1:
             for i in range(r):  # the engine clips to the arm's limits again
-                c = u[i]
-                if c > tau_max[i]:
-                    c = tau_max[i]
-                elif c < -tau_max[i]:
-                    c = -tau_max[i]
-                u[i] = c
+                u[i] = clip_value(u[i], tau_max[i])
             delta = jitter * UJ[k]
             ok = True
             if delta > 0.0:
@@ -505,19 +469,8 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
                 status = 2
                 done = k
                 break
-    metrics[0] = err
-    if status != OK or last_bad == done - 1:
-        metrics[1] = math.nan
-    else:
-        metrics[1] = (last_bad + 1) * dt
-    metrics[2] = peak
-    metrics[3] = min_mu
-    metrics[4] = mu0
-    metrics[5] = done
-    metrics[6] = status
-    metrics[7] = max_err
-    metrics[8] = last_mu
-    metrics[9] = band
+    store_metrics(metrics, err, status, last_bad, done, dt, peak, min_mu, mu0, max_err,
+                  last_mu, band)
     return status
 
 
