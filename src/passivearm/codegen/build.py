@@ -79,6 +79,10 @@ def shared_library(directory, source: str) -> Path:
     if lib.is_file():
         return lib
     cache.mkdir(parents=True, exist_ok=True)
+    from passivearm.kernels.cache import notice
+
+    notice(f"building {Path(source).name} with {Path(cc).name} (once per source; cached in "
+           f"{cache})")
     tmp = cache / f".{os.getpid()}.so"
     _run([cc, *STRICT_FLAGS, "-fPIC", "-shared", "-I", str(directory),
           str(directory / source), "-o", str(tmp), "-lm"], directory)

@@ -6,7 +6,17 @@ edit to, say, ``kernels/planar.py`` would leave a stale rollout kernel in the ca
 this module first (every kernel module does; ``passivearm.kernels`` imports it) points
 ``numba.config.CACHE_DIR`` at ``<user cache>/passivearm-numba/<hash of all kernel sources>``
 (:data:`KERNEL_SOURCES`: every module of this package), so any edit to any kernel source
-starts a fresh cache. An explicit ``NUMBA_CACHE_DIR`` in the environment is respected.
+starts a fresh cache. ``PASSIVEARM_NUMBA_CACHE`` replaces ``<user cache>/passivearm-numba``
+(the hash directory goes under it); an explicit ``NUMBA_CACHE_DIR`` is used as it is.
+
+**No silent compilation.** The first call of a kernel on a machine compiles it (seconds to a
+minute for a group); later runs load it from the cache. A listener on numba's
+``"numba:compile"`` event (which fires only on a cache miss) prints one line on stderr, at the
+start of the first compilation of a process, saying what compiles and that it happens once per
+machine, and one more line naming the kernel whenever a further compilation starts more than
+:data:`NOTICE_GAP` seconds after the last line, so no stretch of compiling is silent for long.
+``PASSIVEARM_COMPILE_NOTICE=0`` silences it. :func:`notice` prints such a line for other
+one-time work (a C library built for cffi, generated code).
 
 :func:`copy_with_globals` makes the n-specialised copies of a kernel (loops over the joints
 unrolled for n a compile-time constant: the same operations, the same numbers).
@@ -16,14 +26,23 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
+import threading
+import time
 import types
 from pathlib import Path
 
 import numba
+from numba.core import event as _event
 
 _PKG = Path(__file__).resolve().parent
 #: the kernel sources hashed into the cache directory's name (paths relative to passivearm/)
-KERNEL_SOURCES = tuple(f"kernels/{p.name}" for p in sorted(_PKG.glob("*.py")))
+KERNEL_SOURCES = tuple(f"kernels/{p.relative_to(_PKG).as_posix()}"
+                       for p in sorted(_PKG.rglob("*.py")))
+#: seconds: a compilation that starts this long after the last notice line prints another
+NOTICE_GAP = 2.0
+#: where the compiled kernels are cached (set on import; None = numba's default)
+CACHE_DIR: str | None = None
 
 
 def kernel_hash() -> str:
@@ -37,19 +56,96 @@ def kernel_hash() -> str:
     return h.hexdigest()[:12]
 
 
+def cache_base() -> str:
+    """The directory under which each kernel hash gets its cache: ``$PASSIVEARM_NUMBA_CACHE``,
+    else ``$XDG_CACHE_HOME/passivearm-numba``, else ``~/.cache/passivearm-numba``."""
+    base = os.environ.get("PASSIVEARM_NUMBA_CACHE")
+    if base:
+        return base
+    user = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(user, "passivearm-numba")
+
+
 def _configure() -> None:
+    global CACHE_DIR
     if os.environ.get("NUMBA_CACHE_DIR"):
+        CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
         return
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    path = os.path.join(base, "passivearm-numba", kernel_hash())
+    path = os.path.join(cache_base(), kernel_hash())
     try:
         os.makedirs(path, exist_ok=True)
     except OSError:
         return  # read-only home: numba falls back to __pycache__ next to the sources
-    numba.config.CACHE_DIR = path
+    numba.config.CACHE_DIR = CACHE_DIR = path
 
+
+def _short(path: str | None) -> str:
+    if not path:
+        return "__pycache__ next to the sources"
+    home = os.path.expanduser("~")
+    return "~" + path[len(home):] if home != "/" and path.startswith(home + os.sep) else path
+
+
+def notice(line: str) -> None:
+    """Print ``passivearm: <line>`` on stderr (flushed), unless
+    ``PASSIVEARM_COMPILE_NOTICE=0``. For one-time work a user would otherwise wait for in
+    silence (first compilations, building a C library)."""
+    if os.environ.get("PASSIVEARM_COMPILE_NOTICE", "1").strip().lower() in ("0", "no", "off",
+                                                                             "false"):
+        return
+    try:
+        print(f"passivearm: {line}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # closed or broken stderr: the notice is not essential
+        pass
+
+
+def _kernel_name(dispatcher) -> str:
+    fn = getattr(dispatcher, "py_func", None)
+    name = getattr(fn, "__qualname__", None) or getattr(fn, "__name__", "kernel")
+    module = getattr(fn, "__module__", "") or ""
+    return f"{module.rsplit('.', 1)[-1]}.{name}" if module else name
+
+
+class _CompileNotice(_event.Listener):
+    """numba "numba:compile" listener: the first-compilation notice (module doc). Only the
+    outermost compilation of a thread counts (a kernel compiles its callees inside it)."""
+
+    def __init__(self):
+        self._local = threading.local()
+        self.first = True
+        self.last = -float("inf")
+        self.compiled: list[str] = []    # outermost kernels compiled by this process
+
+    def on_start(self, event):
+        depth = getattr(self._local, "depth", 0)
+        self._local.depth = depth + 1
+        if depth:
+            return
+        try:
+            name = _kernel_name((event.data or {}).get("dispatcher"))
+        except Exception:  # never let the notice break a compilation
+            name = "kernel"
+        self.compiled.append(name)
+        now = time.monotonic()
+        if self.first:
+            self.first = False
+            notice(f"compiling numba kernels ({name} ...); this happens once per machine, "
+                   f"the result is cached in {_short(CACHE_DIR)}")
+        elif now - self.last > NOTICE_GAP:
+            notice(f"compiling {name} (first use, once per machine)")
+        else:
+            return
+        self.last = now
+
+    def on_end(self, event):
+        self._local.depth = max(getattr(self._local, "depth", 1) - 1, 0)
+
+
+#: the process's compile listener (``COMPILE_NOTICE.compiled`` names what it compiled)
+COMPILE_NOTICE = _CompileNotice()
 
 _configure()
+_event.register("numba:compile", COMPILE_NOTICE)
 
 
 def copy_with_globals(fn, name: str, **overrides):
