@@ -194,3 +194,29 @@ def test_report_states_the_gains_and_marks_this_projects_choices(quick_run):
     assert tuple(start) != (0.4, 0.0)
     assert rows["switching: start (tip, m), y reference velocity"][0].startswith(
         f"({start[0]:g}, {start[1]:g})")
+
+
+def test_worker_processes_write_the_same_outputs_in_registry_order(tmp_path):
+    """jobs=2: the experiments run in two spawned workers; summary and report list them in
+    the registry's order and each run's numbers equal an in-process run."""
+    from passivearm.experiments import get_experiment
+
+    lines = []
+    info = reproduce(tmp_path, quick=True, only=["fig6", "fig4b"], jobs=2,
+                     progress=lines.append)
+    assert [r.name for r in info["results"]] == ["fig6", "fig4b"]
+    assert sorted(ln.split()[1] for ln in lines[:2]) == ["fig4b", "fig6"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert list(summary["experiments"]) == ["fig6", "fig4b"]
+    local = get_experiment("fig4b")(quick=True)
+    for run, sim in local.runs.items():
+        theirs = SimResult.load(tmp_path / f"fig4b_{run}.csv")
+        np.testing.assert_allclose(theirs.q, sim.q, rtol=1e-9, atol=0)  # CSV: 10 digits
+        assert summary["experiments"]["fig4b"]["metrics"][run]["steady_state_error"] == \
+            pytest.approx(local.metrics[run]["steady_state_error"], rel=1e-12)
+    assert (tmp_path / "fig6.png").exists() and (tmp_path / "report.html").exists()
+    with pytest.raises(ConfigError, match="jobs"):
+        reproduce(tmp_path / "bad", only=["fig4b"], jobs=0)
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "--jobs", "zero", "--only", "fig4b"])
+    assert exc.value.code == 2

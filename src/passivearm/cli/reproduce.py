@@ -8,10 +8,17 @@ each figure as PNG and SVG, each run as CSV with its interactive viewer
 ``summary.json`` and, last, the self-contained ``report.html``. Every file is written through
 a temporary file and renamed; a previous ``report.html`` and ``summary.json`` are removed
 first, so an interrupted run leaves no report that looks complete.
+
+``--jobs N`` (default: 2 where the machine has 2 cores or more) runs the built-in experiments
+in N worker processes, each experiment with its figures in one worker, and writes the summary
+and the report in the parent, in the registry's order: the same files as a serial run, in
+about half the wall time on 2 cores, and a cold start compiles the kernels of different
+experiments at the same time (each compilation announces itself, kernels/cache.py).
 """
 
 from __future__ import annotations
 
+import os
 import shlex
 import sys
 import time
@@ -26,8 +33,56 @@ from passivearm.report import write_experiment, write_report, write_summary
 DEFAULT_OUT = "passivearm-out"
 
 
+def default_jobs() -> int:
+    """Worker processes for the CLI: ``$PASSIVEARM_JOBS`` if set, else 2 where the machine
+    has at least 2 cores, else 1."""
+    env = os.environ.get("PASSIVEARM_JOBS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            raise ConfigError(f"PASSIVEARM_JOBS={env!r} is not a whole number; set it to 1, "
+                              "2, ...") from None
+    return 2 if (os.cpu_count() or 1) >= 2 else 1
+
+
+def _run_one(name: str, quick: bool, out, viewers: bool):
+    """One experiment and its files (in a worker process; also the serial path)."""
+    from passivearm.experiments import get_experiment
+
+    t0 = time.perf_counter()
+    res = get_experiment(name)(quick=quick)
+    t_run = time.perf_counter() - t0
+    res.data["elapsed_s"] = t_run
+    files = write_experiment(res, out, viewers=viewers)
+    return res, files, t_run, time.perf_counter() - t0
+
+
+def _parallel_ok(func) -> bool:
+    """A worker process finds the experiment by its name only if its module is one that
+    :func:`~passivearm.experiments.load_experiment_modules` imports."""
+    from passivearm.experiments import EXPERIMENT_MODULES
+
+    return getattr(func, "__module__", None) in EXPERIMENT_MODULES
+
+
+def _interleave(funcs) -> list[str]:
+    """Names round-robin over the experiments' modules (each module's in order): experiments
+    of different modules use different kernels, so the workers of a cold start compile
+    different kernels at the same time rather than the same ones twice."""
+    groups: dict[str, list[str]] = {}
+    for name, func in funcs:
+        groups.setdefault(func.__module__, []).append(name)
+    order = []
+    while any(groups.values()):
+        for names in groups.values():
+            if names:
+                order.append(names.pop(0))
+    return order
+
+
 def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=None,
-              command: str | None = None, viewers: bool = True) -> dict:
+              command: str | None = None, viewers: bool = True, jobs: int = 1) -> dict:
     """Run the experiments and write every output into ``out_dir`` (module doc).
 
     Parameters
@@ -37,6 +92,8 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     run (default all).  progress : ``f(str)`` for the progress lines (default: print to
     stdout, flushed).  command : the command line recorded in the report.  viewers : write
     each run's interactive viewer and each experiment's animation (report/output.py).
+    jobs : worker processes (module doc); experiments registered outside
+    :data:`~passivearm.experiments.EXPERIMENT_MODULES` run in this process.
 
     Returns
     -------
@@ -55,22 +112,52 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("report.html", "summary.json"):
         (out / stale).unlink(missing_ok=True)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs={jobs!r}: give a whole number of worker processes >= 1")
     t_all = time.perf_counter()
-    results, files = [], []
     width = max(len(n) for n, _ in funcs)
-    for i, (name, func) in enumerate(funcs, 1):
-        t0 = time.perf_counter()
-        res = func(quick=quick)
-        t_run = time.perf_counter() - t0
-        res.data["elapsed_s"] = t_run
-        files += write_experiment(res, out, viewers=viewers)
-        t_tot = time.perf_counter() - t0
+    done: dict[str, tuple] = {}
+
+    def report_one(name, item):
+        res, _, t_run, t_tot = item
+        done[name] = item
         stops = [run for run, m in res.metrics.items()
                  if isinstance(m.get("stopped_at"), float) and m["stopped_at"] == m["stopped_at"]]
         extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
-        progress(f"[{i}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
+        progress(f"[{len(done)}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
                  f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
+
+    remote = _interleave([(n, f) for n, f in funcs if _parallel_ok(f)]) if jobs > 1 else []
+    if len(remote) < 2:
+        remote = []
+    local = [n for n, _ in funcs if n not in remote]
+    if remote:
+        import multiprocessing
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+        workers = min(jobs, len(remote))
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            pending = {pool.submit(_run_one, n, quick, out, viewers): n for n in remote}
+            try:
+                for name in local:
+                    report_one(name, _run_one(name, quick, out, viewers))
+                while pending:
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        report_one(pending.pop(fut), fut.result())
+            except BaseException:
+                for fut in pending:
+                    fut.cancel()
+                raise
+    else:
+        for name in local:
+            report_one(name, _run_one(name, quick, out, viewers))
+    results, files = [], []
+    for name, _ in funcs:  # the registry's order, whatever order they finished in
+        res, written, _, _ = done[name]
         results.append(res)
+        files += written
     meta = {"passivearm_version": __version__,
             "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
             "command": command or f"passivearm reproduce --out {out}"
@@ -94,8 +181,21 @@ def _handler(args) -> int:
         return 0
     cmd = "passivearm reproduce " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     reproduce(args.out, quick=args.quick, only=args.only, command=cmd.strip(),
-              viewers=not args.no_viewers)
+              viewers=not args.no_viewers,
+              jobs=args.jobs if args.jobs is not None else default_jobs())
     return 0
+
+
+def _jobs(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
+    return n
 
 
 def register(subparsers) -> None:
@@ -110,6 +210,9 @@ def register(subparsers) -> None:
     p.add_argument("--only", action="append", metavar="NAME",
                    help="run only this experiment (repeatable); see --list")
     p.add_argument("--list", action="store_true", help="list the experiments and exit")
+    p.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                   help="worker processes for the experiments (default: $PASSIVEARM_JOBS, "
+                        "else 2 on a machine with 2 or more cores, else 1)")
     p.add_argument("--no-viewers", action="store_true",
                    help="skip the per-run HTML viewers and the animations")
     p.set_defaults(func=_handler)
