@@ -1,8 +1,6 @@
 """``passivearm reproduce``: every promised file, progress lines, atomic outputs, and the
 registry through which other modules add experiments."""
 
-import contextlib
-import io
 import json
 import struct
 import xml.etree.ElementTree as ET
@@ -25,15 +23,13 @@ def png_size(path):
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    """``passivearm reproduce --out DIR --quick`` through the CLI entry point."""
-    out = tmp_path_factory.mktemp("reproduce")
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(["reproduce", "--out", str(out), "--quick"]) == 0
+def quick_run(quick_reproduction):
+    """``passivearm reproduce --out DIR --quick`` through the CLI entry point (run once per
+    session, tests/conftest.py)."""
+    out, lines = quick_reproduction
     summary = json.loads((out / "summary.json").read_text(),
                          parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
-    return out, summary, buf.getvalue().strip().splitlines()
+    return out, summary, lines
 
 
 def test_quick_run_writes_every_promised_file(quick_run):

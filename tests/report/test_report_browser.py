@@ -21,11 +21,8 @@ pytestmark = [
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    from passivearm.cli.reproduce import reproduce
-
-    out = tmp_path_factory.mktemp("browser")
-    reproduce(out, quick=True, progress=lambda s: None)
+def report(tmp_path_factory, quick_reproduction):
+    out, _ = quick_reproduction  # the session's one quick reproduce run (tests/conftest.py)
     # the report must stand alone: copy it where none of the other outputs are
     alone = tmp_path_factory.mktemp("alone") / "report.html"
     shutil.copy(out / "report.html", alone)

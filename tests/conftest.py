@@ -1,0 +1,69 @@
+"""Fixtures shared by several test files.
+
+``quick_reproduction``: ``passivearm reproduce --out DIR --quick`` through the CLI entry point,
+run ONCE per test session even when pytest-xdist spreads the files over several workers (the
+first worker to need it runs it under a lock file in the session's shared temporary directory;
+the others wait for it and read the same directory). Tests must not modify that directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+
+def pytest_report_header(config):
+    """Say up front whether this session starts with a cold numba cache (kernels/cache.py):
+    the compilations then happen inside the tests, whose output pytest captures."""
+    from passivearm.kernels import cache
+
+    where = cache.CACHE_DIR
+    files = sum(1 for _ in Path(where).rglob("*.nbi")) if where and Path(where).is_dir() else 0
+    state = (f"{files} cached kernel index files" if files else
+             "EMPTY: the first tests compile the kernels (once per machine, minutes)")
+    return f"passivearm numba cache {where}: {state}"
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    try:
+        import fcntl
+    except ImportError:  # no POSIX locks: each worker runs its own copy (correct, slower)
+        yield
+        return
+    with open(path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _shared_root(tmp_path_factory) -> Path:
+    """The session's temporary directory shared by its pytest-xdist workers (each worker's
+    own base is ``<session>/popen-gwN``)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@pytest.fixture(scope="session")
+def quick_reproduction(tmp_path_factory) -> tuple[Path, list[str]]:
+    """(output directory, stdout lines) of one ``passivearm reproduce --quick`` run."""
+    from passivearm.cli import main
+
+    root = _shared_root(tmp_path_factory)
+    out = root / "quick-reproduce"
+    log = root / "quick-reproduce.log.json"
+    with _locked(root / "quick-reproduce.lock"):
+        if not log.exists():
+            buf = io.StringIO()
+            with contextlib.redirect_stdout(buf):
+                rc = main(["reproduce", "--out", str(out), "--quick"])
+            assert rc == 0, buf.getvalue()
+            log.write_text(json.dumps(buf.getvalue().strip().splitlines()))
+    return out, json.loads(log.read_text())
