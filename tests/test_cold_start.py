@@ -76,9 +76,9 @@ def test_notice_can_be_silenced(tmp_path):
 
 
 def test_listener_names_each_kernel_after_a_gap(monkeypatch, capsys):
-    """The first outermost compilation prints the header; one that starts within NOTICE_GAP
-    of the last line prints nothing; one after the gap prints its name; a callee compiled
-    inside its caller's compilation is not announced on its own."""
+    """The first outermost compilation prints the header; a later one that ends within
+    NOTICE_GAP prints nothing; one that runs past it is named; a callee compiled inside its
+    caller's compilation is not announced on its own."""
     from numba.core import event
 
     listener = cache._CompileNotice()
@@ -111,8 +111,16 @@ def test_listener_names_each_kernel_after_a_gap(monkeypatch, capsys):
         assert third_kernel(1.0) == 3.0
         third = capsys.readouterr().err.splitlines()
         assert len(third) == 1 and "third_kernel" in third[0]
+        @njit
+        def fourth_kernel(x):
+            return x * 4.0
+
+        monkeypatch.setattr(cache, "NOTICE_GAP", 1e-4)  # any compilation runs longer
+        assert fourth_kernel(1.0) == 4.0
+        fourth = capsys.readouterr().err.splitlines()
+        assert len(fourth) == 1 and "fourth_kernel" in fourth[0]
         names = [n.rsplit(".", 1)[-1] for n in listener.compiled]
-        assert names == ["outer_kernel", "second_kernel", "third_kernel"]
+        assert names == ["outer_kernel", "second_kernel", "third_kernel", "fourth_kernel"]
     finally:
         event.unregister("numba:compile", listener)
         event.register("numba:compile", cache.COMPILE_NOTICE)

@@ -13,8 +13,8 @@ starts a fresh cache. ``PASSIVEARM_NUMBA_CACHE`` replaces ``<user cache>/passive
 minute for a group); later runs load it from the cache. A listener on numba's
 ``"numba:compile"`` event (which fires only on a cache miss) prints one line on stderr, at the
 start of the first compilation of a process, saying what compiles and that it happens once per
-machine, and one more line naming the kernel whenever a further compilation starts more than
-:data:`NOTICE_GAP` seconds after the last line, so no stretch of compiling is silent for long.
+machine, and one more line naming each further kernel whose compilation is still running
+:data:`NOTICE_GAP` seconds after it started, so no stretch of compiling is silent for long.
 ``PASSIVEARM_COMPILE_NOTICE=0`` silences it. :func:`notice` prints such a line for other
 one-time work (a C library built for cffi, generated code).
 
@@ -28,7 +28,6 @@ import hashlib
 import os
 import sys
 import threading
-import time
 import types
 from pathlib import Path
 
@@ -39,7 +38,7 @@ _PKG = Path(__file__).resolve().parent
 #: the kernel sources hashed into the cache directory's name (paths relative to passivearm/)
 KERNEL_SOURCES = tuple(f"kernels/{p.relative_to(_PKG).as_posix()}"
                        for p in sorted(_PKG.rglob("*.py")))
-#: seconds: a compilation that starts this long after the last notice line prints another
+#: seconds: a compilation still running this long after it started is named on stderr
 NOTICE_GAP = 2.0
 #: where the compiled kernels are cached (set on import; None = numba's default)
 CACHE_DIR: str | None = None
@@ -108,13 +107,17 @@ def _kernel_name(dispatcher) -> str:
 
 class _CompileNotice(_event.Listener):
     """numba "numba:compile" listener: the first-compilation notice (module doc). Only the
-    outermost compilation of a thread counts (a kernel compiles its callees inside it)."""
+    outermost compilation of a thread counts (a kernel compiles its callees inside it); after
+    the first line, a compilation still running :data:`NOTICE_GAP` seconds after it started
+    is named by a timer thread, so a long one is never silent and short ones add no lines."""
 
     def __init__(self):
         self._local = threading.local()
         self.first = True
-        self.last = -float("inf")
         self.compiled: list[str] = []    # outermost kernels compiled by this process
+
+    def _late(self, name: str) -> None:
+        notice(f"compiling {name} (first use, once per machine)")
 
     def on_start(self, event):
         depth = getattr(self._local, "depth", 0)
@@ -126,19 +129,25 @@ class _CompileNotice(_event.Listener):
         except Exception:  # never let the notice break a compilation
             name = "kernel"
         self.compiled.append(name)
-        now = time.monotonic()
         if self.first:
             self.first = False
             notice(f"compiling numba kernels ({name} ...); this happens once per machine, "
                    f"the result is cached in {_short(CACHE_DIR)}")
-        elif now - self.last > NOTICE_GAP:
-            notice(f"compiling {name} (first use, once per machine)")
+        elif NOTICE_GAP <= 0:
+            self._late(name)
         else:
-            return
-        self.last = now
+            timer = threading.Timer(NOTICE_GAP, self._late, args=(name,))
+            timer.daemon = True
+            timer.start()
+            self._local.timer = timer
 
     def on_end(self, event):
         self._local.depth = max(getattr(self._local, "depth", 1) - 1, 0)
+        if not self._local.depth:
+            timer = getattr(self._local, "timer", None)
+            if timer is not None:
+                timer.cancel()
+                self._local.timer = None
 
 
 #: the process's compile listener (``COMPILE_NOTICE.compiled`` names what it compiled)
