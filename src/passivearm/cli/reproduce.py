@@ -146,9 +146,11 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
                     finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in finished:
                         report_one(pending.pop(fut), fut.result())
-            except BaseException:
+            except BaseException:  # an error or Ctrl-C: stop the workers now, do not wait
                 for fut in pending:
                     fut.cancel()
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
                 raise
     else:
         for name in local:
