@@ -12,8 +12,8 @@ first, so an interrupted run leaves no report that looks complete.
 ``--jobs N`` (default: 2 where the machine has 2 cores or more) runs the built-in experiments
 in N worker processes, each experiment with its figures in one worker, and writes the summary
 and the report in the parent, in the registry's order: the same files as a serial run, in
-about half the wall time on 2 cores, and a cold start compiles the kernels of different
-experiments at the same time (each compilation announces itself, kernels/cache.py).
+less wall time on 2 cores, and a cold start compiles the kernels of different experiments
+at the same time (each compilation announces itself, kernels/cache.py).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from pathlib import Path
 from passivearm import __version__
 from passivearm.errors import ConfigError
 from passivearm.experiments import EXPERIMENTS, get_experiment
+from passivearm.outdir import OutputSet
 from passivearm.report import write_experiment, write_report, write_summary
 
 DEFAULT_OUT = "passivearm-out"
@@ -46,16 +47,15 @@ def default_jobs() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
-def _run_one(name: str, quick: bool, out, viewers: bool):
-    """One experiment and its files (in a worker process; also the serial path)."""
-    from passivearm.experiments import get_experiment
-
+def _run_one(name: str, quick: bool, stage, viewers: bool):
+    """One experiment and its files in the output set's staging directory (in a worker
+    process; also the serial path) -> (result, run s, total s)."""
     t0 = time.perf_counter()
     res = get_experiment(name)(quick=quick)
     t_run = time.perf_counter() - t0
     res.data["elapsed_s"] = t_run
-    files = write_experiment(res, out, viewers=viewers)
-    return res, files, t_run, time.perf_counter() - t0
+    write_experiment(res, stage, viewers=viewers)
+    return res, t_run, time.perf_counter() - t0
 
 
 def _parallel_ok(func) -> bool:
@@ -107,72 +107,87 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     names = list(EXPERIMENTS) if not only else list(only)
     funcs = [(n, get_experiment(n)) for n in names]
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a directory; choose a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("report.html", "summary.json"):
-        (out / stale).unlink(missing_ok=True)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"jobs={jobs!r}: give a whole number of worker processes >= 1")
-    t_all = time.perf_counter()
-    width = max(len(n) for n, _ in funcs)
-    done: dict[str, tuple] = {}
+    with OutputSet(out, previous=_previous_files) as outs:
+        stage = outs.stage
+        t_all = time.perf_counter()
+        width = max(len(n) for n, _ in funcs)
+        done: dict[str, tuple] = {}
 
-    def report_one(name, item):
-        res, _, t_run, t_tot = item
-        done[name] = item
-        stops = [run for run, m in res.metrics.items()
-                 if isinstance(m.get("stopped_at"), float) and m["stopped_at"] == m["stopped_at"]]
-        extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
-        progress(f"[{len(done)}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
-                 f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
+        def report_one(name, item):
+            res, t_run, t_tot = item
+            done[name] = item
+            stops = [run for run, m in res.metrics.items()
+                     if isinstance(m.get("stopped_at"), float)
+                     and m["stopped_at"] == m["stopped_at"]]
+            extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
+            progress(f"[{len(done)}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
+                     f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
 
-    remote = _interleave([(n, f) for n, f in funcs if _parallel_ok(f)]) if jobs > 1 else []
-    if len(remote) < 2:
-        remote = []
-    local = [n for n, _ in funcs if n not in remote]
-    if remote:
-        import multiprocessing
-        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        remote = (_interleave([(n, f) for n, f in funcs if _parallel_ok(f)])
+                  if jobs > 1 else [])
+        if len(remote) < 2:
+            remote = []
+        local = [n for n, _ in funcs if n not in remote]
+        if remote:
+            import multiprocessing
+            from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-        workers = min(jobs, len(remote))
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            pending = {pool.submit(_run_one, n, quick, out, viewers): n for n in remote}
-            try:
-                for name in local:
-                    report_one(name, _run_one(name, quick, out, viewers))
-                while pending:
-                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        report_one(pending.pop(fut), fut.result())
-            except BaseException:  # an error or Ctrl-C: stop the workers now, do not wait
-                for fut in pending:
-                    fut.cancel()
-                for proc in list(getattr(pool, "_processes", {}).values()):
-                    proc.terminate()
-                raise
-    else:
-        for name in local:
-            report_one(name, _run_one(name, quick, out, viewers))
-    results, files = [], []
-    for name, _ in funcs:  # the registry's order, whatever order they finished in
-        res, written, _, _ = done[name]
-        results.append(res)
-        files += written
-    meta = {"passivearm_version": __version__,
-            "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
-            "command": command or f"passivearm reproduce --out {out}"
-            + (" --quick" if quick else ""),
-            "quick": bool(quick), "python": sys.version.split()[0],
-            "elapsed_s": time.perf_counter() - t_all}
-    summary = write_summary(results, out, meta=meta)
-    report = write_report(results, out, meta=meta)
-    files += [summary, report]
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(jobs, len(remote)), mp_context=ctx) as pool:
+                pending = {pool.submit(_run_one, n, quick, stage, viewers): n for n in remote}
+                try:
+                    for name in local:
+                        report_one(name, _run_one(name, quick, stage, viewers))
+                    while pending:
+                        finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                        for fut in finished:
+                            report_one(pending.pop(fut), fut.result())
+                except BaseException:  # an error or Ctrl-C: stop the workers now, no waiting
+                    for fut in pending:
+                        fut.cancel()
+                    for proc in list(getattr(pool, "_processes", {}).values()):
+                        proc.terminate()
+                    raise
+        else:
+            for name in local:
+                report_one(name, _run_one(name, quick, stage, viewers))
+        # the registry's order, whatever order they finished in
+        results = [done[name][0] for name, _ in funcs]
+        meta = {"passivearm_version": __version__,
+                "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
+                "command": command or f"passivearm reproduce --out {out}"
+                + (" --quick" if quick else ""),
+                "quick": bool(quick), "python": sys.version.split()[0],
+                "elapsed_s": time.perf_counter() - t_all}
+        write_summary(results, stage, meta=meta)
+        write_report(results, stage, meta=meta)
+        # report.html is the last visible file: a directory with it holds a complete run
+        names = outs.commit(summary="report.html")
+    for res in results:
+        res.figures = {k: [out / p.name for p in v] for k, v in res.figures.items()}
+    files = list(names)
+    summary, report = out / "summary.json", out / "report.html"
     elapsed = time.perf_counter() - t_all
     progress(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s; open {report}")
     return {"results": results, "files": files, "report": report, "summary": summary,
             "elapsed_s": elapsed}
+
+
+def _previous_files(out: Path) -> list[str]:
+    """Files of an earlier ``reproduce`` run in ``out`` (from its summary.json): every
+    experiment's runs, figures and maps, the summary and the report."""
+    import json
+
+    data = json.loads((out / "summary.json").read_text())
+    names = ["summary.json", "report.html"]
+    for exp, d in data.get("experiments", {}).items():
+        names += list(d.get("runs", []))
+        for files in d.get("figures", {}).values():
+            names += list(files)
+        names += [p.name for p in out.glob(f"{exp}_*") if p.is_file()]
+    return names
 
 
 def _handler(args) -> int:

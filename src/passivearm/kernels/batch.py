@@ -24,36 +24,40 @@ from passivearm.kernels.scratch import _A, _B, _P, _QDD, _TA, _TAU, _TP, _WORK, 
 
 
 @njit(cache=True, _nrt=False)
-def _measure_range(P, g, kinds, idx, passive, locked, Q, out, lo, hi, ws):
+def _measure_range(P, g, kinds, idx, passive, locked, jscale, Q, out, lo, hi, ws):
     for k in range(lo, hi):
-        out[k] = planar_measure(P, g, kinds, idx, passive, locked, Q[k], ws)
+        out[k] = planar_measure(P, g, kinds, idx, passive, locked, jscale, Q[k], ws)
 
 
 @njit(cache=True, parallel=True)
-def measure_points_kernel(P, g, kinds, idx, passive, locked, Q, out, wss):
+def measure_points_kernel(P, g, kinds, idx, passive, locked, jscale, Q, out, wss):
     """out[k] = mu(Q[k]) for k < N, in len(wss) chunks over the cores."""
     nch = wss.shape[0]
     N = Q.shape[0]
     for c in prange(nch):
-        _measure_range(P, g, kinds, idx, passive, locked, Q, out, c * N // nch,
+        _measure_range(P, g, kinds, idx, passive, locked, jscale, Q, out, c * N // nch,
                        (c + 1) * N // nch, wss[c])
 
 
 @njit(cache=True, _nrt=False)
-def _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
+def _grid_rows(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1, ws,
+               q):
     """Rows j0..j1 of the joint grid (:func:`_grid_rows_n` with n = len(q))."""
-    _grid_rows_n(q.shape[0], P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0,
+    _grid_rows_n(q.shape[0], P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest,
+                 out, j0,
                  j1, ws, q)
 
 
-def _grid_rows_nj(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws, q):
+def _grid_rows_nj(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1,
+                  ws, q):
     # NJ: a global of the specialised copies (_grid_kernels_for), a compile-time constant
-    _grid_rows_n(NJ, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out,  # noqa: F821
+    _grid_rows_n(NJ, P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,  # noqa: F821
                  j0, j1, ws, q)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _grid_rows_n(n, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, j0, j1, ws,
+def _grid_rows_n(n, P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0,
+                 j1, ws,
                  q):
     """Rows j0..j1 of the joint grid, n given (a constant in the specialised copies).
     M depends on q2.. only (rotating the whole arm about
@@ -93,16 +97,18 @@ def _grid_rows_n(n, P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, ou
                 c[k] = ci * cp[k] - si * sp[k]
             planar_coords_sc_n(n, P, kinds, idx, s, c, q, z, ws[base + _P], Jy, ws[base + _A],
                                ws[base + _TP], tipJ, ws[base + _TA])
-            out[j, i] = measure_from_ws(passive, locked, ws, n, r)
+            out[j, i] = measure_from_ws(passive, locked, jscale, ws, n, r)
 
 
-def measure_grid_kernel_py(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, wss,
+def measure_grid_kernel_py(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,
+                           wss,
                            qs):
     """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into len(wss) chunks."""
     nch = wss.shape[0]
     m = q2.shape[0]
     for c in prange(nch):
-        _grid_rows(P, g, kinds, idx, passive, locked, q1, s1, c1, q2, qrest, out, c * m // nch,
+        _grid_rows(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,
+                   c * m // nch,
                    (c + 1) * m // nch, wss[c], qs[c])
 
 
@@ -129,13 +135,14 @@ def _grid_kernels_for(n: int):
 
 
 @njit(cache=True, _nrt=False)
-def _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max,
+def _law_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
+               tau_max,
                Q, Qd, Ydd, tau, qdd, mu, status, lo, hi, ws):
     n = Q.shape[1]
     r = kinds.shape[0]
     base = 3 * n + r + 2
     for k in range(lo, hi):
-        m, s = planar_law(P, g, kinds, idx, active, passive, locked, policy, threshold,
+        m, s = planar_law(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                           damping, tau_max, Q[k], Qd[k], Ydd[k], ws)
         mu[k] = m
         status[k] = s
@@ -146,19 +153,20 @@ def _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, dam
 
 
 @njit(cache=True, parallel=True)
-def law_points_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def law_points_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
                       tau_max, Q, Qd, Ydd, tau, qdd, mu, status, wss):
     """The stacked law for every state, in len(wss) chunks over the cores."""
     nch = wss.shape[0]
     N = Q.shape[0]
     for c in prange(nch):
-        _law_range(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+        _law_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
                    tau_max, Q, Qd, Ydd, tau, qdd, mu, status, c * N // nch,
                    (c + 1) * N // nch, wss[c])
 
 
 @njit(cache=True, _nrt=False)
-def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o, j0, j1,
+def _workspace_rows(P, g, kinds, idx, passive, locked, jscale, xs, ys, branch, out, q1o, q2o, j0,
+                    j1,
                     ws, q):
     l1 = P[0, 1]
     l2 = P[1, 1]
@@ -168,7 +176,7 @@ def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o,
             if planar_ik2(l1, l2, xs[i], ys[j], branch, q):
                 q1o[j, i] = q[0]
                 q2o[j, i] = q[1]
-                out[j, i] = planar_measure(P, g, kinds, idx, passive, locked, q, ws)
+                out[j, i] = planar_measure(P, g, kinds, idx, passive, locked, jscale, q, ws)
             else:
                 q1o[j, i] = nan
                 q2o[j, i] = nan
@@ -176,11 +184,12 @@ def _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o,
 
 
 @njit(cache=True, parallel=True)
-def workspace_map_kernel(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o, wss,
+def workspace_map_kernel(P, g, kinds, idx, passive, locked, jscale, xs, ys, branch, out, q1o,
+                         q2o, wss,
                          qs):
     """mu at the IK solution of every (xs[i], ys[j]); NaN where unreachable."""
     nch = wss.shape[0]
     m = ys.shape[0]
     for c in prange(nch):
-        _workspace_rows(P, g, kinds, idx, passive, locked, xs, ys, branch, out, q1o, q2o,
+        _workspace_rows(P, g, kinds, idx, passive, locked, jscale, xs, ys, branch, out, q1o, q2o,
                         c * m // nch, (c + 1) * m // nch, wss[c], qs[c])

@@ -29,6 +29,7 @@ from passivearm.kernels.scratch import (
     _F_DAMP,
     _F_END,
     _F_G,
+    _F_JS,
     _F_KI,
     _F_KP,
     _F_KV,
@@ -60,7 +61,8 @@ from passivearm.kernels.scratch import (
 
 
 @njit(cache=True, _nrt=False)
-def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def planar_control_step(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                        damping,
                         tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev,
                         saturated, ws):
     """One step of :class:`~passivearm.control.coupling.CouplingController` (eq 9 + eq 8).
@@ -70,13 +72,14 @@ def planar_control_step(P, g, kinds, idx, active, passive, locked, policy, thres
     y in its p row, ydd* in its ydd row. Returns (mu, status); status NONFINITE (2) if the
     state is not finite (nothing computed).
     """
-    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, policy,
+    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, jscale,
+                                 policy,
                                  threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
                                  yd_d, ydd_d, z, t_prev, saturated, ws)
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, threshold,
+def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                           damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,
                           t_prev, saturated, ws):
     """:func:`planar_control_step` with n given (the one copy of the fused step)."""
@@ -97,16 +100,16 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, policy, 
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, ws[base + _P], yd, z, t_prev, saturated,
                ydd)
     return coupling_law_kernel_n(n, ws[0:n], ws[base + _B], Jy, ws[base + _A], ydd, active,
-                                 passive, locked, policy, threshold, damping, tau_max,
+                                 passive, locked, jscale, policy, threshold, damping, tau_max,
                                  ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
                                  ws[2 * n:3 * n], ws[base + _RHS])
 
 
-def _control_step_nj(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def _control_step_nj(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
                      tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated,
                      ws):
     # NJ: a global of the copies made by control_step_for, a compile-time constant
-    return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked,  # noqa: F821
+    return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked, jscale,  # noqa: F821
                                  policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
                                  qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
 
@@ -147,7 +150,8 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws):
             ydd_d[i] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + r]
     mu, status = planar_control_step(
-        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked, I[_I_POL],
+        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked,
+        F[o[_F_JS]:o[_F_JS] + r], I[_I_POL],
         F[o[_F_THR]], F[o[_F_DAMP]], F[o[_F_TMAX]:o[_F_TMAX] + r], F[o[_F_KP]:o[_F_KP] + r],
         F[o[_F_KV]:o[_F_KV] + r], F[o[_F_KI]:o[_F_KI] + r], F[o[_F_ZLIM]:o[_F_ZLIM] + r], t, q,
         qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
@@ -159,7 +163,7 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws):
 
 @njit(cache=True, _nrt=False)
 def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_prev, saturated,
-                   z, active, passive, locked, policy, threshold, damping, W):
+                   z, active, passive, locked, jscale, policy, threshold, damping, W):
     """Reference, eq (9), then the stacked law (eq 8) on given M, b, y, J_y, Jdot_y qd: the
     composition of :func:`~passivearm.kernels.reference.reference_kernel`,
     :func:`~passivearm.kernels.pid.pid_kernel` and
@@ -179,6 +183,7 @@ def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_pre
             Y[2, i] = 0.0
     ydd = W[2 * n + 1, :r]
     pid_kernel(G[0], G[1], G[2], G[3], t, Y[0], Y[1], Y[2], y, yd, z, t_prev, saturated, ydd)
-    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, policy, threshold,
+    return coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, jscale, policy,
+                               threshold,
                                damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
                                W[n:2 * n], W[2 * n])

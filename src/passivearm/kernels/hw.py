@@ -281,13 +281,17 @@ def plant_scratch(n: int, r: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def hw_rollout_kernel(P, g, kinds, idx, active, passive, policy, threshold, damping, tau_max,
+def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,
+                      tau_max,
                       kp, kv, ki, zlim, feedforward, ref_kind, R, PP, gp, EJ, EA, engaged,
                       vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQ, ZQD, ZT, UJ, q, qd,
                       dt, nsub, N, band, ws, S, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref,
                       T_tip, T_qm, T_qdm, T_ta, metrics):
     """One closed-loop run with effects (module doc); q, qd (n,) advanced in place; metrics
-    (10,) as :data:`passivearm.sim.rollout.METRICS`. Returns the status."""
+    (10,) as :data:`passivearm.sim.rollout.METRICS`. jscale (r,): the measure's row scales
+    (:func:`passivearm.control.law.measure_scales`); the law's stated torque bound acts on
+    tau_max (:func:`passivearm.kernels.law.torque_bound_n`). Returns the status (OK,
+    SINGULAR, NONFINITE or TORQUE of kernels.law)."""
 
     n = q.shape[0]
     r = kinds.shape[0]
@@ -387,9 +391,10 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, policy, threshold, damp
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = planar_control_step(P, g, kinds, idx, active, passive, engaged, policy,
-                                         threshold, damping, tau_max, kp, kv, ki, zlim, t, qs,
-                                         qds, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
+        mu, status = planar_control_step(P, g, kinds, idx, active, passive, engaged, jscale,
+                                         policy, threshold, damping, tau_max, kp, kv, ki, zlim,
+                                         t, qs, qds, y_d, yd_d, ydd_d, z, t_prev, saturated,
+                                         ws)
         t_prev = t
         last_mu = mu
         if status != OK:
@@ -544,7 +549,8 @@ def _other_coord(PP, kind, i, q, tip):
 
 
 @njit(cache=True, parallel=True)
-def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold, damping,
+def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                    damping,
                     tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs,
                     engaged,
                     vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs, ZTs, UJs, Q0,
@@ -567,7 +573,8 @@ def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, policy, threshold
         for m in range(lo, hi):
             q = Q0[m].copy()
             qd = QD0[m].copy()
-            hw_rollout_kernel(P, g, kinds, idx, active, passive, policy, threshold, damping,
+            hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, threshold,
+                              damping,
                               tau_max, KP[m], KV[m], KI[m], ZL[m], feedforward, ref_kind, RR[m],
                               PPs[m], gp, EJs[m], EAs[m], engaged, vmode, valpha, delay, jitter,
                               DTQ, DF, has_force, ZQs[m], ZQDs[m], ZTs[m], UJs[m], q, qd, dt,

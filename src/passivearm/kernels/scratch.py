@@ -20,12 +20,12 @@ _N_VEC = 15
 
 # Float parameter/state vector F layout of FastPlanarStep (offsets computed there): P (n*8),
 # g (2), threshold, damping, tau_max (r), kp, kv, ki, zlim (r each), R (reference), y_d,
-# yd_d, ydd_d, z (r each), t_prev, saturated, mu.  Int vector I: n, r, policy, ref kind,
+# yd_d, ydd_d, z (r each), t_prev, saturated, mu, jscale (r).  Int vector I: n, r, policy, ref kind,
 # feedforward, status, offsets (_F_END of them), kinds (r), idx (r), active (r),
 # passive (n - r).
 _I_N, _I_R, _I_POL, _I_REF, _I_FF, _I_STATUS, _I_OFF = range(7)
 (_F_G, _F_THR, _F_DAMP, _F_TMAX, _F_KP, _F_KV, _F_KI, _F_ZLIM, _F_R, _F_YD, _F_YDD_D0, _F_YDDD,
- _F_Z, _F_TPREV, _F_SAT, _F_MU, _F_END) = range(17)
+ _F_Z, _F_TPREV, _F_SAT, _F_MU, _F_JS, _F_END) = range(18)
 
 
 def ws_rows(n: int, r: int) -> int:

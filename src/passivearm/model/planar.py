@@ -48,12 +48,18 @@ from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported
     planar_trig,
     planar_trig_n,
 )
-from passivearm.model.base import Actuation, Arm
+from passivearm.model.base import Actuation, Arm, check_mass_matrix
 from passivearm.model.planar_coords import PlanarCoordinates
 
 
 def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
-    v = np.broadcast_to(np.asarray(default if value is None else value, dtype=float), (n,))
+    from passivearm._checks import real_array
+
+    v = real_array(name, default if value is None else value, finite=False)
+    if v.size not in (1, n) or v.ndim > 1:
+        raise ModelError(f"{name} has {v.size} entries; the arm has {n} links: give {n} "
+                         "(or one for all)")
+    v = np.broadcast_to(v.reshape(-1), (n,))
     if not np.all(np.isfinite(v)):
         raise NonFiniteError(f"{name} must be finite, got {v.tolist()}")
     if positive and np.any(v <= 0):
@@ -61,6 +67,18 @@ def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
     if nonneg and np.any(v < 0):
         raise ModelError(f"{name} must be non-negative, got {v.tolist()}")
     return np.array(v)
+
+
+def _torque_limits(value, r: int) -> tuple:
+    """Torque limits (r,) N m from one number or r numbers; :class:`ActuationError` else."""
+    from passivearm._checks import real_array
+    from passivearm.errors import ActuationError
+
+    v = real_array("torque_limit", value, finite=False).reshape(-1)
+    if v.size not in (1, r):
+        raise ActuationError(f"torque_limit has {v.size} entries; the arm has {r} motor(s): "
+                             f"give {r} (or one for all)")
+    return tuple(np.broadcast_to(v, (r,)).tolist())
 
 
 class PlanarArm(Arm):
@@ -88,7 +106,9 @@ class PlanarArm(Arm):
                  passive: Sequence = (), brakes: Sequence | None = None,
                  torque_limit=None, joint_names: Sequence[str] | None = None,
                  name: str = "planar"):
-        m = np.atleast_1d(np.asarray(masses, dtype=float))
+        from passivearm._checks import real_array
+
+        m = np.atleast_1d(real_array("masses", masses, finite=False))
         n = m.shape[0]
         if m.ndim != 1 or n < 1:
             raise ModelError(f"masses must be a non-empty vector, got shape {m.shape}")
@@ -120,10 +140,10 @@ class PlanarArm(Arm):
         self.joint_names = names
         pidx = tuple(self.joint_index(j) for j in passive)
         bidx = pidx if brakes is None else tuple(self.joint_index(j) for j in brakes)
-        tl = () if torque_limit is None else tuple(np.broadcast_to(
-            np.asarray(torque_limit, float), (n - len(pidx),)))
+        tl = () if torque_limit is None else _torque_limits(torque_limit, n - len(pidx))
         self.actuation = Actuation(n=n, passive=pidx, brakes=bidx, torque_limit=tl)
         self._work = np.empty((4, n))
+        check_mass_matrix(self, f"PlanarArm {name!r}")
 
     # -- dynamics -------------------------------------------------------------------------
     def mass_and_bias(self, q, qd):
@@ -187,8 +207,13 @@ class PlanarArm(Arm):
         if self.n != 2:
             raise ModelError(
                 f"closed-form inverse kinematics is for 2-link arms; this has {self.n}")
+        from passivearm._checks import real_number
+
+        x, y = real_number("x", x, finite=False), real_number("y", y, finite=False)
         if not (np.isfinite(x) and np.isfinite(y)):
             raise NonFiniteError(f"target ({x}, {y}) is not finite")
+        if isinstance(branch, bool) or branch not in (1, -1):
+            raise ModelError(f"branch = {branch!r}: give +1 (q2 >= 0) or -1 (q2 <= 0)")
         l1, l2 = self.lengths
         out = np.empty(2)
         if not planar_ik2(float(l1), float(l2), float(x), float(y), float(branch), out):
@@ -210,6 +235,8 @@ class PlanarArm(Arm):
 
 
 # The paper's arm (docs/method.md section 6).
+#: joint names of the paper's arm
+PAPER_JOINTS = ("phi", "psi")
 PAPER = {"m1": 2.0, "m2": 1.0, "L": 0.3, "D1": 2.2, "J_M": 0.24}
 
 
