@@ -54,10 +54,13 @@ def test_quick_run_writes_every_promised_file(quick_run):
     assert not list(out.glob("*.part"))
     # the only hidden files: the output set's manifest (written last) and its lock
     assert {p.name for p in out.glob(".*")} == {".passivearm-manifest.json", ".passivearm.lock"}
-    # one progress line per experiment, with its timing, then the summary line
+    # one progress line per experiment, with its timing, then the summary line; the CLI
+    # runs the experiments in worker processes (--jobs), so lines come as they finish
     assert len(lines) == len(exps) + 1
-    for name, line in zip(exps, lines, strict=False):
-        assert name in line and " s run" in line
+    named = sorted(line.split()[1] for line in lines[:-1])
+    assert named == sorted(exps)
+    for k, line in enumerate(lines[:-1], 1):
+        assert line.startswith(f"[{k}/{len(exps)}] ") and " s run" in line
     assert "report.html" in lines[-1]
 
 
