@@ -3,8 +3,9 @@ run says nothing, and without a C compiler everything but the C build works with
 
 The CLI runs in a subprocess with ``PASSIVEARM_NUMBA_CACHE`` pointing at an empty directory
 (the project's own cache variable, kernels/cache.py), so the run is cold whatever this
-machine's cache holds; ``export-c`` is the command used because it compiles one small kernel
-(the inverse kinematics for its default q0), which keeps the cold run to seconds.
+machine's cache holds; ``export-c`` is the command used because it compiles only small
+kernels (the arm's checks and the inverse kinematics of its default q0), which keeps the
+cold run to seconds.
 """
 
 from __future__ import annotations
@@ -55,10 +56,13 @@ def test_cold_cli_prints_one_notice_and_warm_cli_none(tmp_path):
     cold = _run([*EXPORT, "--out", str(tmp_path / "a")], env, tmp_path)
     assert cold.returncode == 0, cold.stderr
     lines = _compile_lines(cold.stderr)
-    assert len(lines) == 1, cold.stderr
-    assert "once per machine" in lines[0] and "planar_ik2" in lines[0]
+    # the header names the first kernel and the cache; a kernel that took longer than
+    # NOTICE_GAP to compile (load-dependent) adds a line naming it
+    assert lines and lines[0].startswith("passivearm: compiling numba kernels ("), cold.stderr
+    assert "once per machine" in lines[0] and "planar." in lines[0]
     hashed = tmp_path / "numba" / cache.kernel_hash()
     assert str(hashed) in lines[0]
+    assert all("once per machine" in ln and "planar." in ln for ln in lines[1:]), lines
     assert any(hashed.rglob("*.nbi")), "the compiled kernel was not cached where the notice says"
 
     warm = _run([*EXPORT, "--out", str(tmp_path / "b")], env, tmp_path)
