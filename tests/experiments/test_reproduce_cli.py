@@ -1,8 +1,6 @@
 """``passivearm reproduce``: every promised file, progress lines, atomic outputs, and the
 registry through which other modules add experiments."""
 
-import contextlib
-import io
 import json
 import struct
 import xml.etree.ElementTree as ET
@@ -25,15 +23,13 @@ def png_size(path):
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    """``passivearm reproduce --out DIR --quick`` through the CLI entry point."""
-    out = tmp_path_factory.mktemp("reproduce")
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(["reproduce", "--out", str(out), "--quick"]) == 0
+def quick_run(quick_reproduction):
+    """``passivearm reproduce --out DIR --quick`` through the CLI entry point (run once per
+    session, tests/conftest.py)."""
+    out, lines = quick_reproduction
     summary = json.loads((out / "summary.json").read_text(),
                          parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
-    return out, summary, buf.getvalue().strip().splitlines()
+    return out, summary, lines
 
 
 def test_quick_run_writes_every_promised_file(quick_run):
@@ -58,10 +54,13 @@ def test_quick_run_writes_every_promised_file(quick_run):
     assert not list(out.glob("*.part"))
     # the only hidden files: the output set's manifest (written last) and its lock
     assert {p.name for p in out.glob(".*")} == {".passivearm-manifest.json", ".passivearm.lock"}
-    # one progress line per experiment, with its timing, then the summary line
+    # one progress line per experiment, with its timing, then the summary line; the CLI
+    # runs the experiments in worker processes (--jobs), so lines come as they finish
     assert len(lines) == len(exps) + 1
-    for name, line in zip(exps, lines, strict=False):
-        assert name in line and " s run" in line
+    named = sorted(line.split()[1] for line in lines[:-1])
+    assert named == sorted(exps)
+    for k, line in enumerate(lines[:-1], 1):
+        assert line.startswith(f"[{k}/{len(exps)}] ") and " s run" in line
     assert "report.html" in lines[-1]
 
 
@@ -199,3 +198,29 @@ def test_report_states_the_gains_and_marks_this_projects_choices(quick_run):
     assert tuple(start) != (0.4, 0.0)
     assert rows["switching: start (tip, m), y reference velocity"][0].startswith(
         f"({start[0]:g}, {start[1]:g})")
+
+
+def test_worker_processes_write_the_same_outputs_in_registry_order(tmp_path):
+    """jobs=2: the experiments run in two spawned workers; summary and report list them in
+    the registry's order and each run's numbers equal an in-process run."""
+    from passivearm.experiments import get_experiment
+
+    lines = []
+    info = reproduce(tmp_path, quick=True, only=["fig6", "fig4b"], jobs=2,
+                     progress=lines.append)
+    assert [r.name for r in info["results"]] == ["fig6", "fig4b"]
+    assert sorted(ln.split()[1] for ln in lines[:2]) == ["fig4b", "fig6"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert list(summary["experiments"]) == ["fig6", "fig4b"]
+    local = get_experiment("fig4b")(quick=True)
+    for run, sim in local.runs.items():
+        theirs = SimResult.load(tmp_path / f"fig4b_{run}.csv")
+        np.testing.assert_allclose(theirs.q, sim.q, rtol=1e-9, atol=0)  # CSV: 10 digits
+        assert summary["experiments"]["fig4b"]["metrics"][run]["steady_state_error"] == \
+            pytest.approx(local.metrics[run]["steady_state_error"], rel=1e-12)
+    assert (tmp_path / "fig6.png").exists() and (tmp_path / "report.html").exists()
+    with pytest.raises(ConfigError, match="jobs"):
+        reproduce(tmp_path / "bad", only=["fig4b"], jobs=0)
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "--jobs", "zero", "--only", "fig4b"])
+    assert exc.value.code == 2
