@@ -64,7 +64,7 @@ _KERNEL_STATUS = {0: OK, 1: SINGULAR, 2: DIVERGED, 3: SINGULAR}
 
 
 def package_version() -> str:
-    from passivearm import __version__
+    from passivearm._version import __version__
 
     return __version__
 
