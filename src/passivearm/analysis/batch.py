@@ -507,7 +507,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         KI = np.ascontiguousarray(w[:, None] ** 3 * one)
         ZL = np.full((M, r), np.inf)
     policy = policy or SingularityPolicy()
-    BAND = np.ascontiguousarray(np.broadcast_to(
+    # a writable copy: a read-only (broadcast) array is another numba type, another compilation
+    BAND = np.array(np.broadcast_to(
         np.asarray(-1.0 if band is None else band, float), (M,)))
     N = int(round(duration / dt_control)) + 1
     keep_t = keep == "trajectories"
