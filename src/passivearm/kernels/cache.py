@@ -5,7 +5,7 @@ function changes, not when a kernel it calls (and inlines) changes in another fi
 edit to, say, ``kernels/planar.py`` would leave a stale rollout kernel in the cache. Importing
 this module first (every kernel module does; ``passivearm.kernels`` imports it) points
 ``numba.config.CACHE_DIR`` at ``<user cache>/passivearm-numba/<hash of all kernel sources>``
-(:data:`KERNEL_SOURCES`: every module of this package), so any edit to any kernel source
+(:data:`KERNEL_SOURCES`: every module of this package and of kernels/generated), so any edit to any kernel source
 starts a fresh cache. An explicit ``NUMBA_CACHE_DIR`` in the environment is respected.
 
 :func:`copy_with_globals` makes the n-specialised copies of a kernel (loops over the joints
@@ -23,7 +23,8 @@ import numba
 
 _PKG = Path(__file__).resolve().parent
 #: the kernel sources hashed into the cache directory's name (paths relative to passivearm/)
-KERNEL_SOURCES = tuple(f"kernels/{p.name}" for p in sorted(_PKG.glob("*.py")))
+KERNEL_SOURCES = tuple(f"kernels/{p.relative_to(_PKG).as_posix()}"
+                       for p in sorted(_PKG.rglob("*.py")))
 
 
 def kernel_hash() -> str:

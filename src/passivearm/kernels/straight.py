@@ -1,0 +1,71 @@
+"""The closed-loop rollouts on the generated straight-line kernels (kernels/generated).
+
+The same loop as :mod:`passivearm.kernels.rollout` (its one source,
+``_planar_rollout_kernel``, copied with other globals), whose control period and RK4 step are
+the generated ones for n joints and r controlled coordinates
+(``generated.planar.control_step_n<n>r<r>``, ``rk4_first_n<n>``): M and b need only the
+sines and cosines of the relative angles, the stacked law and the brake-constrained
+dynamics are solved in closed form, and every case the straight-line law does not take
+(|mu| below the threshold, a torque beyond the bound) runs the readable law kernel. The
+numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 1e-12).
+
+    fast_rollout_kernel_for(n, r)   one run (planar_rollout_kernel's signature)
+    fast_range_kernel_for(n, r)     rollouts lo..hi of a batch (serial)
+    fast_batch_kernel_for(n, r)     a batch over the cores (rollout_batch_kernel's signature)
+    generated_for(n, kinds)         True if the generated kernels cover (n, coordinate kinds)
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels import rollout as _ro
+from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.generated import planar as _gen
+from passivearm.kernels.planar import JOINT, LINK, TIP_X, TIP_Y
+
+#: joint counts with generated kernels
+GENERATED_N = (2, 3)
+#: coordinate kinds the generated control period evaluates
+GENERATED_KINDS = (TIP_X, TIP_Y, JOINT, LINK)
+
+_ROLLOUT = {}
+_RANGE = {}
+_BATCH = {}
+
+
+def generated_for(n: int, kinds) -> bool:
+    """True if the generated kernels cover n joints and these coordinate kinds."""
+    return n in GENERATED_N and all(int(k) in GENERATED_KINDS for k in kinds)
+
+
+def fast_rollout_kernel_for(n: int, r: int):
+    """planar_rollout_kernel on the generated control period and RK4 of (n, r)."""
+    k = _ROLLOUT.get((n, r))
+    if k is None:
+        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False)(copy_with_globals(
+            _ro._planar_rollout_kernel, f"generated_rollout_n{n}r{r}", NJ=n,
+            _CONTROL_STEP=getattr(_gen, f"control_step_n{n}r{r}"),
+            _RK4_FIRST=getattr(_gen, f"rk4_first_n{n}")))
+    return k
+
+
+def fast_range_kernel_for(n: int, r: int):
+    """_rollout_range (rollouts lo..hi, serial) on :func:`fast_rollout_kernel_for`."""
+    k = _RANGE.get((n, r))
+    if k is None:
+        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False)(copy_with_globals(
+            _ro._rollout_range_py, f"generated_range_n{n}r{r}",
+            _ROLLOUT_KERNEL=fast_rollout_kernel_for(n, r)))
+    return k
+
+
+def fast_batch_kernel_for(n: int, r: int):
+    """rollout_batch_kernel (chunks over the cores) on :func:`fast_range_kernel_for`."""
+    k = _BATCH.get((n, r))
+    if k is None:
+        k = _BATCH[(n, r)] = njit(cache=True, parallel=True)(copy_with_globals(
+            _ro.rollout_batch_kernel_py, f"generated_batch_n{n}r{r}",
+            _rollout_range=fast_range_kernel_for(n, r)))
+    return k

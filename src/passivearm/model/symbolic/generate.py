@@ -1,0 +1,473 @@
+"""Generate the straight-line numba kernels of the planar family from the symbolic model.
+
+    python -m passivearm.model.symbolic.generate           # (re)write the generated module
+    python -m passivearm.model.symbolic.generate --check   # exit 1 if it is not up to date
+
+writes ``src/passivearm/kernels/generated/planar.py`` (committed; a test regenerates it and
+requires the identical text, so the kernels and the symbolic model are one formula).
+
+What is generated, for n = 2 and 3 joints and every parameter table P (n, 8) and gravity g
+(the parameters are symbols, so one compiled kernel serves every planar arm of n joints):
+
+    _mb_n<n>(P, q.., qd..)     M (upper triangle, row-major) and b without gravity and without
+                               the Coulomb term, at q_1 = 0: a planar arm's M and its
+                               Coriolis/centrifugal and viscous terms do not depend on the
+                               base angle (rotation about the base axis), so the code needs
+                               only the sines and cosines of the relative angles
+    _grav_n<n>(P, g, q..)      the gravity term of b (b at qd = 0), absolute angles
+    _tip_n<n>(P, q.., qd..)    tip position (2), its Jacobian (2 x n, row-major), Jdot qd (2)
+    _solve_n<n>(A.., r..)      det A and A^-1 r of an n x n system, in closed form (adjugate)
+
+    b = _mb (+ _grav where g != 0) + sum_i coulomb_friction_scalar(qd_i, F_i, v_i)
+
+(:func:`passivearm.model.symbolic.model.planar_expressions`, the expressions of
+:func:`~passivearm.model.symbolic.symbolic_arm`; the split b = b(q_1 = 0, g = 0) + b(qd = 0)
+is exact and checked here at random states before anything is written). The compositions
+(one control period: coordinates, eq (9), the stacked law; the RK4 step with brakes) are
+written by the templates below, unrolled for each (n, r) and calling the one copies of eq (9)
+(:func:`passivearm.kernels.pid.pid_kernel`), the references and, for every case the
+straight-line law does not take (|mu| below the threshold, a torque beyond the bound, a
+non-finite result), the readable law kernel (:func:`passivearm.kernels.law.coupling_law_kernel_n`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from passivearm.model.symbolic.emit import _lines
+from passivearm.model.symbolic.model import planar_expressions
+
+#: joint counts of the generated kernels
+GENERATED_N = (2, 3)
+TARGET = Path(__file__).resolve().parents[2] / "kernels" / "generated" / "planar.py"
+COMMAND = "python -m passivearm.model.symbolic.generate"
+
+
+def _scalar_function(fn: ca.Function, name: str, args: list[tuple[str, str]]) -> str:
+    """numba source of ``fn`` returning a flat tuple of its outputs (each row-major).
+
+    args: per input of fn (name, mode): mode "matrix" reads ``name[row, col]``, "scalars"
+    takes one argument ``<name><k>`` per entry (k row-major)."""
+    body, _ = _lines(fn, "python")
+    shapes = {fn.name_in(i): (fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())}
+    modes = dict(args)
+    sig = []
+    for nm, mode in args:
+        if mode == "matrix":
+            sig.append(nm)
+        else:
+            sig += [f"{nm}{i}" for i in range(shapes[nm][0] * shapes[nm][1])]
+    out_shape = [(fn.name_out(i), fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+    outs = {}
+    lines = []
+    pat_in = re.compile(r"^(w\d+) = (\w+)\[(\d+)\]$")
+    pat_out = re.compile(r"^(\w+)\[(\d+)(?:, (\d+))?\] = (w\d+)$")
+    for s in body:
+        m = pat_out.match(s)
+        if m and m.group(1) in {o[0] for o in out_shape}:
+            o, r_, c_, w = m.group(1), int(m.group(2)), m.group(3), m.group(4)
+            c_ = 0 if c_ is None else int(c_)
+            cols = next(sh[2] for sh in out_shape if sh[0] == o)
+            var = f"{o}_{r_ * cols + c_}"
+            outs[var] = True
+            lines.append(f"{var} = {w}")
+            continue
+        m = pat_in.match(s)
+        if m and m.group(2) in modes:
+            w, nm, nz = m.group(1), m.group(2), int(m.group(3))
+            rows = shapes[nm][0]
+            if modes[nm] == "matrix" and shapes[nm][1] == 1:
+                lines.append(f"{w} = {nm}[{nz}]")
+            elif modes[nm] == "matrix":
+                lines.append(f"{w} = {nm}[{nz % rows}, {nz // rows}]")
+            else:  # one argument per entry, row-major (CasADi's nz are column-major)
+                lines.append(f"{w} = {nm}{(nz % rows) * shapes[nm][1] + nz // rows}")
+            continue
+        lines.append(s)
+    ret = []
+    for o, rows, cols in out_shape:
+        ret += [f"{o}_{k}" for k in range(rows * cols)]
+    missing = [v for v in ret if v not in outs]
+    if missing:  # an output that is a structural zero is never written by the algorithm
+        lines = [f"{v} = 0.0" for v in missing] + lines
+    src = [f"@njit(cache=True, _nrt=False, inline=\"always\")",
+           f"def {name}({', '.join(sig)}):"]
+    src += [f"    {s}" for s in lines]
+    src.append(f"    return ({', '.join(ret)},)")
+    return "\n".join(src) + "\n"
+
+
+def _upper(M, n):
+    return ca.vertcat(*[M[i, j] for i in range(n) for j in range(i, n)])
+
+
+def _symbolic_pieces(n: int):
+    """casadi Functions of the module doc for n joints (and a self-check of the split)."""
+    P = ca.SX.sym("P", n, 8)
+    g = ca.SX.sym("g", 2)
+    q = ca.SX.sym("q", n)
+    qd = ca.SX.sym("qd", n)
+    M, b, tip = planar_expressions(P, g, q, qd, coulomb=False)
+    zero = ca.SX.zeros(n, 1)
+    M_rel = ca.substitute(M, q[0], ca.SX(0.0))
+    b_rel = ca.substitute(ca.substitute(b, g, ca.SX.zeros(2, 1)), q[0], ca.SX(0.0))
+    b_grav = ca.substitute(b, qd, zero)
+    Jt = ca.jacobian(tip, q)
+    at = ca.mtimes(ca.jacobian(ca.mtimes(Jt, qd), q), qd)
+    # the split is exact: check it at random states before writing anything
+    full = ca.Function("full", [P, g, q, qd], [M, b])
+    split = ca.Function("split", [P, g, q, qd], [M_rel, b_rel + b_grav])
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        Pv = rng.uniform(0.1, 2.0, (n, 8))
+        x = [Pv, rng.normal(size=2), rng.uniform(-4, 4, n), rng.uniform(-5, 5, n)]
+        A, B = full(*x)
+        C, D = split(*x)
+        assert float(ca.mmax(ca.fabs(A - C))) < 1e-12 and float(ca.mmax(ca.fabs(B - D))) < 1e-12
+    cse = ca.cse
+    fns = {
+        "mb": ca.Function(f"mb{n}", [P, q, qd], cse([_upper(M_rel, n), b_rel]),
+                          ["P", "q", "qd"], ["M", "b"]),
+        "grav": ca.Function(f"grav{n}", [P, g, q], cse([b_grav]), ["P", "g", "q"], ["bg"]),
+        "tip": ca.Function(f"tip{n}", [P, q, qd],
+                           cse([ca.densify(tip), ca.densify(Jt), ca.densify(at)]),
+                           ["P", "q", "qd"], ["p", "J", "a"]),
+    }
+    A = ca.SX.sym("A", n, n)
+    r = ca.SX.sym("r", n)
+    det = ca.det(A)
+    adj = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            rows = [k for k in range(n) if k != j]
+            cols = [k for k in range(n) if k != i]
+            adj[i, j] = (-1) ** (i + j) * ca.det(A[rows, cols])
+    x = ca.mtimes(adj, r) / det
+    fns["solve"] = ca.Function(f"solve{n}", [A, r], cse([det, x]), ["A", "r"],
+                               ["det", "x"])
+    return fns
+
+
+HEADER = '''"""GENERATED by `{command}` from the symbolic model
+(passivearm.model.symbolic.model.planar_expressions); do not edit: edit the generator
+(src/passivearm/model/symbolic/generate.py) and regenerate. tests/kernels/test_generated.py
+checks that regenerating gives this file.
+
+Straight-line kernels of planar arms with n = {ns} joints (any parameters), and the control
+period and RK4 step composed from them for every number r of controlled coordinates (the
+module doc of the generator says what each function is).
+"""
+
+# ruff: noqa
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.friction import coulomb_friction_scalar
+from passivearm.kernels.law import NONFINITE, OK, SATURATE, coupling_law_kernel_n
+from passivearm.kernels.pid import pid_kernel
+from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD
+
+'''
+
+
+def _ind(lines, k=1):
+    return ["    " * k + s if s else "" for s in lines]
+
+
+def _sel(var, idx_expr, n, fmt):
+    """lines: var = fmt(j) where j == idx_expr (a runtime index), as a conditional chain."""
+    expr = fmt(n - 1)
+    for j in range(n - 2, -1, -1):
+        expr = f"({fmt(j)} if {idx_expr} == {j} else {expr})"
+    return f"{var} = {expr}"
+
+
+def _dynamics_template(n: int) -> str:
+    """_dyn_n<n>: M (upper triangle) and b of the full model (gravity where g != 0, Coulomb
+    where F != 0), and _cqdd_n<n>: qdd with brakes (locked rows are the identity's)."""
+    qs = ", ".join(f"q{i}" for i in range(n))
+    vs = ", ".join(f"qd{i}" for i in range(n))
+    Ms = [f"M{i}{j}" for i in range(n) for j in range(i, n)]
+    bs = [f"b{i}" for i in range(n)]
+    L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+         f"def _dyn_n{n}(P, g, {qs}, {vs}):",
+         f"    {', '.join(Ms + bs)} = _mb_n{n}(P, {qs}, {vs})",
+         "    if g[0] != 0.0 or g[1] != 0.0:",
+         f"        {', '.join(f'g{i}' for i in range(n))}, = _grav_n{n}(P, g, {qs})"]
+    for i in range(n):
+        L.append(f"        b{i} += g{i}")
+    for i in range(n):
+        L += [f"    if P[{i}, 6] != 0.0:",
+              f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
+    L.append(f"    return ({', '.join(Ms + bs)},)")
+    # constrained qdd
+    ls = ", ".join(f"l{i}" for i in range(n))
+    ts = ", ".join(f"t{i}" for i in range(n))
+    L += ["", "", "@njit(cache=True, _nrt=False, inline=\"always\")",
+          f"def _cqdd_n{n}({', '.join(Ms + bs)}, {ts}, {ls}):",
+          "    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)"]
+    A = []
+    for i in range(n):
+        for j in range(n):
+            m = f"M{min(i, j)}{max(i, j)}"
+            if i == j:
+                L.append(f"    a{i}{j} = 1.0 if l{i} else {m}")
+            else:
+                L.append(f"    a{i}{j} = 0.0 if (l{i} or l{j}) else {m}")
+            A.append(f"a{i}{j}")
+        pass
+    for i in range(n):
+        L.append(f"    r{i} = 0.0 if l{i} else t{i} - b{i}")
+    L.append(f"    _, {', '.join(f'x{i}' for i in range(n))}, = _solve_n{n}("
+             f"{', '.join(A)}, {', '.join(f'r{i}' for i in range(n))})")
+    L.append(f"    return ({', '.join(f'x{i}' for i in range(n))},)")
+    return "\n".join(L) + "\n"
+
+
+def _rk4_template(n: int) -> str:
+    """rk4_first_n<n>: kernels.dynamics.planar_rk4_first's interface and RK4 (the same
+    stages in the same order), on the generated dynamics."""
+    R = range(n)
+    Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
+    bs = [f"b{i}" for i in R]
+    MB = ", ".join(Ms + bs)
+    ts = ", ".join(f"t{i}" for i in R)
+    ls = ", ".join(f"l{i}" for i in R)
+
+    def stage(kv, qv, vv):
+        return [f"{MB}, = _dyn_n{n}(P, g, {', '.join(qv)}, {', '.join(vv)})",
+                f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
+
+    L = ["@njit(cache=True, _nrt=False)",
+         f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
+         f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
+         "    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's).\"\"\""]
+    body = [f"{', '.join(f'x{i}' for i in R)} = {', '.join(f'q[{i}]' for i in R)}",
+            f"{', '.join(f'v{i}' for i in R)} = {', '.join(f'qd[{i}]' for i in R)}",
+            f"{ts} = {', '.join(f'tau_full[{i}]' for i in R)}",
+            f"{ls} = {', '.join(f'locked[{i}]' for i in R)}",
+            "hh = 0.5 * h",
+            "h6 = h / 6.0",
+            "for step in range(nsub):",
+            "    if step == 0:",
+            f"        {MB} = " + ", ".join([f"Mq[{i}, {j}]" for i in R for j in range(i, n)]
+                                          + [f"bq[{i}]" for i in R]),
+            "    else:",
+            f"        {MB}, = _dyn_n{n}(P, g, {', '.join(f'x{i}' for i in R)}, "
+            f"{', '.join(f'v{i}' for i in R)})",
+            f"    {', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
+    st = []
+    for i in R:
+        st += [f"qt{i} = x{i} + hh * v{i}", f"vt{i} = v{i} + hh * k1v{i}"]
+    st += stage([f"k2v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
+    for i in R:
+        st += [f"k2q{i} = vt{i}", f"qt{i} = x{i} + hh * vt{i}", f"vt{i} = v{i} + hh * k2v{i}"]
+    st += stage([f"k3v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
+    for i in R:
+        st += [f"k3q{i} = vt{i}", f"qt{i} = x{i} + h * vt{i}", f"vt{i} = v{i} + h * k3v{i}"]
+    st += stage([f"k4v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
+    for i in R:
+        st += [f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
+               f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + k4v{i})"]
+    body += _ind(st)
+    for i in R:
+        body += [f"q[{i}] = x{i}", f"qd[{i}] = v{i}"]
+    L += _ind(body)
+    return "\n".join(L) + "\n"
+
+
+def _control_template(n: int, r: int) -> str:
+    """control_step_n<n>r<r>: kernels.control.planar_control_step's interface for n joints
+    and r controlled coordinates of the kinds TIP_X, TIP_Y, JOINT, LINK (the tip's position,
+    a joint, an absolute link angle); the outputs the rollout reads (M, b, y, tau, the tip)
+    are left in ws as planar_control_step leaves them."""
+    R = range(n)
+    npas = n - r
+    qs = ", ".join(f"q{i}" for i in R)
+    vs = ", ".join(f"qd{i}" for i in R)
+    Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
+    bs = [f"b{i}" for i in R]
+
+    def m(i, j):
+        return f"M{min(i, j)}{max(i, j)}"
+
+    L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+         f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy,"
+         " threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,"
+         " t_prev, saturated, ws):",
+         f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate kinds"
+         " TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
+    B = [f"{qs}, = {', '.join(f'q[{i}]' for i in R)}",
+         f"{vs}, = {', '.join(f'qd[{i}]' for i in R)}"]
+    B.append("if not (" + " and ".join(f"math.isfinite(q{i}) and math.isfinite(qd{i})"
+                                       for i in R) + "):")
+    B.append("    return math.nan, NONFINITE")
+    B.append(f"base = {3 * n + r + 2}")
+    B.append(f"{', '.join(Ms + bs)}, = _dyn_n{n}(P, g, {qs}, {vs})")
+    tipJ = [f"tJ{a}{i}" for a in range(2) for i in R]
+    B.append(f"tpx, tpy, {', '.join(tipJ)}, tax, tay = _tip_n{n}(P, {qs}, {vs})")
+    B += ["y = ws[base + _P]", "yd = ws[base + _YD]"]
+    for k in range(r):
+        B.append(f"kind = kinds[{k}]")
+        B.append("if kind == 0 or kind == 1:")
+        B.append(f"    c{k} = tpx if kind == 0 else tpy")
+        for i in R:
+            B.append(f"    J{k}{i} = tJ0{i} if kind == 0 else tJ1{i}")
+        B.append(f"    a{k} = tax if kind == 0 else tay")
+        B.append("elif kind == 4:")
+        B.append(f"    j = idx[{k}]")
+        B.append(f"    c{k} = q[j]")
+        for i in R:
+            B.append(f"    J{k}{i} = 1.0 if j == {i} else 0.0")
+        B.append(f"    a{k} = 0.0")
+        B.append("else:")
+        B.append(f"    j = idx[{k}]")
+        B.append("    th = 0.0")
+        for i in R:
+            B.append(f"    if {i} <= j:")
+            B.append(f"        th += q{i}")
+        B.append(f"    c{k} = th")
+        for i in R:
+            B.append(f"    J{k}{i} = 1.0 if {i} <= j else 0.0")
+        B.append(f"    a{k} = 0.0")
+        B.append(f"y[{k}] = c{k}")
+        s = f"J{k}0 * qd0"
+        B.append(f"s = 0.0 + {s}")
+        for i in range(1, n):
+            B.append(f"s += J{k}{i} * qd{i}")
+        B.append(f"yd[{k}] = s")
+    B.append("ydd = ws[base + _YDD]")
+    B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated,"
+             " ydd)")
+    # the stacked rows: passive (normalised M rows, or e_p if locked), then controlled
+    for p in range(npas):
+        B.append(f"pj = passive[{p}]")
+        B.append("if locked[pj]:")
+        for j in R:
+            B.append(f"    A{p}{j} = 1.0 if pj == {j} else 0.0")
+        B.append(f"    h{p} = 0.0")
+        B.append("else:")
+        for j in R:
+            B.append("    " + _sel(f"mr{j}", "pj", n, lambda i, j=j: m(i, j)))
+        B.append("    " + _sel("bp", "pj", n, lambda i: f"b{i}"))
+        B.append("    nrm = 0.0")
+        for j in R:
+            B.append(f"    nrm += mr{j} * mr{j}")
+        B.append("    nrm = math.sqrt(nrm)")
+        for j in R:
+            B.append(f"    A{p}{j} = mr{j} / nrm")
+        B.append(f"    h{p} = -bp / nrm")
+    for k in range(r):
+        row = npas + k
+        B.append("nrm = 0.0")
+        for j in R:
+            B.append(f"nrm += J{k}{j} * J{k}{j}")
+        B.append("nrm = math.sqrt(nrm)")
+        B.append("if nrm == 0.0:")
+        B.append("    nrm = 1.0")
+        for j in R:
+            B.append(f"A{row}{j} = J{k}{j} / nrm")
+        B.append(f"h{row} = (ydd[{k}] - a{k}) / nrm")
+    Aargs = ", ".join(f"A{i}{j}" for i in R for j in R)
+    B.append(f"mu, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
+             f"{', '.join(f'h{i}' for i in R)})")
+    B.append("tau = ws[base + _TAU]")
+    B.append("ok = not (abs(mu) < threshold or mu == 0.0)")
+    B.append("if ok:")
+    for k in range(r):
+        B.append(f"    ai = active[{k}]")
+        B.append("    " + _sel("s", "ai", n, lambda i: f"b{i}"))
+        for j in R:
+            B.append("    " + _sel("mm", "ai", n, lambda i, j=j: m(i, j)))
+            B.append(f"    s += mm * x{j}")
+        B.append("    if not math.isfinite(s):")
+        B.append("        ok = False")
+        B.append("    if policy == SATURATE:")
+        B.append(f"        if s > tau_max[{k}]:")
+        B.append(f"            s = tau_max[{k}]")
+        B.append(f"        elif s < -tau_max[{k}]:")
+        B.append(f"            s = -tau_max[{k}]")
+        B.append(f"    tau[{k}] = s")
+    # what the rollout reads from ws: M (rows 0..n-1), b, the tip position
+    for i in R:
+        for j in R:
+            B.append(f"ws[{i}, {j}] = {m(i, j)}")
+    B.append("bb = ws[base + _B]")
+    for i in R:
+        B.append(f"bb[{i}] = b{i}")
+    B.append("tp = ws[base + _TP]")
+    B.append("tp[0] = tpx")
+    B.append("tp[1] = tpy")
+    B.append("if ok:")
+    B.append("    qdd = ws[base + _QDD]")
+    for i in R:
+        B.append(f"    qdd[{i}] = x{i}")
+    B.append("    return mu, OK")
+    # every other case: the readable law kernel on the same M, b, J_y, Jdot_y qd
+    B.append(f"Jy = ws[{3 * n}:{3 * n + r}]")
+    B.append("ay = ws[base + _A]")
+    for k in range(r):
+        for j in R:
+            B.append(f"Jy[{k}, {j}] = J{k}{j}")
+        B.append(f"ay[{k}] = a{k}")
+    B.append(f"return coupling_law_kernel_n({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
+             " locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
+             f" ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
+    L += _ind(B)
+    return "\n".join(L) + "\n"
+
+
+def generate() -> str:
+    """The text of the generated module (module doc)."""
+    parts = [HEADER.format(command=COMMAND, ns=", ".join(map(str, GENERATED_N)))]
+    for n in GENERATED_N:
+        fns = _symbolic_pieces(n)
+        parts.append(f"# -- n = {n}: generated from the symbolic model " + "-" * 40 + "\n")
+        parts.append(_scalar_function(fns["mb"], f"_mb_n{n}",
+                                      [("P", "matrix"), ("q", "scalars"), ("qd", "scalars")]))
+        parts.append(_scalar_function(fns["grav"], f"_grav_n{n}",
+                                      [("P", "matrix"), ("g", "matrix"), ("q", "scalars")]))
+        parts.append(_scalar_function(fns["tip"], f"_tip_n{n}",
+                                      [("P", "matrix"), ("q", "scalars"), ("qd", "scalars")]))
+        parts.append(_scalar_function(fns["solve"], f"_solve_n{n}",
+                                      [("A", "scalars"), ("r", "scalars")]))
+        parts.append(f"# -- n = {n}: compositions (templates of the generator) " + "-" * 30
+                     + "\n")
+        parts.append(_dynamics_template(n))
+        parts.append(_rk4_template(n))
+        for r in range(1, n + 1):
+            parts.append(_control_template(n, r))
+    text = "\n\n".join(p.rstrip("\n") + "\n" for p in parts)
+    return text
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.split("\n")[0])
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 if the committed module differs from a fresh generation")
+    ap.add_argument("--out", default=str(TARGET), help="file to write")
+    a = ap.parse_args(argv)
+    text = generate()
+    out = Path(a.out)
+    if a.check:
+        same = out.exists() and out.read_text() == text
+        print(f"{out}: {'up to date' if same else 'OUT OF DATE: run ' + COMMAND}")
+        return 0 if same else 1
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
