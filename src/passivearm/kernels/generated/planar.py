@@ -16,10 +16,21 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.errors import DynamicSingularityError, NonFiniteError
 from passivearm.kernels.friction import coulomb_friction_scalar
 from passivearm.kernels.law import NONFINITE, OK, SATURATE, coupling_law_kernel_n
 from passivearm.kernels.pid import pid_kernel
-from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD
+from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_KI, _F_KP, _F_KV,
+                                        _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV, _F_YD,
+                                        _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
+                                        _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
+                                        _YD, _YDD)
+
+NONFINITE_MESSAGE = "the state is not finite (q or qd holds NaN or inf)"
+SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold under policy "
+                    "'raise'; switch the controlled coordinate, plan around it, or choose "
+                    "policy 'damped'")
 
 
 # -- n = 2: generated from the symbolic model ----------------------------------------
@@ -401,6 +412,173 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, thresho
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+    """kernels.law.planar_law for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
+    q0, q1, = q[0], q[1]
+    qd0, qd1, = qd[0], qd[1]
+    if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
+        return math.nan, NONFINITE
+    base = 9
+    M00, M01, M11, b0, b1, = _dyn_n2(P, g, q0, q1, qd0, qd1)
+    tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
+    y = ws[base + _P]
+    yd = ws[base + _YD]
+    kind = kinds[0]
+    if kind == 0 or kind == 1:
+        c0 = tpx if kind == 0 else tpy
+        J00 = tJ00 if kind == 0 else tJ10
+        J01 = tJ01 if kind == 0 else tJ11
+        a0 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[0]
+        c0 = q[j]
+        J00 = 1.0 if j == 0 else 0.0
+        J01 = 1.0 if j == 1 else 0.0
+        a0 = 0.0
+    else:
+        j = idx[0]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        c0 = th
+        J00 = 1.0 if 0 <= j else 0.0
+        J01 = 1.0 if 1 <= j else 0.0
+        a0 = 0.0
+    y[0] = c0
+    s = 0.0 + J00 * qd0
+    s += J01 * qd1
+    yd[0] = s
+    pj = passive[0]
+    if locked[pj]:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        h0 = 0.0
+    else:
+        mr0 = (M00 if pj == 0 else M01)
+        mr1 = (M01 if pj == 0 else M11)
+        bp = (b0 if pj == 0 else b1)
+        nrm = 0.0
+        nrm += mr0 * mr0
+        nrm += mr1 * mr1
+        nrm = math.sqrt(nrm)
+        A00 = mr0 / nrm
+        A01 = mr1 / nrm
+        h0 = -bp / nrm
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A10 = J00 / nrm
+    A11 = J01 / nrm
+    h1 = (ydd[0] - a0) / nrm
+    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    tau = ws[base + _TAU]
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else b1)
+        mm = (M00 if ai == 0 else M01)
+        s += mm * x0
+        mm = (M01 if ai == 0 else M11)
+        s += mm * x1
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
+    if ok:
+        qdd = ws[base + _QDD]
+        qdd[0] = x0
+        qdd[1] = x1
+        return mu, OK
+    Jy = ws[6:7]
+    ay = ws[base + _A]
+    Jy[0, 0] = J00
+    Jy[0, 1] = J01
+    ay[0] = a0
+    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False)
+def step_call_n2r1(F, I, t, q, qd):
+    """One control step (n = 2, r = 1) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
+    P = F[0:16].reshape((2, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 48].reshape((24, 2))
+    locked = I[I.shape[0] - 3:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 1]
+    idx = I[k0 + 1:k0 + 2]
+    active = I[k0 + 2:k0 + 3]
+    passive = I[k0 + 3:k0 + 4]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
+    base = 9
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    y_d = F[o[_F_YD]:o[_F_YD] + 1]
+    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 1]
+    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 1]
+    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
+    if I[_I_FF] == 0:
+        ydd_d[0] = 0.0
+    z = F[o[_F_Z]:o[_F_Z] + 1]
+    mu, status = control_step_n2r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    F[o[_F_TPREV]] = t
+    F[o[_F_MU]] = mu
+    I[_I_STATUS] = status
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0],), mu
+
+
+@njit(cache=True, _nrt=False)
+def law_call_n2r1(F, I, q, qd, ydd):
+    """The law (n = 2, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
+    P = F[0:16].reshape((2, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 48].reshape((24, 2))
+    locked = I[I.shape[0] - 3:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 1]
+    idx = I[k0 + 1:k0 + 2]
+    active = I[k0 + 2:k0 + 3]
+    passive = I[k0 + 3:k0 + 4]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
+    base = 9
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    mu, status = law_n2r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0],), (qdd[0], qdd[1],), mu
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, = q[0], q[1]
@@ -542,6 +720,211 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[1, 1] = J11
     ay[1] = a1
     return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+    """kernels.law.planar_law for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
+    q0, q1, = q[0], q[1]
+    qd0, qd1, = qd[0], qd[1]
+    if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
+        return math.nan, NONFINITE
+    base = 10
+    M00, M01, M11, b0, b1, = _dyn_n2(P, g, q0, q1, qd0, qd1)
+    tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
+    y = ws[base + _P]
+    yd = ws[base + _YD]
+    kind = kinds[0]
+    if kind == 0 or kind == 1:
+        c0 = tpx if kind == 0 else tpy
+        J00 = tJ00 if kind == 0 else tJ10
+        J01 = tJ01 if kind == 0 else tJ11
+        a0 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[0]
+        c0 = q[j]
+        J00 = 1.0 if j == 0 else 0.0
+        J01 = 1.0 if j == 1 else 0.0
+        a0 = 0.0
+    else:
+        j = idx[0]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        c0 = th
+        J00 = 1.0 if 0 <= j else 0.0
+        J01 = 1.0 if 1 <= j else 0.0
+        a0 = 0.0
+    y[0] = c0
+    s = 0.0 + J00 * qd0
+    s += J01 * qd1
+    yd[0] = s
+    kind = kinds[1]
+    if kind == 0 or kind == 1:
+        c1 = tpx if kind == 0 else tpy
+        J10 = tJ00 if kind == 0 else tJ10
+        J11 = tJ01 if kind == 0 else tJ11
+        a1 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[1]
+        c1 = q[j]
+        J10 = 1.0 if j == 0 else 0.0
+        J11 = 1.0 if j == 1 else 0.0
+        a1 = 0.0
+    else:
+        j = idx[1]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        c1 = th
+        J10 = 1.0 if 0 <= j else 0.0
+        J11 = 1.0 if 1 <= j else 0.0
+        a1 = 0.0
+    y[1] = c1
+    s = 0.0 + J10 * qd0
+    s += J11 * qd1
+    yd[1] = s
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A00 = J00 / nrm
+    A01 = J01 / nrm
+    h0 = (ydd[0] - a0) / nrm
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A10 = J10 / nrm
+    A11 = J11 / nrm
+    h1 = (ydd[1] - a1) / nrm
+    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    tau = ws[base + _TAU]
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else b1)
+        mm = (M00 if ai == 0 else M01)
+        s += mm * x0
+        mm = (M01 if ai == 0 else M11)
+        s += mm * x1
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else b1)
+        mm = (M00 if ai == 0 else M01)
+        s += mm * x0
+        mm = (M01 if ai == 0 else M11)
+        s += mm * x1
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
+    if ok:
+        qdd = ws[base + _QDD]
+        qdd[0] = x0
+        qdd[1] = x1
+        return mu, OK
+    Jy = ws[6:8]
+    ay = ws[base + _A]
+    Jy[0, 0] = J00
+    Jy[0, 1] = J01
+    ay[0] = a0
+    Jy[1, 0] = J10
+    Jy[1, 1] = J11
+    ay[1] = a1
+    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False)
+def step_call_n2r2(F, I, t, q, qd):
+    """One control step (n = 2, r = 2) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
+    P = F[0:16].reshape((2, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 50].reshape((25, 2))
+    locked = I[I.shape[0] - 3:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 2]
+    idx = I[k0 + 2:k0 + 4]
+    active = I[k0 + 4:k0 + 6]
+    passive = I[k0 + 6:k0 + 6]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
+    base = 10
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    y_d = F[o[_F_YD]:o[_F_YD] + 2]
+    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 2]
+    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 2]
+    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
+    if I[_I_FF] == 0:
+        ydd_d[0] = 0.0
+        ydd_d[1] = 0.0
+    z = F[o[_F_Z]:o[_F_Z] + 2]
+    mu, status = control_step_n2r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    F[o[_F_TPREV]] = t
+    F[o[_F_MU]] = mu
+    I[_I_STATUS] = status
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0], tau[1],), mu
+
+
+@njit(cache=True, _nrt=False)
+def law_call_n2r2(F, I, q, qd, ydd):
+    """The law (n = 2, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
+    P = F[0:16].reshape((2, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 50].reshape((25, 2))
+    locked = I[I.shape[0] - 3:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 2]
+    idx = I[k0 + 2:k0 + 4]
+    active = I[k0 + 4:k0 + 6]
+    passive = I[k0 + 6:k0 + 6]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
+    base = 10
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    mu, status = law_n2r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0], tau[1],), (qdd[0], qdd[1],), mu
 
 
 # -- n = 3: generated from the symbolic model ----------------------------------------
@@ -1197,6 +1580,215 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, thresho
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+    """kernels.law.planar_law for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
+    q0, q1, q2, = q[0], q[1], q[2]
+    qd0, qd1, qd2, = qd[0], qd[1], qd[2]
+    if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+        return math.nan, NONFINITE
+    base = 12
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2)
+    tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
+    y = ws[base + _P]
+    yd = ws[base + _YD]
+    kind = kinds[0]
+    if kind == 0 or kind == 1:
+        c0 = tpx if kind == 0 else tpy
+        J00 = tJ00 if kind == 0 else tJ10
+        J01 = tJ01 if kind == 0 else tJ11
+        J02 = tJ02 if kind == 0 else tJ12
+        a0 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[0]
+        c0 = q[j]
+        J00 = 1.0 if j == 0 else 0.0
+        J01 = 1.0 if j == 1 else 0.0
+        J02 = 1.0 if j == 2 else 0.0
+        a0 = 0.0
+    else:
+        j = idx[0]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        if 2 <= j:
+            th += q2
+        c0 = th
+        J00 = 1.0 if 0 <= j else 0.0
+        J01 = 1.0 if 1 <= j else 0.0
+        J02 = 1.0 if 2 <= j else 0.0
+        a0 = 0.0
+    y[0] = c0
+    s = 0.0 + J00 * qd0
+    s += J01 * qd1
+    s += J02 * qd2
+    yd[0] = s
+    pj = passive[0]
+    if locked[pj]:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        A02 = 1.0 if pj == 2 else 0.0
+        h0 = 0.0
+    else:
+        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        nrm = 0.0
+        nrm += mr0 * mr0
+        nrm += mr1 * mr1
+        nrm += mr2 * mr2
+        nrm = math.sqrt(nrm)
+        A00 = mr0 / nrm
+        A01 = mr1 / nrm
+        A02 = mr2 / nrm
+        h0 = -bp / nrm
+    pj = passive[1]
+    if locked[pj]:
+        A10 = 1.0 if pj == 0 else 0.0
+        A11 = 1.0 if pj == 1 else 0.0
+        A12 = 1.0 if pj == 2 else 0.0
+        h1 = 0.0
+    else:
+        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        nrm = 0.0
+        nrm += mr0 * mr0
+        nrm += mr1 * mr1
+        nrm += mr2 * mr2
+        nrm = math.sqrt(nrm)
+        A10 = mr0 / nrm
+        A11 = mr1 / nrm
+        A12 = mr2 / nrm
+        h1 = -bp / nrm
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A20 = J00 / nrm
+    A21 = J01 / nrm
+    A22 = J02 / nrm
+    h2 = (ydd[0] - a0) / nrm
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    tau = ws[base + _TAU]
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[0, 2] = M02
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    ws[1, 2] = M12
+    ws[2, 0] = M02
+    ws[2, 1] = M12
+    ws[2, 2] = M22
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    bb[2] = b2
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
+    if ok:
+        qdd = ws[base + _QDD]
+        qdd[0] = x0
+        qdd[1] = x1
+        qdd[2] = x2
+        return mu, OK
+    Jy = ws[9:10]
+    ay = ws[base + _A]
+    Jy[0, 0] = J00
+    Jy[0, 1] = J01
+    Jy[0, 2] = J02
+    ay[0] = a0
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False)
+def step_call_n3r1(F, I, t, q, qd):
+    """One control step (n = 3, r = 1) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
+    P = F[0:24].reshape((3, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 81].reshape((27, 3))
+    locked = I[I.shape[0] - 4:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 1]
+    idx = I[k0 + 1:k0 + 2]
+    active = I[k0 + 2:k0 + 3]
+    passive = I[k0 + 3:k0 + 5]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
+    base = 12
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    y_d = F[o[_F_YD]:o[_F_YD] + 1]
+    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 1]
+    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 1]
+    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
+    if I[_I_FF] == 0:
+        ydd_d[0] = 0.0
+    z = F[o[_F_Z]:o[_F_Z] + 1]
+    mu, status = control_step_n3r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    F[o[_F_TPREV]] = t
+    F[o[_F_MU]] = mu
+    I[_I_STATUS] = status
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0],), mu
+
+
+@njit(cache=True, _nrt=False)
+def law_call_n3r1(F, I, q, qd, ydd):
+    """The law (n = 3, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
+    P = F[0:24].reshape((3, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 81].reshape((27, 3))
+    locked = I[I.shape[0] - 4:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 1]
+    idx = I[k0 + 1:k0 + 2]
+    active = I[k0 + 2:k0 + 3]
+    passive = I[k0 + 3:k0 + 5]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
+    base = 12
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    mu, status = law_n3r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0],), (qdd[0], qdd[1], qdd[2],), mu
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -1387,6 +1979,260 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[1, 2] = J12
     ay[1] = a1
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+    """kernels.law.planar_law for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
+    q0, q1, q2, = q[0], q[1], q[2]
+    qd0, qd1, qd2, = qd[0], qd[1], qd[2]
+    if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+        return math.nan, NONFINITE
+    base = 13
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2)
+    tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
+    y = ws[base + _P]
+    yd = ws[base + _YD]
+    kind = kinds[0]
+    if kind == 0 or kind == 1:
+        c0 = tpx if kind == 0 else tpy
+        J00 = tJ00 if kind == 0 else tJ10
+        J01 = tJ01 if kind == 0 else tJ11
+        J02 = tJ02 if kind == 0 else tJ12
+        a0 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[0]
+        c0 = q[j]
+        J00 = 1.0 if j == 0 else 0.0
+        J01 = 1.0 if j == 1 else 0.0
+        J02 = 1.0 if j == 2 else 0.0
+        a0 = 0.0
+    else:
+        j = idx[0]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        if 2 <= j:
+            th += q2
+        c0 = th
+        J00 = 1.0 if 0 <= j else 0.0
+        J01 = 1.0 if 1 <= j else 0.0
+        J02 = 1.0 if 2 <= j else 0.0
+        a0 = 0.0
+    y[0] = c0
+    s = 0.0 + J00 * qd0
+    s += J01 * qd1
+    s += J02 * qd2
+    yd[0] = s
+    kind = kinds[1]
+    if kind == 0 or kind == 1:
+        c1 = tpx if kind == 0 else tpy
+        J10 = tJ00 if kind == 0 else tJ10
+        J11 = tJ01 if kind == 0 else tJ11
+        J12 = tJ02 if kind == 0 else tJ12
+        a1 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[1]
+        c1 = q[j]
+        J10 = 1.0 if j == 0 else 0.0
+        J11 = 1.0 if j == 1 else 0.0
+        J12 = 1.0 if j == 2 else 0.0
+        a1 = 0.0
+    else:
+        j = idx[1]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        if 2 <= j:
+            th += q2
+        c1 = th
+        J10 = 1.0 if 0 <= j else 0.0
+        J11 = 1.0 if 1 <= j else 0.0
+        J12 = 1.0 if 2 <= j else 0.0
+        a1 = 0.0
+    y[1] = c1
+    s = 0.0 + J10 * qd0
+    s += J11 * qd1
+    s += J12 * qd2
+    yd[1] = s
+    pj = passive[0]
+    if locked[pj]:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        A02 = 1.0 if pj == 2 else 0.0
+        h0 = 0.0
+    else:
+        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        nrm = 0.0
+        nrm += mr0 * mr0
+        nrm += mr1 * mr1
+        nrm += mr2 * mr2
+        nrm = math.sqrt(nrm)
+        A00 = mr0 / nrm
+        A01 = mr1 / nrm
+        A02 = mr2 / nrm
+        h0 = -bp / nrm
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A10 = J00 / nrm
+    A11 = J01 / nrm
+    A12 = J02 / nrm
+    h1 = (ydd[0] - a0) / nrm
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm += J12 * J12
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A20 = J10 / nrm
+    A21 = J11 / nrm
+    A22 = J12 / nrm
+    h2 = (ydd[1] - a1) / nrm
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    tau = ws[base + _TAU]
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[0, 2] = M02
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    ws[1, 2] = M12
+    ws[2, 0] = M02
+    ws[2, 1] = M12
+    ws[2, 2] = M22
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    bb[2] = b2
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
+    if ok:
+        qdd = ws[base + _QDD]
+        qdd[0] = x0
+        qdd[1] = x1
+        qdd[2] = x2
+        return mu, OK
+    Jy = ws[9:11]
+    ay = ws[base + _A]
+    Jy[0, 0] = J00
+    Jy[0, 1] = J01
+    Jy[0, 2] = J02
+    ay[0] = a0
+    Jy[1, 0] = J10
+    Jy[1, 1] = J11
+    Jy[1, 2] = J12
+    ay[1] = a1
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False)
+def step_call_n3r2(F, I, t, q, qd):
+    """One control step (n = 3, r = 2) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
+    P = F[0:24].reshape((3, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 84].reshape((28, 3))
+    locked = I[I.shape[0] - 4:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 2]
+    idx = I[k0 + 2:k0 + 4]
+    active = I[k0 + 4:k0 + 6]
+    passive = I[k0 + 6:k0 + 7]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
+    base = 13
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    y_d = F[o[_F_YD]:o[_F_YD] + 2]
+    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 2]
+    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 2]
+    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
+    if I[_I_FF] == 0:
+        ydd_d[0] = 0.0
+        ydd_d[1] = 0.0
+    z = F[o[_F_Z]:o[_F_Z] + 2]
+    mu, status = control_step_n3r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    F[o[_F_TPREV]] = t
+    F[o[_F_MU]] = mu
+    I[_I_STATUS] = status
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0], tau[1],), mu
+
+
+@njit(cache=True, _nrt=False)
+def law_call_n3r2(F, I, q, qd, ydd):
+    """The law (n = 3, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
+    P = F[0:24].reshape((3, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 84].reshape((28, 3))
+    locked = I[I.shape[0] - 4:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 2]
+    idx = I[k0 + 2:k0 + 4]
+    active = I[k0 + 4:k0 + 6]
+    passive = I[k0 + 6:k0 + 7]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
+    base = 13
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    mu, status = law_n3r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0], tau[1],), (qdd[0], qdd[1], qdd[2],), mu
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -1624,3 +2470,302 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[2, 2] = J22
     ay[2] = a2
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+    """kernels.law.planar_law for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
+    q0, q1, q2, = q[0], q[1], q[2]
+    qd0, qd1, qd2, = qd[0], qd[1], qd[2]
+    if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+        return math.nan, NONFINITE
+    base = 14
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2)
+    tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
+    y = ws[base + _P]
+    yd = ws[base + _YD]
+    kind = kinds[0]
+    if kind == 0 or kind == 1:
+        c0 = tpx if kind == 0 else tpy
+        J00 = tJ00 if kind == 0 else tJ10
+        J01 = tJ01 if kind == 0 else tJ11
+        J02 = tJ02 if kind == 0 else tJ12
+        a0 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[0]
+        c0 = q[j]
+        J00 = 1.0 if j == 0 else 0.0
+        J01 = 1.0 if j == 1 else 0.0
+        J02 = 1.0 if j == 2 else 0.0
+        a0 = 0.0
+    else:
+        j = idx[0]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        if 2 <= j:
+            th += q2
+        c0 = th
+        J00 = 1.0 if 0 <= j else 0.0
+        J01 = 1.0 if 1 <= j else 0.0
+        J02 = 1.0 if 2 <= j else 0.0
+        a0 = 0.0
+    y[0] = c0
+    s = 0.0 + J00 * qd0
+    s += J01 * qd1
+    s += J02 * qd2
+    yd[0] = s
+    kind = kinds[1]
+    if kind == 0 or kind == 1:
+        c1 = tpx if kind == 0 else tpy
+        J10 = tJ00 if kind == 0 else tJ10
+        J11 = tJ01 if kind == 0 else tJ11
+        J12 = tJ02 if kind == 0 else tJ12
+        a1 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[1]
+        c1 = q[j]
+        J10 = 1.0 if j == 0 else 0.0
+        J11 = 1.0 if j == 1 else 0.0
+        J12 = 1.0 if j == 2 else 0.0
+        a1 = 0.0
+    else:
+        j = idx[1]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        if 2 <= j:
+            th += q2
+        c1 = th
+        J10 = 1.0 if 0 <= j else 0.0
+        J11 = 1.0 if 1 <= j else 0.0
+        J12 = 1.0 if 2 <= j else 0.0
+        a1 = 0.0
+    y[1] = c1
+    s = 0.0 + J10 * qd0
+    s += J11 * qd1
+    s += J12 * qd2
+    yd[1] = s
+    kind = kinds[2]
+    if kind == 0 or kind == 1:
+        c2 = tpx if kind == 0 else tpy
+        J20 = tJ00 if kind == 0 else tJ10
+        J21 = tJ01 if kind == 0 else tJ11
+        J22 = tJ02 if kind == 0 else tJ12
+        a2 = tax if kind == 0 else tay
+    elif kind == 4:
+        j = idx[2]
+        c2 = q[j]
+        J20 = 1.0 if j == 0 else 0.0
+        J21 = 1.0 if j == 1 else 0.0
+        J22 = 1.0 if j == 2 else 0.0
+        a2 = 0.0
+    else:
+        j = idx[2]
+        th = 0.0
+        if 0 <= j:
+            th += q0
+        if 1 <= j:
+            th += q1
+        if 2 <= j:
+            th += q2
+        c2 = th
+        J20 = 1.0 if 0 <= j else 0.0
+        J21 = 1.0 if 1 <= j else 0.0
+        J22 = 1.0 if 2 <= j else 0.0
+        a2 = 0.0
+    y[2] = c2
+    s = 0.0 + J20 * qd0
+    s += J21 * qd1
+    s += J22 * qd2
+    yd[2] = s
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A00 = J00 / nrm
+    A01 = J01 / nrm
+    A02 = J02 / nrm
+    h0 = (ydd[0] - a0) / nrm
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm += J12 * J12
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A10 = J10 / nrm
+    A11 = J11 / nrm
+    A12 = J12 / nrm
+    h1 = (ydd[1] - a1) / nrm
+    nrm = 0.0
+    nrm += J20 * J20
+    nrm += J21 * J21
+    nrm += J22 * J22
+    nrm = math.sqrt(nrm)
+    if nrm == 0.0:
+        nrm = 1.0
+    A20 = J20 / nrm
+    A21 = J21 / nrm
+    A22 = J22 / nrm
+    h2 = (ydd[2] - a2) / nrm
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    tau = ws[base + _TAU]
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
+        ai = active[2]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not math.isfinite(s):
+            ok = False
+        if policy == SATURATE:
+            if s > tau_max[2]:
+                s = tau_max[2]
+            elif s < -tau_max[2]:
+                s = -tau_max[2]
+        tau[2] = s
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[0, 2] = M02
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    ws[1, 2] = M12
+    ws[2, 0] = M02
+    ws[2, 1] = M12
+    ws[2, 2] = M22
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    bb[2] = b2
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
+    if ok:
+        qdd = ws[base + _QDD]
+        qdd[0] = x0
+        qdd[1] = x1
+        qdd[2] = x2
+        return mu, OK
+    Jy = ws[9:12]
+    ay = ws[base + _A]
+    Jy[0, 0] = J00
+    Jy[0, 1] = J01
+    Jy[0, 2] = J02
+    ay[0] = a0
+    Jy[1, 0] = J10
+    Jy[1, 1] = J11
+    Jy[1, 2] = J12
+    ay[1] = a1
+    Jy[2, 0] = J20
+    Jy[2, 1] = J21
+    Jy[2, 2] = J22
+    ay[2] = a2
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False)
+def step_call_n3r3(F, I, t, q, qd):
+    """One control step (n = 3, r = 3) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
+    P = F[0:24].reshape((3, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 87].reshape((29, 3))
+    locked = I[I.shape[0] - 4:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 3]
+    idx = I[k0 + 3:k0 + 6]
+    active = I[k0 + 6:k0 + 9]
+    passive = I[k0 + 9:k0 + 9]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 3]
+    base = 14
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    y_d = F[o[_F_YD]:o[_F_YD] + 3]
+    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 3]
+    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 3]
+    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
+    if I[_I_FF] == 0:
+        ydd_d[0] = 0.0
+        ydd_d[1] = 0.0
+        ydd_d[2] = 0.0
+    z = F[o[_F_Z]:o[_F_Z] + 3]
+    mu, status = control_step_n3r3(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 3], F[o[_F_KV]:o[_F_KV] + 3], F[o[_F_KI]:o[_F_KI] + 3], F[o[_F_ZLIM]:o[_F_ZLIM] + 3], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    F[o[_F_TPREV]] = t
+    F[o[_F_MU]] = mu
+    I[_I_STATUS] = status
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0], tau[1], tau[2],), mu
+
+
+@njit(cache=True, _nrt=False)
+def law_call_n3r3(F, I, q, qd, ydd):
+    """The law (n = 3, r = 3) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
+    P = F[0:24].reshape((3, 8))
+    wo = I[I.shape[0] - 1]
+    ws = F[wo:wo + 87].reshape((29, 3))
+    locked = I[I.shape[0] - 4:I.shape[0] - 1]
+    o = I[_I_OFF:_I_OFF + _F_END]
+    k0 = _I_OFF + _F_END
+    kinds = I[k0:k0 + 3]
+    idx = I[k0 + 3:k0 + 6]
+    active = I[k0 + 6:k0 + 9]
+    passive = I[k0 + 9:k0 + 9]
+    g = F[o[_F_G]:o[_F_G] + 2]
+    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 3]
+    base = 14
+    tau = ws[base + _TAU]
+    qdd = ws[base + _QDD]
+    mu, status = law_n3r3(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    if status == NONFINITE:
+        raise NonFiniteError(NONFINITE_MESSAGE)
+    if status != OK:
+        raise DynamicSingularityError(SINGULAR_MESSAGE)
+    return (tau[0], tau[1], tau[2],), (qdd[0], qdd[1], qdd[2],), mu

@@ -172,10 +172,21 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.errors import DynamicSingularityError, NonFiniteError
 from passivearm.kernels.friction import coulomb_friction_scalar
 from passivearm.kernels.law import NONFINITE, OK, SATURATE, coupling_law_kernel_n
 from passivearm.kernels.pid import pid_kernel
-from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD
+from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_KI, _F_KP, _F_KV,
+                                        _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV, _F_YD,
+                                        _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
+                                        _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
+                                        _YD, _YDD)
+
+NONFINITE_MESSAGE = "the state is not finite (q or qd holds NaN or inf)"
+SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold under policy "
+                    "'raise'; switch the controlled coordinate, plan around it, or choose "
+                    "policy 'damped'")
 
 '''
 
@@ -286,11 +297,12 @@ def _rk4_template(n: int) -> str:
     return "\n".join(L) + "\n"
 
 
-def _control_template(n: int, r: int) -> str:
+def _control_template(n: int, r: int, pid: bool = True) -> str:
     """control_step_n<n>r<r>: kernels.control.planar_control_step's interface for n joints
     and r controlled coordinates of the kinds TIP_X, TIP_Y, JOINT, LINK (the tip's position,
     a joint, an absolute link angle); the outputs the rollout reads (M, b, y, tau, the tip)
-    are left in ws as planar_control_step leaves them."""
+    are left in ws as planar_control_step leaves them. ``pid=False``: law_n<n>r<r>,
+    kernels.law.planar_law's interface (ydd given)."""
     R = range(n)
     npas = n - r
     qs = ", ".join(f"q{i}" for i in R)
@@ -301,12 +313,19 @@ def _control_template(n: int, r: int) -> str:
     def m(i, j):
         return f"M{min(i, j)}{max(i, j)}"
 
-    L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
-         f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy,"
-         " threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,"
-         " t_prev, saturated, ws):",
-         f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate kinds"
-         " TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
+    if pid:
+        L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+             f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy,"
+             " threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,"
+             " t_prev, saturated, ws):",
+             f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
+             " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
+    else:
+        L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+             f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy, threshold,"
+             " damping, tau_max, q, qd, ydd, ws):",
+             f"    \"\"\"kernels.law.planar_law for n = {n}, r = {r} (coordinate kinds TIP_X,"
+             " TIP_Y, JOINT, LINK); ydd (r,) given.\"\"\""]
     B = [f"{qs}, = {', '.join(f'q[{i}]' for i in R)}",
          f"{vs}, = {', '.join(f'qd[{i}]' for i in R)}"]
     B.append("if not (" + " and ".join(f"math.isfinite(q{i}) and math.isfinite(qd{i})"
@@ -346,9 +365,10 @@ def _control_template(n: int, r: int) -> str:
         for i in range(1, n):
             B.append(f"s += J{k}{i} * qd{i}")
         B.append(f"yd[{k}] = s")
-    B.append("ydd = ws[base + _YDD]")
-    B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated,"
-             " ydd)")
+    if pid:
+        B.append("ydd = ws[base + _YDD]")
+        B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev,"
+                 " saturated, ydd)")
     # the stacked rows: passive (normalised M rows, or e_p if locked), then controlled
     for p in range(npas):
         B.append(f"pj = passive[{p}]")
@@ -427,6 +447,71 @@ def _control_template(n: int, r: int) -> str:
     return "\n".join(L) + "\n"
 
 
+def _call_template(n: int, r: int) -> str:
+    """step_call_n<n>r<r>, law_call_n<n>r<r>: the kernels behind passivearm.control.compiled
+    (called from Python: tuples of fresh floats out, errors raised in the kernel)."""
+    R = range(n)
+    tau = ", ".join(f"tau[{k}]" for k in range(r)) + ","
+    qdd = ", ".join(f"qdd[{i}]" for i in R) + ","
+    rows = 3 * n + r + 2 + 15
+    unpack = [f"P = F[0:{8 * n}].reshape(({n}, 8))",
+              "wo = I[I.shape[0] - 1]",
+              f"ws = F[wo:wo + {rows * n}].reshape(({rows}, {n}))",
+              f"locked = I[I.shape[0] - {n + 1}:I.shape[0] - 1]",
+              "o = I[_I_OFF:_I_OFF + _F_END]",
+              f"k0 = _I_OFF + _F_END",
+              f"kinds = I[k0:k0 + {r}]",
+              f"idx = I[k0 + {r}:k0 + {2 * r}]",
+              f"active = I[k0 + {2 * r}:k0 + {3 * r}]",
+              f"passive = I[k0 + {3 * r}:k0 + {2 * r + n}]",
+              "g = F[o[_F_G]:o[_F_G] + 2]",
+              f"tau_max = F[o[_F_TMAX]:o[_F_TMAX] + {r}]",
+              f"base = {3 * n + r + 2}",
+              "tau = ws[base + _TAU]",
+              "qdd = ws[base + _QDD]"]
+    L = ["@njit(cache=True, _nrt=False)",
+         f"def step_call_n{n}r{r}(F, I, t, q, qd):",
+         f"    \"\"\"One control step (n = {n}, r = {r}) on the packed controller (F, I):"
+         " FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states"
+         " in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r,"
+         " mu).\"\"\""]
+    B = unpack + [
+        f"y_d = F[o[_F_YD]:o[_F_YD] + {r}]",
+        f"yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + {r}]",
+        f"ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + {r}]",
+        "reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)",
+        "if I[_I_FF] == 0:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
+        f"z = F[o[_F_Z]:o[_F_Z] + {r}]",
+        f"mu, status = control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
+        " I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max,"
+        f" F[o[_F_KP]:o[_F_KP] + {r}], F[o[_F_KV]:o[_F_KV] + {r}], F[o[_F_KI]:o[_F_KI] + {r}],"
+        f" F[o[_F_ZLIM]:o[_F_ZLIM] + {r}], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]],"
+        " F[o[_F_SAT]] != 0.0, ws)",
+        "F[o[_F_TPREV]] = t",
+        "F[o[_F_MU]] = mu",
+        "I[_I_STATUS] = status",
+        "if status == NONFINITE:",
+        "    raise NonFiniteError(NONFINITE_MESSAGE)",
+        "if status != OK:",
+        "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
+        f"return ({tau}), mu"]
+    L += _ind(B)
+    L += ["", "", "@njit(cache=True, _nrt=False)",
+          f"def law_call_n{n}r{r}(F, I, q, qd, ydd):",
+          f"    \"\"\"The law (n = {n}, r = {r}) at (q, qd, ydd) on the packed controller (F, I):"
+          " ((tau,) * r, (qdd,) * n, mu).\"\"\""]
+    B = unpack + [
+        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, I[_I_POL],"
+        " F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)",
+        "if status == NONFINITE:",
+        "    raise NonFiniteError(NONFINITE_MESSAGE)",
+        "if status != OK:",
+        "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
+        f"return ({tau}), ({qdd}), mu"]
+    L += _ind(B)
+    return "\n".join(L) + "\n"
+
+
 def generate() -> str:
     """The text of the generated module (module doc)."""
     parts = [HEADER.format(command=COMMAND, ns=", ".join(map(str, GENERATED_N)))]
@@ -447,6 +532,8 @@ def generate() -> str:
         parts.append(_rk4_template(n))
         for r in range(1, n + 1):
             parts.append(_control_template(n, r))
+            parts.append(_control_template(n, r, pid=False))
+            parts.append(_call_template(n, r))
     text = "\n\n".join(p.rstrip("\n") + "\n" for p in parts)
     return text
 
