@@ -244,6 +244,22 @@ class CouplingController:
             return FastPlanarStep(self, locked=locked)
         return ControllerStep(self, locked=locked)
 
+    def compiled_step(self, *, locked=None):
+        """``tau, mu = step(t, q, qd)`` on the generated straight-line kernels: a
+        :class:`~passivearm.control.compiled.CompiledStep` (planar arms with 2 or 3 joints,
+        tip x/y, joint or link-angle coordinates, a Step, Ramp or ConstantVelocity
+        reference); tau a tuple of fresh floats. :class:`ConfigError` otherwise."""
+        from passivearm.control.compiled import CompiledStep
+
+        return CompiledStep(self, locked=locked)
+
+    def compiled_law(self, *, locked=None):
+        """``tau, qdd, mu = law(q, qd, ydd)``: the stacked law (eq 8) of this controller on
+        the generated kernels (:class:`~passivearm.control.compiled.CompiledLaw`)."""
+        from passivearm.control.compiled import CompiledLaw
+
+        return CompiledLaw(self, locked=locked)
+
     def __repr__(self):
         return (f"CouplingController(controlled={list(self.controlled)}, "
                 f"policy={self.policy.mode!r})")

@@ -17,7 +17,7 @@ numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 
 
 from __future__ import annotations
 
-from numba import njit
+from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels import rollout as _ro
@@ -44,7 +44,7 @@ def fast_rollout_kernel_for(n: int, r: int):
     """planar_rollout_kernel on the generated control period and RK4 of (n, r)."""
     k = _ROLLOUT.get((n, r))
     if k is None:
-        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False)(copy_with_globals(
+        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(copy_with_globals(
             _ro._planar_rollout_kernel, f"generated_rollout_n{n}r{r}", NJ=n,
             _CONTROL_STEP=getattr(_gen, f"control_step_n{n}r{r}"),
             _RK4_FIRST=getattr(_gen, f"rk4_first_n{n}")))
@@ -55,7 +55,7 @@ def fast_range_kernel_for(n: int, r: int):
     """_rollout_range (rollouts lo..hi, serial) on :func:`fast_rollout_kernel_for`."""
     k = _RANGE.get((n, r))
     if k is None:
-        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False)(copy_with_globals(
+        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(copy_with_globals(
             _ro._rollout_range_py, f"generated_range_n{n}r{r}",
             _ROLLOUT_KERNEL=fast_rollout_kernel_for(n, r)))
     return k
@@ -65,7 +65,30 @@ def fast_batch_kernel_for(n: int, r: int):
     """rollout_batch_kernel (chunks over the cores) on :func:`fast_range_kernel_for`."""
     k = _BATCH.get((n, r))
     if k is None:
-        k = _BATCH[(n, r)] = njit(cache=True, parallel=True)(copy_with_globals(
+        k = _BATCH[(n, r)] = njit(cache=True, parallel=True, error_model="numpy")(copy_with_globals(
             _ro.rollout_batch_kernel_py, f"generated_batch_n{n}r{r}",
             _rollout_range=fast_range_kernel_for(n, r)))
+    return k
+
+
+def _grid_kernel_py(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, nch):
+    """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into nch chunks."""
+    m = q2.shape[0]
+    for c in prange(nch):
+        _GRID_ROWS(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,
+                   c * m // nch, (c + 1) * m // nch)
+
+
+_GRID = {}
+
+
+def fast_grid_kernels_for(n: int, r: int):
+    """(rows kernel, parallel kernel) of the joint grid on the generated
+    ``grid_rows_n<n>r<r>``: rows(P, kinds, idx, passive, locked, jscale, q1, sin q1, cos q1,
+    q2, qrest, out, j0, j1) and par(..., out, nchunks)."""
+    k = _GRID.get((n, r))
+    if k is None:
+        rows = getattr(_gen, f"grid_rows_n{n}r{r}")
+        k = _GRID[(n, r)] = (rows, njit(cache=True, parallel=True, error_model="numpy")(copy_with_globals(
+            _grid_kernel_py, f"generated_grid_n{n}r{r}", _GRID_ROWS=rows)))
     return k

@@ -36,7 +36,7 @@ SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold und
 # -- n = 2: generated from the symbolic model ----------------------------------------
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _mb_n2(P, q0, q1, qd0, qd1):
     w0 = P[0, 0]
     w1 = P[0, 2]
@@ -109,7 +109,7 @@ def _mb_n2(P, q0, q1, qd0, qd1):
     return (M_0, M_1, M_2, b_0, b_1,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _grav_n2(P, g, q0, q1):
     w0 = P[0, 0]
     w1 = P[0, 2]
@@ -151,7 +151,7 @@ def _grav_n2(P, g, q0, q1):
     return (bg_0, bg_1,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _tip_n2(P, q0, q1, qd0, qd1):
     w0 = P[0, 1]
     w1 = q0
@@ -201,7 +201,7 @@ def _tip_n2(P, q0, q1, qd0, qd1):
     return (p_0, p_1, J_0, J_1, J_2, J_3, a_0, a_1,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _solve_n2(A0, A1, A2, A3, r0, r1):
     w0 = A0
     w1 = A3
@@ -226,10 +226,41 @@ def _solve_n2(A0, A1, A2, A3, r0, r1):
     return (det_0, x_0, x_1,)
 
 
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _tipJ0_n2(P, q0, q1):
+    w0 = P[1, 1]
+    w1 = q1
+    w2 = math.sin(w1)
+    w2 = w0 * w2
+    w2 = -w2
+    J_0 = w2
+    w3 = P[0, 1]
+    w1 = math.cos(w1)
+    w0 = w0 * w1
+    w3 = w3 + w0
+    J_2 = w3
+    J_1 = w2
+    J_3 = w0
+    return (J_0, J_1, J_2, J_3,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _det_n2(A0, A1, A2, A3):
+    w0 = A0
+    w1 = A3
+    w0 = w0 * w1
+    w1 = A1
+    w2 = A2
+    w1 = w1 * w2
+    w0 = w0 - w1
+    det_0 = w0
+    return (det_0,)
+
+
 # -- n = 2: compositions (templates of the generator) ------------------------------
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _dyn_n2(P, g, q0, q1, qd0, qd1):
     M00, M01, M11, b0, b1 = _mb_n2(P, q0, q1, qd0, qd1)
     if g[0] != 0.0 or g[1] != 0.0:
@@ -243,7 +274,7 @@ def _dyn_n2(P, g, q0, q1, qd0, qd1):
     return (M00, M01, M11, b0, b1,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
     # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
     a00 = 1.0 if l0 else M00
@@ -256,7 +287,7 @@ def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
     return (x0, x1,)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
     """kernels.dynamics.planar_rk4_first for n = 2 (ws unused): nsub RK4 steps of
     h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's)."""
@@ -304,7 +335,7 @@ def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
     qd[1] = v1
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, = q[0], q[1]
@@ -411,7 +442,7 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, = q[0], q[1]
@@ -516,7 +547,7 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n2r1(F, I, t, q, qd):
     """One control step (n = 2, r = 1) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
     P = F[0:16].reshape((2, 8))
@@ -552,7 +583,7 @@ def step_call_n2r1(F, I, t, q, qd):
     return (tau[0],), mu
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n2r1(F, I, q, qd, ydd):
     """The law (n = 2, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
     P = F[0:16].reshape((2, 8))
@@ -578,7 +609,55 @@ def law_call_n2r1(F, I, q, qd, ydd):
     return (tau[0],), (qdd[0], qdd[1],), mu
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy")
+def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1):
+    """Rows j0..j1 of the joint grid (n = 2, r = 1; the generator's _grid_template)."""
+    for j in range(j0, j1):
+        M00, M01, M11, b0, b1, = _mb_n2(P, 0.0, q2[j], 0.0, 0.0)
+        Jx0, Jx1, Jy0, Jy1, = _tipJ0_n2(P, 0.0, q2[j])
+        pj = passive[0]
+        if locked[pj]:
+            A00 = 1.0 if pj == 0 else 0.0
+            A01 = 1.0 if pj == 1 else 0.0
+        else:
+            mr0 = (M00 if pj == 0 else M01)
+            mr1 = (M01 if pj == 0 else M11)
+            nrm = 0.0
+            nrm += mr0 * mr0
+            nrm += mr1 * mr1
+            nrm = math.sqrt(nrm)
+            A00 = mr0 / nrm
+            A01 = mr1 / nrm
+        kind0 = kinds[0]
+        jk = idx[0]
+        C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
+        C01 = (1.0 if jk == 1 else 0.0) if kind0 == 4 else (1.0 if 1 <= jk else 0.0)
+        for i in range(q1.shape[0]):
+            s = s1[i]
+            c = c1[i]
+            if kind0 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+            elif kind0 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+            else:
+                J0 = C00
+                J1 = C01
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J0 / nrm
+            A11 = J1 / nrm
+            out[j, i] = _det_n2(A00, A01, A10, A11)[0]
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, = q[0], q[1]
@@ -722,7 +801,7 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, = q[0], q[1]
@@ -864,7 +943,7 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n2r2(F, I, t, q, qd):
     """One control step (n = 2, r = 2) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
     P = F[0:16].reshape((2, 8))
@@ -901,7 +980,7 @@ def step_call_n2r2(F, I, t, q, qd):
     return (tau[0], tau[1],), mu
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n2r2(F, I, q, qd, ydd):
     """The law (n = 2, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
     P = F[0:16].reshape((2, 8))
@@ -927,10 +1006,68 @@ def law_call_n2r2(F, I, q, qd, ydd):
     return (tau[0], tau[1],), (qdd[0], qdd[1],), mu
 
 
+@njit(cache=True, _nrt=False, error_model="numpy")
+def grid_rows_n2r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1):
+    """Rows j0..j1 of the joint grid (n = 2, r = 2; the generator's _grid_template)."""
+    for j in range(j0, j1):
+        M00, M01, M11, b0, b1, = _mb_n2(P, 0.0, q2[j], 0.0, 0.0)
+        Jx0, Jx1, Jy0, Jy1, = _tipJ0_n2(P, 0.0, q2[j])
+        kind0 = kinds[0]
+        jk = idx[0]
+        C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
+        C01 = (1.0 if jk == 1 else 0.0) if kind0 == 4 else (1.0 if 1 <= jk else 0.0)
+        kind1 = kinds[1]
+        jk = idx[1]
+        C10 = (1.0 if jk == 0 else 0.0) if kind1 == 4 else (1.0 if 0 <= jk else 0.0)
+        C11 = (1.0 if jk == 1 else 0.0) if kind1 == 4 else (1.0 if 1 <= jk else 0.0)
+        for i in range(q1.shape[0]):
+            s = s1[i]
+            c = c1[i]
+            if kind0 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+            elif kind0 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+            else:
+                J0 = C00
+                J1 = C01
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A00 = J0 / nrm
+            A01 = J1 / nrm
+            if kind1 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+            elif kind1 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+            else:
+                J0 = C10
+                J1 = C11
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J0 / nrm
+            A11 = J1 / nrm
+            out[j, i] = _det_n2(A00, A01, A10, A11)[0]
+
+
 # -- n = 3: generated from the symbolic model ----------------------------------------
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
     w0 = P[0, 0]
     w1 = P[0, 2]
@@ -1103,7 +1240,7 @@ def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
     return (M_0, M_1, M_2, M_3, M_4, M_5, b_0, b_1, b_2,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _grav_n3(P, g, q0, q1, q2):
     w0 = P[0, 0]
     w1 = P[0, 2]
@@ -1177,7 +1314,7 @@ def _grav_n3(P, g, q0, q1, q2):
     return (bg_0, bg_1, bg_2,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _tip_n3(P, q0, q1, q2, qd0, qd1, qd2):
     w0 = P[0, 1]
     w1 = q0
@@ -1260,7 +1397,7 @@ def _tip_n3(P, q0, q1, q2, qd0, qd1, qd2):
     return (p_0, p_1, J_0, J_1, J_2, J_3, J_4, J_5, a_0, a_1,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _solve_n3(A0, A1, A2, A3, A4, A5, A6, A7, A8, r0, r1, r2):
     w0 = A0
     w1 = A4
@@ -1331,10 +1468,70 @@ def _solve_n3(A0, A1, A2, A3, A4, A5, A6, A7, A8, r0, r1, r2):
     return (det_0, x_0, x_1, x_2,)
 
 
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _tipJ0_n3(P, q0, q1, q2):
+    w0 = P[1, 1]
+    w1 = q1
+    w2 = math.sin(w1)
+    w2 = w0 * w2
+    w3 = P[2, 1]
+    w4 = q2
+    w4 = w1 + w4
+    w5 = math.sin(w4)
+    w5 = w3 * w5
+    w2 = w2 + w5
+    w2 = -w2
+    J_0 = w2
+    w6 = P[0, 1]
+    w1 = math.cos(w1)
+    w0 = w0 * w1
+    w6 = w6 + w0
+    w4 = math.cos(w4)
+    w3 = w3 * w4
+    w6 = w6 + w3
+    J_3 = w6
+    J_1 = w2
+    w0 = w0 + w3
+    J_4 = w0
+    w5 = -w5
+    J_2 = w5
+    J_5 = w3
+    return (J_0, J_1, J_2, J_3, J_4, J_5,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _det_n3(A0, A1, A2, A3, A4, A5, A6, A7, A8):
+    w0 = A0
+    w1 = A4
+    w2 = A8
+    w3 = w1 * w2
+    w4 = A5
+    w5 = A7
+    w6 = w4 * w5
+    w3 = w3 - w6
+    w0 = w0 * w3
+    w3 = A1
+    w6 = A3
+    w2 = w6 * w2
+    w7 = A6
+    w4 = w4 * w7
+    w2 = w2 - w4
+    w3 = w3 * w2
+    w0 = w0 - w3
+    w3 = A2
+    w6 = w6 * w5
+    w1 = w1 * w7
+    w6 = w6 - w1
+    w3 = w3 * w6
+    w0 = w0 + w3
+    det_0 = w0
+    return (det_0,)
+
+
 # -- n = 3: compositions (templates of the generator) ------------------------------
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
     M00, M01, M02, M11, M12, M22, b0, b1, b2 = _mb_n3(P, q0, q1, q2, qd0, qd1, qd2)
     if g[0] != 0.0 or g[1] != 0.0:
@@ -1351,7 +1548,7 @@ def _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
     return (M00, M01, M02, M11, M12, M22, b0, b1, b2,)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
     # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
     a00 = 1.0 if l0 else M00
@@ -1370,7 +1567,7 @@ def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
     return (x0, x1, x2,)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
     """kernels.dynamics.planar_rk4_first for n = 3 (ws unused): nsub RK4 steps of
     h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's)."""
@@ -1430,7 +1627,7 @@ def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
     qd[2] = v2
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -1579,7 +1776,7 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -1726,7 +1923,7 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r1(F, I, t, q, qd):
     """One control step (n = 3, r = 1) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
     P = F[0:24].reshape((3, 8))
@@ -1762,7 +1959,7 @@ def step_call_n3r1(F, I, t, q, qd):
     return (tau[0],), mu
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r1(F, I, q, qd, ydd):
     """The law (n = 3, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
     P = F[0:24].reshape((3, 8))
@@ -1788,7 +1985,82 @@ def law_call_n3r1(F, I, q, qd, ydd):
     return (tau[0],), (qdd[0], qdd[1], qdd[2],), mu
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy")
+def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1):
+    """Rows j0..j1 of the joint grid (n = 3, r = 1; the generator's _grid_template)."""
+    for j in range(j0, j1):
+        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
+        Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
+        pj = passive[0]
+        if locked[pj]:
+            A00 = 1.0 if pj == 0 else 0.0
+            A01 = 1.0 if pj == 1 else 0.0
+            A02 = 1.0 if pj == 2 else 0.0
+        else:
+            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+            nrm = 0.0
+            nrm += mr0 * mr0
+            nrm += mr1 * mr1
+            nrm += mr2 * mr2
+            nrm = math.sqrt(nrm)
+            A00 = mr0 / nrm
+            A01 = mr1 / nrm
+            A02 = mr2 / nrm
+        pj = passive[1]
+        if locked[pj]:
+            A10 = 1.0 if pj == 0 else 0.0
+            A11 = 1.0 if pj == 1 else 0.0
+            A12 = 1.0 if pj == 2 else 0.0
+        else:
+            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+            nrm = 0.0
+            nrm += mr0 * mr0
+            nrm += mr1 * mr1
+            nrm += mr2 * mr2
+            nrm = math.sqrt(nrm)
+            A10 = mr0 / nrm
+            A11 = mr1 / nrm
+            A12 = mr2 / nrm
+        kind0 = kinds[0]
+        jk = idx[0]
+        C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
+        C01 = (1.0 if jk == 1 else 0.0) if kind0 == 4 else (1.0 if 1 <= jk else 0.0)
+        C02 = (1.0 if jk == 2 else 0.0) if kind0 == 4 else (1.0 if 2 <= jk else 0.0)
+        for i in range(q1.shape[0]):
+            s = s1[i]
+            c = c1[i]
+            if kind0 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+                J2 = c * Jx2 - s * Jy2
+            elif kind0 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+                J2 = s * Jx2 + c * Jy2
+            else:
+                J0 = C00
+                J1 = C01
+                J2 = C02
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm += J2 * J2
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A20 = J0 / nrm
+            A21 = J1 / nrm
+            A22 = J2 / nrm
+            out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -1981,7 +2253,7 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -2172,7 +2444,7 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r2(F, I, t, q, qd):
     """One control step (n = 3, r = 2) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
     P = F[0:24].reshape((3, 8))
@@ -2209,7 +2481,7 @@ def step_call_n3r2(F, I, t, q, qd):
     return (tau[0], tau[1],), mu
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r2(F, I, q, qd, ydd):
     """The law (n = 3, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
     P = F[0:24].reshape((3, 8))
@@ -2235,7 +2507,94 @@ def law_call_n3r2(F, I, q, qd, ydd):
     return (tau[0], tau[1],), (qdd[0], qdd[1], qdd[2],), mu
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy")
+def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1):
+    """Rows j0..j1 of the joint grid (n = 3, r = 2; the generator's _grid_template)."""
+    for j in range(j0, j1):
+        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
+        Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
+        pj = passive[0]
+        if locked[pj]:
+            A00 = 1.0 if pj == 0 else 0.0
+            A01 = 1.0 if pj == 1 else 0.0
+            A02 = 1.0 if pj == 2 else 0.0
+        else:
+            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+            nrm = 0.0
+            nrm += mr0 * mr0
+            nrm += mr1 * mr1
+            nrm += mr2 * mr2
+            nrm = math.sqrt(nrm)
+            A00 = mr0 / nrm
+            A01 = mr1 / nrm
+            A02 = mr2 / nrm
+        kind0 = kinds[0]
+        jk = idx[0]
+        C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
+        C01 = (1.0 if jk == 1 else 0.0) if kind0 == 4 else (1.0 if 1 <= jk else 0.0)
+        C02 = (1.0 if jk == 2 else 0.0) if kind0 == 4 else (1.0 if 2 <= jk else 0.0)
+        kind1 = kinds[1]
+        jk = idx[1]
+        C10 = (1.0 if jk == 0 else 0.0) if kind1 == 4 else (1.0 if 0 <= jk else 0.0)
+        C11 = (1.0 if jk == 1 else 0.0) if kind1 == 4 else (1.0 if 1 <= jk else 0.0)
+        C12 = (1.0 if jk == 2 else 0.0) if kind1 == 4 else (1.0 if 2 <= jk else 0.0)
+        for i in range(q1.shape[0]):
+            s = s1[i]
+            c = c1[i]
+            if kind0 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+                J2 = c * Jx2 - s * Jy2
+            elif kind0 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+                J2 = s * Jx2 + c * Jy2
+            else:
+                J0 = C00
+                J1 = C01
+                J2 = C02
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm += J2 * J2
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J0 / nrm
+            A11 = J1 / nrm
+            A12 = J2 / nrm
+            if kind1 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+                J2 = c * Jx2 - s * Jy2
+            elif kind1 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+                J2 = s * Jx2 + c * Jy2
+            else:
+                J0 = C10
+                J1 = C11
+                J2 = C12
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm += J2 * J2
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            A20 = J0 / nrm
+            A21 = J1 / nrm
+            A22 = J2 / nrm
+            out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -2472,7 +2831,7 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, q2, = q[0], q[1], q[2]
@@ -2707,7 +3066,7 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r3(F, I, t, q, qd):
     """One control step (n = 3, r = 3) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
     P = F[0:24].reshape((3, 8))
@@ -2745,7 +3104,7 @@ def step_call_n3r3(F, I, t, q, qd):
     return (tau[0], tau[1], tau[2],), mu
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r3(F, I, q, qd, ydd):
     """The law (n = 3, r = 3) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
     P = F[0:24].reshape((3, 8))
@@ -2769,3 +3128,102 @@ def law_call_n3r3(F, I, q, qd, ydd):
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1], tau[2],), (qdd[0], qdd[1], qdd[2],), mu
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def grid_rows_n3r3(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1):
+    """Rows j0..j1 of the joint grid (n = 3, r = 3; the generator's _grid_template)."""
+    for j in range(j0, j1):
+        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
+        Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
+        kind0 = kinds[0]
+        jk = idx[0]
+        C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
+        C01 = (1.0 if jk == 1 else 0.0) if kind0 == 4 else (1.0 if 1 <= jk else 0.0)
+        C02 = (1.0 if jk == 2 else 0.0) if kind0 == 4 else (1.0 if 2 <= jk else 0.0)
+        kind1 = kinds[1]
+        jk = idx[1]
+        C10 = (1.0 if jk == 0 else 0.0) if kind1 == 4 else (1.0 if 0 <= jk else 0.0)
+        C11 = (1.0 if jk == 1 else 0.0) if kind1 == 4 else (1.0 if 1 <= jk else 0.0)
+        C12 = (1.0 if jk == 2 else 0.0) if kind1 == 4 else (1.0 if 2 <= jk else 0.0)
+        kind2 = kinds[2]
+        jk = idx[2]
+        C20 = (1.0 if jk == 0 else 0.0) if kind2 == 4 else (1.0 if 0 <= jk else 0.0)
+        C21 = (1.0 if jk == 1 else 0.0) if kind2 == 4 else (1.0 if 1 <= jk else 0.0)
+        C22 = (1.0 if jk == 2 else 0.0) if kind2 == 4 else (1.0 if 2 <= jk else 0.0)
+        for i in range(q1.shape[0]):
+            s = s1[i]
+            c = c1[i]
+            if kind0 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+                J2 = c * Jx2 - s * Jy2
+            elif kind0 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+                J2 = s * Jx2 + c * Jy2
+            else:
+                J0 = C00
+                J1 = C01
+                J2 = C02
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm += J2 * J2
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A00 = J0 / nrm
+            A01 = J1 / nrm
+            A02 = J2 / nrm
+            if kind1 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+                J2 = c * Jx2 - s * Jy2
+            elif kind1 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+                J2 = s * Jx2 + c * Jy2
+            else:
+                J0 = C10
+                J1 = C11
+                J2 = C12
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm += J2 * J2
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J0 / nrm
+            A11 = J1 / nrm
+            A12 = J2 / nrm
+            if kind2 == 0:
+                J0 = c * Jx0 - s * Jy0
+                J1 = c * Jx1 - s * Jy1
+                J2 = c * Jx2 - s * Jy2
+            elif kind2 == 1:
+                J0 = s * Jx0 + c * Jy0
+                J1 = s * Jx1 + c * Jy1
+                J2 = s * Jx2 + c * Jy2
+            else:
+                J0 = C20
+                J1 = C21
+                J2 = C22
+            nrm = 0.0
+            nrm += J0 * J0
+            nrm += J1 * J1
+            nrm += J2 * J2
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[2]:
+                nrm = jscale[2]
+            if nrm == 0.0:
+                nrm = 1.0
+            A20 = J0 / nrm
+            A21 = J1 / nrm
+            A22 = J2 / nrm
+            out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]

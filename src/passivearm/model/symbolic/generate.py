@@ -96,7 +96,7 @@ def _scalar_function(fn: ca.Function, name: str, args: list[tuple[str, str]]) ->
     missing = [v for v in ret if v not in outs]
     if missing:  # an output that is a structural zero is never written by the algorithm
         lines = [f"{v} = 0.0" for v in missing] + lines
-    src = [f"@njit(cache=True, _nrt=False, inline=\"always\")",
+    src = [f"@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
            f"def {name}({', '.join(sig)}):"]
     src += [f"    {s}" for s in lines]
     src.append(f"    return ({', '.join(ret)},)")
@@ -139,6 +139,8 @@ def _symbolic_pieces(n: int):
                            cse([ca.densify(tip), ca.densify(Jt), ca.densify(at)]),
                            ["P", "q", "qd"], ["p", "J", "a"]),
     }
+    Jt0 = ca.substitute(Jt, q[0], ca.SX(0.0))
+    fns["tipJ0"] = ca.Function(f"tipJ0{n}", [P, q], cse([ca.densify(Jt0)]), ["P", "q"], ["J"])
     A = ca.SX.sym("A", n, n)
     r = ca.SX.sym("r", n)
     det = ca.det(A)
@@ -149,6 +151,7 @@ def _symbolic_pieces(n: int):
             cols = [k for k in range(n) if k != i]
             adj[i, j] = (-1) ** (i + j) * ca.det(A[rows, cols])
     x = ca.mtimes(adj, r) / det
+    fns["det"] = ca.Function(f"det{n}", [A], cse([det]), ["A"], ["det"])
     fns["solve"] = ca.Function(f"solve{n}", [A, r], cse([det, x]), ["A", "r"],
                                ["det", "x"])
     return fns
@@ -210,7 +213,7 @@ def _dynamics_template(n: int) -> str:
     vs = ", ".join(f"qd{i}" for i in range(n))
     Ms = [f"M{i}{j}" for i in range(n) for j in range(i, n)]
     bs = [f"b{i}" for i in range(n)]
-    L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
          f"def _dyn_n{n}(P, g, {qs}, {vs}):",
          f"    {', '.join(Ms + bs)} = _mb_n{n}(P, {qs}, {vs})",
          "    if g[0] != 0.0 or g[1] != 0.0:",
@@ -224,7 +227,7 @@ def _dynamics_template(n: int) -> str:
     # constrained qdd
     ls = ", ".join(f"l{i}" for i in range(n))
     ts = ", ".join(f"t{i}" for i in range(n))
-    L += ["", "", "@njit(cache=True, _nrt=False, inline=\"always\")",
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _cqdd_n{n}({', '.join(Ms + bs)}, {ts}, {ls}):",
           "    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)"]
     A = []
@@ -259,7 +262,7 @@ def _rk4_template(n: int) -> str:
         return [f"{MB}, = _dyn_n{n}(P, g, {', '.join(qv)}, {', '.join(vv)})",
                 f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
 
-    L = ["@njit(cache=True, _nrt=False)",
+    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
          f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
          "    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's).\"\"\""]
@@ -314,14 +317,14 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
         return f"M{min(i, j)}{max(i, j)}"
 
     if pid:
-        L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+        L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
              f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy,"
              " threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,"
              " t_prev, saturated, ws):",
              f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
              " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
     else:
-        L = ["@njit(cache=True, _nrt=False, inline=\"always\")",
+        L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
              f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy, threshold,"
              " damping, tau_max, q, qd, ydd, ws):",
              f"    \"\"\"kernels.law.planar_law for n = {n}, r = {r} (coordinate kinds TIP_X,"
@@ -469,7 +472,7 @@ def _call_template(n: int, r: int) -> str:
               f"base = {3 * n + r + 2}",
               "tau = ws[base + _TAU]",
               "qdd = ws[base + _QDD]"]
-    L = ["@njit(cache=True, _nrt=False)",
+    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def step_call_n{n}r{r}(F, I, t, q, qd):",
          f"    \"\"\"One control step (n = {n}, r = {r}) on the packed controller (F, I):"
          " FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states"
@@ -496,7 +499,7 @@ def _call_template(n: int, r: int) -> str:
         "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
         f"return ({tau}), mu"]
     L += _ind(B)
-    L += ["", "", "@njit(cache=True, _nrt=False)",
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\")",
           f"def law_call_n{n}r{r}(F, I, q, qd, ydd):",
           f"    \"\"\"The law (n = {n}, r = {r}) at (q, qd, ydd) on the packed controller (F, I):"
           " ((tau,) * r, (qdd,) * n, mu).\"\"\""]
@@ -508,6 +511,74 @@ def _call_template(n: int, r: int) -> str:
         "if status != OK:",
         "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
         f"return ({tau}), ({qdd}), mu"]
+    L += _ind(B)
+    return "\n".join(L) + "\n"
+
+
+def _grid_template(n: int, r: int) -> str:
+    """grid_rows_n<n>r<r>: rows j0..j1 of the joint grid mu(q1[i], q2[j], *qrest) (kernels.batch
+    measure_grid_kernel's rows). M and the tip Jacobian at q_1 = 0 once per row (neither M nor
+    the Jacobian's length depends on the base angle; the tip Jacobian turns with it:
+    J(q) = R(q_1) J(0, q_2, ..)), so per point the controlled rows are a rotation by the
+    tabulated sin, cos q_1 (tip x/y) or constant (joint, link angle)."""
+    R = range(n)
+    npas = n - r
+    rest = [f"qrest[{k}]" for k in range(n - 2)]
+
+    def m(i, j):
+        return f"M{min(i, j)}{max(i, j)}"
+
+    Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
+    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
+         f"def grid_rows_n{n}r{r}(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2,"
+         " qrest, out, j0, j1):",
+         f"    \"\"\"Rows j0..j1 of the joint grid (n = {n}, r = {r}; the generator's"
+         " _grid_template).\"\"\""]
+    qb = ", ".join(["0.0", "q2[j]"] + rest)
+    B = ["for j in range(j0, j1):",
+         f"    {', '.join(Ms + [f'b{i}' for i in R])}, = _mb_n{n}(P, {qb}, "
+         f"{', '.join(['0.0'] * n)})",
+         f"    {', '.join(f'Jx{i}' for i in R)}, {', '.join(f'Jy{i}' for i in R)}, = "
+         f"_tipJ0_n{n}(P, {qb})"]
+    for p in range(npas):
+        B += [f"    pj = passive[{p}]", "    if locked[pj]:"]
+        for jj in R:
+            B.append(f"        A{p}{jj} = 1.0 if pj == {jj} else 0.0")
+        B.append("    else:")
+        for jj in R:
+            B.append("        " + _sel(f"mr{jj}", "pj", n, lambda i, jj=jj: m(i, jj)))
+        B.append("        nrm = 0.0")
+        for jj in R:
+            B.append(f"        nrm += mr{jj} * mr{jj}")
+        B.append("        nrm = math.sqrt(nrm)")
+        for jj in R:
+            B.append(f"        A{p}{jj} = mr{jj} / nrm")
+    for k in range(r):  # the constant rows (joint, link angle) and the row kinds
+        B += [f"    kind{k} = kinds[{k}]", f"    jk = idx[{k}]"]
+        for jj in R:
+            B.append(f"    C{k}{jj} = (1.0 if jk == {jj} else 0.0) if kind{k} == 4 else "
+                     f"(1.0 if {jj} <= jk else 0.0)")
+    B.append("    for i in range(q1.shape[0]):")
+    B += ["        s = s1[i]", "        c = c1[i]"]
+    for k in range(r):
+        row = npas + k
+        B.append(f"        if kind{k} == 0:")
+        for jj in R:
+            B.append(f"            J{jj} = c * Jx{jj} - s * Jy{jj}")
+        B.append(f"        elif kind{k} == 1:")
+        for jj in R:
+            B.append(f"            J{jj} = s * Jx{jj} + c * Jy{jj}")
+        B.append("        else:")
+        for jj in R:
+            B.append(f"            J{jj} = C{k}{jj}")
+        B.append("        nrm = 0.0")
+        for jj in R:
+            B.append(f"        nrm += J{jj} * J{jj}")
+        B += ["        nrm = math.sqrt(nrm)", f"        if nrm < jscale[{k}]:",
+              f"            nrm = jscale[{k}]", "        if nrm == 0.0:", "            nrm = 1.0"]
+        for jj in R:
+            B.append(f"        A{row}{jj} = J{jj} / nrm")
+    B.append(f"        out[j, i] = _det_n{n}({', '.join(f'A{i}{j}' for i in R for j in R)})[0]")
     L += _ind(B)
     return "\n".join(L) + "\n"
 
@@ -526,6 +597,9 @@ def generate() -> str:
                                       [("P", "matrix"), ("q", "scalars"), ("qd", "scalars")]))
         parts.append(_scalar_function(fns["solve"], f"_solve_n{n}",
                                       [("A", "scalars"), ("r", "scalars")]))
+        parts.append(_scalar_function(fns["tipJ0"], f"_tipJ0_n{n}",
+                                      [("P", "matrix"), ("q", "scalars")]))
+        parts.append(_scalar_function(fns["det"], f"_det_n{n}", [("A", "scalars")]))
         parts.append(f"# -- n = {n}: compositions (templates of the generator) " + "-" * 30
                      + "\n")
         parts.append(_dynamics_template(n))
@@ -534,6 +608,7 @@ def generate() -> str:
             parts.append(_control_template(n, r))
             parts.append(_control_template(n, r, pid=False))
             parts.append(_call_template(n, r))
+            parts.append(_grid_template(n, r))
     text = "\n\n".join(p.rstrip("\n") + "\n" for p in parts)
     return text
 

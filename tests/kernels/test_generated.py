@@ -1,0 +1,77 @@
+"""The generated kernels are the symbolic model's: regenerating gives the committed module,
+and the generated joint grid equals the readable measure."""
+
+import numpy as np
+import pytest
+
+from passivearm.model.planar import PlanarArm, paper_arm
+
+ca = pytest.importorskip("casadi")
+
+
+def test_regenerating_gives_the_committed_module():
+    from passivearm.model.symbolic.generate import TARGET, generate
+
+    assert TARGET.read_text() == generate(), (
+        "src/passivearm/kernels/generated/planar.py is out of date: run "
+        "python -m passivearm.model.symbolic.generate")
+
+
+def test_split_of_the_symbolic_model_is_exact():
+    """M(q) = M(0, q_2..), b = b(q_1 = 0, g = 0) + b(qd = 0) at random parameters (the
+    identity the generated kernels rest on; the generator checks it too)."""
+    from passivearm.model.symbolic.generate import _symbolic_pieces
+    from passivearm.model.symbolic.model import planar_expressions
+
+    for n in (2, 3):
+        f = _symbolic_pieces(n)
+        P = ca.SX.sym("P", n, 8)
+        g = ca.SX.sym("g", 2)
+        q = ca.SX.sym("q", n)
+        qd = ca.SX.sym("qd", n)
+        M, b, _ = planar_expressions(P, g, q, qd, coulomb=False)
+        full = ca.Function("full", [P, g, q, qd], [M, b])
+        rng = np.random.default_rng(n)
+        for _ in range(10):
+            Pv = rng.uniform(0.1, 2.0, (n, 8))
+            gv, qv, qdv = rng.normal(size=2), rng.uniform(-4, 4, n), rng.normal(0, 3, n)
+            Mf, bf = (np.array(x).reshape(-1) for x in full(Pv, gv, qv, qdv))
+            Mu, bm = (np.array(x).reshape(-1) for x in f["mb"](Pv, qv, qdv))
+            bg = np.array(f["grav"](Pv, gv, qv)).reshape(-1)
+            Mfull = np.array(full(Pv, gv, qv, qdv)[0])
+            iu = np.triu_indices(n)
+            np.testing.assert_allclose(Mu, Mfull[iu], rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(bm + bg, bf, rtol=1e-13, atol=1e-12)
+            assert Mf.size == n * n
+
+
+def _grid_cases():
+    three = PlanarArm([1.0, 2.0, 0.7], [0.3, 0.4, 0.25], passive=[1], gravity=(0.0, -9.81))
+    return [(paper_arm(), ["y"], None), (paper_arm(), ["x"], None),
+            (paper_arm(), ["psi"], None), (three, ["x", "y"], [0.4]),
+            (three, ["link3.angle", "y"], [-1.1])]
+
+
+@pytest.mark.parametrize("arm,names,rest", _grid_cases())
+def test_generated_grid_equals_the_readable_measure(arm, names, rest):
+    from passivearm.control import singularity_measure
+    from passivearm.control.fast import planar_plan
+    from passivearm.kernels.straight import fast_grid_kernels_for
+
+    q1 = np.linspace(-np.pi, np.pi, 37)
+    q2 = np.linspace(-3.0, 3.1, 29)
+    plan = planar_plan(arm, arm.coordinates(names))
+    rows, par = fast_grid_kernels_for(plan.n, plan.r)
+    qrest = np.zeros(0) if rest is None else np.array(rest, float)
+    for locked in (np.zeros(arm.n, bool), np.eye(arm.n, dtype=bool)[arm.actuation.passive[0]]):
+        out = np.empty((q2.size, q1.size))
+        par(plan.P, plan.kinds, plan.idx, plan.passive, locked, np.zeros(plan.r), q1,
+            np.sin(q1), np.cos(q1), q2, qrest, out, 3)
+        coords = arm.coordinates(names)
+        for j in range(0, q2.size, 4):
+            for i in range(0, q1.size, 3):
+                q = np.concatenate([[q1[i], q2[j]], qrest])
+                M, _ = arm.mass_and_bias(q, np.zeros(arm.n))
+                _, Jy, _ = coords.evaluate(q, np.zeros(arm.n))
+                mu = singularity_measure(M, Jy, passive=arm.actuation.passive, locked=locked)
+                assert out[j, i] == pytest.approx(mu, rel=1e-12, abs=1e-13)
