@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.c_export import bench_c
+from benchmarks.generated import bench_compiled, bench_generated
 from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
 
@@ -365,7 +366,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench-out", help="directory for results.json/.md")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
-                    help="sections: control grid rollout batch simulator urdf c effects robustness")
+                    help="sections: control grid rollout batch simulator urdf c effects robustness "
+                         "compiled generated")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
@@ -389,6 +391,8 @@ def main(argv=None) -> int:
     q0 = arm.inverse_kinematics(0.4, 0.0)
     c = CouplingController(arm, ["y"], reference=Step([0.05]))
     c.fast().step(0.0, q0, np.zeros(2))
+    c.compiled_step()(0.0, q0, np.zeros(2))
+    c.compiled_law()(q0, np.zeros(2), np.zeros(1))
     rollout(c, q0=q0, duration=0.01)
     rollout_batch(arm, ["y"], q0[None], target=[0.05], duration=0.01)
     measure_grid(arm, ["y"], [0.1], [0.2])
@@ -406,7 +410,9 @@ def main(argv=None) -> int:
                 "urdf": lambda: bench_urdf(tab, reps // 8, res),
                 "c": lambda: bench_c(tab, a.quick, res),
                 "effects": lambda: bench_effects(tab, a.quick, res),
-                "robustness": lambda: bench_robustness(tab, a.quick, res)}
+                "robustness": lambda: bench_robustness(tab, a.quick, res),
+                "compiled": lambda: bench_compiled(tab, reps, res),
+                "generated": lambda: bench_generated(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()

@@ -1,0 +1,150 @@
+"""The generated straight-line kernels (issue 11, deliverable 3) beside their references in the
+same run: the readable kernels they replace on the fast paths, an independent closed-form
+numba rollout and a plain-Python-float law (benchmarks/reference_closed_form.py), MuJoCo.
+
+    python -m benchmarks --only compiled generated
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from benchmarks.timing import blocks, per_call
+
+
+def _load() -> str:
+    return "load average %.2f %.2f %.2f" % os.getloadavg()
+
+
+def bench_compiled(tab, reps: int, res: dict):
+    """The law given (q, qd, ydd) and the whole controller step from Python."""
+    from benchmarks.reference_closed_form import python_law_y
+    from passivearm import CouplingController, Step, paper_arm
+    from passivearm.control import coupling_law
+
+    print(f"single calls from Python on the generated kernels ({_load()})")
+    arm = paper_arm()
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    law, step, fast = ctrl.compiled_law(), ctrl.compiled_step(), ctrl.fast()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    qd = np.array([0.3, -0.2])
+    ydd = np.array([1.5])
+    q0, q1, qd0, qd1, y0 = (float(v) for v in (*q, *qd, ydd[0]))
+
+    def readable():
+        M, b = arm.mass_and_bias(q, qd)
+        _, Jy, ay = ctrl.coords.evaluate(q, qd)
+        return coupling_law(M, b, Jy, ay, ydd, passive=arm.actuation.passive,
+                            policy=ctrl.policy)
+
+    # the same numbers first
+    tau, _, mu = law(q, qd, ydd)
+    tau_p, mu_p = python_law_y(q0, q1, qd0, qd1, y0)
+    ref = readable()
+    agree = {"compiled_law_vs_readable": abs(tau[0] - ref.tau[0]),
+             "python_law_vs_readable": abs(tau_p - ref.tau[0]),
+             "measure": abs(mu - ref.measure) + abs(mu_p - ref.measure)}
+    step.reset()
+    fast.reset()
+    agree["compiled_step_vs_fast_step"] = abs(step(0.0, q, qd)[0][0] - fast.step(0.0, q, qd)[0])
+    assert max(agree.values()) < 1e-9, agree
+    res["compiled_agreement"] = agree
+    t = 0.01
+    r = {
+        "CompiledLaw law(q, qd, ydd)": per_call(lambda: law(q, qd, ydd), reps=reps),
+        "plain-Python-float law (floats in, floats out)":
+            per_call(lambda: python_law_y(q0, q1, qd0, qd1, y0), reps=reps),
+        "readable law (mass_and_bias + evaluate + coupling_law)":
+            per_call(readable, reps=reps // 8),
+        "CompiledStep step(t, q, qd)": per_call(lambda: step(t, q, qd), reps=reps),
+        "FastPlanarStep.step (controller.fast())": per_call(lambda: fast.step(t, q, qd),
+                                                            reps=reps),
+    }
+    res["compiled"] = r
+    res["compiled_load"] = os.getloadavg()
+    for name, v in r.items():
+        tab.add("compiled", f"{name} p50", v["p50_ns"] / 1e3, "us")
+        tab.add("compiled", f"{name} p99", v["p99_ns"] / 1e3, "us")
+    lp = r["CompiledLaw law(q, qd, ydd)"]["p50_ns"]
+    sp = r["CompiledStep step(t, q, qd)"]["p50_ns"]
+    tab.add("compiled", "law from Python p50 <= 0.5 us", lp / 1e3, "us", target="<= 0.5",
+            met=lp <= 500)
+    tab.add("compiled", "controller step from Python p50 <= 0.5 us", sp / 1e3, "us",
+            target="<= 0.5", met=sp <= 500)
+    tab.add("compiled", "CompiledLaw / plain-Python-float law (p50)",
+            lp / r["plain-Python-float law (floats in, floats out)"]["p50_ns"], "x")
+    tab.add("compiled", "FastPlanarStep / CompiledStep (p50)",
+            r["FastPlanarStep.step (controller.fast())"]["p50_ns"] / sp, "x")
+
+
+def bench_generated(tab, quick: bool, res: dict):
+    """Rollout and joint grid: the generated kernels against the readable kernels and an
+    independent closed-form numba rollout, in the same run."""
+    import numba
+
+    from benchmarks.reference_closed_form import numba_rollout_y
+    from passivearm import CouplingController, Step, paper_arm
+    from passivearm.analysis import measure_grid
+    from passivearm.sim.rollout import rollout
+
+    print(f"generated vs readable kernels: rollout and joint grid ({_load()})")
+    arm = paper_arm()
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    T = 3.0
+    rep = 5 if quick else 15
+    a = rollout(ctrl, q0=q0, duration=T)
+    b = rollout(ctrl, q0=q0, duration=T, generated=False)
+    c = numba_rollout_y(q0[0], q0[1], 0.05, 10.0, T, 1e-3)
+    diff = {"generated_vs_readable_final_q": float(np.max(np.abs(a.q[-1] - b.q[-1]))),
+            "generated_vs_readable_tau": float(np.max(np.abs(a.tau - b.tau))),
+            "independent_vs_generated_final_q": float(np.max(np.abs(c - a.q[-1])))}
+    assert diff["generated_vs_readable_final_q"] < 1e-10, diff
+    assert diff["independent_vs_generated_final_q"] < 1e-9, diff
+    out = {
+        "generated kernels (rollout, default)": blocks(lambda: rollout(ctrl, q0=q0, duration=T),
+                                                       repeats=rep),
+        "readable kernels (rollout(..., generated=False))": blocks(
+            lambda: rollout(ctrl, q0=q0, duration=T, generated=False), repeats=rep),
+        "independent closed-form numba rollout": blocks(
+            lambda: numba_rollout_y(q0[0], q0[1], 0.05, 10.0, T, 1e-3), repeats=rep),
+    }
+    rate = {k: T / v["median_s"] for k, v in out.items()}
+    res["generated_rollout"] = {"blocks": out, "rates": rate, "agreement": diff,
+                                "load": os.getloadavg()}
+    for k, v in rate.items():
+        tab.add("generated", f"rollout: {k}", v, "sim s/s")
+    g = rate["generated kernels (rollout, default)"]
+    tab.add("generated", "rollout >= 8000 sim s/s (1 core)", g, "sim s/s", target=">= 8000",
+            met=g >= 8000)
+    tab.add("generated", "generated / readable kernels (rollout)",
+            g / rate["readable kernels (rollout(..., generated=False))"], "x")
+    tab.add("generated", "generated / independent closed form (rollout)",
+            g / rate["independent closed-form numba rollout"], "x")
+    # the joint grid, 1 core
+    q1 = np.linspace(-np.pi, np.pi, 1000)
+    q2 = np.linspace(-np.pi, np.pi, 1000)
+    nthreads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        G = measure_grid(arm, ["y"], q1, q2, parallel=False)
+        R = measure_grid(arm, ["y"], q1, q2, parallel=False, generated=False)
+        err = float(np.max(np.abs(G - R)))
+        assert err < 1e-12, err
+        gb = {"generated (1 core)": blocks(
+            lambda: measure_grid(arm, ["y"], q1, q2, parallel=False), repeats=9),
+              "readable kernels (1 core)": blocks(
+            lambda: measure_grid(arm, ["y"], q1, q2, parallel=False, generated=False),
+            repeats=9)}
+    finally:
+        numba.set_num_threads(nthreads)
+    res["generated_grid"] = {"blocks": gb, "max_abs_difference": err}
+    for k, v in gb.items():
+        tab.add("generated", f"1e6-state grid: {k} (median)", v["median_s"] * 1e3, "ms")
+    gm = gb["generated (1 core)"]["median_s"] * 1e3
+    tab.add("generated", "1e6-state singularity map <= 15 ms (1 core)", gm, "ms",
+            target="<= 15", met=gm <= 15)
+    tab.add("generated", "readable / generated (grid)",
+            gb["readable kernels (1 core)"]["median_s"] * 1e3 / gm, "x")
