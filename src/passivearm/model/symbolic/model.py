@@ -18,7 +18,7 @@ path to the root), the projected Newton-Euler equations give::
 
     M = sum_k [ m_k J_v^T J_v + J_w^T I_w J_w ] + diag(armature)
     b = sum_k [ m_k J_v^T (Jdot_v qd - g) + J_w^T (I_w Jdot_w qd + w x I_w w) ]
-        + damping qd + friction sgn(qd) + stiffness (q - q_spring)
+        + damping qd + friction tanh(qd / v) (sgn(qd) where v = 0) + stiffness (q - q_spring)
 
 Jdot qd of any expression is ``jacobian(J qd, q) qd``. Every expression is CasADi SX.
 """
@@ -280,11 +280,13 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
             M += ca.mtimes(ca.mtimes(Jw.T, Iw), Jw)
             b += ca.mtimes(Jw.T, ca.mtimes(Iw, _jdqd(Jw, q, qd)) + ca.cross(w, ca.mtimes(Iw, w)))
     armature, damping, friction, stiffness, qspring = extras
+    fv = np.asarray(getattr(arm, "friction_velocity", np.zeros(n)), float)
     for i in range(n):
         M[i, i] += float(armature[i])
         b[i] += float(damping[i]) * qd[i]
-        if friction[i] != 0.0:
-            b[i] += float(friction[i]) * ca.sign(qd[i])
+        if friction[i] != 0.0:  # passivearm.model.friction.coulomb_friction
+            v = float(fv[i])
+            b[i] += float(friction[i]) * (ca.tanh(qd[i] / v) if v > 0.0 else ca.sign(qd[i]))
         if stiffness[i] != 0.0:
             b[i] += float(stiffness[i]) * (q[i] - float(qspring[i]))
 

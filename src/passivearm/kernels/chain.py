@@ -1,0 +1,157 @@
+"""Compiled closed-loop rollouts of the coupling controller on URDF and MJCF arms, on terms
+generated from the symbolic model at load time (passivearm.model.symbolic.chain; the
+readable API in passivearm.sim.chain_rollout).
+
+    t_k = k dt_control,  k = 0 .. N - 1
+    (y_d, yd_d, ydd_d) = reference(t_k)               (reference_kernel)
+    M, b, y, J_y, Jdot_y qd = _TERMS(q, qd)           (generated for the arm and coordinates)
+    ydd* = eq (9) (pid_kernel), tau = eq (8) stacked  (coupling_law_kernel_n)
+    tau clipped to the torque limits; saturated -> integral frozen next period
+    (q, qd) <- RK4 over dt_control with tau held, qdd from _DYN(q, qd) = (M, b) with the
+    locked joints held (constrained_qdd_n)
+
+``_chain_rollout_py`` is the one source; :func:`chain_rollout_kernel` compiles a copy whose
+globals _TERMS and _DYN are the generated functions of one arm (numba freezes them), named
+after the hash of the generated source (its own entry in numba's cache).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.dynamics import constrained_qdd_n
+from passivearm.kernels.law import NONFINITE, OK, coupling_law_kernel_n
+from passivearm.kernels.pid import pid_kernel
+from passivearm.kernels.reference import reference_kernel
+
+#: rows of the chain rollout's scratch W (width n): M, A, A2 (n rows each), J_y (r rows),
+#: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full, qt, vt,
+#: k1q, k1v, k2q, k2v, k3q, k3v, k4v (22 rows)
+N_VEC = 22
+
+
+def chain_scratch_rows(n: int, r: int) -> int:
+    """Rows of the scratch W of :func:`chain_rollout_kernel` (width n)."""
+    return 3 * n + r + N_VEC
+
+
+def _deriv(n, q, qd, tau_full, locked, qdd, M, b, A):
+    _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
+    constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
+
+
+def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_max, kp, kv,
+                      ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, T_q, T_qd,
+                      T_tau, T_mu, T_y, T_ref):
+    """One closed-loop run (module doc); q, qd (n,) advanced in place, row k of T_q, T_qd
+    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k. Returns (status, samples done);
+    status 0 ok, 1 dynamic singularity (policy "raise"), 2 non-finite state."""
+    n = q.shape[0]
+    r = active.shape[0]
+    M = W[0:n]
+    A = W[n:2 * n]
+    A2 = W[2 * n:3 * n]
+    Jy = W[3 * n:3 * n + r]
+    v = 3 * n + r
+    b, ay, y, yd, ydd, tau, qdd, rhs = W[v], W[v + 1], W[v + 2], W[v + 3], W[v + 4], \
+        W[v + 5], W[v + 6], W[v + 7]
+    y_d, yd_d, ydd_d, z, tau_full = W[v + 8], W[v + 9], W[v + 10], W[v + 11], W[v + 12]
+    qt, vt, k1q, k1v, k2q, k2v, k3q, k3v, k4v = W[v + 13], W[v + 14], W[v + 15], W[v + 16], \
+        W[v + 17], W[v + 18], W[v + 19], W[v + 20], W[v + 21]
+    for i in range(r):
+        z[i] = 0.0
+    t_prev = math.nan
+    saturated = False
+    h = dt / nsub
+    status = OK
+    done = 0
+    for k in range(N):
+        t = k * dt
+        for i in range(n):
+            if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+                status = NONFINITE
+        if status != OK:
+            break
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(r):
+                ydd_d[i] = 0.0
+        _TERMS(q, qd, M, b, y, Jy, ay)  # noqa: F821  (a global of the compiled copies)
+        for i in range(r):
+            s = 0.0
+            for j in range(n):
+                s += Jy[i, j] * qd[j]
+            yd[i] = s
+        pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+        t_prev = t
+        mu, status = coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked,
+                                           policy, threshold, damping, tau_max, tau, qdd, A,
+                                           A2, rhs)
+        T_mu[k] = mu
+        if status != OK:
+            break
+        sat = False
+        for i in range(n):
+            tau_full[i] = 0.0
+        for i in range(r):
+            c = tau[i]
+            if c > tau_max[i]:
+                c = tau_max[i]
+                sat = True
+            elif c < -tau_max[i]:
+                c = -tau_max[i]
+                sat = True
+            tau[i] = c
+            tau_full[active[i]] = c
+        saturated = sat
+        for i in range(n):
+            T_q[k, i] = q[i]
+            T_qd[k, i] = qd[i]
+        for i in range(r):
+            T_tau[k, i] = tau[i]
+            T_y[k, i] = y[i]
+            T_ref[k, i] = y_d[i]
+        done = k + 1
+        if k == N - 1:
+            break
+        for _ in range(nsub):  # RK4, the stages of kernels.dynamics._rk4_body_n
+            _deriv(n, q, qd, tau_full, locked, k1v, M, b, A)
+            for i in range(n):
+                k1q[i] = qd[i]
+                qt[i] = q[i] + 0.5 * h * qd[i]
+                vt[i] = qd[i] + 0.5 * h * k1v[i]
+            _deriv(n, qt, vt, tau_full, locked, k2v, M, b, A)
+            for i in range(n):
+                k2q[i] = vt[i]
+                qt[i] = q[i] + 0.5 * h * vt[i]
+                vt[i] = qd[i] + 0.5 * h * k2v[i]
+            _deriv(n, qt, vt, tau_full, locked, k3v, M, b, A)
+            for i in range(n):
+                k3q[i] = vt[i]
+                qt[i] = q[i] + h * vt[i]
+                vt[i] = qd[i] + h * k3v[i]
+            _deriv(n, qt, vt, tau_full, locked, k4v, M, b, A)
+            for i in range(n):
+                q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
+                qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+    return status, done
+
+
+_KERNELS = {}
+
+
+def chain_rollout_kernel(terms, dyn, tag: str):
+    """The rollout compiled for one arm: ``terms(q, qd, M, b, y, Jy, ay)`` and
+    ``dyn(q, qd, M, b)`` numba functions (generated), ``tag`` a unique name (the hash of
+    their source)."""
+    k = _KERNELS.get(tag)
+    if k is None:
+        deriv = njit(cache=True, _nrt=False)(copy_with_globals(
+            _deriv, f"chain_deriv_{tag}", _DYN=dyn))
+        k = _KERNELS[tag] = njit(cache=True, _nrt=False)(copy_with_globals(
+            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _deriv=deriv))
+    return k

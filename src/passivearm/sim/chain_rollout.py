@@ -1,0 +1,97 @@
+"""Compiled closed-loop rollouts of a CouplingController on a URDF or MJCF arm (the
+counterpart of :func:`passivearm.sim.rollout.rollout` for planar arms).
+
+The arm's M, b and the controlled coordinates' y, J_y, Jdot_y qd are straight-line code
+generated from its symbolic model when first asked for (passivearm.model.symbolic.chain;
+CasADi, the ``codegen`` extra) and compiled with numba once per arm and coordinates (cached
+on disk); the loop is :mod:`passivearm.kernels.chain`: what
+:func:`~passivearm.sim.simulate.simulate` runs for the controller (reference, eq 9, the
+stacked law, torque clipping and anti-windup, RK4 with the brakes held), with the same
+numbers to rounding (tests/sim/test_chain_rollout.py: 1e-9 over the run).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from passivearm.control.fast import REF_EXTERNAL, integral_bounds, pack_reference
+from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
+from passivearm.kernels.law import NONFINITE, SINGULAR
+from passivearm.sim.result import SimResult
+from passivearm.sim.simulate import Simulator
+
+
+def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
+                  substeps: int = 1, locked=None, meta=None) -> SimResult:
+    """Compiled ``simulate(controller.arm, controller, ...)`` for a URDF or MJCF arm (module
+    doc): q0, qd0 (n,) rad (m for slides), duration s, dt_control s, substeps RK4 steps per
+    period, locked joints held throughout. Returns the SimResult (t, q, qd, tau, measure,
+    ref; p holds the controlled coordinates y); raises DynamicSingularityError / NonFiniteError like simulate,
+    with ``result`` attached. ConfigError for a planar arm (use rollout) or a reference
+    that is not a Step, Ramp or ConstantVelocity."""
+    from passivearm._optional import require
+
+    require("casadi", "codegen", "compiled rollouts of URDF/MJCF arms")
+    from passivearm.model.symbolic.chain import chain_terms
+
+    arm = controller.arm
+    if type(arm).__name__ not in ("UrdfArm", "MjcfArm"):
+        raise ConfigError("chain_rollout runs URDF and MJCF arms; for a PlanarArm use "
+                          "passivearm.sim.rollout.rollout")
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    r = controller.r
+    kind, R = pack_reference(controller.reference, r)
+    if controller.reference is None or kind == REF_EXTERNAL:
+        raise ConfigError("compiled rollouts support Step, Ramp and ConstantVelocity "
+                          "references; use passivearm.sim.simulate")
+    terms, dyn, tag = chain_terms(arm, controller.coords)
+    kernel = chain_rollout_kernel(terms, dyn, tag)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    q, qd = sim.reset(q0, qd0, locked)
+    q, qd = q.copy(), qd.copy()
+    lk = sim.locked.copy()
+    n = arm.n
+    N = int(round(duration / dt_control)) + 1
+    g = controller.gains
+    pol = controller.policy
+    act = arm.actuation
+    T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)), mu=np.empty(N),
+             y=np.empty((N, r)), ref=np.empty((N, r)))
+    W = np.zeros((chain_scratch_rows(n, r), max(n, 1)))
+    status, done = kernel(
+        np.array(act.active, np.int64), np.array(act.passive, np.int64), lk, pol.code,
+        pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
+        np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
+        integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
+        float(dt_control), int(substeps), N, W, T["q"], T["qd"], T["tau"], T["mu"], T["y"],
+        T["ref"])
+    res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
+                    tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    measure=T["mu"][:done], p=T["y"][:done], ref=T["ref"][:done],
+                    joint_names=tuple(arm.joint_names),
+                    coord_names=tuple(controller.coords.names),
+                    controlled=tuple(controller.controlled),
+                    meta={"arm": getattr(arm, "name", type(arm).__name__),
+                          "controller": repr(controller), "dt_control": dt_control,
+                          "substeps": substeps, "duration": duration,
+                          "engine": "compiled chain rollout (generated terms)",
+                          **(meta or {})})
+    if status == SINGULAR:
+        e = DynamicSingularityError(
+            f"dynamic singularity at t={done * dt_control:.4g} s controlling "
+            f"{list(controller.controlled)}: measure {T['mu'][done]:.3g} below "
+            f"{pol.threshold:g}; switch the controlled coordinate or choose policy 'damped'",
+            float(T["mu"][done]))
+        e.result = res
+        raise e
+    if status == NONFINITE:
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
+                           " step or the gains")
+        e.result = res
+        raise e
+    return res
+
+
+__all__ = ["chain_rollout"]
