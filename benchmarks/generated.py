@@ -148,3 +148,39 @@ def bench_generated(tab, quick: bool, res: dict):
             target="<= 15", met=gm <= 15)
     tab.add("generated", "readable / generated (grid)",
             gb["readable kernels (1 core)"]["median_s"] * 1e3 / gm, "x")
+
+
+def bench_chain(tab, quick: bool, res: dict):
+    """URDF/MJCF arms: the compiled rollout on generated terms beside MuJoCo stepping the
+    same arm with the controller called from Python (simulate_mujoco), in the same run."""
+    from passivearm import CouplingController, Step
+    from passivearm.data.models import path
+    from passivearm.model.mjcf import load_mjcf
+    from passivearm.sim.chain_rollout import chain_rollout
+    from passivearm.sim.mujoco_engine import simulate_mujoco
+
+    print(f"URDF/MJCF arms: compiled rollout on generated terms vs MuJoCo ({_load()})")
+    cases = {"3-link planar3_rrp.xml (tip x, y)": ("planar3_rrp.xml", ["tip.x", "tip.y"],
+                                                   [0.0, 0.8, 0.8], [0.0, 0.03]),
+             "6-joint spatial6_failed.xml (hand x, y, z, j4, j6)": (
+                 "spatial6_failed.xml", ["hand.x", "hand.y", "hand.z", "j4", "j6"],
+                 [0.2, -0.6, 1.4, 0.1, 0.5, 0.0], [0.02, 0.0, -0.02, 0.1, 0.0])}
+    out = {}
+    T, Tm = 3.0, (0.2 if quick else 0.5)
+    for name, (f, names, q0, dy) in cases.items():
+        arm = load_mjcf(path(f))
+        q0 = np.array(q0, float)
+        ctrl = CouplingController(arm, names,
+                                  reference=Step(arm.coordinates(names).value(q0) + dy))
+        a = chain_rollout(ctrl, q0=q0, duration=Tm)  # compiles once per machine
+        m = simulate_mujoco(arm, ctrl, q0=q0, duration=Tm)
+        diff = float(np.max(np.abs(a.q - m.q)))
+        c = blocks(lambda: chain_rollout(ctrl, q0=q0, duration=T), repeats=3 if quick else 7)
+        mj = blocks(lambda: simulate_mujoco(arm, ctrl, q0=q0, duration=Tm), repeats=2)
+        rc, rm = T / c["median_s"], Tm / mj["median_s"]
+        out[name] = {"compiled": c, "mujoco": mj, "compiled_sim_s_per_s": rc,
+                     "mujoco_sim_s_per_s": rm, "max_q_difference_vs_mujoco": diff}
+        tab.add("chain", f"{name}: compiled rollout", rc, "sim s/s")
+        tab.add("chain", f"{name}: MuJoCo + Python controller", rm, "sim s/s")
+        tab.add("chain", f"{name}: compiled / MuJoCo", rc / rm, "x")
+    res["chain"] = out

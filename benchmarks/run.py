@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.c_export import bench_c
-from benchmarks.generated import bench_compiled, bench_generated
+from benchmarks.generated import bench_chain, bench_compiled, bench_generated
 from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
 
@@ -367,7 +367,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
                     help="sections: control grid rollout batch simulator urdf c effects robustness "
-                         "compiled generated")
+                         "compiled generated chain")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
@@ -412,7 +412,8 @@ def main(argv=None) -> int:
                 "effects": lambda: bench_effects(tab, a.quick, res),
                 "robustness": lambda: bench_robustness(tab, a.quick, res),
                 "compiled": lambda: bench_compiled(tab, reps, res),
-                "generated": lambda: bench_generated(tab, a.quick, res)}
+                "generated": lambda: bench_generated(tab, a.quick, res),
+                "chain": lambda: bench_chain(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()

@@ -25,8 +25,8 @@ def _cases():
         (lambda: load_urdf(path("arai_tachi.urdf")), ["tip.y"],
          paper_arm().inverse_kinematics(0.4, 0.0), lambda y0: Ramp(y0, [0.1], 0.2),
          {"policy": SingularityPolicy("damped", threshold=0.05)}, None),
-        (lambda: load_urdf(path("arai_tachi.urdf")), ["tip.x"],
-         paper_arm().inverse_kinematics(0.4, 0.1), lambda y0: Step(y0 + 0.02), {},
+        (lambda: load_urdf(path("arai_tachi.urdf")), ["tip.y"],
+         paper_arm().inverse_kinematics(0.4, 0.0), lambda y0: Step(y0 + 0.02), {},
          [False, True]),  # the passive joint's brake held: computed torque on the motor
     ]
 

@@ -57,9 +57,9 @@ def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_m
     A2 = W[2 * n:3 * n]
     Jy = W[3 * n:3 * n + r]
     v = 3 * n + r
-    b, ay, y, yd, ydd, tau, qdd, rhs = W[v], W[v + 1], W[v + 2], W[v + 3], W[v + 4], \
-        W[v + 5], W[v + 6], W[v + 7]
-    y_d, yd_d, ydd_d, z, tau_full = W[v + 8], W[v + 9], W[v + 10], W[v + 11], W[v + 12]
+    b, qdd, rhs, tau_full = W[v], W[v + 6], W[v + 7], W[v + 12]
+    ay, y, yd, ydd, tau = W[v + 1, :r], W[v + 2, :r], W[v + 3, :r], W[v + 4, :r], W[v + 5, :r]
+    y_d, yd_d, ydd_d, z = W[v + 8, :r], W[v + 9, :r], W[v + 10, :r], W[v + 11, :r]
     qt, vt, k1q, k1v, k2q, k2v, k3q, k3v, k4v = W[v + 13], W[v + 14], W[v + 15], W[v + 16], \
         W[v + 17], W[v + 18], W[v + 19], W[v + 20], W[v + 21]
     for i in range(r):
