@@ -15,7 +15,8 @@ from benchmarks.timing import blocks, per_call
 
 
 def _load() -> str:
-    return "load average %.2f %.2f %.2f" % os.getloadavg()
+    a, b, c = os.getloadavg()
+    return f"load average {a:.2f} {b:.2f} {c:.2f}"
 
 
 def bench_compiled(tab, reps: int, res: dict):
@@ -175,8 +176,10 @@ def bench_chain(tab, quick: bool, res: dict):
         a = chain_rollout(ctrl, q0=q0, duration=Tm)  # compiles once per machine
         m = simulate_mujoco(arm, ctrl, q0=q0, duration=Tm)
         diff = float(np.max(np.abs(a.q - m.q)))
-        c = blocks(lambda: chain_rollout(ctrl, q0=q0, duration=T), repeats=3 if quick else 7)
-        mj = blocks(lambda: simulate_mujoco(arm, ctrl, q0=q0, duration=Tm), repeats=2)
+        c = blocks(lambda c_=ctrl, q_=q0: chain_rollout(c_, q0=q_, duration=T),
+                   repeats=3 if quick else 7)
+        mj = blocks(lambda a_=arm, c_=ctrl, q_=q0: simulate_mujoco(a_, c_, q0=q_, duration=Tm),
+                    repeats=2)
         rc, rm = T / c["median_s"], Tm / mj["median_s"]
         out[name] = {"compiled": c, "mujoco": mj, "compiled_sim_s_per_s": rc,
                      "mujoco_sim_s_per_s": rm, "max_q_difference_vs_mujoco": diff}

@@ -5,8 +5,9 @@ function changes, not when a kernel it calls (and inlines) changes in another fi
 edit to, say, ``kernels/planar.py`` would leave a stale rollout kernel in the cache. Importing
 this module first (every kernel module does; ``passivearm.kernels`` imports it) points
 ``numba.config.CACHE_DIR`` at ``<user cache>/passivearm-numba/<hash of all kernel sources>``
-(:data:`KERNEL_SOURCES`: every module of this package and of kernels/generated), so any edit to any kernel source
-starts a fresh cache. An explicit ``NUMBA_CACHE_DIR`` in the environment is respected.
+(:data:`KERNEL_SOURCES`: every module of this package and of kernels/generated), so any
+edit to any kernel source starts a fresh cache. An explicit ``NUMBA_CACHE_DIR`` in the
+environment is respected.
 
 :func:`copy_with_globals` makes the n-specialised copies of a kernel (loops over the joints
 unrolled for n a compile-time constant: the same operations, the same numbers).

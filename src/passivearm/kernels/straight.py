@@ -44,7 +44,8 @@ def fast_rollout_kernel_for(n: int, r: int):
     """planar_rollout_kernel on the generated control period and RK4 of (n, r)."""
     k = _ROLLOUT.get((n, r))
     if k is None:
-        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(copy_with_globals(
+        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(
             _ro._planar_rollout_kernel, f"generated_rollout_n{n}r{r}", NJ=n,
             _CONTROL_STEP=getattr(_gen, f"control_step_n{n}r{r}"),
             _RK4_FIRST=getattr(_gen, f"rk4_first_n{n}")))
@@ -55,7 +56,8 @@ def fast_range_kernel_for(n: int, r: int):
     """_rollout_range (rollouts lo..hi, serial) on :func:`fast_rollout_kernel_for`."""
     k = _RANGE.get((n, r))
     if k is None:
-        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(copy_with_globals(
+        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(
             _ro._rollout_range_py, f"generated_range_n{n}r{r}",
             _ROLLOUT_KERNEL=fast_rollout_kernel_for(n, r)))
     return k
@@ -65,7 +67,8 @@ def fast_batch_kernel_for(n: int, r: int):
     """rollout_batch_kernel (chunks over the cores) on :func:`fast_range_kernel_for`."""
     k = _BATCH.get((n, r))
     if k is None:
-        k = _BATCH[(n, r)] = njit(cache=True, parallel=True, error_model="numpy")(copy_with_globals(
+        k = _BATCH[(n, r)] = njit(cache=True, parallel=True, error_model="numpy")(
+            copy_with_globals(
             _ro.rollout_batch_kernel_py, f"generated_batch_n{n}r{r}",
             _rollout_range=fast_range_kernel_for(n, r)))
     return k
@@ -75,8 +78,8 @@ def _grid_kernel_py(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qres
     """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into nch chunks."""
     m = q2.shape[0]
     for c in prange(nch):
-        _GRID_ROWS(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,
-                   c * m // nch, (c + 1) * m // nch)
+        _GRID_ROWS(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2,  # noqa: F821
+                   qrest, out, c * m // nch, (c + 1) * m // nch)
 
 
 _GRID = {}
@@ -89,6 +92,7 @@ def fast_grid_kernels_for(n: int, r: int):
     k = _GRID.get((n, r))
     if k is None:
         rows = getattr(_gen, f"grid_rows_n{n}r{r}")
-        k = _GRID[(n, r)] = (rows, njit(cache=True, parallel=True, error_model="numpy")(copy_with_globals(
-            _grid_kernel_py, f"generated_grid_n{n}r{r}", _GRID_ROWS=rows)))
+        par = njit(cache=True, parallel=True, error_model="numpy")(copy_with_globals(
+            _grid_kernel_py, f"generated_grid_n{n}r{r}", _GRID_ROWS=rows))
+        k = _GRID[(n, r)] = (rows, par)
     return k

@@ -96,7 +96,7 @@ def _scalar_function(fn: ca.Function, name: str, args: list[tuple[str, str]]) ->
     missing = [v for v in ret if v not in outs]
     if missing:  # an output that is a structural zero is never written by the algorithm
         lines = [f"{v} = 0.0" for v in missing] + lines
-    src = [f"@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+    src = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
            f"def {name}({', '.join(sig)}):"]
     src += [f"    {s}" for s in lines]
     src.append(f"    return ({', '.join(ret)},)")
@@ -462,7 +462,7 @@ def _call_template(n: int, r: int) -> str:
               f"ws = F[wo:wo + {rows * n}].reshape(({rows}, {n}))",
               f"locked = I[I.shape[0] - {n + 1}:I.shape[0] - 1]",
               "o = I[_I_OFF:_I_OFF + _F_END]",
-              f"k0 = _I_OFF + _F_END",
+              "k0 = _I_OFF + _F_END",
               f"kinds = I[k0:k0 + {r}]",
               f"idx = I[k0 + {r}:k0 + {2 * r}]",
               f"active = I[k0 + {2 * r}:k0 + {3 * r}]",
