@@ -15,14 +15,23 @@ from numba import njit
 M1, M2, L, D1, JM = 2.0, 1.0, 0.3, 2.2, 0.24
 
 
-def python_law_y(q0, q1, qd0, qd1, ydd):
-    """(tau, mu) of the stacked law controlling the tip's y (passive joint psi), floats."""
+def _mb_py(q1, qd0, qd1):
+    """M (m11, m12, m22) and b (b1, b2) of the paper's arm (docs/method.md section 6)."""
     c2, s2 = math.cos(q1), math.sin(q1)
     m11 = M1 * L * L / 3 + 4 / 3 * M2 * L * L + M2 * L * L * c2 + JM
     m12 = M2 * L * L / 3 + 0.5 * M2 * L * L * c2
     m22 = M2 * L * L / 3
     b1 = -M2 * L * L * s2 * qd0 * qd1 - 0.5 * M2 * L * L * s2 * qd1 * qd1 + D1 * qd0
     b2 = 0.5 * M2 * L * L * s2 * qd0 * qd0
+    return m11, m12, m22, b1, b2
+
+
+_mb = njit(cache=False)(_mb_py)
+
+
+def python_law_y(q0, q1, qd0, qd1, ydd):
+    """(tau, mu) of the stacked law controlling the tip's y (passive joint psi), floats."""
+    m11, m12, m22, b1, b2 = _mb_py(q1, qd0, qd1)
     c1, s1 = math.cos(q0), math.sin(q0)
     c12, s12 = math.cos(q0 + q1), math.sin(q0 + q1)
     j0, j1 = L * (c1 + c12), L * c12
@@ -38,15 +47,6 @@ def python_law_y(q0, q1, qd0, qd1, ydd):
     return m11 * x0 + m12 * x1 + b1, det
 
 
-@njit(cache=False)
-def _mb(q1, qd0, qd1):
-    c2, s2 = math.cos(q1), math.sin(q1)
-    m11 = M1 * L * L / 3 + 4 / 3 * M2 * L * L + M2 * L * L * c2 + JM
-    m12 = M2 * L * L / 3 + 0.5 * M2 * L * L * c2
-    m22 = M2 * L * L / 3
-    b1 = -M2 * L * L * s2 * qd0 * qd1 - 0.5 * M2 * L * L * s2 * qd1 * qd1 + D1 * qd0
-    b2 = 0.5 * M2 * L * L * s2 * qd0 * qd0
-    return m11, m12, m22, b1, b2
 
 
 @njit(cache=False)

@@ -7,8 +7,9 @@ readable API in passivearm.sim.chain_rollout).
     M, b, y, J_y, Jdot_y qd = _TERMS(q, qd)           (generated for the arm and coordinates)
     ydd* = eq (9) (pid_kernel), tau = eq (8) stacked  (coupling_law_kernel_n)
     tau clipped to the torque limits; saturated -> integral frozen next period
-    (q, qd) <- RK4 over dt_control with tau held, qdd from _DYN(q, qd) = (M, b) with the
-    locked joints held (constrained_qdd_n)
+    (q, qd) <- RK4 over dt_control with tau held (the stages of
+    kernels.dynamics._rk4_body_n, its one source, copied with the derivative), qdd from
+    _DYN(q, qd) = (M, b) with the locked joints held (constrained_qdd_n)
 
 ``_chain_rollout_py`` is the one source; :func:`chain_rollout_kernel` compiles a copy whose
 globals _TERMS and _DYN are the generated functions of one arm (numba freezes them), named
@@ -23,15 +24,14 @@ from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
-from passivearm.kernels.dynamics import constrained_qdd_n
+from passivearm.kernels.dynamics import _rk4_body_n, constrained_qdd_n
 from passivearm.kernels.law import NONFINITE, OK, coupling_law_kernel_n
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
 
 #: rows of the chain rollout's scratch W (width n): M, A, A2 (n rows each), J_y (r rows),
-#: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full, qt, vt,
-#: k1q, k1v, k2q, k2v, k3q, k3v, k4v (22 rows)
-N_VEC = 22
+#: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full (13 rows)
+N_VEC = 13
 
 
 def chain_scratch_rows(n: int, r: int) -> int:
@@ -39,16 +39,19 @@ def chain_scratch_rows(n: int, r: int) -> int:
     return 3 * n + r + N_VEC
 
 
-def _deriv(n, q, qd, tau_full, locked, qdd, M, b, A):
+def _deriv(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
+    """kernels.dynamics._planar_deriv_n's interface on the generated dynamics (P, g, work
+    unused)."""
     _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
     constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
 
 
 def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_max, kp, kv,
-                      ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, T_q, T_qd,
+                      ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, RK, T_q, T_qd,
                       T_tau, T_mu, T_y, T_ref):
     """One closed-loop run (module doc); q, qd (n,) advanced in place, row k of T_q, T_qd
-    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k. Returns (status, samples done);
+    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (2 n + 14, n) the RK4
+    workspace (kernels.scratch.planar_workspace). Returns (status, samples done);
     status 0 ok, 1 dynamic singularity (policy "raise"), 2 non-finite state."""
     n = q.shape[0]
     r = active.shape[0]
@@ -60,8 +63,8 @@ def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_m
     b, qdd, rhs, tau_full = W[v], W[v + 6], W[v + 7], W[v + 12]
     ay, y, yd, ydd, tau = W[v + 1, :r], W[v + 2, :r], W[v + 3, :r], W[v + 4, :r], W[v + 5, :r]
     y_d, yd_d, ydd_d, z = W[v + 8, :r], W[v + 9, :r], W[v + 10, :r], W[v + 11, :r]
-    qt, vt, k1q, k1v, k2q, k2v, k3q, k3v, k4v = W[v + 13], W[v + 14], W[v + 15], W[v + 16], \
-        W[v + 17], W[v + 18], W[v + 19], W[v + 20], W[v + 21]
+    P0 = W[0:1]  # unused by the chain's derivative (the planar RK4's P, g arguments)
+    g0 = W[v]
     for i in range(r):
         z[i] = 0.0
     t_prev = math.nan
@@ -118,26 +121,7 @@ def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_m
         done = k + 1
         if k == N - 1:
             break
-        for _ in range(nsub):  # RK4, the stages of kernels.dynamics._rk4_body_n
-            _deriv(n, q, qd, tau_full, locked, k1v, M, b, A)
-            for i in range(n):
-                k1q[i] = qd[i]
-                qt[i] = q[i] + 0.5 * h * qd[i]
-                vt[i] = qd[i] + 0.5 * h * k1v[i]
-            _deriv(n, qt, vt, tau_full, locked, k2v, M, b, A)
-            for i in range(n):
-                k2q[i] = vt[i]
-                qt[i] = q[i] + 0.5 * h * vt[i]
-                vt[i] = qd[i] + 0.5 * h * k2v[i]
-            _deriv(n, qt, vt, tau_full, locked, k3v, M, b, A)
-            for i in range(n):
-                k3q[i] = vt[i]
-                qt[i] = q[i] + h * vt[i]
-                vt[i] = qd[i] + h * k3v[i]
-            _deriv(n, qt, vt, tau_full, locked, k4v, M, b, A)
-            for i in range(n):
-                q[i] += h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + vt[i])
-                qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+        _RK4(n, P0, g0, q, qd, tau_full, locked, h, nsub, RK, M, b, False)  # noqa: F821
     return status, done
 
 
@@ -152,6 +136,8 @@ def chain_rollout_kernel(terms, dyn, tag: str):
     if k is None:
         deriv = njit(cache=True, _nrt=False)(copy_with_globals(
             _deriv, f"chain_deriv_{tag}", _DYN=dyn))
+        rk4 = njit(cache=True, _nrt=False)(copy_with_globals(
+            _rk4_body_n.py_func, f"chain_rk4_{tag}", _planar_deriv_n=deriv))
         k = _KERNELS[tag] = njit(cache=True, _nrt=False)(copy_with_globals(
-            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _deriv=deriv))
+            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _RK4=rk4))
     return k

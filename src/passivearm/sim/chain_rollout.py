@@ -18,6 +18,7 @@ from passivearm.control.fast import REF_EXTERNAL, integral_bounds, pack_referenc
 from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
 from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
+from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import Simulator
 
@@ -65,7 +66,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
-        float(dt_control), int(substeps), N, W, T["q"], T["qd"], T["tau"], T["mu"], T["y"],
+        float(dt_control), int(substeps), N, W, planar_workspace(n), T["q"], T["qd"], T["tau"], T["mu"], T["y"],
         T["ref"])
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
