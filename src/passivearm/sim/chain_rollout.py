@@ -66,8 +66,8 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
-        float(dt_control), int(substeps), N, W, planar_workspace(n), T["q"], T["qd"], T["tau"], T["mu"], T["y"],
-        T["ref"])
+        float(dt_control), int(substeps), N, W, planar_workspace(n), T["q"], T["qd"],
+        T["tau"], T["mu"], T["y"], T["ref"])
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
                     measure=T["mu"][:done], p=T["y"][:done], ref=T["ref"][:done],
