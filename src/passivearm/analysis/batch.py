@@ -51,6 +51,12 @@ from passivearm.kernels.rollout import (  # noqa: F401
     _range_kernel_for,
     rollout_batch_kernel,
 )
+from passivearm.kernels.straight import (
+    fast_batch_kernel_for,
+    fast_grid_kernels_for,
+    fast_range_kernel_for,
+    use_generated,
+)
 from passivearm.sim.dynamics import brake_impact, planar_workspace
 from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
 from passivearm.sim.plant import EffectPlant
@@ -133,10 +139,12 @@ def measure_batch(arm, controlled, q, qd=None, *, locked=None, parallel: bool = 
 
 
 def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
-                        parallel: bool = True) -> np.ndarray:
+                        parallel: bool = True, generated: bool | None = None) -> np.ndarray:
     """mu over the joint grid: out[j, i] = mu(q1[i], q2[j], *q_rest), shape (len(q2), len(q1)).
 
     The planar compiled path; see :func:`passivearm.analysis.singularity.measure_grid`.
+    ``generated``: the generated grid kernel (:func:`passivearm.kernels.straight.
+    fast_grid_kernels_for`) where it covers the arm (default), False for the readable one.
     """
     q1 = np.ascontiguousarray(np.asarray(q1, float).reshape(-1))
     q2 = np.ascontiguousarray(np.asarray(q2, float).reshape(-1))
@@ -160,6 +168,15 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
         return measure_batch(arm, controlled, Q.reshape(-1, arm.n), locked=lk,
                              parallel=parallel).reshape(out.shape)
     nch = max(1, min(q2.size, 8 * numba.get_num_threads())) if parallel else 1
+    if use_generated(plan.n, plan.kinds, generated):
+        rows, par = fast_grid_kernels_for(plan.n, plan.r)
+        args = (plan.P, plan.kinds, plan.idx, plan.passive, lk, np.zeros(plan.r), q1,
+                np.sin(q1), np.cos(q1), q2, rest, out)
+        if parallel:
+            par(*args, nch)
+        else:
+            rows(*args, 0, q2.size)
+        return out
     wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
     qs = np.zeros((nch, plan.n))
     args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, q1, np.sin(q1),
@@ -322,7 +339,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
                   substeps: int = 1, policy: SingularityPolicy | None = None, locked=None,
                   feedforward: bool = True, keep: str = "metrics", tol: float = 1e-4,
                   band=None, parallel: bool = True, plant=None, effects=None,
-                  seeds=None) -> RolloutBatch:
+                  seeds=None, generated: bool | None = None) -> RolloutBatch:
     """N closed-loop rollouts of the coupling controller (eq 9 + eq 8) at compiled speed.
 
     Each rollout k is what ``simulate(arm, CouplingController(arm, controlled,
@@ -355,6 +372,9 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         ``simulate(..., rng=default_rng(seeds[k]))`` does.
     With any of these three the batch runs :func:`passivearm.kernels.hw.hw_batch_kernel`
     (metrics only; :func:`passivearm.sim.hw_rollout.rollout_effects` gives one trajectory).
+    generated : the straight-line kernels generated from the symbolic model where they cover
+        the arm and coordinates (default; :func:`passivearm.sim.rollout.kernel_for`), False
+        for the readable kernels.
 
     Returns
     -------
@@ -445,10 +465,13 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
                 KP, KV, KI, ZL, bool(feedforward), kind, RR, Q0, QD0, float(dt_control),
                 int(substeps), N, BAND)
         outs = (keep_t, TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET)
+        gen = use_generated(n, plan.kinds, generated)
         if parallel:
-            _batch_kernel_for(plan.n)(*args, *scratch, *outs)
+            (fast_batch_kernel_for(n, r) if gen else _batch_kernel_for(n))(
+                *args, *scratch, *outs)
         else:
-            _range_kernel_for(n)(*args, *(s[0] for s in scratch), *outs, 0, M)
+            (fast_range_kernel_for(n, r) if gen else _range_kernel_for(n))(
+                *args, *(s[0] for s in scratch), *outs, 0, M)
     fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None

@@ -36,7 +36,7 @@ from passivearm.sim.result import atomic_write
 
 
 def measure_grid(arm, controlled, q1, q2, *, q_rest=None, locked=None,
-                 parallel: bool = True) -> np.ndarray:
+                 parallel: bool = True, generated: bool | None = None) -> np.ndarray:
     """Singularity measure over a joint-space grid.
 
         out[j, i] = mu(q1[i], q2[j], *q_rest)
@@ -48,6 +48,9 @@ def measure_grid(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     q1, q2 : (m1,), (m2,) angles of joints 1 and 2, rad.
     q_rest : (n - 2,) angles of the other joints, rad (default zeros).
     locked : joints held by locked brakes.  parallel : use every core.
+    generated : the kernel generated from the symbolic model where it covers the arm (planar,
+        2 or 3 joints, tip x/y, joint or link-angle coordinates; the default), False for the
+        readable kernel (the same numbers to 1e-12).
 
     Returns
     -------
@@ -57,7 +60,7 @@ def measure_grid(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     if arm.n < 2:
         raise ModelError(f"a joint grid needs at least two joints; this arm has {arm.n}")
     return measure_grid_planar(arm, controlled, q1, q2, q_rest=q_rest, locked=locked,
-                               parallel=parallel)
+                               parallel=parallel, generated=generated)
 
 
 @dataclass

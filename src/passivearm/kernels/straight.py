@@ -13,6 +13,7 @@ numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 
     fast_range_kernel_for(n, r)     rollouts lo..hi of a batch (serial)
     fast_batch_kernel_for(n, r)     a batch over the cores (rollout_batch_kernel's signature)
     generated_for(n, kinds)         True if the generated kernels cover (n, coordinate kinds)
+    use_generated(n, kinds, flag)   the choice of the fast paths (flag None: where covered)
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from __future__ import annotations
 from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.errors import ConfigError
 from passivearm.kernels import rollout as _ro
 from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.generated import planar as _gen
@@ -38,6 +40,17 @@ _BATCH = {}
 def generated_for(n: int, kinds) -> bool:
     """True if the generated kernels cover n joints and these coordinate kinds."""
     return n in GENERATED_N and all(int(k) in GENERATED_KINDS for k in kinds)
+
+
+def use_generated(n: int, kinds, generated: bool | None = None) -> bool:
+    """Whether a fast path runs the generated kernels: where they cover (n, kinds), unless
+    ``generated`` is False; :class:`~passivearm.errors.ConfigError` if it is True and they
+    do not cover them."""
+    covered = generated_for(n, kinds)
+    if generated and not covered:
+        raise ConfigError("the generated kernels cover planar arms with 2 or 3 joints and tip "
+                          "x/y, joint or link-angle coordinates; pass generated=None or False")
+    return covered and generated is not False
 
 
 def fast_rollout_kernel_for(n: int, r: int):

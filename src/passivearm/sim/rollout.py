@@ -50,10 +50,21 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
     planar_rollout_kernel,
     rollout_kernel_for,
 )
+from passivearm.kernels.straight import fast_rollout_kernel_for, use_generated
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import Simulator
 from passivearm.sim.status import assess, default_settle_time
+
+
+def kernel_for(n: int, r: int, kinds, generated: bool | None = None):
+    """The rollout kernel for (n joints, r coordinates of these kinds): the generated one
+    (:func:`passivearm.kernels.straight.fast_rollout_kernel_for`) where it covers them unless
+    ``generated`` is False, else the readable :func:`rollout_kernel_for`. ConfigError if
+    ``generated`` is True and it does not cover them."""
+    if use_generated(n, kinds, generated):
+        return fast_rollout_kernel_for(n, r)
+    return rollout_kernel_for(n)
 
 
 def controller_arrays(controller):
@@ -77,7 +88,8 @@ def controller_arrays(controller):
 
 
 def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
-            substeps: int = 1, locked=None, band: float | None = None, meta=None):
+            substeps: int = 1, locked=None, band: float | None = None, meta=None,
+            generated: bool | None = None):
     """Compiled :func:`~passivearm.sim.simulate.simulate` of a CouplingController on its own
     (planar) arm: the same :class:`~passivearm.sim.result.SimResult` (module doc).
 
@@ -89,6 +101,10 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     locked : joints locked throughout (their brakes engage at t = 0 with the impact).
     band : settling band for the metrics, units of y (default: 2 % of the step, see the
         module doc).
+    generated : run the straight-line kernels generated from the symbolic model
+        (:mod:`passivearm.kernels.straight`; n = 2, 3 and tip x/y, joint or link-angle
+        coordinates) - the default where they cover the controller; False: the readable
+        kernels (the reference, the same numbers to rounding).
 
     Returns
     -------
@@ -110,7 +126,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
-    status = rollout_kernel_for(n)(
+    status = kernel_for(n, r, plan.kinds, generated)(
         plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk, pol.code,
         pol.threshold, pol.damping, arm.actuation.torque_limit_array, kp, kv, ki, zlim,
         bool(controller.feedforward), kind, R, q, qd, float(dt_control), int(substeps), N,
@@ -160,5 +176,5 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     return res
 
 
-__all__ = ["METRICS", "N_METRICS", "SPECIALISED_N", "controller_arrays", "planar_rollout_kernel",
-           "rollout", "rollout_kernel_for"]
+__all__ = ["METRICS", "N_METRICS", "SPECIALISED_N", "controller_arrays", "kernel_for",
+           "planar_rollout_kernel", "rollout", "rollout_kernel_for"]
