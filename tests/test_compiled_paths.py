@@ -205,9 +205,21 @@ def test_rollout_stops_like_simulate(threshold, error):
     with pytest.raises(error) as ea:
         simulate(arm, ctrl, q0=q, duration=3.0)
     with pytest.raises(error) as eb:
-        rollout(ctrl, q0=q, duration=3.0)
+        rollout(ctrl, q0=q, duration=3.0, generated=False)
     _assert_same_run(ea.value.result, eb.value.result)
     assert len(eb.value.result.t) > 10
+    # the generated kernels stop at the same sample; their rounding differs from the readable
+    # kernels' and is amplified by 1/|mu| as the run crosses the singular set, so compare the
+    # samples before it (until |mu| first falls below 0.05) to 1e-12
+    with pytest.raises(error) as ec:
+        rollout(ctrl, q0=q, duration=3.0)
+    a, c = ea.value.result, ec.value.result
+    assert c.q.shape == a.q.shape
+    low = np.flatnonzero(np.abs(a.measure) < 0.05)
+    k = int(low[0]) if low.size else len(a.t)
+    assert k > 10
+    np.testing.assert_allclose(c.q[:k], a.q[:k], rtol=RTOL, atol=1e-13)
+    np.testing.assert_allclose(c.tau[:k], a.tau[:k], rtol=1e-11, atol=1e-12)
     if error is DynamicSingularityError:
         assert eb.value.measure == pytest.approx(ea.value.measure, rel=1e-9)
         assert abs(eb.value.measure) < threshold
