@@ -287,7 +287,7 @@ def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
     return (x0, x1,)
 
 
-@njit(cache=True, _nrt=False, error_model="numpy")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
     """kernels.dynamics.planar_rk4_first for n = 2 (ws unused): nsub RK4 steps of
     h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's)."""
@@ -1567,7 +1567,7 @@ def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
     return (x0, x1, x2,)
 
 
-@njit(cache=True, _nrt=False, error_model="numpy")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
     """kernels.dynamics.planar_rk4_first for n = 3 (ws unused): nsub RK4 steps of
     h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's)."""

@@ -262,7 +262,7 @@ def _rk4_template(n: int) -> str:
         return [f"{MB}, = _dyn_n{n}(P, g, {', '.join(qv)}, {', '.join(vv)})",
                 f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
 
-    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
+    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
          f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
          f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
          "    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's).\"\"\""]
