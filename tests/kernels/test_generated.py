@@ -56,6 +56,7 @@ def _grid_cases():
 def test_generated_grid_equals_the_readable_measure(arm, names, rest):
     from passivearm.control import singularity_measure
     from passivearm.control.fast import planar_plan
+    from passivearm.control.law import measure_scales
     from passivearm.kernels.straight import fast_grid_kernels_for
 
     q1 = np.linspace(-np.pi, np.pi, 37)
@@ -65,13 +66,15 @@ def test_generated_grid_equals_the_readable_measure(arm, names, rest):
     qrest = np.zeros(0) if rest is None else np.array(rest, float)
     for locked in (np.zeros(arm.n, bool), np.eye(arm.n, dtype=bool)[arm.actuation.passive[0]]):
         out = np.empty((q2.size, q1.size))
-        par(plan.P, plan.kinds, plan.idx, plan.passive, locked, np.zeros(plan.r), q1,
-            np.sin(q1), np.cos(q1), q2, qrest, out, 3)
         coords = arm.coordinates(names)
+        js = measure_scales(coords)
+        par(plan.P, plan.kinds, plan.idx, plan.passive, locked, js, q1, np.sin(q1),
+            np.cos(q1), q2, qrest, out, 3)
         for j in range(0, q2.size, 4):
             for i in range(0, q1.size, 3):
                 q = np.concatenate([[q1[i], q2[j]], qrest])
                 M, _ = arm.mass_and_bias(q, np.zeros(arm.n))
                 _, Jy, _ = coords.evaluate(q, np.zeros(arm.n))
-                mu = singularity_measure(M, Jy, passive=arm.actuation.passive, locked=locked)
+                mu = singularity_measure(M, Jy, passive=arm.actuation.passive, locked=locked,
+                                         row_scale=js)
                 assert out[j, i] == pytest.approx(mu, rel=1e-12, abs=1e-13)

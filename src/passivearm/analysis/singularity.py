@@ -29,7 +29,7 @@ import numpy as np
 
 from passivearm.analysis.batch import _coords, _locked_mask, measure_grid_planar, planar_plan
 from passivearm.control.fast import ws_rows
-from passivearm.control.law import singularity_measure
+from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
 from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel  # noqa: F401
 from passivearm.sim.result import atomic_write
@@ -171,8 +171,8 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
         nch = max(1, min(ys.size, 8 * numba.get_num_threads())) if parallel else 1
         wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
         qs = np.zeros((nch, 2))
-        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, xs, ys, float(branch),
-                out, q1o, q2o)
+        args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, measure_scales(coords),
+                xs, ys, float(branch), out, q1o, q2o)
         if parallel:
             workspace_map_kernel(*args, wss, qs)
         else:
@@ -187,7 +187,8 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
                     continue
                 q1o[j, i], q2o[j, i] = q
                 out[j, i] = singularity_measure(arm.mass_matrix(q), coords.jacobian(q),
-                                                passive=arm.actuation.passive, locked=lk)
+                                                passive=arm.actuation.passive, locked=lk,
+                                                row_scale=measure_scales(coords))
     return SingularityMap(xs, ys, out, tuple(coords.names), int(branch),
                           getattr(arm, "name", type(arm).__name__), q1o, q2o)
 

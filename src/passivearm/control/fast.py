@@ -19,14 +19,17 @@ object per controller, ``step(t, q, qd) -> tau`` in about a microsecond.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
+from passivearm._checks import check_reference_output, real_array, real_number
+from passivearm.control.law import law_error
 from passivearm.control.pid import PIDMemory
 from passivearm.control.reference import ConstantVelocity, Ramp, Step
 from passivearm.coords.planar import PlanarCoordinates
-from passivearm.errors import ActuationError, ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.kernels import pid as _pid
 from passivearm.kernels.control import (
     fast_step_kernel,
@@ -174,7 +177,7 @@ class FastPlanarStep:
         parts = [np.asarray(plan.P, float).ravel(), plan.g, [pol.threshold], [pol.damping],
                  controller.arm.actuation.torque_limit_array, g.kp, g.kv, g.ki,
                  integral_bounds(g, r), R, np.zeros(r), np.zeros(r), np.zeros(r), np.zeros(r),
-                 [np.nan], [0.0], [np.nan]]
+                 [np.nan], [0.0], [np.nan], controller._jscale]
         offs = np.cumsum([0] + [len(np.atleast_1d(p)) for p in parts])
         self.F = np.concatenate([np.atleast_1d(np.asarray(p, float)) for p in parts])
         self._off = offs[1:]  # offsets of the parts after P
@@ -182,7 +185,9 @@ class FastPlanarStep:
             np.array([n, r, pol.code, kind, int(controller.feedforward), 0], np.int64),
             self._off[:_F_END].astype(np.int64), plan.kinds, plan.idx, plan.active,
             plan.passive]).astype(np.int64)
-        self.locked = np.zeros(n, np.bool_) if locked is None else np.array(locked, np.bool_)
+        self.locked = np.zeros(n, np.bool_)
+        if locked is not None:
+            self.set_locked(locked)
         self.ws = workspace(n, r)
         self.tau = self.ws[row(n, r, "tau"), :r]
         self._sat = self._off[_F_SAT]
@@ -195,13 +200,17 @@ class FastPlanarStep:
             self._z[:] = 0.0
             self.F[self._off[_F_TPREV]] = np.nan
         else:
+            _, _, _, memory, _ = self.controller.check_call(
+                0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
             self._z[:] = memory.integral
             self.F[self._off[_F_TPREV]] = memory.t_prev
         self.F[self._sat] = 0.0
 
     def set_locked(self, locked):
-        """Brake states (n,) bool for the following steps."""
-        self.locked[:] = np.asarray(locked, np.bool_)
+        """Brake states (n,) bool for the following steps (locks only on braked joints)."""
+        _, _, _, _, lk = self.controller.check_call(
+            0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
+        self.locked[:] = lk
 
     @property
     def memory(self):
@@ -218,8 +227,15 @@ class FastPlanarStep:
 
         Raises DynamicSingularityError (policy "raise") and NonFiniteError like compute.
         """
+        if not (type(t) is float and math.isfinite(t)):
+            t = real_number("t", t)
+        n = self.n
+        if not (type(q) is np.ndarray and q.shape == (n,) and q.dtype == np.float64):
+            q = real_array("q", q, (n,), finite=False)
+        if not (type(qd) is np.ndarray and qd.shape == (n,) and qd.dtype == np.float64):
+            qd = real_array("qd", qd, (n,), finite=False)
         if self._external:
-            y, yd, ydd = self.controller.reference(t)
+            y, yd, ydd = check_reference_output(self.controller.reference(t), self.r, t)
             self._yref[0] = y
             self._yref[1] = yd
             self._yref[2] = ydd
@@ -227,18 +243,21 @@ class FastPlanarStep:
         fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws)
         if self.I[_I_STATUS]:
             self._fail(t, q, qd)
+        for v in self.tau:
+            if not math.isfinite(v):
+                raise NonFiniteError(f"the coupling law gave a non-finite torque "
+                                     f"{self.tau.tolist()} at t={t:g} s")
         return self.tau
 
     def _fail(self, t, q, qd):
         if self.I[_I_STATUS] == NONFINITE:
             raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}"
                                  f", qd={np.asarray(qd).tolist()}")
-        mu = self.measure
-        raise DynamicSingularityError(
-            f"dynamic singularity at t={t:.4g} s controlling "
-            f"{list(self.controller.controlled)}: measure {mu:.3g} below "
-            f"{self.controller.policy.threshold:g}; switch the controlled coordinate, plan "
-            "around it, or choose policy 'damped'", mu)
+        n = self.n
+        raise law_error(int(self.I[_I_STATUS]), self.measure, self.tau,
+                        self.controller.arm.actuation.torque_limit_array, self.ws[0:n],
+                        threshold=self.controller.policy.threshold,
+                        where=f" at t={t:.4g} s controlling {list(self.controller.controlled)}")
 
 
 __all__ = ["FastPlanarStep", "NONFINITE", "OK", "REF_CONSTVEL", "REF_EXTERNAL", "REF_RAMP",

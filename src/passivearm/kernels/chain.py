@@ -46,13 +46,14 @@ def _deriv(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
     constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
 
 
-def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_max, kp, kv,
+def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv,
                       ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, RK, T_q, T_qd,
                       T_tau, T_mu, T_y, T_ref):
     """One closed-loop run (module doc); q, qd (n,) advanced in place, row k of T_q, T_qd
     (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (2 n + 14, n) the RK4
     workspace (kernels.scratch.planar_workspace). Returns (status, samples done);
-    status 0 ok, 1 dynamic singularity (policy "raise"), 2 non-finite state."""
+    status 0 ok, 1 dynamic singularity, 3 a torque beyond the bound (policy "raise"), 2
+    non-finite state; on 1 and 3 the law's tau and M stay in W (the error's numbers)."""
     n = q.shape[0]
     r = active.shape[0]
     M = W[0:n]
@@ -92,7 +93,7 @@ def _chain_rollout_py(active, passive, locked, policy, threshold, damping, tau_m
         pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
         t_prev = t
         mu, status = coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked,
-                                           policy, threshold, damping, tau_max, tau, qdd, A,
+                                           jscale, policy, threshold, damping, tau_max, tau, qdd, A,
                                            A2, rhs)
         T_mu[k] = mu
         if status != OK:

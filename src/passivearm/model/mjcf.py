@@ -58,15 +58,14 @@ The classes :class:`MjcfArm` and :class:`MjcfTerms` are defined in
 from __future__ import annotations
 
 import copy
-import os
 import warnings
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
 from passivearm._optional import require
 from passivearm.errors import ModelFileError
+from passivearm.model.base import check_inertial, check_mass_matrix, read_model_source
 from passivearm.model.files import root_tag as _root_tag
 from passivearm.model.friction import friction_velocity_array
 from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
@@ -85,22 +84,12 @@ class URDFThroughMuJoCoWarning(UserWarning):
 
 
 def _read(source) -> tuple[object, str]:
-    if isinstance(source, str) and source.lstrip().startswith("<"):
-        label = "<MJCF string>"
-        text = source
-        loader = mujoco.MjModel.from_xml_string
-        arg = source
+    text, label, path = read_model_source(source, "MJCF")
+    if path is None:
+        loader, arg = mujoco.MjModel.from_xml_string, text
     else:
-        path = Path(os.fspath(source))
-        if not path.is_file():
-            raise ModelFileError(f"MJCF file '{path}' not found")
-        label = str(path)
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ModelFileError(f"cannot read MJCF file '{path}': {exc}") from None
-        loader = mujoco.MjModel.from_xml_path
-        arg = str(path)
+        # from the path, so that <include> and mesh files resolve beside it
+        loader, arg = mujoco.MjModel.from_xml_path, str(path)
     if _root_tag(text) == "robot":
         return None, label
     try:
@@ -257,10 +246,19 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     act = resolve_actuation(names, label, passive=passive, brakes=brakes,
                             torque_limit=torque_limit, file_passive=file_passive,
                             file_brakes=list(locks), file_limits=file_limit)
+    for b in range(1, model.nbody):
+        check_inertial(label, f"body {_name(model, mujoco.mjtObj.mjOBJ_BODY, b)!r}",
+                       float(model.body_mass[b]), np.diag(model.body_inertia[b]))
+    for j in range(model.njnt):
+        ax = np.array(model.jnt_axis[j])
+        if not (np.all(np.isfinite(ax)) and np.linalg.norm(ax) > 1e-12):
+            raise ModelFileError(f"{label}: joint {names[j]!r} has axis {ax.tolist()}; give a "
+                                 "finite non-zero axis")
     arm = MjcfArm(model, source=label, actuation=act, equality_locks=locks, actuators=info,
                   gear=gear, file_torque_limit=file_limit)
     arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
-    if isinstance(source, str) and source.lstrip().startswith("<"):
+    check_mass_matrix(arm, label)
+    if isinstance(source, str) and source.lstrip("\ufeff \t\r\n").startswith("<"):
         arm.xml_text = source  # so that a run can record the arm (model/describe.py)
     return arm
 

@@ -23,15 +23,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from passivearm._checks import real_number
+from passivearm.errors import ConfigError
 from passivearm.motion.ptp import Phase, PTPController, PTPOptions, PTPPlan, plan_ptp
 from passivearm.sim import simulate
 from passivearm.sim.result import SimResult
+from passivearm.sim.simulate import control_timing, record_plan
 from passivearm.sim.status import Event, RunStatus, assess
 
 #: tip tolerance of a reached goal, m (the brief's 0.1 mm)
 GOAL_TOL = 1e-4
 #: largest joint speed that counts as rest, rad/s
 REST_SPEED = 1e-3
+#: longest control period of a brake point-to-point run, s (the brake must be caught within
+#: a few milliseconds of its target)
+MAX_DT = 0.01
 
 
 @dataclass
@@ -111,15 +117,30 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     -------
     PTPRun
     """
+    dt_control, _ = control_timing(dt_control)
+    time_limit = real_number("time_limit", time_limit, positive=True)
+    margin = real_number("margin", margin, nonneg=True)
+    # whole control periods: every chunk advances by at least one period
+    total = int(math.floor(time_limit / dt_control + 1e-9))
+    if total < 1:
+        raise ConfigError(f"time_limit = {time_limit:g} s is shorter than one control period "
+                          f"of {dt_control:g} s; give a longer time limit")
+    n, r = arm.n, arm.actuation.r
+    record_plan(total, 1, 8 * (2 * n + r + 4) + n, None,  # refuse before running
+                advice=f"give a shorter time limit than {time_limit:g} s")
     opt = options or PTPOptions(dt=dt_control)
+    if dt_control > MAX_DT:
+        raise ConfigError(f"the control period {dt_control:g} s is too long for brake "
+                          f"point-to-point control (at most {MAX_DT:g} s); choose a shorter dt")
     plan = plan_ptp(arm, q0, goal, options=opt)
     ctrl = PTPController(arm, goal, options=opt, plan=plan)
     meta = {"task": "goto", "goal": list(map(float, goal)), "released": opt.released,
             "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
     # one run, stopped once the executor holds the goal and the nominal schedule (with
-    # the margin) has elapsed; re-plans make the time unknown, time_limit bounds it
+    # the margin) has elapsed; re-plans make the time unknown, time_limit (floored to whole
+    # control periods) bounds it
     t_first = min(time_limit, 1.5 * plan.duration + margin)
-    res = simulate(plant or arm, ctrl, q0=q0, duration=time_limit, dt_control=dt_control,
+    res = simulate(plant or arm, ctrl, q0=q0, duration=total * dt_control, dt_control=dt_control,
                    meta=meta, until=lambda t, q, qd, m: m.done and t >= t_first - 1e-9)
     mem = res.memory
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,

@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from passivearm.control.fast import REF_EXTERNAL, integral_bounds, pack_reference
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.control.law import TORQUE, law_error, measure_scales
+from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.sim.dynamics import planar_workspace
@@ -62,7 +63,8 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
              y=np.empty((N, r)), ref=np.empty((N, r)))
     W = np.zeros((chain_scratch_rows(n, r), max(n, 1)))
     status, done = kernel(
-        np.array(act.active, np.int64), np.array(act.passive, np.int64), lk, pol.code,
+        np.array(act.active, np.int64), np.array(act.passive, np.int64), lk,
+        measure_scales(controller.coords), pol.code,
         pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
@@ -79,12 +81,12 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                           "substeps": substeps, "duration": duration,
                           "engine": "compiled chain rollout (generated terms)",
                           **(meta or {})})
-    if status == SINGULAR:
-        e = DynamicSingularityError(
-            f"dynamic singularity at t={done * dt_control:.4g} s controlling "
-            f"{list(controller.controlled)}: measure {T['mu'][done]:.3g} below "
-            f"{pol.threshold:g}; switch the controlled coordinate or choose policy 'damped'",
-            float(T["mu"][done]))
+    if status in (SINGULAR, TORQUE):
+        v = 3 * n + r
+        e = law_error(status, float(T["mu"][done]), W[v + 5, :r], act.torque_limit_array,
+                      W[0:n], threshold=pol.threshold,
+                      where=f" at t={done * dt_control:.4g} s controlling "
+                            f"{list(controller.controlled)}")
         e.result = res
         raise e
     if status == NONFINITE:

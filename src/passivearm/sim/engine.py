@@ -15,6 +15,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from passivearm.errors import InputError
+
 
 @runtime_checkable
 class Engine(Protocol):
@@ -63,8 +65,13 @@ class EngineBase:
         n = self.arm.n
         if locked is None:
             return np.zeros(n, np.bool_)
+        if isinstance(locked, (str, int, np.integer)) and not isinstance(locked, bool):
+            locked = [locked]
         arr = np.asarray(locked)
-        if arr.dtype == np.bool_ and arr.shape == (n,):
+        if arr.dtype == np.bool_:
+            if arr.shape != (n,):
+                raise InputError(f"brake states have shape {arr.shape}; give {n} booleans or "
+                                 "joint names")
             return arr.copy()
         mask = np.zeros(n, np.bool_)
         for j in locked:

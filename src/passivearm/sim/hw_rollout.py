@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from passivearm.control.estimation import FiniteDifference, ModelKalman
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.control.law import SINGULAR, TORQUE, law_error, measure_scales
+from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.kernels.hw import (
     A_LAG,
     A_LIM,
@@ -44,13 +45,20 @@ from passivearm.kernels.hw import (
     hw_rollout_kernel,
     plant_scratch,
 )
-from passivearm.kernels.scratch import workspace
+from passivearm.kernels.law import NONFINITE
+from passivearm.kernels.scratch import row, workspace
 from passivearm.model.planar import PlanarArm
 from passivearm.sim.effects import Effects
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
-from passivearm.sim.simulate import Simulator, control_timing, velocity_estimator
+from passivearm.sim.simulate import (
+    Simulator,
+    control_steps,
+    control_timing,
+    record_plan,
+    velocity_estimator,
+)
 
 
 # -- packing and the Python entry points ------------------------------------------------------
@@ -132,9 +140,10 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     from ``rng`` exactly as ``simulate`` draws them: the same SimResult (with ``signals``
     q_meas, qd_meas, tau_applied) and ``meta["metrics"]`` as
     :func:`passivearm.sim.rollout.rollout`."""
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
     dt_control, substeps = control_timing(dt_control, substeps)
+    steps = control_steps(duration, dt_control)
+    if effects is not None and not isinstance(effects, Effects):
+        raise InputError(f"effects = {effects!r} must be a passivearm.sim.effects.Effects")
     model = controller.arm
     plant = plant if plant is not None else model
     if plant.n != model.n or plant.actuation.active != model.actuation.active:
@@ -151,8 +160,10 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     q, qd = plant.check_state(q0, qd0)
     ep.reset_state(q, qd, lk)
     q, qd = ep.q.copy(), ep.qd.copy()
-    N = int(round(duration / dt_control)) + 1
+    N = steps + 1
     n, r = plan.n, plan.r
+    record_plan(steps, 1, 8 * (5 * n + 5 * r + 3), None, bytes_per_step=8 * (3 * n + r + 3),
+                advice="shorten the run, or use passivearm.sim.simulate with record_every")
     d = effects.draws(rng, N, n, r)
     DTQ, DF, has_force = disturbance_tables(plant, effects, N, dt_control)
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
@@ -161,13 +172,15 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
              ta=np.empty((N, r)))
     metrics = np.empty(N_METRICS)
     pol = controller.policy
+    ws = workspace(n, r)
     status = hw_rollout_kernel(
-        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, pol.code,
+        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive,
+        measure_scales(controller.coords), pol.code,
         pol.threshold, pol.damping, model.actuation.torque_limit_array, kp, kv, ki, zlim,
         bool(controller.feedforward), kind, R, pk["PP"], pk["gp"], pk["EJ"], pk["EA"], lk,
         pk["vmode"], pk["valpha"], pk["delay"], pk["jitter"], DTQ, DF, has_force, d.zq, d.zqd,
         d.ztau, d.ujit, q, qd, float(dt_control), int(substeps), N,
-        -1.0 if band is None else float(band), workspace(n, r), plant_scratch(n, r), True,
+        -1.0 if band is None else float(band), ws, plant_scratch(n, r), True,
         T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], T["qm"],
         T["qdm"], T["ta"], metrics)
     done = int(metrics[5])
@@ -184,17 +197,17 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
                           "effects": repr(effects), "metrics": mdict, **(meta or {})},
                     signals={"q_meas": T["qm"][:done], "qd_meas": T["qdm"][:done],
                              "tau_applied": T["ta"][:done]})
-    if status == 1:
-        mu = mdict["last_measure"]
-        e = DynamicSingularityError(
-            f"dynamic singularity at t={done * dt_control:.4g} s controlling "
-            f"{list(controller.controlled)}: measure {mu:.3g} below {pol.threshold:g}; switch "
-            "the controlled coordinate, plan around it, or choose policy 'damped'", mu)
+    if status in (SINGULAR, TORQUE):
+        t = done * dt_control
+        e = law_error(status, mdict["last_measure"], ws[row(n, r, "tau"), :r],
+                      model.actuation.torque_limit_array, ws[0:n], threshold=pol.threshold,
+                      where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
         e.result = res
         raise e
-    if status == 2:
-        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
-                           " step or the gains")
+    if status == NONFINITE:
+        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
+                           "no longer finite): check that the reference is reachable, then "
+                           "reduce the gains or the time step")
         e.result = res
         raise e
     return res

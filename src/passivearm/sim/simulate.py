@@ -10,19 +10,40 @@ brake on a moving joint applies the impact of :func:`passivearm.sim.dynamics.bra
 
 The plant simulated is the arm given to :func:`simulate`; the controller may hold a different
 (believed) model, so model error is simulated by passing two arms.
+
+Limits, checked before anything is allocated or run (:class:`~passivearm.errors.RunSizeError`
+or :class:`~passivearm.errors.ConfigError`, one line each):
+
+* the control period is at least :data:`MIN_DT` (1e-7 s) and the integrator step at least
+  :data:`MIN_STEP` (1e-9 s), with at most :data:`MAX_SUBSTEPS` (1e5) steps per period, so one
+  held period never runs long enough to delay Ctrl-C;
+* the duration is a whole number of control periods (to 1e-9 relative), at least one;
+* the recorded samples fit ``memory_budget`` bytes (default :data:`MEMORY_BUDGET`, 1 GiB);
+  ``record_every=k`` keeps every k-th sample (and the last), for long runs; the run's
+  statistics over every sample (peak torque, smallest |measure|, largest joint speed) are in
+  ``result.meta["stats"]`` whatever is recorded.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from passivearm._checks import real_array, real_number
 from passivearm.control.estimation import FiniteDifference, ModelKalman
 from passivearm.control.interface import ControlOutput, control_period
-from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
+from passivearm.errors import (
+    ActuationError,
+    ConfigError,
+    InputError,
+    NonFiniteError,
+    PassiveArmError,
+    RunSizeError,
+)
 from passivearm.model.planar import PlanarArm
 from passivearm.sim.dynamics import (
     brake_impact,
@@ -37,6 +58,15 @@ from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 from passivearm.sim.status import assess, default_settle_time
 
+#: smallest control period, s
+MIN_DT = 1e-7
+#: smallest integrator step, s
+MIN_STEP = 1e-9
+#: largest number of integrator steps per control period
+MAX_SUBSTEPS = 100_000
+#: default bound on the memory of a run's record, bytes (1 GiB)
+MEMORY_BUDGET = float(2**30)
+
 
 @dataclass(frozen=True)
 class BrakeEvent:
@@ -47,38 +77,111 @@ class BrakeEvent:
     joint: str | int
     locked: bool
 
+    def __post_init__(self):
+        object.__setattr__(self, "t", real_number("BrakeEvent t", self.t, nonneg=True))
+        if isinstance(self.joint, bool) or not isinstance(self.joint, (str, int, np.integer)):
+            raise InputError(f"BrakeEvent joint = {self.joint!r} must be a joint name or index")
+        if not isinstance(self.locked, (bool, np.bool_)):
+            raise InputError(f"BrakeEvent locked = {self.locked!r} must be True or False")
+
 
 class FunctionController:
     """Adapts a plain function ``f(t, q, qd) -> tau (r,)`` to the controller interface."""
 
-    def __init__(self, f):
+    def __init__(self, f, r: int | None = None):
+        if not callable(f):
+            raise InputError(f"controller {f!r} is neither a controller (with compute) nor a "
+                             "function f(t, q, qd) -> tau")
         self.f = f
+        self.r = r
 
     def reset(self):
         return None
 
     def compute(self, t, q, qd, memory, locked=None, saturated=False):
-        return ControlOutput(np.asarray(self.f(t, q, qd), dtype=float), memory, np.nan)
+        name = getattr(self.f, "__name__", "controller function")
+        tau = real_array(f"torque of {name} at t={t:g} s", self.f(t, q, qd),
+                         None if self.r is None else (self.r,), allow_scalar=(self.r == 1))
+        return ControlOutput(tau, memory, np.nan)
 
 
 def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
                    ) -> tuple[float, int]:
     """(dt_control, substeps) checked: dt_control > 0 s and a whole number of integrator steps
     per period (given as ``substeps``, or as the step ``dt`` in s, which must divide it)."""
-    if not (np.isfinite(dt_control) and dt_control > 0):
-        raise ConfigError(f"dt_control must be a positive time in s, got {dt_control}")
+    dt_control = real_number("dt_control", dt_control, positive=True)
+    if dt_control < MIN_DT:
+        raise ConfigError(f"dt_control = {dt_control:g} s is below {MIN_DT:g} s; no controller "
+                          "samples faster: choose a longer control period")
     if dt is not None:
-        ratio = dt_control / dt if (np.isfinite(dt) and dt > 0) else np.nan
+        dt = real_number("dt", dt, positive=True)
+        ratio = dt_control / dt
         if not (np.isfinite(ratio) and abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
             raise ConfigError(
                 f"the control period {dt_control:g} s is not a whole number of integrator "
                 f"steps of {dt:g} s; choose dt = dt_control / k for an integer k")
         substeps = int(round(ratio))
-    if int(substeps) != substeps or substeps < 1:
+    if (isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer, float))
+            or int(substeps) != substeps or substeps < 1):
         raise ConfigError(
             f"the control period must be a whole number of integrator steps; got "
-            f"substeps={substeps}: give an integer >= 1")
+            f"substeps={substeps!r}: give an integer >= 1")
+    if substeps > MAX_SUBSTEPS or dt_control / substeps < MIN_STEP:
+        raise RunSizeError(
+            f"{int(substeps)} integrator steps per control period of {dt_control:g} s is beyond "
+            f"the limits ({MAX_SUBSTEPS} steps, step >= {MIN_STEP:g} s): choose fewer substeps")
     return float(dt_control), int(substeps)
+
+
+def control_steps(duration, dt_control: float, *, name: str = "duration") -> int:
+    """Number of control periods in ``duration`` (s): a whole number >= 1 (to 1e-9 relative),
+    else :class:`ConfigError` saying which durations would be exact."""
+    duration = real_number(name, duration, positive=True)
+    ratio = duration / dt_control
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+        lo = max(1, math.floor(ratio)) * dt_control
+        raise ConfigError(
+            f"{name} = {duration:g} s is not a whole number of control periods of "
+            f"{dt_control:g} s; choose {lo:.12g} s or {lo + dt_control:.12g} s")
+    return int(steps)
+
+
+def record_plan(steps: int, record_every: int, bytes_per_sample: int,
+                memory_budget: float | None, *, advice: str | None = None,
+                bytes_per_step: int = 0) -> int:
+    """Number of recorded samples of a run of ``steps`` periods keeping every
+    ``record_every``-th (and the last); :class:`RunSizeError` if they, plus
+    ``bytes_per_step`` held for every period whatever is recorded (the pre-drawn noise of
+    the hardware effects), exceed the budget."""
+    if (isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer))
+            or record_every < 1):
+        raise ConfigError(f"record_every = {record_every!r} must be an integer >= 1")
+    budget = MEMORY_BUDGET if memory_budget is None else real_number(
+        "memory_budget", memory_budget, positive=True, finite=False)
+    N = steps // record_every + 1 + (1 if steps % record_every else 0)
+    fixed = float(steps + 1) * bytes_per_step
+    need = float(N) * bytes_per_sample + fixed
+    if need > budget:
+        if fixed >= budget:
+            raise RunSizeError(
+                f"the run's hardware effects draw {fixed / 2**30:.3g} GiB of noise ("
+                f"{steps + 1} periods of {bytes_per_step} B), beyond the budget of "
+                f"{budget / 2**30:.3g} GiB: shorten the run, lengthen the control period or "
+                "raise memory_budget")
+        every = math.ceil(float(steps) * bytes_per_sample / (budget - fixed)) + 1
+        raise RunSizeError(
+            f"the run's record would take {need / 2**30:.3g} GiB ({steps + 1} samples of "
+            f"{bytes_per_sample + bytes_per_step} B), beyond the budget of "
+            f"{budget / 2**30:.3g} GiB: "
+            + (advice or f"record every k-th sample (record_every >= {every}), shorten the "
+               "run or raise memory_budget"))
+    return int(N)
+
+
+def _diverged(t: float) -> str:
+    return (f"simulation diverged at t={t:g} s (the state is no longer finite): check that "
+            "the reference is reachable, then reduce the gains or the time step")
 
 
 class Simulator(EngineBase):
@@ -193,8 +296,7 @@ class Simulator(EngineBase):
                 raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
             self.t += self.dt_control
             if st == 2:
-                raise NonFiniteError(f"simulation diverged at t={self.t:g} s: reduce the time "
-                                     "step or the gains")
+                raise NonFiniteError(_diverged(self.t))
             return self.q, self.qd
         if tau.shape != (self._active.size,):
             raise ActuationError(f"torque has shape {tau.shape}; the arm has "
@@ -213,8 +315,7 @@ class Simulator(EngineBase):
                                        self.locked, h, self.substeps)
         self.t += self.dt_control
         if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
-            raise NonFiniteError(f"simulation diverged at t={self.t:g} s: reduce the time step "
-                                 "or the gains")
+            raise NonFiniteError(_diverged(self.t))
         return self.q, self.qd
 
 
@@ -243,14 +344,16 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
              brake_schedule: Sequence[BrakeEvent] = (),
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
              meta: dict | None = None, effects: Effects | None = None,
-             until=None) -> SimResult:
+             until=None, record_every: int = 1,
+             memory_budget: float | None = None) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
 
     Parameters
     ----------
     arm : the plant.  controller : an object with ``reset()`` and ``compute(t, q, qd, memory,
         locked, saturated) -> (tau, memory, measure)``, or a function ``f(t, q, qd) -> tau``.
-    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s.
+    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s, a whole
+        number of control periods.
     dt_control : control period, s.  substeps : RK4 steps per period (or ``dt``, the RK4
         step in s, which must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`BrakeEvent` list.
@@ -270,6 +373,9 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     SimResult
         Its ``memory`` is the controller's memory after the last sample (so a run can be
         continued, or a supervisor's record read, without wrapping the controller).
+    record_every : keep every k-th sample (and the last); the statistics over all samples are
+        in ``result.meta["stats"]``.  memory_budget : bytes the record may take (default
+        :data:`MEMORY_BUDGET`); a longer run is refused before it starts (RunSizeError).
 
     Raises whatever the controller raises (for example
     :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
@@ -279,12 +385,17 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt, effects=effects)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, rng=rng, meta=meta,
-                    effects=effects, until=until)
+                    effects=effects, until=until, record_every=record_every,
+                    memory_budget=memory_budget)
 
 
 def _merge_effects(effects, sensor):
+    if effects is not None and not isinstance(effects, Effects):
+        raise InputError(f"effects = {effects!r} must be a passivearm.sim.effects.Effects")
     if sensor is None:
         return effects
+    if not isinstance(sensor, Sensor):
+        raise InputError(f"sensor = {sensor!r} must be a passivearm.sim.effects.Sensor")
     if effects is not None and effects.sensor is not None and effects.sensor != sensor:
         raise ConfigError("give the sensor as sensor= or as effects.sensor, not both")
     return dataclasses.replace(effects or Effects(), sensor=sensor)
@@ -320,7 +431,8 @@ def velocity_estimator(effects: Effects | None, arm, model, dt_control: float):
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
              sensor: Sensor | None = None, rng=None, meta: dict | None = None,
-             effects: Effects | None = None, until=None) -> SimResult:
+             effects: Effects | None = None, until=None, record_every: int = 1,
+             memory_budget: float | None = None) -> SimResult:
     """The sample-and-hold loop over any engine ``sim`` (module doc).
 
     ``sim`` is an :class:`~passivearm.sim.engine.Engine`: a :class:`Simulator`,
@@ -337,13 +449,19 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     the same effects for the plant-side ones). The result then also holds ``signals``:
     ``q_meas``, ``qd_meas`` (N, n) what the controller saw, ``tau_applied`` (N, r) the
     actuator input over each period, ``stuck`` (N, n) joints held by friction or a finite
-    brake. Other arguments as for :func:`simulate`.
+    brake; recorded at the same samples as the rest (``record_every``). Other arguments as
+    for :func:`simulate`.
     """
     arm = sim.arm
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be a positive time in s, got {duration}")
+    dt_control = sim.dt_control
+    steps = control_steps(duration, dt_control)
     if not hasattr(controller, "compute"):
-        controller = FunctionController(controller)
+        controller = FunctionController(controller, arm.actuation.r)
+    events = list(brake_schedule)
+    for e in events:
+        if not isinstance(e, BrakeEvent):
+            raise InputError(f"brake_schedule entry {e!r} must be a BrakeEvent")
+        arm.joint_index(e.joint)
     carm = getattr(controller, "arm", None)
     if carm is not None and carm is not arm and (
             carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
@@ -352,7 +470,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             f"{list(carm.actuation.active)}) does not match the plant (joints "
             f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
     effects = _merge_effects(effects, sensor)
-    dt_control = sim.dt_control
     if effects is not None:
         effects.check(arm, dt_control)
         if effects.plant_side and getattr(sim, "_plant", None) is None:
@@ -361,18 +478,24 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 "(friction, actuator lag/ripple/rotor inertia, finite or delayed brakes, "
                 "disturbances, jitter); pass effects= when building it, or use the built-in "
                 "simulator (docs/models.md lists what MuJoCo can express)")
-    sim.reset(q0, qd0, locked)
-    steps = int(round(duration / dt_control))
     controlled = tuple(getattr(controller, "controlled", ()))
     if log is None:
         log = ["x", "y"] if isinstance(arm, PlanarArm) else [
             c for c in controlled if _has_coordinate(arm, c)]
+    if isinstance(log, str):
+        log = [log]
     log = list(log)
     coords = arm.coordinates(log) if log else None
-    reference = getattr(controller, "reference", None)
-    events = sorted(brake_schedule, key=lambda e: e.t)
     n, r = arm.n, arm.actuation.r
-    N = steps + 1
+    per_sample = 8 * (1 + 2 * n + r + 1 + len(log) + len(controlled)) + n
+    per_step = 0
+    if effects is not None:  # signals (thinned like the rest) and the noise of every period
+        per_sample += 8 * (2 * n + r) + n
+        per_step = 8 * (2 * n + r + 1)
+    N = record_plan(steps, record_every, per_sample, memory_budget, bytes_per_step=per_step)
+    sim.reset(q0, qd0, locked)
+    reference = getattr(controller, "reference", None)
+    events = sorted(events, key=lambda e: e.t)
     out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
                locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
                p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
@@ -381,7 +504,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     spec = describe_arm(arm)
     sig = {}
     if effects is not None:
-        draws = effects.draws(rng, N, n, r)
+        draws = effects.draws(rng, steps + 1, n, r)  # one per period, recorded or not
         sens = effects.sensor
         estimator = velocity_estimator(effects, arm, carm if carm is not None else arm,
                                        dt_control)
@@ -406,11 +529,17 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     tau = np.zeros(r)
     tau_known = np.zeros(r)
     k = 0
+    j = 0  # samples recorded
+    stats = {"steps": 0, "record_every": int(record_every), "peak_torque": 0.0,
+             "min_abs_measure": math.inf, "max_joint_speed": 0.0}
 
     t_settle = default_settle_time(controller, duration)
 
     def result(upto, error=None):
         engine = sim.meta() if hasattr(sim, "meta") else {}
+        st = dict(stats)
+        if not math.isfinite(st["min_abs_measure"]):
+            st["min_abs_measure"] = None
         extra = {"effects": repr(effects)} if effects is not None else {}
         res = SimResult(**{key: v[:upto] for key, v in out.items()}, arm_spec=spec,
                         joint_names=tuple(arm.joint_names), coord_names=tuple(log),
@@ -423,14 +552,14 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                             "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
                             "torque_limit": sim._tmax.tolist(),
                             "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
-                            **engine, **extra, **(meta or {})},
+                            **engine, **extra, "stats": st, **(meta or {})},
                         signals={key: v[:upto] for key, v in sig.items()})
         res.status = assess_run(res, arm, controller, error=error,
                                 limits_engaged=getattr(sim, "limits_first", None))
         return res
 
     try:
-        for k in range(N):
+        for k in range(steps + 1):
             t = k * dt_control
             sim.t = t
             if hasattr(sim, "advance_brakes"):
@@ -457,15 +586,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             tau, memory, mu, _, saturated = control_period(
                 controller, t, qs, qds, memory, lk_ctrl, saturated, clip=sim.clip,
                 set_brakes=set_brakes)
-            out["t"][k] = t
-            out["q"][k] = sim.q
-            out["qd"][k] = sim.qd
-            out["locked"][k] = sim.locked
-            out["measure"][k] = mu
-            if coords is not None:
-                out["p"][k] = coords.value(q)
-            if reference is not None and controlled:
-                out["ref"][k] = reference(t)[0]
             u = tau
             if effects is not None:
                 if act_limit is not None:
@@ -483,23 +603,45 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 u_prev = u
                 if tnoise is not None:
                     u = u + tnoise * draws.ztau[k]
-                sig["q_meas"][k] = qs
-                sig["qd_meas"][k] = qds
-                sig["tau_applied"][k] = u
-                if hasattr(sim, "stuck"):
-                    sig["stuck"][k] = sim.stuck
-            out["tau"][k] = tau
-            if until is not None and until(t, qs, qds, memory):
-                return result(k + 1)
-            if k < N - 1:
+            stats["steps"] = k + 1
+            a = float(np.max(np.abs(tau))) if r else 0.0
+            if a > stats["peak_torque"]:
+                stats["peak_torque"] = a
+            if abs(mu) < stats["min_abs_measure"]:
+                stats["min_abs_measure"] = abs(float(mu))
+            v = float(np.max(np.abs(sim.qd)))
+            if v > stats["max_joint_speed"]:
+                stats["max_joint_speed"] = v
+            stop = until is not None and bool(until(t, qs, qds, memory))
+            if k % record_every == 0 or k == steps or stop:
+                out["t"][j] = t
+                out["q"][j] = sim.q
+                out["qd"][j] = sim.qd
+                out["tau"][j] = tau
+                out["locked"][j] = sim.locked
+                out["measure"][j] = mu
+                if coords is not None:
+                    out["p"][j] = coords.value(q)
+                if reference is not None and controlled:
+                    out["ref"][j] = reference(t)[0]
+                if effects is not None:
+                    sig["q_meas"][j] = qs
+                    sig["qd_meas"][j] = qds
+                    sig["tau_applied"][j] = u
+                    if hasattr(sim, "stuck"):
+                        sig["stuck"][j] = sim.stuck
+                j += 1
+            if stop:
+                return result(j)
+            if k < steps:
                 if effects is not None and jitter > 0:
                     sim.step(u, delay=jitter * draws.ujit[k])
                 else:
                     sim.step(u)
     except PassiveArmError as e:
-        e.result = result(k, e)
+        e.result = result(j, e)
         raise
-    return result(N)
+    return result(j)
 
 
 def assess_run(res: SimResult, arm, controller, *, error=None, limits_engaged=None):

@@ -16,14 +16,15 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.errors import DynamicSingularityError, NonFiniteError
+from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import NONFINITE, OK, SATURATE, coupling_law_kernel_n
+from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_kernel_n,
+                                    torque_bound_n)
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_KI, _F_KP, _F_KV,
-                                        _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV, _F_YD,
-                                        _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
+from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
+                                        _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
+                                        _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
                                         _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
                                         _YD, _YDD)
 
@@ -31,6 +32,9 @@ NONFINITE_MESSAGE = "the state is not finite (q or qd holds NaN or inf)"
 SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold under policy "
                     "'raise'; switch the controlled coordinate, plan around it, or choose "
                     "policy 'damped'")
+TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound (docs/method.md "
+                  "section 5) under policy 'raise'; plan around the near-singular posture or "
+                  "choose policy 'damped' or 'saturate'")
 
 
 # -- n = 2: generated from the symbolic model ----------------------------------------
@@ -336,7 +340,7 @@ def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
@@ -396,6 +400,8 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J00 * J00
     nrm += J01 * J01
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J00 / nrm
@@ -403,22 +409,6 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     h1 = (ydd[0] - a0) / nrm
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[1, 0] = M01
@@ -429,6 +419,22 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else b1)
+        mm = (M00 if ai == 0 else M01)
+        s += mm * x0
+        mm = (M01 if ai == 0 else M11)
+        s += mm * x1
+        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -439,11 +445,11 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[0, 0] = J00
     Jy[0, 1] = J01
     ay[0] = a0
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
@@ -501,6 +507,8 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J00 * J00
     nrm += J01 * J01
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J00 / nrm
@@ -508,22 +516,6 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     h1 = (ydd[0] - a0) / nrm
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[1, 0] = M01
@@ -534,6 +526,22 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else b1)
+        mm = (M00 if ai == 0 else M01)
+        s += mm * x0
+        mm = (M01 if ai == 0 else M11)
+        s += mm * x1
+        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -544,7 +552,7 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     Jy[0, 0] = J00
     Jy[0, 1] = J01
     ay[0] = a0
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -572,12 +580,14 @@ def step_call_n2r1(F, I, t, q, qd):
     if I[_I_FF] == 0:
         ydd_d[0] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + 1]
-    mu, status = control_step_n2r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    mu, status = control_step_n2r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
     F[o[_F_TPREV]] = t
     F[o[_F_MU]] = mu
     I[_I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0],), mu
@@ -601,9 +611,11 @@ def law_call_n2r1(F, I, q, qd, ydd):
     base = 9
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n2r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n2r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0],), (qdd[0], qdd[1],), mu
@@ -658,7 +670,7 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
@@ -729,6 +741,8 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J00 * J00
     nrm += J01 * J01
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A00 = J00 / nrm
@@ -738,6 +752,8 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J10 * J10
     nrm += J11 * J11
     nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J10 / nrm
@@ -745,6 +761,16 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     h1 = (ydd[1] - a1) / nrm
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
         ai = active[0]
@@ -753,8 +779,8 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
         s += mm * x0
         mm = (M01 if ai == 0 else M11)
         s += mm * x1
-        if not math.isfinite(s):
-            ok = False
+        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             if s > tau_max[0]:
                 s = tau_max[0]
@@ -767,24 +793,14 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
         s += mm * x0
         mm = (M01 if ai == 0 else M11)
         s += mm * x1
-        if not math.isfinite(s):
-            ok = False
+        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
+            ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             if s > tau_max[1]:
                 s = tau_max[1]
             elif s < -tau_max[1]:
                 s = -tau_max[1]
         tau[1] = s
-    ws[0, 0] = M00
-    ws[0, 1] = M01
-    ws[1, 0] = M01
-    ws[1, 1] = M11
-    bb = ws[base + _B]
-    bb[0] = b0
-    bb[1] = b1
-    tp = ws[base + _TP]
-    tp[0] = tpx
-    tp[1] = tpy
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -798,11 +814,11 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[1, 0] = J10
     Jy[1, 1] = J11
     ay[1] = a1
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
@@ -871,6 +887,8 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J00 * J00
     nrm += J01 * J01
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A00 = J00 / nrm
@@ -880,6 +898,8 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J10 * J10
     nrm += J11 * J11
     nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J10 / nrm
@@ -887,6 +907,16 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     h1 = (ydd[1] - a1) / nrm
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
+    ws[0, 0] = M00
+    ws[0, 1] = M01
+    ws[1, 0] = M01
+    ws[1, 1] = M11
+    bb = ws[base + _B]
+    bb[0] = b0
+    bb[1] = b1
+    tp = ws[base + _TP]
+    tp[0] = tpx
+    tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
         ai = active[0]
@@ -895,8 +925,8 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
         s += mm * x0
         mm = (M01 if ai == 0 else M11)
         s += mm * x1
-        if not math.isfinite(s):
-            ok = False
+        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             if s > tau_max[0]:
                 s = tau_max[0]
@@ -909,24 +939,14 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
         s += mm * x0
         mm = (M01 if ai == 0 else M11)
         s += mm * x1
-        if not math.isfinite(s):
-            ok = False
+        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
+            ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             if s > tau_max[1]:
                 s = tau_max[1]
             elif s < -tau_max[1]:
                 s = -tau_max[1]
         tau[1] = s
-    ws[0, 0] = M00
-    ws[0, 1] = M01
-    ws[1, 0] = M01
-    ws[1, 1] = M11
-    bb = ws[base + _B]
-    bb[0] = b0
-    bb[1] = b1
-    tp = ws[base + _TP]
-    tp[0] = tpx
-    tp[1] = tpy
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -940,7 +960,7 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     Jy[1, 0] = J10
     Jy[1, 1] = J11
     ay[1] = a1
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -969,12 +989,14 @@ def step_call_n2r2(F, I, t, q, qd):
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + 2]
-    mu, status = control_step_n2r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    mu, status = control_step_n2r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
     F[o[_F_TPREV]] = t
     F[o[_F_MU]] = mu
     I[_I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1],), mu
@@ -998,9 +1020,11 @@ def law_call_n2r2(F, I, q, qd, ydd):
     base = 10
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n2r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n2r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1],), (qdd[0], qdd[1],), mu
@@ -1628,7 +1652,7 @@ def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
@@ -1719,6 +1743,8 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J01 * J01
     nrm += J02 * J02
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A20 = J00 / nrm
@@ -1727,24 +1753,6 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     h2 = (ydd[0] - a0) / nrm
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -1761,6 +1769,24 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -1773,11 +1799,11 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[0, 1] = J01
     Jy[0, 2] = J02
     ay[0] = a0
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
@@ -1866,6 +1892,8 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J01 * J01
     nrm += J02 * J02
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A20 = J00 / nrm
@@ -1874,24 +1902,6 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     h2 = (ydd[0] - a0) / nrm
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -1908,6 +1918,24 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -1920,7 +1948,7 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     Jy[0, 1] = J01
     Jy[0, 2] = J02
     ay[0] = a0
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -1948,12 +1976,14 @@ def step_call_n3r1(F, I, t, q, qd):
     if I[_I_FF] == 0:
         ydd_d[0] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + 1]
-    mu, status = control_step_n3r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    mu, status = control_step_n3r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
     F[o[_F_TPREV]] = t
     F[o[_F_MU]] = mu
     I[_I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0],), mu
@@ -1977,9 +2007,11 @@ def law_call_n3r1(F, I, q, qd, ydd):
     base = 12
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n3r1(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n3r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0],), (qdd[0], qdd[1], qdd[2],), mu
@@ -2061,7 +2093,7 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
@@ -2165,6 +2197,8 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J01 * J01
     nrm += J02 * J02
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J00 / nrm
@@ -2176,6 +2210,8 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J11 * J11
     nrm += J12 * J12
     nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
     A20 = J10 / nrm
@@ -2184,40 +2220,6 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     h2 = (ydd[1] - a1) / nrm
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -2234,6 +2236,40 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2250,11 +2286,11 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[1, 1] = J11
     Jy[1, 2] = J12
     ay[1] = a1
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
@@ -2356,6 +2392,8 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J01 * J01
     nrm += J02 * J02
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J00 / nrm
@@ -2367,6 +2405,8 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J11 * J11
     nrm += J12 * J12
     nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
     A20 = J10 / nrm
@@ -2375,40 +2415,6 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     h2 = (ydd[1] - a1) / nrm
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -2425,6 +2431,40 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2441,7 +2481,7 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     Jy[1, 1] = J11
     Jy[1, 2] = J12
     ay[1] = a1
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -2470,12 +2510,14 @@ def step_call_n3r2(F, I, t, q, qd):
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + 2]
-    mu, status = control_step_n3r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    mu, status = control_step_n3r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
     F[o[_F_TPREV]] = t
     F[o[_F_MU]] = mu
     I[_I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1],), mu
@@ -2499,9 +2541,11 @@ def law_call_n3r2(F, I, q, qd, ydd):
     base = 13
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n3r2(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n3r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1],), (qdd[0], qdd[1], qdd[2],), mu
@@ -2595,7 +2639,7 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
@@ -2712,6 +2756,8 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J01 * J01
     nrm += J02 * J02
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A00 = J00 / nrm
@@ -2723,6 +2769,8 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J11 * J11
     nrm += J12 * J12
     nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J10 / nrm
@@ -2734,6 +2782,8 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     nrm += J21 * J21
     nrm += J22 * J22
     nrm = math.sqrt(nrm)
+    if nrm < jscale[2]:
+        nrm = jscale[2]
     if nrm == 0.0:
         nrm = 1.0
     A20 = J20 / nrm
@@ -2742,56 +2792,6 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     h2 = (ydd[2] - a2) / nrm
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
-        ai = active[2]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[2]:
-                s = tau_max[2]
-            elif s < -tau_max[2]:
-                s = -tau_max[2]
-        tau[2] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -2808,6 +2808,56 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
+        ai = active[2]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[2]:
+                s = tau_max[2]
+            elif s < -tau_max[2]:
+                s = -tau_max[2]
+        tau[2] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2828,11 +2878,11 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, policy, thresho
     Jy[2, 1] = J21
     Jy[2, 2] = J22
     ay[2] = a2
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, damping, tau_max, q, qd, ydd, ws):
+def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws):
     """kernels.law.planar_law for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK); ydd (r,) given."""
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
@@ -2947,6 +2997,8 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J01 * J01
     nrm += J02 * J02
     nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
     A00 = J00 / nrm
@@ -2958,6 +3010,8 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J11 * J11
     nrm += J12 * J12
     nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
     A10 = J10 / nrm
@@ -2969,6 +3023,8 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     nrm += J21 * J21
     nrm += J22 * J22
     nrm = math.sqrt(nrm)
+    if nrm < jscale[2]:
+        nrm = jscale[2]
     if nrm == 0.0:
         nrm = 1.0
     A20 = J20 / nrm
@@ -2977,56 +3033,6 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     h2 = (ydd[2] - a2) / nrm
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
-    ok = not (abs(mu) < threshold or mu == 0.0)
-    if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
-        ai = active[2]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not math.isfinite(s):
-            ok = False
-        if policy == SATURATE:
-            if s > tau_max[2]:
-                s = tau_max[2]
-            elif s < -tau_max[2]:
-                s = -tau_max[2]
-        tau[2] = s
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -3043,6 +3049,56 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
+    ok = not (abs(mu) < threshold or mu == 0.0)
+    if ok:
+        ai = active[0]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[0]:
+                s = tau_max[0]
+            elif s < -tau_max[0]:
+                s = -tau_max[0]
+        tau[0] = s
+        ai = active[1]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[1]:
+                s = tau_max[1]
+            elif s < -tau_max[1]:
+                s = -tau_max[1]
+        tau[1] = s
+        ai = active[2]
+        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+        s += mm * x0
+        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+        s += mm * x1
+        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+        s += mm * x2
+        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
+            ok = False  # beyond the stated bound or not finite
+        if policy == SATURATE:
+            if s > tau_max[2]:
+                s = tau_max[2]
+            elif s < -tau_max[2]:
+                s = -tau_max[2]
+        tau[2] = s
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -3063,7 +3119,7 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, policy, threshold, dampi
     Jy[2, 1] = J21
     Jy[2, 2] = J22
     ay[2] = a2
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -3093,12 +3149,14 @@ def step_call_n3r3(F, I, t, q, qd):
         ydd_d[1] = 0.0
         ydd_d[2] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + 3]
-    mu, status = control_step_n3r3(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 3], F[o[_F_KV]:o[_F_KV] + 3], F[o[_F_KI]:o[_F_KI] + 3], F[o[_F_ZLIM]:o[_F_ZLIM] + 3], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+    mu, status = control_step_n3r3(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 3], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 3], F[o[_F_KV]:o[_F_KV] + 3], F[o[_F_KI]:o[_F_KI] + 3], F[o[_F_ZLIM]:o[_F_ZLIM] + 3], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
     F[o[_F_TPREV]] = t
     F[o[_F_MU]] = mu
     I[_I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1], tau[2],), mu
@@ -3122,9 +3180,11 @@ def law_call_n3r3(F, I, q, qd, ydd):
     base = 14
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n3r3(P, g, kinds, idx, active, passive, locked, I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n3r3(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 3], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
+    if status == TORQUE:
+        raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
     return (tau[0], tau[1], tau[2],), (qdd[0], qdd[1], qdd[2],), mu

@@ -175,14 +175,15 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.errors import DynamicSingularityError, NonFiniteError
+from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import NONFINITE, OK, SATURATE, coupling_law_kernel_n
+from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_kernel_n,
+                                    torque_bound_n)
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_KI, _F_KP, _F_KV,
-                                        _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV, _F_YD,
-                                        _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
+from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
+                                        _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
+                                        _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
                                         _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
                                         _YD, _YDD)
 
@@ -190,6 +191,9 @@ NONFINITE_MESSAGE = "the state is not finite (q or qd holds NaN or inf)"
 SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold under policy "
                     "'raise'; switch the controlled coordinate, plan around it, or choose "
                     "policy 'damped'")
+TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound (docs/method.md "
+                  "section 5) under policy 'raise'; plan around the near-singular posture or "
+                  "choose policy 'damped' or 'saturate'")
 
 '''
 
@@ -318,15 +322,15 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
 
     if pid:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-             f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy,"
-             " threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z,"
-             " t_prev, saturated, ws):",
+             f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale,"
+             " policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d,"
+             " ydd_d, z, t_prev, saturated, ws):",
              f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
              " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
     else:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-             f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, policy, threshold,"
-             " damping, tau_max, q, qd, ydd, ws):",
+             f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
+             " threshold, damping, tau_max, q, qd, ydd, ws):",
              f"    \"\"\"kernels.law.planar_law for n = {n}, r = {r} (coordinate kinds TIP_X,"
              " TIP_Y, JOINT, LINK); ydd (r,) given.\"\"\""]
     B = [f"{qs}, = {', '.join(f'q[{i}]' for i in R)}",
@@ -396,6 +400,8 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
         for j in R:
             B.append(f"nrm += J{k}{j} * J{k}{j}")
         B.append("nrm = math.sqrt(nrm)")
+        B.append(f"if nrm < jscale[{k}]:")
+        B.append(f"    nrm = jscale[{k}]")
         B.append("if nrm == 0.0:")
         B.append("    nrm = 1.0")
         for j in R:
@@ -405,22 +411,6 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
     B.append(f"mu, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
              f"{', '.join(f'h{i}' for i in R)})")
     B.append("tau = ws[base + _TAU]")
-    B.append("ok = not (abs(mu) < threshold or mu == 0.0)")
-    B.append("if ok:")
-    for k in range(r):
-        B.append(f"    ai = active[{k}]")
-        B.append("    " + _sel("s", "ai", n, lambda i: f"b{i}"))
-        for j in R:
-            B.append("    " + _sel("mm", "ai", n, lambda i, j=j: m(i, j)))
-            B.append(f"    s += mm * x{j}")
-        B.append("    if not math.isfinite(s):")
-        B.append("        ok = False")
-        B.append("    if policy == SATURATE:")
-        B.append(f"        if s > tau_max[{k}]:")
-        B.append(f"            s = tau_max[{k}]")
-        B.append(f"        elif s < -tau_max[{k}]:")
-        B.append(f"            s = -tau_max[{k}]")
-        B.append(f"    tau[{k}] = s")
     # what the rollout reads from ws: M (rows 0..n-1), b, the tip position
     for i in R:
         for j in R:
@@ -431,6 +421,22 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
     B.append("tp = ws[base + _TP]")
     B.append("tp[0] = tpx")
     B.append("tp[1] = tpy")
+    B.append("ok = not (abs(mu) < threshold or mu == 0.0)")
+    B.append("if ok:")
+    for k in range(r):
+        B.append(f"    ai = active[{k}]")
+        B.append("    " + _sel("s", "ai", n, lambda i: f"b{i}"))
+        for j in R:
+            B.append("    " + _sel("mm", "ai", n, lambda i, j=j: m(i, j)))
+            B.append(f"    s += mm * x{j}")
+        B.append(f"    if not abs(s) <= torque_bound_n({n}, ws[0:{n}], tau_max, {k}):")
+        B.append("        ok = False  # beyond the stated bound or not finite")
+        B.append("    if policy == SATURATE:")
+        B.append(f"        if s > tau_max[{k}]:")
+        B.append(f"            s = tau_max[{k}]")
+        B.append(f"        elif s < -tau_max[{k}]:")
+        B.append(f"            s = -tau_max[{k}]")
+        B.append(f"    tau[{k}] = s")
     B.append("if ok:")
     B.append("    qdd = ws[base + _QDD]")
     for i in R:
@@ -444,7 +450,7 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
             B.append(f"Jy[{k}, {j}] = J{k}{j}")
         B.append(f"ay[{k}] = a{k}")
     B.append(f"return coupling_law_kernel_n({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
-             " locked, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
+             " locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
              f" ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
     L += _ind(B)
     return "\n".join(L) + "\n"
@@ -486,7 +492,7 @@ def _call_template(n: int, r: int) -> str:
         "if I[_I_FF] == 0:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
         f"z = F[o[_F_Z]:o[_F_Z] + {r}]",
         f"mu, status = control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
-        " I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max,"
+        f" F[o[_F_JS]:o[_F_JS] + {r}], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max,"
         f" F[o[_F_KP]:o[_F_KP] + {r}], F[o[_F_KV]:o[_F_KV] + {r}], F[o[_F_KI]:o[_F_KI] + {r}],"
         f" F[o[_F_ZLIM]:o[_F_ZLIM] + {r}], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]],"
         " F[o[_F_SAT]] != 0.0, ws)",
@@ -495,6 +501,8 @@ def _call_template(n: int, r: int) -> str:
         "I[_I_STATUS] = status",
         "if status == NONFINITE:",
         "    raise NonFiniteError(NONFINITE_MESSAGE)",
+        "if status == TORQUE:",
+        "    raise UnboundedTorqueError(TORQUE_MESSAGE)",
         "if status != OK:",
         "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
         f"return ({tau}), mu"]
@@ -504,10 +512,13 @@ def _call_template(n: int, r: int) -> str:
           f"    \"\"\"The law (n = {n}, r = {r}) at (q, qd, ydd) on the packed controller (F, I):"
           " ((tau,) * r, (qdd,) * n, mu).\"\"\""]
     B = unpack + [
-        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, I[_I_POL],"
-        " F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)",
+        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
+        f" F[o[_F_JS]:o[_F_JS] + {r}], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q,"
+        " qd, ydd, ws)",
         "if status == NONFINITE:",
         "    raise NonFiniteError(NONFINITE_MESSAGE)",
+        "if status == TORQUE:",
+        "    raise UnboundedTorqueError(TORQUE_MESSAGE)",
         "if status != OK:",
         "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
         f"return ({tau}), ({qdd}), mu"]

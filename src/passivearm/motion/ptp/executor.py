@@ -165,8 +165,9 @@ class PTPController:
         M, b = _mass_bias(self.arm, q, qd)
         tau, qdd = np.empty(self.arm.actuation.r), np.empty(self.arm.n)
         mu, _ = coupling_law_kernel(M, b, Jy, ay, ydd, self._active, self._passive, locked,
-                                    self.policy.code, self.policy.threshold,
-                                    self.policy.damping, self._tmax, tau, qdd, *self._scratch)
+                                    np.zeros(Jy.shape[0]), self.policy.code,
+                                    self.policy.threshold, self.policy.damping, self._tmax,
+                                    tau, qdd, *self._scratch)
         return tau, qdd, float(mu)
 
     def _choice_measure(self, q, names, locked):

@@ -96,11 +96,14 @@ def _passive_measure(arm, q, j, coord_row=None):
     return _measure(M, np.array(rows), passive, locked)
 
 
-def _measure(M, Jy, passive, locked):
+def _measure(M, Jy, passive, locked, jscale=None):
+    """mu of [M_p; J_y] (passivearm.control.law); jscale: the rows' characteristic sizes
+    (default 0: unit rows, which for the joint-angle rows the planner uses is the same)."""
     n = M.shape[0]
     A, rhs = np.empty((n, n)), np.empty(n)
     z = np.zeros(Jy.shape[0])
-    build_stacked(M, np.zeros(n), Jy, z, z, passive, locked, A, rhs)
+    js = z if jscale is None else jscale
+    build_stacked(M, np.zeros(n), Jy, z, z, passive, locked, js, A, rhs)
     return float(solve_inplace(A, rhs))
 
 
