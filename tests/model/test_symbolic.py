@@ -14,6 +14,7 @@ mujoco = pytest.importorskip("mujoco")
 from passivearm.data.models import path  # noqa: E402
 from passivearm.errors import UnknownNameError, UnsupportedArmError  # noqa: E402
 from passivearm.model.base import Actuation, Arm  # noqa: E402
+from passivearm.model.friction import coulomb_friction  # noqa: E402  (the arms' own)
 from passivearm.model.mjcf import load_mjcf  # noqa: E402
 from passivearm.model.planar import PlanarArm, paper_arm  # noqa: E402
 from passivearm.model.symbolic import symbolic_arm  # noqa: E402
@@ -116,7 +117,7 @@ def _mjcf_reference(arm, q, qd, site):
     mujoco.mj_forward(m, d)
     M = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, M)
-    b = d.qfrc_bias - d.qfrc_passive + arm.friction * np.sign(qd)
+    b = d.qfrc_bias - d.qfrc_passive + coulomb_friction(qd, arm.friction, arm.friction_velocity)
     sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
     jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     mujoco.mj_jacSite(m, d, jp, jr, sid)
@@ -146,7 +147,7 @@ def _pin_reference(arm, q, qd, frame):
     M = np.array(pin.crba(model, data, pq))
     M = np.triu(M) + np.triu(M, 1).T + np.diag(arm.armature)
     b = np.array(pin.nonLinearEffects(model, data, pq, qd)) + arm.damping * qd \
-        + arm.friction * np.sign(qd)
+        + coulomb_friction(qd, arm.friction, arm.friction_velocity)
     fid = model.getFrameId(frame)
     rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     pin.forwardKinematics(model, data, pq, qd, np.zeros(model.nv))
