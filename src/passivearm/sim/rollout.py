@@ -53,6 +53,7 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
     planar_rollout_kernel,
     rollout_kernel_for,
 )
+from passivearm.kernels.straight import fast_rollout_kernel_for, use_generated
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import Simulator, control_steps, record_plan
@@ -60,6 +61,16 @@ from passivearm.sim.status import assess, default_settle_time
 
 #: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
 CHUNK = 20_000
+
+
+def kernel_for(n: int, r: int, kinds, generated: bool | None = None):
+    """The rollout kernel for (n joints, r coordinates of these kinds): the generated one
+    (:func:`passivearm.kernels.straight.fast_rollout_kernel_for`) where it covers them unless
+    ``generated`` is False, else the readable :func:`rollout_kernel_for`. ConfigError if
+    ``generated`` is True and it does not cover them."""
+    if use_generated(n, kinds, generated):
+        return fast_rollout_kernel_for(n, r)
+    return rollout_kernel_for(n)
 
 
 def controller_arrays(controller):
@@ -83,7 +94,8 @@ def controller_arrays(controller):
 
 
 def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
-            substeps: int = 1, locked=None, band: float | None = None, meta=None):
+            substeps: int = 1, locked=None, band: float | None = None, meta=None,
+            generated: bool | None = None):
     """Compiled :func:`~passivearm.sim.simulate.simulate` of a CouplingController on its own
     (planar) arm: the same :class:`~passivearm.sim.result.SimResult` (module doc).
 
@@ -95,6 +107,10 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     locked : joints locked throughout (their brakes engage at t = 0 with the impact).
     band : settling band for the metrics, units of y (default: 2 % of the step, see the
         module doc).
+    generated : run the straight-line kernels generated from the symbolic model
+        (:mod:`passivearm.kernels.straight`; n = 2, 3 and tip x/y, joint or link-angle
+        coordinates) - the default where they cover the controller; False: the readable
+        kernels (the reference, the same numbers to rounding).
 
     Returns
     -------
@@ -119,7 +135,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     band = -1.0 if band is None else float(band)
     pol = controller.policy
     ws = workspace(n, r)
-    kernel = rollout_kernel_for(n)
+    kernel = kernel_for(n, r, plan.kinds, generated)
     args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
             measure_scales(controller.coords), pol.code, pol.threshold, pol.damping,
             arm.actuation.torque_limit_array, kp, kv, ki, zlim, bool(controller.feedforward),
@@ -179,4 +195,5 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
 
 
 __all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "SPECIALISED_N", "controller_arrays",
+           "kernel_for",
            "planar_rollout_kernel", "rollout", "rollout_kernel_for"]

@@ -1,0 +1,111 @@
+"""The closed-loop rollouts on the generated straight-line kernels (kernels/generated).
+
+The same loop as :mod:`passivearm.kernels.rollout` (its one source,
+``_planar_rollout_kernel``, copied with other globals), whose control period and RK4 step are
+the generated ones for n joints and r controlled coordinates
+(``generated.planar.control_step_n<n>r<r>``, ``rk4_first_n<n>``): M and b need only the
+sines and cosines of the relative angles, the stacked law and the brake-constrained
+dynamics are solved in closed form, and every case the straight-line law does not take
+(|mu| below the threshold, a torque beyond the bound) runs the readable law kernel. The
+numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 1e-12).
+
+    fast_rollout_kernel_for(n, r)   one run (planar_rollout_kernel's signature)
+    fast_range_kernel_for(n, r)     rollouts lo..hi of a batch (serial)
+    fast_batch_kernel_for(n, r)     a batch over the cores (rollout_batch_kernel's signature)
+    generated_for(n, kinds)         True if the generated kernels cover (n, coordinate kinds)
+    use_generated(n, kinds, flag)   the choice of the fast paths (flag None: where covered)
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.errors import ConfigError
+from passivearm.kernels import rollout as _ro
+from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.generated import planar as _gen
+from passivearm.kernels.planar import JOINT, LINK, TIP_X, TIP_Y
+
+#: joint counts with generated kernels
+GENERATED_N = (2, 3)
+#: coordinate kinds the generated control period evaluates
+GENERATED_KINDS = (TIP_X, TIP_Y, JOINT, LINK)
+
+_ROLLOUT = {}
+_RANGE = {}
+_BATCH = {}
+
+
+def generated_for(n: int, kinds) -> bool:
+    """True if the generated kernels cover n joints and these coordinate kinds."""
+    return n in GENERATED_N and all(int(k) in GENERATED_KINDS for k in kinds)
+
+
+def use_generated(n: int, kinds, generated: bool | None = None) -> bool:
+    """Whether a fast path runs the generated kernels: where they cover (n, kinds), unless
+    ``generated`` is False; :class:`~passivearm.errors.ConfigError` if it is True and they
+    do not cover them."""
+    covered = generated_for(n, kinds)
+    if generated and not covered:
+        raise ConfigError("the generated kernels cover planar arms with 2 or 3 joints and tip "
+                          "x/y, joint or link-angle coordinates; pass generated=None or False")
+    return covered and generated is not False
+
+
+def fast_rollout_kernel_for(n: int, r: int):
+    """planar_rollout_kernel on the generated control period and RK4 of (n, r)."""
+    k = _ROLLOUT.get((n, r))
+    if k is None:
+        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(
+            _ro._planar_rollout_kernel, f"generated_rollout_n{n}r{r}", NJ=n,
+            _CONTROL_STEP=getattr(_gen, f"control_step_n{n}r{r}"),
+            _RK4_FIRST=getattr(_gen, f"rk4_first_n{n}")))
+    return k
+
+
+def fast_range_kernel_for(n: int, r: int):
+    """_rollout_range (rollouts lo..hi, serial) on :func:`fast_rollout_kernel_for`."""
+    k = _RANGE.get((n, r))
+    if k is None:
+        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(
+            _ro._rollout_range_py, f"generated_range_n{n}r{r}",
+            _ROLLOUT_KERNEL=fast_rollout_kernel_for(n, r)))
+    return k
+
+
+def fast_batch_kernel_for(n: int, r: int):
+    """rollout_batch_kernel (chunks over the cores) on :func:`fast_range_kernel_for`."""
+    k = _BATCH.get((n, r))
+    if k is None:
+        k = _BATCH[(n, r)] = njit(cache=True, parallel=True, error_model="numpy")(
+            copy_with_globals(
+            _ro.rollout_batch_kernel_py, f"generated_batch_n{n}r{r}",
+            _rollout_range=fast_range_kernel_for(n, r)))
+    return k
+
+
+def _grid_kernel_py(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, nch):
+    """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into nch chunks."""
+    m = q2.shape[0]
+    for c in prange(nch):
+        _GRID_ROWS(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2,  # noqa: F821
+                   qrest, out, c * m // nch, (c + 1) * m // nch)
+
+
+_GRID = {}
+
+
+def fast_grid_kernels_for(n: int, r: int):
+    """(rows kernel, parallel kernel) of the joint grid on the generated
+    ``grid_rows_n<n>r<r>``: rows(P, kinds, idx, passive, locked, jscale, q1, sin q1, cos q1,
+    q2, qrest, out, j0, j1) and par(..., out, nchunks)."""
+    k = _GRID.get((n, r))
+    if k is None:
+        rows = getattr(_gen, f"grid_rows_n{n}r{r}")
+        par = njit(cache=True, parallel=True, error_model="numpy")(copy_with_globals(
+            _grid_kernel_py, f"generated_grid_n{n}r{r}", _GRID_ROWS=rows))
+        k = _GRID[(n, r)] = (rows, par)
+    return k
