@@ -5,8 +5,8 @@ function changes, not when a kernel it calls (and inlines) changes in another fi
 edit to, say, ``kernels/planar.py`` would leave a stale rollout kernel in the cache. Importing
 this module first (every kernel module does; ``passivearm.kernels`` imports it) points
 ``numba.config.CACHE_DIR`` at ``<user cache>/passivearm-numba/<hash of all kernel sources>``
-(:data:`KERNEL_SOURCES`: every module of this package, kernels/generated included), so any edit to any kernel source
-starts a fresh cache. ``PASSIVEARM_NUMBA_CACHE`` replaces ``<user cache>/passivearm-numba``
+(:data:`KERNEL_SOURCES`: every module of this package, kernels/generated included), so any
+edit to any kernel source starts a fresh cache. ``PASSIVEARM_NUMBA_CACHE`` replaces ``<user cache>/passivearm-numba``
 (the hash directory goes under it); an explicit ``NUMBA_CACHE_DIR`` is used as it is.
 
 **No silent compilation.** The first call of a kernel on a machine compiles it (seconds to a
