@@ -7,7 +7,8 @@ this module first (every kernel module does; ``passivearm.kernels`` imports it) 
 ``numba.config.CACHE_DIR`` at ``<user cache>/passivearm-numba/<hash of all kernel sources>``
 (:data:`KERNEL_SOURCES`: every module of this package, kernels/generated included), so any
 edit to any kernel source starts a fresh cache. ``PASSIVEARM_NUMBA_CACHE`` replaces
-``<user cache>/passivearm-numba`` (the hash directory goes under it); an explicit ``NUMBA_CACHE_DIR`` is used as it is.
+``<user cache>/passivearm-numba`` (the hash directory goes under it);
+an explicit ``NUMBA_CACHE_DIR`` is used as it is.
 
 **No silent compilation.** The first call of a kernel on a machine compiles it (seconds to a
 minute for a group); later runs load it from the cache. A listener on numba's
