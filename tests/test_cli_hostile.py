@@ -181,7 +181,7 @@ def test_an_old_directory_without_manifest_is_cleaned_by_its_summary(tmp_path):
     out.mkdir()
     (out / "old.csv").write_text("x")
     (out / "summary.json").write_text(json.dumps({"files": ["old.csv", "summary.json"]}))
-    from passivearm.scenario import _previous_files
+    from passivearm.scenario.run import _previous_files
 
     with OutputSet(out, previous=_previous_files) as s:
         (s.stage / "new.csv").write_text("y")
