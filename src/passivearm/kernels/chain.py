@@ -26,6 +26,7 @@ import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.dynamics import _rk4_body_n, constrained_qdd_n
 from passivearm.kernels.law import NONFINITE, OK, coupling_law_kernel_n
+from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
 
@@ -98,20 +99,9 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
         T_mu[k] = mu
         if status != OK:
             break
-        sat = False
-        for i in range(n):
-            tau_full[i] = 0.0
+        saturated = clip_torque(tau, tau_max, active, tau_full)
         for i in range(r):
-            c = tau[i]
-            if c > tau_max[i]:
-                c = tau_max[i]
-                sat = True
-            elif c < -tau_max[i]:
-                c = -tau_max[i]
-                sat = True
-            tau[i] = c
-            tau_full[active[i]] = c
-        saturated = sat
+            tau[i] = tau_full[active[i]]
         for i in range(n):
             T_q[k, i] = q[i]
             T_qd[k, i] = qd[i]
