@@ -15,7 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from passivearm.errors import ActuationError, InputError
+from passivearm.errors import ActuationError, InputError, NonFiniteError
 from passivearm.kernels.limits import clip_torque
 
 
@@ -61,6 +61,7 @@ class EngineBase:
 
     arm: Any
     _tmax: np.ndarray
+    t: float
 
     def _lock_mask(self, locked) -> np.ndarray:
         n = self.arm.n
@@ -83,6 +84,17 @@ class EngineBase:
         """tau (r,) N m clipped to the torque limits, and whether it was (the compiled
         rollouts' clip, :func:`passivearm.kernels.limits.clip_torque`)."""
         return clip_torques(tau, self._tmax)
+
+    def checked_torque(self, tau) -> np.ndarray:
+        """tau (r,) N m as every engine's step holds it: :class:`ActuationError` for another
+        shape, :class:`NonFiniteError` for NaN/inf, then clipped (:meth:`clip`)."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != self._tmax.shape:
+            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
+                                 f"{self._tmax.size} motors")
+        if not np.all(np.isfinite(tau)):
+            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
+        return self.clip(tau)[0]
 
 
 def clip_torques(tau, tau_max) -> tuple[np.ndarray, bool]:

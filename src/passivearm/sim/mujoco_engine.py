@@ -273,12 +273,7 @@ class MujocoSimulator(EngineBase):
         """Hold motor torques tau (r,) N m (clipped) for one control period on MuJoCo;
         (q, qd) after."""
         tau = np.asarray(tau, dtype=float)
-        if tau.shape != (self._active.size,):
-            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
-                                 f"{self._active.size} motors")
-        if not np.all(np.isfinite(tau)):
-            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
-        tau, _ = self.clip(tau)
+        tau = self.checked_torque(tau)
         d = self.data
         d.qfrc_applied[:] = 0.0
         if self.drive == "applied":

@@ -298,12 +298,7 @@ class Simulator(EngineBase):
             if st == 2:
                 raise NonFiniteError(_diverged(self.t))
             return self.q, self.qd
-        if tau.shape != (self._active.size,):
-            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
-                                 f"{self._active.size} motors")
-        if not np.all(np.isfinite(tau)):
-            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
-        tau, _ = self.clip(tau)
+        tau = self.checked_torque(tau)
         self._tau_full[:] = 0.0
         self._tau_full[self._active] = tau
         h = self.dt_control / self.substeps
@@ -320,12 +315,7 @@ class Simulator(EngineBase):
 
 
     def _step_effects(self, tau, delay):
-        if tau.shape != (self._active.size,):
-            raise ActuationError(f"torque has shape {tau.shape}; the arm has "
-                                 f"{self._active.size} motors")
-        if not np.all(np.isfinite(tau)):
-            raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
-        tau, _ = self.clip(tau)
+        tau = self.checked_torque(tau)
         p = self._plant
         if not (0.0 <= delay < self.dt_control):
             raise ConfigError(f"jitter delay {delay:g} s must lie in [0, dt_control)")
