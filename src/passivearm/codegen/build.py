@@ -41,6 +41,12 @@ def notice_no_compiler(what: str) -> None:
           file=sys.stderr)
 
 
+def cache_dir() -> Path:
+    """Where compiled controllers are cached (one directory per hash of their sources):
+    ``$PASSIVEARM_C_CACHE``, else ``~/.cache/passivearm-c``."""
+    return Path(os.environ.get("PASSIVEARM_C_CACHE", Path.home() / ".cache" / "passivearm-c"))
+
+
 def _run(cmd, cwd):
     res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=300)
     if res.returncode != 0:
@@ -73,8 +79,7 @@ def shared_library(directory, source: str) -> Path:
     text = (directory / source).read_bytes()
     header = (directory / (Path(source).stem + ".h")).read_bytes()
     key = hashlib.sha256(text + header + cc.encode()).hexdigest()[:20]
-    cache = Path(os.environ.get("PASSIVEARM_C_CACHE",
-                                Path.home() / ".cache" / "passivearm-c")) / key
+    cache = cache_dir() / key
     lib = cache / (Path(source).stem + ".so")
     if lib.is_file():
         return lib

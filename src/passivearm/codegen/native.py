@@ -1,0 +1,153 @@
+"""The exported C controller as a CPython extension: the C backend of
+:class:`~passivearm.control.compiled.CompiledLaw` and
+:class:`~passivearm.control.compiled.CompiledStep` (docs/codegen.md, docs/performance.md).
+
+    ext = native_module(controller)        # built once per controller text, then cached
+    tau, qdd, mu = ext.law(state, q, qd, ydd)      # <prefix>_law
+    tau, mu = ext.step(state, t, q, qd)            # <prefix>_step before the motor clip
+
+The controller is rendered as the exported double-precision C (:func:`export.render`, prefix
+``pa``), and a small extension (:data:`templates.PYEXT`, METH_FASTCALL functions) that
+``#include``\\ s it is compiled into one shared library, cached by the hash of its text, the
+compiler, the flags and the Python headers under :func:`build.cache_dir`
+(``~/.cache/passivearm-c``) like :func:`build.shared_library`, and loaded with importlib. All
+the controller's state is the caller's ``state`` buffer (float64: z [r], t_prev (NaN before
+the first call), saturated, mu, locked [n]; :data:`STATE_LAYOUT`), so objects never share it.
+
+Needs a C compiler (:func:`build.compiler`), the Python headers (``Python.h``) and CasADi (the
+``codegen`` extra, to generate the model's C); :class:`~passivearm.codegen.build.CompilerError`
+or :class:`~passivearm.errors.MissingDependencyError` says which is missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import json
+import os
+import shutil
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+from string import Template
+
+import numpy as np
+
+from passivearm.codegen import templates as T
+from passivearm.codegen.build import CompilerError, _run, cache_dir, compiler
+
+#: the extension's module name (PyInit_<name>); one file per controller text
+MODULE = "_passivearm_native"
+#: flags of the extension build: the exported C's optimisation, no FMA contraction (the
+#: numbers of the strict -std=c99 build), position-independent
+FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-Wall", "-Wextra")
+#: the state buffer's float64 slots: name -> (offset, length) as functions of (n, r)
+STATE_LAYOUT = {"z": lambda n, r: (0, r), "t_prev": lambda n, r: (r, 1),
+                "saturated": lambda n, r: (r + 1, 1), "mu": lambda n, r: (r + 2, 1),
+                "locked": lambda n, r: (r + 3, n)}
+
+_loaded: dict[str, object] = {}
+
+
+def state_size(n: int, r: int) -> int:
+    """float64 slots of the state buffer."""
+    return r + 3 + n
+
+
+def python_headers() -> Path:
+    """The directory holding ``Python.h``; :class:`CompilerError` if it is not installed."""
+    inc = Path(sysconfig.get_paths()["include"])
+    if not (inc / "Python.h").is_file():
+        raise CompilerError(f"Python.h not found in {inc}: install the Python development "
+                            "headers (e.g. apt-get install python3-dev)")
+    return inc
+
+
+def _numpy_headers() -> str | None:
+    """numpy's C headers (numpy arrays are then read without the buffer protocol), or None."""
+    inc = np.get_include()
+    return inc if (Path(inc) / "numpy" / "arrayobject.h").is_file() else None
+
+
+def _c_string(text: str) -> str:
+    return json.dumps(text, ensure_ascii=True)
+
+
+def extension_source(controller, prefix: str = "pa") -> dict[str, str]:
+    """{file name: text}: the exported ``<prefix>.h``, ``<prefix>.c`` and the extension."""
+    from passivearm._version import __version__
+    from passivearm.codegen.export import render
+    from passivearm.kernels.generated.planar import (
+        NONFINITE_MESSAGE,
+        SINGULAR_MESSAGE,
+        TORQUE_MESSAGE,
+    )
+
+    files = render(controller, prefix, "double")
+    files[f"{MODULE}.c"] = Template(T.PYEXT).substitute(
+        P=prefix, PU=prefix.upper(), MODULE=MODULE, VERSION=__version__,
+        MSG_NONFINITE=_c_string(NONFINITE_MESSAGE), MSG_SINGULAR=_c_string(SINGULAR_MESSAGE),
+        MSG_TORQUE=_c_string(TORQUE_MESSAGE),
+        MSG_YDD=_c_string("the commanded acceleration is not finite (ydd holds NaN or inf)"))
+    return files
+
+
+def _load(path: Path):
+    key = str(path)
+    mod = _loaded.get(key)
+    if mod is None:
+        loader = importlib.machinery.ExtensionFileLoader(MODULE, key)
+        spec = importlib.util.spec_from_file_location(MODULE, key, loader=loader)
+        if spec is None:  # pragma: no cover - a file ExtensionFileLoader accepts
+            raise CompilerError(f"cannot load {path}")
+        mod = importlib.util.module_from_spec(spec)
+        loader.exec_module(mod)
+        _loaded[key] = mod
+    return mod
+
+
+def native_module(controller):
+    """The compiled extension of ``controller`` (a module with ``law``, ``step``, ``N``,
+    ``R``, ``STATE_SIZE``): built on first use (a one-line notice), then loaded from the
+    cache. :class:`CompilerError` without a C compiler or Python.h, or if the build fails;
+    :class:`~passivearm.errors.MissingDependencyError` without CasADi."""
+    cc = compiler()
+    if cc is None:
+        raise CompilerError("no C compiler found (cc, gcc, clang or $CC)")
+    inc = python_headers()
+    files = extension_source(controller)
+    includes = ["-I", str(inc)]
+    np_inc = _numpy_headers()
+    if np_inc is not None:
+        includes += ["-DPA_WITH_NUMPY", "-I", np_inc]
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    h = hashlib.sha256()
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
+    h.update("\0".join((cc, suffix, sys.version, np.__version__, *includes, *FLAGS)).encode())
+    cache = cache_dir() / f"ext-{h.hexdigest()[:20]}"
+    lib = cache / f"{MODULE}{suffix}"
+    if not lib.is_file():
+        from passivearm.kernels.cache import notice
+
+        cache.mkdir(parents=True, exist_ok=True)
+        notice(f"building the C backend of CompiledLaw/CompiledStep with {Path(cc).name} "
+               f"(once per controller; cached in {cache})")
+        work = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
+        try:
+            for name, text in files.items():
+                (work / name).write_text(text)
+            link = ["-shared"]
+            if sys.platform == "darwin":
+                link = ["-bundle", "-undefined", "dynamic_lookup"]
+            tmp = work / lib.name
+            _run([cc, *FLAGS, *link, *includes, "-I", str(work), f"{MODULE}.c",
+                  "-o", str(tmp), "-lm"], work)
+            for name in files:  # the sources beside the library, for reading
+                os.replace(work / name, cache / name)
+            os.replace(tmp, lib)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    return _load(lib)
