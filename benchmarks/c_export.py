@@ -5,7 +5,8 @@ The paper's arm, y controlled, Step reference, eq (9) with the integral, the sta
 harness (written here) calls ``pa_step`` on 1024 precomputed regular states in blocks of
 1000 calls and reports ns per step (median and p99 over blocks, wall clock and thread CPU
 time), and the same for ``pa_model`` alone (M, b, y: the generated straight-line part with
-its two sine/cosine pairs) and for a bare sin + cos pair (the libm floor). Beside it, in the
+its two sine/cosine pairs), for a bare sin + cos pair (the libm floor) and, on request, for
+``pa_law`` (the stacked law given ydd; section ``compiled``). Beside it, in the
 same run: the compiled Python step (``FastPlanarStep.step``, numba) on the same state.
 Compiled with ``cc -std=c99 -O2``; the figures depend on the machine's load (reported).
 """
@@ -37,7 +38,8 @@ static int cmp(const void *a, const void *b) {
     double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y);
 }
 int main(int argc, char **argv) {
-    int blocks = argc > 1 ? atoi(argv[1]) : 2000, mode, i, k, s = 0;
+    int blocks = argc > 1 ? atoi(argv[1]) : 2000, modes = argc > 2 && atoi(argv[2]) ? 4 : 3;
+    int mode, i, k, s = 0;
     double *w = malloc(sizeof(double) * blocks), *c = malloc(sizeof(double) * blocks);
     volatile pa_real sink = 0;
     pa_memory mem;
@@ -45,7 +47,7 @@ int main(int argc, char **argv) {
     for (i = 0; i < NS; ++i) for (k = 0; k < PA_N; ++k)
         if (fscanf(f, "%lf %lf", &Q[i][k], &QD[i][k]) != 2) return 3;
     fclose(f);
-    for (mode = 0; mode < 3; ++mode) {
+    for (mode = 0; mode < modes; ++mode) {
         pa_reset(&mem);
         for (k = 0; k < blocks; ++k) {
             double w0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_THREAD_CPUTIME_ID);
@@ -57,8 +59,12 @@ int main(int argc, char **argv) {
                 } else if (mode == 1) {
                     pa_model(Q[s], QD[s], M, b, y);
                     sink += M[1] + b[0] + y[0];
-                } else {
+                } else if (mode == 2) {
                     sink += sin(Q[s][0]) * cos(Q[s][0]);
+                } else {
+                    pa_real ydd[PA_R] = {1.5}, qdd[PA_N];
+                    pa_law(Q[s], QD[s], NULL, ydd, tau, qdd, &mu);
+                    sink += tau[0] + qdd[0];
                 }
             }
             w[k] = (now(CLOCK_MONOTONIC) - w0) / BLOCK;
@@ -74,8 +80,9 @@ int main(int argc, char **argv) {
 """
 
 
-def run_c_bench(blocks: int = 2000) -> dict:
-    """{"step"|"model"|"sincos": {wall_p50, wall_p99, cpu_p50, cpu_p99} ns per call}."""
+def run_c_bench(blocks: int = 2000, law: bool = False) -> dict:
+    """{"step"|"model"|"sincos"|"law": {wall_p50, wall_p99, cpu_p50, cpu_p99} ns per call}
+    (``pa_law``: the stacked law given ydd = 1.5 m/s^2; its block only when ``law``)."""
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.codegen import export_c
     from passivearm.codegen.build import compiler
@@ -98,13 +105,14 @@ def run_c_bench(blocks: int = 2000) -> dict:
         (out / "bench.c").write_text(HARNESS)
         subprocess.run([cc, "-std=c99", "-O2", "-o", "bench", "bench.c", "pa.c", "-lm"],
                        cwd=out, check=True)
-        text = subprocess.run(["./bench", str(blocks)], cwd=out, capture_output=True,
+        text = subprocess.run(["./bench", str(blocks), "1" if law else "0"], cwd=out,
+                              capture_output=True,
                               text=True, check=True, timeout=600).stdout
     res = {}
     for line in text.split("\n"):
         if line.strip():
             mode, wp50, wp99, cp50, cp99 = line.split()
-            res[("step", "model", "sincos")[int(mode)]] = dict(
+            res[("step", "model", "sincos", "law")[int(mode)]] = dict(
                 wall_p50=float(wp50), wall_p99=float(wp99), cpu_p50=float(cp50),
                 cpu_p99=float(cp99))
     return res

@@ -20,15 +20,21 @@ def _load() -> str:
 
 
 def bench_compiled(tab, reps: int, res: dict):
-    """The law given (q, qd, ydd) and the whole controller step from Python."""
+    """The law given (q, qd, ydd) and the whole controller step from Python: the default
+    backend (the exported C in a CPython extension, where a compiler is found) and the numba
+    backend side by side with a plain-Python-float law (the floor of Python code), p50 and
+    p99; and the exported C's own pa_law / pa_step measured in C (benchmarks/c_export.py)."""
+    from benchmarks.c_export import run_c_bench
     from benchmarks.reference_closed_form import python_law_y
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.control import coupling_law
 
-    print(f"single calls from Python on the generated kernels ({_load()})")
+    print(f"single calls from Python: the C and numba backends ({_load()})")
     arm = paper_arm()
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
     law, step, fast = ctrl.compiled_law(), ctrl.compiled_step(), ctrl.fast()
+    nlaw, nstep = ctrl.compiled_law(backend="numba"), ctrl.compiled_step(backend="numba")
+    default = law.backend
     q = arm.inverse_kinematics(0.4, 0.0)
     qd = np.array([0.3, -0.2])
     ydd = np.array([1.5])
@@ -45,39 +51,64 @@ def bench_compiled(tab, reps: int, res: dict):
     tau_p, mu_p = python_law_y(q0, q1, qd0, qd1, y0)
     ref = readable()
     agree = {"compiled_law_vs_readable": abs(tau[0] - ref.tau[0]),
+             "numba_law_vs_readable": abs(nlaw(q, qd, ydd)[0][0] - ref.tau[0]),
              "python_law_vs_readable": abs(tau_p - ref.tau[0]),
              "measure": abs(mu - ref.measure) + abs(mu_p - ref.measure)}
-    step.reset()
-    fast.reset()
-    agree["compiled_step_vs_fast_step"] = abs(step(0.0, q, qd)[0][0] - fast.step(0.0, q, qd)[0])
+    for s_ in (step, nstep, fast):
+        s_.reset()
+    f0 = fast.step(0.0, q, qd)[0]
+    agree["compiled_step_vs_fast_step"] = abs(step(0.0, q, qd)[0][0] - f0)
+    agree["numba_step_vs_fast_step"] = abs(nstep(0.0, q, qd)[0][0] - f0)
     assert max(agree.values()) < 1e-9, agree
     res["compiled_agreement"] = agree
+    res["compiled_backend"] = default
     t = 0.01
+    names = {"law": f"CompiledLaw law(q, qd, ydd), default backend ({default})",
+             "nlaw": "CompiledLaw law(q, qd, ydd), numba backend",
+             "py": "plain-Python-float law (floats in, floats out)",
+             "step": f"CompiledStep step(t, q, qd), default backend ({default})",
+             "nstep": "CompiledStep step(t, q, qd), numba backend"}
     r = {
-        "CompiledLaw law(q, qd, ydd)": per_call(lambda: law(q, qd, ydd), reps=reps),
-        "plain-Python-float law (floats in, floats out)":
-            per_call(lambda: python_law_y(q0, q1, qd0, qd1, y0), reps=reps),
+        names["law"]: per_call(lambda: law(q, qd, ydd), reps=reps),
+        names["nlaw"]: per_call(lambda: nlaw(q, qd, ydd), reps=reps),
+        names["py"]: per_call(lambda: python_law_y(q0, q1, qd0, qd1, y0), reps=reps),
         "readable law (mass_and_bias + evaluate + coupling_law)":
             per_call(readable, reps=reps // 8),
-        "CompiledStep step(t, q, qd)": per_call(lambda: step(t, q, qd), reps=reps),
+        names["step"]: per_call(lambda: step(t, q, qd), reps=reps),
+        names["nstep"]: per_call(lambda: nstep(t, q, qd), reps=reps),
         "FastPlanarStep.step (controller.fast())": per_call(lambda: fast.step(t, q, qd),
                                                             reps=reps),
+        "empty call (lambda: None), the timing floor": per_call(lambda: None, reps=reps),
     }
     res["compiled"] = r
     res["compiled_load"] = os.getloadavg()
     for name, v in r.items():
         tab.add("compiled", f"{name} p50", v["p50_ns"] / 1e3, "us")
         tab.add("compiled", f"{name} p99", v["p99_ns"] / 1e3, "us")
-    lp = r["CompiledLaw law(q, qd, ydd)"]["p50_ns"]
-    sp = r["CompiledStep step(t, q, qd)"]["p50_ns"]
-    tab.add("compiled", "law from Python p50 <= 0.5 us", lp / 1e3, "us", target="<= 0.5",
-            met=lp <= 500)
-    tab.add("compiled", "controller step from Python p50 <= 0.5 us", sp / 1e3, "us",
-            target="<= 0.5", met=sp <= 500)
-    tab.add("compiled", "CompiledLaw / plain-Python-float law (p50)",
-            lp / r["plain-Python-float law (floats in, floats out)"]["p50_ns"], "x")
-    tab.add("compiled", "FastPlanarStep / CompiledStep (p50)",
+    lp = r[names["law"]]["p50_ns"]
+    sp = r[names["step"]]["p50_ns"]
+    tab.add("compiled", f"law from Python p50 <= 0.5 us ({default})", lp / 1e3, "us",
+            target="<= 0.5", met=lp <= 500)
+    tab.add("compiled", f"controller step from Python p50 <= 0.5 us ({default})", sp / 1e3,
+            "us", target="<= 0.5", met=sp <= 500)
+    tab.add("compiled", "numba backend / default backend, law (p50)",
+            r[names["nlaw"]]["p50_ns"] / lp, "x")
+    tab.add("compiled", "numba backend / default backend, step (p50)",
+            r[names["nstep"]]["p50_ns"] / sp, "x")
+    tab.add("compiled", "CompiledLaw (default) / plain-Python-float law (p50)",
+            lp / r[names["py"]]["p50_ns"], "x")
+    tab.add("compiled", "FastPlanarStep / CompiledStep (default) (p50)",
             r["FastPlanarStep.step (controller.fast())"]["p50_ns"] / sp, "x")
+    # the same controller's C measured in C: what the Python call adds
+    c = run_c_bench(100, law=True)
+    res["compiled_in_c"] = c
+    if c:
+        for k, label in (("law", "pa_law"), ("step", "pa_step")):
+            tab.add("compiled", f"{label} measured in C (torque limit 40 N m), wall p50",
+                    c[k]["wall_p50"], "ns")
+            tab.add("compiled", f"{label} measured in C, wall p99 (of 1000-call blocks)",
+                    c[k]["wall_p99"], "ns")
+    print(f"  ({_load()} at the end)")
 
 
 def bench_generated(tab, quick: bool, res: dict):

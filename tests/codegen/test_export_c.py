@@ -138,6 +138,72 @@ def compare(ctrl, count, seed=0, precision="double"):
     return worst
 
 
+def compare_law(ctrl, count, seed=0):
+    """Largest relative difference of ``pa_law`` (the law given ydd) from the Python
+    coupling_law over random states, brakes and commanded accelerations; status must
+    agree, and tau, qdd are zero where it is not OK."""
+    from passivearm.control import coupling_law
+    from passivearm.control.law import measure_scales
+
+    cc = CController(ctrl)
+    arm = ctrl.arm
+    worst = 0.0
+    rng = np.random.default_rng(seed + 100)
+    for _, q, qd, _, _, _, lk in _states(ctrl, count, seed):
+        ydd = rng.normal(0.0, 5.0, ctrl.r)
+        M, b = arm.mass_and_bias(q, qd)
+        _, Jy, ay = ctrl.coords.evaluate(q, qd)
+        try:
+            out = coupling_law(M, b, Jy, ay, ydd, passive=arm.actuation.passive, locked=lk,
+                               policy=ctrl.policy,
+                               torque_limit=arm.actuation.torque_limit_array,
+                               row_scale=measure_scales(ctrl.coords))
+            status, mu = 0, out.measure
+        except UnboundedTorqueError as e:
+            status, mu = 3, e.measure
+        except DynamicSingularityError as e:
+            status, mu = 1, e.measure
+        got, tau_c, qdd_c, mu_c = cc.law_raw(q, qd, ydd, lk)
+        assert got == status, (q, qd, ydd, mu, mu_c)
+        assert abs(mu_c - mu) <= 1e-12
+        if status:
+            assert np.all(tau_c == 0.0) and np.all(qdd_c == 0.0)
+            continue
+        scale = _torque_scale(ctrl, q, qd, out.tau)
+        # qdd compared as the generalized force M (qdd_c - qdd) against the size of the
+        # torque terms (as tau): its rounding follows the terms' cancellations (b, Jdot qd)
+        # and the condition of the stacked rows, not |qdd|
+        worst = max(worst, np.max(np.abs(tau_c - out.tau)) / scale,
+                    np.max(np.abs(M @ (qdd_c - out.qdd))) / scale * max(abs(mu), 1e-3))
+    return worst
+
+
+@needs_cc
+def test_law_entry_point_equals_python_on_ten_thousand_states():
+    for policy in ("raise", "damped", "saturate"):
+        assert compare_law(paper(policy), 10000 if policy == "raise" else 2000,
+                           seed=4) <= 1e-12
+
+
+@needs_cc
+@pytest.mark.parametrize("case", ["planar3-tanh-ramp", "paper-theta", "planar3-r-external",
+                                  "mjcf3"])
+def test_law_entry_point_equals_python_on_other_arms(case):
+    assert compare_law(CASES[case](), 400, seed=5) <= 1e-12
+
+
+@needs_cc
+def test_law_entry_point_refuses_non_finite_input():
+    cc = CController(paper("damped"))
+    q = np.array([0.3, 1.0])
+    for args in ((q, [0.0, np.nan], [1.0]), (q, [0.0, 0.0], [np.inf]),
+                 ([np.nan, 0.0], [0.0, 0.0], [1.0])):
+        st, tau, qdd, mu = cc.law_raw(*args)
+        assert st == 2 and np.all(tau == 0) and np.all(qdd == 0) and mu == 0.0
+    st, tau, qdd, mu = cc.law_raw(q, [0.0, 0.0], [1e300])  # overflow: damped, still finite
+    assert np.all(np.isfinite(tau)) and np.all(np.isfinite(qdd)) and math.isfinite(mu)
+
+
 @needs_cc
 def test_paper_arm_equals_python_on_ten_thousand_states():
     for policy in ("raise", "damped"):

@@ -1,6 +1,9 @@
-"""CompiledStep and CompiledLaw (the generated straight-line kernels, called from Python) give
-the readable API's numbers to 1e-12 on random states, including the cases the straight-line
-law hands to the readable law kernel (below the threshold, damped policy, locked brakes)."""
+"""CompiledStep and CompiledLaw give the readable API's numbers to 1e-12 on random states on
+both backends (the exported C in a CPython extension, and the generated straight-line numba
+kernels), including the cases the straight-line law hands to the readable law kernel (below
+the threshold, damped policy, locked brakes); results are fresh values, bad input raises the
+specific error, objects keep separate memory, and without a C compiler "auto" falls back to
+numba with a notice."""
 
 import numpy as np
 import pytest
@@ -17,10 +20,33 @@ from passivearm.control import (
 )
 from passivearm.control.compiled import CompiledLaw, CompiledStep
 from passivearm.control.law import measure_scales
-from passivearm.errors import ConfigError, DynamicSingularityError, NonFiniteError
+from passivearm.errors import (
+    ConfigError,
+    DynamicSingularityError,
+    InputError,
+    NonFiniteError,
+    UnboundedTorqueError,
+)
 from passivearm.model.planar import PlanarArm, paper_arm
 
 RTOL = 1e-12
+
+
+def _c_available():
+    import importlib.util
+    import sysconfig
+    from pathlib import Path
+
+    from passivearm.codegen.build import compiler
+
+    return (compiler() is not None and importlib.util.find_spec("casadi") is not None
+            and (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file())
+
+
+BACKENDS = [pytest.param("c", marks=pytest.mark.skipif(not _c_available(),
+                                                       reason="no C compiler, Python.h or "
+                                                              "CasADi")),
+            "numba"]
 
 
 def three_link():
@@ -75,11 +101,13 @@ def _close(a, b, scale=1.0):
     assert np.all(np.abs(a - b) <= RTOL * scale * np.maximum(1.0, np.abs(b))), (a, b)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("make,names,ref,kw", CASES)
-def test_compiled_law_equals_readable_law_on_random_states(make, names, ref, kw):
+def test_compiled_law_equals_readable_law_on_random_states(make, names, ref, kw, backend):
     arm = make()
     ctrl = CouplingController(arm, names, reference=ref, **kw)
-    law = CompiledLaw(ctrl)
+    law = CompiledLaw(ctrl, backend=backend)
+    assert law.backend == backend
     rng = np.random.default_rng(3)
     checked = 0
     for k in range(400):
@@ -110,11 +138,13 @@ def test_compiled_law_equals_readable_law_on_random_states(make, names, ref, kw)
     assert checked > 300
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("make,names,ref,kw", CASES)
-def test_compiled_step_equals_readable_step_along_a_trajectory(make, names, ref, kw):
+def test_compiled_step_equals_readable_step_along_a_trajectory(make, names, ref, kw, backend):
     arm = make()
     ctrl = CouplingController(arm, names, reference=ref, **kw)
-    step = CompiledStep(ctrl)
+    step = CompiledStep(ctrl, backend=backend)
+    assert step.backend == backend
     rng = np.random.default_rng(1)
     q = (arm.inverse_kinematics(0.4, 0.05) if arm.n == 2 else np.array([0.3, 1.2, -0.7]))
     qd = rng.normal(0, 0.3, arm.n)
@@ -135,10 +165,11 @@ def test_compiled_step_equals_readable_step_along_a_trajectory(make, names, ref,
     assert step.memory.t_prev != step.memory.t_prev and not step.saturated
 
 
-def test_results_are_fresh_values_and_errors_are_raised():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_results_are_fresh_values_and_errors_are_raised(backend):
     arm = paper_arm()
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
-    law, step = ctrl.compiled_law(), ctrl.compiled_step()
+    law, step = ctrl.compiled_law(backend=backend), ctrl.compiled_step(backend=backend)
     q1, q2, qd = arm.inverse_kinematics(0.4, 0.0), arm.inverse_kinematics(0.3, 0.1), np.zeros(2)
     a = law(q1, qd, np.array([1.0]))
     b = law(q2, qd, np.array([-1.0]))
@@ -159,3 +190,136 @@ def test_results_are_fresh_values_and_errors_are_raised():
         CompiledLaw(CouplingController(arm, ["r"], reference=Step([0.4])))
     with pytest.raises(ConfigError):
         law.set_locked([True])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_two_steps_keep_separate_memory_and_reset_loads_one(backend):
+    arm = paper_arm()
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]),
+                              gains=PIDGains.critically_damped(10.0, 1))
+    a, b = ctrl.compiled_step(backend=backend), ctrl.compiled_step(backend=backend)
+    q, qd = arm.inverse_kinematics(0.4, 0.0), np.array([0.1, -0.2])
+    for k in range(5):
+        a(k * 1e-3, q, qd)
+    assert b.memory.t_prev != b.memory.t_prev and np.all(b.memory.integral == 0.0)
+    assert a.memory.t_prev == 4e-3 and a.memory.integral[0] != 0.0
+    # b loaded with a's memory continues exactly as a does
+    b.reset(a.memory)
+    a.saturated = b.saturated = False
+    assert a(5e-3, q, qd) == b(5e-3, q, qd)
+    _close(a.memory.integral, b.memory.integral)
+    assert a.measure == b.measure == pytest.approx(
+        ctrl.compute(5e-3, q, qd, ctrl.reset())[2], rel=RTOL)
+    # the anti-windup flag of one object freezes its own integral only
+    z = a.memory.integral.copy()
+    a.saturated = True
+    a(6e-3, q, qd)
+    b(6e-3, q, qd)
+    assert np.all(a.memory.integral == z) and np.any(b.memory.integral != z)
+    assert a.saturated and not b.saturated
+    with pytest.raises(ConfigError, match="motor"):
+        a.reset(type(a.memory)(np.zeros(3), 0.0))
+    # pickling keeps the backend and the brakes
+    import pickle
+
+    law = ctrl.compiled_law(backend=backend)
+    law.set_locked([False, True])
+    again = pickle.loads(pickle.dumps(law))
+    assert again.backend == backend and list(again.locked) == [False, True]
+    assert again(q, qd, np.array([1.0])) == law(q, qd, np.array([1.0]))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_raise_policy_at_a_singular_state_and_beyond_the_torque_bound(backend):
+    arm = paper_arm(torque_limit=40.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]),
+                              policy=SingularityPolicy("raise", threshold=0.05))
+    step, law = ctrl.compiled_step(backend=backend), ctrl.compiled_law(backend=backend)
+    qd = np.zeros(2)
+    torque_state = singular_state = None
+    for psi in np.linspace(-3.1, 3.1, 621):  # towards psi = +-pi/2: y singular
+        q = np.array([0.3, psi])
+        try:
+            ctrl.compute(0.0, q, qd, ctrl.reset())
+        except UnboundedTorqueError:
+            torque_state = q if torque_state is None else torque_state
+        except DynamicSingularityError:
+            singular_state = q
+            break
+    assert singular_state is not None
+    with pytest.raises(DynamicSingularityError) as e:
+        step(0.0, singular_state, qd)
+    assert not isinstance(e.value, UnboundedTorqueError)
+    if backend == "c":  # the C backend also reports the measure
+        assert abs(e.value.measure) < 0.05
+    assert abs(step.measure) < 0.05
+    with pytest.raises(DynamicSingularityError):
+        law(singular_state, qd, np.array([1.0]))
+    if torque_state is not None:
+        step.reset()
+        with pytest.raises(UnboundedTorqueError):
+            step(0.0, torque_state, qd)
+
+
+def test_bad_input_raises_the_specific_error_on_the_c_backend():
+    if not _c_available():
+        pytest.skip("no C compiler, Python.h or CasADi")
+    arm = paper_arm()
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    law, step = ctrl.compiled_law(backend="c"), ctrl.compiled_step(backend="c")
+    q, qd, ydd = arm.inverse_kinematics(0.4, 0.0), np.array([0.1, 0.2]), np.array([1.0])
+    want = law(q, qd, ydd)
+    # tuples, lists, strided and read-only arrays give the same numbers
+    ro = q.copy()
+    ro.flags.writeable = False
+    assert law(tuple(q), list(qd), [1.0]) == want == law(ro, np.repeat(qd, 2)[::2], ydd)
+    for args, match in [((q[:1], qd, ydd), r"q must have shape \(2,\), got \(1,\)"),
+                        ((q, [0.1, 0.2, 0.3], ydd), "qd must have 2 value"),
+                        ((q.astype(np.float32), qd, ydd), "q must hold float64"),
+                        ((q, qd, np.array([1])), "ydd must hold float64"),
+                        ((q, qd, ydd.reshape(1, 1)), "2-dimensional"),
+                        (("ab", qd, ydd), "q must be a float64 array"),
+                        ((q, (0.1, "x"), ydd), r"qd\[1\] must be a real number"),
+                        ((q, qd), "law takes")]:
+        with pytest.raises(InputError, match=match):
+            law(*args)
+    with pytest.raises(InputError, match="t must be a real number"):
+        step("now", q, qd)
+    for bad in ((np.array([np.nan, 0.1]), qd, ydd), (q, qd, np.array([np.inf])),
+                (q, [0.0, np.nan], ydd)):
+        with pytest.raises(NonFiniteError):
+            law(*bad)
+    memory = step.memory
+    with pytest.raises(NonFiniteError):
+        step(0.0, q, np.array([np.nan, 0.0]))
+    assert step.memory.t_prev != step.memory.t_prev and memory.t_prev != memory.t_prev
+    with pytest.raises(NonFiniteError):
+        step(float("nan"), q, qd)
+    assert law(q, qd, ydd) == want  # nothing stuck after the errors
+
+
+def test_auto_falls_back_to_numba_with_a_notice_without_a_compiler(monkeypatch, capsys):
+    import passivearm.codegen.build as build
+    import passivearm.control.compiled as compiled
+
+    monkeypatch.setattr(build, "compiler", lambda: None)
+    monkeypatch.setattr(compiled, "_noticed", set())
+    monkeypatch.delenv("PASSIVEARM_COMPILE_NOTICE", raising=False)
+    arm = paper_arm()
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    law = ctrl.compiled_law()
+    step = ctrl.compiled_step()
+    assert law.backend == step.backend == "numba"
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all("no C compiler" in line and "numba" in line for line in err)
+    q, qd = arm.inverse_kinematics(0.4, 0.0), np.zeros(2)
+    tau_r, qdd_r, mu_r = readable_law(ctrl, q, qd, np.array([1.0]))
+    tau, qdd, mu = law(q, qd, np.array([1.0]))
+    _close(tau, tau_r)
+    _close(qdd, qdd_r)
+    ctrl.compiled_law()  # the notice once per process and reason
+    assert capsys.readouterr().err == ""
+    with pytest.raises(ConfigError, match="no C compiler"):  # "c" insists
+        ctrl.compiled_law(backend="c")
+    with pytest.raises(ConfigError, match="backend 'fortran'"):
+        ctrl.compiled_law(backend="fortran")

@@ -47,6 +47,9 @@ void {prefix}_reset({prefix}_memory *mem);
 int {prefix}_step(double t, const {prefix}_real q[{n}], const {prefix}_real qd[{n}],
                   const unsigned char *locked, const {prefix}_real *ref, {prefix}_memory *mem,
                   {prefix}_real tau[{r}], {prefix}_real *mu);
+int {prefix}_law(const {prefix}_real q[{n}], const {prefix}_real qd[{n}],
+                 const unsigned char *locked, const {prefix}_real ydd[{r}],
+                 {prefix}_real tau[{r}], {prefix}_real qdd[{n}], {prefix}_real *mu);
 void {prefix}_model(const {prefix}_real q[{n}], const {prefix}_real qd[{n}], {prefix}_real *M,
                     {prefix}_real *b, {prefix}_real *y);
 """
@@ -116,11 +119,12 @@ class CController:
         self.lib = ffi.dlopen(str(self.library))
         self._step = getattr(self.lib, f"{prefix}_step")
         self._model = getattr(self.lib, f"{prefix}_model")
+        self._law = getattr(self.lib, f"{prefix}_law")
         self._mem = ffi.new(f"{prefix}_memory *")
         n, r = self.n, self.r
         self._bufs = {k: ffi.new(f"{real}[{m}]") for k, m in
                       (("q", n), ("qd", n), ("tau", r), ("mu", 1), ("ref", 3 * r),
-                       ("M", n * n), ("b", n), ("y", r))}
+                       ("M", n * n), ("b", n), ("y", r), ("ydd", r), ("qdd", n))}
         self._np = {k: np.frombuffer(ffi.buffer(v), dtype=self._dtype)
                     for k, v in self._bufs.items()}
         self._locked = ffi.new(f"unsigned char[{n}]")
@@ -204,6 +208,26 @@ class CController:
         from passivearm.control.interface import ControlOutput
 
         return ControlOutput(tau, new, mu)
+
+    def law_raw(self, q, qd, ydd, locked=None):
+        """(status, tau (r,), qdd (n,), mu) of ``<prefix>_law``: the stacked law (docs/method.md
+        eq 8) at q, qd (n,) for the commanded acceleration ydd (r,), without raising (status
+        0 OK, 1 SINGULAR, 2 NONFINITE, 3 TORQUE; tau and qdd zero unless OK)."""
+        self._check(q, qd, self.reset(), locked)
+        if np.shape(ydd) != (self.r,):
+            raise ConfigError(f"ydd must have shape ({self.r},), got {np.shape(ydd)}")
+        B = self._np
+        B["q"][:] = q
+        B["qd"][:] = qd
+        B["ydd"][:] = ydd
+        lk = self.ffi.NULL
+        if locked is not None:
+            self._locked_np[:] = np.asarray(locked, dtype=bool)
+            lk = self._locked
+        status = self._law(self._bufs["q"], self._bufs["qd"], lk, self._bufs["ydd"],
+                           self._bufs["tau"], self._bufs["qdd"], self._bufs["mu"])
+        return (int(status), B["tau"].astype(float), B["qdd"].astype(float),
+                float(B["mu"][0]))
 
     def model(self, q, qd):
         """(M (n, n), b (n,), y (r,)) of the exported model at (q, qd)."""

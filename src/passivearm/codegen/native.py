@@ -14,9 +14,10 @@ compiler, the flags and the Python headers under :func:`build.cache_dir`
 the controller's state is the caller's ``state`` buffer (float64: z [r], t_prev (NaN before
 the first call), saturated, mu, locked [n]; :data:`STATE_LAYOUT`), so objects never share it.
 
-Needs a C compiler (:func:`build.compiler`), the Python headers (``Python.h``) and CasADi (the
-``codegen`` extra, to generate the model's C); :class:`~passivearm.codegen.build.CompilerError`
-or :class:`~passivearm.errors.MissingDependencyError` says which is missing.
+Needs a C compiler (:func:`~passivearm.codegen.build.compiler`), the Python headers
+(``Python.h``) and CasADi (the ``codegen`` extra, to generate the model's C);
+:class:`~passivearm.codegen.build.CompilerError` or
+:class:`~passivearm.errors.MissingDependencyError` says which is missing.
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ from string import Template
 
 import numpy as np
 
+from passivearm.codegen import build
 from passivearm.codegen import templates as T
-from passivearm.codegen.build import CompilerError, _run, cache_dir, compiler
+from passivearm.codegen.build import CompilerError
 
 #: the extension's module name (PyInit_<name>); one file per controller text
 MODULE = "_passivearm_native"
@@ -113,7 +115,7 @@ def native_module(controller):
     ``R``, ``STATE_SIZE``): built on first use (a one-line notice), then loaded from the
     cache. :class:`CompilerError` without a C compiler or Python.h, or if the build fails;
     :class:`~passivearm.errors.MissingDependencyError` without CasADi."""
-    cc = compiler()
+    cc = build.compiler()
     if cc is None:
         raise CompilerError("no C compiler found (cc, gcc, clang or $CC)")
     inc = python_headers()
@@ -127,7 +129,7 @@ def native_module(controller):
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
     h.update("\0".join((cc, suffix, sys.version, np.__version__, *includes, *FLAGS)).encode())
-    cache = cache_dir() / f"ext-{h.hexdigest()[:20]}"
+    cache = build.cache_dir() / f"ext-{h.hexdigest()[:20]}"
     lib = cache / f"{MODULE}{suffix}"
     if not lib.is_file():
         from passivearm.kernels.cache import notice
@@ -143,7 +145,7 @@ def native_module(controller):
             if sys.platform == "darwin":
                 link = ["-bundle", "-undefined", "dynamic_lookup"]
             tmp = work / lib.name
-            _run([cc, *FLAGS, *link, *includes, "-I", str(work), f"{MODULE}.c",
+            build._run([cc, *FLAGS, *link, *includes, "-I", str(work), f"{MODULE}.c",
                   "-o", str(tmp), "-lm"], work)
             for name in files:  # the sources beside the library, for reading
                 os.replace(work / name, cache / name)

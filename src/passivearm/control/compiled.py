@@ -1,6 +1,5 @@
 """The fastest single-state calls from Python: the coupling law and one controller step of a
-planar arm on the straight-line kernels generated from the symbolic model
-(passivearm.kernels.generated.planar; docs/performance.md).
+planar arm (docs/performance.md).
 
     law = CompiledLaw(controller)          # or controller.compiled_law()
     tau, qdd, mu = law(q, qd, ydd)         # eq (8) stacked: tuples of floats, and mu
@@ -13,139 +12,276 @@ overwrite them); mu is the singularity measure. The numbers equal
 :meth:`CouplingController.compute <passivearm.control.coupling.CouplingController.compute>`
 and :func:`~passivearm.control.law.coupling_law` to rounding (tests/control/test_compiled.py,
 1e-12). Under policy "raise" a dynamic singularity raises
-:class:`~passivearm.errors.DynamicSingularityError`, a non-finite state
+:class:`~passivearm.errors.DynamicSingularityError` (the torque bound
+:class:`~passivearm.errors.UnboundedTorqueError`), a non-finite state
 :class:`~passivearm.errors.NonFiniteError`, from inside the compiled call.
 
-Both objects are :class:`functools.partial` of one compiled function, so a call costs the
-numba dispatch of its arguments and the arithmetic, nothing in Python. They cover planar arms
-with 2 or 3 joints controlled in tip x/y, joint or link-angle coordinates (the others: use
-``controller.fast()``), with a Step, Ramp or ConstantVelocity reference for the step.
-One object per thread (each owns its scratch).
+Two backends compute the same numbers (``backend=``):
+
+``"c"``
+    The controller exported as C (:mod:`passivearm.codegen`: ``<prefix>_law`` and the
+    control period of ``<prefix>_step`` before its motor clip) in a small CPython extension
+    (METH_FASTCALL), built once per controller and cached under ``~/.cache/passivearm-c``
+    (:mod:`passivearm.codegen.native`): about 0.3 us a call. Needs a C compiler, the Python
+    headers and CasADi (the ``codegen`` extra). q, qd, ydd: float64 arrays (any stride) or
+    tuples/lists of numbers; anything else raises :class:`~passivearm.errors.InputError`. A
+    NaN in ydd raises NonFiniteError; no NaN and no torque beyond the stated bound is ever
+    returned.
+``"numba"``
+    The straight-line kernels generated from the symbolic model
+    (passivearm.kernels.generated.planar), called through numba's dispatcher (its
+    per-array argument cost dominates: about 1.5 us a call). q, qd, ydd: float64 arrays.
+``"auto"`` (default)
+    ``"c"`` where it can be built, else ``"numba"`` with a one-line notice on stderr (once
+    per process, class and reason; ``PASSIVEARM_COMPILE_NOTICE=0`` silences it).
+
+Both objects are :class:`functools.partial` of one compiled function and its state (the C
+backend: ``partial(ext.step, state)`` with the memory in the state buffer; several objects
+never share it), so a call costs the argument passing and the arithmetic, nothing in
+Python. They cover planar arms with 2 or 3 joints controlled in tip x/y, joint or
+link-angle coordinates (the others: use ``controller.fast()``), with a Step, Ramp or
+ConstantVelocity reference for the step. One object per thread (each owns its state).
+
+The C backend is built by :mod:`passivearm.codegen` (a higher layer than control): the
+package root installs its builder with :func:`set_native_builder`.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
 from passivearm.control.fast import FastPlanarStep
 from passivearm.control.pid import PIDMemory
-from passivearm.errors import ConfigError
+from passivearm.errors import ConfigError, MissingDependencyError
 from passivearm.kernels.scratch import _F_MU, _F_SAT, _F_TPREV, _F_Z
 from passivearm.kernels.straight import GENERATED_N, generated_for
 
+#: the values of ``backend=``
+BACKENDS = ("auto", "c", "numba")
 
-def _packed(controller, locked, what):
-    from passivearm.kernels.generated import planar as gen
+#: the C backend's builder, ``fn(controller) -> extension module`` (raising ConfigError or
+#: MissingDependencyError with a one-line reason when it cannot build); installed by the
+#: package root (passivearm.codegen.native.native_module)
+_native_builder = None
+#: the fallback notices already printed in this process
+_noticed: set[tuple[str, str]] = set()
 
+
+def set_native_builder(fn) -> None:
+    """Install the builder of the C backend: ``fn(controller)`` returns the compiled extension
+    (``law``, ``step``, ``N``, ``R``, ``STATE_SIZE``; passivearm.codegen.native) or raises
+    :class:`~passivearm.errors.ConfigError` /
+    :class:`~passivearm.errors.MissingDependencyError` saying why it cannot. The package root
+    installs :func:`passivearm.codegen.native.native_module` (control never imports codegen,
+    the layer above it); None removes it."""
+    global _native_builder
+    _native_builder = fn
+
+
+def _native(controller, backend: str, what: str):
+    """The C extension of ``controller``, or None for the numba backend (with a notice when
+    ``"auto"`` falls back)."""
+    if backend not in BACKENDS:
+        raise ConfigError(f"backend {backend!r}: use 'auto', 'c' or 'numba'")
+    if backend == "numba":
+        return None
+    try:
+        if _native_builder is None:
+            raise ConfigError("the C backend is not installed (passivearm.control."
+                              "compiled.set_native_builder; import passivearm installs it)")
+        return _native_builder(controller)
+    except (ConfigError, MissingDependencyError) as e:
+        if backend == "c":
+            raise
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if (what, reason) not in _noticed:
+            _noticed.add((what, reason))
+            from passivearm.kernels.cache import notice
+
+            notice(f"{what}: no C backend ({reason}); using the numba backend (slower)")
+        return None
+
+
+def _planar(controller, locked, what):
+    """The FastPlanarStep of ``controller`` (the coverage check of both backends)."""
     try:
         fs = FastPlanarStep(controller, locked=locked)
     except ConfigError as e:
         raise ConfigError(f"{what} needs a planar arm, planar coordinates and a reference: "
                           f"{e}") from None
-    kinds = controller.coords.kinds
-    if not generated_for(fs.n, kinds):
+    if not generated_for(fs.n, controller.coords.kinds):
         raise ConfigError(
             f"{what} covers planar arms with {' or '.join(map(str, GENERATED_N))} joints "
             "controlled in tip x/y, joint or link-angle coordinates; use controller.fast() "
             "for this one")
-    # one float and one int array (numba's dispatch cost grows with the number of arrays):
-    # FastPlanarStep's F then the workspace; its I then the brake states and the offset
+    return fs
+
+
+def _packed(fs):
+    """The numba backend's arguments: one float and one int array (numba's dispatch cost
+    grows with the number of arrays): FastPlanarStep's F then the workspace; its I then the
+    brake states and the offset."""
     F = np.concatenate([fs.F, fs.ws.ravel()])
     I = np.concatenate([fs.I, fs.locked.astype(np.int64), [fs.F.shape[0]]]).astype(np.int64)
-    return fs, gen, F, I
+    return F, I
 
 
-class _Packed:
-    """The packed state shared by CompiledStep and CompiledLaw (module doc)."""
+def _rebuild(cls, controller, backend, locked):
+    return cls(controller, backend=backend, locked=locked)
 
-    def _init(self, fs, F, I, controller):
-        self._fs = fs
-        self._F = F
-        self._I = I
+
+class _Compiled:
+    """What CompiledStep and CompiledLaw share: the state of either backend (module doc).
+
+    numba: ``_F`` (floats: FastPlanarStep's layout, then the workspace) and ``_I`` (ints,
+    the brake states at ``I[-1 - n:-1]``). C: ``_S``, the float64 view of the state buffer
+    (z [r], t_prev, saturated, mu, locked [n]; passivearm.codegen.native.STATE_LAYOUT).
+    """
+
+    backend: str
+
+    @classmethod
+    def _make(cls, controller, locked, backend, what, name, external_ok=True):
+        fs = _planar(controller, locked, what)
+        if not external_ok and fs._external:
+            raise ConfigError(f"{what} needs a Step, Ramp or ConstantVelocity reference;"
+                              " use controller.fast() for other references")
+        n, r = fs.n, fs.r
+        ext = _native(controller, backend, what)
+        if ext is not None:
+            if (ext.N, ext.R, ext.STATE_SIZE) != (n, r, r + 3 + n):
+                raise ConfigError(f"the C backend was built for n={ext.N}, r={ext.R}; this "
+                                  f"controller has n={n}, r={r} (a builder defect)")
+            buf = bytearray(8 * ext.STATE_SIZE)
+            self = functools.partial.__new__(cls, getattr(ext, name), buf)
+            self.backend = "c"
+            self._S = np.frombuffer(buf, np.float64)
+            self._S[r] = math.nan
+            self._S[r + 3:] = fs.locked
+        else:
+            from passivearm.kernels.generated import planar as gen
+
+            F, I = _packed(fs)
+            fn = getattr(gen, f"{name}_call_n{n}r{r}")
+            self = functools.partial.__new__(cls, fn, F, I)
+            self.backend = "numba"
+            self._F, self._I, self._off = F, I, fs._off
         self.controller = controller
-        self.n, self.r = fs.n, fs.r
+        self.n, self.r = n, r
+        return self
 
     def set_locked(self, locked) -> None:
         """Brake states (n,) bool for the following calls."""
         lk = np.asarray(locked, np.bool_)
         if lk.shape != (self.n,):
             raise ConfigError(f"locked must have shape ({self.n},), got {lk.shape}")
-        self._I[-1 - self.n:-1] = lk
+        if self.backend == "c":
+            self._S[self.r + 3:] = lk
+        else:
+            self._I[-1 - self.n:-1] = lk
+
+    @property
+    def locked(self) -> np.ndarray:
+        """The brake states (n,) bool of the following calls (a copy)."""
+        if self.backend == "c":
+            return self._S[self.r + 3:] != 0
+        return self._I[-1 - self.n:-1] != 0
+
+    @property
+    def measure(self) -> float:
+        """mu of the last call (CompiledStep: of the last step)."""
+        if self.backend == "c":
+            return float(self._S[self.r + 2])
+        return float(self._F[self._off[_F_MU]])
 
     def __reduce__(self):  # partial's pickling would lose the controller
-        return (type(self), (self.controller,))
+        return (_rebuild, (type(self), self.controller, self.backend, self.locked))
 
 
-class CompiledStep(_Packed, functools.partial):
+class CompiledStep(_Compiled, functools.partial):
     """``tau, mu = step(t, q, qd)``: one step of a planar
-    :class:`~passivearm.control.coupling.CouplingController` (module doc); t s, q rad,
-    qd rad/s (n,) float arrays; tau a tuple of r floats (N m, after the policy, before any
-    torque clipping by the plant), mu the measure. ``step.saturated = True`` freezes the
-    integral in the following steps (anti-windup, compute's ``saturated`` keyword) until set
-    False. The PID memory lives inside: :meth:`reset`, :attr:`memory`."""
+    :class:`~passivearm.control.coupling.CouplingController` (module doc): reference y_d(t),
+    eq (9) ``ydd = ydd_d + K_v (yd_d - yd) + K_p (y_d - y) + K_i z``, then the stacked law
+    (docs/method.md eq 8). t s; q rad, qd rad/s (n,) float arrays; tau a tuple of r floats
+    (N m, after the policy, before any torque clipping by the plant), mu the measure.
+    ``step.saturated = True`` freezes the integral in the following steps (anti-windup,
+    compute's ``saturated`` keyword) until set False. The PID memory lives inside:
+    :meth:`reset`, :attr:`memory`. ``backend``: ``"auto"``, ``"c"`` or ``"numba"``
+    (module doc); the attribute ``backend`` says which one runs."""
 
-    def __new__(cls, controller, *, locked=None):
-        fs, gen, F, I = _packed(controller, locked, "CompiledStep")
-        if fs._external:
-            raise ConfigError("CompiledStep needs a Step, Ramp or ConstantVelocity reference;"
-                              " use controller.fast() for other references")
-        self = super().__new__(cls, getattr(gen, f"step_call_n{fs.n}r{fs.r}"), F, I)
-        self._init(fs, F, I, controller)
+    def __new__(cls, controller, *, locked=None, backend: str = "auto"):
+        self = cls._make(controller, locked, backend, "CompiledStep", "step",
+                         external_ok=False)
         self.reset()
         return self
 
     def reset(self, memory: PIDMemory | None = None) -> None:
         """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
-        o, r = self._fs._off, self.r
-        z = self._F[o[_F_Z]:o[_F_Z] + r]
+        r = self.r
+        if memory is not None:
+            z = np.asarray(memory.integral, float)
+            if z.shape != (r,):
+                raise ConfigError(f"memory integral has shape {z.shape}; this controller has "
+                                  f"{r} motor(s): use reset() or controller.reset()")
+        if self.backend == "c":
+            S = self._S
+            S[:r] = 0.0 if memory is None else z
+            S[r] = math.nan if memory is None else float(memory.t_prev)
+            S[r + 1] = 0.0
+            return
+        o = self._off
+        zs = self._F[o[_F_Z]:o[_F_Z] + r]
         if memory is None:
-            z[:] = 0.0
+            zs[:] = 0.0
             self._F[o[_F_TPREV]] = np.nan
         else:
-            z[:] = memory.integral
+            zs[:] = z
             self._F[o[_F_TPREV]] = memory.t_prev
         self._F[o[_F_SAT]] = 0.0
 
     @property
     def memory(self) -> PIDMemory:
         """The PID memory (a copy)."""
-        o = self._fs._off
-        return PIDMemory(self._F[o[_F_Z]:o[_F_Z] + self.r].copy(), float(self._F[o[_F_TPREV]]))
+        r = self.r
+        if self.backend == "c":
+            return PIDMemory(self._S[:r].copy(), float(self._S[r]))
+        o = self._off
+        return PIDMemory(self._F[o[_F_Z]:o[_F_Z] + r].copy(), float(self._F[o[_F_TPREV]]))
 
     @property
     def saturated(self) -> bool:
         """Anti-windup flag of the following steps (the plant clipped the last torque)."""
-        return bool(self._F[self._fs._off[_F_SAT]] != 0.0)
+        if self.backend == "c":
+            return bool(self._S[self.r + 1] != 0.0)
+        return bool(self._F[self._off[_F_SAT]] != 0.0)
 
     @saturated.setter
     def saturated(self, value: bool) -> None:
-        self._F[self._fs._off[_F_SAT]] = 1.0 if value else 0.0
-
-    @property
-    def measure(self) -> float:
-        """mu of the last step."""
-        return float(self._F[self._fs._off[_F_MU]])
+        if self.backend == "c":
+            self._S[self.r + 1] = 1.0 if value else 0.0
+        else:
+            self._F[self._off[_F_SAT]] = 1.0 if value else 0.0
 
     def __repr__(self):
-        return f"CompiledStep({self.controller!r})"
+        return f"CompiledStep({self.controller!r}, backend={self.backend!r})"
 
 
-class CompiledLaw(_Packed, functools.partial):
-    """``tau, qdd, mu = law(q, qd, ydd)``: the stacked coupling law (docs/method.md eq 8) of
-    a planar arm's controller (its coordinates, policy, torque limits, brakes) at the state
-    q, qd (n,) for the commanded acceleration ydd (r,) of the controlled coordinates; tau
-    (r floats, N m), qdd (n floats, rad/s^2), mu (module doc)."""
+class CompiledLaw(_Compiled, functools.partial):
+    """``tau, qdd, mu = law(q, qd, ydd)``: the stacked coupling law (docs/method.md eq 8)
+    ``[M_p; J_y] qdd = [-b_p; ydd - Jdot_y qd]``, ``tau = M_a qdd + b_a`` of a planar arm's
+    controller (its coordinates, policy, torque limits, brakes) at the state q rad, qd rad/s
+    (n,) for the commanded acceleration ydd (r,) of the controlled coordinates; tau (r
+    floats, N m), qdd (n floats, rad/s^2), mu (module doc). ``backend``: ``"auto"``,
+    ``"c"`` or ``"numba"`` (module doc)."""
 
-    def __new__(cls, controller, *, locked=None):
-        fs, gen, F, I = _packed(controller, locked, "CompiledLaw")
-        self = super().__new__(cls, getattr(gen, f"law_call_n{fs.n}r{fs.r}"), F, I)
-        self._init(fs, F, I, controller)
-        return self
+    def __new__(cls, controller, *, locked=None, backend: str = "auto"):
+        return cls._make(controller, locked, backend, "CompiledLaw", "law")
 
     def __repr__(self):
-        return f"CompiledLaw({self.controller!r})"
+        return f"CompiledLaw({self.controller!r}, backend={self.backend!r})"
 
 
-__all__ = ["CompiledLaw", "CompiledStep"]
+__all__ = ["BACKENDS", "CompiledLaw", "CompiledStep", "set_native_builder"]

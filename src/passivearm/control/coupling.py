@@ -356,21 +356,24 @@ class CouplingController:
             return FastPlanarStep(self, locked=locked)
         return ControllerStep(self, locked=locked)
 
-    def compiled_step(self, *, locked=None):
-        """``tau, mu = step(t, q, qd)`` on the generated straight-line kernels: a
+    def compiled_step(self, *, locked=None, backend: str = "auto"):
+        """``tau, mu = step(t, q, qd)`` from Python at C speed: a
         :class:`~passivearm.control.compiled.CompiledStep` (planar arms with 2 or 3 joints,
         tip x/y, joint or link-angle coordinates, a Step, Ramp or ConstantVelocity
-        reference); tau a tuple of fresh floats. :class:`ConfigError` otherwise."""
+        reference); tau a tuple of fresh floats. ``backend``: ``"auto"`` (the exported C
+        where it can be built, else numba), ``"c"`` or ``"numba"``. :class:`ConfigError`
+        otherwise."""
         from passivearm.control.compiled import CompiledStep
 
-        return CompiledStep(self, locked=locked)
+        return CompiledStep(self, locked=locked, backend=backend)
 
-    def compiled_law(self, *, locked=None):
-        """``tau, qdd, mu = law(q, qd, ydd)``: the stacked law (eq 8) of this controller on
-        the generated kernels (:class:`~passivearm.control.compiled.CompiledLaw`)."""
+    def compiled_law(self, *, locked=None, backend: str = "auto"):
+        """``tau, qdd, mu = law(q, qd, ydd)``: the stacked law (eq 8) of this controller from
+        Python at C speed (:class:`~passivearm.control.compiled.CompiledLaw`; ``backend``
+        as for :meth:`compiled_step`)."""
         from passivearm.control.compiled import CompiledLaw
 
-        return CompiledLaw(self, locked=locked)
+        return CompiledLaw(self, locked=locked, backend=backend)
 
     def __repr__(self):
         return (f"CouplingController(controlled={list(self.controlled)}, "
