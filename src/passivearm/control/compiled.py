@@ -142,6 +142,13 @@ class _Compiled:
     """
 
     backend: str
+    controller: object
+    n: int
+    r: int
+    _S: np.ndarray
+    _F: np.ndarray
+    _I: np.ndarray
+    _off: np.ndarray
 
     @classmethod
     def _make(cls, controller, locked, backend, what, name, external_ok=True):
@@ -156,7 +163,7 @@ class _Compiled:
                 raise ConfigError(f"the C backend was built for n={ext.N}, r={ext.R}; this "
                                   f"controller has n={n}, r={r} (a builder defect)")
             buf = bytearray(8 * ext.STATE_SIZE)
-            self = functools.partial.__new__(cls, getattr(ext, name), buf)
+            self = functools.partial.__new__(cls, getattr(ext, name), buf)  # type: ignore[type-var]
             self.backend = "c"
             self._S = np.frombuffer(buf, np.float64)
             self._S[r] = math.nan
@@ -166,7 +173,7 @@ class _Compiled:
 
             F, I = _packed(fs)
             fn = getattr(gen, f"{name}_call_n{n}r{r}")
-            self = functools.partial.__new__(cls, fn, F, I)
+            self = functools.partial.__new__(cls, fn, F, I)  # type: ignore[type-var]
             self.backend = "numba"
             self._F, self._I, self._off = F, I, fs._off
         self.controller = controller
