@@ -1068,9 +1068,44 @@ static PyObject *native_step(PyObject *self, PyObject *const *args, Py_ssize_t n
     }
 }
 
+#if PY_VERSION_HEX < 0x030C0000
+PyDoc_STRVAR(inherit_vectorcall_doc, "inherit_vectorcall(cls) -> bool: let a Python subclass "
+             "of functools.partial that does not override __call__ be called through "
+             "partial's vectorcall, as Python 3.12 does by itself.");
+
+/* Python 3.11 does not let a mutable (Python-defined) type inherit Py_TPFLAGS_HAVE_VECTORCALL,
+ * so CompiledLaw(...)(q, qd, ydd) would go through partial's tp_call (two argument tuples,
+ * ~90 ns). 3.12 inherits it for types that do not override __call__; this sets it on such a
+ * type (the vectorcall offset is inherited, partial sets the pointer in every instance, and
+ * falls back to tp_call where the wrapped function has no vectorcall). */
+static PyObject *inherit_vectorcall(PyObject *self, PyObject *cls)
+{
+    PyTypeObject *t, *b;
+    (void)self;
+    if (!PyType_Check(cls)) {
+        PyErr_SetString(PyExc_TypeError, "inherit_vectorcall takes a class");
+        return NULL;
+    }
+    t = (PyTypeObject *)cls;
+    b = t->tp_base;
+    if (b && (b->tp_flags & Py_TPFLAGS_HAVE_VECTORCALL) && t->tp_call == b->tp_call
+        && t->tp_vectorcall_offset == b->tp_vectorcall_offset && t->tp_vectorcall_offset > 0) {
+        if (!(t->tp_flags & Py_TPFLAGS_HAVE_VECTORCALL)) {
+            t->tp_flags |= Py_TPFLAGS_HAVE_VECTORCALL;
+            PyType_Modified(t);
+        }
+        Py_RETURN_TRUE;
+    }
+    Py_RETURN_FALSE;
+}
+#endif
+
 static PyMethodDef methods[] = {
     {"law", (PyCFunction)(void (*)(void))native_law, METH_FASTCALL, law_doc},
     {"step", (PyCFunction)(void (*)(void))native_step, METH_FASTCALL, step_doc},
+#if PY_VERSION_HEX < 0x030C0000
+    {"inherit_vectorcall", inherit_vectorcall, METH_O, inherit_vectorcall_doc},
+#endif
     {NULL, NULL, 0, NULL}
 };
 

@@ -162,6 +162,9 @@ class _Compiled:
             if (ext.N, ext.R, ext.STATE_SIZE) != (n, r, r + 3 + n):
                 raise ConfigError(f"the C backend was built for n={ext.N}, r={ext.R}; this "
                                   f"controller has n={n}, r={r} (a builder defect)")
+            inherit = getattr(ext, "inherit_vectorcall", None)  # Python < 3.12
+            if inherit is not None:  # the call as fast as a plain partial's (~90 ns less)
+                inherit(cls)
             buf = bytearray(8 * ext.STATE_SIZE)
             self = functools.partial.__new__(cls, getattr(ext, name), buf)  # type: ignore[type-var]
             self.backend = "c"
