@@ -163,6 +163,8 @@ def test_without_a_c_compiler_export_and_numba_paths_work(tmp_path):
         "print(repr(float(res.coord('y')[-1])))\n"
         f"try:\n    CController({str(tmp_path / 'exp')!r})\n"
         "except CompilerError as e:\n    print('ERR', e)\n"
+        "law = ctrl.compiled_law()\n"  # the C backend falls back to numba, with a notice
+        "print(law.backend, law(q0, np.zeros(2), np.array([1.0]))[0][0] != 0.0)\n"
     )
     run = _run(["-c", code], env, tmp_path)
     assert run.returncode == 0, run.stderr
@@ -175,4 +177,6 @@ def test_without_a_c_compiler_export_and_numba_paths_work(tmp_path):
     ctrl = pa.CouplingController(arm, ["y"], reference=pa.Step([0.05]))
     ref = pa.simulate(arm, ctrl, q0=arm.inverse_kinematics(0.4, 0.0, branch=+1), duration=0.2)
     assert np.isclose(y_end, ref.coord("y")[-1], rtol=0, atol=1e-15)
-    assert out[1].startswith("ERR no C compiler") and len(out) == 2
+    assert out[1].startswith("ERR no C compiler") and out[2] == "numba True" and len(out) == 3
+    fallback = [ln for ln in run.stderr.splitlines() if "using the numba backend" in ln]
+    assert len(fallback) == 1 and "CompiledLaw: no C backend (no C compiler" in fallback[0]
