@@ -323,3 +323,19 @@ def test_auto_falls_back_to_numba_with_a_notice_without_a_compiler(monkeypatch, 
         ctrl.compiled_law(backend="c")
     with pytest.raises(ConfigError, match="backend 'fortran'"):
         ctrl.compiled_law(backend="fortran")
+
+
+def test_auto_falls_back_when_the_build_cache_is_not_writable(tmp_path, monkeypatch, capsys):
+    import passivearm.control.compiled as compiled
+
+    if not _c_available():
+        pytest.skip("no C compiler, Python.h or CasADi")
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("PASSIVEARM_C_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(compiled, "_noticed", set())
+    monkeypatch.delenv("PASSIVEARM_COMPILE_NOTICE", raising=False)
+    ctrl = CouplingController(paper_arm(), ["y"], reference=Step([0.05]))
+    assert ctrl.compiled_step().backend == "numba"
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "PASSIVEARM_C_CACHE" in err[0] and "numba" in err[0]

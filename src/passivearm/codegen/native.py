@@ -104,8 +104,12 @@ def _load(path: Path):
         spec = importlib.util.spec_from_file_location(MODULE, key, loader=loader)
         if spec is None:  # pragma: no cover - a file ExtensionFileLoader accepts
             raise CompilerError(f"cannot load {path}")
-        mod = importlib.util.module_from_spec(spec)
-        loader.exec_module(mod)
+        try:
+            mod = importlib.util.module_from_spec(spec)
+            loader.exec_module(mod)
+        except ImportError as e:  # a damaged cache entry, another Python's build
+            raise CompilerError(f"cannot load {path}: {e} (delete {path.parent} to rebuild "
+                                "it)") from None
         _loaded[key] = mod
     return mod
 
@@ -132,24 +136,34 @@ def native_module(controller):
     cache = build.cache_dir() / f"ext-{h.hexdigest()[:20]}"
     lib = cache / f"{MODULE}{suffix}"
     if not lib.is_file():
-        from passivearm.kernels.cache import notice
-
-        cache.mkdir(parents=True, exist_ok=True)
-        notice(f"building the C backend of CompiledLaw/CompiledStep with {Path(cc).name} "
-               f"(once per controller; cached in {cache})")
-        work = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
         try:
-            for name, text in files.items():
-                (work / name).write_text(text)
-            link = ["-shared"]
-            if sys.platform == "darwin":
-                link = ["-bundle", "-undefined", "dynamic_lookup"]
-            tmp = work / lib.name
-            build._run([cc, *FLAGS, *link, *includes, "-I", str(work), f"{MODULE}.c",
-                  "-o", str(tmp), "-lm"], work)
-            for name in files:  # the sources beside the library, for reading
-                os.replace(work / name, cache / name)
-            os.replace(tmp, lib)
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
+            _build(cc, files, includes, cache, lib)
+        except OSError as e:  # an unwritable cache, a full disk
+            raise CompilerError(f"cannot build the C backend in {cache}: {e} (set "
+                                "PASSIVEARM_C_CACHE to a writable directory)") from None
     return _load(lib)
+
+
+def _build(cc, files, includes, cache, lib):
+    """Compile the extension into ``lib`` (in a private directory, then moved into place, so
+    concurrent builds of one controller never see a partial file)."""
+    from passivearm.kernels.cache import notice
+
+    cache.mkdir(parents=True, exist_ok=True)
+    notice(f"building the C backend of CompiledLaw/CompiledStep with {Path(cc).name} "
+           f"(once per controller; cached in {cache})")
+    work = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
+    try:
+        for name, text in files.items():
+            (work / name).write_text(text)
+        link = ["-shared"]
+        if sys.platform == "darwin":
+            link = ["-bundle", "-undefined", "dynamic_lookup"]
+        tmp = work / lib.name
+        build._run([cc, *FLAGS, *link, *includes, "-I", str(work), f"{MODULE}.c", "-o",
+                    str(tmp), "-lm"], work)
+        for name in files:  # the sources beside the library, for reading
+            os.replace(work / name, cache / name)
+        os.replace(tmp, lib)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
