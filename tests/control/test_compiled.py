@@ -339,3 +339,19 @@ def test_auto_falls_back_when_the_build_cache_is_not_writable(tmp_path, monkeypa
     assert ctrl.compiled_step().backend == "numba"
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "PASSIVEARM_C_CACHE" in err[0] and "numba" in err[0]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_step_with_a_locked_brake_equals_compute(backend):
+    arm = paper_arm()  # joint 2 passive, with a brake
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    step = ctrl.compiled_step(locked=[False, True], backend=backend)
+    q, qd, memory = arm.inverse_kinematics(0.4, 0.0), np.array([0.1, 0.2]), ctrl.reset()
+    for k in range(20):
+        tau_r, memory, mu_r = ctrl.compute(k * 1e-3, q, qd, memory, [False, True])
+        tau, mu = step(k * 1e-3, q, qd)
+        _close(tau, tau_r)
+        assert mu == pytest.approx(mu_r, rel=RTOL)
+        q = q + 1e-3 * qd
+    step.set_locked([False, False])
+    assert step(0.02, q, qd)[0] != tuple(ctrl.compute(0.02, q, qd, memory, [False, True])[0])

@@ -30,7 +30,7 @@ Two backends compute the same numbers (``backend=``):
 ``"numba"``
     The straight-line kernels generated from the symbolic model
     (passivearm.kernels.generated.planar), called through numba's dispatcher (its
-    per-array argument cost dominates: about 1.5 us a call). q, qd, ydd: float64 arrays.
+    per-array argument cost dominates: about 0.8 us a call). q, qd, ydd: float64 arrays.
 ``"auto"`` (default)
     ``"c"`` where it can be built, else ``"numba"`` with a one-line notice on stderr (once
     per process, class and reason; ``PASSIVEARM_COMPILE_NOTICE=0`` silences it).
