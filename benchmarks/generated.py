@@ -91,6 +91,11 @@ def bench_compiled(tab, reps: int, res: dict):
             target="<= 0.5", met=lp <= 500)
     tab.add("compiled", f"controller step from Python p50 <= 0.5 us ({default})", sp / 1e3,
             "us", target="<= 0.5", met=sp <= 500)
+    floor = r["empty call (lambda: None), the timing floor"]["p50_ns"]
+    tab.add("compiled", f"law from Python p50 net of the timing floor ({default})",
+            (lp - floor) / 1e3, "us")
+    tab.add("compiled", f"controller step from Python p50 net of the timing floor ({default})",
+            (sp - floor) / 1e3, "us")
     tab.add("compiled", "numba backend / default backend, law (p50)",
             r[names["nlaw"]]["p50_ns"] / lp, "x")
     tab.add("compiled", "numba backend / default backend, step (p50)",

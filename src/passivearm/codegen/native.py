@@ -42,9 +42,12 @@ from passivearm.codegen.build import CompilerError
 
 #: the extension's module name (PyInit_<name>); one file per controller text
 MODULE = "_passivearm_native"
-#: flags of the extension build: the exported C's optimisation, no FMA contraction (the
-#: numbers of the strict -std=c99 build), position-independent
-FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-Wall", "-Wextra")
+#: flags of the extension build: no FMA contraction and no fast-math (so the numbers of the
+#: strict -std=c99 build: IEEE operations in the source's order), -O3 without errno for the
+#: square roots and with direct calls inside the library (~20 ns of the ~0.35 us a call),
+#: position-independent
+FLAGS = ("-O3", "-fno-math-errno", "-ffp-contract=off", "-fvisibility=hidden",
+         "-fno-semantic-interposition", "-fPIC", "-Wall", "-Wextra")
 #: the state buffer's float64 slots: name -> (offset, length) as functions of (n, r)
 STATE_LAYOUT = {"z": lambda n, r: (0, r), "t_prev": lambda n, r: (r, 1),
                 "saturated": lambda n, r: (r + 1, 1), "mu": lambda n, r: (r + 2, 1),
