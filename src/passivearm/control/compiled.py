@@ -200,13 +200,6 @@ class _Compiled:
             return self._S[self.r + 3:] != 0
         return self._I[-1 - self.n:-1] != 0
 
-    @property
-    def measure(self) -> float:
-        """mu of the last call (CompiledStep: of the last step)."""
-        if self.backend == "c":
-            return float(self._S[self.r + 2])
-        return float(self._F[self._off[_F_MU]])
-
     def __reduce__(self):  # partial's pickling would lose the controller
         return (_rebuild, (type(self), self.controller, self.backend, self.locked))
 
@@ -274,6 +267,13 @@ class CompiledStep(_Compiled, functools.partial):
             self._S[self.r + 1] = 1.0 if value else 0.0
         else:
             self._F[self._off[_F_SAT]] = 1.0 if value else 0.0
+
+    @property
+    def measure(self) -> float:
+        """mu of the last step (also of one that raised DynamicSingularityError)."""
+        if self.backend == "c":
+            return float(self._S[self.r + 2])
+        return float(self._F[self._off[_F_MU]])
 
     def __repr__(self):
         return f"CompiledStep({self.controller!r}, backend={self.backend!r})"
