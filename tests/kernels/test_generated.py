@@ -78,3 +78,27 @@ def test_generated_grid_equals_the_readable_measure(arm, names, rest):
                 mu = singularity_measure(M, Jy, passive=arm.actuation.passive, locked=locked,
                                          row_scale=js)
                 assert out[j, i] == pytest.approx(mu, rel=1e-12, abs=1e-13)
+
+
+def test_plain_kernel_equals_the_full_one_where_it_applies(monkeypatch):
+    """On an arm without gravity and Coulomb friction (the paper's) the rollout on M and b
+    alone (straight.plain_dynamics) is the full one bit for bit; with gravity it is not
+    taken."""
+    import passivearm.sim.rollout as ro
+    from passivearm import CouplingController, Step, paper_arm
+    from passivearm.kernels import straight
+
+    arm = paper_arm(torque_limit=[12.0])
+    assert straight.plain_dynamics(*ro.controller_arrays(
+        CouplingController(arm, ["y"], reference=Step([0.05])))[0][:2])
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    a = ro.rollout(ctrl, q0=q0, duration=1.0)
+    monkeypatch.setattr(ro, "plain_dynamics", lambda P, g: False)
+    b = ro.rollout(ctrl, q0=q0, duration=1.0)
+    for f in ("q", "qd", "tau", "measure", "p"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    assert np.max(np.abs(a.tau)) == 12.0  # the torque limit was reached
+    heavy = arm.replace(gravity=(0.0, -9.81))
+    plan = ro.controller_arrays(CouplingController(heavy, ["y"], reference=Step([0.05])))[0]
+    assert not straight.plain_dynamics(plan.P, plan.g)

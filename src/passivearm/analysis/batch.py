@@ -63,6 +63,7 @@ from passivearm.kernels.straight import (
     fast_batch_kernel_for,
     fast_grid_kernels_for,
     fast_range_kernel_for,
+    plain_dynamics,
     use_generated,
 )
 from passivearm.sim.dynamics import brake_impact, planar_workspace
@@ -559,6 +560,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         # Ctrl-C stops a long batch promptly
         group = max(nch, int(CHUNK_WORK // max(1, N * int(substeps))))
         gen = use_generated(n, plan.kinds, generated)
+        plain = plain_dynamics(plan.P, plan.g)
         for g0 in range(0, M, group):
             sl = slice(g0, min(M, g0 + group))
             per = (KP[sl], KV[sl], KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], Q0[sl],
@@ -566,10 +568,10 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
             outs = (keep_t,) + tuple(T[sl] if keep_t else T for T in
                                      (TQ, TQD, TTAU, TMU, TY, TREF, TTIP)) + (MET[sl],)
             if parallel:
-                (fast_batch_kernel_for(n, r) if gen else _batch_kernel_for(n))(
+                (fast_batch_kernel_for(n, r, plain) if gen else _batch_kernel_for(n))(
                     *head, *per, *scratch, *outs)
             else:
-                (fast_range_kernel_for(n, r) if gen else _range_kernel_for(n))(
+                (fast_range_kernel_for(n, r, plain) if gen else _range_kernel_for(n))(
                     *head, *per, *(s[0] for s in scratch), *outs, 0, sl.stop - sl.start)
     fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)

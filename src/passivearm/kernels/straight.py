@@ -9,11 +9,20 @@ dynamics are solved in closed form, and every case the straight-line law does no
 (|mu| below the threshold, a torque beyond the bound) runs the readable law kernel. The
 numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 1e-12).
 
-    fast_rollout_kernel_for(n, r)   one run (planar_rollout_kernel's signature)
-    fast_range_kernel_for(n, r)     rollouts lo..hi of a batch (serial)
-    fast_batch_kernel_for(n, r)     a batch over the cores (rollout_batch_kernel's signature)
+    fast_rollout_kernel_for(n, r, plain)   one run (planar_rollout_kernel's signature)
+    fast_range_kernel_for(n, r, plain)     rollouts lo..hi of a batch (serial)
+    fast_batch_kernel_for(n, r, plain)     a batch over the cores (rollout_batch_kernel's
+                                           signature)
+    plain_dynamics(P, g)            True if the arm has no gravity and no Coulomb friction
     generated_for(n, kinds)         True if the generated kernels cover (n, coordinate kinds)
     use_generated(n, kinds, flag)   the choice of the fast paths (flag None: where covered)
+
+``plain`` (:func:`plain_dynamics`): the control period and the RK4 on M and b alone
+(copies of the generated ``control_step_n<n>r<r>`` and ``rk4_first_n<n>`` whose
+``_dyn_n<n>`` is ``_dyn_plain_n<n>``). On an arm without gravity and Coulomb friction these
+give the same numbers (the terms they skip add nothing there) for less: the test of gravity
+and friction is made once per run instead of in every RK4 stage, which costs about a third
+of the step.
 """
 
 from __future__ import annotations
@@ -53,37 +62,64 @@ def use_generated(n: int, kinds, generated: bool | None = None) -> bool:
     return covered and generated is not False
 
 
-def fast_rollout_kernel_for(n: int, r: int):
-    """planar_rollout_kernel on the generated control period and RK4 of (n, r)."""
-    k = _ROLLOUT.get((n, r))
+def plain_dynamics(P, g) -> bool:
+    """True if the packed arm (P (n, 8), g (2,)) has no gravity and no Coulomb friction,
+    so that its RK4 may run on M and b alone (module doc)."""
+    return not (g[0] != 0.0 or g[1] != 0.0 or bool((P[:, 6] != 0.0).any()))
+
+
+def _tag(n: int, r: int, plain: bool) -> str:
+    return f"n{n}r{r}" + ("_plain" if plain else "")
+
+
+_PLAIN = {}
+
+
+def _generated(name: str, n: int, plain: bool):
+    """The generated kernel ``name`` (of n joints), or its copy on ``_dyn_plain_n<n>``."""
+    fn = getattr(_gen, name)
+    if not plain:
+        return fn
+    k = _PLAIN.get(name)
     if k is None:
-        k = _ROLLOUT[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
-            copy_with_globals(
-            _ro._planar_rollout_kernel, f"generated_rollout_n{n}r{r}", NJ=n,
-            _CONTROL_STEP=getattr(_gen, f"control_step_n{n}r{r}"),
-            _RK4_FIRST=getattr(_gen, f"rk4_first_n{n}")))
+        k = _PLAIN[name] = njit(cache=True, _nrt=False, error_model="numpy", inline="always")(
+            copy_with_globals(fn.py_func, f"{name}_plain",
+                              **{f"_dyn_n{n}": getattr(_gen, f"_dyn_plain_n{n}")}))
     return k
 
 
-def fast_range_kernel_for(n: int, r: int):
+def fast_rollout_kernel_for(n: int, r: int, plain: bool = False):
+    """planar_rollout_kernel on the generated control period and RK4 of (n, r); ``plain``:
+    the RK4 on M and b alone (module doc)."""
+    k = _ROLLOUT.get((n, r, plain))
+    if k is None:
+        k = _ROLLOUT[(n, r, plain)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(
+            _ro._planar_rollout_kernel, f"generated_rollout_{_tag(n, r, plain)}", NJ=n,
+            _CONTROL_STEP=_generated(f"control_step_n{n}r{r}", n, plain),
+            _RK4_FIRST=_generated(f"rk4_first_n{n}", n, plain)))
+    return k
+
+
+def fast_range_kernel_for(n: int, r: int, plain: bool = False):
     """_rollout_range (rollouts lo..hi, serial) on :func:`fast_rollout_kernel_for`."""
-    k = _RANGE.get((n, r))
+    k = _RANGE.get((n, r, plain))
     if k is None:
-        k = _RANGE[(n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
+        k = _RANGE[(n, r, plain)] = njit(cache=True, _nrt=False, error_model="numpy")(
             copy_with_globals(
-            _ro._rollout_range_py, f"generated_range_n{n}r{r}",
-            _ROLLOUT_KERNEL=fast_rollout_kernel_for(n, r)))
+            _ro._rollout_range_py, f"generated_range_{_tag(n, r, plain)}",
+            _ROLLOUT_KERNEL=fast_rollout_kernel_for(n, r, plain)))
     return k
 
 
-def fast_batch_kernel_for(n: int, r: int):
+def fast_batch_kernel_for(n: int, r: int, plain: bool = False):
     """rollout_batch_kernel (chunks over the cores) on :func:`fast_range_kernel_for`."""
-    k = _BATCH.get((n, r))
+    k = _BATCH.get((n, r, plain))
     if k is None:
-        k = _BATCH[(n, r)] = njit(cache=True, parallel=True, error_model="numpy")(
+        k = _BATCH[(n, r, plain)] = njit(cache=True, parallel=True, error_model="numpy")(
             copy_with_globals(
-            _ro.rollout_batch_kernel_py, f"generated_batch_n{n}r{r}",
-            _rollout_range=fast_range_kernel_for(n, r)))
+            _ro.rollout_batch_kernel_py, f"generated_batch_{_tag(n, r, plain)}",
+            _rollout_range=fast_range_kernel_for(n, r, plain)))
     return k
 
 

@@ -53,7 +53,7 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
     planar_rollout_kernel,
     rollout_kernel_for,
 )
-from passivearm.kernels.straight import fast_rollout_kernel_for, use_generated
+from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import Simulator, control_steps, record_plan
@@ -63,13 +63,14 @@ from passivearm.sim.status import assess, default_settle_time
 CHUNK = 20_000
 
 
-def kernel_for(n: int, r: int, kinds, generated: bool | None = None):
+def kernel_for(n: int, r: int, kinds, generated: bool | None = None, plain: bool = False):
     """The rollout kernel for (n joints, r coordinates of these kinds): the generated one
     (:func:`passivearm.kernels.straight.fast_rollout_kernel_for`) where it covers them unless
     ``generated`` is False, else the readable :func:`rollout_kernel_for`. ConfigError if
-    ``generated`` is True and it does not cover them."""
+    ``generated`` is True and it does not cover them. ``plain``: the arm has no gravity and
+    no Coulomb friction (:func:`passivearm.kernels.straight.plain_dynamics`)."""
     if use_generated(n, kinds, generated):
-        return fast_rollout_kernel_for(n, r)
+        return fast_rollout_kernel_for(n, r, plain)
     return rollout_kernel_for(n)
 
 
@@ -135,7 +136,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     band = -1.0 if band is None else float(band)
     pol = controller.policy
     ws = workspace(n, r)
-    kernel = kernel_for(n, r, plan.kinds, generated)
+    kernel = kernel_for(n, r, plan.kinds, generated, plain_dynamics(plan.P, plan.g))
     args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
             measure_scales(controller.coords), pol.code, pol.threshold, pol.damping,
             arm.actuation.torque_limit_array, kp, kv, ki, zlim, bool(controller.feedforward),

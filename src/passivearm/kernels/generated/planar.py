@@ -279,6 +279,13 @@ def _dyn_n2(P, g, q0, q1, qd0, qd1):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dyn_plain_n2(P, g, q0, q1, qd0, qd1):
+    """_dyn_n2 of an arm without gravity and Coulomb friction (g = 0,
+    P[:, 6] = 0): M and b alone, the same numbers without a test in every call."""
+    return _mb_n2(P, q0, q1, qd0, qd1)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
     # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
     a00 = 1.0 if l0 else M00
@@ -1570,6 +1577,13 @@ def _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
     if P[2, 6] != 0.0:
         b2 += coulomb_friction_scalar(qd2, P[2, 6], P[2, 7])
     return (M00, M01, M02, M11, M12, M22, b0, b1, b2,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dyn_plain_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
+    """_dyn_n3 of an arm without gravity and Coulomb friction (g = 0,
+    P[:, 6] = 0): M and b alone, the same numbers without a test in every call."""
+    return _mb_n3(P, q0, q1, q2, qd0, qd1, qd2)
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")

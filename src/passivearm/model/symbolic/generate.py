@@ -228,6 +228,12 @@ def _dynamics_template(n: int) -> str:
         L += [f"    if P[{i}, 6] != 0.0:",
               f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
     L.append(f"    return ({', '.join(Ms + bs)},)")
+    # the same on an arm without gravity and Coulomb friction (kernels/straight.py swaps it in)
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+          f"def _dyn_plain_n{n}(P, g, {qs}, {vs}):",
+          f"    \"\"\"_dyn_n{n} of an arm without gravity and Coulomb friction (g = 0,",
+          "    P[:, 6] = 0): M and b alone, the same numbers without a test in every call.\"\"\"",
+          f"    return _mb_n{n}(P, {qs}, {vs})"]
     # constrained qdd
     ls = ", ".join(f"l{i}" for i in range(n))
     ts = ", ".join(f"t{i}" for i in range(n))
