@@ -1,5 +1,6 @@
 """Honest results: a run says whether it achieved its task and what went wrong."""
 
+import json
 import subprocess
 import sys
 
@@ -40,6 +41,27 @@ def test_a_strong_motor_achieves_the_step_and_a_weak_one_reports_saturation_and_
     fast = rollout(ctrl, q0=q0, duration=2.0)
     assert fast.status.status == weak.status.status
     assert fast.status.final_error == pytest.approx(weak.status.final_error, abs=1e-9)
+
+
+def test_a_rollout_judges_its_run_when_the_status_is_first_read(tmp_path):
+    """rollout defers the verdict (SimResult.defer_status) to the first read: the same
+    verdict as judging at once, saved with the run, and a status set by hand wins."""
+    arm, ctrl, q0 = step_y(0.3)
+    fast = rollout(ctrl, q0=q0, duration=1.0)
+    assert "_status_pending" in fast.__dict__  # not judged yet
+    now = assess(fast, torque_limit=arm.actuation.torque_limit_array,
+                 controlled_values=fast.coord("y")[:, None])
+    def same(a, b):  # as_dict holds NaN (back_in_band_at), which == cannot compare
+        return json.dumps(a.as_dict(), sort_keys=True) == json.dumps(b.as_dict(),
+                                                                     sort_keys=True)
+
+    assert same(fast.status, now) and not fast.achieved
+    assert "_status_pending" not in fast.__dict__ and fast.status is fast.status
+    back = SimResult.load(rollout(ctrl, q0=q0, duration=1.0).to_npz(tmp_path / "r.npz"))
+    assert same(back.status, now)
+    again = rollout(ctrl, q0=q0, duration=1.0)
+    again.status = None
+    assert again.status is None and again.achieved is None
 
 
 def test_status_survives_csv_and_npz(tmp_path):

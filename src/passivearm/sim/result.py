@@ -114,6 +114,13 @@ class SimResult:
     #: events that matter; filled by every engine (None for a hand-made result)
     status: RunStatus | None = None
 
+    def defer_status(self, assess: Callable[[], RunStatus]) -> None:
+        """Compute :attr:`status` as ``assess()`` on its first read instead of now (the
+        compiled rollouts do so: judging a run costs about as much as a second of it);
+        setting :attr:`status` cancels it."""
+        self.__dict__.pop("_status", None)
+        self.__dict__["_status_pending"] = assess
+
     @property
     def events(self) -> tuple:
         """The run's :class:`~passivearm.sim.status.Event` list (empty without a status)."""
@@ -294,6 +301,27 @@ class SimResult:
         """Read a result written by :meth:`to_npz` or :meth:`to_csv` (by the suffix)."""
         path = _existing(path)
         return cls.from_npz(path) if path.suffix == ".npz" else cls.from_csv(path)
+
+
+def _get_status(self) -> RunStatus | None:
+    pending = self.__dict__.pop("_status_pending", None)
+    if pending is not None:
+        self.__dict__["_status"] = pending()
+    return self.__dict__.get("_status")
+
+
+def _set_status(self, value: RunStatus | None) -> None:
+    self.__dict__.pop("_status_pending", None)
+    self.__dict__["_status"] = value
+
+
+# the dataclass field ``status`` read and written through a property, so that its value may
+# be computed on first read (SimResult.defer_status); the generated __init__, repr, eq and
+# dataclasses.replace go through it as through a plain attribute
+SimResult.status = property(  # type: ignore[assignment]
+    _get_status, _set_status,
+    doc="The verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the "
+        "events that matter; filled by every engine (None for a hand-made result).")
 
 
 def read_npz(path, writer: str = "SimResult.to_npz", what: str = "run") -> dict[str, np.ndarray]:

@@ -172,8 +172,8 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           **(meta or {})})
 
     def judge(error=None):
-        res.status = assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
-                            controlled_values=T["y"][:done])
+        return assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
+                      controlled_values=T["y"][:done])
 
     if status in (SINGULAR, TORQUE):
         t = done * dt_control
@@ -182,16 +182,16 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                       ws[0:n], threshold=pol.threshold,
                       where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
         e.result = res
-        judge(e)
+        res.status = judge(e)
         raise e
     if status == NONFINITE:
         e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
                            "no longer finite): check that the reference is reachable, then "
                            "reduce the gains or the time step")
         e.result = res
-        judge(e)
+        res.status = judge(e)
         raise e
-    judge()
+    res.defer_status(judge)  # judged when first read
     return res
 
 
