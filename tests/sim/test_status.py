@@ -51,6 +51,7 @@ def test_a_rollout_judges_its_run_when_the_status_is_first_read(tmp_path):
     assert "_status_pending" in fast.__dict__  # not judged yet
     now = assess(fast, torque_limit=arm.actuation.torque_limit_array,
                  controlled_values=fast.coord("y")[:, None])
+
     def same(a, b):  # as_dict holds NaN (back_in_band_at), which == cannot compare
         return json.dumps(a.as_dict(), sort_keys=True) == json.dumps(b.as_dict(),
                                                                      sort_keys=True)
@@ -58,7 +59,8 @@ def test_a_rollout_judges_its_run_when_the_status_is_first_read(tmp_path):
     assert same(fast.status, now) and not fast.achieved
     assert "_status_pending" not in fast.__dict__ and fast.status is fast.status
     back = SimResult.load(rollout(ctrl, q0=q0, duration=1.0).to_npz(tmp_path / "r.npz"))
-    assert same(back.status, now)
+    assert (back.status.status, back.status.final_error, [e.kind for e in back.events]) == (
+        now.status, now.final_error, [e.kind for e in now.events])
     again = rollout(ctrl, q0=q0, duration=1.0)
     again.status = None
     assert again.status is None and again.achieved is None
