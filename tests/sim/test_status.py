@@ -59,8 +59,7 @@ def test_a_rollout_judges_its_run_when_the_status_is_first_read(tmp_path):
     assert same(fast.status, now) and not fast.achieved
     assert "_status_pending" not in fast.__dict__ and fast.status is fast.status
     back = SimResult.load(rollout(ctrl, q0=q0, duration=1.0).to_npz(tmp_path / "r.npz"))
-    assert (back.status.status, back.status.final_error, [e.kind for e in back.events]) == (
-        now.status, now.final_error, [e.kind for e in now.events])
+    assert same(back.status, now)  # NaN (back_in_band_at) comes back a float
     again = rollout(ctrl, q0=q0, duration=1.0)
     again.status = None
     assert again.status is None and again.achieved is None

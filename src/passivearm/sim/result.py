@@ -238,7 +238,7 @@ class SimResult:
     def _status_from(d):
         if not d:
             return None
-        return RunStatus.from_dict(d)
+        return RunStatus.from_dict(_unjsonable(d))
 
     @classmethod
     def from_npz(cls, path) -> SimResult:
@@ -364,6 +364,20 @@ def _existing(path) -> Path:
     if path.is_dir():
         raise ConfigError(f"result file {path} is a directory; give a .npz or .csv run")
     return path
+
+
+_NONFINITE = {"nan": float("nan"), "inf": float("inf"), "-inf": float("-inf")}
+
+
+def _unjsonable(x):
+    """The inverse of :func:`_jsonable` for the non-finite floats it wrote as strings."""
+    if isinstance(x, dict):
+        return {k: _unjsonable(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_unjsonable(v) for v in x]
+    if isinstance(x, str) and x in _NONFINITE:
+        return _NONFINITE[x]
+    return x
 
 
 def _jsonable(x):
