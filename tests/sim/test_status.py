@@ -113,3 +113,16 @@ def test_simulate_cli_exits_1_when_the_task_is_not_achieved(tmp_path):
                           str(tmp_path / "o")], capture_output=True, text=True)
     assert out.returncode == 1, out.stderr
     assert "NOT achieved" in out.stdout and "torque saturated" in out.stdout
+
+
+def test_meta_nan_comes_back_a_float(tmp_path):
+    """A rollout's metrics hold NaN (settling_time of a run that never settled): both run
+    files give it back as a float, not as the string JSON stored."""
+    arm, ctrl, q0 = step_y(0.3)
+    res = rollout(ctrl, q0=q0, duration=0.5)
+    assert np.isnan(res.meta["metrics"]["settling_time"])
+    for back in (SimResult.load(res.to_npz(tmp_path / "r.npz")),
+                 SimResult.load(res.to_csv(tmp_path / "r.csv"))):
+        v = back.meta["metrics"]["settling_time"]
+        assert isinstance(v, float) and np.isnan(v)
+        assert back.meta["metrics"]["peak_torque"] == res.meta["metrics"]["peak_torque"]

@@ -262,7 +262,7 @@ class SimResult:
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
                        controlled=tuple(d["controlled"].tolist()),
-                       meta=json.loads(str(d["meta"])),
+                       meta=_unjsonable(json.loads(str(d["meta"]))),
                        status=cls._status_from(json.loads(str(d["status"]))
                                                if "status" in d else None), **extra,
                        signals={k[len("signal__"):]: d[k] for k in d
@@ -292,7 +292,7 @@ class SimResult:
         return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
                    ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
                    joint_names=joints, coord_names=coords, controlled=ctrl,
-                   meta=info["meta"], joint_kinds=tuple(info.get("joint_kinds", ())),
+                   meta=_unjsonable(info["meta"]), joint_kinds=tuple(info.get("joint_kinds", ())),
                    active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"),
                    status=cls._status_from(info.get("status")), signals=signals)
 
