@@ -20,7 +20,9 @@ machine, and one more line naming each further kernel whose compilation is still
 one-time work (a C library built for cffi, generated code).
 
 :func:`copy_with_globals` makes the n-specialised copies of a kernel (loops over the joints
-unrolled for n a compile-time constant: the same operations, the same numbers).
+unrolled for n a compile-time constant: the same operations, the same numbers);
+:func:`called` a plain (not IR-inlined) copy of an ``inline="always"`` kernel, for the
+generic kernels whose compilation IR inlining made slow (docs/performance.md, cold start).
 """
 
 from __future__ import annotations
@@ -169,3 +171,15 @@ def copy_with_globals(fn, name: str, **overrides):
     new.__module__ = fn.__module__
     new.__doc__ = fn.__doc__
     return new
+
+
+def called(kernel, name: str, **overrides):
+    """A plain ``njit`` copy (named ``name``, so it has its own cache entry) of the
+    ``inline="always"`` kernel ``kernel``, with ``overrides`` replacing globals of its source
+    (:func:`copy_with_globals`). A kernel that calls the copy compiles a call instead of a
+    second copy of its body (numba's IR inlining repeats typing and optimisation for every
+    call site; LLVM may still inline the call): the same operations, the same numbers, much
+    less to compile. The generic kernels (n at run time) use these; the n-specialised ones
+    keep the IR inlining, which lets LLVM unroll their loops."""
+    return numba.njit(cache=True, _nrt=False)(copy_with_globals(kernel.py_func, name,
+                                                                **overrides))

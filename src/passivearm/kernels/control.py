@@ -18,8 +18,13 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.cache import copy_with_globals
-from passivearm.kernels.law import NONFINITE, coupling_law_kernel, coupling_law_kernel_n
+from passivearm.kernels.cache import called, copy_with_globals
+from passivearm.kernels.law import (
+    NONFINITE,
+    coupling_law_call,
+    coupling_law_kernel,
+    coupling_law_kernel_n,
+)
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.planar import planar_kinematics_n
 from passivearm.kernels.reference import reference_kernel
@@ -72,10 +77,9 @@ def planar_control_step(P, g, kinds, idx, active, passive, locked, jscale, polic
     y in its p row, ydd* in its ydd row. Returns (mu, status); status NONFINITE (2) if the
     state is not finite (nothing computed).
     """
-    return planar_control_step_n(q.shape[0], P, g, kinds, idx, active, passive, locked, jscale,
-                                 policy,
-                                 threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
-                                 yd_d, ydd_d, z, t_prev, saturated, ws)
+    return _control_step_call(q.shape[0], P, g, kinds, idx, active, passive, locked, jscale,
+                              policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd,
+                              y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -103,6 +107,12 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, jscale, 
                                  passive, locked, jscale, policy, threshold, damping, tau_max,
                                  ws[base + _TAU], ws[base + _QDD], ws[n:2 * n],
                                  ws[2 * n:3 * n], ws[base + _RHS])
+
+
+#: the generic step (n at run time, :func:`planar_control_step`): the fused step with the
+#: law a call (kernels.cache.called), which the law kernels and the hardware rollout share
+_control_step_call = called(planar_control_step_n, "planar_control_step_call",
+                            coupling_law_kernel_n=coupling_law_call)
 
 
 def _control_step_nj(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,

@@ -15,9 +15,9 @@ import numpy as np
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.cache import called, copy_with_globals
 from passivearm.kernels.limits import clip_torque
-from passivearm.kernels.linalg import solve_inplace, solve_inplace_n
+from passivearm.kernels.linalg import solve_inplace, solve_inplace_call, solve_inplace_n
 from passivearm.kernels.planar import planar_mass_bias_n
 
 
@@ -106,7 +106,7 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
 
 @njit(cache=True, _nrt=False)
 def _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
-    _rk4_body_n(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0)
+    _rk4_body_call(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -186,6 +186,17 @@ def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsu
         if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
             return 2
     return 0
+
+
+#: the generic RK4 (n at run time, :func:`_rk4_body`): :func:`_rk4_body_n` whose
+#: derivative and constrained solve are calls (kernels.cache.called), compiled once, rather
+#: than five inlined copies of M, b and the elimination (most of its compile time)
+_constrained_qdd_call = called(constrained_qdd_n, "constrained_qdd_call",
+                               solve_inplace_n=solve_inplace_call)
+_planar_deriv_call = called(_planar_deriv_n, "planar_deriv_call",
+                            constrained_qdd_n=_constrained_qdd_call)
+_rk4_body_call = called(_rk4_body_n, "rk4_body_call", _planar_deriv_n=_planar_deriv_call,
+                        constrained_qdd_n=_constrained_qdd_call)
 
 
 def _rk4_first_nj(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):

@@ -17,7 +17,8 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.linalg import det_inplace_n, solve_inplace_n
+from passivearm.kernels.cache import called
+from passivearm.kernels.linalg import det_inplace_n, solve_inplace_call, solve_inplace_n
 from passivearm.kernels.planar import planar_kinematics
 from passivearm.kernels.scratch import _A, _B, _QDD, _RHS, _TAU, _ZERO
 
@@ -152,9 +153,8 @@ def coupling_law_kernel(M, b, Jy, ay, ydd, active, passive, locked, jscale, poli
     (:func:`torque_bound_n`) under "raise" (tau holds the demand). The other policies damp
     until the torque is within the bound, then clip to it (and "saturate" to tau_max).
     """
-    return coupling_law_kernel_n(M.shape[0], M, b, Jy, ay, ydd, active, passive, locked,
-                                 jscale, policy, threshold, damping, tau_max, tau, qdd, A, A2,
-                                 rhs)
+    return coupling_law_call(M.shape[0], M, b, Jy, ay, ydd, active, passive, locked, jscale,
+                             policy, threshold, damping, tau_max, tau, qdd, A, A2, rhs)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -218,6 +218,15 @@ def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, jscale,
                 s = -tau_max[i]
             tau[i] = s
     return mu, status
+
+
+#: :func:`coupling_law_kernel_n` compiled once as a call, its solves calls too
+#: (kernels.cache.called): what the generic kernels (n at run time) use, so that each
+#: compiles one call rather than a copy of the law (four eliminations) of its own
+_damped_solve_call = called(damped_solve_n, "damped_solve_call",
+                            solve_inplace_n=solve_inplace_call)
+coupling_law_call = called(coupling_law_kernel_n, "coupling_law_call",
+                           solve_inplace_n=solve_inplace_call, damped_solve_n=_damped_solve_call)
 
 
 @njit(cache=True, _nrt=False, inline="always")

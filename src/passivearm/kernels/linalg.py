@@ -14,6 +14,7 @@ from __future__ import annotations
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import called
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -81,3 +82,7 @@ def eliminate_n(n, A, x, with_x):
                 s -= A[k, j] * x[j]
             x[k] = s / A[k, k]
     return det
+
+
+#: :func:`solve_inplace_n` as a call (kernels.cache.called): for the generic kernels
+solve_inplace_call = called(solve_inplace_n, "solve_inplace_call")
