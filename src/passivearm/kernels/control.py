@@ -26,7 +26,7 @@ from passivearm.kernels.law import (
     coupling_law_kernel_n,
 )
 from passivearm.kernels.pid import pid_kernel
-from passivearm.kernels.planar import planar_kinematics_n
+from passivearm.kernels.planar import planar_kinematics_call, planar_kinematics_n
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.scratch import (
     _A,
@@ -112,7 +112,8 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, jscale, 
 #: the generic step (n at run time, :func:`planar_control_step`): the fused step with the
 #: law a call (kernels.cache.called), which the law kernels and the hardware rollout share
 _control_step_call = called(planar_control_step_n, "planar_control_step_call",
-                            coupling_law_kernel_n=coupling_law_call)
+                            coupling_law_kernel_n=coupling_law_call,
+                            planar_kinematics_n=planar_kinematics_call)
 
 
 def _control_step_nj(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,

@@ -191,12 +191,12 @@ def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsu
 #: the generic RK4 (n at run time, :func:`_rk4_body`): :func:`_rk4_body_n` whose
 #: derivative and constrained solve are calls (kernels.cache.called), compiled once, rather
 #: than five inlined copies of M, b and the elimination (most of its compile time)
-_constrained_qdd_call = called(constrained_qdd_n, "constrained_qdd_call",
+constrained_qdd_call = called(constrained_qdd_n, "constrained_qdd_call",
                                solve_inplace_n=solve_inplace_call)
-_planar_deriv_call = called(_planar_deriv_n, "planar_deriv_call",
-                            constrained_qdd_n=_constrained_qdd_call)
-_rk4_body_call = called(_rk4_body_n, "rk4_body_call", _planar_deriv_n=_planar_deriv_call,
-                        constrained_qdd_n=_constrained_qdd_call)
+planar_deriv_call = called(_planar_deriv_n, "planar_deriv_call",
+                            constrained_qdd_n=constrained_qdd_call)
+_rk4_body_call = called(_rk4_body_n, "rk4_body_call", _planar_deriv_n=planar_deriv_call,
+                        constrained_qdd_n=constrained_qdd_call)
 
 
 def _rk4_first_nj(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):

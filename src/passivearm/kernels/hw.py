@@ -35,7 +35,13 @@ from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.control import planar_control_step
-from passivearm.kernels.dynamics import constrained_qdd, impact_velocity, rk4_stage, rk4_update
+from passivearm.kernels.dynamics import (
+    constrained_qdd_call,
+    impact_velocity,
+    planar_deriv_call,
+    rk4_stage,
+    rk4_update,
+)
 from passivearm.kernels.law import OK
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, store_metrics, track_sample
@@ -106,7 +112,7 @@ def _accel(PP, gp, EJ, engaged, q, qd, tau, L, slip, sdir, qdd, tc, M, b, A, wor
             b[i] = b[i] + sdir[i] * _kinetic(EJ, engaged, i, qd[i])
         else:
             b[i] = b[i] + 0.0
-    constrained_qdd(M, b, tau, L, qdd, A)
+    constrained_qdd_call(n, M, b, tau, L, qdd, A)
     for i in range(n):
         if L[i]:
             s = 0.0
@@ -368,8 +374,8 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
                     tf[i] = 0.0
                 for i in range(r):
                     tf[active[i]] = tau_known[i]
-                planar_mass_bias(P, g, kq, kvv, Mk, bk, wk)
-                constrained_qdd(Mk, bk, tf, engaged, acc, Ak)
+                # M, b and the constrained qdd of the model: one call (kernels.cache.called)
+                planar_deriv_call(n, P, g, kq, kvv, tf, engaged, acc, Mk, bk, Ak, wk)
                 for i in range(n):
                     qp = kq[i] + dt * kvv[i] + 0.5 * dt * dt * acc[i]
                     vp = kvv[i] + dt * acc[i]
@@ -458,8 +464,11 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
             delta = jitter * UJ[k]
             ok = True
             if delta > 0.0:
+                # one step: nsub // nsub, an int64 like nsub (a literal 1 would compile a
+                # second copy of _plant_steps)
                 ok = _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir,
-                                  u_plant_prev, delta, 1, DTQ[k], DF[k], has_force, S)
+                                  u_plant_prev, delta, nsub // nsub, DTQ[k], DF[k], has_force,
+                                  S)
             if ok:
                 ok = _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u,
                                   (dt - delta) / nsub, nsub, DTQ[k], DF[k], has_force, S)

@@ -19,7 +19,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import called
 from passivearm.kernels.linalg import det_inplace_n, solve_inplace_call, solve_inplace_n
-from passivearm.kernels.planar import planar_kinematics
+from passivearm.kernels.planar import planar_kinematics, planar_kinematics_call
 from passivearm.kernels.scratch import _A, _B, _QDD, _RHS, _TAU, _ZERO
 
 RAISE, DAMPED, SATURATE = 0, 1, 2
@@ -255,7 +255,7 @@ def planar_measure(P, g, kinds, idx, passive, locked, jscale, q, ws):
     z = ws[3 * n + r + 2 + _ZERO]
     for i in range(n):
         z[i] = 0.0
-    planar_kinematics(P, g, kinds, idx, q, z, ws)
+    planar_kinematics_call(n, P, g, kinds, idx, q, z, ws)
     return measure_from_ws(passive, locked, jscale, ws, n, r)
 
 

@@ -22,6 +22,7 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import called
 from passivearm.kernels.scratch import _A, _B, _P, _TA, _TP, _WORK
 
 # Columns of the packed parameter table P, shape (n, N_PARAM).
@@ -303,3 +304,8 @@ def planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws):
     planar_mass_bias_n(n, P, g, q, qd, M, ws[base + _B], work)
     planar_coords_sc_n(n, P, kinds, idx, work[0], work[1], q, qd, ws[base + _P], Jy,
                        ws[base + _A], ws[base + _TP], tipJ, ws[base + _TA])
+
+
+#: :func:`planar_kinematics_n` as a call (kernels.cache.called): M, b, y, J_y, Jdot_y qd
+#: compiled once for the generic kernels (the control step, the measure) rather than in each
+planar_kinematics_call = called(planar_kinematics_n, "planar_kinematics_call")
