@@ -66,12 +66,23 @@ def _parallel_ok(func) -> bool:
     return getattr(func, "__module__", None) in EXPERIMENT_MODULES
 
 
+#: modules whose experiments start first on a cold start (docs/performance.md, cold start):
+#: the hardware ones compile the longest kernel (hw_rollout_kernel, which compiles the control
+#: step inside it), the motion ones the Python law path, which does not need the control
+#: step; the paper's experiments, which need it, then load it from the cache instead of
+#: compiling it a second time at the same moment in the other worker
+_COLD_FIRST = ("passivearm.experiments.hardware", "passivearm.experiments.motion")
+
+
 def _interleave(funcs) -> list[str]:
-    """Names round-robin over the experiments' modules (each module's in order): experiments
-    of different modules use different kernels, so the workers of a cold start compile
-    different kernels at the same time rather than the same ones twice."""
+    """Names round-robin over the experiments' modules (each module's in order, the modules
+    of :data:`_COLD_FIRST` first): experiments of different modules use different kernels,
+    so the workers of a cold start compile different kernels at the same time rather than the
+    same ones twice."""
     groups: dict[str, list[str]] = {}
-    for name, func in funcs:
+    for name, func in sorted(funcs, key=lambda nf: (_COLD_FIRST.index(nf[1].__module__)
+                                                    if nf[1].__module__ in _COLD_FIRST
+                                                    else len(_COLD_FIRST))):
         groups.setdefault(func.__module__, []).append(name)
     order = []
     while any(groups.values()):
