@@ -146,15 +146,38 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(jobs, len(remote)), mp_context=ctx) as pool:
-                pending = {pool.submit(_run_one, n, quick, stage, viewers): n for n in remote}
+            workers = min(jobs, len(remote))
+            module = {n: f.__module__ for n, f in funcs}
+            queue = list(remote)
+            started: set[str] = set()   # modules whose first experiment has started
+            compiling: set[str] = set()  # ... and is still running (compiling, on a cold start)
+
+            def submit_next(pool, pending):
+                """Submit the first queued experiment whose module's first experiment is not
+                running (that one compiles the module's kernels; the other worker would
+                compile them again at the same time), else the first queued."""
+                i = next((k for k, n in enumerate(queue) if module[n] not in compiling), 0)
+                name = queue.pop(i)
+                if module[name] not in started:
+                    started.add(module[name])
+                    compiling.add(module[name])
+                pending[pool.submit(_run_one, name, quick, stage, viewers)] = name
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                pending: dict = {}
+                while queue and len(pending) < workers:
+                    submit_next(pool, pending)
                 try:
                     for name in local:
                         report_one(name, _run_one(name, quick, stage, viewers))
                     while pending:
                         finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                         for fut in finished:
-                            report_one(pending.pop(fut), fut.result())
+                            name = pending.pop(fut)
+                            compiling.discard(module[name])
+                            report_one(name, fut.result())
+                        while queue and len(pending) < workers:
+                            submit_next(pool, pending)
                 except BaseException:  # an error or Ctrl-C: stop the workers now, no waiting
                     for fut in pending:
                         fut.cancel()
