@@ -74,6 +74,48 @@ def _parallel_ok(func) -> bool:
 _COLD_FIRST = ("passivearm.experiments.hardware", "passivearm.experiments.motion")
 
 
+class _Heartbeat:
+    """While the experiments run: a line on stderr (:func:`passivearm.kernels.cache.notice`,
+    silenced like the compile notices) whenever this process has printed nothing for just
+    under :data:`~passivearm.kernels.cache.NOTICE_GAP` seconds, naming the experiments that
+    run and for how long, so no stretch of a run (compiling, simulating, drawing) is silent
+    for more than 2 s. ``touch()`` after every progress line; ``running`` maps a name to
+    its start (``time.monotonic``)."""
+
+    def __init__(self):
+        import threading
+
+        from passivearm.kernels.cache import NOTICE_GAP
+
+        self.running: dict[str, float] = {}
+        self.gap = max(NOTICE_GAP - 0.2, 0.2)
+        self.last = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def touch(self):
+        self.last = time.monotonic()
+
+    def _loop(self):
+        from passivearm.kernels.cache import notice
+
+        while not self._stop.wait(0.1):
+            now = time.monotonic()
+            running = dict(self.running)
+            if running and now - self.last >= self.gap:
+                notice("running " + ", ".join(f"{n} ({now - t0:.0f} s)"
+                                              for n, t0 in running.items()))
+                self.last = now
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
 def _interleave(funcs) -> list[str]:
     """Names round-robin over the experiments' modules (each module's in order, the modules
     of :data:`_COLD_FIRST` first): experiments of different modules use different kernels,
@@ -120,7 +162,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     out = Path(out_dir)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"jobs={jobs!r}: give a whole number of worker processes >= 1")
-    with OutputSet(out, previous=_previous_files) as outs:
+    with OutputSet(out, previous=_previous_files) as outs, _Heartbeat() as beat:
         stage = outs.stage
         t_all = time.perf_counter()
         width = max(len(n) for n, _ in funcs)
@@ -129,12 +171,18 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
         def report_one(name, item):
             res, t_run, t_tot = item
             done[name] = item
+            beat.running.pop(name, None)
             stops = [run for run, m in res.metrics.items()
                      if isinstance(m.get("stopped_at"), float)
                      and m["stopped_at"] == m["stopped_at"]]
             extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
             progress(f"[{len(done)}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
                      f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
+            beat.touch()
+
+        def run_here(name):
+            beat.running[name] = time.monotonic()
+            report_one(name, _run_one(name, quick, stage, viewers))
 
         remote = (_interleave([(n, f) for n, f in funcs if _parallel_ok(f)])
                   if jobs > 1 else [])
@@ -162,6 +210,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
                     started.add(module[name])
                     compiling.add(module[name])
                 pending[pool.submit(_run_one, name, quick, stage, viewers)] = name
+                beat.running[name] = time.monotonic()  # a worker was free: it starts now
 
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 pending: dict = {}
@@ -169,7 +218,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
                     submit_next(pool, pending)
                 try:
                     for name in local:
-                        report_one(name, _run_one(name, quick, stage, viewers))
+                        run_here(name)
                     while pending:
                         finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                         for fut in finished:
@@ -186,7 +235,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
                     raise
         else:
             for name in local:
-                report_one(name, _run_one(name, quick, stage, viewers))
+                run_here(name)
         # the registry's order, whatever order they finished in
         results = [done[name][0] for name, _ in funcs]
         meta = {"passivearm_version": __version__,
