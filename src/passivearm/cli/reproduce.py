@@ -189,6 +189,12 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
         if len(remote) < 2:
             remote = []
         local = [n for n, _ in funcs if n not in remote]
+        from passivearm.kernels.cache import notice
+
+        # the first line at once (the heartbeat's come after 1.8 s of silence)
+        notice(f"running {len(funcs)} experiment{'s' if len(funcs) != 1 else ''}"
+               + (f" in {min(jobs, len(remote))} worker processes" if remote else "")
+               + f", writing {out}/")
         if remote:
             import multiprocessing
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
