@@ -13,7 +13,13 @@ first, so an interrupted run leaves no report that looks complete.
 in N worker processes, each experiment with its figures in one worker, and writes the summary
 and the report in the parent, in the registry's order: the same files as a serial run, in
 less wall time on 2 cores, and a cold start compiles the kernels of different experiments
-at the same time (each compilation announces itself, kernels/cache.py).
+at the same time (each compilation announces itself, kernels/cache.py): the experiments are
+submitted one at a time as workers free up, the hardware and motion ones first, and one whose
+module's first experiment still runs waits while another is available.
+
+No stretch of a run is silent for more than 2 s: a first line on stderr says what runs, and
+whenever nothing was printed for 1.8 s a line names the running experiments (silenced, with
+the compile notices, by ``PASSIVEARM_COMPILE_NOTICE=0``).
 """
 
 from __future__ import annotations
