@@ -13,7 +13,13 @@ first, so an interrupted run leaves no report that looks complete.
 in N worker processes, each experiment with its figures in one worker, and writes the summary
 and the report in the parent, in the registry's order: the same files as a serial run, in
 less wall time on 2 cores, and a cold start compiles the kernels of different experiments
-at the same time (each compilation announces itself, kernels/cache.py).
+at the same time (each compilation announces itself, kernels/cache.py): the experiments are
+submitted one at a time as workers free up, the hardware and motion ones first, and one whose
+module's first experiment still runs waits while another is available.
+
+No stretch of a run is silent for more than 2 s: a first line on stderr says what runs, and
+whenever nothing was printed for 1.8 s a line names the running experiments (silenced, with
+the compile notices, by ``PASSIVEARM_COMPILE_NOTICE=0``).
 """
 
 from __future__ import annotations
@@ -66,12 +72,65 @@ def _parallel_ok(func) -> bool:
     return getattr(func, "__module__", None) in EXPERIMENT_MODULES
 
 
+#: modules whose experiments start first on a cold start (docs/performance.md, cold start):
+#: the hardware ones compile the longest kernel (hw_rollout_kernel, which compiles the control
+#: step inside it), the motion ones the Python law path, which does not need the control
+#: step; the paper's experiments, which need it, then load it from the cache instead of
+#: compiling it a second time at the same moment in the other worker
+_COLD_FIRST = ("passivearm.experiments.hardware", "passivearm.experiments.motion")
+
+
+class _Heartbeat:
+    """While the experiments run: a line on stderr (:func:`passivearm.kernels.cache.notice`,
+    silenced like the compile notices) whenever this process has printed nothing for just
+    under :data:`~passivearm.kernels.cache.NOTICE_GAP` seconds, naming the experiments that
+    run and for how long, so no stretch of a run (compiling, simulating, drawing) is silent
+    for more than 2 s. ``touch()`` after every progress line; ``running`` maps a name to
+    its start (``time.monotonic``)."""
+
+    def __init__(self):
+        import threading
+
+        from passivearm.kernels.cache import NOTICE_GAP
+
+        self.running: dict[str, float] = {}
+        self.gap = max(NOTICE_GAP - 0.2, 0.2)
+        self.last = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def touch(self):
+        self.last = time.monotonic()
+
+    def _loop(self):
+        from passivearm.kernels.cache import notice
+
+        while not self._stop.wait(0.1):
+            now = time.monotonic()
+            running = dict(self.running)
+            if running and now - self.last >= self.gap:
+                notice("running " + ", ".join(f"{n} ({now - t0:.0f} s)"
+                                              for n, t0 in running.items()))
+                self.last = now
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
 def _interleave(funcs) -> list[str]:
-    """Names round-robin over the experiments' modules (each module's in order): experiments
-    of different modules use different kernels, so the workers of a cold start compile
-    different kernels at the same time rather than the same ones twice."""
+    """Names round-robin over the experiments' modules (each module's in order, the modules
+    of :data:`_COLD_FIRST` first): experiments of different modules use different kernels,
+    so the workers of a cold start compile different kernels at the same time rather than the
+    same ones twice."""
     groups: dict[str, list[str]] = {}
-    for name, func in funcs:
+    for name, func in sorted(funcs, key=lambda nf: (_COLD_FIRST.index(nf[1].__module__)
+                                                    if nf[1].__module__ in _COLD_FIRST
+                                                    else len(_COLD_FIRST))):
         groups.setdefault(func.__module__, []).append(name)
     order = []
     while any(groups.values()):
@@ -109,7 +168,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     out = Path(out_dir)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"jobs={jobs!r}: give a whole number of worker processes >= 1")
-    with OutputSet(out, previous=_previous_files) as outs:
+    with OutputSet(out, previous=_previous_files) as outs, _Heartbeat() as beat:
         stage = outs.stage
         t_all = time.perf_counter()
         width = max(len(n) for n, _ in funcs)
@@ -118,32 +177,68 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
         def report_one(name, item):
             res, t_run, t_tot = item
             done[name] = item
+            beat.running.pop(name, None)
             stops = [run for run, m in res.metrics.items()
                      if isinstance(m.get("stopped_at"), float)
                      and m["stopped_at"] == m["stopped_at"]]
             extra = f"  (stopped at a singularity: {', '.join(stops)})" if stops else ""
             progress(f"[{len(done)}/{len(funcs)}] {name:<{width}}  {t_run:6.2f} s run, "
                      f"{t_tot - t_run:5.2f} s figures  {res.caption[:60]}...{extra}")
+            beat.touch()
+
+        def run_here(name):
+            beat.running[name] = time.monotonic()
+            report_one(name, _run_one(name, quick, stage, viewers))
 
         remote = (_interleave([(n, f) for n, f in funcs if _parallel_ok(f)])
                   if jobs > 1 else [])
         if len(remote) < 2:
             remote = []
         local = [n for n, _ in funcs if n not in remote]
+        from passivearm.kernels.cache import notice
+
+        # the first line at once (the heartbeat's come after 1.8 s of silence)
+        notice(f"running {len(funcs)} experiment{'s' if len(funcs) != 1 else ''}"
+               + (f" in {min(jobs, len(remote))} worker processes" if remote else "")
+               + f", writing {out}/")
         if remote:
             import multiprocessing
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(jobs, len(remote)), mp_context=ctx) as pool:
-                pending = {pool.submit(_run_one, n, quick, stage, viewers): n for n in remote}
+            workers = min(jobs, len(remote))
+            module = {n: f.__module__ for n, f in funcs}
+            queue = list(remote)
+            started: set[str] = set()   # modules whose first experiment has started
+            compiling: set[str] = set()  # ... and is still running (compiling, on a cold start)
+
+            def submit_next(pool, pending):
+                """Submit the first queued experiment whose module's first experiment is not
+                running (that one compiles the module's kernels; the other worker would
+                compile them again at the same time), else the first queued."""
+                i = next((k for k, n in enumerate(queue) if module[n] not in compiling), 0)
+                name = queue.pop(i)
+                if module[name] not in started:
+                    started.add(module[name])
+                    compiling.add(module[name])
+                pending[pool.submit(_run_one, name, quick, stage, viewers)] = name
+                beat.running[name] = time.monotonic()  # a worker was free: it starts now
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                pending: dict = {}
+                while queue and len(pending) < workers:
+                    submit_next(pool, pending)
                 try:
                     for name in local:
-                        report_one(name, _run_one(name, quick, stage, viewers))
+                        run_here(name)
                     while pending:
                         finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                         for fut in finished:
-                            report_one(pending.pop(fut), fut.result())
+                            name = pending.pop(fut)
+                            compiling.discard(module[name])
+                            report_one(name, fut.result())
+                        while queue and len(pending) < workers:
+                            submit_next(pool, pending)
                 except BaseException:  # an error or Ctrl-C: stop the workers now, no waiting
                     for fut in pending:
                         fut.cancel()
@@ -152,7 +247,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
                     raise
         else:
             for name in local:
-                report_one(name, _run_one(name, quick, stage, viewers))
+                run_here(name)
         # the registry's order, whatever order they finished in
         results = [done[name][0] for name, _ in funcs]
         meta = {"passivearm_version": __version__,
