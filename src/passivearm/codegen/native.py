@@ -12,7 +12,8 @@ The controller is rendered as the exported double-precision C (:func:`export.ren
 compiler, the flags and the Python headers under :func:`build.cache_dir`
 (``~/.cache/passivearm-c``) like :func:`build.shared_library`, and loaded with importlib. All
 the controller's state is the caller's ``state`` buffer (float64: z [r], t_prev (NaN before
-the first call), saturated, mu, locked [n]; :data:`STATE_LAYOUT`), so objects never share it.
+the first call), saturated, mu, locked [n]; the module's constants ``S_TPREV``, ``S_SAT``,
+``S_MU``, ``S_LOCKED`` and ``STATE_SIZE`` give the offsets), so objects never share it.
 
 Needs a C compiler (:func:`~passivearm.codegen.build.compiler`), the Python headers
 (``Python.h``) and CasADi (the ``codegen`` extra, to generate the model's C);
@@ -48,17 +49,8 @@ MODULE = "_passivearm_native"
 #: position-independent
 FLAGS = ("-O3", "-fno-math-errno", "-ffp-contract=off", "-fvisibility=hidden",
          "-fno-semantic-interposition", "-fPIC", "-Wall", "-Wextra")
-#: the state buffer's float64 slots: name -> (offset, length) as functions of (n, r)
-STATE_LAYOUT = {"z": lambda n, r: (0, r), "t_prev": lambda n, r: (r, 1),
-                "saturated": lambda n, r: (r + 1, 1), "mu": lambda n, r: (r + 2, 1),
-                "locked": lambda n, r: (r + 3, n)}
 
 _loaded: dict[str, object] = {}
-
-
-def state_size(n: int, r: int) -> int:
-    """float64 slots of the state buffer."""
-    return r + 3 + n
 
 
 def python_headers() -> Path:
@@ -119,7 +111,8 @@ def _load(path: Path):
 
 def native_module(controller):
     """The compiled extension of ``controller`` (a module with ``law``, ``step``, ``N``,
-    ``R``, ``STATE_SIZE``): built on first use (a one-line notice), then loaded from the
+    ``R``, ``STATE_SIZE`` and the state offsets ``S_TPREV``, ``S_SAT``, ``S_MU``,
+    ``S_LOCKED``): built on first use (a one-line notice), then loaded from the
     cache. :class:`CompilerError` without a C compiler or Python.h, or if the build fails;
     :class:`~passivearm.errors.MissingDependencyError` without CasADi."""
     cc = build.compiler()

@@ -1129,6 +1129,10 @@ static int native_exec(PyObject *m)
         return -1;
     if (PyModule_AddIntConstant(m, "N", N) < 0 || PyModule_AddIntConstant(m, "R", R) < 0
         || PyModule_AddIntConstant(m, "STATE_SIZE", S_SIZE) < 0
+        || PyModule_AddIntConstant(m, "S_TPREV", S_TPREV) < 0
+        || PyModule_AddIntConstant(m, "S_SAT", S_SAT) < 0
+        || PyModule_AddIntConstant(m, "S_MU", S_MU) < 0
+        || PyModule_AddIntConstant(m, "S_LOCKED", S_LOCKED) < 0
         || PyModule_AddStringConstant(m, "PREFIX", "$P") < 0)
         return -1;
     return 0;

@@ -138,7 +138,8 @@ class _Compiled:
 
     numba: ``_F`` (floats: FastPlanarStep's layout, then the workspace) and ``_I`` (ints,
     the brake states at ``I[-1 - n:-1]``). C: ``_S``, the float64 view of the state buffer
-    (z [r], t_prev, saturated, mu, locked [n]; passivearm.codegen.native.STATE_LAYOUT).
+    (z [r] at 0, then t_prev, saturated, mu, locked [n] at the offsets the extension
+    exports: ``_tp``, ``_sat``, ``_mu``, ``_lk`` here).
     """
 
     backend: str
@@ -149,6 +150,10 @@ class _Compiled:
     _F: np.ndarray
     _I: np.ndarray
     _off: np.ndarray
+    _tp: int
+    _sat: int
+    _mu: int
+    _lk: int
 
     @classmethod
     def _make(cls, controller, locked, backend, what, name, external_ok=True):
@@ -159,7 +164,7 @@ class _Compiled:
         n, r = fs.n, fs.r
         ext = _native(controller, backend, what)
         if ext is not None:
-            if (ext.N, ext.R, ext.STATE_SIZE) != (n, r, r + 3 + n):
+            if (ext.N, ext.R) != (n, r):
                 raise ConfigError(f"the C backend was built for n={ext.N}, r={ext.R}; this "
                                   f"controller has n={n}, r={r} (a builder defect)")
             inherit = getattr(ext, "inherit_vectorcall", None)  # Python < 3.12
@@ -169,8 +174,10 @@ class _Compiled:
             self = functools.partial.__new__(cls, getattr(ext, name), buf)  # type: ignore[type-var]
             self.backend = "c"
             self._S = np.frombuffer(buf, np.float64)
-            self._S[r] = math.nan
-            self._S[r + 3:] = fs.locked
+            self._tp, self._sat, self._mu, self._lk = (ext.S_TPREV, ext.S_SAT, ext.S_MU,
+                                                       ext.S_LOCKED)
+            self._S[self._tp] = math.nan
+            self._S[self._lk:self._lk + n] = fs.locked
         else:
             from passivearm.kernels.generated import planar as gen
 
@@ -189,7 +196,7 @@ class _Compiled:
         if lk.shape != (self.n,):
             raise ConfigError(f"locked must have shape ({self.n},), got {lk.shape}")
         if self.backend == "c":
-            self._S[self.r + 3:] = lk
+            self._S[self._lk:self._lk + self.n] = lk
         else:
             self._I[-1 - self.n:-1] = lk
 
@@ -197,7 +204,7 @@ class _Compiled:
     def locked(self) -> np.ndarray:
         """The brake states (n,) bool of the following calls (a copy)."""
         if self.backend == "c":
-            return self._S[self.r + 3:] != 0
+            return self._S[self._lk:self._lk + self.n] != 0
         return self._I[-1 - self.n:-1] != 0
 
     def __reduce__(self):  # partial's pickling would lose the controller
@@ -232,8 +239,8 @@ class CompiledStep(_Compiled, functools.partial):
         if self.backend == "c":
             S = self._S
             S[:r] = 0.0 if memory is None else z
-            S[r] = math.nan if memory is None else float(memory.t_prev)
-            S[r + 1] = 0.0
+            S[self._tp] = math.nan if memory is None else float(memory.t_prev)
+            S[self._sat] = 0.0
             return
         o = self._off
         zs = self._F[o[_F_Z]:o[_F_Z] + r]
@@ -250,7 +257,7 @@ class CompiledStep(_Compiled, functools.partial):
         """The PID memory (a copy)."""
         r = self.r
         if self.backend == "c":
-            return PIDMemory(self._S[:r].copy(), float(self._S[r]))
+            return PIDMemory(self._S[:r].copy(), float(self._S[self._tp]))
         o = self._off
         return PIDMemory(self._F[o[_F_Z]:o[_F_Z] + r].copy(), float(self._F[o[_F_TPREV]]))
 
@@ -258,13 +265,13 @@ class CompiledStep(_Compiled, functools.partial):
     def saturated(self) -> bool:
         """Anti-windup flag of the following steps (the plant clipped the last torque)."""
         if self.backend == "c":
-            return bool(self._S[self.r + 1] != 0.0)
+            return bool(self._S[self._sat] != 0.0)
         return bool(self._F[self._off[_F_SAT]] != 0.0)
 
     @saturated.setter
     def saturated(self, value: bool) -> None:
         if self.backend == "c":
-            self._S[self.r + 1] = 1.0 if value else 0.0
+            self._S[self._sat] = 1.0 if value else 0.0
         else:
             self._F[self._off[_F_SAT]] = 1.0 if value else 0.0
 
@@ -272,7 +279,7 @@ class CompiledStep(_Compiled, functools.partial):
     def measure(self) -> float:
         """mu of the last step (also of one that raised DynamicSingularityError)."""
         if self.backend == "c":
-            return float(self._S[self.r + 2])
+            return float(self._S[self._mu])
         return float(self._F[self._off[_F_MU]])
 
     def __repr__(self):
