@@ -18,7 +18,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_kernel_n,
+from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
                                     torque_bound_n)
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
@@ -452,7 +452,7 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
     Jy[0, 0] = J00
     Jy[0, 1] = J01
     ay[0] = a0
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -559,7 +559,7 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[0, 0] = J00
     Jy[0, 1] = J01
     ay[0] = a0
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -821,7 +821,7 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
     Jy[1, 0] = J10
     Jy[1, 1] = J11
     ay[1] = a1
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -967,7 +967,7 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[1, 0] = J10
     Jy[1, 1] = J11
     ay[1] = a1
-    return coupling_law_kernel_n(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+    return coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -1813,7 +1813,7 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
     Jy[0, 1] = J01
     Jy[0, 2] = J02
     ay[0] = a0
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -1962,7 +1962,7 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[0, 1] = J01
     Jy[0, 2] = J02
     ay[0] = a0
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -2300,7 +2300,7 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
     Jy[1, 1] = J11
     Jy[1, 2] = J12
     ay[1] = a1
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -2495,7 +2495,7 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[1, 1] = J11
     Jy[1, 2] = J12
     ay[1] = a1
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -2892,7 +2892,7 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
     Jy[2, 1] = J21
     Jy[2, 2] = J22
     ay[2] = a2
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -3133,7 +3133,7 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[2, 1] = J21
     Jy[2, 2] = J22
     ay[2] = a2
-    return coupling_law_kernel_n(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+    return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")

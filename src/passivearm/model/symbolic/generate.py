@@ -27,7 +27,9 @@ is exact and checked here at random states before anything is written). The comp
 written by the templates below, unrolled for each (n, r) and calling the one copies of eq (9)
 (:func:`passivearm.kernels.pid.pid_kernel`), the references and, for every case the
 straight-line law does not take (|mu| below the threshold, a torque beyond the bound, a
-non-finite result), the readable law kernel (:func:`passivearm.kernels.law.coupling_law_kernel_n`).
+non-finite result), the readable law kernel (:func:`passivearm.kernels.law.coupling_law_kernel_n`,
+called, not inlined: ``coupling_law_call``; the cold path costs a call, and each generated
+kernel compiles in a third of the time).
 """
 
 from __future__ import annotations
@@ -177,7 +179,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_kernel_n,
+from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
                                     torque_bound_n)
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
@@ -455,7 +457,7 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
         for j in R:
             B.append(f"Jy[{k}, {j}] = J{k}{j}")
         B.append(f"ay[{k}] = a{k}")
-    B.append(f"return coupling_law_kernel_n({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
+    B.append(f"return coupling_law_call({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
              " locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
              f" ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
     L += _ind(B)
