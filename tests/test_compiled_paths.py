@@ -256,6 +256,31 @@ def test_rollout_settles_the_paper_step():
         np.testing.assert_allclose(0.05 - y, e_pred, atol=3e-4)  # O(w dt) from the 1 ms hold
 
 
+def test_rollout_follows_a_controller_changed_between_runs():
+    """rollout packs a controller once; replacing its gains, reference or policy between
+    runs gives the run of a controller built with them, and no two results share their
+    arm_spec."""
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    a = rollout(ctrl, q0=q, duration=0.3)
+    ctrl.gains = PIDGains.critically_damped(20.0, 1)
+    ctrl.reference = Step([0.02])
+    ctrl.policy = SingularityPolicy(mode="damped")
+    b = rollout(ctrl, q0=q, duration=0.3)
+    fresh = CouplingController(arm, ["y"], reference=Step([0.02]),
+                               gains=PIDGains.critically_damped(20.0, 1),
+                               policy=SingularityPolicy(mode="damped"))
+    c = rollout(fresh, q0=q, duration=0.3)
+    np.testing.assert_array_equal(b.q, c.q)
+    np.testing.assert_array_equal(b.tau, c.tau)
+    assert b.ref[-1, 0] == 0.02 and a.ref[-1, 0] == 0.05
+    assert not np.allclose(a.tau, b.tau)
+    assert b.meta["controller"] == repr(fresh) != a.meta["controller"]
+    b.arm_spec["params"][0][0] = -1.0
+    assert a.arm_spec["params"][0][0] == c.arm_spec["params"][0][0] == arm.params[0, 0]
+
+
 def test_rollout_rejects_what_it_cannot_compile():
     arm = paper_arm()
     with pytest.raises(ConfigError):

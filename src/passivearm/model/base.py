@@ -295,7 +295,7 @@ class Arm(ABC):
 
         q = real_array("q", q, (self.n,), finite=False)
         qd = np.zeros(self.n) if qd is None else real_array("qd", qd, (self.n,), finite=False)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
             raise NonFiniteError(f"state is not finite: q={q.tolist()}, qd={qd.tolist()}")
         return q, qd
 

@@ -32,6 +32,8 @@ Metrics of a run (:data:`METRICS` order):
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from passivearm.control.fast import (
@@ -56,7 +58,7 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator, control_steps, record_plan
+from passivearm.sim.simulate import Simulator, control_steps, control_timing, record_plan
 from passivearm.sim.status import assess, default_settle_time
 
 #: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
@@ -94,6 +96,81 @@ def controller_arrays(controller):
             np.ascontiguousarray(g.ki, float), integral_bounds(g, plan.r), kind, R)
 
 
+class _Pack:
+    """What :func:`rollout` derives from a controller alone, computed once: its packed
+    arrays (:func:`controller_arrays`), kernels, the result's names and meta."""
+
+    def __init__(self, controller):
+        arm = controller.arm
+        (self.plan, self.kp, self.kv, self.ki, self.zlim, self.kind,
+         self.R) = controller_arrays(controller)
+        self.jscale = measure_scales(controller.coords)
+        self.tmax = arm.actuation.torque_limit_array
+        self.feedforward = bool(controller.feedforward)
+        self.plain = plain_dynamics(self.plan.P, self.plan.g)
+        from passivearm.model.describe import describe_arm
+
+        self.arm_spec = describe_arm(arm)
+        self.joint_names = tuple(arm.joint_names)
+        self.controlled = tuple(controller.controlled)
+        self.arm_name = getattr(arm, "name", type(arm).__name__)
+        self.controller_repr = repr(controller)
+        self.active_joints = tuple(arm.joint_names[i] for i in arm.actuation.active)
+        self._controller = weakref.ref(controller)
+        self._kernels: dict = {}
+        self._settle: dict = {}
+
+    def kernel(self, generated):
+        k = self._kernels.get(generated)
+        if k is None:
+            k = self._kernels[generated] = kernel_for(self.plan.n, self.plan.r,
+                                                      self.plan.kinds, generated, self.plain)
+        return k
+
+    def settle_time(self, duration):
+        t = self._settle.get(duration)
+        if t is None:
+            t = self._settle[duration] = default_settle_time(self._controller(), duration)
+        return t
+
+
+def _rows(v, m):
+    """(m, len(v)) array whose every row is v."""
+    out = np.empty((m, v.size), v.dtype)
+    out[:] = v
+    return out
+
+
+def _fresh(spec):
+    """A copy of the JSON data ``spec`` (dicts and lists of scalars), so that no two results
+    share their arm_spec."""
+    if type(spec) is dict:
+        return {k: _fresh(v) for k, v in spec.items()}
+    if type(spec) is list:
+        return [_fresh(v) for v in spec]
+    return spec
+
+
+#: controller -> (the objects its pack was made from, the pack)
+_PACKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _pack(controller) -> _Pack:
+    """The :class:`_Pack` of ``controller``, made again if its arm, coordinates, reference,
+    gains, policy or feedforward have been replaced since (they are frozen objects)."""
+    key = (controller.arm, controller.coords, controller.reference, controller.gains,
+           controller.policy, controller.feedforward)
+    try:
+        old = _PACKS.get(controller)
+    except TypeError:  # not weak-referenceable: no cache
+        return _Pack(controller)
+    if old is not None and all(a is b for a, b in zip(old[0], key, strict=True)):
+        return old[1]
+    pk = _Pack(controller)
+    _PACKS[controller] = (key, pk)
+    return pk
+
+
 def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
             substeps: int = 1, locked=None, band: float | None = None, meta=None,
             generated: bool | None = None):
@@ -121,28 +198,35 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     arm = controller.arm
-    plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
-    sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
-    N = control_steps(duration, sim.dt_control) + 1
+    pk = _pack(controller)
+    plan = pk.plan
+    dt_control, substeps = control_timing(dt_control, substeps)
+    N = control_steps(duration, dt_control) + 1
     n, r = plan.n, plan.r
     record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
                 advice="shorten the run, or use passivearm.sim.simulate with record_every")
-    q, qd = sim.reset(q0, qd0, locked)
-    q, qd = q.copy(), qd.copy()
-    lk = sim.locked.copy()
+    if locked is None:  # no brake engages: no impact, the state as given
+        q, qd = arm.check_state(q0, qd0)
+        q, qd = q.copy(), qd.copy()
+        lk = np.zeros(n, np.bool_)
+    else:
+        sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+        q, qd = sim.reset(q0, qd0, locked)
+        q, qd = q.copy(), qd.copy()
+        lk = sim.locked.copy()
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
              measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)), tip=np.empty((N, 2)))
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
     ws = workspace(n, r)
-    kernel = kernel_for(n, r, plan.kinds, generated, plain_dynamics(plan.P, plan.g))
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
-            measure_scales(controller.coords), pol.code, pol.threshold, pol.damping,
-            arm.actuation.torque_limit_array, kp, kv, ki, zlim, bool(controller.feedforward),
-            kind, R, q, qd, float(dt_control), int(substeps), N, band, ws, planar_workspace(n),
-            np.zeros(n), np.zeros((3, r)), np.zeros(r), True, T["q"], T["qd"], T["tau"],
-            T["measure"], T["y"], T["ref"], T["tip"], metrics, np.zeros(N_STATE))
+    kernel = pk.kernel(generated)
+    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk, pk.jscale,
+            pol.code, pol.threshold, pol.damping, pk.tmax, pk.kp, pk.kv, pk.ki, pk.zlim,
+            pk.feedforward, pk.kind, pk.R, q, qd, dt_control, substeps, N, band, ws,
+            planar_workspace(n), np.zeros(n), np.zeros((3, r)), np.zeros(r), True, T["q"],
+            T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], metrics,
+            np.zeros(N_STATE))
     # in chunks of CHUNK periods (fewer when the RK4 substeps are many): Python runs
     # between them, so Ctrl-C stops a long run promptly
     step = max(1, CHUNK // max(1, int(substeps)))
@@ -153,23 +237,19 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         if status != OK or k0 >= N:
             break
     done = int(metrics[5])
-    mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
-    from passivearm.model.describe import describe_arm
-
+    mdict = dict(zip(METRICS, metrics.tolist(), strict=True))
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
-                    tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    tau=T["tau"][:done], locked=_rows(lk, done),
                     measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
-                    joint_names=tuple(arm.joint_names), coord_names=("x", "y"),
-                    controlled=tuple(controller.controlled), arm_spec=describe_arm(arm),
-                    meta={"arm": getattr(arm, "name", type(arm).__name__),
-                          "controller": repr(controller), "dt_control": dt_control,
-                          "substeps": substeps, "duration": duration,
-                          "q0": np.asarray(q0).tolist(), "engine": "compiled rollout",
-                          "metrics": mdict,
-                          "t_settle": default_settle_time(controller, duration),
-                          "torque_limit": arm.actuation.torque_limit_array.tolist(),
-                          "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
-                          **(meta or {})})
+                    joint_names=pk.joint_names, coord_names=("x", "y"),
+                    controlled=pk.controlled, arm_spec=_fresh(pk.arm_spec),
+                    meta={"arm": pk.arm_name, "controller": pk.controller_repr,
+                          "dt_control": dt_control, "substeps": substeps,
+                          "duration": duration, "q0": np.asarray(q0).tolist(),
+                          "engine": "compiled rollout", "metrics": mdict,
+                          "t_settle": pk.settle_time(duration),
+                          "torque_limit": pk.tmax.tolist(),
+                          "active_joints": list(pk.active_joints), **(meta or {})})
 
     def judge(error=None):
         return assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
