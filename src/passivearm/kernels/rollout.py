@@ -35,6 +35,52 @@ N_METRICS = len(METRICS)
 N_STATE = 12
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def loop_state_in(S, z, k0, band):
+    """The loop's state at sample k0 from S (N_STATE,): fresh at k0 = 0 (z zeroed, the band
+    given), else what the previous call left. Returns (t_prev, saturated, peak, min |mu|,
+    |mu| at t = 0, max error, last error, last sample outside the band, status, samples
+    done, last mu, band)."""
+    if k0 == 0:
+        for i in range(z.shape[0]):
+            z[i] = 0.0
+        S[0] = math.nan   # t_prev
+        S[1] = 0.0        # saturated
+        S[2] = 0.0        # peak
+        S[3] = math.inf   # min |mu|
+        S[4] = math.nan   # |mu| at t = 0
+        S[5] = 0.0        # max error
+        S[6] = math.nan   # error of the last sample
+        S[7] = -1.0       # last sample outside the band
+        S[8] = OK         # status
+        S[9] = 0.0        # samples done
+        S[10] = math.nan  # last mu
+        S[11] = band
+    return (S[0], S[1] != 0.0, S[2], S[3], S[4], S[5], S[6], int(S[7]), int(S[8]), int(S[9]),
+            S[10], S[11])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band):
+    """Store the loop's state in S (:func:`loop_state_in`'s order) and the run's metrics
+    so far in metrics (METRICS)."""
+    S[0] = t_prev
+    S[1] = 1.0 if saturated else 0.0
+    S[2] = peak
+    S[3] = min_mu
+    S[4] = mu0
+    S[5] = max_err
+    S[6] = err
+    S[7] = last_bad
+    S[8] = status
+    S[9] = done
+    S[10] = last_mu
+    S[11] = band
+    store_metrics(metrics, err, status, last_bad, done, dt, peak, min_mu, mu0, max_err,
+                  last_mu, band)
+
+
 def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
                            damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
                            dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
@@ -59,33 +105,8 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, po
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    if k0 == 0:
-        for i in range(r):
-            z[i] = 0.0
-        S[0] = math.nan   # t_prev
-        S[1] = 0.0        # saturated
-        S[2] = 0.0        # peak
-        S[3] = math.inf   # min |mu|
-        S[4] = math.nan   # |mu| at t = 0
-        S[5] = 0.0        # max error
-        S[6] = math.nan   # error of the last sample
-        S[7] = -1.0       # last sample outside the band
-        S[8] = OK         # status
-        S[9] = 0.0        # samples done
-        S[10] = math.nan  # last mu
-        S[11] = band
-    t_prev = S[0]
-    saturated = S[1] != 0.0
-    peak = S[2]
-    min_mu = S[3]
-    mu0 = S[4]
-    max_err = S[5]
-    err = S[6]
-    last_bad = int(S[7])
-    status = int(S[8])
-    done = int(S[9])
-    last_mu = S[10]
-    band = S[11]
+    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
+     band) = loop_state_in(S, z, k0, band)
     tau = ws[base + _TAU]
     y = ws[base + _P]
     if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)| (floor 1e-9)
@@ -142,20 +163,8 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, po
             if status != OK:
                 done = k  # as simulate(): the run so far excludes the diverging sample
                 break
-    S[0] = t_prev
-    S[1] = 1.0 if saturated else 0.0
-    S[2] = peak
-    S[3] = min_mu
-    S[4] = mu0
-    S[5] = max_err
-    S[6] = err
-    S[7] = last_bad
-    S[8] = status
-    S[9] = done
-    S[10] = last_mu
-    S[11] = band
-    store_metrics(metrics, err, status, last_bad, done, dt, peak, min_mu, mu0, max_err,
-                  last_mu, band)
+    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band)
     return status
 
 

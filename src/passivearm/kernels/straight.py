@@ -1,13 +1,15 @@
 """The closed-loop rollouts on the generated straight-line kernels (kernels/generated).
 
-The same loop as :mod:`passivearm.kernels.rollout` (its one source,
-``_planar_rollout_kernel``, copied with other globals), whose control period and RK4 step are
-the generated ones for n joints and r controlled coordinates
-(``generated.planar.control_step_n<n>r<r>``, ``rk4_first_n<n>``): M and b need only the
-sines and cosines of the relative angles, the stacked law and the brake-constrained
-dynamics are solved in closed form, and every case the straight-line law does not take
-(|mu| below the threshold, a torque beyond the bound) runs the readable law kernel. The
-numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 1e-12).
+``generated.planar.rollout_n<n>r<r>`` is the loop of :mod:`passivearm.kernels.rollout` for n
+joints and r controlled coordinates, generated from the same templates as the control period
+(``control_step_n<n>r<r>``) and the RK4 step (``_rk4s_n<n>``, behind ``rk4_first_n<n>``), with
+the state, the torques and the control period's outputs held as scalars; the loop's state
+between calls and its metrics are the readable loop's (``loop_state_in``, ``loop_state_out``,
+``track_sample``). M and b need only the sines and cosines of the relative angles, the
+stacked law and the brake-constrained dynamics are solved in closed form, and every case the
+straight-line law does not take (|mu| below the threshold, a torque beyond the bound) runs the
+readable law kernel. The numbers equal the readable path's to rounding
+(tests/kernels/test_generated.py: 1e-12).
 
     fast_rollout_kernel_for(n, r, plain)   one run (planar_rollout_kernel's signature)
     fast_range_kernel_for(n, r, plain)     rollouts lo..hi of a batch (serial)
@@ -17,12 +19,10 @@ numbers equal the readable path's to rounding (tests/kernels/test_generated.py: 
     generated_for(n, kinds)         True if the generated kernels cover (n, coordinate kinds)
     use_generated(n, kinds, flag)   the choice of the fast paths (flag None: where covered)
 
-``plain`` (:func:`plain_dynamics`): the control period and the RK4 on M and b alone
-(copies of the generated ``control_step_n<n>r<r>`` and ``rk4_first_n<n>`` whose
-``_dyn_n<n>`` is ``_dyn_plain_n<n>``). On an arm without gravity and Coulomb friction these
+``plain`` (:func:`plain_dynamics`): copies of the generated kernels whose ``_dyn_n<n>`` is
+``_dyn_plain_n<n>`` (M and b alone). On an arm without gravity and Coulomb friction these
 give the same numbers (the terms they skip add nothing there) for less: the test of gravity
-and friction is made once per run instead of in every RK4 stage, which costs about a third
-of the step.
+and friction is made once per run instead of in every RK4 stage.
 """
 
 from __future__ import annotations
@@ -75,16 +75,21 @@ def _tag(n: int, r: int, plain: bool) -> str:
 _PLAIN = {}
 
 
-def _generated(name: str, n: int, plain: bool):
-    """The generated kernel ``name`` (of n joints), or its copy on ``_dyn_plain_n<n>``."""
+def _generated(name: str, n: int, plain: bool, inline: bool = True):
+    """The generated kernel ``name`` (of n joints), or its copy on ``_dyn_plain_n<n>`` (and
+    on the plain copy of ``_rk4s_n<n>`` where it calls that), inlined into its callers as
+    the generated kernels are unless ``inline`` is False (the loops)."""
     fn = getattr(_gen, name)
     if not plain:
         return fn
     k = _PLAIN.get(name)
     if k is None:
-        k = _PLAIN[name] = njit(cache=True, _nrt=False, error_model="numpy", inline="always")(
-            copy_with_globals(fn.py_func, f"{name}_plain",
-                              **{f"_dyn_n{n}": getattr(_gen, f"_dyn_plain_n{n}")}))
+        over = {f"_dyn_n{n}": getattr(_gen, f"_dyn_plain_n{n}")}
+        if f"_rk4s_n{n}" in fn.py_func.__code__.co_names:
+            over[f"_rk4s_n{n}"] = _generated(f"_rk4s_n{n}", n, True)
+        flags = {"inline": "always"} if inline else {}
+        k = _PLAIN[name] = njit(cache=True, _nrt=False, error_model="numpy", **flags)(
+            copy_with_globals(fn.py_func, f"{name}_plain", **over))
     return k
 
 
@@ -93,11 +98,9 @@ def fast_rollout_kernel_for(n: int, r: int, plain: bool = False):
     the RK4 on M and b alone (module doc)."""
     k = _ROLLOUT.get((n, r, plain))
     if k is None:
-        k = _ROLLOUT[(n, r, plain)] = njit(cache=True, _nrt=False, error_model="numpy")(
-            copy_with_globals(
-            _ro._planar_rollout_kernel, f"generated_rollout_{_tag(n, r, plain)}", NJ=n,
-            _CONTROL_STEP=_generated(f"control_step_n{n}r{r}", n, plain),
-            _RK4_FIRST=_generated(f"rk4_first_n{n}", n, plain)))
+        name = f"rollout_n{n}r{r}"
+        k = _ROLLOUT[(n, r, plain)] = (_generated(name, n, True, inline=False) if plain
+                                       else getattr(_gen, name))
     return k
 
 

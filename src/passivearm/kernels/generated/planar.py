@@ -20,8 +20,11 @@ from passivearm.errors import DynamicSingularityError, NonFiniteError, Unbounded
 from passivearm.kernels.friction import coulomb_friction_scalar
 from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
                                     torque_bound_n)
+from passivearm.kernels.limits import clip_value
+from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.rollout import loop_state_in, loop_state_out
 from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
                                         _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
                                         _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
@@ -299,20 +302,41 @@ def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
-    """kernels.dynamics.planar_rk4_first for n = 2 (ws unused): nsub RK4 steps of
-    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's)."""
-    x0, x1 = q[0], q[1]
-    v0, v1 = qd[0], qd[1]
-    t0, t1 = tau_full[0], tau_full[1]
-    l0, l1 = locked[0], locked[1]
+def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b1):
+    """nsub RK4 steps of h s from (q, qd) = (x0, x1; v0, v1) with the joint torques
+    t0, t1 held and the brakes l0, l1; M00, M01, M11, b0, b1 = M, b at (q, qd) (the first
+    stage's). Returns (q, qd) at the end."""
     hh = 0.5 * h
     h6 = h / 6.0
-    for step in range(nsub):
-        if step == 0:
-            M00, M01, M11, b0, b1 = Mq[0, 0], Mq[0, 1], Mq[1, 1], bq[0], bq[1]
-        else:
-            M00, M01, M11, b0, b1, = _dyn_n2(P, g, x0, x1, v0, v1)
+    k1v0, k1v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+    qt0 = x0 + hh * v0
+    vt0 = v0 + hh * k1v0
+    qt1 = x1 + hh * v1
+    vt1 = v1 + hh * k1v1
+    M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+    k2v0, k2v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+    k2q0 = vt0
+    qt0 = x0 + hh * vt0
+    vt0 = v0 + hh * k2v0
+    k2q1 = vt1
+    qt1 = x1 + hh * vt1
+    vt1 = v1 + hh * k2v1
+    M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+    k3v0, k3v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+    k3q0 = vt0
+    qt0 = x0 + h * vt0
+    vt0 = v0 + h * k3v0
+    k3q1 = vt1
+    qt1 = x1 + h * vt1
+    vt1 = v1 + h * k3v1
+    M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+    k4v0, k4v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+    x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
+    v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
+    x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
+    v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
+    for step in range(1, nsub):
+        M00, M01, M11, b0, b1, = _dyn_n2(P, g, x0, x1, v0, v1)
         k1v0, k1v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
         qt0 = x0 + hh * v0
         vt0 = v0 + hh * k1v0
@@ -340,6 +364,15 @@ def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
         v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
         x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
         v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
+    return (x0, x1, v0, v1,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
+    """kernels.dynamics.planar_rk4_first for n = 2 (ws unused): nsub RK4 steps of
+    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's):
+    _rk4s_n2 on the arrays."""
+    x0, x1, v0, v1, = _rk4s_n2(P, g, q[0], q[1], qd[0], qd[1], tau_full[0], tau_full[1], locked[0], locked[1], h, nsub, Mq[0, 0], Mq[0, 1], Mq[1, 1], bq[0], bq[1])
     q[0] = x0
     qd[0] = v0
     q[1] = x1
@@ -366,7 +399,7 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else q1)
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         a0 = 0.0
@@ -475,7 +508,7 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else q1)
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         a0 = 0.0
@@ -560,6 +593,188 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[0, 1] = J01
     ay[0] = a0
     return coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+    base = 9
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
+     band) = loop_state_in(S, z, k0, band)
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(1):
+            tau_full[i] = y_d[i]
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    q0, q1, = q[0], q[1]
+    qd0, qd1, = qd[0], qd[1]
+    l0, l1, = locked[0], locked[1]
+    for k in range(k0, kend):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(1):
+                ydd_d[i] = 0.0
+        if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
+            mu = math.nan
+            status = NONFINITE
+        else:
+            M00, M01, M11, b0, b1, = _dyn_n2(P, g, q0, q1, qd0, qd1)
+            tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
+            y = ws[base + _P]
+            yd = ws[base + _YD]
+            kind = kinds[0]
+            if kind == 0 or kind == 1:
+                c0 = tpx if kind == 0 else tpy
+                J00 = tJ00 if kind == 0 else tJ10
+                J01 = tJ01 if kind == 0 else tJ11
+                a0 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[0]
+                c0 = (q0 if j == 0 else q1)
+                J00 = 1.0 if j == 0 else 0.0
+                J01 = 1.0 if j == 1 else 0.0
+                a0 = 0.0
+            else:
+                j = idx[0]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                c0 = th
+                J00 = 1.0 if 0 <= j else 0.0
+                J01 = 1.0 if 1 <= j else 0.0
+                a0 = 0.0
+            y[0] = c0
+            s = 0.0 + J00 * qd0
+            s += J01 * qd1
+            yd[0] = s
+            ydd = ws[base + _YDD]
+            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            pj = passive[0]
+            if locked[pj]:
+                A00 = 1.0 if pj == 0 else 0.0
+                A01 = 1.0 if pj == 1 else 0.0
+                h0 = 0.0
+            else:
+                mr0 = (M00 if pj == 0 else M01)
+                mr1 = (M01 if pj == 0 else M11)
+                bp = (b0 if pj == 0 else b1)
+                nrm = 0.0
+                nrm += mr0 * mr0
+                nrm += mr1 * mr1
+                nrm = math.sqrt(nrm)
+                A00 = mr0 / nrm
+                A01 = mr1 / nrm
+                h0 = -bp / nrm
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J00 / nrm
+            A11 = J01 / nrm
+            h1 = (ydd[0] - a0) / nrm
+            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            tau = ws[base + _TAU]
+            ws[0, 0] = M00
+            ws[0, 1] = M01
+            ws[1, 0] = M01
+            ws[1, 1] = M11
+            bb = ws[base + _B]
+            bb[0] = b0
+            bb[1] = b1
+            tp = ws[base + _TP]
+            tp[0] = tpx
+            tp[1] = tpy
+            ok = not (abs(mu) < threshold or mu == 0.0)
+            if ok:
+                ai = active[0]
+                s = (b0 if ai == 0 else b1)
+                mm = (M00 if ai == 0 else M01)
+                s += mm * x0
+                mm = (M01 if ai == 0 else M11)
+                s += mm * x1
+                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[0]:
+                        s = tau_max[0]
+                    elif s < -tau_max[0]:
+                        s = -tau_max[0]
+                tau0 = s
+            if ok:
+                status = OK
+            else:
+                Jy = ws[6:7]
+                ay = ws[base + _A]
+                Jy[0, 0] = J00
+                Jy[0, 1] = J01
+                ay[0] = a0
+                mu, status = coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+                tau0 = tau[0]
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = default_band(tau_full, y, 1)
+        saturated = False  # the engines' clip (kernels.limits.clip_torque)
+        err = 0.0
+        j0 = 0.0
+        j1 = 0.0
+        c = clip_value(tau0, tau_max[0])
+        if c != tau0:
+            saturated = True
+        ai = active[0]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        tau[0] = c
+        tau0 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[0] - c0)
+        if e > err:
+            err = e
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
+        if keep:
+            T_q[k, 0] = q0
+            T_qd[k, 0] = qd0
+            T_q[k, 1] = q1
+            T_qd[k, 1] = qd1
+            T_tau[k, 0] = tau0
+            T_y[k, 0] = c0
+            T_ref[k, 0] = y_d[0]
+            T_mu[k] = mu
+            T_tip[k, 0] = tpx
+            T_tip[k, 1] = tpy
+        done = k + 1
+        if k < N - 1:
+            q0, q1, qd0, qd1, = _rk4s_n2(P, g, q0, q1, qd0, qd1, j0, j1, l0, l1, h, nsub, M00, M01, M11, b0, b1)
+            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
+                status = NONFINITE
+                done = k  # as simulate(): the run so far excludes the diverging sample
+                break
+    q[0] = q0
+    qd[0] = qd0
+    q[1] = q1
+    qd[1] = qd1
+    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band)
+    return status
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -696,7 +911,7 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else q1)
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         a0 = 0.0
@@ -723,7 +938,7 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a1 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[1]
-        c1 = q[j]
+        c1 = (q0 if j == 0 else q1)
         J10 = 1.0 if j == 0 else 0.0
         J11 = 1.0 if j == 1 else 0.0
         a1 = 0.0
@@ -844,7 +1059,7 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else q1)
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         a0 = 0.0
@@ -871,7 +1086,7 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a1 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[1]
-        c1 = q[j]
+        c1 = (q0 if j == 0 else q1)
         J10 = 1.0 if j == 0 else 0.0
         J11 = 1.0 if j == 1 else 0.0
         a1 = 0.0
@@ -968,6 +1183,244 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[1, 1] = J11
     ay[1] = a1
     return coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+    base = 10
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
+     band) = loop_state_in(S, z, k0, band)
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(2):
+            tau_full[i] = y_d[i]
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    q0, q1, = q[0], q[1]
+    qd0, qd1, = qd[0], qd[1]
+    l0, l1, = locked[0], locked[1]
+    for k in range(k0, kend):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(2):
+                ydd_d[i] = 0.0
+        if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
+            mu = math.nan
+            status = NONFINITE
+        else:
+            M00, M01, M11, b0, b1, = _dyn_n2(P, g, q0, q1, qd0, qd1)
+            tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
+            y = ws[base + _P]
+            yd = ws[base + _YD]
+            kind = kinds[0]
+            if kind == 0 or kind == 1:
+                c0 = tpx if kind == 0 else tpy
+                J00 = tJ00 if kind == 0 else tJ10
+                J01 = tJ01 if kind == 0 else tJ11
+                a0 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[0]
+                c0 = (q0 if j == 0 else q1)
+                J00 = 1.0 if j == 0 else 0.0
+                J01 = 1.0 if j == 1 else 0.0
+                a0 = 0.0
+            else:
+                j = idx[0]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                c0 = th
+                J00 = 1.0 if 0 <= j else 0.0
+                J01 = 1.0 if 1 <= j else 0.0
+                a0 = 0.0
+            y[0] = c0
+            s = 0.0 + J00 * qd0
+            s += J01 * qd1
+            yd[0] = s
+            kind = kinds[1]
+            if kind == 0 or kind == 1:
+                c1 = tpx if kind == 0 else tpy
+                J10 = tJ00 if kind == 0 else tJ10
+                J11 = tJ01 if kind == 0 else tJ11
+                a1 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[1]
+                c1 = (q0 if j == 0 else q1)
+                J10 = 1.0 if j == 0 else 0.0
+                J11 = 1.0 if j == 1 else 0.0
+                a1 = 0.0
+            else:
+                j = idx[1]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                c1 = th
+                J10 = 1.0 if 0 <= j else 0.0
+                J11 = 1.0 if 1 <= j else 0.0
+                a1 = 0.0
+            y[1] = c1
+            s = 0.0 + J10 * qd0
+            s += J11 * qd1
+            yd[1] = s
+            ydd = ws[base + _YDD]
+            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A00 = J00 / nrm
+            A01 = J01 / nrm
+            h0 = (ydd[0] - a0) / nrm
+            nrm = 0.0
+            nrm += J10 * J10
+            nrm += J11 * J11
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J10 / nrm
+            A11 = J11 / nrm
+            h1 = (ydd[1] - a1) / nrm
+            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            tau = ws[base + _TAU]
+            ws[0, 0] = M00
+            ws[0, 1] = M01
+            ws[1, 0] = M01
+            ws[1, 1] = M11
+            bb = ws[base + _B]
+            bb[0] = b0
+            bb[1] = b1
+            tp = ws[base + _TP]
+            tp[0] = tpx
+            tp[1] = tpy
+            ok = not (abs(mu) < threshold or mu == 0.0)
+            if ok:
+                ai = active[0]
+                s = (b0 if ai == 0 else b1)
+                mm = (M00 if ai == 0 else M01)
+                s += mm * x0
+                mm = (M01 if ai == 0 else M11)
+                s += mm * x1
+                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[0]:
+                        s = tau_max[0]
+                    elif s < -tau_max[0]:
+                        s = -tau_max[0]
+                tau0 = s
+                ai = active[1]
+                s = (b0 if ai == 0 else b1)
+                mm = (M00 if ai == 0 else M01)
+                s += mm * x0
+                mm = (M01 if ai == 0 else M11)
+                s += mm * x1
+                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[1]:
+                        s = tau_max[1]
+                    elif s < -tau_max[1]:
+                        s = -tau_max[1]
+                tau1 = s
+            if ok:
+                status = OK
+            else:
+                Jy = ws[6:8]
+                ay = ws[base + _A]
+                Jy[0, 0] = J00
+                Jy[0, 1] = J01
+                ay[0] = a0
+                Jy[1, 0] = J10
+                Jy[1, 1] = J11
+                ay[1] = a1
+                mu, status = coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
+                tau0 = tau[0]
+                tau1 = tau[1]
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = default_band(tau_full, y, 2)
+        saturated = False  # the engines' clip (kernels.limits.clip_torque)
+        err = 0.0
+        j0 = 0.0
+        j1 = 0.0
+        c = clip_value(tau0, tau_max[0])
+        if c != tau0:
+            saturated = True
+        ai = active[0]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        tau[0] = c
+        tau0 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[0] - c0)
+        if e > err:
+            err = e
+        c = clip_value(tau1, tau_max[1])
+        if c != tau1:
+            saturated = True
+        ai = active[1]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        tau[1] = c
+        tau1 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[1] - c1)
+        if e > err:
+            err = e
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
+        if keep:
+            T_q[k, 0] = q0
+            T_qd[k, 0] = qd0
+            T_q[k, 1] = q1
+            T_qd[k, 1] = qd1
+            T_tau[k, 0] = tau0
+            T_y[k, 0] = c0
+            T_ref[k, 0] = y_d[0]
+            T_tau[k, 1] = tau1
+            T_y[k, 1] = c1
+            T_ref[k, 1] = y_d[1]
+            T_mu[k] = mu
+            T_tip[k, 0] = tpx
+            T_tip[k, 1] = tpy
+        done = k + 1
+        if k < N - 1:
+            q0, q1, qd0, qd1, = _rk4s_n2(P, g, q0, q1, qd0, qd1, j0, j1, l0, l1, h, nsub, M00, M01, M11, b0, b1)
+            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
+                status = NONFINITE
+                done = k  # as simulate(): the run so far excludes the diverging sample
+                break
+    q[0] = q0
+    qd[0] = qd0
+    q[1] = q1
+    qd[1] = qd1
+    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band)
+    return status
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -1606,20 +2059,51 @@ def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
-    """kernels.dynamics.planar_rk4_first for n = 3 (ws unused): nsub RK4 steps of
-    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's)."""
-    x0, x1, x2 = q[0], q[1], q[2]
-    v0, v1, v2 = qd[0], qd[1], qd[2]
-    t0, t1, t2 = tau_full[0], tau_full[1], tau_full[2]
-    l0, l1, l2 = locked[0], locked[1], locked[2]
+def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2):
+    """nsub RK4 steps of h s from (q, qd) = (x0, x1, x2; v0, v1, v2) with the joint torques
+    t0, t1, t2 held and the brakes l0, l1, l2; M00, M01, M02, M11, M12, M22, b0, b1, b2 = M, b at (q, qd) (the first
+    stage's). Returns (q, qd) at the end."""
     hh = 0.5 * h
     h6 = h / 6.0
-    for step in range(nsub):
-        if step == 0:
-            M00, M01, M02, M11, M12, M22, b0, b1, b2 = Mq[0, 0], Mq[0, 1], Mq[0, 2], Mq[1, 1], Mq[1, 2], Mq[2, 2], bq[0], bq[1], bq[2]
-        else:
-            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, x0, x1, x2, v0, v1, v2)
+    k1v0, k1v1, k1v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+    qt0 = x0 + hh * v0
+    vt0 = v0 + hh * k1v0
+    qt1 = x1 + hh * v1
+    vt1 = v1 + hh * k1v1
+    qt2 = x2 + hh * v2
+    vt2 = v2 + hh * k1v2
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+    k2v0, k2v1, k2v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+    k2q0 = vt0
+    qt0 = x0 + hh * vt0
+    vt0 = v0 + hh * k2v0
+    k2q1 = vt1
+    qt1 = x1 + hh * vt1
+    vt1 = v1 + hh * k2v1
+    k2q2 = vt2
+    qt2 = x2 + hh * vt2
+    vt2 = v2 + hh * k2v2
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+    k3v0, k3v1, k3v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+    k3q0 = vt0
+    qt0 = x0 + h * vt0
+    vt0 = v0 + h * k3v0
+    k3q1 = vt1
+    qt1 = x1 + h * vt1
+    vt1 = v1 + h * k3v1
+    k3q2 = vt2
+    qt2 = x2 + h * vt2
+    vt2 = v2 + h * k3v2
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+    k4v0, k4v1, k4v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+    x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
+    v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
+    x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
+    v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
+    x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
+    v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
+    for step in range(1, nsub):
+        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, x0, x1, x2, v0, v1, v2)
         k1v0, k1v1, k1v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
         qt0 = x0 + hh * v0
         vt0 = v0 + hh * k1v0
@@ -1657,6 +2141,15 @@ def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
         v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
         x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
         v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
+    return (x0, x1, x2, v0, v1, v2,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
+    """kernels.dynamics.planar_rk4_first for n = 3 (ws unused): nsub RK4 steps of
+    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's):
+    _rk4s_n3 on the arrays."""
+    x0, x1, x2, v0, v1, v2, = _rk4s_n3(P, g, q[0], q[1], q[2], qd[0], qd[1], qd[2], tau_full[0], tau_full[1], tau_full[2], locked[0], locked[1], locked[2], h, nsub, Mq[0, 0], Mq[0, 1], Mq[0, 2], Mq[1, 1], Mq[1, 2], Mq[2, 2], bq[0], bq[1], bq[2])
     q[0] = x0
     qd[0] = v0
     q[1] = x1
@@ -1686,7 +2179,7 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         J02 = 1.0 if j == 2 else 0.0
@@ -1837,7 +2330,7 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         J02 = 1.0 if j == 2 else 0.0
@@ -1963,6 +2456,235 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[0, 2] = J02
     ay[0] = a0
     return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+    base = 12
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
+     band) = loop_state_in(S, z, k0, band)
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(1):
+            tau_full[i] = y_d[i]
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    q0, q1, q2, = q[0], q[1], q[2]
+    qd0, qd1, qd2, = qd[0], qd[1], qd[2]
+    l0, l1, l2, = locked[0], locked[1], locked[2]
+    for k in range(k0, kend):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(1):
+                ydd_d[i] = 0.0
+        if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+            mu = math.nan
+            status = NONFINITE
+        else:
+            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2)
+            tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
+            y = ws[base + _P]
+            yd = ws[base + _YD]
+            kind = kinds[0]
+            if kind == 0 or kind == 1:
+                c0 = tpx if kind == 0 else tpy
+                J00 = tJ00 if kind == 0 else tJ10
+                J01 = tJ01 if kind == 0 else tJ11
+                J02 = tJ02 if kind == 0 else tJ12
+                a0 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[0]
+                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
+                J00 = 1.0 if j == 0 else 0.0
+                J01 = 1.0 if j == 1 else 0.0
+                J02 = 1.0 if j == 2 else 0.0
+                a0 = 0.0
+            else:
+                j = idx[0]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                if 2 <= j:
+                    th += q2
+                c0 = th
+                J00 = 1.0 if 0 <= j else 0.0
+                J01 = 1.0 if 1 <= j else 0.0
+                J02 = 1.0 if 2 <= j else 0.0
+                a0 = 0.0
+            y[0] = c0
+            s = 0.0 + J00 * qd0
+            s += J01 * qd1
+            s += J02 * qd2
+            yd[0] = s
+            ydd = ws[base + _YDD]
+            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            pj = passive[0]
+            if locked[pj]:
+                A00 = 1.0 if pj == 0 else 0.0
+                A01 = 1.0 if pj == 1 else 0.0
+                A02 = 1.0 if pj == 2 else 0.0
+                h0 = 0.0
+            else:
+                mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                nrm = 0.0
+                nrm += mr0 * mr0
+                nrm += mr1 * mr1
+                nrm += mr2 * mr2
+                nrm = math.sqrt(nrm)
+                A00 = mr0 / nrm
+                A01 = mr1 / nrm
+                A02 = mr2 / nrm
+                h0 = -bp / nrm
+            pj = passive[1]
+            if locked[pj]:
+                A10 = 1.0 if pj == 0 else 0.0
+                A11 = 1.0 if pj == 1 else 0.0
+                A12 = 1.0 if pj == 2 else 0.0
+                h1 = 0.0
+            else:
+                mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                nrm = 0.0
+                nrm += mr0 * mr0
+                nrm += mr1 * mr1
+                nrm += mr2 * mr2
+                nrm = math.sqrt(nrm)
+                A10 = mr0 / nrm
+                A11 = mr1 / nrm
+                A12 = mr2 / nrm
+                h1 = -bp / nrm
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm += J02 * J02
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A20 = J00 / nrm
+            A21 = J01 / nrm
+            A22 = J02 / nrm
+            h2 = (ydd[0] - a0) / nrm
+            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            tau = ws[base + _TAU]
+            ws[0, 0] = M00
+            ws[0, 1] = M01
+            ws[0, 2] = M02
+            ws[1, 0] = M01
+            ws[1, 1] = M11
+            ws[1, 2] = M12
+            ws[2, 0] = M02
+            ws[2, 1] = M12
+            ws[2, 2] = M22
+            bb = ws[base + _B]
+            bb[0] = b0
+            bb[1] = b1
+            bb[2] = b2
+            tp = ws[base + _TP]
+            tp[0] = tpx
+            tp[1] = tpy
+            ok = not (abs(mu) < threshold or mu == 0.0)
+            if ok:
+                ai = active[0]
+                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+                s += mm * x0
+                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+                s += mm * x1
+                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+                s += mm * x2
+                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[0]:
+                        s = tau_max[0]
+                    elif s < -tau_max[0]:
+                        s = -tau_max[0]
+                tau0 = s
+            if ok:
+                status = OK
+            else:
+                Jy = ws[9:10]
+                ay = ws[base + _A]
+                Jy[0, 0] = J00
+                Jy[0, 1] = J01
+                Jy[0, 2] = J02
+                ay[0] = a0
+                mu, status = coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+                tau0 = tau[0]
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = default_band(tau_full, y, 1)
+        saturated = False  # the engines' clip (kernels.limits.clip_torque)
+        err = 0.0
+        j0 = 0.0
+        j1 = 0.0
+        j2 = 0.0
+        c = clip_value(tau0, tau_max[0])
+        if c != tau0:
+            saturated = True
+        ai = active[0]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        j2 = c if ai == 2 else j2
+        tau[0] = c
+        tau0 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[0] - c0)
+        if e > err:
+            err = e
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
+        if keep:
+            T_q[k, 0] = q0
+            T_qd[k, 0] = qd0
+            T_q[k, 1] = q1
+            T_qd[k, 1] = qd1
+            T_q[k, 2] = q2
+            T_qd[k, 2] = qd2
+            T_tau[k, 0] = tau0
+            T_y[k, 0] = c0
+            T_ref[k, 0] = y_d[0]
+            T_mu[k] = mu
+            T_tip[k, 0] = tpx
+            T_tip[k, 1] = tpy
+        done = k + 1
+        if k < N - 1:
+            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
+            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+                status = NONFINITE
+                done = k  # as simulate(): the run so far excludes the diverging sample
+                break
+    q[0] = q0
+    qd[0] = qd0
+    q[1] = q1
+    qd[1] = qd1
+    q[2] = q2
+    qd[2] = qd2
+    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band)
+    return status
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -2127,7 +2849,7 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         J02 = 1.0 if j == 2 else 0.0
@@ -2160,7 +2882,7 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a1 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[1]
-        c1 = q[j]
+        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J10 = 1.0 if j == 0 else 0.0
         J11 = 1.0 if j == 1 else 0.0
         J12 = 1.0 if j == 2 else 0.0
@@ -2324,7 +3046,7 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         J02 = 1.0 if j == 2 else 0.0
@@ -2357,7 +3079,7 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a1 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[1]
-        c1 = q[j]
+        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J10 = 1.0 if j == 0 else 0.0
         J11 = 1.0 if j == 1 else 0.0
         J12 = 1.0 if j == 2 else 0.0
@@ -2496,6 +3218,299 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[1, 2] = J12
     ay[1] = a1
     return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+    base = 13
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
+     band) = loop_state_in(S, z, k0, band)
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(2):
+            tau_full[i] = y_d[i]
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    q0, q1, q2, = q[0], q[1], q[2]
+    qd0, qd1, qd2, = qd[0], qd[1], qd[2]
+    l0, l1, l2, = locked[0], locked[1], locked[2]
+    for k in range(k0, kend):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(2):
+                ydd_d[i] = 0.0
+        if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+            mu = math.nan
+            status = NONFINITE
+        else:
+            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2)
+            tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
+            y = ws[base + _P]
+            yd = ws[base + _YD]
+            kind = kinds[0]
+            if kind == 0 or kind == 1:
+                c0 = tpx if kind == 0 else tpy
+                J00 = tJ00 if kind == 0 else tJ10
+                J01 = tJ01 if kind == 0 else tJ11
+                J02 = tJ02 if kind == 0 else tJ12
+                a0 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[0]
+                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
+                J00 = 1.0 if j == 0 else 0.0
+                J01 = 1.0 if j == 1 else 0.0
+                J02 = 1.0 if j == 2 else 0.0
+                a0 = 0.0
+            else:
+                j = idx[0]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                if 2 <= j:
+                    th += q2
+                c0 = th
+                J00 = 1.0 if 0 <= j else 0.0
+                J01 = 1.0 if 1 <= j else 0.0
+                J02 = 1.0 if 2 <= j else 0.0
+                a0 = 0.0
+            y[0] = c0
+            s = 0.0 + J00 * qd0
+            s += J01 * qd1
+            s += J02 * qd2
+            yd[0] = s
+            kind = kinds[1]
+            if kind == 0 or kind == 1:
+                c1 = tpx if kind == 0 else tpy
+                J10 = tJ00 if kind == 0 else tJ10
+                J11 = tJ01 if kind == 0 else tJ11
+                J12 = tJ02 if kind == 0 else tJ12
+                a1 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[1]
+                c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
+                J10 = 1.0 if j == 0 else 0.0
+                J11 = 1.0 if j == 1 else 0.0
+                J12 = 1.0 if j == 2 else 0.0
+                a1 = 0.0
+            else:
+                j = idx[1]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                if 2 <= j:
+                    th += q2
+                c1 = th
+                J10 = 1.0 if 0 <= j else 0.0
+                J11 = 1.0 if 1 <= j else 0.0
+                J12 = 1.0 if 2 <= j else 0.0
+                a1 = 0.0
+            y[1] = c1
+            s = 0.0 + J10 * qd0
+            s += J11 * qd1
+            s += J12 * qd2
+            yd[1] = s
+            ydd = ws[base + _YDD]
+            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            pj = passive[0]
+            if locked[pj]:
+                A00 = 1.0 if pj == 0 else 0.0
+                A01 = 1.0 if pj == 1 else 0.0
+                A02 = 1.0 if pj == 2 else 0.0
+                h0 = 0.0
+            else:
+                mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                nrm = 0.0
+                nrm += mr0 * mr0
+                nrm += mr1 * mr1
+                nrm += mr2 * mr2
+                nrm = math.sqrt(nrm)
+                A00 = mr0 / nrm
+                A01 = mr1 / nrm
+                A02 = mr2 / nrm
+                h0 = -bp / nrm
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm += J02 * J02
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J00 / nrm
+            A11 = J01 / nrm
+            A12 = J02 / nrm
+            h1 = (ydd[0] - a0) / nrm
+            nrm = 0.0
+            nrm += J10 * J10
+            nrm += J11 * J11
+            nrm += J12 * J12
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            A20 = J10 / nrm
+            A21 = J11 / nrm
+            A22 = J12 / nrm
+            h2 = (ydd[1] - a1) / nrm
+            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            tau = ws[base + _TAU]
+            ws[0, 0] = M00
+            ws[0, 1] = M01
+            ws[0, 2] = M02
+            ws[1, 0] = M01
+            ws[1, 1] = M11
+            ws[1, 2] = M12
+            ws[2, 0] = M02
+            ws[2, 1] = M12
+            ws[2, 2] = M22
+            bb = ws[base + _B]
+            bb[0] = b0
+            bb[1] = b1
+            bb[2] = b2
+            tp = ws[base + _TP]
+            tp[0] = tpx
+            tp[1] = tpy
+            ok = not (abs(mu) < threshold or mu == 0.0)
+            if ok:
+                ai = active[0]
+                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+                s += mm * x0
+                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+                s += mm * x1
+                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+                s += mm * x2
+                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[0]:
+                        s = tau_max[0]
+                    elif s < -tau_max[0]:
+                        s = -tau_max[0]
+                tau0 = s
+                ai = active[1]
+                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+                s += mm * x0
+                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+                s += mm * x1
+                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+                s += mm * x2
+                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[1]:
+                        s = tau_max[1]
+                    elif s < -tau_max[1]:
+                        s = -tau_max[1]
+                tau1 = s
+            if ok:
+                status = OK
+            else:
+                Jy = ws[9:11]
+                ay = ws[base + _A]
+                Jy[0, 0] = J00
+                Jy[0, 1] = J01
+                Jy[0, 2] = J02
+                ay[0] = a0
+                Jy[1, 0] = J10
+                Jy[1, 1] = J11
+                Jy[1, 2] = J12
+                ay[1] = a1
+                mu, status = coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+                tau0 = tau[0]
+                tau1 = tau[1]
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = default_band(tau_full, y, 2)
+        saturated = False  # the engines' clip (kernels.limits.clip_torque)
+        err = 0.0
+        j0 = 0.0
+        j1 = 0.0
+        j2 = 0.0
+        c = clip_value(tau0, tau_max[0])
+        if c != tau0:
+            saturated = True
+        ai = active[0]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        j2 = c if ai == 2 else j2
+        tau[0] = c
+        tau0 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[0] - c0)
+        if e > err:
+            err = e
+        c = clip_value(tau1, tau_max[1])
+        if c != tau1:
+            saturated = True
+        ai = active[1]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        j2 = c if ai == 2 else j2
+        tau[1] = c
+        tau1 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[1] - c1)
+        if e > err:
+            err = e
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
+        if keep:
+            T_q[k, 0] = q0
+            T_qd[k, 0] = qd0
+            T_q[k, 1] = q1
+            T_qd[k, 1] = qd1
+            T_q[k, 2] = q2
+            T_qd[k, 2] = qd2
+            T_tau[k, 0] = tau0
+            T_y[k, 0] = c0
+            T_ref[k, 0] = y_d[0]
+            T_tau[k, 1] = tau1
+            T_y[k, 1] = c1
+            T_ref[k, 1] = y_d[1]
+            T_mu[k] = mu
+            T_tip[k, 0] = tpx
+            T_tip[k, 1] = tpy
+        done = k + 1
+        if k < N - 1:
+            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
+            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+                status = NONFINITE
+                done = k  # as simulate(): the run so far excludes the diverging sample
+                break
+    q[0] = q0
+    qd[0] = qd0
+    q[1] = q1
+    qd[1] = qd1
+    q[2] = q2
+    qd[2] = qd2
+    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band)
+    return status
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -2673,7 +3688,7 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         J02 = 1.0 if j == 2 else 0.0
@@ -2706,7 +3721,7 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a1 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[1]
-        c1 = q[j]
+        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J10 = 1.0 if j == 0 else 0.0
         J11 = 1.0 if j == 1 else 0.0
         J12 = 1.0 if j == 2 else 0.0
@@ -2739,7 +3754,7 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
         a2 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[2]
-        c2 = q[j]
+        c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J20 = 1.0 if j == 0 else 0.0
         J21 = 1.0 if j == 1 else 0.0
         J22 = 1.0 if j == 2 else 0.0
@@ -2916,7 +3931,7 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a0 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[0]
-        c0 = q[j]
+        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J00 = 1.0 if j == 0 else 0.0
         J01 = 1.0 if j == 1 else 0.0
         J02 = 1.0 if j == 2 else 0.0
@@ -2949,7 +3964,7 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a1 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[1]
-        c1 = q[j]
+        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J10 = 1.0 if j == 0 else 0.0
         J11 = 1.0 if j == 1 else 0.0
         J12 = 1.0 if j == 2 else 0.0
@@ -2982,7 +3997,7 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         a2 = tax if kind == 0 else tay
     elif kind == 4:
         j = idx[2]
-        c2 = q[j]
+        c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
         J20 = 1.0 if j == 0 else 0.0
         J21 = 1.0 if j == 1 else 0.0
         J22 = 1.0 if j == 2 else 0.0
@@ -3134,6 +4149,363 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     Jy[2, 2] = J22
     ay[2] = a2
     return coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+    base = 14
+    h = dt / nsub
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
+     band) = loop_state_in(S, z, k0, band)
+    tau = ws[base + _TAU]
+    y = ws[base + _P]
+    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
+        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        for i in range(3):
+            tau_full[i] = y_d[i]
+    kend = k1 if k1 < N else N
+    if status != OK:
+        kend = k0
+    q0, q1, q2, = q[0], q[1], q[2]
+    qd0, qd1, qd2, = qd[0], qd[1], qd[2]
+    l0, l1, l2, = locked[0], locked[1], locked[2]
+    for k in range(k0, kend):
+        t = k * dt
+        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        if not feedforward:
+            for i in range(3):
+                ydd_d[i] = 0.0
+        if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+            mu = math.nan
+            status = NONFINITE
+        else:
+            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2)
+            tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
+            y = ws[base + _P]
+            yd = ws[base + _YD]
+            kind = kinds[0]
+            if kind == 0 or kind == 1:
+                c0 = tpx if kind == 0 else tpy
+                J00 = tJ00 if kind == 0 else tJ10
+                J01 = tJ01 if kind == 0 else tJ11
+                J02 = tJ02 if kind == 0 else tJ12
+                a0 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[0]
+                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
+                J00 = 1.0 if j == 0 else 0.0
+                J01 = 1.0 if j == 1 else 0.0
+                J02 = 1.0 if j == 2 else 0.0
+                a0 = 0.0
+            else:
+                j = idx[0]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                if 2 <= j:
+                    th += q2
+                c0 = th
+                J00 = 1.0 if 0 <= j else 0.0
+                J01 = 1.0 if 1 <= j else 0.0
+                J02 = 1.0 if 2 <= j else 0.0
+                a0 = 0.0
+            y[0] = c0
+            s = 0.0 + J00 * qd0
+            s += J01 * qd1
+            s += J02 * qd2
+            yd[0] = s
+            kind = kinds[1]
+            if kind == 0 or kind == 1:
+                c1 = tpx if kind == 0 else tpy
+                J10 = tJ00 if kind == 0 else tJ10
+                J11 = tJ01 if kind == 0 else tJ11
+                J12 = tJ02 if kind == 0 else tJ12
+                a1 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[1]
+                c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
+                J10 = 1.0 if j == 0 else 0.0
+                J11 = 1.0 if j == 1 else 0.0
+                J12 = 1.0 if j == 2 else 0.0
+                a1 = 0.0
+            else:
+                j = idx[1]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                if 2 <= j:
+                    th += q2
+                c1 = th
+                J10 = 1.0 if 0 <= j else 0.0
+                J11 = 1.0 if 1 <= j else 0.0
+                J12 = 1.0 if 2 <= j else 0.0
+                a1 = 0.0
+            y[1] = c1
+            s = 0.0 + J10 * qd0
+            s += J11 * qd1
+            s += J12 * qd2
+            yd[1] = s
+            kind = kinds[2]
+            if kind == 0 or kind == 1:
+                c2 = tpx if kind == 0 else tpy
+                J20 = tJ00 if kind == 0 else tJ10
+                J21 = tJ01 if kind == 0 else tJ11
+                J22 = tJ02 if kind == 0 else tJ12
+                a2 = tax if kind == 0 else tay
+            elif kind == 4:
+                j = idx[2]
+                c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
+                J20 = 1.0 if j == 0 else 0.0
+                J21 = 1.0 if j == 1 else 0.0
+                J22 = 1.0 if j == 2 else 0.0
+                a2 = 0.0
+            else:
+                j = idx[2]
+                th = 0.0
+                if 0 <= j:
+                    th += q0
+                if 1 <= j:
+                    th += q1
+                if 2 <= j:
+                    th += q2
+                c2 = th
+                J20 = 1.0 if 0 <= j else 0.0
+                J21 = 1.0 if 1 <= j else 0.0
+                J22 = 1.0 if 2 <= j else 0.0
+                a2 = 0.0
+            y[2] = c2
+            s = 0.0 + J20 * qd0
+            s += J21 * qd1
+            s += J22 * qd2
+            yd[2] = s
+            ydd = ws[base + _YDD]
+            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm += J02 * J02
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            A00 = J00 / nrm
+            A01 = J01 / nrm
+            A02 = J02 / nrm
+            h0 = (ydd[0] - a0) / nrm
+            nrm = 0.0
+            nrm += J10 * J10
+            nrm += J11 * J11
+            nrm += J12 * J12
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            A10 = J10 / nrm
+            A11 = J11 / nrm
+            A12 = J12 / nrm
+            h1 = (ydd[1] - a1) / nrm
+            nrm = 0.0
+            nrm += J20 * J20
+            nrm += J21 * J21
+            nrm += J22 * J22
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[2]:
+                nrm = jscale[2]
+            if nrm == 0.0:
+                nrm = 1.0
+            A20 = J20 / nrm
+            A21 = J21 / nrm
+            A22 = J22 / nrm
+            h2 = (ydd[2] - a2) / nrm
+            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            tau = ws[base + _TAU]
+            ws[0, 0] = M00
+            ws[0, 1] = M01
+            ws[0, 2] = M02
+            ws[1, 0] = M01
+            ws[1, 1] = M11
+            ws[1, 2] = M12
+            ws[2, 0] = M02
+            ws[2, 1] = M12
+            ws[2, 2] = M22
+            bb = ws[base + _B]
+            bb[0] = b0
+            bb[1] = b1
+            bb[2] = b2
+            tp = ws[base + _TP]
+            tp[0] = tpx
+            tp[1] = tpy
+            ok = not (abs(mu) < threshold or mu == 0.0)
+            if ok:
+                ai = active[0]
+                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+                s += mm * x0
+                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+                s += mm * x1
+                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+                s += mm * x2
+                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[0]:
+                        s = tau_max[0]
+                    elif s < -tau_max[0]:
+                        s = -tau_max[0]
+                tau0 = s
+                ai = active[1]
+                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+                s += mm * x0
+                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+                s += mm * x1
+                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+                s += mm * x2
+                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[1]:
+                        s = tau_max[1]
+                    elif s < -tau_max[1]:
+                        s = -tau_max[1]
+                tau1 = s
+                ai = active[2]
+                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
+                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
+                s += mm * x0
+                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
+                s += mm * x1
+                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
+                s += mm * x2
+                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
+                    ok = False  # beyond the stated bound or not finite
+                if policy == SATURATE:
+                    if s > tau_max[2]:
+                        s = tau_max[2]
+                    elif s < -tau_max[2]:
+                        s = -tau_max[2]
+                tau2 = s
+            if ok:
+                status = OK
+            else:
+                Jy = ws[9:12]
+                ay = ws[base + _A]
+                Jy[0, 0] = J00
+                Jy[0, 1] = J01
+                Jy[0, 2] = J02
+                ay[0] = a0
+                Jy[1, 0] = J10
+                Jy[1, 1] = J11
+                Jy[1, 2] = J12
+                ay[1] = a1
+                Jy[2, 0] = J20
+                Jy[2, 1] = J21
+                Jy[2, 2] = J22
+                ay[2] = a2
+                mu, status = coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
+                tau0 = tau[0]
+                tau1 = tau[1]
+                tau2 = tau[2]
+        t_prev = t
+        last_mu = mu
+        if status != OK:
+            break
+        if k == 0 and band < 0.0:
+            band = default_band(tau_full, y, 3)
+        saturated = False  # the engines' clip (kernels.limits.clip_torque)
+        err = 0.0
+        j0 = 0.0
+        j1 = 0.0
+        j2 = 0.0
+        c = clip_value(tau0, tau_max[0])
+        if c != tau0:
+            saturated = True
+        ai = active[0]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        j2 = c if ai == 2 else j2
+        tau[0] = c
+        tau0 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[0] - c0)
+        if e > err:
+            err = e
+        c = clip_value(tau1, tau_max[1])
+        if c != tau1:
+            saturated = True
+        ai = active[1]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        j2 = c if ai == 2 else j2
+        tau[1] = c
+        tau1 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[1] - c1)
+        if e > err:
+            err = e
+        c = clip_value(tau2, tau_max[2])
+        if c != tau2:
+            saturated = True
+        ai = active[2]
+        j0 = c if ai == 0 else j0
+        j1 = c if ai == 1 else j1
+        j2 = c if ai == 2 else j2
+        tau[2] = c
+        tau2 = c
+        if abs(c) > peak:
+            peak = abs(c)
+        e = abs(y_d[2] - c2)
+        if e > err:
+            err = e
+        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
+                                                      mu0, min_mu)
+        if keep:
+            T_q[k, 0] = q0
+            T_qd[k, 0] = qd0
+            T_q[k, 1] = q1
+            T_qd[k, 1] = qd1
+            T_q[k, 2] = q2
+            T_qd[k, 2] = qd2
+            T_tau[k, 0] = tau0
+            T_y[k, 0] = c0
+            T_ref[k, 0] = y_d[0]
+            T_tau[k, 1] = tau1
+            T_y[k, 1] = c1
+            T_ref[k, 1] = y_d[1]
+            T_tau[k, 2] = tau2
+            T_y[k, 2] = c2
+            T_ref[k, 2] = y_d[2]
+            T_mu[k] = mu
+            T_tip[k, 0] = tpx
+            T_tip[k, 1] = tpy
+        done = k + 1
+        if k < N - 1:
+            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
+            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
+                status = NONFINITE
+                done = k  # as simulate(): the run so far excludes the diverging sample
+                break
+    q[0] = q0
+    qd[0] = qd0
+    q[1] = q1
+    qd[1] = qd1
+    q[2] = q2
+    qd[2] = qd2
+    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
+                   last_bad, status, done, last_mu, band)
+    return status
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")

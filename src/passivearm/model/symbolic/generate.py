@@ -181,8 +181,11 @@ from passivearm.errors import DynamicSingularityError, NonFiniteError, Unbounded
 from passivearm.kernels.friction import coulomb_friction_scalar
 from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
                                     torque_bound_n)
+from passivearm.kernels.limits import clip_value
+from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.rollout import loop_state_in, loop_state_out
 from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
                                         _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
                                         _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
@@ -261,38 +264,30 @@ def _dynamics_template(n: int) -> str:
 
 
 def _rk4_template(n: int) -> str:
-    """rk4_first_n<n>: kernels.dynamics.planar_rk4_first's interface and RK4 (the same
-    stages in the same order), on the generated dynamics."""
+    """_rk4s_n<n>: nsub RK4 steps of the state as scalars (kernels.dynamics.planar_rk4_first's
+    stages in the same order), on the generated dynamics; rk4_first_n<n>: the same with
+    planar_rk4_first's interface (arrays in, q and qd updated in place)."""
     R = range(n)
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
     bs = [f"b{i}" for i in R]
     MB = ", ".join(Ms + bs)
     ts = ", ".join(f"t{i}" for i in R)
     ls = ", ".join(f"l{i}" for i in R)
+    xs = ", ".join(f"x{i}" for i in R)
+    vs = ", ".join(f"v{i}" for i in R)
 
     def stage(kv, qv, vv):
         return [f"{MB}, = _dyn_n{n}(P, g, {', '.join(qv)}, {', '.join(vv)})",
                 f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
 
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-         f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
-         f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
-         "    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's).\"\"\""]
-    body = [f"{', '.join(f'x{i}' for i in R)} = {', '.join(f'q[{i}]' for i in R)}",
-            f"{', '.join(f'v{i}' for i in R)} = {', '.join(f'qd[{i}]' for i in R)}",
-            f"{ts} = {', '.join(f'tau_full[{i}]' for i in R)}",
-            f"{ls} = {', '.join(f'locked[{i}]' for i in R)}",
-            "hh = 0.5 * h",
-            "h6 = h / 6.0",
-            "for step in range(nsub):",
-            "    if step == 0:",
-            f"        {MB} = " + ", ".join([f"Mq[{i}, {j}]" for i in R for j in range(i, n)]
-                                          + [f"bq[{i}]" for i in R]),
-            "    else:",
-            f"        {MB}, = _dyn_n{n}(P, g, {', '.join(f'x{i}' for i in R)}, "
-            f"{', '.join(f'v{i}' for i in R)})",
-            f"    {', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
-    st = []
+         f"def _rk4s_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub, {MB}):",
+         f"    \"\"\"nsub RK4 steps of h s from (q, qd) = ({xs}; {vs}) with the joint torques",
+         f"    {ts} held and the brakes {ls}; {MB} = M, b at (q, qd) (the first",
+         "    stage's). Returns (q, qd) at the end.\"\"\""]
+    body = ["hh = 0.5 * h",
+            "h6 = h / 6.0"]
+    st = [f"{', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
     for i in R:
         st += [f"qt{i} = x{i} + hh * v{i}", f"vt{i} = v{i} + hh * k1v{i}"]
     st += stage([f"k2v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
@@ -305,19 +300,40 @@ def _rk4_template(n: int) -> str:
     for i in R:
         st += [f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
                f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + k4v{i})"]
+    # the first step on the given M, b; the others (nsub > 1) on their own
+    body += st
+    body.append("for step in range(1, nsub):")
+    body.append(f"    {MB}, = _dyn_n{n}(P, g, {xs}, {vs})")
     body += _ind(st)
-    for i in R:
-        body += [f"q[{i}] = x{i}", f"qd[{i}] = v{i}"]
+    body.append(f"return ({xs}, {vs},)")
     L += _ind(body)
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+          f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
+          f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
+          "    h s with tau_full held; Mq, bq = M, b at (q, qd) (the first stage's):",
+          f"    _rk4s_n{n} on the arrays.\"\"\""]
+    w = [f"{xs}, {vs}, = _rk4s_n{n}(P, g, " + ", ".join(f"q[{i}]" for i in R) + ", "
+         + ", ".join(f"qd[{i}]" for i in R) + ", "
+         + ", ".join(f"tau_full[{i}]" for i in R) + ", "
+         + ", ".join(f"locked[{i}]" for i in R) + ", h, nsub, "
+         + ", ".join([f"Mq[{i}, {j}]" for i in R for j in range(i, n)]
+                     + [f"bq[{i}]" for i in R]) + ")"]
+    for i in R:
+        w += [f"q[{i}] = x{i}", f"qd[{i}] = v{i}"]
+    L += _ind(w)
     return "\n".join(L) + "\n"
 
 
-def _control_template(n: int, r: int, pid: bool = True) -> str:
+def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     """control_step_n<n>r<r>: kernels.control.planar_control_step's interface for n joints
     and r controlled coordinates of the kinds TIP_X, TIP_Y, JOINT, LINK (the tip's position,
     a joint, an absolute link angle); the outputs the rollout reads (M, b, y, tau, the tip)
     are left in ws as planar_control_step leaves them. ``pid=False``: law_n<n>r<r>,
-    kernels.law.planar_law's interface (ydd given)."""
+    kernels.law.planar_law's interface (ydd given). ``scalar``: the same lines as the body of
+    a loop (the rollout_n<n>r<r> of :func:`_rollout_template`) whose state is the scalars
+    q<i>, qd<i>, finite: they leave mu, status, the torques tau<k> and M, b, the tip and the
+    coordinates c<k> in locals (the rows the readable law needs still in ws); returns the
+    list of lines."""
     R = range(n)
     npas = n - r
     qs = ", ".join(f"q{i}" for i in R)
@@ -347,6 +363,8 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
                                        for i in R) + "):")
     B.append("    return math.nan, NONFINITE")
     B.append(f"base = {3 * n + r + 2}")
+    if scalar:
+        B = []
     B.append(f"{', '.join(Ms + bs)}, = _dyn_n{n}(P, g, {qs}, {vs})")
     tipJ = [f"tJ{a}{i}" for a in range(2) for i in R]
     B.append(f"tpx, tpy, {', '.join(tipJ)}, tax, tay = _tip_n{n}(P, {qs}, {vs})")
@@ -360,7 +378,7 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
         B.append(f"    a{k} = tax if kind == 0 else tay")
         B.append("elif kind == 4:")
         B.append(f"    j = idx[{k}]")
-        B.append(f"    c{k} = q[j]")
+        B.append("    " + _sel(f"c{k}", "j", n, lambda i: f"q{i}"))
         for i in R:
             B.append(f"    J{k}{i} = 1.0 if j == {i} else 0.0")
         B.append(f"    a{k} = 0.0")
@@ -444,7 +462,23 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
         B.append(f"            s = tau_max[{k}]")
         B.append(f"        elif s < -tau_max[{k}]:")
         B.append(f"            s = -tau_max[{k}]")
-        B.append(f"    tau[{k}] = s")
+        B.append(f"    tau{k} = s" if scalar else f"    tau[{k}] = s")
+    if scalar:
+        B.append("if ok:")
+        B.append("    status = OK")
+        B.append("else:")
+        C = [f"Jy = ws[{3 * n}:{3 * n + r}]", "ay = ws[base + _A]"]
+        for k in range(r):
+            for j in R:
+                C.append(f"Jy[{k}, {j}] = J{k}{j}")
+            C.append(f"ay[{k}] = a{k}")
+        C.append(f"mu, status = coupling_law_call({n}, ws[0:{n}], bb, Jy, ay, ydd, active,"
+                 " passive, locked, jscale, policy, threshold, damping, tau_max, tau,"
+                 f" ws[base + _QDD], ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
+        for k in range(r):
+            C.append(f"tau{k} = tau[{k}]")
+        B += _ind(C)
+        return B
     B.append("if ok:")
     B.append("    qdd = ws[base + _QDD]")
     for i in R:
@@ -460,6 +494,106 @@ def _control_template(n: int, r: int, pid: bool = True) -> str:
     B.append(f"return coupling_law_call({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
              " locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
              f" ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
+    L += _ind(B)
+    return "\n".join(L) + "\n"
+
+
+def _rollout_template(n: int, r: int) -> str:
+    """rollout_n<n>r<r>: kernels.rollout's loop (planar_rollout_kernel's interface and
+    numbers) with the state, the torques and the control period's outputs as scalars: the
+    control period is :func:`_control_template`'s lines, the RK4 _rk4s_n<n>; the loop's
+    state and metrics are kernels.rollout's loop_state_in / loop_state_out and
+    kernels.metrics' track_sample, default_band."""
+    R = range(n)
+    K = range(r)
+    qs = ", ".join(f"q{i}" for i in R)
+    vs = ", ".join(f"qd{i}" for i in R)
+    MB = ", ".join([f"M{i}{j}" for i in R for j in range(i, n)] + [f"b{i}" for i in R])
+    L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
+         f"def rollout_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
+         " threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt,"
+         " nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref,"
+         " T_tip, metrics, S, k0, k1):",
+         f"    \"\"\"kernels.rollout.planar_rollout_kernel for n = {n}, r = {r} (coordinate kinds"
+         " TIP_X, TIP_Y, JOINT, LINK; rk unused).\"\"\""]
+    B = [f"base = {3 * n + r + 2}",
+         "h = dt / nsub",
+         "y_d = yref[0]",
+         "yd_d = yref[1]",
+         "ydd_d = yref[2]",
+         "(t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,",
+         " band) = loop_state_in(S, z, k0, band)",
+         "tau = ws[base + _TAU]",
+         "y = ws[base + _P]",
+         "if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|",
+         "    reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)",
+         f"    for i in range({r}):",
+         "        tau_full[i] = y_d[i]",
+         "kend = k1 if k1 < N else N",
+         "if status != OK:",
+         "    kend = k0",
+         f"{qs}, = {', '.join(f'q[{i}]' for i in R)}",
+         f"{vs}, = {', '.join(f'qd[{i}]' for i in R)}",
+         f"{', '.join(f'l{i}' for i in R)}, = {', '.join(f'locked[{i}]' for i in R)}",
+         "for k in range(k0, kend):"]
+    C = ["t = k * dt",
+         "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
+         "if not feedforward:",
+         f"    for i in range({r}):",
+         "        ydd_d[i] = 0.0",
+         "if not (" + " and ".join(f"math.isfinite(q{i}) and math.isfinite(qd{i})"
+                                  for i in R) + "):",
+         "    mu = math.nan",
+         "    status = NONFINITE",
+         "else:"]
+    C += _ind(_control_template(n, r, scalar=True))
+    C += ["t_prev = t",
+          "last_mu = mu",
+          "if status != OK:",
+          "    break",
+          "if k == 0 and band < 0.0:",
+          f"    band = default_band(tau_full, y, {r})",
+          "saturated = False  # the engines' clip (kernels.limits.clip_torque)",
+          "err = 0.0"]
+    C += [f"j{i} = 0.0" for i in R]
+    for k in K:
+        C += [f"c = clip_value(tau{k}, tau_max[{k}])",
+              f"if c != tau{k}:",
+              "    saturated = True",
+              f"ai = active[{k}]"]
+        C += [f"j{i} = c if ai == {i} else j{i}" for i in R]
+        C += [f"tau[{k}] = c",
+              f"tau{k} = c",
+              "if abs(c) > peak:",
+              "    peak = abs(c)",
+              f"e = abs(y_d[{k}] - c{k})",
+              "if e > err:",
+              "    err = e"]
+    C += ["max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,",
+          "                                              mu0, min_mu)",
+          "if keep:"]
+    D = []
+    for i in R:
+        D += [f"T_q[k, {i}] = q{i}", f"T_qd[k, {i}] = qd{i}"]
+    for k in K:
+        D += [f"T_tau[k, {k}] = tau{k}", f"T_y[k, {k}] = c{k}", f"T_ref[k, {k}] = y_d[{k}]"]
+    D += ["T_mu[k] = mu", "T_tip[k, 0] = tpx", "T_tip[k, 1] = tpy"]
+    C += _ind(D)
+    C += ["done = k + 1",
+          "if k < N - 1:",
+          f"    {qs}, {vs}, = _rk4s_n{n}(P, g, {qs}, {vs}, "
+          f"{', '.join(f'j{i}' for i in R)}, {', '.join(f'l{i}' for i in R)}, h, nsub, {MB})",
+          "    if not (" + " and ".join(f"math.isfinite(q{i}) and math.isfinite(qd{i})"
+                                      for i in R) + "):",
+          "        status = NONFINITE",
+          "        done = k  # as simulate(): the run so far excludes the diverging sample",
+          "        break"]
+    B += _ind(C)
+    for i in R:
+        B += [f"q[{i}] = q{i}", f"qd[{i}] = qd{i}"]
+    B += ["loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,",
+          "               last_bad, status, done, last_mu, band)",
+          "return status"]
     L += _ind(B)
     return "\n".join(L) + "\n"
 
@@ -626,6 +760,7 @@ def generate() -> str:
         for r in range(1, n + 1):
             parts.append(_control_template(n, r))
             parts.append(_control_template(n, r, pid=False))
+            parts.append(_rollout_template(n, r))
             parts.append(_call_template(n, r))
             parts.append(_grid_template(n, r))
     text = "\n\n".join(p.rstrip("\n") + "\n" for p in parts)
