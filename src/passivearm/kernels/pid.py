@@ -37,16 +37,28 @@ def pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturate
     Inputs (r,) arrays; z (r,) is updated; ydd (r,) is the output.
     """
     r = kp.shape[0]
-    dt = 0.0 if math.isnan(t_prev) else t - t_prev
-    advance = dt > 0 and not saturated
+    dt, advance = pid_advance(t, t_prev, saturated)
     for i in range(r):
-        e = y_d[i] - y[i]
-        if advance:
-            zi = z[i] + e * dt
-            lim = zlim[i]
-            if zi > lim:
-                zi = lim
-            elif zi < -lim:
-                zi = -lim
-            z[i] = zi
-        ydd[i] = ydd_d[i] + kv[i] * (yd_d[i] - yd[i]) + kp[i] * e + ki[i] * z[i]
+        z[i], ydd[i] = pid_component(kp[i], kv[i], ki[i], zlim[i], dt, advance, y_d[i], yd_d[i],
+                                     ydd_d[i], y[i], yd[i], z[i])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def pid_advance(t, t_prev, saturated):
+    """(dt, advance) of :func:`pid_kernel`: dt = t - t_prev (0 if t_prev is NaN), and
+    whether the integral advances (dt > 0 and not ``saturated``)."""
+    dt = 0.0 if math.isnan(t_prev) else t - t_prev
+    return dt, dt > 0 and not saturated
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def pid_component(kp, kv, ki, zlim, dt, advance, y_d, yd_d, ydd_d, y, yd, z):
+    """One component of :func:`pid_kernel` (scalars): returns (z, ydd*) after the period."""
+    e = y_d - y
+    if advance:
+        z = z + e * dt
+        if z > zlim:
+            z = zlim
+        elif z < -zlim:
+            z = -zlim
+    return z, ydd_d + kv * (yd_d - yd) + kp * e + ki * z

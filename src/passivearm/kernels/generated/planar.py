@@ -22,7 +22,7 @@ from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_la
                                     torque_bound_n)
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
-from passivearm.kernels.pid import pid_kernel
+from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
 from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
@@ -421,7 +421,8 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
     pj = passive[0]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A00 = 1.0 if pj == 0 else 0.0
         A01 = 1.0 if pj == 1 else 0.0
         h0 = 0.0
@@ -528,7 +529,8 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J01 * qd1
     yd[0] = s
     pj = passive[0]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A00 = 1.0 if pj == 0 else 0.0
         A01 = 1.0 if pj == 1 else 0.0
         h0 = 0.0
@@ -657,11 +659,13 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
-            yd[0] = s
+            yd0 = s
             ydd = ws[base + _YDD]
-            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            dtp, adv = pid_advance(t, t_prev, saturated)
+            z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             pj = passive[0]
-            if locked[pj]:
+            lp = (l0 if pj == 0 else l1)
+            if lp:
                 A00 = 1.0 if pj == 0 else 0.0
                 A01 = 1.0 if pj == 1 else 0.0
                 h0 = 0.0
@@ -686,7 +690,7 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = 1.0
             A10 = J00 / nrm
             A11 = J01 / nrm
-            h1 = (ydd[0] - a0) / nrm
+            h1 = (ydd0 - a0) / nrm
             mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -720,6 +724,7 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             else:
                 Jy = ws[6:7]
                 ay = ws[base + _A]
+                ydd[0] = ydd0
                 Jy[0, 0] = J00
                 Jy[0, 1] = J01
                 ay[0] = a0
@@ -1247,7 +1252,7 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
-            yd[0] = s
+            yd0 = s
             kind = kinds[1]
             if kind == 0 or kind == 1:
                 c1 = tpx if kind == 0 else tpy
@@ -1274,9 +1279,11 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
-            yd[1] = s
+            yd1 = s
             ydd = ws[base + _YDD]
-            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            dtp, adv = pid_advance(t, t_prev, saturated)
+            z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
+            z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -1287,7 +1294,7 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = 1.0
             A00 = J00 / nrm
             A01 = J01 / nrm
-            h0 = (ydd[0] - a0) / nrm
+            h0 = (ydd0 - a0) / nrm
             nrm = 0.0
             nrm += J10 * J10
             nrm += J11 * J11
@@ -1298,7 +1305,7 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = 1.0
             A10 = J10 / nrm
             A11 = J11 / nrm
-            h1 = (ydd[1] - a1) / nrm
+            h1 = (ydd1 - a1) / nrm
             mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -1346,6 +1353,8 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             else:
                 Jy = ws[6:8]
                 ay = ws[base + _A]
+                ydd[0] = ydd0
+                ydd[1] = ydd1
                 Jy[0, 0] = J00
                 Jy[0, 1] = J01
                 ay[0] = a0
@@ -2206,7 +2215,8 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
     pj = passive[0]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A00 = 1.0 if pj == 0 else 0.0
         A01 = 1.0 if pj == 1 else 0.0
         A02 = 1.0 if pj == 2 else 0.0
@@ -2226,7 +2236,8 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         A02 = mr2 / nrm
         h0 = -bp / nrm
     pj = passive[1]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A10 = 1.0 if pj == 0 else 0.0
         A11 = 1.0 if pj == 1 else 0.0
         A12 = 1.0 if pj == 2 else 0.0
@@ -2355,7 +2366,8 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J02 * qd2
     yd[0] = s
     pj = passive[0]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A00 = 1.0 if pj == 0 else 0.0
         A01 = 1.0 if pj == 1 else 0.0
         A02 = 1.0 if pj == 2 else 0.0
@@ -2375,7 +2387,8 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         A02 = mr2 / nrm
         h0 = -bp / nrm
     pj = passive[1]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A10 = 1.0 if pj == 0 else 0.0
         A11 = 1.0 if pj == 1 else 0.0
         A12 = 1.0 if pj == 2 else 0.0
@@ -2526,11 +2539,13 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
-            yd[0] = s
+            yd0 = s
             ydd = ws[base + _YDD]
-            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            dtp, adv = pid_advance(t, t_prev, saturated)
+            z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             pj = passive[0]
-            if locked[pj]:
+            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
+            if lp:
                 A00 = 1.0 if pj == 0 else 0.0
                 A01 = 1.0 if pj == 1 else 0.0
                 A02 = 1.0 if pj == 2 else 0.0
@@ -2550,7 +2565,8 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 A02 = mr2 / nrm
                 h0 = -bp / nrm
             pj = passive[1]
-            if locked[pj]:
+            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
+            if lp:
                 A10 = 1.0 if pj == 0 else 0.0
                 A11 = 1.0 if pj == 1 else 0.0
                 A12 = 1.0 if pj == 2 else 0.0
@@ -2581,7 +2597,7 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             A20 = J00 / nrm
             A21 = J01 / nrm
             A22 = J02 / nrm
-            h2 = (ydd[0] - a0) / nrm
+            h2 = (ydd0 - a0) / nrm
             mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -2623,6 +2639,7 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             else:
                 Jy = ws[9:10]
                 ay = ws[base + _A]
+                ydd[0] = ydd0
                 Jy[0, 0] = J00
                 Jy[0, 1] = J01
                 Jy[0, 2] = J02
@@ -2909,7 +2926,8 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
     pj = passive[0]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A00 = 1.0 if pj == 0 else 0.0
         A01 = 1.0 if pj == 1 else 0.0
         A02 = 1.0 if pj == 2 else 0.0
@@ -3104,7 +3122,8 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J12 * qd2
     yd[1] = s
     pj = passive[0]
-    if locked[pj]:
+    lp = locked[pj]
+    if lp:
         A00 = 1.0 if pj == 0 else 0.0
         A01 = 1.0 if pj == 1 else 0.0
         A02 = 1.0 if pj == 2 else 0.0
@@ -3288,7 +3307,7 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
-            yd[0] = s
+            yd0 = s
             kind = kinds[1]
             if kind == 0 or kind == 1:
                 c1 = tpx if kind == 0 else tpy
@@ -3321,11 +3340,14 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             s = 0.0 + J10 * qd0
             s += J11 * qd1
             s += J12 * qd2
-            yd[1] = s
+            yd1 = s
             ydd = ws[base + _YDD]
-            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            dtp, adv = pid_advance(t, t_prev, saturated)
+            z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
+            z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             pj = passive[0]
-            if locked[pj]:
+            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
+            if lp:
                 A00 = 1.0 if pj == 0 else 0.0
                 A01 = 1.0 if pj == 1 else 0.0
                 A02 = 1.0 if pj == 2 else 0.0
@@ -3356,7 +3378,7 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             A10 = J00 / nrm
             A11 = J01 / nrm
             A12 = J02 / nrm
-            h1 = (ydd[0] - a0) / nrm
+            h1 = (ydd0 - a0) / nrm
             nrm = 0.0
             nrm += J10 * J10
             nrm += J11 * J11
@@ -3369,7 +3391,7 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             A20 = J10 / nrm
             A21 = J11 / nrm
             A22 = J12 / nrm
-            h2 = (ydd[1] - a1) / nrm
+            h2 = (ydd1 - a1) / nrm
             mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -3427,6 +3449,8 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             else:
                 Jy = ws[9:11]
                 ay = ws[base + _A]
+                ydd[0] = ydd0
+                ydd[1] = ydd1
                 Jy[0, 0] = J00
                 Jy[0, 1] = J01
                 Jy[0, 2] = J02
@@ -4219,7 +4243,7 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
-            yd[0] = s
+            yd0 = s
             kind = kinds[1]
             if kind == 0 or kind == 1:
                 c1 = tpx if kind == 0 else tpy
@@ -4252,7 +4276,7 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             s = 0.0 + J10 * qd0
             s += J11 * qd1
             s += J12 * qd2
-            yd[1] = s
+            yd1 = s
             kind = kinds[2]
             if kind == 0 or kind == 1:
                 c2 = tpx if kind == 0 else tpy
@@ -4285,9 +4309,12 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             s = 0.0 + J20 * qd0
             s += J21 * qd1
             s += J22 * qd2
-            yd[2] = s
+            yd2 = s
             ydd = ws[base + _YDD]
-            pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+            dtp, adv = pid_advance(t, t_prev, saturated)
+            z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
+            z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
+            z[2], ydd2 = pid_component(kp[2], kv[2], ki[2], zlim[2], dtp, adv, y_d[2], yd_d[2], ydd_d[2], c2, yd2, z[2])
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -4300,7 +4327,7 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             A00 = J00 / nrm
             A01 = J01 / nrm
             A02 = J02 / nrm
-            h0 = (ydd[0] - a0) / nrm
+            h0 = (ydd0 - a0) / nrm
             nrm = 0.0
             nrm += J10 * J10
             nrm += J11 * J11
@@ -4313,7 +4340,7 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             A10 = J10 / nrm
             A11 = J11 / nrm
             A12 = J12 / nrm
-            h1 = (ydd[1] - a1) / nrm
+            h1 = (ydd1 - a1) / nrm
             nrm = 0.0
             nrm += J20 * J20
             nrm += J21 * J21
@@ -4326,7 +4353,7 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             A20 = J20 / nrm
             A21 = J21 / nrm
             A22 = J22 / nrm
-            h2 = (ydd[2] - a2) / nrm
+            h2 = (ydd2 - a2) / nrm
             mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -4400,6 +4427,9 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             else:
                 Jy = ws[9:12]
                 ay = ws[base + _A]
+                ydd[0] = ydd0
+                ydd[1] = ydd1
+                ydd[2] = ydd2
                 Jy[0, 0] = J00
                 Jy[0, 1] = J01
                 Jy[0, 2] = J02

@@ -183,7 +183,7 @@ from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_la
                                     torque_bound_n)
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
-from passivearm.kernels.pid import pid_kernel
+from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
 from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
@@ -397,15 +397,22 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append(f"s = 0.0 + {s}")
         for i in range(1, n):
             B.append(f"s += J{k}{i} * qd{i}")
-        B.append(f"yd[{k}] = s")
-    if pid:
+        B.append(f"yd{k} = s" if scalar else f"yd[{k}] = s")
+    if scalar:  # eq (9) per component, on the scalars (kernels.pid: pid_kernel's parts)
+        B.append("ydd = ws[base + _YDD]")
+        B.append("dtp, adv = pid_advance(t, t_prev, saturated)")
+        for k in range(r):
+            B.append(f"z[{k}], ydd{k} = pid_component(kp[{k}], kv[{k}], ki[{k}], zlim[{k}], dtp,"
+                     f" adv, y_d[{k}], yd_d[{k}], ydd_d[{k}], c{k}, yd{k}, z[{k}])")
+    elif pid:
         B.append("ydd = ws[base + _YDD]")
         B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev,"
                  " saturated, ydd)")
     # the stacked rows: passive (normalised M rows, or e_p if locked), then controlled
     for p in range(npas):
         B.append(f"pj = passive[{p}]")
-        B.append("if locked[pj]:")
+        B.append(_sel("lp", "pj", n, lambda i: f"l{i}") if scalar else "lp = locked[pj]")
+        B.append("if lp:")
         for j in R:
             B.append(f"    A{p}{j} = 1.0 if pj == {j} else 0.0")
         B.append(f"    h{p} = 0.0")
@@ -432,7 +439,8 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("    nrm = 1.0")
         for j in R:
             B.append(f"A{row}{j} = J{k}{j} / nrm")
-        B.append(f"h{row} = (ydd[{k}] - a{k}) / nrm")
+        B.append(f"h{row} = (ydd{k} - a{k}) / nrm" if scalar
+                 else f"h{row} = (ydd[{k}] - a{k}) / nrm")
     Aargs = ", ".join(f"A{i}{j}" for i in R for j in R)
     B.append(f"mu, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
              f"{', '.join(f'h{i}' for i in R)})")
@@ -468,6 +476,7 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("    status = OK")
         B.append("else:")
         C = [f"Jy = ws[{3 * n}:{3 * n + r}]", "ay = ws[base + _A]"]
+        C += [f"ydd[{k}] = ydd{k}" for k in range(r)]
         for k in range(r):
             for j in R:
                 C.append(f"Jy[{k}, {j}] = J{k}{j}")
