@@ -299,23 +299,23 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
     import passivearm.kernels.rollout as ro
 
     arm = make()
-    ctrl = CouplingController(arm, names, reference=ref, **kw)
     q0 = np.array([0.3, 1.2, -0.4][:arm.n])
     locked = np.zeros(arm.n, bool) if arm.n == 2 else np.array([False, True, False])
     for lk in ([None, locked] if arm.n == 3 else [None]):
-        if lk is not None:
-            # with the brake on, (x, y) at q0 needs ~590 N m, beyond the torque bound (10 x
-            # the limits): "raise" would stop at t = 0; "damped" runs on within the bound
-            ctrl = CouplingController(arm, names, reference=ref,
-                                      **{**kw, "policy": SingularityPolicy("damped")})
-        try:
-            a = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
+        # with the brake on, (x, y) at q0 needs ~590 N m, beyond the torque bound (10 x
+        # the limits): "raise" would stop at t = 0; "damped" runs on within the bound
+        kwl = kw if lk is None else {**kw, "policy": SingularityPolicy("damped")}
+        ctrl = CouplingController(arm, names, reference=ref, **kwl)
+        try:  # the readable kernels (generated=False), specialised on n
+            a = rollout(ctrl, q0=q0, duration=0.4, locked=lk, generated=False)
         except (DynamicSingularityError, NonFiniteError) as e:
             a = e.result
         assert ro.rollout_kernel_for(arm.n) is not ro.planar_rollout_kernel
         monkeypatch.setattr(ro, "SPECIALISED_N", ())
+        # a new controller: rollout packs its kernel with the controller
+        ctrl = CouplingController(arm, names, reference=ref, **kwl)
         try:
-            b = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
+            b = rollout(ctrl, q0=q0, duration=0.4, locked=lk, generated=False)
         except (DynamicSingularityError, NonFiniteError) as e:
             b = e.result
         monkeypatch.undo()

@@ -95,10 +95,91 @@ def test_plain_kernel_equals_the_full_one_where_it_applies(monkeypatch):
     q0 = arm.inverse_kinematics(0.4, 0.0)
     a = ro.rollout(ctrl, q0=q0, duration=1.0)
     monkeypatch.setattr(ro, "plain_dynamics", lambda P, g: False)
-    b = ro.rollout(ctrl, q0=q0, duration=1.0)
+    full = CouplingController(arm, ["y"], reference=Step([0.05]))  # packed without plain
+    b = ro.rollout(full, q0=q0, duration=1.0)
+    assert ro._pack(ctrl).plain and not ro._pack(full).plain
     for f in ("q", "qd", "tau", "measure", "p"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     assert np.max(np.abs(a.tau)) == 12.0  # the torque limit was reached
     heavy = arm.replace(gravity=(0.0, -9.81))
     plan = ro.controller_arrays(CouplingController(heavy, ["y"], reference=Step([0.05])))[0]
     assert not straight.plain_dynamics(plan.P, plan.g)
+
+
+@pytest.mark.parametrize("case", ["paper_saturate", "three_gravity_locked"])
+def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
+    """rollout_n<n>r<r> (the loop with its state as scalars) gives bit for bit the run of
+    the readable loop (kernels.rollout._planar_rollout_kernel) compiled on the same generated
+    control period and RK4: trajectories, metrics and the state it leaves, through the
+    torque limit, the readable law's hand-over, a locked brake, gravity, substeps and a
+    run split into chunks."""
+    from numba import njit
+
+    import passivearm.sim.rollout as ro
+    from passivearm import CouplingController, PIDGains, SingularityPolicy, Step
+    from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
+    from passivearm.kernels import rollout as kr
+    from passivearm.kernels import straight
+    from passivearm.kernels.cache import copy_with_globals
+
+    if case == "paper_saturate":
+        arm = paper_arm(torque_limit=[3.0])
+        ctrl = CouplingController(arm, ["y"], reference=Step([0.3]),
+                                  policy=SingularityPolicy("saturate", threshold=0.2))
+        q0, locked, nsub = arm.inverse_kinematics(0.4, 0.0), None, 1
+    else:
+        arm = PlanarArm([1.0, 2.0, 0.7], [0.3, 0.4, 0.25], passive=[1],
+                        gravity=(0.0, -9.81))
+        ctrl = CouplingController(arm, ["x", "y"], reference=Step([0.3, 0.4]),
+                                  gains=PIDGains.critically_damped(8.0, 2, integral_limit=0.5),
+                                  policy=SingularityPolicy("damped"))
+        q0, locked, nsub = np.array([0.3, 1.2, -0.4]), ["q2"], 2
+    pk = ro._pack(ctrl)
+    n, r = pk.plan.n, pk.plan.r
+    new = straight.fast_rollout_kernel_for(n, r, pk.plain)
+    old = njit(_nrt=False, error_model="numpy")(copy_with_globals(
+        kr._planar_rollout_kernel, f"test_loop_on_arrays_n{n}r{r}", NJ=n,
+        _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, pk.plain),
+        _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, pk.plain)))
+    captured = {}
+    orig = ro._Pack.kernel
+
+    def spy(self, generated):
+        k = orig(self, generated)
+
+        def call(*args):
+            if "args" not in captured:  # the state before the run
+                captured["args"] = tuple(x.copy() if isinstance(x, np.ndarray) else x
+                                         for x in args[:-2])
+            return k(*args)
+        return call
+
+    ro._Pack.kernel = spy
+    try:
+        ro.rollout(ctrl, q0=q0, duration=1.2, substeps=nsub, locked=locked)
+    except (DynamicSingularityError, UnboundedTorqueError, NonFiniteError):
+        pass  # a stop is a run too: compare it as well
+    finally:
+        ro._Pack.kernel = orig
+    args = captured["args"]
+    runs = []
+    for kern in (old, new):
+        a = [x.copy() if isinstance(x, np.ndarray) else x for x in args]
+        status = [kern(*a, k0, k0 + 377) for k0 in range(0, args[23], 377)]
+        runs.append((status, a))
+    (s_old, a_old), (s_new, a_new) = runs
+    assert s_old == s_new
+    done = int(a_old[38][5])
+    assert done > 300
+    for i in (19, 20, 31, 32, 33, 34, 35, 36, 37, 38, 39):  # q, qd, trajectories, metrics, S
+        x, y = a_old[i], a_new[i]
+        if x.ndim == 2:
+            x, y = x[:done], y[:done]
+        elif i in (34,):
+            x, y = x[:done], y[:done]
+        np.testing.assert_array_equal(x, y, err_msg=str(i))
+    met = dict(zip(ro.METRICS, a_new[38], strict=True))
+    assert met["peak_torque"] > 0
+    if case == "paper_saturate":
+        assert met["peak_torque"] == 3.0  # the limit was reached
+        assert met["min_measure"] < 0.2  # below the threshold: the readable law's hand-over
