@@ -533,6 +533,10 @@ def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, t
         dummyr = np.zeros((1, r))
         dummy1 = np.zeros(1)
         dummyt = np.zeros((1, 2))
+        # keep = False as a run-time bool, not the literal False: numba would compile a second
+        # copy of hw_rollout_kernel for Literal[bool](False) instead of calling the one
+        # rollout_effects compiles (the same code, one compilation)
+        keep = lo > hi
         for m in range(lo, hi):
             q = Q0[m].copy()
             qd = QD0[m].copy()
@@ -541,7 +545,7 @@ def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, t
                               tau_max, KP[m], KV[m], KI[m], ZL[m], feedforward, ref_kind, RR[m],
                               PPs[m], gp, EJs[m], EAs[m], engaged, vmode, valpha, delay, jitter,
                               DTQ, DF, has_force, ZQs[m], ZQDs[m], ZTs[m], UJs[m], q, qd, dt,
-                              nsub, N, BAND[m], ws, S, False, dummy2, dummy2, dummyr, dummy1,
+                              nsub, N, BAND[m], ws, S, keep, dummy2, dummy2, dummyr, dummy1,
                               dummyr, dummyr, dummyt, dummy2, dummy2, dummyr, MET[m])
 
 

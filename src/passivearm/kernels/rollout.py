@@ -204,6 +204,10 @@ def _rollout_range_py(P, g, kinds, idx, active, passive, locked, jscale, policy,
                       nsub, N, BAND, ws, rk, tau_full, yref, z, q, qd, S, keep, TQ, TQD, TTAU,
                       TMU, TY, TREF, TTIP, MET, lo, hi):
     n = q.shape[0]
+    # k0 = 0 as a run-time int64, not the literal 0: numba would type a literal argument as
+    # Literal[int](0) and compile a second copy of the whole rollout kernel for it; this way
+    # the batch calls the copy that rollout() compiles (the same code, one compilation)
+    k0 = lo - lo
     for k in range(lo, hi):
         for i in range(n):
             q[i] = Q0[k, i]
@@ -213,7 +217,7 @@ def _rollout_range_py(P, g, kinds, idx, active, passive, locked, jscale, policy,
                         damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
                         ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
                         yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
-                        TTIP[j], MET[k], S, 0, N)
+                        TTIP[j], MET[k], S, k0, N)
 
 
 _rollout_range = njit(cache=True, _nrt=False)(_rollout_range_py)
