@@ -246,7 +246,9 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
     N = Q.shape[0]
     Qd = _states(arm, "qd", qd, N)
     r = arm.actuation.r
-    Y = np.ascontiguousarray(np.broadcast_to(np.asarray(ydd, float).reshape(
+    # a writable copy whatever ydd is: np.ascontiguousarray would return an (N, r) ydd's
+    # read-only broadcast view as it is, another numba type and another compilation
+    Y = np.array(np.broadcast_to(np.asarray(ydd, float).reshape(
         (-1, r) if np.ndim(ydd) > 1 else (r,)), (N, r)))
     if not np.all(np.isfinite(Y)):
         raise NonFiniteError("ydd has non-finite entries")
@@ -419,8 +421,8 @@ def _per_rollout(name, value, N, r):
     a = np.asarray(value, dtype=float)
     if a.ndim == 1 and r == 1 and a.shape[0] == N:
         a = a[:, None]
-    try:
-        return np.ascontiguousarray(np.broadcast_to(a, (N, r)))
+    try:  # a writable copy (as BAND below)
+        return np.array(np.broadcast_to(a, (N, r)))
     except ValueError:
         raise ConfigError(f"{name} has shape {a.shape}; give ({r},) or ({N}, {r})") from None
 
@@ -515,9 +517,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         ZL = np.ascontiguousarray(np.array([integral_bounds(g, r) for g in gl]))
     elif gains is not None:
         gg = gains.for_size(r)
-        KP, KV, KI = (np.ascontiguousarray(np.broadcast_to(v, (M, r))) for v in
-                      (gg.kp, gg.kv, gg.ki))
-        ZL = np.ascontiguousarray(np.broadcast_to(integral_bounds(gg, r), (M, r)))
+        KP, KV, KI = (np.array(np.broadcast_to(v, (M, r))) for v in (gg.kp, gg.kv, gg.ki))
+        ZL = np.array(np.broadcast_to(integral_bounds(gg, r), (M, r)))
     else:
         w = np.broadcast_to(np.asarray(10.0 if omega is None else omega, float), (M,))
         if not (np.all(np.isfinite(w)) and np.all(w > 0)):

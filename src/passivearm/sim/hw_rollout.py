@@ -110,7 +110,9 @@ def pack_effects(plant, effects, dt_control: float, model=None):
     for d in effects.disturbances:
         if d.force is not None and d.frame != "tip":
             raise ConfigError("the compiled rollout applies forces at the tip only")
-    return {"PP": np.ascontiguousarray(plant.params), "gp": np.ascontiguousarray(
+    # PP: a writable copy, like the rows of the batch's PPs: numba compiles one copy of the
+    # hardware rollout kernel per array type, and a read-only plant.params would be another
+    return {"PP": np.array(plant.params, dtype=float, order="C"), "gp": np.ascontiguousarray(
         plant.gravity), "EJ": EJ, "EA": EA, "vmode": vmode, "valpha": float(valpha),
         "delay": int(effects.delay), "jitter": float(effects.jitter)}
 
