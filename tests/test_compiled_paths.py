@@ -270,8 +270,13 @@ def test_rollout_rejects_what_it_cannot_compile():
 def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, monkeypatch):
     """The rollout kernel compiled with n a compile-time constant (loops unrolled) does the
     same operations in the same order as the generic one: the same numbers, bit for bit,
-    including the three-link arm with gravity, Coulomb friction, r = 2 and a locked brake."""
+    including the three-link arm with gravity, Coulomb friction, r = 2 and a locked brake.
+
+    Both runs take the readable kernels (generated=False): where the generated straight-line
+    kernels cover the coordinates they are rollout()'s default, and SPECIALISED_N does not
+    reach them, so the two runs would be one kernel compared with itself."""
     import passivearm.kernels.rollout as ro
+    import passivearm.sim.rollout as sro
 
     arm = make()
     ctrl = CouplingController(arm, names, reference=ref, **kw)
@@ -284,13 +289,16 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
             ctrl = CouplingController(arm, names, reference=ref,
                                       **{**kw, "policy": SingularityPolicy("damped")})
         try:
-            a = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
+            a = rollout(ctrl, q0=q0, duration=0.4, locked=lk, generated=False)
         except (DynamicSingularityError, NonFiniteError) as e:
             a = e.result
         assert ro.rollout_kernel_for(arm.n) is not ro.planar_rollout_kernel
+        plan = sro.controller_arrays(ctrl)[0]
+        assert sro.kernel_for(plan.n, plan.r, plan.kinds, False) is ro.rollout_kernel_for(arm.n)
         monkeypatch.setattr(ro, "SPECIALISED_N", ())
+        assert sro.kernel_for(plan.n, plan.r, plan.kinds, False) is ro.planar_rollout_kernel
         try:
-            b = rollout(ctrl, q0=q0, duration=0.4, locked=lk)
+            b = rollout(ctrl, q0=q0, duration=0.4, locked=lk, generated=False)
         except (DynamicSingularityError, NonFiniteError) as e:
             b = e.result
         monkeypatch.undo()
