@@ -475,15 +475,7 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("if ok:")
         B.append("    status = OK")
         B.append("else:")
-        C = [f"Jy = ws[{3 * n}:{3 * n + r}]", "ay = ws[base + _A]"]
-        C += [f"ydd[{k}] = ydd{k}" for k in range(r)]
-        for k in range(r):
-            for j in R:
-                C.append(f"Jy[{k}, {j}] = J{k}{j}")
-            C.append(f"ay[{k}] = a{k}")
-        C.append(f"mu, status = coupling_law_call({n}, ws[0:{n}], bb, Jy, ay, ydd, active,"
-                 " passive, locked, jscale, policy, threshold, damping, tau_max, tau,"
-                 f" ws[base + _QDD], ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
+        C = _handover(n, r, "mu, status = ", [f"ydd[{k}] = ydd{k}" for k in range(r)])
         for k in range(r):
             C.append(f"tau{k} = tau[{k}]")
         B += _ind(C)
@@ -493,18 +485,24 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     for i in R:
         B.append(f"    qdd[{i}] = x{i}")
     B.append("    return mu, OK")
-    # every other case: the readable law kernel on the same M, b, J_y, Jdot_y qd
-    B.append(f"Jy = ws[{3 * n}:{3 * n + r}]")
-    B.append("ay = ws[base + _A]")
-    for k in range(r):
-        for j in R:
-            B.append(f"Jy[{k}, {j}] = J{k}{j}")
-        B.append(f"ay[{k}] = a{k}")
-    B.append(f"return coupling_law_call({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
-             " locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
-             f" ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
+    B += _handover(n, r, "return ")
     L += _ind(B)
     return "\n".join(L) + "\n"
+
+
+def _handover(n: int, r: int, lead: str, pre=()) -> list[str]:
+    """Lines of every case the straight-line law does not take: the readable law kernel on
+    the same M, b, J_y, Jdot_y qd (in ws; ``pre``: lines before J_y is filled), its
+    (mu, status) after ``lead``."""
+    L = [f"Jy = ws[{3 * n}:{3 * n + r}]", "ay = ws[base + _A]", *pre]
+    for k in range(r):
+        for j in range(n):
+            L.append(f"Jy[{k}, {j}] = J{k}{j}")
+        L.append(f"ay[{k}] = a{k}")
+    L.append(f"{lead}coupling_law_call({n}, ws[0:{n}], bb, Jy, ay, ydd, active, passive,"
+             " locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD],"
+             f" ws[{n}:{2 * n}], ws[{2 * n}:{3 * n}], ws[base + _RHS])")
+    return L
 
 
 def _rollout_template(n: int, r: int) -> str:
