@@ -106,13 +106,15 @@ def test_plain_kernel_equals_the_full_one_where_it_applies(monkeypatch):
     assert not straight.plain_dynamics(plan.P, plan.g)
 
 
-@pytest.mark.parametrize("case", ["paper_saturate", "three_gravity_locked"])
+@pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])
 def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     """rollout_n<n>r<r> (the loop with its state as scalars) gives bit for bit the run of
     the readable loop (kernels.rollout._planar_rollout_kernel) compiled on the same generated
     control period and RK4: trajectories, metrics and the state it leaves, through the
-    torque limit, the readable law's hand-over, a locked brake, gravity, substeps and a
-    run split into chunks."""
+    torque limit, the readable law's hand-over, a locked brake, substeps and a run split
+    into chunks. (The paper's arm: these are the kernels rollout() compiles for it; the
+    n = 3 ones take minutes to compile, and the loop's template is the same for every n
+    and r. Gravity and friction are in the generated pieces both loops share.)"""
     from numba import njit
 
     import passivearm.sim.rollout as ro
@@ -128,17 +130,17 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
                                   policy=SingularityPolicy("saturate", threshold=0.2))
         q0, locked, nsub = arm.inverse_kinematics(0.4, 0.0), None, 1
     else:
-        arm = PlanarArm([1.0, 2.0, 0.7], [0.3, 0.4, 0.25], passive=[1],
-                        gravity=(0.0, -9.81))
-        ctrl = CouplingController(arm, ["x", "y"], reference=Step([0.3, 0.4]),
-                                  gains=PIDGains.critically_damped(8.0, 2, integral_limit=0.5),
+        arm = paper_arm(torque_limit=[40.0])
+        ctrl = CouplingController(arm, ["y"], reference=Step([0.3]),
+                                  gains=PIDGains.critically_damped(8.0, 1, integral_limit=0.5),
                                   policy=SingularityPolicy("damped"))
-        q0, locked, nsub = np.array([0.3, 1.2, -0.4]), ["q2"], 2
+        q0, locked, nsub = np.array([0.3, 1.2]), ["psi"], 2
     pk = ro._pack(ctrl)
     n, r = pk.plan.n, pk.plan.r
     new = straight.fast_rollout_kernel_for(n, r, pk.plain)
-    old = njit(_nrt=False, error_model="numpy")(copy_with_globals(
-        kr._planar_rollout_kernel, f"test_loop_on_arrays_n{n}r{r}", NJ=n,
+    tag = f"n{n}r{r}" + ("_plain" if pk.plain else "")
+    old = njit(cache=True, _nrt=False, error_model="numpy")(copy_with_globals(
+        kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}", NJ=n,
         _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, pk.plain),
         _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, pk.plain)))
     captured = {}
