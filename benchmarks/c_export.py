@@ -2,9 +2,11 @@
 
 The paper's arm, y controlled, Step reference, eq (9) with the integral, the stacked law
 (policy raise), torque limit 40 N m: ``passivearm.codegen.export_c`` writes it, a small C
-harness (written here) calls ``pa_step`` on 1024 precomputed regular states in blocks of
-1000 calls and reports ns per step (median and p99 over blocks, wall clock and thread CPU
-time), and the same for ``pa_model`` alone (M, b, y: the generated straight-line part with
+harness (written here) calls ``pa_step`` on the states of a closed-loop run of the same
+controller (``rollout``, 2.048 s at 1 kHz: the step to 0.05 m and its settling), in order,
+with the run's times and the memory reset at the start of each pass, as a 1 kHz loop would
+call it, in blocks of 1000 calls, and reports ns per step (median and p99 over blocks, wall
+clock and thread CPU time), and the same for ``pa_model`` alone (M, b, y: the generated straight-line part with
 its two sine/cosine pairs), for a bare sin + cos pair (the libm floor) and, on request, for
 ``pa_law`` (the stacked law given ydd; section ``compiled``). Beside it, in the
 same run: the compiled Python step (``FastPlanarStep.step``, numba) on the same state.
@@ -27,7 +29,7 @@ HARNESS = r"""
 #include <math.h>
 #include "pa.h"
 
-#define NS 1024
+#define NS 2048  /* the run's samples; a power of two */
 #define BLOCK 1000
 static pa_real Q[NS][PA_N], QD[NS][PA_N];
 
@@ -48,13 +50,15 @@ int main(int argc, char **argv) {
         if (fscanf(f, "%lf %lf", &Q[i][k], &QD[i][k]) != 2) return 3;
     fclose(f);
     for (mode = 0; mode < modes; ++mode) {
-        pa_reset(&mem);
+        s = 0;
         for (k = 0; k < blocks; ++k) {
             double w0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_THREAD_CPUTIME_ID);
             for (i = 0; i < BLOCK; ++i, s = (s + 1) & (NS - 1)) {
                 pa_real tau[PA_R], mu, M[PA_N * PA_N], b[PA_N], y[PA_R];
+                if (s == 0)
+                    pa_reset(&mem);
                 if (mode == 0) {
-                    pa_step((k * BLOCK + i) * 1e-3, Q[s], QD[s], NULL, NULL, &mem, tau, &mu);
+                    pa_step(s * 1e-3, Q[s], QD[s], NULL, NULL, &mem, tau, &mu);
                     sink += tau[0];
                 } else if (mode == 1) {
                     pa_model(Q[s], QD[s], M, b, y);
@@ -86,6 +90,7 @@ def run_c_bench(blocks: int = 2000, law: bool = False) -> dict:
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.codegen import export_c
     from passivearm.codegen.build import compiler
+    from passivearm.sim.rollout import rollout
 
     cc = compiler()
     if cc is None:
@@ -94,13 +99,9 @@ def run_c_bench(blocks: int = 2000, law: bool = False) -> dict:
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
     with tempfile.TemporaryDirectory(prefix="pa-cbench-") as d:
         out = export_c(ctrl, Path(d) / "c", precision="double", compile_check=False)
-        rng = np.random.default_rng(0)
-        q0 = arm.inverse_kinematics(0.4, 0.0)
-        lines = []
-        for _ in range(1024):
-            q = q0 + rng.uniform(-0.3, 0.3, 2)
-            qd = rng.uniform(-1, 1, 2)
-            lines.extend(f"{float(a)!r} {float(b)!r}" for a, b in zip(q, qd, strict=True))
+        run = rollout(ctrl, q0=arm.inverse_kinematics(0.4, 0.0), duration=2.047)
+        lines = [f"{float(a)!r} {float(b)!r}" for q, qd in zip(run.q, run.qd, strict=True)
+                 for a, b in zip(q, qd, strict=True)]
         (out / "states.txt").write_text("\n".join(lines) + "\n")
         (out / "bench.c").write_text(HARNESS)
         subprocess.run([cc, "-std=c99", "-O2", "-o", "bench", "bench.c", "pa.c", "-lm"],

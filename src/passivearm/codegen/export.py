@@ -147,6 +147,21 @@ def _terms_c(controller, prefix: str) -> tuple[str, bool]:
     return text, (f"{prefix}_tanh(" in text, f"{prefix}_atan2(" in text)
 
 
+#: the largest number of joints whose stacked law gets a closed-form (adjugate) solve
+STRAIGHT_MAX_N = 3
+
+
+def _solve_c(n: int, prefix: str) -> str:
+    """The generated C of the closed-form n x n solve (model.symbolic.model.stacked_solve),
+    or "" for n > STRAIGHT_MAX_N (the C then solves by pivoted elimination alone)."""
+    if n > STRAIGHT_MAX_N:
+        return ""
+    from passivearm.model.symbolic.emit import emit_c
+    from passivearm.model.symbolic.model import stacked_solve
+
+    return emit_c(stacked_solve(n)[1], f"{prefix}_solve", prefix=prefix)
+
+
 def _fmt_inf(v):
     return "none" if math.isinf(v) else f"{v:g}"
 
@@ -183,6 +198,7 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
         FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, REFCODE=body,
         TINY="1e-37" if single else "1e-300", TERMS=terms_text,
+        STRAIGHT=int(n <= STRAIGHT_MAX_N), SOLVE=_solve_c(n, prefix),
         TANH=((Template(T.TANH).substitute(P=prefix) if uses_tanh else "")
               + (Template(T.ATAN2).substitute(P=prefix) if uses_atan2 else "")))
     return {f"{prefix}.h": Template(T.HEADER).substitute(sub),

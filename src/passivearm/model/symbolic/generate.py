@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 from passivearm.model.symbolic.emit import _lines
-from passivearm.model.symbolic.model import planar_expressions
+from passivearm.model.symbolic.model import planar_expressions, stacked_solve
 
 #: joint counts of the generated kernels
 GENERATED_N = (2, 3)
@@ -143,19 +143,7 @@ def _symbolic_pieces(n: int):
     }
     Jt0 = ca.substitute(Jt, q[0], ca.SX(0.0))
     fns["tipJ0"] = ca.Function(f"tipJ0{n}", [P, q], cse([ca.densify(Jt0)]), ["P", "q"], ["J"])
-    A = ca.SX.sym("A", n, n)
-    r = ca.SX.sym("r", n)
-    det = ca.det(A)
-    adj = ca.SX.zeros(n, n)
-    for i in range(n):
-        for j in range(n):
-            rows = [k for k in range(n) if k != j]
-            cols = [k for k in range(n) if k != i]
-            adj[i, j] = (-1) ** (i + j) * ca.det(A[rows, cols])
-    x = ca.mtimes(adj, r) / det
-    fns["det"] = ca.Function(f"det{n}", [A], cse([det]), ["A"], ["det"])
-    fns["solve"] = ca.Function(f"solve{n}", [A, r], cse([det, x]), ["A", "r"],
-                               ["det", "x"])
+    fns["det"], fns["solve"] = stacked_solve(n)
     return fns
 
 

@@ -388,3 +388,26 @@ def _from_mujoco(arm):
     extras = (np.array(m.dof_armature, float), np.array(m.dof_damping, float),
               np.array(arm.friction, float), stiff, qspring)
     return bodies, frames, extras
+
+
+def stacked_solve(n: int) -> tuple[ca.Function, ca.Function]:
+    """det A and x = A^-1 r = adj(A) r / det A of an n x n system in closed form:
+
+        det(A) -> det;   (A (n, n), r (n,)) -> (det, x (n,))
+
+    (CasADi functions ``det<n>``, ``solve<n>``; A is read column-major, CasADi's order).
+    The one source of the straight-line solve of the stacked law: the generated numba
+    kernels (:mod:`passivearm.model.symbolic.generate`) and the exported C
+    (:mod:`passivearm.codegen`) emit it. Meant for small n (the adjugate has n! terms)."""
+    A = ca.SX.sym("A", n, n)
+    r = ca.SX.sym("r", n)
+    det = ca.det(A)
+    adj = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            rows = [k for k in range(n) if k != j]
+            cols = [k for k in range(n) if k != i]
+            adj[i, j] = (-1) ** (i + j) * ca.det(A[rows, cols]) if n > 1 else 1
+    x = ca.mtimes(adj, r) / det
+    return (ca.Function(f"det{n}", [A], ca.cse([det]), ["A"], ["det"]),
+            ca.Function(f"solve{n}", [A, r], ca.cse([det, x]), ["A", "r"], ["det", "x"]))
