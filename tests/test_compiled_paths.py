@@ -291,11 +291,22 @@ def test_rollout_rejects_what_it_cannot_compile():
                 duration=-1.0)
 
 
-@pytest.mark.parametrize("make,names,ref,kw", [CASES[0], CASES[1], CASES[4], CASES[5]])
+def two_link():
+    """A 2-link arm with gravity, Coulomb friction and rotor inertia (the paper's has none)."""
+    return PlanarArm([1.0, 0.7], [0.3, 0.25], passive=[1], gravity=(0.0, -9.81),
+                     viscous=[0.5, 0.2], coulomb=[0.3, 0.1], coulomb_velocity=[0.01, 0.0],
+                     rotor_inertia=[0.1, 0.05], torque_limit=[40.0])
+
+
+@pytest.mark.parametrize("make,names,ref,kw", [
+    CASES[0], CASES[1], CASES[2],
+    (two_link, ["theta"], Ramp([1.0], [0.2], 0.03),
+     {"policy": SingularityPolicy("damped", threshold=0.3)})])
 def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, monkeypatch):
     """The rollout kernel compiled with n a compile-time constant (loops unrolled) does the
     same operations in the same order as the generic one: the same numbers, bit for bit,
-    including the three-link arm with gravity, Coulomb friction, r = 2 and a locked brake.
+    including a 2-link arm with gravity, Coulomb friction and a locked brake, and the
+    paper's theta, which the generated kernels do not cover.
 
     Both runs take the readable kernels (generated=False): where the generated straight-line
     kernels cover the coordinates they are rollout()'s default, and SPECIALISED_N does not
@@ -304,11 +315,11 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
     import passivearm.sim.rollout as sro
 
     arm = make()
-    q0 = np.array([0.3, 1.2, -0.4][:arm.n])
-    locked = np.zeros(arm.n, bool) if arm.n == 2 else np.array([False, True, False])
-    for lk in ([None, locked] if arm.n == 3 else [None]):
-        # with the brake on, (x, y) at q0 needs ~590 N m, beyond the torque bound (10 x
-        # the limits): "raise" would stop at t = 0; "damped" runs on within the bound
+    q0 = np.array([0.3, 1.2])
+    locked = np.array([False, True])
+    for lk in ([None, locked] if make is two_link else [None]):
+        # with the brake on the law may demand more than the torque bound (10 x the
+        # limits): "raise" would stop there; "damped" runs on within the bound
         kwl = kw if lk is None else {**kw, "policy": SingularityPolicy("damped")}
         ctrl = CouplingController(arm, names, reference=ref, **kwl)
         try:  # the readable kernels (generated=False), specialised on n
@@ -333,3 +344,23 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
         for f in ("q", "qd", "tau", "measure", "p"):
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
         assert np.ptp(a.q[:, 0]) > 1e-6  # the arm moved
+
+
+def test_rollout_of_other_joint_counts_takes_the_generic_kernel():
+    """Outside SPECIALISED_N (here a 3-link arm's r, which the generated kernels do not
+    cover) rollout runs the generic readable kernel, and gives simulate's run."""
+    import passivearm.kernels.rollout as ro
+    import passivearm.sim.rollout as sro
+
+    assert 3 not in ro.SPECIALISED_N
+    arm = three_link()
+    ctrl = CouplingController(arm, ["link3.angle", "r"],
+                              reference=Ramp([1.0, 0.5], [0.2, -0.1], 0.03),
+                              policy=SingularityPolicy("damped", threshold=0.3))
+    plan = sro.controller_arrays(ctrl)[0]
+    assert sro.kernel_for(plan.n, plan.r, plan.kinds, None) is ro.planar_rollout_kernel
+    q0 = np.array([0.3, 1.2, -0.4])
+    a = simulate(arm, ctrl, q0=q0, duration=0.3)
+    b = rollout(ctrl, q0=q0, duration=0.3)
+    _assert_same_run(a, b)
+    assert np.ptp(b.q[:, 0]) > 1e-6

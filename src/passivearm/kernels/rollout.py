@@ -180,8 +180,12 @@ _RK4_FIRST = planar_rk4_first
 planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(
     _planar_rollout_kernel, "planar_rollout_kernel"))
 
-#: joint counts for which :func:`rollout_kernel_for` compiles a specialised kernel
-SPECIALISED_N = (2, 3)
+#: joint counts for which :func:`rollout_kernel_for` compiles a specialised kernel: the
+#: paper's arm, whose r and theta coordinates the generated kernels do not cover (for
+#: n = 3 the generated kernels cover the tip, joint and link-angle coordinates; a copy
+#: specialised on n = 3 took about 2 minutes to compile, once per machine, for the r and
+#: theta coordinates of 3-link arms, which run on the generic kernel instead)
+SPECIALISED_N = (2,)
 _SPECIALISED = {}
 
 
