@@ -420,6 +420,7 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+    sc = 1.0
     pj = passive[0]
     lp = locked[pj]
     if lp:
@@ -427,16 +428,17 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         A01 = 1.0 if pj == 1 else 0.0
         h0 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else M01)
-        mr1 = (M01 if pj == 0 else M11)
+        A00 = (M00 if pj == 0 else M01)
+        A01 = (M01 if pj == 0 else M11)
         bp = (b0 if pj == 0 else b1)
+        h0 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm = math.sqrt(nrm)
-        A00 = mr0 / nrm
-        A01 = mr1 / nrm
-        h0 = -bp / nrm
+        nrm += A00 * A00
+        nrm += A01 * A01
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    h1 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -445,10 +447,9 @@ def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J00 / nrm
-    A11 = J01 / nrm
-    h1 = (ydd[0] - a0) / nrm
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -528,6 +529,7 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
+    sc = 1.0
     pj = passive[0]
     lp = locked[pj]
     if lp:
@@ -535,16 +537,17 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         A01 = 1.0 if pj == 1 else 0.0
         h0 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else M01)
-        mr1 = (M01 if pj == 0 else M11)
+        A00 = (M00 if pj == 0 else M01)
+        A01 = (M01 if pj == 0 else M11)
         bp = (b0 if pj == 0 else b1)
+        h0 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm = math.sqrt(nrm)
-        A00 = mr0 / nrm
-        A01 = mr1 / nrm
-        h0 = -bp / nrm
+        nrm += A00 * A00
+        nrm += A01 * A01
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    h1 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -553,10 +556,9 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J00 / nrm
-    A11 = J01 / nrm
-    h1 = (ydd[0] - a0) / nrm
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -663,6 +665,7 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
+            sc = 1.0
             pj = passive[0]
             lp = (l0 if pj == 0 else l1)
             if lp:
@@ -670,16 +673,17 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 A01 = 1.0 if pj == 1 else 0.0
                 h0 = 0.0
             else:
-                mr0 = (M00 if pj == 0 else M01)
-                mr1 = (M01 if pj == 0 else M11)
+                A00 = (M00 if pj == 0 else M01)
+                A01 = (M01 if pj == 0 else M11)
                 bp = (b0 if pj == 0 else b1)
+                h0 = -bp
                 nrm = 0.0
-                nrm += mr0 * mr0
-                nrm += mr1 * mr1
-                nrm = math.sqrt(nrm)
-                A00 = mr0 / nrm
-                A01 = mr1 / nrm
-                h0 = -bp / nrm
+                nrm += A00 * A00
+                nrm += A01 * A01
+                sc *= math.sqrt(nrm)
+            A10 = J00
+            A11 = J01
+            h1 = ydd0 - a0
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -688,10 +692,9 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[0]
             if nrm == 0.0:
                 nrm = 1.0
-            A10 = J00 / nrm
-            A11 = J01 / nrm
-            h1 = (ydd0 - a0) / nrm
-            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            sc *= nrm
+            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -964,6 +967,10 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    h0 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -972,9 +979,10 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A00 = J00 / nrm
-    A01 = J01 / nrm
-    h0 = (ydd[0] - a0) / nrm
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    h1 = ydd[1] - a1
     nrm = 0.0
     nrm += J10 * J10
     nrm += J11 * J11
@@ -983,10 +991,9 @@ def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J10 / nrm
-    A11 = J11 / nrm
-    h1 = (ydd[1] - a1) / nrm
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -1110,6 +1117,10 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     yd[1] = s
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    h0 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -1118,9 +1129,10 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A00 = J00 / nrm
-    A01 = J01 / nrm
-    h0 = (ydd[0] - a0) / nrm
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    h1 = ydd[1] - a1
     nrm = 0.0
     nrm += J10 * J10
     nrm += J11 * J11
@@ -1129,10 +1141,9 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J10 / nrm
-    A11 = J11 / nrm
-    h1 = (ydd[1] - a1) / nrm
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -1284,6 +1295,10 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
+            sc = 1.0
+            A00 = J00
+            A01 = J01
+            h0 = ydd0 - a0
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -1292,9 +1307,10 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[0]
             if nrm == 0.0:
                 nrm = 1.0
-            A00 = J00 / nrm
-            A01 = J01 / nrm
-            h0 = (ydd0 - a0) / nrm
+            sc *= nrm
+            A10 = J10
+            A11 = J11
+            h1 = ydd1 - a1
             nrm = 0.0
             nrm += J10 * J10
             nrm += J11 * J11
@@ -1303,10 +1319,9 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[1]
             if nrm == 0.0:
                 nrm = 1.0
-            A10 = J10 / nrm
-            A11 = J11 / nrm
-            h1 = (ydd1 - a1) / nrm
-            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            sc *= nrm
+            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -2214,6 +2229,7 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+    sc = 1.0
     pj = passive[0]
     lp = locked[pj]
     if lp:
@@ -2222,19 +2238,16 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
         bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm += mr2 * mr2
-        nrm = math.sqrt(nrm)
-        A00 = mr0 / nrm
-        A01 = mr1 / nrm
-        A02 = mr2 / nrm
-        h0 = -bp / nrm
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
     pj = passive[1]
     lp = locked[pj]
     if lp:
@@ -2243,19 +2256,20 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         A12 = 1.0 if pj == 2 else 0.0
         h1 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
         bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h1 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm += mr2 * mr2
-        nrm = math.sqrt(nrm)
-        A10 = mr0 / nrm
-        A11 = mr1 / nrm
-        A12 = mr2 / nrm
-        h1 = -bp / nrm
+        nrm += A10 * A10
+        nrm += A11 * A11
+        nrm += A12 * A12
+        sc *= math.sqrt(nrm)
+    A20 = J00
+    A21 = J01
+    A22 = J02
+    h2 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -2265,11 +2279,9 @@ def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A20 = J00 / nrm
-    A21 = J01 / nrm
-    A22 = J02 / nrm
-    h2 = (ydd[0] - a0) / nrm
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -2365,6 +2377,7 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
+    sc = 1.0
     pj = passive[0]
     lp = locked[pj]
     if lp:
@@ -2373,19 +2386,16 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
         bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm += mr2 * mr2
-        nrm = math.sqrt(nrm)
-        A00 = mr0 / nrm
-        A01 = mr1 / nrm
-        A02 = mr2 / nrm
-        h0 = -bp / nrm
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
     pj = passive[1]
     lp = locked[pj]
     if lp:
@@ -2394,19 +2404,20 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         A12 = 1.0 if pj == 2 else 0.0
         h1 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
         bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h1 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm += mr2 * mr2
-        nrm = math.sqrt(nrm)
-        A10 = mr0 / nrm
-        A11 = mr1 / nrm
-        A12 = mr2 / nrm
-        h1 = -bp / nrm
+        nrm += A10 * A10
+        nrm += A11 * A11
+        nrm += A12 * A12
+        sc *= math.sqrt(nrm)
+    A20 = J00
+    A21 = J01
+    A22 = J02
+    h2 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -2416,11 +2427,9 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A20 = J00 / nrm
-    A21 = J01 / nrm
-    A22 = J02 / nrm
-    h2 = (ydd[0] - a0) / nrm
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -2543,6 +2552,7 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
+            sc = 1.0
             pj = passive[0]
             lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
             if lp:
@@ -2551,19 +2561,16 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 A02 = 1.0 if pj == 2 else 0.0
                 h0 = 0.0
             else:
-                mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
                 bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                h0 = -bp
                 nrm = 0.0
-                nrm += mr0 * mr0
-                nrm += mr1 * mr1
-                nrm += mr2 * mr2
-                nrm = math.sqrt(nrm)
-                A00 = mr0 / nrm
-                A01 = mr1 / nrm
-                A02 = mr2 / nrm
-                h0 = -bp / nrm
+                nrm += A00 * A00
+                nrm += A01 * A01
+                nrm += A02 * A02
+                sc *= math.sqrt(nrm)
             pj = passive[1]
             lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
             if lp:
@@ -2572,19 +2579,20 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 A12 = 1.0 if pj == 2 else 0.0
                 h1 = 0.0
             else:
-                mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
                 bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                h1 = -bp
                 nrm = 0.0
-                nrm += mr0 * mr0
-                nrm += mr1 * mr1
-                nrm += mr2 * mr2
-                nrm = math.sqrt(nrm)
-                A10 = mr0 / nrm
-                A11 = mr1 / nrm
-                A12 = mr2 / nrm
-                h1 = -bp / nrm
+                nrm += A10 * A10
+                nrm += A11 * A11
+                nrm += A12 * A12
+                sc *= math.sqrt(nrm)
+            A20 = J00
+            A21 = J01
+            A22 = J02
+            h2 = ydd0 - a0
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -2594,11 +2602,9 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[0]
             if nrm == 0.0:
                 nrm = 1.0
-            A20 = J00 / nrm
-            A21 = J01 / nrm
-            A22 = J02 / nrm
-            h2 = (ydd0 - a0) / nrm
-            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            sc *= nrm
+            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -2925,6 +2931,7 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+    sc = 1.0
     pj = passive[0]
     lp = locked[pj]
     if lp:
@@ -2933,19 +2940,20 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
         bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm += mr2 * mr2
-        nrm = math.sqrt(nrm)
-        A00 = mr0 / nrm
-        A01 = mr1 / nrm
-        A02 = mr2 / nrm
-        h0 = -bp / nrm
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    A12 = J02
+    h1 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -2955,10 +2963,11 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J00 / nrm
-    A11 = J01 / nrm
-    A12 = J02 / nrm
-    h1 = (ydd[0] - a0) / nrm
+    sc *= nrm
+    A20 = J10
+    A21 = J11
+    A22 = J12
+    h2 = ydd[1] - a1
     nrm = 0.0
     nrm += J10 * J10
     nrm += J11 * J11
@@ -2968,11 +2977,9 @@ def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
-    A20 = J10 / nrm
-    A21 = J11 / nrm
-    A22 = J12 / nrm
-    h2 = (ydd[1] - a1) / nrm
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -3121,6 +3128,7 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
+    sc = 1.0
     pj = passive[0]
     lp = locked[pj]
     if lp:
@@ -3129,19 +3137,20 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
         bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
         nrm = 0.0
-        nrm += mr0 * mr0
-        nrm += mr1 * mr1
-        nrm += mr2 * mr2
-        nrm = math.sqrt(nrm)
-        A00 = mr0 / nrm
-        A01 = mr1 / nrm
-        A02 = mr2 / nrm
-        h0 = -bp / nrm
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    A12 = J02
+    h1 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -3151,10 +3160,11 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J00 / nrm
-    A11 = J01 / nrm
-    A12 = J02 / nrm
-    h1 = (ydd[0] - a0) / nrm
+    sc *= nrm
+    A20 = J10
+    A21 = J11
+    A22 = J12
+    h2 = ydd[1] - a1
     nrm = 0.0
     nrm += J10 * J10
     nrm += J11 * J11
@@ -3164,11 +3174,9 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
-    A20 = J10 / nrm
-    A21 = J11 / nrm
-    A22 = J12 / nrm
-    h2 = (ydd[1] - a1) / nrm
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -3345,6 +3353,7 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
+            sc = 1.0
             pj = passive[0]
             lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
             if lp:
@@ -3353,19 +3362,20 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 A02 = 1.0 if pj == 2 else 0.0
                 h0 = 0.0
             else:
-                mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
                 bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                h0 = -bp
                 nrm = 0.0
-                nrm += mr0 * mr0
-                nrm += mr1 * mr1
-                nrm += mr2 * mr2
-                nrm = math.sqrt(nrm)
-                A00 = mr0 / nrm
-                A01 = mr1 / nrm
-                A02 = mr2 / nrm
-                h0 = -bp / nrm
+                nrm += A00 * A00
+                nrm += A01 * A01
+                nrm += A02 * A02
+                sc *= math.sqrt(nrm)
+            A10 = J00
+            A11 = J01
+            A12 = J02
+            h1 = ydd0 - a0
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -3375,10 +3385,11 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[0]
             if nrm == 0.0:
                 nrm = 1.0
-            A10 = J00 / nrm
-            A11 = J01 / nrm
-            A12 = J02 / nrm
-            h1 = (ydd0 - a0) / nrm
+            sc *= nrm
+            A20 = J10
+            A21 = J11
+            A22 = J12
+            h2 = ydd1 - a1
             nrm = 0.0
             nrm += J10 * J10
             nrm += J11 * J11
@@ -3388,11 +3399,9 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[1]
             if nrm == 0.0:
                 nrm = 1.0
-            A20 = J10 / nrm
-            A21 = J11 / nrm
-            A22 = J12 / nrm
-            h2 = (ydd1 - a1) / nrm
-            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            sc *= nrm
+            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -3804,6 +3813,11 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
     yd[2] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    A02 = J02
+    h0 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -3813,10 +3827,11 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A00 = J00 / nrm
-    A01 = J01 / nrm
-    A02 = J02 / nrm
-    h0 = (ydd[0] - a0) / nrm
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    A12 = J12
+    h1 = ydd[1] - a1
     nrm = 0.0
     nrm += J10 * J10
     nrm += J11 * J11
@@ -3826,10 +3841,11 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J10 / nrm
-    A11 = J11 / nrm
-    A12 = J12 / nrm
-    h1 = (ydd[1] - a1) / nrm
+    sc *= nrm
+    A20 = J20
+    A21 = J21
+    A22 = J22
+    h2 = ydd[2] - a2
     nrm = 0.0
     nrm += J20 * J20
     nrm += J21 * J21
@@ -3839,11 +3855,9 @@ def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy,
         nrm = jscale[2]
     if nrm == 0.0:
         nrm = 1.0
-    A20 = J20 / nrm
-    A21 = J21 / nrm
-    A22 = J22 / nrm
-    h2 = (ydd[2] - a2) / nrm
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -4045,6 +4059,11 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J21 * qd1
     s += J22 * qd2
     yd[2] = s
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    A02 = J02
+    h0 = ydd[0] - a0
     nrm = 0.0
     nrm += J00 * J00
     nrm += J01 * J01
@@ -4054,10 +4073,11 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[0]
     if nrm == 0.0:
         nrm = 1.0
-    A00 = J00 / nrm
-    A01 = J01 / nrm
-    A02 = J02 / nrm
-    h0 = (ydd[0] - a0) / nrm
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    A12 = J12
+    h1 = ydd[1] - a1
     nrm = 0.0
     nrm += J10 * J10
     nrm += J11 * J11
@@ -4067,10 +4087,11 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[1]
     if nrm == 0.0:
         nrm = 1.0
-    A10 = J10 / nrm
-    A11 = J11 / nrm
-    A12 = J12 / nrm
-    h1 = (ydd[1] - a1) / nrm
+    sc *= nrm
+    A20 = J20
+    A21 = J21
+    A22 = J22
+    h2 = ydd[2] - a2
     nrm = 0.0
     nrm += J20 * J20
     nrm += J21 * J21
@@ -4080,11 +4101,9 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         nrm = jscale[2]
     if nrm == 0.0:
         nrm = 1.0
-    A20 = J20 / nrm
-    A21 = J21 / nrm
-    A22 = J22 / nrm
-    h2 = (ydd[2] - a2) / nrm
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -4315,6 +4334,11 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             z[2], ydd2 = pid_component(kp[2], kv[2], ki[2], zlim[2], dtp, adv, y_d[2], yd_d[2], ydd_d[2], c2, yd2, z[2])
+            sc = 1.0
+            A00 = J00
+            A01 = J01
+            A02 = J02
+            h0 = ydd0 - a0
             nrm = 0.0
             nrm += J00 * J00
             nrm += J01 * J01
@@ -4324,10 +4348,11 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[0]
             if nrm == 0.0:
                 nrm = 1.0
-            A00 = J00 / nrm
-            A01 = J01 / nrm
-            A02 = J02 / nrm
-            h0 = (ydd0 - a0) / nrm
+            sc *= nrm
+            A10 = J10
+            A11 = J11
+            A12 = J12
+            h1 = ydd1 - a1
             nrm = 0.0
             nrm += J10 * J10
             nrm += J11 * J11
@@ -4337,10 +4362,11 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[1]
             if nrm == 0.0:
                 nrm = 1.0
-            A10 = J10 / nrm
-            A11 = J11 / nrm
-            A12 = J12 / nrm
-            h1 = (ydd1 - a1) / nrm
+            sc *= nrm
+            A20 = J20
+            A21 = J21
+            A22 = J22
+            h2 = ydd2 - a2
             nrm = 0.0
             nrm += J20 * J20
             nrm += J21 * J21
@@ -4350,11 +4376,9 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
                 nrm = jscale[2]
             if nrm == 0.0:
                 nrm = 1.0
-            A20 = J20 / nrm
-            A21 = J21 / nrm
-            A22 = J22 / nrm
-            h2 = (ydd2 - a2) / nrm
-            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            sc *= nrm
+            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01

@@ -396,7 +396,11 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("ydd = ws[base + _YDD]")
         B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev,"
                  " saturated, ydd)")
-    # the stacked rows: passive (normalised M rows, or e_p if locked), then controlled
+    # the stacked rows before their scaling (passive: M rows, or e_p if locked; then the
+    # controlled J_y rows), solved as they are: the scaling does not change the solution,
+    # only the measure, mu = det of the scaled rows = det / (the rows' norms), so the square
+    # roots stay off the torque's dependency chain
+    B.append("sc = 1.0")
     for p in range(npas):
         B.append(f"pj = passive[{p}]")
         B.append(_sel("lp", "pj", n, lambda i: f"l{i}") if scalar else "lp = locked[pj]")
@@ -406,17 +410,18 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append(f"    h{p} = 0.0")
         B.append("else:")
         for j in R:
-            B.append("    " + _sel(f"mr{j}", "pj", n, lambda i, j=j: m(i, j)))
+            B.append("    " + _sel(f"A{p}{j}", "pj", n, lambda i, j=j: m(i, j)))
         B.append("    " + _sel("bp", "pj", n, lambda i: f"b{i}"))
+        B.append(f"    h{p} = -bp")
         B.append("    nrm = 0.0")
         for j in R:
-            B.append(f"    nrm += mr{j} * mr{j}")
-        B.append("    nrm = math.sqrt(nrm)")
-        for j in R:
-            B.append(f"    A{p}{j} = mr{j} / nrm")
-        B.append(f"    h{p} = -bp / nrm")
+            B.append(f"    nrm += A{p}{j} * A{p}{j}")
+        B.append("    sc *= math.sqrt(nrm)")
     for k in range(r):
         row = npas + k
+        for j in R:
+            B.append(f"A{row}{j} = J{k}{j}")
+        B.append(f"h{row} = ydd{k} - a{k}" if scalar else f"h{row} = ydd[{k}] - a{k}")
         B.append("nrm = 0.0")
         for j in R:
             B.append(f"nrm += J{k}{j} * J{k}{j}")
@@ -425,13 +430,11 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append(f"    nrm = jscale[{k}]")
         B.append("if nrm == 0.0:")
         B.append("    nrm = 1.0")
-        for j in R:
-            B.append(f"A{row}{j} = J{k}{j} / nrm")
-        B.append(f"h{row} = (ydd{k} - a{k}) / nrm" if scalar
-                 else f"h{row} = (ydd[{k}] - a{k}) / nrm")
+        B.append("sc *= nrm")
     Aargs = ", ".join(f"A{i}{j}" for i in R for j in R)
-    B.append(f"mu, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
+    B.append(f"det, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
              f"{', '.join(f'h{i}' for i in R)})")
+    B.append("mu = det / sc")
     B.append("tau = ws[base + _TAU]")
     # what the rollout reads from ws: M (rows 0..n-1), b, the tip position
     for i in R:
