@@ -21,6 +21,7 @@ import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import called, copy_with_globals
 from passivearm.kernels.law import (
     NONFINITE,
+    _coupling_law_nj,
     coupling_law_call,
     coupling_law_kernel,
     coupling_law_kernel_n,
@@ -130,11 +131,19 @@ _CONTROL_STEP_FOR = {}
 
 def control_step_for(n: int):
     """:func:`planar_control_step` compiled for n joints (n a compile-time constant: the
-    loops unrolled; the same operations, the same numbers), inlined into its callers."""
+    loops unrolled; the same operations, the same numbers), inlined into its callers; the
+    law is a call to one copy compiled for n (kernels.law._coupling_law_nj) rather than
+    inlined with its policies."""
     k = _CONTROL_STEP_FOR.get(n)
     if k is None:
+        law = njit(cache=True, _nrt=False)(
+            copy_with_globals(_coupling_law_nj, f"coupling_law_n{n}", NJ=n))
+        step = njit(cache=True, _nrt=False, inline="always")(copy_with_globals(
+            planar_control_step_n.py_func, f"planar_control_step_nn{n}",
+            coupling_law_kernel_n=law))
         k = _CONTROL_STEP_FOR[n] = njit(cache=True, _nrt=False, inline="always")(
-            copy_with_globals(_control_step_nj, f"planar_control_step_n{n}", NJ=n))
+            copy_with_globals(_control_step_nj, f"planar_control_step_n{n}", NJ=n,
+                              planar_control_step_n=step))
     return k
 
 
