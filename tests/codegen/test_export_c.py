@@ -413,3 +413,85 @@ def test_fully_actuated_and_one_joint_arms_and_wrong_shapes():
         cc.compute(0.1, q, qd, cc.reset(), locked=[True])
     with pytest.raises(ConfigError, match="reset"):
         cc.compute(0.1, q, qd, CMemory(np.zeros(3), 0.0))
+
+
+REGULAR_HARNESS = r"""
+#include <stdio.h>
+#include "pa.c"
+/* the regular case alone (static in pa.c, reached by including it): reads q, qd, ydd per
+   line, prints whether it took the state and its tau, qdd, mu */
+int main(void)
+{
+    pa_real q[N], qd[N], ydd[R], M[N * N], b[N], y[R], Jy[R * N], ay[R], tau[R], qdd[N], mu;
+    int i;
+    for (;;) {
+        for (i = 0; i < N; ++i)
+            if (scanf("%lf %lf", &q[i], &qd[i]) != 2)
+                return 0;
+        for (i = 0; i < R; ++i)
+            if (scanf("%lf", &ydd[i]) != 1)
+                return 1;
+        pa_terms(q, qd, M, b, y, Jy, ay);
+        mu = 0;
+        printf("%d", regular(M, b, Jy, ay, ydd, NULL, tau, qdd, &mu));
+        for (i = 0; i < R; ++i)
+            printf(" %.17g", tau[i]);
+        for (i = 0; i < N; ++i)
+            printf(" %.17g", qdd[i]);
+        printf(" %.17g\n", mu);
+    }
+}
+"""
+
+
+@needs_cc
+@pytest.mark.parametrize("case", ["paper", "planar3"])
+def test_straight_line_regular_case_is_taken_and_equals_the_python_law(case, tmp_path):
+    """The law's regular case in straight lines (the generated closed-form solve on the rows
+    before their scaling) takes every state the Python law solves within the bound above the
+    threshold, with its torque, qdd and measure to 1e-12, and no other state; larger arms
+    have no such path (pivoted elimination throughout)."""
+    from passivearm.control import coupling_law
+    from passivearm.control.law import measure_scales
+
+    ctrl = paper("raise") if case == "paper" else pa.CouplingController(
+        PLANAR3, ["x", "y"], reference=pa.Step([0.4, 0.2]))
+    out = export_c(ctrl, tmp_path / "c", precision="double", compile_check=False)
+    assert "#define PA_STRAIGHT 1" in (out / "pa.c").read_text()
+    (out / "regular.c").write_text(REGULAR_HARNESS)
+    subprocess.run([compiler(), "-std=c99", "-O2", "-o", "regular", "regular.c", "-lm"],
+                   cwd=out, check=True)
+    arm, rng = ctrl.arm, np.random.default_rng(7)
+    states, want = [], []
+    for _ in range(2000):
+        q, qd = rng.uniform(-math.pi, math.pi, arm.n), rng.uniform(-3, 3, arm.n)
+        ydd = rng.normal(0.0, 5.0, ctrl.r)
+        M, b = arm.mass_and_bias(q, qd)
+        _, Jy, ay = ctrl.coords.evaluate(q, qd)
+        try:
+            o = coupling_law(M, b, Jy, ay, ydd, passive=arm.actuation.passive,
+                             policy=ctrl.policy, torque_limit=arm.actuation.torque_limit_array,
+                             row_scale=measure_scales(ctrl.coords))
+            want.append((o.tau, o.qdd, o.measure, M))
+        except (DynamicSingularityError, UnboundedTorqueError):
+            want.append(None)
+        states.append(" ".join(f"{float(a)!r} {float(c)!r}" for a, c in zip(q, qd, strict=True))
+                      + " " + " ".join(repr(float(v)) for v in ydd))
+    text = subprocess.run(["./regular"], cwd=out, input="\n".join(states) + "\n",
+                          capture_output=True, text=True, check=True).stdout.split("\n")
+    taken = 0
+    for line, w in zip(text, want, strict=False):
+        v = [float(x) for x in line.split()]
+        took, tau, qdd, mu = v[0], np.array(v[1:1 + ctrl.r]), np.array(v[1 + ctrl.r:-1]), v[-1]
+        if w is None:
+            assert took == 0
+            continue
+        assert took == 1  # the regular case takes every state the law solves
+        taken += 1
+        scale = max(1.0, np.max(np.abs(w[0])))
+        assert np.max(np.abs(tau - w[0])) <= 1e-12 * scale * max(1.0, 1e-3 / abs(mu))
+        assert np.max(np.abs(w[3] @ (qdd - w[1]))) <= 1e-12 * scale * max(1.0, 1e-3 / abs(mu))
+        assert abs(mu - w[2]) <= 1e-12
+    assert taken >= 1000, taken
+    big = export_c(CASES["urdf6"](), tmp_path / "c6", compile_check=False)
+    assert "#define PA_STRAIGHT 0" in (big / "pa.c").read_text()
