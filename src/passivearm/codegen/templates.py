@@ -300,6 +300,20 @@ static int active_torques(const pa_real *M, const pa_real *b, const pa_real *qdd
     return over;
 }
 
+/* -- policy "saturate": the torques clipped to the motor limits (no-op otherwise) ------ */
+static void saturate(pa_real *tau)
+{
+    int i;
+    if (POLICY != 2)
+        return;
+    for (i = 0; i < R; ++i) {
+        if (tau[i] > TMAX[i])
+            tau[i] = TMAX[i];
+        else if (tau[i] < -TMAX[i])
+            tau[i] = -TMAX[i];
+    }
+}
+
 /* -- the regular case of the stacked law in straight lines: no brake locked, |mu| at or
  *    above the threshold, every torque within its bound (the law below takes every other
  *    case and gives the same result here). The rows are solved before their scaling,
@@ -344,23 +358,9 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
     }
     ${P}_solve(A, h, &det, x);
     mu = det / scale;
-    if (!(PA_FABS(mu) >= THRESHOLD) || mu == 0)
-        return 0;
-    for (i = 0; i < R; ++i) {
-        int ai = ACTIVE[i];
-        pa_real s = b[ai];
-        for (j = 0; j < N; ++j)
-            s += M[ai * N + j] * x[j];
-        if (!(PA_FABS(s) <= bound(M, i)))
-            return 0;  /* beyond the bound or not finite */
-        if (POLICY == 2) {
-            if (s > TMAX[i])
-                s = TMAX[i];
-            else if (s < -TMAX[i])
-                s = -TMAX[i];
-        }
-        tau[i] = s;
-    }
+    if (!(PA_FABS(mu) >= THRESHOLD) || mu == 0 || active_torques(M, b, x, tau))
+        return 0;  /* below the threshold, or a torque beyond its bound or not finite */
+    saturate(tau);
     for (i = 0; i < N; ++i)
         qdd[i] = x[i];
     *mu_out = mu;
@@ -455,16 +455,7 @@ static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_r
             tau[i] = s;
         }
     }
-    if (POLICY == 2) {
-        for (i = 0; i < R; ++i) {
-            pa_real s = tau[i];
-            if (s > TMAX[i])
-                s = TMAX[i];
-            else if (s < -TMAX[i])
-                s = -TMAX[i];
-            tau[i] = s;
-        }
-    }
+    saturate(tau);
     return status;
 }
 
