@@ -36,6 +36,10 @@ def save_figure(fig, out_dir, name: str) -> list[Path]:
         # reproducible bytes: no date, fixed ids in the SVG (svg.hashsalt)
         with matplotlib.rc_context({"svg.hashsalt": "passivearm"}):
             fig.savefig(buf, format=fmt, metadata=_METADATA[fmt])
+        if fmt == "png" and fig.get_layout_engine() is not None:
+            # the SVG keeps the layout the PNG's draw computed (the same figure; the layout
+            # engine's second pass was 15% of a figure's time)
+            fig.set_layout_engine("none")
         path = out_dir / f"{name}.{fmt}"
         atomic_write(path, lambda f, b=buf: f.write(b.getvalue()), mode="wb")
         paths.append(Path(path))
