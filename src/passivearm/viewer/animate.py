@@ -315,12 +315,15 @@ class _Figure:
 
 def _write_gif(path, fig, count: int, rate: float) -> None:
     """Frames 0..count-1 of ``fig`` as a looping GIF, each shown 1/rate s (Pillow, streamed:
-    the frames are drawn as Pillow asks for them)."""
+    the frames are drawn as Pillow asks for them). Each frame gets its own 256-colour
+    palette by fast octree quantization, undithered (the drawings are flat colours and
+    their antialiasing; Pillow's default, median cut, took ten times as long)."""
     from PIL import Image
 
     def frame(k):
         fig.update(k, k / rate)
-        return Image.fromarray(fig.rgb())
+        return Image.fromarray(fig.rgb()).quantize(256, method=Image.Quantize.FASTOCTREE,
+                                                   dither=Image.Dither.NONE)
 
     first = frame(0)
     rest = (frame(k) for k in range(1, count))
