@@ -127,3 +127,19 @@ def test_bad_input():
     with pytest.raises(ModelError):
         workspace_map(PlanarArm([1, 1, 1], [1, 1, 1], passive=[1, 2]), ["x", "y"], [0.1],
                       [0.1])
+
+
+def test_workspace_map_on_every_core_equals_one_core_from_the_threshold_on():
+    """A grid of PARALLEL_MIN_POINTS points or more runs on the threads (the parallel
+    kernel), a smaller one on one core; both give one core's numbers."""
+    import passivearm.analysis.singularity as sg
+
+    arm = paper_arm()
+    side = int(np.ceil(np.sqrt(sg.PARALLEL_MIN_POINTS)))
+    xs = np.linspace(-0.65, 0.65, side)
+    a = workspace_map(arm, ["y"], xs, xs, branch=-1)
+    b = workspace_map(arm, ["y"], xs, xs, branch=-1, parallel=False)
+    np.testing.assert_array_equal(a.measure, b.measure)
+    np.testing.assert_array_equal(a.q2, b.q2)
+    assert np.isfinite(a.measure).mean() > 0.5
+    assert sg.workspace_map_kernel.signatures  # the threads ran

@@ -135,6 +135,10 @@ class SingularityMap:
     load_npz = from_npz
 
 
+#: grid points from which :func:`workspace_map` runs on every core
+PARALLEL_MIN_POINTS = 100_000
+
+
 def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
                   parallel: bool = True) -> SingularityMap:
     """Singularity measure over a Cartesian grid of tip positions of a 2-link arm.
@@ -148,6 +152,8 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
     arm : a 2-link arm with ``inverse_kinematics(x, y, branch=)`` (the planar family).
     controlled : the r controlled coordinate names, e.g. ``["y"]`` or ``["x"]``.
     xs : (nx,) m.  ys : (ny,) m.  branch : +1 (q2 >= 0) or -1 (q2 <= 0).
+    parallel : use every core for grids of :data:`PARALLEL_MIN_POINTS` points or more (the
+        same numbers as one core).
 
     Returns
     -------
@@ -168,6 +174,10 @@ def workspace_map(arm, controlled, xs, ys, *, branch: int = +1, locked=None,
     out, q1o, q2o = np.empty(shape), np.empty(shape), np.empty(shape)
     plan = planar_plan(arm, coords)
     if plan is not None and out.size:
+        # threads only for a large grid: below it (the viewer's 81 x 81, Fig. 7's maps) one
+        # core takes milliseconds, less than the threads' start and the parallel kernel's
+        # first compile (3 s, once per machine)
+        parallel = parallel and out.size >= PARALLEL_MIN_POINTS
         nch = max(1, min(ys.size, 8 * numba.get_num_threads())) if parallel else 1
         wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
         qs = np.zeros((nch, 2))
