@@ -78,6 +78,10 @@ def _parallel_ok(func) -> bool:
 #: step; the paper's experiments, which need it, then load it from the cache instead of
 #: compiling it a second time at the same moment in the other worker
 _COLD_FIRST = ("passivearm.experiments.hardware", "passivearm.experiments.motion")
+#: experiments that go first in their module: short ones that compile the module's kernels,
+#: so that its long ones may then run in either worker (model_error's runs take 2-3 s after
+#: the hardware rollout's compile; fig4_hardware's sensitivity study 5-9 s)
+_LEAD = ("model_error",)
 
 
 class _Heartbeat:
@@ -123,14 +127,15 @@ class _Heartbeat:
 
 
 def _interleave(funcs) -> list[str]:
-    """Names round-robin over the experiments' modules (each module's in order, the modules
-    of :data:`_COLD_FIRST` first): experiments of different modules use different kernels,
-    so the workers of a cold start compile different kernels at the same time rather than the
-    same ones twice."""
+    """Names round-robin over the experiments' modules (each module's in order, those of
+    :data:`_LEAD` first, the modules of :data:`_COLD_FIRST` first): experiments of different
+    modules use different kernels, so the workers of a cold start compile different kernels
+    at the same time rather than the same ones twice."""
     groups: dict[str, list[str]] = {}
     for name, func in sorted(funcs, key=lambda nf: (_COLD_FIRST.index(nf[1].__module__)
                                                     if nf[1].__module__ in _COLD_FIRST
-                                                    else len(_COLD_FIRST))):
+                                                    else len(_COLD_FIRST),
+                                                    nf[0] not in _LEAD)):
         groups.setdefault(func.__module__, []).append(name)
     order = []
     while any(groups.values()):
