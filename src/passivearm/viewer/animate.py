@@ -320,10 +320,13 @@ def _write_gif(path, fig, count: int, rate: float) -> None:
     their antialiasing; Pillow's default, median cut, took ten times as long)."""
     from PIL import Image
 
+    # the enums of Pillow >= 9.1 (imageio admits older Pillows, which have the constants)
+    method = getattr(Image, "Quantize", Image).FASTOCTREE
+    dither = getattr(Image, "Dither", Image).NONE
+
     def frame(k):
         fig.update(k, k / rate)
-        return Image.fromarray(fig.rgb()).quantize(256, method=Image.Quantize.FASTOCTREE,
-                                                   dither=Image.Dither.NONE)
+        return Image.fromarray(fig.rgb()).quantize(256, method=method, dither=dither)
 
     first = frame(0)
     rest = (frame(k) for k in range(1, count))
