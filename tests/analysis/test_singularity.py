@@ -129,10 +129,18 @@ def test_bad_input():
                       [0.1])
 
 
-def test_workspace_map_on_every_core_equals_one_core_from_the_threshold_on():
+def test_workspace_map_on_every_core_equals_one_core_from_the_threshold_on(monkeypatch):
     """A grid of PARALLEL_MIN_POINTS points or more runs on the threads (the parallel
     kernel), a smaller one on one core; both give one core's numbers."""
     import passivearm.analysis.singularity as sg
+
+    def no_threads(*args):
+        raise AssertionError("a small grid ran the parallel kernel")
+
+    with monkeypatch.context() as mp:  # the viewer's grid stays on one core
+        mp.setattr(sg, "workspace_map_kernel", no_threads)
+        xs81 = np.linspace(-0.65, 0.65, 81)
+        assert np.isfinite(workspace_map(paper_arm(), ["y"], xs81, xs81).measure).any()
 
     arm = paper_arm()
     side = int(np.ceil(np.sqrt(sg.PARALLEL_MIN_POINTS)))

@@ -175,6 +175,7 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
     spec = spec or controller_spec(controller)
     terms_text, (uses_tanh, uses_atan2) = terms or _terms_c(controller, prefix)
     n, r = spec["n"], spec["r"]
+    solve = _solve_c(n, prefix)  # "" where the C solves by pivoted elimination alone
     single = real == "float"
     suffix = "f" if single else ""
     funcs = ", ".join(f + suffix for f in ("sin", "cos", "sqrt", "fabs"))
@@ -198,7 +199,7 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
         FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, REFCODE=body,
         TINY="1e-37" if single else "1e-300", TERMS=terms_text,
-        STRAIGHT=int(n <= STRAIGHT_MAX_N), SOLVE=_solve_c(n, prefix),
+        STRAIGHT=int(bool(solve)), SOLVE=solve,
         TANH=((Template(T.TANH).substitute(P=prefix) if uses_tanh else "")
               + (Template(T.ATAN2).substitute(P=prefix) if uses_atan2 else "")))
     return {f"{prefix}.h": Template(T.HEADER).substitute(sub),
