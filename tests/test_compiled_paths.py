@@ -24,6 +24,7 @@ from passivearm.control.law import measure_scales
 from passivearm.errors import (
     ConfigError,
     DynamicSingularityError,
+    InputError,
     NonFiniteError,
     UnboundedTorqueError,
 )
@@ -279,6 +280,37 @@ def test_rollout_follows_a_controller_changed_between_runs():
     assert b.meta["controller"] == repr(fresh) != a.meta["controller"]
     b.arm_spec["params"][0][0] = -1.0
     assert a.arm_spec["params"][0][0] == c.arm_spec["params"][0][0] == arm.params[0, 0]
+
+
+def test_rollout_checks_its_input_on_every_call_after_the_fast_paths():
+    """rollout's per-call checks have fast paths (a float64 state of the right shape, a
+    timing memo per controller for exact float/int triples); they must refuse what the full
+    checks refuse, on a call after the same values were accepted, and accept what they
+    accept."""
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    ok = rollout(ctrl, q0=q, duration=0.05)
+    for bad in (dict(substeps=True), dict(substeps=1.5), dict(dt_control=-1e-3),
+                dict(dt_control=np.nan)):
+        with pytest.raises((ConfigError, InputError, NonFiniteError)):
+            rollout(ctrl, q0=q, duration=0.05, **bad)
+    with pytest.raises(ConfigError):  # not a whole number of periods, asked twice
+        rollout(ctrl, q0=q, duration=0.0505)
+    with pytest.raises(ConfigError):
+        rollout(ctrl, q0=q, duration=0.0505)
+    for bad_q in (np.array([np.nan, 1.0]), np.array([0.1, np.inf]), np.array([0.1, 1.0, 2.0])):
+        with pytest.raises((NonFiniteError, InputError)):
+            rollout(ctrl, q0=bad_q, duration=0.05)
+    with pytest.raises(NonFiniteError):
+        rollout(ctrl, q0=q, qd0=np.array([0.0, -np.inf]), duration=0.05)
+    # the same run from other types of the same values
+    same = rollout(ctrl, q0=q.tolist(), qd0=np.zeros(2, np.float32), duration=np.float64(0.05),
+                   dt_control=np.float64(1e-3), substeps=np.int64(1))
+    np.testing.assert_array_equal(same.q, ok.q)
+    # finite entries whose sum overflows are a finite state (the fast check falls back)
+    arm_big = PlanarArm([1.0, 1.0], [0.3, 0.3], passive=[1])
+    assert arm_big.check_state(np.array([1e308, 1e308]))[0][0] == 1e308
 
 
 def test_rollout_rejects_what_it_cannot_compile():

@@ -58,16 +58,10 @@ def real_number(name: str, value, *, finite: bool = True, positive: bool = False
     """``value`` as a float; :class:`InputError` for strings, booleans, None, complex or
     arrays with more than one entry; :class:`NonFiniteError` if ``finite`` and it is NaN or
     infinite (NaN passes with ``allow_nan``); :class:`ConfigError` if the sign is wrong."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.ndarray)):
-        raise InputError(f"{name} = {_show(value)} must be a real number")
-    if isinstance(value, np.ndarray):
-        if value.size != 1 or value.dtype.kind not in "fiu":
-            raise InputError(f"{name} = {_show(value)} must be a single real number")
-        value = value.reshape(-1)[0]
-    try:
-        v = float(value)
-    except (OverflowError, ValueError):
-        raise ConfigError(f"{name} = {_show(value)} is too large for a float") from None
+    if type(value) is float:  # the common case, without the checks of other types
+        v = value
+    else:
+        v = _to_float(name, value)
     if finite and not math.isfinite(v) and not (allow_nan and math.isnan(v)):
         raise NonFiniteError(f"{name} = {v} must be finite")
     if positive and not v > 0:
@@ -75,6 +69,20 @@ def real_number(name: str, value, *, finite: bool = True, positive: bool = False
     if nonneg and v < 0:
         raise ConfigError(f"{name} = {v:g} must be >= 0")
     return v
+
+
+def _to_float(name: str, value) -> float:
+    """real_number's conversion of anything but a float."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.ndarray)):
+        raise InputError(f"{name} = {_show(value)} must be a real number")
+    if isinstance(value, np.ndarray):
+        if value.size != 1 or value.dtype.kind not in "fiu":
+            raise InputError(f"{name} = {_show(value)} must be a single real number")
+        value = value.reshape(-1)[0]
+    try:
+        return float(value)
+    except (OverflowError, ValueError):
+        raise ConfigError(f"{name} = {_show(value)} is too large for a float") from None
 
 
 def bool_mask(name: str, value, n: int) -> np.ndarray:

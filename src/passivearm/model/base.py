@@ -15,6 +15,7 @@ data (:class:`Actuation`), never inferred from torque limits.
 from __future__ import annotations
 
 import copy
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -293,6 +294,14 @@ class Arm(ABC):
         wrong type or shape, :class:`NonFiniteError` for NaN/inf."""
         from passivearm._checks import real_array
 
+        if (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.n,)
+                and (qd is None or (type(qd) is np.ndarray and qd.dtype == np.float64
+                                    and qd.shape == q.shape))):
+            # the common case: float arrays of the right shape; a NaN or inf in any entry
+            # makes the sum non-finite (a finite sum proves every entry finite)
+            qd = np.zeros(self.n) if qd is None else qd
+            if math.isfinite(sum(q.tolist()) + sum(qd.tolist())):
+                return q, qd
         q = real_array("q", q, (self.n,), finite=False)
         qd = np.zeros(self.n) if qd is None else real_array("qd", qd, (self.n,), finite=False)
         if not (np.isfinite(q).all() and np.isfinite(qd).all()):

@@ -32,6 +32,8 @@ Metrics of a run (:data:`METRICS` order):
 
 from __future__ import annotations
 
+import marshal
+import math
 import weakref
 
 import numpy as np
@@ -111,6 +113,10 @@ class _Pack:
         from passivearm.model.describe import describe_arm
 
         self.arm_spec = describe_arm(arm)
+        try:  # JSON data: marshal copies it in a third of the time of a Python walk
+            self._spec_bytes = marshal.dumps(self.arm_spec)
+        except ValueError:
+            self._spec_bytes = None
         self.joint_names = tuple(arm.joint_names)
         self.controlled = tuple(controller.controlled)
         self.arm_name = getattr(arm, "name", type(arm).__name__)
@@ -119,6 +125,7 @@ class _Pack:
         self._controller = weakref.ref(controller)
         self._kernels: dict = {}
         self._settle: dict = {}
+        self._timing: dict = {}
 
     def kernel(self, generated):
         k = self._kernels.get(generated)
@@ -126,6 +133,30 @@ class _Pack:
             k = self._kernels[generated] = kernel_for(self.plan.n, self.plan.r,
                                                       self.plan.kinds, generated, self.plain)
         return k
+
+    def fresh_spec(self):
+        """A copy of the arm's spec (no two results share their arm_spec)."""
+        if self._spec_bytes is None:
+            return _fresh(self.arm_spec)
+        return marshal.loads(self._spec_bytes)
+
+    def timing(self, dt_control, substeps, duration):
+        """(dt_control, substeps, N samples), checked (control_timing, control_steps,
+        record_plan) once per distinct float/int triple."""
+        exact = type(dt_control) is float and type(substeps) is int and type(duration) is float
+        key = (dt_control, substeps, duration)
+        if exact and key in self._timing:
+            return self._timing[key]
+        dt_control, substeps = control_timing(dt_control, substeps)
+        N = control_steps(duration, dt_control) + 1
+        n, r = self.plan.n, self.plan.r
+        record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
+                    advice="shorten the run, or use passivearm.sim.simulate with record_every")
+        if exact:
+            if len(self._timing) >= 64:  # a sweep of durations: keep the memo small
+                self._timing.clear()
+            self._timing[key] = (dt_control, substeps, N)
+        return dt_control, substeps, N
 
     def settle_time(self, duration):
         t = self._settle.get(duration)
@@ -195,16 +226,15 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     SimResult, with ``meta["metrics"]`` the run's metrics (dict, module doc).
     Raises DynamicSingularityError / NonFiniteError like simulate, with ``result`` attached.
     """
-    if not (np.isfinite(duration) and duration > 0):
+    ok = (duration > 0 and math.isfinite(duration) if type(duration) is float
+          else np.isfinite(duration) and duration > 0)
+    if not ok:
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     arm = controller.arm
     pk = _pack(controller)
     plan = pk.plan
-    dt_control, substeps = control_timing(dt_control, substeps)
-    N = control_steps(duration, dt_control) + 1
+    dt_control, substeps, N = pk.timing(dt_control, substeps, duration)
     n, r = plan.n, plan.r
-    record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
-                advice="shorten the run, or use passivearm.sim.simulate with record_every")
     if locked is None:  # no brake engages: no impact, the state as given
         q, qd = arm.check_state(q0, qd0)
         q, qd = q.copy(), qd.copy()
@@ -242,7 +272,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                     tau=T["tau"][:done], locked=_rows(lk, done),
                     measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
                     joint_names=pk.joint_names, coord_names=("x", "y"),
-                    controlled=pk.controlled, arm_spec=_fresh(pk.arm_spec),
+                    controlled=pk.controlled, arm_spec=pk.fresh_spec(),
                     meta={"arm": pk.arm_name, "controller": pk.controller_repr,
                           "dt_control": dt_control, "substeps": substeps,
                           "duration": duration, "q0": np.asarray(q0).tolist(),
