@@ -14,6 +14,8 @@ What is generated, for n = 2 and 3 joints and every parameter table P (n, 8) and
                                Coriolis/centrifugal and viscous terms do not depend on the
                                base angle (rotation about the base axis), so the code needs
                                only the sines and cosines of the relative angles
+                               (the absolute angles' by the angle-addition formulas, so that
+                               a control period takes one sine and cosine per joint)
     _grav_n<n>(P, g, q..)      the gravity term of b (b at qd = 0), absolute angles
     _tip_n<n>(P, q.., qd..)    tip position (2), its Jacobian (2 x n, row-major), Jdot qd (2)
     _solve_n<n>(A.., r..)      det A and A^-1 r of an n x n system, in closed form (adjugate)
@@ -115,7 +117,7 @@ def _symbolic_pieces(n: int):
     g = ca.SX.sym("g", 2)
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
-    M, b, tip = planar_expressions(P, g, q, qd, coulomb=False)
+    M, b, tip = planar_expressions(P, g, q, qd, coulomb=False, angle_addition=True)
     zero = ca.SX.zeros(n, 1)
     M_rel = ca.substitute(M, q[0], ca.SX(0.0))
     b_rel = ca.substitute(ca.substitute(b, g, ca.SX.zeros(2, 1)), q[0], ca.SX(0.0))

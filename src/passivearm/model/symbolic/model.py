@@ -170,7 +170,7 @@ def _planar(arm) -> SymbolicArm:
     return SymbolicArm(arm, "planar", q, qd, M, b, frames)
 
 
-def planar_expressions(P, g, q, qd, *, coulomb: bool = True):
+def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: bool = False):
     """(M (n, n), b (n,), tip (2,)) of the planar arm with parameter table P (n, 8) and
     gravity g (2,) (module doc), SX in q, qd (n,).
 
@@ -179,6 +179,11 @@ def planar_expressions(P, g, q, qd, *, coulomb: bool = True):
     arm of n joints). ``coulomb=False`` leaves the Coulomb term F sgn/tanh(qd / v) out of b
     (with symbolic P it cannot be decided whether F or v vanish; the generated kernels add
     :func:`passivearm.kernels.friction.coulomb_friction_scalar`, the same formula).
+    ``angle_addition``: (cos, sin)(theta_k) from (cos, sin)(q_k) by the angle-addition
+    formulas (one sine and cosine per joint, which the generated kernels share between the
+    tip and M, b in the relative angles) instead of the sine and cosine of the sums; the same
+    values to rounding. The symbolic arm (the C export) keeps the sums, the readable path's
+    rounding: the bearing coordinate near r = 0 amplifies the difference to 1e-10.
     """
     from passivearm.model.planar import (
         COM,
@@ -193,12 +198,20 @@ def planar_expressions(P, g, q, qd, *, coulomb: bool = True):
 
     n = q.shape[0]
     gv = ca.DM(g) if isinstance(g, np.ndarray) else g
-    s, c = [], []
-    acc = 0
-    for k in range(n):
-        acc = acc + q[k]
-        s.append(ca.sin(acc))
-        c.append(ca.cos(acc))
+    if angle_addition:  # from (cos, sin)(q_k): one pair per joint, shared with M's q_2 .. q_n
+        s, c = [ca.sin(q[0])], [ca.cos(q[0])]
+        for k in range(1, n):
+            sk, ck = ca.sin(q[k]), ca.cos(q[k])
+            s_prev, c_prev = s[-1], c[-1]
+            s.append(s_prev * ck + c_prev * sk)
+            c.append(c_prev * ck - s_prev * sk)
+    else:
+        s, c = [], []
+        acc = 0
+        for k in range(n):
+            acc = acc + q[k]
+            s.append(ca.sin(acc))
+            c.append(ca.cos(acc))
     M = ca.SX.zeros(n, n)
     b = ca.SX.zeros(n, 1)
     base = ca.SX.zeros(2, 1)
