@@ -11,7 +11,7 @@ import os
 
 import numpy as np
 
-from benchmarks.timing import blocks, per_call
+from benchmarks.timing import blocks, interleaved, per_call
 
 
 def _load() -> str:
@@ -131,7 +131,7 @@ def bench_generated(tab, quick: bool, res: dict):
     q0 = arm.inverse_kinematics(0.4, 0.0)
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
     T = 3.0
-    rep = 5 if quick else 15
+    rep = 41 if quick else 151  # rounds of the three (about 2 ms a round)
     a = rollout(ctrl, q0=q0, duration=T)
     b = rollout(ctrl, q0=q0, duration=T, generated=False)
     c = numba_rollout_y(q0[0], q0[1], 0.05, 10.0, T, 1e-3)
@@ -140,14 +140,14 @@ def bench_generated(tab, quick: bool, res: dict):
             "independent_vs_generated_final_q": float(np.max(np.abs(c - a.q[-1])))}
     assert diff["generated_vs_readable_final_q"] < 1e-10, diff
     assert diff["independent_vs_generated_final_q"] < 1e-9, diff
-    out = {
-        "generated kernels (rollout, default)": blocks(lambda: rollout(ctrl, q0=q0, duration=T),
-                                                       repeats=rep),
-        "readable kernels (rollout(..., generated=False))": blocks(
-            lambda: rollout(ctrl, q0=q0, duration=T, generated=False), repeats=rep),
-        "independent closed-form numba rollout": blocks(
-            lambda: numba_rollout_y(q0[0], q0[1], 0.05, 10.0, T, 1e-3), repeats=rep),
-    }
+    # timed in turn, so that the VM's changes of speed move all three alike
+    out = interleaved({
+        "generated kernels (rollout, default)": lambda: rollout(ctrl, q0=q0, duration=T),
+        "readable kernels (rollout(..., generated=False))": lambda: rollout(
+            ctrl, q0=q0, duration=T, generated=False),
+        "independent closed-form numba rollout": lambda: numba_rollout_y(
+            q0[0], q0[1], 0.05, 10.0, T, 1e-3),
+    }, repeats=rep)
     rate = {k: T / v["median_s"] for k, v in out.items()}
     res["generated_rollout"] = {"blocks": out, "rates": rate, "agreement": diff,
                                 "load": os.getloadavg()}

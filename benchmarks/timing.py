@@ -1,4 +1,7 @@
-"""Timing helpers: per-call percentiles with ``time.perf_counter_ns`` and block timings."""
+"""Timing helpers: per-call percentiles with ``time.perf_counter_ns``, block timings, and
+block timings of several contenders interleaved (round-robin), so that a change of the
+machine's speed during the run (this VM's varies by up to 1.5x within minutes) moves every
+contender alike and their ratios stay meaningful."""
 
 from __future__ import annotations
 
@@ -46,3 +49,24 @@ def blocks(fn, *, repeats: int, warmup: int = 1) -> dict:
     a = np.array(ts)
     return {"median_s": float(np.median(a)), "min_s": float(a.min()),
             "p99_s": float(np.percentile(a, 99)), "repeats": int(repeats)}
+
+
+def interleaved(fns: dict, *, repeats: int, warmup: int = 1) -> dict:
+    """:func:`blocks` of every ``fns[name]()``, timed in turn (one call of each per round,
+    ``repeats`` rounds): name -> the same summary."""
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    ts = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter_ns()
+            fn()
+            ts[name].append((time.perf_counter_ns() - t0) * 1e-9)
+    out = {}
+    for name, v in ts.items():
+        a = np.array(v)
+        out[name] = {"median_s": float(np.median(a)), "min_s": float(a.min()),
+                     "p99_s": float(np.percentile(a, 99)), "repeats": int(repeats),
+                     "interleaved_with": [k for k in fns if k != name]}
+    return out

@@ -313,6 +313,37 @@ def test_rollout_checks_its_input_on_every_call_after_the_fast_paths():
     assert arm_big.check_state(np.array([1e308, 1e308]))[0][0] == 1e308
 
 
+def test_a_rollout_result_is_freed_when_dropped_and_its_status_still_judged():
+    """The deferred status must not hold the result (a cycle would keep every run's arrays
+    until the cyclic collector ran); the status is still judged on first read, the same as
+    a status judged at once (simulate's)."""
+    import gc
+    import weakref
+
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    gc.disable()
+    try:
+        res = rollout(ctrl, q0=q, duration=0.5)
+        ref = weakref.ref(res)
+        del res
+        assert ref() is None
+    finally:
+        gc.enable()
+    res = rollout(ctrl, q0=q, duration=0.5)
+    sim = simulate(arm, ctrl, q0=q, duration=0.5)
+    assert res.status.achieved == sim.status.achieved
+    assert [e.kind for e in res.status.events] == [e.kind for e in sim.status.events]
+    assert not res.locked.any() and res.locked.shape == res.q.shape
+    np.testing.assert_allclose(res.t, sim.t, rtol=0, atol=1e-15)
+    ctrl_q = CouplingController(arm, ["phi"], reference=Step([0.3]))  # psi braked throughout
+    a = rollout(ctrl_q, q0=q, duration=0.2, locked=[False, True])
+    b = simulate(arm, ctrl_q, q0=q, duration=0.2, locked=[False, True])
+    np.testing.assert_array_equal(a.locked, b.locked)
+    assert a.locked[:, 1].all() and not a.locked[:, 0].any()
+
+
 def test_rollout_rejects_what_it_cannot_compile():
     arm = paper_arm()
     with pytest.raises(ConfigError):

@@ -114,10 +114,12 @@ class SimResult:
     #: events that matter; filled by every engine (None for a hand-made result)
     status: RunStatus | None = None
 
-    def defer_status(self, assess: Callable[[], RunStatus]) -> None:
-        """Compute :attr:`status` as ``assess()`` on its first read instead of now (the
+    def defer_status(self, assess: Callable[[SimResult], RunStatus]) -> None:
+        """Compute :attr:`status` as ``assess(self)`` on its first read instead of now (the
         compiled rollouts do so: judging a run costs about as much as a second of it);
-        setting :attr:`status` cancels it."""
+        setting :attr:`status` cancels it. ``assess`` gets the result as its argument so that
+        it need not hold it: a result that referred to itself would be freed only by the
+        cyclic garbage collector, and its arrays with it."""
         self.__dict__.pop("_status", None)
         self.__dict__["_status_pending"] = assess
 
@@ -306,7 +308,7 @@ class SimResult:
 def _get_status(self) -> RunStatus | None:
     pending = self.__dict__.pop("_status_pending", None)
     if pending is not None:
-        self.__dict__["_status"] = pending()
+        self.__dict__["_status"] = pending(self)
     return self.__dict__.get("_status")
 
 

@@ -110,6 +110,9 @@ class _Pack:
         self.tmax = arm.actuation.torque_limit_array
         self.feedforward = bool(controller.feedforward)
         self.plain = plain_dynamics(self.plan.P, self.plan.g)
+        n, r = self.plan.n, self.plan.r
+        self.widths = (("q", n), ("qd", n), ("tau", r), ("measure", 0), ("y", r), ("ref", r),
+                       ("tip", 2), ("t", 0))
         from passivearm.model.describe import describe_arm
 
         self.arm_spec = describe_arm(arm)
@@ -165,11 +168,30 @@ class _Pack:
         return t
 
 
-def _rows(v, m):
-    """(m, len(v)) array whose every row is v."""
-    out = np.empty((m, v.size), v.dtype)
-    out[:] = v
+def _record(N, widths):
+    """name -> (N, k) array (k = widths[name], a tuple of (name, k); (N,) where k is 0),
+    every one a C-contiguous part of one block: one allocation per run instead of one per
+    signal. (Besides its cost, a block above the allocator's mmap threshold raises that
+    threshold when freed, so that the next run reuses the memory instead of faulting in
+    fresh pages for every signal: about 30 us of a 3 s run here.)"""
+    block = np.empty(N * sum(max(k, 1) for _, k in widths))
+    out, o = {}, 0
+    for name, k in widths:
+        if k:
+            out[name] = block[o:o + N * k].reshape(N, k)
+            o += N * k
+        else:
+            out[name] = block[o:o + N]
+            o += N
     return out
+
+
+def _rows(v, m):
+    """(m, len(v)) array whose every row is v (bool; the zeros of calloc where v is all
+    False, the common case: a broadcast copy of bools costs 20 us for 3000 rows)."""
+    if not v.any():
+        return np.zeros((m, v.size), v.dtype)
+    return np.tile(v, (m, 1))
 
 
 def _fresh(spec):
@@ -244,8 +266,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         q, qd = sim.reset(q0, qd0, locked)
         q, qd = q.copy(), qd.copy()
         lk = sim.locked.copy()
-    T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
-             measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)), tip=np.empty((N, 2)))
+    T = _record(N, pk.widths)
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
@@ -268,7 +289,9 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
             break
     done = int(metrics[5])
     mdict = dict(zip(METRICS, metrics.tolist(), strict=True))
-    res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
+    t_run = T["t"][:done]
+    np.multiply(np.arange(done), dt_control, out=t_run)
+    res = SimResult(t=t_run, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=_rows(lk, done),
                     measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
                     joint_names=pk.joint_names, coord_names=("x", "y"),
@@ -281,9 +304,11 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           "torque_limit": pk.tmax.tolist(),
                           "active_joints": list(pk.active_joints), **(meta or {})})
 
-    def judge(error=None):
-        return assess(res, torque_limit=arm.actuation.torque_limit_array, error=error,
-                      controlled_values=T["y"][:done])
+    y_run = T["y"][:done]
+    tmax = arm.actuation.torque_limit_array
+
+    def judge(result, error=None):  # of the result given, which it does not hold (no cycle)
+        return assess(result, torque_limit=tmax, error=error, controlled_values=y_run)
 
     if status in (SINGULAR, TORQUE):
         t = done * dt_control
@@ -292,14 +317,14 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                       ws[0:n], threshold=pol.threshold,
                       where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
         e.result = res
-        res.status = judge(e)
+        res.status = judge(res, e)
         raise e
     if status == NONFINITE:
         e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
                            "no longer finite): check that the reference is reachable, then "
                            "reduce the gains or the time step")
         e.result = res
-        res.status = judge(e)
+        res.status = judge(res, e)
         raise e
     res.defer_status(judge)  # judged when first read
     return res
