@@ -188,8 +188,8 @@ def bench_rollout(tab: Table, quick: bool, res: dict):
     T = 3.0
     rep = 5 if quick else 15
     out = {}
-    out["passivearm rollout (compiled, 1 core)"] = blocks(
-        lambda: rollout(ctrl, q0=q0, duration=T), repeats=rep)
+    out["passivearm rollout (compiled, 1 core)"] = blocks(  # about 0.6 ms a call
+        lambda: rollout(ctrl, q0=q0, duration=T), repeats=41 if quick else 151)
     Ts = 0.5 if quick else 1.0
     out["passivearm simulate() (Python loop)"] = blocks(
         lambda: simulate(arm, ctrl, q0=q0, duration=Ts), repeats=2 if quick else 3)
