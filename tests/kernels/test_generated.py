@@ -109,14 +109,13 @@ def test_plain_kernel_equals_the_full_one_where_it_applies(monkeypatch):
 @pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])
 def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     """rollout_n<n>r<r> (the loop with its state as scalars) gives bit for bit the run of
-    the readable loop (kernels.rollout._planar_rollout_kernel) compiled on the same generated
-    control period and RK4: trajectories, metrics and the state it leaves, through the
-    torque limit, the readable law's hand-over, a locked brake, substeps and a run split
-    into chunks. (The paper's arm: these are the kernels rollout() compiles for it; the
-    n = 3 ones take minutes to compile, and the loop's template is the same for every n
-    and r. Gravity and friction are in the generated pieces both loops share.)"""
-    from numba import njit
-
+    the readable loop (kernels.rollout._planar_rollout_kernel, run by Python) on the same
+    compiled generated control period and RK4: trajectories, metrics and the state it
+    leaves, through the torque limit, the readable law's hand-over, a locked brake,
+    substeps and a run split into chunks. (The paper's arm: these are the kernels
+    rollout() compiles for it; the n = 3 ones take minutes to compile, and the loop's
+    template is the same for every n and r. Gravity and friction are in the generated
+    pieces both loops share.)"""
     import passivearm.sim.rollout as ro
     from passivearm import CouplingController, PIDGains, SingularityPolicy, Step
     from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
@@ -139,10 +138,12 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     n, r = pk.plan.n, pk.plan.r
     new = straight.fast_rollout_kernel_for(n, r, pk.plain)
     tag = f"n{n}r{r}" + ("_plain" if pk.plain else "")
-    old = njit(cache=True, _nrt=False, error_model="numpy")(copy_with_globals(
+    # the readable loop interpreted by Python (IEEE double arithmetic, as numba's without
+    # fastmath) around the compiled generated pieces: compiling it too cost 50 s of the suite
+    old = copy_with_globals(
         kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}", NJ=n,
         _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, pk.plain),
-        _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, pk.plain)))
+        _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, pk.plain))
     captured = {}
     orig = ro._Pack.kernel
 
