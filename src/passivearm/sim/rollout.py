@@ -112,7 +112,7 @@ class _Pack:
         self.plain = plain_dynamics(self.plan.P, self.plan.g)
         n, r = self.plan.n, self.plan.r
         self.widths = (("q", n), ("qd", n), ("tau", r), ("measure", 0), ("y", r), ("ref", r),
-                       ("tip", 2), ("t", 0))
+                       ("tip", 2))
         from passivearm.model.describe import describe_arm
 
         self.arm_spec = describe_arm(arm)
@@ -187,10 +187,8 @@ def _record(N, widths):
 
 
 def _rows(v, m):
-    """(m, len(v)) array whose every row is v (bool; the zeros of calloc where v is all
-    False, the common case: a broadcast copy of bools costs 20 us for 3000 rows)."""
-    if not v.any():
-        return np.zeros((m, v.size), v.dtype)
+    """(m, len(v)) array whose every row is v (np.tile: a broadcast copy of bools costs
+    20 us for 3000 rows)."""
     return np.tile(v, (m, 1))
 
 
@@ -289,10 +287,11 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
             break
     done = int(metrics[5])
     mdict = dict(zip(METRICS, metrics.tolist(), strict=True))
-    t_run = T["t"][:done]
-    np.multiply(np.arange(done), dt_control, out=t_run)
+    t_run = np.arange(done, dtype=np.float64)  # k dt, as np.arange(done) * dt (no casting)
+    t_run *= dt_control
     res = SimResult(t=t_run, q=T["q"][:done], qd=T["qd"][:done],
-                    tau=T["tau"][:done], locked=_rows(lk, done),
+                    tau=T["tau"][:done],
+                    locked=np.zeros((done, n), np.bool_) if locked is None else _rows(lk, done),
                     measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
                     joint_names=pk.joint_names, coord_names=("x", "y"),
                     controlled=pk.controlled, arm_spec=pk.fresh_spec(),
@@ -305,7 +304,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           "active_joints": list(pk.active_joints), **(meta or {})})
 
     y_run = T["y"][:done]
-    tmax = arm.actuation.torque_limit_array
+    tmax = pk.tmax  # the arm's (the pack is made again if the arm is replaced)
 
     def judge(result, error=None):  # of the result given, which it does not hold (no cycle)
         return assess(result, torque_limit=tmax, error=error, controlled_values=y_run)
