@@ -113,6 +113,7 @@ class _Pack:
         n, r = self.plan.n, self.plan.r
         self.widths = (("q", n), ("qd", n), ("tau", r), ("measure", 0), ("y", r), ("ref", r),
                        ("tip", 2))
+        self.widths += (("", sum(max(k, 1) for _, k in self.widths)),)
         from passivearm.model.describe import describe_arm
 
         self.arm_spec = describe_arm(arm)
@@ -169,14 +170,14 @@ class _Pack:
 
 
 def _record(N, widths):
-    """name -> (N, k) array (k = widths[name], a tuple of (name, k); (N,) where k is 0),
-    every one a C-contiguous part of one block: one allocation per run instead of one per
-    signal. (Besides its cost, a block above the allocator's mmap threshold raises that
-    threshold when freed, so that the next run reuses the memory instead of faulting in
-    fresh pages for every signal: about 30 us of a 3 s run here.)"""
-    block = np.empty(N * sum(max(k, 1) for _, k in widths))
+    """name -> (N, k) array (widths: (name, k) pairs, (N,) where k is 0, then ("", the
+    total of max(k, 1))), every one a C-contiguous part of one block: one allocation per
+    run instead of one per signal. (Besides its cost, a block above the allocator's mmap
+    threshold raises that threshold when freed, so that the next run reuses the memory
+    instead of faulting in fresh pages for every signal: about 30 us of a 3 s run here.)"""
+    block = np.empty(N * widths[-1][1])
     out, o = {}, 0
-    for name, k in widths:
+    for name, k in widths[:-1]:
         if k:
             out[name] = block[o:o + N * k].reshape(N, k)
             o += N * k
