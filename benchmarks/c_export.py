@@ -5,8 +5,9 @@ The paper's arm, y controlled, Step reference, eq (9) with the integral, the sta
 harness (written here) calls ``pa_step`` on the states of a closed-loop run of the same
 controller (``rollout``, 2.048 s at 1 kHz: the step to 0.05 m and its settling), in order,
 with the run's times and the memory reset at the start of each pass, as a 1 kHz loop would
-call it, in blocks of 1000 calls, and reports ns per step (median and p99 over blocks, wall
-clock and thread CPU time), and the same for ``pa_model`` alone (M, b, y: the generated
+call it, in blocks of 1000 calls (the contenders' blocks in turn, so that the VM's changes
+of speed move them alike), and reports ns per step (median and p99 over blocks, wall clock
+and thread CPU time), and the same for ``pa_model`` alone (M, b, y: the generated
 straight-line part with its two sine/cosine pairs), for a bare sin + cos pair (the libm
 floor), for the same controller written by hand in closed form in the harness (the floor
 of this controller in C; checked against ``pa_step`` along the run to 1e-9 N m first) and,
@@ -82,8 +83,8 @@ static int cmp(const void *a, const void *b) {
 }
 int main(int argc, char **argv) {
     int blocks = argc > 1 ? atoi(argv[1]) : 2000, modes = argc > 2 && atoi(argv[2]) ? 5 : 4;
-    int mode, i, k, s = 0;
-    double *w = malloc(sizeof(double) * blocks), *c = malloc(sizeof(double) * blocks);
+    int mode, i, k, s = 0, S[5];
+    double *W[5], *C[5];
     double worst = 0;
     volatile pa_real sink = 0;
     pa_memory mem;
@@ -92,6 +93,10 @@ int main(int argc, char **argv) {
     for (i = 0; i < NS; ++i) for (k = 0; k < PA_N; ++k)
         if (fscanf(f, "%lf %lf", &Q[i][k], &QD[i][k]) != 2) return 3;
     fclose(f);
+    for (mode = 0; mode < 5; ++mode) {
+        W[mode] = malloc(sizeof(double) * blocks);
+        C[mode] = malloc(sizeof(double) * blocks);
+    }
     pa_reset(&mem);
     cm.z = cm.t_prev = 0; cm.started = cm.saturated = 0;
     for (s = 0; s < NS; ++s) {  /* the closed form is the same controller */
@@ -102,16 +107,21 @@ int main(int argc, char **argv) {
         worst = d > worst ? d : worst;
     }
     printf("9 %.3e 0 0 0\n", worst);
-    s = 0;
-    for (mode = 0; mode < modes; ++mode) {
-        s = 0;
-        for (k = 0; k < blocks; ++k) {
+    /* the modes in turn, block by block, so that a change of the machine's speed during
+       the run moves them alike (their ratios stay meaningful) */
+    for (mode = 0; mode < modes; ++mode)
+        S[mode] = 0;
+    for (k = 0; k < blocks; ++k) {
+        for (mode = 0; mode < modes; ++mode) {
             double w0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_THREAD_CPUTIME_ID);
+            s = S[mode];
             for (i = 0; i < BLOCK; ++i, s = (s + 1) & (NS - 1)) {
                 pa_real tau[PA_R], mu, M[PA_N * PA_N], b[PA_N], y[PA_R];
                 if (s == 0) {
-                    pa_reset(&mem);
-                    cm.z = cm.t_prev = 0; cm.started = cm.saturated = 0;
+                    if (mode == 0)
+                        pa_reset(&mem);
+                    else
+                        cm.z = cm.t_prev = 0, cm.started = cm.saturated = 0;
                 }
                 if (mode == 0) {
                     pa_step(s * 1e-3, Q[s], QD[s], NULL, NULL, &mem, tau, &mu);
@@ -129,9 +139,13 @@ int main(int argc, char **argv) {
                     sink += tau[0] + qdd[0];
                 }
             }
-            w[k] = (now(CLOCK_MONOTONIC) - w0) / BLOCK;
-            c[k] = (now(CLOCK_THREAD_CPUTIME_ID) - c0) / BLOCK;
+            S[mode] = s;
+            W[mode][k] = (now(CLOCK_MONOTONIC) - w0) / BLOCK;
+            C[mode][k] = (now(CLOCK_THREAD_CPUTIME_ID) - c0) / BLOCK;
         }
+    }
+    for (mode = 0; mode < modes; ++mode) {
+        double *w = W[mode], *c = C[mode];
         qsort(w, blocks, sizeof(double), cmp);
         qsort(c, blocks, sizeof(double), cmp);
         printf("%d %.3f %.3f %.3f %.3f\n", mode, w[blocks / 2], w[blocks * 99 / 100],

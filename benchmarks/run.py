@@ -186,7 +186,6 @@ def bench_rollout(tab: Table, quick: bool, res: dict):
     q0 = arm.inverse_kinematics(0.4, 0.0)
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
     T = 3.0
-    rep = 5 if quick else 15
     out = {}
     out["passivearm rollout (compiled, 1 core)"] = blocks(  # about 0.6 ms a call
         lambda: rollout(ctrl, q0=q0, duration=T), repeats=41 if quick else 151)
