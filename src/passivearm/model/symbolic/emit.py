@@ -116,6 +116,12 @@ def emit_c(fn: ca.Function, name: str, *, prefix: str = "pa") -> str:
     for i in range(0, len(used), 12):
         decl.append("    pa_real " + ", ".join(f"w{j}" for j in used[i:i + 12]) + ";")
     lines = [f"static void {name}({', '.join(args)})", "{"] + decl
+    # an input the expressions do not need (the velocities of a one-joint arm without
+    # friction) is still a parameter: cast to void, so -Wextra -Werror does not refuse it
+    for i in range(fn.n_in()):
+        nm = fn.name_in(i)
+        if not any(f"{nm}[" in s for s in body):
+            lines.append(f"    (void){nm};")
     lines += [f"    {s};" for s in body] + ["}"]
     return "\n".join(lines) + "\n"
 

@@ -161,16 +161,42 @@ def symbolic_arm(arm) -> SymbolicArm:
 
 # -- planar -----------------------------------------------------------------------------------
 def _planar(arm) -> SymbolicArm:
+    """The planar arm's model: the tip from the sines and cosines of the absolute angles
+    theta_k (as the readable path computes it: the bearing near r = 0 amplifies any other
+    rounding), M and b in the joint angles' sines and cosines, which the angle-subtraction
+    formulas give from the same pairs (sin q_k = S_k C_(k-1) - C_k S_(k-1), ...), with M and
+    its velocity terms taken at q_1 = 0 (module doc): one sine and cosine per joint and the
+    cheap relative-angle M, b."""
     n = arm.n
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
-    M, b, tip = planar_expressions(np.asarray(arm.params, float), np.asarray(arm.gravity, float),
-                                   q, qd)
+    P, g = np.asarray(arm.params, float), np.asarray(arm.gravity, float)
+    _, _, tip = planar_expressions(P, g, q, qd)
+    S, C = ca.SX.sym("S", n), ca.SX.sym("C", n)
+    zero = np.zeros(2)
+    _, b_free, _ = planar_expressions(P, zero, q, qd, trig=(S, C))
+    M, b_all, _ = planar_expressions(P, g, q, qd, trig=(S, C))
+    at0 = (ca.vertcat(S[0], C[0]), ca.vertcat(0.0, 1.0))
+    M = ca.substitute(M, *at0)
+    b = ca.substitute(b_free, *at0)
+    if np.any(g != 0.0):
+        b = b + ca.substitute(b_all, qd, ca.SX.zeros(n, 1))
+    sa, cc, acc = [], [], 0
+    for k in range(n):  # the absolute angles' pairs, as the tip's (CSE merges them)
+        acc = acc + q[k]
+        sa.append(ca.sin(acc))
+        cc.append(ca.cos(acc))
+    s_rel = [sa[0]] + [sa[k] * cc[k - 1] - cc[k] * sa[k - 1] for k in range(1, n)]
+    c_rel = [cc[0]] + [cc[k] * cc[k - 1] + sa[k] * sa[k - 1] for k in range(1, n)]
+    joint = ca.vertcat(*s_rel, *c_rel)
+    M = ca.substitute(M, ca.vertcat(S, C), joint)
+    b = ca.substitute(b, ca.vertcat(S, C), joint)
     frames = {"tip": lambda: ca.vertcat(tip, 0)}
     return SymbolicArm(arm, "planar", q, qd, M, b, frames)
 
 
-def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: bool = False):
+def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: bool = False,
+                       trig=None):
     """(M (n, n), b (n,), tip (2,)) of the planar arm with parameter table P (n, 8) and
     gravity g (2,) (module doc), SX in q, qd (n,).
 
@@ -184,6 +210,9 @@ def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: boo
     tip and M, b in the relative angles) instead of the sine and cosine of the sums; the same
     values to rounding. The symbolic arm (the C export) keeps the sums, the readable path's
     rounding: the bearing coordinate near r = 0 amplifies the difference to 1e-10.
+    ``trig``: SX symbols (S, C) (n,) standing for (sin, cos)(q_k): the angle-addition form on
+    them, every derivative by the chain rule dS_k/dq_k = C_k, dC_k/dq_k = -S_k (so that the
+    caller may substitute any expressions of the same values for them).
     """
     from passivearm.model.planar import (
         COM,
@@ -198,10 +227,23 @@ def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: boo
 
     n = q.shape[0]
     gv = ca.DM(g) if isinstance(g, np.ndarray) else g
-    if angle_addition:  # from (cos, sin)(q_k): one pair per joint, shared with M's q_2 .. q_n
-        s, c = [ca.sin(q[0])], [ca.cos(q[0])]
+    if trig is None:
+        def jac(x):
+            return ca.jacobian(x, q)
+    else:
+        S, C = trig
+
+        def jac(x):  # d/dq of x(q, S(q), C(q))
+            return (ca.jacobian(x, q) + ca.mtimes(ca.jacobian(x, S), ca.diag(C))
+                    - ca.mtimes(ca.jacobian(x, C), ca.diag(S)))
+    if angle_addition or trig is not None:
+        # from (cos, sin)(q_k): one pair per joint, shared with M's q_2 .. q_n
+        def sc(k):
+            return (ca.sin(q[k]), ca.cos(q[k])) if trig is None else (S[k], C[k])
+        s0, c0 = sc(0)
+        s, c = [s0], [c0]
         for k in range(1, n):
-            sk, ck = ca.sin(q[k]), ca.cos(q[k])
+            sk, ck = sc(k)
             s_prev, c_prev = s[-1], c[-1]
             s.append(s_prev * ck + c_prev * sk)
             c.append(c_prev * ck - s_prev * sk)
@@ -217,10 +259,10 @@ def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: boo
     base = ca.SX.zeros(2, 1)
     for k in range(n):
         Ck = base + P[k, COM] * ca.vertcat(c[k], s[k])
-        Jk = ca.jacobian(Ck, q)
+        Jk = jac(Ck)
         wk = ca.DM([1.0 if i <= k else 0.0 for i in range(n)])
         M += P[k, MASS] * ca.mtimes(Jk.T, Jk) + P[k, INERTIA] * ca.mtimes(wk, wk.T)
-        b += P[k, MASS] * ca.mtimes(Jk.T, _jdqd(Jk, q, qd) - gv)
+        b += P[k, MASS] * ca.mtimes(Jk.T, ca.mtimes(jac(ca.mtimes(Jk, qd)), qd) - gv)
         base = base + P[k, LENGTH] * ca.vertcat(c[k], s[k])
     for i in range(n):
         M[i, i] += P[i, ROTOR]
