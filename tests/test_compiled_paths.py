@@ -365,15 +365,11 @@ def two_link():
     CASES[0], CASES[1], CASES[2],
     (two_link, ["theta"], Ramp([1.0], [0.2], 0.03),
      {"policy": SingularityPolicy("damped", threshold=0.3)})])
-def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, monkeypatch):
-    """The rollout kernel compiled with n a compile-time constant (loops unrolled) does the
-    same operations in the same order as the generic one: the same numbers, bit for bit,
-    including a 2-link arm with gravity, Coulomb friction and a locked brake, and the
-    paper's theta, which the generated kernels do not cover.
-
-    Both runs take the readable kernels (generated=False): where the generated straight-line
-    kernels cover the coordinates they are rollout()'s default, and SPECIALISED_N does not
-    reach them, so the two runs would be one kernel compared with itself."""
+def test_readable_rollout_of_two_link_arms_equals_simulate(make, names, ref, kw):
+    """The readable kernel (generated=False; n at run time: the copy specialised on n = 2
+    took 82 s to compile for twice its speed, and is gone) gives simulate's run on 2-link
+    arms, including one with gravity, Coulomb friction, rotor inertia and a locked brake,
+    and the paper's theta, which the generated kernels do not cover."""
     import passivearm.kernels.rollout as ro
     import passivearm.sim.rollout as sro
 
@@ -385,37 +381,27 @@ def test_rollout_specialised_on_n_equals_generic_kernel(make, names, ref, kw, mo
         # limits): "raise" would stop there; "damped" runs on within the bound
         kwl = kw if lk is None else {**kw, "policy": SingularityPolicy("damped")}
         ctrl = CouplingController(arm, names, reference=ref, **kwl)
-        try:  # the readable kernels (generated=False), specialised on n
-            a = rollout(ctrl, q0=q0, duration=0.4, locked=lk, generated=False)
+        assert sro._pack(ctrl).kernel(False) is ro.planar_rollout_kernel
+        try:
+            a = simulate(arm, ctrl, q0=q0, duration=0.4, locked=lk)
         except (DynamicSingularityError, NonFiniteError) as e:
             a = e.result
-        assert ro.rollout_kernel_for(arm.n) is not ro.planar_rollout_kernel
-        plan = sro.controller_arrays(ctrl)[0]
-        assert sro.kernel_for(plan.n, plan.r, plan.kinds, False) is ro.rollout_kernel_for(arm.n)
-        assert sro._pack(ctrl).kernel(False) is ro.rollout_kernel_for(arm.n)
-        monkeypatch.setattr(ro, "SPECIALISED_N", ())
-        assert sro.kernel_for(plan.n, plan.r, plan.kinds, False) is ro.planar_rollout_kernel
-        # a new controller: rollout packs its kernels with the controller
         ctrl = CouplingController(arm, names, reference=ref, **kwl)
-        assert sro._pack(ctrl).kernel(False) is ro.planar_rollout_kernel
         try:
             b = rollout(ctrl, q0=q0, duration=0.4, locked=lk, generated=False)
         except (DynamicSingularityError, NonFiniteError) as e:
             b = e.result
-        monkeypatch.undo()
-        assert a.q.shape[0] > 10
-        for f in ("q", "qd", "tau", "measure", "p"):
-            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
-        assert np.ptp(a.q[:, 0]) > 1e-6  # the arm moved
+        assert b.q.shape[0] > 10
+        _assert_same_run(a, b)
+        assert np.ptp(b.q[:, 0]) > 1e-6  # the arm moved
 
 
 def test_rollout_of_other_joint_counts_takes_the_generic_kernel():
-    """Outside SPECIALISED_N (here a 3-link arm's r, which the generated kernels do not
-    cover) rollout runs the generic readable kernel, and gives simulate's run."""
+    """Where the generated kernels do not cover the coordinates (here a 3-link arm's r)
+    rollout runs the generic readable kernel, and gives simulate's run."""
     import passivearm.kernels.rollout as ro
     import passivearm.sim.rollout as sro
 
-    assert 3 not in ro.SPECIALISED_N
     arm = three_link()
     ctrl = CouplingController(arm, ["link3.angle", "r"],
                               reference=Ramp([1.0, 0.5], [0.2, -0.1], 0.03),

@@ -5,11 +5,8 @@ from passivearm.analysis.batch import (
     LawBatch,
     PlanarPlan,
     RolloutBatch,
-    _batch_kernel_for,  # noqa: F401
     _coords,  # noqa: F401
-    _grid_kernels_for,  # noqa: F401
     _locked_mask,  # noqa: F401
-    _range_kernel_for,  # noqa: F401
     law_batch,
     measure_batch,
     measure_grid_planar,

@@ -147,13 +147,20 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     captured = {}
     orig = ro._Pack.kernel
 
+    def same(x):  # a copy with the same numba type (read-only stays read-only: a writable
+        # copy of the packed P, g, jscale would compile a second specialisation, 18 s)
+        if not isinstance(x, np.ndarray):
+            return x
+        y = x.copy()
+        y.flags.writeable = x.flags.writeable
+        return y
+
     def spy(self, generated):
         k = orig(self, generated)
 
         def call(*args):
             if "args" not in captured:  # the state before the run
-                captured["args"] = tuple(x.copy() if isinstance(x, np.ndarray) else x
-                                         for x in args[:-2])
+                captured["args"] = tuple(same(x) for x in args[:-2])
             return k(*args)
         return call
 
@@ -167,7 +174,7 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     args = captured["args"]
     runs = []
     for kern in (old, new):
-        a = [x.copy() if isinstance(x, np.ndarray) else x for x in args]
+        a = [same(x) for x in args]
         status = [kern(*a, k0, k0 + 377) for k0 in range(0, args[23], 377)]
         runs.append((status, a))
     (s_old, a_old), (s_new, a_new) = runs

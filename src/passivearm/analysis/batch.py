@@ -44,7 +44,6 @@ from passivearm.control.pid import PIDGains
 from passivearm.control.reference import Step
 from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
-    _grid_kernels_for,
     _grid_rows,
     _law_range,
     _measure_range,
@@ -55,8 +54,7 @@ from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
 from passivearm.kernels.rollout import (  # noqa: F401
     N_METRICS,
     N_STATE,
-    _batch_kernel_for,
-    _range_kernel_for,
+    _rollout_range,
     rollout_batch_kernel,
 )
 from passivearm.kernels.straight import (
@@ -204,7 +202,7 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
     args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
             q1, np.sin(q1),
             np.cos(q1), q2, rest, out)
-    rows, par = _grid_kernels_for(plan.n)
+    rows, par = _grid_rows, measure_grid_kernel
     if parallel:
         par(*args, wss, qs)
     else:
@@ -283,10 +281,6 @@ def law_batch(arm, controlled, q, qd, ydd, *, locked=None,
         else:
             _law_range(*args, 0, N, wss[0])
     return LawBatch(tau, qdd, mu, status != OK)
-
-
-#: the rollout kernel that _rollout_range calls (its n-specialised copies call the kernel
-#: of their n, see _batch_kernel_for)
 
 
 @dataclass
@@ -569,10 +563,10 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
             outs = (keep_t,) + tuple(T[sl] if keep_t else T for T in
                                      (TQ, TQD, TTAU, TMU, TY, TREF, TTIP)) + (MET[sl],)
             if parallel:
-                (fast_batch_kernel_for(n, r, plain) if gen else _batch_kernel_for(n))(
+                (fast_batch_kernel_for(n, r, plain) if gen else rollout_batch_kernel)(
                     *head, *per, *scratch, *outs)
             else:
-                (fast_range_kernel_for(n, r, plain) if gen else _range_kernel_for(n))(
+                (fast_range_kernel_for(n, r, plain) if gen else _rollout_range)(
                     *head, *per, *(s[0] for s in scratch), *outs, 0, sl.stop - sl.start)
     fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)

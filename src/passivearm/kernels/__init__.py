@@ -12,7 +12,7 @@ control        one control period: reference, eq (9), law (compositions only)
 limits         the motors' torque limits: the clip and the saturation flag
 metrics        a rollout's metrics: default band, per-sample tracking, the METRICS row
 dynamics       constrained dynamics with brakes, brake impact, RK4
-rollout        closed-loop rollouts, one and batched, specialised on n
+rollout        closed-loop rollouts, one and batched (n at run time)
 hw             the rollout under hardware effects and model error (its plant, stick-slip)
 friction       the friction torques (Coulomb with tanh smoothing, Stribeck)
 batch          the measure and the law over arrays of states and grids

@@ -16,10 +16,8 @@ import numpy as np
 from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.law import measure_from_ws, planar_law, planar_measure
 from passivearm.kernels.planar import planar_coords_sc_n, planar_ik2, planar_mass_bias_n
-from passivearm.kernels.rollout import SPECIALISED_N
 from passivearm.kernels.scratch import _A, _B, _P, _QDD, _TA, _TAU, _TP, _WORK, _YD, _YDD, _ZERO
 
 
@@ -46,13 +44,6 @@ def _grid_rows(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest,
     _grid_rows_n(q.shape[0], P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest,
                  out, j0,
                  j1, ws, q)
-
-
-def _grid_rows_nj(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, j0, j1,
-                  ws, q):
-    # NJ: a global of the specialised copies (_grid_kernels_for), a compile-time constant
-    _grid_rows_n(NJ, P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out,  # noqa: F821
-                 j0, j1, ws, q)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -113,25 +104,6 @@ def measure_grid_kernel_py(P, g, kinds, idx, passive, locked, jscale, q1, s1, c1
 
 
 measure_grid_kernel = njit(cache=True, parallel=True)(measure_grid_kernel_py)
-
-
-_GRID_SPECIALISED = {}
-
-
-def _grid_kernels_for(n: int):
-    """(rows kernel, parallel kernel) of the joint grid compiled for n joints (n a
-    compile-time constant: loops unrolled, same operations, same numbers); the generic pair
-    for n outside SPECIALISED_N."""
-    if n not in SPECIALISED_N:
-        return _grid_rows, measure_grid_kernel
-    k = _GRID_SPECIALISED.get(n)
-    if k is None:
-        rows = njit(cache=True, _nrt=False)(copy_with_globals(
-            _grid_rows_nj, f"_grid_rows_n{n}", NJ=n))
-        par = njit(cache=True, parallel=True)(copy_with_globals(
-            measure_grid_kernel_py, f"measure_grid_kernel_n{n}", _grid_rows=rows))
-        k = _GRID_SPECIALISED[n] = (rows, par)
-    return k
 
 
 @njit(cache=True, _nrt=False)

@@ -19,8 +19,8 @@ machine, and one more line naming each further kernel whose compilation is still
 ``PASSIVEARM_COMPILE_NOTICE=0`` silences it. :func:`notice` prints such a line for other
 one-time work (a C library built for cffi, generated code).
 
-:func:`copy_with_globals` makes the n-specialised copies of a kernel (loops over the joints
-unrolled for n a compile-time constant: the same operations, the same numbers);
+:func:`copy_with_globals` makes copies of a kernel with other globals frozen in (the
+generated kernels' plain-dynamics copies, the batch kernels on the generated rollouts);
 :func:`called` a plain (not IR-inlined) copy of an ``inline="always"`` kernel, for the
 generic kernels whose compilation IR inlining made slow (docs/performance.md, cold start).
 """
@@ -179,7 +179,7 @@ def called(kernel, name: str, **overrides):
     (:func:`copy_with_globals`). A kernel that calls the copy compiles a call instead of a
     second copy of its body (numba's IR inlining repeats typing and optimisation for every
     call site; LLVM may still inline the call): the same operations, the same numbers, much
-    less to compile. The generic kernels (n at run time) use these; the n-specialised ones
-    keep the IR inlining, which lets LLVM unroll their loops."""
+    less to compile. The generic kernels (n at run time) use these; the generated ones
+    keep the IR inlining."""
     return numba.njit(cache=True, _nrt=False)(copy_with_globals(kernel.py_func, name,
                                                                 **overrides))

@@ -18,10 +18,9 @@ import math
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.cache import called, copy_with_globals
+from passivearm.kernels.cache import called
 from passivearm.kernels.law import (
     NONFINITE,
-    _coupling_law_nj,
     coupling_law_call,
     coupling_law_kernel,
     coupling_law_kernel_n,
@@ -115,36 +114,6 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, jscale, 
 _control_step_call = called(planar_control_step_n, "planar_control_step_call",
                             coupling_law_kernel_n=coupling_law_call,
                             planar_kinematics_n=planar_kinematics_call)
-
-
-def _control_step_nj(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping,
-                     tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated,
-                     ws):
-    # NJ: a global of the copies made by control_step_for, a compile-time constant
-    return planar_control_step_n(NJ, P, g, kinds, idx, active, passive, locked, jscale,  # noqa: F821
-                                 policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q,
-                                 qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws)
-
-
-_CONTROL_STEP_FOR = {}
-
-
-def control_step_for(n: int):
-    """:func:`planar_control_step` compiled for n joints (n a compile-time constant: the
-    loops unrolled; the same operations, the same numbers), inlined into its callers; the
-    law is a call to one copy compiled for n (kernels.law._coupling_law_nj) rather than
-    inlined with its policies."""
-    k = _CONTROL_STEP_FOR.get(n)
-    if k is None:
-        law = njit(cache=True, _nrt=False)(
-            copy_with_globals(_coupling_law_nj, f"coupling_law_n{n}", NJ=n))
-        step = njit(cache=True, _nrt=False, inline="always")(copy_with_globals(
-            planar_control_step_n.py_func, f"planar_control_step_nn{n}",
-            coupling_law_kernel_n=law))
-        k = _CONTROL_STEP_FOR[n] = njit(cache=True, _nrt=False, inline="always")(
-            copy_with_globals(_control_step_nj, f"planar_control_step_n{n}", NJ=n,
-                              planar_control_step_n=step))
-    return k
 
 
 @njit(cache=True, _nrt=False)

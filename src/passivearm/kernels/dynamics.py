@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.cache import called, copy_with_globals
+from passivearm.kernels.cache import called
 from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.linalg import solve_inplace, solve_inplace_call, solve_inplace_n
 from passivearm.kernels.planar import planar_mass_bias_n
@@ -197,22 +197,3 @@ planar_deriv_call = called(_planar_deriv_n, "planar_deriv_call",
                             constrained_qdd_n=constrained_qdd_call)
 _rk4_body_call = called(_rk4_body_n, "rk4_body_call", _planar_deriv_n=planar_deriv_call,
                         constrained_qdd_n=constrained_qdd_call)
-
-
-def _rk4_first_nj(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
-    # NJ: a global of the copies made by rk4_first_for, a compile-time constant
-    _rk4_body_n(NJ, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)  # noqa: F821
-
-
-_RK4_FIRST_FOR = {}
-
-
-def rk4_first_for(n: int):
-    """:func:`planar_rk4_first` compiled for n joints (n a compile-time constant: the loops
-    unrolled; the same operations, the same numbers), not inlined, so that its callers stay
-    cheap to compile."""
-    k = _RK4_FIRST_FOR.get(n)
-    if k is None:
-        k = _RK4_FIRST_FOR[n] = njit(cache=True, _nrt=False)(
-            copy_with_globals(_rk4_first_nj, f"planar_rk4_first_n{n}", NJ=n))
-    return k

@@ -229,15 +229,6 @@ coupling_law_call = called(coupling_law_kernel_n, "coupling_law_call",
                            solve_inplace_n=solve_inplace_call, damped_solve_n=_damped_solve_call)
 
 
-def _coupling_law_nj(n, M, b, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold,
-                     damping, tau_max, tau, qdd, A, A2, rhs):
-    # n is NJ here: a global of the copies made by kernels.control.control_step_for, a
-    # compile-time constant (the law compiled for n, called by the n-specialised step)
-    return coupling_law_kernel_n(NJ, M, b, Jy, ay, ydd, active, passive, locked,  # noqa: F821
-                                 jscale, policy, threshold, damping, tau_max, tau, qdd, A, A2,
-                                 rhs)
-
-
 @njit(cache=True, _nrt=False, inline="always")
 def measure_from_ws(passive, locked, jscale, ws, n, r):
     """mu = det of the row-scaled [M_p; J_y] from M and J_y already in ``ws`` (jscale (r,):

@@ -18,8 +18,8 @@ from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
-from passivearm.kernels.control import control_step_for, planar_control_step
-from passivearm.kernels.dynamics import planar_rk4_first, rk4_first_for
+from passivearm.kernels.control import planar_control_step
+from passivearm.kernels.dynamics import planar_rk4_first
 from passivearm.kernels.law import NONFINITE, OK
 from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.metrics import default_band, store_metrics, track_sample
@@ -96,8 +96,9 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, po
     Returns the status (OK while the run may go on).
     """
     # The one copy of the run. Its globals NJ, _CONTROL_STEP and _RK4_FIRST are 0, the
-    # generic control step and RK4 here; in the copies of rollout_kernel_for(n) they are n and
-    # the control step and RK4 compiled for n (numba freezes globals as constants).
+    # generic control step and RK4 here; a copy may bind them to n and other pieces
+    # (numba freezes globals as constants; tests/kernels/test_generated.py runs the loop on
+    # the generated pieces).
     n = q.shape[0] if NJ == 0 else NJ
     r = kinds.shape[0]
     base = 3 * n + r + 2
@@ -180,35 +181,8 @@ _RK4_FIRST = planar_rk4_first
 planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(
     _planar_rollout_kernel, "planar_rollout_kernel"))
 
-#: joint counts for which :func:`rollout_kernel_for` compiles a specialised kernel: the
-#: paper's arm, whose r and theta coordinates the generated kernels do not cover (for
-#: n = 3 the generated kernels cover the tip, joint and link-angle coordinates; a copy
-#: specialised on n = 3 took about 2 minutes to compile, once per machine, for the r and
-#: theta coordinates of 3-link arms, which run on the generic kernel instead)
-SPECIALISED_N = (2,)
-_SPECIALISED = {}
-
-
-def rollout_kernel_for(n: int):
-    """:func:`planar_rollout_kernel` compiled for n joints: the same source with n a
-    compile-time constant, calling the control step and the RK4 step compiled for n
-    (:func:`~passivearm.kernels.control.control_step_for`,
-    :func:`~passivearm.kernels.dynamics.rk4_first_for`), so LLVM unrolls every loop over the
-    joints and keeps the small arrays in registers; the same operations in the same order,
-    hence the same numbers (tested). For n outside :data:`SPECIALISED_N` the generic kernel.
-    """
-    if n not in SPECIALISED_N:
-        return planar_rollout_kernel
-    k = _SPECIALISED.get(n)
-    if k is None:
-        k = _SPECIALISED[n] = njit(cache=True, _nrt=False)(copy_with_globals(
-            _planar_rollout_kernel, f"planar_rollout_kernel_n{n}", NJ=n,
-            _CONTROL_STEP=control_step_for(n), _RK4_FIRST=rk4_first_for(n)))
-    return k
-
-
-#: the rollout kernel that _rollout_range calls (its n-specialised copies call the kernel
-#: of their n, see _batch_kernel_for)
+#: the rollout kernel that _rollout_range calls (the generated kernels' copies call theirs,
+#: kernels.straight.fast_range_kernel_for)
 _ROLLOUT_KERNEL = planar_rollout_kernel
 
 
@@ -253,33 +227,3 @@ def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, jscale, p
 
 
 rollout_batch_kernel = njit(cache=True, parallel=True)(rollout_batch_kernel_py)
-
-
-_BATCH_SPECIALISED = {}
-
-
-_RANGE_SPECIALISED = {}
-
-
-def _batch_kernel_for(n: int):
-    """rollout_batch_kernel whose chunks call :func:`rollout_kernel_for`
-    (n) (the rollout compiled for n joints; the generic one for other n)."""
-    if n not in SPECIALISED_N:
-        return rollout_batch_kernel
-    k = _BATCH_SPECIALISED.get(n)
-    if k is None:
-        k = _BATCH_SPECIALISED[n] = njit(cache=True, parallel=True)(copy_with_globals(
-            rollout_batch_kernel_py, f"rollout_batch_kernel_n{n}",
-            _rollout_range=_range_kernel_for(n)))
-    return k
-
-
-def _range_kernel_for(n: int):
-    """_rollout_range calling the rollout kernel compiled for n joints (see above)."""
-    if n not in SPECIALISED_N:
-        return _rollout_range
-    k = _RANGE_SPECIALISED.get(n)
-    if k is None:
-        k = _RANGE_SPECIALISED[n] = njit(cache=True, _nrt=False)(copy_with_globals(
-            _rollout_range_py, f"_rollout_range_n{n}", _ROLLOUT_KERNEL=rollout_kernel_for(n)))
-    return k

@@ -29,7 +29,6 @@ from passivearm.kernels.dynamics import (  # noqa: F401  (the kernels, re-export
     planar_rk4_first,
     planar_rk4_first_n,
     planar_rk4_step,
-    rk4_first_for,
 )
 from passivearm.kernels.scratch import planar_workspace
 from passivearm.model.planar import PlanarArm

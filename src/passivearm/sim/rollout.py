@@ -53,9 +53,7 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
     METRICS,
     N_METRICS,
     N_STATE,
-    SPECIALISED_N,
     planar_rollout_kernel,
-    rollout_kernel_for,
 )
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.dynamics import planar_workspace
@@ -70,12 +68,12 @@ CHUNK = 20_000
 def kernel_for(n: int, r: int, kinds, generated: bool | None = None, plain: bool = False):
     """The rollout kernel for (n joints, r coordinates of these kinds): the generated one
     (:func:`passivearm.kernels.straight.fast_rollout_kernel_for`) where it covers them unless
-    ``generated`` is False, else the readable :func:`rollout_kernel_for`. ConfigError if
+    ``generated`` is False, else the readable :func:`planar_rollout_kernel`. ConfigError if
     ``generated`` is True and it does not cover them. ``plain``: the arm has no gravity and
     no Coulomb friction (:func:`passivearm.kernels.straight.plain_dynamics`)."""
     if use_generated(n, kinds, generated):
         return fast_rollout_kernel_for(n, r, plain)
-    return rollout_kernel_for(n)
+    return planar_rollout_kernel
 
 
 def controller_arrays(controller):
@@ -330,6 +328,5 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     return res
 
 
-__all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "SPECIALISED_N", "controller_arrays",
-           "kernel_for",
-           "planar_rollout_kernel", "rollout", "rollout_kernel_for"]
+__all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "controller_arrays", "kernel_for",
+           "planar_rollout_kernel", "rollout"]
