@@ -208,8 +208,8 @@ def planar_expressions(P, g, q, qd, *, coulomb: bool = True, angle_addition: boo
     ``angle_addition``: (cos, sin)(theta_k) from (cos, sin)(q_k) by the angle-addition
     formulas (one sine and cosine per joint, which the generated kernels share between the
     tip and M, b in the relative angles) instead of the sine and cosine of the sums; the same
-    values to rounding. The symbolic arm (the C export) keeps the sums, the readable path's
-    rounding: the bearing coordinate near r = 0 amplifies the difference to 1e-10.
+    values to rounding. The symbolic arm's tip (the C export's) keeps the sums, the readable
+    path's rounding: the bearing coordinate near r = 0 amplifies the difference to 1e-10.
     ``trig``: SX symbols (S, C) (n,) standing for (sin, cos)(q_k): the angle-addition form on
     them, every derivative by the chain rule dS_k/dq_k = C_k, dC_k/dq_k = -S_k (so that the
     caller may substitute any expressions of the same values for them).
