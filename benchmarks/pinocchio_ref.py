@@ -22,6 +22,9 @@ def urdf_path() -> str:
 
 
 class PinocchioPaperArm:
+    #: the links' length, m (the URDF's; the measure's row scale, reference_numpy.row_scale)
+    L = 0.3
+
     def __init__(self):
         self.model = pin.buildModelFromUrdf(urdf_path())
         self.data = self.model.createData()

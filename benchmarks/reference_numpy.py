@@ -40,9 +40,25 @@ class NumpyPaperArm:
         return p, J, jdqd
 
 
-def measure(M, Jy):
-    """det of the row-normalised [M_p; J_y] (passive joint 2)."""
-    A = np.vstack([M[1] / np.linalg.norm(M[1]), Jy / np.linalg.norm(Jy)])
+#: c / L of the tip's y row (docs/method.md section 3, "Its definition": 0.1 of the row's
+#: largest norm over passivearm's fixed sample of postures): |J_y|^2 = L^2 ((c1 + c12)^2 +
+#: c12^2) is at most 5 L^2, reached at q = 0, which the sample holds. (For x the maximum,
+#: at phi = pi/2, psi = 0, is not in the sample: passivearm's c is 0.0621 m there against
+#: 0.0671 m; the benchmarks use y. The law's torque does not depend on the row scales.)
+ROW_SCALE = 0.1 * np.sqrt(5.0)
+
+
+def row_scale(arm: NumpyPaperArm, Jrow):
+    """s = max(|J_row|, c) of the tip's y row (docs/method.md section 3), vectorised over
+    the trailing axes."""
+    return np.maximum(np.linalg.norm(Jrow, axis=0), ROW_SCALE * arm.L)
+
+
+def measure(M, Jy, arm: NumpyPaperArm | None = None):
+    """mu: det of [M_p; J_y] with the rows divided by |M_p| and max(|J_y|, c) (passive joint
+    2; docs/method.md section 3)."""
+    arm = NumpyPaperArm() if arm is None else arm
+    A = np.vstack([M[1] / np.linalg.norm(M[1]), Jy / row_scale(arm, Jy)])
     return float(np.linalg.det(A))
 
 
@@ -75,7 +91,7 @@ class NumpyController:
             self.z += e * (t - self.t_prev)
         self.t_prev = t
         ydd = self.kv * (0.0 - yd) + self.kp * e + self.ki * self.z
-        nm, nj = np.linalg.norm(M[1]), np.linalg.norm(J[k])
+        nm, nj = np.linalg.norm(M[1]), row_scale(self.arm, J[k])
         A = np.array([M[1] / nm, J[k] / nj])
         rhs = np.array([-b[1] / nm, (ydd - a[k]) / nj])
         qdd = np.linalg.solve(A, rhs)
@@ -94,7 +110,7 @@ def measure_grid(arm: NumpyPaperArm, controlled, q1, q2):
     else:
         Jy = -L * np.stack([np.sin(PHI) + np.sin(PHI + PSI), np.sin(PHI + PSI)])
     det = Mp[0] * Jy[1] - Mp[1] * Jy[0]
-    return det / (np.linalg.norm(Mp, axis=0) * np.linalg.norm(Jy, axis=0))
+    return det / (np.linalg.norm(Mp, axis=0) * row_scale(arm, Jy))
 
 
 def rk4_rollout(arm: NumpyPaperArm, ctrl: NumpyController, q0, *, duration=3.0, dt=1e-3):
