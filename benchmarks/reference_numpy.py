@@ -54,14 +54,6 @@ def row_scale(arm: NumpyPaperArm, Jrow):
     return np.maximum(np.linalg.norm(Jrow, axis=0), ROW_SCALE * arm.L)
 
 
-def measure(M, Jy, arm: NumpyPaperArm | None = None):
-    """mu: det of [M_p; J_y] with the rows divided by |M_p| and max(|J_y|, c) (passive joint
-    2; docs/method.md section 3)."""
-    arm = NumpyPaperArm() if arm is None else arm
-    A = np.vstack([M[1] / np.linalg.norm(M[1]), Jy / row_scale(arm, Jy)])
-    return float(np.linalg.det(A))
-
-
 class NumpyController:
     """eq (9) + the stacked law for the paper's arm, controlling tip ``"x"`` or ``"y"``."""
 

@@ -141,7 +141,7 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     # the readable loop interpreted by Python (IEEE double arithmetic, as numba's without
     # fastmath) around the compiled generated pieces: compiling it too cost 50 s of the suite
     old = copy_with_globals(
-        kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}", NJ=n,
+        kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}",
         _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, pk.plain),
         _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, pk.plain))
     captured = {}

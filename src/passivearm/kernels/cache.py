@@ -163,7 +163,7 @@ _event.register("numba:compile", COMPILE_NOTICE)
 def copy_with_globals(fn, name: str, **overrides):
     """A copy of the Python function ``fn`` named ``name`` whose globals ``overrides``
     replace fn's. numba freezes globals as compile-time constants, so ``njit`` of the copy
-    compiles the same source specialised on them (e.g. NJ = n joints), and the copy's own
+    compiles the same source specialised on them (e.g. another kernel it calls), and the copy's own
     qualified name gives it its own entry in numba's on-disk cache."""
     new = types.FunctionType(fn.__code__, {**fn.__globals__, **overrides}, name,
                              fn.__defaults__, fn.__closure__)

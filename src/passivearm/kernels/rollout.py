@@ -95,11 +95,10 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, po
     of the run so far). S (N_STATE,): the loop's state carried between calls (with z).
     Returns the status (OK while the run may go on).
     """
-    # The one copy of the run. Its globals NJ, _CONTROL_STEP and _RK4_FIRST are 0, the
-    # generic control step and RK4 here; a copy may bind them to n and other pieces
-    # (numba freezes globals as constants; tests/kernels/test_generated.py runs the loop on
-    # the generated pieces).
-    n = q.shape[0] if NJ == 0 else NJ
+    # The one copy of the run. Its globals _CONTROL_STEP and _RK4_FIRST are the generic
+    # control step and RK4 here; a copy may bind them to other pieces (numba freezes globals
+    # as constants; tests/kernels/test_generated.py runs the loop on the generated pieces).
+    n = q.shape[0]
     r = kinds.shape[0]
     base = 3 * n + r + 2
     h = dt / nsub
@@ -167,9 +166,6 @@ def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, po
     loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
                    last_bad, status, done, last_mu, band)
     return status
-
-
-NJ = 0
 
 
 _CONTROL_STEP = planar_control_step

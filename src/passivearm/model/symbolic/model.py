@@ -173,13 +173,14 @@ def _planar(arm) -> SymbolicArm:
     P, g = np.asarray(arm.params, float), np.asarray(arm.gravity, float)
     _, _, tip = planar_expressions(P, g, q, qd)
     S, C = ca.SX.sym("S", n), ca.SX.sym("C", n)
-    zero = np.zeros(2)
-    _, b_free, _ = planar_expressions(P, zero, q, qd, trig=(S, C))
     M, b_all, _ = planar_expressions(P, g, q, qd, trig=(S, C))
+    has_g = bool(np.any(g != 0.0))
+    b_free = (planar_expressions(P, np.zeros(2), q, qd, trig=(S, C))[1] if has_g
+              else b_all)
     at0 = (ca.vertcat(S[0], C[0]), ca.vertcat(0.0, 1.0))
     M = ca.substitute(M, *at0)
     b = ca.substitute(b_free, *at0)
-    if np.any(g != 0.0):
+    if has_g:
         b = b + ca.substitute(b_all, qd, ca.SX.zeros(n, 1))
     sa, cc, acc = [], [], 0
     for k in range(n):  # the absolute angles' pairs, as the tip's (CSE merges them)
