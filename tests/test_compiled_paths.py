@@ -181,15 +181,16 @@ def _assert_same_run(a, b):
 @pytest.mark.parametrize("names,ref,q0,kw", [
     (["y"], Step([0.05]), (0.4, 0.0, 1), {}),
     (["y"], Step([0.05]), (0.4, 0.0, -1), {"limit": 12.0}),
-    (["x"], Ramp([0.4], [0.1], 0.5), (0.4, 0.0, 1), {"integral_limit": 0.3}),
+    (["x"], Ramp([0.4], [0.1], 0.5), (0.4, 0.0, 1), {"integral_limit": 0.3, "substeps": 3}),
 ])
 def test_rollout_equals_simulate(names, ref, q0, kw):
     arm = paper_arm(torque_limit=[kw.get("limit", 1e9)])
     gains = PIDGains.critically_damped(10.0, 1, integral_limit=kw.get("integral_limit", np.inf))
     ctrl = CouplingController(arm, names, reference=ref, gains=gains)
     q = arm.inverse_kinematics(q0[0], q0[1], branch=q0[2])
-    a = simulate(arm, ctrl, q0=q, duration=1.5)
-    b = rollout(ctrl, q0=q, duration=1.5)
+    nsub = kw.get("substeps", 1)  # > 1: the generated RK4's later steps (_rk4s_more_n2)
+    a = simulate(arm, ctrl, q0=q, duration=1.5, substeps=nsub)
+    b = rollout(ctrl, q0=q, duration=1.5, substeps=nsub)
     _assert_same_run(a, b)
     met = b.meta["metrics"]
     err = np.abs(b.ref[:, 0] - ctrl.coords.value(b.q[-1])[0])

@@ -133,7 +133,7 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
         ctrl = CouplingController(arm, ["y"], reference=Step([0.3]),
                                   gains=PIDGains.critically_damped(8.0, 1, integral_limit=0.5),
                                   policy=SingularityPolicy("damped"))
-        q0, locked, nsub = np.array([0.3, 1.2]), ["psi"], 2
+        q0, locked, nsub = np.array([0.3, 1.2]), ["psi"], 3
     pk = ro._pack(ctrl)
     n, r = pk.plan.n, pk.plan.r
     new = straight.fast_rollout_kernel_for(n, r, pk.plain)

@@ -77,8 +77,9 @@ _PLAIN = {}
 
 def _generated(name: str, n: int, plain: bool, inline: bool = True):
     """The generated kernel ``name`` (of n joints), or its copy on ``_dyn_plain_n<n>`` (and
-    on the plain copy of ``_rk4s_n<n>`` where it calls that), inlined into its callers as
-    the generated kernels are unless ``inline`` is False (the loops)."""
+    on the plain copies of ``_rk4s_n<n>`` and ``_rk4s_more_n<n>`` where it calls them),
+    inlined into its callers as the generated kernels are unless ``inline`` is False (the
+    loops)."""
     fn = getattr(_gen, name)
     if not plain:
         return fn
@@ -87,6 +88,8 @@ def _generated(name: str, n: int, plain: bool, inline: bool = True):
         over = {f"_dyn_n{n}": getattr(_gen, f"_dyn_plain_n{n}")}
         if f"_rk4s_n{n}" in fn.py_func.__code__.co_names:
             over[f"_rk4s_n{n}"] = _generated(f"_rk4s_n{n}", n, True)
+        if f"_rk4s_more_n{n}" in fn.py_func.__code__.co_names:  # called, not inlined
+            over[f"_rk4s_more_n{n}"] = _generated(f"_rk4s_more_n{n}", n, True, inline=False)
         flags = {"inline": "always"} if inline else {}
         k = _PLAIN[name] = njit(cache=True, _nrt=False, error_model="numpy", **flags)(
             copy_with_globals(fn.py_func, f"{name}_plain", **over))

@@ -367,35 +367,65 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
     v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
     x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
     v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
-    for step in range(1, nsub):
-        M00, M01, M11, b0, b1, = _dyn_n2(P, g, x0, x1, v0, v1)
-        k1v0, k1v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-        qt0 = x0 + hh * v0
-        vt0 = v0 + hh * k1v0
-        qt1 = x1 + hh * v1
-        vt1 = v1 + hh * k1v1
-        M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
-        k2v0, k2v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-        k2q0 = vt0
-        qt0 = x0 + hh * vt0
-        vt0 = v0 + hh * k2v0
-        k2q1 = vt1
-        qt1 = x1 + hh * vt1
-        vt1 = v1 + hh * k2v1
-        M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
-        k3v0, k3v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-        k3q0 = vt0
-        qt0 = x0 + h * vt0
-        vt0 = v0 + h * k3v0
-        k3q1 = vt1
-        qt1 = x1 + h * vt1
-        vt1 = v1 + h * k3v1
-        M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
-        k4v0, k4v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-        x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-        v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
-        x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-        v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
+    if nsub > 1:
+        x0, x1, v0, v1, = _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub - 1)
+    return (x0, x1, v0, v1,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub):
+    """_rk4s_n2's steps after the first (nsub of them, each from its own M, b),
+    the four stages in a loop: the same operations in the same order."""
+    hh = 0.5 * h
+    h6 = h / 6.0
+    k1v0 = 0.0
+    k1v1 = 0.0
+    k2v0 = 0.0
+    k2v1 = 0.0
+    k3v0 = 0.0
+    k3v1 = 0.0
+    k2q0 = 0.0
+    k2q1 = 0.0
+    k3q0 = 0.0
+    k3q1 = 0.0
+    for step in range(nsub):
+        qt0 = x0
+        qt1 = x1
+        vt0 = v0
+        vt1 = v1
+        for s in range(4):
+            M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+            kv0, kv1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+            if s == 0:
+                k1v0 = kv0
+                qt0 = x0 + hh * v0
+                vt0 = v0 + hh * kv0
+                k1v1 = kv1
+                qt1 = x1 + hh * v1
+                vt1 = v1 + hh * kv1
+            elif s == 1:
+                k2v0 = kv0
+                k2q0 = vt0
+                qt0 = x0 + hh * vt0
+                vt0 = v0 + hh * kv0
+                k2v1 = kv1
+                k2q1 = vt1
+                qt1 = x1 + hh * vt1
+                vt1 = v1 + hh * kv1
+            elif s == 2:
+                k3v0 = kv0
+                k3q0 = vt0
+                qt0 = x0 + h * vt0
+                vt0 = v0 + h * kv0
+                k3v1 = kv1
+                k3q1 = vt1
+                qt1 = x1 + h * vt1
+                vt1 = v1 + h * kv1
+            else:
+                x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
+                v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + kv0)
+                x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
+                v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + kv1)
     return (x0, x1, v0, v1,)
 
 
@@ -2287,45 +2317,85 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
     x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
     v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
-    for step in range(1, nsub):
-        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, x0, x1, x2, v0, v1, v2)
-        k1v0, k1v1, k1v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-        qt0 = x0 + hh * v0
-        vt0 = v0 + hh * k1v0
-        qt1 = x1 + hh * v1
-        vt1 = v1 + hh * k1v1
-        qt2 = x2 + hh * v2
-        vt2 = v2 + hh * k1v2
-        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
-        k2v0, k2v1, k2v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-        k2q0 = vt0
-        qt0 = x0 + hh * vt0
-        vt0 = v0 + hh * k2v0
-        k2q1 = vt1
-        qt1 = x1 + hh * vt1
-        vt1 = v1 + hh * k2v1
-        k2q2 = vt2
-        qt2 = x2 + hh * vt2
-        vt2 = v2 + hh * k2v2
-        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
-        k3v0, k3v1, k3v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-        k3q0 = vt0
-        qt0 = x0 + h * vt0
-        vt0 = v0 + h * k3v0
-        k3q1 = vt1
-        qt1 = x1 + h * vt1
-        vt1 = v1 + h * k3v1
-        k3q2 = vt2
-        qt2 = x2 + h * vt2
-        vt2 = v2 + h * k3v2
-        M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
-        k4v0, k4v1, k4v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-        x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-        v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
-        x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-        v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
-        x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
-        v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
+    if nsub > 1:
+        x0, x1, x2, v0, v1, v2, = _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub - 1)
+    return (x0, x1, x2, v0, v1, v2,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub):
+    """_rk4s_n3's steps after the first (nsub of them, each from its own M, b),
+    the four stages in a loop: the same operations in the same order."""
+    hh = 0.5 * h
+    h6 = h / 6.0
+    k1v0 = 0.0
+    k1v1 = 0.0
+    k1v2 = 0.0
+    k2v0 = 0.0
+    k2v1 = 0.0
+    k2v2 = 0.0
+    k3v0 = 0.0
+    k3v1 = 0.0
+    k3v2 = 0.0
+    k2q0 = 0.0
+    k2q1 = 0.0
+    k2q2 = 0.0
+    k3q0 = 0.0
+    k3q1 = 0.0
+    k3q2 = 0.0
+    for step in range(nsub):
+        qt0 = x0
+        qt1 = x1
+        qt2 = x2
+        vt0 = v0
+        vt1 = v1
+        vt2 = v2
+        for s in range(4):
+            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+            kv0, kv1, kv2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+            if s == 0:
+                k1v0 = kv0
+                qt0 = x0 + hh * v0
+                vt0 = v0 + hh * kv0
+                k1v1 = kv1
+                qt1 = x1 + hh * v1
+                vt1 = v1 + hh * kv1
+                k1v2 = kv2
+                qt2 = x2 + hh * v2
+                vt2 = v2 + hh * kv2
+            elif s == 1:
+                k2v0 = kv0
+                k2q0 = vt0
+                qt0 = x0 + hh * vt0
+                vt0 = v0 + hh * kv0
+                k2v1 = kv1
+                k2q1 = vt1
+                qt1 = x1 + hh * vt1
+                vt1 = v1 + hh * kv1
+                k2v2 = kv2
+                k2q2 = vt2
+                qt2 = x2 + hh * vt2
+                vt2 = v2 + hh * kv2
+            elif s == 2:
+                k3v0 = kv0
+                k3q0 = vt0
+                qt0 = x0 + h * vt0
+                vt0 = v0 + h * kv0
+                k3v1 = kv1
+                k3q1 = vt1
+                qt1 = x1 + h * vt1
+                vt1 = v1 + h * kv1
+                k3v2 = kv2
+                k3q2 = vt2
+                qt2 = x2 + h * vt2
+                vt2 = v2 + h * kv2
+            else:
+                x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
+                v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + kv0)
+                x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
+                v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + kv1)
+                x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
+                v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + kv2)
     return (x0, x1, x2, v0, v1, v2,)
 
 

@@ -290,13 +290,45 @@ def _rk4_template(n: int) -> str:
     for i in R:
         st += [f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
                f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + k4v{i})"]
-    # the first step on the given M, b; the others (nsub > 1) on their own
+    # the first step on the given M, b, inlined; the others (nsub > 1) in _rk4s_more_n<n>,
+    # called: numba types every inlined copy of M, b, and a second copy of the stages here
+    # cost a third of the rollout's compile time (a loop over the steps instead: 4 % of the
+    # nsub = 1 period)
     body += st
-    body.append("for step in range(1, nsub):")
-    body.append(f"    {MB}, = _dyn_n{n}(P, g, {xs}, {vs})")
-    body += _ind(st)
+    body.append("if nsub > 1:")
+    body.append(f"    {xs}, {vs}, = _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub - 1)")
     body.append(f"return ({xs}, {vs},)")
     L += _ind(body)
+    # the same stages in a loop over the four of them: one copy of M, b
+    stg = [f"{MB}, = _dyn_n{n}(P, g, {', '.join(f'qt{i}' for i in R)}, "
+           f"{', '.join(f'vt{i}' for i in R)})",
+           f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
+           "if s == 0:"]
+    stg += _ind([ln for i in R for ln in (f"k1v{i} = kv{i}", f"qt{i} = x{i} + hh * v{i}",
+                                          f"vt{i} = v{i} + hh * kv{i}")])
+    stg.append("elif s == 1:")
+    stg += _ind([ln for i in R for ln in (f"k2v{i} = kv{i}", f"k2q{i} = vt{i}",
+                                          f"qt{i} = x{i} + hh * vt{i}",
+                                          f"vt{i} = v{i} + hh * kv{i}")])
+    stg.append("elif s == 2:")
+    stg += _ind([ln for i in R for ln in (f"k3v{i} = kv{i}", f"k3q{i} = vt{i}",
+                                          f"qt{i} = x{i} + h * vt{i}",
+                                          f"vt{i} = v{i} + h * kv{i}")])
+    stg.append("else:")
+    stg += _ind([ln for i in R for ln in (
+        f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
+        f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + kv{i})")])
+    more = ["hh = 0.5 * h", "h6 = h / 6.0"]
+    more += [f"{v}{i} = 0.0" for v in ("k1v", "k2v", "k3v", "k2q", "k3q") for i in R]
+    more.append("for step in range(nsub):")
+    more += _ind([f"qt{i} = x{i}" for i in R] + [f"vt{i} = v{i}" for i in R]
+                 + ["for s in range(4):"] + _ind(stg))
+    more.append(f"return ({xs}, {vs},)")
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\")",
+          f"def _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub):",
+          f"    \"\"\"_rk4s_n{n}'s steps after the first (nsub of them, each from its own M, b),",
+          "    the four stages in a loop: the same operations in the same order.\"\"\""]
+    L += _ind(more)
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
           f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
