@@ -80,30 +80,87 @@ def test_generated_grid_equals_the_readable_measure(arm, names, rest):
                 assert out[j, i] == pytest.approx(mu, rel=1e-12, abs=1e-13)
 
 
-def test_plain_kernel_equals_the_full_one_where_it_applies(monkeypatch):
+def _python_loop(n, r, plain, tag):
+    """The readable loop (kernels.rollout._planar_rollout_kernel) interpreted by Python (IEEE
+    double arithmetic, as numba's without fastmath) around the compiled generated control
+    period and RK4 (``plain``: their copies on M, b alone): compiling the loop too cost 50 s
+    of the suite, and the generated loop's template is the same for every variant."""
+    from passivearm.kernels import rollout as kr
+    from passivearm.kernels import straight
+    from passivearm.kernels.cache import copy_with_globals
+
+    return copy_with_globals(
+        kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}",
+        _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, plain),
+        _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, plain))
+
+
+def _same(x):
+    """A copy with the same numba type (read-only stays read-only: a writable copy of the
+    packed P, g, jscale would compile a second specialisation, 18 s)."""
+    if not isinstance(x, np.ndarray):
+        return x
+    y = x.copy()
+    y.flags.writeable = x.flags.writeable
+    return y
+
+
+def _kernel_args(ctrl, **kw):
+    """The arguments rollout(ctrl, **kw) passes its kernel first (the state before the run),
+    without the chunk bounds."""
+    import passivearm.sim.rollout as ro
+    from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
+
+    captured = {}
+    orig = ro._Pack.kernel
+
+    def spy(self, generated):
+        k = orig(self, generated)
+
+        def call(*args):
+            if "args" not in captured:
+                captured["args"] = tuple(_same(x) for x in args[:-2])
+            return k(*args)
+        return call
+
+    ro._Pack.kernel = spy
+    try:
+        ro.rollout(ctrl, **kw)
+    except (DynamicSingularityError, UnboundedTorqueError, NonFiniteError):
+        pass  # a stop is a run too: compare it as well
+    finally:
+        ro._Pack.kernel = orig
+    return captured["args"]
+
+
+def test_plain_kernel_equals_the_full_one_where_it_applies():
     """On an arm without gravity and Coulomb friction (the paper's) the rollout on M and b
-    alone (straight.plain_dynamics) is the full one bit for bit; with gravity it is not
-    taken."""
+    alone (straight.plain_dynamics, the compiled rollout) is the full one bit for bit (the
+    full generated pieces in the loop run by Python: the full compiled loop is the same
+    template, and compiling it cost 30 s); with gravity the plain one is not taken."""
     import passivearm.sim.rollout as ro
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.kernels import straight
 
     arm = paper_arm(torque_limit=[12.0])
-    assert straight.plain_dynamics(*ro.controller_arrays(
-        CouplingController(arm, ["y"], reference=Step([0.05])))[0][:2])
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    assert ro._pack(ctrl).plain
     q0 = arm.inverse_kinematics(0.4, 0.0)
-    a = ro.rollout(ctrl, q0=q0, duration=1.0)
-    monkeypatch.setattr(ro, "plain_dynamics", lambda P, g: False)
-    full = CouplingController(arm, ["y"], reference=Step([0.05]))  # packed without plain
-    b = ro.rollout(full, q0=q0, duration=1.0)
-    assert ro._pack(ctrl).plain and not ro._pack(full).plain
-    for f in ("q", "qd", "tau", "measure", "p"):
-        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
-    assert np.max(np.abs(a.tau)) == 12.0  # the torque limit was reached
+    args = _kernel_args(ctrl, q0=q0, duration=1.0)
+    runs = []
+    for kern in (straight.fast_rollout_kernel_for(2, 1, True), _python_loop(2, 1, False, "full")):
+        a = [_same(x) for x in args]
+        assert kern(*a, 0, args[23]) == 0
+        runs.append(a)
+    done = int(runs[0][38][5])
+    assert done == args[23] == 1001
+    for i, f in ((31, "q"), (32, "qd"), (33, "tau"), (34, "measure"), (37, "tip")):
+        np.testing.assert_array_equal(runs[0][i][:done], runs[1][i][:done], err_msg=f)
+    assert np.max(np.abs(runs[0][33])) == 12.0  # the torque limit was reached
     heavy = arm.replace(gravity=(0.0, -9.81))
     plan = ro.controller_arrays(CouplingController(heavy, ["y"], reference=Step([0.05])))[0]
     assert not straight.plain_dynamics(plan.P, plan.g)
+    assert not ro._pack(CouplingController(heavy, ["y"], reference=Step([0.05]))).plain
 
 
 @pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])
@@ -118,10 +175,7 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     pieces both loops share.)"""
     import passivearm.sim.rollout as ro
     from passivearm import CouplingController, PIDGains, SingularityPolicy, Step
-    from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
-    from passivearm.kernels import rollout as kr
     from passivearm.kernels import straight
-    from passivearm.kernels.cache import copy_with_globals
 
     if case == "paper_saturate":
         arm = paper_arm(torque_limit=[3.0])
@@ -138,43 +192,11 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     n, r = pk.plan.n, pk.plan.r
     new = straight.fast_rollout_kernel_for(n, r, pk.plain)
     tag = f"n{n}r{r}" + ("_plain" if pk.plain else "")
-    # the readable loop interpreted by Python (IEEE double arithmetic, as numba's without
-    # fastmath) around the compiled generated pieces: compiling it too cost 50 s of the suite
-    old = copy_with_globals(
-        kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}",
-        _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, pk.plain),
-        _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, pk.plain))
-    captured = {}
-    orig = ro._Pack.kernel
-
-    def same(x):  # a copy with the same numba type (read-only stays read-only: a writable
-        # copy of the packed P, g, jscale would compile a second specialisation, 18 s)
-        if not isinstance(x, np.ndarray):
-            return x
-        y = x.copy()
-        y.flags.writeable = x.flags.writeable
-        return y
-
-    def spy(self, generated):
-        k = orig(self, generated)
-
-        def call(*args):
-            if "args" not in captured:  # the state before the run
-                captured["args"] = tuple(same(x) for x in args[:-2])
-            return k(*args)
-        return call
-
-    ro._Pack.kernel = spy
-    try:
-        ro.rollout(ctrl, q0=q0, duration=1.2, substeps=nsub, locked=locked)
-    except (DynamicSingularityError, UnboundedTorqueError, NonFiniteError):
-        pass  # a stop is a run too: compare it as well
-    finally:
-        ro._Pack.kernel = orig
-    args = captured["args"]
+    old = _python_loop(n, r, pk.plain, tag)
+    args = _kernel_args(ctrl, q0=q0, duration=1.2, substeps=nsub, locked=locked)
     runs = []
     for kern in (old, new):
-        a = [same(x) for x in args]
+        a = [_same(x) for x in args]
         status = [kern(*a, k0, k0 + 377) for k0 in range(0, args[23], 377)]
         runs.append((status, a))
     (s_old, a_old), (s_new, a_new) = runs

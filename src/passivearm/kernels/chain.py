@@ -5,7 +5,7 @@ readable API in passivearm.sim.chain_rollout).
     t_k = k dt_control,  k = 0 .. N - 1
     (y_d, yd_d, ydd_d) = reference(t_k)               (reference_kernel)
     M, b, y, J_y, Jdot_y qd = _TERMS(q, qd)           (generated for the arm and coordinates)
-    ydd* = eq (9) (pid_kernel), tau = eq (8) stacked  (coupling_law_kernel_n)
+    ydd* = eq (9) (pid_kernel), tau = eq (8) stacked  (coupling_law_call)
     tau clipped to the torque limits; saturated -> integral frozen next period
     (q, qd) <- RK4 over dt_control with tau held (the stages of
     kernels.dynamics._rk4_body_n, its one source, copied with the derivative), qdd from
@@ -13,7 +13,9 @@ readable API in passivearm.sim.chain_rollout).
 
 ``_chain_rollout_py`` is the one source; :func:`chain_rollout_kernel` compiles a copy whose
 globals _TERMS and _DYN are the generated functions of one arm (numba freezes them), named
-after the hash of the generated source (its own entry in numba's cache).
+after the hash of the generated source (its own entry in numba's cache). The law is called,
+not inlined (kernels.law.coupling_law_call, compiled once for every arm): an inlined copy
+made each new arm's first rollout compile in 20 s instead of 7 s, for 4 % of its period.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.dynamics import _rk4_body_n, constrained_qdd_n
-from passivearm.kernels.law import NONFINITE, OK, coupling_law_kernel_n
+from passivearm.kernels.law import NONFINITE, OK, coupling_law_call
 from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
@@ -93,9 +95,8 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
             yd[i] = s
         pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
         t_prev = t
-        mu, status = coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked,
-                                           jscale, policy, threshold, damping, tau_max, tau, qdd, A,
-                                           A2, rhs)
+        mu, status = coupling_law_call(n, M, b, Jy, ay, ydd, active, passive, locked, jscale,
+                                       policy, threshold, damping, tau_max, tau, qdd, A, A2, rhs)
         T_mu[k] = mu
         if status != OK:
             break
