@@ -134,33 +134,41 @@ def _kernel_args(ctrl, **kw):
 
 
 def test_plain_kernel_equals_the_full_one_where_it_applies():
-    """On an arm without gravity and Coulomb friction (the paper's) the rollout on M and b
-    alone (straight.plain_dynamics, the compiled rollout) is the full one bit for bit (the
-    full generated pieces in the loop run by Python: the full compiled loop is the same
-    template, and compiling it cost 30 s); with gravity the plain one is not taken."""
+    """The plain kernels (straight.plain_dynamics) are the full ones with ``_dyn_n<n>``
+    replaced by ``_dyn_plain_n<n>`` (M and b alone), taken only on arms without gravity and
+    Coulomb friction, where ``_dyn_plain_n<n>`` gives ``_dyn_n<n>``'s numbers bit for bit; the
+    full ``_dyn_n2`` adds gravity and Coulomb friction as the readable model does. (The plain
+    rollout itself is pinned to simulate in tests/test_compiled_paths.py; compiling the
+    full loop as well cost 30 s of the suite.)"""
     import passivearm.sim.rollout as ro
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.kernels import straight
+    from passivearm.kernels.generated import planar as gen
 
-    arm = paper_arm(torque_limit=[12.0])
-    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
-    assert ro._pack(ctrl).plain
-    q0 = arm.inverse_kinematics(0.4, 0.0)
-    args = _kernel_args(ctrl, q0=q0, duration=1.0)
-    runs = []
-    for kern in (straight.fast_rollout_kernel_for(2, 1, True), _python_loop(2, 1, False, "full")):
-        a = [_same(x) for x in args]
-        assert kern(*a, 0, args[23]) == 0
-        runs.append(a)
-    done = int(runs[0][38][5])
-    assert done == args[23] == 1001
-    for i, f in ((31, "q"), (32, "qd"), (33, "tau"), (34, "measure"), (37, "tip")):
-        np.testing.assert_array_equal(runs[0][i][:done], runs[1][i][:done], err_msg=f)
-    assert np.max(np.abs(runs[0][33])) == 12.0  # the torque limit was reached
-    heavy = arm.replace(gravity=(0.0, -9.81))
-    plan = ro.controller_arrays(CouplingController(heavy, ["y"], reference=Step([0.05])))[0]
-    assert not straight.plain_dynamics(plan.P, plan.g)
-    assert not ro._pack(CouplingController(heavy, ["y"], reference=Step([0.05]))).plain
+    rng = np.random.default_rng(5)
+    for arm in (paper_arm(), PlanarArm([1.0, 0.8, 0.5], [0.3, 0.3, 0.2], passive=[1, 2])):
+        n = arm.n
+        pk = ro._pack(CouplingController(arm, ["y"], reference=Step([0.05])))
+        assert pk.plain
+        full, plain = getattr(gen, f"_dyn_n{n}"), getattr(gen, f"_dyn_plain_n{n}")
+        for _ in range(50):
+            x = tuple(rng.uniform(-3.0, 3.0, 2 * n))
+            assert full(pk.plan.P, pk.plan.g, *x) == plain(pk.plan.P, pk.plan.g, *x)
+        kern = straight.fast_rollout_kernel_for(n, 1, True).py_func
+        assert kern.__globals__[f"_dyn_n{n}"] is plain
+        assert kern.__globals__[f"_rk4s_n{n}"].py_func.__globals__[f"_dyn_n{n}"] is plain
+    heavy = PlanarArm([1.0, 0.7], [0.3, 0.25], passive=[1], gravity=(0.0, -9.81),
+                      viscous=[0.5, 0.2], coulomb=[0.3, 0.1], coulomb_velocity=[0.01, 0.0])
+    pk = ro._pack(CouplingController(heavy, ["y"], reference=Step([0.05])))
+    assert not pk.plain and not straight.plain_dynamics(pk.plan.P, pk.plan.g)
+    assert not ro._pack(CouplingController(paper_arm().replace(gravity=(0.0, -9.81)), ["y"],
+                                           reference=Step([0.05]))).plain
+    for _ in range(50):
+        q, qd = rng.uniform(-3.0, 3.0, 2), rng.uniform(-3.0, 3.0, 2)
+        M00, M01, M11, b0, b1 = gen._dyn_n2(pk.plan.P, pk.plan.g, *q, *qd)
+        M, bias = heavy.mass_and_bias(q, qd)
+        np.testing.assert_allclose([[M00, M01], [M01, M11]], M, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose([b0, b1], bias, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])

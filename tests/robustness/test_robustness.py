@@ -203,8 +203,8 @@ def test_ptp_nominal_reaches_goal_and_position_noise_is_seeded():
 
 
 # -- store: resume, no half-written chunk ---------------------------------------------------
-def _small(**kw):
-    return SweepSpec.build(["coupling_y"], ["torque_noise"], samples=2, chunk_size=1,
+def _small(samples=2, **kw):
+    return SweepSpec.build(["coupling_y"], ["torque_noise"], samples=samples, chunk_size=1,
                            sizes={"torque_noise": [0.05, 2.0]}, workspace=0, **kw)
 
 
@@ -247,10 +247,11 @@ def test_process_killed_mid_run_resumes_with_complete_files(tmp_path):
     import sys
     import time
 
+    # 61 chunks of a few ms each (warm): the kill lands while most are still to run
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "passivearm", "robustness", "--workers", "0", "--controllers",
            "coupling_y", "--perturbations", "torque_noise", "--size",
-           "torque_noise=0.05,2.0", "--samples", "2", "--chunk-size", "1", "--workspace", "0",
+           "torque_noise=0.05,2.0", "--samples", "30", "--chunk-size", "1", "--workspace", "0",
            "--no-progress", "--out", str(out)]
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (os.path.dirname(os.path.dirname(
@@ -261,18 +262,18 @@ def test_process_killed_mid_run_resumes_with_complete_files(tmp_path):
     try:
         t0 = time.monotonic()
         while len(store.keys()) < 1 and proc.poll() is None and time.monotonic() - t0 < 300:
-            time.sleep(0.05)
+            time.sleep(0.01)
         assert proc.poll() is None, "the run ended before it could be killed"
     finally:
         proc.kill()
         proc.wait(timeout=60)
     got = store.keys()
-    assert 1 <= len(got) < len(plan_chunks(_small()))
+    assert 1 <= len(got) < len(plan_chunks(_small(30)))
     assert all(store.load(k) is not None for k in got)  # every named chunk is complete
     assert not (out / "results.csv").exists()
-    res = run_sweep(_small(), out=out, workers=0, progress=False, report=False)
+    res = run_sweep(_small(30), out=out, workers=0, progress=False, report=False)
     assert res.stored == len(got)
-    ref = run_sweep(_small(), out=tmp_path / "ref", workers=0, progress=False, report=False)
+    ref = run_sweep(_small(30), out=tmp_path / "ref", workers=0, progress=False, report=False)
     _same(_numbers(res), _numbers(ref))
 
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.control import planar_control_step
@@ -57,6 +57,7 @@ from passivearm.kernels.planar import (
 )
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.scratch import _P, _TAU, _TP
+from passivearm.kernels.threads import run_chunks
 
 # EJ columns
 J_D, J_FC, J_FS, J_VS, J_H, J_HK, J_X, J_RES, J_NQ, J_BQ, J_NV, J_BV, J_K0, J_K1 = (
@@ -511,43 +512,47 @@ def _other_coord(PP, kind, i, q, tip):
     return math.nan
 
 
-@njit(cache=True, parallel=True)
-def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                    damping,
-                    tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs,
-                    engaged,
-                    vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs, ZTs, UJs, Q0,
-                    QD0, dt, nsub, N, BAND, WS, SS, MET):
-    """Rollout m of len(Q0) with its own plant table PPs[m], effect tables EJs[m], EAs[m],
-    draws ZQs[m] ..., gains and band; metrics only (MET (M, 10))."""
-    M = Q0.shape[0]
-    nch = WS.shape[0]
+@njit(cache=True, nogil=True)
+def hw_range_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                    damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs,
+                    EAs, engaged, vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs,
+                    ZTs, UJs, Q0, QD0, dt, nsub, N, BAND, ws, S, MET, lo, hi):
+    """Rollouts lo..hi - 1 of :func:`hw_batch_kernel` on one chunk's scratch ws, S."""
     n = Q0.shape[1]
     r = KP.shape[1]
-    for c in prange(nch):
-        lo = c * M // nch
-        hi = (c + 1) * M // nch
-        ws = WS[c]
-        S = SS[c]
-        dummy2 = np.zeros((1, n))
-        dummyr = np.zeros((1, r))
-        dummy1 = np.zeros(1)
-        dummyt = np.zeros((1, 2))
-        # keep = False as a run-time bool, not the literal False: numba would compile a second
-        # copy of hw_rollout_kernel for Literal[bool](False) instead of calling the one
-        # rollout_effects compiles (the same code, one compilation)
-        keep = lo > hi
-        for m in range(lo, hi):
-            q = Q0[m].copy()
-            qd = QD0[m].copy()
-            hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, threshold,
-                              damping,
-                              tau_max, KP[m], KV[m], KI[m], ZL[m], feedforward, ref_kind, RR[m],
-                              PPs[m], gp, EJs[m], EAs[m], engaged, vmode, valpha, delay, jitter,
-                              DTQ, DF, has_force, ZQs[m], ZQDs[m], ZTs[m], UJs[m], q, qd, dt,
-                              nsub, N, BAND[m], ws, S, keep, dummy2, dummy2, dummyr, dummy1,
-                              dummyr, dummyr, dummyt, dummy2, dummy2, dummyr, MET[m])
+    dummy2 = np.zeros((1, n))
+    dummyr = np.zeros((1, r))
+    dummy1 = np.zeros(1)
+    dummyt = np.zeros((1, 2))
+    # keep = False as a run-time bool, not the literal False: numba would compile a second
+    # copy of hw_rollout_kernel for Literal[bool](False) instead of calling the one
+    # rollout_effects compiles (the same code, one compilation)
+    keep = lo > hi
+    for m in range(lo, hi):
+        q = Q0[m].copy()
+        qd = QD0[m].copy()
+        hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, threshold,
+                          damping,
+                          tau_max, KP[m], KV[m], KI[m], ZL[m], feedforward, ref_kind, RR[m],
+                          PPs[m], gp, EJs[m], EAs[m], engaged, vmode, valpha, delay, jitter,
+                          DTQ, DF, has_force, ZQs[m], ZQDs[m], ZTs[m], UJs[m], q, qd, dt,
+                          nsub, N, BAND[m], ws, S, keep, dummy2, dummy2, dummyr, dummy1,
+                          dummyr, dummyr, dummyt, dummy2, dummy2, dummyr, MET[m])
 
 
-__all__ = ["V_DIFFERENCE", "V_KALMAN", "V_MEASURED", "hw_batch_kernel", "hw_rollout_kernel",
-           "plant_scratch"]
+def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
+                    damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs,
+                    EAs, engaged, vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs,
+                    ZTs, UJs, Q0, QD0, dt, nsub, N, BAND, WS, SS, MET):
+    """Rollout m of len(Q0) with its own plant table PPs[m], effect tables EJs[m], EAs[m],
+    draws ZQs[m] ..., gains and band; metrics only (MET (M, 10)); in len(WS) chunks over the
+    cores (:func:`hw_range_kernel` on threads, kernels.threads)."""
+    run_chunks(lambda c, lo, hi: hw_range_kernel(
+        P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max,
+        KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs, engaged, vmode, valpha,
+        delay, jitter, DTQ, DF, has_force, ZQs, ZQDs, ZTs, UJs, Q0, QD0, dt, nsub, N, BAND,
+        WS[c], SS[c], MET, lo, hi), Q0.shape[0], WS.shape[0])
+
+
+__all__ = ["V_DIFFERENCE", "V_KALMAN", "V_MEASURED", "hw_batch_kernel", "hw_range_kernel",
+           "hw_rollout_kernel", "plant_scratch"]

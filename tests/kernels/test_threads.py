@@ -1,0 +1,40 @@
+"""kernels.threads: every item of a batch in exactly one chunk, on several threads, and a
+chunk's error reaches the caller."""
+
+import threading
+
+import numba
+import pytest
+
+from passivearm.kernels.threads import chunk_bounds, run_chunks
+
+
+@pytest.mark.parametrize("m,nch", [(0, 1), (1, 1), (7, 3), (100, 16), (5, 8)])
+def test_chunks_cover_every_item_once(m, nch):
+    seen = []
+    names = set()
+    lock = threading.Lock()
+
+    def call(c, lo, hi):
+        with lock:
+            seen.extend(range(lo, hi))
+            names.add(threading.current_thread().name)
+
+    run_chunks(call, m, nch)
+    assert sorted(seen) == list(range(m))
+    assert [b[0] for b in chunk_bounds(m, nch)] == list(range(nch))
+    if nch > 1 and m >= nch and numba.get_num_threads() > 1:
+        assert len(names) > 1  # not all on the calling thread
+
+
+def test_an_error_in_a_chunk_is_raised_after_every_chunk_ends():
+    done = []
+
+    def call(c, lo, hi):
+        if c == 3:
+            raise ValueError("chunk 3")
+        done.append(c)
+
+    with pytest.raises(ValueError, match="chunk 3"):
+        run_chunks(call, 40, 8)
+    assert 3 not in done
