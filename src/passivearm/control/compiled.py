@@ -179,10 +179,10 @@ class _Compiled:
             self._S[self._tp] = math.nan
             self._S[self._lk:self._lk + n] = fs.locked
         else:
-            from passivearm.kernels.generated import planar as gen
+            from passivearm.kernels.straight import call_kernel_for
 
             F, I = _packed(fs)
-            fn = getattr(gen, f"{name}_call_n{n}r{r}")
+            fn = call_kernel_for(name, n, r)
             self = functools.partial.__new__(cls, fn, F, I)  # type: ignore[type-var]
             self.backend = "numba"
             self._F, self._I, self._off = F, I, fs._off

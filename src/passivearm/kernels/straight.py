@@ -15,6 +15,8 @@ readable law kernel. The numbers equal the readable path's to rounding
     fast_range_kernel_for(n, r, plain)     rollouts lo..hi of a batch (serial)
     fast_batch_kernel_for(n, r, plain)     a batch over the cores (rollout_batch_kernel's
                                            signature)
+    call_kernel_for(name, n, r)     law_call_n<n>r<r> / step_call_n<n>r<r> (passivearm.control.
+                                    compiled), for n >= 3 on called M, b and tip
     plain_dynamics(P, g)            True if the arm has no gravity and no Coulomb friction
     generated_for(n, kinds)         True if the generated kernels cover (n, coordinate kinds)
     use_generated(n, kinds, flag)   the choice of the fast paths (flag None: where covered)
@@ -23,6 +25,12 @@ readable law kernel. The numbers equal the readable path's to rounding
 ``_dyn_plain_n<n>`` (M and b alone). On an arm without gravity and Coulomb friction these
 give the same numbers (the terms they skip add nothing there) for less: the test of gravity
 and friction is made once per run instead of in every RK4 stage.
+
+``call_kernel_for`` for n >= 3: the entry points called from Python (the law and the
+control step, four per n) each inlined a copy of M, b and the tip (300-450 generated lines
+at n = 3), which numba typed again in each: 9-16 s of compilation apiece. Their copies here
+call ``_dyn_n<n>`` and ``_tip_n<n>`` compiled once (the same operations, the same numbers);
+n = 2 keeps them inlined (its single calls are held to 0.5 us).
 """
 
 from __future__ import annotations
@@ -73,6 +81,36 @@ def _tag(n: int, r: int, plain: bool) -> str:
 
 
 _PLAIN = {}
+_CALLS = {}
+_PIECES = {}
+
+
+def _called_piece(name: str):
+    """The generated ``inline="always"`` kernel ``name`` as a called function (compiled once;
+    kernels.cache.called with numba's error model of the generated module)."""
+    k = _PIECES.get(name)
+    if k is None:
+        k = _PIECES[name] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(getattr(_gen, name).py_func, f"{name}_called"))
+    return k
+
+
+def call_kernel_for(name: str, n: int, r: int):
+    """``law_call_n<n>r<r>`` (name "law") or ``step_call_n<n>r<r>`` (name "step"): the
+    generated module's for n = 2, for n >= 3 its copy on called M, b and tip (module doc)."""
+    fn = getattr(_gen, f"{name}_call_n{n}r{r}")
+    if n < 3:
+        return fn
+    k = _CALLS.get((name, n, r))
+    if k is None:
+        inner = f"law_n{n}r{r}" if name == "law" else f"control_step_n{n}r{r}"
+        body = njit(cache=True, _nrt=False, error_model="numpy", inline="always")(
+            copy_with_globals(getattr(_gen, inner).py_func, f"{inner}_on_calls",
+                              **{f"_dyn_n{n}": _called_piece(f"_dyn_n{n}"),
+                                 f"_tip_n{n}": _called_piece(f"_tip_n{n}")}))
+        k = _CALLS[(name, n, r)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(fn.py_func, f"{name}_call_n{n}r{r}_on_calls", **{inner: body}))
+    return k
 
 
 def _generated(name: str, n: int, plain: bool, inline: bool = True):
