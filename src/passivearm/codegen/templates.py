@@ -319,7 +319,8 @@ static void saturate(pa_real *tau)
  *    case and gives the same result here). The rows are solved before their scaling,
  *    which does not change the solution, so the square roots are off the torque's path:
  *        det, x = adj(A) h / det(A)   (A: the passive rows of M, then J_y; h: -b_p, ydd - ay)
- *        mu = det(A) / (prod of the rows' norms)   (= det of the scaled rows)
+ *        mu = det(A) / (prod of the rows' norms)   (= det of the scaled rows; the norms
+ *             one square root of the product of their squares, the floors JSCALE apart)
  *    ${P}_solve is generated from the symbolic model (the adjugate; the same source as the
  *    numba kernels' closed-form solve). Returns 1 with tau, qdd, mu set, else 0. ------- */
 #if ${PU}_STRAIGHT
@@ -328,7 +329,9 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
                    const pa_real *ydd, const unsigned char *locked, pa_real *tau, pa_real *qdd,
                    pa_real *mu_out)
 {
-    pa_real A[N * N], h[N], x[N], det, scale = 1, mu;  /* A column-major */
+    /* A column-major; the squared row norms multiply into s2 (one square root for all),
+     * the rows held at their floor JSCALE into scale */
+    pa_real A[N * N], h[N], x[N], det, s2 = 1, scale = 1, mu;
     int i, j;
     for (i = 0; i < NP; ++i) {
         int pj = PASSIVE[i];
@@ -340,7 +343,7 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
             nrm += M[pj * N + j] * M[pj * N + j];
         }
         h[i] = -b[pj];
-        scale *= PA_SQRT(nrm);
+        s2 *= nrm;
     }
     for (i = 0; i < R; ++i) {
         pa_real nrm = 0;
@@ -348,16 +351,17 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
             A[j * N + NP + i] = Jy[i * N + j];
             nrm += Jy[i * N + j] * Jy[i * N + j];
         }
-        nrm = PA_SQRT(nrm);
-        if (nrm < JSCALE[i])
-            nrm = JSCALE[i];
-        if (nrm == 0)
-            nrm = 1;
+        if (nrm < JSCALE[i] * JSCALE[i])  /* |J_y row| below its floor: the floor */
+            scale *= JSCALE[i];
+        else if (nrm > 0)
+            s2 *= nrm;
         h[NP + i] = ydd[i] - ay[i];
-        scale *= nrm;
     }
+    /* outside (0, 1e30]: the general law below (which scales row by row) */
+    if (!(s2 > 0 && s2 <= PA_K(1e30)))
+        return 0;
     ${P}_solve(A, h, &det, x);
-    mu = det / scale;
+    mu = det / (scale * PA_SQRT(s2));
     if (!(PA_FABS(mu) >= THRESHOLD) || mu == 0 || active_torques(M, b, x, tau))
         return 0;  /* below the threshold, or a torque beyond its bound or not finite */
     saturate(tau);
