@@ -38,3 +38,34 @@ def test_an_error_in_a_chunk_is_raised_after_every_chunk_ends():
     with pytest.raises(ValueError, match="chunk 3"):
         run_chunks(call, 40, 8)
     assert 3 not in done
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs os.fork")
+def test_a_forked_process_runs_its_chunks():
+    """A child forked after the pool started has none of its threads: it must make its own
+    (a copy of the parent's would queue the chunks forever)."""
+    import multiprocessing as mp
+
+    run_chunks(lambda c, lo, hi: None, 8, 4)  # the parent's pool exists
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_child, args=(q,))
+    p.start()
+    p.join(60)
+    alive = p.is_alive()
+    if alive:
+        p.kill()
+    assert not alive, "the forked child hung in run_chunks"
+    assert q.get(timeout=5) == list(range(50))
+
+
+def _child(q):
+    seen = []
+    lock = threading.Lock()
+
+    def call(c, lo, hi):
+        with lock:
+            seen.extend(range(lo, hi))
+
+    run_chunks(call, 50, 6)
+    q.put(sorted(seen))

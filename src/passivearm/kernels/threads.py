@@ -18,21 +18,25 @@ prange (kernels.batch, kernels.rollout). The thread count is numba's
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import numba
 
-_POOLS: dict[int, ThreadPoolExecutor] = {}
+#: (process id, worker count) -> pool: a process forked after a pool started has none of its
+#: threads (its copy would queue the chunks forever), so it makes its own
+_POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
 _LOCK = threading.Lock()
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
+    key = (os.getpid(), threads)
     with _LOCK:
-        pool = _POOLS.get(threads)
+        pool = _POOLS.get(key)
         if pool is None:
-            pool = _POOLS[threads] = ThreadPoolExecutor(
+            pool = _POOLS[key] = ThreadPoolExecutor(
                 max_workers=threads, thread_name_prefix="passivearm-chunk")
         return pool
 
