@@ -314,6 +314,29 @@ def test_rollout_checks_its_input_on_every_call_after_the_fast_paths():
     assert arm_big.check_state(np.array([1e308, 1e308]))[0][0] == 1e308
 
 
+def test_rollout_times_are_k_dt_after_longer_shorter_and_other_period_runs():
+    """t comes from a memo per controller (the longest run of its period): every run's t is
+    np.arange(N) * dt bit for bit, its own array, whatever ran before."""
+    import passivearm.sim.rollout as ro
+
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+    seen = []
+    for duration, dt in ((0.3, 1e-3), (0.1, 1e-3), (0.5, 1e-3), (0.3, 2e-3), (0.2, 1e-3)):
+        t = rollout(ctrl, q0=q, duration=duration, dt_control=dt).t
+        ref = np.arange(t.shape[0], dtype=np.float64)
+        ref *= dt
+        np.testing.assert_array_equal(t, ref)
+        assert t.shape[0] == round(duration / dt) + 1
+        seen.append(t)
+    seen[0][:] = -1.0  # a result's t is its own
+    np.testing.assert_array_equal(rollout(ctrl, q0=q, duration=0.3).t, np.arange(301) * 1e-3)
+    big = ro.T_MEMO + 5  # past the memo: made for the run, not kept
+    assert ro._pack(ctrl).times(big, 1e-3)[-1] == (big - 1) * 1e-3
+    assert ro._pack(ctrl)._t.shape[0] <= ro.T_MEMO
+
+
 def test_a_rollout_result_is_freed_when_dropped_and_its_status_still_judged():
     """The deferred status must not hold the result (a cycle would keep every run's arrays
     until the cyclic collector ran); the status is still judged on first read, the same as

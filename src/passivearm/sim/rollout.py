@@ -63,6 +63,8 @@ from passivearm.sim.status import assess, default_settle_time
 
 #: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
 CHUNK = 20_000
+#: the longest t (samples) a pack keeps for the next runs (8 MB)
+T_MEMO = 1_000_000
 
 
 def kernel_for(n: int, r: int, kinds, generated: bool | None = None, plain: bool = False):
@@ -128,6 +130,14 @@ class _Pack:
         self._kernels: dict = {}
         self._settle: dict = {}
         self._timing: dict = {}
+        self._t = np.empty(0)
+        self._t_dt = math.nan
+        pol = controller.policy
+        p = self.plan
+        # the kernel's leading arguments, all fixed with the pack (the brake mask between)
+        self.head = (p.P, p.g, p.kinds, p.idx, p.active, p.passive)
+        self.head2 = (self.jscale, pol.code, pol.threshold, pol.damping, self.tmax, self.kp,
+                      self.kv, self.ki, self.zlim, self.feedforward, self.kind, self.R)
 
     def kernel(self, generated):
         k = self._kernels.get(generated)
@@ -159,6 +169,20 @@ class _Pack:
                 self._timing.clear()
             self._timing[key] = (dt_control, substeps, N)
         return dt_control, substeps, N
+
+    def times(self, done, dt):
+        """t = k dt for k < done (np.arange(done) * dt, a fresh array), from a memo of the
+        longest run of this dt up to T_MEMO samples: the copy costs a third of making it."""
+        if done > T_MEMO:
+            t = np.arange(done, dtype=np.float64)  # k dt, as np.arange(done) * dt (no cast)
+            t *= dt
+            return t
+        if dt != self._t_dt or self._t.shape[0] < done:
+            t = np.arange(max(done, self._t.shape[0] if dt == self._t_dt else 0),
+                          dtype=np.float64)
+            t *= dt
+            self._t, self._t_dt = t, dt
+        return self._t[:done].copy()
 
     def settle_time(self, duration):
         t = self._settle.get(duration)
@@ -213,8 +237,11 @@ def _pack(controller) -> _Pack:
         old = _PACKS.get(controller)
     except TypeError:  # not weak-referenceable: no cache
         return _Pack(controller)
-    if old is not None and all(a is b for a, b in zip(old[0], key, strict=True)):
-        return old[1]
+    if old is not None:
+        k = old[0]
+        if (k[0] is key[0] and k[1] is key[1] and k[2] is key[2] and k[3] is key[3]
+                and k[4] is key[4] and k[5] is key[5]):
+            return old[1]
     pk = _Pack(controller)
     _PACKS[controller] = (key, pk)
     return pk
@@ -268,9 +295,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     pol = controller.policy
     ws = workspace(n, r)
     kernel = pk.kernel(generated)
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk, pk.jscale,
-            pol.code, pol.threshold, pol.damping, pk.tmax, pk.kp, pk.kv, pk.ki, pk.zlim,
-            pk.feedforward, pk.kind, pk.R, q, qd, dt_control, substeps, N, band, ws,
+    args = (*pk.head, lk, *pk.head2, q, qd, dt_control, substeps, N, band, ws,
             planar_workspace(n), np.zeros(n), np.zeros((3, r)), np.zeros(r), True, T["q"],
             T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], metrics,
             np.zeros(N_STATE))
@@ -285,8 +310,7 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
             break
     done = int(metrics[5])
     mdict = dict(zip(METRICS, metrics.tolist(), strict=True))
-    t_run = np.arange(done, dtype=np.float64)  # k dt, as np.arange(done) * dt (no casting)
-    t_run *= dt_control
+    t_run = pk.times(done, dt_control)
     res = SimResult(t=t_run, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done],
                     locked=np.zeros((done, n), np.bool_) if locked is None else _rows(lk, done),
