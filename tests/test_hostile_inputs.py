@@ -119,6 +119,21 @@ def test_fast_step_checks_its_inputs(ctrl):
     with pytest.raises(NonFiniteError):
         f.step(np.inf, Q, QD)
     assert np.all(np.isfinite(f.step(0.0, Q.tolist(), QD.tolist())))
+    # the fast path takes native float64 arrays; other forms of the same state give the same
+    # torque, and a NaN or inf in any of them is refused
+    f.reset()
+    f.step(0.0, Q.tolist(), QD.tolist())
+    ref = f.step(0.01, Q, QD).copy()
+    for form in (lambda a: a.astype(">f8"), lambda a: np.asarray(a, dtype=np.longdouble),
+                 lambda a: a[::-1][::-1], lambda a: a.tolist()):
+        f.reset()
+        f.step(0.0, Q.tolist(), QD.tolist())
+        np.testing.assert_array_equal(f.step(0.01, form(Q), form(QD)), ref)
+    for bad in (np.array([np.nan, Q[1]]), np.array([Q[0], np.inf]), Q.astype(">f8") * np.nan):
+        with pytest.raises(NonFiniteError):
+            f.step(0.02, bad, QD)
+        with pytest.raises(NonFiniteError):
+            f.step(0.02, Q, bad)
 
 
 # -- defect 4: no NaN out -------------------------------------------------------------------

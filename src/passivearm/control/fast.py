@@ -76,6 +76,8 @@ from passivearm.kernels.scratch import (  # noqa: F401  (the layout, re-exported
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import PlanarArm
 
+_F64 = np.dtype(np.float64)  # numpy's one native float64 descriptor
+
 
 class PlanarPlan(NamedTuple):
     """The packed arrays the compiled kernels take for (planar arm, controlled coordinates)."""
@@ -190,7 +192,8 @@ class FastPlanarStep:
             self.set_locked(locked)
         self.ws = workspace(n, r)
         self.tau = self.ws[row(n, r, "tau"), :r]
-        self._sat = self._off[_F_SAT]
+        self._shape = (n,)
+        self._sat = int(self._off[_F_SAT])
         self._z = self.F[self._off[_F_Z]:self._off[_F_Z] + r]
         self._yref = self.F[self._off[_F_YD]:self._off[_F_YD] + 3 * r].reshape(3, r)
 
@@ -229,11 +232,11 @@ class FastPlanarStep:
         """
         if not (type(t) is float and math.isfinite(t)):
             t = real_number("t", t)
-        n = self.n
-        if not (type(q) is np.ndarray and q.shape == (n,) and q.dtype == np.float64):
-            q = real_array("q", q, (n,), finite=False)
-        if not (type(qd) is np.ndarray and qd.shape == (n,) and qd.dtype == np.float64):
-            qd = real_array("qd", qd, (n,), finite=False)
+        shape = self._shape  # (n,); native float64 arrays pass as they are
+        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == shape):
+            q = real_array("q", q, shape, finite=False)
+        if not (type(qd) is np.ndarray and qd.dtype is _F64 and qd.shape == shape):
+            qd = real_array("qd", qd, shape, finite=False)
         if self._external:
             y, yd, ydd = check_reference_output(self.controller.reference(t), self.r, t)
             self._yref[0] = y
@@ -243,11 +246,13 @@ class FastPlanarStep:
         fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws)
         if self.I[_I_STATUS]:
             self._fail(t, q, qd)
-        for v in self.tau:
-            if not math.isfinite(v):
-                raise NonFiniteError(f"the coupling law gave a non-finite torque "
-                                     f"{self.tau.tolist()} at t={t:g} s")
-        return self.tau
+        tau = self.tau
+        if not math.isfinite(sum(tau.tolist())):  # a finite sum proves every torque finite
+            for v in tau:
+                if not math.isfinite(v):
+                    raise NonFiniteError(f"the coupling law gave a non-finite torque "
+                                         f"{tau.tolist()} at t={t:g} s")
+        return tau
 
     def _fail(self, t, q, qd):
         if self.I[_I_STATUS] == NONFINITE:
