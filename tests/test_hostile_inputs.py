@@ -136,6 +136,32 @@ def test_fast_step_checks_its_inputs(ctrl):
             f.step(0.02, Q, bad)
 
 
+def test_compute_checks_every_call_after_its_fast_path(arm):
+    """compute's checks pass native float64 arrays and the previous PIDMemory through a
+    fast path (a finite sum); they still refuse, on a call after the same shapes were
+    accepted, a NaN or inf in q, qd or the integral, an infinite t or t_prev, and give the
+    same output for other forms of the same values."""
+    for c in _controllers(arm):
+        m = c.compute(0.0, Q, QD, c.reset())[1]
+        ref = c.compute(0.01, Q, QD, m)
+        for bad in (np.array([np.nan, 1.0]), np.array([0.3, np.inf])):
+            with pytest.raises(NonFiniteError):
+                c.compute(0.01, bad, QD, m)
+            with pytest.raises(NonFiniteError):
+                c.compute(0.01, Q, bad, m)
+        with pytest.raises(NonFiniteError, match="integral"):
+            c.compute(0.01, Q, QD, PIDMemory(np.array([np.inf]), 0.0))
+        with pytest.raises(NonFiniteError):
+            c.compute(0.01, Q, QD, PIDMemory(m.integral, np.inf))
+        with pytest.raises(NonFiniteError):
+            c.compute(np.inf, Q, QD, m)
+        for form in (lambda a: a.astype(">f8"), lambda a: a.tolist(), lambda a: a[::-1][::-1]):
+            out = c.compute(0.01, form(Q), form(QD), PIDMemory(form(m.integral), m.t_prev))
+            np.testing.assert_array_equal(out[0], ref[0])
+            assert out[2] == ref[2]
+            np.testing.assert_array_equal(out[1].integral, ref[1].integral)
+
+
 # -- defect 4: no NaN out -------------------------------------------------------------------
 def test_nonfinite_inputs_raise_instead_of_returning_nan(arm):
     for c in _controllers(arm):

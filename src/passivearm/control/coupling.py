@@ -50,6 +50,8 @@ from passivearm.errors import ActuationError, ConfigError, InputError, NonFinite
 from passivearm.kernels.control import pid_law_kernel
 from passivearm.model.base import CoordinateSet
 
+_F64 = np.dtype(np.float64)  # numpy's one native float64 descriptor
+
 
 def check_reachable(arm, names, reference) -> None:
     """A Step or Trapezoid target of a planar arm's tip coordinate x, y or r outside the
@@ -222,6 +224,8 @@ class CouplingController:
 
     def _checked(self, t, tau):
         """tau if finite; else :class:`NonFiniteError` (no policy returns NaN or inf)."""
+        if math.isfinite(sum(tau.tolist())):  # a finite sum proves every entry finite
+            return tau
         for v in tau:
             if not math.isfinite(v):
                 raise NonFiniteError(
@@ -237,6 +241,17 @@ class CouplingController:
         :class:`NonFiniteError` for NaN/inf, :class:`ActuationError` for a lock on a joint
         without a brake."""
         n, r = self.arm.n, self.r
+        if (type(t) is float and type(q) is np.ndarray and type(qd) is np.ndarray
+                and type(memory) is PIDMemory and locked is None and q.dtype is _F64
+                and qd.dtype is _F64 and q.shape == (n,) and qd.shape == (n,)):
+            # the common case: native float64 arrays and the PIDMemory of the previous call;
+            # a finite sum proves every entry finite (else the checks below say which is not)
+            z, tp = memory.integral, memory.t_prev
+            if (type(z) is np.ndarray and z.dtype is _F64 and z.shape == (r,)
+                    and type(tp) is float and not math.isinf(tp)
+                    and math.isfinite(t + sum(q.tolist()) + sum(qd.tolist())
+                                      + sum(z.tolist()))):
+                return t, q, qd, memory, self._no_lock
         t = real_number("t", t)
         q = real_array("q", q, (n,), finite=False)
         qd = real_array("qd", qd, (n,), finite=False)
