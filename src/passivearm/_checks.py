@@ -16,6 +16,8 @@ import numpy as np
 
 from passivearm.errors import ConfigError, InputError, NonFiniteError
 
+_F64 = np.dtype(np.float64)  # numpy's one native float64 descriptor
+
 
 def _show(value) -> str:
     text = repr(value)
@@ -28,6 +30,11 @@ def real_array(name: str, value, shape: tuple | None = None, *, finite: bool = T
     None, complex, booleans mixed with objects) or does not have ``shape``; with
     ``allow_scalar`` a single number is broadcast to ``shape``. :class:`NonFiniteError` if
     ``finite`` and an entry is NaN or infinite."""
+    if (type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 1
+            and value.shape[0] <= 16 and (shape is None or value.shape == shape)
+            and (not finite or math.isfinite(sum(value.tolist())))):
+        return value  # the common case: a small native float64 vector (a finite sum proves
+        # every entry finite; else the checks below say what is wrong)
     if value is None or isinstance(value, (str, bytes)):
         raise InputError(f"{name} = {_show(value)} must be numbers"
                          + (f" of shape {shape}" if shape is not None else ""))
