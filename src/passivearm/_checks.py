@@ -16,7 +16,8 @@ import numpy as np
 
 from passivearm.errors import ConfigError, InputError, NonFiniteError
 
-_F64 = np.dtype(np.float64)  # numpy's one native float64 descriptor
+#: numpy's one native float64 descriptor: ``a.dtype is F64`` is the fast paths' dtype test
+F64 = np.dtype(np.float64)
 
 
 def _show(value) -> str:
@@ -30,7 +31,7 @@ def real_array(name: str, value, shape: tuple | None = None, *, finite: bool = T
     None, complex, booleans mixed with objects) or does not have ``shape``; with
     ``allow_scalar`` a single number is broadcast to ``shape``. :class:`NonFiniteError` if
     ``finite`` and an entry is NaN or infinite."""
-    if (type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 1
+    if (type(value) is np.ndarray and value.dtype is F64 and value.ndim == 1
             and value.shape[0] <= 16 and (shape is None or value.shape == shape)
             and (not finite or math.isfinite(sum(value.tolist())))):
         return value  # the common case: a small native float64 vector (a finite sum proves
@@ -143,4 +144,4 @@ def check_reference_output(out, r: int, t) -> tuple[np.ndarray, np.ndarray, np.n
                  for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
 
 
-__all__ = ["bool_mask", "check_reference_output", "name_list", "real_array", "real_number"]
+__all__ = ["F64", "bool_mask", "check_reference_output", "name_list", "real_array", "real_number"]

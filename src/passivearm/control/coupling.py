@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from passivearm._checks import (
+    F64,
     bool_mask,
     check_reference_output,
     name_list,
@@ -49,8 +50,6 @@ from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, ConfigError, InputError, NonFiniteError
 from passivearm.kernels.control import pid_law_kernel
 from passivearm.model.base import CoordinateSet
-
-_F64 = np.dtype(np.float64)  # numpy's one native float64 descriptor
 
 
 def check_reachable(arm, names, reference) -> None:
@@ -242,12 +241,12 @@ class CouplingController:
         without a brake."""
         n, r = self.arm.n, self.r
         if (type(t) is float and type(q) is np.ndarray and type(qd) is np.ndarray
-                and type(memory) is PIDMemory and locked is None and q.dtype is _F64
-                and qd.dtype is _F64 and q.shape == (n,) and qd.shape == (n,)):
+                and type(memory) is PIDMemory and locked is None and q.dtype is F64
+                and qd.dtype is F64 and q.shape == (n,) and qd.shape == (n,)):
             # the common case: native float64 arrays and the PIDMemory of the previous call;
             # a finite sum proves every entry finite (else the checks below say which is not)
             z, tp = memory.integral, memory.t_prev
-            if (type(z) is np.ndarray and z.dtype is _F64 and z.shape == (r,)
+            if (type(z) is np.ndarray and z.dtype is F64 and z.shape == (r,)
                     and type(tp) is float and not math.isinf(tp)
                     and math.isfinite(t + sum(q.tolist()) + sum(qd.tolist())
                                       + sum(z.tolist()))):

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from passivearm._checks import check_reference_output, real_array, real_number
+from passivearm._checks import F64, check_reference_output, real_array, real_number
 from passivearm.control.law import law_error
 from passivearm.control.pid import PIDMemory
 from passivearm.control.reference import ConstantVelocity, Ramp, Step
@@ -75,8 +75,6 @@ from passivearm.kernels.scratch import (  # noqa: F401  (the layout, re-exported
 )
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import PlanarArm
-
-_F64 = np.dtype(np.float64)  # numpy's one native float64 descriptor
 
 
 class PlanarPlan(NamedTuple):
@@ -233,9 +231,9 @@ class FastPlanarStep:
         if not (type(t) is float and math.isfinite(t)):
             t = real_number("t", t)
         shape = self._shape  # (n,); native float64 arrays pass as they are
-        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == shape):
+        if not (type(q) is np.ndarray and q.dtype is F64 and q.shape == shape):
             q = real_array("q", q, shape, finite=False)
-        if not (type(qd) is np.ndarray and qd.dtype is _F64 and qd.shape == shape):
+        if not (type(qd) is np.ndarray and qd.dtype is F64 and qd.shape == shape):
             qd = real_array("qd", qd, shape, finite=False)
         if self._external:
             y, yd, ydd = check_reference_output(self.controller.reference(t), self.r, t)
