@@ -334,7 +334,7 @@ def test_rollout_times_are_k_dt_after_longer_shorter_and_other_period_runs():
     np.testing.assert_array_equal(rollout(ctrl, q0=q, duration=0.3).t, np.arange(301) * 1e-3)
     big = ro.T_MEMO + 5  # past the memo: made for the run, not kept
     assert ro._pack(ctrl).times(big, 1e-3)[-1] == (big - 1) * 1e-3
-    assert ro._pack(ctrl)._t.shape[0] <= ro.T_MEMO
+    assert ro._pack(ctrl)._tmemo[1].shape[0] <= ro.T_MEMO
 
 
 def test_a_rollout_result_is_freed_when_dropped_and_its_status_still_judged():

@@ -130,8 +130,7 @@ class _Pack:
         self._kernels: dict = {}
         self._settle: dict = {}
         self._timing: dict = {}
-        self._t = np.empty(0)
-        self._t_dt = math.nan
+        self._tmemo = (math.nan, np.empty(0))  # (dt, k dt for k < len): one object, read once
         pol = controller.policy
         p = self.plan
         # the kernel's leading arguments, all fixed with the pack (the brake mask between)
@@ -177,12 +176,12 @@ class _Pack:
             t = np.arange(done, dtype=np.float64)  # k dt, as np.arange(done) * dt (no cast)
             t *= dt
             return t
-        if dt != self._t_dt or self._t.shape[0] < done:
-            t = np.arange(max(done, self._t.shape[0] if dt == self._t_dt else 0),
-                          dtype=np.float64)
+        mdt, t = self._tmemo  # one read: another thread may replace the memo meanwhile
+        if dt != mdt or t.shape[0] < done:
+            t = np.arange(max(done, t.shape[0] if dt == mdt else 0), dtype=np.float64)
             t *= dt
-            self._t, self._t_dt = t, dt
-        return self._t[:done].copy()
+            self._tmemo = (dt, t)
+        return t[:done].copy()
 
     def settle_time(self, duration):
         t = self._settle.get(duration)
