@@ -165,6 +165,7 @@ class CouplingController:
         self._ws = workspace(n, r) if self._plan is not None else None
         self._tau_row = row(n, r, "tau") if self._plan is not None else -1
         self._shape = (n,)
+        self._rshape = (r,)
         self._packed = None  # (gains, policy, arrays) cache for the compiled path
         # arms that assemble M, b and the coordinates in one pass (UrdfArm, MjcfArm)
         self._terms = None
@@ -173,6 +174,7 @@ class CouplingController:
         self._W = np.zeros((2 * n + 4, n)) if self._terms is not None else None
         self._Y = np.zeros((3, r))
         self._tau_w = 2 * n + 3
+        self._tau_view = self._W[self._tau_w, :r] if self._W is not None else None
         self._tparams = None
 
     @property
@@ -239,18 +241,18 @@ class CouplingController:
         locks only on braked joints). :class:`InputError` for a wrong type or shape,
         :class:`NonFiniteError` for NaN/inf, :class:`ActuationError` for a lock on a joint
         without a brake."""
-        n, r = self.arm.n, self.r
         if (type(t) is float and type(q) is np.ndarray and type(qd) is np.ndarray
                 and type(memory) is PIDMemory and locked is None and q.dtype is F64
-                and qd.dtype is F64 and q.shape == (n,) and qd.shape == (n,)):
+                and qd.dtype is F64 and q.shape == self._shape and qd.shape == self._shape):
             # the common case: native float64 arrays and the PIDMemory of the previous call;
             # a finite sum proves every entry finite (else the checks below say which is not)
             z, tp = memory.integral, memory.t_prev
-            if (type(z) is np.ndarray and z.dtype is F64 and z.shape == (r,)
+            if (type(z) is np.ndarray and z.dtype is F64 and z.shape == self._rshape
                     and type(tp) is float and not math.isinf(tp)
                     and math.isfinite(t + sum(q.tolist()) + sum(qd.tolist())
                                       + sum(z.tolist()))):
                 return t, q, qd, memory, self._no_lock
+        n, r = self.arm.n, self.r
         t = real_number("t", t)
         q = real_array("q", q, (n,), finite=False)
         qd = real_array("qd", qd, (n,), finite=False)
@@ -317,16 +319,15 @@ class CouplingController:
         Y = self._Y
         if kind == REF_EXTERNAL:
             Y[0], Y[1], Y[2] = check_reference_output(self.reference(t), self.r, t)
-        z = np.array(memory.integral, dtype=float)
-        W = self._W
+        z = memory.integral.copy()  # check_call: a float64 (r,) array, t and t_prev floats
         mu, status = pid_law_kernel(
-            M, b, Jy, ay, y, yd, kind, R, Y, self.feedforward, G, float(t),
-            float(memory.t_prev), bool(saturated), z, self._active, self._passive,
-            locked, self._jscale, code, thr, damp, W)
+            M, b, Jy, ay, y, yd, kind, R, Y, self.feedforward, G, t, memory.t_prev,
+            bool(saturated), z, self._active, self._passive, locked, self._jscale, code, thr,
+            damp, self._W)
         if status != OK:
-            raise self._law_error(t, status, mu, W[self._tau_w, :self.r], M)
-        return ControlOutput(self._checked(t, W[self._tau_w, :self.r].copy()),
-                             PIDMemory(z, t), float(mu))
+            raise self._law_error(t, status, mu, self._tau_view, M)
+        return ControlOutput(self._checked(t, self._tau_view.copy()), PIDMemory(z, t),
+                             float(mu))
 
     def _law_error(self, t, status, mu, tau, M):
         return law_error(status, mu, tau, self._tmax, M, threshold=self.policy.threshold,
