@@ -173,8 +173,7 @@ class CouplingController:
             self._terms = arm.terms_evaluator(self.coords)
         self._W = np.zeros((2 * n + 4, n)) if self._terms is not None else None
         self._Y = np.zeros((3, r))
-        self._tau_w = 2 * n + 3
-        self._tau_view = self._W[self._tau_w, :r] if self._W is not None else None
+        self._tau_view = self._W[2 * n + 3, :r] if self._W is not None else None  # W's tau
         self._tparams = None
 
     @property

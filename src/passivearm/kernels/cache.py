@@ -173,13 +173,15 @@ def copy_with_globals(fn, name: str, **overrides):
     return new
 
 
-def called(kernel, name: str, **overrides):
+def called(kernel, name: str, *, error_model: str | None = None, **overrides):
     """A plain ``njit`` copy (named ``name``, so it has its own cache entry) of the
     ``inline="always"`` kernel ``kernel``, with ``overrides`` replacing globals of its source
     (:func:`copy_with_globals`). A kernel that calls the copy compiles a call instead of a
     second copy of its body (numba's IR inlining repeats typing and optimisation for every
     call site; LLVM may still inline the call): the same operations, the same numbers, much
     less to compile. The generic kernels (n at run time) use these; the generated ones
-    keep the IR inlining."""
-    return numba.njit(cache=True, _nrt=False)(copy_with_globals(kernel.py_func, name,
-                                                                **overrides))
+    keep the IR inlining (and ``error_model="numpy"``, which their called copies keep:
+    kernels.straight)."""
+    flags = {} if error_model is None else {"error_model": error_model}
+    return numba.njit(cache=True, _nrt=False, **flags)(copy_with_globals(kernel.py_func, name,
+                                                                         **overrides))

@@ -40,7 +40,7 @@ from numba import njit, prange
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ConfigError
 from passivearm.kernels import rollout as _ro
-from passivearm.kernels.cache import copy_with_globals
+from passivearm.kernels.cache import called, copy_with_globals
 from passivearm.kernels.generated import planar as _gen
 from passivearm.kernels.planar import JOINT, LINK, TIP_X, TIP_Y
 
@@ -86,12 +86,11 @@ _PIECES = {}
 
 
 def _called_piece(name: str):
-    """The generated ``inline="always"`` kernel ``name`` as a called function (compiled once;
-    kernels.cache.called with numba's error model of the generated module)."""
+    """The generated ``inline="always"`` kernel ``name`` as a called function, compiled once
+    (kernels.cache.called, with the generated module's error model)."""
     k = _PIECES.get(name)
     if k is None:
-        k = _PIECES[name] = njit(cache=True, _nrt=False, error_model="numpy")(
-            copy_with_globals(getattr(_gen, name).py_func, f"{name}_called"))
+        k = _PIECES[name] = called(getattr(_gen, name), f"{name}_called", error_model="numpy")
     return k
 
 

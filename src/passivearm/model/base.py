@@ -292,13 +292,13 @@ class Arm(ABC):
     def check_state(self, q, qd=None) -> tuple[np.ndarray, np.ndarray]:
         """q, qd as float arrays of shape (n,) (qd default zero); :class:`InputError` for a
         wrong type or shape, :class:`NonFiniteError` for NaN/inf."""
-        from passivearm._checks import real_array
+        from passivearm._checks import F64, real_array
 
-        if (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.n,)
-                and (qd is None or (type(qd) is np.ndarray and qd.dtype == np.float64
+        if (type(q) is np.ndarray and q.dtype is F64 and q.shape == (self.n,)
+                and (qd is None or (type(qd) is np.ndarray and qd.dtype is F64
                                     and qd.shape == q.shape))):
-            # the common case: float arrays of the right shape; a NaN or inf in any entry
-            # makes the sum non-finite (a finite sum proves every entry finite)
+            # the common case: native float64 arrays of the right shape; a finite sum proves
+            # every entry finite
             qd = np.zeros(self.n) if qd is None else qd
             if math.isfinite(sum(q.tolist()) + sum(qd.tolist())):
                 return q, qd
