@@ -1,6 +1,8 @@
 """The generated kernels are the symbolic model's: regenerating gives the committed module,
 and the generated joint grid equals the readable measure."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -43,6 +45,44 @@ def test_split_of_the_symbolic_model_is_exact():
             np.testing.assert_allclose(Mu, Mfull[iu], rtol=1e-13, atol=1e-13)
             np.testing.assert_allclose(bm + bg, bf, rtol=1e-13, atol=1e-12)
             assert Mf.size == n * n
+
+
+def test_trig_shift_is_sin_and_cos_of_the_sum():
+    """kernels.planar.trig_shift (the RK4 stages' sines, kernels/generated): sin and cos of
+    x + d from those of x, to within a few ulp of libm's on both sides of the series'
+    bound, and exactly (s, c) at d = 0."""
+    from passivearm.kernels.planar import SHIFT_SERIES, trig_shift
+
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for scale in (1e-9, 1e-4, 1e-2, SHIFT_SERIES, 0.5, 4.0):
+        for _ in range(400):
+            x, d = rng.uniform(-7.0, 7.0), rng.uniform(-scale, scale)
+            s, c = trig_shift(math.sin(x), math.cos(x), d)
+            worst = max(worst, abs(s - math.sin(x + d)), abs(c - math.cos(x + d)))
+    assert worst < 1e-15
+    for x in rng.uniform(-7.0, 7.0, 50):
+        assert trig_shift(math.sin(x), math.cos(x), 0.0) == (math.sin(x), math.cos(x))
+    # the series' bound is where both branches agree
+    for d in (SHIFT_SERIES, -SHIFT_SERIES):
+        s, c = trig_shift(0.0, 1.0, d)
+        assert abs(s - math.sin(d)) <= 2e-17 and abs(c - math.cos(d)) <= 2.3e-16
+
+
+def test_generated_pieces_read_only_the_sines_of_the_angles():
+    """_mbsc/_gravsc take the sines and cosines of q in place of q (_scalar_function's
+    trig): the same algorithm with sin(q_k) read from S_k, and a refusal where q is used
+    otherwise."""
+    from passivearm.model.symbolic.generate import _trig_inputs
+
+    body = ["w0 = q[1]", "w1 = math.sin(w0)", "w0 = math.cos(w0)", "w2 = w1 * w0",
+            "w0 = qd[0]", "w2 = w2 * w0"]
+    assert _trig_inputs(body, "q") == ["w1 = S1", "w0 = C1", "w2 = w1 * w0", "w0 = qd[0]",
+                                       "w2 = w2 * w0"]
+    with pytest.raises(ValueError, match="other than through sin and cos"):
+        _trig_inputs(["w0 = q[0]", "w1 = w0 * w0"], "q")
+    with pytest.raises(ValueError, match="other than through sin and cos"):
+        _trig_inputs(["w0 = q[0]", "M[0] = w0"], "q")
 
 
 def _grid_cases():
@@ -154,9 +194,18 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
         for _ in range(50):
             x = tuple(rng.uniform(-3.0, 3.0, 2 * n))
             assert full(pk.plan.P, pk.plan.g, *x) == plain(pk.plan.P, pk.plan.g, *x)
+        full_sc, plain_sc = getattr(gen, f"_dynsc_n{n}"), getattr(gen, f"_dynsc_plain_n{n}")
+        for _ in range(50):
+            q, v = rng.uniform(-3.0, 3.0, n), rng.uniform(-3.0, 3.0, n)
+            sc = (*map(math.sin, q), *map(math.cos, q))
+            assert (full_sc(pk.plan.P, pk.plan.g, *sc, *v)
+                    == plain_sc(pk.plan.P, pk.plan.g, *sc, *v)
+                    == full(pk.plan.P, pk.plan.g, *q, *v))
         kern = straight.fast_rollout_kernel_for(n, 1, True).py_func
         assert kern.__globals__[f"_dyn_n{n}"] is plain
-        assert kern.__globals__[f"_rk4s_n{n}"].py_func.__globals__[f"_dyn_n{n}"] is plain
+        rk4 = kern.__globals__[f"_rk4s_n{n}"].py_func.__globals__
+        assert rk4[f"_dynsc_n{n}"] is plain_sc
+        assert rk4[f"_rk4s_more_n{n}"].py_func.__globals__[f"_dynsc_n{n}"] is plain_sc
     heavy = PlanarArm([1.0, 0.7], [0.3, 0.25], passive=[1], gravity=(0.0, -9.81),
                       viscous=[0.5, 0.2], coulomb=[0.3, 0.1], coulomb_velocity=[0.01, 0.0])
     pk = ro._pack(CouplingController(heavy, ["y"], reference=Step([0.05])))
@@ -169,6 +218,9 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
         M, bias = heavy.mass_and_bias(q, qd)
         np.testing.assert_allclose([[M00, M01], [M01, M11]], M, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose([b0, b1], bias, rtol=1e-12, atol=1e-12)
+        # the RK4 stages' form: from the sines and cosines, gravity included
+        assert gen._dynsc_n2(pk.plan.P, pk.plan.g, *map(math.sin, q), *map(math.cos, q), *qd) == (
+            M00, M01, M11, b0, b1)
 
 
 @pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])

@@ -49,6 +49,32 @@ def planar_trig(q, s, c):
     planar_trig_n(q.shape[0], q, s, c)
 
 
+#: |d| up to which :func:`trig_shift` takes sin d, cos d from their series (beyond: libm)
+SHIFT_SERIES = 0.0625
+# sin d = d + d^3 sum_k S_k d^(2k), cos d = 1 + d^2 sum_k C_k d^(2k) (Taylor, to d^9 and
+# d^10: the next terms, d^11/11! and d^12/12!, are below 3e-20 of sin d, cos d at |d| = 1/16)
+_S3, _S5, _S7, _S9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
+_C2, _C4, _C6, _C8, _C10 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def trig_shift(s, c, d):
+    """(sin(x + d), cos(x + d)) = (s cos d + c sin d, c cos d - s sin d) from s, c = sin x,
+    cos x (angle addition; d rad). For |d| <= SHIFT_SERIES, sin d and cos d are their Taylor
+    series (Horner, multiplications only: one rounding per term, within 2 ulp of libm),
+    otherwise libm's. The RK4 stages' sines (kernels/generated): a stage's angle is the step's
+    plus a small d, and the series costs less than libm's sin and cos on the period's
+    critical path. d = 0 gives (s, c) exactly."""
+    if abs(d) <= SHIFT_SERIES:
+        d2 = d * d
+        sd = d + d * d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * _S9)))
+        cd = 1.0 + d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * _C10))))
+    else:
+        sd = math.sin(d)
+        cd = math.cos(d)
+    return s * cd + c * sd, c * cd - s * sd
+
+
 @njit(cache=True, _nrt=False, inline="always")
 def planar_trig_n(n, q, s, c):
     """:func:`planar_trig` for the first n joints (n a compile-time constant in specialised

@@ -22,6 +22,7 @@ from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_la
                                     torque_bound_n)
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
+from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
@@ -44,7 +45,7 @@ TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound (do
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _mb_n2(P, q0, q1, qd0, qd1):
+def _mbsc_n2(P, S0, S1, C0, C1, qd0, qd1):
     w0 = P[0, 0]
     w1 = P[0, 2]
     w1 = w1 * w1
@@ -53,12 +54,11 @@ def _mb_n2(P, q0, q1, qd0, qd1):
     w0 = w0 + w1
     w1 = P[1, 0]
     w2 = P[1, 2]
-    w3 = q1
-    w4 = math.sin(w3)
+    w4 = S1
     w4 = w2 * w4
     w5 = w4 * w4
     w6 = P[0, 1]
-    w3 = math.cos(w3)
+    w3 = C1
     w2 = w2 * w3
     w6 = w6 + w2
     w3 = w6 * w6
@@ -117,15 +117,14 @@ def _mb_n2(P, q0, q1, qd0, qd1):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _grav_n2(P, g, q0, q1):
+def _gravsc_n2(P, g, S0, S1, C0, C1):
     w0 = P[0, 0]
     w1 = P[0, 2]
-    w2 = q0
-    w3 = math.sin(w2)
+    w3 = S0
     w4 = w1 * w3
     w5 = g[0]
     w4 = w4 * w5
-    w2 = math.cos(w2)
+    w2 = C0
     w1 = w1 * w2
     w6 = g[1]
     w1 = w1 * w6
@@ -135,10 +134,9 @@ def _grav_n2(P, g, q0, q1):
     w1 = P[0, 1]
     w7 = w1 * w3
     w8 = P[1, 2]
-    w9 = q1
-    w10 = math.cos(w9)
+    w10 = C1
     w11 = w10 * w3
-    w9 = math.sin(w9)
+    w9 = S1
     w12 = w9 * w2
     w11 = w11 + w12
     w11 = w8 * w11
@@ -300,10 +298,23 @@ def _det_n2(A0, A1, A2, A3):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _dyn_n2(P, g, q0, q1, qd0, qd1):
-    M00, M01, M11, b0, b1 = _mb_n2(P, q0, q1, qd0, qd1)
+def _mb_n2(P, q0, q1, qd0, qd1):
+    """_mbsc_n2 at the joint angles q (q0 unused: M, b at q0 = 0)."""
+    return _mbsc_n2(P, 0.0, math.sin(q1), 1.0, math.cos(q1), qd0, qd1)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _grav_n2(P, g, q0, q1):
+    """_gravsc_n2 at the joint angles q."""
+    return _gravsc_n2(P, g, math.sin(q0), math.sin(q1), math.cos(q0), math.cos(q1))
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dynsc_n2(P, g, S0, S1, C0, C1, qd0, qd1):
+    """M (upper triangle) and b of the full model; S_k, C_k = sin, cos q_k."""
+    M00, M01, M11, b0, b1 = _mbsc_n2(P, S0, S1, C0, C1, qd0, qd1)
     if g[0] != 0.0 or g[1] != 0.0:
-        g0, g1, = _grav_n2(P, g, q0, q1)
+        g0, g1, = _gravsc_n2(P, g, S0, S1, C0, C1)
         b0 += g0
         b1 += g1
     if P[0, 6] != 0.0:
@@ -311,6 +322,18 @@ def _dyn_n2(P, g, q0, q1, qd0, qd1):
     if P[1, 6] != 0.0:
         b1 += coulomb_friction_scalar(qd1, P[1, 6], P[1, 7])
     return (M00, M01, M11, b0, b1,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dynsc_plain_n2(P, g, S0, S1, C0, C1, qd0, qd1):
+    """_dynsc_n2 without gravity and Coulomb friction: M, b alone."""
+    return _mbsc_n2(P, S0, S1, C0, C1, qd0, qd1)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dyn_n2(P, g, q0, q1, qd0, qd1):
+    """_dynsc_n2 at the joint angles q."""
+    return _dynsc_n2(P, g, math.sin(q0), math.sin(q1), math.cos(q0), math.cos(q1), qd0, qd1)
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -340,28 +363,38 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
     stage's). Returns (q, qd) at the end."""
     hh = 0.5 * h
     h6 = h / 6.0
+    S0 = math.sin(x0)
+    C0 = math.cos(x0)
+    S1 = math.sin(x1)
+    C1 = math.cos(x1)
     k1v0, k1v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    qt0 = x0 + hh * v0
+    d0 = hh * v0
     vt0 = v0 + hh * k1v0
-    qt1 = x1 + hh * v1
+    d1 = hh * v1
     vt1 = v1 + hh * k1v1
-    M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+    s0, c0 = trig_shift(S0, C0, d0)
+    s1, c1 = trig_shift(S1, C1, d1)
+    M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
     k2v0, k2v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     k2q0 = vt0
-    qt0 = x0 + hh * vt0
+    d0 = hh * vt0
     vt0 = v0 + hh * k2v0
     k2q1 = vt1
-    qt1 = x1 + hh * vt1
+    d1 = hh * vt1
     vt1 = v1 + hh * k2v1
-    M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+    s0, c0 = trig_shift(S0, C0, d0)
+    s1, c1 = trig_shift(S1, C1, d1)
+    M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
     k3v0, k3v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     k3q0 = vt0
-    qt0 = x0 + h * vt0
+    d0 = h * vt0
     vt0 = v0 + h * k3v0
     k3q1 = vt1
-    qt1 = x1 + h * vt1
+    d1 = h * vt1
     vt1 = v1 + h * k3v1
-    M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+    s0, c0 = trig_shift(S0, C0, d0)
+    s1, c1 = trig_shift(S1, C1, d1)
+    M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
     k4v0, k4v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
     v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
@@ -389,37 +422,43 @@ def _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub):
     k3q0 = 0.0
     k3q1 = 0.0
     for step in range(nsub):
-        qt0 = x0
-        qt1 = x1
+        S0 = math.sin(x0)
+        C0 = math.cos(x0)
+        S1 = math.sin(x1)
+        C1 = math.cos(x1)
+        d0 = 0.0
+        d1 = 0.0
         vt0 = v0
         vt1 = v1
         for s in range(4):
-            M00, M01, M11, b0, b1, = _dyn_n2(P, g, qt0, qt1, vt0, vt1)
+            s0, c0 = trig_shift(S0, C0, d0)
+            s1, c1 = trig_shift(S1, C1, d1)
+            M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
             kv0, kv1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
             if s == 0:
                 k1v0 = kv0
-                qt0 = x0 + hh * v0
+                d0 = hh * v0
                 vt0 = v0 + hh * kv0
                 k1v1 = kv1
-                qt1 = x1 + hh * v1
+                d1 = hh * v1
                 vt1 = v1 + hh * kv1
             elif s == 1:
                 k2v0 = kv0
                 k2q0 = vt0
-                qt0 = x0 + hh * vt0
+                d0 = hh * vt0
                 vt0 = v0 + hh * kv0
                 k2v1 = kv1
                 k2q1 = vt1
-                qt1 = x1 + hh * vt1
+                d1 = hh * vt1
                 vt1 = v1 + hh * kv1
             elif s == 2:
                 k3v0 = kv0
                 k3q0 = vt0
-                qt0 = x0 + h * vt0
+                d0 = h * vt0
                 vt0 = v0 + h * kv0
                 k3v1 = kv1
                 k3q1 = vt1
-                qt1 = x1 + h * vt1
+                d1 = h * vt1
                 vt1 = v1 + h * kv1
             else:
                 x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
@@ -1638,7 +1677,7 @@ def grid_rows_n2r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
+def _mbsc_n3(P, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2):
     w0 = P[0, 0]
     w1 = P[0, 2]
     w1 = w1 * w1
@@ -1647,12 +1686,11 @@ def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
     w0 = w0 + w1
     w1 = P[1, 0]
     w2 = P[1, 2]
-    w3 = q1
-    w4 = math.sin(w3)
+    w4 = S1
     w5 = w2 * w4
     w6 = w5 * w5
     w7 = P[0, 1]
-    w3 = math.cos(w3)
+    w3 = C1
     w2 = w2 * w3
     w8 = w7 + w2
     w9 = w8 * w8
@@ -1665,10 +1703,9 @@ def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
     w11 = P[1, 1]
     w12 = w11 * w4
     w13 = P[2, 2]
-    w14 = q2
-    w15 = math.cos(w14)
+    w15 = C2
     w16 = w15 * w4
-    w14 = math.sin(w14)
+    w14 = S2
     w17 = w14 * w3
     w16 = w16 + w17
     w16 = w13 * w16
@@ -1826,15 +1863,14 @@ def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _grav_n3(P, g, q0, q1, q2):
+def _gravsc_n3(P, g, S0, S1, S2, C0, C1, C2):
     w0 = P[0, 0]
     w1 = P[0, 2]
-    w2 = q0
-    w3 = math.sin(w2)
+    w3 = S0
     w4 = w1 * w3
     w5 = g[0]
     w4 = w4 * w5
-    w2 = math.cos(w2)
+    w2 = C0
     w1 = w1 * w2
     w6 = g[1]
     w1 = w1 * w6
@@ -1844,10 +1880,9 @@ def _grav_n3(P, g, q0, q1, q2):
     w1 = P[0, 1]
     w7 = w1 * w3
     w8 = P[1, 2]
-    w9 = q1
-    w10 = math.cos(w9)
+    w10 = C1
     w11 = w10 * w3
-    w9 = math.sin(w9)
+    w9 = S1
     w12 = w9 * w2
     w11 = w11 + w12
     w12 = w8 * w11
@@ -1868,10 +1903,9 @@ def _grav_n3(P, g, q0, q1, q2):
     w15 = w14 * w11
     w7 = w7 + w15
     w15 = P[2, 2]
-    w16 = q2
-    w17 = math.cos(w16)
+    w17 = C2
     w18 = w17 * w11
-    w16 = math.sin(w16)
+    w16 = S2
     w19 = w16 * w13
     w18 = w18 + w19
     w18 = w15 * w18
@@ -2231,10 +2265,23 @@ def _det_n3(A0, A1, A2, A3, A4, A5, A6, A7, A8):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
-    M00, M01, M02, M11, M12, M22, b0, b1, b2 = _mb_n3(P, q0, q1, q2, qd0, qd1, qd2)
+def _mb_n3(P, q0, q1, q2, qd0, qd1, qd2):
+    """_mbsc_n3 at the joint angles q (q0 unused: M, b at q0 = 0)."""
+    return _mbsc_n3(P, 0.0, math.sin(q1), math.sin(q2), 1.0, math.cos(q1), math.cos(q2), qd0, qd1, qd2)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _grav_n3(P, g, q0, q1, q2):
+    """_gravsc_n3 at the joint angles q."""
+    return _gravsc_n3(P, g, math.sin(q0), math.sin(q1), math.sin(q2), math.cos(q0), math.cos(q1), math.cos(q2))
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dynsc_n3(P, g, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2):
+    """M (upper triangle) and b of the full model; S_k, C_k = sin, cos q_k."""
+    M00, M01, M02, M11, M12, M22, b0, b1, b2 = _mbsc_n3(P, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2)
     if g[0] != 0.0 or g[1] != 0.0:
-        g0, g1, g2, = _grav_n3(P, g, q0, q1, q2)
+        g0, g1, g2, = _gravsc_n3(P, g, S0, S1, S2, C0, C1, C2)
         b0 += g0
         b1 += g1
         b2 += g2
@@ -2245,6 +2292,18 @@ def _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
     if P[2, 6] != 0.0:
         b2 += coulomb_friction_scalar(qd2, P[2, 6], P[2, 7])
     return (M00, M01, M02, M11, M12, M22, b0, b1, b2,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dynsc_plain_n3(P, g, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2):
+    """_dynsc_n3 without gravity and Coulomb friction: M, b alone."""
+    return _mbsc_n3(P, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dyn_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
+    """_dynsc_n3 at the joint angles q."""
+    return _dynsc_n3(P, g, math.sin(q0), math.sin(q1), math.sin(q2), math.cos(q0), math.cos(q1), math.cos(q2), qd0, qd1, qd2)
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -2280,36 +2339,51 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     stage's). Returns (q, qd) at the end."""
     hh = 0.5 * h
     h6 = h / 6.0
+    S0 = math.sin(x0)
+    C0 = math.cos(x0)
+    S1 = math.sin(x1)
+    C1 = math.cos(x1)
+    S2 = math.sin(x2)
+    C2 = math.cos(x2)
     k1v0, k1v1, k1v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    qt0 = x0 + hh * v0
+    d0 = hh * v0
     vt0 = v0 + hh * k1v0
-    qt1 = x1 + hh * v1
+    d1 = hh * v1
     vt1 = v1 + hh * k1v1
-    qt2 = x2 + hh * v2
+    d2 = hh * v2
     vt2 = v2 + hh * k1v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+    s0, c0 = trig_shift(S0, C0, d0)
+    s1, c1 = trig_shift(S1, C1, d1)
+    s2, c2 = trig_shift(S2, C2, d2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
     k2v0, k2v1, k2v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
     k2q0 = vt0
-    qt0 = x0 + hh * vt0
+    d0 = hh * vt0
     vt0 = v0 + hh * k2v0
     k2q1 = vt1
-    qt1 = x1 + hh * vt1
+    d1 = hh * vt1
     vt1 = v1 + hh * k2v1
     k2q2 = vt2
-    qt2 = x2 + hh * vt2
+    d2 = hh * vt2
     vt2 = v2 + hh * k2v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+    s0, c0 = trig_shift(S0, C0, d0)
+    s1, c1 = trig_shift(S1, C1, d1)
+    s2, c2 = trig_shift(S2, C2, d2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
     k3v0, k3v1, k3v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
     k3q0 = vt0
-    qt0 = x0 + h * vt0
+    d0 = h * vt0
     vt0 = v0 + h * k3v0
     k3q1 = vt1
-    qt1 = x1 + h * vt1
+    d1 = h * vt1
     vt1 = v1 + h * k3v1
     k3q2 = vt2
-    qt2 = x2 + h * vt2
+    d2 = h * vt2
     vt2 = v2 + h * k3v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+    s0, c0 = trig_shift(S0, C0, d0)
+    s1, c1 = trig_shift(S1, C1, d1)
+    s2, c2 = trig_shift(S2, C2, d2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
     k4v0, k4v1, k4v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
     x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
     v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
@@ -2344,50 +2418,59 @@ def _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub)
     k3q1 = 0.0
     k3q2 = 0.0
     for step in range(nsub):
-        qt0 = x0
-        qt1 = x1
-        qt2 = x2
+        S0 = math.sin(x0)
+        C0 = math.cos(x0)
+        S1 = math.sin(x1)
+        C1 = math.cos(x1)
+        S2 = math.sin(x2)
+        C2 = math.cos(x2)
+        d0 = 0.0
+        d1 = 0.0
+        d2 = 0.0
         vt0 = v0
         vt1 = v1
         vt2 = v2
         for s in range(4):
-            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dyn_n3(P, g, qt0, qt1, qt2, vt0, vt1, vt2)
+            s0, c0 = trig_shift(S0, C0, d0)
+            s1, c1 = trig_shift(S1, C1, d1)
+            s2, c2 = trig_shift(S2, C2, d2)
+            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
             kv0, kv1, kv2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
             if s == 0:
                 k1v0 = kv0
-                qt0 = x0 + hh * v0
+                d0 = hh * v0
                 vt0 = v0 + hh * kv0
                 k1v1 = kv1
-                qt1 = x1 + hh * v1
+                d1 = hh * v1
                 vt1 = v1 + hh * kv1
                 k1v2 = kv2
-                qt2 = x2 + hh * v2
+                d2 = hh * v2
                 vt2 = v2 + hh * kv2
             elif s == 1:
                 k2v0 = kv0
                 k2q0 = vt0
-                qt0 = x0 + hh * vt0
+                d0 = hh * vt0
                 vt0 = v0 + hh * kv0
                 k2v1 = kv1
                 k2q1 = vt1
-                qt1 = x1 + hh * vt1
+                d1 = hh * vt1
                 vt1 = v1 + hh * kv1
                 k2v2 = kv2
                 k2q2 = vt2
-                qt2 = x2 + hh * vt2
+                d2 = hh * vt2
                 vt2 = v2 + hh * kv2
             elif s == 2:
                 k3v0 = kv0
                 k3q0 = vt0
-                qt0 = x0 + h * vt0
+                d0 = h * vt0
                 vt0 = v0 + h * kv0
                 k3v1 = kv1
                 k3q1 = vt1
-                qt1 = x1 + h * vt1
+                d1 = h * vt1
                 vt1 = v1 + h * kv1
                 k3v2 = kv2
                 k3q2 = vt2
-                qt2 = x2 + h * vt2
+                d2 = h * vt2
                 vt2 = v2 + h * kv2
             else:
                 x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)

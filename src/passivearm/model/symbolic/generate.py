@@ -53,11 +53,46 @@ TARGET = Path(__file__).resolve().parents[2] / "kernels" / "generated" / "planar
 COMMAND = "python -m passivearm.model.symbolic.generate"
 
 
-def _scalar_function(fn: ca.Function, name: str, args: list[tuple[str, str]]) -> str:
+_TRIG_IN = re.compile(r"^(w\d+) = (\w+)\[(\d+)\]$")
+_TRIG_OP = re.compile(r"^(w\d+) = math\.(sin|cos)\((w\d+)\)$")
+_WORK = re.compile(r"\bw\d+\b")
+
+
+def _trig_inputs(body: list[str], trig: str) -> list[str]:
+    """``body`` (lines of :func:`emit._lines`) with every sin/cos of an entry of the input
+    ``trig`` read from the arguments S<k>/C<k> (:func:`_scalar_function`); ValueError if
+    the entry is used otherwise."""
+    held: dict[str, int] = {}  # work variable -> entry k of ``trig`` it holds
+    out = []
+    for ln in body:
+        m = _TRIG_IN.match(ln)
+        if m and m.group(2) == trig:
+            held[m.group(1)] = int(m.group(3))
+            continue
+        m = _TRIG_OP.match(ln)
+        if m and m.group(3) in held:
+            k = held[m.group(3)]
+            held.pop(m.group(1), None)
+            out.append(f"{m.group(1)} = {'S' if m.group(2) == 'sin' else 'C'}{k}")
+            continue
+        lhs, _, rhs = ln.partition(" = ")
+        if any(w in held for w in _WORK.findall(rhs)):
+            raise ValueError(f"{trig} is used other than through sin and cos: {ln}")
+        held.pop(lhs, None)
+        out.append(ln)
+    return out
+
+
+def _scalar_function(fn: ca.Function, name: str, args: list[tuple[str, str]],
+                     trig: str | None = None) -> str:
     """numba source of ``fn`` returning a flat tuple of its outputs (each row-major).
 
     args: per input of fn (name, mode): mode "matrix" reads ``name[row, col]``, "scalars"
-    takes one argument ``<name><k>`` per entry (k row-major)."""
+    takes one argument ``<name><k>`` per entry (k row-major). ``trig``: the name of a
+    "scalars" input (a column) that the expressions use only through sin and cos; the
+    function takes ``S<k>``, ``C<k>`` (its entries' sines and cosines) in its place, and
+    each ``sin(x_k)`` of the algorithm reads ``S<k>`` instead (the same operations
+    otherwise: ``_mb_n<n>`` is ``_mbsc_n<n>`` on the sines and cosines of q)."""
     body, _ = _lines(fn, "python")
     shapes = {fn.name_in(i): (fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())}
     modes = dict(args)
@@ -65,8 +100,12 @@ def _scalar_function(fn: ca.Function, name: str, args: list[tuple[str, str]]) ->
     for nm, mode in args:
         if mode == "matrix":
             sig.append(nm)
+        elif nm == trig:
+            k = shapes[nm][0] * shapes[nm][1]
+            sig += [f"S{i}" for i in range(k)] + [f"C{i}" for i in range(k)]
         else:
             sig += [f"{nm}{i}" for i in range(shapes[nm][0] * shapes[nm][1])]
+    body = _trig_inputs(body, trig) if trig else body
     out_shape = [(fn.name_out(i), fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
     outs = {}
     lines = []
@@ -173,6 +212,7 @@ from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_la
                                     torque_bound_n)
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
+from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
@@ -212,17 +252,43 @@ def _dynamics_template(n: int) -> str:
     vs = ", ".join(f"qd{i}" for i in range(n))
     Ms = [f"M{i}{j}" for i in range(n) for j in range(i, n)]
     bs = [f"b{i}" for i in range(n)]
+    R = range(n)
+    sc = ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R])
+    sins = ", ".join([f"math.sin(q{i})" for i in R] + [f"math.cos(q{i})" for i in R])
+    # _mbsc_n<n>, _gravsc_n<n> on the sines and cosines of q (the generated pieces read them
+    # as arguments, so that the RK4 stages may give them from the step's own: _rk4_template)
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-         f"def _dyn_n{n}(P, g, {qs}, {vs}):",
-         f"    {', '.join(Ms + bs)} = _mb_n{n}(P, {qs}, {vs})",
-         "    if g[0] != 0.0 or g[1] != 0.0:",
-         f"        {', '.join(f'g{i}' for i in range(n))}, = _grav_n{n}(P, g, {qs})"]
-    for i in range(n):
+         f"def _mb_n{n}(P, {qs}, {vs}):",
+         f"    \"\"\"_mbsc_n{n} at the joint angles q (q0 unused: M, b at q0 = 0).\"\"\"",
+         f"    return _mbsc_n{n}(P, 0.0, "
+         + ", ".join([f"math.sin(q{i})" for i in range(1, n)] + ["1.0"]
+                     + [f"math.cos(q{i})" for i in range(1, n)]) + f", {vs})",
+         "", "",
+         "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+         f"def _grav_n{n}(P, g, {qs}):",
+         f"    \"\"\"_gravsc_n{n} at the joint angles q.\"\"\"",
+         f"    return _gravsc_n{n}(P, g, {sins})",
+         "", ""]
+    L += ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+          f"def _dynsc_n{n}(P, g, {sc}, {vs}):",
+          "    \"\"\"M (upper triangle) and b of the full model; S_k, C_k = sin, cos q_k.\"\"\"",
+          f"    {', '.join(Ms + bs)} = _mbsc_n{n}(P, {sc}, {vs})",
+          "    if g[0] != 0.0 or g[1] != 0.0:",
+          f"        {', '.join(f'g{i}' for i in R)}, = _gravsc_n{n}(P, g, {sc})"]
+    for i in R:
         L.append(f"        b{i} += g{i}")
-    for i in range(n):
+    for i in R:
         L += [f"    if P[{i}, 6] != 0.0:",
               f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
     L.append(f"    return ({', '.join(Ms + bs)},)")
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+          f"def _dynsc_plain_n{n}(P, g, {sc}, {vs}):",
+          f"    \"\"\"_dynsc_n{n} without gravity and Coulomb friction: M, b alone.\"\"\"",
+          f"    return _mbsc_n{n}(P, {sc}, {vs})"]
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+          f"def _dyn_n{n}(P, g, {qs}, {vs}):",
+          f"    \"\"\"_dynsc_n{n} at the joint angles q.\"\"\"",
+          f"    return _dynsc_n{n}(P, g, {sins}, {vs})"]
     # the same on an arm without gravity and Coulomb friction (kernels/straight.py swaps it in)
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _dyn_plain_n{n}(P, g, {qs}, {vs}):",
@@ -256,7 +322,15 @@ def _dynamics_template(n: int) -> str:
 def _rk4_template(n: int) -> str:
     """_rk4s_n<n>: nsub RK4 steps of the state as scalars (kernels.dynamics.planar_rk4_first's
     stages in the same order), on the generated dynamics; rk4_first_n<n>: the same with
-    planar_rk4_first's interface (arrays in, q and qd updated in place)."""
+    planar_rk4_first's interface (arrays in, q and qd updated in place).
+
+    A stage at q + d (d = h/2 v, h/2 vt or h vt of the step's RK4) takes the sines and cosines
+    of q + d from those of the step's q by the angle-addition formulas
+    (:func:`passivearm.kernels.planar.trig_shift`: the small-angle series of d, exact to
+    rounding), so a step takes one sine and cosine per joint, not four: the stages' sines
+    were on the period's critical path (the paper arm's rollout: 1.23 times as fast, measured
+    in one process against the stages' own sines). M and b depend on the angles only
+    through them."""
     R = range(n)
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
     bs = [f"b{i}" for i in R]
@@ -265,10 +339,13 @@ def _rk4_template(n: int) -> str:
     ls = ", ".join(f"l{i}" for i in R)
     xs = ", ".join(f"x{i}" for i in R)
     vs = ", ".join(f"v{i}" for i in R)
+    scs = ", ".join([f"s{i}" for i in R] + [f"c{i}" for i in R])
+    trig = [ln for i in R for ln in (f"S{i} = math.sin(x{i})", f"C{i} = math.cos(x{i})")]
+    shift = [f"s{i}, c{i} = trig_shift(S{i}, C{i}, d{i})" for i in R]
 
-    def stage(kv, qv, vv):
-        return [f"{MB}, = _dyn_n{n}(P, g, {', '.join(qv)}, {', '.join(vv)})",
-                f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
+    def stage(kv, vv):
+        return shift + [f"{MB}, = _dynsc_n{n}(P, g, {scs}, {', '.join(vv)})",
+                        f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
 
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
          f"def _rk4s_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub, {MB}):",
@@ -277,16 +354,16 @@ def _rk4_template(n: int) -> str:
          "    stage's). Returns (q, qd) at the end.\"\"\""]
     body = ["hh = 0.5 * h",
             "h6 = h / 6.0"]
-    st = [f"{', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
+    st = trig + [f"{', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
     for i in R:
-        st += [f"qt{i} = x{i} + hh * v{i}", f"vt{i} = v{i} + hh * k1v{i}"]
-    st += stage([f"k2v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
+        st += [f"d{i} = hh * v{i}", f"vt{i} = v{i} + hh * k1v{i}"]
+    st += stage([f"k2v{i}" for i in R], [f"vt{i}" for i in R])
     for i in R:
-        st += [f"k2q{i} = vt{i}", f"qt{i} = x{i} + hh * vt{i}", f"vt{i} = v{i} + hh * k2v{i}"]
-    st += stage([f"k3v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
+        st += [f"k2q{i} = vt{i}", f"d{i} = hh * vt{i}", f"vt{i} = v{i} + hh * k2v{i}"]
+    st += stage([f"k3v{i}" for i in R], [f"vt{i}" for i in R])
     for i in R:
-        st += [f"k3q{i} = vt{i}", f"qt{i} = x{i} + h * vt{i}", f"vt{i} = v{i} + h * k3v{i}"]
-    st += stage([f"k4v{i}" for i in R], [f"qt{i}" for i in R], [f"vt{i}" for i in R])
+        st += [f"k3q{i} = vt{i}", f"d{i} = h * vt{i}", f"vt{i} = v{i} + h * k3v{i}"]
+    st += stage([f"k4v{i}" for i in R], [f"vt{i}" for i in R])
     for i in R:
         st += [f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
                f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + k4v{i})"]
@@ -299,20 +376,20 @@ def _rk4_template(n: int) -> str:
     body.append(f"    {xs}, {vs}, = _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub - 1)")
     body.append(f"return ({xs}, {vs},)")
     L += _ind(body)
-    # the same stages in a loop over the four of them: one copy of M, b
-    stg = [f"{MB}, = _dyn_n{n}(P, g, {', '.join(f'qt{i}' for i in R)}, "
-           f"{', '.join(f'vt{i}' for i in R)})",
-           f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
-           "if s == 0:"]
-    stg += _ind([ln for i in R for ln in (f"k1v{i} = kv{i}", f"qt{i} = x{i} + hh * v{i}",
+    # the same stages in a loop over the four of them: one copy of M, b (the first stage's
+    # shift is by d = 0: the step's own sines, exactly)
+    stg = shift + [f"{MB}, = _dynsc_n{n}(P, g, {scs}, {', '.join(f'vt{i}' for i in R)})",
+                   f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
+                   "if s == 0:"]
+    stg += _ind([ln for i in R for ln in (f"k1v{i} = kv{i}", f"d{i} = hh * v{i}",
                                           f"vt{i} = v{i} + hh * kv{i}")])
     stg.append("elif s == 1:")
     stg += _ind([ln for i in R for ln in (f"k2v{i} = kv{i}", f"k2q{i} = vt{i}",
-                                          f"qt{i} = x{i} + hh * vt{i}",
+                                          f"d{i} = hh * vt{i}",
                                           f"vt{i} = v{i} + hh * kv{i}")])
     stg.append("elif s == 2:")
     stg += _ind([ln for i in R for ln in (f"k3v{i} = kv{i}", f"k3q{i} = vt{i}",
-                                          f"qt{i} = x{i} + h * vt{i}",
+                                          f"d{i} = h * vt{i}",
                                           f"vt{i} = v{i} + h * kv{i}")])
     stg.append("else:")
     stg += _ind([ln for i in R for ln in (
@@ -321,7 +398,7 @@ def _rk4_template(n: int) -> str:
     more = ["hh = 0.5 * h", "h6 = h / 6.0"]
     more += [f"{v}{i} = 0.0" for v in ("k1v", "k2v", "k3v", "k2q", "k3q") for i in R]
     more.append("for step in range(nsub):")
-    more += _ind([f"qt{i} = x{i}" for i in R] + [f"vt{i} = v{i}" for i in R]
+    more += _ind(trig + [f"d{i} = 0.0" for i in R] + [f"vt{i} = v{i}" for i in R]
                  + ["for s in range(4):"] + _ind(stg))
     more.append(f"return ({xs}, {vs},)")
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\")",
@@ -774,10 +851,12 @@ def generate() -> str:
     for n in GENERATED_N:
         fns = _symbolic_pieces(n)
         parts.append(f"# -- n = {n}: generated from the symbolic model " + "-" * 40 + "\n")
-        parts.append(_scalar_function(fns["mb"], f"_mb_n{n}",
-                                      [("P", "matrix"), ("q", "scalars"), ("qd", "scalars")]))
-        parts.append(_scalar_function(fns["grav"], f"_grav_n{n}",
-                                      [("P", "matrix"), ("g", "matrix"), ("q", "scalars")]))
+        parts.append(_scalar_function(fns["mb"], f"_mbsc_n{n}",
+                                      [("P", "matrix"), ("q", "scalars"), ("qd", "scalars")],
+                                      trig="q"))
+        parts.append(_scalar_function(fns["grav"], f"_gravsc_n{n}",
+                                      [("P", "matrix"), ("g", "matrix"), ("q", "scalars")],
+                                      trig="q"))
         parts.append(_scalar_function(fns["tip"], f"_tip_n{n}",
                                       [("P", "matrix"), ("q", "scalars"), ("qd", "scalars")]))
         parts.append(_scalar_function(fns["solve"], f"_solve_n{n}",
