@@ -260,6 +260,39 @@ def test_example_loop_runs_and_tracks_the_step(tmp_path):
     assert abs(float(lines[-1].split("y =")[1].split()[0]) - 0.05) < 1e-4
 
 
+def test_example_loop_starts_where_the_controller_is_regular():
+    """The shipped example loop's simulated arm starts at a regular posture (|mu| >=
+    start_need: 10 x the threshold, at most 0.1), also on the 6-joint arms whose zero
+    posture is singular for the tool's position (the loop stopped at t = 0 there), and a
+    given q0 is written as it is."""
+    import json
+
+    from passivearm.codegen.export import (
+        _default_q0,
+        _start_measure,
+        export_files,
+        start_need,
+    )
+
+    for case in ("urdf6", "mjcf3", "paper-raise", "planar3-tanh-ramp"):
+        ctrl = CASES[case]()
+        q = _default_q0(ctrl)
+        assert _start_measure(ctrl, q) >= start_need(ctrl), case
+        lim = getattr(ctrl.arm, "joint_limits", None)
+        if lim is not None:
+            assert np.all(q >= np.asarray(lim)[:, 0]) and np.all(q <= np.asarray(lim)[:, 1])
+    ctrl = CASES["urdf6"]()
+    zero = np.zeros(ctrl.arm.n)
+    zero[ctrl.arm.actuation.passive] = 0.5
+    # the old default, singular here
+    assert _start_measure(ctrl, zero) < start_need(ctrl)
+    paper_q = _default_q0(CASES["paper-raise"]())
+    np.testing.assert_allclose(paper_q, pa.paper_arm().inverse_kinematics(0.4, 0.0))
+    files = export_files(CASES["paper-raise"](), precision="double", q0=[0.1, 1.2])
+    assert json.loads(files["manifest.json"])["q0"] == [0.1, 1.2]
+    assert "sim_q[N] = {0.1, 1.2}" in files["example_loop.c"]
+
+
 @needs_cc
 def test_closed_loop_through_cffi_equals_python():
     ctrl = paper("damped")

@@ -79,7 +79,15 @@ def _handler(args) -> int:
     from passivearm.codegen.export import export_c
 
     ctrl = controller_from_args(args)
-    out = export_c(ctrl, args.out, prefix=args.prefix, precision=args.precision)
+    q0 = None
+    if args.q0 is not None:
+        from passivearm.errors import ConfigError
+
+        q0 = _floats(args.q0, "q0")
+        if len(q0) != ctrl.arm.n:
+            raise ConfigError(f"--q0 needs {ctrl.arm.n} joint positions (joints "
+                              f"{list(ctrl.arm.joint_names)}), got {len(q0)}")
+    out = export_c(ctrl, args.out, prefix=args.prefix, precision=args.precision, q0=q0)
     print(f"wrote {out}/: {args.prefix}.h/.c"
           + (f", {args.prefix}_f32.h/.c" if args.precision != "double" else "")
           + ", example_loop.c, README.md, manifest.json")
@@ -116,4 +124,6 @@ def register(subparsers) -> None:
     p.add_argument("--precision", default="both", choices=("both", "double", "float"),
                    help="which controllers to write")
     p.add_argument("--prefix", default="pa", help="C symbol prefix (default pa: pa_step)")
+    p.add_argument("--q0", metavar="Q", help="start posture of example_loop.c's simulated arm, "
+                   "rad or m, comma-separated (default: a regular posture the exporter finds)")
     p.set_defaults(func=_handler)

@@ -274,20 +274,69 @@ def _version():
     return __version__
 
 
-def _default_q0(controller):
-    """A start state for the example loop: the reference's initial value reached by the
-    model's joints where that is simple (a planar arm at a regular posture), else zeros."""
+#: the example loop starts where |mu| is at least this many times the policy's threshold
+#: (at most START_CAP: mu lies in [-1, 1])
+START_MARGIN = 10.0
+START_CAP = 0.1
+#: random postures tried for it (seeded: the same start on every export)
+START_TRIES = 256
+
+
+def _start_measure(controller, q) -> float:
+    """|mu| of ``controller`` at rest at q (0 where not finite)."""
+    from passivearm.control.law import singularity_measure
+
     arm = controller.arm
+    zero = np.zeros(arm.n)
+    try:
+        M, _ = arm.mass_and_bias(q, zero)
+        _, Jy, _ = controller.coords.evaluate(q, zero)
+        mu = singularity_measure(M, Jy, passive=arm.actuation.passive,
+                                 row_scale=controller._jscale)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+        return 0.0
+    return abs(mu) if math.isfinite(mu) else 0.0
+
+
+def start_need(controller) -> float:
+    """The |mu| the example loop's start posture needs (:func:`_default_q0`)."""
+    return min(START_MARGIN * controller.policy.threshold, START_CAP)
+
+
+def _default_q0(controller):
+    """A start state for the example loop where the controller is regular (|mu| >=
+    :func:`start_need`), so that the shipped loop runs: a 2-link planar arm's regular
+    posture with the tip at 2/3 of its reach, else the passive joints at 0.5 rad with the
+    others at 0, else the first such of START_TRIES seeded postures inside the joint limits
+    (+-pi/2 where none), else the best of them."""
+    arm = controller.arm
+    need = start_need(controller)
     from passivearm.model.planar import PlanarArm
 
+    cands = []
     if isinstance(arm, PlanarArm) and arm.n == 2:
         try:
-            return arm.inverse_kinematics(0.4 * arm.lengths.sum() / 0.6, 0.0)
-        except Exception:  # noqa: BLE001 - any failure: fall back to zeros
+            cands.append(np.asarray(arm.inverse_kinematics(
+                0.4 * arm.lengths.sum() / 0.6, 0.0), float))
+        except Exception:  # noqa: BLE001 - any failure: the other candidates
             pass
     q = np.zeros(arm.n)
     q[arm.actuation.passive] = 0.5
-    return q
+    cands.append(q)
+    lim = np.array(getattr(arm, "joint_limits", np.tile([-np.inf, np.inf], (arm.n, 1))),
+                   float)
+    lo = np.where(np.isfinite(lim[:, 0]), lim[:, 0], -np.pi / 2)
+    hi = np.where(np.isfinite(lim[:, 1]), lim[:, 1], np.pi / 2)
+    rng = np.random.default_rng(0)
+    best, best_mu = cands[-1], -1.0
+    for k in range(len(cands) + START_TRIES):
+        q = cands[k] if k < len(cands) else rng.uniform(lo, hi)
+        mu = _start_measure(controller, q)
+        if mu >= need:
+            return q
+        if mu > best_mu:
+            best, best_mu = q, mu
+    return best
 
 
 def export_c(target, out_dir, *, prefix: str = "pa", precision: str = "both", q0=None,
