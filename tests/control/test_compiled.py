@@ -186,6 +186,17 @@ def test_results_are_fresh_values_and_errors_are_raised(backend):
         law(np.array([np.nan, 0.1]), qd, np.array([1.0]))
     with pytest.raises(NonFiniteError):
         step(0.003, q1, np.array([0.0, np.inf]))
+    # a finite state whose terms overflow (qd^2 beyond the float range): the readable law's
+    # stop (a torque that is not finite), said as such
+    big = np.array([1e300, 1e300])
+    with pytest.raises(UnboundedTorqueError, match="not finite"):
+        law(q1, big, np.array([1.0]))
+    with pytest.raises(UnboundedTorqueError, match="too large for the model's terms"):
+        ctrl.compute(0.0, q1, big, ctrl.reset())
+    damped = CouplingController(arm, ["y"], reference=Step([0.05]),
+                                policy=SingularityPolicy("damped"))
+    with pytest.raises(NonFiniteError, match="too large for the model's terms"):
+        damped.compiled_law(backend=backend)(q1, big, np.array([1.0]))  # qdd not finite
     with pytest.raises(ConfigError, match="controller.fast"):  # radius: not generated
         CompiledLaw(CouplingController(arm, ["r"], reference=Step([0.4])))
     with pytest.raises(ConfigError):

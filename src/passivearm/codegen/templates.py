@@ -553,9 +553,11 @@ int ${P}_law(const pa_real q[N], const pa_real qd[N], const unsigned char *locke
         return ${PU}_NONFINITE;
     ${P}_terms(q, qd, M, b, y, Jy, ay);
     status = law(M, b, Jy, ay, ydd, locked, tau, qdd, mu);
-    for (i = 0; i < N + R; ++i) {
+    /* never hand out a non-finite value (a stop zeroes tau and qdd below: its status, as
+     * the Python law's, stands) */
+    for (i = 0; status == ${PU}_OK && i < N + R; ++i) {
         pa_real c = i < N ? qdd[i] : tau[i - N];
-        if (!(c - c == 0))  /* never hand out a non-finite value */
+        if (!(c - c == 0))
             bad = 1;
     }
     if (!(*mu - *mu == 0))

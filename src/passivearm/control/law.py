@@ -170,6 +170,11 @@ def law_error(status: int, mu: float, tau, tau_max, M, *, threshold: float,
     if status == TORQUE:
         tau = np.asarray(tau, float).copy()
         bound = torque_bound(M, tau_max)
+        if not np.all(np.isfinite(tau)):  # a regular law on terms that overflowed
+            return UnboundedTorqueError(
+                f"the coupling law's torque is not finite{where} (measure {mu:.3g}): the "
+                "state is too large for the model's terms (b or Jdot_y qd overflow); check the "
+                "state's units, or bound the velocities", mu, tau, bound)
         return UnboundedTorqueError(
             f"the coupling law would demand {np.array2string(tau, precision=3)} N m{where}, "
             f"beyond the bound {np.array2string(bound, precision=3)} N m (measure {mu:.3g}); "

@@ -32,13 +32,15 @@ from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F
                                         _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
                                         _YD, _YDD)
 
-NONFINITE_MESSAGE = "the state is not finite (q or qd holds NaN or inf)"
+NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
+                     "holds NaN or inf, or M, b overflow at it)")
 SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold under policy "
                     "'raise'; switch the controlled coordinate, plan around it, or choose "
                     "policy 'damped'")
-TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound (docs/method.md "
-                  "section 5) under policy 'raise'; plan around the near-singular posture or "
-                  "choose policy 'damped' or 'saturate'")
+TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound or not finite "
+                  "(docs/method.md section 5) under policy 'raise'; plan around the "
+                  "near-singular posture, bound the state (a velocity too large for the "
+                  "model's terms), or choose policy 'damped' or 'saturate'")
 
 
 # -- n = 2: generated from the symbolic model ----------------------------------------
@@ -921,6 +923,8 @@ def step_call_n2r1(F, I, t, q, qd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0],), mu
 
 
@@ -949,6 +953,8 @@ def law_call_n2r1(F, I, q, qd, ydd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(qdd[0]) and math.isfinite(qdd[1]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0],), (qdd[0], qdd[1],), mu
 
 
@@ -1584,6 +1590,8 @@ def step_call_n2r2(F, I, t, q, qd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0], tau[1],), mu
 
 
@@ -1612,6 +1620,8 @@ def law_call_n2r2(F, I, q, qd, ydd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(qdd[0]) and math.isfinite(qdd[1]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0], tau[1],), (qdd[0], qdd[1],), mu
 
 
@@ -3059,6 +3069,8 @@ def step_call_n3r1(F, I, t, q, qd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0],), mu
 
 
@@ -3087,6 +3099,8 @@ def law_call_n3r1(F, I, q, qd, ydd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(qdd[0]) and math.isfinite(qdd[1]) and math.isfinite(qdd[2]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0],), (qdd[0], qdd[1], qdd[2],), mu
 
 
@@ -3896,6 +3910,8 @@ def step_call_n3r2(F, I, t, q, qd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0], tau[1],), mu
 
 
@@ -3924,6 +3940,8 @@ def law_call_n3r2(F, I, q, qd, ydd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(qdd[0]) and math.isfinite(qdd[1]) and math.isfinite(qdd[2]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0], tau[1],), (qdd[0], qdd[1], qdd[2],), mu
 
 
@@ -4913,6 +4931,8 @@ def step_call_n3r3(F, I, t, q, qd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0], tau[1], tau[2],), mu
 
 
@@ -4941,6 +4961,8 @@ def law_call_n3r3(F, I, q, qd, ydd):
         raise UnboundedTorqueError(TORQUE_MESSAGE)
     if status != OK:
         raise DynamicSingularityError(SINGULAR_MESSAGE)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2]) and math.isfinite(qdd[0]) and math.isfinite(qdd[1]) and math.isfinite(qdd[2]) and math.isfinite(mu)):
+        raise NonFiniteError(NONFINITE_MESSAGE)
     return (tau[0], tau[1], tau[2],), (qdd[0], qdd[1], qdd[2],), mu
 
 

@@ -222,13 +222,15 @@ from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F
                                         _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
                                         _YD, _YDD)
 
-NONFINITE_MESSAGE = "the state is not finite (q or qd holds NaN or inf)"
+NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
+                     "holds NaN or inf, or M, b overflow at it)")
 SINGULAR_MESSAGE = ("dynamic singularity: the measure is below the threshold under policy "
                     "'raise'; switch the controlled coordinate, plan around it, or choose "
                     "policy 'damped'")
-TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound (docs/method.md "
-                  "section 5) under policy 'raise'; plan around the near-singular posture or "
-                  "choose policy 'damped' or 'saturate'")
+TORQUE_MESSAGE = ("the coupling law demands a torque beyond the stated bound or not finite "
+                  "(docs/method.md section 5) under policy 'raise'; plan around the "
+                  "near-singular posture, bound the state (a velocity too large for the "
+                  "model's terms), or choose policy 'damped' or 'saturate'")
 
 '''
 
@@ -756,6 +758,11 @@ def _call_template(n: int, r: int) -> str:
         "    raise UnboundedTorqueError(TORQUE_MESSAGE)",
         "if status != OK:",
         "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
+        # never hand out a non-finite value (terms that overflow at a finite state; the C
+        # backend's extension makes the same test)
+        "if not (" + " and ".join(f"math.isfinite(tau[{k}])" for k in range(r))
+        + " and math.isfinite(mu)):",
+        "    raise NonFiniteError(NONFINITE_MESSAGE)",
         f"return ({tau}), mu"]
     L += _ind(B)
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\")",
@@ -772,6 +779,10 @@ def _call_template(n: int, r: int) -> str:
         "    raise UnboundedTorqueError(TORQUE_MESSAGE)",
         "if status != OK:",
         "    raise DynamicSingularityError(SINGULAR_MESSAGE)",
+        "if not (" + " and ".join([f"math.isfinite(tau[{k}])" for k in range(r)]
+                                  + [f"math.isfinite(qdd[{i}])" for i in range(n)])
+        + " and math.isfinite(mu)):",
+        "    raise NonFiniteError(NONFINITE_MESSAGE)",
         f"return ({tau}), ({qdd}), mu"]
     L += _ind(B)
     return "\n".join(L) + "\n"
