@@ -194,18 +194,21 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
         for _ in range(50):
             x = tuple(rng.uniform(-3.0, 3.0, 2 * n))
             assert full(pk.plan.P, pk.plan.g, *x) == plain(pk.plan.P, pk.plan.g, *x)
-        full_sc, plain_sc = getattr(gen, f"_dynsc_n{n}"), getattr(gen, f"_dynsc_plain_n{n}")
+        # the RK4 stages' form, at q + d from the sines and cosines of q (d = 0: exactly)
+        full_sh, plain_sh = getattr(gen, f"_dynsh_n{n}"), getattr(gen, f"_dynsh_plain_n{n}")
         for _ in range(50):
             q, v = rng.uniform(-3.0, 3.0, n), rng.uniform(-3.0, 3.0, n)
             sc = (*map(math.sin, q), *map(math.cos, q))
-            assert (full_sc(pk.plan.P, pk.plan.g, *sc, *v)
-                    == plain_sc(pk.plan.P, pk.plan.g, *sc, *v)
+            d = tuple(rng.uniform(-0.05, 0.05, n))
+            assert (full_sh(pk.plan.P, pk.plan.g, *sc, *d, *v)
+                    == plain_sh(pk.plan.P, pk.plan.g, *sc, *d, *v))
+            assert (full_sh(pk.plan.P, pk.plan.g, *sc, *(0.0,) * n, *v)
                     == full(pk.plan.P, pk.plan.g, *q, *v))
         kern = straight.fast_rollout_kernel_for(n, 1, True).py_func
         assert kern.__globals__[f"_dyn_n{n}"] is plain
         rk4 = kern.__globals__[f"_rk4s_n{n}"].py_func.__globals__
-        assert rk4[f"_dynsc_n{n}"] is plain_sc
-        assert rk4[f"_rk4s_more_n{n}"].py_func.__globals__[f"_dynsc_n{n}"] is plain_sc
+        assert rk4[f"_dynsh_n{n}"] is plain_sh
+        assert rk4[f"_rk4s_more_n{n}"].py_func.__globals__[f"_dynsh_n{n}"] is plain_sh
     heavy = PlanarArm([1.0, 0.7], [0.3, 0.25], passive=[1], gravity=(0.0, -9.81),
                       viscous=[0.5, 0.2], coulomb=[0.3, 0.1], coulomb_velocity=[0.01, 0.0])
     pk = ro._pack(CouplingController(heavy, ["y"], reference=Step([0.05])))
@@ -218,9 +221,15 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
         M, bias = heavy.mass_and_bias(q, qd)
         np.testing.assert_allclose([[M00, M01], [M01, M11]], M, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose([b0, b1], bias, rtol=1e-12, atol=1e-12)
-        # the RK4 stages' form: from the sines and cosines, gravity included
-        assert gen._dynsc_n2(pk.plan.P, pk.plan.g, *map(math.sin, q), *map(math.cos, q), *qd) == (
+        # the RK4 stages' form: from the sines and cosines, gravity included, and at q + d
+        sc = (*map(math.sin, q), *map(math.cos, q))
+        assert gen._dynsh_n2(pk.plan.P, pk.plan.g, *sc, 0.0, 0.0, *qd) == (
             M00, M01, M11, b0, b1)
+        d = rng.uniform(-0.05, 0.05, 2)
+        M, bias = heavy.mass_and_bias(q + d, qd)
+        M00, M01, M11, b0, b1 = gen._dynsh_n2(pk.plan.P, pk.plan.g, *sc, *d, *qd)
+        np.testing.assert_allclose([[M00, M01], [M01, M11]], M, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose([b0, b1], bias, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])

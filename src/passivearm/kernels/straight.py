@@ -22,7 +22,7 @@ readable law kernel. The numbers equal the readable path's to rounding
     use_generated(n, kinds, flag)   the choice of the fast paths (flag None: where covered)
 
 ``plain`` (:func:`plain_dynamics`): copies of the generated kernels whose ``_dyn_n<n>`` is
-``_dyn_plain_n<n>`` and whose ``_dynsc_n<n>`` (the RK4 stages') is ``_dynsc_plain_n<n>``
+``_dyn_plain_n<n>`` and whose ``_dynsh_n<n>`` (the RK4 stages') is ``_dynsh_plain_n<n>``
 (M and b alone). On an arm without gravity and Coulomb friction these
 give the same numbers (the terms they skip add nothing there) for less: the test of gravity
 and friction is made once per run instead of in every RK4 stage.
@@ -124,7 +124,7 @@ def _generated(name: str, n: int, plain: bool, inline: bool = True):
     k = _PLAIN.get(name)
     if k is None:
         over = {f"_dyn_n{n}": getattr(_gen, f"_dyn_plain_n{n}"),
-                f"_dynsc_n{n}": getattr(_gen, f"_dynsc_plain_n{n}")}
+                f"_dynsh_n{n}": getattr(_gen, f"_dynsh_plain_n{n}")}
         if f"_rk4s_n{n}" in fn.py_func.__code__.co_names:
             over[f"_rk4s_n{n}"] = _generated(f"_rk4s_n{n}", n, True)
         if f"_rk4s_more_n{n}" in fn.py_func.__code__.co_names:  # called, not inlined

@@ -327,9 +327,27 @@ def _dynsc_n2(P, g, S0, S1, C0, C1, qd0, qd1):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _dynsc_plain_n2(P, g, S0, S1, C0, C1, qd0, qd1):
-    """_dynsc_n2 without gravity and Coulomb friction: M, b alone."""
-    return _mbsc_n2(P, S0, S1, C0, C1, qd0, qd1)
+def _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, qd0, qd1):
+    """_dynsc_n2 at q + d from S_k, C_k = sin, cos q_k (planar.trig_shift)."""
+    s1, c1 = trig_shift(S1, C1, d1)
+    M00, M01, M11, b0, b1 = _mbsc_n2(P, 0.0, s1, 1.0, c1, qd0, qd1)
+    if g[0] != 0.0 or g[1] != 0.0:
+        s0, c0 = trig_shift(S0, C0, d0)
+        g0, g1, = _gravsc_n2(P, g, s0, s1, c0, c1)
+        b0 += g0
+        b1 += g1
+    if P[0, 6] != 0.0:
+        b0 += coulomb_friction_scalar(qd0, P[0, 6], P[0, 7])
+    if P[1, 6] != 0.0:
+        b1 += coulomb_friction_scalar(qd1, P[1, 6], P[1, 7])
+    return (M00, M01, M11, b0, b1,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dynsh_plain_n2(P, g, S0, S1, C0, C1, d0, d1, qd0, qd1):
+    """_dynsh_n2 without gravity and Coulomb friction: M, b alone."""
+    s1, c1 = trig_shift(S1, C1, d1)
+    return _mbsc_n2(P, 0.0, s1, 1.0, c1, qd0, qd1)
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -374,9 +392,7 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
     vt0 = v0 + hh * k1v0
     d1 = hh * v1
     vt1 = v1 + hh * k1v1
-    s0, c0 = trig_shift(S0, C0, d0)
-    s1, c1 = trig_shift(S1, C1, d1)
-    M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
+    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
     k2v0, k2v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     k2q0 = vt0
     d0 = hh * vt0
@@ -384,9 +400,7 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
     k2q1 = vt1
     d1 = hh * vt1
     vt1 = v1 + hh * k2v1
-    s0, c0 = trig_shift(S0, C0, d0)
-    s1, c1 = trig_shift(S1, C1, d1)
-    M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
+    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
     k3v0, k3v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     k3q0 = vt0
     d0 = h * vt0
@@ -394,9 +408,7 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
     k3q1 = vt1
     d1 = h * vt1
     vt1 = v1 + h * k3v1
-    s0, c0 = trig_shift(S0, C0, d0)
-    s1, c1 = trig_shift(S1, C1, d1)
-    M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
+    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
     k4v0, k4v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
     v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
@@ -433,9 +445,7 @@ def _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub):
         vt0 = v0
         vt1 = v1
         for s in range(4):
-            s0, c0 = trig_shift(S0, C0, d0)
-            s1, c1 = trig_shift(S1, C1, d1)
-            M00, M01, M11, b0, b1, = _dynsc_n2(P, g, s0, s1, c0, c1, vt0, vt1)
+            M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
             kv0, kv1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
             if s == 0:
                 k1v0 = kv0
@@ -2305,9 +2315,32 @@ def _dynsc_n3(P, g, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def _dynsc_plain_n3(P, g, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2):
-    """_dynsc_n3 without gravity and Coulomb friction: M, b alone."""
-    return _mbsc_n3(P, S0, S1, S2, C0, C1, C2, qd0, qd1, qd2)
+def _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, qd0, qd1, qd2):
+    """_dynsc_n3 at q + d from S_k, C_k = sin, cos q_k (planar.trig_shift)."""
+    s1, c1 = trig_shift(S1, C1, d1)
+    s2, c2 = trig_shift(S2, C2, d2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2 = _mbsc_n3(P, 0.0, s1, s2, 1.0, c1, c2, qd0, qd1, qd2)
+    if g[0] != 0.0 or g[1] != 0.0:
+        s0, c0 = trig_shift(S0, C0, d0)
+        g0, g1, g2, = _gravsc_n3(P, g, s0, s1, s2, c0, c1, c2)
+        b0 += g0
+        b1 += g1
+        b2 += g2
+    if P[0, 6] != 0.0:
+        b0 += coulomb_friction_scalar(qd0, P[0, 6], P[0, 7])
+    if P[1, 6] != 0.0:
+        b1 += coulomb_friction_scalar(qd1, P[1, 6], P[1, 7])
+    if P[2, 6] != 0.0:
+        b2 += coulomb_friction_scalar(qd2, P[2, 6], P[2, 7])
+    return (M00, M01, M02, M11, M12, M22, b0, b1, b2,)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def _dynsh_plain_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, qd0, qd1, qd2):
+    """_dynsh_n3 without gravity and Coulomb friction: M, b alone."""
+    s1, c1 = trig_shift(S1, C1, d1)
+    s2, c2 = trig_shift(S2, C2, d2)
+    return _mbsc_n3(P, 0.0, s1, s2, 1.0, c1, c2, qd0, qd1, qd2)
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
@@ -2362,10 +2395,7 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     vt1 = v1 + hh * k1v1
     d2 = hh * v2
     vt2 = v2 + hh * k1v2
-    s0, c0 = trig_shift(S0, C0, d0)
-    s1, c1 = trig_shift(S1, C1, d1)
-    s2, c2 = trig_shift(S2, C2, d2)
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
     k2v0, k2v1, k2v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
     k2q0 = vt0
     d0 = hh * vt0
@@ -2376,10 +2406,7 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     k2q2 = vt2
     d2 = hh * vt2
     vt2 = v2 + hh * k2v2
-    s0, c0 = trig_shift(S0, C0, d0)
-    s1, c1 = trig_shift(S1, C1, d1)
-    s2, c2 = trig_shift(S2, C2, d2)
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
     k3v0, k3v1, k3v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
     k3q0 = vt0
     d0 = h * vt0
@@ -2390,10 +2417,7 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     k3q2 = vt2
     d2 = h * vt2
     vt2 = v2 + h * k3v2
-    s0, c0 = trig_shift(S0, C0, d0)
-    s1, c1 = trig_shift(S1, C1, d1)
-    s2, c2 = trig_shift(S2, C2, d2)
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
+    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
     k4v0, k4v1, k4v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
     x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
     v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
@@ -2441,10 +2465,7 @@ def _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub)
         vt1 = v1
         vt2 = v2
         for s in range(4):
-            s0, c0 = trig_shift(S0, C0, d0)
-            s1, c1 = trig_shift(S1, C1, d1)
-            s2, c2 = trig_shift(S2, C2, d2)
-            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsc_n3(P, g, s0, s1, s2, c0, c1, c2, vt0, vt1, vt2)
+            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
             kv0, kv1, kv2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
             if s == 0:
                 k1v0 = kv0

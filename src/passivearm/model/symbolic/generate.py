@@ -283,10 +283,32 @@ def _dynamics_template(n: int) -> str:
         L += [f"    if P[{i}, 6] != 0.0:",
               f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
     L.append(f"    return ({', '.join(Ms + bs)},)")
+    # the RK4 stages' (_rk4_template): at q + d from S, C = sin, cos q; the base angle's
+    # shift only where gravity needs it, so that an arm's plain copy types no dead shift
+    ds = ", ".join(f"d{i}" for i in R)
+    rel = [f"s{i}, c{i} = trig_shift(S{i}, C{i}, d{i})" for i in range(1, n)]
+    scr = ", ".join(["0.0"] + [f"s{i}" for i in range(1, n)] + ["1.0"]
+                    + [f"c{i}" for i in range(1, n)])
+    sca = ", ".join([f"s{i}" for i in R] + [f"c{i}" for i in R])
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-          f"def _dynsc_plain_n{n}(P, g, {sc}, {vs}):",
-          f"    \"\"\"_dynsc_n{n} without gravity and Coulomb friction: M, b alone.\"\"\"",
-          f"    return _mbsc_n{n}(P, {sc}, {vs})"]
+          f"def _dynsh_n{n}(P, g, {sc}, {ds}, {vs}):",
+          f"    \"\"\"_dynsc_n{n} at q + d from S_k, C_k = sin, cos q_k (planar.trig_shift).\"\"\""]
+    L += _ind(rel)
+    L += [f"    {', '.join(Ms + bs)} = _mbsc_n{n}(P, {scr}, {vs})",
+          "    if g[0] != 0.0 or g[1] != 0.0:",
+          "        s0, c0 = trig_shift(S0, C0, d0)",
+          f"        {', '.join(f'g{i}' for i in R)}, = _gravsc_n{n}(P, g, {sca})"]
+    for i in R:
+        L.append(f"        b{i} += g{i}")
+    for i in R:
+        L += [f"    if P[{i}, 6] != 0.0:",
+              f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
+    L.append(f"    return ({', '.join(Ms + bs)},)")
+    L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
+          f"def _dynsh_plain_n{n}(P, g, {sc}, {ds}, {vs}):",
+          f"    \"\"\"_dynsh_n{n} without gravity and Coulomb friction: M, b alone.\"\"\""]
+    L += _ind(rel)
+    L += [f"    return _mbsc_n{n}(P, {scr}, {vs})"]
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _dyn_n{n}(P, g, {qs}, {vs}):",
           f"    \"\"\"_dynsc_n{n} at the joint angles q.\"\"\"",
@@ -341,13 +363,13 @@ def _rk4_template(n: int) -> str:
     ls = ", ".join(f"l{i}" for i in R)
     xs = ", ".join(f"x{i}" for i in R)
     vs = ", ".join(f"v{i}" for i in R)
-    scs = ", ".join([f"s{i}" for i in R] + [f"c{i}" for i in R])
+    SC = ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R])
+    ds = ", ".join(f"d{i}" for i in R)
     trig = [ln for i in R for ln in (f"S{i} = math.sin(x{i})", f"C{i} = math.cos(x{i})")]
-    shift = [f"s{i}, c{i} = trig_shift(S{i}, C{i}, d{i})" for i in R]
 
     def stage(kv, vv):
-        return shift + [f"{MB}, = _dynsc_n{n}(P, g, {scs}, {', '.join(vv)})",
-                        f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
+        return [f"{MB}, = _dynsh_n{n}(P, g, {SC}, {ds}, {', '.join(vv)})",
+                f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
 
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
          f"def _rk4s_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub, {MB}):",
@@ -380,9 +402,9 @@ def _rk4_template(n: int) -> str:
     L += _ind(body)
     # the same stages in a loop over the four of them: one copy of M, b (the first stage's
     # shift is by d = 0: the step's own sines, exactly)
-    stg = shift + [f"{MB}, = _dynsc_n{n}(P, g, {scs}, {', '.join(f'vt{i}' for i in R)})",
-                   f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
-                   "if s == 0:"]
+    stg = [f"{MB}, = _dynsh_n{n}(P, g, {SC}, {ds}, {', '.join(f'vt{i}' for i in R)})",
+           f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
+           "if s == 0:"]
     stg += _ind([ln for i in R for ln in (f"k1v{i} = kv{i}", f"d{i} = hh * v{i}",
                                           f"vt{i} = v{i} + hh * kv{i}")])
     stg.append("elif s == 1:")
