@@ -48,7 +48,7 @@ from passivearm.control.law import (
 )
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, ConfigError, InputError, NonFiniteError
-from passivearm.kernels.control import pid_law_kernel
+from passivearm.kernels.control import terms_law_kernel, terms_law_size
 from passivearm.model.base import CoordinateSet
 
 
@@ -171,10 +171,14 @@ class CouplingController:
         self._terms = None
         if self._plan is None and hasattr(arm, "terms_evaluator"):
             self._terms = arm.terms_evaluator(self.coords)
-        self._W = np.zeros((2 * n + 4, n)) if self._terms is not None else None
-        self._Y = np.zeros((3, r))
-        self._tau_view = self._W[2 * n + 3, :r] if self._W is not None else None  # W's tau
-        self._tparams = None
+        self._fused = None  # (key, K, KI) of kernels.control.terms_law_kernel
+        if self._terms is not None:  # its scratch W and the views compute reads
+            k = len(self.coords.names)
+            self._WT = np.zeros(terms_law_size(n, k, r))
+            self._M_view = self._WT[:n * n].reshape(n, n)
+            w = n * n + n + 3 * k + k * n  # M, b, y, J_y, Jdot_y qd, yd
+            self._Y = self._WT[w:w + 3 * r].reshape(3, r)
+            self._tau_view = self._WT[w + 3 * r + (2 * n + 3) * n:][:r]  # the law's tau row
 
     @property
     def r(self) -> int:
@@ -291,40 +295,46 @@ class CouplingController:
         return pk
 
     def _terms_params(self):
-        """What :func:`pid_law_kernel` takes besides the state: (G (5, r): kp, kv, ki, zlim,
-        tau_max; policy code, threshold, damping; reference kind, R), rebuilt when the
-        gains, policy or reference object is replaced. Step, Ramp and ConstantVelocity are
-        packed (a snapshot of their arrays); other references are called each step."""
-        tp = self._tparams
-        if (tp is None or tp[0] is not self.gains or tp[1] is not self.policy
-                or tp[2] is not self.reference):
+        """(K, KI) of :func:`~passivearm.kernels.control.terms_law_kernel`: the terms' plan
+        (jp, rows, S), the packed reference R, G (5, r): kp, kv, ki, zlim, tau_max, the row
+        scales, the policy; rebuilt when the gains, policy or reference object is replaced
+        or feedforward changes. Step, Ramp and ConstantVelocity are packed (a snapshot of
+        their arrays); other references are called each step."""
+        fp = self._fused
+        if (fp is None or fp[0] is not self.gains or fp[1] is not self.policy
+                or fp[2] is not self.reference or fp[3] != bool(self.feedforward)):
             pk = self._packed_params()
-            G = np.ascontiguousarray(np.vstack([pk[2], pk[3], pk[4], pk[5],
-                                                np.broadcast_to(self._tmax, (self.r,))]))
+            G = np.vstack([pk[2], pk[3], pk[4], pk[5], np.broadcast_to(self._tmax, (self.r,))])
             kind, R = pack_reference(self.reference, self.r)
-            tp = self._tparams = (self.gains, self.policy, self.reference, G, pk[6], pk[7],
-                                  pk[8], kind, np.ascontiguousarray(R, dtype=float))
-        return tp
+            R = np.asarray(R, dtype=float).ravel()
+            jp, rows, S = self._terms.constants()
+            n, k, r = self.arm.n, rows.shape[0], self.r
+            K = np.concatenate([np.ravel(jp), np.ravel(S), R, G.ravel(), self._jscale,
+                                [pk[7], pk[8]]]).astype(float)
+            KI = np.concatenate([[n, k, r, kind, int(bool(self.feedforward)), pk[6], R.size],
+                                 np.ravel(rows), self._active, self._passive]).astype(np.int64)
+            fp = self._fused = (self.gains, self.policy, self.reference,
+                                bool(self.feedforward), kind, K, KI)
+        return fp
 
     def _compute_terms(self, t, q, qd, memory, locked, saturated):
-        """compute() for arms with a terms evaluator: M, b, y, J_y, Jdot_y qd in one engine
-        pass (``arm.terms_evaluator``), then reference, eq (9) and the law in one compiled
-        call (:func:`pid_law_kernel`); the numbers of the generic path."""
+        """compute() for arms with a terms evaluator (``arm.terms_evaluator``): the engine's
+        pass (``terms.engine``), then M, b, y, J_y, Jdot_y qd, reference, eq (9) and the law
+        in one compiled call (:func:`~passivearm.kernels.control.terms_law_kernel`); the
+        numbers of the generic path."""
         try:
-            M, b, y, Jy, ay, yd = self._terms(q, qd)
+            Mraw, nle, pos, jac, acc = self._terms.engine(q, qd)
         except NonFiniteError:
             self._raise_nonfinite(t, q, qd)
-        _, _, _, G, code, thr, damp, kind, R = self._terms_params()
-        Y = self._Y
+        _, _, _, _, kind, K, KI = self._terms_params()
         if kind == REF_EXTERNAL:
+            Y = self._Y
             Y[0], Y[1], Y[2] = check_reference_output(self.reference(t), self.r, t)
         z = memory.integral.copy()  # check_call: a float64 (r,) array, t and t_prev floats
-        mu, status = pid_law_kernel(
-            M, b, Jy, ay, y, yd, kind, R, Y, self.feedforward, G, t, memory.t_prev,
-            bool(saturated), z, self._active, self._passive, locked, self._jscale, code, thr,
-            damp, self._W)
+        mu, status = terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, self._WT, t,
+                                      memory.t_prev, bool(saturated), z, locked)
         if status != OK:
-            raise self._law_error(t, status, mu, self._tau_view, M)
+            raise self._law_error(t, status, mu, self._tau_view, self._M_view)
         return ControlOutput(self._checked(t, self._tau_view.copy()), PIDMemory(z, t),
                              float(mu))
 

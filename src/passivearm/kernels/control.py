@@ -6,6 +6,7 @@ the formula kernels only, never a second copy of a formula:
     ydd* (eq 9)     pid_kernel               (kernels.pid)
     tau, qdd, mu    coupling_law_kernel      (kernels.law)
     y_d(t)          reference_kernel         (kernels.reference)
+    model-file arms model_terms_kernel      (kernels.frames; terms_law_kernel)
 
 All scratch lives in one workspace (kernels.scratch); the kernels are compiled without the
 numba runtime (no allocation, no reference counting).
@@ -19,6 +20,7 @@ from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import called
+from passivearm.kernels.frames import model_terms_kernel
 from passivearm.kernels.law import (
     NONFINITE,
     coupling_law_call,
@@ -176,3 +178,75 @@ def pid_law_kernel(M, b, Jy, ay, y, yd, ref_kind, R, Y, feedforward, G, t, t_pre
                                threshold,
                                damping, G[4], W[2 * n + 3, :r], W[2 * n + 2], W[0:n],
                                W[n:2 * n], W[2 * n])
+
+
+#: the head of terms_law_kernel's integer pack KI: n, k, r, reference kind, feedforward,
+#: policy code, len(R)
+TK_HEAD = 7
+
+
+def terms_law_size(n: int, k: int, r: int) -> int:
+    """Floats of terms_law_kernel's scratch W for n joints, k coordinates, r motors."""
+    return n * n + n + 3 * k + k * n + 3 * r + (2 * n + 4) * n
+
+
+@njit(cache=True, _nrt=False)
+def terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, W, t, t_prev, saturated, z,
+                     locked):
+    """One control step of a model-file arm (URDF, MJCF) from its engine's raw arrays:
+    :func:`~passivearm.kernels.frames.model_terms_kernel` (M, b, y, J_y, Jdot_y qd, yd),
+    then :func:`pid_law_kernel` (reference, eq 9, the stacked law), in one call from Python
+    (its 12 arrays instead of the two kernels' 31: numba's dispatch costs about 0.1 us an
+    array). No formula of its own; the packs (kernels' arguments, flattened):
+
+    K (float): jp (4, n) | S (k, n + 1) | R (len R) | G (5, r) | jscale (r) | threshold,
+    damping.  KI (int): n, k, r, reference kind, feedforward, policy code, len R (TK_HEAD)
+    | rows (k, 3) | active (r) | passive (n - r).  W (float, :func:`terms_law_size`): M
+    (n, n) | b (n) | y (k) | J_y (k, n) | Jdot_y qd (k) | yd (k) | Y (3, r) | the law's
+    scratch (2 n + 4, n), whose row 2 n + 3 holds tau (first r entries) on return.
+    Mraw, nle, pos, jac, acc as model_terms_kernel takes them; z (r,) updated in place.
+    Returns (mu, status) of the law.
+    """
+    n = KI[0]
+    k = KI[1]
+    r = KI[2]
+    nr = KI[6]
+    o = 0
+    jp = K[o:o + 4 * n].reshape((4, n))
+    o += 4 * n
+    S = K[o:o + k * (n + 1)].reshape((k, n + 1))
+    o += k * (n + 1)
+    R = K[o:o + nr]
+    o += nr
+    G = K[o:o + 5 * r].reshape((5, r))
+    o += 5 * r
+    jscale = K[o:o + r]
+    o += r
+    threshold = K[o]
+    damping = K[o + 1]
+    i = TK_HEAD
+    rows = KI[i:i + 3 * k].reshape((k, 3))
+    i += 3 * k
+    active = KI[i:i + r]
+    i += r
+    passive = KI[i:i + n - r]
+    w = 0
+    M = W[w:w + n * n].reshape((n, n))
+    w += n * n
+    b = W[w:w + n]
+    w += n
+    y = W[w:w + k]
+    w += k
+    Jy = W[w:w + k * n].reshape((k, n))
+    w += k * n
+    ay = W[w:w + k]
+    w += k
+    yd = W[w:w + k]
+    w += k
+    Y = W[w:w + 3 * r].reshape((3, r))
+    w += 3 * r
+    WL = W[w:w + (2 * n + 4) * n].reshape((2 * n + 4, n))
+    model_terms_kernel(Mraw, nle, jp, rows, S, q, qd, pos, jac, acc, M, b, y, Jy, ay, yd)
+    return pid_law_kernel(M, b, Jy, ay, y, yd, KI[3], R, Y, KI[4] != 0, G, t, t_prev,
+                          saturated, z, active, passive, locked, jscale, KI[5], threshold,
+                          damping, WL)

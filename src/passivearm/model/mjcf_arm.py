@@ -237,7 +237,9 @@ class MjcfTerms:
     b = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v) (armature and damping are in MuJoCo's
     M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
     :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one
-    object per thread). Raises :class:`NonFiniteError` on a non-finite state.
+    object per thread). ``engine(q, qd)`` is MuJoCo's part alone (the controller's
+    one-call step takes the rest: :func:`~passivearm.kernels.control.terms_law_kernel`).
+    Raises :class:`NonFiniteError` on a non-finite state.
     """
 
     def __init__(self, arm: MjcfArm, coords: FrameCoordinates):
@@ -274,7 +276,22 @@ class MjcfTerms:
         # would not preserve
         return (type(self), self._args)
 
+    def constants(self):
+        """(jp (4, n), rows (k, 3), S (k, n + 1)): what
+        :func:`~passivearm.kernels.frames.model_terms_kernel` takes besides the engine's
+        arrays and the state."""
+        return self._jp, self._rows, self._S
+
     def __call__(self, q, qd):
+        Mraw, nle, pos, jac, acc = self.engine(q, qd)
+        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, jac, acc,
+                           *self._out)
+        return self._out
+
+    def engine(self, q, qd):
+        """MuJoCo's pass at (q, qd): (Mraw, nle, pos, jac, acc) as
+        :func:`~passivearm.kernels.frames.model_terms_kernel` takes them (views overwritten
+        by the next call); :class:`NonFiniteError` on a non-finite state."""
         m, d = self.model, self.data
         if not pin_configuration(q, qd, self._unbounded, self._idx_q, self._qpos):
             raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
@@ -293,6 +310,4 @@ class MjcfTerms:
                 pos[:] = d.xpos[idx]
             mujoco.mj_jacDot(m, d, jdp, jdr, point, body)
             np.dot(jdp, qd, out=acc)
-        model_terms_kernel(self._M, self._nle, self._jp, self._rows, self._S, q, qd, self._pos,
-                           self._jac, self._acc, *self._out)
-        return self._out
+        return self._M, self._nle, self._pos, self._jac, self._acc

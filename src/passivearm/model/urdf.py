@@ -467,6 +467,8 @@ class UrdfTerms:
     :func:`~passivearm.kernels.frames.model_terms_kernel`. The numbers are those of
     :meth:`UrdfArm.mass_and_bias` and :meth:`FrameCoordinates.evaluate`. The outputs are views
     overwritten by the next call; it owns its own Pinocchio data (one object per thread).
+    ``engine(q, qd)`` is Pinocchio's part alone (the controller's one-call step takes the
+    rest: :func:`~passivearm.kernels.control.terms_law_kernel`).
     Raises :class:`NonFiniteError` on a non-finite state.
     """
 
@@ -508,7 +510,22 @@ class UrdfTerms:
         # would not preserve
         return (type(self), self._args)
 
+    def constants(self):
+        """(jp (4, n), rows (k, 3), S (k, n + 1)): what
+        :func:`~passivearm.kernels.frames.model_terms_kernel` takes besides the engine's
+        arrays and the state."""
+        return self._jp, self._rows, self._S
+
     def __call__(self, q, qd):
+        Mraw, nle, pos, jac, acc = self.engine(q, qd)
+        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, jac, acc,
+                           *self._out)
+        return self._out
+
+    def engine(self, q, qd):
+        """Pinocchio's pass at (q, qd): (Mraw, nle, pos, jac, acc) as
+        :func:`~passivearm.kernels.frames.model_terms_kernel` takes them (views overwritten
+        by the next call); :class:`NonFiniteError` on a non-finite state."""
         model, data, pq = self.model, self.data, self._pq
         if not pin_configuration(q, qd, self._unbounded, self._idx_q, pq):
             raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
@@ -529,9 +546,7 @@ class UrdfTerms:
                 pos[i] = pin.updateFramePlacement(model, data, fid).translation
                 acc[i] = pin.getFrameClassicalAcceleration(model, data, fid, rf).linear
                 jac[i] = pin.computeFrameJacobian(model, data, pq, fid, rf)
-        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, self._jac,
-                           self._acc, *self._out)
-        return self._out
+        return Mraw, nle, pos, self._jac, self._acc
 
 
 def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
