@@ -32,6 +32,7 @@ from passivearm.coords.planar import PlanarCoordinates
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.kernels import pid as _pid
 from passivearm.kernels.control import (
+    TAU_NONFINITE,
     fast_step_kernel,
     planar_control_step,
 )
@@ -240,19 +241,17 @@ class FastPlanarStep:
             self._yref[0] = y
             self._yref[1] = yd
             self._yref[2] = ydd
-        self.F[self._sat] = 1.0 if saturated else 0.0
-        fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws)
-        if self.I[_I_STATUS]:
+        # the flag, the status and the torques' finiteness are the kernel's (one call)
+        if fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws, bool(saturated)):
             self._fail(t, q, qd)
-        tau = self.tau
-        if not math.isfinite(sum(tau.tolist())):  # a finite sum proves every torque finite
-            for v in tau:
-                if not math.isfinite(v):
-                    raise NonFiniteError(f"the coupling law gave a non-finite torque "
-                                         f"{tau.tolist()} at t={t:g} s")
-        return tau
+        return self.tau
 
     def _fail(self, t, q, qd):
+        if self.I[_I_STATUS] == TAU_NONFINITE:
+            raise NonFiniteError(f"the coupling law gave a non-finite torque "
+                                 f"{self.tau.tolist()} at t={t:g} s: the state is too large "
+                                 "for the model's terms; check its units, or bound the "
+                                 "velocities")
         if self.I[_I_STATUS] == NONFINITE:
             raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}"
                                  f", qd={np.asarray(qd).tolist()}")

@@ -118,11 +118,18 @@ _control_step_call = called(planar_control_step_n, "planar_control_step_call",
                             planar_kinematics_n=planar_kinematics_call)
 
 
+#: fast_step_kernel's status for a law whose torque is not finite (a finite state whose
+#: terms overflow): FastPlanarStep raises NonFiniteError
+TAU_NONFINITE = 9
+
+
 @njit(cache=True, _nrt=False)
-def fast_step_kernel(t, q, qd, F, I, locked, ws):
+def fast_step_kernel(t, q, qd, F, I, locked, ws, saturated):
     """One control step of a packed controller (see :class:`FastPlanarStep`): reference,
-    eq (9), law. Updates the integral and t_prev in F, leaves tau in ws; returns mu and
-    stores the status in I (0 ok, 1 singular, 2 non-finite state)."""
+    eq (9), law, with the anti-windup flag ``saturated`` (bool). Updates the integral,
+    t_prev, mu and the flag in F, leaves tau in ws; returns the status, also stored in I:
+    0 ok, 1 singular, 2 non-finite state, 3 torque beyond the bound, TAU_NONFINITE a
+    torque that is not finite (no step hands one out)."""
     n = I[_I_N]
     r = I[_I_R]
     o = I[_I_OFF:_I_OFF + _F_END]
@@ -140,16 +147,22 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws):
         for i in range(r):
             ydd_d[i] = 0.0
     z = F[o[_F_Z]:o[_F_Z] + r]
+    F[o[_F_SAT]] = 1.0 if saturated else 0.0
     mu, status = planar_control_step(
         P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked,
         F[o[_F_JS]:o[_F_JS] + r], I[_I_POL],
         F[o[_F_THR]], F[o[_F_DAMP]], F[o[_F_TMAX]:o[_F_TMAX] + r], F[o[_F_KP]:o[_F_KP] + r],
         F[o[_F_KV]:o[_F_KV] + r], F[o[_F_KI]:o[_F_KI] + r], F[o[_F_ZLIM]:o[_F_ZLIM] + r], t, q,
-        qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
+        qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], saturated, ws)
     F[o[_F_TPREV]] = t
     F[o[_F_MU]] = mu
+    if status == 0:
+        tau = ws[3 * n + r + 2 + _TAU]
+        for i in range(r):
+            if not math.isfinite(tau[i]):
+                status = TAU_NONFINITE
     I[_I_STATUS] = status
-    return mu
+    return status
 
 
 @njit(cache=True, _nrt=False)
