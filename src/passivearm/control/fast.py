@@ -14,7 +14,9 @@ allocation, no reference counting), so the cost at n = 2 is the arithmetic. The 
 paths need n >= 2 (a one-joint arm has nothing passive and runs the generic path).
 
 :class:`FastPlanarStep` is the documented preallocated entry point for the Python API: one
-object per controller, ``step(t, q, qd) -> tau`` in about a microsecond.
+object per controller, ``step(t, q, qd) -> tau`` in about 1.5 us on any planar arm and
+coordinates (:class:`~passivearm.control.compiled.CompiledStep`: about 0.3 us where the
+generated kernels cover the controller).
 """
 
 from __future__ import annotations
