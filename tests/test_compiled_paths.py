@@ -97,6 +97,48 @@ def test_compute_and_fast_step_equal_readable(make, names, ref, kw):
         qd = qd + rng.normal(0, 0.05, arm.n)
 
 
+@pytest.mark.parametrize("make,names", [(paper_arm, ["y"]), (three_link, ["x", "y"])])
+def test_fast_step_runs_the_generated_step_where_it_covers_the_controller(make, names):
+    """FastPlanarStep takes the generated step (kernels.straight.call_kernel_for) for a
+    compiled reference and covered coordinates, and the generic kernel for other forms of
+    the state: the same numbers as each other and as compute, brakes, the anti-windup flag
+    and the stops (with their measure) included."""
+    arm = make()
+    ctrl = CouplingController(arm, names, reference=Step([0.05] * len(names)),
+                              policy=SingularityPolicy("damped"))
+    fast, other = ctrl.fast(), ctrl.fast()
+    assert fast._generated
+    rng = np.random.default_rng(4)
+    q = arm.inverse_kinematics(0.4, 0.05) if arm.n == 2 else np.array([0.3, 1.2, -0.7])
+    m = ctrl.reset()
+    fast.reset()
+    other.reset()
+    for k in range(40):
+        locked = np.zeros(arm.n, bool)
+        if k >= 20:
+            locked[arm.actuation.passive[0]] = True
+        fast.set_locked(locked)
+        other.set_locked(locked)
+        qd = rng.normal(0, 0.3, arm.n)
+        sat = k % 5 == 2
+        tau_c, m, mu_c = ctrl.compute(k * 1e-3, q, qd, m, locked, sat)
+        tau_g = fast.step(k * 1e-3, q, qd, saturated=sat).copy()
+        tau_o = other.step(k * 1e-3, q.tolist(), qd.tolist(), saturated=sat)  # generic
+        np.testing.assert_allclose(tau_g, tau_c, rtol=RTOL, atol=1e-12)
+        np.testing.assert_allclose(tau_o, tau_c, rtol=RTOL, atol=1e-12)
+        np.testing.assert_allclose(fast.memory.integral, m.integral, rtol=RTOL, atol=1e-15)
+        assert fast.measure == pytest.approx(mu_c, rel=RTOL, abs=1e-15)
+    assert fast._stepper is not None
+    with pytest.raises(NonFiniteError):
+        fast.step(1.0, np.full(arm.n, np.nan), np.zeros(arm.n))
+    if arm.n == 2:  # a stop carries its measure and time, as the generic kernel's
+        strict = CouplingController(arm, names, reference=Step([0.05])).fast()
+        with pytest.raises(DynamicSingularityError) as e:
+            strict.step(1.0, np.array([np.pi / 2, np.pi / 2]), np.zeros(2))
+        assert strict._stepper is not None
+        assert abs(e.value.measure) < 1e-3 and "at t=1 s" in str(e.value)
+
+
 def test_locked_phase_is_computed_torque():
     """With the brake locked the fused step is computed torque: the free joint gets the
     commanded acceleration and the law's qdd has qdd_psi = 0."""

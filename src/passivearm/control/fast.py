@@ -31,7 +31,7 @@ from passivearm.control.law import law_error
 from passivearm.control.pid import PIDMemory
 from passivearm.control.reference import ConstantVelocity, Ramp, Step
 from passivearm.coords.planar import PlanarCoordinates
-from passivearm.errors import ActuationError, ConfigError, NonFiniteError
+from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
 from passivearm.kernels import pid as _pid
 from passivearm.kernels.control import (
     TAU_NONFINITE,
@@ -76,6 +76,7 @@ from passivearm.kernels.scratch import (  # noqa: F401  (the layout, re-exported
     workspace,
     ws_rows,
 )
+from passivearm.kernels.straight import call_kernel_for, generated_for
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import PlanarArm
 
@@ -182,16 +183,29 @@ class FastPlanarStep:
                  integral_bounds(g, r), R, np.zeros(r), np.zeros(r), np.zeros(r), np.zeros(r),
                  [np.nan], [0.0], [np.nan], controller._jscale]
         offs = np.cumsum([0] + [len(np.atleast_1d(p)) for p in parts])
-        self.F = np.concatenate([np.atleast_1d(np.asarray(p, float)) for p in parts])
+        F = np.concatenate([np.atleast_1d(np.asarray(p, float)) for p in parts])
         self._off = offs[1:]  # offsets of the parts after P
-        self.I = np.concatenate([
+        I = np.concatenate([
             np.array([n, r, pol.code, kind, int(controller.feedforward), 0], np.int64),
             self._off[:_F_END].astype(np.int64), plan.kinds, plan.idx, plan.active,
             plan.passive]).astype(np.int64)
+        ws = workspace(n, r)
+        # F and the workspace are parts of one float array, I and the brake states of one
+        # int array: the packs of the generated step (kernels.straight.call_kernel_for), which
+        # runs where it covers the controller (compiled reference, n = 2, 3, tip x/y, joint
+        # or link-angle coordinates); the generic kernel takes the parts
+        self._PF = np.concatenate([F, ws.ravel()])
+        self._PI = np.concatenate([I, np.zeros(n, np.int64), [F.shape[0]]]).astype(np.int64)
+        self.F = self._PF[:F.shape[0]]
+        self.I = self._PI[:I.shape[0]]
+        self.ws = self._PF[F.shape[0]:].reshape(ws.shape)
+        self._lk = self._PI[I.shape[0]:I.shape[0] + n]
+        self._generated = (not self._external and generated_for(n, plan.kinds))
+        self._stepper = None  # the generated step, looked up at the first step
+        self._sat_state = False  # the flag now in F (written when it changes)
         self.locked = np.zeros(n, np.bool_)
         if locked is not None:
             self.set_locked(locked)
-        self.ws = workspace(n, r)
         self.tau = self.ws[row(n, r, "tau"), :r]
         self._shape = (n,)
         self._sat = int(self._off[_F_SAT])
@@ -209,12 +223,14 @@ class FastPlanarStep:
             self._z[:] = memory.integral
             self.F[self._off[_F_TPREV]] = memory.t_prev
         self.F[self._sat] = 0.0
+        self._sat_state = False
 
     def set_locked(self, locked):
         """Brake states (n,) bool for the following steps (locks only on braked joints)."""
         _, _, _, _, lk = self.controller.check_call(
             0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
         self.locked[:] = lk
+        self._lk[:] = lk
 
     @property
     def memory(self):
@@ -234,6 +250,21 @@ class FastPlanarStep:
         if not (type(t) is float and math.isfinite(t)):
             t = real_number("t", t)
         shape = self._shape  # (n,); native float64 arrays pass as they are
+        if (self._generated and type(q) is np.ndarray and type(qd) is np.ndarray
+                and q.dtype is F64 and qd.dtype is F64 and q.shape == shape
+                and qd.shape == shape):
+            sat = bool(saturated)
+            if sat is not self._sat_state:
+                self.F[self._sat] = 1.0 if sat else 0.0
+                self._sat_state = sat
+            step = self._stepper
+            if step is None:
+                step = self._stepper = call_kernel_for("step", self.n, self.r)
+            try:
+                step(self._PF, self._PI, t, q, qd)
+            except PassiveArmError:  # the kernel's stop, raised again with its numbers
+                self._fail(t, q, qd)
+            return self.tau
         if not (type(q) is np.ndarray and q.dtype is F64 and q.shape == shape):
             q = real_array("q", q, shape, finite=False)
         if not (type(qd) is np.ndarray and qd.dtype is F64 and qd.shape == shape):
@@ -244,12 +275,13 @@ class FastPlanarStep:
             self._yref[1] = yd
             self._yref[2] = ydd
         # the flag, the status and the torques' finiteness are the kernel's (one call)
-        if fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws, bool(saturated)):
+        self._sat_state = bool(saturated)
+        if fast_step_kernel(t, q, qd, self.F, self.I, self.locked, self.ws, self._sat_state):
             self._fail(t, q, qd)
         return self.tau
 
     def _fail(self, t, q, qd):
-        if self.I[_I_STATUS] == TAU_NONFINITE:
+        if self.I[_I_STATUS] in (TAU_NONFINITE, OK):  # OK: the generated step's refusal
             raise NonFiniteError(f"the coupling law gave a non-finite torque "
                                  f"{self.tau.tolist()} at t={t:g} s: the state is too large "
                                  "for the model's terms; check its units, or bound the "
