@@ -171,7 +171,7 @@ class CouplingController:
         self._terms = None
         if self._plan is None and hasattr(arm, "terms_evaluator"):
             self._terms = arm.terms_evaluator(self.coords)
-        self._fused = None  # (key, K, KI) of kernels.control.terms_law_kernel
+        self._fused = None  # (gains, policy, reference, feedforward, kind, K, KI): the packs
         if self._terms is not None:  # its scratch W and the views compute reads
             k = len(self.coords.names)
             self._WT = np.zeros(terms_law_size(n, k, r))
