@@ -245,6 +245,33 @@ class FrameCoordinates(CoordinateSet):
         return f"FrameCoordinates({list(self.names)})"
 
 
+class EngineTerms:
+    """What the engines' per-step evaluators (:class:`~passivearm.model.urdf.UrdfTerms`,
+    :class:`~passivearm.model.mjcf_arm.MjcfTerms`) share: ``engine(q, qd)`` (the engine's
+    pass, the subclass's: (Mraw, nle, pos, jac, acc) as :func:`model_terms_kernel` takes
+    them) and, from it, ``M, b, y, Jy, ay, yd = terms(q, qd)``. Subclasses set ``_jp``,
+    ``_rows``, ``_S`` (the kernel's plan) and ``_out`` (its preallocated outputs)."""
+
+    _jp: np.ndarray
+    _rows: np.ndarray
+    _S: np.ndarray
+    _out: tuple
+
+    def engine(self, q, qd):  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def constants(self):
+        """(jp (4, n), rows (k, 3), S (k, n + 1)): what :func:`model_terms_kernel` takes
+        besides the engine's arrays and the state."""
+        return self._jp, self._rows, self._S
+
+    def __call__(self, q, qd):
+        Mraw, nle, pos, jac, acc = self.engine(q, qd)
+        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, jac, acc,
+                           *self._out)
+        return self._out
+
+
 class FrameArm(Arm):
     """An arm whose operational coordinates are frames computed by its engine (URDF arms
     through Pinocchio, MJCF arms through MuJoCo). Subclasses give ``frame_motion`` and

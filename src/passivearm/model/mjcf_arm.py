@@ -16,9 +16,9 @@ import numpy as np
 
 from passivearm._optional import require
 from passivearm.errors import ActuationError, NonFiniteError
-from passivearm.kernels.frames import model_terms_kernel, pin_configuration
+from passivearm.kernels.frames import pin_configuration
 from passivearm.model.base import Actuation
-from passivearm.model.frames import FrameArm, FrameCoordinates, FrameMotion
+from passivearm.model.frames import EngineTerms, FrameArm, FrameCoordinates, FrameMotion
 from passivearm.model.friction import DEFAULT_FRICTION_VELOCITY, coulomb_friction
 
 mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
@@ -227,7 +227,7 @@ class MjcfArm(FrameArm):
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
 
 
-class MjcfTerms:
+class MjcfTerms(EngineTerms):
     """M, b and frame coordinates of an :class:`MjcfArm` per control step, preallocated.
 
     ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
@@ -275,18 +275,6 @@ class MjcfTerms:
         # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
         # would not preserve
         return (type(self), self._args)
-
-    def constants(self):
-        """(jp (4, n), rows (k, 3), S (k, n + 1)): what
-        :func:`~passivearm.kernels.frames.model_terms_kernel` takes besides the engine's
-        arrays and the state."""
-        return self._jp, self._rows, self._S
-
-    def __call__(self, q, qd):
-        Mraw, nle, pos, jac, acc = self.engine(q, qd)
-        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, jac, acc,
-                           *self._out)
-        return self._out
 
     def engine(self, q, qd):
         """MuJoCo's pass at (q, qd): (Mraw, nle, pos, jac, acc) as

@@ -69,10 +69,10 @@ from passivearm.model.base import (
     read_model_source,
 )
 from passivearm.model.frames import (
+    EngineTerms,
     FrameArm,
     FrameCoordinates,
     FrameMotion,
-    model_terms_kernel,
 )
 from passivearm.model.friction import (
     DEFAULT_FRICTION_VELOCITY,
@@ -457,7 +457,7 @@ class UrdfArm(FrameArm):
                 f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
 
 
-class UrdfTerms:
+class UrdfTerms(EngineTerms):
     """M, b and frame coordinates of a :class:`UrdfArm` per control step, preallocated.
 
     ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
@@ -509,18 +509,6 @@ class UrdfTerms:
         # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
         # would not preserve
         return (type(self), self._args)
-
-    def constants(self):
-        """(jp (4, n), rows (k, 3), S (k, n + 1)): what
-        :func:`~passivearm.kernels.frames.model_terms_kernel` takes besides the engine's
-        arrays and the state."""
-        return self._jp, self._rows, self._S
-
-    def __call__(self, q, qd):
-        Mraw, nle, pos, jac, acc = self.engine(q, qd)
-        model_terms_kernel(Mraw, nle, self._jp, self._rows, self._S, q, qd, pos, jac, acc,
-                           *self._out)
-        return self._out
 
     def engine(self, q, qd):
         """Pinocchio's pass at (q, qd): (Mraw, nle, pos, jac, acc) as

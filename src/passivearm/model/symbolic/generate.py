@@ -271,18 +271,22 @@ def _dynamics_template(n: int) -> str:
          f"    \"\"\"_gravsc_n{n} at the joint angles q.\"\"\"",
          f"    return _gravsc_n{n}(P, g, {sins})",
          "", ""]
+    def full_b(pre, sines):
+        """b's gravity (where g != 0, after the lines ``pre``) and Coulomb terms, returned
+        with M: the tail of the full model's pieces."""
+        t = ["    if g[0] != 0.0 or g[1] != 0.0:"] + [f"        {ln}" for ln in pre]
+        t.append(f"        {', '.join(f'g{i}' for i in R)}, = _gravsc_n{n}(P, g, {sines})")
+        t += [f"        b{i} += g{i}" for i in R]
+        for i in R:
+            t += [f"    if P[{i}, 6] != 0.0:",
+                  f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
+        return t + [f"    return ({', '.join(Ms + bs)},)"]
+
     L += ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _dynsc_n{n}(P, g, {sc}, {vs}):",
           "    \"\"\"M (upper triangle) and b of the full model; S_k, C_k = sin, cos q_k.\"\"\"",
-          f"    {', '.join(Ms + bs)} = _mbsc_n{n}(P, {sc}, {vs})",
-          "    if g[0] != 0.0 or g[1] != 0.0:",
-          f"        {', '.join(f'g{i}' for i in R)}, = _gravsc_n{n}(P, g, {sc})"]
-    for i in R:
-        L.append(f"        b{i} += g{i}")
-    for i in R:
-        L += [f"    if P[{i}, 6] != 0.0:",
-              f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
-    L.append(f"    return ({', '.join(Ms + bs)},)")
+          f"    {', '.join(Ms + bs)} = _mbsc_n{n}(P, {sc}, {vs})"]
+    L += full_b([], sc)
     # the RK4 stages' (_rk4_template): at q + d from S, C = sin, cos q; the base angle's
     # shift only where gravity needs it, so that an arm's plain copy types no dead shift
     ds = ", ".join(f"d{i}" for i in R)
@@ -294,16 +298,8 @@ def _dynamics_template(n: int) -> str:
           f"def _dynsh_n{n}(P, g, {sc}, {ds}, {vs}):",
           f"    \"\"\"_dynsc_n{n} at q + d from S_k, C_k = sin, cos q_k (planar.trig_shift).\"\"\""]
     L += _ind(rel)
-    L += [f"    {', '.join(Ms + bs)} = _mbsc_n{n}(P, {scr}, {vs})",
-          "    if g[0] != 0.0 or g[1] != 0.0:",
-          "        s0, c0 = trig_shift(S0, C0, d0)",
-          f"        {', '.join(f'g{i}' for i in R)}, = _gravsc_n{n}(P, g, {sca})"]
-    for i in R:
-        L.append(f"        b{i} += g{i}")
-    for i in R:
-        L += [f"    if P[{i}, 6] != 0.0:",
-              f"        b{i} += coulomb_friction_scalar(qd{i}, P[{i}, 6], P[{i}, 7])"]
-    L.append(f"    return ({', '.join(Ms + bs)},)")
+    L.append(f"    {', '.join(Ms + bs)} = _mbsc_n{n}(P, {scr}, {vs})")
+    L += full_b(["s0, c0 = trig_shift(S0, C0, d0)"], sca)
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _dynsh_plain_n{n}(P, g, {sc}, {ds}, {vs}):",
           f"    \"\"\"_dynsh_n{n} without gravity and Coulomb friction: M, b alone.\"\"\""]
