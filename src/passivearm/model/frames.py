@@ -40,6 +40,7 @@ coordinates of an arm's own frames live with the arm, in the model layer.)
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import NamedTuple, Protocol
 
@@ -245,7 +246,7 @@ class FrameCoordinates(CoordinateSet):
         return f"FrameCoordinates({list(self.names)})"
 
 
-class EngineTerms:
+class EngineTerms(ABC):
     """What the engines' per-step evaluators (:class:`~passivearm.model.urdf.UrdfTerms`,
     :class:`~passivearm.model.mjcf_arm.MjcfTerms`) share: ``engine(q, qd)`` (the engine's
     pass, the subclass's: (Mraw, nle, pos, jac, acc) as :func:`model_terms_kernel` takes
@@ -257,8 +258,9 @@ class EngineTerms:
     _S: np.ndarray
     _out: tuple
 
-    def engine(self, q, qd):  # pragma: no cover - every subclass defines it
-        raise NotImplementedError
+    @abstractmethod
+    def engine(self, q, qd):
+        """(Mraw, nle, pos, jac, acc) at (q, qd) from the engine."""
 
     def constants(self):
         """(jp (4, n), rows (k, 3), S (k, n + 1)): what :func:`model_terms_kernel` takes
