@@ -284,7 +284,7 @@ START_TRIES = 256
 
 def _start_measure(controller, q) -> float:
     """|mu| of ``controller`` at rest at q (0 where not finite)."""
-    from passivearm.control.law import singularity_measure
+    from passivearm.control.law import measure_scales, singularity_measure
 
     arm = controller.arm
     zero = np.zeros(arm.n)
@@ -292,7 +292,7 @@ def _start_measure(controller, q) -> float:
         M, _ = arm.mass_and_bias(q, zero)
         _, Jy, _ = controller.coords.evaluate(q, zero)
         mu = singularity_measure(M, Jy, passive=arm.actuation.passive,
-                                 row_scale=controller._jscale)
+                                 row_scale=measure_scales(controller.coords))
     except (ArithmeticError, ValueError, np.linalg.LinAlgError):
         return 0.0
     return abs(mu) if math.isfinite(mu) else 0.0
