@@ -70,7 +70,7 @@ N_EA = 7
 V_MEASURED, V_DIFFERENCE, V_KALMAN = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _static(EJ, engaged, i):
     s = EJ[i, J_FS]
     if engaged[i] and math.isfinite(EJ[i, J_H]):
@@ -78,7 +78,7 @@ def _static(EJ, engaged, i):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _kinetic(EJ, engaged, i, v):
     vs = EJ[i, J_VS]
     fc = EJ[i, J_FC]
@@ -93,7 +93,7 @@ def _kinetic(EJ, engaged, i, v):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _mass_bias(PP, gp, EJ, q, qd, M, b, work):
     planar_mass_bias(PP, gp, q, qd, M, b, work)
     n = q.shape[0]
@@ -101,7 +101,7 @@ def _mass_bias(PP, gp, EJ, q, qd, M, b, work):
         M[i, i] += EJ[i, J_X]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _accel(PP, gp, EJ, engaged, q, qd, tau, L, slip, sdir, qdd, tc, M, b, A, work):
     """qdd and the holding torque tc (zero off L) of the constrained plant."""
     n = q.shape[0]
@@ -124,7 +124,7 @@ def _accel(PP, gp, EJ, engaged, q, qd, tau, L, slip, sdir, qdd, tc, M, b, A, wor
             tc[i] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _joint_torque(s, q, a0, u, EA, active, ext, tau):
     n = q.shape[0]
     for i in range(n):
@@ -139,7 +139,7 @@ def _joint_torque(s, q, a0, u, EA, active, ext, tau):
         tau[i] = tau[i] + ext[i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ext(PP, q, dtq, df, has_force, out, pos, J, acc, qd0):
     """Disturbance joint torques at q: dtq (n,) + J^T df (tip force)."""
     n = q.shape[0]
@@ -152,7 +152,7 @@ def _ext(PP, q, dtq, df, has_force, out, pos, J, acc, qd0):
             out[i] = dtq[i] + 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _impact(PP, gp, EJ, q, qd, mask, M, b, A, work, out, zero):
     _mass_bias(PP, gp, EJ, q, zero, M, b, work)
     impact_velocity(M, qd, mask, out, A)
@@ -161,11 +161,12 @@ def _impact(PP, gp, EJ, q, qd, mask, M, b, A, work, out, zero):
         qd[i] = 0.0 if mask[i] else out[i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, nsub, dtq, df,
-                 has_force, S):
+                 has_force, S, SB):
     """EffectPlant.integrate (passivearm.sim.plant) for nsub RK4 steps of h s. S: scratch
-    (rows: see hw scratch layout). Returns False if the state is not finite."""
+    (rows: see hw scratch layout), SB (3, n) bool scratch (the modes). Returns False if the
+    state is not finite. No allocation (compiled without the numba runtime)."""
     n = q.shape[0]
     r = active.shape[0]
     M = S[0:n]
@@ -187,10 +188,10 @@ def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, n
     acc = S[r0 + 17]
     Jt = S[r0 + 18:r0 + 20]
     a0 = S[r0 + 20]
-    L = np.zeros(n, np.bool_)
-    slip = np.zeros(n, np.bool_)
-    cap = np.zeros(n, np.bool_)
-    sd = np.zeros(n)
+    L = SB[0]
+    slip = SB[1]
+    cap = SB[2]
+    sd = S[r0 + 21]
     for i in range(n):
         zero[i] = 0.0
     for _ in range(nsub):
@@ -315,6 +316,7 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
     a = np.zeros(r)
     pipe = np.zeros((max(delay, 1), r))
     stuck = np.zeros(n, np.bool_)
+    SB = np.zeros((3, n), np.bool_)  # the plant's mode flags (_plant_steps)
     sdir = np.zeros(n)
     tf = np.zeros(n)
     Mk = np.zeros((n, n))
@@ -470,10 +472,10 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
                 # second copy of _plant_steps)
                 ok = _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir,
                                   u_plant_prev, delta, nsub // nsub, DTQ[k], DF[k], has_force,
-                                  S)
+                                  S, SB)
             if ok:
                 ok = _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u,
-                                  (dt - delta) / nsub, nsub, DTQ[k], DF[k], has_force, S)
+                                  (dt - delta) / nsub, nsub, DTQ[k], DF[k], has_force, S, SB)
             for i in range(r):
                 u_plant_prev[i] = u[i]
             if not ok:
@@ -485,7 +487,7 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _plant_coord(PP, kind, i, q, tip):
     """The plant's value of a planar coordinate (kinds of passivearm.coords.planar: tip x,
     tip y, joint angle, ...); tip holds the plant's tip position."""
@@ -496,7 +498,7 @@ def _plant_coord(PP, kind, i, q, tip):
     return _other_coord(PP, kind, i, q, tip)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _other_coord(PP, kind, i, q, tip):
     if kind == JOINT:
         return q[i]
