@@ -253,10 +253,9 @@ class FastPlanarStep:
         if (self._generated and type(q) is np.ndarray and type(qd) is np.ndarray
                 and q.dtype is F64 and qd.dtype is F64 and q.shape == shape
                 and qd.shape == shape):
-            sat = bool(saturated)
-            if sat is not self._sat_state:
-                self.F[self._sat] = 1.0 if sat else 0.0
-                self._sat_state = sat
+            if saturated is not self._sat_state:  # any other object: written again
+                self.F[self._sat] = 1.0 if saturated else 0.0
+                self._sat_state = saturated
             step = self._stepper
             if step is None:
                 step = self._stepper = call_kernel_for("step", self.n, self.r)
