@@ -15,6 +15,7 @@ from passivearm.errors import (
     ActuationError,
     DynamicSingularityError,
     KinematicSingularityError,
+    NonFiniteError,
     UnboundedTorqueError,
 )
 from passivearm.sim import forward_dynamics
@@ -145,6 +146,26 @@ def test_wrong_number_of_controlled_rows():
     M, b = arm.mass_and_bias([0.1, 1.0], [0, 0])
     with pytest.raises(ActuationError, match="choose exactly 1"):
         coupling_law(M, b, np.eye(2), np.zeros(2), np.zeros(2), passive=[1])
+
+
+@pytest.mark.parametrize("policy", ["raise", "damped", "saturate"])
+@pytest.mark.parametrize("term", ["M", "b", "J_y", "jdqd_y", "ydd"])
+def test_a_term_that_is_not_finite_is_refused_not_passed_on(policy, term):
+    """A NaN or inf in any term is a NonFiniteError naming it, under every policy (under
+    "damped" it came back as NaN accelerations)."""
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    M, b = arm.mass_and_bias(q, np.zeros(2))
+    _, J, a = arm.coordinates(["y"]).evaluate(q, np.zeros(2))
+    terms = {"M": M, "b": b, "J_y": J, "jdqd_y": a, "ydd": np.array([1.0])}
+    good = coupling_law(*terms.values(), passive=[1], policy=SingularityPolicy(policy))
+    assert np.all(np.isfinite(good.qdd)) and np.all(np.isfinite(good.tau))
+    for bad in (np.nan, np.inf):
+        t = dict(terms)
+        t[term] = np.array(t[term], float).copy()
+        t[term].flat[0] = bad
+        with pytest.raises(NonFiniteError, match=f"^{term} is not finite"):
+            coupling_law(*t.values(), passive=[1], policy=SingularityPolicy(policy))
 
 
 def test_locked_brake_rows_make_it_computed_torque():

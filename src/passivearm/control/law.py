@@ -45,6 +45,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from passivearm._checks import real_array
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -216,15 +217,21 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
         raise ActuationError(
             f"{J_y.shape[0]} controlled coordinates given for {active.size} motors; "
             f"choose exactly {active.size}")
+    r = active.size
+    # the terms finite (a NaN would come back as NaN accelerations under "damped")
+    M = real_array("M", M, (n, n))
+    b = real_array("b", b, (n,))
+    J_y = real_array("J_y", J_y, (r, n))
+    jdqd = real_array("jdqd_y", np.asarray(jdqd_y, float).reshape(-1), (r,))
+    ydd = real_array("ydd", np.asarray(ydd, float).reshape(-1), (r,))
     policy = policy or SingularityPolicy()
     locked = np.zeros(n, bool) if locked is None else np.asarray(locked, bool)
-    tmax = (np.full(active.size, np.inf) if torque_limit is None
-            else np.broadcast_to(np.asarray(torque_limit, float), (active.size,)).copy())
-    js = _row_scale(row_scale, active.size)
-    tau, qdd = np.empty(active.size), np.empty(n)
+    tmax = (np.full(r, np.inf) if torque_limit is None
+            else np.broadcast_to(np.asarray(torque_limit, float), (r,)).copy())
+    js = _row_scale(row_scale, r)
+    tau, qdd = np.empty(r), np.empty(n)
     mu, status = coupling_law_kernel(
-        M, np.asarray(b, float), J_y, np.asarray(jdqd_y, float).reshape(-1),
-        np.asarray(ydd, float).reshape(-1), active, passive, locked, js, policy.code,
+        M, b, J_y, jdqd, ydd, active, passive, locked, js, policy.code,
         policy.threshold, policy.damping, tmax, tau, qdd, np.empty((n, n)), np.empty((n, n)),
         np.empty(n))
     if status != OK:
