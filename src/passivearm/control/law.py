@@ -207,6 +207,10 @@ def coupling_law(M, b, J_y, jdqd_y, ydd, *, passive, locked=None,
     Returns
     -------
     LawOutput(tau (r,), qdd (n,), measure)
+
+    Raises :class:`NonFiniteError` for a term that is not finite (named), and under policy
+    ``"raise"`` :class:`DynamicSingularityError` below the threshold or
+    :class:`UnboundedTorqueError` for a torque beyond the stated bound.
     """
     M = np.asarray(M, float)
     n = M.shape[0]
