@@ -48,7 +48,7 @@ from passivearm.control.law import (
 )
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, ConfigError, InputError, NonFiniteError
-from passivearm.kernels.control import terms_law_kernel, terms_law_size
+from passivearm.kernels.control import terms_law_kernel, terms_law_size, terms_law_views
 from passivearm.model.base import CoordinateSet
 
 
@@ -175,10 +175,7 @@ class CouplingController:
         if self._terms is not None:  # its scratch W and the views compute reads
             k = len(self.coords.names)
             self._WT = np.zeros(terms_law_size(n, k, r))
-            self._M_view = self._WT[:n * n].reshape(n, n)
-            w = n * n + n + 3 * k + k * n  # M, b, y, J_y, Jdot_y qd, yd
-            self._Y = self._WT[w:w + 3 * r].reshape(3, r)
-            self._tau_view = self._WT[w + 3 * r + (2 * n + 3) * n:][:r]  # the law's tau row
+            self._M_view, self._Y, self._tau_view = terms_law_views(self._WT, n, k, r)
 
     @property
     def r(self) -> int:

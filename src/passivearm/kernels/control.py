@@ -203,6 +203,14 @@ def terms_law_size(n: int, k: int, r: int) -> int:
     return n * n + n + 3 * k + k * n + 3 * r + (2 * n + 4) * n
 
 
+def terms_law_views(W, n: int, k: int, r: int):
+    """(M (n, n), Y (3, r), tau (r,)): views of terms_law_kernel's scratch W (its layout,
+    below) that the caller reads or fills (Y: an external reference's y_d, yd_d, ydd_d)."""
+    w = n * n + n + 3 * k + k * n  # M, b, y, J_y, Jdot_y qd, yd
+    return (W[:n * n].reshape(n, n), W[w:w + 3 * r].reshape(3, r),
+            W[w + 3 * r + (2 * n + 3) * n:][:r])
+
+
 @njit(cache=True, _nrt=False)
 def terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, W, t, t_prev, saturated, z,
                      locked):

@@ -348,9 +348,9 @@ def _rk4_template(n: int) -> str:
     of q + d from those of the step's q by the angle-addition formulas
     (:func:`passivearm.kernels.planar.trig_shift`: the small-angle series of d, exact to
     rounding), so a step takes one sine and cosine per joint, not four: the stages' sines
-    were on the period's critical path (the paper arm's rollout: 1.23 times as fast, measured
-    in one process against the stages' own sines). M and b depend on the angles only
-    through them."""
+    were on the period's critical path (the paper arm's rollout kernel: 1.27 times as fast,
+    measured in one process against the stages' own sines). M and b depend on the angles
+    only through them."""
     R = range(n)
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
     bs = [f"b{i}" for i in R]
