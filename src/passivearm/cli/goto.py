@@ -13,7 +13,6 @@ run ends without it, 2 on bad input (one line on stderr).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -52,13 +51,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _previous_files(out: Path) -> list[str]:
-    """Files of an earlier ``goto`` run in ``out``."""
-    data = json.loads((out / "summary.json").read_text())
-    return ["goto.csv", "goto.npz", "summary.json", "goto_viewer.html"] + [
-        Path(p).name for p in data.get("figures", [])]
-
-
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
     if not (args.torque_limit > 0):
@@ -70,7 +62,8 @@ def run(args) -> int:
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))
     opt = PTPOptions(released=args.released, dt=args.dt,
                      gains=PIDGains.critically_damped(args.omega, 1))
-    with OutputSet(args.out, previous=_previous_files) as outs:
+    with OutputSet(args.out, expect=["goto.csv", "goto.npz", "summary.json",
+                                     "goto_viewer.html"]) as outs:
         result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
                       dt_control=args.dt)
         stage = outs.stage

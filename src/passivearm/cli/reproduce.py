@@ -173,7 +173,7 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     out = Path(out_dir)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"jobs={jobs!r}: give a whole number of worker processes >= 1")
-    with OutputSet(out, previous=_previous_files) as outs, _Heartbeat() as beat:
+    with OutputSet(out, expect=["summary.json", "report.html"]) as outs, _Heartbeat() as beat:
         stage = outs.stage
         t_all = time.perf_counter()
         width = max(len(n) for n, _ in funcs)
@@ -273,21 +273,6 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
     progress(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s; open {report}")
     return {"results": results, "files": files, "report": report, "summary": summary,
             "elapsed_s": elapsed}
-
-
-def _previous_files(out: Path) -> list[str]:
-    """Files of an earlier ``reproduce`` run in ``out`` (from its summary.json): every
-    experiment's runs, figures and maps, the summary and the report."""
-    import json
-
-    data = json.loads((out / "summary.json").read_text())
-    names = ["summary.json", "report.html"]
-    for exp, d in data.get("experiments", {}).items():
-        names += list(d.get("runs", []))
-        for files in d.get("figures", {}).values():
-            names += list(files)
-        names += [p.name for p in out.glob(f"{exp}_*") if p.is_file()]
-    return names
 
 
 def _handler(args) -> int:

@@ -11,9 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from string import Template
 
@@ -22,6 +19,7 @@ import numpy as np
 from passivearm.codegen import templates as T
 from passivearm.errors import ConfigError, UnsupportedArmError
 from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
+from passivearm.outdir import OutputSet
 
 #: C flags the tests compile the export with
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -359,8 +357,9 @@ def export_c(target, out_dir, *, prefix: str = "pa", precision: str = "both", q0
     Returns the directory. Raises :class:`~passivearm.errors.UnsupportedArmError` for an arm
     or coordinate the symbolic model does not support, :class:`ActuationError` for a number
     of controlled coordinates other than the motors', :class:`ConfigError` for an output
-    directory holding other files. Everything is written to a temporary directory first and
-    moved into place, so a failed export leaves nothing behind.
+    directory holding other files (any file passivearm did not write and record by its hash
+    in the folder's manifest, :mod:`passivearm.outdir`). Everything is staged inside the
+    directory and moved in as one set, so a failed export leaves nothing behind.
     """
     controller = _as_controller(target, dict(controller_kwargs))
     out = Path(out_dir)
@@ -368,38 +367,15 @@ def export_c(target, out_dir, *, prefix: str = "pa", precision: str = "both", q0
     if out.exists() and not out.is_dir():
         raise ConfigError(f"output {out} exists and is not a directory; choose a new "
                           "directory")
-    if out.is_dir():
-        present = {p.name for p in out.iterdir()}
-        previous = set()
-        man = out / "manifest.json"
-        if man.is_file():
-            try:
-                previous = set(json.loads(man.read_text()).get("files", []))
-            except (ValueError, OSError):
-                previous = set()
-        other = sorted(present - previous)
-        if other:
-            shown = ", ".join(other[:5]) + (" ..." if len(other) > 5 else "")
-            raise ConfigError(f"output directory {out} exists and holds other files "
-                              f"({shown}); choose a new or empty directory")
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+    # the folder is the export: every visible file in it must be one passivearm wrote and
+    # recorded with its hash (passivearm.outdir); a manifest.json is read by CController,
+    # never to decide what to delete
+    with OutputSet(out, exclusive=True, label="output") as outs:
         for name, text in files.items():
-            (tmp / name).write_text(text)
+            (outs.stage / name).write_text(text)
         if compile_check:
             from passivearm.codegen.build import check_compiles
 
-            check_compiles(tmp, [n for n in files if n.endswith(".c")])
-        if out.is_dir():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.replace(out, old / "x")
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+            check_compiles(outs.stage, [n for n in files if n.endswith(".c")])
+        outs.commit(summary="manifest.json")
     return out

@@ -44,6 +44,7 @@ from passivearm.ident.regressor import (
 from passivearm.ident.urdf_out import urdf_from_standard
 from passivearm.model.armfile import arm_text
 from passivearm.model.describe import arm_from_spec, describe_arm
+from passivearm.outdir import OutputSet
 from passivearm.sim.result import SimResult, atomic_write, read_npz
 from passivearm.sim.saving import pack, unpack
 
@@ -211,15 +212,16 @@ class Identification:
 
     def save(self, out_dir) -> list[Path]:
         """Write ``identification.json`` and the arm file (``arm.toml`` for a planar arm,
-        ``arm.urdf`` for a URDF arm) into out_dir; returns the paths."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(self.summary(), indent=2)
-        js = out / "identification.json"
-        atomic_write(js, lambda f: f.write(text + "\n"))
-        arm_path = save_arm(self.arm, out / ("arm.toml" if self.regressor.kind == "planar"
-                                             else "arm.urdf"))
-        return [js, arm_path]
+        ``arm.urdf`` for a URDF arm) into out_dir as one output set
+        (:class:`passivearm.outdir.OutputSet`); returns the paths (the arm file first)."""
+        arm_name = "arm.toml" if self.regressor.kind == "planar" else "arm.urdf"
+        # one output set (passivearm.outdir): files of the user's in out_dir are never
+        # replaced, a previous identification's are
+        with OutputSet(out_dir, expect=["identification.json", arm_name]) as outs:
+            text = json.dumps(self.summary(), indent=2)
+            atomic_write(outs.stage / "identification.json", lambda f: f.write(text + "\n"))
+            save_arm(self.arm, outs.stage / arm_name)
+            return outs.commit(summary="identification.json")
 
 
 def save_arm(arm, path) -> Path:

@@ -219,11 +219,17 @@ def html_report(res, figs) -> str:
     return "\n".join(parts)
 
 
+#: the report's files, in the order of write_report's keys csv, json, html
+REPORT_FILES = ("results.csv", "summary.json", "report.html")
+
+
 def write_report(res) -> dict:
-    """Write results.csv, summary.json and report.html to ``res.out`` (atomically);
-    returns {name: path}."""
+    """Write results.csv, summary.json and report.html to ``res.out`` as one output set
+    (:class:`passivearm.outdir.OutputSet`: a file of the user's under one of these names is
+    never replaced); returns {name: path}."""
+    from passivearm.outdir import OutputSet
+
     out = res.out
-    out.mkdir(parents=True, exist_ok=True)
 
     def csv_write(f):
         w = csv.writer(f)
@@ -231,13 +237,15 @@ def write_report(res) -> dict:
         for r in res.rows:
             w.writerow([_fmt(r.get(k, "")) for k in COLUMNS])
 
-    files = {"csv": out / "results.csv", "json": out / "summary.json",
-             "html": out / "report.html"}
-    atomic_write(files["csv"], csv_write)
-    atomic_write(files["json"], lambda f: json.dump(summary(res), f, indent=1,
-                                                    default=float))
-    atomic_write(files["html"], lambda f: f.write(html_report(res, figures(res))))
-    return files
+    names = dict(zip(("csv", "json", "html"), REPORT_FILES, strict=True))
+    with OutputSet(out, expect=names.values()) as outs:
+        atomic_write(outs.stage / names["csv"], csv_write)
+        atomic_write(outs.stage / names["json"], lambda f: json.dump(summary(res), f, indent=1,
+                                                                     default=float))
+        atomic_write(outs.stage / names["html"], lambda f: f.write(html_report(res,
+                                                                               figures(res))))
+        outs.commit(summary="report.html")
+    return {k: out / n for k, n in names.items()}
 
 
 __all__ = ["cells", "figures", "summary", "workspace_map", "write_report"]

@@ -203,6 +203,11 @@ def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: st
         _import_dask()
     t0 = time.perf_counter()
     out = Path(out)
+    if report:  # a file of the user's under a report's name: refused before the sweep
+        from passivearm.outdir import check_outputs
+        from passivearm.robustness.report import REPORT_FILES
+
+        check_outputs(out, REPORT_FILES)
     chunks = plan_chunks(spec)
     store = ChunkStore(out)
     results = {}

@@ -49,7 +49,8 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
     from passivearm.report.figures import figures_for
     scn = load_scenario(path)
     out = Path(out_dir) if out_dir is not None else Path(f"{scn.name}-out")
-    with OutputSet(out, previous=_previous_files) as outs:
+    with OutputSet(out, expect=[f"{scn.name}.csv", f"{scn.name}.npz", "summary.json"]
+                   ) as outs:
         res, stop = scn.run()
         metrics = scenario_metrics(scn, res, stop)
         stage = outs.stage
@@ -76,9 +77,4 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
     return {"scenario": scn, "result": res, "stop": stop, "metrics": metrics,
             "files": files, "out_dir": out}
 
-
-def _previous_files(out: Path) -> list[str]:
-    """Files of an earlier ``simulate`` run in ``out`` (its summary.json's list)."""
-    data = json.loads((out / "summary.json").read_text())
-    return list(data.get("files", [])) + ["summary.json"]
 
