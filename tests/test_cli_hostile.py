@@ -154,7 +154,7 @@ def test_crosscheck_of_a_nan_model_does_not_pass(tmp_path, capsys):
 
 
 # -- output sets (defect 8) ----------------------------------------------------------------
-def test_a_rerun_replaces_the_whole_set_and_removes_stale_parts(tmp_path, capsys):
+def test_a_rerun_replaces_the_whole_set_and_keeps_parts_it_did_not_write(tmp_path, capsys):
     out = tmp_path / "o"
     # exit 1: the 0.05 s step is not settled (task not achieved); the outputs are complete
     assert main(["simulate", str(scenario(tmp_path, name="first")), "--out", str(out)]) in (0, 1)
@@ -169,26 +169,24 @@ def test_a_rerun_replaces_the_whole_set_and_removes_stale_parts(tmp_path, capsys
     names = {p.name for p in out.iterdir()}
     assert "first.csv" not in names and "first.npz" not in names
     assert {"second.csv", "second.npz", "summary.json", "notes.txt", MANIFEST} <= names
-    assert not stale.exists()
+    assert stale.read_text() == "half"  # not provably passivearm's: it stays
     assert not [n for n in names if n.startswith(".passivearm-stage-")]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scenario"] == "second"
     assert set(summary["files"]) == set(json.loads((out / MANIFEST).read_text())["files"])
 
 
-def test_an_old_directory_without_manifest_is_cleaned_by_its_summary(tmp_path):
+def test_an_old_directory_without_manifest_is_left_alone(tmp_path, capsys):
+    """A summary.json no manifest of passivearm's vouches for is the user's: the command
+    refuses in one line and deletes nothing it lists (tests/test_output_folders.py)."""
     out = tmp_path / "o"
     out.mkdir()
     (out / "old.csv").write_text("x")
     (out / "summary.json").write_text(json.dumps({"files": ["old.csv", "summary.json"]}))
-    from passivearm.scenario.run import _previous_files
-
-    with OutputSet(out, previous=_previous_files) as s:
-        (s.stage / "new.csv").write_text("y")
-        (s.stage / "summary.json").write_text("{}")
-        s.commit(summary="summary.json")
-    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
-        "new.csv", "summary.json"]
+    one_line_exit_2(capsys, ["simulate", str(scenario(tmp_path)), "--out", str(out)],
+                    "summary.json, which passivearm did not write")
+    assert sorted(p.name for p in out.iterdir()) == ["old.csv", "summary.json"]
+    assert (out / "old.csv").read_text() == "x"
 
 
 def test_interleaved_runs_leave_exactly_one_set(tmp_path):

@@ -339,20 +339,3 @@ def test_urdfdom_prints_nothing_of_its_own(capfd):
     assert "\n" not in str(ei.value)
     captured = capfd.readouterr()
     assert captured.err == "" and captured.out == ""
-
-
-def test_reproduce_cleans_the_files_of_an_old_directory(tmp_path):
-    import json
-
-    from passivearm.cli.reproduce import _previous_files
-
-    (tmp_path / "fig5_run.csv").write_text("x")
-    (tmp_path / "fig5.png").write_text("x")
-    (tmp_path / "fig5_y_psi_pos.csv").write_text("x")
-    (tmp_path / "mine.txt").write_text("x")
-    (tmp_path / "summary.json").write_text(json.dumps({"experiments": {"fig5": {
-        "runs": ["fig5_run.csv"], "figures": {"fig5": ["fig5.png"]}}}}))
-    names = set(_previous_files(tmp_path))
-    assert {"fig5_run.csv", "fig5.png", "fig5_y_psi_pos.csv", "summary.json",
-            "report.html"} <= names
-    assert "mine.txt" not in names

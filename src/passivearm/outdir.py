@@ -205,6 +205,45 @@ def read_manifest(out) -> list[str] | None:
     return None if entries is None else sorted(entries)
 
 
+class UnsafeDirectoryError(OutputError):
+    """A cache or store folder that others could write into (passivearm loads compiled code
+    and results from it): owned by another user, writable by group or others, or not a
+    directory."""
+
+
+def private_dir(path, what: str, env: str | None = None) -> Path:
+    """``path`` as a directory only this user can write, before anything is read from it or
+    written to it: created with mode 0700 if absent (its parents as usual); an existing one
+    must be a directory owned by this user and not writable by group or others.
+    :class:`UnsafeDirectoryError` (one line naming ``env``, the variable that moves it)
+    otherwise."""
+    path = Path(path)
+    where = f"{what} {path}" + (f" (${env})" if env else "")
+    fix = f"set {env} to a folder of yours" if env else "choose a folder of yours"
+    _check_name(path, what)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise UnsafeDirectoryError(f"cannot create {where}: {_describe(exc)}; {fix}") from None
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise UnsafeDirectoryError(f"cannot use {where}: {_describe(exc)}; {fix}") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise UnsafeDirectoryError(f"{where} is not a directory; {fix}")
+    if st.st_uid != os.getuid():
+        raise UnsafeDirectoryError(f"{where} belongs to another user (uid {st.st_uid}); "
+                                   f"passivearm uses only a folder of yours: {fix}")
+    if st.st_mode & 0o022:
+        raise UnsafeDirectoryError(
+            f"{where} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o}); "
+            f"passivearm uses it only if it is yours alone: chmod go-w it, or {fix}")
+    return path
+
+
 def _stage_mark(path: Path) -> dict:
     st = os.lstat(path)
     return {"name": path.name, "pid": os.getpid(), "dev": st.st_dev, "ino": st.st_ino,
@@ -300,7 +339,8 @@ class OutputSet:
     def __init__(self, out, *, expect: Iterable[str] = (), exclusive: bool = False,
                  label: str = "--out"):
         out = Path(out)
-        self.created = not out.exists()
+        _check_name(out, label)
+        self.created = not os.path.lexists(out)
         self.out = check_out_dir(out, label)
         self.label = label
         self.exclusive = exclusive
@@ -454,4 +494,4 @@ class OutputSet:
 
 __all__ = ["FORMAT", "MANIFEST", "OutputError", "OutputSet", "check_out_dir",
            "check_out_file", "check_outputs", "clean_stale", "file_digest", "plain_name",
-           "read_entries", "read_manifest"]
+           "private_dir", "read_entries", "read_manifest", "UnsafeDirectoryError"]

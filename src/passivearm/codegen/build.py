@@ -3,18 +3,26 @@
 The compiler is ``$CC`` if set, else the first of ``cc``, ``gcc``, ``clang`` on the PATH.
 Without one, :func:`compiler` returns None and callers print a one-line notice (the export
 is still written; the Python paths use numba, never C).
+
+The cache (:func:`cache_dir`) is a folder only the user can write, and a library in it is
+loaded only if its SHA-256 equals the one recorded when passivearm built it
+(:func:`trusted_library`, docs/security.md).
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from passivearm.errors import ConfigError
+from passivearm.outdir import file_digest, private_dir
+from passivearm.sim.result import atomic_write
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
 
@@ -41,10 +49,58 @@ def notice_no_compiler(what: str) -> None:
           file=sys.stderr)
 
 
+#: the environment variable that moves the C cache
+CACHE_ENV = "PASSIVEARM_C_CACHE"
+
+
 def cache_dir() -> Path:
     """Where compiled controllers are cached (one directory per hash of their sources):
-    ``$PASSIVEARM_C_CACHE``, else ``~/.cache/passivearm-c``."""
-    return Path(os.environ.get("PASSIVEARM_C_CACHE", Path.home() / ".cache" / "passivearm-c"))
+    ``$PASSIVEARM_C_CACHE``, else ``~/.cache/passivearm-c``; created 0700, and refused
+    (:class:`~passivearm.outdir.UnsafeDirectoryError`, one line) if it belongs to another
+    user or group or others can write it (:func:`passivearm.outdir.private_dir`): a library
+    in it is loaded into the process."""
+    env = os.environ.get(CACHE_ENV)
+    path = Path(env) if env else Path.home() / ".cache" / "passivearm-c"
+    return private_dir(path, "the C cache", CACHE_ENV)
+
+
+def entry_dir(name: str) -> Path:
+    """The cache entry ``name`` (a hash) under :func:`cache_dir`, created 0700 and checked."""
+    return private_dir(cache_dir() / name, "the C cache entry", CACHE_ENV)
+
+
+def _record_path(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def record_library(built: Path, lib: Path) -> None:
+    """Record the size and SHA-256 of the freshly built ``built`` (about to be renamed onto
+    ``lib``) beside ``lib``, atomically: what :func:`trusted_library` checks before a load."""
+    size, digest = file_digest(built)
+    atomic_write(_record_path(lib), lambda f: json.dump(
+        {"library": lib.name, "size": size, "sha256": digest}, f))
+
+
+def trusted_library(lib: Path) -> bool:
+    """Whether ``lib`` is the library passivearm built there: a regular file whose size and
+    SHA-256 equal the record written when it was built. Checked before any load (a load runs
+    the library's constructors), so a library without a record or changed since is never
+    loaded; a present but untrusted one gets a notice (it is rebuilt over)."""
+    now = file_digest(lib)
+    if now is None:
+        return False
+    try:
+        rec = json.loads(_record_path(lib).read_text())
+        ok = (isinstance(rec, dict) and rec.get("library") == lib.name
+              and (rec.get("size"), rec.get("sha256")) == now)
+    except (OSError, ValueError):
+        ok = False
+    if not ok:
+        from passivearm.kernels.cache import notice
+
+        notice(f"{lib} does not match the record of its build (not built by passivearm, or "
+               "changed since): not loaded, building it again")
+    return ok
 
 
 def _run(cmd, cwd):
@@ -69,8 +125,9 @@ def check_compiles(directory, sources) -> bool:
 
 def shared_library(directory, source: str) -> Path:
     """Build ``source`` (in ``directory``) into a shared library, cached by the hash of its
-    text under ``~/.cache/passivearm-c``; returns its path. :class:`CompilerError` if there
-    is no compiler or it fails."""
+    text under :func:`cache_dir`; returns its path, a library whose hash equals the record of
+    its build (:func:`trusted_library`; anything else under its name is built over, never
+    loaded). :class:`CompilerError` if there is no compiler or it fails."""
     cc = compiler()
     if cc is None:
         raise CompilerError("no C compiler found (cc, gcc, clang or $CC): install one "
@@ -79,17 +136,21 @@ def shared_library(directory, source: str) -> Path:
     text = (directory / source).read_bytes()
     header = (directory / (Path(source).stem + ".h")).read_bytes()
     key = hashlib.sha256(text + header + cc.encode()).hexdigest()[:20]
-    cache = cache_dir() / key
+    cache = entry_dir(key)
     lib = cache / (Path(source).stem + ".so")
-    if lib.is_file():
+    if trusted_library(lib):
         return lib
-    cache.mkdir(parents=True, exist_ok=True)
     from passivearm.kernels.cache import notice
 
     notice(f"building {Path(source).name} with {Path(cc).name} (once per source; cached in "
            f"{cache})")
-    tmp = cache / f".{os.getpid()}.so"
-    _run([cc, *STRICT_FLAGS, "-fPIC", "-shared", "-I", str(directory),
-          str(directory / source), "-o", str(tmp), "-lm"], directory)
-    os.replace(tmp, lib)
+    fd, tmp = tempfile.mkstemp(dir=cache, prefix=".build-", suffix=".so")
+    os.close(fd)
+    try:
+        _run([cc, *STRICT_FLAGS, "-fPIC", "-shared", "-I", str(directory),
+              str(directory / source), "-o", tmp, "-lm"], directory)
+        record_library(Path(tmp), lib)
+        os.replace(tmp, lib)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
     return lib

@@ -10,7 +10,9 @@ The controller is rendered as the exported double-precision C (:func:`export.ren
 ``pa``), and a small extension (:data:`templates.PYEXT`, METH_FASTCALL functions) that
 ``#include``\\ s it is compiled into one shared library, cached by the hash of its text, the
 compiler, the flags and the Python headers under :func:`build.cache_dir`
-(``~/.cache/passivearm-c``) like :func:`build.shared_library`, and loaded with importlib. All
+(``~/.cache/passivearm-c``, a folder only the user can write) like
+:func:`build.shared_library`, and loaded with importlib only if its SHA-256 equals the one
+recorded when it was built (:func:`build.trusted_library`; checked before the load). All
 the controller's state is the caller's ``state`` buffer (float64: z [r], t_prev (NaN before
 the first call), saturated, mu, locked [n]; the module's constants ``S_TPREV``, ``S_SAT``,
 ``S_MU``, ``S_LOCKED`` and ``STATE_SIZE`` give the offsets), so objects never share it.
@@ -129,9 +131,13 @@ def native_module(controller):
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
     h.update("\0".join((cc, suffix, sys.version, np.__version__, *includes, *FLAGS)).encode())
-    cache = build.cache_dir() / f"ext-{h.hexdigest()[:20]}"
+    name = f"ext-{h.hexdigest()[:20]}"
+    key = str(build.cache_dir() / name / f"{MODULE}{suffix}")
+    if key in _loaded:  # verified and loaded by this process already
+        return _loaded[key]
+    cache = build.entry_dir(name)
     lib = cache / f"{MODULE}{suffix}"
-    if not lib.is_file():
+    if not build.trusted_library(lib):  # checked BEFORE the load: a load runs its code
         try:
             _build(cc, files, includes, cache, lib)
         except OSError as e:  # an unwritable cache, a full disk
@@ -145,7 +151,6 @@ def _build(cc, files, includes, cache, lib):
     concurrent builds of one controller never see a partial file)."""
     from passivearm.kernels.cache import notice
 
-    cache.mkdir(parents=True, exist_ok=True)
     notice(f"building the C backend of CompiledLaw/CompiledStep with {Path(cc).name} "
            f"(once per controller; cached in {cache})")
     work = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
@@ -160,6 +165,7 @@ def _build(cc, files, includes, cache, lib):
                     str(tmp), "-lm"], work)
         for name in files:  # the sources beside the library, for reading
             os.replace(work / name, cache / name)
+        build.record_library(tmp, lib)
         os.replace(tmp, lib)
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -57,6 +57,11 @@ STATUS_NAMES = {OK: "ok", SINGULAR: "dynamic singularity", DIVERGED: "diverged",
                 PLAN_FAILED: "planning failed", CONTROL_ERROR: "controller error"}
 #: the metrics of a chunk, one array entry per rollout
 FIELDS = ("sample", "success", "error", "peak_torque", "status", "time", "compiled")
+#: the dtype of each field (a stored chunk with another is not used:
+#: :meth:`passivearm.robustness.store.ChunkStore.load`)
+DTYPES = {"sample": np.int64, "success": np.bool_, "error": np.float64,
+          "peak_torque": np.float64, "status": np.int64, "time": np.float64,
+          "compiled": np.bool_}
 DT_CONTROL = 1e-3
 #: status of the compiled kernels -> status of a rollout (3: the coupling law's torque bound,
 #: an UnboundedTorqueError, a dynamic singularity in the readable path)
@@ -293,10 +298,10 @@ def _run(spec: ChunkSpec, readable: bool) -> dict:
     crit = spec.criteria
     ks = list(range(spec.lo, spec.hi))
     m = len(ks)
-    out = {"sample": np.array(ks, np.int64), "success": np.zeros(m, bool),
-           "error": np.full(m, np.nan), "peak_torque": np.full(m, np.nan),
-           "status": np.zeros(m, np.int64), "time": np.full(m, np.nan),
-           "compiled": np.zeros(m, bool)}
+    out = {f: np.zeros(m, DTYPES[f]) for f in FIELDS}
+    out["sample"][:] = ks
+    for f in ("error", "peak_torque", "time"):
+        out[f][:] = np.nan
     rows = []
     for k in ks:
         r_task, r_eff, sim_seed = rollout_rngs(spec.seed, spec.cell, k)
@@ -353,5 +358,5 @@ def warm() -> float:
     return time.perf_counter() - t0
 
 
-__all__ = ["FIELDS", "STATUS_NAMES", "ChunkSpec", "model_arm", "perturbed_arm",
+__all__ = ["DTYPES", "FIELDS", "STATUS_NAMES", "ChunkSpec", "model_arm", "perturbed_arm",
            "rollout_rngs", "run_chunk", "start_posture", "warm"]

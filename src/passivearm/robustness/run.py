@@ -212,7 +212,7 @@ def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: st
     store = ChunkStore(out)
     results = {}
     for c in chunks:
-        d = store.load(c.key)
+        d = store.load(c.key, c)
         if d is not None:
             results[c.key] = d
     todo = sorted((c for c in chunks if c.key not in results), key=chunk_cost, reverse=True)
