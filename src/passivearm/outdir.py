@@ -408,8 +408,8 @@ class OutputSet:
             if now in entries:
                 proven[n] = now
             else:
-                line = (f"kept {self.out / n}: it changed since passivearm wrote it "
-                        "(it is yours now)")
+                line = (f"kept {self.out / n}: it is not the file passivearm recorded there "
+                        "(changed since, or never passivearm's)")
                 if line not in self.notes:
                     self.notes.append(line)
                     _note(line)
