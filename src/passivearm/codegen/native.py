@@ -111,12 +111,10 @@ def _load(path: Path):
     return mod
 
 
-def native_module(controller):
-    """The compiled extension of ``controller`` (a module with ``law``, ``step``, ``N``,
-    ``R``, ``STATE_SIZE`` and the state offsets ``S_TPREV``, ``S_SAT``, ``S_MU``,
-    ``S_LOCKED``): built on first use (a one-line notice), then loaded from the
-    cache. :class:`CompilerError` without a C compiler or Python.h, or if the build fails;
-    :class:`~passivearm.errors.MissingDependencyError` without CasADi."""
+def _plan(controller):
+    """(compiler, {file: text}, include flags, cache entry name, library file name) of
+    ``controller``'s extension: the entry is named by the hash of everything the build
+    depends on."""
     cc = build.compiler()
     if cc is None:
         raise CompilerError("no C compiler found (cc, gcc, clang or $CC)")
@@ -131,12 +129,30 @@ def native_module(controller):
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
     h.update("\0".join((cc, suffix, sys.version, np.__version__, *includes, *FLAGS)).encode())
-    name = f"ext-{h.hexdigest()[:20]}"
-    key = str(build.cache_dir() / name / f"{MODULE}{suffix}")
+    return cc, files, includes, f"ext-{h.hexdigest()[:20]}", f"{MODULE}{suffix}"
+
+
+def library_path(controller) -> Path:
+    """Where ``controller``'s extension is cached (built or not)."""
+    _, _, _, name, filename = _plan(controller)
+    return build.cache_dir() / name / filename
+
+
+def native_module(controller):
+    """The compiled extension of ``controller`` (a module with ``law``, ``step``, ``N``,
+    ``R``, ``STATE_SIZE`` and the state offsets ``S_TPREV``, ``S_SAT``, ``S_MU``,
+    ``S_LOCKED``): built on first use (a one-line notice), then loaded from the
+    cache, only if it is the library built there (:func:`build.trusted_library`, checked
+    before the load; anything else is built over). :class:`CompilerError` without a C
+    compiler or Python.h, or if the build fails;
+    :class:`~passivearm.errors.MissingDependencyError` without CasADi;
+    :class:`~passivearm.outdir.UnsafeDirectoryError` for a cache others can write."""
+    cc, files, includes, name, filename = _plan(controller)
+    key = str(build.cache_dir() / name / filename)
     if key in _loaded:  # verified and loaded by this process already
         return _loaded[key]
     cache = build.entry_dir(name)
-    lib = cache / f"{MODULE}{suffix}"
+    lib = cache / filename
     if not build.trusted_library(lib):  # checked BEFORE the load: a load runs its code
         try:
             _build(cc, files, includes, cache, lib)
