@@ -24,6 +24,7 @@ from pathlib import Path
 
 from passivearm.model.symbolic.emit import emit_python
 from passivearm.model.symbolic.model import symbolic_arm
+from passivearm.outdir import private_dir
 
 _DECO = '@njit(cache=True, _nrt=False, error_model="numpy")'
 
@@ -70,8 +71,9 @@ def _chain_terms(arm, coords):
     name = f"passivearm_generated_chain_{tag}"
     mod = sys.modules.get(name)
     if mod is None:
-        d = generated_dir()
-        d.mkdir(parents=True, exist_ok=True)
+        # its modules are imported: a folder only the user can write (passivearm.outdir)
+        d = private_dir(generated_dir(), "the generated-code folder",
+                        "PASSIVEARM_GENERATED_DIR")
         path = d / f"chain_{tag}.py"
         if not path.exists() or path.read_text() != text:
             tmp = path.with_suffix(f".{os.getpid()}.tmp")
