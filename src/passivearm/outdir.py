@@ -435,8 +435,8 @@ class OutputSet:
         (nothing changed) if a name of the set is held by a file passivearm did not write."""
         if self.stage is None:
             raise RuntimeError("this output set was already committed or aborted")
-        names = sorted(p.name for p in self.stage.iterdir()
-                       if p.name != STAGE_MARK and p.is_file() and not p.is_symlink())
+        names = sorted(p.name for p in self.stage.iterdir()  # outputs are never hidden
+                       if plain_name(p.name) and p.is_file() and not p.is_symlink())
         if summary in names:
             names.remove(summary)
             names.append(summary)

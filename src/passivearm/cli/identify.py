@@ -39,9 +39,11 @@ def _identify(args) -> int:
     arm = _arm(args.arm, args.passive)
     if args.cutoff is not None and not args.cutoff > 0:
         raise ConfigError(f"--cutoff {args.cutoff}: a positive frequency in Hz")
+    from passivearm.model.planar import PlanarArm
     from passivearm.outdir import check_outputs
 
-    check_outputs(args.out, ["identification.json", "arm.toml", "arm.urdf"])
+    check_outputs(args.out, ["identification.json",  # Identification.save's names
+                             "arm.toml" if isinstance(arm, PlanarArm) else "arm.urdf"])
     idn = identify(args.data, arm, friction=not args.no_friction,
                    cutoff=args.cutoff or 5.0, decimate=args.decimate)
     files = idn.save(args.out)
