@@ -32,8 +32,8 @@ def atomic_write(path, write, mode: str = "w"):
     ``path``: an interrupted write never leaves a half-written file under the final name."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # the pid in the name lets a later run remove the parts of a killed one
-    # (passivearm.outdir.clean_stale)
+    # the pid in the name says which process writes it; only this write removes it (a part
+    # file cannot prove who made it, so passivearm.outdir.clean_stale leaves the others)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
                                suffix=".part")
     try:
