@@ -103,8 +103,12 @@ def test_report_puts_the_paper_beside_the_simulation(quick_run):
 def test_interrupted_run_leaves_no_report(tmp_path, monkeypatch):
     """Output sets (issue 9, defect 8): an interrupted run writes nothing into the directory;
     the previous set stays exactly as it was, no file of the new run and no staging left."""
-    (tmp_path / "report.html").write_text("<html>the previous run</html>")
-    (tmp_path / "summary.json").write_text("{}")
+    from passivearm.outdir import OutputSet
+
+    with OutputSet(tmp_path) as previous:  # a previous run's set, with its manifest
+        (previous.stage / "report.html").write_text("<html>the previous run</html>")
+        (previous.stage / "summary.json").write_text("{}")
+        previous.commit(summary="report.html")
     calls = []
 
     def boom(*, quick=False):
