@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +26,7 @@ from passivearm.outdir import (
     OutputError,
     OutputSet,
     file_digest,
+    fingerprint,
 )
 
 THESIS = b"\\documentclass{article} my thesis, three years of work\n"
@@ -134,7 +136,7 @@ def test_simulate_writes_beside_the_users_files_and_reruns_replace_only_its_own(
     first = json.loads((out / MANIFEST).read_text())
     assert first["format"] == FORMAT and "first.csv" in first["files"]
     for n, e in first["entries"].items():  # every file named with its size and hash
-        assert file_digest(out / n) == (e["size"], e["sha256"])
+        assert fingerprint(out / n) == (e["size"], e["sha256"], e["ino"])
     scn.write_text(SCENARIO.format(name="second"))
     assert main(["simulate", str(scn), "--out", str(out)]) in (0, 1)
     capsys.readouterr()
@@ -192,7 +194,7 @@ def test_a_planted_pending_manifest_gets_nothing_deleted(tmp_path, capsys):
         write_set(out, {"run.csv": b"1\n"})
     assert visible(out) == before
     # the current format with made-up hashes: the files do not match, so they stay (a note)
-    fake = {"size": len(THESIS), "sha256": "0" * 64}
+    fake = {"size": len(THESIS), "sha256": "0" * 64, "ino": 1}
     (out / PENDING).write_text(json.dumps({"format": FORMAT, "files": [], "entries": {
         "my_thesis.tex": fake, "notes.txt": fake, "../outside.txt": fake, "*": fake}}))
     s = write_set(out, {"run.csv": b"1\n"})
@@ -248,6 +250,26 @@ def test_a_forged_manifest_with_other_hashes_deletes_nothing(tmp_path):
         "link.tex": {"size": len(THESIS), "sha256": file_digest(out / "my_thesis.tex")[1]}}}))
     write_set(out, {"run2.csv": b"2"})
     assert (out / "link.tex").is_symlink() and (out / "my_thesis.tex").read_bytes() == THESIS
+
+
+def test_a_manifest_with_the_right_hashes_of_other_files_proves_nothing(tmp_path):
+    """The hashes of the user's own files (anyone holding them can compute these), or a
+    manifest copied from a folder where passivearm wrote files with the same content: the
+    inode numbers differ, so the files are not passivearm's and stay."""
+    out = user_folder(tmp_path)
+    size, digest, ino = fingerprint(out / "my_thesis.tex")
+    (out / MANIFEST).write_text(json.dumps({"format": FORMAT, "files": ["my_thesis.tex"],
+                                            "entries": {"my_thesis.tex": {
+                                                "size": size, "sha256": digest,
+                                                "ino": ino + 1}}}))
+    write_set(out, {"run.csv": b"1"})
+    assert (out / "my_thesis.tex").read_bytes() == THESIS
+    other = tmp_path / "other"
+    write_set(other, {"my_thesis.tex": THESIS, "notes.txt": b"notes\n"})
+    shutil.copyfile(other / MANIFEST, out / MANIFEST)
+    before = visible(out)
+    write_set(out, {"run2.csv": b"2"})
+    assert {k: v for k, v in visible(out).items() if k != "run2.csv"} == before
 
 
 def test_hidden_parts_and_stages_it_did_not_create_stay(tmp_path):

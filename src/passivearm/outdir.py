@@ -20,8 +20,9 @@ A command that writes several files (``simulate``, ``goto``, ``reproduce``, ``ex
    Two runs into one directory commit one after the other, so the directory holds exactly one
    run's set.
 
-What passivearm may replace or delete (docs/security.md): a regular file whose name, size and
-SHA-256 its own manifest (or pending manifest) in that directory records, still the same.
+What passivearm may replace or delete (docs/security.md): a regular file whose name, size,
+SHA-256 and inode number its own manifest (or pending manifest) in that directory records,
+still the same (:func:`fingerprint`).
 Everything else stays: the user's files, a ``summary.json`` or ``manifest.json`` another tool
 or an older passivearm wrote, a file of an earlier set the user has since edited (left alone
 and named in a note on stderr), links, subdirectories, hidden ``*.part`` files, and staging
@@ -132,6 +133,15 @@ def plain_name(name) -> bool:
 def file_digest(path) -> tuple[int, str] | None:
     """(size in bytes, SHA-256 hex) of the regular file ``path``, opened without following a
     link; None if it is absent, a link, a directory or anything but a regular file."""
+    f = fingerprint(path)
+    return None if f is None else f[:2]
+
+
+def fingerprint(path) -> tuple[int, str, int] | None:
+    """(size, SHA-256 hex, inode number) of the regular file ``path`` (:func:`file_digest`):
+    what a manifest records of each file. The inode ties the record to the file passivearm
+    moved in (a rename keeps it): a manifest copied from another folder, or written with the
+    hashes of files it did not make, does not prove them passivearm's."""
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
     except OSError:
@@ -146,7 +156,7 @@ def file_digest(path) -> tuple[int, str] | None:
             if not block:
                 break
             h.update(block)
-        return st.st_size, h.hexdigest()
+        return st.st_size, h.hexdigest(), st.st_ino
     except OSError:
         return None
     finally:
@@ -171,8 +181,8 @@ def _read_json_nofollow(path: Path, limit: int = 4 << 20):
     return json.loads(data.decode("utf-8"))
 
 
-def read_entries(out, name: str = MANIFEST) -> dict[str, tuple[int, str]] | None:
-    """{file name: (size, sha256)} of the manifest ``name`` in ``out``; None if there is
+def read_entries(out, name: str = MANIFEST) -> dict[str, tuple[int, str, int]] | None:
+    """{file name: (size, sha256, inode)} of the manifest ``name`` in ``out``; None if there is
     none. :class:`OutputError` if a file under that name is not a passivearm manifest (a
     foreign file is never replaced). Entries that are not plain names or lack a size and a
     hash are dropped."""
@@ -192,10 +202,10 @@ def read_entries(out, name: str = MANIFEST) -> dict[str, tuple[int, str]] | None
     for n, e in data["entries"].items():
         if not (plain_name(n) and isinstance(e, dict)):
             continue
-        size, digest = e.get("size"), e.get("sha256")
-        if (isinstance(size, int) and not isinstance(size, bool) and size >= 0
+        size, digest, ino = e.get("size"), e.get("sha256"), e.get("ino")
+        if (all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (size, ino))
                 and isinstance(digest, str) and len(digest) == 64):
-            entries[n] = (size, digest.lower())
+            entries[n] = (size, digest.lower(), ino)
     return entries
 
 
@@ -389,20 +399,20 @@ class OutputSet:
                 self._drop_created()
 
     # -- the proof ---------------------------------------------------------------------
-    def _recorded(self) -> dict[str, list[tuple[int, str]]]:
-        """{name: [(size, sha256), ...]} that the manifest and the pending manifest record."""
-        rec: dict[str, list[tuple[int, str]]] = {}
+    def _recorded(self) -> dict[str, list[tuple[int, str, int]]]:
+        """{name: [(size, sha256, inode), ...]} the manifest and the pending manifest record."""
+        rec: dict[str, list[tuple[int, str, int]]] = {}
         for name in (MANIFEST, PENDING):
             for n, e in (read_entries(self.out, name) or {}).items():
                 rec.setdefault(n, []).append(e)
         return rec
 
-    def _proven(self, recorded) -> dict[str, tuple[int, str]]:
+    def _proven(self, recorded) -> dict[str, tuple[int, str, int]]:
         """The recorded files that are still what passivearm wrote; a note for each that
         changed."""
         proven = {}
         for n, entries in sorted(recorded.items()):
-            now = file_digest(self.out / n)
+            now = fingerprint(self.out / n)
             if now is None:
                 continue
             if now in entries:
@@ -448,12 +458,12 @@ class OutputSet:
             clean_stale(out)
             proven = self._proven(self._recorded())
             self._refuse_foreign(proven, names)
-            new = {n: file_digest(self.stage / n) for n in names}
+            new = {n: fingerprint(self.stage / n) for n in names}  # a rename keeps the inode
             self._write_manifest(out / PENDING, names, {**proven, **new})
             (out / MANIFEST).unlink(missing_ok=True)
             for n, entry in proven.items():
                 # proven just now under the lock; checked once more right before
-                if n not in new and file_digest(out / n) == entry:
+                if n not in new and fingerprint(out / n) == entry:
                     (out / n).unlink(missing_ok=True)
             for n in names:
                 os.replace(self.stage / n, out / n)
@@ -478,7 +488,7 @@ class OutputSet:
         """The manifest, atomically: a fresh temporary file (O_EXCL, never through a link),
         flushed to disk, renamed onto ``path``."""
         data = {"format": FORMAT, "files": names,
-                "entries": {n: {"size": s, "sha256": h} for n, (s, h) in sorted(
+                "entries": {n: {"size": s, "sha256": h, "ino": i} for n, (s, h, i) in sorted(
                     entries.items())}, "pid": os.getpid()}
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.", suffix=".tmp")
         try:
@@ -493,5 +503,6 @@ class OutputSet:
 
 
 __all__ = ["FORMAT", "MANIFEST", "OutputError", "OutputSet", "check_out_dir",
-           "check_out_file", "check_outputs", "clean_stale", "file_digest", "plain_name",
+           "check_out_file", "check_outputs", "clean_stale", "file_digest", "fingerprint",
+           "plain_name",
            "private_dir", "read_entries", "read_manifest", "UnsafeDirectoryError"]
