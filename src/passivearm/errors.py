@@ -73,6 +73,13 @@ class NotAtRestError(ConfigError):
     state."""
 
 
+class UnsafeNameError(ConfigError):
+    """A name (joint, link, frame, body, coordinate, scenario, arm) that holds a character
+    passivearm refuses (control characters, quotes, backslashes, ``<``, ``>``, ``/*``,
+    ``*/``: :mod:`passivearm.safetext`); the message names the character, the name and the
+    file or argument it came from."""
+
+
 class RunSizeError(ConfigError):
     """A run whose results would not fit the memory budget, or whose step count is beyond
     the stated limits (see :mod:`passivearm.sim.simulate`): thin the record

@@ -31,7 +31,6 @@ infeasible. Within a tier, by the score
 
 from __future__ import annotations
 
-import csv
 import itertools
 import json
 from dataclasses import dataclass, field
@@ -42,6 +41,7 @@ import numpy as np
 from passivearm.analysis.zero_dynamics import ZeroDynamics, zero_dynamics
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, PassiveArmError
+from passivearm.safetext import csv_row
 from passivearm.sim.result import _jsonable, atomic_write
 from passivearm.sim.saving import SavesFields
 
@@ -134,16 +134,15 @@ class Advice(SavesFields):
         score, controlled, kind, frame, axis_distance [m], measure [1], min_measure [1],
         zero_dynamics, growth_rate [1/s], torque_ratio [1], reason; returns the path."""
         def write(f):
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(["rank", "tier", "score", "controlled", "kind", "frame",
+            f.write(csv_row(["rank", "tier", "score", "controlled", "kind", "frame",
                         "axis_distance [m]", "measure [1]", "min_measure [1]",
-                        "zero_dynamics", "growth_rate [1/s]", "torque_ratio [1]", "reason"])
+                        "zero_dynamics", "growth_rate [1/s]", "torque_ratio [1]", "reason"]))
             for i, c in enumerate(self.candidates):
-                w.writerow([i + 1, c.tier, repr(float(c.score)), " ".join(c.controlled),
+                f.write(csv_row([i + 1, c.tier, repr(float(c.score)), " ".join(c.controlled),
                             c.kind, c.frame or "", repr(float(c.axis_distance)),
                             repr(float(c.measure)), repr(float(c.min_measure)),
                             c.zd.kind if c.zd is not None else "", repr(float(c.growth_rate)),
-                            repr(float(c.torque_ratio)), c.reason])
+                            repr(float(c.torque_ratio)), c.reason]))
 
         atomic_write(path, write)
         return Path(path)

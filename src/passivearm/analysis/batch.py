@@ -64,6 +64,7 @@ from passivearm.kernels.straight import (
     plain_dynamics,
     use_generated,
 )
+from passivearm.safetext import csv_row
 from passivearm.sim.dynamics import brake_impact, planar_workspace
 from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
 from passivearm.sim.plant import EffectPlant
@@ -353,7 +354,7 @@ class RolloutBatch:
                                                           for v in cols.values()])
 
         def write(f):
-            f.write(f"# controlled: {', '.join(self.controlled)}\n" + ",".join(head) + "\n")
+            f.write(csv_row([f"# controlled: {', '.join(self.controlled)}"]) + csv_row(head))
             np.savetxt(f, table, delimiter=",", fmt="%.17g")
 
         atomic_write(path, write)

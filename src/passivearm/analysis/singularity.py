@@ -32,6 +32,7 @@ from passivearm.control.fast import ws_rows
 from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
 from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel  # noqa: F401
+from passivearm.safetext import csv_row
 from passivearm.sim.result import atomic_write
 
 
@@ -122,8 +123,8 @@ class SingularityMap:
         data = np.column_stack(cols)
 
         def write(f):
-            f.write(f"# arm={self.arm} controlled={','.join(self.controlled)} "
-                    f"branch={self.branch:+d}\n")
+            f.write(csv_row([f"# arm={self.arm} controlled={','.join(self.controlled)} "
+                             f"branch={self.branch:+d}"]))
             np.savetxt(f, data, delimiter=",", header="x_m,y_m,measure,q1_rad,q2_rad",
                        comments="", fmt="%.17g")
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.errors import ConfigError
+from passivearm.safetext import csv_row
 
 
 def _arm(spec: str, passive=None):
@@ -73,7 +74,7 @@ def _excite(args) -> int:
         head += [f"{arm.joint_names[i]}_locked [bool]" for i in arm.actuation.brakes]
 
         def write(f):
-            f.write(",".join(head) + "\n")
+            f.write(csv_row(head))
             np.savetxt(f, np.column_stack([t, Y, lk]), delimiter=",", fmt="%.10g")
 
         atomic_write(Path(args.reference), write)

@@ -24,6 +24,7 @@ from passivearm.kernels.reference import (
     pack_ramp,
     pack_step,
 )
+from passivearm.safetext import read_csv_row
 
 
 def _packed(obj, pack, *args):
@@ -189,7 +190,9 @@ class Samples:
     def from_csv(cls, path) -> Samples:
         """Read a CSV with a header: first column time (s), the others one per coordinate."""
         try:
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            with open(path) as f:
+                read_csv_row(f)  # the header (a quoted cell may span lines)
+                data = np.loadtxt(f, delimiter=",", ndmin=2)
         except (OSError, ValueError) as e:
             raise ConfigError(f"cannot read reference CSV {path}: {e}") from None
         return cls(data[:, 0], data[:, 1:])

@@ -28,7 +28,6 @@ every run); a module may add its own with
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +37,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.experiments.metrics import METRIC_UNITS
+from passivearm.safetext import csv_row
 from passivearm.sim.result import SimResult, atomic_write, read_npz
 from passivearm.sim.saving import pack, prefixed, unpack
 
@@ -123,12 +123,11 @@ class ExperimentResult:
             return str(v)
 
         def write(f):
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(["run", "metric", "value", "unit", "paper"])
+            f.write(csv_row(["run", "metric", "value", "unit", "paper"]))
             for run, metrics in self.metrics.items():
                 for name, value in metrics.items():
-                    w.writerow([run, name, cell(value), METRIC_UNITS.get(name, ""),
-                                cell(self.paper.get(run, {}).get(name))])
+                    f.write(csv_row([run, name, cell(value), METRIC_UNITS.get(name, ""),
+                                     cell(self.paper.get(run, {}).get(name))]))
 
         atomic_write(path, write)
         return Path(path)

@@ -25,7 +25,6 @@ at t_k sees.
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +43,7 @@ from passivearm.ident.regressor import (
 from passivearm.ident.urdf_out import urdf_from_standard
 from passivearm.model.armfile import arm_text
 from passivearm.model.describe import arm_from_spec, describe_arm
+from passivearm.safetext import check_names, csv_row, read_csv_row
 from passivearm.sim.result import SimResult, atomic_write, read_npz
 from passivearm.sim.saving import pack, unpack
 
@@ -83,17 +83,19 @@ def load_record(path, arm=None) -> Record:
         return record_from_result(SimResult.load(path))
     with open(path) as f:
         first = f.readline()
-    if first.startswith("# "):
+    if first.startswith(("# ", '"# ')):  # a run file (SimResult.to_csv)
         return record_from_result(SimResult.load(path))
     if arm is None:
         raise ConfigError("a plain CSV needs the arm (its joint names) to read the columns")
-    head = [h.split("[")[0].strip() for h in first.strip().split(",")]
     try:
-        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        with open(path) as f:
+            head = [h.split("[")[0].strip() for h in read_csv_row(f) or []]
+            table = np.loadtxt(f, delimiter=",", ndmin=2)
     except ValueError as e:
         raise ConfigError(f"{path.name}: not a numeric CSV after the header: {e}") from None
     if table.shape[1] != len(head):
         raise ConfigError(f"{path.name}: {len(head)} header names but {table.shape[1]} columns")
+    check_names(head, "column name", path.name)
     names = arm.joint_names
     missing = [j for j in names if j not in head]
     if missing:
@@ -200,11 +202,10 @@ class Identification:
         estimate,std_error,relative_std_error`` (each base parameter a combination of
         standard parameters in SI units, named as in :attr:`names`)."""
         def write(f):
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(["parameter", "estimate", "std_error", "relative_std_error"])
+            f.write(csv_row(["parameter", "estimate", "std_error", "relative_std_error"]))
             for row in self.table():
-                w.writerow([row["parameter"], repr(row["estimate"]), repr(row["std_error"]),
-                            repr(row["relative_std_error"])])
+                f.write(csv_row([row["parameter"], repr(row["estimate"]), repr(row["std_error"]),
+                                 repr(row["relative_std_error"])]))
 
         atomic_write(path, write)
         return Path(path)

@@ -16,6 +16,7 @@ import numpy as np
 from passivearm.errors import ConfigError, ModelFileError
 from passivearm.model.loading import load
 from passivearm.model.planar import PlanarArm, paper_arm
+from passivearm.safetext import check_names
 
 
 def _toml_value(v) -> str:
@@ -68,6 +69,10 @@ def arm_from_table(table: dict, where: str = "arm file"):
     if unknown:
         raise ModelFileError(f"{where}: unknown key arm.{unknown[0]}; allowed: "
                              f"{', '.join(_PLANAR_KEYS)}")
+    for k in ("joint_names", "passive", "brakes", "name"):
+        v = table.get(k)
+        check_names([x for x in (v if isinstance(v, list) else [v]) if isinstance(x, str)],
+                    f"arm.{k} entry" if k != "name" else "arm.name", where)
     kw = {k: ([math.inf if x == "inf" else x for x in v] if isinstance(v, list)
               else (math.inf if v == "inf" else v)) for k, v in table.items()}
     model = kw.pop("model", "planar")

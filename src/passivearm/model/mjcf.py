@@ -70,6 +70,7 @@ from passivearm.model.files import root_tag as _root_tag
 from passivearm.model.friction import friction_velocity_array
 from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
 from passivearm.model.urdf import load_urdf, per_joint, resolve_actuation
+from passivearm.safetext import check_name
 
 mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")
 
@@ -97,6 +98,24 @@ def _read(source) -> tuple[object, str]:
     except Exception as exc:  # MuJoCo raises ValueError with the compiler's message
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise ModelFileError(f"cannot load MJCF {label}: {msg}") from None
+
+
+#: the MJCF elements whose names become joint names and coordinates (``<site>`` and
+#: ``<body>`` frames), checked at load
+NAMED_OBJECTS = ("joint", "body", "site")
+
+
+def check_model_names(m, label: str) -> None:
+    """The name of every joint, body and site of the compiled model ``m`` through
+    :func:`passivearm.safetext.check_name` (:class:`~passivearm.errors.UnsafeNameError`
+    naming the element, the character and ``label``, the file)."""
+    for kind in NAMED_OBJECTS:
+        obj = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
+        count = {"joint": m.njnt, "body": m.nbody, "site": m.nsite}[kind]
+        for i in range(count):
+            nm = mujoco.mj_id2name(m, obj, i)
+            if nm:
+                check_name(nm, f"<{kind} name>", label)
 
 
 def _name(m, obj, i) -> str:
@@ -214,6 +233,7 @@ def load_mjcf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                          friction_velocity=friction_velocity).to_mujoco()
     if model.njnt == 0:
         raise ModelFileError(f"{label}: the model has no joints")
+    check_model_names(model, label)
     names = []
     for j in range(model.njnt):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)

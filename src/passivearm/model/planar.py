@@ -50,6 +50,7 @@ from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported
 )
 from passivearm.model.base import Actuation, Arm, check_mass_matrix
 from passivearm.model.planar_coords import PlanarCoordinates
+from passivearm.safetext import check_name, check_names
 
 
 def _as_vector(name, value, n, *, default=None, positive=False, nonneg=False):
@@ -138,6 +139,8 @@ class PlanarArm(Arm):
         if g.shape != (2,) or not np.all(np.isfinite(g)):
             raise ModelError(f"gravity must be a finite 2-vector in the plane, got {gravity!r}")
         g.flags.writeable = False
+        if name is not None:
+            check_name(name, "arm name", "PlanarArm")
         self.name = name
         self.params = P
         self.gravity = g
@@ -145,6 +148,7 @@ class PlanarArm(Arm):
             f"q{i + 1}" for i in range(n))
         if len(names) != n or len(set(names)) != n:
             raise ModelError(f"joint_names must be {n} distinct names, got {list(names)}")
+        check_names(names, "joint name", "PlanarArm")
         self.joint_names = names
         pidx = tuple(self.joint_index(j) for j in passive)
         bidx = pidx if brakes is None else tuple(self.joint_index(j) for j in brakes)

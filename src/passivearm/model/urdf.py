@@ -79,6 +79,7 @@ from passivearm.model.friction import (
     coulomb_friction,
     friction_velocity_array,
 )
+from passivearm.safetext import check_name
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
 pin = None
@@ -138,6 +139,20 @@ def _floats(text, where: str, count: int) -> np.ndarray:
     if v.size != count:
         raise ModelFileError(f"{where}: {text!r} must be {count} numbers")
     return v
+
+
+#: the URDF elements whose names become joint, link and frame names (and so coordinates)
+NAMED_ELEMENTS = ("robot", "link", "joint")
+
+
+def check_xml_names(root, label: str) -> None:
+    """Every ``name`` of a ``<robot>``, ``<link>`` and ``<joint>`` element (the
+    ``<passivearm><joint>`` extension included) through :func:`passivearm.safetext.check_name`:
+    :class:`~passivearm.errors.UnsafeNameError` naming the element, the character and
+    ``label`` (the file)."""
+    for el in root.iter():
+        if el.tag in NAMED_ELEMENTS and el.get("name") is not None:
+            check_name(el.get("name"), f"<{el.tag} name>", label)
 
 
 def _check_physical_xml(root, label: str) -> None:
@@ -609,6 +624,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         hint = "; for MJCF use load_mjcf" if root.tag == "mujoco" else ""
         raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>"
                              f"{hint}")
+    check_xml_names(root, label)
     frozen = frozen_values(root, freeze, label)
     full_text = text
     if frozen:

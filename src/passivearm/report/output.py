@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.experiments.metrics import METRIC_UNITS
+from passivearm.safetext import file_name
 from passivearm.sim.result import atomic_write
 
 #: figure metadata without the creation date, so that a rerun writes the same bytes
@@ -94,7 +95,7 @@ def write_experiment(result, out_dir, *, viewers: bool = True) -> list[Path]:
                 f.write(head + "\n")
                 np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
-            path = out_dir / f"{result.name}_{tag}.csv"
+            path = out_dir / file_name(f"{result.name}_{tag}.csv")
             atomic_write(path, write)
             written.append(Path(path))
             for key in ("measure", "residual", "phi", "psi"):

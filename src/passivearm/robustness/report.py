@@ -9,7 +9,6 @@ workspace map) and ``report.html`` (one self-contained page, plots as inline PNG
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import io
 import json
@@ -19,6 +18,7 @@ import numpy as np
 
 from passivearm.robustness.chunks import STATUS_NAMES
 from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS
+from passivearm.safetext import csv_row
 from passivearm.sim.result import atomic_write
 
 COLUMNS = ("controller", "perturbation", "size", "sample", "success", "error", "peak_torque",
@@ -226,10 +226,9 @@ def write_report(res) -> dict:
     out.mkdir(parents=True, exist_ok=True)
 
     def csv_write(f):
-        w = csv.writer(f)
-        w.writerow(COLUMNS)
+        f.write(csv_row(COLUMNS))
         for r in res.rows:
-            w.writerow([_fmt(r.get(k, "")) for k in COLUMNS])
+            f.write(csv_row([_fmt(r.get(k, "")) for k in COLUMNS]))
 
     files = {"csv": out / "results.csv", "json": out / "summary.json",
              "html": out / "report.html"}

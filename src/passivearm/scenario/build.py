@@ -387,7 +387,7 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
     Raises :class:`ConfigError` naming the first bad key and its value (module doc).
     """
     top = _Checker(source, "", config, _TOP)
-    name = top.string("name", default_name)
+    name = top.name("name", default_name)
     if not name or any(ch in name for ch in "/\\") or name.startswith("."):
         top.fail("name", name, "must be a plain file stem such as 'step_y'")
     top.string("description", "")

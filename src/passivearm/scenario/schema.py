@@ -7,6 +7,7 @@ import math
 from collections.abc import Callable
 
 from passivearm.errors import ConfigError, PassiveArmError
+from passivearm.safetext import check_name
 
 _REF_TYPES = ("step", "ramp", "trapezoid", "constant_velocity", "csv")
 
@@ -85,6 +86,11 @@ class _Checker:
             self.fail(k, v, "must be true or false")
         return v
 
+    def name(self, k, default=None):
+        """A string that is a name (:func:`passivearm.safetext.check_name`)."""
+        v = self.string(k, default)
+        return v if v is None else check_name(v, self.key(k), self.source)
+
     def string(self, k, default=None, *, choices=None, required=False):
         if k not in self.table:
             if required:
@@ -126,6 +132,9 @@ class _Checker:
         if not isinstance(items, list) or any(
                 isinstance(x, bool) or not isinstance(x, (str, int)) for x in items):
             self.fail(k, v, "must be a name or a list of joint names or indices")
+        for x in items:
+            if isinstance(x, str):
+                check_name(x, f"name in {self.key(k)}", self.source)
         return list(items)
 
     def wrap(self, k, build: Callable):

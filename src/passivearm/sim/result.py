@@ -24,6 +24,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import joint_units
+from passivearm.safetext import check_names, csv_row, read_csv_row
 from passivearm.sim.status import RunStatus
 
 
@@ -195,7 +196,8 @@ class SimResult:
         head, table = self.columns()
 
         def write(f):
-            f.write("# " + json.dumps(_jsonable({
+            # one quoted cell (a spreadsheet shows the JSON as text in A1, never a formula)
+            f.write(csv_row(["# " + json.dumps(_jsonable({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
                 "active": self.active, "meta": self.meta,
@@ -203,9 +205,8 @@ class SimResult:
                 "status": self._status_dict(),
                 "signals": {k: [int(np.asarray(v).reshape(self.t.size, -1).shape[1]),
                                 str(np.asarray(v).dtype)] for k, v in self.signals.items()},
-                **(extra or {})}))
-                    + "\n")
-            f.write(",".join(head) + "\n")
+                **(extra or {})}))]))
+            f.write(csv_row(head))
             np.savetxt(f, table, delimiter=",", fmt="%.10g")
 
         atomic_write(path, write)
@@ -248,6 +249,17 @@ class SimResult:
         (one line) for a missing, truncated or foreign file."""
         return cls.from_arrays(read_npz(path), path)
 
+    def _checked_names(self, path) -> SimResult:
+        """``self`` once its joint, coordinate and signal names pass
+        :func:`passivearm.safetext.check_names` (:class:`~passivearm.errors.UnsafeNameError`
+        naming ``path`` otherwise): a run file's names reach the viewer, reports and CSV."""
+        src = f"run file {path}"
+        check_names(self.joint_names, "joint name", src)
+        check_names(self.coord_names, "coordinate name", src)
+        check_names(self.controlled, "controlled coordinate", src)
+        check_names(self.signals, "signal name", src)
+        return self
+
     @classmethod
     def from_arrays(cls, d: dict, path="the file") -> SimResult:
         """The result whose :meth:`npz_arrays` are ``d``; ConfigError naming ``path`` if
@@ -259,7 +271,7 @@ class SimResult:
                          "active": tuple(int(i) for i in d["active"])}
             if "arm_spec" in d:
                 extra["arm_spec"] = json.loads(str(d["arm_spec"]))
-            return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
+            res = cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
                        locked=d["locked"].astype(bool),
                        joint_names=tuple(d["joint_names"].tolist()),
                        coord_names=tuple(d["coord_names"].tolist()),
@@ -273,6 +285,7 @@ class SimResult:
             why = " ".join(str(e).split())[:120] or type(e).__name__
             raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
                               "it again with SimResult.to_npz") from None
+        return res._checked_names(path)
 
     @classmethod
     def from_csv(cls, path) -> SimResult:
@@ -296,7 +309,8 @@ class SimResult:
                    joint_names=joints, coord_names=coords, controlled=ctrl,
                    meta=_unjsonable(info["meta"]), joint_kinds=tuple(info.get("joint_kinds", ())),
                    active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"),
-                   status=cls._status_from(info.get("status")), signals=signals)
+                   status=cls._status_from(info.get("status")), signals=signals
+                   )._checked_names(path)
 
     @classmethod
     def load(cls, path) -> SimResult:
@@ -340,14 +354,25 @@ def read_npz(path, writer: str = "SimResult.to_npz", what: str = "run") -> dict[
                           f"it again with {writer}") from None
 
 
+def _comment_row(f) -> str:
+    """The first row of a run CSV, ``# {json}``: one quoted cell (:func:`csv_row`), or the
+    bare line older versions wrote."""
+    head = f.read(1)
+    if head == '"':
+        f.seek(0)
+        row = read_csv_row(f) or [""]
+        return row[0]
+    return head + f.readline()
+
+
 def read_run_csv(path) -> tuple[dict, np.ndarray]:
     """(the comment row's JSON, the table) of a CSV written by :meth:`SimResult.to_csv`;
     ConfigError (one line) for a truncated or foreign file."""
     path = _existing(path)
     try:
         with open(path) as f:
-            info = json.loads(f.readline()[2:])
-            f.readline()
+            info = json.loads(_comment_row(f)[2:])
+            read_csv_row(f)  # the header (quoted cells may span lines; names are in info)
             table = np.loadtxt(f, delimiter=",", ndmin=2)
     except (OSError, ValueError, UnicodeDecodeError) as e:
         why = " ".join(str(e).split())[:120] or type(e).__name__
