@@ -92,6 +92,9 @@ class CController:
                               "create one with passivearm export-c") from None
         if precision not in ("double", "float"):
             raise ConfigError(f"precision {precision!r}: use 'double' or 'float'")
+        from passivearm.codegen.export import _check_prefix
+
+        _check_prefix(man.get("prefix") if isinstance(man, dict) else None)
         prefix = man["prefix"] if precision == "double" else man["prefix"] + "_f32"
         if not (d / f"{prefix}.c").is_file():
             raise ConfigError(f"{d} has no {precision} controller ({prefix}.c); export with "

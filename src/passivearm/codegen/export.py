@@ -22,6 +22,7 @@ import numpy as np
 from passivearm.codegen import templates as T
 from passivearm.errors import ConfigError, UnsupportedArmError
 from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
+from passivearm.safetext import c_comment, check_names, markdown_cell
 
 #: C flags the tests compile the export with
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -132,7 +133,9 @@ def controller_spec(controller) -> dict:
                 damping=float(pol.damping), feedforward=bool(controller.feedforward),
                 ref_kind=int(kind), ref_packed=np.asarray(R, float).tolist(),
                 reference=_describe_reference(controller.reference),
-                joints=list(arm.joint_names), controlled=list(controller.controlled),
+                joints=list(check_names(arm.joint_names, "joint name", "export_c")),
+                controlled=list(check_names(controller.controlled, "controlled coordinate",
+                                            "export_c")),
                 arm=repr(arm))
 
 
@@ -180,13 +183,11 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
     suffix = "f" if single else ""
     funcs = ", ".join(f + suffix for f in ("sin", "cos", "sqrt", "fabs"))
     consts, body, note = _reference_c(spec["ref_kind"], np.asarray(spec["ref_packed"]), r)
-    names = spec["joints"]
     sub = dict(
-        P=prefix, PU=prefix.upper(), VERSION=__version__, ARM=spec["arm"],
-        JOINTS=", ".join(names), PASSIVE=", ".join(names[i] for i in spec["passive"]) or "none",
-        CONTROLLED=", ".join(spec["controlled"]), REFERENCE=spec["reference"],
-        POLICY=(f"{spec['policy']} below |mu| = {spec['threshold']:g} "
-                f"(damping {spec['damping']:g})"),
+        P=prefix, PU=prefix.upper(), VERSION=__version__,
+        **_described(spec, c_comment, policy=(f"{spec['policy']} below |mu| = "
+                                              f"{spec['threshold']:g} (damping "
+                                              f"{spec['damping']:g})")),
         REAL=real, N=n, R=r, NP=n - r, REFNOTE=note, FUNCS=funcs,
         SIN="sin" + suffix, COS="cos" + suffix, SQRT="sqrt" + suffix, FABS="fabs" + suffix,
         ACTIVE=", ".join(str(i) for i in spec["active"]),
@@ -206,8 +207,21 @@ def render(controller, prefix: str, real: str, spec: dict | None = None,
             f"{prefix}.c": Template(T.SOURCE).substitute(sub)}
 
 
+def _described(spec: dict, escape, *, policy: str) -> dict[str, str]:
+    """The template fields that hold names and descriptions (ARM, JOINTS, PASSIVE,
+    CONTROLLED, REFERENCE, POLICY), each written through ``escape``
+    (:func:`passivearm.safetext.c_comment` for the C files, ``markdown_cell`` for the
+    README): a name never ends a comment or adds a line, whatever it holds."""
+    names = spec["joints"]
+    return dict(ARM=escape(spec["arm"]), JOINTS=escape(", ".join(names)),
+                PASSIVE=escape(", ".join(names[i] for i in spec["passive"]) or "none"),
+                CONTROLLED=escape(", ".join(spec["controlled"])),
+                REFERENCE=escape(spec["reference"]), POLICY=escape(policy))
+
+
 def _check_prefix(prefix: str):
-    if not (prefix.isidentifier() and prefix.isascii() and prefix == prefix.lower()):
+    if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.isascii()
+            and prefix == prefix.lower()):
         raise ConfigError(f"C prefix {prefix!r} must be a lower-case C identifier such as "
                           "'pa' or 'arm_ctrl'")
 
@@ -251,17 +265,15 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
     zk = [z * k for z, k in zip(spec["zlim"], spec["ki"], strict=True) if k > 0]
     gains = (f"kp {spec['kp']}, kv {spec['kv']}, ki {spec['ki']}, |K_i z| <= "
              f"{_fmt_inf(min([math.inf] + zk))}")
-    names = spec["joints"]
-    sub = dict(P=main, PU=main.upper(), R=spec["r"], ARM=spec["arm"],
-               JOINTS=", ".join(names),
-               PASSIVE=", ".join(names[i] for i in spec["passive"]) or "none",
-               CONTROLLED=", ".join(spec["controlled"]), REFERENCE=spec["reference"],
-               GAINS=gains, POLICY=f"{spec['policy']} below |mu| = {spec['threshold']:g}",
+    sub = dict(P=main, PU=main.upper(), R=spec["r"],
                TMAX_TEXT=", ".join(_fmt_inf(v) for v in spec["tmax"]) or "none",
                ACTIVE=", ".join(str(i) for i in spec["active"]),
                Q0=", ".join(repr(float(v)) for v in q0), VERSION=_version())
-    files["example_loop.c"] = Template(T.EXAMPLE).substitute(sub)
-    files["README.md"] = Template(T.README).substitute(sub)
+    policy = f"{spec['policy']} below |mu| = {spec['threshold']:g}"
+    files["example_loop.c"] = Template(T.EXAMPLE).substitute(
+        sub, GAINS=c_comment(gains), **_described(spec, c_comment, policy=policy))
+    files["README.md"] = Template(T.README).substitute(
+        sub, GAINS=markdown_cell(gains), **_described(spec, markdown_cell, policy=policy))
     manifest = dict(spec, prefix=prefix, precision=precision, files=sorted(files) + [
         "manifest.json"], q0=[float(v) for v in q0])
     files["manifest.json"] = json.dumps(manifest, indent=1) + "\n"

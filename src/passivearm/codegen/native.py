@@ -26,7 +26,6 @@ from __future__ import annotations
 import hashlib
 import importlib.machinery
 import importlib.util
-import json
 import os
 import shutil
 import sys
@@ -40,6 +39,7 @@ import numpy as np
 from passivearm.codegen import build
 from passivearm.codegen import templates as T
 from passivearm.codegen.build import CompilerError
+from passivearm.safetext import c_string
 
 #: the extension's module name (PyInit_<name>); one file per controller text
 MODULE = "_passivearm_native"
@@ -68,10 +68,6 @@ def _numpy_headers() -> str | None:
     return inc if (Path(inc) / "numpy" / "arrayobject.h").is_file() else None
 
 
-def _c_string(text: str) -> str:
-    return json.dumps(text, ensure_ascii=True)
-
-
 def extension_source(controller, prefix: str = "pa") -> dict[str, str]:
     """{file name: text}: the exported ``<prefix>.h``, ``<prefix>.c`` and the extension."""
     from passivearm._version import __version__
@@ -85,9 +81,9 @@ def extension_source(controller, prefix: str = "pa") -> dict[str, str]:
     files = render(controller, prefix, "double")
     files[f"{MODULE}.c"] = Template(T.PYEXT).substitute(
         P=prefix, PU=prefix.upper(), MODULE=MODULE, VERSION=__version__,
-        MSG_NONFINITE=_c_string(NONFINITE_MESSAGE), MSG_SINGULAR=_c_string(SINGULAR_MESSAGE),
-        MSG_TORQUE=_c_string(TORQUE_MESSAGE),
-        MSG_YDD=_c_string("the commanded acceleration is not finite (ydd holds NaN or inf)"))
+        MSG_NONFINITE=c_string(NONFINITE_MESSAGE), MSG_SINGULAR=c_string(SINGULAR_MESSAGE),
+        MSG_TORQUE=c_string(TORQUE_MESSAGE),
+        MSG_YDD=c_string("the commanded acceleration is not finite (ydd holds NaN or inf)"))
     return files
 
 

@@ -8,10 +8,10 @@ one section per experiment: figure, caption, metrics table, notes.
 from __future__ import annotations
 
 import base64
-import html
 import math
 from pathlib import Path
 
+from passivearm.safetext import html_text
 from passivearm.sim.result import atomic_write
 
 _CSS = """
@@ -76,7 +76,7 @@ def _fmt(metric, value):
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "&ndash;"
     if isinstance(value, str):
-        return html.escape(value)
+        return html_text(value)
     label, unit, scale = DISPLAY.get(metric, (metric, "", 1.0))
     v = float(value) * scale
     if metric == "zero_points":
@@ -88,7 +88,7 @@ def _fmt(metric, value):
 
 def _metric_label(metric):
     label, unit, _ = DISPLAY.get(metric, (metric.replace("_", " "), "", 1.0))
-    return f"{html.escape(label)} [{unit}]" if unit else html.escape(label)
+    return f"{html_text(label)} [{unit}]" if unit else html_text(label)
 
 
 def _metrics_table(result) -> str:
@@ -98,7 +98,7 @@ def _metrics_table(result) -> str:
     metrics = list(dict.fromkeys(k for r in runs for k in result.metrics[r]))
     if all(math.isnan(result.metrics[r].get("stopped_at", math.nan)) for r in runs):
         metrics = [m for m in metrics if m != "stopped_at"]
-    head = "".join(f"<th>{html.escape(r)}</th>" for r in runs)
+    head = "".join(f"<th>{html_text(r)}</th>" for r in runs)
     rows = []
     for m in metrics:
         cells = "".join(f"<td>{_fmt(m, result.metrics[r].get(m))}</td>" for r in runs)
@@ -113,7 +113,7 @@ def _metrics_table(result) -> str:
 
 def _img(path: Path, alt: str, mime: str = "image/png") -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return f'<img src="data:{mime};base64,{data}" alt="{html.escape(alt)}">'
+    return f'<img src="data:{mime};base64,{data}" alt="{html_text(alt)}">'
 
 
 def _motion(r) -> str:
@@ -123,13 +123,13 @@ def _motion(r) -> str:
     if anim and Path(anim["path"]).is_file():
         img = _img(anim["path"], f"{r.name} animation", "image/gif")
         parts.append(f"<figure class='anim'>{img}"
-                     f"<figcaption>Animation of run {html.escape(anim['run'])} (file "
-                     f"{html.escape(Path(anim['path']).name)}): blue discs are motors, "
+                     f"<figcaption>Animation of run {html_text(anim['run'])} (file "
+                     f"{html_text(Path(anim['path']).name)}): blue discs are motors, "
                      "orange rings passive joints, a red square a locked brake; green, the "
                      "tip's path; gold, the target.</figcaption></figure>")
     viewers = r.data.get("viewers") or {}
     if viewers:
-        links = ", ".join(f"<a href='{html.escape(Path(p).name)}'>{html.escape(run)}</a>"
+        links = ", ".join(f"<a href='{html_text(Path(p).name)}'>{html_text(run)}</a>"
                           for run, p in viewers.items())
         parts.append(f"<p class='viewers'>Interactive viewer (time slider, play, linked "
                      f"plots; opens from the output folder): {links}</p>")
@@ -149,7 +149,7 @@ def _comparison(results) -> str:
             paper = r.paper.get(run, {}).get("steady_state_error")
             rm = real.metrics.get(f"{ctrl}_{run}", {}) if real else {}
             rows.append(
-                f"<tr><td>{fig}, {html.escape(run)}</td>"
+                f"<tr><td>{fig}, {html_text(run)}</td>"
                 f"<td>{_fmt('steady_state_error', paper)}</td>"
                 f"<td>{_fmt('steady_state_error', m.get('steady_state_error'))}</td>"
                 f"<td>{_fmt('steady_state_error', rm.get('steady_state_error'))}</td>"
@@ -267,8 +267,8 @@ def _settings(results) -> str:
     if not rows:
         return ""
     body = "".join(
-        f"<tr><td>{html.escape(a)}</td><td>{html.escape(v)}</td>"
-        f"<td class='{'choice' if src == CHOICE else 'paper'}'>{html.escape(src)}</td></tr>"
+        f"<tr><td>{html_text(a)}</td><td>{html_text(v)}</td>"
+        f"<td class='{'choice' if src == CHOICE else 'paper'}'>{html_text(src)}</td></tr>"
         for a, v, src in rows)
     return ("<h2 id='settings'>Settings: the paper's values and this project's choices</h2>"
             "<table><thead><tr><th>setting</th><th>value</th><th>source</th></tr></thead>"
@@ -294,36 +294,36 @@ def render_report(results, *, meta: dict) -> str:
         "beyond the paper (ptp_brake, switching) start where their sections say. The "
         "<a href='#settings'>settings table</a> marks every value that is this project's "
         "choice rather than the paper's.</p>",
-        f"<p class='meta'>passivearm {html.escape(str(meta.get('passivearm_version')))}, "
-        f"generated {html.escape(str(meta.get('created')))} by "
-        f"<code>{html.escape(str(meta.get('command')))}</code>"
+        f"<p class='meta'>passivearm {html_text(str(meta.get('passivearm_version')))}, "
+        f"generated {html_text(str(meta.get('created')))} by "
+        f"<code>{html_text(str(meta.get('command')))}</code>"
         + (" (quick mode: coarser maps)" if meta.get("quick") else "") + ".</p>",
         _comparison(results),
         _settings(results),
         "<h2 id='definitions'>Definitions</h2><dl>",
-        "".join(f"<dt>{html.escape(a)}</dt><dd>{html.escape(b)}</dd>" for a, b in DEFINITIONS),
+        "".join(f"<dt>{html_text(a)}</dt><dd>{html_text(b)}</dd>" for a, b in DEFINITIONS),
         "</dl>",
     ]
     for r in results:
         title = r.caption.split(":", 1)[0] if ":" in r.caption[:80] else r.name
-        parts.append(f"<h2 id='{html.escape(r.name)}'>{html.escape(title)} "
-                     f"<small>({html.escape(r.name)})</small></h2>")
+        parts.append(f"<h2 id='{html_text(r.name)}'>{html_text(title)} "
+                     f"<small>({html_text(r.name)})</small></h2>")
         for fig_name, paths in r.figures.items():
             png = next((p for p in paths if Path(p).suffix == ".png"), None)
             if png is not None:
                 parts.append(f"<figure>{_img(png, fig_name)}<figcaption>"
-                             f"{html.escape(r.caption)} (files: "
-                             + ", ".join(html.escape(Path(p).name) for p in paths)
+                             f"{html_text(r.caption)} (files: "
+                             + ", ".join(html_text(Path(p).name) for p in paths)
                              + ")</figcaption></figure>")
         if not r.figures:
-            parts.append(f"<p>{html.escape(r.caption)}</p>")
+            parts.append(f"<p>{html_text(r.caption)}</p>")
         parts.append(_motion(r))
         parts.append(_metrics_table(r))
         for note in r.notes:
-            parts.append(f"<p class='note'>{html.escape(note)}</p>")
+            parts.append(f"<p class='note'>{html_text(note)}</p>")
         if r.runs:
             parts.append("<p class='meta'>Data: " + ", ".join(
-                f"<code>{html.escape(r.name)}_{html.escape(run)}.csv</code>" for run in r.runs)
+                f"<code>{html_text(r.name)}_{html_text(run)}.csv</code>" for run in r.runs)
                 + "</p>")
         elapsed = r.data.get("elapsed_s")
         if elapsed is not None:

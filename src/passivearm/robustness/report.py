@@ -9,7 +9,6 @@ workspace map) and ``report.html`` (one self-contained page, plots as inline PNG
 from __future__ import annotations
 
 import base64
-import html
 import io
 import json
 import math
@@ -18,7 +17,7 @@ import numpy as np
 
 from passivearm.robustness.chunks import STATUS_NAMES
 from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS
-from passivearm.safetext import csv_row
+from passivearm.safetext import csv_row, html_text
 from passivearm.sim.result import atomic_write
 
 COLUMNS = ("controller", "perturbation", "size", "sample", "success", "error", "peak_torque",
@@ -172,7 +171,7 @@ _CSS = ("body{font-family:Georgia,serif;max-width:64rem;margin:2rem auto;padding
 
 
 def html_report(res, figs) -> str:
-    e = html.escape
+    e = html_text
     s = summary(res)
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>passivearm robustness"
              f"</title><style>{_CSS}</style></head><body><h1>Robustness benchmark</h1>",

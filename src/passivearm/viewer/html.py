@@ -19,8 +19,6 @@ and ``data-transform`` = [sx, ox, sy, oy] with px = ox + sx x, py = oy - sy y (x
 
 from __future__ import annotations
 
-import html
-import json
 import math
 from importlib import resources
 from pathlib import Path
@@ -28,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.errors import PassiveArmError
+from passivearm.safetext import html_text, script_json
 from passivearm.sim.result import atomic_write, coordinate_unit
 from passivearm.viewer.drawing import RunDrawing
 
@@ -176,8 +175,9 @@ def viewer_data(result, *, arm=None, title: str | None = None,
 
 
 def _json_for_script(obj) -> str:
-    text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
-    return text.replace("</", "<\\/").replace("<!--", "<\\!--")
+    """The run data for ``<script type="application/json">``
+    (:func:`passivearm.safetext.script_json`: no ``</script>``, ``<!--`` or U+2028 ends it)."""
+    return script_json(obj)
 
 
 def render_viewer(result, *, arm=None, title: str | None = None,
@@ -187,7 +187,7 @@ def render_viewer(result, *, arm=None, title: str | None = None,
     three = ""
     if data["kind"] == "spatial":
         three = f"<script>{_static('three.min.js')}</script>"
-    head = html.escape(data["title"])
+    head = html_text(data["title"])
     meta = result.meta if isinstance(result.meta, dict) else {}
     info = (f"{data['samples']['run']} samples over {data['duration']:.3f} s"
             + (f", shown {data['samples']['page']}" if data["samples"]["page"] <
@@ -200,7 +200,7 @@ def render_viewer(result, *, arm=None, title: str | None = None,
         "<meta name='viewport' content='width=device-width, initial-scale=1'>",
         f"<title>passivearm viewer: {head}</title>",
         f"<style>{_static('viewer.css')}</style></head><body>",
-        f"<header><h1>{head}</h1><p class='meta'>{html.escape(info)}</p></header>",
+        f"<header><h1>{head}</h1><p class='meta'>{html_text(info)}</p></header>",
         "<main id='app'><noscript>The viewer needs JavaScript.</noscript></main>",
         three,
         f"<script id='run-data' type='application/json'>{_json_for_script(data)}</script>",

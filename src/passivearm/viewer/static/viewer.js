@@ -439,12 +439,17 @@
     if (view3d) { view3d.update(k); } else { draw2d(k); }
     plots.forEach(function (p) { drawPlot(p, k); });
     if (mapCanvas) { drawMap(k); }
-    var parts = [];
-    for (var j = 0; j < n; j++) {
-      if (D.brakes[j]) { parts.push(D.locked[k][j] ? '<span class="lockedtxt">' + D.joint_names[j] + ': brake LOCKED</span>' : D.joint_names[j] + ': brake released'); }
-      else if (D.passive[j]) { parts.push(D.joint_names[j] + ': passive, no brake'); }
+    // names are text: written with textContent / text nodes, never parsed as HTML
+    status.textContent = '';
+    for (var j = 0, shown = 0; j < n; j++) {
+      var locked = !!(D.brakes[j] && D.locked[k][j]), text = null;
+      if (D.brakes[j]) { text = D.joint_names[j] + (locked ? ': brake LOCKED' : ': brake released'); }
+      else if (D.passive[j]) { text = D.joint_names[j] + ': passive, no brake'; }
+      if (text === null) { continue; }
+      if (shown++) { status.appendChild(document.createTextNode(' \u00a0\u00b7\u00a0 ')); }
+      if (locked) { el('span', {'class': 'lockedtxt'}, status, text); }
+      else { status.appendChild(document.createTextNode(text)); }
     }
-    status.innerHTML = parts.join(' &nbsp;·&nbsp; ');
     app.dataset.t = String(D.t[k]); app.dataset.index = String(D.index[k]); app.dataset.playing = state.playing ? '1' : '0';
   }
   function frame(now) {
