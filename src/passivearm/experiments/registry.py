@@ -37,7 +37,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.experiments.metrics import METRIC_UNITS
-from passivearm.safetext import csv_row
+from passivearm.safetext import check_name, check_names, csv_row
 from passivearm.sim.result import SimResult, atomic_write, read_npz
 from passivearm.sim.saving import pack, prefixed, unpack
 
@@ -103,6 +103,9 @@ class ExperimentResult:
             raise ConfigError(f"{path} is not a passivearm experiment file (no 'experiment' "
                               "member); write it with ExperimentResult.to_npz")
         info = unpack(str(d["experiment"]), d)
+        src = f"experiment file {path}"
+        check_name(info.get("name"), "experiment name", src)
+        check_names(info.get("runs", ()), "run name", src)
         runs = {name: SimResult.from_arrays(prefixed(d, f"run{i}__"), path)
                 for i, name in enumerate(info["runs"])}
         return cls(name=info["name"], caption=info["caption"], kind=info["kind"], runs=runs,

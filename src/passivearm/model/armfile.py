@@ -6,6 +6,7 @@ text (``passivearm.ident.save_arm`` writes it), :func:`load_arm` reads one back 
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 import xml.etree.ElementTree as ET
@@ -20,8 +21,8 @@ from passivearm.safetext import check_names
 
 
 def _toml_value(v) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, str):  # a JSON string is a TOML basic string (every escape valid)
+        return json.dumps(v)
     if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, (bool, np.bool_)):

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.errors import ModelFileError
+from passivearm.safetext import check_name, check_names
 
 SPEC_VERSION = 1
 
@@ -95,6 +96,13 @@ def arm_from_spec(spec: dict):
         raise ModelFileError("the run file's arm description is missing or malformed; give "
                              "the arm explicitly (--arm MODEL)")
     kind = spec["type"]
+    for key in ("joint_names", "passive", "brakes"):
+        v = spec.get(key)
+        if isinstance(v, (list, tuple)):
+            check_names([x for x in v if isinstance(x, str)], f"{key} entry",
+                        "the run file's arm description")
+    if isinstance(spec.get("name"), str):
+        check_name(spec["name"], "arm name", "the run file's arm description")
     if kind == "planar":
         from passivearm.model.planar import PlanarArm
 

@@ -88,7 +88,7 @@ def _fmt(metric, value):
 
 def _metric_label(metric):
     label, unit, _ = DISPLAY.get(metric, (metric.replace("_", " "), "", 1.0))
-    return f"{html_text(label)} [{unit}]" if unit else html_text(label)
+    return f"{html_text(label)} [{html_text(unit)}]" if unit else html_text(label)
 
 
 def _metrics_table(result) -> str:
