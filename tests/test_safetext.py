@@ -509,3 +509,17 @@ def test_file_name_is_one_plain_component():
         out = file_name(text)
         assert out and "/" not in out and "\\" not in out and not out.startswith(".")
         assert out.isascii() and "\x00" not in out
+
+
+def test_markdown_cell_stays_one_cell_of_text():
+    import re
+
+    from passivearm.safetext import markdown_cell
+
+    for text in HOSTILE + ["a | b", "|mu| <= 1", "x\\|y"]:
+        out = markdown_cell(text)
+        assert "\n" not in out and "\r" not in out
+        assert not re.search(r"<[A-Za-z/!?]", out)
+        for m in re.finditer(r"(\\*)\|", out):  # every pipe escaped (an odd run of \)
+            assert len(m.group(1)) % 2 == 1, out
+    assert markdown_cell("|mu| <= 1") == "\\|mu\\| <= 1"

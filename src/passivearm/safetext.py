@@ -264,10 +264,17 @@ def file_name(text, max_length: int = 100) -> str:
     return name or "_"
 
 
+_MD_TAG = re.compile(r"<(?=[A-Za-z/!?])")
+
+
 def markdown_cell(text) -> str:
-    """``text`` for a Markdown table cell: HTML-escaped, ``|`` and line breaks written so
-    that the cell stays one cell of one row."""
-    out = html_text(text).replace("|", "&#124;")
+    """``text`` for a Markdown table cell: every ``<`` that could open raw HTML (a tag, a
+    comment, a declaration: ``<`` before a letter, ``/``, ``!`` or ``?``) as ``&lt;``, every
+    ``&`` as ``&amp;``, ``\\`` and ``|`` backslash-escaped and line breaks as spaces, so
+    that the cell stays one cell of one row and renders as the text itself (``|mu| <= 1``
+    stays readable)."""
+    out = _plain(text).replace("\\", "\\\\").replace("&", "&amp;")
+    out = _MD_TAG.sub("&lt;", out).replace("|", "\\|")
     return re.sub(r"[\r\n\u2028\u2029]", " ", out)
 
 
