@@ -79,6 +79,19 @@ def test_names_real_files_use_pass(name):
     assert check_name(name) == name
 
 
+#: names the check accepts (real files use such characters); the writers escape them
+ACCEPTED = ["#3", "=1+2", "../../up", "@sum", "-x", "a,b"]
+
+
+@pytest.mark.parametrize("name", ACCEPTED)
+def test_accepted_tricks_pass_and_are_escaped_where_written(name):
+    assert check_name(name) == name
+    assert read_csv_row(io.StringIO(csv_row([name]))) == [name]
+    raw = csv_row([name]).rstrip("\n").strip('"')
+    assert not raw.startswith(("=", "+", "@", "-"))  # a spreadsheet reads text
+    assert "/" not in file_name(name) and not file_name(name).startswith(".")
+
+
 def _public_model_files():
     files = sorted(MODELS.glob("*.urdf")) + sorted(MODELS.glob("*.xml"))
     if ERD.is_dir():
@@ -123,6 +136,19 @@ def test_every_public_robot_file_passes_the_check():
 
 PAYLOAD = 'tip""" if __import__("os").system("touch m") else """'
 
+#: one name per trick the check refuses (every surface below is fed each of them)
+REFUSED = {
+    "comment": 'x */ int system(const char *); __attribute__((constructor)) static void '
+               'p(void) { system("touch m"); } /* ',
+    "splice": "a *\\\n/ evil /\\\n* b",
+    "triple-quote": PAYLOAD,
+    "quote": "it's",
+    "nul": "a\x00b",
+    "script": "</script><script>pwn()</script>",
+    "img": "<img src=x onerror=pwn()>",
+    "svg": "<svg onload=pwn()>",
+}
+
 
 def _one_line(capsys, argv, *, where):
     from passivearm.cli import main
@@ -135,14 +161,19 @@ def _one_line(capsys, argv, *, where):
     return err
 
 
-def test_parameter_table_refuses_a_hostile_joint_name(tmp_path):
+@pytest.mark.parametrize("trick", REFUSED)
+def test_parameter_table_refuses_a_hostile_joint_name(tmp_path, trick):
     from passivearm.model.armfile import load_arm
 
     f = tmp_path / "arm.toml"
     f.write_text("[arm]\nmasses = [1.0, 1.0]\nlengths = [0.3, 0.3]\n"
-                 f"joint_names = [{json.dumps(PAYLOAD)}, \"q2\"]\npassive = [\"q2\"]\n")
+                 f"joint_names = [{json.dumps(REFUSED[trick])}, \"q2\"]\n"
+                 "passive = [\"q2\"]\n")
     with pytest.raises(UnsafeNameError, match=r"arm\.toml: arm\.joint_names entry"):
         load_arm(f)
+
+
+def test_parameter_table_arm_name_and_constructor():
     from passivearm import PlanarArm
 
     with pytest.raises(UnsafeNameError, match="PlanarArm: joint name"):
@@ -196,24 +227,35 @@ def _renamed(src: Path, old: str, new: str, tmp_path: Path, suffix: str) -> Path
     return out
 
 
-def test_urdf_refuses_a_hostile_link_or_joint_name(tmp_path, capsys):
+#: XML cannot hold a NUL at all (its parser refuses the file before any name is read)
+XML_REFUSED = [k for k in REFUSED if k != "nul"]
+
+
+@pytest.mark.parametrize("trick", XML_REFUSED)
+def test_urdf_refuses_a_hostile_link_or_joint_name(tmp_path, trick):
     pytest.importorskip("pinocchio")
     from passivearm.model.urdf import load_urdf
 
     for old in ("psi", "tip"):
-        f = _renamed(MODELS / "arai_tachi.urdf", old, PAYLOAD, tmp_path, ".urdf")
+        f = _renamed(MODELS / "arai_tachi.urdf", old, REFUSED[trick], tmp_path, ".urdf")
         with pytest.raises(UnsafeNameError, match=r"model\.urdf: <(joint|link) name>"):
             load_urdf(f)
+
+
+def test_crosscheck_cli_refuses_a_hostile_urdf_exit_2(tmp_path, capsys):
+    pytest.importorskip("pinocchio")
+    f = _renamed(MODELS / "arai_tachi.urdf", "psi", PAYLOAD, tmp_path, ".urdf")
     _one_line(capsys, ["crosscheck", "--model", str(f), "--states", "2"], where="model.urdf")
 
 
-def test_mjcf_refuses_a_hostile_joint_name(tmp_path):
+@pytest.mark.parametrize("trick", XML_REFUSED)
+@pytest.mark.parametrize("old", ["psi", "tip"])
+def test_mjcf_refuses_a_hostile_joint_or_site_name(tmp_path, trick, old):
     pytest.importorskip("mujoco")
     from passivearm.model.mjcf import load_mjcf
 
-    f = _renamed(MODELS / "arai_tachi.xml", "psi", "<img src=x onerror=pwn()>", tmp_path,
-                 ".xml")
-    with pytest.raises(UnsafeNameError, match=r"model\.xml: <joint name> .*U\+003C"):
+    f = _renamed(MODELS / "arai_tachi.xml", old, REFUSED[trick], tmp_path, ".xml")
+    with pytest.raises(UnsafeNameError, match=r"model\.xml: <(joint|site|body) name> "):
         load_mjcf(f)
 
 
@@ -226,29 +268,70 @@ def run():
     return simulate(arm, ctrl, q0=arm.inverse_kinematics(0.4, 0.0), duration=0.05)
 
 
+@pytest.mark.parametrize("trick", REFUSED)
 @pytest.mark.parametrize("suffix", [".npz", ".csv"])
-def test_run_file_with_hostile_names_is_refused_by_view(run, tmp_path, capsys, suffix):
+def test_run_file_with_hostile_names_is_refused(run, tmp_path, suffix, trick):
+    from passivearm import SimResult
+
+    for field, names in (("joint name", dict(joint_names=("phi", REFUSED[trick]))),
+                         ("coordinate name", dict(coord_names=("x", REFUSED[trick])))):
+        bad = dataclasses.replace(run, arm_spec=None, **names)
+        f = tmp_path / f"run{suffix}"
+        bad.to_npz(f) if suffix == ".npz" else bad.to_csv(f)
+        with pytest.raises(UnsafeNameError, match=rf"run file .*run\..*: {field}"):
+            SimResult.load(f)
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".csv"])
+def test_view_cli_refuses_a_hostile_run_file_exit_2(run, tmp_path, capsys, suffix):
     bad = dataclasses.replace(run, joint_names=("phi", PAYLOAD), arm_spec=None)
     f = tmp_path / f"run{suffix}"
     bad.to_npz(f) if suffix == ".npz" else bad.to_csv(f)
-    from passivearm import SimResult
-
-    with pytest.raises(UnsafeNameError, match=r"run file .*run\..*: joint name"):
-        SimResult.load(f)
     _one_line(capsys, ["view", str(f), "--arm", "paper", "--out", str(tmp_path / "v.html")],
               where="run")
     assert not (tmp_path / "v.html").exists()
 
 
-def test_identify_csv_with_a_hostile_column_is_refused(tmp_path):
+@pytest.mark.parametrize("trick", REFUSED)
+def test_identify_csv_with_a_hostile_column_is_refused(tmp_path, trick):
     from passivearm import paper_arm
     from passivearm.ident.estimate import load_record
 
     f = tmp_path / "data.csv"
-    f.write_text(csv_row(["t [s]", "phi [rad]", "psi [rad]", "tau_0 [N m]", PAYLOAD])
+    f.write_text(csv_row(["t [s]", "phi [rad]", "psi [rad]", "tau_0 [N m]", REFUSED[trick]])
                  + "0,0,0,0,0\n0.001,0,0,0,0\n")
     with pytest.raises(UnsafeNameError, match=r"data\.csv: column name"):
         load_record(f, paper_arm())
+
+
+def test_legitimate_odd_names_work_end_to_end(tmp_path, capsys):
+    """Names the check accepts ('#', '=' formulas, '../', '@', '-', ',') run through
+    `passivearm simulate`: every output stays in the folder (none named after a joint),
+    the CSV's header cells that start a formula carry the ' prefix, the run reads back
+    with the same names, and the viewer page holds them as text."""
+    from passivearm import SimResult
+    from passivearm.cli import main
+
+    joints = ["=1+2", "../../up"]
+    f = tmp_path / "s.toml"
+    f.write_text(SCENARIO.format(name='"odd"', joints=json.dumps(joints),
+                                 passive=json.dumps([joints[1]]), controlled='["y"]'))
+    out = tmp_path / "out"
+    rc = main(["simulate", str(f), "--out", str(out)])
+    assert rc in (0, 1), capsys.readouterr().err
+    written = {p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()}
+    assert all(p.parts[0] in ("s.toml", "out") for p in written), written
+    assert not (tmp_path.parent / "up").exists()
+    import csv
+
+    with open(out / "odd.csv", newline="") as fh:
+        rows = [next(csv.reader(fh)) for _ in range(2)]
+    assert "'=1+2 [rad]" in rows[1] and "../../up [rad]" in rows[1]
+    back = SimResult.from_csv(out / "odd.csv")
+    assert list(back.joint_names) == joints
+    assert SimResult.from_npz(out / "odd.npz").joint_names == tuple(joints)
+    page = (out / "odd_viewer.html").read_text()
+    assert '"joint_names":["=1+2","../../up"]' in page
 
 
 # -- the escaping: C -------------------------------------------------------------------------
