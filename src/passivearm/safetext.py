@@ -8,7 +8,7 @@ refuses, in one line naming the character, the name and its source:
 
 - control and format characters (NUL, tab, newline, carriage return, U+2028/U+2029, the
   bidirectional overrides) and any whitespace but the plain space;
-- backslash, the quotes ``"`` ``'`` `````, and ``<``, ``>``;
+- the backslash, the double and single quotes and the backtick, ``<`` and ``>``;
 - the C comment delimiters ``/*`` and ``*/``.
 
 What real robot files use stays accepted: letters and digits of any script, ``_ . - / :``,
