@@ -28,7 +28,6 @@ every run); a module may add its own with
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +37,7 @@ import numpy as np
 
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.experiments.metrics import METRIC_UNITS
+from passivearm.safetext import check_name, check_names, csv_row
 from passivearm.sim.result import SimResult, atomic_write, read_npz
 from passivearm.sim.saving import pack, prefixed, unpack
 
@@ -103,6 +103,9 @@ class ExperimentResult:
             raise ConfigError(f"{path} is not a passivearm experiment file (no 'experiment' "
                               "member); write it with ExperimentResult.to_npz")
         info = unpack(str(d["experiment"]), d)
+        src = f"experiment file {path}"
+        check_name(info.get("name"), "experiment name", src)
+        check_names(info.get("runs", ()), "run name", src)
         runs = {name: SimResult.from_arrays(prefixed(d, f"run{i}__"), path)
                 for i, name in enumerate(info["runs"])}
         return cls(name=info["name"], caption=info["caption"], kind=info["kind"], runs=runs,
@@ -123,12 +126,11 @@ class ExperimentResult:
             return str(v)
 
         def write(f):
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(["run", "metric", "value", "unit", "paper"])
+            f.write(csv_row(["run", "metric", "value", "unit", "paper"]))
             for run, metrics in self.metrics.items():
                 for name, value in metrics.items():
-                    w.writerow([run, name, cell(value), METRIC_UNITS.get(name, ""),
-                                cell(self.paper.get(run, {}).get(name))])
+                    f.write(csv_row([run, name, cell(value), METRIC_UNITS.get(name, ""),
+                                     cell(self.paper.get(run, {}).get(name))]))
 
         atomic_write(path, write)
         return Path(path)

@@ -6,6 +6,7 @@ text (``passivearm.ident.save_arm`` writes it), :func:`load_arm` reads one back 
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 import xml.etree.ElementTree as ET
@@ -16,11 +17,12 @@ import numpy as np
 from passivearm.errors import ConfigError, ModelFileError
 from passivearm.model.loading import load
 from passivearm.model.planar import PlanarArm, paper_arm
+from passivearm.safetext import check_names
 
 
 def _toml_value(v) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, str):  # a JSON string is a TOML basic string (every escape valid)
+        return json.dumps(v)
     if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, (bool, np.bool_)):
@@ -68,6 +70,10 @@ def arm_from_table(table: dict, where: str = "arm file"):
     if unknown:
         raise ModelFileError(f"{where}: unknown key arm.{unknown[0]}; allowed: "
                              f"{', '.join(_PLANAR_KEYS)}")
+    for k in ("joint_names", "passive", "brakes", "name"):
+        v = table.get(k)
+        check_names([x for x in (v if isinstance(v, list) else [v]) if isinstance(x, str)],
+                    f"arm.{k} entry" if k != "name" else "arm.name", where)
     kw = {k: ([math.inf if x == "inf" else x for x in v] if isinstance(v, list)
               else (math.inf if v == "inf" else v)) for k, v in table.items()}
     model = kw.pop("model", "planar")
