@@ -5,6 +5,14 @@ API and derivation in passivearm.sim.dynamics).
     impact:        M_ff qd_f+ = (M qd-)_f,    qd_L+ = 0        (impact_velocity)
     RK4 of the planar arm with tau held over h                 (planar_rk4_*)
     RK4's stages and weighted sum, once                        (rk4_stage, rk4_update)
+    joint stops (inelastic, MuJoCo's limit in the hard limit)  (stop_hold_n, stop_crossings_n)
+
+A joint stop at the range [lower_i, upper_i] is a one-sided brake: a joint that crosses it
+during an integrator step is put back on it and its velocity into the stop removed by the
+impact of the joints held (impact_velocity: M_ff qd_f+ = (M qd-)_f, qd_H+ = 0); while at the
+stop it is held (qdd_i = 0, a row of constrained_qdd) as long as the stop pushes, i.e. its
+reaction lambda_i = (M qdd + b - tau)_i points into the range (lambda_i >= 0 at lower_i,
+<= 0 at upper_i), and released otherwise.
 """
 
 from __future__ import annotations
@@ -197,3 +205,67 @@ planar_deriv_call = called(_planar_deriv_n, "planar_deriv_call",
                             constrained_qdd_n=constrained_qdd_call)
 _rk4_body_call = called(_rk4_body_n, "rk4_body_call", _planar_deriv_n=planar_deriv_call,
                         constrained_qdd_n=constrained_qdd_call)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def stop_hold_n(n, M, b, tau_full, brakes, lower, upper, q, qd, held, qdd, A):
+    """held (n,) bool <- the brakes ``brakes`` and the joints resting on a stop that pushes
+    (module doc): q_i <= lower_i with qd_i <= 0 (or q_i >= upper_i, qd_i >= 0) and the
+    reaction lambda_i = (M qdd + b - tau_full)_i of the held system >= 0 at lower_i (<= 0 at
+    upper_i); the joint with the most wrong-signed reaction is released first, one at a
+    time. qdd (n,) rad/s^2 is left the acceleration of the held system; M (n, n), b, tau_full
+    (n,) N m at (q, qd); A (n, n) scratch. Returns the number of stops held."""
+    for i in range(n):
+        held[i] = brakes[i] or (q[i] <= lower[i] and qd[i] <= 0.0) or (
+            q[i] >= upper[i] and qd[i] >= 0.0)
+    for _ in range(n + 1):
+        constrained_qdd_n(n, M, b, tau_full, held, qdd, A)
+        worst = -1
+        wv = 0.0
+        for i in range(n):
+            if held[i] and not brakes[i]:
+                lam = b[i] - tau_full[i]
+                for j in range(n):
+                    lam += M[i, j] * qdd[j]
+                s = lam if q[i] <= lower[i] else -lam
+                if s < wv:
+                    wv = s
+                    worst = i
+        if worst < 0:
+            break
+        held[worst] = False
+    count = 0
+    for i in range(n):
+        if held[i] and not brakes[i]:
+            count += 1
+    return count
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def stop_crossings_n(n, lower, upper, q_old, q, qd, held, t, stops):
+    """Put the joints that crossed a stop during a step (from q_old inside the range to q
+    beyond it) back on the stop, q_i <- lower_i or upper_i, and mark them ``held``; stops
+    (3, n) records per joint the first time t (s) of a hit (row 0, NaN until then), |qd_i|
+    at it (row 1, rad/s) and the largest |qd_i| at any hit (row 2). Returns the number of
+    joints hit (their velocity is still the one before the impact)."""
+    count = 0
+    for i in range(n):
+        if held[i]:
+            continue
+        hit = False
+        if q[i] < lower[i] and q_old[i] >= lower[i]:
+            q[i] = lower[i]
+            hit = True
+        elif q[i] > upper[i] and q_old[i] <= upper[i]:
+            q[i] = upper[i]
+            hit = True
+        if hit:
+            held[i] = True
+            count += 1
+            v = abs(qd[i])
+            if math.isnan(stops[0, i]):
+                stops[0, i] = t
+                stops[1, i] = v
+            if v > stops[2, i]:
+                stops[2, i] = v
+    return count

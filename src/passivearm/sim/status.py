@@ -24,8 +24,18 @@ Events (:class:`Event`, each with the first time it happened and what it concern
                      achieved, late)
 ``torque_saturated`` a motor's torque was clipped at its limit (joint, limit, fraction of
                      samples clipped, first time)
-``joint_limit``      a joint left the file's range [lower, upper] (built-in engine) or
-                     MuJoCo's limit constraint engaged (joint)
+``joint_limit``      a joint reached its range's stop: q within :data:`LIMIT_TOL` of the
+                     file's lower or upper bound or beyond it at a sample, or a hit the
+                     engine saw between samples (the built-in engine's stop, MuJoCo's limit
+                     constraint); with the joint, whether it is passive, the side, the first
+                     time and the speed at it (rad/s or m/s). The task is then NOT achieved:
+                     on a real arm a stop reached at speed is a collision
+``free_motion``      the free (passive, unlocked) joint's motion grows over the run: its peak
+                     speed over the last quarter of the run is more than
+                     :data:`GROWTH_FACTOR` times that over the quarter before and above
+                     :data:`GROWTH_FLOOR` (:func:`free_motion_growth`); NOT achieved
+``brake_slip``       a joint moved while its brake was engaged, by more than
+                     :data:`SLIP_TOL` (joint, slipped angle, first time); NOT achieved
 ``singularity_near`` |mu| < ``measure_warn`` (default 1e-2; the law is exact but the
                      torque grows like 1 / |mu|)
 ``singular``         the run stopped at a dynamic singularity (policy ``"raise"``)
@@ -35,10 +45,15 @@ Events (:class:`Event`, each with the first time it happened and what it concern
 ==================== ===================================================================
 
 ``status`` is ``"achieved"`` (the task held; events may still be listed, for example a
-transient saturation), ``"tracking_lost"``, ``"singular"``, ``"diverged"``, or ``"ran"``
-for a run without a task (a plain torque function; ``achieved`` is then True unless it
-stopped). ``achieved`` is False whenever the run stopped early or left the band after
-settling: a run never reads as a success far from its target.
+transient saturation), ``"tracking_lost"``, ``"joint_limit"`` (a stop reached),
+``"free_motion"`` (the free motion grows), ``"brake_slip"``, ``"singular"``,
+``"diverged"``, or ``"ran"`` for a run without a task (a plain torque function; ``achieved``
+is then True unless it stopped or reached a stop). ``achieved`` is False whenever the run
+stopped early, left the band after settling, reached a joint's stop, let the free motion grow
+or let a brake slip: a run never reads as a success far from its target or against a stop.
+Precedence when several apply: a brake slip (the cause, which the controller, believing the
+joint held, then meets as a singularity), the run stopping (singular, diverged), a stop
+reached, the free motion growing, tracking lost.
 """
 
 from __future__ import annotations
@@ -60,10 +75,17 @@ HOLD_FRACTION = 0.2
 HOLD_MIN = 0.2
 #: default |mu| below which a singularity_near event is recorded
 MEASURE_WARN = 1e-2
-#: tolerance on a joint range before a joint_limit event (rad or m)
+#: a joint within this distance of its range's bound has reached the stop (rad or m)
 LIMIT_TOL = 1e-6
+#: the free motion grows when the peak speed of the last quarter of the run exceeds
+#: GROWTH_FACTOR x that of the quarter before, and GROWTH_FLOOR (rad/s or m/s)
+GROWTH_FACTOR = 1.5
+GROWTH_FLOOR = 1e-2
+#: a braked joint that moved more than this has slipped (rad or m)
+SLIP_TOL = 1e-4
 
-STATUSES = ("achieved", "tracking_lost", "singular", "diverged", "ran", "goal_missed")
+STATUSES = ("achieved", "tracking_lost", "joint_limit", "free_motion", "brake_slip",
+            "singular", "diverged", "ran", "goal_missed")
 
 
 @dataclass(frozen=True)
@@ -88,7 +110,20 @@ class Event:
                     f"{d['limit']:.4g} N m in {100 * d['fraction']:.1f} % of the samples")
         if self.kind == "joint_limit":
             where = f" at t = {self.t:.3f} s" if np.isfinite(self.t) else ""
-            return f"joint limit engaged{where}: {d['joint']} ({d['how']})"
+            who = "passive joint" if d.get("passive") else "joint"
+            speed = d.get("speed", float("nan"))
+            at = f" at {speed:.3g} {d.get('unit', 'rad')}/s" if np.isfinite(speed) else ""
+            side = f" {d['side']} stop ({d['stop']:.4g} {d.get('unit', 'rad')})" \
+                if "side" in d else " stop"
+            return f"{who} {d['joint']} reached its{side}{where}{at} ({d['how']})"
+        if self.kind == "free_motion":
+            return (f"free motion of {d['joint']} grows from t = {self.t:.3f} s: peak speed "
+                    f"{d['peak_before']:.3g} -> {d['peak_last']:.3g} {d['unit']}/s over the last "
+                    f"two quarters of the run (growth rate {d['rate']:.3g} 1/s)")
+        if self.kind == "brake_slip":
+            return (f"brake slipped at t = {self.t:.3f} s: {d['joint']} moved "
+                    f"{d['slipped']:.3g} {d['unit']} while braked (tolerance "
+                    f"{d['tol']:.3g} {d['unit']})")
         if self.kind == "singularity_near":
             return (f"singularity approached at t = {self.t:.3f} s: |mu| down to "
                     f"{d['min_measure']:.3g} (warning below {d['below']:.3g})")
@@ -245,27 +280,12 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
                     "joint": names[i], "limit": float(lim[i]),
                     "fraction": float(sat.mean())}))
     jn = list(result.joint_names)
-    seen = set()
-    if limits_engaged is None:
-        for name in result.meta.get("joint_limits_engaged", []) or []:
-            seen.add(name)
-            events.append(Event("joint_limit", float("nan"),
-                                {"joint": name, "how": "MuJoCo's limit constraint engaged"}))
-    else:
-        for j, tj in sorted(limits_engaged.items(), key=lambda kv: kv[1]):
-            seen.add(jn[j])
-            events.append(Event("joint_limit", float(tj),
-                                {"joint": jn[j], "how": "MuJoCo's limit constraint engaged"}))
-    if joint_limits is not None and N:
-        L = np.asarray(joint_limits, float)
-        out = (result.q < L[:, 0] - LIMIT_TOL) | (result.q > L[:, 1] + LIMIT_TOL)
-        for j in np.flatnonzero(out.any(axis=0)):
-            if jn[j] in seen:
-                continue
-            k0 = int(np.argmax(out[:, j]))
-            events.append(Event("joint_limit", float(t[k0]), {
-                "joint": jn[j], "how": f"left the file's range [{L[j, 0]:.4g}, {L[j, 1]:.4g}]"
-                                       f" (q = {result.q[k0, j]:.4g})"}))
+    passive = _passive_joints(result)
+    kinds = tuple(result.joint_kinds) or ("hinge",) * len(jn)
+    events += stop_events(result, joint_limits, limits_engaged, passive, kinds)
+    events += slip_events(result, kinds)
+    if has_task and N:
+        events += growth_events(result, passive, kinds)
     if N and np.isfinite(result.measure).any():
         a = np.abs(result.measure)
         low = np.isfinite(a) & (a < measure_warn)
@@ -274,6 +294,7 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
                 "min_measure": float(np.nanmin(a)), "below": float(measure_warn)}))
     status = "achieved" if has_task else "ran"
     t_end = float(t[-1]) if N else 0.0
+    found = {e.kind for e in events}
     if error is not None:
         msg = " ".join(str(error).split())
         if isinstance(error, DynamicSingularityError):
@@ -283,8 +304,14 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
         else:
             status = "diverged"
             events.append(Event("diverged", t_end, {"message": msg}))
+    elif "joint_limit" in found:
+        status = "joint_limit"
+    elif "free_motion" in found:
+        status = "free_motion"
     elif lost:
         status = "tracking_lost"
+    if "brake_slip" in found:
+        status = "brake_slip"
     events.sort(key=lambda e: (not np.isfinite(e.t), e.t))
     achieved = status in ("achieved", "ran")
     if status == "achieved":
@@ -295,6 +322,10 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
     elif status == "tracking_lost":
         message = (f"task NOT achieved: tracking lost; final error {_fmt(final_error)} against "
                    f"the band {_fmt(bands)}")
+    elif status in ("joint_limit", "free_motion", "brake_slip"):
+        first = next(e for e in sorted(events, key=lambda e: (not np.isfinite(e.t), e.t))
+                     if e.kind == status)
+        message = f"{'task' if has_task else 'run'} NOT achieved: {first}"
     else:
         message = f"task NOT achieved: the run {status.replace('_', ' ')} at t = {t_end:.3g} s"
     if events and status != "achieved":
@@ -305,9 +336,157 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
                      message)
 
 
+def _passive_joints(result) -> tuple:
+    """Indices of the joints without a motor (from ``result.active``; none if unknown)."""
+    n = len(result.joint_names)
+    act = tuple(result.active)
+    if not act:
+        return ()
+    return tuple(j for j in range(n) if j not in act)
+
+
+def _joint_unit(kinds, j) -> str:
+    return "m" if kinds[j] == "slide" else "rad"
+
+
+def stop_events(result, joint_limits, limits_engaged, passive, kinds) -> list[Event]:
+    """One ``joint_limit`` event per joint that reached a stop of its range (module doc):
+    from the arrays (q within :data:`LIMIT_TOL` of a finite bound, or beyond it) and from the
+    hits the engine recorded between samples (``result.meta["joint_stops"]``: the built-in
+    engine's and MuJoCo's, with the speed at the hit; MuJoCo's ``limits_engaged`` times),
+    the earliest of them. The speed is the engine's at the hit, else |qd| at the sample
+    before the stop was first seen."""
+    t = np.asarray(result.t, float)
+    N = t.size
+    jn = list(result.joint_names)
+    found: dict[int, dict] = {}
+
+    def note(j, tj, speed, side, stop, how):
+        old = found.get(j)
+        if old is None or tj < old["t"]:
+            found[j] = {"t": float(tj), "speed": float(speed), "side": side,
+                        "stop": float(stop), "how": how}
+        elif not np.isfinite(old["speed"]) and np.isfinite(speed):
+            old["speed"] = float(speed)
+
+    L = None if joint_limits is None else np.asarray(joint_limits, float)
+    if L is not None and N:
+        q = np.asarray(result.q, float)
+        lo_hit = q <= L[:, 0] + LIMIT_TOL
+        hi_hit = q >= L[:, 1] - LIMIT_TOL
+        for j in np.flatnonzero((lo_hit | hi_hit).any(axis=0)):
+            k0 = int(np.argmax(lo_hit[:, j] | hi_hit[:, j]))
+            side = "lower" if lo_hit[k0, j] else "upper"
+            stop = L[j, 0] if side == "lower" else L[j, 1]
+            speed = abs(float(result.qd[max(k0 - 1, 0), j]))
+            beyond = abs(q[k0, j] - stop) > LIMIT_TOL
+            how = (f"q = {q[k0, j]:.4g}, beyond the range [{L[j, 0]:.4g}, {L[j, 1]:.4g}]"
+                   if beyond else f"at the range's bound of [{L[j, 0]:.4g}, {L[j, 1]:.4g}]")
+            note(j, t[k0], speed, side, stop, how)
+    for h in result.meta.get("joint_stops", []) or []:
+        j = jn.index(h["joint"]) if h["joint"] in jn else None
+        if j is None:
+            continue
+        stop = h.get("stop", np.nan if L is None else L[j, 0 if h.get("side") == "lower"
+                                                         else 1])
+        note(j, float(h["t"]), float(h.get("speed", np.nan)), h.get("side", "?"), stop,
+             h.get("how", "the engine's stop engaged"))
+    if limits_engaged is None:
+        named = [n for n in result.meta.get("joint_limits_engaged", []) or [] if n in jn]
+        for name in named:
+            j = jn.index(name)
+            if j not in found:
+                note(j, np.nan, np.nan, "?", np.nan, "MuJoCo's limit constraint engaged")
+    else:
+        for j, tj in limits_engaged.items():
+            note(int(j), float(tj), np.nan, "?", np.nan, "MuJoCo's limit constraint engaged")
+    out = []
+    for j, f in found.items():
+        d = {"joint": jn[j], "passive": j in passive, "unit": _joint_unit(kinds, j),
+             "speed": f["speed"], "how": f["how"]}
+        if f["side"] in ("lower", "upper"):
+            d["side"], d["stop"] = f["side"], f["stop"]
+        out.append(Event("joint_limit", f["t"], d))
+    return out
+
+
+def slip_events(result, kinds) -> list[Event]:
+    """One ``brake_slip`` event per joint that moved more than :data:`SLIP_TOL` while its
+    brake was engaged (``result.locked``): the slipped angle is the largest |q_i(t) -
+    q_i(t_lock)| over any interval the brake was engaged, t the first sample beyond it."""
+    L = np.asarray(result.locked, bool)
+    q = np.asarray(result.q, float)
+    t = np.asarray(result.t, float)
+    out = []
+    if L.size == 0 or not L.any():
+        return out
+    for j in np.flatnonzero(L.any(axis=0)):
+        lk = L[:, j]
+        start = np.flatnonzero(lk & ~np.r_[False, lk[:-1]])
+        worst, t0 = 0.0, np.nan
+        for k in start:
+            end = k + int(np.argmin(lk[k:])) if not lk[k:].all() else lk.size
+            dev = np.abs(q[k:end, j] - q[k, j])
+            m = float(dev.max()) if dev.size else 0.0
+            if m > SLIP_TOL and not np.isfinite(t0):
+                t0 = float(t[k + int(np.argmax(dev > SLIP_TOL))])
+            worst = max(worst, m)
+        if worst > SLIP_TOL:
+            out.append(Event("brake_slip", t0, {
+                "joint": result.joint_names[j], "slipped": worst,
+                "unit": _joint_unit(kinds, j), "tol": SLIP_TOL}))
+    return out
+
+
+def free_motion_growth(t, qd) -> tuple[float, float, float]:
+    """(peak_before, peak_last, rate): max |qd| (rad/s or m/s) over the third and the last
+    quarter of the run t (N,) s, qd (N,), and rate = ln(peak_last / peak_before) / (T / 4)
+    (1/s), the growth rate of the free motion (module doc); NaN for a run of fewer than 8
+    samples."""
+    t = np.asarray(t, float)
+    v = np.abs(np.asarray(qd, float))
+    if t.size < 8 or not np.all(np.isfinite(v)):
+        return np.nan, np.nan, np.nan
+    t0, T = t[0], t[-1] - t[0]
+    third = (t >= t0 + 0.5 * T) & (t < t0 + 0.75 * T)
+    last = t >= t0 + 0.75 * T
+    if not third.any() or not last.any():
+        return np.nan, np.nan, np.nan
+    a, b = float(v[third].max()), float(v[last].max())
+    rate = np.log(max(b, 1e-300) / max(a, 1e-300)) / (0.25 * T) if T > 0 else np.nan
+    return a, b, float(rate)
+
+
+def growth_events(result, passive, kinds) -> list[Event]:
+    """A ``free_motion`` event per passive joint, free over the last half of a run whose
+    reference is at rest over that half (a hold), whose peak speed grew (:func:`free_motion_growth`, :data:`GROWTH_FACTOR`, :data:`GROWTH_FLOOR`)."""
+    out = []
+    t = np.asarray(result.t, float)
+    if t.size < 8:
+        return out
+    half = t >= t[0] + 0.5 * (t[-1] - t[0])
+    L = np.asarray(result.locked, bool)
+    ref = np.asarray(result.ref, float)
+    if ref.size and not (np.all(np.isfinite(ref[half]))
+                         and np.all(np.ptp(ref[half], axis=0) <= 1e-12)):
+        return out  # the reference still moves: the free joint may be meant to
+    for j in passive:
+        if L.size and L[half, j].any():
+            continue
+        a, b, rate = free_motion_growth(t, result.qd[:, j])
+        if np.isfinite(rate) and b > GROWTH_FLOOR and b > GROWTH_FACTOR * a:
+            k = int(np.flatnonzero(t >= t[0] + 0.75 * (t[-1] - t[0]))[0])
+            out.append(Event("free_motion", float(t[k]), {
+                "joint": result.joint_names[j], "unit": _joint_unit(kinds, j),
+                "peak_before": a, "peak_last": b, "rate": rate}))
+    return out
+
+
 def _fmt(v) -> str:
     return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
 
 
-__all__ = ["BAND_FRACTION", "BAND_M", "BAND_RAD", "MEASURE_WARN", "STATUSES", "Event",
-           "RunStatus", "assess", "default_settle_time"]
+__all__ = ["BAND_FRACTION", "BAND_M", "BAND_RAD", "GROWTH_FACTOR", "GROWTH_FLOOR",
+           "LIMIT_TOL", "MEASURE_WARN", "SLIP_TOL", "STATUSES", "Event", "RunStatus", "assess",
+           "default_settle_time", "free_motion_growth", "growth_events", "slip_events",
+           "stop_events"]
