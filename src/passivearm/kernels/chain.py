@@ -9,7 +9,10 @@ readable API in passivearm.sim.chain_rollout).
     tau clipped to the torque limits; saturated -> integral frozen next period
     (q, qd) <- RK4 over dt_control with tau held (the stages of
     kernels.dynamics._rk4_body_n, its one source, copied with the derivative), qdd from
-    _DYN(q, qd) = (M, b) with the locked joints held (constrained_qdd_n)
+    _DYN(q, qd) = (M, b) with the locked joints held (constrained_qdd_n); with joint stops
+    (``use_stops``), each RK4 step holds the stops that push and puts the joints that
+    crossed one back on it with the impact (kernels.dynamics.stop_hold_n, stop_crossings_n,
+    impact_velocity: the built-in Simulator's stops, step for step)
 
 ``_chain_rollout_py`` is the one source; :func:`chain_rollout_kernel` compiles a copy whose
 globals _TERMS and _DYN are the generated functions of one arm (numba freezes them), named
@@ -26,7 +29,13 @@ from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
-from passivearm.kernels.dynamics import _rk4_body_n, constrained_qdd_n
+from passivearm.kernels.dynamics import (
+    _rk4_body_n,
+    constrained_qdd_n,
+    impact_velocity,
+    stop_crossings_n,
+    stop_hold_n,
+)
 from passivearm.kernels.law import NONFINITE, OK, coupling_law_call
 from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.pid import pid_kernel
@@ -51,10 +60,12 @@ def _deriv(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
 
 def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv,
                       ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, RK, T_q, T_qd,
-                      T_tau, T_mu, T_y, T_ref):
+                      T_tau, T_mu, T_y, T_ref, use_stops, lower, upper, held, q_old, stops):
     """One closed-loop run (module doc); q, qd (n,) advanced in place, row k of T_q, T_qd
     (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (2 n + 14, n) the RK4
-    workspace (kernels.scratch.planar_workspace). Returns (status, samples done);
+    workspace (kernels.scratch.planar_workspace). With ``use_stops``: lower, upper (n,) the
+    joints' ranges, held (n,) bool and q_old (n,) scratch, stops (4, n) the hits
+    (kernels.dynamics.stop_crossings_n). Returns (status, samples done);
     status 0 ok, 1 dynamic singularity, 3 a torque beyond the bound (policy "raise"), 2
     non-finite state; on 1 and 3 the law's tau and M stay in W (the error's numbers)."""
     n = q.shape[0]
@@ -113,7 +124,29 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
         done = k + 1
         if k == N - 1:
             break
-        _RK4(n, P0, g0, q, qd, tau_full, locked, h, nsub, RK, M, b, False)  # noqa: F821
+        if not use_stops:
+            _RK4(n, P0, g0, q, qd, tau_full, locked, h, nsub, RK, M, b, False)  # noqa: F821
+            continue
+        for s in range(nsub):
+            _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
+            if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, qdd, A) > 0:
+                into = False
+                for i in range(n):
+                    if held[i] and not locked[i] and qd[i] != 0.0:
+                        into = True
+                if into:  # started on a stop, moving into it
+                    impact_velocity(M, qd, held, rhs, A)
+                    for i in range(n):
+                        qd[i] = rhs[i]
+            for i in range(n):
+                q_old[i] = q[i]
+            _RK4(n, P0, g0, q, qd, tau_full, held, h, 1, RK, M, b, False)  # noqa: F821
+            if stop_crossings_n(n, lower, upper, q_old, q, qd, held, t + (s + 1) * h,
+                                stops) > 0:
+                _DYN(q, qd, M, b)  # noqa: F821
+                impact_velocity(M, qd, held, rhs, A)
+                for i in range(n):
+                    qd[i] = rhs[i]
     return status, done
 
 
@@ -131,5 +164,5 @@ def chain_rollout_kernel(terms, dyn, tag: str):
         rk4 = njit(cache=True, _nrt=False)(copy_with_globals(
             _rk4_body_n.py_func, f"chain_rk4_{tag}", _planar_deriv_n=deriv))
         k = _KERNELS[tag] = njit(cache=True, _nrt=False)(copy_with_globals(
-            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _RK4=rk4))
+            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _RK4=rk4, _DYN=dyn))
     return k

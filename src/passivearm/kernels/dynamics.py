@@ -245,27 +245,29 @@ def stop_hold_n(n, M, b, tau_full, brakes, lower, upper, q, qd, held, qdd, A):
 def stop_crossings_n(n, lower, upper, q_old, q, qd, held, t, stops):
     """Put the joints that crossed a stop during a step (from q_old inside the range to q
     beyond it) back on the stop, q_i <- lower_i or upper_i, and mark them ``held``; stops
-    (3, n) records per joint the first time t (s) of a hit (row 0, NaN until then), |qd_i|
-    at it (row 1, rad/s) and the largest |qd_i| at any hit (row 2). Returns the number of
-    joints hit (their velocity is still the one before the impact)."""
+    (4, n) records per joint the first time t (s) of a hit (row 0, NaN until then), |qd_i|
+    at it (row 1, rad/s), the largest |qd_i| at any hit (row 2) and the side of the first
+    hit (row 3: -1 lower, +1 upper). Returns the number of joints hit (their velocity is
+    still the one before the impact)."""
     count = 0
     for i in range(n):
         if held[i]:
             continue
-        hit = False
+        side = 0.0
         if q[i] < lower[i] and q_old[i] >= lower[i]:
             q[i] = lower[i]
-            hit = True
+            side = -1.0
         elif q[i] > upper[i] and q_old[i] <= upper[i]:
             q[i] = upper[i]
-            hit = True
-        if hit:
+            side = 1.0
+        if side != 0.0:
             held[i] = True
             count += 1
             v = abs(qd[i])
             if math.isnan(stops[0, i]):
                 stops[0, i] = t
                 stops[1, i] = v
+                stops[3, i] = side
             if v > stops[2, i]:
                 stops[2, i] = v
     return count

@@ -21,15 +21,19 @@ from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator
+from passivearm.sim.simulate import Simulator, new_stops, stop_hits
+from passivearm.sim.status import assess, default_settle_time
 
 
 def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
-                  substeps: int = 1, locked=None, meta=None) -> SimResult:
+                  substeps: int = 1, locked=None, meta=None, limits: bool = True) -> SimResult:
     """Compiled ``simulate(controller.arm, controller, ...)`` for a URDF or MJCF arm (module
     doc): q0, qd0 (n,) rad (m for slides), duration s, dt_control s, substeps RK4 steps per
-    period, locked joints held throughout. Returns the SimResult (t, q, qd, tau, measure,
-    ref; p holds the controlled coordinates y); raises DynamicSingularityError /
+    period, locked joints held throughout; ``limits``: the joints' stops at the file's
+    ranges, as the built-in :class:`~passivearm.sim.simulate.Simulator` models them (hits in
+    ``meta["joint_stops"]``). Returns the SimResult (t, q, qd, tau, measure,
+    ref; p holds the controlled coordinates y; ``status`` judged as simulate's, on first
+    read); raises DynamicSingularityError /
     NonFiniteError like simulate, with ``result`` attached. ConfigError for a planar arm
     (use rollout) or a reference that is not a Step, Ramp or ConstantVelocity."""
     from passivearm._optional import require
@@ -50,7 +54,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                           "references; use passivearm.sim.simulate")
     terms, dyn, tag = chain_terms(arm, controller.coords)
     kernel = chain_rollout_kernel(terms, dyn, tag)
-    sim = Simulator(arm, dt_control=dt_control, substeps=substeps)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, limits=limits)
     q, qd = sim.reset(q0, qd0, locked)
     q, qd = q.copy(), qd.copy()
     lk = sim.locked.copy()
@@ -62,6 +66,9 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)), mu=np.empty(N),
              y=np.empty((N, r)), ref=np.empty((N, r)))
     W = np.zeros((chain_scratch_rows(n, r), max(n, 1)))
+    L = np.asarray(getattr(arm, "joint_limits", np.tile([-np.inf, np.inf], (n, 1))), float)
+    use_stops = bool(limits and np.isfinite(L).any())
+    stops = new_stops(n)
     status, done = kernel(
         np.array(act.active, np.int64), np.array(act.passive, np.int64), lk,
         measure_scales(controller.coords), pol.code,
@@ -69,7 +76,8 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
         float(dt_control), int(substeps), N, W, planar_workspace(n), T["q"], T["qd"],
-        T["tau"], T["mu"], T["y"], T["ref"])
+        T["tau"], T["mu"], T["y"], T["ref"], use_stops, np.ascontiguousarray(L[:, 0]),
+        np.ascontiguousarray(L[:, 1]), np.zeros(n, np.bool_), np.zeros(n), stops)
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
                     measure=T["mu"][:done], p=T["y"][:done], ref=T["ref"][:done],
@@ -79,19 +87,34 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                     meta={"arm": getattr(arm, "name", type(arm).__name__),
                           "controller": repr(controller), "dt_control": dt_control,
                           "substeps": substeps, "duration": duration,
+                          "t_settle": default_settle_time(controller, duration),
                           "engine": "compiled chain rollout (generated terms)",
-                          **(meta or {})})
+                          **({"joint_stops": stop_hits(arm, stops, L[:, 0], L[:, 1],
+                                                       "the built-in engine's inelastic stop")}
+                             if use_stops else {}),
+                          **(meta or {})},
+                    active=tuple(int(i) for i in act.active),
+                    joint_kinds=tuple(arm.joint_kinds))
+    tmax = act.torque_limit_array
+
+    def verdict(error=None):
+        return lambda rr: assess(rr, torque_limit=tmax, joint_limits=L, error=error,
+                                 controlled_values=rr.p)
+
+    res.defer_status(verdict())
     if status in (SINGULAR, TORQUE):
         v = 3 * n + r
         e = law_error(status, float(T["mu"][done]), W[v + 5, :r], act.torque_limit_array,
                       W[0:n], threshold=pol.threshold,
                       where=f" at t={done * dt_control:.4g} s controlling "
                             f"{list(controller.controlled)}")
+        res.defer_status(verdict(e))
         e.result = res
         raise e
     if status == NONFINITE:
         e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
                            " step or the gains")
+        res.defer_status(verdict(e))
         e.result = res
         raise e
     return res

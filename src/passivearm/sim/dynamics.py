@@ -29,6 +29,8 @@ from passivearm.kernels.dynamics import (  # noqa: F401  (the kernels, re-export
     planar_rk4_first,
     planar_rk4_first_n,
     planar_rk4_step,
+    stop_crossings_n,
+    stop_hold_n,
 )
 from passivearm.kernels.scratch import planar_workspace
 from passivearm.model.planar import PlanarArm

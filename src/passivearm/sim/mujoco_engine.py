@@ -55,7 +55,14 @@ from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
 from passivearm.sim.engine import EngineBase
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, Sensor, control_timing, run_loop
+from passivearm.sim.simulate import (
+    BrakeEvent,
+    Sensor,
+    control_timing,
+    new_stops,
+    run_loop,
+    stop_hits,
+)
 
 mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 
@@ -164,6 +171,10 @@ class MujocoSimulator(EngineBase):
         #: joint index -> first time (s) its MuJoCo limit was active
         self.limits_first: dict[int, float] = {}
         self._check_limits = bool(limits and np.any(m.jnt_limited))
+        #: (4, n) the stop hits as :attr:`passivearm.sim.Simulator.stops`: a hit is a limit
+        #: constraint that becomes active, its speed |qvel| before that MuJoCo step
+        self.stops = new_stops(arm.n)
+        self._on_limit: set[int] = set()
         self.model = m
         self.data = mujoco.MjData(m)
         self.dt_control = float(dt_control)
@@ -224,6 +235,8 @@ class MujocoSimulator(EngineBase):
         self.passive_force_max = 0.0
         self.limits_engaged = set()
         self.limits_first = {}
+        self.stops = new_stops(self.arm.n)
+        self._on_limit = set()
         self.set_brakes(locked)
         mujoco.mj_forward(m, d)
         return self.q, self.qd
@@ -284,16 +297,19 @@ class MujocoSimulator(EngineBase):
         before = [d.warning[w].number for w in _BAD]
         p = self._passive
         for _ in range(self.substeps):
+            v_before = np.array(d.qvel) if self._check_limits else None
             mujoco.mj_step(self.model, d)
             if p.size:
                 f = float(np.abs(d.qfrc_applied[p] + d.qfrc_actuator[p]).max())
                 self.passive_force_max = max(self.passive_force_max, f)
-            if self._check_limits and d.nefc:
-                lim = d.efc_type[:d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
-                for i in d.efc_id[:d.nefc][lim]:
-                    if int(i) not in self.limits_engaged:
-                        self.limits_engaged.add(int(i))
-                        self.limits_first[int(i)] = float(d.time)
+            if self._check_limits:
+                on = set()
+                if d.nefc:
+                    lim = d.efc_type[:d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
+                    on = {int(i) for i in d.efc_id[:d.nefc][lim]}
+                for i in on - self._on_limit:
+                    self._record_hit(i, float(d.time), abs(float(v_before[i])))
+                self._on_limit = on
             # MuJoCo resets the state (and only warns) when it meets a bad value
             if any(d.warning[w].number != c for w, c in zip(_BAD, before, strict=True)):
                 raise NonFiniteError(
@@ -302,6 +318,19 @@ class MujocoSimulator(EngineBase):
                     "reduce the time step or the gains, or keep away from singularities")
         return self.q, self.qd
 
+    def _record_hit(self, i: int, t: float, speed: float):
+        """Joint i's limit constraint became active at t (s) at |qvel| = speed."""
+        if i not in self.limits_engaged:
+            self.limits_engaged.add(i)
+            self.limits_first[i] = t
+        st = self.stops
+        if not np.isfinite(st[0, i]):
+            lo, hi = self.model.jnt_range[i]
+            q = float(self.data.qpos[i])
+            st[0, i], st[1, i] = t, speed
+            st[3, i] = -1.0 if abs(q - lo) <= abs(q - hi) else 1.0
+        st[2, i] = max(st[2, i], speed)
+
     def meta(self) -> dict:
         """What the result records about this engine (see :func:`simulate_mujoco`)."""
         return {"engine": "mujoco", "mujoco_version": mujoco.__version__,
@@ -309,7 +338,10 @@ class MujocoSimulator(EngineBase):
                 "brake_model": self.brake_model, "drive": self.drive,
                 "contacts": self.contacts, "max_passive_motor_force": self.passive_force_max,
                 "joint_limits_engaged": [self.arm.joint_names[i]
-                                         for i in sorted(self.limits_engaged)]}
+                                         for i in sorted(self.limits_engaged)],
+                "joint_stops": stop_hits(self.arm, self.stops, self.model.jnt_range[:, 0],
+                                         self.model.jnt_range[:, 1],
+                                         "MuJoCo's limit constraint engaged")}
 
 
 def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,

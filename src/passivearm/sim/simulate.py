@@ -51,6 +51,8 @@ from passivearm.sim.dynamics import (
     planar_rk4_step,
     planar_workspace,
     rk4_step,
+    stop_crossings_n,
+    stop_hold_n,
 )
 from passivearm.sim.effects import Effects, Sensor
 from passivearm.sim.engine import Engine, EngineBase  # noqa: F401  (Engine: old path)
@@ -179,6 +181,25 @@ def record_plan(steps: int, record_every: int, bytes_per_sample: int,
     return int(N)
 
 
+def new_stops(n: int) -> np.ndarray:
+    """An empty record of stop hits (4, n) (:attr:`Simulator.stops`)."""
+    return np.vstack([np.full((1, n), np.nan), np.zeros((3, n))])
+
+
+def stop_hits(arm, stops, lo, hi, how: str = "the engine's stop engaged") -> list[dict]:
+    """The stop hits an engine recorded, stops (4, n) (:attr:`Simulator.stops`), as the
+    result's ``meta["joint_stops"]``: one dict per joint hit (joint, side, stop, t, speed,
+    max_speed, how)."""
+    out = []
+    for j in np.flatnonzero(np.isfinite(stops[0])):
+        side = "lower" if stops[3, j] < 0 else "upper"
+        out.append({"joint": arm.joint_names[j], "side": side,
+                    "stop": float(lo[j] if side == "lower" else hi[j]),
+                    "t": float(stops[0, j]), "speed": float(stops[1, j]),
+                    "max_speed": float(stops[2, j]), "how": how})
+    return out
+
+
 def _diverged(t: float) -> str:
     return (f"simulation diverged at t={t:g} s (the state is no longer finite): check that "
             "the reference is reachable, then reduce the gains or the time step")
@@ -196,10 +217,19 @@ class Simulator(EngineBase):
     arm : the plant.  dt_control : control period, s.  substeps : integrator steps per
     period (a whole number).  dt : the integrator step, s, instead of ``substeps``; must
     divide dt_control.
+    limits : model the joints' stops at the file's ranges (``arm.joint_limits``, URDF and
+        MJCF arms; default True): the inelastic stop of passivearm.kernels.dynamics, the hard
+        form of MuJoCo's limit (a joint crossing its stop in an integrator step is put back on
+        it, its velocity into the stop removed by the impact M_ff qd_f+ = (M qd-)_f; held
+        there while pushed into it). Hits are recorded (:meth:`meta`,
+        ``result.meta["joint_stops"]``). Not under plant-side effects (there the stops are
+        judged from the arrays only). A joint that starts beyond its range is held there
+        while pushed outward, not moved onto it.
     """
 
     def __init__(self, arm, *, dt_control: float = 1e-3, substeps: int = 1,
-                 dt: float | None = None, effects: Effects | None = None):
+                 dt: float | None = None, effects: Effects | None = None,
+                 limits: bool = True):
         dt_control, substeps = control_timing(dt_control, substeps, dt)
         self._plant = None
         if effects is not None and effects.plant_side:
@@ -218,6 +248,19 @@ class Simulator(EngineBase):
         self._h = self.dt_control / self.substeps
         if self._planar:
             self._P, self._g = arm.params, arm.gravity
+        lim = getattr(arm, "joint_limits", None) if limits else None
+        self._stops = bool(lim is not None and not self._planar and self._plant is None
+                           and np.isfinite(np.asarray(lim, float)).any())
+        if self._stops:
+            L = np.asarray(lim, float)
+            self._lo, self._hi = np.ascontiguousarray(L[:, 0]), np.ascontiguousarray(L[:, 1])
+            self._held = np.zeros(n, np.bool_)
+            self._qdd = np.empty(n)
+            self._A = np.empty((n, n))
+        #: (4, n) per joint: first time of a stop hit (s, NaN: none), |qd| at it, largest
+        #: |qd| at any hit (rad/s or m/s), side of the first (-1 lower, +1 upper); cleared by
+        #: :meth:`reset`
+        self.stops = new_stops(n)
         self.t = 0.0
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
@@ -233,6 +276,7 @@ class Simulator(EngineBase):
         if bad:
             raise ActuationError(f"joints {bad} have no brake to lock")
         self._u_prev = np.zeros(self._active.size)
+        self.stops = new_stops(self.arm.n)
         if self._plant is not None:
             p = self._plant
             p.reset_state(self.q, self.qd, self.locked)
@@ -305,6 +349,8 @@ class Simulator(EngineBase):
         if self._planar:
             planar_rk4_step(self.arm.params, self.arm.gravity, self.q, self.qd,
                             self._tau_full, self.locked, h, self.substeps, self._ws)
+        elif self._stops:
+            self._step_stops(h)
         else:
             self.q, self.qd = rk4_step(self.arm, self.q, self.qd, self._tau_full,
                                        self.locked, h, self.substeps)
@@ -313,6 +359,32 @@ class Simulator(EngineBase):
             raise NonFiniteError(_diverged(self.t))
         return self.q, self.qd
 
+    def _step_stops(self, h: float):
+        """The substeps of one period with the joint stops (class doc): per step of h s, the
+        stops that push are held with the brakes (kernels.dynamics.stop_hold_n), RK4, and the
+        joints that crossed a stop are put on it with the impact (stop_crossings_n)."""
+        arm, n, held = self.arm, self.arm.n, self._held
+        q, qd = self.q, self.qd
+        for s in range(self.substeps):
+            M, b = arm.mass_and_bias(q, qd)
+            if stop_hold_n(n, M, b, self._tau_full, self.locked, self._lo, self._hi, q, qd,
+                           held, self._qdd, self._A) and np.any(qd[held & ~self.locked]):
+                qd = brake_impact(arm, q, qd, held)  # started on a stop, moving into it
+            q_old = q.copy()
+            q, qd = rk4_step(arm, q, qd, self._tau_full, held, h, 1)
+            if stop_crossings_n(n, self._lo, self._hi, q_old, q, qd, held,
+                                self.t + (s + 1) * h, self.stops):
+                qd = brake_impact(arm, q, qd, held)
+        self.q, self.qd = q, qd
+
+    def meta(self) -> dict:
+        """What the result records about this engine: ``joint_stops``, the stop hits (joint,
+        side, stop, first time s, speed at it, largest speed at any hit; rad or m), when the
+        engine models stops."""
+        if not self._stops:
+            return {}
+        return {"joint_stops": stop_hits(self.arm, self.stops, self._lo, self._hi,
+                                         "the built-in engine's inelastic stop")}
 
     def _step_effects(self, tau, delay):
         tau = self.checked_torque(tau)
@@ -335,8 +407,11 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
              log: Sequence[str] | None = None, sensor: Sensor | None = None, rng=None,
              meta: dict | None = None, effects: Effects | None = None,
              until=None, record_every: int = 1,
-             memory_budget: float | None = None) -> SimResult:
+             memory_budget: float | None = None, limits: bool = True) -> SimResult:
     """Simulate ``arm`` under ``controller`` with sample and hold (module doc).
+
+    ``limits`` (default True): the joints' stops at the file's ranges, as
+    :class:`Simulator` models them (URDF and MJCF arms; MuJoCo's ``limits`` likewise).
 
     Parameters
     ----------
@@ -372,7 +447,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     exception's ``result`` attribute.
     """
     effects = _merge_effects(effects, sensor)
-    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt, effects=effects)
+    sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt, effects=effects,
+                    limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, rng=rng, meta=meta,
                     effects=effects, until=until, record_every=record_every,

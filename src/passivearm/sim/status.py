@@ -362,14 +362,22 @@ def stop_events(result, joint_limits, limits_engaged, passive, kinds) -> list[Ev
     found: dict[int, dict] = {}
 
     def note(j, tj, speed, side, stop, how):
-        old = found.get(j)
-        if old is None or tj < old["t"]:
+        old = found.get(j)  # the engine's hits first: an array sample replaces one if earlier
+        if old is None or tj < old["t"] - 1e-12:
             found[j] = {"t": float(tj), "speed": float(speed), "side": side,
                         "stop": float(stop), "how": how}
         elif not np.isfinite(old["speed"]) and np.isfinite(speed):
             old["speed"] = float(speed)
 
     L = None if joint_limits is None else np.asarray(joint_limits, float)
+    for h in result.meta.get("joint_stops", []) or []:
+        j = jn.index(h["joint"]) if h["joint"] in jn else None
+        if j is None:
+            continue
+        stop = h.get("stop", np.nan if L is None else L[j, 0 if h.get("side") == "lower"
+                                                         else 1])
+        note(j, float(h["t"]), float(h.get("speed", np.nan)), h.get("side", "?"), stop,
+             h.get("how", "the engine's stop engaged"))
     if L is not None and N:
         q = np.asarray(result.q, float)
         lo_hit = q <= L[:, 0] + LIMIT_TOL
@@ -383,14 +391,6 @@ def stop_events(result, joint_limits, limits_engaged, passive, kinds) -> list[Ev
             how = (f"q = {q[k0, j]:.4g}, beyond the range [{L[j, 0]:.4g}, {L[j, 1]:.4g}]"
                    if beyond else f"at the range's bound of [{L[j, 0]:.4g}, {L[j, 1]:.4g}]")
             note(j, t[k0], speed, side, stop, how)
-    for h in result.meta.get("joint_stops", []) or []:
-        j = jn.index(h["joint"]) if h["joint"] in jn else None
-        if j is None:
-            continue
-        stop = h.get("stop", np.nan if L is None else L[j, 0 if h.get("side") == "lower"
-                                                         else 1])
-        note(j, float(h["t"]), float(h.get("speed", np.nan)), h.get("side", "?"), stop,
-             h.get("how", "the engine's stop engaged"))
     if limits_engaged is None:
         named = [n for n in result.meta.get("joint_limits_engaged", []) or [] if n in jn]
         for name in named:
