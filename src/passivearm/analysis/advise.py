@@ -20,13 +20,39 @@ failed joint swinging as it will). A point on the failed axis is moved only by t
 before it, so it is worth controlling when those can move it (e.g. joints 1-3 of a 7-joint
 arm whose elbow failed).
 
-Ranking: tier 0 = feasible (min |mu| >= ``mu_min``, torque within the limits, the swing run
-finite) with non-divergent zero dynamics; tier 1 = feasible but divergent; tier 2 =
+Linear ranking: tier 0 = feasible (min |mu| >= ``mu_min``, torque within the limits, the
+swing run finite) with non-divergent zero dynamics; tier 1 = feasible but divergent; tier 2 =
 infeasible. Within a tier, by the score
 
     score = log10(min |mu|) + log10(max(1 - torque_ratio, 1e-3)) - growth_rate * horizon
 
 (larger is better: far from the singularity, with torque to spare, not growing).
+
+Verification (what the advice finally ranks by). The linearisation and the ideal swing miss
+what a real loop meets: sample and hold, slow growth, the joints' stops. So the best
+``verify`` sets of the linear ranking, and the best ``verify`` task sets (those holding the
+tool's position, ``frame``.x, .y, .z), are each run in closed loop (:func:`verify_set`): the
+coupling controller holding y = y(q0) from rest at every posture, at the real control period
+``dt_control``, on the chosen engine (MuJoCo where the arm has it), for ``verify_horizon`` s
+(default 10 s), with the file's or the given torque limits (``torque_limit``) and every
+joint's range (its stops). The run's verdict (:mod:`passivearm.sim.status`: a stop reached,
+the free motion growing, tracking lost, a singularity) decides. Final order:
+
+    group 0  verified, held, a task set        group 2  verified, failed
+    group 1  verified, held, another set       group 3  not verified (linear ranking)
+
+and within groups 0 and 1 by the run's score (larger is better)
+
+    run_score = log10(max(1 - torque_ratio, 1e-3)) + log10(max(min(range_margin / 0.1, 1),
+                1e-3)) - max(growth_rate, 0) * horizon / ln 10
+
+with torque_ratio the peak |tau_i| / limit_i of the run (0 without limits), range_margin the
+smallest distance of any joint from its range's bounds over the run (rad or m) and
+growth_rate that of the free joint's motion (:func:`passivearm.sim.status.free_motion_growth`).
+The advice says plainly when only joint-angle (or other non-task) sets hold, and how far
+the tool then swings; when nothing verified holds, it says so (``Advice.holds`` False).
+Orientation coordinates of spatial frames do not exist in passivearm yet, so task sets are
+the tool position with the remaining motors' joint angles.
 """
 
 from __future__ import annotations
@@ -49,6 +75,55 @@ from passivearm.sim.saving import SavesFields
 MU_MIN = 1e-2
 #: frames whose origin is within this distance (m) of the failed joint's axis are candidates
 NEAR_AXIS = 0.15
+#: default horizon of the verification runs, s
+VERIFY_HORIZON = 10.0
+#: default number of sets verified (the best of the linear ranking, and as many task sets)
+VERIFY_TOP = 3
+#: range margin (rad or m) at which the run score stops rewarding distance from the stops
+RANGE_REF = 0.1
+
+
+@dataclass(frozen=True)
+class Verification:
+    """What the closed-loop verification run of a set showed (module doc), worst over the
+    postures.
+
+    Attributes
+    ----------
+    engine : ``"mujoco"`` or ``"builtin"``.  horizon, dt_control : s.
+    status : the run's :class:`~passivearm.sim.status.RunStatus` status.  achieved : bool.
+    message : the run's one-line verdict.  peak_torque : (r,) max |tau_i|, N m.
+    torque_ratio : max_i peak_torque_i / limit_i (0 without limits).  limited : whether any
+    motor has a finite limit.  range_margin : min over joints and samples of the distance to
+    the range's bounds, rad or m (inf without bounds).  growth_rate : of the free joint's
+    peak speed, 1/s.  excursion : max |q_p - q_p(0)| of the failed joint, rad.
+    tool_swing : max |o(t) - o(0)| of the tool frame's origin, m.  score : run_score.
+    """
+
+    engine: str
+    horizon: float
+    dt_control: float
+    status: str
+    achieved: bool
+    message: str
+    peak_torque: tuple
+    torque_ratio: float
+    limited: bool
+    range_margin: float
+    growth_rate: float
+    excursion: float
+    tool_swing: float
+    score: float
+
+    def torque_text(self) -> str:
+        """The torque against the limits, as a percentage, or what to give without limits."""
+        if not self.limited:
+            return (f"peak {max(self.peak_torque, default=0.0):.3g} N m; no limit in the "
+                    "file; give --torque-limit")
+        return f"{100 * self.torque_ratio:.0f} % of the torque limit"
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__, peak_torque=list(self.peak_torque))
 
 
 @dataclass(frozen=True)
@@ -77,6 +152,8 @@ class Candidate:
     tier: int
     score: float
     reason: str
+    verified: Verification | None = None
+    task: bool = False
 
     def as_dict(self) -> dict:
         zd = self.zd
@@ -89,7 +166,8 @@ class Candidate:
                                                      for v in zd.eigenvalues],
                     "frequencies_hz": zd.frequencies.tolist(),
                     "hold_torque": zd.hold_torque.tolist(), "excursion_rad": zd.excursion},
-                "reason": self.reason}
+                "reason": self.reason, "task": self.task,
+                "verified": None if self.verified is None else self.verified.as_dict()}
 
 
 @dataclass(frozen=True)
@@ -108,15 +186,35 @@ class Advice(SavesFields):
     def best(self) -> Candidate:
         return self.candidates[0]
 
+    @property
+    def holds(self) -> bool:
+        """Whether a verified set held (the best one then did)."""
+        v = self.candidates[0].verified if self.candidates else None
+        return bool(v is not None and v.achieved)
+
     def table(self, top: int = 10) -> str:
-        """The ranking as text lines."""
+        """The ranking as text lines: the linear figures, and the verification run's verdict
+        (``held`` or the failure), torque (``no lim``: the file gives none), range margin
+        (rad or m) and the tool's swing (mm)."""
+        lim = self.settings.get("torque_limit")
+        limited = bool(lim is not None and np.isfinite(np.asarray(lim, float)).any())
         lines = [f"{'#':>2} {'tier':>4} {'score':>7} {'|mu|min':>8} {'zero dyn.':>11} "
-                 f"{'growth':>7} {'torque':>7}  controlled"]
+                 f"{'growth':>7} {'torque':>7} {'run':>12} {'margin':>7} {'swing':>8}  "
+                 "controlled"]
         for i, c in enumerate(self.candidates[:top]):
             kind = c.zd.kind if c.zd is not None else "-"
+            v = c.verified
+            if v is None:
+                trq = _pct(c.torque_ratio) if limited else "no lim"
+                run, margin, swing = "-", "-", "-"
+            else:
+                trq = _pct(v.torque_ratio) if v.limited else "no lim"
+                run = "held" if v.achieved else v.status
+                margin = f"{v.range_margin:.2g}" if np.isfinite(v.range_margin) else "inf"
+                swing = f"{1e3 * v.tool_swing:.3g}mm"
             lines.append(f"{i + 1:>2} {c.tier:>4} {c.score:>7.2f} {c.min_measure:>8.3g} "
-                         f"{kind:>11} {c.growth_rate:>7.3g} {100 * c.torque_ratio:>6.0f}%  "
-                         f"{', '.join(c.controlled)}")
+                         f"{kind:>11} {c.growth_rate:>7.3g} {trq:>7} {run:>12} {margin:>7} "
+                         f"{swing:>8}  {', '.join(c.controlled)}")
         return "\n".join(lines)
 
     def as_dict(self) -> dict:
@@ -124,7 +222,7 @@ class Advice(SavesFields):
                 "postures": self.postures, "settings": self.settings, "why": self.why,
                 "candidates": [c.as_dict() for c in self.candidates]}
 
-    _SAVE_TYPES = (Candidate, ZeroDynamics)  # to_npz / from_npz (sim.saving.SavesFields)
+    _SAVE_TYPES = (Candidate, ZeroDynamics, Verification)  # to_npz / from_npz (sim.saving.SavesFields)
 
     def to_json(self, path) -> None:
         atomic_write(path, lambda f: json.dump(_jsonable(self.as_dict()), f, indent=1))
@@ -233,7 +331,9 @@ def _measure(arm, names, q):
 def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: int = 0,
            seed: int = 0, near: float = NEAR_AXIS, mu_min: float = MU_MIN,
            horizon: float = 1.0, shortlist: int = 8, max_axis_frames: int = 4,
-           include_passive_angle: bool = False) -> Advice:
+           include_passive_angle: bool = False, verify: int = VERIFY_TOP,
+           verify_horizon: float = VERIFY_HORIZON, dt_control: float = 1e-3,
+           substeps: int = 2, engine: str = "auto", torque_limit=None) -> Advice:
     """Rank candidate controlled sets for ``arm`` (one passive joint) at ``q0`` (module doc).
 
     Parameters
@@ -247,13 +347,28 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     mu_min : |mu| below which a set is infeasible.
     horizon : the swing run of the zero-dynamics analysis, s.
     shortlist : how many sets (best by mu and linearised zero dynamics) get the swing run.
+    verify : how many of the best sets (and as many task sets) the closed-loop run verifies
+        (module doc); 0: none (the linear ranking alone, said so in ``why``).
+    verify_horizon : s, the verification run's length (default 10 s).
+    dt_control : s, the control period of the verification run.  substeps : the engine's
+        steps per period.  engine : ``"auto"`` (MuJoCo where the arm has it), ``"mujoco"``,
+        ``"builtin"``.
+    torque_limit : the motors' limits for the swing and the verification, N m: one number
+        or one per motor (default the arm's, from its file).
 
     Returns
     -------
-    Advice, candidates best first; ``advice.why`` explains the winner.
+    Advice, candidates best first; ``advice.why`` explains the winner; ``advice.holds``
+    whether a verified set held.
     """
     q0 = np.asarray(q0, float)
     q0, _ = arm.check_state(q0)
+    lim = check_torque_limit(arm, torque_limit)
+    if torque_limit is not None:
+        arm = arm.with_actuation(torque_limit=lim)
+    if (isinstance(verify, bool) or not isinstance(verify, (int, np.integer))
+            or verify < 0):
+        raise ConfigError(f"verify = {verify!r} must be a whole number >= 0 (sets to run)")
     rng = np.random.default_rng(seed)
     postures = [q0] + [q0 + rng.uniform(-region, region, arm.n) for _ in range(int(samples))]
     cands = candidate_sets(arm, q0, frame=frame, near=near, max_axis_frames=max_axis_frames,
@@ -313,10 +428,158 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     idx = {c.controlled: i for i, c in enumerate(out)}
     out.sort(key=lambda c: (c.tier, -round(c.score, 6), idx[c.controlled]))
     out = _dedupe(arm, out, q0)
-    return Advice(tuple(out), _why(out, mu_min), q0, len(postures),
+    if verify:
+        out = _verify(arm, out, postures, ee=ee, verify=int(verify), horizon=verify_horizon,
+                      dt_control=dt_control, substeps=substeps, engine=engine,
+                      torque_limit=lim)
+        why = _why_verified(out, ee, verify_horizon, len(postures))
+        if out and out[0].verified is not None and out[0].verified.achieved:
+            why += "; linear ranking: " + _why(out, mu_min)
+    else:
+        why = ("not verified (verify=0): the linear ranking alone; " + _why(out, mu_min))
+    return Advice(tuple(out), why, q0, len(postures),
                   tuple(arm.joint_names[i] for i in arm.actuation.passive),
                   {"frame": frame, "region_rad": region, "samples": samples, "near_m": near,
-                   "mu_min": mu_min, "horizon_s": horizon, "shortlist": shortlist})
+                   "mu_min": mu_min, "horizon_s": horizon, "shortlist": shortlist,
+                   "verify": int(verify), "verify_horizon_s": float(verify_horizon),
+                   "dt_control_s": float(dt_control), "engine": _engine(arm, engine),
+                   "torque_limit": [float(x) for x in lim]})
+
+
+def _pct(ratio: float) -> str:
+    """A torque ratio as a sane percentage: '-' when unknown, '>999%' beyond 10x."""
+    if not np.isfinite(ratio):
+        return "-"
+    return ">999%" if ratio > 9.99 else f"{100 * ratio:.0f}%"
+
+
+def check_torque_limit(arm, torque_limit):
+    """The motors' limits (r,) N m: the file's (``None``) or ``torque_limit``, one number or
+    one per motor, each > 0 (inf for none); ConfigError otherwise."""
+    r = arm.actuation.r
+    if torque_limit is None:
+        return arm.actuation.torque_limit_array
+    try:
+        lim = np.asarray(torque_limit, float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"torque limit {torque_limit!r} is not a number; give one number "
+                          f"(N m) or one per motor ({r})") from None
+    if lim.size == 1:
+        lim = np.full(r, float(lim[0]))
+    if lim.size != r or not np.all(lim > 0) or np.isnan(lim).any():
+        motors = [arm.joint_names[i] for i in arm.actuation.active]
+        raise ConfigError(f"torque limit {list(np.atleast_1d(torque_limit))} must be one "
+                          f"positive number (N m) or one per motor ({r}: {motors})")
+    return lim
+
+
+def _engine(arm, engine: str) -> str:
+    """``"mujoco"`` or ``"builtin"``: ``"auto"`` is MuJoCo where the arm has it."""
+    if engine not in ("auto", "mujoco", "builtin"):
+        raise ConfigError(f"engine must be 'auto', 'mujoco' or 'builtin', got {engine!r}")
+    if engine != "auto":
+        return engine
+    if not (hasattr(arm, "to_mujoco") or hasattr(arm, "equality_locks")):
+        return "builtin"
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return "builtin"
+    return "mujoco"
+
+
+def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZON,
+               dt_control: float = 1e-3, substeps: int = 2, engine: str = "auto",
+               torque_limit=None) -> Verification:
+    """The closed-loop verification of the controlled set ``names`` (module doc): at each
+    posture q (n,) rad of ``postures``, from rest, the coupling controller holding
+    y = y(q) (a Step to it) for ``horizon`` s at ``dt_control`` s on ``engine`` with the
+    limits ``torque_limit`` (default the file's) and the joints' stops; the worst run (a
+    failed one first, else the lowest score) over the postures, as a :class:`Verification`.
+    ``tool`` is the frame whose swing is reported."""
+    from passivearm.control import CouplingController, Step
+    from passivearm.sim.simulate import control_steps, simulate
+    from passivearm.sim.status import free_motion_growth
+
+    eng = _engine(arm, engine)
+    lim = check_torque_limit(arm, torque_limit)
+    varm = arm.with_actuation(torque_limit=lim)
+    control_steps(horizon, dt_control, name="verification horizon")
+    tool_names = [f"{tool}.{c}" for c in "xyz"]
+    log = list(names) + [c for c in tool_names if c not in names]
+    L = np.asarray(getattr(arm, "joint_limits", np.tile([-np.inf, np.inf], (arm.n, 1))),
+                   float)
+    pj = arm.actuation.passive[0]
+    worst = None
+    for q in postures:
+        q = np.asarray(q, float)
+        y0 = varm.coordinates(list(names)).value(q)
+        ctrl = CouplingController(varm, list(names), reference=Step(y0))
+        try:
+            if eng == "mujoco":
+                from passivearm.sim.mujoco_engine import simulate_mujoco
+
+                res = simulate_mujoco(varm, ctrl, q0=q, duration=horizon,
+                                      dt_control=dt_control, substeps=substeps, log=log)
+            else:
+                res = simulate(varm, ctrl, q0=q, duration=horizon, dt_control=dt_control,
+                               substeps=substeps, log=log)
+        except PassiveArmError as e:
+            res = getattr(e, "result", None)
+            if res is None:
+                raise
+        st = res.status
+        peak = np.max(np.abs(res.tau), axis=0) if res.tau.size else np.zeros(varm.actuation.r)
+        finite = np.isfinite(lim)
+        ratio = float(np.max(peak[finite] / lim[finite])) if finite.any() else 0.0
+        with np.errstate(invalid="ignore"):
+            gap = np.minimum(res.q - L[:, 0], L[:, 1] - res.q)
+        margin = float(np.min(gap)) if res.q.size else np.inf
+        rate = free_motion_growth(res.t, res.qd[:, pj])[2]
+        rate = 0.0 if not np.isfinite(rate) else float(rate)
+        P = np.column_stack([res.coord(c) for c in tool_names])
+        swing = float(np.max(np.linalg.norm(P - P[0], axis=1))) if P.size else 0.0
+        exc = float(np.max(np.abs(res.q[:, pj] - res.q[0, pj]))) if res.q.size else 0.0
+        score = (np.log10(max(1.0 - ratio, 1e-3))
+                 + np.log10(max(min(max(margin, 0.0) / RANGE_REF, 1.0), 1e-3))
+                 - max(rate, 0.0) * horizon / np.log(10.0))
+        v = Verification(eng, float(horizon), float(dt_control), st.status, bool(st.achieved),
+                         st.message, tuple(float(x) for x in peak), ratio,
+                         bool(finite.any()), margin, rate, exc, swing, float(score))
+        if worst is None or (worst.achieved and not v.achieved) or (
+                worst.achieved == v.achieved and v.score < worst.score):
+            worst = v
+    return worst
+
+
+def _verify(arm, out, postures, *, ee, verify, horizon, dt_control, substeps, engine,
+            torque_limit):
+    """Verify the best ``verify`` sets and the best ``verify`` task sets (module doc) and
+    reorder ``out`` by the groups and the run score."""
+    task = {f"{ee}.{c}" for c in "xyz"}
+    out = [Candidate(**{**c.__dict__, "task": task <= set(c.controlled)}) for c in out]
+    ok = [i for i, c in enumerate(out) if c.tier < 2]
+    pick = ok[:verify] + [i for i in ok if out[i].task][:verify]
+    seen = []
+    for i in pick:
+        if i in seen:
+            continue
+        seen.append(i)
+        v = verify_set(arm, out[i].controlled, postures, tool=ee, horizon=horizon,
+                       dt_control=dt_control, substeps=substeps, engine=engine,
+                       torque_limit=torque_limit)
+        out[i] = Candidate(**{**out[i].__dict__, "verified": v})
+
+    def key(ic):
+        i, c = ic
+        v = c.verified
+        if v is None:
+            return (3, i)
+        if not v.achieved:
+            return (2, i)
+        return (0 if c.task else 1, -round(v.score, 6), i)
+
+    return [c for _, c in sorted(enumerate(out), key=key)]
 
 
 def _dedupe(arm, out, q0):
@@ -355,12 +618,42 @@ def _reason(zd, mumin, ratio, ok, mu_min, swung) -> str:
         parts.append("not run (outside the shortlist)")
     elif not ok:
         parts.append("the ideal closed loop left the workspace or met a singularity")
+    elif not np.isfinite(zd.torque_limit).any():
+        parts.append(f"needs {np.max(np.abs(zd.hold_torque), initial=0.0):.3g} N m to hold; "
+                     "no limit in the file; give --torque-limit")
     elif ratio > 1.0:
-        parts.append(f"needs {100 * ratio:.0f} % of a motor's limit")
+        parts.append(f"needs {_pct(ratio)} of a motor's limit")
     else:
         parts.append(f"needs {100 * ratio:.0f} % of the limit")
     parts.append(f"min |mu| {mumin:.3g}")
     return "; ".join(parts)
+
+
+def _why_verified(out, ee, horizon, postures) -> str:
+    """What the verification runs showed, in plain words (module doc)."""
+    ran = [c for c in out if c.verified is not None]
+    where = "at this posture" if postures == 1 else f"over the {postures} postures"
+    if not ran:
+        return (f"nothing holds {where}: no set is feasible enough to verify (singular, "
+                "divergent swing or beyond the torque limits)")
+    v0 = ran[0].verified
+    eng = f"{horizon:g} s on {v0.engine} at {1e3 * v0.dt_control:g} ms"
+    held = [c for c in ran if c.verified.achieved]
+    if not held:
+        fails = "; ".join(f"{', '.join(c.controlled)}: {c.verified.message}"
+                          for c in ran[:3])
+        return (f"nothing holds {where}: every verified set failed its {eng} run ({fails})")
+    b = out[0]
+    bv = b.verified
+    txt = (f"{', '.join(b.controlled)} held for {eng} ({bv.torque_text()}, range margin "
+           f"{bv.range_margin:.3g}, failed joint swung {bv.excursion:.3g} rad")
+    if b.task:
+        return txt + f", tool still within {1e3 * bv.tool_swing:.3g} mm)"
+    tasks = [c for c in ran if c.task]
+    why_not = ("no task set was feasible enough to verify" if not tasks else
+               "the task sets failed: " + "; ".join(c.verified.message for c in tasks[:2]))
+    return (f"only non-task sets hold (no set holding {ee}'s position does: {why_not}); "
+            + txt + f"): the tool then swings up to {100 * bv.tool_swing:.3g} cm")
 
 
 def _why(out, mu_min) -> str:
@@ -378,15 +671,18 @@ def _why(out, mu_min) -> str:
     txt = (f"{', '.join(b.controlled)} wins: its zero dynamics are {b.zd.kind}"
            + (f" ({', '.join(f'{f:.3g}' for f in b.zd.frequencies)} Hz)"
               if b.zd.kind == "oscillatory" else "")
-           + f", min |mu| {b.min_measure:.3g}, {100 * b.torque_ratio:.0f} % of the torque "
-             f"limit over the swing")
+           + f", min |mu| {b.min_measure:.3g}, "
+           + (f"{100 * b.torque_ratio:.0f} % of the torque limit over the swing"
+              if np.isfinite(b.zd.torque_limit).any()
+              else "no torque limit in the file (give --torque-limit)"))
     if nxt is not None:
         txt += (f"; the runner-up ({', '.join(nxt.controlled)}) scores {nxt.score:.2f} against "
-                f"{b.score:.2f} (|mu| {nxt.min_measure:.3g}, {100 * nxt.torque_ratio:.0f} %)")
+                f"{b.score:.2f} (|mu| {nxt.min_measure:.3g})")
     txt += (f"; of {len(out)} sets, {sing} are singular or near it (|mu| < {mu_min:g}) and "
             f"{div} have divergent zero dynamics")
     return txt
 
 
-__all__ = ["MU_MIN", "NEAR_AXIS", "Advice", "Candidate", "advise", "axis_frames",
-           "candidate_sets", "end_effector_frame"]
+__all__ = ["MU_MIN", "NEAR_AXIS", "RANGE_REF", "VERIFY_HORIZON", "VERIFY_TOP", "Advice",
+           "Candidate", "Verification", "advise", "axis_frames", "candidate_sets",
+           "check_torque_limit", "end_effector_frame", "verify_set"]

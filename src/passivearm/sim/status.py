@@ -31,9 +31,10 @@ Events (:class:`Event`, each with the first time it happened and what it concern
                      time and the speed at it (rad/s or m/s). The task is then NOT achieved:
                      on a real arm a stop reached at speed is a collision
 ``free_motion``      the free (passive, unlocked) joint's motion grows over the run: its peak
-                     speed over the last quarter of the run is more than
-                     :data:`GROWTH_FACTOR` times that over the quarter before and above
-                     :data:`GROWTH_FLOOR` (:func:`free_motion_growth`); NOT achieved
+                     speed over the last quarter of a hold is more than
+                     :data:`GROWTH_FACTOR` times that over the quarter before and over the
+                     first half (so a slow swing starting from rest is not growth), and
+                     above :data:`GROWTH_FLOOR` (:func:`free_motion_growth`); NOT achieved
 ``brake_slip``       a joint moved while its brake was engaged, by more than
                      :data:`SLIP_TOL` (joint, slipped angle, first time); NOT achieved
 ``singularity_near`` |mu| < ``measure_warn`` (default 1e-2; the law is exact but the
@@ -438,23 +439,24 @@ def slip_events(result, kinds) -> list[Event]:
     return out
 
 
-def free_motion_growth(t, qd) -> tuple[float, float, float]:
-    """(peak_before, peak_last, rate): max |qd| (rad/s or m/s) over the third and the last
-    quarter of the run t (N,) s, qd (N,), and rate = ln(peak_last / peak_before) / (T / 4)
-    (1/s), the growth rate of the free motion (module doc); NaN for a run of fewer than 8
-    samples."""
+def free_motion_growth(t, qd) -> tuple[float, float, float, float]:
+    """(peak_before, peak_last, rate, peak_first_half): max |qd| (rad/s or m/s) over the
+    third and the last quarter of the run t (N,) s, qd (N,), rate = ln(peak_last /
+    peak_before) / (T / 4) (1/s), the growth rate of the free motion (module doc), and max
+    |qd| over the first half; NaN for a run of fewer than 8 samples."""
     t = np.asarray(t, float)
     v = np.abs(np.asarray(qd, float))
     if t.size < 8 or not np.all(np.isfinite(v)):
-        return np.nan, np.nan, np.nan
+        return np.nan, np.nan, np.nan, np.nan
     t0, T = t[0], t[-1] - t[0]
     third = (t >= t0 + 0.5 * T) & (t < t0 + 0.75 * T)
     last = t >= t0 + 0.75 * T
-    if not third.any() or not last.any():
-        return np.nan, np.nan, np.nan
+    first = t < t0 + 0.5 * T
+    if not third.any() or not last.any() or not first.any():
+        return np.nan, np.nan, np.nan, np.nan
     a, b = float(v[third].max()), float(v[last].max())
     rate = np.log(max(b, 1e-300) / max(a, 1e-300)) / (0.25 * T) if T > 0 else np.nan
-    return a, b, float(rate)
+    return a, b, float(rate), float(v[first].max())
 
 
 def growth_events(result, passive, kinds) -> list[Event]:
@@ -473,8 +475,9 @@ def growth_events(result, passive, kinds) -> list[Event]:
     for j in passive:
         if L.size and L[half, j].any():
             continue
-        a, b, rate = free_motion_growth(t, result.qd[:, j])
-        if np.isfinite(rate) and b > GROWTH_FLOOR and b > GROWTH_FACTOR * a:
+        a, b, rate, h1 = free_motion_growth(t, result.qd[:, j])
+        if (np.isfinite(rate) and b > GROWTH_FLOOR and b > GROWTH_FACTOR * a
+                and b > GROWTH_FACTOR * h1):
             k = int(np.flatnonzero(t >= t[0] + 0.75 * (t[-1] - t[0]))[0])
             out.append(Event("free_motion", float(t[k]), {
                 "joint": result.joint_names[j], "unit": _joint_unit(kinds, j),
