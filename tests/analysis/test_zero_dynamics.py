@@ -92,7 +92,7 @@ def test_holding_the_tool_makes_the_same_arm_unstable_where_mu_is_far_from_zero(
 
 def test_advise_prefers_the_set_whose_zero_dynamics_do_not_diverge():
     a = arm()
-    adv = advise(a, q0=np.array([0.2, 0.3]), frame="tool", horizon=0.5)
+    adv = advise(a, q0=np.array([0.2, 0.3]), frame="tool", horizon=0.5, verify_horizon=0.5)
     best = adv.best
     assert best.tier == 0 and best.zd.kind != "divergent"
     kinds = {c.controlled: c.zd.kind for c in adv.candidates if c.zd is not None}
@@ -119,7 +119,7 @@ def test_zero_dynamics_and_advice_save_and_read_back(tmp_path):
     np.testing.assert_allclose(back.frequencies, [np.sqrt(W2) / (2 * np.pi)], rtol=1e-6)
     assert back.kind == hang.kind and back.controlled == hang.controlled
     assert back.describe() == hang.describe()
-    adv = advise(a, q0=np.array([0.2, 0.3]), frame="tool", horizon=0.5)
+    adv = advise(a, q0=np.array([0.2, 0.3]), frame="tool", horizon=0.5, verify_horizon=0.5)
     got = Advice.from_npz(adv.to_npz(tmp_path / "advice.npz"))
     assert got.table() == adv.table() and got.why == adv.why
     assert got.best.controlled == adv.best.controlled

@@ -32,7 +32,7 @@ Q0 = np.array([0.3, -1.0, 1.8, -0.3, -1.57, 0.0])
 def test_ur5_with_a_failed_wrist_holds_its_tool_within_the_file_limits_on_mujoco():
     arm = load_urdf(UR5, passive=["wrist_1_joint"])
     assert arm.actuation.torque_limit == (150.0, 150.0, 150.0, 28.0, 28.0)  # the file's
-    adv = advise(arm, q0=Q0, frame="tool0", horizon=0.5, shortlist=4)
+    adv = advise(arm, q0=Q0, frame="tool0", horizon=0.5, shortlist=4, verify_horizon=1.0)
     pick = next(c for c in adv.candidates
                 if c.tier == 0 and {"tool0.x", "tool0.y", "tool0.z"} <= set(c.controlled))
     assert pick.zd.kind != "divergent" and pick.torque_ratio < 1.0
