@@ -222,7 +222,8 @@ class Advice(SavesFields):
                 "postures": self.postures, "settings": self.settings, "why": self.why,
                 "candidates": [c.as_dict() for c in self.candidates]}
 
-    _SAVE_TYPES = (Candidate, ZeroDynamics, Verification)  # to_npz / from_npz (sim.saving.SavesFields)
+    #: to_npz / from_npz (sim.saving.SavesFields)
+    _SAVE_TYPES = (Candidate, ZeroDynamics, Verification)
 
     def to_json(self, path) -> None:
         atomic_write(path, lambda f: json.dump(_jsonable(self.as_dict()), f, indent=1))

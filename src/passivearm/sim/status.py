@@ -461,7 +461,8 @@ def free_motion_growth(t, qd) -> tuple[float, float, float, float]:
 
 def growth_events(result, passive, kinds) -> list[Event]:
     """A ``free_motion`` event per passive joint, free over the last half of a run whose
-    reference is at rest over that half (a hold), whose peak speed grew (:func:`free_motion_growth`, :data:`GROWTH_FACTOR`, :data:`GROWTH_FLOOR`)."""
+    reference is at rest over that half (a hold), whose peak speed grew
+    (:func:`free_motion_growth`, :data:`GROWTH_FACTOR`, :data:`GROWTH_FLOOR`)."""
     out = []
     t = np.asarray(result.t, float)
     if t.size < 8:
