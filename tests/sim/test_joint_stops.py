@@ -138,3 +138,22 @@ def test_a_slipping_brake_is_a_slip_with_its_angle_not_a_singularity():
     held = _result(t, np.column_stack([np.zeros_like(t), np.full_like(t, 0.3)]),
                    np.zeros((t.size, 2)), locked=locked)
     assert assess(held).status == "achieved"
+
+
+@pytest.mark.parametrize("factor", [0.7, 1.3])
+def test_a_finite_brake_that_slips_is_reported_with_the_slipped_angle(factor):
+    from passivearm.sim.effects import Brake, Effects
+    from test_effects import braked_arm, const, holding_load
+
+    arm = braked_arm()
+    H = factor * holding_load(arm, 2.0)
+    res = pa.simulate(arm, const(arm, 2.0), q0=[0.0, 0.5], duration=0.05, locked=["p"],
+                      effects=Effects(brake=Brake(holding_torque=H)), log=[])
+    travel = float(np.abs(res.q[:, 1] - 0.5).max())
+    if factor < 1:
+        assert res.status.status == "brake_slip" and not res.achieved
+        ev = next(e for e in res.events if e.kind == "brake_slip")
+        assert ev.detail["joint"] == "p" and ev.detail["slipped"] == pytest.approx(travel)
+        assert "brake slipped" in res.status.message
+    else:
+        assert travel == 0.0 and res.status.status == "ran" and res.achieved

@@ -97,7 +97,8 @@ class Verification:
     motor has a finite limit.  range_margin : min over joints and samples of the distance to
     the range's bounds, rad or m (inf without bounds).  growth_rate : of the free joint's
     peak speed, 1/s.  excursion : max |q_p - q_p(0)| of the failed joint, rad.
-    tool_swing : max |o(t) - o(0)| of the tool frame's origin, m.  score : run_score.
+    tool_swing : max |o(t) - o(0)| of the tool frame's origin (every 10 ms and at the end),
+    m.  score : run_score.
     """
 
     engine: str
@@ -506,8 +507,7 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
     lim = check_torque_limit(arm, torque_limit)
     varm = arm.with_actuation(torque_limit=lim)
     control_steps(horizon, dt_control, name="verification horizon")
-    tool_names = [f"{tool}.{c}" for c in "xyz"]
-    log = list(names) + [c for c in tool_names if c not in names]
+    tool_xyz = varm.coordinates([f"{tool}.{c}" for c in "xyz"])
     L = np.asarray(getattr(arm, "joint_limits", np.tile([-np.inf, np.inf], (arm.n, 1))),
                    float)
     pj = arm.actuation.passive[0]
@@ -521,10 +521,10 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
                 from passivearm.sim.mujoco_engine import simulate_mujoco
 
                 res = simulate_mujoco(varm, ctrl, q0=q, duration=horizon,
-                                      dt_control=dt_control, substeps=substeps, log=log)
+                                      dt_control=dt_control, substeps=substeps)
             else:
                 res = simulate(varm, ctrl, q0=q, duration=horizon, dt_control=dt_control,
-                               substeps=substeps, log=log)
+                               substeps=substeps)
         except PassiveArmError as e:
             res = getattr(e, "result", None)
             if res is None:
@@ -538,7 +538,10 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
         margin = float(np.min(gap)) if res.q.size else np.inf
         rate = free_motion_growth(res.t, res.qd[:, pj])[2]
         rate = 0.0 if not np.isfinite(rate) else float(rate)
-        P = np.column_stack([res.coord(c) for c in tool_names])
+        # the tool's origin every 10 ms and at the end (on the arm's own frames)
+        ks = np.unique(np.r_[np.arange(0, res.t.size, max(1, int(round(0.01 / dt_control)))),
+                             res.t.size - 1]) if res.t.size else np.zeros(0, int)
+        P = np.array([tool_xyz.value(res.q[k]) for k in ks])
         swing = float(np.max(np.linalg.norm(P - P[0], axis=1))) if P.size else 0.0
         exc = float(np.max(np.abs(res.q[:, pj] - res.q[0, pj]))) if res.q.size else 0.0
         score = (np.log10(max(1.0 - ratio, 1e-3))
