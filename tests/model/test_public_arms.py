@@ -1,5 +1,6 @@
 """Real arms as shipped in the PyPI package example-robot-data (in the test extra): a UR5
-whose wrist-1 motor failed, advised and run on MuJoCo within the file's torque limits.
+whose wrist-1 motor failed, advised and run on MuJoCo within the file's torque limits; a UR3
+whose failed elbow falls into its stop (not achieved).
 Skipped outside CI when the package is absent; in CI (CI=true) its absence is a failure."""
 
 import os
@@ -46,3 +47,28 @@ def test_ur5_with_a_failed_wrist_holds_its_tool_within_the_file_limits_on_mujoco
     assert np.all(np.abs(res.tau) <= arm.actuation.torque_limit_array)
     assert np.ptp(res.q[:, 3]) > 0.1  # the failed wrist swings; the tool stays put
     assert res.meta["max_passive_motor_force"] == 0.0
+
+
+def test_ur3_elbow_driven_into_its_stop_is_not_achieved_and_the_arrays_agree():
+    """A UR3 whose elbow failed, its other motors holding their angles: the elbow falls into
+    its stop at pi (a collision on the real arm). Tracking recovers, but the run is NOT
+    achieved; holding the tool's position instead keeps every joint off its stops."""
+    arm = load_urdf(robot_path("ur_description/urdf/ur3_robot.urdf"), passive=["elbow_joint"])
+    L = arm.joint_limits
+    act = [arm.joint_names[i] for i in arm.actuation.active]
+    runs = {}
+    for names in (act, ["tool0.x", "tool0.y", "tool0.z", "wrist_2_joint", "wrist_3_joint"]):
+        y0 = arm.coordinates(names).value(Q0)
+        runs[names[0]] = simulate_mujoco(
+            arm, CouplingController(arm, names, reference=Step(y0)), q0=Q0, duration=1.0,
+            substeps=2)
+    for res in runs.values():
+        touched = np.any((res.q <= L[:, 0] + 1e-6) | (res.q >= L[:, 1] - 1e-6))
+        assert res.achieved is (not touched)  # the verdict is true to the arrays
+    joints = runs[act[0]]
+    assert joints.status.status == "joint_limit"
+    ev = next(e for e in joints.events if e.kind == "joint_limit")
+    assert ev.detail["joint"] == "elbow_joint" and ev.detail["passive"]
+    assert ev.detail["side"] == "upper" and ev.detail["speed"] > 1.0
+    assert joints.q[:, 2].max() >= np.pi - 1e-6
+    assert runs["tool0.x"].achieved, runs["tool0.x"].status.summary()
