@@ -6,9 +6,12 @@
     python3 examples/failed_motor.py xarm7      # 7 joints, joint 2 (shoulder) failed
 
 Both arms come from the PyPI package ``example-robot-data`` (URDF, file's effort limits on
-by default). The script prints the advice (passivearm.analysis.advise), takes the best set
-that holds the end effector's position, steps the tool 2 cm in x on MuJoCo within the file's
-torque limits, and prints the run's status. docs/failed-motor.md walks through the output.
+by default). The script prints the advice (passivearm.analysis.advise: its best sets
+verified by 10 s closed-loop runs on MuJoCo with the file's torque limits and joint ranges),
+takes the best verified set that holds the end effector's position, steps the tool 2 cm in x
+on MuJoCo within the file's torque limits, and prints the run's status (exit 1 when no
+verified set holds the tool or the step is not achieved). docs/failed-motor.md walks through
+the output.
 """
 
 from __future__ import annotations
@@ -43,10 +46,14 @@ def main(name: str = "ur5") -> int:
     adv = advise(arm, q0=q0, frame=ee)
     print(adv.table(8))
     print(adv.why)
-    # the best set that holds the end effector's position (x, y, z)
-    best = next(c for c in adv.candidates
-                if c.tier == 0 and {f"{ee}.x", f"{ee}.y", f"{ee}.z"} <= set(c.controlled))
-    print(f"controlling {list(best.controlled)}: {best.reason}")
+    # the best verified set that holds the end effector's position (x, y, z)
+    best = next((c for c in adv.candidates
+                 if c.task and c.verified is not None and c.verified.achieved), None)
+    if best is None:
+        print("no verified set holds the tool's position at this posture")
+        return 1
+    print(f"controlling {list(best.controlled)}: {best.reason}; verified: "
+          f"{best.verified.message}")
     y0 = arm.coordinates(list(best.controlled)).value(q0)
     target = y0 + np.r_[0.02, np.zeros(len(y0) - 1)]
     ctrl = CouplingController(arm, best.controlled, reference=Step(target))
