@@ -35,14 +35,14 @@ def register(subparsers) -> None:
     p.add_argument("--horizon", type=float, default=1.0, help="swing run length, s")
     p.add_argument("--torque-limit", nargs="+", type=float, default=None, metavar="NM",
                    help="the motors' torque limits, N m: one number or one per motor "
-                        "(default the file's)")
+                        "(default: the file's)")
     p.add_argument("--verify", type=int, default=3,
                    help="how many of the best sets (and as many task sets) to verify by a "
                         "closed-loop run (0: none)")
     p.add_argument("--verify-horizon", type=float, default=10.0,
-                   help="length of each verification run, s (default 10)")
+                   help="length of each verification run, s")
     p.add_argument("--dt-control", type=float, default=1e-3,
-                   help="control period of the verification runs, s (default 0.001)")
+                   help="control period of the verification runs, s")
     p.add_argument("--engine", choices=("auto", "mujoco", "builtin"), default="auto",
                    help="engine of the verification runs (auto: MuJoCo where the arm has it)")
     p.add_argument("--json", default=None, help="write the ranking to this JSON file")
