@@ -45,9 +45,18 @@ def test_a_set_whose_free_joint_hits_its_stop_is_not_advised():
     assert "joint_limit" in adv.table()
 
 
-def test_a_set_that_holds_is_verified_and_ranked_first():
+def test_a_set_that_holds_is_verified_and_ranked_first(tmp_path):
+    import csv
+
+    from passivearm.analysis.advise import Advice
+
     arm = pa.load_urdf(URDF, passive=["elbow"])
     adv = advise(arm, q0=HANGING, frame="tip", verify_horizon=0.6)
+    back = Advice.from_npz(adv.to_npz(tmp_path / "a.npz"))
+    assert back.best.verified == adv.best.verified and back.table() == adv.table()
+    rows = list(csv.DictReader(adv.to_csv(tmp_path / "a.csv").open()))
+    assert rows[0]["run_status"] == "achieved"
+    assert float(rows[0]["run_tool_swing [m]"]) == adv.best.verified.tool_swing
     assert adv.holds
     best = adv.best
     assert best.verified.achieved and best.verified.torque_ratio < 1.0

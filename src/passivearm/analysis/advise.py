@@ -232,18 +232,27 @@ class Advice(SavesFields):
     def to_csv(self, path) -> Path:
         """Write the ranking (atomically), one row per candidate, best first: rank, tier,
         score, controlled, kind, frame, axis_distance [m], measure [1], min_measure [1],
-        zero_dynamics, growth_rate [1/s], torque_ratio [1], reason; returns the path."""
+        zero_dynamics, growth_rate [1/s], torque_ratio [1], reason, then the verification
+        run's (empty where not run): run_status, run_torque_ratio [1], run_range_margin
+        [rad], run_growth_rate [1/s], run_tool_swing [m]; returns the path."""
         def write(f):
             w = csv.writer(f, lineterminator="\n")
             w.writerow(["rank", "tier", "score", "controlled", "kind", "frame",
                         "axis_distance [m]", "measure [1]", "min_measure [1]",
-                        "zero_dynamics", "growth_rate [1/s]", "torque_ratio [1]", "reason"])
+                        "zero_dynamics", "growth_rate [1/s]", "torque_ratio [1]", "reason",
+                        "run_status", "run_torque_ratio [1]", "run_range_margin [rad]",
+                        "run_growth_rate [1/s]", "run_tool_swing [m]"])
             for i, c in enumerate(self.candidates):
                 w.writerow([i + 1, c.tier, repr(float(c.score)), " ".join(c.controlled),
                             c.kind, c.frame or "", repr(float(c.axis_distance)),
                             repr(float(c.measure)), repr(float(c.min_measure)),
                             c.zd.kind if c.zd is not None else "", repr(float(c.growth_rate)),
-                            repr(float(c.torque_ratio)), c.reason])
+                            repr(float(c.torque_ratio)), c.reason] + (
+                    ["", "", "", "", ""] if c.verified is None else [
+                        c.verified.status, repr(float(c.verified.torque_ratio)),
+                        repr(float(c.verified.range_margin)),
+                        repr(float(c.verified.growth_rate)),
+                        repr(float(c.verified.tool_swing))]))
 
         atomic_write(path, write)
         return Path(path)
