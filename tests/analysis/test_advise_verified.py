@@ -103,3 +103,9 @@ def test_cli_verifies_and_exits_1_when_nothing_holds(tmp_path):
     wrong = subprocess.run(base + ["--torque-limit", "1", "2"], capture_output=True,
                            text=True)
     assert wrong.returncode == 2 and len(wrong.stderr.strip().splitlines()) == 1
+
+
+def test_a_posture_outside_the_joints_ranges_is_refused():
+    arm = pa.load_urdf(URDF, passive=["elbow"])
+    with pytest.raises(ConfigError, match="outside its range"):
+        advise(arm, q0=np.array([0.0, 0.7]), frame="tip")

@@ -352,8 +352,9 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     arm : a loaded arm with one passive joint (its torque limits are the file's by default).
     q0 : (n,) the posture the task holds, rad.
     frame : the end-effector frame (default :func:`end_effector_frame`).
-    region, samples : also evaluate ``samples`` postures q0 + U(-region, region) (rad); a
-        set's figures are then its worst over all postures.
+    region, samples : also evaluate ``samples`` postures q0 + U(-region, region) (rad),
+        kept 1 mm or 1 mrad inside the joints' ranges; a set's figures are then its worst
+        over all postures.
     near : frames within this distance of the failed joint's axis are candidates, m.
     mu_min : |mu| below which a set is infeasible.
     horizon : the swing run of the zero-dynamics analysis, s.
@@ -381,7 +382,17 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
             or verify < 0):
         raise ConfigError(f"verify = {verify!r} must be a whole number >= 0 (sets to run)")
     rng = np.random.default_rng(seed)
-    postures = [q0] + [q0 + rng.uniform(-region, region, arm.n) for _ in range(int(samples))]
+    L = np.asarray(getattr(arm, "joint_limits", np.tile([-np.inf, np.inf], (arm.n, 1))),
+                   float)
+    out_of_range = np.flatnonzero((q0 < L[:, 0]) | (q0 > L[:, 1]))
+    if out_of_range.size:
+        j = int(out_of_range[0])
+        raise ConfigError(
+            f"q0 puts {arm.joint_names[j]} at {q0[j]:.4g}, outside its range "
+            f"[{L[j, 0]:.4g}, {L[j, 1]:.4g}]: give a posture inside the joints' ranges (--q0)")
+    inner = np.minimum(1e-3, 0.25 * (L[:, 1] - L[:, 0]))  # sampled postures stay off the stops
+    postures = [q0] + [np.clip(q0 + rng.uniform(-region, region, arm.n), L[:, 0] + inner,
+                               L[:, 1] - inner) for _ in range(int(samples))]
     cands = candidate_sets(arm, q0, frame=frame, near=near, max_axis_frames=max_axis_frames,
                            include_passive_angle=include_passive_angle)
     pre = []
