@@ -142,8 +142,9 @@ def test_a_slipping_brake_is_a_slip_with_its_angle_not_a_singularity():
 
 @pytest.mark.parametrize("factor", [0.7, 1.3])
 def test_a_finite_brake_that_slips_is_reported_with_the_slipped_angle(factor):
-    from passivearm.sim.effects import Brake, Effects
     from test_effects import braked_arm, const, holding_load
+
+    from passivearm.sim.effects import Brake, Effects
 
     arm = braked_arm()
     H = factor * holding_load(arm, 2.0)
