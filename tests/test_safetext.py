@@ -242,10 +242,14 @@ def test_urdf_refuses_a_hostile_link_or_joint_name(tmp_path, trick):
             load_urdf(f)
 
 
-def test_crosscheck_cli_refuses_a_hostile_urdf_exit_2(tmp_path, capsys):
+def test_crosscheck_and_export_c_cli_refuse_a_hostile_urdf_exit_2(tmp_path, capsys):
     pytest.importorskip("pinocchio")
     f = _renamed(MODELS / "arai_tachi.urdf", "psi", PAYLOAD, tmp_path, ".urdf")
     _one_line(capsys, ["crosscheck", "--model", str(f), "--states", "2"], where="model.urdf")
+    out = tmp_path / "export"
+    _one_line(capsys, ["export-c", "--arm", str(f), "--controlled", "tip.y", "--out",
+                       str(out)], where="model.urdf")
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("trick", XML_REFUSED)
@@ -400,9 +404,12 @@ def test_exported_c_and_its_backend_never_run_a_name(tmp_path, monkeypatch, i, f
     header = (out / "pa.h").read_text()
     assert "__attribute__((constructor))" in header  # the name is there, as text
     assert "*/ int system" not in header and "\\" not in header.split("#ifndef")[0]
+    q0 = arm.inverse_kinematics(0.4, 0.0)
     law = ctrl.compiled_law(backend="c")
-    tau, qdd, mu = law(arm.inverse_kinematics(0.4, 0.0), np.zeros(2), np.zeros(1))
-    assert np.isfinite(mu)
+    tau, qdd, mu = law(q0, np.zeros(2), np.zeros(1))
+    step = ctrl.compiled_step(backend="c")
+    tau2, mu2 = step(0.0, q0, np.zeros(2))
+    assert np.isfinite(mu) and np.isfinite(mu2)
     assert not marker.exists()
 
 
