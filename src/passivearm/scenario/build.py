@@ -34,6 +34,7 @@ from passivearm.scenario.schema import (
     _CONTROL,
     _DISTURBANCE,
     _FRICTION,
+    _HARDWARE,
     _INITIAL,
     _PAPER_ONLY_OVERRIDES,
     _REF_TYPES,
@@ -186,6 +187,15 @@ class Scenario:
     plant: Any = None
     effects: Any = None
     seed: int | None = None
+    hardware: dict | None = None
+
+    def hardware_config(self, **overrides):
+        """The :class:`passivearm.hardware.HardwareConfig` of the ``[hardware]`` table with
+        ``overrides`` (the CLI's options: ``channel``, ``interface``, ``motors``,
+        ``encoders`` as ``"joint=ID:MODEL"`` lists, ``period``; None keeps the table's);
+        ConfigError naming what is missing."""
+        return hardware_config(self.hardware or {}, source=self.config.get("name", self.name),
+                               arm=self.arm, **overrides)
 
     def run(self):
         """Simulate; returns (SimResult, stop) with stop = (t, measure) if the run stopped
@@ -202,6 +212,122 @@ class Scenario:
         except DynamicSingularityError as e:
             return e.result, (float(e.result.t[-1]) if e.result.t.size else 0.0,
                               float(e.measure))
+
+
+def _joint_map(c, k, arm, check):
+    """A {joint = value} table of [hardware], each joint one of the arm's."""
+    v = c.get(k)
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        c.fail(k, v, "must be a table {joint = value}, e.g. {phi = ...}")
+    for j, x in v.items():
+        if j not in arm.joint_names:
+            c.fail(k, v, f"joint {j!r} is not one of the arm's {list(arm.joint_names)}")
+        why = check(x)
+        if why:
+            c.fail(k, v, f"{j}: {why}")
+    return dict(v)
+
+
+def _hardware_table(src, table, arm) -> dict:
+    """The checked ``[hardware]`` table (docs/hardware.md) as plain settings."""
+    from passivearm.hardware.ak import ak_model
+
+    c = _Checker(src, "hardware", table, _HARDWARE)
+    out: dict[str, Any] = {}
+    if c.has("can"):
+        out["channel"] = c.string("can")
+    if c.has("interface"):
+        out["interface"] = c.string("interface", choices=("socketcan", "virtual",
+                                                          "udp_multicast"))
+    for k in ("period", "duration", "timeout", "saturation_time", "start_timeout"):
+        if c.has(k):
+            out[k] = c.number(k, positive=True)
+    if c.has("read_budget"):
+        out["read_budget"] = c.number("read_budget", positive=True)
+        if not out["read_budget"] < 1:
+            c.fail("read_budget", out["read_budget"], "must be a fraction of the period < 1")
+
+    def spec(x):
+        if not isinstance(x, str) or ":" not in x:
+            return "must read 'ID:MODEL', e.g. '1:AK80-6-V2'"
+        ident, model = x.split(":", 1)
+        if not ident.strip().isdigit() or not 1 <= int(ident) <= 127:
+            return f"CAN id {ident!r} must be an integer in 1..127"
+        try:
+            ak_model(model.strip())
+        except ConfigError as e:
+            return str(e)
+        return None
+
+    out["motors"] = [f"{j}={x}" for j, x in _joint_map(c, "motor", arm, spec).items()]
+    out["encoders"] = [f"{j}={x}" for j, x in _joint_map(c, "encoder", arm, spec).items()]
+    out["directions"] = _joint_map(c, "direction", arm, lambda x: None if (
+        isinstance(x, int) and not isinstance(x, bool) and x in (1, -1)) else "must be 1 or -1")
+    out["offsets"] = {j: float(x) for j, x in _joint_map(c, "offset", arm, lambda x: None if (
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x))
+        else "must be a finite angle in rad").items()}
+
+    def pair(x):
+        ok = (isinstance(x, list) and len(x) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in x) and x[0] < x[1])
+        return None if ok else "must be [lo, hi] in rad with lo < hi"
+
+    rng = _joint_map(c, "range", arm, pair)
+    if rng:
+        out["ranges"] = {j: (float(a), float(b)) for j, (a, b) in rng.items()}
+    if c.has("velocity_limit"):
+        v = c.get("velocity_limit")
+        if isinstance(v, dict):
+            out["velocity_limit"] = {j: float(x) for j, x in _joint_map(
+                c, "velocity_limit", arm, lambda x: None if (
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and _pos(x))
+                else "must be > 0 rad/s").items()}
+        else:
+            out["velocity_limit"] = c.number("velocity_limit", positive=True)
+    if c.has("torque_limit"):
+        out["torque_limit"] = tuple(c.vector("torque_limit", positive=True))
+    if c.has("zero"):
+        z = c.names("zero")
+        for j in z:
+            if j not in arm.joint_names:
+                c.fail("zero", table["zero"], f"joint {j!r} is not one of the arm's "
+                       f"{list(arm.joint_names)}")
+        out["zero"] = tuple(z)
+    return out
+
+
+def _pos(x) -> bool:
+    return math.isfinite(x) and x > 0
+
+
+def hardware_config(table: dict, *, source: str = "<scenario>", arm=None, channel=None,
+                    interface=None, motors=None, encoders=None, period=None):
+    """A :class:`passivearm.hardware.HardwareConfig` from checked ``[hardware]`` settings
+    (:func:`parse_scenario` checks the table) and the CLI's overrides (None: the table's)."""
+    from passivearm.hardware.rig import HardwareConfig
+
+    t = dict(table)
+    t.pop("duration", None)
+    kw = {k: t.pop(k) for k in ("directions", "offsets") if k in t}
+    ms = list(motors) if motors else t.pop("motors", [])
+    es = list(encoders) if encoders else t.pop("encoders", [])
+    t.pop("motors", None)
+    t.pop("encoders", None)
+    ch = channel if channel is not None else t.pop("channel", None)
+    t.pop("channel", None)
+    if ch is None:
+        raise ConfigError(f"{source}: no CAN channel: give --can CHANNEL or hardware.can")
+    if interface is not None:
+        t["interface"] = interface
+    if period is not None:
+        t["period"] = period
+    if not ms and not es:
+        raise ConfigError(f"{source}: no motors: give --motor JOINT=ID:MODEL (and --encoder "
+                          "for passive joints) or a [hardware] motor table")
+    return HardwareConfig.from_specs(ch, motors=ms, encoders=es, **kw, **t)
 
 
 def build_arm(src, table, base_dir="."):
@@ -456,10 +582,11 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
         plant = _model_error(source, config["model_error"], arm, seed)
     if effects is not None and effects.random and seed is None:
         top.fail("seed", None, "is required: the effects draw noise or jitter (seed = 1)")
+    hw = _hardware_table(source, config["hardware"], arm) if "hardware" in config else None
     return Scenario(name=name, arm=arm, controller=controller, q0=q0, qd0=qd0,
                     duration=duration, dt_control=dt, substeps=substeps, locked=locked,
                     brake_schedule=events, log=list(log), reference_type=kind,
-                    config=config, plant=plant, effects=effects, seed=seed)
+                    config=config, plant=plant, effects=effects, seed=seed, hardware=hw)
 
 
 def load_scenario(path) -> Scenario:

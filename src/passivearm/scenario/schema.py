@@ -146,7 +146,8 @@ _TOP = {"name": "output file stem", "description": "free text", "arm": "table",
         "initial": "table", "control": "table", "reference": "table", "simulation": "table",
         "brake_schedule": "array of tables", "seed": "integer", "friction": "table",
         "actuator": "table", "brake": "table", "disturbance": "array of tables",
-        "sensor": "table", "computation": "table", "model_error": "table"}
+        "sensor": "table", "computation": "table", "model_error": "table",
+        "hardware": "table"}
 _ARM = {"file": "", "model": "", "masses": "", "lengths": "", "com": "", "inertia": "",
         "rotor_inertia": "", "viscous": "", "coulomb": "", "coulomb_velocity": "",
         "gravity": "", "joint_names": "", "passive": "", "brakes": "", "torque_limit": ""}
@@ -168,6 +169,16 @@ _DISTURBANCE = {"joint": "", "frame": "", "torque": "", "force": "", "t0": "", "
 _SENSOR = {"resolution": "", "counts_per_rev": "", "noise": "", "bias": "", "velocity": "",
            "velocity_noise": "", "velocity_bias": "", "cutoff": "", "acceleration_std": ""}
 _COMPUTATION = {"delay": "", "jitter": ""}
+#: [hardware] (docs/hardware.md): the same settings as ``passivearm hardware``'s options
+_HARDWARE = {"can": "CAN channel", "interface": "python-can interface", "period": "s",
+             "duration": "s (default simulation.duration)",
+             "motor": "{joint = 'ID:MODEL'} driven joints",
+             "encoder": "{joint = 'ID:MODEL'} passive joints (motors in zero-torque mode)",
+             "direction": "{joint = 1 or -1}", "offset": "{joint = rad}",
+             "range": "{joint = [lo, hi]} rad", "velocity_limit": "rad/s or {joint = rad/s}",
+             "torque_limit": "N m", "timeout": "s", "saturation_time": "s",
+             "read_budget": "fraction of the period", "start_timeout": "s",
+             "zero": "joints to re-zero at the start"}
 
 
 def _vector_or_inf(c, k, **opts):

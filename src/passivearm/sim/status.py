@@ -34,6 +34,11 @@ Events (:class:`Event`, each with the first time it happened and what it concern
 ``goal_missed``      a point-to-point move (``goto``) ended away from its goal or not at rest
 ==================== ===================================================================
 
+A run on hardware (:func:`passivearm.hardware.rig.run_hardware`) adds ``overrun``,
+``answer_missed`` and its safety stops (``motor_lost``, ``joint_range``, ``velocity_limit``,
+``torque_limit``, ``interrupted``, ``bus_error``; docs/hardware.md), each with a ``message``,
+and the statuses ``motor_lost``, ``safety_stop`` and ``interrupted`` (never achieved).
+
 ``status`` is ``"achieved"`` (the task held; events may still be listed, for example a
 transient saturation), ``"tracking_lost"``, ``"singular"``, ``"diverged"``, or ``"ran"``
 for a run without a task (a plain torque function; ``achieved`` is then True unless it
@@ -63,7 +68,8 @@ MEASURE_WARN = 1e-2
 #: tolerance on a joint range before a joint_limit event (rad or m)
 LIMIT_TOL = 1e-6
 
-STATUSES = ("achieved", "tracking_lost", "singular", "diverged", "ran", "goal_missed")
+STATUSES = ("achieved", "tracking_lost", "singular", "diverged", "ran", "goal_missed",
+            "motor_lost", "safety_stop", "interrupted")
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,9 @@ class Event:
                     f"{d['tol_m']:.3g} m), joints up to {d['max_speed']:.3g} rad/s at the end")
         if self.kind == "diverged":
             return f"diverged at t = {self.t:.3f} s: {d['message']}"
+        if "message" in d:  # the hardware loop's events (passivearm.hardware.rig)
+            where = f" at t = {self.t:.3f} s" if np.isfinite(self.t) else ""
+            return f"{self.kind.replace('_', ' ')}{where}: {d['message']}"
         return f"{self.kind} at t = {self.t:.3f} s: {d}"
 
     def as_dict(self) -> dict:
