@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm.control.interface import control_period
-from passivearm.errors import ConfigError
+from passivearm.errors import ConfigError, PassiveArmError
 from passivearm.sim.engine import clip_torques
 
 
@@ -151,6 +151,19 @@ class ControlLoop:
         if self.torque_limit is None:
             return np.asarray(tau), False
         return clip_torques(tau, self.torque_limit)  # the engines' clip
+
+    def warm_up(self, q, qd, locked=None, calls: int = 3) -> None:
+        """Run the control period ``calls`` times on (q, qd) with a fresh memory and throw
+        the results away: the first calls load or compile the kernels (tens of ms, minutes
+        on a machine's first run), which must not fall in the first real period. An error
+        is ignored (the run meets it on real readings)."""
+        for _ in range(calls):
+            try:
+                control_period(self.controller, 0.0, np.asarray(q, float),
+                               np.asarray(qd, float), self.controller.reset(), locked,
+                               False, clip=self._clip)
+            except (PassiveArmError, ArithmeticError, ValueError):
+                return
 
     def _wait(self, deadline: float) -> None:
         """Sleep until ``deadline`` (clock time): one sleep to ``spin`` s before it, then

@@ -273,6 +273,9 @@ class HardwareRig:
         n = arm.n
         self.missed = np.zeros(n, np.int64)
         self.last_fresh = np.full(n, -np.inf)
+        #: per device, the clock time of the first frame sent since its last answer was
+        #: read (NaN: none waiting); a device is lost once it has waited ``timeout``
+        self.asked_at = np.full(n, np.nan)
         self._tau = np.zeros(len(self.active))
         self.enabled = False
         self.disabled_at: float | None = None
@@ -407,6 +410,7 @@ class HardwareRig:
             self._q[i], self._qd[i], self._taum[i] = s.q, s.qd, s.tau
             self.reading_t[i] = s.t
             self.last_fresh[i] = s.t
+        self.asked_at[:] = np.nan
         return self._q.copy(), self._qd.copy()
 
     def _check(self, q, qd, t):
@@ -442,8 +446,7 @@ class HardwareRig:
             for i, f in enumerate(fresh):
                 if not f:
                     self.missed[i] += 1
-                    s = self.devices[i].read()
-                    last = s.t if s is not None else self.last_fresh[i]
+                    last = self.asked_at[i]
                     if now - last > self.config.timeout:
                         j = self.arm.joint_names[i]
                         raise MotorLost(
@@ -474,6 +477,8 @@ class HardwareRig:
 
     def write_zero(self, tau=None, locked=None) -> None:
         """A dry run's write: zero-torque frames to every device (nothing applied)."""
+        now = self.clock()
+        self.asked_at[np.isnan(self.asked_at)] = now
         for dev in self.devices:
             if isinstance(dev, AKMotor):
                 dev.zero_torque()
@@ -485,6 +490,8 @@ class HardwareRig:
         self._send(self._tau)
 
     def _send(self, tau) -> None:
+        now = self.clock()
+        self.asked_at[np.isnan(self.asked_at)] = now
         ai = 0
         for dev in self.devices:
             if isinstance(dev, AKMotor):
@@ -595,7 +602,9 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
                        period=T, torque_limit=rig.torque_limit, clock=clock, sleep=sleep,
                        monitor=monitor, hold=rig.write_zero if dry_run else rig.hold,
                        stop=rig.stop, spin=config.spin)
-    warm_up(ctrl, arm)
+    # compile before any motor is enabled, on a made-up state (the kernels do not depend on
+    # it); a controller memory is reset again by the run
+    loop.warm_up(np.full(arm.n, 0.5), np.zeros(arm.n), np.zeros(arm.n, bool))
     stop_exc: BaseException | None = None
     ctrl_error: PassiveArmError | None = None
     stats = None
@@ -612,7 +621,7 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
         stop_exc = SafetyStop(str(e), "bus_error")
         stop_exc.loop_stats = getattr(e, "loop_stats", None)
     except KeyboardInterrupt as e:
-        stop_exc = SafetyStop("interrupted (Ctrl-C): every motor disabled", "interrupted")
+        stop_exc = SafetyStop("interrupted (Ctrl-C)", "interrupted")
         stop_exc.loop_stats = getattr(e, "loop_stats", None)
     except PassiveArmError as e:
         ctrl_error = e
@@ -651,18 +660,6 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
                     signals={"tau_measured": rec["taum"][:N], "period": rec["period"][:N]})
     res.status = hardware_status(res, rig, stats, stop_exc, ctrl_error, dry_run)
     return res
-
-
-def warm_up(controller, arm) -> None:
-    """Call the controller once on a made-up state before any motor is enabled, so that
-    its compiled kernels are compiled (the first call can take a minute) before the first
-    period; the result is discarded, an error ignored (the run meets it on real readings)."""
-    q = np.full(arm.n, 0.5)
-    try:
-        controller.compute(0.0, q, np.zeros(arm.n), controller.reset(),
-                           np.zeros(arm.n, bool), False)
-    except (PassiveArmError, ArithmeticError, ValueError):
-        pass
 
 
 def _settle(ctrl, duration):

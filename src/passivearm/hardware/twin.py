@@ -191,10 +191,12 @@ class DigitalTwin:
     def serve(self, duration: float | None = None) -> None:
         """Answer frames until :meth:`stop` (or ``duration`` s of wall time)."""
         end = None if duration is None else time.monotonic() + duration
-        while not self._stop.is_set() and (end is None or time.monotonic() < end):
-            msg = self.bus.recv(timeout=0.05)
+        while end is None or time.monotonic() < end:
+            msg = self.bus.recv(timeout=0.02)
             if msg is not None:
                 self.handle(msg)
+            elif self._stop.is_set():
+                return  # stopped, and every frame sent so far answered
 
     def handle(self, msg) -> None:
         """Answer one received frame (module doc)."""
