@@ -28,6 +28,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "cffi": ("codegen", "cffi"),
     "imageio": ("viz", "imageio"),
     "imageio_ffmpeg": ("viz", "imageio-ffmpeg"),
+    "can": ("hardware", "python-can"),
 }
 
 

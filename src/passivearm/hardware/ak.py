@@ -11,7 +11,7 @@ Three special frames: ``FF FF FF FF FF FF FF FC`` enables the motor, ``... FD`` 
 ``... FE`` makes the present angle its zero. The motor answers every frame with 6 bytes on
 id 0 (:data:`REPLY_ID`):
 
-    motor id 8 bit | p 16 | v 12 | tau 12                     (x = u (max - min) / (2^bits - 1) + min)
+    motor id 8 bit | p 16 | v 12 | tau 12       each x = u (max - min) / (2^bits - 1) + min
 
 and the AK10-9 with 8 bytes, the same 6 then its temperature byte (reported as read, deg C)
 and an error code. Ranges per model and firmware (:data:`AK_MODELS`): P +-12.5 rad on all,

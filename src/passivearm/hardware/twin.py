@@ -39,7 +39,6 @@ from passivearm.hardware.ak import (
 )
 from passivearm.hardware.can import BusError, can_module
 
-
 #: model -> the frame of kp = kd = tau = 0 (p = v = 0), what a passive joint's motor is sent
 ZERO_TORQUE = {name: pack_command(m, 0.0, 0.0, 0.0, 0.0, 0.0) for name, m in AK_MODELS.items()}
 
