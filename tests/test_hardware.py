@@ -31,3 +31,25 @@ def test_loop_sends_zero_torque_when_the_controller_fails():
     with pytest.raises(NonFiniteError, match="not finite"):
         loop.run(0.01, realtime=False)
     assert sent[-1][0] == 0.0 and sent[0][0] != 0.0
+
+
+def test_a_period_without_a_fresh_reading_holds_and_calls_no_controller():
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    readings = iter([(q, np.zeros(2), np.zeros(2, bool)), None, None,
+                     (q, np.zeros(2), np.zeros(2, bool))])
+    calls, sent, held, seen, stopped = [], [], [], [], []
+
+    class Counting(CouplingController):
+        def compute(self, t, *a, **k):
+            calls.append(t)
+            return super().compute(t, *a, **k)
+
+    ctrl = Counting(arm, ["y"], reference=Step([0.05]))
+    loop = ControlLoop(ctrl, read=lambda: next(readings), write=lambda tau, lk: sent.append(tau),
+                       hold=lambda: held.append(1), stop=lambda: stopped.append(1),
+                       monitor=lambda k, t, q, qd, p: seen.append((k, p.saturated)),
+                       torque_limit=[20.0])
+    stats = loop.run(4e-3, realtime=False)
+    assert calls == [0.0, 3e-3] and len(sent) == 2 and held == [1, 1] and stopped == [1]
+    assert [k for k, _ in seen] == [0, 3] and stats.held == 2 and stats.steps == 4

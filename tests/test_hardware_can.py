@@ -26,11 +26,14 @@ from passivearm.hardware import (  # noqa: E402
 from passivearm.hardware.ak import DISABLE, ENABLE, SET_ZERO, pack_reply  # noqa: E402
 
 PERIOD = 2e-3
-#: s without an answer before a motor counts as lost: 5 periods rather than the default 3,
-#: so that a test machine running other work does not stop the run falsely (each period
-#: without an answer waits at least half a period for it, so a silent motor is still sent at
-#: most 10 frames, 20 ms of periods, before every motor is disabled)
-TIMEOUT = 5 * PERIOD
+#: s without an answer before a motor counts as lost. The simulated motors are threads of
+#: this process, which a busy test machine can leave unscheduled for tens of ms (a real
+#: motor answers within a millisecond): the tests whose subject is not the timeout allow
+#: 0.25 s; the test of a silent motor allows 5 periods (each period without an answer waits
+#: at least half a period for it, so a silent motor is sent at most 10 frames, 20 ms of
+#: periods, before every motor is disabled).
+TIMEOUT = 0.25
+SILENCE_TIMEOUT = 5 * PERIOD
 _channels = iter(range(10**6))
 
 
@@ -221,7 +224,6 @@ def _check_protocol(frames):
 def test_loop_steps_y_on_independent_ak70_motors_with_unrelated_traffic():
     ch = channel()
     arm, q0, ctrl, cfg = _setup(ch)
-    cfg.timeout = 0.1  # no false stop when the machine starves the simulated motors' thread
     with MiniAK70(ch, q0) as motors, Chatter(ch):
         res = run_hardware(ctrl, cfg, duration=3.0)
     assert res.status.achieved, res.status.summary()
@@ -239,6 +241,7 @@ def test_loop_steps_y_on_independent_ak70_motors_with_unrelated_traffic():
 def test_a_silent_driven_motor_stops_the_torque_and_the_run_says_so():
     ch = channel()
     arm, q0, ctrl, cfg = _setup(ch)
+    cfg.timeout = SILENCE_TIMEOUT
     with MiniAK70(ch, q0) as motors, Chatter(ch):
         motors.silent_after = 100                    # 0.2 s in, motor 1 falls silent
         res = run_hardware(ctrl, cfg, duration=3.0)
@@ -411,3 +414,45 @@ def test_hardware_table_is_checked(tmp_path):
     cfg = scn.hardware_config()
     assert cfg.period == 0.004 and cfg.devices[0].direction == -1
     assert scn.hardware_config(channel="y", period=0.002).channel == "y"
+
+
+def test_twin_on_mujoco_and_the_twin_command(capsys):
+    pytest.importorskip("mujoco")
+    ch = channel()
+    arm, q0, ctrl, cfg = _setup(ch)
+    with _twin(ch, arm, q0, engine="mujoco") as twin:
+        run = run_hardware(ctrl, cfg, duration=1.5, realtime=False)
+    assert type(twin.sim).__name__ == "MujocoSimulator" and twin.steps >= run.t.size
+    assert run.status.achieved and abs(run.coord("y")[-1] - 0.02) < 1e-3
+    rc = main(["twin", "examples/can_step.toml", "--can", channel(), "--duration", "0.1"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "phi=1:AK70-10-V1.1" in out and "served" in out
+
+
+def test_without_python_can_the_cli_names_the_extra(monkeypatch, tmp_path, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "can", None)
+    rc = main(["hardware", "examples/can_step.toml", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "'hardware' extra" in err and "passivearm[hardware]" in err
+
+
+def test_brake_outputs_follow_the_commanded_states():
+    from passivearm.hardware import DigitalOutputBrake, HardwareRig
+    from passivearm.hardware.can import CanBus
+
+    ch = channel()
+    arm, q0, ctrl, cfg = _setup(ch)
+    levels = []
+    brake = DigitalOutputBrake(levels.append, engaged_level=False, locked=False)
+    with CanBus(ch, "virtual") as bus:
+        rig = HardwareRig(arm, cfg, bus=bus, brakes={"psi": brake})
+        rig.write(np.zeros(1), np.array([False, True]))
+        rig.write(np.zeros(1), np.array([False, True]))     # unchanged: not written again
+        rig.write(np.zeros(1), np.array([False, False]))
+    assert levels == [False, True] and not brake.locked
+    assert rig.locked().tolist() == [False, False]
+    with pytest.raises(ConfigError, match="is passive"), CanBus(ch, "virtual") as bus:
+        HardwareRig(arm, HardwareConfig.from_specs(ch, motors=["phi=1:AK70-10",
+                                                               "psi=2:AK70-10"]), bus=bus)
