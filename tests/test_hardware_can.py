@@ -456,3 +456,26 @@ def test_brake_outputs_follow_the_commanded_states():
     with pytest.raises(ConfigError, match="is passive"), CanBus(ch, "virtual") as bus:
         HardwareRig(arm, HardwareConfig.from_specs(ch, motors=["phi=1:AK70-10",
                                                                "psi=2:AK70-10"]), bus=bus)
+
+
+def test_the_exported_c_controller_runs_the_motors():
+    pytest.importorskip("cffi")
+    from passivearm.codegen import CController
+
+    ch = channel()
+    arm, q0, ctrl, cfg = _setup(ch)
+    with _twin(ch, arm, q0):
+        run = run_hardware(CController(ctrl), cfg, duration=1.5, realtime=False, arm=arm)
+    assert run.status.achieved and abs(run.coord("y")[-1] - 0.02) < 1e-3
+
+
+def test_a_motor_that_does_not_answer_the_enable_frame_gets_nothing_else():
+    ch = channel()
+    arm, q0, ctrl, cfg = _setup(ch)
+    with MiniAK70(ch, q0) as motors:
+        motors.silent_round = 0                   # motor 1 never answers
+        res = run_hardware(ctrl, cfg, duration=1.0)
+    assert res.status.status == "motor_lost" and res.t.size == 0
+    assert [f[0] for f in motors.frames[1]] == ["enable", "disable"]
+    assert [f[0] for f in motors.frames[2]] == ["enable", "disable"]
+    assert "did not answer the enable frame" in res.status.message

@@ -118,10 +118,11 @@ class VirtualBrake:
 
 
 class DigitalOutputBrake:
-    """A brake on a digital output: ``set_output(level)`` is the driver's write (a GPIO
-    line, an EtherCAT or Modbus output); ``engaged_level`` the level that engages the brake
-    (True for a brake released by power, i.e. a fail-safe brake driven through a relay that
-    is energized to release, is ``engaged_level=False``)."""
+    """A brake on a digital output, the plug-in point for I/O drivers: ``set_output(level)``
+    is the driver's write (a GPIO line, an EtherCAT or Modbus output), called with
+    ``engaged_level`` to engage the brake and its negation to release it. A fail-safe brake,
+    held by a spring and released by energizing its coil, is ``engaged_level=False``.
+    ``locked`` is the state assumed at the start."""
 
     def __init__(self, set_output: Callable[[bool], None], *, engaged_level: bool = True,
                  locked: bool = True):

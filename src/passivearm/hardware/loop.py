@@ -38,7 +38,8 @@ class LoopStats:
     N m sent before stopping, and the period, the time between two period starts (s), as
     p50 / p99 / max with its jitter p99 = 99th percentile of |period - T| (s; NaN for fewer
     than two periods or ``realtime=False``). ``held`` counts periods without a fresh reading
-    (``read`` returned None: no control call, ``hold`` called instead)."""
+    (``read`` returned None: no control call, ``hold`` called instead); ``first_overrun`` the
+    sample time (s) of the first period that overran (NaN: none)."""
 
     steps: int
     misses: int
@@ -51,6 +52,7 @@ class LoopStats:
     period_max: float = float("nan")
     jitter_p99: float = float("nan")
     held: int = 0
+    first_overrun: float = float("nan")
 
     @property
     def overruns(self) -> int:
@@ -63,7 +65,7 @@ class LoopStats:
                 "compute_p50": self.compute_p50, "compute_p99": self.compute_p99,
                 "compute_max": self.compute_max, "period_p50": self.period_p50,
                 "period_p99": self.period_p99, "period_max": self.period_max,
-                "jitter_p99": self.jitter_p99}
+                "jitter_p99": self.jitter_p99, "first_overrun": self.first_overrun}
 
 
 class StepperController:
@@ -177,6 +179,7 @@ class ControlLoop:
     def run(self, duration: float, *, realtime: bool = True) -> LoopStats:
         """Run for ``duration`` s (``realtime=False``: no sleeping, as fast as possible)."""
         steps = int(round(duration / self.period))
+        self._first_overrun = float("nan")
         memory = self.controller.reset()
         saturated = False
         times = np.full(steps, np.nan)
@@ -210,6 +213,8 @@ class ControlLoop:
                 if realtime:
                     deadline = t0 + (k + 1) * self.period
                     if done > deadline:
+                        if not misses:
+                            self._first_overrun = t
                         misses += 1
                     else:
                         self._wait(deadline)
@@ -238,7 +243,8 @@ class ControlLoop:
             pstats = (float("nan"),) * 4
         return LoopStats(int(ok.sum()), misses, float(np.median(c)),
                          float(np.percentile(c, 99)), float(c.max()),
-                         np.asarray(tau if tau is not None else []), *pstats, held=held)
+                         np.asarray(tau if tau is not None else []), *pstats, held=held,
+                         first_overrun=self._first_overrun)
 
 
 def simulated_io(sim):

@@ -678,7 +678,7 @@ def hardware_status(res, rig, stats, stop: SafetyStop | None, error, dry_run) ->
     t_end = float(res.t[-1]) if res.t.size else 0.0
     T = rig.config.period
     if stats is not None and stats.misses:
-        events.append(Event("overrun", float("nan"), {
+        events.append(Event("overrun", float(stats.first_overrun), {
             "count": int(stats.misses), "period": T,
             "period_max": stats.period_max,
             "message": f"{stats.misses} period(s) overran the {1e3 * T:g} ms deadline "
