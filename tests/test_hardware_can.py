@@ -338,7 +338,7 @@ def test_dry_run_sends_only_zero_torque_and_the_stepper_runs_too():
     assert res.status.achieved and abs(res.coord("y")[-1] - 0.02) < 1e-3
 
 
-def test_a_run_on_the_twin_matches_the_simulation_of_it():
+def test_a_run_on_the_twin_matches_the_simulation_of_it(tmp_path):
     ch = channel()
     arm, q0, ctrl, cfg = _setup(ch)
     with _twin(ch, arm, q0) as twin:
@@ -351,6 +351,13 @@ def test_a_run_on_the_twin_matches_the_simulation_of_it():
     # 0.012 N m, and a standstill reads -0.012 rad/s (0 is not a 12-bit code over +-50 rad/s)
     assert cmp.max_abs[i] < 1e-3 and cmp.rms[i] > 0
     assert cmp.max_abs[cmp.names.index("tau.phi")] < 1.0
+    back = type(run).from_csv(run.to_csv(tmp_path / "run.csv"))
+    import json
+
+    same = [json.dumps(x, sort_keys=True) for x in (back.status.as_dict(), run.status.as_dict(),
+                                                      back.meta["timing"], run.meta["timing"])]
+    assert same[0] == same[1] and same[2] == same[3]
+    np.testing.assert_allclose(back.signals["period"].ravel(), run.signals["period"], rtol=1e-9)
 
 
 def test_cli_hardware_on_the_twin_and_compare(tmp_path, capsys):
@@ -479,3 +486,14 @@ def test_a_motor_that_does_not_answer_the_enable_frame_gets_nothing_else():
     assert [f[0] for f in motors.frames[1]] == ["enable", "disable"]
     assert [f[0] for f in motors.frames[2]] == ["enable", "disable"]
     assert "did not answer the enable frame" in res.status.message
+
+
+def test_a_motor_is_re_zeroed_only_when_told():
+    ch = channel()
+    arm, q0, ctrl, cfg = _setup(ch)
+    cfg.zero = ("phi",)
+    with _twin(ch, arm, q0) as twin:
+        res = run_hardware(ctrl, cfg, duration=0.02, dry_run=True, realtime=False)
+    kinds = [kind for (_, mid, kind, _) in twin.log if mid == 1]
+    assert kinds[:2] == ["enable", "zero"] and kinds.count("zero") == 1
+    assert abs(res.q[0, 0]) < 1e-3 and abs(res.q[0, 1] - q0[1]) < 1e-3
