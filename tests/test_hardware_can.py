@@ -299,7 +299,8 @@ def test_a_torque_needed_beyond_the_limit_too_long_stops_the_run():
     ev = [e for e in res.status.events if e.kind == "torque_limit"][0]
     assert ev.detail["seconds"] > 0.1
     assert res.status.status == "safety_stop"
-    assert np.abs(res.tau).max() <= 0.05 and res.t[-1] == pytest.approx(0.1, abs=3 * PERIOD)
+    # clipped from the first period: stopped in the 51st, when 51 x 2 ms > 0.1 s
+    assert np.abs(res.tau).max() <= 0.05 and res.t.size == 51
 
 
 def test_ctrl_c_disables_every_motor_and_returns_the_run():
