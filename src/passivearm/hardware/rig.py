@@ -526,7 +526,8 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     duration : s.
     arm : the arm (default the controller's).
     dry_run : enable, read and run the controller, but send only zero-torque frames (the
-        result's ``tau`` is what would have been sent; the status says it was a dry run).
+        result's ``tau`` is what would have been sent; the status is ``ran`` unless a safety
+        stop, and no ``torque_limit`` stop, since nothing is sent).
     log : coordinates to record (default x, y for a planar arm, else the controlled ones).
     brakes, encoders, bus : passed to :class:`HardwareRig`.
 
@@ -587,12 +588,13 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
         rec["period"][j] = now - prev[0] if prev[0] is not None else np.nan
         prev[0] = now
         count[0] = j + 1
-        if period.saturated:
+        if period.saturated and not dry_run:  # a dry run sends no torque: nothing to stop
             sat[0] += T
             if sat[0] > config.saturation_time + 1e-12:
                 raise SafetyStop(
                     f"the law needed more than the torque limit "
-                    f"{list(np.round(rig.torque_limit, 4))} N m for {sat[0]:.3f} s (limit "
+                    f"{[round(float(x), 4) for x in rig.torque_limit]} N m for {sat[0]:.3f} s "
+                    f"(limit "
                     f"{config.saturation_time:g} s) at t = {t:.4f} s", "torque_limit", None,
                     t=t, limit=rig.torque_limit.tolist(), seconds=sat[0])
         else:
@@ -688,12 +690,17 @@ def hardware_status(res, rig, stats, stop: SafetyStop | None, error, dry_run) ->
             events.append(Event("answer_missed", float("nan"), {
                 "joint": j, "count": int(rig.missed[i]),
                 "message": f"{j}: {int(rig.missed[i])} period(s) without a fresh answer"}))
+    if stop is None and dry_run:
+        peak = float(np.max(np.abs(res.tau))) if res.tau.size else 0.0
+        events = [e for e in events if e.kind not in ("tracking_lost", "torque_saturated")]
+        return RunStatus("ran", True, tuple(events), base.final_error, base.band,
+                         base.t_settle,
+                         f"dry run (no torque sent): every device answered for {t_end:.3g} s "
+                         f"within its range and velocity limit; the controller would have "
+                         f"sent up to {peak:.3g} N m")
     if stop is None:
-        status, achieved, message = base.status, base.achieved, base.message
-        if dry_run:
-            message = "dry run (no torque sent): " + message
-        return RunStatus(status, achieved, tuple(events), base.final_error, base.band,
-                         base.t_settle, message)
+        return RunStatus(base.status, base.achieved, tuple(events), base.final_error,
+                         base.band, base.t_settle, base.message)
     events.append(_stop_event(stop, t_end))
     status = {"motor_lost": "motor_lost", "interrupted": "interrupted"}.get(
         stop.kind, "safety_stop")
