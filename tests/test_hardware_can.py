@@ -323,7 +323,7 @@ def test_ctrl_c_disables_every_motor_and_returns_the_run():
     assert twin.log[-1][2] == "disable" and twin.log[-2][2] == "disable"
 
 
-def test_dry_run_sends_only_zero_torque_and_the_stepper_runs_too():
+def test_dry_run_sends_only_zero_torque_and_the_steppers_run_too():
     ch = channel()
     arm, q0, ctrl, cfg = _setup(ch)
     with _twin(ch, arm, q0) as twin:
@@ -334,9 +334,10 @@ def test_dry_run_sends_only_zero_torque_and_the_stepper_runs_too():
     assert np.abs(res.tau).max() > 0.1 and "dry run" in res.status.message
     # the zero-torque frame decodes to -0.006 N m (0 is not a 12-bit code over +-24 N m)
     assert np.allclose(twin.q, q0, atol=2e-3) and zero == bytes.fromhex("7FFF7FF0000007FF")
-    with _twin(ch, arm, q0):
-        res = run_hardware(ctrl.fast(), cfg, duration=3.0, realtime=False)
-    assert res.status.achieved and abs(res.coord("y")[-1] - 0.02) < 1e-3
+    for stepper in (ctrl.fast(), ctrl.compiled_step()):
+        with _twin(ch, arm, q0):
+            res = run_hardware(stepper, cfg, duration=3.0, realtime=False)
+        assert res.status.achieved and abs(res.coord("y")[-1] - 0.02) < 1e-3
 
 
 def test_a_run_on_the_twin_matches_the_simulation_of_it(tmp_path):

@@ -69,20 +69,22 @@ class LoopStats:
 
 
 class StepperController:
-    """A :class:`~passivearm.control.interface.Stepper` (``controller.fast()``, the compiled
-    step, anything with ``step(t, q, qd, saturated) -> tau (r,) N m``) as a controller the
-    loop runs: ``compute`` calls ``step`` once (the memory lives in the stepper, so the
-    memory passed around is None) and returns its torque and ``measure``."""
+    """A stepper as a controller the loop runs: a
+    :class:`~passivearm.control.interface.Stepper` (``controller.fast()``: ``step(t, q, qd,
+    saturated) -> tau`` (r,) N m) or the compiled step (``controller.compiled_step()``:
+    ``tau, mu = step(t, q, qd)``, anti-windup through its ``saturated`` attribute).
+    ``compute`` calls it once; the memory lives in the stepper, so the memory passed around
+    is None; mu is the stepper's measure."""
 
     def __init__(self, stepper, arm=None):
         self.stepper = stepper
-        self.arm = arm if arm is not None else getattr(
-            getattr(stepper, "controller", None), "arm", None)
         ctrl = getattr(stepper, "controller", None)
+        self.arm = arm if arm is not None else getattr(ctrl, "arm", None)
         self.controlled = tuple(getattr(ctrl, "controlled", ()))
         self.reference = getattr(ctrl, "reference", None)
         self.gains = getattr(ctrl, "gains", None)
         self.coords = getattr(ctrl, "coords", None)
+        self._call = not hasattr(stepper, "step")  # the compiled step is called directly
 
     def reset(self):
         self.stepper.reset()
@@ -93,20 +95,30 @@ class StepperController:
 
         if locked is not None and hasattr(self.stepper, "set_locked"):
             self.stepper.set_locked(locked)
+        if self._call:
+            self.stepper.saturated = bool(saturated)
+            tau, mu = self.stepper(t, q, qd)
+            return ControlOutput(np.array(tau, float), None, float(mu))
         tau = self.stepper.step(t, q, qd, saturated)
         return ControlOutput(np.array(tau, float), None,
                              float(getattr(self.stepper, "measure", np.nan)))
 
+    def __repr__(self) -> str:
+        return f"StepperController({self.stepper!r})"
+
 
 def as_controller(controller):
-    """``controller`` if it has ``compute``, a :class:`StepperController` if it only has
-    ``step`` (a Stepper); :class:`ConfigError` otherwise."""
+    """``controller`` if it has ``compute``; a :class:`StepperController` for a stepper
+    (``step``) or the compiled step (callable, with ``saturated``); :class:`ConfigError`
+    otherwise."""
     if hasattr(controller, "compute") and hasattr(controller, "reset"):
         return controller
-    if hasattr(controller, "step"):
+    if hasattr(controller, "step") or (callable(controller) and hasattr(controller,
+                                                                       "saturated")):
         return StepperController(controller)
     raise ConfigError(f"{type(controller).__name__} is not a controller: give an object with "
-                      "reset() and compute(...), or a stepper with step(t, q, qd)")
+                      "reset() and compute(...), a stepper with step(t, q, qd), or "
+                      "controller.compiled_step()")
 
 
 class ControlLoop:
