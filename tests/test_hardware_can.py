@@ -499,3 +499,41 @@ def test_a_motor_is_re_zeroed_only_when_told():
     kinds = [kind for (_, mid, kind, _) in twin.log if mid == 1]
     assert kinds[:2] == ["enable", "zero"] and kinds.count("zero") == 1
     assert abs(res.q[0, 0]) < 1e-3 and abs(res.q[0, 1] - q0[1]) < 1e-3
+
+
+def test_a_plug_in_encoder_reads_the_passive_joint():
+    import time
+
+    from passivearm.hardware import Encoder, MotorState
+
+    ch = channel()
+    arm, q0, ctrl, _ = _setup(ch)
+    cfg = HardwareConfig.from_specs(ch, motors=["phi=1:AK70-10"], interface="virtual",
+                                    period=PERIOD, timeout=TIMEOUT)
+
+    class TwinEncoder:  # reads psi off the simulated arm, as an encoder on the joint would
+        def __init__(self, twin):
+            self.twin, self.requests = twin, 0
+
+        def start(self):
+            pass
+
+        def stop(self):
+            pass
+
+        def request(self):
+            self.requests += 1
+
+        def read(self):
+            return MotorState(float(self.twin.q[1]), float(self.twin.qd[1]), 0.0,
+                              time.perf_counter())
+
+        def fresh(self):
+            return True
+
+    with DigitalTwin(arm, {"phi": (1, "AK70-10")}, channel=ch, q0=q0, dt=PERIOD) as twin:
+        enc = TwinEncoder(twin)
+        assert isinstance(enc, Encoder)
+        res = run_hardware(ctrl, cfg, duration=3.0, realtime=False, encoders={"psi": enc})
+    assert res.status.achieved and abs(res.coord("y")[-1] - 0.02) < 1e-3
+    assert enc.requests >= res.t.size

@@ -234,6 +234,9 @@ class HardwareRig:
             if d is None and j not in extra:
                 what = "--motor" if i in active else "--encoder"
                 raise ConfigError(f"joint {j!r} has no device; give {what} {j}=ID:MODEL")
+            if j in extra and i in active:
+                raise ConfigError(f"joint {j!r} is driven: a plug-in encoder reads a passive "
+                                  "joint only; give the driven joint a --motor")
             if d is not None and j in extra:
                 raise ConfigError(f"joint {j!r} has a CAN device and a plug-in encoder; "
                                   "give one")
@@ -243,6 +246,12 @@ class HardwareRig:
             if d is not None and i not in active and d.kind == "motor":
                 raise ConfigError(f"joint {j!r} is passive: it is read, never driven; give "
                                   f"it as --encoder {j}={d.motor_id}:{d.model}")
+        vl = config.velocity_limit if isinstance(config.velocity_limit, dict) else {}
+        for what, keys in (("range", config.ranges), ("velocity_limit", vl)):
+            for j in keys:
+                if j not in names:
+                    raise ConfigError(f"{what} given for joint {j!r}; the arm's joints are "
+                                      f"{names}")
         for j in config.zero:
             if j not in by_joint:
                 raise ConfigError(f"zero: joint {j!r} has no motor to re-zero")
