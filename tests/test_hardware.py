@@ -53,3 +53,34 @@ def test_a_period_without_a_fresh_reading_holds_and_calls_no_controller():
     stats = loop.run(4e-3, realtime=False)
     assert calls == [0.0, 3e-3] and len(sent) == 2 and held == [1, 1] and stopped == [1]
     assert [k for k, _ in seen] == [0, 3] and stats.held == 2 and stats.steps == 4
+
+
+def test_an_overrun_is_caught_up_or_skipped():
+    arm = paper_arm()
+    q = arm.inverse_kinematics(0.4, 0.0)
+    now = [0.0]
+    ts = {"catch_up": [], "skip": []}
+
+    def clock():
+        return now[0]
+
+    def sleep(s):
+        now[0] += s
+
+    for mode in ts:
+        now[0] = 0.0
+        ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))
+
+        def read(mode=mode):
+            if len(ts[mode]) == 2:
+                now[0] += 3.5e-3          # the third period takes 3.5 periods
+            return q, np.zeros(2), np.zeros(2, bool)
+
+        loop = ControlLoop(ctrl, read=read, write=lambda tau, lk: None, clock=clock,
+                           sleep=sleep, overrun=mode,
+                           monitor=lambda k, t, q, qd, p, mode=mode: ts[mode].append(t))
+        stats = loop.run(8e-3)
+        # catching up, the periods at 3 and 4 ms start late too (at 5.5 ms)
+        assert stats.misses == {"catch_up": 3, "skip": 1}[mode]
+    assert np.allclose(ts["catch_up"], np.arange(8) * 1e-3)
+    assert np.allclose(ts["skip"], [0, 1e-3, 2e-3, 6e-3, 7e-3])

@@ -304,21 +304,21 @@ def test_a_torque_needed_beyond_the_limit_too_long_stops_the_run():
 
 
 def test_ctrl_c_disables_every_motor_and_returns_the_run():
+    import time
+
     ch = channel()
     arm, q0, ctrl, cfg = _setup(ch)
     calls = [0]
 
-    def sleep(s):
+    def clock():  # Ctrl-C arrives once, in the middle of the run
         calls[0] += 1
-        if calls[0] == 100:
+        if calls[0] == 1000:
             raise KeyboardInterrupt
-        import time
-
-        time.sleep(s)
+        return time.perf_counter()
 
     with _twin(ch, arm, q0) as twin:
-        res = run_hardware(ctrl, cfg, duration=2.0, sleep=sleep)
-    assert res.status.status == "interrupted" and 0 < res.t.size < 1000 and calls[0] == 100
+        res = run_hardware(ctrl, cfg, duration=5.0, clock=clock)
+    assert res.status.status == "interrupted" and 0 < res.t.size < 2500
     assert not any(m.enabled for m in twin.motors.values())
     assert twin.log[-1][2] == "disable" and twin.log[-2][2] == "disable"
 

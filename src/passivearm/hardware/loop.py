@@ -142,11 +142,15 @@ class ControlLoop:
         an error sends zero torque through ``write`` before re-raising.
     spin : s before each deadline that the loop waits in short sleeps instead of one
         ``sleep`` (the OS's sleep overshoots by tens of microseconds; default 0).
+    overrun : after a period that ends past its deadline, ``"catch_up"`` (default) starts
+        the next at once, keeping every instant t_k = k period of the grid; ``"skip"``
+        waits for the first grid instant still ahead, leaving out the instants passed (the
+        controller's time stays the clock's; its integral advances by the real t - t_prev).
     """
 
     def __init__(self, controller, *, read, write, period: float = 1e-3, torque_limit=None,
                  clock=time.perf_counter, sleep=time.sleep, monitor=None, hold=None,
-                 stop=None, spin: float = 0.0):
+                 stop=None, spin: float = 0.0, overrun: str = "catch_up"):
         if not (np.isfinite(period) and period > 0):
             raise ConfigError(f"period must be a positive time in s, got {period}")
         self.controller = as_controller(controller)
@@ -159,6 +163,11 @@ class ControlLoop:
         self.clock, self.sleep = clock, sleep
         self.monitor, self.hold, self.stop = monitor, hold, stop
         self.spin = float(spin)
+        if overrun not in ("catch_up", "skip"):
+            raise ConfigError(f"overrun {overrun!r} must be 'catch_up' or 'skip'")
+        self.overrun = overrun
+        #: the period being run: its index and sample time t_k = k period (s)
+        self.k, self.t = 0, 0.0
 
     def _clip(self, tau) -> tuple[np.ndarray, bool]:
         """tau clipped to ``torque_limit`` and whether it was (no limit: unchanged)."""
@@ -202,8 +211,10 @@ class ControlLoop:
         k = -1
         t0 = self.clock()
         try:
-            for k in range(steps):
+            k = 0
+            while k < steps:
                 t = k * self.period
+                self.k, self.t = k, t
                 start = self.clock()
                 starts[k] = start
                 reading = self.read()
@@ -222,12 +233,16 @@ class ControlLoop:
                     self.write(tau, locked)
                 done = self.clock()
                 times[k] = done - start
+                k += 1
                 if realtime:
-                    deadline = t0 + (k + 1) * self.period
+                    deadline = t0 + k * self.period
                     if done > deadline:
                         if not misses:
                             self._first_overrun = t
                         misses += 1
+                        if self.overrun == "skip":  # to the first grid instant still ahead
+                            k = max(k, int(np.ceil((done - t0) / self.period)))
+                            self._wait(t0 + k * self.period)
                     else:
                         self._wait(deadline)
         except BaseException as exc:

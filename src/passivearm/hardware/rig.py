@@ -128,6 +128,9 @@ class HardwareConfig:
         (default 0.2 s).
     zero : joints whose motors are re-zeroed at the start (default none: never unless told).
     spin : s before each deadline waited in short sleeps (default 0.3 ms).
+    overrun : after an overrun, ``"catch_up"`` (default: the next period at once, every grid
+        instant run) or ``"skip"`` (wait for the next grid instant still ahead)
+        (:class:`~passivearm.hardware.loop.ControlLoop`).
     """
 
     channel: str = "can0"
@@ -143,8 +146,12 @@ class HardwareConfig:
     saturation_time: float = 0.2
     zero: tuple = ()
     spin: float = 3e-4
+    overrun: str = "catch_up"
 
     def __post_init__(self):
+        if self.overrun not in ("catch_up", "skip"):
+            raise ConfigError(f"hardware overrun {self.overrun!r} must be 'catch_up' or "
+                              "'skip'")
         if not (isinstance(self.period, (int, float)) and math.isfinite(self.period)
                 and self.period > 0):
             raise ConfigError(f"hardware period {self.period!r} must be a positive time in s")
@@ -204,7 +211,8 @@ class HardwareConfig:
                 "ranges": {k: list(v) for k, v in self.ranges.items()},
                 "velocity_limit": self.velocity_limit,
                 "torque_limit": None if self.torque_limit is None else list(self.torque_limit),
-                "saturation_time": self.saturation_time, "zero": list(self.zero)}
+                "saturation_time": self.saturation_time, "zero": list(self.zero),
+                "overrun": self.overrun}
 
 
 class HardwareRig:
@@ -575,14 +583,12 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
                period=np.full(steps, np.nan))
     count = [0]
     sat = [0.0]
-    starts = {}
-    prev = [None]
+    began = [0.0]   # this period's start (clock)
+    prev = [None]   # the previous controlled period's start
 
     def read():
-        k = len(starts)
-        now = clock()
-        starts[k] = now
-        return rig.read(k * T, now)
+        began[0] = clock()
+        return rig.read(loop.t, began[0])
 
     def monitor(k, t, q, qd, period):
         j = count[0]
@@ -593,9 +599,8 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
         rec["locked"][j] = period.locked if period.locked is not None else rig.locked()
         rec["measure"][j] = period.mu
         rec["taum"][j] = rig._taum
-        now = starts[len(starts) - 1]
-        rec["period"][j] = now - prev[0] if prev[0] is not None else np.nan
-        prev[0] = now
+        rec["period"][j] = began[0] - prev[0] if prev[0] is not None else np.nan
+        prev[0] = began[0]
         count[0] = j + 1
         if period.saturated and not dry_run:  # a dry run sends no torque: nothing to stop
             sat[0] += T
@@ -612,7 +617,7 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     loop = ControlLoop(ctrl, read=read, write=rig.write_zero if dry_run else rig.write,
                        period=T, torque_limit=rig.torque_limit, clock=clock, sleep=sleep,
                        monitor=monitor, hold=rig.write_zero if dry_run else rig.hold,
-                       stop=rig.stop, spin=config.spin)
+                       stop=rig.stop, spin=config.spin, overrun=config.overrun)
     # compile before any motor is enabled, on a made-up state (the kernels do not depend on
     # it); a controller memory is reset again by the run
     loop.warm_up(np.full(arm.n, 0.5), np.zeros(arm.n), np.zeros(arm.n, bool))

@@ -289,6 +289,8 @@ def _hardware_table(src, table, arm) -> dict:
             out["velocity_limit"] = c.number("velocity_limit", positive=True)
     if c.has("torque_limit"):
         out["torque_limit"] = tuple(c.vector("torque_limit", positive=True))
+    if c.has("overrun"):
+        out["overrun"] = c.string("overrun", choices=("catch_up", "skip"))
     if c.has("zero"):
         z = c.names("zero")
         for j in z:

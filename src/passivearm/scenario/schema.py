@@ -178,7 +178,8 @@ _HARDWARE = {"can": "CAN channel", "interface": "python-can interface", "period"
              "range": "{joint = [lo, hi]} rad", "velocity_limit": "rad/s or {joint = rad/s}",
              "torque_limit": "N m", "timeout": "s", "saturation_time": "s",
              "read_budget": "fraction of the period", "start_timeout": "s",
-             "zero": "joints to re-zero at the start"}
+             "zero": "joints to re-zero at the start",
+             "overrun": "'catch_up' or 'skip'"}
 
 
 def _vector_or_inf(c, k, **opts):
