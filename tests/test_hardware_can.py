@@ -511,25 +511,26 @@ def test_a_plug_in_encoder_reads_the_passive_joint():
     cfg = HardwareConfig.from_specs(ch, motors=["phi=1:AK70-10"], interface="virtual",
                                     period=PERIOD, timeout=TIMEOUT)
 
-    class TwinEncoder:  # reads psi off the simulated arm, as an encoder on the joint would
+    class TwinEncoder:  # an encoder on psi of the simulated arm, sampled once per step
         def __init__(self, twin):
-            self.twin, self.requests = twin, 0
+            self.twin, self.requests, self.asked = twin, 0, -1
 
         def start(self):
-            pass
+            self.asked = self.twin.state()[2] - 1
 
         def stop(self):
             pass
 
         def request(self):
             self.requests += 1
+            self.asked = self.twin.state()[2]
 
         def read(self):
-            return MotorState(float(self.twin.q[1]), float(self.twin.qd[1]), 0.0,
-                              time.perf_counter())
+            q, qd, _ = self.twin.state()
+            return MotorState(float(q[1]), float(qd[1]), 0.0, time.perf_counter())
 
         def fresh(self):
-            return True
+            return self.twin.state()[2] > self.asked
 
     with DigitalTwin(arm, {"phi": (1, "AK70-10")}, channel=ch, q0=q0, dt=PERIOD) as twin:
         enc = TwinEncoder(twin)

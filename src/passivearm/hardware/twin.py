@@ -153,6 +153,12 @@ class DigitalTwin:
         """s simulated (steps x dt)."""
         return self.steps * self.dt
 
+    def state(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(q rad, qd rad/s, steps) of the simulated arm, consistent (not in mid-step): what
+        a plug-in encoder on the twin's arm reads."""
+        with self._lock:
+            return np.array(self.sim.q), np.array(self.sim.qd), self.steps
+
     def silence(self, joint: str, silent: bool = True) -> None:
         """Make the motor of ``joint`` stop answering (or answer again)."""
         j = self.arm.joint_index(joint)
