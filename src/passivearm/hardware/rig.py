@@ -559,14 +559,11 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     arm = arm if arm is not None else getattr(ctrl, "arm", None)
     if arm is None:
         raise ConfigError("run_hardware needs the arm: pass arm= (the controller has none)")
-    if rig is None:
-        if config is None:
-            raise ConfigError("run_hardware needs a HardwareConfig (or a HardwareRig)")
-        rig = HardwareRig(arm, config, bus=bus, brakes=brakes, encoders=encoders,
-                          clock=clock)
-    config = rig.config
-    T = config.period
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+    if rig is None and config is None:
+        raise ConfigError("run_hardware needs a HardwareConfig (or a HardwareRig)")
+    T = (rig.config if rig is not None else config).period
+    if isinstance(duration, bool) or not (isinstance(duration, (int, float))
+                                          and math.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration {duration!r} must be a positive time in s")
     steps = int(round(duration / T))
     if steps < 1:
@@ -577,6 +574,10 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
         log = ["x", "y"] if isinstance(arm, PlanarArm) else list(controlled)
     log = list(log)
     coords = arm.coordinates(log) if log else None
+    if rig is None:  # last: it opens the bus
+        rig = HardwareRig(arm, config, bus=bus, brakes=brakes, encoders=encoders,
+                          clock=clock)
+    config = rig.config
     rec = dict(t=np.empty(steps), q=np.empty((steps, n)), qd=np.empty((steps, n)),
                tau=np.empty((steps, r)), locked=np.empty((steps, n), bool),
                measure=np.full(steps, np.nan), taum=np.empty((steps, n)),
@@ -608,8 +609,8 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
                 raise SafetyStop(
                     f"the law needed more than the torque limit "
                     f"{[round(float(x), 4) for x in rig.torque_limit]} N m for {sat[0]:.3f} s "
-                    f"(limit "
-                    f"{config.saturation_time:g} s) at t = {t:.4f} s", "torque_limit", None,
+                    f"(limit {config.saturation_time:g} s) at t = {t:.4f} s", "torque_limit",
+                    None,
                     t=t, limit=rig.torque_limit.tolist(), seconds=sat[0])
         else:
             sat[0] = 0.0
