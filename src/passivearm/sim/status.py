@@ -45,6 +45,11 @@ Events (:class:`Event`, each with the first time it happened and what it concern
 ``goal_missed``      a point-to-point move (``goto``) ended away from its goal or not at rest
 ==================== ===================================================================
 
+A run on hardware (:func:`passivearm.hardware.rig.run_hardware`) adds ``overrun``,
+``answer_missed`` and its safety stops (``motor_lost``, ``joint_range``, ``velocity_limit``,
+``torque_limit``, ``interrupted``, ``bus_error``; docs/hardware.md), each with a ``message``,
+and the statuses ``motor_lost``, ``safety_stop`` and ``interrupted`` (never achieved).
+
 ``status`` is ``"achieved"`` (the task held; events may still be listed, for example a
 transient saturation), ``"tracking_lost"``, ``"joint_limit"`` (a stop reached),
 ``"free_motion"`` (the free motion grows), ``"brake_slip"``, ``"singular"``,
@@ -86,7 +91,8 @@ GROWTH_FLOOR = 1e-2
 SLIP_TOL = 1e-4
 
 STATUSES = ("achieved", "tracking_lost", "joint_limit", "free_motion", "brake_slip",
-            "singular", "diverged", "ran", "goal_missed")
+            "singular", "diverged", "ran", "goal_missed", "motor_lost", "safety_stop",
+            "interrupted")
 
 
 @dataclass(frozen=True)
@@ -135,6 +141,9 @@ class Event:
                     f"{d['tol_m']:.3g} m), joints up to {d['max_speed']:.3g} rad/s at the end")
         if self.kind == "diverged":
             return f"diverged at t = {self.t:.3f} s: {d['message']}"
+        if "message" in d:  # the hardware loop's events (passivearm.hardware.rig)
+            where = f" at t = {self.t:.3f} s" if np.isfinite(self.t) else ""
+            return f"{self.kind.replace('_', ' ')}{where}: {d['message']}"
         return f"{self.kind} at t = {self.t:.3f} s: {d}"
 
     def as_dict(self) -> dict:
