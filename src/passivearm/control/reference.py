@@ -187,11 +187,26 @@ class Samples:
 
     @classmethod
     def from_csv(cls, path) -> Samples:
-        """Read a CSV with a header: first column time (s), the others one per coordinate."""
+        """Read a CSV with a header: first column time (s), the others one per coordinate.
+        :class:`ConfigError` (one line) unless it is a regular file of at most
+        ``passivearm._files.LIMITS["reference"]`` bytes of UTF-8 numbers (a device or a
+        FIFO is refused without a read)."""
+        import io
+        import warnings
+
+        from passivearm._files import read_text
+
+        text = read_text(path, "reference CSV", "reference")
         try:
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        except (OSError, ValueError) as e:
-            raise ConfigError(f"cannot read reference CSV {path}: {e}") from None
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # an empty table is refused below
+                data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+        except (ValueError, MemoryError) as e:
+            why = " ".join(str(e).split())[:120]
+            raise ConfigError(f"cannot read reference CSV {path}: {why}") from None
+        if data.shape[1] < 2:
+            raise ConfigError(f"reference CSV {path} needs a time column and at least one "
+                              f"value column; it has {data.shape[1]}")
         return cls(data[:, 0], data[:, 1:])
 
     def __call__(self, t):

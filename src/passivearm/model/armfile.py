@@ -7,12 +7,12 @@ text (``passivearm.ident.save_arm`` writes it), :func:`load_arm` reads one back 
 from __future__ import annotations
 
 import math
-import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
+from passivearm._files import read_toml
 from passivearm.errors import ConfigError, ModelFileError
 from passivearm.model.loading import load
 from passivearm.model.planar import PlanarArm, paper_arm
@@ -91,11 +91,7 @@ def load_arm(path, **kwargs):
     if not path.exists():
         raise ConfigError(f"arm file {path} does not exist")
     if path.suffix == ".toml":
-        try:
-            with open(path, "rb") as f:
-                cfg = tomllib.load(f)
-        except tomllib.TOMLDecodeError as e:
-            raise ModelFileError(f"{path.name}: not valid TOML: {e}") from None
+        cfg = read_toml(path, "arm file", "arm", error=ModelFileError)
         if "arm" not in cfg:
             raise ModelFileError(f"{path.name}: no [arm] table")
         return arm_from_table(cfg["arm"], path.name)

@@ -52,24 +52,12 @@ def read_model_source(source, kind: str) -> tuple[str, str, object]:
         raise InputError(f"the {kind} source {source!r} must be a file path or XML text")
     if "\0" in os.fspath(source):
         raise ModelFileError(f"{kind} file name {os.fspath(source)!r} contains a NUL character")
-    try:
-        path = Path(os.fspath(source))
-        if path.is_dir():
-            raise ModelFileError(f"{kind} file '{path}' is a directory; give the file")
-        if not path.is_file():
-            raise ModelFileError(f"{kind} file '{path}' not found")
-        data = path.read_bytes()
-    except ModelFileError:
-        raise
-    except (OSError, ValueError) as exc:
-        shown = str(source) if len(str(source)) <= 80 else str(source)[:77] + "..."
-        why = getattr(exc, "strerror", None) or str(exc)
-        raise ModelFileError(f"cannot read {kind} file {shown!r}: {why}") from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ModelFileError(f"{kind} file '{path}' is not UTF-8 text (byte {exc.start}); save "
-                             "it as UTF-8") from None
+    from passivearm._files import read_text
+
+    path = Path(os.fspath(source))
+    if not os.path.lexists(path):
+        raise ModelFileError(f"{kind} file '{path}' not found")
+    text = read_text(path, f"{kind} file", "model", error=ModelFileError)
     return text, str(path), path
 
 
@@ -121,6 +109,12 @@ def check_mass_matrix(arm, label: str) -> None:
                 "no mass or inertia about its joint, or a parameter is negative; fix the model")
 
 
+#: the most joints an arm may have: its mass matrix (n, n) and the workspaces of the law and
+#: the rollouts grow as n^2 (8 MiB at this bound; a 10^6-joint arm would need 7 TiB), so a
+#: larger one is refused where its actuation is declared, before anything of size n^2
+MAX_JOINTS = 1024
+
+
 @dataclass(frozen=True)
 class Actuation:
     """Which joints have motors and which have brakes.
@@ -144,6 +138,13 @@ class Actuation:
     torque_limit: tuple[float, ...] = field(default=())
 
     def __post_init__(self):
+        if not 1 <= int(self.n) <= MAX_JOINTS:
+            from passivearm._files import size_text
+
+            raise ActuationError(
+                f"an arm with {self.n} joints is beyond passivearm's {MAX_JOINTS} (its mass "
+                f"matrix alone would take {size_text(8.0 * self.n ** 2)}); model fewer joints"
+                if self.n > MAX_JOINTS else f"an arm needs at least one joint, not {self.n}")
         passive = tuple(sorted(int(i) for i in self.passive))
         brakes = tuple(sorted(int(i) for i in self.brakes))
         if len(set(passive)) != len(passive) or any(i < 0 or i >= self.n for i in passive):

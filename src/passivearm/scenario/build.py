@@ -4,13 +4,13 @@ the reference, the effects and model error (:func:`parse_scenario`, :func:`load_
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from passivearm._files import loads_toml
 from passivearm.control import (
     ConstantVelocity,
     CouplingController,
@@ -463,30 +463,14 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
 
 
 def load_scenario(path) -> Scenario:
-    """Read and check a scenario TOML file (module doc); :class:`ConfigError` if invalid."""
-    import os
+    """Read and check a scenario TOML file (module doc); :class:`ConfigError` if invalid,
+    or if it is not a regular file of at most ``passivearm._files.LIMITS["scenario"]``
+    bytes nested at most ``MAX_DEPTH`` deep (a device or a FIFO is refused without a read)."""
+    from passivearm._files import read_text
 
-    text = os.fspath(path)
-    if "\0" in text:
-        raise ConfigError(f"scenario file name {text!r} contains a NUL character")
+    text = read_text(path, "scenario file", "scenario")
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except FileNotFoundError:
-        raise ConfigError(f"scenario file {path} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigError(f"scenario {path} is a directory; give the .toml file") from None
-    except OSError as e:
-        shown = text if len(text) <= 80 else text[:77] + "..."
-        raise ConfigError(f"cannot read scenario file {shown!r}: {e.strerror or e}") from None
-    try:
-        config = tomllib.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{path.name}: not UTF-8 text (byte {e.start}); save it as UTF-8"
-                          ) from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path.name}: not valid TOML: {e}") from None
+    config = loads_toml(text, path.name)
     return parse_scenario(config, source=path.name, base_dir=path.parent,
                           default_name=path.stem)
 

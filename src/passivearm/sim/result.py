@@ -11,6 +11,7 @@ singularity measure, and the operational coordinates.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
@@ -22,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from passivearm._files import LIMITS, loads_json, open_npz, open_regular
 from passivearm.errors import ConfigError, UnknownNameError
-from passivearm.model.base import joint_units
+from passivearm.model.base import MAX_JOINTS, joint_units
 from passivearm.sim.status import RunStatus
 
 
@@ -251,58 +253,153 @@ class SimResult:
     @classmethod
     def from_arrays(cls, d: dict, path="the file") -> SimResult:
         """The result whose :meth:`npz_arrays` are ``d``; ConfigError naming ``path`` if
-        keys are missing."""
+        keys are missing or the arrays do not make one run (:func:`check_run`)."""
+        fix = "write it again with SimResult.to_npz"
         try:
             extra: dict[str, Any] = {}
             if "joint_kinds" in d:
-                extra = {"joint_kinds": tuple(d["joint_kinds"].tolist()),
-                         "active": tuple(int(i) for i in d["active"])}
+                extra = {"joint_kinds": _names(d["joint_kinds"]),
+                         "active": tuple(int(i) for i in np.asarray(d["active"]).reshape(-1))}
             if "arm_spec" in d:
-                extra["arm_spec"] = json.loads(str(d["arm_spec"]))
-            return cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
-                       locked=d["locked"].astype(bool),
-                       joint_names=tuple(d["joint_names"].tolist()),
-                       coord_names=tuple(d["coord_names"].tolist()),
-                       controlled=tuple(d["controlled"].tolist()),
-                       meta=_unjsonable(json.loads(str(d["meta"]))),
-                       status=cls._status_from(json.loads(str(d["status"]))
-                                               if "status" in d else None), **extra,
-                       signals={k[len("signal__"):]: d[k] for k in d
-                                if k.startswith("signal__")})
-        except (ValueError, KeyError) as e:
+                extra["arm_spec"] = _json_member(d, "arm_spec", path)
+            status = _json_member(d, "status", path) if "status" in d else None
+            res = cls(**{k: d[k] for k in ("t", "q", "qd", "tau", "measure", "p", "ref")},
+                      locked=np.asarray(d["locked"]).astype(bool),
+                      joint_names=_names(d["joint_names"]),
+                      coord_names=_names(d["coord_names"]),
+                      controlled=_names(d["controlled"]),
+                      meta=_unjsonable(_json_member(d, "meta", path)), **extra,
+                      signals={k[len("signal__"):]: d[k] for k in d
+                               if k.startswith("signal__")})
+            check_run(res, path, fix)
+            res.status = cls._status_from(status)
+            return res
+        except (ValueError, KeyError, TypeError, AttributeError, IndexError) as e:
+            if isinstance(e, ConfigError):
+                raise
             why = " ".join(str(e).split())[:120] or type(e).__name__
-            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
-                              "it again with SimResult.to_npz") from None
+            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); "
+                              f"{fix}") from None
 
     @classmethod
     def from_csv(cls, path) -> SimResult:
         """Read a result written by :meth:`to_csv`; :class:`~passivearm.errors.ConfigError`
-        (one line) for a truncated or foreign file."""
+        (one line) for a truncated or foreign file (:func:`check_run`)."""
         info, table = read_run_csv(path)
-        joints, coords = tuple(info["joint_names"]), tuple(info["coord_names"])
-        ctrl = tuple(info["controlled"])
-        n, k, c = len(joints), len(coords), len(ctrl)
-        sig = info.get("signals", {})
-        ns = sum(w for w, _ in sig.values())
-        r = table.shape[1] - (1 + 3 * n + k + c + 1) - ns
-        edges = np.cumsum([1, n, n, r, k, c, n, 1])
-        parts = np.split(table, edges, axis=1)
-        signals, j = {}, 0
-        for name, (w, dtype) in sig.items():
-            signals[name] = parts[8][:, j:j + w].astype(dtype)
-            j += w
-        return cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
-                   ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
-                   joint_names=joints, coord_names=coords, controlled=ctrl,
-                   meta=_unjsonable(info["meta"]), joint_kinds=tuple(info.get("joint_kinds", ())),
-                   active=tuple(info.get("active", ())), arm_spec=info.get("arm_spec"),
-                   status=cls._status_from(info.get("status")), signals=signals)
+        fix = "write it again with SimResult.to_csv"
+        try:
+            joints, coords = _names(info["joint_names"]), _names(info["coord_names"])
+            ctrl = _names(info["controlled"])
+            n, k, c = len(joints), len(coords), len(ctrl)
+            sig = info.get("signals", {})
+            widths = {name: (int(w), np.dtype(str(dtype))) for name, (w, dtype) in sig.items()}
+            ns = sum(w for w, _ in widths.values())
+            r = table.shape[1] - (1 + 3 * n + k + c + 1) - ns
+            if r < 0 or min((w for w, _ in widths.values()), default=0) < 0:
+                raise ConfigError(f"{path} has {table.shape[1]} columns, fewer than its header "
+                                  f"names ({n} joints, {k} coordinates, {c} controlled, {ns} "
+                                  f"signal columns); {fix}")
+            edges = np.cumsum([1, n, n, r, k, c, n, 1])
+            parts = np.split(table, edges, axis=1)
+            signals, j = {}, 0
+            for name, (w, dtype) in widths.items():
+                signals[str(name)] = parts[8][:, j:j + w].astype(dtype)
+                j += w
+            res = cls(t=table[:, 0], q=parts[1], qd=parts[2], tau=parts[3], p=parts[4],
+                      ref=parts[5], locked=parts[6] > 0.5, measure=parts[7][:, 0],
+                      joint_names=joints, coord_names=coords, controlled=ctrl,
+                      meta=_unjsonable(info.get("meta") or {}),
+                      joint_kinds=_names(info.get("joint_kinds", ())),
+                      active=tuple(int(i) for i in info.get("active", ())),
+                      arm_spec=info.get("arm_spec"), signals=signals)
+            check_run(res, path, fix)
+            res.status = cls._status_from(info.get("status"))
+            return res
+        except (ValueError, KeyError, TypeError, AttributeError, IndexError) as e:
+            if isinstance(e, ConfigError):
+                raise
+            why = " ".join(str(e).split())[:120] or type(e).__name__
+            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); "
+                              f"{fix}") from None
 
     @classmethod
     def load(cls, path) -> SimResult:
         """Read a result written by :meth:`to_npz` or :meth:`to_csv` (by the suffix)."""
         path = _existing(path)
         return cls.from_npz(path) if path.suffix == ".npz" else cls.from_csv(path)
+
+
+def _names(value) -> tuple[str, ...]:
+    """A tuple of names from a saved array or list; TypeError for anything but strings."""
+    items = np.asarray(value).reshape(-1).tolist() if isinstance(value, np.ndarray) else value
+    if isinstance(items, (str, bytes)) or not all(isinstance(x, str) for x in items):
+        raise TypeError(f"names must be a list of strings, not {str(value)[:40]!r}")
+    return tuple(items)
+
+
+def _json_member(d: dict, key: str, path):
+    """The JSON text saved as the NPZ member ``key``, parsed (bounded, one line if not)."""
+    v = d[key]
+    if not (isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind == "U"):
+        raise ConfigError(f"{path}: its {key} is not a JSON text; write it again with "
+                          "SimResult.to_npz")
+    return loads_json(str(v), f"{path} (its {key})")
+
+
+
+
+def check_run(res: SimResult, path="the run", fix: str = "write it again with passivearm"
+              ) -> None:
+    """:class:`~passivearm.errors.ConfigError` (one line naming ``path``) unless the arrays
+    of ``res`` make one run of N samples: t (N,) finite and non-decreasing; q, qd, locked
+    (N, n) with n joint names; tau (N, r), r <= n (and ``active`` empty or r indices below
+    n); measure (N,); p (N, k) with k coordinate names; ref (N, c) with c controlled names;
+    each signal N rows; every array numbers; joint kinds empty or n of hinge/slide."""
+    def bad(why):
+        raise ConfigError(f"{path} is not a valid passivearm run: {why}; {fix}")
+
+    n, k, c = len(res.joint_names), len(res.coord_names), len(res.controlled)
+    if max(n, c, k // 8) > MAX_JOINTS:
+        bad(f"it names {n} joints, {c} controlled and {k} coordinates; an arm has at most "
+            f"{MAX_JOINTS} joints (and {8 * MAX_JOINTS} coordinates)")
+    arrays = {}
+    for key in ("t", "q", "qd", "tau", "locked", "measure", "p", "ref"):
+        a = getattr(res, key)
+        if not isinstance(a, np.ndarray) or a.dtype.kind not in "fiub":
+            bad(f"{key} is not an array of numbers")
+        arrays[key] = a
+    t = arrays["t"]
+    if t.ndim != 1 or t.size == 0:
+        bad(f"t has shape {t.shape}; it must be (N,) with N >= 1 samples")
+    N = t.size
+    if not np.all(np.isfinite(t)):
+        bad(f"t holds {int(np.sum(~np.isfinite(t)))} non-finite times (NaN or inf)")
+    if N > 1 and np.any(np.diff(t) < 0):
+        bad(f"t decreases at sample {int(np.argmax(np.diff(t) < 0)) + 1}; times must not "
+            "decrease")
+    r = arrays["tau"].shape[1] if arrays["tau"].ndim == 2 else -1
+    want = {"q": (N, n), "qd": (N, n), "locked": (N, n), "measure": (N,), "p": (N, k),
+            "ref": (N, c), "tau": (N, r)}
+    for key, shape in want.items():
+        if arrays[key].shape != shape:
+            shown = tuple("r" if s == -1 else s for s in shape)
+            bad(f"{key} has shape {arrays[key].shape}; a run of {N} samples with {n} joints, "
+                f"{k} coordinates and {c} controlled needs {shown}")
+    if r > n:
+        bad(f"it has {r} torque columns, more than its {n} joints")
+    if res.active and (len(res.active) != r or not all(0 <= i < n for i in res.active)):
+        bad(f"active = {list(res.active)[:8]} must be {r} joint indices below {n}")
+    if res.joint_kinds and (len(res.joint_kinds) != n or not set(res.joint_kinds)
+                            <= {"hinge", "slide"}):
+        bad(f"joint_kinds must be {n} of 'hinge' or 'slide'")
+    if not isinstance(res.meta, dict):
+        bad("its meta is not a table")
+    if res.arm_spec is not None and not isinstance(res.arm_spec, dict):
+        bad("its arm_spec is not a table")
+    for name, v in res.signals.items():
+        if not isinstance(v, np.ndarray) or v.dtype.kind not in "fiub" or v.ndim < 1 \
+                or v.shape[0] != N:
+            bad(f"signal {name!r} must be numbers with {N} rows (one per sample)")
 
 
 def _get_status(self) -> RunStatus | None:
@@ -327,14 +424,15 @@ SimResult.status = property(  # type: ignore[assignment]
 
 
 def read_npz(path, writer: str = "SimResult.to_npz", what: str = "run") -> dict[str, np.ndarray]:
-    """Every array of the NPZ at ``path``, loaded (no pickles);
+    """Every array of the NPZ at ``path``, loaded (no pickles; the file and its members
+    bounded by :func:`passivearm._files.open_npz`);
     :class:`~passivearm.errors.ConfigError` (one line, naming the kind of file ``what`` and
     ``writer``, what writes such files) for a missing, truncated or foreign file."""
     path = _existing(path)
     try:
-        with np.load(path, allow_pickle=False) as d:
+        with open_npz(path, f"{what} file") as f, np.load(f, allow_pickle=False) as d:
             return {k: d[k] for k in d.files}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+    except (OSError, ValueError, KeyError, EOFError, MemoryError, zipfile.BadZipFile) as e:
         why = " ".join(str(e).split())[:120] or type(e).__name__
         raise ConfigError(f"{path} is not a complete passivearm {what} file ({why}); write "
                           f"it again with {writer}") from None
@@ -342,20 +440,29 @@ def read_npz(path, writer: str = "SimResult.to_npz", what: str = "run") -> dict[
 
 def read_run_csv(path) -> tuple[dict, np.ndarray]:
     """(the comment row's JSON, the table) of a CSV written by :meth:`SimResult.to_csv`;
-    ConfigError (one line) for a truncated or foreign file."""
+    ConfigError (one line) for a truncated or foreign file (bounded by
+    :func:`passivearm._files.open_regular`: a regular file of at most ``LIMITS["data"]``
+    bytes, a JSON row of at most ``LIMITS["json"]`` nested at most ``MAX_DEPTH`` deep)."""
     path = _existing(path)
-    try:
-        with open(path) as f:
-            info = json.loads(f.readline()[2:])
+    fix = "write it again with SimResult.to_csv"
+    with open_regular(path, "run file", "data") as raw:
+        try:
+            first = raw.readline(LIMITS["json"] + 3)
+            if not first.startswith(b"# "):
+                raise ConfigError(f"{path} is not a passivearm run file (no JSON header); {fix}")
+            info = loads_json(first[2:], f"{path} (its JSON header)")
+            if not isinstance(info, dict):
+                raise ConfigError(f"{path} is not a passivearm run file (no JSON header); "
+                                  f"{fix}")
+            f = io.TextIOWrapper(raw, encoding="utf-8")
             f.readline()
             table = np.loadtxt(f, delimiter=",", ndmin=2)
-    except (OSError, ValueError, UnicodeDecodeError) as e:
-        why = " ".join(str(e).split())[:120] or type(e).__name__
-        raise ConfigError(f"{path} is not a complete passivearm run file ({why}); write "
-                          "it again with SimResult.to_csv") from None
-    if not isinstance(info, dict):
-        raise ConfigError(f"{path} is not a passivearm run file (no JSON header); write it "
-                          "again with SimResult.to_csv")
+        except (OSError, ValueError, UnicodeDecodeError, MemoryError) as e:
+            if isinstance(e, ConfigError):
+                raise
+            why = " ".join(str(e).split())[:120] or type(e).__name__
+            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); "
+                              f"{fix}") from None
     return info, table
 
 
