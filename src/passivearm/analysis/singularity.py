@@ -32,7 +32,7 @@ from passivearm.control.fast import ws_rows
 from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
 from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel  # noqa: F401
-from passivearm.sim.result import atomic_write
+from passivearm.sim.result import atomic_write, read_npz
 
 
 def measure_grid(arm, controlled, q1, q2, *, q_rest=None, locked=None,
@@ -105,12 +105,13 @@ class SingularityMap:
     @classmethod
     def from_npz(cls, path) -> SingularityMap:
         """Read a map written by :meth:`to_npz`."""
+        d = read_npz(path, "SingularityMap.to_npz", "singularity map")
         try:
-            d = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise ConfigError(f"cannot read singularity map {path}: {e}") from None
-        return cls(d["xs"], d["ys"], d["measure"], tuple(str(c) for c in d["controlled"]),
-                   int(d["branch"]), str(d["arm"]), d["q1"], d["q2"])
+            return cls(d["xs"], d["ys"], d["measure"], tuple(str(c) for c in d["controlled"]),
+                       int(d["branch"]), str(d["arm"]), d["q1"], d["q2"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise ConfigError(f"{path} is not a complete singularity map ({e}); write it "
+                              "again with SingularityMap.to_npz") from None
 
     def to_csv(self, path) -> Path:
         """Write one row per grid point: ``x_m,y_m,measure,q1_rad,q2_rad`` (NaN outside);

@@ -70,28 +70,52 @@ def record_from_result(res) -> Record:
                   np.asarray(res.locked, bool), tuple(res.joint_names))
 
 
+#: the header names a plain CSV's time column may have (case ignored, units in brackets
+#: after the name ignored)
+TIME_COLUMNS = ("t", "time", "t_s", "time_s", "timestamp")
+
+
 def load_record(path, arm=None) -> Record:
     """Read a data file: a result written by ``SimResult.to_csv`` / ``to_npz``, or a plain
-    CSV with a header row: the time (first column, s), one column per joint named by the
-    joint (rad), torque columns named ``tau_0 .. tau_{r-1}`` or ``tau_<joint>`` (N m), and
-    optionally ``<joint>_locked`` (0/1). Units in brackets after a name are ignored.
-    :class:`ConfigError` for a missing file or missing columns."""
+    CSV with a header row: the time (a column named ``t`` or ``time``, :data:`TIME_COLUMNS`,
+    s), one column per joint named by the joint (rad), torque columns named ``tau_0 ..
+    tau_{r-1}`` or ``tau_<joint>`` (N m), and optionally ``<joint>_locked`` (0/1). Units in
+    brackets after a name are ignored. :class:`ConfigError` (one line) for a missing file,
+    one that is not a regular file of at most ``passivearm._files.LIMITS["data"]`` bytes of
+    UTF-8 text, no time column, missing columns, or times that do not increase."""
+    import io
+
+    from passivearm._files import decode, open_regular
+
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"data file {path} does not exist")
+    with open_regular(path, "data file", "data") as f:
+        first = f.readline(1 << 16)
     if path.suffix == ".npz":
         return record_from_result(SimResult.load(path))
-    with open(path) as f:
-        first = f.readline()
-    if first.startswith("# "):
+    if first.startswith(b"# "):
         return record_from_result(SimResult.load(path))
     if arm is None:
         raise ConfigError("a plain CSV needs the arm (its joint names) to read the columns")
+    from passivearm._files import read_bytes
+
+    text = decode(read_bytes(path, "data file", "data"), f"data file {path.name}")
+    first, _, body = text.partition("\n")
     head = [h.split("[")[0].strip() for h in first.strip().split(",")]
+    times = [i for i, h in enumerate(head) if h.lower() in TIME_COLUMNS]
+    if not times:
+        raise ConfigError(f"{path.name}: no time column in the header {head[:6]}; name it "
+                          f"one of {', '.join(TIME_COLUMNS)} (a unit in brackets may "
+                          "follow, e.g. 't [s]')")
+    if len(times) > 1:
+        raise ConfigError(f"{path.name}: {len(times)} time columns in the header "
+                          f"({[head[i] for i in times]}); keep one")
     try:
-        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as e:
-        raise ConfigError(f"{path.name}: not a numeric CSV after the header: {e}") from None
+        table = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+    except (ValueError, MemoryError) as e:
+        why = " ".join(str(e).split())[:120]
+        raise ConfigError(f"{path.name}: not a numeric CSV after the header: {why}") from None
     if table.shape[1] != len(head):
         raise ConfigError(f"{path.name}: {len(head)} header names but {table.shape[1]} columns")
     names = arm.joint_names
@@ -113,8 +137,8 @@ def load_record(path, arm=None) -> Record:
     for i, j in enumerate(names):
         if f"{j}_locked" in head:
             lk[:, i] = table[:, head.index(f"{j}_locked")] > 0.5
-    return Record(table[:, 0], table[:, [head.index(j) for j in names]], table[:, tcols], lk,
-                  tuple(names))
+    return Record(table[:, times[0]], table[:, [head.index(j) for j in names]],
+                  table[:, tcols], lk, tuple(names))
 
 
 @dataclass
@@ -230,8 +254,26 @@ def save_arm(arm, path) -> Path:
     return path
 
 
+def check_times(t) -> None:
+    """:class:`ConfigError` unless the sample times ``t`` (N,) s are finite and increase
+    strictly (the filter and the differences need a time step dt > 0)."""
+    t = np.asarray(t, float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)):
+        raise ConfigError("the data's times are not finite (NaN or inf); every row needs a "
+                          "time in s")
+    step = np.diff(t)
+    if step.size and not np.all(step > 0):
+        k = int(np.argmax(~(step > 0)))
+        what = "repeats" if step[k] == 0 else "goes back"
+        raise ConfigError(f"the data's time {what} from sample {k} to {k + 1} (t = {t[k]:g} "
+                          f"s, then {t[k + 1]:g} s); times must increase strictly: sort the "
+                          "rows by time and drop repeated ones")
+
+
 def derivatives(t, q, *, cutoff: float, order: int = 4):
-    """(q_f, qd, qdd) (N, n) by the zero-phase Butterworth filter and central differences."""
+    """(q_f, qd, qdd) (N, n) by the zero-phase Butterworth filter and central differences;
+    :class:`ConfigError` for times that do not increase (:func:`check_times`)."""
+    check_times(t)
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
     if not (0 < cutoff < fs / 2):
@@ -284,6 +326,7 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
     if data.t.size < 50:
         raise ConfigError(f"the data has {data.t.size} samples; identification needs a long "
                           "excitation (thousands of samples)")
+    check_times(data.t)
     if not (np.all(np.isfinite(data.q)) and np.all(np.isfinite(data.tau))):
         raise ConfigError("the data has non-finite positions or torques")
     reg = regressor(prior if prior is not None else arm, friction=friction)

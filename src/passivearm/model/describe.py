@@ -63,9 +63,12 @@ def describe_arm(arm) -> dict | None:
     if kind == "MjcfArm":
         text = getattr(arm, "xml_text", None)
         if text is None:
+            from passivearm._files import read_text
+            from passivearm.errors import PassiveArmError
+
             try:
-                text = Path(str(arm.source)).read_text()
-            except (OSError, UnicodeDecodeError, ValueError):
+                text = read_text(Path(str(arm.source)), "MJCF file", "model")
+            except PassiveArmError:
                 return None
         spec = {**_common(arm), "source": str(arm.source),
                 "armature": np.asarray(arm.armature).tolist(),

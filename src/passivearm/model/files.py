@@ -31,9 +31,12 @@ def file_kind(source) -> str:
         path = Path(os.fspath(source))
         if path.suffix.lower() in SUFFIX_KIND:
             return SUFFIX_KIND[path.suffix.lower()]
-        if not path.is_file():
+        if not os.path.lexists(path):
             raise ModelFileError(f"arm file '{path}' not found")
-        text, label = path.read_text(errors="replace"), str(path)
+        from passivearm._files import open_regular
+
+        with open_regular(path, "arm file", "model", error=ModelFileError) as f:
+            text, label = f.read(1 << 16).decode("utf-8", "replace"), str(path)
     tag = root_tag(text)
     if tag == "robot":
         return "urdf"

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._files import loads_json, open_npz
 from passivearm.robustness.chunks import FIELDS
 from passivearm.sim.result import atomic_write
 
@@ -37,13 +38,13 @@ class ChunkStore:
         p = self.path(key)
         if not p.is_file():
             return None
-        try:
-            with np.load(p, allow_pickle=False) as z:
+        try:  # bounded (passivearm._files.open_npz): a regular file, its members unpacked
+            with open_npz(p, "robustness chunk") as fh, np.load(fh, allow_pickle=False) as z:
                 out = {f: z[f] for f in FIELDS}
-                out["config"] = json.loads(str(z["config"]))
+                out["config"] = loads_json(str(z["config"]), f"{p} (its config)")
                 out["cpu_s"] = z["cpu_s"] if "cpu_s" in z.files else np.array(np.nan)
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-            return None
+        except (OSError, ValueError, KeyError, EOFError, MemoryError, zipfile.BadZipFile):
+            return None  # ConfigError (a ValueError) included: recomputed
         return out
 
     def save(self, key: str, arrays: dict, config: dict) -> Path:

@@ -432,6 +432,8 @@ def read_npz(path, writer: str = "SimResult.to_npz", what: str = "run") -> dict[
     try:
         with open_npz(path, f"{what} file") as f, np.load(f, allow_pickle=False) as d:
             return {k: d[k] for k in d.files}
+    except ConfigError:
+        raise
     except (OSError, ValueError, KeyError, EOFError, MemoryError, zipfile.BadZipFile) as e:
         why = " ".join(str(e).split())[:120] or type(e).__name__
         raise ConfigError(f"{path} is not a complete passivearm {what} file ({why}); write "

@@ -51,7 +51,10 @@ def load_named_arm(name):
             raise ModelFileError(f"--arm {s}: no such file and no shipped model of that name; "
                                  "give 'paper', a shipped model such as spatial6_failed.xml, "
                                  "or a .urdf/.xml path") from None
-    text = p.read_text(errors="replace")[:2000]
+    from passivearm._files import open_regular
+
+    with open_regular(p, "arm file", "model", error=ModelFileError) as f:
+        text = f.read(2000).decode("utf-8", "replace")
     if p.suffix == ".urdf" or "<robot" in text:
         from passivearm.model.urdf import load_urdf
 
