@@ -142,8 +142,9 @@ class Actuation:
             from passivearm._files import size_text
 
             raise ActuationError(
-                f"an arm with {self.n} joints is beyond passivearm's {MAX_JOINTS} (its mass "
-                f"matrix alone would take {size_text(8.0 * self.n ** 2)}); model fewer joints"
+                f"an arm with {self.n} joints is beyond passivearm's limit of {MAX_JOINTS} "
+                f"joints (its n x n matrices grow as n^2: {size_text(8.0 * self.n ** 2)} each "
+                "here); model fewer joints"
                 if self.n > MAX_JOINTS else f"an arm needs at least one joint, not {self.n}")
         passive = tuple(sorted(int(i) for i in self.passive))
         brakes = tuple(sorted(int(i) for i in self.brakes))

@@ -44,3 +44,46 @@ def file_kind(source) -> str:
         return "mjcf"
     raise ModelFileError(f"{label}: neither URDF (<robot>) nor MJCF (<mujoco>); give a .urdf "
                          "or .xml file")
+
+
+#: MJCF elements whose ``file`` names a file, and the ``<compiler>`` folders it is found in
+_FILE_DIRS = {"include": (), "model": (), "mesh": ("meshdir", "assetdir"),
+              "hfield": ("meshdir", "assetdir"), "skin": ("meshdir", "assetdir"),
+              "texture": ("texturedir", "assetdir")}
+
+
+def check_named_files(text: str, base_dir, label: str, _depth: int = 0) -> None:
+    """Every file an MJCF or URDF text names (``<include file>``, mesh, height-field, skin
+    and texture files; a URDF's ``<mesh filename>``) that exists must be a regular file of
+    at most ``passivearm._files.LIMITS["model"]`` bytes; :class:`ModelFileError` naming it
+    otherwise (the engines read them with blocking reads: a ``/dev/zero`` mesh or a FIFO
+    include hung the load). Included MJCF files are checked in turn (8 levels at most). A
+    file that does not exist is left to the engine's own message."""
+    from passivearm._files import open_regular, read_text
+
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return  # the engine says what is wrong with the XML
+    base = Path(base_dir)
+    compiler = root.find(".//compiler")
+    dirs = {k: (compiler.get(k) if compiler is not None else None) or ""
+            for k in ("meshdir", "texturedir", "assetdir")}
+    for el in root.iter():
+        name = el.get("file") if el.tag in _FILE_DIRS else (
+            el.get("filename") if el.tag == "mesh" else None)
+        if not name or "://" in name:
+            continue
+        folders = [dirs[k] for k in _FILE_DIRS.get(el.tag, ()) if dirs[k]] or [""]
+        for folder in folders:
+            p = Path(name) if os.path.isabs(name) else base / folder / name
+            if not os.path.lexists(p):
+                continue
+            what = f"the <{el.tag}> file of {label},"
+            if el.tag == "include":
+                if _depth >= 8:
+                    raise ModelFileError(f"{label}: <include> files nest deeper than 8 levels")
+                check_named_files(read_text(p, what, "model", error=ModelFileError),
+                                  base, label, _depth + 1)
+            else:
+                open_regular(p, what, "model", error=ModelFileError).close()

@@ -66,6 +66,7 @@ import numpy as np
 from passivearm._optional import require
 from passivearm.errors import ModelFileError
 from passivearm.model.base import check_inertial, check_mass_matrix, read_model_source
+from passivearm.model.files import check_named_files
 from passivearm.model.files import root_tag as _root_tag
 from passivearm.model.friction import friction_velocity_array
 from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
@@ -90,6 +91,7 @@ def _read(source) -> tuple[object, str]:
     else:
         # from the path, so that <include> and mesh files resolve beside it
         loader, arg = mujoco.MjModel.from_xml_path, str(path)
+    check_named_files(text, path.parent if path is not None else ".", label)
     if _root_tag(text) == "robot":
         return None, label
     try:

@@ -390,6 +390,10 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
     name = top.string("name", default_name)
     if not name or any(ch in name for ch in "/\\") or name.startswith("."):
         top.fail("name", name, "must be a plain file stem such as 'step_y'")
+    if not name.isprintable():  # a NUL or a newline: no file can be named by it
+        bad = next(ch for ch in name if not ch.isprintable())
+        top.fail("name", name, f"holds the control character {bad!r}; give a plain file stem "
+                 "such as 'step_y'")
     top.string("description", "")
     for sect in ("control", "reference"):
         if sect not in config:
