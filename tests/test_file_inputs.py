@@ -223,6 +223,8 @@ def _forge_npz(run_npz, tmp_path, **changes) -> Path:
     (lambda d: {"meta": np.array("[" * 100_000 + "]" * 100_000)}, "deeper than 100"),
     (lambda d: {"arm_spec": np.array('{"a": ' * 50_000 + "1" + "}" * 50_000)}, "deeper than"),
     (lambda d: {"status": np.array("{not json")}, "not valid JSON"),
+    (lambda d: {"status": np.array(json.dumps({**json.loads(str(d["status"])),
+                                               "achieved": "False"}))}, "not a verdict"),
     (lambda d: {"joint_names": np.array(3.0)}, "names must be a list of strings"),
     (lambda d: {"q": np.array(["a"] * d["q"].size).reshape(d["q"].shape)}, "not an array of"),
 ])

@@ -240,8 +240,19 @@ class SimResult:
 
     @staticmethod
     def _status_from(d):
+        """The saved verdict ``d`` read back; TypeError (a file's one line, in the readers)
+        unless its types are the ones :meth:`RunStatus.as_dict` writes: a verdict stored
+        as the text 'False' is not read as achieved."""
         if not d:
             return None
+        if not (isinstance(d, dict) and isinstance(d.get("status"), str)
+                and isinstance(d.get("achieved"), bool)
+                and isinstance(d.get("message", ""), str)
+                and isinstance(d.get("events", []), list)
+                and all(isinstance(e, dict) and isinstance(e.get("kind"), str)
+                        for e in d.get("events", []))):
+            raise TypeError("its status is not a verdict written by passivearm (status, "
+                            "achieved as true/false, events)")
         return RunStatus.from_dict(_unjsonable(d))
 
     @classmethod
