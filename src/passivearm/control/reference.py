@@ -204,6 +204,9 @@ class Samples:
         except (ValueError, MemoryError) as e:
             why = " ".join(str(e).split())[:120]
             raise ConfigError(f"cannot read reference CSV {path}: {why}") from None
+        if data.size == 0:
+            raise ConfigError(f"reference CSV {path} has no rows after its header; give rows "
+                              "of time (s) and values")
         if data.shape[1] < 2:
             raise ConfigError(f"reference CSV {path} needs a time column and at least one "
                               f"value column; it has {data.shape[1]}")
