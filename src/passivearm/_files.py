@@ -265,18 +265,14 @@ def open_npz(path, what: str, limit="npz", *, error: type[PassiveArmError] = Con
              ) -> BinaryIO:
     """The NPZ ``path`` opened (:func:`open_regular`), checked before any member is
     unpacked: a zip archive of at most :data:`MAX_MEMBERS` members holding at most ``limit``
-    bytes unpacked (a small file that inflates to terabytes is refused here). Hand the file
+    bytes unpacked (a small file that inflates to terabytes is refused here): ``error``
+    otherwise, :class:`zipfile.BadZipFile` for a file that is no zip archive. Hand the file
     to ``numpy.load(f, allow_pickle=False)``."""
     cap = _limit(limit)
     f = open_regular(path, what, cap, error=error)
     try:
-        try:
-            with zipfile.ZipFile(f) as z:
-                infos = z.infolist()
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as e:
-            why = " ".join(str(e).split())[:120] or type(e).__name__
-            raise error(f"{what} {_show(path)} is not an NPZ (zip) file ({why}); write it "
-                        "again with passivearm") from None
+        with zipfile.ZipFile(f) as z:  # a file that is no zip: BadZipFile, the caller's
+            infos = z.infolist()       # message ("not a complete ... file; write it again")
         if len(infos) > MAX_MEMBERS:
             raise error(f"{what} {_show(path)} has {len(infos)} members; passivearm reads "
                         f"at most {MAX_MEMBERS}")
