@@ -349,6 +349,12 @@ def test_an_arm_beyond_the_joint_limit_is_refused_before_its_n_squared_arrays(tm
     err = one_line_exit_2(capsys, ["simulate", str(scenario(tmp_path, arm='file = "big.toml"'))],
                           "2000 joints")
     assert "out of memory" not in err
+    from passivearm.model.base import read_model_source
+
+    urdf = "<robot name='r'>" + "<joint name='j' type='fixed'/>" * 9000 + "</robot>"
+    with pytest.raises(ModelFileError, match="9000 <joint> elements; passivearm handles arms "
+                                             "of at most 1024 joints"):
+        read_model_source(urdf, "URDF")
 
 
 def test_every_limit_is_stated_in_bytes_and_every_reader_error_is_a_passivearm_error():

@@ -47,7 +47,7 @@ def read_model_source(source, kind: str) -> tuple[str, str, object]:
         except UnicodeDecodeError:
             raise ModelFileError(f"the {kind} text is not UTF-8") from None
     if isinstance(source, str) and source.lstrip("\ufeff \t\r\n").startswith("<"):
-        return source.lstrip("\ufeff"), f"<{kind} string>", None
+        return _few_joints(source.lstrip("\ufeff"), f"<{kind} string>"), f"<{kind} string>", None
     if source is None or not isinstance(source, (str, os.PathLike)):
         raise InputError(f"the {kind} source {source!r} must be a file path or XML text")
     if "\0" in os.fspath(source):
@@ -58,7 +58,18 @@ def read_model_source(source, kind: str) -> tuple[str, str, object]:
     if not os.path.lexists(path):
         raise ModelFileError(f"{kind} file '{path}' not found")
     text = read_text(path, f"{kind} file", "model", error=ModelFileError)
-    return text, str(path), path
+    return _few_joints(text, str(path)), str(path), path
+
+
+def _few_joints(text: str, label: str) -> str:
+    """``text``, unless it holds more ``<joint`` elements than 8 :data:`MAX_JOINTS` (fixed
+    joints included): such a model is refused before an engine spends its time building it
+    (the arm's own check, :class:`Actuation`, counts the moving joints)."""
+    count = text.count("<joint")
+    if count > 8 * MAX_JOINTS:
+        raise ModelFileError(f"{label} has {count} <joint> elements; passivearm handles arms "
+                             f"of at most {MAX_JOINTS} joints: model fewer")
+    return text
 
 
 def check_inertial(label: str, where: str, mass: float, inertia) -> None:

@@ -304,6 +304,9 @@ class SimResult:
             n, k, c = len(joints), len(coords), len(ctrl)
             sig = info.get("signals", {})
             widths = {name: (int(w), np.dtype(str(dtype))) for name, (w, dtype) in sig.items()}
+            if any(dt.kind not in "fiub" for _, dt in widths.values()):
+                raise ConfigError(f"{path}: a signal's type in its header is not a number "
+                                  f"type; {fix}")
             ns = sum(w for w, _ in widths.values())
             r = table.shape[1] - (1 + 3 * n + k + c + 1) - ns
             if r < 0 or min((w for w, _ in widths.values()), default=0) < 0:
