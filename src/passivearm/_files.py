@@ -1,4 +1,4 @@
-"""Bounded reads of the files a user names: every reader of passivearm opens its file here.
+"""Bounded reads of the files a user names: the readers of passivearm open their files here.
 
     open_regular(path, what, limit)  ->  binary file, checked: a regular file of <= limit bytes
     read_bytes / read_text            the whole file (read_text: UTF-8, a byte-order mark dropped)

@@ -42,7 +42,7 @@ def load_named_arm(name):
 
         return paper_arm()
     p = Path(s)
-    if not p.is_file():
+    if not p.exists():  # a FIFO or a device named here is refused below, not looked up
         from passivearm.data.models import path as shipped
 
         try:
