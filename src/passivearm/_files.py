@@ -40,7 +40,7 @@ LIMITS = {
     "scenario": 1 * MiB,       # a scenario TOML (hand-written: a few kB)
     "arm": 4 * MiB,            # an arm file's TOML (a planar table: ~100 bytes a joint)
     "model": 64 * MiB,         # a URDF or MJCF file (meshes are separate files)
-    "reference": 256 * MiB,    # a reference CSV (an hour at 1 kHz of 6 coordinates ~ 300 MB)
+    "reference": 256 * MiB,    # a reference CSV (~40 min at 1 kHz of 6 coordinates)
     "data": 2 * GiB,           # a run CSV, an identification record (runs are budgeted 1 GiB)
     "npz": 2 * GiB,            # an NPZ's members, unpacked (the same budget)
     "json": 64 * MiB,          # one JSON text (a run's header: it holds the arm's URDF text)
@@ -48,7 +48,7 @@ LIMITS = {
 }
 
 #: the deepest nesting of lists, tables or objects in a JSON or TOML text (passivearm's own
-#: files nest at most about 12 levels)
+#: files nest 10 levels at most: an advice file's skeleton; runs and summaries 5)
 MAX_DEPTH = 100
 
 #: the most members an NPZ may have (a robustness chunk or a batch has tens)
