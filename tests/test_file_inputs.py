@@ -384,3 +384,25 @@ def test_files_an_mjcf_names_are_checked_before_mujoco_reads_them(tmp_path):
                              capture_output=True, text=True, timeout=120,
                              stdin=subprocess.DEVNULL).stdout.strip()
         assert match in out and "regular files" in out and out.count("\n") == 0, out
+
+
+@pytest.mark.skipif(not FIFO, reason="POSIX FIFOs")
+def test_a_fifo_or_a_deep_json_in_the_output_folder_neither_blocks_nor_crashes(tmp_path):
+    # what passivearm reads back from --out (its manifest, an earlier summary) is bounded too;
+    # whether such a file is replaced or the run refused is the output folder's rule
+    # (passivearm.outdir), not checked here
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep
+           + os.environ.get("PYTHONPATH", "")}
+    p = scenario(tmp_path)
+    for name, plant in (("fifo", _fifo), ("deep", lambda q: q.write_text("[" * 100_000
+                                                                          + "]" * 100_000))):
+        out = tmp_path / name
+        out.mkdir()
+        plant(out / "summary.json")
+        plant(out / ".passivearm-manifest.json")
+        r = subprocess.run([sys.executable, "-m", "passivearm", "simulate", str(p), "--out",
+                            str(out)], env=env, capture_output=True, text=True, timeout=300,
+                           stdin=subprocess.DEVNULL)
+        # 0 or 1: the run's verdict (0.05 s is too short to settle); 2: a one-line refusal
+        assert r.returncode in (0, 1, 2) and "Traceback" not in r.stderr, r.stderr
+        assert r.returncode != 2 or len(r.stderr.strip().splitlines()) == 1, r.stderr

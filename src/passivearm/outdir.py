@@ -31,6 +31,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from passivearm._files import read_json
 from passivearm.errors import ConfigError
 
 MANIFEST = ".passivearm-manifest.json"
@@ -133,7 +134,7 @@ def read_manifest(out) -> list[str] | None:
     for name in (MANIFEST, MANIFEST + ".pending"):
         p = Path(out) / name
         try:
-            data = json.loads(p.read_text())
+            data = read_json(p, "output manifest")
             return [str(f) for f in data.get("files", [])]
         except (OSError, ValueError, AttributeError):
             continue

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._files import read_json
 from passivearm.control.pid import PIDGains
 from passivearm.errors import ConfigError
 from passivearm.model.planar import paper_arm
@@ -54,7 +55,7 @@ def register(subparsers) -> None:
 
 def _previous_files(out: Path) -> list[str]:
     """Files of an earlier ``goto`` run in ``out``."""
-    data = json.loads((out / "summary.json").read_text())
+    data = read_json(out / "summary.json", "summary")
     return ["goto.csv", "goto.npz", "summary.json", "goto_viewer.html"] + [
         Path(p).name for p in data.get("figures", [])]
 

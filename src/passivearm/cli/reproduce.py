@@ -278,9 +278,9 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
 def _previous_files(out: Path) -> list[str]:
     """Files of an earlier ``reproduce`` run in ``out`` (from its summary.json): every
     experiment's runs, figures and maps, the summary and the report."""
-    import json
+    from passivearm._files import read_json
 
-    data = json.loads((out / "summary.json").read_text())
+    data = read_json(out / "summary.json", "summary")
     names = ["summary.json", "report.html"]
     for exp, d in data.get("experiments", {}).items():
         names += list(d.get("runs", []))

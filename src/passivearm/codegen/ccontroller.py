@@ -13,7 +13,6 @@ controller), so in a loop that clips as the simulator does both give the same to
 
 from __future__ import annotations
 
-import json
 import math
 import tempfile
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from passivearm._files import read_json
 from passivearm.errors import (
     ConfigError,
     DynamicSingularityError,
@@ -86,7 +86,7 @@ class CController:
                               precision="both", compile_check=False)
         d = Path(source)
         try:
-            man = json.loads((d / "manifest.json").read_text())
+            man = read_json(d / "manifest.json", "C export manifest")
         except (OSError, ValueError):
             raise ConfigError(f"{d} is not a passivearm C export (no readable manifest.json); "
                               "create one with passivearm export-c") from None

@@ -19,6 +19,7 @@ from string import Template
 
 import numpy as np
 
+from passivearm._files import read_json
 from passivearm.codegen import templates as T
 from passivearm.errors import ConfigError, UnsupportedArmError
 from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
@@ -374,7 +375,7 @@ def export_c(target, out_dir, *, prefix: str = "pa", precision: str = "both", q0
         man = out / "manifest.json"
         if man.is_file():
             try:
-                previous = set(json.loads(man.read_text()).get("files", []))
+                previous = set(read_json(man, "C export manifest").get("files", []))
             except (ValueError, OSError):
                 previous = set()
         other = sorted(present - previous)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._files import read_json
 from passivearm.experiments.metrics import settling_time
 from passivearm.experiments.registry import ExperimentResult
 from passivearm.outdir import OutputSet
@@ -79,6 +80,6 @@ def run_scenario(path, out_dir=None, *, progress=None) -> dict:
 
 def _previous_files(out: Path) -> list[str]:
     """Files of an earlier ``simulate`` run in ``out`` (its summary.json's list)."""
-    data = json.loads((out / "summary.json").read_text())
+    data = read_json(out / "summary.json", "summary")
     return list(data.get("files", [])) + ["summary.json"]
 
