@@ -47,6 +47,7 @@ import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from passivearm._files import loads_json
 from passivearm.errors import ConfigError
 
 MANIFEST = ".passivearm-manifest.json"
@@ -178,7 +179,7 @@ def _read_json_nofollow(path: Path, limit: int = 4 << 20):
         data = f.read(limit + 1)
     if len(data) > limit:
         raise ValueError("too large")
-    return json.loads(data.decode("utf-8"))
+    return loads_json(data, os.fspath(path), error=OutputError, limit=limit)  # depth-checked
 
 
 def read_entries(out, name: str = MANIFEST) -> dict[str, tuple[int, str, int]] | None:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._files import loads_json, open_npz
 from passivearm.outdir import private_dir
 from passivearm.robustness.chunks import DTYPES, FIELDS, OK, STATUS_NAMES
 from passivearm.sim.result import atomic_write
@@ -82,19 +83,19 @@ class ChunkStore:
         if p.stat().st_size > MAX_CHUNK_BYTES:
             self._note(key, f"larger than {MAX_CHUNK_BYTES >> 20} MiB")
             return None
-        try:
-            with np.load(p, allow_pickle=False) as z:
+        try:  # bounded (passivearm._files.open_npz): a regular file, its members unpacked
+            with open_npz(p, "robustness chunk") as fh, np.load(fh, allow_pickle=False) as z:
                 out = {f: z[f] for f in FIELDS}
                 config = z["config"]
                 cpu = z["cpu_s"] if "cpu_s" in z.files else np.array(np.nan)
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        except (OSError, ValueError, KeyError, EOFError, MemoryError, zipfile.BadZipFile) as e:
             self._note(key, f"unreadable: {type(e).__name__}")
             return None
         why = self._invalid(key, out, config, spec)
         if why:
             self._note(key, why)
             return None
-        out["config"] = json.loads(str(config))
+        out["config"] = loads_json(str(config), f"{p} (its config)")
         out["cpu_s"] = (cpu if cpu.shape == () and cpu.dtype == np.float64
                         else np.array(np.nan))
         return out
@@ -106,7 +107,7 @@ class ChunkStore:
             return "its configuration is not a text"
         text = str(config)
         try:
-            parsed = json.loads(text)
+            parsed = loads_json(text, "the chunk's configuration")
         except ValueError:
             return "its configuration is not JSON"
         if hashlib.sha256(config_blob(parsed).encode()).hexdigest()[:24] != key:
