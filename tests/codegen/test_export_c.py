@@ -260,6 +260,34 @@ def test_example_loop_runs_and_tracks_the_step(tmp_path):
     assert abs(float(lines[-1].split("y =")[1].split()[0]) - 0.05) < 1e-4
 
 
+@needs_cc
+def test_export_without_reference_holds_in_its_loop_and_null_gives_noref(tmp_path):
+    """No built-in reference (the CLI without --target): example_loop.c passes its own
+    reference, y held at its start value, so it runs its 3 s instead of stopping at t = 0;
+    pa_step with ref NULL returns PA_NOREF (4), not PA_NONFINITE, and CController says what
+    to pass."""
+    ctrl = pa.CouplingController(pa.paper_arm(torque_limit=40.0), ["y"], reference=None,
+                                 policy=SingularityPolicy("damped"))
+    out = export_c(ctrl, tmp_path / "c", precision="double")
+    assert "#define PA_NOREF 4" in (out / "pa.h").read_text()
+    exe = tmp_path / "example_loop"
+    subprocess.run([compiler(), *STRICT_FLAGS, "-o", str(exe), "example_loop.c", "pa.c",
+                    "-lm"], cwd=out, check=True)
+    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True,
+                           timeout=60).stdout.splitlines()
+    assert lines[0] == "no built-in reference: holding y at its start value"
+    y = [float(ln.split("y =")[1].split()[0]) for ln in lines[1:]]
+    assert lines[-1].startswith("t = 3.000 s") and np.ptp(y) < 1e-4
+    cc = CController(out, reference=lambda t: (np.zeros(1), np.zeros(1), np.zeros(1)))
+    B = cc._bufs
+    cc._np["q"][:] = [0.3, -1.2]
+    cc._np["qd"][:] = 0.0
+    st = cc._step(0.0, B["q"], B["qd"], cc.ffi.NULL, cc.ffi.NULL, cc._mem, B["tau"], B["mu"])
+    assert st == 4 and np.all(cc._np["tau"] == 0)
+    with pytest.raises(ConfigError, match="no built-in reference"):
+        CController(out)
+
+
 def test_example_loop_starts_where_the_controller_is_regular():
     """The shipped example loop's simulated arm starts at a regular posture (|mu| >=
     start_need: 10 x the threshold, at most 0.1), also on the 6-joint arms whose zero

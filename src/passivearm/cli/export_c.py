@@ -110,7 +110,8 @@ def register(subparsers) -> None:
     p.add_argument("--passive", help="passive joints, comma-separated (default: the file's)")
     p.add_argument("--controlled", help="controlled coordinates, one per motor, comma-separated")
     p.add_argument("--target", help="step reference target(s); without it the C takes the "
-                                    "reference at each call")
+                                    "reference at each call (example_loop.c holds y at its "
+                                    "start value)")
     p.add_argument("--omega", type=float, default=10.0,
                    help="critically damped gains at this frequency, rad/s (default 10)")
     p.add_argument("--no-integral", action="store_true", help="no integral term in eq (9)")

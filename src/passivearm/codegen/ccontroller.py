@@ -202,6 +202,9 @@ class CController:
                 f"controlling {list(self.controlled)} (measure {mu:.3g}; exported C controller);"
                 " switch the controlled coordinate, plan around it, or choose policy 'damped'",
                 mu)
+        if status == 4:
+            raise ConfigError("the exported controller has no built-in reference and none "
+                              "was given: pass reference=callable(t) -> (y_d, yd_d, ydd_d)")
         if status == 2:
             raise NonFiniteError(f"state or reference is not finite at t={t:g} s: "
                                  f"q={np.asarray(q).tolist()}, qd={np.asarray(qd).tolist()}")

@@ -50,9 +50,9 @@ def _reference_c(kind: int, R: np.ndarray, r: int) -> tuple[str, str, str]:
     zero = ("    for (i = 0; i < R; ++i) {\n        Y[R + i] = 0;\n        Y[2 * R + i] = 0;\n"
             "    }\n")
     if kind == REF_EXTERNAL:
-        return ("", "    (void)t;\n    (void)Y;\n    return 0;",
+        return ("", "    (void)t;\n    (void)Y;\n    return -1;",
                 "\n *           (this export has no built-in reference: ref is required,"
-                "\n *           NULL gives NONFINITE)")
+                "\n *           NULL gives NOREF)")
     if kind == REF_STEP:
         consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
                   f"static const int REF_HAS_INITIAL = {int(R[1] != 0.0)};\n"
@@ -109,6 +109,25 @@ def _describe_reference(ref) -> str:
             parts.append(f"{k}={v}")
         return f"{name}({', '.join(parts)})"
     return f"{name} (not compiled: given at each call)"
+
+
+def _loop_reference(kind: int, prefix: str) -> dict:
+    """The reference ``example_loop.c`` passes: NULL (the built-in one) when the export has
+    one, else its own, y_d = y(q0), yd_d = ydd_d = 0 (hold the controlled coordinates at
+    their start values), so the shipped loop runs either way."""
+    from passivearm.control.fast import REF_EXTERNAL
+
+    if kind != REF_EXTERNAL:
+        return dict(LOOPREF="NULL", LOOPREF_DECL="", LOOPREF_SETUP="")
+    setup = ("\n    /* this export has no built-in reference (no --target): the loop passes its"
+             "\n       own, holding y at its start value; give yours as y_d, yd_d, ydd_d */"
+             "\n    read_state(q, qd);"
+             "\n    ${P}_model(q, qd, M, b, y);"
+             "\n    for (i = 0; i < 3 * R; ++i)"
+             "\n        ref[i] = i < R ? y[i] : 0;"
+             "\n    printf(\"no built-in reference: holding y at its start value\\n\");")
+    return dict(LOOPREF="ref", LOOPREF_DECL=f" {prefix}_real ref[3 * R];",
+                LOOPREF_SETUP=setup.replace("${P}", prefix))
 
 
 def controller_spec(controller) -> dict:
@@ -259,7 +278,8 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
                GAINS=gains, POLICY=f"{spec['policy']} below |mu| = {spec['threshold']:g}",
                TMAX_TEXT=", ".join(_fmt_inf(v) for v in spec["tmax"]) or "none",
                ACTIVE=", ".join(str(i) for i in spec["active"]),
-               Q0=", ".join(repr(float(v)) for v in q0), VERSION=_version())
+               Q0=", ".join(repr(float(v)) for v in q0), VERSION=_version(),
+               **_loop_reference(spec["ref_kind"], main))
     files["example_loop.c"] = Template(T.EXAMPLE).substitute(sub)
     files["README.md"] = Template(T.README).substitute(sub)
     manifest = dict(spec, prefix=prefix, precision=precision, files=sorted(files) + [

@@ -48,6 +48,8 @@ typedef $REAL ${P}_real;
 #define ${PU}_TORQUE 3     /* the law would demand a torque beyond the stated bound (10 x the
                               motor limit, or 1000 rad/s^2 x the largest diagonal entry of M
                               for a motor without a limit) under policy "raise": tau = 0 */
+#define ${PU}_NOREF 4     /* ref is NULL, but this export has no built-in reference: pass
+                              y_d, yd_d, ydd_d in ref; tau = 0, memory kept */
 
 /* Controller memory (docs/method.md eq 9): zero it with ${P}_reset before the first call. */
 typedef struct {
@@ -488,8 +490,9 @@ static int control(double t, const pa_real q[N], const pa_real qd[N],
     for (i = 0; i < N; ++i)
         if (!(q[i] - q[i] == 0 && qd[i] - qd[i] == 0) || !(t - t == 0))
             return ${PU}_NONFINITE;
-    if (!reference(t, ref, Y))
-        return ${PU}_NONFINITE;
+    i = reference(t, ref, Y); /* 1: Y set; 0: not finite; -1: no reference at all */
+    if (i <= 0)
+        return i < 0 ? ${PU}_NOREF : ${PU}_NONFINITE;
     if (!FEEDFORWARD)
         for (i = 0; i < R; ++i)
             Y[2 * R + i] = 0;
@@ -737,14 +740,14 @@ int main(void)
 {
     const double period = 0.001; /* 1 kHz */
     ${P}_memory mem;
-    ${P}_real q[N], qd[N], tau[R], mu, M[N * N], b[N], y[R];
+    ${P}_real q[N], qd[N], tau[R], mu, M[N * N], b[N], y[R];$LOOPREF_DECL
     int k, i, status;
-    ${P}_reset(&mem);
+    ${P}_reset(&mem);$LOOPREF_SETUP
     for (k = 0; k <= 3000; ++k) {
         double t = k * period;
         /* on hardware: wait here for the next 1 ms tick */
         read_state(q, qd);
-        status = ${P}_step(t, q, qd, NULL, NULL, &mem, tau, &mu);
+        status = ${P}_step(t, q, qd, NULL, $LOOPREF, &mem, tau, &mu);
         if (status != ${PU}_OK) {
             printf("t = %.3f s: status %d (mu = %g): stopping, torque zero\n", t, status,
                    (double)mu);

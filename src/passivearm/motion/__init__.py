@@ -21,7 +21,7 @@ from passivearm.motion.ptp import (
     plan_ptp,
 )
 from passivearm.motion.reference import Quintic
-from passivearm.motion.run import goto
+from passivearm.motion.run import PTPRun, goto
 
-__all__ = ["NotAtRestError", "PTPController", "PTPMemory", "PTPOptions", "PTPPlan", "Phase",
-           "Quintic", "Segment", "active_goal", "goto", "plan_ptp", "ptp_example"]
+__all__ = ["NotAtRestError", "PTPController", "PTPMemory", "PTPOptions", "PTPPlan", "PTPRun",
+           "Phase", "Quintic", "Segment", "active_goal", "goto", "plan_ptp", "ptp_example"]
