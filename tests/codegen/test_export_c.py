@@ -445,6 +445,33 @@ def test_cli_exports_a_scenario_and_replaces_a_previous_export(tmp_path, capsys)
     assert not (out / "pa_f32.c").exists()
 
 
+def test_cli_lists_are_space_separated_and_the_folder_is_0755(tmp_path, capsys):
+    """--controlled, --target, --torque-limit, --q0 take space-separated values; the old
+    commas still work with one deprecation line; the folder gets mkdir's mode."""
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "a"
+        assert main(["export-c", "--arm", "paper", "--controlled", "y", "--target", "0.05",
+                     "--torque-limit", "40", "--q0", "0.3", "-1.2", "--precision", "double",
+                     "--out", str(out)]) == 0
+        assert stat.S_IMODE(out.stat().st_mode) == 0o755
+        man = json.loads((out / "manifest.json").read_text())
+        assert man["q0"] == [0.3, -1.2] and man["tmax"] == [40.0]
+        assert "cannot" not in capsys.readouterr().err
+        assert main(["export-c", "--arm", "paper", "--controlled", "y", "--target", "0.05",
+                     "--q0", "0.3,-1.2", "--precision", "double", "--out",
+                     str(tmp_path / "b")]) == 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == ["passivearm: --q0 0.3,-1.2: commas between values are deprecated; "
+                       "separate them by spaces: --q0 0.3 -1.2"]
+        assert json.loads((tmp_path / "b" / "manifest.json").read_text())["q0"] == [0.3, -1.2]
+    finally:
+        os.umask(old)
+
+
 def test_no_compiler_gives_a_notice_and_still_exports(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     monkeypatch.delenv("CC", raising=False)

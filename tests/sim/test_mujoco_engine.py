@@ -1,10 +1,16 @@
 """MuJoCo as the second physics engine: closed-loop accuracy on MuJoCo's physics, sample and
 hold, zero torque on passive joints, brakes against the built-in constrained simulator."""
 
+import importlib.util
+
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+# skip only where MuJoCo is not installed: a MuJoCo that is installed but does not import,
+# or an ImportError inside passivearm, fails this file instead of skipping it
+if importlib.util.find_spec("mujoco") is None:
+    pytest.skip("MuJoCo is not installed (the 'models' extra)", allow_module_level=True)
+import mujoco  # noqa: E402
 
 from passivearm.control import CouplingController, PIDGains, Step  # noqa: E402
 from passivearm.data.models import path  # noqa: E402
@@ -184,7 +190,8 @@ def test_divergence_is_reported_not_reset(mj, tmp_path, monkeypatch):
 
 
 def test_brake_sequencing_controller_runs_identically_on_mujoco(mj):
-    ptp = pytest.importorskip("passivearm.motion.ptp")
+    from passivearm.motion import ptp
+
     arm = paper_arm()
     q0 = arm.inverse_kinematics(0.4, 0.0)
     goal = (0.1, 0.35)

@@ -2,7 +2,7 @@
 
     passivearm export-c SCENARIO.toml --out DIR           # arm, gains, reference of a scenario
     passivearm export-c --arm paper --controlled y --target 0.05 --torque-limit 40 --out DIR
-    passivearm export-c --arm arm.urdf --passive j5 --controlled tool.x,tool.y,tool.z,j1,j2 \
+    passivearm export-c --arm arm.urdf --passive j5 --controlled tool.x tool.y tool.z j1 j2 \
         --policy damped --out DIR                        # no --target: reference given per call
 
 Exit status 2 for bad input (an arm the symbolic model does not support, a number of
@@ -11,20 +11,6 @@ missing extra); nothing is left behind then. See docs/codegen.md.
 """
 
 from __future__ import annotations
-
-
-def _floats(text: str, what: str):
-    from passivearm.errors import ConfigError
-
-    try:
-        return [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ConfigError(f"--{what} {text!r}: give comma-separated numbers, e.g. 0.05 or "
-                          "0.1,0.2") from None
-
-
-def _names(text):
-    return [s.strip() for s in text.split(",") if s.strip()] if text else None
 
 
 def controller_from_args(args):
@@ -41,8 +27,8 @@ def controller_from_args(args):
     if not args.arm:
         raise ConfigError("give a scenario file (SCENARIO.toml) or --arm paper|FILE.urdf|"
                           "FILE.xml with --controlled")
-    passive = _names(args.passive)
-    tl = None if args.torque_limit is None else _floats(args.torque_limit, "torque-limit")
+    passive = args.passive
+    tl = args.torque_limit
     if tl is not None and len(tl) == 1:
         tl = tl[0]
     if args.arm == "paper":
@@ -60,11 +46,11 @@ def controller_from_args(args):
         arm = load_mjcf(args.arm, passive=passive, torque_limit=tl)
     else:
         raise ConfigError(f"--arm {args.arm!r}: give 'paper', a .urdf or an MJCF .xml file")
-    controlled = _names(args.controlled)
+    controlled = args.controlled
     if not controlled:
         raise ConfigError(f"--controlled is required: {arm.actuation.r} coordinate name(s), "
-                          "comma-separated (e.g. y, or tip.x,tip.y)")
-    ref = None if args.target is None else Step(_floats(args.target, "target"))
+                          "space-separated (e.g. y, or tip.x tip.y)")
+    ref = None if args.target is None else Step(args.target)
     gains = PIDGains.critically_damped(args.omega, arm.actuation.r,
                                        integral=not args.no_integral,
                                        integral_limit=args.integral_limit)
@@ -83,7 +69,7 @@ def _handler(args) -> int:
     if args.q0 is not None:
         from passivearm.errors import ConfigError
 
-        q0 = _floats(args.q0, "q0")
+        q0 = args.q0
         if len(q0) != ctrl.arm.n:
             raise ConfigError(f"--q0 needs {ctrl.arm.n} joint positions (joints "
                               f"{list(ctrl.arm.joint_names)}), got {len(q0)}")
@@ -96,6 +82,8 @@ def _handler(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``export-c`` subcommand."""
+    from passivearm.cli._args import add_list
+
     p = subparsers.add_parser(
         "export-c", help="write a coupling controller as dependency-free C99",
         description="Export a coupling controller (reference, eq 9 with anti-windup, the "
@@ -107,11 +95,11 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output directory (new or empty, or a previous export)")
     p.add_argument("--arm", help="'paper', a URDF (.urdf) or MJCF (.xml) file")
-    p.add_argument("--passive", help="passive joints, comma-separated (default: the file's)")
-    p.add_argument("--controlled", help="controlled coordinates, one per motor, comma-separated")
-    p.add_argument("--target", help="step reference target(s); without it the C takes the "
-                                    "reference at each call (example_loop.c holds y at its "
-                                    "start value)")
+    add_list(p, "--passive", metavar="JOINT", help="passive joints (default: the file's)")
+    add_list(p, "--controlled", metavar="NAME", help="controlled coordinates, one per motor")
+    add_list(p, "--target", convert=float, metavar="Y",
+             help="step reference target(s); without it the C takes the reference at each "
+                  "call (example_loop.c holds y at its start value)")
     p.add_argument("--omega", type=float, default=10.0,
                    help="critically damped gains at this frequency, rad/s (default 10)")
     p.add_argument("--no-integral", action="store_true", help="no integral term in eq (9)")
@@ -121,10 +109,11 @@ def register(subparsers) -> None:
                    help="singularity policy")
     p.add_argument("--threshold", type=float, default=1e-3, help="singularity threshold on |mu|")
     p.add_argument("--damping", type=float, default=0.05, help="largest damping lambda")
-    p.add_argument("--torque-limit", help="motor limit(s), N m, comma-separated")
+    add_list(p, "--torque-limit", convert=float, metavar="N_M", help="motor limit(s), N m")
     p.add_argument("--precision", default="both", choices=("both", "double", "float"),
                    help="which controllers to write")
     p.add_argument("--prefix", default="pa", help="C symbol prefix (default pa: pa_step)")
-    p.add_argument("--q0", metavar="Q", help="start posture of example_loop.c's simulated arm, "
-                   "rad or m, comma-separated (default: a regular posture the exporter finds)")
+    add_list(p, "--q0", convert=float, metavar="Q",
+             help="start posture of example_loop.c's simulated arm, rad or m (default: a "
+                  "regular posture the exporter finds)")
     p.set_defaults(func=_handler)

@@ -405,6 +405,9 @@ def export_c(target, out_dir, *, prefix: str = "pa", precision: str = "both", q0
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    umask = os.umask(0)  # the folder as mkdir makes it (0755 under umask 022), not mkdtemp's 0700
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)
     try:
         for name, text in files.items():
             (tmp / name).write_text(text)

@@ -138,8 +138,12 @@ def _write_viewers(result, out_dir) -> list[Path]:
     try:
         path = animate(sim, out_dir / f"{result.name}_animation.gif",
                        title=f"{result.name}, run {run}", **REPORT_GIF)
-    except MissingDependencyError:
-        return written  # imageio absent: the report shows no animation
+    except MissingDependencyError as e:  # said in the report and on the terminal
+        from passivearm.kernels.cache import notice
+
+        result.notes.append(f"No animation for run {run}: {e}")
+        notice(f"{result.name}: no animation in the report: {e}")
+        return written
     except PassiveArmError as e:
         result.notes.append(f"No animation for run {run}: {e}")
         return written

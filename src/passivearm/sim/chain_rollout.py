@@ -70,8 +70,11 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
         float(dt_control), int(substeps), N, W, planar_workspace(n), T["q"], T["qd"],
         T["tau"], T["mu"], T["y"], T["ref"])
+    from passivearm.model.describe import describe_arm
+
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    arm_spec=describe_arm(arm),  # the viewer draws the arm
                     measure=T["mu"][:done], p=T["y"][:done], ref=T["ref"][:done],
                     joint_names=tuple(arm.joint_names),
                     coord_names=tuple(controller.coords.names),

@@ -187,8 +187,11 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
         T["qdm"], T["ta"], metrics)
     done = int(metrics[5])
     mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
+    from passivearm.model.describe import describe_arm
+
     res = SimResult(t=np.arange(done) * dt_control, q=T["q"][:done], qd=T["qd"][:done],
                     tau=T["tau"][:done], locked=np.repeat(lk[None], done, axis=0),
+                    arm_spec=describe_arm(plant),  # the viewer draws the arm
                     measure=T["measure"][:done], p=T["tip"][:done], ref=T["ref"][:done],
                     joint_names=tuple(plant.joint_names), coord_names=("x", "y"),
                     controlled=tuple(controller.controlled),

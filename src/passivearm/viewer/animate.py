@@ -48,8 +48,8 @@ STYLE = {"font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labe
 
 def require_imageio():
     """imageio (v2 API), or :class:`~passivearm.errors.MissingDependencyError` naming the
-    ``viz`` extra (one line; the CLI exits 2)."""
-    return require("imageio.v2", "viz", "an animation")
+    ``viz`` extra (one line; the CLI exits 2). Only MP4 needs it."""
+    return require("imageio.v2", "viz", "an MP4 animation (a .gif does not)")
 
 
 def frame_times(t0: float, t_end: float, fps: float, speed: float) -> np.ndarray:
@@ -350,15 +350,15 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
         time stamp says so).  title : the line above the figure (default: arm and run).
 
     Raises :class:`~passivearm.errors.ConfigError` for another extension or bad numbers,
-    :class:`~passivearm.errors.MissingDependencyError` without imageio (``.mp4`` also needs
-    imageio-ffmpeg).
+    :class:`~passivearm.errors.MissingDependencyError` for an ``.mp4`` without imageio and
+    imageio-ffmpeg (the ``viz`` extra; a ``.gif`` needs Pillow only, as matplotlib does).
     """
     path = Path(path)
     fmt = path.suffix.lower()
     if fmt not in (".gif", ".mp4"):
         raise ConfigError(f"--out {path}: the animation must be a .gif or an .mp4 file")
-    iio = require_imageio()
-    if fmt == ".mp4":
+    if fmt == ".mp4":  # a GIF needs Pillow only (with matplotlib, in the base install)
+        iio = require_imageio()
         require("imageio_ffmpeg", "viz", "an MP4 animation (a .gif does not)")
     rate = gif_fps(fps) if fmt == ".gif" else float(fps)
     t = np.asarray(result.t)
