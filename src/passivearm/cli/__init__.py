@@ -53,7 +53,8 @@ def plain(text: str | None) -> str | None:
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """``--help`` of every subcommand: no docstring markup (:func:`plain`) and each option's
     default, ``(default: X)``, unless its help already names the default or it has none
-    (None, False, suppressed)."""
+    (None, False, suppressed); a help that gives the default itself (``"pixels (768)"``,
+    ``"... (default 10)"``) is left as it is, so no default is printed twice."""
 
     def _fill_text(self, text, width, indent):
         text = plain(text) or ""
@@ -66,9 +67,18 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         d = action.default
         if ("%(default)" in help_ or "default" in help_.lower() or d is None or d is False
                 or d is argparse.SUPPRESS or not action.option_strings
-                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
+                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))
+                or any(f"({v})" in help_ for v in default_texts(d))):
             return help_
         return help_ + " (default: %(default)s)"
+
+
+def default_texts(d) -> set[str]:
+    """How a help text may write the default ``d`` (``20.0`` also as ``20``)."""
+    out = {str(d)}
+    if isinstance(d, float):
+        out.add(f"{d:g}")
+    return out
 
 
 def _apply_formatter(parser: argparse.ArgumentParser) -> None:

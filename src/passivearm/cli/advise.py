@@ -12,6 +12,8 @@ from passivearm.model.loading import load
 
 def register(subparsers) -> None:
     """Add the ``advise`` subcommand."""
+    from passivearm.cli._args import add_list
+
     p = subparsers.add_parser(
         "advise", help="rank what to control on an arm with a failed motor",
         description="Rank candidate controlled sets (end-effector and failed-axis frame "
@@ -22,8 +24,8 @@ def register(subparsers) -> None:
     p.add_argument("--model", required=True, help="URDF or MJCF file")
     p.add_argument("--passive", required=True, help="the failed joint")
     p.add_argument("--frame", default=None, help="end-effector frame (default: deepest)")
-    p.add_argument("--q0", nargs="+", type=float, default=None,
-                   help="posture, one angle per joint, rad (default: zeros)")
+    add_list(p, "--q0", convert=float, default=None, metavar="Q",
+             help="posture, one angle per joint, rad (default: zeros)")
     p.add_argument("--freeze", nargs="*", default=None, metavar="JOINT=VALUE",
                    help="remove joints at fixed values (e.g. fingers)")
     p.add_argument("--region", type=float, default=0.0, help="posture spread, rad")

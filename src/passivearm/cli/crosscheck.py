@@ -13,5 +13,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "crosscheck", help="check the paper's arm on the planar model, Pinocchio and MuJoCo",
         description=_crosscheck.__doc__.split("\n\n")[0])
-    _add_arguments(p)
+    from passivearm.cli._args import add_list
+
+    _add_arguments(p, add_list)
     p.set_defaults(func=_run)

@@ -27,6 +27,8 @@ from passivearm.sim.result import _jsonable, atomic_write
 
 
 def register(subparsers) -> None:
+    from passivearm.cli._args import add_list
+
     p = subparsers.add_parser(
         "goto", help="move the tip to (X, Y) with brake point-to-point control",
         description="Move the paper's arm's tip from rest to (X, Y) m and stop there, "
@@ -37,8 +39,8 @@ def register(subparsers) -> None:
     p.add_argument("--start-y", type=float, default=0.0, help="start tip y, m")
     p.add_argument("--branch", type=int, choices=(-1, 1), default=1,
                    help="inverse-kinematics branch of the start (sign of psi)")
-    p.add_argument("--q0", type=float, nargs=2, metavar=("PHI", "PSI"),
-                   help="start joint angles in rad (instead of --start-x/-y/--branch)")
+    add_list(p, "--q0", convert=float, metavar="Q",
+             help="start joint angles phi psi, rad (instead of --start-x/-y/--branch)")
     p.add_argument("--torque-limit", type=float, default=30.0, help="motor limit, N m")
     p.add_argument("--omega", type=float, default=10.0,
                    help="PID natural frequency, rad/s (triple pole)")
@@ -65,6 +67,9 @@ def run(args) -> int:
         raise ConfigError(f"--torque-limit must be positive, got {args.torque_limit}")
     if not (args.time_limit > 0 and args.dt > 0):
         raise ConfigError("--time-limit and --dt must be positive")
+    if args.q0 is not None and len(args.q0) != 2:
+        raise ConfigError(f"--q0 takes the 2 start angles phi psi in rad, got {len(args.q0)} "
+                          "values")
     arm = paper_arm(torque_limit=args.torque_limit)
     q0 = (np.array(args.q0, float) if args.q0 is not None else
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))

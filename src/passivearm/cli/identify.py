@@ -93,6 +93,8 @@ def _excite(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``identify`` and ``excite`` subcommands."""
+    from passivearm.cli._args import add_list
+
     p = subparsers.add_parser(
         "identify", help="identify an arm's dynamic parameters from recorded data",
         description="Least-squares identification of the base parameters (docs/method.md "
@@ -102,7 +104,7 @@ def register(subparsers) -> None:
     p.add_argument("--arm", required=True,
                    help="'paper', or an arm file (.toml planar arm, .urdf, .xml MJCF) giving "
                         "the kinematics and the prior")
-    p.add_argument("--passive", nargs="+", default=None, help="passive joints (URDF/MJCF)")
+    add_list(p, "--passive", default=None, metavar="JOINT", help="passive joints (URDF/MJCF)")
     p.add_argument("--out", default="identified", metavar="DIR",
                    help="output directory (default ./identified)")
     p.add_argument("--cutoff", type=float, default=None,
@@ -116,7 +118,7 @@ def register(subparsers) -> None:
         description="Fourier-series references for the active joints with brake released "
                     "and locked phases (docs/method.md section 13).")
     e.add_argument("--arm", required=True, help="'paper' or an arm file")
-    e.add_argument("--passive", nargs="+", default=None, help="passive joints (URDF/MJCF)")
+    add_list(e, "--passive", default=None, metavar="JOINT", help="passive joints (URDF/MJCF)")
     e.add_argument("--plant", default=None, help="simulate on this arm instead (model error)")
     e.add_argument("--reference", default=None, metavar="FILE",
                    help="write the reference table for the hardware (CSV)")

@@ -15,13 +15,6 @@ from __future__ import annotations
 from passivearm.errors import ConfigError
 
 
-def _names(values):
-    if values is None:
-        return None
-    out = [v for s in values for v in s.split(",") if v]
-    return out
-
-
 def _sizes(items) -> dict:
     out = {}
     for it in items or ():
@@ -36,6 +29,7 @@ def _sizes(items) -> dict:
 
 
 def register(subparsers) -> None:
+    from passivearm.cli._args import add_list
     from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS
 
     p = subparsers.add_parser(
@@ -43,17 +37,17 @@ def register(subparsers) -> None:
         description="Sweep seeded rollouts of each controller under model error, sensor, "
                     "actuator and brake perturbations; report success rates, robustness "
                     "scores and the point-to-point workspace map. Needs the 'robust' extra.")
-    p.add_argument("--controllers", nargs="+", metavar="NAME",
-                   help=f"controllers (default all): {', '.join(CONTROLLERS)}")
-    p.add_argument("--perturbations", nargs="+", metavar="NAME",
-                   help="perturbations (default all): model_error (all parameters), "
-                        + ", ".join(PERTURBATIONS))
+    add_list(p, "--controllers", metavar="NAME",
+             help=f"controllers (default all): {', '.join(CONTROLLERS)}")
+    add_list(p, "--perturbations", metavar="NAME",
+             help="perturbations (default all): model_error (all parameters), "
+                  + ", ".join(PERTURBATIONS))
     p.add_argument("--size", action="append", metavar="NAME=V1,V2",
                    help="sizes of one perturbation (repeatable)")
     p.add_argument("--samples", type=int, help="rollouts per cell (default per controller)")
     p.add_argument("--workspace", type=int,
                    help="goals per side of the point-to-point map grid (default 4; quick 1)")
-    p.add_argument("--out", default="robust-out", help="output directory (robust-out)")
+    p.add_argument("--out", default="robust-out", help="output directory")
     p.add_argument("--quick", action="store_true",
                    help="one size per perturbation, fewer samples per cell")
     g = p.add_mutually_exclusive_group()
@@ -63,12 +57,13 @@ def register(subparsers) -> None:
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="use the Dask cluster at this scheduler address")
     p.add_argument("--connect-timeout", type=float, default=20.0,
-                   help="seconds to reach the scheduler (20)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+                   help="seconds to reach the scheduler")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--chunk-size", type=int, default=None,
                    help="rollouts per chunk (default per controller: 128 compiled, 1 "
                         "readable)")
-    p.add_argument("--no-progress", action="store_true", help="no progress line")
+    p.add_argument("--quiet", "--no-progress", dest="no_progress", action="store_true",
+                   help="no progress line")
     p.set_defaults(func=run)
 
 
@@ -79,7 +74,7 @@ def run(args) -> int:
 
     if not (args.connect_timeout > 0):
         raise ConfigError(f"--connect-timeout must be positive, got {args.connect_timeout}")
-    spec = SweepSpec.build(_names(args.controllers), _names(args.perturbations),
+    spec = SweepSpec.build(args.controllers, args.perturbations,
                            seed=args.seed, quick=args.quick, sizes=_sizes(args.size),
                            samples=args.samples, workspace=args.workspace,
                            chunk_size=args.chunk_size)

@@ -56,9 +56,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="FILE", help="arm.gif or arm.mp4 (default RUN.gif)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="run seconds per video second: 1 real time (default), 0.25 slower")
-    p.add_argument("--fps", type=float, default=25.0, help="video frames per second (25)")
-    p.add_argument("--width", type=int, default=768, help="pixels (768)")
-    p.add_argument("--height", type=int, default=576, help="pixels (576)")
+    p.add_argument("--fps", type=float, default=25.0, help="video frames per second")
+    p.add_argument("--width", type=int, default=768, help="pixels")
+    p.add_argument("--height", type=int, default=576, help="pixels")
     p.add_argument("--arm", metavar="MODEL", default=None,
                    help="the arm that made the run, if the file does not record it: "
                         "'paper', a shipped model (spatial6_failed.xml) or a file")

@@ -445,14 +445,17 @@ def _run(args) -> int:
     return 0 if report["passed"] else 1
 
 
-def _add_arguments(p) -> None:
+def _add_arguments(p, list_option=None) -> None:
+    """The options of ``crosscheck``; ``list_option(p, flag, **kw)`` declares a list option
+    (the CLI's one list grammar, ``passivearm.cli._args.add_list``)."""
     p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
     p.add_argument("--states", type=int, default=100, help="random states")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--model", default=None,
                    help="check this URDF or MJCF file against MuJoCo instead of the paper's arm")
-    p.add_argument("--passive", nargs="*", default=None,
-                   help="with --model: the passive joints (default: the file's)")
+    (list_option or (lambda p, *f, **kw: p.add_argument(*f, nargs="+", **kw)))(
+        p, "--passive", default=None, metavar="JOINT",
+        help="with --model: the passive joints (default: the file's)")
 
 
 def main(argv=None) -> int:
