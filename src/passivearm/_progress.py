@@ -6,7 +6,8 @@ One convention for every command (``passivearm excite``, ``animate``, ``crossche
 - on by default, on **stderr** (stdout keeps the results a script reads);
 - on a terminal, one line rewritten in place (``\\r``) at most every :data:`REDRAW` s;
 - not on a terminal (a log, a pipe, CI), one line when the work starts, one per tenth done
-  and one at the end, so a log shows that the work moves without filling up;
+  (every :data:`GAP` s for work of unknown size) and one at the end, so a log shows that the
+  work moves without filling up;
 - ``--quiet`` (``enabled=False``) prints nothing.
 
 ``Progress(what, total, unit)``: ``step(k=1, note="")`` after each unit of work (or
@@ -22,6 +23,8 @@ import time
 
 #: s: the in-place line of a terminal is redrawn at most this often
 REDRAW = 0.2
+#: s: off a terminal, work of unknown size prints a line this often
+GAP = 2.0
 
 
 class Progress:
@@ -43,7 +46,8 @@ class Progress:
         self.t0 = time.perf_counter()
         self._drawn = -1.0
         self._tenth = -1
-        self._open = False
+        self._closed = False
+        self._written = None
         self._write(force=True)
 
     def __enter__(self):
@@ -63,11 +67,14 @@ class Progress:
         self._write()
 
     def close(self) -> None:
-        """The last line (the count and the time), and a newline on a terminal."""
-        if not self.enabled or self._tenth == 11:
+        """The last line (the count and the time), and a newline on a terminal; nothing
+        more off a terminal when the last line written already says it."""
+        if not self.enabled or self._closed:
+            return
+        self._closed = True
+        if not self.tty and self._written == (self.done, self.note):
             return
         self._write(force=True, last=True)
-        self._tenth = 11
 
     def line(self) -> str:
         el = time.perf_counter() - self.t0
@@ -90,11 +97,13 @@ class Progress:
             text, end = "\r" + self.line() + "\033[K", "\n" if last else ""
         else:
             tenth = int(10 * self.done / self.total) if self.total else -1
-            if not (force or (self.total and tenth != self._tenth)):
+            if not (force or (self.total and tenth != self._tenth)
+                    or (not self.total and now - self._drawn >= GAP)):
                 return
             self._tenth = tenth
             text, end = self.line(), "\n"
         self._drawn = now
+        self._written = (self.done, self.note)
         try:
             print(text, end=end, file=self.stream, flush=True)
         except (OSError, ValueError):  # a closed or broken stderr: progress is not essential

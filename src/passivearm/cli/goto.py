@@ -51,6 +51,7 @@ def register(subparsers) -> None:
     p.add_argument("--dt", type=float, default=1e-3, help="control period, s")
     p.add_argument("--out", default="goto-out", help="output directory")
     p.add_argument("--no-plot", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=run)
 
 
@@ -75,9 +76,13 @@ def run(args) -> int:
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))
     opt = PTPOptions(released=args.released, dt=args.dt,
                      gains=PIDGains.critically_damped(args.omega, 1))
+    from passivearm._progress import Progress
+
     with OutputSet(args.out, previous=_previous_files) as outs:
-        result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
-                      dt_control=args.dt)
+        with Progress("goto: simulated", None, "s", enabled=not args.quiet) as bar:
+            result = goto(arm, (args.x, args.y), q0=q0, options=opt,
+                          time_limit=args.time_limit, dt_control=args.dt,
+                          progress=bar.update)
         stage = outs.stage
         result.result.to_csv(stage / "goto.csv")
         result.result.to_npz(stage / "goto.npz")

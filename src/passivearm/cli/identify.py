@@ -84,7 +84,11 @@ def _excite(args) -> int:
         if args.counts or args.noise:
             eff = Effects(sensor=Sensor(counts_per_rev=args.counts or None,
                                         noise=args.noise or 0.0))
-        res = run_excitation(plant, exc, effects=eff, rng=np.random.default_rng(args.seed))
+        from passivearm._progress import Progress
+
+        with Progress("excite: simulating", exc.duration, "s", enabled=not args.quiet) as bar:
+            res = run_excitation(plant, exc, effects=eff, rng=np.random.default_rng(args.seed),
+                                 progress=bar.update)
         res.to_csv(args.out)
         print(f"simulated the excitation on {getattr(plant, 'name', 'the arm')} and wrote "
               f"{args.out}")
@@ -133,4 +137,5 @@ def register(subparsers) -> None:
     e.add_argument("--counts", type=float, default=0.0,
                    help="simulated encoder counts per revolution (0: exact)")
     e.add_argument("--noise", type=float, default=0.0, help="position noise std, rad")
+    e.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     e.set_defaults(func=_excite)

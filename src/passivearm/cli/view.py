@@ -26,10 +26,22 @@ def _load(path):
 def _animate(args) -> int:
     from passivearm.viewer.animate import animate
 
+    from passivearm._progress import Progress
+
     res = _load(args.run)
     out = Path(args.out) if args.out else Path(args.run).with_suffix(".gif")
+    bar = None
+
+    def progress(done, total):
+        nonlocal bar
+        if bar is None:
+            bar = Progress(f"animate {out.name}", total, "frames", enabled=not args.quiet)
+        bar.update(done)
+
     animate(res, out, arm=args.arm, fps=args.fps, speed=args.speed,
-            size=(args.width, args.height))
+            size=(args.width, args.height), progress=progress)
+    if bar is not None:
+        bar.close()
     print(f"wrote {out}")
     return 0
 
@@ -62,6 +74,7 @@ def register(subparsers) -> None:
     p.add_argument("--arm", metavar="MODEL", default=None,
                    help="the arm that made the run, if the file does not record it: "
                         "'paper', a shipped model (spatial6_failed.xml) or a file")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=_animate)
     v = subparsers.add_parser(
         "view", help="write an interactive HTML viewer of a saved run",

@@ -141,15 +141,23 @@ def excitation(arm, *, q0=None, duration: float = 40.0, period: float = 10.0,
 
 
 def run_excitation(plant, exc: Excitation, *, dt_control: float = 1e-3, substeps: int = 1,
-                   effects=None, rng=None):
+                   effects=None, rng=None, progress=None):
     """Simulate the excitation on ``plant`` (the hardware's stand-in): a
-    :class:`~passivearm.sim.SimResult` to identify from."""
+    :class:`~passivearm.sim.SimResult` to identify from. ``progress(t)``, if given, is
+    called at every control instant with the simulated time t (s), e.g. a progress line."""
     from passivearm.sim import simulate
+
+    until = None
+    if progress is not None:
+        def until(t, q, qd, memory):
+            progress(t)
+            return False
 
     return simulate(plant, exc.controller, q0=exc.q0, duration=exc.duration,
                     dt_control=dt_control, substeps=substeps,
                     brake_schedule=list(exc.brake_schedule), effects=effects, rng=rng,
-                    log=[], meta={"excitation": {"period": 2 * math.pi / exc.reference.w}})
+                    log=[], meta={"excitation": {"period": 2 * math.pi / exc.reference.w}},
+                    until=until)
 
 
 __all__ = ["Excitation", "FourierReference", "excitation", "fourier_reference",

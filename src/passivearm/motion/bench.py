@@ -26,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from passivearm._progress import Progress
 from passivearm.model.planar import paper_arm
 from passivearm.motion.ptp import PTPOptions
 from passivearm.motion.run import goto
@@ -102,6 +103,7 @@ def main(argv=None) -> int:
     p.add_argument("--time-limit", type=float, default=30.0, help="simulated s per run")
     p.add_argument("--released", choices=("joint", "r"), default="joint",
                    help="controlled coordinate of the coupling phases")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     a = p.parse_args(argv)
     if a.n < 1 or a.workers < 1:
         print("passivearm bench: error: --n and --workers must be >= 1", file=sys.stderr)
@@ -110,11 +112,19 @@ def main(argv=None) -> int:
     jobs = [(i, s, b, g, a.torque_limit, a.time_limit, a.released)
             for i, (s, b, g) in enumerate(pairs)]
     t0 = time.perf_counter()
-    if a.workers == 1:
-        records = [run_pair(j) for j in jobs]
-    else:
-        with ProcessPoolExecutor(a.workers) as ex:
-            records = list(ex.map(run_pair, jobs, chunksize=8))
+    records = []
+    with Progress("ptp bench", a.n, "pairs", enabled=not a.quiet) as bar:
+        def done(rec):
+            records.append(rec)
+            bar.step(note=f"{sum(bool(r.get('success')) for r in records)} reached")
+
+        if a.workers == 1:
+            for j in jobs:
+                done(run_pair(j))
+        else:
+            with ProcessPoolExecutor(a.workers) as ex:
+                for rec in ex.map(run_pair, jobs, chunksize=min(8, max(1, a.n // 20))):
+                    done(rec)
     wall = time.perf_counter() - t0
     config = {"n": a.n, "seed": a.seed, "torque_limit_Nm": a.torque_limit,
               "time_limit_s": a.time_limit, "released": a.released, "workers": a.workers,

@@ -154,7 +154,7 @@ def stick_frames(arm, result, *, count: int = 24):
 
 
 def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float = 30.0,
-         dt_control: float = 1e-3, plant=None, margin: float = 4.0) -> PTPRun:
+         dt_control: float = 1e-3, plant=None, margin: float = 4.0, progress=None) -> PTPRun:
     """Move the tip of ``arm`` from rest at ``q0`` to ``goal`` and stop (module doc).
 
     Parameters
@@ -166,6 +166,7 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     margin : simulated time after the nominal schedule, s: the run lasts at least
         min(time_limit, 1.5 nominal + margin) and ends at the first control instant after
         that at which the executor holds the goal, or at time_limit.
+    progress : ``progress(t)`` at every control instant, t the simulated time (s).
 
     Returns
     -------
@@ -194,8 +195,13 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     # the margin) has elapsed; re-plans make the time unknown, time_limit (floored to whole
     # control periods) bounds it
     t_first = min(time_limit, 1.5 * plan.duration + margin)
+    def until(t, q, qd, m):
+        if progress is not None:
+            progress(t)
+        return m.done and t >= t_first - 1e-9
+
     res = simulate(plant or arm, ctrl, q0=q0, duration=total * dt_control, dt_control=dt_control,
-                   meta=meta, until=lambda t, q, qd, m: m.done and t >= t_first - 1e-9)
+                   meta=meta, until=until)
     mem = res.memory
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,
                           peak=mem.peak)

@@ -311,7 +311,7 @@ def step_cases():
 
 
 def compare_step_responses(arms: dict, *, duration: float = 3.0, dt_control: float = 1e-3,
-                           substeps: int = 10) -> dict:
+                           substeps: int = 10, progress=None) -> dict:
     """Tip trajectories of the Fig. 4 step responses on the built-in simulator and MuJoCo.
 
     The same :class:`~passivearm.control.CouplingController` (on the closed-form model,
@@ -319,6 +319,7 @@ def compare_step_responses(arms: dict, *, duration: float = 3.0, dt_control: flo
     drives the closed-form arm on :func:`passivearm.sim.simulate` and the MJCF arm on
     :func:`passivearm.sim.mujoco_engine.simulate_mujoco`, both RK4 with h = dt / substeps.
     Returns per case: max tip distance (m), final controlled value (m) of each engine.
+    ``progress(note)`` is called after each case.
     """
     # MuJoCo is an optional dependency: imported where it is used, so that importing this
     # module (the crosscheck subcommand's --help) works without it
@@ -345,12 +346,18 @@ def compare_step_responses(arms: dict, *, duration: float = 3.0, dt_control: flo
                       "final_builtin_m": float(ra.p[-1, k]),
                       "final_mujoco_m": float(rb.p[-1, k]),
                       "min_abs_measure": float(np.nanmin(np.abs(ra.measure)))}
+        if progress is not None:
+            progress(f"step response {label}")
     return out
 
 
+#: the checks run_crosscheck reports progress on: load, models, 2 finite differences, 4 steps
+CHECKS = 8
+
+
 def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: float = 3.0,
-                   model_tol: float = MODEL_TOL, trajectory_tol: float = TRAJECTORY_TOL
-                   ) -> dict:
+                   model_tol: float = MODEL_TOL, trajectory_tol: float = TRAJECTORY_TOL,
+                   progress=None) -> dict:
     """Run every check of the module doc and return the report.
 
     Parameters
@@ -361,6 +368,7 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
     states : random states for the model comparison.  seed : their generator's seed.
     duration : length of each closed-loop run, s.
     model_tol, trajectory_tol : pass thresholds (SI units; m for trajectories).
+    progress : ``progress(note)`` after each of the :data:`CHECKS` checks (a progress line).
 
     Returns
     -------
@@ -374,11 +382,16 @@ def run_crosscheck(out=None, *, states: int = 100, seed: int = 0, duration: floa
     states = _check_states(states)
     if out is not None:
         out = _out_file(out)
+    step = progress or (lambda note: None)
     arms = _arms()
+    step("models loaded")
     models = compare_models(arms, states=states, seed=seed)
-    fd = {k: finite_difference_errors(arms[k], _TIP[k] + ["link2.angle"]) for k in
-          ("urdf", "mjcf")}
-    steps = compare_step_responses(arms, duration=duration)
+    step(f"M, b, J on {states} states")
+    fd = {}
+    for k in ("urdf", "mjcf"):
+        fd[k] = finite_difference_errors(arms[k], _TIP[k] + ["link2.angle"])
+        step(f"finite differences {k}")
+    steps = compare_step_responses(arms, duration=duration, progress=step)
     passed = (all(v <= model_tol for d in models.values() for v in d.values())
               and all(v <= FD_TOL for d in fd.values() for v in d.values())
               and all(c["max_tip_distance_m"] <= trajectory_tol for c in steps.values()))
@@ -438,7 +451,12 @@ def _run(args) -> int:
             atomic_write(p, lambda f: json.dump(_strict(report), f, indent=2, allow_nan=False))
             report["written"] = str(p)
     else:
-        report = run_crosscheck(args.out, states=args.states, seed=args.seed)
+        from passivearm._progress import Progress
+
+        with Progress("crosscheck", CHECKS, "checks",
+                      enabled=not getattr(args, "quiet", False)) as bar:
+            report = run_crosscheck(args.out, states=args.states, seed=args.seed,
+                                    progress=lambda note: bar.step(note=note))
     print(format_report(report))
     if "written" in report:
         print(f"report written to {report['written']}")
@@ -450,6 +468,7 @@ def _add_arguments(p, list_option=None) -> None:
     (the CLI's one list grammar, ``passivearm.cli._args.add_list``)."""
     p.add_argument("--out", default=None, help="write the JSON report to this file or folder")
     p.add_argument("--states", type=int, default=100, help="random states")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--model", default=None,
                    help="check this URDF or MJCF file against MuJoCo instead of the paper's arm")

@@ -313,7 +313,7 @@ class _Figure:
         self.fig.clear()
 
 
-def _write_gif(path, fig, count: int, rate: float) -> None:
+def _write_gif(path, fig, count: int, rate: float, progress=None) -> None:
     """Frames 0..count-1 of ``fig`` as a looping GIF, each shown 1/rate s (Pillow, streamed:
     the frames are drawn as Pillow asks for them). Each frame gets its own 256-colour
     palette by fast octree quantization, undithered (the drawings are flat colours and
@@ -326,7 +326,10 @@ def _write_gif(path, fig, count: int, rate: float) -> None:
 
     def frame(k):
         fig.update(k, k / rate)
-        return Image.fromarray(fig.rgb()).quantize(256, method=method, dither=dither)
+        img = Image.fromarray(fig.rgb()).quantize(256, method=method, dither=dither)
+        if progress is not None:
+            progress(k + 1, count)
+        return img
 
     first = frame(0)
     rest = (frame(k) for k in range(1, count))
@@ -336,7 +339,7 @@ def _write_gif(path, fig, count: int, rate: float) -> None:
 
 def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
             size=(768, 576), dpi: int = 96, max_frames: int | None = None,
-            title: str | None = None) -> Path:
+            title: str | None = None, progress=None) -> Path:
     """Write the animation of ``result`` to ``path`` (module doc); returns the path.
 
     Parameters
@@ -348,6 +351,8 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
     size : (width, height) in pixels (MP4: multiples of 16).  dpi : drawing resolution.
     max_frames : if the video would have more frames, ``speed`` is raised to fit (and the
         time stamp says so).  title : the line above the figure (default: arm and run).
+    progress : ``progress(done, total)`` after each frame drawn (frames), e.g. a progress
+        line (:class:`passivearm._progress.Progress`).
 
     Raises :class:`~passivearm.errors.ConfigError` for another extension or bad numbers,
     :class:`~passivearm.errors.MissingDependencyError` for an ``.mp4`` without imageio and
@@ -370,15 +375,16 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
         times = frame_times(float(t[0]), float(t[-1]), rate, speed)
     drawing = RunDrawing.from_result(result, arm, times=times)
     if title is None:
-        ctrl = ", ".join(result.controlled) or "none"
-        title = f"{drawing.arm_name or 'arm'}: controlled {ctrl}"
+        ctrl = ", ".join(result.controlled)
+        title = (f"{drawing.arm_name or 'arm'}: controlled {ctrl}" if ctrl else
+                 f"{drawing.arm_name or 'arm'}")
     fig = _Figure(result, drawing, size=size, dpi=dpi, speed=speed, title=title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{fmt}")
     os.close(fd)
     try:
         if fmt == ".gif":
-            _write_gif(tmp, fig, times.size, rate)
+            _write_gif(tmp, fig, times.size, rate, progress)
         else:
             writer = iio.get_writer(tmp, format="FFMPEG", mode="I", fps=rate,
                                     codec="libx264", pixelformat="yuv420p", quality=7,
@@ -387,6 +393,8 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
                 for k in range(times.size):
                     fig.update(k, k / rate)
                     writer.append_data(fig.rgb())
+                    if progress is not None:
+                        progress(k + 1, times.size)
             finally:
                 writer.close()
         umask = os.umask(0)

@@ -152,8 +152,8 @@ def viewer_data(result, *, arm=None, title: str | None = None,
     d = drawing.dim
     data = {
         "kind": drawing.kind, "dim": d,
-        "title": title or f"{drawing.arm_name}: controlled "
-                          f"{', '.join(result.controlled) or 'none'}",
+        "title": title or (f"{drawing.arm_name}: controlled {', '.join(result.controlled)}"
+                           if result.controlled else str(drawing.arm_name)),
         "arm": drawing.arm_name, "joint_names": list(drawing.joint_names),
         "passive": drawing.passive.astype(int).tolist(),
         "brakes": drawing.brakes.astype(int).tolist(),
