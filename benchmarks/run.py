@@ -364,6 +364,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="bench-out", help="directory for results.json/.md")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
+    ap.add_argument("--quiet", action="store_true",
+                    help="no progress line on stderr (the results still go to stdout)")
     ap.add_argument("--only", nargs="*", default=None,
                     help="sections: control grid rollout batch simulator urdf c effects robustness "
                          "compiled generated chain")
@@ -413,9 +415,15 @@ def main(argv=None) -> int:
                 "compiled": lambda: bench_compiled(tab, reps, res),
                 "generated": lambda: bench_generated(tab, a.quick, res),
                 "chain": lambda: bench_chain(tab, a.quick, res)}
-    for name, fn in sections.items():
-        if a.only is None or name in a.only:
-            fn()
+    from passivearm._progress import Progress
+
+    chosen = [name for name in sections if a.only is None or name in a.only]
+    with Progress("benchmarks", len(chosen), "sections", enabled=not a.quiet,
+                  heartbeat=True) as bar:
+        for k, name in enumerate(chosen):
+            bar.update(k, note=f"running {name}")
+            sections[name]()
+        bar.update(len(chosen), note="done")
     res["machine"]["loadavg_end"] = os.getloadavg()
     res["table"] = tab.rows
     (out / "results.json").write_text(json.dumps(res, indent=2, default=float))

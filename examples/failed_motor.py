@@ -34,7 +34,36 @@ CASES = {
 }
 
 
+def missing_extras() -> list[str]:
+    """The extras this script needs that are not installed: 'models' (Pinocchio, MuJoCo),
+    'robots' (example-robot-data); all named at once, not one per attempt."""
+    from passivearm._optional import require
+    from passivearm.errors import PassiveArmError
+    from passivearm.model.robots import robots_dir
+
+    missing = []
+    try:
+        for module in ("pinocchio", "mujoco"):
+            require(module)
+    except PassiveArmError:
+        missing.append("models")
+    try:
+        robots_dir()
+    except PassiveArmError:
+        missing.append("robots")
+    return missing
+
+
 def main(name: str = "ur5") -> int:
+    missing = missing_extras()
+    if missing:
+        print(f"examples/failed_motor.py needs the 'models,robots' extras ({', '.join(missing)} "
+              "missing here): python3 -m pip install -e '.[models,robots]'", file=sys.stderr)
+        return 2
+    if name not in CASES:
+        print(f"examples/failed_motor.py: unknown arm {name!r}; choose one of "
+              f"{', '.join(CASES)}", file=sys.stderr)
+        return 2
     file, failed, ee, q0, freeze = CASES[name]
     arm = pa.load_urdf(robot_path(file), passive=[failed], freeze=freeze)
     q0 = np.array(q0)

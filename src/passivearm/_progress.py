@@ -11,14 +11,17 @@ One convention for every command (``passivearm excite``, ``animate``, ``crossche
 - ``--quiet`` (``enabled=False``) prints nothing.
 
 ``Progress(what, total, unit)``: ``step(k=1, note="")`` after each unit of work (or
-``update(done)``: simulated seconds, say), ``close()``
-(or a ``with`` block) at the end. ``total=None`` for work of unknown size: the line then
-counts units and seconds. Outside the layers (standard library only), like ``_optional``.
+``update(done)``: simulated seconds, say), ``close()`` (or a ``with`` block) at the end.
+``total=None`` for work of unknown size: the line then counts units and seconds.
+``heartbeat=True`` rewrites the line (off a terminal: writes it again) whenever :data:`GAP`
+s pass without one, for steps that run long. Outside the layers (standard library only),
+like ``_optional``.
 """
 
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 #: s: the in-place line of a terminal is redrawn at most this often
@@ -31,7 +34,7 @@ class Progress:
     """A progress line over ``total`` units of ``unit`` (module doc)."""
 
     def __init__(self, what: str, total: int | None, unit: str, *, enabled: bool = True,
-                 stream=None, tty: bool | None = None):
+                 stream=None, tty: bool | None = None, heartbeat: bool = False):
         self.what, self.total, self.unit = what, total, unit
         self.enabled = bool(enabled)
         self.stream = stream if stream is not None else sys.stderr
@@ -48,7 +51,18 @@ class Progress:
         self._tenth = -1
         self._closed = False
         self._written = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
         self._write(force=True)
+        self._beat = None
+        if heartbeat and self.enabled:  # a line (or a redraw) after GAP s without one
+            self._beat = threading.Thread(target=self._heartbeat, daemon=True)
+            self._beat.start()
+
+    def _heartbeat(self):
+        while not self._stop.wait(REDRAW if self.tty else GAP / 4):
+            if time.perf_counter() - self._drawn >= (REDRAW if self.tty else GAP):
+                self._write(force=True)
 
     def __enter__(self):
         return self
@@ -69,6 +83,9 @@ class Progress:
     def close(self) -> None:
         """The last line (the count and the time), and a newline on a terminal; nothing
         more off a terminal when the last line written already says it."""
+        self._stop.set()
+        if self._beat is not None:
+            self._beat.join()
         if not self.enabled or self._closed:
             return
         self._closed = True
@@ -90,6 +107,10 @@ class Progress:
     def _write(self, force: bool = False, last: bool = False) -> None:
         if not self.enabled:
             return
+        with self._lock:
+            self._write_locked(force, last)
+
+    def _write_locked(self, force: bool, last: bool) -> None:
         now = time.perf_counter()
         if self.tty:
             if not (force or now - self._drawn >= REDRAW):

@@ -51,6 +51,14 @@ MU_MIN = 1e-2
 NEAR_AXIS = 0.15
 
 
+def percent(ratio: float, sep: str = "") -> str:
+    """A torque ratio (|tau| / limit) as a percentage; beyond 10 (1000 %) only ">1000 %": the
+    run that gave it left the region where the number means anything."""
+    if not ratio <= 10.0:
+        return f">1000{sep}%" if ratio > 10.0 else "-"
+    return f"{100 * ratio:.0f}{sep}%"
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One ranked controlled set.
@@ -115,7 +123,7 @@ class Advice(SavesFields):
         for i, c in enumerate(self.candidates[:top]):
             kind = c.zd.kind if c.zd is not None else "-"
             lines.append(f"{i + 1:>2} {c.tier:>4} {c.score:>7.2f} {c.min_measure:>8.3g} "
-                         f"{kind:>11} {c.growth_rate:>7.3g} {100 * c.torque_ratio:>6.0f}%  "
+                         f"{kind:>11} {c.growth_rate:>7.3g} {percent(c.torque_ratio):>7}  "
                          f"{', '.join(c.controlled)}")
         return "\n".join(lines)
 
@@ -356,7 +364,7 @@ def _reason(zd, mumin, ratio, ok, mu_min, swung) -> str:
     elif not ok:
         parts.append("the ideal closed loop left the workspace or met a singularity")
     elif ratio > 1.0:
-        parts.append(f"needs {100 * ratio:.0f} % of a motor's limit")
+        parts.append(f"needs {percent(ratio, ' ')} of a motor's limit")
     else:
         parts.append(f"needs {100 * ratio:.0f} % of the limit")
     parts.append(f"min |mu| {mumin:.3g}")
