@@ -126,3 +126,32 @@ def test_meta_nan_comes_back_a_float(tmp_path):
         v = back.meta["metrics"]["settling_time"]
         assert isinstance(v, float) and np.isnan(v)
         assert back.meta["metrics"]["peak_torque"] == res.meta["metrics"]["peak_torque"]
+
+
+def test_a_late_settle_is_achieved_from_when_it_is_in_the_band_and_not_called_lost():
+    """Judged with t_settle = 0.2 s, the strong motor's step is still outside its band at
+    0.2 s and inside it from some later time on: achieved, the message gives that time (not
+    0.2 s), and the event says 'settled late', not 'tracking lost'."""
+    arm, ctrl, q0 = step_y(40.0)
+    res = pa.simulate(arm, ctrl, q0=q0, duration=2.0)
+    st = assess(res, t_settle=0.2)
+    assert st.status == "achieved" and st.achieved
+    ev = next(e for e in st.events if e.kind == "tracking_lost")
+    back = ev.detail["back_in_band_at"]
+    assert ev.detail["recovered"] and 0.2 < back < 2.0
+    err = np.abs(res.coord("y") - 0.05)
+    assert np.all(err[res.t >= back - 1e-12] <= 1e-3) and err[res.t < back][-1] > 1e-3
+    assert f"from t = {back:.3g} s to 2 s" in st.message
+    assert str(ev).startswith("settled late: y outside its band") and "lost" not in str(ev)
+
+
+def test_a_stop_says_what_stopped_it():
+    arm = pa.paper_arm()
+    q0 = arm.inverse_kinematics(0.4, 0.0, branch=+1)
+    ctrl = pa.CouplingController(arm, ["x"], reference=pa.Step([0.1]))
+    with pytest.raises((pa.DynamicSingularityError, pa.NonFiniteError)) as e:
+        pa.simulate(arm, ctrl, q0=q0, duration=3.0)
+    st = e.value.result.status
+    said = {"singular": "the run stopped at a dynamic singularity at t = ",
+            "diverged": "the run diverged (a state or torque not finite) at t = "}
+    assert said[st.status] in st.message and "run singular" not in st.message

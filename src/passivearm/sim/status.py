@@ -77,12 +77,16 @@ class Event:
 
     def __str__(self) -> str:
         d = self.detail
+        if self.kind == "tracking_lost" and d.get("recovered"):
+            # not a loss: the coordinate was late into its band and stayed in it
+            return (f"settled late: {d['coordinate']} outside its band {d['band']:.3g} "
+                    f"{d['unit']} from t = {self.t:.3f} s (off by up to {d['max_error']:.3g} "
+                    f"{d['unit']}), in it from t = {d['back_in_band_at']:.3f} s on (final "
+                    f"error {d['final_error']:.3g} {d['unit']})")
         if self.kind == "tracking_lost":
-            back = (f"; back in band from t = {d['back_in_band_at']:.3f} s"
-                    if d.get("recovered") else "")
             return (f"tracking lost at t = {self.t:.3f} s: {d['coordinate']} off by "
                     f"{d['max_error']:.3g} {d['unit']} (band {d['band']:.3g} {d['unit']}, final "
-                    f"error {d['final_error']:.3g} {d['unit']}{back})")
+                    f"error {d['final_error']:.3g} {d['unit']})")
         if self.kind == "torque_saturated":
             return (f"torque saturated from t = {self.t:.3f} s: {d['joint']} at its limit "
                     f"{d['limit']:.4g} N m in {100 * d['fraction']:.1f} % of the samples")
@@ -288,15 +292,22 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
     events.sort(key=lambda e: (not np.isfinite(e.t), e.t))
     achieved = status in ("achieved", "ran")
     if status == "achieved":
+        # from when every controlled coordinate is in its band: t_settle, or later where a
+        # coordinate settled late (its tracking_lost event, recovered)
+        t_in = max([t_settle] + [e.detail["back_in_band_at"] for e in events
+                                 if e.kind == "tracking_lost" and e.detail.get("recovered")])
         message = (f"task achieved: {', '.join(ctrl)} within the band "
-                   f"{_fmt(bands)} from t = {t_settle:.3g} s to {t_end:.3g} s")
+                   f"{_fmt(bands)} from t = {t_in:.3g} s to {t_end:.3g} s")
     elif status == "ran":
         message = f"ran {t_end:.3g} s (no controlled coordinates to assess)"
     elif status == "tracking_lost":
         message = (f"task NOT achieved: tracking lost; final error {_fmt(final_error)} against "
                    f"the band {_fmt(bands)}")
     else:
-        message = f"task NOT achieved: the run {status.replace('_', ' ')} at t = {t_end:.3g} s"
+        how = {"singular": "stopped at a dynamic singularity",
+               "diverged": "diverged (a state or torque not finite)"}.get(
+                   status, status.replace("_", " "))
+        message = f"task NOT achieved: the run {how} at t = {t_end:.3g} s"
     if events and status != "achieved":
         message += f" ({len(events)} event(s))"
     elif events:
