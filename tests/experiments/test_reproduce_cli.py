@@ -224,3 +224,27 @@ def test_worker_processes_write_the_same_outputs_in_registry_order(tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(["reproduce", "--jobs", "zero", "--only", "fig4b"])
     assert exc.value.code == 2
+
+
+def test_every_metric_has_its_unit_and_the_report_says_what_it_shows(quick_run):
+    """Every metric of a fresh run has a unit in summary.json's units and a row label with
+    its displayed unit in the report (no metre value in a bare or mm-labelled cell); the
+    report has no note about viewers or animations left out, and no heading cut open."""
+    import re
+
+    from passivearm.report.html import DISPLAY
+
+    out, summary, _ = quick_run
+    units = summary["units"]
+    for name, e in summary["experiments"].items():
+        for run, metrics in e["metrics"].items():
+            for key in metrics:
+                assert key in units, f"{name} {run}: {key} has no unit in summary.json"
+                assert key in DISPLAY, f"{name} {run}: {key} has no report label"
+                label, unit, scale = DISPLAY[key]
+                if units[key] == "m":
+                    assert (unit, scale) in (("mm", 1e3), ("m", 1.0)), key
+    page = (out / "report.html").read_text()
+    assert "No viewer" not in page and "No animation" not in page
+    for head in re.findall(r"<h2[^>]*>(.*?)<small>", page):
+        assert head.count("(") == head.count(")"), head

@@ -33,6 +33,10 @@ METRIC_UNITS = {
     "zero_set_agreement": "1", "min_abs_measure": "1", "complementarity": "1",
     "closed_form_residual_on_zero_set": "1", "zero_points": "1", "measure_at_start": "1",
     "step_path_end_measure": "1",
+    # fig4_hardware, model_error, ptp_brake
+    "counts_psi": "1/rev", "coulomb_psi": "N m", "steady_state_error_y": "m",
+    "steady_state_error_x": "m", "worst_steady_state_error": "m", "stable_fraction": "1",
+    "time_to_goal": "s", "brake_cycles": "1", "phases": "",
 }
 
 

@@ -29,6 +29,7 @@ every run); a module may add its own with
 from __future__ import annotations
 
 import csv
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,6 +74,29 @@ class ExperimentResult:
     paper: dict[str, dict[str, Any]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     figures: dict[str, list[Path]] = field(default_factory=dict)
+
+    @property
+    def heading(self) -> str:
+        """The caption's head, the report's heading: the caption up to its first colon
+        outside parentheses, without a parenthesised remark that holds a colon of its own
+        (so the heading never cuts one open), if that is at most 80 characters; else
+        :attr:`name`."""
+        depth, kept, group = 0, [], []
+        for ch in self.caption:
+            if depth:
+                group.append(ch)
+                depth += (ch == "(") - (ch == ")")
+                if depth == 0 and ":" not in "".join(group):
+                    kept.extend(group)  # "(a)" stays, "(the model: ...)" goes
+                continue
+            if ch == "(":
+                depth, group = 1, [ch]
+            elif ch == ":":
+                head = re.sub(r"\s+([,.;])", r"\1", " ".join("".join(kept).split()))
+                return head if 0 < len(head) <= 80 else self.name
+            else:
+                kept.append(ch)
+        return self.name
 
     # -- the save vocabulary (docs/design.md, "Saving") -----------------------------------
     def to_npz(self, path) -> Path:

@@ -134,7 +134,7 @@ def plot_step(result) -> list[tuple[str, Figure]]:
         a_path.set(xlabel="tip x [m]", ylabel="tip y [m]", title="tip path (o = start)")
         a_path.set_aspect("equal", adjustable="datalim")
         a_y.legend(loc="best")
-        head = result.caption.split(":", 1)[0] if ":" in result.caption else result.name
+        head = result.heading
         fig.suptitle(result.caption if len(groups) == 1 else
                      f"{head}: {controlled} controlled, {comp} compensating", fontsize=8,
                      wrap=True)

@@ -57,6 +57,15 @@ DISPLAY = {
     "min_abs_measure": ("min |singularity measure| along the run", "1", 1.0),
     "step_path_end_measure": ("measure at the end of the drawn Fig. 4 step path", "1", 1.0),
     "complementarity": ("min over |p| > 5 cm of max(|mu_y|, |mu_x|)", "1", 1.0),
+    "counts_psi": ("encoder resolution of psi", "counts/rev", 1.0),
+    "coulomb_psi": ("Coulomb friction on psi", "N m", 1.0),
+    "steady_state_error_y": ("steady-state error of the y step", "mm", 1e3),
+    "steady_state_error_x": ("steady-state error of the x step", "mm", 1e3),
+    "worst_steady_state_error": ("worst steady-state error", "mm", 1e3),
+    "stable_fraction": ("runs that settled", "%", 100.0),
+    "time_to_goal": ("time to goal", "s", 1.0),
+    "brake_cycles": ("brake releases", "", 1.0),
+    "phases": ("executed phases", "", 1.0),
 }
 
 DEFINITIONS = [
@@ -305,7 +314,7 @@ def render_report(results, *, meta: dict) -> str:
         "</dl>",
     ]
     for r in results:
-        title = r.caption.split(":", 1)[0] if ":" in r.caption[:80] else r.name
+        title = r.heading
         parts.append(f"<h2 id='{html.escape(r.name)}'>{html.escape(title)} "
                      f"<small>({html.escape(r.name)})</small></h2>")
         for fig_name, paths in r.figures.items():
