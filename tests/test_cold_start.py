@@ -11,6 +11,7 @@ cold run to seconds.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +26,11 @@ pytest.importorskip("casadi")
 
 EXPORT = ["-m", "passivearm", "export-c", "--arm", "paper", "--passive", "psi",
           "--controlled", "y", "--target", "0.05"]
+
+
+#: the late notice of one kernel (kernels/cache.py ``_CompileNotice._late``), any module
+LATE = re.compile(r"^passivearm: compiling [A-Za-z_]\w*\.[\w.<>]+ \(first use, once per "
+                  r"machine\)$")
 
 
 def _env(tmp_path, *, cold=True, **extra):
@@ -47,6 +53,16 @@ def _run(args, env, cwd):
                           text=True, timeout=900)
 
 
+def test_a_late_notice_matches_the_form_the_cold_test_accepts(monkeypatch, capsys):
+    """The form checked above is the listener's own: a kernel of any module named late."""
+    monkeypatch.setattr(cache, "NOTICE_GAP", -1.0)
+    listener = cache._CompileNotice()
+    listener.first = False
+    listener._late("law.some_kernel")
+    line = capsys.readouterr().err.strip()
+    assert LATE.match(line), line
+
+
 def _compile_lines(stderr: str) -> list[str]:
     return [ln for ln in stderr.splitlines() if ln.startswith("passivearm: compiling")]
 
@@ -62,7 +78,9 @@ def test_cold_cli_prints_one_notice_and_warm_cli_none(tmp_path):
     assert "once per machine" in lines[0] and "planar." in lines[0]
     hashed = tmp_path / "numba" / cache.kernel_hash()
     assert str(hashed) in lines[0]
-    assert all("once per machine" in ln and "planar." in ln for ln in lines[1:]), lines
+    # any later line is the late notice of a kernel that ran past NOTICE_GAP: which ones do
+    # depends on the machine's load, so any compiled kernel may be named, in that one form
+    assert all(LATE.match(ln) for ln in lines[1:]), lines
     assert any(hashed.rglob("*.nbi")), "the compiled kernel was not cached where the notice says"
 
     warm = _run([*EXPORT, "--out", str(tmp_path / "b")], env, tmp_path)

@@ -10,7 +10,7 @@ import pytest
 # or an ImportError inside passivearm, fails this file instead of skipping it
 if importlib.util.find_spec("mujoco") is None:
     pytest.skip("MuJoCo is not installed (the 'models' extra)", allow_module_level=True)
-import mujoco  # noqa: E402
+import mujoco  # noqa: E402, F401  (fails here if MuJoCo is installed but broken)
 
 from passivearm.control import CouplingController, PIDGains, Step  # noqa: E402
 from passivearm.data.models import path  # noqa: E402
