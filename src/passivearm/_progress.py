@@ -13,7 +13,9 @@ One convention for every command (``passivearm excite``, ``animate``, ``crossche
 ``Progress(what, total, unit)``: ``step(k=1, note="")`` after each unit of work (or
 ``update(done)``: simulated seconds, say), ``close()`` (or a ``with`` block) at the end.
 ``total=None`` for work of unknown size: the line then counts units and seconds.
-``heartbeat=True`` rewrites the line (off a terminal: writes it again) whenever :data:`GAP`
+``defer=True`` writes the first line at the first step, not at once (so work that fails
+before it starts, on bad input, leaves only its one error line). ``heartbeat=True`` rewrites
+the line (off a terminal: writes it again) whenever :data:`GAP`
 s pass without one, for steps that run long. Outside the layers (standard library only),
 like ``_optional``.
 """
@@ -34,7 +36,8 @@ class Progress:
     """A progress line over ``total`` units of ``unit`` (module doc)."""
 
     def __init__(self, what: str, total: int | None, unit: str, *, enabled: bool = True,
-                 stream=None, tty: bool | None = None, heartbeat: bool = False):
+                 stream=None, tty: bool | None = None, heartbeat: bool = False,
+                 defer: bool = False):
         self.what, self.total, self.unit = what, total, unit
         self.enabled = bool(enabled)
         self.stream = stream if stream is not None else sys.stderr
@@ -53,7 +56,9 @@ class Progress:
         self._written = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._write(force=True)
+        self._started = False
+        if not defer:
+            self._write(force=True)
         self._beat = None
         if heartbeat and self.enabled:  # a line (or a redraw) after GAP s without one
             self._beat = threading.Thread(target=self._heartbeat, daemon=True)
@@ -89,8 +94,8 @@ class Progress:
         if not self.enabled or self._closed:
             return
         self._closed = True
-        if not self.tty and self._written == (self.done, self.note):
-            return
+        if not self._started or (not self.tty and self._written == (self.done, self.note)):
+            return  # nothing shown (a deferred line whose work failed first), or all said
         self._write(force=True, last=True)
 
     def line(self) -> str:
@@ -111,6 +116,8 @@ class Progress:
             self._write_locked(force, last)
 
     def _write_locked(self, force: bool, last: bool) -> None:
+        if not self._started:  # the first line (at once, or at the first step if deferred)
+            self._started = force = True
         now = time.perf_counter()
         if self.tty:
             if not (force or now - self._drawn >= REDRAW):

@@ -79,7 +79,8 @@ def run(args) -> int:
     from passivearm._progress import Progress
 
     with OutputSet(args.out, previous=_previous_files) as outs:
-        with Progress("goto: simulated", None, "s", enabled=not args.quiet) as bar:
+        with Progress("goto: simulated", None, "s", enabled=not args.quiet,
+                      defer=True) as bar:
             result = goto(arm, (args.x, args.y), q0=q0, options=opt,
                           time_limit=args.time_limit, dt_control=args.dt,
                           progress=bar.update)

@@ -86,7 +86,8 @@ def _excite(args) -> int:
                                         noise=args.noise or 0.0))
         from passivearm._progress import Progress
 
-        with Progress("excite: simulating", exc.duration, "s", enabled=not args.quiet) as bar:
+        with Progress("excite: simulating", exc.duration, "s", enabled=not args.quiet,
+                      defer=True) as bar:
             res = run_excitation(plant, exc, effects=eff, rng=np.random.default_rng(args.seed),
                                  progress=bar.update)
         res.to_csv(args.out)

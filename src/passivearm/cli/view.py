@@ -31,16 +31,19 @@ def _animate(args) -> int:
     out = Path(args.out) if args.out else Path(args.run).with_suffix(".gif")
     bar = None
 
-    def progress(done, total):
+    def progress(done, total):  # the line starts with the first frame (after the checks)
         nonlocal bar
         if bar is None:
-            bar = Progress(f"animate {out.name}", total, "frames", enabled=not args.quiet)
+            bar = Progress(f"animate {out.name}", total, "frames", enabled=not args.quiet,
+                           heartbeat=True)
         bar.update(done)
 
-    animate(res, out, arm=args.arm, fps=args.fps, speed=args.speed,
-            size=(args.width, args.height), progress=progress)
-    if bar is not None:
-        bar.close()
+    try:
+        animate(res, out, arm=args.arm, fps=args.fps, speed=args.speed,
+                size=(args.width, args.height), progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
     print(f"wrote {out}")
     return 0
 

@@ -453,7 +453,7 @@ def _run(args) -> int:
     else:
         from passivearm._progress import Progress
 
-        with Progress("crosscheck", CHECKS, "checks", heartbeat=True,
+        with Progress("crosscheck", CHECKS, "checks", heartbeat=True, defer=True,
                       enabled=not getattr(args, "quiet", False)) as bar:
             report = run_crosscheck(args.out, states=args.states, seed=args.seed,
                                     progress=lambda note: bar.step(note=note))
