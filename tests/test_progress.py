@@ -7,8 +7,7 @@ import re
 
 import pytest
 
-from passivearm import CouplingController, Step, paper_arm, simulate
-from passivearm import _progress
+from passivearm import CouplingController, Step, _progress, paper_arm, simulate
 from passivearm._progress import Progress
 from passivearm.cli import main
 
