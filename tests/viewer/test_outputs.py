@@ -11,7 +11,7 @@ import pytest
 
 from passivearm.cli import main
 
-pytest.importorskip("imageio")
+# no importorskip("imageio"): the report's GIF needs Pillow only (the base install)
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
