@@ -12,8 +12,10 @@ def _handler(args) -> int:
     r = run_scenario(args.scenario, args.out)
     m = r["metrics"]
     ctrl = r["result"].controlled
-    errs = ", ".join(f"{c}: final error {m[f'{c}.final_error']:.3g}" for c in ctrl
-                     if m.get(f"{c}.final_error") is not None)
+    from passivearm.sim.result import coordinate_unit
+
+    errs = ", ".join(f"{c}: final error {m[f'{c}.final_error']:.3g} {coordinate_unit(c)}"
+                     for c in ctrl if m.get(f"{c}.final_error") is not None)
     t_end = float(r["result"].t[-1]) if r["result"].t.size else 0.0
     print(f"{r['scenario'].name}: simulated {t_end:.3f} s; {errs}; peak torque "
           f"{m['peak_torque'] or 0.0:.3g} N m; wrote {len(r['files'])} files to {r['out_dir']}/")

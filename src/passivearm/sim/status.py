@@ -297,12 +297,12 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
         t_in = max([t_settle] + [e.detail["back_in_band_at"] for e in events
                                  if e.kind == "tracking_lost" and e.detail.get("recovered")])
         message = (f"task achieved: {', '.join(ctrl)} within the band "
-                   f"{_fmt(bands)} from t = {t_in:.3g} s to {t_end:.3g} s")
+                   f"{_fmt(bands, ctrl)} from t = {t_in:.3g} s to {t_end:.3g} s")
     elif status == "ran":
         message = f"ran {t_end:.3g} s (no controlled coordinates to assess)"
     elif status == "tracking_lost":
-        message = (f"task NOT achieved: tracking lost; final error {_fmt(final_error)} against "
-                   f"the band {_fmt(bands)}")
+        message = (f"task NOT achieved: tracking lost; final error {_fmt(final_error, ctrl)} "
+                   f"against the band {_fmt(bands, ctrl)}")
     else:
         how = {"singular": "stopped at a dynamic singularity",
                "diverged": "diverged (a state or torque not finite)"}.get(
@@ -316,8 +316,10 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
                      message)
 
 
-def _fmt(v) -> str:
-    return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+def _fmt(v, names=None) -> str:
+    """``[0.108 m, 0.01 rad]``: values with the units of the coordinates ``names``."""
+    units = [f" {_unit(c)}" for c in names] if names is not None else [""] * len(v)
+    return "[" + ", ".join(f"{x:.3g}{u}" for x, u in zip(v, units, strict=True)) + "]"
 
 
 __all__ = ["BAND_FRACTION", "BAND_M", "BAND_RAD", "MEASURE_WARN", "STATUSES", "Event",
