@@ -20,6 +20,8 @@ The rules (docs/design.md, "Code blocks in the docs"):
 - ``<!-- doctest: quick: <code> -->`` on the line before a block runs ``<code>`` (in the
   block's language) instead: for a block that runs for minutes as written (a full
   benchmark, the whole paper). Keep the quick code the same command with smaller sizes.
+- A document fails when a block exits non-zero or prints a traceback (a worker process that
+  re-ran an unguarded block prints one and may still let the script exit 0).
 - A block that stops on a missing optional extra (the one-line "needs the 'X' extra"
   message) is skipped with that line, on a machine without the extra.
 """
@@ -45,6 +47,7 @@ QUICK = re.compile(r"^quick:\s*(.+)$")
 PIP = re.compile(r"^\s*(?:python3? -m )?pip install\b[^&;]*(?:&&\s*|$)")
 NEEDS_EXTRA = re.compile(r"needs the '[\w,-]+' extra")
 TIMEOUT = 600.0
+TRACEBACK = "Traceback (most recent call last)"
 
 
 @dataclass(frozen=True)
@@ -153,7 +156,8 @@ def script(doc: Path, blocks: list[Block]) -> str:
         code = b.quick if b.quick is not None else b.code
         if b.lang == "bash":
             code = drop_pip(code)
-            out[b.line - 1] = f"__bash({b.where!r}, {code!r})"
+            # guarded: worker processes that re-import the script (spawn) must not re-run it
+            out[b.line - 1] = f"if __name__ == '__main__': __bash({b.where!r}, {code!r})"
         else:
             for k, text in enumerate(code.splitlines()):
                 out[b.line - 1 + k] = text
@@ -223,10 +227,12 @@ def test_doc_blocks_run(doc, tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), MPLBACKEND="Agg")
     proc = subprocess.run([sys.executable, path.name], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=TIMEOUT)
-    if proc.returncode:
+    # a traceback fails the document even when the script exits 0 (a worker process that
+    # re-ran an unguarded block, an exception a library caught and printed)
+    if proc.returncode or TRACEBACK in proc.stderr:
         out = (proc.stdout[-3000:] + "\n" + proc.stderr[-6000:]).strip()
         extra = NEEDS_EXTRA.search(proc.stderr)
-        if extra:
+        if extra and proc.returncode:
             pytest.skip(f"{doc.name}: {extra.group(0)}, not installed here")
         pytest.fail(f"{doc.relative_to(ROOT)}: a block failed as written "
                     f"(exit {proc.returncode}):\n{out}", pytrace=False)
