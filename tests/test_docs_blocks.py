@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -46,7 +47,7 @@ SKIP = re.compile(r"^skip \((.+)\)$")
 QUICK = re.compile(r"^quick:\s*(.+)$")
 PIP = re.compile(r"^\s*(?:python3? -m )?pip install\b[^&;]*(?:&&\s*|$)")
 NEEDS_EXTRA = re.compile(r"needs the '[\w,-]+' extra")
-TIMEOUT = 600.0
+TIMEOUT = 600.0  # s, per document
 TRACEBACK = "Traceback (most recent call last)"
 
 
@@ -225,8 +226,19 @@ def test_doc_blocks_run(doc, tmp_path):
     path = tmp_path / f"{doc.stem}_md.py"
     path.write_text(script(doc, blocks))
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, path.name], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=TIMEOUT)
+    # its own session: on a timeout the whole tree (worker processes too) is stopped
+    proc = subprocess.Popen([sys.executable, path.name], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=TIMEOUT)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate()
+        pytest.fail(f"{doc.relative_to(ROOT)}: the blocks did not finish within {TIMEOUT:g} s "
+                    "(a block that starts worker processes without its __main__ guard hangs "
+                    f"so):\n{stderr[-3000:]}", pytrace=False)
+    proc = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
     # a traceback fails the document even when the script exits 0 (a worker process that
     # re-ran an unguarded block, an exception a library caught and printed)
     if proc.returncode or TRACEBACK in proc.stderr:
