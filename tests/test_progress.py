@@ -100,3 +100,26 @@ def test_goto_progress_and_a_bad_goal_prints_only_its_error(tmp_path, capsys):
     assert main(["goto", "0.35", "0.05", "--no-plot", "--quiet", "--out",
                  str(tmp_path / "q")]) in (0, 1)
     assert _progress_lines(capsys.readouterr().err, "goto") == []
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_crosscheck_counts_its_checks_unless_quiet(monkeypatch, capsys, quiet):
+    """crosscheck's line counts the CHECKS checks run_crosscheck reports (the checks
+    themselves are tests/model/test_crosscheck.py's; here a stand-in reports them)."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("pinocchio")
+    from passivearm.validation import crosscheck
+
+    def fake(out=None, *, states, seed, progress=None):
+        for k in range(crosscheck.CHECKS):
+            progress(f"check {k}")
+        return {"models": {}, "finite_differences": {}, "step_responses": {}, "passed": True}
+
+    monkeypatch.setattr(crosscheck, "run_crosscheck", fake)
+    assert main(["crosscheck", *(["--quiet"] if quiet else [])]) == 0
+    lines = _progress_lines(capsys.readouterr().err, "crosscheck")
+    if quiet:
+        assert lines == []
+    else:
+        assert f"{crosscheck.CHECKS}/{crosscheck.CHECKS} checks" in lines[-1]
+        assert lines[-1].endswith(f"check {crosscheck.CHECKS - 1}")
