@@ -26,6 +26,8 @@ from passivearm.sim.result import _jsonable, atomic_write
 
 
 def register(subparsers) -> None:
+    from passivearm.cli._args import add_list
+
     p = subparsers.add_parser(
         "goto", help="move the tip to (X, Y) with brake point-to-point control",
         description="Move the paper's arm's tip from rest to (X, Y) m and stop there, "
@@ -36,8 +38,8 @@ def register(subparsers) -> None:
     p.add_argument("--start-y", type=float, default=0.0, help="start tip y, m")
     p.add_argument("--branch", type=int, choices=(-1, 1), default=1,
                    help="inverse-kinematics branch of the start (sign of psi)")
-    p.add_argument("--q0", type=float, nargs=2, metavar=("PHI", "PSI"),
-                   help="start joint angles in rad (instead of --start-x/-y/--branch)")
+    add_list(p, "--q0", convert=float, metavar="Q",
+             help="start joint angles phi psi, rad (instead of --start-x/-y/--branch)")
     p.add_argument("--torque-limit", type=float, default=30.0, help="motor limit, N m")
     p.add_argument("--omega", type=float, default=10.0,
                    help="PID natural frequency, rad/s (triple pole)")
@@ -48,6 +50,7 @@ def register(subparsers) -> None:
     p.add_argument("--dt", type=float, default=1e-3, help="control period, s")
     p.add_argument("--out", default="goto-out", help="output directory")
     p.add_argument("--no-plot", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=run)
 
 
@@ -57,15 +60,23 @@ def run(args) -> int:
         raise ConfigError(f"--torque-limit must be positive, got {args.torque_limit}")
     if not (args.time_limit > 0 and args.dt > 0):
         raise ConfigError("--time-limit and --dt must be positive")
+    if args.q0 is not None and len(args.q0) != 2:
+        raise ConfigError(f"--q0 takes the 2 start angles phi psi in rad, got {len(args.q0)} "
+                          "values")
     arm = paper_arm(torque_limit=args.torque_limit)
     q0 = (np.array(args.q0, float) if args.q0 is not None else
           arm.inverse_kinematics(args.start_x, args.start_y, branch=args.branch))
     opt = PTPOptions(released=args.released, dt=args.dt,
                      gains=PIDGains.critically_damped(args.omega, 1))
+    from passivearm._progress import Progress
+
     with OutputSet(args.out, expect=["goto.csv", "goto.npz", "summary.json",
                                      "goto_viewer.html"]) as outs:
-        result = goto(arm, (args.x, args.y), q0=q0, options=opt, time_limit=args.time_limit,
-                      dt_control=args.dt)
+        with Progress("goto: simulated", None, "s", enabled=not args.quiet,
+                      defer=True) as bar:
+            result = goto(arm, (args.x, args.y), q0=q0, options=opt,
+                          time_limit=args.time_limit, dt_control=args.dt,
+                          progress=bar.update)
         stage = outs.stage
         result.result.to_csv(stage / "goto.csv")
         result.result.to_npz(stage / "goto.npz")

@@ -90,7 +90,12 @@ def _excite(args) -> int:
         if args.counts or args.noise:
             eff = Effects(sensor=Sensor(counts_per_rev=args.counts or None,
                                         noise=args.noise or 0.0))
-        res = run_excitation(plant, exc, effects=eff, rng=np.random.default_rng(args.seed))
+        from passivearm._progress import Progress
+
+        with Progress("excite: simulating", exc.duration, "s", enabled=not args.quiet,
+                      defer=True) as bar:
+            res = run_excitation(plant, exc, effects=eff, rng=np.random.default_rng(args.seed),
+                                 progress=bar.update)
         res.to_csv(args.out)
         print(f"simulated the excitation on {getattr(plant, 'name', 'the arm')} and wrote "
               f"{args.out}")
@@ -99,6 +104,8 @@ def _excite(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``identify`` and ``excite`` subcommands."""
+    from passivearm.cli._args import add_list
+
     p = subparsers.add_parser(
         "identify", help="identify an arm's dynamic parameters from recorded data",
         description="Least-squares identification of the base parameters (docs/method.md "
@@ -108,7 +115,7 @@ def register(subparsers) -> None:
     p.add_argument("--arm", required=True,
                    help="'paper', or an arm file (.toml planar arm, .urdf, .xml MJCF) giving "
                         "the kinematics and the prior")
-    p.add_argument("--passive", nargs="+", default=None, help="passive joints (URDF/MJCF)")
+    add_list(p, "--passive", default=None, metavar="JOINT", help="passive joints (URDF/MJCF)")
     p.add_argument("--out", default="identified", metavar="DIR",
                    help="output directory (default ./identified)")
     p.add_argument("--cutoff", type=float, default=None,
@@ -122,7 +129,7 @@ def register(subparsers) -> None:
         description="Fourier-series references for the active joints with brake released "
                     "and locked phases (docs/method.md section 13).")
     e.add_argument("--arm", required=True, help="'paper' or an arm file")
-    e.add_argument("--passive", nargs="+", default=None, help="passive joints (URDF/MJCF)")
+    add_list(e, "--passive", default=None, metavar="JOINT", help="passive joints (URDF/MJCF)")
     e.add_argument("--plant", default=None, help="simulate on this arm instead (model error)")
     e.add_argument("--reference", default=None, metavar="FILE",
                    help="write the reference table for the hardware (CSV)")
@@ -137,4 +144,5 @@ def register(subparsers) -> None:
     e.add_argument("--counts", type=float, default=0.0,
                    help="simulated encoder counts per revolution (0: exact)")
     e.add_argument("--noise", type=float, default=0.0, help="position noise std, rad")
+    e.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     e.set_defaults(func=_excite)

@@ -24,12 +24,26 @@ def _load(path):
 
 
 def _animate(args) -> int:
+    from passivearm._progress import Progress
     from passivearm.viewer.animate import animate
 
     res = _load(args.run)
     out = Path(args.out) if args.out else Path(args.run).with_suffix(".gif")
-    animate(res, out, arm=args.arm, fps=args.fps, speed=args.speed,
-            size=(args.width, args.height))
+    bar = None
+
+    def progress(done, total):  # the line starts with the first frame (after the checks)
+        nonlocal bar
+        if bar is None:
+            bar = Progress(f"animate {out.name}", total, "frames", enabled=not args.quiet,
+                           heartbeat=True)
+        bar.update(done)
+
+    try:
+        animate(res, out, arm=args.arm, fps=args.fps, speed=args.speed,
+                size=(args.width, args.height), progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
     print(f"wrote {out}")
     return 0
 
@@ -56,12 +70,13 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="FILE", help="arm.gif or arm.mp4 (default RUN.gif)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="run seconds per video second: 1 real time (default), 0.25 slower")
-    p.add_argument("--fps", type=float, default=25.0, help="video frames per second (25)")
-    p.add_argument("--width", type=int, default=768, help="pixels (768)")
-    p.add_argument("--height", type=int, default=576, help="pixels (576)")
+    p.add_argument("--fps", type=float, default=25.0, help="video frames per second")
+    p.add_argument("--width", type=int, default=768, help="pixels")
+    p.add_argument("--height", type=int, default=576, help="pixels")
     p.add_argument("--arm", metavar="MODEL", default=None,
                    help="the arm that made the run, if the file does not record it: "
                         "'paper', a shipped model (spatial6_failed.xml) or a file")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=_animate)
     v = subparsers.add_parser(
         "view", help="write an interactive HTML viewer of a saved run",

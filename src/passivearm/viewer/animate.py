@@ -48,8 +48,8 @@ STYLE = {"font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labe
 
 def require_imageio():
     """imageio (v2 API), or :class:`~passivearm.errors.MissingDependencyError` naming the
-    ``viz`` extra (one line; the CLI exits 2)."""
-    return require("imageio.v2", "viz", "an animation")
+    ``viz`` extra (one line; the CLI exits 2). Only MP4 needs it."""
+    return require("imageio.v2", "viz", "an MP4 animation (a .gif does not)")
 
 
 def frame_times(t0: float, t_end: float, fps: float, speed: float) -> np.ndarray:
@@ -313,7 +313,7 @@ class _Figure:
         self.fig.clear()
 
 
-def _write_gif(path, fig, count: int, rate: float) -> None:
+def _write_gif(path, fig, count: int, rate: float, progress=None) -> None:
     """Frames 0..count-1 of ``fig`` as a looping GIF, each shown 1/rate s (Pillow, streamed:
     the frames are drawn as Pillow asks for them). Each frame gets its own 256-colour
     palette by fast octree quantization, undithered (the drawings are flat colours and
@@ -326,7 +326,10 @@ def _write_gif(path, fig, count: int, rate: float) -> None:
 
     def frame(k):
         fig.update(k, k / rate)
-        return Image.fromarray(fig.rgb()).quantize(256, method=method, dither=dither)
+        img = Image.fromarray(fig.rgb()).quantize(256, method=method, dither=dither)
+        if progress is not None:
+            progress(k + 1, count)
+        return img
 
     first = frame(0)
     rest = (frame(k) for k in range(1, count))
@@ -336,7 +339,7 @@ def _write_gif(path, fig, count: int, rate: float) -> None:
 
 def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
             size=(768, 576), dpi: int = 96, max_frames: int | None = None,
-            title: str | None = None) -> Path:
+            title: str | None = None, progress=None) -> Path:
     """Write the animation of ``result`` to ``path`` (module doc); returns the path.
 
     Parameters
@@ -348,17 +351,19 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
     size : (width, height) in pixels (MP4: multiples of 16).  dpi : drawing resolution.
     max_frames : if the video would have more frames, ``speed`` is raised to fit (and the
         time stamp says so).  title : the line above the figure (default: arm and run).
+    progress : ``progress(done, total)`` after each frame drawn (frames), e.g. a progress
+        line (:class:`passivearm._progress.Progress`).
 
     Raises :class:`~passivearm.errors.ConfigError` for another extension or bad numbers,
-    :class:`~passivearm.errors.MissingDependencyError` without imageio (``.mp4`` also needs
-    imageio-ffmpeg).
+    :class:`~passivearm.errors.MissingDependencyError` for an ``.mp4`` without imageio and
+    imageio-ffmpeg (the ``viz`` extra; a ``.gif`` needs Pillow only, as matplotlib does).
     """
     path = Path(path)
     fmt = path.suffix.lower()
     if fmt not in (".gif", ".mp4"):
         raise ConfigError(f"--out {path}: the animation must be a .gif or an .mp4 file")
-    iio = require_imageio()
-    if fmt == ".mp4":
+    if fmt == ".mp4":  # a GIF needs Pillow only (with matplotlib, in the base install)
+        iio = require_imageio()
         require("imageio_ffmpeg", "viz", "an MP4 animation (a .gif does not)")
     rate = gif_fps(fps) if fmt == ".gif" else float(fps)
     t = np.asarray(result.t)
@@ -370,15 +375,16 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
         times = frame_times(float(t[0]), float(t[-1]), rate, speed)
     drawing = RunDrawing.from_result(result, arm, times=times)
     if title is None:
-        ctrl = ", ".join(result.controlled) or "none"
-        title = f"{drawing.arm_name or 'arm'}: controlled {ctrl}"
+        ctrl = ", ".join(result.controlled)
+        title = (f"{drawing.arm_name or 'arm'}: controlled {ctrl}" if ctrl else
+                 f"{drawing.arm_name or 'arm'}")
     fig = _Figure(result, drawing, size=size, dpi=dpi, speed=speed, title=title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{fmt}")
     os.close(fd)
     try:
         if fmt == ".gif":
-            _write_gif(tmp, fig, times.size, rate)
+            _write_gif(tmp, fig, times.size, rate, progress)
         else:
             writer = iio.get_writer(tmp, format="FFMPEG", mode="I", fps=rate,
                                     codec="libx264", pixelformat="yuv420p", quality=7,
@@ -387,6 +393,8 @@ def animate(result, path, *, arm=None, fps: float = 30.0, speed: float = 1.0,
                 for k in range(times.size):
                     fig.update(k, k / rate)
                     writer.append_data(fig.rgb())
+                    if progress is not None:
+                        progress(k + 1, times.size)
             finally:
                 writer.close()
         umask = os.umask(0)
