@@ -50,8 +50,11 @@ class Engine(Protocol):
         """tau clipped to the motors' limits, and whether it was."""
         ...
 
-    def step(self, tau) -> tuple[np.ndarray, np.ndarray]:
-        """Hold tau (r,) for one control period; (q, qd) after."""
+    def step(self, tau, *, hold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Hold tau (r,) for one control period (``hold`` s instead, 0 < hold <= dt_control:
+        the shortened last period of a run whose duration is not a whole number of
+        periods); (q, qd) after. An engine whose step has no ``hold`` runs whole periods
+        only (``run_loop`` then refuses such a duration)."""
         ...
 
 
@@ -62,6 +65,14 @@ class EngineBase:
     arm: Any
     _tmax: np.ndarray
     t: float
+    locked: np.ndarray
+
+    @property
+    def commanded(self) -> np.ndarray:
+        """The brake states last commanded (n,) bool: the engaged ones (``locked``) on an
+        engine without brake delays. The loop gives them to the controller and to a velocity
+        estimator (which must know which joints are held)."""
+        return self.locked.copy()
 
     def _lock_mask(self, locked) -> np.ndarray:
         n = self.arm.n

@@ -46,6 +46,7 @@ Results are a :class:`~passivearm.sim.result.SimResult` sampled at the control i
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -55,7 +56,7 @@ from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
 from passivearm.sim.engine import EngineBase
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, Sensor, control_timing, run_loop
+from passivearm.sim.simulate import BrakeEvent, Sensor, checked_hold, control_timing, run_loop
 
 mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 
@@ -269,11 +270,26 @@ class MujocoSimulator(EngineBase):
                     # one-joint equality: q_i = polycoef[0]; lock where the joint is
                     m.eq_data[e, :5] = (d.qpos[i], 0.0, 0.0, 0.0, 0.0)
 
-    def step(self, tau):
+    def step(self, tau, *, hold: float | None = None):
         """Hold motor torques tau (r,) N m (clipped) for one control period on MuJoCo;
-        (q, qd) after."""
+        (q, qd) after. ``hold`` (s, 0 < hold <= dt_control; default dt_control): a shorter
+        period (a run's last, :func:`~passivearm.sim.simulate.control_plan`), taken in
+        k = ceil(hold / h) MuJoCo steps of hold / k (h = dt_control / substeps)."""
         tau = np.asarray(tau, dtype=float)
         tau = self.checked_torque(tau)
+        if hold is None or hold == self.dt_control:
+            return self._held(tau, self.substeps)
+        hold = checked_hold(hold, self.dt_control)
+        h = self.model.opt.timestep
+        k = max(1, math.ceil(hold / h - 1e-9))
+        try:
+            self.model.opt.timestep = hold / k
+            return self._held(tau, k)
+        finally:
+            self.model.opt.timestep = h
+
+    def _held(self, tau, steps: int):
+        """tau (r,) N m, checked and clipped, held over ``steps`` MuJoCo steps."""
         d = self.data
         d.qfrc_applied[:] = 0.0
         if self.drive == "applied":
@@ -283,7 +299,7 @@ class MujocoSimulator(EngineBase):
         t0 = self.t
         before = [d.warning[w].number for w in _BAD]
         p = self._passive
-        for _ in range(self.substeps):
+        for _ in range(steps):
             mujoco.mj_step(self.model, d)
             if p.size:
                 f = float(np.abs(d.qfrc_applied[p] + d.qfrc_actuator[p]).max())
@@ -338,7 +354,9 @@ def simulate_mujoco(arm, controller, *, q0, qd0=None, duration: float,
         joint order and active joints.
     controller : ``reset()`` and ``compute(t, q, qd, memory, locked, saturated) -> (tau,
         memory, measure)``, or a function ``f(t, q, qd) -> tau``.
-    q0, qd0 : (n,) initial state, rad, rad/s.  duration : s.  dt_control : s.
+    q0, qd0 : (n,) initial state, rad, rad/s.  duration : s, any positive finite time (the
+        last period is shortened to end at it, as in :func:`~passivearm.sim.simulate`).
+    dt_control : s.
     substeps : MuJoCo steps per control period (or ``dt``, MuJoCo's timestep in s, which
         must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`~passivearm.sim.BrakeEvent`.

@@ -17,7 +17,12 @@ or :class:`~passivearm.errors.ConfigError`, one line each):
 * the control period is at least :data:`MIN_DT` (1e-7 s) and the integrator step at least
   :data:`MIN_STEP` (1e-9 s), with at most :data:`MAX_SUBSTEPS` (1e5) steps per period, so one
   held period never runs long enough to delay Ctrl-C;
-* the duration is a whole number of control periods (to 1e-9 relative), at least one;
+* the duration is any positive finite time: a run of T s is ``ceil(T / dt_control)`` control
+  periods (:func:`control_plan`), the controller called at t_k = k dt_control and at t = T,
+  every torque held for dt_control except the last, held for what remains
+  (``T - (steps - 1) dt_control``, recorded as ``result.meta["last_period"]``), so
+  ``result.t[-1] == T``; a duration within 1e-9 (relative) of a whole number of periods is
+  that number of whole periods;
 * the recorded samples fit ``memory_budget`` bytes (default :data:`MEMORY_BUDGET`, 1 GiB);
   ``record_every=k`` keeps every k-th sample (and the last), for long runs; the run's
   statistics over every sample (peak torque, smallest |measure|, largest joint speed) are in
@@ -27,6 +32,7 @@ or :class:`~passivearm.errors.ConfigError`, one line each):
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -133,18 +139,52 @@ def control_timing(dt_control: float, substeps: int = 1, dt: float | None = None
     return float(dt_control), int(substeps)
 
 
-def control_steps(duration, dt_control: float, *, name: str = "duration") -> int:
-    """Number of control periods in ``duration`` (s): a whole number >= 1 (to 1e-9 relative),
-    else :class:`ConfigError` saying which durations would be exact."""
+def control_plan(duration, dt_control: float, *, name: str = "duration") -> tuple[int, float]:
+    """(steps, last) of a run of ``duration`` s (any positive finite time) at the control
+    period ``dt_control`` s (module doc):
+
+        steps = ceil(duration / dt_control),   last = duration - (steps - 1) dt_control,
+
+    0 < last <= dt_control s: the controller runs at t_k = k dt_control (k < steps) and at
+    t = duration; every hold lasts dt_control but the last, which lasts ``last``. A duration
+    within 1e-9 (relative) of a whole number of periods is that many whole periods (last =
+    dt_control). :class:`ConfigError` for a duration that is not a positive finite time."""
     duration = real_number(name, duration, positive=True)
     ratio = duration / dt_control
     steps = round(ratio)
-    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
-        lo = max(1, math.floor(ratio)) * dt_control
-        raise ConfigError(
-            f"{name} = {duration:g} s is not a whole number of control periods of "
-            f"{dt_control:g} s; choose {lo:.12g} s or {lo + dt_control:.12g} s")
-    return int(steps)
+    if steps >= 1 and abs(ratio - steps) <= 1e-9 * max(1.0, ratio):
+        return int(steps), float(dt_control)
+    steps = max(1, math.ceil(ratio))
+    return int(steps), float(duration - (steps - 1) * dt_control)
+
+
+def control_steps(duration, dt_control: float, *, name: str = "duration") -> int:
+    """Number of control periods of a run of ``duration`` s (any positive finite time; the
+    last may be shortened): ``control_plan(duration, dt_control)[0]``."""
+    return control_plan(duration, dt_control, name=name)[0]
+
+
+def whole_steps(duration, dt_control: float, *, name: str = "duration") -> int:
+    """Number of whole control periods in ``duration`` s, floor(duration / dt_control) (to
+    1e-9 relative), >= 0: the length of the compiled rollouts, which run whole periods
+    only and end at the last control instant at or before ``duration``
+    (:func:`whole_period_note`)."""
+    steps, last = control_plan(duration, dt_control, name=name)
+    return steps if last == dt_control else steps - 1
+
+
+def whole_period_note(duration: float, dt_control: float, steps: int) -> dict:
+    """What a compiled rollout of ``steps`` whole periods records in its meta when the
+    ``duration`` asked is not a whole number of periods (empty when it is): ``t_end``, the
+    time it ran to (s), and ``note``, one line saying so."""
+    t_end = steps * dt_control
+    if control_plan(duration, dt_control)[1] == dt_control:
+        return {}
+    return {"t_end": float(t_end),
+            "note": (f"ran to t = {t_end:.12g} s, the last whole control period of "
+                     f"{dt_control:g} s within duration = {float(duration):.12g} s (compiled "
+                     "rollouts run whole periods; passivearm.sim.simulate runs the last "
+                     "period shortened, to t = duration)")}
 
 
 def record_plan(steps: int, record_every: int, bytes_per_sample: int,
@@ -276,57 +316,71 @@ class Simulator(EngineBase):
             self.locked = self._plant.engaged.copy()
             self.qd = self._plant.qd
 
-    def step(self, tau, delay: float = 0.0):
+    def step(self, tau, delay: float = 0.0, *, hold: float | None = None):
         """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after.
 
-        With plant-side effects, tau is the actuator's input u; ``delay`` (s, < dt_control)
-        keeps the previous input for that long first (sampling jitter)."""
+        ``hold`` (s, 0 < hold <= dt_control; default dt_control): how long this period lasts,
+        for the shortened last period of a run (:func:`control_plan`); the ``substeps``
+        integrator steps are then hold / substeps long. With plant-side effects, tau is the
+        actuator's input u; ``delay`` (s, < dt_control) keeps the previous input for that
+        long first (sampling jitter; all of a shorter hold at most)."""
         tau = np.asarray(tau, dtype=float)
+        period = self.dt_control if hold is None else checked_hold(hold, self.dt_control)
         if self._plant is not None:
-            return self._step_effects(tau, float(delay))
+            return self._step_effects(tau, float(delay), period)
         if delay:
             raise ConfigError("sampling jitter needs the plant-side effects path; pass "
                               "effects=Effects(jitter=...) to the Simulator")
+        h = period / self.substeps
         if self._planar and tau.shape == self._rshape:
             # one compiled call: finite check, clip, RK4, divergence check (no allocation)
             st = planar_hold_step(self._P, self._g, self.q, self.qd, tau, self._active,
-                                  self._tmax, self._tau_full, self.locked, self._h,
+                                  self._tmax, self._tau_full, self.locked, h,
                                   self.substeps, self._ws)
             if st == 1:
                 raise NonFiniteError(f"torque is not finite at t={self.t:g} s: {tau.tolist()}")
-            self.t += self.dt_control
+            self.t += period
             if st == 2:
                 raise NonFiniteError(_diverged(self.t))
             return self.q, self.qd
         tau = self.checked_torque(tau)
         self._tau_full[:] = 0.0
         self._tau_full[self._active] = tau
-        h = self.dt_control / self.substeps
         if self._planar:
             planar_rk4_step(self.arm.params, self.arm.gravity, self.q, self.qd,
                             self._tau_full, self.locked, h, self.substeps, self._ws)
         else:
             self.q, self.qd = rk4_step(self.arm, self.q, self.qd, self._tau_full,
                                        self.locked, h, self.substeps)
-        self.t += self.dt_control
+        self.t += period
         if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
             raise NonFiniteError(_diverged(self.t))
         return self.q, self.qd
 
-
-    def _step_effects(self, tau, delay):
+    def _step_effects(self, tau, delay, period):
         tau = self.checked_torque(tau)
         p = self._plant
         if not (0.0 <= delay < self.dt_control):
             raise ConfigError(f"jitter delay {delay:g} s must lie in [0, dt_control)")
+        delay = min(delay, period)
         p.q, p.qd = self.q, self.qd
         if delay > 0.0:
             p.integrate(self._u_prev, delay, 1, self.t)
-        p.integrate(tau, (self.dt_control - delay) / self.substeps, self.substeps, self.t)
+        if period > delay:
+            p.integrate(tau, (period - delay) / self.substeps, self.substeps, self.t)
         self._u_prev = tau.copy()
         self.q, self.qd = p.q, p.qd
-        self.t += self.dt_control
+        self.t += period
         return self.q, self.qd
+
+
+def checked_hold(hold, dt_control: float) -> float:
+    """``hold`` (s) checked: 0 < hold <= dt_control (an engine's shortened period)."""
+    hold = real_number("hold", hold, positive=True)
+    if hold > dt_control * (1.0 + 1e-12):
+        raise ConfigError(f"hold = {hold:g} s is longer than the control period "
+                          f"{dt_control:g} s; a period is held at most dt_control")
+    return min(float(hold), float(dt_control))
 
 
 def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
@@ -342,8 +396,8 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     ----------
     arm : the plant.  controller : an object with ``reset()`` and ``compute(t, q, qd, memory,
         locked, saturated) -> (tau, memory, measure)``, or a function ``f(t, q, qd) -> tau``.
-    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s, a whole
-        number of control periods.
+    q0, qd0 : (n,) initial state (rad, rad/s; qd0 default zero).  duration : s, any
+        positive finite time (the last period is shortened to end at it: module doc).
     dt_control : control period, s.  substeps : RK4 steps per period (or ``dt``, the RK4
         step in s, which must divide dt_control).
     locked : joints locked at t = 0.  brake_schedule : :class:`BrakeEvent` list.
@@ -431,7 +485,9 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     control period (:func:`~passivearm.control.interface.control_period`: the controller's
     ``brake_command`` and ``compute`` on one sensed state, as on hardware a brake engaged now
     shows in the next sample, not in this torque; the clip); the torque is logged and held
-    for one period.
+    for one period. When ``duration`` is not a whole number of periods the last instant is
+    t = duration and the hold before it is shortened (:func:`control_plan`; the engine's
+    ``step(tau, hold=s)``).
 
     With ``effects`` (docs/method.md section 12): the controller sees the sensor's reading and
     the estimated velocity; its torque, clipped, goes through the computation delay, the
@@ -444,7 +500,14 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     """
     arm = sim.arm
     dt_control = sim.dt_control
-    steps = control_steps(duration, dt_control)
+    steps, last = control_plan(duration, dt_control)
+    if last != dt_control and not _holds_shorter(sim):
+        raise ConfigError(
+            f"duration = {float(duration):.12g} s is not a whole number of control periods of "
+            f"{dt_control:g} s and the engine {type(sim).__name__} cannot hold a shorter last "
+            "period (its step has no hold= argument); give "
+            f"{(steps - 1) * dt_control:.12g} s or {steps * dt_control:.12g} s")
+    t_last = float(duration) if last != dt_control else steps * dt_control
     if not hasattr(controller, "compute"):
         controller = FunctionController(controller, arm.actuation.r)
     events = list(brake_schedule)
@@ -539,6 +602,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                             "arm": getattr(arm, "name", type(arm).__name__),
                             "controller": repr(controller), "dt_control": dt_control,
                             "substeps": sim.substeps, "duration": duration,
+                            **({"last_period": last} if last != dt_control else {}),
                             "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
                             "torque_limit": sim._tmax.tolist(),
                             "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
@@ -550,7 +614,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
 
     try:
         for k in range(steps + 1):
-            t = k * dt_control
+            t = k * dt_control if k < steps else t_last
             sim.t = t
             if hasattr(sim, "advance_brakes"):
                 sim.advance_brakes(t)
@@ -624,14 +688,24 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             if stop:
                 return result(j)
             if k < steps:
+                hold = {} if k < steps - 1 or last == dt_control else {"hold": last}
                 if effects is not None and jitter > 0:
-                    sim.step(u, delay=jitter * draws.ujit[k])
+                    sim.step(u, delay=jitter * draws.ujit[k], **hold)
                 else:
-                    sim.step(u)
+                    sim.step(u, **hold)
     except PassiveArmError as e:
         e.result = result(j, e)
         raise
     return result(j)
+
+
+def _holds_shorter(sim) -> bool:
+    """Whether the engine ``sim``'s ``step`` takes ``hold=`` (a shortened period)."""
+    try:
+        params = inspect.signature(sim.step).parameters
+    except (TypeError, ValueError):
+        return False
+    return "hold" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
 def assess_run(res: SimResult, arm, controller, *, error=None, limits_engaged=None):
