@@ -15,6 +15,16 @@ a controller on a wrong model. ``spec`` maps parameter names to factors::
 Planar arms: :data:`PLANAR_PARAMETERS`. URDF arms: ``mass``, ``com`` (the centre-of-mass
 offset), ``inertia`` (the rotational inertia about the centre of mass) of each joint's child
 link, and ``armature``, ``damping``, ``friction`` per joint (:data:`URDF_PARAMETERS`).
+
+A perturbed URDF arm carries its error into its MuJoCo plant (``to_mujoco()``, hence
+``simulate_mujoco``): armature, damping and friction through the arm's arrays, and the
+links' mass, centre and inertia by :class:`MujocoModelError`, which writes into the imported
+MjModel the same composite body Pinocchio holds for each joint (its child link and the links
+fixed to it, about their common centre, in the joint frame):
+
+    m' = f_mass m,   c' = f_com c,   I_c' = f_inertia I_c
+
+on the joint's body (the fixed links' bodies keep their frames, with no mass of their own).
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from passivearm._optional import require
 from passivearm.errors import ConfigError, ModelError, UnknownNameError
 from passivearm.model.planar import PARAMETERS, PlanarArm
 
@@ -145,8 +156,89 @@ def _perturb_urdf(arm, f):
                  friction=np.array(arm.friction) * f["friction"], actuation=arm.actuation)
     new.file_torque_limit = arm.file_torque_limit
     new.joint_kinds = arm.joint_kinds
+    new.friction_velocity = np.array(arm.friction_velocity)
     new._text = getattr(arm, "_text", None)
+    old = getattr(arm, "_mujoco_error", None)
+    new._mujoco_error = MujocoModelError.of(arm.joint_names, f, old)
     return new
 
 
-__all__ = ["Normal", "PLANAR_PARAMETERS", "URDF_PARAMETERS", "Uniform", "factors", "perturb"]
+@dataclass(frozen=True)
+class MujocoModelError:
+    """The link factors of a perturbed URDF arm, applied to the MjModel MuJoCo imports from
+    its file (module doc): ``mass``, ``com``, ``inertia`` (n,) factors per joint, in
+    ``joints`` order (MuJoCo's joint order, which ``to_mujoco`` checks is the URDF's)."""
+
+    joints: tuple[str, ...]
+    mass: tuple[float, ...]
+    com: tuple[float, ...]
+    inertia: tuple[float, ...]
+
+    @classmethod
+    def of(cls, joints, f: dict, old: MujocoModelError | None = None) -> MujocoModelError:
+        """The factors ``f`` (:func:`factors`), composed with an earlier perturbation's."""
+        k = {name: np.asarray(f[name], float) for name in ("mass", "com", "inertia")}
+        if old is not None:
+            k = {name: v * np.asarray(getattr(old, name)) for name, v in k.items()}
+        return cls(tuple(joints), *(tuple(float(x) for x in k[name])
+                                    for name in ("mass", "com", "inertia")))
+
+    def __call__(self, m) -> None:
+        """Write the perturbed composite bodies into the MjModel ``m`` (in place)."""
+        mujoco = require("mujoco", "models", "a perturbed URDF arm on MuJoCo (to_mujoco)")
+
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)  # the fixed links' poses relative to their joint's body
+        has_joint = np.zeros(m.nbody, bool)
+        has_joint[m.jnt_bodyid] = True
+        for j, name in enumerate(self.joints):
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if jid < 0:
+                raise ModelError(f"the MuJoCo import has no joint {name!r}; its model error "
+                                 "cannot be carried into the MuJoCo plant")
+            b = int(m.jnt_bodyid[jid])
+            if int(np.sum(m.jnt_bodyid == b)) > 1:
+                raise ModelError(f"joint {name!r} shares its MuJoCo body with another joint; "
+                                 "its link's model error cannot be carried into the MuJoCo "
+                                 "plant: perturb the model file instead")
+            group = _fixed_to(m, b, has_joint)
+            R, x = d.xmat[b].reshape(3, 3), d.xpos[b]
+            mass = float(sum(m.body_mass[i] for i in group))
+            if mass <= 0.0:
+                continue  # a massless link: nothing to scale
+            c = sum(m.body_mass[i] * d.xipos[i] for i in group) / mass
+            Iw = np.zeros((3, 3))
+            for i in group:
+                Ri = d.ximat[i].reshape(3, 3)
+                r = d.xipos[i] - c
+                Iw += (Ri * m.body_inertia[i]) @ Ri.T + m.body_mass[i] * (
+                    (r @ r) * np.eye(3) - np.outer(r, r))
+            c_b = R.T @ (c - x) * self.com[j]              # in the joint's (body) frame
+            I_b = (R.T @ Iw @ R) * self.inertia[j]
+            w, V = np.linalg.eigh(0.5 * (I_b + I_b.T))
+            if np.linalg.det(V) < 0:
+                V[:, 0] = -V[:, 0]
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, np.ascontiguousarray(V).reshape(-1))
+            for i in group:
+                m.body_mass[i] = 0.0
+                m.body_inertia[i] = 0.0
+            m.body_mass[b] = mass * self.mass[j]
+            m.body_ipos[b] = c_b
+            m.body_iquat[b] = quat
+            m.body_inertia[b] = np.maximum(w, 0.0)
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+
+
+def _fixed_to(m, b: int, has_joint) -> list[int]:
+    """Body b and the bodies fixed to it (descendants reached without crossing a joint)."""
+    group, stack = [], [b]
+    while stack:
+        i = stack.pop()
+        group.append(i)
+        stack += [k for k in range(m.nbody) if k != i and int(m.body_parentid[k]) == i
+                  and not has_joint[k]]
+    return group
+
+
+__all__ = ["MujocoModelError", "Normal", "PLANAR_PARAMETERS", "URDF_PARAMETERS", "Uniform", "factors", "perturb"]

@@ -324,6 +324,8 @@ class UrdfArm(FrameArm):
         self._text = None
         self.frozen = {}
         self._mj_model = None
+        #: a perturbed arm's link factors for its MuJoCo twin (model.perturb), else None
+        self._mujoco_error = None
         self._frame_ids = {}
         for fid, fr in enumerate(model.frames):
             if fr.name != "universe" and fr.name not in self._frame_ids:
@@ -445,6 +447,9 @@ class UrdfArm(FrameArm):
             m.dof_damping[:] = self.damping
             m.dof_frictionloss[:] = self.friction
             m.opt.gravity[:] = self.gravity
+            error = getattr(self, "_mujoco_error", None)
+            if error is not None:  # a perturbed arm's link error (model.perturb)
+                error(m)
             self._mj_model = m
         twin = MjcfArm(copy.copy(self._mj_model), source=self.source,
                        actuation=self.actuation, equality_locks={},
