@@ -68,7 +68,7 @@ from passivearm.sim.dynamics import brake_impact, planar_workspace
 from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import atomic_write, coordinate_unit, read_npz
-from passivearm.sim.simulate import control_steps, control_timing, record_plan
+from passivearm.sim.simulate import control_timing, record_plan, whole_steps
 
 #: control periods per call of the batch kernel (rollout_batch runs groups of rollouts so
 #: that Ctrl-C acts between calls)
@@ -443,7 +443,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     gains : one :class:`~passivearm.control.pid.PIDGains` for all, or a sequence of N of
         them (one per rollout); or ``omega``: (N,) or scalar natural frequencies (rad/s) of
         critically damped gains with integral (default 10 rad/s).
-    duration : s.  dt_control : s.  substeps : RK4 steps per period.
+    duration : s (any positive time; each rollout runs the whole control periods up to it,
+        as :func:`~passivearm.sim.rollout.rollout`).  dt_control : s.  substeps : RK4 steps per period.
     policy : :class:`SingularityPolicy` (default raise below 1e-3: the run stops, status 1).
     locked : joints locked throughout.  feedforward : add ydd_d (eq 9).
     keep : ``"metrics"`` (no trajectory is stored) or ``"trajectories"``.
@@ -470,7 +471,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     if keep not in ("metrics", "trajectories"):
         raise ConfigError(f"keep must be 'metrics' or 'trajectories', got {keep!r}")
     dt_control, substeps = control_timing(dt_control, substeps)
-    steps = control_steps(duration, dt_control)
+    steps = whole_steps(duration, dt_control)  # whole periods, as sim.rollout.rollout
     plan = planar_plan(arm, controlled)
     if plan is None:
         raise ConfigError("rollout_batch needs a PlanarArm (n >= 2) and planar coordinates; "
@@ -526,7 +527,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     # a writable copy: a read-only (broadcast) array is another numba type, another compilation
     BAND = np.array(np.broadcast_to(
         np.asarray(-1.0 if band is None else band, float), (M,)))
-    N = int(round(duration / dt_control)) + 1
+    N = steps + 1
     keep_t = keep == "trajectories"
     Nt = M if keep_t else 1
     Tl = N if keep_t else 1

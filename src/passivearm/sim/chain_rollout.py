@@ -21,14 +21,15 @@ from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator
+from passivearm.sim.simulate import Simulator, whole_period_note, whole_steps
 
 
 def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
                   substeps: int = 1, locked=None, meta=None) -> SimResult:
     """Compiled ``simulate(controller.arm, controller, ...)`` for a URDF or MJCF arm (module
     doc): q0, qd0 (n,) rad (m for slides), duration s, dt_control s, substeps RK4 steps per
-    period, locked joints held throughout. Returns the SimResult (t, q, qd, tau, measure,
+    period, locked joints held throughout (whole control periods up to ``duration``, as
+    :func:`~passivearm.sim.rollout.rollout`, with its note when that ends before). Returns the SimResult (t, q, qd, tau, measure,
     ref; p holds the controlled coordinates y); raises DynamicSingularityError /
     NonFiniteError like simulate, with ``result`` attached. ConfigError for a planar arm
     (use rollout) or a reference that is not a Step, Ramp or ConstantVelocity."""
@@ -55,7 +56,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     q, qd = q.copy(), qd.copy()
     lk = sim.locked.copy()
     n = arm.n
-    N = int(round(duration / dt_control)) + 1
+    N = whole_steps(duration, sim.dt_control) + 1  # whole periods, as rollout
     g = controller.gains
     pol = controller.policy
     act = arm.actuation
@@ -80,6 +81,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                           "controller": repr(controller), "dt_control": dt_control,
                           "substeps": substeps, "duration": duration,
                           "engine": "compiled chain rollout (generated terms)",
+                          **whole_period_note(duration, sim.dt_control, N - 1),
                           **(meta or {})})
     if status in (SINGULAR, TORQUE):
         v = 3 * n + r

@@ -58,6 +58,8 @@ from passivearm.sim.simulate import (
     control_timing,
     record_plan,
     velocity_estimator,
+    whole_period_note,
+    whole_steps,
 )
 
 
@@ -141,9 +143,11 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     model arm) driving ``plant`` (default the model) with ``effects``, random numbers drawn
     from ``rng`` exactly as ``simulate`` draws them: the same SimResult (with ``signals``
     q_meas, qd_meas, tau_applied) and ``meta["metrics"]`` as
-    :func:`passivearm.sim.rollout.rollout`."""
+    :func:`passivearm.sim.rollout.rollout` (whole control periods up to ``duration``,
+    with its note when that ends before it)."""
     dt_control, substeps = control_timing(dt_control, substeps)
-    steps = control_steps(duration, dt_control)
+    steps = whole_steps(duration, dt_control)  # whole periods (rollout's rule)
+    drawn = control_steps(duration, dt_control) + 1  # as many draws as simulate makes
     if effects is not None and not isinstance(effects, Effects):
         raise InputError(f"effects = {effects!r} must be a passivearm.sim.effects.Effects")
     model = controller.arm
@@ -166,7 +170,8 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     n, r = plan.n, plan.r
     record_plan(steps, 1, 8 * (5 * n + 5 * r + 3), None, bytes_per_step=8 * (3 * n + r + 3),
                 advice="shorten the run, or use passivearm.sim.simulate with record_every")
-    d = effects.draws(rng, N, n, r)
+    d = effects.draws(rng, drawn, n, r)
+    d = type(d)(*(np.ascontiguousarray(a[:N]) for a in d))
     DTQ, DF, has_force = disturbance_tables(plant, effects, N, dt_control)
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
              measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)),
@@ -196,7 +201,8 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
                           "controller": repr(controller), "dt_control": dt_control,
                           "substeps": substeps, "duration": duration,
                           "q0": np.asarray(q0).tolist(), "engine": "compiled rollout (effects)",
-                          "effects": repr(effects), "metrics": mdict, **(meta or {})},
+                          "effects": repr(effects), "metrics": mdict,
+                          **whole_period_note(duration, dt_control, N - 1), **(meta or {})},
                     signals={"q_meas": T["qm"][:done], "qd_meas": T["qdm"][:done],
                              "tau_applied": T["ta"][:done]})
     if status in (SINGULAR, TORQUE):

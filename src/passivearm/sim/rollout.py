@@ -3,7 +3,7 @@
 One kernel runs what :func:`passivearm.sim.simulate.simulate` runs for a
 :class:`~passivearm.control.coupling.CouplingController` on a planar arm, sample by sample:
 
-    t_k = k dt_control,  k = 0 .. N - 1  (N = duration / dt_control + 1 samples)
+    t_k = k dt_control,  k = 0 .. N - 1  (N = floor(duration / dt_control) + 1 samples)
     (y_d, yd_d, ydd_d) = reference(t_k)                    (reference_kernel)
     ydd* = eq (9),  tau = eq (8) stacked                   (planar_control_step)
     tau clipped to the torque limits; saturated -> integral frozen next period
@@ -58,7 +58,13 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator, control_steps, control_timing, record_plan
+from passivearm.sim.simulate import (
+    Simulator,
+    control_timing,
+    record_plan,
+    whole_period_note,
+    whole_steps,
+)
 from passivearm.sim.status import assess, default_settle_time
 
 #: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
@@ -152,14 +158,14 @@ class _Pack:
         return marshal.loads(self._spec_bytes)
 
     def timing(self, dt_control, substeps, duration):
-        """(dt_control, substeps, N samples), checked (control_timing, control_steps,
+        """(dt_control, substeps, N samples), checked (control_timing, whole_steps,
         record_plan) once per distinct float/int triple."""
         exact = type(dt_control) is float and type(substeps) is int and type(duration) is float
         key = (dt_control, substeps, duration)
         if exact and key in self._timing:
             return self._timing[key]
         dt_control, substeps = control_timing(dt_control, substeps)
-        N = control_steps(duration, dt_control) + 1
+        N = whole_steps(duration, dt_control) + 1
         n, r = self.plan.n, self.plan.r
         record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
                     advice="shorten the run, or use passivearm.sim.simulate with record_every")
@@ -255,7 +261,10 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     Parameters
     ----------
     controller : CouplingController of a PlanarArm with a Step, Ramp or ConstantVelocity
-        reference.  q0, qd0 : (n,) initial state (rad, rad/s).  duration : s.
+        reference.  q0, qd0 : (n,) initial state (rad, rad/s).  duration : s, any positive
+        finite time: the run ends at the last control instant at or before it (whole
+        periods; when that is before ``duration``, ``meta["t_end"]`` and ``meta["note"]`` say
+        so, where :func:`~passivearm.sim.simulate.simulate` shortens the last period).
     dt_control : control period, s.  substeps : RK4 steps per period.
     locked : joints locked throughout (their brakes engage at t = 0 with the impact).
     band : settling band for the metrics, units of y (default: 2 % of the step, see the
@@ -322,7 +331,8 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
                           "engine": "compiled rollout", "metrics": mdict,
                           "t_settle": pk.settle_time(duration),
                           "torque_limit": pk.tmax.tolist(),
-                          "active_joints": list(pk.active_joints), **(meta or {})})
+                          "active_joints": list(pk.active_joints),
+                          **whole_period_note(duration, dt_control, N - 1), **(meta or {})})
 
     y_run = T["y"][:done]
     tmax = pk.tmax  # the arm's (the pack is made again if the arm is replaced)
