@@ -11,6 +11,15 @@ run loses only the chunks in flight, and a killed worker's chunks are recomputed
 elsewhere: the numbers do not change, since each rollout's random streams come from the seed
 and its identity (:func:`passivearm.robustness.chunks.rollout_rngs`). Every wait has a
 timeout; the cluster is closed in a ``finally`` block.
+
+Each task on a worker runs on one numba thread (:func:`on_one_thread`: ``numba.set_num_threads(1)``
+in the task's own thread, whatever the worker's environment): a worker is one process per core,
+so the chunks' thread pool (kernels.threads) must not spread further. ``NUMBA_NUM_THREADS`` is
+never set in a worker's environment: Dask applies ``env=`` after the worker process has started,
+and when numba was already loaded there (a worker spawned from a script or a console entry
+point that imports passivearm) numba's next compilation, which re-reads its environment,
+refuses a thread count that differs from the pool it launched (``RuntimeError: Cannot set
+NUMBA_NUM_THREADS ...``): a sweep with empty compile caches crashed in every worker.
 """
 
 from __future__ import annotations
@@ -162,8 +171,7 @@ def _client(workers, scheduler, connect_timeout):
     cluster = distributed.LocalCluster(
         n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
         dashboard_address=None, silence_logs=40,
-        env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-             "MKL_NUM_THREADS": "1"})
+        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
     try:
         client = distributed.Client(cluster, timeout=connect_timeout, set_as_default=False)
     except BaseException:
@@ -255,6 +263,16 @@ def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: st
     return res
 
 
+def on_one_thread(fn, *args):
+    """``fn(*args)`` with numba's thread count 1 in the calling thread (module doc): what a
+    Dask worker runs for each task. ``numba.set_num_threads`` works whenever it is called (it
+    masks the launched pool, it does not resize it), unlike ``NUMBA_NUM_THREADS``."""
+    import numba
+
+    numba.set_num_threads(1)
+    return fn(*args)
+
+
 def _warm_workers(client, timeout):
     """Load the compiled kernels on every worker (:func:`warm`): on one worker first (which
     compiles them into the shared cache if it is empty), then on the others at once. Returns
@@ -262,8 +280,8 @@ def _warm_workers(client, timeout):
     ws = sorted(client.scheduler_info()["workers"])
     out = [0.0]
     for group in (ws[:1], ws[1:]):
-        futs = [client.submit(warm, key=f"robustness-warm-{w}", workers=[w], pure=False,
-                              allow_other_workers=False) for w in group]
+        futs = [client.submit(on_one_thread, warm, key=f"robustness-warm-{w}", workers=[w],
+                              pure=False, allow_other_workers=False) for w in group]
         try:
             out += [f.result(timeout=timeout) for f in futs]
         except TimeoutError:
@@ -282,8 +300,8 @@ def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_time
         by_key = {}
         futures = []
         for c in todo:
-            f = client.submit(run_chunk, c, key=f"robustness-chunk-{c.key}", pure=False,
-                              priority=int(chunk_cost(c) * 1000), retries=2)
+            f = client.submit(on_one_thread, run_chunk, c, key=f"robustness-chunk-{c.key}",
+                              pure=False, priority=int(chunk_cost(c) * 1000), retries=2)
             by_key[f.key] = c
             futures.append(f)
         pending = set(futures)
