@@ -10,6 +10,22 @@ edit to any kernel source starts a fresh cache. ``PASSIVEARM_NUMBA_CACHE`` repla
 ``<user cache>/passivearm-numba`` (the hash directory goes under it);
 an explicit ``NUMBA_CACHE_DIR`` is used as it is.
 
+**One cache whatever the install path.** numba files a function's cache under a folder named
+after the absolute path of its source file, so ``pip install .`` (site-packages) and ``pip
+install -e .`` (the checkout) compiled everything twice. :class:`KernelCacheLocator`, first
+in numba's list of cache locators, files this package's kernels under ``CACHE_DIR/<package
+folder, e.g. kernels or kernels/generated>`` and stamps them with the sha256 of their source
+text: two copies of the same sources at different paths share one cache (the hash directory
+already names the sources, numba's and Python's versions; numba's file names hold the
+function, its first line and the Python version).
+
+**A cache folder is the user's own.** numba's index files are pickles, so a cache that
+someone else can write is code they can run here. The folders passivearm creates are mode
+0700; a folder given by ``PASSIVEARM_NUMBA_CACHE`` or ``NUMBA_CACHE_DIR`` that already exists
+must be owned by the user and not writable by group or others. Otherwise it is refused (one
+line on stderr saying why and what to do, :data:`CACHE_REFUSED`) and the kernels compile into
+a private temporary folder for this process instead.
+
 **No silent compilation.** The first call of a kernel on a machine compiles it (seconds to a
 minute for a group); later runs load it from the cache. A listener on numba's
 ``"numba:compile"`` event (which fires only on a cache miss) prints one line on stderr, at the
@@ -28,7 +44,9 @@ generic kernels whose compilation IR inlining made slow (docs/performance.md, co
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
+import stat
 import sys
 import threading
 import types
@@ -48,13 +66,18 @@ CACHE_DIR: str | None = None
 
 
 def kernel_hash() -> str:
-    """sha1 (12 hex digits) of the kernel sources and the numba version."""
+    """sha1 (12 hex digits) of the kernel sources, the numba and llvmlite versions and the
+    Python implementation and version (none of them a path)."""
+    import llvmlite
+
     h = hashlib.sha1(numba.__version__.encode())
+    h.update(f"|{llvmlite.__version__}|{sys.implementation.name}|{sys.version}|".encode())
     for rel in KERNEL_SOURCES:
+        h.update(rel.encode())
         try:
             h.update((_PKG.parent / rel).read_bytes())
         except OSError:
-            h.update(rel.encode())
+            pass
     return h.hexdigest()[:12]
 
 
@@ -68,17 +91,138 @@ def cache_base() -> str:
     return os.path.join(user, "passivearm-numba")
 
 
+#: why the cache folder asked for was refused (one line), or None
+CACHE_REFUSED: str | None = None
+
+
+def folder_problem(path: str) -> str | None:
+    """Why the existing folder ``path`` may not hold compiled code that this process loads
+    (None if it may): not a folder, not owned by this user, or writable by group or others.
+    A folder that does not exist has no problem (it will be created 0700)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        return f"cannot be read ({e.strerror})"
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a folder"
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    if uid is not None and st.st_uid != uid:
+        return f"is owned by user id {st.st_uid}, not by you ({uid})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def private_folder(path: str) -> str:
+    """``path`` made a folder that only the user can use: every missing component created
+    mode 0700 (existing ones are :func:`folder_problem`-checked by the caller). Returns it."""
+    missing = []
+    p = os.path.abspath(path)
+    while not os.path.exists(p):
+        missing.append(p)
+        parent = os.path.dirname(p)
+        if parent == p:
+            break
+        p = parent
+    for d in reversed(missing):
+        try:
+            os.mkdir(d, 0o700)
+        except FileExistsError:
+            pass
+        os.chmod(d, 0o700)  # whatever the umask
+    return path
+
+
+def _refuse(path: str, why: str, variable: str | None) -> str:
+    """A private temporary cache folder instead of ``path``, with the one-line reason."""
+    global CACHE_REFUSED
+    import tempfile
+
+    how = (f"fix it (chmod go-w, chown) or point {variable} at a folder of your own"
+           if variable else "fix it (chmod go-w, chown) or set PASSIVEARM_NUMBA_CACHE")
+    CACHE_REFUSED = (f"refusing the numba cache folder {path}: it {why}, and numba's cache "
+                     "files are pickles (code that folder's writers could run here); kernels "
+                     f"compile into a private temporary folder for this run; {how}")
+    try:
+        print(f"passivearm: {CACHE_REFUSED}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+    tmp = tempfile.mkdtemp(prefix="passivearm-numba-")  # mode 0700
+    import atexit
+    import shutil
+
+    atexit.register(shutil.rmtree, tmp, True)
+    return tmp
+
+
 def _configure() -> None:
     global CACHE_DIR
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    explicit = os.environ.get("NUMBA_CACHE_DIR")
+    if explicit:
+        why = folder_problem(explicit)
+        if why is not None:
+            numba.config.CACHE_DIR = CACHE_DIR = _refuse(explicit, why, "NUMBA_CACHE_DIR")
+            return
+        try:
+            private_folder(explicit)
+        except OSError:
+            pass
+        CACHE_DIR = explicit
         return
-    path = os.path.join(cache_base(), kernel_hash())
+    base = cache_base()
+    variable = "PASSIVEARM_NUMBA_CACHE" if os.environ.get("PASSIVEARM_NUMBA_CACHE") else None
+    path = os.path.join(base, kernel_hash())
+    for folder in (base, path):
+        why = folder_problem(folder)
+        if why is not None:
+            numba.config.CACHE_DIR = CACHE_DIR = _refuse(folder, why, variable)
+            return
     try:
-        os.makedirs(path, exist_ok=True)
+        private_folder(path)
     except OSError:
         return  # read-only home: numba falls back to __pycache__ next to the sources
     numba.config.CACHE_DIR = CACHE_DIR = path
+
+
+_caching = importlib.import_module("numba.core.caching")
+_UserProvided = (getattr(_caching, "UserProvidedCacheLocator", None)
+                 or getattr(_caching, "_UserProvidedCacheLocator"))
+_CacheImpl = getattr(_caching, "CacheImpl", None) or getattr(_caching, "_CacheImpl")
+
+
+class KernelCacheLocator(_UserProvided):
+    """numba cache locator for this package's kernels (module doc): the cache folder is
+    ``CACHE_DIR/<the source's folder relative to passivearm/>`` and the freshness stamp the
+    sha256 of the source text, so neither depends on where the package is installed.
+    Functions from other files (a user's, generated code elsewhere) go to numba's own
+    locators."""
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        rel = Path(py_file).resolve().parent.relative_to(_PKG.parent)
+        self._cache_path = os.path.join(CACHE_DIR, *rel.parts)
+
+    def get_source_stamp(self):
+        with open(self._py_file, "rb") as fh:
+            return "sha256:" + hashlib.sha256(fh.read()).hexdigest()
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if not CACHE_DIR or not os.path.isfile(py_file):
+            return None
+        try:
+            Path(py_file).resolve().relative_to(_PKG)
+        except ValueError:
+            return None  # not a kernel of this copy of the package
+        self = cls(py_func, py_file)
+        try:
+            self.ensure_cache_path()
+        except OSError:
+            return None
+        return self
 
 
 def _short(path: str | None) -> str:
@@ -157,6 +301,10 @@ class _CompileNotice(_event.Listener):
 COMPILE_NOTICE = _CompileNotice()
 
 _configure()
+# first in numba's list, replacing an earlier copy of this module's (a reload)
+_CacheImpl._locator_classes[:] = [KernelCacheLocator] + [
+    c for c in _CacheImpl._locator_classes
+    if not (c.__name__ == "KernelCacheLocator" and c.__module__ == __name__)]
 _event.register("numba:compile", COMPILE_NOTICE)
 
 
