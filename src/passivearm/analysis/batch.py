@@ -444,7 +444,8 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         them (one per rollout); or ``omega``: (N,) or scalar natural frequencies (rad/s) of
         critically damped gains with integral (default 10 rad/s).
     duration : s (any positive time; each rollout runs the whole control periods up to it,
-        as :func:`~passivearm.sim.rollout.rollout`).  dt_control : s.  substeps : RK4 steps per period.
+        as :func:`~passivearm.sim.rollout.rollout`).  dt_control : s.  substeps : RK4 steps
+        per period.
     policy : :class:`SingularityPolicy` (default raise below 1e-3: the run stops, status 1).
     locked : joints locked throughout.  feedforward : add ydd_d (eq 9).
     keep : ``"metrics"`` (no trajectory is stored) or ``"trajectories"``.

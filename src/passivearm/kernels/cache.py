@@ -187,9 +187,10 @@ def _configure() -> None:
 
 
 _caching = importlib.import_module("numba.core.caching")
+# numba >= 0.61 names them without the underscore
 _UserProvided = (getattr(_caching, "UserProvidedCacheLocator", None)
-                 or getattr(_caching, "_UserProvidedCacheLocator"))
-_CacheImpl = getattr(_caching, "CacheImpl", None) or getattr(_caching, "_CacheImpl")
+                 or _caching._UserProvidedCacheLocator)
+_CacheImpl = getattr(_caching, "CacheImpl", None) or _caching._CacheImpl
 
 
 class KernelCacheLocator(_UserProvided):

@@ -241,4 +241,5 @@ def _fixed_to(m, b: int, has_joint) -> list[int]:
     return group
 
 
-__all__ = ["MujocoModelError", "Normal", "PLANAR_PARAMETERS", "URDF_PARAMETERS", "Uniform", "factors", "perturb"]
+__all__ = ["MujocoModelError", "Normal", "PLANAR_PARAMETERS", "URDF_PARAMETERS", "Uniform",
+           "factors", "perturb"]

@@ -29,10 +29,11 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     """Compiled ``simulate(controller.arm, controller, ...)`` for a URDF or MJCF arm (module
     doc): q0, qd0 (n,) rad (m for slides), duration s, dt_control s, substeps RK4 steps per
     period, locked joints held throughout (whole control periods up to ``duration``, as
-    :func:`~passivearm.sim.rollout.rollout`, with its note when that ends before). Returns the SimResult (t, q, qd, tau, measure,
-    ref; p holds the controlled coordinates y); raises DynamicSingularityError /
-    NonFiniteError like simulate, with ``result`` attached. ConfigError for a planar arm
-    (use rollout) or a reference that is not a Step, Ramp or ConstantVelocity."""
+    :func:`~passivearm.sim.rollout.rollout`, with its note when that ends before). Returns
+    the SimResult (t, q, qd, tau, measure, ref; p holds the controlled coordinates y);
+    raises DynamicSingularityError / NonFiniteError like simulate, with ``result`` attached.
+    ConfigError for a planar arm (use rollout) or a reference that is not a Step, Ramp or
+    ConstantVelocity."""
     from passivearm._optional import require
 
     require("casadi", "codegen", "compiled rollouts of URDF/MJCF arms")
