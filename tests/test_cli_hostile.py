@@ -57,7 +57,7 @@ def one_line_exit_2(capsys, argv, match=None):
     (dict(control="omega = 1e200"), "control.omega"),
     (dict(simulation="integrator_dt = 5e-324"), "integrator_dt"),
     (dict(duration="1e7"), "simulation.duration"),
-    (dict(duration="0.0505"), "whole number of control periods"),
+    (dict(duration="-0.0505"), "simulation.duration"),
     (dict(simulation="substeps = 1000000000"), "substeps"),
     (dict(control="threshold = 1.5"), "control.threshold"),
     (dict(extra="[[brake_schedule]]\nt = nan\njoint = 'psi'\nlocked = true\n"), "t"),

@@ -338,10 +338,9 @@ def test_rollout_checks_its_input_on_every_call_after_the_fast_paths():
                 dict(dt_control=np.nan)):
         with pytest.raises((ConfigError, InputError, NonFiniteError)):
             rollout(ctrl, q0=q, duration=0.05, **bad)
-    with pytest.raises(ConfigError):  # not a whole number of periods, asked twice
-        rollout(ctrl, q0=q, duration=0.0505)
-    with pytest.raises(ConfigError):
-        rollout(ctrl, q0=q, duration=0.0505)
+    for _ in range(2):  # not a whole number of periods, asked twice (the timing memo)
+        part = rollout(ctrl, q0=q, duration=0.0505)
+        assert part.t[-1] == pytest.approx(0.05) and "0.0505" in part.meta["note"]
     for bad_q in (np.array([np.nan, 1.0]), np.array([0.1, np.inf]), np.array([0.1, 1.0, 2.0])):
         with pytest.raises((NonFiniteError, InputError)):
             rollout(ctrl, q0=bad_q, duration=0.05)

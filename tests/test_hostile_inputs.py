@@ -230,11 +230,11 @@ def test_planar_arm_without_inertia_about_a_joint_is_refused():
 
 
 # -- defect 1, 9, 10: run size, whole periods, limits ----------------------------------------
-def test_duration_must_be_a_whole_number_of_periods(arm, ctrl):
-    with pytest.raises(ConfigError, match="whole number of control periods"):
-        pa.simulate(arm, ctrl, q0=Q, duration=0.0105)
-    with pytest.raises(ConfigError, match="whole number of control periods"):
-        pa.simulate(arm, ctrl, q0=Q, duration=1e-4)
+def test_a_duration_that_is_not_a_whole_number_of_periods_ends_at_it(arm, ctrl):
+    res = pa.simulate(arm, ctrl, q0=Q, duration=0.0105)
+    assert res.t.size == 12 and res.t[-1] == 0.0105  # the last period shortened
+    res = pa.simulate(arm, ctrl, q0=Q, duration=1e-4)
+    assert res.t.tolist() == [0.0, 1e-4]
     res = pa.simulate(arm, ctrl, q0=Q, duration=0.011)
     assert res.t.size == 12 and res.t[-1] == pytest.approx(0.011)
 

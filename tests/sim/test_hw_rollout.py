@@ -116,8 +116,10 @@ def test_effects_paths_check_their_inputs_at_the_boundary():
     q0 = ARM.inverse_kinematics(0.4, 0.0)
     Q0 = np.tile(q0, (3, 1))
     c = CouplingController(ARM, ["y"], reference=Step([0.05]))
-    with pytest.raises(ConfigError, match="whole number"):
-        rollout_effects(c, q0=q0, duration=0.2004, effects=Effects())
+    # not a whole number of periods: the whole periods up to it, and the result says so
+    part = rollout_effects(c, q0=q0, duration=0.2004, effects=Effects())
+    assert part.t[-1] == pytest.approx(0.2) and part.meta["t_end"] == pytest.approx(0.2)
+    assert "0.2004" in part.meta["note"]
     with pytest.raises(InputError):
         rollout_effects(c, q0=q0, duration=0.2, effects="sensor")
     with pytest.raises(InputError):
@@ -128,8 +130,8 @@ def test_effects_paths_check_their_inputs_at_the_boundary():
                 dict(effects=Effects(friction=Friction(coulomb=[0.1, 0.1, 0.1])))):
         with pytest.raises((ConfigError, InputError)):
             rollout_batch(ARM, ["y"], Q0, **bad, **kw)
-    with pytest.raises(ConfigError, match="whole number"):
-        rollout_batch(ARM, ["y"], Q0, target=[0.05], duration=0.2004, seeds=[1, 2, 3])
+    part = rollout_batch(ARM, ["y"], Q0, target=[0.05], duration=0.2004, seeds=[1, 2, 3])
+    assert list(part.steps) == [201] * 3  # whole periods up to 0.2004 s: t = 0 .. 0.2 s
 
 
 def test_effects_batch_in_groups_equals_one_call(monkeypatch):
