@@ -81,6 +81,20 @@ def test_the_shortened_last_hold_is_the_physics_of_that_interval(arm, q0):
     assert np.abs(a.q[-1] - c.q[-1]).max() > 1e-4
 
 
+@pytest.mark.parametrize("velocity", ["difference", "kalman"])
+def test_the_velocity_estimate_after_the_shortened_hold_is_over_that_hold(arm, q0, velocity):
+    # coasting (no torque, no gravity in the plane): the estimate at the last instant,
+    # 0.5 ms after the one before, is as good as at the instants before it (a difference
+    # over the full 1 ms would halve it)
+    from passivearm.sim.effects import Sensor
+
+    res = simulate(arm, zero_torque, q0=q0, qd0=[1.0, -2.0], duration=0.0305, dt_control=DT,
+                   sensor=Sensor(velocity=velocity, resolution=2 * np.pi / 2**20))
+    err = np.abs(res.signals["qd_meas"] - res.qd).max(axis=1)
+    assert err[-1] <= 2 * err[-6:-1].max() + 1e-9, err[-6:]
+    assert err[-1] < 0.05
+
+
 def test_an_engine_that_cannot_hold_a_shorter_period_is_refused_in_one_line(arm, q0):
     class WholePeriods(Simulator):
         def step(self, tau):  # noqa: D102  (no hold=)

@@ -31,6 +31,7 @@ or :class:`~passivearm.errors.ConfigError`, one line each):
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import inspect
 import math
@@ -472,6 +473,20 @@ def velocity_estimator(effects: Effects | None, arm, model, dt_control: float):
                        acceleration_std=s.acceleration_std)
 
 
+def estimator_for_period(estimator, hold: float):
+    """The velocity estimator for one period of ``hold`` s instead of its own (the run's
+    shortened last period): a :class:`FiniteDifference` over hold (its low-pass for that
+    step), any other with a ``dt`` attribute a copy with dt = hold (:class:`ModelKalman`
+    predicts over hold, with its gain kept); one without, itself."""
+    if isinstance(estimator, FiniteDifference):
+        return FiniteDifference(hold, cutoff=estimator.cutoff)
+    if hasattr(estimator, "dt"):
+        other = copy.copy(estimator)
+        other.dt = float(hold)
+        return other
+    return estimator
+
+
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
              sensor: Sensor | None = None, rng=None, meta: dict | None = None,
@@ -630,6 +645,8 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 qs, qds = (sens.measure(q, qd, draws.zq[k], draws.zqd[k]) if sens is not None
                            else (q.copy(), qd.copy()))
                 if estimator is not None:
+                    if k == steps and last != dt_control:  # after the shortened hold
+                        estimator = estimator_for_period(estimator, last)
                     if est_mem is None:
                         est_mem = estimator.reset(qs)
                         qds = np.zeros(n)
