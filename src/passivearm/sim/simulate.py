@@ -332,7 +332,7 @@ class Simulator(EngineBase):
         if delay:
             raise ConfigError("sampling jitter needs the plant-side effects path; pass "
                               "effects=Effects(jitter=...) to the Simulator")
-        h = period / self.substeps
+        h = self._h if hold is None else period / self.substeps
         if self._planar and tau.shape == self._rshape:
             # one compiled call: finite check, clip, RK4, divergence check (no allocation)
             st = planar_hold_step(self._P, self._g, self.q, self.qd, tau, self._active,
