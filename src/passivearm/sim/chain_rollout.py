@@ -21,7 +21,7 @@ from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator, new_stops, stop_hits
+from passivearm.sim.simulate import Simulator, new_stops, stop_hits, whole_period_note, whole_steps
 from passivearm.sim.status import assess, default_settle_time
 
 
@@ -29,13 +29,15 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                   substeps: int = 1, locked=None, meta=None, limits: bool = True) -> SimResult:
     """Compiled ``simulate(controller.arm, controller, ...)`` for a URDF or MJCF arm (module
     doc): q0, qd0 (n,) rad (m for slides), duration s, dt_control s, substeps RK4 steps per
-    period, locked joints held throughout; ``limits``: the joints' stops at the file's
-    ranges, as the built-in :class:`~passivearm.sim.simulate.Simulator` models them (hits in
-    ``meta["joint_stops"]``). Returns the SimResult (t, q, qd, tau, measure,
-    ref; p holds the controlled coordinates y; ``status`` judged as simulate's, on first
-    read); raises DynamicSingularityError /
-    NonFiniteError like simulate, with ``result`` attached. ConfigError for a planar arm
-    (use rollout) or a reference that is not a Step, Ramp or ConstantVelocity."""
+    period, locked joints held throughout (whole control periods up to ``duration``, as
+    :func:`~passivearm.sim.rollout.rollout`, with its note when that ends before);
+    ``limits``: the joints' stops at the file's ranges, as the built-in
+    :class:`~passivearm.sim.simulate.Simulator` models them (hits in
+    ``meta["joint_stops"]``). Returns the SimResult (t, q, qd, tau, measure, ref; p holds the
+    controlled coordinates y; ``status`` judged as simulate's, on first read); raises
+    DynamicSingularityError / NonFiniteError like simulate, with ``result`` attached.
+    ConfigError for a planar arm (use rollout) or a reference that is not a Step, Ramp or
+    ConstantVelocity."""
     from passivearm._optional import require
 
     require("casadi", "codegen", "compiled rollouts of URDF/MJCF arms")
@@ -59,7 +61,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     q, qd = q.copy(), qd.copy()
     lk = sim.locked.copy()
     n = arm.n
-    N = int(round(duration / dt_control)) + 1
+    N = whole_steps(duration, sim.dt_control) + 1  # whole periods, as rollout
     g = controller.gains
     pol = controller.policy
     act = arm.actuation
@@ -95,6 +97,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                           **({"joint_stops": stop_hits(arm, stops, L[:, 0], L[:, 1],
                                                        "the built-in engine's inelastic stop")}
                              if use_stops else {}),
+                          **whole_period_note(duration, sim.dt_control, N - 1),
                           **(meta or {})},
                     active=tuple(int(i) for i in act.active),
                     joint_kinds=tuple(arm.joint_kinds))
