@@ -1,0 +1,716 @@
+"""Point-to-point with brakes for URDF and MJCF arms: the brake strategy on a serial chain.
+
+An arm of n joints with r motors and braked passive joints P moves from rest at q0 to a goal
+(:mod:`passivearm.motion.chain_ik`: a frame position, a frame pose or a joint configuration)
+and stops there. The plan (:func:`plan_chain_goto`) alternates two kinds of phase:
+
+``lock``
+    every brake locked: the r motors move the arm as an r-joint arm. Computed torque on the
+    active joints (the stacked law with the locked rows, docs/method.md eq 8, which with every
+    passive joint locked is tau = M_AA ydd + b_A) tracking a joint-space quintic
+    (:class:`~passivearm.motion.reference.Quintic`) from the measured state to q_A*, with
+    eq (9) around it. The last lock's q_A* is the inverse kinematics of the goal over the
+    active joints *given the passive angles actually reached* (re-planned from the state at
+    its start).
+``couple``
+    the brake of one passive joint j released: the controlled set is y = (q_j, q_c), q_c the
+    r - 1 active joints other than one, the driver k; q_j follows a rest-to-rest quintic to
+    its goal value, q_c hold still, and the driver moves as the passive row dictates (the
+    free motion, M_jj qdd_j + M_jk qdd_k + b_j = 0 at held q_c). Then j is braked.
+
+Every phase respects every joint's range (with ``margin``), the torque limits and the stated
+velocity limit ``vmax`` (rad/s, every joint) and acceleration ``amax`` (rad/s^2) of the
+quintics. The plan is checked before anything moves:
+
+* a lock phase by sampling its quintic: the positions inside the ranges and the torques
+  tau = (M qdd + b)_A within ``torque_margin`` x the limits (the quintic is lengthened until
+  they are);
+* a coupling phase by a predicted run of the executor on the controller's own model (MuJoCo)
+  from the planned start: the free motion is verified, not assumed: every joint in its range,
+  slower than vmax, the commanded torque within the limits, q_j at its goal. A driver,
+  duration or release posture that fails is replaced by the next; when none passes, the
+  planner first tries a release posture that unloads j (the active joints moved, j braked, to
+  make the gravity torque on j along its path small: g_j = 0 for every q_j once the axis of j
+  is vertical) and then gives up.
+
+The goal met at rest is checked after the last lock; the last lock is re-planned from the
+state reached (up to ``replans`` times) when it is not. Where no plan exists,
+:func:`plan_chain_goto` raises before moving: :class:`~passivearm.errors.UnreachableError`
+(no inverse kinematics within the ranges), :class:`~passivearm.errors.PlanningError` (the
+free motion cannot be controlled within the limits, with what each candidate did),
+:class:`~passivearm.errors.ActuationError` (a passive joint without a brake).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from passivearm._checks import real_number
+from passivearm.control.interface import ControlOutput
+from passivearm.control.law import SingularityPolicy, coupling_law_kernel
+from passivearm.control.pid import PIDGains, PIDMemory
+from passivearm.errors import (
+    ActuationError,
+    ConfigError,
+    NonFiniteError,
+    NotAtRestError,
+    PlanningError,
+    UnreachableError,
+)
+from passivearm.kernels.pid import integral_bounds, pid_kernel
+from passivearm.motion.chain_ik import ChainGoal, goal_distance, parse_goal, solve_ik
+from passivearm.motion.ptp.plan import Phase
+from passivearm.motion.reference import Quintic
+
+
+@dataclass(frozen=True)
+class ChainOptions:
+    """Limits and tolerances of a chain goto (module doc); SI units, rad for hinges.
+
+    vmax : stated velocity limit of every joint, rad/s.  amax : acceleration bound of the
+    quintics, rad/s^2.  margin : kept distance to every range end, rad.  torque_margin :
+    fraction of the torque limit a plan may use.  tol_pos : goal tolerance of a frame
+    position, m.  tol_rot : of an orientation, rad.  tol_joint : of a joint goal, rad.
+    rest_speed : every joint slower than this counts as rest, rad/s.  settle : time after a
+    quintic's end before the next phase, s.  settle_max : longest wait for rest after a
+    lock quintic, s.  replans : re-plans of the last lock.  omega : PID natural frequency,
+    rad/s (triple pole).  couple_durations : multiples of the shortest coupling duration
+    tried.  drivers : how many drivers are tried per coupling phase.
+    """
+
+    vmax: float = 1.0
+    amax: float = 2.0
+    margin: float = 0.02
+    torque_margin: float = 0.9
+    tol_pos: float = 1e-4
+    tol_rot: float = 1e-3
+    tol_joint: float = 1e-4
+    rest_speed: float = 1e-3
+    settle: float = 0.15
+    settle_max: float = 1.5
+    replans: int = 2
+    omega: float = 10.0
+    couple_durations: tuple = (1.0, 2.0, 3.5)
+    drivers: int = 3
+
+    def __post_init__(self):
+        for k in ("vmax", "amax", "torque_margin", "tol_pos", "tol_rot", "tol_joint",
+                  "rest_speed", "omega", "settle_max"):
+            real_number(k, getattr(self, k), positive=True)
+        for k in ("margin", "settle"):
+            real_number(k, getattr(self, k), nonneg=True)
+        if self.torque_margin > 1:
+            raise ConfigError(f"torque_margin = {self.torque_margin:g} must be <= 1 (a fraction "
+                              "of the torque limit)")
+
+
+@dataclass(frozen=True)
+class ChainSegment:
+    """One phase of the plan: ``kind`` ``"lock"`` or ``"couple"``; ``joint`` the released
+    passive joint and ``driver`` the uncontrolled active joint (couple, else -1); ``target``
+    (n,) the posture aimed at, rad; ``duration`` s (the couple's quintic; a lock's nominal);
+    ``final`` a lock whose target is re-solved from the goal given the passive angles
+    reached."""
+
+    kind: str
+    target: tuple
+    joint: int = -1
+    driver: int = -1
+    duration: float = 0.0
+    final: bool = False
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "target": list(self.target), "joint": self.joint,
+                "driver": self.driver, "duration": self.duration, "final": self.final}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ChainSegment:
+        return cls(str(d["kind"]), tuple(float(v) for v in d["target"]), int(d["joint"]),
+                   int(d["driver"]), float(d["duration"]), bool(d["final"]))
+
+
+@dataclass(frozen=True)
+class ChainPlan:
+    """A verified plan: goal, q_start (n,) and q_goal (n,) rad, segments, the nominal
+    schedule (:class:`~passivearm.motion.ptp.Phase`), and ``checks``: what the planner tried
+    and measured (the predicted runs of the coupling phases)."""
+
+    goal: ChainGoal
+    q_start: np.ndarray
+    q_goal: np.ndarray
+    segments: tuple
+    schedule: tuple = ()
+    checks: tuple = field(default=())
+    planning_time: float = math.nan
+
+    @property
+    def duration(self) -> float:
+        """Nominal duration, s."""
+        return self.schedule[-1].t_end if self.schedule else 0.0
+
+    @property
+    def brake_cycles(self) -> int:
+        """Planned brake releases."""
+        return sum(s.kind == "couple" for s in self.segments)
+
+    def as_dict(self) -> dict:
+        return {"goal": self.goal.as_dict(), "q_start": np.asarray(self.q_start).tolist(),
+                "q_goal": np.asarray(self.q_goal).tolist(),
+                "segments": [s.as_dict() for s in self.segments],
+                "schedule": [p.as_dict() for p in self.schedule],
+                "checks": list(self.checks), "planning_time": self.planning_time}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ChainPlan:
+        return cls(ChainGoal.from_dict(d["goal"]), np.asarray(d["q_start"], float),
+                   np.asarray(d["q_goal"], float),
+                   tuple(ChainSegment.from_dict(s) for s in d["segments"]),
+                   tuple(Phase.from_dict(p) for p in d["schedule"]),
+                   tuple(d.get("checks", ())), float(d.get("planning_time", math.nan)))
+
+
+# -- helpers shared by the planner and the executor ------------------------------------------
+def _names(arm, idx) -> tuple[str, ...]:
+    return tuple(arm.joint_names[int(i)] for i in idx)
+
+
+def _ranges(arm, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    lims = np.asarray(arm.joint_limits, float)
+    return lims[:, 0] + margin, lims[:, 1] - margin
+
+
+def _locked_all(arm) -> np.ndarray:
+    m = np.zeros(arm.n, np.bool_)
+    m[list(arm.actuation.brakes)] = True
+    return m
+
+
+def check_chain_arm(arm) -> None:
+    """ActuationError unless ``arm`` is a model-file arm whose passive joints all have
+    brakes (what this planner needs)."""
+    if not hasattr(arm, "frame_motion") or not hasattr(arm, "joint_limits"):
+        raise ActuationError(f"goto for {type(arm).__name__}: a URDF or MJCF arm "
+                             "(load_urdf, load_mjcf) or a planar arm is needed")
+    act = arm.actuation
+    if not act.passive:
+        return
+    free = [arm.joint_names[i] for i in act.passive if i not in act.brakes]
+    if free:
+        raise ActuationError(
+            f"passive joints {free} have no brake: goto plans with braked passive joints "
+            "(a free-swinging joint cannot be held at a goal under gravity); give them a "
+            "brake (brakes=[...]) or use a CouplingController")
+
+
+def lock_quintic(arm, t: float, q, qd, target_a, opt: ChainOptions, *,
+                 tmin: float = 0.2) -> tuple[Quintic, float, str]:
+    """The joint-space quintic (r,) of a lock phase from the measured (q_A, qd_A) at rest
+    acceleration to target_a at rest, lengthened until its samples stay inside the ranges
+    (margin / 2) and the computed torque (M qdd + b)_A (passive joints locked, qd_P = 0)
+    within torque_margin x the limits. Returns (quintic, peak torque ratio, "" or why it
+    cannot)."""
+    A = np.array(arm.actuation.active)
+    q = np.asarray(q, float).copy()
+    qd = np.asarray(qd, float).copy()
+    qd[list(arm.actuation.passive)] = 0.0
+    lo, hi = _ranges(arm, 0.5 * opt.margin)
+    tmax = arm.actuation.torque_limit_array
+    ref = Quintic.fit(t, q[A], qd[A], np.zeros(A.size), np.asarray(target_a, float),
+                      vmax=opt.vmax, amax=opt.amax, tmin=tmin)
+    why = ""
+    for _ in range(12):
+        worst, why = 0.0, ""
+        for u in np.linspace(0.0, ref.duration, 25):
+            y, v, a = ref(ref.t0 + u)
+            qs, vs, acc = q.copy(), np.zeros(arm.n), np.zeros(arm.n)
+            qs[A], vs[A], acc[A] = y, v, a
+            if np.any(qs < lo) or np.any(qs > hi):
+                i = int(np.argmax(np.maximum(lo - qs, qs - hi)))
+                why = (f"joint {arm.joint_names[i]} would leave its range "
+                       f"[{lo[i] - 0.5 * opt.margin:.4g}, {hi[i] + 0.5 * opt.margin:.4g}]")
+                break
+            M, b = arm.mass_and_bias(qs, vs)
+            tau = (M @ acc + b)[A]
+            worst = max(worst, float(np.max(np.abs(tau) / tmax)))
+        if not why and worst <= opt.torque_margin:
+            return ref, worst, ""
+        if not why:
+            why = (f"the motors would need {100 * worst:.0f} % of their torque limit "
+                   "(gravity alone at the target)" if ref.duration > 20 else
+                   f"the motors would need {100 * worst:.0f} % of their torque limit")
+        ref = Quintic(ref.t0, ref.duration * 1.35, ref.y0, ref.v0, ref.a0, ref.y1, ref.v1)
+    return ref, worst, why
+
+
+def final_target(arm, goal: ChainGoal, q, opt: ChainOptions, *, rng=None) -> np.ndarray:
+    """q* (n,): the passive angles of q kept, the active ones solving the goal (joint goal:
+    its active values; frame goal: IK over the active joints within the ranges)."""
+    q = np.asarray(q, float)
+    if goal.kind == "joints":
+        out = q.copy()
+        A = list(arm.actuation.active)
+        out[A] = goal.q[A]
+        return out
+    return solve_ik(arm, goal, q, free=arm.actuation.active, margin=opt.margin, rng=rng,
+                    tol_pos=0.2 * opt.tol_pos, tol_rot=0.2 * opt.tol_rot)
+
+
+def goal_met(arm, goal: ChainGoal, q, opt: ChainOptions) -> bool:
+    """Whether the posture q (n,) meets the goal within the tolerances."""
+    e, er = goal_distance(arm, goal, q)
+    if goal.kind == "joints":
+        return e <= opt.tol_joint
+    return e <= opt.tol_pos and er <= opt.tol_rot
+
+
+# -- the executor ------------------------------------------------------------------------------
+def _ref_at(ref: Quintic, t: float):
+    """(y, yd, ydd) of ``ref`` at t: the numbers of ``Quintic.__call__`` as one product of
+    the (3, 6) power rows with its (6, r) coefficients (the per-period path)."""
+    u = t - ref.t0
+    T = ref.duration
+    if u <= 0.0 or u >= T:
+        return ref(t)
+    u2 = u * u
+    u3 = u2 * u
+    P = np.array([[1.0, u, u2, u3, u2 * u2, u3 * u2],
+                  [0.0, 1.0, 2 * u, 3 * u2, 4 * u3, 5 * u2 * u2],
+                  [0.0, 0.0, 2.0, 6 * u, 12 * u2, 20 * u3]])
+    out = P @ ref._c
+    return out[0], out[1], out[2]
+
+
+class ChainMemory(NamedTuple):
+    """Explicit memory of :class:`ChainGotoController`.
+
+    segments : the plan's segments (the last lock may be appended again by a re-plan).
+    seg : running segment.  t0 : its start (NaN until entered), s.  ref : its reference.
+    names : its controlled joints.  pid : PID memory.  cycle : re-plans so far.
+    events : ((t, kind, controlled, locked, reference), ...).  done : holding the goal.
+    peak : largest |tau_i| / limit_i commanded.  peak_torque : largest |tau| commanded, N m.
+    failure : why the executor stopped short ("" if it did not).
+    """
+
+    segments: tuple
+    seg: int
+    t0: float
+    ref: object
+    names: tuple
+    pid: PIDMemory
+    cycle: int
+    events: tuple
+    done: bool
+    peak: float
+    peak_torque: float
+    failure: str
+
+
+class ChainGotoController:
+    """Executor of a :class:`ChainPlan`: ``brake_command`` and ``compute`` (memory
+    :class:`ChainMemory`) for :func:`~passivearm.sim.simulate`,
+    :func:`~passivearm.sim.mujoco_engine.simulate_mujoco` and the hardware loop.
+
+    Parameters: arm (the controller's model), plan, options (:class:`ChainOptions`).
+    """
+
+    def __init__(self, arm, plan: ChainPlan, options: ChainOptions | None = None):
+        self.arm = arm
+        self.plan = plan
+        self.options = options or ChainOptions()
+        self.goal = plan.goal
+        self.controlled = ()
+        self.reference = None
+        self._active = np.array(arm.actuation.active, dtype=np.int64)
+        self._passive = np.array(arm.actuation.passive, dtype=np.int64)
+        self._tmax = arm.actuation.torque_limit_array
+        n = arm.n
+        self._scratch = (np.empty((n, n)), np.empty((n, n)), np.empty(n))
+        self._policy = SingularityPolicy("damped", 1e-3)
+        self._gains = PIDGains.critically_damped(self.options.omega, arm.actuation.r)
+        self._rows = {}
+        self._masks = {}
+        self._gain_cache = {}
+        self._zero_r = np.zeros(arm.actuation.r)
+        self._terms = None
+        if hasattr(arm, "terms_evaluator"):
+            self._terms = arm.terms_evaluator(arm.coordinates([arm.joint_names[0]]))
+
+    def reset(self) -> ChainMemory:
+        return ChainMemory(tuple(self.plan.segments), 0, math.nan, None, (),
+                           PIDMemory.zeros(self.arm.actuation.r), 0, (), False, 0.0, 0.0, "")
+
+    def _mb(self, q, qd):
+        if self._terms is not None:
+            M, b = self._terms(q, qd)[:2]
+            return M, b
+        return self.arm.mass_and_bias(q, qd)
+
+    def _J(self, idx):
+        J = self._rows.get(idx)
+        if J is None:
+            J = self._rows[idx] = np.ascontiguousarray(np.eye(self.arm.n)[list(idx)])
+        return J
+
+    def _needed(self, mem) -> np.ndarray:
+        j = -1
+        if not mem.done and mem.seg < len(mem.segments):
+            s = mem.segments[mem.seg]
+            if s.kind == "couple":
+                j = s.joint
+        mask = self._masks.get(j)
+        if mask is None:
+            mask = _locked_all(self.arm)
+            if j >= 0:
+                mask[j] = False
+            self._masks[j] = mask
+        return mask
+
+    def brake_command(self, t, q, qd, memory: ChainMemory, locked):
+        """The brake mask (n,) bool the running segment needs (None: unchanged)."""
+        mask = self._needed(memory)
+        return None if mask.tobytes() == np.asarray(locked, np.bool_).tobytes() else mask.copy()
+
+    def _law(self, q, qd, idx, ydd, locked):
+        M, b = self._mb(q, qd)
+        r = self.arm.actuation.r
+        tau, qdd = np.empty(r), np.empty(self.arm.n)
+        Jy = self._J(idx)
+        mu, _ = coupling_law_kernel(M, b, Jy, self._zero_r, ydd,
+                                    self._active, self._passive, locked, self._zero_r,
+                                    self._policy.code, self._policy.threshold,
+                                    self._policy.damping, self._tmax, tau, qdd,
+                                    *self._scratch)
+        return tau, float(mu)
+
+    def _event(self, mem, t, kind, names, locked, ref):
+        return mem.events + ((float(t), kind, _names(self.arm, names),
+                              _names(self.arm, np.flatnonzero(locked)), ref),)
+
+    def _enter(self, t, q, qd, mem, lk):
+        """Plan the running segment's reference from the measured state."""
+        seg = mem.segments[mem.seg]
+        opt = self.options
+        A = self._active
+        if seg.kind == "couple":
+            names = (seg.joint,) + tuple(int(i) for i in A if i != seg.driver)
+            y = q[list(names)]
+            target = y.copy()
+            target[0] = seg.target[seg.joint]
+            ref = Quintic(t, seg.duration, y, np.zeros_like(y), np.zeros_like(y), target,
+                          np.zeros_like(y))
+        else:
+            names = tuple(int(i) for i in A)
+            target = np.asarray(seg.target, float)
+            if seg.final:
+                try:
+                    target = final_target(self.arm, self.goal, q, opt)
+                except UnreachableError as exc:
+                    return self._stop(t, q, qd, mem, lk, f"re-plan failed: {exc}")
+            ref, _, why = lock_quintic(self.arm, t, q, qd, target[A], opt)
+            if why:
+                return self._stop(t, q, qd, mem, lk, f"lock phase from the state reached: {why}")
+        return mem._replace(t0=t, ref=ref, names=names, pid=PIDMemory.zeros(len(names)),
+                            events=self._event(mem, t, seg.kind, names, lk, ref))
+
+    def _stop(self, t, q, qd, mem, lk, why):
+        """Hold where the arm is (every brake locked) and record why."""
+        A = self._active
+        ref = Quintic.fit(t, q[A], qd[A], np.zeros(A.size), q[A] + 0.05 * qd[A],
+                          vmax=self.options.vmax, amax=self.options.amax)
+        names = tuple(int(i) for i in A)
+        return mem._replace(done=True, failure=why, ref=ref, names=names,
+                            pid=PIDMemory.zeros(A.size),
+                            events=self._event(mem, t, "hold", names, lk, ref))
+
+    def compute(self, t, q, qd, memory: ChainMemory, locked=None, saturated=False):
+        """ControlOutput (tau (r,) N m, memory, mu) of one control period (module doc)."""
+        q = np.asarray(q, float)
+        qd = np.asarray(qd, float)
+        if not math.isfinite(float(q.sum() + qd.sum())):
+            raise NonFiniteError(f"state is not finite at t={t:g} s")
+        lk = (np.zeros(self.arm.n, np.bool_) if locked is None
+              else np.asarray(locked, np.bool_))
+        mem = memory
+        if self._needed(mem).tobytes() != lk.tobytes():
+            # the brakes change at the next control instant: damp the motors for one period
+            A = tuple(int(i) for i in self._active)
+            tau, mu = self._law(q, qd, A, -self._gains.kv * qd[self._active], lk)
+            return self._out(tau, mem, mu)
+        if not mem.done and math.isnan(mem.t0):
+            mem = self._enter(t, q, qd, mem, lk)
+        idx = mem.names
+        y = q[list(idx)]
+        g = self._gain_cache.get(len(idx))
+        if g is None:
+            gs = self._gains.for_size(len(idx))
+            g = self._gain_cache[len(idx)] = (gs.kp, gs.kv, gs.ki, integral_bounds(
+                gs.ki, gs.integral_limit, len(idx)))
+        # eq (9) (pid_acceleration's kernel, called on the preallocated gains)
+        y_d, yd_d, ydd_d = _ref_at(mem.ref, t)
+        z = mem.pid.integral.copy()
+        ydd = np.empty(len(idx))
+        pid_kernel(*g, float(t), y_d, yd_d, ydd_d, y, qd[list(idx)], z,
+                   float(mem.pid.t_prev), bool(saturated), ydd)
+        pid = PIDMemory(z, t)
+        tau, mu = self._law(q, qd, idx, ydd, lk)
+        mem = mem._replace(pid=pid)
+        if not mem.done:
+            mem = self._maybe_end(t, q, qd, mem, lk)
+        return self._out(tau, mem, mu)
+
+    def _out(self, tau, mem, mu):
+        a = np.abs(tau)
+        ratio = float((a / self._tmax).max())
+        big = float(a.max())
+        if ratio > mem.peak or big > mem.peak_torque:
+            mem = mem._replace(peak=max(mem.peak, ratio), peak_torque=max(mem.peak_torque, big))
+        return ControlOutput(tau, mem, mu)
+
+    def _maybe_end(self, t, q, qd, mem, lk):
+        opt = self.options
+        seg = mem.segments[mem.seg]
+        t_end = mem.ref.t_end
+        if seg.kind == "couple":
+            if t < t_end + opt.settle - 1e-9:
+                return mem
+            if mem.seg == len(mem.segments) - 1:  # a plan that ends released: hold braked
+                return self._stop(t, q, qd, mem._replace(seg=mem.seg + 1), lk, "")
+            return mem._replace(seg=mem.seg + 1, t0=math.nan)
+        rest = float(np.abs(qd).max()) < opt.rest_speed
+        if t < t_end + opt.settle - 1e-9 or not (rest or t >= t_end + opt.settle_max):
+            return mem
+        last = mem.seg == len(mem.segments) - 1
+        if not last:
+            return mem._replace(seg=mem.seg + 1, t0=math.nan)
+        if goal_met(self.arm, self.goal, q, opt) and rest:
+            return mem._replace(done=True, events=self._event(
+                mem, t, "hold", mem.names, lk, mem.ref))
+        if mem.cycle < opt.replans:
+            again = ChainSegment("lock", seg.target, final=True)
+            return mem._replace(segments=mem.segments + (again,), seg=mem.seg + 1,
+                                t0=math.nan, cycle=mem.cycle + 1)
+        return mem._replace(done=True, failure="goal not met after the re-plans",
+                            events=self._event(mem, t, "hold", mem.names, lk, mem.ref))
+
+
+# -- the planner -------------------------------------------------------------------------------
+def _schedule(arm, segments, lock_times) -> tuple[Phase, ...]:
+    out, t = [], 0.0
+    for s, T in zip(segments, lock_times, strict=True):
+        locked = _locked_all(arm)
+        if s.kind == "couple":
+            locked[s.joint] = False
+            ctrl = (s.joint,) + tuple(i for i in arm.actuation.active if i != s.driver)
+            value = s.target[s.joint]
+        else:
+            ctrl = tuple(arm.actuation.active)
+            value = math.nan
+        out.append(Phase(t, t + T, _names(arm, np.flatnonzero(locked)), _names(arm, ctrl),
+                         (s.kind, float(value), float(T)), s.kind))
+        t += T
+    return tuple(out)
+
+
+def _drivers(arm, q, j, count) -> list[int]:
+    """Active joints ordered by their inertial coupling with j, |M_jk| / sqrt(M_jj M_kk)."""
+    M = arm.mass_matrix(q)
+    A = list(arm.actuation.active)
+    c = [abs(M[j, k]) / math.sqrt(M[j, j] * M[k, k]) for k in A]
+    order = [A[i] for i in np.argsort(c)[::-1] if c[i] > 1e-3]
+    return order[:count]
+
+
+def _predict(arm, q_s, segment, opt, dt, engine) -> tuple[dict, np.ndarray]:
+    """Run the executor over one coupling segment on the controller's model from rest at
+    q_s; (check dict, q at its end)."""
+    plan = ChainPlan(ChainGoal("joints", q=np.asarray(segment.target, float)),
+                     q_s, np.asarray(segment.target), (segment,))
+    ctrl = ChainGotoController(arm, plan, opt)
+    steps = int(math.ceil((segment.duration + opt.settle) / dt)) + 2
+    res = _simulate(engine, arm, ctrl, q0=q_s, duration=steps * dt, dt=dt,
+                    locked=_locked_all(arm), until=None)
+    return _judge(arm, res, segment, opt), res.q[-1]
+
+
+def _simulate(engine, arm, ctrl, *, q0, duration, dt, locked, until, meta=None, plant=None):
+    plant = plant or arm
+    if engine == "mujoco":
+        from passivearm.sim.mujoco_engine import simulate_mujoco
+
+        return simulate_mujoco(plant, ctrl, q0=q0, duration=duration, dt_control=dt,
+                               locked=locked, until=until, meta=meta)
+    from passivearm.sim import simulate
+
+    return simulate(plant, ctrl, q0=q0, duration=duration, dt_control=dt, locked=locked,
+                    until=until, meta=meta)
+
+
+def _judge(arm, res, segment, opt) -> dict:
+    """What a predicted coupling run did against the limits."""
+    lo, hi = _ranges(arm, 0.5 * opt.margin)
+    q, qd = res.q, res.qd
+    mem = res.memory
+    out = {"joint": arm.joint_names[segment.joint], "driver": arm.joint_names[segment.driver],
+           "duration": segment.duration, "ok": False}
+    over = np.maximum(lo - q, q - hi).max(axis=0)
+    j = segment.joint
+    err = abs(q[-1, j] - segment.target[j])
+    out.update(peak_torque_ratio=float(mem.peak), max_speed=float(np.abs(qd).max()),
+               passive_error=float(err))
+    if np.any(over > 0):
+        i = int(np.argmax(over))
+        k = int(np.argmax(np.maximum(lo[i] - q[:, i], q[:, i] - hi[i])))
+        out["why"] = (f"{arm.joint_names[i]} would leave its range at t = {res.t[k]:.2f} s "
+                      f"({q[k, i]:.3f} rad)")
+    elif out["max_speed"] > opt.vmax:
+        i = int(np.argmax(np.abs(qd).max(axis=0)))
+        out["why"] = (f"{arm.joint_names[i]} would reach {out['max_speed']:.2f} rad/s > vmax "
+                      f"{opt.vmax:g} rad/s")
+    elif mem.peak > opt.torque_margin:
+        out["why"] = f"the law would ask {100 * mem.peak:.0f} % of a motor's torque limit"
+    elif err > 1e-3:
+        out["why"] = f"{arm.joint_names[j]} would end {err:.2g} rad from its goal"
+    else:
+        out["ok"] = True
+        out["why"] = ""
+    return out
+
+
+def _unload_posture(arm, q, j, target_j, opt) -> np.ndarray:
+    """Active joints (passive kept) that make the gravity torque on joint j small along its
+    path q_j -> target_j and keep the posture near q (module doc)."""
+    from scipy.optimize import minimize
+
+    A = np.array(arm.actuation.active)
+    lo, hi = _ranges(arm, 2 * opt.margin)
+    zero = np.zeros(arm.n)
+    path = np.linspace(q[j], target_j, 4)
+    g0 = max(1e-6, float(np.max(np.abs([arm.bias(q, zero)[j]]))))
+
+    def cost(x):
+        qs = q.copy()
+        qs[A] = x
+        s = 0.0
+        for v in path:
+            qs[j] = v
+            s += (arm.bias(qs, zero)[j] / g0) ** 2
+        return s + 1e-3 * float(np.sum((x - q[A]) ** 2))
+
+    bounds = list(zip(np.maximum(lo[A], -2 * math.pi), np.minimum(hi[A], 2 * math.pi),
+                      strict=True))
+    x0 = np.clip(q[A], [b[0] for b in bounds], [b[1] for b in bounds])
+    r = minimize(cost, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 60})
+    out = q.copy()
+    out[A] = r.x
+    return out
+
+
+def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
+                    dt_control: float = 1e-3, engine: str = "mujoco", rng=None) -> ChainPlan:
+    """Plan the move of ``arm`` from rest at q0 (n,) rad to ``goal`` (module doc) and check
+    it before anything moves.
+
+    Raises
+    ------
+    UnreachableError, PlanningError, ActuationError, NotAtRestError (module doc).
+    """
+    import time
+
+    t_start = time.perf_counter()
+    opt = options or ChainOptions()
+    check_chain_arm(arm)
+    goal = parse_goal(arm, goal)
+    q0, _ = arm.check_state(q0)
+    lo, hi = _ranges(arm)
+    bad = [arm.joint_names[i] for i in range(arm.n) if not lo[i] <= q0[i] <= hi[i]]
+    if bad:
+        raise NotAtRestError(f"the start posture is outside the range of {bad}; start inside "
+                             "the file's ranges")
+    rng = np.random.default_rng(0) if rng is None else rng
+    P = list(arm.actuation.passive)
+    checks: list[dict] = []
+    # 1. the motors alone (every passive joint braked where it is)
+    if goal.kind == "joints":
+        q_goal = goal.q.copy()
+        lock_only = bool(np.all(np.abs(q_goal[P] - q0[P]) <= opt.tol_joint))
+    else:
+        try:
+            q_goal = solve_ik(arm, goal, q0, free=arm.actuation.active, margin=opt.margin,
+                              rng=rng, tol_pos=0.2 * opt.tol_pos, tol_rot=0.2 * opt.tol_rot)
+            lock_only = True
+        except UnreachableError as exc:
+            checks.append({"stage": "motors alone", "why": str(exc)})
+            q_goal = solve_ik(arm, goal, q0, margin=opt.margin, rng=rng)
+            lock_only = False
+    segments: list[ChainSegment] = []
+    times: list[float] = []
+    q = q0.copy()
+    if not lock_only:
+        for j in P:
+            if abs(q_goal[j] - q[j]) <= opt.tol_joint:
+                continue
+            seg_list, q = _plan_passive(arm, q, j, q_goal, opt, dt_control, engine, checks)
+            for s, T in seg_list:
+                segments.append(s)
+                times.append(T)
+    # 2. the last lock from the predicted state: the goal with the passive angles reached
+    target = final_target(arm, goal, q, opt, rng=rng)
+    ref, worst, why = lock_quintic(arm, 0.0, q, np.zeros(arm.n), target[list(
+        arm.actuation.active)], opt)
+    if why:
+        raise PlanningError(f"no plan within the limits: the last lock phase to "
+                            f"{goal.describe()}: {why}; relax the limits or choose another goal")
+    checks.append({"stage": "last lock", "duration": ref.duration,
+                   "peak_torque_ratio": worst, "ok": True})
+    segments.append(ChainSegment("lock", tuple(target), final=True, duration=ref.duration))
+    times.append(ref.duration + opt.settle)
+    plan = ChainPlan(goal, q0, q_goal, tuple(segments), _schedule(arm, segments, times),
+                     tuple(checks))
+    return ChainPlan(plan.goal, plan.q_start, plan.q_goal, plan.segments, plan.schedule,
+                     plan.checks, time.perf_counter() - t_start)
+
+
+def _plan_passive(arm, q, j, q_goal, opt, dt, engine, checks):
+    """Segments [(segment, nominal duration)] that bring passive joint j from q[j] to
+    q_goal[j] (module doc), and the predicted posture after them."""
+    target_j = float(q_goal[j])
+    d = abs(target_j - q[j])
+    T0 = max(1.875 * d / opt.vmax, math.sqrt(5.78 * d / opt.amax), 0.3)
+    tried = []
+    starts = [("from the posture reached", q, None)]
+    for label, q_s, pre in starts + [("from an unloading posture", None, None)]:
+        segs = []
+        if q_s is None:
+            q_s = _unload_posture(arm, q, j, target_j, opt)
+            ref, worst, why = lock_quintic(arm, 0.0, q, np.zeros(arm.n),
+                                           q_s[list(arm.actuation.active)], opt)
+            if why:
+                tried.append(f"{label}: {why}")
+                continue
+            pre = (ChainSegment("lock", tuple(q_s), duration=ref.duration),
+                   ref.duration + opt.settle)
+            checks.append({"stage": "unloading lock", "duration": ref.duration,
+                           "peak_torque_ratio": worst, "ok": True})
+        for k in _drivers(arm, q_s, j, opt.drivers):
+            for m in opt.couple_durations:
+                T = round(T0 * m / dt) * dt  # whole control periods
+                target = q_s.copy()
+                target[j] = target_j
+                seg = ChainSegment("couple", tuple(target), joint=j, driver=k, duration=T)
+                verdict, q_end = _predict(arm, q_s, seg, opt, dt, engine)
+                verdict["stage"] = f"couple {label}"
+                checks.append(verdict)
+                if verdict["ok"]:
+                    segs = ([pre] if pre else []) + [(seg, T + opt.settle)]
+                    return segs, q_end
+                tried.append(f"{label}, driver {arm.joint_names[k]}, {T:.2f} s: "
+                             f"{verdict['why']}")
+    raise PlanningError(
+        f"no plan within the limits: the free motion of releasing {arm.joint_names[j]} "
+        f"({q[j]:.3f} -> {target_j:.3f} rad) cannot be controlled: " + "; ".join(tried[:4])
+        + ("; ..." if len(tried) > 4 else "") + "; choose a goal reachable with "
+        f"{arm.joint_names[j]} braked, or relax the limits")
