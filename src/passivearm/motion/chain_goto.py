@@ -515,24 +515,59 @@ def _schedule(arm, segments, lock_times) -> tuple[Phase, ...]:
     return tuple(out)
 
 
-def _drivers(arm, q, j, count) -> list[int]:
-    """Active joints ordered by their inertial coupling with j, |M_jk| / sqrt(M_jj M_kk)."""
+def _candidates(arm, q, j, target_j, opt, dt) -> list[tuple[float, int, float, str]]:
+    """Coupling candidates (score, driver k, duration T, why not) from the passive row at
+    rest: with q_c held, M_jj qdd_j + M_jk qdd_k + g_j = 0, so the driver moves by about
+
+        dq_k = -(M_jj (q_j* - q_j) + g_j T^2 / 2) / M_jk,
+        |qd_k| <= 1.875 |M_jj (q_j* - q_j) / M_jk| / T + |g_j / M_jk| T;
+
+    the estimate ranks the candidates (the larger of |dq_k| over the room left in the range
+    and |qd_k| / vmax, plus 0.1 T); one whose estimate is far outside (past three times the
+    room, or four times vmax) gets a reason and is not run."""
     M = arm.mass_matrix(q)
-    A = list(arm.actuation.active)
-    c = [abs(M[j, k]) / math.sqrt(M[j, j] * M[k, k]) for k in A]
-    order = [A[i] for i in np.argsort(c)[::-1] if c[i] > 1e-3]
-    return order[:count]
+    g = arm.bias(q, np.zeros(arm.n))[j]
+    lo, hi = _ranges(arm, opt.margin)
+    d = target_j - q[j]
+    T0 = max(1.875 * abs(d) / opt.vmax, math.sqrt(5.78 * abs(d) / opt.amax), 0.3)
+    out = []
+    for k in arm.actuation.active:
+        if abs(M[j, k]) < 1e-6 * M[j, j]:
+            continue
+        for m in opt.couple_durations:
+            T = max(1, round(T0 * m / dt)) * dt  # whole control periods
+            dk = -(M[j, j] * d + 0.5 * g * T * T) / M[j, k]
+            vk = 1.875 * abs(M[j, j] * d / M[j, k]) / T + abs(g / M[j, k]) * T
+            end = q[k] + dk
+            room = (hi[k] - q[k]) if dk > 0 else (q[k] - lo[k])
+            why = ""
+            if not lo[k] - 2 * room <= end <= hi[k] + 2 * room:
+                why = (f"{arm.joint_names[k]} would move about {dk:+.2f} rad, far past its "
+                       "range")
+            elif vk > 4 * opt.vmax:
+                why = f"{arm.joint_names[k]} would need about {vk:.2f} rad/s"
+            out.append((max(abs(dk) / max(room, 1e-9), vk / opt.vmax) + 0.1 * T, int(k),
+                        float(T), why))
+    out.sort()
+    return out
 
 
 def _predict(arm, q_s, segment, opt, dt, engine) -> tuple[dict, np.ndarray]:
     """Run the executor over one coupling segment on the controller's model from rest at
-    q_s; (check dict, q at its end)."""
+    q_s, stopped at the first violation of a limit; (check dict, q at its end)."""
     plan = ChainPlan(ChainGoal("joints", q=np.asarray(segment.target, float)),
                      q_s, np.asarray(segment.target), (segment,))
     ctrl = ChainGotoController(arm, plan, opt)
     steps = int(math.ceil((segment.duration + opt.settle) / dt)) + 2
+    lo, hi = _ranges(arm, 0.5 * opt.margin)
+    vmax, tm = opt.vmax * 1.0 + 1e-9, opt.torque_margin
+
+    def stop(t, q, qd, m):
+        return bool(m.done or m.peak > tm or np.any(q < lo) or np.any(q > hi)
+                    or np.abs(qd).max() > vmax)
+
     res = _simulate(engine, arm, ctrl, q0=q_s, duration=steps * dt, dt=dt,
-                    locked=_locked_all(arm), until=None)
+                    locked=_locked_all(arm), until=stop)
     return _judge(arm, res, segment, opt), res.q[-1]
 
 
@@ -588,7 +623,7 @@ def _unload_posture(arm, q, j, target_j, opt) -> np.ndarray:
     A = np.array(arm.actuation.active)
     lo, hi = _ranges(arm, 2 * opt.margin)
     zero = np.zeros(arm.n)
-    path = np.linspace(q[j], target_j, 4)
+    path = np.linspace(q[j], target_j, 3)
     g0 = max(1e-6, float(np.max(np.abs([arm.bias(q, zero)[j]]))))
 
     def cost(x):
@@ -676,15 +711,15 @@ def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
 
 def _plan_passive(arm, q, j, q_goal, opt, dt, engine, checks):
     """Segments [(segment, nominal duration)] that bring passive joint j from q[j] to
-    q_goal[j] (module doc), and the predicted posture after them."""
+    q_goal[j] (module doc), and the predicted posture after them: candidates from the posture
+    reached, then from an unloading posture, each screened (:func:`_candidates`) and the
+    best ``opt.drivers`` of each run on the model (:func:`_predict`)."""
     target_j = float(q_goal[j])
-    d = abs(target_j - q[j])
-    T0 = max(1.875 * d / opt.vmax, math.sqrt(5.78 * d / opt.amax), 0.3)
     tried = []
-    starts = [("from the posture reached", q, None)]
-    for label, q_s, pre in starts + [("from an unloading posture", None, None)]:
-        segs = []
-        if q_s is None:
+    for label in ("from the posture reached", "from an unloading posture"):
+        pre = None
+        q_s = q
+        if label != "from the posture reached":
             q_s = _unload_posture(arm, q, j, target_j, opt)
             ref, worst, why = lock_quintic(arm, 0.0, q, np.zeros(arm.n),
                                            q_s[list(arm.actuation.active)], opt)
@@ -695,22 +730,29 @@ def _plan_passive(arm, q, j, q_goal, opt, dt, engine, checks):
                    ref.duration + opt.settle)
             checks.append({"stage": "unloading lock", "duration": ref.duration,
                            "peak_torque_ratio": worst, "ok": True})
-        for k in _drivers(arm, q_s, j, opt.drivers):
-            for m in opt.couple_durations:
-                T = round(T0 * m / dt) * dt  # whole control periods
-                target = q_s.copy()
-                target[j] = target_j
-                seg = ChainSegment("couple", tuple(target), joint=j, driver=k, duration=T)
-                verdict, q_end = _predict(arm, q_s, seg, opt, dt, engine)
-                verdict["stage"] = f"couple {label}"
-                checks.append(verdict)
-                if verdict["ok"]:
-                    segs = ([pre] if pre else []) + [(seg, T + opt.settle)]
-                    return segs, q_end
-                tried.append(f"{label}, driver {arm.joint_names[k]}, {T:.2f} s: "
-                             f"{verdict['why']}")
+        runs = 0
+        for _, k, T, why in _candidates(arm, q_s, j, target_j, opt, dt):
+            if why:
+                tried.append(f"{label}, driver {arm.joint_names[k]}, {T:.2f} s: {why} "
+                             "(estimate)")
+                continue
+            if runs >= opt.drivers:
+                break
+            runs += 1
+            target = q_s.copy()
+            target[j] = target_j
+            seg = ChainSegment("couple", tuple(target), joint=j, driver=k, duration=T)
+            verdict, q_end = _predict(arm, q_s, seg, opt, dt, engine)
+            verdict["stage"] = f"couple {label}"
+            checks.append(verdict)
+            if verdict["ok"]:
+                return ([pre] if pre else []) + [(seg, T + opt.settle)], q_end
+            tried.append(f"{label}, driver {arm.joint_names[k]}, {T:.2f} s: "
+                         f"{verdict['why']}")
+    shown = [w for w in tried if "estimate" not in w][:3] or tried[:3]
     raise PlanningError(
         f"no plan within the limits: the free motion of releasing {arm.joint_names[j]} "
-        f"({q[j]:.3f} -> {target_j:.3f} rad) cannot be controlled: " + "; ".join(tried[:4])
-        + ("; ..." if len(tried) > 4 else "") + "; choose a goal reachable with "
-        f"{arm.joint_names[j]} braked, or relax the limits")
+        f"({q[j]:.3f} -> {target_j:.3f} rad) cannot be controlled: " + "; ".join(shown)
+        + (f"; {len(tried) - len(shown)} more candidates fail" if len(tried) > len(shown)
+           else "") + f"; choose a goal reachable with {arm.joint_names[j]} braked, or "
+        "relax the limits")
