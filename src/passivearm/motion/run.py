@@ -153,15 +153,22 @@ def stick_frames(arm, result, *, count: int = 24):
     return result.t[idx], np.array([arm.joint_positions(result.q[i]) for i in idx])
 
 
-def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float = 30.0,
-         dt_control: float = 1e-3, plant=None, margin: float = 4.0) -> PTPRun:
+def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
+         dt_control: float = 1e-3, plant=None, margin: float = 4.0,
+         engine: str | None = None) -> PTPRun:
     """Move the tip of ``arm`` from rest at ``q0`` to ``goal`` and stop (module doc).
+
+    A URDF or MJCF arm goes to :func:`passivearm.motion.chain_run.goto_chain` (goal a frame
+    position or pose, or a joint configuration; ``options`` a
+    :class:`~passivearm.motion.chain_goto.ChainOptions`; ``engine`` ``"mujoco"`` by default
+    or ``"builtin"``; ``time_limit`` default 60 s) and returns its
+    :class:`~passivearm.motion.chain_run.ChainGotoRun`.
 
     Parameters
     ----------
     arm : the controller's model (PlanarArm with braked passive joints).
     goal : (x, y) m.  q0 : (n,) start posture at rest, rad.
-    options : :class:`PTPOptions`.  time_limit : longest simulated time, s.
+    options : :class:`PTPOptions`.  time_limit : longest simulated time, s (default 30).
     dt_control : control period, s.  plant : the simulated arm (default ``arm``).
     margin : simulated time after the nominal schedule, s: the run lasts at least
         min(time_limit, 1.5 nominal + margin) and ends at the first control instant after
@@ -171,8 +178,20 @@ def goto(arm, goal, *, q0, options: PTPOptions | None = None, time_limit: float 
     -------
     PTPRun
     """
+    from passivearm.model.planar import PlanarArm
+
+    if not isinstance(arm, PlanarArm) and hasattr(arm, "frame_motion"):
+        from passivearm.motion.chain_run import goto_chain
+
+        return goto_chain(arm, goal, q0=q0, options=options, dt_control=dt_control,
+                          engine=engine or "mujoco", plant=plant,
+                          time_limit=60.0 if time_limit is None else time_limit)
+    if engine not in (None, "builtin"):
+        raise ConfigError(f"goto on a planar arm runs on the built-in engine, got engine="
+                          f"{engine!r}; load the arm from a file for MuJoCo")
     dt_control, _ = control_timing(dt_control)
-    time_limit = real_number("time_limit", time_limit, positive=True)
+    time_limit = real_number("time_limit", 30.0 if time_limit is None else time_limit,
+                             positive=True)
     margin = real_number("margin", margin, nonneg=True)
     # whole control periods: every chunk advances by at least one period
     total = int(math.floor(time_limit / dt_control + 1e-9))
