@@ -335,6 +335,8 @@ class ChainGotoController:
         self._masks = {}
         self._gain_cache = {}
         self._zero_r = np.zeros(arm.actuation.r)
+        self._guard_lo, self._guard_hi = _ranges(arm, 0.25 * self.options.margin)
+        self._guard_v = 1.5 * self.options.vmax
         self._terms = None
         if hasattr(arm, "terms_evaluator"):
             self._terms = arm.terms_evaluator(arm.coordinates([arm.joint_names[0]]))
@@ -440,6 +442,21 @@ class ChainGotoController:
             A = tuple(int(i) for i in self._active)
             tau, mu = self._law(q, qd, A, -self._gains.kv * qd[self._active], lk)
             return self._out(tau, mem, mu)
+        if not mem.done and (np.any(q < self._guard_lo) or np.any(q > self._guard_hi)
+                             or float(np.abs(qd).max()) > self._guard_v):
+            # a guard, not the plan: a joint at a quarter of the margin from its range end,
+            # or faster than 1.5 vmax: brake every passive joint and hold (never the stop)
+            i = int(np.argmax(np.maximum(self._guard_lo - q, q - self._guard_hi)))
+            why = (f"{self.arm.joint_names[i]} reached {q[i]:.4g}, within a quarter of the "
+                   "margin of its range" if (q[i] < self._guard_lo[i] or
+                                               q[i] > self._guard_hi[i]) else
+                   f"a joint reached {float(np.abs(qd).max()):.3g} rad/s")
+            mem = self._stop(t, q, qd, mem._replace(seg=len(mem.segments)), lk,
+                             f"guard at t = {t:.3f} s: {why}")
+            if self._needed(mem).tobytes() != lk.tobytes():
+                A = tuple(int(i) for i in self._active)
+                tau, mu = self._law(q, qd, A, -self._gains.kv * qd[self._active], lk)
+                return self._out(tau, mem, mu)
         if not mem.done and math.isnan(mem.t0):
             mem = self._enter(t, q, qd, mem, lk)
         idx = mem.names

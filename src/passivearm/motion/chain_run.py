@@ -179,9 +179,12 @@ def goto_chain(arm, goal, *, q0, options: ChainOptions | None = None,
         raise ConfigError(f"time_limit = {time_limit:g} s is shorter than the plan's "
                           f"{plan.duration:.2f} s; give a longer time limit")
     ctrl = ChainGotoController(arm, plan, opt)
-    meta = {"task": "goto", "goal": plan.goal.as_dict(), "engine_requested": engine,
+    # meta "goal": the point the viewer marks (a frame goal's position, m)
+    meta = {"task": "goto", "goal_spec": plan.goal.as_dict(), "engine_requested": engine,
             "options": {k: (list(v) if isinstance(v, tuple) else v)
                         for k, v in vars(opt).items()}}
+    if plan.goal.position is not None:
+        meta["goal"] = [float(v) for v in plan.goal.position]
     t_first = plan.duration
     res = _simulate(engine, arm, ctrl, q0=plan.q_start, duration=total * dt_control,
                     dt=dt_control, locked=_locked_all(arm), meta=meta, plant=plant,
