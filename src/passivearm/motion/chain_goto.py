@@ -62,6 +62,7 @@ from passivearm.errors import (
     UnreachableError,
 )
 from passivearm.kernels.pid import integral_bounds, pid_kernel
+from passivearm.model.friction import coulomb_friction
 from passivearm.motion.chain_ik import ChainGoal, goal_distance, parse_goal, solve_ik
 from passivearm.motion.ptp.plan import Phase
 from passivearm.motion.reference import Quintic
@@ -206,6 +207,29 @@ def check_chain_arm(arm) -> None:
             "brake (brakes=[...]) or use a CouplingController")
 
 
+def check_friction(arm, q, dt: float, *, limit: float = 1.0) -> None:
+    """PlanningError when a joint's friction is too stiff for its inertia at the control
+    period: dt (d_i + F_i / v_i) / M_ii(q) > ``limit`` (d viscous N m s/rad, F Coulomb N m
+    regularised over v rad/s). Such a joint's velocity relaxes within a fraction of a period,
+    so neither the computed torque nor an explicit integrator can follow it (the xArm7 file:
+    1 N m of Coulomb friction on 1.4e-4 kg m^2 at joint 7, no rotor inertia)."""
+    M = np.diag(arm.mass_matrix(q))
+    D = np.asarray(getattr(arm, "damping", np.zeros(arm.n)), float)
+    F = np.asarray(getattr(arm, "friction", np.zeros(arm.n)), float)
+    v = np.asarray(getattr(arm, "friction_velocity", np.full(arm.n, 0.01)), float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = D + np.where(F > 0, F / np.where(v > 0, v, 0.0), 0.0)
+    ratio = dt * slope / M
+    if np.any(ratio > limit):
+        i = int(np.argmax(ratio))
+        raise PlanningError(
+            f"no plan within the model: {arm.joint_names[i]}'s friction ({F[i]:g} N m Coulomb "
+            f"over {v[i]:g} rad/s, {D[i]:g} N m s/rad viscous) on its inertia {M[i]:.3g} kg m^2 "
+            f"settles in {1e6 * dt / ratio[i]:.3g} us, far below the control period "
+            f"{1e3 * dt:g} ms; give the motors' reflected rotor inertia (armature=...) or "
+            "the real friction (friction=..., friction_velocity=...) when loading the arm")
+
+
 def lock_quintic(arm, t: float, q, qd, target_a, opt: ChainOptions, *,
                  tmin: float = 0.2) -> tuple[Quintic, float, str]:
     """The joint-space quintic (r,) of a lock phase from the measured (q_A, qd_A) at rest
@@ -337,6 +361,10 @@ class ChainGotoController:
         self._zero_r = np.zeros(arm.actuation.r)
         self._guard_lo, self._guard_hi = _ranges(arm, 0.25 * self.options.margin)
         self._guard_v = 1.5 * self.options.vmax
+        self._D = np.asarray(getattr(arm, "damping", np.zeros(n)), float)
+        self._F = np.asarray(getattr(arm, "friction", np.zeros(n)), float)
+        self._Fv = np.asarray(getattr(arm, "friction_velocity", np.full(n, 0.01)), float)
+        self._friction = bool(np.any(self._D != 0) or np.any(self._F != 0))
         self._terms = None
         if hasattr(arm, "terms_evaluator"):
             self._terms = arm.terms_evaluator(arm.coordinates([arm.joint_names[0]]))
@@ -376,8 +404,15 @@ class ChainGotoController:
         mask = self._needed(memory)
         return None if mask.tobytes() == np.asarray(locked, np.bool_).tobytes() else mask.copy()
 
-    def _law(self, q, qd, idx, ydd, locked):
+    def _law(self, q, qd, idx, ydd, locked, yd_ref=None):
+        """tau (r,) of the stacked law for the joints ``idx`` at ydd, with each controlled
+        joint's viscous and Coulomb friction taken at its reference velocity yd_ref
+        (default 0) instead of the measured one (module doc, "friction")."""
         M, b = self._mb(q, qd)
+        if self._friction:
+            ix = list(idx)
+            v = np.zeros(len(ix)) if yd_ref is None else yd_ref
+            b = b + (self._fric(v, ix) - self._fric(qd[ix], ix)) @ self._J(idx)
         r = self.arm.actuation.r
         tau, qdd = np.empty(r), np.empty(self.arm.n)
         Jy = self._J(idx)
@@ -387,6 +422,10 @@ class ChainGotoController:
                                     self._policy.damping, self._tmax, tau, qdd,
                                     *self._scratch)
         return tau, float(mu)
+
+    def _fric(self, v, ix):
+        """d_i v_i + F_i tanh(v_i / v0_i) of the joints ix (the model's friction terms)."""
+        return self._D[ix] * v + coulomb_friction(v, self._F[ix], self._Fv[ix])
 
     def _event(self, mem, t, kind, names, locked, ref):
         return mem.events + ((float(t), kind, _names(self.arm, names),
@@ -473,7 +512,7 @@ class ChainGotoController:
         pid_kernel(*g, float(t), y_d, yd_d, ydd_d, y, qd[list(idx)], z,
                    float(mem.pid.t_prev), bool(saturated), ydd)
         pid = PIDMemory(z, t)
-        tau, mu = self._law(q, qd, idx, ydd, lk)
+        tau, mu = self._law(q, qd, idx, ydd, lk, yd_d)
         mem = mem._replace(pid=pid)
         if not mem.done:
             mem = self._maybe_end(t, q, qd, mem, lk)
@@ -588,17 +627,31 @@ def _predict(arm, q_s, segment, opt, dt, engine) -> tuple[dict, np.ndarray]:
     return _judge(arm, res, segment, opt), res.q[-1]
 
 
-def _simulate(engine, arm, ctrl, *, q0, duration, dt, locked, until, meta=None, plant=None):
+def auto_substeps(arm, q, dt: float, *, limit: int = 40) -> int:
+    """Integrator steps per control period that keep RK4 stable on the stiffest viscous
+    joint: h max_i(d_i / M_ii(q)) <= 0.5 (d the joint damping, N m s/rad; a light wrist with
+    a large damping, the xArm7's joint 7 at 2 N m s/rad on 1.4e-4 kg m^2, needs h <= 70 us)."""
+    d = np.asarray(getattr(arm, "damping", np.zeros(arm.n)), float)
+    if not np.any(d > 0):
+        return 1
+    ratio = float(np.max(d / np.diag(arm.mass_matrix(q)))) * dt
+    return int(min(limit, max(1, math.ceil(ratio / 0.5))))
+
+
+def _simulate(engine, arm, ctrl, *, q0, duration, dt, locked, until, meta=None, plant=None,
+              substeps=None):
     plant = plant or arm
+    if substeps is None:
+        substeps = auto_substeps(plant, np.asarray(q0, float), dt)
     if engine == "mujoco":
         from passivearm.sim.mujoco_engine import simulate_mujoco
 
         return simulate_mujoco(plant, ctrl, q0=q0, duration=duration, dt_control=dt,
-                               locked=locked, until=until, meta=meta)
+                               substeps=substeps, locked=locked, until=until, meta=meta)
     from passivearm.sim import simulate
 
     return simulate(plant, ctrl, q0=q0, duration=duration, dt_control=dt, locked=locked,
-                    until=until, meta=meta)
+                    substeps=substeps, until=until, meta=meta)
 
 
 def _judge(arm, res, segment, opt) -> dict:
@@ -682,6 +735,7 @@ def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
     if bad:
         raise NotAtRestError(f"the start posture is outside the range of {bad}; start inside "
                              "the file's ranges")
+    check_friction(arm, q0, dt_control)
     rng = np.random.default_rng(0) if rng is None else rng
     P = list(arm.actuation.passive)
     checks: list[dict] = []
