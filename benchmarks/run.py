@@ -25,6 +25,7 @@ import numpy as np
 
 from benchmarks.c_export import bench_c
 from benchmarks.generated import bench_chain, bench_compiled, bench_generated
+from benchmarks.goto_chain import bench_goto
 from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
 
@@ -366,7 +367,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller batch")
     ap.add_argument("--only", nargs="*", default=None,
                     help="sections: control grid rollout batch simulator urdf c effects robustness "
-                         "compiled generated chain")
+                         "compiled generated chain goto")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
@@ -412,7 +413,8 @@ def main(argv=None) -> int:
                 "robustness": lambda: bench_robustness(tab, a.quick, res, out),
                 "compiled": lambda: bench_compiled(tab, reps, res),
                 "generated": lambda: bench_generated(tab, a.quick, res),
-                "chain": lambda: bench_chain(tab, a.quick, res)}
+                "chain": lambda: bench_chain(tab, a.quick, res),
+                "goto": lambda: bench_goto(tab, a.quick, res)}
     for name, fn in sections.items():
         if a.only is None or name in a.only:
             fn()
