@@ -38,7 +38,7 @@ from passivearm.motion.chain_goto import (
     plan_chain_goto,
 )
 from passivearm.motion.chain_ik import goal_distance
-from passivearm.motion.run import PTPRun, executed_schedule
+from passivearm.motion.run_record import PTPRun, executed_schedule
 from passivearm.sim.result import SimResult, read_npz, read_run_csv
 from passivearm.sim.saving import unpack
 from passivearm.sim.status import Event, RunStatus
