@@ -216,3 +216,16 @@ def test_cli_model_goto(tmp_path, capsys):
     assert len(err) == 1 and "not reachable" in err[0]
     assert main(["goto", "--model", str(UR5), "--goal", "tool0", "0.4", "0.2", "0.3"]) == 2
     assert main(["goto", "--goal", "tool0", "0.4", "0.2", "0.3"]) == 2
+
+
+def test_velocity_limit_is_the_files_at_most(ur5):
+    """The stated velocity limit: ChainOptions.vmax, capped at the file's slowest joint
+    (UR5: 3.15 rad/s); every joint of the run stays below it."""
+    from passivearm.motion.chain_goto import effective_options, file_velocity_limits
+
+    assert file_velocity_limits(ur5).tolist() == [3.15, 3.15, 3.15, 3.2, 3.2, 3.2]
+    assert effective_options(ur5, ChainOptions(vmax=10.0)).vmax == 3.15
+    opt = ChainOptions(vmax=0.5)
+    run = goto(ur5, "tool0 0.4 0.2 0.3", q0=HOME, options=opt)
+    assert run.metrics["success"]
+    assert np.abs(run.result.qd).max() <= 0.5 * 1.02  # the quintic's bound, tracked

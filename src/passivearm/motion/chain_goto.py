@@ -80,7 +80,9 @@ class ChainOptions:
     quintic's end before the next phase, s.  settle_max : longest wait for rest after a
     lock quintic, s.  replans : re-plans of the last lock.  omega : PID natural frequency,
     rad/s (triple pole).  couple_durations : multiples of the shortest coupling duration
-    tried.  drivers : how many drivers are tried per coupling phase.
+    tried.  drivers : how many drivers are tried per coupling phase.  predict_budget :
+    simulated seconds of predicted runs a plan may spend before it gives up, s (bounds the
+    planning time: about 1.5 s of CPU for a 7-joint arm).
     """
 
     vmax: float = 1.0
@@ -97,6 +99,7 @@ class ChainOptions:
     omega: float = 10.0
     couple_durations: tuple = (1.0, 2.0, 3.5)
     drivers: int = 3
+    predict_budget: float = 15.0
 
     def __post_init__(self):
         for k in ("vmax", "amax", "torque_margin", "tol_pos", "tol_rot", "tol_joint",
@@ -188,6 +191,36 @@ def _locked_all(arm) -> np.ndarray:
     m = np.zeros(arm.n, np.bool_)
     m[list(arm.actuation.brakes)] = True
     return m
+
+
+def file_velocity_limits(arm) -> np.ndarray:
+    """(n,) the file's joint velocity limits (URDF ``<limit velocity>``), rad/s; inf where
+    the file gives none (MJCF has no such attribute)."""
+    import xml.etree.ElementTree as ET
+
+    out = np.full(arm.n, np.inf)
+    text = getattr(arm, "_text", None)
+    if not text:
+        return out
+    for j in ET.fromstring(text).iter("joint"):
+        lim = j.find("limit")
+        if j.get("name") in arm.joint_names and lim is not None and lim.get("velocity"):
+            try:
+                v = float(lim.get("velocity"))
+            except ValueError:
+                continue
+            if v > 0:
+                out[arm.joint_names.index(j.get("name"))] = v
+    return out
+
+
+def effective_options(arm, opt: ChainOptions) -> ChainOptions:
+    """``opt`` with vmax no larger than the slowest velocity limit of the file (the quintics
+    bound every joint by one vmax)."""
+    from dataclasses import replace
+
+    v = float(np.min(file_velocity_limits(arm)))
+    return replace(opt, vmax=v) if v < opt.vmax else opt
 
 
 def check_chain_arm(arm) -> None:
@@ -726,8 +759,8 @@ def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
     import time
 
     t_start = time.perf_counter()
-    opt = options or ChainOptions()
     check_chain_arm(arm)
+    opt = effective_options(arm, options or ChainOptions())
     goal = parse_goal(arm, goal)
     q0, _ = arm.check_state(q0)
     lo, hi = _ranges(arm)
@@ -813,6 +846,12 @@ def _plan_passive(arm, q, j, q_goal, opt, dt, engine, checks):
             target = q_s.copy()
             target[j] = target_j
             seg = ChainSegment("couple", tuple(target), joint=j, driver=k, duration=T)
+            spent = sum(c.get("duration", 0.0) for c in checks
+                        if c.get("stage", "").startswith("couple"))
+            if spent + T > opt.predict_budget:
+                tried.append(f"the prediction budget of {opt.predict_budget:g} s simulated "
+                             "is spent")
+                break
             verdict, q_end = _predict(arm, q_s, seg, opt, dt, engine)
             verdict["stage"] = f"couple {label}"
             checks.append(verdict)

@@ -35,6 +35,7 @@ from passivearm.motion.chain_goto import (
     ChainPlan,
     _locked_all,
     _simulate,
+    effective_options,
     plan_chain_goto,
 )
 from passivearm.motion.chain_ik import goal_distance
@@ -169,7 +170,7 @@ def goto_chain(arm, goal, *, q0, options: ChainOptions | None = None,
     dt_control, _ = control_timing(dt_control)
     if engine not in ("mujoco", "builtin"):
         raise ConfigError(f"engine must be 'mujoco' or 'builtin', got {engine!r}")
-    opt = options or ChainOptions()
+    opt = effective_options(arm, options or ChainOptions())
     if plan is None:
         plan = plan_chain_goto(arm, q0, goal, options=opt, dt_control=dt_control,
                                engine=engine)
