@@ -57,7 +57,6 @@ from passivearm.errors import (
     ActuationError,
     ConfigError,
     NonFiniteError,
-    NotAtRestError,
     PlanningError,
     UnreachableError,
 )
@@ -296,9 +295,8 @@ def lock_quintic(arm, t: float, q, qd, target_a, opt: ChainOptions, *,
         if not why and worst <= opt.torque_margin:
             return ref, worst, ""
         if not why:
-            why = (f"the motors would need {100 * worst:.0f} % of their torque limit "
-                   "(gravity alone at the target)" if ref.duration > 20 else
-                   f"the motors would need {100 * worst:.0f} % of their torque limit")
+            why = (f"the motors would need {100 * worst:.0f} % of their torque limit (more "
+                   f"than the {100 * opt.torque_margin:.0f} % a plan may use)")
         ref = Quintic(ref.t0, ref.duration * 1.35, ref.y0, ref.v0, ref.a0, ref.y1, ref.v1)
     return ref, worst, why
 
@@ -754,7 +752,8 @@ def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
 
     Raises
     ------
-    UnreachableError, PlanningError, ActuationError, NotAtRestError (module doc).
+    UnreachableError, PlanningError, ActuationError (module doc); ConfigError for a start
+    outside the ranges; InputError, UnknownNameError for a malformed goal.
     """
     import time
 
@@ -766,8 +765,8 @@ def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
     lo, hi = _ranges(arm)
     bad = [arm.joint_names[i] for i in range(arm.n) if not lo[i] <= q0[i] <= hi[i]]
     if bad:
-        raise NotAtRestError(f"the start posture is outside the range of {bad}; start inside "
-                             "the file's ranges")
+        raise ConfigError(f"the start posture is outside the range of {bad}; start inside "
+                          "the file's ranges")
     check_friction(arm, q0, dt_control)
     rng = np.random.default_rng(0) if rng is None else rng
     P = list(arm.actuation.passive)
