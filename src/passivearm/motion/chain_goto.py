@@ -782,19 +782,36 @@ def plan_chain_goto(arm, q0, goal, *, options: ChainOptions | None = None,
             lock_only = True
         except UnreachableError as exc:
             checks.append({"stage": "motors alone", "why": str(exc)})
-            q_goal = solve_ik(arm, goal, q0, margin=opt.margin, rng=rng)
+            goals = solve_ik(arm, goal, q0, margin=opt.margin, rng=rng, every=True)
             lock_only = False
+    if lock_only or goal.kind == "joints":
+        goals = q_goal[None]
     segments: list[ChainSegment] = []
     times: list[float] = []
     q = q0.copy()
     if not lock_only:
-        for j in P:
-            if abs(q_goal[j] - q[j]) <= opt.tol_joint:
-                continue
-            seg_list, q = _plan_passive(arm, q, j, q_goal, opt, dt_control, engine, checks)
-            for s, T in seg_list:
-                segments.append(s)
-                times.append(T)
+        # the IK solutions nearest first (up to 3): the first whose coupling phases pass
+        first = None
+        for q_goal in goals[:3]:
+            segments, times, q = [], [], q0.copy()
+            try:
+                for j in P:
+                    if abs(q_goal[j] - q[j]) <= opt.tol_joint:
+                        continue
+                    seg_list, q = _plan_passive(arm, q, j, q_goal, opt, dt_control, engine,
+                                                checks)
+                    for s, T in seg_list:
+                        segments.append(s)
+                        times.append(T)
+                first = None
+                break
+            except PlanningError as exc:
+                first = first or exc
+        if first is not None:
+            if len(goals) > 1:
+                raise PlanningError(f"{first} (tried {min(3, len(goals))} inverse-kinematics "
+                                    "solutions)") from None
+            raise first
     # 2. the last lock from the predicted state: the goal with the passive angles reached
     target = final_target(arm, goal, q, opt, rng=rng)
     ref, worst, why = lock_quintic(arm, 0.0, q, np.zeros(arm.n), target[list(

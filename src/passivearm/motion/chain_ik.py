@@ -233,13 +233,14 @@ def _dls(arm, goal: ChainGoal, q, free, lo, hi, *, iters: int, damping: float,
 
 def solve_ik(arm, goal: ChainGoal, q_start, *, free=None, margin: float = 0.02,
              seeds: int = 8, rng=None, iters: int = 150, damping: float = 1e-3,
-             weight: float = 0.3, tol_pos: float = 1e-6, tol_rot: float = 1e-5
-             ) -> np.ndarray:
+             weight: float = 0.3, tol_pos: float = 1e-6, tol_rot: float = 1e-5,
+             every: bool = False) -> np.ndarray:
     """Joint angles (n,) that put ``goal.frame`` at the goal with every joint in F
     (``free``, default all) inside [lower + margin, upper - margin] and the others at their
     values in ``q_start`` (module doc); a solution is one within ``tol_pos`` m and
     ``tol_rot`` rad of the goal (a least-squares fit when F has fewer joints than the goal
-    has components).
+    has components). ``every=True``: all the distinct solutions found (k, n), nearest first
+    (every start is descended).
 
     Raises
     ------
@@ -265,6 +266,7 @@ def solve_ik(arm, goal: ChainGoal, q_start, *, free=None, margin: float = 0.02,
         s[free] = rng.uniform(span_lo[free], span_hi[free])
         starts.append(s)
     best, best_cost, closest = None, math.inf, (math.inf, math.inf)
+    found: list[tuple[float, np.ndarray]] = []
     wdist = np.ones(n)
     for s in starts:
         q, ep, er = _dls(arm, goal, s, free, lo, hi, iters=iters, damping=damping,
@@ -276,7 +278,9 @@ def solve_ik(arm, goal: ChainGoal, q_start, *, free=None, margin: float = 0.02,
             cost = float(np.sum(wdist * (q - q_start) ** 2))
             if cost < best_cost:
                 best, best_cost = q, cost
-            if best is not None and s is starts[0]:
+            if all(np.abs(q - f).max() > 1e-3 for _, f in found):
+                found.append((cost, q))
+            if not every and s is starts[0]:
                 break  # the local solution from the start itself: nearest in practice
         elif ep + er < sum(closest):
             closest = (ep, er)
@@ -287,4 +291,6 @@ def solve_ik(arm, goal: ChainGoal, q_start, *, free=None, margin: float = 0.02,
             f"goal {goal.describe()} is not reachable by moving {moving} within their ranges "
             f"(closest {closest[0]:.3g} m{rot} from {len(starts)} starts); choose a goal "
             "inside the workspace")
+    if every:
+        return np.array([q for _, q in sorted(found, key=lambda c: c[0])])
     return best
