@@ -229,3 +229,21 @@ def test_velocity_limit_is_the_files_at_most(ur5):
     run = goto(ur5, "tool0 0.4 0.2 0.3", q0=HOME, options=opt)
     assert run.metrics["success"]
     assert np.abs(run.result.qd).max() <= 0.5 * 1.02  # the quintic's bound, tracked
+
+
+def test_model_error_is_corrected_from_the_state_reached(ur5):
+    """The plant has 5 % more mass than the model (built-in engine: the MuJoCo twin of a
+    perturbed URDF arm is not perturbed): the coupling ends off the failed joint's goal
+    value, the last lock cannot make up for it, and correcting couplings planned from the
+    state reached bring the tool to the pose."""
+    from passivearm.model.perturb import perturb
+
+    plant = perturb(ur5, {"mass": 1.05})
+    goal = ("tool0", (0.4, 0.25, 0.35), (np.pi, 0.0, 0.0))
+    run = goto(ur5, goal, q0=HOME, plant=plant, engine="builtin")
+    m = run.metrics
+    assert m["success"], m
+    assert m["replans"] >= 1 and m["brake_cycles"] >= 2
+    assert [p.kind for p in run.executed].count("couple") >= 2
+    p = plant.frame_motion(["tool0"], run.result.q[-1], np.zeros(6))[0].position
+    assert np.linalg.norm(p - [0.4, 0.25, 0.35]) < 1e-4

@@ -94,7 +94,7 @@ class ChainOptions:
     rest_speed: float = 1e-3
     settle: float = 0.15
     settle_max: float = 1.5
-    replans: int = 2
+    replans: int = 4
     omega: float = 10.0
     couple_durations: tuple = (1.0, 2.0, 3.5)
     drivers: int = 3
@@ -478,6 +478,11 @@ class ChainGotoController:
             names = tuple(int(i) for i in A)
             target = np.asarray(seg.target, float)
             if seg.final:
+                again = self._recouple(q, mem)
+                if again is not None:
+                    # a failed joint ended off its goal value: couple it again, then lock
+                    # (entered at the next period, once its brake is released)
+                    return again
                 try:
                     target = final_target(self.arm, self.goal, q, opt)
                 except UnreachableError as exc:
@@ -487,6 +492,45 @@ class ChainGotoController:
                 return self._stop(t, q, qd, mem, lk, f"lock phase from the state reached: {why}")
         return mem._replace(t0=t, ref=ref, names=names, pid=PIDMemory.zeros(len(names)),
                             events=self._event(mem, t, seg.kind, names, lk, ref))
+
+    def _recouple(self, q, mem):
+        """Memory with a correcting ``couple`` inserted before the running last lock when a
+        failed joint is off its planned goal value by more than tol_joint and the goal needs
+        it there (the goal not met with the motors alone), within ``replans``; the coupling
+        is checked by the passive row's estimate (:func:`_candidates`, the strict form: the
+        driver's estimated end inside the range and its speed within vmax). None if no
+        correction is needed or possible."""
+        opt = self.options
+        if mem.cycle >= opt.replans:
+            return None
+        q_goal = np.asarray(self.plan.q_goal, float)
+        P = list(self.arm.actuation.passive)
+        off = [j for j in P if abs(q[j] - q_goal[j]) > opt.tol_joint]
+        if not off:
+            return None
+        if self.goal.kind != "joints":
+            try:
+                final_target(self.arm, self.goal, q, opt)
+                return None  # the motors alone reach the goal from here
+            except UnreachableError:
+                pass
+        j = max(off, key=lambda i: abs(q[i] - q_goal[i]))
+        lo, hi = _ranges(self.arm, opt.margin)
+        for _, k, T, why in _candidates(self.arm, q, j, float(q_goal[j]), opt, 1e-3):
+            if why:
+                continue
+            M = self.arm.mass_matrix(q)
+            g = self.arm.bias(q, np.zeros(self.arm.n))[j]
+            d = q_goal[j] - q[j]
+            end = q[k] - (M[j, j] * d + 0.5 * g * T * T) / M[j, k]
+            vk = 1.875 * abs(M[j, j] * d / M[j, k]) / T + abs(g / M[j, k]) * T
+            if lo[k] <= end <= hi[k] and vk <= opt.vmax:
+                target = q.copy()
+                target[j] = q_goal[j]
+                fix = ChainSegment("couple", tuple(target), joint=j, driver=k, duration=T)
+                segs = mem.segments[:mem.seg] + (fix,) + mem.segments[mem.seg:]
+                return mem._replace(segments=segs, cycle=mem.cycle + 1)
+        return None
 
     def _stop(self, t, q, qd, mem, lk, why):
         """Hold where the arm is (every brake locked) and record why."""
@@ -529,6 +573,10 @@ class ChainGotoController:
                 return self._out(tau, mem, mu)
         if not mem.done and math.isnan(mem.t0):
             mem = self._enter(t, q, qd, mem, lk)
+            if not mem.done and math.isnan(mem.t0):  # a correction inserted: damp a period
+                A = tuple(int(i) for i in self._active)
+                tau, mu = self._law(q, qd, A, -self._gains.kv * qd[self._active], lk)
+                return self._out(tau, mem, mu)
         idx = mem.names
         y = q[list(idx)]
         g = self._gain_cache.get(len(idx))
