@@ -247,3 +247,17 @@ def test_model_error_is_corrected_from_the_state_reached(ur5):
     assert [p.kind for p in run.executed].count("couple") >= 2
     p = plant.frame_motion(["tool0"], run.result.q[-1], np.zeros(6))[0].position
     assert np.linalg.norm(p - [0.4, 0.25, 0.35]) < 1e-4
+
+
+def test_two_failed_joints_one_released_at_a_time():
+    arm = load_urdf(UR5, passive=["wrist_1_joint", "wrist_3_joint"],
+                    brakes=["wrist_1_joint", "wrist_3_joint"])
+    run = goto(arm, "joints 0.1 -1.5 1.5 -1.4 -1.57 0.3", q0=HOME)
+    assert [(s.kind, s.joint) for s in run.plan.segments] == [
+        ("couple", 3), ("couple", 5), ("lock", -1)]
+    assert run.metrics["success"] and run.metrics["brake_cycles"] == 2
+    res = run.result
+    assert np.abs(res.q[-1] - [0.1, -1.5, 1.5, -1.4, -1.57, 0.3]).max() < 1e-4
+    # never both released at once
+    assert not np.any(~res.locked[:, 3] & ~res.locked[:, 5])
+    assert res.meta["max_passive_motor_force"] == 0.0
