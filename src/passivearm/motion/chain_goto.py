@@ -98,7 +98,7 @@ class ChainOptions:
     omega: float = 10.0
     couple_durations: tuple = (1.0, 2.0, 3.5)
     drivers: int = 3
-    predict_budget: float = 15.0
+    predict_budget: float = 12.0
 
     def __post_init__(self):
         for k in ("vmax", "amax", "torque_margin", "tol_pos", "tol_rot", "tol_joint",
@@ -395,7 +395,8 @@ class ChainGotoController:
         self._D = np.asarray(getattr(arm, "damping", np.zeros(n)), float)
         self._F = np.asarray(getattr(arm, "friction", np.zeros(n)), float)
         self._Fv = np.asarray(getattr(arm, "friction_velocity", np.full(n, 0.01)), float)
-        self._friction = bool(np.any(self._D != 0) or np.any(self._F != 0))
+        self._coulomb = bool(np.any(self._F != 0))
+        self._friction = bool(np.any(self._D != 0) or self._coulomb)
         self._terms = None
         if hasattr(arm, "terms_evaluator"):
             self._terms = arm.terms_evaluator(arm.coordinates([arm.joint_names[0]]))
@@ -443,7 +444,8 @@ class ChainGotoController:
         if self._friction:
             ix = list(idx)
             v = np.zeros(len(ix)) if yd_ref is None else yd_ref
-            b = b + (self._fric(v, ix) - self._fric(qd[ix], ix)) @ self._J(idx)
+            b = b.copy()
+            b[ix] += self._fric(v, ix) - self._fric(qd[ix], ix)
         r = self.arm.actuation.r
         tau, qdd = np.empty(r), np.empty(self.arm.n)
         Jy = self._J(idx)
@@ -455,8 +457,11 @@ class ChainGotoController:
         return tau, float(mu)
 
     def _fric(self, v, ix):
-        """d_i v_i + F_i tanh(v_i / v0_i) of the joints ix (the model's friction terms)."""
-        return self._D[ix] * v + coulomb_friction(v, self._F[ix], self._Fv[ix])
+        """d_i v_i + F_i tanh(v_i / v0_i) of the joints ix (the model's friction terms,
+        :func:`~passivearm.model.friction.coulomb_friction`)."""
+        if self._coulomb:
+            return self._D[ix] * v + coulomb_friction(v, self._F[ix], self._Fv[ix])
+        return self._D[ix] * v
 
     def _event(self, mem, t, kind, names, locked, ref):
         return mem.events + ((float(t), kind, _names(self.arm, names),
