@@ -25,6 +25,7 @@ import numpy as np
 
 from benchmarks.c_export import bench_c
 from benchmarks.generated import bench_chain, bench_compiled, bench_generated
+from benchmarks.goto_chain import bench_goto
 from benchmarks.hardware_loop import bench_hardware
 from benchmarks.robustness import bench_robustness
 from benchmarks.timing import blocks, per_call, timer_overhead
@@ -369,7 +370,7 @@ def main(argv=None) -> int:
                     help="no progress line on stderr (the results still go to stdout)")
     ap.add_argument("--only", nargs="*", default=None,
                     help="sections: control grid rollout batch simulator urdf c effects robustness "
-                         "compiled generated chain hardware")
+                         "compiled generated chain hardware goto")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
@@ -416,7 +417,8 @@ def main(argv=None) -> int:
                 "compiled": lambda: bench_compiled(tab, reps, res),
                 "generated": lambda: bench_generated(tab, a.quick, res),
                 "chain": lambda: bench_chain(tab, a.quick, res),
-                "hardware": lambda: bench_hardware(tab, a.quick, res)}
+                "hardware": lambda: bench_hardware(tab, a.quick, res),
+                "goto": lambda: bench_goto(tab, a.quick, res)}
     from passivearm._progress import Progress
 
     chosen = [name for name in sections if a.only is None or name in a.only]
