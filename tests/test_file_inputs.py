@@ -5,6 +5,7 @@ cases run the CLI in a subprocess with a timeout, so a hang fails the test inste
 CI), sizes and nesting depth are checked before parsing, and every malformed scenario, run file
 and CSV ends in one line, exit status 2 and a specific exception from the API."""
 
+import csv
 import json
 import os
 import subprocess
@@ -242,7 +243,7 @@ def test_forged_run_csvs_are_one_line_and_exit_2(run_npz, tmp_path, capsys):
     from passivearm.sim.result import SimResult
 
     head, cols, *rows = (run_npz.with_suffix(".csv")).read_text().splitlines()
-    info = json.loads(head[2:])
+    info = json.loads(next(csv.reader([head]))[0][2:])  # the header row is one quoted cell
     nan_row = "nan" + rows[1][rows[1].index(","):]
     cases = [
         ("deeper than 100", ["# " + "[" * 100_000 + "]" * 100_000, cols, *rows]),

@@ -169,9 +169,17 @@ def test_singularity_stop_writes_the_partial_run_and_exits_1(tmp_path, capsys):
     res = SimResult.load(out / "s.csv")
     assert res.t[-1] == pytest.approx(summary["metrics"]["stopped_at"])
 
+    # the damped policy runs through: no stop, y held, but the compensating motion the
+    # coupling leaves free (psi) speeds up as the arm nears the singularity: not achieved,
+    # and the verdict says why (the free motion grows), not that the run stopped
     damped = text.replace("omega = 10.0", 'omega = 10.0\npolicy = "damped"')
+    capsys.readouterr()
     assert main(["simulate", str(write(tmp_path, damped, "d.toml")), "--out",
-                 str(tmp_path / "d")]) == 0
+                 str(tmp_path / "d")]) == 1
+    shown = capsys.readouterr().out
+    assert "free motion of psi grows" in shown and "dynamic singularity" not in shown
+    res = SimResult.load(tmp_path / "d" / "d.csv")
+    assert res.t[-1] == pytest.approx(3.0) and res.status.status == "free_motion"
 
 
 def test_parse_scenario_from_a_dict():
