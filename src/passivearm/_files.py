@@ -23,12 +23,14 @@ the layers, docs/design.md).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import stat
 import tomllib
 import zipfile
+from collections.abc import Iterator
 from typing import BinaryIO
 
 from passivearm.errors import ConfigError, PassiveArmError
@@ -290,3 +292,20 @@ def open_npz(path, what: str, limit="npz", *, error: type[PassiveArmError] = Con
 __all__ = ["LIMITS", "MAX_DEPTH", "MAX_MEMBERS", "check_depth", "decode", "loads_json",
            "loads_toml", "open_npz", "open_regular", "read_bytes", "read_json", "read_text",
            "read_toml", "size_text"]
+
+
+@contextlib.contextmanager
+def malformed(what: str, fix: str, *, width: int = 120, kind: bool = False) -> Iterator[None]:
+    """Inside the block, a ValueError, KeyError, TypeError, AttributeError or IndexError that
+    reading a file's contents raised becomes one :class:`ConfigError` line, ``"{what} ({why});
+    {fix}"`` (``why`` the error's text cut to ``width``, led by its type when ``kind``); a
+    ConfigError passes as it is."""
+    try:
+        yield
+    except ConfigError:
+        raise
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError) as e:
+        why = " ".join(str(e).split())[:width] or type(e).__name__
+        if kind:
+            why = f"{type(e).__name__}: {why}"
+        raise ConfigError(f"{what} ({why}); {fix}") from None

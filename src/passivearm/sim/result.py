@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from passivearm._files import LIMITS, loads_json, open_npz, open_regular
+from passivearm._files import LIMITS, loads_json, malformed, open_npz, open_regular
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import MAX_JOINTS, joint_units
 from passivearm.safetext import check_names, csv_row, read_csv_row
@@ -278,7 +278,7 @@ class SimResult:
         """The result whose :meth:`npz_arrays` are ``d``; ConfigError naming ``path`` if
         keys are missing or the arrays do not make one run (:func:`check_run`)."""
         fix = "write it again with SimResult.to_npz"
-        try:
+        with malformed(f"{path} is not a complete passivearm run file", fix):
             extra: dict[str, Any] = {}
             if "joint_kinds" in d:
                 extra = {"joint_kinds": _names(d["joint_kinds"]),
@@ -297,12 +297,6 @@ class SimResult:
             check_run(res, path, fix)
             res.status = cls._status_from(status)
             return res._checked_names(path)
-        except (ValueError, KeyError, TypeError, AttributeError, IndexError) as e:
-            if isinstance(e, ConfigError):
-                raise
-            why = " ".join(str(e).split())[:120] or type(e).__name__
-            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); "
-                              f"{fix}") from None
 
     @classmethod
     def from_csv(cls, path) -> SimResult:
@@ -310,7 +304,7 @@ class SimResult:
         (one line) for a truncated or foreign file (:func:`check_run`)."""
         info, table = read_run_csv(path)
         fix = "write it again with SimResult.to_csv"
-        try:
+        with malformed(f"{path} is not a complete passivearm run file", fix):
             joints, coords = _names(info["joint_names"]), _names(info["coord_names"])
             ctrl = _names(info["controlled"])
             n, k, c = len(joints), len(coords), len(ctrl)
@@ -341,12 +335,6 @@ class SimResult:
             check_run(res, path, fix)
             res.status = cls._status_from(info.get("status"))
             return res._checked_names(path)
-        except (ValueError, KeyError, TypeError, AttributeError, IndexError) as e:
-            if isinstance(e, ConfigError):
-                raise
-            why = " ".join(str(e).split())[:120] or type(e).__name__
-            raise ConfigError(f"{path} is not a complete passivearm run file ({why}); "
-                              f"{fix}") from None
 
     @classmethod
     def load(cls, path) -> SimResult:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from passivearm._files import loads_json
+from passivearm._files import loads_json, malformed
 from passivearm.errors import ConfigError
 from passivearm.sim.result import atomic_write, read_npz
 
@@ -103,14 +103,9 @@ def unpack(skeleton: str, arrays: dict[str, np.ndarray], types=()) -> Any:
             return {k: dec(v) for k, v in x.items()}
         return x
 
-    try:
+    with malformed("the file's skeleton does not match its arrays",
+                   "write it again with passivearm", width=80, kind=True):
         return dec(loads_json(skeleton, "the file's skeleton"))
-    except (KeyError, TypeError, AttributeError, IndexError, ValueError) as e:
-        if isinstance(e, ConfigError):
-            raise
-        why = " ".join(str(e).split())[:80] or type(e).__name__
-        raise ConfigError(f"the file's skeleton does not match its arrays ({type(e).__name__}: "
-                          f"{why}); write it again with passivearm") from None
 
 
 def _hashable(k):
