@@ -35,9 +35,9 @@ def register(subparsers) -> None:
     p.add_argument("--samples", type=int, default=0, help="postures sampled in the region")
     p.add_argument("--top", type=int, default=10, help="rows to print")
     p.add_argument("--horizon", type=float, default=1.0, help="swing run length, s")
-    p.add_argument("--torque-limit", nargs="+", type=float, default=None, metavar="NM",
-                   help="the motors' torque limits, N m: one number or one per motor "
-                        "(default: the file's)")
+    add_list(p, "--torque-limit", convert=float, default=None, metavar="NM",
+             help="the motors' torque limits, N m: one number or one per motor "
+                  "(default: the file's)")
     p.add_argument("--verify", type=int, default=3,
                    help="how many of the best sets (and as many task sets) to verify by a "
                         "closed-loop run (0: none)")

@@ -45,11 +45,11 @@ def register(subparsers) -> None:
     p.add_argument("y", type=float, nargs="?", help="goal y, m (the paper's arm)")
     p.add_argument("--model", default=None, help="URDF or MJCF file of the arm (instead of "
                    "the paper's arm); needs the 'models' extra")
-    p.add_argument("--passive", nargs="+", default=None, metavar="JOINT",
-                   help="with --model: the failed (passive, braked) joints")
-    p.add_argument("--goal", nargs="+", default=None, metavar="WORD",
-                   help="with --model: FRAME X Y Z [ROLL PITCH YAW] (m, rad) or joints Q1 ... "
-                        "Qn (rad)")
+    add_list(p, "--passive", default=None, metavar="JOINT",
+             help="with --model: the failed (passive, braked) joints")
+    add_list(p, "--goal", default=None, metavar="WORD", what="word",
+             help="with --model: FRAME X Y Z [ROLL PITCH YAW] (m, rad) or joints Q1 ... "
+                  "Qn (rad)")
     p.add_argument("--freeze", nargs="*", default=None, metavar="JOINT=VALUE",
                    help="with --model: remove joints at fixed values (e.g. fingers)")
     p.add_argument("--vmax", type=float, default=1.0,
