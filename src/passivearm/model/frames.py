@@ -5,6 +5,7 @@ to take of it, or by a joint name alone:
 
 =================  ========================================================================
 ``"tool.x"``       x of the frame's origin in the world (likewise ``.y``, ``.z``), m
+``"tool.rx"``      roll of the frame's world rotation (likewise ``.ry`` pitch, ``.rz`` yaw), rad
 ``"link2.angle"``  planar arms only: the frame's rotation angle about the plane normal, rad
 ``"joint2"``       the angle of that joint, rad
 =================  ========================================================================
@@ -29,6 +30,32 @@ along x) to the frame's own x axis (or y when x is along n). Slide joints do not
 frame (s_i = 0). The linear form keeps theta
 continuous past +-pi, as the closed-form planar arm's link angles are.
 
+Orientation: roll-pitch-yaw (rx, ry, rz) = (a, b, c) of the frame's world rotation in the URDF
+``rpy`` convention (fixed axes X, then Y, then Z)::
+
+    R(q) = Rz(c) Ry(b) Rx(a)          a = atan2(R32, R33), b = atan2(-R31, hypot(R11, R21)),
+                                      c = atan2(R21, R11)
+
+With the world angular velocity w = J_ang qd (rad/s) and E the map from rpy rates to w::
+
+    (a, b, c)' = E^-1 w,   E^-1 = [[ cos c / cos b,  sin c / cos b, 0],
+                                   [-sin c,          cos c,         0],
+                                   [ cos c tan b,    sin c tan b,   1]]
+
+    J = E^-1 J_ang            Jdot qd = E^-1 a_ang + (dE^-1/db b' + dE^-1/dc c') w
+
+with a_ang the frame's angular acceleration at qdd = 0 (Jdot_ang qd, rad/s^2). The
+parametrisation is singular at pitch b = +-90 deg (cos b = 0: roll and yaw turn about the same
+axis): :meth:`FrameCoordinates.evaluate` refuses a posture within ``RPY_MIN_COS`` of it
+(:class:`~passivearm.errors.DynamicSingularityError`), and
+:meth:`FrameCoordinates.orientation_margin` (min |cos b|) lets the advice treat a set as
+singular well before (``passivearm.analysis.advise``). Roll and yaw are continuous on the
+branch c0 +- pi around their value c0 at a reference posture ``about`` (default q = 0; give the
+operating posture): y = c0 + wrap(raw - c0), so a tool pointing down (roll near +-pi) does not
+jump by 2 pi as it moves. The per-step compiled path (:func:`model_terms_kernel`) and the
+symbolic model (codegen, compiled rollouts) have no orientation rows: a set with one runs on
+the readable path (``evaluate``), and :meth:`FrameCoordinates.compiled_plan` refuses it.
+
 The arm supplies the engine side through the small protocol :class:`FrameKinematics`.
 
 The per-step hot path (:func:`passivearm.kernels.frames.model_terms_kernel`, used by the
@@ -46,7 +73,12 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from passivearm.errors import ConfigError, UnknownNameError
+from passivearm.errors import (
+    ConfigError,
+    DynamicSingularityError,
+    UnknownNameError,
+    UnsupportedArmError,
+)
 from passivearm.kernels.frames import (  # noqa: F401  (re-exported)
     ROW_ANGLE,
     ROW_JOINT,
@@ -56,6 +88,10 @@ from passivearm.kernels.frames import (  # noqa: F401  (re-exported)
 from passivearm.model.base import Arm, CoordinateSet
 
 _AXES = {"x": 0, "y": 1, "z": 2}
+_ROT = {"rx": 0, "ry": 1, "rz": 2}
+#: |cos(pitch)| below which roll-pitch-yaw coordinates are refused (pitch within 0.06 deg of
+#: +-90 deg, the parametrisation's singularity)
+RPY_MIN_COS = 1e-3
 _PARALLEL_TOL = 1e-9
 
 
@@ -143,6 +179,38 @@ def _plane_angle(normal: np.ndarray, R: np.ndarray) -> float:
     return math.atan2(float(normal @ np.cross(u, w)), float(u @ w))
 
 
+def rpy(R: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) (3,) rad of a rotation R (3, 3), R = Rz(yaw) Ry(pitch) Rx(roll)
+    (URDF ``rpy``, fixed axes X-Y-Z); pitch in [-pi/2, pi/2], roll and yaw in (-pi, pi]."""
+    return np.array([math.atan2(R[2, 1], R[2, 2]),
+                     math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0])),
+                     math.atan2(R[1, 0], R[0, 0])])
+
+
+def rpy_rates(angles: np.ndarray, jac_ang: np.ndarray, acc_ang: np.ndarray, qd: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(J (3, n), Jdot qd (3,)) of roll-pitch-yaw ``angles`` (3,) rad from the frame's world
+    angular Jacobian J_ang (3, n) and angular acceleration at qdd = 0 a_ang (3,) rad/s^2::
+
+        J = E^-1 J_ang,   Jdot qd = E^-1 a_ang + (dE^-1/db b' + dE^-1/dc c') w,  w = J_ang qd
+
+    (module doc). The caller keeps cos b away from 0."""
+    b, c = float(angles[1]), float(angles[2])
+    cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    tb = sb / cb
+    Einv = np.array([[cc / cb, sc / cb, 0.0], [-sc, cc, 0.0], [cc * tb, sc * tb, 1.0]])
+    w = jac_ang @ qd
+    rates = Einv @ w
+    db = np.array([[cc * sb, sc * sb, 0.0], [0.0, 0.0, 0.0], [cc, sc, 0.0]]) / (cb * cb)
+    dc = np.array([[-sc / cb, cc / cb, 0.0], [-cc, -sc, 0.0], [-sc * tb, cc * tb, 0.0]])
+    return Einv @ jac_ang, Einv @ acc_ang + (db * rates[1] + dc * rates[2]) @ w
+
+
+def _wrap(x: float) -> float:
+    """x wrapped to [-pi, pi)."""
+    return (x + math.pi) % (2.0 * math.pi) - math.pi
+
+
 class FrameCoordinates(CoordinateSet):
     """Operational coordinates p = f(q) on the frames and joints of a model-file arm.
 
@@ -150,17 +218,19 @@ class FrameCoordinates(CoordinateSet):
     ----------
     arm : Arm implementing :class:`FrameKinematics` (``UrdfArm``, ``MjcfArm``).
     names : sequence of str, k component names (module doc), distinct.
+    about : (n,) rad, the posture around which roll and yaw are continuous (their branch,
+        module doc); default q = 0. Give the operating posture.
 
     Raises
     ------
     UnknownNameError
-        A name that is neither a joint nor ``<frame>.<x|y|z|angle>`` of an existing frame, or
-        an ``.angle`` on a non-planar chain.
+        A name that is neither a joint nor ``<frame>.<x|y|z|rx|ry|rz|angle>`` of an existing
+        frame, or an ``.angle`` on a non-planar chain.
     ConfigError
         Repeated names or an empty list.
     """
 
-    def __init__(self, arm: Arm, names: Sequence[str]):
+    def __init__(self, arm: Arm, names: Sequence[str], *, about=None):
         names = tuple(str(nm) for nm in ([names] if isinstance(names, str) else names))
         if not names:
             raise ConfigError("coordinates: give at least one coordinate name")
@@ -176,10 +246,10 @@ class FrameCoordinates(CoordinateSet):
                 plan.append(("joint", arm.joint_names.index(nm), None))
                 continue
             frame, _, comp = nm.rpartition(".")
-            if not frame or comp not in ("x", "y", "z", "angle"):
+            if not frame or comp not in ("x", "y", "z", "rx", "ry", "rz", "angle"):
                 raise UnknownNameError(
                     f"unknown coordinate {nm!r}: give a joint name {list(arm.joint_names)} or "
-                    f"'<frame>.x|y|z|angle'")
+                    f"'<frame>.x|y|z|rx|ry|rz|angle'")
             if not arm.has_frame(frame):
                 avail = list(arm.frame_names())
                 shown = avail if len(avail) <= 12 else avail[:12] + ["..."]
@@ -190,10 +260,69 @@ class FrameCoordinates(CoordinateSet):
             fi = frames.index(frame)
             if comp == "angle":
                 plan.append(("angle", fi, _planar_angle_setup(arm, frame)))
+            elif comp in _ROT:
+                plan.append(("rot", fi, _ROT[comp]))
             else:
                 plan.append(("pos", fi, _AXES[comp]))
         self._frames = tuple(frames)
         self._plan = tuple(plan)
+        self._rot_frames = tuple(sorted({idx for kind, idx, _ in plan if kind == "rot"}))
+        ref = np.zeros(arm.n) if about is None else arm.check_state(about)[0]
+        self.about = ref
+        self._centre = {}  # frame index -> rpy (3,) at ``about``: the branch centres
+        if self._rot_frames:
+            motions = arm.frame_motion(self._frames, ref, np.zeros(arm.n))
+            for fi in self._rot_frames:
+                self._centre[fi] = rpy(motions[fi].rotation)
+
+    @property
+    def has_orientation(self) -> bool:
+        """Whether a component is an orientation (rx, ry, rz): the set then has no compiled
+        plan (module doc)."""
+        return bool(self._rot_frames)
+
+    def _orientation(self, motions, qd):
+        """frame index -> (rpy (3,) on the branch, J (3, n), Jdot qd (3,)); refuses the
+        singularity (module doc)."""
+        out = {}
+        for fi in self._rot_frames:
+            fm = motions[fi]
+            raw = rpy(fm.rotation)
+            cb = math.cos(raw[1])
+            if abs(cb) < RPY_MIN_COS:
+                raise DynamicSingularityError(
+                    f"frame {self._frames[fi]!r} is at pitch {math.degrees(raw[1]):.2f} deg, "
+                    "the roll-pitch-yaw singularity (+-90 deg) where .rx and .rz are "
+                    "undefined; control .x/.y/.z or joint angles there, or a frame turned "
+                    "away from it")
+            c0 = self._centre[fi]
+            ang = np.array([c0[i] + _wrap(raw[i] - c0[i]) for i in range(3)])
+            J, a = rpy_rates(raw, fm.jac_ang, fm.acc_ang, qd)
+            out[fi] = (ang, J, a)
+        return out
+
+    def orientation_margin(self, q) -> float:
+        """min |cos(pitch)| over the frames with orientation components at q (1 without):
+        how far the roll-pitch-yaw parametrisation is from its singularity (0 at +-90 deg)."""
+        if not self._rot_frames:
+            return 1.0
+        q, qd = self.arm.check_state(q)
+        motions = self.arm.frame_motion(self._frames, q, qd)
+        return float(min(abs(math.cos(rpy(motions[fi].rotation)[1]))
+                         for fi in self._rot_frames))
+
+    def row_margins(self, q) -> np.ndarray:
+        """(k,) per component: |cos(pitch)| of its frame for orientation rows, 1 otherwise
+        (what :func:`~passivearm.control.law.measure_scales` skips near the singularity)."""
+        out = np.ones(len(self.names))
+        if not self._rot_frames:
+            return out
+        q, qd = self.arm.check_state(q)
+        motions = self.arm.frame_motion(self._frames, q, qd)
+        for row, (kind, idx, _) in enumerate(self._plan):
+            if kind == "rot":
+                out[row] = abs(math.cos(rpy(motions[idx].rotation)[1]))
+        return out
 
     def evaluate(self, q, qd):
         """(p (k,), J (k, n), Jdot qd (k,)) at (q rad, qd rad/s); units per component."""
@@ -203,6 +332,7 @@ class FrameCoordinates(CoordinateSet):
         J = np.zeros((k, n))
         a = np.zeros(k)
         motions = self.arm.frame_motion(self._frames, q, qd) if self._frames else []
+        rot = self._orientation(motions, qd)
         for row, (kind, idx, data) in enumerate(self._plan):
             if kind == "joint":
                 p[row] = q[idx]
@@ -212,6 +342,11 @@ class FrameCoordinates(CoordinateSet):
                 p[row] = fm.position[data]
                 J[row] = fm.jac_lin[data]
                 a[row] = fm.acc_lin[data]
+            elif kind == "rot":
+                ang, Jr, ar = rot[idx]
+                p[row] = ang[data]
+                J[row] = Jr[data]
+                a[row] = ar[data]
             else:
                 _, s, theta0 = data
                 p[row] = theta0 + float(s @ q)
@@ -221,7 +356,17 @@ class FrameCoordinates(CoordinateSet):
     def compiled_plan(self) -> tuple[np.ndarray, np.ndarray]:
         """(rows (k, 3) int64, S (k, n + 1)) of :func:`model_terms_kernel`: per component its
         kind (ROW_JOINT, ROW_POS, ROW_ANGLE), joint or frame index and axis; S holds the
-        angle rows' s (n,) and theta_0 (last column), zero elsewhere."""
+        angle rows' s (n,) and theta_0 (last column), zero elsewhere.
+
+        Raises :class:`~passivearm.errors.UnsupportedArmError` for a set with orientation
+        components (rx, ry, rz): they have no compiled form (module doc)."""
+        if self._rot_frames:
+            rot = [nm for nm, (kind, _, _) in zip(self.names, self._plan, strict=True)
+                   if kind == "rot"]
+            raise UnsupportedArmError(
+                f"orientation coordinates {rot} have no compiled or symbolic form; run them "
+                "with simulate or simulate_mujoco (the readable path), or control positions "
+                "and joint angles for compiled rollouts and C code")
         k, n = len(self.names), self.arm.n
         rows = np.zeros((k, 3), dtype=np.int64)
         S = np.zeros((k, n + 1))
@@ -279,16 +424,19 @@ class FrameArm(Arm):
     through Pinocchio, MJCF arms through MuJoCo). Subclasses give ``frame_motion`` and
     ``_terms(coords)``, the one-pass evaluator of the control step."""
 
-    def coordinates(self, names):
+    def coordinates(self, names, *, about=None):
         """Coordinates by name: ``"<frame>.x|y|z"`` (a URDF link, an MJCF site or body),
+        ``"<frame>.rx|ry|rz"`` (its roll, pitch, yaw; branch around the posture ``about``),
         ``"<frame>.angle"`` (planar arms), or a joint name; see this module."""
-        return FrameCoordinates(self, names)
+        return FrameCoordinates(self, names, about=about)
 
     def terms_evaluator(self, coords):
         """The engine's evaluator ``f(q, qd) -> (M, b, y, J_y, Jdot_y qd, yd)`` for
-        ``coords`` (a :class:`FrameCoordinates` of this arm), or None for other coordinate
-        sets. Its outputs are preallocated and overwritten by each call."""
-        if not isinstance(coords, FrameCoordinates) or coords.arm is not self:
+        ``coords`` (a :class:`FrameCoordinates` of this arm without orientation components),
+        or None for other coordinate sets (the readable path then runs them). Its outputs
+        are preallocated and overwritten by each call."""
+        if (not isinstance(coords, FrameCoordinates) or coords.arm is not self
+                or coords.has_orientation):
             return None
         return self._terms(coords)
 
