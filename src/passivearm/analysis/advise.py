@@ -12,13 +12,19 @@ postures around it) by what decides whether a run can succeed (docs/failed-motor
 3. the torque the motors need, against the file's limits: over a short run of the ideal
    closed loop from rest at the posture (``ZeroDynamics.torque_ratio``).
 
-Candidates (docs/failed-motor.md): for each frame F among the end effector (``frame``) and
+Candidates (docs/failed-motor.md): first the end effector's pose where the motors allow it,
+its position E.x, E.y, E.z plus r - 3 of its orientation components E.rx, E.ry, E.rz (roll,
+pitch, yaw, :mod:`passivearm.model.frames`; with r - 3 > 3, all three plus r - 6 joint
+angles); then for each frame F among the end effector (``frame``) and
 the frames on or near the failed joint's axis (origin within ``near`` m of the axis, moved
 by the failed joint), k = 3, 2, 1 of F.x, F.y, F.z plus r - k joint angles of the other
 motors (every choice); and the joint angles of all motors (the arm held in joint space, the
 failed joint swinging as it will). A point on the failed axis is moved only by the joints
 before it, so it is worth controlling when those can move it (e.g. joints 1-3 of a 7-joint
 arm whose elbow failed).
+
+A posture near the orientation's singularity (pitch within ``RPY_NEAR_DEG`` of +-90 deg) makes
+the pose sets singular (mu taken as 0): roll and yaw are undefined there.
 
 Linear ranking: tier 0 = feasible (min |mu| >= ``mu_min``, torque within the limits, the
 swing run finite) with non-divergent zero dynamics; tier 1 = feasible but divergent; tier 2 =
@@ -30,18 +36,20 @@ infeasible. Within a tier, by the score
 
 Verification (what the advice finally ranks by). The linearisation and the ideal swing miss
 what a real loop meets: sample and hold, slow growth, the joints' stops. So the best
-``verify`` sets of the linear ranking, and the best ``verify`` task sets (those holding the
-tool's position, ``frame``.x, .y, .z), are each run in closed loop (:func:`verify_set`): the
+``verify`` sets of the linear ranking, the best ``verify`` pose sets (the tool's position
+and orientation) and the best ``verify`` task sets (those holding the tool's position,
+``frame``.x, .y, .z), are each run in closed loop (:func:`verify_set`): the
 coupling controller holding y = y(q0) from rest at every posture, at the real control period
 ``dt_control``, on the chosen engine (MuJoCo where the arm has it), for ``verify_horizon`` s
 (default 10 s), with the file's or the given torque limits (``torque_limit``) and every
 joint's range (its stops). The run's verdict (:mod:`passivearm.sim.status`: a stop reached,
 the free motion growing, tracking lost, a singularity) decides. Final order:
 
-    group 0  verified, held, a task set        group 2  verified, failed
-    group 1  verified, held, another set       group 3  not verified (linear ranking)
+    group 0  verified, held, a pose set        group 3  verified, failed
+    group 1  verified, held, another task set  group 4  not verified (linear ranking)
+    group 2  verified, held, another set
 
-and within groups 0 and 1 by the run's score (larger is better)
+and within groups 0 to 2 by the run's score (larger is better)
 
     run_score = log10(max(1 - torque_ratio, 1e-3)) + log10(max(min(range_margin / 0.1, 1),
                 1e-3)) - max(growth_rate, 0) * horizon / ln 10
@@ -49,10 +57,9 @@ and within groups 0 and 1 by the run's score (larger is better)
 with torque_ratio the peak |tau_i| / limit_i of the run (0 without limits), range_margin the
 smallest distance of any joint from its range's bounds over the run (rad or m) and
 growth_rate that of the free joint's motion (:func:`passivearm.sim.status.free_motion_growth`).
-The advice says plainly when only joint-angle (or other non-task) sets hold, and how far
-the tool then swings; when nothing verified holds, it says so (``Advice.holds`` False).
-Orientation coordinates of spatial frames do not exist in passivearm yet, so task sets are
-the tool position with the remaining motors' joint angles.
+The advice says which kind of set it chose: the tool's pose, its position with joint angles
+(and why no pose set held), or only joint-angle (or other non-task) sets, and how far the tool
+then swings; when nothing verified holds, it says so (``Advice.holds`` False).
 """
 
 from __future__ import annotations
@@ -81,6 +88,9 @@ VERIFY_HORIZON = 10.0
 VERIFY_TOP = 3
 #: range margin (rad or m) at which the run score stops rewarding distance from the stops
 RANGE_REF = 0.1
+#: pose sets are singular when the tool's pitch is within this of +-90 deg, deg
+RPY_NEAR_DEG = 10.0
+_ROT = ("rx", "ry", "rz")
 
 
 @dataclass(frozen=True)
@@ -133,7 +143,9 @@ class Candidate:
 
     Attributes
     ----------
-    controlled : r names.  kind : ``"frame"`` or ``"joints"``.  frame : the frame (or None).
+    controlled : r names.  kind : ``"pose"`` (the frame's position and orientation),
+    ``"frame"`` (position components and joint angles) or ``"joints"``.  frame : the frame
+    (or None).
     axis_distance : the frame origin's distance from the failed joint's axis at q0, m.
     measure : mu at q0.  min_measure : min |mu| over the postures and swing runs.
     zd : :class:`ZeroDynamics` at q0 (None if not evaluated: singular or dependent).
@@ -319,6 +331,11 @@ def candidate_sets(arm, q0, *, frame=None, near: float = NEAR_AXIS, max_axis_fra
             frames.append((f, d))
     extra = act + ([arm.joint_names[pj]] if include_passive_angle else [])
     out = []
+    if r > 3:  # the end effector's pose: position + the orientation the other motors allow
+        pos, rot = [f"{ee}.{c}" for c in "xyz"], [f"{ee}.{c}" for c in _ROT]
+        for sub in itertools.combinations(rot, min(3, r - 3)):
+            for js in itertools.combinations(extra, max(r - 6, 0)):
+                out.append((tuple(pos) + sub + js, "pose", ee, np.nan))
     for f, d in frames:
         axes = [f"{f}.{c}" for c in "xyz"]
         for k in range(min(3, r), 0, -1):
@@ -329,8 +346,19 @@ def candidate_sets(arm, q0, *, frame=None, near: float = NEAR_AXIS, max_axis_fra
     return out
 
 
+def _coords(arm, names, q):
+    """The set ``names`` for an analysis at q: orientation components with their branch
+    about q (:class:`~passivearm.model.frames.FrameCoordinates`), else the names."""
+    if any(nm.rpartition(".")[2] in _ROT for nm in names):
+        return arm.coordinates(list(names), about=q)
+    return list(names)
+
+
 def _measure(arm, names, q):
     cs = arm.coordinates(list(names))
+    if (getattr(cs, "orientation_margin", None) is not None
+            and cs.orientation_margin(q) < np.sin(np.radians(RPY_NEAR_DEG))):
+        return 0.0  # near the roll-pitch-yaw singularity: roll and yaw undefined
     M = arm.mass_matrix(q)
     J = cs.jacobian(q)
     if np.linalg.matrix_rank(J, tol=1e-9) < J.shape[0]:
@@ -404,7 +432,7 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
         zd = None
         if mumin >= mu_min:
             try:
-                zd = zero_dynamics(arm, names, q0, horizon=0.0)
+                zd = zero_dynamics(arm, _coords(arm, names, q0), q0, horizon=0.0)
             except PassiveArmError:
                 zd = None
         lin.append((names, kind, fr, dist, mu0, mumin, zd))
@@ -416,9 +444,11 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     # the best non-divergent sets, the best few divergent ones, and the joint-space set
     ee = frame or end_effector_frame(arm)
     holds_ee = [i for i in calm if {f"{ee}.x", f"{ee}.y", f"{ee}.z"} <= set(lin[i][0])]
-    # the best non-divergent sets, the best ones holding the end effector's position, the
-    # best few divergent ones, and the joint-space set
-    picked = (set(calm[:shortlist]) | set(holds_ee[:max(3, shortlist // 2)])
+    poses = [i for i in calm if lin[i][1] == "pose"]
+    # the best non-divergent sets, the best ones holding the end effector's pose and its
+    # position, the best few divergent ones, and the joint-space set
+    picked = (set(calm[:shortlist]) | set(poses[:max(3, shortlist // 2)])
+              | set(holds_ee[:max(3, shortlist // 2)])
               | set(div[:max(2, shortlist // 3)]) | {len(lin) - 1})
     out = []
     for i, (names, kind, fr, dist, mu0, mumin, zd) in enumerate(lin):
@@ -427,7 +457,8 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
             runs = []
             for q in postures:
                 try:
-                    runs.append(zero_dynamics(arm, names, q, horizon=horizon))
+                    runs.append(zero_dynamics(arm, _coords(arm, names, q), q,
+                                              horizon=horizon))
                 except PassiveArmError:
                     runs.append(None)
             if all(z is not None for z in runs):
@@ -533,8 +564,10 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
     worst = None
     for q in postures:
         q = np.asarray(q, float)
-        y0 = varm.coordinates(list(names)).value(q)
-        ctrl = CouplingController(varm, list(names), reference=Step(y0))
+        cs = _coords(varm, names, q)
+        cs = cs if not isinstance(cs, list) else varm.coordinates(cs)
+        y0 = cs.value(q)
+        ctrl = CouplingController(varm, cs, reference=Step(y0))
         try:
             if eng == "mujoco":
                 from passivearm.sim.mujoco_engine import simulate_mujoco
@@ -577,12 +610,13 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
 
 def _verify(arm, out, postures, *, ee, verify, horizon, dt_control, substeps, engine,
             torque_limit):
-    """Verify the best ``verify`` sets and the best ``verify`` task sets (module doc) and
-    reorder ``out`` by the groups and the run score."""
+    """Verify the best ``verify`` pose sets, sets and task sets (module doc) and reorder
+    ``out`` by the groups and the run score."""
     task = {f"{ee}.{c}" for c in "xyz"}
     out = [Candidate(**{**c.__dict__, "task": task <= set(c.controlled)}) for c in out]
     ok = [i for i, c in enumerate(out) if c.tier < 2]
-    pick = ok[:verify] + [i for i in ok if out[i].task][:verify]
+    pick = ([i for i in ok if out[i].kind == "pose"][:verify] + ok[:verify]
+            + [i for i in ok if out[i].task][:verify])
     seen = []
     for i in pick:
         if i in seen:
@@ -597,10 +631,10 @@ def _verify(arm, out, postures, *, ee, verify, horizon, dt_control, substeps, en
         i, c = ic
         v = c.verified
         if v is None:
-            return (3, i)
+            return (4, i)
         if not v.achieved:
-            return (2, i)
-        return (0 if c.task else 1, -round(v.score, 6), i)
+            return (3, i)
+        return (0 if c.kind == "pose" else 1 if c.task else 2, -round(v.score, 6), i)
 
     return [c for _, c in sorted(enumerate(out), key=key)]
 
@@ -670,13 +704,22 @@ def _why_verified(out, ee, horizon, postures) -> str:
     bv = b.verified
     txt = (f"{', '.join(b.controlled)} held for {eng} ({bv.torque_text()}, range margin "
            f"{bv.range_margin:.3g}, failed joint swung {bv.excursion:.3g} rad")
+    rot = [nm.rpartition(".")[2] for nm in b.controlled if nm.rpartition(".")[2] in _ROT]
+    if b.kind == "pose":
+        return (f"chose the tool's position and orientation ({', '.join(rot)}): " + txt
+                + f", tool still within {1e3 * bv.tool_swing:.3g} mm)")
+    poses = [c for c in ran if c.kind == "pose"]
+    no_pose = ("no position + orientation set was feasible enough to verify" if not poses
+               else "no position + orientation set held: " + "; ".join(
+                   f"{', '.join(c.controlled)}: {c.verified.message}" for c in poses[:2]))
     if b.task:
-        return txt + f", tool still within {1e3 * bv.tool_swing:.3g} mm)"
+        return (f"chose the tool's position with joint angles ({no_pose}): " + txt
+                + f", tool still within {1e3 * bv.tool_swing:.3g} mm)")
     tasks = [c for c in ran if c.task]
     why_not = ("no task set was feasible enough to verify" if not tasks else
                "the task sets failed: " + "; ".join(c.verified.message for c in tasks[:2]))
-    return (f"only non-task sets hold (no set holding {ee}'s position does: {why_not}); "
-            + txt + f"): the tool then swings up to {100 * bv.tool_swing:.3g} cm")
+    return (f"only non-task sets hold (no set holding {ee}'s position does: {why_not}; "
+            f"{no_pose}); " + txt + f"): the tool then swings up to {100 * bv.tool_swing:.3g} cm")
 
 
 def _why(out, mu_min) -> str:
@@ -706,6 +749,6 @@ def _why(out, mu_min) -> str:
     return txt
 
 
-__all__ = ["MU_MIN", "NEAR_AXIS", "RANGE_REF", "VERIFY_HORIZON", "VERIFY_TOP", "Advice",
+__all__ = ["MU_MIN", "NEAR_AXIS", "RANGE_REF", "RPY_NEAR_DEG", "VERIFY_HORIZON", "VERIFY_TOP", "Advice",
            "Candidate", "Verification", "advise", "axis_frames", "candidate_sets",
            "check_torque_limit", "end_effector_frame", "verify_set"]

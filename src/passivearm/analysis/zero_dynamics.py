@@ -42,6 +42,7 @@ import numpy as np
 
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, KinematicSingularityError
+from passivearm.model.base import CoordinateSet
 from passivearm.sim.saving import SavesFields
 
 #: kinds of zero dynamics
@@ -215,7 +216,8 @@ def zero_dynamics(arm, controlled, q0, *, eps: float = 1e-6, equilibrium: bool =
     Parameters
     ----------
     arm : an :class:`~passivearm.model.Arm` with passive joints.
-    controlled : r coordinate names (one per motor).
+    controlled : r coordinate names (one per motor), or a CoordinateSet of the arm (e.g.
+        orientation coordinates with their branch ``about`` the posture).
     q0 : (n,) posture, rad (m for slide joints).
     eps : finite-difference step, rad and rad/s.
     equilibrium : linearise about the nearest equilibrium on the manifold y = y(q0) (Newton
@@ -233,13 +235,16 @@ def zero_dynamics(arm, controlled, q0, *, eps: float = 1e-6, equilibrium: bool =
     ConfigError
         An arm without passive joints, or the wrong number of coordinates.
     """
+    given = controlled if isinstance(controlled, CoordinateSet) else None
+    if given is not None:
+        controlled = list(given.names)
     names = [controlled] if isinstance(controlled, str) else list(controlled)
     if not arm.actuation.passive:
         raise ConfigError("zero dynamics need passive joints; this arm has none")
     if len(names) != arm.actuation.r:
         raise ConfigError(f"{len(names)} controlled coordinates for {arm.actuation.r} motors; "
                           f"give exactly {arm.actuation.r}")
-    coords = arm.coordinates(names)
+    coords = given if given is not None else arm.coordinates(names)
     q0 = np.asarray(q0, float)
     man = _Manifold(arm, coords, q0)
     p = man.p

@@ -141,7 +141,9 @@ def measure_scales(coords) -> np.ndarray:
 
     ``coords`` is a :class:`~passivearm.model.base.CoordinateSet` (or anything with ``arm``
     and ``evaluate(q, qd) -> (y, J, a)``). The values are computed once per coordinate set
-    and cached on it."""
+    and cached on it. Samples where an orientation row is near its parametrisation's
+    singularity (``coords.row_margins(q)`` < 0.5, |cos(pitch)| of roll-pitch-yaw) do not size
+    that row."""
     cached = getattr(coords, "_measure_scales", None)
     if cached is not None:
         return cached
@@ -152,8 +154,20 @@ def measure_scales(coords) -> np.ndarray:
     rng = np.random.default_rng(91)
     Q = np.vstack([np.zeros((1, n)), rng.uniform(-1.0, 1.0, (_SCALE_SAMPLES - 1, n)) * span])
     zero = np.zeros(n)
-    norms = np.max([np.linalg.norm(np.atleast_2d(coords.evaluate(q, zero)[1]), axis=1)
-                    for q in Q], axis=0)
+    margins = getattr(coords, "row_margins", None)
+    rows = []
+    for q in Q:
+        # orientation rows (roll-pitch-yaw) grow as 1/cos(pitch) near their singularity:
+        # a sample with |cos(pitch)| < 0.5 does not size them
+        m = None if margins is None else margins(q)
+        try:
+            nrm = np.linalg.norm(np.atleast_2d(coords.evaluate(q, zero)[1]), axis=1)
+        except DynamicSingularityError:
+            if m is None:
+                raise
+            nrm = np.zeros(m.size)
+        rows.append(nrm if m is None else np.where(m >= 0.5, nrm, 0.0))
+    norms = np.max(rows, axis=0)
     out = np.ascontiguousarray(ROW_SCALE_FRACTION * norms, dtype=float)
     out.flags.writeable = False
     try:
