@@ -529,9 +529,12 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
     arm = build_arm(source, config.get("arm", {}), base_dir)
     q0, qd0, locked = _initial(source, config.get("initial", {"tip": [0.4, 0.0]}), arm)
     controlled, gains, policy, ff = _controller(source, config["control"], arm)
-    y0 = arm.coordinates(controlled).value(q0)
+    # orientation components (<frame>.rx|ry|rz) continuous about the start posture
+    coords = (arm.coordinates(controlled, about=q0) if hasattr(arm, "frame_motion")
+              else arm.coordinates(controlled))
+    y0 = coords.value(q0)
     kind, ref = _reference(source, config["reference"], y0, base_dir)
-    controller = CouplingController(arm, controlled, reference=ref, gains=gains,
+    controller = CouplingController(arm, coords, reference=ref, gains=gains,
                                     policy=policy, feedforward=ff)
     sim = _Checker(source, "simulation", config.get("simulation", {}), _SIMULATION)
     duration = sim.number("duration", required=True, positive=True)

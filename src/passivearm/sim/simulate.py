@@ -630,7 +630,10 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     if isinstance(log, str):
         log = [log]
     log = list(log)
-    coords = arm.coordinates(log) if log else None
+    # orientation components are logged on the controller's branch (FrameCoordinates.about)
+    about = getattr(getattr(controller, "coords", None), "about", None)
+    coords = None if not log else (arm.coordinates(log, about=about) if about is not None
+                                   and hasattr(arm, "frame_motion") else arm.coordinates(log))
     n, r = arm.n, arm.actuation.r
     per_sample = 8 * (1 + 2 * n + r + 1 + len(log) + len(controlled)) + n
     per_step = 0
