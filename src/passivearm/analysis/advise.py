@@ -749,6 +749,6 @@ def _why(out, mu_min) -> str:
     return txt
 
 
-__all__ = ["MU_MIN", "NEAR_AXIS", "RANGE_REF", "RPY_NEAR_DEG", "VERIFY_HORIZON", "VERIFY_TOP", "Advice",
-           "Candidate", "Verification", "advise", "axis_frames", "candidate_sets",
+__all__ = ["MU_MIN", "NEAR_AXIS", "RANGE_REF", "RPY_NEAR_DEG", "VERIFY_HORIZON", "VERIFY_TOP",
+           "Advice", "Candidate", "Verification", "advise", "axis_frames", "candidate_sets",
            "check_torque_limit", "end_effector_frame", "verify_set"]
