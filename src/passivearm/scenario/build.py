@@ -531,8 +531,8 @@ def parse_scenario(config: dict, *, source: str = "<scenario>", base_dir=".",
     controlled, gains, policy, ff = _controller(source, config["control"], arm)
     # orientation components (<frame>.rx|ry|rz) continuous about the start posture
     coords = (arm.coordinates(controlled, about=q0) if hasattr(arm, "frame_motion")
-              else arm.coordinates(controlled))
-    y0 = coords.value(q0)
+              else controlled)
+    y0 = (arm.coordinates(coords) if coords is controlled else coords).value(q0)
     kind, ref = _reference(source, config["reference"], y0, base_dir)
     controller = CouplingController(arm, coords, reference=ref, gains=gains,
                                     policy=policy, feedforward=ff)
