@@ -75,7 +75,8 @@ def main(name: str = "ur5") -> int:
     adv = advise(arm, q0=q0, frame=ee)
     print(adv.table(8))
     print(adv.why)
-    # the best verified set that holds the end effector's position (x, y, z)
+    # the best verified set that holds the end effector's position (x, y, z): its pose
+    # (position and orientation) where such a set held, ranked first
     best = next((c for c in adv.candidates
                  if c.task and c.verified is not None and c.verified.achieved), None)
     if best is None:
@@ -83,9 +84,11 @@ def main(name: str = "ur5") -> int:
         return 1
     print(f"controlling {list(best.controlled)}: {best.reason}; verified: "
           f"{best.verified.message}")
-    y0 = arm.coordinates(list(best.controlled)).value(q0)
+    # orientation components (a pose set) continuous about q0
+    cs = arm.coordinates(list(best.controlled), about=q0)
+    y0 = cs.value(q0)
     target = y0 + np.r_[0.02, np.zeros(len(y0) - 1)]
-    ctrl = CouplingController(arm, best.controlled, reference=Step(target))
+    ctrl = CouplingController(arm, cs, reference=Step(target))
     res = simulate_mujoco(arm, ctrl, q0=q0, duration=3.0, substeps=4)
     print(res.status.summary())
     print(f"tool moved {1e3 * (res.p[-1, 0] - res.p[0, 0]):.3f} mm in x; peak |tau| / limit "
