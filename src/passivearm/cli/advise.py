@@ -16,8 +16,10 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "advise", help="rank what to control on an arm with a failed motor",
-        description="Rank candidate controlled sets (end-effector and failed-axis frame "
-                    "coordinates, other motors' joint angles) for an arm with one failed "
+        description="Rank candidate controlled sets (the end effector's pose, position + "
+                    "the orientation the motors allow, searched first; end-effector and "
+                    "failed-axis frame coordinates; other motors' joint angles) for an arm "
+                    "with one failed "
                     "joint by singularity measure, zero-dynamics stability and torque against "
                     "the limits, then verify the best ones by a closed-loop run (the real "
                     "control period, MuJoCo where the arm has it, the torque limits and every "
@@ -35,12 +37,12 @@ def register(subparsers) -> None:
     p.add_argument("--samples", type=int, default=0, help="postures sampled in the region")
     p.add_argument("--top", type=int, default=10, help="rows to print")
     p.add_argument("--horizon", type=float, default=1.0, help="swing run length, s")
-    p.add_argument("--torque-limit", nargs="+", type=float, default=None, metavar="NM",
-                   help="the motors' torque limits, N m: one number or one per motor "
-                        "(default: the file's)")
+    add_list(p, "--torque-limit", convert=float, default=None, metavar="NM",
+             help="the motors' torque limits, N m: one number or one per motor "
+                  "(default: the file's)")
     p.add_argument("--verify", type=int, default=3,
-                   help="how many of the best sets (and as many task sets) to verify by a "
-                        "closed-loop run (0: none)")
+                   help="how many of the best sets (and as many pose sets and task sets) "
+                        "to verify by a closed-loop run (0: none)")
     p.add_argument("--verify-horizon", type=float, default=10.0,
                    help="length of each verification run, s")
     p.add_argument("--dt-control", type=float, default=1e-3,
