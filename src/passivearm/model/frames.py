@@ -325,7 +325,10 @@ class FrameCoordinates(CoordinateSet):
         return out
 
     def evaluate(self, q, qd):
-        """(p (k,), J (k, n), Jdot qd (k,)) at (q rad, qd rad/s); units per component."""
+        """(p (k,), J (k, n), Jdot qd (k,)) at (q rad, qd rad/s); units per component.
+
+        Raises :class:`~passivearm.errors.DynamicSingularityError` where a frame with
+        orientation components is within ``RPY_MIN_COS`` of pitch +-90 deg (module doc)."""
         q, qd = self.arm.check_state(q, qd)
         k, n = len(self.names), self.arm.n
         p = np.empty(k)
