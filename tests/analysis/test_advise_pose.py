@@ -80,3 +80,16 @@ def test_ur5_pose_set_is_verified_ranked_first_and_holds_in_an_independent_run()
             i = "xyz".index(nm[-1])
             assert abs(math.remainder(rpy(fm.rotation)[i] - R0[i], 2 * math.pi)) < 1e-3
     assert np.ptp(res.q[:, 3]) > 0.01  # the failed wrist moves; the tool's pose is held
+
+
+def test_a_pose_set_near_the_pitch_singularity_is_singular_and_says_why():
+    """The UR5 with wrist 1 turned by -pi/2: its tool's pitch is +90 deg (checked first)."""
+    arm = _ur5("wrist_3_joint")
+    q0 = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 0.0])
+    pitch = rpy(arm.frame_motion(["tool0"], q0, np.zeros(6))[0].rotation)[1]
+    assert abs(abs(pitch) - np.pi / 2) < np.radians(5.0)
+    adv = advise(arm, q0=q0, frame="tool0", horizon=0.2, shortlist=2, verify=0)
+    poses = [c for c in adv.candidates if c.kind == "pose"]
+    assert poses and all(c.min_measure == 0.0 and c.tier == 2 for c in poses)
+    assert all("roll-pitch-yaw singularity" in c.reason for c in poses)
+

@@ -354,6 +354,12 @@ def _coords(arm, names, q):
     return list(names)
 
 
+def _near_rpy(arm, names, postures) -> bool:
+    """Whether a set's orientation components are near their singularity at a posture."""
+    cs = arm.coordinates(list(names))
+    return any(cs.orientation_margin(q) < np.sin(np.radians(RPY_NEAR_DEG)) for q in postures)
+
+
 def _measure(arm, names, q):
     cs = arm.coordinates(list(names))
     if (getattr(cs, "orientation_margin", None) is not None
@@ -476,7 +482,10 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
                  - max(growth, 0.0) * horizon) if np.isfinite(ratio) else -np.inf
         out.append(Candidate(tuple(names), kind, fr, float(dist), float(mu0), float(mumin),
                              zd, float(growth), float(ratio), tier, float(score),
-                             _reason(zd, mumin, ratio, ok, mu_min, i in picked)))
+                             _reason(zd, mumin, ratio, ok, mu_min, i in picked)
+                             if not (kind == "pose" and _near_rpy(arm, names, postures))
+                             else f"the tool's pitch is within {RPY_NEAR_DEG:g} deg of +-90 "
+                             "deg (the roll-pitch-yaw singularity): roll and yaw undefined"))
     idx = {c.controlled: i for i, c in enumerate(out)}
     out.sort(key=lambda c: (c.tier, -round(c.score, 6), idx[c.controlled]))
     out = _dedupe(arm, out, q0)
