@@ -1,0 +1,156 @@
+"""The v2 robustness board: six tests, each a success rate, and their mean.
+
+    S_rob = (c_model + c_vel_noise + c_tau_noise + c_tau_response + c_delay + c_pert) / 6
+
+Success of one run: the final true state, angles wrapped (q1 mod 2 pi, q2 to [-pi, pi)), in
+the box |q1 - pi| < 0.35, |q2| < 0.35, |qd1| < 1, |qd2| < 1. Tests (21 values each):
+
+- model: 10 parameters x 21 values, one run each (Ir 0..1e-4; m1 r1, I1, m2 r2, m2, I2 over
+  0.75..1.25 of nominal; b1, b2 -0.1..0.1; cf1, cf2 -0.2..0.2); rate of successes.
+- velocity noise sigma 0..0.5 rad/s, torque noise sigma 0..1.1 N m: ``repetitions`` runs per
+  level (10 on the board); a level passes with more than half successes; rate of levels.
+- torque response k 0.1..2.0 and delay 0..0.04 s: one run each; rate of successes.
+- perturbations: ``n_perturbations`` (50) profiles from :func:`random_perturbation`.
+
+Randomness comes from the numpy Generator passed in (the board's own runs are unseeded).
+``values`` thins every grid to that many values (evenly spread, ends kept) for a reduced
+sweep; ``None`` runs the board's full 722 runs.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from passivearm.realaigym.plant import DT, T_FINAL, Parameters
+from passivearm.realaigym.sim import Effects, simulate
+
+TESTS = ("model", "velocity_noise", "torque_noise", "torque_response", "delay",
+         "perturbation")
+N_VAR = 21
+MODEL_PARAMETERS = ("Ir", "m1r1", "I1", "b1", "cf1", "m2r2", "m2", "I2", "b2", "cf2")
+
+
+def final_state_success(x) -> bool:
+    """The board's epsilon box on the final state x (4,) (module doc)."""
+    q1 = x[0] % (2 * math.pi)
+    q2 = (x[1] + math.pi) % (2 * math.pi) - math.pi
+    return bool(abs(q1 - math.pi) < 0.35 and abs(q2) < 0.35 and abs(x[2]) < 1.0
+                and abs(x[3]) < 1.0)
+
+
+def model_grid(p: Parameters, name: str) -> list[Parameters]:
+    """The 21 plants of one model parameter (module doc)."""
+    rel = np.linspace(0.75, 1.25, N_VAR)
+    if name == "Ir":
+        return [p.with_(Ir=float(v)) for v in np.linspace(0.0, 1e-4, N_VAR)]
+    if name in ("b1", "b2"):
+        return [p.with_(**{name: float(v)}) for v in np.linspace(-0.1, 0.1, N_VAR)]
+    if name in ("cf1", "cf2"):
+        return [p.with_(**{name: float(v)}) for v in np.linspace(-0.2, 0.2, N_VAR)]
+    if name == "m1r1":
+        return [p.with_(r1=float(v * p.m1 * p.r1 / p.m1)) for v in rel]
+    if name == "m2r2":
+        return [p.with_(r2=float(v * p.m2 * p.r2 / p.m2)) for v in rel]
+    return [p.with_(**{name: float(v * getattr(p, name))}) for v in rel]
+
+
+def random_perturbation(rng: np.random.Generator) -> np.ndarray:
+    """One profile (2, 5000) N m: 6 Gaussian pulses, centres mu_1 = 1 + 0.5 U,
+    mu_k = mu_(k-1) + 1 + 0.5 U (shuffled; 3 per joint), widths 0.05 + 0.05 U s, amplitudes
+    A = U(-4.5, 4.5) + 0.5 sign(A); p_j(t) = sum A exp(-(t - mu)^2 / (2 sigma^2)) on
+    t = arange(0, 10, 0.002)."""
+    n = 6
+    w = (T_FINAL - (n + 1) * 1.0) / n
+    mu = np.empty(n)
+    prev = 0.0
+    for k in range(n):
+        prev = prev + 1.0 + w * rng.random()
+        mu[k] = prev
+    rng.shuffle(mu)
+    sigma = 0.05 + 0.05 * rng.random(n)
+    amp = rng.uniform(-4.5, 4.5, n)
+    amp = amp + 0.5 * np.sign(amp)
+    t = np.arange(0.0, T_FINAL, DT)
+    prof = np.zeros((2, t.size))
+    for k in range(n):
+        prof[k // 3] += amp[k] * np.exp(-(t - mu[k]) ** 2 / (2 * sigma[k] ** 2))
+    return prof
+
+
+def _thin(values, k):
+    values = list(values)
+    if k is None or k >= len(values):
+        return values
+    idx = np.unique(np.round(np.linspace(0, len(values) - 1, k)).astype(int))
+    return [values[i] for i in idx]
+
+
+def robustness_runs(params: Parameters, rng: np.random.Generator, *, values=None,
+                    repetitions: int = 10, n_perturbations: int = 50) -> list[tuple]:
+    """Every run of the board as (test, level, params, Effects, seed) (module doc); seeds are
+    drawn from ``rng``, so a sweep is reproducible from one seed on any number of workers."""
+    runs = []
+    seed = lambda: int(rng.integers(2 ** 63))  # noqa: E731
+    for name in MODEL_PARAMETERS:
+        for j, pp in enumerate(_thin(model_grid(params, name), values)):
+            runs.append(("model", f"{name}:{j}", pp, Effects(), 0))
+    for s in _thin(np.linspace(0.0, 0.5, N_VAR), values):
+        for _ in range(repetitions):
+            runs.append(("velocity_noise", float(s), params,
+                         Effects(sigma_meas=(0.0, 0.0, float(s), float(s))), seed()))
+    for s in _thin(np.linspace(0.0, 1.1, N_VAR), values):
+        for _ in range(repetitions):
+            runs.append(("torque_noise", float(s), params, Effects(sigma_u=float(s)), seed()))
+    for k in _thin(np.linspace(0.1, 2.0, N_VAR), values):
+        runs.append(("torque_response", float(k), params, Effects(responsiveness=float(k)), 0))
+    for d in _thin(np.linspace(0.0, 0.04, N_VAR), values):
+        runs.append(("delay", float(d), params, Effects(delay=float(d)), 0))
+    for j in range(n_perturbations):
+        runs.append(("perturbation", j, params,
+                     Effects(perturbation=random_perturbation(rng)), 0))
+    return runs
+
+
+def _one(args):
+    controller, (test, level, p, eff, seed) = args
+    traj = simulate(controller, p, eff, np.random.default_rng(seed))
+    return test, level, final_state_success(traj.x_final)
+
+
+def scores(results) -> dict:
+    """Per test its score (module doc's pass rules) and ``overall``, from (test, level,
+    success) triples."""
+    out = {}
+    for test in TESTS:
+        rows = [(lv, ok) for t, lv, ok in results if t == test]
+        if not rows:
+            continue
+        if test in ("velocity_noise", "torque_noise"):
+            levels = {}
+            for lv, ok in rows:
+                levels.setdefault(lv, []).append(ok)
+            out[test] = sum(sum(v) > len(v) / 2 for v in levels.values()) / len(levels)
+        else:
+            out[test] = sum(ok for _, ok in rows) / len(rows)
+    if len(out) == len(TESTS):
+        out["overall"] = sum(out[t] for t in TESTS) / len(TESTS)
+    return out
+
+
+def run_robustness(controller, params: Parameters, rng: np.random.Generator, *,
+                   values=None, repetitions: int = 10, n_perturbations: int = 50,
+                   workers: int = 1) -> tuple[dict, list]:
+    """Run the board (module doc) on ``workers`` processes: (scores, [(test, level,
+    success)])."""
+    runs = robustness_runs(params, rng, values=values, repetitions=repetitions,
+                           n_perturbations=n_perturbations)
+    jobs = [(controller, r) for r in runs]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as ex:
+            results = list(ex.map(_one, jobs, chunksize=4))
+    else:
+        results = [_one(j) for j in jobs]
+    return scores(results), results
