@@ -1,0 +1,150 @@
+"""Swing-up by trajectory optimisation, TVLQR along it, LQR at the top.
+
+Multiple shooting on the exact benchmark map (2 ms RK4 of the symbolic model,
+:mod:`passivearm.realaigym.lqr`): K intervals of ``s`` steps; the driven joint's torque is
+piecewise linear between the nodes u_k (held over each 2 ms step at its interpolated value,
+so the 2 ms simulator reproduces the optimised states exactly)::
+
+    min  sum_k [ w_u u_k^2 + w_v |qd_k|^2 + w_e (qd_k,a u_k)^2 ] h + w_du sum_k (u_{k+1} - u_k)^2
+    s.t. x_0 = 0,  x_{k+1} = Phi_s(x_k, u_k, u_{k+1}),  x_K = (pi, 0, 0, 0),  |u_k| <= 6 N m
+
+(h = s dt; qd_a the driven joint's velocity: the energy criterion's |dq u|), solved with IPOPT
+on CasADi SX. The finite-horizon TVLQR along the 2 ms nominal (x_i, u_i), i < N,
+
+    P_i = Q + A_i^T P_{i+1} A_i - A_i^T P_{i+1} B_i K_i,  K_i = (R + B_i^T P_{i+1} B_i)^-1 B_i^T P_{i+1} A_i
+
+from P_N = the top LQR's P, gives u = clip(u_i - K_i (x - x_i)) for t < t_N and the top LQR after.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from passivearm.errors import PlanningError
+from passivearm.realaigym.lqr import (Q_TOP, R_TOP, LQRController, discrete_map, linearisation,
+                                      wrap_error)
+from passivearm.realaigym.plant import DT, GOAL, Parameters
+
+#: default cost weights of the swing-up problem (module doc)
+WEIGHTS = {"u": 1.0, "v": 0.05, "e": 0.02, "du": 2.0}
+
+
+def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
+                     interval_steps: int = 25, weights: dict | None = None, warm=None,
+                     max_iter: int = 500) -> dict:
+    """Solve the swing-up problem (module doc). ``warm``: a previous result to interpolate
+    as the initial guess. Returns ``{"u_nodes" (K+1,), "x_nodes" (K+1, 4), "u" (N,) N m per
+    2 ms step, "x" (N+1, 4), "interval_steps", "horizon"}``; :class:`PlanningError` if IPOPT
+    does not converge."""
+    import casadi as ca
+
+    p = params or Parameters()
+    w = {**WEIGHTS, **(weights or {})}
+    s = int(interval_steps)
+    K = int(round(horizon / (s * DT)))
+    h = s * DT
+    step = discrete_map(p)
+    x = ca.SX.sym("x", 4)
+    ua, ub = ca.SX.sym("ua"), ca.SX.sym("ub")
+    xn = x
+    for j in range(s):
+        xn = step(xn, ua + (ub - ua) * (j / s))
+    interval = ca.Function("interval", [x, ua, ub], [xn])
+    X = ca.SX.sym("X", 4, K + 1)
+    U = ca.SX.sym("U", K + 1)
+    a = p.actuated
+    J = 0
+    g = [X[:, 0]]
+    for k in range(K):
+        J = J + h * (w["u"] * U[k] ** 2 + w["v"] * ca.sumsqr(X[2:, k])
+                     + w["e"] * (X[2 + a, k] * U[k]) ** 2)
+        J = J + w["du"] * (U[k + 1] - U[k]) ** 2
+        g.append(interval(X[:, k], U[k], U[k + 1]) - X[:, k + 1])
+    g.append(X[:, K] - GOAL)
+    z = ca.vertcat(ca.vec(X), U)
+    nlp = {"x": z, "f": J, "g": ca.vertcat(*g)}
+    solver = ca.nlpsol("swingup", "ipopt", nlp, {
+        "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": max_iter,
+        "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6})
+    tk = np.linspace(0.0, horizon, K + 1)
+    if warm is not None:
+        tw = np.linspace(0.0, warm["horizon"], len(warm["u_nodes"]))
+        x_guess = np.column_stack([np.interp(tk, tw, warm["x_nodes"][:, i]) for i in range(4)])
+        u_guess = np.interp(tk, tw, warm["u_nodes"])
+    else:
+        frac = tk / horizon
+        x_guess = np.column_stack([math.pi * frac, np.zeros_like(tk), np.zeros_like(tk),
+                                   np.zeros_like(tk)])
+        u_guess = np.zeros_like(tk)
+    z0 = np.concatenate([x_guess.T.ravel(order="F").reshape(4, -1, order="F").ravel(order="F"),
+                         u_guess])
+    lim = p.torque_limit
+    lbz = np.concatenate([np.full(4 * (K + 1), -np.inf), np.full(K + 1, -lim)])
+    ubz = np.concatenate([np.full(4 * (K + 1), np.inf), np.full(K + 1, lim)])
+    sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
+    if not solver.stats()["success"]:
+        raise PlanningError(f"swing-up optimisation did not converge "
+                            f"({solver.stats()['return_status']}); try another horizon")
+    zs = np.array(sol["x"]).ravel()
+    x_nodes = zs[:4 * (K + 1)].reshape(K + 1, 4)
+    u_nodes = zs[4 * (K + 1):]
+    # the 2 ms torque sequence and its exact roll-out on the same map
+    u = np.concatenate([u_nodes[k] + (u_nodes[k + 1] - u_nodes[k]) * np.arange(s) / s
+                        for k in range(K)])
+    xs = [np.zeros(4)]
+    for ui in u:
+        xs.append(np.array(step(xs[-1], ui)).ravel())
+    return {"u_nodes": u_nodes, "x_nodes": x_nodes, "u": u, "x": np.array(xs),
+            "interval_steps": s, "horizon": K * h, "cost": float(sol["f"])}
+
+
+def tvlqr_gains(params: Parameters, x, u, P_final, Q, R) -> np.ndarray:
+    """K_i (N, 1, 4) of the finite-horizon discrete TVLQR along x (N+1, 4), u (N,) from P_N =
+    ``P_final`` (module doc)."""
+    AB = linearisation(params)
+    N = len(u)
+    Ks = np.empty((N, 1, 4))
+    P = np.asarray(P_final, float)
+    for i in range(N - 1, -1, -1):
+        A, B = (np.array(m) for m in AB(x[i], u[i]))
+        Ki = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        P = Q + A.T @ P @ (A - B @ Ki)
+        P = 0.5 * (P + P.T)
+        Ks[i] = Ki
+    return Ks
+
+
+class SwingUpController:
+    """Trajectory optimisation + TVLQR + top LQR (module doc), built at construction.
+
+    ``reset()``; ``__call__(x (4,), t) -> u (2,)`` N m (the driven joint's entry)."""
+
+    def __init__(self, params: Parameters | None = None, *, horizon: float | None = None,
+                 weights: dict | None = None, Q=Q_TOP, R=R_TOP, Q_track=None, R_track=None):
+        self.params = p = params or Parameters()
+        if horizon is None:
+            horizon = 2.0 if p.system == "pendubot" else 2.0
+        coarse = optimise_swingup(p, horizon=horizon, interval_steps=50, weights=weights)
+        self.plan = optimise_swingup(p, horizon=horizon, interval_steps=10, weights=weights,
+                                     warm=coarse)
+        self.top = LQRController(p, Q=Q, R=R)
+        Qt = Q_TOP if Q_track is None else Q_track
+        Rt = R_TOP if R_track is None else R_track
+        self.K = tvlqr_gains(p, self.plan["x"], self.plan["u"], self.top.P, np.asarray(Qt),
+                             np.asarray(Rt))
+
+    def reset(self) -> None:
+        """No memory: nothing to reset."""
+
+    def __call__(self, x, t) -> np.ndarray:
+        p = self.params
+        i = int(round(t / DT))
+        if i >= len(self.plan["u"]):
+            return self.top(x, t)
+        e = wrap_error(x, self.plan["x"][i])
+        u = np.zeros(2)
+        u[p.actuated] = np.clip(self.plan["u"][i] - (self.K[i] @ e)[0], -p.torque_limit,
+                                p.torque_limit)
+        return u
