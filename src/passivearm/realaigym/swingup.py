@@ -9,7 +9,7 @@ so the 2 ms simulator reproduces the optimised states exactly)::
     s.t. x_0 = 0,  x_{k+1} = Phi_s(x_k, u_k, u_{k+1}),  x_K = (pi, 0, 0, 0),  |u_k| <= 6 N m
 
 (h = s dt; qd_a the driven joint's velocity: the energy criterion's |dq u|), solved with IPOPT
-on CasADi SX. The finite-horizon TVLQR along the 2 ms nominal (x_i, u_i), i < N,
+on CasADi (the intervals SX, mapped). The finite-horizon TVLQR along the 2 ms nominal (x_i, u_i), i < N,
 
     P_i = Q + A_i^T P_{i+1} A_i - A_i^T P_{i+1} B_i K_i,  K_i = (R + B_i^T P_{i+1} B_i)^-1 B_i^T P_{i+1} A_i
 
@@ -52,18 +52,18 @@ def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
     for j in range(s):
         xn = step(xn, ua + (ub - ua) * (j / s))
     interval = ca.Function("interval", [x, ua, ub], [xn])
-    X = ca.SX.sym("X", 4, K + 1)
-    U = ca.SX.sym("U", K + 1)
+    # the intervals are one SX function mapped over the horizon; the NLP around it is a thin
+    # MX graph, so building the exact Hessian stays cheap (inlining 1000+ RK4 steps in one SX
+    # graph takes IPOPT's set-up minutes)
+    X = ca.MX.sym("X", 4, K + 1)
+    U = ca.MX.sym("U", 1, K + 1)
     a = p.actuated
-    J = 0
-    g = [X[:, 0]]
-    for k in range(K):
-        J = J + h * (w["u"] * U[k] ** 2 + w["v"] * ca.sumsqr(X[2:, k])
-                     + w["e"] * (X[2 + a, k] * U[k]) ** 2)
-        J = J + w["du"] * (U[k + 1] - U[k]) ** 2
-        g.append(interval(X[:, k], U[k], U[k + 1]) - X[:, k + 1])
-    g.append(X[:, K] - GOAL)
-    z = ca.vertcat(ca.vec(X), U)
+    ends = interval.map(K)(X[:, :K], U[:, :K], U[:, 1:])
+    du = U[:, 1:] - U[:, :K]
+    J = (h * (w["u"] * ca.sumsqr(U[:, :K]) + w["v"] * ca.sumsqr(X[2:, :K])
+              + w["e"] * ca.sumsqr(X[2 + a, :K] * U[:, :K])) + w["du"] * ca.sumsqr(du))
+    g = [X[:, 0], ca.vec(ends - X[:, 1:]), X[:, K] - GOAL]
+    z = ca.vertcat(ca.vec(X), ca.vec(U))
     nlp = {"x": z, "f": J, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("swingup", "ipopt", nlp, {
         "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": max_iter,
@@ -78,8 +78,7 @@ def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
         x_guess = np.column_stack([math.pi * frac, np.zeros_like(tk), np.zeros_like(tk),
                                    np.zeros_like(tk)])
         u_guess = np.zeros_like(tk)
-    z0 = np.concatenate([x_guess.T.ravel(order="F").reshape(4, -1, order="F").ravel(order="F"),
-                         u_guess])
+    z0 = np.concatenate([x_guess.ravel(), u_guess])
     lim = p.torque_limit
     lbz = np.concatenate([np.full(4 * (K + 1), -np.inf), np.full(K + 1, -lim)])
     ubz = np.concatenate([np.full(4 * (K + 1), np.inf), np.full(K + 1, lim)])
