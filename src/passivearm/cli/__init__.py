@@ -30,6 +30,7 @@ COMMANDS = (
     "passivearm.cli.robustness",    # robustness
     "passivearm.cli.advise",        # advise --model FILE --passive JOINT
     "passivearm.cli.identify",      # identify DATA, excite
+    "passivearm.cli.benchmark",     # benchmark realaigym --system pendubot|acrobot
 )
 
 

@@ -66,7 +66,7 @@ def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
     z = ca.vertcat(ca.vec(X), ca.vec(U))
     nlp = {"x": z, "f": J, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("swingup", "ipopt", nlp, {
-        "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": max_iter,
+        "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": max_iter,
         "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6})
     tk = np.linspace(0.0, horizon, K + 1)
     if warm is not None:
