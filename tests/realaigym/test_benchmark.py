@@ -9,12 +9,25 @@ import math
 import numpy as np
 import pytest
 
-from passivearm.realaigym.plant import (DT, Parameters, end_effector_height, forward_dynamics,
-                                        mass_matrix, plant_arm, rk4_step, to_arm_angles)
-from passivearm.realaigym.robustness import (MODEL_PARAMETERS, final_state_success, model_grid,
-                                             random_perturbation, robustness_runs, scores)
-from passivearm.realaigym.score import (CRITERIA, NORMALISATION, criteria, realai_score,
-                                        swingup_time)
+from passivearm.realaigym.plant import (
+    DT,
+    Parameters,
+    end_effector_height,
+    forward_dynamics,
+    mass_matrix,
+    plant_arm,
+    rk4_step,
+    to_arm_angles,
+)
+from passivearm.realaigym.robustness import (
+    MODEL_PARAMETERS,
+    final_state_success,
+    model_grid,
+    random_perturbation,
+    robustness_runs,
+    scores,
+)
+from passivearm.realaigym.score import CRITERIA, NORMALISATION, criteria, realai_score, swingup_time
 from passivearm.realaigym.sim import COLUMNS, Effects, read_csv, simulate
 
 

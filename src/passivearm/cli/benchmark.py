@@ -50,8 +50,15 @@ def run(args) -> int:
     import numpy as np
 
     from passivearm.outdir import OutputSet
-    from passivearm.realaigym import (CONTROLLERS, PUBLISHED_BEST, Parameters,
-                                      build_controller, criteria, realai_score, simulate)
+    from passivearm.realaigym import (
+        CONTROLLERS,
+        PUBLISHED_BEST,
+        Parameters,
+        build_controller,
+        criteria,
+        realai_score,
+        simulate,
+    )
 
     if args.controller not in CONTROLLERS:
         raise ConfigError(f"--controller {args.controller!r}: use one of "

@@ -5,13 +5,13 @@ Multiple shooting on the exact benchmark map (2 ms RK4 of the symbolic model,
 piecewise linear between the nodes u_k (held over each 2 ms step at its interpolated value,
 so the 2 ms simulator reproduces the optimised states exactly)::
 
-    min  sum_k [ w_u u_k^2 + w_v |qd_k|^2 + w_e (qd_k,a u_k)^2 ] h + w_du sum_k (u_{k+1} - u_k)^2
-    s.t. x_0 = 0,  x_{k+1} = Phi_s(x_k, u_k, u_{k+1}),  x_K = (pi, 0, 0, 0),  |u_k| <= 6 N m
+    min  sum_k [w_u u_k^2 + w_v |qd_k|^2 + w_e (qd_k,a u_k)^2] h + w_du sum_k (u_k+1 - u_k)^2
+    s.t. x_0 = 0,  x_k+1 = Phi_s(x_k, u_k, u_k+1),  x_K = (pi, 0, 0, 0),  |u_k| <= 6 N m
 
 (h = s dt; qd_a the driven joint's velocity: the energy criterion's |dq u|), solved with IPOPT
 on CasADi (the intervals SX, mapped). The finite-horizon TVLQR along the 2 ms nominal (x_i, u_i), i < N,
 
-    P_i = Q + A_i^T P_{i+1} A_i - A_i^T P_{i+1} B_i K_i,  K_i = (R + B_i^T P_{i+1} B_i)^-1 B_i^T P_{i+1} A_i
+    K_i = (R + B_i^T P_i+1 B_i)^-1 B_i^T P_i+1 A_i,   P_i = Q + A_i^T P_i+1 (A_i - B_i K_i)
 
 from P_N = the top LQR's P, gives u = clip(u_i - K_i (x - x_i)) for t < t_N and the top LQR after.
 """
@@ -23,8 +23,14 @@ import math
 import numpy as np
 
 from passivearm.errors import PlanningError
-from passivearm.realaigym.lqr import (Q_TOP, R_TOP, LQRController, discrete_map, linearisation,
-                                      wrap_error)
+from passivearm.realaigym.lqr import (
+    Q_TOP,
+    R_TOP,
+    LQRController,
+    discrete_map,
+    linearisation,
+    wrap_error,
+)
 from passivearm.realaigym.plant import DT, GOAL, Parameters
 
 #: default cost weights of the swing-up problem (module doc)
