@@ -9,11 +9,13 @@ so the 2 ms simulator reproduces the optimised states exactly)::
     s.t. x_0 = 0,  x_k+1 = Phi_s(x_k, u_k, u_k+1),  x_K = (pi, 0, 0, 0),  |u_k| <= 6 N m
 
 (h = s dt; qd_a the driven joint's velocity: the energy criterion's |dq u|), solved with IPOPT
-on CasADi (the intervals SX, mapped). The finite-horizon TVLQR along the 2 ms nominal (x_i, u_i), i < N,
+on CasADi (the intervals SX, mapped). The finite-horizon TVLQR along the 2 ms nominal
+(x_i, u_i), i < N,
 
     K_i = (R + B_i^T P_i+1 B_i)^-1 B_i^T P_i+1 A_i,   P_i = Q + A_i^T P_i+1 (A_i - B_i K_i)
 
-from P_N = the top LQR's P, gives u = clip(u_i - K_i (x - x_i)) for t < t_N and the top LQR after.
+from P_N = the top LQR's P, gives u = clip(u_i - K_i (x - x_i)) for t < t_N and the top LQR
+after.
 """
 
 from __future__ import annotations
