@@ -6,7 +6,8 @@
 
 writes into ``--out``: ``sim_swingup.csv`` (the benchmark's trajectory CSV), ``summary.json``
 (every criterion, the v2 RealAI score, the published best; with ``--robustness`` each test's
-score, the overall score and how many runs the sweep made) and prints one line per board
+score, the overall score and how many runs the sweep made), with ``--robustness``
+``robustness.csv`` (test, level, success: one row per run) and prints one line per board
 beside the published best (docs/optimal.md). Exit 2 on bad input (one line on stderr,
 nothing written).
 """
@@ -93,6 +94,9 @@ def run(args) -> int:
                                           values=args.values, repetitions=args.repetitions,
                                           n_perturbations=args.perturbations,
                                           workers=args.workers)
+            with open(outs.stage / "robustness.csv", "w") as f:
+                f.write("test,level,success\n")
+                f.writelines(f"{t},{lv},{int(ok)}\n" for t, lv, ok in results)
             full = (args.values is None and args.repetitions == 10
                     and args.perturbations == 50)
             summary["robustness"] = {**rob, "runs": len(results), "full_board": full,
