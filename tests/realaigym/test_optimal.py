@@ -95,7 +95,7 @@ def test_swingup_tracks_its_plan_exactly_and_scores(swingup):
 def test_cli_benchmark_writes_csv_and_summary(tmp_path, capsys):
     out = tmp_path / "rag"
     assert main(["benchmark", "realaigym", "--system", "pendubot", "--robustness",
-                 "--values", "2", "--repetitions", "1", "--perturbations", "1",
+                 "--values", "2", "--repetitions", "1", "--perturbations", "1", "--workers", "2",
                  "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "published best 0.682" in text and "REDUCED sweep" in text
