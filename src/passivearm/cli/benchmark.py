@@ -42,7 +42,7 @@ def register(subparsers) -> None:
                    help="random perturbation profiles (50 on the board)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the robustness sweep (0)")
-    p.add_argument("--out", default="realaigym-out", 
+    p.add_argument("--out", default="realaigym-out",
                    help="output directory (default: realaigym-out)")
     p.set_defaults(func=run)
 
