@@ -31,6 +31,7 @@ COMMANDS = (
     "passivearm.cli.advise",        # advise --model FILE --passive JOINT
     "passivearm.cli.identify",      # identify DATA, excite
     "passivearm.cli.hardware",      # hardware SCENARIO --can CH, twin SCENARIO, compare RUN SIM
+    "passivearm.cli.benchmark",     # benchmark realaigym --system pendubot|acrobot
 )
 
 
