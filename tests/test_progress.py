@@ -123,3 +123,24 @@ def test_crosscheck_counts_its_checks_unless_quiet(monkeypatch, capsys, quiet):
     else:
         assert f"{crosscheck.CHECKS}/{crosscheck.CHECKS} checks" in lines[-1]
         assert lines[-1].endswith(f"check {crosscheck.CHECKS - 1}")
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_crosscheck_of_a_model_file_counts_its_checks_unless_quiet(capsys, quiet):
+    """crosscheck --model runs the real checks of the shipped paper-arm URDF and counts the
+    MODEL_CHECKS it reports (load, MuJoCo, Pinocchio's MJCF reader, finite differences)."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("pinocchio")
+    from passivearm.data.models import path
+    from passivearm.validation import crosscheck
+
+    argv = ["crosscheck", "--model", str(path("arai_tachi.urdf")), "--states", "5"]
+    assert main(argv + (["--quiet"] if quiet else [])) == 0
+    captured = capsys.readouterr()
+    assert "PASSED" in captured.out
+    lines = _progress_lines(captured.err, "crosscheck")
+    if quiet:
+        assert lines == []
+    else:
+        done = f"{crosscheck.MODEL_CHECKS}/{crosscheck.MODEL_CHECKS} checks"
+        assert done in lines[-1] and lines[-1].endswith("finite differences of the frames")

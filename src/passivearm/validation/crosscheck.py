@@ -275,15 +275,23 @@ def load_model(path, *, passive=None, freeze=None):
     return load(path, passive=passive, freeze=freeze)
 
 
+#: the checks check_model reports progress on: load, MuJoCo, Pinocchio's MJCF reader, FD
+MODEL_CHECKS = 4
+
+
 def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
-                model_tol: float = MODEL_TOL) -> dict:
+                model_tol: float = MODEL_TOL, progress=None) -> dict:
     """The checks of :func:`compare_with_mujoco` and :func:`finite_difference_errors` (every
-    frame origin's x, y, z) for one model file; ``passed`` when within the tolerances."""
+    frame origin's x, y, z) for one model file; ``passed`` when within the tolerances.
+    ``progress(note)`` after each of the :data:`MODEL_CHECKS` checks (a progress line)."""
     mujoco = require("mujoco", "models", "check_model")
+    step = progress or (lambda note: None)
 
     states = _check_states(states)
     arm = load_model(path, passive=passive)
+    step("model loaded")
     models = {"mujoco": compare_with_mujoco(arm, states=states, seed=seed)}
+    step("M and b against MuJoCo")
     notes = []
     if not hasattr(arm, "to_mujoco"):  # MJCF: also against Pinocchio's independent reader
         why = pinocchio_mjcf_unsupported(path, arm)
@@ -292,9 +300,12 @@ def check_model(path, *, passive=None, states: int = 100, seed: int = 0,
         else:
             models["pinocchio_mjcf"] = compare_with_pinocchio_mjcf(arm, path, states=states,
                                                                    seed=seed)
+    step("against Pinocchio's MJCF reader" if "pinocchio_mjcf" in models else
+         "Pinocchio's MJCF reader not applicable")
     frames = [f for f in arm.frame_names()][:20]
     names = [f"{f}.{c}" for f in frames for c in "xyz"]
     fd = finite_difference_errors(arm, names, states=min(states, 20), seed=seed + 1)
+    step("finite differences of the frames")
     passed = (all(v <= model_tol for d in models.values() for v in d.values())
               and all(v <= FD_TOL for v in fd.values()))
     return {"model": str(path), "joints": list(arm.joint_names),
@@ -443,18 +454,21 @@ def _run(args) -> int:
     require("mujoco", "models", "passivearm crosscheck")
     if not args.model or not args.model.lower().endswith((".xml", ".mjcf")):
         require("pinocchio", "models", "passivearm crosscheck")
+    from passivearm._progress import Progress
+
+    quiet = getattr(args, "quiet", False)
     if args.model:
         p = None if args.out is None else _out_file(args.out)
-        report = check_model(args.model, passive=args.passive, states=args.states,
-                             seed=args.seed)
+        with Progress("crosscheck", MODEL_CHECKS, "checks", heartbeat=True, defer=True,
+                      enabled=not quiet) as bar:
+            report = check_model(args.model, passive=args.passive, states=args.states,
+                                 seed=args.seed, progress=lambda note: bar.step(note=note))
         if p is not None:
             atomic_write(p, lambda f: json.dump(_strict(report), f, indent=2, allow_nan=False))
             report["written"] = str(p)
     else:
-        from passivearm._progress import Progress
-
         with Progress("crosscheck", CHECKS, "checks", heartbeat=True, defer=True,
-                      enabled=not getattr(args, "quiet", False)) as bar:
+                      enabled=not quiet) as bar:
             report = run_crosscheck(args.out, states=args.states, seed=args.seed,
                                     progress=lambda note: bar.step(note=note))
     print(format_report(report))
