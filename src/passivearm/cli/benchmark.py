@@ -31,7 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("--system", choices=("pendubot", "acrobot"), default="pendubot",
                    help="which joint is driven: pendubot (shoulder), acrobot (elbow)")
     p.add_argument("--controller", default="trajopt_tvlqr",
-                   help="controller name: trajopt_tvlqr")
+                   help="controller name: trajopt_tvlqr, coupling_energy")
     p.add_argument("--robustness", action="store_true",
                    help="also run the robustness board (722 runs of 10 s at full size)")
     p.add_argument("--values", type=int, default=None,

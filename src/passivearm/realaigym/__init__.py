@@ -7,7 +7,8 @@
 - :mod:`~passivearm.realaigym.score`: every criterion and the v2 RealAI score;
 - :mod:`~passivearm.realaigym.robustness`: the six robustness tests and the overall score;
 - :mod:`~passivearm.realaigym.lqr`: linearisation of the symbolic model and the top LQR;
-- :mod:`~passivearm.realaigym.swingup`: trajectory optimisation + TVLQR + LQR.
+- :mod:`~passivearm.realaigym.swingup`: trajectory optimisation + TVLQR + LQR;
+- :mod:`~passivearm.realaigym.energy`: energy pumping through the coupling law + LQR.
 
 ``CONTROLLERS`` names the controllers ``passivearm benchmark realaigym`` runs; each is built
 as ``CONTROLLERS[name](params)`` and is an object with ``reset()`` and ``__call__(x, t)``.
@@ -28,8 +29,14 @@ def _trajopt_tvlqr(params):
     return SwingUpController(params)
 
 
+def _coupling_energy(params):
+    from passivearm.realaigym.energy import EnergyPumpingController
+
+    return EnergyPumpingController(params)
+
+
 #: controller name -> builder(params) (module doc)
-CONTROLLERS = {"trajopt_tvlqr": _trajopt_tvlqr}
+CONTROLLERS = {"trajopt_tvlqr": _trajopt_tvlqr, "coupling_energy": _coupling_energy}
 
 
 def build_controller(name: str, params: Parameters):
