@@ -69,3 +69,29 @@ def test_cli_runs_coupling_energy(tmp_path, capsys):
     assert "acrobot coupling_energy: RealAI score" in capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())
     assert summary["controller"] == "coupling_energy" and summary["realai_score"] > 0
+
+
+def test_cli_writes_the_report_page_beside_the_summary(tmp_path, capsys):
+    out = tmp_path / "rag"
+    assert main(["benchmark", "realaigym", "--system", "pendubot", "--controller",
+                 "coupling_energy", "--robustness", "--values", "2", "--repetitions", "1",
+                 "--perturbations", "1", "--out", str(out)]) == 0
+    capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert f"{summary['realai_score']:.3f}" in page
+    assert f"{summary['robustness']['overall']:.3f}" in page and "REDUCED sweep" in page
+    assert "0.682" in page and "History SAC" in page and "0.913" in page and "AR-EAPO" in page
+    assert f"{summary['criteria']['swingup_time']:.3f}" in page
+
+
+def test_report_page_escapes_the_summary_text():
+    from passivearm.realaigym.report import report_html
+
+    summary = {"benchmark": "b & <c>", "system": "pendubot", "controller": "<script>x</script>",
+               "criteria": {"swingup_time": 1.0}, "realai_score": 0.5,
+               "published_best": {"performance": {"score": 0.682, "controller": "\"q\" 'p'"}}}
+    page = report_html(summary)
+    assert "<script" not in page and "&lt;script&gt;" in page
+    assert "b &amp; &lt;c&gt;" in page and "&quot;q&quot; &#x27;p&#x27;" in page
+    assert "below by 0.182" in page

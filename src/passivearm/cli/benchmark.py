@@ -108,6 +108,9 @@ def run(args) -> int:
                          f"{best['robustness'][1]}) [{tests} %; {len(results)} runs"
                          f"{'' if full else ', a REDUCED sweep'}]")
         (outs.stage / "summary.json").write_text(json.dumps(summary, indent=1))
+        from passivearm.realaigym.report import report_html
+
+        (outs.stage / "report.html").write_text(report_html(summary), encoding="utf-8")
         outs.commit(summary="summary.json")
     for line in lines:
         print(line)
