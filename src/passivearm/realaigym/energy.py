@@ -33,12 +33,13 @@ from passivearm.errors import ConfigError
 from passivearm.realaigym.lqr import LQRController, wrap_error
 from passivearm.realaigym.plant import GOAL, Parameters, plant_arm, to_arm_angles
 
-#: default gains per system (module doc), found by a small grid on the nominal swing-up
+#: default gains per system (module doc), chosen by a small grid: nominal swing-up, five perturbed
+#: plants (m2, I2 +-10 %, b2 = 0.02) and the reduced robustness board
 DEFAULTS = {
-    "acrobot": {"alpha": -4.0, "kp": 80.0, "kd": 10.0, "ke": 0.5, "kick": 0.5,
+    "acrobot": {"alpha": -6.0, "kp": 80.0, "kd": 10.0, "ke": 0.5, "kick": 0.5,
                 "enter": 1e4, "leave": 3e4},
     "pendubot": {"alpha": -1.5, "kp": 30.0, "kd": 8.0, "ke": 0.5, "kick": 0.0,
-                 "enter": 1e3, "leave": 3e3},
+                 "enter": 1e4, "leave": 3e4},
 }
 
 
