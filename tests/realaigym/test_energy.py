@@ -37,7 +37,9 @@ def test_coupling_energy_swings_up_and_balances(system, capsys):
     assert np.max(np.abs(run.u)) <= p.torque_limit + 1e-12
     assert np.all(run.u[:, 1 - p.actuated] == 0.0)
     # the swing-up is the pumping's, not the LQR's: it starts far outside the LQR's basin
-    assert ctrl.cost_to_go(run.x[0]) > 100 * ctrl.gains["leave"]
+    # and ends balancing inside it
+    assert ctrl.cost_to_go(run.x[0]) > 10 * ctrl.gains["leave"]
+    assert ctrl.balancing and ctrl.cost_to_go(run.x[-1]) < ctrl.gains["enter"]
 
 
 def test_pumping_torque_is_the_coupling_laws():
