@@ -10,8 +10,8 @@ import math
 from passivearm.safetext import html_text
 
 _CRITERIA = (("swingup_time", "swing-up time", "s"), ("energy", "energy", "J"),
-             ("torque_cost", "torque cost", "N² m²"), ("torque_smoothness",
-             "torque smoothness", "N m"), ("velocity_cost", "velocity cost", "rad²/s²"),
+             ("torque_cost", "torque cost", "N² m² s"), ("torque_smoothness",
+             "torque smoothness", "N m"), ("velocity_cost", "velocity cost", "rad²/s"),
              ("max_torque", "max torque", "N m"), ("integrated_torque", "integrated torque",
              "N m s"))
 
