@@ -31,7 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("--system", choices=("pendubot", "acrobot"), default="pendubot",
                    help="which joint is driven: pendubot (shoulder), acrobot (elbow)")
     p.add_argument("--controller", default="trajopt_tvlqr",
-                   help="controller name: trajopt_tvlqr")
+                   help="controller name: trajopt_tvlqr, coupling_energy")
     p.add_argument("--robustness", action="store_true",
                    help="also run the robustness board (722 runs of 10 s at full size)")
     p.add_argument("--values", type=int, default=None,
@@ -108,6 +108,9 @@ def run(args) -> int:
                          f"{best['robustness'][1]}) [{tests} %; {len(results)} runs"
                          f"{'' if full else ', a REDUCED sweep'}]")
         (outs.stage / "summary.json").write_text(json.dumps(summary, indent=1))
+        from passivearm.realaigym.report import report_html
+
+        (outs.stage / "report.html").write_text(report_html(summary), encoding="utf-8")
         outs.commit(summary="summary.json")
     for line in lines:
         print(line)
