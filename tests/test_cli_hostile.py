@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_checks import one_line_exit_2
 from passivearm.cli import main
 from passivearm.outdir import MANIFEST, OutputError, OutputSet, check_out_dir
 
@@ -41,15 +42,6 @@ def scenario(tmp_path, *, name="s", control="", duration="0.05", simulation="",
     return p
 
 
-def one_line_exit_2(capsys, argv, match=None):
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == 2, err
-    assert err.count("\n") == 0 and err.startswith("passivearm: error:"), err
-    assert "Traceback" not in err
-    if match:
-        assert match in err, err
-    return err
 
 
 @pytest.mark.parametrize("change, match", [

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_checks import one_line_exit_2
 from passivearm import _files
-from passivearm.cli import main
 from passivearm.errors import ActuationError, ConfigError, ModelFileError, PassiveArmError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,15 +45,6 @@ def scenario(tmp_path, arm=PAPER, reference=STEP, name="s.toml") -> Path:
     return p
 
 
-def one_line_exit_2(capsys, argv, match=None) -> str:
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == 2, err
-    assert err.count("\n") == 0 and err.startswith("passivearm: error:"), err
-    assert "Traceback" not in err
-    if match:
-        assert match in err, err
-    return err
 
 
 def cli_subprocess(argv, cwd) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_checks import one_line_exit_2
 from passivearm.cli import main
 from passivearm.outdir import (
     FORMAT,
@@ -79,13 +80,6 @@ def visible(out: Path) -> dict:
     return {k: v for k, v in snapshot(out).items() if not k.startswith(".")}
 
 
-def one_line_exit_2(capsys, argv, match):
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == 2, err
-    assert err.count("\n") == 0 and err.startswith("passivearm: error:"), err
-    assert match in err, err
-    return err
 
 
 def outside(tmp_path: Path, out: Path) -> dict:

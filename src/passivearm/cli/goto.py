@@ -79,6 +79,17 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _commit(outs, result, summary: dict, *, title: str, arm=None) -> None:
+    """The set's last files, the viewer and ``summary.json`` (naming it), then the commit."""
+    from passivearm.viewer.html import write_viewer
+
+    viewer = write_viewer(result.result, outs.stage / "goto_viewer.html", arm=arm, title=title)
+    summary["viewer"] = viewer.name
+    atomic_write(outs.stage / "summary.json",
+                 lambda f: json.dump(_jsonable(summary), f, indent=1))
+    outs.commit(summary="summary.json")
+
+
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
     if args.torque_limit is not None and not (args.torque_limit > 0):
@@ -124,14 +135,7 @@ def run(args) -> int:
             figs = save(plot_timeseries(result), stage / "goto_timeseries")
             figs += save(plot_stick(arm, result), stage / "goto_stick")
             summary["figures"] = [p.name for p in figs]
-        from passivearm.viewer.html import write_viewer
-
-        viewer = write_viewer(result.result, stage / "goto_viewer.html",
-                              title=f"goto ({args.x:g}, {args.y:g}) m")
-        summary["viewer"] = viewer.name
-        atomic_write(stage / "summary.json",
-                     lambda f: json.dump(_jsonable(summary), f, indent=1))
-        outs.commit(summary="summary.json")
+        _commit(outs, result, summary, title=f"goto ({args.x:g}, {args.y:g}) m")
     out = outs.out
     m = result.metrics
     status = "reached" if m["success"] else "NOT reached"
@@ -187,14 +191,7 @@ def _run_model(args) -> int:
         summary["passive"] = list(args.passive)
         summary["torque_limit_Nm"] = list(arm.actuation.torque_limit)
         summary["command"] = {k: v for k, v in vars(args).items() if k != "func"}
-        from passivearm.viewer.html import write_viewer
-
-        viewer = write_viewer(result.result, stage / "goto_viewer.html", arm=arm,
-                              title=f"goto {plan.goal.describe()}")
-        summary["viewer"] = viewer.name
-        atomic_write(stage / "summary.json",
-                     lambda f: json.dump(_jsonable(summary), f, indent=1))
-        outs.commit(summary="summary.json")
+        _commit(outs, result, summary, title=f"goto {plan.goal.describe()}", arm=arm)
     m = result.metrics
     status = "reached" if m["success"] else "NOT reached"
     unit = "rad" if plan.goal.kind == "joints" else "mm"

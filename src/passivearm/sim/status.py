@@ -69,6 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from passivearm.errors import DynamicSingularityError
+from passivearm.model.base import joint_units
 
 #: default tracking band floors: positions (m) and angles (rad)
 BAND_M = 1e-3
@@ -366,10 +367,6 @@ def _passive_joints(result) -> tuple:
     return tuple(j for j in range(n) if j not in act)
 
 
-def _joint_unit(kinds, j) -> str:
-    return "m" if kinds[j] == "slide" else "rad"
-
-
 def stop_events(result, joint_limits, limits_engaged, passive, kinds) -> list[Event]:
     """One ``joint_limit`` event per joint that reached a stop of its range (module doc):
     from the arrays (q within :data:`LIMIT_TOL` of a finite bound, or beyond it) and from the
@@ -423,7 +420,7 @@ def stop_events(result, joint_limits, limits_engaged, passive, kinds) -> list[Ev
             note(int(j), float(tj), np.nan, "?", np.nan, "MuJoCo's limit constraint engaged")
     out = []
     for j, f in found.items():
-        d = {"joint": jn[j], "passive": j in passive, "unit": _joint_unit(kinds, j),
+        d = {"joint": jn[j], "passive": j in passive, "unit": joint_units(kinds[j])[0],
              "speed": f["speed"], "how": f["how"]}
         if f["side"] in ("lower", "upper"):
             d["side"], d["stop"] = f["side"], f["stop"]
@@ -455,7 +452,7 @@ def slip_events(result, kinds) -> list[Event]:
         if worst > SLIP_TOL:
             out.append(Event("brake_slip", t0, {
                 "joint": result.joint_names[j], "slipped": worst,
-                "unit": _joint_unit(kinds, j), "tol": SLIP_TOL}))
+                "unit": joint_units(kinds[j])[0], "tol": SLIP_TOL}))
     return out
 
 
@@ -501,7 +498,7 @@ def growth_events(result, passive, kinds) -> list[Event]:
                 and b > GROWTH_FACTOR * h1):
             k = int(np.flatnonzero(t >= t[0] + 0.75 * (t[-1] - t[0]))[0])
             out.append(Event("free_motion", float(t[k]), {
-                "joint": result.joint_names[j], "unit": _joint_unit(kinds, j),
+                "joint": result.joint_names[j], "unit": joint_units(kinds[j])[0],
                 "peak_before": a, "peak_last": b, "rate": rate}))
     return out
 
