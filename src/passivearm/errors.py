@@ -73,6 +73,11 @@ class NotAtRestError(ConfigError):
     state."""
 
 
+class NotAnEquilibriumError(ConfigError):
+    """A posture that the arm cannot hold at rest: a free passive joint (no motor, brake
+    released) needs a torque there (passivearm.model.symbolic.linearise)."""
+
+
 class UnsafeNameError(ConfigError):
     """A name (joint, link, frame, body, coordinate, scenario, arm) that holds a character
     passivearm refuses (control characters, quotes, backslashes, ``<``, ``>``, ``/*``,
