@@ -60,14 +60,19 @@ def dlqr(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
 
     A, B = np.asarray(A, float), np.asarray(B, float)
     Q, R = np.asarray(Q, float), np.asarray(R, float)
+    why = ""
     try:
         P = solve_discrete_are(A, B, Q, R)
+        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        rho = float(np.abs(np.linalg.eigvals(A - B @ K)).max())
+        if not rho < 1.0 - 1e-9:
+            why = f"the closed loop's largest |pole| is {rho:.9g}"
     except (np.linalg.LinAlgError, ValueError) as exc:
+        why = str(exc).rstrip(".")
+    if why:
         raise PlanningError(f"no LQR here: the Riccati equation has no stabilising solution "
-                            f"({exc}); the linearisation cannot be stabilised by the motors "
-                            "(a mode they do not reach); choose another posture or actuation"
-                            ) from None
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+                            f"({why}); the motors cannot stabilise this linearisation (a mode "
+                            "they do not reach); choose another posture, actuation or brake state")
     return K, 0.5 * (P + P.T)
 
 
@@ -213,9 +218,6 @@ class LQR(_LinearFeedback):
         self.R = _weights("R", R, dyn.nu, 1.0)
         self.K, self.P = dlqr(self.A, self.B, self.Q, self.R)
         self.poles = np.linalg.eigvals(self.A - self.B @ self.K)
-        if not np.all(np.abs(self.poles) < 1.0):
-            raise PlanningError(f"the LQR's closed loop is not stable (largest |pole| "
-                                f"{np.abs(self.poles).max():.6g}); check Q and R")
 
     def compute(self, t: float, q, qd, memory: LQRMemory | None = None, locked=None,
                 saturated: bool = False) -> ControlOutput:
