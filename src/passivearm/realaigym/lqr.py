@@ -4,7 +4,9 @@
                                  qdd = M(q_pa)^-1 (S^T u - b(q_pa, qd)),  q_pa = (q1 - pi/2, q2)
 
 with M, b of :func:`passivearm.model.symbolic.symbolic_arm` on :func:`plant_arm` (the same
-plant as :mod:`passivearm.realaigym.plant`) and u (scalar, N m) the driven joint's torque.
+plant as :mod:`passivearm.realaigym.plant`) and u (scalar, N m) the driven joint's torque:
+the generic map and AD Jacobians of :mod:`passivearm.model.symbolic.linearise` (any arm),
+shifted to the benchmark's angles, and the discrete LQR of :mod:`passivearm.control.lqr`.
 Linearised at (x*, u*): A = dPhi/dx (4, 4), B = dPhi/du (4, 1); the discrete LQR gain
 
     P = A^T P A - A^T P B (R + B^T P B)^-1 B^T P A + Q,   K = (R + B^T P B)^-1 B^T P A  (1, 4)
@@ -22,37 +24,32 @@ import numpy as np
 from passivearm.realaigym.plant import DT, GOAL, Parameters, plant_arm
 
 
+def _shift() -> np.ndarray:
+    """x_bench - x_pa (4,): the shoulder's zero hangs down in the benchmark, lies along +x in
+    passivearm's planar model (q_pa1 = q1 - pi/2)."""
+    return np.array([math.pi / 2, 0.0, 0.0, 0.0])
+
+
 def discrete_map(params: Parameters | None = None, *, dt: float = DT, steps: int = 1):
     """casadi.Function (x (4,), u (1,)) -> x_next (4,): ``steps`` RK4 steps of ``dt`` with u
-    held, built from the symbolic model (module doc), SX throughout."""
+    held (module doc): the generic map of
+    :meth:`passivearm.model.symbolic.linearise.ArmDynamics.discrete` on :func:`plant_arm`
+    (driven joint the one motor, the other passive), in the benchmark's angles, SX."""
     import casadi as ca
 
-    from passivearm.model.symbolic import symbolic_arm
+    from passivearm.model.symbolic.linearise import arm_dynamics
 
     p = params or Parameters()
-    sa = symbolic_arm(plant_arm(p))
+    phi = arm_dynamics(plant_arm(p)).discrete(steps * dt, steps)
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u", 1)
-    q_pa = ca.vertcat(x[0] - math.pi / 2, x[1])
-    M = ca.substitute(sa.M, ca.vertcat(sa.q, sa.qd), ca.vertcat(q_pa, x[2:4]))
-    b = ca.substitute(sa.b, ca.vertcat(sa.q, sa.qd), ca.vertcat(q_pa, x[2:4]))
-    tau = ca.vertcat(u, 0) if p.actuated == 0 else ca.vertcat(0, u)
-    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-    r = tau - b
-    qdd = ca.vertcat(M[1, 1] * r[0] - M[0, 1] * r[1], M[0, 0] * r[1] - M[1, 0] * r[0]) / det
-    f = ca.Function("f", [x, u], [ca.vertcat(x[2:4], qdd)])
-    xn = x
-    for _ in range(steps):
-        k1 = f(xn, u)
-        k2 = f(xn + 0.5 * dt * k1, u)
-        k3 = f(xn + 0.5 * dt * k2, u)
-        k4 = f(xn + dt * k3, u)
-        xn = xn + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    off = ca.DM(_shift())
+    xn = phi(x - off, u) + off
     return ca.Function("rk4_map", [x, u], [xn], ["x", "u"], ["x_next"])
 
 
 def linearisation(params: Parameters | None = None, *, dt: float = DT):
-    """casadi.Function (x, u) -> (A (4, 4), B (4, 1)) of one RK4 step (module doc)."""
+    """casadi.Function (x, u) -> (A (4, 4), B (4, 1)) of one RK4 step (module doc), by AD."""
     import casadi as ca
 
     F = discrete_map(params, dt=dt)
@@ -63,12 +60,11 @@ def linearisation(params: Parameters | None = None, *, dt: float = DT):
 
 
 def dlqr(A, B, Q, R):
-    """(K (m, n), P (n, n)) of the discrete LQR (module doc)."""
-    from scipy.linalg import solve_discrete_are
+    """(K (m, n), P (n, n)) of the discrete LQR (module doc):
+    :func:`passivearm.control.lqr.dlqr`."""
+    from passivearm.control.lqr import dlqr as _dlqr
 
-    P = solve_discrete_are(A, B, Q, R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    return K, P
+    return _dlqr(A, B, Q, R)
 
 
 def wrap_error(x, x_ref) -> np.ndarray:
