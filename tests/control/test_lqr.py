@@ -213,3 +213,19 @@ def test_bad_inputs_are_one_line_errors():
         TVLQR(arm, np.zeros((3, 6)), np.zeros((2, 2)), final="lqr")
     for msg in ("positive definite", "beyond the limits", "shape"):
         assert "\n" not in msg
+
+
+def test_without_casadi_import_works_and_building_one_names_the_extra():
+    import subprocess
+    import sys
+
+    code = ("import sys\nsys.modules['casadi'] = None\n"
+            "import passivearm as pa\nfrom passivearm.control import LQR\n"
+            "from passivearm.errors import MissingDependencyError\n"
+            "arm = pa.PlanarArm([1.0, 1.0], [1.0, 1.0], passive=(1,), gravity=(0, -9.81))\n"
+            "try:\n    LQR(arm, [1.5707963267948966, 0.0])\n"
+            "except MissingDependencyError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "needs the 'codegen' extra" in out.stdout and out.stdout.count("\n") == 1

@@ -10,7 +10,9 @@ from a URDF, or the bodies MuJoCo compiled from an MJCF), the expressions
     p_f (3,), J_f (3, n), Jdot_f qd (3,)  position of any frame, its Jacobian, Jdot qd
     y, J_y, Jdot_y qd                    any set of operational coordinates of the arm
 
-as functions of the symbols q (n,) and qd (n,). They are one source for straight-line
+as functions of the symbols q (n,) and qd (n,); :func:`arm_dynamics` (module
+:mod:`~passivearm.model.symbolic.linearise`) the brake-constrained plant xdot = f(x, u), its
+RK4 map and their Jacobians by automatic differentiation. They are one source for straight-line
 code: :mod:`passivearm.model.symbolic.emit` turns a CasADi function of them into C
 (:mod:`passivearm.codegen`) or Python for numba. Tests pin them to the closed form, to
 Pinocchio and to MuJoCo at random states (tests/model/test_symbolic.py).
@@ -26,6 +28,7 @@ from passivearm._optional import require
 
 require("casadi", "codegen", "the symbolic model (passivearm.model.symbolic)")
 
+from passivearm.model.symbolic.linearise import ArmDynamics, arm_dynamics  # noqa: E402
 from passivearm.model.symbolic.model import SymbolicArm, symbolic_arm  # noqa: E402
 
-__all__ = ["SymbolicArm", "symbolic_arm"]
+__all__ = ["ArmDynamics", "SymbolicArm", "arm_dynamics", "symbolic_arm"]
