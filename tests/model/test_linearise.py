@@ -22,6 +22,7 @@ from passivearm.errors import (  # noqa: E402
     ConfigError,
     InputError,
     NotAnEquilibriumError,
+    UnknownNameError,
 )
 from passivearm.model.symbolic.linearise import arm_dynamics  # noqa: E402
 from passivearm.sim import Simulator  # noqa: E402
@@ -209,8 +210,10 @@ def test_bad_inputs_are_one_line_errors():
         arm_dynamics(arm, [1])
     with pytest.raises(ActuationError, match="no brake"):
         arm_dynamics(arm, [0], [0.0, 0.0])
-    with pytest.raises(InputError, match="unknown joint"):
+    with pytest.raises(UnknownNameError, match="unknown joint"):
         arm_dynamics(arm, ["elbow"], [0.0, 0.0])
+    with pytest.raises(InputError, match="booleans"):
+        arm_dynamics(arm, [False, True, False], [0.0, 0.0])
     dyn = arm_dynamics(arm)
     with pytest.raises(InputError, match="shape"):
         dyn.xdot([0.0, 0.0], [0.0])

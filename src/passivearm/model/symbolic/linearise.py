@@ -54,28 +54,21 @@ class Equilibrium(NamedTuple):
 
 
 def _lock_mask(arm, locked) -> np.ndarray:
-    """(n,) bool from None, a bool mask, or joint names / indices; only braked joints."""
+    """(n,) bool from None, a bool mask, or joint names / indices (as the simulator reads its
+    ``locked``); only joints with a brake."""
     n = arm.n
+    if isinstance(locked, (str, int, np.integer)) and not isinstance(locked, bool):
+        locked = [locked]
     if locked is None:
         mask = np.zeros(n, np.bool_)
+    elif np.asarray(locked).dtype == np.bool_:
+        mask = np.array(locked, dtype=np.bool_)
+        if mask.shape != (n,):
+            raise InputError(f"locked has shape {mask.shape}; give {n} booleans or joint names")
     else:
-        items = list(np.atleast_1d(np.asarray(locked, dtype=object)))
-        if len(items) == n and all(isinstance(v, (bool, np.bool_)) for v in items):
-            mask = np.array(items, dtype=np.bool_)
-        else:
-            mask = np.zeros(n, np.bool_)
-            for v in items:
-                if isinstance(v, str):
-                    if v not in arm.joint_names:
-                        raise InputError(f"locked: unknown joint {v!r}; joints: "
-                                         f"{list(arm.joint_names)}")
-                    mask[arm.joint_names.index(v)] = True
-                elif isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) \
-                        and 0 <= int(v) < n:
-                    mask[int(v)] = True
-                else:
-                    raise InputError(f"locked = {locked!r} must be {n} booleans or joint "
-                                     "names/indices")
+        mask = np.zeros(n, np.bool_)
+        for j in locked:
+            mask[arm.joint_index(j)] = True
     bad = [arm.joint_names[i] for i in np.flatnonzero(mask) if i not in arm.actuation.brakes]
     if bad:
         raise ActuationError(f"joints {bad} have no brake to lock; brakes: "
