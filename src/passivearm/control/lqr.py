@@ -107,11 +107,14 @@ def _weights(name, W, size, default) -> np.ndarray:
         raise InputError(f"{name} has shape {W.shape}; give ({size},) diagonal weights or a "
                          f"({size}, {size}) matrix")
     if not np.allclose(W, W.T, rtol=1e-12, atol=1e-12 * max(1.0, float(np.abs(W).max()))):
-        raise ConfigError(f"{name} must be symmetric")
+        raise ConfigError(f"{name} must be symmetric; give diagonal weights or W = W^T")
     ev = np.linalg.eigvalsh(0.5 * (W + W.T))
-    if name == "R" and ev.min() <= 0 or ev.min() < -1e-12 * max(1.0, float(ev.max())):
-        raise ConfigError(f"{name} must be positive {'definite' if name == 'R' else 'semidefinite'}"
-                          f" (smallest eigenvalue {ev.min():.3g})")
+    if name == "R" and ev.min() <= 0:
+        raise ConfigError(f"R must be positive definite (smallest eigenvalue {ev.min():.3g}); "
+                          "give every motor a positive torque weight")
+    if ev.min() < -1e-12 * max(1.0, float(ev.max())):
+        raise ConfigError(f"{name} must be positive semidefinite (smallest eigenvalue "
+                          f"{ev.min():.3g}); give weights >= 0")
     return 0.5 * (W + W.T)
 
 
