@@ -103,6 +103,34 @@ def test_lqr_with_a_locked_brake_holds_an_mjcf_chain_on_both_engines():
         assert np.all(res.locked[:, 2])
 
 
+def test_lqr_balances_a_ur5_standing_up_with_its_wrist_1_motor_failed():
+    """A URDF chain (UR5, example-robot-data): every link straight up, wrist_1 passive (no
+    brake); unstable (continuous poles up to 9.5 1/s), open loop it falls; the LQR of the
+    five motors brings it back from a 0.02-0.03 rad offset of every joint (the wrist_3 mode is
+    slow: the error halves about every 0.8 s)."""
+    pytest.importorskip("pinocchio")
+    from passivearm.errors import ConfigError
+    from passivearm.model.robots import robot_path
+
+    try:
+        ur5 = robot_path("ur_description/urdf/ur5_robot.urdf")
+    except ConfigError:
+        pytest.skip("example-robot-data is not installed: pip install -e '.[test]'")
+    arm = pa.load_urdf(ur5, passive=["wrist_1_joint"])
+    up = np.array([0.0, -math.pi / 2, 0.0, -math.pi / 2, 0.0, 0.0])
+    ctrl = LQR(arm, up, dt=2e-3, Q=[100.0] * 6 + [1.0] * 6, R=[1.0] * 5)
+    A_c, _ = ctrl.dynamics.jacobians(ctrl.x_goal, ctrl.u_goal)
+    assert np.linalg.eigvals(A_c).real.max() > 9.0
+    q0 = up + np.array([0.02, -0.02, 0.02, 0.03, 0.02, 0.02])
+    run = pa.simulate(arm, ctrl, q0=q0, duration=4.0, dt_control=2e-3)
+    err = np.abs(run.q - up).max(axis=1)
+    assert err[-1] < 0.05 and err[-1] < 0.25 * err[1000]  # t = 4 s against t = 2 s
+    assert np.all(np.abs(run.tau) <= arm.actuation.torque_limit_array)
+    u_hold = ctrl.u_goal.copy()
+    fall = pa.simulate(arm, lambda t, q, qd: u_hold, q0=q0, duration=1.0, dt_control=2e-3)
+    assert np.abs(fall.q[-1] - up).max() > 0.5
+
+
 def _nominal(arm, dt, substeps, N):
     """A 2 s swing of the 2-link arm under a sinusoidal shoulder torque, on the map."""
     dyn = arm_dynamics(arm)
