@@ -104,6 +104,13 @@ def bench_compiled(tab, reps: int, res: dict):
             lp / r[names["py"]]["p50_ns"], "x")
     tab.add("compiled", "FastPlanarStep / CompiledStep (default) (p50)",
             r["FastPlanarStep.step (controller.fast())"]["p50_ns"] / sp, "x")
+    # building the objects again for an equal controller: a cache hit, keyed by the
+    # controller's data (no rendering, no CasADi call)
+    twin = CouplingController(arm, ["y"], reference=Step([0.05]))
+    hit = per_call(lambda: twin.compiled_law(), reps=max(reps // 100, 50), warmup=5)
+    res["compiled_cache_hit"] = hit
+    tab.add("compiled", f"compiled_law() of an equal controller, cache hit ({default}) p50 "
+            "<= 1 ms", hit["p50_ns"] / 1e6, "ms", target="<= 1", met=hit["p50_ns"] <= 1e6)
     # the same controller's C measured in C: what the Python call adds
     c = run_c_bench(100, law=True)
     res["compiled_in_c"] = c

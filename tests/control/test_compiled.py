@@ -366,3 +366,42 @@ def test_step_with_a_locked_brake_equals_compute(backend):
         q = q + 1e-3 * qd
     step.set_locked([False, False])
     assert step(0.02, q, qd)[0] != tuple(ctrl.compute(0.02, q, qd, memory, [False, True])[0])
+
+
+def test_a_cache_hit_calls_no_casadi_and_the_key_follows_the_controller(monkeypatch):
+    """The C backend's cache key comes from the controller's data: a second compiled_law()
+    of an equal controller renders nothing and calls no CasADi function (the renderer, the
+    symbolic model and CasADi's Function raise here), with the same numbers; a controller
+    that differs in a gain, a parameter, the policy or the coordinates gets another key."""
+    import casadi
+
+    import passivearm.codegen.export as export
+    import passivearm.codegen.native as native
+    import passivearm.model.symbolic.model as symbolic
+
+    if not _c_available():
+        pytest.skip("no C compiler, Python.h or CasADi")
+
+    def make(**kw):
+        arm = paper_arm(torque_limit=kw.pop("torque_limit", 40.0))
+        return CouplingController(arm, kw.pop("names", ["y"]), reference=Step([0.05]), **kw)
+
+    q, qd, ydd = paper_arm().inverse_kinematics(0.4, 0.0), np.array([0.3, -0.2]), np.ones(1)
+    want = make().compiled_law(backend="c")(q, qd, ydd)
+
+    def boom(*a, **k):
+        raise AssertionError("a cache hit rendered C or called CasADi")
+
+    for mod, name in ((export, "render"), (export, "_terms_c"), (native, "extension_source"),
+                      (symbolic, "symbolic_arm"), (casadi, "Function"),
+                      (casadi.SX, "sym")):
+        monkeypatch.setattr(mod, name, boom)
+    law = make().compiled_law(backend="c")  # an equal controller: a new object
+    assert law.backend == "c" and law(q, qd, ydd) == want
+    assert make().compiled_step(backend="c").backend == "c"
+    key = native.cache_key(make())
+    assert key == native.cache_key(make())
+    others = [make(gains=PIDGains(kp=50.0, kv=14.0, ki=0.0)), make(torque_limit=30.0),
+              make(policy=SingularityPolicy("damped")), make(names=["x"])]
+    keys = {native.cache_key(c) for c in others}
+    assert key not in keys and len(keys) == len(others)

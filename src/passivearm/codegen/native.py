@@ -8,8 +8,9 @@
 
 The controller is rendered as the exported double-precision C (:func:`export.render`, prefix
 ``pa``), and a small extension (:data:`templates.PYEXT`, METH_FASTCALL functions) that
-``#include``\\ s it is compiled into one shared library, cached by the hash of its text, the
-compiler, the flags and the Python headers under :func:`build.cache_dir`
+``#include``\\ s it is compiled into one shared library, cached under the hash of the
+controller's data, the generator's source, the compiler, the flags and the Python headers
+(:func:`cache_key`: a hit renders nothing and calls no CasADi) under :func:`build.cache_dir`
 (``~/.cache/passivearm-c``, a folder only the user can write) like
 :func:`build.shared_library`, and loaded with importlib only if its SHA-256 equals the one
 recorded when it was built (:func:`build.trusted_library`; checked before the load). All
@@ -25,6 +26,7 @@ Needs a C compiler (:func:`~passivearm.codegen.build.compiler`), the Python head
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -55,9 +57,15 @@ FLAGS = ("-O3", "-fno-math-errno", "-ffp-contract=off", "-fvisibility=hidden",
 _loaded: dict[str, object] = {}
 
 
+@functools.cache
+def _include_dir() -> Path:
+    """sysconfig's include directory (constant in a process; ~0.3 ms to expand)."""
+    return Path(sysconfig.get_paths()["include"])
+
+
 def python_headers() -> Path:
     """The directory holding ``Python.h``; :class:`CompilerError` if it is not installed."""
-    inc = Path(sysconfig.get_paths()["include"])
+    inc = _include_dir()
     if not (inc / "Python.h").is_file():
         raise CompilerError(f"Python.h not found in {inc}: install the Python development "
                             "headers (e.g. apt-get install python3-dev)")
@@ -107,30 +115,91 @@ def _load(path: Path):
     return mod
 
 
+#: the modules whose text decides the extension's text besides the controller's data: this
+#: generator and the symbolic model it emits (their source is part of the cache key)
+GENERATOR_MODULES = ("passivearm.codegen.export", "passivearm.codegen.native",
+                     "passivearm.codegen.templates", "passivearm.model.symbolic.model",
+                     "passivearm.model.symbolic.emit", "passivearm.model.planar",
+                     "passivearm.kernels.planar", "passivearm.kernels.law",
+                     "passivearm.kernels.generated.planar", "passivearm._version")
+
+_generator_digest: str | None = None
+
+
+def generator_digest() -> str:
+    """SHA-256 of the source of :data:`GENERATOR_MODULES` (read once per process, no module
+    imported): a change to the generator or the model it emits changes every cache key."""
+    global _generator_digest
+    if _generator_digest is None:
+        h = hashlib.sha256()
+        for name in GENERATOR_MODULES:
+            spec = importlib.util.find_spec(name)
+            origin = spec.origin if spec is not None else None
+            h.update(name.encode() + b"\0")
+            if origin and os.path.isfile(origin):
+                h.update(Path(origin).read_bytes())
+            h.update(b"\0")
+        _generator_digest = h.hexdigest()
+    return _generator_digest
+
+
+def _model_data(controller) -> dict | None:
+    """The arm and coordinates as the plain data the symbolic model is built from: a planar
+    arm's packed table and gravity and its coordinates' (kind, index) plan; None for any
+    other arm (its key then holds the generated text of its terms, :func:`cache_key`)."""
+    from passivearm.model.planar import PlanarArm
+    from passivearm.model.planar_coords import PlanarCoordinates
+
+    arm, coords = controller.arm, controller.coords
+    if type(arm) is not PlanarArm or type(coords) is not PlanarCoordinates:
+        return None
+    P = np.ascontiguousarray(arm.params, np.float64)
+    return dict(kind="planar", shape=list(P.shape), params=P.tobytes().hex(),
+                gravity=[float(v) for v in np.asarray(arm.gravity, float)],
+                kinds=[int(k) for k in coords.kinds], idx=[int(i) for i in coords.idx])
+
+
+def cache_key(controller, build_id=()) -> str:
+    """The cache entry name of ``controller``'s extension: a hash of everything its text and
+    build depend on, computed from the controller's data (arm parameters, actuation,
+    coordinates, gains, policy, limits, reference: :func:`export.controller_spec` and
+    :func:`_model_data`), :func:`generator_digest` and ``build_id`` (compiler, flags,
+    headers), without building or rendering anything (no CasADi call) for a planar arm; any
+    other arm's key holds the generated C of its terms instead of its table."""
+    import json
+
+    from passivearm.codegen.export import controller_spec
+
+    model = _model_data(controller)
+    if model is None:  # not plain data here: the generated text of its terms stands for it
+        from passivearm.codegen.export import _terms_c
+
+        model = dict(kind="terms", text=_terms_c(controller, "pa")[0])
+    h = hashlib.sha256()
+    h.update(json.dumps([controller_spec(controller), model, generator_digest(),
+                         list(build_id)], sort_keys=True).encode())
+    return f"ext-{h.hexdigest()[:20]}"
+
+
 def _plan(controller):
-    """(compiler, {file: text}, include flags, cache entry name, library file name) of
-    ``controller``'s extension: the entry is named by the hash of everything the build
-    depends on."""
+    """(compiler, include flags, cache entry name, library file name) of ``controller``'s
+    extension: the entry is named by :func:`cache_key` (nothing is rendered here)."""
     cc = build.compiler()
     if cc is None:
         raise CompilerError("no C compiler found (cc, gcc, clang or $CC)")
     inc = python_headers()
-    files = extension_source(controller)
     includes = ["-I", str(inc)]
     np_inc = _numpy_headers()
     if np_inc is not None:
         includes += ["-DPA_WITH_NUMPY", "-I", np_inc]
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-    h = hashlib.sha256()
-    for name in sorted(files):
-        h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
-    h.update("\0".join((cc, suffix, sys.version, np.__version__, *includes, *FLAGS)).encode())
-    return cc, files, includes, f"ext-{h.hexdigest()[:20]}", f"{MODULE}{suffix}"
+    name = cache_key(controller, (cc, suffix, sys.version, np.__version__, *includes, *FLAGS))
+    return cc, includes, name, f"{MODULE}{suffix}"
 
 
 def library_path(controller) -> Path:
     """Where ``controller``'s extension is cached (built or not)."""
-    _, _, _, name, filename = _plan(controller)
+    _, _, name, filename = _plan(controller)
     return build.cache_dir() / name / filename
 
 
@@ -143,7 +212,7 @@ def native_module(controller):
     compiler or Python.h, or if the build fails;
     :class:`~passivearm.errors.MissingDependencyError` without CasADi;
     :class:`~passivearm.outdir.UnsafeDirectoryError` for a cache others can write."""
-    cc, files, includes, name, filename = _plan(controller)
+    cc, includes, name, filename = _plan(controller)
     key = str(build.cache_dir() / name / filename)
     if key in _loaded:  # verified and loaded by this process already
         return _loaded[key]
@@ -151,7 +220,7 @@ def native_module(controller):
     lib = cache / filename
     if not build.trusted_library(lib):  # checked BEFORE the load: a load runs its code
         try:
-            _build(cc, files, includes, cache, lib)
+            _build(cc, extension_source(controller), includes, cache, lib)
         except OSError as e:  # an unwritable cache, a full disk
             raise CompilerError(f"cannot build the C backend in {cache}: {e} (set "
                                 "PASSIVEARM_C_CACHE to a writable directory)") from None
