@@ -164,7 +164,7 @@ def run_c_bench(blocks: int = 2000, law: bool = False) -> dict:
     (N m; the benchmark refuses to report if it exceeds 1e-9)."""
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.codegen import export_c
-    from passivearm.codegen.build import compiler
+    from passivearm.csource.build import compiler
     from passivearm.sim.rollout import rollout
 
     cc = compiler()

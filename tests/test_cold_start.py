@@ -159,7 +159,7 @@ def _no_compiler_env(tmp_path):
 
 def test_without_a_c_compiler_export_and_numba_paths_work(tmp_path):
     env = _no_compiler_env(tmp_path)
-    check = ("from passivearm.codegen.build import compiler; assert compiler() is None, "
+    check = ("from passivearm.csource.build import compiler; assert compiler() is None, "
              "compiler()")
     assert _run(["-c", check], env, tmp_path).returncode == 0
 
@@ -174,7 +174,7 @@ def test_without_a_c_compiler_export_and_numba_paths_work(tmp_path):
     code = (
         "import numpy as np, passivearm as pa\n"
         "from passivearm.codegen import CController\n"
-        "from passivearm.codegen.build import CompilerError\n"
+        "from passivearm.csource.build import CompilerError\n"
         "arm = pa.paper_arm(); q0 = arm.inverse_kinematics(0.4, 0.0, branch=+1)\n"
         "ctrl = pa.CouplingController(arm, ['y'], reference=pa.Step([0.05]))\n"
         "res = pa.simulate(arm, ctrl, q0=q0, duration=0.2)\n"

@@ -382,12 +382,12 @@ def test_exported_c_and_its_backend_never_run_a_name(tmp_path, monkeypatch, i, f
     header, so that unescaped it compiles and runs: the issue's attack.)"""
     pytest.importorskip("casadi")
     from passivearm import CouplingController, Step, paper_arm
-    from passivearm.codegen import export as export_mod
     from passivearm.codegen.export import export_c
+    from passivearm.control import compiled as spec_mod  # controller_spec checks the names
 
     marker = tmp_path / "marker"
     payload = _c_payload(i, marker)
-    monkeypatch.setattr(export_mod, "check_names", lambda names, *a, **k: tuple(names))
+    monkeypatch.setattr(spec_mod, "check_names", lambda names, *a, **k: tuple(names))
     monkeypatch.setenv("PASSIVEARM_C_CACHE", str(tmp_path / "cache"))
     arm = paper_arm()
     if field == "arm name":
@@ -398,7 +398,7 @@ def test_exported_c_and_its_backend_never_run_a_name(tmp_path, monkeypatch, i, f
     out = export_c(ctrl, tmp_path / "export", compile_check=False)
     _build_and_load(CC, out, "pa.c", tmp_path / "pa.so")
     assert not marker.exists(), "a joint name ran as C when the export was loaded"
-    from passivearm.codegen.build import check_compiles
+    from passivearm.csource.build import check_compiles
 
     assert check_compiles(out, ["pa.c", "pa_f32.c", "example_loop.c"])  # -Werror -pedantic
     header = (out / "pa.h").read_text()

@@ -18,7 +18,6 @@ from passivearm.control import (
     Step,
     coupling_law,
 )
-from passivearm.control.compiled import set_native_builder
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -47,16 +46,6 @@ def _animate(result, path, **options):
 
 set_animator(_animate)
 
-
-def _native_builder(controller):
-    """CompiledLaw/CompiledStep's C backend: the exported controller as a CPython extension
-    (passivearm.codegen.native, imported on first use; control never imports codegen)."""
-    from passivearm.codegen.native import native_module
-
-    return native_module(controller)
-
-
-set_native_builder(_native_builder)
 
 __all__ = [
     "ActuationError", "Arm", "BrakeEvent", "ConfigError", "ControlOutput", "Controller",

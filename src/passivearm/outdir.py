@@ -60,6 +60,27 @@ STAGE_MARK = ".passivearm-stage.json"
 FORMAT = "passivearm-output-manifest/2"
 
 
+def atomic_write(path, write, mode: str = "w"):
+    """Write a file through ``write(fileobj)`` into a temporary file, then rename it onto
+    ``path``: an interrupted write never leaves a half-written file under the final name."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # the pid in the name says which process writes it; only this write removes it (a part
+    # file cannot prove who made it, so passivearm.outdir.clean_stale leaves the others)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
+                               suffix=".part")
+    try:
+        with os.fdopen(fd, mode) as f:
+            write(f)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 class OutputError(ConfigError):
     """An output path that cannot be used: an existing file where a directory is needed, a
     directory that cannot be created or written, a full disk, a file of the user's where an
@@ -294,7 +315,7 @@ def _own_stale_stage(p: Path) -> bool:
 def clean_stale(out: Path) -> None:
     """Remove the staging directories of processes that no longer run, those this module
     made only (:func:`_own_stale_stage`). Hidden ``*.part`` files and any other entry stay:
-    an interrupted :func:`passivearm.sim.result.atomic_write` is the only writer of a part
+    an interrupted :func:`atomic_write` is the only writer of a part
     file and it removes its own."""
     for p in Path(out).iterdir():
         if p.name.startswith(STAGE_PREFIX) and _own_stale_stage(p):
@@ -503,7 +524,7 @@ class OutputSet:
             raise
 
 
-__all__ = ["FORMAT", "MANIFEST", "OutputError", "OutputSet", "check_out_dir",
+__all__ = ["FORMAT", "MANIFEST", "OutputError", "OutputSet", "atomic_write", "check_out_dir",
            "check_out_file", "check_outputs", "clean_stale", "file_digest", "fingerprint",
            "plain_name",
            "private_dir", "read_entries", "read_manifest", "UnsafeDirectoryError"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from passivearm.codegen.build import (
+from passivearm.csource.build import (
     CACHE_ENV,
     cache_dir,
     compiler,
@@ -116,12 +116,14 @@ def test_a_planted_extension_never_runs_and_an_open_cache_is_refused(tmp_path, m
 
     if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
         pytest.skip("no Python.h")
-    import passivearm.codegen.native as native
+    import passivearm.csource.extension as native
 
     monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
     monkeypatch.setattr(native, "_loaded", {})
     ctrl = controller()
-    lib = native.library_path(ctrl)
+    from passivearm.control.compiled import controller_spec
+
+    lib = native.library_path(controller_spec(ctrl), ctrl.arm, ctrl.coords)
     lib.parent.mkdir(parents=True)
     marker = tmp_path / "marker"
     plant(lib, marker, tmp_path)

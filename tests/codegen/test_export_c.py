@@ -17,7 +17,6 @@ pytest.importorskip("cffi")
 import passivearm as pa  # noqa: E402
 from passivearm.cli import main  # noqa: E402
 from passivearm.codegen import CController, CMemory, export_c  # noqa: E402
-from passivearm.codegen.build import STRICT_FLAGS, compiler  # noqa: E402
 from passivearm.control import (  # noqa: E402
     ConstantVelocity,
     PIDGains,
@@ -25,6 +24,7 @@ from passivearm.control import (  # noqa: E402
     Ramp,
     SingularityPolicy,
 )
+from passivearm.csource.build import STRICT_FLAGS, compiler  # noqa: E402
 from passivearm.data.models import path  # noqa: E402
 from passivearm.errors import (  # noqa: E402
     ActuationError,

@@ -37,7 +37,7 @@ def _c_available():
     import sysconfig
     from pathlib import Path
 
-    from passivearm.codegen.build import compiler
+    from passivearm.csource.build import compiler
 
     return (compiler() is not None and importlib.util.find_spec("casadi") is not None
             and (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file())
@@ -310,8 +310,8 @@ def test_bad_input_raises_the_specific_error_on_the_c_backend():
 
 
 def test_auto_falls_back_to_numba_with_a_notice_without_a_compiler(monkeypatch, capsys):
-    import passivearm.codegen.build as build
     import passivearm.control.compiled as compiled
+    import passivearm.csource.build as build
 
     monkeypatch.setattr(build, "compiler", lambda: None)
     monkeypatch.setattr(compiled, "_noticed", set())
@@ -375,9 +375,10 @@ def test_a_cache_hit_calls_no_casadi_and_the_key_follows_the_controller(monkeypa
     that differs in a gain, a parameter, the policy or the coordinates gets another key."""
     import casadi
 
-    import passivearm.codegen.export as export
-    import passivearm.codegen.native as native
+    import passivearm.csource.extension as native
+    import passivearm.csource.render as render
     import passivearm.model.symbolic.model as symbolic
+    from passivearm.control.compiled import controller_spec
 
     if not _c_available():
         pytest.skip("no C compiler, Python.h or CasADi")
@@ -392,16 +393,18 @@ def test_a_cache_hit_calls_no_casadi_and_the_key_follows_the_controller(monkeypa
     def boom(*a, **k):
         raise AssertionError("a cache hit rendered C or called CasADi")
 
-    for mod, name in ((export, "render"), (export, "_terms_c"), (native, "extension_source"),
+    for mod, name in ((render, "render"), (render, "terms_c"), (native, "extension_source"),
                       (symbolic, "symbolic_arm"), (casadi, "Function"),
                       (casadi.SX, "sym")):
         monkeypatch.setattr(mod, name, boom)
     law = make().compiled_law(backend="c")  # an equal controller: a new object
     assert law.backend == "c" and law(q, qd, ydd) == want
     assert make().compiled_step(backend="c").backend == "c"
-    key = native.cache_key(make())
-    assert key == native.cache_key(make())
+    def key(c):
+        return native.cache_key(controller_spec(c), c.arm, c.coords)
+
+    assert key(make()) == key(make())
     others = [make(gains=PIDGains(kp=50.0, kv=14.0, ki=0.0)), make(torque_limit=30.0),
               make(policy=SingularityPolicy("damped")), make(names=["x"])]
-    keys = {native.cache_key(c) for c in others}
-    assert key not in keys and len(keys) == len(others)
+    keys = {key(c) for c in others}
+    assert key(make()) not in keys and len(keys) == len(others)

@@ -66,12 +66,12 @@ class CController:
     reference : callable t -> (y_d, yd_d, ydd_d) passed to the C at every call; default the
         C's built-in reference (required when the export has none).
 
-    Raises :class:`~passivearm.codegen.build.CompilerError` without a C compiler.
+    Raises :class:`~passivearm.csource.build.CompilerError` without a C compiler.
     """
 
     def __init__(self, source, precision: str = "double", *, reference=None):
         from passivearm._optional import require
-        from passivearm.codegen.build import shared_library
+        from passivearm.csource.build import shared_library
 
         cffi = require("cffi", "codegen", "calling the exported C from Python (CController)")
         from passivearm.control.coupling import CouplingController

@@ -1,10 +1,9 @@
 """``export_c``: a CouplingController as dependency-free C99 (docs/codegen.md).
 
-The straight-line part of a control step (M, b, y, J_y, Jdot_y qd) is generated from the
-symbolic model (:mod:`passivearm.model.symbolic`); the reference, eq (9), the stacked law,
-the singularity policy and the saturation are the C twins of the Python kernels
-(:mod:`passivearm.codegen.templates`), with the controller's gains, limits, policy and
-reference as constants.
+The controller becomes plain data once (:func:`passivearm.control.compiled.controller_spec`),
+and its C is rendered from that data by :mod:`passivearm.csource` (the same text the C
+backend of CompiledLaw/CompiledStep compiles); this module adds the example loop, the
+README and the manifest, the start posture of the loop, and writes the set.
 """
 
 from __future__ import annotations
@@ -12,110 +11,22 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from string import Template
 
 import numpy as np
 
-from passivearm.codegen import templates as T
+from passivearm.control.compiled import controller_spec
+from passivearm.csource import templates
+from passivearm.csource.render import described, render, terms_c
 from passivearm.errors import ConfigError, UnsupportedArmError
-from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
+from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.outdir import OutputSet
-from passivearm.safetext import c_comment, check_names, markdown_cell
-
-#: C flags the tests compile the export with
-STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
-
-
-def _c_list(values, real: str) -> str:
-    out = []
-    for v in np.atleast_1d(np.asarray(values, float)):
-        if math.isinf(v):
-            out.append("INFINITY" if v > 0 else "-INFINITY")
-        else:
-            out.append(f"PA_K({float(v)!r})")
-    return ", ".join(out) if out else "0"
-
-
-def _d_list(values) -> str:
-    vals = [repr(float(v)) for v in np.atleast_1d(np.asarray(values, float))]
-    return ", ".join(vals) if vals else "0.0"
-
-
-def _reference_c(kind: int, R: np.ndarray, r: int) -> tuple[str, str, str]:
-    """(constants, body of reference(), note for the header) for a packed reference
-    (:func:`passivearm.control.fast.pack_reference`), specialised to its kind."""
-    from passivearm.control.fast import REF_CONSTVEL, REF_EXTERNAL, REF_RAMP, REF_STEP
-
-    zero = ("    for (i = 0; i < R; ++i) {\n        Y[R + i] = 0;\n        Y[2 * R + i] = 0;\n"
-            "    }\n")
-    if kind == REF_EXTERNAL:
-        return ("", "    (void)t;\n    (void)Y;\n    return -1;",
-                "\n *           (this export has no built-in reference: ref is required,"
-                "\n *           NULL gives NOREF)")
-    if kind == REF_STEP:
-        consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
-                  f"static const int REF_HAS_INITIAL = {int(R[1] != 0.0)};\n"
-                  f"static const double REF_TARGET[R] = {{{_d_list(R[2:2 + r])}}};\n"
-                  f"static const double REF_INITIAL[R] = {{{_d_list(R[2 + r:2 + 2 * r])}}};\n")
-        body = (zero + "    {\n        int use_target = t >= REF_T0 || !REF_HAS_INITIAL;\n"
-                "        for (i = 0; i < R; ++i)\n"
-                "            Y[i] = (pa_real)(use_target ? REF_TARGET[i] : REF_INITIAL[i]);\n"
-                "    }\n    return 1;")
-        return consts, body, ""
-    if kind == REF_RAMP:
-        consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
-                  f"static const double REF_RISE = {float(R[1])!r};\n"
-                  f"static const double REF_START[R] = {{{_d_list(R[2:2 + r])}}};\n"
-                  f"static const double REF_SPEED[R] = {{{_d_list(R[2 + r:2 + 2 * r])}}};\n")
-        body = (zero + "    {\n        double t0 = REF_T0, tr = t0 + REF_RISE, "
-                "te = t0 + 2 * REF_RISE;\n"
-                "        for (i = 0; i < R; ++i) {\n"
-                "            double start = REF_START[i], speed = REF_SPEED[i];\n"
-                "            if (t < t0) {\n                Y[i] = (pa_real)start;\n"
-                "            } else if (t < tr) {\n"
-                "                Y[i] = (pa_real)(start + speed * (t - t0));\n"
-                "                Y[R + i] = (pa_real)speed;\n"
-                "            } else if (t < te) {\n"
-                "                Y[i] = (pa_real)(start + speed * (te - t));\n"
-                "                Y[R + i] = (pa_real)(-speed);\n"
-                "            } else {\n                Y[i] = (pa_real)start;\n            }\n"
-                "        }\n    }\n    return 1;")
-        return consts, body, ""
-    if kind == REF_CONSTVEL:
-        consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
-                  f"static const double REF_START[R] = {{{_d_list(R[1:1 + r])}}};\n"
-                  f"static const double REF_VEL[R] = {{{_d_list(R[1 + r:1 + 2 * r])}}};\n")
-        body = (zero + "    for (i = 0; i < R; ++i) {\n"
-                "        if (t < REF_T0) {\n            Y[i] = (pa_real)REF_START[i];\n"
-                "        } else {\n"
-                "            Y[i] = (pa_real)(REF_START[i] + REF_VEL[i] * (t - REF_T0));\n"
-                "            Y[R + i] = (pa_real)REF_VEL[i];\n        }\n    }\n    return 1;")
-        return consts, body, ""
-    raise ConfigError(f"unknown reference kind {kind}")
-
-
-def _describe_reference(ref) -> str:
-    if ref is None:
-        return "none (given at each call)"
-    name = type(ref).__name__
-    fields = getattr(ref, "__dataclass_fields__", None)
-    if fields:
-        parts = []
-        for k in fields:
-            v = getattr(ref, k)
-            if isinstance(v, np.ndarray):
-                v = v.tolist()
-            parts.append(f"{k}={v}")
-        return f"{name}({', '.join(parts)})"
-    return f"{name} (not compiled: given at each call)"
+from passivearm.safetext import c_comment, markdown_cell
 
 
 def _loop_reference(kind: int, prefix: str) -> dict:
     """The reference ``example_loop.c`` passes: NULL (the built-in one) when the export has
     one, else its own, y_d = y(q0), yd_d = ydd_d = 0 (hold the controlled coordinates at
     their start values), so the shipped loop runs either way."""
-    from passivearm.control.fast import REF_EXTERNAL
-
     if kind != REF_EXTERNAL:
         return dict(LOOPREF="NULL", LOOPREF_DECL="", LOOPREF_SETUP="")
     setup = ("\n    /* this export has no built-in reference (no --target): the loop passes its"
@@ -129,111 +40,8 @@ def _loop_reference(kind: int, prefix: str) -> dict:
                 LOOPREF_SETUP=setup.replace("${P}", prefix))
 
 
-def controller_spec(controller) -> dict:
-    """Everything the C text needs from a CouplingController, as plain values."""
-    from passivearm.control.fast import REF_EXTERNAL, integral_bounds, pack_reference
-
-    arm = controller.arm
-    r, n = controller.r, arm.n
-    g = controller.gains
-    if controller.reference is None:
-        kind, R = REF_EXTERNAL, np.zeros(0)
-    else:
-        kind, R = pack_reference(controller.reference, r)
-    pol = controller.policy
-    return dict(n=n, r=r, active=list(arm.actuation.active),
-                passive=list(arm.actuation.passive), kp=g.kp.tolist(), kv=g.kv.tolist(),
-                ki=g.ki.tolist(), zlim=integral_bounds(g, r).tolist(),
-                tmax=arm.actuation.torque_limit_array.tolist(),
-                jscale=np.asarray(controller._jscale, float).tolist(), policy=pol.mode,
-                policy_code=pol.code, threshold=float(pol.threshold),
-                damping=float(pol.damping), feedforward=bool(controller.feedforward),
-                ref_kind=int(kind), ref_packed=np.asarray(R, float).tolist(),
-                reference=_describe_reference(controller.reference),
-                joints=list(check_names(arm.joint_names, "joint name", "export_c")),
-                controlled=list(check_names(controller.controlled, "controlled coordinate",
-                                            "export_c")),
-                arm=repr(arm))
-
-
-def _terms_c(controller, prefix: str) -> tuple[str, bool]:
-    """The generated C of M, b, y, J_y, Jdot_y qd, and whether it calls tanh, atan2."""
-    from passivearm.model.symbolic import symbolic_arm
-    from passivearm.model.symbolic.emit import emit_c
-
-    sym = symbolic_arm(controller.arm)
-    fn = sym.terms(controller.coords, name="terms")
-    text = emit_c(fn, f"{prefix}_terms", prefix=prefix)
-    return text, (f"{prefix}_tanh(" in text, f"{prefix}_atan2(" in text)
-
-
-#: the largest number of joints whose stacked law gets a closed-form (adjugate) solve
-STRAIGHT_MAX_N = 3
-
-
-def _solve_c(n: int, prefix: str) -> str:
-    """The generated C of the closed-form n x n solve (model.symbolic.model.stacked_solve),
-    or "" for n > STRAIGHT_MAX_N (the C then solves by pivoted elimination alone)."""
-    if n > STRAIGHT_MAX_N:
-        return ""
-    from passivearm.model.symbolic.emit import emit_c
-    from passivearm.model.symbolic.model import stacked_solve
-
-    return emit_c(stacked_solve(n)[1], f"{prefix}_solve", prefix=prefix)
-
-
 def _fmt_inf(v):
     return "none" if math.isinf(v) else f"{v:g}"
-
-
-def render(controller, prefix: str, real: str, spec: dict | None = None,
-           terms: tuple[str, bool] | None = None) -> dict[str, str]:
-    """{file name: text} of the header and source of one precision (``"double"`` or
-    ``"float"``)."""
-    from passivearm._version import __version__
-
-    spec = spec or controller_spec(controller)
-    terms_text, (uses_tanh, uses_atan2) = terms or _terms_c(controller, prefix)
-    n, r = spec["n"], spec["r"]
-    solve = _solve_c(n, prefix)  # "" where the C solves by pivoted elimination alone
-    single = real == "float"
-    suffix = "f" if single else ""
-    funcs = ", ".join(f + suffix for f in ("sin", "cos", "sqrt", "fabs"))
-    consts, body, note = _reference_c(spec["ref_kind"], np.asarray(spec["ref_packed"]), r)
-    sub = dict(
-        P=prefix, PU=prefix.upper(), VERSION=__version__,
-        **_described(spec, c_comment, policy=(f"{spec['policy']} below |mu| = "
-                                              f"{spec['threshold']:g} (damping "
-                                              f"{spec['damping']:g})")),
-        REAL=real, N=n, R=r, NP=n - r, REFNOTE=note, FUNCS=funcs,
-        SIN="sin" + suffix, COS="cos" + suffix, SQRT="sqrt" + suffix, FABS="fabs" + suffix,
-        ACTIVE=", ".join(str(i) for i in spec["active"]),
-        PASSIVE_IDX=", ".join(str(i) for i in spec["passive"]) or "0",
-        KP=_c_list(spec["kp"], real), KV=_c_list(spec["kv"], real),
-        KI=_c_list(spec["ki"], real), ZLIM=_c_list(spec["zlim"], real),
-        TMAX=_c_list(spec["tmax"], real), JSCALE=_c_list(spec["jscale"], real),
-        BOUND_LIMIT=repr(float(BOUND_LIMIT)), BOUND_ACCEL=repr(float(BOUND_ACCEL)),
-        POLICY_CODE=spec["policy_code"],
-        THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
-        FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, REFCODE=body,
-        TINY="1e-37" if single else "1e-300", TERMS=terms_text,
-        STRAIGHT=int(bool(solve)), SOLVE=solve,
-        TANH=((Template(T.TANH).substitute(P=prefix) if uses_tanh else "")
-              + (Template(T.ATAN2).substitute(P=prefix) if uses_atan2 else "")))
-    return {f"{prefix}.h": Template(T.HEADER).substitute(sub),
-            f"{prefix}.c": Template(T.SOURCE).substitute(sub)}
-
-
-def _described(spec: dict, escape, *, policy: str) -> dict[str, str]:
-    """The template fields that hold names and descriptions (ARM, JOINTS, PASSIVE,
-    CONTROLLED, REFERENCE, POLICY), each written through ``escape``
-    (:func:`passivearm.safetext.c_comment` for the C files, ``markdown_cell`` for the
-    README): a name never ends a comment or adds a line, whatever it holds."""
-    names = spec["joints"]
-    return dict(ARM=escape(spec["arm"]), JOINTS=escape(", ".join(names)),
-                PASSIVE=escape(", ".join(names[i] for i in spec["passive"]) or "none"),
-                CONTROLLED=escape(", ".join(spec["controlled"])),
-                REFERENCE=escape(spec["reference"]), POLICY=escape(policy))
 
 
 def _check_prefix(prefix: str):
@@ -275,7 +83,8 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
     reals = {"double": ["double"], "float": ["float"], "both": ["double", "float"]}[precision]
     for real in reals:
         p = prefix if real == "double" else f"{prefix}_f32"
-        files.update(render(controller, p, real, spec, _terms_c(controller, p)))
+        files.update(render(spec, controller.arm, controller.coords, p, real,
+                            terms_c(controller.arm, controller.coords, p)))
     main = prefix if "double" in reals else f"{prefix}_f32"
     if q0 is None:
         q0 = _default_q0(controller)
@@ -288,10 +97,10 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
                Q0=", ".join(repr(float(v)) for v in q0), VERSION=_version(),
                **_loop_reference(spec["ref_kind"], main))
     policy = f"{spec['policy']} below |mu| = {spec['threshold']:g}"
-    files["example_loop.c"] = Template(T.EXAMPLE).substitute(
-        sub, GAINS=c_comment(gains), **_described(spec, c_comment, policy=policy))
-    files["README.md"] = Template(T.README).substitute(
-        sub, GAINS=markdown_cell(gains), **_described(spec, markdown_cell, policy=policy))
+    files["example_loop.c"] = templates.template("example_loop.c").substitute(
+        sub, GAINS=c_comment(gains), **described(spec, c_comment, policy=policy))
+    files["README.md"] = templates.template("README.md").substitute(
+        sub, GAINS=markdown_cell(gains), **described(spec, markdown_cell, policy=policy))
     manifest = dict(spec, prefix=prefix, precision=precision, files=sorted(files) + [
         "manifest.json"], q0=[float(v) for v in q0])
     files["manifest.json"] = json.dumps(manifest, indent=1) + "\n"
@@ -406,7 +215,7 @@ def export_c(target, out_dir, *, prefix: str = "pa", precision: str = "both", q0
         for name, text in files.items():
             (outs.stage / name).write_text(text)
         if compile_check:
-            from passivearm.codegen.build import check_compiles
+            from passivearm.csource.build import check_compiles
 
             check_compiles(outs.stage, [n for n in files if n.endswith(".c")])
         outs.commit(summary="manifest.json")

@@ -19,14 +19,15 @@ and :func:`~passivearm.control.law.coupling_law` to rounding (tests/control/test
 Two backends compute the same numbers (``backend=``):
 
 ``"c"``
-    The controller exported as C (:mod:`passivearm.codegen`: ``<prefix>_law`` and the
-    control period of ``<prefix>_step`` before its motor clip) in a small CPython extension
-    (METH_FASTCALL), built once per controller and cached under ``~/.cache/passivearm-c``
-    (:mod:`passivearm.codegen.native`): about 0.3 us a call. Needs a C compiler, the Python
-    headers and CasADi (the ``codegen`` extra). q, qd, ydd: float64 arrays (any stride) or
-    tuples/lists of numbers; anything else raises :class:`~passivearm.errors.InputError`. A
-    NaN in ydd raises NonFiniteError; no NaN and no torque beyond the stated bound is ever
-    returned.
+    The controller's C (:mod:`passivearm.csource`, the text :mod:`passivearm.codegen`
+    exports: ``<prefix>_law`` and the control period of ``<prefix>_step`` before its motor
+    clip) in a small CPython extension (METH_FASTCALL), built once per controller and cached
+    under ``~/.cache/passivearm-c`` (:mod:`passivearm.csource.extension`; a cache hit costs
+    no CasADi call, :func:`~passivearm.csource.extension.cache_key`): about 0.3 us a call.
+    Needs a C compiler, the Python headers and CasADi (the ``codegen`` extra). q, qd, ydd:
+    float64 arrays (any stride) or tuples/lists of numbers; anything else raises
+    :class:`~passivearm.errors.InputError`. A NaN in ydd raises NonFiniteError; no NaN and
+    no torque beyond the stated bound is ever returned.
 ``"numba"``
     The straight-line kernels generated from the symbolic model
     (passivearm.kernels.generated.planar), called through numba's dispatcher (its
@@ -42,8 +43,9 @@ Python. They cover planar arms with 2 or 3 joints controlled in tip x/y, joint o
 link-angle coordinates (the others: use ``controller.fast()``), with a Step, Ramp or
 ConstantVelocity reference for the step. One object per thread (each owns its state).
 
-The C backend is built by :mod:`passivearm.codegen` (a higher layer than control): the
-package root installs its builder with :func:`set_native_builder`.
+The C backend is built by :mod:`passivearm.csource` (a layer below control: it takes the
+controller as the plain data of :func:`controller_spec`, the one place a CouplingController
+becomes C input, and its arm and coordinates).
 """
 
 from __future__ import annotations
@@ -53,32 +55,63 @@ import math
 
 import numpy as np
 
-from passivearm.control.fast import FastPlanarStep
+from passivearm.control.fast import FastPlanarStep, integral_bounds, pack_reference
 from passivearm.control.pid import PIDMemory
 from passivearm.errors import ConfigError, MissingDependencyError
+from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.kernels.scratch import _F_MU, _F_SAT, _F_TPREV, _F_Z
 from passivearm.kernels.straight import GENERATED_N, generated_for
+from passivearm.safetext import check_names
 
 #: the values of ``backend=``
 BACKENDS = ("auto", "c", "numba")
 
-#: the C backend's builder, ``fn(controller) -> extension module`` (raising ConfigError or
-#: MissingDependencyError with a one-line reason when it cannot build); installed by the
-#: package root (passivearm.codegen.native.native_module)
-_native_builder = None
 #: the fallback notices already printed in this process
 _noticed: set[tuple[str, str]] = set()
 
 
-def set_native_builder(fn) -> None:
-    """Install the builder of the C backend: ``fn(controller)`` returns the compiled extension
-    (``law``, ``step``, ``N``, ``R``, ``STATE_SIZE``; passivearm.codegen.native) or raises
-    :class:`~passivearm.errors.ConfigError` /
-    :class:`~passivearm.errors.MissingDependencyError` saying why it cannot. The package root
-    installs :func:`passivearm.codegen.native.native_module` (control never imports codegen,
-    the layer above it); None removes it."""
-    global _native_builder
-    _native_builder = fn
+def _describe_reference(ref) -> str:
+    """A reference as text for the export's comments and README."""
+    if ref is None:
+        return "none (given at each call)"
+    name = type(ref).__name__
+    fields = getattr(ref, "__dataclass_fields__", None)
+    if fields:
+        parts = []
+        for k in fields:
+            v = getattr(ref, k)
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            parts.append(f"{k}={v}")
+        return f"{name}({', '.join(parts)})"
+    return f"{name} (not compiled: given at each call)"
+
+
+def controller_spec(controller) -> dict:
+    """Everything the C text needs from a CouplingController, as plain values (the keys are
+    listed in :mod:`passivearm.csource.render`): the one place a controller becomes the
+    input of the C generator (the export, the C backend and its cache key read it)."""
+    arm = controller.arm
+    r, n = controller.r, arm.n
+    g = controller.gains
+    if controller.reference is None:
+        kind, R = REF_EXTERNAL, np.zeros(0)
+    else:
+        kind, R = pack_reference(controller.reference, r)
+    pol = controller.policy
+    return dict(n=n, r=r, active=list(arm.actuation.active),
+                passive=list(arm.actuation.passive), kp=g.kp.tolist(), kv=g.kv.tolist(),
+                ki=g.ki.tolist(), zlim=integral_bounds(g, r).tolist(),
+                tmax=arm.actuation.torque_limit_array.tolist(),
+                jscale=np.asarray(controller._jscale, float).tolist(), policy=pol.mode,
+                policy_code=pol.code, threshold=float(pol.threshold),
+                damping=float(pol.damping), feedforward=bool(controller.feedforward),
+                ref_kind=int(kind), ref_packed=np.asarray(R, float).tolist(),
+                reference=_describe_reference(controller.reference),
+                joints=list(check_names(arm.joint_names, "joint name", "export_c")),
+                controlled=list(check_names(controller.controlled, "controlled coordinate",
+                                            "export_c")),
+                arm=repr(arm))
 
 
 def _native(controller, backend: str, what: str):
@@ -89,10 +122,9 @@ def _native(controller, backend: str, what: str):
     if backend == "numba":
         return None
     try:
-        if _native_builder is None:
-            raise ConfigError("the C backend is not installed (passivearm.control."
-                              "compiled.set_native_builder; import passivearm installs it)")
-        return _native_builder(controller)
+        from passivearm.csource.extension import native_module
+
+        return native_module(controller_spec(controller), controller.arm, controller.coords)
     except (ConfigError, MissingDependencyError) as e:
         if backend == "c":
             raise
@@ -301,4 +333,4 @@ class CompiledLaw(_Compiled, functools.partial):
         return f"CompiledLaw({self.controller!r}, backend={self.backend!r})"
 
 
-__all__ = ["BACKENDS", "CompiledLaw", "CompiledStep", "set_native_builder"]
+__all__ = ["BACKENDS", "CompiledLaw", "CompiledStep", "controller_spec"]

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,30 +24,9 @@ import numpy as np
 from passivearm._files import LIMITS, loads_json, malformed, open_npz, open_regular
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import MAX_JOINTS, joint_units
+from passivearm.outdir import atomic_write  # noqa: F401  (the writers import it from here)
 from passivearm.safetext import check_names, csv_row, read_csv_row
 from passivearm.sim.status import RunStatus
-
-
-def atomic_write(path, write, mode: str = "w"):
-    """Write a file through ``write(fileobj)`` into a temporary file, then rename it onto
-    ``path``: an interrupted write never leaves a half-written file under the final name."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # the pid in the name says which process writes it; only this write removes it (a part
-    # file cannot prove who made it, so passivearm.outdir.clean_stale leaves the others)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
-                               suffix=".part")
-    try:
-        with os.fdopen(fd, mode) as f:
-            write(f)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
 
 #: what :meth:`SimResult.animate` hands the run to: ``animator(result, path, **options)``.
 #: The package root (``passivearm/__init__.py``) installs the viewer's

@@ -2,12 +2,13 @@
 :class:`~passivearm.control.compiled.CompiledLaw` and
 :class:`~passivearm.control.compiled.CompiledStep` (docs/codegen.md, docs/performance.md).
 
-    ext = native_module(controller)        # built once per controller text, then cached
+    ext = native_module(spec, arm, coords) # built once per controller, then cached
     tau, qdd, mu = ext.law(state, q, qd, ydd)      # <prefix>_law
     tau, mu = ext.step(state, t, q, qd)            # <prefix>_step before the motor clip
 
-The controller is rendered as the exported double-precision C (:func:`export.render`, prefix
-``pa``), and a small extension (:data:`templates.PYEXT`, METH_FASTCALL functions) that
+The controller (``spec``: :func:`passivearm.control.compiled.controller_spec`, on ``arm`` in
+``coords``) is rendered as the exported double-precision C (:func:`render.render`, prefix
+``pa``), and a small extension (``c/pyext.c``, METH_FASTCALL functions) that
 ``#include``\\ s it is compiled into one shared library, cached under the hash of the
 controller's data, the generator's source, the compiler, the flags and the Python headers
 (:func:`cache_key`: a hit renders nothing and calls no CasADi) under :func:`build.cache_dir`
@@ -18,9 +19,9 @@ the controller's state is the caller's ``state`` buffer (float64: z [r], t_prev 
 the first call), saturated, mu, locked [n]; the module's constants ``S_TPREV``, ``S_SAT``,
 ``S_MU``, ``S_LOCKED`` and ``STATE_SIZE`` give the offsets), so objects never share it.
 
-Needs a C compiler (:func:`~passivearm.codegen.build.compiler`), the Python headers
+Needs a C compiler (:func:`~passivearm.csource.build.compiler`), the Python headers
 (``Python.h``) and CasADi (the ``codegen`` extra, to generate the model's C);
-:class:`~passivearm.codegen.build.CompilerError` or
+:class:`~passivearm.csource.build.CompilerError` or
 :class:`~passivearm.errors.MissingDependencyError` says which is missing.
 """
 
@@ -36,13 +37,11 @@ import sys
 import sysconfig
 import tempfile
 from pathlib import Path
-from string import Template
 
 import numpy as np
 
-from passivearm.codegen import build
-from passivearm.codegen import templates as T
-from passivearm.codegen.build import CompilerError
+from passivearm.csource import build, templates
+from passivearm.csource.build import CompilerError
 from passivearm.safetext import c_string
 
 #: the extension's module name (PyInit_<name>); one file per controller text
@@ -78,18 +77,18 @@ def _numpy_headers() -> str | None:
     return inc if (Path(inc) / "numpy" / "arrayobject.h").is_file() else None
 
 
-def extension_source(controller, prefix: str = "pa") -> dict[str, str]:
+def extension_source(spec: dict, arm, coords, prefix: str = "pa") -> dict[str, str]:
     """{file name: text}: the exported ``<prefix>.h``, ``<prefix>.c`` and the extension."""
     from passivearm._version import __version__
-    from passivearm.codegen.export import render
+    from passivearm.csource.render import render
     from passivearm.kernels.generated.planar import (
         NONFINITE_MESSAGE,
         SINGULAR_MESSAGE,
         TORQUE_MESSAGE,
     )
 
-    files = render(controller, prefix, "double")
-    files[f"{MODULE}.c"] = Template(T.PYEXT).substitute(
+    files = render(spec, arm, coords, prefix, "double")
+    files[f"{MODULE}.c"] = templates.template("pyext.c").substitute(
         P=prefix, PU=prefix.upper(), MODULE=MODULE, VERSION=__version__,
         MSG_NONFINITE=c_string(NONFINITE_MESSAGE), MSG_SINGULAR=c_string(SINGULAR_MESSAGE),
         MSG_TORQUE=c_string(TORQUE_MESSAGE),
@@ -117,18 +116,21 @@ def _load(path: Path):
 
 #: the modules whose text decides the extension's text besides the controller's data: this
 #: generator and the symbolic model it emits (their source is part of the cache key)
-GENERATOR_MODULES = ("passivearm.codegen.export", "passivearm.codegen.native",
-                     "passivearm.codegen.templates", "passivearm.model.symbolic.model",
-                     "passivearm.model.symbolic.emit", "passivearm.model.planar",
-                     "passivearm.kernels.planar", "passivearm.kernels.law",
+GENERATOR_MODULES = ("passivearm.csource.render", "passivearm.csource.extension",
+                     "passivearm.csource.templates", "passivearm.csource.pyc",
+                     "passivearm.model.symbolic.model", "passivearm.model.symbolic.emit",
+                     "passivearm.model.planar", "passivearm.kernels.planar",
+                     "passivearm.kernels.law", "passivearm.kernels.pid",
+                     "passivearm.kernels.limits", "passivearm.kernels.reference",
                      "passivearm.kernels.generated.planar", "passivearm._version")
 
 _generator_digest: str | None = None
 
 
 def generator_digest() -> str:
-    """SHA-256 of the source of :data:`GENERATOR_MODULES` (read once per process, no module
-    imported): a change to the generator or the model it emits changes every cache key."""
+    """SHA-256 of the source of :data:`GENERATOR_MODULES` and of the C templates (read once
+    per process, no module imported): a change to the generator, its templates, the kernels
+    it translates or the model it emits changes every cache key."""
     global _generator_digest
     if _generator_digest is None:
         h = hashlib.sha256()
@@ -139,18 +141,19 @@ def generator_digest() -> str:
             if origin and os.path.isfile(origin):
                 h.update(Path(origin).read_bytes())
             h.update(b"\0")
+        for text in templates.digest_texts():
+            h.update(text.encode() + b"\0")
         _generator_digest = h.hexdigest()
     return _generator_digest
 
 
-def _model_data(controller) -> dict | None:
+def _model_data(arm, coords) -> dict | None:
     """The arm and coordinates as the plain data the symbolic model is built from: a planar
     arm's packed table and gravity and its coordinates' (kind, index) plan; None for any
     other arm (its key then holds the generated text of its terms, :func:`cache_key`)."""
     from passivearm.model.planar import PlanarArm
     from passivearm.model.planar_coords import PlanarCoordinates
 
-    arm, coords = controller.arm, controller.coords
     if type(arm) is not PlanarArm or type(coords) is not PlanarCoordinates:
         return None
     P = np.ascontiguousarray(arm.params, np.float64)
@@ -159,30 +162,28 @@ def _model_data(controller) -> dict | None:
                 kinds=[int(k) for k in coords.kinds], idx=[int(i) for i in coords.idx])
 
 
-def cache_key(controller, build_id=()) -> str:
-    """The cache entry name of ``controller``'s extension: a hash of everything its text and
-    build depend on, computed from the controller's data (arm parameters, actuation,
-    coordinates, gains, policy, limits, reference: :func:`export.controller_spec` and
-    :func:`_model_data`), :func:`generator_digest` and ``build_id`` (compiler, flags,
-    headers), without building or rendering anything (no CasADi call) for a planar arm; any
-    other arm's key holds the generated C of its terms instead of its table."""
+def cache_key(spec: dict, arm, coords, build_id=()) -> str:
+    """The cache entry name of a controller's extension: a hash of everything its text and
+    build depend on, computed from the controller's data (``spec``: gains, policy, limits,
+    actuation, reference; :func:`_model_data`: the arm's parameters and the coordinates),
+    :func:`generator_digest` and ``build_id`` (compiler, flags, headers), without building
+    or rendering anything (no CasADi call) for a planar arm; any other arm's key holds the
+    generated C of its terms instead of its table."""
     import json
 
-    from passivearm.codegen.export import controller_spec
-
-    model = _model_data(controller)
+    model = _model_data(arm, coords)
     if model is None:  # not plain data here: the generated text of its terms stands for it
-        from passivearm.codegen.export import _terms_c
+        from passivearm.csource.render import terms_c
 
-        model = dict(kind="terms", text=_terms_c(controller, "pa")[0])
+        model = dict(kind="terms", text=terms_c(arm, coords, "pa")[0])
     h = hashlib.sha256()
-    h.update(json.dumps([controller_spec(controller), model, generator_digest(),
-                         list(build_id)], sort_keys=True).encode())
+    h.update(json.dumps([spec, model, generator_digest(), list(build_id)],
+                        sort_keys=True).encode())
     return f"ext-{h.hexdigest()[:20]}"
 
 
-def _plan(controller):
-    """(compiler, include flags, cache entry name, library file name) of ``controller``'s
+def _plan(spec, arm, coords):
+    """(compiler, include flags, cache entry name, library file name) of a controller's
     extension: the entry is named by :func:`cache_key` (nothing is rendered here)."""
     cc = build.compiler()
     if cc is None:
@@ -193,18 +194,21 @@ def _plan(controller):
     if np_inc is not None:
         includes += ["-DPA_WITH_NUMPY", "-I", np_inc]
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-    name = cache_key(controller, (cc, suffix, sys.version, np.__version__, *includes, *FLAGS))
+    build_id = (cc, suffix, sys.version, np.__version__, *includes, *FLAGS)
+    name = cache_key(spec, arm, coords, build_id)
     return cc, includes, name, f"{MODULE}{suffix}"
 
 
-def library_path(controller) -> Path:
-    """Where ``controller``'s extension is cached (built or not)."""
-    _, _, name, filename = _plan(controller)
+def library_path(spec: dict, arm, coords) -> Path:
+    """Where a controller's extension is cached (built or not; arguments as for
+    :func:`native_module`)."""
+    _, _, name, filename = _plan(spec, arm, coords)
     return build.cache_dir() / name / filename
 
 
-def native_module(controller):
-    """The compiled extension of ``controller`` (a module with ``law``, ``step``, ``N``,
+def native_module(spec: dict, arm, coords):
+    """The compiled extension of the controller ``spec`` on ``arm`` in ``coords``
+    (:func:`passivearm.control.compiled.controller_spec`; a module with ``law``, ``step``, ``N``,
     ``R``, ``STATE_SIZE`` and the state offsets ``S_TPREV``, ``S_SAT``, ``S_MU``,
     ``S_LOCKED``): built on first use (a one-line notice), then loaded from the
     cache, only if it is the library built there (:func:`build.trusted_library`, checked
@@ -212,7 +216,7 @@ def native_module(controller):
     compiler or Python.h, or if the build fails;
     :class:`~passivearm.errors.MissingDependencyError` without CasADi;
     :class:`~passivearm.outdir.UnsafeDirectoryError` for a cache others can write."""
-    cc, includes, name, filename = _plan(controller)
+    cc, includes, name, filename = _plan(spec, arm, coords)
     key = str(build.cache_dir() / name / filename)
     if key in _loaded:  # verified and loaded by this process already
         return _loaded[key]
@@ -220,7 +224,7 @@ def native_module(controller):
     lib = cache / filename
     if not build.trusted_library(lib):  # checked BEFORE the load: a load runs its code
         try:
-            _build(cc, extension_source(controller), includes, cache, lib)
+            _build(cc, extension_source(spec, arm, coords), includes, cache, lib)
         except OSError as e:  # an unwritable cache, a full disk
             raise CompilerError(f"cannot build the C backend in {cache}: {e} (set "
                                 "PASSIVEARM_C_CACHE to a writable directory)") from None

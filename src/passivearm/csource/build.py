@@ -21,8 +21,7 @@ import tempfile
 from pathlib import Path
 
 from passivearm.errors import ConfigError
-from passivearm.outdir import file_digest, private_dir
-from passivearm.sim.result import atomic_write
+from passivearm.outdir import atomic_write, file_digest, private_dir
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
 
