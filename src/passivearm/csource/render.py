@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from passivearm.csource import templates
-from passivearm.errors import ConfigError
+from passivearm.csource.formulas import shared_c
 from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
 from passivearm.safetext import c_comment
 
@@ -40,57 +40,20 @@ def _d_list(values) -> str:
     return ", ".join(vals) if vals else "0.0"
 
 
-def _reference_c(kind: int, R: np.ndarray, r: int) -> tuple[str, str, str]:
-    """(constants, body of reference(), note for the header) for a packed reference
-    (:func:`passivearm.control.fast.pack_reference`), specialised to its kind."""
-    from passivearm.kernels.reference import REF_CONSTVEL, REF_EXTERNAL, REF_RAMP, REF_STEP
+def _reference_c(kind: int, R: np.ndarray) -> tuple[str, str]:
+    """(constants, note for the header) of a packed reference
+    (:func:`passivearm.control.fast.pack_reference`): its kind and packed values, which
+    ``k_reference_kernel`` (the numba kernel's own source, :mod:`passivearm.csource.formulas`)
+    evaluates; the kind is a constant, so the compiler keeps only its branch."""
+    from passivearm.kernels.reference import REF_EXTERNAL
 
-    zero = ("    for (i = 0; i < R; ++i) {\n        Y[R + i] = 0;\n        Y[2 * R + i] = 0;\n"
-            "    }\n")
+    consts = (f"static const int REF_KIND = {int(kind)};\n"
+              f"#define NREF {len(R)}\n"
+              f"static const double REF_PACKED[NREF > 0 ? NREF : 1] = {{{_d_list(R)}}};\n")
     if kind == REF_EXTERNAL:
-        return ("", "    (void)t;\n    (void)Y;\n    return -1;",
-                "\n *           (this export has no built-in reference: ref is required,"
-                "\n *           NULL gives NOREF)")
-    if kind == REF_STEP:
-        consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
-                  f"static const int REF_HAS_INITIAL = {int(R[1] != 0.0)};\n"
-                  f"static const double REF_TARGET[R] = {{{_d_list(R[2:2 + r])}}};\n"
-                  f"static const double REF_INITIAL[R] = {{{_d_list(R[2 + r:2 + 2 * r])}}};\n")
-        body = (zero + "    {\n        int use_target = t >= REF_T0 || !REF_HAS_INITIAL;\n"
-                "        for (i = 0; i < R; ++i)\n"
-                "            Y[i] = (pa_real)(use_target ? REF_TARGET[i] : REF_INITIAL[i]);\n"
-                "    }\n    return 1;")
-        return consts, body, ""
-    if kind == REF_RAMP:
-        consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
-                  f"static const double REF_RISE = {float(R[1])!r};\n"
-                  f"static const double REF_START[R] = {{{_d_list(R[2:2 + r])}}};\n"
-                  f"static const double REF_SPEED[R] = {{{_d_list(R[2 + r:2 + 2 * r])}}};\n")
-        body = (zero + "    {\n        double t0 = REF_T0, tr = t0 + REF_RISE, "
-                "te = t0 + 2 * REF_RISE;\n"
-                "        for (i = 0; i < R; ++i) {\n"
-                "            double start = REF_START[i], speed = REF_SPEED[i];\n"
-                "            if (t < t0) {\n                Y[i] = (pa_real)start;\n"
-                "            } else if (t < tr) {\n"
-                "                Y[i] = (pa_real)(start + speed * (t - t0));\n"
-                "                Y[R + i] = (pa_real)speed;\n"
-                "            } else if (t < te) {\n"
-                "                Y[i] = (pa_real)(start + speed * (te - t));\n"
-                "                Y[R + i] = (pa_real)(-speed);\n"
-                "            } else {\n                Y[i] = (pa_real)start;\n            }\n"
-                "        }\n    }\n    return 1;")
-        return consts, body, ""
-    if kind == REF_CONSTVEL:
-        consts = (f"static const double REF_T0 = {float(R[0])!r};\n"
-                  f"static const double REF_START[R] = {{{_d_list(R[1:1 + r])}}};\n"
-                  f"static const double REF_VEL[R] = {{{_d_list(R[1 + r:1 + 2 * r])}}};\n")
-        body = (zero + "    for (i = 0; i < R; ++i) {\n"
-                "        if (t < REF_T0) {\n            Y[i] = (pa_real)REF_START[i];\n"
-                "        } else {\n"
-                "            Y[i] = (pa_real)(REF_START[i] + REF_VEL[i] * (t - REF_T0));\n"
-                "            Y[R + i] = (pa_real)REF_VEL[i];\n        }\n    }\n    return 1;")
-        return consts, body, ""
-    raise ConfigError(f"unknown reference kind {kind}")
+        return consts, ("\n *           (this export has no built-in reference: ref is required,"
+                        "\n *           NULL gives NOREF)")
+    return consts, ""
 
 
 def terms_c(arm, coords, prefix: str) -> tuple[str, tuple[bool, bool]]:
@@ -132,7 +95,7 @@ def render(spec: dict, arm, coords, prefix: str, real: str,
     single = real == "float"
     suffix = "f" if single else ""
     funcs = ", ".join(f + suffix for f in ("sin", "cos", "sqrt", "fabs"))
-    consts, body, note = _reference_c(spec["ref_kind"], np.asarray(spec["ref_packed"]), r)
+    consts, note = _reference_c(spec["ref_kind"], np.asarray(spec["ref_packed"], float))
     sub = dict(
         P=prefix, PU=prefix.upper(), VERSION=__version__,
         **described(spec, c_comment, policy=(f"{spec['policy']} below |mu| = "
@@ -148,7 +111,7 @@ def render(spec: dict, arm, coords, prefix: str, real: str,
         BOUND_LIMIT=repr(float(BOUND_LIMIT)), BOUND_ACCEL=repr(float(BOUND_ACCEL)),
         POLICY_CODE=spec["policy_code"],
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
-        FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, REFCODE=body,
+        FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, SHARED=shared_c(),
         TINY="1e-37" if single else "1e-300", TERMS=terms_text,
         STRAIGHT=int(bool(solve)), SOLVE=solve,
         TANH=((templates.template("tanh.c").substitute(P=prefix) if uses_tanh else "")

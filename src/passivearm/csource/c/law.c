@@ -89,48 +89,14 @@ static void build_stacked(const pa_real *M, const pa_real *b, const pa_real *Jy,
     }
 }
 
-/* -- the stated torque bound of motor i (passivearm.kernels.law.torque_bound_n) ------- */
-static pa_real bound(const pa_real *M, int i)
-{
-    pa_real m = 0;
-    int j;
-    if (TMAX[i] < INFINITY)
-        return BOUND_LIMIT * TMAX[i];
-    for (j = 0; j < N; ++j)
-        if (M[j * N + j] > m)
-            m = M[j * N + j];
-    return BOUND_ACCEL * m;
-}
-
-/* -- tau = M_a qdd + b_a; 1 if one is beyond its bound or not finite
- *    (passivearm.kernels.law.active_torques_n) ------------------------------------------ */
-static int active_torques(const pa_real *M, const pa_real *b, const pa_real *qdd, pa_real *tau)
-{
-    int i, j, over = 0;
-    for (i = 0; i < R; ++i) {
-        int ai = ACTIVE[i];
-        pa_real s = b[ai];
-        for (j = 0; j < N; ++j)
-            s += M[ai * N + j] * qdd[j];
-        tau[i] = s;
-        if (!(PA_FABS(s) <= bound(M, i)))
-            over = 1;
-    }
-    return over;
-}
-
 /* -- policy "saturate": the torques clipped to the motor limits (no-op otherwise) ------ */
 static void saturate(pa_real *tau)
 {
     int i;
     if (POLICY != 2)
         return;
-    for (i = 0; i < R; ++i) {
-        if (tau[i] > TMAX[i])
-            tau[i] = TMAX[i];
-        else if (tau[i] < -TMAX[i])
-            tau[i] = -TMAX[i];
-    }
+    for (i = 0; i < R; ++i)
+        tau[i] = k_clip_value(tau[i], TMAX[i]);
 }
 
 /* -- the regular case of the stacked law in straight lines: no brake locked, |mu| at or
@@ -181,7 +147,8 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
         return 0;
     ${P}_solve(A, h, &det, x);
     mu = det / (scale * PA_SQRT(s2));
-    if (!(PA_FABS(mu) >= THRESHOLD) || mu == 0 || active_torques(M, b, x, tau))
+    if (!(PA_FABS(mu) >= THRESHOLD) || mu == 0
+        || k_active_torques_n(M, b, ACTIVE, TMAX, x, tau))
         return 0;  /* below the threshold, or a torque beyond its bound or not finite */
     saturate(tau);
     for (i = 0; i < N; ++i)
@@ -250,7 +217,7 @@ static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_r
             tau[i] = 0;
         return status;
     }
-    if (active_torques(M, b, qdd, tau)) {
+    if (k_active_torques_n(M, b, ACTIVE, TMAX, qdd, tau)) {
         if (POLICY == 0) {
             for (i = 0; i < R; ++i)
                 tau[i] = 0;
@@ -263,19 +230,15 @@ static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_r
             lam2 = PA_K(1e-8);
         for (it = 0; it < 40; ++it) {
             damped_solve(A, rhs, lam2, A2, qdd);
-            if (!active_torques(M, b, qdd, tau))
+            if (!k_active_torques_n(M, b, ACTIVE, TMAX, qdd, tau))
                 break;
             lam2 *= 10;
         }
         for (i = 0; i < R; ++i) {
-            pa_real B = bound(M, i), s = tau[i];
+            pa_real s = tau[i];
             if (!(s == s))
                 s = 0;
-            if (s > B)
-                s = B;
-            else if (s < -B)
-                s = -B;
-            tau[i] = s;
+            tau[i] = k_clip_value(s, k_torque_bound_n(M, TMAX, i));
         }
     }
     saturate(tau);

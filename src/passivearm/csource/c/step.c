@@ -33,6 +33,9 @@ static const pa_real DAMPING = PA_K($DAMPING);
 static const int FEEDFORWARD = $FEEDFORWARD;
 $REFCONST
 $TANH
+/* -- the formulas shared with the compiled Python paths: translated from the numba
+ *    kernels' source (passivearm.csource.formulas) ------------------------------------ */
+$SHARED
 /* -- M, b, y, J_y, Jdot_y qd: generated from the symbolic model ----------------------- */
 $TERMS
 
@@ -42,7 +45,8 @@ void ${P}_model(const pa_real q[N], const pa_real qd[N], pa_real *M, pa_real *b,
     ${P}_terms(q, qd, M, b, y, Jy, ay);
 }
 
-/* -- the reference (passivearm.control.fast.reference_kernel) -------------------------- */
+/* -- the reference: an external one checked and copied, else the built-in one
+ *    (k_reference_kernel; REF_KIND 0: none, -1) ------------------------------------- */
 static int reference(double t, const pa_real *ref, pa_real *Y)
 {
     int i;
@@ -54,29 +58,16 @@ static int reference(double t, const pa_real *ref, pa_real *Y)
         }
         return 1;
     }
-$REFCODE
+    k_reference_kernel(REF_KIND, REF_PACKED, t, Y, Y + R, Y + 2 * R);
+    return REF_KIND == 0 ? -1 : 1;
 }
 
-/* -- eq (9) with anti-windup (passivearm.control.fast.pid_kernel) ---------------------- */
+/* -- eq (9) with anti-windup (k_pid_kernel; t_prev NaN before the first period) -------- */
 static void pid(double t, const pa_real *Y, const pa_real *y, const pa_real *yd,
                 ${P}_memory *mem, pa_real *ydd)
 {
-    int i;
-    double dt = mem->started ? t - mem->t_prev : 0.0;
-    int advance = dt > 0 && !mem->saturated;
-    for (i = 0; i < R; ++i) {
-        pa_real e = Y[i] - y[i];
-        if (advance) {
-            pa_real zi = mem->z[i] + e * (pa_real)dt;
-            pa_real lim = ZLIM[i];
-            if (zi > lim)
-                zi = lim;
-            else if (zi < -lim)
-                zi = -lim;
-            mem->z[i] = zi;
-        }
-        ydd[i] = Y[2 * R + i] + KV[i] * (Y[R + i] - yd[i]) + KP[i] * e + KI[i] * mem->z[i];
-    }
+    k_pid_kernel(KP, KV, KI, ZLIM, t, Y, Y + R, Y + 2 * R, y, yd, mem->z,
+                 mem->started ? mem->t_prev : (double)NAN, mem->saturated, ydd);
 }
 
 $LAW
@@ -139,10 +130,7 @@ int ${P}_step(double t, const pa_real q[N], const pa_real qd[N], const unsigned 
             mem->saturated = 0;
             return ${PU}_NONFINITE;
         }
-        if (c > TMAX[i])
-            c = TMAX[i];
-        else if (c < -TMAX[i])
-            c = -TMAX[i];
+        c = k_clip_value(c, TMAX[i]);
         if (c != tau[i])
             sat = 1;
         tau[i] = c;

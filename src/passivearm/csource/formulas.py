@@ -1,0 +1,56 @@
+"""The formulas the exported C shares with the compiled Python paths, as C translated from
+the numba kernels' own source (:mod:`passivearm.csource.pyc`), with their C signatures:
+
+    k_pid_kernel        docs/method.md eq (9) with its anti-windup clamp
+                        (passivearm.kernels.pid: pid_kernel, pid_advance, pid_component)
+    k_reference_kernel  the Step, Ramp and ConstantVelocity references
+                        (passivearm.kernels.reference.reference_kernel)
+    k_clip_value        the clip of a torque to its limit (passivearm.kernels.limits)
+    k_torque_bound_n    the stated torque bound (passivearm.kernels.law)
+    k_active_torques_n  tau = M_a qdd + b_a and whether one is beyond its bound
+
+In the C, ``N``, ``R`` (joints, motors) and ``NREF`` (the packed reference's length) are
+macros; ``pa_real`` is the export's precision. The templates (``c/step.c``, ``c/law.c``)
+call these functions; the text is the ``$SHARED`` part of the source.
+"""
+
+from __future__ import annotations
+
+from passivearm.csource.pyc import Arr, Const, Kernel, translate
+
+
+def kernels() -> list[Kernel]:
+    """The translated kernels and their C signatures, callees first (module doc)."""
+    from passivearm.kernels.law import active_torques_n, torque_bound_n
+    from passivearm.kernels.limits import clip_value
+    from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
+    from passivearm.kernels.reference import reference_kernel
+
+    gain = Arr("real", "R", const=True)
+    vin, vout = Arr("real", "R", const=True), Arr("real", "R")
+    M = Arr("real", "N * N", cols="N", const=True)
+    return [
+        Kernel(pid_advance, dict(t="double", t_prev="double", saturated="bool"),
+               ("double", "bool")),
+        Kernel(pid_component, dict(kp="real", kv="real", ki="real", zlim="real", dt="double",
+                                   advance="bool", y_d="real", yd_d="real", ydd_d="real",
+                                   y="real", yd="real", z="real"), ("real", "real")),
+        Kernel(pid_kernel, dict(kp=gain, kv=gain, ki=gain, zlim=gain, t="double", y_d=vin,
+                                yd_d=vin, ydd_d=vin, y=vin, yd=vin, z=vout, t_prev="double",
+                                saturated="bool", ydd=vout)),
+        Kernel(reference_kernel, dict(kind="int", R=Arr("double", "NREF", const=True),
+                                      t="double", y_d=vout, yd_d=vout, ydd_d=vout)),
+        Kernel(clip_value, dict(t="real", m="real"), "real"),
+        Kernel(torque_bound_n, dict(n=Const("N"), M=M, tau_max=gain, i="int"), "real"),
+        Kernel(active_torques_n, dict(n=Const("N"), M=M, b=Arr("real", "N", const=True),
+                                      active=Arr("int", "R", const=True), tau_max=gain,
+                                      qdd=Arr("real", "N", const=True), tau=vout), "bool"),
+    ]
+
+
+def shared_c() -> str:
+    """The C of :func:`kernels` (one ``static`` function each)."""
+    return translate(kernels())
+
+
+__all__ = ["kernels", "shared_c"]
