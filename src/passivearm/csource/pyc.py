@@ -43,9 +43,9 @@ C_TYPES = {"real": "pa_real", "double": "double", "int": "int", "bool": "int"}
 
 @dataclass(frozen=True)
 class Arr:
-    """An array parameter: element type, length (C expression: ``x.shape[0]``), and for a
-    2-D array its row length and layout (``"flat"``: ``x[i * cols + j]``; ``"c"``:
-    ``x[i][j]``, a C array of rows)."""
+    """An array parameter: element type, length (C expression: ``x.shape[0]``, the number
+    of rows of a 2-D array), and for a 2-D array its row length and layout (``"flat"``:
+    ``x[i * cols + j]``; ``"c"``: ``x[i][j]``, a C array of rows)."""
 
     elem: str
     length: str
@@ -374,6 +374,9 @@ class _Function:
                 self.fail(s, f"the operator {type(s.op).__name__}=")
             return [f"{pad}{self.target(s.target)} {ops[type(s.op)]} {self.expr(s.value)};"]
         if isinstance(s, ast.If):
+            fixed = self.fixed(s.test)
+            if fixed is not None:  # a constant parameter: the branch it takes, alone
+                return self.block(s.body if fixed else s.orelse, depth)
             out = [f"{pad}if ({self.expr(s.test)}) {{"] + self.block(s.body, depth + 1)
             orelse = s.orelse
             while len(orelse) == 1 and isinstance(orelse[0], ast.If):
@@ -395,6 +398,14 @@ class _Function:
         if isinstance(s, ast.Return):
             return self.ret_stmt(s, pad)
         self.fail(s, f"a statement {type(s).__name__}")
+
+    def fixed(self, test) -> bool | None:
+        """The value of an ``if`` test that is a constant parameter (``with_x``), else None."""
+        if isinstance(test, ast.Name):
+            p = self.param(test.id)
+            if isinstance(p, Const) and p.expr in ("0", "1"):
+                return p.expr == "1"
+        return None
 
     def loop(self, s, depth) -> list[str]:
         pad = "    " * depth

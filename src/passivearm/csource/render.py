@@ -21,7 +21,6 @@ import numpy as np
 
 from passivearm.csource import templates
 from passivearm.csource.formulas import shared_c
-from passivearm.kernels.law import BOUND_ACCEL, BOUND_LIMIT
 from passivearm.safetext import c_comment
 
 
@@ -108,7 +107,6 @@ def render(spec: dict, arm, coords, prefix: str, real: str,
         KP=_c_list(spec["kp"], real), KV=_c_list(spec["kv"], real),
         KI=_c_list(spec["ki"], real), ZLIM=_c_list(spec["zlim"], real),
         TMAX=_c_list(spec["tmax"], real), JSCALE=_c_list(spec["jscale"], real),
-        BOUND_LIMIT=repr(float(BOUND_LIMIT)), BOUND_ACCEL=repr(float(BOUND_ACCEL)),
         POLICY_CODE=spec["policy_code"],
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
         FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, SHARED=shared_c(),

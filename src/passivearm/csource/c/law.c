@@ -1,94 +1,4 @@
-/* -- pivoted elimination (passivearm.control.law.eliminate_n): returns det(A), solves
- *    A z = x in place when x is not NULL ------------------------------------------------ */
-static pa_real eliminate(pa_real A[N][N], pa_real *x)
-{
-    pa_real det = 1, inv[N];
-    int i, j, k, p;
-    for (k = 0; k < N; ++k) {
-        pa_real big = PA_FABS(A[k][k]), piv;
-        p = k;
-        for (i = k + 1; i < N; ++i) {
-            if (PA_FABS(A[i][k]) > big) {
-                big = PA_FABS(A[i][k]);
-                p = i;
-            }
-        }
-        if (big == 0)
-            return 0;
-        if (p != k) {
-            det = -det;
-            for (j = 0; j < N; ++j) {
-                pa_real tmp = A[k][j];
-                A[k][j] = A[p][j];
-                A[p][j] = tmp;
-            }
-            if (x) {
-                pa_real tmp = x[k];
-                x[k] = x[p];
-                x[p] = tmp;
-            }
-        }
-        piv = A[k][k];
-        det *= piv;
-        inv[k] = 1 / piv;
-        for (i = k + 1; i < N; ++i) {
-            pa_real f = A[i][k] * inv[k];
-            if (f != 0) {
-                for (j = k + 1; j < N; ++j)
-                    A[i][j] -= f * A[k][j];
-                if (x)
-                    x[i] -= f * x[k];
-            }
-        }
-    }
-    if (x) {
-        for (k = N - 1; k >= 0; --k) {
-            pa_real s = x[k];
-            for (j = k + 1; j < N; ++j)
-                s -= A[k][j] * x[j];
-            x[k] = s * inv[k];
-        }
-    }
-    return det;
-}
-
-/* -- the row-scaled stacked matrix (passivearm.kernels.law.build_stacked_n) ----------- */
-static void build_stacked(const pa_real *M, const pa_real *b, const pa_real *Jy,
-                          const pa_real *ay, const pa_real *ydd, const unsigned char *locked,
-                          pa_real A[N][N], pa_real *rhs)
-{
-    int r, j;
-    for (r = 0; r < NP; ++r) {
-        int pj = PASSIVE[r];
-        if (locked && locked[pj]) {
-            for (j = 0; j < N; ++j)
-                A[r][j] = 0;
-            A[r][pj] = 1;
-            rhs[r] = 0;
-        } else {
-            pa_real nrm = 0;
-            for (j = 0; j < N; ++j)
-                nrm += M[pj * N + j] * M[pj * N + j];
-            nrm = 1 / PA_SQRT(nrm);
-            for (j = 0; j < N; ++j)
-                A[r][j] = M[pj * N + j] * nrm;
-            rhs[r] = -b[pj] * nrm;
-        }
-    }
-    for (r = 0; r < R; ++r) {
-        pa_real nrm = 0;
-        for (j = 0; j < N; ++j)
-            nrm += Jy[r * N + j] * Jy[r * N + j];
-        nrm = PA_SQRT(nrm);
-        if (nrm < JSCALE[r])
-            nrm = JSCALE[r];
-        nrm = nrm == 0 ? 1 : 1 / nrm;
-        for (j = 0; j < N; ++j)
-            A[NP + r][j] = Jy[r * N + j] * nrm;
-        rhs[NP + r] = (ydd[r] - ay[r]) * nrm;
-    }
-}
-
+#if ${PU}_STRAIGHT
 /* -- policy "saturate": the torques clipped to the motor limits (no-op otherwise) ------ */
 static void saturate(pa_real *tau)
 {
@@ -108,7 +18,6 @@ static void saturate(pa_real *tau)
  *             one square root of the product of their squares, the floors JSCALE apart)
  *    ${P}_solve is generated from the symbolic model (the adjugate; the same source as the
  *    numba kernels' closed-form solve). Returns 1 with tau, qdd, mu set, else 0. ------- */
-#if ${PU}_STRAIGHT
 $SOLVE
 static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_real *ay,
                    const pa_real *ydd, const unsigned char *locked, pa_real *tau, pa_real *qdd,
@@ -158,90 +67,26 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
 }
 #endif
 
-/* -- qdd = (A^T A + lam2 I)^-1 A^T rhs (passivearm.kernels.law.damped_solve_n) --------- */
-static void damped_solve(pa_real A[N][N], const pa_real *rhs, pa_real lam2, pa_real A2[N][N],
-                         pa_real *qdd)
-{
-    int i, j, k;
-    for (i = 0; i < N; ++i) {
-        pa_real s = 0;
-        for (k = 0; k < N; ++k)
-            s += A[k][i] * rhs[k];
-        qdd[i] = s;
-        for (j = 0; j < N; ++j) {
-            pa_real s2 = 0;
-            for (k = 0; k < N; ++k)
-                s2 += A[k][i] * A[k][j];
-            A2[i][j] = s2;
-        }
-        A2[i][i] += lam2;
-    }
-    eliminate(A2, qdd);
-}
-
-/* -- the stacked law and the policy (passivearm.kernels.law.coupling_law_kernel_n) ----- */
+/* -- the stacked law and the policy: k_coupling_law_kernel_n (the numba kernel's source),
+ *    after the straight-line regular case; no brake array is all released, and a stop
+ *    under policy "raise" hands out no torque ------------------------------------------ */
 static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_real *ay,
                const pa_real *ydd, const unsigned char *locked, pa_real *tau, pa_real *qdd,
                pa_real *mu_out)
 {
-    pa_real A[N][N], A2[N][N], rhs[N], mu, lam2 = 0;
-    int i, j, it, status = ${PU}_OK;
+    static const unsigned char RELEASED[N] = {0};
+    pa_real A[N][N], A2[N][N], rhs[N];
+    int i, status;
 #if ${PU}_STRAIGHT
     if (regular(M, b, Jy, ay, ydd, locked, tau, qdd, mu_out))
-        return status;
+        return ${PU}_OK;
 #endif
-    build_stacked(M, b, Jy, ay, ydd, locked, A, rhs);
-    for (i = 0; i < N; ++i) {
-        qdd[i] = rhs[i];
-        for (j = 0; j < N; ++j)
-            A2[i][j] = A[i][j];
-    }
-    mu = eliminate(A2, qdd);
-    if (PA_FABS(mu) < THRESHOLD || mu == 0) {
-        if (POLICY == 0) {
-            status = ${PU}_SINGULAR;
-        } else {
-            /* damped least squares on the scaled rows, fading in with |mu| */
-            pa_real ratio = THRESHOLD > 0 ? mu / THRESHOLD : 0;
-            lam2 = DAMPING * DAMPING * (1 - ratio * ratio);
-            if (lam2 <= PA_K($TINY))
-                lam2 = PA_K($TINY);
-            damped_solve(A, rhs, lam2, A2, qdd);
-        }
-    }
-    *mu_out = mu;
-    if (status == ${PU}_SINGULAR) {
-        for (i = 0; i < N; ++i)
-            qdd[i] = 0;
+    k_coupling_law_kernel_n(M, b, Jy, ay, ydd, ACTIVE, PASSIVE, locked ? locked : RELEASED,
+                            JSCALE, POLICY, THRESHOLD, DAMPING, TMAX, tau, qdd, A, A2, rhs,
+                            mu_out, &status);
+    if (status == ${PU}_TORQUE)
         for (i = 0; i < R; ++i)
             tau[i] = 0;
-        return status;
-    }
-    if (k_active_torques_n(M, b, ACTIVE, TMAX, qdd, tau)) {
-        if (POLICY == 0) {
-            for (i = 0; i < R; ++i)
-                tau[i] = 0;
-            return ${PU}_TORQUE;
-        }
-        /* damp more until the torque is within the bound, then clip to it */
-        if (lam2 < DAMPING * DAMPING)
-            lam2 = DAMPING * DAMPING;
-        if (lam2 < PA_K(1e-8))
-            lam2 = PA_K(1e-8);
-        for (it = 0; it < 40; ++it) {
-            damped_solve(A, rhs, lam2, A2, qdd);
-            if (!k_active_torques_n(M, b, ACTIVE, TMAX, qdd, tau))
-                break;
-            lam2 *= 10;
-        }
-        for (i = 0; i < R; ++i) {
-            pa_real s = tau[i];
-            if (!(s == s))
-                s = 0;
-            tau[i] = k_clip_value(s, k_torque_bound_n(M, TMAX, i));
-        }
-    }
-    saturate(tau);
     return status;
 }
 

@@ -25,8 +25,7 @@ static const pa_real KI[R] = {$KI};       /* 1/s^3 */
 static const pa_real ZLIM[R] = {$ZLIM};   /* |z| bound (anti-windup) */
 static const pa_real TMAX[R] = {$TMAX};   /* motor limits, N m */
 static const pa_real JSCALE[R] = {$JSCALE};  /* controlled rows' characteristic sizes */
-#define BOUND_LIMIT PA_K($BOUND_LIMIT)  /* torque bound: BOUND_LIMIT x the motor limit, */
-#define BOUND_ACCEL PA_K($BOUND_ACCEL)  /* else BOUND_ACCEL x max diag M (rad/s^2) */
+#define TINY PA_K($TINY)  /* the damping floor (the smallest lam2 of the damped solve) */
 static const int POLICY = $POLICY_CODE;   /* 0 raise, 1 damped, 2 saturate */
 static const pa_real THRESHOLD = PA_K($THRESHOLD);
 static const pa_real DAMPING = PA_K($DAMPING);
