@@ -34,6 +34,7 @@ import inspect
 import math
 import textwrap
 from dataclasses import dataclass, field
+from typing import Any, NoReturn
 
 from passivearm.csource.build import CompilerError
 
@@ -76,7 +77,7 @@ class Kernel:
     (``"real"``, ``"double"``, ``"int"``, ``"bool"``), an :class:`Arr` or a :class:`Const`;
     ``returns`` the type of its result (``None``: void; a tuple: out-pointers)."""
 
-    fn: object
+    fn: Any
     params: dict
     returns: str | tuple | None = None
     consts: dict = field(default_factory=dict)
@@ -113,13 +114,15 @@ class _Function:
         py = getattr(k.fn, "py_func", k.fn)
         self.globals = py.__globals__
         src = textwrap.dedent(inspect.getsource(py))
-        self.tree = ast.parse(src).body[0]
+        tree = ast.parse(src).body[0]
+        assert isinstance(tree, ast.FunctionDef)
+        self.tree = tree
         self.first_line = py.__code__.co_firstlineno
         self.locals: dict[str, str] = {}
         self.ret = k.returns
 
     # -- errors and types ------------------------------------------------------------------
-    def fail(self, node, what: str):
+    def fail(self, node, what: str) -> NoReturn:
         line = self.first_line + getattr(node, "lineno", 1) - 1
         raise CompilerError(f"cannot translate {self.k.name} (line {line}) to C: {what} (a "
                             "generator defect; please report it)")
@@ -245,13 +248,13 @@ class _Function:
             op = " && " if isinstance(node.op, ast.And) else " || "
             return "(" + op.join(self.expr(v) for v in node.values) + ")"
         if isinstance(node, ast.Compare):
-            ops = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
-                   ast.NotEq: "!="}
+            cmps: dict[type, str] = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=",
+                                     ast.Eq: "==", ast.NotEq: "!="}
             parts, left = [], node.left
             for o, right in zip(node.ops, node.comparators, strict=True):
-                if type(o) not in ops:
+                if type(o) not in cmps:
                     self.fail(node, f"the comparison {type(o).__name__}")
-                parts.append(f"{self.expr(left)} {ops[type(o)]} {self.expr(right)}")
+                parts.append(f"{self.expr(left)} {cmps[type(o)]} {self.expr(right)}")
                 left = right
             return "(" + " && ".join(parts) + ")"
         if isinstance(node, ast.IfExp):
@@ -419,12 +422,11 @@ class _Function:
         step = 1
         if len(a) == 3:
             st = a[2]
-            if isinstance(st, ast.UnaryOp) and isinstance(st.op, ast.USub):
-                st = ast.Constant(-st.operand.value) if isinstance(st.operand, ast.Constant) \
-                    else st
-            if not (isinstance(st, ast.Constant) and st.value in (1, -1)):
+            if (isinstance(st, ast.UnaryOp) and isinstance(st.op, ast.USub)
+                    and isinstance(st.operand, ast.Constant) and st.operand.value == 1):
+                step = -1
+            elif not (isinstance(st, ast.Constant) and st.value == 1):
                 self.fail(s, "a range step other than 1 or -1")
-            step = st.value
         v = s.target.id
         if v == "_":
             v = f"it_{depth}"
@@ -477,7 +479,7 @@ class _Function:
             rtype = "void"
         else:
             rtype = "void" if r is None else C_TYPES[r]
-        locs = {}
+        locs: dict[str, list[str]] = {}
         for n, t in self.locals.items():
             locs.setdefault(C_TYPES[t], []).append(cname(n))
         head = [f"    {t} {', '.join(ns)};" for t, ns in locs.items()]
