@@ -7,8 +7,10 @@ the export of :mod:`passivearm.codegen` (above control) render the same text.
 
     render.py     {<prefix>.h, <prefix>.c} of one precision from (spec, arm, coords)
     templates.py  the C template files (``c/``), one job each
-    pyc.py        C from the numba kernels' own source (eq 9 with anti-windup, the clip, the
-                  reference): the formulas the C shares with the compiled Python paths
+    pyc.py        C from the numba kernels' own source (a translator of their subset)
+    formulas.py   the kernels translated and their C signatures: eq (9) with anti-windup,
+                  the reference, the clip, the torque bound, the stacked law with its
+                  policies (the formulas the C shares with the compiled Python paths)
     build.py      the C compiler, the strict check, the private cache of built libraries
     extension.py  the CPython extension behind CompiledLaw/CompiledStep, keyed by the
                   controller's data (a cache hit renders nothing)

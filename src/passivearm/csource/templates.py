@@ -2,10 +2,12 @@
 job each; ``$P`` is the symbol prefix, ``$PU`` its upper case):
 
     header.h        <prefix>.h: the API, status codes, the memory struct
-    step.c          <prefix>.c: the constants, the generated terms (M, b, y, J_y, Jdot_y qd),
-                    the reference, eq (9), one control period, <prefix>_step, <prefix>_law;
-                    the law (``$$LAW``) is law.c
-    law.c           the stacked law with its singularity policies and torque bound
+    step.c          <prefix>.c: the constants, the translated formulas (``$SHARED``), the
+                    generated terms (M, b, y, J_y, Jdot_y qd), the reference and eq (9)
+                    calls, one control period, <prefix>_step, <prefix>_law; the law
+                    (``$LAW``) is law.c
+    law.c           the law's straight-line regular case (arms of up to 3 joints) and the
+                    call of the translated law (NULL brakes, a stop's torque zeroed)
     atan2.c, tanh.c the two functions without a library call (where the terms need them)
     example_loop.c  a 1 kHz loop closed on the controller's own model
     README.md       the export's README
@@ -13,11 +15,11 @@ job each; ``$P`` is the symbol prefix, ``$PU`` its upper case):
 
 Which formula is written where, and which are generated (:mod:`passivearm.csource.render`):
 the terms and, for arms of up to 3 joints, the closed-form solve are emitted from the
-symbolic model (:mod:`passivearm.model.symbolic.emit`); eq (9) with anti-windup and the
-clip of a torque to a bound are translated from the numba kernels' own source
-(:mod:`passivearm.csource.pyc`); law.c's pivoted elimination, row scaling and policy loop
-are written in C, each named after the numba kernel it follows (passivearm.kernels.law,
-passivearm.kernels.linalg).
+symbolic model (:mod:`passivearm.model.symbolic.emit`); eq (9) with anti-windup, the
+reference, the clip, the torque bound and the stacked law with its policies are translated
+from the numba kernels' own source (:mod:`passivearm.csource.formulas`,
+:mod:`passivearm.csource.pyc`); the templates hold the API around them and the C-only
+straight-line regular case of the law (docs/codegen.md, "How it is generated").
 """
 
 from __future__ import annotations
