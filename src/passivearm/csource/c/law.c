@@ -68,8 +68,8 @@ static int regular(const pa_real *M, const pa_real *b, const pa_real *Jy, const 
 #endif
 
 /* -- the stacked law and the policy: k_coupling_law_kernel_n (the numba kernel's source),
- *    after the straight-line regular case; no brake array is all released, and a stop
- *    under policy "raise" hands out no torque ------------------------------------------ */
+ *    after the straight-line regular case; locked NULL means every brake released, and a
+ *    stop under policy "raise" hands out no torque ------------------------------------- */
 static int law(const pa_real *M, const pa_real *b, const pa_real *Jy, const pa_real *ay,
                const pa_real *ydd, const unsigned char *locked, pa_real *tau, pa_real *qdd,
                pa_real *mu_out)

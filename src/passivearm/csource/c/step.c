@@ -45,7 +45,7 @@ void ${P}_model(const pa_real q[N], const pa_real qd[N], pa_real *M, pa_real *b,
 }
 
 /* -- the reference: an external one checked and copied, else the built-in one
- *    (k_reference_kernel; REF_KIND 0: none, -1) ------------------------------------- */
+ *    (k_reference_kernel); -1 where the export has none (REF_KIND 0) ---------------- */
 static int reference(double t, const pa_real *ref, pa_real *Y)
 {
     int i;
