@@ -66,7 +66,7 @@ def atomic_write(path, write, mode: str = "w"):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     # the pid in the name says which process writes it; only this write removes it (a part
-    # file cannot prove who made it, so passivearm.outdir.clean_stale leaves the others)
+    # file cannot prove who made it, so clean_stale below leaves the others)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
                                suffix=".part")
     try:

@@ -24,7 +24,7 @@ import numpy as np
 from passivearm._files import LIMITS, loads_json, malformed, open_npz, open_regular
 from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import MAX_JOINTS, joint_units
-from passivearm.outdir import atomic_write  # noqa: F401  (the writers import it from here)
+from passivearm.outdir import atomic_write
 from passivearm.safetext import check_names, csv_row, read_csv_row
 from passivearm.sim.status import RunStatus
 
