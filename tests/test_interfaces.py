@@ -166,3 +166,73 @@ def test_one_clip_for_engines_hardware_and_compiled_rollouts():
     assert tau.tolist() == [2.0, -1.0] and sat
     with pytest.raises(Exception, match="torque has shape"):
         clip_torques([1.0, 2.0, 3.0], [1.0, 1.0])
+
+
+def _declared_engine_members() -> set[str]:
+    """The members the Engine protocol declares: its annotations, methods and properties."""
+    own = {k for k in vars(Engine) if not k.startswith("_")}
+    return own | set(getattr(Engine, "__annotations__", {}))
+
+
+def _loop_engine_uses() -> set[str]:
+    """Every attribute the loop module reads or writes on its engine (the name ``sim``)."""
+    import ast
+    import inspect
+
+    from passivearm.sim.simulate import run_loop
+
+    tree = ast.parse(inspect.getsource(inspect.getmodule(run_loop)))
+    return {node.attr for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+            and node.value.id == "sim"}
+
+
+def test_the_engine_protocol_declares_everything_the_loop_uses():
+    """run_loop touches its engine only through declared members (no probe, no private
+    attribute), and both engines implement every declared member."""
+    declared = _declared_engine_members()
+    used = _loop_engine_uses()
+    assert used, "the loop's engine is no longer called sim: update this test"
+    assert used <= declared, f"the loop uses undeclared engine members {used - declared}"
+    assert not any(u.startswith("_") for u in used)
+    arm, q0, _ = _step_y()
+    engines = [Simulator(arm)]
+    try:
+        import mujoco  # noqa: F401
+
+        from passivearm.data.models import path
+        from passivearm.model.mjcf import load_mjcf
+        from passivearm.sim.mujoco_engine import MujocoSimulator
+
+        engines.append(MujocoSimulator(load_mjcf(path("arai_tachi.xml"))))
+    except ImportError:
+        pass
+    for sim in engines:
+        assert isinstance(sim, Engine), type(sim).__name__
+        missing = [m for m in declared if not hasattr(sim, m)]
+        assert not missing, (type(sim).__name__, missing)
+        sim.reset(q0)
+        sim.advance_brakes(0.0)
+        assert sim.commanded.shape == sim.stuck.shape == (arm.n,)
+        assert not sim.stuck.any() and sim.plant_effects is None and sim.holds_shorter
+        assert np.array_equal(sim.torque_limit, arm.actuation.torque_limit_array)
+        assert isinstance(sim.meta(), dict)
+
+
+def test_an_engine_without_the_declared_members_is_not_an_engine():
+    class Bare:
+        arm = dt_control = substeps = t = q = qd = locked = None
+
+        def reset(self, q0, qd0=None, locked=None, t0=0.0):
+            return q0, qd0
+
+        def set_brakes(self, locked):
+            pass
+
+        def clip(self, tau):
+            return tau, False
+
+        def step(self, tau, *, hold=None, delay=0.0):
+            return None, None
+
+    assert not isinstance(Bare(), Engine)  # no commanded, stuck, meta, ...

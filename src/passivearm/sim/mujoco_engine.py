@@ -54,17 +54,10 @@ import numpy as np
 from passivearm._optional import require
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
-from passivearm.sim.engine import EngineBase
+from passivearm.sim.effects import Sensor
+from passivearm.sim.engine import EngineBase, checked_delay, checked_hold, new_stops, stop_hits
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import (
-    BrakeEvent,
-    Sensor,
-    checked_hold,
-    control_timing,
-    new_stops,
-    run_loop,
-    stop_hits,
-)
+from passivearm.sim.simulate import BrakeEvent, control_timing, run_loop
 
 mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 
@@ -284,11 +277,17 @@ class MujocoSimulator(EngineBase):
                     # one-joint equality: q_i = polycoef[0]; lock where the joint is
                     m.eq_data[e, :5] = (d.qpos[i], 0.0, 0.0, 0.0, 0.0)
 
-    def step(self, tau, *, hold: float | None = None):
+    def step(self, tau, *, hold: float | None = None, delay: float = 0.0):
         """Hold motor torques tau (r,) N m (clipped) for one control period on MuJoCo;
         (q, qd) after. ``hold`` (s, 0 < hold <= dt_control; default dt_control): a shorter
-        period (a run's last, :func:`~passivearm.sim.simulate.control_plan`), taken in
-        k = ceil(hold / h) MuJoCo steps of hold / k (h = dt_control / substeps)."""
+        period (a run's last, :func:`~passivearm.sim.timing.control_plan`), taken in
+        k = ceil(hold / h) MuJoCo steps of hold / k (h = dt_control / substeps).
+        ``delay`` (sampling jitter) must be 0: jitter is a plant-side effect, which only the
+        built-in engine integrates (ConfigError otherwise)."""
+        if checked_delay(delay, self.dt_control):
+            raise ConfigError("sampling jitter is a plant-side effect the MuJoCo engine does not "
+                              "integrate; use the built-in simulator with "
+                              "effects=Effects(jitter=...)")
         tau = np.asarray(tau, dtype=float)
         tau = self.checked_torque(tau)
         if hold is None or hold == self.dt_control:

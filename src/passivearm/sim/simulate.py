@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import inspect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -62,7 +61,13 @@ from passivearm.sim.dynamics import (
     stop_hold_n,
 )
 from passivearm.sim.effects import Effects, Sensor
-from passivearm.sim.engine import Engine, EngineBase  # noqa: F401  (Engine: old path)
+from passivearm.sim.engine import (
+    EngineBase,
+    checked_delay,
+    checked_hold,
+    new_stops,
+    stop_hits,
+)
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 from passivearm.sim.status import assess, default_settle_time
@@ -222,25 +227,6 @@ def record_plan(steps: int, record_every: int, bytes_per_sample: int,
     return int(N)
 
 
-def new_stops(n: int) -> np.ndarray:
-    """An empty record of stop hits (4, n) (:attr:`Simulator.stops`)."""
-    return np.vstack([np.full((1, n), np.nan), np.zeros((3, n))])
-
-
-def stop_hits(arm, stops, lo, hi, how: str = "the engine's stop engaged") -> list[dict]:
-    """The stop hits an engine recorded, stops (4, n) (:attr:`Simulator.stops`), as the
-    result's ``meta["joint_stops"]``: one dict per joint hit (joint, side, stop, t, speed,
-    max_speed, how)."""
-    out = []
-    for j in np.flatnonzero(np.isfinite(stops[0])):
-        side = "lower" if stops[3, j] < 0 else "upper"
-        out.append({"joint": arm.joint_names[j], "side": side,
-                    "stop": float(lo[j] if side == "lower" else hi[j]),
-                    "t": float(stops[0, j]), "speed": float(stops[1, j]),
-                    "max_speed": float(stops[2, j]), "how": how})
-    return out
-
-
 def _diverged(t: float) -> str:
     return (f"simulation diverged at t={t:g} s (the state is no longer finite): check that "
             "the reference is reachable, then reduce the gains or the time step")
@@ -273,6 +259,7 @@ class Simulator(EngineBase):
                  limits: bool = True):
         dt_control, substeps = control_timing(dt_control, substeps, dt)
         self._plant = None
+        self._effects = effects
         if effects is not None and effects.plant_side:
             effects.check(arm, dt_control)
             self._plant = EffectPlant(arm, effects)
@@ -354,6 +341,11 @@ class Simulator(EngineBase):
         return self._plant.stuck.copy() if self._plant is not None else np.zeros(self.arm.n,
                                                                                  bool)
 
+    @property
+    def plant_effects(self) -> Effects | None:
+        """The plant-side effects this engine integrates (None: the bare arm)."""
+        return self._effects if self._plant is not None else None
+
     def advance_brakes(self, t: float):
         """Apply the delayed brake transitions due at or before t."""
         if self._plant is not None:
@@ -361,7 +353,7 @@ class Simulator(EngineBase):
             self.locked = self._plant.engaged.copy()
             self.qd = self._plant.qd
 
-    def step(self, tau, delay: float = 0.0, *, hold: float | None = None):
+    def step(self, tau, *, hold: float | None = None, delay: float = 0.0):
         """Hold motor torques tau (r,) N m (clipped) for one control period; (q, qd) after.
 
         ``hold`` (s, 0 < hold <= dt_control; default dt_control): how long this period lasts,
@@ -434,9 +426,7 @@ class Simulator(EngineBase):
     def _step_effects(self, tau, delay, period):
         tau = self.checked_torque(tau)
         p = self._plant
-        if not (0.0 <= delay < self.dt_control):
-            raise ConfigError(f"jitter delay {delay:g} s must lie in [0, dt_control)")
-        delay = min(delay, period)
+        delay = min(checked_delay(delay, self.dt_control), period)
         p.q, p.qd = self.q, self.qd
         if delay > 0.0:
             p.integrate(self._u_prev, delay, 1, self.t)
@@ -446,15 +436,6 @@ class Simulator(EngineBase):
         self.q, self.qd = p.q, p.qd
         self.t += period
         return self.q, self.qd
-
-
-def checked_hold(hold, dt_control: float) -> float:
-    """``hold`` (s) checked: 0 < hold <= dt_control (an engine's shortened period)."""
-    hold = real_number("hold", hold, positive=True)
-    if hold > dt_control * (1.0 + 1e-12):
-        raise ConfigError(f"hold = {hold:g} s is longer than the control period "
-                          f"{dt_control:g} s; a period is held at most dt_control")
-    return min(float(hold), float(dt_control))
 
 
 def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,
@@ -593,7 +574,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     arm = sim.arm
     dt_control = sim.dt_control
     steps, last = control_plan(duration, dt_control)
-    if last != dt_control and not _holds_shorter(sim):
+    if last != dt_control and not sim.holds_shorter:
         raise ConfigError(
             f"duration = {float(duration):.12g} s is not a whole number of control periods of "
             f"{dt_control:g} s and the engine {type(sim).__name__} cannot hold a shorter last "
@@ -617,7 +598,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     effects = _merge_effects(effects, sensor)
     if effects is not None:
         effects.check(arm, dt_control)
-        if effects.plant_side and getattr(sim, "_plant", None) is None:
+        if effects.plant_side and sim.plant_effects is None:
             raise ConfigError(
                 f"the engine {type(sim).__name__} was not built with these plant-side effects "
                 "(friction, actuator lag/ripple/rotor inertia, finite or delayed brakes, "
@@ -672,7 +653,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
 
     def set_brakes(cmd):
         sim.set_brakes(cmd)
-        return sim.commanded if hasattr(sim, "commanded") else sim.locked.copy()
+        return sim.commanded
 
     tau = np.zeros(r)
     tau_known = np.zeros(r)
@@ -684,7 +665,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     t_settle = default_settle_time(controller, duration)
 
     def result(upto, error=None):
-        engine = sim.meta() if hasattr(sim, "meta") else {}
+        engine = sim.meta()
         st = dict(stats)
         if not math.isfinite(st["min_abs_measure"]):
             st["min_abs_measure"] = None
@@ -699,22 +680,21 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                             "substeps": sim.substeps, "duration": duration,
                             **({"last_period": last} if last != dt_control else {}),
                             "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
-                            "torque_limit": sim._tmax.tolist(),
+                            "torque_limit": sim.torque_limit.tolist(),
                             "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
                             **engine, **extra, "stats": st, **(meta or {})},
                         signals={key: v[:upto] for key, v in sig.items()})
         res.status = assess_run(res, arm, controller, error=error,
-                                limits_engaged=getattr(sim, "limits_first", None))
+                                limits_engaged=sim.limits_first)
         return res
 
     try:
         for k in range(steps + 1):
             t = k * dt_control if k < steps else t_last
             sim.t = t
-            if hasattr(sim, "advance_brakes"):
-                sim.advance_brakes(t)
+            sim.advance_brakes(t)
             while ev < len(events) and events[ev].t <= t + 1e-12:
-                mask = sim.commanded if hasattr(sim, "commanded") else sim.locked.copy()
+                mask = sim.commanded
                 mask[arm.joint_index(events[ev].joint)] = events[ev].locked
                 sim.set_brakes(mask)
                 ev += 1
@@ -733,7 +713,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                     else:
                         qds, est_mem = estimator.step(est_mem, qs, tau_known,
                                                       sim.commanded)
-            lk_ctrl = sim.commanded if hasattr(sim, "commanded") else sim.locked.copy()
+            lk_ctrl = sim.commanded
             tau, memory, mu, _, saturated = control_period(
                 controller, t, qs, qds, memory, lk_ctrl, saturated, clip=sim.clip,
                 set_brakes=set_brakes)
@@ -779,8 +759,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                     sig["q_meas"][j] = qs
                     sig["qd_meas"][j] = qds
                     sig["tau_applied"][j] = u
-                    if hasattr(sim, "stuck"):
-                        sig["stuck"][j] = sim.stuck
+                    sig["stuck"][j] = sim.stuck
                 j += 1
             if stop:
                 return result(j)
@@ -794,15 +773,6 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
         e.result = result(j, e)
         raise
     return result(j)
-
-
-def _holds_shorter(sim) -> bool:
-    """Whether the engine ``sim``'s ``step`` takes ``hold=`` (a shortened period)."""
-    try:
-        params = inspect.signature(sim.step).parameters
-    except (TypeError, ValueError):
-        return False
-    return "hold" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
 def assess_run(res: SimResult, arm, controller, *, error=None, limits_engaged=None):
