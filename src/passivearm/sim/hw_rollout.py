@@ -49,6 +49,7 @@ from passivearm.kernels.law import NONFINITE
 from passivearm.kernels.scratch import row, workspace
 from passivearm.model.planar import PlanarArm
 from passivearm.sim.effects import Effects
+from passivearm.sim.pipeline import velocity_estimator
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
@@ -57,7 +58,6 @@ from passivearm.sim.simulate import (
     control_steps,
     control_timing,
     record_plan,
-    velocity_estimator,
     whole_period_note,
     whole_steps,
 )

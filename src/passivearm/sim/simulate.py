@@ -31,8 +31,6 @@ or :class:`~passivearm.errors.ConfigError`, one line each):
 
 from __future__ import annotations
 
-import copy
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -40,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm._checks import real_array, real_number
-from passivearm.control.estimation import FiniteDifference, ModelKalman
 from passivearm.control.interface import ControlOutput, control_period
 from passivearm.errors import (
     ActuationError,
@@ -68,6 +65,7 @@ from passivearm.sim.engine import (
     new_stops,
     stop_hits,
 )
+from passivearm.sim.pipeline import EffectsPipeline, merge_sensor
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 from passivearm.sim.status import assess, default_settle_time
@@ -483,25 +481,13 @@ def simulate(arm, controller, *, q0, qd0=None, duration: float, dt_control: floa
     :class:`~passivearm.errors.DynamicSingularityError`), with the run so far attached as the
     exception's ``result`` attribute.
     """
-    effects = _merge_effects(effects, sensor)
+    effects = merge_sensor(effects, sensor)
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, dt=dt, effects=effects,
                     limits=limits)
     return run_loop(sim, controller, q0=q0, qd0=qd0, duration=duration, locked=locked,
                     brake_schedule=brake_schedule, log=log, rng=rng, meta=meta,
                     effects=effects, until=until, record_every=record_every,
                     memory_budget=memory_budget)
-
-
-def _merge_effects(effects, sensor):
-    if effects is not None and not isinstance(effects, Effects):
-        raise InputError(f"effects = {effects!r} must be a passivearm.sim.effects.Effects")
-    if sensor is None:
-        return effects
-    if not isinstance(sensor, Sensor):
-        raise InputError(f"sensor = {sensor!r} must be a passivearm.sim.effects.Sensor")
-    if effects is not None and effects.sensor is not None and effects.sensor != sensor:
-        raise ConfigError("give the sensor as sensor= or as effects.sensor, not both")
-    return dataclasses.replace(effects or Effects(), sensor=sensor)
 
 
 def _has_coordinate(arm, name: str) -> bool:
@@ -512,39 +498,6 @@ def _has_coordinate(arm, name: str) -> bool:
     return True
 
 
-def velocity_estimator(effects: Effects | None, arm, model, dt_control: float):
-    """The velocity estimator the effects ask for (None: the sensor's velocity is used):
-    ``effects.estimator`` if given, else the one named by ``effects.sensor.velocity``
-    (the Kalman filter runs on the controller's ``model`` arm)."""
-    if effects is None:
-        return None
-    if effects.estimator is not None:
-        return effects.estimator
-    s = effects.sensor
-    if s is None or s.velocity == "measured":
-        return None
-    if s.velocity == "difference":
-        return FiniteDifference(dt_control, cutoff=s.cutoff)
-    a = s.arrays(arm.n)
-    std = np.sqrt(a["noise"] ** 2 + a["resolution"] ** 2 / 12.0)
-    return ModelKalman(model, dt_control, position_std=std,
-                       acceleration_std=s.acceleration_std)
-
-
-def estimator_for_period(estimator, hold: float):
-    """The velocity estimator for one period of ``hold`` s instead of its own (the run's
-    shortened last period): a :class:`FiniteDifference` over hold (its low-pass for that
-    step), any other with a ``dt`` attribute a copy with dt = hold (:class:`ModelKalman`
-    predicts over hold, with its gain kept); one without, itself."""
-    if isinstance(estimator, FiniteDifference):
-        return FiniteDifference(hold, cutoff=estimator.cutoff)
-    if hasattr(estimator, "dt"):
-        other = copy.copy(estimator)
-        other.dt = float(hold)
-        return other
-    return estimator
-
-
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              brake_schedule: Sequence[BrakeEvent] = (), log: Sequence[str] | None = None,
              sensor: Sensor | None = None, rng=None, meta: dict | None = None,
@@ -552,14 +505,24 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
              memory_budget: float | None = None) -> SimResult:
     """The sample-and-hold loop over any engine ``sim`` (module doc).
 
-    ``sim`` is an :class:`~passivearm.sim.engine.Engine`: a :class:`Simulator`,
+    ``sim`` is an :class:`~passivearm.sim.engine.Engine`: a
+    :class:`~passivearm.sim.simulator.Simulator`,
     :class:`passivearm.sim.mujoco_engine.MujocoSimulator`, or another object with that
-    interface. At each control instant t_k = k dt_control: brake events apply, then the
-    control period (:func:`~passivearm.control.interface.control_period`: the controller's
-    ``brake_command`` and ``compute`` on one sensed state, as on hardware a brake engaged now
-    shows in the next sample, not in this torque; the clip); the torque is logged and held
-    for one period. When ``duration`` is not a whole number of periods the last instant is
-    t = duration and the hold before it is shortened (:func:`control_plan`; the engine's
+    interface. At each control instant t_k = k dt_control: the brakes due apply (delayed
+    transitions, then the events of ``brake_schedule``); then, in this order,
+
+        measure:  q_s, qd_s = the effects' reading of the engine's q, qd
+        control:  the control period (:func:`~passivearm.control.interface.control_period`:
+                  the controller's ``brake_command`` and ``compute`` on q_s, qd_s, as on
+                  hardware a brake engaged now shows in the next sample, not in this
+                  torque; the clip to the engine's limits)
+        apply:    the effects' command path (actuator clip, delay, rate limit, noise)
+        record:   the sample (every ``record_every``-th and the last) and the statistics
+        advance:  the engine holds the actuator input for one period
+
+    (:class:`~passivearm.sim.pipeline.EffectsPipeline` is measure and apply). When
+    ``duration`` is not a whole number of periods the last instant is t = duration and the
+    hold before it is shortened (:func:`~passivearm.sim.timing.control_plan`; the engine's
     ``step(tau, hold=s)``).
 
     With ``effects`` (docs/method.md section 12): the controller sees the sensor's reading and
@@ -569,7 +532,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     ``q_meas``, ``qd_meas`` (N, n) what the controller saw, ``tau_applied`` (N, r) the
     actuator input over each period, ``stuck`` (N, n) joints held by friction or a finite
     brake; recorded at the same samples as the rest (``record_every``). Other arguments as
-    for :func:`simulate`.
+    for :func:`~passivearm.sim.simulate.simulate`.
     """
     arm = sim.arm
     dt_control = sim.dt_control
@@ -583,19 +546,10 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     t_last = float(duration) if last != dt_control else steps * dt_control
     if not hasattr(controller, "compute"):
         controller = FunctionController(controller, arm.actuation.r)
-    events = list(brake_schedule)
-    for e in events:
-        if not isinstance(e, BrakeEvent):
-            raise InputError(f"brake_schedule entry {e!r} must be a BrakeEvent")
-        arm.joint_index(e.joint)
+    events = checked_events(brake_schedule, arm)
     carm = getattr(controller, "arm", None)
-    if carm is not None and carm is not arm and (
-            carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
-        raise ActuationError(
-            f"the controller's arm (joints {list(carm.joint_names)}, active "
-            f"{list(carm.actuation.active)}) does not match the plant (joints "
-            f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
-    effects = _merge_effects(effects, sensor)
+    check_controller_arm(carm, arm)
+    effects = merge_sensor(effects, sensor)
     if effects is not None:
         effects.check(arm, dt_control)
         if effects.plant_side and sim.plant_effects is None:
@@ -604,49 +558,11 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 "(friction, actuator lag/ripple/rotor inertia, finite or delayed brakes, "
                 "disturbances, jitter); pass effects= when building it, or use the built-in "
                 "simulator (docs/models.md lists what MuJoCo can express)")
-    controlled = tuple(getattr(controller, "controlled", ()))
-    if log is None:
-        log = ["x", "y"] if isinstance(arm, PlanarArm) else [
-            c for c in controlled if _has_coordinate(arm, c)]
-    if isinstance(log, str):
-        log = [log]
-    log = list(log)
-    # orientation components are logged on the controller's branch (FrameCoordinates.about)
-    about = getattr(getattr(controller, "coords", None), "about", None)
-    coords = None if not log else (arm.coordinates(log, about=about) if about is not None
-                                   and hasattr(arm, "frame_motion") else arm.coordinates(log))
-    n, r = arm.n, arm.actuation.r
-    per_sample = 8 * (1 + 2 * n + r + 1 + len(log) + len(controlled)) + n
-    per_step = 0
-    if effects is not None:  # signals (thinned like the rest) and the noise of every period
-        per_sample += 8 * (2 * n + r) + n
-        per_step = 8 * (2 * n + r + 1)
-    N = record_plan(steps, record_every, per_sample, memory_budget, bytes_per_step=per_step)
+    rec = Recorder(arm, controller, log, steps, record_every, memory_budget, effects)
     sim.reset(q0, qd0, locked)
-    reference = getattr(controller, "reference", None)
-    events = sorted(events, key=lambda e: e.t)
-    out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
-               locked=np.empty((N, n), bool), measure=np.full(N, np.nan),
-               p=np.empty((N, len(log))), ref=np.full((N, len(controlled)), np.nan))
-    from passivearm.model.describe import describe_arm
-
-    spec = describe_arm(arm)
-    sig = {}
-    if effects is not None:
-        draws = effects.draws(rng, steps + 1, n, r)  # one per period, recorded or not
-        sens = effects.sensor
-        estimator = velocity_estimator(effects, arm, carm if carm is not None else arm,
-                                       dt_control)
-        act = effects.actuator.arrays(r) if effects.actuator is not None else None
-        act_limit = act["torque_limit"] if act else None
-        rate = act["rate_limit"] * dt_control if act else None
-        tnoise = act["noise_std"] if act else None
-        delay, jitter = effects.delay, effects.jitter
-        sig = dict(q_meas=np.empty((N, n)), qd_meas=np.empty((N, n)),
-                   tau_applied=np.empty((N, r)), stuck=np.zeros((N, n), bool))
-        pipe = [np.zeros(r) for _ in range(delay)]
-        u_prev = np.zeros(r)
-        est_mem = None
+    pipe = EffectsPipeline(effects, arm, carm if carm is not None else arm, dt_control, rng,
+                           steps + 1)
+    effects_memory = pipe.reset()
     memory = controller.reset()
     saturated = False
     ev = 0
@@ -655,124 +571,183 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
         sim.set_brakes(cmd)
         return sim.commanded
 
-    tau = np.zeros(r)
-    tau_known = np.zeros(r)
-    k = 0
-    j = 0  # samples recorded
-    stats = {"steps": 0, "record_every": int(record_every), "peak_torque": 0.0,
-             "min_abs_measure": math.inf, "max_joint_speed": 0.0}
-
     t_settle = default_settle_time(controller, duration)
 
-    def result(upto, error=None):
-        engine = sim.meta()
-        st = dict(stats)
-        if not math.isfinite(st["min_abs_measure"]):
-            st["min_abs_measure"] = None
-        extra = {"effects": repr(effects)} if effects is not None else {}
-        res = SimResult(**{key: v[:upto] for key, v in out.items()}, arm_spec=spec,
-                        joint_names=tuple(arm.joint_names), coord_names=tuple(log),
-                        controlled=controlled, joint_kinds=tuple(arm.joint_kinds),
-                        active=tuple(int(i) for i in arm.actuation.active), memory=memory,
-                        meta={
-                            "arm": getattr(arm, "name", type(arm).__name__),
-                            "controller": repr(controller), "dt_control": dt_control,
-                            "substeps": sim.substeps, "duration": duration,
-                            **({"last_period": last} if last != dt_control else {}),
-                            "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
-                            "torque_limit": sim.torque_limit.tolist(),
-                            "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
-                            **engine, **extra, "stats": st, **(meta or {})},
-                        signals={key: v[:upto] for key, v in sig.items()})
-        res.status = assess_run(res, arm, controller, error=error,
-                                limits_engaged=sim.limits_first)
-        return res
+    def result(error=None):
+        return rec.result(
+            sim, controller, memory, error=error,
+            meta={"arm": getattr(arm, "name", type(arm).__name__),
+                  "controller": repr(controller), "dt_control": dt_control,
+                  "substeps": sim.substeps, "duration": duration,
+                  **({"last_period": last} if last != dt_control else {}),
+                  "q0": np.asarray(q0).tolist(), "t_settle": t_settle,
+                  "torque_limit": sim.torque_limit.tolist(),
+                  "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
+                  **sim.meta(),
+                  **({"effects": repr(effects)} if effects is not None else {})},
+            extra=meta)
 
     try:
         for k in range(steps + 1):
             t = k * dt_control if k < steps else t_last
             sim.t = t
             sim.advance_brakes(t)
-            while ev < len(events) and events[ev].t <= t + 1e-12:
-                mask = sim.commanded
-                mask[arm.joint_index(events[ev].joint)] = events[ev].locked
-                sim.set_brakes(mask)
-                ev += 1
-            q, qd = sim.q, sim.qd
-            if effects is None:
-                qs, qds = q, qd
-            else:
-                qs, qds = (sens.measure(q, qd, draws.zq[k], draws.zqd[k]) if sens is not None
-                           else (q.copy(), qd.copy()))
-                if estimator is not None:
-                    if k == steps and last != dt_control:  # after the shortened hold
-                        estimator = estimator_for_period(estimator, last)
-                    if est_mem is None:
-                        est_mem = estimator.reset(qs)
-                        qds = np.zeros(n)
-                    else:
-                        qds, est_mem = estimator.step(est_mem, qs, tau_known,
-                                                      sim.commanded)
-            lk_ctrl = sim.commanded
+            ev = apply_events(sim, events, ev, t)
+            qs, qds, effects_memory = pipe.measure(
+                k, sim.q, sim.qd, sim.commanded, effects_memory,
+                period=last if k == steps and last != dt_control else None)
             tau, memory, mu, _, saturated = control_period(
-                controller, t, qs, qds, memory, lk_ctrl, saturated, clip=sim.clip,
+                controller, t, qs, qds, memory, sim.commanded, saturated, clip=sim.clip,
                 set_brakes=set_brakes)
-            u = tau
-            if effects is not None:
-                if act_limit is not None:
-                    c = np.clip(tau, -act_limit, act_limit)
-                    saturated = saturated or bool(np.any(c != tau))
-                    tau = c
-                tau_known = tau
-                if delay:
-                    pipe.append(tau)
-                    u = pipe.pop(0)
-                else:
-                    u = tau
-                if rate is not None:
-                    u = np.clip(u, u_prev - rate, u_prev + rate)
-                u_prev = u
-                if tnoise is not None:
-                    u = u + tnoise * draws.ztau[k]
-            stats["steps"] = k + 1
-            a = float(np.max(np.abs(tau))) if r else 0.0
-            if a > stats["peak_torque"]:
-                stats["peak_torque"] = a
-            if abs(mu) < stats["min_abs_measure"]:
-                stats["min_abs_measure"] = abs(float(mu))
-            v = float(np.max(np.abs(sim.qd)))
-            if v > stats["max_joint_speed"]:
-                stats["max_joint_speed"] = v
+            tau, u, clipped, effects_memory = pipe.apply(k, tau, effects_memory)
+            saturated = saturated or clipped
             stop = until is not None and bool(until(t, qs, qds, memory))
-            if k % record_every == 0 or k == steps or stop:
-                out["t"][j] = t
-                out["q"][j] = sim.q
-                out["qd"][j] = sim.qd
-                out["tau"][j] = tau
-                out["locked"][j] = sim.locked
-                out["measure"][j] = mu
-                if coords is not None:
-                    out["p"][j] = coords.value(q)
-                if reference is not None and controlled:
-                    out["ref"][j] = reference(t)[0]
-                if effects is not None:
-                    sig["q_meas"][j] = qs
-                    sig["qd_meas"][j] = qds
-                    sig["tau_applied"][j] = u
-                    sig["stuck"][j] = sim.stuck
-                j += 1
+            rec.record(k, t, sim, tau, mu, qs, qds, u, keep=k == steps or stop)
             if stop:
-                return result(j)
+                return result()
             if k < steps:
                 hold = {} if k < steps - 1 or last == dt_control else {"hold": last}
-                if effects is not None and jitter > 0:
-                    sim.step(u, delay=jitter * draws.ujit[k], **hold)
-                else:
-                    sim.step(u, **hold)
+                if pipe.jitters:
+                    hold["delay"] = pipe.hold_delay(k)
+                sim.step(u, **hold)
     except PassiveArmError as e:
-        e.result = result(j, e)
+        e.result = result(e)
         raise
-    return result(j)
+    return result()
+
+
+def checked_events(brake_schedule, arm) -> list[BrakeEvent]:
+    """The brake events sorted by time, each checked (a :class:`BrakeEvent` on a joint of
+    ``arm``; InputError, UnknownNameError)."""
+    events = list(brake_schedule)
+    for e in events:
+        if not isinstance(e, BrakeEvent):
+            raise InputError(f"brake_schedule entry {e!r} must be a BrakeEvent")
+        arm.joint_index(e.joint)
+    return sorted(events, key=lambda e: e.t)
+
+
+def apply_events(sim, events: Sequence[BrakeEvent], ev: int, t: float) -> int:
+    """Apply the events from index ``ev`` due at or before t (s) to the engine's commanded
+    brakes; the index of the first event not applied."""
+    while ev < len(events) and events[ev].t <= t + 1e-12:
+        mask = sim.commanded
+        mask[sim.arm.joint_index(events[ev].joint)] = events[ev].locked
+        sim.set_brakes(mask)
+        ev += 1
+    return ev
+
+
+def check_controller_arm(carm, arm) -> None:
+    """ActuationError if the controller's arm ``carm`` (None: it has none) does not have
+    the plant's joints and active joints."""
+    if carm is not None and carm is not arm and (
+            carm.n != arm.n or tuple(carm.actuation.active) != tuple(arm.actuation.active)):
+        raise ActuationError(
+            f"the controller's arm (joints {list(carm.joint_names)}, active "
+            f"{list(carm.actuation.active)}) does not match the plant (joints "
+            f"{list(arm.joint_names)}, active {list(arm.actuation.active)})")
+
+
+class Recorder:
+    """The record of one run: the samples kept (every ``record_every``-th control instant
+    and the last), the effects' signals, and the statistics over every sample (module doc).
+    Allocated before the run (its size checked against ``memory_budget``, RunSizeError)."""
+
+    def __init__(self, arm, controller, log, steps: int, record_every: int,
+                 memory_budget, effects):
+        controlled = tuple(getattr(controller, "controlled", ()))
+        if log is None:
+            log = ["x", "y"] if isinstance(arm, PlanarArm) else [
+                c for c in controlled if _has_coordinate(arm, c)]
+        if isinstance(log, str):
+            log = [log]
+        log = list(log)
+        # orientation components are logged on the controller's branch (FrameCoordinates.about)
+        about = getattr(getattr(controller, "coords", None), "about", None)
+        self.coords = None if not log else (
+            arm.coordinates(log, about=about) if about is not None
+            and hasattr(arm, "frame_motion") else arm.coordinates(log))
+        n, r = arm.n, arm.actuation.r
+        per_sample = 8 * (1 + 2 * n + r + 1 + len(log) + len(controlled)) + n
+        per_step = 0
+        if effects is not None:  # signals (thinned like the rest) and the noise of every period
+            per_sample += 8 * (2 * n + r) + n
+            per_step = 8 * (2 * n + r + 1)
+        N = record_plan(steps, record_every, per_sample, memory_budget, bytes_per_step=per_step)
+        self.arm, self.log, self.controlled = arm, tuple(log), controlled
+        self.reference = getattr(controller, "reference", None)
+        from passivearm.model.describe import describe_arm
+
+        self.spec = describe_arm(arm)
+        self.every = int(record_every)
+        self.effects = effects is not None
+        self.out = dict(t=np.empty(N), q=np.empty((N, n)), qd=np.empty((N, n)),
+                        tau=np.empty((N, r)), locked=np.empty((N, n), bool),
+                        measure=np.full(N, np.nan), p=np.empty((N, len(log))),
+                        ref=np.full((N, len(controlled)), np.nan))
+        self.sig = {} if effects is None else dict(
+            q_meas=np.empty((N, n)), qd_meas=np.empty((N, n)), tau_applied=np.empty((N, r)),
+            stuck=np.zeros((N, n), bool))
+        self.j = 0  # samples recorded
+        self.stats = {"steps": 0, "record_every": int(record_every), "peak_torque": 0.0,
+                      "min_abs_measure": math.inf, "max_joint_speed": 0.0}
+
+    def record(self, k: int, t: float, sim, tau, mu, qs, qds, u, *, keep: bool = False):
+        """The k-th control instant (t s): the statistics, and the sample if it is kept
+        (every ``record_every``-th, or ``keep``): the engine's state and brakes, the torque
+        tau (r,), the measure mu, what the controller saw (qs, qds) and the actuator input
+        u (r,) (with effects), the logged coordinates and the reference."""
+        st = self.stats
+        st["steps"] = k + 1
+        a = float(np.max(np.abs(tau))) if tau.size else 0.0
+        if a > st["peak_torque"]:
+            st["peak_torque"] = a
+        if abs(mu) < st["min_abs_measure"]:
+            st["min_abs_measure"] = abs(float(mu))
+        q, qd = sim.q, sim.qd
+        v = float(np.max(np.abs(qd)))
+        if v > st["max_joint_speed"]:
+            st["max_joint_speed"] = v
+        if not (keep or k % self.every == 0):
+            return
+        out, j = self.out, self.j
+        out["t"][j] = t
+        out["q"][j] = q
+        out["qd"][j] = qd
+        out["tau"][j] = tau
+        out["locked"][j] = sim.locked
+        out["measure"][j] = mu
+        if self.coords is not None:
+            out["p"][j] = self.coords.value(q)
+        if self.reference is not None and self.controlled:
+            out["ref"][j] = self.reference(t)[0]
+        if self.effects:
+            sig = self.sig
+            sig["q_meas"][j] = qs
+            sig["qd_meas"][j] = qds
+            sig["tau_applied"][j] = u
+            sig["stuck"][j] = sim.stuck
+        self.j = j + 1
+
+    def result(self, sim, controller, memory, *, error=None, meta: dict,
+               extra: dict | None = None) -> SimResult:
+        """The run so far as a :class:`SimResult` (its status assessed): the samples
+        recorded, ``meta`` then the statistics then ``extra`` (the caller's) in its meta."""
+        upto, arm = self.j, self.arm
+        st = dict(self.stats)
+        if not math.isfinite(st["min_abs_measure"]):
+            st["min_abs_measure"] = None
+        res = SimResult(**{key: v[:upto] for key, v in self.out.items()},
+                        arm_spec=self.spec, joint_names=tuple(arm.joint_names),
+                        coord_names=self.log, controlled=self.controlled,
+                        joint_kinds=tuple(arm.joint_kinds),
+                        active=tuple(int(i) for i in arm.actuation.active), memory=memory,
+                        meta={**meta, "stats": st, **(extra or {})},
+                        signals={key: v[:upto] for key, v in self.sig.items()})
+        res.status = assess_run(res, arm, controller, error=error,
+                                limits_engaged=sim.limits_first)
+        return res
 
 
 def assess_run(res: SimResult, arm, controller, *, error=None, limits_engaged=None):
