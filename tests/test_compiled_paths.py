@@ -31,7 +31,8 @@ from passivearm.errors import (
 from passivearm.model.planar import PlanarArm, paper_arm
 from passivearm.sim.dynamics import forward_dynamics
 from passivearm.sim.rollout import rollout
-from passivearm.sim.simulate import Simulator, simulate
+from passivearm.sim.simulate import simulate
+from passivearm.sim.simulator import Simulator
 
 RTOL = 1e-12
 

@@ -179,9 +179,9 @@ def _loop_engine_uses() -> set[str]:
     import ast
     import inspect
 
-    from passivearm.sim.simulate import run_loop
+    import passivearm.sim.loop as loop
 
-    tree = ast.parse(inspect.getsource(inspect.getmodule(run_loop)))
+    tree = ast.parse(inspect.getsource(loop))
     return {node.attr for node in ast.walk(tree)
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
             and node.value.id == "sim"}

@@ -11,8 +11,10 @@ from passivearm import paper_arm
 from passivearm.control import CouplingController, Step
 from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.sim import simulate
+from passivearm.sim.loop import run_loop
 from passivearm.sim.rollout import rollout
-from passivearm.sim.simulate import Simulator, control_plan, run_loop, whole_steps
+from passivearm.sim.simulator import Simulator
+from passivearm.sim.timing import control_plan, whole_steps
 
 DT = 1e-3
 

@@ -300,7 +300,7 @@ def test_bad_effect_values(build, match):
 
 def test_plant_side_effects_need_an_engine_that_has_them():
     from passivearm.sim import Simulator
-    from passivearm.sim.simulate import run_loop
+    from passivearm.sim.loop import run_loop
 
     arm = one_link()
     with pytest.raises(ConfigError, match="plant-side"):

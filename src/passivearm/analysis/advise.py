@@ -559,8 +559,9 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
     failed one first, else the lowest score) over the postures, as a :class:`Verification`.
     ``tool`` is the frame whose swing is reported."""
     from passivearm.control import CouplingController, Step
-    from passivearm.sim.simulate import control_steps, simulate
+    from passivearm.sim.simulate import simulate
     from passivearm.sim.status import free_motion_growth
+    from passivearm.sim.timing import control_steps
 
     eng = _engine(arm, engine)
     lim = check_torque_limit(arm, torque_limit)

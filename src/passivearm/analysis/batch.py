@@ -69,7 +69,7 @@ from passivearm.sim.dynamics import brake_impact, planar_workspace
 from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import atomic_write, coordinate_unit, read_npz
-from passivearm.sim.simulate import control_timing, record_plan, whole_steps
+from passivearm.sim.timing import control_timing, record_plan, whole_steps
 
 #: control periods per call of the batch kernel (rollout_batch runs groups of rollouts so
 #: that Ctrl-C acts between calls)

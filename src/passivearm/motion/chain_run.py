@@ -165,7 +165,7 @@ def goto_chain(arm, goal, *, q0, options: ChainOptions | None = None,
     -------
     ChainGotoRun
     """
-    from passivearm.sim.simulate import control_timing
+    from passivearm.sim.timing import control_timing
 
     dt_control, _ = control_timing(dt_control)
     if engine not in ("mujoco", "builtin"):

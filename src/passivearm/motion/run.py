@@ -28,8 +28,8 @@ from passivearm.motion.ptp import PTPController, PTPOptions, plan_ptp
 from passivearm.motion.run_record import PTPRun, executed_schedule  # noqa: F401 (re-exported)
 from passivearm.sim import simulate
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import control_timing, record_plan
 from passivearm.sim.status import Event, RunStatus, assess
+from passivearm.sim.timing import control_timing, record_plan
 
 #: tip tolerance of a reached goal, m (the brief's 0.1 mm)
 GOAL_TOL = 1e-4

@@ -47,7 +47,7 @@ from passivearm.scenario.schema import (
 )
 from passivearm.sim import BrakeEvent, simulate
 from passivearm.sim.effects import Actuator, Brake, Disturbance, Effects, Friction, Sensor
-from passivearm.sim.simulate import MEMORY_BUDGET, control_steps, control_timing, record_plan
+from passivearm.sim.timing import MEMORY_BUDGET, control_steps, control_timing, record_plan
 
 
 def _effects(src, config, arm, dt):

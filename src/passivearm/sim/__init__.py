@@ -11,8 +11,10 @@ from passivearm.sim.effects import (
     friction_torque,
 )
 from passivearm.sim.engine import Engine, EngineBase
+from passivearm.sim.loop import BrakeEvent, FunctionController
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, FunctionController, Simulator, simulate
+from passivearm.sim.simulate import simulate
+from passivearm.sim.simulator import Simulator
 
 __all__ = ["Actuator", "Brake", "BrakeEvent", "Disturbance", "Effects", "Engine", "EngineBase",
            "Friction", "FunctionController", "Sensor", "SimResult", "Simulator",

@@ -20,9 +20,11 @@ from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.sim.dynamics import planar_workspace
+from passivearm.sim.engine import new_stops, stop_hits
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import Simulator, new_stops, stop_hits, whole_period_note, whole_steps
+from passivearm.sim.simulator import Simulator
 from passivearm.sim.status import assess, default_settle_time
+from passivearm.sim.timing import whole_period_note, whole_steps
 
 
 def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e-3,

@@ -53,8 +53,8 @@ from passivearm.sim.pipeline import velocity_estimator
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
 from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
-from passivearm.sim.simulate import (
-    Simulator,
+from passivearm.sim.simulator import Simulator
+from passivearm.sim.timing import (
     control_steps,
     control_timing,
     record_plan,

@@ -56,8 +56,9 @@ from passivearm.errors import ActuationError, ConfigError, NonFiniteError
 from passivearm.sim.dynamics import impact_velocity
 from passivearm.sim.effects import Sensor
 from passivearm.sim.engine import EngineBase, checked_delay, checked_hold, new_stops, stop_hits
+from passivearm.sim.loop import BrakeEvent, run_loop
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import BrakeEvent, control_timing, run_loop
+from passivearm.sim.timing import control_timing
 
 mujoco = require("mujoco", "models", "the MuJoCo engine (simulate_mujoco)")
 

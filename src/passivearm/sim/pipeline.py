@@ -28,7 +28,7 @@ import numpy as np
 
 from passivearm.control.estimation import FiniteDifference, ModelKalman
 from passivearm.errors import ConfigError, InputError
-from passivearm.sim.effects import Effects, Sensor
+from passivearm.sim.effects import EffectDraws, Effects, Sensor
 
 
 class PipelineMemory(NamedTuple):
@@ -72,9 +72,11 @@ class EffectsPipeline:
                  periods: int):
         self.effects = effects
         self.n, self.r = n, r = arm.n, arm.actuation.r
-        self.sensor = self.estimator = self.draws = None
+        self.sensor = self.estimator = None
         self.act_limit = self.rate = self.noise = None
         self.delay, self.jitter = 0, 0.0
+        self.draws = EffectDraws(np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, r)),
+                                 np.zeros(0))
         if effects is None:
             return
         self.draws = effects.draws(rng, periods, n, r)

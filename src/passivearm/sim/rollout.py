@@ -58,14 +58,9 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
-from passivearm.sim.simulate import (
-    Simulator,
-    control_timing,
-    record_plan,
-    whole_period_note,
-    whole_steps,
-)
+from passivearm.sim.simulator import Simulator
 from passivearm.sim.status import assess, default_settle_time
+from passivearm.sim.timing import control_timing, record_plan, whole_period_note, whole_steps
 
 #: control periods per compiled call of :func:`rollout` (Ctrl-C acts between calls)
 CHUNK = 20_000
