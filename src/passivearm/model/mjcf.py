@@ -70,7 +70,8 @@ from passivearm.model.files import check_named_files
 from passivearm.model.files import root_tag as _root_tag
 from passivearm.model.friction import friction_velocity_array
 from passivearm.model.mjcf_arm import _JOINT_KIND, MjcfArm, MjcfTerms
-from passivearm.model.urdf import load_urdf, per_joint, resolve_actuation
+from passivearm.model.urdf import load_urdf
+from passivearm.model.urdf_actuation import per_joint, resolve_actuation
 from passivearm.safetext import check_name
 
 mujoco = require("mujoco", "models", "loading an MJCF file (MuJoCo)")

@@ -43,31 +43,15 @@ what to install); importing this module does not need it.
 from __future__ import annotations
 
 import copy
-import math
-import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from passivearm._checks import real_array, real_number
 from passivearm._optional import require
-from passivearm.errors import (
-    ActuationError,
-    ConfigError,
-    InputError,
-    ModelError,
-    ModelFileError,
-    NonFiniteError,
-    UnknownNameError,
-)
+from passivearm.errors import ModelError, ModelFileError, NonFiniteError, UnknownNameError
 from passivearm.kernels.frames import pin_configuration
-from passivearm.model.base import (
-    Actuation,
-    check_inertial,
-    check_mass_matrix,
-    read_model_source,
-)
+from passivearm.model.base import Actuation, check_mass_matrix
 from passivearm.model.frames import (
     EngineTerms,
     FrameArm,
@@ -78,6 +62,18 @@ from passivearm.model.friction import (
     DEFAULT_FRICTION_VELOCITY,
     coulomb_friction,
     friction_velocity_array,
+)
+from passivearm.model.urdf_actuation import per_joint, resolve_actuation
+from passivearm.model.urdf_freeze import freeze_text, frozen_values, reduced_model
+from passivearm.model.urdf_xml import (
+    check_joints,
+    check_physical_xml,
+    extension,
+    file_joint_data,
+    joint_ranges,
+    parse_root,
+    quiet_stderr,
+    read_source,
 )
 from passivearm.safetext import check_name
 
@@ -90,55 +86,6 @@ def _import_pinocchio():
     if pin is None:
         pin = require("pinocchio", "models", "loading a URDF file (Pinocchio)")
     return pin
-
-_KINDS = ("revolute", "continuous", "prismatic", "fixed")
-_TRUE = {"1", "true", "yes", "on"}
-_FALSE = {"0", "false", "no", "off"}
-
-
-def _read_source(source) -> tuple[str, str]:
-    """(xml text, label for messages) from a path or an XML string (see
-    :func:`passivearm.model.base.read_model_source`)."""
-    text, label, _ = read_model_source(source, "URDF")
-    return text, label
-
-
-class quiet_stderr:
-    """Capture what C++ code (urdfdom's console bridge) writes to file descriptor 2 while the
-    block runs; the text is in ``.text`` afterwards (our one-line error quotes it)."""
-
-    def __enter__(self):
-        import sys
-        import tempfile
-
-        self.text = ""
-        try:
-            sys.stderr.flush()
-            self._tmp = tempfile.TemporaryFile(mode="w+b")
-            self._saved = os.dup(2)
-            os.dup2(self._tmp.fileno(), 2)
-        except (OSError, ValueError):
-            self._saved = None
-        return self
-
-    def __exit__(self, *exc):
-        if self._saved is not None:
-            os.dup2(self._saved, 2)
-            os.close(self._saved)
-            self._tmp.seek(0)
-            self.text = self._tmp.read().decode("utf-8", "replace")
-            self._tmp.close()
-        return False
-
-
-def _floats(text, where: str, count: int) -> np.ndarray:
-    try:
-        v = np.array([float(x) for x in str(text).split()], dtype=float)
-    except ValueError:
-        raise ModelFileError(f"{where}: {text!r} is not {count} numbers") from None
-    if v.size != count:
-        raise ModelFileError(f"{where}: {text!r} must be {count} numbers")
-    return v
 
 
 #: the URDF elements whose names become joint, link and frame names (and so coordinates)
@@ -153,147 +100,6 @@ def check_xml_names(root, label: str) -> None:
     for el in root.iter():
         if el.tag in NAMED_ELEMENTS and el.get("name") is not None:
             check_name(el.get("name"), f"<{el.tag} name>", label)
-
-
-def _check_physical_xml(root, label: str) -> None:
-    """Every <inertial> physical (:func:`~passivearm.model.base.check_inertial`), every
-    moving joint's axis finite and non-zero, every <dynamics> damping/friction finite and
-    >= 0: checked on the file's own values, before Pinocchio merges or reads them."""
-    for link in root.findall("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        where = f"link {link.get('name')!r} <inertial>"
-        mass_el = inertial.find("mass")
-        mass = 0.0
-        if mass_el is not None:
-            mass = float(_floats(mass_el.get("value", "0"), f"{label}: {where} <mass>", 1)[0])
-        I = np.zeros((3, 3))
-        iel = inertial.find("inertia")
-        if iel is not None:
-            vals = {}
-            for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-                vals[k] = float(_floats(iel.get(k, "0"), f"{label}: {where} <inertia {k}>",
-                                        1)[0])
-            I = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
-                          [vals["ixy"], vals["iyy"], vals["iyz"]],
-                          [vals["ixz"], vals["iyz"], vals["izz"]]])
-        check_inertial(label, where, mass, I)
-    for j in root.findall("joint"):
-        if j.get("type") in (None, "fixed"):
-            continue
-        where = f"{label}: joint {j.get('name')!r}"
-        ax = j.find("axis")
-        if ax is not None:
-            a = _floats(ax.get("xyz", "1 0 0"), f"{where} <axis xyz>", 3)
-            if not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 1e-12:
-                raise ModelFileError(f"{where}: <axis xyz={ax.get('xyz')!r}> must be a finite "
-                                     "non-zero direction, e.g. '0 0 1'")
-        dyn = j.find("dynamics")
-        if dyn is not None:
-            for k in ("damping", "friction"):
-                if dyn.get(k) is not None:
-                    v = float(_floats(dyn.get(k), f"{where} <dynamics {k}>", 1)[0])
-                    if not (np.isfinite(v) and v >= 0):
-                        raise ModelFileError(f"{where}: <dynamics {k}={dyn.get(k)!r}> must be "
-                                             "finite and >= 0")
-
-
-def _bool(value: str, where: str) -> bool:
-    v = value.strip().lower()
-    if v in _TRUE:
-        return True
-    if v in _FALSE:
-        return False
-    raise ModelFileError(f"{where}: expected true or false, got {value!r}")
-
-
-def per_joint(name: str, value, joint_names: Sequence[str], base: np.ndarray,
-              label: str) -> np.ndarray:
-    """Apply an override (mapping joint name -> value, or a sequence of n values) to ``base``.
-
-    Returns a new (n,) array; :class:`UnknownNameError` for a name not in ``joint_names``,
-    :class:`ModelError` for a negative or non-finite value.
-    """
-    out = np.array(base, dtype=float)
-    if value is None:
-        pass
-    elif isinstance(value, Mapping):
-        for jn, v in value.items():
-            if jn not in joint_names:
-                raise UnknownNameError(
-                    f"{name}: unknown joint {jn!r} in {label}; joints are {list(joint_names)}")
-            out[list(joint_names).index(jn)] = real_number(f"{name}[{jn!r}]", v, finite=False)
-    else:
-        v = real_array(name, value, finite=False)
-        if v.size not in (1, out.size):
-            raise InputError(f"{name} has {v.size} entries; give one per joint "
-                             f"({list(joint_names)}) or a mapping name -> value")
-        out = np.array(np.broadcast_to(v.reshape(-1) if v.ndim else v, out.shape))
-    if not np.all(np.isfinite(out)):
-        raise NonFiniteError(f"{name} must be finite, got {out.tolist()} ({label})")
-    if np.any(out < 0):
-        raise ModelError(f"{name} must be non-negative, got {out.tolist()} ({label})")
-    return out
-
-
-def resolve_actuation(joint_names: Sequence[str], label: str, *, passive, brakes,
-                      torque_limit, file_passive=(), file_brakes=(),
-                      file_limits=None) -> Actuation:
-    """Actuation from joint names: arguments override what the file declares.
-
-    ``passive``/``brakes``: sequences of joint names or indices, or None for the file's
-    declaration. Brakes default to the file's brakes that are on passive joints.
-    ``torque_limit``: None (no limits), ``"file"`` (``file_limits``, an (n,) array with inf
-    where the file sets none, taken at the active joints), a scalar, one value per motor, or
-    a mapping joint name -> limit (the other motors unlimited).
-    """
-    names = list(joint_names)
-
-    def idx(j):
-        if isinstance(j, (int, np.integer)):
-            if 0 <= int(j) < len(names):
-                return int(j)
-            raise UnknownNameError(f"joint index {j} out of range 0..{len(names) - 1} ({label})")
-        if j not in names:
-            raise UnknownNameError(f"unknown joint {j!r} in {label}; joints are {names}")
-        return names.index(j)
-
-    if isinstance(passive, str) or isinstance(brakes, str):
-        raise ConfigError(f"passive= and brakes= take a list of joint names, e.g. "
-                          f"passive=[{(passive or brakes)!r}] ({label})")
-    pas = tuple(idx(j) for j in (file_passive if passive is None else passive))
-    if brakes is None:
-        brk = tuple(idx(j) for j in file_brakes if idx(j) in pas)
-    else:
-        brk = tuple(idx(j) for j in brakes)
-    n = len(names)
-    active = [i for i in range(n) if i not in set(pas)]
-    if isinstance(torque_limit, str):
-        if torque_limit != "file":
-            raise ConfigError(f"torque_limit must be a number, one per motor, None or 'file', "
-                              f"got {torque_limit!r} ({label})")
-        fl = np.full(n, np.inf) if file_limits is None else np.asarray(file_limits, float)
-        tl = tuple(float(fl[i]) for i in active)
-    elif torque_limit is None:
-        tl = ()
-    elif isinstance(torque_limit, Mapping):
-        lim = np.full(n, np.inf)
-        for jn, v in torque_limit.items():
-            i = idx(jn)
-            if i not in active:
-                raise ActuationError(f"torque_limit for {names[i]!r}, a passive joint; limits "
-                                     f"are for motors ({label})")
-            lim[i] = float(v)
-        tl = tuple(float(lim[i]) for i in active)
-    else:
-        try:
-            tl = tuple(np.broadcast_to(np.asarray(torque_limit, float), (len(active),)))
-        except ValueError:
-            raise ActuationError(
-                f"torque_limit has {np.size(torque_limit)} entries; the arm has {len(active)} "
-                f"motors ({label})") from None
-    return Actuation(n=n, passive=pas, brakes=brk, torque_limit=tl)
 
 
 class UrdfArm(FrameArm):
@@ -557,20 +363,6 @@ class UrdfTerms(EngineTerms):
         return Mraw, nle, pos, self._jac, self._acc
 
 
-def _extension(root: ET.Element, label: str) -> dict[str, dict[str, str]]:
-    """The ``<passivearm><joint name=.. armature=.. passive=.. brake=../></passivearm>``
-    block as {joint name: attributes}."""
-    out: dict[str, dict[str, str]] = {}
-    for block in root.findall("passivearm"):
-        for el in block:
-            if el.tag != "joint" or "name" not in el.attrib:
-                raise ModelFileError(
-                    f"{label}: <passivearm> may hold only <joint name=...> elements, got "
-                    f"<{el.tag}>")
-            out[el.attrib["name"]] = dict(el.attrib)
-    return out
-
-
 def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | None = None,
               torque_limit="file", armature=None, damping=None, friction=None,
               gravity=None, freeze: Mapping | None = None,
@@ -620,52 +412,64 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
         Brakes on active joints, every joint passive, a wrong number of torque limits.
     """
     _import_pinocchio()
-    text, label = _read_source(source)
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise ModelFileError(f"{label} is not valid XML: {exc}") from None
-    if root.tag != "robot":
-        hint = "; for MJCF use load_mjcf" if root.tag == "mujoco" else ""
-        raise ModelFileError(f"{label}: the root element is <{root.tag}>, expected <robot>"
-                             f"{hint}")
+    root, text, full_text, label, frozen = _parse(source, freeze)
+    elements, efforts = check_joints(root, label, frozen)
+    ext = extension(root, label)
+    check_physical_xml(root, label)
+    model = _pinocchio_model(text, full_text, frozen, label)
+    names, nqs = _moving_joints(model, label)
+    for jn in ext:
+        if jn not in names:
+            raise UnknownNameError(
+                f"{label}: <passivearm> names joint {jn!r}, which is not a moving joint of "
+                f"the robot ({names})")
+    base_arm, file_passive, file_brakes = file_joint_data(ext, names, label)
+    effort = np.array([efforts.get(jn, np.inf) for jn in names])
+    arm_v = per_joint("armature", armature, names, base_arm, label)
+    damp_v = per_joint("damping", damping, names, np.array(model.damping, dtype=float), label)
+    fric_v = per_joint("friction", friction, names, np.array(model.friction, dtype=float),
+                       label)
+    if gravity is not None:
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ModelError(f"gravity must be a finite 3-vector, got {gravity!r}")
+        model.gravity.linear = g
+    act = resolve_actuation(names, label, passive=passive, brakes=brakes,
+                            torque_limit=torque_limit, file_passive=file_passive,
+                            file_brakes=file_brakes, file_limits=effort)
+    arm = UrdfArm(model, source=label, joint_names=names, nq_per_joint=nqs, armature=arm_v,
+                  damping=damp_v, friction=fric_v, actuation=act)
+    effort.flags.writeable = False
+    arm.file_torque_limit = effort
+    kinds: dict[str, str] = {}
+    for j in elements:
+        kinds.setdefault(j.get("name"), j.get("type"))
+    arm.joint_kinds = tuple("slide" if kinds[jn] == "prismatic" else "hinge" for jn in names)
+    arm.joint_limits = joint_ranges(elements, names)
+    arm.frozen = dict(frozen)
+    arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
+    arm._text = text
+    check_mass_matrix(arm, label)
+    return arm
+
+
+def _parse(source, freeze) -> tuple[ET.Element, str, str, str, dict[str, float]]:
+    """Read and parse the file, check its names, freeze joints: (root, text, the text
+    before freezing, label, {frozen joint: value})."""
+    text, label = read_source(source)
+    root = parse_root(text, label)
     check_xml_names(root, label)
     frozen = frozen_values(root, freeze, label)
     full_text = text
     if frozen:
         text = freeze_text(root, frozen, label)
         root = ET.fromstring(text)
-    elements = [j for j in root.findall("joint") if j.get("type") is not None]
-    for j in elements:
-        jn, kind = j.get("name"), j.get("type")
-        if kind not in _KINDS:
-            raise ModelFileError(
-                f"{label}: joint {jn!r} is {kind}; only revolute, continuous, prismatic and "
-                f"fixed joints are supported")
-        if kind in ("revolute", "prismatic") and j.find("limit") is None:
-            raise ModelFileError(
-                f"{label}: joint {jn!r} is {kind} without <limit> (URDF requires lower, upper, "
-                f"effort, velocity); add one"
-                + (", or make it continuous" if kind == "revolute" else ""))
-        if j.find("mimic") is not None and jn not in frozen:
-            lead = j.find("mimic").get("joint")
-            raise ModelFileError(
-                f"{label}: joint {jn!r} is a mimic joint (<mimic joint={lead!r}>); freeze it "
-                f"with its leader, e.g. freeze={{{lead!r}: 0.0}} (the mimic follows), or remove "
-                f"the <mimic> tag (the joint becomes independent)")
-    efforts = {}
-    for j in elements:
-        lim = j.find("limit")
-        if lim is not None and lim.get("effort") is not None:
-            try:
-                e = float(lim.get("effort"))
-            except ValueError:
-                raise ModelFileError(f"{label}: joint {j.get('name')!r}: <limit effort="
-                                     f"{lim.get('effort')!r}> is not a number") from None
-            if e > 0 and np.isfinite(e):
-                efforts[j.get("name")] = e
-    ext = _extension(root, label)
-    _check_physical_xml(root, label)
+    return root, text, full_text, label, frozen
+
+
+def _pinocchio_model(text: str, full_text: str, frozen, label: str):
+    """Pinocchio's model of the URDF (reduced by the frozen joints), its console's words
+    quoted in the one-line ModelFileError when it refuses the file."""
     said = quiet_stderr()
     try:
         with said:
@@ -679,6 +483,12 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
     if model.njoints <= 1:
         raise ModelFileError(f"{label}: the robot has no revolute, continuous or prismatic "
                              f"joints")
+    return model
+
+
+def _moving_joints(model, label: str) -> tuple[list[str], list[int]]:
+    """(names, nq per joint) of the model's joints, each one revolute or prismatic dof
+    (nq 2 for a continuous joint: cos, sin), every moving body with inertia."""
     names, nqs = [], []
     for jid in range(1, model.njoints):
         jm = model.joints[jid]
@@ -700,170 +510,4 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
             raise ModelFileError(
                 f"{label}: link {link!r} moved by joint {model.names[jid]!r} has no inertia; "
                 f"add an <inertial> with positive mass to it (or to a link fixed to it)")
-    for jn in ext:
-        if jn not in names:
-            raise UnknownNameError(
-                f"{label}: <passivearm> names joint {jn!r}, which is not a moving joint of "
-                f"the robot ({names})")
-    n = len(names)
-    base_arm = np.zeros(n)
-    file_passive, file_brakes = [], []
-    for jn, attrs in ext.items():
-        i = names.index(jn)
-        where = f"{label}: <passivearm><joint name={jn!r}>"
-        if "armature" in attrs:
-            try:
-                base_arm[i] = float(attrs["armature"])
-            except ValueError:
-                raise ModelFileError(f"{where}: armature {attrs['armature']!r} is not a number"
-                                     ) from None
-            if not (np.isfinite(base_arm[i]) and base_arm[i] >= 0):
-                raise ModelFileError(f"{where}: armature {attrs['armature']!r} must be finite "
-                                     "and >= 0 (kg m^2)")
-        if _bool(attrs.get("passive", "false"), where):
-            file_passive.append(jn)
-        if _bool(attrs.get("brake", "false"), where):
-            file_brakes.append(jn)
-    effort = np.array([efforts.get(jn, np.inf) for jn in names])
-    kinds = [next(j.get("type") for j in elements if j.get("name") == jn) for jn in names]
-    base_damp = np.array(model.damping, dtype=float)
-    base_fric = np.array(model.friction, dtype=float)
-    arm_v = per_joint("armature", armature, names, base_arm, label)
-    damp_v = per_joint("damping", damping, names, base_damp, label)
-    fric_v = per_joint("friction", friction, names, base_fric, label)
-    if gravity is not None:
-        g = np.asarray(gravity, dtype=float)
-        if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise ModelError(f"gravity must be a finite 3-vector, got {gravity!r}")
-        model.gravity.linear = g
-    act = resolve_actuation(names, label, passive=passive, brakes=brakes,
-                            torque_limit=torque_limit, file_passive=file_passive,
-                            file_brakes=file_brakes, file_limits=effort)
-    arm = UrdfArm(model, source=label, joint_names=names, nq_per_joint=nqs, armature=arm_v,
-                  damping=damp_v, friction=fric_v, actuation=act)
-    effort.flags.writeable = False
-    arm.file_torque_limit = effort
-    arm.joint_kinds = tuple("slide" if k == "prismatic" else "hinge" for k in kinds)
-    arm.joint_limits = _joint_ranges(elements, names)
-    arm.frozen = dict(frozen)
-    arm.friction_velocity = friction_velocity_array(friction_velocity, arm.n, names, label)
-    arm._text = text
-    check_mass_matrix(arm, label)
-    return arm
-
-
-# -- freezing joints (removing them at fixed values) ------------------------------------------
-def frozen_values(root: ET.Element, freeze, label: str) -> dict[str, float]:
-    """{joint: value} of the joints to remove: ``freeze`` plus every ``<mimic>`` joint whose
-    leader is frozen (value multiplier * leader + offset). UnknownNameError for a name that is
-    not a moving joint of the file."""
-    if not freeze:
-        return {}
-    if not isinstance(freeze, Mapping):
-        raise ConfigError(f"freeze takes a mapping joint name -> value, e.g. "
-                          f"{{'finger_joint1': 0.0}}, got {freeze!r} ({label})")
-    moving = {j.get("name"): j for j in root.findall("joint")
-              if j.get("type") in ("revolute", "continuous", "prismatic")}
-    out = {}
-    for jn, v in freeze.items():
-        if jn not in moving:
-            raise UnknownNameError(f"freeze: {jn!r} is not a moving joint of {label}; moving "
-                                   f"joints are {list(moving)}")
-        v = float(v)
-        if not math.isfinite(v):
-            raise NonFiniteError(f"freeze: the value of {jn!r} must be finite, got {v}")
-        out[jn] = v
-    changed = True
-    while changed:  # mimic chains follow their frozen leaders
-        changed = False
-        for jn, j in moving.items():
-            mim = j.find("mimic")
-            if jn in out or mim is None or mim.get("joint") not in out:
-                continue
-            out[jn] = (float(mim.get("multiplier", 1.0)) * out[mim.get("joint")]
-                       + float(mim.get("offset", 0.0)))
-            changed = True
-    return out
-
-
-def _vec(text, default):
-    return np.array([float(x) for x in text.split()]) if text else np.array(default, float)
-
-
-def freeze_text(root: ET.Element, frozen: Mapping, label: str) -> str:
-    """The URDF text with each frozen joint made ``fixed``, its ``<origin>`` composed with the
-    joint's motion at the frozen value (rotation about, or translation along, ``<axis>``), and
-    its ``<limit>``, ``<dynamics>``, ``<mimic>`` removed: the same reduced arm for MuJoCo's
-    importer as Pinocchio's ``buildReducedModel`` gives (cross-checked)."""
-    _import_pinocchio()
-    root = copy.deepcopy(root)
-    for j in root.findall("joint"):
-        jn = j.get("name")
-        if jn not in frozen:
-            continue
-        v = float(frozen[jn])
-        org = j.find("origin")
-        xyz = _vec(None if org is None else org.get("xyz"), [0, 0, 0])
-        rpy = _vec(None if org is None else org.get("rpy"), [0, 0, 0])
-        ax = j.find("axis")
-        axis = _vec(None if ax is None else ax.get("xyz"), [1, 0, 0])
-        axis = axis / np.linalg.norm(axis)
-        R0 = pin.rpy.rpyToMatrix(*rpy)
-        if j.get("type") == "prismatic":
-            R, p = R0, xyz + R0 @ (axis * v)
-        else:
-            R, p = R0 @ pin.AngleAxis(v, axis).matrix(), xyz
-        for el in list(j):
-            if el.tag in ("origin", "axis", "limit", "dynamics", "mimic", "safety_controller",
-                          "calibration"):
-                j.remove(el)
-        ET.SubElement(j, "origin", xyz=" ".join(f"{x:.17g}" for x in p),
-                      rpy=" ".join(f"{x:.17g}" for x in pin.rpy.matrixToRpy(R)))
-        j.set("type", "fixed")
-    for block in root.findall("passivearm"):
-        for el in list(block):
-            if el.get("name") in frozen:
-                raise ConfigError(f"{label}: joint {el.get('name')!r} is frozen and also "
-                                  f"named in the <passivearm> block; do one or the other")
-    return ET.tostring(root, encoding="unicode")
-
-
-def reduced_model(text: str, frozen: Mapping):
-    """Pinocchio's ``buildReducedModel`` of the URDF ``text`` (its ``<mimic>`` tags ignored:
-    every joint independent) with the ``frozen`` joints locked at their values."""
-    root = ET.fromstring(text)
-    for j in root.findall("joint"):
-        for el in j.findall("mimic"):
-            j.remove(el)
-    full = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
-    qref = pin.neutral(full)
-    ids = []
-    for jn, v in frozen.items():
-        jid = full.getJointId(jn)
-        jm = full.joints[jid]
-        if jm.nq == 2:  # continuous: (cos, sin)
-            qref[jm.idx_q], qref[jm.idx_q + 1] = math.cos(v), math.sin(v)
-        else:
-            qref[jm.idx_q] = v
-        ids.append(jid)
-    return pin.buildReducedModel(full, sorted(ids), qref)
-
-
-def _joint_ranges(elements, names) -> np.ndarray:
-    """(n, 2) each joint's ``<limit lower upper>`` (rad or m); +-inf for continuous joints
-    and absent bounds. Read-only."""
-    out = np.tile([-np.inf, np.inf], (len(names), 1))
-    by_name = {j.get("name"): j for j in elements}
-    for i, jn in enumerate(names):
-        j = by_name.get(jn)
-        lim = None if j is None else j.find("limit")
-        if j is None or j.get("type") == "continuous" or lim is None:
-            continue
-        for c, key in enumerate(("lower", "upper")):
-            try:
-                out[i, c] = float(lim.get(key, out[i, c]))
-            except ValueError:
-                raise ModelFileError(f"joint {jn!r}: <limit {key}={lim.get(key)!r}> is not a "
-                                     f"number") from None
-    out.flags.writeable = False
-    return out
+    return names, nqs
