@@ -38,7 +38,7 @@ from passivearm.control.fast import (
     row,
     workspace,
 )
-from passivearm.control.interface import ControllerStep, ControlOutput
+from passivearm.control.interface import ControllerStep, ControlOutput, PeriodInputs
 from passivearm.control.law import (
     OK,
     SingularityPolicy,
@@ -186,8 +186,14 @@ class CouplingController:
         """Fresh controller memory (integral zero)."""
         return PIDMemory.zeros(self.r)
 
+    @property
+    def takes_kinematics(self) -> bool:
+        """Whether :meth:`compute` takes the coordinates' kinematics from ``inputs`` (the
+        generic path; the planar and engine paths compute them fused with M and b)."""
+        return self._plan is None and self._terms is None
+
     def compute(self, t: float, q, qd, memory: PIDMemory, locked=None,
-                saturated: bool = False):
+                saturated: bool = False, *, inputs: PeriodInputs | None = None):
         """One control step: :class:`~passivearm.control.interface.ControlOutput` (tau (r,)
         N m, new memory, singularity measure mu), which unpacks as that 3-tuple.
 
@@ -196,21 +202,28 @@ class CouplingController:
         t : time, s.  q, qd : (n,) measured joint state.  memory : from :meth:`reset` or the
         previous call.  locked : (n,) bool, joints held by a locked brake.
         saturated : the previous torque was clipped (freezes the integral: anti-windup).
+        inputs : :class:`~passivearm.control.interface.PeriodInputs`, the reference at t and
+            (where :attr:`takes_kinematics`) the coordinates' kinematics at (q, qd),
+            evaluated once by the caller for the controller and its record; checked as
+            ``reference(t)`` is. None: evaluated here.
 
         Raises :class:`DynamicSingularityError` under the ``"raise"`` policy near a singularity,
         :class:`NonFiniteError` on a non-finite state.
         """
         t, q, qd, memory, locked = self.check_call(t, q, qd, memory, locked)
+        ref_value = None if inputs is None else inputs.ref
         if self._plan is not None and self.reference is not None:
-            return self._compute_planar(t, q, qd, memory, locked, saturated)
+            return self._compute_planar(t, q, qd, memory, locked, saturated, ref_value)
         if self._terms is not None:
-            return self._compute_terms(t, q, qd, memory, locked, saturated)
+            return self._compute_terms(t, q, qd, memory, locked, saturated, ref_value)
         M, b = self.arm.mass_and_bias(q, qd)
-        y, Jy, ay = self.coords.evaluate(q, qd)
+        kin = None if inputs is None else inputs.kinematics
+        y, Jy, ay = self.coords.evaluate(q, qd) if kin is None else kin
         yd = Jy @ qd
         if self.reference is None:
             raise ConfigError("the controller has no reference; give reference=Step([...])")
-        ref = check_reference_output(self.reference(t), self.r, t)
+        ref = check_reference_output(self.reference(t) if ref_value is None else ref_value,
+                                     self.r, t)
         if not self.feedforward:
             ref = (ref[0], ref[1], np.zeros_like(ref[2]))
         ydd, memory = pid_acceleration(self.gains, t, ref, y, yd, memory, saturated)
@@ -314,7 +327,7 @@ class CouplingController:
                                 bool(self.feedforward), kind, K, KI)
         return fp
 
-    def _compute_terms(self, t, q, qd, memory, locked, saturated):
+    def _compute_terms(self, t, q, qd, memory, locked, saturated, ref_value=None):
         """compute() for arms with a terms evaluator (``arm.terms_evaluator``): the engine's
         pass (``terms.engine``), then M, b, y, J_y, Jdot_y qd, reference, eq (9) and the law
         in one compiled call (:func:`~passivearm.kernels.control.terms_law_kernel`); the
@@ -326,7 +339,8 @@ class CouplingController:
         _, _, _, _, kind, K, KI = self._terms_params()
         if kind == REF_EXTERNAL:
             Y = self._Y
-            Y[0], Y[1], Y[2] = check_reference_output(self.reference(t), self.r, t)
+            Y[0], Y[1], Y[2] = check_reference_output(
+                self.reference(t) if ref_value is None else ref_value, self.r, t)
         z = memory.integral.copy()  # check_call: a float64 (r,) array, t and t_prev floats
         mu, status = terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, self._WT, t,
                                       memory.t_prev, bool(saturated), z, locked)
@@ -343,10 +357,11 @@ class CouplingController:
         raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}, "
                              f"qd={np.asarray(qd).tolist()}")
 
-    def _compute_planar(self, t, q, qd, memory, locked, saturated):
+    def _compute_planar(self, t, q, qd, memory, locked, saturated, ref_value=None):
         """compute() through the fused compiled step (control.fast.planar_control_step)."""
         p = self._plan
-        y_d, yd_d, ydd_d = check_reference_output(self.reference(t), p.r, t)
+        y_d, yd_d, ydd_d = check_reference_output(
+            self.reference(t) if ref_value is None else ref_value, p.r, t)
         if not self.feedforward:
             ydd_d = np.zeros(p.r)
         _, _, kp, kv, ki, zlim, code, thr, damp = self._packed_params()

@@ -92,6 +92,40 @@ class Stepper(Protocol):
         ...
 
 
+class PeriodInputs(NamedTuple):
+    """What the loop evaluates once per control period and hands to both the controller and
+    the record: ``ref`` the reference at t, (y_d, yd_d, ydd_d) each (r,) in the controlled
+    coordinates' units (None: not evaluated), ``kinematics`` (y (k,), J_y (k, n),
+    Jdot_y qd (k,)) of the controller's coordinates at the sensed state (None: the
+    controller evaluates them itself, fused with M and b in one compiled pass)."""
+
+    ref: tuple | None
+    kinematics: tuple | None
+
+
+@runtime_checkable
+class Tracker(Protocol):
+    """The optional tracking part of a controller (:class:`~passivearm.control.coupling.
+    CouplingController`): its ``reference`` (t -> (y_d, yd_d, ydd_d)) and ``coords`` (the
+    controlled :class:`~passivearm.model.CoordinateSet`), whether it takes the coordinates'
+    kinematics from the caller (``takes_kinematics``), and ``compute(..., inputs=
+    PeriodInputs)`` using them instead of evaluating its own (the same numbers)."""
+
+    reference: Any
+    coords: Any
+
+    @property
+    def takes_kinematics(self) -> bool:
+        """Whether ``inputs.kinematics`` is used (else the controller's pass computes it)."""
+        ...
+
+    def compute(self, t: float, q: np.ndarray, qd: np.ndarray, memory: Any,
+                locked: np.ndarray | None = None, saturated: bool = False, *,
+                inputs: PeriodInputs | None = None) -> ControlOutput:
+        """One control step on the period's inputs (class doc)."""
+        ...
+
+
 class Period(NamedTuple):
     """One control period's outcome (:func:`control_period`): tau (r,) after the clip,
     memory, mu, locked (n,) bool the brake states the torque was computed for, saturated
@@ -106,7 +140,8 @@ class Period(NamedTuple):
 
 def control_period(controller, t: float, q, qd, memory, locked, saturated: bool, *,
                    clip: Callable[[np.ndarray], tuple[np.ndarray, bool]] | None = None,
-                   set_brakes: Callable[[np.ndarray], np.ndarray] | None = None) -> Period:
+                   set_brakes: Callable[[np.ndarray], np.ndarray] | None = None,
+                   inputs: PeriodInputs | None = None) -> Period:
     """The control period, once for the simulator, MuJoCo and hardware (module doc).
 
         locked <- brake_command(t, q, qd, memory, locked)     (if the controller has one)
@@ -123,6 +158,9 @@ def control_period(controller, t: float, q, qd, memory, locked, saturated: bool,
     set_brakes : applies a brake command to the plant and returns the brake states that
         hold afterwards (the simulator's impact happens there); None: the command is taken
         as the new states.
+    inputs : the period's reference and kinematics, evaluated once by the caller, for a
+        :class:`Tracker` (``compute(..., inputs=inputs)``); None: the controller evaluates
+        its own.
 
     Returns
     -------
@@ -135,8 +173,11 @@ def control_period(controller, t: float, q, qd, memory, locked, saturated: bool,
         cmd = controller.brake_command(t, q, qd, memory, None if lk is None else lk.copy())
         if cmd is not None:
             lk = np.array(set_brakes(cmd) if set_brakes is not None else cmd, dtype=bool)
-    tau, memory, mu = controller.compute(t, q, qd, memory, None if lk is None else lk.copy(),
-                                         saturated)
+    lk_c = None if lk is None else lk.copy()
+    if inputs is None:
+        tau, memory, mu = controller.compute(t, q, qd, memory, lk_c, saturated)
+    else:
+        tau, memory, mu = controller.compute(t, q, qd, memory, lk_c, saturated, inputs=inputs)
     if clip is None:
         return Period(np.asarray(tau), memory, mu, lk, False)
     tau, saturated = clip(tau)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from passivearm._checks import real_array, real_number
-from passivearm.control.interface import ControlOutput, control_period
+from passivearm.control.interface import ControlOutput, PeriodInputs, Tracker, control_period
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -144,6 +144,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                 "disturbances, jitter); pass effects= when building it, or use the built-in "
                 "simulator (docs/models.md lists what MuJoCo can express)")
     rec = Recorder(arm, controller, log, steps, record_every, memory_budget, effects)
+    tracker = controller if isinstance(controller, Tracker) else None
     sim.reset(q0, qd0, locked)
     pipe = EffectsPipeline(effects, arm, carm if carm is not None else arm, dt_control, rng,
                            steps + 1)
@@ -181,13 +182,14 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
             qs, qds, effects_memory = pipe.measure(
                 k, sim.q, sim.qd, sim.commanded, effects_memory,
                 period=last if k == steps and last != dt_control else None)
+            inputs = period_inputs(tracker, t, qs, qds)
             tau, memory, mu, _, saturated = control_period(
                 controller, t, qs, qds, memory, sim.commanded, saturated, clip=sim.clip,
-                set_brakes=set_brakes)
+                set_brakes=set_brakes, inputs=inputs)
             tau, u, clipped, effects_memory = pipe.apply(k, tau, effects_memory)
             saturated = saturated or clipped
             stop = until is not None and bool(until(t, qs, qds, memory))
-            rec.record(k, t, sim, tau, mu, qs, qds, u, keep=k == steps or stop)
+            rec.record(k, t, sim, tau, mu, qs, qds, u, keep=k == steps or stop, inputs=inputs)
             if stop:
                 return result()
             if k < steps:
@@ -199,6 +201,20 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
         e.result = result(e)  # type: ignore[attr-defined]
         raise
     return result()
+
+
+def period_inputs(tracker, t: float, qs, qds) -> PeriodInputs | None:
+    """The period's reference and kinematics, evaluated once for the controller and the
+    record (:class:`~passivearm.control.interface.PeriodInputs`): r(t) = (y_d, yd_d, ydd_d)
+    of a :class:`~passivearm.control.interface.Tracker`'s reference, and (y, J_y, Jdot_y qd)
+    of its coordinates at the sensed state (qs rad, qds rad/s) when it takes them and the
+    state is finite (else the controller's own checks speak). None for other controllers."""
+    if tracker is None or tracker.reference is None:
+        return None
+    kin = None
+    if tracker.takes_kinematics and np.isfinite(qs).all() and np.isfinite(qds).all():
+        kin = tracker.coords.evaluate(qs, qds)
+    return PeriodInputs(tracker.reference(t), kin)
 
 
 def checked_events(brake_schedule, arm) -> list[BrakeEvent]:
@@ -261,6 +277,12 @@ class Recorder:
             per_step = 8 * (2 * n + r + 1)
         N = record_plan(steps, record_every, per_sample, memory_budget, bytes_per_step=per_step)
         self.arm, self.log, self.controlled = arm, tuple(log), controlled
+        # the log is the controller's coordinates on the plant itself, read at the true state
+        # (no effects): the period's kinematics give it (PeriodInputs), not a second pass
+        self.log_is_kinematics = bool(
+            effects is None and log and tuple(log) == controlled
+            and getattr(controller, "arm", None) is arm
+            and type(getattr(controller, "coords", None)) is type(self.coords))
         self.reference = getattr(controller, "reference", None)
         from passivearm.model.describe import describe_arm
 
@@ -278,11 +300,13 @@ class Recorder:
         self.stats = {"steps": 0, "record_every": int(record_every), "peak_torque": 0.0,
                       "min_abs_measure": math.inf, "max_joint_speed": 0.0}
 
-    def record(self, k: int, t: float, sim, tau, mu, qs, qds, u, *, keep: bool = False):
+    def record(self, k: int, t: float, sim, tau, mu, qs, qds, u, *, keep: bool = False,
+               inputs: PeriodInputs | None = None):
         """The k-th control instant (t s): the statistics, and the sample if it is kept
         (every ``record_every``-th, or ``keep``): the engine's state and brakes, the torque
         tau (r,), the measure mu, what the controller saw (qs, qds) and the actuator input
-        u (r,) (with effects), the logged coordinates and the reference."""
+        u (r,) (with effects), the logged coordinates and the reference (from ``inputs``,
+        the period's evaluation, where it holds them)."""
         st = self.stats
         st["steps"] = k + 1
         a = float(np.max(np.abs(tau))) if tau.size else 0.0
@@ -303,10 +327,14 @@ class Recorder:
         out["tau"][j] = tau
         out["locked"][j] = sim.locked
         out["measure"][j] = mu
-        if self.coords is not None:
+        kin = None if inputs is None else inputs.kinematics
+        if kin is not None and self.log_is_kinematics:
+            out["p"][j] = kin[0]
+        elif self.coords is not None:
             out["p"][j] = self.coords.value(q)
         if self.reference is not None and self.controlled:
-            out["ref"][j] = self.reference(t)[0]
+            ref = inputs.ref if inputs is not None and inputs.ref is not None else None
+            out["ref"][j] = (self.reference(t) if ref is None else ref)[0]
         if self.effects:
             sig = self.sig
             sig["q_meas"][j] = qs
