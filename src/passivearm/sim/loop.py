@@ -52,7 +52,6 @@ class BrakeEvent:
             raise InputError(f"BrakeEvent locked = {self.locked!r} must be True or False")
 
 
-
 class FunctionController:
     """Adapts a plain function ``f(t, q, qd) -> tau (r,)`` to the controller interface."""
 
@@ -73,14 +72,12 @@ class FunctionController:
         return ControlOutput(tau, memory, np.nan)
 
 
-
 def _has_coordinate(arm, name: str) -> bool:
     try:
         arm.coordinates([name])
     except PassiveArmError:
         return False
     return True
-
 
 
 def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
@@ -97,6 +94,9 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
     transitions, then the events of ``brake_schedule``); then, in this order,
 
         measure:  q_s, qd_s = the effects' reading of the engine's q, qd
+        inputs:   the reference r(t) and the controlled coordinates' (y, J_y, Jdot_y qd) at
+                  q_s, qd_s, evaluated once for a Tracker controller (:func:`period_inputs`),
+                  shared by the controller and the record
         control:  the control period (:func:`~passivearm.control.interface.control_period`:
                   the controller's ``brake_command`` and ``compute`` on q_s, qd_s, as on
                   hardware a brake engaged now shows in the next sample, not in this

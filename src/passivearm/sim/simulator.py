@@ -45,7 +45,6 @@ def _diverged(t: float) -> str:
             "the reference is reachable, then reduce the gains or the time step")
 
 
-
 class Simulator(EngineBase):
     """Step an arm one control period at a time with a held torque.
 
