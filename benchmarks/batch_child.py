@@ -22,7 +22,7 @@ def main(argv=None) -> int:
     import numba
     import numpy as np
 
-    from passivearm.batch import rollout_batch
+    from passivearm.analysis.batch import rollout_batch
     from passivearm.model.planar import paper_arm
 
     if a.threads:

@@ -387,7 +387,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     from passivearm import CouplingController, Step, paper_arm
     from passivearm.analysis import measure_grid
-    from passivearm.batch import rollout_batch
+    from passivearm.analysis.batch import rollout_batch
     from passivearm.sim.rollout import rollout
 
     arm = paper_arm()

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from passivearm.batch import law_batch, measure_batch, rollout_batch
+from passivearm.analysis.batch import law_batch, measure_batch, rollout_batch
 from passivearm.control import (
     CouplingController,
     PIDGains,

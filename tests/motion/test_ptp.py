@@ -16,7 +16,8 @@ from passivearm.errors import (
     UnreachableError,
 )
 from passivearm.motion import NotAtRestError, PTPController, PTPOptions, plan_ptp
-from passivearm.motion.ptp import _passive_measure, growth_index
+from passivearm.motion.ptp import growth_index
+from passivearm.motion.ptp.planner import _passive_measure
 from passivearm.motion.reference import Quintic
 from passivearm.motion.run import GOAL_TOL, REST_SPEED, goto
 

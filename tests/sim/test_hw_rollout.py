@@ -60,7 +60,7 @@ def test_compiled_brake_with_finite_holding_torque():
 
 
 def test_batch_gives_each_rollout_its_plant_effects_and_seed():
-    from passivearm.batch import rollout_batch
+    from passivearm.analysis.batch import rollout_batch
 
     q0 = ARM.inverse_kinematics(0.4, 0.0)
     M = 4
@@ -110,7 +110,7 @@ def test_the_pre_drawn_noise_counts_against_the_memory_budget():
 
 
 def test_effects_paths_check_their_inputs_at_the_boundary():
-    from passivearm.batch import rollout_batch
+    from passivearm.analysis.batch import rollout_batch
     from passivearm.errors import ConfigError, InputError
 
     q0 = ARM.inverse_kinematics(0.4, 0.0)

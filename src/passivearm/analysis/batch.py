@@ -3,8 +3,7 @@
 The same compiled kernels as the single-state API (:mod:`passivearm.kernels.law`, which
 composes ``planar_mass_bias``, ``planar_coords_sc`` and ``coupling_law_kernel``) are run over
 N states, split into chunks over the cores with numba ``prange``
-(:mod:`passivearm.kernels.batch`, :mod:`passivearm.kernels.rollout`). This module was
-``passivearm.batch`` (still importable). For a planar arm:
+(:mod:`passivearm.kernels.batch`, :mod:`passivearm.kernels.rollout`). For a planar arm:
 
     measure_batch(arm, ["y"], Q)        mu_k = det of the row-normalised [M_p; J_y](q_k)
     law_batch(arm, ["y"], Q, Qd, Ydd)   tau_k, qdd_k, mu_k of the stacked law (eq 8)
@@ -30,7 +29,6 @@ from passivearm.control.fast import (
     integral_bounds,
     pack_reference,
     planar_plan,
-    workspace,
     ws_rows,
 )
 from passivearm.control.law import (
@@ -43,7 +41,7 @@ from passivearm.control.law import (
 from passivearm.control.pid import PIDGains
 from passivearm.control.reference import Step
 from passivearm.errors import ConfigError, InputError, NonFiniteError
-from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
+from passivearm.kernels.batch import (
     _grid_rows,
     _law_range,
     _measure_range,
@@ -51,7 +49,7 @@ from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
     measure_grid_kernel,
     measure_points_kernel,
 )
-from passivearm.kernels.rollout import (  # noqa: F401
+from passivearm.kernels.rollout import (
     N_METRICS,
     N_STATE,
     _rollout_range,
@@ -585,5 +583,5 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         trajectories=traj, controlled=tuple(controlled))
 
 
-__all__ = ["LawBatch", "PlanarPlan", "RolloutBatch", "law_batch", "measure_batch",
-           "measure_grid_planar", "planar_plan", "rollout_batch", "workspace"]
+__all__ = ["LawBatch", "RolloutBatch", "law_batch", "measure_batch", "measure_grid_planar",
+           "rollout_batch"]

@@ -30,7 +30,6 @@ from passivearm._checks import F64, check_reference_output, real_array, real_num
 from passivearm.control.law import law_error
 from passivearm.control.pid import PIDMemory
 from passivearm.control.reference import ConstantVelocity, Ramp, Step
-from passivearm.coords.planar import PlanarCoordinates
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
 from passivearm.kernels import pid as _pid
 from passivearm.kernels.control import (
@@ -79,6 +78,7 @@ from passivearm.kernels.scratch import (  # noqa: F401  (the layout, re-exported
 from passivearm.kernels.straight import call_kernel_for, generated_for
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import PlanarArm
+from passivearm.model.planar_coords import PlanarCoordinates
 
 
 class PlanarPlan(NamedTuple):

@@ -60,17 +60,10 @@ from passivearm.kernels.law import (  # noqa: F401  (the kernels, re-exported)
     SINGULAR,
     TORQUE,
     build_stacked,
-    build_stacked_n,
     coupling_law_kernel,
-    coupling_law_kernel_n,
     torque_bound_kernel,
 )
-from passivearm.kernels.linalg import (  # noqa: F401
-    det_inplace_n,
-    eliminate_n,
-    solve_inplace,
-    solve_inplace_n,
-)
+from passivearm.kernels.linalg import solve_inplace  # noqa: F401  (motion.ptp imports it here)
 
 _POLICY_CODES = {"raise": RAISE, "damped": DAMPED, "saturate": SATURATE}
 

@@ -1,11 +1,7 @@
-"""Operational coordinates: value, Jacobian and Jdot qd of named components.
+"""Operational coordinates beyond an arm's own: value, Jacobian and Jdot qd of named components.
 
-Task coordinates built on an arm live here (:mod:`passivearm.coords.path`); the coordinates an
-arm defines itself live with it in the model layer (:mod:`passivearm.model.planar_coords`,
-:mod:`passivearm.model.frames`) and are re-exported by :mod:`passivearm.coords.planar` and
-:mod:`passivearm.coords.frames`.
+Task coordinates built on an arm live here (paths: :mod:`passivearm.coords.path`); the
+coordinates an arm defines itself live with it in the model layer
+(:class:`~passivearm.model.planar_coords.PlanarCoordinates`,
+:class:`~passivearm.model.frames.FrameCoordinates`), built by ``arm.coordinates(names)``.
 """
-
-from passivearm.coords.planar import PlanarCoordinates
-
-__all__ = ["PlanarCoordinates"]

@@ -40,8 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnknownNameError
+from passivearm.kernels.planar import planar_tip
 from passivearm.model.base import CoordinateSet
-from passivearm.model.planar import PlanarArm, planar_tip
+from passivearm.model.planar import PlanarArm
 
 _NAMES = ("s", "d")
 

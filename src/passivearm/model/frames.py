@@ -60,8 +60,8 @@ The arm supplies the engine side through the small protocol :class:`FrameKinemat
 
 The per-step hot path (:func:`passivearm.kernels.frames.model_terms_kernel`, used by the
 arms' ``terms_evaluator``) assembles M, b and these coordinates from the engine's raw arrays
-in one compiled call. (This module was ``passivearm.coords.frames``, which re-exports it: the
-coordinates of an arm's own frames live with the arm, in the model layer.)
+in one compiled call. (The coordinates of an arm's own frames live with the arm, in the model
+layer.)
 """
 
 from __future__ import annotations

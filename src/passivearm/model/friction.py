@@ -23,7 +23,6 @@ from __future__ import annotations
 import numpy as np
 
 from passivearm.errors import ModelError, NonFiniteError, UnknownNameError
-from passivearm.kernels.friction import coulomb_friction_scalar  # noqa: F401  (re-exported)
 
 #: default velocity threshold of the regularised Coulomb friction, rad/s (m/s)
 DEFAULT_FRICTION_VELOCITY = 1e-2

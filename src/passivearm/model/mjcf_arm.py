@@ -233,7 +233,7 @@ class MjcfTerms(EngineTerms):
     ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
     checks shapes) runs one ``mj_forward`` on its own ``MjData``, ``mj_fullM``, and per
     needed frame ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot`` (Jdot qd at the frame
-    origin), then :func:`~passivearm.coords.frames.model_terms_kernel` with
+    origin), then :func:`~passivearm.kernels.frames.model_terms_kernel` with
     b = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v) (armature and damping are in MuJoCo's
     M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
     :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one

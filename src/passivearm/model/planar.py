@@ -15,7 +15,7 @@ centre-of-mass acceleration at qdd = 0 (w_k = d theta_k / dt) and g the gravity 
 plane. For the paper's arm this reproduces docs/method.md section 6 term by term (a test checks).
 
 The numerical work is done by the numba kernels of :mod:`passivearm.kernels.planar`
-(``planar_mass_bias`` and ``planar_tip``, re-exported here), which take a packed parameter
+(``planar_mass_bias``, ``planar_ik2``), which take a packed parameter
 table so that the object API, the batched API and the compiled rollouts all run the same code.
 """
 
@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from passivearm.errors import ModelError, NonFiniteError, UnreachableError
-from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported)
+from passivearm.kernels.planar import (
     COM,
     COULOMB,
     COULOMB_VEL,
@@ -39,14 +39,6 @@ from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported
     VISCOUS,
     planar_ik2,
     planar_mass_bias,
-    planar_mass_bias_n,
-    planar_mass_bias_sc,
-    planar_mass_bias_sc_n,
-    planar_tip,
-    planar_tip_sc,
-    planar_tip_sc_n,
-    planar_trig,
-    planar_trig_n,
 )
 from passivearm.model.base import Actuation, Arm, check_mass_matrix
 from passivearm.model.planar_coords import PlanarCoordinates

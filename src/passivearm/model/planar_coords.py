@@ -26,7 +26,7 @@ import re
 import numpy as np
 
 from passivearm.errors import ModelError, UnknownNameError
-from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported)
+from passivearm.kernels.planar import (
     BEARING,
     JOINT,
     LINK,
@@ -34,8 +34,6 @@ from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported
     TIP_X,
     TIP_Y,
     planar_coords,
-    planar_coords_sc,
-    planar_coords_sc_n,
 )
 from passivearm.model.base import CoordinateSet
 

@@ -37,7 +37,7 @@ from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.control.reference import ConstantVelocity
 from passivearm.errors import ActuationError, ConfigError, DynamicSingularityError
 from passivearm.model.planar import paper_arm
-from passivearm.motion.ptp import _measure
+from passivearm.motion.ptp.planner import _measure
 from passivearm.motion.reference import Quintic
 from passivearm.sim import simulate
 

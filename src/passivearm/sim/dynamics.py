@@ -21,13 +21,8 @@ import numpy as np
 
 from passivearm.kernels.dynamics import (  # noqa: F401  (the kernels, re-exported)
     constrained_qdd,
-    constrained_qdd_n,
     impact_velocity,
-    locked_system_n,
     planar_hold_step,
-    planar_rk4_core,
-    planar_rk4_first,
-    planar_rk4_first_n,
     planar_rk4_step,
     stop_crossings_n,
     stop_hold_n,

@@ -52,7 +52,6 @@ from passivearm.control.law import (
 )
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.control.reference import Step
-from passivearm.coords.planar import PlanarCoordinates, planar_coords
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -65,6 +64,7 @@ from passivearm.errors import (
     UnreachableError,
 )
 from passivearm.model.planar import PlanarArm, planar_mass_bias
+from passivearm.model.planar_coords import PlanarCoordinates, planar_coords
 from passivearm.motion.ptp.executor import (
     PTPController,
     PTPMemory,

@@ -13,7 +13,6 @@ from passivearm.control.law import (
     build_stacked,
     solve_inplace,
 )
-from passivearm.coords.planar import PlanarCoordinates, planar_coords
 from passivearm.errors import (
     ActuationError,
     ConfigError,
@@ -25,6 +24,7 @@ from passivearm.errors import (
     UnreachableError,
 )
 from passivearm.model.planar import PlanarArm, planar_mass_bias
+from passivearm.model.planar_coords import PlanarCoordinates, planar_coords
 from passivearm.motion.ptp.options import PTPOptions
 from passivearm.motion.ptp.plan import Phase, PTPPlan, Segment
 
