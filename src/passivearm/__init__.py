@@ -40,7 +40,7 @@ from passivearm.sim.result import set_animator
 def _animate(result, path, **options):
     """SimResult.animate's implementation: the viewer's, imported on first use (the package
     root wires the layers together; sim never imports the viewer above it)."""
-    from passivearm.viewer.animate import animate
+    from passivearm.report.animate import animate
 
     return animate(result, path, **options)
 

@@ -52,7 +52,7 @@ def test_report_without_animation_says_so(monkeypatch, tmp_path, capsys):
     from passivearm.errors import MissingDependencyError
     from passivearm.experiments.registry import ExperimentResult
     from passivearm.report import output
-    from passivearm.viewer import animate as animate_module
+    from passivearm.report import animate as animate_module
 
     arm = paper_arm()
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))

@@ -25,7 +25,7 @@ def _load(path):
 
 def _animate(args) -> int:
     from passivearm._progress import Progress
-    from passivearm.viewer.animate import animate
+    from passivearm.report.animate import animate
 
     res = _load(args.run)
     out = Path(args.out) if args.out else Path(args.run).with_suffix(".gif")

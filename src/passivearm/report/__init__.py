@@ -4,7 +4,9 @@
   :func:`register_plotter`, :func:`figures_for`);
 - :mod:`passivearm.report.output`: figures as PNG + SVG, runs as CSV, maps as CSV + NPZ,
   ``summary.json``, all written atomically;
-- :mod:`passivearm.report.html`: the self-contained ``report.html``.
+- :mod:`passivearm.report.html`: the self-contained ``report.html``;
+- :mod:`passivearm.report.animate`: a run as a GIF or MP4 (``SimResult.animate``,
+  ``passivearm animate``), drawn from :class:`passivearm.viewer.drawing.RunDrawing`.
 
 Importing this package does not import matplotlib; the figure functions do.
 """

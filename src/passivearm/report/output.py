@@ -65,7 +65,7 @@ def write_experiment(result, out_dir, *, viewers: bool = True) -> list[Path]:
       ``viewers`` is False, its interactive viewer ``<name>_<run>_viewer.html``
       (:func:`passivearm.viewer.html.write_viewer`); the experiment's run
       ``data["animate_run"]`` (default its first) is also animated as a small
-      ``<name>_animation.gif`` (:func:`passivearm.viewer.animate.
+      ``<name>_animation.gif`` (:func:`passivearm.report.animate.
       animate`). Their paths go to ``result.data["viewers"]`` (run -> path) and
       ``result.data["animation"]``; a run that cannot be drawn gets a note instead;
     - each singularity map (``data["maps"]``): ``<name>_<controlled>_<branch>.csv`` (long
@@ -119,7 +119,7 @@ REPORT_GIF = {"fps": 8.0, "size": (432, 324), "dpi": 72, "max_frames": 48}
 def _write_viewers(result, out_dir) -> list[Path]:
     """The runs' viewers and the experiment's animation (:func:`write_experiment`)."""
     from passivearm.errors import MissingDependencyError, PassiveArmError
-    from passivearm.viewer.animate import animate
+    from passivearm.report.animate import animate
     from passivearm.viewer.html import write_viewer
 
     written = []

@@ -53,7 +53,7 @@ def atomic_write(path, write, mode: str = "w"):
 
 #: what :meth:`SimResult.animate` hands the run to: ``animator(result, path, **options)``.
 #: The package root (``passivearm/__init__.py``) installs the viewer's
-#: :func:`passivearm.viewer.animate.animate` (imported on first use), so this layer names no
+#: :func:`passivearm.report.animate.animate` (imported on first use), so this layer names no
 #: module above it (docs/design.md, the layers).
 _animator: Callable[..., Path] | None = None
 
@@ -144,11 +144,11 @@ class SimResult:
         """Write an animation of the run to ``path`` (``.gif``, or ``.mp4`` with the ``viz``
         extra): the arm drawn at ``fps`` frames per second of video, ``speed`` seconds of run
         per second of video (1: real time, 0.25: four times slower). ``arm`` overrides the
-        recorded :attr:`arm_spec`. Other options: :func:`passivearm.viewer.animate.animate`
+        recorded :attr:`arm_spec`. Other options: :func:`passivearm.report.animate.animate`
         (which this hands the run to, through :func:`set_animator`)."""
         if _animator is None:
             raise ConfigError("no animator is installed; import passivearm (the package "
-                              "installs passivearm.viewer.animate.animate) or call "
+                              "installs passivearm.report.animate.animate) or call "
                               "passivearm.sim.result.set_animator")
         return _animator(self, path, arm=arm, fps=fps, speed=speed, **options)
 

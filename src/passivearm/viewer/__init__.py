@@ -1,9 +1,9 @@
-"""Seeing a run: animations (GIF, MP4) and a self-contained interactive HTML viewer.
+"""Seeing a run: what an animation draws, and a self-contained interactive HTML viewer.
 
 - :mod:`passivearm.viewer.drawing`: :class:`RunDrawing`, what is drawn at each instant of a
   run (link chain, joint kinds, brake states, tip trace, target), from the run and its arm;
-- :mod:`passivearm.viewer.animate`: :func:`animate` (``SimResult.animate``,
-  ``passivearm animate``);
+  :func:`passivearm.report.animate.animate` (``SimResult.animate``, ``passivearm animate``)
+  renders it with matplotlib, which this layer never imports;
 - :mod:`passivearm.viewer.html`: :func:`write_viewer` (``passivearm view``), one HTML file
   per run with all script and data inline (three.js for spatial arms, shipped in
   ``static/``);
