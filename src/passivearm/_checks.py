@@ -142,8 +142,9 @@ def check_reference_output(out, r: int, t) -> tuple[np.ndarray, np.ndarray, np.n
     if len(parts) != 3:
         raise InputError(f"the reference returned {len(parts)} values at t={t:g} s; it must "
                          "return three: (y_d, yd_d, ydd_d)")
-    return tuple(real_array(f"reference {k} at t={t:g} s", v, (r,), allow_scalar=(r == 1))
-                 for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
+    y, yd, ydd = (real_array(f"reference {k} at t={t:g} s", v, (r,), allow_scalar=(r == 1))
+                  for k, v in zip(("y_d", "yd_d", "ydd_d"), parts, strict=True))
+    return y, yd, ydd
 
 
 __all__ = ["F64", "bool_mask", "check_reference_output", "name_list", "real_array", "real_number"]

@@ -35,7 +35,7 @@ GAP = 2.0
 class Progress:
     """A progress line over ``total`` units of ``unit`` (module doc)."""
 
-    def __init__(self, what: str, total: int | None, unit: str, *, enabled: bool = True,
+    def __init__(self, what: str, total: float | None, unit: str, *, enabled: bool = True,
                  stream=None, tty: bool | None = None, heartbeat: bool = False,
                  defer: bool = False):
         self.what, self.total, self.unit = what, total, unit
@@ -47,13 +47,13 @@ class Progress:
             except (AttributeError, ValueError):
                 tty = False
         self.tty = tty
-        self.done = 0
+        self.done = 0.0
         self.note = ""
         self.t0 = time.perf_counter()
         self._drawn = -1.0
         self._tenth = -1
         self._closed = False
-        self._written = None
+        self._written: tuple[float, str] | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._started = False

@@ -8,9 +8,21 @@ PassiveArmError`` catches them all; each also derives from the builtin that fits
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class PassiveArmError(Exception):
-    """Base class of every passivearm error."""
+    """Base class of every passivearm error.
+
+    Attributes
+    ----------
+    result : SimResult or None
+        The run up to the failure, where a simulation or a rollout stopped on this error and
+        attached it (``simulate``, ``rollout``: a NonFiniteError or DynamicSingularityError);
+        None otherwise.
+    """
+
+    result: Any = None
 
 
 class ModelError(PassiveArmError, ValueError):

@@ -46,6 +46,7 @@ import sys
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TypeGuard
 
 from passivearm._files import loads_json
 from passivearm.errors import ConfigError
@@ -164,6 +165,11 @@ def fingerprint(path) -> tuple[int, str, int] | None:
         os.close(fd)
 
 
+def _is_count(v: object) -> TypeGuard[int]:
+    """A manifest's size or inode: a non-negative int (not a bool)."""
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
 def _read_json_nofollow(path: Path, limit: int = 4 << 20):
     """The JSON in ``path`` (a regular file, not a link); raises ValueError if it is not one,
     too large or not JSON; FileNotFoundError if absent."""
@@ -204,8 +210,8 @@ def read_entries(out, name: str = MANIFEST) -> dict[str, tuple[int, str, int]] |
         if not (plain_name(n) and isinstance(e, dict)):
             continue
         size, digest, ino = e.get("size"), e.get("sha256"), e.get("ino")
-        if (all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (size, ino))
-                and isinstance(digest, str) and len(digest) == 64):
+        if (_is_count(size) and _is_count(ino) and isinstance(digest, str)
+                and len(digest) == 64):
             entries[n] = (size, digest.lower(), ino)
     return entries
 
@@ -356,7 +362,7 @@ class OutputSet:
         self.label = label
         self.exclusive = exclusive
         self.notes: list[str] = []
-        self.stage = None
+        self._stage: Path | None = None
         self.files: list[Path] = []
         try:
             self._refuse_foreign(self._proven(self._recorded()), list(expect))
@@ -364,10 +370,10 @@ class OutputSet:
             self._drop_created()
             raise
         try:
-            self.stage = Path(tempfile.mkdtemp(dir=self.out,
+            self._stage = Path(tempfile.mkdtemp(dir=self.out,
                                                prefix=f"{STAGE_PREFIX}{os.getpid()}-"))
-            mark = json.dumps(_stage_mark(self.stage))
-            fd = os.open(self.stage / STAGE_MARK,
+            mark = json.dumps(_stage_mark(self._stage))
+            fd = os.open(self._stage / STAGE_MARK,
                          os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
             with os.fdopen(fd, "w") as f:
                 f.write(mark)
@@ -375,6 +381,13 @@ class OutputSet:
             self.abort()
             raise OutputError(f"{label} {self.out}: cannot write there ({_describe(exc)})"
                               ) from None
+
+    @property
+    def stage(self) -> Path:
+        """The staging directory the set's files are written into (until commit or abort)."""
+        if self._stage is None:
+            raise RuntimeError("this output set was already committed or aborted")
+        return self._stage
 
     def __enter__(self) -> OutputSet:
         return self
@@ -393,9 +406,9 @@ class OutputSet:
 
     def abort(self) -> None:
         """Drop the staged files (the directory keeps its previous set)."""
-        if self.stage is not None:
-            shutil.rmtree(self.stage, ignore_errors=True)
-            self.stage = None
+        if self._stage is not None:
+            shutil.rmtree(self._stage, ignore_errors=True)
+            self._stage = None
             if not self.files:
                 self._drop_created()
 
@@ -444,9 +457,9 @@ class OutputSet:
         """Move every staged file into the directory as one set (module doc); ``summary`` is
         moved last, just before the manifest. Returns the final paths. :class:`OutputError`
         (nothing changed) if a name of the set is held by a file passivearm did not write."""
-        if self.stage is None:
+        if self._stage is None:
             raise RuntimeError("this output set was already committed or aborted")
-        names = sorted(p.name for p in self.stage.iterdir()  # outputs are never hidden
+        names = sorted(p.name for p in self._stage.iterdir()  # outputs are never hidden
                        if plain_name(p.name) and p.is_file() and not p.is_symlink())
         if summary in names:
             names.remove(summary)
@@ -459,7 +472,7 @@ class OutputSet:
             clean_stale(out)
             proven = self._proven(self._recorded())
             self._refuse_foreign(proven, names)
-            new = {n: fingerprint(self.stage / n) for n in names}  # a rename keeps the inode
+            new = {n: fingerprint(self._stage / n) for n in names}  # a rename keeps the inode
             self._write_manifest(out / PENDING, names, {**proven, **new})
             (out / MANIFEST).unlink(missing_ok=True)
             for n, entry in proven.items():
@@ -467,7 +480,7 @@ class OutputSet:
                 if n not in new and fingerprint(out / n) == entry:
                     (out / n).unlink(missing_ok=True)
             for n in names:
-                os.replace(self.stage / n, out / n)
+                os.replace(self._stage / n, out / n)
             self._write_manifest(out / MANIFEST, names, new)
             (out / PENDING).unlink(missing_ok=True)
             self.files = [out / n for n in names]

@@ -234,7 +234,7 @@ def read_csv_row(f) -> list[str] | None:
     """The next record of the open text file ``f`` (a quoted cell may span lines), its text
     cells through :func:`csv_text`; None at the end of the file. ``f`` is left at the start
     of the next record (read line by line, no read-ahead)."""
-    lines = []
+    lines: list[str] = []
     while True:
         line = f.readline()
         if not line:

@@ -442,11 +442,14 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
             except PassiveArmError:
                 zd = None
         lin.append((names, kind, fr, dist, mu0, mumin, zd))
+    def zd_kind(i: int) -> str | None:
+        zd = lin[i][6]
+        return None if zd is None else zd.kind
+
     order = sorted(range(len(lin)), key=lambda i: (
-        lin[i][6] is None, lin[i][6] is not None and lin[i][6].kind == "divergent",
-        -(lin[i][5])))
-    calm = [i for i in order if lin[i][6] is not None and lin[i][6].kind != "divergent"]
-    div = [i for i in order if lin[i][6] is not None and lin[i][6].kind == "divergent"]
+        zd_kind(i) is None, zd_kind(i) == "divergent", -(lin[i][5])))
+    calm = [i for i in order if zd_kind(i) not in (None, "divergent")]
+    div = [i for i in order if zd_kind(i) == "divergent"]
     # the best non-divergent sets, the best few divergent ones, and the joint-space set
     ee = frame or end_effector_frame(arm)
     holds_ee = [i for i in calm if {f"{ee}.x", f"{ee}.y", f"{ee}.z"} <= set(lin[i][0])]
@@ -460,21 +463,15 @@ def advise(arm, *, q0, frame: str | None = None, region: float = 0.0, samples: i
     for i, (names, kind, fr, dist, mu0, mumin, zd) in enumerate(lin):
         growth, ratio, ok = (zd.growth_rate if zd else np.inf), np.inf, False
         if zd is not None and i in picked:
-            runs = []
-            for q in postures:
-                try:
-                    runs.append(zero_dynamics(arm, _coords(arm, names, q), q,
-                                              horizon=horizon))
-                except PassiveArmError:
-                    runs.append(None)
-            if all(z is not None for z in runs):
+            runs = _zero_dynamics_at(arm, names, postures, horizon)
+            if runs is not None:
                 zd = runs[0]
                 growth = max(z.growth_rate for z in runs)
                 ratio = max(z.torque_ratio for z in runs)
                 mumin = min(mumin, min(z.min_measure for z in runs))
                 ok = all(z.swing_ok for z in runs)
         feasible = zd is not None and ok and mumin >= mu_min and ratio <= 1.0
-        if feasible:
+        if feasible and zd is not None:
             tier = 0 if zd.kind != "divergent" else 1
         else:
             tier = 2
@@ -587,10 +584,11 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
                 res = simulate(varm, ctrl, q0=q, duration=horizon, dt_control=dt_control,
                                substeps=substeps)
         except PassiveArmError as e:
-            res = getattr(e, "result", None)
+            res = e.result
             if res is None:
                 raise
         st = res.status
+        assert st is not None  # simulate sets every run's status
         peak = np.max(np.abs(res.tau), axis=0) if res.tau.size else np.zeros(varm.actuation.r)
         finite = np.isfinite(lim)
         ratio = float(np.max(peak[finite] / lim[finite])) if finite.any() else 0.0
@@ -614,6 +612,8 @@ def verify_set(arm, names, postures, *, tool: str, horizon: float = VERIFY_HORIZ
         if worst is None or (worst.achieved and not v.achieved) or (
                 worst.achieved == v.achieved and v.score < worst.score):
             worst = v
+    if worst is None:
+        raise ConfigError("verification needs at least one posture")
     return worst
 
 
@@ -648,10 +648,24 @@ def _verify(arm, out, postures, *, ee, verify, horizon, dt_control, substeps, en
     return [c for _, c in sorted(enumerate(out), key=key)]
 
 
+def _zero_dynamics_at(arm, names, postures, horizon) -> list[ZeroDynamics] | None:
+    """The zero dynamics of the set ``names`` at each posture; None if one has none (a
+    singular or dependent set there)."""
+    runs = []
+    for q in postures:
+        try:
+            runs.append(zero_dynamics(arm, _coords(arm, names, q), q, horizon=horizon))
+        except PassiveArmError:
+            return None
+    return runs
+
+
 def _dedupe(arm, out, q0):
     """Drop sets equivalent to a better-ranked one: the same row space of J_y at q0 (they
     fix the same manifold, so the same zero dynamics); the kept set names how many."""
-    kept, rows, merged = [], [], []
+    kept: list = []
+    rows: list[np.ndarray | None] = []
+    merged: list[int] = []
     for c in out:
         J = None if c.zd is None else arm.coordinates(list(c.controlled)).jacobian(q0)
         dup = None

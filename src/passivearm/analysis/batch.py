@@ -198,14 +198,12 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
         return out
     wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
     qs = np.zeros((nch, plan.n))
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
-            q1, np.sin(q1),
-            np.cos(q1), q2, rest, out)
-    rows, par = _grid_rows, measure_grid_kernel
+    wargs = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
+             q1, np.sin(q1), np.cos(q1), q2, rest, out)
     if parallel:
-        par(*args, wss, qs)
+        measure_grid_kernel(*wargs, wss, qs)
     else:
-        rows(*args, 0, q2.size, wss[0], qs[0])
+        _grid_rows(*wargs, 0, q2.size, wss[0], qs[0])
     return out
 
 
@@ -569,7 +567,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
             else:
                 (fast_range_kernel_for(n, r, plain) if gen else _rollout_range)(
                     *head, *per, *(s[0] for s in scratch), *outs, 0, sl.stop - sl.start)
-    fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
+    fin, settle, peak, mmin, mu0, nsteps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None
     if keep_t:
@@ -579,7 +577,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         final_error=fin.copy(), settling_time=settle.copy(), peak_torque=peak.copy(),
         min_measure=mmin.copy(), measure0=mu0.copy(), measure_drop=mu0 - mmin,
         status=status, success=(status == 0) & np.isfinite(settle) & (fin <= tol),
-        steps=steps.astype(np.int64), max_error=emax.copy(), band=bnd.copy(),
+        steps=nsteps.astype(np.int64), max_error=emax.copy(), band=bnd.copy(),
         trajectories=traj, controlled=tuple(controlled))
 
 

@@ -83,8 +83,8 @@ class SingularityMap:
     controlled: tuple[str, ...]
     branch: int
     arm: str
-    q1: np.ndarray = field(default=None, repr=False)
-    q2: np.ndarray = field(default=None, repr=False)
+    q1: np.ndarray | None = field(default=None, repr=False)
+    q2: np.ndarray | None = field(default=None, repr=False)
 
     def reachable(self) -> np.ndarray:
         """(ny, nx) bool: grid points inside the workspace."""

@@ -12,6 +12,11 @@ missing extra); nothing is left behind then. See docs/codegen.md.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from passivearm.model.base import Arm
+
 
 def controller_from_args(args):
     """The CouplingController that the arguments describe (module doc)."""
@@ -35,7 +40,7 @@ def controller_from_args(args):
         from passivearm.model.planar import paper_arm
 
         kw = {} if passive is None else {"passive": passive}
-        arm = paper_arm(torque_limit=tl, **kw)
+        arm: Arm = paper_arm(torque_limit=tl, **kw)
     elif args.arm.endswith(".urdf"):
         from passivearm.model.urdf import load_urdf
 

@@ -264,10 +264,10 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
         write_summary(results, stage, meta=meta)
         write_report(results, stage, meta=meta)
         # report.html is the last visible file: a directory with it holds a complete run
-        names = outs.commit(summary="report.html")
+        written = outs.commit(summary="report.html")
     for res in results:
         res.figures = {k: [out / p.name for p in v] for k, v in res.figures.items()}
-    files = list(names)
+    files = list(written)
     summary, report = out / "summary.json", out / "report.html"
     elapsed = time.perf_counter() - t_all
     progress(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s; open {report}")

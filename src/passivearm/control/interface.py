@@ -100,7 +100,7 @@ class Period(NamedTuple):
     tau: np.ndarray
     memory: Any
     mu: float
-    locked: np.ndarray
+    locked: np.ndarray | None
     saturated: bool
 
 

@@ -70,9 +70,9 @@ class PIDGains:
     def for_size(self, r: int) -> PIDGains:
         """These gains broadcast to r components; :class:`ConfigError` if they do not fit."""
         try:
-            return PIDGains(*(np.broadcast_to(g, (r,)).copy() for g in (self.kp, self.kv,
-                                                                       self.ki)),
-                            self.integral_limit)
+            kp, kv, ki = (np.broadcast_to(g, (r,)).copy() for g in (self.kp, self.kv,
+                                                                    self.ki))
+            return PIDGains(kp, kv, ki, self.integral_limit)
         except ValueError:
             raise ConfigError(f"gains have {self.kp.size} entries; {r} are needed") from None
 

@@ -13,9 +13,10 @@ construction.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.kernels.reference import (
@@ -25,6 +26,13 @@ from passivearm.kernels.reference import (
     pack_step,
 )
 from passivearm.safetext import read_csv_row
+
+#: (kind, R, r) of a compiled reference: its kind code, packed vector, component count
+_Pack = tuple[int, np.ndarray, int]
+
+
+def _pack_field():
+    return field(init=False, repr=False, compare=False)
 
 
 def _packed(obj, pack, *args):
@@ -52,17 +60,21 @@ class Step:
     target: np.ndarray
     initial: np.ndarray | None = None
     t0: float = 0.0
+    _pack: _Pack = _pack_field()
 
-    def __post_init__(self):
-        object.__setattr__(self, "target", _vec("target", self.target))
-        if self.initial is not None:
-            object.__setattr__(self, "initial", _vec("initial", self.initial))
+    def __init__(self, target: ArrayLike, initial: ArrayLike | None = None, t0: float = 0.0):
+        tv = _vec("target", target)
+        iv = None if initial is None else _vec("initial", initial)
+        object.__setattr__(self, "target", tv)
+        object.__setattr__(self, "initial", iv)
+        object.__setattr__(self, "t0", t0)
         try:
-            kind, R = pack_step(self.target, self.initial, self.t0, self.target.size)
+            kind, R = pack_step(tv, iv, t0, tv.size)
         except ValueError:
-            raise ConfigError(f"step initial {self.initial.tolist()} does not fit the target "
-                              f"{self.target.tolist()}; give one value per component") from None
-        object.__setattr__(self, "_pack", (kind, R, self.target.size))
+            given = None if iv is None else iv.tolist()
+            raise ConfigError(f"step initial {given} does not fit the target "
+                              f"{tv.tolist()}; give one value per component") from None
+        object.__setattr__(self, "_pack", (kind, R, tv.size))
 
     def __call__(self, t):
         return evaluate_reference(*self._pack[:2], t, self._pack[2])
@@ -75,10 +87,12 @@ class ConstantVelocity:
     start: np.ndarray
     velocity: np.ndarray
     t0: float = 0.0
+    _pack: _Pack = _pack_field()
 
-    def __post_init__(self):
-        object.__setattr__(self, "start", _vec("start", self.start))
-        object.__setattr__(self, "velocity", _vec("velocity", self.velocity))
+    def __init__(self, start: ArrayLike, velocity: ArrayLike, t0: float = 0.0):
+        object.__setattr__(self, "start", _vec("start", start))
+        object.__setattr__(self, "velocity", _vec("velocity", velocity))
+        object.__setattr__(self, "t0", t0)
         _packed(self, pack_constant_velocity, self.start, self.velocity, self.t0)
 
     def __call__(self, t):
@@ -96,10 +110,13 @@ class Ramp:
     speed: np.ndarray
     rise_time: float
     t0: float = 0.0
+    _pack: _Pack = _pack_field()
 
-    def __post_init__(self):
-        object.__setattr__(self, "start", _vec("start", self.start))
-        object.__setattr__(self, "speed", _vec("speed", self.speed))
+    def __init__(self, start: ArrayLike, speed: ArrayLike, rise_time: float, t0: float = 0.0):
+        object.__setattr__(self, "start", _vec("start", start))
+        object.__setattr__(self, "speed", _vec("speed", speed))
+        object.__setattr__(self, "rise_time", rise_time)
+        object.__setattr__(self, "t0", t0)
         if not self.rise_time > 0:
             raise ConfigError(f"ramp rise_time must be > 0, got {self.rise_time}")
         _packed(self, pack_ramp, self.start, self.speed, self.rise_time, self.t0)
@@ -125,9 +142,13 @@ class Trapezoid:
     amax: float
     t0: float = 0.0
 
-    def __post_init__(self):
-        object.__setattr__(self, "start", _vec("start", self.start))
-        object.__setattr__(self, "target", _vec("target", self.target))
+    def __init__(self, start: ArrayLike, target: ArrayLike, vmax: float, amax: float,
+                 t0: float = 0.0):
+        object.__setattr__(self, "start", _vec("start", start))
+        object.__setattr__(self, "target", _vec("target", target))
+        object.__setattr__(self, "vmax", vmax)
+        object.__setattr__(self, "amax", amax)
+        object.__setattr__(self, "t0", t0)
         if not (self.vmax > 0 and self.amax > 0):
             raise ConfigError(f"trapezoid vmax and amax must be > 0, got {self.vmax}, "
                               f"{self.amax}")

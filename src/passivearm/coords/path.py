@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -71,6 +71,8 @@ class Line(Path):
 
     start: Sequence[float]
     end: Sequence[float]
+    _t: np.ndarray = field(init=False, repr=False, compare=False)  # unit tangent (2,)
+    _n: np.ndarray = field(init=False, repr=False, compare=False)  # unit normal (2,)
 
     def __post_init__(self):
         a, b = _point("start", self.start), _point("end", self.end)
@@ -127,6 +129,9 @@ class Polyline(Path):
     """The polyline through ``points`` ((m, 2), m >= 2, consecutive points distinct)."""
 
     points: Sequence[Sequence[float]]
+    _t: np.ndarray = field(init=False, repr=False, compare=False)  # (m - 1, 2) unit tangents
+    _L: np.ndarray = field(init=False, repr=False, compare=False)  # (m - 1,) lengths, m
+    _s0: np.ndarray = field(init=False, repr=False, compare=False)  # (m - 1,) start arc, m
 
     def __post_init__(self):
         P = np.asarray(self.points, dtype=float)
@@ -181,6 +186,8 @@ class PathCoordinates(CoordinateSet):
 
     ``evaluate(q, qd)`` returns p (k,) m, J (k, n) m/rad and Jdot qd (k,) m/s^2.
     """
+
+    arm: PlanarArm
 
     def __init__(self, arm, path: Path, *, names: Sequence[str] = _NAMES):
         if not isinstance(arm, PlanarArm):

@@ -1,1 +1,2 @@
-"""Files shipped with the package: the paper arm as URDF and MJCF (:mod:`passivearm.data.models`)."""
+"""Files shipped with the package: the paper arm and example arms as URDF and MJCF
+(:mod:`passivearm.data.models`)."""

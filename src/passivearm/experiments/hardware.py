@@ -144,7 +144,7 @@ def fig4_hardware(*, quick: bool = False, duration: float = 2.0, omega: float = 
     with np.errstate(divide="ignore", invalid="ignore"):
         miss = np.maximum(np.abs(np.log(err["y"] / py)), np.abs(np.log(err["x"] / px)))
     if np.isfinite(miss).any():
-        i, j = np.unravel_index(np.nanargmin(miss), miss.shape)
+        i, j = (int(k) for k in np.unravel_index(np.nanargmin(miss), miss.shape))
         ey, ex = err["y"][i, j], err["x"][i, j]
         both = miss[i, j] <= math.log(1.25)
         res.metrics["sensitivity_best"] = {"counts_psi": float(counts[i]),

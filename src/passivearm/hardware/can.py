@@ -12,11 +12,20 @@ counted in ``ignored`` and dropped.
 from __future__ import annotations
 
 import time
+from typing import Protocol
 
 from passivearm._optional import require
 from passivearm.errors import ConfigError, PassiveArmError
 
 INTERFACES = ("socketcan", "virtual", "udp_multicast")
+
+
+class _Device(Protocol):
+    """What the bus dispatches an answer to (an :class:`~passivearm.hardware.ak.AKMotor`)."""
+
+    motor_id: int
+
+    def accept(self, data: bytes, t: float) -> bool: ...
 
 
 class BusError(PassiveArmError, OSError):
@@ -49,7 +58,7 @@ class CanBus:
         self.channel, self.interface = str(channel), str(interface)
         self.reply_id = int(reply_id)
         self.clock = clock
-        self.motors: dict[int, object] = {}
+        self.motors: dict[int, _Device] = {}
         self.ignored = 0
         self.received = 0
         self._own = bus is None

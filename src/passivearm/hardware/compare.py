@@ -97,10 +97,10 @@ def compare_runs(a, b, *, labels=("run", "sim")) -> RunComparison:
     for c in a.coord_names:
         if c in b.coord_names:
             add(c, coordinate_unit(c), a.coord(c), b.t, b.coord(c))
-    A, B = np.column_stack(A), np.column_stack(B)
-    D = A - B
+    Am, Bm = np.column_stack(A), np.column_stack(B)
+    D = Am - Bm
     absd = np.abs(D)
     k = np.argmax(absd, axis=0)
-    return RunComparison(t=t, names=tuple(names), units=tuple(units), a=A, b=B, diff=D,
+    return RunComparison(t=t, names=tuple(names), units=tuple(units), a=Am, b=Bm, diff=D,
                          rms=np.sqrt(np.mean(D ** 2, axis=0)), max_abs=absd.max(axis=0),
                          t_max=t[k], labels=tuple(labels))

@@ -253,7 +253,9 @@ class ControlLoop:
                     self.write(np.zeros_like(tau), None)
             finally:
                 # the timing of the periods run, for whoever reports the stop
-                exc.loop_stats = self._stats(times, starts, misses, held, tau, realtime)
+                # any exception (Ctrl-C too) carries them: no type declares the attribute
+                exc.loop_stats = self._stats(  # type: ignore[attr-defined]
+                    times, starts, misses, held, tau, realtime)
             raise
         if self.stop is not None:
             self.stop()

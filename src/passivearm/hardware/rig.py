@@ -66,6 +66,9 @@ class SafetyStop(PassiveArmError, RuntimeError):
     """A hardware run stopped by a safety check (module doc): ``kind`` (the event),
     ``joint`` (or None) and ``detail``."""
 
+    #: the timing of the periods run before the stop (``ControlLoop`` attaches it), or None
+    loop_stats: dict | None = None
+
     def __init__(self, message: str, kind: str, joint=None, **detail):
         super().__init__(message)
         self.kind, self.joint, self.detail = kind, joint, detail
@@ -464,12 +467,14 @@ class HardwareRig:
                 if not f:
                     self.missed[i] += 1
                     last = self.asked_at[i]
-                    if now - last > self.config.timeout:
+                    limit = self.config.timeout
+                    assert limit is not None  # HardwareConfig.__post_init__ sets it
+                    if now - last > limit:
                         j = self.arm.joint_names[i]
                         raise MotorLost(
                             f"{j}'s device stopped answering: no answer for "
                             f"{1e3 * (now - last):.1f} ms (timeout "
-                            f"{1e3 * self.config.timeout:.1f} ms) at t = {t:.4f} s",
+                            f"{1e3 * limit:.1f} ms) at t = {t:.4f} s",
                             "motor_lost", j, t=t, silent_s=float(now - last))
             return None
         q, qd = self._collect()
@@ -559,9 +564,11 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     arm = arm if arm is not None else getattr(ctrl, "arm", None)
     if arm is None:
         raise ConfigError("run_hardware needs the arm: pass arm= (the controller has none)")
-    if rig is None and config is None:
+    if rig is not None:
+        config = rig.config
+    elif config is None:
         raise ConfigError("run_hardware needs a HardwareConfig (or a HardwareRig)")
-    T = (rig.config if rig is not None else config).period
+    T = config.period
     if isinstance(duration, bool) or not (isinstance(duration, (int, float))
                                           and math.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration {duration!r} must be a positive time in s")
@@ -585,7 +592,7 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     count = [0]
     sat = [0.0]
     began = [0.0]   # this period's start (clock)
-    prev = [None]   # the previous controlled period's start
+    prev: list[float | None] = [None]   # the previous controlled period's start
 
     def read():
         began[0] = clock()
@@ -622,7 +629,7 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     # compile before any motor is enabled, on a made-up state (the kernels do not depend on
     # it); a controller memory is reset again by the run
     loop.warm_up(np.full(arm.n, 0.5), np.zeros(arm.n), np.zeros(arm.n, bool))
-    stop_exc: BaseException | None = None
+    stop_exc: SafetyStop | None = None
     ctrl_error: PassiveArmError | None = None
     stats = None
     try:

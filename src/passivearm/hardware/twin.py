@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -38,6 +39,10 @@ from passivearm.hardware.ak import (
     unpack_command,
 )
 from passivearm.hardware.can import BusError, can_module
+
+if TYPE_CHECKING:
+    from passivearm.sim.mujoco_engine import MujocoSimulator
+    from passivearm.sim.simulate import Simulator
 
 #: model -> the frame of kp = kd = tau = 0 (p = v = 0), what a passive joint's motor is sent
 ZERO_TORQUE = {name: pack_command(m, 0.0, 0.0, 0.0, 0.0, 0.0) for name, m in AK_MODELS.items()}
@@ -95,7 +100,8 @@ class DigitalTwin:
         if engine == "builtin":
             from passivearm.sim import Simulator
 
-            self.sim = Simulator(arm, dt_control=dt, substeps=substeps)
+            self.sim: Simulator | MujocoSimulator = Simulator(arm, dt_control=dt,
+                                                              substeps=substeps)
         elif engine == "mujoco":
             from passivearm.sim.mujoco_engine import MujocoSimulator
 
@@ -213,7 +219,7 @@ class DigitalTwin:
             return
         self.frames += 1
         kind = SPECIAL.get(data, "command")
-        cmd = ()
+        cmd: tuple[float, ...] = ()  # the decoded command, logged (none for a special frame)
         with self._lock:
             if kind == "enable":
                 m.enabled = True
@@ -223,8 +229,8 @@ class DigitalTwin:
             elif kind == "zero":
                 m.offset = float(self.sim.q[m.joint])
             else:
-                cmd = unpack_command(m.model, data)
-                m.cmd = cmd
+                m.cmd = unpack_command(m.model, data)
+                cmd = m.cmd
                 m.commands += 1
                 if m.joint not in self.active and data != ZERO_TORQUE[m.model.name]:
                     self.passive_commands += 1

@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.signal import butter, filtfilt
@@ -200,7 +201,7 @@ class Identification:
                      "names": b.names},
             "regressor": {"arm": prior, "names": r.names, "values": r.values,
                           "kind": r.kind, "friction": r.friction}}, "ident")
-        data = {**arrays, "identification": np.array(skeleton)}
+        data: dict[str, Any] = {**arrays, "identification": np.array(skeleton)}
         atomic_write(path, lambda f: np.savez(f, **data), mode="wb")
         return Path(path)
 
@@ -356,7 +357,7 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
         raise ConfigError("too few samples left after dropping the ends and brake changes")
     passive = np.array(arm.actuation.passive, dtype=np.int64)
     active = np.array(arm.actuation.active, dtype=np.int64)
-    rowsY, rowsz, rowj = [], [], []
+    rowsY, rowsz = [], []
     for k in idx:
         Y = reg.evaluate(qf[k], qd[k], qdd[k])
         Yb = Y[:, base.keep]  # Y pi = Y_B beta: the dependent columns are Y_B K
@@ -367,10 +368,8 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
                 continue
             rowsY.append(Yb[i])
             rowsz.append(tau_full[i])
-            rowj.append(i)
     A = np.array(rowsY)
     z = np.array(rowsz)
-    rowj = np.array(rowj)
     Aw, zw = A, z
     scale = np.linalg.norm(Aw, axis=0)
     if np.any(scale == 0):
@@ -384,7 +383,7 @@ def identify(data, arm, *, friction: bool = True, cutoff: float = 5.0, order: in
     s2 = float(res @ res) / dof
     cov = s2 * np.linalg.inv(Aw.T @ Aw)
     se = np.sqrt(np.diag(cov))
-    residual = float(np.linalg.norm(A @ beta - z) / max(np.linalg.norm(z), 1e-300))
+    residual = float(np.linalg.norm(A @ beta - z)) / max(float(np.linalg.norm(z)), 1e-300)
     prior_pi = (regressor(prior, friction=friction).values if prior is not None
                 else reg.values)
     pi = base.realise(beta, prior_pi)

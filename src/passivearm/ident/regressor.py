@@ -25,6 +25,7 @@ as a combination of the kept ones.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,7 @@ class Regressor:
     kind : ``"planar"`` or ``"urdf"``.
     """
 
-    arm: object
+    arm: Any
     names: tuple[str, ...]
     values: np.ndarray
     kind: str

@@ -10,6 +10,7 @@ import json
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,7 +75,7 @@ def arm_from_table(table: dict, where: str = "arm file"):
         v = table.get(k)
         check_names([x for x in (v if isinstance(v, list) else [v]) if isinstance(x, str)],
                     f"arm.{k} entry" if k != "name" else "arm.name", where)
-    kw = {k: ([math.inf if x == "inf" else x for x in v] if isinstance(v, list)
+    kw: dict[str, Any] = {k: ([math.inf if x == "inf" else x for x in v] if isinstance(v, list)
               else (math.inf if v == "inf" else v)) for k, v in table.items()}
     model = kw.pop("model", "planar")
     if model == "paper":
@@ -106,6 +107,16 @@ def load_arm(path, **kwargs):
     raise ConfigError(f"arm file {path.name}: expected .toml, .urdf or .xml (MJCF)")
 
 
+def _link_of(joint, tag: str) -> str:
+    """The link a URDF joint's ``<parent>`` or ``<child>`` names; ModelFileError if none."""
+    el = joint.find(tag)
+    link = None if el is None else el.get("link")
+    if link is None:
+        raise ModelFileError(f"URDF joint {joint.get('name')!r} has no <{tag} link=...>; give "
+                             "every joint its parent and child links")
+    return link
+
+
 def urdf_text(arm) -> str:
     """The URDF of a URDF arm with its current inertial parameters: the source file's text
     with each moving joint's child link given the body's inertia (Pinocchio's, which merges
@@ -120,11 +131,11 @@ def urdf_text(arm) -> str:
     joints = root.findall("joint")
     children: dict[str, list] = {}
     for j in joints:
-        children.setdefault(j.find("parent").get("link"), []).append(j)
+        children.setdefault(_link_of(j, "parent"), []).append(j)
     model = arm._model
     for k, jn in enumerate(arm.joint_names):
         j = next(x for x in joints if x.get("name") == jn)
-        child = j.find("child").get("link")
+        child = _link_of(j, "child")
         I = model.inertias[model.getJointId(jn)]
         link = links[child]
         old = link.find("inertial")
@@ -142,11 +153,12 @@ def urdf_text(arm) -> str:
         while stack:  # links fixed below the child: merged into the body by Pinocchio
             for cj in children.get(stack.pop(), []):
                 if cj.get("type") == "fixed":
-                    sub = links[cj.find("child").get("link")]
+                    name = _link_of(cj, "child")
+                    sub = links[name]
                     si = sub.find("inertial")
                     if si is not None:
                         sub.remove(si)
-                    stack.append(sub.get("name"))
+                    stack.append(name)
         dyn = j.find("dynamics")
         if dyn is None:
             dyn = ET.SubElement(j, "dynamics")

@@ -19,6 +19,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,13 +34,12 @@ from passivearm.errors import (
 )
 
 
-def read_model_source(source, kind: str) -> tuple[str, str, object]:
+def read_model_source(source, kind: str) -> tuple[str, str, Path | None]:
     """(text, label, path or None) of a model given as a path or as XML text (``kind`` is
     "URDF" or "MJCF" for the messages): a byte-order mark is dropped; :class:`ModelFileError`
     for None, a directory, a missing or unreadable file, bytes that are not UTF-8, or a name
     the file system refuses (NUL, too long)."""
     import os
-    from pathlib import Path
 
     if isinstance(source, bytes):
         try:

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from passivearm.errors import ModelFileError
+from passivearm.model.base import Arm
 from passivearm.safetext import check_name, check_names
 
 SPEC_VERSION = 1
@@ -109,11 +110,11 @@ def arm_from_spec(spec: dict):
     if kind == "planar":
         from passivearm.model.planar import PlanarArm
 
-        arm = PlanarArm.from_table(spec["params"], gravity=spec.get("gravity", (0.0, 0.0)),
-                                   passive=spec.get("passive", ()),
-                                   brakes=spec.get("brakes", ()), torque_limit=_torque(spec),
-                                   joint_names=spec.get("joint_names"),
-                                   name=spec.get("name", "planar"))
+        arm: Arm = PlanarArm.from_table(spec["params"], gravity=spec.get("gravity", (0.0, 0.0)),
+                                        passive=spec.get("passive", ()),
+                                        brakes=spec.get("brakes", ()), torque_limit=_torque(spec),
+                                        joint_names=spec.get("joint_names"),
+                                        name=spec.get("name", "planar"))
     elif kind == "urdf":
         from passivearm.model.urdf import load_urdf
 

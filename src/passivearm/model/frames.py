@@ -69,7 +69,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -144,7 +144,7 @@ def _planar_angle_setup(arm, frame: str) -> tuple[np.ndarray, np.ndarray, float]
         Jw = fm.jac_ang
         for i in range(nq):
             col = Jw[:, i]
-            norm = np.linalg.norm(col)
+            norm = float(np.linalg.norm(col))
             if norm < _PARALLEL_TOL:
                 continue
             if normal is None:
@@ -230,7 +230,9 @@ class FrameCoordinates(CoordinateSet):
         Repeated names or an empty list.
     """
 
-    def __init__(self, arm: Arm, names: Sequence[str], *, about=None):
+    arm: FrameArm
+
+    def __init__(self, arm: FrameArm, names: Sequence[str], *, about=None):
         names = tuple(str(nm) for nm in ([names] if isinstance(names, str) else names))
         if not names:
             raise ConfigError("coordinates: give at least one coordinate name")
@@ -240,7 +242,8 @@ class FrameCoordinates(CoordinateSet):
         self.arm = arm
         self.names = names
         frames: list[str] = []
-        plan = []  # (kind, index into frames or joint index, axis or angle data)
+        # (kind, index into frames or joint index, the kind's data: None, an axis, angle data)
+        plan: list[tuple[str, int, Any]] = []
         for nm in names:
             if nm in arm.joint_names:
                 plan.append(("joint", arm.joint_names.index(nm), None))
@@ -426,6 +429,23 @@ class FrameArm(Arm):
     """An arm whose operational coordinates are frames computed by its engine (URDF arms
     through Pinocchio, MJCF arms through MuJoCo). Subclasses give ``frame_motion`` and
     ``_terms(coords)``, the one-pass evaluator of the control step."""
+
+    @abstractmethod
+    def has_frame(self, name: str) -> bool:
+        """Whether ``name`` is a frame (link, site, body) of the arm."""
+
+    @abstractmethod
+    def frame_names(self) -> tuple[str, ...]:
+        """All frame names."""
+
+    @abstractmethod
+    def frame_motion(self, frames: Sequence[str], q: np.ndarray,
+                     qd: np.ndarray) -> list[FrameMotion]:
+        """:class:`FrameMotion` of each frame at (q, qd), from one kinematics pass."""
+
+    @abstractmethod
+    def _terms(self, coords: FrameCoordinates) -> EngineTerms:
+        """The engine's one-pass evaluator of ``coords`` (see :meth:`terms_evaluator`)."""
 
     def coordinates(self, names, *, about=None):
         """Coordinates by name: ``"<frame>.x|y|z"`` (a URDF link, an MJCF site or body),

@@ -60,6 +60,7 @@ from __future__ import annotations
 import copy
 import warnings
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class URDFThroughMuJoCoWarning(UserWarning):
     """:func:`load_mjcf` was given a URDF: it is imported through MuJoCo's URDF importer."""
 
 
-def _read(source) -> tuple[object, str]:
+def _read(source) -> tuple[Any, str]:  # (mujoco.MjModel or None for a URDF, label)
     text, label, path = read_model_source(source, "MJCF")
     if path is None:
         loader, arg = mujoco.MjModel.from_xml_string, text

@@ -49,13 +49,17 @@ class MjcfArm(FrameArm):
         (a torque motor) or ``"servo"`` (module doc).
     gear : (n,) joint force per unit actuator force (0 where no actuator drives the joint).
     file_torque_limit : (n,) the file's limit on the joint force, N m (inf for none).
+    xml_text : the MJCF text, for an arm loaded from text (so that a run records the arm:
+        model/describe.py), else None.
     """
+
+    xml_text: str | None = None
 
     def __init__(self, model, *, source: str, actuation: Actuation, equality_locks,
                  actuators=None, gear=None, file_torque_limit=None):
         self.model = model
         self._data = mujoco.MjData(model)
-        self._state_key = None
+        self._state_key: tuple[np.ndarray, np.ndarray] | None = None
         self.source = source
         n = model.nv
         self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)

@@ -22,6 +22,7 @@ theta_dd(qdd=0) = (p x a)/r^2 - 2 (p x pd)(p.pd)/r^4.
 from __future__ import annotations
 
 import re
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from passivearm.kernels.planar import (
     planar_coords,
 )
 from passivearm.model.base import CoordinateSet
+
+if TYPE_CHECKING:
+    from passivearm.model.planar import PlanarArm
 
 _LINK_RE = re.compile(r"^link(\d+)\.angle$")
 
@@ -58,7 +62,9 @@ def parse_planar_name(arm, name: str) -> tuple[int, int]:
 class PlanarCoordinates(CoordinateSet):
     """A set of named operational coordinates of a :class:`~passivearm.model.PlanarArm`."""
 
-    def __init__(self, arm, names):
+    arm: PlanarArm
+
+    def __init__(self, arm: PlanarArm, names):
         if isinstance(names, str):
             names = [names]
         names = tuple(names)

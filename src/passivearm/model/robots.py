@@ -22,7 +22,7 @@ def robots_dir() -> Path:
     except PackageNotFoundError:
         raise ConfigError("public robot files need the package example-robot-data: pip install "
                           "'passivearm[robots]'") from None
-    p = Path(d.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    p = Path(str(d.locate_file("cmeel.prefix/share/example-robot-data/robots")))
     if not p.is_dir():
         raise ConfigError(f"example-robot-data is installed but {p} is missing; reinstall it")
     return p

@@ -23,6 +23,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from passivearm._optional import require
 from passivearm.errors import ConfigError, PassiveArmError
 from passivearm.sim.result import coordinate_unit
 from passivearm.viewer.drawing import RunDrawing
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 ACTIVE = "#1f4e9c"
 PASSIVE = "#e67e22"
@@ -41,9 +45,10 @@ TARGET = "#d4a017"
 
 #: matplotlib settings of the animations: the report's look (serif, inward ticks), sized for
 #: video frames
-STYLE = {"font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9,
-         "legend.fontsize": 8, "xtick.direction": "in", "ytick.direction": "in",
-         "xtick.top": True, "ytick.right": True, "axes.grid": False, "lines.linewidth": 1.3}
+STYLE: dict[RcKeyType, Any] = {
+    "font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9,
+    "legend.fontsize": 8, "xtick.direction": "in", "ytick.direction": "in",
+    "xtick.top": True, "ytick.right": True, "axes.grid": False, "lines.linewidth": 1.3}
 
 
 def require_imageio():
@@ -83,7 +88,7 @@ class _Figure:
         with matplotlib.rc_context(STYLE):
             # a Figure of its own (no pyplot, no backend switch) drawn by Agg into memory
             self.fig = fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-            FigureCanvasAgg(fig)
+            self.canvas = FigureCanvasAgg(fig)
             spatial = drawing.kind == "spatial"
             gs = fig.add_gridspec(2, 1, height_ratios=(3.2, 1.0), hspace=0.28,
                                   left=0.09, right=0.84, top=0.93, bottom=0.09)
@@ -242,15 +247,16 @@ class _Figure:
     def update(self, k: int, t_video: float):
         d = self.d
         pts = d.points[k]
+        tracked = d.tracked if d.tracked is not None else d.tip
         spatial = d.kind == "spatial"
         if spatial:
             self.links.set_data_3d(pts[:, 0], pts[:, 1], pts[:, 2])
-            tr = d.tracked[: k + 1]
+            tr = tracked[: k + 1]
             self.trace.set_data_3d(tr[:, 0], tr[:, 1], tr[:, 2])
             self.tip_art.set_data_3d([tr[-1, 0]], [tr[-1, 1]], [tr[-1, 2]])
         else:
             self.links.set_data(pts[:, 0], pts[:, 1])
-            tr = d.tracked[: k + 1]
+            tr = tracked[: k + 1]
             self.trace.set_data(tr[:, 0], tr[:, 1])
             self.tip_art.set_data([pts[-1, 0]], [pts[-1, 1]])
         for j, art in enumerate(self.joint_art):
@@ -269,7 +275,7 @@ class _Figure:
             tg = d.target[k]
             if self.goal_art is not None:
                 if spatial:
-                    tg = np.where(np.isfinite(tg), tg, d.tracked[k])
+                    tg = np.where(np.isfinite(tg), tg, tracked[k])
                     self.goal_art.set_data_3d([tg[0]], [tg[1]], [tg[2]])
                 else:
                     self.goal_art.set_data([tg[0]], [tg[1]])
@@ -297,7 +303,7 @@ class _Figure:
 
     def rgb(self) -> np.ndarray:
         """The frame as (H, W, 3) uint8: the static background drawn once (blitting)."""
-        canvas = self.fig.canvas
+        canvas = self.canvas
         if self._background is None:
             for a in self.dynamic():
                 a.set_animated(True)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import numpy as np
@@ -22,13 +23,16 @@ from passivearm.errors import ConfigError
 from passivearm.report.canvas import subplots
 from passivearm.sim.result import coordinate_unit
 
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
+
 #: kind -> plotter(result) -> [(name, Figure)]
 PLOTTERS: dict[str, Callable] = {}
 
 #: colours of the runs, in order (psi_pos, psi_neg, ...)
 COLOURS = ("#1f4e9c", "#c0392b", "#2e8b57", "#8e44ad", "#d35400", "#555555")
 
-STYLE = {
+STYLE: dict[RcKeyType, Any] = {
     "font.family": "serif",
     "font.size": 9,
     "axes.titlesize": 9,

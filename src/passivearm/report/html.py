@@ -223,7 +223,7 @@ def settings_rows(results) -> list[tuple[str, str, str]]:
         r = by.get(name)
         if r is None:
             continue
-        info = next(iter(r.data.get("run_info", {}).values()), {})
+        info: dict = next(iter(r.data.get("run_info", {}).values()), {})
         ctrl = "y" if name == "fig4a" else "x"
         if "target" in info:
             rows.append((label, f"{ctrl} = {info['target']:g} m", PAPER))

@@ -9,6 +9,7 @@ import io
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -113,7 +114,7 @@ def write_experiment(result, out_dir, *, viewers: bool = True) -> list[Path]:
 
 
 #: the report's inline animation: small, short, a few frames per second
-REPORT_GIF = {"fps": 8.0, "size": (432, 324), "dpi": 72, "max_frames": 48}
+REPORT_GIF: dict[str, Any] = {"fps": 8.0, "size": (432, 324), "dpi": 72, "max_frames": 48}
 
 
 def _write_viewers(result, out_dir) -> list[Path]:

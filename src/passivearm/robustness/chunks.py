@@ -182,7 +182,8 @@ def _coupling_readable(cspec, arm, plant, q0, eff, sim_seed, criteria):
     if cspec.kind == "switching":
         y0 = float(arm.tip(q0)[1])
         ref = ConstantVelocity([y0], [cspec.velocity])
-        ctrl = SwitchingController(arm, (("y",), ("x",)), reference=ref)
+        ctrl: SwitchingController | CouplingController = SwitchingController(
+            arm, (("y",), ("x",)), reference=ref)
         target_of = lambda t: y0 + cspec.velocity * t  # noqa: E731
     else:
         ctrl = CouplingController(arm, [name], reference=Step(list(cspec.target)))
@@ -240,7 +241,7 @@ def _ptp_readable(cspec, arm, plant, q0, goal, eff, sim_seed, criteria):
     except NonFiniteError as e:
         res, status = e.result, DIVERGED
     except PassiveArmError as e:
-        res, status = getattr(e, "result", None), CONTROL_ERROR
+        res, status = e.result, CONTROL_ERROR
     if res is None or len(res.t) == 0:
         return math.inf, math.inf, status, math.nan, False
     peak = res.memory.peak if res.memory is not None else math.inf
@@ -298,7 +299,7 @@ def _run(spec: ChunkSpec, readable: bool) -> dict:
     crit = spec.criteria
     ks = list(range(spec.lo, spec.hi))
     m = len(ks)
-    out = {f: np.zeros(m, DTYPES[f]) for f in FIELDS}
+    out: dict[str, np.ndarray] = {f: np.zeros(m, DTYPES[f]) for f in FIELDS}
     out["sample"][:] = ks
     for f in ("error", "peak_torque", "time"):
         out[f][:] = np.nan

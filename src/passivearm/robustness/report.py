@@ -26,7 +26,7 @@ COLUMNS = ("controller", "perturbation", "size", "sample", "success", "error", "
 
 def cells(rows) -> list[dict]:
     """Success rate per (controller, perturbation, size), in sweep order."""
-    acc = {}
+    acc: dict[tuple, dict] = {}
     for r in rows:
         if r["perturbation"] == "workspace":
             continue

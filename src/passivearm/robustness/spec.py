@@ -25,6 +25,7 @@ Success criteria (:class:`Criteria`):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -178,7 +179,7 @@ class Perturbation:
     unit: str
     sizes: tuple
     sizes_quick: tuple
-    effects: object = field(compare=False)
+    effects: Callable[[float, np.random.Generator, int], Effects] = field(compare=False)
     description: str = ""
     only: tuple | None = None
     integer: bool = False

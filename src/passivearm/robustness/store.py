@@ -25,6 +25,7 @@ import hashlib
 import json
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -137,7 +138,7 @@ class ChunkStore:
     def save(self, key: str, arrays: dict, config: dict) -> Path:
         """Write the chunk atomically (temporary file + rename)."""
         self._ready()
-        payload = {f: np.asarray(arrays[f]) for f in FIELDS}
+        payload: dict[str, Any] = {f: np.asarray(arrays[f]) for f in FIELDS}
         payload["cpu_s"] = np.asarray(arrays.get("cpu_s", np.nan), float)
         payload["config"] = np.array(config_blob(config))
         p = self.path(key)

@@ -442,11 +442,12 @@ def _reference(src, table, y0, base_dir):
                f"takes {', '.join(sorted(allowed - {'type'}))})")
     t0 = c.number("t0", 0.0, nonneg=True)
 
-    def vec(k, required=True, default=None):
-        v = c.vector(k, default, length=r, required=required)
-        return None if v is None else np.broadcast_to(np.array(v), (r,)).copy()
+    def vec(k, default=None) -> np.ndarray:
+        """The vector ``k`` (r,): required unless it has a default."""
+        v = c.vector(k, default, length=r, required=default is None)
+        return np.broadcast_to(np.array(v), (r,)).copy()
 
-    start = vec("start", required=False, default=y0.tolist()) if kind != "step" else None
+    start = vec("start", default=y0.tolist())
     if kind == "step":
         return kind, Step(vec("target"), initial=y0, t0=t0)
     if kind == "ramp":
@@ -493,7 +494,7 @@ def _controller(src, table, arm):
             c.fail("integral", table["integral"], "only applies with omega")
         g = [np.broadcast_to(np.array(c.vector(k, [0.0], length=r, nonneg=True)), (r,))
              for k in ("kp", "kv", "ki")]
-        gains = c.wrap("kp", lambda: PIDGains(*g, integral_limit=limit))
+        gains = c.wrap("kp", lambda: PIDGains(g[0], g[1], g[2], integral_limit=limit))
     else:
         omega = c.number("omega", 10.0, positive=True)
         integral = c.boolean("integral", True)

@@ -161,7 +161,7 @@ class EffectPlant:
         self.engaged = new
         if np.any(self.rigid & ~before):
             self._impact(self.constrained)
-        for i in np.flatnonzero(~new):
+        for i in np.flatnonzero(~new).tolist():
             if self.stuck[i] and self.Fs[i] <= 0:
                 self.stuck[i] = False
 

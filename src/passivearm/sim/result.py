@@ -110,7 +110,7 @@ class SimResult:
     meta: dict = field(default_factory=dict)
     joint_kinds: tuple[str, ...] = ()
     active: tuple[int, ...] = ()
-    memory: object = field(default=None, repr=False, compare=False)
+    memory: Any = field(default=None, repr=False, compare=False)
     arm_spec: dict | None = None
     signals: dict = field(default_factory=dict)
     #: the verdict (:class:`passivearm.sim.status.RunStatus`): achieved or not, and the

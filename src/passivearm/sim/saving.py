@@ -6,7 +6,8 @@ that the result types holding more than one run share.
 
 ``value`` is any nesting of dicts, lists, tuples, numpy arrays, numbers (NaN and inf kept,
 complex numbers too), strings, booleans, None, paths and dataclasses (rebuilt by
-:func:`unpack` from the ``types`` it is given); every array is stored as an NPZ member (bit
+:func:`unpack` from the ``types`` it is given; the fields a class derives itself,
+``init=False``, are rebuilt by it, not stored); every array is stored as an NPZ member (bit
 for bit, no pickle), everything else in the JSON skeleton (floats as their shortest exact
 repr). :class:`SavesFields` gives a dataclass ``to_npz`` / ``from_npz`` this way.
 Anything else raises :class:`~passivearm.errors.ConfigError` naming where it sits, so a
@@ -47,7 +48,8 @@ def pack(value, prefix: str) -> tuple[str, dict[str, np.ndarray]]:
         if dataclasses.is_dataclass(x) and not isinstance(x, type):
             return {"__dataclass__": type(x).__name__,
                     "fields": {f.name: enc(getattr(x, f.name), f"{where}.{f.name}")
-                               for f in dataclasses.fields(x)}}
+                               for f in dataclasses.fields(x)
+                               if f.init}}  # init=False fields are derived by the class
         if isinstance(x, np.ndarray):
             if x.dtype == object:
                 raise ConfigError(f"cannot save {where}: an array of Python objects; store "

@@ -243,7 +243,8 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
     has_task = bool(ctrl) and N > 0 and np.isfinite(result.ref).all()
     if t_settle is None:
         t_settle = float(result.meta.get("t_settle", min(1.0, 0.5 * duration)))
-    final_error, bands = (), ()
+    final_error: tuple[float, ...] = ()
+    bands: tuple[float, ...] = ()
     lost = False
     if has_task:
         if controlled_values is None:
@@ -400,7 +401,7 @@ def stop_events(result, joint_limits, limits_engaged, passive, kinds) -> list[Ev
         q = np.asarray(result.q, float)
         lo_hit = q <= L[:, 0] + LIMIT_TOL
         hi_hit = q >= L[:, 1] - LIMIT_TOL
-        for j in np.flatnonzero((lo_hit | hi_hit).any(axis=0)):
+        for j in np.flatnonzero((lo_hit | hi_hit).any(axis=0)).tolist():
             k0 = int(np.argmax(lo_hit[:, j] | hi_hit[:, j]))
             side = "lower" if lo_hit[k0, j] else "upper"
             stop = L[j, 0] if side == "lower" else L[j, 1]
@@ -435,7 +436,7 @@ def slip_events(result, kinds) -> list[Event]:
     L = np.asarray(result.locked, bool)
     q = np.asarray(result.q, float)
     t = np.asarray(result.t, float)
-    out = []
+    out: list[Event] = []
     if L.size == 0 or not L.any():
         return out
     for j in np.flatnonzero(L.any(axis=0)):
@@ -480,7 +481,7 @@ def growth_events(result, passive, kinds) -> list[Event]:
     """A ``free_motion`` event per passive joint, free over the last half of a run whose
     reference is at rest over that half (a hold), whose peak speed grew
     (:func:`free_motion_growth`, :data:`GROWTH_FACTOR`, :data:`GROWTH_FLOOR`)."""
-    out = []
+    out: list[Event] = []
     t = np.asarray(result.t, float)
     if t.size < 8:
         return out

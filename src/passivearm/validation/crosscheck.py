@@ -219,7 +219,7 @@ def compare_with_pinocchio_mjcf(arm, path, *, states: int = 100, seed: int = 0) 
     else:
         raise ModelFileError(f"Pinocchio's MJCF reader names the joints of {path} otherwise "
                              f"than MuJoCo and has continuous ones; cannot match them")
-    jv = np.array(jv)
+    jv_idx = np.array(jv)
     add_arm = bool(np.allclose(np.asarray(pm.armature), 0.0))
     rng = np.random.default_rng(seed)
     kinds = getattr(arm, "joint_kinds", ("hinge",) * arm.n)
@@ -234,12 +234,12 @@ def compare_with_pinocchio_mjcf(arm, path, *, states: int = 100, seed: int = 0) 
                 pq[jq[i]], pq[jq[i] + 1] = np.cos(q[i]), np.sin(q[i])
             else:
                 pq[jq[i]] = q[i]
-            v[jv[i]] = qd[i]
+            v[jv_idx[i]] = qd[i]
         Mp = np.array(pin.crba(pm, pd, pq))
-        Mp = (np.triu(Mp) + np.triu(Mp, 1).T)[np.ix_(jv, jv)]
+        Mp = (np.triu(Mp) + np.triu(Mp, 1).T)[np.ix_(jv_idx, jv_idx)]
         if add_arm:
             Mp = Mp + np.diag(arm.armature)
-        bp = (np.array(pin.nonLinearEffects(pm, pd, pq, v))[jv] + arm.damping * qd
+        bp = (np.array(pin.nonLinearEffects(pm, pd, pq, v))[jv_idx] + arm.damping * qd
               + coulomb_friction(qd, arm.friction, arm.friction_velocity))
         M, b = arm.mass_and_bias(q, qd)
         err["M"] = max(err["M"], float(np.abs(M - Mp).max()))

@@ -209,7 +209,7 @@ class RunDrawing:
         """(lo (d,), hi (d,)) of every drawn point, the target and the base, widened by
         ``margin`` of the largest extent, m."""
         pts = self.points.reshape(-1, self.dim)
-        extra = [np.zeros((1, self.dim)), self.tracked]
+        extra: list = [np.zeros((1, self.dim)), self.tracked]
         if self.target is not None:
             tg = self.target[np.all(np.isfinite(self.target), axis=1)]
             extra.append(tg)

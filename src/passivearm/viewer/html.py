@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ def _round(a, digits):
 def _series(result, drawing: RunDrawing, arm) -> list[dict]:
     """The plot groups: (title, unit, lines) of the page's linked plots."""
     idx = drawing.index
-    groups = []
+    groups: list[dict[str, Any]] = []
     ctrl = list(result.controlled)
     cols = ("#1f4e9c", "#c0392b", "#2e8b57", "#8e44ad", "#d35400", "#555555")
 
