@@ -14,8 +14,8 @@ import pytest
 from passivearm import SimResult, paper_arm
 from passivearm.errors import ConfigError, ModelError
 from passivearm.model.describe import arm_from_spec
-from passivearm.viewer import RunDrawing
 from passivearm.report.animate import frame_times, gif_fps
+from passivearm.viewer import RunDrawing
 
 iio = pytest.importorskip("imageio.v2", reason="pip install 'passivearm[viz]'")
 

@@ -51,8 +51,8 @@ def test_gif_without_imageio(run_file, tmp_path):
 def test_report_without_animation_says_so(monkeypatch, tmp_path, capsys):
     from passivearm.errors import MissingDependencyError
     from passivearm.experiments.registry import ExperimentResult
-    from passivearm.report import output
     from passivearm.report import animate as animate_module
+    from passivearm.report import output
 
     arm = paper_arm()
     ctrl = CouplingController(arm, ["y"], reference=Step([0.05]))

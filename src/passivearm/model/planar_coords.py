@@ -38,7 +38,7 @@ from passivearm.kernels.planar import (
 )
 from passivearm.model.base import CoordinateSet
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the arm that builds these coordinates (PlanarArm.coordinates)
     from passivearm.model.planar import PlanarArm
 
 _LINK_RE = re.compile(r"^link(\d+)\.angle$")
