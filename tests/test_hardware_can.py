@@ -17,6 +17,7 @@ from passivearm.errors import ConfigError  # noqa: E402
 from passivearm.hardware import (  # noqa: E402
     DigitalTwin,
     HardwareConfig,
+    HardwareRig,
     ak_model,
     compare_runs,
     pack_command,
@@ -301,6 +302,22 @@ def test_a_torque_needed_beyond_the_limit_too_long_stops_the_run():
     assert res.status.status == "safety_stop"
     # clipped from the first period: stopped in the 51st, when 51 x 2 ms > 0.1 s
     assert np.abs(res.tau).max() <= 0.05 and res.t.size == 51
+
+
+def test_a_rig_alone_runs_on_the_config_it_was_built_on():
+    """run_hardware(rig=...) without a config runs on the rig's (period, saturation time):
+    the torque-limit stop above, with the rig given instead of the config."""
+    ch = channel()
+    arm, q0, ctrl, _ = _setup(ch)
+    cfg = HardwareConfig.from_specs(ch, motors=["phi=1:AK70-10"], encoders=["psi=2:AK70-10"],
+                                    interface="virtual", period=PERIOD, torque_limit=(0.05,),
+                                    saturation_time=0.1, timeout=TIMEOUT)
+    with _twin(ch, arm, q0) as twin:
+        res = run_hardware(ctrl, rig=HardwareRig(arm, cfg), duration=2.0, realtime=False)
+    assert res.status.status == "safety_stop"
+    assert [e for e in res.status.events if e.kind == "torque_limit"]
+    assert np.abs(res.tau).max() <= 0.05 and res.t.size == 51
+    assert not any(m.enabled for m in twin.motors.values())
 
 
 def test_ctrl_c_disables_every_motor_and_returns_the_run():

@@ -206,7 +206,7 @@ def test_api_type_errors_are_passivearm_errors(arm, ctrl):
         with pytest.raises(PassiveArmError) as ei:
             case()
         assert "\n" not in str(ei.value)
-    from passivearm.sim.simulate import Sensor
+    from passivearm.sim.effects import Sensor
 
     with pytest.raises(ConfigError):
         Sensor(noise=-1)

@@ -226,7 +226,7 @@ def test_ptp_run_saves_and_reads_back_the_same_motion(arm, tmp_path):
     """to_npz / from_npz / to_csv / from_csv of a PTPRun: the trajectory bit for bit (NPZ)
     or to the CSV's digits, the plan and the executed quintics rebuilt exactly (same
     reference values at every sample), the metrics equal."""
-    from passivearm.motion.run import PTPRun
+    from passivearm.motion import PTPRun
     from passivearm.sim import SimResult
 
     run = goto(arm, (0.1, 0.05), q0=arm.inverse_kinematics(0.4, 0.0, branch=1))

@@ -584,7 +584,6 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     if rig is None:  # last: it opens the bus
         rig = HardwareRig(arm, config, bus=bus, brakes=brakes, encoders=encoders,
                           clock=clock)
-    config = rig.config
     rec = dict(t=np.empty(steps), q=np.empty((steps, n)), qd=np.empty((steps, n)),
                tau=np.empty((steps, r)), locked=np.empty((steps, n), bool),
                measure=np.full(steps, np.nan), taum=np.empty((steps, n)),
