@@ -23,16 +23,13 @@ import numba
 import numpy as np
 
 from passivearm.control.fast import (
-    REF_EXTERNAL,
     PlanarPlan,
     _coords,
     integral_bounds,
     pack_reference,
     planar_plan,
-    ws_rows,
 )
 from passivearm.control.law import (
-    OK,
     SingularityPolicy,
     coupling_law_kernel,
     measure_scales,
@@ -49,12 +46,16 @@ from passivearm.kernels.batch import (
     measure_grid_kernel,
     measure_points_kernel,
 )
+from passivearm.kernels.hw import hw_batch_kernel, plant_scratch
+from passivearm.kernels.law import OK
+from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.kernels.rollout import (
     N_METRICS,
     N_STATE,
     _rollout_range,
     rollout_batch_kernel,
 )
+from passivearm.kernels.scratch import planar_workspace, ws_rows
 from passivearm.kernels.straight import (
     fast_batch_kernel_for,
     fast_grid_kernels_for,
@@ -63,8 +64,8 @@ from passivearm.kernels.straight import (
     use_generated,
 )
 from passivearm.safetext import csv_row
-from passivearm.sim.dynamics import brake_impact, planar_workspace
-from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
+from passivearm.sim.dynamics import brake_impact
+from passivearm.sim.hw_rollout import batch_effects
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import atomic_write, coordinate_unit, read_npz
 from passivearm.sim.simulate import control_timing, record_plan, whole_steps

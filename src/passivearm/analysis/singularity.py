@@ -28,10 +28,11 @@ import numba
 import numpy as np
 
 from passivearm.analysis.batch import _locked_mask, measure_grid_planar
-from passivearm.control.fast import _coords, planar_plan, ws_rows
+from passivearm.control.fast import _coords, planar_plan
 from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
 from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel
+from passivearm.kernels.scratch import ws_rows
 from passivearm.safetext import csv_row
 from passivearm.sim.result import atomic_write, read_npz
 
