@@ -3,8 +3,7 @@
 The same compiled kernels as the single-state API (:mod:`passivearm.kernels.law`, which
 composes ``planar_mass_bias``, ``planar_coords_sc`` and ``coupling_law_kernel``) are run over
 N states, split into chunks over the cores with numba ``prange``
-(:mod:`passivearm.kernels.batch`, :mod:`passivearm.kernels.rollout`). This module was
-``passivearm.batch`` (still importable). For a planar arm:
+(:mod:`passivearm.kernels.batch`, :mod:`passivearm.kernels.rollout`). For a planar arm:
 
     measure_batch(arm, ["y"], Q)        mu_k = det of the row-normalised [M_p; J_y](q_k)
     law_batch(arm, ["y"], Q, Qd, Ydd)   tau_k, qdd_k, mu_k of the stacked law (eq 8)
@@ -24,17 +23,13 @@ import numba
 import numpy as np
 
 from passivearm.control.fast import (
-    REF_EXTERNAL,
     PlanarPlan,
     _coords,
     integral_bounds,
     pack_reference,
     planar_plan,
-    workspace,
-    ws_rows,
 )
 from passivearm.control.law import (
-    OK,
     SingularityPolicy,
     coupling_law_kernel,
     measure_scales,
@@ -43,7 +38,7 @@ from passivearm.control.law import (
 from passivearm.control.pid import PIDGains
 from passivearm.control.reference import Step
 from passivearm.errors import ConfigError, InputError, NonFiniteError
-from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
+from passivearm.kernels.batch import (
     _grid_rows,
     _law_range,
     _measure_range,
@@ -51,12 +46,16 @@ from passivearm.kernels.batch import (  # noqa: F401  (the kernels, re-exported)
     measure_grid_kernel,
     measure_points_kernel,
 )
-from passivearm.kernels.rollout import (  # noqa: F401
+from passivearm.kernels.hw import hw_batch_kernel, plant_scratch
+from passivearm.kernels.law import OK
+from passivearm.kernels.reference import REF_EXTERNAL
+from passivearm.kernels.rollout import (
     N_METRICS,
     N_STATE,
     _rollout_range,
     rollout_batch_kernel,
 )
+from passivearm.kernels.scratch import planar_workspace, ws_rows
 from passivearm.kernels.straight import (
     fast_batch_kernel_for,
     fast_grid_kernels_for,
@@ -65,8 +64,8 @@ from passivearm.kernels.straight import (
     use_generated,
 )
 from passivearm.safetext import csv_row
-from passivearm.sim.dynamics import brake_impact, planar_workspace
-from passivearm.sim.hw_rollout import batch_effects, hw_batch_kernel, plant_scratch
+from passivearm.sim.dynamics import brake_impact
+from passivearm.sim.hw_rollout import batch_effects
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import atomic_write, coordinate_unit, read_npz
 from passivearm.sim.timing import control_timing, record_plan, whole_steps
@@ -200,14 +199,12 @@ def measure_grid_planar(arm, controlled, q1, q2, *, q_rest=None, locked=None,
         return out
     wss = np.zeros((nch, ws_rows(plan.n, plan.r), plan.n))
     qs = np.zeros((nch, plan.n))
-    args = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
-            q1, np.sin(q1),
-            np.cos(q1), q2, rest, out)
-    rows, par = _grid_rows, measure_grid_kernel
+    wargs = (plan.P, plan.g, plan.kinds, plan.idx, plan.passive, lk, _scales(arm, controlled),
+             q1, np.sin(q1), np.cos(q1), q2, rest, out)
     if parallel:
-        par(*args, wss, qs)
+        measure_grid_kernel(*wargs, wss, qs)
     else:
-        rows(*args, 0, q2.size, wss[0], qs[0])
+        _grid_rows(*wargs, 0, q2.size, wss[0], qs[0])
     return out
 
 
@@ -571,7 +568,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
             else:
                 (fast_range_kernel_for(n, r, plain) if gen else _rollout_range)(
                     *head, *per, *(s[0] for s in scratch), *outs, 0, sl.stop - sl.start)
-    fin, settle, peak, mmin, mu0, steps, status, emax, _, bnd = MET.T
+    fin, settle, peak, mmin, mu0, nsteps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None
     if keep_t:
@@ -581,9 +578,9 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         final_error=fin.copy(), settling_time=settle.copy(), peak_torque=peak.copy(),
         min_measure=mmin.copy(), measure0=mu0.copy(), measure_drop=mu0 - mmin,
         status=status, success=(status == 0) & np.isfinite(settle) & (fin <= tol),
-        steps=steps.astype(np.int64), max_error=emax.copy(), band=bnd.copy(),
+        steps=nsteps.astype(np.int64), max_error=emax.copy(), band=bnd.copy(),
         trajectories=traj, controlled=tuple(controlled))
 
 
-__all__ = ["LawBatch", "PlanarPlan", "RolloutBatch", "law_batch", "measure_batch",
-           "measure_grid_planar", "planar_plan", "rollout_batch", "workspace"]
+__all__ = ["LawBatch", "RolloutBatch", "law_batch", "measure_batch", "measure_grid_planar",
+           "rollout_batch"]

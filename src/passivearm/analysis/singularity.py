@@ -27,11 +27,12 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from passivearm.analysis.batch import _coords, _locked_mask, measure_grid_planar, planar_plan
-from passivearm.control.fast import ws_rows
+from passivearm.analysis.batch import _locked_mask, measure_grid_planar
+from passivearm.control.fast import _coords, planar_plan
 from passivearm.control.law import measure_scales, singularity_measure
 from passivearm.errors import ConfigError, ModelError, NonFiniteError, UnreachableError
-from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel  # noqa: F401
+from passivearm.kernels.batch import _workspace_rows, workspace_map_kernel
+from passivearm.kernels.scratch import ws_rows
 from passivearm.safetext import csv_row
 from passivearm.sim.result import atomic_write, read_npz
 
@@ -83,8 +84,8 @@ class SingularityMap:
     controlled: tuple[str, ...]
     branch: int
     arm: str
-    q1: np.ndarray = field(default=None, repr=False)
-    q2: np.ndarray = field(default=None, repr=False)
+    q1: np.ndarray | None = field(default=None, repr=False)
+    q2: np.ndarray | None = field(default=None, repr=False)
 
     def reachable(self) -> np.ndarray:
         """(ny, nx) bool: grid points inside the workspace."""

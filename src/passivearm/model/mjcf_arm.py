@@ -49,13 +49,17 @@ class MjcfArm(FrameArm):
         (a torque motor) or ``"servo"`` (module doc).
     gear : (n,) joint force per unit actuator force (0 where no actuator drives the joint).
     file_torque_limit : (n,) the file's limit on the joint force, N m (inf for none).
+    xml_text : the MJCF text, for an arm loaded from text (so that a run records the arm:
+        model/describe.py), else None.
     """
+
+    xml_text: str | None = None
 
     def __init__(self, model, *, source: str, actuation: Actuation, equality_locks,
                  actuators=None, gear=None, file_torque_limit=None):
         self.model = model
         self._data = mujoco.MjData(model)
-        self._state_key = None
+        self._state_key: tuple[np.ndarray, np.ndarray] | None = None
         self.source = source
         n = model.nv
         self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
@@ -233,7 +237,7 @@ class MjcfTerms(EngineTerms):
     ``M, b, y, Jy, ay, yd = terms(q, qd)`` (float (n,) arrays of the arm's size; the caller
     checks shapes) runs one ``mj_forward`` on its own ``MjData``, ``mj_fullM``, and per
     needed frame ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot`` (Jdot qd at the frame
-    origin), then :func:`~passivearm.coords.frames.model_terms_kernel` with
+    origin), then :func:`~passivearm.kernels.frames.model_terms_kernel` with
     b = qfrc_bias - qfrc_passive + frictionloss tanh(qd / v) (armature and damping are in MuJoCo's
     M and qfrc_passive). The numbers are those of :meth:`MjcfArm.mass_and_bias` and
     :meth:`FrameCoordinates.evaluate`; the outputs are overwritten by the next call (one

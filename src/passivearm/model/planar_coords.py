@@ -22,11 +22,12 @@ theta_dd(qdd=0) = (p x a)/r^2 - 2 (p x pd)(p.pd)/r^4.
 from __future__ import annotations
 
 import re
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from passivearm.errors import ModelError, UnknownNameError
-from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported)
+from passivearm.kernels.planar import (
     BEARING,
     JOINT,
     LINK,
@@ -34,10 +35,11 @@ from passivearm.kernels.planar import (  # noqa: F401  (the kernels, re-exported
     TIP_X,
     TIP_Y,
     planar_coords,
-    planar_coords_sc,
-    planar_coords_sc_n,
 )
 from passivearm.model.base import CoordinateSet
+
+if TYPE_CHECKING:  # the arm that builds these coordinates (PlanarArm.coordinates)
+    from passivearm.model.planar import PlanarArm
 
 _LINK_RE = re.compile(r"^link(\d+)\.angle$")
 
@@ -60,7 +62,9 @@ def parse_planar_name(arm, name: str) -> tuple[int, int]:
 class PlanarCoordinates(CoordinateSet):
     """A set of named operational coordinates of a :class:`~passivearm.model.PlanarArm`."""
 
-    def __init__(self, arm, names):
+    arm: PlanarArm
+
+    def __init__(self, arm: PlanarArm, names):
         if isinstance(names, str):
             names = [names]
         names = tuple(names)
