@@ -101,6 +101,11 @@ class PlanningError(PassiveArmError, RuntimeError):
     """A motion planner could not find a feasible phase schedule."""
 
 
+class OptimisationError(PlanningError):
+    """The trajectory optimiser (:mod:`passivearm.optimal`) did not converge; the message
+    says how IPOPT ended and what to try."""
+
+
 class MissingDependencyError(PassiveArmError, ImportError):
     """An optional dependency (an extra of passivearm) is not installed; the message names
     the extra and the command that installs it (:func:`passivearm._optional.require`).
