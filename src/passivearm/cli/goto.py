@@ -70,6 +70,12 @@ def register(subparsers) -> None:
     p.add_argument("--released", choices=("joint", "r"), default="joint",
                    help="controlled coordinate while the brake is released: the passive "
                         "joint angle psi (joint-space coupling) or r")
+    p.add_argument("--planner", choices=("heuristic", "optimal"), default="heuristic",
+                   help="the paper's arm: the heuristic brake planner, or the minimum-time "
+                        "optimiser warm-started by it (passivearm.optimal; docs/optimal.md)")
+    p.add_argument("--holding-torque", type=float, default=None,
+                   help="with --planner optimal: the brake's holding torque, N m (default "
+                        "unbounded)")
     p.add_argument("--time-limit", type=float, default=None,
                    help="simulated time limit, s (default 30; with --model 60)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period, s")
@@ -97,10 +103,17 @@ def run(args) -> int:
     if args.time_limit is not None and not args.time_limit > 0 or not args.dt > 0:
         raise ConfigError("--time-limit and --dt must be positive")
     if args.model is not None:
+        if args.planner != "heuristic" or args.holding_torque is not None:
+            raise ConfigError("--planner optimal and --holding-torque are for the paper's arm, "
+                              "not --model")
         return _run_model(args)
     if args.x is None or args.y is None:
         raise ConfigError("give the goal X Y (the paper's arm), or --model FILE --passive J "
                           "--goal ...")
+    if args.holding_torque is not None and not (args.holding_torque > 0):
+        raise ConfigError(f"--holding-torque must be positive, got {args.holding_torque}")
+    if args.holding_torque is not None and args.planner != "optimal":
+        raise ConfigError("--holding-torque needs --planner optimal")
     for flag in ("passive", "goal", "freeze"):
         if getattr(args, flag) is not None:
             raise ConfigError(f"--{flag} needs --model FILE")
@@ -119,9 +132,15 @@ def run(args) -> int:
                                      "goto_viewer.html"]) as outs:
         with Progress("goto: simulated", None, "s", enabled=not args.quiet,
                       defer=True) as bar:
+            mode_options = None
+            if args.holding_torque is not None:
+                from passivearm.optimal.modes import ModeOptions
+
+                mode_options = ModeOptions(holding_torque=args.holding_torque)
             result = goto(arm, (args.x, args.y), q0=q0, options=opt,
                           time_limit=args.time_limit, dt_control=args.dt,
-                          progress=bar.update)
+                          progress=bar.update, planner=args.planner,
+                          mode_options=mode_options)
         stage = outs.stage
         result.result.to_csv(stage / "goto.csv")
         result.result.to_npz(stage / "goto.npz")

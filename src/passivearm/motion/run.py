@@ -74,7 +74,8 @@ def stick_frames(arm, result, *, count: int = 24):
 
 def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
          dt_control: float = 1e-3, plant=None, margin: float = 4.0,
-         engine: str | None = None, progress=None) -> PTPRun:
+         engine: str | None = None, progress=None, planner: str = "heuristic",
+         mode_options=None) -> PTPRun:
     """Move the tip of ``arm`` from rest at ``q0`` to ``goal`` and stop (module doc).
 
     A URDF or MJCF arm goes to :func:`passivearm.motion.chain_run.goto_chain` (goal a frame
@@ -93,6 +94,11 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
         min(time_limit, 1.5 nominal + margin) and ends at the first control instant after
         that at which the executor holds the goal, or at time_limit.
     progress : ``progress(t)`` at every control instant, t the simulated time (s).
+    planner : ``"heuristic"`` (:func:`~passivearm.motion.ptp.plan_ptp` and its executor) or
+        ``"optimal"``: the heuristic run (simulated first) warm-starts the minimum-time
+        optimiser (:func:`passivearm.motion.optimal_goto.optimal_plan`), whose trajectory the
+        :class:`~passivearm.optimal.track.ModeTracker` executes; the arm needs a finite torque
+        limit. ``mode_options``: its :class:`~passivearm.optimal.modes.ModeOptions`.
 
     Returns
     -------
@@ -125,10 +131,28 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
     if dt_control > MAX_DT:
         raise ConfigError(f"the control period {dt_control:g} s is too long for brake "
                           f"point-to-point control (at most {MAX_DT:g} s); choose a shorter dt")
+    if planner not in ("heuristic", "optimal"):
+        raise ConfigError(f"planner must be 'heuristic' or 'optimal', got {planner!r}")
     plan = plan_ptp(arm, q0, goal, options=opt)
     ctrl = PTPController(arm, goal, options=opt, plan=plan)
     meta = {"task": "goto", "goal": list(map(float, goal)), "released": opt.released,
+            "planner": planner,
             "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
+    if planner == "optimal":
+        from passivearm.motion.optimal_goto import optimal_plan
+        from passivearm.optimal.track import ModeTracker
+
+        if not np.all(np.isfinite(arm.actuation.torque_limit_array)):
+            raise ConfigError("planner='optimal' needs a finite motor torque limit; give the "
+                              "arm a torque_limit")
+        warm = goto(arm, goal, q0=q0, options=opt, time_limit=time_limit,
+                    dt_control=dt_control, plant=plant, margin=margin)
+        traj, plan = optimal_plan(arm, q0, goal, warm.result, options=mode_options)
+        ctrl = ModeTracker(arm, traj, tip=goal, options=mode_options)
+        meta["optimal"] = {"duration_s": traj.duration,
+                           "modes": [list(m) for m in traj.modes],
+                           "durations_s": traj.durations.tolist(),
+                           "heuristic_time_to_goal_s": warm.metrics["time_to_goal"]}
     # one run, stopped once the executor holds the goal and the nominal schedule (with
     # the margin) has elapsed; re-plans make the time unknown, time_limit (floored to whole
     # control periods) bounds it
@@ -136,6 +160,8 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
     def until(t, q, qd, m):
         if progress is not None:
             progress(t)
+        if planner == "optimal":
+            return ctrl.plan_at_end(m, t) and t >= t_first - 1e-9
         return m.done and t >= t_first - 1e-9
 
     res = simulate(plant or arm, ctrl, q0=q0, duration=total * dt_control, dt_control=dt_control,
@@ -143,7 +169,12 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
     mem = res.memory
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,
                           peak=mem.peak)
-    metrics.update(replans=int(mem.cycle), executor_done=bool(mem.done))
+    done = bool(mem.done) if planner == "heuristic" else bool(
+        ctrl.plan_at_end(mem, float(res.t[-1])))
+    metrics.update(replans=int(mem.cycle), executor_done=done)
+    if planner == "optimal":
+        metrics.update(optimal_duration=meta["optimal"]["duration_s"],
+                       heuristic_time_to_goal=meta["optimal"]["heuristic_time_to_goal_s"])
     res.status = goal_status(res, arm, metrics, GOAL_TOL)
     return PTPRun(res, plan, executed_schedule(mem.events, float(res.t[-1])), metrics)
 

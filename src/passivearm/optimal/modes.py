@@ -255,6 +255,21 @@ def warm_from_run(result, arm=None) -> WarmStart:
     return WarmStart(tuple(modes), np.asarray(durs), t, x, np.asarray(result.tau, float))
 
 
+def line_warm(arm, q0, q_goal, modes, duration: float = 0.5) -> WarmStart:
+    """A :class:`WarmStart` that moves in a straight line in joint space from rest at q0 to
+    rest at q_goal over ``duration`` s (smoothstep), the phases of ``modes`` of equal length."""
+    q0, qg = np.asarray(q0, float), np.asarray(q_goal, float)
+    t = np.linspace(0.0, duration, 101)
+    x = t / duration
+    s = x**3 * (10 - 15 * x + 6 * x * x)
+    sd = 30 * x * x * (1 - x) ** 2 / duration
+    q = q0 + s[:, None] * (qg - q0)
+    qd = sd[:, None] * (qg - q0)
+    P = len(modes)
+    return WarmStart(tuple(modes), np.full(P, duration / P), t, np.column_stack([q, qd]),
+                     np.zeros((len(t), arm.actuation.r)))
+
+
 def _interp(t, values, tq):
     return np.column_stack([np.interp(tq, t, values[:, i]) for i in range(values.shape[1])])
 

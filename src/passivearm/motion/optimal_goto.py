@@ -1,0 +1,65 @@
+"""Minimum-time brake point-to-point on a planar arm: the heuristic planner's run as the warm
+start of :func:`passivearm.optimal.modes.optimise_modes`, the best of its local optima, and
+the plan as a :class:`~passivearm.motion.ptp.PTPPlan` (phases and nominal times) for
+:func:`passivearm.motion.run.goto` (``planner="optimal"``).
+
+The mode sequences tried (brake of the passive joint locked L, released R): L-R-L from the
+heuristic run's states and durations, and R-L from them (the first locked phase, if any,
+dropped); phase durations may shrink to zero, so L-R-L also covers R-L and R ending at rest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from passivearm.errors import ConfigError, OptimisationError
+from passivearm.motion.ptp.plan import Phase, PTPPlan, Segment
+from passivearm.optimal.modes import ModeOptions, ModeTrajectory, optimise_modes, warm_from_run
+
+
+def optimal_plan(arm, q0, goal, heuristic_result, *,
+                 options: ModeOptions | None = None) -> tuple[ModeTrajectory, PTPPlan]:
+    """(trajectory, plan) of the shortest optimum found from the heuristic run (module doc).
+    :class:`OptimisationError` when no start converges."""
+    if arm.n != 2 or len(arm.actuation.brakes) != 1:
+        raise ConfigError("planner='optimal' is for 2-link arms with one braked passive joint "
+                          "(the paper's arm); use the heuristic planner")
+    opt = options or ModeOptions()
+    j = arm.actuation.brakes[0]
+    L = (arm.joint_names[j],)
+    warm = warm_from_run(heuristic_result)
+    best, errors = None, []
+    for modes in ((L, (), L), ((), L)):
+        try:
+            tr = optimise_modes(arm, q0, tip=goal, warm=warm, modes=modes, options=opt)
+        except OptimisationError as e:
+            errors.append(str(e))
+            continue
+        if best is None or tr.duration < best.duration:
+            best = tr
+    if best is None:
+        raise OptimisationError(errors[-1])
+    return best, as_plan(arm, best, q0, goal)
+
+
+def as_plan(arm, tr: ModeTrajectory, q0, goal) -> PTPPlan:
+    """The :class:`PTPPlan` of an optimised trajectory: one segment per phase of positive
+    duration (``couple`` where the brake is released, ``lock`` where it holds)."""
+    segs, sched = [], []
+    starts = tr.starts
+    for k, mode in enumerate(tr.modes):
+        if tr.durations[k] <= 0:
+            continue
+        released = [i for i in arm.actuation.brakes if arm.joint_names[i] not in mode]
+        kind = "couple" if released else "lock"
+        j = released[0] if released else -1
+        target = float(tr.x[k][-1][j]) if released else math.nan
+        segs.append(Segment(kind, j, target, nominal=float(tr.durations[k])))
+        ctrl = ((arm.joint_names[j],) if released else
+                tuple(arm.joint_names[i] for i in arm.actuation.active))
+        sched.append(Phase(float(starts[k]), float(starts[k + 1]), tuple(mode), ctrl,
+                           ("optimised", target, float(tr.durations[k])), kind))
+    return PTPPlan(np.asarray(goal, float), np.asarray(q0, float).copy(),
+                   np.asarray(tr.x[-1][-1][:arm.n], float), tuple(segs), tuple(sched))
