@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.brake_optimal import bench_brakeopt
 from benchmarks.c_export import bench_c
 from benchmarks.generated import bench_chain, bench_compiled, bench_generated
 from benchmarks.goto_chain import bench_goto
@@ -370,7 +371,7 @@ def main(argv=None) -> int:
                     help="no progress line on stderr (the results still go to stdout)")
     ap.add_argument("--only", nargs="*", default=None,
                     help="sections: control grid rollout batch simulator urdf c effects robustness "
-                         "compiled generated chain hardware goto")
+                         "compiled generated chain hardware goto brakeopt")
     a = ap.parse_args(argv)
     from passivearm._optional import require
     from passivearm.errors import PassiveArmError
@@ -418,7 +419,8 @@ def main(argv=None) -> int:
                 "generated": lambda: bench_generated(tab, a.quick, res),
                 "chain": lambda: bench_chain(tab, a.quick, res),
                 "hardware": lambda: bench_hardware(tab, a.quick, res),
-                "goto": lambda: bench_goto(tab, a.quick, res)}
+                "goto": lambda: bench_goto(tab, a.quick, res),
+                "brakeopt": lambda: bench_brakeopt(tab, a.quick, res)}
     from passivearm._progress import Progress
 
     chosen = [name for name in sections if a.only is None or name in a.only]

@@ -63,3 +63,24 @@ def as_plan(arm, tr: ModeTrajectory, q0, goal) -> PTPPlan:
                            ("optimised", target, float(tr.durations[k])), kind))
     return PTPPlan(np.asarray(goal, float), np.asarray(q0, float).copy(),
                    np.asarray(tr.x[-1][-1][:arm.n], float), tuple(segs), tuple(sched))
+
+
+#: |psi| of the paper's arm's dynamic singularity (cos psi = -2/3), rad
+BAND_PSI = math.acos(-2.0 / 3.0)
+
+
+def benchmark_pairs(arm, n: int = 12, seed: int = 0) -> list[tuple[np.ndarray, tuple]]:
+    """n (q0 (2,) rad, goal (x, y) m) start/goal pairs of a 2-link arm, seeded: starts with
+    |psi| in 0.4 .. 2.2 rad (outside the singular band), goals alternately with |psi| in
+    0.4 .. 2.2 rad and in 2.4 .. 2.9 rad (beyond the band, a fold across it), random signs and
+    bearings."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        s0, sg = rng.choice([-1.0, 1.0], 2)
+        q0 = np.array([rng.uniform(-math.pi, math.pi), s0 * rng.uniform(0.4, 2.2)])
+        far = i % 2 == 1
+        psi = sg * (rng.uniform(2.4, 2.9) if far else rng.uniform(0.4, 2.2))
+        qg = np.array([rng.uniform(-math.pi, math.pi), psi])
+        out.append((q0, tuple(float(v) for v in arm.tip(qg))))
+    return out
