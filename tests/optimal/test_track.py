@@ -73,6 +73,20 @@ def test_replayed_on_mujoco(runs):
     assert np.abs(res.qd[k, 1]).max() < 1e-6  # locked means still, on MuJoCo's own state
 
 
+def test_the_coupling_law_variant_tracks_it_too(runs):
+    from passivearm.motion.optimal_goto import optimal_plan
+    from passivearm.motion.run import measure_run
+    from passivearm.sim import simulate
+
+    heur, _ = runs
+    traj, _ = optimal_plan(ARM, Q0, GOAL, heur.result)
+    ctrl = ModeTracker(ARM, traj, tip=GOAL, released="coupling")
+    res = simulate(ARM, ctrl, q0=Q0, duration=traj.duration + 0.6, locked=[False, True])
+    m = measure_run(res, GOAL, torque_limit=[30.0], peak=res.memory.peak)
+    assert m["success"] and m["time_to_goal"] <= 1.3 * traj.duration
+    assert any(e[2] == ("psi",) for e in res.memory.events)  # eq 8 on psi while released
+
+
 def test_goto_refuses_the_optimal_planner_without_a_torque_limit():
     from passivearm.errors import ConfigError
 
@@ -80,3 +94,5 @@ def test_goto_refuses_the_optimal_planner_without_a_torque_limit():
         goto(paper_arm(), GOAL, q0=Q0, planner="optimal")
     with pytest.raises(ConfigError, match="planner must be"):
         goto(ARM, GOAL, q0=Q0, planner="fastest")
+    with pytest.raises(ConfigError, match="released must be"):
+        ModeTracker(ARM, None, released="pid")

@@ -148,7 +148,7 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
         warm = goto(arm, goal, q0=q0, options=opt, time_limit=time_limit,
                     dt_control=dt_control, plant=plant, margin=margin)
         traj, plan = optimal_plan(arm, q0, goal, warm.result, options=mode_options)
-        ctrl = ModeTracker(arm, traj, tip=goal, options=mode_options)
+        ctrl = ModeTracker(arm, traj, tip=goal, options=mode_options, dt_control=dt_control)
         meta["optimal"] = {"duration_s": traj.duration,
                            "modes": [list(m) for m in traj.modes],
                            "durations_s": traj.durations.tolist(),

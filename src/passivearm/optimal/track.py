@@ -41,13 +41,57 @@ from passivearm.optimal.modes import (
 )
 
 
+def tvlqr_phase(arm, traj: ModeTrajectory, k: int, plan, dt_c: float, Q, R, Qf):
+    """Finite-horizon discrete TVLQR of phase k along the plan's fine roll-out sampled at the
+    control instants t_i = t_k + i dt_c, i < M = ceil(T_k / dt_c)::
+
+        K_i = (R + B_i^T P_i+1 B_i)^-1 B_i^T P_i+1 A_i,   P_i = Q + A_i^T P_i+1 (A_i - B_i K_i)
+
+    from P_M = Qf, with A_i, B_i the Jacobians of one RK4 step of dt_c of the phase's
+    dynamics (:class:`~passivearm.optimal.modes.PhaseModel`, the symbolic model) at the
+    nominal (x_i, u_i), u held over the step. Returns (K (M, r, 2n), u* (M, r) N m)."""
+    import casadi as ca
+
+    from passivearm.model.symbolic import symbolic_arm
+    from passivearm.optimal.modes import PhaseModel, _locked_indices
+
+    pm = PhaseModel(symbolic_arm(arm), arm, _locked_indices(arm, traj.modes[k]), 1)
+    n, r = arm.n, arm.actuation.r
+    x, u = ca.SX.sym("x", 2 * n), ca.SX.sym("u", r)
+    step = pm.interval(x, u, dt_c)
+    AB = ca.Function("AB", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
+    t0, T = plan.starts[k], traj.durations[k]
+    M = max(1, int(math.ceil(T / dt_c - 1e-9)))
+    Ks, us = np.empty((M, r, 2 * n)), np.empty((M, r))
+    P = np.asarray(Qf, float)
+    xs, uu = [], []
+    for i in range(M):
+        ti = t0 + i * dt_c
+        q, qd, _ = plan.ref(ti)
+        j = int(np.clip(np.searchsorted(plan.t, ti, side="right") - 1, 0, len(plan.t) - 1))
+        xs.append(np.concatenate([q, qd]))
+        uu.append(plan.u[j])
+    for i in range(M - 1, -1, -1):
+        A, B = (np.array(m) for m in AB(xs[i], uu[i]))
+        Ki = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        P = Q + A.T @ P @ (A - B @ Ki)
+        P = 0.5 * (P + P.T)
+        Ks[i], us[i] = Ki, uu[i]
+    return Ks, us
+
+
+#: TVLQR weights of the released phases (2-link arms): diag Q (q rad, qd rad/s), R (N m)^-2,
+#: diag Q_f (the state when the brake locks: the passive joint's angle and speed weigh most)
+LQR_WEIGHTS = ((100.0, 100.0, 1.0, 1.0), (1e-3,), (100.0, 1e6, 1.0, 1e4))
+
+
 class _Plan:
     """A trajectory started at t0 s: its fine roll-out (absolute times), phase starts, end,
     final posture and its last phase that locks every brake (index or None)."""
 
-    def __init__(self, arm, traj: ModeTrajectory, t0: float, dt: float):
+    def __init__(self, arm, traj: ModeTrajectory, t0: float, dt: float, lqr=None):
         self.traj, self.t0 = traj, float(t0)
-        t, self.q, self.qd, self.qdd, _, _ = dense(arm, traj, dt)
+        t, self.q, self.qd, self.qdd, self.u, _ = dense(arm, traj, dt)
         self.t = t + self.t0
         self.starts = traj.starts + self.t0
         self.end = self.t0 + traj.duration
@@ -55,6 +99,11 @@ class _Plan:
         last = [k for k in range(len(traj.modes)) if traj.durations[k] > 0]
         self.last_locked = (last[-1] if last and set(traj.modes[last[-1]]) == {
             arm.joint_names[i] for i in arm.actuation.brakes} else None)
+        # TVLQR gains of the released phases: phase -> (K (M, r, 2n), u* (M, r)) at the
+        # control instants starts[k] + i dt_c
+        self.gains = {} if lqr is None else {
+            k: tvlqr_phase(arm, traj, k, self, *lqr) for k in range(len(traj.modes))
+            if traj.durations[k] > 0 and len(traj.modes[k]) < len(arm.actuation.brakes)}
 
     def phase_at(self, t: float) -> int:
         """Index of the phase running at t (len(modes) once the schedule is over)."""
@@ -118,7 +167,10 @@ class ModeTracker:
     def __init__(self, arm, traj: ModeTrajectory, *, omega: float = 80.0, dt: float = 2.5e-4,
                  mu_switch: float = 0.1, tip=None, switch_blend: float = 0.1,
                  hold_blend: float = 0.08, tol_tip: float = 5e-5, max_cycles: int = 3,
-                 options: ModeOptions | None = None):
+                 options: ModeOptions | None = None, released: str = "tvlqr",
+                 dt_control: float = 1e-3, lqr_weights=None):
+        if released not in ("tvlqr", "coupling"):
+            raise ConfigError(f"released must be 'tvlqr' or 'coupling', got {released!r}")
         if tuple(arm.joint_names) != tuple(traj.joint_names):
             raise ConfigError(f"the trajectory is for joints {list(traj.joint_names)}, the arm "
                               f"has {list(arm.joint_names)}")
@@ -135,7 +187,13 @@ class ModeTracker:
         self._tmax = arm.actuation.torque_limit_array
         g = traj.goal if tip is None else np.asarray(tip, float)
         self.tip = g if (g.shape == (2,) and hasattr(arm, "tip")) else None
-        self.plan = _Plan(arm, traj, 0.0, self._dt)
+        w = LQR_WEIGHTS if lqr_weights is None else lqr_weights
+        self._lqr = (None if released == "coupling" else
+                     (float(dt_control), np.diag(np.asarray(w[0], float)),
+                      np.atleast_2d(np.asarray(w[1], float)),
+                      np.diag(np.asarray(w[2], float))))
+        self.released = released
+        self.plan = _Plan(arm, traj, 0.0, self._dt, self._lqr)
         self.controlled = ()
         self.reference = None
 
@@ -176,7 +234,7 @@ class ModeTracker:
                                   options=self.options)
         except PassiveArmError:
             return None
-        return _Plan(arm, traj, t, self._dt)
+        return _Plan(arm, traj, t, self._dt, self._lqr)
 
     def _choice(self, q, lk) -> tuple:
         released = [int(j) for j in self._passive if not lk[j]]
@@ -248,12 +306,15 @@ class ModeTracker:
             qr[a0] += d * s
             qdr[a0] += d * sd
             qddr[a0] += d * sdd
-        ctrl = tuple(self._active) if hold else self._choice(q, lk)
+        if not hold and k in plan.gains:
+            ctrl = tuple(range(n))  # the whole state: TVLQR
+        else:
+            ctrl = tuple(self._active) if hold else self._choice(q, lk)
         if ctrl != mem.controlled or k != mem.phase:
             names = tuple(self.arm.joint_names[i] for i in ctrl)
             lkn = tuple(self.arm.joint_names[i] for i in np.flatnonzero(lk))
             blend = ()
-            if k == mem.phase and not hold:
+            if k == mem.phase and not hold and k not in plan.gains:
                 # a switch inside a phase (the band): start the new joints' reference from
                 # where they are, blended into the plan over the switch's blend time
                 c = list(ctrl)
@@ -265,6 +326,16 @@ class ModeTracker:
                                        "lock" if len(lkn) == len(self.arm.actuation.brakes)
                                        else "couple") + f" {mem.cycle}.{k}", names, lkn,
                                     None),))
+        if not hold and k in plan.gains:
+            K, us = plan.gains[k]
+            i = int(np.clip(round((t - plan.starts[k]) / self._lqr[0]), 0, len(us) - 1))
+            e = np.concatenate([q - qr, qd - qdr])
+            tau = np.clip(us[i] - K[i] @ e, -self._tmax, self._tmax)
+            M = self.arm.mass_matrix(q)
+            mu = singularity_measure(M, np.eye(n)[self._active], passive=self._passive,
+                                     locked=lk)
+            mem = mem._replace(peak=max(mem.peak, float(np.abs(tau).max())))
+            return ControlOutput(tau, mem, mu)
         c = list(ctrl)
         if mem.blend:
             t0, T, o, od = mem.blend
