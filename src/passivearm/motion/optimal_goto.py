@@ -3,20 +3,30 @@ start of :func:`passivearm.optimal.modes.optimise_modes`, the best of its local 
 the plan as a :class:`~passivearm.motion.ptp.PTPPlan` (phases and nominal times) for
 :func:`passivearm.motion.run.goto` (``planner="optimal"``).
 
-The mode sequences tried (brake of the passive joint locked L, released R): L-R-L from the
-heuristic run's states and durations, and R-L from them (the first locked phase, if any,
-dropped); phase durations may shrink to zero, so L-R-L also covers R-L and R ending at rest.
+The starts tried (brake of the passive joint locked L, released R): L-R-L and R-L from the
+heuristic run's states and durations (and the heuristic's own sequence when it differs, a
+re-plan's second cycle included), and L-R-L from a straight line in joint space to each
+of the goal's two postures (elbow up and down, the passive angle the nearest turn); phase
+durations may shrink to zero, so L-R-L also covers R-L and R ending at rest. The shortest
+converged optimum wins: a local optimum, an upper bound on the minimum time.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from passivearm.errors import ConfigError, OptimisationError
 from passivearm.motion.ptp.plan import Phase, PTPPlan, Segment
-from passivearm.optimal.modes import ModeOptions, ModeTrajectory, optimise_modes, warm_from_run
+from passivearm.optimal.modes import (
+    ModeOptions,
+    ModeTrajectory,
+    line_warm,
+    optimise_modes,
+    warm_from_run,
+)
 
 
 def optimal_plan(arm, q0, goal, heuristic_result, *,
@@ -30,10 +40,20 @@ def optimal_plan(arm, q0, goal, heuristic_result, *,
     j = arm.actuation.brakes[0]
     L = (arm.joint_names[j],)
     warm = warm_from_run(heuristic_result)
+    q0 = np.asarray(q0, float)
+    starts = [(warm, (L, (), L)), (warm, ((), L))]
+    if warm.modes not in ((L, (), L), ((), L)) and len(warm.modes) <= 6:
+        starts.append((warm, warm.modes))  # the heuristic's own sequence (re-plans included)
+    for branch in (1, -1):
+        qg = arm.inverse_kinematics(float(goal[0]), float(goal[1]), branch=branch)
+        qg = q0 + (qg - q0 + math.pi) % (2 * math.pi) - math.pi
+        starts.append((line_warm(arm, q0, qg, (L, (), L)), (L, (), L)))
     best, errors = None, []
-    for modes in ((L, (), L), ((), L)):
+    short = replace(opt, max_iter=min(opt.max_iter, 200))  # the lines: a cheaper try
+    for i, (w, modes) in enumerate(starts):
         try:
-            tr = optimise_modes(arm, q0, tip=goal, warm=warm, modes=modes, options=opt)
+            tr = optimise_modes(arm, q0, tip=goal, warm=w, modes=modes,
+                                options=opt if i < len(starts) - 2 else short)
         except OptimisationError as e:
             errors.append(str(e))
             continue

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from passivearm._checks import real_number
-from passivearm.errors import ConfigError
+from passivearm.errors import ConfigError, OptimisationError
 from passivearm.motion.ptp import PTPController, PTPOptions, plan_ptp
 from passivearm.motion.run_record import PTPRun, executed_schedule  # noqa: F401 (re-exported)
 from passivearm.sim import simulate
@@ -98,7 +98,9 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
         ``"optimal"``: the heuristic run (simulated first) warm-starts the minimum-time
         optimiser (:func:`passivearm.motion.optimal_goto.optimal_plan`), whose trajectory the
         :class:`~passivearm.optimal.track.ModeTracker` executes; the arm needs a finite torque
-        limit. ``mode_options``: its :class:`~passivearm.optimal.modes.ModeOptions`.
+        limit. If no start converges, the heuristic run is returned (its meta says
+        ``planner: heuristic`` and why, ``optimal_failed``).
+    mode_options : the optimiser's :class:`~passivearm.optimal.modes.ModeOptions`.
 
     Returns
     -------
@@ -147,7 +149,16 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
                               "arm a torque_limit")
         warm = goto(arm, goal, q0=q0, options=opt, time_limit=time_limit,
                     dt_control=dt_control, plant=plant, margin=margin)
-        traj, plan = optimal_plan(arm, q0, goal, warm.result, options=mode_options)
+        try:
+            traj, plan_o = optimal_plan(arm, q0, goal, warm.result, options=mode_options)
+        except OptimisationError as e:
+            # no optimum from any start: the heuristic's run stands, and says so
+            warm.result.meta["planner"] = "heuristic"
+            warm.result.meta["optimal_failed"] = str(e)
+            warm.metrics.update(optimal_duration=math.nan,
+                                heuristic_time_to_goal=warm.metrics["time_to_goal"])
+            return warm
+        plan = plan_o
         ctrl = ModeTracker(arm, traj, tip=goal, options=mode_options, dt_control=dt_control)
         meta["optimal"] = {"duration_s": traj.duration,
                            "modes": [list(m) for m in traj.modes],

@@ -414,7 +414,10 @@ def optimise_modes(arm, q0, *, modes=None, tip=None, q_goal=None, warm: WarmStar
     for k in range(P):
         tk = np.linspace(starts[k], starts[k + 1], N + 1)
         if warm is not None:
-            scale_t = (warm.t[-1] - warm.t[0]) / starts[-1] if len(warm.durations) != P else 1.0
+            # a warm start with another phase count: its motion (the sum of its phases,
+            # not an idle tail) spread over these phases
+            scale_t = (float(np.sum(warm.durations)) / starts[-1]
+                       if len(warm.durations) != P else 1.0)
             tw = warm.t[0] + (tk - starts[0]) * scale_t
             xk = _interp(warm.t, warm.x, tw)
             uk = _interp(warm.t, warm.u, tw[:-1])
