@@ -3,8 +3,9 @@ its refusals (one line, exit 2, nothing written)."""
 
 import json
 
-from passivearm.cli import main
 from tests.cli_checks import one_line_exit_2
+
+from passivearm.cli import main
 
 
 def test_goto_planner_optimal_reaches_the_goal_sooner(tmp_path, capsys):

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -361,7 +362,7 @@ def optimise_modes(arm, q0, *, modes=None, tip=None, q_goal=None, warm: WarmStar
         ubg.append(np.zeros(g[-1].shape[0]))
 
     eq(Xs[0][:, 0] - np.concatenate([q0, np.zeros(n)]))
-    J = 0
+    J: Any = 0
     scale = ca.DM(1.0 / tmax)
     for k, m in enumerate(modes):
         pm = models[m]

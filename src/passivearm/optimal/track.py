@@ -24,7 +24,7 @@ blended into the last locked phase (smoothstep) when it has one.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -138,7 +138,7 @@ class TrackMemory(NamedTuple):
     peak: float
     events: tuple
     blend: tuple = ()
-    plan: object = None
+    plan: Any = None
     cycle: int = 0
 
 
@@ -188,7 +188,7 @@ class ModeTracker:
         g = traj.goal if tip is None else np.asarray(tip, float)
         self.tip = g if (g.shape == (2,) and hasattr(arm, "tip")) else None
         w = LQR_WEIGHTS if lqr_weights is None else lqr_weights
-        self._lqr = (None if released == "coupling" else
+        self._lqr: Any = (None if released == "coupling" else
                      (float(dt_control), np.diag(np.asarray(w[0], float)),
                       np.atleast_2d(np.asarray(w[1], float)),
                       np.diag(np.asarray(w[2], float))))
@@ -313,7 +313,7 @@ class ModeTracker:
         if ctrl != mem.controlled or k != mem.phase:
             names = tuple(self.arm.joint_names[i] for i in ctrl)
             lkn = tuple(self.arm.joint_names[i] for i in np.flatnonzero(lk))
-            blend = ()
+            blend: tuple = ()
             if k == mem.phase and not hold and k not in plan.gains:
                 # a switch inside a phase (the band): start the new joints' reference from
                 # where they are, blended into the plan over the switch's blend time
