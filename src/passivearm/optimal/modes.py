@@ -302,8 +302,9 @@ def optimise_modes(arm, q0, *, modes=None, tip=None, q_goal=None, warm: WarmStar
     ConfigError : bad modes, goal or options.  OptimisationError : IPOPT did not converge
         (the message says how it ended and what to try).
     """
-    import casadi as ca
+    from passivearm._optional import require
 
+    ca = require("casadi", "codegen", "the brake-mode optimiser (passivearm.optimal)")
     from passivearm.model.symbolic import symbolic_arm
 
     opt = options or ModeOptions()

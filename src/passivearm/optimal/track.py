@@ -50,8 +50,9 @@ def tvlqr_phase(arm, traj: ModeTrajectory, k: int, plan, dt_c: float, Q, R, Qf):
     from P_M = Qf, with A_i, B_i the Jacobians of one RK4 step of dt_c of the phase's
     dynamics (:class:`~passivearm.optimal.modes.PhaseModel`, the symbolic model) at the
     nominal (x_i, u_i), u held over the step. Returns (K (M, r, 2n), u* (M, r) N m)."""
-    import casadi as ca
+    from passivearm._optional import require
 
+    ca = require("casadi", "codegen", "the brake-mode tracker (passivearm.optimal)")
     from passivearm.model.symbolic import symbolic_arm
     from passivearm.optimal.modes import PhaseModel, _locked_indices
 
