@@ -2,13 +2,21 @@
 minimum time over a locked-released-locked sequence, its constraints held at the nodes and
 by the fine roll-out, and its refusals."""
 
+import json
+
 import numpy as np
 import pytest
 
 from passivearm.errors import ConfigError, OptimisationError
 from passivearm.model.planar import paper_arm
 from passivearm.motion.run import goto
-from passivearm.optimal.modes import ModeOptions, dense, optimise_modes, warm_from_run
+from passivearm.optimal.modes import (
+    ModeOptions,
+    ModeTrajectory,
+    dense,
+    optimise_modes,
+    warm_from_run,
+)
 
 ARM = paper_arm(torque_limit=30.0)
 Q0 = ARM.inverse_kinematics(0.4, 0.0, branch=1)
@@ -48,6 +56,11 @@ def test_minimum_time_beats_the_heuristic_and_holds_every_constraint(heuristic):
     t, q, qd, qdd, u, ph = dense(ARM, tr, 2.5e-4)
     assert abs(t[-1] - tr.duration) < 1e-9
     assert np.hypot(*(ARM.tip(q[-1]) - GOAL)) < 1e-5 and np.abs(qd[-1]).max() < 1e-4
+    # as plain data and back: the same numbers
+    back = ModeTrajectory.from_dict(json.loads(json.dumps(tr.as_dict())))
+    assert back.modes == tr.modes and np.array_equal(back.durations, tr.durations)
+    assert all(np.array_equal(a, b) for a, b in zip(back.x, tr.x, strict=True))
+    assert all(np.array_equal(a, b) for a, b in zip(back.brake, tr.brake, strict=True))
 
 
 def test_a_weak_brake_bounds_the_locked_phases(heuristic):

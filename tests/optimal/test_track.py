@@ -9,7 +9,7 @@ from passivearm.data.models import path
 from passivearm.model.mjcf import load_mjcf
 from passivearm.model.planar import paper_arm
 from passivearm.motion.run import goto
-from passivearm.optimal.modes import ModeOptions
+from passivearm.optimal.modes import ModeOptions, ModeTrajectory
 from passivearm.optimal.track import ModeTracker
 
 ARM = paper_arm(torque_limit=30.0)
@@ -52,11 +52,11 @@ def test_optimal_goto_reaches_the_goal_faster_within_the_limits(runs):
 
 
 def test_replayed_on_mujoco(runs):
-    from passivearm.motion.optimal_goto import optimal_plan
     from passivearm.sim.mujoco_engine import simulate_mujoco
 
-    heur, _ = runs
-    traj, _ = optimal_plan(ARM, Q0, GOAL, heur.result)
+    heur, opt = runs
+    traj = ModeTrajectory.from_dict(opt.result.meta["optimal"]["trajectory"])
+    assert traj.duration == pytest.approx(opt.metrics["optimal_duration"], abs=0)
     plant = load_mjcf(path("arai_tachi.xml"), passive=["psi"], brakes=["psi"],
                       torque_limit=[30.0])
     ctrl = ModeTracker(ARM, traj, tip=GOAL)
@@ -74,12 +74,11 @@ def test_replayed_on_mujoco(runs):
 
 
 def test_the_coupling_law_variant_tracks_it_too(runs):
-    from passivearm.motion.optimal_goto import optimal_plan
     from passivearm.motion.run import measure_run
     from passivearm.sim import simulate
 
-    heur, _ = runs
-    traj, _ = optimal_plan(ARM, Q0, GOAL, heur.result)
+    _, opt = runs
+    traj = ModeTrajectory.from_dict(opt.result.meta["optimal"]["trajectory"])
     ctrl = ModeTracker(ARM, traj, tip=GOAL, released="coupling")
     res = simulate(ARM, ctrl, q0=Q0, duration=traj.duration + 0.6, locked=[False, True])
     m = measure_run(res, GOAL, torque_limit=[30.0], peak=res.memory.peak)

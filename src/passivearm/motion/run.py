@@ -99,7 +99,9 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
         optimiser (:func:`passivearm.motion.optimal_goto.optimal_plan`), whose trajectory the
         :class:`~passivearm.optimal.track.ModeTracker` executes; the arm needs a finite torque
         limit. If no start converges, the heuristic run is returned (its meta says
-        ``planner: heuristic`` and why, ``optimal_failed``).
+        ``planner: heuristic`` and why, ``optimal_failed``). The result's
+        ``meta["optimal"]`` holds the optimum (``trajectory``:
+        :meth:`~passivearm.optimal.modes.ModeTrajectory.as_dict`, saved with the run).
     mode_options : the optimiser's :class:`~passivearm.optimal.modes.ModeOptions`.
 
     Returns
@@ -163,7 +165,8 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
         meta["optimal"] = {"duration_s": traj.duration,
                            "modes": [list(m) for m in traj.modes],
                            "durations_s": traj.durations.tolist(),
-                           "heuristic_time_to_goal_s": warm.metrics["time_to_goal"]}
+                           "heuristic_time_to_goal_s": warm.metrics["time_to_goal"],
+                           "trajectory": traj.as_dict()}
     # one run, stopped once the executor holds the goal and the nominal schedule (with
     # the margin) has elapsed; re-plans make the time unknown, time_limit (floored to whole
     # control periods) bounds it

@@ -151,6 +151,21 @@ class ModeTrajectory:
                 "substeps": self.substeps, "goal": np.asarray(self.goal).tolist(),
                 "cost": self.cost, "iterations": self.iterations, "info": dict(self.info)}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> ModeTrajectory:
+        """The trajectory :meth:`as_dict` described (the same numbers)."""
+        n2 = 2 * len(d["joint_names"])
+        r = len(d["active"])
+        return cls(tuple(d["joint_names"]), tuple(d["active"]),
+                   tuple(tuple(m) for m in d["modes"]), np.asarray(d["durations"], float),
+                   tuple(np.asarray(a, float) for a in d["t"]),
+                   tuple(np.asarray(a, float).reshape(-1, n2) for a in d["x"]),
+                   tuple(np.asarray(a, float).reshape(-1, r) for a in d["u"]),
+                   tuple(np.asarray(a, float).reshape(len(t), -1)
+                         for a, t in zip(d["brake"], d["t"], strict=True)),
+                   int(d["substeps"]), np.asarray(d["goal"], float), float(d["cost"]),
+                   int(d["iterations"]), dict(d.get("info", {})))
+
 
 # -- the model ---------------------------------------------------------------------------------
 class PhaseModel:
