@@ -51,7 +51,7 @@ class SymbolicArm:
     arm : the arm it was built from.  n : joints.  kind : ``"planar"`` or ``"chain"``.
     """
 
-    def __init__(self, arm, kind, q, qd, M, b, frames):
+    def __init__(self, arm, kind, q, qd, M, b, frames, motion=None):
         self.arm = arm
         self.n = arm.n
         self.kind = kind
@@ -60,6 +60,8 @@ class SymbolicArm:
         self.M = M
         self.b = b
         self._frames = frames  # name -> callable returning the (3,) SX position
+        # chains: name -> callable returning (p, J, Jdot qd) from the recursive pass
+        self._motion = motion or {}
 
     def frame_names(self) -> tuple[str, ...]:
         """Frames :meth:`frame` knows."""
@@ -70,6 +72,8 @@ class SymbolicArm:
         world axes, SX. :class:`UnknownNameError` if the arm has no such frame."""
         if name not in self._frames:
             raise UnknownNameError(f"unknown frame {name!r}; frames: {list(self._frames)}")
+        if name in self._motion:
+            return self._motion[name]()
         p = self._frames[name]()
         J = ca.jacobian(p, self.q)
         return p, J, _jdqd(J, self.q, self.qd)
@@ -101,14 +105,23 @@ class SymbolicArm:
                     rows.append(ca.sum1(q[:int(idx) + 1]))
         elif isinstance(coords, FrameCoordinates) and self.kind == "chain":
             plan, S = coords.compiled_plan()
-            pos = [self._frames[f]() for f in coords.frames]
+            pos = [self.frame(f) for f in coords.frames]
+            Jr, ar = [], []
             for r, (kind, idx, ax) in enumerate(plan):
                 if kind == ROW_JOINT:
                     rows.append(q[int(idx)])
+                    Jr.append(ca.DM(np.eye(n)[int(idx)]).T)
+                    ar.append(0.0)
                 elif kind == ROW_ANGLE:
                     rows.append(float(S[r, n]) + ca.dot(ca.DM(S[r, :n]), q))
-                else:
-                    rows.append(pos[int(idx)][int(ax)])
+                    Jr.append(ca.DM(S[r, :n]).T)
+                    ar.append(0.0)
+                else:  # a frame position: its J and Jdot qd from the recursive pass
+                    p, Jp, ap = pos[int(idx)]
+                    rows.append(p[int(ax)])
+                    Jr.append(Jp[int(ax), :])
+                    ar.append(ap[int(ax)])
+            return ca.vertcat(*rows), ca.vertcat(*Jr), ca.vertcat(*ar)
         else:
             raise UnsupportedArmError(
                 f"the symbolic model has no coordinates {coords!r} for this arm; use the "
@@ -296,45 +309,103 @@ def _rot(axis, angle):
     return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * ca.mtimes(K, K)
 
 
+def _cross(a, b):
+    """a x b of two (3,) SX vectors, element by element (CasADi folds the zeros)."""
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                      a[0] * b[1] - a[1] * b[0])
+
+
+def _inertia_apply(m, h, Io, w, v):
+    """The spatial inertia (m, first moment h = m c, rotational inertia Io about the world
+    origin) times the motion (w, v) (angular; linear velocity of the point at the world
+    origin): (Io w + h x v, m v - h x w)."""
+    return ca.mtimes(Io, w) + _cross(h, v), m * v - _cross(h, w)
+
+
 def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     n = arm.n
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
     g = ca.DM(np.asarray(arm.gravity, float))
-    poses = []   # (R (3, 3) SX, p (3,) SX, Jw (3, n) SX) per body, world
+    zero = ca.SX.zeros(3, 1)
+    poses = []   # (R (3, 3) SX, p (3,) SX) per body, world
+    joints = []  # per body: [(joint index, S angular (3,), S linear at the world origin (3,))]
     for bd in bodies:
         if bd.parent < 0:
-            R, p, Jw = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1), ca.SX.zeros(3, n)
+            R, p = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1)
         else:
-            R, p, Jw = poses[bd.parent]
+            R, p = poses[bd.parent]
         p = p + ca.mtimes(R, ca.DM(bd.p0))
         R = ca.mtimes(R, ca.DM(bd.R0))
-        Jw = ca.SX(Jw)
+        js = []
         for kind, axis, anchor, qi, qref in bd.joints:
             ang = q[qi] - qref
-            a = ca.DM(axis)
+            a = ca.mtimes(R, ca.DM(axis))
             if kind == "hinge":
                 Rj = _rot(axis, ang)
                 c = ca.DM(anchor)
+                js.append((qi, a, _cross(p + ca.mtimes(R, c), a)))
                 p = p + ca.mtimes(R, c - ca.mtimes(Rj, c))
-                Jw[:, qi] = Jw[:, qi] + ca.mtimes(R, a)
                 R = ca.mtimes(R, Rj)
             else:
-                p = p + ca.mtimes(R, a) * ang
-        poses.append((R, p, Jw))
+                js.append((qi, zero, a))
+                p = p + a * ang
+        poses.append((R, p))
+        joints.append(js)
+    # spatial inertia of each body about the world origin, and the recursive pass in world
+    # coordinates: V_k = V_parent + sum S_j qd_j, A_k = A_parent + sum V_(before j) x S_j qd_j
+    # (A_world = -g: gravity as the base's acceleration), f_k = I_k A_k + V_k x* I_k V_k
+    nb = len(bodies)
+    inert = []
+    V, A = [], []
+    for k, (bd, (R, p)) in enumerate(zip(bodies, poses, strict=True)):
+        c = p + ca.mtimes(R, ca.DM(bd.com))
+        Ic = ca.mtimes(ca.mtimes(R, ca.DM(bd.inertia)), R.T)
+        m = bd.mass
+        Io = Ic + m * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
+        inert.append((m, m * c, Io))
+        if bd.parent < 0:
+            w, v, aw, av = zero, zero, zero, -g
+        else:
+            w, v = V[bd.parent]
+            aw, av = A[bd.parent]
+        for qi, sw, sv in joints[k]:
+            uw, uv = sw * qd[qi], sv * qd[qi]
+            aw = aw + _cross(w, uw)
+            av = av + _cross(w, uv) + _cross(v, uw)
+            w, v = w + uw, v + uv
+        V.append((w, v))
+        A.append((aw, av))
+    force = []
+    for k in range(nb):
+        m, h, Io = inert[k]
+        w, v = V[k]
+        fw, fv = _inertia_apply(m, h, Io, *A[k])
+        pw, pv = _inertia_apply(m, h, Io, w, v)
+        force.append([fw + _cross(w, pw) + _cross(v, pv), fv + _cross(w, pv)])
+    comp = [list(x) for x in inert]  # composite (m, h, Io) of each body's subtree
+    for k in range(nb - 1, -1, -1):  # children come after their parents
+        par = bodies[k].parent
+        if par >= 0:
+            for i in range(3):
+                comp[par][i] = comp[par][i] + comp[k][i]
+            force[par][0] = force[par][0] + force[k][0]
+            force[par][1] = force[par][1] + force[k][1]
     M = ca.SX.zeros(n, n)
     b = ca.SX.zeros(n, 1)
-    for bd, (R, p, Jw) in zip(bodies, poses, strict=True):
-        if bd.mass > 0.0:
-            cm = p + ca.mtimes(R, ca.DM(bd.com))
-            Jv = ca.jacobian(cm, q)
-            M += bd.mass * ca.mtimes(Jv.T, Jv)
-            b += bd.mass * ca.mtimes(Jv.T, _jdqd(Jv, q, qd) - g)
-        if np.any(bd.inertia != 0.0):
-            Iw = ca.mtimes(ca.mtimes(R, ca.DM(bd.inertia)), R.T)
-            w = ca.mtimes(Jw, qd)
-            M += ca.mtimes(ca.mtimes(Jw.T, Iw), Jw)
-            b += ca.mtimes(Jw.T, ca.mtimes(Iw, _jdqd(Jw, q, qd)) + ca.cross(w, ca.mtimes(Iw, w)))
+    for k in range(nb):
+        for qi, sw, sv in joints[k]:
+            b[qi] = ca.dot(sw, force[k][0]) + ca.dot(sv, force[k][1])
+            # M_ij = S_i . (I^c S_j) for i on the path from body k to the root (CRBA)
+            fw, fv = _inertia_apply(*comp[k], sw, sv)
+            kk = k
+            while kk >= 0:
+                for qj, tw, tv in joints[kk]:
+                    if kk == k and qj == qi:
+                        break
+                    M[qi, qj] = M[qj, qi] = ca.dot(tw, fw) + ca.dot(tv, fv)
+                kk = bodies[kk].parent
+            M[qi, qi] = ca.dot(sw, fw) + ca.dot(sv, fv)
     armature, damping, friction, stiffness, qspring = extras
     fv = np.asarray(getattr(arm, "friction_velocity", np.zeros(n)), float)
     for i in range(n):
@@ -350,12 +421,32 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
         def pos():
             if body < 0:
                 return ca.SX(ca.DM(p0))
-            Rb, pb, _ = poses[body]
+            Rb, pb = poses[body]
             return pb + ca.mtimes(Rb, ca.DM(p0))
         return pos
 
+    def motion_fn(body, R0, p0):
+        # a point fixed to the body: J's column j = S_j,lin + S_j,ang x p on the body's path;
+        # Jdot qd = a + alpha x p + w x (v + w x p), (alpha, a) the body's spatial
+        # acceleration at qdd = 0 without gravity (A_k + g: the base's -g, undone)
+        def motion():
+            p = frame_fn(body, R0, p0)()
+            J = ca.SX.zeros(3, n)
+            if body < 0:
+                return p, J, ca.SX.zeros(3, 1)
+            kk = body
+            while kk >= 0:
+                for qj, tw, tv in joints[kk]:
+                    J[:, qj] = tv + _cross(tw, p)
+                kk = bodies[kk].parent
+            w, v = V[body]
+            aw, av = A[body]
+            return p, J, av + g + _cross(aw, p) + _cross(w, v + _cross(w, p))
+        return motion
+
     fr = {name: frame_fn(*spec) for name, spec in frames.items()}
-    return SymbolicArm(arm, "chain", q, qd, M, b, fr)
+    mo = {name: motion_fn(*spec) for name, spec in frames.items()}
+    return SymbolicArm(arm, "chain", q, qd, M, b, fr, mo)
 
 
 def _from_pinocchio(arm):
