@@ -7,15 +7,17 @@ readable API in passivearm.sim.chain_rollout).
     M, b, y, J_y, Jdot_y qd = _TERMS(q, qd)           (generated for the arm and coordinates)
     ydd* = eq (9) (pid_kernel), tau = eq (8) stacked  (coupling_law_call)
     tau clipped to the torque limits; saturated -> integral frozen next period
-    (q, qd) <- RK4 over dt_control with tau held (the stages of
-    kernels.dynamics._rk4_body_n, its one source, copied with the derivative), qdd from
-    _DYN(q, qd) = (M, b) with the locked joints held (constrained_qdd_n); with joint stops
+    (q, qd) <- RK4 over dt_control with tau held (_substeps: the tableau of
+    kernels.dynamics, rk4_stage and rk4_update), qdd from _DYN(q, qd) = (M, b) with the
+    locked joints held (constrained_qdd_n); the first stage takes the terms' M, b at the
+    sample (the same expressions: one evaluation fewer per period); with joint stops
     (``use_stops``), each RK4 step holds the stops that push and puts the joints that
     crossed one back on it with the impact (kernels.dynamics.stop_hold_n, stop_crossings_n,
     impact_velocity: the built-in Simulator's stops, step for step)
 
-``_chain_rollout_py`` is the one source; :func:`chain_rollout_kernel` compiles a copy whose
-globals _TERMS and _DYN are the generated functions of one arm (numba freezes them), named
+``_chain_rollout_py`` and ``_substeps`` are the one source; :func:`chain_rollout_kernel`
+compiles copies whose globals _TERMS and _DYN are the generated functions of one arm (numba
+freezes them), named
 after the hash of the generated source (its own entry in numba's cache). The law is called,
 not inlined (kernels.law.coupling_law_call, compiled once for every arm): an inlined copy
 made each new arm's first rollout compile in 20 s instead of 7 s, for 4 % of its period.
@@ -30,9 +32,10 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.dynamics import (
-    _rk4_body_n,
     constrained_qdd_n,
     impact_velocity,
+    rk4_stage,
+    rk4_update,
     stop_crossings_n,
     stop_hold_n,
 )
@@ -51,19 +54,71 @@ def chain_scratch_rows(n: int, r: int) -> int:
     return 3 * n + r + N_VEC
 
 
-def _deriv(n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
-    """kernels.dynamics._planar_deriv_n's interface on the generated dynamics (P, g, work
-    unused)."""
-    _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
-    constrained_qdd_n(n, M, b, tau_full, locked, qdd, A)
+def _substeps(n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower, upper, held,
+              q_old, stops, t, M, b, A, rhs, RK):
+    """The plant over one control period: ``nsub`` RK4 steps of h with tau_full held (the
+    tableau of kernels.dynamics, rk4_stage and rk4_update; qdd = constrained_qdd_n on
+    _DYN's M, b with the locked joints held). ``have``: M, b already hold M(q), b(q, qd)
+    (the control step's terms at this state: the same generated expressions, hence the
+    same numbers), so the first stage does not evaluate them again. With ``use_stops``,
+    each step first holds the stops that push (stop_hold_n, whose held acceleration is the
+    step's first slope) and puts the joints that crossed one back on it with the impact
+    (kernels.dynamics: the built-in Simulator's stops, step for step)."""
+    k1q, k1v, k2q, k2v = RK[0], RK[1], RK[2], RK[3]
+    k3q, k3v, k4v, qt, vt = RK[4], RK[5], RK[6], RK[7], RK[8]
+    for s in range(nsub):
+        if not have:
+            _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
+        have = False
+        lk = locked
+        if use_stops:
+            lk = held
+            if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, k1v, A) > 0:
+                into = False
+                for i in range(n):
+                    if held[i] and not locked[i] and qd[i] != 0.0:
+                        into = True
+                if into:  # started on a stop, moving into it
+                    impact_velocity(M, qd, held, rhs, A)
+                    for i in range(n):
+                        qd[i] = rhs[i]
+                    _DYN(q, qd, M, b)  # noqa: F821  (b at the new velocity)
+                    constrained_qdd_n(n, M, b, tau_full, held, k1v, A)
+            for i in range(n):
+                q_old[i] = q[i]
+        else:
+            constrained_qdd_n(n, M, b, tau_full, lk, k1v, A)
+        for i in range(n):
+            k1q[i] = qd[i]
+        rk4_stage(0.5 * h, q, qd, k1q, k1v, qt, vt)
+        _DYN(qt, vt, M, b)  # noqa: F821
+        constrained_qdd_n(n, M, b, tau_full, lk, k2v, A)
+        for i in range(n):
+            k2q[i] = vt[i]
+        rk4_stage(0.5 * h, q, qd, k2q, k2v, qt, vt)
+        _DYN(qt, vt, M, b)  # noqa: F821
+        constrained_qdd_n(n, M, b, tau_full, lk, k3v, A)
+        for i in range(n):
+            k3q[i] = vt[i]
+        rk4_stage(h, q, qd, k3q, k3v, qt, vt)
+        _DYN(qt, vt, M, b)  # noqa: F821
+        constrained_qdd_n(n, M, b, tau_full, lk, k4v, A)
+        rk4_update(h, q, k1q, k2q, k3q, vt)
+        rk4_update(h, qd, k1v, k2v, k3v, k4v)
+        if use_stops and stop_crossings_n(n, lower, upper, q_old, q, qd, held,
+                                          t + (s + 1) * h, stops) > 0:
+            _DYN(q, qd, M, b)  # noqa: F821
+            impact_velocity(M, qd, held, rhs, A)
+            for i in range(n):
+                qd[i] = rhs[i]
 
 
 def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv,
                       ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, RK, T_q, T_qd,
                       T_tau, T_mu, T_y, T_ref, use_stops, lower, upper, held, q_old, stops):
     """One closed-loop run (module doc); q, qd (n,) advanced in place, row k of T_q, T_qd
-    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (2 n + 14, n) the RK4
-    workspace (kernels.scratch.planar_workspace). With ``use_stops``: lower, upper (n,) the
+    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (9, n) the RK4 slopes and
+    stage states (:func:`_substeps`). With ``use_stops``: lower, upper (n,) the
     joints' ranges, held (n,) bool and q_old (n,) scratch, stops (4, n) the hits
     (kernels.dynamics.stop_crossings_n). Returns (status, samples done);
     status 0 ok, 1 dynamic singularity, 3 a torque beyond the bound (policy "raise"), 2
@@ -78,8 +133,6 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
     b, qdd, rhs, tau_full = W[v], W[v + 6], W[v + 7], W[v + 12]
     ay, y, yd, ydd, tau = W[v + 1, :r], W[v + 2, :r], W[v + 3, :r], W[v + 4, :r], W[v + 5, :r]
     y_d, yd_d, ydd_d, z = W[v + 8, :r], W[v + 9, :r], W[v + 10, :r], W[v + 11, :r]
-    P0 = W[0:1]  # unused by the chain's derivative (the planar RK4's P, g arguments)
-    g0 = W[v]
     for i in range(r):
         z[i] = 0.0
     t_prev = math.nan
@@ -124,29 +177,9 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
         done = k + 1
         if k == N - 1:
             break
-        if not use_stops:
-            _RK4(n, P0, g0, q, qd, tau_full, locked, h, nsub, RK, M, b, False)  # noqa: F821
-            continue
-        for s in range(nsub):
-            _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
-            if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, qdd, A) > 0:
-                into = False
-                for i in range(n):
-                    if held[i] and not locked[i] and qd[i] != 0.0:
-                        into = True
-                if into:  # started on a stop, moving into it
-                    impact_velocity(M, qd, held, rhs, A)
-                    for i in range(n):
-                        qd[i] = rhs[i]
-            for i in range(n):
-                q_old[i] = q[i]
-            _RK4(n, P0, g0, q, qd, tau_full, held, h, 1, RK, M, b, False)  # noqa: F821
-            if stop_crossings_n(n, lower, upper, q_old, q, qd, held, t + (s + 1) * h,
-                                stops) > 0:
-                _DYN(q, qd, M, b)  # noqa: F821
-                impact_velocity(M, qd, held, rhs, A)
-                for i in range(n):
-                    qd[i] = rhs[i]
+        # M, b are still the terms' at (q, qd): the law reads them, never writes them
+        _SUBSTEPS(n, q, qd, tau_full, locked, h, nsub, True, use_stops, lower, upper,  # noqa: F821
+                  held, q_old, stops, t, M, b, A, rhs, RK)
     return status, done
 
 
@@ -159,10 +192,8 @@ def chain_rollout_kernel(terms, dyn, tag: str):
     their source)."""
     k = _KERNELS.get(tag)
     if k is None:
-        deriv = njit(cache=True, _nrt=False)(copy_with_globals(
-            _deriv, f"chain_deriv_{tag}", _DYN=dyn))
-        rk4 = njit(cache=True, _nrt=False)(copy_with_globals(
-            _rk4_body_n.py_func, f"chain_rk4_{tag}", _planar_deriv_n=deriv))
+        sub = njit(cache=True, _nrt=False)(copy_with_globals(
+            _substeps, f"chain_substeps_{tag}", _DYN=dyn))
         k = _KERNELS[tag] = njit(cache=True, _nrt=False)(copy_with_globals(
-            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _RK4=rk4, _DYN=dyn))
+            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _SUBSTEPS=sub))
     return k

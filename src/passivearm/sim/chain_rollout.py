@@ -19,7 +19,6 @@ from passivearm.control.law import TORQUE, law_error, measure_scales
 from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
-from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulate import Simulator, new_stops, stop_hits, whole_period_note, whole_steps
 from passivearm.sim.status import assess, default_settle_time
@@ -77,7 +76,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
-        float(dt_control), int(substeps), N, W, planar_workspace(n), T["q"], T["qd"],
+        float(dt_control), int(substeps), N, W, np.zeros((9, n)), T["q"], T["qd"],
         T["tau"], T["mu"], T["y"], T["ref"], use_stops, np.ascontiguousarray(L[:, 0]),
         np.ascontiguousarray(L[:, 1]), np.zeros(n, np.bool_), np.zeros(n), stops)
     from passivearm.model.describe import describe_arm
