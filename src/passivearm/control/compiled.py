@@ -39,8 +39,10 @@ Both objects are :class:`functools.partial` of one compiled function and its sta
 backend: ``partial(ext.step, state)`` with the memory in the state buffer; several objects
 never share it), so a call costs the argument passing and the arithmetic, nothing in
 Python. They cover planar arms with 2 or 3 joints controlled in tip x/y, joint or
-link-angle coordinates (the others: use ``controller.fast()``), with a Step, Ramp or
-ConstantVelocity reference for the step. One object per thread (each owns its state).
+link-angle coordinates, and URDF/MJCF arms in the symbolic model's coordinates (frame
+positions, joints; the C backend only: about 1.6 us a call for a 7-joint arm, docs/codegen.md),
+with a Step, Ramp or ConstantVelocity reference for the step (the others: use
+``controller.fast()``). One object per thread (each owns its state).
 
 The C backend is built by :mod:`passivearm.codegen` (a higher layer than control): the
 package root installs its builder with :func:`set_native_builder`.
@@ -106,7 +108,20 @@ def _native(controller, backend: str, what: str):
 
 
 def _planar(controller, locked, what):
-    """The FastPlanarStep of ``controller`` (the coverage check of both backends)."""
+    """The FastPlanarStep of ``controller`` (the coverage check of both backends); for a
+    URDF or MJCF arm its shape alone (n, r, locked, _external; the C backend only)."""
+    if type(controller.arm).__name__ in ("UrdfArm", "MjcfArm"):
+        from types import SimpleNamespace
+
+        from passivearm.control.fast import REF_EXTERNAL, pack_reference
+
+        n, r = controller.arm.n, controller.r
+        lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
+        if lk.shape != (n,):
+            raise ConfigError(f"locked must have shape ({n},), got {lk.shape}")
+        ext = (controller.reference is None
+               or pack_reference(controller.reference, r)[0] == REF_EXTERNAL)
+        return SimpleNamespace(n=n, r=r, locked=lk, _external=ext, chain=True)
     try:
         fs = FastPlanarStep(controller, locked=locked)
     except ConfigError as e:
@@ -162,7 +177,11 @@ class _Compiled:
             raise ConfigError(f"{what} needs a Step, Ramp or ConstantVelocity reference;"
                               " use controller.fast() for other references")
         n, r = fs.n, fs.r
-        ext = _native(controller, backend, what)
+        chain = getattr(fs, "chain", False)
+        if chain and backend == "numba":
+            raise ConfigError(f"{what} of a URDF/MJCF arm runs the C backend only; use "
+                              "backend 'c' (or 'auto'), or controller.fast()")
+        ext = _native(controller, "c" if chain else backend, what)
         if ext is not None:
             if (ext.N, ext.R) != (n, r):
                 raise ConfigError(f"the C backend was built for n={ext.N}, r={ext.R}; this "

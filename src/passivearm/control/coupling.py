@@ -380,8 +380,9 @@ class CouplingController:
     def compiled_step(self, *, locked=None, backend: str = "auto"):
         """``tau, mu = step(t, q, qd)`` from Python at C speed: a
         :class:`~passivearm.control.compiled.CompiledStep` (planar arms with 2 or 3 joints,
-        tip x/y, joint or link-angle coordinates, a Step, Ramp or ConstantVelocity
-        reference); tau a tuple of fresh floats. ``backend``: ``"auto"`` (the exported C
+        tip x/y, joint or link-angle coordinates; URDF/MJCF arms in frame-position and joint
+        coordinates, C backend only; a Step, Ramp or ConstantVelocity reference); tau a
+        tuple of fresh floats. ``backend``: ``"auto"`` (the exported C
         where it can be built, else numba), ``"c"`` or ``"numba"``. :class:`ConfigError`
         otherwise."""
         from passivearm.control.compiled import CompiledStep
