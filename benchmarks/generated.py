@@ -189,7 +189,10 @@ def bench_generated(tab, quick: bool, res: dict):
 
 def bench_chain(tab, quick: bool, res: dict):
     """URDF/MJCF arms: the compiled rollout on generated terms beside MuJoCo stepping the
-    same arm with the controller called from Python (simulate_mujoco), in the same run."""
+    same arm with the controller called from Python (simulate_mujoco), in the same run; then
+    the UR5 and the Panda with a failed joint against issue 28's targets
+    (benchmarks/chain_speed.py)."""
+    from benchmarks.chain_speed import bench_chain_speed
     from passivearm import CouplingController, Step
     from passivearm.data.models import path
     from passivearm.model.mjcf import load_mjcf
@@ -223,3 +226,4 @@ def bench_chain(tab, quick: bool, res: dict):
         tab.add("chain", f"{name}: MuJoCo + Python controller", rm, "sim s/s")
         tab.add("chain", f"{name}: compiled / MuJoCo", rc / rm, "x")
     res["chain"] = out
+    bench_chain_speed(tab, quick, res)

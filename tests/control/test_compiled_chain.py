@@ -24,7 +24,6 @@ from passivearm.model.mjcf import load_mjcf  # noqa: E402
 from passivearm.model.urdf import load_urdf  # noqa: E402
 
 
-
 def _c_available():
     import importlib.util
     import sysconfig

@@ -56,3 +56,20 @@ def test_chain_rollout_refuses_what_it_does_not_run():
                                                                     np.zeros(1)))
     with pytest.raises(ConfigError, match="Step, Ramp"):
         chain_rollout(ctrl, q0=np.zeros(2), duration=0.1)
+
+
+def test_chain_rollout_equals_simulate_per_step_with_substeps():
+    """4 RK4 substeps a period (the first stage on the control step's M, b): every sample of
+    the first periods within 1e-12 of simulate's, the run within 1e-9 (the stops:
+    tests/sim/test_joint_stops.py)."""
+    arm = load_urdf(path("arai_tachi.urdf"))
+    q0 = paper_arm().inverse_kinematics(0.4, 0.0)
+    ctrl = CouplingController(arm, ["tip.y"], reference=Step(arm.coordinates(["tip.y"])
+                                                             .value(q0) + 0.02))
+    a = chain_rollout(ctrl, q0=q0, duration=0.3, substeps=4)
+    b = simulate(arm, ctrl, q0=q0, duration=0.3, substeps=4)
+    np.testing.assert_allclose(a.q[:6], b.q[:6], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.qd[:6], b.qd[:6], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-9)
+    assert np.ptp(a.q[:, 1]) > 1e-3  # the passive joint moved
