@@ -119,9 +119,9 @@ def _planar(controller, locked, what):
         lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
         if lk.shape != (n,):
             raise ConfigError(f"locked must have shape ({n},), got {lk.shape}")
-        ext = (controller.reference is None
-               or pack_reference(controller.reference, r)[0] == REF_EXTERNAL)
-        return SimpleNamespace(n=n, r=r, locked=lk, _external=ext, chain=True)
+        external = (controller.reference is None
+                    or pack_reference(controller.reference, r)[0] == REF_EXTERNAL)
+        return SimpleNamespace(n=n, r=r, locked=lk, _external=external, chain=True)
     try:
         fs = FastPlanarStep(controller, locked=locked)
     except ConfigError as e:

@@ -11,16 +11,23 @@ passivearm.model.planar)::
 Chain of bodies (URDF through Pinocchio, MJCF through MuJoCo): each body has a parent, a
 constant placement (R_0, p_0) in its parent's frame and joints applied in order, a hinge
 turning the frame by q - q_ref about a unit axis a through an anchor c (Rodrigues
-R = I + sin K + (1 - cos) K^2, K = [a]x), a slide moving it by (q - q_ref) a. With the
-centre of mass c_k, the rotational inertia I_k about it (world axes I_w = R I_k R^T), the
-linear and angular Jacobians J_v = dc_k/dq and J_w (the world axes of the hinges on the
-path to the root), the projected Newton-Euler equations give::
+R = I + sin K + (1 - cos) K^2, K = [a]x), a slide moving it by (q - q_ref) a. In world
+coordinates, with joint j's motion axis S_j = (a_j, c_j x a_j) (a hinge about the world axis
+a_j through the point c_j; a slide (0, a_j)), body k's spatial inertia about the world origin
+(m_k, h_k = m_k c_k, I_o,k = R I_k R^T + m_k (|c_k|^2 1 - c_k c_k^T)), its velocity and its
+acceleration at qdd = 0 (gravity as the base's acceleration -g)::
 
-    M = sum_k [ m_k J_v^T J_v + J_w^T I_w J_w ] + diag(armature)
-    b = sum_k [ m_k J_v^T (Jdot_v qd - g) + J_w^T (I_w Jdot_w qd + w x I_w w) ]
-        + damping qd + friction tanh(qd / v) (sgn(qd) where v = 0) + stiffness (q - q_spring)
+    V_k = V_parent + sum_j S_j qd_j        A_k = A_parent + sum_j V_(before j) x S_j qd_j
+    f_k = I_k A_k + V_k x* I_k V_k         F_k = f_k + sum of the children's F
+    b_j = S_j . F_k(j)                     M_ij = S_i . (I^c_k(i) S_j), j on the path of i
 
-Jdot qd of any expression is ``jacobian(J qd, q) qd``. Every expression is CasADi SX.
+(recursive Newton-Euler and composite-rigid-body, I^c the subtree's summed inertia), then
+b += damping qd + friction tanh(qd / v) (sgn(qd) where v = 0) + stiffness (q - q_spring) and
+diag(armature) on M. A frame's point p on body k: J's column j = S_j,lin + S_j,ang x p (j on
+the path of k) and Jdot qd = a + alpha x p + w x (v + w x p) with (alpha, a) = A_k + (0, g).
+
+Elsewhere (the planar arm's tip), Jdot qd is ``jacobian(J qd, q) qd``. Every expression is
+CasADi SX.
 """
 
 from __future__ import annotations
