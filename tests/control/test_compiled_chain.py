@@ -29,7 +29,7 @@ def _c_available():
     import sysconfig
     from pathlib import Path
 
-    from passivearm.codegen.build import compiler
+    from passivearm.csource.build import compiler
 
     return (compiler() is not None and importlib.util.find_spec("casadi") is not None
             and (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file())
