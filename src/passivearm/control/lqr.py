@@ -29,7 +29,7 @@ period's index and its cost-to-go e^T P e, so a supervisor can switch on it.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -37,6 +37,10 @@ from passivearm._checks import real_array, real_number
 from passivearm.control.interface import ControlOutput
 from passivearm.errors import ActuationError, ConfigError, InputError, PlanningError
 from passivearm.kernels.limits import clip_torque
+
+if TYPE_CHECKING:  # casadi behind linearise: imported when a controller is built (_dynamics)
+    from passivearm.model.base import Arm
+    from passivearm.model.symbolic.linearise import ArmDynamics
 
 
 class LQRMemory(NamedTuple):
@@ -141,8 +145,8 @@ class _LinearFeedback:
     """What LQR and TVLQR share: the state from the sensed q, qd, the brake check, the
     wrapped error, the clip."""
 
-    arm: object
-    dynamics: object
+    arm: Arm
+    dynamics: ArmDynamics
 
     def _setup(self, arm, dynamics):
         self.arm = arm

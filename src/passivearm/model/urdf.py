@@ -45,11 +45,18 @@ from __future__ import annotations
 import copy
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from passivearm._optional import require
-from passivearm.errors import ModelError, ModelFileError, NonFiniteError, UnknownNameError
+from passivearm.errors import (
+    ConfigError,
+    ModelError,
+    ModelFileError,
+    NonFiniteError,
+    UnknownNameError,
+)
 from passivearm.kernels.frames import pin_configuration
 from passivearm.model.base import Actuation, check_mass_matrix
 from passivearm.model.frames import (
@@ -78,7 +85,7 @@ from passivearm.model.urdf_xml import (
 from passivearm.safetext import check_name
 
 #: Pinocchio, imported by the first load_urdf (the helpers here and MJCF arms need no engine)
-pin = None
+pin: Any = None
 
 
 def _import_pinocchio():
@@ -142,12 +149,12 @@ class UrdfArm(FrameArm):
         #: (n, 2) the file's joint ranges [lower, upper], rad or m (+-inf for none)
         self.joint_limits = np.tile([-np.inf, np.inf], (self.n, 1))
         self.joint_kinds = ("hinge",) * self.n
-        self._text = None
-        self.frozen = {}
+        self._text: str | None = None
+        self.frozen: dict[str, float] = {}
         self._mj_model = None
         #: a perturbed arm's link factors for its MuJoCo twin (model.perturb), else None
         self._mujoco_error = None
-        self._frame_ids = {}
+        self._frame_ids: dict[str, int] = {}
         for fid, fr in enumerate(model.frames):
             if fr.name != "universe" and fr.name not in self._frame_ids:
                 self._frame_ids[fr.name] = fid
@@ -157,7 +164,7 @@ class UrdfArm(FrameArm):
         """Pinocchio configuration (cos, sin for continuous joints) from angles q (n,)."""
         if not self._unbounded.any():
             return np.array(q, dtype=float)
-        out = []
+        out: list[float] = []
         for qi, ub in zip(q, self._unbounded, strict=True):
             out.extend((np.cos(qi), np.sin(qi)) if ub else (qi,))
         return np.array(out)
@@ -222,6 +229,9 @@ class UrdfArm(FrameArm):
         ``<collision>``, so no meshes and no contacts) and the ``<passivearm>`` block removed,
         a ``<mujoco><compiler fusestatic="false"/></mujoco>`` block added so that links after
         fixed joints stay bodies (frames for coordinates)."""
+        if self._text is None:
+            raise ConfigError("this URDF arm has no source text for MuJoCo's importer; load it "
+                              "with passivearm.model.urdf.load_urdf")
         root = ET.fromstring(self._text)
         for el in list(root):
             if el.tag in ("passivearm", "mujoco"):
@@ -441,7 +451,7 @@ def load_urdf(source, *, passive: Sequence | None = None, brakes: Sequence | Non
                   damping=damp_v, friction=fric_v, actuation=act)
     effort.flags.writeable = False
     arm.file_torque_limit = effort
-    kinds: dict[str, str] = {}
+    kinds: dict[str | None, str | None] = {}
     for j in elements:
         kinds.setdefault(j.get("name"), j.get("type"))
     arm.joint_kinds = tuple("slide" if kinds[jn] == "prismatic" else "hinge" for jn in names)

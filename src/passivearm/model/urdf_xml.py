@@ -51,6 +51,9 @@ def check_joints(root: ET.Element, label: str, frozen) -> tuple[list[ET.Element]
     elements = [j for j in root.findall("joint") if j.get("type") is not None]
     for j in elements:
         jn, kind = j.get("name"), j.get("type")
+        if jn is None:
+            raise ModelFileError(f"{label}: a <joint type={kind!r}> has no name; give every "
+                                 f"joint a name=\"...\"")
         if kind not in JOINT_TYPES:
             raise ModelFileError(
                 f"{label}: joint {jn!r} is {kind}; only revolute, continuous, prismatic and "
@@ -67,17 +70,18 @@ def check_joints(root: ET.Element, label: str, frozen) -> tuple[list[ET.Element]
                 f"{label}: joint {jn!r} is a mimic joint (<mimic joint={lead!r}>); freeze it "
                 f"with its leader, e.g. freeze={{{lead!r}: 0.0}} (the mimic follows), or remove "
                 f"the <mimic> tag (the joint becomes independent)")
-    efforts = {}
+    efforts: dict[str, float] = {}
     for j in elements:
         lim = j.find("limit")
-        if lim is not None and lim.get("effort") is not None:
+        effort = None if lim is None else lim.get("effort")
+        if effort is not None:
             try:
-                e = float(lim.get("effort"))
+                e = float(effort)
             except ValueError:
                 raise ModelFileError(f"{label}: joint {j.get('name')!r}: <limit effort="
-                                     f"{lim.get('effort')!r}> is not a number") from None
+                                     f"{effort!r}> is not a number") from None
             if e > 0 and np.isfinite(e):
-                efforts[j.get("name")] = e
+                efforts[j.get("name", "")] = e  # every joint named (checked above)
     return elements, efforts
 
 
@@ -109,6 +113,8 @@ def file_joint_data(ext: dict[str, dict[str, str]], names, label: str
 class quiet_stderr:
     """Capture what C++ code (urdfdom's console bridge) writes to file descriptor 2 while the
     block runs; the text is in ``.text`` afterwards (our one-line error quotes it)."""
+
+    _saved: int | None
 
     def __enter__(self):
         import sys

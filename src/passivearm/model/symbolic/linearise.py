@@ -133,12 +133,13 @@ class ArmDynamics:
     def _joint_expr(self, x):
         """(q (n,), qd (n,)) SX of the state x: the locked joints at q_L, at rest."""
         n, nf = self.arm.n, self.free.size
-        q, qd = [None] * n, [None] * n
+        q: dict[int, ca.SX] = {}  # joint -> its SX (the free and the locked joints: all n)
+        qd: dict[int, ca.SX] = {}
         for k, j in enumerate(self.free):
-            q[j], qd[j] = x[k], x[nf + k]
+            q[int(j)], qd[int(j)] = x[k], x[nf + k]
         for k, j in enumerate(np.flatnonzero(self.locked)):
-            q[j], qd[j] = ca.SX(float(self.q_locked[k])), ca.SX(0.0)
-        return ca.vertcat(*q), ca.vertcat(*qd)
+            q[int(j)], qd[int(j)] = ca.SX(float(self.q_locked[k])), ca.SX(0.0)
+        return ca.vertcat(*(q[j] for j in range(n))), ca.vertcat(*(qd[j] for j in range(n)))
 
     # -- states ------------------------------------------------------------------------------
     def state(self, q, qd=None) -> np.ndarray:

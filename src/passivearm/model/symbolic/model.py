@@ -182,7 +182,8 @@ def _planar(arm) -> SymbolicArm:
     b = ca.substitute(b_free, *at0)
     if has_g:
         b = b + ca.substitute(b_all, qd, ca.SX.zeros(n, 1))
-    sa, cc, acc = [], [], 0
+    sa, cc = [], []
+    acc: int | ca.SX = 0
     for k in range(n):  # the absolute angles' pairs, as the tip's (CSE merges them)
         acc = acc + q[k]
         sa.append(ca.sin(acc))
@@ -301,7 +302,7 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
     g = ca.DM(np.asarray(arm.gravity, float))
-    poses = []   # (R (3, 3) SX, p (3,) SX, Jw (3, n) SX) per body, world
+    poses: list[tuple[ca.SX, ca.SX, ca.SX]] = []   # (R (3, 3), p (3,), Jw (3, n)) per body, world
     for bd in bodies:
         if bd.parent < 0:
             R, p, Jw = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1), ca.SX.zeros(3, n)
