@@ -166,6 +166,7 @@ class CController:
         mem.saturated = 1 if memory.saturated else 0
         ref = self.ffi.NULL
         if self._external:
+            assert self.reference is not None  # _external: given, or the controller's own
             yr = self.reference(t)
             for i in range(3):
                 v = np.asarray(yr[i], float)

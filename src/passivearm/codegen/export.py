@@ -44,7 +44,7 @@ def _fmt_inf(v):
     return "none" if math.isinf(v) else f"{v:g}"
 
 
-def _check_prefix(prefix: str):
+def _check_prefix(prefix: object):
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.isascii()
             and prefix == prefix.lower()):
         raise ConfigError(f"C prefix {prefix!r} must be a lower-case C identifier such as "

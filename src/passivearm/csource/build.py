@@ -75,7 +75,11 @@ def _record_path(lib: Path) -> Path:
 def record_library(built: Path, lib: Path) -> None:
     """Record the size and SHA-256 of the freshly built ``built`` (about to be renamed onto
     ``lib``) beside ``lib``, atomically: what :func:`trusted_library` checks before a load."""
-    size, digest = file_digest(built)
+    got = file_digest(built)
+    if got is None:  # a compiler ($CC) that exits 0 without writing its output
+        raise CompilerError(f"the C compiler reported success but wrote no library {built}; "
+                            "check $CC (it must build the -o file)")
+    size, digest = got
     atomic_write(_record_path(lib), lambda f: json.dump(
         {"library": lib.name, "size": size, "sha256": digest}, f))
 

@@ -198,7 +198,7 @@ def run_loop(sim, controller, *, q0, qd0=None, duration: float, locked=None,
                     hold["delay"] = pipe.hold_delay(k)
                 sim.step(u, **hold)
     except PassiveArmError as e:
-        e.result = result(e)  # type: ignore[attr-defined]
+        e.result = result(e)
         raise
     return result()
 

@@ -324,6 +324,7 @@ class MujocoSimulator(EngineBase):
                 if d.nefc:
                     lim = d.efc_type[:d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
                     on = {int(i) for i in d.efc_id[:d.nefc][lim]}
+                assert v_before is not None  # taken above when limits are checked
                 for i in on - self._on_limit:
                     self._record_hit(i, float(d.time), abs(float(v_before[i])))
                 self._on_limit = on
