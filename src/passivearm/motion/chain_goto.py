@@ -203,9 +203,10 @@ def file_velocity_limits(arm) -> np.ndarray:
         return out
     for j in ET.fromstring(text).iter("joint"):
         lim = j.find("limit")
-        if j.get("name") in arm.joint_names and lim is not None and lim.get("velocity"):
+        vel = None if lim is None else lim.get("velocity")
+        if j.get("name") in arm.joint_names and vel:
             try:
-                v = float(lim.get("velocity"))
+                v = float(vel)
             except ValueError:
                 continue
             if v > 0:
@@ -308,6 +309,7 @@ def final_target(arm, goal: ChainGoal, q, opt: ChainOptions, *, rng=None) -> np.
     if goal.kind == "joints":
         out = q.copy()
         A = list(arm.actuation.active)
+        assert goal.q is not None  # ChainGoal.__post_init__
         out[A] = goal.q[A]
         return out
     return solve_ik(arm, goal, q, free=arm.actuation.active, margin=opt.margin, rng=rng,
@@ -353,7 +355,7 @@ class ChainMemory(NamedTuple):
     segments: tuple
     seg: int
     t0: float
-    ref: object
+    ref: Quintic | None
     names: tuple
     pid: PIDMemory
     cycle: int
@@ -386,9 +388,9 @@ class ChainGotoController:
         self._scratch = (np.empty((n, n)), np.empty((n, n)), np.empty(n))
         self._policy = SingularityPolicy("damped", 1e-3)
         self._gains = PIDGains.critically_damped(self.options.omega, arm.actuation.r)
-        self._rows = {}
-        self._masks = {}
-        self._gain_cache = {}
+        self._rows: dict[tuple, np.ndarray] = {}  # controlled joints -> J (len, n)
+        self._masks: dict[int, np.ndarray] = {}  # coupled joint (-1: none) -> brake mask (n,)
+        self._gain_cache: dict[int, tuple] = {}  # size -> (kp, kv, ki, zlim)
         self._zero_r = np.zeros(arm.actuation.r)
         self._guard_lo, self._guard_hi = _ranges(arm, 0.25 * self.options.margin)
         self._guard_v = 1.5 * self.options.vmax
@@ -590,6 +592,7 @@ class ChainGotoController:
             g = self._gain_cache[len(idx)] = (gs.kp, gs.kv, gs.ki, integral_bounds(
                 gs.ki, gs.integral_limit, len(idx)))
         # eq (9) (pid_acceleration's kernel, called on the preallocated gains)
+        assert mem.ref is not None  # the segment was entered (or the hold) above
         y_d, yd_d, ydd_d = _ref_at(mem.ref, t)
         z = mem.pid.integral.copy()
         ydd = np.empty(len(idx))

@@ -88,6 +88,13 @@ class ChainGoal:
     rotation: np.ndarray | None = None
     q: np.ndarray | None = None
 
+    def __post_init__(self):
+        need = {"joints": ("q",), "position": ("position",), "pose": ("position", "rotation")}
+        missing = [k for k in need.get(self.kind, ()) if getattr(self, k) is None]
+        if missing:
+            raise InputError(f"a {self.kind!r} ChainGoal needs {' and '.join(missing)} (q (n,) "
+                             "rad, position (3,) m, rotation (3, 3)); give them")
+
     def as_dict(self) -> dict:
         """Plain data that :meth:`from_dict` rebuilds the goal from."""
         d: dict = {"kind": self.kind}
@@ -109,7 +116,9 @@ class ChainGoal:
     def describe(self) -> str:
         """One line: what the goal is."""
         if self.kind == "joints":
+            assert self.q is not None  # __post_init__
             return "joints " + " ".join(f"{v:.4g}" for v in self.q)
+        assert self.position is not None  # __post_init__ (position or pose)
         p = " ".join(f"{v:.4g}" for v in self.position)
         return f"{self.frame} at {p} m" + (" with an orientation" if self.kind == "pose"
                                            else "")
@@ -162,6 +171,7 @@ def parse_goal(arm, goal) -> ChainGoal:
         raise InputError(f"goal {goal!r}: give 'FRAME X Y Z [ROLL PITCH YAW]', 'joints Q1 ... "
                          "Qn', an (n,) array of joint values or (frame, xyz[, rpy])")
     if g.kind == "joints":
+        assert g.q is not None  # ChainGoal.__post_init__
         if g.q.shape != (arm.n,):
             raise InputError(f"joint goal has {g.q.size} values; the arm has {arm.n} joints "
                              f"{list(arm.joint_names)}")

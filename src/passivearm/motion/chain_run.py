@@ -49,6 +49,8 @@ class ChainGotoRun(PTPRun):
     """A chain goto run: ``result`` (SimResult), ``plan`` (:class:`ChainPlan`), ``executed``
     (the phases that ran), ``metrics`` (module doc). Saved as :class:`PTPRun` is."""
 
+    plan: ChainPlan
+
     @classmethod
     def _from(cls, result: SimResult, state: dict) -> ChainGotoRun:
         from passivearm.motion.ptp.plan import Phase

@@ -13,7 +13,7 @@ switches (the PID error starts at zero, so ydd* = ydd_d(t0) = a0).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,6 +47,8 @@ class Quintic:
     a0: np.ndarray
     y1: np.ndarray
     v1: np.ndarray
+    #: (6, r) the polynomial's coefficients c0..c5 in u = t - t0 (derived in __post_init__)
+    _c: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         for name in ("y0", "v0", "a0", "y1", "v1"):

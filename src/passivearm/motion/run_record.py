@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -18,12 +19,31 @@ from passivearm.sim.result import SimResult, atomic_write, read_npz, read_run_cs
 from passivearm.sim.saving import pack, unpack
 
 
+class RunPlan(Protocol):
+    """What a run record uses of its plan: a :class:`~passivearm.motion.ptp.PTPPlan` (planar
+    arms) or a :class:`~passivearm.motion.chain_goto.ChainPlan` (model-file arms)."""
+
+    @property
+    def goal(self) -> Any: ...  # (2,) m (PTPPlan) or a ChainGoal (ChainPlan)
+
+    @property
+    def q_start(self) -> np.ndarray: ...
+
+    @property
+    def q_goal(self) -> np.ndarray: ...
+
+    @property
+    def schedule(self) -> tuple[Phase, ...]: ...
+
+    def as_dict(self) -> dict: ...
+
+
 @dataclass
 class PTPRun:
     """A simulated point-to-point motion (module doc)."""
 
     result: SimResult
-    plan: PTPPlan
+    plan: RunPlan
     executed: tuple[Phase, ...]
     metrics: dict = field(default_factory=dict)
 
