@@ -64,7 +64,7 @@ class SwitchMemory(NamedTuple):
     record ((t, controlled names), ...)."""
 
     choice: int
-    ref: object
+    ref: Quintic | Blended | None
     pid: PIDMemory
     t_switch: float
     qdd: np.ndarray
@@ -172,7 +172,7 @@ class SwitchingController:
         mu0 = abs(_measure(M, self._coords[0].jacobian(q), self._passive, lk, js))
         step = np.zeros(len(y))
         for i in range(len(y)):
-            dq = h * G[:, i] / max(np.linalg.norm(G[:, i]), 1e-12)
+            dq = h * G[:, i] / max(float(np.linalg.norm(G[:, i])), 1e-12)
             qp = q + dq
             mup = abs(_measure(self.arm.mass_matrix(qp), self._coords[0].jacobian(qp),
                                self._passive, lk, js))
@@ -207,6 +207,7 @@ class SwitchingController:
                                    pid=PIDMemory.zeros(self.arm.actuation.r), t_switch=t,
                                    switches=mem.switches + ((float(t), self.choices[k]),))
         y, Jy, ay = self._coords[mem.choice].evaluate(q, qd)
+        assert mem.ref is not None  # planned above at the first call
         ydd, pid = pid_acceleration(self.gains, t, mem.ref(t), y, Jy @ qd, mem.pid, saturated)
         tau, qdd = np.empty(self.arm.actuation.r), np.empty(self.arm.n)
         M, b = self.arm.mass_and_bias(q, qd)
@@ -271,6 +272,7 @@ def switching_example(*, start=(0.3, 0.2), branch: int = -1, velocity: float = 0
     res = simulate(arm, keep, q0=q0, duration=duration, log=["x", "y"],
                    meta={"controller": repr(sw)})
     out["switching"] = res
+    assert keep.memory is not None  # simulate ran at least one period (duration > 0)
     out["switches"] = keep.memory.switches
     out["tracking_error"] = float(abs(res.coord("y")[-1] - ref(res.t[-1])[0][0]))
     out["peak_torque"] = float(np.abs(res.tau).max())
@@ -282,7 +284,7 @@ class _Keep:
 
     def __init__(self, c):
         self.c, self.arm, self.controlled, self.reference = c, c.arm, c.choices[0], None
-        self.memory = None
+        self.memory: SwitchMemory | None = None
 
     def reset(self):
         return self.c.reset()

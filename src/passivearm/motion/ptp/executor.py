@@ -64,7 +64,7 @@ class PTPMemory(NamedTuple):
     seg: int
     t0: float
     choice: int
-    ref: object
+    ref: Quintic | Step | None
     pid: PIDMemory
     t_switch: float
     mark: float
@@ -106,8 +106,8 @@ class PTPController:
         self._tmax = arm.actuation.torque_limit_array
         n = arm.n
         self._scratch = (np.empty((n, n)), np.empty((n, n)), np.empty(n))
-        self._coords = {}
-        self._gain_cache = {}
+        self._coords: dict[tuple, _Coords] = {}  # controlled names -> their coordinates
+        self._gain_cache: dict[int, PIDGains] = {}  # size -> gains
         self.controlled = ()  # varies by phase; the simulator logs no single reference
         self.reference = None
 
@@ -229,6 +229,7 @@ class PTPController:
         if mem.plan is None:
             plan = plan_ptp(self.arm, q, self.goal, options=self.options, t0=t)
             mem = mem._replace(plan=plan.segments)
+        assert mem.plan is not None  # planned above at the first call
         act = _names(self.arm, self.arm.actuation.active)
         if mem.done or mem.seg >= len(mem.plan):
             return self._hold(t, q, qd, mem, lk)
@@ -257,6 +258,7 @@ class PTPController:
             mem = self._supervise(t, q, qd, mem, seg, choices, lk)
         names = choices[mem.choice] if seg.kind == "couple" else act
         y, Jy, ay = self._coordset(names).evaluate(q, qd)
+        assert mem.ref is not None  # planned when the segment was entered
         ydd, pid = pid_acceleration(self._gains(len(names)), t, mem.ref(t), y,
                                     Jy @ qd, mem.pid, saturated)
         tau, qdd, mu = self._law(q, qd, Jy, ay, ydd, lk)

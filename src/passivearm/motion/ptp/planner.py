@@ -236,6 +236,7 @@ def active_goal(arm, q, goal) -> tuple[np.ndarray, float]:
             cost = float(np.abs(cand - q[:2]).sum())
             if best is None or cost < best[0]:
                 best = (cost, cand)
+        assert best is not None  # set by the first of the two branches
         q[:2] = best[1]
     return q, float(np.hypot(*(arm.tip(q) - goal)))
 
@@ -450,8 +451,8 @@ def plan_ptp(arm, q0, goal, *, options: PTPOptions | None = None, qd0=None, t0: 
         t_lock = max(0.05, 1.875 * da / opt.vmax_active, math.sqrt(5.78 * da /
                                                                    opt.amax_active))
         segs.append(Segment("lock", nominal=t_lock + 0.2))
-    segs = tuple(segs)
-    return PTPPlan(g, q0.copy(), qg, segs, schedule_of(arm, segs, t0, opt))
+    segments = tuple(segs)
+    return PTPPlan(g, q0.copy(), qg, segments, schedule_of(arm, segments, t0, opt))
 
 
 def _names(arm, idx):
