@@ -206,6 +206,13 @@ def test_unsupported_joint_types(kind):
         load_urdf(text)
 
 
+def test_a_joint_without_a_name_is_refused_by_its_type():
+    text = robot(link("l1", 1.0, 0.1, 0.01)
+                 + joint("a", "base", "l1", 0.0).replace(' name="a"', ""))
+    with pytest.raises(ModelFileError, match="<joint type='revolute'> has no name; give every"):
+        load_urdf(text)
+
+
 def test_link_without_inertia():
     text = robot(link("l1", 1.0, 0.1, 0.01) + joint("a", "base", "l1", 0.0)
                  + '<link name="empty"/>' + joint("b", "l1", "empty", 0.2))

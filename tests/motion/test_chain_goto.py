@@ -96,6 +96,19 @@ def test_goal_grammar(ur5):
         parse_goal(ur5, "joints 0 0 4 0 0 0")
 
 
+def test_a_goal_without_its_values_is_refused():
+    """A ChainGoal built by hand carries its kind's values (what parse_goal gives it)."""
+    from passivearm.motion.chain_ik import ChainGoal
+
+    for kind, missing in (("joints", "q"), ("position", "position"),
+                          ("pose", "position and rotation")):
+        with pytest.raises(InputError, match=f"'{kind}' ChainGoal needs {missing} "):
+            ChainGoal(kind, "tool0")
+    with pytest.raises(InputError, match="needs rotation "):
+        ChainGoal("pose", "tool0", np.zeros(3))
+    assert ChainGoal("joints", q=np.zeros(6)).describe().startswith("joints 0")
+
+
 def test_rotation_log_inverts_rpy():
     for rpy in ([0.1, -0.2, 0.3], [3.1, 0.0, 0.0], [0.0, 0.0, 0.0], [np.pi, 0.0, 0.0]):
         R = rpy_matrix(rpy)
