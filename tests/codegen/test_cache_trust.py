@@ -140,3 +140,14 @@ def test_a_planted_extension_never_runs_and_an_open_cache_is_refused(tmp_path, m
     with pytest.raises(ConfigError, match="writable by group or others"):
         ctrl.compiled_law(backend="c")
     assert list(open_cache.iterdir()) == []
+
+
+def test_a_compiler_that_writes_no_library_is_refused_and_nothing_recorded(tmp_path):
+    """A $CC that exits 0 without writing its -o file: CompilerError in one line, no record
+    (so nothing under the library's name is ever trusted)."""
+    from passivearm.csource.build import CompilerError, record_library
+
+    lib = tmp_path / "pa.so"
+    with pytest.raises(CompilerError, match="wrote no library .*; check \\$CC"):
+        record_library(tmp_path / ".build-pa.so", lib)
+    assert not trusted_library(lib) and not list(tmp_path.iterdir())
