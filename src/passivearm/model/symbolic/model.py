@@ -202,7 +202,8 @@ def _planar(arm) -> SymbolicArm:
     b = ca.substitute(b_free, *at0)
     if has_g:
         b = b + ca.substitute(b_all, qd, ca.SX.zeros(n, 1))
-    sa, cc, acc = [], [], 0
+    sa, cc = [], []
+    acc: int | ca.SX = 0
     for k in range(n):  # the absolute angles' pairs, as the tip's (CSE merges them)
         acc = acc + q[k]
         sa.append(ca.sin(acc))
@@ -335,8 +336,8 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     qd = ca.SX.sym("qd", n)
     g = ca.DM(np.asarray(arm.gravity, float))
     zero = ca.SX.zeros(3, 1)
-    poses = []   # (R (3, 3) SX, p (3,) SX) per body, world
-    joints = []  # per body: [(joint index, S angular (3,), S linear at the world origin (3,))]
+    poses: list[tuple[ca.SX, ca.SX]] = []   # (R (3, 3), p (3,)) per body, world
+    joints: list[list] = []  # per body: [(joint index, S angular (3,), S linear at the world origin (3,))]
     for bd in bodies:
         if bd.parent < 0:
             R, p = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1)
