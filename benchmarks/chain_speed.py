@@ -105,10 +105,9 @@ def c_step_ns(ctrl, Q, QD, blocks: int) -> dict | None:
     """pa_step of ``ctrl``'s export timed in C on the states (Q, QD) (module doc): ns per
     call, median block (CPU and wall) and the tenth percentile of the blocks (CPU); None
     without a C compiler."""
+    from passivearm.codegen import export_c
     from passivearm.csource.build import compiler
     from passivearm.csource.extension import FLAGS
-
-    from passivearm.codegen import export_c
 
     cc = compiler()
     if cc is None:

@@ -26,6 +26,7 @@ made each new arm's first rollout compile in 20 s instead of 7 s, for 4 % of its
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from numba import njit
 
@@ -43,6 +44,12 @@ from passivearm.kernels.law import NONFINITE, OK, coupling_law_call
 from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
+
+# bound per arm by copy_with_globals (the generated terms, dynamics and substep loop): the
+# names are declared here for readers and type checkers, never assigned in this module
+_TERMS: Any
+_DYN: Any
+_SUBSTEPS: Any
 
 #: rows of the chain rollout's scratch W (width n): M, A, A2 (n rows each), J_y (r rows),
 #: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full (13 rows)
@@ -183,7 +190,7 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
     return status, done
 
 
-_KERNELS = {}
+_KERNELS: dict = {}
 
 
 def chain_rollout_kernel(terms, dyn, tag: str):

@@ -19,6 +19,7 @@ nominal and the executed phase schedules, and the metrics
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from passivearm.sim import simulate
 from passivearm.sim.result import SimResult
 from passivearm.sim.status import Event, RunStatus, assess
 from passivearm.sim.timing import control_timing, record_plan
+
+if TYPE_CHECKING:
+    from passivearm.optimal.track import ModeTracker
 
 #: tip tolerance of a reached goal, m (the brief's 0.1 mm)
 GOAL_TOL = 1e-4
@@ -138,10 +142,11 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
     if planner not in ("heuristic", "optimal"):
         raise ConfigError(f"planner must be 'heuristic' or 'optimal', got {planner!r}")
     plan = plan_ptp(arm, q0, goal, options=opt)
-    ctrl = PTPController(arm, goal, options=opt, plan=plan)
-    meta = {"task": "goto", "goal": list(map(float, goal)), "released": opt.released,
-            "planner": planner,
-            "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
+    ctrl: PTPController | ModeTracker = PTPController(arm, goal, options=opt, plan=plan)
+    tracker: ModeTracker | None = None
+    meta: dict[str, Any] = {"task": "goto", "goal": list(map(float, goal)),
+                            "released": opt.released, "planner": planner,
+                            "options": {k: v for k, v in vars(opt).items() if k != "gains"}}
     if planner == "optimal":
         from passivearm.motion.optimal_goto import optimal_plan
         from passivearm.optimal.track import ModeTracker
@@ -161,7 +166,8 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
                                 heuristic_time_to_goal=warm.metrics["time_to_goal"])
             return warm
         plan = plan_o
-        ctrl = ModeTracker(arm, traj, tip=goal, options=mode_options, dt_control=dt_control)
+        ctrl = tracker = ModeTracker(arm, traj, tip=goal, options=mode_options,
+                                     dt_control=dt_control)
         meta["optimal"] = {"duration_s": traj.duration,
                            "modes": [list(m) for m in traj.modes],
                            "durations_s": traj.durations.tolist(),
@@ -174,8 +180,8 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
     def until(t, q, qd, m):
         if progress is not None:
             progress(t)
-        if planner == "optimal":
-            return ctrl.plan_at_end(m, t) and t >= t_first - 1e-9
+        if tracker is not None:
+            return tracker.plan_at_end(m, t) and t >= t_first - 1e-9
         return m.done and t >= t_first - 1e-9
 
     res = simulate(plant or arm, ctrl, q0=q0, duration=total * dt_control, dt_control=dt_control,
@@ -183,8 +189,8 @@ def goto(arm, goal, *, q0, options=None, time_limit: float | None = None,
     mem = res.memory
     metrics = measure_run(res, plan.goal, torque_limit=arm.actuation.torque_limit_array,
                           peak=mem.peak)
-    done = bool(mem.done) if planner == "heuristic" else bool(
-        ctrl.plan_at_end(mem, float(res.t[-1])))
+    done = bool(mem.done) if tracker is None else bool(
+        tracker.plan_at_end(mem, float(res.t[-1])))
     metrics.update(replans=int(mem.cycle), executor_done=done)
     if planner == "optimal":
         metrics.update(optimal_duration=meta["optimal"]["duration_s"],

@@ -119,11 +119,11 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         e.result = res
         raise e
     if status == NONFINITE:
-        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
-                           " step or the gains")
-        res.defer_status(verdict(e))
-        e.result = res
-        raise e
+        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
+                            " step or the gains")
+        res.defer_status(verdict(nf))
+        nf.result = res
+        raise nf
     return res
 
 

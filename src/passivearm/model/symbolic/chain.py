@@ -83,6 +83,7 @@ def _chain_terms(arm, coords):
             tmp.write_text(text)
             os.replace(tmp, path)
         spec = importlib.util.spec_from_file_location(name, path)
+        assert spec is not None and spec.loader is not None  # a .py path always has both
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)
         sys.modules[name] = mod

@@ -337,7 +337,7 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     g = ca.DM(np.asarray(arm.gravity, float))
     zero = ca.SX.zeros(3, 1)
     poses: list[tuple[ca.SX, ca.SX]] = []   # (R (3, 3), p (3,)) per body, world
-    joints: list[list] = []  # per body: [(joint index, S angular (3,), S linear at the world origin (3,))]
+    joints: list[list] = []  # per body: [(joint, S angular (3,), S linear at the origin (3,))]
     for bd in bodies:
         if bd.parent < 0:
             R, p = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1)
@@ -365,13 +365,14 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     # (A_world = -g: gravity as the base's acceleration), f_k = I_k A_k + V_k x* I_k V_k
     nb = len(bodies)
     inert = []
-    V, A = [], []
+    V: list[tuple] = []
+    A: list[tuple] = []
     for k, (bd, (R, p)) in enumerate(zip(bodies, poses, strict=True)):
-        c = p + ca.mtimes(R, ca.DM(bd.com))
+        com = p + ca.mtimes(R, ca.DM(bd.com))
         Ic = ca.mtimes(ca.mtimes(R, ca.DM(bd.inertia)), R.T)
         m = bd.mass
-        Io = Ic + m * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
-        inert.append((m, m * c, Io))
+        Io = Ic + m * (ca.dot(com, com) * ca.SX.eye(3) - ca.mtimes(com, com.T))
+        inert.append((m, m * com, Io))
         if bd.parent < 0:
             w, v, aw, av = zero, zero, zero, -g
         else:
@@ -405,7 +406,8 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
         for qi, sw, sv in joints[k]:
             b[qi] = ca.dot(sw, force[k][0]) + ca.dot(sv, force[k][1])
             # M_ij = S_i . (I^c S_j) for i on the path from body k to the root (CRBA)
-            fw, fv = _inertia_apply(*comp[k], sw, sv)
+            mk, hk, Ik = comp[k]
+            fw, fv = _inertia_apply(mk, hk, Ik, sw, sv)
             kk = k
             while kk >= 0:
                 for qj, tw, tv in joints[kk]:
@@ -420,8 +422,8 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
         M[i, i] += float(armature[i])
         b[i] += float(damping[i]) * qd[i]
         if friction[i] != 0.0:  # passivearm.model.friction.coulomb_friction
-            v = float(fv[i])
-            b[i] += float(friction[i]) * (ca.tanh(qd[i] / v) if v > 0.0 else ca.sign(qd[i]))
+            vf = float(fv[i])
+            b[i] += float(friction[i]) * (ca.tanh(qd[i] / vf) if vf > 0.0 else ca.sign(qd[i]))
         if stiffness[i] != 0.0:
             b[i] += float(stiffness[i]) * (q[i] - float(qspring[i]))
 
