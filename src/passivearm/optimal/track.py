@@ -30,6 +30,7 @@ import numpy as np
 
 from passivearm.control.interface import ControlOutput
 from passivearm.control.law import SingularityPolicy, coupling_law, singularity_measure
+from passivearm.control.lqr import tvlqr_gains
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
 from passivearm.optimal.modes import (
@@ -49,7 +50,8 @@ def tvlqr_phase(arm, traj: ModeTrajectory, k: int, plan, dt_c: float, Q, R, Qf):
 
     from P_M = Qf, with A_i, B_i the Jacobians of one RK4 step of dt_c of the phase's
     dynamics (:class:`~passivearm.optimal.modes.PhaseModel`, the symbolic model) at the
-    nominal (x_i, u_i), u held over the step. Returns (K (M, r, 2n), u* (M, r) N m)."""
+    nominal (x_i, u_i), u held over the step; the recursion is
+    :func:`passivearm.control.lqr.tvlqr_gains`. Returns (K (M, r, 2n), u* (M, r) N m)."""
     from passivearm._optional import require
 
     ca = require("casadi", "codegen", "the brake-mode tracker (passivearm.optimal)")
@@ -63,7 +65,7 @@ def tvlqr_phase(arm, traj: ModeTrajectory, k: int, plan, dt_c: float, Q, R, Qf):
     AB = ca.Function("AB", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
     t0, T = plan.starts[k], traj.durations[k]
     M = max(1, int(math.ceil(T / dt_c - 1e-9)))
-    Ks, us = np.empty((M, r, 2 * n)), np.empty((M, r))
+    us = np.empty((M, r))
     P = np.asarray(Qf, float)
     xs, uu = [], []
     for i in range(M):
@@ -72,12 +74,12 @@ def tvlqr_phase(arm, traj: ModeTrajectory, k: int, plan, dt_c: float, Q, R, Qf):
         j = int(np.clip(np.searchsorted(plan.t, ti, side="right") - 1, 0, len(plan.t) - 1))
         xs.append(np.concatenate([q, qd]))
         uu.append(plan.u[j])
-    for i in range(M - 1, -1, -1):
-        A, B = (np.array(m) for m in AB(xs[i], uu[i]))
-        Ki = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        P = Q + A.T @ P @ (A - B @ Ki)
-        P = 0.5 * (P + P.T)
-        Ks[i], us[i] = Ki, uu[i]
+    A = np.empty((M, 2 * n, 2 * n))
+    B = np.empty((M, 2 * n, r))
+    for i in range(M):
+        A[i], B[i] = (np.array(m) for m in AB(xs[i], uu[i]))
+        us[i] = uu[i]
+    Ks, _ = tvlqr_gains(A, B, Q, R, P)
     return Ks, us
 
 
