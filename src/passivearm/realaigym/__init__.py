@@ -8,7 +8,9 @@
 - :mod:`~passivearm.realaigym.robustness`: the six robustness tests and the overall score;
 - :mod:`~passivearm.realaigym.lqr`: linearisation of the symbolic model and the top LQR;
 - :mod:`~passivearm.realaigym.swingup`: trajectory optimisation + TVLQR + LQR;
-- :mod:`~passivearm.realaigym.energy`: energy pumping through the coupling law + LQR.
+- :mod:`~passivearm.realaigym.energy`: energy pumping through the coupling law + LQR;
+- :mod:`~passivearm.realaigym.recover`: the optimised swing-up with delay compensation, a
+  lost-plan detector and recovery by energy pumping.
 
 ``CONTROLLERS`` names the controllers ``passivearm benchmark realaigym`` runs; each is built
 as ``CONTROLLERS[name](params)`` and is an object with ``reset()`` and ``__call__(x, t)``.
@@ -29,6 +31,12 @@ def _trajopt_tvlqr(params):
     return SwingUpController(params)
 
 
+def _trajopt_tvlqr_recover(params):
+    from passivearm.realaigym.recover import RecoveringSwingUp
+
+    return RecoveringSwingUp(params)
+
+
 def _coupling_energy(params):
     from passivearm.realaigym.energy import EnergyPumpingController
 
@@ -36,7 +44,8 @@ def _coupling_energy(params):
 
 
 #: controller name -> builder(params) (module doc)
-CONTROLLERS = {"trajopt_tvlqr": _trajopt_tvlqr, "coupling_energy": _coupling_energy}
+CONTROLLERS = {"trajopt_tvlqr": _trajopt_tvlqr, "trajopt_tvlqr_recover": _trajopt_tvlqr_recover,
+               "coupling_energy": _coupling_energy}
 
 
 def build_controller(name: str, params: Parameters):

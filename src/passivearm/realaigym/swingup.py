@@ -41,11 +41,12 @@ WEIGHTS = {"u": 1.0, "v": 0.05, "e": 0.02, "du": 2.0}
 
 def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
                      interval_steps: int = 25, weights: dict | None = None, warm=None,
-                     max_iter: int = 500) -> dict:
+                     max_iter: int = 500, x0=None) -> dict:
     """Solve the swing-up problem (module doc). ``warm``: a previous result to interpolate
-    as the initial guess. Returns ``{"u_nodes" (K+1,), "x_nodes" (K+1, 4), "u" (N,) N m per
-    2 ms step, "x" (N+1, 4), "interval_steps", "horizon"}``; :class:`PlanningError` if IPOPT
-    does not converge."""
+    as the initial guess. ``x0`` (4,): the start instead of hanging at rest (a re-plan); the
+    goal is then the top nearest to it (q1 = pi + 2 pi k, q2 = 2 pi m). Returns
+    ``{"u_nodes" (K+1,), "x_nodes" (K+1, 4), "u" (N,) N m per 2 ms step, "x" (N+1, 4),
+    "interval_steps", "horizon"}``; :class:`PlanningError` if IPOPT does not converge."""
     import casadi as ca
 
     p = params or Parameters()
@@ -70,7 +71,11 @@ def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
     du = U[:, 1:] - U[:, :K]
     J = (h * (w["u"] * ca.sumsqr(U[:, :K]) + w["v"] * ca.sumsqr(X[2:, :K])
               + w["e"] * ca.sumsqr(X[2 + a, :K] * U[:, :K])) + w["du"] * ca.sumsqr(du))
-    g = [X[:, 0], ca.vec(ends - X[:, 1:]), X[:, K] - GOAL]
+    start = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
+    goal = GOAL.copy()
+    goal[0] += 2 * math.pi * round((start[0] - math.pi) / (2 * math.pi))
+    goal[1] += 2 * math.pi * round(start[1] / (2 * math.pi))
+    g = [X[:, 0] - start, ca.vec(ends - X[:, 1:]), X[:, K] - goal]
     z = ca.vertcat(ca.vec(X), ca.vec(U))
     nlp = {"x": z, "f": J, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("swingup", "ipopt", nlp, {
@@ -82,9 +87,8 @@ def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
         x_guess = np.column_stack([np.interp(tk, tw, warm["x_nodes"][:, i]) for i in range(4)])
         u_guess = np.interp(tk, tw, warm["u_nodes"])
     else:
-        frac = tk / horizon
-        x_guess = np.column_stack([math.pi * frac, np.zeros_like(tk), np.zeros_like(tk),
-                                   np.zeros_like(tk)])
+        frac = (tk / horizon)[:, None]
+        x_guess = start + (goal - start) * frac
         u_guess = np.zeros_like(tk)
     z0 = np.concatenate([x_guess.ravel(), u_guess])
     lim = p.torque_limit
@@ -100,27 +104,31 @@ def optimise_swingup(params: Parameters | None = None, *, horizon: float = 2.0,
     # the 2 ms torque sequence and its exact roll-out on the same map
     u = np.concatenate([u_nodes[k] + (u_nodes[k + 1] - u_nodes[k]) * np.arange(s) / s
                         for k in range(K)])
-    xs = [np.zeros(4)]
+    xs = [start]
     for ui in u:
         xs.append(np.array(step(xs[-1], ui)).ravel())
     return {"u_nodes": u_nodes, "x_nodes": x_nodes, "u": u, "x": np.array(xs),
             "interval_steps": s, "horizon": K * h, "cost": float(sol["f"])}
 
 
-def tvlqr_gains(params: Parameters, x, u, P_final, Q, R) -> np.ndarray:
+def tvlqr_gains(params: Parameters, x, u, P_final, Q, R, *, with_cost: bool = False):
     """K_i (N, 1, 4) of the finite-horizon discrete TVLQR along x (N+1, 4), u (N,) from P_N =
-    ``P_final`` (module doc)."""
+    ``P_final`` (module doc); ``with_cost``: (K, P) with P_i (N + 1, 4, 4) the cost-to-go
+    matrices (e^T P_i e is the tracking error's cost-to-go at step i)."""
     AB = linearisation(params)
     N = len(u)
     Ks = np.empty((N, 1, 4))
     P = np.asarray(P_final, float)
+    Ps = np.empty((N + 1, 4, 4))
+    Ps[N] = P
     for i in range(N - 1, -1, -1):
         A, B = (np.array(m) for m in AB(x[i], u[i]))
         Ki = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
         P = Q + A.T @ P @ (A - B @ Ki)
         P = 0.5 * (P + P.T)
         Ks[i] = Ki
-    return Ks
+        Ps[i] = P
+    return (Ks, Ps) if with_cost else Ks
 
 
 class SwingUpController:
@@ -137,10 +145,10 @@ class SwingUpController:
         self.plan = optimise_swingup(p, horizon=horizon, interval_steps=10, weights=weights,
                                      warm=coarse)
         self.top = LQRController(p, Q=Q, R=R)
-        Qt = Q_TOP if Q_track is None else Q_track
-        Rt = R_TOP if R_track is None else R_track
-        self.K = tvlqr_gains(p, self.plan["x"], self.plan["u"], self.top.P, np.asarray(Qt),
-                             np.asarray(Rt))
+        self.Q_track = np.asarray(Q_TOP if Q_track is None else Q_track, float)
+        self.R_track = np.asarray(R_TOP if R_track is None else R_track, float)
+        self.K, self.P = tvlqr_gains(p, self.plan["x"], self.plan["u"], self.top.P,
+                                     self.Q_track, self.R_track, with_cost=True)
 
     def reset(self) -> None:
         """No memory: nothing to reset."""
@@ -150,8 +158,13 @@ class SwingUpController:
         i = int(round(t / DT))
         if i >= len(self.plan["u"]):
             return self.top(x, t)
-        e = wrap_error(x, self.plan["x"][i])
-        u = np.zeros(2)
-        u[p.actuated] = np.clip(self.plan["u"][i] - (self.K[i] @ e)[0], -p.torque_limit,
-                                p.torque_limit)
-        return u
+        return tvlqr_torque(p, self.plan["x"][i], self.plan["u"][i], self.K[i], x)
+
+
+def tvlqr_torque(params: Parameters, x_ref, u_ref: float, K, x) -> np.ndarray:
+    """u (2,) N m: clip(u_ref - K wrap(x - x_ref), +-limit) on the driven joint (module doc),
+    K (1, 4), x_ref and x (4,)."""
+    u = np.zeros(2)
+    u[params.actuated] = np.clip(u_ref - (K @ wrap_error(x, x_ref))[0], -params.torque_limit,
+                                 params.torque_limit)
+    return u
