@@ -15,15 +15,24 @@ the box |q1 - pi| < 0.35, |q2| < 0.35, |qd1| < 1, |qd2| < 1. Tests (21 values ea
 Randomness comes from the numpy Generator passed in (the board's own runs are unseeded).
 ``values`` thins every grid to that many values (evenly spread, ends kept) for a reduced
 sweep; ``None`` runs the board's full 722 runs.
+
+With ``workers`` > 1 the runs go to a Dask LocalCluster of that many worker processes, one
+thread each (the ``robust`` extra): the controller is scattered to every worker once, each
+run is one task on one numba thread, and the results come back in the runs' order. Every
+run's noise comes from its own seed (drawn up front), so the results equal the serial ones
+for the same seed, on any number of workers. Every wait has a timeout; the cluster is closed
+in a ``finally`` block.
 """
 
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
+import time
 
 import numpy as np
 
+from passivearm._optional import require
+from passivearm.errors import ConfigError
 from passivearm.realaigym.plant import DT, T_FINAL, Parameters
 from passivearm.realaigym.sim import Effects, simulate
 
@@ -114,10 +123,47 @@ def robustness_runs(params: Parameters, rng: np.random.Generator, *, values=None
     return runs
 
 
-def _one(args):
-    controller, (test, level, p, eff, seed) = args
+def _one(controller, run):
+    test, level, p, eff, seed = run
     traj = simulate(controller, p, eff, np.random.default_rng(seed))
     return test, level, final_state_success(traj.x_final)
+
+
+def _one_on_one_thread(controller, run):
+    """:func:`_one` with numba's thread count 1 in the task's thread (a Dask worker is one
+    process per core)."""
+    import numba
+
+    numba.set_num_threads(1)
+    return _one(controller, run)
+
+
+def _run_dask(controller, runs, workers: int, timeout: float) -> list:
+    distributed = require("distributed", "robust", "passivearm benchmark --workers (Dask)")
+    cluster = distributed.LocalCluster(
+        n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None, silence_logs=40,
+        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    try:
+        client = distributed.Client(cluster, timeout=60, set_as_default=False)
+        try:
+            ctrl = client.scatter(controller, broadcast=True)
+            futures = [client.submit(_one_on_one_thread, ctrl, r, pure=False, retries=1)
+                       for r in runs]
+            end = time.monotonic() + timeout
+            out = []
+            for k, f in enumerate(futures):
+                try:
+                    out.append(f.result(timeout=max(1.0, end - time.monotonic())))
+                except TimeoutError:
+                    raise ConfigError(f"{len(runs) - k} of {len(runs)} robustness runs did "
+                                      f"not finish within {timeout:g} s; rerun with fewer "
+                                      "--values or more --workers") from None
+            return out
+        finally:
+            client.close(timeout=30)
+    finally:
+        cluster.close(timeout=30)
 
 
 def scores(results) -> dict:
@@ -142,15 +188,14 @@ def scores(results) -> dict:
 
 def run_robustness(controller, params: Parameters, rng: np.random.Generator, *,
                    values=None, repetitions: int = 10, n_perturbations: int = 50,
-                   workers: int = 1) -> tuple[dict, list]:
-    """Run the board (module doc) on ``workers`` processes: (scores, [(test, level,
-    success)])."""
+                   workers: int = 1, timeout: float = 24 * 3600.0) -> tuple[dict, list]:
+    """Run the board (module doc), in this process (``workers`` 1) or on a Dask cluster of
+    ``workers`` processes (``timeout`` s for the whole sweep): (scores, [(test, level,
+    success)] in the runs' order)."""
     runs = robustness_runs(params, rng, values=values, repetitions=repetitions,
                            n_perturbations=n_perturbations)
-    jobs = [(controller, r) for r in runs]
     if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
-            results = list(ex.map(_one, jobs, chunksize=4))
+        results = _run_dask(controller, runs, workers, timeout)
     else:
-        results = [_one(j) for j in jobs]
+        results = [_one(controller, r) for r in runs]
     return scores(results), results

@@ -22,11 +22,64 @@ from passivearm.realaigym.plant import Parameters, end_effector_height
 CRITERIA = ("swingup_time", "energy", "torque_cost", "torque_smoothness", "velocity_cost")
 NORMALISATION = {"swingup_time": 20.0, "energy": 60.0, "torque_cost": 20.0,
                  "torque_smoothness": 0.1, "velocity_cost": 400.0}
-#: the published v2 scores to beat (leaderboards, 2024-09-03): (performance, robustness)
-PUBLISHED_BEST = {"pendubot": {"performance": (0.682, "History SAC"),
-                               "robustness": (0.913, "AR-EAPO")},
-                  "acrobot": {"performance": (0.655, "History SAC"),
-                              "robustness": (0.751, "History SAC")}}
+#: columns of :data:`PUBLISHED` per board (criteria as published, rounded; robustness tests
+#: in %)
+PUBLISHED_COLUMNS = {
+    "performance": ("controller", "swingup_time", "energy", "torque_cost",
+                    "torque_smoothness", "velocity_cost", "score"),
+    "robustness": ("controller", "model", "velocity_noise", "torque_noise",
+                   "torque_response", "delay", "perturbation", "score"),
+}
+#: every v2 entry of the leaderboards (simulation, 2024-09-03), in the published order
+PUBLISHED = {
+    "pendubot": {
+        "performance": (
+            ("History SAC", 1.15, 7.67, 2.36, 0.007, 62.07, 0.682),
+            ("AR-EAPO", 1.15, 7.72, 2.43, 0.01, 64.33, 0.659),
+            ("evolsac", 0.71, 9.83, 4.37, 0.014, 58.15, 0.596),
+            ("iLQR Riccati Gains", 4.13, 9.53, 1.25, 0.005, 211.34, 0.536),
+            ("TVLQR", 4.13, 9.53, 1.26, 0.007, 211.12, 0.526),
+            ("mcpilco", 1.14, 8.35, 2.42, 0.054, 114.26, 0.48),
+            ("iLQR MPC stabilization", 4.12, 9.91, 1.77, 0.083, 211.98, 0.353)),
+        "robustness": (
+            ("AR-EAPO", 87.6, 81.0, 100.0, 100.0, 81.0, 98.0, 0.913),
+            ("evolsac", 75.2, 57.1, 100.0, 100.0, 71.4, 68.0, 0.786),
+            ("History SAC", 68.1, 47.6, 100.0, 100.0, 100.0, 46.0, 0.770),
+            ("TVLQR", 62.9, 90.5, 100.0, 100.0, 42.9, 64.0, 0.767),
+            ("iLQR MPC stabilization", 31.9, 90.5, 100.0, 100.0, 38.1, 44.0, 0.674),
+            ("mcpilco", 24.8, 76.2, 61.9, 95.2, 28.6, 82.0, 0.614),
+            ("iLQR Riccati Gains", 5.2, 38.1, 9.5, 85.7, 14.3, 0.0, 0.255)),
+    },
+    "acrobot": {
+        "performance": (
+            ("History SAC", 1.0, 8.08, 1.8, 0.01, 88.5, 0.655),
+            ("AR-EAPO", 1.39, 8.32, 1.52, 0.008, 117.96, 0.633),
+            ("evolsac", 0.96, 9.26, 2.71, 0.03, 96.56, 0.524),
+            ("TVLQR", 4.05, 10.43, 1.87, 0.016, 105.83, 0.504),
+            ("iLQR Riccati Gains", 4.04, 10.55, 1.98, 0.067, 106.49, 0.396),
+            ("iLQR MPC stabilization", 4.86, 11.54, 2.68, 0.096, 110.4, 0.345),
+            ("mcpilco", 1.45, 19.43, 3.22, 0.097, 253.59, 0.316)),
+        "robustness": (
+            ("History SAC", 58.1, 23.8, 100.0, 100.0, 90.5, 78.0, 0.751),
+            ("AR-EAPO", 67.6, 28.6, 100.0, 100.0, 76.2, 64.0, 0.727),
+            ("evolsac", 64.8, 23.8, 100.0, 100.0, 47.6, 76.0, 0.687),
+            ("TVLQR", 48.1, 19.0, 100.0, 95.2, 23.8, 78.0, 0.607),
+            ("iLQR MPC stabilization", 6.7, 9.5, 90.5, 52.4, 4.8, 42.0, 0.343),
+            ("mcpilco", 9.0, 9.5, 19.0, 52.4, 4.8, 50.0, 0.241),
+            ("iLQR Riccati Gains", 4.8, 9.5, 9.5, 52.4, 4.8, 2.0, 0.138)),
+    },
+}
+#: the published v2 scores to beat, per board the best of :data:`PUBLISHED`: (score, entry)
+PUBLISHED_BEST = {system: {board: max(((row[-1], row[0]) for row in rows))
+                           for board, rows in boards.items()}
+                  for system, boards in PUBLISHED.items()}
+
+
+def published_table(system: str) -> dict:
+    """Every published v2 entry of ``system`` as {board: [{column: value}]}
+    (:data:`PUBLISHED_COLUMNS`)."""
+    return {board: [dict(zip(PUBLISHED_COLUMNS[board], row)) for row in rows]
+            for board, rows in PUBLISHED[system].items()}
 
 
 def swingup_time(t, x, params: Parameters | None = None) -> float:
