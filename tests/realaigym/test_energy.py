@@ -85,6 +85,19 @@ def test_cli_writes_the_report_page_beside_the_summary(tmp_path, capsys):
     assert f"{summary['robustness']['overall']:.3f}" in page and "REDUCED sweep" in page
     assert "0.682" in page and "History SAC" in page and "0.913" in page and "AR-EAPO" in page
     assert f"{summary['criteria']['swingup_time']:.3f}" in page
+    # the whole published v2 table of the system, each entry with the run's margin
+    from passivearm.realaigym.score import PUBLISHED
+
+    perf, rob = page.split("published v2 table: pendubot performance")[1].split(
+        "published v2 table: pendubot robustness")
+    for board, part, mine in (("performance", perf, summary["realai_score"]),
+                              ("robustness", rob, summary["robustness"]["overall"])):
+        entries = PUBLISHED["pendubot"][board]
+        assert len(entries) == 7 and part.count("<tr>") == 1 + 7 + 1
+        for row in entries:
+            assert f"<td>{row[0]}</td>" in part
+            assert f"<td>{row[-1]:.3f}</td><td>{mine - row[-1]:+.3f}</td>" in part
+    assert "<td>68.1</td>" in rob and "<td>211.34</td>" in perf
 
 
 def test_report_page_escapes_the_summary_text():
@@ -97,3 +110,9 @@ def test_report_page_escapes_the_summary_text():
     assert "<script" not in page and "&lt;script&gt;" in page
     assert "b &amp; &lt;c&gt;" in page and "&quot;q&quot; &#x27;p&#x27;" in page
     assert "below by 0.182" in page
+    entry = {"controller": "<img src=x onerror=alert(1)>", "swingup_time": "<b>",
+             "energy": 1.0, "torque_cost": 1.0, "torque_smoothness": 0.01,
+             "velocity_cost": 1.0, "score": 0.7}
+    page = report_html({**summary, "published_table": {"performance": [entry]}})
+    assert "<img" not in page and "<b>" not in page.replace("<b>passivearm", "")
+    assert "&lt;img src=x onerror=alert(1)&gt;" in page and "<td>-0.200</td>" in page

@@ -31,7 +31,8 @@ def register(subparsers) -> None:
     p.add_argument("--system", choices=("pendubot", "acrobot"), default="pendubot",
                    help="which joint is driven: pendubot (shoulder), acrobot (elbow)")
     p.add_argument("--controller", default="trajopt_tvlqr",
-                   help="controller name: trajopt_tvlqr, coupling_energy")
+                   help="controller name: trajopt_tvlqr, trajopt_tvlqr_recover, "
+                        "coupling_energy")
     p.add_argument("--robustness", action="store_true",
                    help="also run the robustness board (722 runs of 10 s at full size)")
     p.add_argument("--values", type=int, default=None,
@@ -40,7 +41,8 @@ def register(subparsers) -> None:
                    help="runs per noise level (10 on the board)")
     p.add_argument("--perturbations", type=int, default=50,
                    help="random perturbation profiles (50 on the board)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (1)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="Dask worker processes for the robustness sweep (1: no Dask)")
     p.add_argument("--seed", type=int, default=0, help="seed of the robustness sweep (0)")
     p.add_argument("--out", default="realaigym-out",
                    help="output directory (default: realaigym-out)")
@@ -61,6 +63,7 @@ def run(args) -> int:
         realai_score,
         simulate,
     )
+    from passivearm.realaigym.score import published_table
 
     if args.controller not in CONTROLLERS:
         raise ConfigError(f"--controller {args.controller!r}: use one of "
@@ -82,7 +85,8 @@ def run(args) -> int:
         summary = {"benchmark": "realaigym simulation v2", "system": args.system,
                    "controller": args.controller, "criteria": crit, "realai_score": score,
                    "published_best": {k: {"score": v[0], "controller": v[1]}
-                                      for k, v in best.items()}}
+                                      for k, v in best.items()},
+                   "published_table": published_table(args.system)}
         lines = [f"{args.system} {args.controller}: RealAI score {score:.3f} "
                  f"(published best {best['performance'][0]:.3f}, {best['performance'][1]}); "
                  f"swing-up {crit['swingup_time']:.2f} s, energy {crit['energy']:.2f}, "

@@ -70,7 +70,7 @@ PUBLISHED = {
     },
 }
 #: the published v2 scores to beat, per board the best of :data:`PUBLISHED`: (score, entry)
-PUBLISHED_BEST = {system: {board: max(((row[-1], row[0]) for row in rows))
+PUBLISHED_BEST = {system: {board: max((row[-1], row[0]) for row in rows)
                            for board, rows in boards.items()}
                   for system, boards in PUBLISHED.items()}
 
@@ -78,7 +78,7 @@ PUBLISHED_BEST = {system: {board: max(((row[-1], row[0]) for row in rows))
 def published_table(system: str) -> dict:
     """Every published v2 entry of ``system`` as {board: [{column: value}]}
     (:data:`PUBLISHED_COLUMNS`)."""
-    return {board: [dict(zip(PUBLISHED_COLUMNS[board], row)) for row in rows]
+    return {board: [dict(zip(PUBLISHED_COLUMNS[board], row, strict=True)) for row in rows]
             for board, rows in PUBLISHED[system].items()}
 
 
