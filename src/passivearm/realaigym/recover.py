@@ -90,7 +90,7 @@ class RecoveringSwingUp:
     def reset(self) -> None:
         """Forget the run: delay unknown, plan followed, the hybrid balancing."""
         self.x_first = None
-        self.i_first_torque = None
+        self.i_first_torque: int | None = None
         self.delay_steps = None if self.compensate_delay else 0
         self.commands: list = []
         self.x_open = None

@@ -101,7 +101,7 @@ def robustness_runs(params: Parameters, rng: np.random.Generator, *, values=None
                     repetitions: int = 10, n_perturbations: int = 50) -> list[tuple]:
     """Every run of the board as (test, level, params, Effects, seed) (module doc); seeds are
     drawn from ``rng``, so a sweep is reproducible from one seed on any number of workers."""
-    runs = []
+    runs: list[tuple] = []
     seed = lambda: int(rng.integers(2 ** 63))  # noqa: E731
     for name in MODEL_PARAMETERS:
         for j, pp in enumerate(_thin(model_grid(params, name), values)):
@@ -175,7 +175,7 @@ def scores(results) -> dict:
         if not rows:
             continue
         if test in ("velocity_noise", "torque_noise"):
-            levels = {}
+            levels: dict[float, list[bool]] = {}
             for lv, ok in rows:
                 levels.setdefault(lv, []).append(ok)
             out[test] = sum(sum(v) > len(v) / 2 for v in levels.values()) / len(levels)

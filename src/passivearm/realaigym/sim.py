@@ -89,11 +89,11 @@ def simulate(controller, params: Parameters | None = None, effects: Effects | No
     while t < T_FINAL:
         i = len(xs) - 1
         xm = xs[i - n_delay] if i >= n_delay else xs[0]
-        if noisy and np.any(sig > 0):
+        if rng is not None and np.any(sig > 0):  # rng is given whenever noisy
             xm = xm + rng.normal(0.0, 1.0, 4) * sig
         u = np.asarray(controller(xm, t), dtype=float)
         ua = u_prev + k * (u - u_prev) if k != 1.0 else u.copy()
-        if e.sigma_u > 0:
+        if rng is not None and e.sigma_u > 0:
             ua[act] += rng.normal(0.0, e.sigma_u)
         ua = np.clip(ua, -lim, lim)
         u_prev = ua
