@@ -21,6 +21,8 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from passivearm.errors import NonFiniteError
+
 
 class ControlOutput(NamedTuple):
     """What one control step returns: tau (r,) generalized forces (N m on hinges, N on
@@ -124,6 +126,19 @@ class Tracker(Protocol):
                 inputs: PeriodInputs | None = None) -> ControlOutput:
         """One control step on the period's inputs (class doc)."""
         ...
+
+
+def period_state(t: float, q, qd, n: int, locked=None) -> tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]:
+    """(q (n,), qd (n,) float arrays, locked (n,) bool: all released for None) of one control
+    period's inputs, the check every ``compute`` opens with: NonFiniteError when q or qd
+    holds a NaN or an infinity."""
+    q = np.asarray(q, float)
+    qd = np.asarray(qd, float)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        raise NonFiniteError(f"state is not finite at t={t:g} s")
+    lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
+    return q, qd, lk
 
 
 class Period(NamedTuple):

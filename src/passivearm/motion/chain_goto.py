@@ -50,13 +50,12 @@ from typing import NamedTuple
 import numpy as np
 
 from passivearm._checks import real_number
-from passivearm.control.interface import ControlOutput
+from passivearm.control.interface import ControlOutput, period_state
 from passivearm.control.law import SingularityPolicy, coupling_law_kernel
 from passivearm.control.pid import PIDGains, PIDMemory
 from passivearm.errors import (
     ActuationError,
     ConfigError,
-    NonFiniteError,
     PlanningError,
     UnreachableError,
 )
@@ -551,12 +550,7 @@ class ChainGotoController:
 
     def compute(self, t, q, qd, memory: ChainMemory, locked=None, saturated=False):
         """ControlOutput (tau (r,) N m, memory, mu) of one control period (module doc)."""
-        q = np.asarray(q, float)
-        qd = np.asarray(qd, float)
-        if not math.isfinite(float(q.sum() + qd.sum())):
-            raise NonFiniteError(f"state is not finite at t={t:g} s")
-        lk = (np.zeros(self.arm.n, np.bool_) if locked is None
-              else np.asarray(locked, np.bool_))
+        q, qd, lk = period_state(t, q, qd, self.arm.n, locked)
         mem = memory
         if self._needed(mem).tobytes() != lk.tobytes():
             # the brakes change at the next control instant: damp the motors for one period

@@ -28,11 +28,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from passivearm.control.interface import ControlOutput
+from passivearm.control.interface import ControlOutput, period_state
 from passivearm.control.law import SingularityPolicy, coupling_law, singularity_measure
 from passivearm.control.lqr import tvlqr_gains
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
-from passivearm.errors import ConfigError, NonFiniteError, PassiveArmError
+from passivearm.errors import ConfigError, PassiveArmError
 from passivearm.optimal.modes import (
     ModeOptions,
     ModeTrajectory,
@@ -265,12 +265,8 @@ class ModeTracker:
 
     def compute(self, t, q, qd, memory: TrackMemory, locked=None, saturated=False):
         """ControlOutput (tau (r,) N m, memory, mu) of one control period (module doc)."""
-        q = np.asarray(q, float)
-        qd = np.asarray(qd, float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise NonFiniteError(f"state is not finite at t={t:g} s")
         n = self.arm.n
-        lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
+        q, qd, lk = period_state(t, q, qd, n, locked)
         mem = memory
         plan = mem.plan or self.plan
         k = plan.phase_at(t)

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from passivearm.control.interface import ControlOutput
+from passivearm.control.interface import ControlOutput, period_state
 from passivearm.control.law import (
     SingularityPolicy,
     coupling_law_kernel,
@@ -21,7 +21,6 @@ from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.control.reference import Step
 from passivearm.errors import (
     DynamicSingularityError,
-    NonFiniteError,
     PlanningError,
 )
 from passivearm.motion.ptp.options import PTPOptions
@@ -219,12 +218,8 @@ class PTPController:
     # -- one control step --------------------------------------------------------------------
     def compute(self, t, q, qd, memory: PTPMemory, locked=None, saturated=False):
         """ControlOutput (tau (r,) N m, memory, mu) for one control period (module doc)."""
-        q = np.asarray(q, float)
-        qd = np.asarray(qd, float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise NonFiniteError(f"state is not finite at t={t:g} s")
         n = self.arm.n
-        lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
+        q, qd, lk = period_state(t, q, qd, n, locked)
         mem = memory
         if mem.plan is None:
             plan = plan_ptp(self.arm, q, self.goal, options=self.options, t0=t)
