@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from passivearm.control.lqr import tvlqr_gains as riccati_gains
 from passivearm.errors import PlanningError
 from passivearm.realaigym.lqr import (
     Q_TOP,
@@ -117,17 +118,10 @@ def tvlqr_gains(params: Parameters, x, u, P_final, Q, R, *, with_cost: bool = Fa
     matrices (e^T P_i e is the tracking error's cost-to-go at step i)."""
     AB = linearisation(params)
     N = len(u)
-    Ks = np.empty((N, 1, 4))
-    P = np.asarray(P_final, float)
-    Ps = np.empty((N + 1, 4, 4))
-    Ps[N] = P
-    for i in range(N - 1, -1, -1):
-        A, B = (np.array(m) for m in AB(x[i], u[i]))
-        Ki = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        P = Q + A.T @ P @ (A - B @ Ki)
-        P = 0.5 * (P + P.T)
-        Ks[i] = Ki
-        Ps[i] = P
+    A, B = np.empty((N, 4, 4)), np.empty((N, 4, 1))
+    for i in range(N):
+        A[i], B[i] = (np.array(m) for m in AB(x[i], u[i]))
+    Ks, Ps = riccati_gains(A, B, Q, R, P_final)  # the one recursion (control.lqr)
     return (Ks, Ps) if with_cost else Ks
 
 
