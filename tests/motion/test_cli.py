@@ -11,7 +11,7 @@ from passivearm.sim.result import SimResult
 def test_goto_writes_outputs_and_reaches_the_goal(tmp_path, capsys):
     out = tmp_path / "run"
     rc = main(["goto", "0.3", "0.3", "--start-x", "0.4", "--start-y", "0", "--branch", "1",
-               "--out", str(out)])
+               "--planner", "heuristic", "--out", str(out)])
     assert rc == 0
     assert "reached" in capsys.readouterr().out
     for name in ("goto.csv", "goto.npz", "summary.json", "goto_stick.png", "goto_stick.svg",

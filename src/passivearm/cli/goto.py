@@ -70,9 +70,11 @@ def register(subparsers) -> None:
     p.add_argument("--released", choices=("joint", "r"), default="joint",
                    help="controlled coordinate while the brake is released: the passive "
                         "joint angle psi (joint-space coupling) or r")
-    p.add_argument("--planner", choices=("heuristic", "optimal"), default="heuristic",
+    p.add_argument("--planner", choices=("auto", "heuristic", "optimal"), default="auto",
                    help="the paper's arm: the heuristic brake planner, or the minimum-time "
-                        "optimiser warm-started by it (passivearm.optimal; docs/optimal.md)")
+                        "optimiser warm-started by it (passivearm.optimal; docs/optimal.md; "
+                        "needs the codegen extra); auto: the optimiser when CasADi is "
+                        "installed, else the heuristic (with --model: the heuristic)")
     p.add_argument("--holding-torque", type=float, default=None,
                    help="with --planner optimal: the brake's holding torque, N m (default "
                         "unbounded)")
@@ -96,6 +98,21 @@ def _commit(outs, result, summary: dict, *, title: str, arm=None) -> None:
     outs.commit(summary="summary.json")
 
 
+def auto_planner(*, quiet: bool = False) -> str:
+    """``--planner auto`` on the paper's arm: "optimal" (minimum-time brake schedules, 1.1 times
+    the optimum at the median where the heuristic takes 8.6 times: docs/optimal.md) when CasADi
+    is installed, else "heuristic", said in one line on stderr."""
+    import importlib.util
+    import sys
+
+    if importlib.util.find_spec("casadi") is not None:
+        return "optimal"
+    if not quiet:
+        print("goto: the heuristic brake planner (the minimum-time optimiser needs the codegen "
+              "extra: python3 -m pip install 'passivearm[codegen]')", file=sys.stderr)
+    return "heuristic"
+
+
 def run(args) -> int:
     """Handler of ``passivearm goto``."""
     if args.torque_limit is not None and not (args.torque_limit > 0):
@@ -103,7 +120,7 @@ def run(args) -> int:
     if args.time_limit is not None and not args.time_limit > 0 or not args.dt > 0:
         raise ConfigError("--time-limit and --dt must be positive")
     if args.model is not None:
-        if args.planner != "heuristic" or args.holding_torque is not None:
+        if args.planner == "optimal" or args.holding_torque is not None:
             raise ConfigError("--planner optimal and --holding-torque are for the paper's arm, "
                               "not --model")
         return _run_model(args)
@@ -112,8 +129,10 @@ def run(args) -> int:
                           "--goal ...")
     if args.holding_torque is not None and not (args.holding_torque > 0):
         raise ConfigError(f"--holding-torque must be positive, got {args.holding_torque}")
-    if args.holding_torque is not None and args.planner != "optimal":
-        raise ConfigError("--holding-torque needs --planner optimal")
+    if args.holding_torque is not None and args.planner == "heuristic":
+        raise ConfigError("--holding-torque needs --planner optimal (or auto)")
+    if args.planner == "auto":
+        args.planner = auto_planner(quiet=args.quiet)
     for flag in ("passive", "goal", "freeze"):
         if getattr(args, flag) is not None:
             raise ConfigError(f"--{flag} needs --model FILE")
