@@ -166,12 +166,12 @@ class CouplingController:
         self._tau_row = row(n, r, "tau") if self._plan is not None else -1
         self._shape = (n,)
         self._rshape = (r,)
-        self._packed = None  # (gains, policy, arrays) cache for the compiled path
+        self._packed: tuple | None = None  # (gains, policy, arrays) cache for the compiled path
         # arms that assemble M, b and the coordinates in one pass (UrdfArm, MjcfArm)
         self._terms = None
         if self._plan is None and hasattr(arm, "terms_evaluator"):
             self._terms = arm.terms_evaluator(self.coords)
-        self._fused = None  # (gains, policy, reference, feedforward, kind, K, KI): the packs
+        self._fused: tuple | None = None  # (gains, policy, reference, feedforward, kind, K, KI)
         if self._terms is not None:  # its scratch W and the views compute reads
             k = len(self.coords.names)
             self._WT = np.zeros(terms_law_size(n, k, r))
@@ -317,6 +317,7 @@ class CouplingController:
             G = np.vstack([pk[2], pk[3], pk[4], pk[5], np.broadcast_to(self._tmax, (self.r,))])
             kind, R = pack_reference(self.reference, self.r)
             R = np.asarray(R, dtype=float).ravel()
+            assert self._terms is not None  # called on the terms path only
             jp, rows, S = self._terms.constants()
             n, k, r = self.arm.n, rows.shape[0], self.r
             K = np.concatenate([np.ravel(jp), np.ravel(S), R, G.ravel(), self._jscale,
@@ -332,6 +333,7 @@ class CouplingController:
         pass (``terms.engine``), then M, b, y, J_y, Jdot_y qd, reference, eq (9) and the law
         in one compiled call (:func:`~passivearm.kernels.control.terms_law_kernel`); the
         numbers of the generic path."""
+        assert self._terms is not None  # compute() checked it
         try:
             Mraw, nle, pos, jac, acc = self._terms.engine(q, qd)
         except NonFiniteError:
@@ -360,6 +362,7 @@ class CouplingController:
     def _compute_planar(self, t, q, qd, memory, locked, saturated, ref_value=None):
         """compute() through the fused compiled step (control.fast.planar_control_step)."""
         p = self._plan
+        assert p is not None  # compute() checked it
         y_d, yd_d, ydd_d = check_reference_output(
             self.reference(t) if ref_value is None else ref_value, p.r, t)
         if not self.feedforward:
@@ -367,6 +370,7 @@ class CouplingController:
         _, _, kp, kv, ki, zlim, code, thr, damp = self._packed_params()
         z = np.array(memory.integral, dtype=float)
         ws = self._ws
+        assert ws is not None  # made with the plan
         mu, status = planar_control_step(
             p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, self._jscale, code, thr,
             damp,

@@ -178,7 +178,7 @@ class FastPlanarStep:
         self._external = kind == REF_EXTERNAL
         pol = controller.policy
         g = controller.gains
-        parts = [np.asarray(plan.P, float).ravel(), plan.g, [pol.threshold], [pol.damping],
+        parts: list = [np.asarray(plan.P, float).ravel(), plan.g, [pol.threshold], [pol.damping],
                  controller.arm.actuation.torque_limit_array, g.kp, g.kv, g.ki,
                  integral_bounds(g, r), R, np.zeros(r), np.zeros(r), np.zeros(r), np.zeros(r),
                  [np.nan], [0.0], [np.nan], controller._jscale]

@@ -193,7 +193,7 @@ _UserProvided = (getattr(_caching, "UserProvidedCacheLocator", None)
 _CacheImpl = getattr(_caching, "CacheImpl", None) or _caching._CacheImpl
 
 
-class KernelCacheLocator(_UserProvided):
+class KernelCacheLocator(_UserProvided):  # type: ignore[valid-type, misc]  # found by name
     """numba cache locator for this package's kernels (module doc): the cache folder is
     ``CACHE_DIR/<the source's folder relative to passivearm/>`` and the freshness stamp the
     sha256 of the source text, so neither depends on where the package is installed.
@@ -204,6 +204,7 @@ class KernelCacheLocator(_UserProvided):
         self._py_file = py_file
         self._lineno = py_func.__code__.co_firstlineno
         rel = Path(py_file).resolve().parent.relative_to(_PKG.parent)
+        assert CACHE_DIR is not None  # from_function returns None without one
         self._cache_path = os.path.join(CACHE_DIR, *rel.parts)
 
     def get_source_stamp(self):

@@ -330,7 +330,7 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
         rigid = engaged[i] and math.isinf(EJ[i, J_H])
         stuck[i] = _static(EJ, engaged, i) > 0.0 and qd[i] == 0.0 and not rigid
     t_prev = math.nan
-    saturated = np.bool_(False)  # a plain bool: a literal False would compile a
+    saturated: np.bool_ | bool = np.bool_(False)  # a plain bool: a literal False would compile a
     # second copy of planar_control_step for the first sample
     peak = 0.0
     min_mu = math.inf

@@ -36,6 +36,8 @@ n = 2 keeps them inlined (its single calls are held to 0.5 us).
 
 from __future__ import annotations
 
+from typing import Any
+
 from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
@@ -50,9 +52,9 @@ GENERATED_N = (2, 3)
 #: coordinate kinds the generated control period evaluates
 GENERATED_KINDS = (TIP_X, TIP_Y, JOINT, LINK)
 
-_ROLLOUT = {}
-_RANGE = {}
-_BATCH = {}
+_ROLLOUT: dict[tuple[int, int, bool], Any] = {}
+_RANGE: dict[tuple[int, int, bool], Any] = {}
+_BATCH: dict[tuple[int, int, bool], Any] = {}
 
 
 def generated_for(n: int, kinds) -> bool:
@@ -81,9 +83,9 @@ def _tag(n: int, r: int, plain: bool) -> str:
     return f"n{n}r{r}" + ("_plain" if plain else "")
 
 
-_PLAIN = {}
-_CALLS = {}
-_PIECES = {}
+_PLAIN: dict[str, Any] = {}
+_CALLS: dict[tuple[str, int, int], Any] = {}
+_PIECES: dict[str, Any] = {}
 
 
 def _called_piece(name: str):
@@ -168,6 +170,11 @@ def fast_batch_kernel_for(n: int, r: int, plain: bool = False):
     return k
 
 
+# bound per (n, r) by copy_with_globals (the generated grid rows): declared here for readers
+# and type checkers, never assigned in this module
+_GRID_ROWS: Any
+
+
 def _grid_kernel_py(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest, out, nch):
     """out[j, i] = mu(q1[i], q2[j], *qrest), rows of q2 split into nch chunks."""
     m = q2.shape[0]
@@ -176,7 +183,7 @@ def _grid_kernel_py(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qres
                    qrest, out, c * m // nch, (c + 1) * m // nch)
 
 
-_GRID = {}
+_GRID: dict[tuple[int, int], tuple[Any, Any]] = {}
 
 
 def fast_grid_kernels_for(n: int, r: int):

@@ -216,11 +216,11 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
         e.result = res
         raise e
     if status == NONFINITE:
-        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
-                           "no longer finite): check that the reference is reachable, then "
-                           "reduce the gains or the time step")
-        e.result = res
-        raise e
+        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
+                            "no longer finite): check that the reference is reachable, then "
+                            "reduce the gains or the time step")
+        nf.result = res
+        raise nf
     return res
 
 

@@ -119,7 +119,7 @@ class _Pack:
 
         self.arm_spec = describe_arm(arm)
         try:  # JSON data: marshal copies it in a third of the time of a Python walk
-            self._spec_bytes = marshal.dumps(self.arm_spec)
+            self._spec_bytes: bytes | None = marshal.dumps(self.arm_spec)
         except ValueError:
             self._spec_bytes = None
         self.joint_names = tuple(arm.joint_names)
@@ -345,12 +345,12 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         res.status = judge(res, e)
         raise e
     if status == NONFINITE:
-        e = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
-                           "no longer finite): check that the reference is reachable, then "
-                           "reduce the gains or the time step")
-        e.result = res
-        res.status = judge(res, e)
-        raise e
+        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
+                            "no longer finite): check that the reference is reachable, then "
+                            "reduce the gains or the time step")
+        nf.result = res
+        res.status = judge(res, nf)
+        raise nf
     res.defer_status(judge)  # judged when first read
     return res
 
