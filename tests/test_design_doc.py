@@ -34,7 +34,7 @@ DOTTED_REF = re.compile(r"^(?P<dotted>[A-Za-z_]\w*(\.[A-Za-z_]\w*)+)(\(.*\))?$")
 #: then the repository root)
 PATH_REF = re.compile(r"^[\w.-]+(/[\w.-]+)+\.(py|c|h|md|toml)$")
 #: a file name, never a dotted reference (``control.py``)
-FILE_NAME = re.compile(r"\.(py|c|h|md|toml|urdf|xml|json|csv|npz)$")
+FILE_NAME = re.compile(r"\.(py|c|h|md|toml|urdf|xml|json|csv|npz|css|js|html)$")
 SPAN = re.compile(r"`([^`\n]+)`")
 #: sections other files cite by title (src's "Saving", tests/test_docs_blocks.py's "Code
 #: blocks in the docs"), and the ones this document keeps for its readers
@@ -43,12 +43,13 @@ REQUIRED_SECTIONS = ("Layers", "One control period, from simulate to the RK4 ste
                      "Code blocks in the docs", "Principles")
 
 
-def top_level_names(pkg: Path = PKG) -> set[str]:
+@cache
+def top_level_names(pkg: Path = PKG) -> frozenset[str]:
     """Every package (a folder with __init__.py) and module directly in src/passivearm,
     the package root as ``__init__``."""
     names = {p.stem for p in pkg.glob("*.py")}
     names |= {p.name for p in pkg.iterdir() if (p / "__init__.py").is_file()}
-    return names
+    return frozenset(names)
 
 
 class Row(NamedTuple):
@@ -123,7 +124,8 @@ def _imported_modules(tree: ast.AST, module: str) -> set[str]:
     return {m for m in out if m == "passivearm" or m.startswith("passivearm.")}
 
 
-def real_imports(name: str, pkg: Path = PKG) -> set[str]:
+@cache
+def real_imports(name: str, pkg: Path = PKG) -> frozenset[str]:
     """The other top-level names of passivearm that ``name`` (a package: all its modules)
     imports at run time."""
     if name == "__init__":
@@ -144,7 +146,7 @@ def real_imports(name: str, pkg: Path = PKG) -> set[str]:
                 top = parts[1]
                 if top != name and top in top_level_names(pkg):
                     out.add(top)
-    return out
+    return frozenset(out)
 
 
 def table_problems(text: str, pkg: Path = PKG) -> list[str]:
