@@ -30,6 +30,9 @@ DOC = ROOT / "docs" / "design.md"
 #: ``[passivearm.]package.module.Name[.attr]``, maybe followed by a call's ``(...)``
 FILE_REF = re.compile(r"^(?P<file>[\w/]+\.py):(?P<qual>[A-Za-z_][\w.]*)(\(.*\))?$")
 DOTTED_REF = re.compile(r"^(?P<dotted>[A-Za-z_]\w*(\.[A-Za-z_]\w*)+)(\(.*\))?$")
+#: ``Class.member`` without its module: some class of that name in src/passivearm (or one
+#: of its bases there) defines the member
+MEMBER_REF = re.compile(r"^(?P<cls>[A-Z]\w*)\.(?P<member>[A-Za-z_]\w*)(\(.*\))?$")
 #: an inline code span that names a file: ``dir/name.ext`` (resolved under src/passivearm,
 #: then the repository root)
 PATH_REF = re.compile(r"^[\w.-]+(/[\w.-]+)+\.(py|c|h|md|toml)$")
@@ -287,6 +290,31 @@ def resolve_dotted(parts: list[str], pkg: Path = PKG) -> bool:
     return False
 
 
+@cache
+def _classes(pkg: Path = PKG) -> dict[str, list[ast.ClassDef]]:
+    """Every class defined at the top of a module of src/passivearm, by name."""
+    out: dict[str, list[ast.ClassDef]] = {}
+    for f in sorted(pkg.rglob("*.py")):
+        tree = _parse(f)
+        for node in tree.body if tree is not None else ():
+            if isinstance(node, ast.ClassDef):
+                out.setdefault(node.name, []).append(node)
+    return out
+
+
+def has_member(cls: str, member: str, pkg: Path = PKG, depth: int = 0) -> bool:
+    """Whether a class ``cls`` of src/passivearm, or a base of it defined there, binds
+    ``member`` in its body (a method, a property, a field)."""
+    for node in _classes(pkg).get(cls, []) if depth < 10 else []:
+        if _bound(node.body, member) is not None:
+            return True
+        bases = [b.id if isinstance(b, ast.Name) else getattr(b, "attr", "")
+                 for b in node.bases]
+        if any(has_member(b, member, pkg, depth + 1) for b in bases if b):
+            return True
+    return False
+
+
 def _spans(text: str):
     """(line number, inline code span, whether the line is a row of the layer table)
     outside fenced blocks."""
@@ -319,6 +347,12 @@ def reference_problems(text: str, pkg: Path = PKG, root: Path = ROOT) -> list[st
                 parts = parts[:-1]
             if not resolve(parts, m.group("qual").split("."), pkg):
                 bad.append(f"line {line}: {s}: {m.group('qual')} is not defined in {path}")
+            continue
+        m = MEMBER_REF.match(s)
+        if m is not None and m.group("cls") in _classes(pkg):
+            if not has_member(m.group("cls"), m.group("member"), pkg):
+                bad.append(f"line {line}: {s}: class {m.group('cls')} has no "
+                           f"{m.group('member')}")
             continue
         m = DOTTED_REF.match(s)
         if m is not None and not FILE_NAME.search(s):
@@ -376,6 +410,7 @@ GOOD_REFS = """
 `sim/loop.py:run_loop` calls `control/interface.py:control_period`, then
 `sim/simulator.py:Simulator.step` (`kernels.dynamics.planar_hold_step`, through
 `passivearm.sim.dynamics.planar_rk4_step`, an import followed), `passivearm.simulate`,
+`Simulator.clip` (inherited from `EngineBase`), `CouplingController.fast`,
 `kernels/generated/planar.py` and `csource/c/law.c`.
 """
 
@@ -385,10 +420,11 @@ def test_a_wrong_name_is_caught():
     bad = reference_problems(
         "`sim/loop.py:run_loops` and `sim/simulator.py:Simulator.steps`, "
         "`sim/nothere.py:run`, `kernels.pid.pid_kernal`, `control.lawz.coupling_law` "
-        "and `csource/c/nothere.c`; not names: `arm.coordinates(names)`, `t_k`")
-    assert len(bad) == 6, bad
+        "and `csource/c/nothere.c`, `CouplingController.compute_fast`; not names: "
+        "`arm.coordinates(names)`, `t_k`")
+    assert len(bad) == 7, bad
     for name in ("run_loops", "Simulator.steps", "nothere.py", "pid_kernal", "lawz",
-                 "nothere.c"):
+                 "nothere.c", "compute_fast"):
         assert any(name in b for b in bad), (name, bad)
 
 
