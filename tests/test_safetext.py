@@ -475,7 +475,7 @@ def test_chain_module_from_a_hostile_model_path_and_link_name_runs_nothing(tmp_p
     shutil.copy(MODELS / "arai_tachi.urdf", d / "arm.urdf")
     arm = urdf_mod.load_urdf(str(d / "arm.urdf"))
     coords = arm.coordinates(["tip.y"])
-    terms, dyn, tag = chain_terms(arm, coords)  # writes and imports the module
+    chain_terms(arm, coords)  # writes and imports the module
     assert not (tmp_path / "m").exists(), "the model path ran as Python"
     text = chain_source(arm, coords)
     assert PAYLOAD in ast.literal_eval(text.splitlines()[0])

@@ -4,34 +4,35 @@ readable API in passivearm.sim.chain_rollout).
 
     t_k = k dt_control,  k = 0 .. N - 1
     (y_d, yd_d, ydd_d) = reference(t_k)               (reference_kernel)
-    M, b, y, J_y, Jdot_y qd = _TERMS(q, qd)           (generated for the arm and coordinates)
+    M, b, y, J_y, Jdot_y qd = terms(q, qd)            (generated for the arm and coordinates)
     ydd* = eq (9) (pid_kernel), tau = eq (8) stacked  (coupling_law_call)
     tau clipped to the torque limits; saturated -> integral frozen next period
     (q, qd) <- RK4 over dt_control with tau held (_substeps: the tableau of
-    kernels.dynamics, rk4_stage and rk4_update), qdd from _DYN(q, qd) = (M, b) with the
-    locked joints held (constrained_qdd_n); the first stage takes the terms' M, b at the
-    sample (the same expressions: one evaluation fewer per period); with joint stops
-    (``use_stops``), each RK4 step holds the stops that push and puts the joints that
-    crossed one back on it with the impact (kernels.dynamics.stop_hold_n, stop_crossings_n,
-    impact_velocity: the built-in Simulator's stops, step for step)
+    kernels.dynamics, rk4_stage and rk4_update), each stage's slope qdd (_slope):
+      every joint free: qdd = acc(q, qd, tau) = M^-1 (tau - b) (generated: M, b and the
+        unrolled LDL^T of M; the first stage of a period solve(M, tau - b) on the terms' M, b)
+      a brake held or a joint on a stop: M, b = dyn(q, qd), constrained_qdd_n (the locked
+        joints held) and, with joint stops (``use_stops``), each RK4 step holds the stops that
+        push and puts the joints that crossed one back on it with the impact
+        (kernels.dynamics.stop_hold_n, stop_crossings_n, impact_velocity: the built-in
+        Simulator's stops, step for step)
 
-``_chain_rollout_py`` and ``_substeps`` are the one source; :func:`chain_rollout_kernel`
-compiles copies whose globals _TERMS and _DYN are the generated functions of one arm (numba
-freezes them), named
-after the hash of the generated source (its own entry in numba's cache). The law is called,
-not inlined (kernels.law.coupling_law_call, compiled once for every arm): an inlined copy
-made each new arm's first rollout compile in 20 s instead of 7 s, for 4 % of its period.
+The generated functions (terms, dyn, acc, solve) are numba ``cfunc`` of one arm, taking
+float64 pointers (:func:`ptr`); the loop takes them as arguments (numba's first-class
+functions: an indirect call, never inlined), so :func:`chain_rollout_kernel` is compiled
+once per machine for every arm, and a new arm compiles only its own straight-line code.
+The law is called, not inlined (kernels.law.coupling_law_call).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
 
-from numba import njit
+from numba import njit, types
+from numba.core.errors import TypingError
+from numba.extending import intrinsic
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.cache import copy_with_globals
 from passivearm.kernels.dynamics import (
     constrained_qdd_n,
     impact_velocity,
@@ -45,11 +46,20 @@ from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.reference import reference_kernel
 
-# bound per arm by copy_with_globals (the generated terms, dynamics and substep loop): the
-# names are declared here for readers and type checkers, never assigned in this module
-_TERMS: Any
-_DYN: Any
-_SUBSTEPS: Any
+
+@intrinsic
+def ptr(typingctx, arr):
+    """The address of a contiguous float64 array's first element, as ``float64*`` (the
+    argument of the generated cfuncs). The arrays passed are whole rows or leading slices of
+    C-contiguous scratch, so that the pointed-to elements are the array's."""
+    if not isinstance(arr, types.Array) or arr.dtype != types.float64:
+        raise TypingError("ptr takes a float64 array")
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(arr)(context, builder, args[0]).data
+
+    return types.CPointer(types.float64)(arr), codegen
+
 
 #: rows of the chain rollout's scratch W (width n): M, A, A2 (n rows each), J_y (r rows),
 #: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full (13 rows)
@@ -61,69 +71,105 @@ def chain_scratch_rows(n: int, r: int) -> int:
     return 3 * n + r + N_VEC
 
 
-def _substeps(n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower, upper, held,
-              q_old, stops, t, M, b, A, rhs, RK):
+@njit(cache=True, _nrt=False, inline="always")
+def _slope(fast, acc, dyn, n, q, qd, tau_full, lk, kv, M, b, A):
+    """kv (n,) <- qdd at (q, qd) with tau_full held: acc's M^-1 (tau - b) when every joint is
+    free (``fast``), else constrained_qdd_n on dyn's M, b with the joints ``lk`` held."""
+    if fast:
+        acc(ptr(q), ptr(qd), ptr(tau_full), ptr(kv))
+    else:
+        dyn(ptr(q), ptr(qd), ptr(M), ptr(b))
+        constrained_qdd_n(n, M, b, tau_full, lk, kv, A)
+
+
+@njit(cache=True, _nrt=False)
+def _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
+              upper, held, q_old, stops, t, M, b, A, rhs, RK):
     """The plant over one control period: ``nsub`` RK4 steps of h with tau_full held (the
-    tableau of kernels.dynamics, rk4_stage and rk4_update; qdd = constrained_qdd_n on
-    _DYN's M, b with the locked joints held). ``have``: M, b already hold M(q), b(q, qd)
-    (the control step's terms at this state: the same generated expressions, hence the
-    same numbers), so the first stage does not evaluate them again. With ``use_stops``,
-    each step first holds the stops that push (stop_hold_n, whose held acceleration is the
-    step's first slope) and puts the joints that crossed one back on it with the impact
-    (kernels.dynamics: the built-in Simulator's stops, step for step)."""
+    tableau of kernels.dynamics, rk4_stage and rk4_update; the slopes of :func:`_slope`).
+    A step on which no brake is held and no joint rests on a stop runs on acc (every joint
+    free); any other on dyn's M, b with the held joints. ``have``: M, b already hold M(q),
+    b(q, qd) (the control step's terms at this state: the same generated expressions), so
+    the first stage solves on them (solve, or constrained_qdd_n) instead of evaluating them
+    again. With ``use_stops``, each step first holds the stops that push (stop_hold_n, whose
+    held acceleration is the step's first slope) and puts the joints that crossed one back
+    on it with the impact (kernels.dynamics: the built-in Simulator's stops, step for
+    step)."""
     k1q, k1v, k2q, k2v = RK[0], RK[1], RK[2], RK[3]
     k3q, k3v, k4v, qt, vt = RK[4], RK[5], RK[6], RK[7], RK[8]
+    braked = False
+    for i in range(n):
+        if locked[i]:
+            braked = True
     for s in range(nsub):
-        if not have:
-            _DYN(q, qd, M, b)  # noqa: F821  (a global of the compiled copies)
-        have = False
-        lk = locked
+        fast = not braked
         if use_stops:
-            lk = held
-            if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, k1v, A) > 0:
-                into = False
-                for i in range(n):
-                    if held[i] and not locked[i] and qd[i] != 0.0:
-                        into = True
-                if into:  # started on a stop, moving into it
-                    impact_velocity(M, qd, held, rhs, A)
-                    for i in range(n):
-                        qd[i] = rhs[i]
-                    _DYN(q, qd, M, b)  # noqa: F821  (b at the new velocity)
-                    constrained_qdd_n(n, M, b, tau_full, held, k1v, A)
             for i in range(n):
-                q_old[i] = q[i]
+                if (q[i] <= lower[i] and qd[i] <= 0.0) or (q[i] >= upper[i] and qd[i] >= 0.0):
+                    fast = False
+        lk = locked
+        if fast:
+            if have:
+                for i in range(n):
+                    rhs[i] = tau_full[i] - b[i]
+                solve(ptr(M), ptr(rhs), ptr(k1v))
+            else:
+                acc(ptr(q), ptr(qd), ptr(tau_full), ptr(k1v))
+            if use_stops:
+                lk = held
+                for i in range(n):
+                    held[i] = False
+                    q_old[i] = q[i]
         else:
-            constrained_qdd_n(n, M, b, tau_full, lk, k1v, A)
+            if not have:
+                dyn(ptr(q), ptr(qd), ptr(M), ptr(b))
+            if use_stops:
+                lk = held
+                if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, k1v,
+                               A) > 0:
+                    into = False
+                    for i in range(n):
+                        if held[i] and not locked[i] and qd[i] != 0.0:
+                            into = True
+                    if into:  # started on a stop, moving into it
+                        impact_velocity(M, qd, held, rhs, A)
+                        for i in range(n):
+                            qd[i] = rhs[i]
+                        dyn(ptr(q), ptr(qd), ptr(M), ptr(b))  # b at the new velocity
+                        constrained_qdd_n(n, M, b, tau_full, held, k1v, A)
+                for i in range(n):
+                    q_old[i] = q[i]
+            else:
+                constrained_qdd_n(n, M, b, tau_full, lk, k1v, A)
+        have = False
         for i in range(n):
             k1q[i] = qd[i]
         rk4_stage(0.5 * h, q, qd, k1q, k1v, qt, vt)
-        _DYN(qt, vt, M, b)  # noqa: F821
-        constrained_qdd_n(n, M, b, tau_full, lk, k2v, A)
+        _slope(fast, acc, dyn, n, qt, vt, tau_full, lk, k2v, M, b, A)
         for i in range(n):
             k2q[i] = vt[i]
         rk4_stage(0.5 * h, q, qd, k2q, k2v, qt, vt)
-        _DYN(qt, vt, M, b)  # noqa: F821
-        constrained_qdd_n(n, M, b, tau_full, lk, k3v, A)
+        _slope(fast, acc, dyn, n, qt, vt, tau_full, lk, k3v, M, b, A)
         for i in range(n):
             k3q[i] = vt[i]
         rk4_stage(h, q, qd, k3q, k3v, qt, vt)
-        _DYN(qt, vt, M, b)  # noqa: F821
-        constrained_qdd_n(n, M, b, tau_full, lk, k4v, A)
+        _slope(fast, acc, dyn, n, qt, vt, tau_full, lk, k4v, M, b, A)
         rk4_update(h, q, k1q, k2q, k3q, vt)
         rk4_update(h, qd, k1v, k2v, k3v, k4v)
         if use_stops and stop_crossings_n(n, lower, upper, q_old, q, qd, held,
                                           t + (s + 1) * h, stops) > 0:
-            _DYN(q, qd, M, b)  # noqa: F821
+            dyn(ptr(q), ptr(qd), ptr(M), ptr(b))
             impact_velocity(M, qd, held, rhs, A)
             for i in range(n):
                 qd[i] = rhs[i]
 
 
-def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv,
+@njit(cache=True, _nrt=False)
+def chain_rollout_kernel(terms, dyn, acc, solve, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv,
                       ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, RK, T_q, T_qd,
                       T_tau, T_mu, T_y, T_ref, use_stops, lower, upper, held, q_old, stops):
-    """One closed-loop run (module doc); q, qd (n,) advanced in place, row k of T_q, T_qd
+    """One closed-loop run (module doc) on the arm's generated cfuncs terms, dyn, acc and
+    solve (passivearm.model.symbolic.chain.chain_terms); q, qd (n,) advanced in place, row k of T_q, T_qd
     (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (9, n) the RK4 slopes and
     stage states (:func:`_substeps`). With ``use_stops``: lower, upper (n,) the
     joints' ranges, held (n,) bool and q_old (n,) scratch, stops (4, n) the hits
@@ -158,7 +204,7 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        _TERMS(q, qd, M, b, y, Jy, ay)  # noqa: F821  (a global of the compiled copies)
+        terms(ptr(q), ptr(qd), ptr(M), ptr(b), ptr(y), ptr(Jy), ptr(ay))
         for i in range(r):
             s = 0.0
             for j in range(n):
@@ -185,22 +231,6 @@ def _chain_rollout_py(active, passive, locked, jscale, policy, threshold, dampin
         if k == N - 1:
             break
         # M, b are still the terms' at (q, qd): the law reads them, never writes them
-        _SUBSTEPS(n, q, qd, tau_full, locked, h, nsub, True, use_stops, lower, upper,  # noqa: F821
-                  held, q_old, stops, t, M, b, A, rhs, RK)
+        _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, True, use_stops, lower,
+                  upper, held, q_old, stops, t, M, b, A, rhs, RK)
     return status, done
-
-
-_KERNELS: dict = {}
-
-
-def chain_rollout_kernel(terms, dyn, tag: str):
-    """The rollout compiled for one arm: ``terms(q, qd, M, b, y, Jy, ay)`` and
-    ``dyn(q, qd, M, b)`` numba functions (generated), ``tag`` a unique name (the hash of
-    their source)."""
-    k = _KERNELS.get(tag)
-    if k is None:
-        sub = njit(cache=True, _nrt=False)(copy_with_globals(
-            _substeps, f"chain_substeps_{tag}", _DYN=dyn))
-        k = _KERNELS[tag] = njit(cache=True, _nrt=False)(copy_with_globals(
-            _chain_rollout_py, f"chain_rollout_{tag}", _TERMS=terms, _SUBSTEPS=sub))
-    return k

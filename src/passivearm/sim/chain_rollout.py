@@ -55,8 +55,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     if controller.reference is None or kind == REF_EXTERNAL:
         raise ConfigError("compiled rollouts support Step, Ramp and ConstantVelocity "
                           "references; use passivearm.sim.simulate")
-    terms, dyn, tag = chain_terms(arm, controller.coords)
-    kernel = chain_rollout_kernel(terms, dyn, tag)
+    fns = chain_terms(arm, controller.coords)
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, limits=limits)
     q, qd = sim.reset(q0, qd0, locked)
     q, qd = q.copy(), qd.copy()
@@ -72,9 +71,9 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     L = np.asarray(getattr(arm, "joint_limits", np.tile([-np.inf, np.inf], (n, 1))), float)
     use_stops = bool(limits and np.isfinite(L).any())
     stops = new_stops(n)
-    status, done = kernel(
-        np.array(act.active, np.int64), np.array(act.passive, np.int64), lk,
-        measure_scales(controller.coords), pol.code,
+    status, done = chain_rollout_kernel(
+        fns.terms, fns.dyn, fns.acc, fns.solve, np.array(act.active, np.int64),
+        np.array(act.passive, np.int64), lk, measure_scales(controller.coords), pol.code,
         pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
         integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,

@@ -4,7 +4,9 @@ numba kernels), instruction by instruction, so both are the same formula.
 A function f(x_0, ..., x_m) -> (o_0, ..., o_k) with dense vector inputs and dense outputs
 becomes, per instruction of its algorithm (``f.instruction_id(i)``), one assignment to a
 work variable ``w<j>``. Outputs are written row-major: a (rows, cols) output ``o`` gets
-``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column).
+``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column), or
+``o[r * cols + c]`` in Python too with ``flat=True`` (every argument a pointer or flat
+buffer: numba's ``cfunc`` on ``CPointer(float64)`` arguments).
 
 Only sin, cos, sqrt, fabs and arithmetic are emitted for C; ``sign``, ``fmin``, ``fmax``,
 comparisons and ``if_else`` become conditional expressions, ``tanh`` and ``atan2`` the
@@ -30,7 +32,7 @@ def _c_const(v: float) -> str:
     return f"PA_K({s})"
 
 
-def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
+def _lines(fn: ca.Function, lang: str, prefix: str = "pa", flat: bool = False):
     """Statements of ``fn``'s algorithm (module doc)."""
     names_in = [fn.name_in(i) for i in range(fn.n_in())]
     names_out = [fn.name_out(i) for i in range(fn.n_out())]
@@ -48,7 +50,7 @@ def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
             o, nz = i_out
             rows, cols = shapes[o]
             r, c = nz % rows, nz // rows
-            if lang == "c":
+            if lang == "c" or flat:
                 tgt = f"{names_out[o]}[{r * cols + c}]"
             else:
                 tgt = f"{names_out[o]}[{r}, {c}]" if cols > 1 else f"{names_out[o]}[{r}]"
@@ -126,10 +128,11 @@ def emit_c(fn: ca.Function, name: str, *, prefix: str = "pa") -> str:
     return "\n".join(lines) + "\n"
 
 
-def emit_python(fn: ca.Function, name: str) -> str:
+def emit_python(fn: ca.Function, name: str, *, flat: bool = False) -> str:
     """A Python function ``def <name>(in0, ..., out0, ...)`` filling the (numpy) outputs
-    in place, for ``numba.njit``; needs ``import math`` in its module."""
-    body, _ = _lines(fn, "python")
+    in place, for ``numba.njit`` (with ``flat``: flat row-major buffers or pointers, for
+    ``numba.cfunc``); needs ``import math`` in its module."""
+    body, _ = _lines(fn, "python", flat=flat)
     args = [fn.name_in(i) for i in range(fn.n_in())] + [fn.name_out(i)
                                                           for i in range(fn.n_out())]
     return "\n".join([f"def {name}({', '.join(args)}):"] + [f"    {s}" for s in body]) + "\n"

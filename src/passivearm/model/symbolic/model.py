@@ -154,6 +154,17 @@ class SymbolicArm:
             outs = ca.cse(outs)
         return ca.Function(name, [self.q, self.qd], outs, ["q", "qd"], ["M", "b"])
 
+    def forward_dynamics(self, name: str = "acc", *, cse: bool = True) -> ca.Function:
+        """casadi.Function (q, qd, tau) -> qdd = M(q)^-1 (tau - b(q, qd)) (n,) rad/s^2, every
+        joint free, tau (n,) N m the generalised forces: the plant's acceleration, solved by
+        the unrolled LDL^T of M (:func:`ldl_solve`) on the same M, b."""
+        tau = ca.SX.sym("tau", self.n)
+        qdd = ldl_solve(self.M, tau - self.b)
+        outs = [_dense(qdd)]
+        if cse:
+            outs = ca.cse(outs)
+        return ca.Function(name, [self.q, self.qd, tau], outs, ["q", "qd", "tau"], ["qdd"])
+
     def __repr__(self):
         return f"SymbolicArm({self.arm!r})"
 
@@ -308,114 +319,266 @@ class _Body:
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
 
 
-def _skew(a):
-    return ca.DM([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+def _snap(x):
+    """Constants of a placement with the rounding of exact right angles removed (cos(pi/2) =
+    6e-17 -> 0, 1 - 1e-16 -> 1), so that the generated code folds them: a change below
+    1e-15 of any entry."""
+    x = np.array(x, float)
+    r = np.round(x)
+    near = np.abs(x - r) <= _SNAP
+    x[near] = r[near]
+    return x
 
 
-def _rot(axis, angle):
-    K = _skew(axis)
-    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * ca.mtimes(K, K)
+_SNAP = 1e-15
 
 
-def _cross(a, b):
+def _frame_of_axis(a):
+    """(3, 3) rotation whose third column is the unit axis ``a``: the joint frame's axes in the
+    body frame (a signed permutation when ``a`` is a coordinate axis, so that every product
+    with it folds)."""
+    a = _snap(np.asarray(a, float) / np.linalg.norm(a))
+    k = int(np.argmax(np.abs(a)))
+    if abs(abs(a[k]) - 1.0) == 0.0:  # a = +-e_k: the cyclic permutation (x, y, z) -> e_k
+        z = np.eye(3)[k] * np.sign(a[k])
+        x = np.eye(3)[(k + 1) % 3]
+        return np.column_stack([x, np.cross(z, x), z])
+    helper = np.eye(3)[int(np.argmin(np.abs(a)))]
+    x = np.cross(helper, a)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(a, x), a])
+
+
+@dataclass
+class _Link:
+    """One joint of the chain in the frame of the joint (its axis is z, its origin on the
+    axis): ``R``, ``p`` the frame's placement at q = q_ref in the parent link's frame (after
+    the parent's joint), ``kind`` "hinge" or "slide", ``qi`` the coordinate, ``qref`` its zero,
+    and the spatial inertia (``mass``, first moment ``h`` = m c, rotational inertia ``Io``
+    about the frame's origin) of every body it carries, in its frame."""
+
+    parent: int
+    R: np.ndarray
+    p: np.ndarray
+    kind: str
+    qi: int
+    qref: float
+    mass: float = 0.0
+    h: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    Io: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+
+
+def _compose(A, B):
+    """(R, p) of the placement B expressed in A's parent: A B."""
+    return A[0] @ B[0], A[0] @ B[1] + A[1]
+
+
+def _inverse(A):
+    return A[0].T, -A[0].T @ A[1]
+
+
+def _links(bodies, frames):
+    """The chain's links (one per joint, :class:`_Link`) and the frames as (link, R, p) from
+    the bodies (parents first, each with its joints in order): a body's placement is
+    T_parent (R0, p0) C_1 Z_1 C_1^-1 C_2 Z_2 C_2^-1 ..., C_k the k-th joint's frame (axis,
+    anchor) in the body, Z_k its motion about / along z; a body without joints is welded to
+    the link before it (its inertia added there, nothing when that is the world)."""
+    eye = (np.eye(3), np.zeros(3))
+    links: list[_Link] = []
+    where: list = []  # per body: (link, body frame in the link's frame)
+    for bd in bodies:
+        lk, T = (-1, eye) if bd.parent < 0 else where[bd.parent]
+        T = _compose(T, (np.asarray(bd.R0, float), np.asarray(bd.p0, float)))
+        for kind, axis, anchor, qi, qref in bd.joints:
+            C = (_frame_of_axis(axis), np.asarray(anchor, float))
+            pre = _compose(T, C)
+            links.append(_Link(lk, _snap(pre[0]), _snap(pre[1]), kind, int(qi), float(qref)))
+            lk, T = len(links) - 1, _inverse(C)
+        where.append((lk, T))
+        if lk >= 0 and (bd.mass > 0.0 or np.any(bd.inertia)):
+            Rb, pb = T  # the body's inertia about its centre, moved into the link's frame
+            c = Rb @ np.asarray(bd.com, float) + pb
+            Ic = Rb @ np.asarray(bd.inertia, float) @ Rb.T
+            L = links[lk]
+            L.mass += bd.mass
+            L.h = L.h + bd.mass * c
+            L.Io = L.Io + Ic + bd.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    placed = {}
+    for name, (body, R0, p0) in frames.items():
+        lk, T = (-1, eye) if body < 0 else where[body]
+        placed[name] = (lk, *_compose(T, (np.asarray(R0, float), np.asarray(p0, float))))
+    return links, placed
+
+
+
+def _crs(a, b):
     """a x b of two (3,) SX vectors, element by element (CasADi folds the zeros)."""
     return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                       a[0] * b[1] - a[1] * b[0])
 
 
-def _inertia_apply(m, h, Io, w, v):
-    """The spatial inertia (m, first moment h = m c, rotational inertia Io about the world
-    origin) times the motion (w, v) (angular; linear velocity of the point at the world
-    origin): (Io w + h x v, m v - h x w)."""
-    return ca.mtimes(Io, w) + _cross(h, v), m * v - _cross(h, w)
+def _cz(a):
+    """a x z = (a_y, -a_x, 0) of a (3,) SX vector."""
+    return ca.vertcat(a[1], -a[0], 0)
+
+
+class _Joint:
+    """Link i's placement in its parent's frame, x_parent = R J(q) x_i + p (R, p constant,
+    :class:`_Link`; J = Rz(q - q_ref) for a hinge, a translation by d = q - q_ref along z
+    for a slide), and motion vectors, force vectors and spatial inertias carried across it
+    (Featherstone's X, X^T and X^T I X, written on 3-vectors so that the zeros of R, p and z
+    fold)."""
+
+    def __init__(self, L: _Link, q):
+        self.hinge = L.kind == "hinge"
+        self.R, self.RT, self.p = ca.DM(L.R), ca.DM(L.R.T), ca.DM(L.p)
+        ang = q[L.qi] - L.qref if L.qref != 0.0 else q[L.qi]
+        if self.hinge:
+            self.c, self.s = ca.cos(ang), ca.sin(ang)
+        else:
+            self.d = ang
+
+    def _rz(self, x, sign: float = 1.0):
+        """Rz x (sign 1) or Rz^T x (sign -1) of a (3,) vector."""
+        c, s = self.c, sign * self.s
+        return ca.vertcat(c * x[0] - s * x[1], s * x[0] + c * x[1], x[2])
+
+    def motion_in(self, w, v):
+        """(w, v at the parent's origin) in the parent's axes -> at this link's origin, in its
+        axes: w' = J^T R^T w, v' = J^T R^T (v + w x p) (+ w' x d z for a slide)."""
+        w1 = ca.mtimes(self.RT, w)
+        v1 = ca.mtimes(self.RT, v + _crs(w, self.p))
+        if self.hinge:
+            return self._rz(w1, -1.0), self._rz(v1, -1.0)
+        return w1, v1 + self.d * _cz(w1)
+
+    def force_out(self, n, f):
+        """(n about this link's origin, f) in its axes -> about the parent's origin, in the
+        parent's axes: f' = R J f, n' = R J n + p x f' (+ R (d z x f) for a slide)."""
+        if self.hinge:
+            n1, f1 = self._rz(n), self._rz(f)
+        else:
+            n1, f1 = n - self.d * _cz(f), f
+        fp = ca.mtimes(self.R, f1)
+        return ca.mtimes(self.R, n1) + _crs(self.p, fp), fp
+
+    def inertia_out(self, m, h, Io):
+        """The spatial inertia (m, h = m c, Io about this link's origin, its axes) in the
+        parent's: h' = R J h + m p, Io' = R (J Io J^T) R^T + m (|p|^2 1 - p p^T)
+        + 2 (p . R h) 1 - R h p^T - p (R h)^T, J moving the origin by d z for a slide."""
+        if self.hinge:
+            c, s = self.c, self.s
+            h1 = self._rz(h)
+            # Rz Io Rz^T in the double angle: the symmetric 3 x 3 in 12 products
+            c2, s2 = c * c - s * s, 2.0 * c * s
+            mean, half = 0.5 * (Io[0, 0] + Io[1, 1]), 0.5 * (Io[0, 0] - Io[1, 1])
+            xx = mean + half * c2 - Io[0, 1] * s2
+            xy = half * s2 + Io[0, 1] * c2
+            xz, yz = c * Io[0, 2] - s * Io[1, 2], s * Io[0, 2] + c * Io[1, 2]
+            I1 = ca.SX(3, 3)
+            I1[0, 0], I1[1, 1], I1[2, 2] = xx, 2.0 * mean - xx, Io[2, 2]
+            I1[0, 1] = I1[1, 0] = xy
+            I1[0, 2] = I1[2, 0] = xz
+            I1[1, 2] = I1[2, 1] = yz
+        else:
+            d = self.d
+            h1 = h + m * d * _Z
+            I1 = ca.SX(Io)
+            I1[0, 0] = Io[0, 0] + (m * d + 2.0 * h[2]) * d
+            I1[1, 1] = Io[1, 1] + (m * d + 2.0 * h[2]) * d
+            I1[0, 2] = I1[2, 0] = Io[0, 2] - d * h[0]
+            I1[1, 2] = I1[2, 1] = Io[1, 2] - d * h[1]
+        hr = ca.mtimes(self.R, h1)
+        p = self.p
+        Ip = ca.mtimes(ca.mtimes(self.R, I1), self.RT)
+        pp = float(ca.dot(p, p))
+        Ip = (Ip + m * (pp * ca.DM.eye(3) - ca.mtimes(p, p.T)) + 2.0 * ca.dot(p, hr) * ca.SX.eye(3)
+              - ca.mtimes(hr, p.T) - ca.mtimes(p, hr.T))
+        return m, hr + m * p, Ip
+
+    def rotation(self):
+        """The link's axes in the parent's: R J (3, 3) SX."""
+        if not self.hinge:
+            return ca.SX(self.R)
+        Rz = ca.SX.eye(3)
+        Rz[0, 0], Rz[0, 1], Rz[1, 0], Rz[1, 1] = self.c, -self.s, self.s, self.c
+        return ca.mtimes(self.R, Rz)
+
+    def origin(self):
+        """The link's origin in the parent's frame (3,) SX."""
+        return ca.SX(self.p) if self.hinge else self.p + self.R[:, 2] * self.d
+
+
+_Z = ca.DM([0.0, 0.0, 1.0])
+
+
+def _spatial_apply(m, h, Io, w, v):
+    """The spatial inertia (m, h = m c, Io about the origin) times the motion (w, v):
+    (Io w + h x v, m v - h x w)."""
+    return ca.mtimes(Io, w) + _crs(h, v), m * v - _crs(h, w)
 
 
 def _chain(arm, bodies, frames, extras) -> SymbolicArm:
+    """The chain's model in the links' own frames (module doc): the recursive Newton-Euler
+    pass at qdd = 0 for b, the composite-rigid-body algorithm for M, the frames' p, J and
+    Jdot qd from the same pass."""
     n = arm.n
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
     g = ca.DM(np.asarray(arm.gravity, float))
+    links, placed = _links(bodies, frames)
+    X = [_Joint(L, q) for L in links]
     zero = ca.SX.zeros(3, 1)
-    poses: list[tuple[ca.SX, ca.SX]] = []   # (R (3, 3), p (3,)) per body, world
-    joints: list[list] = []  # per body: [(joint, S angular (3,), S linear at the origin (3,))]
-    for bd in bodies:
-        if bd.parent < 0:
-            R, p = ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1)
-        else:
-            R, p = poses[bd.parent]
-        p = p + ca.mtimes(R, ca.DM(bd.p0))
-        R = ca.mtimes(R, ca.DM(bd.R0))
-        js = []
-        for kind, axis, anchor, qi, qref in bd.joints:
-            ang = q[qi] - qref
-            a = ca.mtimes(R, ca.DM(axis))
-            if kind == "hinge":
-                Rj = _rot(axis, ang)
-                c = ca.DM(anchor)
-                js.append((qi, a, _cross(p + ca.mtimes(R, c), a)))
-                p = p + ca.mtimes(R, c - ca.mtimes(Rj, c))
-                R = ca.mtimes(R, Rj)
-            else:
-                js.append((qi, zero, a))
-                p = p + a * ang
-        poses.append((R, p))
-        joints.append(js)
-    # spatial inertia of each body about the world origin, and the recursive pass in world
-    # coordinates: V_k = V_parent + sum S_j qd_j, A_k = A_parent + sum V_(before j) x S_j qd_j
-    # (A_world = -g: gravity as the base's acceleration), f_k = I_k A_k + V_k x* I_k V_k
-    nb = len(bodies)
-    inert = []
     V: list[tuple] = []
     A: list[tuple] = []
-    for k, (bd, (R, p)) in enumerate(zip(bodies, poses, strict=True)):
-        com = p + ca.mtimes(R, ca.DM(bd.com))
-        Ic = ca.mtimes(ca.mtimes(R, ca.DM(bd.inertia)), R.T)
-        m = bd.mass
-        Io = Ic + m * (ca.dot(com, com) * ca.SX.eye(3) - ca.mtimes(com, com.T))
-        inert.append((m, m * com, Io))
-        if bd.parent < 0:
-            w, v, aw, av = zero, zero, zero, -g
+    F: list[list] = []
+    for i, L in enumerate(links):
+        if L.parent < 0:
+            w, v = X[i].motion_in(zero, zero)
+            aw, av = X[i].motion_in(zero, -g)
         else:
-            w, v = V[bd.parent]
-            aw, av = A[bd.parent]
-        for qi, sw, sv in joints[k]:
-            uw, uv = sw * qd[qi], sv * qd[qi]
-            aw = aw + _cross(w, uw)
-            av = av + _cross(w, uv) + _cross(v, uw)
-            w, v = w + uw, v + uv
+            w, v = X[i].motion_in(*V[L.parent])
+            aw, av = X[i].motion_in(*A[L.parent])
+        u = qd[L.qi]
+        if L.kind == "hinge":
+            aw, av = aw + u * _cz(w), av + u * _cz(v)
+            w = w + u * _Z
+        else:
+            av = av + u * _cz(w)
+            v = v + u * _Z
         V.append((w, v))
         A.append((aw, av))
-    force = []
-    for k in range(nb):
-        m, h, Io = inert[k]
-        w, v = V[k]
-        fw, fv = _inertia_apply(m, h, Io, *A[k])
-        pw, pv = _inertia_apply(m, h, Io, w, v)
-        force.append([fw + _cross(w, pw) + _cross(v, pv), fv + _cross(w, pv)])
-    comp = [list(x) for x in inert]  # composite (m, h, Io) of each body's subtree
-    for k in range(nb - 1, -1, -1):  # children come after their parents
-        par = bodies[k].parent
-        if par >= 0:
-            for i in range(3):
-                comp[par][i] = comp[par][i] + comp[k][i]
-            force[par][0] = force[par][0] + force[k][0]
-            force[par][1] = force[par][1] + force[k][1]
-    M = ca.SX.zeros(n, n)
+        Io = ca.DM(L.Io)
+        fn, ff = _spatial_apply(L.mass, ca.DM(L.h), Io, aw, av)
+        pn, pf = _spatial_apply(L.mass, ca.DM(L.h), Io, w, v)
+        F.append([fn + _crs(w, pn) + _crs(v, pf), ff + _crs(w, pf)])
+    comp: list[tuple] = [(L.mass, ca.SX(ca.DM(L.h)), ca.SX(ca.DM(L.Io))) for L in links]
     b = ca.SX.zeros(n, 1)
-    for k in range(nb):
-        for qi, sw, sv in joints[k]:
-            b[qi] = ca.dot(sw, force[k][0]) + ca.dot(sv, force[k][1])
-            # M_ij = S_i . (I^c S_j) for i on the path from body k to the root (CRBA)
-            mk, hk, Ik = comp[k]
-            fw, fv = _inertia_apply(mk, hk, Ik, sw, sv)
-            kk = k
-            while kk >= 0:
-                for qj, tw, tv in joints[kk]:
-                    if kk == k and qj == qi:
-                        break
-                    M[qi, qj] = M[qj, qi] = ca.dot(tw, fw) + ca.dot(tv, fv)
-                kk = bodies[kk].parent
-            M[qi, qi] = ca.dot(sw, fw) + ca.dot(sv, fv)
+    for i in range(len(links) - 1, -1, -1):  # children come after their parents
+        L = links[i]
+        b[L.qi] = F[i][0][2] if L.kind == "hinge" else F[i][1][2]
+        if L.parent >= 0:
+            fn, ff = X[i].force_out(*F[i])
+            F[L.parent] = [F[L.parent][0] + fn, F[L.parent][1] + ff]
+            m, h, Io = X[i].inertia_out(*comp[i])
+            mp, hp, Ip = comp[L.parent]
+            comp[L.parent] = (mp + m, hp + h, Ip + Io)
+    M = ca.SX.zeros(n, n)
+    for i, L in enumerate(links):
+        m, h, Io = comp[i]
+        # I^c S_i, then carried to each ancestor j: M_ij = S_j . (X^T I^c S_i)
+        if L.kind == "hinge":
+            fn, ff = Io[:, 2], -_cz(h)
+            M[L.qi, L.qi] = Io[2, 2]
+        else:
+            fn, ff = _cz(h), m * _Z
+            M[L.qi, L.qi] = m
+        j = i
+        while links[j].parent >= 0:
+            fn, ff = X[j].force_out(fn, ff)
+            j = links[j].parent
+            qj = links[j].qi
+            M[L.qi, qj] = M[qj, L.qi] = fn[2] if links[j].kind == "hinge" else ff[2]
     armature, damping, friction, stiffness, qspring = extras
     fv = np.asarray(getattr(arm, "friction_velocity", np.zeros(n)), float)
     for i in range(n):
@@ -426,36 +589,45 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
             b[i] += float(friction[i]) * (ca.tanh(qd[i] / vf) if vf > 0.0 else ca.sign(qd[i]))
         if stiffness[i] != 0.0:
             b[i] += float(stiffness[i]) * (q[i] - float(qspring[i]))
+    # the links' poses in the world, for the frames
+    Rw: list = []
+    pw: list = []
+    for i, L in enumerate(links):
+        Rp, pp = (ca.SX(ca.DM.eye(3)), ca.SX.zeros(3, 1)) if L.parent < 0 else (Rw[L.parent],
+                                                                              pw[L.parent])
+        pw.append(pp + ca.mtimes(Rp, X[i].origin()))
+        Rw.append(ca.mtimes(Rp, X[i].rotation()))
 
-    def frame_fn(body, R0, p0):
+    def frame_fn(lk, R0, p0):
         def pos():
-            if body < 0:
+            if lk < 0:
                 return ca.SX(ca.DM(p0))
-            Rb, pb = poses[body]
-            return pb + ca.mtimes(Rb, ca.DM(p0))
+            return pw[lk] + ca.mtimes(Rw[lk], ca.DM(p0))
         return pos
 
-    def motion_fn(body, R0, p0):
-        # a point fixed to the body: J's column j = S_j,lin + S_j,ang x p on the body's path;
-        # Jdot qd = a + alpha x p + w x (v + w x p), (alpha, a) the body's spatial
-        # acceleration at qdd = 0 without gravity (A_k + g: the base's -g, undone)
+    def motion_fn(lk, R0, p0):
+        # a point fixed to link lk: J's column j = z_j x (p - o_j) (a hinge on the path; z_j
+        # for a slide); Jdot qd = R (a + alpha x p0 + w x (v + w x p0)) + g in the link's axes,
+        # (alpha, a) its spatial acceleration at qdd = 0 (with the base's -g: undone by + g)
         def motion():
-            p = frame_fn(body, R0, p0)()
+            p = frame_fn(lk, R0, p0)()
             J = ca.SX.zeros(3, n)
-            if body < 0:
+            if lk < 0:
                 return p, J, ca.SX.zeros(3, 1)
-            kk = body
-            while kk >= 0:
-                for qj, tw, tv in joints[kk]:
-                    J[:, qj] = tv + _cross(tw, p)
-                kk = bodies[kk].parent
-            w, v = V[body]
-            aw, av = A[body]
-            return p, J, av + g + _cross(aw, p) + _cross(w, v + _cross(w, p))
+            j = lk
+            while j >= 0:
+                z = Rw[j][:, 2]
+                J[:, links[j].qi] = _crs(z, p - pw[j]) if links[j].kind == "hinge" else z
+                j = links[j].parent
+            w, v = V[lk]
+            aw, av = A[lk]
+            r = ca.DM(p0)
+            acc = av + _crs(aw, r) + _crs(w, v + _crs(w, r))
+            return p, J, ca.mtimes(Rw[lk], acc) + g
         return motion
 
-    fr = {name: frame_fn(*spec) for name, spec in frames.items()}
-    mo = {name: motion_fn(*spec) for name, spec in frames.items()}
+    fr = {name: frame_fn(*spec) for name, spec in placed.items()}
+    mo = {name: motion_fn(*spec) for name, spec in placed.items()}
     return SymbolicArm(arm, "chain", q, qd, M, b, fr, mo)
 
 
@@ -568,3 +740,46 @@ def stacked_solve(n: int) -> tuple[ca.Function, ca.Function]:
     x = ca.mtimes(adj, r) / det
     return (ca.Function(f"det{n}", [A], ca.cse([det]), ["A"], ["det"]),
             ca.Function(f"solve{n}", [A, r], ca.cse([det, x]), ["A", "r"], ["det", "x"]))
+
+
+def ldl_solve(A, r):
+    """x = A^-1 r (n,) for a symmetric positive definite A (n, n) by A = L D L^T without
+    pivoting, unrolled (SX; L unit lower triangular, D diagonal):
+
+        D_j = A_jj - sum_(k<j) L_jk^2 D_k,   L_ij = (A_ij - sum_(k<j) L_ik L_jk D_k) / D_j,
+        z = L^-1 r,  x = L^-T (D^-1 z)
+
+    (about n^3/3 + 2 n^2 operations; reads only A's lower triangle)."""
+    n = r.shape[0]
+    L = [[None] * n for _ in range(n)]
+    E = [[None] * n for _ in range(n)]  # E_ik = L_ik D_k
+    inv = [None] * n
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d = d - L[j][k] * E[j][k]
+        inv[j] = 1.0 / d
+        for i in range(j + 1, n):
+            e = A[i, j]
+            for k in range(j):
+                e = e - L[i][k] * E[j][k]
+            E[i][j] = e
+            L[i][j] = e * inv[j]
+    z = [r[i] for i in range(n)]
+    for i in range(n):
+        for k in range(i):
+            z[i] = z[i] - L[i][k] * z[k]
+    x = [z[i] * inv[i] for i in range(n)]
+    for i in range(n - 1, -1, -1):
+        for k in range(i + 1, n):
+            x[i] = x[i] - L[k][i] * x[k]
+    return ca.vertcat(*x)
+
+
+def spd_solve(n: int) -> ca.Function:
+    """casadi.Function ``solve`` (M (n, n) symmetric positive definite, r (n,)) -> x =
+    M^-1 r by :func:`ldl_solve` (the plant's solve of
+    :meth:`SymbolicArm.forward_dynamics`, on a given M)."""
+    A = ca.SX.sym("M", n, n)
+    r = ca.SX.sym("r", n)
+    return ca.Function("solve", [A, r], ca.cse([ldl_solve(A, r)]), ["M", "r"], ["x"])
