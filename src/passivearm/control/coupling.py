@@ -31,6 +31,7 @@ from passivearm.control.fast import (
     NONFINITE,
     REF_EXTERNAL,
     FastPlanarStep,
+    chain_fast_step,
     integral_bounds,
     pack_reference,
     planar_control_step,
@@ -389,11 +390,15 @@ class CouplingController:
         :class:`~passivearm.control.interface.Stepper`): ``tau = fast.step(t, q, qd)``, the
         memory inside, the numbers of :meth:`compute`. For a planar arm with planar
         coordinates and a reference, a :class:`~passivearm.control.fast.FastPlanarStep`
-        (compiled, preallocated); for any other arm (URDF, MJCF, other coordinates), a
-        :class:`~passivearm.control.interface.ControllerStep` over :meth:`compute` (which
-        takes the arm's one-pass terms evaluator)."""
+        (compiled, preallocated); for a URDF or MJCF arm with a reference, a
+        :class:`~passivearm.control.fast.FastChainStep` on its generated terms
+        (:func:`~passivearm.control.fast.chain_fast_step`: a ControllerStep, with a notice,
+        where they do not cover it); for any other, a
+        :class:`~passivearm.control.interface.ControllerStep` over :meth:`compute`."""
         if self._plan is not None and self.reference is not None:
             return FastPlanarStep(self, locked=locked)
+        if self._terms is not None and self.reference is not None:
+            return chain_fast_step(self, locked=locked)
         return ControllerStep(self, locked=locked)
 
     def compiled_step(self, *, locked=None, backend: str = "auto"):

@@ -295,8 +295,139 @@ class FastPlanarStep:
                         where=f" at t={t:.4g} s controlling {list(self.controller.controlled)}")
 
 
+# -- URDF and MJCF arms: the generated terms (passivearm.model.symbolic.chain) ---------------
+class FastChainStep:
+    """The compiled :class:`~passivearm.control.interface.Stepper` of a
+    :class:`~passivearm.control.coupling.CouplingController` on a URDF or MJCF arm:
+    ``tau = fast.step(t, q, qd)`` runs
+
+        M, b, y, J_y, Jdot_y qd = terms(q, qd)   (generated from the symbolic model)
+        yd = J_y qd, then the reference, eq (9) and the stacked law (eq 8)
+
+    in one compiled call (passivearm.kernels.chain.chain_step_kernel, compiled once for every
+    arm; the arm's terms a generated cfunc, :func:`passivearm.model.symbolic.chain.chain_terms`)
+    and keeps the PID memory inside. tau (r,) N m, a view overwritten by the next call; the
+    numbers of ``controller.compute`` to rounding (tests/control/test_fast_chain.py: 1e-12).
+    The reference is compiled when it is a Step, Ramp or ConstantVelocity; any other callable
+    is evaluated in Python each step. Gains, policy, limits and a compiled reference are a
+    snapshot taken at construction. One object per thread. Needs CasADi (the ``codegen``
+    extra) and coordinates the symbolic model has (frame positions, joints, link angles):
+    :func:`chain_fast_step` falls back to a ControllerStep otherwise.
+    """
+
+    def __init__(self, controller, *, locked=None):
+        from passivearm.kernels.chain import chain_step_kernel
+        from passivearm.kernels.control import terms_law_size, terms_law_views
+        from passivearm.model.symbolic.chain import chain_terms
+
+        arm = controller.arm
+        if getattr(controller, "_terms", None) is None or controller.reference is None:
+            raise ConfigError("FastChainStep needs a CouplingController of a URDF or MJCF arm "
+                              "with a reference; use controller.fast()")
+        self.controller = controller
+        self._fns = chain_terms(arm, controller.coords)  # UnsupportedArmError: not covered
+        n, r = arm.n, controller.r
+        self.n, self.r = n, r
+        _, _, _, _, kind, K, KI = controller._terms_params()
+        self._K, self._KI = K, KI
+        self._external = kind == REF_EXTERNAL
+        k = int(KI[1])
+        self._W = np.zeros(terms_law_size(n, k, r))
+        self._M, self._yref, self.tau = terms_law_views(self._W, n, k, r)
+        self._kernel = chain_step_kernel
+        self._fa = self._fns.addresses
+        self._z = np.zeros(r)
+        self._t_prev = math.nan
+        self._mu = math.nan
+        self._shape = (n,)
+        self.locked = np.zeros(n, np.bool_)
+        if locked is not None:
+            self.set_locked(locked)
+
+    def reset(self, memory=None):
+        """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
+        if memory is None:
+            self._z[:] = 0.0
+            self._t_prev = math.nan
+        else:
+            _, _, _, memory, _ = self.controller.check_call(
+                0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
+            self._z[:] = memory.integral
+            self._t_prev = float(memory.t_prev)
+        self._mu = math.nan
+
+    def set_locked(self, locked):
+        """Brake states (n,) bool for the following steps (locks only on braked joints)."""
+        _, _, _, _, lk = self.controller.check_call(
+            0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
+        self.locked[:] = lk
+
+    @property
+    def memory(self):
+        """The PID memory as a :class:`~passivearm.control.pid.PIDMemory` (a copy)."""
+        return PIDMemory(self._z.copy(), self._t_prev)
+
+    @property
+    def measure(self) -> float:
+        """Singularity measure mu of the last step (NaN before the first)."""
+        return self._mu
+
+    def step(self, t, q, qd, saturated: bool = False):
+        """tau (r,) N m for time t (s) and the state q, qd (n,) (see the class doc).
+
+        Raises DynamicSingularityError (policy "raise") and NonFiniteError like compute."""
+        if not (type(t) is float and math.isfinite(t)):
+            t = real_number("t", t)
+        shape = self._shape
+        if not (type(q) is np.ndarray and q.dtype is F64 and q.shape == shape
+                and q.flags.c_contiguous):
+            q = np.ascontiguousarray(real_array("q", q, shape, finite=False))
+        if not (type(qd) is np.ndarray and qd.dtype is F64 and qd.shape == shape
+                and qd.flags.c_contiguous):
+            qd = np.ascontiguousarray(real_array("qd", qd, shape, finite=False))
+        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist())):
+            self.controller._raise_nonfinite(t, q, qd)
+        if self._external:
+            self._yref[0], self._yref[1], self._yref[2] = check_reference_output(
+                self.controller.reference(t), self.r, t)
+        mu, status = self._kernel(self._fa, q, qd, self._K, self._KI, self._W, t,
+                                  self._t_prev, bool(saturated), self._z, self.locked)
+        self._mu = float(mu)
+        if status != OK:
+            raise self.controller._law_error(t, status, mu, self.tau, self._M)
+        self._t_prev = t
+        if not math.isfinite(sum(self.tau.tolist())):
+            self.controller._checked(t, self.tau)
+        return self.tau
+
+
+def chain_fast_step(controller, *, locked=None):
+    """``controller.fast()`` of a CouplingController on a URDF or MJCF arm: a
+    :class:`FastChainStep` where the generated terms cover it (CasADi installed, coordinates
+    of the symbolic model, a reference), else a
+    :class:`~passivearm.control.interface.ControllerStep` over ``compute`` (the same numbers,
+    slower), with a one-line notice saying why (once per process and reason)."""
+    from passivearm.control.interface import ControllerStep
+
+    try:
+        return FastChainStep(controller, locked=locked)
+    except PassiveArmError as e:  # MissingDependencyError, UnsupportedArmError, ConfigError
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if reason not in _chain_noticed:
+            _chain_noticed.add(reason)
+            from passivearm.kernels.cache import notice
+
+            notice(f"controller.fast(): no compiled chain step ({reason}); stepping compute()")
+        return ControllerStep(controller, locked=locked)
+
+
+#: the fallback reasons chain_fast_step has printed in this process
+_chain_noticed: set[str] = set()
+
+
 __all__ = ["FastPlanarStep", "NONFINITE", "OK", "REF_CONSTVEL", "REF_EXTERNAL", "REF_RAMP",
            "REF_STEP",
            "fast_step_kernel", "integral_bounds", "measure_from_ws", "pack_reference",
            "pid_kernel", "planar_control_step", "planar_kinematics", "planar_law",
            "planar_measure", "reference_kernel", "row", "workspace", "ws_rows"]
+__all__ += ["FastChainStep", "chain_fast_step"]

@@ -18,21 +18,30 @@ readable API in passivearm.sim.chain_rollout).
         Simulator's stops, step for step)
 
 The generated functions (terms, dyn, acc, solve) are numba ``cfunc`` of one arm, taking
-float64 pointers (:func:`ptr`); the loop takes them as arguments (numba's first-class
-functions: an indirect call, never inlined), so :func:`chain_rollout_kernel` is compiled
-once per machine for every arm, and a new arm compiles only its own straight-line code.
-The law is called, not inlined (kernels.law.coupling_law_call).
+float64 pointers (:func:`ptr`); the kernels take their addresses (``fa`` (4,) int64, in the
+order :data:`TERMS`, :data:`DYN`, :data:`ACC`, :data:`SOLVE`) and call them there
+(:func:`call_at`: an indirect call, never inlined), so :func:`chain_rollout_kernel` and
+:func:`chain_step_kernel` are compiled once per machine for every arm, and a new arm
+compiles only its own straight-line code. The law is called, not inlined
+(kernels.law.coupling_law_call).
+
+    chain_step_kernel: one control period from Python (``controller.fast()`` of a URDF or
+    MJCF arm): terms, yd = J_y qd, then kernels.control.pid_law_kernel (reference, eq 9,
+    the stacked law) on the packs of kernels.control.terms_law_kernel
 """
 
 from __future__ import annotations
 
 import math
 
+from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.control import TK_HEAD, pid_law_kernel
 from passivearm.kernels.dynamics import (
     constrained_qdd_n,
     impact_velocity,
@@ -61,6 +70,30 @@ def ptr(typingctx, arr):
     return types.CPointer(types.float64)(arr), codegen
 
 
+#: the generated functions' places in the address array ``fa`` of the kernels
+TERMS, DYN, ACC, SOLVE = 0, 1, 2, 3
+
+
+@intrinsic
+def call_at(typingctx, addr, args):
+    """Call the C function ``void f(double *, ...)`` at address ``addr`` (int64) with the
+    tuple of pointers ``args`` (:func:`ptr`): a generated cfunc of the arm, its address a
+    run-time argument, so that the calling kernel is compiled (and cached) once for every
+    arm."""
+    if not (isinstance(addr, types.Integer) and isinstance(args, types.BaseTuple)
+            and all(a == types.CPointer(types.float64) for a in args)):
+        raise TypingError("call_at takes an int64 address and a tuple of float64 pointers")
+    k = len(args)
+
+    def codegen(context, builder, signature, llargs):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.DoubleType().as_pointer()] * k)
+        fp = builder.inttoptr(llargs[0], fnty.as_pointer())
+        builder.call(fp, cgutils.unpack_tuple(builder, llargs[1], k))
+        return context.get_dummy_value()
+
+    return types.void(addr, args), codegen
+
+
 #: rows of the chain rollout's scratch W (width n): M, A, A2 (n rows each), J_y (r rows),
 #: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full (13 rows)
 N_VEC = 13
@@ -72,18 +105,18 @@ def chain_scratch_rows(n: int, r: int) -> int:
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _slope(fast, acc, dyn, n, q, qd, tau_full, lk, kv, M, b, A):
+def _slope(fast, fa, n, q, qd, tau_full, lk, kv, M, b, A):
     """kv (n,) <- qdd at (q, qd) with tau_full held: acc's M^-1 (tau - b) when every joint is
     free (``fast``), else constrained_qdd_n on dyn's M, b with the joints ``lk`` held."""
     if fast:
-        acc(ptr(q), ptr(qd), ptr(tau_full), ptr(kv))
+        call_at(fa[ACC], (ptr(q), ptr(qd), ptr(tau_full), ptr(kv)))
     else:
-        dyn(ptr(q), ptr(qd), ptr(M), ptr(b))
+        call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))
         constrained_qdd_n(n, M, b, tau_full, lk, kv, A)
 
 
 @njit(cache=True, _nrt=False)
-def _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
+def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
               upper, held, q_old, stops, t, M, b, A, rhs, RK):
     """The plant over one control period: ``nsub`` RK4 steps of h with tau_full held (the
     tableau of kernels.dynamics, rk4_stage and rk4_update; the slopes of :func:`_slope`).
@@ -112,9 +145,9 @@ def _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, have, use_st
             if have:
                 for i in range(n):
                     rhs[i] = tau_full[i] - b[i]
-                solve(ptr(M), ptr(rhs), ptr(k1v))
+                call_at(fa[SOLVE], (ptr(M), ptr(rhs), ptr(k1v)))
             else:
-                acc(ptr(q), ptr(qd), ptr(tau_full), ptr(k1v))
+                call_at(fa[ACC], (ptr(q), ptr(qd), ptr(tau_full), ptr(k1v)))
             if use_stops:
                 lk = held
                 for i in range(n):
@@ -122,7 +155,7 @@ def _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, have, use_st
                     q_old[i] = q[i]
         else:
             if not have:
-                dyn(ptr(q), ptr(qd), ptr(M), ptr(b))
+                call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))
             if use_stops:
                 lk = held
                 if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, k1v,
@@ -135,7 +168,7 @@ def _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, have, use_st
                         impact_velocity(M, qd, held, rhs, A)
                         for i in range(n):
                             qd[i] = rhs[i]
-                        dyn(ptr(q), ptr(qd), ptr(M), ptr(b))  # b at the new velocity
+                        call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))  # b at the new velocity
                         constrained_qdd_n(n, M, b, tau_full, held, k1v, A)
                 for i in range(n):
                     q_old[i] = q[i]
@@ -145,31 +178,32 @@ def _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, have, use_st
         for i in range(n):
             k1q[i] = qd[i]
         rk4_stage(0.5 * h, q, qd, k1q, k1v, qt, vt)
-        _slope(fast, acc, dyn, n, qt, vt, tau_full, lk, k2v, M, b, A)
+        _slope(fast, fa, n, qt, vt, tau_full, lk, k2v, M, b, A)
         for i in range(n):
             k2q[i] = vt[i]
         rk4_stage(0.5 * h, q, qd, k2q, k2v, qt, vt)
-        _slope(fast, acc, dyn, n, qt, vt, tau_full, lk, k3v, M, b, A)
+        _slope(fast, fa, n, qt, vt, tau_full, lk, k3v, M, b, A)
         for i in range(n):
             k3q[i] = vt[i]
         rk4_stage(h, q, qd, k3q, k3v, qt, vt)
-        _slope(fast, acc, dyn, n, qt, vt, tau_full, lk, k4v, M, b, A)
+        _slope(fast, fa, n, qt, vt, tau_full, lk, k4v, M, b, A)
         rk4_update(h, q, k1q, k2q, k3q, vt)
         rk4_update(h, qd, k1v, k2v, k3v, k4v)
         if use_stops and stop_crossings_n(n, lower, upper, q_old, q, qd, held,
                                           t + (s + 1) * h, stops) > 0:
-            dyn(ptr(q), ptr(qd), ptr(M), ptr(b))
+            call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))
             impact_velocity(M, qd, held, rhs, A)
             for i in range(n):
                 qd[i] = rhs[i]
 
 
 @njit(cache=True, _nrt=False)
-def chain_rollout_kernel(terms, dyn, acc, solve, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv,
-                      ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, W, RK, T_q, T_qd,
-                      T_tau, T_mu, T_y, T_ref, use_stops, lower, upper, held, q_old, stops):
-    """One closed-loop run (module doc) on the arm's generated cfuncs terms, dyn, acc and
-    solve (passivearm.model.symbolic.chain.chain_terms); q, qd (n,) advanced in place, row k of T_q, T_qd
+def chain_rollout_kernel(fa, active, passive, locked, jscale, policy, threshold, damping,
+                         tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub,
+                         N, W, RK, T_q, T_qd, T_tau, T_mu, T_y, T_ref, use_stops, lower,
+                         upper, held, q_old, stops):
+    """One closed-loop run (module doc) on the arm's generated cfuncs at the addresses ``fa``
+    (passivearm.model.symbolic.chain.chain_terms); q, qd (n,) advanced in place, row k of T_q, T_qd
     (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (9, n) the RK4 slopes and
     stage states (:func:`_substeps`). With ``use_stops``: lower, upper (n,) the
     joints' ranges, held (n,) bool and q_old (n,) scratch, stops (4, n) the hits
@@ -204,7 +238,7 @@ def chain_rollout_kernel(terms, dyn, acc, solve, active, passive, locked, jscale
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        terms(ptr(q), ptr(qd), ptr(M), ptr(b), ptr(y), ptr(Jy), ptr(ay))
+        call_at(fa[TERMS], (ptr(q), ptr(qd), ptr(M), ptr(b), ptr(y), ptr(Jy), ptr(ay)))
         for i in range(r):
             s = 0.0
             for j in range(n):
@@ -231,6 +265,54 @@ def chain_rollout_kernel(terms, dyn, acc, solve, active, passive, locked, jscale
         if k == N - 1:
             break
         # M, b are still the terms' at (q, qd): the law reads them, never writes them
-        _substeps(dyn, acc, solve, n, q, qd, tau_full, locked, h, nsub, True, use_stops, lower,
+        _substeps(fa, n, q, qd, tau_full, locked, h, nsub, True, use_stops, lower,
                   upper, held, q_old, stops, t, M, b, A, rhs, RK)
     return status, done
+
+
+@njit(cache=True, _nrt=False)
+def chain_step_kernel(fa, q, qd, K, KI, W, t, t_prev, saturated, z, locked):
+    """One control period of a URDF or MJCF arm on its generated terms (module doc): M, b,
+    y, J_y, Jdot_y qd = terms(q, qd), yd = J_y qd, then pid_law_kernel (reference, eq 9,
+    the stacked law eq 8). K, KI, W: the packs and scratch of
+    kernels.control.terms_law_kernel (its layout; jp and S, the engine's plan, unused here);
+    z (r,) updated in place. Returns (mu, status) of the law; tau in W as there."""
+    n = KI[0]
+    k = KI[1]
+    r = KI[2]
+    nr = KI[6]
+    o = 4 * n + k * (n + 1)  # after jp (4, n) and S (k, n + 1)
+    R = K[o:o + nr]
+    o += nr
+    G = K[o:o + 5 * r].reshape((5, r))
+    o += 5 * r
+    jscale = K[o:o + r]
+    o += r
+    i = TK_HEAD + 3 * k  # after the rows (k, 3)
+    active = KI[i:i + r]
+    passive = KI[i + r:i + n]
+    w = 0
+    M = W[w:w + n * n].reshape((n, n))
+    w += n * n
+    b = W[w:w + n]
+    w += n
+    y = W[w:w + k]
+    w += k
+    Jy = W[w:w + k * n].reshape((k, n))
+    w += k * n
+    ay = W[w:w + k]
+    w += k
+    yd = W[w:w + k]
+    w += k
+    Y = W[w:w + 3 * r].reshape((3, r))
+    w += 3 * r
+    WL = W[w:w + (2 * n + 4) * n].reshape((2 * n + 4, n))
+    call_at(fa[TERMS], (ptr(q), ptr(qd), ptr(M), ptr(b), ptr(y), ptr(Jy), ptr(ay)))
+    for i in range(k):
+        s = 0.0
+        for j in range(n):
+            s += Jy[i, j] * qd[j]
+        yd[i] = s
+    return pid_law_kernel(M, b, Jy, ay, y, yd, KI[3], R, Y, KI[4] != 0, G, t, t_prev,
+                          saturated, z, active, passive, locked, jscale, KI[5], K[o], K[o + 1],
+                          WL)

@@ -72,7 +72,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     use_stops = bool(limits and np.isfinite(L).any())
     stops = new_stops(n)
     status, done = chain_rollout_kernel(
-        fns.terms, fns.dyn, fns.acc, fns.solve, np.array(act.active, np.int64),
+        fns.addresses, np.array(act.active, np.int64),
         np.array(act.passive, np.int64), lk, measure_scales(controller.coords), pol.code,
         pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
         np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),

@@ -31,6 +31,8 @@ import weakref
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from passivearm.model.symbolic.emit import emit_python
 from passivearm.model.symbolic.model import spd_solve, symbolic_arm
 from passivearm.outdir import private_dir
@@ -38,14 +40,16 @@ from passivearm.safetext import py_string
 
 
 class ChainFunctions(NamedTuple):
-    """The compiled generated functions of one arm and coordinate set (module doc) and
-    ``tag``, the hash of their source."""
+    """The compiled generated functions of one arm and coordinate set (module doc),
+    ``tag``, the hash of their source, and ``addresses`` (4,) int64, theirs in that order
+    (what the kernels of passivearm.kernels.chain take; valid while these objects live)."""
 
     terms: Any
     dyn: Any
     acc: Any
     solve: Any
     tag: str
+    addresses: np.ndarray
 
 
 def _deco(nargs: int) -> str:
@@ -118,4 +122,5 @@ def _chain_terms(arm, coords) -> ChainFunctions:
         except BaseException:
             del sys.modules[name]
             raise
-    return ChainFunctions(mod.terms, mod.dyn, mod.acc, mod.solve, tag)
+    fns = (mod.terms, mod.dyn, mod.acc, mod.solve)
+    return ChainFunctions(*fns, tag, np.array([f.address for f in fns], np.int64))

@@ -333,6 +333,14 @@ def _snap(x):
 _SNAP = 1e-15
 
 
+def _snap_small(x):
+    """x with the entries below 1e-15 of its largest set to 0 (the rounding left where a sum
+    of inertias cancels), so that they fold."""
+    x = np.array(x, float)
+    x[np.abs(x) <= _SNAP * max(float(np.max(np.abs(x))), 1e-300)] = 0.0
+    return x
+
+
 def _frame_of_axis(a):
     """(3, 3) rotation whose third column is the unit axis ``a``: the joint frame's axes in the
     body frame (a signed permutation when ``a`` is a coordinate axis, so that every product
@@ -443,14 +451,10 @@ class _Joint:
         c, s = self.c, sign * self.s
         return ca.vertcat(c * x[0] - s * x[1], s * x[0] + c * x[1], x[2])
 
-    def motion_in(self, w, v):
-        """(w, v at the parent's origin) in the parent's axes -> at this link's origin, in its
-        axes: w' = J^T R^T w, v' = J^T R^T (v + w x p) (+ w' x d z for a slide)."""
-        w1 = ca.mtimes(self.RT, w)
-        v1 = ca.mtimes(self.RT, v + _crs(w, self.p))
-        if self.hinge:
-            return self._rz(w1, -1.0), self._rz(v1, -1.0)
-        return w1, v1 + self.d * _cz(w1)
+    def rotate_in(self, x):
+        """A (3,) vector in the parent's axes -> in this link's: J^T R^T x."""
+        x1 = ca.mtimes(self.RT, x)
+        return self._rz(x1, -1.0) if self.hinge else x1
 
     def force_out(self, n, f):
         """(n about this link's origin, f) in its axes -> about the parent's origin, in the
@@ -529,29 +533,29 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     links, placed = _links(bodies, frames)
     X = [_Joint(L, q) for L in links]
     zero = ca.SX.zeros(3, 1)
-    V: list[tuple] = []
-    A: list[tuple] = []
+    K: list[tuple] = []  # per link: (w, dw, a) in its axes, a at its origin
     F: list[list] = []
     for i, L in enumerate(links):
-        if L.parent < 0:
-            w, v = X[i].motion_in(zero, zero)
-            aw, av = X[i].motion_in(zero, -g)
-        else:
-            w, v = X[i].motion_in(*V[L.parent])
-            aw, av = X[i].motion_in(*A[L.parent])
+        w0, dw0, a0 = (zero, zero, -g) if L.parent < 0 else K[L.parent]
+        p = X[i].p
+        a = X[i].rotate_in(a0 + _crs(dw0, p) + _crs(w0, _crs(w0, p)))
+        w, dw = X[i].rotate_in(w0), X[i].rotate_in(dw0)
         u = qd[L.qi]
         if L.kind == "hinge":
-            aw, av = aw + u * _cz(w), av + u * _cz(v)
+            dw = dw + u * _cz(w)
             w = w + u * _Z
-        else:
-            av = av + u * _cz(w)
-            v = v + u * _Z
-        V.append((w, v))
-        A.append((aw, av))
-        Io = ca.DM(L.Io)
-        fn, ff = _spatial_apply(L.mass, ca.DM(L.h), Io, aw, av)
-        pn, pf = _spatial_apply(L.mass, ca.DM(L.h), Io, w, v)
-        F.append([fn + _crs(w, pn) + _crs(v, pf), ff + _crs(w, pf)])
+        else:  # the origin at d z, moving at qd z in the rotating frame
+            r = X[i].d * _Z
+            a = a + _crs(dw, r) + _crs(w, _crs(w, r)) + 2.0 * u * _cz(w)
+        K.append((w, dw, a))
+        # Newton-Euler about the centre c of the link's bodies: f = m (a + dw x c + w x (w x c)),
+        # n = I_c dw + w x (I_c w) + c x f (about the link's origin)
+        m = L.mass
+        c = L.h / m if m > 0.0 else np.zeros(3)
+        Ic = ca.DM(_snap_small(L.Io - m * (c @ c * np.eye(3) - np.outer(c, c))))
+        c = ca.DM(c)
+        f = m * (a + _crs(dw, c) + _crs(w, _crs(w, c)))
+        F.append([ca.mtimes(Ic, dw) + _crs(w, ca.mtimes(Ic, w)) + _crs(c, f), f])
     comp: list[tuple] = [(L.mass, ca.SX(ca.DM(L.h)), ca.SX(ca.DM(L.Io))) for L in links]
     b = ca.SX.zeros(n, 1)
     for i in range(len(links) - 1, -1, -1):  # children come after their parents
@@ -607,8 +611,8 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
 
     def motion_fn(lk, R0, p0):
         # a point fixed to link lk: J's column j = z_j x (p - o_j) (a hinge on the path; z_j
-        # for a slide); Jdot qd = R (a + alpha x p0 + w x (v + w x p0)) + g in the link's axes,
-        # (alpha, a) its spatial acceleration at qdd = 0 (with the base's -g: undone by + g)
+        # for a slide); Jdot qd = R (a + dw x p0 + w x (w x p0)) + g in the link's axes, a its
+        # origin's acceleration at qdd = 0 (with the base's -g: undone by + g)
         def motion():
             p = frame_fn(lk, R0, p0)()
             J = ca.SX.zeros(3, n)
@@ -619,10 +623,9 @@ def _chain(arm, bodies, frames, extras) -> SymbolicArm:
                 z = Rw[j][:, 2]
                 J[:, links[j].qi] = _crs(z, p - pw[j]) if links[j].kind == "hinge" else z
                 j = links[j].parent
-            w, v = V[lk]
-            aw, av = A[lk]
+            w, dw, a = K[lk]
             r = ca.DM(p0)
-            acc = av + _crs(aw, r) + _crs(w, v + _crs(w, r))
+            acc = a + _crs(dw, r) + _crs(w, _crs(w, r))
             return p, J, ca.mtimes(Rw[lk], acc) + g
         return motion
 
@@ -751,9 +754,10 @@ def ldl_solve(A, r):
 
     (about n^3/3 + 2 n^2 operations; reads only A's lower triangle)."""
     n = r.shape[0]
-    L = [[None] * n for _ in range(n)]
-    E = [[None] * n for _ in range(n)]  # E_ik = L_ik D_k
-    inv = [None] * n
+    zero = ca.SX(0.0)
+    L = [[zero] * n for _ in range(n)]
+    E = [[zero] * n for _ in range(n)]  # E_ik = L_ik D_k
+    inv = [zero] * n
     for j in range(n):
         d = A[j, j]
         for k in range(j):
