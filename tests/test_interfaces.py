@@ -14,7 +14,7 @@ from passivearm import (
     paper_arm,
     simulate,
 )
-from passivearm.control import BrakeCommander, ControllerStep, Stepper, control_period
+from passivearm.control import BrakeCommander, Stepper, control_period
 from passivearm.hardware import ControlLoop, simulated_io
 from passivearm.motion.ptp import PTPController
 
@@ -127,16 +127,18 @@ def test_stepper_for_a_urdf_arm_equals_compute():
     q = np.array([0.2, -0.6, 1.4, 0.1, 0.5, 0.0])
     ctrl = CouplingController(arm, names, reference=Step(arm.coordinates(names).value(q) +
                                                          0.01))
-    fast = ctrl.fast()
-    assert isinstance(fast, ControllerStep) and isinstance(fast, Stepper)
+    fast = ctrl.fast()  # the generated terms' FastChainStep (with CasADi), or ControllerStep
+    assert isinstance(fast, Stepper)
     memory = ctrl.reset()
     rng = np.random.default_rng(0)
     for k in range(5):
         t, qd = 1e-3 * k, rng.uniform(-0.5, 0.5, 6)
         tau_ref, memory, mu = ctrl.compute(t, q, qd, memory)
-        np.testing.assert_array_equal(fast.step(t, q, qd), tau_ref)
-        assert fast.measure == mu
-        np.testing.assert_array_equal(fast.memory.integral, memory.integral)
+        np.testing.assert_allclose(fast.step(t, q, qd), tau_ref, rtol=1e-12,
+                                   atol=1e-12 * float(np.max(np.abs(tau_ref))))
+        assert fast.measure == pytest.approx(mu, rel=1e-12)
+        np.testing.assert_allclose(fast.memory.integral, memory.integral, rtol=1e-12,
+                                   atol=1e-15)
         q = q + 1e-3 * qd
     fast.reset()
     assert np.all(fast.memory.integral == 0)
