@@ -5,8 +5,9 @@ position and the wrist joints (Step of 1 cm / 0.01 rad, policy damped; both runs
 it). In one run, per arm:
 
 * the control period (terms M, b, y, J_y, Jdot_y qd; eq 9; the stacked law eq 8) from
-  Python: ``controller.compiled_step()`` (the exported C in a CPython extension) p50, beside
-  ``controller.compute`` (the readable path, Pinocchio);
+  Python: ``controller.compiled_step()`` (the exported C in a CPython extension) p50 and
+  ``controller.fast().step`` (the numba step on the generated terms, no C compiler needed)
+  p50, beside ``controller.compute`` (the readable path, Pinocchio);
 * the same period in C: ``pa_step`` of ``export_c``'s files, compiled with the extension's
   flags (-O3, no FMA contraction), timed in C on the states of a closed-loop run, in blocks
   of 1000 calls (median block, thread CPU time per call);
@@ -173,6 +174,13 @@ def bench_chain_speed(tab, quick: bool, res: dict) -> None:
         m0 = ctrl.reset()
         r_compute = per_call(lambda c_=ctrl, q_=qk, v_=qdk, m_=m0: c_.compute(0.2, q_, v_, m_),
                              reps=reps // 10)
+        fast = ctrl.fast()
+        fast.reset(m0)
+        o = ctrl.compute(0.2, qk, qdk, m0)
+        fast_err = float(np.max(np.abs(fast.step(0.2, qk, qdk) - o.tau)
+                                / np.maximum(1.0, np.abs(o.tau))))
+        assert fast_err < 1e-9, fast_err
+        r_fast = per_call(lambda f_=fast, q_=qk, v_=qdk: f_.step(0.2, q_, v_), reps=reps)
         c = c_step_ns(ctrl, run.q, run.qd, 200 if quick else 1000)
         rc = _rate(lambda c_=ctrl, q_=q0: chain_rollout(c_, q0=q_, duration=T, substeps=sub),
                    T, 3 if quick else 5)
@@ -180,6 +188,7 @@ def bench_chain_speed(tab, quick: bool, res: dict) -> None:
                                                                   substeps=sub), Tm, 2)
         ratio = rc["sim_s_per_cpu_s"] / rm["sim_s_per_cpu_s"]
         out[name] = {"n": arm.n, "r": ctrl.r, "compiled_step": r_step, "compute": r_compute,
+                     "fast_step": r_fast, "fast_class": type(fast).__name__,
                      "c_step": c, "rollout": rc, "mujoco": rm, "ratio_cpu": ratio,
                      "step_vs_compute_max_rel": worst,
                      "rollout_vs_mujoco_max_q_rad": diff, "rollout_status": run.status.status,
@@ -190,6 +199,9 @@ def bench_chain_speed(tab, quick: bool, res: dict) -> None:
                 r_compute["p50_ns"] / 1e3, "us")
         tab.add("chain", f"{key}: control step from Python (compiled_step) p50 <= 5 us", sp,
                 "us", target="<= 5", met=sp <= 5.0)
+        fp = r_fast["p50_ns"] / 1e3
+        tab.add("chain", f"{key}: controller.fast().step ({type(fast).__name__}) p50 <= 5 us",
+                fp, "us", target="<= 5", met=fp <= 5.0)
         if c is not None:
             cs = c["cpu_p50_ns"] / 1e3
             tab.add("chain", f"{key}: pa_step in C (CPU per call, median block) <= 2 us", cs,
