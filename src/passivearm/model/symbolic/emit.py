@@ -16,6 +16,8 @@ Any other operation raises :class:`~passivearm.errors.UnsupportedArmError` namin
 
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 
 from passivearm.errors import UnsupportedArmError
@@ -128,11 +130,59 @@ def emit_c(fn: ca.Function, name: str, *, prefix: str = "pa") -> str:
     return "\n".join(lines) + "\n"
 
 
+_WREF = re.compile(r"\bw(\d+)\b")
+#: the deepest expression :func:`_fold_single_use` builds (Python's parser nests about 200)
+_MAX_DEPTH = 16
+
+
+def _fold_single_use(body):
+    """The statements with every work value used once written into the expression that uses
+    it (the same operations in the same order, so the same numbers): fewer statements for
+    numba to compile (its passes cost about a millisecond a statement). Values are renamed
+    v<k> (one name per definition: CasADi reuses its work slots)."""
+    stmts = [line.split(" = ", 1) for line in body]
+    cur: dict[str, int] = {}
+    refs: list[list[int]] = []
+    uses: dict[int, int] = {}
+    for k, (lhs, expr) in enumerate(stmts):
+        ids = [cur[m.group(0)] for m in _WREF.finditer(expr)]
+        refs.append(ids)
+        for d in ids:
+            uses[d] = uses.get(d, 0) + 1
+        if _WREF.fullmatch(lhs):
+            cur[lhs] = k
+    text: dict[int, str] = {}
+    depth: dict[int, int] = {}
+    out = []
+    for k, (lhs, expr) in enumerate(stmts):
+        it = iter(refs[k])
+        dk = 0
+
+        def sub(_m, it=it):
+            nonlocal dk
+            d = next(it)
+            if d in text:
+                dk = max(dk, depth[d])
+                return f"({text.pop(d)})"
+            return f"v{d}"
+
+        expr = _WREF.sub(sub, expr)
+        if not _WREF.fullmatch(lhs):  # an output
+            out.append(f"{lhs} = {expr}")
+        elif uses.get(k, 0) == 1 and dk < _MAX_DEPTH:
+            text[k], depth[k] = expr, dk + 1
+        else:
+            out.append(f"v{k} = {expr}")
+    return out
+
+
 def emit_python(fn: ca.Function, name: str, *, flat: bool = False) -> str:
     """A Python function ``def <name>(in0, ..., out0, ...)`` filling the (numpy) outputs
     in place, for ``numba.njit`` (with ``flat``: flat row-major buffers or pointers, for
-    ``numba.cfunc``); needs ``import math`` in its module."""
+    ``numba.cfunc``); needs ``import math`` in its module. A work value used once is written
+    into the expression that uses it (:func:`_fold_single_use`)."""
     body, _ = _lines(fn, "python", flat=flat)
+    body = _fold_single_use(body)
     args = [fn.name_in(i) for i in range(fn.n_in())] + [fn.name_out(i)
                                                           for i in range(fn.n_out())]
     return "\n".join([f"def {name}({', '.join(args)}):"] + [f"    {s}" for s in body]) + "\n"
