@@ -227,3 +227,27 @@ def test_unsupported_arms_and_frames_are_refused():
         symbolic_arm(load_mjcf(tendon))
     with pytest.raises(UnknownNameError, match="nope"):
         symbolic_arm(paper_arm()).frame("nope")
+
+
+@pytest.mark.parametrize("load,source", [(load_urdf, URDF),
+                                         (load_urdf, path("spatial6_failed.urdf")),
+                                         (load_mjcf, MJCF)],
+                         ids=["urdf-prismatic", "urdf-spatial6", "mjcf-slide-spring"])
+def test_forward_dynamics_solves_the_reference_m_and_b(load, source):
+    """qdd = M^-1 (tau - b) of the plant (unrolled LDL^T on the symbolic M, b) satisfies the
+    engine's M qdd + b = tau to 1e-12 of its terms (a backward error: M's conditioning does
+    not enter), and spd_solve is the same solve on a given M."""
+    from passivearm.model.symbolic.model import spd_solve
+
+    arm = load(source)
+    sym = symbolic_arm(arm)
+    acc, solve = sym.forward_dynamics(), spd_solve(arm.n)
+    rng = np.random.default_rng(2)
+    for q, qd in _states(arm.n, 20):
+        M0, b0 = arm.mass_and_bias(q, qd)
+        tau = rng.normal(0.0, 3.0, arm.n)
+        qdd = np.array(acc(q, qd, tau)).ravel()
+        scale = np.abs(M0) @ np.abs(qdd) + np.abs(b0) + np.abs(tau)
+        assert np.all(np.abs(M0 @ qdd + b0 - tau) <= TOL * scale), (q, qd)
+        x = np.array(solve(M0, tau - b0)).ravel()
+        assert np.all(np.abs(M0 @ x + b0 - tau) <= TOL * scale)
