@@ -107,3 +107,19 @@ def test_fast_chain_falls_back_where_the_generated_terms_do_not_reach():
     assert isinstance(fast, ControllerStep)
     out = ctrl.compute(0.0, Q0, np.zeros(arm.n), ctrl.reset())
     np.testing.assert_array_equal(fast.step(0.0, Q0, np.zeros(arm.n)), out.tau)
+
+
+def test_fast_chain_without_casadi_steps_compute(monkeypatch, capsys):
+    from passivearm.errors import MissingDependencyError
+    from passivearm.model.symbolic import chain as gen
+
+    def missing(arm, coords):
+        raise MissingDependencyError("casadi is not installed: pip install 'passivearm[codegen]'")
+
+    monkeypatch.setattr(gen, "chain_terms", missing)
+    monkeypatch.setenv("PASSIVEARM_COMPILE_NOTICE", "1")
+    arm = load_urdf(path("spatial6_failed.urdf"))
+    ctrl = CouplingController(arm, NAMES, reference=Step(arm.coordinates(NAMES).value(Q0)))
+    fast = ctrl.fast()
+    assert isinstance(fast, ControllerStep)
+    assert "no compiled chain step (casadi is not installed" in capsys.readouterr().err
