@@ -4,7 +4,9 @@ numba kernels), instruction by instruction, so both are the same formula.
 A function f(x_0, ..., x_m) -> (o_0, ..., o_k) with dense vector inputs and dense outputs
 becomes, per instruction of its algorithm (``f.instruction_id(i)``), one assignment to a
 work variable ``w<j>``. Outputs are written row-major: a (rows, cols) output ``o`` gets
-``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column).
+``o[r * cols + c]`` in C and ``o[r, c]`` in Python (``o[r]`` for a column), or
+``o[r * cols + c]`` in Python too with ``flat=True`` (every argument a pointer or flat
+buffer: numba's ``cfunc`` on ``CPointer(float64)`` arguments).
 
 Only sin, cos, sqrt, fabs and arithmetic are emitted for C; ``sign``, ``fmin``, ``fmax``,
 comparisons and ``if_else`` become conditional expressions, ``tanh`` and ``atan2`` the
@@ -13,6 +15,8 @@ Any other operation raises :class:`~passivearm.errors.UnsupportedArmError` namin
 """
 
 from __future__ import annotations
+
+import re
 
 import casadi as ca
 
@@ -30,7 +34,7 @@ def _c_const(v: float) -> str:
     return f"PA_K({s})"
 
 
-def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
+def _lines(fn: ca.Function, lang: str, prefix: str = "pa", flat: bool = False):
     """Statements of ``fn``'s algorithm (module doc)."""
     names_in = [fn.name_in(i) for i in range(fn.n_in())]
     names_out = [fn.name_out(i) for i in range(fn.n_out())]
@@ -48,7 +52,7 @@ def _lines(fn: ca.Function, lang: str, prefix: str = "pa"):
             o, nz = i_out
             rows, cols = shapes[o]
             r, c = nz % rows, nz // rows
-            if lang == "c":
+            if lang == "c" or flat:
                 tgt = f"{names_out[o]}[{r * cols + c}]"
             else:
                 tgt = f"{names_out[o]}[{r}, {c}]" if cols > 1 else f"{names_out[o]}[{r}]"
@@ -126,10 +130,59 @@ def emit_c(fn: ca.Function, name: str, *, prefix: str = "pa") -> str:
     return "\n".join(lines) + "\n"
 
 
-def emit_python(fn: ca.Function, name: str) -> str:
+_WREF = re.compile(r"\bw(\d+)\b")
+#: the deepest expression :func:`_fold_single_use` builds (Python's parser nests about 200)
+_MAX_DEPTH = 16
+
+
+def _fold_single_use(body):
+    """The statements with every work value used once written into the expression that uses
+    it (the same operations in the same order, so the same numbers): fewer statements for
+    numba to compile (its passes cost about a millisecond a statement). Values are renamed
+    v<k> (one name per definition: CasADi reuses its work slots)."""
+    stmts = [line.split(" = ", 1) for line in body]
+    cur: dict[str, int] = {}
+    refs: list[list[int]] = []
+    uses: dict[int, int] = {}
+    for k, (lhs, expr) in enumerate(stmts):
+        ids = [cur[m.group(0)] for m in _WREF.finditer(expr)]
+        refs.append(ids)
+        for d in ids:
+            uses[d] = uses.get(d, 0) + 1
+        if _WREF.fullmatch(lhs):
+            cur[lhs] = k
+    text: dict[int, str] = {}
+    depth: dict[int, int] = {}
+    out = []
+    for k, (lhs, expr) in enumerate(stmts):
+        it = iter(refs[k])
+        dk = 0
+
+        def sub(_m, it=it):
+            nonlocal dk
+            d = next(it)
+            if d in text:
+                dk = max(dk, depth[d])
+                return f"({text.pop(d)})"
+            return f"v{d}"
+
+        expr = _WREF.sub(sub, expr)
+        if not _WREF.fullmatch(lhs):  # an output
+            out.append(f"{lhs} = {expr}")
+        elif uses.get(k, 0) == 1 and dk < _MAX_DEPTH:
+            text[k], depth[k] = expr, dk + 1
+        else:
+            out.append(f"v{k} = {expr}")
+    return out
+
+
+def emit_python(fn: ca.Function, name: str, *, flat: bool = False) -> str:
     """A Python function ``def <name>(in0, ..., out0, ...)`` filling the (numpy) outputs
-    in place, for ``numba.njit``; needs ``import math`` in its module."""
-    body, _ = _lines(fn, "python")
+    in place, for ``numba.njit`` (with ``flat``: flat row-major buffers or pointers, for
+    ``numba.cfunc``); needs ``import math`` in its module. A work value used once is written
+    into the expression that uses it (:func:`_fold_single_use`)."""
+    body, _ = _lines(fn, "python", flat=flat)
+    body = _fold_single_use(body)
     args = [fn.name_in(i) for i in range(fn.n_in())] + [fn.name_out(i)
                                                           for i in range(fn.n_out())]
     return "\n".join([f"def {name}({', '.join(args)}):"] + [f"    {s}" for s in body]) + "\n"
