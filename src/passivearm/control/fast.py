@@ -40,6 +40,7 @@ from passivearm.kernels.control import (
 from passivearm.kernels.law import NONFINITE, OK, measure_from_ws, planar_law, planar_measure
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.planar import planar_kinematics
+from passivearm.kernels.record import F_SAT, I_REF, I_STATUS, Record, layout
 from passivearm.kernels.reference import (
     REF_CONSTVEL,
     REF_EXTERNAL,
@@ -50,31 +51,7 @@ from passivearm.kernels.reference import (
     pack_step,
     reference_kernel,
 )
-from passivearm.kernels.scratch import (  # noqa: F401  (the layout, re-exported)
-    _A,
-    _B,
-    _F_END,
-    _F_MU,
-    _F_SAT,
-    _F_TPREV,
-    _F_YD,
-    _F_Z,
-    _I_STATUS,
-    _N_VEC,
-    _P,
-    _QDD,
-    _RHS,
-    _TA,
-    _TAU,
-    _TP,
-    _WORK,
-    _YD,
-    _YDD,
-    _ZERO,
-    row,
-    workspace,
-    ws_rows,
-)
+from passivearm.kernels.scratch import row, workspace, ws_rows
 from passivearm.kernels.straight import call_kernel_for, generated_for
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import PlanarArm
@@ -142,6 +119,43 @@ def integral_bounds(gains, r: int) -> np.ndarray:
     return _pid.integral_bounds(gains.ki, gains.integral_limit, r)
 
 
+def controller_record(controller, *, effects=None, what: str = "the compiled path") -> Record:
+    """The parameter record (kernels.record) of a CouplingController on a planar arm: the
+    one place a controller becomes kernel input. The arm's table, gravity, the coordinates'
+    kinds and joints, the motors, the policy, the torque limits, the gains and the
+    anti-windup bound, the packed reference (:func:`pack_reference`; REF_EXTERNAL: none), the
+    measure's row scales and feedforward; the memory fields (z, t_prev, saturated, mu) reset.
+    ``effects``: the effect tables of :func:`passivearm.sim.hw_rollout.pack_effects` (the
+    plant's table and gravity, EJ, EA, the estimator, delay, jitter, has_force), for the
+    effects rollout. ConfigError naming ``what`` if the compiled planar path does not apply
+    (not a PlanarArm with n >= 2 and planar coordinates)."""
+    plan = planar_plan(controller.arm, controller.coords)
+    if plan is None:
+        raise ConfigError(f"{what} needs a planar arm (n >= 2) and planar coordinates; use "
+                          "passivearm.sim.simulate (or controller.compute) for other arms")
+    n, r = plan.n, plan.r
+    kind, R = pack_reference(controller.reference, r)
+    rec = Record(layout(n, r, R.size, effects is not None))
+    g, pol = controller.gains, controller.policy
+    for name, value in (("P", plan.P), ("g", plan.g), ("threshold", pol.threshold),
+                        ("damping", pol.damping),
+                        ("tau_max", controller.arm.actuation.torque_limit_array),
+                        ("kp", g.kp), ("kv", g.kv), ("ki", g.ki),
+                        ("zlim", integral_bounds(g, r)), ("R", R), ("t_prev", np.nan),
+                        ("mu", np.nan), ("jscale", controller._jscale), ("kinds", plan.kinds),
+                        ("idx", plan.idx), ("active", plan.active), ("passive", plan.passive)):
+        rec.set(name, value)
+    rec.scalar("policy", pol.code)
+    rec.scalar("ref_kind", kind)
+    rec.scalar("feedforward", int(bool(controller.feedforward)))
+    if effects is not None:
+        for name in ("PP", "gp", "EJ", "EA", "valpha", "jitter"):
+            rec.set(name, effects[name])
+        for name in ("vmode", "delay", "has_force"):
+            rec.scalar(name, int(effects[name]))
+    return rec
+
+
 # -- the preallocated single-step object (packed layout: kernels.scratch) --------------------
 class FastPlanarStep:
     """A compiled, preallocated :class:`~passivearm.control.coupling.CouplingController` for
@@ -174,33 +188,24 @@ class FastPlanarStep:
         n, r = plan.n, plan.r
         self.controller = controller
         self.n, self.r = n, r
-        kind, R = pack_reference(controller.reference, r)
-        self._external = kind == REF_EXTERNAL
-        pol = controller.policy
-        g = controller.gains
-        parts: list = [np.asarray(plan.P, float).ravel(), plan.g, [pol.threshold], [pol.damping],
-                 controller.arm.actuation.torque_limit_array, g.kp, g.kv, g.ki,
-                 integral_bounds(g, r), R, np.zeros(r), np.zeros(r), np.zeros(r), np.zeros(r),
-                 [np.nan], [0.0], [np.nan], controller._jscale]
-        offs = np.cumsum([0] + [len(np.atleast_1d(p)) for p in parts])
-        F = np.concatenate([np.atleast_1d(np.asarray(p, float)) for p in parts])
-        self._off = offs[1:]  # offsets of the parts after P
-        I = np.concatenate([
-            np.array([n, r, pol.code, kind, int(controller.feedforward), 0], np.int64),
-            self._off[:_F_END].astype(np.int64), plan.kinds, plan.idx, plan.active,
-            plan.passive]).astype(np.int64)
+        rec = controller_record(controller, what="the compiled step")
+        self._external = bool(rec.I[I_REF] == REF_EXTERNAL)
+        lay = rec.lay
+        self._off = lay.fstart  # where each field of F starts (kernels.record's slots)
+        F, I = rec.F, rec.I
         ws = workspace(n, r)
-        # F and the workspace are parts of one float array, I and the brake states of one
-        # int array: the packs of the generated step (kernels.straight.call_kernel_for), which
-        # runs where it covers the controller (compiled reference, n = 2, 3, tip x/y, joint
-        # or link-angle coordinates); the generic kernel takes the parts
+        # the record and the workspace are parts of one float array, its I and the brake
+        # states of one int array: the packs of the generated step
+        # (kernels.straight.call_kernel_for), which runs where it covers the controller
+        # (compiled reference, n = 2, 3, tip x/y, joint or link-angle coordinates); the
+        # generic kernel takes the parts
         self._PF = np.concatenate([F, ws.ravel()])
         self._PI = np.concatenate([I, np.zeros(n, np.int64), [F.shape[0]]]).astype(np.int64)
         self.F = self._PF[:F.shape[0]]
         self.I = self._PI[:I.shape[0]]
         self.ws = self._PF[F.shape[0]:].reshape(ws.shape)
         self._lk = self._PI[I.shape[0]:I.shape[0] + n]
-        self._generated = (not self._external and generated_for(n, plan.kinds))
+        self._generated = (not self._external and generated_for(n, rec["kinds"]))
         self._stepper = None  # the generated step, looked up at the first step
         self._sat_state = False  # the flag now in F (written when it changes)
         self.locked = np.zeros(n, np.bool_)
@@ -208,20 +213,23 @@ class FastPlanarStep:
             self.set_locked(locked)
         self.tau = self.ws[row(n, r, "tau"), :r]
         self._shape = (n,)
-        self._sat = int(self._off[_F_SAT])
-        self._z = self.F[self._off[_F_Z]:self._off[_F_Z] + r]
-        self._yref = self.F[self._off[_F_YD]:self._off[_F_YD] + 3 * r].reshape(3, r)
+        self._sat = int(self._off[F_SAT])
+        self._z = self.F[lay.fslice("z")]
+        self._tp = lay.fslice("t_prev").start
+        self._mu = lay.fslice("mu").start
+        y0 = lay.fslice("y_d").start
+        self._yref = self.F[y0:y0 + 3 * r].reshape(3, r)
 
     def reset(self, memory=None):
         """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
         if memory is None:
             self._z[:] = 0.0
-            self.F[self._off[_F_TPREV]] = np.nan
+            self.F[self._tp] = np.nan
         else:
             _, _, _, memory, _ = self.controller.check_call(
                 0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
             self._z[:] = memory.integral
-            self.F[self._off[_F_TPREV]] = memory.t_prev
+            self.F[self._tp] = memory.t_prev
         self.F[self._sat] = 0.0
         self._sat_state = False
 
@@ -235,12 +243,12 @@ class FastPlanarStep:
     @property
     def memory(self):
         """The PID memory as a :class:`~passivearm.control.pid.PIDMemory` (a copy)."""
-        return PIDMemory(self._z.copy(), float(self.F[self._off[_F_TPREV]]))
+        return PIDMemory(self._z.copy(), float(self.F[self._tp]))
 
     @property
     def measure(self) -> float:
         """Singularity measure mu of the last step."""
-        return float(self.F[self._off[_F_MU]])
+        return float(self.F[self._mu])
 
     def step(self, t, q, qd, saturated: bool = False):
         """tau (r,) N m for time t (s) and the state q, qd (n,) (see the class doc).
@@ -280,23 +288,23 @@ class FastPlanarStep:
         return self.tau
 
     def _fail(self, t, q, qd):
-        if self.I[_I_STATUS] in (TAU_NONFINITE, OK):  # OK: the generated step's refusal
+        if self.I[I_STATUS] in (TAU_NONFINITE, OK):  # OK: the generated step's refusal
             raise NonFiniteError(f"the coupling law gave a non-finite torque "
                                  f"{self.tau.tolist()} at t={t:g} s: the state is too large "
                                  "for the model's terms; check its units, or bound the "
                                  "velocities")
-        if self.I[_I_STATUS] == NONFINITE:
+        if self.I[I_STATUS] == NONFINITE:
             raise NonFiniteError(f"state is not finite at t={t:g} s: q={np.asarray(q).tolist()}"
                                  f", qd={np.asarray(qd).tolist()}")
         n = self.n
-        raise law_error(int(self.I[_I_STATUS]), self.measure, self.tau,
+        raise law_error(int(self.I[I_STATUS]), self.measure, self.tau,
                         self.controller.arm.actuation.torque_limit_array, self.ws[0:n],
                         threshold=self.controller.policy.threshold,
                         where=f" at t={t:.4g} s controlling {list(self.controller.controlled)}")
 
 
 __all__ = ["FastPlanarStep", "NONFINITE", "OK", "REF_CONSTVEL", "REF_EXTERNAL", "REF_RAMP",
-           "REF_STEP",
-           "fast_step_kernel", "integral_bounds", "measure_from_ws", "pack_reference",
-           "pid_kernel", "planar_control_step", "planar_kinematics", "planar_law",
-           "planar_measure", "reference_kernel", "row", "workspace", "ws_rows"]
+           "REF_STEP", "controller_record", "fast_step_kernel", "integral_bounds",
+           "measure_from_ws", "pack_reference", "pid_kernel", "planar_control_step",
+           "planar_kinematics", "planar_law", "planar_measure", "reference_kernel", "row",
+           "workspace", "ws_rows"]

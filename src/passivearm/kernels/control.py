@@ -29,42 +29,9 @@ from passivearm.kernels.law import (
 )
 from passivearm.kernels.pid import pid_kernel
 from passivearm.kernels.planar import planar_kinematics_call, planar_kinematics_n
+from passivearm.kernels.record import F_MU, F_SAT, F_TPREV, I_STATUS, control_views, fstart
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.scratch import (
-    _A,
-    _B,
-    _F_DAMP,
-    _F_END,
-    _F_G,
-    _F_JS,
-    _F_KI,
-    _F_KP,
-    _F_KV,
-    _F_MU,
-    _F_R,
-    _F_SAT,
-    _F_THR,
-    _F_TMAX,
-    _F_TPREV,
-    _F_YD,
-    _F_YDD_D0,
-    _F_YDDD,
-    _F_Z,
-    _F_ZLIM,
-    _I_FF,
-    _I_N,
-    _I_OFF,
-    _I_POL,
-    _I_R,
-    _I_REF,
-    _I_STATUS,
-    _P,
-    _QDD,
-    _RHS,
-    _TAU,
-    _YD,
-    _YDD,
-)
+from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _YD, _YDD
 
 
 @njit(cache=True, _nrt=False)
@@ -125,43 +92,34 @@ TAU_NONFINITE = 9
 
 @njit(cache=True, _nrt=False)
 def fast_step_kernel(t, q, qd, F, I, locked, ws, saturated):
-    """One control step of a packed controller (see :class:`FastPlanarStep`): reference,
-    eq (9), law, with the anti-windup flag ``saturated`` (bool). Updates the integral,
-    t_prev, mu and the flag in F, leaves tau in ws; returns the status, also stored in I:
-    0 ok, 1 singular, 2 non-finite state, 3 torque beyond the bound, TAU_NONFINITE a
-    torque that is not finite (no step hands one out)."""
-    n = I[_I_N]
-    r = I[_I_R]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + r]
-    idx = I[k0 + r:k0 + 2 * r]
-    active = I[k0 + 2 * r:k0 + 3 * r]
-    passive = I[k0 + 3 * r:k0 + 2 * r + n]
-    P = F[0:8 * n].reshape((n, 8))
-    y_d = F[o[_F_YD]:o[_F_YD] + r]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + r]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + r]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
+    """One control step of the controller in the parameter record F, I (kernels.record; see
+    :class:`FastPlanarStep`): reference, eq (9), law, with the anti-windup flag
+    ``saturated`` (bool). Updates the integral, t_prev, mu and the flag in F, leaves tau in
+    ws; returns the status, also stored in I: 0 ok, 1 singular, 2 non-finite state, 3 torque
+    beyond the bound, TAU_NONFINITE a torque that is not finite (no step hands one out)."""
+    n = I[0]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv,
+     ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    r = kinds.shape[0]
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+    if not feedforward:
         for i in range(r):
             ydd_d[i] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + r]
-    F[o[_F_SAT]] = 1.0 if saturated else 0.0
+    F[fstart(I, F_SAT)] = 1.0 if saturated else 0.0
     mu, status = planar_control_step(
-        P, F[o[_F_G]:o[_F_G] + 2], kinds, idx, active, passive, locked,
-        F[o[_F_JS]:o[_F_JS] + r], I[_I_POL],
-        F[o[_F_THR]], F[o[_F_DAMP]], F[o[_F_TMAX]:o[_F_TMAX] + r], F[o[_F_KP]:o[_F_KP] + r],
-        F[o[_F_KV]:o[_F_KV] + r], F[o[_F_KI]:o[_F_KI] + r], F[o[_F_ZLIM]:o[_F_ZLIM] + r], t, q,
-        qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], saturated, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
+        P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max,
+        kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], saturated, ws)
+    F[fstart(I, F_TPREV)] = t
+    F[fstart(I, F_MU)] = mu
     if status == 0:
         tau = ws[3 * n + r + 2 + _TAU]
         for i in range(r):
             if not math.isfinite(tau[i]):
                 status = TAU_NONFINITE
-    I[_I_STATUS] = status
+    I[I_STATUS] = status
     return status
 
 

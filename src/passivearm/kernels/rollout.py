@@ -23,8 +23,9 @@ from passivearm.kernels.dynamics import planar_rk4_first
 from passivearm.kernels.law import NONFINITE, OK
 from passivearm.kernels.limits import clip_torque
 from passivearm.kernels.metrics import default_band, store_metrics, track_sample
+from passivearm.kernels.record import I_R, control_views
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.scratch import _B, _P, _TAU, _TP
+from passivearm.kernels.scratch import _B, _P, _TAU, _TP, rollout_ws, trace_views
 
 METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measure0", "steps",
            "status", "max_error", "last_measure", "band")
@@ -81,25 +82,27 @@ def loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err
                   last_mu, band)
 
 
-def _planar_rollout_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                           damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd,
-                           dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau,
-                           T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
-    """Samples k0 <= k < min(k1, N) of one closed-loop run (module doc); q, qd (n,) are
-    advanced in place. A run is one call with k0 = 0, k1 = N, or consecutive calls (k0 = 0,
-    then k0 = the previous k1) that return to Python in between, so Ctrl-C acts between them.
-
-    yref (3, r), z (r,), tau_full (n,) scratch; ws :func:`~passivearm.kernels.scratch.workspace`,
-    rk :func:`~passivearm.kernels.scratch.planar_workspace`. If ``keep``, row k of T_q, T_qd (N, n),
-    T_tau, T_y, T_ref (N, r), T_mu (N,), T_tip (N, 2) is sample k. metrics (10,) out (METRICS,
-    of the run so far). S (N_STATE,): the loop's state carried between calls (with z).
-    Returns the status (OK while the run may go on).
+def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
+                           k0, k1):
+    """Samples k0 <= k < min(k1, N) of one closed-loop run (module doc) of the controller in
+    the parameter record F, I (kernels.record: its memory z and y_d, yd_d, ydd_d are written
+    there); the state: q, qd (n,), advanced in place, locked (n,) bool the brakes, S
+    (N_STATE,) the loop's state carried between calls; W the workspace
+    (:func:`~passivearm.kernels.scratch.rollout_workspace`). A run is one call with k0 = 0,
+    k1 = N, or consecutive calls (k0 = 0, then k0 = the previous k1) that return to Python in
+    between, so Ctrl-C acts between them. If ``keep``, row k of each signal of the trace block
+    T (kernels.scratch.TRACE, the first TRACE_PLANAR: N samples) is sample k. metrics (10,)
+    out (METRICS, of the run so far). Returns the status (OK while the run may go on).
     """
     # The one copy of the run. Its globals _CONTROL_STEP and _RK4_FIRST are the generic
     # control step and RK4 here; a copy may bind them to other pieces (numba freezes globals
     # as constants; tests/kernels/test_generated.py runs the loop on the generated pieces).
     n = q.shape[0]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv,
+     ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     r = kinds.shape[0]
+    ws, rk, tau_full, _, _ = rollout_ws(W, n, r)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, n, r)
     base = 3 * n + r + 2
     h = dt / nsub
     y_d = yref[0]
@@ -182,11 +185,13 @@ planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(
 _ROLLOUT_KERNEL = planar_rollout_kernel
 
 
-def _rollout_range_py(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                      damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt,
-                      nsub, N, BAND, ws, rk, tau_full, yref, z, q, qd, S, keep, TQ, TQD, TTAU,
-                      TMU, TY, TREF, TTIP, MET, lo, hi):
-    n = q.shape[0]
+def _rollout_range_py(FS, I, locked, Q0, QD0, S, W, dt, nsub, N, BAND, keep, TS, MET, lo,
+                      hi):
+    """Rollouts lo..hi - 1 of a batch on one chunk's state S and workspace W: rollout k from
+    Q0[k], QD0[k] with its own record FS[k] (gains, reference, ...) and band BAND[k], its
+    trace in TS[k] if ``keep``, its metrics in MET[k]."""
+    n = Q0.shape[1]
+    _, _, _, q, qd = rollout_ws(W, n, I[I_R])
     # k0 = 0 as a run-time int64, not the literal 0: numba would type a literal argument as
     # Literal[int](0) and compile a second copy of the whole rollout kernel for it; this way
     # the batch calls the copy that rollout() compiles (the same code, one compilation)
@@ -196,30 +201,22 @@ def _rollout_range_py(P, g, kinds, idx, active, passive, locked, jscale, policy,
             q[i] = Q0[k, i]
             qd[i] = QD0[k, i]
         j = k if keep else 0
-        _ROLLOUT_KERNEL(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                        damping, tau_max, KP[k], KV[k], KI[k], ZL[k], feedforward,
-                        ref_kind, RR[k], q, qd, dt, nsub, N, BAND[k], ws, rk, tau_full,
-                        yref, z, keep, TQ[j], TQD[j], TTAU[j], TMU[j], TY[j], TREF[j],
-                        TTIP[j], MET[k], S, k0, N)
+        _ROLLOUT_KERNEL(FS[k], I, locked, q, qd, S, W, dt, nsub, N, BAND[k], keep, TS[j],
+                        MET[k], k0, N)
 
 
 _rollout_range = njit(cache=True, _nrt=False)(_rollout_range_py)
 
 
-def rollout_batch_kernel_py(P, g, kinds, idx, active, passive, locked, jscale, policy,
-                            threshold, damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind,
-                            RR, Q0, QD0, dt, nsub, N, BAND, WS, RK, TF, YR, Z, QS, QDS, SS, keep,
-                            TQ, TQD, TTAU, TMU, TY, TREF, TTIP, MET):
-    """Rollout k of len(Q0) with its own initial state, reference pack, gains and band, in
-    len(WS) chunks over the cores (each chunk its own scratch)."""
+def rollout_batch_kernel_py(FS, I, locked, Q0, QD0, SS, WS, dt, nsub, N, BAND, keep, TS, MET):
+    """Rollout k of len(Q0) with its own initial state and record FS[k] (the records share
+    I: one layout), in len(WS) chunks over the cores (each chunk its own state SS[c] and
+    workspace WS[c])."""
     nch = WS.shape[0]
     M = Q0.shape[0]
     for c in prange(nch):
-        _rollout_range(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                       damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, Q0, QD0, dt,
-                       nsub, N, BAND, WS[c], RK[c], TF[c], YR[c], Z[c], QS[c], QDS[c], SS[c],
-                       keep, TQ, TQD,
-                       TTAU, TMU, TY, TREF, TTIP, MET, c * M // nch, (c + 1) * M // nch)
+        _rollout_range(FS, I, locked, Q0, QD0, SS[c], WS[c], dt, nsub, N, BAND, keep, TS, MET,
+                       c * M // nch, (c + 1) * M // nch)
 
 
 rollout_batch_kernel = njit(cache=True, parallel=True)(rollout_batch_kernel_py)

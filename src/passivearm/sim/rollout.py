@@ -38,25 +38,24 @@ import weakref
 
 import numpy as np
 
-from passivearm.control.fast import (
-    NONFINITE,
-    REF_EXTERNAL,
-    integral_bounds,
-    pack_reference,
-    planar_plan,
-    row,
-    workspace,
-)
-from passivearm.control.law import OK, SINGULAR, TORQUE, law_error, measure_scales
+from passivearm.control.fast import NONFINITE, REF_EXTERNAL, controller_record, row, ws_rows
+from passivearm.control.law import OK, SINGULAR, TORQUE, law_error
 from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.kernels.record import I_REF
 from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exported)
     METRICS,
     N_METRICS,
     N_STATE,
     planar_rollout_kernel,
 )
+from passivearm.kernels.scratch import (
+    TRACE,
+    TRACE_PLANAR,
+    block_views,
+    block_widths,
+    rollout_workspace,
+)
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
-from passivearm.sim.dynamics import planar_workspace
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulator import Simulator
 from passivearm.sim.status import assess, default_settle_time
@@ -79,42 +78,36 @@ def kernel_for(n: int, r: int, kinds, generated: bool | None = None, plain: bool
     return planar_rollout_kernel
 
 
-def controller_arrays(controller):
-    """The packed arrays of a CouplingController for the rollout kernel:
-    (plan, kp, kv, ki, zlim, ref_kind, R). :class:`ConfigError` if it cannot be compiled."""
-    plan = planar_plan(controller.arm, controller.coords)
-    if plan is None:
-        raise ConfigError("compiled rollouts need a planar arm (n >= 2) and planar coordinates;"
-                          " use passivearm.sim.simulate for other arms")
+def rollout_record(controller, effects=None):
+    """The parameter record (kernels.record, :func:`passivearm.control.fast.controller_record`)
+    of a CouplingController for a compiled rollout; ``effects``: the effect tables
+    (:func:`passivearm.sim.hw_rollout.pack_effects`). :class:`ConfigError` if it cannot be
+    compiled (not a planar arm and coordinates, no reference, or one other than Step, Ramp
+    and ConstantVelocity)."""
     if controller.reference is None:
         raise ConfigError("compiled rollouts need a reference (e.g. Step([0.05])); the "
                           "controller has none")
-    kind, R = pack_reference(controller.reference, plan.r)
-    if kind == REF_EXTERNAL:
+    rec = controller_record(controller, effects=effects, what="compiled rollouts")
+    if rec.I[I_REF] == REF_EXTERNAL:
         raise ConfigError(f"compiled rollouts support Step, Ramp and ConstantVelocity "
                           f"references, not {type(controller.reference).__name__}; use "
                           "passivearm.sim.simulate")
-    g = controller.gains
-    return (plan, np.ascontiguousarray(g.kp, float), np.ascontiguousarray(g.kv, float),
-            np.ascontiguousarray(g.ki, float), integral_bounds(g, plan.r), kind, R)
+    return rec
 
 
 class _Pack:
-    """What :func:`rollout` derives from a controller alone, computed once: its packed
-    arrays (:func:`controller_arrays`), kernels, the result's names and meta."""
+    """What :func:`rollout` derives from a controller alone, computed once: its parameter
+    record (:func:`rollout_record`), kernels, the result's names and meta."""
 
     def __init__(self, controller):
         arm = controller.arm
-        (self.plan, self.kp, self.kv, self.ki, self.zlim, self.kind,
-         self.R) = controller_arrays(controller)
-        self.jscale = measure_scales(controller.coords)
+        self.record = rollout_record(controller)
+        self.n, self.r = n, r = arm.n, controller.r
+        self.kinds = self.record["kinds"]
         self.tmax = arm.actuation.torque_limit_array
-        self.feedforward = bool(controller.feedforward)
-        self.plain = plain_dynamics(self.plan.P, self.plan.g)
-        n, r = self.plan.n, self.plan.r
-        self.widths = (("q", n), ("qd", n), ("tau", r), ("measure", 0), ("y", r), ("ref", r),
-                       ("tip", 2))
-        self.width = sum(max(k, 1) for _, k in self.widths)  # floats per sample
+        self.plain = plain_dynamics(self.record["P"].reshape(n, 8), self.record["g"])
+        self.widths = block_widths(TRACE, n, r, TRACE_PLANAR)
+        self.width = sum(w for _, w in self.widths)  # floats per sample
         from passivearm.model.describe import describe_arm
 
         self.arm_spec = describe_arm(arm)
@@ -132,18 +125,12 @@ class _Pack:
         self._settle: dict = {}
         self._timing: dict = {}
         self._tmemo = (math.nan, np.empty(0))  # (dt, k dt for k < len): one object, read once
-        pol = controller.policy
-        p = self.plan
-        # the kernel's leading arguments, all fixed with the pack (the brake mask between)
-        self.head = (p.P, p.g, p.kinds, p.idx, p.active, p.passive)
-        self.head2 = (self.jscale, pol.code, pol.threshold, pol.damping, self.tmax, self.kp,
-                      self.kv, self.ki, self.zlim, self.feedforward, self.kind, self.R)
 
     def kernel(self, generated):
         k = self._kernels.get(generated)
         if k is None:
-            k = self._kernels[generated] = kernel_for(self.plan.n, self.plan.r,
-                                                      self.plan.kinds, generated, self.plain)
+            k = self._kernels[generated] = kernel_for(self.n, self.r, self.kinds, generated,
+                                                      self.plain)
         return k
 
     def fresh_spec(self):
@@ -161,7 +148,7 @@ class _Pack:
             return self._timing[key]
         dt_control, substeps = control_timing(dt_control, substeps)
         N = whole_steps(duration, dt_control) + 1
-        n, r = self.plan.n, self.plan.r
+        n, r = self.n, self.r
         record_plan(N - 1, 1, 8 * (3 * n + 4 * r + 3) + n, None,
                     advice="shorten the run, or use passivearm.sim.simulate with record_every")
         if exact:
@@ -192,20 +179,12 @@ class _Pack:
 
 
 def _record(N, widths, total):
-    """name -> (N, k) array (widths: (name, k) pairs; (N,) where k is 0), every one a
-    C-contiguous part of one block of N * total floats: one allocation per run instead of
-    one per signal, which the allocator reuses run after run (the kernel's time inside
-    rollout() for a 3 s run went from 481 to 446-457 us, the kernel's own)."""
+    """The trace block of N samples (one allocation per run instead of one per signal, which
+    the allocator reuses run after run: the kernel's time inside rollout() for a 3 s run went
+    from 481 to 446-457 us, the kernel's own) and name -> its (N, w) view (TRACE's order,
+    kernels.scratch)."""
     block = np.empty(N * total)
-    out, o = {}, 0
-    for name, k in widths:
-        if k:
-            out[name] = block[o:o + N * k].reshape(N, k)
-            o += N * k
-        else:
-            out[name] = block[o:o + N]
-            o += N
-    return out
+    return block, block_views(block, N, widths)
 
 
 def _rows(v, m):
@@ -280,9 +259,8 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     arm = controller.arm
     pk = _pack(controller)
-    plan = pk.plan
     dt_control, substeps, N = pk.timing(dt_control, substeps, duration)
-    n, r = plan.n, plan.r
+    n, r = pk.n, pk.r
     if locked is None:  # no brake engages: no impact, the state as given
         q, qd = arm.check_state(q0, qd0)
         q, qd = q.copy(), qd.copy()
@@ -292,16 +270,16 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
         q, qd = sim.reset(q0, qd0, locked)
         q, qd = q.copy(), qd.copy()
         lk = sim.locked.copy()
-    T = _record(N, pk.widths, pk.width)
+    block, T = _record(N, pk.widths, pk.width)
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
-    ws = workspace(n, r)
+    rec = pk.record.F.copy()  # the run writes the controller's memory into its record
+    W = rollout_workspace(n, r)
+    ws = W[:ws_rows(n, r)]  # the control step's rows (the error's numbers)
     kernel = pk.kernel(generated)
-    args = (*pk.head, lk, *pk.head2, q, qd, dt_control, substeps, N, band, ws,
-            planar_workspace(n), np.zeros(n), np.zeros((3, r)), np.zeros(r), True, T["q"],
-            T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], metrics,
-            np.zeros(N_STATE))
+    args = (rec, pk.record.I, lk, q, qd, np.zeros(N_STATE), W, dt_control, substeps, N, band,
+            True, block, metrics)
     # in chunks of CHUNK periods (fewer when the RK4 substeps are many): Python runs
     # between them, so Ctrl-C stops a long run promptly
     step = max(1, CHUNK // max(1, int(substeps)))
@@ -355,5 +333,5 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     return res
 
 
-__all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "controller_arrays", "kernel_for",
-           "planar_rollout_kernel", "rollout"]
+__all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "kernel_for", "planar_rollout_kernel",
+           "rollout", "rollout_record"]

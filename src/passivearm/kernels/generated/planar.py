@@ -26,11 +26,10 @@ from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
-from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
-                                        _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
-                                        _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
-                                        _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
-                                        _YD, _YDD)
+from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
+                                       fstart)
+from passivearm.kernels.scratch import (_A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD,
+                                        rollout_ws, trace_views)
 
 NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
                      "holds NaN or inf, or M, b overflow at it)")
@@ -713,8 +712,12 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+def rollout_n2r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
+     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    ws, rk, tau_full, _, _ = rollout_ws(W, 2, 1)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 2, 1)
     base = 9
     h = dt / nsub
     y_d = yref[0]
@@ -900,33 +903,24 @@ def rollout_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n2r1(F, I, t, q, qd):
-    """One control step (n = 2, r = 1) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
-    P = F[0:16].reshape((2, 8))
+    """One control step (n = 2, r = 1) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 48].reshape((24, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 1]
-    idx = I[k0 + 1:k0 + 2]
-    active = I[k0 + 2:k0 + 3]
-    passive = I[k0 + 3:k0 + 4]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
     base = 9
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    y_d = F[o[_F_YD]:o[_F_YD] + 1]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 1]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 1]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+    if not feedforward:
         ydd_d[0] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + 1]
-    mu, status = control_step_n2r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
-    I[_I_STATUS] = status
+    mu, status = control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    F[fstart(I, F_TPREV)] = t
+    F[fstart(I, F_MU)] = mu
+    I[I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -941,22 +935,14 @@ def step_call_n2r1(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n2r1(F, I, q, qd, ydd):
     """The law (n = 2, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    P = F[0:16].reshape((2, 8))
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 48].reshape((24, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 1]
-    idx = I[k0 + 1:k0 + 2]
-    active = I[k0 + 2:k0 + 3]
-    passive = I[k0 + 3:k0 + 4]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
     base = 9
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n2r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -1319,8 +1305,12 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+def rollout_n2r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
+     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    ws, rk, tau_full, _, _ = rollout_ws(W, 2, 2)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 2, 2)
     base = 10
     h = dt / nsub
     y_d = yref[0]
@@ -1566,34 +1556,25 @@ def rollout_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n2r2(F, I, t, q, qd):
-    """One control step (n = 2, r = 2) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
-    P = F[0:16].reshape((2, 8))
+    """One control step (n = 2, r = 2) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 50].reshape((25, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 2]
-    idx = I[k0 + 2:k0 + 4]
-    active = I[k0 + 4:k0 + 6]
-    passive = I[k0 + 6:k0 + 6]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
     base = 10
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    y_d = F[o[_F_YD]:o[_F_YD] + 2]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 2]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 2]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+    if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + 2]
-    mu, status = control_step_n2r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
-    I[_I_STATUS] = status
+    mu, status = control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    F[fstart(I, F_TPREV)] = t
+    F[fstart(I, F_MU)] = mu
+    I[I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -1608,22 +1589,14 @@ def step_call_n2r2(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n2r2(F, I, q, qd, ydd):
     """The law (n = 2, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    P = F[0:16].reshape((2, 8))
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 50].reshape((25, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 2]
-    idx = I[k0 + 2:k0 + 4]
-    active = I[k0 + 4:k0 + 6]
-    passive = I[k0 + 6:k0 + 6]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
     base = 10
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n2r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -2826,8 +2799,12 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+def rollout_n3r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
+     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    ws, rk, tau_full, _, _ = rollout_ws(W, 3, 1)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 1)
     base = 12
     h = dt / nsub
     y_d = yref[0]
@@ -3057,33 +3034,24 @@ def rollout_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r1(F, I, t, q, qd):
-    """One control step (n = 3, r = 1) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
-    P = F[0:24].reshape((3, 8))
+    """One control step (n = 3, r = 1) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 81].reshape((27, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 1]
-    idx = I[k0 + 1:k0 + 2]
-    active = I[k0 + 2:k0 + 3]
-    passive = I[k0 + 3:k0 + 5]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
     base = 12
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    y_d = F[o[_F_YD]:o[_F_YD] + 1]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 1]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 1]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+    if not feedforward:
         ydd_d[0] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + 1]
-    mu, status = control_step_n3r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 1], F[o[_F_KV]:o[_F_KV] + 1], F[o[_F_KI]:o[_F_KI] + 1], F[o[_F_ZLIM]:o[_F_ZLIM] + 1], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
-    I[_I_STATUS] = status
+    mu, status = control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    F[fstart(I, F_TPREV)] = t
+    F[fstart(I, F_MU)] = mu
+    I[I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -3098,22 +3066,14 @@ def step_call_n3r1(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r1(F, I, q, qd, ydd):
     """The law (n = 3, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    P = F[0:24].reshape((3, 8))
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 81].reshape((27, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 1]
-    idx = I[k0 + 1:k0 + 2]
-    active = I[k0 + 2:k0 + 3]
-    passive = I[k0 + 3:k0 + 5]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 1]
     base = 12
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n3r1(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 1], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -3597,8 +3557,12 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+def rollout_n3r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
+     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    ws, rk, tau_full, _, _ = rollout_ws(W, 3, 2)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 2)
     base = 13
     h = dt / nsub
     y_d = yref[0]
@@ -3897,34 +3861,25 @@ def rollout_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r2(F, I, t, q, qd):
-    """One control step (n = 3, r = 2) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
-    P = F[0:24].reshape((3, 8))
+    """One control step (n = 3, r = 2) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 84].reshape((28, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 2]
-    idx = I[k0 + 2:k0 + 4]
-    active = I[k0 + 4:k0 + 6]
-    passive = I[k0 + 6:k0 + 7]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
     base = 13
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    y_d = F[o[_F_YD]:o[_F_YD] + 2]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 2]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 2]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+    if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + 2]
-    mu, status = control_step_n3r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 2], F[o[_F_KV]:o[_F_KV] + 2], F[o[_F_KI]:o[_F_KI] + 2], F[o[_F_ZLIM]:o[_F_ZLIM] + 2], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
-    I[_I_STATUS] = status
+    mu, status = control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    F[fstart(I, F_TPREV)] = t
+    F[fstart(I, F_MU)] = mu
+    I[I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -3939,22 +3894,14 @@ def step_call_n3r2(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r2(F, I, q, qd, ydd):
     """The law (n = 3, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    P = F[0:24].reshape((3, 8))
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 84].reshape((28, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 2]
-    idx = I[k0 + 2:k0 + 4]
-    active = I[k0 + 4:k0 + 6]
-    passive = I[k0 + 6:k0 + 7]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 2]
     base = 13
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n3r2(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 2], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -4548,8 +4495,12 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt, nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, metrics, S, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
+def rollout_n3r3(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_kernel for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
+     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    ws, rk, tau_full, _, _ = rollout_ws(W, 3, 3)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 3)
     base = 14
     h = dt / nsub
     y_d = yref[0]
@@ -4917,35 +4868,26 @@ def rollout_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, thre
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r3(F, I, t, q, qd):
-    """One control step (n = 3, r = 3) on the packed controller (F, I): FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r, mu)."""
-    P = F[0:24].reshape((3, 8))
+    """One control step (n = 3, r = 3) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 87].reshape((29, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 3]
-    idx = I[k0 + 3:k0 + 6]
-    active = I[k0 + 6:k0 + 9]
-    passive = I[k0 + 9:k0 + 9]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 3]
     base = 14
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    y_d = F[o[_F_YD]:o[_F_YD] + 3]
-    yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + 3]
-    ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + 3]
-    reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)
-    if I[_I_FF] == 0:
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
+    reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+    if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
         ydd_d[2] = 0.0
-    z = F[o[_F_Z]:o[_F_Z] + 3]
-    mu, status = control_step_n3r3(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 3], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, F[o[_F_KP]:o[_F_KP] + 3], F[o[_F_KV]:o[_F_KV] + 3], F[o[_F_KI]:o[_F_KI] + 3], F[o[_F_ZLIM]:o[_F_ZLIM] + 3], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]], F[o[_F_SAT]] != 0.0, ws)
-    F[o[_F_TPREV]] = t
-    F[o[_F_MU]] = mu
-    I[_I_STATUS] = status
+    mu, status = control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    F[fstart(I, F_TPREV)] = t
+    F[fstart(I, F_MU)] = mu
+    I[I_STATUS] = status
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:
@@ -4960,22 +4902,14 @@ def step_call_n3r3(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r3(F, I, q, qd, ydd):
     """The law (n = 3, r = 3) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    P = F[0:24].reshape((3, 8))
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 87].reshape((29, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
-    o = I[_I_OFF:_I_OFF + _F_END]
-    k0 = _I_OFF + _F_END
-    kinds = I[k0:k0 + 3]
-    idx = I[k0 + 3:k0 + 6]
-    active = I[k0 + 6:k0 + 9]
-    passive = I[k0 + 9:k0 + 9]
-    g = F[o[_F_G]:o[_F_G] + 2]
-    tau_max = F[o[_F_TMAX]:o[_F_TMAX] + 3]
     base = 14
     tau = ws[base + _TAU]
     qdd = ws[base + _QDD]
-    mu, status = law_n3r3(P, g, kinds, idx, active, passive, locked, F[o[_F_JS]:o[_F_JS] + 3], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q, qd, ydd, ws)
+    mu, status = law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, q, qd, ydd, ws)
     if status == NONFINITE:
         raise NonFiniteError(NONFINITE_MESSAGE)
     if status == TORQUE:

@@ -216,11 +216,10 @@ from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
-from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
-                                        _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
-                                        _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
-                                        _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
-                                        _YD, _YDD)
+from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
+                                       fstart)
+from passivearm.kernels.scratch import (_A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD,
+                                        rollout_ws, trace_views)
 
 NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
                      "holds NaN or inf, or M, b overflow at it)")
@@ -639,13 +638,16 @@ def _rollout_template(n: int, r: int) -> str:
     vs = ", ".join(f"qd{i}" for i in R)
     MB = ", ".join([f"M{i}{j}" for i in R for j in range(i, n)] + [f"b{i}" for i in R])
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
-         f"def rollout_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
-         " threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt,"
-         " nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref,"
-         " T_tip, metrics, S, k0, k1):",
+         f"def rollout_n{n}r{r}(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T,"
+         " metrics, k0, k1):",
          f"    \"\"\"kernels.rollout.planar_rollout_kernel for n = {n}, r = {r} (coordinate kinds"
-         " TIP_X, TIP_Y, JOINT, LINK; rk unused).\"\"\""]
-    B = [f"base = {3 * n + r + 2}",
+         " TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused).\"\"\""]
+    B = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,",
+         " kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)",
+         f"ws, rk, tau_full, _, _ = rollout_ws(W, {n}, {r})",
+         "T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0,"
+         f" {n}, {r})",
+         f"base = {3 * n + r + 2}",
          "h = dt / nsub",
          "y_d = yref[0]",
          "yd_d = yref[1]",
@@ -734,42 +736,33 @@ def _call_template(n: int, r: int) -> str:
     tau = ", ".join(f"tau[{k}]" for k in range(r)) + ","
     qdd = ", ".join(f"qdd[{i}]" for i in R) + ","
     rows = 3 * n + r + 2 + 15
-    unpack = [f"P = F[0:{8 * n}].reshape(({n}, 8))",
+    unpack = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
+              " tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) ="
+              " control_views(F, I)",
               "wo = I[I.shape[0] - 1]",
               f"ws = F[wo:wo + {rows * n}].reshape(({rows}, {n}))",
               f"locked = I[I.shape[0] - {n + 1}:I.shape[0] - 1]",
-              "o = I[_I_OFF:_I_OFF + _F_END]",
-              "k0 = _I_OFF + _F_END",
-              f"kinds = I[k0:k0 + {r}]",
-              f"idx = I[k0 + {r}:k0 + {2 * r}]",
-              f"active = I[k0 + {2 * r}:k0 + {3 * r}]",
-              f"passive = I[k0 + {3 * r}:k0 + {2 * r + n}]",
-              "g = F[o[_F_G]:o[_F_G] + 2]",
-              f"tau_max = F[o[_F_TMAX]:o[_F_TMAX] + {r}]",
               f"base = {3 * n + r + 2}",
               "tau = ws[base + _TAU]",
               "qdd = ws[base + _QDD]"]
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def step_call_n{n}r{r}(F, I, t, q, qd):",
          f"    \"\"\"One control step (n = {n}, r = {r}) on the packed controller (F, I):"
-         " FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states"
-         " in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r,"
-         " mu).\"\"\""]
+         " the parameter record (kernels.record), then the workspace in F (at I[-1]) and the"
+         " brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated"
+         " != 0. Returns ((tau,) * r, mu).\"\"\""]
     B = unpack + [
-        f"y_d = F[o[_F_YD]:o[_F_YD] + {r}]",
-        f"yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + {r}]",
-        f"ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + {r}]",
-        "reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)",
-        "if I[_I_FF] == 0:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
-        f"z = F[o[_F_Z]:o[_F_Z] + {r}]",
+        "y_d = yref[0]",
+        "yd_d = yref[1]",
+        "ydd_d = yref[2]",
+        "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
+        "if not feedforward:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
         f"mu, status = control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
-        f" F[o[_F_JS]:o[_F_JS] + {r}], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max,"
-        f" F[o[_F_KP]:o[_F_KP] + {r}], F[o[_F_KV]:o[_F_KV] + {r}], F[o[_F_KI]:o[_F_KI] + {r}],"
-        f" F[o[_F_ZLIM]:o[_F_ZLIM] + {r}], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]],"
-        " F[o[_F_SAT]] != 0.0, ws)",
-        "F[o[_F_TPREV]] = t",
-        "F[o[_F_MU]] = mu",
-        "I[_I_STATUS] = status",
+        " jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d,"
+        " ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)",
+        "F[fstart(I, F_TPREV)] = t",
+        "F[fstart(I, F_MU)] = mu",
+        "I[I_STATUS] = status",
         "if status == NONFINITE:",
         "    raise NonFiniteError(NONFINITE_MESSAGE)",
         "if status == TORQUE:",
@@ -788,9 +781,8 @@ def _call_template(n: int, r: int) -> str:
           f"    \"\"\"The law (n = {n}, r = {r}) at (q, qd, ydd) on the packed controller (F, I):"
           " ((tau,) * r, (qdd,) * n, mu).\"\"\""]
     B = unpack + [
-        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
-        f" F[o[_F_JS]:o[_F_JS] + {r}], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q,"
-        " qd, ydd, ws)",
+        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale,"
+        " policy, threshold, damping, tau_max, q, qd, ydd, ws)",
         "if status == NONFINITE:",
         "    raise NonFiniteError(NONFINITE_MESSAGE)",
         "if status == TORQUE:",
