@@ -472,8 +472,8 @@ def test_rollout_of_other_joint_counts_takes_the_generic_kernel():
     ctrl = CouplingController(arm, ["link3.angle", "r"],
                               reference=Ramp([1.0, 0.5], [0.2, -0.1], 0.03),
                               policy=SingularityPolicy("damped", threshold=0.3))
-    plan = sro.controller_arrays(ctrl)[0]
-    assert sro.kernel_for(plan.n, plan.r, plan.kinds, None) is ro.planar_rollout_kernel
+    pk = sro._pack(ctrl)
+    assert sro.kernel_for(pk.n, pk.r, pk.kinds, None) is ro.planar_rollout_kernel
     q0 = np.array([0.3, 1.2, -0.4])
     a = simulate(arm, ctrl, q0=q0, duration=0.3)
     b = rollout(ctrl, q0=q0, duration=0.3)

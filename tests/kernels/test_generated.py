@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from passivearm.kernels.scratch import TRACE, TRACE_PLANAR, block_views, block_widths
 from passivearm.model.planar import PlanarArm, paper_arm
 
 ca = pytest.importorskip("casadi")
@@ -189,21 +190,22 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
     for arm in (paper_arm(), PlanarArm([1.0, 0.8, 0.5], [0.3, 0.3, 0.2], passive=[1, 2])):
         n = arm.n
         pk = ro._pack(CouplingController(arm, ["y"], reference=Step([0.05])))
+        P, g = arm.params, arm.gravity  # the arm's table as the record holds it
         assert pk.plain
         full, plain = getattr(gen, f"_dyn_n{n}"), getattr(gen, f"_dyn_plain_n{n}")
         for _ in range(50):
             x = tuple(rng.uniform(-3.0, 3.0, 2 * n))
-            assert full(pk.plan.P, pk.plan.g, *x) == plain(pk.plan.P, pk.plan.g, *x)
+            assert full(P, g, *x) == plain(P, g, *x)
         # the RK4 stages' form, at q + d from the sines and cosines of q (d = 0: exactly)
         full_sh, plain_sh = getattr(gen, f"_dynsh_n{n}"), getattr(gen, f"_dynsh_plain_n{n}")
         for _ in range(50):
             q, v = rng.uniform(-3.0, 3.0, n), rng.uniform(-3.0, 3.0, n)
             sc = (*map(math.sin, q), *map(math.cos, q))
             d = tuple(rng.uniform(-0.05, 0.05, n))
-            assert (full_sh(pk.plan.P, pk.plan.g, *sc, *d, *v)
-                    == plain_sh(pk.plan.P, pk.plan.g, *sc, *d, *v))
-            assert (full_sh(pk.plan.P, pk.plan.g, *sc, *(0.0,) * n, *v)
-                    == full(pk.plan.P, pk.plan.g, *q, *v))
+            assert (full_sh(P, g, *sc, *d, *v)
+                    == plain_sh(P, g, *sc, *d, *v))
+            assert (full_sh(P, g, *sc, *(0.0,) * n, *v)
+                    == full(P, g, *q, *v))
         kern = straight.fast_rollout_kernel_for(n, 1, True).py_func
         assert kern.__globals__[f"_dyn_n{n}"] is plain
         rk4 = kern.__globals__[f"_rk4s_n{n}"].py_func.__globals__
@@ -212,22 +214,23 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
     heavy = PlanarArm([1.0, 0.7], [0.3, 0.25], passive=[1], gravity=(0.0, -9.81),
                       viscous=[0.5, 0.2], coulomb=[0.3, 0.1], coulomb_velocity=[0.01, 0.0])
     pk = ro._pack(CouplingController(heavy, ["y"], reference=Step([0.05])))
-    assert not pk.plain and not straight.plain_dynamics(pk.plan.P, pk.plan.g)
+    P, g = heavy.params, heavy.gravity
+    assert not pk.plain and not straight.plain_dynamics(P, g)
     assert not ro._pack(CouplingController(paper_arm().replace(gravity=(0.0, -9.81)), ["y"],
                                            reference=Step([0.05]))).plain
     for _ in range(50):
         q, qd = rng.uniform(-3.0, 3.0, 2), rng.uniform(-3.0, 3.0, 2)
-        M00, M01, M11, b0, b1 = gen._dyn_n2(pk.plan.P, pk.plan.g, *q, *qd)
+        M00, M01, M11, b0, b1 = gen._dyn_n2(P, g, *q, *qd)
         M, bias = heavy.mass_and_bias(q, qd)
         np.testing.assert_allclose([[M00, M01], [M01, M11]], M, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose([b0, b1], bias, rtol=1e-12, atol=1e-12)
         # the RK4 stages' form: from the sines and cosines, gravity included, and at q + d
         sc = (*map(math.sin, q), *map(math.cos, q))
-        assert gen._dynsh_n2(pk.plan.P, pk.plan.g, *sc, 0.0, 0.0, *qd) == (
+        assert gen._dynsh_n2(P, g, *sc, 0.0, 0.0, *qd) == (
             M00, M01, M11, b0, b1)
         d = rng.uniform(-0.05, 0.05, 2)
         M, bias = heavy.mass_and_bias(q + d, qd)
-        M00, M01, M11, b0, b1 = gen._dynsh_n2(pk.plan.P, pk.plan.g, *sc, *d, *qd)
+        M00, M01, M11, b0, b1 = gen._dynsh_n2(P, g, *sc, *d, *qd)
         np.testing.assert_allclose([[M00, M01], [M01, M11]], M, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose([b0, b1], bias, rtol=1e-12, atol=1e-12)
 
@@ -258,7 +261,7 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
                                   policy=SingularityPolicy("damped"))
         q0, locked, nsub = np.array([0.3, 1.2]), ["psi"], 3
     pk = ro._pack(ctrl)
-    n, r = pk.plan.n, pk.plan.r
+    n, r = pk.n, pk.r
     new = straight.fast_rollout_kernel_for(n, r, pk.plain)
     tag = f"n{n}r{r}" + ("_plain" if pk.plain else "")
     old = _python_loop(n, r, pk.plain, tag)
@@ -266,20 +269,22 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     runs = []
     for kern in (old, new):
         a = [_same(x) for x in args]
-        status = [kern(*a, k0, k0 + 377) for k0 in range(0, args[23], 377)]
+        status = [kern(*a, k0, k0 + 377) for k0 in range(0, args[9], 377)]
         runs.append((status, a))
     (s_old, a_old), (s_new, a_new) = runs
     assert s_old == s_new
-    done = int(a_old[38][5])
+    done = int(a_old[13][5])
     assert done > 300
-    for i in (19, 20, 31, 32, 33, 34, 35, 36, 37, 38, 39):  # q, qd, trajectories, metrics, S
-        x, y = a_old[i], a_new[i]
-        if x.ndim == 2:
-            x, y = x[:done], y[:done]
-        elif i in (34,):
-            x, y = x[:done], y[:done]
-        np.testing.assert_array_equal(x, y, err_msg=str(i))
-    met = dict(zip(ro.METRICS, a_new[38], strict=True))
+    # the record (the integral and the reference inside), q, qd, the loop's state S, the
+    # metrics, and every recorded signal of the trace block up to the last sample done
+    for i in (0, 3, 4, 5, 13):
+        np.testing.assert_array_equal(a_old[i], a_new[i], err_msg=str(i))
+    widths = block_widths(TRACE, n, r, TRACE_PLANAR)
+    old_t, new_t = block_views(a_old[12], args[9], widths), block_views(a_new[12], args[9],
+                                                                        widths)
+    for name, _ in widths:
+        np.testing.assert_array_equal(old_t[name][:done], new_t[name][:done], err_msg=name)
+    met = dict(zip(ro.METRICS, a_new[13], strict=True))
     assert met["peak_torque"] > 0
     if case == "paper_saturate":
         assert met["peak_torque"] == 3.0  # the limit was reached

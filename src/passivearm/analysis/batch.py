@@ -25,6 +25,7 @@ import numpy as np
 from passivearm.control.fast import (
     PlanarPlan,
     _coords,
+    controller_record,
     integral_bounds,
     pack_reference,
     planar_plan,
@@ -55,7 +56,14 @@ from passivearm.kernels.rollout import (
     _rollout_range,
     rollout_batch_kernel,
 )
-from passivearm.kernels.scratch import planar_workspace, ws_rows
+from passivearm.kernels.scratch import (
+    TRACE,
+    TRACE_PLANAR,
+    block_views,
+    block_widths,
+    rollout_rows,
+    ws_rows,
+)
 from passivearm.kernels.straight import (
     fast_batch_kernel_for,
     fast_grid_kernels_for,
@@ -375,15 +383,41 @@ def _seeds(seeds, M: int):
     return [int(v) for v in a]
 
 
-def _effects_batch(arm, plan, lk, JS, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0, QD0,
-                   dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET):
+def _records(arm, controlled, policy, feedforward, kind, RR, KP, KV, KI, ZL, packs=None):
+    """(FS (M, len F), I): the parameter records of the batch's M rollouts, one per row, on
+    one layout I: the record of the batch's controller (control.fast.controller_record)
+    with each rollout's gains, anti-windup bound, reference and (``packs``: the effect
+    tables of sim.hw_rollout.pack_effects) plant and effects."""
+    from passivearm.control.coupling import CouplingController
+
+    ctrl = CouplingController(arm, controlled, reference=None, policy=policy,
+                              feedforward=feedforward)
+    rec = controller_record(ctrl, reference=(kind, RR[0]),
+                            effects=None if packs is None else packs[0],
+                            what="rollout_batch")
+    M = RR.shape[0]
+    FS = np.tile(rec.F, (M, 1))
+    lay = rec.lay
+    per = [("kp", KP), ("kv", KV), ("ki", KI), ("zlim", ZL), ("R", RR)]
+    if packs is not None:
+        per += [(name, np.array([p[name] for p in packs]).reshape(M, -1))
+                for name in ("PP", "EJ", "EA")]
+    for name, V in per:
+        FS[:, lay.fslice(name)] = V
+    return FS, rec.I
+
+
+def _effects_batch(arm, controlled, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0,
+                   QD0, dt_control, substeps, N, BAND, plant, effects, seeds, parallel, MET):
     """rollout_batch on per-rollout plants, effects and seeds (hw_batch_kernel), in groups of
     rollouts (Ctrl-C acts between them) after the run-size check of the pre-drawn noise."""
     M = Q0.shape[0]
-    n, r = plan.n, plan.r
+    n, r = arm.n, arm.actuation.r
     # every rollout's noise is drawn before the run (zq, zqd, ztau, ujit per period)
     record_plan(M * (N - 1), 1, 0, None, bytes_per_step=8 * (2 * n + r + 1))
-    be = batch_effects(arm, plan, plant, effects, _seeds(seeds, M), M, N, float(dt_control))
+    be = batch_effects(arm, plant, effects, _seeds(seeds, M), M, N, float(dt_control))
+    FS, I = _records(arm, controlled, policy, feedforward, kind, RR, KP, KV, KI, ZL,
+                     be["packs"])
     Q0 = Q0.copy()
     QD0 = QD0.copy()
     if lk.any():  # the engagement impact on each plant (with its reflected inertia)
@@ -397,15 +431,8 @@ def _effects_batch(arm, plan, lk, JS, policy, KP, KV, KI, ZL, feedforward, kind,
     group = max(nch, int(CHUNK_WORK // max(1, N * int(substeps))))
     for g0 in range(0, M, group):
         sl = slice(g0, min(M, g0 + group))
-        hw_batch_kernel(plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
-                        JS, policy.code, policy.threshold,
-                        policy.damping, arm.actuation.torque_limit_array, KP[sl], KV[sl],
-                        KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], be["PPs"][sl],
-                        be["gp"], be["EJs"][sl], be["EAs"][sl], lk, be["vmode"], be["valpha"],
-                        be["delay"], be["jitter"], be["DTQ"], be["DF"], be["has_force"],
-                        be["ZQs"][sl], be["ZQDs"][sl], be["ZTs"][sl], be["UJs"][sl], Q0[sl],
-                        QD0[sl], float(dt_control), int(substeps), N, BAND[sl], WS, SS,
-                        MET[sl])
+        hw_batch_kernel(FS[sl], I, lk, Q0[sl], QD0[sl], be["X"], be["ZS"][sl],
+                        float(dt_control), int(substeps), N, BAND[sl], WS, SS, MET[sl])
 
 
 def _per_rollout(name, value, N, r):
@@ -528,28 +555,23 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         np.asarray(-1.0 if band is None else band, float), (M,)))
     N = steps + 1
     keep_t = keep == "trajectories"
-    Nt = M if keep_t else 1
-    Tl = N if keep_t else 1
-    TQ, TQD = np.full((Nt, Tl, n), np.nan), np.full((Nt, Tl, n), np.nan)
-    TTAU, TY, TREF = (np.full((Nt, Tl, r), np.nan) for _ in range(3))
-    TMU, TTIP = np.full((Nt, Tl), np.nan), np.full((Nt, Tl, 2), np.nan)
+    widths = block_widths(TRACE, n, r, TRACE_PLANAR)
+    # the trace blocks (kernels.scratch.TRACE), one row per rollout; rows past a failure NaN
+    TS = (np.full((M, N * sum(w for _, w in widths)), np.nan) if keep_t
+          else np.zeros((1, 0)))
     MET = np.zeros((M, N_METRICS))
     if M and (plant is not None or effects is not None or seeds is not None):
         if keep_t:
             raise ConfigError("rollout_batch with plant/effects/seeds keeps metrics only; use "
                               "passivearm.sim.hw_rollout.rollout_effects for a trajectory")
-        _effects_batch(arm, plan, lk, _scales(arm, controlled), policy, KP, KV, KI, ZL,
-                       feedforward, kind, RR, Q0, QD0, dt_control, substeps, N, BAND, plant,
-                       effects, seeds, parallel, MET)
+        _effects_batch(arm, controlled, lk, policy, KP, KV, KI, ZL, feedforward, kind, RR, Q0,
+                       QD0, dt_control, substeps, N, BAND, plant, effects, seeds, parallel,
+                       MET)
     elif M:
+        FS, I = _records(arm, controlled, policy, feedforward, kind, RR, KP, KV, KI, ZL)
         nch = _n_chunks(M) if parallel else 1
-        scratch = (np.zeros((nch, ws_rows(n, r), n)),
-                   np.zeros((nch,) + planar_workspace(n).shape), np.zeros((nch, n)),
-                   np.zeros((nch, 3, r)), np.zeros((nch, r)), np.zeros((nch, n)),
-                   np.zeros((nch, n)), np.zeros((nch, N_STATE)))
-        head = (plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive, lk,
-                _scales(arm, controlled), policy.code, policy.threshold, policy.damping,
-                arm.actuation.torque_limit_array)
+        SS = np.zeros((nch, N_STATE))
+        WS = np.zeros((nch, rollout_rows(n, r), n))
         # groups of rollouts of at most ~CHUNK_WORK control periods in all (at least one
         # rollout, at least one per chunk of the cores): Python runs between the groups, so
         # Ctrl-C stops a long batch promptly
@@ -558,22 +580,24 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
         plain = plain_dynamics(plan.P, plan.g)
         for g0 in range(0, M, group):
             sl = slice(g0, min(M, g0 + group))
-            per = (KP[sl], KV[sl], KI[sl], ZL[sl], bool(feedforward), kind, RR[sl], Q0[sl],
-                   QD0[sl], float(dt_control), int(substeps), N, BAND[sl])
-            outs = (keep_t,) + tuple(T[sl] if keep_t else T for T in
-                                     (TQ, TQD, TTAU, TMU, TY, TREF, TTIP)) + (MET[sl],)
+            args = (FS[sl], I, lk, Q0[sl], QD0[sl])
+            run = (float(dt_control), int(substeps), N, BAND[sl], keep_t,
+                   TS[sl] if keep_t else TS, MET[sl])
             if parallel:
                 (fast_batch_kernel_for(n, r, plain) if gen else rollout_batch_kernel)(
-                    *head, *per, *scratch, *outs)
+                    *args, SS, WS, *run)
             else:
                 (fast_range_kernel_for(n, r, plain) if gen else _rollout_range)(
-                    *head, *per, *(s[0] for s in scratch), *outs, 0, sl.stop - sl.start)
+                    *args, SS[0], WS[0], *run, 0, sl.stop - sl.start)
     fin, settle, peak, mmin, mu0, nsteps, status, emax, _, bnd = MET.T
     status = status.astype(np.int64)
     traj = None
     if keep_t:
-        traj = dict(t=np.arange(N) * dt_control, q=TQ, qd=TQD, tau=TTAU, measure=TMU, y=TY,
-                    ref=TREF, tip=TTIP)
+        views = {k: np.stack([block_views(TS[m], N, widths)[k] for m in range(M)])
+                 for k, _ in widths}
+        traj = dict(t=np.arange(N) * dt_control, q=views["q"], qd=views["qd"],
+                    tau=views["tau"], measure=views["measure"], y=views["y"],
+                    ref=views["ref"], tip=views["tip"])
     return RolloutBatch(
         final_error=fin.copy(), settling_time=settle.copy(), peak_torque=peak.copy(),
         min_measure=mmin.copy(), measure0=mu0.copy(), measure_drop=mu0 - mmin,

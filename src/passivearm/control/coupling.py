@@ -31,9 +31,7 @@ from passivearm.control.fast import (
     NONFINITE,
     REF_EXTERNAL,
     FastPlanarStep,
-    integral_bounds,
-    pack_reference,
-    planar_control_step,
+    controller_record,
     planar_plan,
     row,
     workspace,
@@ -48,7 +46,14 @@ from passivearm.control.law import (
 )
 from passivearm.control.pid import PIDGains, PIDMemory, pid_acceleration
 from passivearm.errors import ActuationError, ConfigError, InputError, NonFiniteError
-from passivearm.kernels.control import terms_law_kernel, terms_law_size, terms_law_views
+from passivearm.kernels.control import (
+    TAU_NONFINITE,
+    fast_step_kernel,
+    terms_law_kernel,
+    terms_law_size,
+    terms_law_views,
+)
+from passivearm.kernels.record import I_FF, I_POLICY, I_REF
 from passivearm.model.base import CoordinateSet
 
 
@@ -166,7 +171,8 @@ class CouplingController:
         self._tau_row = row(n, r, "tau") if self._plan is not None else -1
         self._shape = (n,)
         self._rshape = (r,)
-        self._packed: tuple | None = None  # (gains, policy, arrays) cache for the compiled path
+        self._record: tuple | None = None  # (gains, policy, feedforward, reference, record,
+        # ...): the parameter record of the compiled planar step (control.fast.controller_record)
         # arms that assemble M, b and the coordinates in one pass (UrdfArm, MjcfArm)
         self._terms = None
         if self._plan is None and hasattr(arm, "terms_evaluator"):
@@ -292,38 +298,47 @@ class CouplingController:
                                      f" brake; brakes are on {self._brake_names}")
         return t, q, qd, memory, lk
 
-    def _packed_params(self):
-        """Gains, limits and policy as the compiled kernels take them (cached while the
-        gains and policy objects stay the same)."""
-        pk = self._packed
-        if pk is None or pk[0] is not self.gains or pk[1] is not self.policy:
-            g, r, pol = self.gains, self.r, self.policy
-            pk = self._packed = (g, pol, np.ascontiguousarray(g.kp, float),
-                                 np.ascontiguousarray(g.kv, float),
-                                 np.ascontiguousarray(g.ki, float), integral_bounds(g, r),
-                                 pol.code, float(pol.threshold), float(pol.damping))
-        return pk
+    def _planar_record(self):
+        """(gains, policy, feedforward, reference, rec, z, Y, i_tprev, i_mu): the parameter
+        record of the compiled planar step (:func:`~passivearm.control.fast.controller_record`,
+        the reference evaluated here: REF_EXTERNAL), its integral z, its y_d, yd_d, ydd_d rows
+        Y (3, r) and where t_prev and mu are in F; made again when the gains, policy,
+        reference object or feedforward are replaced."""
+        pr = self._record
+        if (pr is None or pr[0] is not self.gains or pr[1] is not self.policy
+                or pr[2] != bool(self.feedforward) or pr[3] is not self.reference):
+            rec = controller_record(self, reference=(REF_EXTERNAL, np.zeros(0)))
+            lay, r = rec.lay, self.r
+            y0 = lay.fslice("y_d").start
+            pr = self._record = (self.gains, self.policy, bool(self.feedforward),
+                                 self.reference, rec, rec["z"],
+                                 rec.F[y0:y0 + 3 * r].reshape(3, r),
+                                 lay.fslice("t_prev").start, lay.fslice("mu").start)
+        return pr
 
     def _terms_params(self):
         """(K, KI) of :func:`~passivearm.kernels.control.terms_law_kernel`: the terms' plan
-        (jp, rows, S), the packed reference R, G (5, r): kp, kv, ki, zlim, tau_max, the row
-        scales, the policy; rebuilt when the gains, policy or reference object is replaced
-        or feedforward changes. Step, Ramp and ConstantVelocity are packed (a snapshot of
-        their arrays); other references are called each step."""
+        (jp, rows, S), then the fields of the controller's parameter record
+        (:func:`~passivearm.control.fast.controller_record`): the packed reference R, G (5,
+        r): kp, kv, ki, zlim, tau_max, the row scales, the policy; rebuilt when the gains,
+        policy or reference object is replaced or feedforward changes. Step, Ramp and
+        ConstantVelocity are packed (a snapshot of their arrays); other references are called
+        each step."""
         fp = self._fused
         if (fp is None or fp[0] is not self.gains or fp[1] is not self.policy
                 or fp[2] is not self.reference or fp[3] != bool(self.feedforward)):
-            pk = self._packed_params()
-            G = np.vstack([pk[2], pk[3], pk[4], pk[5], np.broadcast_to(self._tmax, (self.r,))])
-            kind, R = pack_reference(self.reference, self.r)
-            R = np.asarray(R, dtype=float).ravel()
+            rec = controller_record(self, planar=False)
+            kind = int(rec.I[I_REF])
+            G = np.vstack([rec["kp"], rec["kv"], rec["ki"], rec["zlim"], rec["tau_max"]])
+            R = rec["R"]
             assert self._terms is not None  # called on the terms path only
             jp, rows, S = self._terms.constants()
             n, k, r = self.arm.n, rows.shape[0], self.r
-            K = np.concatenate([np.ravel(jp), np.ravel(S), R, G.ravel(), self._jscale,
-                                [pk[7], pk[8]]]).astype(float)
-            KI = np.concatenate([[n, k, r, kind, int(bool(self.feedforward)), pk[6], R.size],
-                                 np.ravel(rows), self._active, self._passive]).astype(np.int64)
+            K = np.concatenate([np.ravel(jp), np.ravel(S), R, G.ravel(), rec["jscale"],
+                                rec["threshold"], rec["damping"]]).astype(float)
+            KI = np.concatenate([[n, k, r, kind, rec.I[I_FF], rec.I[I_POLICY], R.size],
+                                 np.ravel(rows), rec["active"],
+                                 rec["passive"]]).astype(np.int64)
             fp = self._fused = (self.gains, self.policy, self.reference,
                                 bool(self.feedforward), kind, K, KI)
         return fp
@@ -360,29 +375,28 @@ class CouplingController:
                              f"qd={np.asarray(qd).tolist()}")
 
     def _compute_planar(self, t, q, qd, memory, locked, saturated, ref_value=None):
-        """compute() through the fused compiled step (control.fast.planar_control_step)."""
+        """compute() through the compiled step on the controller's parameter record
+        (control.fast.fast_step_kernel: eq 9 and the law of planar_control_step), the
+        reference evaluated here (or ``ref_value``, evaluated by the caller), the memory
+        given."""
         p = self._plan
         assert p is not None  # compute() checked it
-        y_d, yd_d, ydd_d = check_reference_output(
+        _, _, _, _, rec, z, Y, itp, imu = self._planar_record()
+        Y[0], Y[1], Y[2] = check_reference_output(
             self.reference(t) if ref_value is None else ref_value, p.r, t)
-        if not self.feedforward:
-            ydd_d = np.zeros(p.r)
-        _, _, kp, kv, ki, zlim, code, thr, damp = self._packed_params()
-        z = np.array(memory.integral, dtype=float)
+        z[:] = memory.integral
+        F = rec.F
+        F[itp] = memory.t_prev
         ws = self._ws
         assert ws is not None  # made with the plan
-        mu, status = planar_control_step(
-            p.P, p.g, p.kinds, p.idx, p.active, p.passive, locked, self._jscale, code, thr,
-            damp,
-            self._tmax, kp, kv, ki, zlim, float(t), q, qd,
-            np.asarray(y_d, dtype=float), np.asarray(yd_d, dtype=float),
-            np.asarray(ydd_d, dtype=float), z, float(memory.t_prev), bool(saturated), ws)
-        if status != OK:
+        status = fast_step_kernel(float(t), q, qd, F, rec.I, locked, ws, bool(saturated))
+        mu = float(F[imu])
+        if status != OK and status != TAU_NONFINITE:  # a non-finite torque: _checked's
             if status == NONFINITE:
                 self._raise_nonfinite(t, q, qd)
             raise self._law_error(t, status, mu, ws[self._tau_row, :p.r], ws[0:p.n])
         return ControlOutput(self._checked(t, ws[self._tau_row, :p.r].copy()),
-                             PIDMemory(z, t), mu)
+                             PIDMemory(z.copy(), t), mu)
 
     def fast(self, *, locked=None):
         """The stateful stepper of this controller (a

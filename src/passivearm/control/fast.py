@@ -119,32 +119,41 @@ def integral_bounds(gains, r: int) -> np.ndarray:
     return _pid.integral_bounds(gains.ki, gains.integral_limit, r)
 
 
-def controller_record(controller, *, effects=None, what: str = "the compiled path") -> Record:
-    """The parameter record (kernels.record) of a CouplingController on a planar arm: the
-    one place a controller becomes kernel input. The arm's table, gravity, the coordinates'
-    kinds and joints, the motors, the policy, the torque limits, the gains and the
-    anti-windup bound, the packed reference (:func:`pack_reference`; REF_EXTERNAL: none), the
-    measure's row scales and feedforward; the memory fields (z, t_prev, saturated, mu) reset.
+def controller_record(controller, *, effects=None, reference=None, planar: bool = True,
+                      what: str = "the compiled path") -> Record:
+    """The parameter record (kernels.record) of a CouplingController: the one place a
+    controller becomes kernel input. The arm's table, gravity, the coordinates' kinds and
+    joints, the motors, the policy, the torque limits, the gains and the anti-windup bound,
+    the packed reference (:func:`pack_reference`; REF_EXTERNAL: none), the measure's row
+    scales and feedforward; the memory fields (z, t_prev, saturated, mu) reset.
     ``effects``: the effect tables of :func:`passivearm.sim.hw_rollout.pack_effects` (the
     plant's table and gravity, EJ, EA, the estimator, delay, jitter, has_force), for the
-    effects rollout. ConfigError naming ``what`` if the compiled planar path does not apply
-    (not a PlanarArm with n >= 2 and planar coordinates)."""
-    plan = planar_plan(controller.arm, controller.coords)
-    if plan is None:
+    effects rollout. ``reference``: a packed reference (kind, R) in place of the
+    controller's (a batch's rollouts each have their own). ``planar`` False: any arm (URDF,
+    MJCF), the planar table P, g and the coordinates' kinds, idx left zero (its terms come
+    from its engine or generated code). ConfigError naming ``what`` if ``planar`` and the
+    compiled planar path does not apply (not a PlanarArm with n >= 2 and planar
+    coordinates)."""
+    arm = controller.arm
+    plan = planar_plan(arm, controller.coords)
+    if plan is None and planar:
         raise ConfigError(f"{what} needs a planar arm (n >= 2) and planar coordinates; use "
                           "passivearm.sim.simulate (or controller.compute) for other arms")
-    n, r = plan.n, plan.r
-    kind, R = pack_reference(controller.reference, r)
+    n, r = arm.n, arm.actuation.r
+    kind, R = (pack_reference(controller.reference, r) if reference is None else
+               (int(reference[0]), np.asarray(reference[1], float)))
     rec = Record(layout(n, r, R.size, effects is not None))
     g, pol = controller.gains, controller.policy
-    for name, value in (("P", plan.P), ("g", plan.g), ("threshold", pol.threshold),
-                        ("damping", pol.damping),
-                        ("tau_max", controller.arm.actuation.torque_limit_array),
-                        ("kp", g.kp), ("kv", g.kv), ("ki", g.ki),
-                        ("zlim", integral_bounds(g, r)), ("R", R), ("t_prev", np.nan),
-                        ("mu", np.nan), ("jscale", controller._jscale), ("kinds", plan.kinds),
-                        ("idx", plan.idx), ("active", plan.active), ("passive", plan.passive)):
+    for name, value in (("threshold", pol.threshold), ("damping", pol.damping),
+                        ("tau_max", arm.actuation.torque_limit_array), ("kp", g.kp),
+                        ("kv", g.kv), ("ki", g.ki), ("zlim", integral_bounds(g, r)), ("R", R),
+                        ("t_prev", np.nan), ("mu", np.nan), ("jscale", controller._jscale),
+                        ("active", arm.actuation.active), ("passive", arm.actuation.passive)):
         rec.set(name, value)
+    if plan is not None:
+        for name, value in (("P", plan.P), ("g", plan.g), ("kinds", plan.kinds),
+                            ("idx", plan.idx)):
+            rec.set(name, value)
     rec.scalar("policy", pol.code)
     rec.scalar("ref_kind", kind)
     rec.scalar("feedforward", int(bool(controller.feedforward)))

@@ -55,8 +55,17 @@ from passivearm.kernels.planar import (
     planar_mass_bias,
     planar_tip,
 )
+from passivearm.kernels.record import control_views, effect_views
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.scratch import _P, _TAU, _TP
+from passivearm.kernels.scratch import (
+    _P,
+    _TAU,
+    _TP,
+    disturbance_views,
+    draws_views,
+    trace_effect_views,
+    trace_views,
+)
 from passivearm.kernels.threads import run_chunks
 
 # EJ columns
@@ -281,25 +290,32 @@ def plant_scratch(n: int, r: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,
-                      tau_max,
-                      kp, kv, ki, zlim, feedforward, ref_kind, R, PP, gp, EJ, EA, engaged,
-                      vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQ, ZQD, ZT, UJ, q, qd,
-                      dt, nsub, N, band, ws, S, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref,
-                      T_tip, T_qm, T_qdm, T_ta, metrics):
-    """One closed-loop run with effects (module doc); q, qd (n,) advanced in place; metrics
-    (10,) as :data:`passivearm.sim.rollout.METRICS`. jscale (r,): the measure's row scales
-    (:func:`passivearm.control.law.measure_scales`); the law's stated torque bound acts on
-    tau_max (:func:`passivearm.kernels.law.torque_bound_n`). Returns the status (OK,
-    SINGULAR, NONFINITE or TORQUE of kernels.law)."""
-
+def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep, T, metrics):
+    """One closed-loop run with effects (module doc) of the controller and the plant in the
+    parameter record F, I (kernels.record, made with effects: the plant's table PP, EJ, EA,
+    the estimator, delay, jitter); the state: q, qd (n,) advanced in place, engaged (n,) bool
+    the brakes; X the disturbance block, Z the draws block (kernels.scratch DISTURBANCE,
+    DRAWS: N samples); ws the control step's workspace (kernels.scratch.workspace), S the
+    plant's scratch (:func:`plant_scratch`). If ``keep``, row k of each signal of the trace
+    block T (kernels.scratch.TRACE, all of it) is sample k. metrics (10,) as
+    :data:`passivearm.sim.rollout.METRICS`. The law's stated torque bound acts on tau_max
+    (:func:`passivearm.kernels.law.torque_bound_n`). Returns the status (OK, SINGULAR,
+    NONFINITE or TORQUE of kernels.law)."""
     n = q.shape[0]
+    (P, g, kinds, idx, active, _, _, _, _, _, tau_max, _, _, _, _, feedforward, ref_kind, R,
+     yref, z) = control_views(F, I)
+    PP, gp, EJ, EA, vmode, valpha, delay, jitter, has_force = effect_views(F, I)
     r = kinds.shape[0]
+    Nt = N if keep else 0
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, Nt, n, r)
+    T_qm, T_qdm, T_ta = trace_effect_views(T, Nt, n, r)
+    DTQ, DF = disturbance_views(X, N, n)
+    ZQ, ZQD, ZT, UJ = draws_views(Z, N, n, r)
     base = 3 * n + r + 2
     tau = ws[base + _TAU]
     y = ws[base + _P]
-    z = np.zeros(r)
-    yref = np.zeros((3, r))
+    for i in range(r):  # the record's integral: a run starts from zero
+        z[i] = 0.0
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
@@ -393,10 +409,7 @@ def hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, thresho
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = planar_control_step(P, g, kinds, idx, active, passive, engaged, jscale,
-                                         policy, threshold, damping, tau_max, kp, kv, ki, zlim,
-                                         t, qs, qds, y_d, yd_d, ydd_d, z, t_prev, saturated,
-                                         ws)
+        mu, status = planar_control_step(F, I, t, qs, qds, engaged, t_prev, saturated, ws)
         t_prev = t
         last_mu = mu
         if status != OK:
@@ -515,45 +528,28 @@ def _other_coord(PP, kind, i, q, tip):
 
 
 @njit(cache=True, nogil=True)
-def hw_range_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                    damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs,
-                    EAs, engaged, vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs,
-                    ZTs, UJs, Q0, QD0, dt, nsub, N, BAND, ws, S, MET, lo, hi):
+def hw_range_kernel(FS, I, engaged, Q0, QD0, X, ZS, ws, S, dt, nsub, N, BAND, MET, lo, hi):
     """Rollouts lo..hi - 1 of :func:`hw_batch_kernel` on one chunk's scratch ws, S."""
-    n = Q0.shape[1]
-    r = KP.shape[1]
-    dummy2 = np.zeros((1, n))
-    dummyr = np.zeros((1, r))
-    dummy1 = np.zeros(1)
-    dummyt = np.zeros((1, 2))
     # keep = False as a run-time bool, not the literal False: numba would compile a second
     # copy of hw_rollout_kernel for Literal[bool](False) instead of calling the one
     # rollout_effects compiles (the same code, one compilation)
     keep = lo > hi
+    T = np.zeros(0)
     for m in range(lo, hi):
         q = Q0[m].copy()
         qd = QD0[m].copy()
-        hw_rollout_kernel(P, g, kinds, idx, active, passive, jscale, policy, threshold,
-                          damping,
-                          tau_max, KP[m], KV[m], KI[m], ZL[m], feedforward, ref_kind, RR[m],
-                          PPs[m], gp, EJs[m], EAs[m], engaged, vmode, valpha, delay, jitter,
-                          DTQ, DF, has_force, ZQs[m], ZQDs[m], ZTs[m], UJs[m], q, qd, dt,
-                          nsub, N, BAND[m], ws, S, keep, dummy2, dummy2, dummyr, dummy1,
-                          dummyr, dummyr, dummyt, dummy2, dummy2, dummyr, MET[m])
+        hw_rollout_kernel(FS[m], I, engaged, q, qd, X, ZS[m], ws, S, dt, nsub, N, BAND[m], keep,
+                          T, MET[m])
 
 
-def hw_batch_kernel(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold,
-                    damping, tau_max, KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs,
-                    EAs, engaged, vmode, valpha, delay, jitter, DTQ, DF, has_force, ZQs, ZQDs,
-                    ZTs, UJs, Q0, QD0, dt, nsub, N, BAND, WS, SS, MET):
-    """Rollout m of len(Q0) with its own plant table PPs[m], effect tables EJs[m], EAs[m],
-    draws ZQs[m] ..., gains and band; metrics only (MET (M, 10)); in len(WS) chunks over the
-    cores (:func:`hw_range_kernel` on threads, kernels.threads)."""
+def hw_batch_kernel(FS, I, engaged, Q0, QD0, X, ZS, dt, nsub, N, BAND, WS, SS, MET):
+    """Rollout m of len(Q0) with its own record FS[m] (the controller's gains and reference,
+    the plant's table and effect tables; the records share I: one layout), draws ZS[m] and
+    band; metrics only (MET (M, 10)); in len(WS) chunks over the cores
+    (:func:`hw_range_kernel` on threads, kernels.threads)."""
     run_chunks(lambda c, lo, hi: hw_range_kernel(
-        P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max,
-        KP, KV, KI, ZL, feedforward, ref_kind, RR, PPs, gp, EJs, EAs, engaged, vmode, valpha,
-        delay, jitter, DTQ, DF, has_force, ZQs, ZQDs, ZTs, UJs, Q0, QD0, dt, nsub, N, BAND,
-        WS[c], SS[c], MET, lo, hi), Q0.shape[0], WS.shape[0])
+        FS, I, engaged, Q0, QD0, X, ZS, WS[c], SS[c], dt, nsub, N, BAND, MET, lo, hi),
+        Q0.shape[0], WS.shape[0])
 
 
 __all__ = ["V_DIFFERENCE", "V_KALMAN", "V_MEASURED", "hw_batch_kernel", "hw_range_kernel",

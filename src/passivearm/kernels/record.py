@@ -108,25 +108,25 @@ I_FOFF = NS
 I_AOFF = NS + NF + 1
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def fview(F, I, k):
     """F field k (a view: P, PP, EJ, EA flat; reshape them)."""
     return F[I[I_FOFF + k]:I[I_FOFF + k + 1]]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def fval(F, I, k):
     """The float scalar of F field k."""
     return F[I[I_FOFF + k]]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def fstart(I, k):
     """Where F field k starts in F."""
     return I[I_FOFF + k]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def iview(I, k):
     """Int array k (a view)."""
     return I[I[I_AOFF + k]:I[I_AOFF + k + 1]]
@@ -205,7 +205,7 @@ __all__ = ["A_ACTIVE", "A_IDX", "A_KINDS", "A_PASSIVE", "FLOAT_FIELDS", "FLOAT_S
            "layout"]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def control_views(F, I):
     """The control period's arguments in the record (F, I): (P (n, 8), g, kinds, idx,
     active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim,
@@ -222,7 +222,7 @@ def control_views(F, I):
             yref, fview(F, I, F_Z))
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def effect_views(F, I):
     """The effect fields of a record made with effects: (PP (n, 8), gp, EJ (n, 16), EA (r, 7),
     vmode, valpha, delay, jitter, has_force)."""

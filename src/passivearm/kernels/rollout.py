@@ -98,8 +98,8 @@ def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T
     # control step and RK4 here; a copy may bind them to other pieces (numba freezes globals
     # as constants; tests/kernels/test_generated.py runs the loop on the generated pieces).
     n = q.shape[0]
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv,
-     ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    (P, g, kinds, _, active, _, _, _, _, _, tau_max, _, _, _, _, feedforward, ref_kind, R,
+     yref, z) = control_views(F, I)
     r = kinds.shape[0]
     ws, rk, tau_full, _, _ = rollout_ws(W, n, r)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, n, r)
@@ -125,9 +125,7 @@ def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = _CONTROL_STEP(P, g, kinds, idx, active, passive, locked, jscale, policy,
-                                   threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d,
-                                   yd_d, ydd_d, z, t_prev, saturated, ws)
+        mu, status = _CONTROL_STEP(F, I, t, q, qd, locked, t_prev, saturated, ws)
         t_prev = t
         last_mu = mu
         if status != OK:

@@ -58,7 +58,7 @@ def block_views(B, N: int, widths) -> dict:
     return out
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def trace_views(T, N, n, r):
     """(q, qd (N, n), tau (N, r), measure (N,), y, ref (N, r), tip (N, 2)): views of the
     first TRACE_PLANAR signals of the trace block T (TRACE's order)."""
@@ -81,7 +81,7 @@ def trace_views(T, N, n, r):
     return q, qd, tau, mu, y, ref, tip
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def trace_effect_views(T, N, n, r):
     """(q_meas, qd_meas (N, n), tau_applied (N, r)): the effect signals of the trace block T
     (after the first TRACE_PLANAR)."""
@@ -95,13 +95,13 @@ def trace_effect_views(T, N, n, r):
     return qm, qdm, ta
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def disturbance_views(X, N, n):
     """(DTQ (N, n) joint torques, DF (N, 2) tip force) of the disturbance block X."""
     return X[0:N * n].reshape((N, n)), X[N * n:N * n + 2 * N].reshape((N, 2))
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def draws_views(Z, N, n, r):
     """(zq, zqd (N, n), ztau (N, r), ujit (N,)) of the draws block Z."""
     a = N * n
@@ -151,7 +151,7 @@ def rollout_workspace(n: int, r: int) -> np.ndarray:
     return np.zeros((rollout_rows(n, r), n))
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, inline="always")
 def rollout_ws(W, n, r):
     """(ws, rk, tau_full, q, qd): the parts of a rollout workspace W (rollout_rows)."""
     a = 3 * n + r + 2 + _N_VEC

@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from passivearm.control.fast import REF_EXTERNAL, integral_bounds, pack_reference
-from passivearm.control.law import TORQUE, law_error, measure_scales
+from passivearm.control.fast import REF_EXTERNAL, controller_record
+from passivearm.control.law import TORQUE, law_error
 from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
+from passivearm.kernels.record import I_FF, I_POLICY, I_REF
 from passivearm.sim.engine import new_stops, stop_hits
 from passivearm.sim.result import SimResult
 from passivearm.sim.simulator import Simulator
@@ -51,7 +52,8 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     r = controller.r
-    kind, R = pack_reference(controller.reference, r)
+    rec = controller_record(controller, planar=False)  # the controller's parameter record
+    kind = int(rec.I[I_REF])
     if controller.reference is None or kind == REF_EXTERNAL:
         raise ConfigError("compiled rollouts support Step, Ramp and ConstantVelocity "
                           "references; use passivearm.sim.simulate")
@@ -63,7 +65,6 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     lk = sim.locked.copy()
     n = arm.n
     N = whole_steps(duration, sim.dt_control) + 1  # whole periods, as rollout
-    g = controller.gains
     pol = controller.policy
     act = arm.actuation
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)), mu=np.empty(N),
@@ -73,11 +74,9 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     use_stops = bool(limits and np.isfinite(L).any())
     stops = new_stops(n)
     status, done = kernel(
-        np.array(act.active, np.int64), np.array(act.passive, np.int64), lk,
-        measure_scales(controller.coords), pol.code,
-        pol.threshold, pol.damping, act.torque_limit_array, np.ascontiguousarray(g.kp, float),
-        np.ascontiguousarray(g.kv, float), np.ascontiguousarray(g.ki, float),
-        integral_bounds(g, r), bool(controller.feedforward), kind, R, q, qd,
+        rec["active"], rec["passive"], lk, rec["jscale"], int(rec.I[I_POLICY]),
+        float(rec["threshold"][0]), float(rec["damping"][0]), rec["tau_max"], rec["kp"],
+        rec["kv"], rec["ki"], rec["zlim"], bool(rec.I[I_FF]), kind, rec["R"], q, qd,
         float(dt_control), int(substeps), N, W, np.zeros((9, n)), T["q"], T["qd"],
         T["tau"], T["mu"], T["y"], T["ref"], use_stops, np.ascontiguousarray(L[:, 0]),
         np.ascontiguousarray(L[:, 1]), np.zeros(n, np.bool_), np.zeros(n), stops)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from passivearm.control.estimation import FiniteDifference, ModelKalman
-from passivearm.control.law import SINGULAR, TORQUE, law_error, measure_scales
+from passivearm.control.law import SINGULAR, TORQUE, law_error
 from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.kernels.hw import (
     A_LAG,
@@ -46,13 +46,13 @@ from passivearm.kernels.hw import (
     plant_scratch,
 )
 from passivearm.kernels.law import NONFINITE
-from passivearm.kernels.scratch import row, workspace
+from passivearm.kernels.scratch import TRACE, block_views, block_widths, row, workspace
 from passivearm.model.planar import PlanarArm
 from passivearm.sim.effects import Effects
 from passivearm.sim.pipeline import velocity_estimator
 from passivearm.sim.plant import EffectPlant
 from passivearm.sim.result import SimResult
-from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
+from passivearm.sim.rollout import METRICS, N_METRICS, rollout_record
 from passivearm.sim.simulator import Simulator
 from passivearm.sim.timing import (
     control_steps,
@@ -65,10 +65,11 @@ from passivearm.sim.timing import (
 
 # -- packing and the Python entry points ------------------------------------------------------
 def pack_effects(plant, effects, dt_control: float, model=None):
-    """The packed tables of ``effects`` on ``plant`` (module doc): a dict with PP, EJ, EA,
-    vmode, valpha, delay, jitter. :class:`ConfigError` for what the kernel does not run
-    (schedules of brake events, forces at frames other than the tip, an explicit estimator
-    object other than the built-in ones)."""
+    """The packed tables of ``effects`` on ``plant`` (module doc), the effect fields of the
+    parameter record (:func:`passivearm.control.fast.controller_record`): a dict with PP,
+    gp, EJ, EA, vmode, valpha, delay, jitter, has_force. :class:`ConfigError` for what the
+    kernel does not run (schedules of brake events, forces at frames other than the tip, an
+    explicit estimator object other than the built-in ones)."""
     effects = effects or Effects()
     effects.check(plant, dt_control)
     n, r = plant.n, plant.actuation.r
@@ -116,12 +117,13 @@ def pack_effects(plant, effects, dt_control: float, model=None):
     # hardware rollout kernel per array type, and a read-only plant.params would be another
     return {"PP": np.array(plant.params, dtype=float, order="C"), "gp": np.ascontiguousarray(
         plant.gravity), "EJ": EJ, "EA": EA, "vmode": vmode, "valpha": float(valpha),
-        "delay": int(effects.delay), "jitter": float(effects.jitter)}
+        "delay": int(effects.delay), "jitter": float(effects.jitter),
+        "has_force": any(d.force is not None for d in effects.disturbances)}
 
 
 def disturbance_tables(plant, effects, N: int, dt_control: float):
     """DTQ (N, n) joint torques and DF (N, 2) tip force at the control instants, and whether
-    there is a force."""
+    there is a force; :func:`disturbance_block` packs them for the kernel."""
     n = plant.n
     DTQ, DF = np.zeros((N, n)), np.zeros((N, 2))
     has_force = False
@@ -134,6 +136,17 @@ def disturbance_tables(plant, effects, N: int, dt_control: float):
                 DF[k] += v
         has_force = has_force or d.force is not None
     return DTQ, DF, has_force
+
+
+def disturbance_block(DTQ, DF) -> np.ndarray:
+    """The disturbance block X of the kernel (kernels.scratch.DISTURBANCE: DTQ, then DF)."""
+    return np.concatenate([np.ravel(DTQ), np.ravel(DF)])
+
+
+def draws_block(d) -> np.ndarray:
+    """The draws block Z of the kernel (kernels.scratch.DRAWS: zq, zqd, ztau, ujit) of the
+    EffectDraws d."""
+    return np.concatenate([np.ravel(d.zq), np.ravel(d.zqd), np.ravel(d.ztau), np.ravel(d.ujit)])
 
 
 def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=None,
@@ -157,9 +170,9 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
                           "motors")
     if not isinstance(plant, PlanarArm):
         raise ConfigError("the compiled rollout needs a planar plant; use simulate")
-    plan, kp, kv, ki, zlim, kind, R = controller_arrays(controller)
     effects = effects or Effects()
     pk = pack_effects(plant, effects, dt_control, model)
+    rec = rollout_record(controller, effects=pk)
     sim = Simulator(plant, dt_control=dt_control)
     lk = sim._lock_mask(locked)
     ep = EffectPlant(plant, effects)
@@ -167,29 +180,22 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     ep.reset_state(q, qd, lk)
     q, qd = ep.q.copy(), ep.qd.copy()
     N = steps + 1
-    n, r = plan.n, plan.r
+    n, r = model.n, controller.r
     record_plan(steps, 1, 8 * (5 * n + 5 * r + 3), None, bytes_per_step=8 * (3 * n + r + 3),
                 advice="shorten the run, or use passivearm.sim.simulate with record_every")
     d = effects.draws(rng, drawn, n, r)
-    d = type(d)(*(np.ascontiguousarray(a[:N]) for a in d))
-    DTQ, DF, has_force = disturbance_tables(plant, effects, N, dt_control)
-    T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)),
-             measure=np.empty(N), y=np.empty((N, r)), ref=np.empty((N, r)),
-             tip=np.empty((N, 2)), qm=np.empty((N, n)), qdm=np.empty((N, n)),
-             ta=np.empty((N, r)))
+    Z = draws_block(type(d)(*(a[:N] for a in d)))
+    DTQ, DF, _ = disturbance_tables(plant, effects, N, dt_control)
+    widths = block_widths(TRACE, n, r)
+    block = np.empty(N * sum(w for _, w in widths))
+    T = block_views(block, N, widths)
     metrics = np.empty(N_METRICS)
     pol = controller.policy
     ws = workspace(n, r)
     status = hw_rollout_kernel(
-        plan.P, plan.g, plan.kinds, plan.idx, plan.active, plan.passive,
-        measure_scales(controller.coords), pol.code,
-        pol.threshold, pol.damping, model.actuation.torque_limit_array, kp, kv, ki, zlim,
-        bool(controller.feedforward), kind, R, pk["PP"], pk["gp"], pk["EJ"], pk["EA"], lk,
-        pk["vmode"], pk["valpha"], pk["delay"], pk["jitter"], DTQ, DF, has_force, d.zq, d.zqd,
-        d.ztau, d.ujit, q, qd, float(dt_control), int(substeps), N,
-        -1.0 if band is None else float(band), ws, plant_scratch(n, r), True,
-        T["q"], T["qd"], T["tau"], T["measure"], T["y"], T["ref"], T["tip"], T["qm"],
-        T["qdm"], T["ta"], metrics)
+        rec.F, rec.I, lk, q, qd, disturbance_block(DTQ, DF), Z, ws, plant_scratch(n, r),
+        float(dt_control), int(substeps), N, -1.0 if band is None else float(band), True,
+        block, metrics)
     done = int(metrics[5])
     mdict = {k: float(v) for k, v in zip(METRICS, metrics, strict=True)}
     from passivearm.model.describe import describe_arm
@@ -206,8 +212,8 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
                           "q0": np.asarray(q0).tolist(), "engine": "compiled rollout (effects)",
                           "effects": repr(effects), "metrics": mdict,
                           **whole_period_note(duration, dt_control, N - 1), **(meta or {})},
-                    signals={"q_meas": T["qm"][:done], "qd_meas": T["qdm"][:done],
-                             "tau_applied": T["ta"][:done]})
+                    signals={"q_meas": T["q_meas"][:done], "qd_meas": T["qd_meas"][:done],
+                             "tau_applied": T["tau_applied"][:done]})
     if status in (SINGULAR, TORQUE):
         t = done * dt_control
         e = law_error(status, mdict["last_measure"], ws[row(n, r, "tau"), :r],
@@ -224,11 +230,13 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     return res
 
 
-def batch_effects(arm, plan, plants, effects, seeds, M: int, N: int, dt_control: float):
-    """Per-rollout tables for :func:`hw_batch_kernel`: PPs (M, n, 8), EJs (M, n, 16),
-    EAs (M, r, 7), draws (M, N, ...), and the shared scalars. ``plants``: None, one arm or M
-    arms; ``effects``: None, one Effects or M of them (their delay, jitter, velocity mode and
-    disturbances must agree); ``seeds``: None or M ints (rng = default_rng(seed_m))."""
+def batch_effects(arm, plants, effects, seeds, M: int, N: int, dt_control: float):
+    """Per-rollout tables for :func:`hw_batch_kernel`: ``packs`` (M effect tables of
+    :func:`pack_effects`, the effect fields of each rollout's record), ``ZS`` (M, ...) the
+    draws blocks, ``X`` the shared disturbance block, the plants and effects. ``plants``:
+    None, one arm or M arms; ``effects``: None, one Effects or M of them (their delay,
+    jitter, velocity mode and disturbances must agree); ``seeds``: None or M ints (rng =
+    default_rng(seed_m))."""
     def per(x, what):
         if x is None or not isinstance(x, (list, tuple)):
             return [x] * M
@@ -239,7 +247,7 @@ def batch_effects(arm, plan, plants, effects, seeds, M: int, N: int, dt_control:
     pl = [p if p is not None else arm for p in per(plants, "plants")]
     ef = [e if e is not None else Effects() for e in per(effects, "effects")]
     sd = per(None if seeds is None else list(seeds), "seeds")
-    n, r = plan.n, plan.r
+    n, r = arm.n, arm.actuation.r
     packs = [pack_effects(p, e, dt_control, arm) for p, e in zip(pl, ef, strict=True)]
     shared = {(pk["vmode"], pk["delay"], pk["jitter"]) for pk in packs}
     if len(shared) > 1:
@@ -250,22 +258,13 @@ def batch_effects(arm, plan, plants, effects, seeds, M: int, N: int, dt_control:
     for p in pl:
         if p.n != n or p.actuation.active != arm.actuation.active:
             raise ConfigError("every plant of a batch must have the controller arm's joints")
-    draws = [e.draws(None if s is None else np.random.default_rng(int(s)), N, n, r)
-             for e, s in zip(ef, sd, strict=True)]
-    DTQ, DF, has_force = disturbance_tables(pl[0], ef[0], N, dt_control)
-    engaged = None
-    return dict(PPs=np.ascontiguousarray(np.array([pk["PP"] for pk in packs])),
-                EJs=np.ascontiguousarray(np.array([pk["EJ"] for pk in packs])),
-                EAs=np.ascontiguousarray(np.array([pk["EA"] for pk in packs])),
-                ZQs=np.ascontiguousarray(np.array([d.zq for d in draws])),
-                ZQDs=np.ascontiguousarray(np.array([d.zqd for d in draws])),
-                ZTs=np.ascontiguousarray(np.array([d.ztau for d in draws])),
-                UJs=np.ascontiguousarray(np.array([d.ujit for d in draws])),
-                vmode=packs[0]["vmode"], valpha=packs[0]["valpha"], delay=packs[0]["delay"],
-                jitter=packs[0]["jitter"], DTQ=DTQ, DF=DF, has_force=has_force,
-                gp=np.ascontiguousarray(pl[0].gravity), plants=pl, effects=ef,
-                engaged=engaged)
+    ZS = np.array([draws_block(e.draws(None if s is None else np.random.default_rng(int(s)),
+                                       N, n, r)) for e, s in zip(ef, sd, strict=True)])
+    DTQ, DF, _ = disturbance_tables(pl[0], ef[0], N, dt_control)
+    return dict(packs=packs, ZS=np.ascontiguousarray(ZS), X=disturbance_block(DTQ, DF),
+                plants=pl, effects=ef)
 
 
-__all__ = ["batch_effects", "disturbance_tables", "hw_batch_kernel", "pack_effects",
+__all__ = ["batch_effects", "disturbance_block", "disturbance_tables", "draws_block",
+           "hw_batch_kernel", "pack_effects",
            "plant_scratch", "rollout_effects"]

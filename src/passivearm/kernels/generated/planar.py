@@ -492,8 +492,12 @@ def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n2r1(F, I, t, q, qd, locked, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
@@ -917,7 +921,7 @@ def step_call_n2r1(F, I, t, q, qd):
     reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
     if not feedforward:
         ydd_d[0] = 0.0
-    mu, status = control_step_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n2r1(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -1003,8 +1007,12 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n2r2(F, I, t, q, qd, locked, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
@@ -1571,7 +1579,7 @@ def step_call_n2r2(F, I, t, q, qd):
     if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    mu, status = control_step_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n2r2(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -2501,8 +2509,12 @@ def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n3r1(F, I, t, q, qd, locked, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
@@ -3048,7 +3060,7 @@ def step_call_n3r1(F, I, t, q, qd):
     reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
     if not feedforward:
         ydd_d[0] = 0.0
-    mu, status = control_step_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r1(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -3161,8 +3173,12 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n3r2(F, I, t, q, qd, locked, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
@@ -3876,7 +3892,7 @@ def step_call_n3r2(F, I, t, q, qd):
     if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    mu, status = control_step_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r2(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -4001,8 +4017,12 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, t_prev, saturated, ws):
+def control_step_n3r3(F, I, t, q, qd, locked, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
+    y_d = yref[0]
+    yd_d = yref[1]
+    ydd_d = yref[2]
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
@@ -4884,7 +4904,7 @@ def step_call_n3r3(F, I, t, q, qd):
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
         ydd_d[2] = 0.0
-    mu, status = control_step_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d, ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r3(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status

@@ -464,11 +464,14 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
 
     if pid:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-             f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale,"
-             " policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d,"
-             " ydd_d, z, t_prev, saturated, ws):",
+             f"def control_step_n{n}r{r}(F, I, t, q, qd, locked, t_prev, saturated, ws):",
              f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
-             " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
+             " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\"",
+             "    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
+             " tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)",
+             "    y_d = yref[0]",
+             "    yd_d = yref[1]",
+             "    ydd_d = yref[2]"]
     else:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
              f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
@@ -757,9 +760,8 @@ def _call_template(n: int, r: int) -> str:
         "ydd_d = yref[2]",
         "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
         "if not feedforward:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
-        f"mu, status = control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
-        " jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d,"
-        " ydd_d, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)",
+        f"mu, status = control_step_n{n}r{r}(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)],"
+        " F[fstart(I, F_SAT)] != 0.0, ws)",
         "F[fstart(I, F_TPREV)] = t",
         "F[fstart(I, F_MU)] = mu",
         "I[I_STATUS] = status",
