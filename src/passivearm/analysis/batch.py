@@ -55,6 +55,7 @@ from passivearm.kernels.rollout import (
     N_STATE,
     _rollout_range,
     rollout_batch_kernel,
+    state_size,
 )
 from passivearm.kernels.scratch import (
     TRACE,
@@ -570,7 +571,7 @@ def rollout_batch(arm, controlled, q0, *, qd0=None, target=None, reference=None,
     elif M:
         FS, I = _records(arm, controlled, policy, feedforward, kind, RR, KP, KV, KI, ZL)
         nch = _n_chunks(M) if parallel else 1
-        SS = np.zeros((nch, N_STATE))
+        SS = np.zeros((nch, state_size(r)))
         WS = np.zeros((nch, rollout_rows(n, r), n))
         # groups of rollouts of at most ~CHUNK_WORK control periods in all (at least one
         # rollout, at least one per chunk of the cores): Python runs between the groups, so

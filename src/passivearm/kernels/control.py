@@ -35,23 +35,23 @@ from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _YD, _YDD
 
 
 @njit(cache=True, _nrt=False)
-def planar_control_step(F, I, t, q, qd, locked, t_prev, saturated, ws):
+def planar_control_step(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """One step of :class:`~passivearm.control.coupling.CouplingController` (eq 9 + eq 8)
     of the controller in the parameter record F, I (kernels.record), at time t (s) and the
-    state q, qd (n,), the brakes locked (n,) bool, with the PID memory's t_prev and the
-    anti-windup flag ``saturated``.
+    state q, qd (n,), the brakes locked (n,) bool, the PID memory: Y (3, r) y_d, yd_d,
+    ydd_d (the caller evaluates the reference into it), the integral z (r,), t_prev, and
+    the anti-windup flag ``saturated``.
 
-    M, b, y, J_y, Jdot_y qd at (q, qd); yd = J_y qd; ydd* from :func:`pid_kernel` on the
-    record's y_d, yd_d, ydd_d (the caller evaluates the reference into them) and its
-    integral z (updated in place); tau, qdd from the stacked law. tau is left in the
+    M, b, y, J_y, Jdot_y qd at (q, qd); yd = J_y qd; ydd* from :func:`pid_kernel` (z
+    updated in place); tau, qdd from the stacked law. tau is left in the
     workspace's tau row, y in its p row, ydd* in its ydd row. Returns (mu, status); status
     NONFINITE (2) if the state is not finite (nothing computed).
     """
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv,
-     ki, zlim, _, _, _, yref, z) = control_views(F, I)
+     ki, zlim, _, _, _, _, _) = control_views(F, I)
     return _control_step_call(q.shape[0], P, g, kinds, idx, active, passive, locked, jscale,
                               policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd,
-                              yref[0], yref[1], yref[2], z, t_prev, saturated, ws)
+                              Y[0], Y[1], Y[2], z, t_prev, saturated, ws)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -104,7 +104,7 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws, saturated):
     n = I[0]
     r = I[1]
     (_, _, _, _, _, _, _, _, _, _, _, _, _, _, _, feedforward, ref_kind, R, yref,
-     _) = control_views(F, I)
+     z) = control_views(F, I)
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
@@ -113,8 +113,8 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws, saturated):
         for i in range(r):
             ydd_d[i] = 0.0
     F[fstart(I, F_SAT)] = 1.0 if saturated else 0.0
-    mu, status = planar_control_step(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], saturated,
-                                     ws)
+    mu, status = planar_control_step(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)],
+                                     saturated, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     if status == 0:

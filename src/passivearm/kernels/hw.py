@@ -303,7 +303,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
     NONFINITE or TORQUE of kernels.law)."""
     n = q.shape[0]
     (P, g, kinds, idx, active, _, _, _, _, _, tau_max, _, _, _, _, feedforward, ref_kind, R,
-     yref, z) = control_views(F, I)
+     _, _) = control_views(F, I)
     PP, gp, EJ, EA, vmode, valpha, delay, jitter, has_force = effect_views(F, I)
     r = kinds.shape[0]
     Nt = N if keep else 0
@@ -314,8 +314,8 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
     base = 3 * n + r + 2
     tau = ws[base + _TAU]
     y = ws[base + _P]
-    for i in range(r):  # the record's integral: a run starts from zero
-        z[i] = 0.0
+    z = np.zeros(r)  # the PID memory (the record is read only)
+    yref = np.zeros((3, r))
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
@@ -409,7 +409,8 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = planar_control_step(F, I, t, qs, qds, engaged, t_prev, saturated, ws)
+        mu, status = planar_control_step(F, I, t, qs, qds, engaged, yref, z, t_prev, saturated,
+                                         ws)
         t_prev = t
         last_mu = mu
         if status != OK:

@@ -32,8 +32,25 @@ METRICS = ("final_error", "settling_time", "peak_torque", "min_measure", "measur
 
 
 N_METRICS = len(METRICS)
-#: length of the state vector S a chunked rollout carries between calls
+#: length of the loop's own state at the head of the state vector S a chunked rollout
+#: carries between calls (then the PID memory: :func:`state_size`, :func:`loop_memory`)
 N_STATE = 12
+
+
+def state_size(r: int) -> int:
+    """Length of a rollout's state vector S: the loop's N_STATE, then the PID memory y_d,
+    yd_d, ydd_d and z (r each)."""
+    return N_STATE + 4 * r
+
+
+@njit(cache=True, inline="always")
+def loop_memory(S, r):
+    """(Y (3, r): y_d, yd_d, ydd_d; z (r,)): the PID memory in the state vector S. The
+    memory is state, beside the loop's: the parameter record is only read (stores into it
+    would make the compiled loop load its parameters again after each one) and the
+    workspace is the control step's (stores there would make it reload the memory)."""
+    return (S[N_STATE:N_STATE + 3 * r].reshape((3, r)),
+            S[N_STATE + 3 * r:N_STATE + 4 * r])
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -85,9 +102,9 @@ def loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err
 def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
                            k0, k1):
     """Samples k0 <= k < min(k1, N) of one closed-loop run (module doc) of the controller in
-    the parameter record F, I (kernels.record: its memory z and y_d, yd_d, ydd_d are written
-    there); the state: q, qd (n,), advanced in place, locked (n,) bool the brakes, S
-    (N_STATE,) the loop's state carried between calls; W the workspace
+    the parameter record F, I (kernels.record, read only); the state: q, qd (n,), advanced in
+    place, locked (n,) bool the brakes, S (:func:`state_size`) the loop's state and the PID
+    memory, carried between calls; W the workspace
     (:func:`~passivearm.kernels.scratch.rollout_workspace`). A run is one call with k0 = 0,
     k1 = N, or consecutive calls (k0 = 0, then k0 = the previous k1) that return to Python in
     between, so Ctrl-C acts between them. If ``keep``, row k of each signal of the trace block
@@ -99,9 +116,10 @@ def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T
     # as constants; tests/kernels/test_generated.py runs the loop on the generated pieces).
     n = q.shape[0]
     (P, g, kinds, _, active, _, _, _, _, _, tau_max, _, _, _, _, feedforward, ref_kind, R,
-     yref, z) = control_views(F, I)
+     _, _) = control_views(F, I)
     r = kinds.shape[0]
     ws, rk, tau_full, _, _ = rollout_ws(W, n, r)
+    yref, z = loop_memory(S, r)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, n, r)
     base = 3 * n + r + 2
     h = dt / nsub
@@ -125,7 +143,7 @@ def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = _CONTROL_STEP(F, I, t, q, qd, locked, t_prev, saturated, ws)
+        mu, status = _CONTROL_STEP(F, I, t, q, qd, locked, yref, z, t_prev, saturated, ws)
         t_prev = t
         last_mu = mu
         if status != OK:

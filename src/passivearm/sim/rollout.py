@@ -47,6 +47,7 @@ from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exporte
     N_METRICS,
     N_STATE,
     planar_rollout_kernel,
+    state_size,
 )
 from passivearm.kernels.scratch import (
     TRACE,
@@ -274,12 +275,12 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
     pol = controller.policy
-    rec = pk.record.F.copy()  # the run writes the controller's memory into its record
+    rec = pk.record.F  # read only: the loop's memory is in its state S
     W = rollout_workspace(n, r)
     ws = W[:ws_rows(n, r)]  # the control step's rows (the error's numbers)
     kernel = pk.kernel(generated)
-    args = (rec, pk.record.I, lk, q, qd, np.zeros(N_STATE), W, dt_control, substeps, N, band,
-            True, block, metrics)
+    args = (rec, pk.record.I, lk, q, qd, np.zeros(state_size(r)), W, dt_control, substeps, N,
+            band, True, block, metrics)
     # in chunks of CHUNK periods (fewer when the RK4 substeps are many): Python runs
     # between them, so Ctrl-C stops a long run promptly
     step = max(1, CHUNK // max(1, int(substeps)))

@@ -25,7 +25,7 @@ from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.rollout import loop_state_in, loop_state_out
+from passivearm.kernels.rollout import loop_memory, loop_state_in, loop_state_out
 from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
                                        fstart)
 from passivearm.kernels.scratch import (_A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD,
@@ -492,12 +492,12 @@ def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r1(F, I, t, q, qd, locked, t_prev, saturated, ws):
+def control_step_n2r1(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
-    y_d = yref[0]
-    yd_d = yref[1]
-    ydd_d = yref[2]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    y_d = Y[0]
+    yd_d = Y[1]
+    ydd_d = Y[2]
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
@@ -719,8 +719,9 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 def rollout_n2r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
     """kernels.rollout.planar_rollout_kernel for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
     ws, rk, tau_full, _, _ = rollout_ws(W, 2, 1)
+    yref, z = loop_memory(S, 1)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 2, 1)
     base = 9
     h = dt / nsub
@@ -921,7 +922,7 @@ def step_call_n2r1(F, I, t, q, qd):
     reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
     if not feedforward:
         ydd_d[0] = 0.0
-    mu, status = control_step_n2r1(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n2r1(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -1007,12 +1008,12 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r2(F, I, t, q, qd, locked, t_prev, saturated, ws):
+def control_step_n2r2(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
-    y_d = yref[0]
-    yd_d = yref[1]
-    ydd_d = yref[2]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    y_d = Y[0]
+    yd_d = Y[1]
+    ydd_d = Y[2]
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
@@ -1316,8 +1317,9 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 def rollout_n2r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
     """kernels.rollout.planar_rollout_kernel for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
     ws, rk, tau_full, _, _ = rollout_ws(W, 2, 2)
+    yref, z = loop_memory(S, 2)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 2, 2)
     base = 10
     h = dt / nsub
@@ -1579,7 +1581,7 @@ def step_call_n2r2(F, I, t, q, qd):
     if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    mu, status = control_step_n2r2(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n2r2(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -2509,12 +2511,12 @@ def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r1(F, I, t, q, qd, locked, t_prev, saturated, ws):
+def control_step_n3r1(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
-    y_d = yref[0]
-    yd_d = yref[1]
-    ydd_d = yref[2]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    y_d = Y[0]
+    yd_d = Y[1]
+    ydd_d = Y[2]
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
@@ -2814,8 +2816,9 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 def rollout_n3r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
     """kernels.rollout.planar_rollout_kernel for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
     ws, rk, tau_full, _, _ = rollout_ws(W, 3, 1)
+    yref, z = loop_memory(S, 1)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 1)
     base = 12
     h = dt / nsub
@@ -3060,7 +3063,7 @@ def step_call_n3r1(F, I, t, q, qd):
     reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
     if not feedforward:
         ydd_d[0] = 0.0
-    mu, status = control_step_n3r1(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r1(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -3173,12 +3176,12 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r2(F, I, t, q, qd, locked, t_prev, saturated, ws):
+def control_step_n3r2(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
-    y_d = yref[0]
-    yd_d = yref[1]
-    ydd_d = yref[2]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    y_d = Y[0]
+    yd_d = Y[1]
+    ydd_d = Y[2]
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
@@ -3576,8 +3579,9 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 def rollout_n3r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
     """kernels.rollout.planar_rollout_kernel for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
     ws, rk, tau_full, _, _ = rollout_ws(W, 3, 2)
+    yref, z = loop_memory(S, 2)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 2)
     base = 13
     h = dt / nsub
@@ -3892,7 +3896,7 @@ def step_call_n3r2(F, I, t, q, qd):
     if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    mu, status = control_step_n3r2(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r2(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -4017,12 +4021,12 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r3(F, I, t, q, qd, locked, t_prev, saturated, ws):
+def control_step_n3r3(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)
-    y_d = yref[0]
-    yd_d = yref[1]
-    ydd_d = yref[2]
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    y_d = Y[0]
+    yd_d = Y[1]
+    ydd_d = Y[2]
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
@@ -4518,8 +4522,9 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 def rollout_n3r3(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
     """kernels.rollout.planar_rollout_kernel for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
     ws, rk, tau_full, _, _ = rollout_ws(W, 3, 3)
+    yref, z = loop_memory(S, 3)
     T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 3)
     base = 14
     h = dt / nsub
@@ -4904,7 +4909,7 @@ def step_call_n3r3(F, I, t, q, qd):
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
         ydd_d[2] = 0.0
-    mu, status = control_step_n3r3(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r3(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status

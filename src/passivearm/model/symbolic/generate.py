@@ -215,7 +215,7 @@ from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.rollout import loop_state_in, loop_state_out
+from passivearm.kernels.rollout import loop_memory, loop_state_in, loop_state_out
 from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
                                        fstart)
 from passivearm.kernels.scratch import (_A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD,
@@ -464,14 +464,15 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
 
     if pid:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-             f"def control_step_n{n}r{r}(F, I, t, q, qd, locked, t_prev, saturated, ws):",
+             f"def control_step_n{n}r{r}(F, I, t, q, qd, locked, Y, z, t_prev, saturated,"
+             " ws):",
              f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
              " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\"",
              "    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
-             " tau_max, kp, kv, ki, zlim, _, _, _, yref, z) = control_views(F, I)",
-             "    y_d = yref[0]",
-             "    yd_d = yref[1]",
-             "    ydd_d = yref[2]"]
+             " tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)",
+             "    y_d = Y[0]",
+             "    yd_d = Y[1]",
+             "    ydd_d = Y[2]"]
     else:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
              f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
@@ -646,8 +647,9 @@ def _rollout_template(n: int, r: int) -> str:
          f"    \"\"\"kernels.rollout.planar_rollout_kernel for n = {n}, r = {r} (coordinate kinds"
          " TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused).\"\"\""]
     B = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,",
-         " kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)",
+         " kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)",
          f"ws, rk, tau_full, _, _ = rollout_ws(W, {n}, {r})",
+         f"yref, z = loop_memory(S, {r})",
          "T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0,"
          f" {n}, {r})",
          f"base = {3 * n + r + 2}",
@@ -760,8 +762,8 @@ def _call_template(n: int, r: int) -> str:
         "ydd_d = yref[2]",
         "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
         "if not feedforward:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
-        f"mu, status = control_step_n{n}r{r}(F, I, t, q, qd, locked, F[fstart(I, F_TPREV)],"
-        " F[fstart(I, F_SAT)] != 0.0, ws)",
+        f"mu, status = control_step_n{n}r{r}(F, I, t, q, qd, locked, yref, z,"
+        " F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)",
         "F[fstart(I, F_TPREV)] = t",
         "F[fstart(I, F_MU)] = mu",
         "I[I_STATUS] = status",
