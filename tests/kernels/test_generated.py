@@ -122,18 +122,21 @@ def test_generated_grid_equals_the_readable_measure(arm, names, rest):
 
 
 def _python_loop(n, r, plain, tag):
-    """The readable loop (kernels.rollout._planar_rollout_kernel) interpreted by Python (IEEE
-    double arithmetic, as numba's without fastmath) around the compiled generated control
+    """The readable loop (kernels.rollout._planar_rollout_loop, behind its entry
+    _planar_rollout_kernel) interpreted by Python (IEEE double arithmetic, as numba's
+    without fastmath) around the compiled generated control
     period and RK4 (``plain``: their copies on M, b alone): compiling the loop too cost 50 s
     of the suite, and the generated loop's template is the same for every variant."""
     from passivearm.kernels import rollout as kr
     from passivearm.kernels import straight
     from passivearm.kernels.cache import copy_with_globals
 
-    return copy_with_globals(
-        kr._planar_rollout_kernel, f"test_loop_on_arrays_{tag}",
+    loop = copy_with_globals(
+        kr._planar_rollout_loop, f"test_loop_on_arrays_{tag}",
         _CONTROL_STEP=straight._generated(f"control_step_n{n}r{r}", n, plain),
         _RK4_FIRST=straight._generated(f"rk4_first_n{n}", n, plain))
+    return copy_with_globals(kr._planar_rollout_kernel, f"test_entry_{tag}",
+                             _ROLLOUT_LOOP=loop)
 
 
 def _same(x):
@@ -237,7 +240,7 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
 
 @pytest.mark.parametrize("case", ["paper_saturate", "locked_substeps"])
 def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
-    """rollout_n<n>r<r> (the loop with its state as scalars) gives bit for bit the run of
+    """rollout_loop_n<n>r<r> (the loop with its state as scalars) gives bit for bit the run of
     the readable loop (kernels.rollout._planar_rollout_kernel, run by Python) on the same
     compiled generated control period and RK4: trajectories, metrics and the state it
     leaves, through the torque limit, the readable law's hand-over, a locked brake,

@@ -52,7 +52,6 @@ from passivearm.kernels.law import OK
 from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.kernels.rollout import (
     N_METRICS,
-    N_STATE,
     _rollout_range,
     rollout_batch_kernel,
     state_size,

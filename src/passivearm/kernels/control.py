@@ -35,9 +35,10 @@ from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _YD, _YDD
 
 
 @njit(cache=True, _nrt=False)
-def planar_control_step(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+def planar_control_step(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """One step of :class:`~passivearm.control.coupling.CouplingController` (eq 9 + eq 8)
-    of the controller in the parameter record F, I (kernels.record), at time t (s) and the
+    of the controller whose parameter record's fields are C (kernels.record.control_views
+    of its F, I: a loop unpacks its record once and hands C on), at time t (s) and the
     state q, qd (n,), the brakes locked (n,) bool, the PID memory: Y (3, r) y_d, yd_d,
     ydd_d (the caller evaluates the reference into it), the integral z (r,), t_prev, and
     the anti-windup flag ``saturated``.
@@ -48,7 +49,7 @@ def planar_control_step(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     NONFINITE (2) if the state is not finite (nothing computed).
     """
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv,
-     ki, zlim, _, _, _, _, _) = control_views(F, I)
+     ki, zlim, _, _, _, _, _) = C
     return _control_step_call(q.shape[0], P, g, kinds, idx, active, passive, locked, jscale,
                               policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd,
                               Y[0], Y[1], Y[2], z, t_prev, saturated, ws)
@@ -103,8 +104,8 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws, saturated):
     beyond the bound, TAU_NONFINITE a torque that is not finite (no step hands one out)."""
     n = I[0]
     r = I[1]
-    (_, _, _, _, _, _, _, _, _, _, _, _, _, _, _, feedforward, ref_kind, R, yref,
-     z) = control_views(F, I)
+    C = control_views(F, I)
+    feedforward, ref_kind, R, yref, z = C[15], C[16], C[17], C[18], C[19]
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
@@ -113,7 +114,7 @@ def fast_step_kernel(t, q, qd, F, I, locked, ws, saturated):
         for i in range(r):
             ydd_d[i] = 0.0
     F[fstart(I, F_SAT)] = 1.0 if saturated else 0.0
-    mu, status = planar_control_step(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)],
+    mu, status = planar_control_step(C, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)],
                                      saturated, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu

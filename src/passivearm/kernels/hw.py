@@ -302,8 +302,9 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
     (:func:`passivearm.kernels.law.torque_bound_n`). Returns the status (OK, SINGULAR,
     NONFINITE or TORQUE of kernels.law)."""
     n = q.shape[0]
+    C = control_views(F, I)  # the record's fields, unpacked once for the control step
     (P, g, kinds, idx, active, _, _, _, _, _, tau_max, _, _, _, _, feedforward, ref_kind, R,
-     _, _) = control_views(F, I)
+     _, _) = C
     PP, gp, EJ, EA, vmode, valpha, delay, jitter, has_force = effect_views(F, I)
     r = kinds.shape[0]
     Nt = N if keep else 0
@@ -409,7 +410,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = planar_control_step(F, I, t, qs, qds, engaged, yref, z, t_prev, saturated,
+        mu, status = planar_control_step(C, t, qs, qds, engaged, yref, z, t_prev, saturated,
                                          ws)
         t_prev = t
         last_mu = mu

@@ -110,17 +110,37 @@ def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T
     between, so Ctrl-C acts between them. If ``keep``, row k of each signal of the trace block
     T (kernels.scratch.TRACE, the first TRACE_PLANAR: N samples) is sample k. metrics (10,)
     out (METRICS, of the run so far). Returns the status (OK while the run may go on).
+
+    The record, the workspace and the trace block are unpacked here, once, and the loop
+    (:func:`_planar_rollout_loop`, its global _ROLLOUT_LOOP) is a function of their views:
+    compiled in one function with the unpacking, the same loop ran 12-15 % slower (the
+    generated one, bit for bit the same instructions in the loop's LLVM IR; measured in one
+    process, docs/performance.md "The parameter record").
     """
+    n = q.shape[0]
+    C = control_views(F, I)
+    r = C[2].shape[0]
+    ws, rk, tau_full, _, _ = rollout_ws(W, n, r)
+    yref, z = loop_memory(S, r)
+    return _ROLLOUT_LOOP(C, locked, q, qd, S, ws, rk, tau_full, yref, z,
+                         trace_views(T, N if keep else 0, n, r), dt, nsub, N, band, keep,
+                         metrics, k0, k1)
+
+
+def _planar_rollout_loop(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N,
+                         band, keep, metrics, k0, k1):
+    """The loop of :func:`_planar_rollout_kernel` on the record's fields C
+    (kernels.record.control_views), the control step's workspace ws, the RK4's rk, tau_full
+    (n,), the PID memory yref (3, r), z (r,) (views of S) and the trace's views TV
+    (kernels.scratch.trace_views)."""
     # The one copy of the run. Its globals _CONTROL_STEP and _RK4_FIRST are the generic
     # control step and RK4 here; a copy may bind them to other pieces (numba freezes globals
     # as constants; tests/kernels/test_generated.py runs the loop on the generated pieces).
     n = q.shape[0]
     (P, g, kinds, _, active, _, _, _, _, _, tau_max, _, _, _, _, feedforward, ref_kind, R,
-     _, _) = control_views(F, I)
+     _, _) = C
     r = kinds.shape[0]
-    ws, rk, tau_full, _, _ = rollout_ws(W, n, r)
-    yref, z = loop_memory(S, r)
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, n, r)
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
     base = 3 * n + r + 2
     h = dt / nsub
     y_d = yref[0]
@@ -143,7 +163,7 @@ def _planar_rollout_kernel(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
-        mu, status = _CONTROL_STEP(F, I, t, q, qd, locked, yref, z, t_prev, saturated, ws)
+        mu, status = _CONTROL_STEP(C, t, q, qd, locked, yref, z, t_prev, saturated, ws)
         t_prev = t
         last_mu = mu
         if status != OK:
@@ -191,6 +211,15 @@ _CONTROL_STEP = planar_control_step
 
 
 _RK4_FIRST = planar_rk4_first
+
+
+#: the loop on the generic control step and RK4 (the generated loops:
+#: kernels.straight.fast_rollout_kernel_for binds _ROLLOUT_LOOP to theirs)
+planar_rollout_loop = njit(cache=True, _nrt=False)(copy_with_globals(
+    _planar_rollout_loop, "planar_rollout_loop"))
+
+
+_ROLLOUT_LOOP = planar_rollout_loop
 
 
 planar_rollout_kernel = njit(cache=True, _nrt=False)(copy_with_globals(

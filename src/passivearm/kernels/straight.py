@@ -1,6 +1,7 @@
 """The closed-loop rollouts on the generated straight-line kernels (kernels/generated).
 
-``generated.planar.rollout_n<n>r<r>`` is the loop of :mod:`passivearm.kernels.rollout` for n
+``generated.planar.rollout_loop_n<n>r<r>`` is the loop of :mod:`passivearm.kernels.rollout`
+(``planar_rollout_loop``, behind the entry that unpacks the parameter record once) for n
 joints and r controlled coordinates, generated from the same templates as the control period
 (``control_step_n<n>r<r>``) and the RK4 step (``_rk4s_n<n>``, behind ``rk4_first_n<n>``), with
 the state, the torques and the control period's outputs held as scalars; the loop's state
@@ -142,9 +143,11 @@ def fast_rollout_kernel_for(n: int, r: int, plain: bool = False):
     the RK4 on M and b alone (module doc)."""
     k = _ROLLOUT.get((n, r, plain))
     if k is None:
-        name = f"rollout_n{n}r{r}"
-        k = _ROLLOUT[(n, r, plain)] = (_generated(name, n, True, inline=False) if plain
-                                       else getattr(_gen, name))
+        name = f"rollout_loop_n{n}r{r}"
+        loop = _generated(name, n, True, inline=False) if plain else getattr(_gen, name)
+        k = _ROLLOUT[(n, r, plain)] = njit(cache=True, _nrt=False, error_model="numpy")(
+            copy_with_globals(_ro._planar_rollout_kernel,
+                              f"generated_rollout_{_tag(n, r, plain)}", _ROLLOUT_LOOP=loop))
     return k
 
 

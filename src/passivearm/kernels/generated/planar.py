@@ -25,11 +25,10 @@ from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.rollout import loop_memory, loop_state_in, loop_state_out
+from passivearm.kernels.rollout import loop_state_in, loop_state_out
 from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
                                        fstart)
-from passivearm.kernels.scratch import (_A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD,
-                                        rollout_ws, trace_views)
+from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD
 
 NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
                      "holds NaN or inf, or M, b overflow at it)")
@@ -492,9 +491,9 @@ def rk4_first_n2(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r1(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C
     y_d = Y[0]
     yd_d = Y[1]
     ydd_d = Y[2]
@@ -716,13 +715,11 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n2r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_loop for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
-    ws, rk, tau_full, _, _ = rollout_ws(W, 2, 1)
-    yref, z = loop_memory(S, 1)
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 2, 1)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
     base = 9
     h = dt / nsub
     y_d = yref[0]
@@ -909,7 +906,8 @@ def rollout_n2r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n2r1(F, I, t, q, qd):
     """One control step (n = 2, r = 1) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 48].reshape((24, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
@@ -922,7 +920,7 @@ def step_call_n2r1(F, I, t, q, qd):
     reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
     if not feedforward:
         ydd_d[0] = 0.0
-    mu, status = control_step_n2r1(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n2r1(C, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -940,7 +938,8 @@ def step_call_n2r1(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n2r1(F, I, q, qd, ydd):
     """The law (n = 2, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 48].reshape((24, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
@@ -1008,9 +1007,9 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n2r2(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C
     y_d = Y[0]
     yd_d = Y[1]
     ydd_d = Y[2]
@@ -1314,13 +1313,11 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n2r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_loop for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
-    ws, rk, tau_full, _, _ = rollout_ws(W, 2, 2)
-    yref, z = loop_memory(S, 2)
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 2, 2)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
     base = 10
     h = dt / nsub
     y_d = yref[0]
@@ -1567,7 +1564,8 @@ def rollout_n2r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n2r2(F, I, t, q, qd):
     """One control step (n = 2, r = 2) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 50].reshape((25, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
@@ -1581,7 +1579,7 @@ def step_call_n2r2(F, I, t, q, qd):
     if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    mu, status = control_step_n2r2(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n2r2(C, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -1599,7 +1597,8 @@ def step_call_n2r2(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n2r2(F, I, q, qd, ydd):
     """The law (n = 2, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 50].reshape((25, 2))
     locked = I[I.shape[0] - 3:I.shape[0] - 1]
@@ -2511,9 +2510,9 @@ def rk4_first_n3(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r1(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C
     y_d = Y[0]
     yd_d = Y[1]
     ydd_d = Y[2]
@@ -2813,13 +2812,11 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n3r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_loop for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
-    ws, rk, tau_full, _, _ = rollout_ws(W, 3, 1)
-    yref, z = loop_memory(S, 1)
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 1)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
     base = 12
     h = dt / nsub
     y_d = yref[0]
@@ -3050,7 +3047,8 @@ def rollout_n3r1(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r1(F, I, t, q, qd):
     """One control step (n = 3, r = 1) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 81].reshape((27, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
@@ -3063,7 +3061,7 @@ def step_call_n3r1(F, I, t, q, qd):
     reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
     if not feedforward:
         ydd_d[0] = 0.0
-    mu, status = control_step_n3r1(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r1(C, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -3081,7 +3079,8 @@ def step_call_n3r1(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r1(F, I, q, qd, ydd):
     """The law (n = 3, r = 1) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 81].reshape((27, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
@@ -3176,9 +3175,9 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r2(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C
     y_d = Y[0]
     yd_d = Y[1]
     ydd_d = Y[2]
@@ -3576,13 +3575,11 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n3r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_loop for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
-    ws, rk, tau_full, _, _ = rollout_ws(W, 3, 2)
-    yref, z = loop_memory(S, 2)
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 2)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
     base = 13
     h = dt / nsub
     y_d = yref[0]
@@ -3882,7 +3879,8 @@ def rollout_n3r2(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r2(F, I, t, q, qd):
     """One control step (n = 3, r = 2) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 84].reshape((28, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
@@ -3896,7 +3894,7 @@ def step_call_n3r2(F, I, t, q, qd):
     if not feedforward:
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
-    mu, status = control_step_n3r2(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r2(C, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -3914,7 +3912,8 @@ def step_call_n3r2(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r2(F, I, q, qd, ydd):
     """The law (n = 3, r = 2) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 84].reshape((28, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
@@ -4021,9 +4020,9 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-def control_step_n3r3(F, I, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     """kernels.control.planar_control_step for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C
     y_d = Y[0]
     yd_d = Y[1]
     ydd_d = Y[2]
@@ -4519,13 +4518,11 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
-def rollout_n3r3(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics, k0, k1):
-    """kernels.rollout.planar_rollout_kernel for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused)."""
+def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
+    """kernels.rollout.planar_rollout_loop for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
     (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)
-    ws, rk, tau_full, _, _ = rollout_ws(W, 3, 3)
-    yref, z = loop_memory(S, 3)
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0, 3, 3)
+     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
     base = 14
     h = dt / nsub
     y_d = yref[0]
@@ -4894,7 +4891,8 @@ def rollout_n3r3(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T, metrics,
 @njit(cache=True, _nrt=False, error_model="numpy")
 def step_call_n3r3(F, I, t, q, qd):
     """One control step (n = 3, r = 3) on the packed controller (F, I): the parameter record (kernels.record), then the workspace in F (at I[-1]) and the brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated != 0. Returns ((tau,) * r, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 87].reshape((29, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]
@@ -4909,7 +4907,7 @@ def step_call_n3r3(F, I, t, q, qd):
         ydd_d[0] = 0.0
         ydd_d[1] = 0.0
         ydd_d[2] = 0.0
-    mu, status = control_step_n3r3(F, I, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
+    mu, status = control_step_n3r3(C, t, q, qd, locked, yref, z, F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)
     F[fstart(I, F_TPREV)] = t
     F[fstart(I, F_MU)] = mu
     I[I_STATUS] = status
@@ -4927,7 +4925,8 @@ def step_call_n3r3(F, I, t, q, qd):
 @njit(cache=True, _nrt=False, error_model="numpy")
 def law_call_n3r3(F, I, q, qd, ydd):
     """The law (n = 3, r = 3) at (q, qd, ydd) on the packed controller (F, I): ((tau,) * r, (qdd,) * n, mu)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = control_views(F, I)
+    C = control_views(F, I)
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C
     wo = I[I.shape[0] - 1]
     ws = F[wo:wo + 87].reshape((29, 3))
     locked = I[I.shape[0] - 4:I.shape[0] - 1]

@@ -215,11 +215,10 @@ from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
-from passivearm.kernels.rollout import loop_memory, loop_state_in, loop_state_out
+from passivearm.kernels.rollout import loop_state_in, loop_state_out
 from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
                                        fstart)
-from passivearm.kernels.scratch import (_A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD,
-                                        rollout_ws, trace_views)
+from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD
 
 NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
                      "holds NaN or inf, or M, b overflow at it)")
@@ -448,7 +447,7 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     a joint, an absolute link angle); the outputs the rollout reads (M, b, y, tau, the tip)
     are left in ws as planar_control_step leaves them. ``pid=False``: law_n<n>r<r>,
     kernels.law.planar_law's interface (ydd given). ``scalar``: the same lines as the body of
-    a loop (the rollout_n<n>r<r> of :func:`_rollout_template`) whose state is the scalars
+    a loop (the rollout_loop_n<n>r<r> of :func:`_rollout_template`) whose state is the scalars
     q<i>, qd<i>, finite: they leave mu, status, the torques tau<k> and M, b, the tip and the
     coordinates c<k> in locals (the rows the readable law needs still in ws); returns the
     list of lines."""
@@ -464,12 +463,11 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
 
     if pid:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-             f"def control_step_n{n}r{r}(F, I, t, q, qd, locked, Y, z, t_prev, saturated,"
-             " ws):",
+             f"def control_step_n{n}r{r}(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):",
              f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
              " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\"",
              "    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
-             " tau_max, kp, kv, ki, zlim, _, _, _, _, _) = control_views(F, I)",
+             " tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C",
              "    y_d = Y[0]",
              "    yd_d = Y[1]",
              "    ydd_d = Y[2]"]
@@ -631,27 +629,25 @@ def _handover(n: int, r: int, lead: str, pre=()) -> list[str]:
 
 
 def _rollout_template(n: int, r: int) -> str:
-    """rollout_n<n>r<r>: kernels.rollout's loop (planar_rollout_kernel's interface and
-    numbers) with the state, the torques and the control period's outputs as scalars: the
-    control period is :func:`_control_template`'s lines, the RK4 _rk4s_n<n>; the loop's
-    state and metrics are kernels.rollout's loop_state_in / loop_state_out and
-    kernels.metrics' track_sample, default_band."""
+    """rollout_loop_n<n>r<r>: kernels.rollout's loop (planar_rollout_loop's interface and
+    numbers; kernels.straight.fast_rollout_kernel_for gives it planar_rollout_kernel's
+    entry, which unpacks the record) with the state, the torques and the control period's
+    outputs as scalars: the control period is :func:`_control_template`'s lines, the RK4
+    _rk4s_n<n>; the loop's state and metrics are kernels.rollout's loop_state_in /
+    loop_state_out and kernels.metrics' track_sample, default_band."""
     R = range(n)
     K = range(r)
     qs = ", ".join(f"q{i}" for i in R)
     vs = ", ".join(f"qd{i}" for i in R)
     MB = ", ".join([f"M{i}{j}" for i in R for j in range(i, n)] + [f"b{i}" for i in R])
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
-         f"def rollout_n{n}r{r}(F, I, locked, q, qd, S, W, dt, nsub, N, band, keep, T,"
-         " metrics, k0, k1):",
-         f"    \"\"\"kernels.rollout.planar_rollout_kernel for n = {n}, r = {r} (coordinate kinds"
-         " TIP_X, TIP_Y, JOINT, LINK; the RK4 workspace unused).\"\"\""]
+         f"def rollout_loop_n{n}r{r}(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt,"
+         " nsub, N, band, keep, metrics, k0, k1):",
+         f"    \"\"\"kernels.rollout.planar_rollout_loop for n = {n}, r = {r} (coordinate kinds"
+         " TIP_X, TIP_Y, JOINT, LINK; rk unused).\"\"\""]
     B = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,",
-         " kv, ki, zlim, feedforward, ref_kind, R, _, _) = control_views(F, I)",
-         f"ws, rk, tau_full, _, _ = rollout_ws(W, {n}, {r})",
-         f"yref, z = loop_memory(S, {r})",
-         "T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = trace_views(T, N if keep else 0,"
-         f" {n}, {r})",
+         " kv, ki, zlim, feedforward, ref_kind, R, _, _) = C",
+         "T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV",
          f"base = {3 * n + r + 2}",
          "h = dt / nsub",
          "y_d = yref[0]",
@@ -741,9 +737,9 @@ def _call_template(n: int, r: int) -> str:
     tau = ", ".join(f"tau[{k}]" for k in range(r)) + ","
     qdd = ", ".join(f"qdd[{i}]" for i in R) + ","
     rows = 3 * n + r + 2 + 15
-    unpack = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
-              " tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) ="
-              " control_views(F, I)",
+    unpack = ["C = control_views(F, I)",
+              "(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
+              " tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C",
               "wo = I[I.shape[0] - 1]",
               f"ws = F[wo:wo + {rows * n}].reshape(({rows}, {n}))",
               f"locked = I[I.shape[0] - {n + 1}:I.shape[0] - 1]",
@@ -762,7 +758,7 @@ def _call_template(n: int, r: int) -> str:
         "ydd_d = yref[2]",
         "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
         "if not feedforward:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
-        f"mu, status = control_step_n{n}r{r}(F, I, t, q, qd, locked, yref, z,"
+        f"mu, status = control_step_n{n}r{r}(C, t, q, qd, locked, yref, z,"
         " F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)",
         "F[fstart(I, F_TPREV)] = t",
         "F[fstart(I, F_MU)] = mu",
