@@ -209,7 +209,8 @@ def test_plain_kernel_equals_the_full_one_where_it_applies():
                     == plain_sh(P, g, *sc, *d, *v))
             assert (full_sh(P, g, *sc, *(0.0,) * n, *v)
                     == full(P, g, *q, *v))
-        kern = straight.fast_rollout_kernel_for(n, 1, True).py_func
+        entry = straight.fast_rollout_kernel_for(n, 1, True).py_func
+        kern = entry.__globals__["_ROLLOUT_LOOP"].py_func  # the loop behind the entry
         assert kern.__globals__[f"_dyn_n{n}"] is plain
         rk4 = kern.__globals__[f"_rk4s_n{n}"].py_func.__globals__
         assert rk4[f"_dynsh_n{n}"] is plain_sh
