@@ -99,3 +99,54 @@ def test_kernel_accessors_read_the_python_views():
         rec.I[rc.I_POLICY], rec["threshold"][0], rec["damping"][0], True, rec.I[rc.I_REF])
     yref[1, 0] = 3.5  # a view: the kernels write the reference into the record
     assert rec["yd_d"][0] == 3.5
+
+
+def test_rollout_entry_runs_its_loop_on_the_record_fields():
+    """The rollout entry (kernels.rollout._planar_rollout_kernel, here the generated one
+    rollout() runs) unpacks the record once and hands its views to the loop: the loop run
+    on fresh copies of the fields, in arrays of their own, gives bit for bit the same run
+    (the state, the loop's state S, the metrics and the trace)."""
+    from passivearm.kernels import straight
+    from passivearm.kernels.rollout import N_METRICS, N_STATE, state_size
+    from passivearm.kernels.scratch import (
+        TRACE,
+        TRACE_PLANAR,
+        block_widths,
+        rollout_workspace,
+        rollout_ws,
+        trace_views,
+    )
+    from passivearm.sim.rollout import _pack
+
+    arm = paper_arm(torque_limit=[4.0])
+    ctrl = CouplingController(arm, ["y"], reference=Step([0.2]),
+                              policy=SingularityPolicy("saturate", threshold=0.05))
+    pk = _pack(ctrl)
+    n, r, N = 2, 1, 400
+    entry = straight.fast_rollout_kernel_for(n, r, pk.plain)
+    loop = entry.py_func.__globals__["_ROLLOUT_LOOP"]
+    width = sum(w for _, w in block_widths(TRACE, n, r, TRACE_PLANAR))
+    q0 = arm.inverse_kinematics(0.4, 0.0)
+    lk = np.zeros(n, np.bool_)
+    runs = []
+    for split in (False, True):
+        q, qd, S = q0.copy(), np.zeros(n), np.zeros(state_size(r))
+        W, T, met = rollout_workspace(n, r), np.full(N * width, np.nan), np.zeros(N_METRICS)
+        if split:
+            C = tuple(np.array(v) if isinstance(v, np.ndarray) else v
+                      for v in rc.control_views(pk.record.F, pk.record.I))
+            ws, rk, tf, _, _ = rollout_ws(W, n, r)
+            Y = np.zeros((3, r))
+            z = np.zeros(r)
+            status = loop(C, lk, q, qd, S, ws, rk, tf, Y, z, trace_views(T, N, n, r), 1e-3,
+                          1, N, -1.0, True, met, 0, N)
+            S[N_STATE:] = np.concatenate([Y.ravel(), z])  # the PID memory where S holds it
+        else:
+            status = entry(pk.record.F, pk.record.I, lk, q, qd, S, W, 1e-3, 1, N, -1.0, True,
+                           T, met, 0, N)
+        runs.append((status, q, qd, S, met, T))
+    (s0, *a), (s1, *b) = runs
+    assert s0 == s1 == 0
+    assert b[3][5] == N  # every sample run
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
