@@ -216,11 +216,9 @@ from passivearm.kernels.planar import trig_shift
 from passivearm.kernels.pid import pid_advance, pid_component, pid_kernel
 from passivearm.kernels.reference import reference_kernel
 from passivearm.kernels.rollout import loop_state_in, loop_state_out
-from passivearm.kernels.scratch import (_A, _B, _F_DAMP, _F_END, _F_G, _F_JS, _F_KI, _F_KP,
-                                        _F_KV, _F_MU, _F_R, _F_SAT, _F_THR, _F_TMAX, _F_TPREV,
-                                        _F_YD, _F_YDD_D0, _F_YDDD, _F_Z, _F_ZLIM, _I_FF, _I_OFF,
-                                        _I_POL, _I_REF, _I_STATUS, _P, _QDD, _RHS, _TAU, _TP,
-                                        _YD, _YDD)
+from passivearm.kernels.record import (F_MU, F_SAT, F_TPREV, I_STATUS, control_views,
+                                       fstart)
+from passivearm.kernels.scratch import _A, _B, _P, _QDD, _RHS, _TAU, _TP, _YD, _YDD
 
 NONFINITE_MESSAGE = ("the state is not finite, or too large for the model's terms (q or qd "
                      "holds NaN or inf, or M, b overflow at it)")
@@ -449,7 +447,7 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     a joint, an absolute link angle); the outputs the rollout reads (M, b, y, tau, the tip)
     are left in ws as planar_control_step leaves them. ``pid=False``: law_n<n>r<r>,
     kernels.law.planar_law's interface (ydd given). ``scalar``: the same lines as the body of
-    a loop (the rollout_n<n>r<r> of :func:`_rollout_template`) whose state is the scalars
+    a loop (the rollout_loop_n<n>r<r> of :func:`_rollout_template`) whose state is the scalars
     q<i>, qd<i>, finite: they leave mu, status, the torques tau<k> and M, b, the tip and the
     coordinates c<k> in locals (the rows the readable law needs still in ws); returns the
     list of lines."""
@@ -465,11 +463,14 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
 
     if pid:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
-             f"def control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale,"
-             " policy, threshold, damping, tau_max, kp, kv, ki, zlim, t, q, qd, y_d, yd_d,"
-             " ydd_d, z, t_prev, saturated, ws):",
+             f"def control_step_n{n}r{r}(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):",
              f"    \"\"\"kernels.control.planar_control_step for n = {n}, r = {r} (coordinate"
-             " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\""]
+             " kinds TIP_X, TIP_Y, JOINT, LINK).\"\"\"",
+             "    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
+             " tau_max, kp, kv, ki, zlim, _, _, _, _, _) = C",
+             "    y_d = Y[0]",
+             "    yd_d = Y[1]",
+             "    ydd_d = Y[2]"]
     else:
         L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
              f"def law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
@@ -628,24 +629,26 @@ def _handover(n: int, r: int, lead: str, pre=()) -> list[str]:
 
 
 def _rollout_template(n: int, r: int) -> str:
-    """rollout_n<n>r<r>: kernels.rollout's loop (planar_rollout_kernel's interface and
-    numbers) with the state, the torques and the control period's outputs as scalars: the
-    control period is :func:`_control_template`'s lines, the RK4 _rk4s_n<n>; the loop's
-    state and metrics are kernels.rollout's loop_state_in / loop_state_out and
-    kernels.metrics' track_sample, default_band."""
+    """rollout_loop_n<n>r<r>: kernels.rollout's loop (planar_rollout_loop's interface and
+    numbers; kernels.straight.fast_rollout_kernel_for gives it planar_rollout_kernel's
+    entry, which unpacks the record) with the state, the torques and the control period's
+    outputs as scalars: the control period is :func:`_control_template`'s lines, the RK4
+    _rk4s_n<n>; the loop's state and metrics are kernels.rollout's loop_state_in /
+    loop_state_out and kernels.metrics' track_sample, default_band."""
     R = range(n)
     K = range(r)
     qs = ", ".join(f"q{i}" for i in R)
     vs = ", ".join(f"qd{i}" for i in R)
     MB = ", ".join([f"M{i}{j}" for i in R for j in range(i, n)] + [f"b{i}" for i in R])
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
-         f"def rollout_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale, policy,"
-         " threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, q, qd, dt,"
-         " nsub, N, band, ws, rk, tau_full, yref, z, keep, T_q, T_qd, T_tau, T_mu, T_y, T_ref,"
-         " T_tip, metrics, S, k0, k1):",
-         f"    \"\"\"kernels.rollout.planar_rollout_kernel for n = {n}, r = {r} (coordinate kinds"
+         f"def rollout_loop_n{n}r{r}(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt,"
+         " nsub, N, band, keep, metrics, k0, k1):",
+         f"    \"\"\"kernels.rollout.planar_rollout_loop for n = {n}, r = {r} (coordinate kinds"
          " TIP_X, TIP_Y, JOINT, LINK; rk unused).\"\"\""]
-    B = [f"base = {3 * n + r + 2}",
+    B = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,",
+         " kv, ki, zlim, feedforward, ref_kind, R, _, _) = C",
+         "T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV",
+         f"base = {3 * n + r + 2}",
          "h = dt / nsub",
          "y_d = yref[0]",
          "yd_d = yref[1]",
@@ -734,42 +737,32 @@ def _call_template(n: int, r: int) -> str:
     tau = ", ".join(f"tau[{k}]" for k in range(r)) + ","
     qdd = ", ".join(f"qdd[{i}]" for i in R) + ","
     rows = 3 * n + r + 2 + 15
-    unpack = [f"P = F[0:{8 * n}].reshape(({n}, 8))",
+    unpack = ["C = control_views(F, I)",
+              "(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping,"
+              " tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, yref, z) = C",
               "wo = I[I.shape[0] - 1]",
               f"ws = F[wo:wo + {rows * n}].reshape(({rows}, {n}))",
               f"locked = I[I.shape[0] - {n + 1}:I.shape[0] - 1]",
-              "o = I[_I_OFF:_I_OFF + _F_END]",
-              "k0 = _I_OFF + _F_END",
-              f"kinds = I[k0:k0 + {r}]",
-              f"idx = I[k0 + {r}:k0 + {2 * r}]",
-              f"active = I[k0 + {2 * r}:k0 + {3 * r}]",
-              f"passive = I[k0 + {3 * r}:k0 + {2 * r + n}]",
-              "g = F[o[_F_G]:o[_F_G] + 2]",
-              f"tau_max = F[o[_F_TMAX]:o[_F_TMAX] + {r}]",
               f"base = {3 * n + r + 2}",
               "tau = ws[base + _TAU]",
               "qdd = ws[base + _QDD]"]
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def step_call_n{n}r{r}(F, I, t, q, qd):",
          f"    \"\"\"One control step (n = {n}, r = {r}) on the packed controller (F, I):"
-         " FastPlanarStep's layout, then the workspace in F (at I[-1]) and the brake states"
-         " in I[-1 - n:-1]; saturated (anti-windup) is F[_F_SAT] != 0. Returns ((tau,) * r,"
-         " mu).\"\"\""]
+         " the parameter record (kernels.record), then the workspace in F (at I[-1]) and the"
+         " brake states in I[-1 - n:-1]; saturated (anti-windup) is the record's saturated"
+         " != 0. Returns ((tau,) * r, mu).\"\"\""]
     B = unpack + [
-        f"y_d = F[o[_F_YD]:o[_F_YD] + {r}]",
-        f"yd_d = F[o[_F_YDD_D0]:o[_F_YDD_D0] + {r}]",
-        f"ydd_d = F[o[_F_YDDD]:o[_F_YDDD] + {r}]",
-        "reference_kernel(I[_I_REF], F[o[_F_R]:o[_F_YD]], t, y_d, yd_d, ydd_d)",
-        "if I[_I_FF] == 0:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
-        f"z = F[o[_F_Z]:o[_F_Z] + {r}]",
-        f"mu, status = control_step_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
-        f" F[o[_F_JS]:o[_F_JS] + {r}], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max,"
-        f" F[o[_F_KP]:o[_F_KP] + {r}], F[o[_F_KV]:o[_F_KV] + {r}], F[o[_F_KI]:o[_F_KI] + {r}],"
-        f" F[o[_F_ZLIM]:o[_F_ZLIM] + {r}], t, q, qd, y_d, yd_d, ydd_d, z, F[o[_F_TPREV]],"
-        " F[o[_F_SAT]] != 0.0, ws)",
-        "F[o[_F_TPREV]] = t",
-        "F[o[_F_MU]] = mu",
-        "I[_I_STATUS] = status",
+        "y_d = yref[0]",
+        "yd_d = yref[1]",
+        "ydd_d = yref[2]",
+        "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
+        "if not feedforward:"] + [f"    ydd_d[{k}] = 0.0" for k in range(r)] + [
+        f"mu, status = control_step_n{n}r{r}(C, t, q, qd, locked, yref, z,"
+        " F[fstart(I, F_TPREV)], F[fstart(I, F_SAT)] != 0.0, ws)",
+        "F[fstart(I, F_TPREV)] = t",
+        "F[fstart(I, F_MU)] = mu",
+        "I[I_STATUS] = status",
         "if status == NONFINITE:",
         "    raise NonFiniteError(NONFINITE_MESSAGE)",
         "if status == TORQUE:",
@@ -788,9 +781,8 @@ def _call_template(n: int, r: int) -> str:
           f"    \"\"\"The law (n = {n}, r = {r}) at (q, qd, ydd) on the packed controller (F, I):"
           " ((tau,) * r, (qdd,) * n, mu).\"\"\""]
     B = unpack + [
-        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked,"
-        f" F[o[_F_JS]:o[_F_JS] + {r}], I[_I_POL], F[o[_F_THR]], F[o[_F_DAMP]], tau_max, q,"
-        " qd, ydd, ws)",
+        f"mu, status = law_n{n}r{r}(P, g, kinds, idx, active, passive, locked, jscale,"
+        " policy, threshold, damping, tau_max, q, qd, ydd, ws)",
         "if status == NONFINITE:",
         "    raise NonFiniteError(NONFINITE_MESSAGE)",
         "if status == TORQUE:",
