@@ -12,7 +12,8 @@ joints only, so the free rows of the generalised momentum M qd are conserved,
 
 The planar family runs all of this in compiled kernels (``planar_rk4_step``, in
 :mod:`passivearm.kernels.dynamics`); any other arm runs the same equations through its
-:meth:`~passivearm.model.Arm.mass_and_bias`.
+:meth:`~passivearm.model.Arm.mass_and_bias`, and the same RK4 tableau (:func:`rk4`: the
+kernels' ``rk4_stage`` and ``rk4_update`` on numpy arrays).
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from passivearm.kernels.dynamics import (  # noqa: F401  (the kernels, re-export
     impact_velocity,
     planar_hold_step,
     planar_rk4_step,
+    rk4_stage,
+    rk4_update,
     stop_crossings_n,
     stop_hold_n,
 )
@@ -51,6 +54,32 @@ def brake_impact(arm, q, qd, locked) -> np.ndarray:
     return out
 
 
+def rk4(f, q, qd, h: float):
+    """(q+, qd+) after one RK4 step of h s of (q, qd)' = f(q, qd, s), s the time into the
+    step (s); f returns the slopes (kq, kv), each (n,)::
+
+        k1 = f(x, 0),  k2 = f(x + h/2 k1, h/2),  k3 = f(x + h/2 k2, h/2),  k4 = f(x + h k3, h)
+        x+ = x + h/6 (k1 + 2 k2 + 2 k3 + k4)
+
+    The tableau is the kernels' (:func:`~passivearm.kernels.dynamics.rk4_stage`,
+    :func:`~passivearm.kernels.dynamics.rk4_update`, the one copy) applied to numpy float
+    arrays; q, qd are not modified, new arrays are returned."""
+    k1q, k1v = f(q, qd, 0.0)
+    k2q, k2v = f(*_stage(0.5 * h, q, qd, k1q, k1v))
+    k3q, k3v = f(*_stage(0.5 * h, q, qd, k2q, k2v))
+    k4q, k4v = f(*_stage(h, q, qd, k3q, k3v))
+    q1, qd1 = np.array(q, float), np.array(qd, float)
+    rk4_update(h, q1, k1q, k2q, k3q, k4q)
+    rk4_update(h, qd1, k1v, k2v, k3v, k4v)
+    return q1, qd1
+
+
+def _stage(c: float, q, qd, kq, kv):
+    """(q + c kq, qd + c kv, c): one RK4 stage's state and time offset, new arrays."""
+    qt, vt = np.empty(q.shape), np.empty(qd.shape)
+    return qt, vt, rk4_stage(c, q, qd, kq, kv, qt, vt)
+
+
 def rk4_step(arm, q, qd, tau_full, locked, h: float, nsub: int):
     """(q, qd) after ``nsub`` RK4 steps of h s with tau_full held; any :class:`Arm`."""
     q = np.array(q, dtype=float)
@@ -62,14 +91,9 @@ def rk4_step(arm, q, qd, tau_full, locked, h: float, nsub: int):
                         planar_workspace(arm.n))
         return q, qd
 
-    def f(qq, vv):
+    def f(qq, vv, s):
         return vv * ~locked, forward_dynamics(arm, qq, vv, tau_full, locked)
 
     for _ in range(nsub):
-        k1q, k1v = f(q, qd)
-        k2q, k2v = f(q + 0.5 * h * k1q, qd + 0.5 * h * k1v)
-        k3q, k3v = f(q + 0.5 * h * k2q, qd + 0.5 * h * k2v)
-        k4q, k4v = f(q + h * k3q, qd + h * k3v)
-        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        q, qd = rk4(f, q, qd, h)
     return q, qd

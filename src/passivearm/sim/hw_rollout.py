@@ -7,37 +7,14 @@ the tables of the batched rollouts (:func:`passivearm.analysis.batch.rollout_bat
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from passivearm.control.estimation import FiniteDifference, ModelKalman
 from passivearm.control.law import SINGULAR, TORQUE, law_error, measure_scales
 from passivearm.errors import ConfigError, InputError, NonFiniteError
 from passivearm.kernels.hw import (
-    A_LAG,
-    A_LIM,
-    A_NS,
-    A_RATE,
-    A_RIP,
-    A_RK,
-    A_RPH,
-    J_BQ,
-    J_BV,
-    J_D,
-    J_FC,
-    J_FS,
-    J_H,
-    J_HK,
     J_K0,
     J_K1,
-    J_NQ,
-    J_NV,
-    J_RES,
-    J_VS,
-    J_X,
-    N_EA,
-    N_EJ,
     V_DIFFERENCE,
     V_KALMAN,
     V_MEASURED,
@@ -50,7 +27,7 @@ from passivearm.kernels.scratch import row, workspace
 from passivearm.model.planar import PlanarArm
 from passivearm.sim.effects import Effects
 from passivearm.sim.pipeline import velocity_estimator
-from passivearm.sim.plant import EffectPlant
+from passivearm.sim.plant import EffectPlant, effect_tables
 from passivearm.sim.result import SimResult
 from passivearm.sim.rollout import METRICS, N_METRICS, controller_arrays
 from passivearm.sim.simulator import Simulator
@@ -71,33 +48,7 @@ def pack_effects(plant, effects, dt_control: float, model=None):
     object other than the built-in ones)."""
     effects = effects or Effects()
     effects.check(plant, dt_control)
-    n, r = plant.n, plant.actuation.r
-    EJ = np.zeros((n, N_EJ))
-    EJ[:, J_H] = math.inf
-    EJ[:, J_HK] = math.inf
-    if effects.friction is not None:
-        f = effects.friction.arrays(n)
-        EJ[:, J_D], EJ[:, J_FC] = f["viscous"], f["coulomb"]
-        EJ[:, J_FS], EJ[:, J_VS] = f["static"], f["stribeck_velocity"]
-    brakes = list(plant.actuation.brakes)
-    if effects.brake is not None:
-        b = effects.brake.arrays(len(brakes))
-        EJ[brakes, J_H], EJ[brakes, J_HK] = b["holding_torque"], b["kinetic_torque"]
-    EA = np.zeros((r, N_EA))
-    EA[:, A_LIM] = math.inf
-    EA[:, A_RATE] = math.inf
-    active = list(plant.actuation.active)
-    if effects.actuator is not None:
-        a = effects.actuator.arrays(r)
-        EA[:, A_LIM], EA[:, A_RATE] = a["torque_limit"], a["rate_limit"] * dt_control
-        EA[:, A_LAG], EA[:, A_NS] = a["lag"], a["noise_std"]
-        EA[:, A_RIP], EA[:, A_RK] = a["ripple"], a["ripple_cycles"] * a["gear"]
-        EA[:, A_RPH] = a["ripple_phase"]
-        EJ[active, J_X] = a["gear"] ** 2 * a["rotor_inertia"]
-    if effects.sensor is not None:
-        sa = effects.sensor.arrays(n)
-        EJ[:, J_RES], EJ[:, J_NQ], EJ[:, J_BQ] = sa["resolution"], sa["noise"], sa["bias"]
-        EJ[:, J_NV], EJ[:, J_BV] = sa["velocity_noise"], sa["velocity_bias"]
+    EJ, EA = effect_tables(plant, effects, dt_control)
     est = velocity_estimator(effects, plant, model if model is not None else plant,
                              dt_control)
     vmode, valpha = V_MEASURED, 0.0

@@ -21,7 +21,11 @@ One integrator step of length h (the modes fixed during it)::
        docs/method.md section 8 on the new constrained set (qd_i = 0, the free rows' momentum
        kept).
 
-This is the readable path; :mod:`passivearm.sim.rollout` runs the same steps compiled.
+This is the readable path, for any arm: its M and b come from the arm's
+:meth:`~passivearm.model.Arm.mass_and_bias`, every effect's formula from the kernels of
+:mod:`passivearm.kernels.effects` on the packed tables of :func:`effect_tables` (the ones the
+compiled rollout, :mod:`passivearm.kernels.hw`, takes), the RK4 tableau from
+:func:`passivearm.sim.dynamics.rk4`.
 """
 
 from __future__ import annotations
@@ -31,8 +35,68 @@ import math
 import numpy as np
 
 from passivearm.errors import ActuationError, NonFiniteError
-from passivearm.sim.dynamics import constrained_qdd, impact_velocity
-from passivearm.sim.effects import Effects, disturbance_map, stribeck
+from passivearm.kernels import effects as fx
+from passivearm.kernels.effects import (
+    A_LAG,
+    A_LIM,
+    A_NS,
+    A_RATE,
+    A_RIP,
+    A_RK,
+    A_RPH,
+    J_BQ,
+    J_BV,
+    J_D,
+    J_FC,
+    J_FS,
+    J_H,
+    J_HK,
+    J_NQ,
+    J_NV,
+    J_RES,
+    J_VS,
+    J_X,
+    N_EA,
+    N_EJ,
+)
+from passivearm.sim.dynamics import rk4
+from passivearm.sim.effects import Effects, disturbance_map
+
+
+def effect_tables(arm, effects: Effects | None, dt_control: float = 1.0):
+    """(EJ (n, N_EJ), EA (r, N_EA)): the packed tables of ``effects`` on ``arm`` (layout in
+    :mod:`passivearm.kernels.effects`): per joint friction, brakes (H = H_k = inf: ideal),
+    reflected rotor inertia N^2 J_r and the sensor; per motor the actuator, its rate limit
+    per control period of dt_control s (N m). The Kalman gain columns are left zero (the
+    compiled rollout's packer fills them)."""
+    effects = effects or Effects()
+    n, r = arm.n, arm.actuation.r
+    EJ = np.zeros((n, N_EJ))
+    EJ[:, J_H] = math.inf
+    EJ[:, J_HK] = math.inf
+    if effects.friction is not None:
+        f = effects.friction.arrays(n)
+        EJ[:, J_D], EJ[:, J_FC] = f["viscous"], f["coulomb"]
+        EJ[:, J_FS], EJ[:, J_VS] = f["static"], f["stribeck_velocity"]
+    brakes = list(arm.actuation.brakes)
+    if effects.brake is not None and brakes:
+        b = effects.brake.arrays(len(brakes))
+        EJ[brakes, J_H], EJ[brakes, J_HK] = b["holding_torque"], b["kinetic_torque"]
+    EA = np.zeros((r, N_EA))
+    EA[:, A_LIM] = math.inf
+    EA[:, A_RATE] = math.inf
+    if effects.actuator is not None:
+        a = effects.actuator.arrays(r)
+        EA[:, A_LIM], EA[:, A_RATE] = a["torque_limit"], a["rate_limit"] * dt_control
+        EA[:, A_LAG], EA[:, A_NS] = a["lag"], a["noise_std"]
+        EA[:, A_RIP], EA[:, A_RK] = a["ripple"], a["ripple_cycles"] * a["gear"]
+        EA[:, A_RPH] = a["ripple_phase"]
+        EJ[list(arm.actuation.active), J_X] = a["gear"] ** 2 * a["rotor_inertia"]
+    if effects.sensor is not None:
+        sa = effects.sensor.arrays(n)
+        EJ[:, J_RES], EJ[:, J_NQ], EJ[:, J_BQ] = sa["resolution"], sa["noise"], sa["bias"]
+        EJ[:, J_NV], EJ[:, J_BV] = sa["velocity_noise"], sa["velocity_bias"]
+    return EJ, EA
 
 
 class EffectPlant:
@@ -41,6 +105,10 @@ class EffectPlant:
     Parameters
     ----------
     arm : the plant.  effects : :class:`~passivearm.sim.effects.Effects`.
+
+    ``EJ``, ``EA`` are the packed tables (:func:`effect_tables`); the per-joint arrays
+    ``D``, ``Fc``, ``Fs``, ``vs``, ``H``, ``Hk``, ``J_extra`` and the per-motor ``lag``,
+    ``ripple``, ``ripple_k``, ``ripple_phase`` are views of their columns.
     """
 
     def __init__(self, arm, effects: Effects):
@@ -50,41 +118,21 @@ class EffectPlant:
         self.active = np.array(arm.actuation.active, dtype=np.int64)
         brakes = np.array(arm.actuation.brakes, dtype=np.int64)
         self.brakes = brakes
-        # friction per joint
-        fr = effects.friction.arrays(n) if effects.friction is not None else None
-        z = np.zeros(n)
-        self.D = fr["viscous"] if fr else z.copy()
-        self.Fc = fr["coulomb"] if fr else z.copy()
-        self.Fs = fr["static"] if fr else z.copy()
-        self.vs = fr["stribeck_velocity"] if fr else z.copy()
-        # brakes per joint (inf holding = ideal)
-        self.H = np.full(n, math.inf)
-        self.Hk = np.full(n, math.inf)
+        self.EJ, self.EA = EJ, EA = effect_tables(arm, effects)
+        self.D, self.Fc, self.Fs, self.vs = (EJ[:, J_D], EJ[:, J_FC], EJ[:, J_FS],
+                                             EJ[:, J_VS])
+        self.H, self.Hk, self.J_extra = EJ[:, J_H], EJ[:, J_HK], EJ[:, J_X]
+        self.lag, self.ripple = EA[:, A_LAG], EA[:, A_RIP]
+        self.ripple_k, self.ripple_phase = EA[:, A_RK], EA[:, A_RPH]
+        # the brakes' delays (the schedule runs here, in Python)
         self.t_engage = np.zeros(n)
         self.t_release = np.zeros(n)
         if effects.brake is not None and brakes.size:
             b = effects.brake.arrays(brakes.size)
-            self.H[brakes] = b["holding_torque"]
-            self.Hk[brakes] = b["kinetic_torque"]
             self.t_engage[brakes] = b["engage_delay"]
             self.t_release[brakes] = b["release_delay"]
-        # actuator per motor
-        act = effects.actuator.arrays(r) if effects.actuator is not None else None
-        self.lag = act["lag"] if act else np.zeros(r)
-        self.ripple = act["ripple"] if act else np.zeros(r)
-        self.ripple_k = (act["ripple_cycles"] * act["gear"]) if act else np.zeros(r)
-        self.ripple_phase = act["ripple_phase"] if act else np.zeros(r)
-        self.J_extra = np.zeros(n)
-        if act:
-            self.J_extra[self.active] = act["gear"] ** 2 * act["rotor_inertia"]
         self.dist = disturbance_map(arm, effects.disturbances)
-        self._has_lag = bool(np.any(self.lag > 0))
-        self._has_ripple = bool(np.any(self.ripple != 0))
-        self._has_rotor = bool(np.any(self.J_extra != 0))
-        self._has_visc = bool(np.any(self.D != 0))
-        self._has_stribeck = bool(np.any((self.vs > 0) & (self.Fs != self.Fc)))
-        self._vs_safe = np.where(self.vs > 0, self.vs, 1.0)
-        self._lag_safe = np.where(self.lag > 0, self.lag, 1.0)
+        self._zero = np.zeros(n)
         self._A = np.empty((n, n))
         self.reset_state(np.zeros(n), np.zeros(n), np.zeros(n, bool))
 
@@ -115,21 +163,19 @@ class EffectPlant:
         return self.rigid | self.stuck
 
     def static_limit(self) -> np.ndarray:
-        """S (n,) N m: static friction plus the engaged finite brakes' holding torque."""
-        return self.Fs + np.where(self.engaged & np.isfinite(self.H), self.H, 0.0)
+        """S (n,) N m: static friction plus the engaged finite brakes' holding torque
+        (:func:`~passivearm.kernels.effects.static_limit`)."""
+        S = np.empty(self.n)
+        fx.static_limits(self.EJ, self.engaged, S)
+        return S
 
     def kinetic(self, v) -> np.ndarray:
         """K(|v|) (n,) N m: Stribeck friction plus the engaged finite brakes' kinetic torque
-        (:func:`~passivearm.sim.effects.stribeck`)."""
-        k = (stribeck(np.abs(v), self.Fc, self.Fs, self.vs) if self._has_stribeck
-             else self.Fc)
-        return k + np.where(self.engaged & np.isfinite(self.H), self.Hk, 0.0)
-
-    def _lagged(self, s: float, a0, u):
-        """a(s) = u + (a0 - u) exp(-s / T) (a = u where T = 0)."""
-        if not self._has_lag:
-            return u
-        return np.where(self.lag > 0, u + (a0 - u) * np.exp(-s / self._lag_safe), u)
+        (:func:`~passivearm.kernels.effects.kinetic`, the formula of
+        :func:`~passivearm.sim.effects.stribeck`)."""
+        K = np.empty(self.n)
+        fx.kinetics(self.EJ, self.engaged, np.ascontiguousarray(v, dtype=float), K)
+        return K
 
     def capable(self) -> np.ndarray:
         """Joints that can stick: a positive static limit."""
@@ -167,62 +213,54 @@ class EffectPlant:
 
     # -- dynamics -------------------------------------------------------------------------
     def _mass_bias(self, q, qd):
+        """M + diag(N^2 J_r) (n, n) and b (n,) at (q, qd), the plant's own (writable) copies."""
         M, b = self.arm.mass_and_bias(q, qd)
-        if self._has_rotor:
-            M[np.diag_indices(self.n)] += self.J_extra
+        M, b = np.array(M, dtype=float, order="C"), np.array(b, dtype=float)
+        fx.add_rotor(self.EJ, M)
         return M, b
 
     def _impact(self, mask):
-        M = self._mass_bias(self.q, np.zeros(self.n))[0]
-        out = np.empty(self.n)
-        impact_velocity(M, self.qd, mask, out, self._A)
-        self.qd = out
-        self.qd[mask] = 0.0
+        """qd <- the velocity after the joints ``mask`` are held (a new array)."""
+        M = self._mass_bias(self.q, self._zero)[0]
+        qd = np.array(self.qd, float)
+        fx.hold_impact(M, qd, np.asarray(mask, bool), np.empty(self.n), self._A)
+        self.qd = qd
 
     def joint_torque(self, s: float, q, a0, u, tau_ext) -> np.ndarray:
-        """Joint torques (n,) at time s into the step: lagged actuator output plus ripple plus
-        the disturbance."""
-        tau = np.zeros(self.n)
-        a = self._lagged(s, a0, u)
-        if self._has_ripple:
-            a = a + self.ripple * np.sin(self.ripple_k * q[self.active] + self.ripple_phase)
-        tau[self.active] = a
-        if tau_ext is not None:
-            tau = tau + tau_ext(q)
+        """Joint torques (n,) at time s into the step: lagged actuator output plus ripple
+        plus the disturbance (:func:`~passivearm.kernels.effects.joint_torque`)."""
+        tau = np.empty(self.n)
+        ext = tau_ext(q) if tau_ext is not None else self._zero
+        fx.joint_torque(float(s), q, a0, u, self.EA, self.active,
+                        np.ascontiguousarray(ext, dtype=float), tau)
         return tau
 
     def accel(self, q, qd, tau, L, slipping, sdir):
-        """qdd (n,) and the holding torque tau_c (n,) (zero off L) of the constrained plant."""
+        """qdd (n,) and the holding torque tau_c (n,) (zero off L) of the constrained plant
+        (:func:`~passivearm.kernels.effects.effect_accel`)."""
         M, b = self._mass_bias(q, qd)
-        if self._has_visc:
-            b = b + self.D * qd
-        if slipping.any():
-            b = b + np.where(slipping, sdir * self.kinetic(qd), 0.0)
-        qdd = np.empty(self.n)
-        constrained_qdd(M, b, tau, L, qdd, np.empty((self.n, self.n)))
-        tc = np.where(L, M @ qdd + b - tau, 0.0)
+        qdd, tc = np.empty(self.n), np.empty(self.n)
+        fx.effect_accel(self.EJ, self.engaged, np.asarray(qd, float), tau,
+                        np.asarray(L, bool), np.asarray(slipping, bool),
+                        np.asarray(sdir, float), qdd, tc, M, b, self._A)
         return qdd, tc
 
-    def _modes(self, tau0, tau_ext):
-        """Step 1 of the module doc at the current state."""
-        cap = self.capable()
-        self.stuck = (self.stuck | (cap & (self.qd == 0.0))) & cap & ~self.rigid
-        S = self.static_limit()
-        while self.stuck.any():
-            L = self.constrained
-            _, tc = self.accel(self.q, self.qd, tau0, L, cap & ~L, self.sdir)
-            excess = np.where(self.stuck, np.abs(tc) - S, -np.inf)
-            i = int(np.argmax(excess))
-            if not excess[i] > 0:
-                break
-            self.stuck[i] = False
-            self.sdir[i] = -math.copysign(1.0, tc[i])
-        moving = ~self.constrained & (self.qd != 0.0)
-        self.sdir = np.where(moving, np.sign(self.qd), self.sdir)
+    def _modes(self, tau0):
+        """Step 1 of the module doc at the current state: (L, slip, sd), the constrained
+        set, the slipping joints and their slip direction, fixed for the step."""
+        n, EJ, engaged = self.n, self.EJ, self.engaged
+        cap, L, slip = np.empty(n, bool), np.empty(n, bool), np.empty(n, bool)
+        if fx.modes_start(EJ, engaged, self.qd, self.stuck, cap):
+            M, b = self._mass_bias(self.q, self.qd)
+            fx.break_away(EJ, engaged, M, b, self.qd, tau0, self.stuck, self.sdir, cap, L,
+                          slip, np.empty(n), np.empty(n), np.empty(n), self._A)
+        sd = np.empty(n)
+        fx.modes_end(EJ, engaged, self.qd, self.stuck, cap, self.sdir, L, slip, sd)
+        return L, slip, sd
 
     def integrate(self, u, h: float, nsub: int, t: float):
         """Hold the actuator input u (r,) for nsub RK4 steps of h s from time t."""
-        u = np.asarray(u, float)
+        u = np.ascontiguousarray(u, dtype=float)
         ext = None
         if self.dist is not None:
             # the disturbance is sampled at the start of each period (held), mapped at q
@@ -230,30 +268,24 @@ class EffectPlant:
 
             def ext(q):
                 return dist(td, q)
+        n = self.n
         for _ in range(nsub):
             a0 = self.a
-            self._modes(self.joint_torque(0.0, self.q, a0, u, ext), ext)
-            L = self.constrained
-            slip = self.capable() & ~L
-            sd = self.sdir.copy()
-            free = ~L
+            self.q, self.qd = np.array(self.q, float), np.array(self.qd, float)
+            self.stuck, self.sdir = np.array(self.stuck, bool), np.array(self.sdir, float)
+            L, slip, sd = self._modes(self.joint_torque(0.0, self.q, a0, u, ext))
 
-            def f(qq, vv, s, a0=a0, L=L, slip=slip, sd=sd, free=free):
+            def f(qq, vv, s, a0=a0, L=L, slip=slip, sd=sd):
                 qdd, _ = self.accel(qq, vv, self.joint_torque(s, qq, a0, u, ext), L, slip, sd)
-                return vv * free, qdd
+                kq, kv = np.empty(n), np.empty(n)
+                fx.stage_slopes(L, vv, qdd, kq, kv)
+                return kq, kv
 
-            q, qd = self.q, self.qd
-            k1q, k1v = f(q, qd, 0.0)
-            k2q, k2v = f(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, 0.5 * h)
-            k3q, k3v = f(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, 0.5 * h)
-            k4q, k4v = f(q + h * k3q, qd + h * k3v, h)
-            self.q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            self.qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            self.a = self._lagged(h, a0, u)
-            stop = slip & (self.qd * sd <= 0.0)
-            if stop.any():
-                self.stuck |= stop
-                self._impact(self.constrained)
+            self.q, self.qd = rk4(f, self.q, self.qd, h)
+            self.a = np.empty(self.r)
+            fx.lag_output(h, a0, u, self.EA, self.a)
+            if fx.stick_stops(self.EJ, self.engaged, self.qd, slip, sd, self.stuck, L):
+                self._impact(L)
             if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
                 raise NonFiniteError(f"simulation diverged at t={t:g} s: reduce the time step "
                                      "or the gains")
