@@ -35,6 +35,7 @@ from scipy.linalg import solve_discrete_are
 
 from passivearm.errors import ConfigError
 from passivearm.kernels.dynamics import constrained_qdd
+from passivearm.kernels.effects import difference_step, kalman_step
 
 
 class FDMemory(NamedTuple):
@@ -67,10 +68,9 @@ class FiniteDifference:
 
     def step(self, memory: FDMemory, q, tau=None, locked=None):
         """(qd_hat (n,) rad/s, new memory) from the measured positions q (n,)."""
-        q = np.asarray(q, float)
-        raw = (q - memory.q_prev) / self.dt
-        v = self.a * memory.v + (1.0 - self.a) * raw
-        return v.copy(), FDMemory(q.copy(), v)
+        q_prev, v = np.array(memory.q_prev, float), np.array(memory.v, float)
+        difference_step(self.a, self.dt, q_prev, v, np.ascontiguousarray(q, dtype=float))
+        return v.copy(), FDMemory(q_prev, v)
 
     def __repr__(self):
         return f"FiniteDifference(dt={self.dt:g}, cutoff={self.cutoff!r})"
@@ -134,13 +134,11 @@ class ModelKalman:
         acc = np.empty(n)
         constrained_qdd(M, b, tau_full, np.zeros(n, np.bool_) if lk is None else lk, acc,
                         np.empty((n, n)))
-        qp = memory.q + dt * memory.v + 0.5 * dt * dt * acc
-        vp = memory.v + dt * acc
-        e = np.asarray(q, float) - qp
-        qn = qp + self.K[:, 0] * e
-        vn = vp + self.K[:, 1] * e
-        if lk is not None:
-            vn = np.where(lk, 0.0, vn)
+        qn, vn = np.array(memory.q, float), np.array(memory.v, float)
+        K = np.asarray(self.K, float)
+        kalman_step(np.ascontiguousarray(K[:, 0]), np.ascontiguousarray(K[:, 1]), dt, qn, vn,
+                    acc, np.ascontiguousarray(q, dtype=float),
+                    np.zeros(n, np.bool_) if lk is None else lk)
         return vn.copy(), KFMemory(qn, vn)
 
     def __repr__(self):

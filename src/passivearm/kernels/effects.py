@@ -30,10 +30,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.dynamics import constrained_qdd_call, impact_velocity
+from passivearm.kernels.limits import clip_value
 
 # EJ columns
 J_D, J_FC, J_FS, J_VS, J_H, J_HK, J_X, J_RES, J_NQ, J_BQ, J_NV, J_BV, J_K0, J_K1 = (
@@ -54,17 +56,28 @@ def static_limit(EJ, engaged, i):
 
 
 @njit(cache=True, _nrt=False)
-def kinetic(EJ, engaged, i, v):
-    """K_i(|v|) N m: Stribeck friction (F_c where v_s = 0) plus the engaged finite brake's
-    kinetic torque; v rad/s."""
-    vs = EJ[i, J_VS]
-    fc = EJ[i, J_FC]
+def stribeck_value(v, fc, fs, vs):
+    """K(v) = F_c + (F_s - F_c) exp(-(v / v_s)^2), N m, at the speed v = |qd| rad/s; F_c
+    where v_s = 0."""
     if vs > 0.0:
-        x = abs(v) / vs
-        e = math.exp(-(x * x)) if x < 1e150 else 0.0
-        k = fc + (EJ[i, J_FS] - fc) * e
-    else:
-        k = fc
+        x = v / vs
+        e = 0.0 if x >= 1e150 else math.exp(-(x * x))
+        return fc + (fs - fc) * e
+    return fc
+
+
+@njit(cache=True, _nrt=False)
+def stribeck_into(v, fc, fs, vs, out):
+    """out <- :func:`stribeck_value` elementwise on equal-length 1-D arrays."""
+    for i in range(out.shape[0]):
+        out[i] = stribeck_value(v[i], fc[i], fs[i], vs[i])
+
+
+@njit(cache=True, _nrt=False)
+def kinetic(EJ, engaged, i, v):
+    """K_i(|v|) N m: Stribeck friction (:func:`stribeck_value`) plus the engaged finite
+    brake's kinetic torque; v rad/s."""
+    k = stribeck_value(abs(v), EJ[i, J_FC], EJ[i, J_FS], EJ[i, J_VS])
     if engaged[i] and math.isfinite(EJ[i, J_H]):
         k = k + EJ[i, J_HK]
     return k
@@ -247,9 +260,77 @@ def hold_impact(M, qd, mask, out, A):
         qd[i] = 0.0 if mask[i] else out[i]
 
 
+# -- the effects outside the plant, once per control period --------------------------------
+@njit(cache=True, _nrt=False)
+def sense(res, noise, bias, vnoise, vbias, q, qd, zq, zqd, qs, qds):
+    """The sensor's reading, per joint (n,): q_s = res round((q + bias + noise zq) / res)
+    (q + bias + noise zq where res = 0), rad; qd_s = qd + vbias + vnoise zqd, rad/s;
+    zq, zqd standard normal draws."""
+    for i in range(q.shape[0]):
+        x = q[i] + bias[i]
+        x = x + noise[i] * zq[i]
+        qs[i] = np.round(x / res[i]) * res[i] if res[i] > 0.0 else x
+        qds[i] = qd[i] + vbias[i]
+        qds[i] = qds[i] + vnoise[i] * zqd[i]
+
+
+@njit(cache=True, _nrt=False)
+def difference_step(alpha, dt, q_prev, v, q):
+    """v <- alpha v + (1 - alpha) (q - q_prev) / dt, then q_prev <- q (n,): the backward
+    difference of the measured positions (rad) with a first-order low-pass, rad/s."""
+    for i in range(q.shape[0]):
+        raw = (q[i] - q_prev[i]) / dt
+        v[i] = alpha * v[i] + (1.0 - alpha) * raw
+        q_prev[i] = q[i]
+
+
+@njit(cache=True, _nrt=False)
+def kalman_step(K0, K1, dt, kq, kv, acc, q, held):
+    """One step of the per-joint filter (n,): predict q_p = kq + dt kv + dt^2/2 acc,
+    v_p = kv + dt acc with the model's acceleration acc (rad/s^2), correct with the gain
+    (K0, K1) on e = q - q_p; kv = 0 on the ``held`` joints. kq, kv updated in place."""
+    for i in range(q.shape[0]):
+        qp = kq[i] + dt * kv[i] + 0.5 * dt * dt * acc[i]
+        vp = kv[i] + dt * acc[i]
+        e = q[i] - qp
+        kq[i] = qp + K0[i] * e
+        kv[i] = vp + K1[i] * e
+        if held[i]:
+            kv[i] = 0.0
+
+
+@njit(cache=True, _nrt=False)
+def actuator_clip(EA, tau):
+    """tau (r,) <- clip(tau, +-torque limit) in place (:func:`clip_value`); returns whether
+    it changed any (the actuator saturated)."""
+    sat = False
+    for i in range(tau.shape[0]):
+        c = clip_value(tau[i], EA[i, A_LIM])
+        if c != tau[i]:
+            sat = True
+        tau[i] = c
+    return sat
+
+
+@njit(cache=True, _nrt=False)
+def actuator_input(EA, u_prev, z, u):
+    """u (r,) <- clip(u, u_prev -+ rate limit dt), u_prev <- u, then u <- u + noise_std z:
+    the rate-limited, noisy actuator input, N m (z standard normal draws)."""
+    for i in range(u.shape[0]):
+        rate = EA[i, A_RATE]
+        lo = u_prev[i] - rate
+        hi = u_prev[i] + rate
+        if u[i] < lo:
+            u[i] = lo
+        elif u[i] > hi:
+            u[i] = hi
+        u_prev[i] = u[i]
+        u[i] = u[i] + EA[i, A_NS] * z[i]
+
+
 __all__ = ["A_LAG", "A_LIM", "A_NS", "A_RATE", "A_RIP", "A_RK", "A_RPH", "J_BQ", "J_BV",
            "J_D", "J_FC", "J_FS", "J_H", "J_HK", "J_K0", "J_K1", "J_NQ", "J_NV", "J_RES",
-           "J_VS", "J_X", "N_EA", "N_EJ", "add_rotor", "break_away", "constrained_set",
-           "effect_accel", "hold_impact", "joint_torque", "kinetic", "kinetics",
-           "lag_output", "lagged", "modes_end", "modes_start", "stage_slopes", "static_limit",
-           "static_limits", "stick_stops"]
+           "J_VS", "J_X", "N_EA", "N_EJ", "actuator_clip", "actuator_input", "add_rotor", "break_away", "constrained_set",
+           "difference_step", "effect_accel", "hold_impact", "joint_torque", "kalman_step", "kinetic", "kinetics",
+           "lag_output", "lagged", "modes_end", "modes_start", "sense", "stage_slopes", "static_limit",
+           "static_limits", "stick_stops", "stribeck_into", "stribeck_value"]

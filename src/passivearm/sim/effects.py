@@ -68,6 +68,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from passivearm.errors import ConfigError, InputError
+from passivearm.kernels.effects import sense, stribeck_into
 
 VELOCITY_MODES = ("measured", "difference", "kalman")
 
@@ -116,11 +117,12 @@ def _check_fields(obj, spec: dict):
 def stribeck(v, coulomb, static, stribeck_velocity):
     """K(v) = F_c + (F_s - F_c) exp(-(v / v_s)^2), N m, for speeds v = |qd| >= 0 (rad/s);
     F_c where v_s = 0. Arrays broadcast."""
-    v = np.asarray(v, float)
-    vs = np.asarray(stribeck_velocity, float)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        e = np.where(vs > 0, np.exp(-(v / np.where(vs > 0, vs, 1.0)) ** 2), 0.0)
-    return coulomb + (static - coulomb) * e
+    args = np.broadcast_arrays(*(np.asarray(a, float) for a in (v, coulomb, static,
+                                                                  stribeck_velocity)))
+    flat = [np.ascontiguousarray(a).reshape(-1) for a in args]
+    out = np.empty(flat[0].size)
+    stribeck_into(*flat, out)  # the kernels' formula (kernels.effects.stribeck_value)
+    return out.reshape(args[0].shape) if args[0].ndim else float(out[0])
 
 
 def friction_torque(qd, viscous, coulomb, static, stribeck_velocity, smoothing=0.0,
@@ -414,17 +416,16 @@ class Sensor:
 
     def measure(self, q, qd, zq=None, zqd=None):
         """(q_meas, qd_meas) from the true state and standard normals zq, zqd (n,) (module
-        doc); qd_meas is the tachometer reading (estimators replace it)."""
+        doc; :func:`passivearm.kernels.effects.sense`); qd_meas is the tachometer reading
+        (estimators replace it)."""
         n = np.shape(q)[0]
         a = self.arrays(n)
-        qm = np.asarray(q, float) + a["bias"]
-        if zq is not None:
-            qm = qm + a["noise"] * zq
-        res = a["resolution"]
-        qm = np.where(res > 0, np.round(qm / np.where(res > 0, res, 1.0)) * res, qm)
-        qdm = np.asarray(qd, float) + a["velocity_bias"]
-        if zqd is not None:
-            qdm = qdm + a["velocity_noise"] * zqd
+        z = np.zeros(n)
+        qm, qdm = np.empty(n), np.empty(n)
+        sense(a["resolution"], a["noise"], a["bias"], a["velocity_noise"], a["velocity_bias"],
+              np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
+              z if zq is None else np.ascontiguousarray(zq, dtype=float),
+              z if zqd is None else np.ascontiguousarray(zqd, dtype=float), qm, qdm)
         return qm, qdm
 
     def read(self, q, qd, rng=None):

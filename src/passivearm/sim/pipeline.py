@@ -9,8 +9,10 @@ What the controller sees and what reaches the plant's motors, around the control
               u_k = rate_limit(tau_{k - delay}, u_{k-1}, rate_limit dt) + noise_std w_k
               jitter: u_k takes effect U(0, J) after t_k
 
-(models in :mod:`passivearm.sim.effects`). :class:`EffectsPipeline` holds the run's
-configuration and its random numbers (drawn once, :meth:`~passivearm.sim.effects.Effects.draws`);
+(models in :mod:`passivearm.sim.effects`; the formulas are the kernels of
+:mod:`passivearm.kernels.effects` on the packed actuator table: ``sense``,
+``difference_step``, ``kalman_step``, ``actuator_clip``, ``actuator_input``).
+:class:`EffectsPipeline` holds the run's configuration and its random numbers (drawn once, :meth:`~passivearm.sim.effects.Effects.draws`);
 its memory between periods is explicit (:class:`PipelineMemory`, docs/design.md principle 4),
 so ``measure`` and ``apply`` are pure steps of (k, inputs, memory). Without effects both are
 the identity. The plant-side effects (friction, lag, brakes, disturbances) are the engine's
@@ -28,7 +30,9 @@ import numpy as np
 
 from passivearm.control.estimation import FiniteDifference, ModelKalman
 from passivearm.errors import ConfigError, InputError
+from passivearm.kernels.effects import actuator_clip, actuator_input
 from passivearm.sim.effects import EffectDraws, Effects, Sensor
+from passivearm.sim.plant import effect_tables
 
 
 class PipelineMemory(NamedTuple):
@@ -72,8 +76,7 @@ class EffectsPipeline:
                  periods: int):
         self.effects = effects
         self.n, self.r = n, r = arm.n, arm.actuation.r
-        self.sensor = self.estimator = None
-        self.act_limit = self.rate = self.noise = None
+        self.sensor = self.estimator = self.EA = None
         self.delay, self.jitter = 0, 0.0
         self.draws = EffectDraws(np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, r)),
                                  np.zeros(0))
@@ -82,11 +85,8 @@ class EffectsPipeline:
         self.draws = effects.draws(rng, periods, n, r)
         self.sensor = effects.sensor
         self.estimator = velocity_estimator(effects, arm, model, dt_control)
-        if effects.actuator is not None:
-            act = effects.actuator.arrays(r)
-            self.act_limit = act["torque_limit"]
-            self.rate = act["rate_limit"] * dt_control
-            self.noise = act["noise_std"]
+        if effects.actuator is not None:  # the packed actuator table (kernels.effects)
+            self.EA = effect_tables(arm, effects, dt_control)[1]
         self.delay, self.jitter = effects.delay, effects.jitter
 
     @property
@@ -131,21 +131,21 @@ class EffectsPipeline:
         if self.effects is None:
             return Applied(tau, tau, False, memory)
         saturated = False
-        if self.act_limit is not None:
-            c = np.clip(tau, -self.act_limit, self.act_limit)
-            saturated = bool(np.any(c != tau))
-            tau = c
+        if self.EA is not None:
+            tau = np.array(tau, float)
+            saturated = bool(actuator_clip(self.EA, tau))
         pending = memory.pending
         if self.delay:
             line = pending + (tau,)
             u, pending = line[0], line[1:]
         else:
             u = tau
-        if self.rate is not None:
-            u = np.clip(u, memory.u_prev - self.rate, memory.u_prev + self.rate)
-        u_prev = u
-        if self.noise is not None:
-            u = u + self.noise * self.draws.ztau[k]
+        u_prev = memory.u_prev
+        if self.EA is not None:
+            u, u_prev = np.array(u, float), np.array(u_prev, float)
+            actuator_input(self.EA, u_prev, np.ascontiguousarray(self.draws.ztau[k]), u)
+        else:
+            u_prev = u
         return Applied(tau, u, saturated, PipelineMemory(memory.estimator, pending, u_prev,
                                                          tau))
 
