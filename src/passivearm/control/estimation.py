@@ -23,6 +23,9 @@ position with the steady-state Kalman gain of
 with sigma_q^2 = noise^2 + resolution^2 / 12 (quantisation as uniform noise) and sigma_a the
 acceleration the model gets wrong. The gain comes from the discrete algebraic Riccati
 equation (:func:`scipy.linalg.solve_discrete_are`).
+
+Both steps are the kernels :func:`passivearm.kernels.effects.difference_step` and
+:func:`passivearm.kernels.effects.kalman_step`, the formulas the compiled rollout runs.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from passivearm._checks import bool_mask, real_array
 from passivearm.errors import ConfigError
 from passivearm.kernels.dynamics import constrained_qdd
 from passivearm.kernels.effects import difference_step, kalman_step
@@ -69,7 +73,8 @@ class FiniteDifference:
     def step(self, memory: FDMemory, q, tau=None, locked=None):
         """(qd_hat (n,) rad/s, new memory) from the measured positions q (n,)."""
         q_prev, v = np.array(memory.q_prev, float), np.array(memory.v, float)
-        difference_step(self.a, self.dt, q_prev, v, np.ascontiguousarray(q, dtype=float))
+        q = np.ascontiguousarray(real_array("q", q, q_prev.shape, finite=False))
+        difference_step(self.a, self.dt, q_prev, v, q)
         return v.copy(), FDMemory(q_prev, v)
 
     def __repr__(self):
@@ -129,16 +134,14 @@ class ModelKalman:
         n = self.arm.n
         tau_full = np.zeros(n)
         tau_full[self._active] = np.asarray(tau, float)
-        lk = None if locked is None else np.asarray(locked, bool)
+        lk = bool_mask("locked", locked, n)
         M, b = self.arm.mass_and_bias(memory.q, memory.v)
         acc = np.empty(n)
-        constrained_qdd(M, b, tau_full, np.zeros(n, np.bool_) if lk is None else lk, acc,
-                        np.empty((n, n)))
+        constrained_qdd(M, b, tau_full, lk, acc, np.empty((n, n)))
         qn, vn = np.array(memory.q, float), np.array(memory.v, float)
         K = np.asarray(self.K, float)
         kalman_step(np.ascontiguousarray(K[:, 0]), np.ascontiguousarray(K[:, 1]), dt, qn, vn,
-                    acc, np.ascontiguousarray(q, dtype=float),
-                    np.zeros(n, np.bool_) if lk is None else lk)
+                    acc, np.ascontiguousarray(real_array("q", q, (n,), finite=False)), lk)
         return vn.copy(), KFMemory(qn, vn)
 
     def __repr__(self):

@@ -328,9 +328,10 @@ def actuator_input(EA, u_prev, z, u):
         u[i] = u[i] + EA[i, A_NS] * z[i]
 
 
-__all__ = ["A_LAG", "A_LIM", "A_NS", "A_RATE", "A_RIP", "A_RK", "A_RPH", "J_BQ", "J_BV",
-           "J_D", "J_FC", "J_FS", "J_H", "J_HK", "J_K0", "J_K1", "J_NQ", "J_NV", "J_RES",
-           "J_VS", "J_X", "N_EA", "N_EJ", "actuator_clip", "actuator_input", "add_rotor", "break_away", "constrained_set",
-           "difference_step", "effect_accel", "hold_impact", "joint_torque", "kalman_step", "kinetic", "kinetics",
-           "lag_output", "lagged", "modes_end", "modes_start", "sense", "stage_slopes", "static_limit",
-           "static_limits", "stick_stops", "stribeck_into", "stribeck_value"]
+__all__ = ["A_LAG", "A_LIM", "A_NS", "A_RATE", "A_RIP", "A_RK", "A_RPH", "J_BQ", "J_BV", "J_D",
+           "J_FC", "J_FS", "J_H", "J_HK", "J_K0", "J_K1", "J_NQ", "J_NV", "J_RES", "J_VS", "J_X",
+           "N_EA", "N_EJ", "actuator_clip", "actuator_input", "add_rotor", "break_away",
+           "constrained_set", "difference_step", "effect_accel", "hold_impact", "joint_torque",
+           "kalman_step", "kinetic", "kinetics", "lag_output", "lagged", "modes_end",
+           "modes_start", "sense", "stage_slopes", "static_limit", "static_limits", "stick_stops",
+           "stribeck_into", "stribeck_value"]

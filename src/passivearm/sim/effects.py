@@ -67,6 +67,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from passivearm._checks import real_array
 from passivearm.errors import ConfigError, InputError
 from passivearm.kernels.effects import sense, stribeck_into
 
@@ -418,14 +419,20 @@ class Sensor:
         """(q_meas, qd_meas) from the true state and standard normals zq, zqd (n,) (module
         doc; :func:`passivearm.kernels.effects.sense`); qd_meas is the tachometer reading
         (estimators replace it)."""
-        n = np.shape(q)[0]
+        q = np.ascontiguousarray(real_array("q", q, finite=False))
+        n = q.shape[0] if q.ndim == 1 else -1
+        if n < 0:
+            raise InputError(f"q has shape {q.shape}; it must be one angle per joint")
         a = self.arrays(n)
         z = np.zeros(n)
+
+        def vec(name, x):
+            return z if x is None else np.ascontiguousarray(real_array(name, x, (n,),
+                                                                       finite=False))
+
         qm, qdm = np.empty(n), np.empty(n)
         sense(a["resolution"], a["noise"], a["bias"], a["velocity_noise"], a["velocity_bias"],
-              np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
-              z if zq is None else np.ascontiguousarray(zq, dtype=float),
-              z if zqd is None else np.ascontiguousarray(zqd, dtype=float), qm, qdm)
+              q, vec("qd", qd), vec("zq", zq), vec("zqd", zqd), qm, qdm)
         return qm, qdm
 
     def read(self, q, qd, rng=None):

@@ -12,12 +12,12 @@ What the controller sees and what reaches the plant's motors, around the control
 (models in :mod:`passivearm.sim.effects`; the formulas are the kernels of
 :mod:`passivearm.kernels.effects` on the packed actuator table: ``sense``,
 ``difference_step``, ``kalman_step``, ``actuator_clip``, ``actuator_input``).
-:class:`EffectsPipeline` holds the run's configuration and its random numbers (drawn once, :meth:`~passivearm.sim.effects.Effects.draws`);
-its memory between periods is explicit (:class:`PipelineMemory`, docs/design.md principle 4),
-so ``measure`` and ``apply`` are pure steps of (k, inputs, memory). Without effects both are
-the identity. The plant-side effects (friction, lag, brakes, disturbances) are the engine's
-(:class:`~passivearm.sim.plant.EffectPlant`); the compiled form of this pipeline is
-:mod:`passivearm.kernels.hw`.
+:class:`EffectsPipeline` holds the run's configuration and its random numbers (drawn once,
+:meth:`~passivearm.sim.effects.Effects.draws`); its memory between periods is explicit
+(:class:`PipelineMemory`, docs/design.md principle 4), so ``measure`` and ``apply`` are pure
+steps of (k, inputs, memory). Without effects both are the identity. The plant-side effects
+(friction, lag, brakes, disturbances) are the engine's (:class:`~passivearm.sim.plant.EffectPlant`);
+the compiled form of this pipeline is :mod:`passivearm.kernels.hw`.
 """
 
 from __future__ import annotations

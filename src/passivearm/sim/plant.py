@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from passivearm._checks import bool_mask, real_array
 from passivearm.errors import ActuationError, NonFiniteError
 from passivearm.kernels import effects as fx
 from passivearm.kernels.effects import (
@@ -174,7 +175,7 @@ class EffectPlant:
         (:func:`~passivearm.kernels.effects.kinetic`, the formula of
         :func:`~passivearm.sim.effects.stribeck`)."""
         K = np.empty(self.n)
-        fx.kinetics(self.EJ, self.engaged, np.ascontiguousarray(v, dtype=float), K)
+        fx.kinetics(self.EJ, self.engaged, _vec("v", v, self.n), K)
         return K
 
     def capable(self) -> np.ndarray:
@@ -229,20 +230,23 @@ class EffectPlant:
     def joint_torque(self, s: float, q, a0, u, tau_ext) -> np.ndarray:
         """Joint torques (n,) at time s into the step: lagged actuator output plus ripple
         plus the disturbance (:func:`~passivearm.kernels.effects.joint_torque`)."""
-        tau = np.empty(self.n)
-        ext = tau_ext(q) if tau_ext is not None else self._zero
-        fx.joint_torque(float(s), q, a0, u, self.EA, self.active,
-                        np.ascontiguousarray(ext, dtype=float), tau)
+        n, r = self.n, self.r
+        q = _vec("q", q, n)
+        ext = _vec("tau_ext(q)", tau_ext(q), n) if tau_ext is not None else self._zero
+        tau = np.empty(n)
+        fx.joint_torque(float(s), q, _vec("a0", a0, r), _vec("u", u, r), self.EA, self.active,
+                        ext, tau)
         return tau
 
     def accel(self, q, qd, tau, L, slipping, sdir):
         """qdd (n,) and the holding torque tau_c (n,) (zero off L) of the constrained plant
         (:func:`~passivearm.kernels.effects.effect_accel`)."""
+        n = self.n
         M, b = self._mass_bias(q, qd)
-        qdd, tc = np.empty(self.n), np.empty(self.n)
-        fx.effect_accel(self.EJ, self.engaged, np.asarray(qd, float), tau,
-                        np.asarray(L, bool), np.asarray(slipping, bool),
-                        np.asarray(sdir, float), qdd, tc, M, b, self._A)
+        qdd, tc = np.empty(n), np.empty(n)
+        fx.effect_accel(self.EJ, self.engaged, _vec("qd", qd, n), _vec("tau", tau, n),
+                        bool_mask("L", L, n), bool_mask("slipping", slipping, n),
+                        _vec("sdir", sdir, n), qdd, tc, M, b, self._A)
         return qdd, tc
 
     def _modes(self, tau0):
@@ -260,7 +264,7 @@ class EffectPlant:
 
     def integrate(self, u, h: float, nsub: int, t: float):
         """Hold the actuator input u (r,) for nsub RK4 steps of h s from time t."""
-        u = np.ascontiguousarray(u, dtype=float)
+        u = _vec("u", u, self.r)
         ext = None
         if self.dist is not None:
             # the disturbance is sampled at the start of each period (held), mapped at q
@@ -271,8 +275,7 @@ class EffectPlant:
         n = self.n
         for _ in range(nsub):
             a0 = self.a
-            self.q, self.qd = np.array(self.q, float), np.array(self.qd, float)
-            self.stuck, self.sdir = np.array(self.stuck, bool), np.array(self.sdir, float)
+            self.q, self.qd = _vec("q", self.q, n), _vec("qd", self.qd, n)
             L, slip, sd = self._modes(self.joint_torque(0.0, self.q, a0, u, ext))
 
             def f(qq, vv, s, a0=a0, L=L, slip=slip, sd=sd):
@@ -289,3 +292,8 @@ class EffectPlant:
             if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
                 raise NonFiniteError(f"simulation diverged at t={t:g} s: reduce the time step "
                                      "or the gains")
+
+
+def _vec(name: str, x, n: int) -> np.ndarray:
+    """x as a contiguous float64 (n,) array (the kernels' input); InputError otherwise."""
+    return np.ascontiguousarray(real_array(name, x, (n,), finite=False))
