@@ -35,12 +35,46 @@ from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.control import planar_control_step
-from passivearm.kernels.dynamics import (
-    constrained_qdd_call,
-    impact_velocity,
-    planar_deriv_call,
-    rk4_stage,
-    rk4_update,
+from passivearm.kernels.dynamics import planar_deriv_call, rk4_stage, rk4_update
+from passivearm.kernels.effects import (  # noqa: F401  (the table layout, re-exported)
+    A_LAG,
+    A_LIM,
+    A_NS,
+    A_RATE,
+    A_RIP,
+    A_RK,
+    A_RPH,
+    J_BQ,
+    J_BV,
+    J_D,
+    J_FC,
+    J_FS,
+    J_H,
+    J_HK,
+    J_K0,
+    J_K1,
+    J_NQ,
+    J_NV,
+    J_RES,
+    J_VS,
+    J_X,
+    N_EA,
+    N_EJ,
+    actuator_input,
+    add_rotor,
+    break_away,
+    difference_step,
+    effect_accel,
+    hold_impact,
+    joint_torque,
+    kalman_step,
+    lag_output,
+    modes_end,
+    modes_start,
+    sense,
+    stage_slopes,
+    static_limit,
+    stick_stops,
 )
 from passivearm.kernels.law import OK
 from passivearm.kernels.limits import clip_value
@@ -68,84 +102,22 @@ from passivearm.kernels.scratch import (
 )
 from passivearm.kernels.threads import run_chunks
 
-# EJ columns
-J_D, J_FC, J_FS, J_VS, J_H, J_HK, J_X, J_RES, J_NQ, J_BQ, J_NV, J_BV, J_K0, J_K1 = (
-    0, 1, 2, 3, 4, 5, 8, 9, 10, 11, 12, 13, 14, 15)
-N_EJ = 16
-# EA columns
-A_LIM, A_RATE, A_LAG, A_NS, A_RIP, A_RK, A_RPH = range(7)
-N_EA = 7
 #: velocity modes
 V_MEASURED, V_DIFFERENCE, V_KALMAN = 0, 1, 2
 
 
 @njit(cache=True, _nrt=False)
-def _static(EJ, engaged, i):
-    s = EJ[i, J_FS]
-    if engaged[i] and math.isfinite(EJ[i, J_H]):
-        s += EJ[i, J_H]
-    return s
-
-
-@njit(cache=True, _nrt=False)
-def _kinetic(EJ, engaged, i, v):
-    vs = EJ[i, J_VS]
-    fc = EJ[i, J_FC]
-    if vs > 0.0:
-        x = abs(v) / vs
-        e = math.exp(-(x * x)) if x < 1e150 else 0.0
-        k = fc + (EJ[i, J_FS] - fc) * e
-    else:
-        k = fc
-    if engaged[i] and math.isfinite(EJ[i, J_H]):
-        k = k + EJ[i, J_HK]
-    return k
-
-
-@njit(cache=True, _nrt=False)
 def _mass_bias(PP, gp, EJ, q, qd, M, b, work):
+    """M + diag(N^2 J_r) and b of the planar plant table PP."""
     planar_mass_bias(PP, gp, q, qd, M, b, work)
-    n = q.shape[0]
-    for i in range(n):
-        M[i, i] += EJ[i, J_X]
+    add_rotor(EJ, M)
 
 
 @njit(cache=True, _nrt=False)
 def _accel(PP, gp, EJ, engaged, q, qd, tau, L, slip, sdir, qdd, tc, M, b, A, work):
     """qdd and the holding torque tc (zero off L) of the constrained plant."""
-    n = q.shape[0]
     _mass_bias(PP, gp, EJ, q, qd, M, b, work)
-    for i in range(n):
-        b[i] = b[i] + EJ[i, J_D] * qd[i]
-    for i in range(n):
-        if slip[i]:
-            b[i] = b[i] + sdir[i] * _kinetic(EJ, engaged, i, qd[i])
-        else:
-            b[i] = b[i] + 0.0
-    constrained_qdd_call(n, M, b, tau, L, qdd, A)
-    for i in range(n):
-        if L[i]:
-            s = 0.0
-            for j in range(n):
-                s += M[i, j] * qdd[j]
-            tc[i] = s + b[i] - tau[i]
-        else:
-            tc[i] = 0.0
-
-
-@njit(cache=True, _nrt=False)
-def _joint_torque(s, q, a0, u, EA, active, ext, tau):
-    n = q.shape[0]
-    for i in range(n):
-        tau[i] = 0.0
-    for i in range(active.shape[0]):
-        T = EA[i, A_LAG]
-        a = u[i] + (a0[i] - u[i]) * math.exp(-s / T) if T > 0.0 else u[i]
-        if EA[i, A_RIP] != 0.0:
-            a = a + EA[i, A_RIP] * math.sin(EA[i, A_RK] * q[active[i]] + EA[i, A_RPH])
-        tau[active[i]] = a
-    for i in range(n):
-        tau[i] = tau[i] + ext[i]
+    effect_accel(EJ, engaged, qd, tau, L, slip, sdir, qdd, tc, M, b, A)
 
 
 @njit(cache=True, _nrt=False)
@@ -164,10 +136,7 @@ def _ext(PP, q, dtq, df, has_force, out, pos, J, acc, qd0):
 @njit(cache=True, _nrt=False)
 def _impact(PP, gp, EJ, q, qd, mask, M, b, A, work, out, zero):
     _mass_bias(PP, gp, EJ, q, zero, M, b, work)
-    impact_velocity(M, qd, mask, out, A)
-    n = q.shape[0]
-    for i in range(n):
-        qd[i] = 0.0 if mask[i] else out[i]
+    hold_impact(M, qd, mask, out, A)
 
 
 @njit(cache=True, _nrt=False)
@@ -201,48 +170,19 @@ def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, n
     slip = SB[1]
     cap = SB[2]
     sd = S[r0 + 21]
+    bb = S[r0 + 22]
     for i in range(n):
         zero[i] = 0.0
     for _ in range(nsub):
         for i in range(r):
             a0[i] = a[i]
         _ext(PP, q, dtq, df, has_force, ext, pos, Jt, acc, zero)
-        _joint_torque(0.0, q, a0, u, EA, active, ext, tau0)
-        # modes
-        for i in range(n):
-            Si = _static(EJ, engaged, i)
-            cap[i] = Si > 0.0
-            rigid = engaged[i] and math.isinf(EJ[i, J_H])
-            stuck[i] = (stuck[i] or (cap[i] and qd[i] == 0.0)) and cap[i] and not rigid
-        while True:
-            anys = False
-            for i in range(n):
-                if stuck[i]:
-                    anys = True
-            if not anys:
-                break
-            for i in range(n):
-                L[i] = (engaged[i] and math.isinf(EJ[i, J_H])) or stuck[i]
-                slip[i] = cap[i] and not L[i]
-            _accel(PP, gp, EJ, engaged, q, qd, tau0, L, slip, sdir, qdd, tc, M, b, A, work)
-            best = -1
-            ex = -math.inf
-            for i in range(n):
-                if stuck[i]:
-                    e = abs(tc[i]) - _static(EJ, engaged, i)
-                    if e > ex:
-                        ex = e
-                        best = i
-            if not ex > 0.0:
-                break
-            stuck[best] = False
-            sdir[best] = -math.copysign(1.0, tc[best])
-        for i in range(n):
-            L[i] = (engaged[i] and math.isinf(EJ[i, J_H])) or stuck[i]
-            slip[i] = cap[i] and not L[i]
-            if not L[i] and qd[i] != 0.0:
-                sdir[i] = 1.0 if qd[i] > 0.0 else -1.0
-            sd[i] = sdir[i]
+        joint_torque(0.0, q, a0, u, EA, active, ext, tau0)
+        # modes (M, b at the step's start, with the rotor inertia)
+        if modes_start(EJ, engaged, qd, stuck, cap):
+            _mass_bias(PP, gp, EJ, q, qd, M, b, work)
+            break_away(EJ, engaged, M, b, qd, tau0, stuck, sdir, cap, L, slip, qdd, tc, bb, A)
+        modes_end(EJ, engaged, qd, stuck, cap, sdir, L, slip, sd)
         # RK4 with the modes fixed
         for stage in range(4):
             if stage == 0:
@@ -257,26 +197,15 @@ def _plant_steps(PP, gp, EJ, EA, active, engaged, q, qd, a, stuck, sdir, u, h, n
             else:
                 s = rk4_stage(h, q, qd, k3q, k3v, qt, vt)
             _ext(PP, qt, dtq, df, has_force, ext, pos, Jt, acc, zero)
-            _joint_torque(s, qt, a0, u, EA, active, ext, tau0)
+            joint_torque(s, qt, a0, u, EA, active, ext, tau0)
             _accel(PP, gp, EJ, engaged, qt, vt, tau0, L, slip, sd, qdd, tc, M, b, A, work)
             kq = k1q if stage == 0 else (k2q if stage == 1 else (k3q if stage == 2 else k4q))
             kv = k1v if stage == 0 else (k2v if stage == 1 else (k3v if stage == 2 else k4v))
-            for i in range(n):
-                kq[i] = 0.0 if L[i] else vt[i]
-                kv[i] = qdd[i]
+            stage_slopes(L, vt, qdd, kq, kv)
         rk4_update(h, q, k1q, k2q, k3q, k4q)
         rk4_update(h, qd, k1v, k2v, k3v, k4v)
-        for i in range(r):
-            T = EA[i, A_LAG]
-            a[i] = u[i] + (a0[i] - u[i]) * math.exp(-h / T) if T > 0.0 else u[i]
-        stop = False
-        for i in range(n):
-            if slip[i] and qd[i] * sd[i] <= 0.0:
-                stuck[i] = True
-                stop = True
-        if stop:
-            for i in range(n):
-                L[i] = (engaged[i] and math.isinf(EJ[i, J_H])) or stuck[i]
+        lag_output(h, a0, u, EA, a)
+        if stick_stops(EJ, engaged, qd, slip, sd, stuck, L):
             _impact(PP, gp, EJ, q, qd, L, M, b, A, work, out, zero)
         for i in range(n):
             if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
@@ -345,7 +274,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
     for i in range(n):
         sdir[i] = 0.0 if qd[i] == 0.0 else (1.0 if qd[i] > 0.0 else -1.0)
         rigid = engaged[i] and math.isinf(EJ[i, J_H])
-        stuck[i] = _static(EJ, engaged, i) > 0.0 and qd[i] == 0.0 and not rigid
+        stuck[i] = static_limit(EJ, engaged, i) > 0.0 and qd[i] == 0.0 and not rigid
     t_prev = math.nan
     saturated: np.bool_ | bool = np.bool_(False)  # a plain bool: a literal False would compile a
     # second copy of planar_control_step for the first sample
@@ -365,13 +294,8 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
     for k in range(N):
         t = k * dt
         # sensor
-        for i in range(n):
-            x = q[i] + EJ[i, J_BQ]
-            x = x + EJ[i, J_NQ] * ZQ[k, i]
-            res = EJ[i, J_RES]
-            qs[i] = np.round(x / res) * res if res > 0.0 else x
-            qds[i] = qd[i] + EJ[i, J_BV]
-            qds[i] = qds[i] + EJ[i, J_NV] * ZQD[k, i]
+        sense(EJ[:, J_RES], EJ[:, J_NQ], EJ[:, J_BQ], EJ[:, J_NV], EJ[:, J_BV], q, qd, ZQ[k],
+              ZQD[k], qs, qds)
         if vmode == V_DIFFERENCE:
             if k == 0:
                 for i in range(n):
@@ -379,10 +303,8 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
                     vest[i] = 0.0
                     qds[i] = 0.0
             else:
+                difference_step(valpha, dt, qprev, vest, qs)
                 for i in range(n):
-                    raw = (qs[i] - qprev[i]) / dt
-                    vest[i] = valpha * vest[i] + (1.0 - valpha) * raw
-                    qprev[i] = qs[i]
                     qds[i] = vest[i]
         elif vmode == V_KALMAN:
             if k == 0:
@@ -397,14 +319,8 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
                     tf[active[i]] = tau_known[i]
                 # M, b and the constrained qdd of the model: one call (kernels.cache.called)
                 planar_deriv_call(n, P, g, kq, kvv, tf, engaged, acc, Mk, bk, Ak, wk)
+                kalman_step(EJ[:, J_K0], EJ[:, J_K1], dt, kq, kvv, acc, qs, engaged)
                 for i in range(n):
-                    qp = kq[i] + dt * kvv[i] + 0.5 * dt * dt * acc[i]
-                    vp = kvv[i] + dt * acc[i]
-                    e = qs[i] - qp
-                    kq[i] = qp + EJ[i, J_K0] * e
-                    kvv[i] = vp + EJ[i, J_K1] * e
-                    if engaged[i]:
-                        kvv[i] = 0.0
                     qds[i] = kvv[i]
         reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
         if not feedforward:
@@ -452,16 +368,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
         else:
             for i in range(r):
                 u[i] = tau[i]
-        for i in range(r):
-            rate = EA[i, A_RATE]
-            lo = u_prev[i] - rate
-            hi = u_prev[i] + rate
-            if u[i] < lo:
-                u[i] = lo
-            elif u[i] > hi:
-                u[i] = hi
-            u_prev[i] = u[i]
-            u[i] = u[i] + EA[i, A_NS] * ZT[k, i]
+        actuator_input(EA, u_prev, ZT[k], u)
         if keep:
             for i in range(n):
                 T_q[k, i] = q[i]
