@@ -411,7 +411,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
 
 @njit(cache=True, _nrt=False)
 def _plant_coord(PP, kind, i, q, tip):
-    """The plant's value of a planar coordinate (kinds of passivearm.coords.planar: tip x,
+    """The plant's value of a planar coordinate (kinds of passivearm.model.planar_coords: tip x,
     tip y, joint angle, ...); tip holds the plant's tip position."""
     if kind == TIP_X:
         return tip[0]

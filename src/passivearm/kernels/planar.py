@@ -1,5 +1,5 @@
 """Planar serial arms: kinematics and dynamics kernels (the formulas of passivearm.model.planar
-and passivearm.coords.planar).
+and passivearm.model.planar_coords).
 
 With absolute link angles theta_k = q_1 + ... + q_k and the packed parameter table P (n, 8)
 (columns MASS .. COULOMB_VEL below):
@@ -9,7 +9,7 @@ With absolute link angles theta_k = q_1 + ... + q_k and the packed parameter tab
                          passivearm.model.planar)
     planar_tip           tip position, Jacobian, Jdot qd
     planar_coords        y, J_y, Jdot_y qd of coordinates given as (kind, index) codes
-                         (TIP_X .. LINK, see passivearm.coords.planar)
+                         (TIP_X .. LINK, see passivearm.model.planar_coords)
     planar_kinematics    M, b and y, J_y, Jdot_y qd into a workspace (kernels.scratch),
                          sharing the sines and cosines
     planar_ik2           closed-form inverse kinematics of a 2-link arm
@@ -29,7 +29,7 @@ from passivearm.kernels.scratch import _A, _B, _P, _TA, _TP, _WORK
 MASS, LENGTH, COM, INERTIA, ROTOR, VISCOUS, COULOMB, COULOMB_VEL = range(8)
 N_PARAM = 8
 
-# Coordinate kinds of planar_coords (names in passivearm.coords.planar).
+# Coordinate kinds of planar_coords (names in passivearm.model.planar_coords).
 TIP_X, TIP_Y, RADIUS, BEARING, JOINT, LINK = range(6)
 
 
