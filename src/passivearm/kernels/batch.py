@@ -16,9 +16,15 @@ import numpy as np
 from numba import njit, prange
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import called
 from passivearm.kernels.law import measure_from_ws, planar_law, planar_measure
 from passivearm.kernels.planar import planar_coords_sc_n, planar_ik2, planar_mass_bias_n
 from passivearm.kernels.scratch import _A, _B, _P, _QDD, _TA, _TAU, _TP, _WORK, _YD, _YDD, _ZERO
+
+#: the grid rows' M and b (once per row) as a call (kernels.cache.called) rather than
+#: IR-inlined; the per-point coordinates and measure stay inlined (as calls they took 1.8 x
+#: the run time of a readable grid)
+_mass_bias_call = called(planar_mass_bias_n, "batch_mass_bias_call")
 
 
 @njit(cache=True, _nrt=False)
@@ -70,7 +76,7 @@ def _grid_rows_n(n, P, g, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, q
     for j in range(j0, j1):
         q[0] = q1[0]
         q[1] = q2[j]
-        planar_mass_bias_n(n, P, g, q, z, ws[0:n], ws[base + _B], work)
+        _mass_bias_call(n, P, g, q, z, ws[0:n], ws[base + _B], work)
         ph = 0.0
         for k in range(n):
             if k > 0:

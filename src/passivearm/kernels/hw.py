@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
+from passivearm.kernels.cache import called
 from passivearm.kernels.control import planar_control_step
 from passivearm.kernels.dynamics import planar_deriv_call, rk4_stage, rk4_update
 from passivearm.kernels.effects import (  # noqa: F401  (the table layout, re-exported)
@@ -102,6 +103,11 @@ from passivearm.kernels.scratch import (
 )
 from passivearm.kernels.threads import run_chunks
 
+#: plain (called, not IR-inlined) copies of the inlined pieces this module calls at several
+#: sites: each compiles once here instead of once per call site (kernels.cache.called)
+_reference = called(reference_kernel, "hw_reference_call")
+_tip = called(planar_tip, "hw_tip_call")
+
 #: velocity modes
 V_MEASURED, V_DIFFERENCE, V_KALMAN = 0, 1, 2
 
@@ -125,7 +131,7 @@ def _ext(PP, q, dtq, df, has_force, out, pos, J, acc, qd0):
     """Disturbance joint torques at q: dtq (n,) + J^T df (tip force)."""
     n = q.shape[0]
     if has_force:
-        planar_tip(PP, q, qd0, pos, J, acc)
+        _tip(PP, q, qd0, pos, J, acc)
         for i in range(n):
             out[i] = dtq[i] + (J[0, i] * df[0] + J[1, i] * df[1])
     else:
@@ -288,7 +294,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
     done = 0
     last_mu = math.nan
     if band < 0.0:
-        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
+        _reference(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
         for i in range(r):
             tf[i] = y_d[i]
     for k in range(N):
@@ -322,7 +328,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
                 kalman_step(EJ[:, J_K0], EJ[:, J_K1], dt, kq, kvv, acc, qs, engaged)
                 for i in range(n):
                     qds[i] = kvv[i]
-        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
+        _reference(ref_kind, R, t, y_d, yd_d, ydd_d)
         if not feedforward:
             for i in range(r):
                 ydd_d[i] = 0.0
@@ -346,7 +352,7 @@ def hw_rollout_kernel(F, I, engaged, q, qd, X, Z, ws, S, dt, nsub, N, band, keep
                 peak = abs(c)
         saturated = sat
         # the error of the true plant's coordinate (y of ws is the measured one)
-        planar_tip(PP, q, qd, ws[base + _TP], ws[0:2], ws[2])
+        _tip(PP, q, qd, ws[base + _TP], ws[0:2], ws[2])
         # plant's controlled coordinates for the metrics: recompute with the plant table
         for i in range(r):
             e = abs(y_d[i] - _plant_coord(PP, kinds[i], idx[i], q, ws[base + _TP]))
