@@ -41,7 +41,7 @@ from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
-from passivearm.kernels.control import TK_HEAD, pid_law_kernel
+from passivearm.kernels.control import pid_law_kernel, terms_law_unpack
 from passivearm.kernels.dynamics import (
     constrained_qdd_n,
     impact_velocity,
@@ -277,42 +277,15 @@ def chain_step_kernel(fa, q, qd, K, KI, W, t, t_prev, saturated, z, locked):
     the stacked law eq 8). K, KI, W: the packs and scratch of
     kernels.control.terms_law_kernel (its layout; jp and S, the engine's plan, unused here);
     z (r,) updated in place. Returns (mu, status) of the law; tau in W as there."""
-    n = KI[0]
-    k = KI[1]
-    r = KI[2]
-    nr = KI[6]
-    o = 4 * n + k * (n + 1)  # after jp (4, n) and S (k, n + 1)
-    R = K[o:o + nr]
-    o += nr
-    G = K[o:o + 5 * r].reshape((5, r))
-    o += 5 * r
-    jscale = K[o:o + r]
-    o += r
-    i = TK_HEAD + 3 * k  # after the rows (k, 3)
-    active = KI[i:i + r]
-    passive = KI[i + r:i + n]
-    w = 0
-    M = W[w:w + n * n].reshape((n, n))
-    w += n * n
-    b = W[w:w + n]
-    w += n
-    y = W[w:w + k]
-    w += k
-    Jy = W[w:w + k * n].reshape((k, n))
-    w += k * n
-    ay = W[w:w + k]
-    w += k
-    yd = W[w:w + k]
-    w += k
-    Y = W[w:w + 3 * r].reshape((3, r))
-    w += 3 * r
-    WL = W[w:w + (2 * n + 4) * n].reshape((2 * n + 4, n))
+    (_, _, _, R, G, jscale, threshold, damping, active, passive, M, b, y, Jy, ay, yd, Y,
+     WL) = terms_law_unpack(K, KI, W)
+    n = M.shape[0]
     call_at(fa[TERMS], (ptr(q), ptr(qd), ptr(M), ptr(b), ptr(y), ptr(Jy), ptr(ay)))
-    for i in range(k):
+    for i in range(y.shape[0]):
         s = 0.0
         for j in range(n):
             s += Jy[i, j] * qd[j]
         yd[i] = s
     return pid_law_kernel(M, b, Jy, ay, y, yd, KI[3], R, Y, KI[4] != 0, G, t, t_prev,
-                          saturated, z, active, passive, locked, jscale, KI[5], K[o], K[o + 1],
-                          WL)
+                          saturated, z, active, passive, locked, jscale, KI[5], threshold,
+                          damping, WL)

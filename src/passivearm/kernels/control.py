@@ -173,23 +173,13 @@ def terms_law_views(W, n: int, k: int, r: int):
             W[w + 3 * r + (2 * n + 3) * n:][:r])
 
 
-@njit(cache=True, _nrt=False)
-def terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, W, t, t_prev, saturated, z,
-                     locked):
-    """One control step of a model-file arm (URDF, MJCF) from its engine's raw arrays:
-    :func:`~passivearm.kernels.frames.model_terms_kernel` (M, b, y, J_y, Jdot_y qd, yd),
-    then :func:`pid_law_kernel` (reference, eq 9, the stacked law), in one call from Python
-    (its 12 arrays instead of the two kernels' 31: numba's dispatch costs about 0.1 us an
-    array). No formula of its own; the packs (kernels' arguments, flattened):
-
-    K (float): jp (4, n) | S (k, n + 1) | R (len R) | G (5, r) | jscale (r) | threshold,
-    damping.  KI (int): n, k, r, reference kind, feedforward, policy code, len R (TK_HEAD)
-    | rows (k, 3) | active (r) | passive (n - r).  W (float, :func:`terms_law_size`): M
-    (n, n) | b (n) | y (k) | J_y (k, n) | Jdot_y qd (k) | yd (k) | Y (3, r) | the law's
-    scratch (2 n + 4, n), whose row 2 n + 3 holds tau (first r entries) on return.
-    Mraw, nle, pos, jac, acc as model_terms_kernel takes them; z (r,) updated in place.
-    Returns (mu, status) of the law.
-    """
+@njit(cache=True, _nrt=False, inline="always")
+def terms_law_unpack(K, KI, W):
+    """The packs K, KI and the scratch W of :func:`terms_law_kernel` (their layout there) as
+    views: (jp (4, n), S (k, n + 1), rows (k, 3), R, G (5, r), jscale (r,), threshold,
+    damping, active (r,), passive (n - r,), M (n, n), b (n,), y (k,), J_y (k, n),
+    Jdot_y qd (k,), yd (k,), Y (3, r), the law's scratch (2 n + 4, n)). The one reader of
+    that layout (terms_law_kernel, kernels.chain.chain_step_kernel)."""
     n = KI[0]
     k = KI[1]
     r = KI[2]
@@ -205,8 +195,6 @@ def terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, W, t, t_prev, satur
     o += 5 * r
     jscale = K[o:o + r]
     o += r
-    threshold = K[o]
-    damping = K[o + 1]
     i = TK_HEAD
     rows = KI[i:i + 3 * k].reshape((k, 3))
     i += 3 * k
@@ -229,6 +217,29 @@ def terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, W, t, t_prev, satur
     Y = W[w:w + 3 * r].reshape((3, r))
     w += 3 * r
     WL = W[w:w + (2 * n + 4) * n].reshape((2 * n + 4, n))
+    return (jp, S, rows, R, G, jscale, K[o], K[o + 1], active, passive, M, b, y, Jy, ay, yd,
+            Y, WL)
+
+
+@njit(cache=True, _nrt=False)
+def terms_law_kernel(Mraw, nle, q, qd, pos, jac, acc, K, KI, W, t, t_prev, saturated, z,
+                     locked):
+    """One control step of a model-file arm (URDF, MJCF) from its engine's raw arrays:
+    :func:`~passivearm.kernels.frames.model_terms_kernel` (M, b, y, J_y, Jdot_y qd, yd),
+    then :func:`pid_law_kernel` (reference, eq 9, the stacked law), in one call from Python
+    (its 12 arrays instead of the two kernels' 31: numba's dispatch costs about 0.1 us an
+    array). No formula of its own; the packs (kernels' arguments, flattened):
+
+    K (float): jp (4, n) | S (k, n + 1) | R (len R) | G (5, r) | jscale (r) | threshold,
+    damping.  KI (int): n, k, r, reference kind, feedforward, policy code, len R (TK_HEAD)
+    | rows (k, 3) | active (r) | passive (n - r).  W (float, :func:`terms_law_size`): M
+    (n, n) | b (n) | y (k) | J_y (k, n) | Jdot_y qd (k) | yd (k) | Y (3, r) | the law's
+    scratch (2 n + 4, n), whose row 2 n + 3 holds tau (first r entries) on return.
+    Mraw, nle, pos, jac, acc as model_terms_kernel takes them; z (r,) updated in place.
+    Returns (mu, status) of the law.
+    """
+    (jp, S, rows, R, G, jscale, threshold, damping, active, passive, M, b, y, Jy, ay, yd, Y,
+     WL) = terms_law_unpack(K, KI, W)
     model_terms_kernel(Mraw, nle, jp, rows, S, q, qd, pos, jac, acc, M, b, y, Jy, ay, yd)
     return pid_law_kernel(M, b, Jy, ay, y, yd, KI[3], R, Y, KI[4] != 0, G, t, t_prev,
                           saturated, z, active, passive, locked, jscale, KI[5], threshold,
