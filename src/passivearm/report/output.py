@@ -22,26 +22,51 @@ _METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
 
 
 def save_figure(fig, out_dir, name: str) -> list[Path]:
-    """Save ``fig`` as ``name.png`` (150 dpi) and ``name.svg`` in ``out_dir``; closes it
-    if pyplot manages it.
+    """Save ``fig`` as ``name.png`` (at matplotlib's ``savefig.dpi``, by default the figure's
+    own, 100 dpi) and ``name.svg`` in ``out_dir``; closes it if pyplot manages it.
+
+    The figure's layout engine (constrained layout) runs once, at the PNG's resolution, and
+    is then frozen: both files draw the figure once each, from the same layout.
+    ``Figure.savefig`` would otherwise draw the figure a third time, without rendering, only
+    to run the layout (about a fifth of a report figure's time).
 
     Returns the two paths.
     """
     import sys
 
     import matplotlib
+    from matplotlib.backend_bases import FigureCanvasBase
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     out_dir = Path(out_dir)
+    if type(fig.canvas) is FigureCanvasBase:
+        # a figure no backend manages (report/canvas.py) draws on an Agg canvas of its own:
+        # the layout and the PNG then share one renderer and its text-metrics cache
+        FigureCanvasAgg(fig)
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        # the layout as savefig computes it: at the resolution of the PNG
+        dpi = matplotlib.rcParams["savefig.dpi"]
+        dpi = fig.dpi if dpi == "figure" else dpi
+        own_dpi = fig.dpi
+        fig.dpi = dpi
+        try:
+            engine.execute(fig)
+        except ValueError:  # as Figure.draw: a figure too small for its margins keeps them
+            pass
+        finally:
+            fig.dpi = own_dpi
+        # no engine at all: with the placeholder of set_layout_engine("none"), savefig would
+        # still draw the figure once without rendering before each file
+        with matplotlib.rc_context({"figure.autolayout": False,
+                                    "figure.constrained_layout.use": False}):
+            fig.set_layout_engine(None)
     paths = []
     for fmt in ("png", "svg"):
         buf = io.BytesIO()
         # reproducible bytes: no date, fixed ids in the SVG (svg.hashsalt)
         with matplotlib.rc_context({"svg.hashsalt": "passivearm"}):
             fig.savefig(buf, format=fmt, metadata=_METADATA[fmt])
-        if fmt == "png" and fig.get_layout_engine() is not None:
-            # the SVG keeps the layout the PNG's draw computed (the same figure; the layout
-            # engine's second pass was 15% of a figure's time)
-            fig.set_layout_engine("none")
         path = out_dir / f"{name}.{fmt}"
         atomic_write(path, lambda f, b=buf: f.write(b.getvalue()), mode="wb")
         paths.append(Path(path))
