@@ -125,6 +125,9 @@ class SwitchingController:
         self.gains = (gains or PIDGains.critically_damped(10.0, r)).for_size(r)
         self.policy = policy or SingularityPolicy()
         self._coords = [arm.coordinates(list(c)) for c in self.choices]
+        # the choices' row scales (measure_scales) as writable copies: the kernels then take
+        # the array type the other callers pass, one compiled variant instead of two
+        self._jscales = [np.array(measure_scales(c)) for c in self._coords]
         self._active = np.array(arm.actuation.active, dtype=np.int64)
         self._passive = np.array(arm.actuation.passive, dtype=np.int64)
         self._tmax = arm.actuation.torque_limit_array
@@ -142,8 +145,8 @@ class SwitchingController:
         """mu of every choice at posture q (k,)."""
         M = self.arm.mass_matrix(q)
         lk = np.zeros(self.arm.n, np.bool_) if locked is None else np.asarray(locked, bool)
-        return np.array([_measure(M, c.jacobian(q), self._passive, lk, measure_scales(c))
-                         for c in self._coords])
+        return np.array([_measure(M, c.jacobian(q), self._passive, lk, js)
+                         for c, js in zip(self._coords, self._jscales, strict=True)])
 
     def _plan(self, t, k, q, qd, qdd_prev):
         y, J, ay = self._coords[k].evaluate(q, qd)
@@ -168,7 +171,7 @@ class SwitchingController:
         G = np.linalg.solve(A, np.vstack([np.zeros((len(self._passive), len(y))),
                                           np.eye(len(y))]))
         h = 1e-6
-        js = measure_scales(self._coords[0])
+        js = self._jscales[0]
         mu0 = abs(_measure(M, self._coords[0].jacobian(q), self._passive, lk, js))
         step = np.zeros(len(y))
         for i in range(len(y)):
@@ -213,7 +216,7 @@ class SwitchingController:
         M, b = self.arm.mass_and_bias(q, qd)
         mu, status = coupling_law_kernel(
             M, b, Jy, ay, ydd, self._active, self._passive, lk,
-            measure_scales(self._coords[mem.choice]), self.policy.code,
+            self._jscales[mem.choice], self.policy.code,
             self.policy.threshold, self.policy.damping, self._tmax, tau, qdd, *self._scratch)
         if status == 3:  # TORQUE: the law would demand a torque beyond the bound
             raise law_error(status, mu, tau, self._tmax, M, threshold=self.policy.threshold,
