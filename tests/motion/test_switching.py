@@ -62,3 +62,27 @@ def test_options_are_checked():
         SwitchingController(arm, (("y",), ("x",)), target=[0.1], mu_low=0.3, mu_high=0.2)
     with pytest.raises(ConfigError):
         SwitchingController(arm, (("y",), ("x",)))
+
+
+def test_the_law_gets_writable_row_scales_equal_to_measure_scales(monkeypatch):
+    """The kernels see one array type from every caller (a read-only one compiles them a
+    second time); the values are measure_scales'."""
+    import passivearm.motion.switching as sw
+    from passivearm.control.law import measure_scales
+
+    seen = []
+    law = sw.coupling_law_kernel
+
+    def spy(*args):
+        seen.append(args[8])
+        return law(*args)
+
+    monkeypatch.setattr(sw, "coupling_law_kernel", spy)
+    arm = paper_arm()
+    ctl = SwitchingController(arm, (("y",), ("x",)), target=[0.05])
+    ctl.measures(np.array([0.4, 1.2]))
+    for js, coords in zip(ctl._jscales, ctl._coords, strict=True):
+        assert js.flags.writeable
+        np.testing.assert_array_equal(js, measure_scales(coords))
+    ctl.compute(0.0, np.array([0.4, 1.2]), np.zeros(2), ctl.reset())
+    assert seen and all(js.flags.writeable for js in seen)
