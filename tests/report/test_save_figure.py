@@ -72,3 +72,11 @@ def test_a_figure_without_layout_engine_keeps_its_positions(tmp_path):
     png, _ = save_figure(fig, tmp_path, "g")
     assert ax.get_position().bounds == before
     assert png.read_bytes() == ref
+
+
+def test_the_layout_is_computed_at_the_png_resolution(tmp_path):
+    with matplotlib.rc_context({"savefig.dpi": 150}):
+        ref = _plain(_figure(), "png")
+        png, _ = save_figure(fig := _figure(), tmp_path, "h")
+    assert png.read_bytes() == ref
+    assert fig.dpi == 100  # the figure's own resolution is restored

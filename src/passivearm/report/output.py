@@ -48,7 +48,8 @@ def save_figure(fig, out_dir, name: str) -> list[Path]:
         # the layout as savefig computes it: at the resolution of the PNG
         dpi = matplotlib.rcParams["savefig.dpi"]
         dpi = fig.dpi if dpi == "figure" else dpi
-        own_dpi = fig.dpi
+        own_dpi, manager = fig.dpi, fig.canvas.manager
+        fig.canvas.manager = None  # as savefig: a window showing the figure is not resized
         fig.dpi = dpi
         try:
             engine.execute(fig)
@@ -56,6 +57,7 @@ def save_figure(fig, out_dir, name: str) -> list[Path]:
             pass
         finally:
             fig.dpi = own_dpi
+            fig.canvas.manager = manager
         # no engine at all: with the placeholder of set_layout_engine("none"), savefig would
         # still draw the figure once without rendering before each file
         with matplotlib.rc_context({"figure.autolayout": False,
