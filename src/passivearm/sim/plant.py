@@ -273,9 +273,9 @@ class EffectPlant:
             def ext(q):
                 return dist(td, q)
         n = self.n
+        self.q, self.qd = _vec("q", self.q, n), _vec("qd", self.qd, n)
         for _ in range(nsub):
             a0 = self.a
-            self.q, self.qd = _vec("q", self.q, n), _vec("qd", self.qd, n)
             L, slip, sd = self._modes(self.joint_torque(0.0, self.q, a0, u, ext))
 
             def f(qq, vv, s, a0=a0, L=L, slip=slip, sd=sd):

@@ -516,12 +516,6 @@ class _Joint:
 _Z = ca.DM([0.0, 0.0, 1.0])
 
 
-def _spatial_apply(m, h, Io, w, v):
-    """The spatial inertia (m, h = m c, Io about the origin) times the motion (w, v):
-    (Io w + h x v, m v - h x w)."""
-    return ca.mtimes(Io, w) + _crs(h, v), m * v - _crs(h, w)
-
-
 def _chain(arm, bodies, frames, extras) -> SymbolicArm:
     """The chain's model in the links' own frames (module doc): the recursive Newton-Euler
     pass at qdd = 0 for b, the composite-rigid-body algorithm for M, the frames' p, J and
