@@ -75,3 +75,41 @@ def available(module: str) -> bool:
     except ImportError:
         return False
     return True
+
+
+def local_cluster(workers: int, what: str, connect_timeout: float = 60.0):
+    """(client, cluster): a Dask ``LocalCluster`` of ``workers`` processes, one thread each
+    (numerical libraries told to use one thread), reachable only on 127.0.0.1, no dashboard.
+
+    The workers log only at CRITICAL. Closing a cluster races with the workers' heartbeats:
+    a heartbeat in flight when the scheduler's connections close is logged by the worker at
+    ERROR with a traceback (``Failed to communicate with scheduler during heartbeat``, dask
+    distributed issue 7105), after every result has arrived. What a user needs from a worker
+    still reaches them: a task's exception is raised by ``future.result()`` in this process,
+    and a lost worker ends the run with Dask's ``KilledWorker``.
+
+    Close with :func:`close_cluster`. Raises :class:`MissingDependencyError` naming the
+    ``robust`` extra without Dask.
+    """
+    import logging
+
+    distributed = require("distributed", "robust", what)
+    cluster = distributed.LocalCluster(
+        n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None, silence_logs=logging.CRITICAL,
+        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    try:
+        client = distributed.Client(cluster, timeout=connect_timeout, set_as_default=False)
+    except BaseException:
+        cluster.close(timeout=30)
+        raise
+    return client, cluster
+
+
+def close_cluster(client, cluster=None) -> None:
+    """Close ``client``, then ``cluster`` (if one was started here), each within 30 s."""
+    try:
+        client.close(timeout=30)
+    finally:
+        if cluster is not None:
+            cluster.close(timeout=30)

@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from passivearm._optional import require
+from passivearm._optional import close_cluster, local_cluster
 from passivearm.errors import ConfigError
 from passivearm.realaigym.plant import DT, T_FINAL, Parameters
 from passivearm.realaigym.sim import Effects, simulate
@@ -139,31 +139,23 @@ def _one_on_one_thread(controller, run):
 
 
 def _run_dask(controller, runs, workers: int, timeout: float) -> list:
-    distributed = require("distributed", "robust", "passivearm benchmark --workers (Dask)")
-    cluster = distributed.LocalCluster(
-        n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=40,
-        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    client, cluster = local_cluster(workers, "passivearm benchmark --workers (Dask)")
     try:
-        client = distributed.Client(cluster, timeout=60, set_as_default=False)
-        try:
-            ctrl = client.scatter(controller, broadcast=True)
-            futures = [client.submit(_one_on_one_thread, ctrl, r, pure=False, retries=1)
-                       for r in runs]
-            end = time.monotonic() + timeout
-            out = []
-            for k, f in enumerate(futures):
-                try:
-                    out.append(f.result(timeout=max(1.0, end - time.monotonic())))
-                except TimeoutError:
-                    raise ConfigError(f"{len(runs) - k} of {len(runs)} robustness runs did "
-                                      f"not finish within {timeout:g} s; rerun with fewer "
-                                      "--values or more --workers") from None
-            return out
-        finally:
-            client.close(timeout=30)
+        ctrl = client.scatter(controller, broadcast=True)
+        futures = [client.submit(_one_on_one_thread, ctrl, r, pure=False, retries=1)
+                   for r in runs]
+        end = time.monotonic() + timeout
+        out = []
+        for k, f in enumerate(futures):
+            try:
+                out.append(f.result(timeout=max(1.0, end - time.monotonic())))
+            except TimeoutError:
+                raise ConfigError(f"{len(runs) - k} of {len(runs)} robustness runs did "
+                                  f"not finish within {timeout:g} s; rerun with fewer "
+                                  "--values or more --workers") from None
+        return out
     finally:
-        cluster.close(timeout=30)
+        close_cluster(client, cluster)
 
 
 def scores(results) -> dict:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passivearm._optional import require
+from passivearm._optional import close_cluster, local_cluster, require
 from passivearm.errors import ConfigError
 from passivearm.robustness.chunks import ChunkSpec, package_version, run_chunk, warm
 from passivearm.robustness.spec import CONTROLLERS, PERTURBATIONS, SweepSpec, workspace_goals
@@ -168,16 +168,7 @@ def _client(workers, scheduler, connect_timeout):
                               f"{connect_timeout:g} s ({type(e).__name__}); start one with "
                               "'dask scheduler' and 'dask worker ADDRESS', or use --workers N"
                               ) from None
-    cluster = distributed.LocalCluster(
-        n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=40,
-        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
-    try:
-        client = distributed.Client(cluster, timeout=connect_timeout, set_as_default=False)
-    except BaseException:
-        cluster.close(timeout=30)
-        raise
-    return client, cluster
+    return local_cluster(workers, "passivearm robustness (Dask)", connect_timeout)
 
 
 def run_sweep(spec: SweepSpec, *, out, workers: int | None = None, scheduler: str | None = None,
@@ -325,11 +316,7 @@ def _run_dask(todo, finish, bar, workers, scheduler, connect_timeout, stall_time
         timings["compute"] = time.perf_counter() - t0 - timings["startup"]
         del futures
     finally:
-        try:
-            client.close(timeout=30)
-        finally:
-            if cluster is not None:
-                cluster.close(timeout=30)
+        close_cluster(client, cluster)
 
 
 def makespan(costs, workers: int) -> float:
