@@ -303,13 +303,14 @@ def test_key_depends_on_configuration_and_version():
 # -- Dask ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def cluster():
-    distributed = pytest.importorskip("distributed")
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None, silence_logs=40)
+    pytest.importorskip("distributed")
+    from passivearm._optional import close_cluster, local_cluster
+
+    client, cl = local_cluster(2, "the robustness tests")
     try:
         yield cl
     finally:
-        cl.close(timeout=30)
+        close_cluster(client, cl)
 
 
 def test_cli_through_scheduler_equals_serial(cluster, tmp_path, capsys):
