@@ -555,3 +555,31 @@ def test_a_plug_in_encoder_reads_the_passive_joint():
         res = run_hardware(ctrl, cfg, duration=3.0, realtime=False, encoders={"psi": enc})
     assert res.status.achieved and abs(res.coord("y")[-1] - 0.02) < 1e-3
     assert enc.requests >= res.t.size
+
+
+def test_without_realtime_a_slow_twin_drops_no_period(monkeypatch):
+    """realtime=False has no deadline: each period waits for the answers up to ``timeout``, so
+    a twin that answers later than the read budget (1 ms of the 2 ms period; here 4 ms, as on
+    a loaded machine) gives the same run as a prompt one, with no missed answer."""
+    import time
+
+    def runs(delay):
+        ch = channel()
+        arm, q0, ctrl, cfg = _setup(ch)
+        with _twin(ch, arm, q0) as twin:
+            if delay:
+                step = twin._step
+
+                def slow_step():
+                    time.sleep(delay)
+                    step()
+
+                monkeypatch.setattr(twin, "_step", slow_step)
+            return run_hardware(ctrl, cfg, duration=0.2, realtime=False)
+
+    prompt, slow = runs(0.0), runs(4e-3)
+    assert slow.meta["missed"] == {"phi": 0, "psi": 0}
+    assert not [e for e in slow.status.events if e.kind == "answer_missed"]
+    assert slow.t.size == prompt.t.size == 100
+    np.testing.assert_array_equal(slow.q, prompt.q)
+    np.testing.assert_array_equal(slow.tau, prompt.tau)

@@ -454,10 +454,13 @@ class HardwareRig:
                 f"{self.vmax[i]:.4g} rad/s", "velocity_limit", names[i], t=t,
                 value=float(qd[i]), limit=float(self.vmax[i]))
 
-    def read(self, t: float, period_start: float):
+    def read(self, t: float, period_start: float, wait: float | None = None):
         """(q, qd, locked) from every device's fresh answer, or None (no controller call)
-        when one is missing and none has been silent for ``timeout`` (module doc, 2)."""
-        deadline = period_start + self.config.read_budget * self.config.period
+        when one is missing and none has been silent for ``timeout`` (module doc, 2).
+        ``wait``: s to wait for the answers (default ``read_budget`` of the period)."""
+        if wait is None:
+            wait = self.config.read_budget * self.config.period
+        deadline = period_start + wait
         if self.bus is not None:
             self.bus.wait_fresh(self.devices, deadline)
         fresh = [d.fresh() for d in self.devices]
@@ -551,6 +554,10 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
         result's ``tau`` is what would have been sent; the status is ``ran`` unless a safety
         stop, and no ``torque_limit`` stop, since nothing is sent).
     log : coordinates to record (default x, y for a planar arm, else the controlled ones).
+    realtime : False runs the periods back to back without sleeping (a digital twin in
+        lockstep, a replay): each period then waits for the answers up to ``timeout``
+        instead of ``read_budget`` of the period, so a slow machine drops no period and a
+        device silent for ``timeout`` is still ``motor_lost``.
     brakes, encoders, bus : passed to :class:`HardwareRig`.
 
     A safety stop, Ctrl-C and a controller error return the result with the status saying
@@ -591,11 +598,12 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
     count = [0]
     sat = [0.0]
     began = [0.0]   # this period's start (clock)
+    wait = None if realtime else config.timeout   # realtime=False: no deadline to keep
     prev: list[float | None] = [None]   # the previous controlled period's start
 
     def read():
         began[0] = clock()
-        return rig.read(loop.t, began[0])
+        return rig.read(loop.t, began[0], wait)
 
     def monitor(k, t, q, qd, period):
         j = count[0]
