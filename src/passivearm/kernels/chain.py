@@ -94,6 +94,9 @@ def call_at(typingctx, addr, args):
     return types.void(addr, args), codegen
 
 
+#: rows of the RK4 scratch RK of :func:`chain_rollout_kernel` (width n): :func:`_substeps`
+RK_ROWS = 10
+
 #: rows of the chain rollout's scratch W (width n): M, A, A2 (n rows each), J_y (r rows),
 #: then vectors: b, ay, y, yd, ydd, tau, qdd, rhs, y_d, yd_d, ydd_d, z, tau_full (13 rows)
 N_VEC = 13
@@ -104,15 +107,23 @@ def chain_scratch_rows(n: int, r: int) -> int:
     return 3 * n + r + N_VEC
 
 
+@njit(cache=True, _nrt=False)
+def _held_slope(fa, n, q, qd, tau_full, lk, kv, M, b, A):
+    """kv (n,) <- qdd at (q, qd) with tau_full held and the joints ``lk`` held:
+    constrained_qdd_n on dyn's M, b (a call: the loop's common path, every joint free, stays
+    small)."""
+    call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))
+    constrained_qdd_n(n, M, b, tau_full, lk, kv, A)
+
+
 @njit(cache=True, _nrt=False, inline="always")
 def _slope(fast, fa, n, q, qd, tau_full, lk, kv, M, b, A):
     """kv (n,) <- qdd at (q, qd) with tau_full held: acc's M^-1 (tau - b) when every joint is
-    free (``fast``), else constrained_qdd_n on dyn's M, b with the joints ``lk`` held."""
+    free (``fast``), else :func:`_held_slope` with the joints ``lk`` held."""
     if fast:
         call_at(fa[ACC], (ptr(q), ptr(qd), ptr(tau_full), ptr(kv)))
     else:
-        call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))
-        constrained_qdd_n(n, M, b, tau_full, lk, kv, A)
+        _held_slope(fa, n, q, qd, tau_full, lk, kv, M, b, A)
 
 
 @njit(cache=True, _nrt=False)
@@ -127,9 +138,11 @@ def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
     again. With ``use_stops``, each step first holds the stops that push (stop_hold_n, whose
     held acceleration is the step's first slope) and puts the joints that crossed one back
     on it with the impact (kernels.dynamics: the built-in Simulator's stops, step for
-    step)."""
-    k1q, k1v, k2q, k2v = RK[0], RK[1], RK[2], RK[3]
-    k3q, k3v, k4v, qt, vt = RK[4], RK[5], RK[6], RK[7], RK[8]
+    step). RK (RK_ROWS, n): the slopes k1v .. k4v and the stages' states (q2, v2), (q3, v3),
+    (q4, v4), each in its own row, so that a stage's velocity is the next stage's slope of q
+    where it lies (k1q = qd, k2q = v2, ...: no copies)."""
+    k1v, k2v, k3v, k4v = RK[0], RK[1], RK[2], RK[3]
+    q2, v2, q3, v3, q4, v4 = RK[4], RK[5], RK[6], RK[7], RK[8], RK[9]
     braked = False
     for i in range(n):
         if locked[i]:
@@ -140,7 +153,9 @@ def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
             for i in range(n):
                 if (q[i] <= lower[i] and qd[i] <= 0.0) or (q[i] >= upper[i] and qd[i] >= 0.0):
                     fast = False
-        lk = locked
+                held[i] = False  # stop_hold_n sets them where a stop holds
+                q_old[i] = q[i]  # an impact below changes qd only
+        lk = held if use_stops else locked
         if fast:
             if have:
                 for i in range(n):
@@ -148,16 +163,10 @@ def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
                 call_at(fa[SOLVE], (ptr(M), ptr(rhs), ptr(k1v)))
             else:
                 call_at(fa[ACC], (ptr(q), ptr(qd), ptr(tau_full), ptr(k1v)))
-            if use_stops:
-                lk = held
-                for i in range(n):
-                    held[i] = False
-                    q_old[i] = q[i]
         else:
             if not have:
                 call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))
             if use_stops:
-                lk = held
                 if stop_hold_n(n, M, b, tau_full, locked, lower, upper, q, qd, held, k1v,
                                A) > 0:
                     into = False
@@ -170,24 +179,16 @@ def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
                             qd[i] = rhs[i]
                         call_at(fa[DYN], (ptr(q), ptr(qd), ptr(M), ptr(b)))  # b at the new velocity
                         constrained_qdd_n(n, M, b, tau_full, held, k1v, A)
-                for i in range(n):
-                    q_old[i] = q[i]
             else:
                 constrained_qdd_n(n, M, b, tau_full, lk, k1v, A)
         have = False
-        for i in range(n):
-            k1q[i] = qd[i]
-        rk4_stage(0.5 * h, q, qd, k1q, k1v, qt, vt)
-        _slope(fast, fa, n, qt, vt, tau_full, lk, k2v, M, b, A)
-        for i in range(n):
-            k2q[i] = vt[i]
-        rk4_stage(0.5 * h, q, qd, k2q, k2v, qt, vt)
-        _slope(fast, fa, n, qt, vt, tau_full, lk, k3v, M, b, A)
-        for i in range(n):
-            k3q[i] = vt[i]
-        rk4_stage(h, q, qd, k3q, k3v, qt, vt)
-        _slope(fast, fa, n, qt, vt, tau_full, lk, k4v, M, b, A)
-        rk4_update(h, q, k1q, k2q, k3q, vt)
+        rk4_stage(0.5 * h, q, qd, qd, k1v, q2, v2)
+        _slope(fast, fa, n, q2, v2, tau_full, lk, k2v, M, b, A)
+        rk4_stage(0.5 * h, q, qd, v2, k2v, q3, v3)
+        _slope(fast, fa, n, q3, v3, tau_full, lk, k3v, M, b, A)
+        rk4_stage(h, q, qd, v3, k3v, q4, v4)
+        _slope(fast, fa, n, q4, v4, tau_full, lk, k4v, M, b, A)
+        rk4_update(h, q, qd, v2, v3, v4)  # q first: it reads qd before its update
         rk4_update(h, qd, k1v, k2v, k3v, k4v)
         if use_stops and stop_crossings_n(n, lower, upper, q_old, q, qd, held,
                                           t + (s + 1) * h, stops) > 0:
@@ -204,8 +205,8 @@ def chain_rollout_kernel(fa, active, passive, locked, jscale, policy, threshold,
                          upper, held, q_old, stops):
     """One closed-loop run (module doc) on the arm's generated cfuncs at the addresses ``fa``
     (passivearm.model.symbolic.chain.chain_terms); q, qd (n,) advanced in place, row k of T_q, T_qd
-    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (9, n) the RK4 slopes and
-    stage states (:func:`_substeps`). With ``use_stops``: lower, upper (n,) the
+    (N, n), T_tau, T_y, T_ref (N, r), T_mu (N,) is sample k; RK (RK_ROWS, n) the RK4 slopes
+    and stage states (:func:`_substeps`). With ``use_stops``: lower, upper (n,) the
     joints' ranges, held (n,) bool and q_old (n,) scratch, stops (4, n) the hits
     (kernels.dynamics.stop_crossings_n). Returns (status, samples done);
     status 0 ok, 1 dynamic singularity, 3 a torque beyond the bound (policy "raise"), 2

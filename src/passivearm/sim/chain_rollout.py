@@ -17,7 +17,7 @@ import numpy as np
 from passivearm.control.fast import REF_EXTERNAL, controller_record
 from passivearm.control.law import TORQUE, law_error
 from passivearm.errors import ConfigError, NonFiniteError
-from passivearm.kernels.chain import chain_rollout_kernel, chain_scratch_rows
+from passivearm.kernels.chain import RK_ROWS, chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.kernels.record import I_FF, I_POLICY, I_REF
 from passivearm.sim.engine import new_stops, stop_hits
@@ -76,7 +76,7 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
         fns.addresses, rec["active"], rec["passive"], lk, rec["jscale"], int(rec.I[I_POLICY]),
         float(rec["threshold"][0]), float(rec["damping"][0]), rec["tau_max"], rec["kp"],
         rec["kv"], rec["ki"], rec["zlim"], bool(rec.I[I_FF]), kind, rec["R"], q, qd,
-        float(dt_control), int(substeps), N, W, np.zeros((9, n)), T["q"], T["qd"],
+        float(dt_control), int(substeps), N, W, np.zeros((RK_ROWS, n)), T["q"], T["qd"],
         T["tau"], T["mu"], T["y"], T["ref"], use_stops, np.ascontiguousarray(L[:, 0]),
         np.ascontiguousarray(L[:, 1]), np.zeros(n, np.bool_), np.zeros(n), stops)
     from passivearm.model.describe import describe_arm

@@ -52,9 +52,17 @@ class ChainFunctions(NamedTuple):
     addresses: np.ndarray
 
 
+#: the generated functions' floating-point flags: LLVM may contract a product and a sum into
+#: one fused multiply-add (one rounding instead of two; no other reassociation), about 10 %
+#: faster on the Panda's qdd; the results stay within 1e-12 of the readable path
+#: (tests/sim/test_chain_rollout.py, tests/control/test_fast_chain.py)
+FASTMATH = '{"contract"}'
+
+
 def _deco(nargs: int) -> str:
     sig = ", ".join(["CPointer(float64)"] * nargs)
-    return f'@cfunc("void({sig})", cache=True, error_model="numpy")'
+    return (f'@cfunc("void({sig})", cache=True, error_model="numpy", '
+            f'fastmath={FASTMATH})')
 
 
 def generated_dir() -> Path:

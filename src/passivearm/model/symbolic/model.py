@@ -32,6 +32,7 @@ CasADi SX.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -162,7 +163,8 @@ class SymbolicArm:
         qdd = ldl_solve(self.M, tau - self.b)
         outs = [_dense(qdd)]
         if cse:
-            outs = ca.cse(outs)
+            with _as_written():  # keeps ldl_solve's products by the reciprocals
+                outs = ca.cse(outs)
         return ca.Function(name, [self.q, self.qd, tau], outs, ["q", "qd", "tau"], ["qdd"])
 
     def __repr__(self):
@@ -739,6 +741,19 @@ def stacked_solve(n: int) -> tuple[ca.Function, ca.Function]:
             ca.Function(f"solve{n}", [A, r], ca.cse([det, x]), ["A", "r"], ["det", "x"]))
 
 
+@contextmanager
+def _as_written():
+    """CasADi's on-the-fly simplification off (restored after): expressions built or merged
+    (``ca.cse``) inside keep the operations as written. :func:`ldl_solve` needs it for its
+    reciprocals: CasADi rewrites x * (1 / d) into x / d."""
+    on = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        yield
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(on)
+
+
 def ldl_solve(A, r):
     """x = A^-1 r (n,) for a symmetric positive definite A (n, n) by A = L D L^T without
     pivoting, unrolled (SX; L unit lower triangular, D diagonal):
@@ -746,7 +761,11 @@ def ldl_solve(A, r):
         D_j = A_jj - sum_(k<j) L_jk^2 D_k,   L_ij = (A_ij - sum_(k<j) L_ik L_jk D_k) / D_j,
         z = L^-1 r,  x = L^-T (D^-1 z)
 
-    (about n^3/3 + 2 n^2 operations; reads only A's lower triangle)."""
+    (about n^3/3 + 2 n^2 operations; reads only A's lower triangle). Each pivot is inverted
+    once, 1 / D_j, and the divisions by D_j are products with that value: n divisions instead
+    of n (n + 3) / 2 (a division costs several products; the results differ by rounding).
+    The reciprocal is built under :func:`_as_written`, and the result is to be merged by
+    ``ca.cse`` under it too, so that those products stay."""
     n = r.shape[0]
     zero = ca.SX(0.0)
     L = [[zero] * n for _ in range(n)]
@@ -756,7 +775,8 @@ def ldl_solve(A, r):
         d = A[j, j]
         for k in range(j):
             d = d - L[j][k] * E[j][k]
-        inv[j] = 1.0 / d
+        with _as_written():
+            inv[j] = 1.0 / d
         for i in range(j + 1, n):
             e = A[i, j]
             for k in range(j):
@@ -780,4 +800,6 @@ def spd_solve(n: int) -> ca.Function:
     :meth:`SymbolicArm.forward_dynamics`, on a given M)."""
     A = ca.SX.sym("M", n, n)
     r = ca.SX.sym("r", n)
-    return ca.Function("solve", [A, r], ca.cse([ldl_solve(A, r)]), ["M", "r"], ["x"])
+    x = ldl_solve(A, r)
+    with _as_written():  # keeps ldl_solve's products by the reciprocals
+        return ca.Function("solve", [A, r], ca.cse([x]), ["M", "r"], ["x"])
