@@ -33,6 +33,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from passivearm.kernels.vecmath import LANES
 from passivearm.model.symbolic.emit import emit_python
 from passivearm.model.symbolic.model import spd_solve, symbolic_arm
 from passivearm.outdir import private_dir
@@ -85,10 +86,14 @@ def chain_source(arm, coords) -> str:
            f"model of {type(arm).__name__} {str(getattr(arm, 'source', ''))!r}, coordinates "
            f"{[str(c) for c in coords.names]}; regenerated on demand, do not edit.")
     head = [py_string(doc), "", "import math", "", "from numba import cfunc", "",
-            "import passivearm.kernels.cache  # noqa: F401  (numba cache directory)", "", ""]
+            "import passivearm.kernels.cache  # noqa: F401  (numba cache directory)"]
+    if LANES:  # the joints' sines and cosines in one vector call (kernels.vecmath)
+        head.append(f"from passivearm.kernels.vecmath import sincos_lanes  # LANES {LANES}")
+    head += ["", ""]
     body = []
     for fn, name in fns:
-        body += [_deco(fn.n_in() + fn.n_out()), emit_python(fn, name, flat=True), ""]
+        body += [_deco(fn.n_in() + fn.n_out()),
+                 emit_python(fn, name, flat=True, lanes=LANES), ""]
     return "\n".join(head) + "\n".join(body).rstrip() + "\n"
 
 

@@ -34,8 +34,9 @@ def _c_const(v: float) -> str:
     return f"PA_K({s})"
 
 
-def _lines(fn: ca.Function, lang: str, prefix: str = "pa", flat: bool = False):
-    """Statements of ``fn``'s algorithm (module doc)."""
+def _lines(fn: ca.Function, lang: str, prefix: str = "pa", flat: bool = False, trig=None):
+    """Statements of ``fn``'s algorithm (module doc); ``trig`` maps the index of a SIN or COS
+    instruction to the expression that stands for it (:func:`_trig_lanes`)."""
     names_in = [fn.name_in(i) for i in range(fn.n_in())]
     names_out = [fn.name_out(i) for i in range(fn.n_out())]
     shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
@@ -78,6 +79,8 @@ def _lines(fn: ca.Function, lang: str, prefix: str = "pa", flat: bool = False):
             expr = f"{'PA_K(1.0)' if lang == 'c' else '1.0'} / {a[0]}"
         elif op == "ASSIGN":
             expr = a[0]
+        elif trig and k in trig:
+            expr = trig[k]
         elif op in ("SIN", "COS", "SQRT", "FABS"):
             if lang == "c":
                 expr = f"PA_{op}({a[0]})"
@@ -176,13 +179,66 @@ def _fold_single_use(body):
     return out
 
 
-def emit_python(fn: ca.Function, name: str, *, flat: bool = False) -> str:
+_PURE = {"ADD": "+", "SUB": "-", "MUL": "*", "DIV": "/"}
+
+
+def _trig_lanes(fn: ca.Function, lanes: int):
+    """(prologue, trig) batching ``fn``'s sines and cosines into calls of
+    ``sincos_lanes`` (passivearm.kernels.vecmath), ``lanes`` angles a call: every angle
+    that is a sum, difference, product or quotient of inputs and constants (a joint's
+    q_i - q_ref) is computed first, the prologue's ``_sc<c> = sincos_lanes((...))`` takes
+    them (0.0 in the unused lanes), and ``trig`` maps each SIN/COS instruction on one of them
+    to its lane ``_sc<c>[j]`` (cos: ``[lanes + j]``). The angle's expression is the
+    instructions' own, so it is the same number. No batching (({}, [])) below two angles."""
+    names_in = [fn.name_in(i) for i in range(fn.n_in())]
+    pure: dict[int, str] = {}  # work slot -> its value as an expression of inputs, constants
+    angles: list[str] = []
+    uses: dict[int, tuple[int, bool]] = {}
+    for k in range(fn.n_instructions()):
+        op = _OPS.get(fn.instruction_id(k), "")
+        i_in, i_out = fn.instruction_input(k), fn.instruction_output(k)
+        if op == "OUTPUT":
+            continue
+        text = None
+        if op == "INPUT":
+            text = f"{names_in[i_in[0]]}[{i_in[1]}]"
+        elif op == "CONST":
+            text = repr(float(fn.instruction_constant(k)))
+        elif op in _PURE and all(j in pure for j in i_in):
+            text = f"({pure[i_in[0]]} {_PURE[op]} {pure[i_in[1]]})"
+        elif op == "NEG" and i_in[0] in pure:
+            text = f"(-{pure[i_in[0]]})"
+        elif op in ("SIN", "COS") and i_in[0] in pure:
+            a = pure[i_in[0]]
+            if a not in angles:
+                angles.append(a)
+            uses[k] = (angles.index(a), op == "COS")
+        if text is None:
+            pure.pop(i_out[0], None)
+        else:
+            pure[i_out[0]] = text
+    if len(angles) < 2 or lanes < 1:
+        return [], {}
+    prologue = []
+    for c in range(0, len(angles), lanes):
+        chunk = angles[c:c + lanes] + ["0.0"] * (lanes - len(angles[c:c + lanes]))
+        prologue.append(f"_sc{c // lanes} = sincos_lanes(({', '.join(chunk)},))")
+    trig = {k: f"_sc{a // lanes}[{(lanes if cos else 0) + a % lanes}]"
+            for k, (a, cos) in uses.items()}
+    return prologue, trig
+
+
+def emit_python(fn: ca.Function, name: str, *, flat: bool = False, lanes: int = 0) -> str:
     """A Python function ``def <name>(in0, ..., out0, ...)`` filling the (numpy) outputs
     in place, for ``numba.njit`` (with ``flat``: flat row-major buffers or pointers, for
     ``numba.cfunc``); needs ``import math`` in its module. A work value used once is written
-    into the expression that uses it (:func:`_fold_single_use`)."""
-    body, _ = _lines(fn, "python", flat=flat)
-    body = _fold_single_use(body)
+    into the expression that uses it (:func:`_fold_single_use`). With ``lanes`` > 0 the
+    sines and cosines of the angles that are expressions of the inputs are taken ``lanes``
+    at a time by ``sincos_lanes`` (:func:`_trig_lanes`; the module must import it from
+    passivearm.kernels.vecmath, whose LANES ``lanes`` must be)."""
+    prologue, trig = _trig_lanes(fn, lanes) if lanes else ([], {})
+    body, _ = _lines(fn, "python", flat=flat, trig=trig)
+    body = _fold_single_use(prologue + body)
     args = [fn.name_in(i) for i in range(fn.n_in())] + [fn.name_out(i)
                                                           for i in range(fn.n_out())]
     return "\n".join([f"def {name}({', '.join(args)}):"] + [f"    {s}" for s in body]) + "\n"
