@@ -18,7 +18,11 @@ expressions are :meth:`SymbolicArm.terms <passivearm.model.symbolic.SymbolicArm.
 :meth:`~passivearm.model.symbolic.SymbolicArm.forward_dynamics` and
 :func:`~passivearm.model.symbolic.model.spd_solve` (tests/model/test_symbolic.py pins
 them to Pinocchio and MuJoCo at 1e-12), emitted by
-:func:`passivearm.model.symbolic.emit.emit_python`.
+:func:`passivearm.model.symbolic.emit.emit_python`. Two things make them faster than the
+readable arithmetic without leaving 1e-12 of it: each function takes all its joints'
+sines and cosines in one vector call where the machine has one
+(:data:`passivearm.kernels.vecmath.LANES`), and LLVM may fuse a product and a sum into one
+multiply-add (:data:`FASTMATH`).
 """
 
 from __future__ import annotations
