@@ -22,7 +22,7 @@ them to Pinocchio and MuJoCo at 1e-12), emitted by
 readable arithmetic without leaving 1e-12 of it: each function takes all its joints'
 sines and cosines in one vector call where the machine has one
 (:data:`passivearm.kernels.vecmath.LANES`), and LLVM may fuse a product and a sum into one
-multiply-add (:data:`FASTMATH`).
+multiply-add and regroup sums (:data:`FASTMATH`).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import weakref
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import casadi as ca
 import numpy as np
 
 from passivearm.kernels.vecmath import LANES
@@ -57,17 +58,24 @@ class ChainFunctions(NamedTuple):
     addresses: np.ndarray
 
 
-#: the generated functions' floating-point flags: LLVM may contract a product and a sum into
-#: one fused multiply-add (one rounding instead of two; no other reassociation), about 10 %
-#: faster on the Panda's qdd; the results stay within 1e-12 of the readable path
-#: (tests/sim/test_chain_rollout.py, tests/control/test_fast_chain.py)
-FASTMATH = '{"contract"}'
+#: the generated functions' floating-point freedoms (LLVM's fast-math flags): fuse a
+#: product and a sum into one multiply-add (contract), regroup sums and products (reassoc:
+#: a chain of sums becomes a tree, a shorter dependency chain), multiply by a reciprocal
+#: (arcp) and ignore the sign of a zero (nsz, without which LLVM regroups little). Each
+#: changes a result by rounding only, of the size of the rounding already in the sums
+#: (tests/sim/test_chain_rollout.py and tests/control/test_fast_chain.py hold them to
+#: 1e-12 of the readable path); about 20 % off the Panda's qdd in the RK4 stages. Not
+#: nnan or ninf: a non-finite state still gives non-finite values, which the rollout
+#: stops on. A function with atan2, whose value depends on the sign of a zero, keeps it.
+FASTMATH = ("arcp", "contract", "nsz", "reassoc")
 
 
-def _deco(nargs: int) -> str:
-    sig = ", ".join(["CPointer(float64)"] * nargs)
+def _deco(fn) -> str:
+    sig = ", ".join(["CPointer(float64)"] * (fn.n_in() + fn.n_out()))
+    ops = {fn.instruction_id(k) for k in range(fn.n_instructions())}
+    flags = [f for f in FASTMATH if not (f == "nsz" and ca.OP_ATAN2 in ops)]
     return (f'@cfunc("void({sig})", cache=True, error_model="numpy", '
-            f'fastmath={FASTMATH})')
+            f'fastmath={{{", ".join(repr(f) for f in flags)}}})')
 
 
 def generated_dir() -> Path:
@@ -96,7 +104,7 @@ def chain_source(arm, coords) -> str:
     head += ["", ""]
     body = []
     for fn, name in fns:
-        body += [_deco(fn.n_in() + fn.n_out()),
+        body += [_deco(fn),
                  emit_python(fn, name, flat=True, lanes=LANES), ""]
     return "\n".join(head) + "\n".join(body).rstrip() + "\n"
 
