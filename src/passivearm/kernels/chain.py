@@ -126,7 +126,7 @@ def _slope(fast, fa, n, q, qd, tau_full, lk, kv, M, b, A):
         _held_slope(fa, n, q, qd, tau_full, lk, kv, M, b, A)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
               upper, held, q_old, stops, t, M, b, A, rhs, RK):
     """The plant over one control period: ``nsub`` RK4 steps of h with tau_full held (the
@@ -140,7 +140,8 @@ def _substeps(fa, n, q, qd, tau_full, locked, h, nsub, have, use_stops, lower,
     on it with the impact (kernels.dynamics: the built-in Simulator's stops, step for
     step). RK (RK_ROWS, n): the slopes k1v .. k4v and the stages' states (q2, v2), (q3, v3),
     (q4, v4), each in its own row, so that a stage's velocity is the next stage's slope of q
-    where it lies (k1q = qd, k2q = v2, ...: no copies)."""
+    where it lies (k1q = qd, k2q = v2, ...: no copies). Inlined into the rollout (its one
+    caller): as a call of its own the Panda's period took 0.4 us (10 %) longer."""
     k1v, k2v, k3v, k4v = RK[0], RK[1], RK[2], RK[3]
     q2, v2, q3, v3, q4, v4 = RK[4], RK[5], RK[6], RK[7], RK[8], RK[9]
     braked = False
