@@ -18,7 +18,11 @@ expressions are :meth:`SymbolicArm.terms <passivearm.model.symbolic.SymbolicArm.
 :meth:`~passivearm.model.symbolic.SymbolicArm.forward_dynamics` and
 :func:`~passivearm.model.symbolic.model.spd_solve` (tests/model/test_symbolic.py pins
 them to Pinocchio and MuJoCo at 1e-12), emitted by
-:func:`passivearm.model.symbolic.emit.emit_python`.
+:func:`passivearm.model.symbolic.emit.emit_python`. Two things make them faster than the
+readable arithmetic without leaving 1e-12 of it: each function takes all its joints'
+sines and cosines in one vector call where the machine has one
+(:data:`passivearm.kernels.vecmath.LANES`), and LLVM may fuse a product and a sum into one
+multiply-add and regroup sums (:data:`FASTMATH`).
 """
 
 from __future__ import annotations
@@ -31,8 +35,10 @@ import weakref
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import casadi as ca
 import numpy as np
 
+from passivearm.kernels.vecmath import LANES
 from passivearm.model.symbolic.emit import emit_python
 from passivearm.model.symbolic.model import spd_solve, symbolic_arm
 from passivearm.outdir import private_dir
@@ -52,9 +58,24 @@ class ChainFunctions(NamedTuple):
     addresses: np.ndarray
 
 
-def _deco(nargs: int) -> str:
-    sig = ", ".join(["CPointer(float64)"] * nargs)
-    return f'@cfunc("void({sig})", cache=True, error_model="numpy")'
+#: the generated functions' floating-point freedoms (LLVM's fast-math flags): fuse a
+#: product and a sum into one multiply-add (contract), regroup sums and products (reassoc:
+#: a chain of sums becomes a tree, a shorter dependency chain), multiply by a reciprocal
+#: (arcp) and ignore the sign of a zero (nsz, without which LLVM regroups little). Each
+#: changes a result by rounding only, of the size of the rounding already in the sums
+#: (tests/sim/test_chain_rollout.py and tests/control/test_fast_chain.py hold them to
+#: 1e-12 of the readable path); about 20 % off the Panda's qdd in the RK4 stages. Not
+#: nnan or ninf: a non-finite state still gives non-finite values, which the rollout
+#: stops on. A function with atan2, whose value depends on the sign of a zero, keeps it.
+FASTMATH = ("arcp", "contract", "nsz", "reassoc")
+
+
+def _deco(fn) -> str:
+    sig = ", ".join(["CPointer(float64)"] * (fn.n_in() + fn.n_out()))
+    ops = {fn.instruction_id(k) for k in range(fn.n_instructions())}
+    flags = [f for f in FASTMATH if not (f == "nsz" and ca.OP_ATAN2 in ops)]
+    return (f'@cfunc("void({sig})", cache=True, error_model="numpy", '
+            f'fastmath={{{", ".join(repr(f) for f in flags)}}})')
 
 
 def generated_dir() -> Path:
@@ -77,10 +98,14 @@ def chain_source(arm, coords) -> str:
            f"model of {type(arm).__name__} {str(getattr(arm, 'source', ''))!r}, coordinates "
            f"{[str(c) for c in coords.names]}; regenerated on demand, do not edit.")
     head = [py_string(doc), "", "import math", "", "from numba import cfunc", "",
-            "import passivearm.kernels.cache  # noqa: F401  (numba cache directory)", "", ""]
+            "import passivearm.kernels.cache  # noqa: F401  (numba cache directory)"]
+    if LANES:  # the joints' sines and cosines in one vector call (kernels.vecmath)
+        head.append(f"from passivearm.kernels.vecmath import sincos_lanes  # LANES {LANES}")
+    head += ["", ""]
     body = []
     for fn, name in fns:
-        body += [_deco(fn.n_in() + fn.n_out()), emit_python(fn, name, flat=True), ""]
+        body += [_deco(fn),
+                 emit_python(fn, name, flat=True, lanes=LANES), ""]
     return "\n".join(head) + "\n".join(body).rstrip() + "\n"
 
 
