@@ -18,8 +18,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
-                                    torque_bound_n)
+from passivearm.kernels.law import NONFINITE, OK, SATURATE, TORQUE, coupling_law_call
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
@@ -578,20 +577,29 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else b1)
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -687,20 +695,29 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else b1)
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -826,20 +843,28 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else b1)
-                mm = (M00 if ai == 0 else M01)
-                s += mm * x0
-                mm = (M01 if ai == 0 else M11)
-                s += mm * x1
-                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+                over_0 = False
+                ai_0 = active[0]
+                s_0 = (b0 if ai_0 == 0 else b1)
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+                tau0 = s_0
+                t_1 = tau_max[0]
+                if (t_1 < math.inf):
+                    _ret_1 = (10.0 * t_1)
+                else:
+                    m_1 = 0.0
+                    if (M00 > m_1):
+                        m_1 = M00
+                    if (M11 > m_1):
+                        m_1 = M11
+                    _ret_1 = (1000.0 * m_1)
+                if (not (abs(s_0) <= _ret_1)):
+                    over_0 = True
+                if over_0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
+                    tau0 = clip_value(tau0, tau_max[0])
             if ok:
                 status = OK
             else:
@@ -964,19 +989,19 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M11, b0, b1, = _mb_n2(P, 0.0, q2[j], 0.0, 0.0)
         Jx0, Jx1, Jy0, Jy1, = _tipJ0_n2(P, 0.0, q2[j])
-        pj = passive[0]
-        if locked[pj]:
-            A00 = 1.0 if pj == 0 else 0.0
-            A01 = 1.0 if pj == 1 else 0.0
+        pj_0 = passive[0]
+        if locked[pj_0]:
+            A00 = 0.0
+            A01 = 0.0
+            A00 = 1.0 if pj_0 == 0 else A00
+            A01 = 1.0 if pj_0 == 1 else A01
         else:
-            mr0 = (M00 if pj == 0 else M01)
-            mr1 = (M01 if pj == 0 else M11)
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm = math.sqrt(nrm)
-            A00 = mr0 / nrm
-            A01 = mr1 / nrm
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
+            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
+            nrm_0 = math.sqrt(nrm_0)
+            A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
+            A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -985,24 +1010,24 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
             else:
-                J0 = C00
-                J1 = C01
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
+                J0_0 = C00
+                J0_1 = C01
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J0_0 * J0_0))
+            nrm_0 = (nrm_0 + (J0_1 * J0_1))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J0_0 / nrm_0)
+            A11 = (J0_1 / nrm_0)
             out[j, i] = _det_n2(A00, A01, A10, A11)[0]
 
 
@@ -1118,34 +1143,48 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else b1)
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        ai_0 = active[1]
+        s_0 = (b0 if ai_0 == 0 else b1)
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+        tau1 = s_0
+        t_2 = tau_max[1]
+        if (t_2 < math.inf):
+            _ret_2 = (10.0 * t_2)
+        else:
+            m_2 = 0.0
+            if (M00 > m_2):
+                m_2 = M00
+            if (M11 > m_2):
+                m_2 = M11
+            _ret_2 = (1000.0 * m_2)
+        if (not (abs(s_0) <= _ret_2)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -1268,34 +1307,48 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else b1)
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        ai_0 = active[1]
+        s_0 = (b0 if ai_0 == 0 else b1)
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+        tau1 = s_0
+        t_2 = tau_max[1]
+        if (t_2 < math.inf):
+            _ret_2 = (10.0 * t_2)
+        else:
+            m_2 = 0.0
+            if (M00 > m_2):
+                m_2 = M00
+            if (M11 > m_2):
+                m_2 = M11
+            _ret_2 = (1000.0 * m_2)
+        if (not (abs(s_0) <= _ret_2)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -1449,34 +1502,46 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else b1)
-                mm = (M00 if ai == 0 else M01)
-                s += mm * x0
-                mm = (M01 if ai == 0 else M11)
-                s += mm * x1
-                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+                over_0 = False
+                ai_0 = active[0]
+                s_0 = (b0 if ai_0 == 0 else b1)
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+                tau0 = s_0
+                t_1 = tau_max[0]
+                if (t_1 < math.inf):
+                    _ret_1 = (10.0 * t_1)
+                else:
+                    m_1 = 0.0
+                    if (M00 > m_1):
+                        m_1 = M00
+                    if (M11 > m_1):
+                        m_1 = M11
+                    _ret_1 = (1000.0 * m_1)
+                if (not (abs(s_0) <= _ret_1)):
+                    over_0 = True
+                ai_0 = active[1]
+                s_0 = (b0 if ai_0 == 0 else b1)
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
+                tau1 = s_0
+                t_2 = tau_max[1]
+                if (t_2 < math.inf):
+                    _ret_2 = (10.0 * t_2)
+                else:
+                    m_2 = 0.0
+                    if (M00 > m_2):
+                        m_2 = M00
+                    if (M11 > m_2):
+                        m_2 = M11
+                    _ret_2 = (1000.0 * m_2)
+                if (not (abs(s_0) <= _ret_2)):
+                    over_0 = True
+                if over_0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
-                ai = active[1]
-                s = (b0 if ai == 0 else b1)
-                mm = (M00 if ai == 0 else M01)
-                s += mm * x0
-                mm = (M01 if ai == 0 else M11)
-                s += mm * x1
-                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[1]:
-                        s = tau_max[1]
-                    elif s < -tau_max[1]:
-                        s = -tau_max[1]
-                tau1 = s
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
             if ok:
                 status = OK
             else:
@@ -1635,43 +1700,43 @@ def grid_rows_n2r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
             else:
-                J0 = C00
-                J1 = C01
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A00 = J0 / nrm
-            A01 = J1 / nrm
+                J0_0 = C00
+                J0_1 = C01
             if kind1 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
+                J1_0 = c * Jx0 - s * Jy0
+                J1_1 = c * Jx1 - s * Jy1
             elif kind1 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
+                J1_0 = s * Jx0 + c * Jy0
+                J1_1 = s * Jx1 + c * Jy1
             else:
-                J0 = C10
-                J1 = C11
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
+                J1_0 = C10
+                J1_1 = C11
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J0_0 * J0_0))
+            nrm_0 = (nrm_0 + (J0_1 * J0_1))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A00 = (J0_0 / nrm_0)
+            A01 = (J0_1 / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J1_0 * J1_0))
+            nrm_0 = (nrm_0 + (J1_1 * J1_1))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[1]):
+                nrm_0 = jscale[1]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J1_0 / nrm_0)
+            A11 = (J1_1 / nrm_0)
             out[j, i] = _det_n2(A00, A01, A10, A11)[0]
 
 
@@ -2632,22 +2697,32 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            if (M22 > m_1):
+                m_1 = M22
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2780,22 +2855,32 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            if (M22 > m_1):
+                m_1 = M22
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2958,22 +3043,31 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                over_0 = False
+                ai_0 = active[0]
+                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+                tau0 = s_0
+                t_1 = tau_max[0]
+                if (t_1 < math.inf):
+                    _ret_1 = (10.0 * t_1)
+                else:
+                    m_1 = 0.0
+                    if (M00 > m_1):
+                        m_1 = M00
+                    if (M11 > m_1):
+                        m_1 = M11
+                    if (M22 > m_1):
+                        m_1 = M22
+                    _ret_1 = (1000.0 * m_1)
+                if (not (abs(s_0) <= _ret_1)):
+                    over_0 = True
+                if over_0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
+                    tau0 = clip_value(tau0, tau_max[0])
             if ok:
                 status = OK
             else:
@@ -3105,40 +3199,40 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
         Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
-        pj = passive[0]
-        if locked[pj]:
-            A00 = 1.0 if pj == 0 else 0.0
-            A01 = 1.0 if pj == 1 else 0.0
-            A02 = 1.0 if pj == 2 else 0.0
+        pj_0 = passive[0]
+        if locked[pj_0]:
+            A00 = 0.0
+            A01 = 0.0
+            A02 = 0.0
+            A00 = 1.0 if pj_0 == 0 else A00
+            A01 = 1.0 if pj_0 == 1 else A01
+            A02 = 1.0 if pj_0 == 2 else A02
         else:
-            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm += mr2 * mr2
-            nrm = math.sqrt(nrm)
-            A00 = mr0 / nrm
-            A01 = mr1 / nrm
-            A02 = mr2 / nrm
-        pj = passive[1]
-        if locked[pj]:
-            A10 = 1.0 if pj == 0 else 0.0
-            A11 = 1.0 if pj == 1 else 0.0
-            A12 = 1.0 if pj == 2 else 0.0
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+            nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+            nrm_0 = math.sqrt(nrm_0)
+            A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+            A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+            A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        pj_0 = passive[1]
+        if locked[pj_0]:
+            A10 = 0.0
+            A11 = 0.0
+            A12 = 0.0
+            A10 = 1.0 if pj_0 == 0 else A10
+            A11 = 1.0 if pj_0 == 1 else A11
+            A12 = 1.0 if pj_0 == 2 else A12
         else:
-            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm += mr2 * mr2
-            nrm = math.sqrt(nrm)
-            A10 = mr0 / nrm
-            A11 = mr1 / nrm
-            A12 = mr2 / nrm
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+            nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+            nrm_0 = math.sqrt(nrm_0)
+            A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+            A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+            A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -3148,29 +3242,29 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
+                J0_2 = c * Jx2 - s * Jy2
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
+                J0_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C00
-                J1 = C01
-                J2 = C02
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A20 = J0 / nrm
-            A21 = J1 / nrm
-            A22 = J2 / nrm
+                J0_0 = C00
+                J0_1 = C01
+                J0_2 = C02
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J0_0 * J0_0))
+            nrm_0 = (nrm_0 + (J0_1 * J0_1))
+            nrm_0 = (nrm_0 + (J0_2 * J0_2))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A20 = (J0_0 / nrm_0)
+            A21 = (J0_1 / nrm_0)
+            A22 = (J0_2 / nrm_0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
 
 
@@ -3326,38 +3420,54 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            if (M22 > m_1):
+                m_1 = M22
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        ai_0 = active[1]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau1 = s_0
+        t_2 = tau_max[1]
+        if (t_2 < math.inf):
+            _ret_2 = (10.0 * t_2)
+        else:
+            m_2 = 0.0
+            if (M00 > m_2):
+                m_2 = M00
+            if (M11 > m_2):
+                m_2 = M11
+            if (M22 > m_2):
+                m_2 = M22
+            _ret_2 = (1000.0 * m_2)
+        if (not (abs(s_0) <= _ret_2)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -3523,38 +3633,54 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            if (M22 > m_1):
+                m_1 = M22
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        ai_0 = active[1]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau1 = s_0
+        t_2 = tau_max[1]
+        if (t_2 < math.inf):
+            _ret_2 = (10.0 * t_2)
+        else:
+            m_2 = 0.0
+            if (M00 > m_2):
+                m_2 = M00
+            if (M11 > m_2):
+                m_2 = M11
+            if (M22 > m_2):
+                m_2 = M22
+            _ret_2 = (1000.0 * m_2)
+        if (not (abs(s_0) <= _ret_2)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -3751,38 +3877,52 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                over_0 = False
+                ai_0 = active[0]
+                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+                tau0 = s_0
+                t_1 = tau_max[0]
+                if (t_1 < math.inf):
+                    _ret_1 = (10.0 * t_1)
+                else:
+                    m_1 = 0.0
+                    if (M00 > m_1):
+                        m_1 = M00
+                    if (M11 > m_1):
+                        m_1 = M11
+                    if (M22 > m_1):
+                        m_1 = M22
+                    _ret_1 = (1000.0 * m_1)
+                if (not (abs(s_0) <= _ret_1)):
+                    over_0 = True
+                ai_0 = active[1]
+                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+                tau1 = s_0
+                t_2 = tau_max[1]
+                if (t_2 < math.inf):
+                    _ret_2 = (10.0 * t_2)
+                else:
+                    m_2 = 0.0
+                    if (M00 > m_2):
+                        m_2 = M00
+                    if (M11 > m_2):
+                        m_2 = M11
+                    if (M22 > m_2):
+                        m_2 = M22
+                    _ret_2 = (1000.0 * m_2)
+                if (not (abs(s_0) <= _ret_2)):
+                    over_0 = True
+                if over_0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
-                ai = active[1]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[1]:
-                        s = tau_max[1]
-                    elif s < -tau_max[1]:
-                        s = -tau_max[1]
-                tau1 = s
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
             if ok:
                 status = OK
             else:
@@ -3938,23 +4078,23 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
         Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
-        pj = passive[0]
-        if locked[pj]:
-            A00 = 1.0 if pj == 0 else 0.0
-            A01 = 1.0 if pj == 1 else 0.0
-            A02 = 1.0 if pj == 2 else 0.0
+        pj_0 = passive[0]
+        if locked[pj_0]:
+            A00 = 0.0
+            A01 = 0.0
+            A02 = 0.0
+            A00 = 1.0 if pj_0 == 0 else A00
+            A01 = 1.0 if pj_0 == 1 else A01
+            A02 = 1.0 if pj_0 == 2 else A02
         else:
-            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm += mr2 * mr2
-            nrm = math.sqrt(nrm)
-            A00 = mr0 / nrm
-            A01 = mr1 / nrm
-            A02 = mr2 / nrm
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+            nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+            nrm_0 = math.sqrt(nrm_0)
+            A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+            A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+            A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -3969,53 +4109,53 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
+                J0_2 = c * Jx2 - s * Jy2
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
+                J0_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C00
-                J1 = C01
-                J2 = C02
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
-            A12 = J2 / nrm
+                J0_0 = C00
+                J0_1 = C01
+                J0_2 = C02
             if kind1 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J1_0 = c * Jx0 - s * Jy0
+                J1_1 = c * Jx1 - s * Jy1
+                J1_2 = c * Jx2 - s * Jy2
             elif kind1 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J1_0 = s * Jx0 + c * Jy0
+                J1_1 = s * Jx1 + c * Jy1
+                J1_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C10
-                J1 = C11
-                J2 = C12
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            A20 = J0 / nrm
-            A21 = J1 / nrm
-            A22 = J2 / nrm
+                J1_0 = C10
+                J1_1 = C11
+                J1_2 = C12
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J0_0 * J0_0))
+            nrm_0 = (nrm_0 + (J0_1 * J0_1))
+            nrm_0 = (nrm_0 + (J0_2 * J0_2))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J0_0 / nrm_0)
+            A11 = (J0_1 / nrm_0)
+            A12 = (J0_2 / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J1_0 * J1_0))
+            nrm_0 = (nrm_0 + (J1_1 * J1_1))
+            nrm_0 = (nrm_0 + (J1_2 * J1_2))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[1]):
+                nrm_0 = jscale[1]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A20 = (J1_0 / nrm_0)
+            A21 = (J1_1 / nrm_0)
+            A22 = (J1_2 / nrm_0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
 
 
@@ -4200,54 +4340,76 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            if (M22 > m_1):
+                m_1 = M22
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        ai_0 = active[1]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau1 = s_0
+        t_2 = tau_max[1]
+        if (t_2 < math.inf):
+            _ret_2 = (10.0 * t_2)
+        else:
+            m_2 = 0.0
+            if (M00 > m_2):
+                m_2 = M00
+            if (M11 > m_2):
+                m_2 = M11
+            if (M22 > m_2):
+                m_2 = M22
+            _ret_2 = (1000.0 * m_2)
+        if (not (abs(s_0) <= _ret_2)):
+            over_0 = True
+        ai_0 = active[2]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau2 = s_0
+        t_3 = tau_max[2]
+        if (t_3 < math.inf):
+            _ret_3 = (10.0 * t_3)
+        else:
+            m_3 = 0.0
+            if (M00 > m_3):
+                m_3 = M00
+            if (M11 > m_3):
+                m_3 = M11
+            if (M22 > m_3):
+                m_3 = M22
+            _ret_3 = (1000.0 * m_3)
+        if (not (abs(s_0) <= _ret_3)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
-        ai = active[2]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[2]:
-                s = tau_max[2]
-            elif s < -tau_max[2]:
-                s = -tau_max[2]
-        tau[2] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+            tau2 = clip_value(tau2, tau_max[2])
+        tau[0] = tau0
+        tau[1] = tau1
+        tau[2] = tau2
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -4446,54 +4608,76 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_0 = False
+        ai_0 = active[0]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau0 = s_0
+        t_1 = tau_max[0]
+        if (t_1 < math.inf):
+            _ret_1 = (10.0 * t_1)
+        else:
+            m_1 = 0.0
+            if (M00 > m_1):
+                m_1 = M00
+            if (M11 > m_1):
+                m_1 = M11
+            if (M22 > m_1):
+                m_1 = M22
+            _ret_1 = (1000.0 * m_1)
+        if (not (abs(s_0) <= _ret_1)):
+            over_0 = True
+        ai_0 = active[1]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau1 = s_0
+        t_2 = tau_max[1]
+        if (t_2 < math.inf):
+            _ret_2 = (10.0 * t_2)
+        else:
+            m_2 = 0.0
+            if (M00 > m_2):
+                m_2 = M00
+            if (M11 > m_2):
+                m_2 = M11
+            if (M22 > m_2):
+                m_2 = M22
+            _ret_2 = (1000.0 * m_2)
+        if (not (abs(s_0) <= _ret_2)):
+            over_0 = True
+        ai_0 = active[2]
+        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+        tau2 = s_0
+        t_3 = tau_max[2]
+        if (t_3 < math.inf):
+            _ret_3 = (10.0 * t_3)
+        else:
+            m_3 = 0.0
+            if (M00 > m_3):
+                m_3 = M00
+            if (M11 > m_3):
+                m_3 = M11
+            if (M22 > m_3):
+                m_3 = M22
+            _ret_3 = (1000.0 * m_3)
+        if (not (abs(s_0) <= _ret_3)):
+            over_0 = True
+        if over_0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
-        ai = active[2]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[2]:
-                s = tau_max[2]
-            elif s < -tau_max[2]:
-                s = -tau_max[2]
-        tau[2] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+            tau2 = clip_value(tau2, tau_max[2])
+        tau[0] = tau0
+        tau[1] = tau1
+        tau[2] = tau2
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -4724,54 +4908,73 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                over_0 = False
+                ai_0 = active[0]
+                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+                tau0 = s_0
+                t_1 = tau_max[0]
+                if (t_1 < math.inf):
+                    _ret_1 = (10.0 * t_1)
+                else:
+                    m_1 = 0.0
+                    if (M00 > m_1):
+                        m_1 = M00
+                    if (M11 > m_1):
+                        m_1 = M11
+                    if (M22 > m_1):
+                        m_1 = M22
+                    _ret_1 = (1000.0 * m_1)
+                if (not (abs(s_0) <= _ret_1)):
+                    over_0 = True
+                ai_0 = active[1]
+                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+                tau1 = s_0
+                t_2 = tau_max[1]
+                if (t_2 < math.inf):
+                    _ret_2 = (10.0 * t_2)
+                else:
+                    m_2 = 0.0
+                    if (M00 > m_2):
+                        m_2 = M00
+                    if (M11 > m_2):
+                        m_2 = M11
+                    if (M22 > m_2):
+                        m_2 = M22
+                    _ret_2 = (1000.0 * m_2)
+                if (not (abs(s_0) <= _ret_2)):
+                    over_0 = True
+                ai_0 = active[2]
+                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
+                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
+                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
+                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
+                tau2 = s_0
+                t_3 = tau_max[2]
+                if (t_3 < math.inf):
+                    _ret_3 = (10.0 * t_3)
+                else:
+                    m_3 = 0.0
+                    if (M00 > m_3):
+                        m_3 = M00
+                    if (M11 > m_3):
+                        m_3 = M11
+                    if (M22 > m_3):
+                        m_3 = M22
+                    _ret_3 = (1000.0 * m_3)
+                if (not (abs(s_0) <= _ret_3)):
+                    over_0 = True
+                if over_0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
-                ai = active[1]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[1]:
-                        s = tau_max[1]
-                    elif s < -tau_max[1]:
-                        s = -tau_max[1]
-                tau1 = s
-                ai = active[2]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[2]:
-                        s = tau_max[2]
-                    elif s < -tau_max[2]:
-                        s = -tau_max[2]
-                tau2 = s
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+                    tau2 = clip_value(tau2, tau_max[2])
             if ok:
                 status = OK
             else:
@@ -4970,75 +5173,75 @@ def grid_rows_n3r3(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
+                J0_2 = c * Jx2 - s * Jy2
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
+                J0_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C00
-                J1 = C01
-                J2 = C02
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A00 = J0 / nrm
-            A01 = J1 / nrm
-            A02 = J2 / nrm
+                J0_0 = C00
+                J0_1 = C01
+                J0_2 = C02
             if kind1 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J1_0 = c * Jx0 - s * Jy0
+                J1_1 = c * Jx1 - s * Jy1
+                J1_2 = c * Jx2 - s * Jy2
             elif kind1 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J1_0 = s * Jx0 + c * Jy0
+                J1_1 = s * Jx1 + c * Jy1
+                J1_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C10
-                J1 = C11
-                J2 = C12
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
-            A12 = J2 / nrm
+                J1_0 = C10
+                J1_1 = C11
+                J1_2 = C12
             if kind2 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J2_0 = c * Jx0 - s * Jy0
+                J2_1 = c * Jx1 - s * Jy1
+                J2_2 = c * Jx2 - s * Jy2
             elif kind2 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J2_0 = s * Jx0 + c * Jy0
+                J2_1 = s * Jx1 + c * Jy1
+                J2_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C20
-                J1 = C21
-                J2 = C22
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[2]:
-                nrm = jscale[2]
-            if nrm == 0.0:
-                nrm = 1.0
-            A20 = J0 / nrm
-            A21 = J1 / nrm
-            A22 = J2 / nrm
+                J2_0 = C20
+                J2_1 = C21
+                J2_2 = C22
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J0_0 * J0_0))
+            nrm_0 = (nrm_0 + (J0_1 * J0_1))
+            nrm_0 = (nrm_0 + (J0_2 * J0_2))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A00 = (J0_0 / nrm_0)
+            A01 = (J0_1 / nrm_0)
+            A02 = (J0_2 / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J1_0 * J1_0))
+            nrm_0 = (nrm_0 + (J1_1 * J1_1))
+            nrm_0 = (nrm_0 + (J1_2 * J1_2))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[1]):
+                nrm_0 = jscale[1]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J1_0 / nrm_0)
+            A11 = (J1_1 / nrm_0)
+            A12 = (J1_2 / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J2_0 * J2_0))
+            nrm_0 = (nrm_0 + (J2_1 * J2_1))
+            nrm_0 = (nrm_0 + (J2_2 * J2_2))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[2]):
+                nrm_0 = jscale[2]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A20 = (J2_0 / nrm_0)
+            A21 = (J2_1 / nrm_0)
+            A22 = (J2_2 / nrm_0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]

@@ -45,7 +45,9 @@ import casadi as ca
 import numpy as np
 
 from passivearm.model.symbolic.emit import _lines
+from passivearm.kernels.law import active_torques_n, build_stacked_n
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
+from passivearm.model.symbolic.unroll import Array, Scalars, unroll
 
 #: joint counts of the generated kernels
 GENERATED_N = (2, 3)
@@ -208,8 +210,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
-                                    torque_bound_n)
+from passivearm.kernels.law import NONFINITE, OK, SATURATE, TORQUE, coupling_law_call
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
@@ -580,20 +581,18 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     B.append("tp[1] = tpy")
     B.append("ok = not (abs(mu) < threshold or mu == 0.0)")
     B.append("if ok:")
-    for k in range(r):
-        B.append(f"    ai = active[{k}]")
-        B.append("    " + _sel("s", "ai", n, lambda i: f"b{i}"))
-        for j in R:
-            B.append("    " + _sel("mm", "ai", n, lambda i, j=j: m(i, j)))
-            B.append(f"    s += mm * x{j}")
-        B.append(f"    if not abs(s) <= torque_bound_n({n}, ws[0:{n}], tau_max, {k}):")
-        B.append("        ok = False  # beyond the stated bound or not finite")
-        B.append("    if policy == SATURATE:")
-        B.append(f"        if s > tau_max[{k}]:")
-        B.append(f"            s = tau_max[{k}]")
-        B.append(f"        elif s < -tau_max[{k}]:")
-        B.append(f"            s = -tau_max[{k}]")
-        B.append(f"    tau{k} = s" if scalar else f"    tau[{k}] = s")
+    # the torques and their bound: kernels.law.active_torques_n unrolled from its source
+    # (torque_bound_n inlined), then the "saturate" clip (kernels.limits.clip_value)
+    torques, over = unroll(
+        active_torques_n, n=n, M=Scalars((n, n), m), b=Scalars((n,), lambda i: f"b{i}"),
+        active=Array("active", (r,)), tau_max=Array("tau_max"),
+        qdd=Scalars((n,), lambda i: f"x{i}"), tau=Scalars((r,), lambda k: f"tau{k}"))
+    B += _ind(torques)
+    B += [f"    if {over.text}:", "        ok = False  # beyond the stated bound or not finite",
+          "    if policy == SATURATE:"]
+    B += [f"        tau{k} = clip_value(tau{k}, tau_max[{k}])" for k in range(r)]
+    if not scalar:
+        B += [f"    tau[{k}] = tau{k}" for k in range(r)]
     if scalar:
         B.append("if ok:")
         B.append("    status = OK")
@@ -798,6 +797,26 @@ def _call_template(n: int, r: int) -> str:
     return "\n".join(L) + "\n"
 
 
+def _stacked_rows(n: int, npas: int, r: int, offset: int = 0, rhs: bool = False) -> list[str]:
+    """Lines of :func:`passivearm.kernels.law.build_stacked_n` unrolled from its source
+    (:mod:`passivearm.model.symbolic.unroll`) for n joints, ``npas`` passive rows (M as the
+    locals M<i><j>, i <= j; the brakes ``locked``, the rows ``passive`` read at run time) and
+    r controlled rows (J_y as J<k>_<j>, Jdot_y qd as a<k>, ydd as ydd<k>, the scales
+    ``jscale``): the row-scaled matrix into A<row><j> (controlled rows from row ``offset``)
+    and, with ``rhs``, the right-hand side into h<row>."""
+    def m(i, j):
+        return f"M{min(i, j)}{max(i, j)}"
+
+    lines, _ = unroll(
+        build_stacked_n, n=n, M=Scalars((n, n), m), b=Scalars((n,), lambda i: f"b{i}"),
+        Jy=Scalars((r, n), lambda k, j: f"J{k}_{j}"), ay=Scalars((r,), lambda k: f"a{k}"),
+        ydd=Scalars((r,), lambda k: f"ydd{k}"), passive=Array("passive", (npas,)),
+        locked=Array("locked"), jscale=Array("jscale"),
+        A=Scalars((n, n), lambda i, j: f"A{i + offset}{j}"),
+        rhs=Scalars((n,), lambda i: f"h{i + offset}"), with_rhs=rhs)
+    return lines
+
+
 def _grid_template(n: int, r: int) -> str:
     """grid_rows_n<n>r<r>: rows j0..j1 of the joint grid mu(q1[i], q2[j], *qrest) (kernels.batch
     measure_grid_kernel's rows). M and the tip Jacobian at q_1 = 0 once per row (neither M nor
@@ -807,10 +826,6 @@ def _grid_template(n: int, r: int) -> str:
     R = range(n)
     npas = n - r
     rest = [f"qrest[{k}]" for k in range(n - 2)]
-
-    def m(i, j):
-        return f"M{min(i, j)}{max(i, j)}"
-
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def grid_rows_n{n}r{r}(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2,"
@@ -823,19 +838,9 @@ def _grid_template(n: int, r: int) -> str:
          f"{', '.join(['0.0'] * n)})",
          f"    {', '.join(f'Jx{i}' for i in R)}, {', '.join(f'Jy{i}' for i in R)}, = "
          f"_tipJ0_n{n}(P, {qb})"]
-    for p in range(npas):
-        B += [f"    pj = passive[{p}]", "    if locked[pj]:"]
-        for jj in R:
-            B.append(f"        A{p}{jj} = 1.0 if pj == {jj} else 0.0")
-        B.append("    else:")
-        for jj in R:
-            B.append("        " + _sel(f"mr{jj}", "pj", n, lambda i, jj=jj: m(i, jj)))
-        B.append("        nrm = 0.0")
-        for jj in R:
-            B.append(f"        nrm += mr{jj} * mr{jj}")
-        B.append("        nrm = math.sqrt(nrm)")
-        for jj in R:
-            B.append(f"        A{p}{jj} = mr{jj} / nrm")
+    # the passive rows once per row of the grid, the controlled rows per point: both the
+    # row scaling of kernels.law.build_stacked_n, unrolled from its source (_stacked_rows)
+    B += _ind(_stacked_rows(n, npas, 0), 1)
     for k in range(r):  # the constant rows (joint, link angle) and the row kinds
         B += [f"    kind{k} = kinds[{k}]", f"    jk = idx[{k}]"]
         for jj in R:
@@ -844,23 +849,16 @@ def _grid_template(n: int, r: int) -> str:
     B.append("    for i in range(q1.shape[0]):")
     B += ["        s = s1[i]", "        c = c1[i]"]
     for k in range(r):
-        row = npas + k
         B.append(f"        if kind{k} == 0:")
         for jj in R:
-            B.append(f"            J{jj} = c * Jx{jj} - s * Jy{jj}")
+            B.append(f"            J{k}_{jj} = c * Jx{jj} - s * Jy{jj}")
         B.append(f"        elif kind{k} == 1:")
         for jj in R:
-            B.append(f"            J{jj} = s * Jx{jj} + c * Jy{jj}")
+            B.append(f"            J{k}_{jj} = s * Jx{jj} + c * Jy{jj}")
         B.append("        else:")
         for jj in R:
-            B.append(f"            J{jj} = C{k}{jj}")
-        B.append("        nrm = 0.0")
-        for jj in R:
-            B.append(f"        nrm += J{jj} * J{jj}")
-        B += ["        nrm = math.sqrt(nrm)", f"        if nrm < jscale[{k}]:",
-              f"            nrm = jscale[{k}]", "        if nrm == 0.0:", "            nrm = 1.0"]
-        for jj in R:
-            B.append(f"        A{row}{jj} = J{jj} / nrm")
+            B.append(f"            J{k}_{jj} = C{k}{jj}")
+    B += _ind(_stacked_rows(n, 0, r, offset=npas), 2)
     B.append(f"        out[j, i] = _det_n{n}({', '.join(f'A{i}{j}' for i in R for j in R)})[0]")
     L += _ind(B)
     return "\n".join(L) + "\n"

@@ -1,0 +1,120 @@
+"""The unroller (passivearm.model.symbolic.unroll) writes a kernel's own operations: its lines,
+run by Python, give the kernel's numbers bit for bit (the kernel's Python source run by
+Python on arrays), at random inputs and in every branch; constructs it does not take are
+refused with the kernel and the line."""
+
+import math
+
+import numpy as np
+import pytest
+
+from passivearm.kernels.law import active_torques_n, build_stacked_n, torque_bound_n
+from passivearm.kernels.linalg import eliminate_n
+from passivearm.model.symbolic.unroll import Array, Scalars, UnrollError, unroll
+
+
+def _m(i, j):
+    return f"M{min(i, j)}{max(i, j)}"
+
+
+def _run(lines, env):
+    """Execute the unrolled lines in ``env`` (a dict of the locals they read)."""
+    code = "\n".join(lines)
+    exec(compile(code, "<unrolled>", "exec"), {"math": math}, env)  # noqa: S102  (our lines)
+    return env
+
+
+def _scalars(env, prefix, a):
+    for idx in np.ndindex(a.shape):
+        env[prefix(*idx)] = float(a[idx])
+
+
+@pytest.mark.parametrize("n,r", [(2, 1), (3, 1), (3, 2)])
+@pytest.mark.parametrize("with_rhs", [True, False])
+def test_unrolled_stacked_rows_are_the_kernels(n, r, with_rhs):
+    rng = np.random.default_rng(10 * n + r)
+    npas = n - r
+    lines, res = unroll(
+        build_stacked_n, n=n, M=Scalars((n, n), _m), b=Scalars((n,), lambda i: f"b{i}"),
+        Jy=Scalars((r, n), lambda k, j: f"J{k}_{j}"), ay=Scalars((r,), lambda k: f"a{k}"),
+        ydd=Scalars((r,), lambda k: f"ydd{k}"), passive=Array("passive", (npas,)),
+        locked=Array("locked"), jscale=Array("jscale"),
+        A=Scalars((n, n), lambda i, j: f"A{i}{j}"), rhs=Scalars((n,), lambda i: f"h{i}"),
+        with_rhs=with_rhs)
+    assert res is None
+    assert not any("for " in ln for ln in lines)  # every loop unrolled
+    for trial in range(40):
+        M = rng.normal(size=(n, n))
+        M = M + M.T
+        b, ay, ydd = rng.normal(size=n), rng.normal(size=r), rng.normal(size=r)
+        Jy = rng.normal(size=(r, n))
+        if trial % 5 == 0:
+            Jy[0] = 0.0  # a zero row under a zero scale: the nrm == 0 branch
+        jscale = rng.uniform(0.0, 2.0, r) * (trial % 5 != 0)
+        passive = rng.permutation(n)[:npas].astype(np.int64)
+        locked = rng.random(n) < 0.4
+        A = np.full((n, n), np.nan)
+        rhs = np.full(n, np.nan)
+        build_stacked_n.py_func(n, M, b, Jy, ay, ydd, passive, locked, jscale, A, rhs,
+                                with_rhs)
+        env = {"passive": passive, "locked": locked, "jscale": jscale}
+        for i in range(n):
+            for j in range(i, n):
+                env[_m(i, j)] = float(M[i, j])
+        _scalars(env, lambda i: f"b{i}", b)
+        _scalars(env, lambda k, j: f"J{k}_{j}", Jy)
+        _scalars(env, lambda k: f"a{k}", ay)
+        _scalars(env, lambda k: f"ydd{k}", ydd)
+        _run(lines, env)
+        got = np.array([[env[f"A{i}{j}"] for j in range(n)] for i in range(n)])
+        assert np.array_equal(got, A)  # bit for bit
+        if with_rhs:
+            assert np.array_equal(np.array([env[f"h{i}"] for i in range(n)]), rhs)
+        else:
+            assert not any(k.startswith("h") and k[1:].isdigit() for k in env)
+
+
+@pytest.mark.parametrize("n,r", [(2, 1), (3, 2)])
+def test_unrolled_torques_and_bound_are_the_kernels(n, r):
+    rng = np.random.default_rng(n + r)
+    lines, over = unroll(
+        active_torques_n, n=n, M=Scalars((n, n), _m), b=Scalars((n,), lambda i: f"b{i}"),
+        active=Array("active", (r,)), tau_max=Array("tau_max"),
+        qdd=Scalars((n,), lambda i: f"x{i}"), tau=Scalars((r,), lambda k: f"tau{k}"))
+    seen = set()
+    for trial in range(60):
+        X = rng.normal(size=(n, n))
+        M = X @ X.T + 0.1 * np.eye(n)  # an inertia: the bound from its diagonal is > 0
+        b, qdd = rng.normal(size=n), rng.normal(0.0, 30.0, n)
+        tau_max = rng.uniform(0.5, 5.0, r)
+        if trial % 2:
+            tau_max[0] = math.inf  # the bound from the inertia (torque_bound_n's else)
+        active = rng.permutation(n)[:r].astype(np.int64)
+        tau = np.full(r, np.nan)
+        want = active_torques_n.py_func(n, M, b, active, tau_max, qdd, tau)
+        env = {"active": active, "tau_max": tau_max}
+        for i in range(n):
+            for j in range(i, n):
+                env[_m(i, j)] = float(M[i, j])
+        _scalars(env, lambda i: f"b{i}", b)
+        _scalars(env, lambda i: f"x{i}", qdd)
+        _run(lines, env)
+        assert env[over.text] == want
+        seen.add(want)
+        assert np.array_equal(np.array([env[f"tau{k}"] for k in range(r)]), tau)
+        assert torque_bound_n.py_func(n, M, tau_max, 0) > 0
+    assert seen == {True, False}  # both outcomes were exercised
+
+
+def test_constructs_it_does_not_take_are_refused():
+    # eliminate_n picks its pivot at run time (and returns early inside its loop)
+    with pytest.raises(UnrollError, match=r"eliminate_n \(line \d+\): p, a constant, assigned in a run-time"):
+        unroll(eliminate_n, n=2, A=Scalars((2, 2), lambda i, j: f"A{i}{j}"),
+               x=Scalars((2,), lambda i: f"x{i}"), with_x=True)
+    with pytest.raises(UnrollError, match="build_stacked_n: no value for its argument 'M'"):
+        unroll(build_stacked_n, n=2)
+    with pytest.raises(UnrollError, match="the index 1 outside the array's 1"):
+        unroll(active_torques_n, n=2, M=Scalars((1, 1), _m),
+               b=Scalars((2,), lambda i: f"b{i}"), active=Array("active", (1,)),
+               tau_max=Array("tau_max"), qdd=Scalars((2,), lambda i: f"x{i}"),
+               tau=Scalars((1,), lambda k: f"tau{k}"))
