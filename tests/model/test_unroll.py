@@ -108,7 +108,8 @@ def test_unrolled_torques_and_bound_are_the_kernels(n, r):
 
 def test_constructs_it_does_not_take_are_refused():
     # eliminate_n picks its pivot at run time (and returns early inside its loop)
-    with pytest.raises(UnrollError, match=r"eliminate_n \(line \d+\): p, a constant, assigned in a run-time"):
+    with pytest.raises(UnrollError,
+                       match=r"eliminate_n \(line \d+\): p, a constant, assigned in a run-time"):
         unroll(eliminate_n, n=2, A=Scalars((2, 2), lambda i, j: f"A{i}{j}"),
                x=Scalars((2,), lambda i: f"x{i}"), with_x=True)
     with pytest.raises(UnrollError, match="build_stacked_n: no value for its argument 'M'"):

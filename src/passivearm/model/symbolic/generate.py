@@ -44,8 +44,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from passivearm.model.symbolic.emit import _lines
 from passivearm.kernels.law import active_torques_n, build_stacked_n
+from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
 from passivearm.model.symbolic.unroll import Array, Scalars, unroll
 

@@ -42,7 +42,7 @@ import operator
 import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 from passivearm.errors import PassiveArmError
 
@@ -138,7 +138,7 @@ class _Unroller:
         self.keep = tuple(keep)
 
     # -- errors, output ------------------------------------------------------------------
-    def fail(self, fr: _Frame, node, what: str):
+    def fail(self, fr: _Frame, node, what: str) -> NoReturn:
         name = getattr(fr.fn, "__qualname__", "kernel")
         line = getattr(node, "lineno", 0) + fr.fn.__code__.co_firstlineno - 1
         raise UnrollError(f"{name} (line {line}): {what}; the unroller takes the kernels' "
@@ -328,9 +328,9 @@ class _Unroller:
                     return
                 if not (isinstance(val, Const)
                         or (isinstance(val, Value) and val.text.isidentifier())):
-                    t = self.local(fr, f"_st{next(self.count)}")
-                    self.emit(f"{t} = {_text(val)}")
-                    val = Value(t)
+                    tmp = self.local(fr, f"_st{next(self.count)}")
+                    self.emit(f"{tmp} = {_text(val)}")
+                    val = Value(tmp)
                 for cond, cell in cells:
                     self.emit(f"{cell} = {_text(val)} if {cond} else {cell}")
             else:
@@ -353,7 +353,7 @@ class _Unroller:
         at constant indices)."""
         if len(idx) != len(arr.shape):
             self.fail(fr, node, "an index of another rank than the array's")
-        ranges = []
+        ranges: list[list[tuple[str | None, int]]] = []
         for i, size in zip(idx, arr.shape, strict=True):
             if isinstance(i, Const):
                 k = int(i.value)
@@ -436,7 +436,7 @@ class _Unroller:
             self.fail(fr, e, "this unary operator")
         if isinstance(e, ast.BoolOp):
             is_and = isinstance(e.op, ast.And)
-            parts = []
+            parts: list = []
             for x in e.values:
                 v = self.expr(fr, x)
                 if isinstance(v, Const):
@@ -451,9 +451,10 @@ class _Unroller:
         if isinstance(e, ast.Compare):
             if len(e.ops) != 1:
                 self.fail(fr, e, "a chained comparison")
-            sym, f = _CMP.get(type(e.ops[0]), (None, None))
-            if sym is None:
+            cmp = _CMP.get(type(e.ops[0]))
+            if cmp is None:
                 self.fail(fr, e, "this comparison")
+            sym, f = cmp
             a, b = self.expr(fr, e.left), self.expr(fr, e.comparators[0])
             if isinstance(a, Const) and isinstance(b, Const):
                 return Const(f(a.value, b.value))
