@@ -377,40 +377,42 @@ def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
 def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b1):
     """nsub RK4 steps of h s from (q, qd) = (x0, x1; v0, v1) with the joint torques
     t0, t1 held and the brakes l0, l1; M00, M01, M11, b0, b1 = M, b at (q, qd) (the first
-    stage's). Returns (q, qd) at the end."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    S0 = math.sin(x0)
-    C0 = math.cos(x0)
-    S1 = math.sin(x1)
-    C1 = math.cos(x1)
-    k1v0, k1v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    d0 = hh * v0
-    vt0 = v0 + hh * k1v0
-    d1 = hh * v1
-    vt1 = v1 + hh * k1v1
-    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-    k2v0, k2v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    k2q0 = vt0
-    d0 = hh * vt0
-    vt0 = v0 + hh * k2v0
-    k2q1 = vt1
-    d1 = hh * vt1
-    vt1 = v1 + hh * k2v1
-    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-    k3v0, k3v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    k3q0 = vt0
-    d0 = h * vt0
-    vt0 = v0 + h * k3v0
-    k3q1 = vt1
-    d1 = h * vt1
-    vt1 = v1 + h * k3v1
-    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-    k4v0, k4v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-    v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
-    x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-    v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
+    stage's). Returns (q, qd) at the end (kernels.dynamics._rk4_body_n, unrolled)."""
+    w3_0, w3_1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+    w2_0 = v0
+    w2_1 = v1
+    w9_0 = (x0 + ((0.5 * h) * w2_0))
+    w10_0 = (v0 + ((0.5 * h) * w3_0))
+    w9_1 = (x1 + ((0.5 * h) * w2_1))
+    w10_1 = (v1 + ((0.5 * h) * w3_1))
+    _ret_1 = (0.5 * h)
+    S0, C0, S1, C1 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1)
+    d0, d1, = (0.5 * h) * w2_0, (0.5 * h) * w2_1,
+    m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+    w5_0, w5_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+    w4_0 = w10_0
+    w4_1 = w10_1
+    w9_0 = (x0 + ((0.5 * h) * w4_0))
+    w10_0 = (v0 + ((0.5 * h) * w5_0))
+    w9_1 = (x1 + ((0.5 * h) * w4_1))
+    w10_1 = (v1 + ((0.5 * h) * w5_1))
+    _ret_2 = (0.5 * h)
+    d0, d1, = (0.5 * h) * w4_0, (0.5 * h) * w4_1,
+    m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+    w7_0, w7_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+    w6_0 = w10_0
+    w6_1 = w10_1
+    w9_0 = (x0 + (h * w6_0))
+    w10_0 = (v0 + (h * w7_0))
+    w9_1 = (x1 + (h * w6_1))
+    w10_1 = (v1 + (h * w7_1))
+    d0, d1, = h * w6_0, h * w6_1,
+    m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+    w8_0, w8_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+    x0 = (x0 + ((h / 6.0) * (((w2_0 + (2.0 * w4_0)) + (2.0 * w6_0)) + w10_0)))
+    x1 = (x1 + ((h / 6.0) * (((w2_1 + (2.0 * w4_1)) + (2.0 * w6_1)) + w10_1)))
+    v0 = (v0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w8_0)))
+    v1 = (v1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w8_1)))
     if nsub > 1:
         x0, x1, v0, v1, = _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub - 1)
     return (x0, x1, v0, v1,)
@@ -418,62 +420,45 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub):
-    """_rk4s_n2's steps after the first (nsub of them, each from its own M, b),
-    the four stages in a loop: the same operations in the same order."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    k1v0 = 0.0
-    k1v1 = 0.0
-    k2v0 = 0.0
-    k2v1 = 0.0
-    k3v0 = 0.0
-    k3v1 = 0.0
-    k2q0 = 0.0
-    k2q1 = 0.0
-    k3q0 = 0.0
-    k3q1 = 0.0
-    for step in range(nsub):
-        S0 = math.sin(x0)
-        C0 = math.cos(x0)
-        S1 = math.sin(x1)
-        C1 = math.cos(x1)
-        d0 = 0.0
-        d1 = 0.0
-        vt0 = v0
-        vt1 = v1
-        for s in range(4):
-            M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-            kv0, kv1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-            if s == 0:
-                k1v0 = kv0
-                d0 = hh * v0
-                vt0 = v0 + hh * kv0
-                k1v1 = kv1
-                d1 = hh * v1
-                vt1 = v1 + hh * kv1
-            elif s == 1:
-                k2v0 = kv0
-                k2q0 = vt0
-                d0 = hh * vt0
-                vt0 = v0 + hh * kv0
-                k2v1 = kv1
-                k2q1 = vt1
-                d1 = hh * vt1
-                vt1 = v1 + hh * kv1
-            elif s == 2:
-                k3v0 = kv0
-                k3q0 = vt0
-                d0 = h * vt0
-                vt0 = v0 + h * kv0
-                k3v1 = kv1
-                k3q1 = vt1
-                d1 = h * vt1
-                vt1 = v1 + h * kv1
-            else:
-                x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-                v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + kv0)
-                x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-                v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + kv1)
+    """_rk4s_n2's steps after the first (nsub of them, each from its own M, b:
+    kernels.dynamics._rk4_body_n without the given M, b, unrolled)."""
+    for step_0 in range(nsub):
+        S0, C0, S1, C1 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1)
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, 0.0, 0.0, v0, v1)
+        w3_0, w3_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        w2_0 = v0
+        w2_1 = v1
+        w9_0 = (x0 + ((0.5 * h) * w2_0))
+        w10_0 = (v0 + ((0.5 * h) * w3_0))
+        w9_1 = (x1 + ((0.5 * h) * w2_1))
+        w10_1 = (v1 + ((0.5 * h) * w3_1))
+        _ret_1 = (0.5 * h)
+        d0, d1, = (0.5 * h) * w2_0, (0.5 * h) * w2_1,
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+        w5_0, w5_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        w4_0 = w10_0
+        w4_1 = w10_1
+        w9_0 = (x0 + ((0.5 * h) * w4_0))
+        w10_0 = (v0 + ((0.5 * h) * w5_0))
+        w9_1 = (x1 + ((0.5 * h) * w4_1))
+        w10_1 = (v1 + ((0.5 * h) * w5_1))
+        _ret_2 = (0.5 * h)
+        d0, d1, = (0.5 * h) * w4_0, (0.5 * h) * w4_1,
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+        w7_0, w7_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        w6_0 = w10_0
+        w6_1 = w10_1
+        w9_0 = (x0 + (h * w6_0))
+        w10_0 = (v0 + (h * w7_0))
+        w9_1 = (x1 + (h * w6_1))
+        w10_1 = (v1 + (h * w7_1))
+        d0, d1, = h * w6_0, h * w6_1,
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+        w8_0, w8_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        x0 = (x0 + ((h / 6.0) * (((w2_0 + (2.0 * w4_0)) + (2.0 * w6_0)) + w10_0)))
+        x1 = (x1 + ((h / 6.0) * (((w2_1 + (2.0 * w4_1)) + (2.0 * w6_1)) + w10_1)))
+        v0 = (v0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w8_0)))
+        v1 = (v1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w8_1)))
     return (x0, x1, v0, v1,)
 
 
@@ -534,36 +519,33 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
+    pj_0 = passive[0]
+    if locked[pj_0]:
+        A00 = 0.0
+        A01 = 0.0
+        A00 = 1.0 if pj_0 == 0 else A00
+        A01 = 1.0 if pj_0 == 1 else A01
         h0 = 0.0
     else:
-        A00 = (M00 if pj == 0 else M01)
-        A01 = (M01 if pj == 0 else M11)
-        bp = (b0 if pj == 0 else b1)
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
+        nrm_0 = math.sqrt(nrm_0)
+        A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
+        A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
+        h0 = ((-(b0 if pj_0 == 0 else b1)) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J00 / nrm_0)
+    A11 = (J01 / nrm_0)
+    h1 = ((ydd[0] - a0) / nrm_0)
+    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -652,36 +634,33 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
+    pj_0 = passive[0]
+    if locked[pj_0]:
+        A00 = 0.0
+        A01 = 0.0
+        A00 = 1.0 if pj_0 == 0 else A00
+        A01 = 1.0 if pj_0 == 1 else A01
         h0 = 0.0
     else:
-        A00 = (M00 if pj == 0 else M01)
-        A01 = (M01 if pj == 0 else M11)
-        bp = (b0 if pj == 0 else b1)
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
+        nrm_0 = math.sqrt(nrm_0)
+        A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
+        A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
+        h0 = ((-(b0 if pj_0 == 0 else b1)) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J00 / nrm_0)
+    A11 = (J01 / nrm_0)
+    h1 = ((ydd[0] - a0) / nrm_0)
+    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -800,36 +779,33 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            sc = 1.0
-            pj = passive[0]
-            lp = (l0 if pj == 0 else l1)
-            if lp:
-                A00 = 1.0 if pj == 0 else 0.0
-                A01 = 1.0 if pj == 1 else 0.0
+            pj_0 = passive[0]
+            if (l0 if pj_0 == 0 else l1):
+                A00 = 0.0
+                A01 = 0.0
+                A00 = 1.0 if pj_0 == 0 else A00
+                A01 = 1.0 if pj_0 == 1 else A01
                 h0 = 0.0
             else:
-                A00 = (M00 if pj == 0 else M01)
-                A01 = (M01 if pj == 0 else M11)
-                bp = (b0 if pj == 0 else b1)
-                h0 = -bp
-                nrm = 0.0
-                nrm += A00 * A00
-                nrm += A01 * A01
-                sc *= math.sqrt(nrm)
-            A10 = J00
-            A11 = J01
-            h1 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-            mu = det / sc
+                nrm_0 = 0.0
+                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
+                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
+                nrm_0 = math.sqrt(nrm_0)
+                A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
+                A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
+                h0 = ((-(b0 if pj_0 == 0 else b1)) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J00 * J00))
+            nrm_0 = (nrm_0 + (J01 * J01))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J00 / nrm_0)
+            A11 = (J01 / nrm_0)
+            h1 = ((ydd0 - a0) / nrm_0)
+            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -1103,33 +1079,29 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A00 = (J00 / nrm_0)
+    A01 = (J01 / nrm_0)
+    h0 = ((ydd[0] - a0) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J10 * J10))
+    nrm_0 = (nrm_0 + (J11 * J11))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[1]):
+        nrm_0 = jscale[1]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J10 / nrm_0)
+    A11 = (J11 / nrm_0)
+    h1 = ((ydd[1] - a1) / nrm_0)
+    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -1267,33 +1239,29 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     yd[1] = s
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A00 = (J00 / nrm_0)
+    A01 = (J01 / nrm_0)
+    h0 = ((ydd[0] - a0) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J10 * J10))
+    nrm_0 = (nrm_0 + (J11 * J11))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[1]):
+        nrm_0 = jscale[1]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J10 / nrm_0)
+    A11 = (J11 / nrm_0)
+    h1 = ((ydd[1] - a1) / nrm_0)
+    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -1462,33 +1430,29 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            sc = 1.0
-            A00 = J00
-            A01 = J01
-            h0 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A10 = J10
-            A11 = J11
-            h1 = ydd1 - a1
-            nrm = 0.0
-            nrm += J10 * J10
-            nrm += J11 * J11
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-            mu = det / sc
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J00 * J00))
+            nrm_0 = (nrm_0 + (J01 * J01))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A00 = (J00 / nrm_0)
+            A01 = (J01 / nrm_0)
+            h0 = ((ydd0 - a0) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J10 * J10))
+            nrm_0 = (nrm_0 + (J11 * J11))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[1]):
+                nrm_0 = jscale[1]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J10 / nrm_0)
+            A11 = (J11 / nrm_0)
+            h1 = ((ydd1 - a1) / nrm_0)
+            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -2426,52 +2390,53 @@ def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
 def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2):
     """nsub RK4 steps of h s from (q, qd) = (x0, x1, x2; v0, v1, v2) with the joint torques
     t0, t1, t2 held and the brakes l0, l1, l2; M00, M01, M02, M11, M12, M22, b0, b1, b2 = M, b at (q, qd) (the first
-    stage's). Returns (q, qd) at the end."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    S0 = math.sin(x0)
-    C0 = math.cos(x0)
-    S1 = math.sin(x1)
-    C1 = math.cos(x1)
-    S2 = math.sin(x2)
-    C2 = math.cos(x2)
-    k1v0, k1v1, k1v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    d0 = hh * v0
-    vt0 = v0 + hh * k1v0
-    d1 = hh * v1
-    vt1 = v1 + hh * k1v1
-    d2 = hh * v2
-    vt2 = v2 + hh * k1v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-    k2v0, k2v1, k2v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    k2q0 = vt0
-    d0 = hh * vt0
-    vt0 = v0 + hh * k2v0
-    k2q1 = vt1
-    d1 = hh * vt1
-    vt1 = v1 + hh * k2v1
-    k2q2 = vt2
-    d2 = hh * vt2
-    vt2 = v2 + hh * k2v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-    k3v0, k3v1, k3v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    k3q0 = vt0
-    d0 = h * vt0
-    vt0 = v0 + h * k3v0
-    k3q1 = vt1
-    d1 = h * vt1
-    vt1 = v1 + h * k3v1
-    k3q2 = vt2
-    d2 = h * vt2
-    vt2 = v2 + h * k3v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-    k4v0, k4v1, k4v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-    v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
-    x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-    v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
-    x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
-    v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
+    stage's). Returns (q, qd) at the end (kernels.dynamics._rk4_body_n, unrolled)."""
+    w4_0, w4_1, w4_2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+    w3_0 = v0
+    w3_1 = v1
+    w3_2 = v2
+    w10_0 = (x0 + ((0.5 * h) * w3_0))
+    w11_0 = (v0 + ((0.5 * h) * w4_0))
+    w10_1 = (x1 + ((0.5 * h) * w3_1))
+    w11_1 = (v1 + ((0.5 * h) * w4_1))
+    w10_2 = (x2 + ((0.5 * h) * w3_2))
+    w11_2 = (v2 + ((0.5 * h) * w4_2))
+    _ret_1 = (0.5 * h)
+    S0, C0, S1, C1, S2, C2 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
+    d0, d1, d2, = (0.5 * h) * w3_0, (0.5 * h) * w3_1, (0.5 * h) * w3_2,
+    m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+    w6_0, w6_1, w6_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+    w5_0 = w11_0
+    w5_1 = w11_1
+    w5_2 = w11_2
+    w10_0 = (x0 + ((0.5 * h) * w5_0))
+    w11_0 = (v0 + ((0.5 * h) * w6_0))
+    w10_1 = (x1 + ((0.5 * h) * w5_1))
+    w11_1 = (v1 + ((0.5 * h) * w6_1))
+    w10_2 = (x2 + ((0.5 * h) * w5_2))
+    w11_2 = (v2 + ((0.5 * h) * w6_2))
+    _ret_2 = (0.5 * h)
+    d0, d1, d2, = (0.5 * h) * w5_0, (0.5 * h) * w5_1, (0.5 * h) * w5_2,
+    m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+    w8_0, w8_1, w8_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+    w7_0 = w11_0
+    w7_1 = w11_1
+    w7_2 = w11_2
+    w10_0 = (x0 + (h * w7_0))
+    w11_0 = (v0 + (h * w8_0))
+    w10_1 = (x1 + (h * w7_1))
+    w11_1 = (v1 + (h * w8_1))
+    w10_2 = (x2 + (h * w7_2))
+    w11_2 = (v2 + (h * w8_2))
+    d0, d1, d2, = h * w7_0, h * w7_1, h * w7_2,
+    m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+    w9_0, w9_1, w9_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+    x0 = (x0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w11_0)))
+    x1 = (x1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w11_1)))
+    x2 = (x2 + ((h / 6.0) * (((w3_2 + (2.0 * w5_2)) + (2.0 * w7_2)) + w11_2)))
+    v0 = (v0 + ((h / 6.0) * (((w4_0 + (2.0 * w6_0)) + (2.0 * w8_0)) + w9_0)))
+    v1 = (v1 + ((h / 6.0) * (((w4_1 + (2.0 * w6_1)) + (2.0 * w8_1)) + w9_1)))
+    v2 = (v2 + ((h / 6.0) * (((w4_2 + (2.0 * w6_2)) + (2.0 * w8_2)) + w9_2)))
     if nsub > 1:
         x0, x1, x2, v0, v1, v2, = _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub - 1)
     return (x0, x1, x2, v0, v1, v2,)
@@ -2479,84 +2444,56 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub):
-    """_rk4s_n3's steps after the first (nsub of them, each from its own M, b),
-    the four stages in a loop: the same operations in the same order."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    k1v0 = 0.0
-    k1v1 = 0.0
-    k1v2 = 0.0
-    k2v0 = 0.0
-    k2v1 = 0.0
-    k2v2 = 0.0
-    k3v0 = 0.0
-    k3v1 = 0.0
-    k3v2 = 0.0
-    k2q0 = 0.0
-    k2q1 = 0.0
-    k2q2 = 0.0
-    k3q0 = 0.0
-    k3q1 = 0.0
-    k3q2 = 0.0
-    for step in range(nsub):
-        S0 = math.sin(x0)
-        C0 = math.cos(x0)
-        S1 = math.sin(x1)
-        C1 = math.cos(x1)
-        S2 = math.sin(x2)
-        C2 = math.cos(x2)
-        d0 = 0.0
-        d1 = 0.0
-        d2 = 0.0
-        vt0 = v0
-        vt1 = v1
-        vt2 = v2
-        for s in range(4):
-            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-            kv0, kv1, kv2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-            if s == 0:
-                k1v0 = kv0
-                d0 = hh * v0
-                vt0 = v0 + hh * kv0
-                k1v1 = kv1
-                d1 = hh * v1
-                vt1 = v1 + hh * kv1
-                k1v2 = kv2
-                d2 = hh * v2
-                vt2 = v2 + hh * kv2
-            elif s == 1:
-                k2v0 = kv0
-                k2q0 = vt0
-                d0 = hh * vt0
-                vt0 = v0 + hh * kv0
-                k2v1 = kv1
-                k2q1 = vt1
-                d1 = hh * vt1
-                vt1 = v1 + hh * kv1
-                k2v2 = kv2
-                k2q2 = vt2
-                d2 = hh * vt2
-                vt2 = v2 + hh * kv2
-            elif s == 2:
-                k3v0 = kv0
-                k3q0 = vt0
-                d0 = h * vt0
-                vt0 = v0 + h * kv0
-                k3v1 = kv1
-                k3q1 = vt1
-                d1 = h * vt1
-                vt1 = v1 + h * kv1
-                k3v2 = kv2
-                k3q2 = vt2
-                d2 = h * vt2
-                vt2 = v2 + h * kv2
-            else:
-                x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-                v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + kv0)
-                x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-                v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + kv1)
-                x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
-                v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + kv2)
+    """_rk4s_n3's steps after the first (nsub of them, each from its own M, b:
+    kernels.dynamics._rk4_body_n without the given M, b, unrolled)."""
+    for step_0 in range(nsub):
+        S0, C0, S1, C1, S2, C2 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, 0.0, 0.0, 0.0, v0, v1, v2)
+        w4_0, w4_1, w4_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        w3_0 = v0
+        w3_1 = v1
+        w3_2 = v2
+        w10_0 = (x0 + ((0.5 * h) * w3_0))
+        w11_0 = (v0 + ((0.5 * h) * w4_0))
+        w10_1 = (x1 + ((0.5 * h) * w3_1))
+        w11_1 = (v1 + ((0.5 * h) * w4_1))
+        w10_2 = (x2 + ((0.5 * h) * w3_2))
+        w11_2 = (v2 + ((0.5 * h) * w4_2))
+        _ret_1 = (0.5 * h)
+        d0, d1, d2, = (0.5 * h) * w3_0, (0.5 * h) * w3_1, (0.5 * h) * w3_2,
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+        w6_0, w6_1, w6_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        w5_0 = w11_0
+        w5_1 = w11_1
+        w5_2 = w11_2
+        w10_0 = (x0 + ((0.5 * h) * w5_0))
+        w11_0 = (v0 + ((0.5 * h) * w6_0))
+        w10_1 = (x1 + ((0.5 * h) * w5_1))
+        w11_1 = (v1 + ((0.5 * h) * w6_1))
+        w10_2 = (x2 + ((0.5 * h) * w5_2))
+        w11_2 = (v2 + ((0.5 * h) * w6_2))
+        _ret_2 = (0.5 * h)
+        d0, d1, d2, = (0.5 * h) * w5_0, (0.5 * h) * w5_1, (0.5 * h) * w5_2,
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+        w8_0, w8_1, w8_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        w7_0 = w11_0
+        w7_1 = w11_1
+        w7_2 = w11_2
+        w10_0 = (x0 + (h * w7_0))
+        w11_0 = (v0 + (h * w8_0))
+        w10_1 = (x1 + (h * w7_1))
+        w11_1 = (v1 + (h * w8_1))
+        w10_2 = (x2 + (h * w7_2))
+        w11_2 = (v2 + (h * w8_2))
+        d0, d1, d2, = h * w7_0, h * w7_1, h * w7_2,
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+        w9_0, w9_1, w9_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        x0 = (x0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w11_0)))
+        x1 = (x1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w11_1)))
+        x2 = (x2 + ((h / 6.0) * (((w3_2 + (2.0 * w5_2)) + (2.0 * w7_2)) + w11_2)))
+        v0 = (v0 + ((h / 6.0) * (((w4_0 + (2.0 * w6_0)) + (2.0 * w8_0)) + w9_0)))
+        v1 = (v1 + ((h / 6.0) * (((w4_1 + (2.0 * w6_1)) + (2.0 * w8_1)) + w9_1)))
+        v2 = (v2 + ((h / 6.0) * (((w4_2 + (2.0 * w6_2)) + (2.0 * w8_2)) + w9_2)))
     return (x0, x1, x2, v0, v1, v2,)
 
 
@@ -2625,59 +2562,58 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
+    pj_0 = passive[0]
+    if locked[pj_0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_0 == 0 else A00
+        A01 = 1.0 if pj_0 == 1 else A01
+        A02 = 1.0 if pj_0 == 2 else A02
         h0 = 0.0
     else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    pj = passive[1]
-    lp = locked[pj]
-    if lp:
-        A10 = 1.0 if pj == 0 else 0.0
-        A11 = 1.0 if pj == 1 else 0.0
-        A12 = 1.0 if pj == 2 else 0.0
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+        nrm_0 = math.sqrt(nrm_0)
+        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+    pj_0 = passive[1]
+    if locked[pj_0]:
+        A10 = 0.0
+        A11 = 0.0
+        A12 = 0.0
+        A10 = 1.0 if pj_0 == 0 else A10
+        A11 = 1.0 if pj_0 == 1 else A11
+        A12 = 1.0 if pj_0 == 2 else A12
         h1 = 0.0
     else:
-        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h1 = -bp
-        nrm = 0.0
-        nrm += A10 * A10
-        nrm += A11 * A11
-        nrm += A12 * A12
-        sc *= math.sqrt(nrm)
-    A20 = J00
-    A21 = J01
-    A22 = J02
-    h2 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+        nrm_0 = math.sqrt(nrm_0)
+        A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+        A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+        A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        h1 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = (nrm_0 + (J02 * J02))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A20 = (J00 / nrm_0)
+    A21 = (J01 / nrm_0)
+    A22 = (J02 / nrm_0)
+    h2 = ((ydd[0] - a0) / nrm_0)
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -2783,59 +2719,58 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
+    pj_0 = passive[0]
+    if locked[pj_0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_0 == 0 else A00
+        A01 = 1.0 if pj_0 == 1 else A01
+        A02 = 1.0 if pj_0 == 2 else A02
         h0 = 0.0
     else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    pj = passive[1]
-    lp = locked[pj]
-    if lp:
-        A10 = 1.0 if pj == 0 else 0.0
-        A11 = 1.0 if pj == 1 else 0.0
-        A12 = 1.0 if pj == 2 else 0.0
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+        nrm_0 = math.sqrt(nrm_0)
+        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+    pj_0 = passive[1]
+    if locked[pj_0]:
+        A10 = 0.0
+        A11 = 0.0
+        A12 = 0.0
+        A10 = 1.0 if pj_0 == 0 else A10
+        A11 = 1.0 if pj_0 == 1 else A11
+        A12 = 1.0 if pj_0 == 2 else A12
         h1 = 0.0
     else:
-        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h1 = -bp
-        nrm = 0.0
-        nrm += A10 * A10
-        nrm += A11 * A11
-        nrm += A12 * A12
-        sc *= math.sqrt(nrm)
-    A20 = J00
-    A21 = J01
-    A22 = J02
-    h2 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+        nrm_0 = math.sqrt(nrm_0)
+        A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+        A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+        A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        h1 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = (nrm_0 + (J02 * J02))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A20 = (J00 / nrm_0)
+    A21 = (J01 / nrm_0)
+    A22 = (J02 / nrm_0)
+    h2 = ((ydd[0] - a0) / nrm_0)
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -2971,59 +2906,58 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            sc = 1.0
-            pj = passive[0]
-            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
-            if lp:
-                A00 = 1.0 if pj == 0 else 0.0
-                A01 = 1.0 if pj == 1 else 0.0
-                A02 = 1.0 if pj == 2 else 0.0
+            pj_0 = passive[0]
+            if (l0 if pj_0 == 0 else (l1 if pj_0 == 1 else l2)):
+                A00 = 0.0
+                A01 = 0.0
+                A02 = 0.0
+                A00 = 1.0 if pj_0 == 0 else A00
+                A01 = 1.0 if pj_0 == 1 else A01
+                A02 = 1.0 if pj_0 == 2 else A02
                 h0 = 0.0
             else:
-                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-                h0 = -bp
-                nrm = 0.0
-                nrm += A00 * A00
-                nrm += A01 * A01
-                nrm += A02 * A02
-                sc *= math.sqrt(nrm)
-            pj = passive[1]
-            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
-            if lp:
-                A10 = 1.0 if pj == 0 else 0.0
-                A11 = 1.0 if pj == 1 else 0.0
-                A12 = 1.0 if pj == 2 else 0.0
+                nrm_0 = 0.0
+                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+                nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+                nrm_0 = math.sqrt(nrm_0)
+                A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+                A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+                A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+                h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+            pj_0 = passive[1]
+            if (l0 if pj_0 == 0 else (l1 if pj_0 == 1 else l2)):
+                A10 = 0.0
+                A11 = 0.0
+                A12 = 0.0
+                A10 = 1.0 if pj_0 == 0 else A10
+                A11 = 1.0 if pj_0 == 1 else A11
+                A12 = 1.0 if pj_0 == 2 else A12
                 h1 = 0.0
             else:
-                A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-                h1 = -bp
-                nrm = 0.0
-                nrm += A10 * A10
-                nrm += A11 * A11
-                nrm += A12 * A12
-                sc *= math.sqrt(nrm)
-            A20 = J00
-            A21 = J01
-            A22 = J02
-            h2 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm += J02 * J02
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-            mu = det / sc
+                nrm_0 = 0.0
+                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+                nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+                nrm_0 = math.sqrt(nrm_0)
+                A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+                A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+                A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+                h1 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J00 * J00))
+            nrm_0 = (nrm_0 + (J01 * J01))
+            nrm_0 = (nrm_0 + (J02 * J02))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A20 = (J00 / nrm_0)
+            A21 = (J01 / nrm_0)
+            A22 = (J02 / nrm_0)
+            h2 = ((ydd0 - a0) / nrm_0)
+            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -3352,55 +3286,52 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
+    pj_0 = passive[0]
+    if locked[pj_0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_0 == 0 else A00
+        A01 = 1.0 if pj_0 == 1 else A01
+        A02 = 1.0 if pj_0 == 2 else A02
         h0 = 0.0
     else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    A12 = J02
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J10
-    A21 = J11
-    A22 = J12
-    h2 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+        nrm_0 = math.sqrt(nrm_0)
+        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = (nrm_0 + (J02 * J02))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J00 / nrm_0)
+    A11 = (J01 / nrm_0)
+    A12 = (J02 / nrm_0)
+    h1 = ((ydd[0] - a0) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J10 * J10))
+    nrm_0 = (nrm_0 + (J11 * J11))
+    nrm_0 = (nrm_0 + (J12 * J12))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[1]):
+        nrm_0 = jscale[1]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A20 = (J10 / nrm_0)
+    A21 = (J11 / nrm_0)
+    A22 = (J12 / nrm_0)
+    h2 = ((ydd[1] - a1) / nrm_0)
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -3565,55 +3496,52 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
+    pj_0 = passive[0]
+    if locked[pj_0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_0 == 0 else A00
+        A01 = 1.0 if pj_0 == 1 else A01
+        A02 = 1.0 if pj_0 == 2 else A02
         h0 = 0.0
     else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    A12 = J02
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J10
-    A21 = J11
-    A22 = J12
-    h2 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
+        nrm_0 = 0.0
+        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+        nrm_0 = math.sqrt(nrm_0)
+        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = (nrm_0 + (J02 * J02))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J00 / nrm_0)
+    A11 = (J01 / nrm_0)
+    A12 = (J02 / nrm_0)
+    h1 = ((ydd[0] - a0) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J10 * J10))
+    nrm_0 = (nrm_0 + (J11 * J11))
+    nrm_0 = (nrm_0 + (J12 * J12))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[1]):
+        nrm_0 = jscale[1]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A20 = (J10 / nrm_0)
+    A21 = (J11 / nrm_0)
+    A22 = (J12 / nrm_0)
+    h2 = ((ydd[1] - a1) / nrm_0)
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -3809,55 +3737,52 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            sc = 1.0
-            pj = passive[0]
-            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
-            if lp:
-                A00 = 1.0 if pj == 0 else 0.0
-                A01 = 1.0 if pj == 1 else 0.0
-                A02 = 1.0 if pj == 2 else 0.0
+            pj_0 = passive[0]
+            if (l0 if pj_0 == 0 else (l1 if pj_0 == 1 else l2)):
+                A00 = 0.0
+                A01 = 0.0
+                A02 = 0.0
+                A00 = 1.0 if pj_0 == 0 else A00
+                A01 = 1.0 if pj_0 == 1 else A01
+                A02 = 1.0 if pj_0 == 2 else A02
                 h0 = 0.0
             else:
-                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-                h0 = -bp
-                nrm = 0.0
-                nrm += A00 * A00
-                nrm += A01 * A01
-                nrm += A02 * A02
-                sc *= math.sqrt(nrm)
-            A10 = J00
-            A11 = J01
-            A12 = J02
-            h1 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm += J02 * J02
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A20 = J10
-            A21 = J11
-            A22 = J12
-            h2 = ydd1 - a1
-            nrm = 0.0
-            nrm += J10 * J10
-            nrm += J11 * J11
-            nrm += J12 * J12
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-            mu = det / sc
+                nrm_0 = 0.0
+                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
+                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
+                nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
+                nrm_0 = math.sqrt(nrm_0)
+                A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
+                A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
+                A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+                h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J00 * J00))
+            nrm_0 = (nrm_0 + (J01 * J01))
+            nrm_0 = (nrm_0 + (J02 * J02))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J00 / nrm_0)
+            A11 = (J01 / nrm_0)
+            A12 = (J02 / nrm_0)
+            h1 = ((ydd0 - a0) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J10 * J10))
+            nrm_0 = (nrm_0 + (J11 * J11))
+            nrm_0 = (nrm_0 + (J12 * J12))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[1]):
+                nrm_0 = jscale[1]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A20 = (J10 / nrm_0)
+            A21 = (J11 / nrm_0)
+            A22 = (J12 / nrm_0)
+            h2 = ((ydd1 - a1) / nrm_0)
+            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -4276,51 +4201,46 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[2] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    A02 = J02
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    A12 = J12
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J20
-    A21 = J21
-    A22 = J22
-    h2 = ydd[2] - a2
-    nrm = 0.0
-    nrm += J20 * J20
-    nrm += J21 * J21
-    nrm += J22 * J22
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[2]:
-        nrm = jscale[2]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = (nrm_0 + (J02 * J02))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A00 = (J00 / nrm_0)
+    A01 = (J01 / nrm_0)
+    A02 = (J02 / nrm_0)
+    h0 = ((ydd[0] - a0) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J10 * J10))
+    nrm_0 = (nrm_0 + (J11 * J11))
+    nrm_0 = (nrm_0 + (J12 * J12))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[1]):
+        nrm_0 = jscale[1]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J10 / nrm_0)
+    A11 = (J11 / nrm_0)
+    A12 = (J12 / nrm_0)
+    h1 = ((ydd[1] - a1) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J20 * J20))
+    nrm_0 = (nrm_0 + (J21 * J21))
+    nrm_0 = (nrm_0 + (J22 * J22))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[2]):
+        nrm_0 = jscale[2]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A20 = (J20 / nrm_0)
+    A21 = (J21 / nrm_0)
+    A22 = (J22 / nrm_0)
+    h2 = ((ydd[2] - a2) / nrm_0)
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -4544,51 +4464,46 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J21 * qd1
     s += J22 * qd2
     yd[2] = s
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    A02 = J02
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    A12 = J12
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J20
-    A21 = J21
-    A22 = J22
-    h2 = ydd[2] - a2
-    nrm = 0.0
-    nrm += J20 * J20
-    nrm += J21 * J21
-    nrm += J22 * J22
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[2]:
-        nrm = jscale[2]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J00 * J00))
+    nrm_0 = (nrm_0 + (J01 * J01))
+    nrm_0 = (nrm_0 + (J02 * J02))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[0]):
+        nrm_0 = jscale[0]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A00 = (J00 / nrm_0)
+    A01 = (J01 / nrm_0)
+    A02 = (J02 / nrm_0)
+    h0 = ((ydd[0] - a0) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J10 * J10))
+    nrm_0 = (nrm_0 + (J11 * J11))
+    nrm_0 = (nrm_0 + (J12 * J12))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[1]):
+        nrm_0 = jscale[1]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A10 = (J10 / nrm_0)
+    A11 = (J11 / nrm_0)
+    A12 = (J12 / nrm_0)
+    h1 = ((ydd[1] - a1) / nrm_0)
+    nrm_0 = 0.0
+    nrm_0 = (nrm_0 + (J20 * J20))
+    nrm_0 = (nrm_0 + (J21 * J21))
+    nrm_0 = (nrm_0 + (J22 * J22))
+    nrm_0 = math.sqrt(nrm_0)
+    if (nrm_0 < jscale[2]):
+        nrm_0 = jscale[2]
+    if (nrm_0 == 0.0):
+        nrm_0 = 1.0
+    A20 = (J20 / nrm_0)
+    A21 = (J21 / nrm_0)
+    A22 = (J22 / nrm_0)
+    h2 = ((ydd[2] - a2) / nrm_0)
+    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -4844,51 +4759,46 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             z[2], ydd2 = pid_component(kp[2], kv[2], ki[2], zlim[2], dtp, adv, y_d[2], yd_d[2], ydd_d[2], c2, yd2, z[2])
-            sc = 1.0
-            A00 = J00
-            A01 = J01
-            A02 = J02
-            h0 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm += J02 * J02
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A10 = J10
-            A11 = J11
-            A12 = J12
-            h1 = ydd1 - a1
-            nrm = 0.0
-            nrm += J10 * J10
-            nrm += J11 * J11
-            nrm += J12 * J12
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A20 = J20
-            A21 = J21
-            A22 = J22
-            h2 = ydd2 - a2
-            nrm = 0.0
-            nrm += J20 * J20
-            nrm += J21 * J21
-            nrm += J22 * J22
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[2]:
-                nrm = jscale[2]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-            mu = det / sc
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J00 * J00))
+            nrm_0 = (nrm_0 + (J01 * J01))
+            nrm_0 = (nrm_0 + (J02 * J02))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[0]):
+                nrm_0 = jscale[0]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A00 = (J00 / nrm_0)
+            A01 = (J01 / nrm_0)
+            A02 = (J02 / nrm_0)
+            h0 = ((ydd0 - a0) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J10 * J10))
+            nrm_0 = (nrm_0 + (J11 * J11))
+            nrm_0 = (nrm_0 + (J12 * J12))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[1]):
+                nrm_0 = jscale[1]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A10 = (J10 / nrm_0)
+            A11 = (J11 / nrm_0)
+            A12 = (J12 / nrm_0)
+            h1 = ((ydd1 - a1) / nrm_0)
+            nrm_0 = 0.0
+            nrm_0 = (nrm_0 + (J20 * J20))
+            nrm_0 = (nrm_0 + (J21 * J21))
+            nrm_0 = (nrm_0 + (J22 * J22))
+            nrm_0 = math.sqrt(nrm_0)
+            if (nrm_0 < jscale[2]):
+                nrm_0 = jscale[2]
+            if (nrm_0 == 0.0):
+                nrm_0 = 1.0
+            A20 = (J20 / nrm_0)
+            A21 = (J21 / nrm_0)
+            A22 = (J22 / nrm_0)
+            h2 = ((ydd2 - a2) / nrm_0)
+            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01

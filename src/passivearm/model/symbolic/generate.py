@@ -25,8 +25,15 @@ What is generated, for n = 2 and 3 joints and every parameter table P (n, 8) and
 (:func:`passivearm.model.symbolic.model.planar_expressions`, the expressions of
 :func:`~passivearm.model.symbolic.symbolic_arm`; the split b = b(q_1 = 0, g = 0) + b(qd = 0)
 is exact and checked here at random states before anything is written). The compositions
-(one control period: coordinates, eq (9), the stacked law; the RK4 step with brakes) are
-written by the templates below, unrolled for each (n, r) and calling the one copies of eq (9)
+(one control period: coordinates, eq (9), the stacked law; the RK4 step with brakes; the
+singularity grid) are written for each (n, r) in scalar variables. Their formulas are the
+kernels' own, unrolled from the kernels' source (:mod:`passivearm.model.symbolic.unroll`):
+the stacked rows and their scaling (kernels.law.build_stacked_n), the torques and their
+bound (active_torques_n, torque_bound_n), the RK4 step (kernels.dynamics._rk4_body_n, with
+the generated dynamics bound in for its derivative: :func:`_rk4_pieces`); the glue around
+them (the coordinate kinds, the loop's scalars, the hand-over) is written below. (Calling the
+generic kernels on the generated M and b instead cost 1.29 to 2.24 times the generated
+rollout's time, measured in one process.) They call the one copies of eq (9)
 (:func:`passivearm.kernels.pid.pid_kernel`), the references and, for every case the
 straight-line law does not take (|mu| below the threshold, a torque beyond the bound, a
 non-finite result), the readable law kernel (:func:`passivearm.kernels.law.coupling_law_kernel_n`,
@@ -44,10 +51,17 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from passivearm.kernels.dynamics import (
+    _planar_deriv_n,
+    _rk4_body_n,
+    constrained_qdd_n,
+    rk4_stage,
+    rk4_update,
+)
 from passivearm.kernels.law import active_torques_n, build_stacked_n
 from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
-from passivearm.model.symbolic.unroll import Array, Scalars, unroll
+from passivearm.model.symbolic.unroll import Array, Scalars, expr_text, unroll
 
 #: joint counts of the generated kernels
 GENERATED_N = (2, 3)
@@ -339,92 +353,56 @@ def _dynamics_template(n: int) -> str:
 
 
 def _rk4_template(n: int) -> str:
-    """_rk4s_n<n>: nsub RK4 steps of the state as scalars (kernels.dynamics.planar_rk4_first's
-    stages in the same order), on the generated dynamics; rk4_first_n<n>: the same with
+    """_rk4s_n<n>: nsub RK4 steps of the state as scalars, kernels.dynamics._rk4_body_n
+    unrolled from its source (:mod:`passivearm.model.symbolic.unroll`: the tableau, its
+    stages' order, the first stage on the given M, b) with the generated dynamics bound in
+    for its derivative and constrained solve; rk4_first_n<n>: the same with
     planar_rk4_first's interface (arrays in, q and qd updated in place).
 
-    A stage at q + d (d = h/2 v, h/2 vt or h vt of the step's RK4) takes the sines and cosines
-    of q + d from those of the step's q by the angle-addition formulas
-    (:func:`passivearm.kernels.planar.trig_shift`: the small-angle series of d, exact to
-    rounding), so a step takes one sine and cosine per joint, not four: the stages' sines
-    were on the period's critical path (the paper arm's rollout kernel: 1.27 times as fast,
-    measured in one process against the stages' own sines). M and b depend on the angles
-    only through them."""
+    The bound pieces (:func:`_rk4_pieces`): a stage's state q + c kq
+    (kernels.dynamics.rk4_stage, unrolled) is handed to the dynamics as the shift d = c kq of
+    the step's q, whose sines and cosines are taken once per step; the dynamics at q + d take
+    theirs by the angle-addition formulas (:func:`passivearm.kernels.planar.trig_shift`:
+    the small-angle series of d, exact to rounding), so a step takes one sine and cosine per
+    joint, not four (the stages' sines were on the period's critical path: the paper arm's
+    rollout kernel 1.27 times as fast, measured in one process). M and b depend on the
+    angles only through them."""
     R = range(n)
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
-    bs = [f"b{i}" for i in R]
-    MB = ", ".join(Ms + bs)
-    ts = ", ".join(f"t{i}" for i in R)
-    ls = ", ".join(f"l{i}" for i in R)
+    MB = ", ".join(Ms + [f"b{i}" for i in R])
     xs = ", ".join(f"x{i}" for i in R)
     vs = ", ".join(f"v{i}" for i in R)
-    SC = ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R])
-    ds = ", ".join(f"d{i}" for i in R)
-    trig = [ln for i in R for ln in (f"S{i} = math.sin(x{i})", f"C{i} = math.cos(x{i})")]
+    ts = ", ".join(f"t{i}" for i in R)
+    ls = ", ".join(f"l{i}" for i in R)
+    def body(nsub, have0):
+        lines, _ = unroll(
+            _rk4_body_n, hooks=_rk4_pieces(n), n=n, P=Array("P"), g=Array("g"),
+            q=Scalars((n,), lambda i: f"x{i}"), qd=Scalars((n,), lambda i: f"v{i}"),
+            tau_full=Scalars((n,), lambda i: f"t{i}"), locked=Scalars((n,), lambda i: f"l{i}"),
+            h="h", nsub=nsub, ws=Scalars((2 * n + 14, n), lambda i, j: f"w{i}_{j}"),
+            M0=Scalars((n, n), lambda i, j: f"M{min(i, j)}{max(i, j)}"),
+            b0=Scalars((n,), lambda i: f"b{i}"), have0=have0)
+        return lines
 
-    def stage(kv, vv):
-        return [f"{MB}, = _dynsh_n{n}(P, g, {SC}, {ds}, {', '.join(vv)})",
-                f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
-
+    # the first step on the given M, b (nsub = 1: straight-line, inlined), the others
+    # (nsub > 1) in _rk4s_more_n<n>, called: numba types every inlined copy of M, b, and a
+    # second copy of the stages here cost a third of the rollout's compile time (one loop
+    # over the steps with the first stage's branch inside instead: 4 % of the nsub = 1
+    # period). Both are _rk4_body_n's own steps.
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
          f"def _rk4s_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub, {MB}):",
          f"    \"\"\"nsub RK4 steps of h s from (q, qd) = ({xs}; {vs}) with the joint torques",
          f"    {ts} held and the brakes {ls}; {MB} = M, b at (q, qd) (the first",
-         "    stage's). Returns (q, qd) at the end.\"\"\""]
-    body = ["hh = 0.5 * h",
-            "h6 = h / 6.0"]
-    st = trig + [f"{', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
-    for i in R:
-        st += [f"d{i} = hh * v{i}", f"vt{i} = v{i} + hh * k1v{i}"]
-    st += stage([f"k2v{i}" for i in R], [f"vt{i}" for i in R])
-    for i in R:
-        st += [f"k2q{i} = vt{i}", f"d{i} = hh * vt{i}", f"vt{i} = v{i} + hh * k2v{i}"]
-    st += stage([f"k3v{i}" for i in R], [f"vt{i}" for i in R])
-    for i in R:
-        st += [f"k3q{i} = vt{i}", f"d{i} = h * vt{i}", f"vt{i} = v{i} + h * k3v{i}"]
-    st += stage([f"k4v{i}" for i in R], [f"vt{i}" for i in R])
-    for i in R:
-        st += [f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
-               f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + k4v{i})"]
-    # the first step on the given M, b, inlined; the others (nsub > 1) in _rk4s_more_n<n>,
-    # called: numba types every inlined copy of M, b, and a second copy of the stages here
-    # cost a third of the rollout's compile time (a loop over the steps instead: 4 % of the
-    # nsub = 1 period)
-    body += st
-    body.append("if nsub > 1:")
-    body.append(f"    {xs}, {vs}, = _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub - 1)")
-    body.append(f"return ({xs}, {vs},)")
-    L += _ind(body)
-    # the same stages in a loop over the four of them: one copy of M, b (the first stage's
-    # shift is by d = 0: the step's own sines, exactly)
-    stg = [f"{MB}, = _dynsh_n{n}(P, g, {SC}, {ds}, {', '.join(f'vt{i}' for i in R)})",
-           f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
-           "if s == 0:"]
-    stg += _ind([ln for i in R for ln in (f"k1v{i} = kv{i}", f"d{i} = hh * v{i}",
-                                          f"vt{i} = v{i} + hh * kv{i}")])
-    stg.append("elif s == 1:")
-    stg += _ind([ln for i in R for ln in (f"k2v{i} = kv{i}", f"k2q{i} = vt{i}",
-                                          f"d{i} = hh * vt{i}",
-                                          f"vt{i} = v{i} + hh * kv{i}")])
-    stg.append("elif s == 2:")
-    stg += _ind([ln for i in R for ln in (f"k3v{i} = kv{i}", f"k3q{i} = vt{i}",
-                                          f"d{i} = h * vt{i}",
-                                          f"vt{i} = v{i} + h * kv{i}")])
-    stg.append("else:")
-    stg += _ind([ln for i in R for ln in (
-        f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
-        f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + kv{i})")])
-    more = ["hh = 0.5 * h", "h6 = h / 6.0"]
-    more += [f"{v}{i} = 0.0" for v in ("k1v", "k2v", "k3v", "k2q", "k3q") for i in R]
-    more.append("for step in range(nsub):")
-    more += _ind(trig + [f"d{i} = 0.0" for i in R] + [f"vt{i} = v{i}" for i in R]
-                 + ["for s in range(4):"] + _ind(stg))
-    more.append(f"return ({xs}, {vs},)")
+         "    stage's). Returns (q, qd) at the end (kernels.dynamics._rk4_body_n, unrolled).\"\"\""]
+    L += _ind(body(1, True) + [
+        "if nsub > 1:",
+        f"    {xs}, {vs}, = _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub - 1)",
+        f"return ({xs}, {vs},)"])
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\")",
           f"def _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub):",
-          f"    \"\"\"_rk4s_n{n}'s steps after the first (nsub of them, each from its own M, b),",
-          "    the four stages in a loop: the same operations in the same order.\"\"\""]
-    L += _ind(more)
+          f"    \"\"\"_rk4s_n{n}'s steps after the first (nsub of them, each from its own M, b:",
+          "    kernels.dynamics._rk4_body_n without the given M, b, unrolled).\"\"\""]
+    L += _ind(body("nsub", False) + [f"return ({xs}, {vs},)"])
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
           f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
@@ -440,6 +418,65 @@ def _rk4_template(n: int) -> str:
         w += [f"q[{i}] = x{i}", f"qd[{i}] = v{i}"]
     L += _ind(w)
     return "\n".join(L) + "\n"
+
+
+def _rk4_pieces(n: int) -> dict:
+    """The hooks (:func:`passivearm.model.symbolic.unroll.unroll`) that bind the generated
+    dynamics into kernels.dynamics._rk4_body_n (:func:`_rk4_template`): its derivative
+    (_planar_deriv_n: M, b then the constrained qdd) and its solve on the given M, b
+    (constrained_qdd_n) as the generated _dyn_n<n> / _dynsh_n<n> and _cqdd_n<n> on scalars,
+    and its stages (rk4_stage, unrolled as written) recording the shift d = c kq that the
+    next derivative takes with the step's sines and cosines."""
+    R = range(n)
+    mb = [f"m{i}{j}" for i in R for j in range(i, n)] + [f"bs{i}" for i in R]
+    st: dict = {"shift": None, "sines": False}
+
+    def cqdd(u, M, b, tau_full, locked, qdd):
+        args = ([M.name(i, j) for i in R for j in range(i, n)] + [b.name(i) for i in R]
+                + [tau_full.name(i) for i in R] + [locked.name(i) for i in R])
+        u.emit(f"{', '.join(qdd.name(i) for i in R)}, = _cqdd_n{n}({', '.join(args)})")
+
+    def solve(u, _n, M, b, tau_full, locked, qdd, _A):
+        cqdd(u, M, b, tau_full, locked, qdd)
+
+    def sines(u, q):
+        if not st["sines"]:  # the step's sines, once, before the first stage that needs them
+            u.emit(", ".join(f"S{i}, C{i}" for i in R) + " = "
+                   + ", ".join(f"math.sin({q.name(i)}), math.cos({q.name(i)})" for i in R))
+            st["sines"] = True
+
+    def stage(u, c, q, qd, kq, kv, qt, vt):
+        res = u.inline(rk4_stage, dict(c=c, q=q, qd=qd, kq=kq, kv=kv, qt=qt, vt=vt))
+        sines(u, q)
+        u.emit(f"{', '.join(f'd{i}' for i in R)}, = "
+               + ", ".join(f"{expr_text(c)} * {kq.name(i)}" for i in R) + ",")
+        st["shift"] = qt.name(0)
+        return res
+
+    def deriv(u, _n, P, g, q, qd, tau_full, locked, qdd, M, b, _A, _work):
+        v = ", ".join(qd.name(i) for i in R)
+        if st["shift"] is not None and q.name(0) == st["shift"]:  # a stage: at q + d
+            u.emit(f"{', '.join(mb)}, = _dynsh_n{n}(P, g, "
+                   + ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R]
+                               + [f"d{i}" for i in R]) + f", {v})")
+        elif u.branches:  # at the step's own q, in a branch: its own sines
+            u.emit(f"{', '.join(mb)}, = _dyn_n{n}(P, g, "
+                   + ", ".join(q.name(i) for i in R) + f", {v})")
+        else:  # at the step's own q: the step's sines, shared with its stages (d = 0)
+            sines(u, q)
+            u.emit(f"{', '.join(mb)}, = _dynsh_n{n}(P, g, "
+                   + ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R]
+                               + ["0.0"] * n) + f", {v})")
+        sym = Scalars((n, n), lambda i, j: f"m{min(i, j)}{max(i, j)}")
+        cqdd(u, sym, Scalars((n,), lambda i: f"bs{i}"), tau_full, locked, qdd)
+
+    def update(u, h, x, k1, k2, k3, k4):
+        u.inline(rk4_update, dict(h=h, x=x, k1=k1, k2=k2, k3=k3, k4=k4))
+        if x.name(0) == "x0":
+            st["sines"] = False  # q moved: the next step takes its own
+
+    return {constrained_qdd_n: solve, _planar_deriv_n: deriv, rk4_stage: stage,
+            rk4_update: update}
 
 
 def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
@@ -529,45 +566,19 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("ydd = ws[base + _YDD]")
         B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev,"
                  " saturated, ydd)")
-    # the stacked rows before their scaling (passive: M rows, or e_p if locked; then the
-    # controlled J_y rows), solved as they are: the scaling does not change the solution,
-    # only the measure, mu = det of the scaled rows = det / (the rows' norms), so the square
-    # roots stay off the torque's dependency chain
-    B.append("sc = 1.0")
-    for p in range(npas):
-        B.append(f"pj = passive[{p}]")
-        B.append(_sel("lp", "pj", n, lambda i: f"l{i}") if scalar else "lp = locked[pj]")
-        B.append("if lp:")
-        for j in R:
-            B.append(f"    A{p}{j} = 1.0 if pj == {j} else 0.0")
-        B.append(f"    h{p} = 0.0")
-        B.append("else:")
-        for j in R:
-            B.append("    " + _sel(f"A{p}{j}", "pj", n, lambda i, j=j: m(i, j)))
-        B.append("    " + _sel("bp", "pj", n, lambda i: f"b{i}"))
-        B.append(f"    h{p} = -bp")
-        B.append("    nrm = 0.0")
-        for j in R:
-            B.append(f"    nrm += A{p}{j} * A{p}{j}")
-        B.append("    sc *= math.sqrt(nrm)")
-    for k in range(r):
-        row = npas + k
-        for j in R:
-            B.append(f"A{row}{j} = J{k}{j}")
-        B.append(f"h{row} = ydd{k} - a{k}" if scalar else f"h{row} = ydd[{k}] - a{k}")
-        B.append("nrm = 0.0")
-        for j in R:
-            B.append(f"nrm += J{k}{j} * J{k}{j}")
-        B.append("nrm = math.sqrt(nrm)")
-        B.append(f"if nrm < jscale[{k}]:")
-        B.append(f"    nrm = jscale[{k}]")
-        B.append("if nrm == 0.0:")
-        B.append("    nrm = 1.0")
-        B.append("sc *= nrm")
+    # the stacked rows, scaled (passive: M rows, or e_p if locked; then the controlled J_y
+    # rows): kernels.law.build_stacked_n unrolled from its source; mu = det of the scaled
+    # rows (the unscaled rows' solve with mu = det / (the rows' norms), which keeps the square
+    # roots off the torque's dependency chain, was 4 % faster: a second copy of the scaling,
+    # no longer kept; measured in one process on the paper arm's rollout)
+    B += _stacked_rows(n, npas, r, rhs=True, J=lambda k, j: f"J{k}{j}",
+                       ydd=(Scalars((r,), lambda k: f"ydd{k}") if scalar
+                            else Array("ydd", (r,))),
+                       locked=(Scalars((n,), lambda i: f"l{i}") if scalar
+                               else Array("locked")))
     Aargs = ", ".join(f"A{i}{j}" for i in R for j in R)
-    B.append(f"det, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
+    B.append(f"mu, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
              f"{', '.join(f'h{i}' for i in R)})")
-    B.append("mu = det / sc")
     B.append("tau = ws[base + _TAU]")
     # what the rollout reads from ws: M (rows 0..n-1), b, the tip position
     for i in R:
@@ -797,7 +808,8 @@ def _call_template(n: int, r: int) -> str:
     return "\n".join(L) + "\n"
 
 
-def _stacked_rows(n: int, npas: int, r: int, offset: int = 0, rhs: bool = False) -> list[str]:
+def _stacked_rows(n: int, npas: int, r: int, offset: int = 0, rhs: bool = False,
+                  J=lambda k, j: f"J{k}_{j}", ydd=None, locked=None) -> list[str]:
     """Lines of :func:`passivearm.kernels.law.build_stacked_n` unrolled from its source
     (:mod:`passivearm.model.symbolic.unroll`) for n joints, ``npas`` passive rows (M as the
     locals M<i><j>, i <= j; the brakes ``locked``, the rows ``passive`` read at run time) and
@@ -809,9 +821,9 @@ def _stacked_rows(n: int, npas: int, r: int, offset: int = 0, rhs: bool = False)
 
     lines, _ = unroll(
         build_stacked_n, n=n, M=Scalars((n, n), m), b=Scalars((n,), lambda i: f"b{i}"),
-        Jy=Scalars((r, n), lambda k, j: f"J{k}_{j}"), ay=Scalars((r,), lambda k: f"a{k}"),
-        ydd=Scalars((r,), lambda k: f"ydd{k}"), passive=Array("passive", (npas,)),
-        locked=Array("locked"), jscale=Array("jscale"),
+        Jy=Scalars((r, n), J), ay=Scalars((r,), lambda k: f"a{k}"),
+        ydd=ydd or Scalars((r,), lambda k: f"ydd{k}"), passive=Array("passive", (npas,)),
+        locked=locked or Array("locked"), jscale=Array("jscale"),
         A=Scalars((n, n), lambda i, j: f"A{i + offset}{j}"),
         rhs=Scalars((n,), lambda i: f"h{i + offset}"), with_rhs=rhs)
     return lines

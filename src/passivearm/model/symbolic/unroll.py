@@ -100,7 +100,9 @@ _CMP = {ast.Lt: ("<", operator.lt), ast.LtE: ("<=", operator.le), ast.Gt: (">", 
 _BUILTINS = {"abs": abs, "min": min, "max": max}
 
 
-def _text(v) -> str:
+def expr_text(v) -> str:
+    """The expression of a value (:class:`Const`, :class:`Value`, :class:`Array`, or
+    :class:`Scalars` with ``whole``) in the written lines."""
     if isinstance(v, Const):
         if isinstance(v.value, bool):
             return "True" if v.value else "False"
@@ -130,10 +132,12 @@ class _Frame:
 
 
 class _Unroller:
-    def __init__(self, keep: tuple = ()):
+    def __init__(self, keep: tuple = (), hooks: dict | None = None):
+        self.hooks = dict(hooks or {})
         self.out: list[str] = []
         self.depth = 0       # indentation of the lines written
         self.dynamic = 0     # run-time branches and loops around the statement
+        self.branches = 0    # run-time branches (ifs) around it
         self.count = itertools.count()
         self.keep = tuple(keep)
 
@@ -192,10 +196,12 @@ class _Unroller:
                 if isinstance(test, Const):
                     return self.block(fr, s.body if test.value else rest, top=True)
                 res = fr.result = fr.result or self.local(fr, "_ret")
-                self.emit(f"if {_text(test)}:")
+                self.branches += 1
+                self.emit(f"if {expr_text(test)}:")
                 self.branch(fr, s.body, res)
                 self.emit("else:")
                 self.branch(fr, rest, res)
+                self.branches -= 1
                 return Value(res)
             self.stmt(fr, s)
         return None
@@ -205,7 +211,7 @@ class _Unroller:
         self.dynamic += 1
         r = self.block(fr, body, top=True)
         if r is not None:
-            self.emit(f"{res} = {_text(r)}")
+            self.emit(f"{res} = {expr_text(r)}")
         self.depth -= 1
         self.dynamic -= 1
 
@@ -242,17 +248,20 @@ class _Unroller:
                 for t in (s.body if test.value else s.orelse):
                     self.stmt(fr, t)
                 return
-            self.emit(f"if {_text(test)}:")
+            self.branches += 1
+            self.emit(f"if {expr_text(test)}:")
             self.sub(fr, s.body)
             if s.orelse:
                 self.emit("else:")
                 self.sub(fr, s.orelse)
+            self.branches -= 1
         elif isinstance(s, ast.Expr):
             if isinstance(s.value, ast.Constant):
                 return
             v = self.expr(fr, s.value)
-            if isinstance(v, Value) and isinstance(s.value, ast.Call):
-                self.emit(v.text)  # a call kept as a call
+            if (isinstance(v, Value) and isinstance(s.value, ast.Call)
+                    and self.expr(fr, s.value.func) in self.keep):
+                self.emit(v.text)  # a call kept as a call (an inlined one's value unused)
         elif isinstance(s, ast.Pass):
             return
         elif isinstance(s, ast.Break) and self.dynamic:
@@ -290,7 +299,7 @@ class _Unroller:
                     self.stmt(fr, t)
             return
         name = self.local(fr, var)
-        self.emit(f"for {name} in range({', '.join(_text(b) for b in bounds)}):")
+        self.emit(f"for {name} in range({', '.join(expr_text(b) for b in bounds)}):")
         fr.env[var] = Value(name)
         self.sub(fr, s.body)
 
@@ -309,7 +318,7 @@ class _Unroller:
             if self.dynamic and isinstance(old, Const):
                 self.fail(fr, node, f"{tgt.id}, a constant, assigned in a run-time branch")
             name = self.local(fr, tgt.id)
-            self.emit(f"{name} = {_text(val)}")
+            self.emit(f"{name} = {expr_text(val)}")
             fr.env[tgt.id] = Value(name)
         elif isinstance(tgt, ast.Tuple):
             if not isinstance(val, Tup) or len(val.items) != len(tgt.elts):
@@ -320,19 +329,19 @@ class _Unroller:
             arr = self.expr(fr, tgt.value)
             idx = self.index(fr, tgt.slice)
             if isinstance(arr, Array):
-                self.emit(f"{arr.text}[{', '.join(_text(i) for i in idx)}] = {_text(val)}")
+                self.emit(f"{arr.text}[{', '.join(expr_text(i) for i in idx)}] = {expr_text(val)}")
             elif isinstance(arr, Scalars):
                 cells = self.cells(fr, arr, idx, node)
                 if len(cells) == 1:
-                    self.emit(f"{cells[0][1]} = {_text(val)}")
+                    self.emit(f"{cells[0][1]} = {expr_text(val)}")
                     return
                 if not (isinstance(val, Const)
                         or (isinstance(val, Value) and val.text.isidentifier())):
                     tmp = self.local(fr, f"_st{next(self.count)}")
-                    self.emit(f"{tmp} = {_text(val)}")
+                    self.emit(f"{tmp} = {expr_text(val)}")
                     val = Value(tmp)
                 for cond, cell in cells:
-                    self.emit(f"{cell} = {_text(val)} if {cond} else {cell}")
+                    self.emit(f"{cell} = {expr_text(val)} if {cond} else {cell}")
             else:
                 self.fail(fr, node, "a store into something not an array")
         else:
@@ -348,6 +357,24 @@ class _Unroller:
             out.append(self.expr(fr, p))
         return out
 
+    def view(self, fr: _Frame, arr: Scalars, sl, node) -> Scalars:
+        """arr[k] (a row, k constant) or arr[a:b] (constant bounds) as Scalars."""
+        if isinstance(sl, ast.Slice):
+            if sl.step is not None:
+                self.fail(fr, node, "a slice with a step")
+            lo = self.expr(fr, sl.lower) if sl.lower is not None else Const(0)
+            hi = self.expr(fr, sl.upper) if sl.upper is not None else Const(arr.shape[0])
+            if not (isinstance(lo, Const) and isinstance(hi, Const)):
+                self.fail(fr, node, "a slice at run-time bounds")
+            a, b = int(lo.value), min(int(hi.value), arr.shape[0])
+            name = arr.name
+            return Scalars((b - a, *arr.shape[1:]), lambda i, *r: name(i + a, *r))
+        k = self.expr(fr, sl)
+        if not isinstance(k, Const) or not 0 <= int(k.value) < arr.shape[0]:
+            self.fail(fr, node, "a row at a run-time or out-of-range index")
+        name, row = arr.name, int(k.value)
+        return Scalars(arr.shape[1:], lambda *r: name(row, *r))
+
     def cells(self, fr: _Frame, arr: Scalars, idx, node) -> list[tuple[str, str]]:
         """[(condition, local)] of the elements arr[idx] may be (one, condition "True",
         at constant indices)."""
@@ -361,7 +388,7 @@ class _Unroller:
                     self.fail(fr, node, f"the index {k} outside the array's {size}")
                 ranges.append([(None, k)])
             else:
-                ranges.append([(f"{_text(i)} == {k}", k) for k in range(size)])
+                ranges.append([(f"{expr_text(i)} == {k}", k) for k in range(size)])
         out = []
         for combo in itertools.product(*ranges):
             conds = [c for c, _ in combo if c is not None]
@@ -379,7 +406,7 @@ class _Unroller:
         sym, f = op
         if isinstance(a, Const) and isinstance(b, Const):
             return Const(f(a.value, b.value))
-        return Value(f"({_text(a)} {sym} {_text(b)})")
+        return Value(f"({expr_text(a)} {sym} {expr_text(b)})")
 
     def expr(self, fr: _Frame, e):
         if isinstance(e, ast.Constant):
@@ -409,6 +436,9 @@ class _Unroller:
             self.fail(fr, e, f"the attribute {e.attr}")
         if isinstance(e, ast.Subscript):
             base = self.expr(fr, e.value)
+            if isinstance(base, Scalars) and (isinstance(e.slice, ast.Slice) or (
+                    len(base.shape) > 1 and not isinstance(e.slice, ast.Tuple))):
+                return self.view(fr, base, e.slice, e)
             idx = self.index(fr, e.slice)
             if isinstance(base, Tup):
                 if len(idx) != 1 or not isinstance(idx[0], Const):
@@ -417,7 +447,7 @@ class _Unroller:
             if isinstance(base, Scalars):
                 return self.read(fr, base, idx, e)
             if isinstance(base, Array):
-                return Value(f"{base.text}[{', '.join(_text(i) for i in idx)}]")
+                return Value(f"{base.text}[{', '.join(expr_text(i) for i in idx)}]")
             self.fail(fr, e, "an index into something not an array")
         if isinstance(e, ast.BinOp):
             op = _BIN.get(type(e.op))
@@ -427,10 +457,10 @@ class _Unroller:
         if isinstance(e, ast.UnaryOp):
             v = self.expr(fr, e.operand)
             if isinstance(e.op, ast.USub):
-                return Const(-v.value) if isinstance(v, Const) else Value(f"(-{_text(v)})")
+                return Const(-v.value) if isinstance(v, Const) else Value(f"(-{expr_text(v)})")
             if isinstance(e.op, ast.Not):
                 return (Const(not v.value) if isinstance(v, Const)
-                        else Value(f"(not {_text(v)})"))
+                        else Value(f"(not {expr_text(v)})"))
             if isinstance(e.op, ast.UAdd):
                 return v
             self.fail(fr, e, "this unary operator")
@@ -458,13 +488,13 @@ class _Unroller:
             a, b = self.expr(fr, e.left), self.expr(fr, e.comparators[0])
             if isinstance(a, Const) and isinstance(b, Const):
                 return Const(f(a.value, b.value))
-            return Value(f"({_text(a)} {sym} {_text(b)})")
+            return Value(f"({expr_text(a)} {sym} {expr_text(b)})")
         if isinstance(e, ast.IfExp):
             t = self.expr(fr, e.test)
             if isinstance(t, Const):
                 return self.expr(fr, e.body if t.value else e.orelse)
-            return Value(f"({_text(self.expr(fr, e.body))} if {_text(t)} else "
-                         f"{_text(self.expr(fr, e.orelse))})")
+            return Value(f"({expr_text(self.expr(fr, e.body))} if {expr_text(t)} else "
+                         f"{expr_text(self.expr(fr, e.orelse))})")
         if isinstance(e, ast.Tuple):
             return Tup(tuple(self.expr(fr, x) for x in e.elts))
         if isinstance(e, ast.Call):
@@ -473,7 +503,7 @@ class _Unroller:
 
     def boolop(self, is_and, parts):
         word = " and " if is_and else " or "
-        return Value("(" + word.join(_text(p) for p in parts) + ")")
+        return Value("(" + word.join(expr_text(p) for p in parts) + ")")
 
     def call(self, fr: _Frame, e):
         if e.keywords:
@@ -481,30 +511,34 @@ class _Unroller:
         f = self.expr(fr, e.func)
         args = [self.expr(fr, a) for a in e.args]
         if isinstance(f, tuple) and f[0] == "math":  # written out, on constants too (libm's)
-            return Value(f"math.{f[1]}({', '.join(_text(a) for a in args)})")
+            return Value(f"math.{f[1]}({', '.join(expr_text(a) for a in args)})")
         if f in (abs, min, max):
             if all(isinstance(a, Const) for a in args):
                 return Const(f(*(a.value for a in args)))
-            return Value(f"{f.__name__}({', '.join(_text(a) for a in args)})")
+            return Value(f"{f.__name__}({', '.join(expr_text(a) for a in args)})")
+        if f in self.hooks:  # the caller writes this call (its bound pieces)
+            return self.hooks[f](self, *args)
         py = getattr(f, "py_func", None)
         if py is None:
             self.fail(fr, e, "a call of something not a kernel")
         if f in self.keep:
             mod = py.__name__
-            return Value(f"{mod}({', '.join(_text(a) for a in args)})")
+            return Value(f"{mod}({', '.join(expr_text(a) for a in args)})")
         params = list(inspect.signature(py).parameters)
         if len(params) != len(args):
             self.fail(fr, e, f"a call of {py.__name__} with {len(args)} arguments")
         return self.inline(f, dict(zip(params, args, strict=True)))
 
 
-def unroll(kernel, keep=(), **args) -> tuple[list[str], Any]:
+def unroll(kernel, keep=(), hooks=None, **args) -> tuple[list[str], Any]:
     """(lines, result) of ``kernel`` specialised on ``args`` (module doc): the lines (at
     indentation 0) do what the kernel does; result is its return value (a :class:`Value`,
     :class:`Const`, :class:`Tup` of them, or None). Plain ints, floats and bools in
     ``args`` are constants, strings run-time scalars. ``keep``: kernels written as calls
-    rather than inlined."""
-    u = _Unroller(keep)
+    rather than inlined. ``hooks``: kernel -> function(unroller, *argument values) that
+    writes a call itself (``unroller.emit(line)``) and returns its value: how a caller binds
+    its own pieces (the generated dynamics) in place of a kernel the source calls."""
+    u = _Unroller(keep, hooks)
     bound = {k: (Const(v) if isinstance(v, (bool, int, float))
                  else Value(v) if isinstance(v, str) else v) for k, v in args.items()}
     res = u.inline(kernel, bound)
