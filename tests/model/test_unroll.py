@@ -119,3 +119,55 @@ def test_constructs_it_does_not_take_are_refused():
                b=Scalars((2,), lambda i: f"b{i}"), active=Array("active", (1,)),
                tau_max=Array("tau_max"), qdd=Scalars((2,), lambda i: f"x{i}"),
                tau=Scalars((1,), lambda k: f"tau{k}"))
+
+
+def test_unrolled_rk4_with_bound_pieces_is_the_kernels():
+    """kernels.dynamics._rk4_body_n (rows and slices of its workspace held as scalars, its
+    step loop kept at run time) with its derivative bound by hooks: the lines give the
+    kernel's numbers bit for bit, on a test system qdd = tau - k q - c qd."""
+    from passivearm.kernels import dynamics as kd
+    from passivearm.kernels.cache import copy_with_globals
+
+    n, k, c = 2, np.array([4.0, 9.0]), np.array([0.3, 0.1])
+
+    def deriv_py(_n, P, g, q, qd, tau_full, locked, qdd, M, b, A, work):
+        for i in range(_n):
+            qdd[i] = tau_full[i] - k[i] * q[i] - c[i] * qd[i]
+
+    def solve_py(_n, M, b, tau_full, locked, qdd, A):
+        for i in range(_n):
+            qdd[i] = tau_full[i] - b[i]
+
+    def deriv_hook(u, _n, P, g, q, qd, tau_full, locked, qdd, M, b, _A, _w):
+        for i in range(n):
+            u.emit(f"{qdd.name(i)} = {tau_full.name(i)} - {float(k[i])!r} * {q.name(i)} - "
+                   f"{float(c[i])!r} * {qd.name(i)}")
+
+    def solve_hook(u, _n, M, b, tau_full, locked, qdd, _A):
+        for i in range(n):
+            u.emit(f"{qdd.name(i)} = {tau_full.name(i)} - {b.name(i)}")
+
+    body = copy_with_globals(kd._rk4_body_n.py_func, "rk4_body_test",
+                             _planar_deriv_n=deriv_py, constrained_qdd_n=solve_py,
+                             rk4_stage=kd.rk4_stage.py_func, rk4_update=kd.rk4_update.py_func)
+    for have0 in (True, False):
+        lines, _ = unroll(
+            kd._rk4_body_n, hooks={kd._planar_deriv_n: deriv_hook,
+                                   kd.constrained_qdd_n: solve_hook},
+            n=n, P=Array("P"), g=Array("g"), q=Scalars((n,), lambda i: f"x{i}"),
+            qd=Scalars((n,), lambda i: f"v{i}"), tau_full=Scalars((n,), lambda i: f"t{i}"),
+            locked=Scalars((n,), lambda i: f"l{i}"), h="h", nsub="nsub",
+            ws=Scalars((2 * n + 14, n), lambda i, j: f"w{i}_{j}"),
+            M0=Scalars((n, n), lambda i, j: f"M{i}{j}"), b0=Scalars((n,), lambda i: f"b{i}"),
+            have0=have0)
+        assert any(ln.startswith("for ") for ln in lines)  # nsub stays a run-time loop
+        q, qd, tau, b0 = (np.array(v) for v in ([0.3, -1.2], [0.5, 2.0], [1.0, -0.5],
+                                                 [0.25, -0.75]))
+        ws = np.zeros((2 * n + 14, n))
+        qa, qda = q.copy(), qd.copy()
+        body(n, None, None, qa, qda, tau, np.zeros(n, bool), 1e-2, 3, ws, np.eye(n), b0,
+             have0)
+        env = {"h": 1e-2, "nsub": 3, "x0": q[0], "x1": q[1], "v0": qd[0], "v1": qd[1],
+               "t0": tau[0], "t1": tau[1], "b0": b0[0], "b1": b0[1]}
+        _run(lines, env)
+        assert [env["x0"], env["x1"]] == list(qa) and [env["v0"], env["v1"]] == list(qda)
