@@ -362,14 +362,18 @@ def _dyn_plain_n2(P, g, q0, q1, qd0, qd1):
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
-    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
-    a00 = 1.0 if l0 else M00
-    a01 = 0.0 if (l0 or l1) else M01
-    a10 = 0.0 if (l1 or l0) else M01
-    a11 = 1.0 if l1 else M11
-    r0 = 0.0 if l0 else t0 - b0
-    r1 = 0.0 if l1 else t1 - b1
-    _, x0, x1, = _solve_n2(a00, a01, a10, a11, r0, r1)
+    """M_ff qdd_f = tau_f - b_f, qdd_L = 0 (kernels.dynamics.constrained_qdd_n, unrolled)."""
+    a00 = (0.0 if (l0 or l0) else M00)
+    a01 = (0.0 if (l0 or l1) else M01)
+    if l0:
+        a00 = 1.0
+    a10 = (0.0 if (l1 or l0) else M01)
+    a11 = (0.0 if (l1 or l1) else M11)
+    if l1:
+        a11 = 1.0
+    x0 = (0.0 if l0 else (t0 - b0))
+    x1 = (0.0 if l1 else (t1 - b1))
+    _, x0, x1, = _solve_n2(a00, a01, a10, a11, x0, x1)
     return (x0, x1,)
 
 
@@ -490,61 +494,93 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else q1)
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    pj_0 = passive[0]
-    if locked[pj_0]:
+    pj_s0 = passive[0]
+    if locked[pj_s0]:
         A00 = 0.0
         A01 = 0.0
-        A00 = 1.0 if pj_0 == 0 else A00
-        A01 = 1.0 if pj_0 == 1 else A01
+        A00 = 1.0 if pj_s0 == 0 else A00
+        A01 = 1.0 if pj_s0 == 1 else A01
         h0 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
-        nrm_0 = math.sqrt(nrm_0)
-        A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
-        A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
-        h0 = ((-(b0 if pj_0 == 0 else b1)) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J00 / nrm_0)
-    A11 = (J01 / nrm_0)
-    h1 = ((ydd[0] - a0) / nrm_0)
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
+        A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
+        h0 = ((-(b0 if pj_s0 == 0 else b1)) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J00 / nrm_s0)
+    A11 = (J01 / nrm_s0)
+    h1 = ((ydd[0] - a0) / nrm_s0)
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -559,25 +595,25 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else b1)
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        if over_0:
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -607,59 +643,91 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else q1)
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    pj_0 = passive[0]
-    if locked[pj_0]:
+    pj_s0 = passive[0]
+    if locked[pj_s0]:
         A00 = 0.0
         A01 = 0.0
-        A00 = 1.0 if pj_0 == 0 else A00
-        A01 = 1.0 if pj_0 == 1 else A01
+        A00 = 1.0 if pj_s0 == 0 else A00
+        A01 = 1.0 if pj_s0 == 1 else A01
         h0 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
-        nrm_0 = math.sqrt(nrm_0)
-        A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
-        A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
-        h0 = ((-(b0 if pj_0 == 0 else b1)) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J00 / nrm_0)
-    A11 = (J01 / nrm_0)
-    h1 = ((ydd[0] - a0) / nrm_0)
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
+        A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
+        h0 = ((-(b0 if pj_s0 == 0 else b1)) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J00 / nrm_s0)
+    A11 = (J01 / nrm_s0)
+    h1 = ((ydd[0] - a0) / nrm_s0)
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -674,25 +742,25 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else b1)
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        if over_0:
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -749,29 +817,61 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else q1)
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c0 = (tpx if kind_k0 == 0 else tpy)
+                a0 = (tax if kind_k0 == 0 else tay)
+                J00 = (tJ00 if kind_k0 == 0 else tJ10)
+                J01 = (tJ01 if kind_k0 == 0 else tJ11)
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c0 = rr_k0
+                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c0 = math.atan2(py_k0, px_k0)
+                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[0]
+                            c0 = (q0 if j_k0 == 0 else q1)
+                            a0 = 0.0
+                            J00 = 0.0
+                            J01 = 0.0
+                            J00 = 1.0 if j_k0 == 0 else J00
+                            J01 = 1.0 if j_k0 == 1 else J01
+                        else:
+                            k_k0 = idx[0]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J00 = 1.0
+                            else:
+                                J00 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J01 = 1.0
+                            else:
+                                J01 = 0.0
+                            c0 = th_k0
+                            a0 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -779,32 +879,32 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            pj_0 = passive[0]
-            if (l0 if pj_0 == 0 else l1):
+            pj_s0 = passive[0]
+            if (l0 if pj_s0 == 0 else l1):
                 A00 = 0.0
                 A01 = 0.0
-                A00 = 1.0 if pj_0 == 0 else A00
-                A01 = 1.0 if pj_0 == 1 else A01
+                A00 = 1.0 if pj_s0 == 0 else A00
+                A01 = 1.0 if pj_s0 == 1 else A01
                 h0 = 0.0
             else:
-                nrm_0 = 0.0
-                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
-                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
-                nrm_0 = math.sqrt(nrm_0)
-                A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
-                A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
-                h0 = ((-(b0 if pj_0 == 0 else b1)) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J00 * J00))
-            nrm_0 = (nrm_0 + (J01 * J01))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J00 / nrm_0)
-            A11 = (J01 / nrm_0)
-            h1 = ((ydd0 - a0) / nrm_0)
+                nrm_s0 = 0.0
+                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
+                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+                nrm_s0 = math.sqrt(nrm_s0)
+                A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
+                A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
+                h0 = ((-(b0 if pj_s0 == 0 else b1)) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J00 * J00))
+            nrm_s0 = (nrm_s0 + (J01 * J01))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J00 / nrm_s0)
+            A11 = (J01 / nrm_s0)
+            h1 = ((ydd0 - a0) / nrm_s0)
             mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -819,25 +919,25 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                over_0 = False
-                ai_0 = active[0]
-                s_0 = (b0 if ai_0 == 0 else b1)
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-                tau0 = s_0
-                t_1 = tau_max[0]
-                if (t_1 < math.inf):
-                    _ret_1 = (10.0 * t_1)
+                over_t0 = False
+                ai_t0 = active[0]
+                s_t0 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+                tau0 = s_t0
+                t_t1 = tau_max[0]
+                if (t_t1 < math.inf):
+                    _ret_t1 = (10.0 * t_t1)
                 else:
-                    m_1 = 0.0
-                    if (M00 > m_1):
-                        m_1 = M00
-                    if (M11 > m_1):
-                        m_1 = M11
-                    _ret_1 = (1000.0 * m_1)
-                if (not (abs(s_0) <= _ret_1)):
-                    over_0 = True
-                if over_0:
+                    m_t1 = 0.0
+                    if (M00 > m_t1):
+                        m_t1 = M00
+                    if (M11 > m_t1):
+                        m_t1 = M11
+                    _ret_t1 = (1000.0 * m_t1)
+                if (not (abs(s_t0) <= _ret_t1)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
                     tau0 = clip_value(tau0, tau_max[0])
@@ -965,19 +1065,19 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M11, b0, b1, = _mb_n2(P, 0.0, q2[j], 0.0, 0.0)
         Jx0, Jx1, Jy0, Jy1, = _tipJ0_n2(P, 0.0, q2[j])
-        pj_0 = passive[0]
-        if locked[pj_0]:
+        pj_s0 = passive[0]
+        if locked[pj_s0]:
             A00 = 0.0
             A01 = 0.0
-            A00 = 1.0 if pj_0 == 0 else A00
-            A01 = 1.0 if pj_0 == 1 else A01
+            A00 = 1.0 if pj_s0 == 0 else A00
+            A01 = 1.0 if pj_s0 == 1 else A01
         else:
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else M01) * (M00 if pj_0 == 0 else M01)))
-            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else M11) * (M01 if pj_0 == 0 else M11)))
-            nrm_0 = math.sqrt(nrm_0)
-            A00 = ((M00 if pj_0 == 0 else M01) / nrm_0)
-            A01 = ((M01 if pj_0 == 0 else M11) / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
+            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
+            A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -994,16 +1094,16 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             else:
                 J0_0 = C00
                 J0_1 = C01
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J0_0 * J0_0))
-            nrm_0 = (nrm_0 + (J0_1 * J0_1))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J0_0 / nrm_0)
-            A11 = (J0_1 / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J0_0 / nrm_s0)
+            A11 = (J0_1 / nrm_s0)
             out[j, i] = _det_n2(A00, A01, A10, A11)[0]
 
 
@@ -1023,84 +1123,140 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else q1)
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c1 = (tpx if kind_k0 == 0 else tpy)
+        a1 = (tax if kind_k0 == 0 else tay)
+        J10 = (tJ00 if kind_k0 == 0 else tJ10)
+        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c1 = rr_k0
+            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c1 = math.atan2(py_k0, px_k0)
+                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    c1 = (q0 if j_k0 == 0 else q1)
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else q1)
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A00 = (J00 / nrm_0)
-    A01 = (J01 / nrm_0)
-    h0 = ((ydd[0] - a0) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J10 * J10))
-    nrm_0 = (nrm_0 + (J11 * J11))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[1]):
-        nrm_0 = jscale[1]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J10 / nrm_0)
-    A11 = (J11 / nrm_0)
-    h1 = ((ydd[1] - a1) / nrm_0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A00 = (J00 / nrm_s0)
+    A01 = (J01 / nrm_s0)
+    h0 = ((ydd[0] - a0) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J10 * J10))
+    nrm_s0 = (nrm_s0 + (J11 * J11))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[1]):
+        nrm_s0 = jscale[1]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J10 / nrm_s0)
+    A11 = (J11 / nrm_s0)
+    h1 = ((ydd[1] - a1) / nrm_s0)
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -1115,42 +1271,42 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else b1)
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        ai_0 = active[1]
-        s_0 = (b0 if ai_0 == 0 else b1)
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-        tau1 = s_0
-        t_2 = tau_max[1]
-        if (t_2 < math.inf):
-            _ret_2 = (10.0 * t_2)
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        ai_t0 = active[1]
+        s_t0 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        tau1 = s_t0
+        t_t2 = tau_max[1]
+        if (t_t2 < math.inf):
+            _ret_t2 = (10.0 * t_t2)
         else:
-            m_2 = 0.0
-            if (M00 > m_2):
-                m_2 = M00
-            if (M11 > m_2):
-                m_2 = M11
-            _ret_2 = (1000.0 * m_2)
-        if (not (abs(s_0) <= _ret_2)):
-            over_0 = True
-        if over_0:
+            m_t2 = 0.0
+            if (M00 > m_t2):
+                m_t2 = M00
+            if (M11 > m_t2):
+                m_t2 = M11
+            _ret_t2 = (1000.0 * m_t2)
+        if (not (abs(s_t0) <= _ret_t2)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -1185,82 +1341,138 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else q1)
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c1 = (tpx if kind_k0 == 0 else tpy)
+        a1 = (tax if kind_k0 == 0 else tay)
+        J10 = (tJ00 if kind_k0 == 0 else tJ10)
+        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c1 = rr_k0
+            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c1 = math.atan2(py_k0, px_k0)
+                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    c1 = (q0 if j_k0 == 0 else q1)
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else q1)
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     yd[1] = s
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A00 = (J00 / nrm_0)
-    A01 = (J01 / nrm_0)
-    h0 = ((ydd[0] - a0) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J10 * J10))
-    nrm_0 = (nrm_0 + (J11 * J11))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[1]):
-        nrm_0 = jscale[1]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J10 / nrm_0)
-    A11 = (J11 / nrm_0)
-    h1 = ((ydd[1] - a1) / nrm_0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A00 = (J00 / nrm_s0)
+    A01 = (J01 / nrm_s0)
+    h0 = ((ydd[0] - a0) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J10 * J10))
+    nrm_s0 = (nrm_s0 + (J11 * J11))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[1]):
+        nrm_s0 = jscale[1]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J10 / nrm_s0)
+    A11 = (J11 / nrm_s0)
+    h1 = ((ydd[1] - a1) / nrm_s0)
     mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -1275,42 +1487,42 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else b1)
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        ai_0 = active[1]
-        s_0 = (b0 if ai_0 == 0 else b1)
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-        tau1 = s_0
-        t_2 = tau_max[1]
-        if (t_2 < math.inf):
-            _ret_2 = (10.0 * t_2)
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        ai_t0 = active[1]
+        s_t0 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        tau1 = s_t0
+        t_t2 = tau_max[1]
+        if (t_t2 < math.inf):
+            _ret_t2 = (10.0 * t_t2)
         else:
-            m_2 = 0.0
-            if (M00 > m_2):
-                m_2 = M00
-            if (M11 > m_2):
-                m_2 = M11
-            _ret_2 = (1000.0 * m_2)
-        if (not (abs(s_0) <= _ret_2)):
-            over_0 = True
-        if over_0:
+            m_t2 = 0.0
+            if (M00 > m_t2):
+                m_t2 = M00
+            if (M11 > m_t2):
+                m_t2 = M11
+            _ret_t2 = (1000.0 * m_t2)
+        if (not (abs(s_t0) <= _ret_t2)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -1372,56 +1584,112 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else q1)
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c0 = (tpx if kind_k0 == 0 else tpy)
+                a0 = (tax if kind_k0 == 0 else tay)
+                J00 = (tJ00 if kind_k0 == 0 else tJ10)
+                J01 = (tJ01 if kind_k0 == 0 else tJ11)
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c0 = rr_k0
+                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c0 = math.atan2(py_k0, px_k0)
+                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[0]
+                            c0 = (q0 if j_k0 == 0 else q1)
+                            a0 = 0.0
+                            J00 = 0.0
+                            J01 = 0.0
+                            J00 = 1.0 if j_k0 == 0 else J00
+                            J01 = 1.0 if j_k0 == 1 else J01
+                        else:
+                            k_k0 = idx[0]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J00 = 1.0
+                            else:
+                                J00 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J01 = 1.0
+                            else:
+                                J01 = 0.0
+                            c0 = th_k0
+                            a0 = 0.0
+            kind_k0 = kinds[1]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c1 = (tpx if kind_k0 == 0 else tpy)
+                a1 = (tax if kind_k0 == 0 else tay)
+                J10 = (tJ00 if kind_k0 == 0 else tJ10)
+                J11 = (tJ01 if kind_k0 == 0 else tJ11)
+            else:
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c1 = rr_k0
+                    a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c1 = math.atan2(py_k0, px_k0)
+                        a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[1]
+                            c1 = (q0 if j_k0 == 0 else q1)
+                            a1 = 0.0
+                            J10 = 0.0
+                            J11 = 0.0
+                            J10 = 1.0 if j_k0 == 0 else J10
+                            J11 = 1.0 if j_k0 == 1 else J11
+                        else:
+                            k_k0 = idx[1]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J10 = 1.0
+                            else:
+                                J10 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J11 = 1.0
+                            else:
+                                J11 = 0.0
+                            c1 = th_k0
+                            a1 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             yd0 = s
-            kind = kinds[1]
-            if kind == 0 or kind == 1:
-                c1 = tpx if kind == 0 else tpy
-                J10 = tJ00 if kind == 0 else tJ10
-                J11 = tJ01 if kind == 0 else tJ11
-                a1 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[1]
-                c1 = (q0 if j == 0 else q1)
-                J10 = 1.0 if j == 0 else 0.0
-                J11 = 1.0 if j == 1 else 0.0
-                a1 = 0.0
-            else:
-                j = idx[1]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                c1 = th
-                J10 = 1.0 if 0 <= j else 0.0
-                J11 = 1.0 if 1 <= j else 0.0
-                a1 = 0.0
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
@@ -1430,28 +1698,28 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J00 * J00))
-            nrm_0 = (nrm_0 + (J01 * J01))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A00 = (J00 / nrm_0)
-            A01 = (J01 / nrm_0)
-            h0 = ((ydd0 - a0) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J10 * J10))
-            nrm_0 = (nrm_0 + (J11 * J11))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[1]):
-                nrm_0 = jscale[1]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J10 / nrm_0)
-            A11 = (J11 / nrm_0)
-            h1 = ((ydd1 - a1) / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J00 * J00))
+            nrm_s0 = (nrm_s0 + (J01 * J01))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A00 = (J00 / nrm_s0)
+            A01 = (J01 / nrm_s0)
+            h0 = ((ydd0 - a0) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J10 * J10))
+            nrm_s0 = (nrm_s0 + (J11 * J11))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J10 / nrm_s0)
+            A11 = (J11 / nrm_s0)
+            h1 = ((ydd1 - a1) / nrm_s0)
             mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -1466,42 +1734,42 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                over_0 = False
-                ai_0 = active[0]
-                s_0 = (b0 if ai_0 == 0 else b1)
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-                tau0 = s_0
-                t_1 = tau_max[0]
-                if (t_1 < math.inf):
-                    _ret_1 = (10.0 * t_1)
+                over_t0 = False
+                ai_t0 = active[0]
+                s_t0 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+                tau0 = s_t0
+                t_t1 = tau_max[0]
+                if (t_t1 < math.inf):
+                    _ret_t1 = (10.0 * t_t1)
                 else:
-                    m_1 = 0.0
-                    if (M00 > m_1):
-                        m_1 = M00
-                    if (M11 > m_1):
-                        m_1 = M11
-                    _ret_1 = (1000.0 * m_1)
-                if (not (abs(s_0) <= _ret_1)):
-                    over_0 = True
-                ai_0 = active[1]
-                s_0 = (b0 if ai_0 == 0 else b1)
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else M01) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else M11) * x1))
-                tau1 = s_0
-                t_2 = tau_max[1]
-                if (t_2 < math.inf):
-                    _ret_2 = (10.0 * t_2)
+                    m_t1 = 0.0
+                    if (M00 > m_t1):
+                        m_t1 = M00
+                    if (M11 > m_t1):
+                        m_t1 = M11
+                    _ret_t1 = (1000.0 * m_t1)
+                if (not (abs(s_t0) <= _ret_t1)):
+                    over_t0 = True
+                ai_t0 = active[1]
+                s_t0 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+                tau1 = s_t0
+                t_t2 = tau_max[1]
+                if (t_t2 < math.inf):
+                    _ret_t2 = (10.0 * t_t2)
                 else:
-                    m_2 = 0.0
-                    if (M00 > m_2):
-                        m_2 = M00
-                    if (M11 > m_2):
-                        m_2 = M11
-                    _ret_2 = (1000.0 * m_2)
-                if (not (abs(s_0) <= _ret_2)):
-                    over_0 = True
-                if over_0:
+                    m_t2 = 0.0
+                    if (M00 > m_t2):
+                        m_t2 = M00
+                    if (M11 > m_t2):
+                        m_t2 = M11
+                    _ret_t2 = (1000.0 * m_t2)
+                if (not (abs(s_t0) <= _ret_t2)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
                     tau0 = clip_value(tau0, tau_max[0])
@@ -1681,26 +1949,26 @@ def grid_rows_n2r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             else:
                 J1_0 = C10
                 J1_1 = C11
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J0_0 * J0_0))
-            nrm_0 = (nrm_0 + (J0_1 * J0_1))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A00 = (J0_0 / nrm_0)
-            A01 = (J0_1 / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J1_0 * J1_0))
-            nrm_0 = (nrm_0 + (J1_1 * J1_1))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[1]):
-                nrm_0 = jscale[1]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J1_0 / nrm_0)
-            A11 = (J1_1 / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A00 = (J0_0 / nrm_s0)
+            A01 = (J0_1 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J1_0 * J1_0))
+            nrm_s0 = (nrm_s0 + (J1_1 * J1_1))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J1_0 / nrm_s0)
+            A11 = (J1_1 / nrm_s0)
             out[j, i] = _det_n2(A00, A01, A10, A11)[0]
 
 
@@ -2369,20 +2637,26 @@ def _dyn_plain_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
-    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
-    a00 = 1.0 if l0 else M00
-    a01 = 0.0 if (l0 or l1) else M01
-    a02 = 0.0 if (l0 or l2) else M02
-    a10 = 0.0 if (l1 or l0) else M01
-    a11 = 1.0 if l1 else M11
-    a12 = 0.0 if (l1 or l2) else M12
-    a20 = 0.0 if (l2 or l0) else M02
-    a21 = 0.0 if (l2 or l1) else M12
-    a22 = 1.0 if l2 else M22
-    r0 = 0.0 if l0 else t0 - b0
-    r1 = 0.0 if l1 else t1 - b1
-    r2 = 0.0 if l2 else t2 - b2
-    _, x0, x1, x2, = _solve_n3(a00, a01, a02, a10, a11, a12, a20, a21, a22, r0, r1, r2)
+    """M_ff qdd_f = tau_f - b_f, qdd_L = 0 (kernels.dynamics.constrained_qdd_n, unrolled)."""
+    a00 = (0.0 if (l0 or l0) else M00)
+    a01 = (0.0 if (l0 or l1) else M01)
+    a02 = (0.0 if (l0 or l2) else M02)
+    if l0:
+        a00 = 1.0
+    a10 = (0.0 if (l1 or l0) else M01)
+    a11 = (0.0 if (l1 or l1) else M11)
+    a12 = (0.0 if (l1 or l2) else M12)
+    if l1:
+        a11 = 1.0
+    a20 = (0.0 if (l2 or l0) else M02)
+    a21 = (0.0 if (l2 or l1) else M12)
+    a22 = (0.0 if (l2 or l2) else M22)
+    if l2:
+        a22 = 1.0
+    x0 = (0.0 if l0 else (t0 - b0))
+    x1 = (0.0 if l1 else (t1 - b1))
+    x2 = (0.0 if l2 else (t2 - b2))
+    _, x0, x1, x2, = _solve_n3(a00, a01, a02, a10, a11, a12, a20, a21, a22, x0, x1, x2)
     return (x0, x1, x2,)
 
 
@@ -2527,34 +2801,73 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        J02 = (tJ02 if kind_k0 == 0 else tJ12)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -2562,57 +2875,57 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    pj_0 = passive[0]
-    if locked[pj_0]:
+    pj_s0 = passive[0]
+    if locked[pj_s0]:
         A00 = 0.0
         A01 = 0.0
         A02 = 0.0
-        A00 = 1.0 if pj_0 == 0 else A00
-        A01 = 1.0 if pj_0 == 1 else A01
-        A02 = 1.0 if pj_0 == 2 else A02
+        A00 = 1.0 if pj_s0 == 0 else A00
+        A01 = 1.0 if pj_s0 == 1 else A01
+        A02 = 1.0 if pj_s0 == 2 else A02
         h0 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-        nrm_0 = math.sqrt(nrm_0)
-        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-    pj_0 = passive[1]
-    if locked[pj_0]:
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+    pj_s0 = passive[1]
+    if locked[pj_s0]:
         A10 = 0.0
         A11 = 0.0
         A12 = 0.0
-        A10 = 1.0 if pj_0 == 0 else A10
-        A11 = 1.0 if pj_0 == 1 else A11
-        A12 = 1.0 if pj_0 == 2 else A12
+        A10 = 1.0 if pj_s0 == 0 else A10
+        A11 = 1.0 if pj_s0 == 1 else A11
+        A12 = 1.0 if pj_s0 == 2 else A12
         h1 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-        nrm_0 = math.sqrt(nrm_0)
-        A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-        A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-        A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        h1 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = (nrm_0 + (J02 * J02))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A20 = (J00 / nrm_0)
-    A21 = (J01 / nrm_0)
-    A22 = (J02 / nrm_0)
-    h2 = ((ydd[0] - a0) / nrm_0)
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+        A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+        A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        h1 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = (nrm_s0 + (J02 * J02))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A20 = (J00 / nrm_s0)
+    A21 = (J01 / nrm_s0)
+    A22 = (J02 / nrm_s0)
+    h2 = ((ydd[0] - a0) / nrm_s0)
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -2633,28 +2946,28 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            if (M22 > m_1):
-                m_1 = M22
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        if over_0:
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            if (M22 > m_t1):
+                m_t1 = M22
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -2686,90 +2999,129 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        J02 = (tJ02 if kind_k0 == 0 else tJ12)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    pj_0 = passive[0]
-    if locked[pj_0]:
+    pj_s0 = passive[0]
+    if locked[pj_s0]:
         A00 = 0.0
         A01 = 0.0
         A02 = 0.0
-        A00 = 1.0 if pj_0 == 0 else A00
-        A01 = 1.0 if pj_0 == 1 else A01
-        A02 = 1.0 if pj_0 == 2 else A02
+        A00 = 1.0 if pj_s0 == 0 else A00
+        A01 = 1.0 if pj_s0 == 1 else A01
+        A02 = 1.0 if pj_s0 == 2 else A02
         h0 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-        nrm_0 = math.sqrt(nrm_0)
-        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-    pj_0 = passive[1]
-    if locked[pj_0]:
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+    pj_s0 = passive[1]
+    if locked[pj_s0]:
         A10 = 0.0
         A11 = 0.0
         A12 = 0.0
-        A10 = 1.0 if pj_0 == 0 else A10
-        A11 = 1.0 if pj_0 == 1 else A11
-        A12 = 1.0 if pj_0 == 2 else A12
+        A10 = 1.0 if pj_s0 == 0 else A10
+        A11 = 1.0 if pj_s0 == 1 else A11
+        A12 = 1.0 if pj_s0 == 2 else A12
         h1 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-        nrm_0 = math.sqrt(nrm_0)
-        A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-        A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-        A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        h1 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = (nrm_0 + (J02 * J02))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A20 = (J00 / nrm_0)
-    A21 = (J01 / nrm_0)
-    A22 = (J02 / nrm_0)
-    h2 = ((ydd[0] - a0) / nrm_0)
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+        A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+        A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        h1 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = (nrm_s0 + (J02 * J02))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A20 = (J00 / nrm_s0)
+    A21 = (J01 / nrm_s0)
+    A22 = (J02 / nrm_s0)
+    h2 = ((ydd[0] - a0) / nrm_s0)
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -2790,28 +3142,28 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            if (M22 > m_1):
-                m_1 = M22
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        if over_0:
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            if (M22 > m_t1):
+                m_t1 = M22
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -2870,34 +3222,73 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                J02 = tJ02 if kind == 0 else tJ12
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                J02 = 1.0 if j == 2 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            vx_k0 = (vx_k0 + (tJ02 * qd2))
+            vy_k0 = (vy_k0 + (tJ12 * qd2))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c0 = (tpx if kind_k0 == 0 else tpy)
+                a0 = (tax if kind_k0 == 0 else tay)
+                J00 = (tJ00 if kind_k0 == 0 else tJ10)
+                J01 = (tJ01 if kind_k0 == 0 else tJ11)
+                J02 = (tJ02 if kind_k0 == 0 else tJ12)
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                J02 = 1.0 if 2 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c0 = rr_k0
+                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                    J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c0 = math.atan2(py_k0, px_k0)
+                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                        J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[0]
+                            c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            a0 = 0.0
+                            J00 = 0.0
+                            J01 = 0.0
+                            J02 = 0.0
+                            J00 = 1.0 if j_k0 == 0 else J00
+                            J01 = 1.0 if j_k0 == 1 else J01
+                            J02 = 1.0 if j_k0 == 2 else J02
+                        else:
+                            k_k0 = idx[0]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J00 = 1.0
+                            else:
+                                J00 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J01 = 1.0
+                            else:
+                                J01 = 0.0
+                            if (2 <= k_k0):
+                                th_k0 = (th_k0 + q2)
+                                J02 = 1.0
+                            else:
+                                J02 = 0.0
+                            c0 = th_k0
+                            a0 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -2906,57 +3297,57 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            pj_0 = passive[0]
-            if (l0 if pj_0 == 0 else (l1 if pj_0 == 1 else l2)):
+            pj_s0 = passive[0]
+            if (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2)):
                 A00 = 0.0
                 A01 = 0.0
                 A02 = 0.0
-                A00 = 1.0 if pj_0 == 0 else A00
-                A01 = 1.0 if pj_0 == 1 else A01
-                A02 = 1.0 if pj_0 == 2 else A02
+                A00 = 1.0 if pj_s0 == 0 else A00
+                A01 = 1.0 if pj_s0 == 1 else A01
+                A02 = 1.0 if pj_s0 == 2 else A02
                 h0 = 0.0
             else:
-                nrm_0 = 0.0
-                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-                nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-                nrm_0 = math.sqrt(nrm_0)
-                A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-                A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-                A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-                h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-            pj_0 = passive[1]
-            if (l0 if pj_0 == 0 else (l1 if pj_0 == 1 else l2)):
+                nrm_s0 = 0.0
+                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+                nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+                nrm_s0 = math.sqrt(nrm_s0)
+                A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+                A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+                A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+                h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+            pj_s0 = passive[1]
+            if (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2)):
                 A10 = 0.0
                 A11 = 0.0
                 A12 = 0.0
-                A10 = 1.0 if pj_0 == 0 else A10
-                A11 = 1.0 if pj_0 == 1 else A11
-                A12 = 1.0 if pj_0 == 2 else A12
+                A10 = 1.0 if pj_s0 == 0 else A10
+                A11 = 1.0 if pj_s0 == 1 else A11
+                A12 = 1.0 if pj_s0 == 2 else A12
                 h1 = 0.0
             else:
-                nrm_0 = 0.0
-                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-                nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-                nrm_0 = math.sqrt(nrm_0)
-                A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-                A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-                A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-                h1 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J00 * J00))
-            nrm_0 = (nrm_0 + (J01 * J01))
-            nrm_0 = (nrm_0 + (J02 * J02))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A20 = (J00 / nrm_0)
-            A21 = (J01 / nrm_0)
-            A22 = (J02 / nrm_0)
-            h2 = ((ydd0 - a0) / nrm_0)
+                nrm_s0 = 0.0
+                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+                nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+                nrm_s0 = math.sqrt(nrm_s0)
+                A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+                A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+                A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+                h1 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J00 * J00))
+            nrm_s0 = (nrm_s0 + (J01 * J01))
+            nrm_s0 = (nrm_s0 + (J02 * J02))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J00 / nrm_s0)
+            A21 = (J01 / nrm_s0)
+            A22 = (J02 / nrm_s0)
+            h2 = ((ydd0 - a0) / nrm_s0)
             mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -2977,28 +3368,28 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                over_0 = False
-                ai_0 = active[0]
-                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-                tau0 = s_0
-                t_1 = tau_max[0]
-                if (t_1 < math.inf):
-                    _ret_1 = (10.0 * t_1)
+                over_t0 = False
+                ai_t0 = active[0]
+                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                tau0 = s_t0
+                t_t1 = tau_max[0]
+                if (t_t1 < math.inf):
+                    _ret_t1 = (10.0 * t_t1)
                 else:
-                    m_1 = 0.0
-                    if (M00 > m_1):
-                        m_1 = M00
-                    if (M11 > m_1):
-                        m_1 = M11
-                    if (M22 > m_1):
-                        m_1 = M22
-                    _ret_1 = (1000.0 * m_1)
-                if (not (abs(s_0) <= _ret_1)):
-                    over_0 = True
-                if over_0:
+                    m_t1 = 0.0
+                    if (M00 > m_t1):
+                        m_t1 = M00
+                    if (M11 > m_t1):
+                        m_t1 = M11
+                    if (M22 > m_t1):
+                        m_t1 = M22
+                    _ret_t1 = (1000.0 * m_t1)
+                if (not (abs(s_t0) <= _ret_t1)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
                     tau0 = clip_value(tau0, tau_max[0])
@@ -3133,40 +3524,40 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
         Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
-        pj_0 = passive[0]
-        if locked[pj_0]:
+        pj_s0 = passive[0]
+        if locked[pj_s0]:
             A00 = 0.0
             A01 = 0.0
             A02 = 0.0
-            A00 = 1.0 if pj_0 == 0 else A00
-            A01 = 1.0 if pj_0 == 1 else A01
-            A02 = 1.0 if pj_0 == 2 else A02
+            A00 = 1.0 if pj_s0 == 0 else A00
+            A01 = 1.0 if pj_s0 == 1 else A01
+            A02 = 1.0 if pj_s0 == 2 else A02
         else:
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-            nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-            nrm_0 = math.sqrt(nrm_0)
-            A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-            A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-            A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        pj_0 = passive[1]
-        if locked[pj_0]:
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+            nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+            A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+            A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        pj_s0 = passive[1]
+        if locked[pj_s0]:
             A10 = 0.0
             A11 = 0.0
             A12 = 0.0
-            A10 = 1.0 if pj_0 == 0 else A10
-            A11 = 1.0 if pj_0 == 1 else A11
-            A12 = 1.0 if pj_0 == 2 else A12
+            A10 = 1.0 if pj_s0 == 0 else A10
+            A11 = 1.0 if pj_s0 == 1 else A11
+            A12 = 1.0 if pj_s0 == 2 else A12
         else:
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-            nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-            nrm_0 = math.sqrt(nrm_0)
-            A10 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-            A11 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-            A12 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+            nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+            A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+            A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -3187,18 +3578,18 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
                 J0_0 = C00
                 J0_1 = C01
                 J0_2 = C02
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J0_0 * J0_0))
-            nrm_0 = (nrm_0 + (J0_1 * J0_1))
-            nrm_0 = (nrm_0 + (J0_2 * J0_2))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A20 = (J0_0 / nrm_0)
-            A21 = (J0_1 / nrm_0)
-            A22 = (J0_2 / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = (nrm_s0 + (J0_2 * J0_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J0_0 / nrm_s0)
+            A21 = (J0_1 / nrm_s0)
+            A22 = (J0_2 / nrm_s0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
 
 
@@ -3218,67 +3609,135 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        J02 = (tJ02 if kind_k0 == 0 else tJ12)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c1 = (tpx if kind_k0 == 0 else tpy)
+        a1 = (tax if kind_k0 == 0 else tay)
+        J10 = (tJ00 if kind_k0 == 0 else tJ10)
+        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c1 = rr_k0
+            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c1 = math.atan2(py_k0, px_k0)
+                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
@@ -3286,51 +3745,51 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    pj_0 = passive[0]
-    if locked[pj_0]:
+    pj_s0 = passive[0]
+    if locked[pj_s0]:
         A00 = 0.0
         A01 = 0.0
         A02 = 0.0
-        A00 = 1.0 if pj_0 == 0 else A00
-        A01 = 1.0 if pj_0 == 1 else A01
-        A02 = 1.0 if pj_0 == 2 else A02
+        A00 = 1.0 if pj_s0 == 0 else A00
+        A01 = 1.0 if pj_s0 == 1 else A01
+        A02 = 1.0 if pj_s0 == 2 else A02
         h0 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-        nrm_0 = math.sqrt(nrm_0)
-        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = (nrm_0 + (J02 * J02))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J00 / nrm_0)
-    A11 = (J01 / nrm_0)
-    A12 = (J02 / nrm_0)
-    h1 = ((ydd[0] - a0) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J10 * J10))
-    nrm_0 = (nrm_0 + (J11 * J11))
-    nrm_0 = (nrm_0 + (J12 * J12))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[1]):
-        nrm_0 = jscale[1]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A20 = (J10 / nrm_0)
-    A21 = (J11 / nrm_0)
-    A22 = (J12 / nrm_0)
-    h2 = ((ydd[1] - a1) / nrm_0)
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = (nrm_s0 + (J02 * J02))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J00 / nrm_s0)
+    A11 = (J01 / nrm_s0)
+    A12 = (J02 / nrm_s0)
+    h1 = ((ydd[0] - a0) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J10 * J10))
+    nrm_s0 = (nrm_s0 + (J11 * J11))
+    nrm_s0 = (nrm_s0 + (J12 * J12))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[1]):
+        nrm_s0 = jscale[1]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A20 = (J10 / nrm_s0)
+    A21 = (J11 / nrm_s0)
+    A22 = (J12 / nrm_s0)
+    h2 = ((ydd[1] - a1) / nrm_s0)
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -3351,48 +3810,48 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            if (M22 > m_1):
-                m_1 = M22
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        ai_0 = active[1]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau1 = s_0
-        t_2 = tau_max[1]
-        if (t_2 < math.inf):
-            _ret_2 = (10.0 * t_2)
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            if (M22 > m_t1):
+                m_t1 = M22
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        ai_t0 = active[1]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau1 = s_t0
+        t_t2 = tau_max[1]
+        if (t_t2 < math.inf):
+            _ret_t2 = (10.0 * t_t2)
         else:
-            m_2 = 0.0
-            if (M00 > m_2):
-                m_2 = M00
-            if (M11 > m_2):
-                m_2 = M11
-            if (M22 > m_2):
-                m_2 = M22
-            _ret_2 = (1000.0 * m_2)
-        if (not (abs(s_0) <= _ret_2)):
-            over_0 = True
-        if over_0:
+            m_t2 = 0.0
+            if (M00 > m_t2):
+                m_t2 = M00
+            if (M11 > m_t2):
+                m_t2 = M11
+            if (M22 > m_t2):
+                m_t2 = M22
+            _ret_t2 = (1000.0 * m_t2)
+        if (not (abs(s_t0) <= _ret_t2)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -3430,117 +3889,185 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        J02 = (tJ02 if kind_k0 == 0 else tJ12)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c1 = (tpx if kind_k0 == 0 else tpy)
+        a1 = (tax if kind_k0 == 0 else tay)
+        J10 = (tJ00 if kind_k0 == 0 else tJ10)
+        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c1 = rr_k0
+            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c1 = math.atan2(py_k0, px_k0)
+                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    pj_0 = passive[0]
-    if locked[pj_0]:
+    pj_s0 = passive[0]
+    if locked[pj_s0]:
         A00 = 0.0
         A01 = 0.0
         A02 = 0.0
-        A00 = 1.0 if pj_0 == 0 else A00
-        A01 = 1.0 if pj_0 == 1 else A01
-        A02 = 1.0 if pj_0 == 2 else A02
+        A00 = 1.0 if pj_s0 == 0 else A00
+        A01 = 1.0 if pj_s0 == 1 else A01
+        A02 = 1.0 if pj_s0 == 2 else A02
         h0 = 0.0
     else:
-        nrm_0 = 0.0
-        nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-        nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-        nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-        nrm_0 = math.sqrt(nrm_0)
-        A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-        A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-        A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-        h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = (nrm_0 + (J02 * J02))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J00 / nrm_0)
-    A11 = (J01 / nrm_0)
-    A12 = (J02 / nrm_0)
-    h1 = ((ydd[0] - a0) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J10 * J10))
-    nrm_0 = (nrm_0 + (J11 * J11))
-    nrm_0 = (nrm_0 + (J12 * J12))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[1]):
-        nrm_0 = jscale[1]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A20 = (J10 / nrm_0)
-    A21 = (J11 / nrm_0)
-    A22 = (J12 / nrm_0)
-    h2 = ((ydd[1] - a1) / nrm_0)
+        nrm_s0 = 0.0
+        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        nrm_s0 = math.sqrt(nrm_s0)
+        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = (nrm_s0 + (J02 * J02))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J00 / nrm_s0)
+    A11 = (J01 / nrm_s0)
+    A12 = (J02 / nrm_s0)
+    h1 = ((ydd[0] - a0) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J10 * J10))
+    nrm_s0 = (nrm_s0 + (J11 * J11))
+    nrm_s0 = (nrm_s0 + (J12 * J12))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[1]):
+        nrm_s0 = jscale[1]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A20 = (J10 / nrm_s0)
+    A21 = (J11 / nrm_s0)
+    A22 = (J12 / nrm_s0)
+    h2 = ((ydd[1] - a1) / nrm_s0)
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -3561,48 +4088,48 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            if (M22 > m_1):
-                m_1 = M22
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        ai_0 = active[1]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau1 = s_0
-        t_2 = tau_max[1]
-        if (t_2 < math.inf):
-            _ret_2 = (10.0 * t_2)
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            if (M22 > m_t1):
+                m_t1 = M22
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        ai_t0 = active[1]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau1 = s_t0
+        t_t2 = tau_max[1]
+        if (t_t2 < math.inf):
+            _ret_t2 = (10.0 * t_t2)
         else:
-            m_2 = 0.0
-            if (M00 > m_2):
-                m_2 = M00
-            if (M11 > m_2):
-                m_2 = M11
-            if (M22 > m_2):
-                m_2 = M22
-            _ret_2 = (1000.0 * m_2)
-        if (not (abs(s_0) <= _ret_2)):
-            over_0 = True
-        if over_0:
+            m_t2 = 0.0
+            if (M00 > m_t2):
+                m_t2 = M00
+            if (M11 > m_t2):
+                m_t2 = M11
+            if (M22 > m_t2):
+                m_t2 = M22
+            _ret_t2 = (1000.0 * m_t2)
+        if (not (abs(s_t0) <= _ret_t2)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -3667,67 +4194,135 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                J02 = tJ02 if kind == 0 else tJ12
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                J02 = 1.0 if j == 2 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            vx_k0 = (vx_k0 + (tJ02 * qd2))
+            vy_k0 = (vy_k0 + (tJ12 * qd2))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c0 = (tpx if kind_k0 == 0 else tpy)
+                a0 = (tax if kind_k0 == 0 else tay)
+                J00 = (tJ00 if kind_k0 == 0 else tJ10)
+                J01 = (tJ01 if kind_k0 == 0 else tJ11)
+                J02 = (tJ02 if kind_k0 == 0 else tJ12)
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                J02 = 1.0 if 2 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c0 = rr_k0
+                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                    J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c0 = math.atan2(py_k0, px_k0)
+                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                        J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[0]
+                            c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            a0 = 0.0
+                            J00 = 0.0
+                            J01 = 0.0
+                            J02 = 0.0
+                            J00 = 1.0 if j_k0 == 0 else J00
+                            J01 = 1.0 if j_k0 == 1 else J01
+                            J02 = 1.0 if j_k0 == 2 else J02
+                        else:
+                            k_k0 = idx[0]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J00 = 1.0
+                            else:
+                                J00 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J01 = 1.0
+                            else:
+                                J01 = 0.0
+                            if (2 <= k_k0):
+                                th_k0 = (th_k0 + q2)
+                                J02 = 1.0
+                            else:
+                                J02 = 0.0
+                            c0 = th_k0
+                            a0 = 0.0
+            kind_k0 = kinds[1]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c1 = (tpx if kind_k0 == 0 else tpy)
+                a1 = (tax if kind_k0 == 0 else tay)
+                J10 = (tJ00 if kind_k0 == 0 else tJ10)
+                J11 = (tJ01 if kind_k0 == 0 else tJ11)
+                J12 = (tJ02 if kind_k0 == 0 else tJ12)
+            else:
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c1 = rr_k0
+                    a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                    J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c1 = math.atan2(py_k0, px_k0)
+                        a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                        J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[1]
+                            c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            a1 = 0.0
+                            J10 = 0.0
+                            J11 = 0.0
+                            J12 = 0.0
+                            J10 = 1.0 if j_k0 == 0 else J10
+                            J11 = 1.0 if j_k0 == 1 else J11
+                            J12 = 1.0 if j_k0 == 2 else J12
+                        else:
+                            k_k0 = idx[1]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J10 = 1.0
+                            else:
+                                J10 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J11 = 1.0
+                            else:
+                                J11 = 0.0
+                            if (2 <= k_k0):
+                                th_k0 = (th_k0 + q2)
+                                J12 = 1.0
+                            else:
+                                J12 = 0.0
+                            c1 = th_k0
+                            a1 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
             yd0 = s
-            kind = kinds[1]
-            if kind == 0 or kind == 1:
-                c1 = tpx if kind == 0 else tpy
-                J10 = tJ00 if kind == 0 else tJ10
-                J11 = tJ01 if kind == 0 else tJ11
-                J12 = tJ02 if kind == 0 else tJ12
-                a1 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[1]
-                c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J10 = 1.0 if j == 0 else 0.0
-                J11 = 1.0 if j == 1 else 0.0
-                J12 = 1.0 if j == 2 else 0.0
-                a1 = 0.0
-            else:
-                j = idx[1]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c1 = th
-                J10 = 1.0 if 0 <= j else 0.0
-                J11 = 1.0 if 1 <= j else 0.0
-                J12 = 1.0 if 2 <= j else 0.0
-                a1 = 0.0
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
@@ -3737,51 +4332,51 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            pj_0 = passive[0]
-            if (l0 if pj_0 == 0 else (l1 if pj_0 == 1 else l2)):
+            pj_s0 = passive[0]
+            if (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2)):
                 A00 = 0.0
                 A01 = 0.0
                 A02 = 0.0
-                A00 = 1.0 if pj_0 == 0 else A00
-                A01 = 1.0 if pj_0 == 1 else A01
-                A02 = 1.0 if pj_0 == 2 else A02
+                A00 = 1.0 if pj_s0 == 0 else A00
+                A01 = 1.0 if pj_s0 == 1 else A01
+                A02 = 1.0 if pj_s0 == 2 else A02
                 h0 = 0.0
             else:
-                nrm_0 = 0.0
-                nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-                nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-                nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-                nrm_0 = math.sqrt(nrm_0)
-                A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-                A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-                A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
-                h0 = ((-(b0 if pj_0 == 0 else (b1 if pj_0 == 1 else b2))) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J00 * J00))
-            nrm_0 = (nrm_0 + (J01 * J01))
-            nrm_0 = (nrm_0 + (J02 * J02))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J00 / nrm_0)
-            A11 = (J01 / nrm_0)
-            A12 = (J02 / nrm_0)
-            h1 = ((ydd0 - a0) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J10 * J10))
-            nrm_0 = (nrm_0 + (J11 * J11))
-            nrm_0 = (nrm_0 + (J12 * J12))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[1]):
-                nrm_0 = jscale[1]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A20 = (J10 / nrm_0)
-            A21 = (J11 / nrm_0)
-            A22 = (J12 / nrm_0)
-            h2 = ((ydd1 - a1) / nrm_0)
+                nrm_s0 = 0.0
+                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+                nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+                nrm_s0 = math.sqrt(nrm_s0)
+                A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+                A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+                A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+                h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J00 * J00))
+            nrm_s0 = (nrm_s0 + (J01 * J01))
+            nrm_s0 = (nrm_s0 + (J02 * J02))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J00 / nrm_s0)
+            A11 = (J01 / nrm_s0)
+            A12 = (J02 / nrm_s0)
+            h1 = ((ydd0 - a0) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J10 * J10))
+            nrm_s0 = (nrm_s0 + (J11 * J11))
+            nrm_s0 = (nrm_s0 + (J12 * J12))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J10 / nrm_s0)
+            A21 = (J11 / nrm_s0)
+            A22 = (J12 / nrm_s0)
+            h2 = ((ydd1 - a1) / nrm_s0)
             mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -3802,48 +4397,48 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                over_0 = False
-                ai_0 = active[0]
-                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-                tau0 = s_0
-                t_1 = tau_max[0]
-                if (t_1 < math.inf):
-                    _ret_1 = (10.0 * t_1)
+                over_t0 = False
+                ai_t0 = active[0]
+                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                tau0 = s_t0
+                t_t1 = tau_max[0]
+                if (t_t1 < math.inf):
+                    _ret_t1 = (10.0 * t_t1)
                 else:
-                    m_1 = 0.0
-                    if (M00 > m_1):
-                        m_1 = M00
-                    if (M11 > m_1):
-                        m_1 = M11
-                    if (M22 > m_1):
-                        m_1 = M22
-                    _ret_1 = (1000.0 * m_1)
-                if (not (abs(s_0) <= _ret_1)):
-                    over_0 = True
-                ai_0 = active[1]
-                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-                tau1 = s_0
-                t_2 = tau_max[1]
-                if (t_2 < math.inf):
-                    _ret_2 = (10.0 * t_2)
+                    m_t1 = 0.0
+                    if (M00 > m_t1):
+                        m_t1 = M00
+                    if (M11 > m_t1):
+                        m_t1 = M11
+                    if (M22 > m_t1):
+                        m_t1 = M22
+                    _ret_t1 = (1000.0 * m_t1)
+                if (not (abs(s_t0) <= _ret_t1)):
+                    over_t0 = True
+                ai_t0 = active[1]
+                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                tau1 = s_t0
+                t_t2 = tau_max[1]
+                if (t_t2 < math.inf):
+                    _ret_t2 = (10.0 * t_t2)
                 else:
-                    m_2 = 0.0
-                    if (M00 > m_2):
-                        m_2 = M00
-                    if (M11 > m_2):
-                        m_2 = M11
-                    if (M22 > m_2):
-                        m_2 = M22
-                    _ret_2 = (1000.0 * m_2)
-                if (not (abs(s_0) <= _ret_2)):
-                    over_0 = True
-                if over_0:
+                    m_t2 = 0.0
+                    if (M00 > m_t2):
+                        m_t2 = M00
+                    if (M11 > m_t2):
+                        m_t2 = M11
+                    if (M22 > m_t2):
+                        m_t2 = M22
+                    _ret_t2 = (1000.0 * m_t2)
+                if (not (abs(s_t0) <= _ret_t2)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
                     tau0 = clip_value(tau0, tau_max[0])
@@ -4003,23 +4598,23 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
         Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
-        pj_0 = passive[0]
-        if locked[pj_0]:
+        pj_s0 = passive[0]
+        if locked[pj_s0]:
             A00 = 0.0
             A01 = 0.0
             A02 = 0.0
-            A00 = 1.0 if pj_0 == 0 else A00
-            A01 = 1.0 if pj_0 == 1 else A01
-            A02 = 1.0 if pj_0 == 2 else A02
+            A00 = 1.0 if pj_s0 == 0 else A00
+            A01 = 1.0 if pj_s0 == 1 else A01
+            A02 = 1.0 if pj_s0 == 2 else A02
         else:
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) * (M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02))))
-            nrm_0 = (nrm_0 + ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) * (M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12))))
-            nrm_0 = (nrm_0 + ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) * (M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22))))
-            nrm_0 = math.sqrt(nrm_0)
-            A00 = ((M00 if pj_0 == 0 else (M01 if pj_0 == 1 else M02)) / nrm_0)
-            A01 = ((M01 if pj_0 == 0 else (M11 if pj_0 == 1 else M12)) / nrm_0)
-            A02 = ((M02 if pj_0 == 0 else (M12 if pj_0 == 1 else M22)) / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
+            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
+            nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
+            A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
+            A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -4057,30 +4652,30 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
                 J1_0 = C10
                 J1_1 = C11
                 J1_2 = C12
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J0_0 * J0_0))
-            nrm_0 = (nrm_0 + (J0_1 * J0_1))
-            nrm_0 = (nrm_0 + (J0_2 * J0_2))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J0_0 / nrm_0)
-            A11 = (J0_1 / nrm_0)
-            A12 = (J0_2 / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J1_0 * J1_0))
-            nrm_0 = (nrm_0 + (J1_1 * J1_1))
-            nrm_0 = (nrm_0 + (J1_2 * J1_2))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[1]):
-                nrm_0 = jscale[1]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A20 = (J1_0 / nrm_0)
-            A21 = (J1_1 / nrm_0)
-            A22 = (J1_2 / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = (nrm_s0 + (J0_2 * J0_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J0_0 / nrm_s0)
+            A11 = (J0_1 / nrm_s0)
+            A12 = (J0_2 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J1_0 * J1_0))
+            nrm_s0 = (nrm_s0 + (J1_1 * J1_1))
+            nrm_s0 = (nrm_s0 + (J1_2 * J1_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J1_0 / nrm_s0)
+            A21 = (J1_1 / nrm_s0)
+            A22 = (J1_2 / nrm_s0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
 
 
@@ -4100,100 +4695,197 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        J02 = (tJ02 if kind_k0 == 0 else tJ12)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c1 = (tpx if kind_k0 == 0 else tpy)
+        a1 = (tax if kind_k0 == 0 else tay)
+        J10 = (tJ00 if kind_k0 == 0 else tJ10)
+        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c1 = rr_k0
+            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c1 = math.atan2(py_k0, px_k0)
+                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
+    kind_k0 = kinds[2]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c2 = (tpx if kind_k0 == 0 else tpy)
+        a2 = (tax if kind_k0 == 0 else tay)
+        J20 = (tJ00 if kind_k0 == 0 else tJ10)
+        J21 = (tJ01 if kind_k0 == 0 else tJ11)
+        J22 = (tJ02 if kind_k0 == 0 else tJ12)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c2 = rr_k0
+            a2 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J20 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J21 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J22 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c2 = math.atan2(py_k0, px_k0)
+                a2 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J20 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J21 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J22 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[2]
+                    c2 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a2 = 0.0
+                    J20 = 0.0
+                    J21 = 0.0
+                    J22 = 0.0
+                    J20 = 1.0 if j_k0 == 0 else J20
+                    J21 = 1.0 if j_k0 == 1 else J21
+                    J22 = 1.0 if j_k0 == 2 else J22
+                else:
+                    k_k0 = idx[2]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J20 = 1.0
+                    else:
+                        J20 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J21 = 1.0
+                    else:
+                        J21 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J22 = 1.0
+                    else:
+                        J22 = 0.0
+                    c2 = th_k0
+                    a2 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    kind = kinds[2]
-    if kind == 0 or kind == 1:
-        c2 = tpx if kind == 0 else tpy
-        J20 = tJ00 if kind == 0 else tJ10
-        J21 = tJ01 if kind == 0 else tJ11
-        J22 = tJ02 if kind == 0 else tJ12
-        a2 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[2]
-        c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J20 = 1.0 if j == 0 else 0.0
-        J21 = 1.0 if j == 1 else 0.0
-        J22 = 1.0 if j == 2 else 0.0
-        a2 = 0.0
-    else:
-        j = idx[2]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c2 = th
-        J20 = 1.0 if 0 <= j else 0.0
-        J21 = 1.0 if 1 <= j else 0.0
-        J22 = 1.0 if 2 <= j else 0.0
-        a2 = 0.0
     y[2] = c2
     s = 0.0 + J20 * qd0
     s += J21 * qd1
@@ -4201,45 +4893,45 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[2] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = (nrm_0 + (J02 * J02))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A00 = (J00 / nrm_0)
-    A01 = (J01 / nrm_0)
-    A02 = (J02 / nrm_0)
-    h0 = ((ydd[0] - a0) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J10 * J10))
-    nrm_0 = (nrm_0 + (J11 * J11))
-    nrm_0 = (nrm_0 + (J12 * J12))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[1]):
-        nrm_0 = jscale[1]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J10 / nrm_0)
-    A11 = (J11 / nrm_0)
-    A12 = (J12 / nrm_0)
-    h1 = ((ydd[1] - a1) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J20 * J20))
-    nrm_0 = (nrm_0 + (J21 * J21))
-    nrm_0 = (nrm_0 + (J22 * J22))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[2]):
-        nrm_0 = jscale[2]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A20 = (J20 / nrm_0)
-    A21 = (J21 / nrm_0)
-    A22 = (J22 / nrm_0)
-    h2 = ((ydd[2] - a2) / nrm_0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = (nrm_s0 + (J02 * J02))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A00 = (J00 / nrm_s0)
+    A01 = (J01 / nrm_s0)
+    A02 = (J02 / nrm_s0)
+    h0 = ((ydd[0] - a0) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J10 * J10))
+    nrm_s0 = (nrm_s0 + (J11 * J11))
+    nrm_s0 = (nrm_s0 + (J12 * J12))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[1]):
+        nrm_s0 = jscale[1]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J10 / nrm_s0)
+    A11 = (J11 / nrm_s0)
+    A12 = (J12 / nrm_s0)
+    h1 = ((ydd[1] - a1) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J20 * J20))
+    nrm_s0 = (nrm_s0 + (J21 * J21))
+    nrm_s0 = (nrm_s0 + (J22 * J22))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[2]):
+        nrm_s0 = jscale[2]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A20 = (J20 / nrm_s0)
+    A21 = (J21 / nrm_s0)
+    A22 = (J22 / nrm_s0)
+    h2 = ((ydd[2] - a2) / nrm_s0)
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -4260,68 +4952,68 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            if (M22 > m_1):
-                m_1 = M22
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        ai_0 = active[1]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau1 = s_0
-        t_2 = tau_max[1]
-        if (t_2 < math.inf):
-            _ret_2 = (10.0 * t_2)
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            if (M22 > m_t1):
+                m_t1 = M22
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        ai_t0 = active[1]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau1 = s_t0
+        t_t2 = tau_max[1]
+        if (t_t2 < math.inf):
+            _ret_t2 = (10.0 * t_t2)
         else:
-            m_2 = 0.0
-            if (M00 > m_2):
-                m_2 = M00
-            if (M11 > m_2):
-                m_2 = M11
-            if (M22 > m_2):
-                m_2 = M22
-            _ret_2 = (1000.0 * m_2)
-        if (not (abs(s_0) <= _ret_2)):
-            over_0 = True
-        ai_0 = active[2]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau2 = s_0
-        t_3 = tau_max[2]
-        if (t_3 < math.inf):
-            _ret_3 = (10.0 * t_3)
+            m_t2 = 0.0
+            if (M00 > m_t2):
+                m_t2 = M00
+            if (M11 > m_t2):
+                m_t2 = M11
+            if (M22 > m_t2):
+                m_t2 = M22
+            _ret_t2 = (1000.0 * m_t2)
+        if (not (abs(s_t0) <= _ret_t2)):
+            over_t0 = True
+        ai_t0 = active[2]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau2 = s_t0
+        t_t3 = tau_max[2]
+        if (t_t3 < math.inf):
+            _ret_t3 = (10.0 * t_t3)
         else:
-            m_3 = 0.0
-            if (M00 > m_3):
-                m_3 = M00
-            if (M11 > m_3):
-                m_3 = M11
-            if (M22 > m_3):
-                m_3 = M22
-            _ret_3 = (1000.0 * m_3)
-        if (not (abs(s_0) <= _ret_3)):
-            over_0 = True
-        if over_0:
+            m_t3 = 0.0
+            if (M00 > m_t3):
+                m_t3 = M00
+            if (M11 > m_t3):
+                m_t3 = M11
+            if (M22 > m_t3):
+                m_t3 = M22
+            _ret_t3 = (1000.0 * m_t3)
+        if (not (abs(s_t0) <= _ret_t3)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -4365,144 +5057,241 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c0 = (tpx if kind_k0 == 0 else tpy)
+        a0 = (tax if kind_k0 == 0 else tay)
+        J00 = (tJ00 if kind_k0 == 0 else tJ10)
+        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        J02 = (tJ02 if kind_k0 == 0 else tJ12)
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c0 = rr_k0
+            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c0 = math.atan2(py_k0, px_k0)
+                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c1 = (tpx if kind_k0 == 0 else tpy)
+        a1 = (tax if kind_k0 == 0 else tay)
+        J10 = (tJ00 if kind_k0 == 0 else tJ10)
+        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c1 = rr_k0
+            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c1 = math.atan2(py_k0, px_k0)
+                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
+    kind_k0 = kinds[2]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        c2 = (tpx if kind_k0 == 0 else tpy)
+        a2 = (tax if kind_k0 == 0 else tay)
+        J20 = (tJ00 if kind_k0 == 0 else tJ10)
+        J21 = (tJ01 if kind_k0 == 0 else tJ11)
+        J22 = (tJ02 if kind_k0 == 0 else tJ12)
+    else:
+        if (kind_k0 == 2):
+            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+            c2 = rr_k0
+            a2 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+            J20 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+            J21 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+            J22 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        else:
+            if (kind_k0 == 3):
+                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                c2 = math.atan2(py_k0, px_k0)
+                a2 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                J20 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                J21 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                J22 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[2]
+                    c2 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    a2 = 0.0
+                    J20 = 0.0
+                    J21 = 0.0
+                    J22 = 0.0
+                    J20 = 1.0 if j_k0 == 0 else J20
+                    J21 = 1.0 if j_k0 == 1 else J21
+                    J22 = 1.0 if j_k0 == 2 else J22
+                else:
+                    k_k0 = idx[2]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J20 = 1.0
+                    else:
+                        J20 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J21 = 1.0
+                    else:
+                        J21 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J22 = 1.0
+                    else:
+                        J22 = 0.0
+                    c2 = th_k0
+                    a2 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    kind = kinds[2]
-    if kind == 0 or kind == 1:
-        c2 = tpx if kind == 0 else tpy
-        J20 = tJ00 if kind == 0 else tJ10
-        J21 = tJ01 if kind == 0 else tJ11
-        J22 = tJ02 if kind == 0 else tJ12
-        a2 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[2]
-        c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J20 = 1.0 if j == 0 else 0.0
-        J21 = 1.0 if j == 1 else 0.0
-        J22 = 1.0 if j == 2 else 0.0
-        a2 = 0.0
-    else:
-        j = idx[2]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c2 = th
-        J20 = 1.0 if 0 <= j else 0.0
-        J21 = 1.0 if 1 <= j else 0.0
-        J22 = 1.0 if 2 <= j else 0.0
-        a2 = 0.0
     y[2] = c2
     s = 0.0 + J20 * qd0
     s += J21 * qd1
     s += J22 * qd2
     yd[2] = s
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J00 * J00))
-    nrm_0 = (nrm_0 + (J01 * J01))
-    nrm_0 = (nrm_0 + (J02 * J02))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[0]):
-        nrm_0 = jscale[0]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A00 = (J00 / nrm_0)
-    A01 = (J01 / nrm_0)
-    A02 = (J02 / nrm_0)
-    h0 = ((ydd[0] - a0) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J10 * J10))
-    nrm_0 = (nrm_0 + (J11 * J11))
-    nrm_0 = (nrm_0 + (J12 * J12))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[1]):
-        nrm_0 = jscale[1]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A10 = (J10 / nrm_0)
-    A11 = (J11 / nrm_0)
-    A12 = (J12 / nrm_0)
-    h1 = ((ydd[1] - a1) / nrm_0)
-    nrm_0 = 0.0
-    nrm_0 = (nrm_0 + (J20 * J20))
-    nrm_0 = (nrm_0 + (J21 * J21))
-    nrm_0 = (nrm_0 + (J22 * J22))
-    nrm_0 = math.sqrt(nrm_0)
-    if (nrm_0 < jscale[2]):
-        nrm_0 = jscale[2]
-    if (nrm_0 == 0.0):
-        nrm_0 = 1.0
-    A20 = (J20 / nrm_0)
-    A21 = (J21 / nrm_0)
-    A22 = (J22 / nrm_0)
-    h2 = ((ydd[2] - a2) / nrm_0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J00 * J00))
+    nrm_s0 = (nrm_s0 + (J01 * J01))
+    nrm_s0 = (nrm_s0 + (J02 * J02))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[0]):
+        nrm_s0 = jscale[0]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A00 = (J00 / nrm_s0)
+    A01 = (J01 / nrm_s0)
+    A02 = (J02 / nrm_s0)
+    h0 = ((ydd[0] - a0) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J10 * J10))
+    nrm_s0 = (nrm_s0 + (J11 * J11))
+    nrm_s0 = (nrm_s0 + (J12 * J12))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[1]):
+        nrm_s0 = jscale[1]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A10 = (J10 / nrm_s0)
+    A11 = (J11 / nrm_s0)
+    A12 = (J12 / nrm_s0)
+    h1 = ((ydd[1] - a1) / nrm_s0)
+    nrm_s0 = 0.0
+    nrm_s0 = (nrm_s0 + (J20 * J20))
+    nrm_s0 = (nrm_s0 + (J21 * J21))
+    nrm_s0 = (nrm_s0 + (J22 * J22))
+    nrm_s0 = math.sqrt(nrm_s0)
+    if (nrm_s0 < jscale[2]):
+        nrm_s0 = jscale[2]
+    if (nrm_s0 == 0.0):
+        nrm_s0 = 1.0
+    A20 = (J20 / nrm_s0)
+    A21 = (J21 / nrm_s0)
+    A22 = (J22 / nrm_s0)
+    h2 = ((ydd[2] - a2) / nrm_s0)
     mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
     tau = ws[base + _TAU]
     ws[0, 0] = M00
@@ -4523,68 +5312,68 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        over_0 = False
-        ai_0 = active[0]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau0 = s_0
-        t_1 = tau_max[0]
-        if (t_1 < math.inf):
-            _ret_1 = (10.0 * t_1)
+        over_t0 = False
+        ai_t0 = active[0]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau0 = s_t0
+        t_t1 = tau_max[0]
+        if (t_t1 < math.inf):
+            _ret_t1 = (10.0 * t_t1)
         else:
-            m_1 = 0.0
-            if (M00 > m_1):
-                m_1 = M00
-            if (M11 > m_1):
-                m_1 = M11
-            if (M22 > m_1):
-                m_1 = M22
-            _ret_1 = (1000.0 * m_1)
-        if (not (abs(s_0) <= _ret_1)):
-            over_0 = True
-        ai_0 = active[1]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau1 = s_0
-        t_2 = tau_max[1]
-        if (t_2 < math.inf):
-            _ret_2 = (10.0 * t_2)
+            m_t1 = 0.0
+            if (M00 > m_t1):
+                m_t1 = M00
+            if (M11 > m_t1):
+                m_t1 = M11
+            if (M22 > m_t1):
+                m_t1 = M22
+            _ret_t1 = (1000.0 * m_t1)
+        if (not (abs(s_t0) <= _ret_t1)):
+            over_t0 = True
+        ai_t0 = active[1]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau1 = s_t0
+        t_t2 = tau_max[1]
+        if (t_t2 < math.inf):
+            _ret_t2 = (10.0 * t_t2)
         else:
-            m_2 = 0.0
-            if (M00 > m_2):
-                m_2 = M00
-            if (M11 > m_2):
-                m_2 = M11
-            if (M22 > m_2):
-                m_2 = M22
-            _ret_2 = (1000.0 * m_2)
-        if (not (abs(s_0) <= _ret_2)):
-            over_0 = True
-        ai_0 = active[2]
-        s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-        s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-        s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-        s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-        tau2 = s_0
-        t_3 = tau_max[2]
-        if (t_3 < math.inf):
-            _ret_3 = (10.0 * t_3)
+            m_t2 = 0.0
+            if (M00 > m_t2):
+                m_t2 = M00
+            if (M11 > m_t2):
+                m_t2 = M11
+            if (M22 > m_t2):
+                m_t2 = M22
+            _ret_t2 = (1000.0 * m_t2)
+        if (not (abs(s_t0) <= _ret_t2)):
+            over_t0 = True
+        ai_t0 = active[2]
+        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        tau2 = s_t0
+        t_t3 = tau_max[2]
+        if (t_t3 < math.inf):
+            _ret_t3 = (10.0 * t_t3)
         else:
-            m_3 = 0.0
-            if (M00 > m_3):
-                m_3 = M00
-            if (M11 > m_3):
-                m_3 = M11
-            if (M22 > m_3):
-                m_3 = M22
-            _ret_3 = (1000.0 * m_3)
-        if (not (abs(s_0) <= _ret_3)):
-            over_0 = True
-        if over_0:
+            m_t3 = 0.0
+            if (M00 > m_t3):
+                m_t3 = M00
+            if (M11 > m_t3):
+                m_t3 = M11
+            if (M22 > m_t3):
+                m_t3 = M22
+            _ret_t3 = (1000.0 * m_t3)
+        if (not (abs(s_t0) <= _ret_t3)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
             tau0 = clip_value(tau0, tau_max[0])
@@ -4655,100 +5444,197 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                J02 = tJ02 if kind == 0 else tJ12
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                J02 = 1.0 if j == 2 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            vx_k0 = (vx_k0 + (tJ02 * qd2))
+            vy_k0 = (vy_k0 + (tJ12 * qd2))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c0 = (tpx if kind_k0 == 0 else tpy)
+                a0 = (tax if kind_k0 == 0 else tay)
+                J00 = (tJ00 if kind_k0 == 0 else tJ10)
+                J01 = (tJ01 if kind_k0 == 0 else tJ11)
+                J02 = (tJ02 if kind_k0 == 0 else tJ12)
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                J02 = 1.0 if 2 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c0 = rr_k0
+                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                    J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c0 = math.atan2(py_k0, px_k0)
+                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                        J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[0]
+                            c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            a0 = 0.0
+                            J00 = 0.0
+                            J01 = 0.0
+                            J02 = 0.0
+                            J00 = 1.0 if j_k0 == 0 else J00
+                            J01 = 1.0 if j_k0 == 1 else J01
+                            J02 = 1.0 if j_k0 == 2 else J02
+                        else:
+                            k_k0 = idx[0]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J00 = 1.0
+                            else:
+                                J00 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J01 = 1.0
+                            else:
+                                J01 = 0.0
+                            if (2 <= k_k0):
+                                th_k0 = (th_k0 + q2)
+                                J02 = 1.0
+                            else:
+                                J02 = 0.0
+                            c0 = th_k0
+                            a0 = 0.0
+            kind_k0 = kinds[1]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c1 = (tpx if kind_k0 == 0 else tpy)
+                a1 = (tax if kind_k0 == 0 else tay)
+                J10 = (tJ00 if kind_k0 == 0 else tJ10)
+                J11 = (tJ01 if kind_k0 == 0 else tJ11)
+                J12 = (tJ02 if kind_k0 == 0 else tJ12)
+            else:
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c1 = rr_k0
+                    a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                    J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c1 = math.atan2(py_k0, px_k0)
+                        a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                        J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[1]
+                            c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            a1 = 0.0
+                            J10 = 0.0
+                            J11 = 0.0
+                            J12 = 0.0
+                            J10 = 1.0 if j_k0 == 0 else J10
+                            J11 = 1.0 if j_k0 == 1 else J11
+                            J12 = 1.0 if j_k0 == 2 else J12
+                        else:
+                            k_k0 = idx[1]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J10 = 1.0
+                            else:
+                                J10 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J11 = 1.0
+                            else:
+                                J11 = 0.0
+                            if (2 <= k_k0):
+                                th_k0 = (th_k0 + q2)
+                                J12 = 1.0
+                            else:
+                                J12 = 0.0
+                            c1 = th_k0
+                            a1 = 0.0
+            kind_k0 = kinds[2]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                c2 = (tpx if kind_k0 == 0 else tpy)
+                a2 = (tax if kind_k0 == 0 else tay)
+                J20 = (tJ00 if kind_k0 == 0 else tJ10)
+                J21 = (tJ01 if kind_k0 == 0 else tJ11)
+                J22 = (tJ02 if kind_k0 == 0 else tJ12)
+            else:
+                if (kind_k0 == 2):
+                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
+                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                    c2 = rr_k0
+                    a2 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
+                    J20 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
+                    J21 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                    J22 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                else:
+                    if (kind_k0 == 3):
+                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
+                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
+                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
+                        c2 = math.atan2(py_k0, px_k0)
+                        a2 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
+                        J20 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
+                        J21 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                        J22 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    else:
+                        if (kind_k0 == 4):
+                            j_k0 = idx[2]
+                            c2 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            a2 = 0.0
+                            J20 = 0.0
+                            J21 = 0.0
+                            J22 = 0.0
+                            J20 = 1.0 if j_k0 == 0 else J20
+                            J21 = 1.0 if j_k0 == 1 else J21
+                            J22 = 1.0 if j_k0 == 2 else J22
+                        else:
+                            k_k0 = idx[2]
+                            th_k0 = 0.0
+                            if (0 <= k_k0):
+                                th_k0 = (th_k0 + q0)
+                                J20 = 1.0
+                            else:
+                                J20 = 0.0
+                            if (1 <= k_k0):
+                                th_k0 = (th_k0 + q1)
+                                J21 = 1.0
+                            else:
+                                J21 = 0.0
+                            if (2 <= k_k0):
+                                th_k0 = (th_k0 + q2)
+                                J22 = 1.0
+                            else:
+                                J22 = 0.0
+                            c2 = th_k0
+                            a2 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
             yd0 = s
-            kind = kinds[1]
-            if kind == 0 or kind == 1:
-                c1 = tpx if kind == 0 else tpy
-                J10 = tJ00 if kind == 0 else tJ10
-                J11 = tJ01 if kind == 0 else tJ11
-                J12 = tJ02 if kind == 0 else tJ12
-                a1 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[1]
-                c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J10 = 1.0 if j == 0 else 0.0
-                J11 = 1.0 if j == 1 else 0.0
-                J12 = 1.0 if j == 2 else 0.0
-                a1 = 0.0
-            else:
-                j = idx[1]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c1 = th
-                J10 = 1.0 if 0 <= j else 0.0
-                J11 = 1.0 if 1 <= j else 0.0
-                J12 = 1.0 if 2 <= j else 0.0
-                a1 = 0.0
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
             s += J12 * qd2
             yd1 = s
-            kind = kinds[2]
-            if kind == 0 or kind == 1:
-                c2 = tpx if kind == 0 else tpy
-                J20 = tJ00 if kind == 0 else tJ10
-                J21 = tJ01 if kind == 0 else tJ11
-                J22 = tJ02 if kind == 0 else tJ12
-                a2 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[2]
-                c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J20 = 1.0 if j == 0 else 0.0
-                J21 = 1.0 if j == 1 else 0.0
-                J22 = 1.0 if j == 2 else 0.0
-                a2 = 0.0
-            else:
-                j = idx[2]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c2 = th
-                J20 = 1.0 if 0 <= j else 0.0
-                J21 = 1.0 if 1 <= j else 0.0
-                J22 = 1.0 if 2 <= j else 0.0
-                a2 = 0.0
             y[2] = c2
             s = 0.0 + J20 * qd0
             s += J21 * qd1
@@ -4759,45 +5645,45 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             z[2], ydd2 = pid_component(kp[2], kv[2], ki[2], zlim[2], dtp, adv, y_d[2], yd_d[2], ydd_d[2], c2, yd2, z[2])
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J00 * J00))
-            nrm_0 = (nrm_0 + (J01 * J01))
-            nrm_0 = (nrm_0 + (J02 * J02))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A00 = (J00 / nrm_0)
-            A01 = (J01 / nrm_0)
-            A02 = (J02 / nrm_0)
-            h0 = ((ydd0 - a0) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J10 * J10))
-            nrm_0 = (nrm_0 + (J11 * J11))
-            nrm_0 = (nrm_0 + (J12 * J12))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[1]):
-                nrm_0 = jscale[1]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J10 / nrm_0)
-            A11 = (J11 / nrm_0)
-            A12 = (J12 / nrm_0)
-            h1 = ((ydd1 - a1) / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J20 * J20))
-            nrm_0 = (nrm_0 + (J21 * J21))
-            nrm_0 = (nrm_0 + (J22 * J22))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[2]):
-                nrm_0 = jscale[2]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A20 = (J20 / nrm_0)
-            A21 = (J21 / nrm_0)
-            A22 = (J22 / nrm_0)
-            h2 = ((ydd2 - a2) / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J00 * J00))
+            nrm_s0 = (nrm_s0 + (J01 * J01))
+            nrm_s0 = (nrm_s0 + (J02 * J02))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A00 = (J00 / nrm_s0)
+            A01 = (J01 / nrm_s0)
+            A02 = (J02 / nrm_s0)
+            h0 = ((ydd0 - a0) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J10 * J10))
+            nrm_s0 = (nrm_s0 + (J11 * J11))
+            nrm_s0 = (nrm_s0 + (J12 * J12))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J10 / nrm_s0)
+            A11 = (J11 / nrm_s0)
+            A12 = (J12 / nrm_s0)
+            h1 = ((ydd1 - a1) / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J20 * J20))
+            nrm_s0 = (nrm_s0 + (J21 * J21))
+            nrm_s0 = (nrm_s0 + (J22 * J22))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[2]):
+                nrm_s0 = jscale[2]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J20 / nrm_s0)
+            A21 = (J21 / nrm_s0)
+            A22 = (J22 / nrm_s0)
+            h2 = ((ydd2 - a2) / nrm_s0)
             mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
             tau = ws[base + _TAU]
             ws[0, 0] = M00
@@ -4818,68 +5704,68 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                over_0 = False
-                ai_0 = active[0]
-                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-                tau0 = s_0
-                t_1 = tau_max[0]
-                if (t_1 < math.inf):
-                    _ret_1 = (10.0 * t_1)
+                over_t0 = False
+                ai_t0 = active[0]
+                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                tau0 = s_t0
+                t_t1 = tau_max[0]
+                if (t_t1 < math.inf):
+                    _ret_t1 = (10.0 * t_t1)
                 else:
-                    m_1 = 0.0
-                    if (M00 > m_1):
-                        m_1 = M00
-                    if (M11 > m_1):
-                        m_1 = M11
-                    if (M22 > m_1):
-                        m_1 = M22
-                    _ret_1 = (1000.0 * m_1)
-                if (not (abs(s_0) <= _ret_1)):
-                    over_0 = True
-                ai_0 = active[1]
-                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-                tau1 = s_0
-                t_2 = tau_max[1]
-                if (t_2 < math.inf):
-                    _ret_2 = (10.0 * t_2)
+                    m_t1 = 0.0
+                    if (M00 > m_t1):
+                        m_t1 = M00
+                    if (M11 > m_t1):
+                        m_t1 = M11
+                    if (M22 > m_t1):
+                        m_t1 = M22
+                    _ret_t1 = (1000.0 * m_t1)
+                if (not (abs(s_t0) <= _ret_t1)):
+                    over_t0 = True
+                ai_t0 = active[1]
+                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                tau1 = s_t0
+                t_t2 = tau_max[1]
+                if (t_t2 < math.inf):
+                    _ret_t2 = (10.0 * t_t2)
                 else:
-                    m_2 = 0.0
-                    if (M00 > m_2):
-                        m_2 = M00
-                    if (M11 > m_2):
-                        m_2 = M11
-                    if (M22 > m_2):
-                        m_2 = M22
-                    _ret_2 = (1000.0 * m_2)
-                if (not (abs(s_0) <= _ret_2)):
-                    over_0 = True
-                ai_0 = active[2]
-                s_0 = (b0 if ai_0 == 0 else (b1 if ai_0 == 1 else b2))
-                s_0 = (s_0 + ((M00 if ai_0 == 0 else (M01 if ai_0 == 1 else M02)) * x0))
-                s_0 = (s_0 + ((M01 if ai_0 == 0 else (M11 if ai_0 == 1 else M12)) * x1))
-                s_0 = (s_0 + ((M02 if ai_0 == 0 else (M12 if ai_0 == 1 else M22)) * x2))
-                tau2 = s_0
-                t_3 = tau_max[2]
-                if (t_3 < math.inf):
-                    _ret_3 = (10.0 * t_3)
+                    m_t2 = 0.0
+                    if (M00 > m_t2):
+                        m_t2 = M00
+                    if (M11 > m_t2):
+                        m_t2 = M11
+                    if (M22 > m_t2):
+                        m_t2 = M22
+                    _ret_t2 = (1000.0 * m_t2)
+                if (not (abs(s_t0) <= _ret_t2)):
+                    over_t0 = True
+                ai_t0 = active[2]
+                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
+                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
+                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                tau2 = s_t0
+                t_t3 = tau_max[2]
+                if (t_t3 < math.inf):
+                    _ret_t3 = (10.0 * t_t3)
                 else:
-                    m_3 = 0.0
-                    if (M00 > m_3):
-                        m_3 = M00
-                    if (M11 > m_3):
-                        m_3 = M11
-                    if (M22 > m_3):
-                        m_3 = M22
-                    _ret_3 = (1000.0 * m_3)
-                if (not (abs(s_0) <= _ret_3)):
-                    over_0 = True
-                if over_0:
+                    m_t3 = 0.0
+                    if (M00 > m_t3):
+                        m_t3 = M00
+                    if (M11 > m_t3):
+                        m_t3 = M11
+                    if (M22 > m_t3):
+                        m_t3 = M22
+                    _ret_t3 = (1000.0 * m_t3)
+                if (not (abs(s_t0) <= _ret_t3)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
                     tau0 = clip_value(tau0, tau_max[0])
@@ -5118,40 +6004,40 @@ def grid_rows_n3r3(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
                 J2_0 = C20
                 J2_1 = C21
                 J2_2 = C22
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J0_0 * J0_0))
-            nrm_0 = (nrm_0 + (J0_1 * J0_1))
-            nrm_0 = (nrm_0 + (J0_2 * J0_2))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[0]):
-                nrm_0 = jscale[0]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A00 = (J0_0 / nrm_0)
-            A01 = (J0_1 / nrm_0)
-            A02 = (J0_2 / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J1_0 * J1_0))
-            nrm_0 = (nrm_0 + (J1_1 * J1_1))
-            nrm_0 = (nrm_0 + (J1_2 * J1_2))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[1]):
-                nrm_0 = jscale[1]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A10 = (J1_0 / nrm_0)
-            A11 = (J1_1 / nrm_0)
-            A12 = (J1_2 / nrm_0)
-            nrm_0 = 0.0
-            nrm_0 = (nrm_0 + (J2_0 * J2_0))
-            nrm_0 = (nrm_0 + (J2_1 * J2_1))
-            nrm_0 = (nrm_0 + (J2_2 * J2_2))
-            nrm_0 = math.sqrt(nrm_0)
-            if (nrm_0 < jscale[2]):
-                nrm_0 = jscale[2]
-            if (nrm_0 == 0.0):
-                nrm_0 = 1.0
-            A20 = (J2_0 / nrm_0)
-            A21 = (J2_1 / nrm_0)
-            A22 = (J2_2 / nrm_0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = (nrm_s0 + (J0_2 * J0_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A00 = (J0_0 / nrm_s0)
+            A01 = (J0_1 / nrm_s0)
+            A02 = (J0_2 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J1_0 * J1_0))
+            nrm_s0 = (nrm_s0 + (J1_1 * J1_1))
+            nrm_s0 = (nrm_s0 + (J1_2 * J1_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J1_0 / nrm_s0)
+            A11 = (J1_1 / nrm_s0)
+            A12 = (J1_2 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J2_0 * J2_0))
+            nrm_s0 = (nrm_s0 + (J2_1 * J2_1))
+            nrm_s0 = (nrm_s0 + (J2_2 * J2_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[2]):
+                nrm_s0 = jscale[2]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J2_0 / nrm_s0)
+            A21 = (J2_1 / nrm_s0)
+            A22 = (J2_2 / nrm_s0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]

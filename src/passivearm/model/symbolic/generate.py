@@ -59,6 +59,8 @@ from passivearm.kernels.dynamics import (
     rk4_update,
 )
 from passivearm.kernels.law import active_torques_n, build_stacked_n
+from passivearm.kernels.linalg import solve_inplace_n
+from passivearm.kernels.planar import planar_coords_sc_n, planar_tip_sc_n
 from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
 from passivearm.model.symbolic.unroll import Array, Scalars, expr_text, unroll
@@ -252,14 +254,6 @@ def _ind(lines, k=1):
     return ["    " * k + s if s else "" for s in lines]
 
 
-def _sel(var, idx_expr, n, fmt):
-    """lines: var = fmt(j) where j == idx_expr (a runtime index), as a conditional chain."""
-    expr = fmt(n - 1)
-    for j in range(n - 2, -1, -1):
-        expr = f"({fmt(j)} if {idx_expr} == {j} else {expr})"
-    return f"{var} = {expr}"
-
-
 def _dynamics_template(n: int) -> str:
     """_dyn_n<n>: M (upper triangle) and b of the full model (gravity where g != 0, Coulomb
     where F != 0), and _cqdd_n<n>: qdd with brakes (locked rows are the identity's)."""
@@ -328,27 +322,27 @@ def _dynamics_template(n: int) -> str:
           f"    \"\"\"_dyn_n{n} of an arm without gravity and Coulomb friction (g = 0,",
           "    P[:, 6] = 0): M and b alone, the same numbers without a test in every call.\"\"\"",
           f"    return _mb_n{n}(P, {qs}, {vs})"]
-    # constrained qdd
+    # constrained qdd: kernels.dynamics.constrained_qdd_n unrolled from its source (the
+    # locked rows and columns the identity's: locked_system_n), its solve the closed form
     ls = ", ".join(f"l{i}" for i in range(n))
     ts = ", ".join(f"t{i}" for i in range(n))
+    R = range(n)
+
+    def solve(u, _n, A, x):
+        args = [A.name(i, j) for i in R for j in R] + [x.name(i) for i in R]
+        u.emit(f"_, {', '.join(x.name(i) for i in R)}, = _solve_n{n}({', '.join(args)})")
+
+    lines, _ = unroll(
+        constrained_qdd_n, hooks={solve_inplace_n: solve}, n=n,
+        M=Scalars((n, n), lambda i, j: f"M{min(i, j)}{max(i, j)}"),
+        b=Scalars((n,), lambda i: f"b{i}"), tau_full=Scalars((n,), lambda i: f"t{i}"),
+        locked=Scalars((n,), lambda i: f"l{i}"), qdd=Scalars((n,), lambda i: f"x{i}"),
+        A=Scalars((n, n), lambda i, j: f"a{i}{j}"))
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _cqdd_n{n}({', '.join(Ms + bs)}, {ts}, {ls}):",
-          "    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)"]
-    A = []
-    for i in range(n):
-        for j in range(n):
-            m = f"M{min(i, j)}{max(i, j)}"
-            if i == j:
-                L.append(f"    a{i}{j} = 1.0 if l{i} else {m}")
-            else:
-                L.append(f"    a{i}{j} = 0.0 if (l{i} or l{j}) else {m}")
-            A.append(f"a{i}{j}")
-        pass
-    for i in range(n):
-        L.append(f"    r{i} = 0.0 if l{i} else t{i} - b{i}")
-    L.append(f"    _, {', '.join(f'x{i}' for i in range(n))}, = _solve_n{n}("
-             f"{', '.join(A)}, {', '.join(f'r{i}' for i in range(n))})")
-    L.append(f"    return ({', '.join(f'x{i}' for i in range(n))},)")
+          "    \"\"\"M_ff qdd_f = tau_f - b_f, qdd_L = 0 (kernels.dynamics.constrained_qdd_n,"
+          " unrolled).\"\"\""]
+    L += _ind(lines + [f"return ({', '.join(f'x{i}' for i in R)},)"])
     return "\n".join(L) + "\n"
 
 
@@ -479,6 +473,27 @@ def _rk4_pieces(n: int) -> dict:
             rk4_update: update}
 
 
+def _coordinates(n: int, r: int) -> list[str]:
+    """Lines of kernels.planar.planar_coords_sc_n unrolled from its source: y, J_y, Jdot_y qd
+    of the r coordinates (kinds, idx read at run time) into c<k>, J<k><i>, a<k>, the tip's
+    position, Jacobian and Jdot qd being the generated tip's (tpx, tpy, tJ<a><i>, tax, tay,
+    computed before: the tip kernel bound to them)."""
+    def tip(u, *_):
+        return None
+
+    tp = ["tpx", "tpy"]
+    ta = ["tax", "tay"]
+    lines, _ = unroll(
+        planar_coords_sc_n, hooks={planar_tip_sc_n: tip}, tag="k", n=n, P=Array("P"),
+        kinds=Array("kinds", (r,)), idx=Array("idx"),
+        s=Array("unused_sines"), c=Array("unused_cosines"),  # read by the tip kernel only
+        q=Scalars((n,), lambda i: f"q{i}"), qd=Scalars((n,), lambda i: f"qd{i}"),
+        p=Scalars((r,), lambda k: f"c{k}"), J=Scalars((r, n), lambda k, i: f"J{k}{i}"),
+        a=Scalars((r,), lambda k: f"a{k}"), tip_p=Scalars((2,), lambda i: tp[i]),
+        tip_J=Scalars((2, n), lambda a, i: f"tJ{a}{i}"), tip_a=Scalars((2,), lambda i: ta[i]))
+    return lines
+
+
 def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     """control_step_n<n>r<r>: kernels.control.planar_control_step's interface for n joints
     and r controlled coordinates of the kinds TIP_X, TIP_Y, JOINT, LINK (the tip's position,
@@ -527,29 +542,8 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     tipJ = [f"tJ{a}{i}" for a in range(2) for i in R]
     B.append(f"tpx, tpy, {', '.join(tipJ)}, tax, tay = _tip_n{n}(P, {qs}, {vs})")
     B += ["y = ws[base + _P]", "yd = ws[base + _YD]"]
+    B += _coordinates(n, r)
     for k in range(r):
-        B.append(f"kind = kinds[{k}]")
-        B.append("if kind == 0 or kind == 1:")
-        B.append(f"    c{k} = tpx if kind == 0 else tpy")
-        for i in R:
-            B.append(f"    J{k}{i} = tJ0{i} if kind == 0 else tJ1{i}")
-        B.append(f"    a{k} = tax if kind == 0 else tay")
-        B.append("elif kind == 4:")
-        B.append(f"    j = idx[{k}]")
-        B.append("    " + _sel(f"c{k}", "j", n, lambda i: f"q{i}"))
-        for i in R:
-            B.append(f"    J{k}{i} = 1.0 if j == {i} else 0.0")
-        B.append(f"    a{k} = 0.0")
-        B.append("else:")
-        B.append(f"    j = idx[{k}]")
-        B.append("    th = 0.0")
-        for i in R:
-            B.append(f"    if {i} <= j:")
-            B.append(f"        th += q{i}")
-        B.append(f"    c{k} = th")
-        for i in R:
-            B.append(f"    J{k}{i} = 1.0 if {i} <= j else 0.0")
-        B.append(f"    a{k} = 0.0")
         B.append(f"y[{k}] = c{k}")
         s = f"J{k}0 * qd0"
         B.append(f"s = 0.0 + {s}")
@@ -595,7 +589,8 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     # the torques and their bound: kernels.law.active_torques_n unrolled from its source
     # (torque_bound_n inlined), then the "saturate" clip (kernels.limits.clip_value)
     torques, over = unroll(
-        active_torques_n, n=n, M=Scalars((n, n), m), b=Scalars((n,), lambda i: f"b{i}"),
+        active_torques_n, tag="t", n=n, M=Scalars((n, n), m),
+        b=Scalars((n,), lambda i: f"b{i}"),
         active=Array("active", (r,)), tau_max=Array("tau_max"),
         qdd=Scalars((n,), lambda i: f"x{i}"), tau=Scalars((r,), lambda k: f"tau{k}"))
     B += _ind(torques)
@@ -820,7 +815,8 @@ def _stacked_rows(n: int, npas: int, r: int, offset: int = 0, rhs: bool = False,
         return f"M{min(i, j)}{max(i, j)}"
 
     lines, _ = unroll(
-        build_stacked_n, n=n, M=Scalars((n, n), m), b=Scalars((n,), lambda i: f"b{i}"),
+        build_stacked_n, tag="s", n=n, M=Scalars((n, n), m),
+        b=Scalars((n,), lambda i: f"b{i}"),
         Jy=Scalars((r, n), J), ay=Scalars((r,), lambda k: f"a{k}"),
         ydd=ydd or Scalars((r,), lambda k: f"ydd{k}"), passive=Array("passive", (npas,)),
         locked=locked or Array("locked"), jscale=Array("jscale"),

@@ -132,8 +132,9 @@ class _Frame:
 
 
 class _Unroller:
-    def __init__(self, keep: tuple = (), hooks: dict | None = None):
+    def __init__(self, keep: tuple = (), hooks: dict | None = None, tag: str = ""):
         self.hooks = dict(hooks or {})
+        self.tag = tag
         self.out: list[str] = []
         self.depth = 0       # indentation of the lines written
         self.dynamic = 0     # run-time branches and loops around the statement
@@ -171,7 +172,7 @@ class _Unroller:
             if p not in args:
                 raise UnrollError(f"{py.__qualname__}: no value for its argument {p!r}")
             env[p] = args[p]
-        fr = _Frame(py, env, str(next(self.count)))
+        fr = _Frame(py, env, f"{self.tag}{next(self.count)}")
         body = fdef.body
         if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
             body = body[1:]  # the docstring
@@ -530,15 +531,17 @@ class _Unroller:
         return self.inline(f, dict(zip(params, args, strict=True)))
 
 
-def unroll(kernel, keep=(), hooks=None, **args) -> tuple[list[str], Any]:
+def unroll(kernel, keep=(), hooks=None, tag="", **args) -> tuple[list[str], Any]:
     """(lines, result) of ``kernel`` specialised on ``args`` (module doc): the lines (at
     indentation 0) do what the kernel does; result is its return value (a :class:`Value`,
     :class:`Const`, :class:`Tup` of them, or None). Plain ints, floats and bools in
     ``args`` are constants, strings run-time scalars. ``keep``: kernels written as calls
     rather than inlined. ``hooks``: kernel -> function(unroller, *argument values) that
     writes a call itself (``unroller.emit(line)``) and returns its value: how a caller binds
-    its own pieces (the generated dynamics) in place of a kernel the source calls."""
-    u = _Unroller(keep, hooks)
+    its own pieces (the generated dynamics) in place of a kernel the source calls. ``tag``:
+    the prefix of the locals' suffixes (``x_<tag><k>``), so that the lines of two calls in
+    one function keep their locals apart."""
+    u = _Unroller(keep, hooks, tag)
     bound = {k: (Const(v) if isinstance(v, (bool, int, float))
                  else Value(v) if isinstance(v, str) else v) for k, v in args.items()}
     res = u.inline(kernel, bound)
