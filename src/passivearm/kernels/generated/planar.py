@@ -385,30 +385,22 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
     w3_0, w3_1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
     w2_0 = v0
     w2_1 = v1
-    w9_0 = (x0 + ((0.5 * h) * w2_0))
     w10_0 = (v0 + ((0.5 * h) * w3_0))
-    w9_1 = (x1 + ((0.5 * h) * w2_1))
     w10_1 = (v1 + ((0.5 * h) * w3_1))
-    _ret_1 = (0.5 * h)
     S0, C0, S1, C1 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1)
     d0, d1, = (0.5 * h) * w2_0, (0.5 * h) * w2_1,
     m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
     w5_0, w5_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
     w4_0 = w10_0
     w4_1 = w10_1
-    w9_0 = (x0 + ((0.5 * h) * w4_0))
     w10_0 = (v0 + ((0.5 * h) * w5_0))
-    w9_1 = (x1 + ((0.5 * h) * w4_1))
     w10_1 = (v1 + ((0.5 * h) * w5_1))
-    _ret_2 = (0.5 * h)
     d0, d1, = (0.5 * h) * w4_0, (0.5 * h) * w4_1,
     m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
     w7_0, w7_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
     w6_0 = w10_0
     w6_1 = w10_1
-    w9_0 = (x0 + (h * w6_0))
     w10_0 = (v0 + (h * w7_0))
-    w9_1 = (x1 + (h * w6_1))
     w10_1 = (v1 + (h * w7_1))
     d0, d1, = h * w6_0, h * w6_1,
     m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
@@ -432,29 +424,21 @@ def _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub):
         w3_0, w3_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
         w2_0 = v0
         w2_1 = v1
-        w9_0 = (x0 + ((0.5 * h) * w2_0))
         w10_0 = (v0 + ((0.5 * h) * w3_0))
-        w9_1 = (x1 + ((0.5 * h) * w2_1))
         w10_1 = (v1 + ((0.5 * h) * w3_1))
-        _ret_1 = (0.5 * h)
         d0, d1, = (0.5 * h) * w2_0, (0.5 * h) * w2_1,
         m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
         w5_0, w5_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
         w4_0 = w10_0
         w4_1 = w10_1
-        w9_0 = (x0 + ((0.5 * h) * w4_0))
         w10_0 = (v0 + ((0.5 * h) * w5_0))
-        w9_1 = (x1 + ((0.5 * h) * w4_1))
         w10_1 = (v1 + ((0.5 * h) * w5_1))
-        _ret_2 = (0.5 * h)
         d0, d1, = (0.5 * h) * w4_0, (0.5 * h) * w4_1,
         m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
         w7_0, w7_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
         w6_0 = w10_0
         w6_1 = w10_1
-        w9_0 = (x0 + (h * w6_0))
         w10_0 = (v0 + (h * w7_0))
-        w9_1 = (x1 + (h * w6_1))
         w10_1 = (v1 + (h * w7_1))
         d0, d1, = h * w6_0, h * w6_1,
         m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
@@ -504,10 +488,14 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     vy_k0 = (vy_k0 + (tJ11 * qd1))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -528,7 +516,8 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else q1)
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -564,12 +553,15 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         h0 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+        _rs1 = (M00 if pj_s0 == 0 else M01)
+        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+        _rs2 = (M01 if pj_s0 == 0 else M11)
+        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
         nrm_s0 = math.sqrt(nrm_s0)
-        A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
-        A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
-        h0 = ((-(b0 if pj_s0 == 0 else b1)) / nrm_s0)
+        A00 = (_rs1 / nrm_s0)
+        A01 = (_rs2 / nrm_s0)
+        _rs3 = (b0 if pj_s0 == 0 else b1)
+        h0 = ((-_rs3) / nrm_s0)
     nrm_s0 = 0.0
     nrm_s0 = (nrm_s0 + (J00 * J00))
     nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -597,21 +589,24 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -653,10 +648,14 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     vy_k0 = (vy_k0 + (tJ11 * qd1))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -677,7 +676,8 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else q1)
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -711,12 +711,15 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         h0 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+        _rs1 = (M00 if pj_s0 == 0 else M01)
+        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+        _rs2 = (M01 if pj_s0 == 0 else M11)
+        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
         nrm_s0 = math.sqrt(nrm_s0)
-        A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
-        A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
-        h0 = ((-(b0 if pj_s0 == 0 else b1)) / nrm_s0)
+        A00 = (_rs1 / nrm_s0)
+        A01 = (_rs2 / nrm_s0)
+        _rs3 = (b0 if pj_s0 == 0 else b1)
+        h0 = ((-_rs3) / nrm_s0)
     nrm_s0 = 0.0
     nrm_s0 = (nrm_s0 + (J00 * J00))
     nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -744,21 +747,24 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -827,10 +833,14 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             vy_k0 = (vy_k0 + (tJ11 * qd1))
             kind_k0 = kinds[0]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c0 = (tpx if kind_k0 == 0 else tpy)
-                a0 = (tax if kind_k0 == 0 else tay)
-                J00 = (tJ00 if kind_k0 == 0 else tJ10)
-                J01 = (tJ01 if kind_k0 == 0 else tJ11)
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -851,7 +861,8 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[0]
-                            c0 = (q0 if j_k0 == 0 else q1)
+                            _rk5 = (q0 if j_k0 == 0 else q1)
+                            c0 = _rk5
                             a0 = 0.0
                             J00 = 0.0
                             J01 = 0.0
@@ -880,7 +891,8 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             pj_s0 = passive[0]
-            if (l0 if pj_s0 == 0 else l1):
+            _rs1 = (l0 if pj_s0 == 0 else l1)
+            if _rs1:
                 A00 = 0.0
                 A01 = 0.0
                 A00 = 1.0 if pj_s0 == 0 else A00
@@ -888,12 +900,15 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 h0 = 0.0
             else:
                 nrm_s0 = 0.0
-                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
-                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+                _rs2 = (M00 if pj_s0 == 0 else M01)
+                nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+                _rs3 = (M01 if pj_s0 == 0 else M11)
+                nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
                 nrm_s0 = math.sqrt(nrm_s0)
-                A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
-                A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
-                h0 = ((-(b0 if pj_s0 == 0 else b1)) / nrm_s0)
+                A00 = (_rs2 / nrm_s0)
+                A01 = (_rs3 / nrm_s0)
+                _rs4 = (b0 if pj_s0 == 0 else b1)
+                h0 = ((-_rs4) / nrm_s0)
             nrm_s0 = 0.0
             nrm_s0 = (nrm_s0 + (J00 * J00))
             nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -921,21 +936,24 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             if ok:
                 over_t0 = False
                 ai_t0 = active[0]
-                s_t0 = (b0 if ai_t0 == 0 else b1)
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+                _rt1 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else M01)
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else M11)
+                s_t0 = (s_t0 + (_rt3 * x1))
                 tau0 = s_t0
-                t_t1 = tau_max[0]
-                if (t_t1 < math.inf):
-                    _ret_t1 = (10.0 * t_t1)
+                t_t4 = tau_max[0]
+                if (t_t4 < math.inf):
+                    _ret_t4 = (10.0 * t_t4)
                 else:
-                    m_t1 = 0.0
-                    if (M00 > m_t1):
-                        m_t1 = M00
-                    if (M11 > m_t1):
-                        m_t1 = M11
-                    _ret_t1 = (1000.0 * m_t1)
-                if (not (abs(s_t0) <= _ret_t1)):
+                    m_t4 = 0.0
+                    if (M00 > m_t4):
+                        m_t4 = M00
+                    if (M11 > m_t4):
+                        m_t4 = M11
+                    _ret_t4 = (1000.0 * m_t4)
+                if (not (abs(s_t0) <= _ret_t4)):
                     over_t0 = True
                 if over_t0:
                     ok = False  # beyond the stated bound or not finite
@@ -1073,11 +1091,13 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             A01 = 1.0 if pj_s0 == 1 else A01
         else:
             nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else M01) * (M00 if pj_s0 == 0 else M01)))
-            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else M11) * (M01 if pj_s0 == 0 else M11)))
+            _rs1 = (M00 if pj_s0 == 0 else M01)
+            nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+            _rs2 = (M01 if pj_s0 == 0 else M11)
+            nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
             nrm_s0 = math.sqrt(nrm_s0)
-            A00 = ((M00 if pj_s0 == 0 else M01) / nrm_s0)
-            A01 = ((M01 if pj_s0 == 0 else M11) / nrm_s0)
+            A00 = (_rs1 / nrm_s0)
+            A01 = (_rs2 / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -1133,10 +1153,14 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     vy_k0 = (vy_k0 + (tJ11 * qd1))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -1157,7 +1181,8 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else q1)
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -1180,10 +1205,14 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
                     a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c1 = (tpx if kind_k0 == 0 else tpy)
-        a1 = (tax if kind_k0 == 0 else tay)
-        J10 = (tJ00 if kind_k0 == 0 else tJ10)
-        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+        _rk6 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk6
+        _rk7 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk7
+        _rk8 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk8
+        _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk9
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -1204,7 +1233,8 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[1]
-                    c1 = (q0 if j_k0 == 0 else q1)
+                    _rk10 = (q0 if j_k0 == 0 else q1)
+                    c1 = _rk10
                     a1 = 0.0
                     J10 = 0.0
                     J11 = 0.0
@@ -1273,38 +1303,44 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
             over_t0 = True
         ai_t0 = active[1]
-        s_t0 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        _rt5 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt5
+        _rt6 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt6 * x0))
+        _rt7 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt7 * x1))
         tau1 = s_t0
-        t_t2 = tau_max[1]
-        if (t_t2 < math.inf):
-            _ret_t2 = (10.0 * t_t2)
+        t_t8 = tau_max[1]
+        if (t_t8 < math.inf):
+            _ret_t8 = (10.0 * t_t8)
         else:
-            m_t2 = 0.0
-            if (M00 > m_t2):
-                m_t2 = M00
-            if (M11 > m_t2):
-                m_t2 = M11
-            _ret_t2 = (1000.0 * m_t2)
-        if (not (abs(s_t0) <= _ret_t2)):
+            m_t8 = 0.0
+            if (M00 > m_t8):
+                m_t8 = M00
+            if (M11 > m_t8):
+                m_t8 = M11
+            _ret_t8 = (1000.0 * m_t8)
+        if (not (abs(s_t0) <= _ret_t8)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -1351,10 +1387,14 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     vy_k0 = (vy_k0 + (tJ11 * qd1))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -1375,7 +1415,8 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else q1)
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -1398,10 +1439,14 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
                     a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c1 = (tpx if kind_k0 == 0 else tpy)
-        a1 = (tax if kind_k0 == 0 else tay)
-        J10 = (tJ00 if kind_k0 == 0 else tJ10)
-        J11 = (tJ01 if kind_k0 == 0 else tJ11)
+        _rk6 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk6
+        _rk7 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk7
+        _rk8 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk8
+        _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk9
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -1422,7 +1467,8 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[1]
-                    c1 = (q0 if j_k0 == 0 else q1)
+                    _rk10 = (q0 if j_k0 == 0 else q1)
+                    c1 = _rk10
                     a1 = 0.0
                     J10 = 0.0
                     J11 = 0.0
@@ -1489,38 +1535,44 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
             over_t0 = True
         ai_t0 = active[1]
-        s_t0 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+        _rt5 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt5
+        _rt6 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt6 * x0))
+        _rt7 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt7 * x1))
         tau1 = s_t0
-        t_t2 = tau_max[1]
-        if (t_t2 < math.inf):
-            _ret_t2 = (10.0 * t_t2)
+        t_t8 = tau_max[1]
+        if (t_t8 < math.inf):
+            _ret_t8 = (10.0 * t_t8)
         else:
-            m_t2 = 0.0
-            if (M00 > m_t2):
-                m_t2 = M00
-            if (M11 > m_t2):
-                m_t2 = M11
-            _ret_t2 = (1000.0 * m_t2)
-        if (not (abs(s_t0) <= _ret_t2)):
+            m_t8 = 0.0
+            if (M00 > m_t8):
+                m_t8 = M00
+            if (M11 > m_t8):
+                m_t8 = M11
+            _ret_t8 = (1000.0 * m_t8)
+        if (not (abs(s_t0) <= _ret_t8)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -1594,10 +1646,14 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             vy_k0 = (vy_k0 + (tJ11 * qd1))
             kind_k0 = kinds[0]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c0 = (tpx if kind_k0 == 0 else tpy)
-                a0 = (tax if kind_k0 == 0 else tay)
-                J00 = (tJ00 if kind_k0 == 0 else tJ10)
-                J01 = (tJ01 if kind_k0 == 0 else tJ11)
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -1618,7 +1674,8 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[0]
-                            c0 = (q0 if j_k0 == 0 else q1)
+                            _rk5 = (q0 if j_k0 == 0 else q1)
+                            c0 = _rk5
                             a0 = 0.0
                             J00 = 0.0
                             J01 = 0.0
@@ -1641,10 +1698,14 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                             a0 = 0.0
             kind_k0 = kinds[1]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c1 = (tpx if kind_k0 == 0 else tpy)
-                a1 = (tax if kind_k0 == 0 else tay)
-                J10 = (tJ00 if kind_k0 == 0 else tJ10)
-                J11 = (tJ01 if kind_k0 == 0 else tJ11)
+                _rk6 = (tpx if kind_k0 == 0 else tpy)
+                c1 = _rk6
+                _rk7 = (tax if kind_k0 == 0 else tay)
+                a1 = _rk7
+                _rk8 = (tJ00 if kind_k0 == 0 else tJ10)
+                J10 = _rk8
+                _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
+                J11 = _rk9
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -1665,7 +1726,8 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[1]
-                            c1 = (q0 if j_k0 == 0 else q1)
+                            _rk10 = (q0 if j_k0 == 0 else q1)
+                            c1 = _rk10
                             a1 = 0.0
                             J10 = 0.0
                             J11 = 0.0
@@ -1736,38 +1798,44 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             if ok:
                 over_t0 = False
                 ai_t0 = active[0]
-                s_t0 = (b0 if ai_t0 == 0 else b1)
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+                _rt1 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else M01)
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else M11)
+                s_t0 = (s_t0 + (_rt3 * x1))
                 tau0 = s_t0
-                t_t1 = tau_max[0]
-                if (t_t1 < math.inf):
-                    _ret_t1 = (10.0 * t_t1)
+                t_t4 = tau_max[0]
+                if (t_t4 < math.inf):
+                    _ret_t4 = (10.0 * t_t4)
                 else:
-                    m_t1 = 0.0
-                    if (M00 > m_t1):
-                        m_t1 = M00
-                    if (M11 > m_t1):
-                        m_t1 = M11
-                    _ret_t1 = (1000.0 * m_t1)
-                if (not (abs(s_t0) <= _ret_t1)):
+                    m_t4 = 0.0
+                    if (M00 > m_t4):
+                        m_t4 = M00
+                    if (M11 > m_t4):
+                        m_t4 = M11
+                    _ret_t4 = (1000.0 * m_t4)
+                if (not (abs(s_t0) <= _ret_t4)):
                     over_t0 = True
                 ai_t0 = active[1]
-                s_t0 = (b0 if ai_t0 == 0 else b1)
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else M01) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else M11) * x1))
+                _rt5 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = _rt5
+                _rt6 = (M00 if ai_t0 == 0 else M01)
+                s_t0 = (s_t0 + (_rt6 * x0))
+                _rt7 = (M01 if ai_t0 == 0 else M11)
+                s_t0 = (s_t0 + (_rt7 * x1))
                 tau1 = s_t0
-                t_t2 = tau_max[1]
-                if (t_t2 < math.inf):
-                    _ret_t2 = (10.0 * t_t2)
+                t_t8 = tau_max[1]
+                if (t_t8 < math.inf):
+                    _ret_t8 = (10.0 * t_t8)
                 else:
-                    m_t2 = 0.0
-                    if (M00 > m_t2):
-                        m_t2 = M00
-                    if (M11 > m_t2):
-                        m_t2 = M11
-                    _ret_t2 = (1000.0 * m_t2)
-                if (not (abs(s_t0) <= _ret_t2)):
+                    m_t8 = 0.0
+                    if (M00 > m_t8):
+                        m_t8 = M00
+                    if (M11 > m_t8):
+                        m_t8 = M11
+                    _ret_t8 = (1000.0 * m_t8)
+                if (not (abs(s_t0) <= _ret_t8)):
                     over_t0 = True
                 if over_t0:
                     ok = False  # beyond the stated bound or not finite
@@ -2669,13 +2737,9 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     w3_0 = v0
     w3_1 = v1
     w3_2 = v2
-    w10_0 = (x0 + ((0.5 * h) * w3_0))
     w11_0 = (v0 + ((0.5 * h) * w4_0))
-    w10_1 = (x1 + ((0.5 * h) * w3_1))
     w11_1 = (v1 + ((0.5 * h) * w4_1))
-    w10_2 = (x2 + ((0.5 * h) * w3_2))
     w11_2 = (v2 + ((0.5 * h) * w4_2))
-    _ret_1 = (0.5 * h)
     S0, C0, S1, C1, S2, C2 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
     d0, d1, d2, = (0.5 * h) * w3_0, (0.5 * h) * w3_1, (0.5 * h) * w3_2,
     m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
@@ -2683,24 +2747,17 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
     w5_0 = w11_0
     w5_1 = w11_1
     w5_2 = w11_2
-    w10_0 = (x0 + ((0.5 * h) * w5_0))
     w11_0 = (v0 + ((0.5 * h) * w6_0))
-    w10_1 = (x1 + ((0.5 * h) * w5_1))
     w11_1 = (v1 + ((0.5 * h) * w6_1))
-    w10_2 = (x2 + ((0.5 * h) * w5_2))
     w11_2 = (v2 + ((0.5 * h) * w6_2))
-    _ret_2 = (0.5 * h)
     d0, d1, d2, = (0.5 * h) * w5_0, (0.5 * h) * w5_1, (0.5 * h) * w5_2,
     m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
     w8_0, w8_1, w8_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
     w7_0 = w11_0
     w7_1 = w11_1
     w7_2 = w11_2
-    w10_0 = (x0 + (h * w7_0))
     w11_0 = (v0 + (h * w8_0))
-    w10_1 = (x1 + (h * w7_1))
     w11_1 = (v1 + (h * w8_1))
-    w10_2 = (x2 + (h * w7_2))
     w11_2 = (v2 + (h * w8_2))
     d0, d1, d2, = h * w7_0, h * w7_1, h * w7_2,
     m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
@@ -2727,37 +2784,26 @@ def _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub)
         w3_0 = v0
         w3_1 = v1
         w3_2 = v2
-        w10_0 = (x0 + ((0.5 * h) * w3_0))
         w11_0 = (v0 + ((0.5 * h) * w4_0))
-        w10_1 = (x1 + ((0.5 * h) * w3_1))
         w11_1 = (v1 + ((0.5 * h) * w4_1))
-        w10_2 = (x2 + ((0.5 * h) * w3_2))
         w11_2 = (v2 + ((0.5 * h) * w4_2))
-        _ret_1 = (0.5 * h)
         d0, d1, d2, = (0.5 * h) * w3_0, (0.5 * h) * w3_1, (0.5 * h) * w3_2,
         m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
         w6_0, w6_1, w6_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
         w5_0 = w11_0
         w5_1 = w11_1
         w5_2 = w11_2
-        w10_0 = (x0 + ((0.5 * h) * w5_0))
         w11_0 = (v0 + ((0.5 * h) * w6_0))
-        w10_1 = (x1 + ((0.5 * h) * w5_1))
         w11_1 = (v1 + ((0.5 * h) * w6_1))
-        w10_2 = (x2 + ((0.5 * h) * w5_2))
         w11_2 = (v2 + ((0.5 * h) * w6_2))
-        _ret_2 = (0.5 * h)
         d0, d1, d2, = (0.5 * h) * w5_0, (0.5 * h) * w5_1, (0.5 * h) * w5_2,
         m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
         w8_0, w8_1, w8_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
         w7_0 = w11_0
         w7_1 = w11_1
         w7_2 = w11_2
-        w10_0 = (x0 + (h * w7_0))
         w11_0 = (v0 + (h * w8_0))
-        w10_1 = (x1 + (h * w7_1))
         w11_1 = (v1 + (h * w8_1))
-        w10_2 = (x2 + (h * w7_2))
         w11_2 = (v2 + (h * w8_2))
         d0, d1, d2, = h * w7_0, h * w7_1, h * w7_2,
         m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
@@ -2813,11 +2859,16 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     vy_k0 = (vy_k0 + (tJ12 * qd2))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
-        J02 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -2840,7 +2891,8 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -2886,14 +2938,18 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         h0 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
         nrm_s0 = math.sqrt(nrm_s0)
-        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+        A00 = (_rs1 / nrm_s0)
+        A01 = (_rs2 / nrm_s0)
+        A02 = (_rs3 / nrm_s0)
+        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+        h0 = ((-_rs4) / nrm_s0)
     pj_s0 = passive[1]
     if locked[pj_s0]:
         A10 = 0.0
@@ -2905,14 +2961,18 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         h1 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        _rs5 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+        nrm_s0 = (nrm_s0 + (_rs5 * _rs5))
+        _rs6 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+        nrm_s0 = (nrm_s0 + (_rs6 * _rs6))
+        _rs7 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+        nrm_s0 = (nrm_s0 + (_rs7 * _rs7))
         nrm_s0 = math.sqrt(nrm_s0)
-        A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-        A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-        A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-        h1 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+        A10 = (_rs5 / nrm_s0)
+        A11 = (_rs6 / nrm_s0)
+        A12 = (_rs7 / nrm_s0)
+        _rs8 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+        h1 = ((-_rs8) / nrm_s0)
     nrm_s0 = 0.0
     nrm_s0 = (nrm_s0 + (J00 * J00))
     nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -2948,24 +3008,28 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            if (M22 > m_t1):
-                m_t1 = M22
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -3011,11 +3075,16 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     vy_k0 = (vy_k0 + (tJ12 * qd2))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
-        J02 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -3038,7 +3107,8 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -3082,14 +3152,18 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         h0 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
         nrm_s0 = math.sqrt(nrm_s0)
-        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+        A00 = (_rs1 / nrm_s0)
+        A01 = (_rs2 / nrm_s0)
+        A02 = (_rs3 / nrm_s0)
+        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+        h0 = ((-_rs4) / nrm_s0)
     pj_s0 = passive[1]
     if locked[pj_s0]:
         A10 = 0.0
@@ -3101,14 +3175,18 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         h1 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        _rs5 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+        nrm_s0 = (nrm_s0 + (_rs5 * _rs5))
+        _rs6 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+        nrm_s0 = (nrm_s0 + (_rs6 * _rs6))
+        _rs7 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+        nrm_s0 = (nrm_s0 + (_rs7 * _rs7))
         nrm_s0 = math.sqrt(nrm_s0)
-        A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-        A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-        A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-        h1 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+        A10 = (_rs5 / nrm_s0)
+        A11 = (_rs6 / nrm_s0)
+        A12 = (_rs7 / nrm_s0)
+        _rs8 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+        h1 = ((-_rs8) / nrm_s0)
     nrm_s0 = 0.0
     nrm_s0 = (nrm_s0 + (J00 * J00))
     nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -3144,24 +3222,28 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            if (M22 > m_t1):
-                m_t1 = M22
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -3234,11 +3316,16 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             vy_k0 = (vy_k0 + (tJ12 * qd2))
             kind_k0 = kinds[0]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c0 = (tpx if kind_k0 == 0 else tpy)
-                a0 = (tax if kind_k0 == 0 else tay)
-                J00 = (tJ00 if kind_k0 == 0 else tJ10)
-                J01 = (tJ01 if kind_k0 == 0 else tJ11)
-                J02 = (tJ02 if kind_k0 == 0 else tJ12)
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
+                _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+                J02 = _rk5
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -3261,7 +3348,8 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[0]
-                            c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            c0 = _rk6
                             a0 = 0.0
                             J00 = 0.0
                             J01 = 0.0
@@ -3298,7 +3386,8 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             pj_s0 = passive[0]
-            if (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2)):
+            _rs1 = (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2))
+            if _rs1:
                 A00 = 0.0
                 A01 = 0.0
                 A02 = 0.0
@@ -3308,16 +3397,21 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 h0 = 0.0
             else:
                 nrm_s0 = 0.0
-                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-                nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+                _rs2 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+                nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+                _rs3 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+                nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
+                _rs4 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+                nrm_s0 = (nrm_s0 + (_rs4 * _rs4))
                 nrm_s0 = math.sqrt(nrm_s0)
-                A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-                A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-                A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-                h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+                A00 = (_rs2 / nrm_s0)
+                A01 = (_rs3 / nrm_s0)
+                A02 = (_rs4 / nrm_s0)
+                _rs5 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+                h0 = ((-_rs5) / nrm_s0)
             pj_s0 = passive[1]
-            if (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2)):
+            _rs6 = (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2))
+            if _rs6:
                 A10 = 0.0
                 A11 = 0.0
                 A12 = 0.0
@@ -3327,14 +3421,18 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 h1 = 0.0
             else:
                 nrm_s0 = 0.0
-                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-                nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+                _rs7 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+                nrm_s0 = (nrm_s0 + (_rs7 * _rs7))
+                _rs8 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+                nrm_s0 = (nrm_s0 + (_rs8 * _rs8))
+                _rs9 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+                nrm_s0 = (nrm_s0 + (_rs9 * _rs9))
                 nrm_s0 = math.sqrt(nrm_s0)
-                A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-                A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-                A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-                h1 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+                A10 = (_rs7 / nrm_s0)
+                A11 = (_rs8 / nrm_s0)
+                A12 = (_rs9 / nrm_s0)
+                _rs10 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+                h1 = ((-_rs10) / nrm_s0)
             nrm_s0 = 0.0
             nrm_s0 = (nrm_s0 + (J00 * J00))
             nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -3370,24 +3468,28 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             if ok:
                 over_t0 = False
                 ai_t0 = active[0]
-                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt3 * x1))
+                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt4 * x2))
                 tau0 = s_t0
-                t_t1 = tau_max[0]
-                if (t_t1 < math.inf):
-                    _ret_t1 = (10.0 * t_t1)
+                t_t5 = tau_max[0]
+                if (t_t5 < math.inf):
+                    _ret_t5 = (10.0 * t_t5)
                 else:
-                    m_t1 = 0.0
-                    if (M00 > m_t1):
-                        m_t1 = M00
-                    if (M11 > m_t1):
-                        m_t1 = M11
-                    if (M22 > m_t1):
-                        m_t1 = M22
-                    _ret_t1 = (1000.0 * m_t1)
-                if (not (abs(s_t0) <= _ret_t1)):
+                    m_t5 = 0.0
+                    if (M00 > m_t5):
+                        m_t5 = M00
+                    if (M11 > m_t5):
+                        m_t5 = M11
+                    if (M22 > m_t5):
+                        m_t5 = M22
+                    _ret_t5 = (1000.0 * m_t5)
+                if (not (abs(s_t0) <= _ret_t5)):
                     over_t0 = True
                 if over_t0:
                     ok = False  # beyond the stated bound or not finite
@@ -3534,13 +3636,16 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             A02 = 1.0 if pj_s0 == 2 else A02
         else:
             nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-            nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+            _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+            nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+            _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+            nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+            _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+            nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
             nrm_s0 = math.sqrt(nrm_s0)
-            A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-            A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-            A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+            A00 = (_rs1 / nrm_s0)
+            A01 = (_rs2 / nrm_s0)
+            A02 = (_rs3 / nrm_s0)
         pj_s0 = passive[1]
         if locked[pj_s0]:
             A10 = 0.0
@@ -3551,13 +3656,16 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             A12 = 1.0 if pj_s0 == 2 else A12
         else:
             nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-            nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+            _rs4 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+            nrm_s0 = (nrm_s0 + (_rs4 * _rs4))
+            _rs5 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+            nrm_s0 = (nrm_s0 + (_rs5 * _rs5))
+            _rs6 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+            nrm_s0 = (nrm_s0 + (_rs6 * _rs6))
             nrm_s0 = math.sqrt(nrm_s0)
-            A10 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-            A11 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-            A12 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+            A10 = (_rs4 / nrm_s0)
+            A11 = (_rs5 / nrm_s0)
+            A12 = (_rs6 / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -3621,11 +3729,16 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     vy_k0 = (vy_k0 + (tJ12 * qd2))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
-        J02 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -3648,7 +3761,8 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -3678,11 +3792,16 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
                     a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c1 = (tpx if kind_k0 == 0 else tpy)
-        a1 = (tax if kind_k0 == 0 else tay)
-        J10 = (tJ00 if kind_k0 == 0 else tJ10)
-        J11 = (tJ01 if kind_k0 == 0 else tJ11)
-        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -3705,7 +3824,8 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[1]
-                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
                     a1 = 0.0
                     J10 = 0.0
                     J11 = 0.0
@@ -3756,14 +3876,18 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         h0 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
         nrm_s0 = math.sqrt(nrm_s0)
-        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+        A00 = (_rs1 / nrm_s0)
+        A01 = (_rs2 / nrm_s0)
+        A02 = (_rs3 / nrm_s0)
+        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+        h0 = ((-_rs4) / nrm_s0)
     nrm_s0 = 0.0
     nrm_s0 = (nrm_s0 + (J00 * J00))
     nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -3812,44 +3936,52 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            if (M22 > m_t1):
-                m_t1 = M22
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
             over_t0 = True
         ai_t0 = active[1]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
         tau1 = s_t0
-        t_t2 = tau_max[1]
-        if (t_t2 < math.inf):
-            _ret_t2 = (10.0 * t_t2)
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
         else:
-            m_t2 = 0.0
-            if (M00 > m_t2):
-                m_t2 = M00
-            if (M11 > m_t2):
-                m_t2 = M11
-            if (M22 > m_t2):
-                m_t2 = M22
-            _ret_t2 = (1000.0 * m_t2)
-        if (not (abs(s_t0) <= _ret_t2)):
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -3901,11 +4033,16 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     vy_k0 = (vy_k0 + (tJ12 * qd2))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
-        J02 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -3928,7 +4065,8 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -3958,11 +4096,16 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
                     a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c1 = (tpx if kind_k0 == 0 else tpy)
-        a1 = (tax if kind_k0 == 0 else tay)
-        J10 = (tJ00 if kind_k0 == 0 else tJ10)
-        J11 = (tJ01 if kind_k0 == 0 else tJ11)
-        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -3985,7 +4128,8 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[1]
-                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
                     a1 = 0.0
                     J10 = 0.0
                     J11 = 0.0
@@ -4034,14 +4178,18 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         h0 = 0.0
     else:
         nrm_s0 = 0.0
-        nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-        nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-        nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
         nrm_s0 = math.sqrt(nrm_s0)
-        A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-        A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-        A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-        h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+        A00 = (_rs1 / nrm_s0)
+        A01 = (_rs2 / nrm_s0)
+        A02 = (_rs3 / nrm_s0)
+        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+        h0 = ((-_rs4) / nrm_s0)
     nrm_s0 = 0.0
     nrm_s0 = (nrm_s0 + (J00 * J00))
     nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -4090,44 +4238,52 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            if (M22 > m_t1):
-                m_t1 = M22
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
             over_t0 = True
         ai_t0 = active[1]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
         tau1 = s_t0
-        t_t2 = tau_max[1]
-        if (t_t2 < math.inf):
-            _ret_t2 = (10.0 * t_t2)
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
         else:
-            m_t2 = 0.0
-            if (M00 > m_t2):
-                m_t2 = M00
-            if (M11 > m_t2):
-                m_t2 = M11
-            if (M22 > m_t2):
-                m_t2 = M22
-            _ret_t2 = (1000.0 * m_t2)
-        if (not (abs(s_t0) <= _ret_t2)):
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -4206,11 +4362,16 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             vy_k0 = (vy_k0 + (tJ12 * qd2))
             kind_k0 = kinds[0]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c0 = (tpx if kind_k0 == 0 else tpy)
-                a0 = (tax if kind_k0 == 0 else tay)
-                J00 = (tJ00 if kind_k0 == 0 else tJ10)
-                J01 = (tJ01 if kind_k0 == 0 else tJ11)
-                J02 = (tJ02 if kind_k0 == 0 else tJ12)
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
+                _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+                J02 = _rk5
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -4233,7 +4394,8 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[0]
-                            c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            c0 = _rk6
                             a0 = 0.0
                             J00 = 0.0
                             J01 = 0.0
@@ -4263,11 +4425,16 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                             a0 = 0.0
             kind_k0 = kinds[1]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c1 = (tpx if kind_k0 == 0 else tpy)
-                a1 = (tax if kind_k0 == 0 else tay)
-                J10 = (tJ00 if kind_k0 == 0 else tJ10)
-                J11 = (tJ01 if kind_k0 == 0 else tJ11)
-                J12 = (tJ02 if kind_k0 == 0 else tJ12)
+                _rk7 = (tpx if kind_k0 == 0 else tpy)
+                c1 = _rk7
+                _rk8 = (tax if kind_k0 == 0 else tay)
+                a1 = _rk8
+                _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+                J10 = _rk9
+                _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+                J11 = _rk10
+                _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+                J12 = _rk11
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -4290,7 +4457,8 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[1]
-                            c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            c1 = _rk12
                             a1 = 0.0
                             J10 = 0.0
                             J11 = 0.0
@@ -4333,7 +4501,8 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             pj_s0 = passive[0]
-            if (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2)):
+            _rs1 = (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2))
+            if _rs1:
                 A00 = 0.0
                 A01 = 0.0
                 A02 = 0.0
@@ -4343,14 +4512,18 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 h0 = 0.0
             else:
                 nrm_s0 = 0.0
-                nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-                nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-                nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+                _rs2 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+                nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+                _rs3 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+                nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
+                _rs4 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+                nrm_s0 = (nrm_s0 + (_rs4 * _rs4))
                 nrm_s0 = math.sqrt(nrm_s0)
-                A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-                A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-                A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
-                h0 = ((-(b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))) / nrm_s0)
+                A00 = (_rs2 / nrm_s0)
+                A01 = (_rs3 / nrm_s0)
+                A02 = (_rs4 / nrm_s0)
+                _rs5 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
+                h0 = ((-_rs5) / nrm_s0)
             nrm_s0 = 0.0
             nrm_s0 = (nrm_s0 + (J00 * J00))
             nrm_s0 = (nrm_s0 + (J01 * J01))
@@ -4399,44 +4572,52 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             if ok:
                 over_t0 = False
                 ai_t0 = active[0]
-                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt3 * x1))
+                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt4 * x2))
                 tau0 = s_t0
-                t_t1 = tau_max[0]
-                if (t_t1 < math.inf):
-                    _ret_t1 = (10.0 * t_t1)
+                t_t5 = tau_max[0]
+                if (t_t5 < math.inf):
+                    _ret_t5 = (10.0 * t_t5)
                 else:
-                    m_t1 = 0.0
-                    if (M00 > m_t1):
-                        m_t1 = M00
-                    if (M11 > m_t1):
-                        m_t1 = M11
-                    if (M22 > m_t1):
-                        m_t1 = M22
-                    _ret_t1 = (1000.0 * m_t1)
-                if (not (abs(s_t0) <= _ret_t1)):
+                    m_t5 = 0.0
+                    if (M00 > m_t5):
+                        m_t5 = M00
+                    if (M11 > m_t5):
+                        m_t5 = M11
+                    if (M22 > m_t5):
+                        m_t5 = M22
+                    _ret_t5 = (1000.0 * m_t5)
+                if (not (abs(s_t0) <= _ret_t5)):
                     over_t0 = True
                 ai_t0 = active[1]
-                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt6
+                _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt7 * x0))
+                _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt8 * x1))
+                _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt9 * x2))
                 tau1 = s_t0
-                t_t2 = tau_max[1]
-                if (t_t2 < math.inf):
-                    _ret_t2 = (10.0 * t_t2)
+                t_t10 = tau_max[1]
+                if (t_t10 < math.inf):
+                    _ret_t10 = (10.0 * t_t10)
                 else:
-                    m_t2 = 0.0
-                    if (M00 > m_t2):
-                        m_t2 = M00
-                    if (M11 > m_t2):
-                        m_t2 = M11
-                    if (M22 > m_t2):
-                        m_t2 = M22
-                    _ret_t2 = (1000.0 * m_t2)
-                if (not (abs(s_t0) <= _ret_t2)):
+                    m_t10 = 0.0
+                    if (M00 > m_t10):
+                        m_t10 = M00
+                    if (M11 > m_t10):
+                        m_t10 = M11
+                    if (M22 > m_t10):
+                        m_t10 = M22
+                    _ret_t10 = (1000.0 * m_t10)
+                if (not (abs(s_t0) <= _ret_t10)):
                     over_t0 = True
                 if over_t0:
                     ok = False  # beyond the stated bound or not finite
@@ -4608,13 +4789,16 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             A02 = 1.0 if pj_s0 == 2 else A02
         else:
             nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) * (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))))
-            nrm_s0 = (nrm_s0 + ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) * (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))))
-            nrm_s0 = (nrm_s0 + ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) * (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))))
+            _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+            nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+            _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+            nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+            _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+            nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
             nrm_s0 = math.sqrt(nrm_s0)
-            A00 = ((M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02)) / nrm_s0)
-            A01 = ((M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12)) / nrm_s0)
-            A02 = ((M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22)) / nrm_s0)
+            A00 = (_rs1 / nrm_s0)
+            A01 = (_rs2 / nrm_s0)
+            A02 = (_rs3 / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -4707,11 +4891,16 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     vy_k0 = (vy_k0 + (tJ12 * qd2))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
-        J02 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -4734,7 +4923,8 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -4764,11 +4954,16 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
                     a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c1 = (tpx if kind_k0 == 0 else tpy)
-        a1 = (tax if kind_k0 == 0 else tay)
-        J10 = (tJ00 if kind_k0 == 0 else tJ10)
-        J11 = (tJ01 if kind_k0 == 0 else tJ11)
-        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -4791,7 +4986,8 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[1]
-                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
                     a1 = 0.0
                     J10 = 0.0
                     J11 = 0.0
@@ -4821,11 +5017,16 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
                     a1 = 0.0
     kind_k0 = kinds[2]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c2 = (tpx if kind_k0 == 0 else tpy)
-        a2 = (tax if kind_k0 == 0 else tay)
-        J20 = (tJ00 if kind_k0 == 0 else tJ10)
-        J21 = (tJ01 if kind_k0 == 0 else tJ11)
-        J22 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk13 = (tpx if kind_k0 == 0 else tpy)
+        c2 = _rk13
+        _rk14 = (tax if kind_k0 == 0 else tay)
+        a2 = _rk14
+        _rk15 = (tJ00 if kind_k0 == 0 else tJ10)
+        J20 = _rk15
+        _rk16 = (tJ01 if kind_k0 == 0 else tJ11)
+        J21 = _rk16
+        _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
+        J22 = _rk17
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -4848,7 +5049,8 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[2]
-                    c2 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c2 = _rk18
                     a2 = 0.0
                     J20 = 0.0
                     J21 = 0.0
@@ -4954,64 +5156,76 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            if (M22 > m_t1):
-                m_t1 = M22
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
             over_t0 = True
         ai_t0 = active[1]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
         tau1 = s_t0
-        t_t2 = tau_max[1]
-        if (t_t2 < math.inf):
-            _ret_t2 = (10.0 * t_t2)
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
         else:
-            m_t2 = 0.0
-            if (M00 > m_t2):
-                m_t2 = M00
-            if (M11 > m_t2):
-                m_t2 = M11
-            if (M22 > m_t2):
-                m_t2 = M22
-            _ret_t2 = (1000.0 * m_t2)
-        if (not (abs(s_t0) <= _ret_t2)):
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
             over_t0 = True
         ai_t0 = active[2]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt11
+        _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt12 * x0))
+        _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt13 * x1))
+        _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt14 * x2))
         tau2 = s_t0
-        t_t3 = tau_max[2]
-        if (t_t3 < math.inf):
-            _ret_t3 = (10.0 * t_t3)
+        t_t15 = tau_max[2]
+        if (t_t15 < math.inf):
+            _ret_t15 = (10.0 * t_t15)
         else:
-            m_t3 = 0.0
-            if (M00 > m_t3):
-                m_t3 = M00
-            if (M11 > m_t3):
-                m_t3 = M11
-            if (M22 > m_t3):
-                m_t3 = M22
-            _ret_t3 = (1000.0 * m_t3)
-        if (not (abs(s_t0) <= _ret_t3)):
+            m_t15 = 0.0
+            if (M00 > m_t15):
+                m_t15 = M00
+            if (M11 > m_t15):
+                m_t15 = M11
+            if (M22 > m_t15):
+                m_t15 = M22
+            _ret_t15 = (1000.0 * m_t15)
+        if (not (abs(s_t0) <= _ret_t15)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -5069,11 +5283,16 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     vy_k0 = (vy_k0 + (tJ12 * qd2))
     kind_k0 = kinds[0]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c0 = (tpx if kind_k0 == 0 else tpy)
-        a0 = (tax if kind_k0 == 0 else tay)
-        J00 = (tJ00 if kind_k0 == 0 else tJ10)
-        J01 = (tJ01 if kind_k0 == 0 else tJ11)
-        J02 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -5096,7 +5315,8 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[0]
-                    c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
                     a0 = 0.0
                     J00 = 0.0
                     J01 = 0.0
@@ -5126,11 +5346,16 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
                     a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c1 = (tpx if kind_k0 == 0 else tpy)
-        a1 = (tax if kind_k0 == 0 else tay)
-        J10 = (tJ00 if kind_k0 == 0 else tJ10)
-        J11 = (tJ01 if kind_k0 == 0 else tJ11)
-        J12 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -5153,7 +5378,8 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[1]
-                    c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
                     a1 = 0.0
                     J10 = 0.0
                     J11 = 0.0
@@ -5183,11 +5409,16 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
                     a1 = 0.0
     kind_k0 = kinds[2]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
-        c2 = (tpx if kind_k0 == 0 else tpy)
-        a2 = (tax if kind_k0 == 0 else tay)
-        J20 = (tJ00 if kind_k0 == 0 else tJ10)
-        J21 = (tJ01 if kind_k0 == 0 else tJ11)
-        J22 = (tJ02 if kind_k0 == 0 else tJ12)
+        _rk13 = (tpx if kind_k0 == 0 else tpy)
+        c2 = _rk13
+        _rk14 = (tax if kind_k0 == 0 else tay)
+        a2 = _rk14
+        _rk15 = (tJ00 if kind_k0 == 0 else tJ10)
+        J20 = _rk15
+        _rk16 = (tJ01 if kind_k0 == 0 else tJ11)
+        J21 = _rk16
+        _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
+        J22 = _rk17
     else:
         if (kind_k0 == 2):
             rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -5210,7 +5441,8 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
             else:
                 if (kind_k0 == 4):
                     j_k0 = idx[2]
-                    c2 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c2 = _rk18
                     a2 = 0.0
                     J20 = 0.0
                     J21 = 0.0
@@ -5314,64 +5546,76 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     if ok:
         over_t0 = False
         ai_t0 = active[0]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
         tau0 = s_t0
-        t_t1 = tau_max[0]
-        if (t_t1 < math.inf):
-            _ret_t1 = (10.0 * t_t1)
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
         else:
-            m_t1 = 0.0
-            if (M00 > m_t1):
-                m_t1 = M00
-            if (M11 > m_t1):
-                m_t1 = M11
-            if (M22 > m_t1):
-                m_t1 = M22
-            _ret_t1 = (1000.0 * m_t1)
-        if (not (abs(s_t0) <= _ret_t1)):
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
             over_t0 = True
         ai_t0 = active[1]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
         tau1 = s_t0
-        t_t2 = tau_max[1]
-        if (t_t2 < math.inf):
-            _ret_t2 = (10.0 * t_t2)
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
         else:
-            m_t2 = 0.0
-            if (M00 > m_t2):
-                m_t2 = M00
-            if (M11 > m_t2):
-                m_t2 = M11
-            if (M22 > m_t2):
-                m_t2 = M22
-            _ret_t2 = (1000.0 * m_t2)
-        if (not (abs(s_t0) <= _ret_t2)):
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
             over_t0 = True
         ai_t0 = active[2]
-        s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-        s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-        s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+        _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt11
+        _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt12 * x0))
+        _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt13 * x1))
+        _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt14 * x2))
         tau2 = s_t0
-        t_t3 = tau_max[2]
-        if (t_t3 < math.inf):
-            _ret_t3 = (10.0 * t_t3)
+        t_t15 = tau_max[2]
+        if (t_t15 < math.inf):
+            _ret_t15 = (10.0 * t_t15)
         else:
-            m_t3 = 0.0
-            if (M00 > m_t3):
-                m_t3 = M00
-            if (M11 > m_t3):
-                m_t3 = M11
-            if (M22 > m_t3):
-                m_t3 = M22
-            _ret_t3 = (1000.0 * m_t3)
-        if (not (abs(s_t0) <= _ret_t3)):
+            m_t15 = 0.0
+            if (M00 > m_t15):
+                m_t15 = M00
+            if (M11 > m_t15):
+                m_t15 = M11
+            if (M22 > m_t15):
+                m_t15 = M22
+            _ret_t15 = (1000.0 * m_t15)
+        if (not (abs(s_t0) <= _ret_t15)):
             over_t0 = True
         if over_t0:
             ok = False  # beyond the stated bound or not finite
@@ -5456,11 +5700,16 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             vy_k0 = (vy_k0 + (tJ12 * qd2))
             kind_k0 = kinds[0]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c0 = (tpx if kind_k0 == 0 else tpy)
-                a0 = (tax if kind_k0 == 0 else tay)
-                J00 = (tJ00 if kind_k0 == 0 else tJ10)
-                J01 = (tJ01 if kind_k0 == 0 else tJ11)
-                J02 = (tJ02 if kind_k0 == 0 else tJ12)
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
+                _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+                J02 = _rk5
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -5483,7 +5732,8 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[0]
-                            c0 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            c0 = _rk6
                             a0 = 0.0
                             J00 = 0.0
                             J01 = 0.0
@@ -5513,11 +5763,16 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                             a0 = 0.0
             kind_k0 = kinds[1]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c1 = (tpx if kind_k0 == 0 else tpy)
-                a1 = (tax if kind_k0 == 0 else tay)
-                J10 = (tJ00 if kind_k0 == 0 else tJ10)
-                J11 = (tJ01 if kind_k0 == 0 else tJ11)
-                J12 = (tJ02 if kind_k0 == 0 else tJ12)
+                _rk7 = (tpx if kind_k0 == 0 else tpy)
+                c1 = _rk7
+                _rk8 = (tax if kind_k0 == 0 else tay)
+                a1 = _rk8
+                _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+                J10 = _rk9
+                _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+                J11 = _rk10
+                _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+                J12 = _rk11
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -5540,7 +5795,8 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[1]
-                            c1 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            c1 = _rk12
                             a1 = 0.0
                             J10 = 0.0
                             J11 = 0.0
@@ -5570,11 +5826,16 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                             a1 = 0.0
             kind_k0 = kinds[2]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
-                c2 = (tpx if kind_k0 == 0 else tpy)
-                a2 = (tax if kind_k0 == 0 else tay)
-                J20 = (tJ00 if kind_k0 == 0 else tJ10)
-                J21 = (tJ01 if kind_k0 == 0 else tJ11)
-                J22 = (tJ02 if kind_k0 == 0 else tJ12)
+                _rk13 = (tpx if kind_k0 == 0 else tpy)
+                c2 = _rk13
+                _rk14 = (tax if kind_k0 == 0 else tay)
+                a2 = _rk14
+                _rk15 = (tJ00 if kind_k0 == 0 else tJ10)
+                J20 = _rk15
+                _rk16 = (tJ01 if kind_k0 == 0 else tJ11)
+                J21 = _rk16
+                _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
+                J22 = _rk17
             else:
                 if (kind_k0 == 2):
                     rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
@@ -5597,7 +5858,8 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                     else:
                         if (kind_k0 == 4):
                             j_k0 = idx[2]
-                            c2 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                            c2 = _rk18
                             a2 = 0.0
                             J20 = 0.0
                             J21 = 0.0
@@ -5706,64 +5968,76 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             if ok:
                 over_t0 = False
                 ai_t0 = active[0]
-                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt3 * x1))
+                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt4 * x2))
                 tau0 = s_t0
-                t_t1 = tau_max[0]
-                if (t_t1 < math.inf):
-                    _ret_t1 = (10.0 * t_t1)
+                t_t5 = tau_max[0]
+                if (t_t5 < math.inf):
+                    _ret_t5 = (10.0 * t_t5)
                 else:
-                    m_t1 = 0.0
-                    if (M00 > m_t1):
-                        m_t1 = M00
-                    if (M11 > m_t1):
-                        m_t1 = M11
-                    if (M22 > m_t1):
-                        m_t1 = M22
-                    _ret_t1 = (1000.0 * m_t1)
-                if (not (abs(s_t0) <= _ret_t1)):
+                    m_t5 = 0.0
+                    if (M00 > m_t5):
+                        m_t5 = M00
+                    if (M11 > m_t5):
+                        m_t5 = M11
+                    if (M22 > m_t5):
+                        m_t5 = M22
+                    _ret_t5 = (1000.0 * m_t5)
+                if (not (abs(s_t0) <= _ret_t5)):
                     over_t0 = True
                 ai_t0 = active[1]
-                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt6
+                _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt7 * x0))
+                _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt8 * x1))
+                _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt9 * x2))
                 tau1 = s_t0
-                t_t2 = tau_max[1]
-                if (t_t2 < math.inf):
-                    _ret_t2 = (10.0 * t_t2)
+                t_t10 = tau_max[1]
+                if (t_t10 < math.inf):
+                    _ret_t10 = (10.0 * t_t10)
                 else:
-                    m_t2 = 0.0
-                    if (M00 > m_t2):
-                        m_t2 = M00
-                    if (M11 > m_t2):
-                        m_t2 = M11
-                    if (M22 > m_t2):
-                        m_t2 = M22
-                    _ret_t2 = (1000.0 * m_t2)
-                if (not (abs(s_t0) <= _ret_t2)):
+                    m_t10 = 0.0
+                    if (M00 > m_t10):
+                        m_t10 = M00
+                    if (M11 > m_t10):
+                        m_t10 = M11
+                    if (M22 > m_t10):
+                        m_t10 = M22
+                    _ret_t10 = (1000.0 * m_t10)
+                if (not (abs(s_t0) <= _ret_t10)):
                     over_t0 = True
                 ai_t0 = active[2]
-                s_t0 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = (s_t0 + ((M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02)) * x0))
-                s_t0 = (s_t0 + ((M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12)) * x1))
-                s_t0 = (s_t0 + ((M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22)) * x2))
+                _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt11
+                _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt12 * x0))
+                _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt13 * x1))
+                _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt14 * x2))
                 tau2 = s_t0
-                t_t3 = tau_max[2]
-                if (t_t3 < math.inf):
-                    _ret_t3 = (10.0 * t_t3)
+                t_t15 = tau_max[2]
+                if (t_t15 < math.inf):
+                    _ret_t15 = (10.0 * t_t15)
                 else:
-                    m_t3 = 0.0
-                    if (M00 > m_t3):
-                        m_t3 = M00
-                    if (M11 > m_t3):
-                        m_t3 = M11
-                    if (M22 > m_t3):
-                        m_t3 = M22
-                    _ret_t3 = (1000.0 * m_t3)
-                if (not (abs(s_t0) <= _ret_t3)):
+                    m_t15 = 0.0
+                    if (M00 > m_t15):
+                        m_t15 = M00
+                    if (M11 > m_t15):
+                        m_t15 = M11
+                    if (M22 > m_t15):
+                        m_t15 = M22
+                    _ret_t15 = (1000.0 * m_t15)
+                if (not (abs(s_t0) <= _ret_t15)):
                     over_t0 = True
                 if over_t0:
                     ok = False  # beyond the stated bound or not finite

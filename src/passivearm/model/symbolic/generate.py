@@ -440,7 +440,9 @@ def _rk4_pieces(n: int) -> dict:
             st["sines"] = True
 
     def stage(u, c, q, qd, kq, kv, qt, vt):
-        res = u.inline(rk4_stage, dict(c=c, q=q, qd=qd, kq=kq, kv=kv, qt=qt, vt=vt))
+        # the stage's angles q + c kq are never formed: the dynamics take the shift
+        drop = Scalars(qt.shape, lambda *_: None)
+        res = u.inline(rk4_stage, dict(c=c, q=q, qd=qd, kq=kq, kv=kv, qt=drop, vt=vt))
         sines(u, q)
         u.emit(f"{', '.join(f'd{i}' for i in R)}, = "
                + ", ".join(f"{expr_text(c)} * {kq.name(i)}" for i in R) + ",")

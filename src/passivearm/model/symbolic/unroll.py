@@ -39,6 +39,7 @@ import inspect
 import itertools
 import math
 import operator
+import re
 import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -68,8 +69,9 @@ class Const:
 @dataclass(frozen=True)
 class Scalars:
     """A small array held as scalars: ``shape`` and ``name(*index)`` the local of each
-    element (two indices may name one local: a symmetric M). ``whole``: the expression of
-    the array itself, if a call that is not inlined must receive it."""
+    element (two indices may name one local: a symmetric M; None: stores into it are
+    dropped, a value the caller does not need). ``whole``: the expression of the array
+    itself, if a call that is not inlined must receive it."""
 
     shape: tuple[int, ...]
     name: Callable[..., str]
@@ -98,6 +100,7 @@ _CMP = {ast.Lt: ("<", operator.lt), ast.LtE: ("<=", operator.le), ast.Gt: (">", 
         ast.GtE: (">=", operator.ge), ast.Eq: ("==", operator.eq),
         ast.NotEq: ("!=", operator.ne)}
 _BUILTINS = {"abs": abs, "min": min, "max": max}
+_WORD = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 
 
 def expr_text(v) -> str:
@@ -135,6 +138,8 @@ class _Unroller:
     def __init__(self, keep: tuple = (), hooks: dict | None = None, tag: str = ""):
         self.hooks = dict(hooks or {})
         self.tag = tag
+        self.memo: dict[str, tuple[int, set]] = {}   # chain -> (depth, names it reads)
+        self.memo_names: dict[str, str] = {}
         self.out: list[str] = []
         self.depth = 0       # indentation of the lines written
         self.dynamic = 0     # run-time branches and loops around the statement
@@ -150,6 +155,21 @@ class _Unroller:
                           "subset of Python (passivearm.model.symbolic.unroll)")
 
     def emit(self, line: str):
+        # the reads at run-time indices held in locals (read) stay valid until a line
+        # assigns a name they read, or the block that holds them ends
+        lhs, eq, _ = line.partition(" = ")
+        if line.startswith("for "):
+            self.memo.clear()  # a loop body runs again after its later stores
+        elif line.endswith(":") or not eq:
+            pass
+        else:
+            names = set(_WORD.findall(lhs.split("[", 1)[0]))
+            for key, (_, words) in list(self.memo.items()):
+                if words & names:
+                    del self.memo[key]
+        for key, (d, _) in list(self.memo.items()):
+            if d > self.depth:
+                del self.memo[key]
         self.out.append("    " * self.depth + line)
 
     def local(self, fr: _Frame, name: str) -> str:
@@ -219,14 +239,7 @@ class _Unroller:
     def ret_value(self, fr: _Frame, s):
         if s.value is None:
             return None
-        v = self.expr(fr, s.value)
-        if fr.result is not None:
-            return v
-        if isinstance(v, Value) and not v.text.isidentifier():
-            res = fr.result = self.local(fr, "_ret")
-            self.emit(f"{res} = {v.text}")
-            return Value(res)
-        return v
+        return self.expr(fr, s.value)  # an expression of the kernels' subset: pure
 
     # -- statements ----------------------------------------------------------------------
     def stmt(self, fr: _Frame, s):
@@ -334,7 +347,8 @@ class _Unroller:
             elif isinstance(arr, Scalars):
                 cells = self.cells(fr, arr, idx, node)
                 if len(cells) == 1:
-                    self.emit(f"{cells[0][1]} = {expr_text(val)}")
+                    if cells[0][1] is not None:  # None: a store the caller drops
+                        self.emit(f"{cells[0][1]} = {expr_text(val)}")
                     return
                 if not (isinstance(val, Const)
                         or (isinstance(val, Value) and val.text.isidentifier())):
@@ -401,7 +415,17 @@ class _Unroller:
         expr = cells[-1][1]
         for cond, cell in reversed(cells[:-1]):
             expr = f"({cell} if {cond} else {expr})"
-        return Value(expr)
+        if len(cells) == 1:
+            return Value(expr)
+        # a read at a run-time index: the chain once in a local, read again while valid
+        # (emit), so that the lines hold each choice once
+        held = self.memo.get(expr)
+        if held is None:
+            name = f"_r{self.tag}{next(self.count)}"
+            self.emit(f"{name} = {expr}")
+            held = self.memo[expr] = (self.depth, set(_WORD.findall(expr)))
+            self.memo_names[expr] = name
+        return Value(self.memo_names[expr])
 
     def binop(self, op, a, b):
         sym, f = op
