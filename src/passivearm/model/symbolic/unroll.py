@@ -74,7 +74,7 @@ class Scalars:
     itself, if a call that is not inlined must receive it."""
 
     shape: tuple[int, ...]
-    name: Callable[..., str]
+    name: Callable[..., str | None]
     whole: str | None = None
 
 
@@ -390,7 +390,7 @@ class _Unroller:
         name, row = arr.name, int(k.value)
         return Scalars(arr.shape[1:], lambda *r: name(row, *r))
 
-    def cells(self, fr: _Frame, arr: Scalars, idx, node) -> list[tuple[str, str]]:
+    def cells(self, fr: _Frame, arr: Scalars, idx, node) -> list[tuple[str, Any]]:
         """[(condition, local)] of the elements arr[idx] may be (one, condition "True",
         at constant indices)."""
         if len(idx) != len(arr.shape):
