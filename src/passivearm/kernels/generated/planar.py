@@ -497,47 +497,30 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
         J01 = _rk4
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk5 = (q0 if j_k0 == 0 else q1)
-                    c0 = _rk5
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -657,47 +640,30 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
         J01 = _rk4
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk5 = (q0 if j_k0 == 0 else q1)
-                    c0 = _rk5
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -842,47 +808,30 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
                 J01 = _rk4
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c0 = rr_k0
-                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c0 = math.atan2(py_k0, px_k0)
-                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[0]
-                            _rk5 = (q0 if j_k0 == 0 else q1)
-                            c0 = _rk5
-                            a0 = 0.0
-                            J00 = 0.0
-                            J01 = 0.0
-                            J00 = 1.0 if j_k0 == 0 else J00
-                            J01 = 1.0 if j_k0 == 1 else J01
-                        else:
-                            k_k0 = idx[0]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J00 = 1.0
-                            else:
-                                J00 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J01 = 1.0
-                            else:
-                                J01 = 0.0
-                            c0 = th_k0
-                            a0 = 0.0
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -1162,47 +1111,30 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
         J01 = _rk4
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk5 = (q0 if j_k0 == 0 else q1)
-                    c0 = _rk5
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk6 = (tpx if kind_k0 == 0 else tpy)
@@ -1214,47 +1146,30 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
         J11 = _rk9
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c1 = rr_k0
-            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk10 = (q0 if j_k0 == 0 else q1)
+            c1 = _rk10
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c1 = math.atan2(py_k0, px_k0)
-                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[1]
-                    _rk10 = (q0 if j_k0 == 0 else q1)
-                    c1 = _rk10
-                    a1 = 0.0
-                    J10 = 0.0
-                    J11 = 0.0
-                    J10 = 1.0 if j_k0 == 0 else J10
-                    J11 = 1.0 if j_k0 == 1 else J11
-                else:
-                    k_k0 = idx[1]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J10 = 1.0
-                    else:
-                        J10 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J11 = 1.0
-                    else:
-                        J11 = 0.0
-                    c1 = th_k0
-                    a1 = 0.0
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -1396,47 +1311,30 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
         J01 = _rk4
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk5 = (q0 if j_k0 == 0 else q1)
-                    c0 = _rk5
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk6 = (tpx if kind_k0 == 0 else tpy)
@@ -1448,47 +1346,30 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
         J11 = _rk9
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c1 = rr_k0
-            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk10 = (q0 if j_k0 == 0 else q1)
+            c1 = _rk10
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c1 = math.atan2(py_k0, px_k0)
-                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[1]
-                    _rk10 = (q0 if j_k0 == 0 else q1)
-                    c1 = _rk10
-                    a1 = 0.0
-                    J10 = 0.0
-                    J11 = 0.0
-                    J10 = 1.0 if j_k0 == 0 else J10
-                    J11 = 1.0 if j_k0 == 1 else J11
-                else:
-                    k_k0 = idx[1]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J10 = 1.0
-                    else:
-                        J10 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J11 = 1.0
-                    else:
-                        J11 = 0.0
-                    c1 = th_k0
-                    a1 = 0.0
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -1655,47 +1536,30 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
                 J01 = _rk4
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c0 = rr_k0
-                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c0 = math.atan2(py_k0, px_k0)
-                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[0]
-                            _rk5 = (q0 if j_k0 == 0 else q1)
-                            c0 = _rk5
-                            a0 = 0.0
-                            J00 = 0.0
-                            J01 = 0.0
-                            J00 = 1.0 if j_k0 == 0 else J00
-                            J01 = 1.0 if j_k0 == 1 else J01
-                        else:
-                            k_k0 = idx[0]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J00 = 1.0
-                            else:
-                                J00 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J01 = 1.0
-                            else:
-                                J01 = 0.0
-                            c0 = th_k0
-                            a0 = 0.0
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             kind_k0 = kinds[1]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
                 _rk6 = (tpx if kind_k0 == 0 else tpy)
@@ -1707,47 +1571,30 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
                 J11 = _rk9
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c1 = rr_k0
-                    a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    _rk10 = (q0 if j_k0 == 0 else q1)
+                    c1 = _rk10
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c1 = math.atan2(py_k0, px_k0)
-                        a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[1]
-                            _rk10 = (q0 if j_k0 == 0 else q1)
-                            c1 = _rk10
-                            a1 = 0.0
-                            J10 = 0.0
-                            J11 = 0.0
-                            J10 = 1.0 if j_k0 == 0 else J10
-                            J11 = 1.0 if j_k0 == 1 else J11
-                        else:
-                            k_k0 = idx[1]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J10 = 1.0
-                            else:
-                                J10 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J11 = 1.0
-                            else:
-                                J11 = 0.0
-                            c1 = th_k0
-                            a1 = 0.0
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -2870,56 +2717,37 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
         J02 = _rk5
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c0 = _rk6
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J02 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                    J02 = 1.0 if j_k0 == 2 else J02
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J02 = 1.0
-                    else:
-                        J02 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -3086,56 +2914,37 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
         J02 = _rk5
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c0 = _rk6
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J02 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                    J02 = 1.0 if j_k0 == 2 else J02
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J02 = 1.0
-                    else:
-                        J02 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -3327,56 +3136,37 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
                 J02 = _rk5
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c0 = rr_k0
-                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-                    J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c0 = math.atan2(py_k0, px_k0)
-                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                        J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[0]
-                            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                            c0 = _rk6
-                            a0 = 0.0
-                            J00 = 0.0
-                            J01 = 0.0
-                            J02 = 0.0
-                            J00 = 1.0 if j_k0 == 0 else J00
-                            J01 = 1.0 if j_k0 == 1 else J01
-                            J02 = 1.0 if j_k0 == 2 else J02
-                        else:
-                            k_k0 = idx[0]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J00 = 1.0
-                            else:
-                                J00 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J01 = 1.0
-                            else:
-                                J01 = 0.0
-                            if (2 <= k_k0):
-                                th_k0 = (th_k0 + q2)
-                                J02 = 1.0
-                            else:
-                                J02 = 0.0
-                            c0 = th_k0
-                            a0 = 0.0
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -3740,56 +3530,37 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
         J02 = _rk5
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c0 = _rk6
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J02 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                    J02 = 1.0 if j_k0 == 2 else J02
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J02 = 1.0
-                    else:
-                        J02 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk7 = (tpx if kind_k0 == 0 else tpy)
@@ -3803,56 +3574,37 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
         J12 = _rk11
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c1 = rr_k0
-            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c1 = math.atan2(py_k0, px_k0)
-                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[1]
-                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c1 = _rk12
-                    a1 = 0.0
-                    J10 = 0.0
-                    J11 = 0.0
-                    J12 = 0.0
-                    J10 = 1.0 if j_k0 == 0 else J10
-                    J11 = 1.0 if j_k0 == 1 else J11
-                    J12 = 1.0 if j_k0 == 2 else J12
-                else:
-                    k_k0 = idx[1]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J10 = 1.0
-                    else:
-                        J10 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J11 = 1.0
-                    else:
-                        J11 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J12 = 1.0
-                    else:
-                        J12 = 0.0
-                    c1 = th_k0
-                    a1 = 0.0
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -4044,56 +3796,37 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
         J02 = _rk5
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c0 = _rk6
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J02 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                    J02 = 1.0 if j_k0 == 2 else J02
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J02 = 1.0
-                    else:
-                        J02 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk7 = (tpx if kind_k0 == 0 else tpy)
@@ -4107,56 +3840,37 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
         J12 = _rk11
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c1 = rr_k0
-            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c1 = math.atan2(py_k0, px_k0)
-                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[1]
-                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c1 = _rk12
-                    a1 = 0.0
-                    J10 = 0.0
-                    J11 = 0.0
-                    J12 = 0.0
-                    J10 = 1.0 if j_k0 == 0 else J10
-                    J11 = 1.0 if j_k0 == 1 else J11
-                    J12 = 1.0 if j_k0 == 2 else J12
-                else:
-                    k_k0 = idx[1]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J10 = 1.0
-                    else:
-                        J10 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J11 = 1.0
-                    else:
-                        J11 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J12 = 1.0
-                    else:
-                        J12 = 0.0
-                    c1 = th_k0
-                    a1 = 0.0
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -4373,56 +4087,37 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
                 J02 = _rk5
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c0 = rr_k0
-                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-                    J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c0 = math.atan2(py_k0, px_k0)
-                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                        J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[0]
-                            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                            c0 = _rk6
-                            a0 = 0.0
-                            J00 = 0.0
-                            J01 = 0.0
-                            J02 = 0.0
-                            J00 = 1.0 if j_k0 == 0 else J00
-                            J01 = 1.0 if j_k0 == 1 else J01
-                            J02 = 1.0 if j_k0 == 2 else J02
-                        else:
-                            k_k0 = idx[0]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J00 = 1.0
-                            else:
-                                J00 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J01 = 1.0
-                            else:
-                                J01 = 0.0
-                            if (2 <= k_k0):
-                                th_k0 = (th_k0 + q2)
-                                J02 = 1.0
-                            else:
-                                J02 = 0.0
-                            c0 = th_k0
-                            a0 = 0.0
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             kind_k0 = kinds[1]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
                 _rk7 = (tpx if kind_k0 == 0 else tpy)
@@ -4436,56 +4131,37 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
                 J12 = _rk11
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c1 = rr_k0
-                    a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-                    J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c1 = math.atan2(py_k0, px_k0)
-                        a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                        J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[1]
-                            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                            c1 = _rk12
-                            a1 = 0.0
-                            J10 = 0.0
-                            J11 = 0.0
-                            J12 = 0.0
-                            J10 = 1.0 if j_k0 == 0 else J10
-                            J11 = 1.0 if j_k0 == 1 else J11
-                            J12 = 1.0 if j_k0 == 2 else J12
-                        else:
-                            k_k0 = idx[1]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J10 = 1.0
-                            else:
-                                J10 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J11 = 1.0
-                            else:
-                                J11 = 0.0
-                            if (2 <= k_k0):
-                                th_k0 = (th_k0 + q2)
-                                J12 = 1.0
-                            else:
-                                J12 = 0.0
-                            c1 = th_k0
-                            a1 = 0.0
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -4902,56 +4578,37 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
         J02 = _rk5
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c0 = _rk6
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J02 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                    J02 = 1.0 if j_k0 == 2 else J02
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J02 = 1.0
-                    else:
-                        J02 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk7 = (tpx if kind_k0 == 0 else tpy)
@@ -4965,56 +4622,37 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
         J12 = _rk11
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c1 = rr_k0
-            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c1 = math.atan2(py_k0, px_k0)
-                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[1]
-                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c1 = _rk12
-                    a1 = 0.0
-                    J10 = 0.0
-                    J11 = 0.0
-                    J12 = 0.0
-                    J10 = 1.0 if j_k0 == 0 else J10
-                    J11 = 1.0 if j_k0 == 1 else J11
-                    J12 = 1.0 if j_k0 == 2 else J12
-                else:
-                    k_k0 = idx[1]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J10 = 1.0
-                    else:
-                        J10 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J11 = 1.0
-                    else:
-                        J11 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J12 = 1.0
-                    else:
-                        J12 = 0.0
-                    c1 = th_k0
-                    a1 = 0.0
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     kind_k0 = kinds[2]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk13 = (tpx if kind_k0 == 0 else tpy)
@@ -5028,56 +4666,37 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
         _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
         J22 = _rk17
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c2 = rr_k0
-            a2 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J20 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J21 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J22 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[2]
+            _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c2 = _rk18
+            a2 = 0.0
+            J20 = 0.0
+            J21 = 0.0
+            J22 = 0.0
+            J20 = 1.0 if j_k0 == 0 else J20
+            J21 = 1.0 if j_k0 == 1 else J21
+            J22 = 1.0 if j_k0 == 2 else J22
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c2 = math.atan2(py_k0, px_k0)
-                a2 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J20 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J21 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J22 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[2]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J20 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[2]
-                    _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c2 = _rk18
-                    a2 = 0.0
-                    J20 = 0.0
-                    J21 = 0.0
-                    J22 = 0.0
-                    J20 = 1.0 if j_k0 == 0 else J20
-                    J21 = 1.0 if j_k0 == 1 else J21
-                    J22 = 1.0 if j_k0 == 2 else J22
-                else:
-                    k_k0 = idx[2]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J20 = 1.0
-                    else:
-                        J20 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J21 = 1.0
-                    else:
-                        J21 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J22 = 1.0
-                    else:
-                        J22 = 0.0
-                    c2 = th_k0
-                    a2 = 0.0
+                J20 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J21 = 1.0
+            else:
+                J21 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J22 = 1.0
+            else:
+                J22 = 0.0
+            c2 = th_k0
+            a2 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -5294,56 +4913,37 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
         J02 = _rk5
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c0 = rr_k0
-            a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c0 = math.atan2(py_k0, px_k0)
-                a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[0]
-                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c0 = _rk6
-                    a0 = 0.0
-                    J00 = 0.0
-                    J01 = 0.0
-                    J02 = 0.0
-                    J00 = 1.0 if j_k0 == 0 else J00
-                    J01 = 1.0 if j_k0 == 1 else J01
-                    J02 = 1.0 if j_k0 == 2 else J02
-                else:
-                    k_k0 = idx[0]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J00 = 1.0
-                    else:
-                        J00 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J01 = 1.0
-                    else:
-                        J01 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J02 = 1.0
-                    else:
-                        J02 = 0.0
-                    c0 = th_k0
-                    a0 = 0.0
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     kind_k0 = kinds[1]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk7 = (tpx if kind_k0 == 0 else tpy)
@@ -5357,56 +4957,37 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
         J12 = _rk11
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c1 = rr_k0
-            a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c1 = math.atan2(py_k0, px_k0)
-                a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[1]
-                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c1 = _rk12
-                    a1 = 0.0
-                    J10 = 0.0
-                    J11 = 0.0
-                    J12 = 0.0
-                    J10 = 1.0 if j_k0 == 0 else J10
-                    J11 = 1.0 if j_k0 == 1 else J11
-                    J12 = 1.0 if j_k0 == 2 else J12
-                else:
-                    k_k0 = idx[1]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J10 = 1.0
-                    else:
-                        J10 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J11 = 1.0
-                    else:
-                        J11 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J12 = 1.0
-                    else:
-                        J12 = 0.0
-                    c1 = th_k0
-                    a1 = 0.0
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     kind_k0 = kinds[2]
     if ((kind_k0 == 0) or (kind_k0 == 1)):
         _rk13 = (tpx if kind_k0 == 0 else tpy)
@@ -5420,56 +5001,37 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
         _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
         J22 = _rk17
     else:
-        if (kind_k0 == 2):
-            rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-            pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-            c2 = rr_k0
-            a2 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-            J20 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-            J21 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-            J22 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+        if (kind_k0 == 4):
+            j_k0 = idx[2]
+            _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c2 = _rk18
+            a2 = 0.0
+            J20 = 0.0
+            J21 = 0.0
+            J22 = 0.0
+            J20 = 1.0 if j_k0 == 0 else J20
+            J21 = 1.0 if j_k0 == 1 else J21
+            J22 = 1.0 if j_k0 == 2 else J22
         else:
-            if (kind_k0 == 3):
-                r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                c2 = math.atan2(py_k0, px_k0)
-                a2 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                J20 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                J21 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                J22 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+            k_k0 = idx[2]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J20 = 1.0
             else:
-                if (kind_k0 == 4):
-                    j_k0 = idx[2]
-                    _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                    c2 = _rk18
-                    a2 = 0.0
-                    J20 = 0.0
-                    J21 = 0.0
-                    J22 = 0.0
-                    J20 = 1.0 if j_k0 == 0 else J20
-                    J21 = 1.0 if j_k0 == 1 else J21
-                    J22 = 1.0 if j_k0 == 2 else J22
-                else:
-                    k_k0 = idx[2]
-                    th_k0 = 0.0
-                    if (0 <= k_k0):
-                        th_k0 = (th_k0 + q0)
-                        J20 = 1.0
-                    else:
-                        J20 = 0.0
-                    if (1 <= k_k0):
-                        th_k0 = (th_k0 + q1)
-                        J21 = 1.0
-                    else:
-                        J21 = 0.0
-                    if (2 <= k_k0):
-                        th_k0 = (th_k0 + q2)
-                        J22 = 1.0
-                    else:
-                        J22 = 0.0
-                    c2 = th_k0
-                    a2 = 0.0
+                J20 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J21 = 1.0
+            else:
+                J21 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J22 = 1.0
+            else:
+                J22 = 0.0
+            c2 = th_k0
+            a2 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -5711,56 +5273,37 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
                 J02 = _rk5
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c0 = rr_k0
-                    a0 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J00 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J01 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-                    J02 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c0 = math.atan2(py_k0, px_k0)
-                        a0 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J00 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J01 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                        J02 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[0]
-                            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                            c0 = _rk6
-                            a0 = 0.0
-                            J00 = 0.0
-                            J01 = 0.0
-                            J02 = 0.0
-                            J00 = 1.0 if j_k0 == 0 else J00
-                            J01 = 1.0 if j_k0 == 1 else J01
-                            J02 = 1.0 if j_k0 == 2 else J02
-                        else:
-                            k_k0 = idx[0]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J00 = 1.0
-                            else:
-                                J00 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J01 = 1.0
-                            else:
-                                J01 = 0.0
-                            if (2 <= k_k0):
-                                th_k0 = (th_k0 + q2)
-                                J02 = 1.0
-                            else:
-                                J02 = 0.0
-                            c0 = th_k0
-                            a0 = 0.0
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             kind_k0 = kinds[1]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
                 _rk7 = (tpx if kind_k0 == 0 else tpy)
@@ -5774,56 +5317,37 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
                 J12 = _rk11
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c1 = rr_k0
-                    a1 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J10 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J11 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-                    J12 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c1 = math.atan2(py_k0, px_k0)
-                        a1 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J10 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J11 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                        J12 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[1]
-                            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                            c1 = _rk12
-                            a1 = 0.0
-                            J10 = 0.0
-                            J11 = 0.0
-                            J12 = 0.0
-                            J10 = 1.0 if j_k0 == 0 else J10
-                            J11 = 1.0 if j_k0 == 1 else J11
-                            J12 = 1.0 if j_k0 == 2 else J12
-                        else:
-                            k_k0 = idx[1]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J10 = 1.0
-                            else:
-                                J10 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J11 = 1.0
-                            else:
-                                J11 = 0.0
-                            if (2 <= k_k0):
-                                th_k0 = (th_k0 + q2)
-                                J12 = 1.0
-                            else:
-                                J12 = 0.0
-                            c1 = th_k0
-                            a1 = 0.0
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
             kind_k0 = kinds[2]
             if ((kind_k0 == 0) or (kind_k0 == 1)):
                 _rk13 = (tpx if kind_k0 == 0 else tpy)
@@ -5837,56 +5361,37 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
                 J22 = _rk17
             else:
-                if (kind_k0 == 2):
-                    rr_k0 = math.sqrt(((px_k0 * px_k0) + (py_k0 * py_k0)))
-                    pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                    c2 = rr_k0
-                    a2 = ((((((vx_k0 * vx_k0) + (vy_k0 * vy_k0)) + (px_k0 * tax)) + (py_k0 * tay)) / rr_k0) - ((pv_k0 * pv_k0) / (rr_k0 ** 3)))
-                    J20 = (((px_k0 * tJ00) + (py_k0 * tJ10)) / rr_k0)
-                    J21 = (((px_k0 * tJ01) + (py_k0 * tJ11)) / rr_k0)
-                    J22 = (((px_k0 * tJ02) + (py_k0 * tJ12)) / rr_k0)
+                if (kind_k0 == 4):
+                    j_k0 = idx[2]
+                    _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c2 = _rk18
+                    a2 = 0.0
+                    J20 = 0.0
+                    J21 = 0.0
+                    J22 = 0.0
+                    J20 = 1.0 if j_k0 == 0 else J20
+                    J21 = 1.0 if j_k0 == 1 else J21
+                    J22 = 1.0 if j_k0 == 2 else J22
                 else:
-                    if (kind_k0 == 3):
-                        r2_k0 = ((px_k0 * px_k0) + (py_k0 * py_k0))
-                        pv_k0 = ((px_k0 * vx_k0) + (py_k0 * vy_k0))
-                        cr_k0 = ((px_k0 * vy_k0) - (py_k0 * vx_k0))
-                        c2 = math.atan2(py_k0, px_k0)
-                        a2 = ((((px_k0 * tay) - (py_k0 * tax)) / r2_k0) - (((2.0 * cr_k0) * pv_k0) / (r2_k0 * r2_k0)))
-                        J20 = (((px_k0 * tJ10) - (py_k0 * tJ00)) / r2_k0)
-                        J21 = (((px_k0 * tJ11) - (py_k0 * tJ01)) / r2_k0)
-                        J22 = (((px_k0 * tJ12) - (py_k0 * tJ02)) / r2_k0)
+                    k_k0 = idx[2]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J20 = 1.0
                     else:
-                        if (kind_k0 == 4):
-                            j_k0 = idx[2]
-                            _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
-                            c2 = _rk18
-                            a2 = 0.0
-                            J20 = 0.0
-                            J21 = 0.0
-                            J22 = 0.0
-                            J20 = 1.0 if j_k0 == 0 else J20
-                            J21 = 1.0 if j_k0 == 1 else J21
-                            J22 = 1.0 if j_k0 == 2 else J22
-                        else:
-                            k_k0 = idx[2]
-                            th_k0 = 0.0
-                            if (0 <= k_k0):
-                                th_k0 = (th_k0 + q0)
-                                J20 = 1.0
-                            else:
-                                J20 = 0.0
-                            if (1 <= k_k0):
-                                th_k0 = (th_k0 + q1)
-                                J21 = 1.0
-                            else:
-                                J21 = 0.0
-                            if (2 <= k_k0):
-                                th_k0 = (th_k0 + q2)
-                                J22 = 1.0
-                            else:
-                                J22 = 0.0
-                            c2 = th_k0
-                            a2 = 0.0
+                        J20 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J21 = 1.0
+                    else:
+                        J21 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J22 = 1.0
+                    else:
+                        J22 = 0.0
+                    c2 = th_k0
+                    a2 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1

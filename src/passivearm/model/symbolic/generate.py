@@ -60,7 +60,14 @@ from passivearm.kernels.dynamics import (
 )
 from passivearm.kernels.law import active_torques_n, build_stacked_n
 from passivearm.kernels.linalg import solve_inplace_n
-from passivearm.kernels.planar import planar_coords_sc_n, planar_tip_sc_n
+from passivearm.kernels.planar import (
+    JOINT,
+    LINK,
+    TIP_X,
+    TIP_Y,
+    planar_coords_sc_n,
+    planar_tip_sc_n,
+)
 from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
 from passivearm.model.symbolic.unroll import Array, Scalars, expr_text, unroll
@@ -477,7 +484,9 @@ def _rk4_pieces(n: int) -> dict:
 
 def _coordinates(n: int, r: int) -> list[str]:
     """Lines of kernels.planar.planar_coords_sc_n unrolled from its source: y, J_y, Jdot_y qd
-    of the r coordinates (kinds, idx read at run time) into c<k>, J<k><i>, a<k>, the tip's
+    of the r coordinates (kinds, idx read at run time; the kinds the generated kernels cover,
+    kernels.straight.GENERATED_KINDS, so the others' branches are left out) into c<k>,
+    J<k><i>, a<k>, the tip's
     position, Jacobian and Jdot qd being the generated tip's (tpx, tpy, tJ<a><i>, tax, tay,
     computed before: the tip kernel bound to them)."""
     def tip(u, *_):
@@ -487,7 +496,8 @@ def _coordinates(n: int, r: int) -> list[str]:
     ta = ["tax", "tay"]
     lines, _ = unroll(
         planar_coords_sc_n, hooks={planar_tip_sc_n: tip}, tag="k", n=n, P=Array("P"),
-        kinds=Array("kinds", (r,)), idx=Array("idx"),
+        kinds=Array("kinds", (r,), domain=frozenset((TIP_X, TIP_Y, JOINT, LINK))),
+        idx=Array("idx"),
         s=Array("unused_sines"), c=Array("unused_cosines"),  # read by the tip kernel only
         q=Scalars((n,), lambda i: f"q{i}"), qd=Scalars((n,), lambda i: f"qd{i}"),
         p=Scalars((r,), lambda k: f"c{k}"), J=Scalars((r, n), lambda k, i: f"J{k}{i}"),

@@ -54,9 +54,12 @@ class UnrollError(PassiveArmError):
 
 @dataclass(frozen=True)
 class Value:
-    """A run-time scalar: its expression (a local's name, ``q0``, ``tau_max[1]``)."""
+    """A run-time scalar: its expression (a local's name, ``q0``, ``tau_max[1]``);
+    ``domain``: the values it can take, if known (a comparison with a value outside it is
+    decided here)."""
 
     text: str
+    domain: frozenset | None = None
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,7 @@ class Array:
 
     text: str
     shape: tuple[int, ...] | None = None
+    domain: frozenset | None = None  # the values its elements can take, if known
 
 
 @dataclass(frozen=True)
@@ -333,7 +337,8 @@ class _Unroller:
                 self.fail(fr, node, f"{tgt.id}, a constant, assigned in a run-time branch")
             name = self.local(fr, tgt.id)
             self.emit(f"{name} = {expr_text(val)}")
-            fr.env[tgt.id] = Value(name)
+            dom = val.domain if isinstance(val, Value) and not self.dynamic else None
+            fr.env[tgt.id] = Value(name, dom)
         elif isinstance(tgt, ast.Tuple):
             if not isinstance(val, Tup) or len(val.items) != len(tgt.elts):
                 self.fail(fr, node, "a tuple assignment from something not a tuple")
@@ -472,7 +477,8 @@ class _Unroller:
             if isinstance(base, Scalars):
                 return self.read(fr, base, idx, e)
             if isinstance(base, Array):
-                return Value(f"{base.text}[{', '.join(expr_text(i) for i in idx)}]")
+                return Value(f"{base.text}[{', '.join(expr_text(i) for i in idx)}]",
+                             base.domain)
             self.fail(fr, e, "an index into something not an array")
         if isinstance(e, ast.BinOp):
             op = _BIN.get(type(e.op))
@@ -513,6 +519,11 @@ class _Unroller:
             a, b = self.expr(fr, e.left), self.expr(fr, e.comparators[0])
             if isinstance(a, Const) and isinstance(b, Const):
                 return Const(f(a.value, b.value))
+            if sym in ("==", "!="):  # a value outside the other's known domain
+                for x, y in ((a, b), (b, a)):
+                    if (isinstance(x, Value) and x.domain is not None
+                            and isinstance(y, Const) and y.value not in x.domain):
+                        return Const(sym == "!=")
             return Value(f"({expr_text(a)} {sym} {expr_text(b)})")
         if isinstance(e, ast.IfExp):
             t = self.expr(fr, e.test)
