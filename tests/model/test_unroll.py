@@ -171,3 +171,48 @@ def test_unrolled_rk4_with_bound_pieces_is_the_kernels():
                "t0": tau[0], "t1": tau[1], "b0": b0[0], "b1": b0[1]}
         _run(lines, env)
         assert [env["x0"], env["x1"]] == list(qa) and [env["v0"], env["v1"]] == list(qda)
+
+
+def test_unrolled_coordinates_with_known_kinds_are_the_kernels():
+    """kernels.planar.planar_coords_sc_n with the tip bound by a hook and the coordinate
+    kinds known to be tip x/y, joint or link angle: the other kinds' branches are left out
+    (a value's domain decides the comparison), and the lines give the kernel's y, J_y,
+    Jdot_y qd bit for bit for every kind and joint."""
+    from passivearm.kernels import planar as kp
+    from passivearm.kernels.cache import copy_with_globals
+
+    n, r = 3, 2
+    kinds_known = frozenset((kp.TIP_X, kp.TIP_Y, kp.JOINT, kp.LINK))
+    tp, ta = ["tpx", "tpy"], ["tax", "tay"]
+    lines, _ = unroll(
+        kp.planar_coords_sc_n, hooks={kp.planar_tip_sc_n: lambda u, *_: None}, n=n,
+        P=Array("P"), kinds=Array("kinds", (r,), domain=kinds_known), idx=Array("idx"),
+        s=Array("s"), c=Array("c"), q=Scalars((n,), lambda i: f"q{i}"),
+        qd=Scalars((n,), lambda i: f"qd{i}"), p=Scalars((r,), lambda k: f"c{k}"),
+        J=Scalars((r, n), lambda k, i: f"J{k}{i}"), a=Scalars((r,), lambda k: f"a{k}"),
+        tip_p=Scalars((2,), lambda i: tp[i]), tip_J=Scalars((2, n), lambda a, i: f"tJ{a}{i}"),
+        tip_a=Scalars((2,), lambda i: ta[i]))
+    text = "\n".join(lines)
+    assert "atan2" not in text and "sqrt" not in text  # the radius and angle left out
+    kernel = copy_with_globals(kp.planar_coords_sc_n.py_func, "coords_test",
+                               planar_tip_sc_n=kp.planar_tip_sc_n.py_func)
+    rng = np.random.default_rng(3)
+    P = rng.uniform(0.2, 1.5, (n, 8))
+    for kinds in ([kp.TIP_X, kp.TIP_Y], [kp.JOINT, kp.LINK], [kp.LINK, kp.TIP_X]):
+        for j in range(n):
+            q, qd = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n)
+            th = np.cumsum(q)
+            s, c = np.sin(th), np.cos(th)
+            p, J, a = np.empty(r), np.empty((r, n)), np.empty(r)
+            tip_p, tip_J, tip_a = np.empty(2), np.empty((2, n)), np.empty(2)
+            kinds_a, idx = np.array(kinds, np.int64), np.array([j, (j + 1) % n], np.int64)
+            kernel(n, P, kinds_a, idx, s, c, q, qd, p, J, a, tip_p, tip_J, tip_a)
+            env = {"kinds": kinds_a, "idx": idx, "tpx": tip_p[0], "tpy": tip_p[1],
+                   "tax": tip_a[0], "tay": tip_a[1]}
+            _scalars(env, lambda a_, i: f"tJ{a_}{i}", tip_J)
+            _scalars(env, lambda i: f"q{i}", q)
+            _scalars(env, lambda i: f"qd{i}", qd)
+            _run(lines, env)
+            assert [env[f"c{k}"] for k in range(r)] == list(p)
+            assert [env[f"a{k}"] for k in range(r)] == list(a)
+            assert np.array_equal([[env[f"J{k}{i}"] for i in range(n)] for k in range(r)], J)
