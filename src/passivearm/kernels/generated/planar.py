@@ -527,36 +527,36 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    pj_s0 = passive[0]
-    if locked[pj_s0]:
-        A00 = 0.0
-        A01 = 0.0
-        A00 = 1.0 if pj_s0 == 0 else A00
-        A01 = 1.0 if pj_s0 == 1 else A01
+    sc = 1.0
+    pj = passive[0]
+    lp = locked[pj]
+    if lp:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
         h0 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs1 = (M00 if pj_s0 == 0 else M01)
-        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
-        _rs2 = (M01 if pj_s0 == 0 else M11)
-        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A00 = (_rs1 / nrm_s0)
-        A01 = (_rs2 / nrm_s0)
-        _rs3 = (b0 if pj_s0 == 0 else b1)
-        h0 = ((-_rs3) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J00 / nrm_s0)
-    A11 = (J01 / nrm_s0)
-    h1 = ((ydd[0] - a0) / nrm_s0)
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+        A00 = (M00 if pj == 0 else M01)
+        A01 = (M01 if pj == 0 else M11)
+        bp = (b0 if pj == 0 else b1)
+        h0 = -bp
+        nrm = 0.0
+        nrm += A00 * A00
+        nrm += A01 * A01
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    h1 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -668,36 +668,36 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    pj_s0 = passive[0]
-    if locked[pj_s0]:
-        A00 = 0.0
-        A01 = 0.0
-        A00 = 1.0 if pj_s0 == 0 else A00
-        A01 = 1.0 if pj_s0 == 1 else A01
+    sc = 1.0
+    pj = passive[0]
+    lp = locked[pj]
+    if lp:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
         h0 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs1 = (M00 if pj_s0 == 0 else M01)
-        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
-        _rs2 = (M01 if pj_s0 == 0 else M11)
-        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A00 = (_rs1 / nrm_s0)
-        A01 = (_rs2 / nrm_s0)
-        _rs3 = (b0 if pj_s0 == 0 else b1)
-        h0 = ((-_rs3) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J00 / nrm_s0)
-    A11 = (J01 / nrm_s0)
-    h1 = ((ydd[0] - a0) / nrm_s0)
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+        A00 = (M00 if pj == 0 else M01)
+        A01 = (M01 if pj == 0 else M11)
+        bp = (b0 if pj == 0 else b1)
+        h0 = -bp
+        nrm = 0.0
+        nrm += A00 * A00
+        nrm += A01 * A01
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    h1 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -839,37 +839,36 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            pj_s0 = passive[0]
-            _rs1 = (l0 if pj_s0 == 0 else l1)
-            if _rs1:
-                A00 = 0.0
-                A01 = 0.0
-                A00 = 1.0 if pj_s0 == 0 else A00
-                A01 = 1.0 if pj_s0 == 1 else A01
+            sc = 1.0
+            pj = passive[0]
+            lp = (l0 if pj == 0 else l1)
+            if lp:
+                A00 = 1.0 if pj == 0 else 0.0
+                A01 = 1.0 if pj == 1 else 0.0
                 h0 = 0.0
             else:
-                nrm_s0 = 0.0
-                _rs2 = (M00 if pj_s0 == 0 else M01)
-                nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-                _rs3 = (M01 if pj_s0 == 0 else M11)
-                nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-                nrm_s0 = math.sqrt(nrm_s0)
-                A00 = (_rs2 / nrm_s0)
-                A01 = (_rs3 / nrm_s0)
-                _rs4 = (b0 if pj_s0 == 0 else b1)
-                h0 = ((-_rs4) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J00 * J00))
-            nrm_s0 = (nrm_s0 + (J01 * J01))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[0]):
-                nrm_s0 = jscale[0]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A10 = (J00 / nrm_s0)
-            A11 = (J01 / nrm_s0)
-            h1 = ((ydd0 - a0) / nrm_s0)
-            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+                A00 = (M00 if pj == 0 else M01)
+                A01 = (M01 if pj == 0 else M11)
+                bp = (b0 if pj == 0 else b1)
+                h0 = -bp
+                nrm = 0.0
+                nrm += A00 * A00
+                nrm += A01 * A01
+                sc *= math.sqrt(nrm)
+            A10 = J00
+            A11 = J01
+            h1 = ydd0 - a0
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -1180,29 +1179,33 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A00 = (J00 / nrm_s0)
-    A01 = (J01 / nrm_s0)
-    h0 = ((ydd[0] - a0) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J10 * J10))
-    nrm_s0 = (nrm_s0 + (J11 * J11))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[1]):
-        nrm_s0 = jscale[1]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J10 / nrm_s0)
-    A11 = (J11 / nrm_s0)
-    h1 = ((ydd[1] - a1) / nrm_s0)
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    h0 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    h1 = ydd[1] - a1
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -1378,29 +1381,33 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     yd[1] = s
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A00 = (J00 / nrm_s0)
-    A01 = (J01 / nrm_s0)
-    h0 = ((ydd[0] - a0) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J10 * J10))
-    nrm_s0 = (nrm_s0 + (J11 * J11))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[1]):
-        nrm_s0 = jscale[1]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J10 / nrm_s0)
-    A11 = (J11 / nrm_s0)
-    h1 = ((ydd[1] - a1) / nrm_s0)
-    mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    h0 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    h1 = ydd[1] - a1
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -1607,29 +1614,33 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J00 * J00))
-            nrm_s0 = (nrm_s0 + (J01 * J01))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[0]):
-                nrm_s0 = jscale[0]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A00 = (J00 / nrm_s0)
-            A01 = (J01 / nrm_s0)
-            h0 = ((ydd0 - a0) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J10 * J10))
-            nrm_s0 = (nrm_s0 + (J11 * J11))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[1]):
-                nrm_s0 = jscale[1]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A10 = (J10 / nrm_s0)
-            A11 = (J11 / nrm_s0)
-            h1 = ((ydd1 - a1) / nrm_s0)
-            mu, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            sc = 1.0
+            A00 = J00
+            A01 = J01
+            h0 = ydd0 - a0
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            A10 = J10
+            A11 = J11
+            h1 = ydd1 - a1
+            nrm = 0.0
+            nrm += J10 * J10
+            nrm += J11 * J11
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -2755,66 +2766,59 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    pj_s0 = passive[0]
-    if locked[pj_s0]:
-        A00 = 0.0
-        A01 = 0.0
-        A02 = 0.0
-        A00 = 1.0 if pj_s0 == 0 else A00
-        A01 = 1.0 if pj_s0 == 1 else A01
-        A02 = 1.0 if pj_s0 == 2 else A02
+    sc = 1.0
+    pj = passive[0]
+    lp = locked[pj]
+    if lp:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
-        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A00 = (_rs1 / nrm_s0)
-        A01 = (_rs2 / nrm_s0)
-        A02 = (_rs3 / nrm_s0)
-        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-        h0 = ((-_rs4) / nrm_s0)
-    pj_s0 = passive[1]
-    if locked[pj_s0]:
-        A10 = 0.0
-        A11 = 0.0
-        A12 = 0.0
-        A10 = 1.0 if pj_s0 == 0 else A10
-        A11 = 1.0 if pj_s0 == 1 else A11
-        A12 = 1.0 if pj_s0 == 2 else A12
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
+        nrm = 0.0
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
+    pj = passive[1]
+    lp = locked[pj]
+    if lp:
+        A10 = 1.0 if pj == 0 else 0.0
+        A11 = 1.0 if pj == 1 else 0.0
+        A12 = 1.0 if pj == 2 else 0.0
         h1 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs5 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-        nrm_s0 = (nrm_s0 + (_rs5 * _rs5))
-        _rs6 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-        nrm_s0 = (nrm_s0 + (_rs6 * _rs6))
-        _rs7 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-        nrm_s0 = (nrm_s0 + (_rs7 * _rs7))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A10 = (_rs5 / nrm_s0)
-        A11 = (_rs6 / nrm_s0)
-        A12 = (_rs7 / nrm_s0)
-        _rs8 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-        h1 = ((-_rs8) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = (nrm_s0 + (J02 * J02))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A20 = (J00 / nrm_s0)
-    A21 = (J01 / nrm_s0)
-    A22 = (J02 / nrm_s0)
-    h2 = ((ydd[0] - a0) / nrm_s0)
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h1 = -bp
+        nrm = 0.0
+        nrm += A10 * A10
+        nrm += A11 * A11
+        nrm += A12 * A12
+        sc *= math.sqrt(nrm)
+    A20 = J00
+    A21 = J01
+    A22 = J02
+    h2 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -2950,66 +2954,59 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    pj_s0 = passive[0]
-    if locked[pj_s0]:
-        A00 = 0.0
-        A01 = 0.0
-        A02 = 0.0
-        A00 = 1.0 if pj_s0 == 0 else A00
-        A01 = 1.0 if pj_s0 == 1 else A01
-        A02 = 1.0 if pj_s0 == 2 else A02
+    sc = 1.0
+    pj = passive[0]
+    lp = locked[pj]
+    if lp:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
-        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A00 = (_rs1 / nrm_s0)
-        A01 = (_rs2 / nrm_s0)
-        A02 = (_rs3 / nrm_s0)
-        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-        h0 = ((-_rs4) / nrm_s0)
-    pj_s0 = passive[1]
-    if locked[pj_s0]:
-        A10 = 0.0
-        A11 = 0.0
-        A12 = 0.0
-        A10 = 1.0 if pj_s0 == 0 else A10
-        A11 = 1.0 if pj_s0 == 1 else A11
-        A12 = 1.0 if pj_s0 == 2 else A12
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
+        nrm = 0.0
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
+    pj = passive[1]
+    lp = locked[pj]
+    if lp:
+        A10 = 1.0 if pj == 0 else 0.0
+        A11 = 1.0 if pj == 1 else 0.0
+        A12 = 1.0 if pj == 2 else 0.0
         h1 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs5 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-        nrm_s0 = (nrm_s0 + (_rs5 * _rs5))
-        _rs6 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-        nrm_s0 = (nrm_s0 + (_rs6 * _rs6))
-        _rs7 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-        nrm_s0 = (nrm_s0 + (_rs7 * _rs7))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A10 = (_rs5 / nrm_s0)
-        A11 = (_rs6 / nrm_s0)
-        A12 = (_rs7 / nrm_s0)
-        _rs8 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-        h1 = ((-_rs8) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = (nrm_s0 + (J02 * J02))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A20 = (J00 / nrm_s0)
-    A21 = (J01 / nrm_s0)
-    A22 = (J02 / nrm_s0)
-    h2 = ((ydd[0] - a0) / nrm_s0)
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h1 = -bp
+        nrm = 0.0
+        nrm += A10 * A10
+        nrm += A11 * A11
+        nrm += A12 * A12
+        sc *= math.sqrt(nrm)
+    A20 = J00
+    A21 = J01
+    A22 = J02
+    h2 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -3175,68 +3172,59 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            pj_s0 = passive[0]
-            _rs1 = (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2))
-            if _rs1:
-                A00 = 0.0
-                A01 = 0.0
-                A02 = 0.0
-                A00 = 1.0 if pj_s0 == 0 else A00
-                A01 = 1.0 if pj_s0 == 1 else A01
-                A02 = 1.0 if pj_s0 == 2 else A02
+            sc = 1.0
+            pj = passive[0]
+            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
+            if lp:
+                A00 = 1.0 if pj == 0 else 0.0
+                A01 = 1.0 if pj == 1 else 0.0
+                A02 = 1.0 if pj == 2 else 0.0
                 h0 = 0.0
             else:
-                nrm_s0 = 0.0
-                _rs2 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-                nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-                _rs3 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-                nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-                _rs4 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-                nrm_s0 = (nrm_s0 + (_rs4 * _rs4))
-                nrm_s0 = math.sqrt(nrm_s0)
-                A00 = (_rs2 / nrm_s0)
-                A01 = (_rs3 / nrm_s0)
-                A02 = (_rs4 / nrm_s0)
-                _rs5 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-                h0 = ((-_rs5) / nrm_s0)
-            pj_s0 = passive[1]
-            _rs6 = (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2))
-            if _rs6:
-                A10 = 0.0
-                A11 = 0.0
-                A12 = 0.0
-                A10 = 1.0 if pj_s0 == 0 else A10
-                A11 = 1.0 if pj_s0 == 1 else A11
-                A12 = 1.0 if pj_s0 == 2 else A12
+                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                h0 = -bp
+                nrm = 0.0
+                nrm += A00 * A00
+                nrm += A01 * A01
+                nrm += A02 * A02
+                sc *= math.sqrt(nrm)
+            pj = passive[1]
+            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
+            if lp:
+                A10 = 1.0 if pj == 0 else 0.0
+                A11 = 1.0 if pj == 1 else 0.0
+                A12 = 1.0 if pj == 2 else 0.0
                 h1 = 0.0
             else:
-                nrm_s0 = 0.0
-                _rs7 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-                nrm_s0 = (nrm_s0 + (_rs7 * _rs7))
-                _rs8 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-                nrm_s0 = (nrm_s0 + (_rs8 * _rs8))
-                _rs9 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-                nrm_s0 = (nrm_s0 + (_rs9 * _rs9))
-                nrm_s0 = math.sqrt(nrm_s0)
-                A10 = (_rs7 / nrm_s0)
-                A11 = (_rs8 / nrm_s0)
-                A12 = (_rs9 / nrm_s0)
-                _rs10 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-                h1 = ((-_rs10) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J00 * J00))
-            nrm_s0 = (nrm_s0 + (J01 * J01))
-            nrm_s0 = (nrm_s0 + (J02 * J02))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[0]):
-                nrm_s0 = jscale[0]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A20 = (J00 / nrm_s0)
-            A21 = (J01 / nrm_s0)
-            A22 = (J02 / nrm_s0)
-            h2 = ((ydd0 - a0) / nrm_s0)
-            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+                A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                h1 = -bp
+                nrm = 0.0
+                nrm += A10 * A10
+                nrm += A11 * A11
+                nrm += A12 * A12
+                sc *= math.sqrt(nrm)
+            A20 = J00
+            A21 = J01
+            A22 = J02
+            h2 = ydd0 - a0
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm += J02 * J02
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -3617,56 +3605,55 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    pj_s0 = passive[0]
-    if locked[pj_s0]:
-        A00 = 0.0
-        A01 = 0.0
-        A02 = 0.0
-        A00 = 1.0 if pj_s0 == 0 else A00
-        A01 = 1.0 if pj_s0 == 1 else A01
-        A02 = 1.0 if pj_s0 == 2 else A02
+    sc = 1.0
+    pj = passive[0]
+    lp = locked[pj]
+    if lp:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
-        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A00 = (_rs1 / nrm_s0)
-        A01 = (_rs2 / nrm_s0)
-        A02 = (_rs3 / nrm_s0)
-        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-        h0 = ((-_rs4) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = (nrm_s0 + (J02 * J02))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J00 / nrm_s0)
-    A11 = (J01 / nrm_s0)
-    A12 = (J02 / nrm_s0)
-    h1 = ((ydd[0] - a0) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J10 * J10))
-    nrm_s0 = (nrm_s0 + (J11 * J11))
-    nrm_s0 = (nrm_s0 + (J12 * J12))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[1]):
-        nrm_s0 = jscale[1]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A20 = (J10 / nrm_s0)
-    A21 = (J11 / nrm_s0)
-    A22 = (J12 / nrm_s0)
-    h2 = ((ydd[1] - a1) / nrm_s0)
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
+        nrm = 0.0
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    A12 = J02
+    h1 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A20 = J10
+    A21 = J11
+    A22 = J12
+    h2 = ydd[1] - a1
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm += J12 * J12
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -3881,56 +3868,55 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    pj_s0 = passive[0]
-    if locked[pj_s0]:
-        A00 = 0.0
-        A01 = 0.0
-        A02 = 0.0
-        A00 = 1.0 if pj_s0 == 0 else A00
-        A01 = 1.0 if pj_s0 == 1 else A01
-        A02 = 1.0 if pj_s0 == 2 else A02
+    sc = 1.0
+    pj = passive[0]
+    lp = locked[pj]
+    if lp:
+        A00 = 1.0 if pj == 0 else 0.0
+        A01 = 1.0 if pj == 1 else 0.0
+        A02 = 1.0 if pj == 2 else 0.0
         h0 = 0.0
     else:
-        nrm_s0 = 0.0
-        _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-        nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
-        _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-        nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-        _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-        nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-        nrm_s0 = math.sqrt(nrm_s0)
-        A00 = (_rs1 / nrm_s0)
-        A01 = (_rs2 / nrm_s0)
-        A02 = (_rs3 / nrm_s0)
-        _rs4 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-        h0 = ((-_rs4) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = (nrm_s0 + (J02 * J02))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J00 / nrm_s0)
-    A11 = (J01 / nrm_s0)
-    A12 = (J02 / nrm_s0)
-    h1 = ((ydd[0] - a0) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J10 * J10))
-    nrm_s0 = (nrm_s0 + (J11 * J11))
-    nrm_s0 = (nrm_s0 + (J12 * J12))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[1]):
-        nrm_s0 = jscale[1]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A20 = (J10 / nrm_s0)
-    A21 = (J11 / nrm_s0)
-    A22 = (J12 / nrm_s0)
-    h2 = ((ydd[1] - a1) / nrm_s0)
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+        h0 = -bp
+        nrm = 0.0
+        nrm += A00 * A00
+        nrm += A01 * A01
+        nrm += A02 * A02
+        sc *= math.sqrt(nrm)
+    A10 = J00
+    A11 = J01
+    A12 = J02
+    h1 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A20 = J10
+    A21 = J11
+    A22 = J12
+    h2 = ydd[1] - a1
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm += J12 * J12
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -4176,57 +4162,55 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            pj_s0 = passive[0]
-            _rs1 = (l0 if pj_s0 == 0 else (l1 if pj_s0 == 1 else l2))
-            if _rs1:
-                A00 = 0.0
-                A01 = 0.0
-                A02 = 0.0
-                A00 = 1.0 if pj_s0 == 0 else A00
-                A01 = 1.0 if pj_s0 == 1 else A01
-                A02 = 1.0 if pj_s0 == 2 else A02
+            sc = 1.0
+            pj = passive[0]
+            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
+            if lp:
+                A00 = 1.0 if pj == 0 else 0.0
+                A01 = 1.0 if pj == 1 else 0.0
+                A02 = 1.0 if pj == 2 else 0.0
                 h0 = 0.0
             else:
-                nrm_s0 = 0.0
-                _rs2 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
-                nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
-                _rs3 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
-                nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
-                _rs4 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
-                nrm_s0 = (nrm_s0 + (_rs4 * _rs4))
-                nrm_s0 = math.sqrt(nrm_s0)
-                A00 = (_rs2 / nrm_s0)
-                A01 = (_rs3 / nrm_s0)
-                A02 = (_rs4 / nrm_s0)
-                _rs5 = (b0 if pj_s0 == 0 else (b1 if pj_s0 == 1 else b2))
-                h0 = ((-_rs5) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J00 * J00))
-            nrm_s0 = (nrm_s0 + (J01 * J01))
-            nrm_s0 = (nrm_s0 + (J02 * J02))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[0]):
-                nrm_s0 = jscale[0]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A10 = (J00 / nrm_s0)
-            A11 = (J01 / nrm_s0)
-            A12 = (J02 / nrm_s0)
-            h1 = ((ydd0 - a0) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J10 * J10))
-            nrm_s0 = (nrm_s0 + (J11 * J11))
-            nrm_s0 = (nrm_s0 + (J12 * J12))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[1]):
-                nrm_s0 = jscale[1]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A20 = (J10 / nrm_s0)
-            A21 = (J11 / nrm_s0)
-            A22 = (J12 / nrm_s0)
-            h2 = ((ydd1 - a1) / nrm_s0)
-            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
+                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
+                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
+                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
+                h0 = -bp
+                nrm = 0.0
+                nrm += A00 * A00
+                nrm += A01 * A01
+                nrm += A02 * A02
+                sc *= math.sqrt(nrm)
+            A10 = J00
+            A11 = J01
+            A12 = J02
+            h1 = ydd0 - a0
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm += J02 * J02
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            A20 = J10
+            A21 = J11
+            A22 = J12
+            h2 = ydd1 - a1
+            nrm = 0.0
+            nrm += J10 * J10
+            nrm += J11 * J11
+            nrm += J12 * J12
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
@@ -4714,46 +4698,51 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[2] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = (nrm_s0 + (J02 * J02))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A00 = (J00 / nrm_s0)
-    A01 = (J01 / nrm_s0)
-    A02 = (J02 / nrm_s0)
-    h0 = ((ydd[0] - a0) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J10 * J10))
-    nrm_s0 = (nrm_s0 + (J11 * J11))
-    nrm_s0 = (nrm_s0 + (J12 * J12))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[1]):
-        nrm_s0 = jscale[1]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J10 / nrm_s0)
-    A11 = (J11 / nrm_s0)
-    A12 = (J12 / nrm_s0)
-    h1 = ((ydd[1] - a1) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J20 * J20))
-    nrm_s0 = (nrm_s0 + (J21 * J21))
-    nrm_s0 = (nrm_s0 + (J22 * J22))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[2]):
-        nrm_s0 = jscale[2]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A20 = (J20 / nrm_s0)
-    A21 = (J21 / nrm_s0)
-    A22 = (J22 / nrm_s0)
-    h2 = ((ydd[2] - a2) / nrm_s0)
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    A02 = J02
+    h0 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    A12 = J12
+    h1 = ydd[1] - a1
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm += J12 * J12
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A20 = J20
+    A21 = J21
+    A22 = J22
+    h2 = ydd[2] - a2
+    nrm = 0.0
+    nrm += J20 * J20
+    nrm += J21 * J21
+    nrm += J22 * J22
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[2]:
+        nrm = jscale[2]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -5047,46 +5036,51 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J21 * qd1
     s += J22 * qd2
     yd[2] = s
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J00 * J00))
-    nrm_s0 = (nrm_s0 + (J01 * J01))
-    nrm_s0 = (nrm_s0 + (J02 * J02))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[0]):
-        nrm_s0 = jscale[0]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A00 = (J00 / nrm_s0)
-    A01 = (J01 / nrm_s0)
-    A02 = (J02 / nrm_s0)
-    h0 = ((ydd[0] - a0) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J10 * J10))
-    nrm_s0 = (nrm_s0 + (J11 * J11))
-    nrm_s0 = (nrm_s0 + (J12 * J12))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[1]):
-        nrm_s0 = jscale[1]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A10 = (J10 / nrm_s0)
-    A11 = (J11 / nrm_s0)
-    A12 = (J12 / nrm_s0)
-    h1 = ((ydd[1] - a1) / nrm_s0)
-    nrm_s0 = 0.0
-    nrm_s0 = (nrm_s0 + (J20 * J20))
-    nrm_s0 = (nrm_s0 + (J21 * J21))
-    nrm_s0 = (nrm_s0 + (J22 * J22))
-    nrm_s0 = math.sqrt(nrm_s0)
-    if (nrm_s0 < jscale[2]):
-        nrm_s0 = jscale[2]
-    if (nrm_s0 == 0.0):
-        nrm_s0 = 1.0
-    A20 = (J20 / nrm_s0)
-    A21 = (J21 / nrm_s0)
-    A22 = (J22 / nrm_s0)
-    h2 = ((ydd[2] - a2) / nrm_s0)
-    mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    sc = 1.0
+    A00 = J00
+    A01 = J01
+    A02 = J02
+    h0 = ydd[0] - a0
+    nrm = 0.0
+    nrm += J00 * J00
+    nrm += J01 * J01
+    nrm += J02 * J02
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[0]:
+        nrm = jscale[0]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A10 = J10
+    A11 = J11
+    A12 = J12
+    h1 = ydd[1] - a1
+    nrm = 0.0
+    nrm += J10 * J10
+    nrm += J11 * J11
+    nrm += J12 * J12
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[1]:
+        nrm = jscale[1]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    A20 = J20
+    A21 = J21
+    A22 = J22
+    h2 = ydd[2] - a2
+    nrm = 0.0
+    nrm += J20 * J20
+    nrm += J21 * J21
+    nrm += J22 * J22
+    nrm = math.sqrt(nrm)
+    if nrm < jscale[2]:
+        nrm = jscale[2]
+    if nrm == 0.0:
+        nrm = 1.0
+    sc *= nrm
+    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+    mu = det / sc
     tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
@@ -5412,46 +5406,51 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             z[2], ydd2 = pid_component(kp[2], kv[2], ki[2], zlim[2], dtp, adv, y_d[2], yd_d[2], ydd_d[2], c2, yd2, z[2])
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J00 * J00))
-            nrm_s0 = (nrm_s0 + (J01 * J01))
-            nrm_s0 = (nrm_s0 + (J02 * J02))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[0]):
-                nrm_s0 = jscale[0]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A00 = (J00 / nrm_s0)
-            A01 = (J01 / nrm_s0)
-            A02 = (J02 / nrm_s0)
-            h0 = ((ydd0 - a0) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J10 * J10))
-            nrm_s0 = (nrm_s0 + (J11 * J11))
-            nrm_s0 = (nrm_s0 + (J12 * J12))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[1]):
-                nrm_s0 = jscale[1]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A10 = (J10 / nrm_s0)
-            A11 = (J11 / nrm_s0)
-            A12 = (J12 / nrm_s0)
-            h1 = ((ydd1 - a1) / nrm_s0)
-            nrm_s0 = 0.0
-            nrm_s0 = (nrm_s0 + (J20 * J20))
-            nrm_s0 = (nrm_s0 + (J21 * J21))
-            nrm_s0 = (nrm_s0 + (J22 * J22))
-            nrm_s0 = math.sqrt(nrm_s0)
-            if (nrm_s0 < jscale[2]):
-                nrm_s0 = jscale[2]
-            if (nrm_s0 == 0.0):
-                nrm_s0 = 1.0
-            A20 = (J20 / nrm_s0)
-            A21 = (J21 / nrm_s0)
-            A22 = (J22 / nrm_s0)
-            h2 = ((ydd2 - a2) / nrm_s0)
-            mu, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            sc = 1.0
+            A00 = J00
+            A01 = J01
+            A02 = J02
+            h0 = ydd0 - a0
+            nrm = 0.0
+            nrm += J00 * J00
+            nrm += J01 * J01
+            nrm += J02 * J02
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[0]:
+                nrm = jscale[0]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            A10 = J10
+            A11 = J11
+            A12 = J12
+            h1 = ydd1 - a1
+            nrm = 0.0
+            nrm += J10 * J10
+            nrm += J11 * J11
+            nrm += J12 * J12
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[1]:
+                nrm = jscale[1]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            A20 = J20
+            A21 = J21
+            A22 = J22
+            h2 = ydd2 - a2
+            nrm = 0.0
+            nrm += J20 * J20
+            nrm += J21 * J21
+            nrm += J22 * J22
+            nrm = math.sqrt(nrm)
+            if nrm < jscale[2]:
+                nrm = jscale[2]
+            if nrm == 0.0:
+                nrm = 1.0
+            sc *= nrm
+            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
+            mu = det / sc
             tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01

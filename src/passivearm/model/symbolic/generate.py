@@ -261,6 +261,14 @@ def _ind(lines, k=1):
     return ["    " * k + s if s else "" for s in lines]
 
 
+def _sel(var, idx_expr, n, fmt):
+    """lines: var = fmt(j) where j == idx_expr (a runtime index), as a conditional chain."""
+    expr = fmt(n - 1)
+    for j in range(n - 2, -1, -1):
+        expr = f"({fmt(j)} if {idx_expr} == {j} else {expr})"
+    return f"{var} = {expr}"
+
+
 def _dynamics_template(n: int) -> str:
     """_dyn_n<n>: M (upper triangle) and b of the full model (gravity where g != 0, Coulomb
     where F != 0), and _cqdd_n<n>: qdd with brakes (locked rows are the identity's)."""
@@ -572,19 +580,49 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("ydd = ws[base + _YDD]")
         B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev,"
                  " saturated, ydd)")
-    # the stacked rows, scaled (passive: M rows, or e_p if locked; then the controlled J_y
-    # rows): kernels.law.build_stacked_n unrolled from its source; mu = det of the scaled
-    # rows (the unscaled rows' solve with mu = det / (the rows' norms), which keeps the square
-    # roots off the torque's dependency chain, was 4 % faster: a second copy of the scaling,
-    # no longer kept; measured in one process on the paper arm's rollout)
-    B += _stacked_rows(n, npas, r, rhs=True, J=lambda k, j: f"J{k}{j}",
-                       ydd=(Scalars((r,), lambda k: f"ydd{k}") if scalar
-                            else Array("ydd", (r,))),
-                       locked=(Scalars((n,), lambda i: f"l{i}") if scalar
-                               else Array("locked")))
+    # the stacked rows before their scaling (passive: M rows, or e_p if locked; then the
+    # controlled J_y rows), solved as they are: the scaling does not change the solution,
+    # only the measure, mu = det of the scaled rows = det / (the rows' norms), so the square
+    # roots stay off the torque's dependency chain. A template, not build_stacked_n unrolled
+    # (which scales first, as the grid's rows do): the unrolled rows cost 2-4 % of the paper
+    # arm's rollout (CPU time in one process), and with the rest 6-7 % against the closed
+    # form in `python -m benchmarks --only generated` (0.95 instead of 1.01-1.03; with
+    # this template 0.98 of the hand-written kernels' time, CPU time in one process)
+    B.append("sc = 1.0")
+    for p in range(npas):
+        B.append(f"pj = passive[{p}]")
+        B.append(_sel("lp", "pj", n, lambda i: f"l{i}") if scalar else "lp = locked[pj]")
+        B.append("if lp:")
+        for j in R:
+            B.append(f"    A{p}{j} = 1.0 if pj == {j} else 0.0")
+        B.append(f"    h{p} = 0.0")
+        B.append("else:")
+        for j in R:
+            B.append("    " + _sel(f"A{p}{j}", "pj", n, lambda i, j=j: m(i, j)))
+        B.append("    " + _sel("bp", "pj", n, lambda i: f"b{i}"))
+        B.append(f"    h{p} = -bp")
+        B.append("    nrm = 0.0")
+        for j in R:
+            B.append(f"    nrm += A{p}{j} * A{p}{j}")
+        B.append("    sc *= math.sqrt(nrm)")
+    for k in range(r):
+        row = npas + k
+        for j in R:
+            B.append(f"A{row}{j} = J{k}{j}")
+        B.append(f"h{row} = ydd{k} - a{k}" if scalar else f"h{row} = ydd[{k}] - a{k}")
+        B.append("nrm = 0.0")
+        for j in R:
+            B.append(f"nrm += J{k}{j} * J{k}{j}")
+        B.append("nrm = math.sqrt(nrm)")
+        B.append(f"if nrm < jscale[{k}]:")
+        B.append(f"    nrm = jscale[{k}]")
+        B.append("if nrm == 0.0:")
+        B.append("    nrm = 1.0")
+        B.append("sc *= nrm")
     Aargs = ", ".join(f"A{i}{j}" for i in R for j in R)
-    B.append(f"mu, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
+    B.append(f"det, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
              f"{', '.join(f'h{i}' for i in R)})")
+    B.append("mu = det / sc")
     B.append("tau = ws[base + _TAU]")
     # what the rollout reads from ws: M (rows 0..n-1), b, the tip position
     for i in R:
