@@ -18,8 +18,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
-                                    torque_bound_n)
+from passivearm.kernels.law import NONFINITE, OK, SATURATE, TORQUE, coupling_law_call
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
@@ -363,14 +362,18 @@ def _dyn_plain_n2(P, g, q0, q1, qd0, qd1):
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
-    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
-    a00 = 1.0 if l0 else M00
-    a01 = 0.0 if (l0 or l1) else M01
-    a10 = 0.0 if (l1 or l0) else M01
-    a11 = 1.0 if l1 else M11
-    r0 = 0.0 if l0 else t0 - b0
-    r1 = 0.0 if l1 else t1 - b1
-    _, x0, x1, = _solve_n2(a00, a01, a10, a11, r0, r1)
+    """M_ff qdd_f = tau_f - b_f, qdd_L = 0 (kernels.dynamics.constrained_qdd_n, unrolled)."""
+    a00 = (0.0 if (l0 or l0) else M00)
+    a01 = (0.0 if (l0 or l1) else M01)
+    if l0:
+        a00 = 1.0
+    a10 = (0.0 if (l1 or l0) else M01)
+    a11 = (0.0 if (l1 or l1) else M11)
+    if l1:
+        a11 = 1.0
+    x0 = (0.0 if l0 else (t0 - b0))
+    x1 = (0.0 if l1 else (t1 - b1))
+    _, x0, x1, = _solve_n2(a00, a01, a10, a11, x0, x1)
     return (x0, x1,)
 
 
@@ -378,40 +381,34 @@ def _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1):
 def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b1):
     """nsub RK4 steps of h s from (q, qd) = (x0, x1; v0, v1) with the joint torques
     t0, t1 held and the brakes l0, l1; M00, M01, M11, b0, b1 = M, b at (q, qd) (the first
-    stage's). Returns (q, qd) at the end."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    S0 = math.sin(x0)
-    C0 = math.cos(x0)
-    S1 = math.sin(x1)
-    C1 = math.cos(x1)
-    k1v0, k1v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    d0 = hh * v0
-    vt0 = v0 + hh * k1v0
-    d1 = hh * v1
-    vt1 = v1 + hh * k1v1
-    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-    k2v0, k2v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    k2q0 = vt0
-    d0 = hh * vt0
-    vt0 = v0 + hh * k2v0
-    k2q1 = vt1
-    d1 = hh * vt1
-    vt1 = v1 + hh * k2v1
-    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-    k3v0, k3v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    k3q0 = vt0
-    d0 = h * vt0
-    vt0 = v0 + h * k3v0
-    k3q1 = vt1
-    d1 = h * vt1
-    vt1 = v1 + h * k3v1
-    M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-    k4v0, k4v1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-    x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-    v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
-    x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-    v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
+    stage's). Returns (q, qd) at the end (kernels.dynamics._rk4_body_n, unrolled)."""
+    w3_0, w3_1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
+    w2_0 = v0
+    w2_1 = v1
+    w10_0 = (v0 + ((0.5 * h) * w3_0))
+    w10_1 = (v1 + ((0.5 * h) * w3_1))
+    S0, C0, S1, C1 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1)
+    d0, d1, = (0.5 * h) * w2_0, (0.5 * h) * w2_1,
+    m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+    w5_0, w5_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+    w4_0 = w10_0
+    w4_1 = w10_1
+    w10_0 = (v0 + ((0.5 * h) * w5_0))
+    w10_1 = (v1 + ((0.5 * h) * w5_1))
+    d0, d1, = (0.5 * h) * w4_0, (0.5 * h) * w4_1,
+    m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+    w7_0, w7_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+    w6_0 = w10_0
+    w6_1 = w10_1
+    w10_0 = (v0 + (h * w7_0))
+    w10_1 = (v1 + (h * w7_1))
+    d0, d1, = h * w6_0, h * w6_1,
+    m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+    w8_0, w8_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+    x0 = (x0 + ((h / 6.0) * (((w2_0 + (2.0 * w4_0)) + (2.0 * w6_0)) + w10_0)))
+    x1 = (x1 + ((h / 6.0) * (((w2_1 + (2.0 * w4_1)) + (2.0 * w6_1)) + w10_1)))
+    v0 = (v0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w8_0)))
+    v1 = (v1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w8_1)))
     if nsub > 1:
         x0, x1, v0, v1, = _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub - 1)
     return (x0, x1, v0, v1,)
@@ -419,62 +416,37 @@ def _rk4s_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub, M00, M01, M11, b0, b
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def _rk4s_more_n2(P, g, x0, x1, v0, v1, t0, t1, l0, l1, h, nsub):
-    """_rk4s_n2's steps after the first (nsub of them, each from its own M, b),
-    the four stages in a loop: the same operations in the same order."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    k1v0 = 0.0
-    k1v1 = 0.0
-    k2v0 = 0.0
-    k2v1 = 0.0
-    k3v0 = 0.0
-    k3v1 = 0.0
-    k2q0 = 0.0
-    k2q1 = 0.0
-    k3q0 = 0.0
-    k3q1 = 0.0
-    for step in range(nsub):
-        S0 = math.sin(x0)
-        C0 = math.cos(x0)
-        S1 = math.sin(x1)
-        C1 = math.cos(x1)
-        d0 = 0.0
-        d1 = 0.0
-        vt0 = v0
-        vt1 = v1
-        for s in range(4):
-            M00, M01, M11, b0, b1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, vt0, vt1)
-            kv0, kv1, = _cqdd_n2(M00, M01, M11, b0, b1, t0, t1, l0, l1)
-            if s == 0:
-                k1v0 = kv0
-                d0 = hh * v0
-                vt0 = v0 + hh * kv0
-                k1v1 = kv1
-                d1 = hh * v1
-                vt1 = v1 + hh * kv1
-            elif s == 1:
-                k2v0 = kv0
-                k2q0 = vt0
-                d0 = hh * vt0
-                vt0 = v0 + hh * kv0
-                k2v1 = kv1
-                k2q1 = vt1
-                d1 = hh * vt1
-                vt1 = v1 + hh * kv1
-            elif s == 2:
-                k3v0 = kv0
-                k3q0 = vt0
-                d0 = h * vt0
-                vt0 = v0 + h * kv0
-                k3v1 = kv1
-                k3q1 = vt1
-                d1 = h * vt1
-                vt1 = v1 + h * kv1
-            else:
-                x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-                v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + kv0)
-                x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-                v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + kv1)
+    """_rk4s_n2's steps after the first (nsub of them, each from its own M, b:
+    kernels.dynamics._rk4_body_n without the given M, b, unrolled)."""
+    for step_0 in range(nsub):
+        S0, C0, S1, C1 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1)
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, 0.0, 0.0, v0, v1)
+        w3_0, w3_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        w2_0 = v0
+        w2_1 = v1
+        w10_0 = (v0 + ((0.5 * h) * w3_0))
+        w10_1 = (v1 + ((0.5 * h) * w3_1))
+        d0, d1, = (0.5 * h) * w2_0, (0.5 * h) * w2_1,
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+        w5_0, w5_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        w4_0 = w10_0
+        w4_1 = w10_1
+        w10_0 = (v0 + ((0.5 * h) * w5_0))
+        w10_1 = (v1 + ((0.5 * h) * w5_1))
+        d0, d1, = (0.5 * h) * w4_0, (0.5 * h) * w4_1,
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+        w7_0, w7_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        w6_0 = w10_0
+        w6_1 = w10_1
+        w10_0 = (v0 + (h * w7_0))
+        w10_1 = (v1 + (h * w7_1))
+        d0, d1, = h * w6_0, h * w6_1,
+        m00, m01, m11, bs0, bs1, = _dynsh_n2(P, g, S0, S1, C0, C1, d0, d1, w10_0, w10_1)
+        w8_0, w8_1, = _cqdd_n2(m00, m01, m11, bs0, bs1, t0, t1, l0, l1)
+        x0 = (x0 + ((h / 6.0) * (((w2_0 + (2.0 * w4_0)) + (2.0 * w6_0)) + w10_0)))
+        x1 = (x1 + ((h / 6.0) * (((w2_1 + (2.0 * w4_1)) + (2.0 * w6_1)) + w10_1)))
+        v0 = (v0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w8_0)))
+        v1 = (v1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w8_1)))
     return (x0, x1, v0, v1,)
 
 
@@ -506,29 +478,49 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -578,20 +570,32 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
+        tau0 = s_t0
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
+        else:
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -617,29 +621,49 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -687,20 +711,32 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
+        tau0 = s_t0
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
+        else:
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -753,29 +789,49 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else q1)
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -826,20 +882,31 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else b1)
-                mm = (M00 if ai == 0 else M01)
-                s += mm * x0
-                mm = (M01 if ai == 0 else M11)
-                s += mm * x1
-                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+                over_t0 = False
+                ai_t0 = active[0]
+                _rt1 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else M01)
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else M11)
+                s_t0 = (s_t0 + (_rt3 * x1))
+                tau0 = s_t0
+                t_t4 = tau_max[0]
+                if (t_t4 < math.inf):
+                    _ret_t4 = (10.0 * t_t4)
+                else:
+                    m_t4 = 0.0
+                    if (M00 > m_t4):
+                        m_t4 = M00
+                    if (M11 > m_t4):
+                        m_t4 = M11
+                    _ret_t4 = (1000.0 * m_t4)
+                if (not (abs(s_t0) <= _ret_t4)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
+                    tau0 = clip_value(tau0, tau_max[0])
             if ok:
                 status = OK
             else:
@@ -964,19 +1031,21 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M11, b0, b1, = _mb_n2(P, 0.0, q2[j], 0.0, 0.0)
         Jx0, Jx1, Jy0, Jy1, = _tipJ0_n2(P, 0.0, q2[j])
-        pj = passive[0]
-        if locked[pj]:
-            A00 = 1.0 if pj == 0 else 0.0
-            A01 = 1.0 if pj == 1 else 0.0
+        pj_s0 = passive[0]
+        if locked[pj_s0]:
+            A00 = 0.0
+            A01 = 0.0
+            A00 = 1.0 if pj_s0 == 0 else A00
+            A01 = 1.0 if pj_s0 == 1 else A01
         else:
-            mr0 = (M00 if pj == 0 else M01)
-            mr1 = (M01 if pj == 0 else M11)
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm = math.sqrt(nrm)
-            A00 = mr0 / nrm
-            A01 = mr1 / nrm
+            nrm_s0 = 0.0
+            _rs1 = (M00 if pj_s0 == 0 else M01)
+            nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+            _rs2 = (M01 if pj_s0 == 0 else M11)
+            nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A00 = (_rs1 / nrm_s0)
+            A01 = (_rs2 / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -985,24 +1054,24 @@ def grid_rows_n2r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
             else:
-                J0 = C00
-                J1 = C01
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
+                J0_0 = C00
+                J0_1 = C01
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J0_0 / nrm_s0)
+            A11 = (J0_1 / nrm_s0)
             out[j, i] = _det_n2(A00, A01, A10, A11)[0]
 
 
@@ -1022,56 +1091,88 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk6 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk6
+        _rk7 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk7
+        _rk8 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk8
+        _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk9
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk10 = (q0 if j_k0 == 0 else q1)
+            c1 = _rk10
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+        else:
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
+            else:
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else q1)
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
@@ -1118,34 +1219,54 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
+        tau0 = s_t0
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
+        else:
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
+            over_t0 = True
+        ai_t0 = active[1]
+        _rt5 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt5
+        _rt6 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt6 * x0))
+        _rt7 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt7 * x1))
+        tau1 = s_t0
+        t_t8 = tau_max[1]
+        if (t_t8 < math.inf):
+            _ret_t8 = (10.0 * t_t8)
+        else:
+            m_t8 = 0.0
+            if (M00 > m_t8):
+                m_t8 = M00
+            if (M11 > m_t8):
+                m_t8 = M11
+            _ret_t8 = (1000.0 * m_t8)
+        if (not (abs(s_t0) <= _ret_t8)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -1174,56 +1295,88 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else q1)
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk5 = (q0 if j_k0 == 0 else q1)
+            c0 = _rk5
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            c0 = th_k0
+            a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk6 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk6
+        _rk7 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk7
+        _rk8 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk8
+        _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk9
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk10 = (q0 if j_k0 == 0 else q1)
+            c1 = _rk10
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+        else:
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
+            else:
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else q1)
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
@@ -1268,34 +1421,54 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt3 * x1))
+        tau0 = s_t0
+        t_t4 = tau_max[0]
+        if (t_t4 < math.inf):
+            _ret_t4 = (10.0 * t_t4)
+        else:
+            m_t4 = 0.0
+            if (M00 > m_t4):
+                m_t4 = M00
+            if (M11 > m_t4):
+                m_t4 = M11
+            _ret_t4 = (1000.0 * m_t4)
+        if (not (abs(s_t0) <= _ret_t4)):
+            over_t0 = True
+        ai_t0 = active[1]
+        _rt5 = (b0 if ai_t0 == 0 else b1)
+        s_t0 = _rt5
+        _rt6 = (M00 if ai_t0 == 0 else M01)
+        s_t0 = (s_t0 + (_rt6 * x0))
+        _rt7 = (M01 if ai_t0 == 0 else M11)
+        s_t0 = (s_t0 + (_rt7 * x1))
+        tau1 = s_t0
+        t_t8 = tau_max[1]
+        if (t_t8 < math.inf):
+            _ret_t8 = (10.0 * t_t8)
+        else:
+            m_t8 = 0.0
+            if (M00 > m_t8):
+                m_t8 = M00
+            if (M11 > m_t8):
+                m_t8 = M11
+            _ret_t8 = (1000.0 * m_t8)
+        if (not (abs(s_t0) <= _ret_t8)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else b1)
-        mm = (M00 if ai == 0 else M01)
-        s += mm * x0
-        mm = (M01 if ai == 0 else M11)
-        s += mm * x1
-        if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -1351,56 +1524,88 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ10, tJ11, tax, tay = _tip_n2(P, q0, q1, qd0, qd1)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else q1)
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk5 = (q0 if j_k0 == 0 else q1)
+                    c0 = _rk5
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+            kind_k0 = kinds[1]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk6 = (tpx if kind_k0 == 0 else tpy)
+                c1 = _rk6
+                _rk7 = (tax if kind_k0 == 0 else tay)
+                a1 = _rk7
+                _rk8 = (tJ00 if kind_k0 == 0 else tJ10)
+                J10 = _rk8
+                _rk9 = (tJ01 if kind_k0 == 0 else tJ11)
+                J11 = _rk9
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    _rk10 = (q0 if j_k0 == 0 else q1)
+                    c1 = _rk10
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             yd0 = s
-            kind = kinds[1]
-            if kind == 0 or kind == 1:
-                c1 = tpx if kind == 0 else tpy
-                J10 = tJ00 if kind == 0 else tJ10
-                J11 = tJ01 if kind == 0 else tJ11
-                a1 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[1]
-                c1 = (q0 if j == 0 else q1)
-                J10 = 1.0 if j == 0 else 0.0
-                J11 = 1.0 if j == 1 else 0.0
-                a1 = 0.0
-            else:
-                j = idx[1]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                c1 = th
-                J10 = 1.0 if 0 <= j else 0.0
-                J11 = 1.0 if 1 <= j else 0.0
-                a1 = 0.0
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
@@ -1449,34 +1654,52 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else b1)
-                mm = (M00 if ai == 0 else M01)
-                s += mm * x0
-                mm = (M01 if ai == 0 else M11)
-                s += mm * x1
-                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 0):
+                over_t0 = False
+                ai_t0 = active[0]
+                _rt1 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else M01)
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else M11)
+                s_t0 = (s_t0 + (_rt3 * x1))
+                tau0 = s_t0
+                t_t4 = tau_max[0]
+                if (t_t4 < math.inf):
+                    _ret_t4 = (10.0 * t_t4)
+                else:
+                    m_t4 = 0.0
+                    if (M00 > m_t4):
+                        m_t4 = M00
+                    if (M11 > m_t4):
+                        m_t4 = M11
+                    _ret_t4 = (1000.0 * m_t4)
+                if (not (abs(s_t0) <= _ret_t4)):
+                    over_t0 = True
+                ai_t0 = active[1]
+                _rt5 = (b0 if ai_t0 == 0 else b1)
+                s_t0 = _rt5
+                _rt6 = (M00 if ai_t0 == 0 else M01)
+                s_t0 = (s_t0 + (_rt6 * x0))
+                _rt7 = (M01 if ai_t0 == 0 else M11)
+                s_t0 = (s_t0 + (_rt7 * x1))
+                tau1 = s_t0
+                t_t8 = tau_max[1]
+                if (t_t8 < math.inf):
+                    _ret_t8 = (10.0 * t_t8)
+                else:
+                    m_t8 = 0.0
+                    if (M00 > m_t8):
+                        m_t8 = M00
+                    if (M11 > m_t8):
+                        m_t8 = M11
+                    _ret_t8 = (1000.0 * m_t8)
+                if (not (abs(s_t0) <= _ret_t8)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
-                ai = active[1]
-                s = (b0 if ai == 0 else b1)
-                mm = (M00 if ai == 0 else M01)
-                s += mm * x0
-                mm = (M01 if ai == 0 else M11)
-                s += mm * x1
-                if not abs(s) <= torque_bound_n(2, ws[0:2], tau_max, 1):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[1]:
-                        s = tau_max[1]
-                    elif s < -tau_max[1]:
-                        s = -tau_max[1]
-                tau1 = s
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
             if ok:
                 status = OK
             else:
@@ -1635,43 +1858,43 @@ def grid_rows_n2r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
             else:
-                J0 = C00
-                J1 = C01
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A00 = J0 / nrm
-            A01 = J1 / nrm
+                J0_0 = C00
+                J0_1 = C01
             if kind1 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
+                J1_0 = c * Jx0 - s * Jy0
+                J1_1 = c * Jx1 - s * Jy1
             elif kind1 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
+                J1_0 = s * Jx0 + c * Jy0
+                J1_1 = s * Jx1 + c * Jy1
             else:
-                J0 = C10
-                J1 = C11
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
+                J1_0 = C10
+                J1_1 = C11
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A00 = (J0_0 / nrm_s0)
+            A01 = (J0_1 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J1_0 * J1_0))
+            nrm_s0 = (nrm_s0 + (J1_1 * J1_1))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J1_0 / nrm_s0)
+            A11 = (J1_1 / nrm_s0)
             out[j, i] = _det_n2(A00, A01, A10, A11)[0]
 
 
@@ -2340,20 +2563,26 @@ def _dyn_plain_n3(P, g, q0, q1, q2, qd0, qd1, qd2):
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
-    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)
-    a00 = 1.0 if l0 else M00
-    a01 = 0.0 if (l0 or l1) else M01
-    a02 = 0.0 if (l0 or l2) else M02
-    a10 = 0.0 if (l1 or l0) else M01
-    a11 = 1.0 if l1 else M11
-    a12 = 0.0 if (l1 or l2) else M12
-    a20 = 0.0 if (l2 or l0) else M02
-    a21 = 0.0 if (l2 or l1) else M12
-    a22 = 1.0 if l2 else M22
-    r0 = 0.0 if l0 else t0 - b0
-    r1 = 0.0 if l1 else t1 - b1
-    r2 = 0.0 if l2 else t2 - b2
-    _, x0, x1, x2, = _solve_n3(a00, a01, a02, a10, a11, a12, a20, a21, a22, r0, r1, r2)
+    """M_ff qdd_f = tau_f - b_f, qdd_L = 0 (kernels.dynamics.constrained_qdd_n, unrolled)."""
+    a00 = (0.0 if (l0 or l0) else M00)
+    a01 = (0.0 if (l0 or l1) else M01)
+    a02 = (0.0 if (l0 or l2) else M02)
+    if l0:
+        a00 = 1.0
+    a10 = (0.0 if (l1 or l0) else M01)
+    a11 = (0.0 if (l1 or l1) else M11)
+    a12 = (0.0 if (l1 or l2) else M12)
+    if l1:
+        a11 = 1.0
+    a20 = (0.0 if (l2 or l0) else M02)
+    a21 = (0.0 if (l2 or l1) else M12)
+    a22 = (0.0 if (l2 or l2) else M22)
+    if l2:
+        a22 = 1.0
+    x0 = (0.0 if l0 else (t0 - b0))
+    x1 = (0.0 if l1 else (t1 - b1))
+    x2 = (0.0 if l2 else (t2 - b2))
+    _, x0, x1, x2, = _solve_n3(a00, a01, a02, a10, a11, a12, a20, a21, a22, x0, x1, x2)
     return (x0, x1, x2,)
 
 
@@ -2361,52 +2590,42 @@ def _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2):
 def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2):
     """nsub RK4 steps of h s from (q, qd) = (x0, x1, x2; v0, v1, v2) with the joint torques
     t0, t1, t2 held and the brakes l0, l1, l2; M00, M01, M02, M11, M12, M22, b0, b1, b2 = M, b at (q, qd) (the first
-    stage's). Returns (q, qd) at the end."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    S0 = math.sin(x0)
-    C0 = math.cos(x0)
-    S1 = math.sin(x1)
-    C1 = math.cos(x1)
-    S2 = math.sin(x2)
-    C2 = math.cos(x2)
-    k1v0, k1v1, k1v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    d0 = hh * v0
-    vt0 = v0 + hh * k1v0
-    d1 = hh * v1
-    vt1 = v1 + hh * k1v1
-    d2 = hh * v2
-    vt2 = v2 + hh * k1v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-    k2v0, k2v1, k2v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    k2q0 = vt0
-    d0 = hh * vt0
-    vt0 = v0 + hh * k2v0
-    k2q1 = vt1
-    d1 = hh * vt1
-    vt1 = v1 + hh * k2v1
-    k2q2 = vt2
-    d2 = hh * vt2
-    vt2 = v2 + hh * k2v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-    k3v0, k3v1, k3v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    k3q0 = vt0
-    d0 = h * vt0
-    vt0 = v0 + h * k3v0
-    k3q1 = vt1
-    d1 = h * vt1
-    vt1 = v1 + h * k3v1
-    k3q2 = vt2
-    d2 = h * vt2
-    vt2 = v2 + h * k3v2
-    M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-    k4v0, k4v1, k4v2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-    x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-    v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + k4v0)
-    x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-    v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
-    x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
-    v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
+    stage's). Returns (q, qd) at the end (kernels.dynamics._rk4_body_n, unrolled)."""
+    w4_0, w4_1, w4_2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
+    w3_0 = v0
+    w3_1 = v1
+    w3_2 = v2
+    w11_0 = (v0 + ((0.5 * h) * w4_0))
+    w11_1 = (v1 + ((0.5 * h) * w4_1))
+    w11_2 = (v2 + ((0.5 * h) * w4_2))
+    S0, C0, S1, C1, S2, C2 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
+    d0, d1, d2, = (0.5 * h) * w3_0, (0.5 * h) * w3_1, (0.5 * h) * w3_2,
+    m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+    w6_0, w6_1, w6_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+    w5_0 = w11_0
+    w5_1 = w11_1
+    w5_2 = w11_2
+    w11_0 = (v0 + ((0.5 * h) * w6_0))
+    w11_1 = (v1 + ((0.5 * h) * w6_1))
+    w11_2 = (v2 + ((0.5 * h) * w6_2))
+    d0, d1, d2, = (0.5 * h) * w5_0, (0.5 * h) * w5_1, (0.5 * h) * w5_2,
+    m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+    w8_0, w8_1, w8_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+    w7_0 = w11_0
+    w7_1 = w11_1
+    w7_2 = w11_2
+    w11_0 = (v0 + (h * w8_0))
+    w11_1 = (v1 + (h * w8_1))
+    w11_2 = (v2 + (h * w8_2))
+    d0, d1, d2, = h * w7_0, h * w7_1, h * w7_2,
+    m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+    w9_0, w9_1, w9_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+    x0 = (x0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w11_0)))
+    x1 = (x1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w11_1)))
+    x2 = (x2 + ((h / 6.0) * (((w3_2 + (2.0 * w5_2)) + (2.0 * w7_2)) + w11_2)))
+    v0 = (v0 + ((h / 6.0) * (((w4_0 + (2.0 * w6_0)) + (2.0 * w8_0)) + w9_0)))
+    v1 = (v1 + ((h / 6.0) * (((w4_1 + (2.0 * w6_1)) + (2.0 * w8_1)) + w9_1)))
+    v2 = (v2 + ((h / 6.0) * (((w4_2 + (2.0 * w6_2)) + (2.0 * w8_2)) + w9_2)))
     if nsub > 1:
         x0, x1, x2, v0, v1, v2, = _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub - 1)
     return (x0, x1, x2, v0, v1, v2,)
@@ -2414,84 +2633,45 @@ def _rk4s_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub, M00,
 
 @njit(cache=True, _nrt=False, error_model="numpy")
 def _rk4s_more_n3(P, g, x0, x1, x2, v0, v1, v2, t0, t1, t2, l0, l1, l2, h, nsub):
-    """_rk4s_n3's steps after the first (nsub of them, each from its own M, b),
-    the four stages in a loop: the same operations in the same order."""
-    hh = 0.5 * h
-    h6 = h / 6.0
-    k1v0 = 0.0
-    k1v1 = 0.0
-    k1v2 = 0.0
-    k2v0 = 0.0
-    k2v1 = 0.0
-    k2v2 = 0.0
-    k3v0 = 0.0
-    k3v1 = 0.0
-    k3v2 = 0.0
-    k2q0 = 0.0
-    k2q1 = 0.0
-    k2q2 = 0.0
-    k3q0 = 0.0
-    k3q1 = 0.0
-    k3q2 = 0.0
-    for step in range(nsub):
-        S0 = math.sin(x0)
-        C0 = math.cos(x0)
-        S1 = math.sin(x1)
-        C1 = math.cos(x1)
-        S2 = math.sin(x2)
-        C2 = math.cos(x2)
-        d0 = 0.0
-        d1 = 0.0
-        d2 = 0.0
-        vt0 = v0
-        vt1 = v1
-        vt2 = v2
-        for s in range(4):
-            M00, M01, M02, M11, M12, M22, b0, b1, b2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, vt0, vt1, vt2)
-            kv0, kv1, kv2, = _cqdd_n3(M00, M01, M02, M11, M12, M22, b0, b1, b2, t0, t1, t2, l0, l1, l2)
-            if s == 0:
-                k1v0 = kv0
-                d0 = hh * v0
-                vt0 = v0 + hh * kv0
-                k1v1 = kv1
-                d1 = hh * v1
-                vt1 = v1 + hh * kv1
-                k1v2 = kv2
-                d2 = hh * v2
-                vt2 = v2 + hh * kv2
-            elif s == 1:
-                k2v0 = kv0
-                k2q0 = vt0
-                d0 = hh * vt0
-                vt0 = v0 + hh * kv0
-                k2v1 = kv1
-                k2q1 = vt1
-                d1 = hh * vt1
-                vt1 = v1 + hh * kv1
-                k2v2 = kv2
-                k2q2 = vt2
-                d2 = hh * vt2
-                vt2 = v2 + hh * kv2
-            elif s == 2:
-                k3v0 = kv0
-                k3q0 = vt0
-                d0 = h * vt0
-                vt0 = v0 + h * kv0
-                k3v1 = kv1
-                k3q1 = vt1
-                d1 = h * vt1
-                vt1 = v1 + h * kv1
-                k3v2 = kv2
-                k3q2 = vt2
-                d2 = h * vt2
-                vt2 = v2 + h * kv2
-            else:
-                x0 += h6 * (v0 + 2.0 * k2q0 + 2.0 * k3q0 + vt0)
-                v0 += h6 * (k1v0 + 2.0 * k2v0 + 2.0 * k3v0 + kv0)
-                x1 += h6 * (v1 + 2.0 * k2q1 + 2.0 * k3q1 + vt1)
-                v1 += h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + kv1)
-                x2 += h6 * (v2 + 2.0 * k2q2 + 2.0 * k3q2 + vt2)
-                v2 += h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + kv2)
+    """_rk4s_n3's steps after the first (nsub of them, each from its own M, b:
+    kernels.dynamics._rk4_body_n without the given M, b, unrolled)."""
+    for step_0 in range(nsub):
+        S0, C0, S1, C1, S2, C2 = math.sin(x0), math.cos(x0), math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, 0.0, 0.0, 0.0, v0, v1, v2)
+        w4_0, w4_1, w4_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        w3_0 = v0
+        w3_1 = v1
+        w3_2 = v2
+        w11_0 = (v0 + ((0.5 * h) * w4_0))
+        w11_1 = (v1 + ((0.5 * h) * w4_1))
+        w11_2 = (v2 + ((0.5 * h) * w4_2))
+        d0, d1, d2, = (0.5 * h) * w3_0, (0.5 * h) * w3_1, (0.5 * h) * w3_2,
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+        w6_0, w6_1, w6_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        w5_0 = w11_0
+        w5_1 = w11_1
+        w5_2 = w11_2
+        w11_0 = (v0 + ((0.5 * h) * w6_0))
+        w11_1 = (v1 + ((0.5 * h) * w6_1))
+        w11_2 = (v2 + ((0.5 * h) * w6_2))
+        d0, d1, d2, = (0.5 * h) * w5_0, (0.5 * h) * w5_1, (0.5 * h) * w5_2,
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+        w8_0, w8_1, w8_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        w7_0 = w11_0
+        w7_1 = w11_1
+        w7_2 = w11_2
+        w11_0 = (v0 + (h * w8_0))
+        w11_1 = (v1 + (h * w8_1))
+        w11_2 = (v2 + (h * w8_2))
+        d0, d1, d2, = h * w7_0, h * w7_1, h * w7_2,
+        m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, = _dynsh_n3(P, g, S0, S1, S2, C0, C1, C2, d0, d1, d2, w11_0, w11_1, w11_2)
+        w9_0, w9_1, w9_2, = _cqdd_n3(m00, m01, m02, m11, m12, m22, bs0, bs1, bs2, t0, t1, t2, l0, l1, l2)
+        x0 = (x0 + ((h / 6.0) * (((w3_0 + (2.0 * w5_0)) + (2.0 * w7_0)) + w11_0)))
+        x1 = (x1 + ((h / 6.0) * (((w3_1 + (2.0 * w5_1)) + (2.0 * w7_1)) + w11_1)))
+        x2 = (x2 + ((h / 6.0) * (((w3_2 + (2.0 * w5_2)) + (2.0 * w7_2)) + w11_2)))
+        v0 = (v0 + ((h / 6.0) * (((w4_0 + (2.0 * w6_0)) + (2.0 * w8_0)) + w9_0)))
+        v1 = (v1 + ((h / 6.0) * (((w4_1 + (2.0 * w6_1)) + (2.0 * w8_1)) + w9_1)))
+        v2 = (v2 + ((h / 6.0) * (((w4_2 + (2.0 * w6_2)) + (2.0 * w8_2)) + w9_2)))
     return (x0, x1, x2, v0, v1, v2,)
 
 
@@ -2525,34 +2705,60 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -2632,22 +2838,36 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
+        tau0 = s_t0
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
+        else:
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2675,34 +2895,60 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
@@ -2780,22 +3026,36 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
+        tau0 = s_t0
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
+        else:
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
+            tau0 = clip_value(tau0, tau_max[0])
+        tau[0] = tau0
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -2850,34 +3110,60 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                J02 = tJ02 if kind == 0 else tJ12
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                J02 = 1.0 if j == 2 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            vx_k0 = (vx_k0 + (tJ02 * qd2))
+            vy_k0 = (vy_k0 + (tJ12 * qd2))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
+                _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+                J02 = _rk5
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                J02 = 1.0 if 2 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
@@ -2958,22 +3244,35 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                over_t0 = False
+                ai_t0 = active[0]
+                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt3 * x1))
+                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt4 * x2))
+                tau0 = s_t0
+                t_t5 = tau_max[0]
+                if (t_t5 < math.inf):
+                    _ret_t5 = (10.0 * t_t5)
+                else:
+                    m_t5 = 0.0
+                    if (M00 > m_t5):
+                        m_t5 = M00
+                    if (M11 > m_t5):
+                        m_t5 = M11
+                    if (M22 > m_t5):
+                        m_t5 = M22
+                    _ret_t5 = (1000.0 * m_t5)
+                if (not (abs(s_t0) <= _ret_t5)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
+                    tau0 = clip_value(tau0, tau_max[0])
             if ok:
                 status = OK
             else:
@@ -3105,40 +3404,46 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
         Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
-        pj = passive[0]
-        if locked[pj]:
-            A00 = 1.0 if pj == 0 else 0.0
-            A01 = 1.0 if pj == 1 else 0.0
-            A02 = 1.0 if pj == 2 else 0.0
+        pj_s0 = passive[0]
+        if locked[pj_s0]:
+            A00 = 0.0
+            A01 = 0.0
+            A02 = 0.0
+            A00 = 1.0 if pj_s0 == 0 else A00
+            A01 = 1.0 if pj_s0 == 1 else A01
+            A02 = 1.0 if pj_s0 == 2 else A02
         else:
-            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm += mr2 * mr2
-            nrm = math.sqrt(nrm)
-            A00 = mr0 / nrm
-            A01 = mr1 / nrm
-            A02 = mr2 / nrm
-        pj = passive[1]
-        if locked[pj]:
-            A10 = 1.0 if pj == 0 else 0.0
-            A11 = 1.0 if pj == 1 else 0.0
-            A12 = 1.0 if pj == 2 else 0.0
+            nrm_s0 = 0.0
+            _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+            nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+            _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+            nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+            _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+            nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A00 = (_rs1 / nrm_s0)
+            A01 = (_rs2 / nrm_s0)
+            A02 = (_rs3 / nrm_s0)
+        pj_s0 = passive[1]
+        if locked[pj_s0]:
+            A10 = 0.0
+            A11 = 0.0
+            A12 = 0.0
+            A10 = 1.0 if pj_s0 == 0 else A10
+            A11 = 1.0 if pj_s0 == 1 else A11
+            A12 = 1.0 if pj_s0 == 2 else A12
         else:
-            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm += mr2 * mr2
-            nrm = math.sqrt(nrm)
-            A10 = mr0 / nrm
-            A11 = mr1 / nrm
-            A12 = mr2 / nrm
+            nrm_s0 = 0.0
+            _rs4 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+            nrm_s0 = (nrm_s0 + (_rs4 * _rs4))
+            _rs5 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+            nrm_s0 = (nrm_s0 + (_rs5 * _rs5))
+            _rs6 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+            nrm_s0 = (nrm_s0 + (_rs6 * _rs6))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A10 = (_rs4 / nrm_s0)
+            A11 = (_rs5 / nrm_s0)
+            A12 = (_rs6 / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -3148,29 +3453,29 @@ def grid_rows_n3r1(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
+                J0_2 = c * Jx2 - s * Jy2
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
+                J0_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C00
-                J1 = C01
-                J2 = C02
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A20 = J0 / nrm
-            A21 = J1 / nrm
-            A22 = J2 / nrm
+                J0_0 = C00
+                J0_1 = C01
+                J0_2 = C02
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = (nrm_s0 + (J0_2 * J0_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J0_0 / nrm_s0)
+            A21 = (J0_1 / nrm_s0)
+            A22 = (J0_2 / nrm_s0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
 
 
@@ -3190,67 +3495,109 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
+        else:
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
+            else:
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
@@ -3326,38 +3673,62 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
+        tau0 = s_t0
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
+        else:
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
+            over_t0 = True
+        ai_t0 = active[1]
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
+        tau1 = s_t0
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
+        else:
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -3389,67 +3760,109 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
+        else:
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
+            else:
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
@@ -3523,38 +3936,62 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
+        tau0 = s_t0
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
+        else:
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
+            over_t0 = True
+        ai_t0 = active[1]
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
+        tau1 = s_t0
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
+        else:
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+        tau[0] = tau0
+        tau[1] = tau1
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -3613,67 +4050,109 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                J02 = tJ02 if kind == 0 else tJ12
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                J02 = 1.0 if j == 2 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            vx_k0 = (vx_k0 + (tJ02 * qd2))
+            vy_k0 = (vy_k0 + (tJ12 * qd2))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
+                _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+                J02 = _rk5
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                J02 = 1.0 if 2 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+            kind_k0 = kinds[1]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk7 = (tpx if kind_k0 == 0 else tpy)
+                c1 = _rk7
+                _rk8 = (tax if kind_k0 == 0 else tay)
+                a1 = _rk8
+                _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+                J10 = _rk9
+                _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+                J11 = _rk10
+                _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+                J12 = _rk11
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
             yd0 = s
-            kind = kinds[1]
-            if kind == 0 or kind == 1:
-                c1 = tpx if kind == 0 else tpy
-                J10 = tJ00 if kind == 0 else tJ10
-                J11 = tJ01 if kind == 0 else tJ11
-                J12 = tJ02 if kind == 0 else tJ12
-                a1 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[1]
-                c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J10 = 1.0 if j == 0 else 0.0
-                J11 = 1.0 if j == 1 else 0.0
-                J12 = 1.0 if j == 2 else 0.0
-                a1 = 0.0
-            else:
-                j = idx[1]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c1 = th
-                J10 = 1.0 if 0 <= j else 0.0
-                J11 = 1.0 if 1 <= j else 0.0
-                J12 = 1.0 if 2 <= j else 0.0
-                a1 = 0.0
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
@@ -3751,38 +4230,60 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                over_t0 = False
+                ai_t0 = active[0]
+                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt3 * x1))
+                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt4 * x2))
+                tau0 = s_t0
+                t_t5 = tau_max[0]
+                if (t_t5 < math.inf):
+                    _ret_t5 = (10.0 * t_t5)
+                else:
+                    m_t5 = 0.0
+                    if (M00 > m_t5):
+                        m_t5 = M00
+                    if (M11 > m_t5):
+                        m_t5 = M11
+                    if (M22 > m_t5):
+                        m_t5 = M22
+                    _ret_t5 = (1000.0 * m_t5)
+                if (not (abs(s_t0) <= _ret_t5)):
+                    over_t0 = True
+                ai_t0 = active[1]
+                _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt6
+                _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt7 * x0))
+                _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt8 * x1))
+                _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt9 * x2))
+                tau1 = s_t0
+                t_t10 = tau_max[1]
+                if (t_t10 < math.inf):
+                    _ret_t10 = (10.0 * t_t10)
+                else:
+                    m_t10 = 0.0
+                    if (M00 > m_t10):
+                        m_t10 = M00
+                    if (M11 > m_t10):
+                        m_t10 = M11
+                    if (M22 > m_t10):
+                        m_t10 = M22
+                    _ret_t10 = (1000.0 * m_t10)
+                if (not (abs(s_t0) <= _ret_t10)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
-                ai = active[1]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[1]:
-                        s = tau_max[1]
-                    elif s < -tau_max[1]:
-                        s = -tau_max[1]
-                tau1 = s
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
             if ok:
                 status = OK
             else:
@@ -3938,23 +4439,26 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
     for j in range(j0, j1):
         M00, M01, M02, M11, M12, M22, b0, b1, b2, = _mb_n3(P, 0.0, q2[j], qrest[0], 0.0, 0.0, 0.0)
         Jx0, Jx1, Jx2, Jy0, Jy1, Jy2, = _tipJ0_n3(P, 0.0, q2[j], qrest[0])
-        pj = passive[0]
-        if locked[pj]:
-            A00 = 1.0 if pj == 0 else 0.0
-            A01 = 1.0 if pj == 1 else 0.0
-            A02 = 1.0 if pj == 2 else 0.0
+        pj_s0 = passive[0]
+        if locked[pj_s0]:
+            A00 = 0.0
+            A01 = 0.0
+            A02 = 0.0
+            A00 = 1.0 if pj_s0 == 0 else A00
+            A01 = 1.0 if pj_s0 == 1 else A01
+            A02 = 1.0 if pj_s0 == 2 else A02
         else:
-            mr0 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-            mr1 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-            mr2 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-            nrm = 0.0
-            nrm += mr0 * mr0
-            nrm += mr1 * mr1
-            nrm += mr2 * mr2
-            nrm = math.sqrt(nrm)
-            A00 = mr0 / nrm
-            A01 = mr1 / nrm
-            A02 = mr2 / nrm
+            nrm_s0 = 0.0
+            _rs1 = (M00 if pj_s0 == 0 else (M01 if pj_s0 == 1 else M02))
+            nrm_s0 = (nrm_s0 + (_rs1 * _rs1))
+            _rs2 = (M01 if pj_s0 == 0 else (M11 if pj_s0 == 1 else M12))
+            nrm_s0 = (nrm_s0 + (_rs2 * _rs2))
+            _rs3 = (M02 if pj_s0 == 0 else (M12 if pj_s0 == 1 else M22))
+            nrm_s0 = (nrm_s0 + (_rs3 * _rs3))
+            nrm_s0 = math.sqrt(nrm_s0)
+            A00 = (_rs1 / nrm_s0)
+            A01 = (_rs2 / nrm_s0)
+            A02 = (_rs3 / nrm_s0)
         kind0 = kinds[0]
         jk = idx[0]
         C00 = (1.0 if jk == 0 else 0.0) if kind0 == 4 else (1.0 if 0 <= jk else 0.0)
@@ -3969,53 +4473,53 @@ def grid_rows_n3r2(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
+                J0_2 = c * Jx2 - s * Jy2
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
+                J0_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C00
-                J1 = C01
-                J2 = C02
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
-            A12 = J2 / nrm
+                J0_0 = C00
+                J0_1 = C01
+                J0_2 = C02
             if kind1 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J1_0 = c * Jx0 - s * Jy0
+                J1_1 = c * Jx1 - s * Jy1
+                J1_2 = c * Jx2 - s * Jy2
             elif kind1 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J1_0 = s * Jx0 + c * Jy0
+                J1_1 = s * Jx1 + c * Jy1
+                J1_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C10
-                J1 = C11
-                J2 = C12
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            A20 = J0 / nrm
-            A21 = J1 / nrm
-            A22 = J2 / nrm
+                J1_0 = C10
+                J1_1 = C11
+                J1_2 = C12
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = (nrm_s0 + (J0_2 * J0_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J0_0 / nrm_s0)
+            A11 = (J0_1 / nrm_s0)
+            A12 = (J0_2 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J1_0 * J1_0))
+            nrm_s0 = (nrm_s0 + (J1_1 * J1_1))
+            nrm_s0 = (nrm_s0 + (J1_2 * J1_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J1_0 / nrm_s0)
+            A21 = (J1_1 / nrm_s0)
+            A22 = (J1_2 / nrm_s0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]
 
 
@@ -4035,100 +4539,158 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
+        else:
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
+            else:
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
+    kind_k0 = kinds[2]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk13 = (tpx if kind_k0 == 0 else tpy)
+        c2 = _rk13
+        _rk14 = (tax if kind_k0 == 0 else tay)
+        a2 = _rk14
+        _rk15 = (tJ00 if kind_k0 == 0 else tJ10)
+        J20 = _rk15
+        _rk16 = (tJ01 if kind_k0 == 0 else tJ11)
+        J21 = _rk16
+        _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
+        J22 = _rk17
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[2]
+            _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c2 = _rk18
+            a2 = 0.0
+            J20 = 0.0
+            J21 = 0.0
+            J22 = 0.0
+            J20 = 1.0 if j_k0 == 0 else J20
+            J21 = 1.0 if j_k0 == 1 else J21
+            J22 = 1.0 if j_k0 == 2 else J22
+        else:
+            k_k0 = idx[2]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J20 = 1.0
+            else:
+                J20 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J21 = 1.0
+            else:
+                J21 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J22 = 1.0
+            else:
+                J22 = 0.0
+            c2 = th_k0
+            a2 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    kind = kinds[2]
-    if kind == 0 or kind == 1:
-        c2 = tpx if kind == 0 else tpy
-        J20 = tJ00 if kind == 0 else tJ10
-        J21 = tJ01 if kind == 0 else tJ11
-        J22 = tJ02 if kind == 0 else tJ12
-        a2 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[2]
-        c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J20 = 1.0 if j == 0 else 0.0
-        J21 = 1.0 if j == 1 else 0.0
-        J22 = 1.0 if j == 2 else 0.0
-        a2 = 0.0
-    else:
-        j = idx[2]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c2 = th
-        J20 = 1.0 if 0 <= j else 0.0
-        J21 = 1.0 if 1 <= j else 0.0
-        J22 = 1.0 if 2 <= j else 0.0
-        a2 = 0.0
     y[2] = c2
     s = 0.0 + J20 * qd0
     s += J21 * qd1
@@ -4200,54 +4762,88 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
+        tau0 = s_t0
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
+        else:
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
+            over_t0 = True
+        ai_t0 = active[1]
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
+        tau1 = s_t0
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
+        else:
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
+            over_t0 = True
+        ai_t0 = active[2]
+        _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt11
+        _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt12 * x0))
+        _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt13 * x1))
+        _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt14 * x2))
+        tau2 = s_t0
+        t_t15 = tau_max[2]
+        if (t_t15 < math.inf):
+            _ret_t15 = (10.0 * t_t15)
+        else:
+            m_t15 = 0.0
+            if (M00 > m_t15):
+                m_t15 = M00
+            if (M11 > m_t15):
+                m_t15 = M11
+            if (M22 > m_t15):
+                m_t15 = M22
+            _ret_t15 = (1000.0 * m_t15)
+        if (not (abs(s_t0) <= _ret_t15)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
-        ai = active[2]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[2]:
-                s = tau_max[2]
-            elif s < -tau_max[2]:
-                s = -tau_max[2]
-        tau[2] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+            tau2 = clip_value(tau2, tau_max[2])
+        tau[0] = tau0
+        tau[1] = tau1
+        tau[2] = tau2
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -4283,100 +4879,158 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
     y = ws[base + _P]
     yd = ws[base + _YD]
-    kind = kinds[0]
-    if kind == 0 or kind == 1:
-        c0 = tpx if kind == 0 else tpy
-        J00 = tJ00 if kind == 0 else tJ10
-        J01 = tJ01 if kind == 0 else tJ11
-        J02 = tJ02 if kind == 0 else tJ12
-        a0 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[0]
-        c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J00 = 1.0 if j == 0 else 0.0
-        J01 = 1.0 if j == 1 else 0.0
-        J02 = 1.0 if j == 2 else 0.0
-        a0 = 0.0
+    px_k0 = tpx
+    py_k0 = tpy
+    vx_k0 = 0.0
+    vy_k0 = 0.0
+    vx_k0 = (vx_k0 + (tJ00 * qd0))
+    vy_k0 = (vy_k0 + (tJ10 * qd0))
+    vx_k0 = (vx_k0 + (tJ01 * qd1))
+    vy_k0 = (vy_k0 + (tJ11 * qd1))
+    vx_k0 = (vx_k0 + (tJ02 * qd2))
+    vy_k0 = (vy_k0 + (tJ12 * qd2))
+    kind_k0 = kinds[0]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk1 = (tpx if kind_k0 == 0 else tpy)
+        c0 = _rk1
+        _rk2 = (tax if kind_k0 == 0 else tay)
+        a0 = _rk2
+        _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+        J00 = _rk3
+        _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+        J01 = _rk4
+        _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+        J02 = _rk5
     else:
-        j = idx[0]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c0 = th
-        J00 = 1.0 if 0 <= j else 0.0
-        J01 = 1.0 if 1 <= j else 0.0
-        J02 = 1.0 if 2 <= j else 0.0
-        a0 = 0.0
+        if (kind_k0 == 4):
+            j_k0 = idx[0]
+            _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c0 = _rk6
+            a0 = 0.0
+            J00 = 0.0
+            J01 = 0.0
+            J02 = 0.0
+            J00 = 1.0 if j_k0 == 0 else J00
+            J01 = 1.0 if j_k0 == 1 else J01
+            J02 = 1.0 if j_k0 == 2 else J02
+        else:
+            k_k0 = idx[0]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J00 = 1.0
+            else:
+                J00 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J01 = 1.0
+            else:
+                J01 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J02 = 1.0
+            else:
+                J02 = 0.0
+            c0 = th_k0
+            a0 = 0.0
+    kind_k0 = kinds[1]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk7 = (tpx if kind_k0 == 0 else tpy)
+        c1 = _rk7
+        _rk8 = (tax if kind_k0 == 0 else tay)
+        a1 = _rk8
+        _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+        J10 = _rk9
+        _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+        J11 = _rk10
+        _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+        J12 = _rk11
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[1]
+            _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c1 = _rk12
+            a1 = 0.0
+            J10 = 0.0
+            J11 = 0.0
+            J12 = 0.0
+            J10 = 1.0 if j_k0 == 0 else J10
+            J11 = 1.0 if j_k0 == 1 else J11
+            J12 = 1.0 if j_k0 == 2 else J12
+        else:
+            k_k0 = idx[1]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J10 = 1.0
+            else:
+                J10 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J11 = 1.0
+            else:
+                J11 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J12 = 1.0
+            else:
+                J12 = 0.0
+            c1 = th_k0
+            a1 = 0.0
+    kind_k0 = kinds[2]
+    if ((kind_k0 == 0) or (kind_k0 == 1)):
+        _rk13 = (tpx if kind_k0 == 0 else tpy)
+        c2 = _rk13
+        _rk14 = (tax if kind_k0 == 0 else tay)
+        a2 = _rk14
+        _rk15 = (tJ00 if kind_k0 == 0 else tJ10)
+        J20 = _rk15
+        _rk16 = (tJ01 if kind_k0 == 0 else tJ11)
+        J21 = _rk16
+        _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
+        J22 = _rk17
+    else:
+        if (kind_k0 == 4):
+            j_k0 = idx[2]
+            _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+            c2 = _rk18
+            a2 = 0.0
+            J20 = 0.0
+            J21 = 0.0
+            J22 = 0.0
+            J20 = 1.0 if j_k0 == 0 else J20
+            J21 = 1.0 if j_k0 == 1 else J21
+            J22 = 1.0 if j_k0 == 2 else J22
+        else:
+            k_k0 = idx[2]
+            th_k0 = 0.0
+            if (0 <= k_k0):
+                th_k0 = (th_k0 + q0)
+                J20 = 1.0
+            else:
+                J20 = 0.0
+            if (1 <= k_k0):
+                th_k0 = (th_k0 + q1)
+                J21 = 1.0
+            else:
+                J21 = 0.0
+            if (2 <= k_k0):
+                th_k0 = (th_k0 + q2)
+                J22 = 1.0
+            else:
+                J22 = 0.0
+            c2 = th_k0
+            a2 = 0.0
     y[0] = c0
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    kind = kinds[1]
-    if kind == 0 or kind == 1:
-        c1 = tpx if kind == 0 else tpy
-        J10 = tJ00 if kind == 0 else tJ10
-        J11 = tJ01 if kind == 0 else tJ11
-        J12 = tJ02 if kind == 0 else tJ12
-        a1 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[1]
-        c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J10 = 1.0 if j == 0 else 0.0
-        J11 = 1.0 if j == 1 else 0.0
-        J12 = 1.0 if j == 2 else 0.0
-        a1 = 0.0
-    else:
-        j = idx[1]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c1 = th
-        J10 = 1.0 if 0 <= j else 0.0
-        J11 = 1.0 if 1 <= j else 0.0
-        J12 = 1.0 if 2 <= j else 0.0
-        a1 = 0.0
     y[1] = c1
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    kind = kinds[2]
-    if kind == 0 or kind == 1:
-        c2 = tpx if kind == 0 else tpy
-        J20 = tJ00 if kind == 0 else tJ10
-        J21 = tJ01 if kind == 0 else tJ11
-        J22 = tJ02 if kind == 0 else tJ12
-        a2 = tax if kind == 0 else tay
-    elif kind == 4:
-        j = idx[2]
-        c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
-        J20 = 1.0 if j == 0 else 0.0
-        J21 = 1.0 if j == 1 else 0.0
-        J22 = 1.0 if j == 2 else 0.0
-        a2 = 0.0
-    else:
-        j = idx[2]
-        th = 0.0
-        if 0 <= j:
-            th += q0
-        if 1 <= j:
-            th += q1
-        if 2 <= j:
-            th += q2
-        c2 = th
-        J20 = 1.0 if 0 <= j else 0.0
-        J21 = 1.0 if 1 <= j else 0.0
-        J22 = 1.0 if 2 <= j else 0.0
-        a2 = 0.0
     y[2] = c2
     s = 0.0 + J20 * qd0
     s += J21 * qd1
@@ -4446,54 +5100,88 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp[1] = tpy
     ok = not (abs(mu) < threshold or mu == 0.0)
     if ok:
-        ai = active[0]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+        over_t0 = False
+        ai_t0 = active[0]
+        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt1
+        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt2 * x0))
+        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt3 * x1))
+        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt4 * x2))
+        tau0 = s_t0
+        t_t5 = tau_max[0]
+        if (t_t5 < math.inf):
+            _ret_t5 = (10.0 * t_t5)
+        else:
+            m_t5 = 0.0
+            if (M00 > m_t5):
+                m_t5 = M00
+            if (M11 > m_t5):
+                m_t5 = M11
+            if (M22 > m_t5):
+                m_t5 = M22
+            _ret_t5 = (1000.0 * m_t5)
+        if (not (abs(s_t0) <= _ret_t5)):
+            over_t0 = True
+        ai_t0 = active[1]
+        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt6
+        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt7 * x0))
+        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt8 * x1))
+        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt9 * x2))
+        tau1 = s_t0
+        t_t10 = tau_max[1]
+        if (t_t10 < math.inf):
+            _ret_t10 = (10.0 * t_t10)
+        else:
+            m_t10 = 0.0
+            if (M00 > m_t10):
+                m_t10 = M00
+            if (M11 > m_t10):
+                m_t10 = M11
+            if (M22 > m_t10):
+                m_t10 = M22
+            _ret_t10 = (1000.0 * m_t10)
+        if (not (abs(s_t0) <= _ret_t10)):
+            over_t0 = True
+        ai_t0 = active[2]
+        _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+        s_t0 = _rt11
+        _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+        s_t0 = (s_t0 + (_rt12 * x0))
+        _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+        s_t0 = (s_t0 + (_rt13 * x1))
+        _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+        s_t0 = (s_t0 + (_rt14 * x2))
+        tau2 = s_t0
+        t_t15 = tau_max[2]
+        if (t_t15 < math.inf):
+            _ret_t15 = (10.0 * t_t15)
+        else:
+            m_t15 = 0.0
+            if (M00 > m_t15):
+                m_t15 = M00
+            if (M11 > m_t15):
+                m_t15 = M11
+            if (M22 > m_t15):
+                m_t15 = M22
+            _ret_t15 = (1000.0 * m_t15)
+        if (not (abs(s_t0) <= _ret_t15)):
+            over_t0 = True
+        if over_t0:
             ok = False  # beyond the stated bound or not finite
         if policy == SATURATE:
-            if s > tau_max[0]:
-                s = tau_max[0]
-            elif s < -tau_max[0]:
-                s = -tau_max[0]
-        tau[0] = s
-        ai = active[1]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[1]:
-                s = tau_max[1]
-            elif s < -tau_max[1]:
-                s = -tau_max[1]
-        tau[1] = s
-        ai = active[2]
-        s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-        mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-        s += mm * x0
-        mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-        s += mm * x1
-        mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-        s += mm * x2
-        if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            if s > tau_max[2]:
-                s = tau_max[2]
-            elif s < -tau_max[2]:
-                s = -tau_max[2]
-        tau[2] = s
+            tau0 = clip_value(tau0, tau_max[0])
+            tau1 = clip_value(tau1, tau_max[1])
+            tau2 = clip_value(tau2, tau_max[2])
+        tau[0] = tau0
+        tau[1] = tau1
+        tau[2] = tau2
     if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
@@ -4556,100 +5244,158 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tpx, tpy, tJ00, tJ01, tJ02, tJ10, tJ11, tJ12, tax, tay = _tip_n3(P, q0, q1, q2, qd0, qd1, qd2)
             y = ws[base + _P]
             yd = ws[base + _YD]
-            kind = kinds[0]
-            if kind == 0 or kind == 1:
-                c0 = tpx if kind == 0 else tpy
-                J00 = tJ00 if kind == 0 else tJ10
-                J01 = tJ01 if kind == 0 else tJ11
-                J02 = tJ02 if kind == 0 else tJ12
-                a0 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[0]
-                c0 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J00 = 1.0 if j == 0 else 0.0
-                J01 = 1.0 if j == 1 else 0.0
-                J02 = 1.0 if j == 2 else 0.0
-                a0 = 0.0
+            px_k0 = tpx
+            py_k0 = tpy
+            vx_k0 = 0.0
+            vy_k0 = 0.0
+            vx_k0 = (vx_k0 + (tJ00 * qd0))
+            vy_k0 = (vy_k0 + (tJ10 * qd0))
+            vx_k0 = (vx_k0 + (tJ01 * qd1))
+            vy_k0 = (vy_k0 + (tJ11 * qd1))
+            vx_k0 = (vx_k0 + (tJ02 * qd2))
+            vy_k0 = (vy_k0 + (tJ12 * qd2))
+            kind_k0 = kinds[0]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk1 = (tpx if kind_k0 == 0 else tpy)
+                c0 = _rk1
+                _rk2 = (tax if kind_k0 == 0 else tay)
+                a0 = _rk2
+                _rk3 = (tJ00 if kind_k0 == 0 else tJ10)
+                J00 = _rk3
+                _rk4 = (tJ01 if kind_k0 == 0 else tJ11)
+                J01 = _rk4
+                _rk5 = (tJ02 if kind_k0 == 0 else tJ12)
+                J02 = _rk5
             else:
-                j = idx[0]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c0 = th
-                J00 = 1.0 if 0 <= j else 0.0
-                J01 = 1.0 if 1 <= j else 0.0
-                J02 = 1.0 if 2 <= j else 0.0
-                a0 = 0.0
+                if (kind_k0 == 4):
+                    j_k0 = idx[0]
+                    _rk6 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c0 = _rk6
+                    a0 = 0.0
+                    J00 = 0.0
+                    J01 = 0.0
+                    J02 = 0.0
+                    J00 = 1.0 if j_k0 == 0 else J00
+                    J01 = 1.0 if j_k0 == 1 else J01
+                    J02 = 1.0 if j_k0 == 2 else J02
+                else:
+                    k_k0 = idx[0]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J00 = 1.0
+                    else:
+                        J00 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J01 = 1.0
+                    else:
+                        J01 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J02 = 1.0
+                    else:
+                        J02 = 0.0
+                    c0 = th_k0
+                    a0 = 0.0
+            kind_k0 = kinds[1]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk7 = (tpx if kind_k0 == 0 else tpy)
+                c1 = _rk7
+                _rk8 = (tax if kind_k0 == 0 else tay)
+                a1 = _rk8
+                _rk9 = (tJ00 if kind_k0 == 0 else tJ10)
+                J10 = _rk9
+                _rk10 = (tJ01 if kind_k0 == 0 else tJ11)
+                J11 = _rk10
+                _rk11 = (tJ02 if kind_k0 == 0 else tJ12)
+                J12 = _rk11
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[1]
+                    _rk12 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c1 = _rk12
+                    a1 = 0.0
+                    J10 = 0.0
+                    J11 = 0.0
+                    J12 = 0.0
+                    J10 = 1.0 if j_k0 == 0 else J10
+                    J11 = 1.0 if j_k0 == 1 else J11
+                    J12 = 1.0 if j_k0 == 2 else J12
+                else:
+                    k_k0 = idx[1]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J10 = 1.0
+                    else:
+                        J10 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J11 = 1.0
+                    else:
+                        J11 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J12 = 1.0
+                    else:
+                        J12 = 0.0
+                    c1 = th_k0
+                    a1 = 0.0
+            kind_k0 = kinds[2]
+            if ((kind_k0 == 0) or (kind_k0 == 1)):
+                _rk13 = (tpx if kind_k0 == 0 else tpy)
+                c2 = _rk13
+                _rk14 = (tax if kind_k0 == 0 else tay)
+                a2 = _rk14
+                _rk15 = (tJ00 if kind_k0 == 0 else tJ10)
+                J20 = _rk15
+                _rk16 = (tJ01 if kind_k0 == 0 else tJ11)
+                J21 = _rk16
+                _rk17 = (tJ02 if kind_k0 == 0 else tJ12)
+                J22 = _rk17
+            else:
+                if (kind_k0 == 4):
+                    j_k0 = idx[2]
+                    _rk18 = (q0 if j_k0 == 0 else (q1 if j_k0 == 1 else q2))
+                    c2 = _rk18
+                    a2 = 0.0
+                    J20 = 0.0
+                    J21 = 0.0
+                    J22 = 0.0
+                    J20 = 1.0 if j_k0 == 0 else J20
+                    J21 = 1.0 if j_k0 == 1 else J21
+                    J22 = 1.0 if j_k0 == 2 else J22
+                else:
+                    k_k0 = idx[2]
+                    th_k0 = 0.0
+                    if (0 <= k_k0):
+                        th_k0 = (th_k0 + q0)
+                        J20 = 1.0
+                    else:
+                        J20 = 0.0
+                    if (1 <= k_k0):
+                        th_k0 = (th_k0 + q1)
+                        J21 = 1.0
+                    else:
+                        J21 = 0.0
+                    if (2 <= k_k0):
+                        th_k0 = (th_k0 + q2)
+                        J22 = 1.0
+                    else:
+                        J22 = 0.0
+                    c2 = th_k0
+                    a2 = 0.0
             y[0] = c0
             s = 0.0 + J00 * qd0
             s += J01 * qd1
             s += J02 * qd2
             yd0 = s
-            kind = kinds[1]
-            if kind == 0 or kind == 1:
-                c1 = tpx if kind == 0 else tpy
-                J10 = tJ00 if kind == 0 else tJ10
-                J11 = tJ01 if kind == 0 else tJ11
-                J12 = tJ02 if kind == 0 else tJ12
-                a1 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[1]
-                c1 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J10 = 1.0 if j == 0 else 0.0
-                J11 = 1.0 if j == 1 else 0.0
-                J12 = 1.0 if j == 2 else 0.0
-                a1 = 0.0
-            else:
-                j = idx[1]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c1 = th
-                J10 = 1.0 if 0 <= j else 0.0
-                J11 = 1.0 if 1 <= j else 0.0
-                J12 = 1.0 if 2 <= j else 0.0
-                a1 = 0.0
             y[1] = c1
             s = 0.0 + J10 * qd0
             s += J11 * qd1
             s += J12 * qd2
             yd1 = s
-            kind = kinds[2]
-            if kind == 0 or kind == 1:
-                c2 = tpx if kind == 0 else tpy
-                J20 = tJ00 if kind == 0 else tJ10
-                J21 = tJ01 if kind == 0 else tJ11
-                J22 = tJ02 if kind == 0 else tJ12
-                a2 = tax if kind == 0 else tay
-            elif kind == 4:
-                j = idx[2]
-                c2 = (q0 if j == 0 else (q1 if j == 1 else q2))
-                J20 = 1.0 if j == 0 else 0.0
-                J21 = 1.0 if j == 1 else 0.0
-                J22 = 1.0 if j == 2 else 0.0
-                a2 = 0.0
-            else:
-                j = idx[2]
-                th = 0.0
-                if 0 <= j:
-                    th += q0
-                if 1 <= j:
-                    th += q1
-                if 2 <= j:
-                    th += q2
-                c2 = th
-                J20 = 1.0 if 0 <= j else 0.0
-                J21 = 1.0 if 1 <= j else 0.0
-                J22 = 1.0 if 2 <= j else 0.0
-                a2 = 0.0
             y[2] = c2
             s = 0.0 + J20 * qd0
             s += J21 * qd1
@@ -4724,54 +5470,85 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp[1] = tpy
             ok = not (abs(mu) < threshold or mu == 0.0)
             if ok:
-                ai = active[0]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 0):
+                over_t0 = False
+                ai_t0 = active[0]
+                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt1
+                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt2 * x0))
+                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt3 * x1))
+                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt4 * x2))
+                tau0 = s_t0
+                t_t5 = tau_max[0]
+                if (t_t5 < math.inf):
+                    _ret_t5 = (10.0 * t_t5)
+                else:
+                    m_t5 = 0.0
+                    if (M00 > m_t5):
+                        m_t5 = M00
+                    if (M11 > m_t5):
+                        m_t5 = M11
+                    if (M22 > m_t5):
+                        m_t5 = M22
+                    _ret_t5 = (1000.0 * m_t5)
+                if (not (abs(s_t0) <= _ret_t5)):
+                    over_t0 = True
+                ai_t0 = active[1]
+                _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt6
+                _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt7 * x0))
+                _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt8 * x1))
+                _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt9 * x2))
+                tau1 = s_t0
+                t_t10 = tau_max[1]
+                if (t_t10 < math.inf):
+                    _ret_t10 = (10.0 * t_t10)
+                else:
+                    m_t10 = 0.0
+                    if (M00 > m_t10):
+                        m_t10 = M00
+                    if (M11 > m_t10):
+                        m_t10 = M11
+                    if (M22 > m_t10):
+                        m_t10 = M22
+                    _ret_t10 = (1000.0 * m_t10)
+                if (not (abs(s_t0) <= _ret_t10)):
+                    over_t0 = True
+                ai_t0 = active[2]
+                _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
+                s_t0 = _rt11
+                _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
+                s_t0 = (s_t0 + (_rt12 * x0))
+                _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
+                s_t0 = (s_t0 + (_rt13 * x1))
+                _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
+                s_t0 = (s_t0 + (_rt14 * x2))
+                tau2 = s_t0
+                t_t15 = tau_max[2]
+                if (t_t15 < math.inf):
+                    _ret_t15 = (10.0 * t_t15)
+                else:
+                    m_t15 = 0.0
+                    if (M00 > m_t15):
+                        m_t15 = M00
+                    if (M11 > m_t15):
+                        m_t15 = M11
+                    if (M22 > m_t15):
+                        m_t15 = M22
+                    _ret_t15 = (1000.0 * m_t15)
+                if (not (abs(s_t0) <= _ret_t15)):
+                    over_t0 = True
+                if over_t0:
                     ok = False  # beyond the stated bound or not finite
                 if policy == SATURATE:
-                    if s > tau_max[0]:
-                        s = tau_max[0]
-                    elif s < -tau_max[0]:
-                        s = -tau_max[0]
-                tau0 = s
-                ai = active[1]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 1):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[1]:
-                        s = tau_max[1]
-                    elif s < -tau_max[1]:
-                        s = -tau_max[1]
-                tau1 = s
-                ai = active[2]
-                s = (b0 if ai == 0 else (b1 if ai == 1 else b2))
-                mm = (M00 if ai == 0 else (M01 if ai == 1 else M02))
-                s += mm * x0
-                mm = (M01 if ai == 0 else (M11 if ai == 1 else M12))
-                s += mm * x1
-                mm = (M02 if ai == 0 else (M12 if ai == 1 else M22))
-                s += mm * x2
-                if not abs(s) <= torque_bound_n(3, ws[0:3], tau_max, 2):
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    if s > tau_max[2]:
-                        s = tau_max[2]
-                    elif s < -tau_max[2]:
-                        s = -tau_max[2]
-                tau2 = s
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+                    tau2 = clip_value(tau2, tau_max[2])
             if ok:
                 status = OK
             else:
@@ -4970,75 +5747,75 @@ def grid_rows_n3r3(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2, qrest
             s = s1[i]
             c = c1[i]
             if kind0 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J0_0 = c * Jx0 - s * Jy0
+                J0_1 = c * Jx1 - s * Jy1
+                J0_2 = c * Jx2 - s * Jy2
             elif kind0 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J0_0 = s * Jx0 + c * Jy0
+                J0_1 = s * Jx1 + c * Jy1
+                J0_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C00
-                J1 = C01
-                J2 = C02
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            A00 = J0 / nrm
-            A01 = J1 / nrm
-            A02 = J2 / nrm
+                J0_0 = C00
+                J0_1 = C01
+                J0_2 = C02
             if kind1 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J1_0 = c * Jx0 - s * Jy0
+                J1_1 = c * Jx1 - s * Jy1
+                J1_2 = c * Jx2 - s * Jy2
             elif kind1 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J1_0 = s * Jx0 + c * Jy0
+                J1_1 = s * Jx1 + c * Jy1
+                J1_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C10
-                J1 = C11
-                J2 = C12
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            A10 = J0 / nrm
-            A11 = J1 / nrm
-            A12 = J2 / nrm
+                J1_0 = C10
+                J1_1 = C11
+                J1_2 = C12
             if kind2 == 0:
-                J0 = c * Jx0 - s * Jy0
-                J1 = c * Jx1 - s * Jy1
-                J2 = c * Jx2 - s * Jy2
+                J2_0 = c * Jx0 - s * Jy0
+                J2_1 = c * Jx1 - s * Jy1
+                J2_2 = c * Jx2 - s * Jy2
             elif kind2 == 1:
-                J0 = s * Jx0 + c * Jy0
-                J1 = s * Jx1 + c * Jy1
-                J2 = s * Jx2 + c * Jy2
+                J2_0 = s * Jx0 + c * Jy0
+                J2_1 = s * Jx1 + c * Jy1
+                J2_2 = s * Jx2 + c * Jy2
             else:
-                J0 = C20
-                J1 = C21
-                J2 = C22
-            nrm = 0.0
-            nrm += J0 * J0
-            nrm += J1 * J1
-            nrm += J2 * J2
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[2]:
-                nrm = jscale[2]
-            if nrm == 0.0:
-                nrm = 1.0
-            A20 = J0 / nrm
-            A21 = J1 / nrm
-            A22 = J2 / nrm
+                J2_0 = C20
+                J2_1 = C21
+                J2_2 = C22
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J0_0 * J0_0))
+            nrm_s0 = (nrm_s0 + (J0_1 * J0_1))
+            nrm_s0 = (nrm_s0 + (J0_2 * J0_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[0]):
+                nrm_s0 = jscale[0]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A00 = (J0_0 / nrm_s0)
+            A01 = (J0_1 / nrm_s0)
+            A02 = (J0_2 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J1_0 * J1_0))
+            nrm_s0 = (nrm_s0 + (J1_1 * J1_1))
+            nrm_s0 = (nrm_s0 + (J1_2 * J1_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[1]):
+                nrm_s0 = jscale[1]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A10 = (J1_0 / nrm_s0)
+            A11 = (J1_1 / nrm_s0)
+            A12 = (J1_2 / nrm_s0)
+            nrm_s0 = 0.0
+            nrm_s0 = (nrm_s0 + (J2_0 * J2_0))
+            nrm_s0 = (nrm_s0 + (J2_1 * J2_1))
+            nrm_s0 = (nrm_s0 + (J2_2 * J2_2))
+            nrm_s0 = math.sqrt(nrm_s0)
+            if (nrm_s0 < jscale[2]):
+                nrm_s0 = jscale[2]
+            if (nrm_s0 == 0.0):
+                nrm_s0 = 1.0
+            A20 = (J2_0 / nrm_s0)
+            A21 = (J2_1 / nrm_s0)
+            A22 = (J2_2 / nrm_s0)
             out[j, i] = _det_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22)[0]

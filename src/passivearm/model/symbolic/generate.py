@@ -25,8 +25,17 @@ What is generated, for n = 2 and 3 joints and every parameter table P (n, 8) and
 (:func:`passivearm.model.symbolic.model.planar_expressions`, the expressions of
 :func:`~passivearm.model.symbolic.symbolic_arm`; the split b = b(q_1 = 0, g = 0) + b(qd = 0)
 is exact and checked here at random states before anything is written). The compositions
-(one control period: coordinates, eq (9), the stacked law; the RK4 step with brakes) are
-written by the templates below, unrolled for each (n, r) and calling the one copies of eq (9)
+(one control period: coordinates, eq (9), the stacked law; the RK4 step with brakes; the
+singularity grid) are written for each (n, r) in scalar variables. Their formulas are the
+kernels' own, unrolled from the kernels' source (:mod:`passivearm.model.symbolic.unroll`):
+the grid's stacked rows and their scaling (kernels.law.build_stacked_n), the torques and
+their bound (active_torques_n, torque_bound_n), the coordinates (planar_coords_sc_n), the
+brake-constrained solve (constrained_qdd_n), the RK4 step (kernels.dynamics._rk4_body_n,
+with the generated dynamics bound in for its derivative: :func:`_rk4_pieces`); the glue
+around them (the loop's scalars, the hand-over) and the control period's unscaled stacked
+rows (faster: :func:`_control_template`) are written below. (Calling the
+generic kernels on the generated M and b instead cost 1.29 to 2.24 times the generated
+rollout's time, measured in one process.) They call the one copies of eq (9)
 (:func:`passivearm.kernels.pid.pid_kernel`), the references and, for every case the
 straight-line law does not take (|mu| below the threshold, a torque beyond the bound, a
 non-finite result), the readable law kernel (:func:`passivearm.kernels.law.coupling_law_kernel_n`,
@@ -44,8 +53,26 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from passivearm.kernels.dynamics import (
+    _planar_deriv_n,
+    _rk4_body_n,
+    constrained_qdd_n,
+    rk4_stage,
+    rk4_update,
+)
+from passivearm.kernels.law import active_torques_n, build_stacked_n
+from passivearm.kernels.linalg import solve_inplace_n
+from passivearm.kernels.planar import (
+    JOINT,
+    LINK,
+    TIP_X,
+    TIP_Y,
+    planar_coords_sc_n,
+    planar_tip_sc_n,
+)
 from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
+from passivearm.model.symbolic.unroll import Array, Scalars, expr_text, unroll
 
 #: joint counts of the generated kernels
 GENERATED_N = (2, 3)
@@ -208,8 +235,7 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import DynamicSingularityError, NonFiniteError, UnboundedTorqueError
 from passivearm.kernels.friction import coulomb_friction_scalar
-from passivearm.kernels.law import (NONFINITE, OK, SATURATE, TORQUE, coupling_law_call,
-                                    torque_bound_n)
+from passivearm.kernels.law import NONFINITE, OK, SATURATE, TORQUE, coupling_law_call
 from passivearm.kernels.limits import clip_value
 from passivearm.kernels.metrics import default_band, track_sample
 from passivearm.kernels.planar import trig_shift
@@ -313,117 +339,81 @@ def _dynamics_template(n: int) -> str:
           f"    \"\"\"_dyn_n{n} of an arm without gravity and Coulomb friction (g = 0,",
           "    P[:, 6] = 0): M and b alone, the same numbers without a test in every call.\"\"\"",
           f"    return _mb_n{n}(P, {qs}, {vs})"]
-    # constrained qdd
+    # constrained qdd: kernels.dynamics.constrained_qdd_n unrolled from its source (the
+    # locked rows and columns the identity's: locked_system_n), its solve the closed form
     ls = ", ".join(f"l{i}" for i in range(n))
     ts = ", ".join(f"t{i}" for i in range(n))
+    R = range(n)
+
+    def solve(u, _n, A, x):
+        args = [A.name(i, j) for i in R for j in R] + [x.name(i) for i in R]
+        u.emit(f"_, {', '.join(x.name(i) for i in R)}, = _solve_n{n}({', '.join(args)})")
+
+    lines, _ = unroll(
+        constrained_qdd_n, hooks={solve_inplace_n: solve}, n=n,
+        M=Scalars((n, n), lambda i, j: f"M{min(i, j)}{max(i, j)}"),
+        b=Scalars((n,), lambda i: f"b{i}"), tau_full=Scalars((n,), lambda i: f"t{i}"),
+        locked=Scalars((n,), lambda i: f"l{i}"), qdd=Scalars((n,), lambda i: f"x{i}"),
+        A=Scalars((n, n), lambda i, j: f"a{i}{j}"))
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def _cqdd_n{n}({', '.join(Ms + bs)}, {ts}, {ls}):",
-          "    # M_ff qdd_f = tau_f - b_f, qdd_L = 0 (locked rows and columns the identity's)"]
-    A = []
-    for i in range(n):
-        for j in range(n):
-            m = f"M{min(i, j)}{max(i, j)}"
-            if i == j:
-                L.append(f"    a{i}{j} = 1.0 if l{i} else {m}")
-            else:
-                L.append(f"    a{i}{j} = 0.0 if (l{i} or l{j}) else {m}")
-            A.append(f"a{i}{j}")
-        pass
-    for i in range(n):
-        L.append(f"    r{i} = 0.0 if l{i} else t{i} - b{i}")
-    L.append(f"    _, {', '.join(f'x{i}' for i in range(n))}, = _solve_n{n}("
-             f"{', '.join(A)}, {', '.join(f'r{i}' for i in range(n))})")
-    L.append(f"    return ({', '.join(f'x{i}' for i in range(n))},)")
+          "    \"\"\"M_ff qdd_f = tau_f - b_f, qdd_L = 0 (kernels.dynamics.constrained_qdd_n,"
+          " unrolled).\"\"\""]
+    L += _ind(lines + [f"return ({', '.join(f'x{i}' for i in R)},)"])
     return "\n".join(L) + "\n"
 
 
 def _rk4_template(n: int) -> str:
-    """_rk4s_n<n>: nsub RK4 steps of the state as scalars (kernels.dynamics.planar_rk4_first's
-    stages in the same order), on the generated dynamics; rk4_first_n<n>: the same with
+    """_rk4s_n<n>: nsub RK4 steps of the state as scalars, kernels.dynamics._rk4_body_n
+    unrolled from its source (:mod:`passivearm.model.symbolic.unroll`: the tableau, its
+    stages' order, the first stage on the given M, b) with the generated dynamics bound in
+    for its derivative and constrained solve; rk4_first_n<n>: the same with
     planar_rk4_first's interface (arrays in, q and qd updated in place).
 
-    A stage at q + d (d = h/2 v, h/2 vt or h vt of the step's RK4) takes the sines and cosines
-    of q + d from those of the step's q by the angle-addition formulas
-    (:func:`passivearm.kernels.planar.trig_shift`: the small-angle series of d, exact to
-    rounding), so a step takes one sine and cosine per joint, not four: the stages' sines
-    were on the period's critical path (the paper arm's rollout kernel: 1.27 times as fast,
-    measured in one process against the stages' own sines). M and b depend on the angles
-    only through them."""
+    The bound pieces (:func:`_rk4_pieces`): a stage's state q + c kq
+    (kernels.dynamics.rk4_stage, unrolled) is handed to the dynamics as the shift d = c kq of
+    the step's q, whose sines and cosines are taken once per step; the dynamics at q + d take
+    theirs by the angle-addition formulas (:func:`passivearm.kernels.planar.trig_shift`:
+    the small-angle series of d, exact to rounding), so a step takes one sine and cosine per
+    joint, not four (the stages' sines were on the period's critical path: the paper arm's
+    rollout kernel 1.27 times as fast, measured in one process). M and b depend on the
+    angles only through them."""
     R = range(n)
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
-    bs = [f"b{i}" for i in R]
-    MB = ", ".join(Ms + bs)
-    ts = ", ".join(f"t{i}" for i in R)
-    ls = ", ".join(f"l{i}" for i in R)
+    MB = ", ".join(Ms + [f"b{i}" for i in R])
     xs = ", ".join(f"x{i}" for i in R)
     vs = ", ".join(f"v{i}" for i in R)
-    SC = ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R])
-    ds = ", ".join(f"d{i}" for i in R)
-    trig = [ln for i in R for ln in (f"S{i} = math.sin(x{i})", f"C{i} = math.cos(x{i})")]
+    ts = ", ".join(f"t{i}" for i in R)
+    ls = ", ".join(f"l{i}" for i in R)
+    def body(nsub, have0):
+        lines, _ = unroll(
+            _rk4_body_n, hooks=_rk4_pieces(n), n=n, P=Array("P"), g=Array("g"),
+            q=Scalars((n,), lambda i: f"x{i}"), qd=Scalars((n,), lambda i: f"v{i}"),
+            tau_full=Scalars((n,), lambda i: f"t{i}"), locked=Scalars((n,), lambda i: f"l{i}"),
+            h="h", nsub=nsub, ws=Scalars((2 * n + 14, n), lambda i, j: f"w{i}_{j}"),
+            M0=Scalars((n, n), lambda i, j: f"M{min(i, j)}{max(i, j)}"),
+            b0=Scalars((n,), lambda i: f"b{i}"), have0=have0)
+        return lines
 
-    def stage(kv, vv):
-        return [f"{MB}, = _dynsh_n{n}(P, g, {SC}, {ds}, {', '.join(vv)})",
-                f"{', '.join(kv)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
-
+    # the first step on the given M, b (nsub = 1: straight-line, inlined), the others
+    # (nsub > 1) in _rk4s_more_n<n>, called: numba types every inlined copy of M, b, and a
+    # second copy of the stages here cost a third of the rollout's compile time (one loop
+    # over the steps with the first stage's branch inside instead: 4 % of the nsub = 1
+    # period). Both are _rk4_body_n's own steps.
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
          f"def _rk4s_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub, {MB}):",
          f"    \"\"\"nsub RK4 steps of h s from (q, qd) = ({xs}; {vs}) with the joint torques",
          f"    {ts} held and the brakes {ls}; {MB} = M, b at (q, qd) (the first",
-         "    stage's). Returns (q, qd) at the end.\"\"\""]
-    body = ["hh = 0.5 * h",
-            "h6 = h / 6.0"]
-    st = trig + [f"{', '.join(f'k1v{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})"]
-    for i in R:
-        st += [f"d{i} = hh * v{i}", f"vt{i} = v{i} + hh * k1v{i}"]
-    st += stage([f"k2v{i}" for i in R], [f"vt{i}" for i in R])
-    for i in R:
-        st += [f"k2q{i} = vt{i}", f"d{i} = hh * vt{i}", f"vt{i} = v{i} + hh * k2v{i}"]
-    st += stage([f"k3v{i}" for i in R], [f"vt{i}" for i in R])
-    for i in R:
-        st += [f"k3q{i} = vt{i}", f"d{i} = h * vt{i}", f"vt{i} = v{i} + h * k3v{i}"]
-    st += stage([f"k4v{i}" for i in R], [f"vt{i}" for i in R])
-    for i in R:
-        st += [f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
-               f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + k4v{i})"]
-    # the first step on the given M, b, inlined; the others (nsub > 1) in _rk4s_more_n<n>,
-    # called: numba types every inlined copy of M, b, and a second copy of the stages here
-    # cost a third of the rollout's compile time (a loop over the steps instead: 4 % of the
-    # nsub = 1 period)
-    body += st
-    body.append("if nsub > 1:")
-    body.append(f"    {xs}, {vs}, = _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub - 1)")
-    body.append(f"return ({xs}, {vs},)")
-    L += _ind(body)
-    # the same stages in a loop over the four of them: one copy of M, b (the first stage's
-    # shift is by d = 0: the step's own sines, exactly)
-    stg = [f"{MB}, = _dynsh_n{n}(P, g, {SC}, {ds}, {', '.join(f'vt{i}' for i in R)})",
-           f"{', '.join(f'kv{i}' for i in R)}, = _cqdd_n{n}({MB}, {ts}, {ls})",
-           "if s == 0:"]
-    stg += _ind([ln for i in R for ln in (f"k1v{i} = kv{i}", f"d{i} = hh * v{i}",
-                                          f"vt{i} = v{i} + hh * kv{i}")])
-    stg.append("elif s == 1:")
-    stg += _ind([ln for i in R for ln in (f"k2v{i} = kv{i}", f"k2q{i} = vt{i}",
-                                          f"d{i} = hh * vt{i}",
-                                          f"vt{i} = v{i} + hh * kv{i}")])
-    stg.append("elif s == 2:")
-    stg += _ind([ln for i in R for ln in (f"k3v{i} = kv{i}", f"k3q{i} = vt{i}",
-                                          f"d{i} = h * vt{i}",
-                                          f"vt{i} = v{i} + h * kv{i}")])
-    stg.append("else:")
-    stg += _ind([ln for i in R for ln in (
-        f"x{i} += h6 * (v{i} + 2.0 * k2q{i} + 2.0 * k3q{i} + vt{i})",
-        f"v{i} += h6 * (k1v{i} + 2.0 * k2v{i} + 2.0 * k3v{i} + kv{i})")])
-    more = ["hh = 0.5 * h", "h6 = h / 6.0"]
-    more += [f"{v}{i} = 0.0" for v in ("k1v", "k2v", "k3v", "k2q", "k3q") for i in R]
-    more.append("for step in range(nsub):")
-    more += _ind(trig + [f"d{i} = 0.0" for i in R] + [f"vt{i} = v{i}" for i in R]
-                 + ["for s in range(4):"] + _ind(stg))
-    more.append(f"return ({xs}, {vs},)")
+         "    stage's). Returns (q, qd) at the end (kernels.dynamics._rk4_body_n, unrolled).\"\"\""]
+    L += _ind(body(1, True) + [
+        "if nsub > 1:",
+        f"    {xs}, {vs}, = _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub - 1)",
+        f"return ({xs}, {vs},)"])
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\")",
           f"def _rk4s_more_n{n}(P, g, {xs}, {vs}, {ts}, {ls}, h, nsub):",
-          f"    \"\"\"_rk4s_n{n}'s steps after the first (nsub of them, each from its own M, b),",
-          "    the four stages in a loop: the same operations in the same order.\"\"\""]
-    L += _ind(more)
+          f"    \"\"\"_rk4s_n{n}'s steps after the first (nsub of them, each from its own M, b:",
+          "    kernels.dynamics._rk4_body_n without the given M, b, unrolled).\"\"\""]
+    L += _ind(body("nsub", False) + [f"return ({xs}, {vs},)"])
     L += ["", "", "@njit(cache=True, _nrt=False, error_model=\"numpy\", inline=\"always\")",
           f"def rk4_first_n{n}(P, g, q, qd, tau_full, locked, h, nsub, ws, Mq, bq):",
           f"    \"\"\"kernels.dynamics.planar_rk4_first for n = {n} (ws unused): nsub RK4 steps of",
@@ -439,6 +429,91 @@ def _rk4_template(n: int) -> str:
         w += [f"q[{i}] = x{i}", f"qd[{i}] = v{i}"]
     L += _ind(w)
     return "\n".join(L) + "\n"
+
+
+def _rk4_pieces(n: int) -> dict:
+    """The hooks (:func:`passivearm.model.symbolic.unroll.unroll`) that bind the generated
+    dynamics into kernels.dynamics._rk4_body_n (:func:`_rk4_template`): its derivative
+    (_planar_deriv_n: M, b then the constrained qdd) and its solve on the given M, b
+    (constrained_qdd_n) as the generated _dyn_n<n> / _dynsh_n<n> and _cqdd_n<n> on scalars,
+    and its stages (rk4_stage, unrolled as written) recording the shift d = c kq that the
+    next derivative takes with the step's sines and cosines."""
+    R = range(n)
+    mb = [f"m{i}{j}" for i in R for j in range(i, n)] + [f"bs{i}" for i in R]
+    st: dict = {"shift": None, "sines": False}
+
+    def cqdd(u, M, b, tau_full, locked, qdd):
+        args = ([M.name(i, j) for i in R for j in range(i, n)] + [b.name(i) for i in R]
+                + [tau_full.name(i) for i in R] + [locked.name(i) for i in R])
+        u.emit(f"{', '.join(qdd.name(i) for i in R)}, = _cqdd_n{n}({', '.join(args)})")
+
+    def solve(u, _n, M, b, tau_full, locked, qdd, _A):
+        cqdd(u, M, b, tau_full, locked, qdd)
+
+    def sines(u, q):
+        if not st["sines"]:  # the step's sines, once, before the first stage that needs them
+            u.emit(", ".join(f"S{i}, C{i}" for i in R) + " = "
+                   + ", ".join(f"math.sin({q.name(i)}), math.cos({q.name(i)})" for i in R))
+            st["sines"] = True
+
+    def stage(u, c, q, qd, kq, kv, qt, vt):
+        # the stage's angles q + c kq are never formed: the dynamics take the shift
+        drop = Scalars(qt.shape, lambda *_: None)
+        res = u.inline(rk4_stage, dict(c=c, q=q, qd=qd, kq=kq, kv=kv, qt=drop, vt=vt))
+        sines(u, q)
+        u.emit(f"{', '.join(f'd{i}' for i in R)}, = "
+               + ", ".join(f"{expr_text(c)} * {kq.name(i)}" for i in R) + ",")
+        st["shift"] = qt.name(0)
+        return res
+
+    def deriv(u, _n, P, g, q, qd, tau_full, locked, qdd, M, b, _A, _work):
+        v = ", ".join(qd.name(i) for i in R)
+        if st["shift"] is not None and q.name(0) == st["shift"]:  # a stage: at q + d
+            u.emit(f"{', '.join(mb)}, = _dynsh_n{n}(P, g, "
+                   + ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R]
+                               + [f"d{i}" for i in R]) + f", {v})")
+        elif u.branches:  # at the step's own q, in a branch: its own sines
+            u.emit(f"{', '.join(mb)}, = _dyn_n{n}(P, g, "
+                   + ", ".join(q.name(i) for i in R) + f", {v})")
+        else:  # at the step's own q: the step's sines, shared with its stages (d = 0)
+            sines(u, q)
+            u.emit(f"{', '.join(mb)}, = _dynsh_n{n}(P, g, "
+                   + ", ".join([f"S{i}" for i in R] + [f"C{i}" for i in R]
+                               + ["0.0"] * n) + f", {v})")
+        sym = Scalars((n, n), lambda i, j: f"m{min(i, j)}{max(i, j)}")
+        cqdd(u, sym, Scalars((n,), lambda i: f"bs{i}"), tau_full, locked, qdd)
+
+    def update(u, h, x, k1, k2, k3, k4):
+        u.inline(rk4_update, dict(h=h, x=x, k1=k1, k2=k2, k3=k3, k4=k4))
+        if x.name(0) == "x0":
+            st["sines"] = False  # q moved: the next step takes its own
+
+    return {constrained_qdd_n: solve, _planar_deriv_n: deriv, rk4_stage: stage,
+            rk4_update: update}
+
+
+def _coordinates(n: int, r: int) -> list[str]:
+    """Lines of kernels.planar.planar_coords_sc_n unrolled from its source: y, J_y, Jdot_y qd
+    of the r coordinates (kinds, idx read at run time; the kinds the generated kernels cover,
+    kernels.straight.GENERATED_KINDS, so the others' branches are left out) into c<k>,
+    J<k><i>, a<k>, the tip's
+    position, Jacobian and Jdot qd being the generated tip's (tpx, tpy, tJ<a><i>, tax, tay,
+    computed before: the tip kernel bound to them)."""
+    def tip(u, *_):
+        return None
+
+    tp = ["tpx", "tpy"]
+    ta = ["tax", "tay"]
+    lines, _ = unroll(
+        planar_coords_sc_n, hooks={planar_tip_sc_n: tip}, tag="k", n=n, P=Array("P"),
+        kinds=Array("kinds", (r,), domain=frozenset((TIP_X, TIP_Y, JOINT, LINK))),
+        idx=Array("idx"),
+        s=Array("unused_sines"), c=Array("unused_cosines"),  # read by the tip kernel only
+        q=Scalars((n,), lambda i: f"q{i}"), qd=Scalars((n,), lambda i: f"qd{i}"),
+        p=Scalars((r,), lambda k: f"c{k}"), J=Scalars((r, n), lambda k, i: f"J{k}{i}"),
+        a=Scalars((r,), lambda k: f"a{k}"), tip_p=Scalars((2,), lambda i: tp[i]),
+        tip_J=Scalars((2, n), lambda a, i: f"tJ{a}{i}"), tip_a=Scalars((2,), lambda i: ta[i]))
+    return lines
 
 
 def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
@@ -489,29 +564,8 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     tipJ = [f"tJ{a}{i}" for a in range(2) for i in R]
     B.append(f"tpx, tpy, {', '.join(tipJ)}, tax, tay = _tip_n{n}(P, {qs}, {vs})")
     B += ["y = ws[base + _P]", "yd = ws[base + _YD]"]
+    B += _coordinates(n, r)
     for k in range(r):
-        B.append(f"kind = kinds[{k}]")
-        B.append("if kind == 0 or kind == 1:")
-        B.append(f"    c{k} = tpx if kind == 0 else tpy")
-        for i in R:
-            B.append(f"    J{k}{i} = tJ0{i} if kind == 0 else tJ1{i}")
-        B.append(f"    a{k} = tax if kind == 0 else tay")
-        B.append("elif kind == 4:")
-        B.append(f"    j = idx[{k}]")
-        B.append("    " + _sel(f"c{k}", "j", n, lambda i: f"q{i}"))
-        for i in R:
-            B.append(f"    J{k}{i} = 1.0 if j == {i} else 0.0")
-        B.append(f"    a{k} = 0.0")
-        B.append("else:")
-        B.append(f"    j = idx[{k}]")
-        B.append("    th = 0.0")
-        for i in R:
-            B.append(f"    if {i} <= j:")
-            B.append(f"        th += q{i}")
-        B.append(f"    c{k} = th")
-        for i in R:
-            B.append(f"    J{k}{i} = 1.0 if {i} <= j else 0.0")
-        B.append(f"    a{k} = 0.0")
         B.append(f"y[{k}] = c{k}")
         s = f"J{k}0 * qd0"
         B.append(f"s = 0.0 + {s}")
@@ -531,7 +585,11 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     # the stacked rows before their scaling (passive: M rows, or e_p if locked; then the
     # controlled J_y rows), solved as they are: the scaling does not change the solution,
     # only the measure, mu = det of the scaled rows = det / (the rows' norms), so the square
-    # roots stay off the torque's dependency chain
+    # roots stay off the torque's dependency chain. A template, not build_stacked_n unrolled
+    # (which scales first, as the grid's rows do): the unrolled rows cost 2-4 % of the paper
+    # arm's rollout (CPU time in one process), and with the rest 6-7 % against the closed
+    # form in `python -m benchmarks --only generated` (0.95 instead of 1.01-1.03; with
+    # this template 0.98 of the hand-written kernels' time, CPU time in one process)
     B.append("sc = 1.0")
     for p in range(npas):
         B.append(f"pj = passive[{p}]")
@@ -580,20 +638,19 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     B.append("tp[1] = tpy")
     B.append("ok = not (abs(mu) < threshold or mu == 0.0)")
     B.append("if ok:")
-    for k in range(r):
-        B.append(f"    ai = active[{k}]")
-        B.append("    " + _sel("s", "ai", n, lambda i: f"b{i}"))
-        for j in R:
-            B.append("    " + _sel("mm", "ai", n, lambda i, j=j: m(i, j)))
-            B.append(f"    s += mm * x{j}")
-        B.append(f"    if not abs(s) <= torque_bound_n({n}, ws[0:{n}], tau_max, {k}):")
-        B.append("        ok = False  # beyond the stated bound or not finite")
-        B.append("    if policy == SATURATE:")
-        B.append(f"        if s > tau_max[{k}]:")
-        B.append(f"            s = tau_max[{k}]")
-        B.append(f"        elif s < -tau_max[{k}]:")
-        B.append(f"            s = -tau_max[{k}]")
-        B.append(f"    tau{k} = s" if scalar else f"    tau[{k}] = s")
+    # the torques and their bound: kernels.law.active_torques_n unrolled from its source
+    # (torque_bound_n inlined), then the "saturate" clip (kernels.limits.clip_value)
+    torques, over = unroll(
+        active_torques_n, tag="t", n=n, M=Scalars((n, n), m),
+        b=Scalars((n,), lambda i: f"b{i}"),
+        active=Array("active", (r,)), tau_max=Array("tau_max"),
+        qdd=Scalars((n,), lambda i: f"x{i}"), tau=Scalars((r,), lambda k: f"tau{k}"))
+    B += _ind(torques)
+    B += [f"    if {over.text}:", "        ok = False  # beyond the stated bound or not finite",
+          "    if policy == SATURATE:"]
+    B += [f"        tau{k} = clip_value(tau{k}, tau_max[{k}])" for k in range(r)]
+    if not scalar:
+        B += [f"    tau[{k}] = tau{k}" for k in range(r)]
     if scalar:
         B.append("if ok:")
         B.append("    status = OK")
@@ -798,6 +855,28 @@ def _call_template(n: int, r: int) -> str:
     return "\n".join(L) + "\n"
 
 
+def _stacked_rows(n: int, npas: int, r: int, offset: int = 0, rhs: bool = False,
+                  J=lambda k, j: f"J{k}_{j}", ydd=None, locked=None) -> list[str]:
+    """Lines of :func:`passivearm.kernels.law.build_stacked_n` unrolled from its source
+    (:mod:`passivearm.model.symbolic.unroll`) for n joints, ``npas`` passive rows (M as the
+    locals M<i><j>, i <= j; the brakes ``locked``, the rows ``passive`` read at run time) and
+    r controlled rows (J_y as J<k>_<j>, Jdot_y qd as a<k>, ydd as ydd<k>, the scales
+    ``jscale``): the row-scaled matrix into A<row><j> (controlled rows from row ``offset``)
+    and, with ``rhs``, the right-hand side into h<row>."""
+    def m(i, j):
+        return f"M{min(i, j)}{max(i, j)}"
+
+    lines, _ = unroll(
+        build_stacked_n, tag="s", n=n, M=Scalars((n, n), m),
+        b=Scalars((n,), lambda i: f"b{i}"),
+        Jy=Scalars((r, n), J), ay=Scalars((r,), lambda k: f"a{k}"),
+        ydd=ydd or Scalars((r,), lambda k: f"ydd{k}"), passive=Array("passive", (npas,)),
+        locked=locked or Array("locked"), jscale=Array("jscale"),
+        A=Scalars((n, n), lambda i, j: f"A{i + offset}{j}"),
+        rhs=Scalars((n,), lambda i: f"h{i + offset}"), with_rhs=rhs)
+    return lines
+
+
 def _grid_template(n: int, r: int) -> str:
     """grid_rows_n<n>r<r>: rows j0..j1 of the joint grid mu(q1[i], q2[j], *qrest) (kernels.batch
     measure_grid_kernel's rows). M and the tip Jacobian at q_1 = 0 once per row (neither M nor
@@ -807,10 +886,6 @@ def _grid_template(n: int, r: int) -> str:
     R = range(n)
     npas = n - r
     rest = [f"qrest[{k}]" for k in range(n - 2)]
-
-    def m(i, j):
-        return f"M{min(i, j)}{max(i, j)}"
-
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def grid_rows_n{n}r{r}(P, kinds, idx, passive, locked, jscale, q1, s1, c1, q2,"
@@ -823,19 +898,9 @@ def _grid_template(n: int, r: int) -> str:
          f"{', '.join(['0.0'] * n)})",
          f"    {', '.join(f'Jx{i}' for i in R)}, {', '.join(f'Jy{i}' for i in R)}, = "
          f"_tipJ0_n{n}(P, {qb})"]
-    for p in range(npas):
-        B += [f"    pj = passive[{p}]", "    if locked[pj]:"]
-        for jj in R:
-            B.append(f"        A{p}{jj} = 1.0 if pj == {jj} else 0.0")
-        B.append("    else:")
-        for jj in R:
-            B.append("        " + _sel(f"mr{jj}", "pj", n, lambda i, jj=jj: m(i, jj)))
-        B.append("        nrm = 0.0")
-        for jj in R:
-            B.append(f"        nrm += mr{jj} * mr{jj}")
-        B.append("        nrm = math.sqrt(nrm)")
-        for jj in R:
-            B.append(f"        A{p}{jj} = mr{jj} / nrm")
+    # the passive rows once per row of the grid, the controlled rows per point: both the
+    # row scaling of kernels.law.build_stacked_n, unrolled from its source (_stacked_rows)
+    B += _ind(_stacked_rows(n, npas, 0), 1)
     for k in range(r):  # the constant rows (joint, link angle) and the row kinds
         B += [f"    kind{k} = kinds[{k}]", f"    jk = idx[{k}]"]
         for jj in R:
@@ -844,23 +909,16 @@ def _grid_template(n: int, r: int) -> str:
     B.append("    for i in range(q1.shape[0]):")
     B += ["        s = s1[i]", "        c = c1[i]"]
     for k in range(r):
-        row = npas + k
         B.append(f"        if kind{k} == 0:")
         for jj in R:
-            B.append(f"            J{jj} = c * Jx{jj} - s * Jy{jj}")
+            B.append(f"            J{k}_{jj} = c * Jx{jj} - s * Jy{jj}")
         B.append(f"        elif kind{k} == 1:")
         for jj in R:
-            B.append(f"            J{jj} = s * Jx{jj} + c * Jy{jj}")
+            B.append(f"            J{k}_{jj} = s * Jx{jj} + c * Jy{jj}")
         B.append("        else:")
         for jj in R:
-            B.append(f"            J{jj} = C{k}{jj}")
-        B.append("        nrm = 0.0")
-        for jj in R:
-            B.append(f"        nrm += J{jj} * J{jj}")
-        B += ["        nrm = math.sqrt(nrm)", f"        if nrm < jscale[{k}]:",
-              f"            nrm = jscale[{k}]", "        if nrm == 0.0:", "            nrm = 1.0"]
-        for jj in R:
-            B.append(f"        A{row}{jj} = J{jj} / nrm")
+            B.append(f"            J{k}_{jj} = C{k}{jj}")
+    B += _ind(_stacked_rows(n, 0, r, offset=npas), 2)
     B.append(f"        out[j, i] = _det_n{n}({', '.join(f'A{i}{j}' for i in R for j in R)})[0]")
     L += _ind(B)
     return "\n".join(L) + "\n"
