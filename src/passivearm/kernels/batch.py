@@ -24,7 +24,8 @@ from passivearm.kernels.scratch import _A, _B, _P, _QDD, _TA, _TAU, _TP, _WORK, 
 #: the grid rows' M and b (once per row) as a call (kernels.cache.called) rather than
 #: IR-inlined; the per-point coordinates and measure stay inlined (as calls they took 1.8 x
 #: the run time of a readable grid)
-_mass_bias_call = called(planar_mass_bias_n, "batch_mass_bias_call")
+_mass_bias_call = called(planar_mass_bias_n, "batch_mass_bias_call",
+                         readonly=("P", "g", "q", "qd"))
 
 
 @njit(cache=True, _nrt=False)

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import inspect
 import os
 import stat
 import sys
@@ -54,6 +55,8 @@ from pathlib import Path
 
 import numba
 from numba.core import event as _event
+from numba.core import typing as _typing
+from numba.core.registry import CPUDispatcher
 
 _PKG = Path(__file__).resolve().parent
 #: the kernel sources hashed into the cache directory's name (paths relative to passivearm/)
@@ -323,7 +326,8 @@ def copy_with_globals(fn, name: str, **overrides):
     return new
 
 
-def called(kernel, name: str, *, error_model: str | None = None, **overrides):
+def called(kernel, name: str, *, readonly: tuple[str, ...] = (), error_model: str | None = None,
+           **overrides):
     """A plain ``njit`` copy (named ``name``, so it has its own cache entry) of the
     ``inline="always"`` kernel ``kernel``, with ``overrides`` replacing globals of its source
     (:func:`copy_with_globals`). A kernel that calls the copy compiles a call instead of a
@@ -331,7 +335,56 @@ def called(kernel, name: str, *, error_model: str | None = None, **overrides):
     call site; LLVM may still inline the call): the same operations, the same numbers, much
     less to compile. The generic kernels (n at run time) use these; the generated ones
     keep the IR inlining (and ``error_model="numpy"``, which their called copies keep:
-    kernels.straight)."""
-    flags = {} if error_model is None else {"error_model": error_model}
-    return numba.njit(cache=True, _nrt=False, **flags)(copy_with_globals(kernel.py_func, name,
-                                                                         **overrides))
+    kernels.straight).
+
+    One compilation for all callers (:class:`OneSignature`): a call from another kernel
+    compiles the copy for the caller's argument types with literal scalars (a constant n of
+    a generated kernel) as their plain type and the arrays named in ``readonly`` (the ones
+    it only reads) as read-only, so callers that pass an arm's read-only table and callers
+    that pass a writable record's view share one compiled copy."""
+    fn = copy_with_globals(kernel.py_func, name, **overrides)
+    options: dict[str, object] = {"nopython": True, "boundscheck": None, "_nrt": False}
+    if error_model is not None:
+        options["error_model"] = error_model
+    params = list(inspect.signature(fn).parameters)
+    unknown = [p for p in readonly if p not in params]
+    if unknown:
+        raise TypeError(f"called({name!r}): readonly names {unknown} are not parameters of "
+                        f"{kernel.py_func.__name__}{tuple(params)}")
+    disp = OneSignature(py_func=fn, locals={}, targetoptions=options)
+    disp.readonly_args = frozenset(params.index(p) for p in readonly)
+    disp.enable_caching()
+    return disp
+
+
+class OneSignature(CPUDispatcher):
+    """A numba dispatcher (:func:`called`) whose calls from other kernels compile the
+    canonical form of the caller's argument types: literal scalars as their plain type (a
+    generated kernel's constant n as int64), and the positions in ``readonly_args`` as
+    read-only arrays. numba then converts each caller's arguments to that one signature
+    (a writable array converts to a read-only one, a literal to its type), so the same
+    copy is not compiled again per caller for types that make no difference to its code
+    (the read-only flag only restricts typing). Calls from Python compile their own types,
+    as numba's dispatcher does."""
+
+    readonly_args: frozenset[int] = frozenset()
+
+    def canonical(self, args) -> tuple:
+        out = []
+        for i, a in enumerate(args):
+            a = numba.types.unliteral(a)
+            if i in self.readonly_args and isinstance(a, numba.types.Array) and a.mutable:
+                a = a.copy(readonly=True)
+            out.append(a)
+        return tuple(out)
+
+    def get_call_template(self, args, kws):
+        """numba's ``Dispatcher.get_call_template`` (typing a call from another kernel),
+        compiling :meth:`canonical` of the argument types instead of the types themselves."""
+        pysig, args = self._compiler.fold_argument_types(args, kws)
+        if self._can_compile:
+            self.compile(self.canonical(args))
+        func_name = self.py_func.__name__
+        template = _typing.make_concrete_template(f"CallTemplate({func_name})", key=func_name,
+                                                  signatures=self.nopython_signatures)
+        return template, pysig, args, {}

@@ -86,6 +86,9 @@ def planar_control_step_n(n, P, g, kinds, idx, active, passive, locked, jscale, 
 #: the generic step (n at run time, :func:`planar_control_step`): the fused step with the
 #: law a call (kernels.cache.called), which the law kernels and the hardware rollout share
 _control_step_call = called(planar_control_step_n, "planar_control_step_call",
+                            readonly=("P", "g", "kinds", "idx", "active", "passive", "locked",
+                                      "jscale", "tau_max", "kp", "kv", "ki", "zlim", "q", "qd",
+                                      "y_d", "yd_d", "ydd_d"),
                             coupling_law_kernel_n=coupling_law_call,
                             planar_kinematics_n=planar_kinematics_call)
 

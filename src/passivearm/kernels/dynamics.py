@@ -200,10 +200,14 @@ def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsu
 #: derivative and constrained solve are calls (kernels.cache.called), compiled once, rather
 #: than five inlined copies of M, b and the elimination (most of its compile time)
 constrained_qdd_call = called(constrained_qdd_n, "constrained_qdd_call",
+                               readonly=("M", "b", "tau_full", "locked"),
                                solve_inplace_n=solve_inplace_call)
 planar_deriv_call = called(_planar_deriv_n, "planar_deriv_call",
+                            readonly=("P", "g", "q", "qd", "tau_full", "locked"),
                             constrained_qdd_n=constrained_qdd_call)
-_rk4_body_call = called(_rk4_body_n, "rk4_body_call", _planar_deriv_n=planar_deriv_call,
+_rk4_body_call = called(_rk4_body_n, "rk4_body_call",
+                        readonly=("P", "g", "tau_full", "locked", "M0", "b0"),
+                        _planar_deriv_n=planar_deriv_call,
                         constrained_qdd_n=constrained_qdd_call)
 
 

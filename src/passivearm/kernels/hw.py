@@ -105,8 +105,8 @@ from passivearm.kernels.threads import run_chunks
 
 #: plain (called, not IR-inlined) copies of the inlined pieces this module calls at several
 #: sites: each compiles once here instead of once per call site (kernels.cache.called)
-_reference = called(reference_kernel, "hw_reference_call")
-_tip = called(planar_tip, "hw_tip_call")
+_reference = called(reference_kernel, "hw_reference_call", readonly=("R",))
+_tip = called(planar_tip, "hw_tip_call", readonly=("P", "q", "qd"))
 
 #: velocity modes
 V_MEASURED, V_DIFFERENCE, V_KALMAN = 0, 1, 2

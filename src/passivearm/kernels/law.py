@@ -223,9 +223,11 @@ def coupling_law_kernel_n(n, M, b, Jy, ay, ydd, active, passive, locked, jscale,
 #: :func:`coupling_law_kernel_n` compiled once as a call, its solves calls too
 #: (kernels.cache.called): what the generic kernels (n at run time) use, so that each
 #: compiles one call rather than a copy of the law (four eliminations) of its own
-_damped_solve_call = called(damped_solve_n, "damped_solve_call",
+_damped_solve_call = called(damped_solve_n, "damped_solve_call", readonly=("A", "rhs"),
                             solve_inplace_n=solve_inplace_call)
 coupling_law_call = called(coupling_law_kernel_n, "coupling_law_call",
+                           readonly=("M", "b", "Jy", "ay", "ydd", "active", "passive", "locked",
+                                     "jscale", "tau_max"),
                            solve_inplace_n=solve_inplace_call, damped_solve_n=_damped_solve_call)
 
 

@@ -334,4 +334,5 @@ def planar_kinematics_n(n, P, g, kinds, idx, q, qd, ws):
 
 #: :func:`planar_kinematics_n` as a call (kernels.cache.called): M, b, y, J_y, Jdot_y qd
 #: compiled once for the generic kernels (the control step, the measure) rather than in each
-planar_kinematics_call = called(planar_kinematics_n, "planar_kinematics_call")
+planar_kinematics_call = called(planar_kinematics_n, "planar_kinematics_call",
+                                readonly=("P", "g", "kinds", "idx", "q", "qd"))
