@@ -112,14 +112,10 @@ def planar_rk4_step(P, g, q, qd, tau_full, locked, h, nsub, ws):
         planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, big)
 
 
-@njit(cache=True, _nrt=False)
-def _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
-    _rk4_body_call(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0)
-
-
 @njit(cache=True, _nrt=False, inline="always")
 def _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
-    """The RK4 steps (the one copy), n given: :func:`_rk4_body` passes q.shape[0], the
+    """The RK4 steps (the one copy), n given: :func:`planar_rk4_core` and
+    :func:`planar_rk4_first` pass q.shape[0] (to its called copy, ``_rk4_body_call``), the
     specialised rollout kernels a compile-time constant."""
     M = ws[0:n]
     k1q = ws[n]
@@ -159,14 +155,15 @@ def _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, have0):
 def planar_rk4_core(P, g, q, qd, tau_full, locked, h, nsub, ws):
     """:func:`planar_rk4_step` without allocation; ws (2 n + 14, n) workspace."""
     n = q.shape[0]
-    _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, ws[0:n], ws[2 * n + 9], False)
+    _rk4_body_call(n, P, g, q, qd, tau_full, locked, h, nsub, ws, ws[0:n], ws[2 * n + 9],
+                   False)
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def planar_rk4_first(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
     """:func:`planar_rk4_core` given M0 = M(q), b0 = b(q, qd) at the start (the controller
     computed them at this state): the first stage does not recompute them."""
-    _rk4_body(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
+    _rk4_body_call(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -196,7 +193,7 @@ def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsu
     return 0
 
 
-#: the generic RK4 (n at run time, :func:`_rk4_body`): :func:`_rk4_body_n` whose
+#: the generic RK4 (n at run time, ``_rk4_body_call``): :func:`_rk4_body_n` whose
 #: derivative and constrained solve are calls (kernels.cache.called), compiled once, rather
 #: than five inlined copies of M, b and the elimination (most of its compile time)
 constrained_qdd_call = called(constrained_qdd_n, "constrained_qdd_call",
