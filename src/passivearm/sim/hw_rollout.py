@@ -64,12 +64,15 @@ def pack_effects(plant, effects, dt_control: float, model=None):
     for d in effects.disturbances:
         if d.force is not None and d.frame != "tip":
             raise ConfigError("the compiled rollout applies forces at the tip only")
-    # PP: a writable copy, like the rows of the batch's PPs: numba compiles one copy of the
-    # hardware rollout kernel per array type, and a read-only plant.params would be another
-    return {"PP": np.array(plant.params, dtype=float, order="C"), "gp": np.ascontiguousarray(
-        plant.gravity), "EJ": EJ, "EA": EA, "vmode": vmode, "valpha": float(valpha),
-        "delay": int(effects.delay), "jitter": float(effects.jitter),
-        "has_force": any(d.force is not None for d in effects.disturbances)}
+    # PP and gp: writable copies, like the record's views the rollout kernel hands the plant
+    # step: numba compiles one copy of a kernel per array type, and the read-only
+    # plant.params or plant.gravity would be another (the plant step called directly on
+    # these tables, tests/sim/test_effect_plant.py, compiled _plant_steps twice)
+    return {"PP": np.array(plant.params, dtype=float, order="C"),
+            "gp": np.array(plant.gravity, dtype=float, order="C"), "EJ": EJ, "EA": EA,
+            "vmode": vmode, "valpha": float(valpha), "delay": int(effects.delay),
+            "jitter": float(effects.jitter),
+            "has_force": any(d.force is not None for d in effects.disturbances)}
 
 
 def disturbance_tables(plant, effects, N: int, dt_control: float):
