@@ -210,6 +210,11 @@ def reproduce(out_dir=DEFAULT_OUT, *, quick: bool = False, only=None, progress=N
             import multiprocessing
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+            from passivearm.kernels import cache
+
+            # the workers compile each kernel once between them (kernels.cache)
+            if cache.CACHE_DIR:
+                cache.share_compilations(Path(cache.CACHE_DIR) / "compile-locks")
             ctx = multiprocessing.get_context("spawn")
             workers = min(jobs, len(remote))
             module = {n: f.__module__ for n, f in funcs}

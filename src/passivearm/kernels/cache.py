@@ -50,6 +50,7 @@ import os
 import stat
 import sys
 import threading
+import time
 import types
 from pathlib import Path
 
@@ -305,12 +306,85 @@ class _CompileNotice(_event.Listener):
 #: the process's compile listener (``COMPILE_NOTICE.compiled`` names what it compiled)
 COMPILE_NOTICE = _CompileNotice()
 
+#: s: a compilation waits at most this long for another process's (then compiles anyway)
+COMPILE_WAIT = 900.0
+#: the environment variable naming the lock folder of :func:`share_compilations`
+COMPILE_LOCKS_ENV = "PASSIVEARM_COMPILE_LOCKS"
+
+
+def share_compilations(lock_dir) -> bool:
+    """One compilation per kernel across the processes that share this cache (worker
+    processes of ``passivearm reproduce``, pytest-xdist workers and their subprocesses; a
+    no-op if this process shares already): wrap
+    numba's ``Dispatcher.compile`` so that a kernel (module and qualified name) compiles in
+    one process at a time, under the lock file ``lock_dir/<hash>.lock``, held while numba
+    compiles it (or loads it from the on-disk cache, which it checks first); a second
+    process that needs it meanwhile waits and then loads the first one's result. Processes
+    inherit it through ``PASSIVEARM_COMPILE_LOCKS`` (:data:`COMPILE_LOCKS_ENV`), which this
+    sets to ``lock_dir``. Returns False where there are no POSIX file locks or the folder
+    cannot be made (each process then compiles what it needs: correct, slower).
+
+    Only a signature the process has not got yet takes the lock. The process's own nested
+    compilations of a kernel it holds do not lock again; locks are taken in the order of the
+    call graph (a kernel, then its callees), inside numba's process-wide compiler lock, so two
+    processes cannot wait for each other; :data:`COMPILE_WAIT` bounds a wait all the same.
+    The numbers are numba's own: this changes only who compiles and when."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    from numba.core import sigutils
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.core.dispatcher import Dispatcher
+
+    original = Dispatcher.compile
+    if getattr(original, "_passivearm_locked", False):
+        return True  # this process shares already (and its subprocesses the same folder)
+    lock_dir = Path(lock_dir)
+    try:
+        lock_dir.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    os.environ[COMPILE_LOCKS_ENV] = str(lock_dir)
+    held: set[str] = set()
+
+    def compile(self, sig):
+        args, _ = sigutils.normalize_signature(sig)
+        fn = self.py_func
+        name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', fn)}"
+        with global_compiler_lock:
+            if tuple(args) in self.overloads or name in held:
+                return original(self, sig)
+            path = lock_dir / (hashlib.sha1(name.encode()).hexdigest()[:16] + ".lock")
+            with open(path, "w") as fh:
+                deadline = time.monotonic() + COMPILE_WAIT
+                while True:
+                    try:
+                        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                        break
+                    except BlockingIOError:
+                        if time.monotonic() > deadline:
+                            return original(self, sig)
+                        time.sleep(0.05)
+                held.add(name)
+                try:
+                    return original(self, sig)
+                finally:
+                    held.discard(name)
+                    fcntl.flock(fh, fcntl.LOCK_UN)
+
+    compile._passivearm_locked = True  # type: ignore[attr-defined]
+    Dispatcher.compile = compile  # type: ignore[method-assign]
+    return True
+
 _configure()
 # first in numba's list, replacing an earlier copy of this module's (a reload)
 _CacheImpl._locator_classes[:] = [KernelCacheLocator] + [
     c for c in _CacheImpl._locator_classes
     if not (c.__name__ == "KernelCacheLocator" and c.__module__ == __name__)]
 _event.register("numba:compile", COMPILE_NOTICE)
+if os.environ.get(COMPILE_LOCKS_ENV):  # a parent process shares its compilations
+    share_compilations(os.environ[COMPILE_LOCKS_ENV])
 
 
 def copy_with_globals(fn, name: str, **overrides):
