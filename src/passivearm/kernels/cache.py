@@ -35,6 +35,12 @@ machine, and one more line naming each further kernel whose compilation is still
 ``PASSIVEARM_COMPILE_NOTICE=0`` silences it. :func:`notice` prints such a line for other
 one-time work (a C library built for cffi, generated code).
 
+**One compilation per kernel across processes.** :func:`share_compilations` makes the
+processes that share the cache (``passivearm reproduce``'s workers, a test session's
+workers and subprocesses) compile a kernel one at a time, under a lock file named after it:
+a second process that needs it meanwhile waits and loads the first one's from the cache.
+Child processes inherit it through ``PASSIVEARM_COMPILE_LOCKS``.
+
 :func:`copy_with_globals` makes copies of a kernel with other globals frozen in (the
 generated kernels' plain-dynamics copies, the batch kernels on the generated rollouts);
 :func:`called` a plain (not IR-inlined) copy of an ``inline="always"`` kernel, for the
