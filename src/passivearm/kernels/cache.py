@@ -35,6 +35,12 @@ machine, and one more line naming each further kernel whose compilation is still
 ``PASSIVEARM_COMPILE_NOTICE=0`` silences it. :func:`notice` prints such a line for other
 one-time work (a C library built for cffi, generated code).
 
+**One compilation per kernel across processes.** :func:`share_compilations` makes the
+processes that share the cache (``passivearm reproduce``'s workers, a test session's
+workers and subprocesses) compile a kernel one at a time, under a lock file named after it:
+a second process that needs it meanwhile waits and loads the first one's from the cache.
+Child processes inherit it through ``PASSIVEARM_COMPILE_LOCKS``.
+
 :func:`copy_with_globals` makes copies of a kernel with other globals frozen in (the
 generated kernels' plain-dynamics copies, the batch kernels on the generated rollouts);
 :func:`called` a plain (not IR-inlined) copy of an ``inline="always"`` kernel, for the
@@ -45,15 +51,19 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import inspect
 import os
 import stat
 import sys
 import threading
+import time
 import types
 from pathlib import Path
 
 import numba
 from numba.core import event as _event
+from numba.core import typing as _typing
+from numba.core.registry import CPUDispatcher
 
 _PKG = Path(__file__).resolve().parent
 #: the kernel sources hashed into the cache directory's name (paths relative to passivearm/)
@@ -302,12 +312,85 @@ class _CompileNotice(_event.Listener):
 #: the process's compile listener (``COMPILE_NOTICE.compiled`` names what it compiled)
 COMPILE_NOTICE = _CompileNotice()
 
+#: s: a compilation waits at most this long for another process's (then compiles anyway)
+COMPILE_WAIT = 900.0
+#: the environment variable naming the lock folder of :func:`share_compilations`
+COMPILE_LOCKS_ENV = "PASSIVEARM_COMPILE_LOCKS"
+
+
+def share_compilations(lock_dir) -> bool:
+    """One compilation per kernel across the processes that share this cache (worker
+    processes of ``passivearm reproduce``, pytest-xdist workers and their subprocesses; a
+    no-op if this process shares already): wrap
+    numba's ``Dispatcher.compile`` so that a kernel (module and qualified name) compiles in
+    one process at a time, under the lock file ``lock_dir/<hash>.lock``, held while numba
+    compiles it (or loads it from the on-disk cache, which it checks first); a second
+    process that needs it meanwhile waits and then loads the first one's result. Processes
+    inherit it through ``PASSIVEARM_COMPILE_LOCKS`` (:data:`COMPILE_LOCKS_ENV`), which this
+    sets to ``lock_dir``. Returns False where there are no POSIX file locks or the folder
+    cannot be made (each process then compiles what it needs: correct, slower).
+
+    Only a signature the process has not got yet takes the lock. The process's own nested
+    compilations of a kernel it holds do not lock again; locks are taken in the order of the
+    call graph (a kernel, then its callees), inside numba's process-wide compiler lock, so two
+    processes cannot wait for each other; :data:`COMPILE_WAIT` bounds a wait all the same.
+    The numbers are numba's own: this changes only who compiles and when."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    from numba.core import sigutils
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.core.dispatcher import Dispatcher
+
+    original = Dispatcher.compile
+    if getattr(original, "_passivearm_locked", False):
+        return True  # this process shares already (and its subprocesses the same folder)
+    lock_dir = Path(lock_dir)
+    try:
+        lock_dir.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    os.environ[COMPILE_LOCKS_ENV] = str(lock_dir)
+    held: set[str] = set()
+
+    def compile(self, sig):
+        args, _ = sigutils.normalize_signature(sig)
+        fn = self.py_func
+        name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', fn)}"
+        with global_compiler_lock:
+            if tuple(args) in self.overloads or name in held:
+                return original(self, sig)
+            path = lock_dir / (hashlib.sha1(name.encode()).hexdigest()[:16] + ".lock")
+            with open(path, "w") as fh:
+                deadline = time.monotonic() + COMPILE_WAIT
+                while True:
+                    try:
+                        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                        break
+                    except BlockingIOError:
+                        if time.monotonic() > deadline:
+                            return original(self, sig)
+                        time.sleep(0.05)
+                held.add(name)
+                try:
+                    return original(self, sig)
+                finally:
+                    held.discard(name)
+                    fcntl.flock(fh, fcntl.LOCK_UN)
+
+    compile._passivearm_locked = True  # type: ignore[attr-defined]
+    Dispatcher.compile = compile  # type: ignore[method-assign]
+    return True
+
 _configure()
 # first in numba's list, replacing an earlier copy of this module's (a reload)
 _CacheImpl._locator_classes[:] = [KernelCacheLocator] + [
     c for c in _CacheImpl._locator_classes
     if not (c.__name__ == "KernelCacheLocator" and c.__module__ == __name__)]
 _event.register("numba:compile", COMPILE_NOTICE)
+if os.environ.get(COMPILE_LOCKS_ENV):  # a parent process shares its compilations
+    share_compilations(os.environ[COMPILE_LOCKS_ENV])
 
 
 def copy_with_globals(fn, name: str, **overrides):
@@ -323,7 +406,8 @@ def copy_with_globals(fn, name: str, **overrides):
     return new
 
 
-def called(kernel, name: str, *, error_model: str | None = None, **overrides):
+def called(kernel, name: str, *, readonly: tuple[str, ...] = (), error_model: str | None = None,
+           **overrides):
     """A plain ``njit`` copy (named ``name``, so it has its own cache entry) of the
     ``inline="always"`` kernel ``kernel``, with ``overrides`` replacing globals of its source
     (:func:`copy_with_globals`). A kernel that calls the copy compiles a call instead of a
@@ -331,7 +415,56 @@ def called(kernel, name: str, *, error_model: str | None = None, **overrides):
     call site; LLVM may still inline the call): the same operations, the same numbers, much
     less to compile. The generic kernels (n at run time) use these; the generated ones
     keep the IR inlining (and ``error_model="numpy"``, which their called copies keep:
-    kernels.straight)."""
-    flags = {} if error_model is None else {"error_model": error_model}
-    return numba.njit(cache=True, _nrt=False, **flags)(copy_with_globals(kernel.py_func, name,
-                                                                         **overrides))
+    kernels.straight).
+
+    One compilation for all callers (:class:`OneSignature`): a call from another kernel
+    compiles the copy for the caller's argument types with literal scalars (a constant n of
+    a generated kernel) as their plain type and the arrays named in ``readonly`` (the ones
+    it only reads) as read-only, so callers that pass an arm's read-only table and callers
+    that pass a writable record's view share one compiled copy."""
+    fn = copy_with_globals(kernel.py_func, name, **overrides)
+    options: dict[str, object] = {"nopython": True, "boundscheck": None, "_nrt": False}
+    if error_model is not None:
+        options["error_model"] = error_model
+    params = list(inspect.signature(fn).parameters)
+    unknown = [p for p in readonly if p not in params]
+    if unknown:
+        raise TypeError(f"called({name!r}): readonly names {unknown} are not parameters of "
+                        f"{kernel.py_func.__name__}{tuple(params)}")
+    disp = OneSignature(py_func=fn, locals={}, targetoptions=options)
+    disp.readonly_args = frozenset(params.index(p) for p in readonly)
+    disp.enable_caching()
+    return disp
+
+
+class OneSignature(CPUDispatcher):
+    """A numba dispatcher (:func:`called`) whose calls from other kernels compile the
+    canonical form of the caller's argument types: literal scalars as their plain type (a
+    generated kernel's constant n as int64), and the positions in ``readonly_args`` as
+    read-only arrays. numba then converts each caller's arguments to that one signature
+    (a writable array converts to a read-only one, a literal to its type), so the same
+    copy is not compiled again per caller for types that make no difference to its code
+    (the read-only flag only restricts typing). Calls from Python compile their own types,
+    as numba's dispatcher does."""
+
+    readonly_args: frozenset[int] = frozenset()
+
+    def canonical(self, args) -> tuple:
+        out = []
+        for i, a in enumerate(args):
+            a = numba.types.unliteral(a)
+            if i in self.readonly_args and isinstance(a, numba.types.Array) and a.mutable:
+                a = a.copy(readonly=True)
+            out.append(a)
+        return tuple(out)
+
+    def get_call_template(self, args, kws):
+        """numba's ``Dispatcher.get_call_template`` (typing a call from another kernel),
+        compiling :meth:`canonical` of the argument types instead of the types themselves."""
+        pysig, args = self._compiler.fold_argument_types(args, kws)
+        if self._can_compile:
+            self.compile(self.canonical(args))
+        func_name = self.py_func.__name__
+        template = _typing.make_concrete_template(f"CallTemplate({func_name})", key=func_name,
+                                                  signatures=self.nopython_signatures)
+        return template, pysig, args, {}
