@@ -37,30 +37,16 @@ import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import called
 from passivearm.kernels.control import planar_control_step
 from passivearm.kernels.dynamics import planar_deriv_call, rk4_stage, rk4_update
-from passivearm.kernels.effects import (  # noqa: F401  (the table layout, re-exported)
-    A_LAG,
+from passivearm.kernels.effects import (
     A_LIM,
-    A_NS,
-    A_RATE,
-    A_RIP,
-    A_RK,
-    A_RPH,
     J_BQ,
     J_BV,
-    J_D,
-    J_FC,
-    J_FS,
     J_H,
-    J_HK,
     J_K0,
     J_K1,
     J_NQ,
     J_NV,
     J_RES,
-    J_VS,
-    J_X,
-    N_EA,
-    N_EJ,
     actuator_input,
     add_rotor,
     break_away,

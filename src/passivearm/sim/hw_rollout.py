@@ -12,9 +12,8 @@ import numpy as np
 from passivearm.control.estimation import FiniteDifference, ModelKalman
 from passivearm.control.law import SINGULAR, TORQUE, law_error
 from passivearm.errors import ConfigError, InputError, NonFiniteError
+from passivearm.kernels.effects import J_K0, J_K1
 from passivearm.kernels.hw import (
-    J_K0,
-    J_K1,
     V_DIFFERENCE,
     V_KALMAN,
     V_MEASURED,
