@@ -45,7 +45,6 @@ STYLE: dict[RcKeyType, Any] = {
     "axes.grid": True,
     "grid.alpha": 0.25,
     "lines.linewidth": 1.3,
-    "savefig.dpi": 150,
     "svg.fonttype": "none",
 }
 
