@@ -506,12 +506,14 @@ def test_fully_actuated_and_one_joint_arms_and_wrong_shapes():
 REGULAR_HARNESS = r"""
 #include <stdio.h>
 #include "pa.c"
-/* the regular case alone (static in pa.c, reached by including it): reads q, qd, ydd per
-   line, prints whether it took the state and its tau, qdd, mu */
+/* the regular case alone (k_regular_law_n, static in pa.c, reached by including it): reads
+   q, qd, ydd per line, prints whether it took the state and its tau, qdd, mu */
 int main(void)
 {
+    static const unsigned char released[N] = {0};
     pa_real q[N], qd[N], ydd[R], M[N * N], b[N], y[R], Jy[R * N], ay[R], tau[R], qdd[N], mu;
-    int i;
+    pa_real A[N * N];
+    int i, ok;
     for (;;) {
         for (i = 0; i < N; ++i)
             if (scanf("%lf %lf", &q[i], &qd[i]) != 2)
@@ -521,7 +523,9 @@ int main(void)
                 return 1;
         pa_terms(q, qd, M, b, y, Jy, ay);
         mu = 0;
-        printf("%d", regular(M, b, Jy, ay, ydd, NULL, tau, qdd, &mu));
+        k_regular_law_n(M, b, Jy, ay, ydd, ACTIVE, PASSIVE, released, JSCALE, POLICY,
+                        THRESHOLD, TMAX, tau, qdd, A, &mu, &ok);
+        printf("%d", ok);
         for (i = 0; i < R; ++i)
             printf(" %.17g", tau[i]);
         for (i = 0; i < N; ++i)

@@ -109,18 +109,19 @@ def test_the_export_holds_the_translations_and_no_hand_copy():
     pytest.importorskip("casadi")
     import passivearm as pa
     from passivearm.codegen import export_files
-    from passivearm.csource.formulas import kernels
+    from passivearm.csource.formulas import kernels, regular_kernel
 
     ctrl = pa.CouplingController(pa.paper_arm(torque_limit=40.0), ["y"],
                                  reference=pa.Ramp([0.0], [0.1], 0.5))
     files = export_files(ctrl, precision="double")
     src = files["pa.c"]
-    for k in kernels():
+    for k in [*kernels(), regular_kernel()]:
         assert src.count(f"k_{k.name}(") >= 2, k.name  # defined and called
         assert f"{k.fn.py_func.__module__}.{k.name}, translated" in src
     for gone in ("static pa_real eliminate(", "static void build_stacked(",
                  "static void damped_solve(", "static pa_real bound(",
-                 "static int active_torques("):
+                 "static int active_torques(", "static int regular(",
+                 "static void saturate("):
         assert gone not in src
 
 

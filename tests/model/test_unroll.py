@@ -216,3 +216,70 @@ def test_unrolled_coordinates_with_known_kinds_are_the_kernels():
             assert [env[f"c{k}"] for k in range(r)] == list(p)
             assert [env[f"a{k}"] for k in range(r)] == list(a)
             assert np.array_equal([[env[f"J{k}{i}"] for i in range(n)] for k in range(r)], J)
+
+
+@pytest.mark.parametrize("n,r", [(2, 1), (3, 1), (3, 2), (3, 3)])
+@pytest.mark.parametrize("scalar", [False, True])
+def test_generated_regular_case_is_the_kernels(n, r, scalar, monkeypatch):
+    """The generated control period's regular case (the generator's _regular_rows:
+    kernels.law.regular_law_n unrolled, the closed-form solve bound in) gives the kernel's
+    numbers bit for bit on the same solve, in every branch: brakes locked or not, a row at
+    its floor, below the threshold, a torque beyond its bound, policy "saturate"."""
+    import passivearm.kernels.law as law
+    from passivearm.kernels.generated import planar as gen
+    from passivearm.model.symbolic.generate import _regular_rows
+
+    closed = getattr(gen, f"_solve_n{n}").py_func
+
+    def solve(_n, A, x):  # the kernel's solve as the generated closed form, in place
+        det, *sol = closed(*A.ravel(), *x)
+        x[:] = sol
+        return det
+
+    lines = _regular_rows(n, r, scalar)
+    monkeypatch.setitem(law.regular_law_n.py_func.__globals__, "solve_inplace_n", solve)
+    rng = np.random.default_rng(100 * n + 10 * r + scalar)
+    npas = n - r
+    seen = set()
+    for trial in range(80):
+        X = rng.normal(size=(n, n))
+        M = X @ X.T + 0.1 * np.eye(n)
+        b, ay, ydd = rng.normal(size=n), rng.normal(size=r), rng.normal(0.0, 5.0, r)
+        Jy = rng.normal(size=(r, n))
+        jscale = rng.uniform(0.1, 1.0, r)
+        if trial % 4 == 0:
+            Jy[0] *= 1e-3  # a row below its floor
+        passive = rng.permutation(n)[:npas].astype(np.int64)
+        active = np.array(sorted(set(range(n)) - set(passive.tolist())), np.int64)
+        locked = rng.random(n) < 0.3
+        tau_max = rng.uniform(0.5, 20.0, r)
+        policy = int(rng.integers(0, 3))
+        threshold = [1e-3, 0.3, 0.9][trial % 3]
+        tau, qdd, A = np.full(r, np.nan), np.full(n, np.nan), np.full((n, n), np.nan)
+        mu, ok = law.regular_law_n.py_func(n, M, b, Jy, ay, ydd, active, passive, locked,
+                                           jscale, policy, threshold, tau_max, tau, qdd, A)
+        env = {"active": active, "passive": passive, "jscale": jscale, "policy": policy,
+               "threshold": threshold, "tau_max": tau_max, f"_solve_n{n}": closed,
+               "clip_value": law.clip_value.py_func}
+        for i in range(n):
+            for j in range(i, n):
+                env[_m(i, j)] = float(M[i, j])
+        _scalars(env, lambda i: f"b{i}", b)
+        _scalars(env, lambda k, j: f"J{k}{j}", Jy)
+        _scalars(env, lambda k: f"a{k}", ay)
+        if scalar:
+            _scalars(env, lambda k: f"ydd{k}", ydd)
+            for i in range(n):
+                env[f"l{i}"] = bool(locked[i])
+        else:
+            env["ydd"], env["locked"] = ydd, locked
+        _run(lines, env)
+        assert env["ok"] == ok
+        assert env["mu"] == mu or (math.isnan(mu) and math.isnan(env["mu"]))
+        if ok:
+            assert np.array_equal([env[f"tau{k}"] for k in range(r)], tau)
+            assert np.array_equal([env[f"x{i}"] for i in range(n)], qdd)
+        seen.add((ok, bool(locked[passive].any()) if npas else False))
+    assert (True, False) in seen and (False, False) in seen
+    if npas:
+        assert (True, True) in seen  # a locked passive row in the regular case

@@ -80,9 +80,36 @@ def kernels() -> list[Kernel]:
     ]
 
 
+def regular_kernel() -> Kernel:
+    """The C signature of the law's regular case (kernels.law.regular_law_n): A flat
+    column-major, its solve bound to the template's ``closed_solve`` (law.c: the generated
+    closed-form solve, ``${P}_solve``)."""
+    from passivearm.kernels.law import regular_law_n
+    from passivearm.kernels.linalg import solve_inplace_n
+
+    cols = Arr("real", "N", cols="N", layout="columns")
+    vec_n = Arr("real", "N")
+    solve = Kernel(solve_inplace_n, dict(n=Const("N"), A=cols, x=vec_n), "real",
+                   c_name="closed_solve")
+    return Kernel(regular_law_n, dict(
+        n=Const("N"), M=Arr("real", "N", cols="N", const=True),
+        b=Arr("real", "N", const=True), Jy=Arr("real", "R", cols="N", const=True),
+        ay=Arr("real", "R", const=True), ydd=Arr("real", "R", const=True),
+        active=Arr("int", "R", const=True), passive=Arr("int", "NP", const=True),
+        locked=Arr("bool", "N", const=True), jscale=Arr("real", "R", const=True),
+        policy="int", threshold="real", tau_max=Arr("real", "R", const=True),
+        tau=Arr("real", "R"), qdd=vec_n, A=cols), ("real", "bool"), calls=(solve,))
+
+
 def shared_c() -> str:
     """The C of :func:`kernels` (one ``static`` function each)."""
     return translate(kernels())
 
 
-__all__ = ["kernels", "shared_c"]
+def regular_c() -> str:
+    """The C of :func:`regular_kernel` (``k_regular_law_n``; it calls :func:`kernels`'
+    k_active_torques_n and k_clip_value, and the template's closed_solve)."""
+    return translate([regular_kernel()], known=kernels())
+
+
+__all__ = ["kernels", "regular_c", "regular_kernel", "shared_c"]

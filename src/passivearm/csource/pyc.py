@@ -46,7 +46,8 @@ C_TYPES = {"real": "pa_real", "double": "double", "int": "int", "bool": "int"}
 class Arr:
     """An array parameter: element type, length (C expression: ``x.shape[0]``, the number
     of rows of a 2-D array), and for a 2-D array its row length and layout (``"flat"``:
-    ``x[i * cols + j]``; ``"c"``: ``x[i][j]``, a C array of rows)."""
+    ``x[i * cols + j]``; ``"c"``: ``x[i][j]``, a C array of rows; ``"columns"``:
+    ``x[j * length + i]``, flat column-major, as the generated closed-form solve reads)."""
 
     elem: str
     length: str
@@ -81,10 +82,20 @@ class Kernel:
     params: dict
     returns: str | tuple | None = None
     consts: dict = field(default_factory=dict)
+    #: kernels this one's calls are bound to instead of the ones translated before
+    #: (``Kernel(solve_inplace_n, ..., c_name="closed_solve")``: a call of solve_inplace_n
+    #: written as one of the C function closed_solve, defined by the template)
+    calls: tuple = ()
+    #: the C function's name, if not ``k_<name>`` (a function the template defines)
+    c_name: str | None = None
 
     @property
     def name(self) -> str:
         return getattr(self.fn, "py_func", self.fn).__name__
+
+    @property
+    def c_function(self) -> str:
+        return self.c_name or f"k_{self.name}"
 
 
 #: names a parameter or local cannot have in the C (the templates' macros and constants, C
@@ -110,7 +121,7 @@ class _Function:
     """The translation of one kernel (module doc)."""
 
     def __init__(self, k: Kernel, done: dict):
-        self.k, self.done = k, done
+        self.k, self.done = k, {**done, **{c.name: c for c in k.calls}}
         py = getattr(k.fn, "py_func", k.fn)
         self.globals = py.__globals__
         src = textwrap.dedent(inspect.getsource(py))
@@ -284,6 +295,8 @@ class _Function:
             i, j = (self.expr(e) for e in idx.elts)
             if p.layout == "c":
                 return f"{cname(base.id)}[{i}][{j}]"
+            if p.layout == "columns":
+                return f"{cname(base.id)}[{j} * {p.length} + {i}]"
             return f"{cname(base.id)}[{i} * {p.cols} + {j}]"
         if p.cols is not None and p.layout != "c":
             self.fail(node, "a row of a flat 2-D array")
@@ -314,7 +327,7 @@ class _Function:
         callee = self.done.get(name)
         if callee is None:
             self.fail(node, f"a call of {name!r} (not a kernel translated before)")
-        return f"k_{callee.name}({self.args(node, callee)})"
+        return f"{callee.c_function}({self.args(node, callee)})"
 
     # -- statements ------------------------------------------------------------------------
     def declare(self, name: str, typ: str, node):
@@ -343,7 +356,7 @@ class _Function:
                 if isinstance(e, ast.Name):
                     self.declare(e.id, t, e)
             outs = [self.target(e) for e in tgt.elts]
-            return [f"{pad}k_{callee.name}({self.args(value, callee, outs)});"]
+            return [f"{pad}{callee.c_function}({self.args(value, callee, outs)});"]
         if isinstance(tgt, ast.Name):
             self.declare(tgt.id, self.type_of(value), tgt)
         lhs = self.target(tgt)
@@ -490,9 +503,10 @@ class _Function:
             + head + body + ["}", ""])
 
 
-def translate(kernels: list[Kernel]) -> str:
-    """The C of ``kernels`` (each may call the ones before it), in order (module doc)."""
-    done: dict[str, Kernel] = {}
+def translate(kernels: list[Kernel], known: list[Kernel] | tuple = ()) -> str:
+    """The C of ``kernels`` (each may call the ones before it, and the ``known`` ones,
+    translated elsewhere), in order (module doc)."""
+    done: dict[str, Kernel] = {k.name: k for k in known}
     out = []
     for k in kernels:
         out.append(_Function(k, done).text())

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from passivearm.csource import templates
-from passivearm.csource.formulas import shared_c
+from passivearm.csource.formulas import regular_c, shared_c
 from passivearm.safetext import c_comment
 
 
@@ -111,7 +111,7 @@ def render(spec: dict, arm, coords, prefix: str, real: str,
         THRESHOLD=repr(spec["threshold"]), DAMPING=repr(spec["damping"]),
         FEEDFORWARD=int(spec["feedforward"]), REFCONST=consts, SHARED=shared_c(),
         TINY="1e-37" if single else "1e-300", TERMS=terms_text,
-        STRAIGHT=int(bool(solve)), SOLVE=solve,
+        STRAIGHT=int(bool(solve)), SOLVE=solve, REGULAR=regular_c() if solve else "",
         TANH=((templates.template("tanh.c").substitute(P=prefix) if uses_tanh else "")
               + (templates.template("atan2.c").substitute(P=prefix) if uses_atan2 else "")))
     return {f"{prefix}.h": templates.template("header.h").substitute(sub),

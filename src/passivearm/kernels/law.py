@@ -18,6 +18,7 @@ from numba import njit
 
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.kernels.cache import called
+from passivearm.kernels.limits import clip_value
 from passivearm.kernels.linalg import det_inplace_n, solve_inplace_call, solve_inplace_n
 from passivearm.kernels.planar import planar_kinematics, planar_kinematics_call
 from passivearm.kernels.scratch import _A, _B, _QDD, _RHS, _TAU, _ZERO
@@ -137,6 +138,76 @@ def active_torques_n(n, M, b, active, tau_max, qdd, tau):
         if not abs(s) <= torque_bound_n(n, M, tau_max, i):
             over = True
     return over
+
+
+#: the largest product of the rows' squared norms the regular case takes (above it the
+#: general law, which scales row by row: the product would leave float's range)
+REGULAR_S2_MAX = 1e30
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def regular_law_n(n, M, b, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold,
+                  tau_max, tau, qdd, A):
+    """The stacked law's regular case (module doc): |mu| >= threshold and every torque
+    within its bound, the rows solved before their scaling (which changes the measure, not
+    the solution), so one square root, off the torque's path:
+
+        A qdd = h,   A = [ M_p ; J_y ] (rows unscaled; e_p for a locked joint),
+        h = [ -b_p ; ydd - Jdot_y qd ],   tau = M_a qdd + b_a,
+        mu = det(A) / (s sqrt(s2)),   s2 = prod |row|^2 (unlocked passive, J_y rows at or
+                                       above their floor), s = prod jscale_k (the others)
+
+    Inputs as :func:`coupling_law_kernel`: M (n, n), b (n,), Jy (r, n), ay, ydd (r,),
+    active (r,), passive (n-r,), locked (n,) bool, jscale (r,), policy code, threshold,
+    tau_max (r,) N m. Outputs tau (r,) N m (clipped to tau_max under "saturate"), qdd (n,)
+    rad/s^2; scratch A (n, n). Returns (mu, ok): ok False where the case does not apply
+    (|mu| below the threshold or 0, a torque beyond its bound or not finite, s2 outside
+    (0, REGULAR_S2_MAX]); then tau, qdd hold nothing, and :func:`coupling_law_kernel_n`
+    decides. Where ok, that kernel gives the same tau, qdd, mu (to rounding: it solves the
+    scaled rows). The straight-line forms are this source: the generated control period
+    (model.symbolic.generate, unrolled on the closed-form solve) and the exported C's
+    regular case (csource.formulas, translated).
+    """
+    npas = passive.shape[0]
+    s2 = 1.0
+    scale = 1.0
+    for r in range(npas):
+        pj = passive[r]
+        if locked[pj]:  # the row e_p^T qdd = 0, of norm 1
+            for j in range(n):
+                A[r, j] = 0.0
+            A[r, pj] = 1.0
+            qdd[r] = 0.0
+        else:
+            nrm = 0.0
+            for j in range(n):
+                A[r, j] = M[pj, j]
+                nrm += M[pj, j] * M[pj, j]
+            qdd[r] = -b[pj]
+            s2 *= nrm
+    for k in range(Jy.shape[0]):
+        nrm = 0.0
+        for j in range(n):
+            A[npas + k, j] = Jy[k, j]
+            nrm += Jy[k, j] * Jy[k, j]
+        if nrm < jscale[k] * jscale[k]:  # |J_y row| below its floor: the floor
+            scale *= jscale[k]
+        elif nrm > 0.0:
+            s2 *= nrm
+        qdd[npas + k] = ydd[k] - ay[k]
+    mu = 0.0
+    ok = s2 > 0.0 and s2 <= REGULAR_S2_MAX
+    if ok:
+        det = solve_inplace_n(n, A, qdd)
+        mu = det / (scale * math.sqrt(s2))
+        ok = abs(mu) >= threshold and mu != 0.0
+        if ok:
+            if active_torques_n(n, M, b, active, tau_max, qdd, tau):
+                ok = False  # a torque beyond its bound or not finite
+            elif policy == SATURATE:
+                for i in range(active.shape[0]):
+                    tau[i] = clip_value(tau[i], tau_max[i])
+    return mu, ok
 
 
 @njit(cache=True, _nrt=False, inline="always")

@@ -527,37 +527,6 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        h0 = 0.0
-    else:
-        A00 = (M00 if pj == 0 else M01)
-        A01 = (M01 if pj == 0 else M11)
-        bp = (b0 if pj == 0 else b1)
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[1, 0] = M01
@@ -568,35 +537,76 @@ def control_step_n2r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    pj_g0 = passive[0]
+    if locked[pj_g0]:
+        A00 = 0.0
+        A01 = 0.0
+        A00 = 1.0 if pj_g0 == 0 else A00
+        A01 = 1.0 if pj_g0 == 1 else A01
+        x0 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg1 = (M00 if pj_g0 == 0 else M01)
+        A00 = _rg1
+        nrm_g0 = (nrm_g0 + (_rg1 * _rg1))
+        _rg2 = (M01 if pj_g0 == 0 else M11)
+        A01 = _rg2
+        nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+        _rg3 = (b0 if pj_g0 == 0 else b1)
+        x0 = (-_rg3)
+        s2_g0 = (s2_g0 * nrm_g0)
+    nrm_g0 = 0.0
+    A10 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A11 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[0] - a0)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, = _solve_n2(A00, A01, A10, A11, x0, x1)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g4 = False
+            ai_g4 = active[0]
+            _rg5 = (b0 if ai_g4 == 0 else b1)
+            s_g4 = _rg5
+            _rg6 = (M00 if ai_g4 == 0 else M01)
+            s_g4 = (s_g4 + (_rg6 * x0))
+            _rg7 = (M01 if ai_g4 == 0 else M11)
+            s_g4 = (s_g4 + (_rg7 * x1))
+            tau0 = s_g4
+            t_g8 = tau_max[0]
+            if (t_g8 < math.inf):
+                _ret_g8 = (10.0 * t_g8)
+            else:
+                m_g8 = 0.0
+                if (M00 > m_g8):
+                    m_g8 = M00
+                if (M11 > m_g8):
+                    m_g8 = M11
+                _ret_g8 = (1000.0 * m_g8)
+            if (not (abs(s_g4) <= _ret_g8)):
+                over_g4 = True
+            if over_g4:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else M01)
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else M11)
-        s_t0 = (s_t0 + (_rt3 * x1))
-        tau0 = s_t0
-        t_t4 = tau_max[0]
-        if (t_t4 < math.inf):
-            _ret_t4 = (10.0 * t_t4)
-        else:
-            m_t4 = 0.0
-            if (M00 > m_t4):
-                m_t4 = M00
-            if (M11 > m_t4):
-                m_t4 = M11
-            _ret_t4 = (1000.0 * m_t4)
-        if (not (abs(s_t0) <= _ret_t4)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
         tau[0] = tau0
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -668,37 +678,6 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J00 * qd0
     s += J01 * qd1
     yd[0] = s
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        h0 = 0.0
-    else:
-        A00 = (M00 if pj == 0 else M01)
-        A01 = (M01 if pj == 0 else M11)
-        bp = (b0 if pj == 0 else b1)
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[1, 0] = M01
@@ -709,35 +688,76 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    pj_g0 = passive[0]
+    if locked[pj_g0]:
+        A00 = 0.0
+        A01 = 0.0
+        A00 = 1.0 if pj_g0 == 0 else A00
+        A01 = 1.0 if pj_g0 == 1 else A01
+        x0 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg1 = (M00 if pj_g0 == 0 else M01)
+        A00 = _rg1
+        nrm_g0 = (nrm_g0 + (_rg1 * _rg1))
+        _rg2 = (M01 if pj_g0 == 0 else M11)
+        A01 = _rg2
+        nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+        _rg3 = (b0 if pj_g0 == 0 else b1)
+        x0 = (-_rg3)
+        s2_g0 = (s2_g0 * nrm_g0)
+    nrm_g0 = 0.0
+    A10 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A11 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[0] - a0)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, = _solve_n2(A00, A01, A10, A11, x0, x1)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g4 = False
+            ai_g4 = active[0]
+            _rg5 = (b0 if ai_g4 == 0 else b1)
+            s_g4 = _rg5
+            _rg6 = (M00 if ai_g4 == 0 else M01)
+            s_g4 = (s_g4 + (_rg6 * x0))
+            _rg7 = (M01 if ai_g4 == 0 else M11)
+            s_g4 = (s_g4 + (_rg7 * x1))
+            tau0 = s_g4
+            t_g8 = tau_max[0]
+            if (t_g8 < math.inf):
+                _ret_g8 = (10.0 * t_g8)
+            else:
+                m_g8 = 0.0
+                if (M00 > m_g8):
+                    m_g8 = M00
+                if (M11 > m_g8):
+                    m_g8 = M11
+                _ret_g8 = (1000.0 * m_g8)
+            if (not (abs(s_g4) <= _ret_g8)):
+                over_g4 = True
+            if over_g4:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else M01)
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else M11)
-        s_t0 = (s_t0 + (_rt3 * x1))
-        tau0 = s_t0
-        t_t4 = tau_max[0]
-        if (t_t4 < math.inf):
-            _ret_t4 = (10.0 * t_t4)
-        else:
-            m_t4 = 0.0
-            if (M00 > m_t4):
-                m_t4 = M00
-            if (M11 > m_t4):
-                m_t4 = M11
-            _ret_t4 = (1000.0 * m_t4)
-        if (not (abs(s_t0) <= _ret_t4)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
         tau[0] = tau0
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -839,37 +859,6 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            sc = 1.0
-            pj = passive[0]
-            lp = (l0 if pj == 0 else l1)
-            if lp:
-                A00 = 1.0 if pj == 0 else 0.0
-                A01 = 1.0 if pj == 1 else 0.0
-                h0 = 0.0
-            else:
-                A00 = (M00 if pj == 0 else M01)
-                A01 = (M01 if pj == 0 else M11)
-                bp = (b0 if pj == 0 else b1)
-                h0 = -bp
-                nrm = 0.0
-                nrm += A00 * A00
-                nrm += A01 * A01
-                sc *= math.sqrt(nrm)
-            A10 = J00
-            A11 = J01
-            h1 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-            mu = det / sc
-            tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
             ws[1, 0] = M01
@@ -880,33 +869,75 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp = ws[base + _TP]
             tp[0] = tpx
             tp[1] = tpy
-            ok = not (abs(mu) < threshold or mu == 0.0)
-            if ok:
-                over_t0 = False
-                ai_t0 = active[0]
-                _rt1 = (b0 if ai_t0 == 0 else b1)
-                s_t0 = _rt1
-                _rt2 = (M00 if ai_t0 == 0 else M01)
-                s_t0 = (s_t0 + (_rt2 * x0))
-                _rt3 = (M01 if ai_t0 == 0 else M11)
-                s_t0 = (s_t0 + (_rt3 * x1))
-                tau0 = s_t0
-                t_t4 = tau_max[0]
-                if (t_t4 < math.inf):
-                    _ret_t4 = (10.0 * t_t4)
-                else:
-                    m_t4 = 0.0
-                    if (M00 > m_t4):
-                        m_t4 = M00
-                    if (M11 > m_t4):
-                        m_t4 = M11
-                    _ret_t4 = (1000.0 * m_t4)
-                if (not (abs(s_t0) <= _ret_t4)):
-                    over_t0 = True
-                if over_t0:
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    tau0 = clip_value(tau0, tau_max[0])
+            tau = ws[base + _TAU]
+            s2_g0 = 1.0
+            scale_g0 = 1.0
+            pj_g0 = passive[0]
+            _rg1 = (l0 if pj_g0 == 0 else l1)
+            if _rg1:
+                A00 = 0.0
+                A01 = 0.0
+                A00 = 1.0 if pj_g0 == 0 else A00
+                A01 = 1.0 if pj_g0 == 1 else A01
+                x0 = 0.0
+            else:
+                nrm_g0 = 0.0
+                _rg2 = (M00 if pj_g0 == 0 else M01)
+                A00 = _rg2
+                nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+                _rg3 = (M01 if pj_g0 == 0 else M11)
+                A01 = _rg3
+                nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+                _rg4 = (b0 if pj_g0 == 0 else b1)
+                x0 = (-_rg4)
+                s2_g0 = (s2_g0 * nrm_g0)
+            nrm_g0 = 0.0
+            A10 = J00
+            nrm_g0 = (nrm_g0 + (J00 * J00))
+            A11 = J01
+            nrm_g0 = (nrm_g0 + (J01 * J01))
+            if (nrm_g0 < (jscale[0] * jscale[0])):
+                scale_g0 = (scale_g0 * jscale[0])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x1 = (ydd0 - a0)
+            mu_g0 = 0.0
+            ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+            if ok_g0:
+                det, x0, x1, = _solve_n2(A00, A01, A10, A11, x0, x1)
+                det_g0 = det
+                mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+                ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+                if ok_g0:
+                    over_g5 = False
+                    ai_g5 = active[0]
+                    _rg6 = (b0 if ai_g5 == 0 else b1)
+                    s_g5 = _rg6
+                    _rg7 = (M00 if ai_g5 == 0 else M01)
+                    s_g5 = (s_g5 + (_rg7 * x0))
+                    _rg8 = (M01 if ai_g5 == 0 else M11)
+                    s_g5 = (s_g5 + (_rg8 * x1))
+                    tau0 = s_g5
+                    t_g9 = tau_max[0]
+                    if (t_g9 < math.inf):
+                        _ret_g9 = (10.0 * t_g9)
+                    else:
+                        m_g9 = 0.0
+                        if (M00 > m_g9):
+                            m_g9 = M00
+                        if (M11 > m_g9):
+                            m_g9 = M11
+                        _ret_g9 = (1000.0 * m_g9)
+                    if (not (abs(s_g5) <= _ret_g9)):
+                        over_g5 = True
+                    if over_g5:
+                        ok_g0 = False
+                    else:
+                        if (policy == 2):
+                            tau0 = clip_value(tau0, tau_max[0])
+            mu = mu_g0
+            ok = ok_g0
             if ok:
                 status = OK
             else:
@@ -1179,34 +1210,6 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[1, 0] = M01
@@ -1217,57 +1220,91 @@ def control_step_n2r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    nrm_g0 = 0.0
+    A00 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A01 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x0 = (ydd[0] - a0)
+    nrm_g0 = 0.0
+    A10 = J10
+    nrm_g0 = (nrm_g0 + (J10 * J10))
+    A11 = J11
+    nrm_g0 = (nrm_g0 + (J11 * J11))
+    if (nrm_g0 < (jscale[1] * jscale[1])):
+        scale_g0 = (scale_g0 * jscale[1])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[1] - a1)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, = _solve_n2(A00, A01, A10, A11, x0, x1)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g1 = False
+            ai_g1 = active[0]
+            _rg2 = (b0 if ai_g1 == 0 else b1)
+            s_g1 = _rg2
+            _rg3 = (M00 if ai_g1 == 0 else M01)
+            s_g1 = (s_g1 + (_rg3 * x0))
+            _rg4 = (M01 if ai_g1 == 0 else M11)
+            s_g1 = (s_g1 + (_rg4 * x1))
+            tau0 = s_g1
+            t_g5 = tau_max[0]
+            if (t_g5 < math.inf):
+                _ret_g5 = (10.0 * t_g5)
+            else:
+                m_g5 = 0.0
+                if (M00 > m_g5):
+                    m_g5 = M00
+                if (M11 > m_g5):
+                    m_g5 = M11
+                _ret_g5 = (1000.0 * m_g5)
+            if (not (abs(s_g1) <= _ret_g5)):
+                over_g1 = True
+            ai_g1 = active[1]
+            _rg6 = (b0 if ai_g1 == 0 else b1)
+            s_g1 = _rg6
+            _rg7 = (M00 if ai_g1 == 0 else M01)
+            s_g1 = (s_g1 + (_rg7 * x0))
+            _rg8 = (M01 if ai_g1 == 0 else M11)
+            s_g1 = (s_g1 + (_rg8 * x1))
+            tau1 = s_g1
+            t_g9 = tau_max[1]
+            if (t_g9 < math.inf):
+                _ret_g9 = (10.0 * t_g9)
+            else:
+                m_g9 = 0.0
+                if (M00 > m_g9):
+                    m_g9 = M00
+                if (M11 > m_g9):
+                    m_g9 = M11
+                _ret_g9 = (1000.0 * m_g9)
+            if (not (abs(s_g1) <= _ret_g9)):
+                over_g1 = True
+            if over_g1:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else M01)
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else M11)
-        s_t0 = (s_t0 + (_rt3 * x1))
-        tau0 = s_t0
-        t_t4 = tau_max[0]
-        if (t_t4 < math.inf):
-            _ret_t4 = (10.0 * t_t4)
-        else:
-            m_t4 = 0.0
-            if (M00 > m_t4):
-                m_t4 = M00
-            if (M11 > m_t4):
-                m_t4 = M11
-            _ret_t4 = (1000.0 * m_t4)
-        if (not (abs(s_t0) <= _ret_t4)):
-            over_t0 = True
-        ai_t0 = active[1]
-        _rt5 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = _rt5
-        _rt6 = (M00 if ai_t0 == 0 else M01)
-        s_t0 = (s_t0 + (_rt6 * x0))
-        _rt7 = (M01 if ai_t0 == 0 else M11)
-        s_t0 = (s_t0 + (_rt7 * x1))
-        tau1 = s_t0
-        t_t8 = tau_max[1]
-        if (t_t8 < math.inf):
-            _ret_t8 = (10.0 * t_t8)
-        else:
-            m_t8 = 0.0
-            if (M00 > m_t8):
-                m_t8 = M00
-            if (M11 > m_t8):
-                m_t8 = M11
-            _ret_t8 = (1000.0 * m_t8)
-        if (not (abs(s_t0) <= _ret_t8)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
-            tau1 = clip_value(tau1, tau_max[1])
         tau[0] = tau0
         tau[1] = tau1
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -1381,34 +1418,6 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s = 0.0 + J10 * qd0
     s += J11 * qd1
     yd[1] = s
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[1, 0] = M01
@@ -1419,57 +1428,91 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    nrm_g0 = 0.0
+    A00 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A01 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x0 = (ydd[0] - a0)
+    nrm_g0 = 0.0
+    A10 = J10
+    nrm_g0 = (nrm_g0 + (J10 * J10))
+    A11 = J11
+    nrm_g0 = (nrm_g0 + (J11 * J11))
+    if (nrm_g0 < (jscale[1] * jscale[1])):
+        scale_g0 = (scale_g0 * jscale[1])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[1] - a1)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, = _solve_n2(A00, A01, A10, A11, x0, x1)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g1 = False
+            ai_g1 = active[0]
+            _rg2 = (b0 if ai_g1 == 0 else b1)
+            s_g1 = _rg2
+            _rg3 = (M00 if ai_g1 == 0 else M01)
+            s_g1 = (s_g1 + (_rg3 * x0))
+            _rg4 = (M01 if ai_g1 == 0 else M11)
+            s_g1 = (s_g1 + (_rg4 * x1))
+            tau0 = s_g1
+            t_g5 = tau_max[0]
+            if (t_g5 < math.inf):
+                _ret_g5 = (10.0 * t_g5)
+            else:
+                m_g5 = 0.0
+                if (M00 > m_g5):
+                    m_g5 = M00
+                if (M11 > m_g5):
+                    m_g5 = M11
+                _ret_g5 = (1000.0 * m_g5)
+            if (not (abs(s_g1) <= _ret_g5)):
+                over_g1 = True
+            ai_g1 = active[1]
+            _rg6 = (b0 if ai_g1 == 0 else b1)
+            s_g1 = _rg6
+            _rg7 = (M00 if ai_g1 == 0 else M01)
+            s_g1 = (s_g1 + (_rg7 * x0))
+            _rg8 = (M01 if ai_g1 == 0 else M11)
+            s_g1 = (s_g1 + (_rg8 * x1))
+            tau1 = s_g1
+            t_g9 = tau_max[1]
+            if (t_g9 < math.inf):
+                _ret_g9 = (10.0 * t_g9)
+            else:
+                m_g9 = 0.0
+                if (M00 > m_g9):
+                    m_g9 = M00
+                if (M11 > m_g9):
+                    m_g9 = M11
+                _ret_g9 = (1000.0 * m_g9)
+            if (not (abs(s_g1) <= _ret_g9)):
+                over_g1 = True
+            if over_g1:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else M01)
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else M11)
-        s_t0 = (s_t0 + (_rt3 * x1))
-        tau0 = s_t0
-        t_t4 = tau_max[0]
-        if (t_t4 < math.inf):
-            _ret_t4 = (10.0 * t_t4)
-        else:
-            m_t4 = 0.0
-            if (M00 > m_t4):
-                m_t4 = M00
-            if (M11 > m_t4):
-                m_t4 = M11
-            _ret_t4 = (1000.0 * m_t4)
-        if (not (abs(s_t0) <= _ret_t4)):
-            over_t0 = True
-        ai_t0 = active[1]
-        _rt5 = (b0 if ai_t0 == 0 else b1)
-        s_t0 = _rt5
-        _rt6 = (M00 if ai_t0 == 0 else M01)
-        s_t0 = (s_t0 + (_rt6 * x0))
-        _rt7 = (M01 if ai_t0 == 0 else M11)
-        s_t0 = (s_t0 + (_rt7 * x1))
-        tau1 = s_t0
-        t_t8 = tau_max[1]
-        if (t_t8 < math.inf):
-            _ret_t8 = (10.0 * t_t8)
-        else:
-            m_t8 = 0.0
-            if (M00 > m_t8):
-                m_t8 = M00
-            if (M11 > m_t8):
-                m_t8 = M11
-            _ret_t8 = (1000.0 * m_t8)
-        if (not (abs(s_t0) <= _ret_t8)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
-            tau1 = clip_value(tau1, tau_max[1])
         tau[0] = tau0
         tau[1] = tau1
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -1614,34 +1657,6 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            sc = 1.0
-            A00 = J00
-            A01 = J01
-            h0 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A10 = J10
-            A11 = J11
-            h1 = ydd1 - a1
-            nrm = 0.0
-            nrm += J10 * J10
-            nrm += J11 * J11
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, = _solve_n2(A00, A01, A10, A11, h0, h1)
-            mu = det / sc
-            tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
             ws[1, 0] = M01
@@ -1652,54 +1667,88 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp = ws[base + _TP]
             tp[0] = tpx
             tp[1] = tpy
-            ok = not (abs(mu) < threshold or mu == 0.0)
-            if ok:
-                over_t0 = False
-                ai_t0 = active[0]
-                _rt1 = (b0 if ai_t0 == 0 else b1)
-                s_t0 = _rt1
-                _rt2 = (M00 if ai_t0 == 0 else M01)
-                s_t0 = (s_t0 + (_rt2 * x0))
-                _rt3 = (M01 if ai_t0 == 0 else M11)
-                s_t0 = (s_t0 + (_rt3 * x1))
-                tau0 = s_t0
-                t_t4 = tau_max[0]
-                if (t_t4 < math.inf):
-                    _ret_t4 = (10.0 * t_t4)
-                else:
-                    m_t4 = 0.0
-                    if (M00 > m_t4):
-                        m_t4 = M00
-                    if (M11 > m_t4):
-                        m_t4 = M11
-                    _ret_t4 = (1000.0 * m_t4)
-                if (not (abs(s_t0) <= _ret_t4)):
-                    over_t0 = True
-                ai_t0 = active[1]
-                _rt5 = (b0 if ai_t0 == 0 else b1)
-                s_t0 = _rt5
-                _rt6 = (M00 if ai_t0 == 0 else M01)
-                s_t0 = (s_t0 + (_rt6 * x0))
-                _rt7 = (M01 if ai_t0 == 0 else M11)
-                s_t0 = (s_t0 + (_rt7 * x1))
-                tau1 = s_t0
-                t_t8 = tau_max[1]
-                if (t_t8 < math.inf):
-                    _ret_t8 = (10.0 * t_t8)
-                else:
-                    m_t8 = 0.0
-                    if (M00 > m_t8):
-                        m_t8 = M00
-                    if (M11 > m_t8):
-                        m_t8 = M11
-                    _ret_t8 = (1000.0 * m_t8)
-                if (not (abs(s_t0) <= _ret_t8)):
-                    over_t0 = True
-                if over_t0:
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    tau0 = clip_value(tau0, tau_max[0])
-                    tau1 = clip_value(tau1, tau_max[1])
+            tau = ws[base + _TAU]
+            s2_g0 = 1.0
+            scale_g0 = 1.0
+            nrm_g0 = 0.0
+            A00 = J00
+            nrm_g0 = (nrm_g0 + (J00 * J00))
+            A01 = J01
+            nrm_g0 = (nrm_g0 + (J01 * J01))
+            if (nrm_g0 < (jscale[0] * jscale[0])):
+                scale_g0 = (scale_g0 * jscale[0])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x0 = (ydd0 - a0)
+            nrm_g0 = 0.0
+            A10 = J10
+            nrm_g0 = (nrm_g0 + (J10 * J10))
+            A11 = J11
+            nrm_g0 = (nrm_g0 + (J11 * J11))
+            if (nrm_g0 < (jscale[1] * jscale[1])):
+                scale_g0 = (scale_g0 * jscale[1])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x1 = (ydd1 - a1)
+            mu_g0 = 0.0
+            ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+            if ok_g0:
+                det, x0, x1, = _solve_n2(A00, A01, A10, A11, x0, x1)
+                det_g0 = det
+                mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+                ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+                if ok_g0:
+                    over_g1 = False
+                    ai_g1 = active[0]
+                    _rg2 = (b0 if ai_g1 == 0 else b1)
+                    s_g1 = _rg2
+                    _rg3 = (M00 if ai_g1 == 0 else M01)
+                    s_g1 = (s_g1 + (_rg3 * x0))
+                    _rg4 = (M01 if ai_g1 == 0 else M11)
+                    s_g1 = (s_g1 + (_rg4 * x1))
+                    tau0 = s_g1
+                    t_g5 = tau_max[0]
+                    if (t_g5 < math.inf):
+                        _ret_g5 = (10.0 * t_g5)
+                    else:
+                        m_g5 = 0.0
+                        if (M00 > m_g5):
+                            m_g5 = M00
+                        if (M11 > m_g5):
+                            m_g5 = M11
+                        _ret_g5 = (1000.0 * m_g5)
+                    if (not (abs(s_g1) <= _ret_g5)):
+                        over_g1 = True
+                    ai_g1 = active[1]
+                    _rg6 = (b0 if ai_g1 == 0 else b1)
+                    s_g1 = _rg6
+                    _rg7 = (M00 if ai_g1 == 0 else M01)
+                    s_g1 = (s_g1 + (_rg7 * x0))
+                    _rg8 = (M01 if ai_g1 == 0 else M11)
+                    s_g1 = (s_g1 + (_rg8 * x1))
+                    tau1 = s_g1
+                    t_g9 = tau_max[1]
+                    if (t_g9 < math.inf):
+                        _ret_g9 = (10.0 * t_g9)
+                    else:
+                        m_g9 = 0.0
+                        if (M00 > m_g9):
+                            m_g9 = M00
+                        if (M11 > m_g9):
+                            m_g9 = M11
+                        _ret_g9 = (1000.0 * m_g9)
+                    if (not (abs(s_g1) <= _ret_g9)):
+                        over_g1 = True
+                    if over_g1:
+                        ok_g0 = False
+                    else:
+                        if (policy == 2):
+                            tau0 = clip_value(tau0, tau_max[0])
+                            tau1 = clip_value(tau1, tau_max[1])
+            mu = mu_g0
+            ok = ok_g0
             if ok:
                 status = OK
             else:
@@ -2766,60 +2815,6 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[0] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
-        h0 = 0.0
-    else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    pj = passive[1]
-    lp = locked[pj]
-    if lp:
-        A10 = 1.0 if pj == 0 else 0.0
-        A11 = 1.0 if pj == 1 else 0.0
-        A12 = 1.0 if pj == 2 else 0.0
-        h1 = 0.0
-    else:
-        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h1 = -bp
-        nrm = 0.0
-        nrm += A10 * A10
-        nrm += A11 * A11
-        nrm += A12 * A12
-        sc *= math.sqrt(nrm)
-    A20 = J00
-    A21 = J01
-    A22 = J02
-    h2 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -2836,39 +2831,110 @@ def control_step_n3r1(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    pj_g0 = passive[0]
+    if locked[pj_g0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_g0 == 0 else A00
+        A01 = 1.0 if pj_g0 == 1 else A01
+        A02 = 1.0 if pj_g0 == 2 else A02
+        x0 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg1 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+        A00 = _rg1
+        nrm_g0 = (nrm_g0 + (_rg1 * _rg1))
+        _rg2 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+        A01 = _rg2
+        nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+        _rg3 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+        A02 = _rg3
+        nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+        _rg4 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+        x0 = (-_rg4)
+        s2_g0 = (s2_g0 * nrm_g0)
+    pj_g0 = passive[1]
+    if locked[pj_g0]:
+        A10 = 0.0
+        A11 = 0.0
+        A12 = 0.0
+        A10 = 1.0 if pj_g0 == 0 else A10
+        A11 = 1.0 if pj_g0 == 1 else A11
+        A12 = 1.0 if pj_g0 == 2 else A12
+        x1 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg5 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+        A10 = _rg5
+        nrm_g0 = (nrm_g0 + (_rg5 * _rg5))
+        _rg6 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+        A11 = _rg6
+        nrm_g0 = (nrm_g0 + (_rg6 * _rg6))
+        _rg7 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+        A12 = _rg7
+        nrm_g0 = (nrm_g0 + (_rg7 * _rg7))
+        _rg8 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+        x1 = (-_rg8)
+        s2_g0 = (s2_g0 * nrm_g0)
+    nrm_g0 = 0.0
+    A20 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A21 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    A22 = J02
+    nrm_g0 = (nrm_g0 + (J02 * J02))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x2 = (ydd[0] - a0)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g9 = False
+            ai_g9 = active[0]
+            _rg10 = (b0 if ai_g9 == 0 else (b1 if ai_g9 == 1 else b2))
+            s_g9 = _rg10
+            _rg11 = (M00 if ai_g9 == 0 else (M01 if ai_g9 == 1 else M02))
+            s_g9 = (s_g9 + (_rg11 * x0))
+            _rg12 = (M01 if ai_g9 == 0 else (M11 if ai_g9 == 1 else M12))
+            s_g9 = (s_g9 + (_rg12 * x1))
+            _rg13 = (M02 if ai_g9 == 0 else (M12 if ai_g9 == 1 else M22))
+            s_g9 = (s_g9 + (_rg13 * x2))
+            tau0 = s_g9
+            t_g14 = tau_max[0]
+            if (t_g14 < math.inf):
+                _ret_g14 = (10.0 * t_g14)
+            else:
+                m_g14 = 0.0
+                if (M00 > m_g14):
+                    m_g14 = M00
+                if (M11 > m_g14):
+                    m_g14 = M11
+                if (M22 > m_g14):
+                    m_g14 = M22
+                _ret_g14 = (1000.0 * m_g14)
+            if (not (abs(s_g9) <= _ret_g14)):
+                over_g9 = True
+            if over_g9:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt3 * x1))
-        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt4 * x2))
-        tau0 = s_t0
-        t_t5 = tau_max[0]
-        if (t_t5 < math.inf):
-            _ret_t5 = (10.0 * t_t5)
-        else:
-            m_t5 = 0.0
-            if (M00 > m_t5):
-                m_t5 = M00
-            if (M11 > m_t5):
-                m_t5 = M11
-            if (M22 > m_t5):
-                m_t5 = M22
-            _ret_t5 = (1000.0 * m_t5)
-        if (not (abs(s_t0) <= _ret_t5)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
         tau[0] = tau0
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -2954,60 +3020,6 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J01 * qd1
     s += J02 * qd2
     yd[0] = s
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
-        h0 = 0.0
-    else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    pj = passive[1]
-    lp = locked[pj]
-    if lp:
-        A10 = 1.0 if pj == 0 else 0.0
-        A11 = 1.0 if pj == 1 else 0.0
-        A12 = 1.0 if pj == 2 else 0.0
-        h1 = 0.0
-    else:
-        A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h1 = -bp
-        nrm = 0.0
-        nrm += A10 * A10
-        nrm += A11 * A11
-        nrm += A12 * A12
-        sc *= math.sqrt(nrm)
-    A20 = J00
-    A21 = J01
-    A22 = J02
-    h2 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -3024,39 +3036,110 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    pj_g0 = passive[0]
+    if locked[pj_g0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_g0 == 0 else A00
+        A01 = 1.0 if pj_g0 == 1 else A01
+        A02 = 1.0 if pj_g0 == 2 else A02
+        x0 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg1 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+        A00 = _rg1
+        nrm_g0 = (nrm_g0 + (_rg1 * _rg1))
+        _rg2 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+        A01 = _rg2
+        nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+        _rg3 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+        A02 = _rg3
+        nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+        _rg4 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+        x0 = (-_rg4)
+        s2_g0 = (s2_g0 * nrm_g0)
+    pj_g0 = passive[1]
+    if locked[pj_g0]:
+        A10 = 0.0
+        A11 = 0.0
+        A12 = 0.0
+        A10 = 1.0 if pj_g0 == 0 else A10
+        A11 = 1.0 if pj_g0 == 1 else A11
+        A12 = 1.0 if pj_g0 == 2 else A12
+        x1 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg5 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+        A10 = _rg5
+        nrm_g0 = (nrm_g0 + (_rg5 * _rg5))
+        _rg6 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+        A11 = _rg6
+        nrm_g0 = (nrm_g0 + (_rg6 * _rg6))
+        _rg7 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+        A12 = _rg7
+        nrm_g0 = (nrm_g0 + (_rg7 * _rg7))
+        _rg8 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+        x1 = (-_rg8)
+        s2_g0 = (s2_g0 * nrm_g0)
+    nrm_g0 = 0.0
+    A20 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A21 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    A22 = J02
+    nrm_g0 = (nrm_g0 + (J02 * J02))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x2 = (ydd[0] - a0)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g9 = False
+            ai_g9 = active[0]
+            _rg10 = (b0 if ai_g9 == 0 else (b1 if ai_g9 == 1 else b2))
+            s_g9 = _rg10
+            _rg11 = (M00 if ai_g9 == 0 else (M01 if ai_g9 == 1 else M02))
+            s_g9 = (s_g9 + (_rg11 * x0))
+            _rg12 = (M01 if ai_g9 == 0 else (M11 if ai_g9 == 1 else M12))
+            s_g9 = (s_g9 + (_rg12 * x1))
+            _rg13 = (M02 if ai_g9 == 0 else (M12 if ai_g9 == 1 else M22))
+            s_g9 = (s_g9 + (_rg13 * x2))
+            tau0 = s_g9
+            t_g14 = tau_max[0]
+            if (t_g14 < math.inf):
+                _ret_g14 = (10.0 * t_g14)
+            else:
+                m_g14 = 0.0
+                if (M00 > m_g14):
+                    m_g14 = M00
+                if (M11 > m_g14):
+                    m_g14 = M11
+                if (M22 > m_g14):
+                    m_g14 = M22
+                _ret_g14 = (1000.0 * m_g14)
+            if (not (abs(s_g9) <= _ret_g14)):
+                over_g9 = True
+            if over_g9:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt3 * x1))
-        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt4 * x2))
-        tau0 = s_t0
-        t_t5 = tau_max[0]
-        if (t_t5 < math.inf):
-            _ret_t5 = (10.0 * t_t5)
-        else:
-            m_t5 = 0.0
-            if (M00 > m_t5):
-                m_t5 = M00
-            if (M11 > m_t5):
-                m_t5 = M11
-            if (M22 > m_t5):
-                m_t5 = M22
-            _ret_t5 = (1000.0 * m_t5)
-        if (not (abs(s_t0) <= _ret_t5)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
         tau[0] = tau0
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -3172,60 +3255,6 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             ydd = ws[base + _YDD]
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
-            sc = 1.0
-            pj = passive[0]
-            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
-            if lp:
-                A00 = 1.0 if pj == 0 else 0.0
-                A01 = 1.0 if pj == 1 else 0.0
-                A02 = 1.0 if pj == 2 else 0.0
-                h0 = 0.0
-            else:
-                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-                h0 = -bp
-                nrm = 0.0
-                nrm += A00 * A00
-                nrm += A01 * A01
-                nrm += A02 * A02
-                sc *= math.sqrt(nrm)
-            pj = passive[1]
-            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
-            if lp:
-                A10 = 1.0 if pj == 0 else 0.0
-                A11 = 1.0 if pj == 1 else 0.0
-                A12 = 1.0 if pj == 2 else 0.0
-                h1 = 0.0
-            else:
-                A10 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                A11 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                A12 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-                h1 = -bp
-                nrm = 0.0
-                nrm += A10 * A10
-                nrm += A11 * A11
-                nrm += A12 * A12
-                sc *= math.sqrt(nrm)
-            A20 = J00
-            A21 = J01
-            A22 = J02
-            h2 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm += J02 * J02
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-            mu = det / sc
-            tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
             ws[0, 2] = M02
@@ -3242,37 +3271,110 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp = ws[base + _TP]
             tp[0] = tpx
             tp[1] = tpy
-            ok = not (abs(mu) < threshold or mu == 0.0)
-            if ok:
-                over_t0 = False
-                ai_t0 = active[0]
-                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = _rt1
-                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-                s_t0 = (s_t0 + (_rt2 * x0))
-                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-                s_t0 = (s_t0 + (_rt3 * x1))
-                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-                s_t0 = (s_t0 + (_rt4 * x2))
-                tau0 = s_t0
-                t_t5 = tau_max[0]
-                if (t_t5 < math.inf):
-                    _ret_t5 = (10.0 * t_t5)
-                else:
-                    m_t5 = 0.0
-                    if (M00 > m_t5):
-                        m_t5 = M00
-                    if (M11 > m_t5):
-                        m_t5 = M11
-                    if (M22 > m_t5):
-                        m_t5 = M22
-                    _ret_t5 = (1000.0 * m_t5)
-                if (not (abs(s_t0) <= _ret_t5)):
-                    over_t0 = True
-                if over_t0:
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    tau0 = clip_value(tau0, tau_max[0])
+            tau = ws[base + _TAU]
+            s2_g0 = 1.0
+            scale_g0 = 1.0
+            pj_g0 = passive[0]
+            _rg1 = (l0 if pj_g0 == 0 else (l1 if pj_g0 == 1 else l2))
+            if _rg1:
+                A00 = 0.0
+                A01 = 0.0
+                A02 = 0.0
+                A00 = 1.0 if pj_g0 == 0 else A00
+                A01 = 1.0 if pj_g0 == 1 else A01
+                A02 = 1.0 if pj_g0 == 2 else A02
+                x0 = 0.0
+            else:
+                nrm_g0 = 0.0
+                _rg2 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+                A00 = _rg2
+                nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+                _rg3 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+                A01 = _rg3
+                nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+                _rg4 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+                A02 = _rg4
+                nrm_g0 = (nrm_g0 + (_rg4 * _rg4))
+                _rg5 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+                x0 = (-_rg5)
+                s2_g0 = (s2_g0 * nrm_g0)
+            pj_g0 = passive[1]
+            _rg6 = (l0 if pj_g0 == 0 else (l1 if pj_g0 == 1 else l2))
+            if _rg6:
+                A10 = 0.0
+                A11 = 0.0
+                A12 = 0.0
+                A10 = 1.0 if pj_g0 == 0 else A10
+                A11 = 1.0 if pj_g0 == 1 else A11
+                A12 = 1.0 if pj_g0 == 2 else A12
+                x1 = 0.0
+            else:
+                nrm_g0 = 0.0
+                _rg7 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+                A10 = _rg7
+                nrm_g0 = (nrm_g0 + (_rg7 * _rg7))
+                _rg8 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+                A11 = _rg8
+                nrm_g0 = (nrm_g0 + (_rg8 * _rg8))
+                _rg9 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+                A12 = _rg9
+                nrm_g0 = (nrm_g0 + (_rg9 * _rg9))
+                _rg10 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+                x1 = (-_rg10)
+                s2_g0 = (s2_g0 * nrm_g0)
+            nrm_g0 = 0.0
+            A20 = J00
+            nrm_g0 = (nrm_g0 + (J00 * J00))
+            A21 = J01
+            nrm_g0 = (nrm_g0 + (J01 * J01))
+            A22 = J02
+            nrm_g0 = (nrm_g0 + (J02 * J02))
+            if (nrm_g0 < (jscale[0] * jscale[0])):
+                scale_g0 = (scale_g0 * jscale[0])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x2 = (ydd0 - a0)
+            mu_g0 = 0.0
+            ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+            if ok_g0:
+                det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+                det_g0 = det
+                mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+                ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+                if ok_g0:
+                    over_g11 = False
+                    ai_g11 = active[0]
+                    _rg12 = (b0 if ai_g11 == 0 else (b1 if ai_g11 == 1 else b2))
+                    s_g11 = _rg12
+                    _rg13 = (M00 if ai_g11 == 0 else (M01 if ai_g11 == 1 else M02))
+                    s_g11 = (s_g11 + (_rg13 * x0))
+                    _rg14 = (M01 if ai_g11 == 0 else (M11 if ai_g11 == 1 else M12))
+                    s_g11 = (s_g11 + (_rg14 * x1))
+                    _rg15 = (M02 if ai_g11 == 0 else (M12 if ai_g11 == 1 else M22))
+                    s_g11 = (s_g11 + (_rg15 * x2))
+                    tau0 = s_g11
+                    t_g16 = tau_max[0]
+                    if (t_g16 < math.inf):
+                        _ret_g16 = (10.0 * t_g16)
+                    else:
+                        m_g16 = 0.0
+                        if (M00 > m_g16):
+                            m_g16 = M00
+                        if (M11 > m_g16):
+                            m_g16 = M11
+                        if (M22 > m_g16):
+                            m_g16 = M22
+                        _ret_g16 = (1000.0 * m_g16)
+                    if (not (abs(s_g11) <= _ret_g16)):
+                        over_g11 = True
+                    if over_g11:
+                        ok_g0 = False
+                    else:
+                        if (policy == 2):
+                            tau0 = clip_value(tau0, tau_max[0])
+            mu = mu_g0
+            ok = ok_g0
             if ok:
                 status = OK
             else:
@@ -3605,56 +3707,6 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[1] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
-        h0 = 0.0
-    else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    A12 = J02
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J10
-    A21 = J11
-    A22 = J12
-    h2 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -3671,65 +3723,126 @@ def control_step_n3r2(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    pj_g0 = passive[0]
+    if locked[pj_g0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_g0 == 0 else A00
+        A01 = 1.0 if pj_g0 == 1 else A01
+        A02 = 1.0 if pj_g0 == 2 else A02
+        x0 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg1 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+        A00 = _rg1
+        nrm_g0 = (nrm_g0 + (_rg1 * _rg1))
+        _rg2 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+        A01 = _rg2
+        nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+        _rg3 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+        A02 = _rg3
+        nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+        _rg4 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+        x0 = (-_rg4)
+        s2_g0 = (s2_g0 * nrm_g0)
+    nrm_g0 = 0.0
+    A10 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A11 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    A12 = J02
+    nrm_g0 = (nrm_g0 + (J02 * J02))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[0] - a0)
+    nrm_g0 = 0.0
+    A20 = J10
+    nrm_g0 = (nrm_g0 + (J10 * J10))
+    A21 = J11
+    nrm_g0 = (nrm_g0 + (J11 * J11))
+    A22 = J12
+    nrm_g0 = (nrm_g0 + (J12 * J12))
+    if (nrm_g0 < (jscale[1] * jscale[1])):
+        scale_g0 = (scale_g0 * jscale[1])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x2 = (ydd[1] - a1)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g5 = False
+            ai_g5 = active[0]
+            _rg6 = (b0 if ai_g5 == 0 else (b1 if ai_g5 == 1 else b2))
+            s_g5 = _rg6
+            _rg7 = (M00 if ai_g5 == 0 else (M01 if ai_g5 == 1 else M02))
+            s_g5 = (s_g5 + (_rg7 * x0))
+            _rg8 = (M01 if ai_g5 == 0 else (M11 if ai_g5 == 1 else M12))
+            s_g5 = (s_g5 + (_rg8 * x1))
+            _rg9 = (M02 if ai_g5 == 0 else (M12 if ai_g5 == 1 else M22))
+            s_g5 = (s_g5 + (_rg9 * x2))
+            tau0 = s_g5
+            t_g10 = tau_max[0]
+            if (t_g10 < math.inf):
+                _ret_g10 = (10.0 * t_g10)
+            else:
+                m_g10 = 0.0
+                if (M00 > m_g10):
+                    m_g10 = M00
+                if (M11 > m_g10):
+                    m_g10 = M11
+                if (M22 > m_g10):
+                    m_g10 = M22
+                _ret_g10 = (1000.0 * m_g10)
+            if (not (abs(s_g5) <= _ret_g10)):
+                over_g5 = True
+            ai_g5 = active[1]
+            _rg11 = (b0 if ai_g5 == 0 else (b1 if ai_g5 == 1 else b2))
+            s_g5 = _rg11
+            _rg12 = (M00 if ai_g5 == 0 else (M01 if ai_g5 == 1 else M02))
+            s_g5 = (s_g5 + (_rg12 * x0))
+            _rg13 = (M01 if ai_g5 == 0 else (M11 if ai_g5 == 1 else M12))
+            s_g5 = (s_g5 + (_rg13 * x1))
+            _rg14 = (M02 if ai_g5 == 0 else (M12 if ai_g5 == 1 else M22))
+            s_g5 = (s_g5 + (_rg14 * x2))
+            tau1 = s_g5
+            t_g15 = tau_max[1]
+            if (t_g15 < math.inf):
+                _ret_g15 = (10.0 * t_g15)
+            else:
+                m_g15 = 0.0
+                if (M00 > m_g15):
+                    m_g15 = M00
+                if (M11 > m_g15):
+                    m_g15 = M11
+                if (M22 > m_g15):
+                    m_g15 = M22
+                _ret_g15 = (1000.0 * m_g15)
+            if (not (abs(s_g5) <= _ret_g15)):
+                over_g5 = True
+            if over_g5:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt3 * x1))
-        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt4 * x2))
-        tau0 = s_t0
-        t_t5 = tau_max[0]
-        if (t_t5 < math.inf):
-            _ret_t5 = (10.0 * t_t5)
-        else:
-            m_t5 = 0.0
-            if (M00 > m_t5):
-                m_t5 = M00
-            if (M11 > m_t5):
-                m_t5 = M11
-            if (M22 > m_t5):
-                m_t5 = M22
-            _ret_t5 = (1000.0 * m_t5)
-        if (not (abs(s_t0) <= _ret_t5)):
-            over_t0 = True
-        ai_t0 = active[1]
-        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt6
-        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt7 * x0))
-        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt8 * x1))
-        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt9 * x2))
-        tau1 = s_t0
-        t_t10 = tau_max[1]
-        if (t_t10 < math.inf):
-            _ret_t10 = (10.0 * t_t10)
-        else:
-            m_t10 = 0.0
-            if (M00 > m_t10):
-                m_t10 = M00
-            if (M11 > m_t10):
-                m_t10 = M11
-            if (M22 > m_t10):
-                m_t10 = M22
-            _ret_t10 = (1000.0 * m_t10)
-        if (not (abs(s_t0) <= _ret_t10)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
-            tau1 = clip_value(tau1, tau_max[1])
         tau[0] = tau0
         tau[1] = tau1
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -3868,56 +3981,6 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J11 * qd1
     s += J12 * qd2
     yd[1] = s
-    sc = 1.0
-    pj = passive[0]
-    lp = locked[pj]
-    if lp:
-        A00 = 1.0 if pj == 0 else 0.0
-        A01 = 1.0 if pj == 1 else 0.0
-        A02 = 1.0 if pj == 2 else 0.0
-        h0 = 0.0
-    else:
-        A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-        A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-        A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-        bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-        h0 = -bp
-        nrm = 0.0
-        nrm += A00 * A00
-        nrm += A01 * A01
-        nrm += A02 * A02
-        sc *= math.sqrt(nrm)
-    A10 = J00
-    A11 = J01
-    A12 = J02
-    h1 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J10
-    A21 = J11
-    A22 = J12
-    h2 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -3934,65 +3997,126 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    pj_g0 = passive[0]
+    if locked[pj_g0]:
+        A00 = 0.0
+        A01 = 0.0
+        A02 = 0.0
+        A00 = 1.0 if pj_g0 == 0 else A00
+        A01 = 1.0 if pj_g0 == 1 else A01
+        A02 = 1.0 if pj_g0 == 2 else A02
+        x0 = 0.0
+    else:
+        nrm_g0 = 0.0
+        _rg1 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+        A00 = _rg1
+        nrm_g0 = (nrm_g0 + (_rg1 * _rg1))
+        _rg2 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+        A01 = _rg2
+        nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+        _rg3 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+        A02 = _rg3
+        nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+        _rg4 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+        x0 = (-_rg4)
+        s2_g0 = (s2_g0 * nrm_g0)
+    nrm_g0 = 0.0
+    A10 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A11 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    A12 = J02
+    nrm_g0 = (nrm_g0 + (J02 * J02))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[0] - a0)
+    nrm_g0 = 0.0
+    A20 = J10
+    nrm_g0 = (nrm_g0 + (J10 * J10))
+    A21 = J11
+    nrm_g0 = (nrm_g0 + (J11 * J11))
+    A22 = J12
+    nrm_g0 = (nrm_g0 + (J12 * J12))
+    if (nrm_g0 < (jscale[1] * jscale[1])):
+        scale_g0 = (scale_g0 * jscale[1])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x2 = (ydd[1] - a1)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g5 = False
+            ai_g5 = active[0]
+            _rg6 = (b0 if ai_g5 == 0 else (b1 if ai_g5 == 1 else b2))
+            s_g5 = _rg6
+            _rg7 = (M00 if ai_g5 == 0 else (M01 if ai_g5 == 1 else M02))
+            s_g5 = (s_g5 + (_rg7 * x0))
+            _rg8 = (M01 if ai_g5 == 0 else (M11 if ai_g5 == 1 else M12))
+            s_g5 = (s_g5 + (_rg8 * x1))
+            _rg9 = (M02 if ai_g5 == 0 else (M12 if ai_g5 == 1 else M22))
+            s_g5 = (s_g5 + (_rg9 * x2))
+            tau0 = s_g5
+            t_g10 = tau_max[0]
+            if (t_g10 < math.inf):
+                _ret_g10 = (10.0 * t_g10)
+            else:
+                m_g10 = 0.0
+                if (M00 > m_g10):
+                    m_g10 = M00
+                if (M11 > m_g10):
+                    m_g10 = M11
+                if (M22 > m_g10):
+                    m_g10 = M22
+                _ret_g10 = (1000.0 * m_g10)
+            if (not (abs(s_g5) <= _ret_g10)):
+                over_g5 = True
+            ai_g5 = active[1]
+            _rg11 = (b0 if ai_g5 == 0 else (b1 if ai_g5 == 1 else b2))
+            s_g5 = _rg11
+            _rg12 = (M00 if ai_g5 == 0 else (M01 if ai_g5 == 1 else M02))
+            s_g5 = (s_g5 + (_rg12 * x0))
+            _rg13 = (M01 if ai_g5 == 0 else (M11 if ai_g5 == 1 else M12))
+            s_g5 = (s_g5 + (_rg13 * x1))
+            _rg14 = (M02 if ai_g5 == 0 else (M12 if ai_g5 == 1 else M22))
+            s_g5 = (s_g5 + (_rg14 * x2))
+            tau1 = s_g5
+            t_g15 = tau_max[1]
+            if (t_g15 < math.inf):
+                _ret_g15 = (10.0 * t_g15)
+            else:
+                m_g15 = 0.0
+                if (M00 > m_g15):
+                    m_g15 = M00
+                if (M11 > m_g15):
+                    m_g15 = M11
+                if (M22 > m_g15):
+                    m_g15 = M22
+                _ret_g15 = (1000.0 * m_g15)
+            if (not (abs(s_g5) <= _ret_g15)):
+                over_g5 = True
+            if over_g5:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt3 * x1))
-        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt4 * x2))
-        tau0 = s_t0
-        t_t5 = tau_max[0]
-        if (t_t5 < math.inf):
-            _ret_t5 = (10.0 * t_t5)
-        else:
-            m_t5 = 0.0
-            if (M00 > m_t5):
-                m_t5 = M00
-            if (M11 > m_t5):
-                m_t5 = M11
-            if (M22 > m_t5):
-                m_t5 = M22
-            _ret_t5 = (1000.0 * m_t5)
-        if (not (abs(s_t0) <= _ret_t5)):
-            over_t0 = True
-        ai_t0 = active[1]
-        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt6
-        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt7 * x0))
-        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt8 * x1))
-        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt9 * x2))
-        tau1 = s_t0
-        t_t10 = tau_max[1]
-        if (t_t10 < math.inf):
-            _ret_t10 = (10.0 * t_t10)
-        else:
-            m_t10 = 0.0
-            if (M00 > m_t10):
-                m_t10 = M00
-            if (M11 > m_t10):
-                m_t10 = M11
-            if (M22 > m_t10):
-                m_t10 = M22
-            _ret_t10 = (1000.0 * m_t10)
-        if (not (abs(s_t0) <= _ret_t10)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
-            tau1 = clip_value(tau1, tau_max[1])
         tau[0] = tau0
         tau[1] = tau1
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -4162,56 +4286,6 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             dtp, adv = pid_advance(t, t_prev, saturated)
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
-            sc = 1.0
-            pj = passive[0]
-            lp = (l0 if pj == 0 else (l1 if pj == 1 else l2))
-            if lp:
-                A00 = 1.0 if pj == 0 else 0.0
-                A01 = 1.0 if pj == 1 else 0.0
-                A02 = 1.0 if pj == 2 else 0.0
-                h0 = 0.0
-            else:
-                A00 = (M00 if pj == 0 else (M01 if pj == 1 else M02))
-                A01 = (M01 if pj == 0 else (M11 if pj == 1 else M12))
-                A02 = (M02 if pj == 0 else (M12 if pj == 1 else M22))
-                bp = (b0 if pj == 0 else (b1 if pj == 1 else b2))
-                h0 = -bp
-                nrm = 0.0
-                nrm += A00 * A00
-                nrm += A01 * A01
-                nrm += A02 * A02
-                sc *= math.sqrt(nrm)
-            A10 = J00
-            A11 = J01
-            A12 = J02
-            h1 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm += J02 * J02
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A20 = J10
-            A21 = J11
-            A22 = J12
-            h2 = ydd1 - a1
-            nrm = 0.0
-            nrm += J10 * J10
-            nrm += J11 * J11
-            nrm += J12 * J12
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-            mu = det / sc
-            tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
             ws[0, 2] = M02
@@ -4228,62 +4302,124 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp = ws[base + _TP]
             tp[0] = tpx
             tp[1] = tpy
-            ok = not (abs(mu) < threshold or mu == 0.0)
-            if ok:
-                over_t0 = False
-                ai_t0 = active[0]
-                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = _rt1
-                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-                s_t0 = (s_t0 + (_rt2 * x0))
-                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-                s_t0 = (s_t0 + (_rt3 * x1))
-                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-                s_t0 = (s_t0 + (_rt4 * x2))
-                tau0 = s_t0
-                t_t5 = tau_max[0]
-                if (t_t5 < math.inf):
-                    _ret_t5 = (10.0 * t_t5)
-                else:
-                    m_t5 = 0.0
-                    if (M00 > m_t5):
-                        m_t5 = M00
-                    if (M11 > m_t5):
-                        m_t5 = M11
-                    if (M22 > m_t5):
-                        m_t5 = M22
-                    _ret_t5 = (1000.0 * m_t5)
-                if (not (abs(s_t0) <= _ret_t5)):
-                    over_t0 = True
-                ai_t0 = active[1]
-                _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = _rt6
-                _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-                s_t0 = (s_t0 + (_rt7 * x0))
-                _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-                s_t0 = (s_t0 + (_rt8 * x1))
-                _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-                s_t0 = (s_t0 + (_rt9 * x2))
-                tau1 = s_t0
-                t_t10 = tau_max[1]
-                if (t_t10 < math.inf):
-                    _ret_t10 = (10.0 * t_t10)
-                else:
-                    m_t10 = 0.0
-                    if (M00 > m_t10):
-                        m_t10 = M00
-                    if (M11 > m_t10):
-                        m_t10 = M11
-                    if (M22 > m_t10):
-                        m_t10 = M22
-                    _ret_t10 = (1000.0 * m_t10)
-                if (not (abs(s_t0) <= _ret_t10)):
-                    over_t0 = True
-                if over_t0:
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    tau0 = clip_value(tau0, tau_max[0])
-                    tau1 = clip_value(tau1, tau_max[1])
+            tau = ws[base + _TAU]
+            s2_g0 = 1.0
+            scale_g0 = 1.0
+            pj_g0 = passive[0]
+            _rg1 = (l0 if pj_g0 == 0 else (l1 if pj_g0 == 1 else l2))
+            if _rg1:
+                A00 = 0.0
+                A01 = 0.0
+                A02 = 0.0
+                A00 = 1.0 if pj_g0 == 0 else A00
+                A01 = 1.0 if pj_g0 == 1 else A01
+                A02 = 1.0 if pj_g0 == 2 else A02
+                x0 = 0.0
+            else:
+                nrm_g0 = 0.0
+                _rg2 = (M00 if pj_g0 == 0 else (M01 if pj_g0 == 1 else M02))
+                A00 = _rg2
+                nrm_g0 = (nrm_g0 + (_rg2 * _rg2))
+                _rg3 = (M01 if pj_g0 == 0 else (M11 if pj_g0 == 1 else M12))
+                A01 = _rg3
+                nrm_g0 = (nrm_g0 + (_rg3 * _rg3))
+                _rg4 = (M02 if pj_g0 == 0 else (M12 if pj_g0 == 1 else M22))
+                A02 = _rg4
+                nrm_g0 = (nrm_g0 + (_rg4 * _rg4))
+                _rg5 = (b0 if pj_g0 == 0 else (b1 if pj_g0 == 1 else b2))
+                x0 = (-_rg5)
+                s2_g0 = (s2_g0 * nrm_g0)
+            nrm_g0 = 0.0
+            A10 = J00
+            nrm_g0 = (nrm_g0 + (J00 * J00))
+            A11 = J01
+            nrm_g0 = (nrm_g0 + (J01 * J01))
+            A12 = J02
+            nrm_g0 = (nrm_g0 + (J02 * J02))
+            if (nrm_g0 < (jscale[0] * jscale[0])):
+                scale_g0 = (scale_g0 * jscale[0])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x1 = (ydd0 - a0)
+            nrm_g0 = 0.0
+            A20 = J10
+            nrm_g0 = (nrm_g0 + (J10 * J10))
+            A21 = J11
+            nrm_g0 = (nrm_g0 + (J11 * J11))
+            A22 = J12
+            nrm_g0 = (nrm_g0 + (J12 * J12))
+            if (nrm_g0 < (jscale[1] * jscale[1])):
+                scale_g0 = (scale_g0 * jscale[1])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x2 = (ydd1 - a1)
+            mu_g0 = 0.0
+            ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+            if ok_g0:
+                det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+                det_g0 = det
+                mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+                ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+                if ok_g0:
+                    over_g6 = False
+                    ai_g6 = active[0]
+                    _rg7 = (b0 if ai_g6 == 0 else (b1 if ai_g6 == 1 else b2))
+                    s_g6 = _rg7
+                    _rg8 = (M00 if ai_g6 == 0 else (M01 if ai_g6 == 1 else M02))
+                    s_g6 = (s_g6 + (_rg8 * x0))
+                    _rg9 = (M01 if ai_g6 == 0 else (M11 if ai_g6 == 1 else M12))
+                    s_g6 = (s_g6 + (_rg9 * x1))
+                    _rg10 = (M02 if ai_g6 == 0 else (M12 if ai_g6 == 1 else M22))
+                    s_g6 = (s_g6 + (_rg10 * x2))
+                    tau0 = s_g6
+                    t_g11 = tau_max[0]
+                    if (t_g11 < math.inf):
+                        _ret_g11 = (10.0 * t_g11)
+                    else:
+                        m_g11 = 0.0
+                        if (M00 > m_g11):
+                            m_g11 = M00
+                        if (M11 > m_g11):
+                            m_g11 = M11
+                        if (M22 > m_g11):
+                            m_g11 = M22
+                        _ret_g11 = (1000.0 * m_g11)
+                    if (not (abs(s_g6) <= _ret_g11)):
+                        over_g6 = True
+                    ai_g6 = active[1]
+                    _rg12 = (b0 if ai_g6 == 0 else (b1 if ai_g6 == 1 else b2))
+                    s_g6 = _rg12
+                    _rg13 = (M00 if ai_g6 == 0 else (M01 if ai_g6 == 1 else M02))
+                    s_g6 = (s_g6 + (_rg13 * x0))
+                    _rg14 = (M01 if ai_g6 == 0 else (M11 if ai_g6 == 1 else M12))
+                    s_g6 = (s_g6 + (_rg14 * x1))
+                    _rg15 = (M02 if ai_g6 == 0 else (M12 if ai_g6 == 1 else M22))
+                    s_g6 = (s_g6 + (_rg15 * x2))
+                    tau1 = s_g6
+                    t_g16 = tau_max[1]
+                    if (t_g16 < math.inf):
+                        _ret_g16 = (10.0 * t_g16)
+                    else:
+                        m_g16 = 0.0
+                        if (M00 > m_g16):
+                            m_g16 = M00
+                        if (M11 > m_g16):
+                            m_g16 = M11
+                        if (M22 > m_g16):
+                            m_g16 = M22
+                        _ret_g16 = (1000.0 * m_g16)
+                    if (not (abs(s_g6) <= _ret_g16)):
+                        over_g6 = True
+                    if over_g6:
+                        ok_g0 = False
+                    else:
+                        if (policy == 2):
+                            tau0 = clip_value(tau0, tau_max[0])
+                            tau1 = clip_value(tau1, tau_max[1])
+            mu = mu_g0
+            ok = ok_g0
             if ok:
                 status = OK
             else:
@@ -4698,52 +4834,6 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     yd[2] = s
     ydd = ws[base + _YDD]
     pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev, saturated, ydd)
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    A02 = J02
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    A12 = J12
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J20
-    A21 = J21
-    A22 = J22
-    h2 = ydd[2] - a2
-    nrm = 0.0
-    nrm += J20 * J20
-    nrm += J21 * J21
-    nrm += J22 * J22
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[2]:
-        nrm = jscale[2]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -4760,91 +4850,142 @@ def control_step_n3r3(C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    nrm_g0 = 0.0
+    A00 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A01 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    A02 = J02
+    nrm_g0 = (nrm_g0 + (J02 * J02))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x0 = (ydd[0] - a0)
+    nrm_g0 = 0.0
+    A10 = J10
+    nrm_g0 = (nrm_g0 + (J10 * J10))
+    A11 = J11
+    nrm_g0 = (nrm_g0 + (J11 * J11))
+    A12 = J12
+    nrm_g0 = (nrm_g0 + (J12 * J12))
+    if (nrm_g0 < (jscale[1] * jscale[1])):
+        scale_g0 = (scale_g0 * jscale[1])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[1] - a1)
+    nrm_g0 = 0.0
+    A20 = J20
+    nrm_g0 = (nrm_g0 + (J20 * J20))
+    A21 = J21
+    nrm_g0 = (nrm_g0 + (J21 * J21))
+    A22 = J22
+    nrm_g0 = (nrm_g0 + (J22 * J22))
+    if (nrm_g0 < (jscale[2] * jscale[2])):
+        scale_g0 = (scale_g0 * jscale[2])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x2 = (ydd[2] - a2)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g1 = False
+            ai_g1 = active[0]
+            _rg2 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+            s_g1 = _rg2
+            _rg3 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+            s_g1 = (s_g1 + (_rg3 * x0))
+            _rg4 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+            s_g1 = (s_g1 + (_rg4 * x1))
+            _rg5 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+            s_g1 = (s_g1 + (_rg5 * x2))
+            tau0 = s_g1
+            t_g6 = tau_max[0]
+            if (t_g6 < math.inf):
+                _ret_g6 = (10.0 * t_g6)
+            else:
+                m_g6 = 0.0
+                if (M00 > m_g6):
+                    m_g6 = M00
+                if (M11 > m_g6):
+                    m_g6 = M11
+                if (M22 > m_g6):
+                    m_g6 = M22
+                _ret_g6 = (1000.0 * m_g6)
+            if (not (abs(s_g1) <= _ret_g6)):
+                over_g1 = True
+            ai_g1 = active[1]
+            _rg7 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+            s_g1 = _rg7
+            _rg8 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+            s_g1 = (s_g1 + (_rg8 * x0))
+            _rg9 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+            s_g1 = (s_g1 + (_rg9 * x1))
+            _rg10 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+            s_g1 = (s_g1 + (_rg10 * x2))
+            tau1 = s_g1
+            t_g11 = tau_max[1]
+            if (t_g11 < math.inf):
+                _ret_g11 = (10.0 * t_g11)
+            else:
+                m_g11 = 0.0
+                if (M00 > m_g11):
+                    m_g11 = M00
+                if (M11 > m_g11):
+                    m_g11 = M11
+                if (M22 > m_g11):
+                    m_g11 = M22
+                _ret_g11 = (1000.0 * m_g11)
+            if (not (abs(s_g1) <= _ret_g11)):
+                over_g1 = True
+            ai_g1 = active[2]
+            _rg12 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+            s_g1 = _rg12
+            _rg13 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+            s_g1 = (s_g1 + (_rg13 * x0))
+            _rg14 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+            s_g1 = (s_g1 + (_rg14 * x1))
+            _rg15 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+            s_g1 = (s_g1 + (_rg15 * x2))
+            tau2 = s_g1
+            t_g16 = tau_max[2]
+            if (t_g16 < math.inf):
+                _ret_g16 = (10.0 * t_g16)
+            else:
+                m_g16 = 0.0
+                if (M00 > m_g16):
+                    m_g16 = M00
+                if (M11 > m_g16):
+                    m_g16 = M11
+                if (M22 > m_g16):
+                    m_g16 = M22
+                _ret_g16 = (1000.0 * m_g16)
+            if (not (abs(s_g1) <= _ret_g16)):
+                over_g1 = True
+            if over_g1:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+                    tau2 = clip_value(tau2, tau_max[2])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt3 * x1))
-        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt4 * x2))
-        tau0 = s_t0
-        t_t5 = tau_max[0]
-        if (t_t5 < math.inf):
-            _ret_t5 = (10.0 * t_t5)
-        else:
-            m_t5 = 0.0
-            if (M00 > m_t5):
-                m_t5 = M00
-            if (M11 > m_t5):
-                m_t5 = M11
-            if (M22 > m_t5):
-                m_t5 = M22
-            _ret_t5 = (1000.0 * m_t5)
-        if (not (abs(s_t0) <= _ret_t5)):
-            over_t0 = True
-        ai_t0 = active[1]
-        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt6
-        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt7 * x0))
-        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt8 * x1))
-        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt9 * x2))
-        tau1 = s_t0
-        t_t10 = tau_max[1]
-        if (t_t10 < math.inf):
-            _ret_t10 = (10.0 * t_t10)
-        else:
-            m_t10 = 0.0
-            if (M00 > m_t10):
-                m_t10 = M00
-            if (M11 > m_t10):
-                m_t10 = M11
-            if (M22 > m_t10):
-                m_t10 = M22
-            _ret_t10 = (1000.0 * m_t10)
-        if (not (abs(s_t0) <= _ret_t10)):
-            over_t0 = True
-        ai_t0 = active[2]
-        _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt11
-        _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt12 * x0))
-        _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt13 * x1))
-        _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt14 * x2))
-        tau2 = s_t0
-        t_t15 = tau_max[2]
-        if (t_t15 < math.inf):
-            _ret_t15 = (10.0 * t_t15)
-        else:
-            m_t15 = 0.0
-            if (M00 > m_t15):
-                m_t15 = M00
-            if (M11 > m_t15):
-                m_t15 = M11
-            if (M22 > m_t15):
-                m_t15 = M22
-            _ret_t15 = (1000.0 * m_t15)
-        if (not (abs(s_t0) <= _ret_t15)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
-            tau1 = clip_value(tau1, tau_max[1])
-            tau2 = clip_value(tau2, tau_max[2])
         tau[0] = tau0
         tau[1] = tau1
         tau[2] = tau2
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -5036,52 +5177,6 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     s += J21 * qd1
     s += J22 * qd2
     yd[2] = s
-    sc = 1.0
-    A00 = J00
-    A01 = J01
-    A02 = J02
-    h0 = ydd[0] - a0
-    nrm = 0.0
-    nrm += J00 * J00
-    nrm += J01 * J01
-    nrm += J02 * J02
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[0]:
-        nrm = jscale[0]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A10 = J10
-    A11 = J11
-    A12 = J12
-    h1 = ydd[1] - a1
-    nrm = 0.0
-    nrm += J10 * J10
-    nrm += J11 * J11
-    nrm += J12 * J12
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[1]:
-        nrm = jscale[1]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    A20 = J20
-    A21 = J21
-    A22 = J22
-    h2 = ydd[2] - a2
-    nrm = 0.0
-    nrm += J20 * J20
-    nrm += J21 * J21
-    nrm += J22 * J22
-    nrm = math.sqrt(nrm)
-    if nrm < jscale[2]:
-        nrm = jscale[2]
-    if nrm == 0.0:
-        nrm = 1.0
-    sc *= nrm
-    det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-    mu = det / sc
-    tau = ws[base + _TAU]
     ws[0, 0] = M00
     ws[0, 1] = M01
     ws[0, 2] = M02
@@ -5098,91 +5193,142 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
     tp = ws[base + _TP]
     tp[0] = tpx
     tp[1] = tpy
-    ok = not (abs(mu) < threshold or mu == 0.0)
+    tau = ws[base + _TAU]
+    s2_g0 = 1.0
+    scale_g0 = 1.0
+    nrm_g0 = 0.0
+    A00 = J00
+    nrm_g0 = (nrm_g0 + (J00 * J00))
+    A01 = J01
+    nrm_g0 = (nrm_g0 + (J01 * J01))
+    A02 = J02
+    nrm_g0 = (nrm_g0 + (J02 * J02))
+    if (nrm_g0 < (jscale[0] * jscale[0])):
+        scale_g0 = (scale_g0 * jscale[0])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x0 = (ydd[0] - a0)
+    nrm_g0 = 0.0
+    A10 = J10
+    nrm_g0 = (nrm_g0 + (J10 * J10))
+    A11 = J11
+    nrm_g0 = (nrm_g0 + (J11 * J11))
+    A12 = J12
+    nrm_g0 = (nrm_g0 + (J12 * J12))
+    if (nrm_g0 < (jscale[1] * jscale[1])):
+        scale_g0 = (scale_g0 * jscale[1])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x1 = (ydd[1] - a1)
+    nrm_g0 = 0.0
+    A20 = J20
+    nrm_g0 = (nrm_g0 + (J20 * J20))
+    A21 = J21
+    nrm_g0 = (nrm_g0 + (J21 * J21))
+    A22 = J22
+    nrm_g0 = (nrm_g0 + (J22 * J22))
+    if (nrm_g0 < (jscale[2] * jscale[2])):
+        scale_g0 = (scale_g0 * jscale[2])
+    else:
+        if (nrm_g0 > 0.0):
+            s2_g0 = (s2_g0 * nrm_g0)
+    x2 = (ydd[2] - a2)
+    mu_g0 = 0.0
+    ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+    if ok_g0:
+        det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+        det_g0 = det
+        mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+        ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+        if ok_g0:
+            over_g1 = False
+            ai_g1 = active[0]
+            _rg2 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+            s_g1 = _rg2
+            _rg3 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+            s_g1 = (s_g1 + (_rg3 * x0))
+            _rg4 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+            s_g1 = (s_g1 + (_rg4 * x1))
+            _rg5 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+            s_g1 = (s_g1 + (_rg5 * x2))
+            tau0 = s_g1
+            t_g6 = tau_max[0]
+            if (t_g6 < math.inf):
+                _ret_g6 = (10.0 * t_g6)
+            else:
+                m_g6 = 0.0
+                if (M00 > m_g6):
+                    m_g6 = M00
+                if (M11 > m_g6):
+                    m_g6 = M11
+                if (M22 > m_g6):
+                    m_g6 = M22
+                _ret_g6 = (1000.0 * m_g6)
+            if (not (abs(s_g1) <= _ret_g6)):
+                over_g1 = True
+            ai_g1 = active[1]
+            _rg7 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+            s_g1 = _rg7
+            _rg8 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+            s_g1 = (s_g1 + (_rg8 * x0))
+            _rg9 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+            s_g1 = (s_g1 + (_rg9 * x1))
+            _rg10 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+            s_g1 = (s_g1 + (_rg10 * x2))
+            tau1 = s_g1
+            t_g11 = tau_max[1]
+            if (t_g11 < math.inf):
+                _ret_g11 = (10.0 * t_g11)
+            else:
+                m_g11 = 0.0
+                if (M00 > m_g11):
+                    m_g11 = M00
+                if (M11 > m_g11):
+                    m_g11 = M11
+                if (M22 > m_g11):
+                    m_g11 = M22
+                _ret_g11 = (1000.0 * m_g11)
+            if (not (abs(s_g1) <= _ret_g11)):
+                over_g1 = True
+            ai_g1 = active[2]
+            _rg12 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+            s_g1 = _rg12
+            _rg13 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+            s_g1 = (s_g1 + (_rg13 * x0))
+            _rg14 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+            s_g1 = (s_g1 + (_rg14 * x1))
+            _rg15 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+            s_g1 = (s_g1 + (_rg15 * x2))
+            tau2 = s_g1
+            t_g16 = tau_max[2]
+            if (t_g16 < math.inf):
+                _ret_g16 = (10.0 * t_g16)
+            else:
+                m_g16 = 0.0
+                if (M00 > m_g16):
+                    m_g16 = M00
+                if (M11 > m_g16):
+                    m_g16 = M11
+                if (M22 > m_g16):
+                    m_g16 = M22
+                _ret_g16 = (1000.0 * m_g16)
+            if (not (abs(s_g1) <= _ret_g16)):
+                over_g1 = True
+            if over_g1:
+                ok_g0 = False
+            else:
+                if (policy == 2):
+                    tau0 = clip_value(tau0, tau_max[0])
+                    tau1 = clip_value(tau1, tau_max[1])
+                    tau2 = clip_value(tau2, tau_max[2])
+    mu = mu_g0
+    ok = ok_g0
     if ok:
-        over_t0 = False
-        ai_t0 = active[0]
-        _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt1
-        _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt2 * x0))
-        _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt3 * x1))
-        _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt4 * x2))
-        tau0 = s_t0
-        t_t5 = tau_max[0]
-        if (t_t5 < math.inf):
-            _ret_t5 = (10.0 * t_t5)
-        else:
-            m_t5 = 0.0
-            if (M00 > m_t5):
-                m_t5 = M00
-            if (M11 > m_t5):
-                m_t5 = M11
-            if (M22 > m_t5):
-                m_t5 = M22
-            _ret_t5 = (1000.0 * m_t5)
-        if (not (abs(s_t0) <= _ret_t5)):
-            over_t0 = True
-        ai_t0 = active[1]
-        _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt6
-        _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt7 * x0))
-        _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt8 * x1))
-        _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt9 * x2))
-        tau1 = s_t0
-        t_t10 = tau_max[1]
-        if (t_t10 < math.inf):
-            _ret_t10 = (10.0 * t_t10)
-        else:
-            m_t10 = 0.0
-            if (M00 > m_t10):
-                m_t10 = M00
-            if (M11 > m_t10):
-                m_t10 = M11
-            if (M22 > m_t10):
-                m_t10 = M22
-            _ret_t10 = (1000.0 * m_t10)
-        if (not (abs(s_t0) <= _ret_t10)):
-            over_t0 = True
-        ai_t0 = active[2]
-        _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-        s_t0 = _rt11
-        _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-        s_t0 = (s_t0 + (_rt12 * x0))
-        _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-        s_t0 = (s_t0 + (_rt13 * x1))
-        _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-        s_t0 = (s_t0 + (_rt14 * x2))
-        tau2 = s_t0
-        t_t15 = tau_max[2]
-        if (t_t15 < math.inf):
-            _ret_t15 = (10.0 * t_t15)
-        else:
-            m_t15 = 0.0
-            if (M00 > m_t15):
-                m_t15 = M00
-            if (M11 > m_t15):
-                m_t15 = M11
-            if (M22 > m_t15):
-                m_t15 = M22
-            _ret_t15 = (1000.0 * m_t15)
-        if (not (abs(s_t0) <= _ret_t15)):
-            over_t0 = True
-        if over_t0:
-            ok = False  # beyond the stated bound or not finite
-        if policy == SATURATE:
-            tau0 = clip_value(tau0, tau_max[0])
-            tau1 = clip_value(tau1, tau_max[1])
-            tau2 = clip_value(tau2, tau_max[2])
         tau[0] = tau0
         tau[1] = tau1
         tau[2] = tau2
-    if ok:
         qdd = ws[base + _QDD]
         qdd[0] = x0
         qdd[1] = x1
@@ -5406,52 +5552,6 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             z[0], ydd0 = pid_component(kp[0], kv[0], ki[0], zlim[0], dtp, adv, y_d[0], yd_d[0], ydd_d[0], c0, yd0, z[0])
             z[1], ydd1 = pid_component(kp[1], kv[1], ki[1], zlim[1], dtp, adv, y_d[1], yd_d[1], ydd_d[1], c1, yd1, z[1])
             z[2], ydd2 = pid_component(kp[2], kv[2], ki[2], zlim[2], dtp, adv, y_d[2], yd_d[2], ydd_d[2], c2, yd2, z[2])
-            sc = 1.0
-            A00 = J00
-            A01 = J01
-            A02 = J02
-            h0 = ydd0 - a0
-            nrm = 0.0
-            nrm += J00 * J00
-            nrm += J01 * J01
-            nrm += J02 * J02
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[0]:
-                nrm = jscale[0]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A10 = J10
-            A11 = J11
-            A12 = J12
-            h1 = ydd1 - a1
-            nrm = 0.0
-            nrm += J10 * J10
-            nrm += J11 * J11
-            nrm += J12 * J12
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[1]:
-                nrm = jscale[1]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            A20 = J20
-            A21 = J21
-            A22 = J22
-            h2 = ydd2 - a2
-            nrm = 0.0
-            nrm += J20 * J20
-            nrm += J21 * J21
-            nrm += J22 * J22
-            nrm = math.sqrt(nrm)
-            if nrm < jscale[2]:
-                nrm = jscale[2]
-            if nrm == 0.0:
-                nrm = 1.0
-            sc *= nrm
-            det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, h0, h1, h2)
-            mu = det / sc
-            tau = ws[base + _TAU]
             ws[0, 0] = M00
             ws[0, 1] = M01
             ws[0, 2] = M02
@@ -5468,87 +5568,138 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
             tp = ws[base + _TP]
             tp[0] = tpx
             tp[1] = tpy
-            ok = not (abs(mu) < threshold or mu == 0.0)
-            if ok:
-                over_t0 = False
-                ai_t0 = active[0]
-                _rt1 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = _rt1
-                _rt2 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-                s_t0 = (s_t0 + (_rt2 * x0))
-                _rt3 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-                s_t0 = (s_t0 + (_rt3 * x1))
-                _rt4 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-                s_t0 = (s_t0 + (_rt4 * x2))
-                tau0 = s_t0
-                t_t5 = tau_max[0]
-                if (t_t5 < math.inf):
-                    _ret_t5 = (10.0 * t_t5)
-                else:
-                    m_t5 = 0.0
-                    if (M00 > m_t5):
-                        m_t5 = M00
-                    if (M11 > m_t5):
-                        m_t5 = M11
-                    if (M22 > m_t5):
-                        m_t5 = M22
-                    _ret_t5 = (1000.0 * m_t5)
-                if (not (abs(s_t0) <= _ret_t5)):
-                    over_t0 = True
-                ai_t0 = active[1]
-                _rt6 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = _rt6
-                _rt7 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-                s_t0 = (s_t0 + (_rt7 * x0))
-                _rt8 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-                s_t0 = (s_t0 + (_rt8 * x1))
-                _rt9 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-                s_t0 = (s_t0 + (_rt9 * x2))
-                tau1 = s_t0
-                t_t10 = tau_max[1]
-                if (t_t10 < math.inf):
-                    _ret_t10 = (10.0 * t_t10)
-                else:
-                    m_t10 = 0.0
-                    if (M00 > m_t10):
-                        m_t10 = M00
-                    if (M11 > m_t10):
-                        m_t10 = M11
-                    if (M22 > m_t10):
-                        m_t10 = M22
-                    _ret_t10 = (1000.0 * m_t10)
-                if (not (abs(s_t0) <= _ret_t10)):
-                    over_t0 = True
-                ai_t0 = active[2]
-                _rt11 = (b0 if ai_t0 == 0 else (b1 if ai_t0 == 1 else b2))
-                s_t0 = _rt11
-                _rt12 = (M00 if ai_t0 == 0 else (M01 if ai_t0 == 1 else M02))
-                s_t0 = (s_t0 + (_rt12 * x0))
-                _rt13 = (M01 if ai_t0 == 0 else (M11 if ai_t0 == 1 else M12))
-                s_t0 = (s_t0 + (_rt13 * x1))
-                _rt14 = (M02 if ai_t0 == 0 else (M12 if ai_t0 == 1 else M22))
-                s_t0 = (s_t0 + (_rt14 * x2))
-                tau2 = s_t0
-                t_t15 = tau_max[2]
-                if (t_t15 < math.inf):
-                    _ret_t15 = (10.0 * t_t15)
-                else:
-                    m_t15 = 0.0
-                    if (M00 > m_t15):
-                        m_t15 = M00
-                    if (M11 > m_t15):
-                        m_t15 = M11
-                    if (M22 > m_t15):
-                        m_t15 = M22
-                    _ret_t15 = (1000.0 * m_t15)
-                if (not (abs(s_t0) <= _ret_t15)):
-                    over_t0 = True
-                if over_t0:
-                    ok = False  # beyond the stated bound or not finite
-                if policy == SATURATE:
-                    tau0 = clip_value(tau0, tau_max[0])
-                    tau1 = clip_value(tau1, tau_max[1])
-                    tau2 = clip_value(tau2, tau_max[2])
+            tau = ws[base + _TAU]
+            s2_g0 = 1.0
+            scale_g0 = 1.0
+            nrm_g0 = 0.0
+            A00 = J00
+            nrm_g0 = (nrm_g0 + (J00 * J00))
+            A01 = J01
+            nrm_g0 = (nrm_g0 + (J01 * J01))
+            A02 = J02
+            nrm_g0 = (nrm_g0 + (J02 * J02))
+            if (nrm_g0 < (jscale[0] * jscale[0])):
+                scale_g0 = (scale_g0 * jscale[0])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x0 = (ydd0 - a0)
+            nrm_g0 = 0.0
+            A10 = J10
+            nrm_g0 = (nrm_g0 + (J10 * J10))
+            A11 = J11
+            nrm_g0 = (nrm_g0 + (J11 * J11))
+            A12 = J12
+            nrm_g0 = (nrm_g0 + (J12 * J12))
+            if (nrm_g0 < (jscale[1] * jscale[1])):
+                scale_g0 = (scale_g0 * jscale[1])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x1 = (ydd1 - a1)
+            nrm_g0 = 0.0
+            A20 = J20
+            nrm_g0 = (nrm_g0 + (J20 * J20))
+            A21 = J21
+            nrm_g0 = (nrm_g0 + (J21 * J21))
+            A22 = J22
+            nrm_g0 = (nrm_g0 + (J22 * J22))
+            if (nrm_g0 < (jscale[2] * jscale[2])):
+                scale_g0 = (scale_g0 * jscale[2])
+            else:
+                if (nrm_g0 > 0.0):
+                    s2_g0 = (s2_g0 * nrm_g0)
+            x2 = (ydd2 - a2)
+            mu_g0 = 0.0
+            ok_g0 = ((s2_g0 > 0.0) and (s2_g0 <= 1e+30))
+            if ok_g0:
+                det, x0, x1, x2, = _solve_n3(A00, A01, A02, A10, A11, A12, A20, A21, A22, x0, x1, x2)
+                det_g0 = det
+                mu_g0 = (det_g0 / (scale_g0 * math.sqrt(s2_g0)))
+                ok_g0 = ((abs(mu_g0) >= threshold) and (mu_g0 != 0.0))
+                if ok_g0:
+                    over_g1 = False
+                    ai_g1 = active[0]
+                    _rg2 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+                    s_g1 = _rg2
+                    _rg3 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+                    s_g1 = (s_g1 + (_rg3 * x0))
+                    _rg4 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+                    s_g1 = (s_g1 + (_rg4 * x1))
+                    _rg5 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+                    s_g1 = (s_g1 + (_rg5 * x2))
+                    tau0 = s_g1
+                    t_g6 = tau_max[0]
+                    if (t_g6 < math.inf):
+                        _ret_g6 = (10.0 * t_g6)
+                    else:
+                        m_g6 = 0.0
+                        if (M00 > m_g6):
+                            m_g6 = M00
+                        if (M11 > m_g6):
+                            m_g6 = M11
+                        if (M22 > m_g6):
+                            m_g6 = M22
+                        _ret_g6 = (1000.0 * m_g6)
+                    if (not (abs(s_g1) <= _ret_g6)):
+                        over_g1 = True
+                    ai_g1 = active[1]
+                    _rg7 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+                    s_g1 = _rg7
+                    _rg8 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+                    s_g1 = (s_g1 + (_rg8 * x0))
+                    _rg9 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+                    s_g1 = (s_g1 + (_rg9 * x1))
+                    _rg10 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+                    s_g1 = (s_g1 + (_rg10 * x2))
+                    tau1 = s_g1
+                    t_g11 = tau_max[1]
+                    if (t_g11 < math.inf):
+                        _ret_g11 = (10.0 * t_g11)
+                    else:
+                        m_g11 = 0.0
+                        if (M00 > m_g11):
+                            m_g11 = M00
+                        if (M11 > m_g11):
+                            m_g11 = M11
+                        if (M22 > m_g11):
+                            m_g11 = M22
+                        _ret_g11 = (1000.0 * m_g11)
+                    if (not (abs(s_g1) <= _ret_g11)):
+                        over_g1 = True
+                    ai_g1 = active[2]
+                    _rg12 = (b0 if ai_g1 == 0 else (b1 if ai_g1 == 1 else b2))
+                    s_g1 = _rg12
+                    _rg13 = (M00 if ai_g1 == 0 else (M01 if ai_g1 == 1 else M02))
+                    s_g1 = (s_g1 + (_rg13 * x0))
+                    _rg14 = (M01 if ai_g1 == 0 else (M11 if ai_g1 == 1 else M12))
+                    s_g1 = (s_g1 + (_rg14 * x1))
+                    _rg15 = (M02 if ai_g1 == 0 else (M12 if ai_g1 == 1 else M22))
+                    s_g1 = (s_g1 + (_rg15 * x2))
+                    tau2 = s_g1
+                    t_g16 = tau_max[2]
+                    if (t_g16 < math.inf):
+                        _ret_g16 = (10.0 * t_g16)
+                    else:
+                        m_g16 = 0.0
+                        if (M00 > m_g16):
+                            m_g16 = M00
+                        if (M11 > m_g16):
+                            m_g16 = M11
+                        if (M22 > m_g16):
+                            m_g16 = M22
+                        _ret_g16 = (1000.0 * m_g16)
+                    if (not (abs(s_g1) <= _ret_g16)):
+                        over_g1 = True
+                    if over_g1:
+                        ok_g0 = False
+                    else:
+                        if (policy == 2):
+                            tau0 = clip_value(tau0, tau_max[0])
+                            tau1 = clip_value(tau1, tau_max[1])
+                            tau2 = clip_value(tau2, tau_max[2])
+            mu = mu_g0
+            ok = ok_g0
             if ok:
                 status = OK
             else:

@@ -60,7 +60,8 @@ from passivearm.kernels.dynamics import (
     rk4_stage,
     rk4_update,
 )
-from passivearm.kernels.law import active_torques_n, build_stacked_n
+from passivearm.kernels.law import build_stacked_n, regular_law_n
+from passivearm.kernels.limits import clip_value
 from passivearm.kernels.linalg import solve_inplace_n
 from passivearm.kernels.planar import (
     JOINT,
@@ -72,7 +73,7 @@ from passivearm.kernels.planar import (
 )
 from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
-from passivearm.model.symbolic.unroll import Array, Scalars, expr_text, unroll
+from passivearm.model.symbolic.unroll import Array, Scalars, Value, expr_text, unroll
 
 #: joint counts of the generated kernels
 GENERATED_N = (2, 3)
@@ -527,7 +528,6 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     coordinates c<k> in locals (the rows the readable law needs still in ws); returns the
     list of lines."""
     R = range(n)
-    npas = n - r
     qs = ", ".join(f"q{i}" for i in R)
     vs = ", ".join(f"qd{i}" for i in R)
     Ms = [f"M{i}{j}" for i in R for j in range(i, n)]
@@ -582,51 +582,10 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B.append("ydd = ws[base + _YDD]")
         B.append("pid_kernel(kp, kv, ki, zlim, t, y_d, yd_d, ydd_d, y, yd, z, t_prev,"
                  " saturated, ydd)")
-    # the stacked rows before their scaling (passive: M rows, or e_p if locked; then the
-    # controlled J_y rows), solved as they are: the scaling does not change the solution,
-    # only the measure, mu = det of the scaled rows = det / (the rows' norms), so the square
-    # roots stay off the torque's dependency chain. A template, not build_stacked_n unrolled
-    # (which scales first, as the grid's rows do): the unrolled rows cost 2-4 % of the paper
-    # arm's rollout (CPU time in one process), and with the rest 6-7 % against the closed
-    # form in `python -m benchmarks --only generated` (0.95 instead of 1.01-1.03; with
-    # this template 0.98 of the hand-written kernels' time, CPU time in one process)
-    B.append("sc = 1.0")
-    for p in range(npas):
-        B.append(f"pj = passive[{p}]")
-        B.append(_sel("lp", "pj", n, lambda i: f"l{i}") if scalar else "lp = locked[pj]")
-        B.append("if lp:")
-        for j in R:
-            B.append(f"    A{p}{j} = 1.0 if pj == {j} else 0.0")
-        B.append(f"    h{p} = 0.0")
-        B.append("else:")
-        for j in R:
-            B.append("    " + _sel(f"A{p}{j}", "pj", n, lambda i, j=j: m(i, j)))
-        B.append("    " + _sel("bp", "pj", n, lambda i: f"b{i}"))
-        B.append(f"    h{p} = -bp")
-        B.append("    nrm = 0.0")
-        for j in R:
-            B.append(f"    nrm += A{p}{j} * A{p}{j}")
-        B.append("    sc *= math.sqrt(nrm)")
-    for k in range(r):
-        row = npas + k
-        for j in R:
-            B.append(f"A{row}{j} = J{k}{j}")
-        B.append(f"h{row} = ydd{k} - a{k}" if scalar else f"h{row} = ydd[{k}] - a{k}")
-        B.append("nrm = 0.0")
-        for j in R:
-            B.append(f"nrm += J{k}{j} * J{k}{j}")
-        B.append("nrm = math.sqrt(nrm)")
-        B.append(f"if nrm < jscale[{k}]:")
-        B.append(f"    nrm = jscale[{k}]")
-        B.append("if nrm == 0.0:")
-        B.append("    nrm = 1.0")
-        B.append("sc *= nrm")
-    Aargs = ", ".join(f"A{i}{j}" for i in R for j in R)
-    B.append(f"det, {', '.join(f'x{i}' for i in R)}, = _solve_n{n}({Aargs}, "
-             f"{', '.join(f'h{i}' for i in R)})")
-    B.append("mu = det / sc")
-    B.append("tau = ws[base + _TAU]")
-    # what the rollout reads from ws: M (rows 0..n-1), b, the tip position
+    # the regular case: kernels.law.regular_law_n unrolled from its source (the rows
+    # unscaled, solved by the closed form _solve_n<n>, mu with one square root; its torques,
+    # bound and "saturate" clip), after what the rollout reads from ws: M (rows 0..n-1), b,
+    # the tip position
     for i in R:
         for j in R:
             B.append(f"ws[{i}, {j}] = {m(i, j)}")
@@ -636,21 +595,8 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     B.append("tp = ws[base + _TP]")
     B.append("tp[0] = tpx")
     B.append("tp[1] = tpy")
-    B.append("ok = not (abs(mu) < threshold or mu == 0.0)")
-    B.append("if ok:")
-    # the torques and their bound: kernels.law.active_torques_n unrolled from its source
-    # (torque_bound_n inlined), then the "saturate" clip (kernels.limits.clip_value)
-    torques, over = unroll(
-        active_torques_n, tag="t", n=n, M=Scalars((n, n), m),
-        b=Scalars((n,), lambda i: f"b{i}"),
-        active=Array("active", (r,)), tau_max=Array("tau_max"),
-        qdd=Scalars((n,), lambda i: f"x{i}"), tau=Scalars((r,), lambda k: f"tau{k}"))
-    B += _ind(torques)
-    B += [f"    if {over.text}:", "        ok = False  # beyond the stated bound or not finite",
-          "    if policy == SATURATE:"]
-    B += [f"        tau{k} = clip_value(tau{k}, tau_max[{k}])" for k in range(r)]
-    if not scalar:
-        B += [f"    tau[{k}] = tau{k}" for k in range(r)]
+    B.append("tau = ws[base + _TAU]")
+    B += _regular_rows(n, r, scalar)
     if scalar:
         B.append("if ok:")
         B.append("    status = OK")
@@ -661,6 +607,8 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
         B += _ind(C)
         return B
     B.append("if ok:")
+    for k in range(r):
+        B.append(f"    tau[{k}] = tau{k}")
     B.append("    qdd = ws[base + _QDD]")
     for i in R:
         B.append(f"    qdd[{i}] = x{i}")
@@ -668,6 +616,36 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     B += _handover(n, r, "return ")
     L += _ind(B)
     return "\n".join(L) + "\n"
+
+
+def _regular_rows(n: int, r: int, scalar: bool) -> list[str]:
+    """Lines of :func:`passivearm.kernels.law.regular_law_n` unrolled from its source
+    (:mod:`passivearm.model.symbolic.unroll`) for n joints and r controlled rows: M as the
+    locals M<i><j> (i <= j), b<i>, J_y as J<k><j>, Jdot_y qd as a<k>, ydd as ydd<k> (``scalar``)
+    or the array ydd, the brakes l<i> (``scalar``) or the array locked; the rows into
+    A<i><j>, solved in place in x<i> by the generated closed form _solve_n<n> (bound in for
+    kernels.linalg.solve_inplace_n), the torques into tau<k> ("saturate": clip_value,
+    called); they leave mu and ok (the case applies) in locals."""
+    def m(i, j):
+        return f"M{min(i, j)}{max(i, j)}"
+
+    def solve(u, _n, A, x):
+        args = [A.name(i, j) for i in range(n) for j in range(n)] + [x.name(i) for i in range(n)]
+        u.emit(f"det, {', '.join(x.name(i) for i in range(n))}, = _solve_n{n}({', '.join(args)})")
+        return Value("det")
+
+    lines, res = unroll(
+        regular_law_n, keep=(clip_value,), hooks={solve_inplace_n: solve}, tag="g", n=n,
+        M=Scalars((n, n), m), b=Scalars((n,), lambda i: f"b{i}"),
+        Jy=Scalars((r, n), lambda k, j: f"J{k}{j}"), ay=Scalars((r,), lambda k: f"a{k}"),
+        ydd=Scalars((r,), lambda k: f"ydd{k}") if scalar else Array("ydd"),
+        active=Array("active", (r,)), passive=Array("passive", (n - r,)),
+        locked=Scalars((n,), lambda i: f"l{i}") if scalar else Array("locked"),
+        jscale=Array("jscale"), policy="policy", threshold="threshold",
+        tau_max=Array("tau_max"), tau=Scalars((r,), lambda k: f"tau{k}"),
+        qdd=Scalars((n,), lambda i: f"x{i}"), A=Scalars((n, n), lambda i, j: f"A{i}{j}"))
+    mu, ok = res.items
+    return lines + [f"mu = {expr_text(mu)}", f"ok = {expr_text(ok)}"]
 
 
 def _handover(n: int, r: int, lead: str, pre=()) -> list[str]:
