@@ -14,6 +14,10 @@ the numba kernels' own source (:mod:`passivearm.csource.pyc`), with their C sign
     k_coupling_law_kernel_n  the stacked law (docs/method.md eq 8) with the singularity
                         policies, the torque bound and the saturation
                         (passivearm.kernels.law)
+    k_regular_law_n     the law's regular case on the rows before their scaling
+                        (passivearm.kernels.law.regular_law_n; arms of up to 3 joints,
+                        its solve bound to the template's closed_solve: :func:`regular_c`,
+                        the ``$REGULAR`` part of law.c)
 
 In the C, ``N``, ``R``, ``NP`` (joints, motors, passive joints), ``NREF`` (the packed
 reference's length) and ``TINY`` (the damping floor, 1e-300, in float 1e-37) are macros;

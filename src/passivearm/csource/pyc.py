@@ -11,14 +11,16 @@ subset only:
 
     scalars and arrays given by the signature: real (``pa_real``), double, int, bool;
         1-D arrays with their length (``x.shape[0]``), 2-D arrays flat (``M[i, j]`` ->
-        ``M[i * N + j]``) or as C arrays (``A[i][j]``); a parameter may be a constant
-        (``n`` -> ``N``, ``with_x`` -> 1): it leaves the C signature
+        ``M[i * N + j]``; column-major: ``A[j * N + i]``) or as C arrays (``A[i][j]``);
+        a parameter may be a constant (``n`` -> ``N``, ``with_x`` -> 1): it leaves the C
+        signature
     assignments (a tuple from a kernel's tuple return: out-pointers), ``+=`` and the like,
     ``if``/``elif``/``else``, ``for`` over ``range`` (a constant step), ``break``, ``return``
         (a tuple return becomes out-pointers), arithmetic, comparisons, ``and``/``or``/
         ``not``, the conditional expression, ``abs``, ``math.sqrt``, ``math.isnan`` (as
         ``x != x``), ``math.inf``, module constants (int and float), calls of the kernels
-        translated before
+        translated before (or bound by the caller to a C function of the template:
+        ``Kernel(..., calls=(Kernel(solve_inplace_n, ..., c_name="closed_solve"),))``)
 
 Anything else raises :class:`~passivearm.csource.build.CompilerError` naming the kernel
 and the line (a generator defect: a kernel grew a construct this translator does not take).

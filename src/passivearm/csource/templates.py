@@ -6,8 +6,9 @@ job each; ``$P`` is the symbol prefix, ``$PU`` its upper case):
                     generated terms (M, b, y, J_y, Jdot_y qd), the reference and eq (9)
                     calls, one control period, <prefix>_step, <prefix>_law; the law
                     (``$LAW``) is law.c
-    law.c           the law's straight-line regular case (arms of up to 3 joints) and the
-                    call of the translated law (NULL brakes, a stop's torque zeroed)
+    law.c           the closed-form solve the translated regular case calls (arms of up
+                    to 3 joints: ``closed_solve``, on the generated ``${P}_solve``), then
+                    the translated law's call (NULL brakes, a stop's torque zeroed)
     atan2.c, tanh.c the two functions without a library call (where the terms need them)
     example_loop.c  a 1 kHz loop closed on the controller's own model
     README.md       the export's README
@@ -16,10 +17,10 @@ job each; ``$P`` is the symbol prefix, ``$PU`` its upper case):
 Which formula is written where, and which are generated (:mod:`passivearm.csource.render`):
 the terms and, for arms of up to 3 joints, the closed-form solve are emitted from the
 symbolic model (:mod:`passivearm.model.symbolic.emit`); eq (9) with anti-windup, the
-reference, the clip, the torque bound and the stacked law with its policies are translated
-from the numba kernels' own source (:mod:`passivearm.csource.formulas`,
-:mod:`passivearm.csource.pyc`); the templates hold the API around them and the C-only
-straight-line regular case of the law (docs/codegen.md, "How it is generated").
+reference, the clip, the torque bound, the stacked law with its policies and its
+straight-line regular case are translated from the numba kernels' own source
+(:mod:`passivearm.csource.formulas`, :mod:`passivearm.csource.pyc`); the templates hold the
+API around them (docs/codegen.md, "How it is generated").
 """
 
 from __future__ import annotations

@@ -28,12 +28,13 @@ is exact and checked here at random states before anything is written). The comp
 (one control period: coordinates, eq (9), the stacked law; the RK4 step with brakes; the
 singularity grid) are written for each (n, r) in scalar variables. Their formulas are the
 kernels' own, unrolled from the kernels' source (:mod:`passivearm.model.symbolic.unroll`):
-the grid's stacked rows and their scaling (kernels.law.build_stacked_n), the torques and
-their bound (active_torques_n, torque_bound_n), the coordinates (planar_coords_sc_n), the
+the grid's stacked rows and their scaling (kernels.law.build_stacked_n), the control
+period's regular case of the law (kernels.law.regular_law_n: its rows solved unscaled by
+the generated closed form, its torques, their bound and the "saturate" clip:
+:func:`_regular_rows`), the coordinates (planar_coords_sc_n), the
 brake-constrained solve (constrained_qdd_n), the RK4 step (kernels.dynamics._rk4_body_n,
 with the generated dynamics bound in for its derivative: :func:`_rk4_pieces`); the glue
-around them (the loop's scalars, the hand-over) and the control period's unscaled stacked
-rows (faster: :func:`_control_template`) are written below. (Calling the
+around them (the loop's scalars, the hand-over) is written below. (Calling the
 generic kernels on the generated M and b instead cost 1.29 to 2.24 times the generated
 rollout's time, measured in one process.) They call the one copies of eq (9)
 (:func:`passivearm.kernels.pid.pid_kernel`), the references and, for every case the
