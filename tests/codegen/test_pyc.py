@@ -139,9 +139,11 @@ def test_an_untranslatable_construct_is_refused_naming_the_kernel_and_line():
 def test_the_cache_key_follows_the_translated_kernels(monkeypatch):
     """The C backend's key holds the source of the kernels the C is translated from."""
     import passivearm.csource.extension as ext
+    from passivearm.csource.formulas import kernels, regular_kernel
 
-    assert "passivearm.kernels.pid" in ext.GENERATOR_MODULES
-    assert "passivearm.kernels.law" in ext.GENERATOR_MODULES
+    translated = [*kernels(), regular_kernel(), *regular_kernel().calls]
+    assert {k.fn.py_func.__module__ for k in translated} <= set(ext.GENERATOR_MODULES)
+    assert "passivearm.csource.formulas" in ext.GENERATOR_MODULES  # the C signatures
     before = ext.generator_digest()
     monkeypatch.setattr(ext, "_generator_digest", None)
     monkeypatch.setattr(ext, "GENERATOR_MODULES", ext.GENERATOR_MODULES[:-1])

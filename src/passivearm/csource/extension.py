@@ -118,6 +118,7 @@ def _load(path: Path):
 #: generator and the symbolic model it emits (their source is part of the cache key)
 GENERATOR_MODULES = ("passivearm.csource.render", "passivearm.csource.extension",
                      "passivearm.csource.templates", "passivearm.csource.pyc",
+                     "passivearm.csource.formulas", "passivearm.kernels.linalg",
                      "passivearm.model.symbolic.model", "passivearm.model.symbolic.emit",
                      "passivearm.model.planar", "passivearm.kernels.planar",
                      "passivearm.kernels.law", "passivearm.kernels.pid",
