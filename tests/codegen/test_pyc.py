@@ -109,18 +109,19 @@ def test_the_export_holds_the_translations_and_no_hand_copy():
     pytest.importorskip("casadi")
     import passivearm as pa
     from passivearm.codegen import export_files
-    from passivearm.csource.formulas import kernels
+    from passivearm.csource.formulas import kernels, regular_kernel
 
     ctrl = pa.CouplingController(pa.paper_arm(torque_limit=40.0), ["y"],
                                  reference=pa.Ramp([0.0], [0.1], 0.5))
     files = export_files(ctrl, precision="double")
     src = files["pa.c"]
-    for k in kernels():
+    for k in [*kernels(), regular_kernel()]:
         assert src.count(f"k_{k.name}(") >= 2, k.name  # defined and called
         assert f"{k.fn.py_func.__module__}.{k.name}, translated" in src
     for gone in ("static pa_real eliminate(", "static void build_stacked(",
                  "static void damped_solve(", "static pa_real bound(",
-                 "static int active_torques("):
+                 "static int active_torques(", "static int regular(",
+                 "static void saturate("):
         assert gone not in src
 
 
@@ -138,9 +139,11 @@ def test_an_untranslatable_construct_is_refused_naming_the_kernel_and_line():
 def test_the_cache_key_follows_the_translated_kernels(monkeypatch):
     """The C backend's key holds the source of the kernels the C is translated from."""
     import passivearm.csource.extension as ext
+    from passivearm.csource.formulas import kernels, regular_kernel
 
-    assert "passivearm.kernels.pid" in ext.GENERATOR_MODULES
-    assert "passivearm.kernels.law" in ext.GENERATOR_MODULES
+    translated = [*kernels(), regular_kernel(), *regular_kernel().calls]
+    assert {k.fn.py_func.__module__ for k in translated} <= set(ext.GENERATOR_MODULES)
+    assert "passivearm.csource.formulas" in ext.GENERATOR_MODULES  # the C signatures
     before = ext.generator_digest()
     monkeypatch.setattr(ext, "_generator_digest", None)
     monkeypatch.setattr(ext, "GENERATOR_MODULES", ext.GENERATOR_MODULES[:-1])

@@ -14,6 +14,10 @@ the numba kernels' own source (:mod:`passivearm.csource.pyc`), with their C sign
     k_coupling_law_kernel_n  the stacked law (docs/method.md eq 8) with the singularity
                         policies, the torque bound and the saturation
                         (passivearm.kernels.law)
+    k_regular_law_n     the law's regular case on the rows before their scaling
+                        (passivearm.kernels.law.regular_law_n; arms of up to 3 joints,
+                        its solve bound to the template's closed_solve: :func:`regular_c`,
+                        the ``$REGULAR`` part of law.c)
 
 In the C, ``N``, ``R``, ``NP`` (joints, motors, passive joints), ``NREF`` (the packed
 reference's length) and ``TINY`` (the damping floor, 1e-300, in float 1e-37) are macros;
@@ -80,9 +84,36 @@ def kernels() -> list[Kernel]:
     ]
 
 
+def regular_kernel() -> Kernel:
+    """The C signature of the law's regular case (kernels.law.regular_law_n): A flat
+    column-major, its solve bound to the template's ``closed_solve`` (law.c: the generated
+    closed-form solve, ``${P}_solve``)."""
+    from passivearm.kernels.law import regular_law_n
+    from passivearm.kernels.linalg import solve_inplace_n
+
+    cols = Arr("real", "N", cols="N", layout="columns")
+    vec_n = Arr("real", "N")
+    solve = Kernel(solve_inplace_n, dict(n=Const("N"), A=cols, x=vec_n), "real",
+                   c_name="closed_solve")
+    return Kernel(regular_law_n, dict(
+        n=Const("N"), M=Arr("real", "N", cols="N", const=True),
+        b=Arr("real", "N", const=True), Jy=Arr("real", "R", cols="N", const=True),
+        ay=Arr("real", "R", const=True), ydd=Arr("real", "R", const=True),
+        active=Arr("int", "R", const=True), passive=Arr("int", "NP", const=True),
+        locked=Arr("bool", "N", const=True), jscale=Arr("real", "R", const=True),
+        policy="int", threshold="real", tau_max=Arr("real", "R", const=True),
+        tau=Arr("real", "R"), qdd=vec_n, A=cols), ("real", "bool"), calls=(solve,))
+
+
 def shared_c() -> str:
     """The C of :func:`kernels` (one ``static`` function each)."""
     return translate(kernels())
 
 
-__all__ = ["kernels", "shared_c"]
+def regular_c() -> str:
+    """The C of :func:`regular_kernel` (``k_regular_law_n``; it calls :func:`kernels`'
+    k_active_torques_n and k_clip_value, and the template's closed_solve)."""
+    return translate([regular_kernel()], known=kernels())
+
+
+__all__ = ["kernels", "regular_c", "regular_kernel", "shared_c"]
