@@ -68,15 +68,6 @@ def require(module: str, extra: str | None = None, what: str | None = None) -> M
             module=module, extra=extra) from None
 
 
-def available(module: str) -> bool:
-    """Whether ``module`` can be imported (imports it)."""
-    try:
-        importlib.import_module(module)
-    except ImportError:
-        return False
-    return True
-
-
 def local_cluster(workers: int, what: str, connect_timeout: float = 60.0):
     """(client, cluster): a Dask ``LocalCluster`` of ``workers`` processes, one thread each
     (numerical libraries told to use one thread), reachable only on 127.0.0.1, no dashboard.

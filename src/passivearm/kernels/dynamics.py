@@ -166,12 +166,6 @@ def planar_rk4_first(P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
     _rk4_body_call(q.shape[0], P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def planar_rk4_first_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0):
-    """:func:`planar_rk4_first` with n given (inlined: for the specialised rollouts)."""
-    _rk4_body_n(n, P, g, q, qd, tau_full, locked, h, nsub, ws, M0, b0, True)
-
-
 @njit(cache=True, _nrt=False)
 def planar_hold_step(P, g, q, qd, tau, active, tau_max, tau_full, locked, h, nsub, ws):
     """One sample-and-hold period without allocation: tau (r,) clipped to +-tau_max into

@@ -109,15 +109,10 @@ def planar_mass_bias_n(n, P, g, q, qd, M, b, work):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def planar_mass_bias_sc(P, g, qd, M, b, work):
-    """:func:`planar_mass_bias` given work[0] = sin, work[1] = cos of the absolute angles
-    (:func:`planar_trig`); work[2:4] is scratch."""
-    planar_mass_bias_sc_n(qd.shape[0], P, g, qd, M, b, work)
-
-
-@njit(cache=True, _nrt=False, inline="always")
 def planar_mass_bias_sc_n(n, P, g, qd, M, b, work):
-    """:func:`planar_mass_bias_sc` with n given (the formula of M and b)."""
+    """:func:`planar_mass_bias` of the first n joints given work[0] = sin, work[1] = cos of
+    the absolute angles (:func:`planar_trig`); work[2:4] is scratch (the formula of M and
+    b)."""
     s = work[0]
     c = work[1]
     jx = work[2]

@@ -61,7 +61,7 @@ numbers on the same seed.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
@@ -556,10 +556,6 @@ class Effects:
         for d in self.disturbances:
             if d.torque is not None:
                 arm.joint_index(d.joint)
-
-
-#: a function (t, q) -> (n,) joint torques
-TorqueMap = Callable[[float, np.ndarray], np.ndarray]
 
 __all__ = ["Actuator", "Brake", "Disturbance", "EffectDraws", "Effects", "Friction", "Sensor",
            "VELOCITY_MODES", "disturbance_map", "friction_torque", "stribeck"]
