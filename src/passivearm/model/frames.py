@@ -76,6 +76,7 @@ import numpy as np
 from passivearm.errors import (
     ConfigError,
     DynamicSingularityError,
+    NonFiniteError,
     UnknownNameError,
     UnsupportedArmError,
 )
@@ -84,6 +85,7 @@ from passivearm.kernels.frames import (  # noqa: F401  (re-exported)
     ROW_JOINT,
     ROW_POS,
     model_terms_kernel,
+    pin_configuration,
 )
 from passivearm.model.base import Arm, CoordinateSet
 
@@ -402,16 +404,34 @@ class EngineTerms(ABC):
     :class:`~passivearm.model.mjcf_arm.MjcfTerms`) share: ``engine(q, qd)`` (the engine's
     pass, the subclass's: (Mraw, nle, pos, jac, acc) as :func:`model_terms_kernel` takes
     them) and, from it, ``M, b, y, Jy, ay, yd = terms(q, qd)``. Subclasses set ``_jp``,
-    ``_rows``, ``_S`` (the kernel's plan) and ``_out`` (its preallocated outputs)."""
+    ``_rows``, ``_S`` (the kernel's plan), ``_out`` (its preallocated outputs), ``_args``
+    (the (arm, coords) they were made from), ``_unbounded`` and ``_idx_q`` (the engine's
+    configuration layout)."""
 
     _jp: np.ndarray
     _rows: np.ndarray
     _S: np.ndarray
     _out: tuple
+    _args: tuple
+    _unbounded: np.ndarray
+    _idx_q: np.ndarray
 
     @abstractmethod
     def engine(self, q, qd):
         """(Mraw, nle, pos, jac, acc) at (q, qd) from the engine."""
+
+    def __reduce__(self):
+        # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
+        # would not preserve
+        return (type(self), self._args)
+
+    def _configure(self, q, qd, out) -> None:
+        """out <- the engine's configuration of q (cos, sin of continuous joints:
+        :func:`~passivearm.kernels.frames.pin_configuration`); NonFiniteError on a
+        non-finite state."""
+        if not pin_configuration(q, qd, self._unbounded, self._idx_q, out):
+            raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
+                                 f"qd={np.asarray(qd).tolist()}")
 
     def constants(self):
         """(jp (4, n), rows (k, 3), S (k, n + 1)): what :func:`model_terms_kernel` takes
@@ -429,6 +449,9 @@ class FrameArm(Arm):
     """An arm whose operational coordinates are frames computed by its engine (URDF arms
     through Pinocchio, MJCF arms through MuJoCo). Subclasses give ``frame_motion`` and
     ``_terms(coords)``, the one-pass evaluator of the control step."""
+
+    #: the file path (or a label for XML text)
+    source: str
 
     @abstractmethod
     def has_frame(self, name: str) -> bool:
@@ -476,5 +499,10 @@ class FrameArm(Arm):
             return (M, b, *coords.evaluate(q, qd))
         q, qd = self.check_state(q, qd)
         return tuple(np.array(a) for a in ev(q, qd)[:5])
+
+    def __repr__(self):
+        return (f"{type(self).__name__}(source={self.source!r}, "
+                f"joints={list(self.joint_names)}, "
+                f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
 
 

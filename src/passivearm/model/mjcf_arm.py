@@ -15,8 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from passivearm._optional import require
-from passivearm.errors import ActuationError, NonFiniteError
-from passivearm.kernels.frames import pin_configuration
+from passivearm.errors import ActuationError
 from passivearm.model.base import Actuation
 from passivearm.model.frames import EngineTerms, FrameArm, FrameCoordinates, FrameMotion
 from passivearm.model.friction import DEFAULT_FRICTION_VELOCITY, coulomb_friction
@@ -226,10 +225,6 @@ class MjcfArm(FrameArm):
     def _terms(self, coords):
         return MjcfTerms(self, coords)
 
-    def __repr__(self):
-        return (f"MjcfArm(source={self.source!r}, joints={list(self.joint_names)}, "
-                f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
-
 
 class MjcfTerms(EngineTerms):
     """M, b and frame coordinates of an :class:`MjcfArm` per control step, preallocated.
@@ -275,19 +270,12 @@ class MjcfTerms(EngineTerms):
         self._out = (np.zeros((n, n)), np.zeros(n), np.zeros(k), np.zeros((k, n)), np.zeros(k),
                      np.zeros(k))
 
-    def __reduce__(self):
-        # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
-        # would not preserve
-        return (type(self), self._args)
-
     def engine(self, q, qd):
         """MuJoCo's pass at (q, qd): (Mraw, nle, pos, jac, acc) as
         :func:`~passivearm.kernels.frames.model_terms_kernel` takes them (views overwritten
         by the next call); :class:`NonFiniteError` on a non-finite state."""
         m, d = self.model, self.data
-        if not pin_configuration(q, qd, self._unbounded, self._idx_q, self._qpos):
-            raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
-                                 f"qd={np.asarray(qd).tolist()}")
+        self._configure(q, qd, self._qpos)
         self._qvel[:] = qd
         mujoco.mj_forward(m, d)
         mujoco.mj_fullM(m, d, self._M)

@@ -54,10 +54,8 @@ from passivearm.errors import (
     ConfigError,
     ModelError,
     ModelFileError,
-    NonFiniteError,
     UnknownNameError,
 )
-from passivearm.kernels.frames import pin_configuration
 from passivearm.model.base import Actuation, check_mass_matrix
 from passivearm.model.frames import (
     EngineTerms,
@@ -288,10 +286,6 @@ class UrdfArm(FrameArm):
         twin.friction_velocity = self.friction_velocity
         return twin
 
-    def __repr__(self):
-        return (f"UrdfArm(source={self.source!r}, joints={list(self.joint_names)}, "
-                f"passive={[self.joint_names[i] for i in self.actuation.passive]})")
-
 
 class UrdfTerms(EngineTerms):
     """M, b and frame coordinates of a :class:`UrdfArm` per control step, preallocated.
@@ -341,19 +335,12 @@ class UrdfTerms(EngineTerms):
         self._yd = np.zeros(k)
         self._out = (self._M, self._b, self._y, self._Jy, self._ay, self._yd)
 
-    def __reduce__(self):
-        # rebuilt on copy and unpickling: the buffers alias the engine's data, which a copy
-        # would not preserve
-        return (type(self), self._args)
-
     def engine(self, q, qd):
         """Pinocchio's pass at (q, qd): (Mraw, nle, pos, jac, acc) as
         :func:`~passivearm.kernels.frames.model_terms_kernel` takes them (views overwritten
         by the next call); :class:`NonFiniteError` on a non-finite state."""
         model, data, pq = self.model, self.data, self._pq
-        if not pin_configuration(q, qd, self._unbounded, self._idx_q, pq):
-            raise NonFiniteError(f"state is not finite: q={np.asarray(q).tolist()}, "
-                                 f"qd={np.asarray(qd).tolist()}")
+        self._configure(q, qd, pq)
         Mraw = pin.crba(model, data, pq)
         nle = pin.nonLinearEffects(model, data, pq, qd)
         pos = self._pos
