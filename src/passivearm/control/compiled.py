@@ -145,8 +145,6 @@ def _planar(controller, locked, what):
     if type(controller.arm).__name__ in ("UrdfArm", "MjcfArm"):
         from types import SimpleNamespace
 
-        from passivearm.control.fast import REF_EXTERNAL, pack_reference
-
         n, r = controller.arm.n, controller.r
         lk = np.zeros(n, np.bool_) if locked is None else np.asarray(locked, np.bool_)
         if lk.shape != (n,):
@@ -165,15 +163,6 @@ def _planar(controller, locked, what):
             "controlled in tip x/y, joint or link-angle coordinates; use controller.fast() "
             "for this one")
     return fs
-
-
-def _packed(fs):
-    """The numba backend's arguments: one float and one int array (numba's dispatch cost
-    grows with the number of arrays): FastPlanarStep's F then the workspace; its I then the
-    brake states and the offset."""
-    F = np.concatenate([fs.F, fs.ws.ravel()])
-    I = np.concatenate([fs.I, fs.locked.astype(np.int64), [fs.F.shape[0]]]).astype(np.int64)
-    return F, I
 
 
 def _rebuild(cls, controller, backend, locked):
@@ -232,7 +221,9 @@ class _Compiled:
         else:
             from passivearm.kernels.straight import call_kernel_for
 
-            F, I = _packed(fs)
+            # the packs of the generated step (FastPlanarStep._PF, _PI: numba's dispatch
+            # cost grows with the number of arrays)
+            F, I = fs._PF, fs._PI
             fn = call_kernel_for(name, n, r)
             self = functools.partial.__new__(cls, fn, F, I)  # type: ignore[type-var]
             self.backend = "numba"

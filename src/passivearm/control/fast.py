@@ -22,7 +22,7 @@ generated kernels cover the controller).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -165,8 +165,36 @@ def controller_record(controller, *, effects=None, reference=None, planar: bool 
     return rec
 
 
+class _Stepper:
+    """What :class:`FastPlanarStep` and :class:`FastChainStep` share: a memory and brake
+    states checked by the controller (``check_call``, as ``compute`` checks them), loaded
+    into the subclass's storage by ``_load(z, t_prev)``."""
+
+    controller: Any
+    n: int
+    locked: np.ndarray
+
+    def _load(self, z, t_prev: float) -> None:
+        raise NotImplementedError
+
+    def reset(self, memory=None):
+        """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
+        if memory is None:
+            self._load(0.0, math.nan)
+            return
+        _, _, _, memory, _ = self.controller.check_call(
+            0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
+        self._load(memory.integral, float(memory.t_prev))
+
+    def set_locked(self, locked):
+        """Brake states (n,) bool for the following steps (locks only on braked joints)."""
+        _, _, _, _, lk = self.controller.check_call(
+            0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
+        self.locked[:] = lk
+
+
 # -- the preallocated single-step object (packed layout: kernels.scratch) --------------------
-class FastPlanarStep:
+class FastPlanarStep(_Stepper):
     """A compiled, preallocated :class:`~passivearm.control.coupling.CouplingController` for
     a planar arm: ``tau = fast.step(t, q, qd)`` runs reference, eq (9) and the stacked law
     (eq 8) in one compiled call and keeps the PID memory inside.
@@ -229,25 +257,16 @@ class FastPlanarStep:
         y0 = lay.fslice("y_d").start
         self._yref = self.F[y0:y0 + 3 * r].reshape(3, r)
 
-    def reset(self, memory=None):
-        """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
-        if memory is None:
-            self._z[:] = 0.0
-            self.F[self._tp] = np.nan
-        else:
-            _, _, _, memory, _ = self.controller.check_call(
-                0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
-            self._z[:] = memory.integral
-            self.F[self._tp] = memory.t_prev
+    def _load(self, z, t_prev: float) -> None:
+        self._z[:] = z
+        self.F[self._tp] = t_prev
         self.F[self._sat] = 0.0
         self._sat_state = False
 
     def set_locked(self, locked):
         """Brake states (n,) bool for the following steps (locks only on braked joints)."""
-        _, _, _, _, lk = self.controller.check_call(
-            0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
-        self.locked[:] = lk
-        self._lk[:] = lk
+        super().set_locked(locked)
+        self._lk[:] = self.locked  # the generated step's copy
 
     @property
     def memory(self):
@@ -313,7 +332,7 @@ class FastPlanarStep:
 
 
 # -- URDF and MJCF arms: the generated terms (passivearm.model.symbolic.chain) ---------------
-class FastChainStep:
+class FastChainStep(_Stepper):
     """The compiled :class:`~passivearm.control.interface.Stepper` of a
     :class:`~passivearm.control.coupling.CouplingController` on a URDF or MJCF arm:
     ``tau = fast.step(t, q, qd)`` runs
@@ -361,23 +380,10 @@ class FastChainStep:
         if locked is not None:
             self.set_locked(locked)
 
-    def reset(self, memory=None):
-        """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
-        if memory is None:
-            self._z[:] = 0.0
-            self._t_prev = math.nan
-        else:
-            _, _, _, memory, _ = self.controller.check_call(
-                0.0, np.zeros(self.n), np.zeros(self.n), memory, None)
-            self._z[:] = memory.integral
-            self._t_prev = float(memory.t_prev)
+    def _load(self, z, t_prev: float) -> None:
+        self._z[:] = z
+        self._t_prev = t_prev
         self._mu = math.nan
-
-    def set_locked(self, locked):
-        """Brake states (n,) bool for the following steps (locks only on braked joints)."""
-        _, _, _, _, lk = self.controller.check_call(
-            0.0, np.zeros(self.n), np.zeros(self.n), self.controller.reset(), locked)
-        self.locked[:] = lk
 
     @property
     def memory(self):
