@@ -15,13 +15,14 @@ from __future__ import annotations
 import numpy as np
 
 from passivearm.control.fast import REF_EXTERNAL, controller_record
-from passivearm.control.law import TORQUE, law_error
-from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.control.law import TORQUE
+from passivearm.errors import ConfigError
 from passivearm.kernels.chain import RK_ROWS, chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.kernels.record import I_FF, I_POLICY, I_REF
 from passivearm.sim.engine import new_stops, stop_hits
 from passivearm.sim.result import SimResult
+from passivearm.sim.rollout import stop_error
 from passivearm.sim.simulator import Simulator
 from passivearm.sim.status import assess, default_settle_time
 from passivearm.sim.timing import whole_period_note, whole_steps
@@ -64,7 +65,6 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     lk = sim.locked.copy()
     n = arm.n
     N = whole_steps(duration, sim.dt_control) + 1  # whole periods, as rollout
-    pol = controller.policy
     act = arm.actuation
     T = dict(q=np.empty((N, n)), qd=np.empty((N, n)), tau=np.empty((N, r)), mu=np.empty(N),
              y=np.empty((N, r)), ref=np.empty((N, r)))
@@ -107,21 +107,12 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
                                  controlled_values=rr.p)
 
     res.defer_status(verdict())
-    if status in (SINGULAR, TORQUE):
-        v = 3 * n + r
-        e = law_error(status, float(T["mu"][done]), W[v + 5, :r], act.torque_limit_array,
-                      W[0:n], threshold=pol.threshold,
-                      where=f" at t={done * dt_control:.4g} s controlling "
-                            f"{list(controller.controlled)}")
+    if status in (SINGULAR, TORQUE, NONFINITE):
+        e = stop_error(status, done * dt_control, controller, float(T["mu"][done]),
+                       W[3 * n + r + 5, :r], W[0:n])
         res.defer_status(verdict(e))
         e.result = res
         raise e
-    if status == NONFINITE:
-        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s: reduce the time"
-                            " step or the gains")
-        res.defer_status(verdict(nf))
-        nf.result = res
-        raise nf
     return res
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from passivearm.control.estimation import FiniteDifference, ModelKalman
-from passivearm.control.law import SINGULAR, TORQUE, law_error
-from passivearm.errors import ConfigError, InputError, NonFiniteError
+from passivearm.control.law import SINGULAR, TORQUE
+from passivearm.errors import ConfigError, InputError
 from passivearm.kernels.effects import J_K0, J_K1
 from passivearm.kernels.hw import (
     V_DIFFERENCE,
@@ -28,7 +28,7 @@ from passivearm.sim.effects import Effects
 from passivearm.sim.pipeline import velocity_estimator
 from passivearm.sim.plant import EffectPlant, effect_tables
 from passivearm.sim.result import SimResult
-from passivearm.sim.rollout import METRICS, N_METRICS, rollout_record
+from passivearm.sim.rollout import METRICS, N_METRICS, rollout_record, stop_error
 from passivearm.sim.simulator import Simulator
 from passivearm.sim.timing import (
     control_steps,
@@ -143,7 +143,6 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
     block = np.empty(N * sum(w for _, w in widths))
     T = block_views(block, N, widths)
     metrics = np.empty(N_METRICS)
-    pol = controller.policy
     ws = workspace(n, r)
     status = hw_rollout_kernel(
         rec.F, rec.I, lk, q, qd, disturbance_block(DTQ, DF), Z, ws, plant_scratch(n, r),
@@ -167,19 +166,11 @@ def rollout_effects(controller, *, plant=None, effects=None, rng=None, q0, qd0=N
                           **whole_period_note(duration, dt_control, N - 1), **(meta or {})},
                     signals={"q_meas": T["q_meas"][:done], "qd_meas": T["qd_meas"][:done],
                              "tau_applied": T["tau_applied"][:done]})
-    if status in (SINGULAR, TORQUE):
-        t = done * dt_control
-        e = law_error(status, mdict["last_measure"], ws[row(n, r, "tau"), :r],
-                      model.actuation.torque_limit_array, ws[0:n], threshold=pol.threshold,
-                      where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
+    if status in (SINGULAR, TORQUE, NONFINITE):
+        e = stop_error(status, done * dt_control, controller, mdict["last_measure"],
+                       ws[row(n, r, "tau"), :r], ws[0:n])
         e.result = res
         raise e
-    if status == NONFINITE:
-        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
-                            "no longer finite): check that the reference is reachable, then "
-                            "reduce the gains or the time step")
-        nf.result = res
-        raise nf
     return res
 
 

@@ -179,6 +179,19 @@ class _Pack:
         return t
 
 
+def stop_error(status: int, t: float, controller, mu: float, tau, M):
+    """The exception of a compiled rollout the kernel stopped at t (s): NonFiniteError for
+    NONFINITE, else :func:`~passivearm.control.law.law_error` of the step's measure mu, its
+    torques tau (r,) and mass matrix M (n, n) (status SINGULAR or TORQUE)."""
+    if status == NONFINITE:
+        return NonFiniteError(f"simulation diverged at t={t:g} s (the state is no longer "
+                              "finite): check that the reference is reachable, then reduce "
+                              "the gains or the time step")
+    return law_error(status, mu, tau, controller.arm.actuation.torque_limit_array, M,
+                     threshold=controller.policy.threshold,
+                     where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
+
+
 def _record(N, widths, total):
     """The trace block of N samples (one allocation per run instead of one per signal, which
     the allocator reuses run after run: the kernel's time inside rollout() for a 3 s run went
@@ -274,7 +287,6 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     block, T = _record(N, pk.widths, pk.width)
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
-    pol = controller.policy
     rec = pk.record.F  # read only: the loop's memory is in its state S
     W = rollout_workspace(n, r)
     ws = W[:ws_rows(n, r)]  # the control step's rows (the error's numbers)
@@ -314,25 +326,15 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     def judge(result, error=None):  # of the result given, which it does not hold (no cycle)
         return assess(result, torque_limit=tmax, error=error, controlled_values=y_run)
 
-    if status in (SINGULAR, TORQUE):
-        t = done * dt_control
-        mu = mdict["last_measure"]
-        e = law_error(status, mu, ws[row(n, r, "tau"), :r], arm.actuation.torque_limit_array,
-                      ws[0:n], threshold=pol.threshold,
-                      where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
+    if status in (SINGULAR, TORQUE, NONFINITE):
+        e = stop_error(status, done * dt_control, controller, mdict["last_measure"],
+                       ws[row(n, r, "tau"), :r], ws[0:n])
         e.result = res
         res.status = judge(res, e)
         raise e
-    if status == NONFINITE:
-        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
-                            "no longer finite): check that the reference is reachable, then "
-                            "reduce the gains or the time step")
-        nf.result = res
-        res.status = judge(res, nf)
-        raise nf
     res.defer_status(judge)  # judged when first read
     return res
 
 
 __all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "kernel_for", "planar_rollout_kernel",
-           "rollout", "rollout_record"]
+           "rollout", "rollout_record", "stop_error"]
