@@ -60,8 +60,8 @@ import numpy as np
 from passivearm.control.fast import FastPlanarStep, integral_bounds, pack_reference
 from passivearm.control.pid import PIDMemory
 from passivearm.errors import ConfigError, MissingDependencyError
+from passivearm.kernels.record import F_MU, F_SAT, F_TPREV, F_Z
 from passivearm.kernels.reference import REF_EXTERNAL
-from passivearm.kernels.scratch import _F_MU, _F_SAT, _F_TPREV, _F_Z
 from passivearm.kernels.straight import GENERATED_N, generated_for
 from passivearm.safetext import check_names
 
@@ -170,26 +170,27 @@ def _rebuild(cls, controller, backend, locked):
 
 
 class _Compiled:
-    """What CompiledStep and CompiledLaw share: the state of either backend (module doc).
+    """What CompiledStep and CompiledLaw share: the state of either backend (module doc),
+    read and written the same way: ``_st`` the float state, the integral z (r,) at ``_z``,
+    t_prev, the anti-windup flag and mu at ``_tp``, ``_sat``, ``_mu``, and ``_lkv`` the
+    brake states (n,) (nonzero: locked).
 
-    numba: ``_F`` (floats: FastPlanarStep's layout, then the workspace) and ``_I`` (ints,
-    the brake states at ``I[-1 - n:-1]``). C: ``_S``, the float64 view of the state buffer
-    (z [r] at 0, then t_prev, saturated, mu, locked [n] at the offsets the extension
-    exports: ``_tp``, ``_sat``, ``_mu``, ``_lk`` here).
+    numba: ``_st`` is ``F`` (floats: FastPlanarStep's record, then the workspace; the
+    offsets its layout's), ``_lkv`` a view of ``I`` (ints, the brake states at
+    ``I[-1 - n:-1]``). C: ``_st`` is the float64 view of the state buffer (z at 0, then the
+    offsets the extension exports), ``_lkv`` its locked slots.
     """
 
     backend: str
     controller: object
     n: int
     r: int
-    _S: np.ndarray
-    _F: np.ndarray
-    _I: np.ndarray
-    _off: np.ndarray
+    _st: np.ndarray
+    _lkv: np.ndarray
+    _z: int
     _tp: int
     _sat: int
     _mu: int
-    _lk: int
 
     @classmethod
     def _make(cls, controller, locked, backend, what, name, external_ok=True):
@@ -213,11 +214,11 @@ class _Compiled:
             buf = bytearray(8 * ext.STATE_SIZE)
             self = functools.partial.__new__(cls, getattr(ext, name), buf)  # type: ignore[type-var]
             self.backend = "c"
-            self._S = np.frombuffer(buf, np.float64)
-            self._tp, self._sat, self._mu, self._lk = (ext.S_TPREV, ext.S_SAT, ext.S_MU,
-                                                       ext.S_LOCKED)
-            self._S[self._tp] = math.nan
-            self._S[self._lk:self._lk + n] = fs.locked
+            self._st = S = np.frombuffer(buf, np.float64)
+            self._z, self._tp, self._sat, self._mu = 0, ext.S_TPREV, ext.S_SAT, ext.S_MU
+            S[self._tp] = math.nan
+            self._lkv = S[ext.S_LOCKED:ext.S_LOCKED + n]
+            self._lkv[:] = fs.locked
         else:
             from passivearm.kernels.straight import call_kernel_for
 
@@ -227,7 +228,10 @@ class _Compiled:
             fn = call_kernel_for(name, n, r)
             self = functools.partial.__new__(cls, fn, F, I)  # type: ignore[type-var]
             self.backend = "numba"
-            self._F, self._I, self._off = F, I, fs._off
+            o = fs._off
+            self._st, self._lkv = F, I[-1 - n:-1]
+            self._z, self._tp, self._sat, self._mu = (int(o[F_Z]), int(o[F_TPREV]),
+                                                      int(o[F_SAT]), int(o[F_MU]))
         self.controller = controller
         self.n, self.r = n, r
         return self
@@ -237,17 +241,12 @@ class _Compiled:
         lk = np.asarray(locked, np.bool_)
         if lk.shape != (self.n,):
             raise ConfigError(f"locked must have shape ({self.n},), got {lk.shape}")
-        if self.backend == "c":
-            self._S[self._lk:self._lk + self.n] = lk
-        else:
-            self._I[-1 - self.n:-1] = lk
+        self._lkv[:] = lk
 
     @property
     def locked(self) -> np.ndarray:
         """The brake states (n,) bool of the following calls (a copy)."""
-        if self.backend == "c":
-            return self._S[self._lk:self._lk + self.n] != 0
-        return self._I[-1 - self.n:-1] != 0
+        return self._lkv != 0
 
     def __reduce__(self):  # partial's pickling would lose the controller
         return (_rebuild, (type(self), self.controller, self.backend, self.locked))
@@ -272,57 +271,38 @@ class CompiledStep(_Compiled, functools.partial):
 
     def reset(self, memory: PIDMemory | None = None) -> None:
         """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
-        r = self.r
-        if memory is not None:
+        r, S = self.r, self._st
+        if memory is None:
+            S[self._z:self._z + r] = 0.0
+            S[self._tp] = math.nan
+        else:
             z = np.asarray(memory.integral, float)
             if z.shape != (r,):
                 raise ConfigError(f"memory integral has shape {z.shape}; this controller has "
                                   f"{r} motor(s): use reset() or controller.reset()")
-        if self.backend == "c":
-            S = self._S
-            S[:r] = 0.0 if memory is None else z
-            S[self._tp] = math.nan if memory is None else float(memory.t_prev)
-            S[self._sat] = 0.0
-            return
-        o = self._off
-        zs = self._F[o[_F_Z]:o[_F_Z] + r]
-        if memory is None:
-            zs[:] = 0.0
-            self._F[o[_F_TPREV]] = np.nan
-        else:
-            zs[:] = z
-            self._F[o[_F_TPREV]] = memory.t_prev
-        self._F[o[_F_SAT]] = 0.0
+            S[self._z:self._z + r] = z
+            S[self._tp] = float(memory.t_prev)
+        S[self._sat] = 0.0
 
     @property
     def memory(self) -> PIDMemory:
         """The PID memory (a copy)."""
-        r = self.r
-        if self.backend == "c":
-            return PIDMemory(self._S[:r].copy(), float(self._S[self._tp]))
-        o = self._off
-        return PIDMemory(self._F[o[_F_Z]:o[_F_Z] + r].copy(), float(self._F[o[_F_TPREV]]))
+        S = self._st
+        return PIDMemory(S[self._z:self._z + self.r].copy(), float(S[self._tp]))
 
     @property
     def saturated(self) -> bool:
         """Anti-windup flag of the following steps (the plant clipped the last torque)."""
-        if self.backend == "c":
-            return bool(self._S[self._sat] != 0.0)
-        return bool(self._F[self._off[_F_SAT]] != 0.0)
+        return bool(self._st[self._sat] != 0.0)
 
     @saturated.setter
     def saturated(self, value: bool) -> None:
-        if self.backend == "c":
-            self._S[self._sat] = 1.0 if value else 0.0
-        else:
-            self._F[self._off[_F_SAT]] = 1.0 if value else 0.0
+        self._st[self._sat] = 1.0 if value else 0.0
 
     @property
     def measure(self) -> float:
         """mu of the last step (also of one that raised DynamicSingularityError)."""
-        if self.backend == "c":
-            return float(self._S[self._mu])
-        return float(self._F[self._off[_F_MU]])
+        return float(self._st[self._mu])
 
     def __repr__(self):
         return f"CompiledStep({self.controller!r}, backend={self.backend!r})"

@@ -16,12 +16,6 @@ from numba import njit
 import passivearm.kernels.cache  # noqa: F401  (must precede the kernels)
 from passivearm.errors import ModelError
 
-# the record's fields under the names passivearm.control.compiled reads them by (slots of F)
-from passivearm.kernels.record import F_MU as _F_MU  # noqa: F401
-from passivearm.kernels.record import F_SAT as _F_SAT  # noqa: F401
-from passivearm.kernels.record import F_TPREV as _F_TPREV  # noqa: F401
-from passivearm.kernels.record import F_Z as _F_Z  # noqa: F401
-
 # Row offsets in the workspace after M, A, A2 (3 n rows), J_y (r rows), tip J (2 rows).
 _B, _WORK, _RHS, _TP, _TA, _P, _A, _QDD, _ZERO, _YDD, _TAU, _YD = (
     0, 1, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14)
