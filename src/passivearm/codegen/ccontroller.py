@@ -103,8 +103,6 @@ class CController:
         self.n, self.r = int(man["n"]), int(man["r"])
         self.controlled = tuple(man["controlled"])
         self.precision = precision
-        if reference is None and self.controller is not None:
-            reference = None  # the built-in reference is the controller's own
         self.reference = reference if reference is not None else (
             self.controller.reference if self.controller is not None else None)
         self._external = reference is not None
@@ -153,12 +151,20 @@ class CController:
             raise ActuationError(f"locked must have {n} entries (one per joint), got shape "
                                  f"{np.shape(locked)}")
 
+    def _load(self, q, qd, locked=None):
+        """q, qd into the C's buffers; the brake states' pointer (NULL: none given)."""
+        self._np["q"][:] = q
+        self._np["qd"][:] = qd
+        if locked is None:
+            return self.ffi.NULL
+        self._locked_np[:] = np.asarray(locked, dtype=bool)
+        return self._locked
+
     def step_raw(self, t, q, qd, memory: CMemory, locked=None):
         """(status, tau (r,), new memory, mu) without raising: the C call as it is."""
         self._check(q, qd, memory, locked)
         B, Z = self._np, self._z
-        B["q"][:] = q
-        B["qd"][:] = qd
+        lk = self._load(q, qd, locked)
         Z[:] = memory.integral
         mem = self._mem
         mem.started = 0 if math.isnan(memory.t_prev) else 1
@@ -175,10 +181,6 @@ class CController:
                                       f"{self.r} value(s) per component")
                 B["ref"][i * self.r:(i + 1) * self.r] = v
             ref = self._bufs["ref"]
-        lk = self.ffi.NULL
-        if locked is not None:
-            self._locked_np[:] = np.asarray(locked, dtype=bool)
-            lk = self._locked
         status = self._step(float(t), self._bufs["q"], self._bufs["qd"], lk, ref, mem,
                             self._bufs["tau"], self._bufs["mu"])
         new = CMemory(Z.astype(float), float(t) if mem.started else memory.t_prev,
@@ -224,13 +226,8 @@ class CController:
         if np.shape(ydd) != (self.r,):
             raise ConfigError(f"ydd must have shape ({self.r},), got {np.shape(ydd)}")
         B = self._np
-        B["q"][:] = q
-        B["qd"][:] = qd
+        lk = self._load(q, qd, locked)
         B["ydd"][:] = ydd
-        lk = self.ffi.NULL
-        if locked is not None:
-            self._locked_np[:] = np.asarray(locked, dtype=bool)
-            lk = self._locked
         status = self._law(self._bufs["q"], self._bufs["qd"], lk, self._bufs["ydd"],
                            self._bufs["tau"], self._bufs["qdd"], self._bufs["mu"])
         return (int(status), B["tau"].astype(float), B["qdd"].astype(float),
@@ -239,8 +236,7 @@ class CController:
     def model(self, q, qd):
         """(M (n, n), b (n,), y (r,)) of the exported model at (q, qd)."""
         B = self._np
-        B["q"][:] = q
-        B["qd"][:] = qd
+        self._load(q, qd)
         self._model(self._bufs["q"], self._bufs["qd"], self._bufs["M"], self._bufs["b"],
                     self._bufs["y"])
         return (B["M"].astype(float).reshape(self.n, self.n), B["b"].astype(float),
