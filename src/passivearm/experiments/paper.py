@@ -116,6 +116,29 @@ def _mirror_note(res):
                          "branches give the same metrics.")
 
 
+def _branch_runs(res, arm, plant, start, branches, controller, metrics, info, **run):
+    """res with one run of ``plant`` per branch (BRANCH_NAMES) from ``start``: a fresh
+    ``controller()``, simulate(**run), ``metrics(result)`` with the stop time and the smallest
+    |mu|, the note of a singular stop, ``info`` and psi(0) in ``run_info``; then the mirror
+    note."""
+    res.data["run_info"] = {}
+    for br in branches:
+        name = BRANCH_NAMES[br]
+        q0 = initial_posture(arm, start=start, branch=br)
+        sim, stop = _run(plant, controller(), q0=q0, **run,
+                         meta={"experiment": res.name, "branch": br})
+        m = metrics(sim)
+        m["stopped_at"] = stop[0] if stop else float("nan")
+        m["min_abs_measure"] = float(np.nanmin(np.abs(sim.measure)))
+        if stop:
+            res.notes.append(_stop_note(name, stop))
+        res.runs[name] = sim
+        res.metrics[name] = m
+        res.data["run_info"][name] = {**info, "psi0_deg": math.degrees(q0[1])}
+    _mirror_note(res)
+    return res
+
+
 def _params_common(arm, start, branches, gains, duration, dt_control):
     return {"arm": getattr(arm, "name", type(arm).__name__), "start_m": list(map(float, start)),
             "branches": list(branches), "kp": gains.kp.tolist(), "kv": gains.kv.tolist(),
@@ -169,27 +192,15 @@ def step_response(controlled: str = "y", *, target: float | None = None, start=S
                  f"{comp} compensating, from rest at x = {start[0]:g} m, y = {start[1]:g} m."),
         params={**_params_common(arm, start, branches, gains, duration, dt_control),
                 "controlled": controlled, "target_m": target})
-    res.data["run_info"] = {}
-    for br in branches:
-        run = BRANCH_NAMES[br]
-        q0 = initial_posture(arm, start=start, branch=br)
-        ctrl = CouplingController(arm, [controlled], reference=Step([target]), gains=gains,
-                                  policy=policy)
-        sim, stop = _run(plant, ctrl, q0=q0, duration=duration, dt_control=dt_control,
-                         dt=integrator_dt, sensor=sensor,
-                         meta={"experiment": name, "branch": br})
-        m = step_metrics(sim, controlled=controlled, compensating=comp, target=target,
-                         window=0.2)
-        m["stopped_at"] = stop[0] if stop else float("nan")
-        m["min_abs_measure"] = float(np.nanmin(np.abs(sim.measure)))
-        if stop:
-            res.notes.append(_stop_note(run, stop))
-        res.runs[run] = sim
-        res.metrics[run] = m
+    _branch_runs(res, arm, plant, start, branches,
+                 lambda: CouplingController(arm, [controlled], reference=Step([target]),
+                                            gains=gains, policy=policy),
+                 lambda sim: step_metrics(sim, controlled=controlled, compensating=comp,
+                                          target=target, window=0.2),
+                 {"controlled": controlled, "compensating": comp, "target": target},
+                 duration=duration, dt_control=dt_control, dt=integrator_dt, sensor=sensor)
+    for run in res.runs:
         res.paper[run] = {"steady_state_error": PAPER_STEADY_STATE_ERROR[controlled]}
-        res.data["run_info"][run] = {"controlled": controlled, "compensating": comp,
-                                     "target": target, "psi0_deg": math.degrees(q0[1])}
-    _mirror_note(res)
     return res
 
 
@@ -250,25 +261,14 @@ def tracking(controlled: str = "y", *, speed: float = 0.02, rise_time: float = 1
         params={**_params_common(arm, start, branches, gains, duration, dt_control),
                 "controlled": controlled, "speed_m_s": speed, "rise_time_s": rise_time,
                 "events_s": list(ref.events), "guard_s": guard})
-    res.data["run_info"] = {}
-    for br in branches:
-        run = BRANCH_NAMES[br]
-        q0 = initial_posture(arm, start=start, branch=br)
-        ctrl = CouplingController(arm, [controlled], reference=ref, gains=gains)
-        sim, stop = _run(arm, ctrl, q0=q0, duration=duration, dt_control=dt_control,
-                         meta={"experiment": name, "branch": br})
-        m = tracking_metrics(sim, controlled=controlled, compensating=comp, events=ref.events,
-                             guard=guard)
-        m["stopped_at"] = stop[0] if stop else float("nan")
-        m["min_abs_measure"] = float(np.nanmin(np.abs(sim.measure)))
-        if stop:
-            res.notes.append(_stop_note(run, stop))
-        res.runs[run] = sim
-        res.metrics[run] = m
-        res.data["run_info"][run] = {"controlled": controlled, "compensating": comp,
-                                     "psi0_deg": math.degrees(q0[1])}
-    _mirror_note(res)
-    return res
+    return _branch_runs(res, arm, arm, start, branches,
+                        lambda: CouplingController(arm, [controlled], reference=ref,
+                                                   gains=gains),
+                        lambda sim: tracking_metrics(sim, controlled=controlled,
+                                                     compensating=comp, events=ref.events,
+                                                     guard=guard),
+                        {"controlled": controlled, "compensating": comp},
+                        duration=duration, dt_control=dt_control)
 
 
 @register_experiment("fig5a", order=20)
