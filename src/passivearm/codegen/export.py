@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from passivearm._version import __version__
 from passivearm.control.compiled import controller_spec
 from passivearm.csource import templates
 from passivearm.csource.render import described, render, terms_c
@@ -94,7 +95,7 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
     sub = dict(P=main, PU=main.upper(), R=spec["r"],
                TMAX_TEXT=", ".join(_fmt_inf(v) for v in spec["tmax"]) or "none",
                ACTIVE=", ".join(str(i) for i in spec["active"]),
-               Q0=", ".join(repr(float(v)) for v in q0), VERSION=_version(),
+               Q0=", ".join(repr(float(v)) for v in q0), VERSION=__version__,
                **_loop_reference(spec["ref_kind"], main))
     policy = f"{spec['policy']} below |mu| = {spec['threshold']:g}"
     files["example_loop.c"] = templates.template("example_loop.c").substitute(
@@ -105,12 +106,6 @@ def export_files(controller, *, prefix: str = "pa", precision: str = "both",
         "manifest.json"], q0=[float(v) for v in q0])
     files["manifest.json"] = json.dumps(manifest, indent=1) + "\n"
     return files
-
-
-def _version():
-    from passivearm._version import __version__
-
-    return __version__
 
 
 #: the example loop starts where |mu| is at least this many times the policy's threshold

@@ -59,7 +59,7 @@ from passivearm.hardware.ak import AKMotor, ak_model
 from passivearm.hardware.can import BusError, CanBus
 from passivearm.hardware.devices import VirtualBrake, ZeroTorqueEncoder
 from passivearm.hardware.loop import ControlLoop, as_controller
-from passivearm.sim.status import Event, RunStatus, assess
+from passivearm.sim.status import Event, RunStatus, assess, default_settle_time
 
 
 class SafetyStop(PassiveArmError, RuntimeError):
@@ -681,7 +681,7 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
          "torque_limit": rig.torque_limit.tolist(),
          "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
          "ranges": rig.ranges.tolist(), "velocity_limit": rig.vmax.tolist(),
-         "t_settle": _settle(ctrl, duration), **(meta or {})}
+         "t_settle": default_settle_time(ctrl, duration), **(meta or {})}
     res = SimResult(t=t, q=qs, qd=rec["qd"][:N], tau=rec["tau"][:N],
                     locked=rec["locked"][:N], measure=rec["measure"][:N], p=p, ref=ref,
                     joint_names=tuple(arm.joint_names), coord_names=tuple(log),
@@ -691,12 +691,6 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
                     signals={"tau_measured": rec["taum"][:N], "period": rec["period"][:N]})
     res.status = hardware_status(res, rig, stats, stop_exc, ctrl_error, dry_run)
     return res
-
-
-def _settle(ctrl, duration):
-    from passivearm.sim.status import default_settle_time
-
-    return default_settle_time(ctrl, duration)
 
 
 def hardware_status(res, rig, stats, stop: SafetyStop | None, error, dry_run) -> RunStatus:

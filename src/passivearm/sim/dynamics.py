@@ -44,10 +44,11 @@ def forward_dynamics(arm, q, qd, tau_full, locked=None) -> np.ndarray:
     return qdd
 
 
-def brake_impact(arm, q, qd, locked) -> np.ndarray:
-    """qd+ (n,) after the brakes ``locked`` (n,) bool hold their joints (module doc)."""
-    M = arm.mass_matrix(q)
-    n = arm.n
+def brake_impact(arm, q, qd, locked, M=None) -> np.ndarray:
+    """qd+ (n,) after the brakes ``locked`` (n,) bool hold their joints (module doc):
+    M_ff qd_f+ = (M qd-)_f, qd_L+ = 0, M (n, n) the arm's at q unless given."""
+    M = np.ascontiguousarray(arm.mass_matrix(q) if M is None else M, dtype=float)
+    n = M.shape[0]
     out = np.empty(n)
     impact_velocity(M, np.asarray(qd, float), np.asarray(locked, np.bool_), out,
                     np.empty((n, n)))

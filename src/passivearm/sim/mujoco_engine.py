@@ -53,7 +53,7 @@ import numpy as np
 
 from passivearm._optional import require
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError
-from passivearm.sim.dynamics import impact_velocity
+from passivearm.sim.dynamics import brake_impact
 from passivearm.sim.effects import Sensor
 from passivearm.sim.engine import EngineBase, checked_delay, checked_hold, new_stops, stop_hits
 from passivearm.sim.loop import BrakeEvent, run_loop
@@ -69,15 +69,6 @@ _INTEGRATORS = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER",
 #: MuJoCo warnings that mean the state blew up (MuJoCo then resets it)
 _BAD = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                               mujoco.mjtWarning.mjWARN_BADQACC))
-
-
-def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
-    """qd+ after locking ``locked``: M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 (the built-in kernel)."""
-    n = qd.shape[0]
-    out = np.empty(n)
-    impact_velocity(np.ascontiguousarray(M), np.asarray(qd, float), locked.astype(np.bool_),
-                    out, np.empty((n, n)))
-    return out
 
 
 class MujocoSimulator(EngineBase):
@@ -261,7 +252,7 @@ class MujocoSimulator(EngineBase):
         m, d = self.model, self.data
         if np.any(new & ~self.locked):
             M = self._true_mass_matrix()
-            d.qvel[:] = _impact(M, np.array(d.qvel), new)
+            d.qvel[:] = brake_impact(self.arm, None, np.array(d.qvel), new, M)
         self.locked = new
         if self.brake_model == "inertia":
             m.dof_armature[:] = self._armature0
