@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from passivearm.errors import ConfigError
 from passivearm.report.canvas import subplots
-from passivearm.sim.result import coordinate_unit
+from passivearm.sim.result import coordinate_unit as _unit
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
@@ -77,10 +77,6 @@ def _label(run, info):
     if psi is not None:
         return f"{base} ($\\psi_0$ = {psi:+.2f}$^\\circ$)"
     return base
-
-
-def _unit(name):
-    return coordinate_unit(name)
 
 
 def _runs(result):

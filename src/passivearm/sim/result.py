@@ -26,7 +26,7 @@ from passivearm.errors import ConfigError, UnknownNameError
 from passivearm.model.base import MAX_JOINTS, joint_units
 from passivearm.outdir import atomic_write
 from passivearm.safetext import check_names, csv_row, read_csv_row
-from passivearm.sim.status import RunStatus
+from passivearm.sim.status import RunStatus, coordinate_unit
 
 #: what :meth:`SimResult.animate` hands the run to: ``animator(result, path, **options)``.
 #: The package root (``passivearm/__init__.py``) installs the viewer's
@@ -40,12 +40,6 @@ def set_animator(animator: Callable[..., Path] | None) -> None:
     :meth:`SimResult.animate` calls (None: none; animate then says what to import)."""
     global _animator
     _animator = animator
-
-
-def coordinate_unit(name: str) -> str:
-    """'m' for position components (x, y, z, r and frame.x/y/z), 'rad' otherwise."""
-    last = name.rsplit(".", 1)[-1]
-    return "m" if last in ("x", "y", "z", "r") else "rad"
 
 
 @dataclass

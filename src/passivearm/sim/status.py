@@ -197,9 +197,9 @@ class RunStatus:
                    d.get("message", ""))
 
 
-def _unit(name: str) -> str:
-    """'m' for position components (x, y, z, r and frame.x/y/z), 'rad' otherwise (as
-    SimResult's CSV headers)."""
+def coordinate_unit(name: str) -> str:
+    """'m' for position components (x, y, z, r and frame.x/y/z), 'rad' otherwise (the
+    verdicts' and SimResult's CSV headers' unit)."""
     return "m" if name.rsplit(".", 1)[-1] in ("x", "y", "z", "r") else "rad"
 
 
@@ -257,7 +257,8 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
         if Y is not None:
             E = np.abs(result.ref - Y)
             if band is None:
-                floor = np.array([BAND_M if _unit(c) == "m" else BAND_RAD for c in ctrl])
+                floor = np.array([BAND_M if coordinate_unit(c) == "m" else BAND_RAD
+                                  for c in ctrl])
                 step = np.abs(result.ref[-1] - Y[0])
                 bnd = np.maximum(floor, BAND_FRACTION * step)
             else:
@@ -277,7 +278,7 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
                 lost = not recovered
                 bk = np.flatnonzero(bad.any(axis=1))
                 events.append(Event("tracking_lost", float(t[k0]), {
-                    "coordinate": ctrl[i], "unit": _unit(ctrl[i]),
+                    "coordinate": ctrl[i], "unit": coordinate_unit(ctrl[i]),
                     "max_error": float(E[after, i].max()) if after.any() else float(E[-1, i]),
                     "final_error": float(E[-1, i]), "band": float(bnd[i]),
                     "t_settle": float(t_settle), "recovered": recovered,
@@ -506,11 +507,11 @@ def growth_events(result, passive, kinds) -> list[Event]:
 
 def _fmt(v, names=None) -> str:
     """``[0.108 m, 0.01 rad]``: values with the units of the coordinates ``names``."""
-    units = [f" {_unit(c)}" for c in names] if names is not None else [""] * len(v)
+    units = [""] * len(v) if names is None else [f" {coordinate_unit(c)}" for c in names]
     return "[" + ", ".join(f"{x:.3g}{u}" for x, u in zip(v, units, strict=True)) + "]"
 
 
 __all__ = ["BAND_FRACTION", "BAND_M", "BAND_RAD", "GROWTH_FACTOR", "GROWTH_FLOOR",
            "LIMIT_TOL", "MEASURE_WARN", "SLIP_TOL", "STATUSES", "Event", "RunStatus", "assess",
-           "default_settle_time", "free_motion_growth", "growth_events", "slip_events",
-           "stop_events"]
+           "coordinate_unit", "default_settle_time", "free_motion_growth", "growth_events",
+           "slip_events", "stop_events"]
