@@ -46,6 +46,16 @@ def _packed(obj, pack, *args):
     object.__setattr__(obj, "_pack", (kind, R, r))
 
 
+class _PackedReference:
+    """What Step, Ramp and ConstantVelocity share: ``ref(t)`` is the compiled
+    :func:`~passivearm.kernels.reference.evaluate_reference` of their packed vector."""
+
+    _pack: _Pack
+
+    def __call__(self, t):
+        return evaluate_reference(*self._pack[:2], t, self._pack[2])
+
+
 def _vec(name, v):
     a = np.atleast_1d(np.asarray(v, dtype=float))
     if not np.all(np.isfinite(a)):
@@ -54,7 +64,7 @@ def _vec(name, v):
 
 
 @dataclass(frozen=True)
-class Step:
+class Step(_PackedReference):
     """y_d = target for t >= t0 (``initial`` before), yd_d = ydd_d = 0."""
 
     target: np.ndarray
@@ -76,12 +86,9 @@ class Step:
                               f"{tv.tolist()}; give one value per component") from None
         object.__setattr__(self, "_pack", (kind, R, tv.size))
 
-    def __call__(self, t):
-        return evaluate_reference(*self._pack[:2], t, self._pack[2])
-
 
 @dataclass(frozen=True)
-class ConstantVelocity:
+class ConstantVelocity(_PackedReference):
     """y_d = start + velocity (t - t0) for t >= t0 (start before), ydd_d = 0."""
 
     start: np.ndarray
@@ -95,12 +102,9 @@ class ConstantVelocity:
         object.__setattr__(self, "t0", t0)
         _packed(self, pack_constant_velocity, self.start, self.velocity, self.t0)
 
-    def __call__(self, t):
-        return evaluate_reference(*self._pack[:2], t, self._pack[2])
-
 
 @dataclass(frozen=True)
-class Ramp:
+class Ramp(_PackedReference):
     """Up and back: y_d rises from ``start`` at ``speed`` for ``rise_time`` s after t0, then
     returns at the same speed, then holds. The velocity jumps at t0, at the reversal
     (t0 + rise_time) and at the end (t0 + 2 rise_time): the paper's Fig. 5 reference.
@@ -125,9 +129,6 @@ class Ramp:
     def events(self) -> tuple[float, float, float]:
         """(start, reversal, end) times, s."""
         return self.t0, self.t0 + self.rise_time, self.t0 + 2 * self.rise_time
-
-    def __call__(self, t):
-        return evaluate_reference(*self._pack[:2], t, self._pack[2])
 
 
 @dataclass(frozen=True)
