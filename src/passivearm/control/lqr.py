@@ -148,13 +148,19 @@ class _LinearFeedback:
     arm: Arm
     dynamics: ArmDynamics
 
-    def _setup(self, arm, dynamics):
+    def _setup(self, arm, dynamics, dt, substeps, Q, R):
+        """What LQR and TVLQR check and keep alike: the arm, its dynamics, the motors, the
+        control period dt (s) and its RK4 substeps, the weights Q and R."""
         self.arm = arm
         self.dynamics = dynamics
         act = arm.actuation
         self.r = act.r
         self._tmax = act.torque_limit_array
         self._idx = np.arange(self.r, dtype=np.int64)
+        self.dt = real_number("dt", dt, positive=True)
+        self.substeps = _substeps(substeps)
+        self.Q = _weights("Q", Q, dynamics.nx, 1.0)
+        self.R = _weights("R", R, dynamics.nu, 1.0)
 
     def reset(self) -> LQRMemory:
         """Fresh memory (:class:`LQRMemory`: no step yet)."""
@@ -211,9 +217,7 @@ class LQR(_LinearFeedback):
                  locked=None, dynamics=None, tol: float = 1e-8):
         q = real_array("q", q, (arm.n,))
         dyn = _dynamics(arm, dynamics, locked, q)
-        self._setup(arm, dyn)
-        self.dt = real_number("dt", dt, positive=True)
-        self.substeps = _substeps(substeps)
+        self._setup(arm, dyn, dt, substeps, Q, R)
         eq = dyn.equilibrium(q, tol=tol)
         self.x_goal, self.u_goal = eq.x, eq.u
         if np.any(np.abs(self.u_goal) > self._tmax):
@@ -221,8 +225,6 @@ class LQR(_LinearFeedback):
                 f"holding this posture needs motor torques {np.round(self.u_goal, 4).tolist()}"
                 f" N m beyond the limits {self._tmax.tolist()}; choose another posture")
         self.A, self.B = dyn.discrete_jacobians(eq.x, eq.u, self.dt, self.substeps)
-        self.Q = _weights("Q", Q, dyn.nx, 1.0)
-        self.R = _weights("R", R, dyn.nu, 1.0)
         self.K, self.P = dlqr(self.A, self.B, self.Q, self.R)
         self.poles = np.linalg.eigvals(self.A - self.B @ self.K)
 
@@ -273,9 +275,7 @@ class TVLQR(_LinearFeedback):
                  dt: float = 1e-3, substeps: int = 1, t0: float = 0.0, locked=None,
                  q_locked=None, dynamics=None):
         dyn = _dynamics(arm, dynamics, locked, q_locked)
-        self._setup(arm, dyn)
-        self.dt = real_number("dt", dt, positive=True)
-        self.substeps = _substeps(substeps)
+        self._setup(arm, dyn, dt, substeps, Q, R)
         self.t0 = real_number("t0", t0)
         U = np.asarray(U, dtype=float)
         if U.ndim == 1 and dyn.nu == 1:
@@ -294,8 +294,6 @@ class TVLQR(_LinearFeedback):
             if not math.isclose(final.dt, self.dt, rel_tol=1e-12):
                 raise ConfigError(f"final runs at dt = {final.dt:g} s, not {self.dt:g} s")
         self.final = final
-        self.Q = _weights("Q", Q, dyn.nx, 1.0)
-        self.R = _weights("R", R, dyn.nu, 1.0)
         if Qf is not None:
             P_N = _weights("Qf", Qf, dyn.nx, 1.0)
         else:
