@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -204,18 +204,11 @@ class HardwareConfig:
         return cls(channel=channel, devices=tuple(out), **kw)
 
     def as_dict(self) -> dict:
-        """Plain data (for a result's meta)."""
-        return {"channel": self.channel, "interface": self.interface,
-                "devices": [dict(joint=d.joint, kind=d.kind, motor_id=d.motor_id,
-                                 model=d.model, direction=d.direction, offset=d.offset)
-                            for d in self.devices],
-                "period": self.period, "timeout": self.timeout,
-                "read_budget": self.read_budget, "start_timeout": self.start_timeout,
-                "ranges": {k: list(v) for k, v in self.ranges.items()},
-                "velocity_limit": self.velocity_limit,
-                "torque_limit": None if self.torque_limit is None else list(self.torque_limit),
-                "saturation_time": self.saturation_time, "zero": list(self.zero),
-                "overrun": self.overrun}
+        """Plain data (for a result's meta): every field, the devices as dicts, tuples as
+        lists."""
+        d = asdict(self)
+        d["ranges"] = {k: list(v) for k, v in self.ranges.items()}
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
 class HardwareRig:
