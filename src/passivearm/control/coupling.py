@@ -28,14 +28,10 @@ from passivearm._checks import (
     real_number,
 )
 from passivearm.control.fast import (
-    NONFINITE,
-    REF_EXTERNAL,
     FastPlanarStep,
     chain_fast_step,
     controller_record,
     planar_plan,
-    row,
-    workspace,
 )
 from passivearm.control.interface import ControllerStep, ControlOutput, PeriodInputs
 from passivearm.control.law import (
@@ -54,7 +50,10 @@ from passivearm.kernels.control import (
     terms_law_size,
     terms_law_views,
 )
+from passivearm.kernels.law import NONFINITE
 from passivearm.kernels.record import I_FF, I_POLICY, I_REF
+from passivearm.kernels.reference import REF_EXTERNAL
+from passivearm.kernels.scratch import row, workspace
 from passivearm.model.base import CoordinateSet
 
 
@@ -377,7 +376,7 @@ class CouplingController:
 
     def _compute_planar(self, t, q, qd, memory, locked, saturated, ref_value=None):
         """compute() through the compiled step on the controller's parameter record
-        (control.fast.fast_step_kernel: eq 9 and the law of planar_control_step), the
+        (kernels.control.fast_step_kernel: eq 9 and the law of planar_control_step), the
         reference evaluated here (or ``ref_value``, evaluated by the caller), the memory
         given."""
         p = self._plan

@@ -32,26 +32,16 @@ from passivearm.control.pid import PIDMemory
 from passivearm.control.reference import ConstantVelocity, Ramp, Step
 from passivearm.errors import ActuationError, ConfigError, NonFiniteError, PassiveArmError
 from passivearm.kernels import pid as _pid
-from passivearm.kernels.control import (
-    TAU_NONFINITE,
-    fast_step_kernel,
-    planar_control_step,
-)
-from passivearm.kernels.law import NONFINITE, OK, measure_from_ws, planar_law, planar_measure
-from passivearm.kernels.pid import pid_kernel
-from passivearm.kernels.planar import planar_kinematics
+from passivearm.kernels.control import TAU_NONFINITE, fast_step_kernel
+from passivearm.kernels.law import NONFINITE, OK
 from passivearm.kernels.record import F_SAT, I_REF, I_STATUS, Record, layout
 from passivearm.kernels.reference import (
-    REF_CONSTVEL,
     REF_EXTERNAL,
-    REF_RAMP,
-    REF_STEP,
     pack_constant_velocity,
     pack_ramp,
     pack_step,
-    reference_kernel,
 )
-from passivearm.kernels.scratch import row, workspace, ws_rows
+from passivearm.kernels.scratch import row, workspace
 from passivearm.kernels.straight import call_kernel_for, generated_for
 from passivearm.model.base import CoordinateSet
 from passivearm.model.planar import PlanarArm
@@ -448,9 +438,5 @@ def chain_fast_step(controller, *, locked=None):
 _chain_noticed: set[str] = set()
 
 
-__all__ = ["FastPlanarStep", "NONFINITE", "OK", "REF_CONSTVEL", "REF_EXTERNAL", "REF_RAMP",
-           "REF_STEP", "controller_record", "fast_step_kernel", "integral_bounds",
-           "measure_from_ws", "pack_reference", "pid_kernel", "planar_control_step",
-           "planar_kinematics", "planar_law", "planar_measure", "reference_kernel", "row",
-           "workspace", "ws_rows"]
-__all__ += ["FastChainStep", "chain_fast_step"]
+__all__ = ["FastChainStep", "FastPlanarStep", "PlanarPlan", "chain_fast_step",
+           "controller_record", "integral_bounds", "pack_reference", "planar_plan"]

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from passivearm.control.fast import REF_EXTERNAL, controller_record
+from passivearm.control.fast import controller_record
 from passivearm.control.law import TORQUE
 from passivearm.errors import ConfigError
 from passivearm.kernels.chain import RK_ROWS, chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.kernels.record import I_FF, I_POLICY, I_REF
+from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.sim.engine import new_stops, stop_hits
 from passivearm.sim.result import SimResult
 from passivearm.sim.rollout import stop_error

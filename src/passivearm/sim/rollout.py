@@ -38,10 +38,12 @@ import weakref
 
 import numpy as np
 
-from passivearm.control.fast import NONFINITE, REF_EXTERNAL, controller_record, row, ws_rows
+from passivearm.control.fast import controller_record
 from passivearm.control.law import OK, SINGULAR, TORQUE, law_error
 from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.kernels.law import NONFINITE
 from passivearm.kernels.record import I_REF
+from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exported)
     METRICS,
     N_METRICS,
@@ -55,6 +57,8 @@ from passivearm.kernels.scratch import (
     block_views,
     block_widths,
     rollout_workspace,
+    row,
+    ws_rows,
 )
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.result import SimResult
