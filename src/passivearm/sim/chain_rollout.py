@@ -14,16 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from passivearm.control.fast import controller_record
 from passivearm.control.law import TORQUE
 from passivearm.errors import ConfigError
 from passivearm.kernels.chain import RK_ROWS, chain_rollout_kernel, chain_scratch_rows
 from passivearm.kernels.law import NONFINITE, SINGULAR
 from passivearm.kernels.record import I_FF, I_POLICY, I_REF
-from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.sim.engine import new_stops, stop_hits
 from passivearm.sim.result import SimResult
-from passivearm.sim.rollout import stop_error
+from passivearm.sim.rollout import rollout_record, stop_error
 from passivearm.sim.simulator import Simulator
 from passivearm.sim.status import assess, default_settle_time
 from passivearm.sim.timing import whole_period_note, whole_steps
@@ -54,11 +52,8 @@ def chain_rollout(controller, *, q0, qd0=None, duration: float, dt_control: floa
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive time in s, got {duration}")
     r = controller.r
-    rec = controller_record(controller, planar=False)  # the controller's parameter record
+    rec = rollout_record(controller, planar=False)  # the controller's parameter record
     kind = int(rec.I[I_REF])
-    if controller.reference is None or kind == REF_EXTERNAL:
-        raise ConfigError("compiled rollouts support Step, Ramp and ConstantVelocity "
-                          "references; use passivearm.sim.simulate")
     fns = chain_terms(arm, controller.coords)
     sim = Simulator(arm, dt_control=dt_control, substeps=substeps, limits=limits)
     q, qd = sim.reset(q0, qd0, locked)

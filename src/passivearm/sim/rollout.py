@@ -83,16 +83,18 @@ def kernel_for(n: int, r: int, kinds, generated: bool | None = None, plain: bool
     return planar_rollout_kernel
 
 
-def rollout_record(controller, effects=None):
+def rollout_record(controller, effects=None, planar: bool = True):
     """The parameter record (kernels.record, :func:`passivearm.control.fast.controller_record`)
     of a CouplingController for a compiled rollout; ``effects``: the effect tables
-    (:func:`passivearm.sim.hw_rollout.pack_effects`). :class:`ConfigError` if it cannot be
-    compiled (not a planar arm and coordinates, no reference, or one other than Step, Ramp
-    and ConstantVelocity)."""
+    (:func:`passivearm.sim.hw_rollout.pack_effects`); ``planar`` False: of a URDF or MJCF
+    arm (the chain rollout). :class:`ConfigError` if it cannot be compiled (not a planar arm
+    and coordinates where ``planar``, no reference, or one other than Step, Ramp and
+    ConstantVelocity)."""
     if controller.reference is None:
         raise ConfigError("compiled rollouts need a reference (e.g. Step([0.05])); the "
                           "controller has none")
-    rec = controller_record(controller, effects=effects, what="compiled rollouts")
+    rec = controller_record(controller, effects=effects, planar=planar,
+                            what="compiled rollouts")
     if rec.I[I_REF] == REF_EXTERNAL:
         raise ConfigError(f"compiled rollouts support Step, Ramp and ConstantVelocity "
                           f"references, not {type(controller.reference).__name__}; use "
