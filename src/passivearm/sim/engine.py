@@ -169,6 +169,16 @@ class EngineBase:
             mask[self.arm.joint_index(j)] = True
         return mask
 
+    def _brake_mask(self, locked) -> np.ndarray:
+        """:meth:`_lock_mask`; :class:`ActuationError` if it locks a joint without a brake."""
+        mask = self._lock_mask(locked)
+        names, brakes = self.arm.joint_names, self.arm.actuation.brakes
+        bad = [names[i] for i in np.flatnonzero(mask) if i not in brakes]
+        if bad:
+            raise ActuationError(f"joints {bad} have no brake to lock; brakes are on "
+                                 f"{[names[i] for i in brakes]}")
+        return mask
+
     def clip(self, tau) -> tuple[np.ndarray, bool]:
         """tau (r,) N m clipped to the torque limits, and whether it was (the compiled
         rollouts' clip, :func:`passivearm.kernels.limits.clip_torque`)."""

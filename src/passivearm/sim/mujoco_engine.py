@@ -52,7 +52,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from passivearm._optional import require
-from passivearm.errors import ActuationError, ConfigError, NonFiniteError
+from passivearm.errors import ConfigError, NonFiniteError
 from passivearm.sim.dynamics import brake_impact
 from passivearm.sim.effects import Sensor
 from passivearm.sim.engine import EngineBase, checked_delay, checked_hold, new_stops, stop_hits
@@ -242,11 +242,7 @@ class MujocoSimulator(EngineBase):
     def set_brakes(self, locked):
         """Change brake states ((n,) bool, or joint names/indices to lock); newly engaged
         brakes apply the impact M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 on MuJoCo's M."""
-        new = self._lock_mask(locked)
-        bad = [self.arm.joint_names[i] for i in np.flatnonzero(new)
-               if i not in self.arm.actuation.brakes]
-        if bad:
-            raise ActuationError(f"joints {bad} have no brake to lock")
+        new = self._brake_mask(locked)
         if np.array_equal(new, self.locked):
             return
         m, d = self.model, self.data

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from passivearm.errors import (
-    ActuationError,
     ConfigError,
     NonFiniteError,
 )
@@ -111,11 +110,7 @@ class Simulator(EngineBase):
         """Set the state; locked (n,) bool or joint names/indices to lock."""
         q, qd = self.arm.check_state(q0, qd0)
         self.q, self.qd, self.t = q.copy(), qd.copy(), float(t0)
-        self.locked = self._lock_mask(locked)
-        bad = [self.arm.joint_names[i] for i in np.flatnonzero(self.locked)
-               if i not in self.arm.actuation.brakes]
-        if bad:
-            raise ActuationError(f"joints {bad} have no brake to lock")
+        self.locked = self._brake_mask(locked)
         self._u_prev = np.zeros(self._active.size)
         self.stops = new_stops(self.arm.n)
         if self._plant is not None:
@@ -129,15 +124,12 @@ class Simulator(EngineBase):
 
     def set_brakes(self, locked):
         """Change brake states (n,) bool; newly engaged brakes apply the impact."""
-        new = self._lock_mask(locked)
+        new = self._brake_mask(locked)
         if self._plant is not None:
             self._plant.command_brakes(self.t, new)
             self.locked = self._plant.engaged.copy()
             self.qd = self._plant.qd
             return
-        for i in np.flatnonzero(new & ~self.locked):
-            if i not in self.arm.actuation.brakes:
-                raise ActuationError(f"joint {self.arm.joint_names[i]!r} has no brake to lock")
         if np.any(new & ~self.locked):
             self.qd = brake_impact(self.arm, self.q, self.qd, new)
         self.locked = new
