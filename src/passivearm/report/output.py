@@ -15,7 +15,7 @@ import numpy as np
 
 from passivearm.experiments.metrics import METRIC_UNITS
 from passivearm.safetext import file_name
-from passivearm.sim.result import atomic_write
+from passivearm.sim.result import _jsonable, atomic_write
 
 #: figure metadata without the creation date, so that a rerun writes the same bytes
 _METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
@@ -181,21 +181,16 @@ def _write_viewers(result, out_dir) -> list[Path]:
     return written
 
 
-def jsonable(x):
-    """``x`` with numpy types converted and NaN/inf replaced by None (strict JSON)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return jsonable(x.item())
+def _strict(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
-    if isinstance(x, Path):
-        return x.name
-    return x
+    return x.name if isinstance(x, Path) else x
+
+
+def jsonable(x):
+    """``x`` with numpy types converted, NaN/inf replaced by None (strict JSON) and paths by
+    their file names (:func:`passivearm.sim.result._jsonable` with that rule)."""
+    return _jsonable(x, _strict)
 
 
 def summary_dict(results, *, meta: dict) -> dict:

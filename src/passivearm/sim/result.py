@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -487,15 +488,20 @@ def _unjsonable(x):
     return x
 
 
-def _jsonable(x):
+def _nonfinite_text(x):
+    return str(x) if isinstance(x, float) and not math.isfinite(x) else x
+
+
+def _jsonable(x, leaf=_nonfinite_text):
+    """``x`` as JSON data: dicts (str keys), lists, tuples and arrays as lists, numpy scalars
+    as Python ones, every other value through ``leaf`` (default: a non-finite float as the
+    text 'nan', 'inf' or '-inf', which :func:`_unjsonable` reads back)."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): _jsonable(v, leaf) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [_jsonable(v, leaf) for v in x]
     if isinstance(x, np.ndarray):
-        return x.tolist()
+        return _jsonable(x.tolist(), leaf)
     if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return str(x)
-    return x
+        return leaf(x.item())
+    return leaf(x)
