@@ -344,8 +344,7 @@ def assess(result, *, torque_limit=None, joint_limits=None, band=None,
         message = (f"task NOT achieved: tracking lost; final error {_fmt(final_error, ctrl)} "
                    f"against the band {_fmt(bands, ctrl)}")
     elif status in ("joint_limit", "free_motion", "brake_slip"):
-        first = next(e for e in sorted(events, key=lambda e: (not np.isfinite(e.t), e.t))
-                     if e.kind == status)
+        first = next(e for e in events if e.kind == status)  # events: sorted above
         message = f"{'task' if has_task else 'run'} NOT achieved: {first}"
     else:
         how = {"singular": "stopped at a dynamic singularity",
