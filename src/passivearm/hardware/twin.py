@@ -258,7 +258,6 @@ class DigitalTwin:
         for k, j in enumerate(self.active):
             if j in by_joint:
                 tau[k] = self.motor_torque(by_joint[j])
-        self._applied = tau
         self.sim.step(tau)
         self.steps += 1
         for m in self.motors.values():

@@ -87,7 +87,6 @@ class MjcfArm(FrameArm):
             "mjINT_", "")
         self.equality_locks = dict(equality_locks)
         self.actuators = dict(actuators or {})
-        self._M = np.zeros((n, n))
         self._sites = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i): i
                        for i in range(model.nsite)}
         self._bodies = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i): i
