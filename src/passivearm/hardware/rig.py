@@ -285,7 +285,6 @@ class HardwareRig:
         self.torque_limit = self._torque_limit()
         n = arm.n
         self.missed = np.zeros(n, np.int64)
-        self.last_fresh = np.full(n, -np.inf)
         #: per device, the clock time of the first frame sent since its last answer was
         #: read (NaN: none waiting); a device is lost once it has waited ``timeout``
         self.asked_at = np.full(n, np.nan)
@@ -298,7 +297,6 @@ class HardwareRig:
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
         self._taum = np.zeros(n)
-        self.reading_t = np.zeros(n)
 
     # -- limits ----------------------------------------------------------------------------
     def _model(self, i):
@@ -421,8 +419,6 @@ class HardwareRig:
         for i, dev in enumerate(self.devices):
             s = dev.read()
             self._q[i], self._qd[i], self._taum[i] = s.q, s.qd, s.tau
-            self.reading_t[i] = s.t
-            self.last_fresh[i] = s.t
         self.asked_at[:] = np.nan
         return self._q.copy(), self._qd.copy()
 
