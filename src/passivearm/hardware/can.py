@@ -92,17 +92,20 @@ class CanBus:
             raise BusError(f"cannot send to motor {arbitration_id} on {self.channel} "
                            f"({' '.join(str(e).split())[:100]})") from None
 
-    def poll(self, timeout: float = 0.0) -> bool:
-        """Receive one frame (waiting up to ``timeout`` s) and dispatch it; True if it was
-        a motor's answer."""
+    def _recv(self, timeout: float):
+        """One received frame, waiting up to ``timeout`` s (None: none); BusError if the bus
+        refuses."""
         try:
-            msg = self.bus.recv(timeout=max(timeout, 0.0))
+            return self.bus.recv(timeout=max(timeout, 0.0))
         except (self._can.CanError, OSError) as e:
             raise BusError(f"cannot receive on {self.channel} "
                            f"({' '.join(str(e).split())[:100]})") from None
-        if msg is None:
-            return False
-        return self.dispatch(msg)
+
+    def poll(self, timeout: float = 0.0) -> bool:
+        """Receive one frame (waiting up to ``timeout`` s) and dispatch it; True if it was
+        a motor's answer."""
+        msg = self._recv(timeout)
+        return msg is not None and self.dispatch(msg)
 
     def dispatch(self, msg) -> bool:
         """Hand one received frame to its motor (module doc); True if a motor took it."""
@@ -134,11 +137,7 @@ class CanBus:
     def drain(self) -> None:
         """Dispatch every frame already received (no waiting)."""
         for _ in range(10000):
-            try:
-                msg = self.bus.recv(timeout=0.0)
-            except (self._can.CanError, OSError) as e:
-                raise BusError(f"cannot receive on {self.channel} "
-                               f"({' '.join(str(e).split())[:100]})") from None
+            msg = self._recv(0.0)
             if msg is None:
                 return
             self.dispatch(msg)
