@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -59,7 +59,7 @@ from passivearm.hardware.ak import AKMotor, ak_model
 from passivearm.hardware.can import BusError, CanBus
 from passivearm.hardware.devices import VirtualBrake, ZeroTorqueEncoder
 from passivearm.hardware.loop import ControlLoop, as_controller
-from passivearm.sim.status import Event, RunStatus, assess
+from passivearm.sim.status import Event, RunStatus, assess, default_settle_time
 
 
 class SafetyStop(PassiveArmError, RuntimeError):
@@ -204,18 +204,11 @@ class HardwareConfig:
         return cls(channel=channel, devices=tuple(out), **kw)
 
     def as_dict(self) -> dict:
-        """Plain data (for a result's meta)."""
-        return {"channel": self.channel, "interface": self.interface,
-                "devices": [dict(joint=d.joint, kind=d.kind, motor_id=d.motor_id,
-                                 model=d.model, direction=d.direction, offset=d.offset)
-                            for d in self.devices],
-                "period": self.period, "timeout": self.timeout,
-                "read_budget": self.read_budget, "start_timeout": self.start_timeout,
-                "ranges": {k: list(v) for k, v in self.ranges.items()},
-                "velocity_limit": self.velocity_limit,
-                "torque_limit": None if self.torque_limit is None else list(self.torque_limit),
-                "saturation_time": self.saturation_time, "zero": list(self.zero),
-                "overrun": self.overrun}
+        """Plain data (for a result's meta): every field, the devices as dicts, tuples as
+        lists."""
+        d = asdict(self)
+        d["ranges"] = {k: list(v) for k, v in self.ranges.items()}
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
 class HardwareRig:
@@ -292,7 +285,6 @@ class HardwareRig:
         self.torque_limit = self._torque_limit()
         n = arm.n
         self.missed = np.zeros(n, np.int64)
-        self.last_fresh = np.full(n, -np.inf)
         #: per device, the clock time of the first frame sent since its last answer was
         #: read (NaN: none waiting); a device is lost once it has waited ``timeout``
         self.asked_at = np.full(n, np.nan)
@@ -305,7 +297,6 @@ class HardwareRig:
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
         self._taum = np.zeros(n)
-        self.reading_t = np.zeros(n)
 
     # -- limits ----------------------------------------------------------------------------
     def _model(self, i):
@@ -428,8 +419,6 @@ class HardwareRig:
         for i, dev in enumerate(self.devices):
             s = dev.read()
             self._q[i], self._qd[i], self._taum[i] = s.q, s.qd, s.tau
-            self.reading_t[i] = s.t
-            self.last_fresh[i] = s.t
         self.asked_at[:] = np.nan
         return self._q.copy(), self._qd.copy()
 
@@ -681,7 +670,7 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
          "torque_limit": rig.torque_limit.tolist(),
          "active_joints": [arm.joint_names[i] for i in arm.actuation.active],
          "ranges": rig.ranges.tolist(), "velocity_limit": rig.vmax.tolist(),
-         "t_settle": _settle(ctrl, duration), **(meta or {})}
+         "t_settle": default_settle_time(ctrl, duration), **(meta or {})}
     res = SimResult(t=t, q=qs, qd=rec["qd"][:N], tau=rec["tau"][:N],
                     locked=rec["locked"][:N], measure=rec["measure"][:N], p=p, ref=ref,
                     joint_names=tuple(arm.joint_names), coord_names=tuple(log),
@@ -691,12 +680,6 @@ def run_hardware(controller, config: HardwareConfig | None = None, *, duration: 
                     signals={"tau_measured": rec["taum"][:N], "period": rec["period"][:N]})
     res.status = hardware_status(res, rig, stats, stop_exc, ctrl_error, dry_run)
     return res
-
-
-def _settle(ctrl, duration):
-    from passivearm.sim.status import default_settle_time
-
-    return default_settle_time(ctrl, duration)
 
 
 def hardware_status(res, rig, stats, stop: SafetyStop | None, error, dry_run) -> RunStatus:

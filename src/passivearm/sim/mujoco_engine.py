@@ -52,8 +52,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from passivearm._optional import require
-from passivearm.errors import ActuationError, ConfigError, NonFiniteError
-from passivearm.sim.dynamics import impact_velocity
+from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.sim.dynamics import brake_impact
 from passivearm.sim.effects import Sensor
 from passivearm.sim.engine import EngineBase, checked_delay, checked_hold, new_stops, stop_hits
 from passivearm.sim.loop import BrakeEvent, run_loop
@@ -69,15 +69,6 @@ _INTEGRATORS = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER",
 #: MuJoCo warnings that mean the state blew up (MuJoCo then resets it)
 _BAD = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                               mujoco.mjtWarning.mjWARN_BADQACC))
-
-
-def _impact(M: np.ndarray, qd: np.ndarray, locked: np.ndarray) -> np.ndarray:
-    """qd+ after locking ``locked``: M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 (the built-in kernel)."""
-    n = qd.shape[0]
-    out = np.empty(n)
-    impact_velocity(np.ascontiguousarray(M), np.asarray(qd, float), locked.astype(np.bool_),
-                    out, np.empty((n, n)))
-    return out
 
 
 class MujocoSimulator(EngineBase):
@@ -251,17 +242,13 @@ class MujocoSimulator(EngineBase):
     def set_brakes(self, locked):
         """Change brake states ((n,) bool, or joint names/indices to lock); newly engaged
         brakes apply the impact M_ff qd_f+ = (M qd-)_f, qd_L+ = 0 on MuJoCo's M."""
-        new = self._lock_mask(locked)
-        bad = [self.arm.joint_names[i] for i in np.flatnonzero(new)
-               if i not in self.arm.actuation.brakes]
-        if bad:
-            raise ActuationError(f"joints {bad} have no brake to lock")
+        new = self._brake_mask(locked)
         if np.array_equal(new, self.locked):
             return
         m, d = self.model, self.data
         if np.any(new & ~self.locked):
             M = self._true_mass_matrix()
-            d.qvel[:] = _impact(M, np.array(d.qvel), new)
+            d.qvel[:] = brake_impact(self.arm, None, np.array(d.qvel), new, M)
         self.locked = new
         if self.brake_model == "inertia":
             m.dof_armature[:] = self._armature0

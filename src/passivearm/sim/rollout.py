@@ -38,10 +38,12 @@ import weakref
 
 import numpy as np
 
-from passivearm.control.fast import NONFINITE, REF_EXTERNAL, controller_record, row, ws_rows
+from passivearm.control.fast import controller_record
 from passivearm.control.law import OK, SINGULAR, TORQUE, law_error
 from passivearm.errors import ConfigError, NonFiniteError
+from passivearm.kernels.law import NONFINITE
 from passivearm.kernels.record import I_REF
+from passivearm.kernels.reference import REF_EXTERNAL
 from passivearm.kernels.rollout import (  # noqa: F401  (the kernels, re-exported)
     METRICS,
     N_METRICS,
@@ -55,6 +57,8 @@ from passivearm.kernels.scratch import (
     block_views,
     block_widths,
     rollout_workspace,
+    row,
+    ws_rows,
 )
 from passivearm.kernels.straight import fast_rollout_kernel_for, plain_dynamics, use_generated
 from passivearm.sim.result import SimResult
@@ -79,16 +83,18 @@ def kernel_for(n: int, r: int, kinds, generated: bool | None = None, plain: bool
     return planar_rollout_kernel
 
 
-def rollout_record(controller, effects=None):
+def rollout_record(controller, effects=None, planar: bool = True):
     """The parameter record (kernels.record, :func:`passivearm.control.fast.controller_record`)
     of a CouplingController for a compiled rollout; ``effects``: the effect tables
-    (:func:`passivearm.sim.hw_rollout.pack_effects`). :class:`ConfigError` if it cannot be
-    compiled (not a planar arm and coordinates, no reference, or one other than Step, Ramp
-    and ConstantVelocity)."""
+    (:func:`passivearm.sim.hw_rollout.pack_effects`); ``planar`` False: of a URDF or MJCF
+    arm (the chain rollout). :class:`ConfigError` if it cannot be compiled (not a planar arm
+    and coordinates where ``planar``, no reference, or one other than Step, Ramp and
+    ConstantVelocity)."""
     if controller.reference is None:
         raise ConfigError("compiled rollouts need a reference (e.g. Step([0.05])); the "
                           "controller has none")
-    rec = controller_record(controller, effects=effects, what="compiled rollouts")
+    rec = controller_record(controller, effects=effects, planar=planar,
+                            what="compiled rollouts")
     if rec.I[I_REF] == REF_EXTERNAL:
         raise ConfigError(f"compiled rollouts support Step, Ramp and ConstantVelocity "
                           f"references, not {type(controller.reference).__name__}; use "
@@ -177,6 +183,19 @@ class _Pack:
         if t is None:
             t = self._settle[duration] = default_settle_time(self._controller(), duration)
         return t
+
+
+def stop_error(status: int, t: float, controller, mu: float, tau, M):
+    """The exception of a compiled rollout the kernel stopped at t (s): NonFiniteError for
+    NONFINITE, else :func:`~passivearm.control.law.law_error` of the step's measure mu, its
+    torques tau (r,) and mass matrix M (n, n) (status SINGULAR or TORQUE)."""
+    if status == NONFINITE:
+        return NonFiniteError(f"simulation diverged at t={t:g} s (the state is no longer "
+                              "finite): check that the reference is reachable, then reduce "
+                              "the gains or the time step")
+    return law_error(status, mu, tau, controller.arm.actuation.torque_limit_array, M,
+                     threshold=controller.policy.threshold,
+                     where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
 
 
 def _record(N, widths, total):
@@ -274,7 +293,6 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     block, T = _record(N, pk.widths, pk.width)
     metrics = np.empty(N_METRICS)
     band = -1.0 if band is None else float(band)
-    pol = controller.policy
     rec = pk.record.F  # read only: the loop's memory is in its state S
     W = rollout_workspace(n, r)
     ws = W[:ws_rows(n, r)]  # the control step's rows (the error's numbers)
@@ -314,25 +332,15 @@ def rollout(controller, *, q0, qd0=None, duration: float, dt_control: float = 1e
     def judge(result, error=None):  # of the result given, which it does not hold (no cycle)
         return assess(result, torque_limit=tmax, error=error, controlled_values=y_run)
 
-    if status in (SINGULAR, TORQUE):
-        t = done * dt_control
-        mu = mdict["last_measure"]
-        e = law_error(status, mu, ws[row(n, r, "tau"), :r], arm.actuation.torque_limit_array,
-                      ws[0:n], threshold=pol.threshold,
-                      where=f" at t={t:.4g} s controlling {list(controller.controlled)}")
+    if status in (SINGULAR, TORQUE, NONFINITE):
+        e = stop_error(status, done * dt_control, controller, mdict["last_measure"],
+                       ws[row(n, r, "tau"), :r], ws[0:n])
         e.result = res
         res.status = judge(res, e)
         raise e
-    if status == NONFINITE:
-        nf = NonFiniteError(f"simulation diverged at t={done * dt_control:g} s (the state is "
-                            "no longer finite): check that the reference is reachable, then "
-                            "reduce the gains or the time step")
-        nf.result = res
-        res.status = judge(res, nf)
-        raise nf
     res.defer_status(judge)  # judged when first read
     return res
 
 
 __all__ = ["CHUNK", "METRICS", "N_METRICS", "N_STATE", "kernel_for", "planar_rollout_kernel",
-           "rollout", "rollout_record"]
+           "rollout", "rollout_record", "stop_error"]
