@@ -283,3 +283,106 @@ def test_generated_regular_case_is_the_kernels(n, r, scalar, monkeypatch):
     assert (True, False) in seen and (False, False) in seen
     if npas:
         assert (True, True) in seen  # a locked passive row in the regular case
+
+
+def test_unrolled_loop_state_and_track_sample_are_the_kernels():
+    """kernels.rollout.loop_state_in (its state read back through int(); a fresh start in a
+    run-time branch) and kernels.metrics.track_sample (its arguments reassigned in run-time
+    branches: each copied into its own local first, so that a branch not taken leaves the
+    argument's value): the lines give the kernels' numbers in every branch."""
+    from passivearm.kernels.metrics import track_sample
+    from passivearm.kernels.rollout import N_STATE, loop_state_in
+
+    for k0 in (0, 7):
+        lines, res = unroll(loop_state_in, S=Array("S"), z=Array("z", (2,)), k0="k0",
+                            band="band")
+        S = np.arange(N_STATE + 8, dtype=float) + 0.5
+        z = np.array([3.0, -4.0])
+        want = loop_state_in.py_func(S.copy(), z.copy(), k0, 0.25)
+        env = _run(lines + ["res = (" + ", ".join(v.text for v in res.items) + ")"],
+                   {"S": S, "z": z, "k0": k0, "band": 0.25})
+        assert np.array_equal(np.array(env["res"], float), np.array(want, float),
+                              equal_nan=True)
+        assert [type(v) for v in env["res"]] == [type(v) for v in want]
+        assert np.array_equal(z, [0.0, 0.0] if k0 == 0 else [3.0, -4.0])
+    names = ("k", "mu", "err", "band", "max_err", "last_bad", "mu0", "min_mu")
+    lines, res = unroll(track_sample, **{a: a for a in names})
+    seen = set()
+    for case in [(0, -0.3, 0.2, 0.1, 0.0, -1, math.nan, math.inf),
+                 (5, 0.7, 0.05, 0.1, 0.2, 3, 0.4, 0.5),
+                 (9, 0.2, 0.3, 0.5, 0.1, 2, 0.6, 0.1)]:
+        want = track_sample.py_func(*case)
+        env = _run(lines + ["res = (" + ", ".join(v.text for v in res.items) + ")"],
+                   dict(zip(names, case, strict=True)))
+        assert np.array_equal(np.array(env["res"]), np.array(want), equal_nan=True)
+        seen |= {w == c for w, c in zip(want, (case[4], case[5], case[6], case[7]),
+                                        strict=True)}
+    assert seen == {True, False}  # arguments returned unchanged and reassigned
+
+
+def _rows_kernel(ws, n, m):
+    t = ws[3]
+    y = ws[4]
+    for i in range(n):
+        t[i] = 2.0 * y[i] + ws[5, i]
+    u = ws[1:3]
+    acc = u[1, 0]
+    for k in range(m):  # a run-time loop, left at its first negative entry
+        if ws[0, k] < 0.0:
+            break
+        acc += ws[0, k]
+    return acc + int(ws[1, 1])
+
+
+def test_rows_bound_mirrors_slices_and_runtime_loops_are_the_kernels():
+    """Rows of an array bound as scalars (ws[4] read as y<i>, the element ws[5, i] as w<i>),
+    a row held as scalars whose stores are also written to the array (mirror), a slice at
+    constant bounds, a loop over a run-time range kept as a loop with its break, int():
+    the lines give the kernel's numbers and its stores."""
+    lines, res = unroll(
+        _rows_kernel, n=2, m="m",
+        ws=Array("ws", rows=((3, Scalars((2,), lambda i: f"t{i}", mirror="T")),
+                             (4, Scalars((2,), lambda i: f"y{i}")),
+                             (5, Scalars((2,), lambda i: f"w{i}")))))
+    assert any(ln.startswith("for ") for ln in lines) and any("break" in ln for ln in lines)
+    rng = np.random.default_rng(3)
+    for m in (0, 3, 6):
+        ws = rng.normal(size=(6, 6))
+        ws[0, 4] = -1.0  # the break at k = 4 (m = 6)
+        want = ws.copy()
+        out = _rows_kernel(want, 2, m)
+        got = ws.copy()
+        env = {"ws": got, "m": m, "T": got[3]}
+        _scalars(env, lambda i: f"y{i}", ws[4, :2])
+        _scalars(env, lambda i: f"w{i}", ws[5, :2])
+        _run(lines + [f"res = {res.text}"], env)
+        assert env["res"] == out
+        assert np.array_equal(got, want)  # the mirror's stores, and no other
+        assert [env["t0"], env["t1"]] == list(want[3, :2])
+
+
+def _mirror_at_runtime_index(t, j):
+    t[j] = 1.0
+
+
+def _break_in_unrolled_loop(x):
+    for i in range(2):
+        if x[i] > 0.0:
+            break
+
+
+def _slice_at_runtime_bound(ws, k):
+    return ws[0:k]
+
+
+def test_rollout_constructs_it_does_not_take_are_refused():
+    with pytest.raises(UnrollError, match=r"_mirror_at_runtime_index \(line \d+\): a store at "
+                                          "a run-time index into a mirrored array"):
+        unroll(_mirror_at_runtime_index, t=Scalars((2,), lambda i: f"t{i}", mirror="T"),
+               j="j")
+    with pytest.raises(UnrollError, match=r"_break_in_unrolled_loop \(line \d+\): a break in "
+                                          "an unrolled loop"):
+        unroll(_break_in_unrolled_loop, x=Array("x"))
+    with pytest.raises(UnrollError, match=r"_slice_at_runtime_bound \(line \d+\): a slice at "
+                                          "run-time bounds"):
+        unroll(_slice_at_runtime_bound, ws=Array("ws"), k="k")

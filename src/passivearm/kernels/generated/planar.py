@@ -773,34 +773,60 @@ def law_n2r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 @njit(cache=True, _nrt=False, error_model="numpy")
 def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
     """kernels.rollout.planar_rollout_loop for n = 2, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
-    base = 9
-    h = dt / nsub
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, = TV
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
-     band) = loop_state_in(S, z, k0, band)
+    base = 9
     tau = ws[base + _TAU]
-    y = ws[base + _P]
-    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
-        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
-        for i in range(1):
-            tau_full[i] = y_d[i]
-    kend = k1 if k1 < N else N
-    if status != OK:
-        kend = k0
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
     l0, l1, = locked[0], locked[1]
-    for k in range(k0, kend):
-        t = k * dt
-        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
-        if not feedforward:
-            for i in range(1):
-                ydd_d[i] = 0.0
+    j0 = 0.0
+    j1 = 0.0
+    band_L0 = band
+    h_L0 = (dt / nsub)
+    if (k0 == 0):
+        z[0] = 0.0
+        S[0] = math.nan
+        S[1] = 0.0
+        S[2] = 0.0
+        S[3] = math.inf
+        S[4] = math.nan
+        S[5] = 0.0
+        S[6] = math.nan
+        S[7] = -1.0
+        S[8] = 0
+        S[9] = 0.0
+        S[10] = math.nan
+        S[11] = band_L0
+    t_prev_L0 = S[0]
+    saturated_L0 = (S[1] != 0.0)
+    peak_L0 = S[2]
+    min_mu_L0 = S[3]
+    mu0_L0 = S[4]
+    max_err_L0 = S[5]
+    err_L0 = S[6]
+    last_bad_L0 = int(S[7])
+    status_L0 = int(S[8])
+    done_L0 = int(S[9])
+    last_mu_L0 = S[10]
+    band_L0 = S[11]
+    if ((k0 == 0) and (band_L0 < 0.0)):
+        reference_kernel(ref_kind, R, ((N - 1) * dt), y_d, yd_d, ydd_d)
+        j0 = y_d[0]
+    kend_L0 = (k1 if (k1 < N) else N)
+    if (status_L0 != 0):
+        kend_L0 = k0
+    for k_L0 in range(k0, kend_L0):
+        t_L0 = (k_L0 * dt)
+        reference_kernel(ref_kind, R, t_L0, y_d, yd_d, ydd_d)
+        if (not feedforward):
+            ydd_d[0] = 0.0
+        t = t_L0
+        t_prev = t_prev_L0
+        saturated = saturated_L0
         if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
             mu = math.nan
             status = NONFINITE
@@ -949,56 +975,84 @@ def rollout_loop_n2r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 ay[0] = a0
                 mu, status = coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
                 tau0 = tau[0]
-        t_prev = t
-        last_mu = mu
-        if status != OK:
+        mu_L0 = mu
+        status_L0 = status
+        t_prev_L0 = t_L0
+        last_mu_L0 = mu_L0
+        if (status_L0 != 0):
             break
-        if k == 0 and band < 0.0:
-            band = default_band(tau_full, y, 1)
-        saturated = False  # the engines' clip (kernels.limits.clip_torque)
-        err = 0.0
+        if ((k_L0 == 0) and (band_L0 < 0.0)):
+            band_L2 = 0.0
+            d_L2 = (0.02 * abs((j0 - c0)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            if (band_L2 < 1e-09):
+                band_L2 = 1e-09
+            band_L0 = band_L2
         j0 = 0.0
         j1 = 0.0
-        c = clip_value(tau0, tau_max[0])
-        if c != tau0:
-            saturated = True
-        ai = active[0]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        tau[0] = c
-        tau0 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[0] - c0)
-        if e > err:
-            err = e
-        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
-                                                      mu0, min_mu)
+        saturated_L3 = False
+        t_L3 = tau0
+        c_L3 = clip_value(t_L3, tau_max[0])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[0] == 0 else j0
+        j1 = c_L3 if active[0] == 1 else j1
+        saturated_L0 = saturated_L3
+        err_L0 = 0.0
+        _rL4 = (j0 if active[0] == 0 else j1)
+        c_L0 = _rL4
+        tau0 = c_L0
+        tau[0] = tau0
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[0] - c0))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        max_err_L5 = max_err_L0
+        last_bad_L5 = last_bad_L0
+        mu0_L5 = mu0_L0
+        min_mu_L5 = min_mu_L0
+        if (err_L0 > max_err_L5):
+            max_err_L5 = err_L0
+        if (err_L0 > band_L0):
+            last_bad_L5 = k_L0
+        a_L5 = abs(mu_L0)
+        if (k_L0 == 0):
+            mu0_L5 = a_L5
+        if (a_L5 < min_mu_L5):
+            min_mu_L5 = a_L5
+        max_err_L0 = max_err_L5
+        last_bad_L0 = last_bad_L5
+        mu0_L0 = mu0_L5
+        min_mu_L0 = min_mu_L5
         if keep:
-            T_q[k, 0] = q0
-            T_qd[k, 0] = qd0
-            T_q[k, 1] = q1
-            T_qd[k, 1] = qd1
-            T_tau[k, 0] = tau0
-            T_y[k, 0] = c0
-            T_ref[k, 0] = y_d[0]
-            T_mu[k] = mu
-            T_tip[k, 0] = tpx
-            T_tip[k, 1] = tpy
-        done = k + 1
-        if k < N - 1:
-            q0, q1, qd0, qd1, = _rk4s_n2(P, g, q0, q1, qd0, qd1, j0, j1, l0, l1, h, nsub, M00, M01, M11, b0, b1)
-            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
-                status = NONFINITE
-                done = k  # as simulate(): the run so far excludes the diverging sample
+            T_q[k_L0, 0] = q0
+            T_qd[k_L0, 0] = qd0
+            T_q[k_L0, 1] = q1
+            T_qd[k_L0, 1] = qd1
+            T_tau[k_L0, 0] = tau0
+            T_y[k_L0, 0] = c0
+            T_ref[k_L0, 0] = y_d[0]
+            T_mu[k_L0] = mu_L0
+            T_tip[k_L0, 0] = tpx
+            T_tip[k_L0, 1] = tpy
+        done_L0 = (k_L0 + 1)
+        if (k_L0 < (N - 1)):
+            q0, q1, qd0, qd1, = _rk4s_n2(P, g, q0, q1, qd0, qd1, j0, j1, l0, l1, h_L0, nsub, M00, M01, M11, b0, b1)
+            if (not (math.isfinite(q0) and math.isfinite(qd0))):
+                status_L0 = 2
+            if (not (math.isfinite(q1) and math.isfinite(qd1))):
+                status_L0 = 2
+            if (status_L0 != 0):
+                done_L0 = k_L0
                 break
+    loop_state_out(S, metrics, dt, t_prev_L0, saturated_L0, peak_L0, min_mu_L0, mu0_L0, max_err_L0, err_L0, last_bad_L0, status_L0, done_L0, last_mu_L0, band_L0)
     q[0] = q0
     qd[0] = qd0
     q[1] = q1
     qd[1] = qd1
-    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
-                   last_bad, status, done, last_mu, band)
-    return status
+    return status_L0
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -1531,34 +1585,63 @@ def law_n2r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 @njit(cache=True, _nrt=False, error_model="numpy")
 def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
     """kernels.rollout.planar_rollout_loop for n = 2, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
-    base = 10
-    h = dt / nsub
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, = TV
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
-     band) = loop_state_in(S, z, k0, band)
+    base = 10
     tau = ws[base + _TAU]
-    y = ws[base + _P]
-    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
-        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
-        for i in range(2):
-            tau_full[i] = y_d[i]
-    kend = k1 if k1 < N else N
-    if status != OK:
-        kend = k0
     q0, q1, = q[0], q[1]
     qd0, qd1, = qd[0], qd[1]
     l0, l1, = locked[0], locked[1]
-    for k in range(k0, kend):
-        t = k * dt
-        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
-        if not feedforward:
-            for i in range(2):
-                ydd_d[i] = 0.0
+    j0 = 0.0
+    j1 = 0.0
+    band_L0 = band
+    h_L0 = (dt / nsub)
+    if (k0 == 0):
+        z[0] = 0.0
+        z[1] = 0.0
+        S[0] = math.nan
+        S[1] = 0.0
+        S[2] = 0.0
+        S[3] = math.inf
+        S[4] = math.nan
+        S[5] = 0.0
+        S[6] = math.nan
+        S[7] = -1.0
+        S[8] = 0
+        S[9] = 0.0
+        S[10] = math.nan
+        S[11] = band_L0
+    t_prev_L0 = S[0]
+    saturated_L0 = (S[1] != 0.0)
+    peak_L0 = S[2]
+    min_mu_L0 = S[3]
+    mu0_L0 = S[4]
+    max_err_L0 = S[5]
+    err_L0 = S[6]
+    last_bad_L0 = int(S[7])
+    status_L0 = int(S[8])
+    done_L0 = int(S[9])
+    last_mu_L0 = S[10]
+    band_L0 = S[11]
+    if ((k0 == 0) and (band_L0 < 0.0)):
+        reference_kernel(ref_kind, R, ((N - 1) * dt), y_d, yd_d, ydd_d)
+        j0 = y_d[0]
+        j1 = y_d[1]
+    kend_L0 = (k1 if (k1 < N) else N)
+    if (status_L0 != 0):
+        kend_L0 = k0
+    for k_L0 in range(k0, kend_L0):
+        t_L0 = (k_L0 * dt)
+        reference_kernel(ref_kind, R, t_L0, y_d, yd_d, ydd_d)
+        if (not feedforward):
+            ydd_d[0] = 0.0
+            ydd_d[1] = 0.0
+        t = t_L0
+        t_prev = t_prev_L0
+        saturated = saturated_L0
         if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
             mu = math.nan
             status = NONFINITE
@@ -1765,72 +1848,105 @@ def rollout_loop_n2r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 mu, status = coupling_law_call(2, ws[0:2], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[2:4], ws[4:6], ws[base + _RHS])
                 tau0 = tau[0]
                 tau1 = tau[1]
-        t_prev = t
-        last_mu = mu
-        if status != OK:
+        mu_L0 = mu
+        status_L0 = status
+        t_prev_L0 = t_L0
+        last_mu_L0 = mu_L0
+        if (status_L0 != 0):
             break
-        if k == 0 and band < 0.0:
-            band = default_band(tau_full, y, 2)
-        saturated = False  # the engines' clip (kernels.limits.clip_torque)
-        err = 0.0
+        if ((k_L0 == 0) and (band_L0 < 0.0)):
+            band_L2 = 0.0
+            d_L2 = (0.02 * abs((j0 - c0)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            d_L2 = (0.02 * abs((j1 - c1)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            if (band_L2 < 1e-09):
+                band_L2 = 1e-09
+            band_L0 = band_L2
         j0 = 0.0
         j1 = 0.0
-        c = clip_value(tau0, tau_max[0])
-        if c != tau0:
-            saturated = True
-        ai = active[0]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        tau[0] = c
-        tau0 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[0] - c0)
-        if e > err:
-            err = e
-        c = clip_value(tau1, tau_max[1])
-        if c != tau1:
-            saturated = True
-        ai = active[1]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        tau[1] = c
-        tau1 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[1] - c1)
-        if e > err:
-            err = e
-        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
-                                                      mu0, min_mu)
+        saturated_L3 = False
+        t_L3 = tau0
+        c_L3 = clip_value(t_L3, tau_max[0])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[0] == 0 else j0
+        j1 = c_L3 if active[0] == 1 else j1
+        t_L3 = tau1
+        c_L3 = clip_value(t_L3, tau_max[1])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[1] == 0 else j0
+        j1 = c_L3 if active[1] == 1 else j1
+        saturated_L0 = saturated_L3
+        err_L0 = 0.0
+        _rL4 = (j0 if active[0] == 0 else j1)
+        c_L0 = _rL4
+        tau0 = c_L0
+        tau[0] = tau0
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[0] - c0))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        _rL5 = (j0 if active[1] == 0 else j1)
+        c_L0 = _rL5
+        tau1 = c_L0
+        tau[1] = tau1
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[1] - c1))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        max_err_L6 = max_err_L0
+        last_bad_L6 = last_bad_L0
+        mu0_L6 = mu0_L0
+        min_mu_L6 = min_mu_L0
+        if (err_L0 > max_err_L6):
+            max_err_L6 = err_L0
+        if (err_L0 > band_L0):
+            last_bad_L6 = k_L0
+        a_L6 = abs(mu_L0)
+        if (k_L0 == 0):
+            mu0_L6 = a_L6
+        if (a_L6 < min_mu_L6):
+            min_mu_L6 = a_L6
+        max_err_L0 = max_err_L6
+        last_bad_L0 = last_bad_L6
+        mu0_L0 = mu0_L6
+        min_mu_L0 = min_mu_L6
         if keep:
-            T_q[k, 0] = q0
-            T_qd[k, 0] = qd0
-            T_q[k, 1] = q1
-            T_qd[k, 1] = qd1
-            T_tau[k, 0] = tau0
-            T_y[k, 0] = c0
-            T_ref[k, 0] = y_d[0]
-            T_tau[k, 1] = tau1
-            T_y[k, 1] = c1
-            T_ref[k, 1] = y_d[1]
-            T_mu[k] = mu
-            T_tip[k, 0] = tpx
-            T_tip[k, 1] = tpy
-        done = k + 1
-        if k < N - 1:
-            q0, q1, qd0, qd1, = _rk4s_n2(P, g, q0, q1, qd0, qd1, j0, j1, l0, l1, h, nsub, M00, M01, M11, b0, b1)
-            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1)):
-                status = NONFINITE
-                done = k  # as simulate(): the run so far excludes the diverging sample
+            T_q[k_L0, 0] = q0
+            T_qd[k_L0, 0] = qd0
+            T_q[k_L0, 1] = q1
+            T_qd[k_L0, 1] = qd1
+            T_tau[k_L0, 0] = tau0
+            T_y[k_L0, 0] = c0
+            T_ref[k_L0, 0] = y_d[0]
+            T_tau[k_L0, 1] = tau1
+            T_y[k_L0, 1] = c1
+            T_ref[k_L0, 1] = y_d[1]
+            T_mu[k_L0] = mu_L0
+            T_tip[k_L0, 0] = tpx
+            T_tip[k_L0, 1] = tpy
+        done_L0 = (k_L0 + 1)
+        if (k_L0 < (N - 1)):
+            q0, q1, qd0, qd1, = _rk4s_n2(P, g, q0, q1, qd0, qd1, j0, j1, l0, l1, h_L0, nsub, M00, M01, M11, b0, b1)
+            if (not (math.isfinite(q0) and math.isfinite(qd0))):
+                status_L0 = 2
+            if (not (math.isfinite(q1) and math.isfinite(qd1))):
+                status_L0 = 2
+            if (status_L0 != 0):
+                done_L0 = k_L0
                 break
+    loop_state_out(S, metrics, dt, t_prev_L0, saturated_L0, peak_L0, min_mu_L0, mu0_L0, max_err_L0, err_L0, last_bad_L0, status_L0, done_L0, last_mu_L0, band_L0)
     q[0] = q0
     qd[0] = qd0
     q[1] = q1
     qd[1] = qd1
-    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
-                   last_bad, status, done, last_mu, band)
-    return status
+    return status_L0
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -3157,34 +3273,61 @@ def law_n3r1(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 @njit(cache=True, _nrt=False, error_model="numpy")
 def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
     """kernels.rollout.planar_rollout_loop for n = 3, r = 1 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
-    base = 12
-    h = dt / nsub
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, = TV
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
-     band) = loop_state_in(S, z, k0, band)
+    base = 12
     tau = ws[base + _TAU]
-    y = ws[base + _P]
-    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
-        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
-        for i in range(1):
-            tau_full[i] = y_d[i]
-    kend = k1 if k1 < N else N
-    if status != OK:
-        kend = k0
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     l0, l1, l2, = locked[0], locked[1], locked[2]
-    for k in range(k0, kend):
-        t = k * dt
-        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
-        if not feedforward:
-            for i in range(1):
-                ydd_d[i] = 0.0
+    j0 = 0.0
+    j1 = 0.0
+    j2 = 0.0
+    band_L0 = band
+    h_L0 = (dt / nsub)
+    if (k0 == 0):
+        z[0] = 0.0
+        S[0] = math.nan
+        S[1] = 0.0
+        S[2] = 0.0
+        S[3] = math.inf
+        S[4] = math.nan
+        S[5] = 0.0
+        S[6] = math.nan
+        S[7] = -1.0
+        S[8] = 0
+        S[9] = 0.0
+        S[10] = math.nan
+        S[11] = band_L0
+    t_prev_L0 = S[0]
+    saturated_L0 = (S[1] != 0.0)
+    peak_L0 = S[2]
+    min_mu_L0 = S[3]
+    mu0_L0 = S[4]
+    max_err_L0 = S[5]
+    err_L0 = S[6]
+    last_bad_L0 = int(S[7])
+    status_L0 = int(S[8])
+    done_L0 = int(S[9])
+    last_mu_L0 = S[10]
+    band_L0 = S[11]
+    if ((k0 == 0) and (band_L0 < 0.0)):
+        reference_kernel(ref_kind, R, ((N - 1) * dt), y_d, yd_d, ydd_d)
+        j0 = y_d[0]
+    kend_L0 = (k1 if (k1 < N) else N)
+    if (status_L0 != 0):
+        kend_L0 = k0
+    for k_L0 in range(k0, kend_L0):
+        t_L0 = (k_L0 * dt)
+        reference_kernel(ref_kind, R, t_L0, y_d, yd_d, ydd_d)
+        if (not feedforward):
+            ydd_d[0] = 0.0
+        t = t_L0
+        t_prev = t_prev_L0
+        saturated = saturated_L0
         if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
             mu = math.nan
             status = NONFINITE
@@ -3387,62 +3530,92 @@ def rollout_loop_n3r1(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 ay[0] = a0
                 mu, status = coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
                 tau0 = tau[0]
-        t_prev = t
-        last_mu = mu
-        if status != OK:
+        mu_L0 = mu
+        status_L0 = status
+        t_prev_L0 = t_L0
+        last_mu_L0 = mu_L0
+        if (status_L0 != 0):
             break
-        if k == 0 and band < 0.0:
-            band = default_band(tau_full, y, 1)
-        saturated = False  # the engines' clip (kernels.limits.clip_torque)
-        err = 0.0
+        if ((k_L0 == 0) and (band_L0 < 0.0)):
+            band_L2 = 0.0
+            d_L2 = (0.02 * abs((j0 - c0)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            if (band_L2 < 1e-09):
+                band_L2 = 1e-09
+            band_L0 = band_L2
         j0 = 0.0
         j1 = 0.0
         j2 = 0.0
-        c = clip_value(tau0, tau_max[0])
-        if c != tau0:
-            saturated = True
-        ai = active[0]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        j2 = c if ai == 2 else j2
-        tau[0] = c
-        tau0 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[0] - c0)
-        if e > err:
-            err = e
-        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
-                                                      mu0, min_mu)
+        saturated_L3 = False
+        t_L3 = tau0
+        c_L3 = clip_value(t_L3, tau_max[0])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[0] == 0 else j0
+        j1 = c_L3 if active[0] == 1 else j1
+        j2 = c_L3 if active[0] == 2 else j2
+        saturated_L0 = saturated_L3
+        err_L0 = 0.0
+        _rL4 = (j0 if active[0] == 0 else (j1 if active[0] == 1 else j2))
+        c_L0 = _rL4
+        tau0 = c_L0
+        tau[0] = tau0
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[0] - c0))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        max_err_L5 = max_err_L0
+        last_bad_L5 = last_bad_L0
+        mu0_L5 = mu0_L0
+        min_mu_L5 = min_mu_L0
+        if (err_L0 > max_err_L5):
+            max_err_L5 = err_L0
+        if (err_L0 > band_L0):
+            last_bad_L5 = k_L0
+        a_L5 = abs(mu_L0)
+        if (k_L0 == 0):
+            mu0_L5 = a_L5
+        if (a_L5 < min_mu_L5):
+            min_mu_L5 = a_L5
+        max_err_L0 = max_err_L5
+        last_bad_L0 = last_bad_L5
+        mu0_L0 = mu0_L5
+        min_mu_L0 = min_mu_L5
         if keep:
-            T_q[k, 0] = q0
-            T_qd[k, 0] = qd0
-            T_q[k, 1] = q1
-            T_qd[k, 1] = qd1
-            T_q[k, 2] = q2
-            T_qd[k, 2] = qd2
-            T_tau[k, 0] = tau0
-            T_y[k, 0] = c0
-            T_ref[k, 0] = y_d[0]
-            T_mu[k] = mu
-            T_tip[k, 0] = tpx
-            T_tip[k, 1] = tpy
-        done = k + 1
-        if k < N - 1:
-            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
-            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
-                status = NONFINITE
-                done = k  # as simulate(): the run so far excludes the diverging sample
+            T_q[k_L0, 0] = q0
+            T_qd[k_L0, 0] = qd0
+            T_q[k_L0, 1] = q1
+            T_qd[k_L0, 1] = qd1
+            T_q[k_L0, 2] = q2
+            T_qd[k_L0, 2] = qd2
+            T_tau[k_L0, 0] = tau0
+            T_y[k_L0, 0] = c0
+            T_ref[k_L0, 0] = y_d[0]
+            T_mu[k_L0] = mu_L0
+            T_tip[k_L0, 0] = tpx
+            T_tip[k_L0, 1] = tpy
+        done_L0 = (k_L0 + 1)
+        if (k_L0 < (N - 1)):
+            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h_L0, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
+            if (not (math.isfinite(q0) and math.isfinite(qd0))):
+                status_L0 = 2
+            if (not (math.isfinite(q1) and math.isfinite(qd1))):
+                status_L0 = 2
+            if (not (math.isfinite(q2) and math.isfinite(qd2))):
+                status_L0 = 2
+            if (status_L0 != 0):
+                done_L0 = k_L0
                 break
+    loop_state_out(S, metrics, dt, t_prev_L0, saturated_L0, peak_L0, min_mu_L0, mu0_L0, max_err_L0, err_L0, last_bad_L0, status_L0, done_L0, last_mu_L0, band_L0)
     q[0] = q0
     qd[0] = qd0
     q[1] = q1
     qd[1] = qd1
     q[2] = q2
     qd[2] = qd2
-    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
-                   last_bad, status, done, last_mu, band)
-    return status
+    return status_L0
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -4138,34 +4311,64 @@ def law_n3r2(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 @njit(cache=True, _nrt=False, error_model="numpy")
 def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
     """kernels.rollout.planar_rollout_loop for n = 3, r = 2 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
-    base = 13
-    h = dt / nsub
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, = TV
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
-     band) = loop_state_in(S, z, k0, band)
+    base = 13
     tau = ws[base + _TAU]
-    y = ws[base + _P]
-    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
-        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
-        for i in range(2):
-            tau_full[i] = y_d[i]
-    kend = k1 if k1 < N else N
-    if status != OK:
-        kend = k0
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     l0, l1, l2, = locked[0], locked[1], locked[2]
-    for k in range(k0, kend):
-        t = k * dt
-        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
-        if not feedforward:
-            for i in range(2):
-                ydd_d[i] = 0.0
+    j0 = 0.0
+    j1 = 0.0
+    j2 = 0.0
+    band_L0 = band
+    h_L0 = (dt / nsub)
+    if (k0 == 0):
+        z[0] = 0.0
+        z[1] = 0.0
+        S[0] = math.nan
+        S[1] = 0.0
+        S[2] = 0.0
+        S[3] = math.inf
+        S[4] = math.nan
+        S[5] = 0.0
+        S[6] = math.nan
+        S[7] = -1.0
+        S[8] = 0
+        S[9] = 0.0
+        S[10] = math.nan
+        S[11] = band_L0
+    t_prev_L0 = S[0]
+    saturated_L0 = (S[1] != 0.0)
+    peak_L0 = S[2]
+    min_mu_L0 = S[3]
+    mu0_L0 = S[4]
+    max_err_L0 = S[5]
+    err_L0 = S[6]
+    last_bad_L0 = int(S[7])
+    status_L0 = int(S[8])
+    done_L0 = int(S[9])
+    last_mu_L0 = S[10]
+    band_L0 = S[11]
+    if ((k0 == 0) and (band_L0 < 0.0)):
+        reference_kernel(ref_kind, R, ((N - 1) * dt), y_d, yd_d, ydd_d)
+        j0 = y_d[0]
+        j1 = y_d[1]
+    kend_L0 = (k1 if (k1 < N) else N)
+    if (status_L0 != 0):
+        kend_L0 = k0
+    for k_L0 in range(k0, kend_L0):
+        t_L0 = (k_L0 * dt)
+        reference_kernel(ref_kind, R, t_L0, y_d, yd_d, ydd_d)
+        if (not feedforward):
+            ydd_d[0] = 0.0
+            ydd_d[1] = 0.0
+        t = t_L0
+        t_prev = t_prev_L0
+        saturated = saturated_L0
         if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
             mu = math.nan
             status = NONFINITE
@@ -4438,79 +4641,114 @@ def rollout_loop_n3r2(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 mu, status = coupling_law_call(3, ws[0:3], bb, Jy, ay, ydd, active, passive, locked, jscale, policy, threshold, damping, tau_max, tau, ws[base + _QDD], ws[3:6], ws[6:9], ws[base + _RHS])
                 tau0 = tau[0]
                 tau1 = tau[1]
-        t_prev = t
-        last_mu = mu
-        if status != OK:
+        mu_L0 = mu
+        status_L0 = status
+        t_prev_L0 = t_L0
+        last_mu_L0 = mu_L0
+        if (status_L0 != 0):
             break
-        if k == 0 and band < 0.0:
-            band = default_band(tau_full, y, 2)
-        saturated = False  # the engines' clip (kernels.limits.clip_torque)
-        err = 0.0
+        if ((k_L0 == 0) and (band_L0 < 0.0)):
+            band_L2 = 0.0
+            d_L2 = (0.02 * abs((j0 - c0)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            d_L2 = (0.02 * abs((j1 - c1)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            if (band_L2 < 1e-09):
+                band_L2 = 1e-09
+            band_L0 = band_L2
         j0 = 0.0
         j1 = 0.0
         j2 = 0.0
-        c = clip_value(tau0, tau_max[0])
-        if c != tau0:
-            saturated = True
-        ai = active[0]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        j2 = c if ai == 2 else j2
-        tau[0] = c
-        tau0 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[0] - c0)
-        if e > err:
-            err = e
-        c = clip_value(tau1, tau_max[1])
-        if c != tau1:
-            saturated = True
-        ai = active[1]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        j2 = c if ai == 2 else j2
-        tau[1] = c
-        tau1 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[1] - c1)
-        if e > err:
-            err = e
-        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
-                                                      mu0, min_mu)
+        saturated_L3 = False
+        t_L3 = tau0
+        c_L3 = clip_value(t_L3, tau_max[0])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[0] == 0 else j0
+        j1 = c_L3 if active[0] == 1 else j1
+        j2 = c_L3 if active[0] == 2 else j2
+        t_L3 = tau1
+        c_L3 = clip_value(t_L3, tau_max[1])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[1] == 0 else j0
+        j1 = c_L3 if active[1] == 1 else j1
+        j2 = c_L3 if active[1] == 2 else j2
+        saturated_L0 = saturated_L3
+        err_L0 = 0.0
+        _rL4 = (j0 if active[0] == 0 else (j1 if active[0] == 1 else j2))
+        c_L0 = _rL4
+        tau0 = c_L0
+        tau[0] = tau0
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[0] - c0))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        _rL5 = (j0 if active[1] == 0 else (j1 if active[1] == 1 else j2))
+        c_L0 = _rL5
+        tau1 = c_L0
+        tau[1] = tau1
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[1] - c1))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        max_err_L6 = max_err_L0
+        last_bad_L6 = last_bad_L0
+        mu0_L6 = mu0_L0
+        min_mu_L6 = min_mu_L0
+        if (err_L0 > max_err_L6):
+            max_err_L6 = err_L0
+        if (err_L0 > band_L0):
+            last_bad_L6 = k_L0
+        a_L6 = abs(mu_L0)
+        if (k_L0 == 0):
+            mu0_L6 = a_L6
+        if (a_L6 < min_mu_L6):
+            min_mu_L6 = a_L6
+        max_err_L0 = max_err_L6
+        last_bad_L0 = last_bad_L6
+        mu0_L0 = mu0_L6
+        min_mu_L0 = min_mu_L6
         if keep:
-            T_q[k, 0] = q0
-            T_qd[k, 0] = qd0
-            T_q[k, 1] = q1
-            T_qd[k, 1] = qd1
-            T_q[k, 2] = q2
-            T_qd[k, 2] = qd2
-            T_tau[k, 0] = tau0
-            T_y[k, 0] = c0
-            T_ref[k, 0] = y_d[0]
-            T_tau[k, 1] = tau1
-            T_y[k, 1] = c1
-            T_ref[k, 1] = y_d[1]
-            T_mu[k] = mu
-            T_tip[k, 0] = tpx
-            T_tip[k, 1] = tpy
-        done = k + 1
-        if k < N - 1:
-            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
-            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
-                status = NONFINITE
-                done = k  # as simulate(): the run so far excludes the diverging sample
+            T_q[k_L0, 0] = q0
+            T_qd[k_L0, 0] = qd0
+            T_q[k_L0, 1] = q1
+            T_qd[k_L0, 1] = qd1
+            T_q[k_L0, 2] = q2
+            T_qd[k_L0, 2] = qd2
+            T_tau[k_L0, 0] = tau0
+            T_y[k_L0, 0] = c0
+            T_ref[k_L0, 0] = y_d[0]
+            T_tau[k_L0, 1] = tau1
+            T_y[k_L0, 1] = c1
+            T_ref[k_L0, 1] = y_d[1]
+            T_mu[k_L0] = mu_L0
+            T_tip[k_L0, 0] = tpx
+            T_tip[k_L0, 1] = tpy
+        done_L0 = (k_L0 + 1)
+        if (k_L0 < (N - 1)):
+            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h_L0, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
+            if (not (math.isfinite(q0) and math.isfinite(qd0))):
+                status_L0 = 2
+            if (not (math.isfinite(q1) and math.isfinite(qd1))):
+                status_L0 = 2
+            if (not (math.isfinite(q2) and math.isfinite(qd2))):
+                status_L0 = 2
+            if (status_L0 != 0):
+                done_L0 = k_L0
                 break
+    loop_state_out(S, metrics, dt, t_prev_L0, saturated_L0, peak_L0, min_mu_L0, mu0_L0, max_err_L0, err_L0, last_bad_L0, status_L0, done_L0, last_mu_L0, band_L0)
     q[0] = q0
     qd[0] = qd0
     q[1] = q1
     qd[1] = qd1
     q[2] = q2
     qd[2] = qd2
-    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
-                   last_bad, status, done, last_mu, band)
-    return status
+    return status_L0
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
@@ -5354,34 +5592,67 @@ def law_n3r3(P, g, kinds, idx, active, passive, locked, jscale, policy, threshol
 @njit(cache=True, _nrt=False, error_model="numpy")
 def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, nsub, N, band, keep, metrics, k0, k1):
     """kernels.rollout.planar_rollout_loop for n = 3, r = 3 (coordinate kinds TIP_X, TIP_Y, JOINT, LINK; rk unused)."""
-    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,
-     kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
-    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV
-    base = 14
-    h = dt / nsub
+    (P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp, kv, ki, zlim, feedforward, ref_kind, R, _, _) = C
+    T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip, = TV
     y_d = yref[0]
     yd_d = yref[1]
     ydd_d = yref[2]
-    (t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,
-     band) = loop_state_in(S, z, k0, band)
+    base = 14
     tau = ws[base + _TAU]
-    y = ws[base + _P]
-    if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|
-        reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)
-        for i in range(3):
-            tau_full[i] = y_d[i]
-    kend = k1 if k1 < N else N
-    if status != OK:
-        kend = k0
     q0, q1, q2, = q[0], q[1], q[2]
     qd0, qd1, qd2, = qd[0], qd[1], qd[2]
     l0, l1, l2, = locked[0], locked[1], locked[2]
-    for k in range(k0, kend):
-        t = k * dt
-        reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)
-        if not feedforward:
-            for i in range(3):
-                ydd_d[i] = 0.0
+    j0 = 0.0
+    j1 = 0.0
+    j2 = 0.0
+    band_L0 = band
+    h_L0 = (dt / nsub)
+    if (k0 == 0):
+        z[0] = 0.0
+        z[1] = 0.0
+        z[2] = 0.0
+        S[0] = math.nan
+        S[1] = 0.0
+        S[2] = 0.0
+        S[3] = math.inf
+        S[4] = math.nan
+        S[5] = 0.0
+        S[6] = math.nan
+        S[7] = -1.0
+        S[8] = 0
+        S[9] = 0.0
+        S[10] = math.nan
+        S[11] = band_L0
+    t_prev_L0 = S[0]
+    saturated_L0 = (S[1] != 0.0)
+    peak_L0 = S[2]
+    min_mu_L0 = S[3]
+    mu0_L0 = S[4]
+    max_err_L0 = S[5]
+    err_L0 = S[6]
+    last_bad_L0 = int(S[7])
+    status_L0 = int(S[8])
+    done_L0 = int(S[9])
+    last_mu_L0 = S[10]
+    band_L0 = S[11]
+    if ((k0 == 0) and (band_L0 < 0.0)):
+        reference_kernel(ref_kind, R, ((N - 1) * dt), y_d, yd_d, ydd_d)
+        j0 = y_d[0]
+        j1 = y_d[1]
+        j2 = y_d[2]
+    kend_L0 = (k1 if (k1 < N) else N)
+    if (status_L0 != 0):
+        kend_L0 = k0
+    for k_L0 in range(k0, kend_L0):
+        t_L0 = (k_L0 * dt)
+        reference_kernel(ref_kind, R, t_L0, y_d, yd_d, ydd_d)
+        if (not feedforward):
+            ydd_d[0] = 0.0
+            ydd_d[1] = 0.0
+            ydd_d[2] = 0.0
+        t = t_L0
+        t_prev = t_prev_L0
+        saturated = saturated_L0
         if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
             mu = math.nan
             status = NONFINITE
@@ -5724,96 +5995,136 @@ def rollout_loop_n3r3(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt, ns
                 tau0 = tau[0]
                 tau1 = tau[1]
                 tau2 = tau[2]
-        t_prev = t
-        last_mu = mu
-        if status != OK:
+        mu_L0 = mu
+        status_L0 = status
+        t_prev_L0 = t_L0
+        last_mu_L0 = mu_L0
+        if (status_L0 != 0):
             break
-        if k == 0 and band < 0.0:
-            band = default_band(tau_full, y, 3)
-        saturated = False  # the engines' clip (kernels.limits.clip_torque)
-        err = 0.0
+        if ((k_L0 == 0) and (band_L0 < 0.0)):
+            band_L2 = 0.0
+            d_L2 = (0.02 * abs((j0 - c0)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            d_L2 = (0.02 * abs((j1 - c1)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            d_L2 = (0.02 * abs((j2 - c2)))
+            if (d_L2 > band_L2):
+                band_L2 = d_L2
+            if (band_L2 < 1e-09):
+                band_L2 = 1e-09
+            band_L0 = band_L2
         j0 = 0.0
         j1 = 0.0
         j2 = 0.0
-        c = clip_value(tau0, tau_max[0])
-        if c != tau0:
-            saturated = True
-        ai = active[0]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        j2 = c if ai == 2 else j2
-        tau[0] = c
-        tau0 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[0] - c0)
-        if e > err:
-            err = e
-        c = clip_value(tau1, tau_max[1])
-        if c != tau1:
-            saturated = True
-        ai = active[1]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        j2 = c if ai == 2 else j2
-        tau[1] = c
-        tau1 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[1] - c1)
-        if e > err:
-            err = e
-        c = clip_value(tau2, tau_max[2])
-        if c != tau2:
-            saturated = True
-        ai = active[2]
-        j0 = c if ai == 0 else j0
-        j1 = c if ai == 1 else j1
-        j2 = c if ai == 2 else j2
-        tau[2] = c
-        tau2 = c
-        if abs(c) > peak:
-            peak = abs(c)
-        e = abs(y_d[2] - c2)
-        if e > err:
-            err = e
-        max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,
-                                                      mu0, min_mu)
+        saturated_L3 = False
+        t_L3 = tau0
+        c_L3 = clip_value(t_L3, tau_max[0])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[0] == 0 else j0
+        j1 = c_L3 if active[0] == 1 else j1
+        j2 = c_L3 if active[0] == 2 else j2
+        t_L3 = tau1
+        c_L3 = clip_value(t_L3, tau_max[1])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[1] == 0 else j0
+        j1 = c_L3 if active[1] == 1 else j1
+        j2 = c_L3 if active[1] == 2 else j2
+        t_L3 = tau2
+        c_L3 = clip_value(t_L3, tau_max[2])
+        if (c_L3 != t_L3):
+            saturated_L3 = True
+        j0 = c_L3 if active[2] == 0 else j0
+        j1 = c_L3 if active[2] == 1 else j1
+        j2 = c_L3 if active[2] == 2 else j2
+        saturated_L0 = saturated_L3
+        err_L0 = 0.0
+        _rL4 = (j0 if active[0] == 0 else (j1 if active[0] == 1 else j2))
+        c_L0 = _rL4
+        tau0 = c_L0
+        tau[0] = tau0
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[0] - c0))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        _rL5 = (j0 if active[1] == 0 else (j1 if active[1] == 1 else j2))
+        c_L0 = _rL5
+        tau1 = c_L0
+        tau[1] = tau1
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[1] - c1))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        _rL6 = (j0 if active[2] == 0 else (j1 if active[2] == 1 else j2))
+        c_L0 = _rL6
+        tau2 = c_L0
+        tau[2] = tau2
+        if (abs(c_L0) > peak_L0):
+            peak_L0 = abs(c_L0)
+        e_L0 = abs((y_d[2] - c2))
+        if (e_L0 > err_L0):
+            err_L0 = e_L0
+        max_err_L7 = max_err_L0
+        last_bad_L7 = last_bad_L0
+        mu0_L7 = mu0_L0
+        min_mu_L7 = min_mu_L0
+        if (err_L0 > max_err_L7):
+            max_err_L7 = err_L0
+        if (err_L0 > band_L0):
+            last_bad_L7 = k_L0
+        a_L7 = abs(mu_L0)
+        if (k_L0 == 0):
+            mu0_L7 = a_L7
+        if (a_L7 < min_mu_L7):
+            min_mu_L7 = a_L7
+        max_err_L0 = max_err_L7
+        last_bad_L0 = last_bad_L7
+        mu0_L0 = mu0_L7
+        min_mu_L0 = min_mu_L7
         if keep:
-            T_q[k, 0] = q0
-            T_qd[k, 0] = qd0
-            T_q[k, 1] = q1
-            T_qd[k, 1] = qd1
-            T_q[k, 2] = q2
-            T_qd[k, 2] = qd2
-            T_tau[k, 0] = tau0
-            T_y[k, 0] = c0
-            T_ref[k, 0] = y_d[0]
-            T_tau[k, 1] = tau1
-            T_y[k, 1] = c1
-            T_ref[k, 1] = y_d[1]
-            T_tau[k, 2] = tau2
-            T_y[k, 2] = c2
-            T_ref[k, 2] = y_d[2]
-            T_mu[k] = mu
-            T_tip[k, 0] = tpx
-            T_tip[k, 1] = tpy
-        done = k + 1
-        if k < N - 1:
-            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
-            if not (math.isfinite(q0) and math.isfinite(qd0) and math.isfinite(q1) and math.isfinite(qd1) and math.isfinite(q2) and math.isfinite(qd2)):
-                status = NONFINITE
-                done = k  # as simulate(): the run so far excludes the diverging sample
+            T_q[k_L0, 0] = q0
+            T_qd[k_L0, 0] = qd0
+            T_q[k_L0, 1] = q1
+            T_qd[k_L0, 1] = qd1
+            T_q[k_L0, 2] = q2
+            T_qd[k_L0, 2] = qd2
+            T_tau[k_L0, 0] = tau0
+            T_y[k_L0, 0] = c0
+            T_ref[k_L0, 0] = y_d[0]
+            T_tau[k_L0, 1] = tau1
+            T_y[k_L0, 1] = c1
+            T_ref[k_L0, 1] = y_d[1]
+            T_tau[k_L0, 2] = tau2
+            T_y[k_L0, 2] = c2
+            T_ref[k_L0, 2] = y_d[2]
+            T_mu[k_L0] = mu_L0
+            T_tip[k_L0, 0] = tpx
+            T_tip[k_L0, 1] = tpy
+        done_L0 = (k_L0 + 1)
+        if (k_L0 < (N - 1)):
+            q0, q1, q2, qd0, qd1, qd2, = _rk4s_n3(P, g, q0, q1, q2, qd0, qd1, qd2, j0, j1, j2, l0, l1, l2, h_L0, nsub, M00, M01, M02, M11, M12, M22, b0, b1, b2)
+            if (not (math.isfinite(q0) and math.isfinite(qd0))):
+                status_L0 = 2
+            if (not (math.isfinite(q1) and math.isfinite(qd1))):
+                status_L0 = 2
+            if (not (math.isfinite(q2) and math.isfinite(qd2))):
+                status_L0 = 2
+            if (status_L0 != 0):
+                done_L0 = k_L0
                 break
+    loop_state_out(S, metrics, dt, t_prev_L0, saturated_L0, peak_L0, min_mu_L0, mu0_L0, max_err_L0, err_L0, last_bad_L0, status_L0, done_L0, last_mu_L0, band_L0)
     q[0] = q0
     qd[0] = qd0
     q[1] = q1
     qd[1] = qd1
     q[2] = q2
     qd[2] = qd2
-    loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,
-                   last_bad, status, done, last_mu, band)
-    return status
+    return status_L0
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")

@@ -54,10 +54,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from passivearm.kernels.control import planar_control_step
 from passivearm.kernels.dynamics import (
     _planar_deriv_n,
     _rk4_body_n,
     constrained_qdd_n,
+    planar_rk4_first,
     rk4_stage,
     rk4_update,
 )
@@ -72,9 +74,12 @@ from passivearm.kernels.planar import (
     planar_coords_sc_n,
     planar_tip_sc_n,
 )
+from passivearm.kernels.reference import reference_kernel
+from passivearm.kernels.rollout import loop_state_out, planar_rollout_loop
+from passivearm.kernels.scratch import _P, _TAU, _TP
 from passivearm.model.symbolic.emit import _lines
 from passivearm.model.symbolic.model import planar_expressions, stacked_solve
-from passivearm.model.symbolic.unroll import Array, Scalars, Value, expr_text, unroll
+from passivearm.model.symbolic.unroll import Array, Scalars, Tup, Value, expr_text, unroll
 
 #: joint counts of the generated kernels
 GENERATED_N = (2, 3)
@@ -524,7 +529,7 @@ def _control_template(n: int, r: int, pid: bool = True, scalar: bool = False):
     a joint, an absolute link angle); the outputs the rollout reads (M, b, y, tau, the tip)
     are left in ws as planar_control_step leaves them. ``pid=False``: law_n<n>r<r>,
     kernels.law.planar_law's interface (ydd given). ``scalar``: the same lines as the body of
-    a loop (the rollout_loop_n<n>r<r> of :func:`_rollout_template`) whose state is the scalars
+    a loop (the rollout_loop_n<n>r<r> of :func:`_rollout_loop`) whose state is the scalars
     q<i>, qd<i>, finite: they leave mu, status, the torques tau<k> and M, b, the tip and the
     coordinates c<k> in locals (the rows the readable law needs still in ws); returns the
     list of lines."""
@@ -664,104 +669,75 @@ def _handover(n: int, r: int, lead: str, pre=()) -> list[str]:
     return L
 
 
-def _rollout_template(n: int, r: int) -> str:
-    """rollout_loop_n<n>r<r>: kernels.rollout's loop (planar_rollout_loop's interface and
-    numbers; kernels.straight.fast_rollout_kernel_for gives it planar_rollout_kernel's
-    entry, which unpacks the record) with the state, the torques and the control period's
-    outputs as scalars: the control period is :func:`_control_template`'s lines, the RK4
-    _rk4s_n<n>; the loop's state and metrics are kernels.rollout's loop_state_in /
-    loop_state_out and kernels.metrics' track_sample, default_band."""
+def _rollout_loop(n: int, r: int) -> str:
+    """rollout_loop_n<n>r<r>: kernels.rollout.planar_rollout_loop unrolled from its source
+    (:mod:`passivearm.model.symbolic.unroll`; kernels.straight.fast_rollout_kernel_for gives
+    it planar_rollout_kernel's entry, which unpacks the record) for n joints and r
+    controlled rows, the per-period loop kept a run-time loop: the state q, qd, the brakes,
+    the joint torques tau_full, the controlled coordinates and the tip held as scalars
+    (q<i>, qd<i>, l<i>, j<i>, c<k>, tpx, tpy; the torques tau<k> also stored in ws), its
+    control step bound to :func:`_control_template`'s lines (after the state's finiteness
+    check that kernels.control.planar_control_step makes first) and its RK4 to _rk4s_n<n>
+    (on the period's M, b); the reference, clip_value and loop_state_out are called."""
     R = range(n)
-    K = range(r)
-    qs = ", ".join(f"q{i}" for i in R)
-    vs = ", ".join(f"qd{i}" for i in R)
-    MB = ", ".join([f"M{i}{j}" for i in R for j in range(i, n)] + [f"b{i}" for i in R])
+    base = 3 * n + r + 2
+    views = ("P", "g", "kinds", "idx", "active", "passive", "jscale", "policy", "threshold",
+             "damping", "tau_max", "kp", "kv", "ki", "zlim", "feedforward", "ref_kind", "R",
+             "_", "_")
+    shapes = {"kinds": (r,), "active": (r,), "passive": (n - r,), "tau_max": (r,)}
+    traces = ("T_q", "T_qd", "T_tau", "T_mu", "T_y", "T_ref", "T_tip")
+    q = Scalars((n,), lambda i: f"q{i}")
+    qd = Scalars((n,), lambda i: f"qd{i}")
+    MB = [f"M{i}{j}" for i in R for j in range(i, n)] + [f"b{i}" for i in R]
+
+    def control(u, C, t, q, qd, locked, Y, z, t_prev, saturated, ws):
+        u.emit(f"t = {expr_text(t)}")
+        u.emit(f"t_prev = {expr_text(t_prev)}")
+        u.emit(f"saturated = {expr_text(saturated)}")
+        u.emit("if not (" + " and ".join(f"math.isfinite({q.name(i)}) and "
+                                         f"math.isfinite({qd.name(i)})" for i in R) + "):")
+        u.emit("    mu = math.nan")
+        u.emit("    status = NONFINITE")
+        u.emit("else:")
+        for line in _ind(_control_template(n, r, scalar=True)):
+            u.emit(line)
+        return Tup((Value("mu"), Value("status")))
+
+    def rk4(u, P, g, q, qd, tau_full, locked, h, nsub, _rk, _M, _b):
+        state = [q.name(i) for i in R] + [qd.name(i) for i in R]
+        args = ([expr_text(P), expr_text(g)] + state + [tau_full.name(i) for i in R]
+                + [locked.name(i) for i in R] + [expr_text(h), expr_text(nsub)] + MB)
+        u.emit(f"{', '.join(state)}, = _rk4s_n{n}({', '.join(args)})")
+
+    body, status = unroll(
+        planar_rollout_loop, keep=(reference_kernel, clip_value, loop_state_out),
+        hooks={planar_control_step: control, planar_rk4_first: rk4}, tag="L",
+        C=Tup(tuple(Array(v, shapes.get(v)) for v in views)),
+        locked=Scalars((n,), lambda i: f"l{i}"), q=q, qd=qd, S=Array("S"),
+        ws=Array("ws", rows=((base + _TAU, Scalars((r,), lambda k: f"tau{k}", mirror="tau")),
+                             (base + _P, Scalars((r,), lambda k: f"c{k}")),
+                             (base + _TP, Scalars((2,), lambda a: ("tpx", "tpy")[a])))),
+        rk=Array("rk"), tau_full=Scalars((n,), lambda i: f"j{i}"),
+        yref=Array("yref", rows=tuple((a, Array(v)) for a, v in
+                                      enumerate(("y_d", "yd_d", "ydd_d")))),
+        z=Array("z", (r,)), TV=Tup(tuple(Array(v) for v in traces)), dt="dt", nsub="nsub",
+        N="N", band="band", bind={"keep": "keep"}, metrics=Array("metrics"), k0="k0", k1="k1")
     L = ["@njit(cache=True, _nrt=False, error_model=\"numpy\")",
          f"def rollout_loop_n{n}r{r}(C, locked, q, qd, S, ws, rk, tau_full, yref, z, TV, dt,"
          " nsub, N, band, keep, metrics, k0, k1):",
          f"    \"\"\"kernels.rollout.planar_rollout_loop for n = {n}, r = {r} (coordinate kinds"
          " TIP_X, TIP_Y, JOINT, LINK; rk unused).\"\"\""]
-    B = ["(P, g, kinds, idx, active, passive, jscale, policy, threshold, damping, tau_max, kp,",
-         " kv, ki, zlim, feedforward, ref_kind, R, _, _) = C",
-         "T_q, T_qd, T_tau, T_mu, T_y, T_ref, T_tip = TV",
-         f"base = {3 * n + r + 2}",
-         "h = dt / nsub",
-         "y_d = yref[0]",
-         "yd_d = yref[1]",
-         "ydd_d = yref[2]",
-         "(t_prev, saturated, peak, min_mu, mu0, max_err, err, last_bad, status, done, last_mu,",
-         " band) = loop_state_in(S, z, k0, band)",
+    B = [f"({', '.join(views)}) = C", f"{', '.join(traces)}, = TV",
+         "y_d = yref[0]", "yd_d = yref[1]", "ydd_d = yref[2]", f"base = {base}",
          "tau = ws[base + _TAU]",
-         "y = ws[base + _P]",
-         "if k0 == 0 and band < 0.0:  # default band: 2 % of max |y_d(t_end) - y(0)|",
-         "    reference_kernel(ref_kind, R, (N - 1) * dt, y_d, yd_d, ydd_d)",
-         f"    for i in range({r}):",
-         "        tau_full[i] = y_d[i]",
-         "kend = k1 if k1 < N else N",
-         "if status != OK:",
-         "    kend = k0",
-         f"{qs}, = {', '.join(f'q[{i}]' for i in R)}",
-         f"{vs}, = {', '.join(f'qd[{i}]' for i in R)}",
-         f"{', '.join(f'l{i}' for i in R)}, = {', '.join(f'locked[{i}]' for i in R)}",
-         "for k in range(k0, kend):"]
-    C = ["t = k * dt",
-         "reference_kernel(ref_kind, R, t, y_d, yd_d, ydd_d)",
-         "if not feedforward:",
-         f"    for i in range({r}):",
-         "        ydd_d[i] = 0.0",
-         "if not (" + " and ".join(f"math.isfinite(q{i}) and math.isfinite(qd{i})"
-                                  for i in R) + "):",
-         "    mu = math.nan",
-         "    status = NONFINITE",
-         "else:"]
-    C += _ind(_control_template(n, r, scalar=True))
-    C += ["t_prev = t",
-          "last_mu = mu",
-          "if status != OK:",
-          "    break",
-          "if k == 0 and band < 0.0:",
-          f"    band = default_band(tau_full, y, {r})",
-          "saturated = False  # the engines' clip (kernels.limits.clip_torque)",
-          "err = 0.0"]
-    C += [f"j{i} = 0.0" for i in R]
-    for k in K:
-        C += [f"c = clip_value(tau{k}, tau_max[{k}])",
-              f"if c != tau{k}:",
-              "    saturated = True",
-              f"ai = active[{k}]"]
-        C += [f"j{i} = c if ai == {i} else j{i}" for i in R]
-        C += [f"tau[{k}] = c",
-              f"tau{k} = c",
-              "if abs(c) > peak:",
-              "    peak = abs(c)",
-              f"e = abs(y_d[{k}] - c{k})",
-              "if e > err:",
-              "    err = e"]
-    C += ["max_err, last_bad, mu0, min_mu = track_sample(k, mu, err, band, max_err, last_bad,",
-          "                                              mu0, min_mu)",
-          "if keep:"]
-    D = []
+         f"{', '.join(q.name(i) for i in R)}, = {', '.join(f'q[{i}]' for i in R)}",
+         f"{', '.join(qd.name(i) for i in R)}, = {', '.join(f'qd[{i}]' for i in R)}",
+         f"{', '.join(f'l{i}' for i in R)}, = {', '.join(f'locked[{i}]' for i in R)}"]
+    B += [f"j{i} = 0.0" for i in R]  # the torques' locals defined on every path
+    B += body
     for i in R:
-        D += [f"T_q[k, {i}] = q{i}", f"T_qd[k, {i}] = qd{i}"]
-    for k in K:
-        D += [f"T_tau[k, {k}] = tau{k}", f"T_y[k, {k}] = c{k}", f"T_ref[k, {k}] = y_d[{k}]"]
-    D += ["T_mu[k] = mu", "T_tip[k, 0] = tpx", "T_tip[k, 1] = tpy"]
-    C += _ind(D)
-    C += ["done = k + 1",
-          "if k < N - 1:",
-          f"    {qs}, {vs}, = _rk4s_n{n}(P, g, {qs}, {vs}, "
-          f"{', '.join(f'j{i}' for i in R)}, {', '.join(f'l{i}' for i in R)}, h, nsub, {MB})",
-          "    if not (" + " and ".join(f"math.isfinite(q{i}) and math.isfinite(qd{i})"
-                                      for i in R) + "):",
-          "        status = NONFINITE",
-          "        done = k  # as simulate(): the run so far excludes the diverging sample",
-          "        break"]
-    B += _ind(C)
-    for i in R:
-        B += [f"q[{i}] = q{i}", f"qd[{i}] = qd{i}"]
-    B += ["loop_state_out(S, metrics, dt, t_prev, saturated, peak, min_mu, mu0, max_err, err,",
-          "               last_bad, status, done, last_mu, band)",
-          "return status"]
+        B += [f"q[{i}] = {q.name(i)}", f"qd[{i}] = {qd.name(i)}"]
+    B.append(f"return {expr_text(status)}")
     L += _ind(B)
     return "\n".join(L) + "\n"
 
@@ -929,7 +905,7 @@ def generate() -> str:
         for r in range(1, n + 1):
             parts.append(_control_template(n, r))
             parts.append(_control_template(n, r, pid=False))
-            parts.append(_rollout_template(n, r))
+            parts.append(_rollout_loop(n, r))
             parts.append(_call_template(n, r))
             parts.append(_grid_template(n, r))
     text = "\n\n".join(p.rstrip("\n") + "\n" for p in parts)

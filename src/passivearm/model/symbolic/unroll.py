@@ -79,6 +79,9 @@ class Scalars:
     shape: tuple[int, ...]
     name: Callable[..., str | None]
     whole: str | None = None
+    #: the expression of an array each store is also written to (``mirror[i] = name(i)``):
+    #: the array's readers outside the lines see the stores, the lines read the locals
+    mirror: str | None = None
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,10 @@ class Array:
     text: str
     shape: tuple[int, ...] | None = None
     domain: frozenset | None = None  # the values its elements can take, if known
+    #: rows of the array bound as other values, ((index, value), ...): ``A[k]`` at the
+    #: constant index k is that value (a row the caller holds as :class:`Scalars`), and
+    #: ``A[k, j]`` its element j
+    rows: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -103,7 +110,7 @@ _BIN = {ast.Add: ("+", operator.add), ast.Sub: ("-", operator.sub),
 _CMP = {ast.Lt: ("<", operator.lt), ast.LtE: ("<=", operator.le), ast.Gt: (">", operator.gt),
         ast.GtE: (">=", operator.ge), ast.Eq: ("==", operator.eq),
         ast.NotEq: ("!=", operator.ne)}
-_BUILTINS = {"abs": abs, "min": min, "max": max}
+_BUILTINS = {"abs": abs, "min": min, "max": max, "int": int}
 _WORD = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 
 
@@ -150,6 +157,7 @@ class _Unroller:
         self.branches = 0    # run-time branches (ifs) around it
         self.count = itertools.count()
         self.keep = tuple(keep)
+        self.loops: list[bool] = []  # the loops around the statement: kept at run time?
 
     # -- errors, output ------------------------------------------------------------------
     def fail(self, fr: _Frame, node, what: str) -> NoReturn:
@@ -197,6 +205,16 @@ class _Unroller:
                 raise UnrollError(f"{py.__qualname__}: no value for its argument {p!r}")
             env[p] = args[p]
         fr = _Frame(py, env, f"{self.tag}{next(self.count)}")
+        # a run-time argument the kernel assigns in a branch or a loop is its own local from
+        # the start (copied in), so that the branch not taken leaves it the argument's value
+        nested = {t.id for s in fdef.body if isinstance(s, (ast.If, ast.For))
+                  for t in ast.walk(s) if isinstance(t, ast.Name)
+                  and isinstance(t.ctx, ast.Store)}
+        for p in params:
+            if p in nested and isinstance(env[p], Value):
+                name = self.local(fr, p)
+                self.emit(f"{name} = {env[p].text}")
+                env[p] = Value(name, env[p].domain)
         body = fdef.body
         if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
             body = body[1:]  # the docstring
@@ -282,7 +300,9 @@ class _Unroller:
                 self.emit(v.text)  # a call kept as a call (an inlined one's value unused)
         elif isinstance(s, ast.Pass):
             return
-        elif isinstance(s, ast.Break) and self.dynamic:
+        elif isinstance(s, ast.Break):
+            if not (self.loops and self.loops[-1]):
+                self.fail(fr, s, "a break in an unrolled loop")
             self.emit("break")
         elif isinstance(s, ast.Return):
             self.fail(fr, s, "a return inside a loop or a nested block")
@@ -309,17 +329,19 @@ class _Unroller:
         bounds = [self.expr(fr, a) for a in it.args]
         var = s.target.id
         if all(isinstance(b, Const) for b in bounds):
+            self.loops.append(False)
             for i in range(*(int(b.value) for b in bounds)):
                 fr.env[var] = Const(i)
                 for t in s.body:
-                    if isinstance(t, ast.Break):
-                        self.fail(fr, t, "a break in an unrolled loop")
                     self.stmt(fr, t)
+            self.loops.pop()
             return
         name = self.local(fr, var)
         self.emit(f"for {name} in range({', '.join(expr_text(b) for b in bounds)}):")
         fr.env[var] = Value(name)
+        self.loops.append(True)
         self.sub(fr, s.body)
+        self.loops.pop()
 
     def assign(self, fr: _Frame, tgt, val, node):
         if isinstance(tgt, ast.Name):
@@ -354,7 +376,12 @@ class _Unroller:
                 if len(cells) == 1:
                     if cells[0][1] is not None:  # None: a store the caller drops
                         self.emit(f"{cells[0][1]} = {expr_text(val)}")
+                        if arr.mirror is not None:
+                            at = ", ".join(expr_text(i) for i in idx)
+                            self.emit(f"{arr.mirror}[{at}] = {cells[0][1]}")
                     return
+                if arr.mirror is not None:
+                    self.fail(fr, node, "a store at a run-time index into a mirrored array")
                 if not (isinstance(val, Const)
                         or (isinstance(val, Value) and val.text.isidentifier())):
                     tmp = self.local(fr, f"_st{next(self.count)}")
@@ -394,6 +421,17 @@ class _Unroller:
             self.fail(fr, node, "a row at a run-time or out-of-range index")
         name, row = arr.name, int(k.value)
         return Scalars(arr.shape[1:], lambda *r: name(row, *r))
+
+    def array_slice(self, fr: _Frame, arr: Array, sl, node) -> Array:
+        """arr[a:b] at constant bounds: the array of that expression."""
+        if sl.step is not None:
+            self.fail(fr, node, "a slice with a step")
+        lo = self.expr(fr, sl.lower) if sl.lower is not None else Const(0)
+        hi = self.expr(fr, sl.upper) if sl.upper is not None else None
+        if not isinstance(lo, Const) or not (hi is None or isinstance(hi, Const)):
+            self.fail(fr, node, "a slice at run-time bounds")
+        text = f"{arr.text}[{expr_text(lo)}:{'' if hi is None else expr_text(hi)}]"
+        return Array(text)
 
     def cells(self, fr: _Frame, arr: Scalars, idx, node) -> list[tuple[str, Any]]:
         """[(condition, local)] of the elements arr[idx] may be (one, condition "True",
@@ -466,6 +504,20 @@ class _Unroller:
             self.fail(fr, e, f"the attribute {e.attr}")
         if isinstance(e, ast.Subscript):
             base = self.expr(fr, e.value)
+            if isinstance(base, Array) and isinstance(e.slice, ast.Slice):
+                return self.array_slice(fr, base, e.slice, e)
+            if isinstance(base, Array) and base.rows:
+                idx = self.index(fr, e.slice)
+                row = dict(base.rows).get(idx[0].value) if isinstance(idx[0], Const) else None
+                if row is not None:
+                    if len(idx) == 1:
+                        return row
+                    if isinstance(row, Scalars):
+                        return self.read(fr, row, idx[1:], e)
+                    if isinstance(row, Array):
+                        return Value(f"{row.text}[{', '.join(expr_text(i) for i in idx[1:])}]",
+                                     row.domain)
+                    self.fail(fr, e, "an element of a row bound as neither array nor scalars")
             if isinstance(base, Scalars) and (isinstance(e.slice, ast.Slice) or (
                     len(base.shape) > 1 and not isinstance(e.slice, ast.Tuple))):
                 return self.view(fr, base, e.slice, e)
@@ -548,7 +600,7 @@ class _Unroller:
         args = [self.expr(fr, a) for a in e.args]
         if isinstance(f, tuple) and f[0] == "math":  # written out, on constants too (libm's)
             return Value(f"math.{f[1]}({', '.join(expr_text(a) for a in args)})")
-        if f in (abs, min, max):
+        if f in (abs, min, max, int):
             if all(isinstance(a, Const) for a in args):
                 return Const(f(*(a.value for a in args)))
             return Value(f"{f.__name__}({', '.join(expr_text(a) for a in args)})")
@@ -566,7 +618,7 @@ class _Unroller:
         return self.inline(f, dict(zip(params, args, strict=True)))
 
 
-def unroll(kernel, keep=(), hooks=None, tag="", **args) -> tuple[list[str], Any]:
+def unroll(kernel, keep=(), hooks=None, tag="", bind=None, **args) -> tuple[list[str], Any]:
     """(lines, result) of ``kernel`` specialised on ``args`` (module doc): the lines (at
     indentation 0) do what the kernel does; result is its return value (a :class:`Value`,
     :class:`Const`, :class:`Tup` of them, or None). Plain ints, floats and bools in
@@ -575,8 +627,10 @@ def unroll(kernel, keep=(), hooks=None, tag="", **args) -> tuple[list[str], Any]
     writes a call itself (``unroller.emit(line)``) and returns its value: how a caller binds
     its own pieces (the generated dynamics) in place of a kernel the source calls. ``tag``:
     the prefix of the locals' suffixes (``x_<tag><k>``), so that the lines of two calls in
-    one function keep their locals apart."""
+    one function keep their locals apart. ``bind``: more arguments, as a dict (a kernel's
+    parameter named as one of unroll's own: ``keep``)."""
     u = _Unroller(keep, hooks, tag)
+    args = {**args, **(bind or {})}
     bound = {k: (Const(v) if isinstance(v, (bool, int, float))
                  else Value(v) if isinstance(v, str) else v) for k, v in args.items()}
     res = u.inline(kernel, bound)
