@@ -730,13 +730,13 @@ def _rollout_loop(n: int, r: int) -> str:
     B = [f"({', '.join(views)}) = C", f"{', '.join(traces)}, = TV",
          "y_d = yref[0]", "yd_d = yref[1]", "ydd_d = yref[2]", f"base = {base}",
          "tau = ws[base + _TAU]",
-         f"{', '.join(q.name(i) for i in R)}, = {', '.join(f'q[{i}]' for i in R)}",
-         f"{', '.join(qd.name(i) for i in R)}, = {', '.join(f'qd[{i}]' for i in R)}",
+         f"{', '.join(f'q{i}' for i in R)}, = {', '.join(f'q[{i}]' for i in R)}",
+         f"{', '.join(f'qd{i}' for i in R)}, = {', '.join(f'qd[{i}]' for i in R)}",
          f"{', '.join(f'l{i}' for i in R)}, = {', '.join(f'locked[{i}]' for i in R)}"]
     B += [f"j{i} = 0.0" for i in R]  # the torques' locals defined on every path
     B += body
     for i in R:
-        B += [f"q[{i}] = {q.name(i)}", f"qd[{i}] = {qd.name(i)}"]
+        B += [f"q[{i}] = q{i}", f"qd[{i}] = qd{i}"]
     B.append(f"return {expr_text(status)}")
     L += _ind(B)
     return "\n".join(L) + "\n"
