@@ -246,8 +246,8 @@ def test_generated_loop_is_the_readable_loop_on_the_same_pieces(case):
     compiled generated control period and RK4: trajectories, metrics and the state it
     leaves, through the torque limit, the readable law's hand-over, a locked brake,
     substeps and a run split into chunks. (The paper's arm: these are the kernels
-    rollout() compiles for it; the n = 3 ones take minutes to compile, and the loop's
-    template is the same for every n and r. Gravity and friction are in the generated
+    rollout() compiles for it; the n = 3 ones take minutes to compile, and the loop is
+    the same kernel unrolled for every n and r. Gravity and friction are in the generated
     pieces both loops share.)"""
     import passivearm.sim.rollout as ro
     from passivearm import CouplingController, PIDGains, SingularityPolicy, Step

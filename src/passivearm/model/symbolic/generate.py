@@ -33,8 +33,14 @@ period's regular case of the law (kernels.law.regular_law_n: its rows solved uns
 the generated closed form, its torques, their bound and the "saturate" clip:
 :func:`_regular_rows`), the coordinates (planar_coords_sc_n), the
 brake-constrained solve (constrained_qdd_n), the RK4 step (kernels.dynamics._rk4_body_n,
-with the generated dynamics bound in for its derivative: :func:`_rk4_pieces`); the glue
-around them (the loop's scalars, the hand-over) is written below. (Calling the
+with the generated dynamics bound in for its derivative: :func:`_rk4_pieces`), and the
+rollout loop rollout_loop_n<n>r<r> (kernels.rollout.planar_rollout_loop: the reference,
+the feed-forward switch, the engines' clip and the saturation flag, the peak torque, the
+tracking error, the trajectory rows, the divergence stop, the loop's state; the per-period
+loop kept a loop, its state held as scalars, its control step bound to the generated control
+period and its RK4 to _rk4s_n<n>: :func:`_rollout_loop`). The glue around them (the control
+period's loads and stores, the hand-over, the Python-call entries, the dynamics wrappers) is
+written below as text. (Calling the
 generic kernels on the generated M and b instead cost 1.29 to 2.24 times the generated
 rollout's time, measured in one process.) They call the one copies of eq (9)
 (:func:`passivearm.kernels.pid.pid_kernel`), the references and, for every case the

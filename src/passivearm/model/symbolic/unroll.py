@@ -11,6 +11,8 @@ indices is the local ``name(i, j)``), an array kept as an array (:class:`Array`:
 read at run time) or a run-time scalar (:class:`Value`: its expression). Then
 
     for i in range(<constant>)    is unrolled, the loop variable a constant in each copy;
+    for k in range(<run-time>)    stays a loop (its ``break``: the only one taken; the
+                                  rollout's per-period loop);
     if <constant>:                keeps the branch taken (``with_rhs``, ``if locked[...]`` is
                                   kept as a run-time branch);
     x = e, x += e                 a float or bool local is a run-time local (renamed per
@@ -19,17 +21,25 @@ read at run time) or a run-time scalar (:class:`Value`: its expression). Then
     A[i, j] = e                   a store into the scalar ``name(i, j)``; at a run-time index
                                   (``A[r, pj]``), a store into each element it may be,
                                   ``a = e if pj == j else a``; a read at a run-time index is
-                                  the chain ``(a0 if pj == 0 else a1)``;
+                                  the chain ``(a0 if pj == 0 else a1)``; an array
+                                  bound with ``mirror`` also stores into that array
+                                  (``tau[k] = tau<k>``: readers outside the lines);
+    ws[k], ws[k, j], ws[a:b]      a row of an :class:`Array` bound in ``rows`` is that value
+                                  (a row the caller holds as scalars), a slice at constant
+                                  bounds the array of that expression;
     f(...)                        a kernel of this package is inlined the same way (its
                                   ``return`` at the end, or in an ``if`` that closes the rest);
-                                  ``math.*``, ``abs``, ``min``, ``max`` are written as calls.
+                                  ``math.*``, ``abs``, ``min``, ``max``, ``int`` are written
+                                  as calls; a run-time argument the kernel reassigns in a
+                                  branch or a loop is copied into its own local first.
 
 Constants are folded with Python's float arithmetic (IEEE double, as numba's without
 fastmath), so the lines do the kernel's floating-point operations in the kernel's order:
-the same numbers. Anything else (a ``while``, an early ``return`` inside a loop, a slice)
-raises :class:`UnrollError` naming the kernel and the line: the generator's defect, a kernel
-grew a construct this reader does not take. (``passivearm.csource.pyc`` translates the same
-subset of kernels to C.)
+the same numbers. Anything else (a ``while``, an early ``return`` inside a loop, a slice
+at run-time bounds, a ``break`` in an unrolled loop, a store at a run-time index into a
+mirrored array) raises :class:`UnrollError` naming the kernel and the line: the
+generator's defect, a kernel grew a construct this reader does not take.
+(``passivearm.csource.pyc`` translates the same subset of kernels to C.)
 """
 
 from __future__ import annotations
