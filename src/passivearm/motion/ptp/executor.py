@@ -43,6 +43,19 @@ from passivearm.motion.ptp.planner import (
 )
 from passivearm.motion.reference import Quintic
 
+_NO_SCALES: dict[int, np.ndarray] = {}
+
+
+def _no_scales(r: int) -> np.ndarray:
+    """zeros (r,), read-only like a CouplingController's row scales (measure_scales), so
+    coupling_law_kernel compiles one signature for both callers (not a second for a writable
+    array)."""
+    z = _NO_SCALES.get(r)
+    if z is None:
+        z = _NO_SCALES[r] = np.zeros(r)
+        z.flags.writeable = False
+    return z
+
 
 # -- the executor ----------------------------------------------------------------------------
 class PTPMemory(NamedTuple):
@@ -164,7 +177,7 @@ class PTPController:
         M, b = _mass_bias(self.arm, q, qd)
         tau, qdd = np.empty(self.arm.actuation.r), np.empty(self.arm.n)
         mu, _ = coupling_law_kernel(M, b, Jy, ay, ydd, self._active, self._passive, locked,
-                                    np.zeros(Jy.shape[0]), self.policy.code,
+                                    _no_scales(Jy.shape[0]), self.policy.code,
                                     self.policy.threshold, self.policy.damping, self._tmax,
                                     tau, qdd, *self._scratch)
         return tau, qdd, float(mu)
