@@ -10,6 +10,12 @@ the session's shared temporary directory (:func:`passivearm.kernels.cache.share_
 inherited by the tests' subprocesses): on a cold cache, a process that needs a kernel another
 one is compiling waits for it and then loads it from the on-disk cache, instead of compiling
 the same kernel a second time on the same cores.
+
+Work units (``--dist loadgroup``, pyproject): a test file is one unit, run by one worker, as
+``--dist loadfile`` makes it (its module-scoped fixtures run once, the kernels its tests share
+compile in one worker), except tests that name their own ``xdist_group`` (the documents of
+tests/test_docs_blocks.py, each run in its own interpreter: minutes of CPU in one file); the
+units are handed out largest first (:func:`pytest_collection_modifyitems`).
 """
 
 from __future__ import annotations
@@ -33,6 +39,32 @@ def pytest_configure(config):
     from passivearm.kernels.cache import share_compilations
 
     share_compilations(Path(config.option.basetemp).parent / "numba-compile-locks")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The pytest-xdist work units (module doc): each test without an ``xdist_group`` mark
+    gets its file's; the units are then ordered so that the tests that chose their own group
+    (one heavy subprocess each) come first, then the files with the most tests, as
+    pytest-xdist orders files (``--no-loadscope-reorder`` keeps this order): the long single
+    tests start while the other worker has files to run, and the end of the session holds
+    the smallest units, which the two workers share out evenly. Within a unit the tests keep
+    their order, so a module's fixtures are set up once. Only in a pytest-xdist worker (a
+    run with ``-n 0`` keeps the files' order)."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    units: dict[str, list] = {}
+    own: set[str] = set()
+    for item in items:
+        mark = item.get_closest_marker("xdist_group")
+        if mark is None:
+            name = item.nodeid.split("::", 1)[0]
+            item.add_marker(pytest.mark.xdist_group(name))
+        else:
+            name = str(mark.args[0] if mark.args else mark.kwargs.get("name", "default"))
+            own.add(name)
+        units.setdefault(name, []).append(item)
+    order = sorted(units, key=lambda u: (u not in own, -len(units[u])))
+    items[:] = [item for u in order for item in units[u]]
 
 
 def pytest_report_header(config):

@@ -217,7 +217,10 @@ def test_skipped_block(block):
     pytest.skip(f"{block.where}: {block.skip}")
 
 
-@pytest.mark.parametrize("doc", RUNNABLE, ids=lambda d: str(d.relative_to(ROOT)))
+# one pytest-xdist work unit per document (tests/conftest.py): the documents run in their own
+# interpreters, minutes of CPU in all, so they are spread over the workers
+@pytest.mark.parametrize("doc", [pytest.param(d, marks=pytest.mark.xdist_group(
+    f"docs:{d.relative_to(ROOT)}")) for d in RUNNABLE], ids=lambda d: str(d.relative_to(ROOT)))
 def test_doc_blocks_run(doc, tmp_path):
     blocks, _ = PARSED[doc]
     for name in LINKED:
