@@ -75,7 +75,7 @@ from passivearm.analysis.zero_dynamics import ZeroDynamics, zero_dynamics
 from passivearm.control.law import singularity_measure
 from passivearm.errors import ConfigError, PassiveArmError
 from passivearm.safetext import csv_row
-from passivearm.sim.result import _jsonable, atomic_write
+from passivearm.sim.result import atomic_write, json_data
 from passivearm.sim.saving import SavesFields
 
 #: |mu| below which a set is infeasible (10 x the law's default threshold)
@@ -239,7 +239,7 @@ class Advice(SavesFields):
     _SAVE_TYPES = (Candidate, ZeroDynamics, Verification)
 
     def to_json(self, path) -> None:
-        atomic_write(path, lambda f: json.dump(_jsonable(self.as_dict()), f, indent=1))
+        atomic_write(path, lambda f: json.dump(json_data(self.as_dict()), f, indent=1))
 
     def to_csv(self, path) -> Path:
         """Write the ranking (atomically), one row per candidate, best first: rank, tier,

@@ -31,7 +31,7 @@ from passivearm.model.planar import paper_arm
 from passivearm.motion.ptp import PTPOptions
 from passivearm.motion.run import goto
 from passivearm.outdir import OutputSet
-from passivearm.sim.result import _jsonable, atomic_write
+from passivearm.sim.result import atomic_write, json_data
 
 
 def register(subparsers) -> None:
@@ -94,7 +94,7 @@ def _commit(outs, result, summary: dict, *, title: str, arm=None) -> None:
     viewer = write_viewer(result.result, outs.stage / "goto_viewer.html", arm=arm, title=title)
     summary["viewer"] = viewer.name
     atomic_write(outs.stage / "summary.json",
-                 lambda f: json.dump(_jsonable(summary), f, indent=1))
+                 lambda f: json.dump(json_data(summary), f, indent=1))
     outs.commit(summary="summary.json")
 
 

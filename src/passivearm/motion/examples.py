@@ -14,7 +14,7 @@ from pathlib import Path
 
 from passivearm.model.planar import paper_arm
 from passivearm.motion.run import goto
-from passivearm.sim.result import _jsonable, atomic_write
+from passivearm.sim.result import atomic_write, json_data
 
 #: (name, start tip (m), branch, goal (m)) of the example runs
 PTP_CASES = (
@@ -50,5 +50,5 @@ def ptp_example(out_dir=None, *, quick: bool = False, torque_limit: float = 30.0
             run.result.to_csv(out / f"ptp_{name}.csv")
             run.result.to_npz(out / f"ptp_{name}.npz")
         atomic_write(out / "ptp_summary.json", lambda f: json.dump(
-            _jsonable({k: r.summary() for k, r in runs.items()}), f, indent=1))
+            json_data({k: r.summary() for k, r in runs.items()}), f, indent=1))
     return runs

@@ -15,7 +15,7 @@ import numpy as np
 
 from passivearm.experiments.metrics import METRIC_UNITS
 from passivearm.safetext import file_name
-from passivearm.sim.result import _jsonable, atomic_write
+from passivearm.sim.result import atomic_write, json_data
 
 #: figure metadata without the creation date, so that a rerun writes the same bytes
 _METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
@@ -189,8 +189,8 @@ def _strict(x):
 
 def jsonable(x):
     """``x`` with numpy types converted, NaN/inf replaced by None (strict JSON) and paths by
-    their file names (:func:`passivearm.sim.result._jsonable` with that rule)."""
-    return _jsonable(x, _strict)
+    their file names (:func:`passivearm.sim.result.json_data` with that rule)."""
+    return json_data(x, _strict)
 
 
 def summary_dict(results, *, meta: dict) -> dict:

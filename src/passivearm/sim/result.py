@@ -171,7 +171,7 @@ class SimResult:
 
         def write(f):
             # one quoted cell (a spreadsheet shows the JSON as text in A1, never a formula)
-            f.write(csv_row(["# " + json.dumps(_jsonable({
+            f.write(csv_row(["# " + json.dumps(json_data({
                 "joint_names": self.joint_names, "coord_names": self.coord_names,
                 "controlled": self.controlled, "joint_kinds": self._kinds(),
                 "active": self.active, "meta": self.meta,
@@ -199,12 +199,12 @@ class SimResult:
             "t", "q", "qd", "tau", "locked", "measure", "p", "ref")}
         names: dict[str, Any] = {"joint_names": np.array(self.joint_names), "coord_names":
                  np.array(self.coord_names), "controlled": np.array(self.controlled, dtype=str),
-                 "meta": np.array(json.dumps(_jsonable(self.meta))),
+                 "meta": np.array(json.dumps(json_data(self.meta))),
                  "joint_kinds": np.array(self._kinds(), dtype=str),
                  "active": np.array(self.active, dtype=np.int64),
-                 "status": np.array(json.dumps(_jsonable(self._status_dict())))}
+                 "status": np.array(json.dumps(json_data(self._status_dict())))}
         if self.arm_spec is not None:
-            names["arm_spec"] = np.array(json.dumps(_jsonable(self.arm_spec)))
+            names["arm_spec"] = np.array(json.dumps(json_data(self.arm_spec)))
         sigs: dict[str, Any] = {f"signal__{k}": np.asarray(v) for k, v in self.signals.items()}
         return {**arrays, **names, **sigs}
 
@@ -478,7 +478,7 @@ _NONFINITE = {"nan": float("nan"), "inf": float("inf"), "-inf": float("-inf")}
 
 
 def _unjsonable(x):
-    """The inverse of :func:`_jsonable` for the non-finite floats it wrote as strings."""
+    """The inverse of :func:`json_data` for the non-finite floats it wrote as strings."""
     if isinstance(x, dict):
         return {k: _unjsonable(v) for k, v in x.items()}
     if isinstance(x, list):
@@ -492,16 +492,16 @@ def _nonfinite_text(x):
     return str(x) if isinstance(x, float) and not math.isfinite(x) else x
 
 
-def _jsonable(x, leaf=_nonfinite_text):
+def json_data(x, leaf=_nonfinite_text):
     """``x`` as JSON data: dicts (str keys), lists, tuples and arrays as lists, numpy scalars
     as Python ones, every other value through ``leaf`` (default: a non-finite float as the
     text 'nan', 'inf' or '-inf', which :func:`_unjsonable` reads back)."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v, leaf) for k, v in x.items()}
+        return {str(k): json_data(v, leaf) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v, leaf) for v in x]
+        return [json_data(v, leaf) for v in x]
     if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist(), leaf)
+        return json_data(x.tolist(), leaf)
     if isinstance(x, (np.floating, np.integer, np.bool_)):
         return leaf(x.item())
     return leaf(x)
