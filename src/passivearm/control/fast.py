@@ -22,6 +22,7 @@ generated kernels cover the controller).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -155,7 +156,7 @@ def controller_record(controller, *, effects=None, reference=None, planar: bool 
     return rec
 
 
-class _Stepper:
+class _Stepper(ABC):
     """What :class:`FastPlanarStep` and :class:`FastChainStep` share: a memory and brake
     states checked by the controller (``check_call``, as ``compute`` checks them), loaded
     into the subclass's storage by ``_load(z, t_prev)``."""
@@ -164,8 +165,10 @@ class _Stepper:
     n: int
     locked: np.ndarray
 
+    @abstractmethod
     def _load(self, z, t_prev: float) -> None:
-        raise NotImplementedError
+        """Put the integral z (r,) and the last step's time t_prev s (NaN: none yet) into
+        the subclass's storage, and clear what a reset clears."""
 
     def reset(self, memory=None):
         """Zero the integral (or load a :class:`~passivearm.control.pid.PIDMemory`)."""
