@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from law_problems import random_law_problem
 from passivearm.kernels.law import (
     DAMPED,
     OK,
@@ -27,16 +28,8 @@ def test_the_general_law_gives_the_regular_case(policy):
     for trial in range(600):
         n = 2 + trial % 2
         r = 1 + trial % n
-        X = rng.normal(size=(n, n))
-        M = X @ X.T + 0.05 * np.eye(n)
-        b, ay, ydd = rng.normal(size=n), rng.normal(size=r), rng.normal(0.0, 5.0, r)
-        Jy = rng.normal(size=(r, n))
-        jscale = rng.uniform(0.1, 1.0, r)
-        if trial % 5 == 0:
-            Jy[0] *= 1e-3  # a row at its floor
-        passive = rng.permutation(n)[:n - r].astype(np.int64)
-        active = np.array(sorted(set(range(n)) - set(passive.tolist())), np.int64)
-        locked = rng.random(n) < 0.3
+        M, b, Jy, ay, ydd, jscale, passive, active, locked = random_law_problem(
+            rng, n, r, diag=0.05, floor_row=trial % 5 == 0)  # every fifth: a row at its floor
         tau_max = rng.uniform(0.5, 20.0, r) if trial % 3 else np.full(r, math.inf)
         threshold = 0.05
         tau, qdd, A = np.zeros(r), np.zeros(n), np.zeros((n, n))

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from law_problems import random_law_problem
 from passivearm.kernels.law import active_torques_n, build_stacked_n, torque_bound_n
 from passivearm.kernels.linalg import eliminate_n
 from passivearm.model.symbolic.unroll import Array, Scalars, UnrollError, unroll
@@ -27,6 +28,18 @@ def _run(lines, env):
 def _scalars(env, prefix, a):
     for idx in np.ndindex(a.shape):
         env[prefix(*idx)] = float(a[idx])
+
+
+def _terms(env, M, b, Jy=None, ay=None, jname="J{k}{j}"):
+    """The generated pieces' scalars in ``env``: M's upper triangle M<i><j>, b<i>, and the
+    coordinates' rows (``jname`` formatted with k, j) and a<k> when given."""
+    for i in range(M.shape[0]):
+        for j in range(i, M.shape[0]):
+            env[_m(i, j)] = float(M[i, j])
+    _scalars(env, lambda i: f"b{i}", b)
+    if Jy is not None:
+        _scalars(env, lambda k, j: jname.format(k=k, j=j), Jy)
+        _scalars(env, lambda k: f"a{k}", ay)
 
 
 @pytest.mark.parametrize("n,r", [(2, 1), (3, 1), (3, 2)])
@@ -58,12 +71,7 @@ def test_unrolled_stacked_rows_are_the_kernels(n, r, with_rhs):
         build_stacked_n.py_func(n, M, b, Jy, ay, ydd, passive, locked, jscale, A, rhs,
                                 with_rhs)
         env = {"passive": passive, "locked": locked, "jscale": jscale}
-        for i in range(n):
-            for j in range(i, n):
-                env[_m(i, j)] = float(M[i, j])
-        _scalars(env, lambda i: f"b{i}", b)
-        _scalars(env, lambda k, j: f"J{k}_{j}", Jy)
-        _scalars(env, lambda k: f"a{k}", ay)
+        _terms(env, M, b, Jy, ay, jname="J{k}_{j}")
         _scalars(env, lambda k: f"ydd{k}", ydd)
         _run(lines, env)
         got = np.array([[env[f"A{i}{j}"] for j in range(n)] for i in range(n)])
@@ -93,10 +101,7 @@ def test_unrolled_torques_and_bound_are_the_kernels(n, r):
         tau = np.full(r, np.nan)
         want = active_torques_n.py_func(n, M, b, active, tau_max, qdd, tau)
         env = {"active": active, "tau_max": tau_max}
-        for i in range(n):
-            for j in range(i, n):
-                env[_m(i, j)] = float(M[i, j])
-        _scalars(env, lambda i: f"b{i}", b)
+        _terms(env, M, b)
         _scalars(env, lambda i: f"x{i}", qdd)
         _run(lines, env)
         assert env[over.text] == want
@@ -242,16 +247,8 @@ def test_generated_regular_case_is_the_kernels(n, r, scalar, monkeypatch):
     npas = n - r
     seen = set()
     for trial in range(80):
-        X = rng.normal(size=(n, n))
-        M = X @ X.T + 0.1 * np.eye(n)
-        b, ay, ydd = rng.normal(size=n), rng.normal(size=r), rng.normal(0.0, 5.0, r)
-        Jy = rng.normal(size=(r, n))
-        jscale = rng.uniform(0.1, 1.0, r)
-        if trial % 4 == 0:
-            Jy[0] *= 1e-3  # a row below its floor
-        passive = rng.permutation(n)[:npas].astype(np.int64)
-        active = np.array(sorted(set(range(n)) - set(passive.tolist())), np.int64)
-        locked = rng.random(n) < 0.3
+        M, b, Jy, ay, ydd, jscale, passive, active, locked = random_law_problem(
+            rng, n, r, diag=0.1, floor_row=trial % 4 == 0)  # every fourth: a row below its floor
         tau_max = rng.uniform(0.5, 20.0, r)
         policy = int(rng.integers(0, 3))
         threshold = [1e-3, 0.3, 0.9][trial % 3]
@@ -261,12 +258,7 @@ def test_generated_regular_case_is_the_kernels(n, r, scalar, monkeypatch):
         env = {"active": active, "passive": passive, "jscale": jscale, "policy": policy,
                "threshold": threshold, "tau_max": tau_max, f"_solve_n{n}": closed,
                "clip_value": law.clip_value.py_func}
-        for i in range(n):
-            for j in range(i, n):
-                env[_m(i, j)] = float(M[i, j])
-        _scalars(env, lambda i: f"b{i}", b)
-        _scalars(env, lambda k, j: f"J{k}{j}", Jy)
-        _scalars(env, lambda k: f"a{k}", ay)
+        _terms(env, M, b, Jy, ay)
         if scalar:
             _scalars(env, lambda k: f"ydd{k}", ydd)
             for i in range(n):
